@@ -1,0 +1,306 @@
+"""Studies: the specimen sheet, the optional TOML manifest, and the curves they point to."""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import InputFileError, LigfitError
+from .readers import RawCurve, read_curve
+
+REQUIRED = ("specimen", "file", "length_mm", "area_mm2")
+KNOWN_COLUMNS = REQUIRED + ("strain_rate_per_s", "crosshead_mm_per_s", "rupture_site",
+                            "group", "format", "linear_start_mm", "linear_end_mm")
+MIN_POINTS = 10
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One force-elongation record in ligfit units (read-only arrays).
+
+    Attributes
+    ----------
+    elongation_mm, force_N : ndarray
+        As recorded (the load-bearing zero is found later by :mod:`ligfit.properties`).
+    time_s : ndarray or None
+        Test time, when the export has it.
+    """
+
+    elongation_mm: np.ndarray
+    force_N: np.ndarray
+    time_s: np.ndarray | None = None
+    source: str = ""
+    reader: str = ""
+    units_as_read: Mapping[str, str] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("elongation_mm", "force_N", "time_s"):
+            a = getattr(self, name)
+            if a is not None:
+                a = np.array(a, dtype=float)
+                a.setflags(write=False)
+                object.__setattr__(self, name, a)
+
+    def __len__(self) -> int:
+        return len(self.force_N)
+
+
+def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
+                   area_mm2: float | None = None, sign: str = "auto",
+                   where: str | None = None) -> Curve:
+    """Turn a :class:`RawCurve` into a validated :class:`Curve`.
+
+    Stress-strain exports are converted with the specimen's area and length
+    (from the sheet, else from the export's metadata block).  ``sign``:
+    ``"auto"`` flips a curve whose force is mostly negative (compression-positive
+    machines or tension exported as negative), ``"flip"`` always flips,
+    ``"none"`` never does.
+    """
+    ch = raw.channels
+    notes = list(raw.notes)
+    src = raw.source
+    if "force" in ch and "elongation" in ch:
+        force, elong = ch["force"], ch["elongation"]
+    else:
+        geo = raw.geometry_from_metadata()
+        L = length_mm if length_mm is not None else geo.get("length_mm")
+        A = area_mm2 if area_mm2 is not None else geo.get("area_mm2")
+        if L is None or A is None:
+            raise InputFileError(src, "the export has stress and strain but no force and "
+                                 "elongation, and no area or length to convert them",
+                                 "give length_mm and area_mm2 in the specimen sheet", where)
+        force, elong = ch["stress"] * A, ch["strain"] * L
+        notes.append(f"force and elongation computed from stress and strain with "
+                     f"A = {A:g} mm², L0 = {L:g} mm")
+    t = ch.get("time")
+    cols = [force, elong] + ([t] if t is not None else [])
+    stacked = np.column_stack(cols)
+    if np.isinf(stacked).any():
+        row = int(np.flatnonzero(np.isinf(stacked).any(axis=1))[0])
+        raise InputFileError(src, "an infinite value is in the data",
+                             "remove or fix that row in the export", where or f"data row {row + 1}")
+    ok = ~np.isnan(stacked).any(axis=1)
+    if not ok.any():
+        raise InputFileError(src, "every force or elongation value is missing (NaN)",
+                             "export the curve again with its data", where)
+    if not ok.all():
+        notes.append(f"{int((~ok).sum())} rows with missing values were dropped")
+        force, elong = force[ok], elong[ok]
+        t = t[ok] if t is not None else None
+    if len(force) < MIN_POINTS:
+        raise InputFileError(src, f"only {len(force)} data points; at least {MIN_POINTS} are "
+                             "needed", "export the full test record", where)
+    if sign not in {"auto", "flip", "none"}:
+        raise LigfitError(f"sign must be 'auto', 'flip' or 'none'; found '{sign}'; fix the "
+                          "manifest")
+    flip = sign == "flip" or (sign == "auto" and -force.min() > force.max())
+    if flip:
+        force, elong = -force, -elong
+        notes.append("force and elongation were negative (compression-positive or "
+                     "negative-tension export): signs flipped")
+    return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
+                 units_as_read=raw.units_as_read, notes=tuple(notes))
+
+
+@dataclass(frozen=True)
+class Specimen:
+    """A bone-ligament-bone specimen: its curve, geometry, rate and metadata."""
+
+    id: str
+    curve: Curve
+    length_mm: float
+    area_mm2: float
+    strain_rate_per_s: float
+    crosshead_mm_per_s: float
+    group: str
+    rupture_site: str = ""
+    linear_range_mm: tuple[float, float] | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Study:
+    """Ordered specimens plus the study-level options read from the manifest."""
+
+    specimens: tuple[Specimen, ...]
+    source: str = ""
+    group_column: str = "strain_rate_per_s"
+    name: str = ""
+    tissue: str = ""
+    synthetic: bool = False
+    analysis: Mapping[str, Any] = field(default_factory=dict)
+    fit: Mapping[str, Any] = field(default_factory=dict)
+    report: Mapping[str, Any] = field(default_factory=dict)
+
+    def __iter__(self) -> Iterator[Specimen]:
+        return iter(self.specimens)
+
+    def __len__(self) -> int:
+        return len(self.specimens)
+
+    @property
+    def groups(self) -> list[str]:
+        """Group labels in study order, numeric ones sorted by value."""
+        labels = list(dict.fromkeys(s.group for s in self.specimens))
+        try:
+            return sorted(labels, key=float)
+        except ValueError:
+            return labels
+
+
+_MANIFEST_KEYS = {
+    "study": {"sheet", "name", "tissue", "synthetic", "group_by", "description", "source"},
+    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
+    "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
+                 "force_band", "window_fraction", "smoothing_points", "yield_tolerance"},
+    "fit": {"max_strain", "model", "mode"},
+    "report": {"prediction_rates_per_s"},
+}
+
+
+def _read_manifest(path: Path) -> dict[str, Any]:
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(path, f"is not valid TOML ({exc})", "fix the manifest syntax") \
+            from None
+    for section, value in data.items():
+        if section not in _MANIFEST_KEYS:
+            raise InputFileError(path, f"unknown section [{section}]",
+                                 f"use only {', '.join('[' + k + ']' for k in _MANIFEST_KEYS)}")
+        for key in value:
+            if key not in _MANIFEST_KEYS[section]:
+                raise InputFileError(path, f"unknown key '{key}' in [{section}]",
+                                     f"use one of {', '.join(sorted(_MANIFEST_KEYS[section]))}")
+    if "sheet" not in data.get("study", {}):
+        raise InputFileError(path, "[study] has no 'sheet'",
+                             "add sheet = \"specimens.csv\" (relative to the manifest)")
+    return data
+
+
+def _number(path: Path, row: int, col: str, value: Any, positive: bool = True) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputFileError(path, f"'{value}' is not a number", f"give {col} as a number",
+                             f"row {row}, column {col}") from None
+    if not np.isfinite(v):
+        raise InputFileError(path, f"{col} is missing", f"fill in {col}", f"row {row}")
+    if positive and v <= 0:
+        raise InputFileError(path, f"{col} must be positive; found {v:g}",
+                             f"correct {col} (units: {col.rsplit('_', 1)[-1]})",
+                             f"row {row}, column {col}")
+    return v
+
+
+def load_study(path: Path | str, progress: bool = False) -> Study:
+    """Load a study from a CSV specimen sheet or a TOML manifest (SPEC §6).
+
+    Parameters
+    ----------
+    path : path-like
+        ``*.csv`` sheet, or ``*.toml`` manifest pointing to one.
+    progress : bool
+        Show a progress bar while reading curves.
+
+    Raises
+    ------
+    LigfitError
+        Naming the file, row or field and the fix, for any problem with the input.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(p, "the study file does not exist", "check the path")
+    manifest: dict[str, Any] = {}
+    sheet = p
+    if p.suffix.lower() == ".toml":
+        manifest = _read_manifest(p)
+        sheet = (p.parent / manifest["study"]["sheet"]).resolve()
+        if not sheet.is_file():
+            raise InputFileError(p, f"the sheet '{manifest['study']['sheet']}' does not exist",
+                                 "fix [study] sheet (relative to the manifest)")
+    try:
+        df = pd.read_csv(sheet, dtype=str, keep_default_na=False, skipinitialspace=True,
+                         encoding="utf-8-sig")
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(sheet, f"is not a readable CSV sheet ({exc.__class__.__name__})",
+                             "save the specimen sheet as UTF-8 CSV with a header row") from None
+    df.columns = [c.strip() for c in df.columns]
+    missing = [c for c in REQUIRED if c not in df.columns]
+    if "strain_rate_per_s" not in df.columns and "crosshead_mm_per_s" not in df.columns:
+        missing.append("strain_rate_per_s")
+    if missing:
+        raise InputFileError(sheet, f"required column(s) {', '.join(missing)} missing",
+                             "add them; the header is specimen,file,strain_rate_per_s,"
+                             "length_mm,area_mm2,rupture_site")
+    if df.empty:
+        raise InputFileError(sheet, "has no specimen rows", "add one row per specimen")
+    dup = df["specimen"][df["specimen"].duplicated()].tolist()
+    if dup:
+        row = int(df.index[df["specimen"].duplicated()][0]) + 2
+        raise InputFileError(sheet, f"specimen id '{dup[0]}' appears more than once",
+                             "give every specimen a unique id", f"row {row}")
+    imp = manifest.get("import", {})
+    study_opts = manifest.get("study", {})
+    group_by = study_opts.get("group_by", "group" if "group" in df.columns else
+                              "strain_rate_per_s")
+    specimens: list[Specimen] = []
+    rows = list(df.iterrows())
+    iterator: Any = rows
+    if progress and len(rows) > 1:
+        from tqdm import tqdm
+
+        iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False)
+    for idx, r in iterator:
+        row = int(idx) + 2  # 1-based, after the header line
+        sid = r["specimen"].strip()
+        if not sid:
+            raise InputFileError(sheet, "the specimen id is empty", "give it an id", f"row {row}")
+        L = _number(sheet, row, "length_mm", r["length_mm"])
+        A = _number(sheet, row, "area_mm2", r["area_mm2"])
+        if r.get("strain_rate_per_s", "") != "":
+            rate = _number(sheet, row, "strain_rate_per_s", r["strain_rate_per_s"])
+            v = (_number(sheet, row, "crosshead_mm_per_s", r["crosshead_mm_per_s"])
+                 if r.get("crosshead_mm_per_s", "") != "" else rate * L)
+        else:
+            v = _number(sheet, row, "crosshead_mm_per_s", r.get("crosshead_mm_per_s", ""))
+            rate = v / L
+        fname = r["file"].strip()
+        if not fname:
+            raise InputFileError(sheet, "the curve file is empty", "give the path of the export",
+                                 f"row {row}, column file")
+        fmt = (r.get("format", "") or "").strip() or imp.get("format")
+        raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
+                         block=imp.get("block"), columns=imp.get("columns"),
+                         units=imp.get("units"), delimiter=imp.get("delimiter"),
+                         decimal=imp.get("decimal"))
+        curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
+        lin = None
+        if r.get("linear_start_mm", "") != "" or r.get("linear_end_mm", "") != "":
+            a = _number(sheet, row, "linear_start_mm", r.get("linear_start_mm", ""), False)
+            b = _number(sheet, row, "linear_end_mm", r.get("linear_end_mm", ""), False)
+            if not b > a:
+                raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
+                                     "correct the manual linear range", f"row {row}")
+            lin = (a, b)
+        if group_by not in df.columns:
+            raise InputFileError(p, f"group_by column '{group_by}' is not in the sheet",
+                                 "name an existing column")
+        group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"
+        meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+        specimens.append(Specimen(
+            id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
+            crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
+            linear_range_mm=lin, metadata=meta))
+    return Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
+                 name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
+                 synthetic=bool(study_opts.get("synthetic", False)),
+                 analysis=manifest.get("analysis", {}), fit=manifest.get("fit", {}),
+                 report=manifest.get("report", {}))

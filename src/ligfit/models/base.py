@@ -1,0 +1,130 @@
+"""The model contract shared by every constitutive model, and the registry."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import LigfitError, UnknownNameError
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One row of a model's parameter table."""
+
+    name: str
+    unit: str
+    default: float
+    lower: float
+    upper: float
+    meaning: str
+
+
+class Model:
+    """Mixin for frozen dataclass models whose fields are the unit-named parameters.
+
+    Inputs are always the logarithmic (true) axial strain and its rate, as in
+    SPEC §4; models defined on engineering strain convert internally.
+    Memoryless models implement :meth:`nominal_stress_MPa`; models with memory
+    (``has_memory = True``) implement :meth:`stress_history_MPa`.
+    """
+
+    name: ClassVar[str]
+    parameter_table: ClassVar[tuple[Parameter, ...]]
+    has_memory: ClassVar[bool] = False
+    reference: ClassVar[str] = ""
+
+    # --- parameters ---------------------------------------------------------------
+    def values(self) -> dict[str, float]:
+        """Parameter values by name."""
+        return {k: float(v) for k, v in asdict(self).items()}  # type: ignore[call-overload]
+
+    def with_values(self, **values: float) -> Model:
+        """A copy with some parameters replaced."""
+        return replace(self, **values)  # type: ignore[type-var]
+
+    @classmethod
+    def default(cls) -> Model:
+        """The model at the defaults of its parameter table."""
+        return cls(**{p.name: p.default for p in cls.parameter_table})
+
+    @classmethod
+    def parameter_names(cls) -> tuple[str, ...]:
+        return tuple(p.name for p in cls.parameter_table)
+
+    def _check(self) -> None:
+        for p in self.parameter_table:
+            v = getattr(self, p.name)
+            if not np.isfinite(v) or v < p.lower or v > p.upper:
+                raise LigfitError(f"{self.name}: {p.name} must be in [{p.lower:g}, {p.upper:g}] "
+                                  f"{p.unit}; found {v!r}; give a value in range")
+
+    def __post_init__(self) -> None:
+        self._check()
+
+    # --- responses ----------------------------------------------------------------
+    def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
+        """Nominal (1st Piola-Kirchhoff) axial stress (MPa), broadcasting the inputs."""
+        raise NotImplementedError
+
+    def stress_history_MPa(self, time_s: Any, log_strain: Any) -> np.ndarray:
+        """Stress along a strain history; memoryless models differentiate it for the rate."""
+        t = np.asarray(time_s, float)
+        e = np.asarray(log_strain, float)
+        rate = np.gradient(e, t) if len(t) > 1 else np.zeros_like(e)
+        return self.nominal_stress_MPa(e, rate)
+
+    def stress_along_MPa(self, time_s: Any, log_strain: Any,
+                         log_strain_rate_per_s: Any) -> np.ndarray:
+        """Stress for a sampled protocol: uses the given rate if memoryless, else the history."""
+        if self.has_memory:
+            return self.stress_history_MPa(time_s, log_strain)
+        return self.nominal_stress_MPa(log_strain, log_strain_rate_per_s)
+
+    def force_N(self, elongation_mm: Any, log_strain_rate_per_s: Any, *, area_mm2: float,
+                length_mm: float) -> np.ndarray:
+        """Axial force (N) at elongation ΔL (mm) from the resting length L0: F = A·P(ln(1+ΔL/L0))."""
+        e = np.log1p(np.asarray(elongation_mm, float) / length_mm)
+        return area_mm2 * self.nominal_stress_MPa(e, log_strain_rate_per_s)
+
+    def stress_gradient(self, log_strain: Any, log_strain_rate_per_s: Any,
+                        time_s: Any = None) -> dict[str, np.ndarray]:
+        """∂stress/∂parameter (central differences; models override with analytic forms)."""
+        out = {}
+        for p in self.parameter_table:
+            v = getattr(self, p.name)
+            h = 1e-6 * max(abs(v), 1e-3)
+            lo, hi = max(v - h, p.lower), min(v + h, p.upper)
+            sp = self.with_values(**{p.name: hi}).stress_along_MPa(time_s, log_strain,
+                                                                     log_strain_rate_per_s)
+            sm = self.with_values(**{p.name: lo}).stress_along_MPa(time_s, log_strain,
+                                                                     log_strain_rate_per_s)
+            out[p.name] = (sp - sm) / (hi - lo)
+        return out
+
+    def describe(self) -> str:
+        vals = ", ".join(f"{p.name}={getattr(self, p.name):.6g}" for p in self.parameter_table)
+        return f"{self.name}({vals})"
+
+
+REGISTRY: dict[str, type[Model]] = {}
+
+
+def register(cls: type[Model]) -> type[Model]:
+    """Class decorator: add a model to the registry under ``cls.name``."""
+    assert {f.name for f in fields(cls)} == set(cls.parameter_names()), cls  # type: ignore
+    REGISTRY[cls.name] = cls
+    return cls
+
+
+def get_model(name: str) -> type[Model]:
+    """Model class by registered name, with a "did you mean" error for a misspelt one."""
+    if name in REGISTRY:
+        return REGISTRY[name]
+    close = difflib.get_close_matches(name, list(REGISTRY), n=1, cutoff=0.5)
+    hint = f"did you mean '{close[0]}'? " if close else ""
+    raise UnknownNameError(f"model '{name}' is not registered; {hint}known models: "
+                           f"{', '.join(REGISTRY)}")

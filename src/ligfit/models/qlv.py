@@ -1,0 +1,136 @@
+"""Fung's quasi-linear viscoelasticity with an exponential elastic response.
+
+References
+----------
+Fung Y.C. (1972) Stress-strain-history relations of soft tissues in simple
+elongation. In: Biomechanics, its Foundations and Objectives, 181-208.
+Abramowitch S.D., Woo S.L-Y. (2004) J Biomech Eng 126:92-97 (QLV for ligaments).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import LigfitError
+from .base import Model, Parameter, register
+
+
+def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
+                      tau: np.ndarray) -> np.ndarray:
+    """σ(t) = g∞ σᵉ(t) + Σᵢ gᵢ ∫ exp(−(t−s)/τᵢ) dσᵉ/ds ds, σᵉ piecewise linear in time.
+
+    Exact for piecewise-linear σᵉ; the recursion
+    hᵢ(n) = aₙ hᵢ(n−1) + gᵢ Δσᵉₙ τᵢ/Δtₙ (1 − aₙ), aₙ = exp(−Δtₙ/τᵢ), is solved in
+    O(n) with vectorised cumulative sums, in chunks short enough (≤ 500 τ) that the
+    scaling factors cannot overflow.
+    """
+    t = np.asarray(time_s, float)
+    se = np.asarray(elastic, float)
+    out = (1.0 - g.sum()) * se
+    if len(t) < 2:
+        return out
+    dt = np.diff(t)
+    dse = np.diff(se)
+    if np.any(dt <= 0):
+        raise LigfitError("QLV needs strictly increasing time; found repeated or decreasing "
+                          "time samples; resample the history")
+    for gi, ti in zip(g, tau, strict=True):
+        x = dt / ti
+        a = np.exp(-x)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = np.where(x > 1e-8, -np.expm1(-x) / x, 1.0 - x / 2)
+        b = gi * dse * frac
+        h = np.empty(len(dt))
+        elapsed = np.cumsum(x)
+        start, carry = 0, 0.0
+        while start < len(dt):
+            base = elapsed[start - 1] if start else 0.0
+            stop = int(np.searchsorted(elapsed, base + 500.0, side="right"))
+            stop = max(stop, start + 1)
+            el = elapsed[start:stop] - base  # decay from chunk start
+            scale = np.exp(el)
+            h[start:stop] = (carry + np.cumsum(b[start:stop] * scale)) / scale
+            carry = h[stop - 1]
+            start = stop
+        out[1:] += h
+    return out
+
+
+@register
+@dataclass(frozen=True)
+class QLV(Model):
+    """Fung QLV: σ(t) = ∫ G(t − s) dσᵉ(ε(s))/ds ds, engineering strain ε = e^(ε_log) − 1.
+
+    Elastic response σᵉ = A (e^(Bε) − 1); reduced relaxation function
+    G(t) = g∞ + g1 e^(−t/τ1) + g2 e^(−t/τ2), g∞ = 1 − g1 − g2.
+
+    Parameters
+    ----------
+    A_MPa : float
+        Elastic response scale (MPa).
+    B : float
+        Elastic response exponent (dimensionless).
+    g1, g2 : float
+        Prony weights (dimensionless, g1 + g2 < 1).
+    tau1_s, tau2_s : float
+        Relaxation times (s).
+    """
+
+    A_MPa: float = 2.0
+    B: float = 10.0
+    g1: float = 0.3
+    tau1_s: float = 1.0
+    g2: float = 0.2
+    tau2_s: float = 100.0
+
+    name = "qlv"
+    has_memory = True
+    reference = "Fung (1972); Abramowitch & Woo (2004) J Biomech Eng 126:92"
+    parameter_table = (
+        Parameter("A_MPa", "MPa", 2.0, 1e-6, 1e5, "elastic response scale"),
+        Parameter("B", "", 10.0, 1e-3, 200.0, "elastic response exponent"),
+        Parameter("g1", "", 0.3, 0.0, 0.49, "Prony weight of the short time constant"),
+        Parameter("tau1_s", "s", 1.0, 1e-4, 1e4, "short relaxation time"),
+        Parameter("g2", "", 0.2, 0.0, 0.49, "Prony weight of the long time constant"),
+        Parameter("tau2_s", "s", 100.0, 1e-3, 1e6, "long relaxation time"),
+    )
+
+    def elastic_stress_MPa(self, log_strain: Any) -> np.ndarray:
+        """Instantaneous elastic response σᵉ (MPa), zero in compression."""
+        eng = np.expm1(np.maximum(np.asarray(log_strain, float), 0.0))
+        return self.A_MPa * np.expm1(self.B * eng)
+
+    def relaxation(self, time_s: Any) -> np.ndarray:
+        """Reduced relaxation function G(t), G(0) = 1."""
+        t = np.asarray(time_s, float)
+        return (1 - self.g1 - self.g2 + self.g1 * np.exp(-t / self.tau1_s)
+                + self.g2 * np.exp(-t / self.tau2_s))
+
+    def stress_history_MPa(self, time_s: Any, log_strain: Any) -> np.ndarray:
+        return prony_convolution(np.asarray(time_s, float), self.elastic_stress_MPa(log_strain),
+                                 np.array([self.g1, self.g2]),
+                                 np.array([self.tau1_s, self.tau2_s]))
+
+    def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
+        """Stress at ε reached by a ramp at constant log-strain rate ε̇ from an unstrained rest.
+
+        Zero rate gives the fully relaxed response g∞ σᵉ(ε).
+        """
+        e, r = np.broadcast_arrays(np.asarray(log_strain, float),
+                                   np.asarray(log_strain_rate_per_s, float))
+        out = np.zeros(e.shape)
+        for rate in np.unique(r):
+            m = r == rate
+            emax = float(e[m].max()) if e[m].size else 0.0
+            if emax <= 0:
+                continue
+            if rate <= 0:
+                out[m] = (1 - self.g1 - self.g2) * self.elastic_stress_MPa(e[m])
+                continue
+            grid = np.linspace(0.0, emax, 4001)
+            s = self.stress_history_MPa(grid / rate, grid)
+            out[m] = np.interp(e[m], grid, s)
+        return np.where(e > 0, out, 0.0)

@@ -1,0 +1,344 @@
+"""Per-specimen structural and material properties (SPEC §2).
+
+The analysis of one curve is deterministic and vectorised (no per-sample Python
+loops):
+
+1. **Failure point** — the force peak before the first drop of more than
+   ``drop_fraction`` (default 20 %) below the running maximum, counted once the
+   running maximum exceeds 10 % of the curve's peak.  No such drop: the maximum
+   force, with a warning.
+2. **Load-bearing zero** — the last upward crossing, before the failure point, of
+   ``zero_force_N`` (if set) or ``zero_force_fraction`` × failure force (default
+   1 %), interpolated between samples.  Earlier points are discarded and
+   elongation is measured from there (as in Marieswaran et al. 2021).
+3. **Linear region** — ``linear_method="force-band"`` (default): least-squares
+   line through the loading samples between ``force_band`` = (0.2, 0.8) of the
+   failure force; ``"max-slope"``: the stiffest least-squares window of width
+   ``window_fraction`` × failure elongation (as testing software's automatic
+   modulus); or a manual elongation range per specimen.  Start, end, slope and R²
+   are reported.
+4. **Toe end** = start of the linear region; **yield** = first point after the
+   linear region where force falls more than ``yield_tolerance`` (5 %) below the
+   linear fit, else the failure point.
+5. Energy to failure = trapezoidal area from the zero to the failure point;
+   σ = F/A, ε = ΔL/L0, E = k·L0/A (same region in stress–strain), u = W/(A·L0).
+
+Optional smoothing (``smoothing_points``, a centred moving average) is used only
+to locate the regions; peak, energy and slope come from the raw samples, so
+smoothing never moves the peak.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .errors import AnalysisError, LigfitError
+from .io.study import Specimen, Study
+
+PROPERTY_COLUMNS = (
+    "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
+    "failure_stress_MPa", "failure_strain", "youngs_modulus_MPa",
+    "strain_energy_density_mJ_per_mm3",
+)
+
+
+class NoFailureDropWarning(UserWarning):
+    """The curve has no drop after its peak; failure was taken at the maximum force."""
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """Parameters of the curve analysis (see the module docstring for the method)."""
+
+    zero_force_fraction: float = 0.01
+    zero_force_N: float | None = None
+    drop_fraction: float = 0.2
+    linear_method: str = "force-band"
+    force_band: tuple[float, float] = (0.2, 0.8)
+    window_fraction: float = 0.2
+    smoothing_points: int = 0
+    yield_tolerance: float = 0.05
+
+    def __post_init__(self) -> None:
+        lo, hi = self.force_band
+        checks = [
+            (0 < self.zero_force_fraction < 0.5, "zero_force_fraction must be in (0, 0.5)"),
+            (self.zero_force_N is None or self.zero_force_N > 0, "zero_force_N must be > 0"),
+            (0 < self.drop_fraction < 1, "drop_fraction must be in (0, 1)"),
+            (self.linear_method in {"force-band", "max-slope"},
+             "linear_method must be 'force-band' or 'max-slope'"),
+            (0 <= lo < hi <= 1, "force_band must be two fractions 0 <= low < high <= 1"),
+            (0 < self.window_fraction < 1, "window_fraction must be in (0, 1)"),
+            (self.smoothing_points >= 0, "smoothing_points must be >= 0"),
+            (0 < self.yield_tolerance < 1, "yield_tolerance must be in (0, 1)"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise LigfitError(f"{msg}; fix the [analysis] settings")
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any] | None) -> AnalysisSettings:
+        m = dict(m or {})
+        names = {f.name for f in fields(cls)}
+        bad = set(m) - names
+        if bad:
+            raise LigfitError(f"unknown analysis setting(s) {sorted(bad)}; use {sorted(names)}")
+        if "force_band" in m:
+            m["force_band"] = tuple(float(v) for v in m["force_band"])
+        return cls(**m)
+
+
+@dataclass(frozen=True)
+class CurveAnalysis:
+    """Result of analysing one force-elongation curve.
+
+    Elongations are from the load-bearing zero (``zero_offset_mm`` is that zero in
+    the export's own coordinate).
+    """
+
+    failure_force_N: float
+    failure_elongation_mm: float
+    stiffness_N_per_mm: float
+    energy_to_failure_Nmm: float
+    failure_stress_MPa: float
+    failure_strain: float
+    youngs_modulus_MPa: float
+    strain_energy_density_mJ_per_mm3: float
+    linear_start_mm: float
+    linear_end_mm: float
+    linear_r2: float
+    linear_method: str
+    toe_end_mm: float
+    yield_elongation_mm: float
+    yield_force_N: float
+    zero_offset_mm: float
+    zero_index: int
+    failure_index: int
+    has_failure_drop: bool
+    warnings: tuple[str, ...] = field(default=())
+
+    def properties(self) -> dict[str, float]:
+        """The eight SPEC §2 properties."""
+        return {k: getattr(self, k) for k in PROPERTY_COLUMNS}
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["warnings"] = "; ".join(self.warnings)
+        return d
+
+
+def _ols(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    xm, ym = x.mean(), y.mean()
+    dx, dy = x - xm, y - ym
+    sxx = float(dx @ dx)
+    if sxx <= 0:
+        raise AnalysisError("the linear region has no elongation span; widen it")
+    slope = float(dx @ dy) / sxx
+    resid = dy - slope * dx
+    syy = float(dy @ dy)
+    r2 = 1.0 - float(resid @ resid) / syy if syy > 0 else 1.0
+    return slope, ym - slope * xm, r2
+
+
+def _smooth(y: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1:
+        return y
+    from scipy.ndimage import uniform_filter1d
+
+    return uniform_filter1d(y, size=int(n), mode="nearest")
+
+
+def _max_slope_window(x: np.ndarray, y: np.ndarray, width: float) -> tuple[int, int]:
+    """Start and end index of the stiffest least-squares window of elongation ``width``."""
+    n = len(x)
+    xref = x - x[0]
+    c1 = np.concatenate([[0.0], np.cumsum(xref)])
+    c2 = np.concatenate([[0.0], np.cumsum(xref * xref)])
+    cy = np.concatenate([[0.0], np.cumsum(y)])
+    cxy = np.concatenate([[0.0], np.cumsum(xref * y)])
+    xmono = np.maximum.accumulate(x)
+    i = np.arange(n)
+    j = np.searchsorted(xmono, x + width, side="right")  # exclusive end
+    valid = (x + width <= xmono[-1] + 1e-12) & (j - i >= 3)
+    if not valid.any():
+        raise AnalysisError("the max-slope window is wider than the loading curve; "
+                            "lower window_fraction")
+    i, j = i[valid], j[valid]
+    m = (j - i).astype(float)
+    sx, sxx = c1[j] - c1[i], c2[j] - c2[i]
+    sy, sxy = cy[j] - cy[i], cxy[j] - cxy[i]
+    den = m * sxx - sx * sx
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(den > 0, (m * sxy - sx * sy) / den, -np.inf)
+    k = int(np.argmax(slope))
+    return int(i[k]), int(j[k]) - 1
+
+
+def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
+                  area_mm2: float, settings: AnalysisSettings | None = None,
+                  linear_range_mm: tuple[float, float] | None = None,
+                  name: str = "curve") -> CurveAnalysis:
+    """Find zero, failure, linear region, toe end and yield; compute the SPEC §2 properties.
+
+    Parameters
+    ----------
+    elongation_mm, force_N : array_like
+        The recorded curve (any elongation offset; tension positive).
+    length_mm : float
+        Resting length L0 (mm).
+    area_mm2 : float
+        Cross-sectional area A (mm²).
+    settings : AnalysisSettings, optional
+    linear_range_mm : (float, float), optional
+        Manual linear region, elongation from the load-bearing zero (mm).
+    name : str
+        Used in messages.
+
+    Returns
+    -------
+    CurveAnalysis
+    """
+    s = settings or AnalysisSettings()
+    x = np.asarray(elongation_mm, dtype=float)
+    F = np.asarray(force_N, dtype=float)
+    notes: list[str] = []
+    peak = float(F.max()) if F.size else 0.0
+    if F.size < 10 or not peak > 0:
+        raise AnalysisError(f"{name}: no positive force in the curve; check the force column "
+                            "and the sign setting")
+    cm = np.maximum.accumulate(F)
+    drop = (cm >= 0.1 * peak) & (F < (1.0 - s.drop_fraction) * cm)
+    first = int(np.argmax(drop)) if drop.any() else -1
+    has_drop = first >= 0
+    i_fail = int(np.argmax(F[:first])) if has_drop else int(np.argmax(F))
+    if not has_drop:
+        notes.append("no failure drop: failure taken at the maximum force")
+        warnings.warn(f"{name}: no failure drop larger than {s.drop_fraction:.0%}; failure "
+                      "taken at the maximum force", NoFailureDropWarning, stacklevel=2)
+    Ff = float(F[i_fail])
+    thr = s.zero_force_N if s.zero_force_N is not None else s.zero_force_fraction * Ff
+    if thr >= Ff:
+        raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
+                            f"({Ff:g} N); lower it")
+    below = np.flatnonzero(F[: i_fail + 1] < thr)
+    if below.size:
+        j = int(below[-1])
+        f0, f1 = F[j], F[j + 1]
+        x0 = float(x[j] + (thr - f0) / (f1 - f0) * (x[j + 1] - x[j]))
+        xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
+        Fs = np.concatenate([[thr], F[j + 1: i_fail + 1]])
+        zero_idx = j + 1
+    else:
+        x0 = float(x[0])
+        xs, Fs = x[: i_fail + 1] - x0, F[: i_fail + 1]
+        zero_idx = 0
+        notes.append("the curve starts above the zero-force threshold")
+    if xs.size < 5:
+        raise AnalysisError(f"{name}: only {xs.size} points between the load-bearing zero and "
+                            "failure; at least 5 are needed (record at a higher sampling rate)")
+    xf = float(xs[-1])
+    if not xf > 0:
+        raise AnalysisError(f"{name}: the failure elongation is not positive; check the "
+                            "elongation column and its sign")
+    energy = float(np.trapezoid(Fs, xs))
+    Fr = _smooth(Fs, s.smoothing_points)
+    if linear_range_mm is not None:
+        a_mm, b_mm = linear_range_mm
+        idx = np.flatnonzero((xs >= a_mm) & (xs <= b_mm))
+        method = "manual"
+    elif s.linear_method == "force-band":
+        lo, hi = s.force_band
+        a = int(np.argmax(Fr >= lo * Ff))
+        over = np.flatnonzero(Fr[a:] > hi * Ff)
+        b = a + int(over[0]) - 1 if over.size else len(Fr) - 1
+        idx = np.arange(a, b + 1)
+        method = f"force-band {lo:g}-{hi:g}"
+    else:
+        a, b = _max_slope_window(xs, Fr, s.window_fraction * xf)
+        idx = np.arange(a, b + 1)
+        method = f"max-slope window {s.window_fraction:g}"
+    if idx.size < 3:
+        raise AnalysisError(f"{name}: only {idx.size} points in the linear region "
+                            f"({method}); widen it or record more points")
+    k, c, r2 = _ols(xs[idx], Fs[idx])
+    a_i, b_i = int(idx[0]), int(idx[-1])
+    after = np.arange(b_i + 1, len(xs))
+    line = k * xs[after] + c
+    yl = after[Fr[after] < (1.0 - s.yield_tolerance) * line]
+    y_i = int(yl[0]) if yl.size else len(xs) - 1
+    return CurveAnalysis(
+        failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
+        energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
+        failure_strain=xf / length_mm, youngs_modulus_MPa=k * length_mm / area_mm2,
+        strain_energy_density_mJ_per_mm3=energy / (area_mm2 * length_mm),
+        linear_start_mm=float(xs[a_i]), linear_end_mm=float(xs[b_i]), linear_r2=r2,
+        linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
+        yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
+        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes))
+
+
+def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -> CurveAnalysis:
+    """:func:`analyze_curve` for one specimen of a study."""
+    try:
+        return analyze_curve(spec.curve.elongation_mm, spec.curve.force_N, spec.length_mm,
+                             spec.area_mm2, settings, spec.linear_range_mm,
+                             name=f"{spec.curve.source} (specimen {spec.id})")
+    except AnalysisError:
+        raise
+    except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
+        raise AnalysisError(f"{spec.curve.source} (specimen {spec.id}): {exc}") from None
+
+
+def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
+    """Analysis settings of a study's manifest, with keyword overrides."""
+    base = AnalysisSettings.from_mapping(dict(study.analysis))
+    return replace(base, **overrides) if overrides else base
+
+
+def analyze_study(study: Study, settings: AnalysisSettings | None = None,
+                  progress: bool = False) -> list[CurveAnalysis]:
+    """Analyse every specimen of a study, in order."""
+    s = settings or study_settings(study)
+    it: Any = study.specimens
+    if progress and len(study) > 1:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="analysing curves", unit="specimen", leave=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoFailureDropWarning)
+        return [analyze_specimen(sp, s) for sp in it]
+
+
+def properties_table(study: Study, settings: AnalysisSettings | None = None,
+                     progress: bool = False,
+                     analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:
+    """One row per specimen: id, group, rupture site, the eight properties and the regions.
+
+    Extra metadata columns of the sheet are kept.
+    """
+    res = analyses if analyses is not None else analyze_study(study, settings, progress)
+    rows = []
+    for sp, a in zip(study.specimens, res, strict=True):
+        row: dict[str, Any] = {"specimen": sp.id}
+        if study.group_column != "strain_rate_per_s":
+            row[study.group_column] = sp.group
+        row["strain_rate_per_s"] = sp.strain_rate_per_s
+        row["rupture_site"] = sp.rupture_site
+        row.update(a.properties())
+        row.update({
+            "linear_start_mm": a.linear_start_mm, "linear_end_mm": a.linear_end_mm,
+            "linear_r2": a.linear_r2, "linear_method": a.linear_method,
+            "toe_end_mm": a.toe_end_mm, "yield_elongation_mm": a.yield_elongation_mm,
+            "yield_force_N": a.yield_force_N, "length_mm": sp.length_mm,
+            "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
+            "file": sp.curve.source, "reader": sp.curve.reader,
+        })
+        row.update(dict(sp.metadata))
+        row["warnings"] = "; ".join(a.warnings + sp.curve.notes)
+        rows.append(row)
+    return pd.DataFrame(rows)

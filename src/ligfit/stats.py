@@ -1,0 +1,284 @@
+"""Group statistics as biomechanics papers report them, with SPSS's conventions (SPEC §3).
+
+- Descriptives: n, mean, SEM = SD(n − 1)/√n, median, min, max.
+- Kruskal-Wallis H with tie correction, p from χ²(k − 1); effect size ε² = H/(n − 1).
+- Pairwise Mann-Whitney U, two-sided.  ``exact``: SPSS "Exact Sig. [2*(1-tailed Sig.)]",
+  2·P(U ≤ floor(U_obs)) under the null distribution of U for untied samples (no tie
+  correction).  ``asymptotic``: SPSS "Asymp. Sig.", normal approximation with tie
+  correction and no continuity correction.  Effect size: rank-biserial r = 1 − 2U/(n₁n₂),
+  signed so that r > 0 when group_b tends to be larger.
+- Dunn's post-hoc test (scikit-posthocs), rupture-site contingency table with the
+  Fisher-Freeman-Halton exact test (and χ²).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import lru_cache
+from itertools import combinations
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+from .errors import LigfitError
+
+NON_PROPERTY = {"specimen", "strain_rate_per_s", "rupture_site", "length_mm", "area_mm2",
+                "crosshead_mm_per_s", "linear_start_mm", "linear_end_mm", "linear_r2",
+                "toe_end_mm", "yield_elongation_mm", "yield_force_N", "area_mm2_inferred",
+                "resting_length_mm_inferred", "group"}
+
+
+def group_order(values: Sequence[object]) -> list[str]:
+    """Distinct labels, numerically sorted when all are numbers, else first-seen order."""
+    labels = list(dict.fromkeys(str(v) for v in values))
+    try:
+        return sorted(labels, key=float)
+    except ValueError:
+        return labels
+
+
+def _labels(series: pd.Series) -> pd.Series:
+    def fmt(v: object) -> str:
+        if isinstance(v, float) and v.is_integer():
+            return f"{v:g}"
+        return f"{v:g}" if isinstance(v, float) else str(v)
+    return series.map(fmt)
+
+
+def property_columns(df: pd.DataFrame, group_by: str) -> list[str]:
+    """Numeric columns of a per-specimen table other than identifiers and geometry."""
+    cols = []
+    for c in df.columns:
+        if c == group_by or c in NON_PROPERTY:
+            continue
+        if pd.api.types.is_numeric_dtype(df[c]) and df[c].notna().any():
+            cols.append(c)
+    return cols
+
+
+def describe(values: Sequence[float]) -> dict[str, float]:
+    """n, mean, SEM (n − 1), median, min, max of the finite values."""
+    x = np.asarray(values, float)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    sem = float(np.std(x, ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
+    return {"n": n, "mean": float(x.mean()) if n else float("nan"), "sem": sem,
+            "median": float(np.median(x)) if n else float("nan"),
+            "min": float(x.min()) if n else float("nan"),
+            "max": float(x.max()) if n else float("nan")}
+
+
+@lru_cache(maxsize=256)
+def _u_counts(n1: int, n2: int) -> np.ndarray:
+    """Number of arrangements giving each U = 0..n1·n2 for untied samples.
+
+    Coefficients of the Gaussian binomial [n1+n2 choose n1]_q, built with the
+    recurrence c(m, n) = c(m−1, n) shifted by n + c(m, n−1).
+    """
+    # table[n] holds counts for (m, n) as m grows
+    prev = [np.ones(1, dtype=object) for _ in range(n2 + 1)]  # m = 0
+    for m in range(1, n1 + 1):
+        cur = [np.ones(1, dtype=object)]  # n = 0
+        for n in range(1, n2 + 1):
+            a = prev[n]  # c(m-1, n) shifted by n
+            b = cur[n - 1]  # c(m, n-1)
+            size = m * n + 1
+            out = np.zeros(size, dtype=object)
+            out[n: n + len(a)] += a
+            out[: len(b)] += b
+            cur.append(out)
+        prev = cur
+    return prev[n2].astype(object)
+
+
+def mwu_exact_p(u: float, n1: int, n2: int) -> float:
+    """SPSS exact two-sided p: 2·P(U ≤ floor(u)) for untied samples, capped at 1."""
+    counts = _u_counts(n1, n2)
+    k = int(math.floor(u + 1e-9))
+    total = sum(counts)
+    p = 2 * sum(counts[: k + 1]) / total
+    return float(min(1.0, p))
+
+
+def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
+                 ) -> dict[str, float]:
+    """Two-sided Mann-Whitney U test with SPSS's conventions.
+
+    Returns U (the smaller of U_a, U_b), z (tie-corrected), p, and rank-biserial r.
+    """
+    x = np.asarray(a, float)
+    y = np.asarray(b, float)
+    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    n1, n2 = len(x), len(y)
+    if n1 == 0 or n2 == 0:
+        raise LigfitError("Mann-Whitney needs at least one value per group")
+    ranks = sps.rankdata(np.concatenate([x, y]))
+    u1 = float(ranks[:n1].sum() - n1 * (n1 + 1) / 2)
+    u2 = n1 * n2 - u1
+    u = min(u1, u2)
+    N = n1 + n2
+    _, t = np.unique(np.concatenate([x, y]), return_counts=True)
+    tie = float(((t**3 - t).sum()) / (N * (N - 1))) if N > 1 else 0.0
+    var = n1 * n2 / 12.0 * ((N + 1) - tie)
+    z = (u - n1 * n2 / 2.0) / math.sqrt(var) if var > 0 else 0.0
+    if method == "exact":
+        p = mwu_exact_p(u, n1, n2)
+    elif method == "asymptotic":
+        p = float(2 * sps.norm.sf(abs(z)))
+    else:
+        raise LigfitError(f"Mann-Whitney method must be 'exact' or 'asymptotic'; found "
+                          f"'{method}'")
+    return {"U": u, "z": z, "p": p, "r_rank_biserial": 1.0 - 2.0 * u1 / (n1 * n2),
+            "n_a": n1, "n_b": n2}
+
+
+def adjust(p: Sequence[float], correction: str) -> np.ndarray:
+    """Bonferroni or Holm adjustment of a family of p values (``none`` returns them)."""
+    pv = np.asarray(p, float)
+    m = len(pv)
+    if correction == "none" or m == 0:
+        return pv
+    if correction == "bonferroni":
+        return np.minimum(1.0, pv * m)
+    if correction == "holm":
+        order = np.argsort(pv)
+        adj = np.empty(m)
+        running = 0.0
+        for rank, i in enumerate(order):
+            running = max(running, (m - rank) * pv[i])
+            adj[i] = min(1.0, running)
+        return adj
+    raise LigfitError(f"correction must be none, bonferroni or holm; found '{correction}'")
+
+
+def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] | None = None,
+                     mwu: str = "exact", correction: str = "none",
+                     order: Sequence[str] | None = None
+                     ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """The three statistics tables of SPEC §6 for a per-specimen table.
+
+    Returns
+    -------
+    group_summary, kruskal_wallis, pairwise : DataFrame
+        Columns as SPEC §6 (plus effect sizes and the z of each pairwise test).
+    """
+    if group_by not in df.columns:
+        raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
+                          f"{', '.join(df.columns)}); name an existing column")
+    labels = _labels(df[group_by])
+    groups = list(order) if order else group_order(labels.tolist())
+    if len(groups) < 2:
+        raise LigfitError(f"column '{group_by}' has only one group; statistics need two or more")
+    props = list(properties) if properties else property_columns(df, group_by)
+    if not props:
+        raise LigfitError("the table has no numeric property columns to compare")
+    summary, kw, pw = [], [], []
+    for prop in props:
+        vals = pd.to_numeric(df[prop], errors="coerce")
+        samples = [vals[labels == g].dropna().to_numpy(float) for g in groups]
+        for g, x in zip(groups, samples, strict=True):
+            summary.append({"property": prop, "group": g, **describe(x)})
+        usable = [x for x in samples if len(x)]
+        n_total = sum(len(x) for x in usable)
+        if len(usable) >= 2 and len(np.unique(np.concatenate(usable))) > 1:
+            H, p = sps.kruskal(*usable)
+            kw.append({"property": prop, "H": float(H), "df": len(usable) - 1, "p": float(p),
+                       "epsilon_squared": float(H) / (n_total - 1), "n": n_total})
+        else:
+            kw.append({"property": prop, "H": float("nan"), "df": len(usable) - 1,
+                       "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total})
+        rows = []
+        for (ga, xa), (gb, xb) in combinations(zip(groups, samples, strict=True), 2):
+            if len(xa) == 0 or len(xb) == 0:
+                continue
+            r = mann_whitney(xa, xb, mwu)
+            rows.append({"property": prop, "group_a": ga, "group_b": gb, "U": r["U"],
+                         "z": r["z"], "p_unadjusted": r["p"], "method": mwu,
+                         "r_rank_biserial": -r["r_rank_biserial"]})
+        adj = adjust([r["p_unadjusted"] for r in rows], correction)
+        for r, pa in zip(rows, adj, strict=True):
+            r["p"] = float(pa)
+            r["correction"] = correction
+            if mwu == "exact":
+                r["method"] = "exact (SPSS Exact Sig. [2*(1-tailed Sig.)], untied, floor(U))"
+            else:
+                r["method"] = "asymptotic (SPSS Asymp. Sig., tie-corrected, no continuity)"
+        pw.extend(rows)
+    cols = ["property", "group_a", "group_b", "U", "p", "method", "z", "p_unadjusted",
+            "correction", "r_rank_biserial"]
+    return pd.DataFrame(summary), pd.DataFrame(kw), pd.DataFrame(pw, columns=cols)
+
+
+def dunn(df: pd.DataFrame, group_by: str, prop: str, correction: str = "none") -> pd.DataFrame:
+    """Dunn's post-hoc p values (scikit-posthocs), tie-corrected; matrix by group."""
+    import scikit_posthocs as sp
+
+    labels = _labels(df[group_by])
+    d = pd.DataFrame({"v": pd.to_numeric(df[prop], errors="coerce"), "g": labels}).dropna()
+    adjust_map = {"none": None, "bonferroni": "bonferroni", "holm": "holm"}
+    m = sp.posthoc_dunn(d, val_col="v", group_col="g", p_adjust=adjust_map[correction])
+    order = [g for g in group_order(labels.tolist()) if g in m.index]
+    return m.loc[order, order]
+
+
+def _ffh_exact(table: np.ndarray) -> float:
+    """Fisher-Freeman-Halton exact p: sum of P(tables) ≤ P(observed), fixed margins."""
+    from scipy.special import gammaln
+
+    rows = table.sum(axis=1)
+    cols = table.sum(axis=0)
+    n = int(table.sum())
+    const = gammaln(rows + 1).sum() + gammaln(cols + 1).sum() - gammaln(n + 1)
+
+    def logp(t: np.ndarray) -> float:
+        return float(const - gammaln(t + 1).sum())
+
+    p_obs = logp(table)
+    total = 0.0
+    r, c = table.shape
+    count = 0
+
+    def rec(i: int, colrem: np.ndarray, cells: list[np.ndarray]) -> None:
+        nonlocal total, count
+        if i == r - 1:
+            t = np.array(cells + [colrem])
+            lp = logp(t)
+            count += 1
+            if lp <= p_obs + 1e-7:
+                total += math.exp(lp)
+            return
+        need = rows[i]
+
+        def fill(j: int, left: int, row: list[int]) -> None:
+            if j == c - 1:
+                if left <= colrem[j]:
+                    rec(i + 1, colrem - np.array(row + [left]), cells + [np.array(row + [left])])
+                return
+            for v in range(min(left, colrem[j]) + 1):
+                fill(j + 1, left - v, row + [v])
+
+        fill(0, int(need), [])
+
+    rec(0, cols.astype(int), [])
+    return min(1.0, total)
+
+
+def rupture_sites(df: pd.DataFrame, group_by: str, site_column: str = "rupture_site"
+                  ) -> tuple[pd.DataFrame, dict[str, float]]:
+    """Counts of rupture sites by group, with Fisher-Freeman-Halton exact and χ² tests."""
+    if site_column not in df.columns:
+        raise LigfitError(f"column '{site_column}' is not in the table; add rupture sites")
+    d = df[[group_by, site_column]].copy()
+    d[group_by] = _labels(d[group_by])
+    d = d[d[site_column].astype(str).str.strip() != ""]
+    tab = pd.crosstab(d[group_by], d[site_column])
+    tab = tab.loc[[g for g in group_order(tab.index.tolist())]]
+    t = tab.to_numpy()
+    tests: dict[str, float] = {"n": float(t.sum())}
+    if t.shape[0] >= 2 and t.shape[1] >= 2:
+        chi2, p, dof, _ = sps.chi2_contingency(t, correction=False)
+        tests.update({"chi2": float(chi2), "chi2_df": float(dof), "chi2_p": float(p)})
+        tests["fisher_freeman_halton_p"] = _ffh_exact(t) if t.sum() <= 60 else float("nan")
+    return tab, tests
