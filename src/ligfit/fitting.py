@@ -68,13 +68,22 @@ def _loading_part(spec: Any, a: CurveAnalysis) -> tuple[np.ndarray | None, np.nd
     return t, x, F
 
 
+def _thin(n: int, max_points: int | None) -> np.ndarray:
+    if max_points is None or n <= max_points:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
+
+
 def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None,
-                   max_strain: float = 0.3, rate: str = "auto") -> list[FitCurve]:
+                   max_strain: float = 0.3, rate: str = "auto",
+                   max_points_per_curve: int | None = 500) -> list[FitCurve]:
     """Per-specimen curves up to ``max_strain`` (engineering ΔL/L0), each with its own geometry.
 
     ``rate``: ``"auto"`` uses the measured elongation history when a curve has a
     time column, else constant crosshead speed; ``"measured"`` or ``"crosshead"``
-    force one definition.
+    force one definition.  The rate is computed on the full record; the curve is
+    then thinned to at most ``max_points_per_curve`` evenly spaced samples (None:
+    keep all), which leaves the fit unchanged within noise and makes it fast.
     """
     if rate not in {"auto", "measured", "crosshead"}:
         raise FitError(f"rate must be auto, measured or crosshead; found '{rate}'")
@@ -104,10 +113,11 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None
         if len(x) < 5:
             raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain;"
                            " raise max_strain")
+        k = _thin(len(x), max_points_per_curve)
         out.append(FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=sp.strain_rate_per_s,
-                            time_s=t, elongation_mm=x, force_N=F,
-                            log_strain_rate_per_s=v / (sp.length_mm + x), area_mm2=sp.area_mm2,
-                            length_mm=sp.length_mm, rate_definition=rdef))
+                            time_s=t[k], elongation_mm=x[k], force_N=F[k],
+                            log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
+                            area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef))
     return out
 
 
@@ -182,7 +192,8 @@ class _Problem:
                                                                             strict=True)])
 
     def to_params(self, theta: np.ndarray) -> dict[str, float]:
-        vals = np.where(self.log, np.exp(theta), theta)
+        with np.errstate(over="ignore"):
+            vals = np.where(self.log, np.exp(theta), theta)
         return {**self.fixed, **dict(zip(self.free, vals.tolist(), strict=True))}
 
     def to_theta(self, params: Mapping[str, float]) -> np.ndarray:
@@ -212,6 +223,10 @@ class _Problem:
         if not m.has_memory:
             g = m.stress_gradient(self.e, self.r, self.t)
             return np.column_stack([self.w * self.A * g[n] for n in self.free])
+        if hasattr(m, "history_gradient"):
+            parts = [c.area_mm2 * np.column_stack([gd[n] for n in self.free]) for c, gd in
+                     ((c, m.history_gradient(c.time_s, c.log_strain)) for c in self.curves)]
+            return self.w[:, None] * np.concatenate(parts)
         cols = []
         for n in self.free:
             v = getattr(m, n)
@@ -228,7 +243,8 @@ class _Problem:
         except LigfitError:
             return np.zeros((len(self.F), len(self.free)))
         J = self.jac_params(m)
-        vals = np.where(self.log, np.exp(theta), 1.0)
+        with np.errstate(over="ignore"):
+            vals = np.where(self.log, np.exp(theta), 1.0)
         return J * vals
 
 
@@ -444,8 +460,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         fixed: Mapping[str, float] | None = None, initial: Mapping[str, float] | None = None,
         bounds: Mapping[str, tuple[float, float]] | None = None, weights: Any = "curve",
         n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int = 2,
-        analyses: Sequence[CurveAnalysis] | None = None, paper_length_mm: float = 30.0
-        ) -> FitResult:
+        analyses: Sequence[CurveAnalysis] | None = None, paper_length_mm: float = 30.0,
+        max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
     """Fit one parameter set of ``model`` to curves at several strain rates at once.
 
     Parameters
@@ -469,6 +485,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         Multi-start: extra starts drawn by Latin hypercube within ×/÷10 of the start.
     bootstrap : int
         Number of specimen resamples (stratified by group) for percentile intervals.
+    max_points_per_curve : int or None
+        Thin each specimen curve to this many samples after computing its rate.
+    max_nfev : int
+        Evaluation budget per start; a fit that exhausts it says so (not converged).
     """
     cls = get_model(model) if isinstance(model, str) else model
     if not 0 < max_strain <= 5:
@@ -478,7 +498,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         if mode == "paper":
             curves = paper_curves(data, res, max_strain, paper_length_mm)
         elif mode == "specimen":
-            curves = prepare_curves(data, res, max_strain, rate)
+            curves = prepare_curves(data, res, max_strain, rate, max_points_per_curve)
         else:
             raise FitError(f"mode must be 'specimen' or 'paper'; found '{mode}'")
     else:
@@ -512,8 +532,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     best = None
     for th in starts:
         sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
-                            method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                            max_nfev=2000)
+                            method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                            max_nfev=max_nfev)
         if best is None or sol.cost < best.cost:
             best = sol
     assert best is not None
@@ -645,11 +665,13 @@ def fit_per_group(study: Study, model: str = "exponential", **kwargs: Any
 
 def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                        analyses: Sequence[CurveAnalysis] | None = None, max_strain: float = 0.3,
-                       mode: str = "specimen", **kwargs: Any) -> pd.DataFrame:
+                       mode: str = "specimen", max_points_per_curve: int | None = 500,
+                       **kwargs: Any) -> pd.DataFrame:
     """Fit all rates but one, predict the held-out rate's curves, report the error."""
     res = list(analyses) if analyses is not None else analyze_study(study)
     curves = (paper_curves(study, res, max_strain) if mode == "paper"
-              else prepare_curves(study, res, max_strain))
+              else prepare_curves(study, res, max_strain,
+                                  max_points_per_curve=max_points_per_curve))
     rows = []
     groups = list(dict.fromkeys(c.group for c in curves))
     for g in groups:
@@ -673,15 +695,18 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
 
 def compare_models(study: Study, models: Sequence[str] | None = None, *,
                    analyses: Sequence[CurveAnalysis] | None = None, max_strain: float = 0.3,
-                   mode: str = "specimen") -> pd.DataFrame:
+                   mode: str = "specimen", max_points_per_curve: int | None = 500
+                   ) -> pd.DataFrame:
     """Fit every model to all rates and by leave-one-rate-out: AIC, BIC and held-out error."""
     from .models.base import REGISTRY
 
     res = list(analyses) if analyses is not None else analyze_study(study)
     rows = []
     for name in models or list(REGISTRY):
-        r = fit(study, name, analyses=res, max_strain=max_strain, mode=mode)
-        lo = leave_one_rate_out(study, name, analyses=res, max_strain=max_strain, mode=mode)
+        r = fit(study, name, analyses=res, max_strain=max_strain, mode=mode,
+                max_points_per_curve=max_points_per_curve)
+        lo = leave_one_rate_out(study, name, analyses=res, max_strain=max_strain, mode=mode,
+                                max_points_per_curve=max_points_per_curve)
         rows.append({"model": name, "n_parameters": len(r.model.parameter_table),
                      "aic": r.aic, "bic": r.bic, "r2": r.goodness["r2"],
                      "rmse_N": r.goodness["rmse_N"],

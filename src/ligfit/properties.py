@@ -308,7 +308,7 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
     if progress and len(study) > 1:
         from tqdm import tqdm
 
-        it = tqdm(it, desc="analysing curves", unit="specimen", leave=False)
+        it = tqdm(it, desc="analysing curves", unit="specimen", leave=False, disable=None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
         return [analyze_specimen(sp, s) for sp in it]

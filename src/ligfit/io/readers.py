@@ -188,6 +188,34 @@ def table_path(table: Table) -> str:
     return table.metadata.get("__path__", "")
 
 
+def _read_canonical(text: str, p: Path) -> RawCurve | None:
+    """Fast path for the canonical CSV (leading '#' comment lines allowed); None if not clean."""
+    import io
+
+    import pandas as pd
+
+    lines = text.splitlines()
+    skip = 0
+    meta: dict[str, str] = {}
+    while skip < len(lines) and (lines[skip].startswith("#") or not lines[skip].strip()):
+        if lines[skip].startswith("#"):
+            meta[f"comment {len(meta) + 1}"] = lines[skip].lstrip("# ").strip()
+        skip += 1
+    try:
+        df = pd.read_csv(io.StringIO(text), skiprows=skip, dtype=float, engine="c")
+    except (ValueError, pd.errors.ParserError):
+        return None
+    cols = [c.strip().casefold() for c in df.columns]
+    if cols[:3] != ["time_s", "elongation_mm", "force_n"] or len(df) < 2:
+        return None
+    v = df.to_numpy(float)
+    return RawCurve(source=str(p), reader="canonical",
+                    channels={"time": v[:, 0], "elongation": v[:, 1], "force": v[:, 2]},
+                    columns={"time": df.columns[0], "elongation": df.columns[1],
+                             "force": df.columns[2]},
+                    units_as_read={"time": "s", "elongation": "mm", "force": "N"}, metadata=meta)
+
+
 def read_curve(path: Path | str, format: str | None = None, *, encoding: str | None = None,
                block: int | None = None, columns: dict[str, str] | None = None,
                units: dict[str, str] | None = None, delimiter: str | None = None,
@@ -219,6 +247,10 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     raw = p.read_bytes()
     text = decode(raw, p, encoding)
     reader = get_reader(format) if format else detect_reader(text)
+    if reader.name == "canonical" and not columns and not units and block is None:
+        fast = _read_canonical(text, p)
+        if fast is not None:
+            return fast
     table = find_table(text, p, block=block, delimiter=delimiter, decimal=decimal)
     table.metadata["__path__"] = str(p)
     found = _identify(table, reader, columns or {})

@@ -257,7 +257,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     if progress and len(rows) > 1:
         from tqdm import tqdm
 
-        iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False)
+        iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
     for idx, r in iterator:
         row = int(idx) + 2  # 1-based, after the header line
         sid = r["specimen"].strip()

@@ -142,6 +142,62 @@ def _mostly_numeric(row: list[str]) -> bool:
     return n * 2 >= len(cells) and n >= 2 and _is_num_any(cells[0]) or n == len(cells)
 
 
+_NUM_CELL = r'\s*"?[+-]?(?:\d+[.,]?\d*|[.,]\d+)(?:[eE][+-]?\d+)?"?\s*'
+
+
+def _row_regex(delim: str) -> re.Pattern[str]:
+    if delim == " ":
+        return re.compile(rf"^\s*{_NUM_CELL}(?:\s+{_NUM_CELL})+$")
+    d = re.escape(delim)
+    return re.compile(rf"^{_NUM_CELL}(?:{d}{_NUM_CELL})+(?:{d}\s*)*$")
+
+
+def _count_fields(line: str, delim: str) -> int:
+    if delim == " ":
+        return len(line.split())
+    return len(line.rstrip().rstrip(delim).split(delim))
+
+
+def _parse_block(body: list[str], delim: str, decimal: str, width: int, path: Path | str,
+                 start: int) -> np.ndarray:
+    """Parse the data block with pandas' C reader; report the first bad cell exactly."""
+    import io
+
+    import pandas as pd
+
+    thousands = "," if decimal == "." and delim != "," else ("." if decimal == "," else None)
+    try:
+        df = pd.read_csv(io.StringIO("\n".join(body)), sep=r"\s+" if delim == " " else delim,
+                         header=None, decimal=decimal, thousands=thousands, quotechar='"',
+                         skipinitialspace=True, na_values=list(_MISSING), keep_default_na=True,
+                         engine="c" if delim != " " else "python", dtype=str)
+    except (pd.errors.ParserError, ValueError):
+        df = None
+    if df is not None:
+        df = df.iloc[:, :width]
+        try:
+            vals = df.apply(lambda col: pd.to_numeric(
+                col.str.replace(thousands or "\x00", "", regex=False).str.replace(
+                    decimal, ".", regex=False) if decimal == "," or thousands else col,
+                errors="raise")).to_numpy(float)
+            if vals.shape == (len(body), width):
+                return vals
+        except (ValueError, TypeError):
+            pass
+    # slow path, to name the offending cell
+    out = np.empty((len(body), width))
+    for r, row in enumerate(_split(body, delim)):
+        row = _trim(row)
+        for c in range(width):
+            v = to_float(row[c], decimal) if c < len(row) else float("nan")
+            if v is None:
+                raise InputFileError(path, f"cell '{row[c]}' is not a number",
+                                     "fix or delete that row in the export",
+                                     where=f"line {start + r + 1}, column {c + 1}")
+            out[r, c] = v
+    return out
+
+
 def find_table(text: str, path: Path | str, block: int | None = None,
                delimiter: str | None = None, decimal: str | None = None) -> Table:
     """Find the numeric data block of an export and its header rows.
@@ -160,25 +216,48 @@ def find_table(text: str, path: Path | str, block: int | None = None,
     """
     lines = text.splitlines()
     cands = (delimiter,) if delimiter else DELIMITERS
-    best: tuple[int, str, list[list[str]]] | None = None
+    # sniff the delimiter on a sample of lines (head plus an even spread)
+    step = max(1, len(lines) // 300)
+    sample_idx = sorted(set(range(min(len(lines), 200))) | set(range(0, len(lines), step)))
+    sample = [lines[i] for i in sample_idx]
+    best: tuple[int, str] | None = None
     for d in cands:
-        rows = [_trim(r) for r in _split(lines, d)]
-        score = sum(1 for r in rows if len(r) >= 2 and all(_is_num_any(c) for c in r))
+        rows_s = [_trim(r) for r in _split(sample, d)]
+        score = sum(1 for r in rows_s if len(r) >= 2 and all(_is_num_any(c) for c in r))
         if best is None or score > best[0]:
-            best = (score, d, rows)
+            best = (score, d)
     assert best is not None
-    score, delim, rows = best
+    score, delim = best
     if score == 0:
         raise InputFileError(path, "no block of numeric data with two or more columns was found",
                              "check that this is a force-elongation export (CSV or text)")
-    # blocks: runs of mostly-numeric rows of equal width
+    fast = _row_regex(delim)
+    # classify rows: a C-speed regex for clean numeric rows, cell checks for the rest
+    is_num = np.zeros(len(lines), bool)
+    width_of = np.zeros(len(lines), int)
+    rows: dict[int, list[str]] = {}
+    for i, ln in enumerate(lines):
+        if fast.match(ln):
+            is_num[i] = True
+            width_of[i] = _count_fields(ln, delim)
+        elif ln.strip():
+            r = _trim(_split([ln], delim)[0])
+            rows[i] = r
+            if _mostly_numeric(r):
+                is_num[i] = True
+                width_of[i] = len(r)
+    def row_at(k: int) -> list[str]:
+        if k not in rows:
+            rows[k] = _trim(_split([lines[k]], delim)[0])
+        return rows[k]
+
     blocks: list[tuple[int, int]] = []
     i = 0
-    while i < len(rows):
-        if _mostly_numeric(rows[i]):
+    n_lines = len(lines)
+    while i < n_lines:
+        if is_num[i]:
             j = i + 1
-            width = len(rows[i])
-            while j < len(rows) and _mostly_numeric(rows[j]) and len(rows[j]) == width:
+            while j < n_lines and is_num[j] and width_of[j] == width_of[i]:
                 j += 1
             blocks.append((i, j))
             i = j
@@ -192,39 +271,43 @@ def find_table(text: str, path: Path | str, block: int | None = None,
         start, stop = blocks[block - 1]
     else:
         start, stop = max(blocks, key=lambda b: b[1] - b[0])
-    width = len(rows[start])
-    body = rows[start:stop]
+    for k, nxt in ((start - 1, start - 2), (stop, stop + 1)):
+        # a stray row between two numeric runs is a bad data row, not a header
+        if 0 <= k < n_lines and 0 <= nxt < n_lines and is_num[nxt] and lines[k].strip():
+            cells = row_at(k)
+            if any(_is_num_any(c) for c in cells):
+                bad = next((c for c in cells if not _is_num_any(c) and c.casefold()
+                            not in _MISSING), cells[0])
+                raise InputFileError(path, f"cell '{bad}' is not a number (or the row has "
+                                     f"{len(cells)} fields where its neighbours have "
+                                     f"{int(width_of[nxt])})", "fix or delete that row in "
+                                     "the export", where=f"line {k + 1}")
+    width = int(width_of[start])
+    body_lines = lines[start:stop]
     if decimal is None:
-        ncomma = sum(bool(re.match(r"^[+-]?\d*,\d+", c)) for r in body[:200] for c in r)
-        ndot = sum(bool(re.match(r"^[+-]?\d*\.\d+", c)) for r in body[:200] for c in r)
+        head = [c for r in _split(body_lines[:200], delim) for c in r]
+        ncomma = sum(bool(re.match(r"^[+-]?\d*,\d+", c)) for c in head)
+        ndot = sum(bool(re.match(r"^[+-]?\d*\.\d+", c)) for c in head)
         decimal = "," if delim != "," and ncomma > ndot else "."
-    data = np.empty((len(body), width))
-    for r, row in enumerate(body):
-        for c in range(width):
-            v = to_float(row[c], decimal) if c < len(row) else float("nan")
-            if v is None:
-                raise InputFileError(
-                    path, f"cell '{row[c]}' is not a number",
-                    "fix or delete that row in the export", where=f"line {start + r + 1}, "
-                    f"column {c + 1}")
-            data[r, c] = v
+    data = _parse_block(body_lines, delim, decimal, width, path, start)
+
     # header: a name row, optionally followed by a unit row
     k = start - 1
-    while k >= 0 and not rows[k]:
+    while k >= 0 and not row_at(k):
         k -= 1
     names = [""] * width
     units = [""] * width
     header_top = start
-    if k >= 0 and not _mostly_numeric(rows[k]):
-        cand = rows[k] + [""] * (width - len(rows[k]))
+    if k >= 0 and not is_num[k]:
+        cand = row_at(k) + [""] * (width - len(row_at(k)))
         nonempty = [c for c in cand[:width] if c]
         if nonempty and all(is_unit(c) or re.fullmatch(r"[\(\[].*[\)\]]", c) for c in nonempty):
             units = [c for c in cand[:width]]
             k2 = k - 1
-            while k2 >= 0 and not rows[k2]:
+            while k2 >= 0 and not row_at(k2):
                 k2 -= 1
             if k2 >= 0:
-                names = (rows[k2] + [""] * width)[:width]
+                names = (row_at(k2) + [""] * width)[:width]
                 header_top = k2
             else:
                 header_top = k
@@ -232,7 +315,8 @@ def find_table(text: str, path: Path | str, block: int | None = None,
             names = cand[:width]
             header_top = k
     metadata: dict[str, str] = {}
-    for row in rows[:header_top]:
+    for kk in range(header_top):
+        row = row_at(kk)
         cells = [c for c in row if c != ""]
         if not cells:
             continue

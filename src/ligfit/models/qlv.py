@@ -18,18 +18,16 @@ from ..errors import LigfitError
 from .base import Model, Parameter, register
 
 
-def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
-                      tau: np.ndarray) -> np.ndarray:
-    """σ(t) = g∞ σᵉ(t) + Σᵢ gᵢ ∫ exp(−(t−s)/τᵢ) dσᵉ/ds ds, σᵉ piecewise linear in time.
+def prony_terms(time_s: np.ndarray, elastic: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """hᵢ(t) = ∫ exp(−(t−s)/τᵢ) dσᵉ/ds ds for unit weights, one row per τᵢ (σᵉ piecewise linear).
 
-    Exact for piecewise-linear σᵉ; the recursion
-    hᵢ(n) = aₙ hᵢ(n−1) + gᵢ Δσᵉₙ τᵢ/Δtₙ (1 − aₙ), aₙ = exp(−Δtₙ/τᵢ), is solved in
-    O(n) with vectorised cumulative sums, in chunks short enough (≤ 500 τ) that the
-    scaling factors cannot overflow.
+    The recursion hᵢ(n) = aₙ hᵢ(n−1) + Δσᵉₙ τᵢ/Δtₙ (1 − aₙ), aₙ = exp(−Δtₙ/τᵢ), is exact for
+    piecewise-linear σᵉ and is solved in O(n) with vectorised cumulative sums, in chunks
+    short enough (≤ 500 τ) that the scaling factors cannot overflow.
     """
     t = np.asarray(time_s, float)
     se = np.asarray(elastic, float)
-    out = (1.0 - g.sum()) * se
+    out = np.zeros((len(tau), len(t)))
     if len(t) < 2:
         return out
     dt = np.diff(t)
@@ -37,26 +35,39 @@ def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
     if np.any(dt <= 0):
         raise LigfitError("QLV needs strictly increasing time; found repeated or decreasing "
                           "time samples; resample the history")
-    for gi, ti in zip(g, tau, strict=True):
-        x = dt / ti
-        a = np.exp(-x)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            frac = np.where(x > 1e-8, -np.expm1(-x) / x, 1.0 - x / 2)
-        b = gi * dse * frac
-        h = np.empty(len(dt))
-        elapsed = np.cumsum(x)
+    tau = np.asarray(tau, float)
+    X = dt[None, :] / tau[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(X > 1e-8, -np.expm1(-X) / np.where(X > 0, X, 1.0), 1.0 - X / 2)
+    B = dse[None, :] * frac
+    elapsed = np.cumsum(X, axis=1)
+    if elapsed[:, -1].max() <= 600.0:  # one chunk: all terms at once
+        scale = np.exp(elapsed)
+        out[:, 1:] = np.cumsum(B * scale, axis=1) / scale
+        return out
+    for k in range(len(tau)):
+        h = out[k, 1:]
+        el_k, b = elapsed[k], B[k]
         start, carry = 0, 0.0
         while start < len(dt):
-            base = elapsed[start - 1] if start else 0.0
-            stop = int(np.searchsorted(elapsed, base + 500.0, side="right"))
-            stop = max(stop, start + 1)
-            el = elapsed[start:stop] - base  # decay from chunk start
-            scale = np.exp(el)
+            base = el_k[start - 1] if start else 0.0
+            stop = max(int(np.searchsorted(el_k, base + 500.0, side="right")), start + 1)
+            scale = np.exp(el_k[start:stop] - base)
             h[start:stop] = (carry + np.cumsum(b[start:stop] * scale)) / scale
             carry = h[stop - 1]
             start = stop
-        out[1:] += h
     return out
+
+
+def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
+                      tau: np.ndarray) -> np.ndarray:
+    """σ(t) = g∞ σᵉ(t) + Σᵢ gᵢ ∫ exp(−(t−s)/τᵢ) dσᵉ/ds ds, σᵉ piecewise linear in time.
+
+    See :func:`prony_terms` for the algorithm.
+    """
+    se = np.asarray(elastic, float)
+    h = prony_terms(time_s, se, np.asarray(tau, float))
+    return (1.0 - np.sum(g)) * se + np.asarray(g, float) @ h
 
 
 @register
@@ -113,6 +124,27 @@ class QLV(Model):
         return prony_convolution(np.asarray(time_s, float), self.elastic_stress_MPa(log_strain),
                                  np.array([self.g1, self.g2]),
                                  np.array([self.tau1_s, self.tau2_s]))
+
+    def history_gradient(self, time_s: Any, log_strain: Any) -> dict[str, np.ndarray]:
+        """∂σ/∂parameter along a history: analytic in A, B, g1, g2; τ by central differences."""
+        t = np.asarray(time_s, float)
+        el = np.asarray(log_strain, float)
+        eng = np.expm1(np.maximum(el, 0.0))
+        se = self.A_MPa * np.expm1(self.B * eng)
+        dse_dB = self.A_MPa * eng * np.exp(self.B * eng)
+        tau = np.array([self.tau1_s, self.tau2_s])
+        g = np.array([self.g1, self.g2])
+        step = 1e-5 * tau
+        hh = prony_terms(t, se, np.concatenate([tau, tau + step, tau - step]))
+        h = hh[:2]
+        hB = prony_terms(t, dse_dB, tau)
+        ginf = 1.0 - g.sum()
+        sigma = ginf * se + g @ h
+        out = {"A_MPa": sigma / self.A_MPa, "B": ginf * dse_dB + g @ hB,
+               "g1": h[0] - se, "g2": h[1] - se}
+        for i, name in enumerate(("tau1_s", "tau2_s")):
+            out[name] = g[i] * (hh[2 + i] - hh[4 + i]) / (2 * step[i])
+        return out
 
     def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
         """Stress at ε reached by a ramp at constant log-strain rate ε̇ from an unstrained rest.

@@ -1,0 +1,315 @@
+"""Command line: parses arguments, calls the Python API, maps errors to exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .errors import LigfitError
+
+EXIT_BAD_INPUT = 2
+
+
+def _log(start: float) -> Any:
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - start:5.1f} s] {msg}", file=sys.stderr, flush=True)
+    return say
+
+
+def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
+    from .pipeline import run, write
+
+    t0 = time.perf_counter()
+    say = _log(t0)
+    src = study or a.study
+    if study is not None:
+        say("running the full pipeline on the bundled SYNTHETIC demo study "
+            "(curves generated to match Marieswaran et al. 2021; not measured data)")
+    rates = tuple(a.predict_rates) if a.predict_rates else None
+    out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
+              prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
+    files = write(out, a.out)
+    if not a.quiet:
+        _print_table2(out)
+        if out.study.synthetic:
+            print("NOTE: SYNTHETIC demo data — not measurements.", file=sys.stderr)
+    print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
+          file=sys.stderr)
+    return 0
+
+
+def _print_table2(out: Any) -> None:
+    from .pipeline import table2
+    from .plots import LABELS
+
+    t = table2(out)
+    groups = [c for c in t.columns if c not in {"property", "H", "p"}]
+    w = 34
+    head = f"{'property':<32}" + "".join(f"{g + ' 1/s' if out.study.group_column == 'strain_rate_per_s' else g:>{w}}" for g in groups) + f"{'H':>8}{'p':>7}"  # noqa: E501
+    print(head, file=sys.stderr)
+    for _, r in t.iterrows():
+        cells = [str(r[g]).split("\n") for g in groups]
+        print(f"{LABELS.get(r['property'], r['property']):<32}"
+              + "".join(f"{c[0]:>{w}}" for c in cells) + f"{r['H']:>8}{r['p']:>7}",
+              file=sys.stderr)
+        print(f"{'':<32}" + "".join(f"{c[1]:>{w}}" for c in cells), file=sys.stderr)
+
+
+def cmd_demo(a: argparse.Namespace) -> int:
+    from .datasets.demo import demo_study_path
+
+    return cmd_analyze(a, study=demo_study_path())
+
+
+def cmd_properties(a: argparse.Namespace) -> int:
+    from .io import load_study, write_csv_atomic
+    from .properties import properties_table
+
+    st = load_study(a.study, progress=not a.quiet)
+    df = properties_table(st, progress=not a.quiet)
+    if a.out:
+        write_csv_atomic(a.out, df)
+        print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(df.to_csv(index=False))
+    return 0
+
+
+def cmd_stats(a: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from .errors import InputFileError
+    from .io import write_csv_atomic
+    from .io.write import atomic_write_bytes
+    from .stats import group_statistics, rupture_sites
+
+    try:
+        df = pd.read_csv(a.table)
+    except FileNotFoundError:
+        raise InputFileError(a.table, "the table does not exist", "check the path") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(a.table, f"is not a readable CSV ({exc.__class__.__name__})",
+                             "give a per-specimen CSV table with a header row") from None
+    s, kw, pw = group_statistics(df, a.group_by, mwu=a.mwu, correction=a.correction)
+    figs: dict[str, bytes] = {}
+    if not a.no_figures:
+        from . import plots
+        from .stats import _labels, group_order
+
+        groups = group_order(_labels(df[a.group_by]).tolist())
+        for prop in dict.fromkeys(s["property"]):
+            figs.update(plots.save(plots.plot_property(df, prop, a.group_by, pw, groups),
+                                   f"{prop}"))
+        if "rupture_site" in df.columns:
+            tab, _ = rupture_sites(df, a.group_by)
+            figs.update(plots.save(plots.plot_rupture_sites(tab, a.group_by), "rupture_sites"))
+    out = Path(a.out)
+    write_csv_atomic(out / "group_summary.csv", s)
+    write_csv_atomic(out / "kruskal_wallis.csv", kw)
+    write_csv_atomic(out / "pairwise.csv", pw)
+    if "rupture_site" in df.columns:
+        tab, tests = rupture_sites(df, a.group_by)
+        write_csv_atomic(out / "rupture_sites.csv", tab.reset_index())
+    for name, data in figs.items():
+        atomic_write_bytes(out / "figures" / name, data)
+    # terminal table, Table-2 layout
+    groups = list(dict.fromkeys(s["group"]))
+    print(f"{'property':<34}" + "".join(f"{g:>30}" for g in groups) + f"{'H':>9}{'p':>8}")
+    for prop in dict.fromkeys(s["property"]):
+        sub = s[s["property"] == prop].set_index("group")
+        k = kw[kw["property"] == prop].iloc[0]
+        print(f"{prop:<34}" + "".join(
+            f"{sub.loc[g, 'mean']:>14.2f} ± {sub.loc[g, 'sem']:<13.2f}" for g in groups)
+            + f"{k['H']:>9.3f}{k['p']:>8.3f}")
+        print(f"{'':<34}" + "".join(
+            f"{sub.loc[g, 'median']:>12.2f} ({sub.loc[g, 'min']:.2f}–{sub.loc[g, 'max']:.2f})"
+            .rjust(30) for g in groups))
+    print(f"Mann-Whitney: {pw['method'].iloc[0] if len(pw) else a.mwu}; correction "
+          f"{a.correction}. Wrote statistics to {out.resolve()}", file=sys.stderr)
+    return 0
+
+
+def cmd_fit(a: argparse.Namespace) -> int:
+    from .fitting import fit
+    from .io import load_study
+
+    st = load_study(a.study, progress=not a.quiet)
+    fixed = dict(_kv(x) for x in a.fix or [])
+    res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
+              n_starts=a.starts, bootstrap=a.bootstrap, seed=a.seed)
+    res.to_json(a.out)
+    print(res.report())
+    print(f"wrote {a.out}", file=sys.stderr)
+    return 0
+
+
+def _kv(text: str) -> tuple[str, float]:
+    k, sep, v = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return k.strip(), float(v)
+    except ValueError:
+        raise LigfitError(f"--fix takes NAME=VALUE (e.g. alpha=1.14); found '{text}'") from None
+
+
+def cmd_predict(a: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+
+    from .fitting import FitResult
+    from .io import write_csv_atomic
+    from .simulate import Measured
+
+    res = FitResult.from_json(a.fit)
+    if a.strain_rate is not None and not a.strain_rate > 0:
+        raise LigfitError(f"--strain-rate must be positive; found {a.strain_rate}")
+    for name in ("area_mm2", "length_mm", "max_strain"):
+        v = getattr(a, name)
+        if v is not None and not v > 0:
+            raise LigfitError(f"--{name.replace('_', '-')} must be positive; found {v}")
+    proto = None
+    if a.history:
+        from .io import read_curve
+
+        raw = read_curve(a.history)
+        if "time" not in raw.channels or "elongation" not in raw.channels:
+            raise LigfitError(f"{a.history}: a history needs time and elongation columns; add "
+                              "them (time_s, elongation_mm)")
+        proto = Measured(raw.channels["time"], raw.channels["elongation"])
+    sim = res.predict(a.strain_rate, a.max_strain, area_mm2=a.area_mm2, length_mm=a.length_mm,
+                      protocol=proto, n=a.points)
+    df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
+                       "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
+                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s})
+    if a.out:
+        write_csv_atomic(a.out, df)
+        print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out}",
+              file=sys.stderr)
+    else:
+        sys.stdout.write(df.to_csv(index=False))
+    return 0
+
+
+def cmd_export(a: argparse.Namespace) -> int:
+    from .export.opensim import export_opensim
+    from .fitting import FitResult
+
+    res = FitResult.from_json(a.fit)
+    info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
+                          length_mm=a.length_mm, max_strain=a.max_strain,
+                          forces_only=a.forces_only, blankevoort=not a.no_blankevoort)
+    print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
+          f"{info['pcsa_force_N']:.1f} N)" + (
+              f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
+              f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
+              else ""), file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ligfit", description=(
+        "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
+        "fits for bone-ligament-bone tests. Units: N, mm, s, MPa."))
+    p.add_argument("--version", action="version", version=f"ligfit {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
+        q.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+        q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact")
+        q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none")
+        q.add_argument("--model", default=None, help="model to fit (default devita-slaughter)")
+        q.add_argument("--max-strain", type=float, default=None)
+        q.add_argument("--predict-rates", type=float, nargs="+", metavar="R",
+                       help="rates (1/s) to predict (default 0.1 1)")
+        q.add_argument("--quiet", action="store_true")
+
+    d = sub.add_parser("demo", help="full pipeline on the bundled SYNTHETIC demo study")
+    pipeline_opts(d, "ligfit-demo")
+    d.set_defaults(func=cmd_demo)
+    an = sub.add_parser("analyze", help="full pipeline on a study (TOML manifest or CSV sheet)")
+    an.add_argument("study")
+    pipeline_opts(an, "ligfit-out")
+    an.set_defaults(func=cmd_analyze)
+
+    s = sub.add_parser("stats", help="group statistics of any per-specimen table")
+    s.add_argument("table")
+    s.add_argument("--group-by", required=True)
+    s.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact")
+    s.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none")
+    s.add_argument("--out", default="ligfit-stats")
+    s.add_argument("--no-figures", action="store_true")
+    s.set_defaults(func=cmd_stats)
+
+    pr = sub.add_parser("properties", help="per-specimen properties only")
+    pr.add_argument("study")
+    pr.add_argument("--out", default=None, help="CSV file (default: standard output)")
+    pr.add_argument("--quiet", action="store_true")
+    pr.set_defaults(func=cmd_properties)
+
+    f = sub.add_parser("fit", help="global multi-rate fit of a model")
+    f.add_argument("study")
+    f.add_argument("--model", default="devita-slaughter")
+    f.add_argument("--max-strain", type=float, default=0.3)
+    f.add_argument("--mode", choices=["specimen", "paper"], default="specimen")
+    f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default="auto")
+    f.add_argument("--fix", action="append", metavar="NAME=VALUE")
+    f.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
+    f.add_argument("--bootstrap", type=int, default=0, help="specimen resamples for intervals")
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--out", default="fit.json")
+    f.add_argument("--quiet", action="store_true")
+    f.set_defaults(func=cmd_fit)
+
+    pd_ = sub.add_parser("predict", help="force-elongation at a rate or loading history")
+    pd_.add_argument("fit")
+    pd_.add_argument("--strain-rate", type=float, default=None, help="nominal rate (1/s)")
+    pd_.add_argument("--max-strain", type=float, default=0.3)
+    pd_.add_argument("--area-mm2", type=float, default=None)
+    pd_.add_argument("--length-mm", type=float, default=None)
+    pd_.add_argument("--history", default=None, help="CSV with time and elongation columns")
+    pd_.add_argument("--points", type=int, default=301)
+    pd_.add_argument("--out", default=None)
+    pd_.set_defaults(func=cmd_predict)
+
+    ex = sub.add_parser("export", help="export a fitted ligament")
+    exs = ex.add_subparsers(dest="target", required=True, metavar="TARGET")
+    eo = exs.add_parser("opensim", help="OpenSim .osim bone-ligament-bone model")
+    eo.add_argument("fit")
+    eo.add_argument("--strain-rate", type=float, required=True)
+    eo.add_argument("--area-mm2", type=float, required=True)
+    eo.add_argument("--length-mm", type=float, required=True)
+    eo.add_argument("--max-strain", type=float, default=0.3)
+    eo.add_argument("--forces-only", action="store_true",
+                    help="write only the force objects, to paste into an existing model")
+    eo.add_argument("--no-blankevoort", action="store_true")
+    eo.add_argument("--out", required=True)
+    eo.set_defaults(func=cmd_export)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    a = parser.parse_args(argv)
+    if getattr(a, "predict_rates", None) is not None and any(r <= 0 for r in a.predict_rates):
+        print("ligfit: error: --predict-rates must be positive; give rates in 1/s",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return int(a.func(a))
+    except LigfitError as exc:
+        print(f"ligfit: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (OSError, UnicodeError) as exc:
+        print(f"ligfit: error: {exc}; check the path and permissions", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # pragma: no cover
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,291 @@
+"""Figures.  Every function takes ``ax=None`` and returns the axes; matplotlib is imported
+lazily and always with the non-interactive Agg backend."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+
+    from .fitting import FitResult
+
+LABELS = {
+    "failure_force_N": "Failure force (N)",
+    "failure_elongation_mm": "Failure elongation (mm)",
+    "stiffness_N_per_mm": "Stiffness (N/mm)",
+    "energy_to_failure_Nmm": "Energy to failure (N·mm)",
+    "failure_stress_MPa": "Failure stress (MPa)",
+    "failure_strain": "Failure strain (–)",
+    "youngs_modulus_MPa": "Young's modulus (MPa)",
+    "strain_energy_density_mJ_per_mm3": "Strain energy density (mJ/mm³)",
+}
+COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
+    if ax is not None:
+        return ax
+    plt = _plt()
+    _, ax = plt.subplots(figsize=size, constrained_layout=True)
+    return ax
+
+
+def group_label(g: str, group_by: str) -> str:
+    return f"{g} s⁻¹" if group_by == "strain_rate_per_s" else str(g)
+
+
+def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
+                  pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
+                  ax: Axes | None = None, alpha_level: float = 0.05) -> Axes:
+    """Box plot per group with every specimen as a point and brackets for p < ``alpha_level``."""
+    from .stats import _labels, group_order
+
+    ax = _ax(ax)
+    lab = _labels(properties[group_by])
+    groups = list(groups) if groups else group_order(lab.tolist())
+    data = [pd.to_numeric(properties.loc[lab == g, prop], errors="coerce").dropna().to_numpy()
+            for g in groups]
+    pos = np.arange(len(groups))
+    bp = ax.boxplot(data, positions=pos, widths=0.55, patch_artist=True, showfliers=False,
+                    medianprops={"color": "black"})
+    for patch, c in zip(bp["boxes"], COLORS, strict=False):
+        patch.set_facecolor(c)
+        patch.set_alpha(0.25)
+    rng = np.random.default_rng(0)
+    for i, (d, c) in enumerate(zip(data, COLORS * 4, strict=False)):
+        ax.scatter(i + rng.uniform(-0.12, 0.12, len(d)), d, s=18, color=c, zorder=3,
+                   edgecolor="white", linewidth=0.5)
+        if len(d):
+            m = d.mean()
+            se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0
+            ax.errorbar(i + 0.32, m, yerr=se, fmt="D", color="black", ms=4, capsize=3, lw=1)
+    ax.set_xticks(pos, [group_label(g, group_by) for g in groups])
+    ax.set_ylabel(LABELS.get(prop, prop))
+    ax.spines[["top", "right"]].set_visible(False)
+    if pairwise is not None and len(pairwise):
+        sub = pairwise[(pairwise["property"] == prop) & (pairwise["p"] < alpha_level)]
+        allv = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) else \
+            np.array([0.0, 1.0])
+        top, span = allv.max(), np.ptp(allv) or 1.0
+        level = 0
+        for r in sub.itertuples():
+            i, j = groups.index(str(r.group_a)), groups.index(str(r.group_b))
+            y = top + span * (0.08 + 0.11 * level)
+            ax.plot([i, i, j, j], [y - span * 0.02, y, y, y - span * 0.02], color="black", lw=0.9)
+            stars = "***" if r.p < 0.001 else "**" if r.p < 0.01 else "*"
+            ax.text((i + j) / 2, y, f"{stars} p={r.p:.3f}", ha="center", va="bottom",
+                    fontsize=7)
+            level += 1
+        ax.set_ylim(top=top + span * (0.15 + 0.11 * level))
+    ax.set_title("box: median & quartiles; ◆ mean ± SEM", fontsize=7, loc="left", color="0.35")
+    return ax
+
+
+def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
+                       ax: Axes | None = None) -> Axes:
+    """Stacked bars of rupture-site counts per group (cf. Marieswaran 2021 Fig 5)."""
+    ax = _ax(ax)
+    names = {"FI": "femoral insertion", "MS": "midsection", "TI": "tibial insertion"}
+    bottom = np.zeros(len(table))
+    x = np.arange(len(table))
+    for k, site in enumerate(table.columns):
+        v = table[site].to_numpy(float)
+        ax.bar(x, v, bottom=bottom, color=COLORS[k % len(COLORS)], width=0.6,
+               label=f"{site} ({names.get(site, site)})")
+        for xi, b, vi in zip(x, bottom, v, strict=True):
+            if vi:
+                ax.text(xi, b + vi / 2, f"{int(vi)}", ha="center", va="center", color="white",
+                        fontsize=9, fontweight="bold")
+        bottom += v
+    ax.set_xticks(x, [group_label(str(g), group_by) for g in table.index])
+    ax.set_ylabel("Specimens")
+    ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> Axes:
+    """Every loading curve from its load-bearing zero, coloured by group, failure marked."""
+    ax = _ax(ax, (5.2, 3.6))
+    groups = study.groups
+    for sp, a in zip(study.specimens, analyses, strict=True):
+        c = COLORS[groups.index(sp.group) % len(COLORS)]
+        x = np.asarray(sp.curve.elongation_mm) - a.zero_offset_mm
+        stop = min(len(x), a.failure_index + max(3, (a.failure_index - a.zero_index) // 20))
+        step = max(1, (stop - a.zero_index) // 600)  # plotting needs no more points
+        sl = slice(a.zero_index, stop, step)
+        ax.plot(x[sl], sp.curve.force_N[sl], color=c, lw=0.8, alpha=0.8)
+        ax.plot(a.failure_elongation_mm, a.failure_force_N, "v", color=c, ms=4)
+    for g in groups:
+        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)],
+                label=group_label(g, study.group_column))
+    ax.set_xlabel("Elongation from load-bearing zero (mm)")
+    ax.set_ylabel("Force (N)")
+    ax.legend(frameon=False, fontsize=8)
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
+             ax: Axes | None = None) -> Axes:
+    """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
+    from .simulate import ConstantCrosshead
+
+    ax = _ax(ax, (5.2, 3.8))
+    A = result.settings["reference_area_mm2"]
+    L = 30.0 if result.settings.get("mode") == "paper" else result.settings["reference_length_mm"]
+    for k, (g, d) in enumerate(average.groupby("group", sort=False)):
+        c = COLORS[k % len(COLORS)]
+        d = d[d["n_specimens"] > 0]
+        x = d["elongation_mm"].to_numpy()
+        m, s = d["mean_force_N"].to_numpy(), d["sd_force_N"].to_numpy()
+        ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
+        ax.plot(x, m, color=c, lw=1.6, label=f"{g} s⁻¹ mean ± SD")
+        v = None
+        if study is not None:
+            v = float(np.mean([sp.crosshead_mm_per_s for sp in study.specimens if sp.group == g]))
+        proto = ConstantCrosshead(float(g) if v is None else None, max_strain=x.max() / L,
+                                  crosshead_mm_per_s=v)
+        sim = result.predict(protocol=proto, area_mm2=A, length_mm=L)
+        ax.plot(sim.elongation_mm, sim.force_N, "--", color=c, lw=1.4,
+                label=f"{g} s⁻¹ {result.model.name}")
+    ax.set_xlabel("Elongation (mm)")
+    ax.set_ylabel("Force (N)")
+    ax.legend(frameon=False, fontsize=7, ncol=2)
+    ax.set_title(f"model at A = {A:.1f} mm², L0 = {L:.1f} mm, constant crosshead speed",
+                 fontsize=7, loc="left", color="0.35")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_predictions(result: FitResult, rates: Sequence[float], max_strain: float = 0.3,
+                     ax: Axes | None = None) -> Axes:
+    """Predicted force-elongation at the given nominal rates (constant crosshead speed)."""
+    ax = _ax(ax, (5.2, 3.8))
+    tested = result.settings.get("rates_per_s", [])
+    allr = sorted(set(list(rates) + list(tested)))
+    cmap = _plt().get_cmap("viridis")
+    for k, r in enumerate(allr):
+        sim = result.predict(r, max_strain)
+        new = r not in tested
+        ax.plot(sim.elongation_mm, sim.force_N, "-" if new else ":", lw=2 if new else 1.2,
+                color=cmap(k / max(1, len(allr) - 1)),
+                label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
+    ax.set_xlabel("Elongation (mm)")
+    ax.set_ylabel("Force (N)")
+    ax.legend(frameon=False, fontsize=7)
+    A, L = result.settings["reference_area_mm2"], result.settings["reference_length_mm"]
+    ax.set_title(f"{result.model.name}, A = {A:.1f} mm², L0 = {L:.1f} mm", fontsize=7,
+                 loc="left", color="0.35")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_residuals(result: FitResult, ax: Axes | None = None) -> Axes:
+    """Model minus measured force along each fitted curve."""
+    ax = _ax(ax, (5.2, 3.4))
+    groups = list(dict.fromkeys(c.group for c in result.data))
+    for c in result.data:
+        pred = c.area_mm2 * result.model.stress_along_MPa(c.time_s, c.log_strain,
+                                                          c.log_strain_rate_per_s)
+        ax.plot(c.elongation_mm, pred - c.force_N, lw=0.7,
+                color=COLORS[groups.index(c.group) % len(COLORS)], alpha=0.8)
+    for g in groups:
+        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)], label=f"{g} s⁻¹")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.set_xlabel("Elongation (mm)")
+    ax.set_ylabel("Model − measured force (N)")
+    ax.legend(frameon=False, fontsize=7)
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def plot_correlation(result: FitResult, ax: Axes | None = None) -> Axes:
+    """Parameter correlation matrix as a heat map with values."""
+    ax = _ax(ax, (3.8, 3.2))
+    names = list(result.correlation)
+    m = np.array([[result.correlation[a][b] for b in names] for a in names])
+    im = ax.imshow(m, vmin=-1, vmax=1, cmap="RdBu_r")
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    for i in range(len(names)):
+        for j in range(len(names)):
+            ax.text(j, i, f"{m[i, j]:+.2f}", ha="center", va="center", fontsize=7,
+                    color="white" if abs(m[i, j]) > 0.6 else "black")
+    ax.figure.colorbar(im, ax=ax, shrink=0.8)
+    ax.set_title("parameter correlation", fontsize=8)
+    return ax
+
+
+def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame | None = None,
+                    group_by: str = "strain_rate_per_s", study_label: str = "this study",
+                    ax: Axes | None = None) -> Axes:
+    """Published group means ± spread against strain rate (log axis), this study overlaid."""
+    ax = _ax(ax, (4.6, 3.4))
+    spread_col = spread_column(prop, literature.columns)
+    markers = {"FATC": "o", "isolated ACL": "s", "bone plug": "^"}
+    ages = {"young": "#3a9d5d", "middle": "#e07a1f", "old": "#b03a48", "mixed": "#6c757d"}
+    d = literature[pd.to_numeric(literature.get(prop), errors="coerce").notna()]
+    for (stype, age), grp in d.groupby(["sample_type", "age_group"], dropna=False, sort=True):
+        y = grp[prop].astype(float).to_numpy()
+        e = (pd.to_numeric(grp[spread_col], errors="coerce").fillna(0.0).to_numpy()
+             if spread_col else np.zeros(len(y)))
+        ax.errorbar(grp["strain_rate_per_s"].astype(float), y, yerr=e,
+                    fmt=markers.get(str(stype), "P"), color=ages.get(str(age), "#7a5195"), ms=5,
+                    capsize=2, lw=0.8, alpha=0.85, label=f"{stype}, {age}")
+    if summary is not None and len(summary):
+        s = summary[summary["property"] == prop]
+        try:
+            x = s["group"].astype(float).to_numpy()
+            ax.errorbar(x, s["mean"], yerr=s["sem"], fmt="*", color="black", ms=11, capsize=3,
+                        label=f"{study_label} (mean ± SEM)", zorder=5)
+        except ValueError:
+            pass
+    ax.set_xscale("log")
+    ax.set_xlabel("Strain rate (s⁻¹)")
+    ax.set_ylabel(LABELS.get(prop, prop))
+    ax.legend(frameon=False, fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.set_title("literature spreads mix SD and SEM as published", fontsize=7, loc="left",
+                 color="0.35")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax
+
+
+def spread_column(prop: str, columns: Sequence[str]) -> str | None:
+    """Literature spread column of a property: failure_force_N -> failure_force_spread_N."""
+    for cut in range(1, 4):
+        parts = prop.rsplit("_", cut)
+        cand = f"{parts[0]}_spread_{'_'.join(parts[1:])}"
+        if cand in columns:
+            return cand
+    return f"{prop}_spread" if f"{prop}_spread" in columns else None
+
+
+def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
+    """Render a figure to PNG and SVG bytes (closing it)."""
+    import io
+
+    plt = _plt()
+    fig = ax_or_fig.figure if hasattr(ax_or_fig, "figure") and not hasattr(ax_or_fig, "savefig") \
+        else ax_or_fig
+    out = {}
+    for ext in ("png", "svg"):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, dpi=110)
+        out[f"{stem}.{ext}"] = buf.getvalue()
+    plt.close(fig)
+    return out

@@ -1,0 +1,40 @@
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SHARED = ROOT.parent / "shared"
+FIXTURES = Path(__file__).parent / "fixtures"
+PUBLISHED = ROOT / "src" / "ligfit" / "data"
+
+
+def fixture_curve() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The known curve every fixture in tests/fixtures encodes (see its README)."""
+    t = np.round(np.arange(0, 30, 0.5), 3)
+    x = np.round(0.1 * t, 5)
+    F = np.where(x < 1.0, 50 * x**2, 100 * x - 50)
+    F[-5:] = F[-6] * 0.05
+    return t, x, F
+
+
+def run_cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
+    """Run the installed CLI as a user would (a fresh interpreter)."""
+    import subprocess
+
+    p = subprocess.run([sys.executable, "-m", "ligfit", *args], capture_output=True, text=True,
+                       cwd=cwd, env={**os.environ, "MPLBACKEND": "Agg"}, timeout=600)
+    return p.returncode, p.stdout, p.stderr
+
+
+@pytest.fixture(scope="session")
+def demo_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The demo pipeline's output, run once per test session through the CLI."""
+    out = tmp_path_factory.mktemp("demo") / "out"
+    code, _, err = run_cli("demo", "--out", str(out), "--quiet")
+    assert code == 0, err
+    return out

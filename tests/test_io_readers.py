@@ -1,0 +1,129 @@
+"""Every real vendor sample and every quirk fixture parses to the right columns and units."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ligfit.io import curve_from_raw, read_curve
+from ligfit.io.text import decode, find_table
+from ligfit.io.units import factor
+
+from .conftest import FIXTURES, SHARED, fixture_curve
+
+VENDOR = SHARED / "data" / "vendor-samples"
+
+
+@pytest.mark.parametrize("name, reader, force_scale", [
+    ("zwick_testxpert_cp1252.txt", "zwick", 1.0),
+    ("shimadzu_trapezium_sjis.csv", "shimadzu", 1.0),
+    ("mts_793_mpt.txt", "mts", 1.0),
+    ("bluehill_universal_bom.csv", "bluehill-universal", 1.0),
+    ("generic_negative.csv", "generic", 1.0),
+])
+def test_fixture_parses_to_known_curve_in_newtons_and_mm(name, reader, force_scale):
+    t, x, F = fixture_curve()
+    raw = read_curve(FIXTURES / name)
+    assert raw.reader == reader
+    c = curve_from_raw(raw)
+    np.testing.assert_allclose(c.time_s, t, atol=1e-9)
+    np.testing.assert_allclose(c.elongation_mm, x, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(c.force_N, F * force_scale, rtol=1e-6, atol=1e-4)
+
+
+def test_german_and_japanese_channel_names_are_recognised():
+    z = read_curve(FIXTURES / "zwick_testxpert_cp1252.txt")
+    assert z.columns == {"time": "Prüfzeit", "force": "Standardkraft", "elongation": "Standardweg"}
+    assert z.metadata["Prüfer"] == "Müller"
+    s = read_curve(FIXTURES / "shimadzu_trapezium_sjis.csv")
+    assert s.columns == {"time": "時間", "force": "試験力", "elongation": "ストローク"}
+    assert s.units_as_read["force"] == "kN"
+
+
+def test_bluehill_universal_thousands_separator_in_quoted_metadata_is_kept():
+    raw = read_curve(FIXTURES / "bluehill_universal_bom.csv")
+    assert raw.metadata["Load cell capacity"] == "5,000 N"
+    assert raw.units_as_read == {"time": "s", "elongation": "in", "force": "lbf"}
+
+
+def test_stress_strain_export_with_percent_strain_converts_with_metadata_geometry():
+    t, x, F = fixture_curve()
+    raw = read_curve(FIXTURES / "tinius_olsen_horizon.csv")
+    assert raw.reader == "tinius-olsen"
+    assert raw.geometry_from_metadata() == {"length_mm": 25.0, "area_mm2": 40.0}
+    c = curve_from_raw(raw)
+    np.testing.assert_allclose(c.elongation_mm, x, atol=1e-5)
+    np.testing.assert_allclose(c.force_N, F, rtol=1e-6, atol=1e-4)
+
+
+def test_two_data_blocks_longest_by_default_first_by_option():
+    t, x, F = fixture_curve()
+    whole = curve_from_raw(read_curve(FIXTURES / "generic_two_blocks.csv"))
+    assert len(whole) == len(t)
+    np.testing.assert_allclose(whole.time_s, t, atol=1e-9)  # ms -> s
+    np.testing.assert_allclose(whole.elongation_mm, x, atol=1e-9)  # m -> mm
+    first = read_curve(FIXTURES / "generic_two_blocks.csv", block=1)
+    assert len(first.channels["force"]) == 10
+
+
+def test_negative_tension_export_is_flipped_and_noted():
+    c = curve_from_raw(read_curve(FIXTURES / "generic_negative.csv"))
+    assert c.force_N.max() > 0 and any("flipped" in n for n in c.notes)
+    c2 = curve_from_raw(read_curve(FIXTURES / "generic_negative.csv"), sign="none")
+    assert c2.force_N.max() <= 0
+
+
+def test_real_bluehill2_cyclic_compression_export():
+    """Instron Bluehill 2 RawData (CC0, bluer package): 18 011 rows at 50 Hz, values from SOURCE."""
+    f = VENDOR / "bluer_bluehill2_cyclic_CC0" / "vero_clear.is_ccyclic_RawData" / \
+        "Specimen_RawData_6.csv"
+    raw = read_curve(f)
+    assert raw.reader == "bluehill"
+    assert raw.columns == {"time": "Time", "force": "Load", "elongation": "Extension"}
+    assert raw.units_as_read == {"time": "(sec)", "force": "(N)", "elongation": "(mm)"}
+    assert raw.metadata["Specimen label"] == "22L.3"
+    assert len(raw.channels["time"]) == 18011
+    assert raw.channels["time"][-1] == pytest.approx(360.0, abs=0.1)
+    assert raw.channels["force"].min() == pytest.approx(-53, abs=0.5)
+    assert raw.channels["elongation"].min() == pytest.approx(-12.0, abs=0.1)
+    c = curve_from_raw(raw)  # compression exported negative -> flipped
+    assert c.force_N.max() == pytest.approx(53, abs=0.5)
+
+
+@pytest.mark.parametrize("name", ["Ecoflex 00-30.csv", "Dragon Skin 10 MEDIUM.csv",
+                                  "Ecoflex 00-35 FAST.csv"])
+def test_real_instron_silicone_exports_stress_strain_with_cm2_area(name):
+    """Soft Robotics Materials Database (ODbL/DbCL): semicolon CSV, metadata, area in cm²."""
+    raw = read_curve(VENDOR / "soro_materials_db_silicones_ODbL" / name)
+    assert raw.columns["strain"] == "Engineering Strain"
+    assert raw.columns["stress"] == "Engineering Stress (MPa)"
+    assert raw.geometry_from_metadata() == {"length_mm": 33.0, "area_mm2": pytest.approx(18.0)}
+    c = curve_from_raw(raw)
+    # force = stress x 18 mm², elongation = strain x 33 mm
+    np.testing.assert_allclose(c.force_N, raw.channels["stress"] * 18.0)
+    np.testing.assert_allclose(c.elongation_mm, raw.channels["strain"] * 33.0)
+
+
+def test_utf8_bom_and_encodings_decode():
+    assert decode(b"\xef\xbb\xbftime_s", "x") == "time_s"
+    assert decode("Prüfzeit".encode("cp1252"), "x") == "Prüfzeit"
+    assert decode("試験力".encode("shift_jis"), "x") == "試験力"
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("a,b\n1,2\n3,4\n", [[1, 2], [3, 4]]),
+    ("a;b;\n1,5;2,25;\n-,5;1E3;\n", [[1.5, 2.25], [-0.5, 1000]]),
+    ('"a","b"\n"1","2.5e-3"\n"-.015625","3"\n', [[1, 0.0025], [-0.015625, 3]]),
+    ("a\tb\n1.0\t2\n3\t4\n", [[1, 2], [3, 4]]),
+])
+def test_delimiters_decimal_commas_quotes_and_enotation(text, expected):
+    t = find_table(text, "x")
+    np.testing.assert_allclose(t.data, expected)
+
+
+@pytest.mark.parametrize("q, unit, f", [("force", "kN", 1000), ("force", "lbf", 4.4482216152605),
+                                        ("length", "in", 25.4), ("length", "m", 1000),
+                                        ("time", "min", 60), ("time", "ms", 1e-3),
+                                        ("strain", "%", 0.01), ("area", "cm^2", 100)])
+def test_unit_factors_are_the_standard_definitions(q, unit, f):
+    assert factor(q, unit) == pytest.approx(f)
