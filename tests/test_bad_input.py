@@ -39,7 +39,8 @@ def digest(folder: Path) -> dict[str, str]:
 
 
 CASES = {
-    "missing curve file": (dict(rows="S1,c/nope.csv,0.003,30,50,FI\n"), "nope.csv", "does not exist"),
+    "missing curve file": (dict(rows="S1,c/nope.csv,0.003,30,50,FI\n"), "nope.csv",
+                           "does not exist"),
     "empty curve file": (dict(curve=""), "S1.csv", "empty"),
     "binary garbage": (dict(curve=bytes(range(256)) * 8), "S1.csv", "binary"),
     "no force column": (dict(curve="a,b,c\n" + "1,2,3\n" * 20), "S1.csv", "no force"),
@@ -100,7 +101,8 @@ def test_missing_study_and_unknown_model_and_bad_fit_file(tmp_path):
     assert code == 2 and "'nope'" in err and not (tmp_path / "s").exists()
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=80, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.binary(max_size=600))
 def test_arbitrary_bytes_raise_only_ligfit_errors(tmp_path, data):
     p = tmp_path / "x.csv"

@@ -10,8 +10,13 @@ import ligfit
 from ligfit.errors import LigfitError
 from ligfit.models import REGISTRY, get_model
 from ligfit.models.base import Model
-from ligfit.simulate import (ConstantCrosshead, ConstantLogRate, LandingPulse, Measured,
-                             smooth_derivative)
+from ligfit.simulate import (
+    ConstantCrosshead,
+    ConstantLogRate,
+    LandingPulse,
+    Measured,
+    smooth_derivative,
+)
 
 mp.mp.dps = 40
 
@@ -136,7 +141,9 @@ def test_model_contract(name):
     for p in table:
         assert p.lower <= p.default <= p.upper and p.meaning
     assert isinstance(hash(m), int)  # frozen
-    with pytest.raises(Exception):
+    from dataclasses import FrozenInstanceError
+
+    with pytest.raises(FrozenInstanceError):
         m.__setattr__(table[0].name, 1.0)
     # zero stress at zero strain, non-negative and increasing along a constant-rate ramp
     sim = ligfit.simulate(m, ConstantCrosshead(0.03, max_strain=0.3, n=200), area_mm2=50,

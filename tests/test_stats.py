@@ -81,8 +81,8 @@ def test_kruskal_wallis_matches_the_tie_corrected_formula_by_hand():
     N = len(x)
     r = sps.rankdata(x)
     idx = np.cumsum([0] + [len(g) for g in groups])
-    H = 12 / (N * (N + 1)) * sum(r[a:b].sum() ** 2 / (b - a) for a, b in zip(idx, idx[1:])) \
-        - 3 * (N + 1)
+    bounds = zip(idx[:-1], idx[1:], strict=True)
+    H = 12 / (N * (N + 1)) * sum(r[a:b].sum() ** 2 / (b - a) for a, b in bounds) - 3 * (N + 1)
     _, t = np.unique(x, return_counts=True)
     H /= 1 - (t**3 - t).sum() / (N**3 - N)
     df = pd.DataFrame({"g": np.repeat(["a", "b", "c"], [4, 3, 4]), "v": x})
@@ -153,3 +153,9 @@ def test_dunn_posthoc_runs_through_scikit_posthocs():
     m = dunn(d, "strain_rate_per_s", "failure_stress_MPa")
     assert list(m.index) == ["0.003", "0.03", "0.3"]
     assert 0 < m.loc["0.003", "0.3"] < 0.05
+
+
+def test_rank_biserial_is_positive_when_group_b_is_larger():
+    df = pd.DataFrame({"g": ["a"] * 4 + ["b"] * 4, "v": [1, 2, 3, 4, 5, 6, 7, 8]})
+    _, _, pw = group_statistics(df, "g", ["v"])
+    assert pw["r_rank_biserial"].iloc[0] == 1.0 and pw["U"].iloc[0] == 0

@@ -6,14 +6,21 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .errors import LigfitError
+from .fitting import FitResult, average_curves, fit
 from .io import Curve, Specimen, Study, load_study, read_curve
 from .models import QLV, Blankevoort, DeVitaSlaughter, Exponential, get_model
 from .properties import AnalysisSettings, CurveAnalysis, analyze_curve, properties_table
-from .fitting import FitResult, average_curves, fit
-from .simulate import (ConstantCrosshead, ConstantLogRate, LandingPulse, Measured, Simulation,
-                       simulate)
+from .simulate import (
+                       ConstantCrosshead,
+                       ConstantLogRate,
+                       LandingPulse,
+                       Measured,
+                       Simulation,
+                       simulate,
+)
 
-__all__ = ["QLV", "FitResult", "average_curves", "fit", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",
+__all__ = ["QLV", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",
+           "FitResult", "average_curves", "fit",
            "Curve", "CurveAnalysis", "DeVitaSlaughter", "Exponential", "LandingPulse",
            "LigfitError", "Measured", "Simulation", "Specimen", "Study", "__version__",
            "analyze_curve", "get_model", "load_study", "properties_table", "read_curve",

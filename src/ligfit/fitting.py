@@ -577,17 +577,28 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
                    for i, a in enumerate(free)}
     warn: list[str] = []
+    rel_se = np.abs(se / np.where(vals_free_abs := np.abs([vals[n] for n in free]), vals_free_abs,
+                                  1.0))
+    unidentifiable = False
     for i, a in enumerate(free):
         for j in range(i + 1, k):
-            if abs(corr[i, j]) >= CORRELATION_WARN:
+            r_ij = corr[i, j]
+            if abs(r_ij) < CORRELATION_WARN:
+                continue
+            if abs(r_ij) >= 0.999 or max(rel_se[i], rel_se[j]) > 0.1:
+                unidentifiable = True
                 warn.append(f"{a} and {free[j]} are not separately identifiable: correlation "
-                            f"{corr[i, j]:+.3f}")
+                            f"{r_ij:+.3f}")
+            else:
+                warn.append(f"{a} and {free[j]} are strongly correlated ({r_ij:+.3f}) but each "
+                            f"is determined (relative SE {rel_se[i]:.1%}, {rel_se[j]:.1%})")
     if cond > 1e8:
+        unidentifiable = True
         warn.append(f"the Jacobian is ill-conditioned (condition number {cond:.2g})")
     vals_free = np.array([vals[n] for n in free])
     scale = np.where(prob.log, vals_free, 1.0)
     cov_log = cov / np.outer(scale, scale)
-    combos, notes = _combinations(m, cov_log, free, max_strain) if warn else ([], [])
+    combos, notes = _combinations(m, cov_log, free, max_strain) if unidentifiable else ([], [])
     warn.extend(notes)
     if not sol.success:
         warn.append(f"the optimiser did not converge: {sol.message}")

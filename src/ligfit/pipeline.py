@@ -16,8 +16,13 @@ import pandas as pd
 from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
 from .io.study import Study, load_study
 from .io.write import atomic_write_bytes, atomic_write_text, write_csv_atomic
-from .properties import NoFailureDropWarning, PROPERTY_COLUMNS, analyze_study, \
-    properties_table, study_settings
+from .properties import (
+    PROPERTY_COLUMNS,
+    NoFailureDropWarning,
+    analyze_study,
+    properties_table,
+    study_settings,
+)
 from .stats import group_statistics, rupture_sites
 
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)

@@ -108,8 +108,8 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
                label=f"{site} ({names.get(site, site)})")
         for xi, b, vi in zip(x, bottom, v, strict=True):
             if vi:
-                ax.text(xi, b + vi / 2, f"{int(vi)}", ha="center", va="center", color="white",
-                        fontsize=9, fontweight="bold")
+                ax.text(float(xi), b + vi / 2, f"{int(vi)}", ha="center", va="center",
+                        color="white", fontsize=9, fontweight="bold")
         bottom += v
     ax.set_xticks(x, [group_label(str(g), group_by) for g in table.index])
     ax.set_ylabel("Specimens")

@@ -233,5 +233,9 @@ constant crosshead speed.</p>
 <p class="small">Figures (PNG and SVG) are in <code>figures/</code>. Statistics conventions:
 SPSS (SEM n − 1; KW tie-corrected; Mann–Whitney exact = 2·P(U ≤ floor(U)) untied).</p>
 </section></main>"""
+    # marks broken images on the body (read by the browser test, harmless for readers)
+    check = ("<script>addEventListener('load',()=>{const i=[...document.images];"
+             "document.body.dataset.images=i.length;document.body.dataset.brokenImages="
+             "i.filter(x=>!(x.complete&&x.naturalWidth>0)).length;});</script>")
     return (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{title} — "
-            f"ligfit</title><style>{CSS}</style></head><body>{body}</body></html>\n")
+            f"ligfit</title><style>{CSS}</style></head><body>{body}{check}</body></html>\n")

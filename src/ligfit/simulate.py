@@ -8,7 +8,8 @@ model.  Rates are always the logarithmic strain rate dε/dt = (dΔL/dt)/(L0 + Δ
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol as TypingProtocol
+from typing import Any
+from typing import Protocol as TypingProtocol
 
 import numpy as np
 import pandas as pd

@@ -189,23 +189,15 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
         else:
             kw.append({"property": prop, "H": float("nan"), "df": len(usable) - 1,
                        "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total})
-        rows = []
-        for (ga, xa), (gb, xb) in combinations(zip(groups, samples, strict=True), 2):
-            if len(xa) == 0 or len(xb) == 0:
-                continue
-            r = mann_whitney(xa, xb, mwu)
-            rows.append({"property": prop, "group_a": ga, "group_b": gb, "U": r["U"],
-                         "z": r["z"], "p_unadjusted": r["p"], "method": mwu,
-                         "r_rank_biserial": -r["r_rank_biserial"]})
-        adj = adjust([r["p_unadjusted"] for r in rows], correction)
-        for r, pa in zip(rows, adj, strict=True):
-            r["p"] = float(pa)
-            r["correction"] = correction
-            if mwu == "exact":
-                r["method"] = "exact (SPSS Exact Sig. [2*(1-tailed Sig.)], untied, floor(U))"
-            else:
-                r["method"] = "asymptotic (SPSS Asymp. Sig., tie-corrected, no continuity)"
-        pw.extend(rows)
+        label = ("exact (SPSS Exact Sig. [2*(1-tailed Sig.)], untied, floor(U))" if mwu == "exact"
+                 else "asymptotic (SPSS Asymp. Sig., tie-corrected, no continuity)")
+        tests = [(ga, gb, mann_whitney(xa, xb, mwu)) for (ga, xa), (gb, xb) in
+                 combinations(zip(groups, samples, strict=True), 2) if len(xa) and len(xb)]
+        adj = adjust([t["p"] for _, _, t in tests], correction)
+        for (ga, gb, t), pa in zip(tests, adj, strict=True):
+            pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": t["U"],
+                       "p": float(pa), "method": label, "z": t["z"], "p_unadjusted": t["p"],
+                       "correction": correction, "r_rank_biserial": t["r_rank_biserial"]})
     cols = ["property", "group_a", "group_b", "U", "p", "method", "z", "p_unadjusted",
             "correction", "r_rank_biserial"]
     return pd.DataFrame(summary), pd.DataFrame(kw), pd.DataFrame(pw, columns=cols)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputFileError, UnitError, UnknownNameError
-from . import units as U
+from . import units as U  # noqa: N812
 from .text import Table, decode, find_table
 
 # Channel names, normalised (case-folded, unit removed).  Order = preference.

@@ -86,7 +86,7 @@ class Model:
 
     def force_N(self, elongation_mm: Any, log_strain_rate_per_s: Any, *, area_mm2: float,
                 length_mm: float) -> np.ndarray:
-        """Axial force (N) at elongation ΔL (mm) from the resting length L0: F = A·P(ln(1+ΔL/L0))."""
+        """Axial force (N) at elongation ΔL (mm) from resting length L0: F = A·P(ln(1+ΔL/L0))."""
         e = np.log1p(np.asarray(elongation_mm, float) / length_mm)
         return area_mm2 * self.nominal_stress_MPa(e, log_strain_rate_per_s)
 

@@ -81,31 +81,25 @@ class DeVitaSlaughter(Model):
     def _G(self, e: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(e F(c) − ∫₀^c x f dx, F(c)) for upper limit c ≤ e.
 
-        For loading (c = e) with z < 1 the difference is summed as the series
-        G = (ε z / β) Σₙ (−z)ⁿ / (n! (n+1)(n+1+1/β)), which has no cancellation and
-        avoids the loss of accuracy of ``gammainc`` at very small z.
+        At small z the two terms agree to a factor β/(β+1), so at most one digit is lost;
+        ``gammainc`` itself is accurate to ~1e-15 down to z ~ 1e-40.
         """
         s = 1.0 + 1.0 / self.beta
         zc = self._z(c)
         Fc = -np.expm1(-zc)
         first_moment = self.alpha * gamma_fn(s) * gammainc(s, zc)
-        G = e * Fc - first_moment
-        small = (zc < 1.0) & (c == e)
-        if np.any(small):
-            z = zc[small]
-            inv_b = 1.0 / self.beta
-            term = np.ones_like(z)  # (−z)^n / n!
-            acc = np.zeros_like(z)
-            for n in range(30):
-                acc += term / ((n + 1) * (n + 1 + inv_b))
-                term = term * (-z) / (n + 1)
-            G = G.copy() if G.ndim else np.array(G)
-            G[small] = e[small] * z * inv_b * acc
-        return G, Fc
+        return e * Fc - first_moment, Fc
 
     def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
         e, r = np.broadcast_arrays(np.asarray(log_strain, float),
                                    np.asarray(log_strain_rate_per_s, float))
+        if not np.any(r < 0):  # loading: no fibre is clipped; e <= 0 gives z = 0 and P = 0
+            ep = np.maximum(e, 0.0)
+            z = (ep / self.alpha) ** self.beta
+            F = -np.expm1(-z)
+            sh = 1.0 + 1.0 / self.beta
+            G = ep * F - (self.alpha * gamma_fn(sh)) * gammainc(sh, z)
+            return self.K_MPa * G + self.eta_MPa_s * r * F
         c = np.minimum(e, e + self.eta_MPa_s * np.minimum(r, 0.0) / self.K_MPa)
         c = np.maximum(c, 0.0)
         G, Fc = self._G(e, c)
@@ -139,7 +133,7 @@ class DeVitaSlaughter(Model):
         F = -np.expm1(-z)
         s = 1.0 + 1.0 / b
         lower_gamma = gamma_fn(s) * gammainc(s, z)
-        G, _ = self._G(ep, ep)
+        G = ep * F - a * lower_gamma
         h = 1e-5 * s
         dgamma_ds = (gamma_fn(s + h) * gammainc(s + h, z)
                      - gamma_fn(s - h) * gammainc(s - h, z)) / (2 * h)

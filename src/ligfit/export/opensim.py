@@ -1,0 +1,205 @@
+"""Export a fitted ligament to OpenSim: a bone-ligament-bone model with standard components.
+
+The only module that imports ``opensim`` (the optional extra ``ligfit[opensim]``).  Two
+force components, both rate-specific (the curve at the chosen nominal strain rate under
+constant crosshead speed is baked in, as OpenSim's components have no strain-rate memory):
+
+* ``Ligament`` with a ``SimmSpline`` force-length curve: normalised length l/l0 against
+  force / ``pcsa_force``, ``resting_length`` = L0 in metres, ``pcsa_force`` = the peak of the
+  exported curve in newtons.
+* ``Blankevoort1991Ligament`` fitted (least squares) to the same force-strain curve, damping
+  off (the rate is already in the curve).  Its ``linear_stiffness`` property is set in
+  newtons per unit strain directly: OpenSim 4.6's force-per-length getter/setter report
+  k·l0 instead of k/l0, so ligfit never uses them and checks the force OpenSim computes.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import LigfitError
+from ..io.write import atomic_write_text
+from ..models import Blankevoort
+from ..simulate import ConstantCrosshead, simulate
+
+
+def _opensim() -> Any:
+    try:
+        import opensim
+    except ImportError:
+        raise LigfitError("the OpenSim export needs the opensim package, which is not "
+                          "installed; install it with: pip install 'ligfit[opensim]'") from None
+    opensim.Logger.setLevelString("warn")  # OpenSim logs every model load at info level
+    return opensim
+
+
+def fit_blankevoort(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
+                    area_mm2: float) -> tuple[Blankevoort, float, float]:
+    """Least-squares toe-linear (damping-free) fit to a force-elongation curve.
+
+    Returns the model (stress form), RMSE (N) and RMSE / peak force.
+    """
+    eng = np.asarray(elongation_mm) / length_mm
+    F = np.asarray(force_N)
+
+    def resid(p: np.ndarray) -> np.ndarray:
+        m = Blankevoort(E_MPa=float(np.exp(p[0])), transition_strain=float(np.exp(p[1])))
+        return area_mm2 * m.spring_stress_MPa(eng) - F
+
+    slope = np.polyfit(eng[len(eng) // 2:], F[len(F) // 2:], 1)[0] / area_mm2
+    sol = least_squares(resid, [math.log(max(slope, 1e-3)), math.log(0.05)],
+                        bounds=([math.log(1e-6), math.log(1e-4)], [math.log(1e6), math.log(2.0)]))
+    m = Blankevoort(E_MPa=float(np.exp(sol.x[0])), transition_strain=float(np.exp(sol.x[1])))
+    rmse = float(np.sqrt(np.mean(sol.fun**2)))
+    return m, rmse, rmse / float(F.max())
+
+
+def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, length_mm: float,
+                max_strain: float = 0.3, n_points: int = 61, blankevoort: bool = True
+                ) -> tuple[Any, dict[str, Any]]:
+    """The OpenSim Model (femur welded to ground, tibia on a slider along the ligament axis)."""
+    osim = _opensim()
+    for name, v in (("strain_rate_per_s", strain_rate_per_s), ("area_mm2", area_mm2),
+                    ("length_mm", length_mm), ("max_strain", max_strain)):
+        if not v > 0:
+            raise LigfitError(f"{name} must be positive; found {v}; give a positive value")
+    sim = simulate(result.model, ConstantCrosshead(strain_rate_per_s, max_strain=max_strain,
+                                                   n=n_points),
+                   area_mm2=area_mm2, length_mm=length_mm)
+    L_m = length_mm / 1000.0
+    F = sim.force_N
+    pcsa = float(F.max())
+    if not pcsa > 0:
+        raise LigfitError("the predicted curve carries no force up to max_strain; raise "
+                          "--max-strain")
+    model = osim.Model()
+    model.setName("ligfit_bone_ligament_bone")
+    model.setGravity(osim.Vec3(0, 0, 0))
+    femur = osim.Body("femur", 1.0, osim.Vec3(0), osim.Inertia(1e-3, 1e-3, 1e-3))
+    tibia = osim.Body("tibia", 0.5, osim.Vec3(0), osim.Inertia(1e-3, 1e-3, 1e-3))
+    model.addBody(femur)
+    model.addBody(tibia)
+    model.addJoint(osim.WeldJoint("femur_to_ground", model.getGround(), osim.Vec3(0),
+                                  osim.Vec3(0), femur, osim.Vec3(0), osim.Vec3(0)))
+    # slider along x: the tibia origin sits at x = L0 + q from the femur attachment
+    slider = osim.SliderJoint("tibia_slider", femur, osim.Vec3(L_m, 0, 0), osim.Vec3(0),
+                              tibia, osim.Vec3(0), osim.Vec3(0))
+    coord = slider.upd_coordinates(0)
+    coord.setName("elongation")
+    coord.setRangeMin(-0.5 * L_m)
+    coord.setRangeMax(2.0 * L_m)
+    model.addJoint(slider)
+    spline = osim.SimmSpline()
+    for x in (0.5, 0.9, 0.97):
+        spline.addPoint(x, 0.0)
+    for dl, f in zip(sim.elongation_mm, F, strict=True):
+        spline.addPoint(1.0 + dl / length_mm, f / pcsa)
+    lig = osim.Ligament()
+    lig.setName("ligament_ligfit")
+    lig.set_resting_length(L_m)
+    lig.set_pcsa_force(pcsa)
+    lig.set_force_length_curve(spline)
+    gp = lig.updGeometryPath()
+    gp.appendNewPathPoint("on_femur", femur, osim.Vec3(0, 0, 0))
+    gp.appendNewPathPoint("on_tibia", tibia, osim.Vec3(0, 0, 0))
+    model.addForce(lig)
+    info: dict[str, Any] = {"ligament_points": spline.getSize(), "pcsa_force_N": pcsa,
+                            "resting_length_m": L_m, "strain_rate_per_s": strain_rate_per_s,
+                            "model": result.model.name, "max_strain": max_strain}
+    if blankevoort:
+        bm, rmse, nrmse = fit_blankevoort(sim.elongation_mm, F, length_mm, area_mm2)
+        b = osim.Blankevoort1991Ligament()
+        b.setName("blankevoort_ligfit")
+        b.set_slack_length(L_m)
+        b.set_linear_stiffness(bm.E_MPa * area_mm2)  # N per unit strain (not per length)
+        b.set_transition_strain(bm.transition_strain)
+        b.set_damping_coefficient(0.0)
+        bp = b.updGeometryPath()
+        bp.appendNewPathPoint("on_femur", femur, osim.Vec3(0, 0, 0))
+        bp.appendNewPathPoint("on_tibia", tibia, osim.Vec3(0, 0, 0))
+        model.addForce(b)
+        info.update({"blankevoort_linear_stiffness_N": bm.E_MPa * area_mm2,
+                     "blankevoort_transition_strain": bm.transition_strain,
+                     "blankevoort_rmse_N": rmse, "blankevoort_nrmse": nrmse,
+                     "blankevoort_E_MPa": bm.E_MPa})
+    model.finalizeConnections()
+    return model, info
+
+
+def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, area_mm2: float,
+                   length_mm: float, max_strain: float = 0.3, forces_only: bool = False,
+                   blankevoort: bool = True) -> dict[str, Any]:
+    """Write ``out`` (.osim): the whole model, or with ``forces_only`` just its ForceSet."""
+    osim = _opensim()
+    model, info = build_model(result, strain_rate_per_s=strain_rate_per_s, area_mm2=area_mm2,
+                              length_mm=length_mm, max_strain=max_strain, blankevoort=blankevoort)
+    p = Path(out)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(f".{p.name}.tmp")
+    try:
+        if forces_only:
+            fs = osim.ForceSet()
+            for i in range(model.getForceSet().getSize()):
+                fs.cloneAndAppend(model.getForceSet().get(i))
+            fs.printToXML(str(tmp))
+        else:
+            model.printToXML(str(tmp))
+        text = tmp.read_text(encoding="utf-8")
+    finally:
+        tmp.unlink(missing_ok=True)
+    note = (f"<!-- written by ligfit from a {info['model']} fit at {strain_rate_per_s:g} 1/s "
+            f"(constant crosshead speed), A = {area_mm2:g} mm^2, L0 = {length_mm:g} mm -->\n")
+    first, _, rest = text.partition("\n")
+    atomic_write_text(p, first + "\n" + note + rest)
+    info["path"] = str(p)
+    return info
+
+
+def ligament_forces(osim_path: str | Path, strains: np.ndarray, speed_m_per_s: float = 0.0
+                    ) -> dict[str, np.ndarray]:
+    """Force (N) of every ligament in a written model at the given engineering strains."""
+    osim = _opensim()
+    model = osim.Model(str(osim_path))
+    state = model.initSystem()
+    coord = model.getCoordinateSet().get("elongation")
+    lig = osim.Ligament.safeDownCast(model.getForceSet().get("ligament_ligfit"))
+    L = lig.get_resting_length()
+    bl = None
+    if model.getForceSet().contains("blankevoort_ligfit"):
+        bl = osim.Blankevoort1991Ligament.safeDownCast(
+            model.getForceSet().get("blankevoort_ligfit"))
+    out: dict[str, list[float]] = {"ligament": [], "blankevoort": []}
+    for e in strains:
+        coord.setValue(state, float(e) * L)
+        coord.setSpeedValue(state, speed_m_per_s)
+        model.realizeVelocity(state)
+        out["ligament"].append(lig.getTension(state))
+        if bl is not None:
+            out["blankevoort"].append(bl.getTotalForce(state))
+    return {k: np.array(v) for k, v in out.items() if v}
+
+
+def forward_simulate(osim_path: str | Path, initial_strain: float = 0.1,
+                     duration_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Release the stretched tibia and integrate; returns time (s) and elongation (m)."""
+    osim = _opensim()
+    model = osim.Model(str(osim_path))
+    state = model.initSystem()
+    coord = model.getCoordinateSet().get("elongation")
+    lig = osim.Ligament.safeDownCast(model.getForceSet().get("ligament_ligfit"))
+    coord.setValue(state, initial_strain * lig.get_resting_length())
+    manager = osim.Manager(model)
+    state.setTime(0.0)
+    manager.initialize(state)
+    manager.integrate(duration_s)
+    table = manager.getStatesTable()
+    t = np.array(table.getIndependentColumn())
+    labels = list(table.getColumnLabels())
+    col = next(i for i, c in enumerate(labels) if c.endswith("elongation/value"))
+    q = table.getDependentColumnAtIndex(col).to_numpy()
+    return t, np.asarray(q)

@@ -1,0 +1,119 @@
+"""The bundled SYNTHETIC demo study and the full pipeline."""
+
+from __future__ import annotations
+
+import json
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ligfit.datasets.demo import generate
+
+from .conftest import PUBLISHED, ROOT
+
+SPEC_FILES = ["properties.csv", "group_summary.csv", "kruskal_wallis.csv", "pairwise.csv",
+              "fit.json", "predictions.csv", "report.html"]
+
+
+def test_demo_properties_within_2_percent_of_published_for_all_18(demo_dir):
+    got = pd.read_csv(demo_dir / "properties.csv")
+    pub = pd.read_csv(PUBLISHED / "marieswaran2021_specimens.csv")
+    assert list(got["specimen"]) == list(pub["specimen"])
+    for c in ("failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm",
+              "energy_to_failure_Nmm"):
+        err = (got[c] - pub[c]).abs() / pub[c]
+        assert err.max() < 0.02, (c, err.max())
+
+
+def test_demo_writes_every_spec_output_with_spec_columns(demo_dir):
+    for f in SPEC_FILES:
+        assert (demo_dir / f).exists(), f
+    props = pd.read_csv(demo_dir / "properties.csv")
+    assert {"specimen", "strain_rate_per_s", "rupture_site", "failure_force_N",
+            "strain_energy_density_mJ_per_mm3"} <= set(props.columns)
+    assert list(pd.read_csv(demo_dir / "group_summary.csv").columns[:8]) == [
+        "property", "group", "n", "mean", "sem", "median", "min", "max"]
+    assert list(pd.read_csv(demo_dir / "kruskal_wallis.csv").columns[:4]) == [
+        "property", "H", "df", "p"]
+    assert list(pd.read_csv(demo_dir / "pairwise.csv").columns[:6]) == [
+        "property", "group_a", "group_b", "U", "p", "method"]
+    pred = pd.read_csv(demo_dir / "predictions.csv")
+    assert list(pred.columns[:3]) == ["strain_rate_per_s", "elongation_mm", "force_N"]
+    assert {0.1, 1.0, 0.003, 0.03, 0.3} <= set(pred["strain_rate_per_s"].round(6))
+    fj = json.loads((demo_dir / "fit.json").read_text())
+    assert fj["model"] == "devita-slaughter"
+    assert set(fj["parameters"]) == {"alpha", "beta", "K_MPa", "eta_MPa_s"}
+    assert fj["parameters"]["eta_MPa_s"]["unit"] == "MPa s"
+    assert (demo_dir / "figures" / "properties.svg").exists()
+
+
+def test_demo_is_labelled_synthetic_everywhere(demo_dir):
+    from ligfit.datasets import demo_study_path
+
+    d = demo_study_path().parent
+    assert "SYNTHETIC" in (d / "README.md").read_text()
+    assert "synthetic = true" in (d / "study.toml").read_text()
+    assert (pd.read_csv(d / "specimens.csv")["data"] == "SYNTHETIC").all()
+    for f in (d / "curves").glob("*.csv"):
+        assert f.read_text().startswith("# SYNTHETIC")
+    assert "SYNTHETIC DATA" in (demo_dir / "report.html").read_text()
+
+
+def test_bundled_demo_is_exactly_what_the_seeded_generator_writes(tmp_path):
+    from ligfit.datasets import demo_study_path
+
+    bundled = demo_study_path().parent
+    out = generate(tmp_path / "regen", PUBLISHED / "marieswaran2021_specimens.csv")
+    for f in ["specimens.csv", "study.toml"] + [f"curves/S{i}.csv" for i in range(1, 19)]:
+        assert (out / f).read_bytes() == (bundled / f).read_bytes(), f
+
+
+def test_demo_curves_have_the_documented_sampling_and_speeds():
+    from ligfit.datasets import demo_study_path
+
+    d = demo_study_path().parent
+    sheet = pd.read_csv(d / "specimens.csv")
+    for r in sheet.itertuples():
+        c = pd.read_csv(d / r.file, comment="#")
+        assert np.allclose(np.diff(c["time_s"]), 0.01, atol=1e-6)  # 100 Hz
+        v = np.polyfit(c["time_s"], c["elongation_mm"], 1)[0]
+        assert v == pytest.approx({0.003: 0.083, 0.03: 0.83, 0.3: 8.33}[r.strain_rate_per_s],
+                                  rel=1e-3)
+
+
+def readme_commands() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- setup -->\s*```(?:bash|sh)?\n(.*?)```", text, re.S)
+    assert block, "README must hold the set-up block"
+    return [ln.strip() for ln in block.group(1).splitlines() if ln.strip()
+            and not ln.startswith("#")]
+
+
+def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
+    cmds = readme_commands()
+    assert len(cmds) == 2
+    install, tests = cmds
+    assert "pip install" in install and "ligfit demo" in install
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert tests in ci  # CI runs exactly the README's test command
+
+
+def test_readme_demo_command_runs_as_written(tmp_path):
+    install = readme_commands()[0]
+    # the install half needs the network-free local checkout: run what follows it
+    demo = install.split("&&", 1)[1].strip()
+    argv = shlex.split(demo)
+    assert argv[0] == "ligfit"
+    p = subprocess.run([sys.executable, "-m", "ligfit", *argv[1:]], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / argv[argv.index("--out") + 1] if "--out" in argv else tmp_path / "ligfit-demo"
+    assert (out / "report.html").exists()
+    assert "SYNTHETIC" in p.stderr and "wrote" in p.stderr
+    assert Path(out).is_dir()

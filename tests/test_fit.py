@@ -1,0 +1,139 @@
+"""Global fitting: parameter recovery from SYNTHETIC data, identifiability in the paper's
+regime, prediction, validation and the fit CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import ligfit
+from ligfit.fitting import FitResult, fit, leave_one_rate_out
+
+from .conftest import run_cli
+from .synthetic import synthetic_curves
+
+RECOVERY = [
+    (ligfit.DeVitaSlaughter(alpha=0.2, beta=2.5, K_MPa=300.0, eta_MPa_s=50.0),
+     dict(alpha=0.5, beta=2.0, K_MPa=1000.0, eta_MPa_s=70.0), None),
+    (ligfit.Blankevoort(E_MPa=60.0, transition_strain=0.08, damping_MPa_s=2.0),
+     dict(E_MPa=100.0, transition_strain=0.05, damping_MPa_s=0.5), None),
+    (ligfit.Exponential(A_MPa=2.0, B=8.0), dict(A_MPa=1.0, B=5.0), None),
+    # QLV from constant-rate ramps: the long relaxation pair is weakly determined
+    (ligfit.QLV(A_MPa=2.0, B=6.0, g1=0.3, tau1_s=1.0, g2=0.2, tau2_s=50.0),
+     dict(A_MPa=1.0, B=8.0, g1=0.2, tau1_s=3.0, g2=0.1, tau2_s=20.0),
+     {"g2", "tau2_s", "tau1_s"}),
+]
+
+
+@pytest.mark.parametrize("true, start, weak", RECOVERY, ids=[m.name for m, _, _ in RECOVERY])
+def test_synthetic_three_rate_study_recovers_parameters_within_2_percent(true, start, weak):
+    curves = synthetic_curves(true, noise_N=1.0, seed=1)
+    r = fit(curves, true.name, initial=start, n_starts=3)
+    assert r.success
+    for name, v in true.values().items():
+        if weak and name in weak:  # weakly determined: the truth lies within 4 SE
+            p = r.parameters[name]
+            assert abs(p["value"] - v) < 4 * p["stderr"], name
+            continue
+        assert r.values()[name] == pytest.approx(v, rel=0.02), name
+        lo, hi = r.parameters[name]["ci95"]
+        assert lo < r.values()[name] < hi
+    if weak:  # reported as less determined than the elastic parameters
+        rel = {n: p["stderr"] / p["value"] for n, p in r.parameters.items()}
+        assert min(rel[n] for n in weak) > 5 * max(rel[n] for n in rel if n not in weak)
+    assert r.goodness["r2"] > 0.99
+    assert len(r.curves) == 18
+
+
+def test_paper_regime_fires_the_identifiability_warning_in_words():
+    paper = ligfit.DeVitaSlaughter()  # alpha 1.14: ~5 % of fibres taut at 30 % strain
+    curves = synthetic_curves(paper, noise_N=0.5, seed=2)
+    r = fit(curves, initial=dict(alpha=0.8, beta=1.8, K_MPa=500.0, eta_MPa_s=30.0))
+    assert any("alpha and K_MPa are not separately identifiable" in w for w in r.warnings)
+    assert any("K/alpha^beta" in w for w in r.warnings)
+    assert abs(r.correlation["alpha"]["K_MPa"]) > 0.99
+    combo = {c["expression"].split(" /")[0]: c for c in r.combinations}
+    assert combo["K_MPa"]["relative_stderr"] < 0.1
+    text = r.report()
+    assert "not separately identifiable" in text and "Best determined" in text
+
+
+def test_fit_to_own_output_returns_paper_parameters_with_alpha_fixed():
+    paper = ligfit.DeVitaSlaughter()
+    curves = synthetic_curves(paper, noise_N=0.0, seed=3)
+    r = fit(curves, fixed={"alpha": 1.14}, initial=dict(beta=1.7, K_MPa=500.0, eta_MPa_s=30.0))
+    for name, v in paper.values().items():
+        assert r.values()[name] == pytest.approx(v, rel=1e-6), name
+    assert r.parameters["alpha"]["fixed"]
+
+
+def test_result_json_round_trip_and_predict_reproduce_the_model(tmp_path):
+    curves = synthetic_curves(ligfit.Exponential(A_MPa=2.0, B=8.0), noise_N=0.5)
+    r = fit(curves, "exponential")
+    p = tmp_path / "fit.json"
+    r.to_json(p)
+    d = json.loads(p.read_text())
+    assert d["model"] == "exponential"
+    assert set(d["parameters"]["A_MPa"]) >= {"value", "stderr", "ci95", "unit"}
+    assert d["parameters"]["A_MPa"]["unit"] == "MPa"
+    assert set(d["goodness"]) >= {"r2", "rmse_N", "nrmse"}
+    assert d["settings"]["max_strain"] == 0.3 and d["settings"]["rate_definition"] == "crosshead"
+    assert {"specimen", "strain_rate_per_s", "r2", "rmse_N"} <= set(d["curves"][0])
+    back = FitResult.from_json(p)
+    sim = back.predict(0.1, 0.2, area_mm2=50.0, length_mm=30.0)
+    ref = 50.0 * 2.0 * np.expm1(8.0 * np.expm1(sim.log_strain))
+    np.testing.assert_allclose(sim.force_N, ref, rtol=5e-3)
+
+
+def test_leave_one_rate_out_predicts_held_out_rate_of_a_model_consistent_study():
+    true = ligfit.DeVitaSlaughter(alpha=0.2, beta=2.5, K_MPa=300.0, eta_MPa_s=50.0)
+    # noise-free and a tiny zero threshold: P ~ strain^3.5 near zero, so even 0.1 N would
+    # discard the first ~9 % of the curve and shift its elongation origin
+    study = _study_from_curves(synthetic_curves(true, noise_N=0.0, seed=4, per_rate=3),
+                               analysis={"zero_force_N": 1e-7})
+    lo = leave_one_rate_out(study, initial=dict(alpha=0.3, beta=2.2, K_MPa=400.0,
+                                                eta_MPa_s=40.0))
+    assert list(lo["held_out_group"]) == ["0.003", "0.03", "0.3"]
+    assert (lo["nrmse"] < 0.01).all()
+
+
+def _study_from_curves(curves, analysis=None):
+    """Wrap SYNTHETIC FitCurves as a Study (curves start at zero force: zero point is 0)."""
+    from ligfit.io.study import Curve, Specimen, Study
+
+    specs = []
+    for c in curves:
+        x = np.concatenate([[-0.2, -0.1], c.elongation_mm, [c.elongation_mm[-1] + 0.05]])
+        F = np.concatenate([[0.0, 0.0], np.maximum(c.force_N, 0.0), [1.0]])
+        t = np.concatenate([[-0.2, -0.1], c.elongation_mm, [c.elongation_mm[-1] + 0.05]]) / (
+            c.strain_rate_per_s * c.length_mm)
+        specs.append(Specimen(id=c.specimen, curve=Curve(x, F, t), length_mm=c.length_mm,
+                              area_mm2=c.area_mm2, strain_rate_per_s=c.strain_rate_per_s,
+                              crosshead_mm_per_s=c.strain_rate_per_s * c.length_mm,
+                              group=c.group))
+    return Study(specimens=tuple(specs), synthetic=True, analysis=analysis or {})
+
+
+def test_fit_and_predict_cli_on_the_demo_study(tmp_path):
+    from ligfit.datasets import demo_study_path
+
+    fj = tmp_path / "fit.json"
+    code, out, err = run_cli("fit", str(demo_study_path()), "--out", str(fj), "--quiet")
+    assert code == 0, err
+    assert "[[Parameters]]" in out
+    d = json.loads(fj.read_text())
+    assert d["settings"]["rate_definition"] == "measured"  # demo curves have a time column
+    cur = tmp_path / "curve.csv"
+    code, _, err = run_cli("predict", str(fj), "--strain-rate", "1", "--max-strain", "0.25",
+                           "--area-mm2", "60", "--length-mm", "30", "--out", str(cur))
+    assert code == 0, err
+    import pandas as pd
+
+    c = pd.read_csv(cur)
+    assert list(c.columns[:4]) == ["strain_rate_per_s", "time_s", "elongation_mm", "force_N"]
+    assert c["elongation_mm"].iloc[-1] == pytest.approx(7.5)
+    ref = FitResult.from_json(fj).model.force_N(c["elongation_mm"], 30.0 / (30.0 + c[
+        "elongation_mm"]), area_mm2=60.0, length_mm=30.0)
+    np.testing.assert_allclose(c["force_N"], ref, rtol=1e-9)

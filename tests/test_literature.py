@@ -1,0 +1,56 @@
+"""The bundled ACL literature table: rows, units, sources, user rows, and the figure."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from ligfit.datasets.literature import LITERATURE_CSV, load_literature, nearest_groups
+from ligfit.errors import LigfitError
+
+from .conftest import SHARED
+
+
+def test_every_row_loads_with_reference_rate_and_units():
+    d = load_literature()
+    shared = pd.read_csv(SHARED / "data" / "literature" / "acl_tensile_literature.csv")
+    assert len(d) == len(shared) == 16  # rows of Table 4 with numbers (see its README)
+    assert d["reference"].notna().all() and d["study"].notna().all()
+    assert (d["strain_rate_per_s"] > 0).all()
+    unit_cols = [c for c in d.columns if c.endswith(("_N", "_mm", "_N_per_mm", "_Nmm", "_MPa",
+                                                     "_mJ_per_mm3"))]
+    assert "failure_force_N" in unit_cols and "stiffness_N_per_mm" in unit_cols
+    # a value transcribed from the table: Noyes & Grood 1976 young, 1730 ± 660 N
+    ng = d[(d["study"] == "Noyes & Grood 1976") & (d["age_group"] == "young")].iloc[0]
+    assert (ng["failure_force_N"], ng["failure_force_spread_N"]) == (1730, 660)
+    assert LITERATURE_CSV.with_suffix(".md").exists()  # its notes travel with it
+
+
+def test_user_rows_merge_and_bad_rows_are_refused(tmp_path):
+    extra = pd.DataFrame([{"study": "My lab 2026", "reference": "unpublished", "species": "porcine",
+                           "sample_type": "FATC", "strain_rate_per_s": 1.0,
+                           "failure_force_N": 1500}])
+    d = load_literature(extra)
+    assert len(d) == 17 and d.iloc[-1]["source"] == "user"
+    p = tmp_path / "bad.csv"
+    extra.drop(columns=["reference"]).to_csv(p, index=False)
+    with pytest.raises(LigfitError, match="reference"):
+        load_literature(p)
+    extra.assign(strain_rate_per_s=-1).to_csv(p, index=False)
+    with pytest.raises(LigfitError, match="row 2"):
+        load_literature(p)
+
+
+def test_nearest_groups_prefers_sample_type_then_rate():
+    near = nearest_groups(load_literature(), 0.1, "FATC", 3, exclude_study="Marieswaran")
+    assert (near["sample_type"] == "FATC").all()
+    assert near.iloc[0]["study"] == "Woo et al. 1991"  # tested at exactly 0.1 1/s
+
+
+def test_literature_figure_is_drawn_for_the_demo(demo_dir):
+    png = demo_dir / "figures" / "literature.png"
+    assert png.stat().st_size > 20000
+    from matplotlib.image import imread
+
+    img = imread(png)
+    assert img.shape[0] > 400 and img.std() > 0.05  # not blank
