@@ -250,3 +250,23 @@ def test_force_n_uses_log_strain_of_elongation():
 def test_base_model_is_abstract():
     with pytest.raises(NotImplementedError):
         Model.nominal_stress_MPa(ligfit.DeVitaSlaughter(), 0.1, 0.1)
+
+
+def test_qlv_long_histories_and_huge_steps_stay_finite_and_match_one_chunk():
+    m = ligfit.QLV(tau1_s=1e-3, tau2_s=1.0)
+    t = np.concatenate([np.linspace(0, 1, 50), [5.0, 2000.0], np.linspace(2001, 2400, 50)])
+    e = np.log1p(0.05 * np.minimum(t, 3.0))
+    s = m.stress_history_MPa(t, e)
+    assert np.isfinite(s).all()
+    ginf = 1 - m.g1 - m.g2
+    assert s[-1] == pytest.approx(ginf * float(m.elastic_stress_MPa(e[-1])), rel=1e-12)
+    # the chunked path (elapsed >> 600 tau) agrees with the one-chunk path where both apply
+    t2 = np.linspace(0, 3, 3000)
+    e2 = np.log1p(0.05 * t2)
+    fast = ligfit.QLV(tau1_s=0.1, tau2_s=1.0).stress_history_MPa(t2, e2)  # elapsed 30 tau
+    slow = ligfit.QLV(tau1_s=0.001, tau2_s=1.0).stress_history_MPa(t2, e2)  # 3000 tau
+    assert np.isfinite(slow).all() and np.isfinite(fast).all()
+    ref = [np.sum(ligfit.QLV(tau1_s=0.001, tau2_s=1.0).relaxation(t2[k] - 0.5 * (
+        t2[1:k + 1] + t2[:k])) * np.diff(ligfit.QLV().elastic_stress_MPa(e2[:k + 1])))
+        for k in (100, 2999)]
+    np.testing.assert_allclose(slow[[100, 2999]], ref, rtol=1e-3)

@@ -159,3 +159,20 @@ def test_rank_biserial_is_positive_when_group_b_is_larger():
     df = pd.DataFrame({"g": ["a"] * 4 + ["b"] * 4, "v": [1, 2, 3, 4, 5, 6, 7, 8]})
     _, _, pw = group_statistics(df, "g", ["v"])
     assert pw["r_rank_biserial"].iloc[0] == 1.0 and pw["U"].iloc[0] == 0
+
+
+def test_cli_labels_groups_and_writes_dunn_and_figures(tmp_path):
+    code, stdout, err = run_cli("stats", str(PUBLISHED / "marieswaran2021_specimens.csv"),
+                                "--group-by", "strain_rate_per_s", "--label", "0.003=A",
+                                "--label", "0.03=B", "--label", "0.3=C", "--mwu", "asymptotic",
+                                "--out", str(tmp_path))
+    assert code == 0, err
+    s = pd.read_csv(tmp_path / "group_summary.csv")
+    assert list(dict.fromkeys(s["group"])) == ["A", "B", "C"]
+    pw = pd.read_csv(tmp_path / "pairwise.csv")
+    assert pw["method"].str.startswith("asymptotic").all()
+    d = pd.read_csv(tmp_path / "dunn.csv")
+    assert set(zip(d["group_a"], d["group_b"], strict=True)) == {("A", "B"), ("A", "C"),
+                                                                 ("B", "C")}
+    assert (tmp_path / "figures" / "failure_stress_MPa.png").exists()
+    assert (tmp_path / "figures" / "rupture_sites.svg").exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -80,56 +81,19 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    import pandas as pd
-
-    from .errors import InputFileError
-    from .io import write_csv_atomic
     from .io.write import atomic_write_bytes
-    from .stats import group_statistics, rupture_sites
+    from .pipeline import read_table, stats_outputs
 
-    try:
-        df = pd.read_csv(a.table)
-    except FileNotFoundError:
-        raise InputFileError(a.table, "the table does not exist", "check the path") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputFileError(a.table, f"is not a readable CSV ({exc.__class__.__name__})",
-                             "give a per-specimen CSV table with a header row") from None
-    s, kw, pw = group_statistics(df, a.group_by, mwu=a.mwu, correction=a.correction)
-    figs: dict[str, bytes] = {}
-    if not a.no_figures:
-        from . import plots
-        from .stats import _labels, group_order
-
-        groups = group_order(_labels(df[a.group_by]).tolist())
-        for prop in dict.fromkeys(s["property"]):
-            figs.update(plots.save(plots.plot_property(df, prop, a.group_by, pw, groups),
-                                   f"{prop}"))
-        if "rupture_site" in df.columns:
-            tab, _ = rupture_sites(df, a.group_by)
-            figs.update(plots.save(plots.plot_rupture_sites(tab, a.group_by), "rupture_sites"))
+    df = read_table(a.table)
+    labels = dict(_label(x) for x in a.label or [])
+    files, table = stats_outputs(df, a.group_by, mwu=a.mwu, correction=a.correction,
+                                 labels=labels, figures=not a.no_figures)
     out = Path(a.out)
-    write_csv_atomic(out / "group_summary.csv", s)
-    write_csv_atomic(out / "kruskal_wallis.csv", kw)
-    write_csv_atomic(out / "pairwise.csv", pw)
-    if "rupture_site" in df.columns:
-        tab, tests = rupture_sites(df, a.group_by)
-        write_csv_atomic(out / "rupture_sites.csv", tab.reset_index())
-    for name, data in figs.items():
-        atomic_write_bytes(out / "figures" / name, data)
-    # terminal table, Table-2 layout
-    groups = list(dict.fromkeys(s["group"]))
-    print(f"{'property':<34}" + "".join(f"{g:>30}" for g in groups) + f"{'H':>9}{'p':>8}")
-    for prop in dict.fromkeys(s["property"]):
-        sub = s[s["property"] == prop].set_index("group")
-        k = kw[kw["property"] == prop].iloc[0]
-        print(f"{prop:<34}" + "".join(
-            f"{sub.loc[g, 'mean']:>14.2f} ± {sub.loc[g, 'sem']:<13.2f}" for g in groups)
-            + f"{k['H']:>9.3f}{k['p']:>8.3f}")
-        print(f"{'':<34}" + "".join(
-            f"{sub.loc[g, 'median']:>12.2f} ({sub.loc[g, 'min']:.2f}–{sub.loc[g, 'max']:.2f})"
-            .rjust(30) for g in groups))
-    print(f"Mann-Whitney: {pw['method'].iloc[0] if len(pw) else a.mwu}; correction "
-          f"{a.correction}. Wrote statistics to {out.resolve()}", file=sys.stderr)
+    for name, data in files.items():
+        atomic_write_bytes(out / name, data)
+    print(table)
+    print(f"Mann-Whitney: {a.mwu}; correction {a.correction}. Wrote {len(files)} files to "
+          f"{out.resolve()}", file=sys.stderr)
     return 0
 
 
@@ -145,6 +109,13 @@ def cmd_fit(a: argparse.Namespace) -> int:
     print(res.report())
     print(f"wrote {a.out}", file=sys.stderr)
     return 0
+
+
+def _label(text: str) -> tuple[str, str]:
+    k, sep, v = text.partition("=")
+    if not sep or not k.strip() or not v.strip():
+        raise LigfitError(f"--label takes GROUP=LABEL (e.g. 0.003=A); found '{text}'")
+    return k.strip(), v.strip()
 
 
 def _kv(text: str) -> tuple[str, float]:
@@ -243,6 +214,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none")
     s.add_argument("--out", default="ligfit-stats")
     s.add_argument("--no-figures", action="store_true")
+    s.add_argument("--label", action="append", metavar="GROUP=LABEL",
+                   help="rename a group in the outputs, e.g. --label 0.003=A (repeatable)")
     s.set_defaults(func=cmd_stats)
 
     pr = sub.add_parser("properties", help="per-specimen properties only")
@@ -309,6 +282,13 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # pragma: no cover
         return 130
+    except Exception as exc:  # a bug, not bad input: say so in one line
+        if os.environ.get("LIGFIT_DEBUG"):
+            raise
+        print(f"ligfit: internal error ({exc.__class__.__name__}: {exc}); this is a bug in "
+              "ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,7 +15,7 @@ import pandas as pd
 
 from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
 from .io.study import Study, load_study
-from .io.write import atomic_write_bytes, atomic_write_text, write_csv_atomic
+from .io.write import atomic_write_bytes
 from .properties import (
     PROPERTY_COLUMNS,
     NoFailureDropWarning,
@@ -67,11 +67,21 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     say("computed per-specimen properties")
     gcol = st.group_column
     cols = [c for c in PROPERTY_COLUMNS if c in props.columns]
-    summary, kw, pw = group_statistics(props, gcol, cols, mwu=mwu, correction=correction,
-                                       order=st.groups)
-    sites, site_tests = rupture_sites(props, gcol) if props["rupture_site"].astype(str).str.strip(
-    ).ne("").any() else (pd.DataFrame(), {})
-    say("computed group statistics")
+    if len(st.groups) >= 2:
+        summary, kw, pw = group_statistics(props, gcol, cols, mwu=mwu, correction=correction,
+                                           order=st.groups)
+        say("computed group statistics")
+    else:  # one group: descriptives only, nothing to compare
+        from .stats import describe
+
+        summary = pd.DataFrame([{"property": c, "group": st.groups[0],
+                                 **describe(props[c].to_numpy(float))} for c in cols])
+        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
+        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
+        say("one group only: descriptives written, no between-group tests")
+    has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
+    sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
+        else (pd.DataFrame(), {})
     mname = model or st.fit.get("model", "devita-slaughter")
     ms = float(max_strain if max_strain is not None else st.fit.get("max_strain", 0.3))
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3)
@@ -145,36 +155,106 @@ def make_figures(o: AnalysisOutput, analyses: list[Any]) -> dict[str, bytes]:
 
 
 def write(o: AnalysisOutput, out_dir: str | Path) -> list[Path]:
-    """Write every output of SPEC §6 into ``out_dir`` (each file atomically)."""
+    """Write every output of SPEC §6 into ``out_dir``.
+
+    Everything, the report included, is rendered in memory first; only then is each file
+    written atomically, so a failure leaves no half-written set behind.
+    """
     from .report import render_report
 
-    d = Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    written = [write_csv_atomic(d / "properties.csv", o.properties),
-               write_csv_atomic(d / "group_summary.csv", o.summary),
-               write_csv_atomic(d / "kruskal_wallis.csv", o.kruskal),
-               write_csv_atomic(d / "pairwise.csv", o.pairwise)]
+    def csv(df: pd.DataFrame) -> bytes:
+        return df.to_csv(index=False, lineterminator="\n").encode("utf-8")
+
+    files: dict[str, bytes] = {
+        "properties.csv": csv(o.properties), "group_summary.csv": csv(o.summary),
+        "kruskal_wallis.csv": csv(o.kruskal), "pairwise.csv": csv(o.pairwise)}
     if len(o.sites):
-        written.append(write_csv_atomic(d / "rupture_sites.csv", o.sites.reset_index()))
-    o.fit.to_json(d / "fit.json")
-    written.append(d / "fit.json")
+        files["rupture_sites.csv"] = csv(o.sites.reset_index())
+    files["fit.json"] = (o.fit.to_json() + "\n").encode("utf-8")
     if o.fit_paper is not None:
-        o.fit_paper.to_json(d / "fit_paper_mode.json")
-        written.append(d / "fit_paper_mode.json")
-    written.append(write_csv_atomic(d / "predictions.csv", o.predictions))
-    written.append(write_csv_atomic(d / "average_curves.csv", o.average))
+        files["fit_paper_mode.json"] = (o.fit_paper.to_json() + "\n").encode("utf-8")
+    files["predictions.csv"] = csv(o.predictions)
+    files["average_curves.csv"] = csv(o.average)
     if len(o.loro):
-        written.append(write_csv_atomic(d / "leave_one_rate_out.csv", o.loro))
+        files["leave_one_rate_out.csv"] = csv(o.loro)
     if len(o.comparison):
-        written.append(write_csv_atomic(d / "model_comparison.csv", o.comparison))
-    for name, data in o.figures.items():
-        written.append(atomic_write_bytes(d / "figures" / name, data))
-    atomic_write_text(d / "fit_report.txt", o.fit.report() + "\n")
-    written.append(d / "fit_report.txt")
-    atomic_write_text(d / "report.html", render_report(o, [p.relative_to(d) for p in written]))
-    written.append(d / "report.html")
+        files["model_comparison.csv"] = csv(o.comparison)
+    files.update({f"figures/{k}": v for k, v in o.figures.items()})
+    files["fit_report.txt"] = (o.fit.report() + "\n").encode("utf-8")
+    files["report.html"] = render_report(o, [Path(k) for k in files]).encode("utf-8")
+    d = Path(out_dir)
+    written = [atomic_write_bytes(d / name, data) for name, data in files.items()]
     o.files = [str(p) for p in written]
     return written
+
+
+def read_table(path: str | Path) -> pd.DataFrame:
+    """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
+    from .errors import InputFileError
+
+    try:
+        return pd.read_csv(path)
+    except FileNotFoundError:
+        raise InputFileError(path, "the table does not exist", "check the path") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(path, f"is not a readable CSV ({exc.__class__.__name__})",
+                             "give a per-specimen CSV table with a header row") from None
+
+
+def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
+                  correction: str = "none", labels: dict[str, str] | None = None,
+                  figures: bool = True) -> tuple[dict[str, bytes], str]:
+    """Files of ``ligfit stats`` (name -> bytes) and a Table-2-like text table."""
+    from itertools import combinations
+
+    from .stats import _labels, dunn, group_order
+
+    if group_by in df.columns and labels:
+        df = df.copy()
+        df[group_by] = _labels(df[group_by]).map(lambda g: labels.get(g, g))
+    s, kw, pw = group_statistics(df, group_by, mwu=mwu, correction=correction)
+
+    def csv(d: pd.DataFrame) -> bytes:
+        return d.to_csv(index=False, lineterminator="\n").encode("utf-8")
+
+    files = {"group_summary.csv": csv(s), "kruskal_wallis.csv": csv(kw),
+             "pairwise.csv": csv(pw)}
+    dunn_rows = []
+    for prop in dict.fromkeys(s["property"]):
+        m = dunn(df, group_by, prop, correction)
+        for ga, gb in combinations(m.index, 2):
+            dunn_rows.append({"property": prop, "group_a": ga, "group_b": gb,
+                              "p": float(m.loc[ga, gb]), "correction": correction})
+    files["dunn.csv"] = csv(pd.DataFrame(dunn_rows))
+    tab = None
+    if "rupture_site" in df.columns:
+        tab, _ = rupture_sites(df, group_by)
+        files["rupture_sites.csv"] = csv(tab.reset_index())
+    if figures:
+        from . import plots
+
+        groups = group_order(_labels(df[group_by]).tolist())
+        for prop in dict.fromkeys(s["property"]):
+            for k, v in plots.save(plots.plot_property(df, prop, group_by, pw, groups),
+                                   prop).items():
+                files[f"figures/{k}"] = v
+        if tab is not None:
+            for k, v in plots.save(plots.plot_rupture_sites(tab, group_by),
+                                   "rupture_sites").items():
+                files[f"figures/{k}"] = v
+    lines = []
+    groups = list(dict.fromkeys(s["group"]))
+    lines.append(f"{'property':<34}" + "".join(f"{g:>30}" for g in groups) + f"{'H':>9}{'p':>8}")
+    for prop in dict.fromkeys(s["property"]):
+        sub = s[s["property"] == prop].set_index("group")
+        k = kw[kw["property"] == prop].iloc[0]
+        lines.append(f"{prop:<34}" + "".join(
+            f"{sub.loc[g, 'mean']:>14.2f} ± {sub.loc[g, 'sem']:<13.2f}" for g in groups)
+            + f"{k['H']:>9.3f}{k['p']:>8.3f}")
+        lines.append(f"{'':<34}" + "".join(
+            f"{sub.loc[g, 'median']:.2f} ({sub.loc[g, 'min']:.2f}–{sub.loc[g, 'max']:.2f})"
+            .rjust(30) for g in groups))
+    return files, "\n".join(lines)
 
 
 def table2(o: AnalysisOutput) -> pd.DataFrame:
@@ -184,7 +264,8 @@ def table2(o: AnalysisOutput) -> pd.DataFrame:
         s = o.summary[o.summary["property"] == prop]
         row: dict[str, Any] = {"property": prop}
         for r in s.itertuples():
-            row[str(r.group)] = (f"{r.mean:.2f} ± {r.sem:.2f}\n{r.median:.2f} "
+            sem = f"{r.sem:.2f}" if r.n > 1 else "–"
+            row[str(r.group)] = (f"{r.mean:.2f} ± {sem}\n{r.median:.2f} "
                                  f"({r.min:.2f}–{r.max:.2f})")
         k = o.kruskal[o.kruskal["property"] == prop]
         row["H"] = f"{float(k['H'].iloc[0]):.3f}" if len(k) else ""

@@ -44,6 +44,14 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
     return ax
 
 
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
 def group_label(g: str, group_by: str) -> str:
     return f"{g} s⁻¹" if group_by == "strain_rate_per_s" else str(g)
 
@@ -154,7 +162,9 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
         x = d["elongation_mm"].to_numpy()
         m, s = d["mean_force_N"].to_numpy(), d["sd_force_N"].to_numpy()
         ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
-        ax.plot(x, m, color=c, lw=1.6, label=f"{g} s⁻¹ mean ± SD")
+        gl = group_label(str(g), study.group_column if study is not None else
+                         "strain_rate_per_s")
+        ax.plot(x, m, color=c, lw=1.6, label=f"{gl} mean ± SD")
         v = None
         if study is not None:
             v = float(np.mean([sp.crosshead_mm_per_s for sp in study.specimens if sp.group == g]))
@@ -162,7 +172,7 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
                                   crosshead_mm_per_s=v)
         sim = result.predict(protocol=proto, area_mm2=A, length_mm=L)
         ax.plot(sim.elongation_mm, sim.force_N, "--", color=c, lw=1.4,
-                label=f"{g} s⁻¹ {result.model.name}")
+                label=f"{gl} {result.model.name}")
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7, ncol=2)
@@ -205,7 +215,8 @@ def plot_residuals(result: FitResult, ax: Axes | None = None) -> Axes:
         ax.plot(c.elongation_mm, pred - c.force_N, lw=0.7,
                 color=COLORS[groups.index(c.group) % len(COLORS)], alpha=0.8)
     for g in groups:
-        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)], label=f"{g} s⁻¹")
+        lab = f"{g} s⁻¹" if _is_number(g) else str(g)
+        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)], label=lab)
     ax.axhline(0, color="black", lw=0.6)
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Model − measured force (N)")

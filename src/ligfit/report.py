@@ -35,7 +35,7 @@ border-radius:6px;font-weight:600}
 padding:10px 16px;min-width:150px}.kpi b{display:block;font-size:20px;color:#12355b}
 img{max-width:100%;height:auto;display:block;margin:8px 0}
 .sig{font-weight:700;color:#b03a48}.small{font-size:12px;color:#52606d}
-a{color:#1b6ca8}
+a{color:#1b6ca8}.scroll{overflow-x:auto;max-width:100%}
 """
 
 
@@ -61,7 +61,16 @@ def _table(df: pd.DataFrame, fmt: dict[str, str] | None = None, cls: str = "") -
                 s = html.escape(str(v))
             cells.append(f'<td class="{cls}">{s}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+    return (f'<div class="scroll"><table><thead><tr>{head}</tr></thead>'
+            f"<tbody>{''.join(body)}</tbody></table></div>")
+
+
+SHORT = {"specimen": "specimen", "strain_rate_per_s": "rate (1/s)", "rupture_site": "site",
+         "failure_force_N": "F_f (N)", "failure_elongation_mm": "ΔL_f (mm)",
+         "stiffness_N_per_mm": "k (N/mm)", "energy_to_failure_Nmm": "W (N·mm)",
+         "failure_stress_MPa": "σ_f (MPa)", "failure_strain": "ε_f",
+         "youngs_modulus_MPa": "E (MPa)", "strain_energy_density_mJ_per_mm3": "u (mJ/mm³)",
+         "linear_method": "linear-region method"}
 
 
 def _pmatrix(o: AnalysisOutput) -> str:
@@ -136,7 +145,12 @@ def render_report(o: AnalysisOutput, files: list[Path]) -> str:
              "failure_stress_MPa", "failure_strain", "youngs_modulus_MPa",
              "strain_energy_density_mJ_per_mm3", "linear_start_mm", "linear_end_mm",
              "linear_method"]
-    ptab = o.properties[[c for c in pcols if c in o.properties.columns]]
+    ptab = o.properties[[c for c in pcols if c in o.properties.columns]].copy()
+    region = [f"{a:.2f}–{b:.2f}" for a, b in zip(ptab.pop("linear_start_mm"),
+                                                 ptab.pop("linear_end_mm"), strict=True)]
+    ptab.insert(len(ptab.columns) - 1, "linear region (mm)", region)
+    ptab["strain_rate_per_s"] = ptab["strain_rate_per_s"].map(lambda v: f"{v:g}")
+    ptab = ptab.rename(columns=SHORT)
     from .pipeline import table2
 
     t2 = table2(o)
@@ -201,7 +215,11 @@ def render_report(o: AnalysisOutput, files: list[Path]) -> str:
 {_img(figs, "curves", "loading curves")}
 <p class="small">Elongation from the load-bearing zero; ▼ failure point. Linear region method:
 {html.escape(', '.join(f'{k} ({v})' for k, v in analysis.items()))}.</p></section>
-<section><h2>Per-specimen properties</h2>{_table(ptab, {"failure_strain": ".3f"})}</section>
+<section><h2>Per-specimen properties</h2>{_table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f",
+"ΔL_f (mm)": ".2f", "k (N/mm)": ".2f", "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
+"u (mJ/mm³)": ".2f"})}
+<p class="small">Linear region: elongation from the load-bearing zero over which the stiffness
+was fitted (SPEC §2 relations: σ = F/A, ε = ΔL/L0, E = k·L0/A, u = W/(A·L0)).</p></section>
 <section><h2>Group statistics</h2>
 <p>Mean ± SEM (SD with n − 1) and median (min–max) per group; Kruskal–Wallis H with tie
 correction (df = k − 1), as in the paper's Table 2.</p>

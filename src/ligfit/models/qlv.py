@@ -51,9 +51,11 @@ def prony_terms(time_s: np.ndarray, elastic: np.ndarray, tau: np.ndarray) -> np.
         start, carry = 0, 0.0
         while start < len(dt):
             base = el_k[start - 1] if start else 0.0
-            stop = max(int(np.searchsorted(el_k, base + 500.0, side="right")), start + 1)
-            scale = np.exp(el_k[start:stop] - base)
-            h[start:stop] = (carry + np.cumsum(b[start:stop] * scale)) / scale
+            first = el_k[start]
+            stop = max(int(np.searchsorted(el_k, first + 500.0, side="right")), start + 1)
+            scale = np.exp(el_k[start:stop] - first)  # <= e^500 within a chunk
+            h[start:stop] = (carry * np.exp(base - first) + np.cumsum(b[start:stop] * scale)) \
+                / scale
             carry = h[stop - 1]
             start = stop
     return out
