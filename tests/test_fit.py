@@ -137,3 +137,23 @@ def test_fit_and_predict_cli_on_the_demo_study(tmp_path):
     ref = FitResult.from_json(fj).model.force_N(c["elongation_mm"], 30.0 / (30.0 + c[
         "elongation_mm"]), area_mm2=60.0, length_mm=30.0)
     np.testing.assert_allclose(c["force_N"], ref, rtol=1e-9)
+
+
+def test_average_curves_mean_and_sd_by_hand():
+    from ligfit.fitting import average_curves
+
+    true = ligfit.Exponential(A_MPa=2.0, B=8.0)
+    study = _study_from_curves(synthetic_curves(true, noise_N=0.0, seed=5, per_rate=3),
+                               analysis={"zero_force_N": 1e-7})
+    avg = average_curves(study, max_strain=0.2, length_mm=30.0, n=50)
+    g = avg[avg["group"] == "0.03"]
+    x = g["elongation_mm"].to_numpy()[10]
+    forces = []
+    for sp in study.specimens:
+        if sp.group == "0.03":
+            c = sp.curve
+            forces.append(np.interp(x, np.asarray(c.elongation_mm), np.asarray(c.force_N)))
+    row = g.iloc[10]
+    assert row["mean_force_N"] == pytest.approx(np.mean(forces), rel=1e-3)
+    assert row["sd_force_N"] == pytest.approx(np.std(forces, ddof=1), rel=1e-2)
+    assert row["n_specimens"] == 3

@@ -54,3 +54,19 @@ def test_literature_figure_is_drawn_for_the_demo(demo_dir):
 
     img = imread(png)
     assert img.shape[0] > 400 and img.std() > 0.05  # not blank
+
+
+def test_manifest_literature_rows_reach_the_report(tmp_path):
+    from ligfit.datasets import demo_study_path
+    from ligfit.pipeline import run
+
+    demo = demo_study_path().parent
+    rows = tmp_path / "mine.csv"
+    pd.DataFrame([{"study": "My lab 2026", "reference": "unpublished", "species": "human",
+                   "sample_type": "FATC", "strain_rate_per_s": 0.1, "age_group": "young",
+                   "failure_force_N": 1800.0}]).to_csv(rows, index=False)
+    m = tmp_path / "study.toml"
+    m.write_text(f'[study]\nsheet = "{demo / "specimens.csv"}"\ntissue = "ACL"\n'
+                 f'[report]\nliterature = "mine.csv"\n')
+    out = run(m, figures=False, compare=False)
+    assert "My lab 2026" in set(out.literature["study"])

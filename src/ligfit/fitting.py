@@ -141,12 +141,12 @@ def average_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None
             xm = np.maximum.accumulate(x)
             y = np.interp(grid, xm, F, right=np.nan)
             stack.append(y)
-        arr = np.array(stack)
-        cnt = np.sum(np.isfinite(arr), axis=0)
-        with np.errstate(invalid="ignore"), pd.option_context("mode.chained_assignment", None):
-            mean = np.nanmean(np.where(cnt > 0, arr, 0.0), axis=0)
-            sd = np.nanstd(np.where(cnt > 0, arr, 0.0), axis=0, ddof=1) if len(arr) > 1 \
-                else np.zeros(n)
+        arr = np.array(stack)  # specimens x grid, NaN beyond a specimen's own range
+        ok = np.isfinite(arr)
+        cnt = ok.sum(axis=0)
+        mean = np.where(cnt > 0, np.where(ok, arr, 0.0).sum(axis=0) / np.maximum(cnt, 1), np.nan)
+        dev2 = np.where(ok, arr - mean, 0.0) ** 2
+        sd = np.where(cnt > 1, np.sqrt(dev2.sum(axis=0) / np.maximum(cnt - 1, 1)), np.nan)
         rows.append(pd.DataFrame({"group": g, "elongation_mm": grid, "mean_force_N": mean,
                                   "sd_force_N": sd, "n_specimens": cnt}))
     return pd.concat(rows, ignore_index=True)

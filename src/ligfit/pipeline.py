@@ -100,19 +100,20 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                        "log_strain_rate_per_s": sim.log_strain_rate_per_s,
                                        "tested": r in tested}))
     predictions = pd.concat(pred_rows, ignore_index=True)
-    loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
-                              max_points_per_curve=200) \
-        if len(st.groups) > 2 else pd.DataFrame()
-    comparison = compare_models(st, analyses=analyses, max_strain=ms, max_points_per_curve=200) \
-        if compare and len(st.groups) > 2 else pd.DataFrame()
-    say("validated by leave-one-rate-out and compared models")
     lit = None
     if st.tissue.upper() == "ACL":
         from .datasets.literature import load_literature
 
-        lit = load_literature()
+        lit = load_literature(st.report.get("literature"))
     out = AnalysisOutput(st, props, summary, kw, pw, sites, site_tests, res, res_paper, avg,
-                         predictions, loro, comparison, rates, literature=lit)
+                         predictions, pd.DataFrame(), pd.DataFrame(), rates, literature=lit)
+    if len(st.groups) > 2:
+        out.loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
+                                      max_points_per_curve=200)
+        if compare:
+            out.comparison = compare_models(st, analyses=analyses, max_strain=ms,
+                                            max_points_per_curve=200)
+        say("validated by leave-one-rate-out and compared models")
     if figures:
         out.figures = make_figures(out, analyses)
         say(f"drew {len(out.figures) // 2} figures")

@@ -161,7 +161,7 @@ _MANIFEST_KEYS = {
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance"},
     "fit": {"max_strain", "model", "mode"},
-    "report": {"prediction_rates_per_s"},
+    "report": {"prediction_rates_per_s", "literature"},
 }
 
 
@@ -303,4 +303,15 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                  name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
                  synthetic=bool(study_opts.get("synthetic", False)),
                  analysis=manifest.get("analysis", {}), fit=manifest.get("fit", {}),
-                 report=manifest.get("report", {}))
+                 report=_report_options(p, manifest.get("report", {})))
+
+
+def _report_options(manifest: Path, opts: dict[str, Any]) -> dict[str, Any]:
+    out = dict(opts)
+    if "literature" in out:  # extra literature rows, relative to the manifest
+        lit = (manifest.parent / str(out["literature"])).resolve()
+        if not lit.is_file():
+            raise InputFileError(manifest, f"[report] literature file '{out['literature']}' "
+                                 "does not exist", "fix the path (relative to the manifest)")
+        out["literature"] = str(lit)
+    return out
