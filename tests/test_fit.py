@@ -24,6 +24,9 @@ RECOVERY = [
     (ligfit.QLV(A_MPa=2.0, B=6.0, g1=0.3, tau1_s=1.0, g2=0.2, tau2_s=50.0),
      dict(A_MPa=1.0, B=8.0, g1=0.2, tau1_s=3.0, g2=0.1, tau2_s=20.0),
      {"g2", "tau2_s", "tau1_s"}),
+    # Fung's box spectrum: its limits are weakly determined by ramps to failure
+    (ligfit.QLVFung(A_MPa=2.0, B=6.0, C=0.2, tau1_s=0.1, tau2_s=100.0),
+     dict(A_MPa=1.0, B=8.0, C=0.1, tau1_s=0.3, tau2_s=50.0), {"tau1_s", "tau2_s"}),
 ]
 
 

@@ -157,8 +157,8 @@ def test_model_contract(name):
     with pytest.raises(LigfitError):
         cls(**{**m.values(), table[0].name: table[0].lower - 1.0})
     # gradients agree with central differences along the ramp
-    g = m.stress_gradient(sim.log_strain, sim.log_strain_rate_per_s, sim.time_s) \
-        if not m.has_memory else m.history_gradient(sim.time_s, sim.log_strain)
+    g = m.history_gradient(sim.time_s, sim.log_strain) if hasattr(m, "history_gradient") \
+        else m.stress_gradient(sim.log_strain, sim.log_strain_rate_per_s, sim.time_s)
     for p in table:
         v = getattr(m, p.name)
         h = 1e-6 * max(abs(v), 1e-3)
@@ -270,3 +270,21 @@ def test_qlv_long_histories_and_huge_steps_stay_finite_and_match_one_chunk():
         t2[1:k + 1] + t2[:k])) * np.diff(ligfit.QLV().elastic_stress_MPa(e2[:k + 1])))
         for k in (100, 2999)]
     np.testing.assert_allclose(slow[[100, 2999]], ref, rtol=1e-3)
+
+
+def test_qlv_fung_quadrature_matches_the_exponential_integral_form():
+    m = ligfit.QLVFung(A_MPa=1.0, B=10.0, C=0.3, tau1_s=0.01, tau2_s=100.0)
+    tau, g, ginf = m.prony()
+    t = np.logspace(-3, 3, 200)
+    prony = ginf + (g[:, None] * np.exp(-t[None, :] / tau[:, None])).sum(axis=0)
+    np.testing.assert_allclose(prony, m.relaxation(t), rtol=2e-4)
+    assert float(m.relaxation(np.inf)) == pytest.approx(1 / (1 + 0.3 * np.log(1e4)))
+    # ramp response against direct convolution with the exact G(t)
+    tt = np.linspace(0, 3, 3001)
+    e = np.log1p(0.1 * tt)
+    got = m.stress_history_MPa(tt, e)
+    dse = np.diff(m.elastic_stress_MPa(e))
+    mid = 0.5 * (tt[1:] + tt[:-1])
+    for k in (300, 1500, 3000):
+        ref = np.sum(m.relaxation(tt[k] - mid[:k]) * dse[:k])
+        assert got[k] == pytest.approx(ref, rel=5e-4)

@@ -8,7 +8,7 @@ __version__ = "0.1.0"
 from .errors import LigfitError
 from .fitting import FitResult, average_curves, fit
 from .io import Curve, Specimen, Study, load_study, read_curve
-from .models import QLV, Blankevoort, DeVitaSlaughter, Exponential, get_model
+from .models import QLV, Blankevoort, DeVitaSlaughter, Exponential, QLVFung, get_model
 from .properties import AnalysisSettings, CurveAnalysis, analyze_curve, properties_table
 from .simulate import (
                        ConstantCrosshead,
@@ -19,7 +19,7 @@ from .simulate import (
                        simulate,
 )
 
-__all__ = ["QLV", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",
+__all__ = ["QLV", "QLVFung", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",
            "FitResult", "average_curves", "fit",
            "Curve", "CurveAnalysis", "DeVitaSlaughter", "Exponential", "LandingPulse",
            "LigfitError", "Measured", "Simulation", "Specimen", "Study", "__version__",

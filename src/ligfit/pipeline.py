@@ -26,6 +26,8 @@ from .properties import (
 from .stats import group_statistics, rupture_sites
 
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
+# the models of SPEC §1 compared in every report (qlv-fung is slower; fit it on request)
+COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
 @dataclass
@@ -111,8 +113,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         out.loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                       max_points_per_curve=200)
         if compare:
-            out.comparison = compare_models(st, analyses=analyses, max_strain=ms,
-                                            max_points_per_curve=200)
+            out.comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
+                                            max_strain=ms, max_points_per_curve=200)
         say("validated by leave-one-rate-out and compared models")
     if figures:
         out.figures = make_figures(out, analyses)
@@ -143,14 +145,22 @@ def make_figures(o: AnalysisOutput, analyses: list[Any]) -> dict[str, bytes]:
     plots.plot_correlation(o.fit, ax=axes[1])
     figs.update(plots.save(fig, "fit_diagnostics"))
     if o.literature is not None:
-        fig, axes = plt.subplots(2, 3, figsize=(15, 7), constrained_layout=True)
+        fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
         for ax, prop in zip(axes.flat, ("failure_force_N", "stiffness_N_per_mm",
                                         "energy_to_failure_Nmm", "failure_stress_MPa",
                                         "youngs_modulus_MPa", "strain_energy_density_mJ_per_mm3"),
                             strict=True):
             plots.plot_literature(o.literature, prop, o.summary, gcol,
                                   "this study (SYNTHETIC)" if o.study.synthetic else
-                                  "this study", ax=ax)
+                                  "this study", ax=ax, legend=False)
+        handles: dict[str, Any] = {}
+        for ax in axes.flat:
+            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+                handles.setdefault(lab, h)
+        fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=5,
+                   frameon=False, fontsize=8)
+        fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
+                     "published) and this study (mean ± SEM)", fontsize=9)
         figs.update(plots.save(fig, "literature"))
     return figs
 

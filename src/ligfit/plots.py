@@ -244,7 +244,7 @@ def plot_correlation(result: FitResult, ax: Axes | None = None) -> Axes:
 
 def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame | None = None,
                     group_by: str = "strain_rate_per_s", study_label: str = "this study",
-                    ax: Axes | None = None) -> Axes:
+                    ax: Axes | None = None, legend: bool = True) -> Axes:
     """Published group means ± spread against strain rate (log axis), this study overlaid."""
     ax = _ax(ax, (4.6, 3.4))
     spread_col = spread_column(prop, literature.columns)
@@ -269,9 +269,10 @@ def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame |
     ax.set_xscale("log")
     ax.set_xlabel("Strain rate (s⁻¹)")
     ax.set_ylabel(LABELS.get(prop, prop))
-    ax.legend(frameon=False, fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    ax.set_title("literature spreads mix SD and SEM as published", fontsize=7, loc="left",
-                 color="0.35")
+    if legend:
+        ax.legend(frameon=False, fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        ax.set_title("literature spreads mix SD and SEM as published", fontsize=7, loc="left",
+                     color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
 

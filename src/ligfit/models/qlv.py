@@ -161,10 +161,111 @@ class QLV(Model):
             emax = float(e[m].max()) if e[m].size else 0.0
             if emax <= 0:
                 continue
-            if rate <= 0:
-                out[m] = (1 - self.g1 - self.g2) * self.elastic_stress_MPa(e[m])
+            if rate <= 0:  # infinitely slow: the fully relaxed response
+                out[m] = float(self.relaxation(np.inf)) * self.elastic_stress_MPa(e[m])
                 continue
             grid = np.linspace(0.0, emax, 4001)
             s = self.stress_history_MPa(grid / rate, grid)
             out[m] = np.interp(e[m], grid, s)
         return np.where(e > 0, out, 0.0)
+
+
+@register
+@dataclass(frozen=True)
+class QLVFung(Model):
+    """Fung QLV with the continuous (box) relaxation spectrum.
+
+    G(t) = [1 + C (E1(t/τ2) − E1(t/τ1))] / [1 + C ln(τ2/τ1)], E1 the exponential integral
+    (Fung 1972).  The box spectrum C/τ on [τ1, τ2] is integrated in ln τ by Gauss-Legendre
+    quadrature (8 nodes per decade), which turns G into a Prony series evaluated with the
+    same O(n) recursion as :class:`QLV`; elastic response σᵉ = A (e^(Bε) − 1).
+
+    Parameters
+    ----------
+    A_MPa, B : float
+        Elastic response (MPa, dimensionless).
+    C : float
+        Magnitude of viscous effects (dimensionless).
+    tau1_s, tau2_s : float
+        Short and long limits of the relaxation spectrum (s), τ1 < τ2.
+    """
+
+    A_MPa: float = 2.0
+    B: float = 10.0
+    C: float = 0.1
+    tau1_s: float = 0.05
+    tau2_s: float = 500.0
+
+    name = "qlv-fung"
+    has_memory = True
+    reference = "Fung (1972) continuous reduced relaxation spectrum"
+    parameter_table = (
+        Parameter("A_MPa", "MPa", 2.0, 1e-6, 1e5, "elastic response scale"),
+        Parameter("B", "", 10.0, 1e-3, 200.0, "elastic response exponent"),
+        Parameter("C", "", 0.1, 0.0, 10.0, "magnitude of viscous effects"),
+        Parameter("tau1_s", "s", 0.05, 1e-5, 1e3, "short limit of the relaxation spectrum"),
+        Parameter("tau2_s", "s", 500.0, 1e-3, 1e7, "long limit of the relaxation spectrum"),
+    )
+
+    def __post_init__(self) -> None:
+        self._check()
+        if not self.tau1_s < self.tau2_s:
+            raise LigfitError(f"qlv-fung: tau1_s must be below tau2_s; found {self.tau1_s} and "
+                              f"{self.tau2_s}; swap or correct them")
+
+    def prony(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Time constants, weights and g∞ of the quadrature of the box spectrum."""
+        u1, u2 = np.log(self.tau1_s), np.log(self.tau2_s)
+        n = max(8, int(np.ceil(8 * (u2 - u1) / np.log(10.0))))
+        x, w = np.polynomial.legendre.leggauss(n)
+        u = 0.5 * (u2 - u1) * x + 0.5 * (u1 + u2)
+        norm = 1.0 + self.C * (u2 - u1)
+        return np.exp(u), self.C * 0.5 * (u2 - u1) * w / norm, 1.0 / norm
+
+    def relaxation(self, time_s: Any) -> np.ndarray:
+        """Reduced relaxation function from the exponential integral (exact form)."""
+        from scipy.special import exp1
+
+        t = np.maximum(np.asarray(time_s, float), 1e-300)
+        num = 1.0 + self.C * (exp1(t / self.tau2_s) - exp1(t / self.tau1_s))
+        return num / (1.0 + self.C * np.log(self.tau2_s / self.tau1_s))
+
+    def elastic_stress_MPa(self, log_strain: Any) -> np.ndarray:
+        eng = np.expm1(np.maximum(np.asarray(log_strain, float), 0.0))
+        return self.A_MPa * np.expm1(self.B * eng)
+
+    def stress_history_MPa(self, time_s: Any, log_strain: Any) -> np.ndarray:
+        tau, g, ginf = self.prony()
+        se = self.elastic_stress_MPa(log_strain)
+        return ginf * se + g @ prony_terms(np.asarray(time_s, float), se, tau)
+
+    def history_gradient(self, time_s: Any, log_strain: Any) -> dict[str, np.ndarray]:
+        """∂σ/∂parameter: analytic in A, B, C; τ1, τ2 (which move the nodes) by differences."""
+        t = np.asarray(time_s, float)
+        el = np.asarray(log_strain, float)
+        eng = np.expm1(np.maximum(el, 0.0))
+        se = self.A_MPa * np.expm1(self.B * eng)
+        dse_dB = self.A_MPa * eng * np.exp(self.B * eng)
+        tau, g, ginf = self.prony()
+        h = prony_terms(t, se, tau)
+        hB = prony_terms(t, dse_dB, tau)
+        L = np.log(self.tau2_s / self.tau1_s)
+        norm = 1.0 + self.C * L
+        dw = g * norm / self.C if self.C > 0 else self.prony_weights_unit()
+        out = {"A_MPa": (ginf * se + g @ h) / self.A_MPa, "B": ginf * dse_dB + g @ hB,
+               "C": (-L * se + dw @ h) / norm**2}
+        for name in ("tau1_s", "tau2_s"):
+            v = getattr(self, name)
+            step = 1e-5 * v
+            hi = self.with_values(**{name: v + step}).stress_history_MPa(t, el)
+            lo = self.with_values(**{name: v - step}).stress_history_MPa(t, el)
+            out[name] = (hi - lo) / (2 * step)
+        return out
+
+    def prony_weights_unit(self) -> np.ndarray:
+        """Quadrature weights of ∫ dlnτ over [ln τ1, ln τ2] (the spectrum shape for C = 1)."""
+        return self.with_values(C=1.0).prony()[1] * (1.0 + np.log(self.tau2_s / self.tau1_s))
+
+    def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
+        """Stress at ε after a constant log-strain-rate ramp from rest (as :class:`QLV`)."""
+        return QLV.nominal_stress_MPa(self, log_strain, log_strain_rate_per_s)  # type: ignore
