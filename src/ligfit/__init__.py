@@ -19,9 +19,8 @@ from .simulate import (
                        simulate,
 )
 
-__all__ = ["QLV", "QLVFung", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",
-           "FitResult", "average_curves", "fit",
-           "Curve", "CurveAnalysis", "DeVitaSlaughter", "Exponential", "LandingPulse",
-           "LigfitError", "Measured", "Simulation", "Specimen", "Study", "__version__",
-           "analyze_curve", "get_model", "load_study", "properties_table", "read_curve",
-           "simulate"]
+__all__ = ["QLV", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",
+           "Curve", "CurveAnalysis", "DeVitaSlaughter", "Exponential", "FitResult",
+           "LandingPulse", "LigfitError", "Measured", "QLVFung", "Simulation", "Specimen", "Study",
+           "__version__", "analyze_curve", "average_curves", "fit", "get_model", "load_study",
+           "properties_table", "read_curve", "simulate"]

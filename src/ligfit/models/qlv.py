@@ -213,14 +213,18 @@ class QLVFung(Model):
             raise LigfitError(f"qlv-fung: tau1_s must be below tau2_s; found {self.tau1_s} and "
                               f"{self.tau2_s}; swap or correct them")
 
-    def prony(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """Time constants, weights and g∞ of the quadrature of the box spectrum."""
+    def _box_quadrature(self) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Legendre nodes τₖ and weights of ∫ d(ln τ) over [ln τ1, ln τ2]."""
         u1, u2 = np.log(self.tau1_s), np.log(self.tau2_s)
         n = max(8, int(np.ceil(8 * (u2 - u1) / np.log(10.0))))
         x, w = np.polynomial.legendre.leggauss(n)
-        u = 0.5 * (u2 - u1) * x + 0.5 * (u1 + u2)
-        norm = 1.0 + self.C * (u2 - u1)
-        return np.exp(u), self.C * 0.5 * (u2 - u1) * w / norm, 1.0 / norm
+        return np.exp(0.5 * (u2 - u1) * x + 0.5 * (u1 + u2)), 0.5 * (u2 - u1) * w
+
+    def prony(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Time constants, weights and g∞ of the quadrature of the box spectrum."""
+        tau, dlnw = self._box_quadrature()
+        norm = 1.0 + self.C * np.log(self.tau2_s / self.tau1_s)
+        return tau, self.C * dlnw / norm, 1.0 / norm
 
     def relaxation(self, time_s: Any) -> np.ndarray:
         """Reduced relaxation function from the exponential integral (exact form)."""
@@ -246,14 +250,14 @@ class QLVFung(Model):
         eng = np.expm1(np.maximum(el, 0.0))
         se = self.A_MPa * np.expm1(self.B * eng)
         dse_dB = self.A_MPa * eng * np.exp(self.B * eng)
-        tau, g, ginf = self.prony()
-        h = prony_terms(t, se, tau)
-        hB = prony_terms(t, dse_dB, tau)
+        tau, dlnw = self._box_quadrature()
         L = np.log(self.tau2_s / self.tau1_s)
         norm = 1.0 + self.C * L
-        dw = g * norm / self.C if self.C > 0 else self.prony_weights_unit()
+        g, ginf = self.C * dlnw / norm, 1.0 / norm
+        h = prony_terms(t, se, tau)
+        hB = prony_terms(t, dse_dB, tau)
         out = {"A_MPa": (ginf * se + g @ h) / self.A_MPa, "B": ginf * dse_dB + g @ hB,
-               "C": (-L * se + dw @ h) / norm**2}
+               "C": (-L * se + dlnw @ h) / norm**2}
         for name in ("tau1_s", "tau2_s"):
             v = getattr(self, name)
             step = 1e-5 * v
@@ -261,10 +265,6 @@ class QLVFung(Model):
             lo = self.with_values(**{name: v - step}).stress_history_MPa(t, el)
             out[name] = (hi - lo) / (2 * step)
         return out
-
-    def prony_weights_unit(self) -> np.ndarray:
-        """Quadrature weights of ∫ dlnτ over [ln τ1, ln τ2] (the spectrum shape for C = 1)."""
-        return self.with_values(C=1.0).prony()[1] * (1.0 + np.log(self.tau2_s / self.tau1_s))
 
     def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
         """Stress at ε after a constant log-strain-rate ramp from rest (as :class:`QLV`)."""
