@@ -18,7 +18,7 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -725,6 +725,3 @@ def compare_models(study: Study, models: Sequence[str] | None = None, *,
                      "held_out_rmse_N_mean": float(lo["rmse_N"].mean())})
     return pd.DataFrame(rows).sort_values("aic", ignore_index=True)
 
-
-def with_settings(result: FitResult, **kw: Any) -> FitResult:
-    return replace(result, settings={**result.settings, **kw})

@@ -285,7 +285,4 @@ def table2(o: AnalysisOutput) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def fmt_p(p: float) -> str:
-    return "<0.001" if p < 0.001 else f"{p:.3f}"
-
 

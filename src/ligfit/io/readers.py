@@ -155,7 +155,8 @@ def get_reader(name: str) -> Reader:
                            f"{', '.join(READERS)}")
 
 
-def _identify(table: Table, reader: Reader, mapping: dict[str, str]) -> dict[str, int]:
+def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
+              ) -> dict[str, int]:
     names = [split_name_unit(n)[0] for n in table.names]
     normed = [_norm(n) for n in names]
     found: dict[str, int] = {}
@@ -163,7 +164,7 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str]) -> dict[str
         hits = [i for i, n in enumerate(table.names) if n == wanted or names[i] == wanted
                 or normed[i] == _norm(wanted)]
         if not hits:
-            raise InputFileError(table_path(table), f"the column '{wanted}' mapped to {channel} "
+            raise InputFileError(path, f"the column '{wanted}' mapped to {channel} "
                                  f"is not in the file (columns: {', '.join(table.names)})",
                                  "fix the column mapping in the manifest")
         found[channel] = hits[0]
@@ -182,10 +183,6 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str]) -> dict[str
                 found[channel] = hit
                 break
     return found
-
-
-def table_path(table: Table) -> str:
-    return table.metadata.get("__path__", "")
 
 
 def _read_canonical(text: str, p: Path) -> RawCurve | None:
@@ -252,9 +249,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         if fast is not None:
             return fast
     table = find_table(text, p, block=block, delimiter=delimiter, decimal=decimal)
-    table.metadata["__path__"] = str(p)
-    found = _identify(table, reader, columns or {})
-    table.metadata.pop("__path__")
+    found = _identify(table, reader, columns or {}, p)
     has_fe = "force" in found and "elongation" in found
     has_ss = "stress" in found and "strain" in found
     if not (has_fe or has_ss):
