@@ -18,6 +18,7 @@ VENDOR = SHARED / "data" / "vendor-samples"
     ("zwick_testxpert_cp1252.txt", "zwick", 1.0),
     ("shimadzu_trapezium_sjis.csv", "shimadzu", 1.0),
     ("mts_793_mpt.txt", "mts", 1.0),
+    ("mts_testsuite.txt", "mts", 1.0),
     ("bluehill_universal_bom.csv", "bluehill-universal", 1.0),
     ("generic_negative.csv", "generic", 1.0),
 ])

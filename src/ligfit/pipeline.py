@@ -259,8 +259,11 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     for prop in dict.fromkeys(s["property"]):
         sub = s[s["property"] == prop].set_index("group")
         k = kw[kw["property"] == prop].iloc[0]
+        def sem(g: str, sub: pd.DataFrame = sub) -> str:
+            return f"{sub.loc[g, 'sem']:.2f}" if sub.loc[g, "n"] > 1 else "–"
+
         lines.append(f"{prop:<34}" + "".join(
-            f"{sub.loc[g, 'mean']:>14.2f} ± {sub.loc[g, 'sem']:<13.2f}" for g in groups)
+            f"{sub.loc[g, 'mean']:>14.2f} ± {sem(g):<13}" for g in groups)
             + f"{k['H']:>9.3f}{k['p']:>8.3f}")
         lines.append(f"{'':<34}" + "".join(
             f"{sub.loc[g, 'median']:.2f} ({sub.loc[g, 'min']:.2f}–{sub.loc[g, 'max']:.2f})"
