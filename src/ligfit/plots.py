@@ -294,10 +294,14 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
     plt = _plt()
     fig = ax_or_fig.figure if hasattr(ax_or_fig, "figure") and not hasattr(ax_or_fig, "savefig") \
         else ax_or_fig
+    import matplotlib
+
     out = {}
-    for ext in ("png", "svg"):
-        buf = io.BytesIO()
-        fig.savefig(buf, format=ext, dpi=110)
-        out[f"{stem}.{ext}"] = buf.getvalue()
+    # SVG text stays text: editable in Inkscape/Illustrator, and much faster to write
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        for ext in ("png", "svg"):
+            buf = io.BytesIO()
+            fig.savefig(buf, format=ext, dpi=110)
+            out[f"{stem}.{ext}"] = buf.getvalue()
     plt.close(fig)
     return out

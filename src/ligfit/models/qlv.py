@@ -72,9 +72,50 @@ def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
     return (1.0 - np.sum(g)) * se + np.asarray(g, float) @ h
 
 
+class _QuasiLinear(Model):
+    """What both QLV forms share: σᵉ = A (e^(Bε) − 1) on engineering strain, and the stress
+    at ε after a constant log-strain-rate ramp from rest (for :meth:`nominal_stress_MPa`)."""
+
+    A_MPa: float
+    B: float
+
+    def relaxation(self, time_s: Any) -> np.ndarray:
+        raise NotImplementedError
+
+    def elastic_stress_MPa(self, log_strain: Any) -> np.ndarray:
+        """Instantaneous elastic response σᵉ (MPa), zero in compression."""
+        eng = np.expm1(np.maximum(np.asarray(log_strain, float), 0.0))
+        return self.A_MPa * np.expm1(self.B * eng)
+
+    def _elastic_and_dB(self, log_strain: Any) -> tuple[np.ndarray, np.ndarray]:
+        eng = np.expm1(np.maximum(np.asarray(log_strain, float), 0.0))
+        return self.A_MPa * np.expm1(self.B * eng), self.A_MPa * eng * np.exp(self.B * eng)
+
+    def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
+        """Stress at ε reached by a ramp at constant log-strain rate ε̇ from an unstrained rest.
+
+        Zero rate gives the fully relaxed response G(∞) σᵉ(ε).
+        """
+        e, r = np.broadcast_arrays(np.asarray(log_strain, float),
+                                   np.asarray(log_strain_rate_per_s, float))
+        out = np.zeros(e.shape)
+        for rate in np.unique(r):
+            m = r == rate
+            emax = float(e[m].max()) if e[m].size else 0.0
+            if emax <= 0:
+                continue
+            if rate <= 0:  # infinitely slow: the fully relaxed response
+                out[m] = float(self.relaxation(np.inf)) * self.elastic_stress_MPa(e[m])
+                continue
+            grid = np.linspace(0.0, emax, 4001)
+            s = self.stress_history_MPa(grid / rate, grid)
+            out[m] = np.interp(e[m], grid, s)
+        return np.where(e > 0, out, 0.0)
+
+
 @register
 @dataclass(frozen=True)
-class QLV(Model):
+class QLV(_QuasiLinear):
     """Fung QLV: σ(t) = ∫ G(t − s) dσᵉ(ε(s))/ds ds, engineering strain ε = e^(ε_log) − 1.
 
     Elastic response σᵉ = A (e^(Bε) − 1); reduced relaxation function
@@ -111,11 +152,6 @@ class QLV(Model):
         Parameter("tau2_s", "s", 100.0, 1e-3, 1e6, "long relaxation time"),
     )
 
-    def elastic_stress_MPa(self, log_strain: Any) -> np.ndarray:
-        """Instantaneous elastic response σᵉ (MPa), zero in compression."""
-        eng = np.expm1(np.maximum(np.asarray(log_strain, float), 0.0))
-        return self.A_MPa * np.expm1(self.B * eng)
-
     def relaxation(self, time_s: Any) -> np.ndarray:
         """Reduced relaxation function G(t), G(0) = 1."""
         t = np.asarray(time_s, float)
@@ -130,10 +166,7 @@ class QLV(Model):
     def history_gradient(self, time_s: Any, log_strain: Any) -> dict[str, np.ndarray]:
         """∂σ/∂parameter along a history: analytic in A, B, g1, g2; τ by central differences."""
         t = np.asarray(time_s, float)
-        el = np.asarray(log_strain, float)
-        eng = np.expm1(np.maximum(el, 0.0))
-        se = self.A_MPa * np.expm1(self.B * eng)
-        dse_dB = self.A_MPa * eng * np.exp(self.B * eng)
+        se, dse_dB = self._elastic_and_dB(log_strain)
         tau = np.array([self.tau1_s, self.tau2_s])
         g = np.array([self.g1, self.g2])
         step = 1e-5 * tau
@@ -148,31 +181,10 @@ class QLV(Model):
             out[name] = g[i] * (hh[2 + i] - hh[4 + i]) / (2 * step[i])
         return out
 
-    def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
-        """Stress at ε reached by a ramp at constant log-strain rate ε̇ from an unstrained rest.
-
-        Zero rate gives the fully relaxed response g∞ σᵉ(ε).
-        """
-        e, r = np.broadcast_arrays(np.asarray(log_strain, float),
-                                   np.asarray(log_strain_rate_per_s, float))
-        out = np.zeros(e.shape)
-        for rate in np.unique(r):
-            m = r == rate
-            emax = float(e[m].max()) if e[m].size else 0.0
-            if emax <= 0:
-                continue
-            if rate <= 0:  # infinitely slow: the fully relaxed response
-                out[m] = float(self.relaxation(np.inf)) * self.elastic_stress_MPa(e[m])
-                continue
-            grid = np.linspace(0.0, emax, 4001)
-            s = self.stress_history_MPa(grid / rate, grid)
-            out[m] = np.interp(e[m], grid, s)
-        return np.where(e > 0, out, 0.0)
-
 
 @register
 @dataclass(frozen=True)
-class QLVFung(Model):
+class QLVFung(_QuasiLinear):
     """Fung QLV with the continuous (box) relaxation spectrum.
 
     G(t) = [1 + C (E1(t/τ2) − E1(t/τ1))] / [1 + C ln(τ2/τ1)], E1 the exponential integral
@@ -234,10 +246,6 @@ class QLVFung(Model):
         num = 1.0 + self.C * (exp1(t / self.tau2_s) - exp1(t / self.tau1_s))
         return num / (1.0 + self.C * np.log(self.tau2_s / self.tau1_s))
 
-    def elastic_stress_MPa(self, log_strain: Any) -> np.ndarray:
-        eng = np.expm1(np.maximum(np.asarray(log_strain, float), 0.0))
-        return self.A_MPa * np.expm1(self.B * eng)
-
     def stress_history_MPa(self, time_s: Any, log_strain: Any) -> np.ndarray:
         tau, g, ginf = self.prony()
         se = self.elastic_stress_MPa(log_strain)
@@ -247,9 +255,7 @@ class QLVFung(Model):
         """∂σ/∂parameter: analytic in A, B, C; τ1, τ2 (which move the nodes) by differences."""
         t = np.asarray(time_s, float)
         el = np.asarray(log_strain, float)
-        eng = np.expm1(np.maximum(el, 0.0))
-        se = self.A_MPa * np.expm1(self.B * eng)
-        dse_dB = self.A_MPa * eng * np.exp(self.B * eng)
+        se, dse_dB = self._elastic_and_dB(el)
         tau, dlnw = self._box_quadrature()
         L = np.log(self.tau2_s / self.tau1_s)
         norm = 1.0 + self.C * L
@@ -265,7 +271,3 @@ class QLVFung(Model):
             lo = self.with_values(**{name: v - step}).stress_history_MPa(t, el)
             out[name] = (hi - lo) / (2 * step)
         return out
-
-    def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
-        """Stress at ε after a constant log-strain-rate ramp from rest (as :class:`QLV`)."""
-        return QLV.nominal_stress_MPa(self, log_strain, log_strain_rate_per_s)  # type: ignore
