@@ -43,7 +43,7 @@ def test_cli_descriptives_match_table2_within_truncation(cli_stats):
             checked += 1
         assert row["n"] == 6
     assert checked == 24 * 5 - 1
-    assert "failure_force_N" in stdout and "5.836" in stdout
+    assert "Failure force (N)" in stdout and "5.836" in stdout
 
 
 def test_cli_kruskal_wallis_h_and_p_match_table2_to_3_decimals(cli_stats):

@@ -44,20 +44,10 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
 
 
 def _print_table2(out: Any) -> None:
-    from .pipeline import table2
-    from .plots import LABELS
+    from .pipeline import format_table2
 
-    t = table2(out)
-    groups = [c for c in t.columns if c not in {"property", "H", "p"}]
-    w = 34
-    head = f"{'property':<32}" + "".join(f"{g + ' 1/s' if out.study.group_column == 'strain_rate_per_s' else g:>{w}}" for g in groups) + f"{'H':>8}{'p':>7}"  # noqa: E501
-    print(head, file=sys.stderr)
-    for _, r in t.iterrows():
-        cells = [str(r[g]).split("\n") for g in groups]
-        print(f"{LABELS.get(r['property'], r['property']):<32}"
-              + "".join(f"{c[0]:>{w}}" for c in cells) + f"{r['H']:>8}{r['p']:>7}",
-              file=sys.stderr)
-        print(f"{'':<32}" + "".join(f"{c[1]:>{w}}" for c in cells), file=sys.stderr)
+    unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
+    print(format_table2(out.summary, out.kruskal, unit))
 
 
 def cmd_demo(a: argparse.Namespace) -> int:

@@ -253,22 +253,30 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
             for k, v in plots.save(plots.plot_rupture_sites(tab, group_by),
                                    "rupture_sites").items():
                 files[f"figures/{k}"] = v
-    lines = []
-    groups = list(dict.fromkeys(s["group"]))
-    lines.append(f"{'property':<34}" + "".join(f"{g:>30}" for g in groups) + f"{'H':>9}{'p':>8}")
-    for prop in dict.fromkeys(s["property"]):
-        sub = s[s["property"] == prop].set_index("group")
-        k = kw[kw["property"] == prop].iloc[0]
-        def sem(g: str, sub: pd.DataFrame = sub) -> str:
-            return f"{sub.loc[g, 'sem']:.2f}" if sub.loc[g, "n"] > 1 else "–"
+    return files, format_table2(s, kw, " 1/s" if group_by == "strain_rate_per_s" else "")
 
-        lines.append(f"{prop:<34}" + "".join(
-            f"{sub.loc[g, 'mean']:>14.2f} ± {sem(g):<13}" for g in groups)
-            + f"{k['H']:>9.3f}{k['p']:>8.3f}")
-        lines.append(f"{'':<34}" + "".join(
-            f"{sub.loc[g, 'median']:.2f} ({sub.loc[g, 'min']:.2f}–{sub.loc[g, 'max']:.2f})"
-            .rjust(30) for g in groups))
-    return files, "\n".join(lines)
+
+def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "") -> str:
+    """Plain-text Table-2 layout: per property a 'mean ± SEM' and a 'median (min–max)' line."""
+    from .plots import LABELS
+
+    groups = list(dict.fromkeys(summary["group"]))
+    w = 30
+    lines = [f"{'property':<32}" + "".join(f"{g + unit:>{w}}" for g in groups)
+             + f"{'H':>9}{'p':>8}"]
+    for prop in dict.fromkeys(summary["property"]):
+        sub = summary[summary["property"] == prop].set_index("group")
+        k = kruskal[kruskal["property"] == prop]
+        hp = f"{k['H'].iloc[0]:>9.3f}{k['p'].iloc[0]:>8.3f}" if len(k) else ""
+        top, bottom = [], []
+        for g in groups:
+            r = sub.loc[g]
+            sem = f"{r['sem']:.2f}" if r["n"] > 1 else "–"
+            top.append(f"{r['mean']:.2f} ± {sem}".rjust(w))
+            bottom.append(f"{r['median']:.2f} ({r['min']:.2f}–{r['max']:.2f})".rjust(w))
+        lines.append(f"{LABELS.get(prop, prop)[:31]:<32}" + "".join(top) + hp)
+        lines.append(" " * 32 + "".join(bottom))
+    return "\n".join(lines)
 
 
 def table2(o: AnalysisOutput) -> pd.DataFrame:
