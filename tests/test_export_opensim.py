@@ -64,6 +64,17 @@ def test_cli_export_and_forces_only(fitted, tmp_path):
     assert "<Blankevoort1991Ligament name=\"blankevoort_ligfit\">" in text
     assert "<resting_length>0.029999999999999999</resting_length>" in text or \
         "<resting_length>0.03</resting_length>" in text
+    # the exported Ligament reproduces what `ligfit predict` writes for the same case
+    cur = tmp_path / "curve.csv"
+    code, _, err = run_cli("predict", str(fj), "--strain-rate", "1", "--area-mm2", "60",
+                           "--length-mm", "30", "--out", str(cur))
+    assert code == 0, err
+    import pandas as pd
+
+    c = pd.read_csv(cur)
+    f = ligament_forces(out, STRAINS)
+    ref = np.interp(STRAINS * 30.0, c["elongation_mm"], c["force_N"])
+    np.testing.assert_allclose(f["ligament"], ref, rtol=0.01)
     only = tmp_path / "forces.xml"
     code, _, err = run_cli("export", "opensim", str(fj), "--strain-rate", "1", "--area-mm2", "60",
                            "--length-mm", "30", "--out", str(only), "--forces-only")

@@ -328,7 +328,9 @@ class FitResult:
             m = get_model(d["model"])(**{k: float(v["value"]) for k, v in
                                          d["parameters"].items()})
             settings = d["settings"]
-            settings["reference_area_mm2"], settings["reference_length_mm"]  # noqa: B018
+            missing = {"reference_area_mm2", "reference_length_mm"} - set(settings)
+            if missing:
+                raise KeyError(", ".join(sorted(missing)))
         except FileNotFoundError:
             raise InputFileError(p, "the fit file does not exist", "run 'ligfit fit' first") \
                 from None
