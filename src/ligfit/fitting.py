@@ -708,9 +708,13 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
 
 def compare_models(study: Study, models: Sequence[str] | None = None, *,
                    analyses: Sequence[CurveAnalysis] | None = None, max_strain: float = 0.3,
-                   mode: str = "specimen", max_points_per_curve: int | None = 500
-                   ) -> pd.DataFrame:
-    """Fit every model to all rates and by leave-one-rate-out: AIC, BIC and held-out error."""
+                   mode: str = "specimen", max_points_per_curve: int | None = 500,
+                   loro_done: Mapping[str, pd.DataFrame] | None = None) -> pd.DataFrame:
+    """Fit every model to all rates and by leave-one-rate-out: AIC, BIC and held-out error.
+
+    All models see the same thinned data, so their AIC/BIC are comparable.  ``loro_done``
+    maps a model name to a leave-one-rate-out table already computed with these settings.
+    """
     from .models.base import REGISTRY
 
     res = list(analyses) if analyses is not None else analyze_study(study)
@@ -718,8 +722,10 @@ def compare_models(study: Study, models: Sequence[str] | None = None, *,
     for name in models or list(REGISTRY):
         r = fit(study, name, analyses=res, max_strain=max_strain, mode=mode,
                 max_points_per_curve=max_points_per_curve)
-        lo = leave_one_rate_out(study, name, analyses=res, max_strain=max_strain, mode=mode,
-                                max_points_per_curve=max_points_per_curve)
+        lo = (loro_done or {}).get(name)
+        if lo is None:
+            lo = leave_one_rate_out(study, name, analyses=res, max_strain=max_strain,
+                                    mode=mode, max_points_per_curve=max_points_per_curve)
         rows.append({"model": name, "n_parameters": len(r.model.parameter_table),
                      "aic": r.aic, "bic": r.bic, "r2": r.goodness["r2"],
                      "rmse_N": r.goodness["rmse_N"],

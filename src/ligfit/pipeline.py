@@ -6,7 +6,6 @@ atomically, so bad input leaves nothing half-written.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,13 +15,7 @@ import pandas as pd
 from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
 from .io.study import Study, load_study
 from .io.write import atomic_write_bytes
-from .properties import (
-    PROPERTY_COLUMNS,
-    NoFailureDropWarning,
-    analyze_study,
-    properties_table,
-    study_settings,
-)
+from .properties import PROPERTY_COLUMNS, analyze_study, properties_table, study_settings
 from .stats import group_statistics, rupture_sites
 
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
@@ -61,10 +54,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     say = log or (lambda msg: None)
     st = study if isinstance(study, Study) else load_study(study, progress=progress)
     say(f"read {len(st)} specimens from {st.source}")
-    settings = study_settings(st)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NoFailureDropWarning)
-        analyses = analyze_study(st, settings, progress=progress)
+    analyses = analyze_study(st, study_settings(st), progress=progress)
     props = properties_table(st, analyses=analyses)
     say("computed per-specimen properties")
     gcol = st.group_column
@@ -112,9 +102,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if len(st.groups) > 2:
         out.loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                       max_points_per_curve=200)
-        if compare:
+        if compare:  # the main model's validation (same settings) is reused, not redone
             out.comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
-                                            max_strain=ms, max_points_per_curve=200)
+                                            max_strain=ms, max_points_per_curve=200,
+                                            loro_done={mname: out.loro})
         say("validated by leave-one-rate-out and compared models")
     if figures:
         out.figures = make_figures(out, analyses)
