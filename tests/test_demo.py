@@ -117,3 +117,19 @@ def test_readme_demo_command_runs_as_written(tmp_path):
     assert (out / "report.html").exists()
     assert "SYNTHETIC" in p.stderr and "wrote" in p.stderr
     assert Path(out).is_dir()
+
+
+def test_single_group_study_gets_descriptives_and_no_between_group_tests(tmp_path):
+    from .conftest import FIXTURES, run_cli
+
+    (tmp_path / "s.csv").write_text(
+        "specimen,file,strain_rate_per_s,length_mm,area_mm2,rupture_site\n"
+        f"A,{FIXTURES / 'mts_793_mpt.txt'},0.01,10,20,MS\n"
+        f"B,{FIXTURES / 'zwick_testxpert_cp1252.txt'},0.01,10,20,TI\n")
+    code, _, err = run_cli("analyze", str(tmp_path / "s.csv"), "--out", str(tmp_path / "o"),
+                           "--quiet")
+    assert code == 0, err
+    s = pd.read_csv(tmp_path / "o" / "group_summary.csv")
+    assert (s["n"] == 2).all() and len(s) == 8
+    assert pd.read_csv(tmp_path / "o" / "kruskal_wallis.csv").empty
+    assert (tmp_path / "o" / "report.html").exists()

@@ -160,3 +160,47 @@ def test_average_curves_mean_and_sd_by_hand():
     assert row["mean_force_N"] == pytest.approx(np.mean(forces), rel=1e-3)
     assert row["sd_force_N"] == pytest.approx(np.std(forces, ddof=1), rel=1e-2)
     assert row["n_specimens"] == 3
+
+
+def test_specimen_bootstrap_gives_percentile_intervals_around_the_estimate():
+    true = ligfit.Exponential(A_MPa=2.0, B=8.0)
+    curves = synthetic_curves(true, noise_N=2.0, seed=6, per_rate=3, n=100)
+    r = fit(curves, "exponential", bootstrap=40, workers=1, seed=1)
+    for name in ("A_MPa", "B"):
+        lo, hi = r.parameters[name]["bootstrap_ci95"]
+        assert lo <= r.values()[name] <= hi
+        assert r.parameters[name]["bootstrap_stderr"] > 0
+    assert r.settings["bootstrap"]["resamples"] == 40
+    assert "bootstrap [" in r.report()
+
+
+def test_fit_per_group_recovers_each_rate_own_parameters():
+    from ligfit.fitting import fit_per_group
+
+    curves = []
+    for rate, A in ((0.003, 1.5), (0.03, 2.0), (0.3, 3.0)):  # rate-dependent scale, SYNTHETIC
+        curves += synthetic_curves(ligfit.Exponential(A_MPa=A, B=8.0), rates=(rate,),
+                                   noise_N=0.0, per_rate=2)
+    study = _study_from_curves(curves, analysis={"zero_force_N": 1e-7})
+    per = fit_per_group(study, "exponential")
+    assert list(per) == ["0.003", "0.03", "0.3"]
+    for g, A in (("0.003", 1.5), ("0.03", 2.0), ("0.3", 3.0)):
+        assert per[g].values()["A_MPa"] == pytest.approx(A, rel=0.02)
+        assert per[g].values()["B"] == pytest.approx(8.0, rel=0.02)
+
+
+def test_fit_cli_paper_mode_with_a_fixed_parameter(tmp_path):
+    from ligfit.datasets import demo_study_path
+
+    fj = tmp_path / "fit.json"
+    code, out, err = run_cli("fit", str(demo_study_path()), "--mode", "paper", "--fix",
+                             "alpha=1.14", "--out", str(fj), "--quiet")
+    assert code == 0, err
+    d = json.loads(fj.read_text())
+    assert d["settings"]["mode"] == "paper" and d["parameters"]["alpha"]["fixed"]
+    assert d["parameters"]["alpha"]["value"] == 1.14
+    assert d["settings"]["reference_length_mm"] == 30.0  # the paper's L0
+    assert len(d["curves"]) == 3  # one average curve per rate
+    code, _, err = run_cli("fit", str(demo_study_path()), "--fix", "alpha", "--out",
+                           str(tmp_path / "x.json"))
+    assert code == 2 and "NAME=VALUE" in err
