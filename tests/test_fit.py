@@ -204,3 +204,19 @@ def test_fit_cli_paper_mode_with_a_fixed_parameter(tmp_path):
     code, _, err = run_cli("fit", str(demo_study_path()), "--fix", "alpha", "--out",
                            str(tmp_path / "x.json"))
     assert code == 2 and "NAME=VALUE" in err
+
+
+def test_intervals_of_positive_parameters_never_cross_zero_and_cli_bounds_apply(tmp_path):
+    paper = ligfit.DeVitaSlaughter()
+    r = fit(synthetic_curves(paper, noise_N=0.5, seed=2),
+            initial=dict(alpha=0.8, beta=1.8, K_MPa=500.0, eta_MPa_s=30.0))
+    for name in ("alpha", "beta", "K_MPa"):
+        lo, hi = r.parameters[name]["ci95"]
+        assert 0 < lo < r.values()[name] < hi
+    from ligfit.datasets import demo_study_path
+
+    fj = tmp_path / "b.json"
+    code, _, err = run_cli("fit", str(demo_study_path()), "--bound", "alpha=0.1:3", "--out",
+                           str(fj), "--quiet")
+    assert code == 0, err
+    assert json.loads(fj.read_text())["parameters"]["alpha"]["value"] <= 3.0

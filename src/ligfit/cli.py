@@ -93,8 +93,11 @@ def cmd_fit(a: argparse.Namespace) -> int:
 
     st = load_study(a.study, progress=not a.quiet)
     fixed = dict(_kv(x) for x in a.fix or [])
+    bounds = dict(_bound(x) for x in a.bound or [])
+    weights: Any = dict(_kv(x) for x in a.weight) if a.weight else "curve"
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
-              n_starts=a.starts, bootstrap=a.bootstrap, seed=a.seed)
+              bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
+              seed=a.seed)
     res.to_json(a.out)
     print(res.report())
     print(f"wrote {a.out}", file=sys.stderr)
@@ -108,6 +111,21 @@ def _label(text: str) -> tuple[str, str]:
     return k.strip(), v.strip()
 
 
+def _bound(text: str) -> tuple[str, tuple[float, float]]:
+    k, sep, v = text.partition("=")
+    lo, colon, hi = v.partition(":")
+    try:
+        if not (sep and colon):
+            raise ValueError
+        b = (float(lo), float(hi))
+        if not b[0] < b[1]:
+            raise ValueError
+        return k.strip(), b
+    except ValueError:
+        raise LigfitError(f"--bound takes NAME=LOW:HIGH with LOW < HIGH (e.g. alpha=0.1:5); "
+                          f"found '{text}'") from None
+
+
 def _kv(text: str) -> tuple[str, float]:
     k, sep, v = text.partition("=")
     try:
@@ -115,7 +133,8 @@ def _kv(text: str) -> tuple[str, float]:
             raise ValueError
         return k.strip(), float(v)
     except ValueError:
-        raise LigfitError(f"--fix takes NAME=VALUE (e.g. alpha=1.14); found '{text}'") from None
+        raise LigfitError(f"--fix and --weight take NAME=VALUE (e.g. alpha=1.14); found "
+                          f"'{text}'") from None
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
@@ -220,7 +239,11 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--max-strain", type=float, default=0.3)
     f.add_argument("--mode", choices=["specimen", "paper"], default="specimen")
     f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default="auto")
-    f.add_argument("--fix", action="append", metavar="NAME=VALUE")
+    f.add_argument("--fix", action="append", metavar="NAME=VALUE", help="fix a parameter")
+    f.add_argument("--bound", action="append", metavar="NAME=LOW:HIGH",
+                   help="bounds of a parameter")
+    f.add_argument("--weight", action="append", metavar="KEY=W",
+                   help="relative weight of a specimen, group or rate (default: curves equal)")
     f.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
     f.add_argument("--bootstrap", type=int, default=0, help="specimen resamples for intervals")
     f.add_argument("--seed", type=int, default=0)

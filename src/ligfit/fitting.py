@@ -7,7 +7,8 @@ scale.  Residuals are weighted so that each curve counts equally by default
 (a 0.003 1/s curve has ~100× more samples than a 0.3 1/s curve at 100 Hz).
 
 Uncertainty: asymptotic standard errors from the Jacobian, scaled by the residual
-variance.  Residuals along one curve are strongly autocorrelated (a curve is one
+variance; 95 % intervals use Student's t, on the log scale for parameters that must be
+positive (so they never cross zero) and on the natural scale otherwise.  Residuals along one curve are strongly autocorrelated (a curve is one
 specimen), so these are optimistic; ``bootstrap=B`` resamples specimens within
 each rate and refits, which is the honest interval for between-specimen variation.
 """
@@ -522,6 +523,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     prob = _Problem(cls, curves, free, fixed, w)
     lo = np.array([(bounds or {}).get(n, (table[n].lower, table[n].upper))[0] for n in free])
     hi = np.array([(bounds or {}).get(n, (table[n].lower, table[n].upper))[1] for n in free])
+    for n, a, b in zip(free, lo, hi, strict=True):
+        if not table[n].lower <= a < b <= table[n].upper:
+            raise FitError(f"bounds of {n} must satisfy {table[n].lower:g} <= low < high <= "
+                           f"{table[n].upper:g}; found ({a:g}, {b:g}); narrow them")
     tlo = np.where(prob.log, np.log(np.maximum(lo, 1e-300)), lo)
     thi = np.where(prob.log, np.log(hi), hi)
     theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
@@ -571,8 +576,13 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                             "unit": table[name].unit, "fixed": True}
         else:
             i = free.index(name)
-            params[name] = {"value": vals[name], "stderr": float(se[i]),
-                            "ci95": [vals[name] - tq * se[i], vals[name] + tq * se[i]],
+            v = vals[name]
+            if prob.log[i] and v > 0:  # positive parameter: interval on its log scale
+                f = math.exp(tq * se[i] / v)
+                ci = [v / f, v * f]
+            else:
+                ci = [v - tq * se[i], v + tq * se[i]]
+            params[name] = {"value": v, "stderr": float(se[i]), "ci95": ci,
                             "unit": table[name].unit, "fixed": False}
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
