@@ -109,7 +109,8 @@ def _params(res: Any) -> str:
         rows.append(f"<tr><td>{name}</td><td>{p['value']:.4g}</td><td>{p['stderr']:.3g}</td>"
                     f"<td>[{ci[0]:.4g}, {ci[1]:.4g}]</td><td>{bs}</td><td>{p['unit']}</td></tr>")
     return ("<table><thead><tr><th>parameter</th><th>value</th><th>std. error</th>"
-            "<th>95 % CI (asymptotic, log scale if positive)</th><th>95 % CI (bootstrap)</th><th>unit</th></tr></thead>"
+            "<th>95 % CI (asymptotic, log scale if positive)</th><th>95 % CI (bootstrap)</th>"
+            "<th>unit</th></tr></thead>"
             f"<tbody>{''.join(rows)}</tbody></table>")
 
 
