@@ -9,9 +9,9 @@ scale.  Residuals are weighted so that each curve counts equally by default
 Uncertainty: asymptotic standard errors from the Jacobian, scaled by the residual
 variance; 95 % intervals use Student's t, on the log scale for parameters that must be
 positive (so they never cross zero) and on the natural scale otherwise.  Residuals along
-one curve are strongly autocorrelated (a curve is one
-specimen), so these are optimistic; ``bootstrap=B`` resamples specimens within
-each rate and refits, which is the honest interval for between-specimen variation.
+one curve are strongly autocorrelated (a curve is one specimen), so these are optimistic;
+``bootstrap=B`` resamples specimens within each rate and refits, which is the honest
+interval for between-specimen variation.
 """
 
 from __future__ import annotations
