@@ -85,6 +85,8 @@ def test_result_json_round_trip_and_predict_reproduce_the_model(tmp_path):
     assert d["settings"]["max_strain"] == 0.3 and d["settings"]["rate_definition"] == "crosshead"
     assert {"specimen", "strain_rate_per_s", "r2", "rmse_N"} <= set(d["curves"][0])
     back = FitResult.from_json(p)
+    back.parameters["A_MPa"]["ci95"][1] = None  # as JSON stores an open-ended interval
+    assert "A_MPa" in back.report()
     sim = back.predict(0.1, 0.2, area_mm2=50.0, length_mm=30.0)
     ref = 50.0 * 2.0 * np.expm1(8.0 * np.expm1(sim.log_strain))
     np.testing.assert_allclose(sim.force_N, ref, rtol=5e-3)
@@ -220,3 +222,17 @@ def test_intervals_of_positive_parameters_never_cross_zero_and_cli_bounds_apply(
                            str(fj), "--quiet")
     assert code == 0, err
     assert json.loads(fj.read_text())["parameters"]["alpha"]["value"] <= 3.0
+
+
+def test_intervals_by_hand_and_undetermined_positive_parameter_is_open_ended():
+    from ligfit.fitting import interval
+
+    assert interval(2.0, 0.1, 1.96, False) == pytest.approx([1.804, 2.196])
+    lo, hi = interval(2.0, 0.1, 1.96, True)
+    assert (lo, hi) == pytest.approx((2.0 / np.exp(0.098), 2.0 * np.exp(0.098)))
+    lo, hi = interval(1.0, 1e4, 1.96, True)  # exp(19600) overflows: open-ended, no error
+    assert lo == 0.0 and hi == float("inf")
+    from ligfit.fitting import _clean
+
+    assert json.loads(json.dumps(_clean({"ci95": [lo, hi]}), allow_nan=False)) == {
+        "ci95": [0.0, None]}

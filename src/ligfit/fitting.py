@@ -250,6 +250,18 @@ class _Problem:
         return J * vals
 
 
+def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> list[float]:
+    """Asymptotic interval: value ± t·SE, or value ×/÷ exp(t·SE/value) for a positive parameter.
+
+    An undetermined positive parameter gets [0, inf] (written as [0, null] in JSON).
+    """
+    if positive and value > 0:
+        with np.errstate(over="ignore"):
+            f = float(np.exp(t_quantile * stderr / value))
+        return [value / f, value * f]
+    return [value - t_quantile * stderr, value + t_quantile * stderr]
+
+
 def _goodness(y: np.ndarray, yhat: np.ndarray) -> dict[str, float]:
     res = yhat - y
     rmse = float(np.sqrt(np.mean(res**2)))
@@ -365,7 +377,7 @@ class FitResult:
             if p.get("fixed"):
                 lines.append(f"    {name:<18} {p['value']:.6g} {p['unit']}  (fixed)")
                 continue
-            ci = p.get("ci95") or [float("nan")] * 2
+            ci = [float("inf") if c is None else c for c in p.get("ci95") or [None, None]]
             rel = abs(p["stderr"] / p["value"]) * 100 if p["value"] else float("nan")
             line = (f"    {name:<18} {p['value']:.6g} ± {p['stderr']:.3g} ({rel:.1f} %) "
                     f"[{ci[0]:.4g}, {ci[1]:.4g}] {p['unit']}")
@@ -578,12 +590,8 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         else:
             i = free.index(name)
             v = vals[name]
-            if prob.log[i] and v > 0:  # positive parameter: interval on its log scale
-                f = math.exp(tq * se[i] / v)
-                ci = [v / f, v * f]
-            else:
-                ci = [v - tq * se[i], v + tq * se[i]]
-            params[name] = {"value": v, "stderr": float(se[i]), "ci95": ci,
+            params[name] = {"value": v, "stderr": float(se[i]),
+                            "ci95": interval(v, float(se[i]), tq, bool(prob.log[i])),
                             "unit": table[name].unit, "fixed": False}
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
