@@ -116,7 +116,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
 def make_figures(o: AnalysisOutput, analyses: list[Any]) -> dict[str, bytes]:
     from . import plots
 
-    plt = plots._plt()
+    plt = plots.pyplot()
     figs: dict[str, bytes] = {}
     gcol = o.study.group_column
     fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
@@ -209,11 +209,11 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     """Files of ``ligfit stats`` (name -> bytes) and a Table-2-like text table."""
     from itertools import combinations
 
-    from .stats import _labels, dunn, group_order
+    from .stats import dunn, group_labels, group_order
 
     if group_by in df.columns and labels:
         df = df.copy()
-        df[group_by] = _labels(df[group_by]).map(lambda g: labels.get(g, g))
+        df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))
     s, kw, pw = group_statistics(df, group_by, mwu=mwu, correction=correction)
 
     def csv(d: pd.DataFrame) -> bytes:
@@ -235,7 +235,7 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     if figures:
         from . import plots
 
-        groups = group_order(_labels(df[group_by]).tolist())
+        groups = group_order(group_labels(df[group_by]).tolist())
         for prop in dict.fromkeys(s["property"]):
             for k, v in plots.save(plots.plot_property(df, prop, group_by, pw, groups),
                                    prop).items():

@@ -27,7 +27,7 @@ LABELS = {
 COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
 
 
-def _plt() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -39,7 +39,7 @@ def _plt() -> Any:
 def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
     if ax is not None:
         return ax
-    plt = _plt()
+    plt = pyplot()
     _, ax = plt.subplots(figsize=size, constrained_layout=True)
     return ax
 
@@ -60,10 +60,10 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                   pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
                   ax: Axes | None = None, alpha_level: float = 0.05) -> Axes:
     """Box plot per group with every specimen as a point and brackets for p < ``alpha_level``."""
-    from .stats import _labels, group_order
+    from .stats import group_labels, group_order
 
     ax = _ax(ax)
-    lab = _labels(properties[group_by])
+    lab = group_labels(properties[group_by])
     groups = list(groups) if groups else group_order(lab.tolist())
     data = [pd.to_numeric(properties.loc[lab == g, prop], errors="coerce").dropna().to_numpy()
             for g in groups]
@@ -188,7 +188,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float], max_strain: floa
     ax = _ax(ax, (5.2, 3.8))
     tested = result.settings.get("rates_per_s", [])
     allr = sorted(set(list(rates) + list(tested)))
-    cmap = _plt().get_cmap("viridis")
+    cmap = pyplot().get_cmap("viridis")
     for k, r in enumerate(allr):
         sim = result.predict(r, max_strain)
         new = r not in tested
@@ -291,7 +291,7 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
     """Render a figure to PNG and SVG bytes (closing it)."""
     import io
 
-    plt = _plt()
+    plt = pyplot()
     fig = ax_or_fig.figure if hasattr(ax_or_fig, "figure") and not hasattr(ax_or_fig, "savefig") \
         else ax_or_fig
     import matplotlib

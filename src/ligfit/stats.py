@@ -39,7 +39,7 @@ def group_order(values: Sequence[object]) -> list[str]:
         return labels
 
 
-def _labels(series: pd.Series) -> pd.Series:
+def group_labels(series: pd.Series) -> pd.Series:
     def fmt(v: object) -> str:
         if isinstance(v, float) and v.is_integer():
             return f"{v:g}"
@@ -167,7 +167,7 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
     if group_by not in df.columns:
         raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
                           f"{', '.join(df.columns)}); name an existing column")
-    labels = _labels(df[group_by])
+    labels = group_labels(df[group_by])
     groups = list(order) if order else group_order(labels.tolist())
     if len(groups) < 2:
         raise LigfitError(f"column '{group_by}' has only one group; statistics need two or more")
@@ -207,7 +207,7 @@ def dunn(df: pd.DataFrame, group_by: str, prop: str, correction: str = "none") -
     """Dunn's post-hoc p values (scikit-posthocs), tie-corrected; matrix by group."""
     import scikit_posthocs as sp
 
-    labels = _labels(df[group_by])
+    labels = group_labels(df[group_by])
     d = pd.DataFrame({"v": pd.to_numeric(df[prop], errors="coerce"), "g": labels}).dropna()
     adjust_map = {"none": None, "bonferroni": "bonferroni", "holm": "holm"}
     m = sp.posthoc_dunn(d, val_col="v", group_col="g", p_adjust=adjust_map[correction])
@@ -263,7 +263,7 @@ def rupture_sites(df: pd.DataFrame, group_by: str, site_column: str = "rupture_s
     if site_column not in df.columns:
         raise LigfitError(f"column '{site_column}' is not in the table; add rupture sites")
     d = df[[group_by, site_column]].copy()
-    d[group_by] = _labels(d[group_by])
+    d[group_by] = group_labels(d[group_by])
     d = d[d[site_column].astype(str).str.strip() != ""]
     tab = pd.crosstab(d[group_by], d[site_column])
     tab = tab.loc[[g for g in group_order(tab.index.tolist())]]
