@@ -465,9 +465,10 @@ def _combinations(model: Model, cov_log: np.ndarray, free: list[str],
             out.append({"expression": f"{top} / alpha^{b:.3g}", "value": v,
                         "stderr": v * math.sqrt(max(var, 0.0)),
                         "relative_stderr": math.sqrt(max(var, 0.0))})
-        notes.append(f"only {frac:.1%} of fibres are recruited at {max_strain:.0%} strain, so the "
-                     "data constrain mainly K/alpha^beta and eta/alpha^beta (see 'well "
-                     "determined'); alpha and K are not determined separately")
+        if frac < 0.5:  # the small-recruitment regime of SPEC §4
+            notes.append(f"only {frac:.1%} of fibres are recruited at {max_strain:.0%} strain, "
+                         "so the data constrain mainly K/alpha^beta and eta/alpha^beta (see "
+                         "'well determined'); alpha and K are not determined separately")
     return out, notes
 
 
