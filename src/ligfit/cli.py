@@ -146,12 +146,6 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from .simulate import Measured
 
     res = FitResult.from_json(a.fit)
-    if a.strain_rate is not None and not a.strain_rate > 0:
-        raise LigfitError(f"--strain-rate must be positive; found {a.strain_rate}")
-    for name in ("area_mm2", "length_mm", "max_strain"):
-        v = getattr(a, name)
-        if v is not None and not v > 0:
-            raise LigfitError(f"--{name.replace('_', '-')} must be positive; found {v}")
     proto = None
     if a.history:
         from .io import read_curve

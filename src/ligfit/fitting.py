@@ -599,8 +599,8 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
                    for i, a in enumerate(free)}
     warn: list[str] = []
-    rel_se = np.abs(se / np.where(vals_free_abs := np.abs([vals[n] for n in free]), vals_free_abs,
-                                  1.0))
+    vals_free = np.array([vals[n] for n in free])
+    rel_se = np.abs(se) / np.where(vals_free != 0, np.abs(vals_free), 1.0)
     unidentifiable = False
     for i, a in enumerate(free):
         for j in range(i + 1, k):
@@ -617,7 +617,6 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
     if cond > 1e8:
         unidentifiable = True
         warn.append(f"the Jacobian is ill-conditioned (condition number {cond:.2g})")
-    vals_free = np.array([vals[n] for n in free])
     scale = np.where(prob.log, vals_free, 1.0)
     cov_log = cov / np.outer(scale, scale)
     combos, notes = _combinations(m, cov_log, free, max_strain) if unidentifiable else ([], [])

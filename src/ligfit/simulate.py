@@ -25,6 +25,12 @@ class LoadingProtocol(TypingProtocol):
         """time_s, elongation_mm, log_strain_rate_per_s."""
 
 
+def _check_ramp(max_strain: float, n: int) -> None:
+    if not max_strain > 0 or n < 2:
+        raise LigfitError(f"a ramp needs max_strain > 0 and at least 2 samples; found "
+                          f"max_strain={max_strain}, n={n}; give a positive max_strain")
+
+
 @dataclass(frozen=True)
 class ConstantCrosshead:
     """Constant crosshead speed v = nominal rate × L0 (the protocol the machine runs).
@@ -58,6 +64,7 @@ class ConstantCrosshead:
 
     def history(self, length_mm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         v = self.speed_mm_per_s(length_mm)
+        _check_ramp(self.max_strain, self.n)
         dL = np.linspace(0.0, self.max_strain * length_mm, self.n)
         t = dL / v
         return t, dL, v / (length_mm + dL)
@@ -76,6 +83,7 @@ class ConstantLogRate:
         r = self.log_strain_rate_per_s
         if r <= 0:
             raise LigfitError("log_strain_rate_per_s must be positive")
+        _check_ramp(self.max_strain, self.n)
         e = np.linspace(0.0, np.log1p(self.max_strain), self.n)
         return e / r, length_mm * np.expm1(e), np.full(self.n, float(r))
 
@@ -181,7 +189,7 @@ def simulate(model: Model, protocol: Any, *, area_mm2: float, length_mm: float) 
     """Evaluate ``model`` along ``protocol`` for a specimen of area A (mm²) and length L0 (mm)."""
     if area_mm2 <= 0 or length_mm <= 0:
         raise LigfitError(f"area_mm2 and length_mm must be positive; found {area_mm2}, "
-                          f"{length_mm}")
+                          f"{length_mm}; give positive values (mm², mm)")
     t, dL, rate = protocol.history(length_mm)
     e = np.log1p(dL / length_mm)
     s = model.stress_along_MPa(t, e, rate)

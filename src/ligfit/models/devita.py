@@ -95,10 +95,7 @@ class DeVitaSlaughter(Model):
                                    np.asarray(log_strain_rate_per_s, float))
         if not np.any(r < 0):  # loading: no fibre is clipped; e <= 0 gives z = 0 and P = 0
             ep = np.maximum(e, 0.0)
-            z = (ep / self.alpha) ** self.beta
-            F = -np.expm1(-z)
-            sh = 1.0 + 1.0 / self.beta
-            G = ep * F - (self.alpha * gamma_fn(sh)) * gammainc(sh, z)
+            G, F = self._G(ep, ep)
             return self.K_MPa * G + self.eta_MPa_s * r * F
         c = np.minimum(e, e + self.eta_MPa_s * np.minimum(r, 0.0) / self.K_MPa)
         c = np.maximum(c, 0.0)

@@ -72,6 +72,12 @@ def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
     return (1.0 - np.sum(g)) * se + np.asarray(g, float) @ h
 
 
+_ELASTIC_PARAMETERS = (
+    Parameter("A_MPa", "MPa", 2.0, 1e-6, 1e5, "elastic response scale"),
+    Parameter("B", "", 10.0, 1e-3, 200.0, "elastic response exponent"),
+)
+
+
 class _QuasiLinear(Model):
     """What both QLV forms share: σᵉ = A (e^(Bε) − 1) on engineering strain, and the stress
     at ε after a constant log-strain-rate ramp from rest (for :meth:`nominal_stress_MPa`)."""
@@ -143,9 +149,7 @@ class QLV(_QuasiLinear):
     name = "qlv"
     has_memory = True
     reference = "Fung (1972); Abramowitch & Woo (2004) J Biomech Eng 126:92"
-    parameter_table = (
-        Parameter("A_MPa", "MPa", 2.0, 1e-6, 1e5, "elastic response scale"),
-        Parameter("B", "", 10.0, 1e-3, 200.0, "elastic response exponent"),
+    parameter_table = _ELASTIC_PARAMETERS + (
         Parameter("g1", "", 0.3, 0.0, 0.49, "Prony weight of the short time constant"),
         Parameter("tau1_s", "s", 1.0, 1e-4, 1e4, "short relaxation time"),
         Parameter("g2", "", 0.2, 0.0, 0.49, "Prony weight of the long time constant"),
@@ -211,9 +215,7 @@ class QLVFung(_QuasiLinear):
     name = "qlv-fung"
     has_memory = True
     reference = "Fung (1972) continuous reduced relaxation spectrum"
-    parameter_table = (
-        Parameter("A_MPa", "MPa", 2.0, 1e-6, 1e5, "elastic response scale"),
-        Parameter("B", "", 10.0, 1e-3, 200.0, "elastic response exponent"),
+    parameter_table = _ELASTIC_PARAMETERS + (
         Parameter("C", "", 0.1, 0.0, 10.0, "magnitude of viscous effects"),
         Parameter("tau1_s", "s", 0.05, 1e-5, 1e3, "short limit of the relaxation spectrum"),
         Parameter("tau2_s", "s", 500.0, 1e-3, 1e7, "long limit of the relaxation spectrum"),
