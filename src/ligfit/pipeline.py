@@ -231,7 +231,10 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     tab = None
     if "rupture_site" in df.columns:
         tab, _ = rupture_sites(df, group_by)
-        files["rupture_sites.csv"] = csv(tab.reset_index())
+        if tab.empty:  # the column is there but no site was recorded
+            tab = None
+        else:
+            files["rupture_sites.csv"] = csv(tab.reset_index())
     if figures:
         from . import plots
 
