@@ -12,7 +12,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 
 import ligfit  # noqa: E402
-from ligfit.fitting import FitCurve, _Problem, _weights, fit  # noqa: E402
+from ligfit.fitting import FitCurve, fit  # noqa: E402
+from ligfit.fitting.problem import _Problem, _weights  # noqa: E402
 
 
 def synthetic(n_total: int = 50_000) -> list[FitCurve]:

@@ -232,7 +232,7 @@ def test_intervals_by_hand_and_undetermined_positive_parameter_is_open_ended():
     assert (lo, hi) == pytest.approx((2.0 / np.exp(0.098), 2.0 * np.exp(0.098)))
     lo, hi = interval(1.0, 1e4, 1.96, True)  # exp(19600) overflows: open-ended, no error
     assert lo == 0.0 and hi == float("inf")
-    from ligfit.fitting import _clean
+    from ligfit.fitting.result import _clean
 
     assert json.loads(json.dumps(_clean({"ci95": [lo, hi]}), allow_nan=False)) == {
         "ci95": [0.0, None]}
