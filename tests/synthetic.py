@@ -24,3 +24,37 @@ def synthetic_curves(model: ligfit.models.Model, rates=(0.003, 0.03, 0.3), per_r
                                 sim.elongation_mm, F, sim.log_strain_rate_per_s, A, L,
                                 "crosshead"))
     return out
+
+
+def synthetic_study(model: ligfit.models.Model, rates=(0.003, 0.03, 0.3), per_rate: int = 3,
+                    noise_N: float = 0.3, seed: int = 0, hz: float = 100.0,
+                    slack_mm: tuple[float, float] | None = None, end_strain: float = 0.35):
+    """A SYNTHETIC study generated exactly from ``model``: constant crosshead, ``hz`` samples
+    per second, Gaussian force noise ``noise_N``; optional leading slack drawn uniformly in
+    ``slack_mm`` (force = 0 + noise while the slack is taken up), then a failure drop.
+
+    Returns the Study and the true slack per specimen (mm)."""
+    from ligfit.io.study import Curve, Specimen, Study
+
+    rng = np.random.default_rng(seed)
+    specs, slacks = [], []
+    for rate in rates:
+        for k in range(per_rate):
+            A, L = rng.uniform(45, 95), rng.uniform(28, 34)
+            s = rng.uniform(*slack_mm) if slack_mm else 0.0
+            v = rate * L
+            t_end = (s + end_strain * L) / v
+            t = np.arange(0.0, t_end, 1.0 / hz)
+            x = v * t
+            xs = np.maximum(x - s, 0.0)
+            F = A * model.nominal_stress_MPa(np.log1p(xs / L), v / (L + xs))
+            F = F + rng.normal(0, noise_N, len(t))
+            # failure: the force drops to noise after the peak
+            t = np.concatenate([t, t[-1] + np.arange(1, 6) / hz])
+            x = np.concatenate([x, x[-1] + v * np.arange(1, 6) / hz])
+            F = np.concatenate([F, rng.normal(0, noise_N, 5)])
+            specs.append(Specimen(id=f"SYNTHETIC-{rate:g}-{k}", curve=Curve(x, F, t),
+                                  length_mm=L, area_mm2=A, strain_rate_per_s=rate,
+                                  crosshead_mm_per_s=v, group=f"{rate:g}"))
+            slacks.append(s)
+    return Study(specimens=tuple(specs), synthetic=True), np.array(slacks)

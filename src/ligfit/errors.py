@@ -39,3 +39,7 @@ class FitError(LigfitError):
 
 class AnalysisError(LigfitError):
     """A curve has too little usable data for the requested analysis."""
+
+
+class ExtrapolationWarning(UserWarning):
+    """A prediction outside the fitted rates (factor > 2) or strains (SPEC §5)."""

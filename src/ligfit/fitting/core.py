@@ -1,4 +1,12 @@
-"""The global multi-rate fit (SPEC §5): :func:`fit` with multi-start."""
+"""The global multi-rate fit (SPEC §5): :func:`fit` with multi-start.
+
+One set of parameters is fitted to curves at several strain rates at once with
+:func:`scipy.optimize.least_squares` (trust-region reflective, bounds, the model's analytic
+Jacobian where it has one).  Parameters with a positive lower bound are optimised on a log
+scale.  Residuals are weighted so that each curve counts equally by default (a 0.003 1/s
+curve has ~100× more samples than a 0.3 1/s curve at 100 Hz).  Goodness (R², RMSE, NRMSE)
+is computed on exactly the samples the fit used.
+"""
 
 from __future__ import annotations
 
@@ -13,57 +21,116 @@ from scipy.optimize import least_squares
 from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
-from ..properties import CurveAnalysis, analyze_study
-from .curves import FitCurve, paper_curves, prepare_curves
-from .problem import _goodness, _Problem, _weights
-from .result import FitResult
-from .uncertainty import CORRELATION_WARN, _bootstrap, _combinations, interval
+from ..properties import CurveAnalysis
+from .curves import (
+    FitCurve,
+    average_fit_curves,
+    parse_origin,
+    prepare_curves,
+    specimen_curves_for_averaging,
+    study_geometry,
+)
+from .problem import _goodness, _Problem, _weights, weight_key_check
+from .result import FitParameter, FitResult
+from .uncertainty import (
+    MIN_BOOTSTRAP,
+    at_bound,
+    covariance,
+    domain_interval,
+    identifiability,
+    interval_scale,
+    profile_intervals,
+)
+from .uncertainty import bootstrap as _bootstrap
+
+#: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
+MAX_SLACK_FRACTION = 0.5
+INTERVAL_METHODS = ("asymptotic", "profile")
+
+
+def check_settings(n_starts: Any = 1, bootstrap: Any = 0, intervals: str = "asymptotic") -> None:
+    """Refuse bad fit numbers before any work (exit 2 from the CLI)."""
+    if isinstance(n_starts, bool) or not isinstance(n_starts, int | np.integer) or n_starts < 1:
+        raise FitError(f"starts must be a whole number >= 1; found {n_starts!r}; use --starts 3")
+    if isinstance(bootstrap, bool) or not isinstance(bootstrap, int | np.integer) \
+            or bootstrap < 0:
+        raise FitError(f"bootstrap must be a whole number >= 0; found {bootstrap!r}; use "
+                       "--bootstrap 200 (or 0 for none)")
+    if 0 < bootstrap < MIN_BOOTSTRAP:
+        raise FitError(f"bootstrap needs at least {MIN_BOOTSTRAP} resamples for a 95 % "
+                       f"interval; found {bootstrap}; use --bootstrap 200 (or 0 for none)")
+    if intervals not in INTERVAL_METHODS:
+        raise FitError(f"intervals must be 'asymptotic' or 'profile'; found '{intervals}'")
 
 
 def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-slaughter", *,
         max_strain: float = 0.3, mode: str = "specimen", rate: str = "auto",
-        fixed: Mapping[str, float] | None = None, initial: Mapping[str, float] | None = None,
+        origin: str = "recorded", fixed: Mapping[str, float] | None = None,
+        initial: Mapping[str, float] | None = None,
         bounds: Mapping[str, tuple[float, float]] | None = None, weights: Any = "curve",
         n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int = 2,
-        analyses: Sequence[CurveAnalysis] | None = None, paper_length_mm: float = 30.0,
-        max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
+        analyses: Sequence[CurveAnalysis | None] | None = None,
+        paper_length_mm: float | None = None, max_points_per_curve: int | None = 500,
+        max_nfev: int = 400, intervals: str = "asymptotic") -> FitResult:
     """Fit one parameter set of ``model`` to curves at several strain rates at once.
 
     Parameters
     ----------
     data : Study or list of FitCurve
+        A study (its curves are prepared with :func:`~ligfit.fitting.prepare_curves`) or
+        curves already prepared.
     model : str or Model class
         Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``).
     max_strain : float
-        Engineering-strain cut-off ΔL/L0 (default 0.3, as the reference study).
+        Engineering-strain cut-off ΔL/L0 from the origin (default 0.3, as the reference study).
     mode : {"specimen", "paper"}
         ``specimen``: every curve with its own area and length; ``paper``: the average
-        curve per rate with the study-average area and L0 = 30 mm (Marieswaran 2021).
+        curve per (group, rate) with the study's mean area and mean length (Marieswaran 2021,
+        whose 30 mm was its mean); ``paper_length_mm`` fixes the length instead.
     rate : {"auto", "measured", "crosshead"}
-        Strain-rate definition (see :func:`prepare_curves`).
+        Strain-rate definition (see :func:`~ligfit.fitting.prepare_curves`).
+    origin : {"recorded", "preload:N", "fit"}
+        Elongation origin (see :mod:`ligfit.fitting.curves`); ``fit`` estimates a slack
+        s_i ≥ 0 mm per curve with the parameters.
     fixed, initial, bounds : mapping, optional
         Fixed parameter values, starting values, (lower, upper) bounds.
     weights : "curve", "point" or mapping
         ``curve`` (default): each curve has equal total weight; ``point``: every sample
-        equal; a mapping of specimen, group or rate label to a relative curve weight.
+        equal; a mapping of specimen, group or rate label to a relative curve weight ≥ 0.
     n_starts : int
         Multi-start: extra starts drawn by Latin hypercube within ×/÷10 of the start.
     bootstrap : int
-        Number of specimen resamples (stratified by group) for percentile intervals.
+        0, or at least 20 specimen resamples (within each group and rate) for percentile
+        intervals; paper mode rebuilds the average curves for each resample.
+    analyses : sequence of CurveAnalysis, optional
+        Only to end each curve at its failure point (never re-computed here).
     max_points_per_curve : int or None
         Thin each specimen curve to this many samples after computing its rate.
     max_nfev : int
         Evaluation budget per start; a fit that exhausts it says so (not converged).
+    intervals : {"asymptotic", "profile"}
+        Which 95 % interval ``ci95`` reports; asymptotic ones are kept beside profile ones.
     """
+    check_settings(n_starts, bootstrap, intervals)
     cls = get_model(model) if isinstance(model, str) else model
     if not 0 < max_strain <= 5:
         raise FitError(f"max_strain must be in (0, 5]; found {max_strain}")
+    okind, _ = parse_origin(origin)
+    slack = okind == "fit"
+    specimen_curves: list[FitCurve] | None = None
+    paper: dict[str, Any] | None = None
     if isinstance(data, Study):
-        res = list(analyses) if analyses is not None else analyze_study(data)
         if mode == "paper":
-            curves = paper_curves(data, res, max_strain, paper_length_mm)
+            area, L = study_geometry(data)
+            L = float(paper_length_mm) if paper_length_mm is not None else L
+            if not (math.isfinite(L) and L > 0):
+                raise FitError(f"the paper-mode length must be positive; found {L}")
+            specimen_curves = specimen_curves_for_averaging(data, analyses, max_strain, L, origin)
+            paper = {"max_strain": max_strain, "length_mm": L, "area_mm2": area, "n": 200}
+            curves = average_fit_curves(specimen_curves, max_strain, L, area, 200)
         elif mode == "specimen":
-            curves = prepare_curves(data, res, max_strain, rate, max_points_per_curve)
+            curves = prepare_curves(data, analyses, max_strain, rate, max_points_per_curve,
+                                    origin=origin)
         else:
             raise FitError(f"mode must be 'specimen' or 'paper'; found '{mode}'")
     else:
@@ -77,12 +144,21 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
             raise FitError(f"'{k}' is not a parameter of {cls.name}; its parameters are "
                            f"{', '.join(names)}")
     free = [n for n in names if n not in fixed]
+    if not free and not slack:
+        raise FitError(f"every parameter of {cls.name} is fixed, so there is nothing to fit; "
+                       "free at least one (remove a --fix) or use 'ligfit predict'")
+    if isinstance(weights, Mapping):
+        weight_key_check(curves, weights)
     table = {p.name: p for p in cls.parameter_table}
+    for k, v in fixed.items():
+        if not (math.isfinite(float(v)) and table[k].lower <= float(v) <= table[k].upper):
+            raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
+                           f"{table[k].upper:g}]; give a value in range")
     start = {p.name: p.default for p in cls.parameter_table}
     start.update(initial or {})
     start.update(fixed)
     w = _weights(curves, weights)
-    prob = _Problem(cls, curves, free, fixed, w)
+    prob = _Problem(cls, curves, free, fixed, w, slack)
     lo = np.array([(bounds or {}).get(n, (table[n].lower, table[n].upper))[0] for n in free])
     hi = np.array([(bounds or {}).get(n, (table[n].lower, table[n].upper))[1] for n in free])
     for n, a, b in zip(free, lo, hi, strict=True):
@@ -91,13 +167,20 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
                            f"{table[n].upper:g}; found ({a:g}, {b:g}); narrow them")
     tlo = np.where(prob.log, np.log(np.maximum(lo, 1e-300)), lo)
     thi = np.where(prob.log, np.log(hi), hi)
+    if slack:
+        smax = np.array([MAX_SLACK_FRACTION * float(np.ptp(c.elongation_mm)) for c in curves])
+        tlo = np.concatenate([tlo, np.zeros(len(curves))])
+        thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
     theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
     starts = [theta0]
-    if n_starts > 1:
+    if n_starts > 1 and free:
         qmc = sps.qmc.LatinHypercube(d=len(free), seed=seed).random(n_starts - 1)
-        span = np.where(prob.log, math.log(10.0), np.maximum(np.abs(theta0), 1.0))
+        nk = len(free)
+        span = np.where(prob.log, math.log(10.0), np.maximum(np.abs(theta0[:nk]), 1.0))
         for row in qmc:
-            starts.append(np.clip(theta0 + (2 * row - 1) * span, tlo + 1e-9, thi - 1e-9))
+            th = theta0.copy()
+            th[:nk] = np.clip(theta0[:nk] + (2 * row - 1) * span, tlo[:nk] + 1e-9, thi[:nk] - 1e-9)
+            starts.append(th)
     best = None
     for th in starts:
         sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
@@ -106,97 +189,129 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         if best is None or sol.cost < best.cost:
             best = sol
     assert best is not None
-    result = _summarise(prob, best, cls, curves, free, fixed, max_strain, mode, rate, weights)
+    result = _summarise(prob, best, cls, curves, free, fixed, lo, hi, max_strain, mode, rate,
+                        weights, origin, intervals, tlo, thi, w,
+                        None if paper is None else paper["length_mm"], max_points_per_curve)
     if bootstrap:
-        _bootstrap(result, prob, curves, cls, free, fixed, best.x, tlo, thi, w, bootstrap, seed,
-                   workers)
+        def weights_fn(cs: Sequence[FitCurve]) -> np.ndarray:
+            return _weights(cs, weights)
+
+        result = _bootstrap(result, cls, curves, specimen_curves, free, fixed, best.x, tlo,
+                            thi, weights_fn, slack, bootstrap, seed, workers, paper)
     return result
 
 
 def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitCurve],
-               free: list[str], fixed: dict[str, float], max_strain: float, mode: str,
-               rate: str, weights: Any) -> FitResult:
+               free: list[str], fixed: dict[str, float], lo: np.ndarray, hi: np.ndarray,
+               max_strain: float, mode: str, rate: str, weights: Any, origin: str,
+               intervals: str, tlo: np.ndarray, thi: np.ndarray, w: np.ndarray,
+               paper_length: float | None, max_points: int | None) -> FitResult:
     m = prob.model(sol.x)
-    yhat = prob.predict(m)
+    yhat = prob.predict(m, sol.x)
     r = prob.w * (yhat - prob.F)
     N, k = len(r), len(free)
-    dof = max(N - k, 1)
-    s2 = float(r @ r) / dof
-    Jp = prob.jac_params(m)
-    u, sv, vt = np.linalg.svd(Jp, full_matrices=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
-    inv_sv2 = np.where(sv > sv[0] * 1e-14, 1.0 / sv**2, 0.0)
-    cov = (vt.T * inv_sv2) @ vt * s2
+    npar = k + prob.ns
+    dof = max(N - npar, 1)
+    rss = float(r @ r)
+    s2 = rss / dof
+    J = prob.jac_params(m, sol.x)
+    cov, cond, _ = covariance(J, s2)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     tq = float(sps.t.ppf(0.975, dof))
     vals = m.values()
     table = {p.name: p for p in cls.parameter_table}
-    params: dict[str, dict[str, Any]] = {}
+    prof: dict[str, list[float | None]] = {}
+    if intervals == "profile" and k:
+        se_theta = se[:k] / np.where(prob.log, np.array([vals[n] for n in free]), 1.0)
+        prof = profile_intervals(cls, curves, free, fixed, w, prob.slack, sol.x, tlo, thi,
+                                 rss, s2, dof, se_theta)
+    params: dict[str, FitParameter] = {}
+    warn: list[str] = []
     for name in cls.parameter_names():
+        q = table[name]
+        scale = interval_scale(q)
         if name in fixed:
-            params[name] = {"value": vals[name], "stderr": 0.0, "ci95": [vals[name]] * 2,
-                            "unit": table[name].unit, "fixed": True}
+            params[name] = FitParameter(value=vals[name], stderr=0.0,
+                                        ci95=[vals[name], vals[name]], unit=q.unit, fixed=True,
+                                        scale=scale, ci_method="fixed")
+            continue
+        i = free.index(name)
+        v = vals[name]
+        asym = domain_interval(v, float(se[i]), tq, q.lower, q.upper, scale)
+        ab = at_bound(v, float(lo[i]), float(hi[i]), q.default)
+        if ab:
+            bound = lo[i] if ab == "lower" else hi[i]
+            warn.append(f"{name} is at its {ab} bound ({v:.6g}, bound {bound:g}); its interval "
+                        "is not meaningful: widen the bound or fix the parameter")
+        if name in prof:
+            pr = prof[name]
+            params[name] = FitParameter(value=v, stderr=float(se[i]), ci95=list(pr),
+                                        unit=q.unit, at_bound=ab, scale=scale,
+                                        ci_method="profile", asymptotic_ci95=asym,
+                                        profile_ci95=list(pr))
         else:
-            i = free.index(name)
-            v = vals[name]
-            params[name] = {"value": v, "stderr": float(se[i]),
-                            "ci95": interval(v, float(se[i]), tq, bool(prob.log[i])),
-                            "unit": table[name].unit, "fixed": False}
+            params[name] = FitParameter(value=v, stderr=float(se[i]), ci95=asym, unit=q.unit,
+                                        at_bound=ab, scale=scale, ci_method="asymptotic",
+                                        asymptotic_ci95=asym)
+    cov_p = cov[:k, :k]
+    se_p = se[:k]
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(se, se)
+        corr = cov_p / np.outer(se_p, se_p)
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
                    for i, a in enumerate(free)}
-    warn: list[str] = []
+    n_rates = len({float(c.strain_rate_per_s) for c in curves})
     vals_free = np.array([vals[n] for n in free])
-    rel_se = np.abs(se) / np.where(vals_free != 0, np.abs(vals_free), 1.0)
-    unidentifiable = False
-    for i, a in enumerate(free):
-        for j in range(i + 1, k):
-            r_ij = corr[i, j]
-            if abs(r_ij) < CORRELATION_WARN:
-                continue
-            if abs(r_ij) >= 0.999 or max(rel_se[i], rel_se[j]) > 0.1:
-                unidentifiable = True
-                warn.append(f"{a} and {free[j]} are not separately identifiable: correlation "
-                            f"{r_ij:+.3f}")
-            else:
-                warn.append(f"{a} and {free[j]} are strongly correlated ({r_ij:+.3f}) but each "
-                            f"is determined (relative SE {rel_se[i]:.1%}, {rel_se[j]:.1%})")
-    if cond > 1e8:
-        unidentifiable = True
-        warn.append(f"the Jacobian is ill-conditioned (condition number {cond:.2g})")
-    scale = np.where(prob.log, vals_free, 1.0)
-    cov_log = cov / np.outer(scale, scale)
-    combos, notes = _combinations(m, cov_log, free, max_strain) if unidentifiable else ([], [])
-    warn.extend(notes)
+    ident, combos = identifiability(J[:, :k], vals_free, free, s2, m, cov_p, max_strain,
+                                    n_rates)
+    ident["condition_number"] = cond
+    if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
+                                           in ident.get("statement", "")):
+        warn.append(f"identifiability: {ident['statement']}")
     if not sol.success:
         warn.append(f"the optimiser did not converge: {sol.message}")
-    for p_name in free:
-        p = table[p_name]
-        v = vals[p_name]
-        if np.isclose(v, p.lower, rtol=1e-6) or np.isclose(v, p.upper, rtol=1e-6):
-            warn.append(f"{p_name} is at its bound ({v:g}); its interval is not meaningful")
+    slacks = prob.slacks(sol.x)
     curve_rows = []
-    for c, a, b in zip(curves, prob.bounds_idx[:-1], prob.bounds_idx[1:], strict=True):
+    for i, (c, a, b) in enumerate(zip(curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
+                                      strict=True)):
         g = _goodness(prob.F[a:b], yhat[a:b])
-        curve_rows.append({"specimen": c.specimen, "group": c.group,
-                           "strain_rate_per_s": c.strain_rate_per_s, **g,
-                           "rate_definition": c.rate_definition})
+        row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
+                               "strain_rate_per_s": c.strain_rate_per_s, **g,
+                               "rate_definition": c.rate_definition,
+                               "origin_mm": float(c.origin_mm + slacks[i])}
+        if prob.slack:
+            row["origin_stderr_mm"] = float(se[k + i])
+        if c.n_specimens > 1:
+            row["n_specimens"] = c.n_specimens
+        curve_rows.append(row)
+        if math.isfinite(g["r2"]) and g["r2"] < 0:
+            warn.append(f"curve {c.specimen} (rate {c.strain_rate_per_s:g} 1/s): R² "
+                        f"{g['r2']:.3f} < 0, the model fits it worse than its mean force")
     good = _goodness(prob.F, yhat)
-    rss = float(r @ r)
-    aic = N * math.log(rss / N) + 2 * k if rss > 0 else float("-inf")
-    bic = N * math.log(rss / N) + k * math.log(N) if rss > 0 else float("-inf")
+    aic = N * math.log(rss / N) + 2 * npar if rss > 0 else float("-inf")
+    bic = N * math.log(rss / N) + npar * math.log(N) if rss > 0 else float("-inf")
     rdefs = sorted({c.rate_definition for c in curves})
-    settings = {"max_strain": max_strain, "mode": mode,
+    okind, _ = parse_origin(origin)
+    samples = (f"each curve from its origin ({origin}) to the failure point (else peak force) "
+               f"or {max_strain:g} strain, whichever comes first"
+               + (f", thinned evenly to at most {max_points} samples" if max_points and
+                  mode == "specimen" else "")
+               + ("; paper mode: average curves on a 200-point elongation grid"
+                  if mode == "paper" else ""))
+    settings = {"max_strain": max_strain, "mode": mode, "origin": origin,
                 "rate_definition": rdefs[0] if len(rdefs) == 1 else "mixed",
                 "rate_option": rate, "weights": weights if isinstance(weights, str) else
                 dict(weights), "fixed": sorted(fixed), "optimizer": "scipy least_squares (trf)",
+                "intervals": intervals,
                 "strain_measure": "log strain ln(1 + dL/L0); cut-off on dL/L0",
+                "samples": samples,
                 "reference_area_mm2": float(np.mean([c.area_mm2 for c in curves])),
-                "reference_length_mm": float(np.mean([c.length_mm for c in curves])),
+                "reference_length_mm": float(paper_length if paper_length is not None else
+                                             np.mean([c.length_mm for c in curves])),
                 "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves})}
+    if okind == "fit":
+        settings["slack_bound_fraction"] = MAX_SLACK_FRACTION
     return FitResult(model=m, parameters=params, correlation=correlation, goodness=good,
                      curves=curve_rows, settings=settings, success=bool(sol.success),
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=cond, warnings=warn, combinations=combos,
-                     data=list(curves))
+                     identifiability=ident, data=list(curves))

@@ -1,4 +1,21 @@
-"""Curves prepared for fitting: per-specimen loading parts and per-rate average curves."""
+"""Curves prepared for fitting: the elongation origin, per-specimen curves, per-rate averages.
+
+The elongation origin of a fit is a setting (SPEC §5), never the properties' load-bearing
+zero (which serves failure elongation only):
+
+``recorded`` (default)
+    Elongation exactly as exported: the reference study measured L0 before the test and
+    pulled from there.  Only samples with elongation < 0 before loading are dropped.
+``preload:N``
+    The origin is the first time the force reaches N newtons (interpolated between samples);
+    L0 is taken to be measured at that preload.
+``fit``
+    Elongation as recorded; a per-specimen slack s_i ≥ 0 (mm) is estimated with the model
+    parameters (force = model(ΔL − s_i), zero while ΔL < s_i; see :mod:`.problem`).
+
+Curves end at the failure point of a :class:`~ligfit.properties.CurveAnalysis` when one is
+given (its only use here), else at the peak force, and at the strain cut-off.
+"""
 
 from __future__ import annotations
 
@@ -11,13 +28,18 @@ import pandas as pd
 
 from ..errors import FitError
 from ..io.study import Study
-from ..properties import CurveAnalysis, analyze_study
+from ..properties import CurveAnalysis
 from ..simulate import smooth_derivative
 
 
 @dataclass(frozen=True)
 class FitCurve:
-    """One curve prepared for fitting: loading part from the load-bearing zero to the cut-off."""
+    """One curve prepared for fitting, its elongation measured from its origin.
+
+    ``origin_mm`` is that origin in the export's elongation frame (recorded elongation =
+    ``elongation_mm + origin_mm``); ``speed_mm_per_s`` the elongation rate dΔL/dt per
+    sample (None: ``log_strain_rate_per_s · (L0 + ΔL)``).
+    """
 
     specimen: str
     group: str
@@ -31,19 +53,40 @@ class FitCurve:
     rate_definition: str
     weight: float = 1.0
     force_sd_N: np.ndarray | None = None
+    origin_mm: float = 0.0
+    n_specimens: int = 1
 
     @property
     def log_strain(self) -> np.ndarray:
         return np.log1p(self.elongation_mm / self.length_mm)
 
+    @property
+    def speed(self) -> np.ndarray:
+        """Elongation rate dΔL/dt (mm/s) at each sample."""
+        return self.log_strain_rate_per_s * (self.length_mm + self.elongation_mm)
 
-def _loading_part(spec: Any, a: CurveAnalysis) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
-    c = spec.curve
-    sl = slice(a.zero_index, a.failure_index + 1)
-    x = np.asarray(c.elongation_mm[sl]) - a.zero_offset_mm
-    F = np.asarray(c.force_N[sl])
-    t = None if c.time_s is None else np.asarray(c.time_s[sl]) - float(c.time_s[sl][0])
-    return t, x, F
+
+def parse_origin(origin: str) -> tuple[str, float]:
+    """``("recorded", 0)``, ``("fit", 0)`` or ``("preload", N)`` from an origin setting."""
+    text = str(origin).strip()
+    if text in ("recorded", "fit"):
+        return text, 0.0
+    kind, sep, val = text.partition(":")
+    if kind == "preload" and sep:
+        try:
+            n = float(val)
+        except ValueError:
+            n = float("nan")
+        if np.isfinite(n) and n > 0:
+            return "preload", n
+    raise FitError(f"origin must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons "
+                   f"(e.g. preload:2); found '{origin}'")
+
+
+def _end_index(spec: Any, a: CurveAnalysis | None) -> int:
+    if a is not None:
+        return int(a.failure_index)
+    return int(np.argmax(np.asarray(spec.curve.force_N, float)))
 
 
 def _thin(n: int, max_points: int | None) -> np.ndarray:
@@ -52,100 +95,202 @@ def _thin(n: int, max_points: int | None) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
 
 
-def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None,
+def _check_time(spec: Any, t: np.ndarray) -> None:
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if len(bad):
+        i = int(bad[0]) + 1
+        raise FitError(f"specimen {spec.id}: time does not increase at data row {i + 1} of its "
+                       f"curve ({t[i - 1]:g} s then {t[i]:g} s); the strain rate is measured from "
+                       "the time column, so fix or sort the record, or fit with "
+                       "rate='crosshead' (--rate crosshead)")
+
+
+def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
                    max_strain: float = 0.3, rate: str = "auto",
-                   max_points_per_curve: int | None = 500) -> list[FitCurve]:
+                   max_points_per_curve: int | None = 500, origin: str = "recorded"
+                   ) -> list[FitCurve]:
     """Per-specimen curves up to ``max_strain`` (engineering ΔL/L0), each with its own geometry.
 
-    ``rate``: ``"auto"`` uses the measured elongation history when a curve has a
-    time column, else constant crosshead speed; ``"measured"`` or ``"crosshead"``
-    force one definition.  The rate is computed on the full record; the curve is
-    then thinned to at most ``max_points_per_curve`` evenly spaced samples (None:
-    keep all), which leaves the fit unchanged within noise and makes it fast.
+    Parameters
+    ----------
+    study : Study
+    analyses : sequence of CurveAnalysis, optional
+        Used only to end each curve at its failure point (else at its peak force); the
+        property analysis is never re-run here.
+    max_strain : float
+        Cut-off of (ΔL − origin)/L0.
+    rate : {"auto", "measured", "crosshead"}
+        ``auto`` uses the measured elongation history when a curve has a time column, else
+        constant crosshead speed.  The rate is computed on the whole loading part; a time
+        column that does not increase strictly is refused (specimen and row named).
+    max_points_per_curve : int or None
+        Thin each curve to at most this many evenly spaced samples (None: keep all).
+    origin : {"recorded", "preload:N", "fit"}
+        The elongation origin (module docstring).
     """
     if rate not in {"auto", "measured", "crosshead"}:
         raise FitError(f"rate must be auto, measured or crosshead; found '{rate}'")
-    res = list(analyses) if analyses is not None else analyze_study(study)
+    kind, preload = parse_origin(origin)
+    res: list[CurveAnalysis | None] = (list(analyses) if analyses is not None
+                                       else [None] * len(study.specimens))
     out = []
     for sp, a in zip(study.specimens, res, strict=True):
-        t, x, F = _loading_part(sp, a)
-        keep = x <= max_strain * sp.length_mm
-        x, F = x[keep], F[keep]
-        t = t[keep] if t is not None else None
+        c = sp.curve
+        end = _end_index(sp, a) + 1
+        x = np.asarray(c.elongation_mm, float)[:end]
+        F = np.asarray(c.force_N, float)[:end]
+        t = None if c.time_s is None else np.asarray(c.time_s, float)[:end]
         use_measured = rate == "measured" or (rate == "auto" and t is not None)
+        if use_measured and t is None:
+            raise FitError(f"specimen {sp.id}: rate='measured' needs a time column; use "
+                           "rate='crosshead'")
         if use_measured:
-            if t is None:
-                raise FitError(f"specimen {sp.id}: rate='measured' needs a time column; use "
-                               "rate='crosshead'")
-            order = np.argsort(t, kind="stable")
-            t, x, F = t[order], x[order], F[order]
-            uniq = np.concatenate([[True], np.diff(t) > 0])
-            t, x, F = t[uniq], x[uniq], F[uniq]
-            v = smooth_derivative(t, x)
+            assert t is not None
+            _check_time(sp, t)
+            v = smooth_derivative(t, x) if len(t) >= 3 else np.full(len(x), np.nan)
             v = np.where(v > 0, v, sp.crosshead_mm_per_s)
-            rdef = "measured"
         else:
             v = np.full(len(x), sp.crosshead_mm_per_s)
-            t = x / sp.crosshead_mm_per_s
+        neg = np.flatnonzero(x < 0)
+        start = int(neg[-1]) + 1 if len(neg) else 0
+        x0 = 0.0
+        if kind == "preload":
+            hit = np.flatnonzero(F[start:] >= preload)
+            if not len(hit):
+                raise FitError(f"specimen {sp.id}: the force never reaches the preload "
+                               f"{preload:g} N before failure; lower N in --origin preload:N")
+            i = start + int(hit[0])
+            if i > start and F[i] > F[i - 1]:
+                x0 = float(x[i - 1] + (preload - F[i - 1]) * (x[i] - x[i - 1]) / (F[i] - F[i - 1]))
+            else:
+                x0 = float(x[i])
+            start = i
+        sl = slice(start, None)
+        xr, Fr, vr = x[sl] - x0, F[sl], v[sl]
+        keep = (xr >= 0) & (xr <= max_strain * sp.length_mm)
+        xr, Fr, vr = xr[keep], Fr[keep], vr[keep]
+        if use_measured:
+            assert t is not None
+            tr = t[sl][keep]
+            tr = tr - tr[0] if len(tr) else tr
+            rdef = "measured"
+        else:
+            tr = xr / sp.crosshead_mm_per_s
             rdef = "crosshead"
-        if len(x) < 5:
-            raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain;"
-                           " raise max_strain")
-        k = _thin(len(x), max_points_per_curve)
+        if len(xr) < 5:
+            raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain "
+                           f"from the origin ({origin}); raise max_strain or check the origin")
+        k = _thin(len(xr), max_points_per_curve)
         out.append(FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=sp.strain_rate_per_s,
-                            time_s=t[k], elongation_mm=x[k], force_N=F[k],
-                            log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
-                            area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef))
+                            time_s=tr[k], elongation_mm=xr[k], force_N=Fr[k],
+                            log_strain_rate_per_s=(vr / (sp.length_mm + xr))[k],
+                            area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef,
+                            origin_mm=x0))
     return out
 
 
-def average_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None,
-                   max_strain: float = 0.3, length_mm: float = 30.0, n: int = 200
-                   ) -> pd.DataFrame:
-    """Mean and SD of force per group on a common elongation grid 0 … max_strain·length_mm.
+def cell_of(c: FitCurve) -> tuple[str, float]:
+    """The (group, rate) cell of a curve: averages are formed within a cell, never across."""
+    return c.group, float(c.strain_rate_per_s)
 
-    Each specimen's loading curve is interpolated on the grid within its own range;
-    ``n_specimens`` says how many contribute at each point.
+
+def _cell_label(group: str, rate: float, groups_are_rates: bool) -> str:
+    return group if groups_are_rates else f"{group} @ {rate:g}"
+
+
+def _average(curves: Sequence[FitCurve], grid: np.ndarray) -> tuple[np.ndarray, ...]:
+    stack = []
+    for c in curves:
+        xm = np.maximum.accumulate(c.elongation_mm)
+        stack.append(np.interp(grid, xm, c.force_N, right=np.nan))
+    arr = np.array(stack)  # specimens x grid, NaN beyond a specimen's own range
+    ok = np.isfinite(arr)
+    cnt = ok.sum(axis=0)
+    mean = np.where(cnt > 0, np.where(ok, arr, 0.0).sum(axis=0) / np.maximum(cnt, 1), np.nan)
+    dev2 = np.where(ok, arr - mean, 0.0) ** 2
+    sd = np.where(cnt > 1, np.sqrt(dev2.sum(axis=0) / np.maximum(cnt - 1, 1)), np.nan)
+    return mean, sd, cnt
+
+
+def average_fit_curves(curves: Sequence[FitCurve], max_strain: float, length_mm: float,
+                       area_mm2: float, n: int = 200) -> list[FitCurve]:
+    """One average curve per (group, rate) cell on the grid 0 … max_strain·length_mm.
+
+    The mean and SD of force across the cell's specimen curves (each interpolated within
+    its own range); the curve carries the given area and length and the cell's mean
+    crosshead speed.
     """
-    res = list(analyses) if analyses is not None else analyze_study(study)
     grid = np.linspace(0.0, max_strain * length_mm, n)
+    cells: dict[tuple[str, float], list[FitCurve]] = {}
+    for c in curves:
+        cells.setdefault(cell_of(c), []).append(c)
+    groups_are_rates = all(g == f"{r:g}" for g, r in cells)
+    out = []
+    for (g, r), cs in cells.items():
+        mean, sd, cnt = _average(cs, grid)
+        use = cnt > 0
+        x = grid[use]
+        v = float(np.mean([np.median(c.speed) for c in cs]))
+        out.append(FitCurve(specimen=f"mean of {_cell_label(g, r, groups_are_rates)}", group=g,
+                            strain_rate_per_s=r, time_s=x / v, elongation_mm=x,
+                            force_N=mean[use], log_strain_rate_per_s=v / (length_mm + x),
+                            area_mm2=area_mm2, length_mm=length_mm, rate_definition="crosshead",
+                            force_sd_N=sd[use], origin_mm=float(np.mean([c.origin_mm
+                                                                         for c in cs])),
+                            n_specimens=len(cs)))
+    return out
+
+
+def study_geometry(study: Study) -> tuple[float, float]:
+    """The study's mean area (mm²) and mean resting length (mm)."""
+    return (float(np.mean([s.area_mm2 for s in study.specimens])),
+            float(np.mean([s.length_mm for s in study.specimens])))
+
+
+def average_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
+                   max_strain: float = 0.3, length_mm: float | None = None, n: int = 200,
+                   origin: str = "recorded") -> pd.DataFrame:
+    """Mean and SD of force per (group, rate) on a common elongation grid.
+
+    The grid runs 0 … max_strain·length_mm (default: the study's mean resting length);
+    ``n_specimens`` says how many specimens contribute at each point.  With
+    ``origin='fit'`` the curves are averaged as recorded.
+    """
+    L = length_mm if length_mm is not None else study_geometry(study)[1]
+    per = specimen_curves_for_averaging(study, analyses, max_strain, L, origin)
+    grid = np.linspace(0.0, max_strain * L, n)
+    cells: dict[tuple[str, float], list[FitCurve]] = {}
+    for c in per:
+        cells.setdefault(cell_of(c), []).append(c)
     rows = []
-    for g in study.groups:
-        stack = []
-        for sp, a in zip(study.specimens, res, strict=True):
-            if sp.group != g:
-                continue
-            _, x, F = _loading_part(sp, a)
-            xm = np.maximum.accumulate(x)
-            y = np.interp(grid, xm, F, right=np.nan)
-            stack.append(y)
-        arr = np.array(stack)  # specimens x grid, NaN beyond a specimen's own range
-        ok = np.isfinite(arr)
-        cnt = ok.sum(axis=0)
-        mean = np.where(cnt > 0, np.where(ok, arr, 0.0).sum(axis=0) / np.maximum(cnt, 1), np.nan)
-        dev2 = np.where(ok, arr - mean, 0.0) ** 2
-        sd = np.where(cnt > 1, np.sqrt(dev2.sum(axis=0) / np.maximum(cnt - 1, 1)), np.nan)
-        rows.append(pd.DataFrame({"group": g, "elongation_mm": grid, "mean_force_N": mean,
-                                  "sd_force_N": sd, "n_specimens": cnt}))
+    for (g, r), cs in cells.items():
+        mean, sd, cnt = _average(cs, grid)
+        rows.append(pd.DataFrame({"group": g, "strain_rate_per_s": r, "elongation_mm": grid,
+                                  "mean_force_N": mean, "sd_force_N": sd, "n_specimens": cnt}))
     return pd.concat(rows, ignore_index=True)
 
 
-def paper_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None,
-                 max_strain: float = 0.3, length_mm: float = 30.0, n: int = 200
-                 ) -> list[FitCurve]:
-    """The paper's fitting data: one average curve per rate, study-average area, L0 = 30 mm."""
-    avg = average_curves(study, analyses, max_strain, length_mm, n)
-    area = float(np.mean([s.area_mm2 for s in study.specimens]))
-    out = []
-    for g, d in avg.groupby("group", sort=False):
-        specs = [s for s in study.specimens if s.group == g]
-        v = float(np.mean([s.crosshead_mm_per_s for s in specs]))
-        d = d[d["n_specimens"] > 0]
-        x = d["elongation_mm"].to_numpy()
-        out.append(FitCurve(specimen=f"mean of {g}", group=str(g),
-                            strain_rate_per_s=float(np.mean([s.strain_rate_per_s for s in specs])),
-                            time_s=x / v, elongation_mm=x, force_N=d["mean_force_N"].to_numpy(),
-                            log_strain_rate_per_s=v / (length_mm + x), area_mm2=area,
-                            length_mm=length_mm, rate_definition="crosshead",
-                            force_sd_N=d["sd_force_N"].to_numpy()))
-    return out
+def paper_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
+                 max_strain: float = 0.3, length_mm: float | None = None, n: int = 200,
+                 origin: str = "recorded") -> list[FitCurve]:
+    """The paper's fitting data: one average curve per (group, rate), study-average geometry.
+
+    Area and resting length are the study's means (the reference study's 30 mm was its
+    mean); ``length_mm`` fixes the length instead (e.g. 30).
+    """
+    area, L = study_geometry(study)
+    L = float(length_mm) if length_mm is not None else L
+    per = specimen_curves_for_averaging(study, analyses, max_strain, L, origin)
+    return average_fit_curves(per, max_strain, L, area, n)
+
+
+def specimen_curves_for_averaging(study: Study, analyses: Sequence[CurveAnalysis | None] | None,
+                                  max_strain: float, length_mm: float, origin: str
+                                  ) -> list[FitCurve]:
+    """Unthinned per-specimen curves long enough to cover the average grid 0 … ε·L."""
+    kind, _ = parse_origin(origin)
+    reach = max_strain * length_mm / min(s.length_mm for s in study.specimens)
+    per = prepare_curves(study, analyses, max_strain=reach, rate="crosshead",
+                         max_points_per_curve=None,
+                         origin="recorded" if kind == "fit" else origin)
+    return per

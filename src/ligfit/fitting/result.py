@@ -1,32 +1,121 @@
-"""The outcome of a fit: :class:`FitResult`, its report and its FIT.json form."""
+"""The outcome of a fit: :class:`FitResult` (frozen), its report, predictions and FIT.json.
+
+In the spirit of lmfit's ``Parameter`` and ``ModelResult.dumps``: every parameter is a typed
+:class:`FitParameter`; :meth:`FitResult.to_json` and :meth:`FitResult.from_json` round-trip
+every field (the fitted data arrays excepted), and ``from_json`` refuses a file it cannot
+trust (missing, non-numeric or out-of-domain parameter, unknown model) instead of filling in
+a default.
+"""
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+import warnings as _warnings
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import InputFileError, LigfitError
+from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
 from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
 from ..simulate import ConstantCrosshead, Simulation, simulate
 from .curves import FitCurve
 
+#: a prediction beyond the fitted rate range by more than this factor is an extrapolation
+RATE_EXTRAPOLATION_FACTOR = 2.0
 
-@dataclass
+
+@dataclass(frozen=True)
+class FitParameter:
+    """One fitted (or fixed) parameter.
+
+    ``ci95`` is the reported 95 % interval (``ci_method`` says which: asymptotic on the
+    ``scale`` of the parameter's domain, or profile likelihood); an end is ``None`` when the
+    data do not bound the parameter on that side within its domain.  Mapping-style access
+    (``p["value"]``, ``p.get("fixed")``) is kept for the report templates.
+    """
+
+    value: float
+    stderr: float
+    ci95: list[float | None]
+    unit: str
+    fixed: bool = False
+    at_bound: str | None = None
+    scale: str = "linear"
+    ci_method: str = "asymptotic"
+    asymptotic_ci95: list[float | None] | None = None
+    profile_ci95: list[float | None] | None = None
+    bootstrap_ci95: list[float | None] | None = None
+    bootstrap_stderr: float | None = None
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self.keys():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        v = getattr(self, key, None)
+        return default if v is None else v
+
+    def keys(self) -> list[str]:
+        return [f.name for f in fields(self)]
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and getattr(self, key, None) is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.keys()}
+
+
+def _num(v: Any) -> float:
+    """A JSON number (None = NaN); refuses strings and booleans."""
+    if v is None:
+        return float("nan")
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{v!r} is not a number")
+    return float(v)
+
+
+def _ends(v: Any) -> list[float | None] | None:
+    if v is None:
+        return None
+    if not isinstance(v, list) or len(v) != 2:
+        raise TypeError(f"an interval must be [low, high]; found {v!r}")
+    return [None if e is None else _num(e) for e in v]
+
+
+def format_relative(rel: float) -> str:
+    """A relative error a person can read: '3.1 %', '> 1000 %', 'n/a'."""
+    if not math.isfinite(rel):
+        return "n/a"
+    if rel > 10:
+        return "> 1000 %"
+    return f"{rel * 100:.2g} %" if rel < 0.01 else f"{rel * 100:.1f} %"
+
+
+def _fmt_ci(ci: list[float | None] | None) -> str:
+    if not ci:
+        return "[–]"
+    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
+    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
+    return f"[{lo}, {hi}]"
+
+
+@dataclass(frozen=True)
 class FitResult:
     """Outcome of a global fit: the fitted model, its uncertainty and goodness of fit.
 
-    In the spirit of lmfit's ``ModelResult``: :meth:`report`, :meth:`to_json`,
-    :meth:`predict`; :meth:`from_json` rebuilds a result from ``FIT.json``.
+    ``curves[i]`` holds per-curve goodness on exactly the samples the fit used (``n``),
+    ``origin_mm`` (the elongation origin in the export's frame) and, with ``origin='fit'``,
+    ``origin_stderr_mm``.  ``identifiability`` is the statement built from the singular
+    values of the scaled Jacobian (:mod:`.uncertainty`).
     """
 
     model: Model
-    parameters: dict[str, dict[str, Any]]
+    parameters: dict[str, FitParameter]
     correlation: dict[str, dict[str, float]]
     goodness: dict[str, float]
     curves: list[dict[str, Any]]
@@ -39,7 +128,8 @@ class FitResult:
     condition_number: float = float("nan")
     warnings: list[str] = field(default_factory=list)
     combinations: list[dict[str, Any]] = field(default_factory=list)
-    data: list[FitCurve] = field(default_factory=list, repr=False)
+    identifiability: dict[str, Any] = field(default_factory=dict)
+    data: list[FitCurve] = field(default_factory=list, repr=False, compare=False)
 
     @property
     def model_name(self) -> str:
@@ -49,13 +139,32 @@ class FitResult:
         return self.model.values()
 
     # --- prediction --------------------------------------------------------------
+    def extrapolation(self, strain_rate_per_s: float | None = None,
+                      max_strain: float | None = None) -> list[str]:
+        """Why a prediction at this rate (1/s) and strain would be an extrapolation (or [])."""
+        out = []
+        rates = [float(r) for r in self.settings.get("rates_per_s") or []]
+        if strain_rate_per_s is not None and rates:
+            lo, hi = min(rates), max(rates)
+            f = RATE_EXTRAPOLATION_FACTOR
+            if strain_rate_per_s > hi * f or strain_rate_per_s < lo / f:
+                out.append(f"extrapolation: rate {strain_rate_per_s:g} 1/s is outside the fitted "
+                           f"rates {lo:g}–{hi:g} 1/s by more than a factor of {f:g}")
+        ms = self.settings.get("max_strain")
+        if max_strain is not None and ms is not None and max_strain > float(ms) * (1 + 1e-9):
+            out.append(f"extrapolation: strain up to {max_strain:.3g} is beyond the fitted "
+                       f"max_strain {float(ms):.3g}")
+        return out
+
     def predict(self, strain_rate_per_s: float | None = None, max_strain: float = 0.3, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
         """Force-elongation at a nominal rate (constant crosshead speed) or any protocol.
 
-        Area and length default to the fit's reference geometry (study-average area,
-        mean resting length, or the paper-mode 30 mm).
+        Area and length default to the fit's reference geometry.  A prediction outside the
+        fitted rates (factor > 2) or strains issues an :class:`ExtrapolationWarning` and
+        sets ``meta["extrapolated"] = True``; ``meta["warnings"]`` lists every note
+        (also a positive force that decreases with elongation along a ramp).
         """
         A = area_mm2 if area_mm2 is not None else self.settings["reference_area_mm2"]
         L = length_mm if length_mm is not None else self.settings["reference_length_mm"]
@@ -63,15 +172,40 @@ class FitResult:
             if strain_rate_per_s is None or not strain_rate_per_s > 0:
                 raise LigfitError("predict needs a positive strain_rate_per_s or a protocol")
             protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
-        return simulate(self.model, protocol, area_mm2=A, length_mm=L)
+        sim = simulate(self.model, protocol, area_mm2=A, length_mm=L)
+        eng = sim.elongation_mm / L
+        if strain_rate_per_s is None:
+            pos = sim.log_strain_rate_per_s[sim.log_strain_rate_per_s > 0]
+            rate = float(pos.max()) if len(pos) else None
+        else:
+            rate = float(strain_rate_per_s)
+        notes = self.extrapolation(rate, float(eng.max()) if len(eng) else None)
+        extrapolated = bool(notes)
+        F = sim.force_N
+        dx = np.diff(sim.elongation_mm)
+        dF = np.diff(F)
+        drop = (dx > 0) & (F[1:] > 0) & (dF < -1e-9 * max(float(np.max(np.abs(F))), 1e-12))
+        if np.any(drop):
+            i = int(np.flatnonzero(drop)[0]) + 1
+            notes.append(f"the predicted force decreases with elongation along the loading "
+                         f"ramp from {sim.elongation_mm[i]:.3g} mm ({F[i - 1]:.4g} N to "
+                         f"{F[i]:.4g} N): the fitted parameters give a softening curve there")
+        for msg in notes:
+            _warnings.warn(msg, ExtrapolationWarning if msg.startswith("extrapolation")
+                           else UserWarning, stacklevel=2)
+        sim.meta["extrapolated"] = extrapolated
+        sim.meta["warnings"] = notes
+        return sim
 
     # --- output ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        return {"model": self.model.name, "parameters": self.parameters,
+        return {"model": self.model.name,
+                "parameters": {k: p.to_dict() for k, p in self.parameters.items()},
                 "correlation": self.correlation, "goodness": self.goodness,
                 "curves": self.curves, "settings": self.settings, "success": self.success,
                 "message": self.message, "nfev": self.nfev, "aic": self.aic, "bic": self.bic,
                 "condition_number": self.condition_number, "warnings": self.warnings,
+                "identifiability": self.identifiability,
                 "well_determined": self.combinations, "ligfit_version": _version()}
 
     def to_json(self, path: Path | str | None = None) -> str:
@@ -82,74 +216,153 @@ class FitResult:
 
     @classmethod
     def from_json(cls, path: Path | str) -> FitResult:
+        """Rebuild a result from FIT.json; refuses anything it would have to guess."""
         p = Path(path)
         try:
             d = json.loads(p.read_text(encoding="utf-8"))
-            m = get_model(d["model"])(**{k: float(v["value"]) for k, v in
-                                         d["parameters"].items()})
-            settings = d["settings"]
-            missing = {"reference_area_mm2", "reference_length_mm"} - set(settings)
-            if missing:
-                raise KeyError(", ".join(sorted(missing)))
         except FileNotFoundError:
             raise InputFileError(p, "the fit file does not exist", "run 'ligfit fit' first") \
                 from None
         except (json.JSONDecodeError, UnicodeDecodeError):
             raise InputFileError(p, "is not valid JSON", "give a FIT.json written by ligfit") \
                 from None
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InputFileError(p, f"is not a ligfit fit file (missing or bad {exc})",
-                                 "give a FIT.json written by 'ligfit fit'") from None
-        return cls(model=m, parameters=d["parameters"], correlation=d.get("correlation", {}),
-                   goodness=d.get("goodness", {}), curves=d.get("curves", []), settings=settings,
-                   success=d.get("success", True), message=d.get("message", ""),
-                   warnings=d.get("warnings", []), combinations=d.get("well_determined", []))
+        return cls.from_dict(d, p)
+
+    @classmethod
+    def from_dict(cls, d: Any, source: Path | str = "FIT.json") -> FitResult:
+        fix = "give a FIT.json written by 'ligfit fit' (or rerun it)"
+        if not isinstance(d, dict):
+            raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", fix)
+        try:
+            mcls = get_model(str(d["model"]))
+        except KeyError:
+            raise InputFileError(source, "has no 'model'", fix) from None
+        except UnknownNameError as exc:
+            raise InputFileError(source, str(exc), fix) from None
+        params_in = d.get("parameters")
+        if not isinstance(params_in, dict):
+            raise InputFileError(source, "has no 'parameters' object", fix)
+        table = {q.name: q for q in mcls.parameter_table}
+        extra = set(params_in) - set(table)
+        if extra:
+            raise InputFileError(source, f"parameter(s) {', '.join(sorted(extra))} are not "
+                                 f"parameters of {mcls.name}", fix)
+        params: dict[str, FitParameter] = {}
+        for name, q in table.items():
+            where = f"parameters.{name}"
+            if name not in params_in or not isinstance(params_in[name], dict):
+                raise InputFileError(source, f"{mcls.name} parameter '{name}' is missing", fix,
+                                     where)
+            raw = params_in[name]
+            try:
+                v = _num(raw.get("value"))
+                if not math.isfinite(v):
+                    raise TypeError("value is not a finite number")
+                if not q.lower <= v <= q.upper:
+                    raise InputFileError(source, f"{name} = {v:g} is outside its domain "
+                                         f"[{q.lower:g}, {q.upper:g}]", fix, where)
+                kw: dict[str, Any] = {"value": v, "stderr": _num(raw.get("stderr", 0.0)),
+                                      "ci95": _ends(raw.get("ci95")) or [v, v],
+                                      "unit": str(raw.get("unit", q.unit)),
+                                      "fixed": bool(raw.get("fixed", False))}
+                for k in ("at_bound", "scale", "ci_method"):
+                    if raw.get(k) is not None:
+                        kw[k] = str(raw[k])
+                for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95"):
+                    kw[k] = _ends(raw.get(k))
+                if raw.get("bootstrap_stderr") is not None:
+                    kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
+            except (TypeError, ValueError) as exc:
+                raise InputFileError(source, f"bad value ({exc})", fix, where) from None
+            params[name] = FitParameter(**kw)
+        settings = d.get("settings")
+        if not isinstance(settings, dict):
+            raise InputFileError(source, "has no 'settings' object", fix)
+        for k in ("reference_area_mm2", "reference_length_mm", "max_strain"):
+            try:
+                val = _num(settings.get(k))
+                if not (math.isfinite(val) and val > 0):
+                    raise TypeError
+            except TypeError:
+                raise InputFileError(source, f"settings.{k} must be a positive number; found "
+                                     f"{settings.get(k)!r}", fix) from None
+        model = mcls(**{k: p.value for k, p in params.items()})
+
+        def num_or_nan(k: str) -> float:
+            try:
+                return _num(d.get(k))
+            except TypeError:
+                raise InputFileError(source, f"'{k}' must be a number", fix) from None
+
+        return cls(model=model, parameters=params, correlation=d.get("correlation") or {},
+                   goodness={k: (float("nan") if v is None else v)
+                             for k, v in (d.get("goodness") or {}).items()},
+                   curves=list(d.get("curves") or []), settings=settings,
+                   success=bool(d.get("success", True)), message=str(d.get("message", "")),
+                   nfev=int(d.get("nfev") or 0), aic=num_or_nan("aic"), bic=num_or_nan("bic"),
+                   condition_number=num_or_nan("condition_number"),
+                   warnings=[str(w) for w in d.get("warnings") or []],
+                   combinations=list(d.get("well_determined") or []),
+                   identifiability=dict(d.get("identifiability") or {}))
 
     def report(self) -> str:
-        """A plain-text fit report (parameters, intervals, correlations, goodness, warnings)."""
+        """A plain-text fit report (parameters, intervals, identifiability, goodness, warnings)."""
         s = self.settings
         lines = [f"[[Model]] {self.model.name}  ({self.model.reference})",
                  "[[Fit statistics]]",
                  f"    data: {len(self.curves)} curves, {self.goodness.get('n', '?')} points, "
                  f"max strain {s.get('max_strain')}, mode {s.get('mode')}, rate "
-                 f"{s.get('rate_definition')}",
+                 f"{s.get('rate_definition')}, origin {s.get('origin', 'recorded')}",
+                 f"    samples used: {s.get('samples', 'as prepared')}",
                  f"    converged: {self.success} ({self.message}); function evals {self.nfev}",
                  f"    R² {self.goodness.get('r2', float('nan')):.4f}   RMSE "
                  f"{self.goodness.get('rmse_N', float('nan')):.3g} N   NRMSE "
                  f"{self.goodness.get('nrmse', float('nan')):.3g}   AIC {self.aic:.1f}   "
                  f"BIC {self.bic:.1f}",
-                 "[[Parameters]]  value ± stderr [95 % interval]"]
+                 "[[Parameters]]  value ± stderr (relative) [95 % interval]"]
         for name, p in self.parameters.items():
-            if p.get("fixed"):
-                lines.append(f"    {name:<18} {p['value']:.6g} {p['unit']}  (fixed)")
+            if p.fixed:
+                lines.append(f"    {name:<18} {p.value:.6g} {p.unit}  (fixed)")
                 continue
-            ci = [float("inf") if c is None else c for c in p.get("ci95") or [None, None]]
-            rel = abs(p["stderr"] / p["value"]) * 100 if p["value"] else float("nan")
-            line = (f"    {name:<18} {p['value']:.6g} ± {p['stderr']:.3g} ({rel:.1f} %) "
-                    f"[{ci[0]:.4g}, {ci[1]:.4g}] {p['unit']}")
-            if p.get("bootstrap_ci95"):
-                b = p["bootstrap_ci95"]
-                line += f"  bootstrap [{b[0]:.4g}, {b[1]:.4g}]"
+            rel = abs(p.stderr / p.value) if p.value else float("nan")
+            line = (f"    {name:<18} {p.value:.6g} ± {p.stderr:.3g} ({format_relative(rel)}) "
+                    f"{_fmt_ci(p.ci95)} {p.unit} ({p.ci_method}")
+            line += f", {p.scale} scale)" if p.ci_method == "asymptotic" else ")"
+            if p.bootstrap_ci95:
+                line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)}"
+            if p.at_bound:
+                line += f"  AT {p.at_bound.upper()} BOUND"
             lines.append(line)
-        lines.append("[[Correlations]] (|r| > 0.5)")
-        seen = set()
-        for a, row in self.correlation.items():
-            for b, r in row.items():
-                if a != b and (b, a) not in seen and abs(r) > 0.5:
-                    seen.add((a, b))
-                    lines.append(f"    C({a}, {b}) = {r:+.4f}")
+        ident = self.identifiability.get("statement")
+        if ident:
+            lines.append("[[Identifiability]]")
+            lines.append(f"    {ident}")
         if self.combinations:
             lines.append("[[Best determined]]")
             for c in self.combinations:
                 lines.append(f"    {c['expression']} = {c['value']:.6g} ± {c['stderr']:.3g} "
-                             f"({c['relative_stderr'] * 100:.2g} %)")
+                             f"({format_relative(c['relative_stderr'])})")
+        lines.append("[[Correlations]] (|r| > 0.5)")
+        seen = set()
+        for a, row in self.correlation.items():
+            for b, r in row.items():
+                if a != b and (b, a) not in seen and r is not None and abs(r) > 0.5:
+                    seen.add((a, b))
+                    lines.append(f"    C({a}, {b}) = {r:+.4f}")
         if self.warnings:
             lines.append("[[Warnings]]")
             lines.extend(f"    {w}" for w in self.warnings)
-        lines.append("[[Curves]]")
+        lines.append("[[Curves]]  (goodness on the samples used, export elongation frame)")
         for c in self.curves:
+            org = c.get("origin_mm")
+            o = "" if org is None else f"  origin {org:.3g} mm"
+            if c.get("origin_stderr_mm") is not None:
+                o += f" ± {c['origin_stderr_mm']:.2g}"
+            r2 = c.get("r2")
+            r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
             lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
-                         f"R² {c['r2']:.4f}  RMSE {c['rmse_N']:.3g} N  NRMSE {c['nrmse']:.3g}")
+                         f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
+                         f"{c['nrmse']:.3g}{o}")
         return "\n".join(lines)
 
 

@@ -1,21 +1,50 @@
-"""Uncertainty of a fit: asymptotic intervals, best-determined combinations, bootstrap."""
+"""Uncertainty of a fit: covariance, intervals inside the domain, profile likelihood,
+identifiability from singular values, and the specimen bootstrap.
+
+Intervals (95 %)
+    Asymptotic intervals are built on the scale of a parameter's domain
+    (:func:`interval_scale`): ``log`` for a parameter bounded below by ≥ 0 (value ×/÷
+    exp(t·SE/value)), ``logit`` for one bounded on both sides within a unit span
+    (e.g. a Prony weight in [0, 0.49]), ``linear`` otherwise.  An end that would leave the
+    parameter's bounds is open (``None``): the data do not bound it there.
+    Profile-likelihood intervals refit the other parameters with one held at a time and
+    find where the residual sum of squares has risen by s²·t²(0.975, dof); an end the
+    profile does not reach inside the bounds is open.
+Identifiability
+    The SVD of the Jacobian with columns scaled to relative changes (∂r/∂ln p) gives
+    directions in log-parameter space with standard errors σ/sᵢ.  A direction is
+    *determined* when that error is below :data:`DETERMINED_RELATIVE_SE` (10 %); the
+    statement says how many of the free parameters are determined and which move together
+    along each undetermined direction (components above :data:`DIRECTION_LOADING`).
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from scipy import stats as sps
 from scipy.optimize import least_squares
 
-from ..models.base import Model
-from .curves import FitCurve
+from ..errors import FitError
+from ..models.base import Model, Parameter
+from .curves import FitCurve, average_fit_curves, cell_of
 from .problem import _Problem
-from .result import FitResult
+from .result import FitResult, format_relative
 
 CORRELATION_WARN = 0.95
+#: a direction (or combination) with relative standard error below this is "determined"
+DETERMINED_RELATIVE_SE = 0.10
+#: a parameter moves along an undetermined direction when its loading exceeds this
+DIRECTION_LOADING = 0.3
+#: a parameter within this relative distance of a bound is flagged "at bound"
+AT_BOUND_RELATIVE = 1e-3
+#: fewest bootstrap resamples for a 95 % percentile interval
+MIN_BOOTSTRAP = 20
 
 
 def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> list[float]:
@@ -30,65 +59,265 @@ def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> 
     return [value - t_quantile * stderr, value + t_quantile * stderr]
 
 
+def interval_scale(p: Parameter) -> str:
+    """The scale an interval of ``p`` is built on: ``logit``, ``log`` or ``linear``."""
+    if math.isfinite(p.lower) and math.isfinite(p.upper) and p.upper - p.lower <= 1.0:
+        return "logit"
+    if p.lower >= 0:
+        return "log"
+    return "linear"
 
-def _combinations(model: Model, cov_log: np.ndarray, free: list[str],
-                  max_strain: float) -> tuple[list[dict[str, Any]], list[str]]:
-    out: list[dict[str, Any]] = []
-    notes: list[str] = []
+
+def _inside(v: float, lo: float, hi: float) -> float | None:
+    return v if (math.isfinite(v) and lo <= v <= hi) else None
+
+
+def domain_interval(value: float, stderr: float, t_quantile: float, lower: float,
+                    upper: float, scale: str) -> list[float | None]:
+    """Asymptotic 95 % interval on ``scale``, never leaving [lower, upper] (open end: None)."""
+    if not (math.isfinite(stderr) and math.isfinite(value)):
+        return [None, None]
+    if scale == "log" and value > 0:
+        with np.errstate(over="ignore"):
+            f = float(np.exp(min(t_quantile * stderr / value, 700.0)))
+        return [_inside(value / f, lower, upper), _inside(value * f, lower, upper)]
+    if scale == "logit" and lower < value < upper:
+        span = upper - lower
+        u = math.log((value - lower) / (upper - value))
+        su = stderr * span / ((value - lower) * (upper - value))
+        lo_u, hi_u = u - t_quantile * su, u + t_quantile * su
+
+        def back(x: float) -> float:
+            return lower + span / (1.0 + math.exp(-x)) if x > -700 else lower
+
+        ends = [back(lo_u), back(hi_u) if hi_u < 700 else upper]
+        # an end indistinguishable from the bound is not bounded by the data
+        tol = AT_BOUND_RELATIVE * span
+        return [None if ends[0] - lower < tol else ends[0],
+                None if upper - ends[1] < tol else ends[1]]
+    return [_inside(value - t_quantile * stderr, lower, upper),
+            _inside(value + t_quantile * stderr, lower, upper)]
+
+
+def at_bound(value: float, lo: float, hi: float, default: float) -> str | None:
+    """'lower' or 'upper' when ``value`` is within 0.1 % of that bound, else None."""
+    def near(b: float) -> bool:
+        tol = AT_BOUND_RELATIVE * (abs(b) if b != 0 else max(abs(default), 1.0) * 1e-3)
+        return abs(value - b) <= tol
+    if math.isfinite(lo) and near(lo):
+        return "lower"
+    if math.isfinite(hi) and near(hi):
+        return "upper"
+    return None
+
+
+def covariance(J: np.ndarray, s2: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """Covariance s²(JᵀJ)⁺ (pseudo-inverse), condition number, singular values."""
+    if J.shape[1] == 0:
+        return np.zeros((0, 0)), 1.0, np.zeros(0)
+    _, sv, vt = np.linalg.svd(J, full_matrices=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    inv_sv2 = np.where(sv > sv[0] * 1e-14, 1.0 / np.where(sv > 0, sv, 1.0) ** 2, 0.0)
+    cov = (vt.T * inv_sv2) @ vt * s2
+    return cov, cond, sv
+
+
+def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: float,
+                    model: Model, cov: np.ndarray, max_strain: float, n_rates: int
+                    ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """Statement in words from the SVD of the relative-scaled Jacobian, and determined combos.
+
+    ``J`` holds ∂(weighted residual)/∂(parameter, natural scale) for the ``free`` model
+    parameters only; ``cov`` their covariance.
+    """
+    k = len(free)
+    scale = np.where(values != 0, np.abs(values), 1.0)
+    Js = J * scale  # ∂r/∂ln p
+    sigma = math.sqrt(max(s2, 0.0))
+    if k == 0:
+        return {"statement": "all parameters are fixed", "determined": 0, "free": 0}, []
+    _, sv, vt = np.linalg.svd(Js, full_matrices=False)
+    with np.errstate(divide="ignore"):
+        dir_se = np.where(sv > 0, sigma / np.where(sv > 0, sv, 1.0), np.inf)
+    determined = int(np.sum(dir_se < DETERMINED_RELATIVE_SE))
+    cov_log = cov / np.outer(scale, scale)
+    rel_se = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
+    combos: list[dict[str, Any]] = []
     vals = model.values()
-    if model.name == "devita-slaughter" and {"alpha", "K_MPa", "eta_MPa_s"} <= set(vals):
-        b = vals["beta"]
-        frac = float(model.recruited_fraction(np.log1p(max_strain)))  # type: ignore[attr-defined]
-        idx = {n: i for i, n in enumerate(free)}
-        for top in ("K_MPa", "eta_MPa_s"):
-            g = np.zeros(len(free))
-            if top in idx:
-                g[idx[top]] = 1.0
-            if "alpha" in idx:
-                g[idx["alpha"]] = -b
-            if "beta" in idx:
-                g[idx["beta"]] = -b * math.log(vals["alpha"])
-            var = float(g @ cov_log @ g)
-            v = vals[top] / vals["alpha"] ** b
-            out.append({"expression": f"{top} / alpha^{b:.3g}", "value": v,
-                        "stderr": v * math.sqrt(max(var, 0.0)),
-                        "relative_stderr": math.sqrt(max(var, 0.0))})
-        if frac < 0.5:  # the small-recruitment regime of SPEC §4
-            notes.append(f"only {frac:.1%} of fibres are recruited at {max_strain:.0%} strain, "
-                         "so the data constrain mainly K/alpha^beta and eta/alpha^beta (see "
-                         "'well determined'); alpha and K are not determined separately")
-    return out, notes
+    idx = {n: i for i, n in enumerate(free)}
+    for expr, expo in model.determined_combinations(max_strain):
+        if not set(expo) <= set(idx):
+            continue
+        g = np.zeros(k)
+        for n, e in expo.items():
+            g[idx[n]] = e
+        var = float(g @ cov_log @ g)
+        rse = math.sqrt(max(var, 0.0))
+        v = float(np.prod([vals[n] ** e for n, e in expo.items()]))
+        if rse < DETERMINED_RELATIVE_SE:
+            combos.append({"expression": expr, "value": v, "stderr": v * rse,
+                           "relative_stderr": rse})
+    alone = [n for n, r in zip(free, rel_se, strict=True) if r < DETERMINED_RELATIVE_SE]
+    parts = []
+    if determined == k or len(alone) == k:
+        determined = k
+        parts.append(f"the data determine all {k} free parameters (each to better than "
+                     f"{DETERMINED_RELATIVE_SE:.0%} relative standard error)")
+    else:
+        listed = [f"{n} ({format_relative(float(rel_se[idx[n]]))})" for n in alone]
+        listed += [f"{c['expression']} ({format_relative(c['relative_stderr'])})"
+                   for c in combos]
+        what = ("; determined: " + ", ".join(listed)) if listed else ""
+        parts.append(f"the data determine {determined} of the {k} free parameters{what}")
+        for j in range(determined, k):
+            order = np.argsort(-np.abs(vt[j]))
+            movers = [free[i] for i in order if abs(vt[j, i]) > DIRECTION_LOADING]
+            if len(movers) >= 2:
+                names = ", ".join(movers[:-1]) + f" and {movers[-1]}"
+                parts.append(f"{names} cannot be separated")
+            elif movers:
+                parts.append(f"{movers[0]} is not determined")
+    if n_rates < 2:
+        rp = [n for n in model.rate_parameters if n in idx]
+        if rp:
+            parts.append(f"{', '.join(rp)} is not determined by rate (one rate only: no rate "
+                         "spread)")
+    statement = "; ".join(parts)
+    info = {"statement": statement, "determined": determined, "free": k,
+            "singular_values": [float(x) for x in sv],
+            "direction_relative_se": [float(x) for x in dir_se],
+            "threshold_relative_se": DETERMINED_RELATIVE_SE}
+    return info, combos
 
 
+# --- profile likelihood ------------------------------------------------------------------
+def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
+             fixed: dict[str, float], w: np.ndarray, slack: bool, theta0: np.ndarray,
+             tlo: np.ndarray, thi: np.ndarray) -> tuple[float, np.ndarray, bool]:
+    prob = _Problem(cls, curves, free, fixed, w, slack)
+    if len(theta0) == 0:
+        r = prob.residuals(theta0)
+        return float(r @ r), theta0, True
+    sol = least_squares(prob.residuals, np.clip(theta0, tlo + 1e-12, thi - 1e-12),
+                        jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
+                        xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=400)
+    return float(2 * sol.cost), sol.x, bool(sol.success)
 
-def _refit(args: tuple[Any, ...]) -> np.ndarray:
-    cls, curves, free, fixed, theta, tlo, thi, w = args
-    prob = _Problem(cls, curves, free, fixed, w)
-    sol = least_squares(prob.residuals, theta, jac=prob.jacobian, bounds=(tlo, thi),
-                        method="trf", x_scale="jac", max_nfev=500)
-    return np.array([prob.to_params(sol.x)[n] for n in free])
+
+def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
+                      fixed: dict[str, float], w: np.ndarray, slack: bool, theta: np.ndarray,
+                      tlo: np.ndarray, thi: np.ndarray, rss_min: float, s2: float, dof: int,
+                      se_theta: np.ndarray, max_steps: int = 12) -> dict[str, list[float | None]]:
+    """Profile-likelihood 95 % interval of every free model parameter (natural scale).
+
+    Walks from the optimum along each parameter in θ (its optimisation scale) in steps
+    starting at one asymptotic SE and doubling, refitting the others, until RSS − RSS_min
+    exceeds s²·t²; the crossing is interpolated linearly in √(RSS − RSS_min) (exact for a
+    quadratic profile).  An end not reached inside the bounds within ``max_steps`` is open.
+    """
+    thr = s2 * float(sps.t.ppf(0.975, dof)) ** 2
+    prob = _Problem(cls, curves, free, fixed, w, slack)
+    out: dict[str, list[float | None]] = {}
+    for j, name in enumerate(free):
+        others = [i for i in range(len(theta)) if i != j]
+        sub_free = [n for n in free if n != name]
+        ends: list[float | None] = []
+        for direction in (-1.0, 1.0):
+            step = float(se_theta[j]) if math.isfinite(se_theta[j]) and se_theta[j] > 0 else 0.1
+            floor = 1e-6 if prob.log[j] else 1e-6 * max(abs(theta[j]), 1e-3)
+            step = min(max(step, floor), 2.0 if prob.log[j] else 2.0 * max(abs(theta[j]), 1.0))
+            prev_u, prev_d = float(theta[j]), 0.0
+            start = theta[others]
+            end: float | None = None
+            for _ in range(max_steps):
+                u = prev_u + direction * step
+                bound = tlo[j] if direction < 0 else thi[j]
+                hit_bound = (u <= bound) if direction < 0 else (u >= bound)
+                if hit_bound:
+                    u = float(bound)
+                pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
+                rss, x, _ = _sub_fit(cls, curves, sub_free, {**fixed, name: pv[name]}, w,
+                                     slack, start, tlo[others], thi[others])
+                d = rss - rss_min
+                if d >= thr:
+                    # the profile is near-quadratic: interpolate its square root linearly
+                    a0, a1 = math.sqrt(prev_d), math.sqrt(d)
+                    uc = prev_u + (u - prev_u) * (math.sqrt(thr) - a0) / max(a1 - a0, 1e-300)
+                    end = prob.to_params(np.concatenate([theta[:j], [uc], theta[j + 1:]]))[name]
+                    break
+                if hit_bound:
+                    break
+                prev_u, prev_d, start = u, max(d, 0.0), x
+                step *= 2.0
+            ends.append(end)
+        out[name] = ends
+
+    return out
 
 
-def _bootstrap(result: FitResult, prob: _Problem, curves: Sequence[FitCurve], cls: type[Model],
-               free: list[str], fixed: dict[str, float], theta: np.ndarray, tlo: np.ndarray,
-               thi: np.ndarray, w: np.ndarray, B: int, seed: int, workers: int) -> None:
+# --- bootstrap ---------------------------------------------------------------------------
+def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+    cls, curves, free, fixed, theta, tlo, thi, w, slack = args
+    prob = _Problem(cls, curves, free, fixed, w, slack)
+    th = np.asarray(theta, float)
+    if slack and len(th) != len(free) + len(curves):
+        th = np.concatenate([th[: len(free)], np.zeros(len(curves))])
+        tlo = np.concatenate([tlo[: len(free)], np.zeros(len(curves))])
+        thi = np.concatenate([thi[: len(free)], np.full(len(curves), thi[-1])])
+    sol = least_squares(prob.residuals, np.clip(th, tlo + 1e-12, thi - 1e-12),
+                        jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
+                        max_nfev=500)
+    return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success)
+
+
+def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
+              specimen_curves: Sequence[FitCurve] | None, free: list[str],
+              fixed: dict[str, float], theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
+              weights_fn: Any, slack: bool, B: int, seed: int, workers: int,
+              paper: dict[str, Any] | None = None) -> FitResult:
+    """A new result with percentile intervals from ``B`` specimen resamples.
+
+    Specimens are resampled with replacement within each (group, rate) cell.  In paper mode
+    (``specimen_curves`` and ``paper`` given) each resample rebuilds the average curves from
+    its specimens before refitting; otherwise the resampled specimen curves are refitted.
+    """
+    if B < MIN_BOOTSTRAP:
+        raise FitError(f"bootstrap needs at least {MIN_BOOTSTRAP} resamples for a 95 % "
+                       f"interval; found {B}; use --bootstrap 200 (or 0 for none)")
     rng = np.random.default_rng(seed)
-    by_group: dict[str, list[int]] = {}
-    for i, c in enumerate(curves):
-        by_group.setdefault(c.group, []).append(i)
+    pool = list(specimen_curves) if specimen_curves is not None else list(curves)
+    cells: dict[tuple[str, float], list[int]] = {}
+    for i, c in enumerate(pool):
+        cells.setdefault(cell_of(c), []).append(i)
     jobs = []
     for _ in range(B):
-        idx = np.concatenate([rng.choice(v, size=len(v), replace=True)
-                              for v in by_group.values()])
-        jobs.append((cls, [curves[i] for i in idx], free, fixed, theta, tlo, thi, w[idx]))
-    if workers > 1:
+        idx = np.concatenate([rng.choice(v, size=len(v), replace=True) for v in cells.values()])
+        sample = [pool[i] for i in idx]
+        if paper is not None:
+            sample = average_fit_curves(sample, paper["max_strain"], paper["length_mm"],
+                                        paper["area_mm2"], paper["n"])
+        jobs.append((cls, sample, free, fixed, theta, tlo, thi, weights_fn(sample), slack))
+    if workers > 1 and B > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            draws = np.array(list(ex.map(_refit, jobs, chunksize=max(1, B // (4 * workers)))))
+            outs = list(ex.map(_refit, jobs, chunksize=max(1, B // (4 * workers))))
     else:
-        draws = np.array([_refit(j) for j in jobs])
+        outs = [_refit(j) for j in jobs]
+    draws = np.array([o[0] for o in outs])
+    ok = np.array([o[1] for o in outs])
+    use = draws[ok] if ok.sum() >= MIN_BOOTSTRAP else draws
+    params = dict(result.parameters)
     for i, n in enumerate(free):
-        lo, hi = np.percentile(draws[:, i], [2.5, 97.5])
-        result.parameters[n]["bootstrap_ci95"] = [float(lo), float(hi)]
-        result.parameters[n]["bootstrap_stderr"] = float(np.std(draws[:, i], ddof=1))
-    result.settings["bootstrap"] = {"resamples": B, "seed": seed,
-                                    "scheme": "specimens resampled within each group"}
+        lo, hi = np.percentile(use[:, i], [2.5, 97.5])
+        params[n] = replace(params[n], bootstrap_ci95=[float(lo), float(hi)],
+                            bootstrap_stderr=float(np.std(use[:, i], ddof=1)))
+    scheme = ("specimens resampled within each (group, rate); average curves rebuilt from "
+              "each resample" if paper is not None else
+              "specimens resampled within each (group, rate)")
+    settings = {**result.settings, "bootstrap": {"resamples": B, "converged": int(ok.sum()),
+                                                 "seed": seed, "scheme": scheme}}
+    warnings = list(result.warnings)
+    if ok.sum() < B:
+        warnings.append(f"bootstrap: {int(ok.sum())} of {B} refits converged"
+                        + ("; intervals from the converged ones" if ok.sum() >= MIN_BOOTSTRAP
+                           else "; intervals from all refits"))
+    return replace(result, parameters=params, settings=settings, warnings=warnings)

@@ -1,7 +1,8 @@
-"""Validation of a fit: per-rate fits, leave-one-rate-out and model comparison."""
+"""Validation of a fit: per-rate fits, leave-one-rate-out, model comparison, verdicts in words."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -9,30 +10,43 @@ import numpy as np
 import pandas as pd
 
 from ..io.study import Study
-from ..properties import CurveAnalysis, analyze_study
+from ..properties import CurveAnalysis
 from .core import fit
 from .curves import paper_curves, prepare_curves
 from .problem import _goodness
 from .result import FitResult
 
+#: a held-out rate whose NRMSE (RMSE / force range) exceeds this is "not predicted"
+LORO_NRMSE_FAIL = 0.10
 
-def fit_per_group(study: Study, model: str = "exponential", **kwargs: Any
+
+def fit_per_group(study: Study, model: str = "exponential", *,
+                  analyses: Sequence[CurveAnalysis | None] | None = None, **kwargs: Any
                   ) -> dict[str, FitResult]:
     """Fit separately at each rate group (Danto & Woo 1993 practice)."""
-    res = analyze_study(study)
-    curves = prepare_curves(study, res, kwargs.pop("max_strain", 0.3), kwargs.pop("rate", "auto"))
+    curves = prepare_curves(study, analyses, kwargs.pop("max_strain", 0.3),
+                            kwargs.pop("rate", "auto"),
+                            origin=kwargs.pop("origin", "recorded"))
     return {g: fit([c for c in curves if c.group == g], model, **kwargs) for g in study.groups}
 
 
 def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
-                       analyses: Sequence[CurveAnalysis] | None = None, max_strain: float = 0.3,
-                       mode: str = "specimen", max_points_per_curve: int | None = 500,
+                       analyses: Sequence[CurveAnalysis | None] | None = None,
+                       max_strain: float = 0.3, mode: str = "specimen",
+                       max_points_per_curve: int | None = 500, origin: str = "recorded",
                        **kwargs: Any) -> pd.DataFrame:
-    """Fit all rates but one, predict the held-out rate's curves, report the error."""
-    res = list(analyses) if analyses is not None else analyze_study(study)
-    curves = (paper_curves(study, res, max_strain) if mode == "paper"
-              else prepare_curves(study, res, max_strain,
-                                  max_points_per_curve=max_points_per_curve))
+    """Fit all rates but one, predict the held-out rate's curves, report the error.
+
+    With ``origin='fit'`` the held-out curves are predicted from their recorded origin
+    (their slack is not known without fitting them).
+    """
+    if mode == "paper":
+        curves = paper_curves(study, analyses, max_strain,
+                              origin="recorded" if origin == "fit" else origin)
+    else:
+        curves = prepare_curves(study, analyses, max_strain,
+                                max_points_per_curve=max_points_per_curve,
+                                origin="recorded" if origin == "fit" else origin)
     rows = []
     groups = list(dict.fromkeys(c.group for c in curves))
     for g in groups:
@@ -54,26 +68,65 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
     return pd.DataFrame(rows)
 
 
+def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> str:
+    """Leave-one-rate-out in words: which held-out rates the model fails, and better models.
+
+    A held-out rate is failed when its NRMSE exceeds :data:`LORO_NRMSE_FAIL` or its R² is
+    below 0; a model with fewer parameters whose mean held-out NRMSE is lower is named.
+    """
+    if loro is None or not len(loro):
+        return ""
+    name = str(loro["model"].iloc[0])
+    bad = []
+    for r in loro.itertuples():
+        r2 = float(r.r2)
+        if (math.isfinite(r2) and r2 < 0) or float(r.nrmse) > LORO_NRMSE_FAIL:
+            bad.append(f"{r.held_out_group} (NRMSE {float(r.nrmse):.3f}, R² {r2:.3f})")
+    if bad:
+        text = (f"leave-one-rate-out: {name} fails to predict the held-out rate(s) "
+                f"{'; '.join(bad)} (threshold NRMSE {LORO_NRMSE_FAIL:g} or R² < 0)")
+    else:
+        text = (f"leave-one-rate-out: {name} predicts every held-out rate (NRMSE at most "
+                f"{float(loro['nrmse'].max()):.3f} <= {LORO_NRMSE_FAIL:g}, R² >= 0)")
+    if comparison is not None and len(comparison) and name in set(comparison["model"]):
+        me = comparison[comparison["model"] == name].iloc[0]
+        better = comparison[(comparison["n_parameters"] < me["n_parameters"])
+                            & (comparison["held_out_nrmse_mean"] < me["held_out_nrmse_mean"])]
+        if len(better):
+            names = ", ".join(f"{b.model} ({b.n_parameters} parameters, mean held-out NRMSE "
+                              f"{b.held_out_nrmse_mean:.3f})" for b in better.itertuples())
+            text += (f"; simpler model(s) predict the held-out rates better than {name} (mean "
+                     f"NRMSE {me['held_out_nrmse_mean']:.3f}): {names}")
+    return text
+
+
 def compare_models(study: Study, models: Sequence[str] | None = None, *,
-                   analyses: Sequence[CurveAnalysis] | None = None, max_strain: float = 0.3,
-                   mode: str = "specimen", max_points_per_curve: int | None = 500,
-                   loro_done: Mapping[str, pd.DataFrame] | None = None) -> pd.DataFrame:
+                   analyses: Sequence[CurveAnalysis | None] | None = None,
+                   max_strain: float = 0.3, mode: str = "specimen",
+                   max_points_per_curve: int | None = 500,
+                   loro_done: Mapping[str, pd.DataFrame] | None = None,
+                   fits_done: Mapping[str, FitResult] | None = None,
+                   origin: str = "recorded", n_starts: int = 1) -> pd.DataFrame:
     """Fit every model to all rates and by leave-one-rate-out: AIC, BIC and held-out error.
 
-    All models see the same thinned data, so their AIC/BIC are comparable.  ``loro_done``
-    maps a model name to a leave-one-rate-out table already computed with these settings.
+    All models see the same samples, so their AIC/BIC are comparable.  ``fits_done`` and
+    ``loro_done`` map a model name to a fit / leave-one-rate-out table already computed with
+    these settings (the comparison then reports exactly that fit's R²).
     """
     from ..models.base import REGISTRY
 
-    res = list(analyses) if analyses is not None else analyze_study(study)
     rows = []
     for name in models or list(REGISTRY):
-        r = fit(study, name, analyses=res, max_strain=max_strain, mode=mode,
-                max_points_per_curve=max_points_per_curve)
+        r = (fits_done or {}).get(name)
+        if r is None:
+            r = fit(study, name, analyses=analyses, max_strain=max_strain, mode=mode,
+                    max_points_per_curve=max_points_per_curve, origin=origin,
+                    n_starts=n_starts)
         lo = (loro_done or {}).get(name)
         if lo is None:
-            lo = leave_one_rate_out(study, name, analyses=res, max_strain=max_strain,
-                                    mode=mode, max_points_per_curve=max_points_per_curve)
+            lo = leave_one_rate_out(study, name, analyses=analyses, max_strain=max_strain,
+                                    mode=mode, max_points_per_curve=max_points_per_curve,
+                                    origin=origin)
         rows.append({"model": name, "n_parameters": len(r.model.parameter_table),
                      "aic": r.aic, "bic": r.bic, "r2": r.goodness["r2"],
                      "rmse_N": r.goodness["rmse_N"],

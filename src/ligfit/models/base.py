@@ -36,6 +36,8 @@ class Model:
     parameter_table: ClassVar[tuple[Parameter, ...]]
     has_memory: ClassVar[bool] = False
     reference: ClassVar[str] = ""
+    #: parameters that only a spread of strain rates can determine (viscosity, damping)
+    rate_parameters: ClassVar[tuple[str, ...]] = ()
 
     # --- parameters ---------------------------------------------------------------
     def values(self) -> dict[str, float]:
@@ -104,6 +106,28 @@ class Model:
                                                                      log_strain_rate_per_s)
             out[p.name] = (sp - sm) / (hi - lo)
         return out
+
+    def strain_derivatives(self, log_strain: Any, log_strain_rate_per_s: Any
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """(∂P/∂ε, ∂P/∂ε̇) of a memoryless model (central differences; override analytically).
+
+        Used for the Jacobian column of a fitted elongation origin (slack).
+        """
+        e, r = np.broadcast_arrays(np.asarray(log_strain, float),
+                                   np.asarray(log_strain_rate_per_s, float))
+        he = 1e-7
+        de = (self.nominal_stress_MPa(e + he, r) - self.nominal_stress_MPa(e - he, r)) / (2 * he)
+        hr = 1e-6 * np.maximum(np.abs(r), 1e-9)
+        dr = (self.nominal_stress_MPa(e, r + hr) - self.nominal_stress_MPa(e, r - hr)) / (2 * hr)
+        return de, dr
+
+    def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, float]]]:
+        """Log-linear parameter combinations the model's physics says data may determine.
+
+        Each is ``(expression, exponents)``: the combination is Π pᵢ^exponentᵢ, with an
+        exponent given as a number.  Default: none beyond the parameters themselves.
+        """
+        return []
 
     def describe(self) -> str:
         vals = ", ".join(f"{p.name}={getattr(self, p.name):.6g}" for p in self.parameter_table)

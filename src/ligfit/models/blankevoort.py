@@ -47,6 +47,7 @@ class Blankevoort(Model):
     damping_MPa_s: float = 0.0
 
     name = "blankevoort"
+    rate_parameters = ("damping_MPa_s",)
     reference = "Blankevoort & Huiskes (1991) J Biomech Eng 113:263; OpenSim 4.6"
     parameter_table = (
         Parameter("E_MPa", "MPa", 100.0, 1e-6, 1e6, "linear-region modulus"),

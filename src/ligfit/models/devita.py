@@ -52,6 +52,7 @@ class DeVitaSlaughter(Model):
     eta_MPa_s: float = 70.0
 
     name = "devita-slaughter"
+    rate_parameters = ("eta_MPa_s",)
     reference = ("De Vita & Slaughter (2006) Int J Solids Struct 43:1561; "
                  "Marieswaran et al. (2021) Acta Bioeng Biomech 23(1) eq. S1")
     parameter_table = (
@@ -109,6 +110,22 @@ class DeVitaSlaughter(Model):
                                    np.asarray(log_strain_rate_per_s, float))
         return np.where(e > 0, self.K_MPa * self.recruited_fraction(e)
                         + self.eta_MPa_s * r * self.fibre_density(e), 0.0)
+
+    def strain_derivatives(self, log_strain: Any, log_strain_rate_per_s: Any
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """Analytic (∂P/∂ε, ∂P/∂ε̇) on the loading branch: (K F + η ε̇ f, η F)."""
+        e = np.asarray(log_strain, float)
+        return (self.tangent_stiffness_MPa(log_strain, log_strain_rate_per_s),
+                np.where(e > 0, self.eta_MPa_s * self.recruited_fraction(e), 0.0))
+
+    def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, float]]]:
+        """K/α^β and η/α^β: while few fibres are recruited (z ≪ 1), P ≈ ε^(β+1) K/α^β …
+
+        so the data fix these scales long before they fix α and K separately (SPEC §4).
+        """
+        b = self.beta
+        return [(f"K_MPa/alpha^{b:.3g}", {"K_MPa": 1.0, "alpha": -b}),
+                (f"eta_MPa_s/alpha^{b:.3g}", {"eta_MPa_s": 1.0, "alpha": -b})]
 
     def stress_gradient(self, log_strain: Any, log_strain_rate_per_s: Any,
                         time_s: Any = None) -> dict[str, np.ndarray]:
