@@ -50,17 +50,29 @@ def test_synthetic_three_rate_study_recovers_parameters_within_2_percent(true, s
     assert len(r.curves) == 18
 
 
-def test_paper_regime_fires_the_identifiability_warning_in_words():
+def test_paper_regime_states_identifiability_in_words_from_singular_values():
     paper = ligfit.DeVitaSlaughter()  # alpha 1.14: ~5 % of fibres taut at 30 % strain
-    curves = synthetic_curves(paper, noise_N=0.5, seed=2)
+    curves = synthetic_curves(paper, noise_N=3.0, seed=2)
     r = fit(curves, initial=dict(alpha=0.8, beta=1.8, K_MPa=500.0, eta_MPa_s=30.0))
-    assert any("alpha and K_MPa are not separately identifiable" in w for w in r.warnings)
-    assert any("K/alpha^beta" in w for w in r.warnings)
-    assert abs(r.correlation["alpha"]["K_MPa"]) > 0.99
-    combo = {c["expression"].split(" /")[0]: c for c in r.combinations}
-    assert combo["K_MPa"]["relative_stderr"] < 0.1
+    ident = r.identifiability
+    # one statement, not a list of pairwise correlations
+    assert [w for w in r.warnings if w.startswith("identifiability:")] == [
+        f"identifiability: {ident['statement']}"]
+    assert "the data determine 3 of the 4 free parameters" in ident["statement"]
+    moved = ident["statement"].split(";")[-1]
+    assert "alpha" in moved and "K_MPa" in moved and "cannot be separated" in moved
+    # the determined direction count is the number of singular values above the threshold
+    sigma = np.sqrt(sum(c["rmse_N"] ** 2 * c["n"] for c in r.curves) / r.goodness["n"])
+    assert sum(se < 0.1 for se in ident["direction_relative_se"]) == 3
+    assert sigma > 0
+    combo = {c["expression"].split("/")[0]: c for c in r.combinations}
+    assert combo["K_MPa"]["relative_stderr"] < 0.1  # K/alpha^beta is determined
+    # its value is the true model's K/alpha^beta within the stated uncertainty
+    b = r.values()["beta"]
+    true_combo = paper.K_MPa / paper.alpha ** b
+    assert abs(combo["K_MPa"]["value"] - true_combo) < 4 * combo["K_MPa"]["stderr"]
     text = r.report()
-    assert "not separately identifiable" in text and "Best determined" in text
+    assert "[[Identifiability]]" in text and "Best determined" in text
 
 
 def test_fit_to_own_output_returns_paper_parameters_with_alpha_fixed():
@@ -201,8 +213,17 @@ def test_fit_cli_paper_mode_with_a_fixed_parameter(tmp_path):
     d = json.loads(fj.read_text())
     assert d["settings"]["mode"] == "paper" and d["parameters"]["alpha"]["fixed"]
     assert d["parameters"]["alpha"]["value"] == 1.14
-    assert d["settings"]["reference_length_mm"] == 30.0  # the paper's L0
+    # the study's own mean length and area (the paper's 30 mm was its mean)
+    st = ligfit.load_study(demo_study_path())
+    assert d["settings"]["reference_length_mm"] == pytest.approx(
+        sum(s.length_mm for s in st.specimens) / len(st))
+    assert d["settings"]["reference_area_mm2"] == pytest.approx(
+        sum(s.area_mm2 for s in st.specimens) / len(st))
     assert len(d["curves"]) == 3  # one average curve per rate
+    code, out, err = run_cli("fit", str(demo_study_path()), "--mode", "paper", "--length-mm",
+                             "30", "--out", str(fj), "--quiet")
+    assert code == 0, err
+    assert json.loads(fj.read_text())["settings"]["reference_length_mm"] == 30.0
     code, _, err = run_cli("fit", str(demo_study_path()), "--fix", "alpha", "--out",
                            str(tmp_path / "x.json"))
     assert code == 2 and "NAME=VALUE" in err

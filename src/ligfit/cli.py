@@ -88,18 +88,27 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
-    from .fitting import fit
+    from .fitting import check_settings, fit, parse_origin
     from .io import load_study
 
-    st = load_study(a.study, progress=not a.quiet)
+    check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
+    if a.origin is not None:
+        parse_origin(a.origin)
+    if a.length_mm is not None and not (a.length_mm > 0 and a.length_mm < float("inf")):
+        raise LigfitError(f"--length-mm must be a positive length in mm; found {a.length_mm}")
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
-    weights: Any = dict(_kv(x) for x in a.weight) if a.weight else "curve"
+    weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
+    st = load_study(a.study, progress=not a.quiet)
+    origin = a.origin or str(st.fit.get("origin", "recorded"))
+    length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
               bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
-              seed=a.seed)
+              seed=a.seed, origin=origin, intervals=a.intervals, paper_length_mm=length)
     res.to_json(a.out)
     print(res.report())
+    for w in res.warnings:
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     print(f"wrote {a.out}", file=sys.stderr)
     return 0
 
@@ -126,18 +135,25 @@ def _bound(text: str) -> tuple[str, tuple[float, float]]:
                           f"found '{text}'") from None
 
 
-def _kv(text: str) -> tuple[str, float]:
+def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[str, float]:
+    import math
+
     k, sep, v = text.partition("=")
     try:
-        if not sep:
+        if not sep or not k.strip():
             raise ValueError
-        return k.strip(), float(v)
+        f = float(v)
+        if not math.isfinite(f):
+            raise ValueError
+        return k.strip(), f
     except ValueError:
-        raise LigfitError(f"--fix and --weight take NAME=VALUE (e.g. alpha=1.14); found "
-                          f"'{text}'") from None
+        raise LigfitError(f"{option} takes NAME=VALUE with a finite number (e.g. {example}); "
+                          f"found '{text}'") from None
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
+    import warnings
+
     import numpy as np
     import pandas as pd
 
@@ -155,11 +171,16 @@ def cmd_predict(a: argparse.Namespace) -> int:
             raise LigfitError(f"{a.history}: a history needs time and elongation columns; add "
                               "them (time_s, elongation_mm)")
         proto = Measured(raw.channels["time"], raw.channels["elongation"])
-    sim = res.predict(a.strain_rate, a.max_strain, area_mm2=a.area_mm2, length_mm=a.length_mm,
-                      protocol=proto, n=a.points)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # printed below, once each
+        sim = res.predict(a.strain_rate, a.max_strain, area_mm2=a.area_mm2,
+                          length_mm=a.length_mm, protocol=proto, n=a.points)
+    for w in sim.meta.get("warnings", []):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
-                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s})
+                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
+                       "extrapolated": bool(sim.meta.get("extrapolated", False))})
     if a.out:
         write_csv_atomic(a.out, df)
         print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out}",
@@ -174,6 +195,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     from .fitting import FitResult
 
     res = FitResult.from_json(a.fit)
+    for w in res.extrapolation(a.strain_rate, a.max_strain):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort)
@@ -238,8 +261,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bounds of a parameter")
     f.add_argument("--weight", action="append", metavar="KEY=W",
                    help="relative weight of a specimen, group or rate (default: curves equal)")
+    f.add_argument("--origin", default=None, metavar="recorded|preload:N|fit",
+                   help="elongation origin: as recorded (default), first reach of N newtons, "
+                        "or a fitted slack per specimen")
+    f.add_argument("--intervals", choices=["asymptotic", "profile"], default="asymptotic",
+                   help="95 %% intervals reported as ci95 (default asymptotic)")
+    f.add_argument("--length-mm", type=float, default=None,
+                   help="paper mode: resting length of the average curves (default: the "
+                        "study's mean length)")
     f.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
-    f.add_argument("--bootstrap", type=int, default=0, help="specimen resamples for intervals")
+    f.add_argument("--bootstrap", type=int, default=0,
+                   help="specimen resamples for percentile intervals (0, or at least 20)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", default="fit.json")
     f.add_argument("--quiet", action="store_true")

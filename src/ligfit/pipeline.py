@@ -6,13 +6,22 @@ atomically, so bad input leaves nothing half-written.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
+from .errors import ExtrapolationWarning
+from .fitting import (
+    FitResult,
+    average_curves,
+    compare_models,
+    fit,
+    leave_one_rate_out,
+    loro_verdict,
+)
 from .io.study import Study, load_study
 from .io.write import atomic_write_bytes
 from .properties import PROPERTY_COLUMNS, analyze_study, properties_table, study_settings
@@ -44,6 +53,8 @@ class AnalysisOutput:
     figures: dict[str, bytes] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
     literature: pd.DataFrame | None = None
+    #: fit notes for the report: leave-one-rate-out verdict, prediction extrapolation warnings
+    fit_notes: list[str] = field(default_factory=list)
 
 
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
@@ -76,39 +87,61 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         else (pd.DataFrame(), {})
     mname = model or st.fit.get("model", "devita-slaughter")
     ms = float(max_strain if max_strain is not None else st.fit.get("max_strain", 0.3))
-    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3)
-    res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3) \
-        if len(st.groups) > 1 else None
+    origin = str(st.fit.get("origin", "recorded"))
+    from .models import get_model
+
+    # profile-likelihood intervals by default when the fit is small enough (<= 6 parameters)
+    intervals = str(st.fit.get("intervals", "profile" if len(
+        get_model(mname).parameter_table) <= 6 else "asymptotic"))
+    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
+              intervals=intervals)
+    res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3,
+                    origin=origin, intervals=intervals,
+                    paper_length_mm=st.fit.get("length_mm")) if len(st.groups) > 1 else None
     say(f"fitted {mname}: R² {res.goodness['r2']:.3f}")
-    avg = average_curves(st, analyses, ms)
+    avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
+                         res_paper.settings["reference_length_mm"], origin=origin)
     rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s",
                                                     DEFAULT_PREDICTION_RATES))
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
     pred_rows = []
+    notes: list[str] = []
     for r in sorted(set(tested) | set(float(x) for x in rates)):
-        sim = res.predict(r, ms)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # collected below for the report
+            sim = res.predict(r, ms)
+        notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
         pred_rows.append(pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
                                        "force_N": sim.force_N, "time_s": sim.time_s,
                                        "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                                       "tested": r in tested}))
+                                       "tested": r in tested,
+                                       "extrapolated": bool(sim.meta.get("extrapolated"))}))
     predictions = pd.concat(pred_rows, ignore_index=True)
+    for n in notes:
+        say(f"warning: {n}")
     lit = None
     if st.tissue.upper() == "ACL":
         from .datasets.literature import load_literature
 
         lit = load_literature(st.report.get("literature"))
     out = AnalysisOutput(st, props, summary, kw, pw, sites, site_tests, res, res_paper, avg,
-                         predictions, pd.DataFrame(), pd.DataFrame(), rates, literature=lit)
+                         predictions, pd.DataFrame(), pd.DataFrame(), rates, literature=lit,
+                         fit_notes=notes)
     if len(st.groups) > 2:
         out.loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
-                                      max_points_per_curve=200)
-        if compare:  # the main model's validation (same settings) is reused, not redone
+                                      max_points_per_curve=200, origin=origin)
+        if compare:  # the main fit and its validation are reused, not redone: same R²
             out.comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
-                                            max_strain=ms, max_points_per_curve=200,
-                                            loro_done={mname: out.loro})
-        say("validated by leave-one-rate-out and compared models")
+                                            max_strain=ms, max_points_per_curve=500,
+                                            loro_done={mname: out.loro},
+                                            fits_done={mname: res}, origin=origin, n_starts=3)
+        verdict = loro_verdict(out.loro, out.comparison if len(out.comparison) else None)
+        out.fit_notes.insert(0, verdict)
+        say(verdict)
     if figures:
-        out.figures = make_figures(out, analyses)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)  # in fit_notes already
+            out.figures = make_figures(out, analyses)
         say(f"drew {len(out.figures) // 2} figures")
     return out
 

@@ -155,7 +155,7 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
 
     ax = _ax(ax, (5.2, 3.8))
     A = result.settings["reference_area_mm2"]
-    L = 30.0 if result.settings.get("mode") == "paper" else result.settings["reference_length_mm"]
+    L = result.settings["reference_length_mm"]
     for k, (g, d) in enumerate(average.groupby("group", sort=False)):
         c = COLORS[k % len(COLORS)]
         d = d[d["n_specimens"] > 0]

@@ -96,35 +96,72 @@ def _pmatrix(o: AnalysisOutput) -> str:
            "</tbody></table>"
 
 
+def _ci(ci: Any) -> str:
+    if not ci:
+        return "–"
+    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
+    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
+    return f"[{lo}, {hi}]"
+
+
 def _params(res: Any) -> str:
     rows = []
     for name, p in res.parameters.items():
         if p.get("fixed"):
-            rows.append(f"<tr><td>{name}</td><td>{p['value']:.4g}</td><td colspan=3>fixed</td>"
+            rows.append(f"<tr><td>{name}</td><td>{p['value']:.4g}</td><td colspan=4>fixed</td>"
                         f"<td>{p['unit']}</td></tr>")
             continue
-        ci = p.get("ci95") or [float("nan")] * 2
-        boot = p.get("bootstrap_ci95")
-        bs = f"[{boot[0]:.4g}, {boot[1]:.4g}]" if boot else "–"
-        rows.append(f"<tr><td>{name}</td><td>{p['value']:.4g}</td><td>{p['stderr']:.3g}</td>"
-                    f"<td>[{ci[0]:.4g}, {ci[1]:.4g}]</td><td>{bs}</td><td>{p['unit']}</td></tr>")
+        flag = (f" <b class='sig'>at {html.escape(str(p.get('at_bound')))} bound</b>"
+                if p.get("at_bound") else "")
+        asym = _ci(p.get("asymptotic_ci95") or p.get("ci95"))
+        rows.append(f"<tr><td>{name}{flag}</td><td>{p['value']:.4g}</td>"
+                    f"<td>{p['stderr']:.3g}</td><td>{asym}"
+                    f" <span class='small'>({html.escape(str(p.get('scale', '')))})</span></td>"
+                    f"<td>{_ci(p.get('profile_ci95'))}</td><td>{_ci(p.get('bootstrap_ci95'))}</td>"
+                    f"<td>{p['unit']}</td></tr>")
     return ("<table><thead><tr><th>parameter</th><th>value</th><th>std. error</th>"
-            "<th>95 % CI (asymptotic, log scale if positive)</th><th>95 % CI (bootstrap)</th>"
-            "<th>unit</th></tr></thead>"
-            f"<tbody>{''.join(rows)}</tbody></table>")
+            "<th>95 % CI (asymptotic, on the domain's scale)</th><th>95 % CI (profile)</th>"
+            "<th>95 % CI (bootstrap)</th><th>unit</th></tr></thead>"
+            f"<tbody>{''.join(rows)}</tbody></table>"
+            "<p class='small'>“open”: the data do not bound the parameter on that side "
+            "within its domain.</p>")
 
 
-def _identifiability(res: Any) -> str:
+def _identifiability(res: Any, title: str = "Identifiability") -> str:
+    statement = (getattr(res, "identifiability", None) or {}).get("statement", "")
     if not res.warnings:
-        return '<p class="ok">All parameters are separately determined (no correlation above ' \
-               '0.95, Jacobian well conditioned).</p>'
+        return (f'<p class="ok">{html.escape(statement[:1].upper() + statement[1:])}.</p>'
+                if statement else "")
     items = "".join(f"<li>{html.escape(w)}</li>" for w in res.warnings)
     combos = ""
     if res.combinations:
         combos = "<p>What the data do determine:</p><ul>" + "".join(
             f"<li><b>{html.escape(c['expression'])}</b> = {c['value']:.4g} ± {c['stderr']:.3g}"
             f" ({c['relative_stderr'] * 100:.2g} %)</li>" for c in res.combinations) + "</ul>"
-    return f'<div class="warn"><b>Identifiability.</b><ul>{items}</ul>{combos}</div>'
+    return f'<div class="warn"><b>{html.escape(title)}.</b><ul>{items}</ul>{combos}</div>'
+
+
+def _fit_notes(o: AnalysisOutput) -> str:
+    parts = []
+    fits = o.fit
+    if fits.settings.get("samples"):
+        parts.append(f"<p class='small'>Samples fitted (and used for R², RMSE, NRMSE, in the "
+                     f"export's elongation frame): {html.escape(str(fits.settings['samples']))}; "
+                     f"elongation origin: <code>{html.escape(str(fits.settings.get('origin')))}"
+                     "</code>.</p>")
+    if fits.settings.get("origin", "recorded") != "recorded":
+        rows = [{"curve": c["specimen"], "rate (1/s)": c["strain_rate_per_s"], "n": c.get("n"),
+                 "R²": c.get("r2"), "origin (mm)": c.get("origin_mm"),
+                 "± SE (mm)": c.get("origin_stderr_mm")} for c in fits.curves]
+        parts.append("<h3>Elongation origin per curve</h3>" + _table(
+            pd.DataFrame(rows), {"R²": ".4f", "origin (mm)": ".3f", "± SE (mm)": ".3f"}))
+    if o.fit_paper is not None and o.fit_paper.warnings:
+        parts.append(_identifiability(o.fit_paper, "Paper-mode fit (average curves)"))
+    notes = [n for n in getattr(o, "fit_notes", []) if n]
+    if notes:
+        parts.append("<div class='warn'><b>Validation and predictions.</b><ul>" + "".join(
+            f"<li>{html.escape(n)}</li>" for n in notes) + "</ul></div>")
+    return "".join(parts)
 
 
 def render_report(o: AnalysisOutput, files: list[Path]) -> str:
@@ -237,14 +274,14 @@ Red: p &lt; 0.05.</p>{_pmatrix(o)}
 <div class="kpi">rate<b>{html.escape(fits.settings['rate_definition'])}</b>definition</div></div>
 <p>One parameter set fitted to every specimen curve at once (each with its own area, length
 and rate), up to {fits.settings['max_strain']:.0%} strain, each curve weighted equally.</p>
-{_params(fits)}{_identifiability(fits)}
+{_params(fits)}{_identifiability(fits)}{_fit_notes(o)}
 <p class="small">Asymptotic intervals treat samples along a curve as independent and are
 therefore optimistic; bootstrap intervals (resampling specimens) are on request
 (<code>ligfit fit --bootstrap 200</code>).</p>
 {_img(figs, "fit", "average curves with model and predictions")}
 <p class="small">Left: average curve ± SD per rate with the model fitted as the paper did
-(average curves, study-average area, L0 = 30 mm). Right: predictions at {rates} s⁻¹ under
-constant crosshead speed.</p>
+(average curves per rate, study-average area and length). Right: predictions at {rates}
+s⁻¹ under constant crosshead speed.</p>
 {_img(figs, "fit_diagnostics", "residuals and parameter correlation")}
 {loro}{comp}</section>
 {lit}

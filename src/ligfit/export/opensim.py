@@ -152,8 +152,14 @@ def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, ar
         text = tmp.read_text(encoding="utf-8")
     finally:
         tmp.unlink(missing_ok=True)
+    notes = result.extrapolation(strain_rate_per_s, max_strain) \
+        if hasattr(result, "extrapolation") else []
+    info["extrapolated"] = bool(notes)
+    info["warnings"] = notes
+    extra = "; extrapolated: true (" + "; ".join(notes) + ")" if notes else ""
     note = (f"<!-- written by ligfit from a {info['model']} fit at {strain_rate_per_s:g} 1/s "
-            f"(constant crosshead speed), A = {area_mm2:g} mm^2, L0 = {length_mm:g} mm -->\n")
+            f"(constant crosshead speed), A = {area_mm2:g} mm^2, L0 = {length_mm:g} mm"
+            f"{extra.replace('--', '-')} -->\n")
     first, _, rest = text.partition("\n")
     atomic_write_text(p, first + "\n" + note + rest)
     info["path"] = str(p)

@@ -131,6 +131,17 @@ class FitResult:
     identifiability: dict[str, Any] = field(default_factory=dict)
     data: list[FitCurve] = field(default_factory=list, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        # plain mappings (as older code and hand-made results give) become FitParameter
+        conv = {}
+        for k, p in self.parameters.items():
+            if isinstance(p, FitParameter):
+                conv[k] = p
+            else:
+                known = {f.name for f in fields(FitParameter)}
+                conv[k] = FitParameter(**{a: b for a, b in dict(p).items() if a in known})
+        object.__setattr__(self, "parameters", conv)
+
     @property
     def model_name(self) -> str:
         return self.model.name
@@ -279,6 +290,8 @@ class FitResult:
         if not isinstance(settings, dict):
             raise InputFileError(source, "has no 'settings' object", fix)
         for k in ("reference_area_mm2", "reference_length_mm", "max_strain"):
+            if k == "max_strain" and settings.get(k) is None:
+                continue
             try:
                 val = _num(settings.get(k))
                 if not (math.isfinite(val) and val > 0):

@@ -6,7 +6,8 @@ Intervals (95 %)
     (:func:`interval_scale`): ``log`` for a parameter bounded below by ≥ 0 (value ×/÷
     exp(t·SE/value)), ``logit`` for one bounded on both sides within a unit span
     (e.g. a Prony weight in [0, 0.49]), ``linear`` otherwise.  An end that would leave the
-    parameter's bounds is open (``None``): the data do not bound it there.
+    parameter's bounds is open (``None``): the data do not bound it there; a log-scale
+    interval wider than ×/÷ :data:`UNDETERMINED_FACTOR` is open on both sides.
     Profile-likelihood intervals refit the other parameters with one held at a time and
     find where the residual sum of squares has risen by s²·t²(0.975, dof); an end the
     profile does not reach inside the bounds is open.
@@ -43,6 +44,8 @@ DETERMINED_RELATIVE_SE = 0.10
 DIRECTION_LOADING = 0.3
 #: a parameter within this relative distance of a bound is flagged "at bound"
 AT_BOUND_RELATIVE = 1e-3
+#: an asymptotic log-scale interval wider than ×/÷ this factor is reported open (undetermined)
+UNDETERMINED_FACTOR = 1000.0
 #: fewest bootstrap resamples for a 95 % percentile interval
 MIN_BOOTSTRAP = 20
 
@@ -80,6 +83,8 @@ def domain_interval(value: float, stderr: float, t_quantile: float, lower: float
     if scale == "log" and value > 0:
         with np.errstate(over="ignore"):
             f = float(np.exp(min(t_quantile * stderr / value, 700.0)))
+        if f > UNDETERMINED_FACTOR:
+            return [None, None]
         return [_inside(value / f, lower, upper), _inside(value * f, lower, upper)]
     if scale == "logit" and lower < value < upper:
         span = upper - lower
@@ -146,14 +151,27 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
     vals = model.values()
     idx = {n: i for i, n in enumerate(free)}
     for expr, expo in model.determined_combinations(max_strain):
-        if not set(expo) <= set(idx):
+        # an exponent is a number or (coefficient, parameter name): coefficient × parameter
+        if not set(expo) <= set(vals):
             continue
         g = np.zeros(k)
+        lnv = 0.0
         for n, e in expo.items():
-            g[idx[n]] = e
+            if isinstance(e, tuple):
+                coef, pname = e
+                ev = coef * vals[pname]
+                if pname in idx:  # d(ev ln p)/d ln(pname) = ev ln p
+                    g[idx[pname]] += ev * math.log(vals[n])
+            else:
+                ev = float(e)
+            lnv += ev * math.log(vals[n])
+            if n in idx:
+                g[idx[n]] += ev
+        if not np.any(g):
+            continue
         var = float(g @ cov_log @ g)
         rse = math.sqrt(max(var, 0.0))
-        v = float(np.prod([vals[n] ** e for n, e in expo.items()]))
+        v = math.exp(lnv)
         if rse < DETERMINED_RELATIVE_SE:
             combos.append({"expression": expr, "value": v, "stderr": v * rse,
                            "relative_stderr": rse})
@@ -167,8 +185,10 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
         listed = [f"{n} ({format_relative(float(rel_se[idx[n]]))})" for n in alone]
         listed += [f"{c['expression']} ({format_relative(c['relative_stderr'])})"
                    for c in combos]
-        what = ("; determined: " + ", ".join(listed)) if listed else ""
-        parts.append(f"the data determine {determined} of the {k} free parameters{what}")
+        what = ("; determined to better than 10 %: " + ", ".join(listed)) if listed else \
+            "; no single parameter or model combination is determined to 10 %"
+        parts.append(f"the data determine {determined} of the {k} free parameters (as "
+                     f"independent combinations){what}")
         for j in range(determined, k):
             order = np.argsort(-np.abs(vt[j]))
             movers = [free[i] for i in order if abs(vt[j, i]) > DIRECTION_LOADING]

@@ -160,7 +160,7 @@ _MANIFEST_KEYS = {
     "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance"},
-    "fit": {"max_strain", "model", "mode"},
+    "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm"},
     "report": {"prediction_rates_per_s", "literature"},
 }
 

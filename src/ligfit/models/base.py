@@ -121,11 +121,13 @@ class Model:
         dr = (self.nominal_stress_MPa(e, r + hr) - self.nominal_stress_MPa(e, r - hr)) / (2 * hr)
         return de, dr
 
-    def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, float]]]:
-        """Log-linear parameter combinations the model's physics says data may determine.
+    def determined_combinations(self, max_strain: float
+                                ) -> list[tuple[str, dict[str, Any]]]:
+        """Parameter combinations the model's physics says data may determine.
 
-        Each is ``(expression, exponents)``: the combination is Π pᵢ^exponentᵢ, with an
-        exponent given as a number.  Default: none beyond the parameters themselves.
+        Each is ``(expression, exponents)``: the combination is Π pᵢ^eᵢ, each exponent a
+        number or ``(coefficient, name)`` meaning coefficient × that parameter's value
+        (e.g. α^(−β)).  Default: none beyond the parameters themselves.
         """
         return []
 

@@ -118,14 +118,15 @@ class DeVitaSlaughter(Model):
         return (self.tangent_stiffness_MPa(log_strain, log_strain_rate_per_s),
                 np.where(e > 0, self.eta_MPa_s * self.recruited_fraction(e), 0.0))
 
-    def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, float]]]:
+    def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, Any]]]:
         """K/α^β and η/α^β: while few fibres are recruited (z ≪ 1), P ≈ ε^(β+1) K/α^β …
 
         so the data fix these scales long before they fix α and K separately (SPEC §4).
         """
         b = self.beta
-        return [(f"K_MPa/alpha^{b:.3g}", {"K_MPa": 1.0, "alpha": -b}),
-                (f"eta_MPa_s/alpha^{b:.3g}", {"eta_MPa_s": 1.0, "alpha": -b})]
+        return [(f"K_MPa/alpha^beta (beta = {b:.3g})", {"K_MPa": 1.0, "alpha": (-1.0, "beta")}),
+                (f"eta_MPa_s/alpha^beta (beta = {b:.3g})",
+                 {"eta_MPa_s": 1.0, "alpha": (-1.0, "beta")})]
 
     def stress_gradient(self, log_strain: Any, log_strain_rate_per_s: Any,
                         time_s: Any = None) -> dict[str, np.ndarray]:
