@@ -68,5 +68,5 @@ def test_manifest_literature_rows_reach_the_report(tmp_path):
     m = tmp_path / "study.toml"
     m.write_text(f'[study]\nsheet = "{demo / "specimens.csv"}"\ntissue = "ACL"\n'
                  f'[report]\nliterature = "mine.csv"\n')
-    out = run(m, figures=False, compare=False)
+    out = run(m, compare=False)
     assert "My lab 2026" in set(out.literature["study"])

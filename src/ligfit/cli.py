@@ -22,7 +22,8 @@ def _log(start: float) -> Any:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .pipeline import run, write
+    from .output.write import analysis_files, write_set
+    from .pipeline import run
 
     t0 = time.perf_counter()
     say = _log(t0)
@@ -33,7 +34,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
-    files = write(out, a.out)
+    files = write_set(analysis_files(out), a.out)
     if not a.quiet:
         _print_table2(out)
         if out.study.synthetic:
@@ -44,7 +45,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
 
 
 def _print_table2(out: Any) -> None:
-    from .pipeline import format_table2
+    from .output.tables import format_table2
 
     unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
     print(format_table2(out.summary, out.kruskal, unit))
@@ -71,17 +72,18 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .io.write import atomic_write_bytes
-    from .pipeline import read_table, stats_outputs
+    from .output.tables import format_table2
+    from .output.write import stats_files, write_set
+    from .pipeline import read_table, run_stats
 
     df = read_table(a.table)
     labels = dict(_label(x) for x in a.label or [])
-    files, table = stats_outputs(df, a.group_by, mwu=a.mwu, correction=a.correction,
-                                 labels=labels, figures=not a.no_figures)
+    res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
+    files = stats_files(res, figures=not a.no_figures)
     out = Path(a.out)
-    for name, data in files.items():
-        atomic_write_bytes(out / name, data)
-    print(table)
+    write_set(files, out)
+    print(format_table2(res.summary, res.kruskal,
+                        " 1/s" if a.group_by == "strain_rate_per_s" else ""))
     print(f"Mann-Whitney: {a.mwu}; correction {a.correction}. Wrote {len(files)} files to "
           f"{out.resolve()}", file=sys.stderr)
     return 0

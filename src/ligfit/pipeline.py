@@ -1,33 +1,48 @@
-"""The full pipeline behind ``ligfit analyze`` and ``ligfit demo``.
+"""The full computation behind ``ligfit analyze``, ``ligfit demo`` and ``ligfit stats``.
 
-Everything is computed in memory first; only then are the files written, each
-atomically, so bad input leaves nothing half-written.
+:func:`run` turns a study into a frozen :class:`AnalysisOutput` and :func:`run_stats` turns a
+per-specimen table into a frozen :class:`StatsOutput`; neither writes anything. Rendering and
+writing are the job of :mod:`ligfit.output`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import combinations
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
+from .constants import DEFAULT_MAX_STRAIN
+from .datasets.literature import load_literature
+from .errors import InputFileError
 from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
 from .io.study import Study, load_study
-from .io.write import atomic_write_bytes
-from .properties import PROPERTY_COLUMNS, analyze_study, properties_table, study_settings
-from .stats import group_statistics, rupture_sites
+from .properties import (
+    PROPERTY_COLUMNS,
+    CurveAnalysis,
+    analyze_study,
+    properties_table,
+    study_settings,
+)
+from .stats import describe, dunn, group_labels, group_order, group_statistics, rupture_sites
 
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
-# the models of SPEC §1 compared in every report (qlv-fung is slower; fit it on request)
+# the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
-@dataclass
+@dataclass(frozen=True, kw_only=True)
 class AnalysisOutput:
-    """Everything ``analyze`` computed, before or after writing."""
+    """Everything ``analyze`` computed for one study (nothing rendered, nothing written).
+
+    Tables are pandas DataFrames in the units of ``docs/file-formats.md``; ``analyses`` holds
+    the per-specimen curve analyses the figures draw from.
+    """
 
     study: Study
+    analyses: tuple[CurveAnalysis, ...]
     properties: pd.DataFrame
     summary: pd.DataFrame
     kruskal: pd.DataFrame
@@ -41,16 +56,53 @@ class AnalysisOutput:
     loro: pd.DataFrame
     comparison: pd.DataFrame
     prediction_rates: tuple[float, ...]
-    figures: dict[str, bytes] = field(default_factory=dict)
-    files: list[str] = field(default_factory=list)
     literature: pd.DataFrame | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class StatsOutput:
+    """Everything ``stats`` computed for one per-specimen table."""
+
+    table: pd.DataFrame
+    group_by: str
+    groups: tuple[str, ...]
+    summary: pd.DataFrame
+    kruskal: pd.DataFrame
+    pairwise: pd.DataFrame
+    dunn: pd.DataFrame
+    sites: pd.DataFrame | None
 
 
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
-        prediction_rates: tuple[float, ...] | None = None, figures: bool = True,
-        compare: bool = True, progress: bool = False, log: Any = None) -> AnalysisOutput:
-    """Properties, statistics, fit, predictions, validation and figures for one study."""
+        prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
+        progress: bool = False, log: Callable[[str], None] | None = None) -> AnalysisOutput:
+    """Properties, statistics, fit, predictions and validation for one study.
+
+    Parameters
+    ----------
+    study : Study or path
+        A loaded study, or a specimen sheet (CSV/XLSX) or TOML manifest.
+    mwu, correction : str
+        Mann–Whitney p method (``exact`` or ``asymptotic``) and multiple-comparison correction.
+    model : str, optional
+        Registered model name (default: the manifest's, else ``devita-slaughter``).
+    max_strain : float, optional
+        Engineering-strain cut-off of the fit (fraction; default the manifest's, else
+        :data:`~ligfit.constants.DEFAULT_MAX_STRAIN`).
+    prediction_rates : tuple of float, optional
+        Nominal strain rates (1/s) to predict beside the tested ones.
+    compare : bool
+        Also compare the models of :data:`COMPARED_MODELS` by leave-one-rate-out.
+    progress : bool
+        Show progress bars.
+    log : callable, optional
+        Receives one line per finished step.
+
+    Returns
+    -------
+    AnalysisOutput
+    """
     say = log or (lambda msg: None)
     st = study if isinstance(study, Study) else load_study(study, progress=progress)
     say(f"read {len(st)} specimens from {st.source}")
@@ -64,8 +116,6 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                            order=st.groups)
         say("computed group statistics")
     else:  # one group: descriptives only, nothing to compare
-        from .stats import describe
-
         summary = pd.DataFrame([{"property": c, "group": st.groups[0],
                                  **describe(props[c].to_numpy(float))} for c in cols])
         kw = pd.DataFrame(columns=["property", "H", "df", "p"])
@@ -75,7 +125,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
     mname = model or st.fit.get("model", "devita-slaughter")
-    ms = float(max_strain if max_strain is not None else st.fit.get("max_strain", 0.3))
+    ms = float(max_strain if max_strain is not None
+               else st.fit.get("max_strain", DEFAULT_MAX_STRAIN))
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3)
     res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3) \
         if len(st.groups) > 1 else None
@@ -92,108 +143,24 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                        "log_strain_rate_per_s": sim.log_strain_rate_per_s,
                                        "tested": r in tested}))
     predictions = pd.concat(pred_rows, ignore_index=True)
-    lit = None
-    if st.tissue.upper() == "ACL":
-        from .datasets.literature import load_literature
-
-        lit = load_literature(st.report.get("literature"))
-    out = AnalysisOutput(st, props, summary, kw, pw, sites, site_tests, res, res_paper, avg,
-                         predictions, pd.DataFrame(), pd.DataFrame(), rates, literature=lit)
+    lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
+    loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
-        out.loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
-                                      max_points_per_curve=200)
+        loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
+                                  max_points_per_curve=200)
         if compare:  # the main model's validation (same settings) is reused, not redone
-            out.comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
-                                            max_strain=ms, max_points_per_curve=200,
-                                            loro_done={mname: out.loro})
+            comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
+                                        max_strain=ms, max_points_per_curve=200,
+                                        loro_done={mname: loro})
         say("validated by leave-one-rate-out and compared models")
-    if figures:
-        out.figures = make_figures(out, analyses)
-        say(f"drew {len(out.figures) // 2} figures")
-    return out
-
-
-def make_figures(o: AnalysisOutput, analyses: list[Any]) -> dict[str, bytes]:
-    from . import plots
-
-    plt = plots.pyplot()
-    figs: dict[str, bytes] = {}
-    gcol = o.study.group_column
-    fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
-    for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
-        plots.plot_property(o.properties, prop, gcol, o.pairwise, o.study.groups, ax=ax)
-    figs.update(plots.save(fig, "properties"))
-    if len(o.sites):
-        figs.update(plots.save(plots.plot_rupture_sites(o.sites, gcol), "rupture_sites"))
-    figs.update(plots.save(plots.plot_curves(o.study, analyses), "curves"))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    plots.plot_fit(o.average, o.fit_paper or o.fit, o.study, ax=axes[0])
-    plots.plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1])
-    figs.update(plots.save(fig, "fit"))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
-                             width_ratios=[1.5, 1])
-    plots.plot_residuals(o.fit, ax=axes[0])
-    plots.plot_correlation(o.fit, ax=axes[1])
-    figs.update(plots.save(fig, "fit_diagnostics"))
-    if o.literature is not None:
-        fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
-        for ax, prop in zip(axes.flat, ("failure_force_N", "stiffness_N_per_mm",
-                                        "energy_to_failure_Nmm", "failure_stress_MPa",
-                                        "youngs_modulus_MPa", "strain_energy_density_mJ_per_mm3"),
-                            strict=True):
-            plots.plot_literature(o.literature, prop, o.summary, gcol,
-                                  "this study (SYNTHETIC)" if o.study.synthetic else
-                                  "this study", ax=ax, legend=False)
-        handles: dict[str, Any] = {}
-        for ax in axes.flat:
-            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-                handles.setdefault(lab, h)
-        fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=5,
-                   frameon=False, fontsize=8)
-        fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
-                     "published) and this study (mean ± SEM)", fontsize=9)
-        figs.update(plots.save(fig, "literature"))
-    return figs
-
-
-def write(o: AnalysisOutput, out_dir: str | Path) -> list[Path]:
-    """Write every output of SPEC §6 into ``out_dir``.
-
-    Everything, the report included, is rendered in memory first; only then is each file
-    written atomically, so a failure leaves no half-written set behind.
-    """
-    from .report import render_report
-
-    def csv(df: pd.DataFrame) -> bytes:
-        return df.to_csv(index=False, lineterminator="\n").encode("utf-8")
-
-    files: dict[str, bytes] = {
-        "properties.csv": csv(o.properties), "group_summary.csv": csv(o.summary),
-        "kruskal_wallis.csv": csv(o.kruskal), "pairwise.csv": csv(o.pairwise)}
-    if len(o.sites):
-        files["rupture_sites.csv"] = csv(o.sites.reset_index())
-    files["fit.json"] = (o.fit.to_json() + "\n").encode("utf-8")
-    if o.fit_paper is not None:
-        files["fit_paper_mode.json"] = (o.fit_paper.to_json() + "\n").encode("utf-8")
-    files["predictions.csv"] = csv(o.predictions)
-    files["average_curves.csv"] = csv(o.average)
-    if len(o.loro):
-        files["leave_one_rate_out.csv"] = csv(o.loro)
-    if len(o.comparison):
-        files["model_comparison.csv"] = csv(o.comparison)
-    files.update({f"figures/{k}": v for k, v in o.figures.items()})
-    files["fit_report.txt"] = (o.fit.report() + "\n").encode("utf-8")
-    files["report.html"] = render_report(o, [Path(k) for k in files]).encode("utf-8")
-    d = Path(out_dir)
-    written = [atomic_write_bytes(d / name, data) for name, data in files.items()]
-    o.files = [str(p) for p in written]
-    return written
+    return AnalysisOutput(study=st, analyses=tuple(analyses), properties=props, summary=summary,
+                          kruskal=kw, pairwise=pw, sites=sites, site_tests=site_tests, fit=res,
+                          fit_paper=res_paper, average=avg, predictions=predictions, loro=loro,
+                          comparison=comparison, prediction_rates=rates, literature=lit)
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
-    from .errors import InputFileError
-
     try:
         return pd.read_csv(path)
     except FileNotFoundError:
@@ -203,91 +170,36 @@ def read_table(path: str | Path) -> pd.DataFrame:
                              "give a per-specimen CSV table with a header row") from None
 
 
-def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
-                  correction: str = "none", labels: dict[str, str] | None = None,
-                  figures: bool = True) -> tuple[dict[str, bytes], str]:
-    """Files of ``ligfit stats`` (name -> bytes) and a Table-2-like text table."""
-    from itertools import combinations
+def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
+              correction: str = "none", labels: dict[str, str] | None = None) -> StatsOutput:
+    """Group statistics, Dunn's test and rupture sites of any per-specimen table.
 
-    from .stats import dunn, group_labels, group_order
-
+    Parameters
+    ----------
+    df : DataFrame
+        One row per specimen.
+    group_by : str
+        The grouping column.
+    mwu, correction : str
+        As in :func:`run`.
+    labels : dict, optional
+        Group value -> label used in every output.
+    """
     if group_by in df.columns and labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))
     s, kw, pw = group_statistics(df, group_by, mwu=mwu, correction=correction)
-
-    def csv(d: pd.DataFrame) -> bytes:
-        return d.to_csv(index=False, lineterminator="\n").encode("utf-8")
-
-    files = {"group_summary.csv": csv(s), "kruskal_wallis.csv": csv(kw),
-             "pairwise.csv": csv(pw)}
     dunn_rows = []
     for prop in dict.fromkeys(s["property"]):
         m = dunn(df, group_by, prop, correction)
         for ga, gb in combinations(m.index, 2):
             dunn_rows.append({"property": prop, "group_a": ga, "group_b": gb,
                               "p": float(m.loc[ga, gb]), "correction": correction})
-    files["dunn.csv"] = csv(pd.DataFrame(dunn_rows))
     tab = None
     if "rupture_site" in df.columns:
         tab, _ = rupture_sites(df, group_by)
         if tab.empty:  # the column is there but no site was recorded
             tab = None
-        else:
-            files["rupture_sites.csv"] = csv(tab.reset_index())
-    if figures:
-        from . import plots
-
-        groups = group_order(group_labels(df[group_by]).tolist())
-        for prop in dict.fromkeys(s["property"]):
-            for k, v in plots.save(plots.plot_property(df, prop, group_by, pw, groups),
-                                   prop).items():
-                files[f"figures/{k}"] = v
-        if tab is not None:
-            for k, v in plots.save(plots.plot_rupture_sites(tab, group_by),
-                                   "rupture_sites").items():
-                files[f"figures/{k}"] = v
-    return files, format_table2(s, kw, " 1/s" if group_by == "strain_rate_per_s" else "")
-
-
-def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "") -> str:
-    """Plain-text Table-2 layout: per property a 'mean ± SEM' and a 'median (min–max)' line."""
-    from .plots import LABELS
-
-    groups = list(dict.fromkeys(summary["group"]))
-    w = 30
-    lines = [f"{'property':<32}" + "".join(f"{g + unit:>{w}}" for g in groups)
-             + f"{'H':>9}{'p':>8}"]
-    for prop in dict.fromkeys(summary["property"]):
-        sub = summary[summary["property"] == prop].set_index("group")
-        k = kruskal[kruskal["property"] == prop]
-        hp = f"{k['H'].iloc[0]:>9.3f}{k['p'].iloc[0]:>8.3f}" if len(k) else ""
-        top, bottom = [], []
-        for g in groups:
-            r = sub.loc[g]
-            sem = f"{r['sem']:.2f}" if r["n"] > 1 else "–"
-            top.append(f"{r['mean']:.2f} ± {sem}".rjust(w))
-            bottom.append(f"{r['median']:.2f} ({r['min']:.2f}–{r['max']:.2f})".rjust(w))
-        lines.append(f"{LABELS.get(prop, prop)[:31]:<32}" + "".join(top) + hp)
-        lines.append(" " * 32 + "".join(bottom))
-    return "\n".join(lines)
-
-
-def table2(o: AnalysisOutput) -> pd.DataFrame:
-    """Table-2-like layout: property × group cells 'mean ± SEM / median (min–max)', H, p."""
-    rows = []
-    for prop in dict.fromkeys(o.summary["property"]):
-        s = o.summary[o.summary["property"] == prop]
-        row: dict[str, Any] = {"property": prop}
-        for r in s.itertuples():
-            sem = f"{r.sem:.2f}" if r.n > 1 else "–"
-            row[str(r.group)] = (f"{r.mean:.2f} ± {sem}\n{r.median:.2f} "
-                                 f"({r.min:.2f}–{r.max:.2f})")
-        k = o.kruskal[o.kruskal["property"] == prop]
-        row["H"] = f"{float(k['H'].iloc[0]):.3f}" if len(k) else ""
-        row["p"] = f"{float(k['p'].iloc[0]):.3f}" if len(k) else ""
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-
+    groups = tuple(group_order(group_labels(df[group_by]).tolist()))
+    return StatsOutput(table=df, group_by=group_by, groups=groups, summary=s, kruskal=kw,
+                       pairwise=pw, dunn=pd.DataFrame(dunn_rows), sites=tab)

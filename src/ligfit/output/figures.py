@@ -1,33 +1,40 @@
-"""Figures.  Every function takes ``ax=None`` and returns the axes; matplotlib is imported
-lazily and always with the non-interactive Agg backend."""
+"""Figures and their layout.
+
+Every plot function takes ``ax=None`` and returns the axes; matplotlib is imported lazily
+(see :func:`pyplot`) and always with the non-interactive Agg backend. :func:`analysis_figures`
+and :func:`stats_figures` lay the plots out into the figures of an output set.
+"""
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
+from ..constants import DEFAULT_MAX_STRAIN, PAPER_LENGTH_MM
+from ..properties import PROPERTY_COLUMNS
+from ..simulate import ConstantCrosshead
+from ..stats import group_labels, group_order
+from .tables import LABELS
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
-    from .fitting import FitResult
+    from ..fitting import FitResult
+    from ..pipeline import AnalysisOutput, StatsOutput
 
-LABELS = {
-    "failure_force_N": "Failure force (N)",
-    "failure_elongation_mm": "Failure elongation (mm)",
-    "stiffness_N_per_mm": "Stiffness (N/mm)",
-    "energy_to_failure_Nmm": "Energy to failure (N·mm)",
-    "failure_stress_MPa": "Failure stress (MPa)",
-    "failure_strain": "Failure strain (–)",
-    "youngs_modulus_MPa": "Young's modulus (MPa)",
-    "strain_energy_density_mJ_per_mm3": "Strain energy density (mJ/mm³)",
-}
 COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
 
 
 def pyplot() -> Any:
+    """``matplotlib.pyplot`` with the non-interactive Agg backend.
+
+    Imported here, not at module level, so that ``ligfit --help`` and the computing commands
+    start without loading matplotlib.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -60,8 +67,6 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                   pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
                   ax: Axes | None = None, alpha_level: float = 0.05) -> Axes:
     """Box plot per group with every specimen as a point and brackets for p < ``alpha_level``."""
-    from .stats import group_labels, group_order
-
     ax = _ax(ax)
     lab = group_labels(properties[group_by])
     groups = list(groups) if groups else group_order(lab.tolist())
@@ -151,11 +156,10 @@ def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> 
 def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
              ax: Axes | None = None) -> Axes:
     """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
-    from .simulate import ConstantCrosshead
-
     ax = _ax(ax, (5.2, 3.8))
     A = result.settings["reference_area_mm2"]
-    L = 30.0 if result.settings.get("mode") == "paper" else result.settings["reference_length_mm"]
+    L = (PAPER_LENGTH_MM if result.settings.get("mode") == "paper"
+         else result.settings["reference_length_mm"])
     for k, (g, d) in enumerate(average.groupby("group", sort=False)):
         c = COLORS[k % len(COLORS)]
         d = d[d["n_specimens"] > 0]
@@ -182,7 +186,8 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
     return ax
 
 
-def plot_predictions(result: FitResult, rates: Sequence[float], max_strain: float = 0.3,
+def plot_predictions(result: FitResult, rates: Sequence[float],
+                     max_strain: float = DEFAULT_MAX_STRAIN,
                      ax: Axes | None = None) -> Axes:
     """Predicted force-elongation at the given nominal rates (constant crosshead speed)."""
     ax = _ax(ax, (5.2, 3.8))
@@ -289,12 +294,10 @@ def spread_column(prop: str, columns: Sequence[str]) -> str | None:
 
 def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
     """Render a figure to PNG and SVG bytes (closing it)."""
-    import io
-
     plt = pyplot()
     fig = ax_or_fig.figure if hasattr(ax_or_fig, "figure") and not hasattr(ax_or_fig, "savefig") \
         else ax_or_fig
-    import matplotlib
+    import matplotlib  # already loaded by pyplot()
 
     out = {}
     # SVG text stays text: editable in Inkscape/Illustrator, and much faster to write
@@ -305,3 +308,58 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
             out[f"{stem}.{ext}"] = buf.getvalue()
     plt.close(fig)
     return out
+
+
+LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_failure_Nmm",
+                         "failure_stress_MPa", "youngs_modulus_MPa",
+                         "strain_energy_density_mJ_per_mm3")
+
+
+def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
+    """Every figure of an ``analyze`` output set: file name (``stem.png``/``.svg``) -> bytes."""
+    plt = pyplot()
+    figs: dict[str, bytes] = {}
+    gcol = o.study.group_column
+    fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
+    for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
+        plot_property(o.properties, prop, gcol, o.pairwise, o.study.groups, ax=ax)
+    figs.update(save(fig, "properties"))
+    if len(o.sites):
+        figs.update(save(plot_rupture_sites(o.sites, gcol), "rupture_sites"))
+    figs.update(save(plot_curves(o.study, o.analyses), "curves"))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    plot_fit(o.average, o.fit_paper or o.fit, o.study, ax=axes[0])
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1])
+    figs.update(save(fig, "fit"))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
+                             width_ratios=[1.5, 1])
+    plot_residuals(o.fit, ax=axes[0])
+    plot_correlation(o.fit, ax=axes[1])
+    figs.update(save(fig, "fit_diagnostics"))
+    if o.literature is not None:
+        fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
+        for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
+            plot_literature(o.literature, prop, o.summary, gcol,
+                            "this study (SYNTHETIC)" if o.study.synthetic else
+                            "this study", ax=ax, legend=False)
+        handles: dict[str, Any] = {}
+        for ax in axes.flat:
+            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+                handles.setdefault(lab, h)
+        fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=5,
+                   frameon=False, fontsize=8)
+        fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
+                     "published) and this study (mean ± SEM)", fontsize=9)
+        figs.update(save(fig, "literature"))
+    return figs
+
+
+def stats_figures(s: StatsOutput) -> dict[str, bytes]:
+    """The figures of a ``stats`` output set: one per property, and the rupture sites."""
+    figs: dict[str, bytes] = {}
+    for prop in dict.fromkeys(s.summary["property"]):
+        figs.update(save(plot_property(s.table, prop, s.group_by, s.pairwise, list(s.groups)),
+                         prop))
+    if s.sites is not None:
+        figs.update(save(plot_rupture_sites(s.sites, s.group_by), "rupture_sites"))
+    return figs

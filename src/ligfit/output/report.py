@@ -1,0 +1,212 @@
+"""A self-contained HTML report (figures embedded) of one analysed study.
+
+The page is rendered from the Jinja2 templates in ``templates/`` with auto-escaping on, so
+every value that comes from the user (specimen, group, study name, tissue, sites, metadata) is
+escaped by default. This module only prepares plain values (strings and numbers); markup lives
+in the templates.
+"""
+
+from __future__ import annotations
+
+import base64
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import jinja2
+import pandas as pd
+
+from ..datasets.literature import nearest_groups
+from .tables import LABELS, SHORT, table2_rows
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..fitting import FitResult
+    from ..pipeline import AnalysisOutput
+
+_ENV = jinja2.Environment(loader=jinja2.PackageLoader("ligfit.output", "templates"),
+                          autoescape=True, undefined=jinja2.StrictUndefined,
+                          keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+
+
+def environment() -> jinja2.Environment:
+    """The Jinja2 environment of ligfit's HTML pages (package templates, auto-escaping on)."""
+    return _ENV
+
+
+def png_data_uri(figs: Mapping[str, bytes], name: str) -> str:
+    """``data:`` URI of figure ``name``.png, or an empty string when it was not drawn."""
+    data = figs.get(f"{name}.png")
+    if not data:
+        return ""
+    return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
+
+
+def table(df: pd.DataFrame, fmt: Mapping[str, str] | None = None, cls: str = "") -> dict[str, Any]:
+    """A DataFrame as plain strings for the ``table`` macro (floats formatted, NaN as '–')."""
+    fmt = fmt or {}
+    rows = []
+    for _, r in df.iterrows():
+        cells = []
+        for c in df.columns:
+            v = r[c]
+            if isinstance(v, float):
+                cells.append(format(v, fmt.get(c, ".4g")) if pd.notna(v) else "–")
+            else:
+                cells.append(str(v))
+        rows.append(cells)
+    return {"columns": [str(c) for c in df.columns], "rows": rows, "cls": cls}
+
+
+def _pmatrix(o: AnalysisOutput) -> dict[str, Any] | None:
+    pw = o.pairwise
+    if pw.empty:
+        return None
+    pairs = list(dict.fromkeys(zip(pw["group_a"], pw["group_b"], strict=True)))
+    rows = []
+    for prop in dict.fromkeys(pw["property"]):
+        cells: list[dict[str, Any] | None] = []
+        for a, b in pairs:
+            m = pw[(pw["property"] == prop) & (pw["group_a"] == a) & (pw["group_b"] == b)]
+            if len(m):
+                p = float(m["p"].iloc[0])
+                cells.append({"p": f"{p:.3f}", "U": f"{float(m['U'].iloc[0]):g}",
+                              "sig": p < 0.05})
+            else:
+                cells.append(None)
+        rows.append({"label": LABELS.get(prop, prop), "cells": cells})
+    return {"pairs": [f"{a} vs {b}" for a, b in pairs], "rows": rows}
+
+
+def _params(res: FitResult) -> list[dict[str, Any]]:
+    rows = []
+    for name, p in res.parameters.items():
+        if p.get("fixed"):
+            rows.append({"name": name, "value": f"{p['value']:.4g}", "fixed": True,
+                         "unit": p["unit"]})
+            continue
+        ci = p.get("ci95") or [float("nan")] * 2
+        boot = p.get("bootstrap_ci95")
+        rows.append({"name": name, "value": f"{p['value']:.4g}", "fixed": False,
+                     "stderr": f"{p['stderr']:.3g}", "ci": f"[{ci[0]:.4g}, {ci[1]:.4g}]",
+                     "boot": f"[{boot[0]:.4g}, {boot[1]:.4g}]" if boot else "–",
+                     "unit": p["unit"]})
+    return rows
+
+
+def _combinations(res: FitResult) -> list[dict[str, str]]:
+    return [{"expression": c["expression"], "value": f"{c['value']:.4g}",
+             "stderr": f"{c['stderr']:.3g}", "relative": f"{c['relative_stderr'] * 100:.2g}"}
+            for c in (res.combinations or [])]
+
+
+def _literature(o: AnalysisOutput) -> dict[str, Any] | None:
+    if o.literature is None:
+        return None
+    rows = []
+    for g in o.study.groups:
+        try:
+            near = nearest_groups(o.literature, float(g), "FATC", 2,
+                                  exclude_study="Marieswaran")
+        except ValueError:
+            continue
+        for r in near.itertuples():
+            rows.append({"this group": f"{g} s⁻¹", "study": r.study,
+                         "rate (1/s)": r.strain_rate_per_s, "sample": r.sample_type,
+                         "age": r.age_group, "n": r.n, "failure force (N)": r.failure_force_N,
+                         "stiffness (N/mm)": r.stiffness_N_per_mm})
+    return {"table": table(pd.DataFrame(rows), {"failure force (N)": ".0f",
+                                                "stiffness (N/mm)": ".0f"})}
+
+
+PROPERTY_TABLE_COLUMNS = ["specimen", "strain_rate_per_s", "rupture_site", "failure_force_N",
+                          "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
+                          "failure_stress_MPa", "failure_strain", "youngs_modulus_MPa",
+                          "strain_energy_density_mJ_per_mm3", "linear_start_mm",
+                          "linear_end_mm", "linear_method"]
+
+
+def _properties_table(o: AnalysisOutput) -> dict[str, Any]:
+    ptab = o.properties[[c for c in PROPERTY_TABLE_COLUMNS if c in o.properties.columns]].copy()
+    region = [f"{a:.2f}–{b:.2f}" for a, b in zip(ptab.pop("linear_start_mm"),
+                                                 ptab.pop("linear_end_mm"), strict=True)]
+    ptab.insert(len(ptab.columns) - 1, "linear region (mm)", region)
+    ptab["strain_rate_per_s"] = ptab["strain_rate_per_s"].map(lambda v: f"{v:g}")
+    ptab = ptab.rename(columns=SHORT)
+    return table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f", "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f",
+                        "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
+                        "u (mJ/mm³)": ".2f"})
+
+
+def _table2(o: AnalysisOutput) -> dict[str, Any]:
+    rows = table2_rows(o.summary, o.kruskal)
+    groups = list(dict.fromkeys(str(g) for g in o.summary["group"]))
+    return {"columns": ["property", *groups, "H", "p"], "cls": "cell",
+            "rows": [[LABELS.get(r["property"], r["property"]),
+                      *("\n".join(r["cells"][g]) for g in groups), r["H"], r["p"]]
+                     for r in rows]}
+
+
+def context(o: AnalysisOutput, figures: Mapping[str, bytes],
+            files: Iterable[str | Path]) -> dict[str, Any]:
+    """The values the report template shows (plain strings and numbers, not markup)."""
+    st = o.study
+    res = o.fit
+    sites = None
+    if len(o.sites):
+        t = o.site_tests
+        sites = {"table": table(o.sites.reset_index()),
+                 "ffh_p": f"{t.get('fisher_freeman_halton_p', float('nan')):.3f}",
+                 "chi2": f"{t.get('chi2', float('nan')):.3f}",
+                 "chi2_df": f"{t.get('chi2_df', 0):g}",
+                 "chi2_p": f"{t.get('chi2_p', float('nan')):.3f}"}
+    loro = None
+    if len(o.loro):
+        lt = o.loro[["held_out_group", "n_curves", "r2", "rmse_N", "nrmse", "train_r2"]]
+        loro = table(lt, {"r2": ".3f", "rmse_N": ".1f", "nrmse": ".3f", "train_r2": ".3f"})
+    comparison = None
+    if len(o.comparison):
+        comparison = table(o.comparison, {"aic": ".1f", "bic": ".1f", "r2": ".3f",
+                                          "rmse_N": ".1f", "held_out_nrmse_mean": ".3f",
+                                          "held_out_rmse_N_mean": ".1f"})
+    counts = {g: sum(1 for s in st.specimens if s.group == g) for g in st.groups}
+    methods = o.properties["linear_method"].value_counts().to_dict()
+    return {
+        "title": st.name or Path(st.source).stem,
+        "n_specimens": len(st), "tissue": st.tissue or "not stated",
+        "group_column": st.group_column, "synthetic": st.synthetic,
+        "groups": [{"label": g, "n": n} for g, n in counts.items()],
+        "figs": {k: png_data_uri(figures, k) for k in
+                ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
+                 "literature")},
+        "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
+        "properties": _properties_table(o), "table2": _table2(o),
+        "mwu_method": o.pairwise["method"].iloc[0] if len(o.pairwise) else "",
+        "correction": str(o.pairwise["correction"].iloc[0]) if len(o.pairwise) else "",
+        "pmatrix": _pmatrix(o), "sites": sites,
+        "model": res.model.name, "r2": f"{res.goodness['r2']:.3f}",
+        "rmse": f"{res.goodness['rmse_N']:.1f}", "nrmse": f"{res.goodness['nrmse']:.3f}",
+        "max_strain": f"{res.settings['max_strain']:.0%}",
+        "rate_definition": res.settings["rate_definition"],
+        "params": _params(res), "warnings": list(res.warnings),
+        "combinations": _combinations(res),
+        "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
+        "loro": loro, "comparison": comparison, "literature": _literature(o),
+        "files": [str(f) for f in files if not str(f).startswith("figures")],
+    }
+
+
+def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],
+                  files: Iterable[str | Path]) -> str:
+    """The HTML text of the report.
+
+    Parameters
+    ----------
+    o : AnalysisOutput
+        What was computed.
+    figures : mapping
+        Figure file name (``stem.png``) -> bytes, as from
+        :func:`ligfit.output.figures.analysis_figures`; PNGs are embedded.
+    files : iterable of str or Path
+        The output set's file names (relative), listed with links.
+    """
+    return _ENV.get_template("report.html.j2").render(**context(o, figures, files))

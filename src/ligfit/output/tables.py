@@ -1,0 +1,82 @@
+"""Tables as they are shown to people: human labels with units, the one Table-2 formatter,
+and CSV serialisation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+
+#: Human label with unit of each per-specimen property column.
+LABELS = {
+    "failure_force_N": "Failure force (N)",
+    "failure_elongation_mm": "Failure elongation (mm)",
+    "stiffness_N_per_mm": "Stiffness (N/mm)",
+    "energy_to_failure_Nmm": "Energy to failure (N·mm)",
+    "failure_stress_MPa": "Failure stress (MPa)",
+    "failure_strain": "Failure strain (–)",
+    "youngs_modulus_MPa": "Young's modulus (MPa)",
+    "strain_energy_density_mJ_per_mm3": "Strain energy density (mJ/mm³)",
+}
+
+#: Short column headings of the per-specimen table in the report.
+SHORT = {"specimen": "specimen", "strain_rate_per_s": "rate (1/s)", "rupture_site": "site",
+         "failure_force_N": "F_f (N)", "failure_elongation_mm": "ΔL_f (mm)",
+         "stiffness_N_per_mm": "k (N/mm)", "energy_to_failure_Nmm": "W (N·mm)",
+         "failure_stress_MPa": "σ_f (MPa)", "failure_strain": "ε_f",
+         "youngs_modulus_MPa": "E (MPa)", "strain_energy_density_mJ_per_mm3": "u (mJ/mm³)",
+         "linear_method": "linear-region method"}
+
+
+def csv_bytes(df: pd.DataFrame) -> bytes:
+    """A DataFrame as UTF-8 CSV bytes (no index, ``\\n`` line ends)."""
+    return df.to_csv(index=False, lineterminator="\n").encode("utf-8")
+
+
+def table2_rows(summary: pd.DataFrame, kruskal: pd.DataFrame) -> list[dict[str, Any]]:
+    """The cells of a Table-2 layout (as in Marieswaran et al. 2021, Table 2).
+
+    One entry per property: ``property``, ``cells`` (group -> (``mean ± SEM``,
+    ``median (min–max)``), 2 decimals), ``H`` and ``p`` (3 decimals, empty without a test).
+    Every other rendering of Table 2 (console, report, workbook) is built from these cells.
+    """
+    rows = []
+    for prop in dict.fromkeys(summary["property"]):
+        sub = summary[summary["property"] == prop]
+        cells: dict[str, tuple[str, str]] = {}
+        for r in sub.itertuples():
+            sem = f"{r.sem:.2f}" if r.n > 1 else "–"
+            cells[str(r.group)] = (f"{r.mean:.2f} ± {sem}",
+                                   f"{r.median:.2f} ({r.min:.2f}–{r.max:.2f})")
+        k = kruskal[kruskal["property"] == prop]
+        rows.append({"property": prop, "cells": cells,
+                     "H": f"{float(k['H'].iloc[0]):.3f}" if len(k) else "",
+                     "p": f"{float(k['p'].iloc[0]):.3f}" if len(k) else ""})
+    return rows
+
+
+def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "") -> str:
+    """Plain-text Table-2 layout: per property a 'mean ± SEM' and a 'median (min–max)' line."""
+    rows = table2_rows(summary, kruskal)
+    groups = list(dict.fromkeys(summary["group"]))
+    w = 30
+    lines = [f"{'property':<32}" + "".join(f"{g + unit:>{w}}" for g in groups)
+             + f"{'H':>9}{'p':>8}"]
+    for row in rows:
+        top = "".join(row["cells"][g][0].rjust(w) for g in groups)
+        bottom = "".join(row["cells"][g][1].rjust(w) for g in groups)
+        hp = f"{row['H']:>9}{row['p']:>8}" if row["H"] else ""
+        lines.append(f"{LABELS.get(row['property'], row['property'])[:31]:<32}" + top + hp)
+        lines.append(" " * 32 + bottom)
+    return "\n".join(lines)
+
+
+def table2(summary: pd.DataFrame, kruskal: pd.DataFrame) -> pd.DataFrame:
+    """Table-2 layout as a DataFrame: property × group cells 'mean ± SEM\\nmedian (min–max)'."""
+    out = []
+    for row in table2_rows(summary, kruskal):
+        d: dict[str, Any] = {"property": row["property"]}
+        d.update({g: f"{a}\n{b}" for g, (a, b) in row["cells"].items()})
+        d["H"], d["p"] = row["H"], row["p"]
+        out.append(d)
+    return pd.DataFrame(out)
