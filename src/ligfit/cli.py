@@ -1,18 +1,30 @@
-"""Command line: parses arguments, calls the Python API, maps errors to exit codes."""
+"""Command line: parses arguments, calls the Python API, prints, maps errors to exit codes.
+
+Command modules are imported inside the command functions so that ``ligfit --help`` and the
+light commands start without loading pandas, matplotlib, Jinja2 or openpyxl.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .errors import LigfitError
+from .models import REGISTRY
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+STUDY_HELP = ("the study: a specimen sheet (CSV or XLSX, one row per specimen, curve paths "
+              "relative to the sheet) or a TOML manifest pointing to one (see "
+              "docs/file-formats.md)")
 
 
 def _log(start: float) -> Any:
@@ -21,34 +33,34 @@ def _log(start: float) -> Any:
     return say
 
 
+def _command(a: argparse.Namespace) -> list[str]:
+    return ["ligfit", *getattr(a, "argv", [])]
+
+
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.write import analysis_files, write_set
+    from .output.tables import format_table2
+    from .output.write import analysis_files, check_out_dir, write_set
     from .pipeline import run
 
+    check_out_dir(a.out)  # before any data is read
     t0 = time.perf_counter()
     say = _log(t0)
     src = study or a.study
-    if study is not None:
+    if study is not None and not a.quiet:
         say("running the full pipeline on the bundled SYNTHETIC demo study "
             "(curves generated to match Marieswaran et al. 2021; not measured data)")
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
-    files = write_set(analysis_files(out), a.out)
+    files = write_set(analysis_files(out, xlsx=not a.no_xlsx), a.out, _command(a))
     if not a.quiet:
-        _print_table2(out)
+        unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
+        print(format_table2(out.summary, out.kruskal, unit))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC demo data — not measurements.", file=sys.stderr)
-    print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
-          file=sys.stderr)
+        print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
+              file=sys.stderr)
     return 0
-
-
-def _print_table2(out: Any) -> None:
-    from .output.tables import format_table2
-
-    unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
-    print(format_table2(out.summary, out.kruskal, unit))
 
 
 def cmd_demo(a: argparse.Namespace) -> int:
@@ -59,33 +71,37 @@ def cmd_demo(a: argparse.Namespace) -> int:
 
 def cmd_properties(a: argparse.Namespace) -> int:
     from .io import load_study, write_csv_atomic
+    from .io.write import csv_text
     from .properties import properties_table
 
+    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     df = properties_table(st, progress=not a.quiet)
     if a.out:
         write_csv_atomic(a.out, df)
-        print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
+        if not a.quiet:
+            print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
     else:
-        sys.stdout.write(df.to_csv(index=False))
+        sys.stdout.write(csv_text(df))
     return 0
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
     from .output.tables import format_table2
-    from .output.write import stats_files, write_set
+    from .output.write import check_out_dir, stats_files, write_set
     from .pipeline import read_table, run_stats
 
+    check_out_dir(a.out)
     df = read_table(a.table)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
-    files = stats_files(res, figures=not a.no_figures)
-    out = Path(a.out)
-    write_set(files, out)
-    print(format_table2(res.summary, res.kruskal,
-                        " 1/s" if a.group_by == "strain_rate_per_s" else ""))
-    print(f"Mann-Whitney: {a.mwu}; correction {a.correction}. Wrote {len(files)} files to "
-          f"{out.resolve()}", file=sys.stderr)
+    files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx), a.out,
+                      _command(a))
+    if not a.quiet:
+        print(format_table2(res.summary, res.kruskal,
+                            " 1/s" if a.group_by == "strain_rate_per_s" else ""))
+        print(f"Mann-Whitney: {a.mwu}; correction {a.correction}. Wrote {len(files)} files to "
+              f"{Path(a.out).resolve()}", file=sys.stderr)
     return 0
 
 
@@ -93,6 +109,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
     from .fitting import fit
     from .io import load_study
 
+    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
@@ -101,9 +118,16 @@ def cmd_fit(a: argparse.Namespace) -> int:
               bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
               seed=a.seed)
     res.to_json(a.out)
-    print(res.report())
-    print(f"wrote {a.out}", file=sys.stderr)
+    if not a.quiet:
+        print(res.report())
+        print(f"wrote {a.out}", file=sys.stderr)
     return 0
+
+
+def _check_out_file(out: str | None) -> None:
+    """Refuse an output file name that is an existing folder, before any data is read."""
+    if out and Path(out).is_dir():
+        raise LigfitError(f"--out {out}: is a folder; give a file name")
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -145,8 +169,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
     from .fitting import FitResult
     from .io import write_csv_atomic
+    from .io.write import atomic_write_text, csv_text
     from .simulate import Measured
 
+    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     proto = None
     if a.history:
@@ -157,17 +183,35 @@ def cmd_predict(a: argparse.Namespace) -> int:
             raise LigfitError(f"{a.history}: a history needs time and elongation columns; add "
                               "them (time_s, elongation_mm)")
         proto = Measured(raw.channels["time"], raw.channels["elongation"])
-    sim = res.predict(a.strain_rate, a.max_strain, area_mm2=a.area_mm2, length_mm=a.length_mm,
+    elif a.strain_rate is None:
+        raise LigfitError("predict needs --strain-rate R (1/s) or --history FILE")
+    area = a.area_mm2 if a.area_mm2 is not None else res.settings["reference_area_mm2"]
+    length = a.length_mm if a.length_mm is not None else res.settings["reference_length_mm"]
+    defaulted = [n for n, v in (("--area-mm2", a.area_mm2), ("--length-mm", a.length_mm))
+                 if v is None]
+    if defaulted:
+        print(f"ligfit: note: {' and '.join(defaulted)} not given: using the fit's reference "
+              f"geometry (area {area:g} mm², length {length:g} mm, the fitted study's "
+              "averages); give them for your specimen", file=sys.stderr)
+    sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
                       protocol=proto, n=a.points)
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s})
     if a.out:
+        meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
+                "model": res.model.name, "protocol": sim.protocol, "area_mm2": area,
+                "length_mm": length, "max_strain": a.max_strain,
+                "geometry": ("the fit's reference geometry (not given)" if defaulted
+                             else "given on the command line"),
+                "defaulted": defaulted}
         write_csv_atomic(a.out, df)
-        print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out}",
-              file=sys.stderr)
+        atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
+        if not a.quiet:
+            print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out} "
+                  f"(settings in {a.out}.json)", file=sys.stderr)
     else:
-        sys.stdout.write(df.to_csv(index=False))
+        sys.stdout.write(csv_text(df))
     return 0
 
 
@@ -175,122 +219,245 @@ def cmd_export(a: argparse.Namespace) -> int:
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
+    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort)
-    print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
-          f"{info['pcsa_force_N']:.1f} N)" + (
-              f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
-              f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
-              else ""), file=sys.stderr)
+    if not a.quiet:
+        print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
+              f"{info['pcsa_force_N']:.1f} N)" + (
+                  f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
+                  f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
+                  else ""), file=sys.stderr)
     return 0
 
 
+# ---------------------------------------------------------------------------- argument types
+
+def _strain(text: str) -> float:
+    try:
+        return check_max_strain(text)  # type: ignore[arg-type]
+    except LigfitError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-strain ")) from None
+
+
+def _positive(unit: str) -> Any:
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number; give a value in "
+                                             f"{unit}") from None
+        if not v > 0 or v != v or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"must be a positive number in {unit}, found "
+                                             f"{text}")
+        return v
+    return conv
+
+
+def _count(minimum: int, what: str) -> Any:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum} ({what}), found {v}")
+        return v
+    return conv
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except where there is none to show."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        h = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "%(default)" in h \
+                or action.required or not action.option_strings:
+            return h
+        return h + " (default: %(default)s)"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ligfit", description=(
+    """The ``ligfit`` argument parser (every argument has a help text with unit and default)."""
+    p = argparse.ArgumentParser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
-        "fits for bone-ligament-bone tests. Units: N, mm, s, MPa."))
-    p.add_argument("--version", action="version", version=f"ligfit {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+        "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
+        "(0.3 = 30 %%). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
+    p.add_argument("--version", action="version", version=f"ligfit {__version__}",
+                   help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           help="what to do (ligfit COMMAND --help for its options)")
+    models = ", ".join(REGISTRY)
+
+    def parser(name: str, help_: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
+
+    def quiet(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--quiet", action="store_true",
+                       help="print nothing but errors (no progress, tables or notes)")
+
+    def strain(q: argparse.ArgumentParser, default: float | None) -> None:
+        q.add_argument("--max-strain", type=_strain, default=default, metavar="S",
+                       help="engineering-strain cut-off ΔL/L0 of the fit or curve, a fraction "
+                            "(0.3 = 30 %%)" + ("" if default is not None else
+                                              f"; default: the manifest's [fit] max_strain, "
+                                              f"else {DEFAULT_MAX_STRAIN}"))
+
+    def stats_opts(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact",
+                       help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
+                            "Sig.)]', asymptotic = normal approximation with tie correction "
+                            "(docs/statistics.md)")
+        q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
+                       help="multiple-comparison correction of the pairwise p values")
+        q.add_argument("--no-xlsx", action="store_true",
+                       help="do not write results.xlsx (the tables as worksheets)")
 
     def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
-        q.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
-        q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact")
-        q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none")
-        q.add_argument("--model", default=None, help="model to fit (default devita-slaughter)")
-        q.add_argument("--max-strain", type=float, default=None)
-        q.add_argument("--predict-rates", type=float, nargs="+", metavar="R",
-                       help="rates (1/s) to predict (default 0.1 1)")
-        q.add_argument("--quiet", action="store_true")
+        q.add_argument("--out", default=default_out, metavar="DIR",
+                       help="output folder, created if missing; ligfit's files of an earlier "
+                            "run there are replaced, other files are kept")
+        stats_opts(q)
+        q.add_argument("--model", default=None, metavar="NAME",
+                       help=f"model to fit, one of: {models}; default: the manifest's [fit] "
+                            "model, else devita-slaughter")
+        strain(q, None)
+        q.add_argument("--predict-rates", type=_positive("1/s"), nargs="+", metavar="R",
+                       help="nominal strain rates (1/s) to predict beside the tested ones; "
+                            "default: the manifest's [report] prediction_rates_per_s, else "
+                            "0.1 1")
+        quiet(q)
 
-    d = sub.add_parser("demo", help="full pipeline on the bundled SYNTHETIC demo study")
+    d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
     pipeline_opts(d, "ligfit-demo")
     d.set_defaults(func=cmd_demo)
-    an = sub.add_parser("analyze", help="full pipeline on a study (TOML manifest or CSV sheet)")
-    an.add_argument("study")
+    an = parser("analyze", "full pipeline on a study: properties, statistics, fit, "
+                "predictions, figures, results.xlsx and report.html")
+    an.add_argument("study", metavar="STUDY", help=STUDY_HELP)
     pipeline_opts(an, "ligfit-out")
     an.set_defaults(func=cmd_analyze)
 
-    s = sub.add_parser("stats", help="group statistics of any per-specimen table")
-    s.add_argument("table")
-    s.add_argument("--group-by", required=True)
-    s.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact")
-    s.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none")
-    s.add_argument("--out", default="ligfit-stats")
-    s.add_argument("--no-figures", action="store_true")
+    s = parser("stats", "group statistics of any per-specimen table")
+    s.add_argument("table", metavar="TABLE.csv",
+                   help="per-specimen CSV table with a header row (e.g. properties.csv)")
+    s.add_argument("--group-by", required=True, metavar="COLUMN",
+                   help="the column whose values form the groups (e.g. strain_rate_per_s)")
+    stats_opts(s)
+    s.add_argument("--out", default="ligfit-stats", metavar="DIR",
+                   help="output folder, created if missing; ligfit's files of an earlier run "
+                        "there are replaced, other files are kept")
+    s.add_argument("--no-figures", action="store_true", help="do not draw figures")
     s.add_argument("--label", action="append", metavar="GROUP=LABEL",
                    help="rename a group in the outputs, e.g. --label 0.003=A (repeatable)")
+    quiet(s)
     s.set_defaults(func=cmd_stats)
 
-    pr = sub.add_parser("properties", help="per-specimen properties only")
-    pr.add_argument("study")
-    pr.add_argument("--out", default=None, help="CSV file (default: standard output)")
-    pr.add_argument("--quiet", action="store_true")
+    pr = parser("properties", "per-specimen properties only")
+    pr.add_argument("study", metavar="STUDY", help=STUDY_HELP)
+    pr.add_argument("--out", default=None, metavar="FILE.csv",
+                    help="CSV file to write; default: standard output")
+    quiet(pr)
     pr.set_defaults(func=cmd_properties)
 
-    f = sub.add_parser("fit", help="global multi-rate fit of a model")
-    f.add_argument("study")
-    f.add_argument("--model", default="devita-slaughter")
-    f.add_argument("--max-strain", type=float, default=0.3)
-    f.add_argument("--mode", choices=["specimen", "paper"], default="specimen")
-    f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default="auto")
-    f.add_argument("--fix", action="append", metavar="NAME=VALUE", help="fix a parameter")
+    f = parser("fit", "global multi-rate fit of a model")
+    f.add_argument("study", metavar="STUDY", help=STUDY_HELP)
+    f.add_argument("--model", default="devita-slaughter", metavar="NAME",
+                   help=f"model to fit, one of: {models}")
+    strain(f, DEFAULT_MAX_STRAIN)
+    f.add_argument("--mode", choices=["specimen", "paper"], default="specimen",
+                   help="specimen: every curve with its own area, length and rate; paper: "
+                        "average curves per rate, study-average area, L0 = 30 mm")
+    f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default="auto",
+                   help="strain-rate definition: measured from the time column, crosshead "
+                        "(nominal, constant crosshead speed), auto = measured where there is "
+                        "a time column")
+    f.add_argument("--fix", action="append", metavar="NAME=VALUE",
+                   help="hold a parameter at a value in its unit (e.g. beta=2; repeatable)")
     f.add_argument("--bound", action="append", metavar="NAME=LOW:HIGH",
-                   help="bounds of a parameter")
+                   help="bounds of a parameter in its unit (e.g. alpha=0.1:5; repeatable); "
+                        "default: the model's")
     f.add_argument("--weight", action="append", metavar="KEY=W",
-                   help="relative weight of a specimen, group or rate (default: curves equal)")
-    f.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
-    f.add_argument("--bootstrap", type=int, default=0, help="specimen resamples for intervals")
-    f.add_argument("--seed", type=int, default=0)
-    f.add_argument("--out", default="fit.json")
-    f.add_argument("--quiet", action="store_true")
+                   help="relative weight of a specimen, group or rate (repeatable); default: "
+                        "every curve weighs the same")
+    f.add_argument("--starts", type=_count(1, "least-squares starts"), default=3,
+                   help="number of least-squares starts (multi-start)")
+    f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=0, metavar="B",
+                   help="specimen resamples for bootstrap intervals; 0 = off")
+    f.add_argument("--seed", type=int, default=0, help="random seed of starts and bootstrap")
+    f.add_argument("--out", default="fit.json", metavar="FIT.json",
+                   help="the fit result (JSON, docs/file-formats.md)")
+    quiet(f)
     f.set_defaults(func=cmd_fit)
 
-    pd_ = sub.add_parser("predict", help="force-elongation at a rate or loading history")
-    pd_.add_argument("fit")
-    pd_.add_argument("--strain-rate", type=float, default=None, help="nominal rate (1/s)")
-    pd_.add_argument("--max-strain", type=float, default=0.3)
-    pd_.add_argument("--area-mm2", type=float, default=None)
-    pd_.add_argument("--length-mm", type=float, default=None)
-    pd_.add_argument("--history", default=None, help="CSV with time and elongation columns")
-    pd_.add_argument("--points", type=int, default=301)
-    pd_.add_argument("--out", default=None)
+    pd_ = parser("predict", "force-elongation at a rate or loading history")
+    pd_.add_argument("fit", metavar="FIT.json", help="a fit result written by ligfit fit")
+    pd_.add_argument("--strain-rate", type=_positive("1/s"), default=None, metavar="R",
+                     help="nominal strain rate (1/s) at constant crosshead speed; needed "
+                          "unless --history is given")
+    strain(pd_, DEFAULT_MAX_STRAIN)
+    pd_.add_argument("--area-mm2", type=_positive("mm²"), default=None, metavar="A",
+                     help="cross-section area (mm²); default: the fit's reference area "
+                          "(said on stderr)")
+    pd_.add_argument("--length-mm", type=_positive("mm"), default=None, metavar="L",
+                     help="resting length (mm); default: the fit's reference length (said on "
+                          "stderr)")
+    pd_.add_argument("--history", default=None, metavar="FILE",
+                     help="a loading history: CSV with time (s) and elongation (mm) columns; "
+                          "replaces --strain-rate")
+    pd_.add_argument("--points", type=_count(2, "--points: samples of the predicted curve"),
+                     default=301, help="number of samples of the predicted ramp")
+    pd_.add_argument("--out", default=None, metavar="CURVE.csv",
+                     help="CSV to write (settings beside it in CURVE.csv.json); default: "
+                          "standard output")
+    quiet(pd_)
     pd_.set_defaults(func=cmd_predict)
 
-    ex = sub.add_parser("export", help="export a fitted ligament")
-    exs = ex.add_subparsers(dest="target", required=True, metavar="TARGET")
-    eo = exs.add_parser("opensim", help="OpenSim .osim bone-ligament-bone model")
-    eo.add_argument("fit")
-    eo.add_argument("--strain-rate", type=float, required=True)
-    eo.add_argument("--area-mm2", type=float, required=True)
-    eo.add_argument("--length-mm", type=float, required=True)
-    eo.add_argument("--max-strain", type=float, default=0.3)
+    ex = parser("export", "export a fitted ligament")
+    exs = ex.add_subparsers(dest="target", required=True, metavar="TARGET",
+                            help="export format (ligfit export TARGET --help)")
+    eo = exs.add_parser("opensim", help="OpenSim .osim bone-ligament-bone model",
+                        description="OpenSim .osim bone-ligament-bone model",
+                        formatter_class=_Formatter)
+    eo.add_argument("fit", metavar="FIT.json", help="a fit result written by ligfit fit")
+    eo.add_argument("--strain-rate", type=_positive("1/s"), required=True, metavar="R",
+                    help="nominal strain rate (1/s) of the exported force-length curve")
+    eo.add_argument("--area-mm2", type=_positive("mm²"), required=True, metavar="A",
+                    help="cross-section area of the ligament (mm²)")
+    eo.add_argument("--length-mm", type=_positive("mm"), required=True, metavar="L",
+                    help="resting length of the ligament (mm)")
+    strain(eo, DEFAULT_MAX_STRAIN)
     eo.add_argument("--forces-only", action="store_true",
                     help="write only the force objects, to paste into an existing model")
-    eo.add_argument("--no-blankevoort", action="store_true")
-    eo.add_argument("--out", required=True)
+    eo.add_argument("--no-blankevoort", action="store_true",
+                    help="leave out the Blankevoort1991Ligament fitted to the same curve")
+    eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
+    quiet(eo)
     eo.set_defaults(func=cmd_export)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a = parser.parse_args(argv)
-    if getattr(a, "predict_rates", None) is not None and any(r <= 0 for r in a.predict_rates):
-        print("ligfit: error: --predict-rates must be positive; give rates in 1/s",
-              file=sys.stderr)
-        return EXIT_BAD_INPUT
+    a.argv = argv
     try:
-        return int(a.func(a))
+        with warnings.catch_warnings():
+            if not os.environ.get("LIGFIT_DEBUG"):  # library warnings are not for users
+                warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
+            return int(a.func(a))
     except LigfitError as exc:
         print(f"ligfit: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
         print(f"ligfit: error: {exc}; check the path and permissions", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:  # pragma: no cover
-        return 130
+    except KeyboardInterrupt:
+        print("ligfit: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except Exception as exc:  # a bug, not bad input: say so in one line
         if os.environ.get("LIGFIT_DEBUG"):
             raise
@@ -302,3 +469,4 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+

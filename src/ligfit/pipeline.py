@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .constants import DEFAULT_MAX_STRAIN
+from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
 from .errors import InputFileError
 from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
@@ -125,8 +125,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
     mname = model or st.fit.get("model", "devita-slaughter")
-    ms = float(max_strain if max_strain is not None
-               else st.fit.get("max_strain", DEFAULT_MAX_STRAIN))
+    if max_strain is not None:
+        ms = check_max_strain(max_strain, "--max-strain")
+    else:
+        ms = check_max_strain(st.fit.get("max_strain", DEFAULT_MAX_STRAIN),
+                              f"{st.source}: [fit] max_strain")
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3)
     res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3) \
         if len(st.groups) > 1 else None

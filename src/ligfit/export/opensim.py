@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..constants import DEFAULT_MAX_STRAIN, check_max_strain
 from ..errors import LigfitError
 from ..io.write import atomic_write_text
 from ..models import Blankevoort
@@ -34,7 +35,10 @@ def _opensim() -> Any:
     except ImportError:
         raise LigfitError("the OpenSim export needs the opensim package, which is not "
                           "installed; install it with: pip install 'ligfit[opensim]'") from None
-    opensim.Logger.setLevelString("warn")  # OpenSim logs every model load at info level
+    # OpenSim would log into ./opensim.log (created at its first message) and at info level on
+    # every model load: no file log at all, and only warnings on the console
+    opensim.Logger.removeFileSink()
+    opensim.Logger.setLevelString("warn")
     return opensim
 
 
@@ -60,12 +64,13 @@ def fit_blankevoort(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: f
 
 
 def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, length_mm: float,
-                max_strain: float = 0.3, n_points: int = 61, blankevoort: bool = True
+                max_strain: float = DEFAULT_MAX_STRAIN, n_points: int = 61, blankevoort: bool = True
                 ) -> tuple[Any, dict[str, Any]]:
     """The OpenSim Model (femur welded to ground, tibia on a slider along the ligament axis)."""
+    check_max_strain(max_strain, "max_strain")
     osim = _opensim()
     for name, v in (("strain_rate_per_s", strain_rate_per_s), ("area_mm2", area_mm2),
-                    ("length_mm", length_mm), ("max_strain", max_strain)):
+                    ("length_mm", length_mm)):
         if not v > 0:
             raise LigfitError(f"{name} must be positive; found {v}; give a positive value")
     sim = simulate(result.model, ConstantCrosshead(strain_rate_per_s, max_strain=max_strain,
@@ -132,8 +137,8 @@ def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, lengt
 
 
 def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, area_mm2: float,
-                   length_mm: float, max_strain: float = 0.3, forces_only: bool = False,
-                   blankevoort: bool = True) -> dict[str, Any]:
+                   length_mm: float, max_strain: float = DEFAULT_MAX_STRAIN,
+                   forces_only: bool = False, blankevoort: bool = True) -> dict[str, Any]:
     """Write ``out`` (.osim): the whole model, or with ``forces_only`` just its ForceSet."""
     osim = _opensim()
     model, info = build_model(result, strain_rate_per_s=strain_rate_per_s, area_mm2=area_mm2,

@@ -7,6 +7,8 @@ from typing import Any
 
 import pandas as pd
 
+from ..io.write import csv_text
+
 #: Human label with unit of each per-specimen property column.
 LABELS = {
     "failure_force_N": "Failure force (N)",
@@ -29,8 +31,8 @@ SHORT = {"specimen": "specimen", "strain_rate_per_s": "rate (1/s)", "rupture_sit
 
 
 def csv_bytes(df: pd.DataFrame) -> bytes:
-    """A DataFrame as UTF-8 CSV bytes (no index, ``\\n`` line ends)."""
-    return df.to_csv(index=False, lineterminator="\n").encode("utf-8")
+    """A DataFrame as UTF-8 CSV bytes (see :func:`ligfit.io.write.csv_text`)."""
+    return csv_text(df).encode("utf-8")
 
 
 def table2_rows(summary: pd.DataFrame, kruskal: pd.DataFrame) -> list[dict[str, Any]]:

@@ -1,21 +1,56 @@
-"""Output sets: every file of ``analyze``/``demo``/``stats`` rendered in memory, then written."""
+"""Output sets: every file of ``analyze``/``demo``/``stats`` rendered in memory, then put into
+the output folder as a whole.
+
+How a set is written (:func:`write_set`):
+
+1. Every file is written into a staging folder beside the target (``.NAME.ligfit-staging-*``),
+   with a manifest ``ligfit-outputs.json`` (ligfit version, command, time, files).
+2. Files of the folder that ligfit did not write in its previous run (not in the old
+   manifest) are hard-linked into the staging folder, untouched; ligfit's own files of the
+   previous run that the new set does not contain (stale files) are left out.
+3. The staging folder and the target are swapped in one atomic ``renameat2(RENAME_EXCHANGE)``
+   (on systems without it, two renames in quick succession), and the old folder is removed.
+
+A failure, Ctrl-C or a kill before step 3 leaves the old folder as it was; after step 3 the
+new set is complete. Files follow the umask (0644 and 0755 under umask 022).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import ctypes
+import ctypes.util
+import datetime as dt
+import json
+import os
+import shutil
+import signal
+import tempfile
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from ..io.write import atomic_write_bytes
+from .. import __version__
+from ..errors import LigfitError
+from ..io.write import dir_mode, file_mode
 from .figures import analysis_figures, stats_figures
 from .report import render_report
 from .tables import csv_bytes
+from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import AnalysisOutput, StatsOutput
 
+MANIFEST = "ligfit-outputs.json"
+STAGING = ".ligfit-staging-"
+OLD = ".ligfit-old-"
+#: Staging folders older than this (s) are leftovers of a killed run and are removed.
+LEFTOVER_AGE_S = 600.0
 
-def analysis_files(o: AnalysisOutput, *, figures: bool = True) -> dict[str, bytes]:
+
+def analysis_files(o: AnalysisOutput, *, figures: bool = True,
+                   xlsx: bool = True) -> dict[str, bytes]:
     """Every output of an analysis (docs/file-formats.md): relative file name -> bytes."""
     files: dict[str, bytes] = {
         "properties.csv": csv_bytes(o.properties), "group_summary.csv": csv_bytes(o.summary),
@@ -31,25 +66,205 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True) -> dict[str, byte
         files["leave_one_rate_out.csv"] = csv_bytes(o.loro)
     if len(o.comparison):
         files["model_comparison.csv"] = csv_bytes(o.comparison)
+    if xlsx:
+        sheets = {"properties": o.properties, "group_summary": o.summary,
+                  "kruskal_wallis": o.kruskal, "pairwise": o.pairwise}
+        if len(o.sites):
+            sheets["rupture_sites"] = o.sites.reset_index()
+        sheets["fit"] = fit_table(o.fit)
+        files["results.xlsx"] = workbook_bytes(sheets)
     figs = analysis_figures(o) if figures else {}
     files.update({f"figures/{k}": v for k, v in figs.items()})
     files["fit_report.txt"] = (o.fit.report() + "\n").encode("utf-8")
-    files["report.html"] = render_report(o, figs, list(files)).encode("utf-8")
+    files["report.html"] = render_report(o, figs, [*files, MANIFEST]).encode("utf-8")
     return files
 
 
-def stats_files(s: StatsOutput, *, figures: bool = True) -> dict[str, bytes]:
+def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True) -> dict[str, bytes]:
     """Every output of ``ligfit stats``: relative file name -> bytes."""
     files = {"group_summary.csv": csv_bytes(s.summary), "kruskal_wallis.csv": csv_bytes(s.kruskal),
              "pairwise.csv": csv_bytes(s.pairwise), "dunn.csv": csv_bytes(s.dunn)}
     if s.sites is not None:
         files["rupture_sites.csv"] = csv_bytes(s.sites.reset_index())
+    if xlsx:
+        sheets = {"properties": s.table, "group_summary": s.summary,
+                  "kruskal_wallis": s.kruskal, "pairwise": s.pairwise, "dunn": s.dunn}
+        if s.sites is not None:
+            sheets["rupture_sites"] = s.sites.reset_index()
+        files["results.xlsx"] = workbook_bytes(sheets)
     if figures:
         files.update({f"figures/{k}": v for k, v in stats_figures(s).items()})
     return files
 
 
-def write_set(files: Mapping[str, bytes], out_dir: str | Path) -> list[Path]:
-    """Write an output set (relative name -> bytes) into ``out_dir``."""
+def check_out_dir(out_dir: str | Path) -> Path:
+    """Refuse an output folder that cannot be one, before any data is read.
+
+    Raises
+    ------
+    LigfitError
+        When ``out_dir`` (or a parent) is an existing non-folder.
+    """
     d = Path(out_dir)
-    return [atomic_write_bytes(d / name, data) for name, data in files.items()]
+    for p in (d, *d.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise LigfitError(f"--out {d}: {p} is a file, not a folder; give a folder "
+                                  "name (it is created if missing)")
+            break
+    return d
+
+
+def read_manifest(out_dir: str | Path) -> dict[str, Any]:
+    """The ``ligfit-outputs.json`` of a folder, or ``{}`` when there is none (or it is broken)."""
+    try:
+        m = json.loads((Path(out_dir) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return m if isinstance(m, dict) and isinstance(m.get("files"), list) else {}
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore Ctrl-C while the set is swapped into place (a few system calls)."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: signals go to the main thread anyway
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2); False when the system cannot."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError, TypeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: file system cannot exchange
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _keep_foreign(target: Path, stage: Path, ours: set[str]) -> None:
+    """Hard-link every file of ``target`` that ligfit does not own into ``stage``.
+
+    Where the file system refuses hard links, the file is copied with its metadata.
+    """
+    for root, dirs, names in os.walk(target):
+        rel = Path(root).relative_to(target)
+        if not dirs and not names and rel != Path("."):  # an empty folder of the user's
+            (stage / rel).mkdir(parents=True, exist_ok=True)
+        links = [d for d in dirs if (Path(root) / d).is_symlink()]
+        dirs[:] = [d for d in dirs if d not in links]
+        for name in [*names, *links]:
+            r = (rel / name).as_posix()
+            src, dst = Path(root) / name, stage / rel / name
+            if r in ours or dst.exists() or dst.is_symlink():  # ligfit's, or replaced by new
+                continue
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            if src.is_symlink():
+                os.symlink(os.readlink(src), dst)
+                continue
+            try:
+                os.link(src, dst)
+            except OSError:
+                shutil.copy2(src, dst)
+
+
+def _rescue(old: Path, target: Path, ours: set[str]) -> None:
+    """Move back any foreign file that appeared in the old folder while the set was staged."""
+    for root, _dirs, names in os.walk(old):
+        rel = Path(root).relative_to(old)
+        for name in names:
+            r = (rel / name).as_posix()
+            if r not in ours and not (target / rel / name).exists():
+                (target / rel).mkdir(parents=True, exist_ok=True)
+                os.rename(Path(root) / name, target / rel / name)
+
+
+def write_set(files: Mapping[str, bytes], out_dir: str | Path,
+              command: Sequence[str] = ()) -> list[Path]:
+    """Put a whole output set (relative name -> bytes) into ``out_dir``; see the module notes.
+
+    Parameters
+    ----------
+    files : mapping
+        Relative file name (``/``-separated) -> content.
+    out_dir : str or Path
+        The output folder (created if missing).
+    command : sequence of str
+        The command line, recorded in the manifest.
+
+    Returns
+    -------
+    list of Path
+        The files of the new set in ``out_dir`` (the manifest last).
+    """
+    target = check_out_dir(out_dir).absolute()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    names = sorted(files)
+    manifest = {"ligfit_version": __version__, "command": list(command),
+                "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                "files": [*names, MANIFEST]}
+    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}{STAGING}", dir=target.parent))
+    try:
+        fmode, dmode = file_mode(), dir_mode()
+        for name in names:
+            p = stage / name
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(files[name])
+        (stage / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+        for root, dirs, fnames in os.walk(stage):
+            for f in fnames:
+                os.chmod(Path(root) / f, fmode)
+            for dname in dirs:
+                os.chmod(Path(root) / dname, dmode)
+        if target.exists():
+            os.chmod(stage, target.stat().st_mode & 0o7777)
+            ours = set(read_manifest(target).get("files", []))
+            _keep_foreign(target, stage, ours)
+            with _sigint_ignored():
+                if _exchange(stage, target):
+                    old = stage  # now holds the previous set
+                else:
+                    old = Path(tempfile.mkdtemp(prefix=f".{target.name}{OLD}",
+                                                dir=target.parent)) / "set"
+                    os.rename(target, old)
+                    os.rename(stage, target)
+                stage = target  # committed: nothing to clean up on failure
+                _rescue(old, target, ours)
+            shutil.rmtree(old if old.name != "set" else old.parent, ignore_errors=True)
+        else:
+            os.chmod(stage, dmode)
+            with _sigint_ignored():
+                os.rename(stage, target)
+                stage = target
+    except BaseException:
+        if stage != target:
+            shutil.rmtree(stage, ignore_errors=True)
+        raise
+    _remove_leftovers(target)
+    return [target / n for n in manifest["files"]]
+
+
+def _remove_leftovers(target: Path) -> None:
+    """Staging or old folders a killed earlier run left beside ``target``."""
+    now = time.time()
+    for p in target.parent.glob(f".{target.name}.ligfit-*"):
+        if (p.is_dir() and p.name.startswith((f".{target.name}{STAGING}",
+                                              f".{target.name}{OLD}"))
+                and now - p.stat().st_mtime > LEFTOVER_AGE_S):  # not a concurrent run's
+            shutil.rmtree(p, ignore_errors=True)
