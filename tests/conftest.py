@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SHARED = ROOT.parent / "shared"
 FIXTURES = Path(__file__).parent / "fixtures"
+VENDOR = FIXTURES / "vendor-samples"  # real exports copied unchanged with their licences
 PUBLISHED = ROOT / "src" / "ligfit" / "data"
 
 

@@ -9,9 +9,7 @@ from ligfit.io import curve_from_raw, read_curve
 from ligfit.io.text import decode, find_table
 from ligfit.io.units import factor
 
-from .conftest import FIXTURES, SHARED, fixture_curve
-
-VENDOR = SHARED / "data" / "vendor-samples"
+from .conftest import FIXTURES, VENDOR, fixture_curve
 
 
 @pytest.mark.parametrize("name, reader, force_scale", [

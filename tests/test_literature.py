@@ -8,12 +8,12 @@ import pytest
 from ligfit.datasets.literature import LITERATURE_CSV, load_literature, nearest_groups
 from ligfit.errors import LigfitError
 
-from .conftest import SHARED
+from .conftest import FIXTURES
 
 
 def test_every_row_loads_with_reference_rate_and_units():
     d = load_literature()
-    shared = pd.read_csv(SHARED / "data" / "literature" / "acl_tensile_literature.csv")
+    shared = pd.read_csv(FIXTURES / "literature" / "acl_tensile_literature.csv")
     assert len(d) == len(shared) == 16  # rows of Table 4 with numbers (see its README)
     assert d["reference"].notna().all() and d["study"].notna().all()
     assert (d["strain_rate_per_s"] > 0).all()
