@@ -15,25 +15,28 @@ the documented layouts (see ``tests/fixtures``).
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..errors import InputFileError, UnitError, UnknownNameError
 from . import units as U  # noqa: N812
-from .text import Table, decode, find_table
+from .text import Table, decode_detected, find_table
 
-# Channel names, normalised (case-folded, unit removed).  Order = preference.
+# Channel names, normalised (NFKC, case-folded, unit removed).  Order = preference.
 CHANNELS: dict[str, tuple[str, ...]] = {
     "time": ("time_s", "time", "test time", "elapsed time", "zeit", "prüfzeit", "testzeit",
-             "versuchszeit", "時間", "経過時間", "試験時間", "time sec"),
+             "versuchszeit", "laufzeit", "時間", "経過時間", "試験時間", "time sec"),
     "force": ("force_n", "force", "load", "axial force", "standardkraft", "kraft",
               "prüfkraft", "試験力", "荷重", "tensile load", "axial load", "load cell"),
     "elongation": ("elongation_mm", "elongation", "extension", "displacement",
                    "axial displacement", "crosshead", "crosshead displacement", "position",
-                   "stroke", "standardweg", "traversenweg", "weg", "verlängerung",
+                   "stroke", "machine displacement", "machine", "maschine", "maschinenweg",
+                   "standardweg", "traversenweg", "weg", "verlängerung",
                    "längenänderung", "ストローク", "変位", "伸び", "deformation"),
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
                "dehnung", "ひずみ", "歪み", "歪"),
@@ -42,17 +45,32 @@ CHANNELS: dict[str, tuple[str, ...]] = {
 }
 QUANTITY = {"time": "time", "force": "force", "elongation": "length", "strain": "strain",
             "stress": "stress"}
+#: Command / set-point / target channels: never chosen when a measured one exists.
+COMMAND = re.compile(r"sollwert|\bsoll\b|set ?point|\bcommand|\bdemand|\btarget|目標|指令",
+                     re.I)
+#: Extensometer channels: used for elongation only when the manifest names them.
+EXTENSOMETER = re.compile(r"clip|extenso|feindehnung|video|laser|\bdic\b|伸び計", re.I)
 _SUFFIX_UNIT = re.compile(r"_(s|ms|min|mm|m|cm|in|n|kn|lbf|mpa|kpa|pa)$", re.I)
 _BRACKET_UNIT = re.compile(r"\s*[\(\[]([^\)\]]*)[\)\]]\s*$")
 _IN_UNIT = re.compile(r"\s+in\s+(\S+)$", re.I)
+_ALL_SYNONYMS = {syn for syns in CHANNELS.values() for syn in syns}
 
 
-def split_name_unit(name: str) -> tuple[str, str | None]:
-    """Split ``'Load (kN)'``, ``'Extension [mm]'``, ``'Kraft in N'`` or ``'force_N'``."""
-    n = name.strip().strip('"')
+def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | None]:
+    """Split ``'Load (kN)'``, ``'Extension [mm]'``, ``'Kraft in N'`` or ``'force_N'``.
+
+    A bracketed word that is a channel name, not a unit (``'Tensile strain
+    (Extension)'``), is a qualifier and stays in the name; so is any bracket that
+    is not a unit when the file has a unit row (``unit_row``) for that column.
+    """
+    n = U.nfkc(name).strip().strip('"')
     m = _BRACKET_UNIT.search(n)
     if m:
-        return n[: m.start()].strip(), m.group(1).strip()
+        inner = m.group(1).strip()
+        qualifier = _norm(inner) in _ALL_SYNONYMS or (bool(unit_row) and not U.is_unit(inner))
+        if not qualifier:
+            return n[: m.start()].strip(), inner
+        return n, None
     m = _IN_UNIT.search(n)
     if m and U.is_unit(m.group(1)):
         return n[: m.start()].strip(), m.group(1)
@@ -63,7 +81,60 @@ def split_name_unit(name: str) -> tuple[str, str | None]:
 
 
 def _norm(name: str) -> str:
-    return re.sub(r"\s+", " ", name.replace("_", " ").casefold()).strip()
+    return re.sub(r"\s+", " ", U.nfkc(name).replace("_", " ").casefold()).strip()
+
+
+def _meta_number(value: str, key_unit: str | None, decimal: str = "."
+                 ) -> tuple[float, str | None] | None:
+    """``'18.5 mm'``, ``'0,354'`` -> (value, unit); None if not a number."""
+    v = U.nfkc(value).strip().strip('"')
+    m = re.fullmatch(r"([+-]?(?:\d[\d.,]*|[.,]\d+)(?:[eE][+-]?\d+)?)\s*(\S*)", v)
+    if not m:
+        return None
+    num, unit = m.group(1), m.group(2) or key_unit
+    if decimal == ",":
+        num = num.replace(".", "").replace(",", ".")
+    elif "," in num and "." in num:
+        num = num.replace(",", "")
+    elif "," in num:  # '0,354' is a decimal comma; '5,000' a thousands separator
+        thousands = re.fullmatch(r"[+-]?[1-9]\d{0,2}(,\d{3})+", num)
+        num = num.replace(",", "") if thousands else num.replace(",", ".")
+    try:
+        return float(num), unit
+    except ValueError:
+        return None
+
+
+_META_KEYS: dict[str, tuple[str, ...]] = {
+    "length_mm": ("specimen length", "gauge length", "length", "messlänge", "anfangsmesslänge",
+                  "resting length", "länge", "probenlänge", "initial length", "試験片長さ",
+                  "標点距離", "つかみ具間距離", "grip distance", "einspannlänge"),
+    "area_mm2": ("area", "cross-section", "cross section", "cross sectional area",
+                 "specimen cross-section", "querschnitt", "querschnittsfläche", "断面積"),
+    "diameter_mm": ("diameter", "durchmesser", "specimen diameter", "直径"),
+    "width_mm": ("width", "breite", "specimen width", "幅"),
+    "thickness_mm": ("thickness", "dicke", "specimen thickness", "厚さ"),
+    "crosshead_mm_per_s": ("rate", "rate 1", "speed", "test speed", "crosshead speed",
+                           "prüfgeschwindigkeit", "geschwindigkeit", "試験速度"),
+    "specimen_label": ("specimen label", "specimen", "probe", "probenname", "specimen id",
+                       "試験片名"),
+}
+_META_QUANTITY = {"length_mm": "length", "area_mm2": "area", "diameter_mm": "length",
+                  "width_mm": "length", "thickness_mm": "length",
+                  "crosshead_mm_per_s": "velocity"}
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """One column of an export as read: name, unit, role and why (for ``ligfit inspect``)."""
+
+    column: int
+    name: str
+    unit: str
+    role: str  # time, force, elongation, strain, stress or ignored
+    why: str
+    minimum: float = float("nan")
+    maximum: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -77,25 +148,54 @@ class RawCurve:
     units_as_read: dict[str, str]
     metadata: dict[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    details: dict[str, Any] = field(default_factory=dict)  # what inspect reports
 
-    def geometry_from_metadata(self) -> dict[str, float]:
-        """Length (mm) and area (mm²) stated in the metadata block, if any."""
-        out: dict[str, float] = {}
+    def metadata_values(self) -> dict[str, Any]:
+        """Geometry, rate and label stated in the metadata, in ligfit units.
+
+        Returns a dict with any of ``length_mm``, ``area_mm2``, ``diameter_mm``,
+        ``width_mm``, ``thickness_mm``, ``crosshead_mm_per_s`` (float) and
+        ``specimen_label`` (str); each entry's source key is in ``"<name>_key"``.
+        """
+        out: dict[str, Any] = {}
+        dec = str(self.details.get("decimal", "."))
         for key, value in self.metadata.items():
             name, unit = split_name_unit(key)
             n = _norm(name)
-            try:
-                v = float(value.replace(",", "."))
-            except ValueError:
-                continue
-            try:
-                if ("cross" in n and "section" in n) or n in {"area", "querschnitt"}:
-                    out["area_mm2"] = v * U.factor("area", unit or "mm2")
-                elif n in {"specimen length", "gauge length", "length", "messlänge",
-                           "anfangsmesslänge", "resting length"}:
-                    out["length_mm"] = v * U.factor("length", unit or "mm")
-            except UnitError:
-                continue
+            for target, keys in _META_KEYS.items():
+                if target in out or n not in keys:
+                    continue
+                if target == "specimen_label":
+                    if value.strip():
+                        out[target], out[target + "_key"] = value.strip(), key
+                    continue
+                parsed = _meta_number(value, unit, dec)
+                if parsed is None or not math.isfinite(parsed[0]) or parsed[0] <= 0:
+                    continue
+                q = _META_QUANTITY[target]
+                try:
+                    f = U.factor(q, parsed[1] or U.BASE_UNIT[q])
+                except UnitError:
+                    continue
+                out[target], out[target + "_key"] = parsed[0] * f, key
+        return out
+
+    def geometry_from_metadata(self) -> dict[str, float]:
+        """Length (mm) and area (mm²) stated in the metadata block, if any.
+
+        The area is taken as stated, else π d²/4 from a diameter, else width ×
+        thickness.
+        """
+        mv = self.metadata_values()
+        out: dict[str, float] = {}
+        if "length_mm" in mv:
+            out["length_mm"] = float(mv["length_mm"])
+        if "area_mm2" in mv:
+            out["area_mm2"] = float(mv["area_mm2"])
+        elif "diameter_mm" in mv:
+            out["area_mm2"] = math.pi * float(mv["diameter_mm"]) ** 2 / 4
+        elif "width_mm" in mv and "thickness_mm" in mv:
+            out["area_mm2"] = float(mv["width_mm"]) * float(mv["thickness_mm"])
         return out
 
 
@@ -110,15 +210,25 @@ class Reader:
     prefer: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def matches(self, head: str) -> bool:
-        return any(re.search(m, head, re.I | re.M) for m in self.markers)
+        return self.match(head) is not None
+
+    def match(self, head: str) -> str | None:
+        """The first marker found in ``head`` (as text), else None."""
+        for m in self.markers:
+            hit = re.search(m, head, re.I | re.M)
+            if hit:
+                return hit.group(0).strip()
+        return None
 
 
 READERS: dict[str, Reader] = {r.name: r for r in (
     Reader("canonical", "ligfit canonical CSV: time_s,elongation_mm,force_N",
            (r"^\ufeff?\s*time_s\s*,\s*elongation_mm\s*,\s*force_n",), priority=10),
-    Reader("bluehill", "Instron Bluehill 2/3 RawData CSV (name row + unit row)",
-           (r"^\s*\"?(Text Inputs|General|Results Table \d*)\s*:",
-            r"^\s*\"?Time\"?,\"?Extension\"?,\"?Load\"?"), priority=5),
+    Reader("bluehill", "Instron Bluehill 2/3 RawData CSV (name row + unit row; also the "
+           "'Specimen properties' layout)",
+           (r"^\s*\"?(Text Inputs|General|Results Table \d*|Specimen properties|Test)\s*:",
+            r"^\s*\"?Time\"?,\"?Extension\"?,\"?Load\"?",
+            r"^\s*\"?Extension\"?,\"?Load\"?"), priority=5),
     Reader("bluehill-universal", "Instron Bluehill Universal tracking CSV",
            (r"Bluehill Universal", r"^\s*\"?Time \(s\)\"?,\"?(Displacement|Extension) \(mm\)\"?"
             r",\"?Force \(N\)"), priority=6),
@@ -126,8 +236,12 @@ READERS: dict[str, Reader] = {r.name: r for r in (
            (r"testXpert", r"Standardkraft", r"Standardweg", r"Prüfzeit"), priority=5),
     Reader("mts", "MTS 793 MultiPurpose TestWare / TestSuite text export",
            (r"^\s*Data Acquisition", r"MTS\s*(793|TestSuite|Test\s*Suite)", r"Station Name",
-            r"Axial (Force|Displacement)"), priority=5,
+            r"Axial (Force|Displacement)", r"^\s*Datenerfassung"), priority=5,
            prefer={"force": ("axial force",), "elongation": ("axial displacement",)}),
+    Reader("instron-hbm", "Instron 8800 frame logged by an HBM amplifier (';' metadata line, "
+           "TAB table, German channel names)",
+           (r"^\s*Maschine\s*\[", r"\bHBM\b", r"Clip-Gauge\s*\["), priority=5,
+           prefer={"elongation": ("maschine",)}),
     Reader("shimadzu", "Shimadzu Trapezium / AG-IS CSV (Japanese or English channel names)",
            (r"Trapezium", r"試験力", r"ストローク", r"Shimadzu"), priority=5),
     Reader("tinius-olsen", "Tinius Olsen Horizon CSV",
@@ -138,9 +252,18 @@ READERS: dict[str, Reader] = {r.name: r for r in (
 
 def detect_reader(text: str) -> Reader:
     """Pick the reader whose markers appear in the first 60 lines (else ``generic``)."""
-    head = "\n".join(text.splitlines()[:60])
-    hits = [r for r in READERS.values() if r.markers and r.matches(head)]
-    return max(hits, key=lambda r: r.priority) if hits else READERS["generic"]
+    return detect_reader_why(text)[0]
+
+
+def detect_reader_why(text: str) -> tuple[Reader, str]:
+    """:func:`detect_reader` and the reason (the marker found), after NFKC normalisation."""
+    head = U.nfkc("\n".join(text.splitlines()[:60]))
+    hits = [(r, r.match(head)) for r in READERS.values() if r.markers]
+    hits = [(r, m) for r, m in hits if m is not None]
+    if not hits:
+        return READERS["generic"], "no vendor marker in the first 60 lines"
+    r, m = max(hits, key=lambda h: h[0].priority)
+    return r, f"marker '{m}' in the first 60 lines"
 
 
 def get_reader(name: str) -> Reader:
@@ -156,10 +279,13 @@ def get_reader(name: str) -> Reader:
 
 
 def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
-              ) -> dict[str, int]:
-    names = [split_name_unit(n)[0] for n in table.names]
+              ) -> tuple[dict[str, int], dict[int, str]]:
+    """Channel -> column index, and for each column why it was (not) chosen."""
+    names = [split_name_unit(n, table.units[i] if i < len(table.units) else None)[0]
+             for i, n in enumerate(table.names)]
     normed = [_norm(n) for n in names]
     found: dict[str, int] = {}
+    why: dict[int, str] = {}
     for channel, wanted in mapping.items():
         hits = [i for i, n in enumerate(table.names) if n == wanted or names[i] == wanted
                 or normed[i] == _norm(wanted)]
@@ -168,21 +294,75 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
                                  f"is not in the file (columns: {', '.join(table.names)})",
                                  "fix the column mapping in the manifest")
         found[channel] = hits[0]
+        why[hits[0]] = "named in the manifest"
+    command = [bool(COMMAND.search(n)) for n in normed]
+    extenso = [bool(EXTENSOMETER.search(n)) for n in normed]
     for channel, syns in CHANNELS.items():
         if channel in found:
             continue
         syns = reader.prefer.get(channel, ()) + syns
         taken = set(found.values())
-        for syn in syns:  # exact name first, then whole-word containment
-            hit = next((i for i, n in enumerate(normed) if n == syn and i not in taken), None)
-            if hit is None:
-                hit = next((i for i, n in enumerate(normed) if i not in taken
-                            and re.search(rf"(^|\W){re.escape(syn)}($|\W)", n)
-                            and not n.startswith("true")), None)
-            if hit is not None:
-                found[channel] = hit
-                break
-    return found
+
+        def first(allow_command: bool, syns: tuple[str, ...] = syns,
+                  taken: set[int] = taken) -> tuple[int, str] | None:
+            for syn in syns:  # exact name first, then whole-word containment
+                ok = [i for i in range(len(normed)) if i not in taken and not extenso[i]
+                      and command[i] == allow_command and not normed[i].startswith("true")]
+                hit = next((i for i in ok if normed[i] == syn), None)
+                if hit is None:
+                    hit = next((i for i in ok if re.search(
+                        rf"(^|\W){re.escape(syn)}($|\W)", normed[i])), None)
+                if hit is not None:
+                    return hit, syn
+            return None
+
+        got = first(False)
+        if got is not None:
+            found[channel] = got[0]
+            why[got[0]] = f"name matches '{got[1]}'"
+            continue
+        got = first(True)
+        if got is not None:
+            found[channel] = got[0]
+            why[got[0]] = (f"name matches '{got[1]}'; a set-point/command channel, used because "
+                           "no measured one exists")
+    for i, n in enumerate(normed):
+        if i in why:
+            continue
+        hit = next((c for c, j in found.items() if j != i and any(
+            re.search(rf"(^|\W){re.escape(s)}($|\W)", n) for s in CHANNELS[c])), None)
+        if command[i]:
+            why[i] = "set-point/command channel (a measured channel is used)"
+        elif extenso[i]:
+            why[i] = ("extensometer channel: used for elongation only when the manifest names "
+                      "it ([import] columns = {elongation = \"...\"})")
+        elif n.startswith("true"):
+            why[i] = "true (logarithmic) strain/stress: engineering values are used"
+        elif hit is not None:
+            why[i] = f"also matches {hit}; '{table.names[found[hit]]}' is preferred"
+        else:
+            why[i] = "not a time, force or elongation channel"
+    return found, why
+
+
+def _mts_declared(text: str) -> dict[str, str]:
+    """Separators declared in an MTS 793 first line ``MTS793|MPT|DEU|1|2|,|.|:|``.
+
+    Field 6 is the decimal character, field 7 the grouping (date/thousands) character and
+    field 8 the time separator; the table itself is TAB-separated.
+    """
+    first = text.lstrip("\ufeff").split("\n", 1)[0].strip()
+    if not re.match(r"^MTS\s*793\|", first, re.I):
+        return {}
+    parts = first.split("|")
+    out = {"language": parts[2] if len(parts) > 2 else ""}
+    if len(parts) > 5 and parts[5] in {",", "."}:
+        out["decimal"] = parts[5]
+    if len(parts) > 6 and parts[6]:
+        out["grouping"] = parts[6]
+    if len(parts) > 7 and parts[7]:
+        out["time separator"] = parts[7]
+    return out
 
 
 def _read_canonical(text: str, p: Path) -> RawCurve | None:
@@ -206,11 +386,41 @@ def _read_canonical(text: str, p: Path) -> RawCurve | None:
     if cols[:3] != ["time_s", "elongation_mm", "force_n"] or len(df) < 2:
         return None
     v = df.to_numpy(float)
+    names = [str(c) for c in df.columns]
+    info = [ChannelInfo(i + 1, nm, u, r, "canonical column", float(np.nanmin(v[:, i])),
+                        float(np.nanmax(v[:, i])))
+            for i, (nm, u, r) in enumerate(zip(names[:3], ("s", "mm", "N"),
+                                               ("time", "elongation", "force"), strict=True))]
+    info += [ChannelInfo(i + 1, nm, "", "ignored", "not a canonical column")
+             for i, nm in enumerate(names) if i >= 3]
     return RawCurve(source=str(p), reader="canonical",
                     channels={"time": v[:, 0], "elongation": v[:, 1], "force": v[:, 2]},
-                    columns={"time": df.columns[0], "elongation": df.columns[1],
-                             "force": df.columns[2]},
-                    units_as_read={"time": "s", "elongation": "mm", "force": "N"}, metadata=meta)
+                    columns={"time": names[0], "elongation": names[1], "force": names[2]},
+                    units_as_read={"time": "s", "elongation": "mm", "force": "N"}, metadata=meta,
+                    details={"delimiter": ",", "decimal": ".", "rows": len(df), "blocks": 1,
+                             "channels": info, "conversions": [], "declared": {},
+                             "first_data_line": skip + 2})
+
+
+def _xlsx_text(p: Path) -> str:
+    """The first sheet of an ``.xlsx`` export as TAB-separated text (numbers in full)."""
+    try:
+        import openpyxl
+
+        wb = openpyxl.load_workbook(p, read_only=True, data_only=True)
+    except Exception as exc:  # openpyxl raises many types for a broken file
+        raise InputFileError(p, f"is not a readable .xlsx workbook ({exc.__class__.__name__})",
+                             "save the export again as .xlsx, or as CSV/text") from None
+    try:
+        ws = wb.worksheets[0]
+        lines = []
+        for row in ws.iter_rows(values_only=True):
+            cells = ["" if v is None else repr(v) if isinstance(v, float) else str(v)
+                     for v in row]
+            lines.append("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells))
+    finally:
+        wb.close()
+    return "\n".join(lines)
 
 
 def read_curve(path: Path | str, format: str | None = None, *, encoding: str | None = None,
@@ -222,7 +432,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     Parameters
     ----------
     path : path-like
-        The export file.
+        The export file (text/CSV of any vendor layout, or ``.xlsx``: first sheet).
     format : str, optional
         Reader name (see :data:`READERS`); detected when omitted.
     encoding, block, delimiter, decimal : optional
@@ -236,20 +446,32 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     Returns
     -------
     RawCurve
+        ``details`` holds what :func:`ligfit.io.inspect` reports (encoding, separators,
+        every channel and why it was or was not used).
     """
     p = Path(path)
     if not p.is_file():
         raise InputFileError(p, "the file does not exist",
                              "check the path (paths in a sheet are relative to the sheet)")
     raw = p.read_bytes()
-    text = decode(raw, p, encoding)
-    reader = get_reader(format) if format else detect_reader(text)
+    if raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
+        text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"
+    else:
+        text, enc = decode_detected(raw, p, encoding)
+    if format:
+        reader, reason = get_reader(format), "named in the sheet or manifest"
+    else:
+        reader, reason = detect_reader_why(text)
     if reader.name == "canonical" and not columns and not units and block is None:
         fast = _read_canonical(text, p)
         if fast is not None:
-            return fast
+            d = dict(fast.details, encoding=enc, reason=reason)
+            return RawCurve(**{**fast.__dict__, "details": d})
+    declared = _mts_declared(text)
+    if decimal is None and "decimal" in declared:
+        decimal = declared["decimal"]
     table = find_table(text, p, block=block, delimiter=delimiter, decimal=decimal)
-    found = _identify(table, reader, columns or {}, p)
+    found, why = _identify(table, reader, columns or {}, p)
     has_fe = "force" in found and "elongation" in found
     has_ss = "stress" in found and "strain" in found
     if not (has_fe or has_ss):
@@ -262,9 +484,11 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     colnames: dict[str, str] = {}
     units_read: dict[str, str] = {}
     notes: list[str] = []
-    for channel, idx in found.items():
-        name, unit_in_name = split_name_unit(table.names[idx])
-        unit = (units or {}).get(channel) or unit_in_name or table.units[idx] or None
+    conversions: list[str] = []
+    for channel, idx in list(found.items()):
+        unit_row = table.units[idx] if idx < len(table.units) else ""
+        name, unit_in_name = split_name_unit(table.names[idx], unit_row)
+        unit = (units or {}).get(channel) or unit_in_name or unit_row or None
         if unit is None:
             unit = U.BASE_UNIT[QUANTITY[channel]]
             notes.append(f"no unit given for {channel} column '{table.names[idx]}': "
@@ -272,11 +496,38 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         try:
             f = U.factor(QUANTITY[channel], unit)
         except UnitError as exc:
+            needed = (channel in ("force", "elongation") or not has_fe) and channel != "time"
+            if not needed:  # a channel ligfit does not need: ignore it, say so
+                del found[channel]
+                why[idx] = f"unit '{unit}' is not a known {QUANTITY[channel]} unit (not needed)"
+                notes.append(f"{channel} column '{table.names[idx]}' ignored: {why[idx]}")
+                continue
             raise InputFileError(p, str(exc).split(";")[0] + f" (column '{table.names[idx]}')",
                                  "set the unit in the manifest, e.g. [import.units] "
                                  f"{channel} = \"N\"") from None
         channels[channel] = table.data[:, idx] * f
         colnames[channel] = table.names[idx]
         units_read[channel] = unit
+        if f != 1.0:
+            conversions.append(f"{channel}: {U.nfkc(unit).strip('()[] ')} x {f:g} -> "
+                               f"{U.BASE_UNIT[QUANTITY[channel]] or 'fraction'}")
+    info = []
+    role = {i: c for c, i in found.items()}
+    for i, nm in enumerate(table.names):
+        col = table.data[:, i] if i < table.data.shape[1] else np.array([np.nan])
+        finite = col[np.isfinite(col)]
+        unit_row = table.units[i] if i < len(table.units) else ""
+        unit = units_read.get(role.get(i, ""), "") or split_name_unit(nm, unit_row)[1] \
+            or unit_row
+        info.append(ChannelInfo(
+            column=i + 1, name=nm, unit=U.nfkc(unit or ""), role=role.get(i, "ignored"),
+            why=why.get(i, ""), minimum=float(finite.min()) if finite.size else float("nan"),
+            maximum=float(finite.max()) if finite.size else float("nan")))
+    details = {"encoding": enc, "reason": reason, "delimiter": table.delimiter,
+               "decimal": table.decimal, "declared": declared, "first_data_line":
+               table.first_data_line, "rows": int(table.data.shape[0]),
+               "blocks": table.n_blocks, "channels": info, "conversions": conversions}
+    meta = {k: v for k, v in table.metadata.items() if not re.match(r"MTS\s*793\|", k)}
     return RawCurve(source=str(p), reader=reader.name, channels=channels, columns=colnames,
-                    units_as_read=units_read, metadata=dict(table.metadata), notes=tuple(notes))
+                    units_as_read=units_read, metadata=meta, notes=tuple(notes),
+                    details=details)

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputFileError, LigfitError
+from .protocol import Protocol, detect_protocol
 from .readers import RawCurve, read_curve
 
 REQUIRED = ("specimen", "file", "length_mm", "area_mm2")
@@ -39,6 +40,7 @@ class Curve:
     reader: str = ""
     units_as_read: Mapping[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    protocol: Protocol | None = None  # detected from the history (ligfit.io.protocol)
 
     def __post_init__(self) -> None:
         for name in ("elongation_mm", "force_N", "time_s"):
@@ -52,16 +54,69 @@ class Curve:
         return len(self.force_N)
 
 
+SIGNS = ("auto", "flip", "none")
+
+
+def _sign_setting(sign: str | Mapping[str, str]) -> dict[str, str]:
+    """``"auto"`` or ``{force = "flip", elongation = "auto"}`` -> per-channel setting."""
+    if isinstance(sign, str):
+        per = {"force": sign, "elongation": sign}
+    elif isinstance(sign, Mapping):
+        bad = set(sign) - {"force", "elongation"}
+        if bad:
+            raise LigfitError(f"sign takes the channels force and elongation; found "
+                              f"{sorted(bad)}; fix [import] sign, e.g. sign = {{force = \"flip\"}}")
+        per = {"force": "auto", "elongation": "auto", **{k: str(v) for k, v in sign.items()}}
+    else:
+        raise LigfitError(f"sign must be 'auto', 'flip', 'none' or a table per channel; found "
+                          f"{sign!r}; fix [import] sign")
+    for k, v in per.items():
+        if v not in SIGNS:
+            raise LigfitError(f"sign of {k} must be 'auto', 'flip' or 'none'; found '{v}'; fix "
+                              "the manifest ([import] sign) or --sign")
+    return per
+
+
+def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
+               ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Make tension positive, per channel.
+
+    ``auto`` decides each channel on its own: force is flipped when its most
+    negative value exceeds its largest positive one (compression-positive load
+    cell); elongation is flipped when it decreases from the start to the force
+    extreme (the actuator moves in negative coordinates while pulling).
+    ``flip`` always flips that channel, ``none`` never does.
+    """
+    per = _sign_setting(sign)
+    notes: list[str] = []
+    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
+    k = int(np.argmax(np.abs(force)))
+    e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
+                                             and elong[k] - elong[0] < 0)
+    if f_flip:
+        force = -force
+    if e_flip:
+        elong = -elong
+    how = {(True, True): "force and elongation were negative (compression-positive or "
+                         "negative-tension export): signs flipped",
+           (True, False): "force was negative while elongation increased (load cell wired in "
+                          "compression): force sign flipped",
+           (False, True): "elongation decreased while force rose (actuator pulling in negative "
+                          "coordinates): elongation sign flipped"}
+    if f_flip or e_flip:
+        notes.append(how[(f_flip, e_flip)])
+    return force, elong, notes
+
+
 def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
-                   area_mm2: float | None = None, sign: str = "auto",
+                   area_mm2: float | None = None, sign: str | Mapping[str, str] = "auto",
                    where: str | None = None) -> Curve:
     """Turn a :class:`RawCurve` into a validated :class:`Curve`.
 
     Stress-strain exports are converted with the specimen's area and length
-    (from the sheet, else from the export's metadata block).  ``sign``:
-    ``"auto"`` flips a curve whose force is mostly negative (compression-positive
-    machines or tension exported as negative), ``"flip"`` always flips,
-    ``"none"`` never does.
+    (from the sheet, else from the export's metadata block).  ``sign`` is
+    ``"auto"``, ``"flip"``, ``"none"`` or a mapping per channel
+    (``{"force": "flip"}``); see :func:`apply_sign`.
     """
     ch = raw.channels
     notes = list(raw.notes)
@@ -97,16 +152,14 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
     if len(force) < MIN_POINTS:
         raise InputFileError(src, f"only {len(force)} data points; at least {MIN_POINTS} are "
                              "needed", "export the full test record", where)
-    if sign not in {"auto", "flip", "none"}:
-        raise LigfitError(f"sign must be 'auto', 'flip' or 'none'; found '{sign}'; fix the "
-                          "manifest")
-    flip = sign == "flip" or (sign == "auto" and -force.min() > force.max())
-    if flip:
-        force, elong = -force, -elong
-        notes.append("force and elongation were negative (compression-positive or "
-                     "negative-tension export): signs flipped")
+    force, elong, sign_notes = apply_sign(force, elong, sign)
+    notes += sign_notes
+    proto = detect_protocol(t, elong, force)
+    if not proto.is_failure_test:
+        notes.append(f"{proto.kind} record ({proto.reason}): not a failure test; failure "
+                     "properties are not reported")
     return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
-                 units_as_read=raw.units_as_read, notes=tuple(notes))
+                 units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto)
 
 
 @dataclass(frozen=True)

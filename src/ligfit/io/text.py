@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputFileError
 from .units import is_unit
 
-_JAPANESE = re.compile(r"[\u3040-\u30ff\u4e00-\u9fff]")
+_JAPANESE = re.compile(r"[\u3040-\u30ff\u4e00-\u9fff\uff66-\uff9f]")
 _NUM_DOT = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
 _NUM_COMMA = re.compile(r"^[+-]?(?:\d+,?\d*|,\d+)(?:[eE][+-]?\d+)?$")
 _THOUSANDS_DOT = re.compile(r"^[+-]?\d{1,3}(?:,\d{3})+(?:\.\d*)?$")
@@ -37,41 +37,50 @@ def decode(raw: bytes, path: Path | str, encoding: str | None = None) -> str:
     InputFileError
         For an empty file, a binary file, or an encoding that does not fit.
     """
+    return decode_detected(raw, path, encoding)[0]
+
+
+def decode_detected(raw: bytes, path: Path | str, encoding: str | None = None
+                    ) -> tuple[str, str]:
+    """:func:`decode`, also returning the encoding used (and how it was chosen)."""
     if not raw.strip():
         raise InputFileError(path, "the file is empty", "export the test data again")
     if encoding:
         try:
-            return raw.decode(encoding)
+            return raw.decode(encoding), f"{encoding} (as asked)"
         except (UnicodeDecodeError, LookupError) as exc:
             raise InputFileError(
                 path, f"cannot be decoded as {encoding} ({exc.__class__.__name__})",
                 "set the right 'encoding' in the manifest or remove it to detect it",
             ) from None
     if raw.startswith(b"\xef\xbb\xbf"):
-        text = raw[3:].decode("utf-8", errors="replace")
+        text, enc = raw[3:].decode("utf-8", errors="replace"), "utf-8 (byte-order mark)"
     elif raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        text = raw.decode("utf-16", errors="replace")
+        text, enc = raw.decode("utf-16", errors="replace"), "utf-16 (byte-order mark)"
     else:
         if b"\x00" in raw[:65536]:
             raise InputFileError(path, "is a binary file, not a text export",
                                  "export the curve as CSV or text from the testing software")
         try:
-            text = raw.decode("utf-8")
+            text, enc = raw.decode("utf-8"), "utf-8"
         except UnicodeDecodeError:
             try:
                 sj = raw.decode("shift_jis")
-                text = sj if _JAPANESE.search(sj) else raw.decode("cp1252")
+                if _JAPANESE.search(sj):
+                    text, enc = sj, "shift_jis (not UTF-8; Japanese text decodes)"
+                else:
+                    text, enc = raw.decode("cp1252"), "cp1252 (not UTF-8)"
             except UnicodeDecodeError:
                 try:
-                    text = raw.decode("cp1252")
+                    text, enc = raw.decode("cp1252"), "cp1252 (not UTF-8)"
                 except UnicodeDecodeError:
-                    text = raw.decode("latin-1")
+                    text, enc = raw.decode("latin-1"), "latin-1 (not UTF-8 or cp1252)"
     sample = text[:65536]
     controls = sum(1 for c in sample if ord(c) < 32 and c not in "\t\r\n\f\v")
     if controls > 0.01 * len(sample):
         raise InputFileError(path, "is a binary file, not a text export",
                              "export the curve as CSV or text from the testing software")
-    return text
+    return text, enc
 
 
 def _split(lines: list[str], delim: str) -> list[list[str]]:
@@ -320,13 +329,23 @@ def find_table(text: str, path: Path | str, block: int | None = None,
         cells = [c for c in row if c != ""]
         if not cells:
             continue
+        if len(cells) == 1 and delim != ";" and cells[0].count(";") >= 1:
+            # a ';'-separated metadata line above a TAB/','-separated table (HBM logger)
+            parts = [c.strip() for c in cells[0].split(";")]
+            for j in range(0, len(parts) - 1, 2):
+                if parts[j]:
+                    metadata[parts[j].rstrip(":").strip()] = parts[j + 1]
+            continue
         key = cells[0]
         if " : " in key:  # Bluehill: 'Text Inputs : Specimen label'
             key = key.split(" : ", 1)[1]
         elif ":" in key and len(cells) == 1:
             key, _, rest = key.partition(":")
             cells = [key, rest.strip()]
-        metadata[key.strip().rstrip(":")] = cells[1] if len(cells) > 1 else ""
+        value = cells[1] if len(cells) > 1 else ""
+        if len(cells) > 2 and is_unit(cells[2]):  # 'Length,"18.5",mm'
+            value = f"{value} {cells[2]}"
+        metadata[key.strip().rstrip(":").strip()] = value
     return Table(names=[n.strip() for n in names], units=[u.strip() for u in units], data=data,
                  metadata=metadata, delimiter=delim, decimal=decimal,
                  first_data_line=start + 1, n_blocks=len(blocks))

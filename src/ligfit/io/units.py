@@ -1,55 +1,95 @@
 """Unit parsing and conversion to ligfit's base units (N, mm, s, MPa, mm²).
 
-Unit strings are matched after normalisation (case-folded, brackets and spaces
-removed, ``µ``/``μ`` unified).  Unknown units raise :class:`~ligfit.errors.UnitError`
-naming the unit and listing the ones ligfit knows.
+Unit strings are matched after normalisation: Unicode NFKC (full-width and
+half-width forms, ``㎜``, ``mm²`` -> ``mm2``, micro sign U+00B5 -> Greek mu U+03BC),
+brackets, quotes and spaces removed.  Matching is case-insensitive except where an
+SI prefix differs only in case (``MN`` = meganewton, ``mN`` = millinewton): those
+are matched exactly and refused when the case is ambiguous (``mn``).  Unknown
+units raise :class:`~ligfit.errors.UnitError` naming the unit and listing the ones
+ligfit knows.
 """
 
 from __future__ import annotations
 
 import re
+import unicodedata
 
 from ..errors import UnitError
 
 # quantity -> {normalised unit: factor to the base unit}
 _FACTORS: dict[str, dict[str, float]] = {
     "force": {
-        "n": 1.0, "newton": 1.0, "newtons": 1.0, "kn": 1000.0, "mn": 1e-3, "dan": 10.0,
+        "n": 1.0, "newton": 1.0, "newtons": 1.0, "kn": 1000.0, "dan": 10.0,
         "lbf": 4.4482216152605, "lb": 4.4482216152605, "lbs": 4.4482216152605,
         "kgf": 9.80665, "gf": 9.80665e-3, "kp": 9.80665,
     },
     "length": {
-        "mm": 1.0, "m": 1000.0, "cm": 10.0, "µm": 1e-3, "um": 1e-3, "in": 25.4,
+        "mm": 1.0, "m": 1000.0, "cm": 10.0, "\u03bcm": 1e-3, "um": 1e-3, "in": 25.4,
         "inch": 25.4, "inches": 25.4, "ft": 304.8,
     },
     "time": {
         "s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3,
-        "msec": 1e-3, "min": 60.0, "h": 3600.0, "hr": 3600.0, "秒": 1.0,
+        "msec": 1e-3, "min": 60.0, "h": 3600.0, "hr": 3600.0, "秒": 1.0, "d": 86400.0,
+        "分": 60.0,
     },
     "strain": {
         "": 1.0, "mm/mm": 1.0, "m/m": 1.0, "in/in": 1.0, "-": 1.0, "1": 1.0, "%": 0.01,
         "percent": 0.01,
     },
     "stress": {
-        "mpa": 1.0, "n/mm2": 1.0, "n/mm^2": 1.0, "n/mm²": 1.0, "kpa": 1e-3, "pa": 1e-6,
+        "mpa": 1.0, "n/mm2": 1.0, "n/mm^2": 1.0, "kpa": 1e-3, "pa": 1e-6,
         "gpa": 1000.0, "psi": 6.894757293168e-3, "ksi": 6.894757293168,
     },
     "area": {
-        "mm2": 1.0, "mm^2": 1.0, "mm²": 1.0, "cm2": 100.0, "cm^2": 100.0, "cm²": 100.0,
-        "m2": 1e6, "m^2": 1e6, "m²": 1e6, "in2": 645.16, "in^2": 645.16, "in²": 645.16,
+        "mm2": 1.0, "mm^2": 1.0, "cm2": 100.0, "cm^2": 100.0, "m2": 1e6, "m^2": 1e6,
+        "in2": 645.16, "in^2": 645.16,
     },
+    "velocity": {
+        "mm/s": 1.0, "mm/min": 1 / 60, "mm/h": 1 / 3600, "m/s": 1000.0, "m/min": 1000 / 60,
+        "cm/min": 10 / 60, "in/min": 25.4 / 60, "in/s": 25.4, "μm/s": 1e-3,
+    },
+}
+# units whose SI prefix differs only in case: matched exactly (after NFKC)
+_CASED: dict[str, dict[str, float]] = {
+    "force": {"MN": 1e6, "mN": 1e-3, "Mn": float("nan")},
 }
 
 BASE_UNIT = {"force": "N", "length": "mm", "time": "s", "strain": "", "stress": "MPa",
-             "area": "mm²"}
+             "area": "mm²", "velocity": "mm/s"}
+
+
+def nfkc(text: str) -> str:
+    """Unicode NFKC: half-width katakana and full-width letters to their standard forms."""
+    return unicodedata.normalize("NFKC", text)
+
+
+def _strip(text: str) -> str:
+    t = nfkc(text).strip().strip("\"'").strip()
+    t = re.sub(r"^[\(\[\{<]\s*|\s*[\)\]\}>]$", "", t)
+    return t.replace(" ", "")
 
 
 def normalise_unit(text: str) -> str:
-    """Return ``text`` case-folded with brackets, quotes and spaces removed."""
-    t = text.strip().strip("\"'").strip()
-    t = re.sub(r"^[\(\[\{<]\s*|\s*[\)\]\}>]$", "", t)
-    t = t.replace("μ", "µ").replace(" ", "").casefold()
-    return t
+    """Return ``text`` after NFKC, case-folded, with brackets, quotes and spaces removed."""
+    return _strip(text).casefold()
+
+
+def _lookup(quantity: str, unit: str) -> float | None:
+    exact = _strip(unit)
+    cased = _CASED.get(quantity, {})
+    if exact in cased:
+        v = cased[exact]
+        return None if v != v else v  # NaN marks an ambiguous spelling
+    folded = exact.casefold()
+    if any(k.casefold() == folded for k in cased):
+        return None
+    return _FACTORS[quantity].get(folded)
+
+
+def known_units(quantity: str) -> list[str]:
+    """The unit spellings ligfit knows for ``quantity`` (normalised forms)."""
+    return sorted([k for k in _FACTORS[quantity] if k]
+                  + [k for k, v in _CASED.get(quantity, {}).items() if v == v])
 
 
 def factor(quantity: str, unit: str) -> float:
@@ -60,11 +100,13 @@ def factor(quantity: str, unit: str) -> float:
     UnitError
         If the unit is not known for that quantity.
     """
-    u = normalise_unit(unit)
-    table = _FACTORS[quantity]
-    if u in table:
-        return table[u]
-    known = ", ".join(sorted(k for k in table if k))
+    f = _lookup(quantity, unit)
+    if f is not None:
+        return f
+    known = ", ".join(known_units(quantity))
+    if any(k.casefold() == _strip(unit).casefold() for k in _CASED.get(quantity, {})):
+        raise UnitError(f"unit '{unit}' is ambiguous (SI prefixes differ in case: MN is "
+                        f"meganewton, mN millinewton); write it with the right case")
     raise UnitError(
         f"unit '{unit}' is not a known {quantity} unit; use one of {known} "
         f"(or set the unit explicitly in the study manifest)"
@@ -73,7 +115,6 @@ def factor(quantity: str, unit: str) -> float:
 
 def is_unit(text: str) -> bool:
     """True if ``text`` looks like a unit of any quantity (used to spot unit rows)."""
-    u = normalise_unit(text)
-    if u == "":
+    if normalise_unit(text) == "":
         return False
-    return any(u in table for table in _FACTORS.values())
+    return any(_lookup(q, text) is not None for q in _FACTORS)
