@@ -23,6 +23,15 @@ loops):
 5. Energy to failure = trapezoidal area from the zero to the failure point;
    σ = F/A, ε = ΔL/L0, E = k·L0/A (same region in stress–strain), u = W/(A·L0).
 
+6. **Plausibility** (warnings, never errors): values a soft-tissue test cannot
+   have are flagged with their likely cause — failure strain outside
+   ``plausible_failure_strain`` (0.005–3, i.e. 0.5–300 %: elongation in m
+   labelled mm?), Young's modulus outside ``plausible_modulus_MPa`` (0.1–10 000)
+   or failure stress outside ``plausible_failure_stress_MPa`` (0.01–1 000: force
+   in kN labelled N?), a linear-region R² below ``min_linear_r2`` (0.9), and a
+   failure point within the first ``early_failure_fraction`` (2 %) of the record
+   (grip slip?).  Each message starts with "implausible".
+
 Optional smoothing (``smoothing_points``, a centred moving average) is used only
 to locate the regions; peak, energy and slope come from the raw samples, so
 smoothing never moves the peak.
@@ -47,6 +56,22 @@ PROPERTY_COLUMNS = (
 )
 
 
+#: Properties of the failure point: not reported for relaxation or cyclic records.
+FAILURE_COLUMNS = ("failure_force_N", "failure_elongation_mm", "energy_to_failure_Nmm",
+                   "failure_stress_MPa", "failure_strain", "strain_energy_density_mJ_per_mm3")
+
+
+def specimen_warnings(table: pd.DataFrame) -> list[str]:
+    """One line per specimen with a plausibility or protocol warning (for stderr and reports)."""
+    out = []
+    for sid, w in zip(table["specimen"], table["warnings"], strict=True):
+        items = [x for x in str(w).split("; ") if x.startswith("implausible")
+                 or "not a failure test" in x or "disagree" in x]
+        if items:
+            out.append(f"specimen {sid}: " + "; ".join(items))
+    return out
+
+
 class NoFailureDropWarning(UserWarning):
     """The curve has no drop after its peak; failure was taken at the maximum force."""
 
@@ -63,9 +88,16 @@ class AnalysisSettings:
     window_fraction: float = 0.2
     smoothing_points: int = 0
     yield_tolerance: float = 0.05
+    plausible_failure_strain: tuple[float, float] = (0.005, 3.0)
+    plausible_modulus_MPa: tuple[float, float] = (0.1, 10000.0)
+    plausible_failure_stress_MPa: tuple[float, float] = (0.01, 1000.0)
+    min_linear_r2: float = 0.9
+    early_failure_fraction: float = 0.02
 
     def __post_init__(self) -> None:
         lo, hi = self.force_band
+        ranges = (self.plausible_failure_strain, self.plausible_modulus_MPa,
+                  self.plausible_failure_stress_MPa)
         checks = [
             (0 < self.zero_force_fraction < 0.5, "zero_force_fraction must be in (0, 0.5)"),
             (self.zero_force_N is None or self.zero_force_N > 0, "zero_force_N must be > 0"),
@@ -76,6 +108,10 @@ class AnalysisSettings:
             (0 < self.window_fraction < 1, "window_fraction must be in (0, 1)"),
             (self.smoothing_points >= 0, "smoothing_points must be >= 0"),
             (0 < self.yield_tolerance < 1, "yield_tolerance must be in (0, 1)"),
+            (all(len(r) == 2 and 0 <= r[0] < r[1] for r in ranges),
+             "plausible_* ranges must be two numbers 0 <= low < high"),
+            (0 <= self.min_linear_r2 <= 1, "min_linear_r2 must be in [0, 1]"),
+            (0 <= self.early_failure_fraction < 1, "early_failure_fraction must be in [0, 1)"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -88,8 +124,14 @@ class AnalysisSettings:
         bad = set(m) - names
         if bad:
             raise LigfitError(f"unknown analysis setting(s) {sorted(bad)}; use {sorted(names)}")
-        if "force_band" in m:
-            m["force_band"] = tuple(float(v) for v in m["force_band"])
+        for key in ("force_band", "plausible_failure_strain", "plausible_modulus_MPa",
+                    "plausible_failure_stress_MPa"):
+            if key in m:
+                try:
+                    m[key] = tuple(float(v) for v in m[key])
+                except (TypeError, ValueError):
+                    raise LigfitError(f"{key} must be two numbers [low, high]; found "
+                                      f"{m[key]!r}; fix the [analysis] settings") from None
         return cls(**m)
 
 
@@ -179,10 +221,57 @@ def _max_slope_window(x: np.ndarray, y: np.ndarray, width: float) -> tuple[int, 
     return int(i[k]), int(j[k]) - 1
 
 
+def plausibility_warnings(a: CurveAnalysis, n_points: int,
+                          settings: AnalysisSettings | None = None,
+                          failure_test: bool = True) -> list[str]:
+    """Messages for values a soft-tissue tensile test cannot have (see the module docstring).
+
+    Parameters
+    ----------
+    a : CurveAnalysis
+    n_points : int
+        Samples in the whole record (for the early-failure check).
+    settings : AnalysisSettings, optional
+        Thresholds (``plausible_*``, ``min_linear_r2``, ``early_failure_fraction``).
+    failure_test : bool
+        False for relaxation or cyclic records: failure checks are skipped.
+    """
+    s = settings or AnalysisSettings()
+    out: list[str] = []
+    lo, hi = s.plausible_failure_strain
+    if failure_test and not lo <= a.failure_strain <= hi:
+        cause = ("elongation in m labelled mm, or length_mm too large?" if a.failure_strain < lo
+                 else "elongation in µm or inches labelled mm, or length_mm too small?")
+        out.append(f"implausible failure strain {a.failure_strain:.3g} ({a.failure_strain:.2%}; "
+                   f"expected {lo:.1%}-{hi:.0%}): {cause}")
+    lo, hi = s.plausible_modulus_MPa
+    if not lo <= a.youngs_modulus_MPa <= hi:
+        cause = ("force in kN labelled N, or elongation in mm labelled m?"
+                 if a.youngs_modulus_MPa < lo else
+                 "elongation in m labelled mm, force in N labelled kN, or area_mm2 too small?")
+        out.append(f"implausible Young's modulus {a.youngs_modulus_MPa:.4g} MPa (expected "
+                   f"{lo:g}-{hi:g} MPa): {cause}")
+    lo, hi = s.plausible_failure_stress_MPa
+    if failure_test and not lo <= a.failure_stress_MPa <= hi:
+        cause = ("force in kN labelled N?" if a.failure_stress_MPa < lo else
+                 "force in N labelled kN, or area_mm2 in cm² or too small?")
+        out.append(f"implausible failure stress {a.failure_stress_MPa:.4g} MPa (expected "
+                   f"{lo:g}-{hi:g} MPa): {cause}")
+    if a.linear_r2 < s.min_linear_r2:
+        out.append(f"implausible linear region: R² = {a.linear_r2:.3f} < {s.min_linear_r2:g} "
+                   f"({a.linear_method}); noisy record, wrong channel, or set the region by "
+                   "hand (linear_start_mm, linear_end_mm)")
+    if failure_test and a.failure_index < s.early_failure_fraction * n_points:
+        out.append(f"implausible early failure: the failure point is sample {a.failure_index} of "
+                   f"{n_points} (within the first {s.early_failure_fraction:.0%} of the record): "
+                   "grip slip?")
+    return out
+
+
 def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
-                  name: str = "curve") -> CurveAnalysis:
+                  name: str = "curve", failure_test: bool = True) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the SPEC §2 properties.
 
     Parameters
@@ -198,6 +287,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         Manual linear region, elongation from the load-bearing zero (mm).
     name : str
         Used in messages.
+    failure_test : bool
+        False for a relaxation or cyclic record (no failure plausibility checks).
 
     Returns
     -------
@@ -271,7 +362,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     line = k * xs[after] + c
     yl = after[Fr[after] < (1.0 - s.yield_tolerance) * line]
     y_i = int(yl[0]) if yl.size else len(xs) - 1
-    return CurveAnalysis(
+    res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
         failure_strain=xf / length_mm, youngs_modulus_MPa=k * length_mm / area_mm2,
@@ -280,6 +371,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
         yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
         failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes))
+    return replace(res, warnings=res.warnings + tuple(
+        plausibility_warnings(res, len(F), s, failure_test)))
 
 
 def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -> CurveAnalysis:
@@ -287,7 +380,9 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     try:
         return analyze_curve(spec.curve.elongation_mm, spec.curve.force_N, spec.length_mm,
                              spec.area_mm2, settings, spec.linear_range_mm,
-                             name=f"{spec.curve.source} (specimen {spec.id})")
+                             name=f"{spec.curve.source} (specimen {spec.id})",
+                             failure_test=spec.curve.protocol is None
+                             or spec.curve.protocol.is_failure_test)
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
@@ -330,6 +425,10 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["strain_rate_per_s"] = sp.strain_rate_per_s
         row["rupture_site"] = sp.rupture_site
         row.update(a.properties())
+        proto = sp.curve.protocol
+        if proto is not None and not proto.is_failure_test:  # not failure properties
+            for k in FAILURE_COLUMNS:
+                row[k] = float("nan")
         row.update({
             "linear_start_mm": a.linear_start_mm, "linear_end_mm": a.linear_end_mm,
             "linear_r2": a.linear_r2, "linear_method": a.linear_method,
@@ -337,6 +436,8 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "yield_force_N": a.yield_force_N, "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": sp.curve.source, "reader": sp.curve.reader,
+            "protocol": proto.kind if proto is not None else "",
+            "geometry_source": sp.geometry_source,
         })
         row.update(dict(sp.metadata))
         row["warnings"] = "; ".join(a.warnings + sp.curve.notes)

@@ -365,6 +365,11 @@ def _mts_declared(text: str) -> dict[str, str]:
     return out
 
 
+def _range(col: np.ndarray) -> tuple[float, float]:
+    finite = col[np.isfinite(col)]
+    return (float(finite.min()), float(finite.max())) if finite.size else (np.nan, np.nan)
+
+
 def _read_canonical(text: str, p: Path) -> RawCurve | None:
     """Fast path for the canonical CSV (leading '#' comment lines allowed); None if not clean."""
     import io
@@ -387,8 +392,7 @@ def _read_canonical(text: str, p: Path) -> RawCurve | None:
         return None
     v = df.to_numpy(float)
     names = [str(c) for c in df.columns]
-    info = [ChannelInfo(i + 1, nm, u, r, "canonical column", float(np.nanmin(v[:, i])),
-                        float(np.nanmax(v[:, i])))
+    info = [ChannelInfo(i + 1, nm, u, r, "canonical column", *_range(v[:, i]))
             for i, (nm, u, r) in enumerate(zip(names[:3], ("s", "mm", "N"),
                                                ("time", "elongation", "force"), strict=True))]
     info += [ChannelInfo(i + 1, nm, "", "ignored", "not a canonical column")
@@ -514,15 +518,13 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     info = []
     role = {i: c for c, i in found.items()}
     for i, nm in enumerate(table.names):
-        col = table.data[:, i] if i < table.data.shape[1] else np.array([np.nan])
-        finite = col[np.isfinite(col)]
+        lo, hi = _range(table.data[:, i]) if i < table.data.shape[1] else (np.nan, np.nan)
         unit_row = table.units[i] if i < len(table.units) else ""
         unit = units_read.get(role.get(i, ""), "") or split_name_unit(nm, unit_row)[1] \
             or unit_row
         info.append(ChannelInfo(
             column=i + 1, name=nm, unit=U.nfkc(unit or ""), role=role.get(i, "ignored"),
-            why=why.get(i, ""), minimum=float(finite.min()) if finite.size else float("nan"),
-            maximum=float(finite.max()) if finite.size else float("nan")))
+            why=why.get(i, ""), minimum=lo, maximum=hi))
     details = {"encoding": enc, "reason": reason, "delimiter": table.delimiter,
                "decimal": table.decimal, "declared": declared, "first_data_line":
                table.first_data_line, "rows": int(table.data.shape[0]),

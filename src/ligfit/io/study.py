@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +15,13 @@ from ..errors import InputFileError, LigfitError
 from .protocol import Protocol, detect_protocol
 from .readers import RawCurve, read_curve
 
-REQUIRED = ("specimen", "file", "length_mm", "area_mm2")
-KNOWN_COLUMNS = REQUIRED + ("strain_rate_per_s", "crosshead_mm_per_s", "rupture_site",
-                            "group", "format", "linear_start_mm", "linear_end_mm")
+REQUIRED = ("specimen", "file")
+#: May be left empty (or left out) where the export's metadata states them.
+FROM_EXPORT = ("length_mm", "area_mm2", "strain_rate_per_s")
+NUMERIC = FROM_EXPORT + ("crosshead_mm_per_s", "linear_start_mm", "linear_end_mm")
+KNOWN_COLUMNS = REQUIRED + FROM_EXPORT + ("crosshead_mm_per_s", "rupture_site", "group",
+                                          "format", "linear_start_mm", "linear_end_mm")
+AGREEMENT = 0.01  # sheet and export values further apart than this (relative) are flagged
 MIN_POINTS = 10
 
 
@@ -176,6 +180,7 @@ class Specimen:
     rupture_site: str = ""
     linear_range_mm: tuple[float, float] | None = None
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    geometry_source: str = "sheet"  # where length, area and rate came from
 
 
 @dataclass(frozen=True)
@@ -209,10 +214,13 @@ class Study:
 
 
 _MANIFEST_KEYS = {
-    "study": {"sheet", "name", "tissue", "synthetic", "group_by", "description", "source"},
+    "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
+              "source"},
     "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
-                 "force_band", "window_fraction", "smoothing_points", "yield_tolerance"},
+                 "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
+                 "plausible_failure_strain", "plausible_modulus_MPa",
+                 "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction"},
     "fit": {"max_strain", "model", "mode"},
     "report": {"prediction_rates_per_s", "literature"},
 }
@@ -253,6 +261,139 @@ def _number(path: Path, row: int, col: str, value: Any, positive: bool = True) -
     return v
 
 
+def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
+    """Read a specimen sheet as strings: ``.xlsx`` or ``,``/``;`` CSV (decimal commas).
+
+    A ``;``-separated CSV (German and French Excel) may write numbers with decimal
+    commas; they are read as decimal points in the numeric columns.  ``.xlsx``:
+    the first worksheet, or ``sheet_name``.
+    """
+    if sheet.suffix.lower() in {".xlsx", ".xlsm"}:
+        try:
+            import openpyxl
+
+            wb = openpyxl.load_workbook(sheet, read_only=True, data_only=True)
+        except Exception as exc:  # openpyxl raises many types for a broken file
+            raise InputFileError(sheet, f"is not a readable .xlsx workbook "
+                                 f"({exc.__class__.__name__})", "save the sheet again as "
+                                 ".xlsx or as CSV") from None
+        try:
+            names = wb.sheetnames
+            if sheet_name is not None and sheet_name not in names:
+                raise InputFileError(sheet, f"has no worksheet '{sheet_name}' (it has "
+                                     f"{', '.join(names)})", "fix [study] sheet_name")
+            ws = wb[sheet_name] if sheet_name is not None else wb.worksheets[0]
+            rows = [["" if v is None else repr(v) if isinstance(v, float) else str(v)
+                     for v in row] for row in ws.iter_rows(values_only=True)]
+        finally:
+            wb.close()
+        rows = [r for r in rows if any(c.strip() for c in r)]
+        if not rows:
+            raise InputFileError(sheet, "has no rows", "add a header row and one row per "
+                                 "specimen")
+        header = [c.strip() for c in rows[0]]
+        width = len(header)
+        while width and not header[width - 1]:
+            width -= 1
+        df = pd.DataFrame([(r + [""] * width)[:width] for r in rows[1:]],
+                          columns=header[:width], dtype=str)
+        df.columns = [c.strip() for c in df.columns]
+        return df
+    try:
+        head = sheet.read_bytes()[:4096].decode("utf-8-sig", errors="replace").splitlines()
+        first = head[0] if head else ""
+        sep = ";" if first.count(";") > first.count(",") else ","
+        df = pd.read_csv(sheet, dtype=str, keep_default_na=False, skipinitialspace=True,
+                         encoding="utf-8-sig", sep=sep)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(sheet, f"is not a readable CSV sheet ({exc.__class__.__name__})",
+                             "save the specimen sheet as UTF-8 CSV with a header row") from None
+    df.columns = [c.strip() for c in df.columns]
+    if sep == ";":
+        for c in NUMERIC:
+            if c in df.columns:
+                df[c] = df[c].str.replace(r"^\s*([+-]?\d*),(\d+)\s*$", r"\1.\2", regex=True)
+    return df
+
+
+def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
+                      columns: list[str]) -> tuple[float, float, float, float, str, list[str]]:
+    """Length, area, strain rate and crosshead speed from the sheet, else the export.
+
+    Returns ``(L, A, rate, v, geometry_source, notes)``; a value given in both places
+    that differs by more than :data:`AGREEMENT` is noted (the sheet's value is used).
+    """
+    mv = raw.metadata_values()
+    notes: list[str] = []
+    src: dict[str, str] = {}
+
+    def given(col: str) -> bool:
+        return str(r.get(col, "")).strip() != ""
+
+    def need(col: str, what: str) -> InputFileError:
+        absent = "" if col in columns else f" (no {col} column; found " \
+            f"{', '.join(columns)})"
+        return InputFileError(sheet, f"{col} is missing{absent} and the export states no "
+                              f"{what}", f"fill in {col}", f"row {row}")
+
+    def compare(col: str, sheet_v: float, export_v: float, key: str) -> None:
+        if abs(sheet_v - export_v) > AGREEMENT * abs(sheet_v):
+            notes.append(f"{col} {sheet_v:.4g} in the sheet and {export_v:.4g} from the export "
+                         f"({key}) disagree by {abs(export_v / sheet_v - 1):.1%}; the sheet's "
+                         "value is used")
+
+    geo = raw.geometry_from_metadata()
+    if given("length_mm"):
+        L = _number(sheet, row, "length_mm", r["length_mm"])
+        src["length_mm"] = "sheet"
+        if "length_mm" in geo:
+            compare("length_mm", L, geo["length_mm"], f"'{mv['length_mm_key']}'")
+    elif "length_mm" in geo:
+        L = geo["length_mm"]
+        src["length_mm"] = f"export '{mv['length_mm_key']}'"
+    else:
+        raise need("length_mm", "a length")
+    if "area_mm2" in mv:
+        how = f"'{mv['area_mm2_key']}'"
+    elif "diameter_mm" in mv:
+        how = f"'{mv['diameter_mm_key']}' (pi d^2/4)"
+    else:
+        how = f"'{mv.get('width_mm_key')}' x '{mv.get('thickness_mm_key')}'"
+    if given("area_mm2"):
+        A = _number(sheet, row, "area_mm2", r["area_mm2"])
+        src["area_mm2"] = "sheet"
+        if "area_mm2" in geo:
+            compare("area_mm2", A, geo["area_mm2"], how)
+    elif "area_mm2" in geo:
+        A = geo["area_mm2"]
+        src["area_mm2"] = f"export {how}"
+    else:
+        raise need("area_mm2", "an area, diameter, or width and thickness")
+    v_export = mv.get("crosshead_mm_per_s")
+    v_key = f"'{mv.get('crosshead_mm_per_s_key')}'"
+    if given("strain_rate_per_s"):
+        rate = _number(sheet, row, "strain_rate_per_s", r["strain_rate_per_s"])
+        v = (_number(sheet, row, "crosshead_mm_per_s", r["crosshead_mm_per_s"])
+             if given("crosshead_mm_per_s") else rate * L)
+        src["strain_rate_per_s"] = "sheet"
+        if v_export is not None:
+            compare("crosshead_mm_per_s", v, float(v_export), v_key)
+    elif given("crosshead_mm_per_s"):
+        v = _number(sheet, row, "crosshead_mm_per_s", r["crosshead_mm_per_s"])
+        rate = v / L
+        src["strain_rate_per_s"] = "sheet crosshead_mm_per_s / L0"
+        if v_export is not None:
+            compare("crosshead_mm_per_s", v, float(v_export), v_key)
+    elif v_export is not None:
+        v = float(v_export)
+        rate = v / L
+        src["strain_rate_per_s"] = f"export {v_key} / L0"
+    else:
+        raise need("strain_rate_per_s", "a crosshead rate (or give crosshead_mm_per_s)")
+    source = "; ".join(f"{k}: {v_}" for k, v_ in src.items())
+    return L, A, rate, v, source, notes
+
+
 def load_study(path: Path | str, progress: bool = False) -> Study:
     """Load a study from a CSV specimen sheet or a TOML manifest (SPEC §6).
 
@@ -279,18 +420,11 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         if not sheet.is_file():
             raise InputFileError(p, f"the sheet '{manifest['study']['sheet']}' does not exist",
                                  "fix [study] sheet (relative to the manifest)")
-    try:
-        df = pd.read_csv(sheet, dtype=str, keep_default_na=False, skipinitialspace=True,
-                         encoding="utf-8-sig")
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputFileError(sheet, f"is not a readable CSV sheet ({exc.__class__.__name__})",
-                             "save the specimen sheet as UTF-8 CSV with a header row") from None
-    df.columns = [c.strip() for c in df.columns]
+    df = read_sheet(sheet, manifest.get("study", {}).get("sheet_name"))
     missing = [c for c in REQUIRED if c not in df.columns]
-    if "strain_rate_per_s" not in df.columns and "crosshead_mm_per_s" not in df.columns:
-        missing.append("strain_rate_per_s")
     if missing:
-        raise InputFileError(sheet, f"required column(s) {', '.join(missing)} missing",
+        raise InputFileError(sheet, f"required column(s) {', '.join(missing)} missing (found "
+                             f"columns: {', '.join(map(str, df.columns)) or 'none'})",
                              "add them; the header is specimen,file,strain_rate_per_s,"
                              "length_mm,area_mm2,rupture_site")
     if df.empty:
@@ -316,15 +450,6 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         sid = r["specimen"].strip()
         if not sid:
             raise InputFileError(sheet, "the specimen id is empty", "give it an id", f"row {row}")
-        L = _number(sheet, row, "length_mm", r["length_mm"])
-        A = _number(sheet, row, "area_mm2", r["area_mm2"])
-        if r.get("strain_rate_per_s", "") != "":
-            rate = _number(sheet, row, "strain_rate_per_s", r["strain_rate_per_s"])
-            v = (_number(sheet, row, "crosshead_mm_per_s", r["crosshead_mm_per_s"])
-                 if r.get("crosshead_mm_per_s", "") != "" else rate * L)
-        else:
-            v = _number(sheet, row, "crosshead_mm_per_s", r.get("crosshead_mm_per_s", ""))
-            rate = v / L
         fname = r["file"].strip()
         if not fname:
             raise InputFileError(sheet, "the curve file is empty", "give the path of the export",
@@ -334,7 +459,11 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                          block=imp.get("block"), columns=imp.get("columns"),
                          units=imp.get("units"), delimiter=imp.get("delimiter"),
                          decimal=imp.get("decimal"))
+        L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
+                                                                 list(df.columns))
         curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
+        if geo_notes:
+            curve = replace(curve, notes=curve.notes + tuple(geo_notes))
         lin = None
         if r.get("linear_start_mm", "") != "" or r.get("linear_end_mm", "") != "":
             a = _number(sheet, row, "linear_start_mm", r.get("linear_start_mm", ""), False)
@@ -351,7 +480,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         specimens.append(Specimen(
             id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
             crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
-            linear_range_mm=lin, metadata=meta))
+            linear_range_mm=lin, metadata=meta, geometry_source=geo_source))
     return Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
                  name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
                  synthetic=bool(study_opts.get("synthetic", False)),
