@@ -125,9 +125,9 @@ def test_fit_and_predict_cli_on_the_demo_study(tmp_path):
     from ligfit.datasets import demo_study_path
 
     fj = tmp_path / "fit.json"
-    code, out, err = run_cli("fit", str(demo_study_path()), "--out", str(fj), "--quiet")
+    code, out, err = run_cli("fit", str(demo_study_path()), "--out", str(fj))
     assert code == 0, err
-    assert "[[Parameters]]" in out
+    assert "[[Parameters]]" in out  # the report goes to stdout unless --quiet
     d = json.loads(fj.read_text())
     assert d["settings"]["rate_definition"] == "measured"  # demo curves have a time column
     cur = tmp_path / "curve.csv"
