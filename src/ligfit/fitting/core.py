@@ -269,6 +269,7 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         warn.append(f"identifiability: {ident['statement']}")
     if not sol.success:
         warn.append(f"the optimiser did not converge: {sol.message}")
+    warn.extend(c.note for c in curves if c.note)
     slacks = prob.slacks(sol.x)
     curve_rows = []
     for i, (c, a, b) in enumerate(zip(curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],

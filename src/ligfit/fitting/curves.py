@@ -55,6 +55,7 @@ class FitCurve:
     force_sd_N: np.ndarray | None = None
     origin_mm: float = 0.0
     n_specimens: int = 1
+    note: str = ""
 
     @property
     def log_strain(self) -> np.ndarray:
@@ -95,14 +96,14 @@ def _thin(n: int, max_points: int | None) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
 
 
-def _check_time(spec: Any, t: np.ndarray) -> None:
+def _time_problem(spec: Any, t: np.ndarray) -> str:
+    """Where the time column stops increasing strictly ('' when it does not)."""
     bad = np.flatnonzero(np.diff(t) <= 0)
-    if len(bad):
-        i = int(bad[0]) + 1
-        raise FitError(f"specimen {spec.id}: time does not increase at data row {i + 1} of its "
-                       f"curve ({t[i - 1]:g} s then {t[i]:g} s); the strain rate is measured from "
-                       "the time column, so fix or sort the record, or fit with "
-                       "rate='crosshead' (--rate crosshead)")
+    if not len(bad):
+        return ""
+    i = int(bad[0]) + 1
+    return (f"specimen {spec.id}: time does not increase at data row {i + 1} of its curve "
+            f"({t[i - 1]:g} s then {t[i]:g} s)")
 
 
 def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
@@ -144,9 +145,20 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
         if use_measured and t is None:
             raise FitError(f"specimen {sp.id}: rate='measured' needs a time column; use "
                            "rate='crosshead'")
+        note = ""
         if use_measured:
             assert t is not None
-            _check_time(sp, t)
+            problem = _time_problem(sp, t)
+            if problem and rate == "measured":
+                raise FitError(f"{problem}; the strain rate is measured from the time column, "
+                               "so fix the record, or fit with rate='crosshead' "
+                               "(--rate crosshead)")
+            if problem:  # auto: never re-sort a record; use the nominal rate and say so
+                note = (f"{problem}: its strain rate is the nominal crosshead rate, not the "
+                        "measured one; fix the time column to use it")
+                use_measured = False
+        if use_measured:
+            assert t is not None
             v = smooth_derivative(t, x) if len(t) >= 3 else np.full(len(x), np.nan)
             v = np.where(v > 0, v, sp.crosshead_mm_per_s)
         else:
@@ -185,7 +197,7 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
                             time_s=tr[k], elongation_mm=xr[k], force_N=Fr[k],
                             log_strain_rate_per_s=(vr / (sp.length_mm + xr))[k],
                             area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef,
-                            origin_mm=x0))
+                            origin_mm=x0, note=note))
     return out
 
 

@@ -112,28 +112,38 @@ class _Problem:
             g = m.stress_gradient(e, r, self.t)
             J = np.column_stack([self.w * self.A * g[n] for n in self.free]) if self.free \
                 else np.zeros((len(self.F), 0))
-        elif hasattr(m, "history_gradient"):
-            parts = []
-            for i, c in enumerate(self.curves):
-                a, b = self.bounds_idx[i], self.bounds_idx[i + 1]
-                gd = m.history_gradient(c.time_s, e[a:b])
-                parts.append(c.area_mm2 * np.column_stack([gd[n] for n in self.free]))
-            J = self.w[:, None] * np.concatenate(parts)
         else:
-            cols = []
-            for n in self.free:
-                v = getattr(m, n)
-                p = {q.name: q for q in m.parameter_table}[n]
-                h = 1e-6 * max(abs(v), 1e-6)
-                hi, lo = min(v + h, p.upper), max(v - h, p.lower)
-                th = theta if theta is not None else self.to_theta(m.values())
-                d = (self.predict(m.with_values(**{n: hi}), th)
-                     - self.predict(m.with_values(**{n: lo}), th))
-                cols.append(self.w * d / (hi - lo))
-            J = np.column_stack(cols)
+            Jh = self._history_jac(m, e) if hasattr(m, "history_gradient") else None
+            J = Jh if Jh is not None else self._numeric_jac(m, theta)
         if not self.slack:
             return J
         return np.hstack([J, self._jac_slack(m, s, e, r, xs)])
+
+    def _numeric_jac(self, m: Model, theta: np.ndarray | None) -> np.ndarray:
+        """Bounded central differences in each free parameter."""
+        cols = []
+        for n in self.free:
+            v = getattr(m, n)
+            p = {q.name: q for q in m.parameter_table}[n]
+            h = 1e-6 * max(abs(v), 1e-6)
+            hi, lo = min(v + h, p.upper), max(v - h, p.lower)
+            th = theta if theta is not None else self.to_theta(m.values())
+            d = (self.predict(m.with_values(**{n: hi}), th)
+                 - self.predict(m.with_values(**{n: lo}), th))
+            cols.append(self.w * d / (hi - lo))
+        return np.column_stack(cols)
+
+    def _history_jac(self, m: Model, e: np.ndarray) -> np.ndarray | None:
+        """The model's history gradient, or None where its steps would leave the bounds."""
+        parts = []
+        try:
+            for i, c in enumerate(self.curves):
+                a, b = self.bounds_idx[i], self.bounds_idx[i + 1]
+                gd = m.history_gradient(c.time_s, e[a:b])  # type: ignore[attr-defined]
+                parts.append(c.area_mm2 * np.column_stack([gd[n] for n in self.free]))
+        except LigfitError:  # a parameter next to its bound: bounded differences instead
+            return None
+        return self.w[:, None] * np.concatenate(parts)
 
     def _jac_slack(self, m: Model, s: np.ndarray, e: np.ndarray, r: np.ndarray,
                    xs: np.ndarray) -> np.ndarray:

@@ -189,9 +189,13 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
             "; no single parameter or model combination is determined to 10 %"
         parts.append(f"the data determine {determined} of the {k} free parameters (as "
                      f"independent combinations){what}")
+        said: set[frozenset[str]] = set()
         for j in range(determined, k):
             order = np.argsort(-np.abs(vt[j]))
             movers = [free[i] for i in order if abs(vt[j, i]) > DIRECTION_LOADING]
+            if frozenset(movers) in said:
+                continue
+            said.add(frozenset(movers))
             if len(movers) >= 2:
                 names = ", ".join(movers[:-1]) + f" and {movers[-1]}"
                 parts.append(f"{names} cannot be separated")
