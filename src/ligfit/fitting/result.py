@@ -244,10 +244,10 @@ class FitResult:
         fix = "give a FIT.json written by 'ligfit fit' (or rerun it)"
         if not isinstance(d, dict):
             raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", fix)
+        if "model" not in d:
+            raise InputFileError(source, "has no 'model'", fix)
         try:
             mcls = get_model(str(d["model"]))
-        except KeyError:
-            raise InputFileError(source, "has no 'model'", fix) from None
         except UnknownNameError as exc:
             raise InputFileError(source, str(exc), fix) from None
         params_in = d.get("parameters")
