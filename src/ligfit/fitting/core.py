@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
 from ..errors import FitError
 from ..io.study import Study
@@ -182,16 +183,20 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
             th[:nk] = np.clip(theta0[:nk] + (2 * row - 1) * span, tlo[:nk] + 1e-9, thi[:nk] - 1e-9)
             starts.append(th)
     best = None
-    for th in starts:
-        sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
-                            method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
-                            max_nfev=max_nfev)
-        if best is None or sol.cost < best.cost:
-            best = sol
-    assert best is not None
-    result = _summarise(prob, best, cls, curves, free, fixed, lo, hi, max_strain, mode, rate,
-                        weights, origin, intervals, tlo, thi, w,
-                        None if paper is None else paper["length_mm"], max_points_per_curve)
+    # tall, narrow Jacobians: one BLAS thread is faster than several (and far faster on a
+    # shared machine, where threaded SVDs of a 9000 x 22 matrix take 20x longer)
+    with threadpool_limits(limits=1, user_api="blas"):
+        for th in starts:
+            sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
+                                method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10,
+                                gtol=1e-10, max_nfev=max_nfev)
+            if best is None or sol.cost < best.cost:
+                best = sol
+        assert best is not None
+        result = _summarise(prob, best, cls, curves, free, fixed, lo, hi, max_strain, mode,
+                            rate, weights, origin, intervals, tlo, thi, w,
+                            None if paper is None else paper["length_mm"],
+                            max_points_per_curve)
     if bootstrap:
         def weights_fn(cs: Sequence[FitCurve]) -> np.ndarray:
             return _weights(cs, weights)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
 from ..errors import FitError
 from ..models.base import Model, Parameter
@@ -281,6 +282,11 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
 
 # --- bootstrap ---------------------------------------------------------------------------
 def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _refit_one(args)
+
+
+def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
     cls, curves, free, fixed, theta, tlo, thi, w, slack = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     th = np.asarray(theta, float)
