@@ -75,7 +75,10 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True,
         files["results.xlsx"] = workbook_bytes(sheets)
     figs = analysis_figures(o) if figures else {}
     files.update({f"figures/{k}": v for k, v in figs.items()})
-    files["fit_report.txt"] = (o.fit.report() + "\n").encode("utf-8")
+    notes = [n for n in getattr(o, "fit_notes", ()) if n]
+    text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
+        f"    {n}" for n in notes) if notes else "")
+    files["fit_report.txt"] = (text + "\n").encode("utf-8")
     files["report.html"] = render_report(o, figs, [*files, MANIFEST]).encode("utf-8")
     return files
 
