@@ -34,6 +34,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
     files = write(out, a.out)
+    _print_specimen_warnings(out.properties)
     if not a.quiet:
         _print_table2(out)
         if out.study.synthetic:
@@ -56,12 +57,46 @@ def cmd_demo(a: argparse.Namespace) -> int:
     return cmd_analyze(a, study=demo_study_path())
 
 
+def _print_specimen_warnings(df: Any) -> None:
+    """Plausibility, protocol and geometry warnings: one line per specimen on stderr."""
+    from .properties import specimen_warnings
+
+    for line in specimen_warnings(df):
+        print(f"ligfit: warning: {line}", file=sys.stderr)
+
+
+def _sign_arg(text: str | None) -> Any:
+    """``auto``/``flip``/``none`` or ``force=flip,elongation=none``."""
+    if text is None:
+        return "none"
+    if "=" not in text:
+        return text
+    out = {}
+    for part in text.split(","):
+        k, _, v = part.partition("=")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def cmd_inspect(a: argparse.Namespace) -> int:
+    from .io import inspect
+
+    res = inspect(a.export, a.format, encoding=a.encoding, sign=_sign_arg(a.sign))
+    print(res.text())
+    if a.out:
+        res.write_canonical(a.out)
+        print(f"wrote {len(res.canonical())} rows (time_s, elongation_mm, force_N) to {a.out}",
+              file=sys.stderr)
+    return 0
+
+
 def cmd_properties(a: argparse.Namespace) -> int:
     from .io import load_study, write_csv_atomic
     from .properties import properties_table
 
     st = load_study(a.study, progress=not a.quiet)
     df = properties_table(st, progress=not a.quiet)
+    _print_specimen_warnings(df)
     if a.out:
         write_csv_atomic(a.out, df)
         print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
@@ -226,6 +261,18 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--out", default=None, help="CSV file (default: standard output)")
     pr.add_argument("--quiet", action="store_true")
     pr.set_defaults(func=cmd_properties)
+
+    ins = sub.add_parser("inspect", help="what ligfit reads from one export (reader, encoding, "
+                         "channels, units, metadata, protocol)")
+    ins.add_argument("export")
+    ins.add_argument("--format", default=None, help="reader name (default: detected)")
+    ins.add_argument("--encoding", default=None, help="text encoding (default: detected)")
+    ins.add_argument("--sign", default=None, metavar="SIGN",
+                     help="auto, flip or none (default none: as read), or per channel, "
+                     "e.g. force=flip,elongation=none")
+    ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
+                     help="write time_s,elongation_mm,force_N (N, mm, s)")
+    ins.set_defaults(func=cmd_inspect)
 
     f = sub.add_parser("fit", help="global multi-rate fit of a model")
     f.add_argument("study")

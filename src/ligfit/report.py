@@ -127,6 +127,17 @@ def _identifiability(res: Any) -> str:
     return f'<div class="warn"><b>Identifiability.</b><ul>{items}</ul>{combos}</div>'
 
 
+def _specimen_warnings(o: AnalysisOutput) -> str:
+    """Plausibility, protocol and geometry warnings, one item per specimen."""
+    from .properties import specimen_warnings
+
+    lines = specimen_warnings(o.properties) if "warnings" in o.properties else []
+    if not lines:
+        return ""
+    items = "".join(f"<li>{html.escape(w)}</li>" for w in lines)
+    return f'<div class="warn"><b>Check these specimens.</b><ul>{items}</ul></div>'
+
+
 def render_report(o: AnalysisOutput, files: list[Path]) -> str:
     """The HTML text of the report."""
     st = o.study
@@ -216,7 +227,7 @@ def render_report(o: AnalysisOutput, files: list[Path]) -> str:
 {_img(figs, "curves", "loading curves")}
 <p class="small">Elongation from the load-bearing zero; ▼ failure point. Linear region method:
 {html.escape(', '.join(f'{k} ({v})' for k, v in analysis.items()))}.</p></section>
-<section><h2>Per-specimen properties</h2>{_table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f",
+<section><h2>Per-specimen properties</h2>{_specimen_warnings(o)}{_table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f",
 "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f", "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
 "u (mJ/mm³)": ".2f"})}
 <p class="small">Linear region: elongation from the load-bearing zero over which the stiffness

@@ -81,6 +81,17 @@ def _sign_setting(sign: str | Mapping[str, str]) -> dict[str, str]:
     return per
 
 
+def sign_decisions(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
+                   ) -> tuple[bool, bool]:
+    """Whether :func:`apply_sign` flips (force, elongation) for this setting."""
+    per = _sign_setting(sign)
+    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
+    k = int(np.argmax(np.abs(force)))
+    e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
+                                             and elong[k] - elong[0] < 0)
+    return bool(f_flip), bool(e_flip)
+
+
 def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
                ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Make tension positive, per channel.
@@ -91,12 +102,8 @@ def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, st
     extreme (the actuator moves in negative coordinates while pulling).
     ``flip`` always flips that channel, ``none`` never does.
     """
-    per = _sign_setting(sign)
+    f_flip, e_flip = sign_decisions(force, elong, sign)
     notes: list[str] = []
-    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
-    k = int(np.argmax(np.abs(force)))
-    e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
-                                             and elong[k] - elong[0] < 0)
     if f_flip:
         force = -force
     if e_flip:

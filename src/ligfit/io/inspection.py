@@ -1,0 +1,179 @@
+"""What ligfit reads from one export, before any analysis (``ligfit inspect``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import LigfitError
+from .protocol import Protocol, detect_protocol
+from .readers import READERS, ChannelInfo, RawCurve, read_curve
+from .study import Curve, apply_sign, curve_from_raw, sign_decisions
+from .write import write_csv_atomic
+
+_DELIM_NAMES = {"\t": "TAB", ",": "','", ";": "';'", " ": "spaces"}
+
+
+@dataclass(frozen=True)
+class Inspection:
+    """Everything :func:`inspect` found in one export.
+
+    Attributes
+    ----------
+    raw : RawCurve
+        The channels as read (ligfit units), metadata and reading details.
+    curve : Curve or None
+        The force-elongation record with the requested sign (None when a
+        stress-strain export states no geometry to convert it).
+    protocol : Protocol
+        Detected from the history (tension positive, see :mod:`ligfit.io.protocol`).
+    geometry : dict
+        Length, area (mm, mm²) and crosshead rate (mm/s) stated in the metadata.
+    auto_sign : list of str
+        What ``sign = "auto"`` would flip.
+    """
+
+    raw: RawCurve
+    curve: Curve | None
+    protocol: Protocol
+    geometry: dict[str, Any] = field(default_factory=dict)
+    sign: str | Mapping[str, str] = "none"
+    auto_sign: tuple[str, ...] = ()
+
+    @property
+    def channels(self) -> list[ChannelInfo]:
+        """Every column of the data block with its unit, role and why."""
+        return list(self.raw.details.get("channels", []))
+
+    def canonical(self) -> pd.DataFrame:
+        """The record as ``time_s, elongation_mm, force_N`` (N, mm, s; time empty if absent)."""
+        if self.curve is None:
+            raise LigfitError(f"{self.raw.source}: a stress-strain export with no length or "
+                              "area in its metadata cannot be converted to force and "
+                              "elongation; analyse it through a sheet that gives length_mm and "
+                              "area_mm2")
+        c = self.curve
+        t = c.time_s if c.time_s is not None else np.full(len(c), np.nan)
+        return pd.DataFrame({"time_s": t, "elongation_mm": c.elongation_mm,
+                             "force_N": c.force_N})
+
+    def write_canonical(self, path: Path | str) -> Path:
+        """Write :meth:`canonical` atomically to ``path``."""
+        return write_csv_atomic(path, self.canonical())
+
+    def text(self) -> str:
+        """A plain-text account, one topic per line (what ``ligfit inspect`` prints)."""
+        d = self.raw.details
+        r = READERS.get(self.raw.reader)
+        lines = [f"file        {self.raw.source}",
+                 f"reader      {self.raw.reader}: {r.description if r else ''} "
+                 f"({d.get('reason', '')})",
+                 f"encoding    {d.get('encoding', '')}"]
+        sep = (f"fields {_DELIM_NAMES.get(str(d.get('delimiter')), repr(d.get('delimiter')))}, "
+               f"decimal '{d.get('decimal')}'")
+        declared = d.get("declared") or {}
+        if declared:
+            sep += " (declared in the first line: " + ", ".join(
+                f"{k} '{v}'" for k, v in declared.items() if k != "language") + ")"
+        lines.append(f"separators  {sep}")
+        lines.append(f"data        {d.get('rows')} rows from line {d.get('first_data_line')} "
+                     f"({d.get('blocks')} data block{'s' if d.get('blocks') != 1 else ''})")
+        meta = "; ".join(f"{k} = {v}" for k, v in self.raw.metadata.items() if v)
+        lines.append(f"metadata    {meta or 'none'}")
+        g = self.geometry
+        geo = []
+        if "length_mm" in g:
+            geo.append(f"length {g['length_mm']:.6g} mm ('{g['length_mm_key']}')")
+        if "area_mm2" in g:
+            geo.append(f"area {g['area_mm2']:.6g} mm² ('{g['area_mm2_key']}')")
+        elif "diameter_mm" in g:
+            d_mm = float(g["diameter_mm"])
+            geo.append(f"area {math.pi * d_mm**2 / 4:.6g} mm² = π d²/4 from diameter "
+                       f"{d_mm:.6g} mm ('{g['diameter_mm_key']}')")
+        elif "width_mm" in g and "thickness_mm" in g:
+            geo.append(f"area {float(g['width_mm']) * float(g['thickness_mm']):.6g} mm² = "
+                       f"width {g['width_mm']:.6g} mm × thickness {g['thickness_mm']:.6g} mm")
+        if "crosshead_mm_per_s" in g:
+            v = float(g["crosshead_mm_per_s"])
+            rate = (f", strain rate v/L0 = {v / g['length_mm']:.4g} 1/s"
+                    if "length_mm" in g else "")
+            geo.append(f"crosshead {v:.6g} mm/s ('{g['crosshead_mm_per_s_key']}'){rate}")
+        if "specimen_label" in g:
+            geo.append(f"specimen '{g['specimen_label']}'")
+        lines.append(f"geometry    {'; '.join(geo) or 'none stated'}")
+        lines.append("channels")
+        rows = [("#", "name", "unit", "role", "range (as in file)", "why")]
+        for c in self.channels:
+            rng = "" if math.isnan(c.minimum) else f"{c.minimum:.6g} .. {c.maximum:.6g}"
+            rows.append((str(c.column), c.name, c.unit or "-", c.role, rng, c.why))
+        widths = [max(len(row[i]) for row in rows) for i in range(5)]
+        for row in rows:
+            lines.append("  " + "  ".join(row[i].ljust(widths[i]) for i in range(5)) +
+                         "  " + row[5])
+        conv = d.get("conversions") or []
+        lines.append(f"conversions {'; '.join(conv) or 'none (already N, mm, s)'}")
+        if self.curve is not None:
+            cv = self.curve
+            lines.append(f"ranges      force {cv.force_N.min():.6g} .. {cv.force_N.max():.6g} N; "
+                         f"elongation {cv.elongation_mm.min():.6g} .. "
+                         f"{cv.elongation_mm.max():.6g} mm" + (
+                             f"; time {cv.time_s.min():.6g} .. {cv.time_s.max():.6g} s"
+                             if cv.time_s is not None else "; no time channel"))
+        sign = self.sign if isinstance(self.sign, str) else ", ".join(
+            f"{k} {v}" for k, v in self.sign.items())
+        auto = ", ".join(self.auto_sign) or "nothing"
+        lines.append(f"sign        {sign} (sign = auto would flip: {auto})")
+        lines.append(f"protocol    {self.protocol.kind}: {self.protocol.reason}" + (
+            "" if self.protocol.is_failure_test else
+            " -- not a failure test; failure properties are not reported"))
+        notes = list(self.curve.notes if self.curve is not None else self.raw.notes)
+        notes = [n for n in notes if "not a failure test" not in n]
+        if notes:
+            lines.append(f"notes       {'; '.join(notes)}")
+        return "\n".join(lines)
+
+
+def inspect(path: Path | str, format: str | None = None, *, encoding: str | None = None,
+            sign: str | Mapping[str, str] = "none", columns: dict[str, str] | None = None,
+            units: dict[str, str] | None = None) -> Inspection:
+    """Read one export and report what was read, before any analysis.
+
+    Parameters
+    ----------
+    path : path-like
+        The export.
+    format, encoding, columns, units : optional
+        As in :func:`ligfit.io.read_curve`.
+    sign : str or mapping
+        ``"none"`` (default: as read), ``"auto"``, ``"flip"`` or per channel
+        (``{"force": "flip"}``), as in the manifest's ``[import] sign``.
+
+    Returns
+    -------
+    Inspection
+    """
+    raw = read_curve(path, format, encoding=encoding, columns=columns, units=units)
+    geometry = raw.metadata_values()
+    geo = raw.geometry_from_metadata()
+    curve: Curve | None = None
+    if ("force" in raw.channels and "elongation" in raw.channels) or (
+            "length_mm" in geo and "area_mm2" in geo):
+        curve = curve_from_raw(raw, sign=sign)
+    auto: tuple[str, ...] = ()
+    if curve is not None:
+        as_read = curve_from_raw(raw, sign="none")
+        flips = sign_decisions(as_read.force_N, as_read.elongation_mm, "auto")
+        auto = tuple(k for k, f in zip(("force", "elongation"), flips, strict=True) if f)
+        f_auto, e_auto, _ = apply_sign(as_read.force_N, as_read.elongation_mm, "auto")
+        # the protocol is judged with tension positive, whatever sign is asked for output
+        protocol = detect_protocol(as_read.time_s, e_auto, f_auto)
+    else:
+        protocol = Protocol("ramp", "not judged: stress-strain export without geometry")
+    return Inspection(raw=raw, curve=curve, protocol=protocol, geometry=geometry, sign=sign,
+                      auto_sign=auto)
