@@ -227,7 +227,8 @@ def render_report(o: AnalysisOutput, files: list[Path]) -> str:
 {_img(figs, "curves", "loading curves")}
 <p class="small">Elongation from the load-bearing zero; ▼ failure point. Linear region method:
 {html.escape(', '.join(f'{k} ({v})' for k, v in analysis.items()))}.</p></section>
-<section><h2>Per-specimen properties</h2>{_specimen_warnings(o)}{_table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f",
+<section><h2>Per-specimen properties</h2>{_specimen_warnings(o)}
+{_table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f",
 "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f", "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
 "u (mJ/mm³)": ".2f"})}
 <p class="small">Linear region: elongation from the load-bearing zero over which the stiffness
