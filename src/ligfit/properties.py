@@ -240,21 +240,23 @@ def plausibility_warnings(a: CurveAnalysis, n_points: int,
     out: list[str] = []
     lo, hi = s.plausible_failure_strain
     if failure_test and not lo <= a.failure_strain <= hi:
-        cause = ("elongation in m labelled mm, or length_mm too large?" if a.failure_strain < lo
-                 else "elongation in µm or inches labelled mm, or length_mm too small?")
+        cause = ("elongation in m labelled mm? (or length_mm too large)"
+                 if a.failure_strain < lo else
+                 "elongation in µm labelled mm? (or length_mm too small)")
         out.append(f"implausible failure strain {a.failure_strain:.3g} ({a.failure_strain:.2%}; "
                    f"expected {lo:.1%}-{hi:.0%}): {cause}")
     lo, hi = s.plausible_modulus_MPa
     if not lo <= a.youngs_modulus_MPa <= hi:
-        cause = ("force in kN labelled N, or elongation in mm labelled m?"
+        cause = ("force in kN labelled N? (or area_mm2 too large)"
                  if a.youngs_modulus_MPa < lo else
-                 "elongation in m labelled mm, force in N labelled kN, or area_mm2 too small?")
+                 "elongation in m labelled mm? (or force in N labelled kN, area_mm2 too small)")
         out.append(f"implausible Young's modulus {a.youngs_modulus_MPa:.4g} MPa (expected "
                    f"{lo:g}-{hi:g} MPa): {cause}")
     lo, hi = s.plausible_failure_stress_MPa
     if failure_test and not lo <= a.failure_stress_MPa <= hi:
-        cause = ("force in kN labelled N?" if a.failure_stress_MPa < lo else
-                 "force in N labelled kN, or area_mm2 in cm² or too small?")
+        cause = ("force in kN labelled N? (or area_mm2 too large)"
+                 if a.failure_stress_MPa < lo else
+                 "force in N labelled kN? (or area_mm2 too small)")
         out.append(f"implausible failure stress {a.failure_stress_MPa:.4g} MPa (expected "
                    f"{lo:g}-{hi:g} MPa): {cause}")
     if a.linear_r2 < s.min_linear_r2:
