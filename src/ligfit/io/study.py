@@ -340,7 +340,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     def need(col: str, what: str) -> InputFileError:
         absent = "" if col in columns else f" (no {col} column; found " \
             f"{', '.join(columns)})"
-        return InputFileError(sheet, f"{col} is missing{absent} and the export states no "
+        return InputFileError(sheet, f"{col} is missing{absent} and the export states "
                               f"{what}", f"fill in {col}", f"row {row}")
 
     def compare(col: str, sheet_v: float, export_v: float, key: str) -> None:
@@ -359,7 +359,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         L = geo["length_mm"]
         src["length_mm"] = f"export '{mv['length_mm_key']}'"
     else:
-        raise need("length_mm", "a length")
+        raise need("length_mm", "no length")
     if "area_mm2" in mv:
         how = f"'{mv['area_mm2_key']}'"
     elif "diameter_mm" in mv:
@@ -375,7 +375,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         A = geo["area_mm2"]
         src["area_mm2"] = f"export {how}"
     else:
-        raise need("area_mm2", "an area, diameter, or width and thickness")
+        raise need("area_mm2", "no area, diameter, or width and thickness")
     v_export = mv.get("crosshead_mm_per_s")
     v_key = f"'{mv.get('crosshead_mm_per_s_key')}'"
     if given("strain_rate_per_s"):
@@ -396,7 +396,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         rate = v / L
         src["strain_rate_per_s"] = f"export {v_key} / L0"
     else:
-        raise need("strain_rate_per_s", "a crosshead rate (or give crosshead_mm_per_s)")
+        raise need("strain_rate_per_s", "no crosshead rate (or give crosshead_mm_per_s)")
     source = "; ".join(f"{k}: {v_}" for k, v_ in src.items())
     return L, A, rate, v, source, notes
 

@@ -1,0 +1,98 @@
+"""Specimen sheets as labs write them (';' + decimal commas, .xlsx) and geometry from exports."""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import pandas as pd
+import pytest
+
+import ligfit
+from ligfit.errors import LigfitError
+
+from .conftest import FIXTURES, fixture_curve
+
+
+def _curves(tmp_path):
+    t, x, F = fixture_curve()
+    pd.DataFrame({"time_s": t, "elongation_mm": x, "force_N": F}).to_csv(tmp_path / "a.csv",
+                                                                         index=False)
+
+
+def test_semicolon_sheet_with_decimal_commas_reads_like_the_comma_sheet(tmp_path):
+    _curves(tmp_path)
+    (tmp_path / "de.csv").write_text("specimen;file;strain_rate_per_s;length_mm;area_mm2;Alter\n"
+                                     "A1;a.csv;0,003;30,5;50,25;64,5\n", encoding="utf-8")
+    (tmp_path / "en.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                                     "A1,a.csv,0.003,30.5,50.25\n")
+    de = ligfit.load_study(tmp_path / "de.csv").specimens[0]
+    en = ligfit.load_study(tmp_path / "en.csv").specimens[0]
+    assert (de.length_mm, de.area_mm2, de.strain_rate_per_s) == (30.5, 50.25, 0.003)
+    assert (de.length_mm, de.area_mm2) == (en.length_mm, en.area_mm2)
+    assert de.metadata["Alter"] == "64,5"  # other columns kept as written
+
+
+def test_xlsx_sheet_first_sheet_or_named_one(tmp_path):
+    import openpyxl
+
+    _curves(tmp_path)
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    ws.title = "notes"
+    ws.append(["this sheet is not the specimens"])
+    ws2 = wb.create_sheet("specimens")
+    ws2.append(["specimen", "file", "strain_rate_per_s", "length_mm", "area_mm2"])
+    ws2.append(["A1", "a.csv", 0.003, 30, 50.5])
+    wb.save(tmp_path / "s.xlsx")
+    (tmp_path / "m.toml").write_text('[study]\nsheet = "s.xlsx"\nsheet_name = "specimens"\n')
+    sp = ligfit.load_study(tmp_path / "m.toml").specimens[0]
+    assert (sp.id, sp.length_mm, sp.area_mm2, sp.strain_rate_per_s) == ("A1", 30, 50.5, 0.003)
+    with pytest.raises(LigfitError, match=r"specimen, file.*missing \(found columns: this "):
+        ligfit.load_study(tmp_path / "s.xlsx")  # first sheet: not a specimen sheet
+    (tmp_path / "bad.toml").write_text('[study]\nsheet = "s.xlsx"\nsheet_name = "nope"\n')
+    with pytest.raises(LigfitError, match="no worksheet 'nope' .*notes, specimens"):
+        ligfit.load_study(tmp_path / "bad.toml")
+
+
+def test_missing_required_column_error_names_the_found_columns(tmp_path):
+    (tmp_path / "s.csv").write_text("Probe,Datei,Länge\nA,a.csv,3\n")
+    with pytest.raises(LigfitError, match=r"specimen, file missing \(found columns: Probe, "
+                                          r"Datei, Länge\)"):
+        ligfit.load_study(tmp_path / "s.csv")
+
+
+def test_geometry_and_rate_from_the_export_metadata_with_their_source(tmp_path):
+    shutil.copy(FIXTURES / "bluehill_specimen_properties.csv", tmp_path / "b.csv")
+    shutil.copy(FIXTURES / "mts_793_mpt_german.txt", tmp_path / "m.txt")
+    (tmp_path / "s.csv").write_text(
+        "specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+        "B,b.csv,,,\n"          # everything from the export
+        "M,m.txt,0.004,25.1,\n"  # length and rate from the sheet, area from the diameter
+        "X,m.txt,0.004,30,60\n")  # both: length and area disagree by > 1 %
+    st = ligfit.load_study(tmp_path / "s.csv")
+    b, m, x = st.specimens
+    assert b.length_mm == 18.5
+    assert b.area_mm2 == pytest.approx(math.pi * 0.354**2 / 4)
+    assert b.crosshead_mm_per_s == pytest.approx(5 / 60)  # 5 mm/min
+    assert b.strain_rate_per_s == pytest.approx(5 / 60 / 18.5)  # v / L0
+    assert b.geometry_source == ("length_mm: export 'Length'; area_mm2: export 'Diameter' "
+                                 "(pi d^2/4); strain_rate_per_s: export 'Rate 1' / L0")
+    assert m.area_mm2 == pytest.approx(math.pi * 16)  # Durchmesser 8,0 mm
+    assert m.geometry_source.startswith("length_mm: sheet; area_mm2: export 'Durchmesser'")
+    assert not any("disagree" in n for n in m.curve.notes)  # 25.1 vs 25.0: within 1 %
+    notes = "; ".join(x.curve.notes)
+    assert "length_mm 30 in the sheet and 25 from the export ('Länge') disagree by 16.7%" in notes
+    assert "area_mm2 60 in the sheet and 50.27" in notes
+    df = ligfit.properties_table(st)
+    assert list(df["geometry_source"])[0] == b.geometry_source
+    assert "disagree" in df["warnings"][2]
+
+
+def test_empty_geometry_without_export_metadata_names_row_and_fix(tmp_path):
+    _curves(tmp_path)
+    (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                                    "A,a.csv,0.003,30,\n")
+    with pytest.raises(LigfitError, match=r"row 2: area_mm2 is missing and the export states "
+                                          r"no area.*; fill in area_mm2"):
+        ligfit.load_study(tmp_path / "s.csv")
