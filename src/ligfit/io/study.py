@@ -346,8 +346,8 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     def compare(col: str, sheet_v: float, export_v: float, key: str) -> None:
         if abs(sheet_v - export_v) > AGREEMENT * abs(sheet_v):
             notes.append(f"{col} {sheet_v:.4g} in the sheet and {export_v:.4g} from the export "
-                         f"({key}) disagree by {abs(export_v / sheet_v - 1):.1%}; the sheet's "
-                         "value is used")
+                         f"({key}) disagree by {abs(export_v / sheet_v - 1):.1%} (the sheet's "
+                         "value is used)")
 
     geo = raw.geometry_from_metadata()
     if given("length_mm"):
