@@ -167,7 +167,7 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
     notes += sign_notes
     proto = detect_protocol(t, elong, force)
     if not proto.is_failure_test:
-        notes.append(f"{proto.kind} record ({proto.reason}): not a failure test; failure "
+        notes.append(f"{proto.kind} record ({proto.reason}): not a failure test, so failure "
                      "properties are not reported")
     return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
                  units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto)
