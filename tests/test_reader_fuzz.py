@@ -64,3 +64,24 @@ def test_damaged_fixture_files_raise_only_ligfit_errors(tmp_path, name, data):
     p = tmp_path / name
     p.write_bytes(bytes(raw))
     _read_all(p, None)
+
+
+num = st.one_of(st.floats(-1e6, 1e6, allow_nan=False).map(lambda v: f"{v:.6g}"),
+                st.sampled_from(["nan", "", "-", "inf", "1,5", "-.5", "1e400"]))
+
+
+@pytest.mark.parametrize("fmt", list(READERS))
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(names=st.lists(st.sampled_from(WORDS), min_size=2, max_size=5), data=st.data(),
+       delim=st.sampled_from([",", ";", "\t"]), head=st.lists(st.sampled_from(MARKERS),
+                                                               max_size=2))
+def test_named_numeric_tables_raise_only_ligfit_errors(tmp_path, fmt, names, data, delim, head):
+    n = data.draw(st.integers(0, 40))
+    body = [[data.draw(num) for _ in names] for _ in range(n)]
+    units = data.draw(st.lists(st.sampled_from(WORDS), min_size=len(names), max_size=len(names)))
+    lines = head + [delim.join(names)] + ([delim.join(units)] if data.draw(st.booleans())
+                                          else []) + [delim.join(r) for r in body]
+    p = tmp_path / "x.csv"
+    p.write_text("\n".join(lines), encoding="utf-8")
+    _read_all(p, fmt)
