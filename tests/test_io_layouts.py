@@ -199,3 +199,24 @@ def test_inspect_vendor_cyclic_sample_says_cyclic_and_flip():
     assert res.protocol.kind == "cyclic"
     assert res.auto_sign == ("force", "elongation")
     assert res.curve is not None and res.curve.force_N.min() == pytest.approx(-53, abs=0.5)
+
+
+def test_an_extensometer_alone_is_used_and_said_so(tmp_path):
+    t, x, F = fixture_curve()
+    p = tmp_path / "c.txt"
+    p.write_text("Zeit [s]\tKraft [N]\tClip-Gauge [mm]\n" + "".join(
+        f"{a}\t{b}\t{c}\n" for a, b, c in zip(t, F, x, strict=True)))
+    raw = read_curve(p)
+    assert raw.columns["elongation"] == "Clip-Gauge [mm]"
+    info = {c.name: c for c in raw.details["channels"]}
+    assert "no machine displacement channel" in info["Clip-Gauge [mm]"].why
+
+
+def test_a_rate_without_unit_is_not_guessed(tmp_path):
+    t, x, F = fixture_curve()
+    p = tmp_path / "c.csv"
+    p.write_text("Rate,0.5\nSpeed,30 mm/min\n\ntime_s,elongation_mm,force_N,\n" + "".join(
+        f"{a},{b},{c},\n" for a, b, c in zip(t, x, F, strict=True)))
+    mv = read_curve(p).metadata_values()
+    assert mv["crosshead_mm_per_s"] == pytest.approx(0.5)  # 30 mm/min; bare 'Rate' skipped
+    assert mv["crosshead_mm_per_s_key"] == "Speed"

@@ -37,7 +37,8 @@ CHANNELS: dict[str, tuple[str, ...]] = {
                    "axial displacement", "crosshead", "crosshead displacement", "position",
                    "stroke", "machine displacement", "machine", "maschine", "maschinenweg",
                    "standardweg", "traversenweg", "weg", "verlängerung",
-                   "längenänderung", "ストローク", "変位", "伸び", "deformation"),
+                   "längenänderung", "ストローク", "変位", "伸び", "deformation",
+                   "clip-gauge", "clip gauge", "extensometer"),  # last: used only alone
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
                "dehnung", "ひずみ", "歪み", "歪"),
     "stress": ("engineering stress", "stress", "tensile stress", "nominal stress", "spannung",
@@ -173,6 +174,8 @@ class RawCurve:
                 if parsed is None or not math.isfinite(parsed[0]) or parsed[0] <= 0:
                     continue
                 q = _META_QUANTITY[target]
+                if q == "velocity" and not parsed[1]:
+                    continue  # a rate without a unit could be a strain rate: not guessed
                 try:
                     f = U.factor(q, parsed[1] or U.BASE_UNIT[q])
                 except UnitError:
@@ -303,10 +306,12 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
         syns = reader.prefer.get(channel, ()) + syns
         taken = set(found.values())
 
-        def first(allow_command: bool, syns: tuple[str, ...] = syns,
-                  taken: set[int] = taken) -> tuple[int, str] | None:
+        def first(allow_command: bool, allow_extenso: bool = False,
+                  syns: tuple[str, ...] = syns, taken: set[int] = taken
+                  ) -> tuple[int, str] | None:
             for syn in syns:  # exact name first, then whole-word containment
-                ok = [i for i in range(len(normed)) if i not in taken and not extenso[i]
+                ok = [i for i in range(len(normed)) if i not in taken
+                      and extenso[i] == allow_extenso
                       and command[i] == allow_command and not normed[i].startswith("true")]
                 hit = next((i for i in ok if normed[i] == syn), None)
                 if hit is None:
@@ -320,6 +325,12 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
         if got is not None:
             found[channel] = got[0]
             why[got[0]] = f"name matches '{got[1]}'"
+            continue
+        got = first(False, True)
+        if got is not None:
+            found[channel] = got[0]
+            why[got[0]] = (f"name matches '{got[1]}'; an extensometer channel, used because no "
+                           "machine displacement channel exists")
             continue
         got = first(True)
         if got is not None:
