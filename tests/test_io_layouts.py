@@ -91,9 +91,11 @@ def test_only_a_setpoint_channel_is_used_and_said_so(tmp_path):
     t, x, F = fixture_curve()
     pd.DataFrame({"Time (s)": t, "Force setpoint (N)": F, "Extension (mm)": x}).to_csv(
         p, index=False)
-    info = {c.name: c for c in read_curve(p).details["channels"]}
+    raw = read_curve(p)
+    info = {c.name: c for c in raw.details["channels"]}
     assert info["Force setpoint (N)"].role == "force"
     assert "no measured one" in info["Force setpoint (N)"].why
+    assert any("set-point/command channel" in n for n in raw.notes)  # reaches the warnings
 
 
 def test_hbm_machine_displacement_unless_manifest_names_the_clip_gauge(tmp_path):

@@ -66,7 +66,7 @@ def specimen_warnings(table: pd.DataFrame) -> list[str]:
     out = []
     for sid, w in zip(table["specimen"], table["warnings"], strict=True):
         items = [x for x in str(w).split("; ") if x.startswith("implausible")
-                 or "not a failure test" in x or "disagree" in x]
+                 or "not a failure test" in x or "disagree" in x or "set-point" in x]
         if items:
             out.append(f"specimen {sid}: " + "; ".join(items))
     return out

@@ -229,7 +229,8 @@ READERS: dict[str, Reader] = {r.name: r for r in (
            (r"^\ufeff?\s*time_s\s*,\s*elongation_mm\s*,\s*force_n",), priority=10),
     Reader("bluehill", "Instron Bluehill 2/3 RawData CSV (name row + unit row; also the "
            "'Specimen properties' layout)",
-           (r"^\s*\"?(Text Inputs|General|Results Table \d*|Specimen properties|Test)\s*:",
+           (r"^\s*\"?(Text Inputs|General|Results Table \d*|Specimen properties)\s*:",
+            r"^\s*\"?Test\s*:\s*Rate",
             r"^\s*\"?Time\"?,\"?Extension\"?,\"?Load\"?",
             r"^\s*\"?Extension\"?,\"?Load\"?"), priority=5),
     Reader("bluehill-universal", "Instron Bluehill Universal tracking CSV",
@@ -500,6 +501,10 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     units_read: dict[str, str] = {}
     notes: list[str] = []
     conversions: list[str] = []
+    for channel, idx in found.items():
+        if "set-point/command channel, used" in why.get(idx, ""):
+            notes.append(f"{channel} column '{table.names[idx]}' is a set-point/command channel "
+                         "(no measured one in the file): check the export")
     for channel, idx in list(found.items()):
         unit_row = table.units[idx] if idx < len(table.units) else ""
         name, unit_in_name = split_name_unit(table.names[idx], unit_row)
