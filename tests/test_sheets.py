@@ -96,3 +96,18 @@ def test_empty_geometry_without_export_metadata_names_row_and_fix(tmp_path):
     with pytest.raises(LigfitError, match=r"row 2: area_mm2 is missing and the export states "
                                           r"no area.*; fill in area_mm2"):
         ligfit.load_study(tmp_path / "s.csv")
+
+
+def test_area_from_width_times_thickness_when_no_area_or_diameter(tmp_path):
+    t, x, F = fixture_curve()
+    (tmp_path / "w.csv").write_text(
+        "Specimen Width (mm),6\nSpecimen Thickness (mm),3\nGauge length,25 mm\n"
+        "Test speed,6 mm/min\n\ntime_s,elongation_mm,force_N,\n" + "".join(
+            f"{a},{b},{c},\n" for a, b, c in zip(t, x, F, strict=True)))
+    (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                                    "W,w.csv,,,\n")
+    sp = ligfit.load_study(tmp_path / "s.csv").specimens[0]
+    assert sp.area_mm2 == 18.0 and sp.length_mm == 25.0  # 6 mm x 3 mm
+    assert sp.strain_rate_per_s == pytest.approx(0.1 / 25)  # 6 mm/min = 0.1 mm/s, / L0
+    assert "area_mm2: export 'Specimen Width (mm)' x 'Specimen Thickness (mm)'" in \
+        sp.geometry_source
