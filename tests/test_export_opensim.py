@@ -84,3 +84,18 @@ def test_cli_export_and_forces_only(fitted, tmp_path):
     code, _, err = run_cli("export", "opensim", str(fj), "--strain-rate", "-1", "--area-mm2",
                            "60", "--length-mm", "30", "--out", str(tmp_path / "x.osim"))
     assert code == 2 and "positive" in err and not (tmp_path / "x.osim").exists()
+
+
+def test_export_beyond_the_fitted_rates_warns_of_extrapolation(fitted, tmp_path):
+    fj = tmp_path / "fit.json"
+    fitted.to_json(fj)
+    out = tmp_path / "knee.osim"
+    code, _, err = run_cli("export", "opensim", str(fj), "--strain-rate", "3", "--area-mm2",
+                           "60", "--length-mm", "30", "--out", str(out))
+    assert code == 0, err
+    assert "extrapolation: rate 3 1/s" in err  # 10 x the fitted top rate 0.3
+    assert "extrapolated: true" in out.read_text()
+    code, _, err = run_cli("export", "opensim", str(fj), "--strain-rate", "0.1", "--area-mm2",
+                           "60", "--length-mm", "30", "--out", str(out))
+    assert code == 0 and "extrapolation" not in err
+    assert "extrapolated" not in out.read_text()

@@ -478,3 +478,41 @@ def test_relative_errors_read_as_numbers():
     assert format_relative(34.0) == "> 1000 %"
     assert format_relative(0.031) == "3.1 %"
     assert format_relative(float("inf")) == "n/a"
+
+
+def test_a_predicted_force_that_decreases_along_a_ramp_is_said():
+    from dataclasses import dataclass
+
+    from ligfit.models.base import Model, Parameter
+
+    @dataclass(frozen=True)
+    class Softening(Model):  # SYNTHETIC: stress peaks at strain 1/B then falls
+        A_MPa: float = 1.0
+        B: float = 10.0
+        name = "softening (test only)"
+        parameter_table = (Parameter("A_MPa", "MPa", 1.0, 0.0, 1e3, ""),
+                           Parameter("B", "", 10.0, 0.1, 100.0, ""))
+
+        def nominal_stress_MPa(self, log_strain, log_strain_rate_per_s):
+            e = np.asarray(log_strain, float)
+            return self.A_MPa * e * np.exp(-self.B * e) + 0 * np.asarray(log_strain_rate_per_s)
+
+    m = Softening()
+    r = FitResult(model=m, parameters={k: {"value": v, "stderr": 0.0, "ci95": [v, v],
+                                           "unit": ""} for k, v in m.values().items()},
+                  correlation={}, goodness={}, curves=[],
+                  settings={"reference_area_mm2": 50.0, "reference_length_mm": 30.0,
+                            "max_strain": 0.3, "rates_per_s": [0.01, 0.1]})
+    with pytest.warns(UserWarning, match="decreases with elongation"):
+        sim = r.predict(0.05, 0.3)
+    assert not sim.meta["extrapolated"]
+    # the peak of e·exp(−10 e) is at e = 0.1, i.e. ΔL = 30·(e^0.1 − 1) = 3.16 mm
+    first = float(sim.meta["warnings"][0].split("from ")[1].split(" mm")[0])
+    assert first == pytest.approx(30 * math.expm1(0.1), abs=0.05)
+    ok = ligfit.DeVitaSlaughter()
+    r2 = FitResult(model=ok, parameters={k: {"value": v, "stderr": 0.0, "ci95": [v, v],
+                                             "unit": ""} for k, v in ok.values().items()},
+                   correlation={}, goodness={}, curves=[], settings=r.settings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert r2.predict(0.05, 0.3).meta["warnings"] == []
