@@ -34,6 +34,7 @@ from .curves import (
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
 from .uncertainty import (
+    MAX_SLACK_FRACTION,
     MIN_BOOTSTRAP,
     at_bound,
     covariance,
@@ -44,8 +45,6 @@ from .uncertainty import (
 )
 from .uncertainty import bootstrap as _bootstrap
 
-#: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
-MAX_SLACK_FRACTION = 0.5
 INTERVAL_METHODS = ("asymptotic", "profile")
 
 

@@ -47,6 +47,8 @@ DIRECTION_LOADING = 0.3
 AT_BOUND_RELATIVE = 1e-3
 #: an asymptotic log-scale interval wider than ×/÷ this factor is reported open (undetermined)
 UNDETERMINED_FACTOR = 1000.0
+#: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
+MAX_SLACK_FRACTION = 0.5
 #: fewest bootstrap resamples for a 95 % percentile interval
 MIN_BOOTSTRAP = 20
 
@@ -290,10 +292,13 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
     cls, curves, free, fixed, theta, tlo, thi, w, slack = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     th = np.asarray(theta, float)
-    if slack and len(th) != len(free) + len(curves):
-        th = np.concatenate([th[: len(free)], np.zeros(len(curves))])
-        tlo = np.concatenate([tlo[: len(free)], np.zeros(len(curves))])
-        thi = np.concatenate([thi[: len(free)], np.full(len(curves), thi[-1])])
+    if slack:  # a resample's curves are other curves: their slacks start from zero
+        k = len(free)
+        smax = np.array([max(MAX_SLACK_FRACTION * float(np.ptp(c.elongation_mm)), 1e-6)
+                         for c in curves])
+        th = np.concatenate([th[:k], np.zeros(len(curves))])
+        tlo = np.concatenate([tlo[:k], np.zeros(len(curves))])
+        thi = np.concatenate([thi[:k], smax])
     sol = least_squares(prob.residuals, np.clip(th, tlo + 1e-12, thi - 1e-12),
                         jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
                         max_nfev=500)
