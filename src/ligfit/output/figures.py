@@ -168,7 +168,13 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
     ax = _ax(ax, (5.2, 3.8))
     A = result.settings["reference_area_mm2"]
     L = result.settings["reference_length_mm"]
-    for k, (g, d) in enumerate(average.groupby("group", sort=False)):
+    # one average per (group, rate) cell: a treatment tested at several rates is never pooled
+    keys = ["group", "strain_rate_per_s"] if "strain_rate_per_s" in average.columns \
+        else ["group"]
+    cells = list(average.groupby(keys, sort=False))
+    for k, (key, d) in enumerate(cells):
+        g = key[0] if isinstance(key, tuple) else key
+        rate = key[1] if isinstance(key, tuple) and len(key) > 1 else None
         c = COLORS[k % len(COLORS)]
         d = d[d["n_specimens"] > 0]
         x = d["elongation_mm"].to_numpy()
@@ -176,11 +182,15 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
         ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
         gl = group_label(str(g), study.group_column if study is not None else
                          "strain_rate_per_s")
+        if rate is not None and str(g) != f"{rate:g}":
+            gl = f"{gl} @ {rate:g} s⁻¹"
         ax.plot(x, m, color=c, lw=1.6, label=f"{gl} mean ± SD")
         v = None
         if study is not None:
-            v = float(np.mean([sp.crosshead_mm_per_s for sp in study.specimens if sp.group == g]))
-        proto = ConstantCrosshead(float(g) if v is None else None, max_strain=x.max() / L,
+            v = float(np.mean([sp.crosshead_mm_per_s for sp in study.specimens if sp.group == g
+                               and (rate is None or sp.strain_rate_per_s == rate)]))
+        proto = ConstantCrosshead(float(rate if rate is not None else g) if v is None else None,
+                                  max_strain=x.max() / L,
                                   crosshead_mm_per_s=v)
         sim = _quiet_predict(result, protocol=proto, area_mm2=A, length_mm=L)
         ax.plot(sim.elongation_mm, sim.force_N, "--", color=c, lw=1.4,
