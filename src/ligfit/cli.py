@@ -237,9 +237,9 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 def _strain(text: str) -> float:
     try:
-        return check_max_strain(text)  # type: ignore[arg-type]
+        return check_max_strain(text, "")  # type: ignore[arg-type]
     except LigfitError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-strain ")) from None
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _positive(unit: str) -> Any:
@@ -406,7 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--history", default=None, metavar="FILE",
                      help="a loading history: CSV with time (s) and elongation (mm) columns; "
                           "replaces --strain-rate")
-    pd_.add_argument("--points", type=_count(2, "--points: samples of the predicted curve"),
+    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve"),
                      default=301, help="number of samples of the predicted ramp")
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "

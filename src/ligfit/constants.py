@@ -23,22 +23,22 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
     value : float
         Engineering-strain cut-off ΔL/L0 (dimensionless fraction).
     where : str
-        Name of the option or field, used in the message.
+        Name of the option or field, used in the message (empty: the value alone).
 
     Returns
     -------
     float
         The validated cut-off, 0 < value ≤ 1.
     """
+    loc = f"{where} = {value}" if where else f"{value}"
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise LigfitError(f"{where} must be a number, found '{value}'; give a strain fraction "
-                          "such as 0.3") from None
-    if not v > 0:
-        raise LigfitError(f"{where} must be positive, found {value}; give a strain fraction "
-                          "such as 0.3")
+        raise LigfitError(f"{loc} is not a number; give a strain fraction such as 0.3") \
+            from None
+    if not v > 0 or v != v:
+        raise LigfitError(f"{loc} is not positive; give a strain fraction such as 0.3")
     if v > 1:
-        raise LigfitError(f"{where} = {value} is above 1: strain is a fraction (0.3 = 30 %); "
+        raise LigfitError(f"{loc} is above 1: strain is a fraction (0.3 = 30 %); "
                           f"give {v / 100:g} for {value} %")
     return v

@@ -1,4 +1,4 @@
-"""Per-specimen structural and material properties (SPEC §2).
+"""Per-specimen structural and material properties (docs/model.md, "Properties").
 
 The analysis of one curve is deterministic and vectorised (no per-sample Python
 loops):
@@ -30,8 +30,10 @@ smoothing never moves the peak.
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -123,7 +125,7 @@ class CurveAnalysis:
     warnings: tuple[str, ...] = field(default=())
 
     def properties(self) -> dict[str, float]:
-        """The eight SPEC §2 properties."""
+        """The eight properties of docs/model.md."""
         return {k: getattr(self, k) for k in PROPERTY_COLUMNS}
 
     def to_dict(self) -> dict[str, Any]:
@@ -183,7 +185,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
                   name: str = "curve") -> CurveAnalysis:
-    """Find zero, failure, linear region, toe end and yield; compute the SPEC §2 properties.
+    """Find zero, failure, linear region, toe end and yield; compute the properties
+    (docs/model.md).
 
     Parameters
     ----------
@@ -211,6 +214,10 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     if F.size < 10 or not peak > 0:
         raise AnalysisError(f"{name}: no positive force in the curve; check the force column "
                             "and the sign setting")
+    if np.ptp(F) < CONSTANT_FORCE_FRACTION * peak:
+        raise AnalysisError(f"{name}: the force never rises (it stays between {F.min():g} and "
+                            f"{peak:g} N over the whole record), so there is no loading curve; "
+                            "check that the force column is the load-cell channel")
     cm = np.maximum.accumulate(F)
     drop = (cm >= 0.1 * peak) & (F < (1.0 - s.drop_fraction) * cm)
     first = int(np.argmax(drop)) if drop.any() else -1
@@ -314,6 +321,27 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
         return [analyze_specimen(sp, s) for sp in it]
 
 
+#: A record whose force varies by less than this fraction of its peak never loads the tissue.
+CONSTANT_FORCE_FRACTION = 0.05
+
+
+def curve_path(curve_source: str, study_source: str) -> str:
+    """The ``file`` column: the curve's path relative to the study file's folder, '/'-separated.
+
+    One rule, whatever folder ligfit ran in or how the study path was typed; absolute only
+    when the study has no file (built in Python) or the curve is on another drive.
+    """
+    if not curve_source:
+        return ""
+    curve = Path(curve_source).resolve()
+    if not study_source:
+        return curve.as_posix()
+    try:
+        return Path(os.path.relpath(curve, Path(study_source).resolve().parent)).as_posix()
+    except ValueError:  # another drive (Windows)
+        return curve.as_posix()
+
+
 def properties_table(study: Study, settings: AnalysisSettings | None = None,
                      progress: bool = False,
                      analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:
@@ -336,7 +364,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "toe_end_mm": a.toe_end_mm, "yield_elongation_mm": a.yield_elongation_mm,
             "yield_force_N": a.yield_force_N, "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
-            "file": sp.curve.source, "reader": sp.curve.reader,
+            "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
         })
         row.update(dict(sp.metadata))
         row["warnings"] = "; ".join(a.warnings + sp.curve.notes)

@@ -238,6 +238,9 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     RawCurve
     """
     p = Path(path)
+    if p.is_dir():
+        raise InputFileError(p, "is a directory, not a curve file",
+                             "give the path of the export file inside it")
     if not p.is_file():
         raise InputFileError(p, "the file does not exist",
                              "check the path (paths in a sheet are relative to the sheet)")

@@ -142,6 +142,17 @@ class Study:
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
 
+    def __repr__(self) -> str:
+        """One line for the study, then one line per specimen (no raw arrays)."""
+        head = (f"Study({self.name or self.source!r}: {len(self.specimens)} specimens, "
+                f"grouped by {self.group_column}"
+                + (", SYNTHETIC" if self.synthetic else "") + ")")
+        lines = [f"  {s.id}: group {s.group}, {s.strain_rate_per_s:g} 1/s, "
+                 f"L0 {s.length_mm:g} mm, A {s.area_mm2:g} mm², {len(s.curve.force_N)} samples"
+                 + (f", site {s.rupture_site}" if s.rupture_site else "")
+                 for s in self.specimens]
+        return "\n".join([head, *lines])
+
     def __len__(self) -> int:
         return len(self.specimens)
 
@@ -201,7 +212,7 @@ def _number(path: Path, row: int, col: str, value: Any, positive: bool = True) -
 
 
 def load_study(path: Path | str, progress: bool = False) -> Study:
-    """Load a study from a CSV specimen sheet or a TOML manifest (SPEC §6).
+    """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
 
     Parameters
     ----------

@@ -24,7 +24,7 @@ from .base import Model, Parameter, register
 class DeVitaSlaughter(Model):
     """Nominal stress P(ε, ε̇) = ∫₀^ε [K(ε − x) + η ε̇] f(x) dx, f the Weibull(α, β) density.
 
-    Closed form (SPEC §4), z = (ε/α)^β, F = 1 − e^(−z), P_reg = ``gammainc``::
+    Closed form (docs/model.md), z = (ε/α)^β, F = 1 − e^(−z), P_reg = ``gammainc``::
 
         G(ε) = ε F(ε) − α Γ(1 + 1/β) P_reg(1 + 1/β, z)
         P    = K G(ε) + η ε̇ F(ε)                  (ε > 0; P = 0 for ε ≤ 0)

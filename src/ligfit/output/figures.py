@@ -43,6 +43,17 @@ def pyplot() -> Any:
     return plt
 
 
+def sequential_colors(n: int) -> list[tuple[float, float, float, float]]:
+    """``n`` colours from dark blue to green (viridis 0–0.6), each at least 3:1 against white.
+
+    The light yellow end of viridis is left out: a line in it cannot be seen on white paper.
+    """
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
+    return [cmap(0.6 * k / max(1, n - 1)) for k in range(n)]
+
+
 def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
     if ax is not None:
         return ax
@@ -193,12 +204,12 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     ax = _ax(ax, (5.2, 3.8))
     tested = result.settings.get("rates_per_s", [])
     allr = sorted(set(list(rates) + list(tested)))
-    cmap = pyplot().get_cmap("viridis")
+    colors = sequential_colors(len(allr))
     for k, r in enumerate(allr):
         sim = result.predict(r, max_strain)
         new = r not in tested
         ax.plot(sim.elongation_mm, sim.force_N, "-" if new else ":", lw=2 if new else 1.2,
-                color=cmap(k / max(1, len(allr) - 1)),
+                color=colors[k],
                 label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
@@ -293,7 +304,11 @@ def spread_column(prop: str, columns: Sequence[str]) -> str | None:
 
 
 def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
-    """Render a figure to PNG and SVG bytes (closing it)."""
+    """Render a figure to PNG and SVG bytes (closing it).
+
+    The bytes depend only on the figure: SVG ids come from a fixed ``svg.hashsalt`` and no
+    file carries a date, so identical runs give identical files.
+    """
     plt = pyplot()
     fig = ax_or_fig.figure if hasattr(ax_or_fig, "figure") and not hasattr(ax_or_fig, "savefig") \
         else ax_or_fig
@@ -301,10 +316,11 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
 
     out = {}
     # SVG text stays text: editable in Inkscape/Illustrator, and much faster to write
-    with matplotlib.rc_context({"svg.fonttype": "none"}):
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "ligfit"}):
         for ext in ("png", "svg"):
             buf = io.BytesIO()
-            fig.savefig(buf, format=ext, dpi=110)
+            fig.savefig(buf, format=ext, dpi=110,
+                        metadata={"Date": None} if ext == "svg" else None)
             out[f"{stem}.{ext}"] = buf.getvalue()
     plt.close(fig)
     return out

@@ -17,7 +17,7 @@ import jinja2
 import pandas as pd
 
 from ..datasets.literature import nearest_groups
-from .tables import LABELS, SHORT, table2_rows
+from .tables import LABELS, SHORT, heading, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..fitting import FitResult
@@ -109,13 +109,19 @@ def _literature(o: AnalysisOutput) -> dict[str, Any] | None:
                                   exclude_study="Marieswaran")
         except ValueError:
             continue
-        for r in near.itertuples():
-            rows.append({"this group": f"{g} s⁻¹", "study": r.study,
-                         "rate (1/s)": r.strain_rate_per_s, "sample": r.sample_type,
-                         "age": r.age_group, "n": r.n, "failure force (N)": r.failure_force_N,
-                         "stiffness (N/mm)": r.stiffness_N_per_mm})
-    return {"table": table(pd.DataFrame(rows), {"failure force (N)": ".0f",
-                                                "stiffness (N/mm)": ".0f"})}
+        for r in near.to_dict("records"):
+            rows.append({"this group": f"{g} s⁻¹", "study": r["study"],
+                         "rate (1/s)": r["strain_rate_per_s"], "sample": r["sample_type"],
+                         "age group": r["age_group"], "age (years)": r.get("age_years"),
+                         "orientation": r.get("orientation"), "sex": r.get("sex"), "n": r["n"],
+                         "failure force (N)": r["failure_force_N"],
+                         "stiffness (N/mm)": r["stiffness_N_per_mm"]})
+    df = pd.DataFrame(rows)
+    # the columns that tell the rows apart; a column no row fills is left out
+    df = df[[c for c in df.columns if df[c].astype(str).str.strip().replace(
+        {"nan": "", "None": ""}).ne("").any()]]
+    return {"table": table(df.fillna("–"), {"failure force (N)": ".0f",
+                                            "stiffness (N/mm)": ".0f"})}
 
 
 PROPERTY_TABLE_COLUMNS = ["specimen", "strain_rate_per_s", "rupture_site", "failure_force_N",
@@ -154,7 +160,9 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
     sites = None
     if len(o.sites):
         t = o.site_tests
-        sites = {"table": table(o.sites.reset_index()),
+        st_tab = o.sites.reset_index()
+        st_tab = st_tab.rename(columns={st_tab.columns[0]: heading(str(st_tab.columns[0]))})
+        sites = {"table": table(st_tab),
                  "ffh_p": f"{t.get('fisher_freeman_halton_p', float('nan')):.3f}",
                  "chi2": f"{t.get('chi2', float('nan')):.3f}",
                  "chi2_df": f"{t.get('chi2_df', 0):g}",
@@ -163,11 +171,13 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
     if len(o.loro):
         lt = o.loro[["held_out_group", "n_curves", "r2", "rmse_N", "nrmse", "train_r2"]]
         loro = table(lt, {"r2": ".3f", "rmse_N": ".1f", "nrmse": ".3f", "train_r2": ".3f"})
+        loro["columns"] = [heading(c) for c in loro["columns"]]
     comparison = None
     if len(o.comparison):
         comparison = table(o.comparison, {"aic": ".1f", "bic": ".1f", "r2": ".3f",
                                           "rmse_N": ".1f", "held_out_nrmse_mean": ".3f",
                                           "held_out_rmse_N_mean": ".1f"})
+        comparison["columns"] = [heading(c) for c in comparison["columns"]]
     counts = {g: sum(1 for s in st.specimens if s.group == g) for g in st.groups}
     methods = o.properties["linear_method"].value_counts().to_dict()
     return {

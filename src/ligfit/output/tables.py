@@ -30,6 +30,21 @@ SHORT = {"specimen": "specimen", "strain_rate_per_s": "rate (1/s)", "rupture_sit
          "linear_method": "linear-region method"}
 
 
+#: Headings with units of the validation and model-comparison tables in the report.
+HEADINGS = {"model": "model", "n_parameters": "parameters", "aic": "AIC", "bic": "BIC",
+            "r2": "R²", "rmse_N": "RMSE (N)", "nrmse": "NRMSE (–)",
+            "held_out_nrmse_mean": "held-out NRMSE, mean (–)",
+            "held_out_rmse_N_mean": "held-out RMSE, mean (N)",
+            "held_out_group": "held-out group", "held_out_rate_per_s": "held-out rate (1/s)",
+            "n_curves": "curves", "train_r2": "R² of the fit to the other rates",
+            "strain_rate_per_s": "rate (1/s)"}
+
+
+def heading(column: str) -> str:
+    """Human heading with unit of a table column (the column name itself when unknown)."""
+    return LABELS.get(column) or HEADINGS.get(column) or column
+
+
 def csv_bytes(df: pd.DataFrame) -> bytes:
     """A DataFrame as UTF-8 CSV bytes (see :func:`ligfit.io.write.csv_text`)."""
     return csv_text(df).encode("utf-8")
@@ -57,19 +72,36 @@ def table2_rows(summary: pd.DataFrame, kruskal: pd.DataFrame) -> list[dict[str, 
     return rows
 
 
-def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "") -> str:
-    """Plain-text Table-2 layout: per property a 'mean ± SEM' and a 'median (min–max)' line."""
+def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "",
+                  width: int = 100) -> str:
+    """Plain-text Table 2 for a console of ``width`` columns.
+
+    Per property a title line with Kruskal–Wallis H and p, then a 'mean ± SEM' and a
+    'median (min–max)' line with one column per group; groups that do not fit side by side
+    are printed in further blocks.
+    """
     rows = table2_rows(summary, kruskal)
-    groups = list(dict.fromkeys(summary["group"]))
-    w = 30
-    lines = [f"{'property':<32}" + "".join(f"{g + unit:>{w}}" for g in groups)
-             + f"{'H':>9}{'p':>8}"]
-    for row in rows:
-        top = "".join(row["cells"][g][0].rjust(w) for g in groups)
-        bottom = "".join(row["cells"][g][1].rjust(w) for g in groups)
-        hp = f"{row['H']:>9}{row['p']:>8}" if row["H"] else ""
-        lines.append(f"{LABELS.get(row['property'], row['property'])[:31]:<32}" + top + hp)
-        lines.append(" " * 32 + bottom)
+    groups = list(dict.fromkeys(str(g) for g in summary["group"]))
+    heads = {g: f"{g}{unit}" for g in groups}
+    label_w = len("  median (min–max)")
+    cell_w = 2 + max([len(h) for h in heads.values()]
+                     + [len(c) for r in rows for pair in r["cells"].values() for c in pair])
+    per_block = max(1, (width - label_w) // cell_w)
+    lines: list[str] = []
+    for start in range(0, len(groups), per_block):
+        block = groups[start:start + per_block]
+        if lines:
+            lines.append("")
+        lines.append(f"{'':<{label_w}}" + "".join(heads[g].rjust(cell_w) for g in block))
+        for row in rows:
+            title = LABELS.get(row["property"], row["property"])
+            if row["H"]:
+                title += f"   Kruskal–Wallis H = {row['H']}, p = {row['p']}"
+            lines.append(title[:width])
+            for i, what in enumerate(("  mean ± SEM", "  median (min–max)")):
+                lines.append(f"{what:<{label_w}}"
+                             + "".join(row["cells"].get(g, ("–", "–"))[i].rjust(cell_w)
+                                       for g in block))
     return "\n".join(lines)
 
 
