@@ -125,7 +125,7 @@ def test_fit_and_predict_cli_on_the_demo_study(tmp_path):
     from ligfit.datasets import demo_study_path
 
     fj = tmp_path / "fit.json"
-    code, out, err = run_cli("fit", str(demo_study_path()), "--out", str(fj), "--quiet")
+    code, out, err = run_cli("fit", str(demo_study_path()), "--out", str(fj))
     assert code == 0, err
     assert "[[Parameters]]" in out
     d = json.loads(fj.read_text())
@@ -141,7 +141,7 @@ def test_fit_and_predict_cli_on_the_demo_study(tmp_path):
     assert c["elongation_mm"].iloc[-1] == pytest.approx(7.5)
     ref = FitResult.from_json(fj).model.force_N(c["elongation_mm"], 30.0 / (30.0 + c[
         "elongation_mm"]), area_mm2=60.0, length_mm=30.0)
-    np.testing.assert_allclose(c["force_N"], ref, rtol=1e-9)
+    np.testing.assert_allclose(c["force_N"], ref, rtol=1e-8)  # CSV keeps 10 digits
 
 
 def test_average_curves_mean_and_sd_by_hand():

@@ -3,8 +3,7 @@ ligaments and tendons."""
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
+from ._version import __version__
 from .errors import LigfitError
 from .fitting import FitResult, average_curves, fit
 from .io import Curve, Specimen, Study, load_study, read_curve

@@ -15,7 +15,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .errors import LigfitError
 from .models import REGISTRY

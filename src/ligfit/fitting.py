@@ -408,7 +408,7 @@ class FitResult:
 
 
 def _version() -> str:
-    from . import __version__
+    from ._version import __version__
 
     return __version__
 

@@ -17,6 +17,7 @@ import jinja2
 import pandas as pd
 
 from ..datasets.literature import nearest_groups
+from .figures import group_label
 from .tables import LABELS, SHORT, heading, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -184,7 +185,8 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "title": st.name or Path(st.source).stem,
         "n_specimens": len(st), "tissue": st.tissue or "not stated",
         "group_column": st.group_column, "synthetic": st.synthetic,
-        "groups": [{"label": g, "n": n} for g, n in counts.items()],
+        "groups": [{"label": group_label(g, st.group_column), "n": n}
+                   for g, n in counts.items()],
         "figs": {k: png_data_uri(figures, k) for k in
                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
                  "literature")},

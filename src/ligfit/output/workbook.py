@@ -117,7 +117,10 @@ def workbook_bytes(sheets: Mapping[str, pd.DataFrame]) -> bytes:
 
 
 def _fixed_zip_times(data: bytes) -> bytes:
-    """The same ZIP with every entry dated 1980-01-01 (openpyxl stamps the current time)."""
+    """The same ZIP with every entry dated 1980-01-01 and the document's modified date fixed.
+
+    openpyxl stamps the current time on both when it saves.
+    """
     out = io.BytesIO()
     with zipfile.ZipFile(io.BytesIO(data)) as src, \
             zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
@@ -125,5 +128,10 @@ def _fixed_zip_times(data: bytes) -> bytes:
             z = zipfile.ZipInfo(info.filename, date_time=(1980, 1, 1, 0, 0, 0))
             z.compress_type = zipfile.ZIP_DEFLATED
             z.external_attr = 0o644 << 16
-            dst.writestr(z, src.read(info.filename))
+            body = src.read(info.filename)
+            if info.filename == "docProps/core.xml":
+                body = re.sub(rb"(<dcterms:modified[^>]*>)[^<]*(</dcterms:modified>)",
+                              rb"\g<1>" + FIXED_DATE.strftime("%Y-%m-%dT%H:%M:%SZ").encode()
+                              + rb"\g<2>", body)
+            dst.writestr(z, body)
     return out.getvalue()

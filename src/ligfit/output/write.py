@@ -31,7 +31,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import __version__
+from .._version import __version__
 from ..errors import LigfitError
 from ..io.write import dir_mode, file_mode
 from .figures import analysis_figures, stats_figures
