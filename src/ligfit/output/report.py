@@ -147,7 +147,8 @@ def _properties_table(o: AnalysisOutput) -> dict[str, Any]:
 def _table2(o: AnalysisOutput) -> dict[str, Any]:
     rows = table2_rows(o.summary, o.kruskal)
     groups = list(dict.fromkeys(str(g) for g in o.summary["group"]))
-    return {"columns": ["property", *groups, "H", "p"], "cls": "cell",
+    heads = [group_label(g, o.study.group_column) for g in groups]
+    return {"columns": ["property", *heads, "Kruskal–Wallis H", "p"], "cls": "cell",
             "rows": [[LABELS.get(r["property"], r["property"]),
                       *("\n".join(r["cells"][g]) for g in groups), r["H"], r["p"]]
                      for r in rows]}
