@@ -74,11 +74,15 @@ def _payload_study(tmp_path: Path) -> Path:
 
 
 def test_report_has_no_element_or_attribute_a_payload_created(tmp_path):
+    import warnings
+
     from ligfit.output.write import analysis_files
     from ligfit.pipeline import run
 
     out = run(_payload_study(tmp_path), compare=False)
-    files = analysis_files(out)
+    with warnings.catch_warnings():  # long labels must not collapse a figure's layout
+        warnings.simplefilter("error")
+        files = analysis_files(out)
     html = files["report.html"].decode()
     p = _Elements()
     p.feed(html)

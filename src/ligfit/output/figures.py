@@ -26,6 +26,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..fitting import FitResult
     from ..pipeline import AnalysisOutput, StatsOutput
 
+#: Longest group label drawn in full on an axis (longer ones end in '…').
+TICK_LABEL_CHARS = 18
 COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
 
 
@@ -71,7 +73,14 @@ def _is_number(s: str) -> bool:
 
 
 def group_label(g: str, group_by: str) -> str:
+    """A group as people read it: ``0.003 s⁻¹`` for a rate, else the label itself."""
     return f"{g} s⁻¹" if group_by == "strain_rate_per_s" else str(g)
+
+
+def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
+    """``text`` shortened to ``width`` characters (with '…') so that a long label cannot
+    squeeze the axes away; tables and the report keep the full label."""
+    return text if len(text) <= width else text[: width - 1] + "…"
 
 
 def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
@@ -97,7 +106,7 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
             m = d.mean()
             se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0
             ax.errorbar(i + 0.32, m, yerr=se, fmt="D", color="black", ms=4, capsize=3, lw=1)
-    ax.set_xticks(pos, [group_label(g, group_by) for g in groups])
+    ax.set_xticks(pos, [tick_label(group_label(g, group_by)) for g in groups])
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
     if pairwise is not None and len(pairwise):
@@ -129,13 +138,13 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
     for k, site in enumerate(table.columns):
         v = table[site].to_numpy(float)
         ax.bar(x, v, bottom=bottom, color=COLORS[k % len(COLORS)], width=0.6,
-               label=f"{site} ({names.get(site, site)})")
+               label=tick_label(f"{site} ({names.get(site, site)})", 40))
         for xi, b, vi in zip(x, bottom, v, strict=True):
             if vi:
                 ax.text(float(xi), b + vi / 2, f"{int(vi)}", ha="center", va="center",
                         color="white", fontsize=9, fontweight="bold")
         bottom += v
-    ax.set_xticks(x, [group_label(str(g), group_by) for g in table.index])
+    ax.set_xticks(x, [tick_label(group_label(str(g), group_by)) for g in table.index])
     ax.set_ylabel("Specimens")
     ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.spines[["top", "right"]].set_visible(False)
@@ -156,7 +165,7 @@ def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> 
         ax.plot(a.failure_elongation_mm, a.failure_force_N, "v", color=c, ms=4)
     for g in groups:
         ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)],
-                label=group_label(g, study.group_column))
+                label=tick_label(group_label(g, study.group_column), 40))
     ax.set_xlabel("Elongation from load-bearing zero (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=8)
