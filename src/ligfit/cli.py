@@ -38,11 +38,12 @@ def _command(a: argparse.Namespace) -> list[str]:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.tables import format_table2
-    from .output.write import analysis_files, check_out_dir, write_set
-    from .pipeline import run
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)  # before any data is read
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    from .output.tables import format_table2
+    from .output.write import analysis_files, write_set
+    from .pipeline import run
     t0 = time.perf_counter()
     say = _log(t0)
     src = study or a.study
@@ -70,11 +71,11 @@ def cmd_demo(a: argparse.Namespace) -> int:
 
 
 def cmd_properties(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .io import load_study, write_csv_atomic
     from .io.write import csv_text
     from .properties import properties_table
 
-    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     df = properties_table(st, progress=not a.quiet)
     if a.out:
@@ -87,11 +88,12 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .output.tables import format_table2
-    from .output.write import check_out_dir, stats_files, write_set
-    from .pipeline import read_table, run_stats
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)
+    check_out_dir(a.out)  # before the table is read
+    from .output.tables import format_table2
+    from .output.write import stats_files, write_set
+    from .pipeline import read_table, run_stats
     df = read_table(a.table)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
@@ -106,10 +108,10 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import fit
     from .io import load_study
 
-    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
@@ -164,6 +166,7 @@ def _kv(text: str) -> tuple[str, float]:
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     import numpy as np
     import pandas as pd
 
@@ -172,7 +175,6 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from .io.write import atomic_write_text, csv_text
     from .simulate import Measured
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     proto = None
     if a.history:
@@ -216,10 +218,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,

@@ -32,9 +32,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._version import __version__
-from ..errors import LigfitError
 from ..io.write import dir_mode, file_mode
 from .figures import analysis_figures, stats_figures
+from .folder import check_out_dir
 from .report import render_report
 from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
@@ -95,24 +95,6 @@ def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True) -> d
     if figures:
         files.update({f"figures/{k}": v for k, v in stats_figures(s).items()})
     return files
-
-
-def check_out_dir(out_dir: str | Path) -> Path:
-    """Refuse an output folder that cannot be one, before any data is read.
-
-    Raises
-    ------
-    LigfitError
-        When ``out_dir`` (or a parent) is an existing non-folder.
-    """
-    d = Path(out_dir)
-    for p in (d, *d.parents):
-        if p.exists():
-            if not p.is_dir():
-                raise LigfitError(f"--out {d}: {p} is a file, not a folder; give a folder "
-                                  "name (it is created if missing)")
-            break
-    return d
 
 
 def read_manifest(out_dir: str | Path) -> dict[str, Any]:

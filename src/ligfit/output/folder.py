@@ -1,0 +1,26 @@
+"""The output-folder check, kept free of heavy imports so that the command line can refuse a
+bad ``--out`` before it loads pandas or reads any data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import LigfitError
+
+
+def check_out_dir(out_dir: str | Path) -> Path:
+    """Refuse an output folder that cannot be one, before any data is read.
+
+    Raises
+    ------
+    LigfitError
+        When ``out_dir`` (or a parent) is an existing non-folder.
+    """
+    d = Path(out_dir)
+    for p in (d, *d.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise LigfitError(f"--out {d}: {p} is a file, not a folder; give a folder "
+                                  "name (it is created if missing)")
+            break
+    return d
