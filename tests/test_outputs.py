@@ -137,6 +137,50 @@ def test_stale_ligfit_file_is_removed_and_user_files_survive(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
 
 
+def test_an_unreadable_user_folder_stops_the_write_and_keeps_the_old_set(tmp_path):
+    if os.geteuid() == 0:
+        pytest.skip("root reads every folder")
+    out = tmp_path / "out"
+    write_set({"a.csv": b"old\n"}, out)
+    (out / "private").mkdir()
+    (out / "private" / "x.txt").write_text("mine")
+    os.chmod(out / "private", 0)
+    try:
+        with pytest.raises(PermissionError):
+            write_set({"a.csv": b"new\n"}, out)
+        assert (out / "a.csv").read_bytes() == b"old\n"
+    finally:
+        os.chmod(out / "private", 0o755)
+    assert (out / "private" / "x.txt").read_text() == "mine"
+
+
+def test_a_folder_walk_error_stops_the_write_and_keeps_the_old_set(tmp_path, monkeypatch):
+    import ligfit.output.write as w
+
+    out = tmp_path / "out"
+    write_set({"a.csv": b"old\n"}, out)
+    real_walk = os.walk
+
+    def walk(top, onerror=None, **kw):  # as os.walk does on a folder it cannot list
+        onerror(PermissionError(13, "Permission denied", str(top)))
+        yield from real_walk(top, **kw)
+
+    monkeypatch.setattr(w.os, "walk", walk)
+    with pytest.raises(PermissionError):
+        write_set({"a.csv": b"new\n"}, out)
+    monkeypatch.undo()
+    assert _set(out)["a.csv"] == b"old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_a_symlinked_output_folder_is_written_through(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    write_set({"a.csv": b"1\n"}, tmp_path / "link")
+    assert (tmp_path / "link").is_symlink() and (real / "a.csv").read_bytes() == b"1\n"
+
+
 def test_outputs_follow_the_umask(tmp_path):
     old = os.umask(0o022)
     try:

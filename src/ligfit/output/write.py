@@ -140,12 +140,16 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+def _raise(exc: OSError) -> None:
+    raise exc  # an unreadable folder of the user's: stop rather than lose it
+
+
 def _keep_foreign(target: Path, stage: Path, ours: set[str]) -> None:
     """Hard-link every file of ``target`` that ligfit does not own into ``stage``.
 
     Where the file system refuses hard links, the file is copied with its metadata.
     """
-    for root, dirs, names in os.walk(target):
+    for root, dirs, names in os.walk(target, onerror=_raise):
         rel = Path(root).relative_to(target)
         if not dirs and not names and rel != Path("."):  # an empty folder of the user's
             (stage / rel).mkdir(parents=True, exist_ok=True)
@@ -195,7 +199,8 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
     list of Path
         The files of the new set in ``out_dir`` (the manifest last).
     """
-    target = check_out_dir(out_dir).absolute()
+    # a symlink to a folder: write into the folder it points to, not over the link
+    target = check_out_dir(out_dir).resolve()
     target.parent.mkdir(parents=True, exist_ok=True)
     names = sorted(files)
     manifest = {"ligfit_version": __version__, "command": list(command),
