@@ -162,7 +162,8 @@ def test_a_folder_walk_error_stops_the_write_and_keeps_the_old_set(tmp_path, mon
     real_walk = os.walk
 
     def walk(top, onerror=None, **kw):  # as os.walk does on a folder it cannot list
-        onerror(PermissionError(13, "Permission denied", str(top)))
+        if Path(top) == out.resolve() and onerror is not None:
+            onerror(PermissionError(13, "Permission denied", str(top)))
         yield from real_walk(top, **kw)
 
     monkeypatch.setattr(w.os, "walk", walk)
