@@ -75,7 +75,9 @@ def _pmatrix(o: AnalysisOutput) -> dict[str, Any] | None:
             else:
                 cells.append(None)
         rows.append({"label": LABELS.get(prop, prop), "cells": cells})
-    return {"pairs": [f"{a} vs {b}" for a, b in pairs], "rows": rows}
+    gcol = o.study.group_column
+    return {"pairs": [f"{group_label(str(a), gcol)} vs {group_label(str(b), gcol)}"
+                      for a, b in pairs], "rows": rows}
 
 
 def _params(res: FitResult) -> list[dict[str, Any]]:
