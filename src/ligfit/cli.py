@@ -15,7 +15,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .errors import LigfitError
 from .models import REGISTRY
@@ -38,11 +38,12 @@ def _command(a: argparse.Namespace) -> list[str]:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.tables import format_table2
-    from .output.write import analysis_files, check_out_dir, write_set
-    from .pipeline import run
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)  # before any data is read
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    from .output.tables import format_table2
+    from .output.write import analysis_files, write_set
+    from .pipeline import run
     t0 = time.perf_counter()
     say = _log(t0)
     src = study or a.study
@@ -104,11 +105,11 @@ def cmd_inspect(a: argparse.Namespace) -> int:
 
 
 def cmd_properties(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .io import load_study, write_csv_atomic
     from .io.write import csv_text
     from .properties import properties_table
 
-    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     df = properties_table(st, progress=not a.quiet)
     _print_specimen_warnings(df)
@@ -122,11 +123,12 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .output.tables import format_table2
-    from .output.write import check_out_dir, stats_files, write_set
-    from .pipeline import read_table, run_stats
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)
+    check_out_dir(a.out)  # before the table is read
+    from .output.tables import format_table2
+    from .output.write import stats_files, write_set
+    from .pipeline import read_table, run_stats
     df = read_table(a.table)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
@@ -141,6 +143,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import check_settings, fit, parse_origin
     from .io import load_study
 
@@ -149,7 +152,6 @@ def cmd_fit(a: argparse.Namespace) -> int:
         parse_origin(a.origin)
     if a.length_mm is not None and not (a.length_mm > 0 and a.length_mm < float("inf")):
         raise LigfitError(f"--length-mm must be a positive length in mm; found {a.length_mm}")
-    _check_out_file(a.out)
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
     weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
@@ -214,6 +216,7 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     import warnings
 
     import numpy as np
@@ -224,7 +227,6 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from .io.write import atomic_write_text, csv_text
     from .simulate import Measured
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     proto = None
     if a.history:
@@ -273,10 +275,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     for w in res.extrapolation(a.strain_rate, a.max_strain):
         print(f"ligfit: warning: {w}", file=sys.stderr)
@@ -296,9 +298,9 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 def _strain(text: str) -> float:
     try:
-        return check_max_strain(text)  # type: ignore[arg-type]
+        return check_max_strain(text, "")  # type: ignore[arg-type]
     except LigfitError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-strain ")) from None
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _positive(unit: str) -> Any:
@@ -490,7 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--history", default=None, metavar="FILE",
                      help="a loading history: CSV with time (s) and elongation (mm) columns; "
                           "replaces --strain-rate")
-    pd_.add_argument("--points", type=_count(2, "--points: samples of the predicted curve"),
+    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve"),
                      default=301, help="number of samples of the predicted ramp")
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "
