@@ -170,7 +170,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                        "extrapolated": bool(sim.meta.get("extrapolated"))}))
     predictions = pd.concat(pred_rows, ignore_index=True)
     for n in notes:
-        say(f"warning: {n}")
+        say(n)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
