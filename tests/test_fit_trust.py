@@ -346,6 +346,8 @@ def test_predict_cli_writes_extrapolated_and_warns(tmp_path):
     assert code == 0, err
     assert "extrapolation" in err
     assert pd.read_csv(out)["extrapolated"].all()
+    side = json.loads(Path(f"{out}.json").read_text())
+    assert side["extrapolated"] is True and "extrapolation" in side["warnings"][0]
     code, _, err = run_cli("predict", str(fj), "--strain-rate", "0.1", "--area-mm2", "50",
                            "--length-mm", "30", "--out", str(out))
     assert code == 0 and "extrapolation" not in err

@@ -263,7 +263,9 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "length_mm": length, "max_strain": a.max_strain,
                 "geometry": ("the fit's reference geometry (not given)" if defaulted
                              else "given on the command line"),
-                "defaulted": defaulted}
+                "defaulted": defaulted,
+                "extrapolated": bool(sim.meta.get("extrapolated", False)),
+                "warnings": list(sim.meta.get("warnings", []))}
         write_csv_atomic(a.out, df)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
         if not a.quiet:
