@@ -203,6 +203,14 @@ def test_no_interval_leaves_its_parameter_bounds_on_real_silicone_exports(model,
         r.model.rate_parameters  # one rate: no rate spread
 
 
+@pytest.mark.parametrize("model", list(REGISTRY))
+def test_no_interval_leaves_its_parameter_bounds_on_the_demo(model):
+    from ligfit.datasets import demo_study_path
+
+    r = fit(ligfit.load_study(demo_study_path()), model, max_points_per_curve=60)
+    _ends_inside(r)
+
+
 def test_no_interval_leaves_its_bounds_on_the_demo_with_profile_intervals():
     from ligfit.datasets import demo_study_path
 
