@@ -33,8 +33,9 @@ def run_cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="session")
 def demo_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The demo pipeline's output, run once per test session through the CLI."""
+    """The demo pipeline's output (figures in PNG, SVG and PDF), run once per test session
+    through the CLI."""
     out = tmp_path_factory.mktemp("demo") / "out"
-    code, _, err = run_cli("demo", "--out", str(out), "--quiet")
+    code, _, err = run_cli("demo", "--out", str(out), "--quiet", "--figures", "png,svg,pdf")
     assert code == 0, err
     return out

@@ -69,6 +69,8 @@ def _payload_study(tmp_path: Path) -> Path:
         name = '{PAYLOADS[0]} {PAYLOADS[1]}'
         tissue = '{PAYLOADS[2]}'
         synthetic = true
+        [report]
+        figures = ["svg", "png"]
         """))
     return tmp_path / "study.toml"
 
@@ -100,9 +102,10 @@ def test_report_has_no_element_or_attribute_a_payload_created(tmp_path):
     # SVG text stays escaped: every SVG still parses as XML
     import xml.etree.ElementTree as ET
 
-    for name, data in files.items():
-        if name.endswith(".svg"):
-            ET.fromstring(data)
+    svgs = [name for name in files if name.endswith(".svg")]
+    assert "figures/properties.svg" in svgs  # the manifest's [report] figures asked for SVG
+    for name in svgs:
+        ET.fromstring(files[name])
     # the bold tag of the payload '</style><b>x' is no element: it is never in the markup raw
     assert "<b>x" not in html and "<script>alert" not in html and "<img src=x" not in html
 
@@ -290,14 +293,15 @@ def test_ctrl_c_says_nothing_was_written(tmp_path, monkeypatch, capsys):
 
 def test_two_identical_runs_are_byte_identical_and_quiet_of_warnings(demo_dir, tmp_path):
     # the second run is not --quiet: its stderr must hold no library warning either
-    code, stdout, err = run_cli("demo", "--out", str(tmp_path / "again"))
+    code, stdout, err = run_cli("demo", "--out", str(tmp_path / "again"), "--figures",
+                                "png,svg,pdf")
     assert code == 0, err
     assert "Warning" not in err and "warn" not in err.lower(), err
     assert max(len(line) for line in stdout.splitlines()) <= 100
     a, b = _set(demo_dir), _set(tmp_path / "again")
     assert set(a) == set(b)
     kinds = {n.rsplit(".", 1)[-1] for n in a}
-    assert {"png", "svg", "csv", "json", "html", "xlsx", "txt"} <= kinds
+    assert {"png", "svg", "pdf", "csv", "json", "html", "xlsx", "txt"} <= kinds
     differ = sorted(n for n in a if a[n] != b[n])
     assert differ == [MANIFEST]  # records the time of the run, by design
 

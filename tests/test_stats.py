@@ -200,4 +200,5 @@ def test_cli_labels_groups_and_writes_dunn_and_figures(tmp_path):
     assert set(zip(d["group_a"], d["group_b"], strict=True)) == {("A", "B"), ("A", "C"),
                                                                  ("B", "C")}
     assert (tmp_path / "figures" / "failure_stress_MPa.png").exists()
-    assert (tmp_path / "figures" / "rupture_sites.svg").exists()
+    assert (tmp_path / "figures" / "rupture_sites.png").exists()
+    assert not list((tmp_path / "figures").glob("*.svg"))  # PNG only unless asked

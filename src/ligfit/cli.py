@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ._version import __version__
-from .constants import DEFAULT_MAX_STRAIN, check_max_strain
+from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
 from .models import REGISTRY
 
@@ -41,6 +41,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     from .output.folder import check_out_dir
 
     check_out_dir(a.out)  # before any data is read or heavy module loaded
+    formats = figure_formats(a.figures) if a.figures is not None else None
     from .output.tables import format_table2
     from .output.write import analysis_files, write_set
     from .pipeline import run
@@ -53,7 +54,8 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
-    files = write_set(analysis_files(out, xlsx=not a.no_xlsx), a.out, _command(a))
+    files = write_set(analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats), a.out,
+                      _command(a))
     _print_specimen_warnings(out.properties)
     if not a.quiet:
         unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
@@ -126,13 +128,16 @@ def cmd_stats(a: argparse.Namespace) -> int:
     from .output.folder import check_out_dir
 
     check_out_dir(a.out)  # before the table is read
+    formats = figure_formats(a.figures)
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
     from .pipeline import read_table, run_stats
+
     df = read_table(a.table)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
-    files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx), a.out,
+    files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
+                                  figure_formats=formats), a.out,
                       _command(a))
     if not a.quiet:
         print(format_table2(res.summary, res.kruskal,
@@ -377,6 +382,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",
                        help="do not write results.xlsx (the tables as worksheets)")
+        q.add_argument("--figures", default=None, metavar="png,svg,pdf",
+                       help="figure formats to write, comma-separated (default png; analyze "
+                            "and demo always write png, which report.html embeds; default "
+                            "there: the manifest's [report] figures)")
 
     def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
         q.add_argument("--out", default=default_out, metavar="DIR",

@@ -5,6 +5,8 @@ See ``docs/model.md`` for where each value comes from.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from .errors import LigfitError
 
 #: Engineering-strain cut-off ΔL/L0 of every fit and prediction, as in the reference study
@@ -42,3 +44,31 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
         raise LigfitError(f"{loc} is above 1: strain is a fraction (0.3 = 30 %); "
                           f"give {v / 100:g} for {value} %")
     return v
+
+
+#: Figure file formats ligfit can write; PNG is the default (and the one the report embeds).
+FIGURE_FORMATS = ("png", "svg", "pdf")
+DEFAULT_FIGURE_FORMATS = ("png",)
+
+
+def figure_formats(value: str | Sequence[str] | None, where: str = "--figures") -> tuple[str, ...]:
+    """Figure formats from ``"png,svg"`` or ``["png", "svg"]``, checked, in a fixed order.
+
+    Raises
+    ------
+    LigfitError
+        An unknown or empty format list (names ``where`` and the formats allowed).
+    """
+    if value is None:
+        return DEFAULT_FIGURE_FORMATS
+    if not isinstance(value, str | list | tuple):
+        raise LigfitError(f"{where}: give the figure formats as a list such as png,svg; "
+                          f"found {value!r}")
+    items = value.split(",") if isinstance(value, str) else list(value)
+    names = [str(x).strip().lower().lstrip(".") for x in items]
+    bad = [n for n in names if n not in FIGURE_FORMATS]
+    if bad or not any(names):
+        raise LigfitError(f"{where}: unknown figure format(s) {', '.join(map(repr, bad or items))}"
+                          f"; use a comma-separated list of {', '.join(FIGURE_FORMATS)} "
+                          "(e.g. png,svg)")
+    return tuple(f for f in FIGURE_FORMATS if f in names)

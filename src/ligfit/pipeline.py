@@ -174,8 +174,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
+        # every refit starts from the all-rates optimum (warm start: same held-out error)
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
-                                  max_points_per_curve=200, origin=origin)
+                                  max_points_per_curve=200, origin=origin, initial=res)
         if compare:  # the main fit and its validation are reused, not redone: same R²
             comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
                                         max_strain=ms, max_points_per_curve=500,

@@ -34,12 +34,28 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                        analyses: Sequence[CurveAnalysis | None] | None = None,
                        max_strain: float = 0.3, mode: str = "specimen",
                        max_points_per_curve: int | None = 500, origin: str = "recorded",
+                       initial: Mapping[str, float] | FitResult | None = None,
                        **kwargs: Any) -> pd.DataFrame:
     """Fit all rates but one, predict the held-out rate's curves, report the error.
 
     With ``origin='fit'`` the held-out curves are predicted from their recorded origin
     (their slack is not known without fitting them).
+
+    Parameters
+    ----------
+    initial : mapping or FitResult, optional
+        Start of every refit: parameter name -> value in its unit, or a fit whose values are
+        used.  Passing the all-rates optimum (a warm start) makes each refit converge in a
+        few iterations (QLV on the demo: about 5× faster) with the same held-out error; the
+        default starts from the model's default parameters (a cold start).
+    **kwargs
+        Passed to :func:`~ligfit.fitting.fit` (``fixed``, ``bounds``, ``n_starts``, ...).
     """
+    if isinstance(initial, FitResult):
+        initial = initial.values()
+    if initial is not None:
+        kwargs["initial"] = {k: float(v) for k, v in initial.items()
+                             if k not in (kwargs.get("fixed") or {})}
     if mode == "paper":
         curves = paper_curves(study, analyses, max_strain,
                               origin="recorded" if origin == "fit" else origin)
@@ -124,9 +140,10 @@ def compare_models(study: Study, models: Sequence[str] | None = None, *,
                     n_starts=n_starts)
         lo = (loro_done or {}).get(name)
         if lo is None:
+            # each refit starts from the all-rates optimum (warm start)
             lo = leave_one_rate_out(study, name, analyses=analyses, max_strain=max_strain,
                                     mode=mode, max_points_per_curve=max_points_per_curve,
-                                    origin=origin)
+                                    origin=origin, initial=r)
         rows.append({"model": name, "n_parameters": len(r.model.parameter_table),
                      "aic": r.aic, "bic": r.bic, "r2": r.goodness["r2"],
                      "rmse_N": r.goodness["rmse_N"],

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..constants import figure_formats
 from ..errors import InputFileError, LigfitError
 from .protocol import Protocol, detect_protocol
 from .readers import RawCurve, read_curve
@@ -240,7 +241,7 @@ _MANIFEST_KEYS = {
                  "plausible_failure_strain", "plausible_modulus_MPa",
                  "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction"},
     "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm"},
-    "report": {"prediction_rates_per_s", "literature"},
+    "report": {"prediction_rates_per_s", "literature", "figures"},
 }
 
 
@@ -258,6 +259,12 @@ def _read_manifest(path: Path) -> dict[str, Any]:
             if key not in _MANIFEST_KEYS[section]:
                 raise InputFileError(path, f"unknown key '{key}' in [{section}]",
                                      f"use one of {', '.join(sorted(_MANIFEST_KEYS[section]))}")
+    if "figures" in data.get("report", {}):
+        try:
+            figure_formats(data["report"]["figures"], "[report] figures")
+        except LigfitError as exc:
+            raise InputFileError(path, str(exc), 'write e.g. figures = ["png", "svg"]') \
+                from None
     if "sheet" not in data.get("study", {}):
         raise InputFileError(path, "[study] has no 'sheet'",
                              "add sheet = \"specimens.csv\" (relative to the manifest)")
@@ -508,6 +515,8 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
 
 def _report_options(manifest: Path, opts: dict[str, Any]) -> dict[str, Any]:
     out = dict(opts)
+    if "figures" in out:  # checked by _read_manifest, before any curve was read
+        out["figures"] = figure_formats(out["figures"])
     if "literature" in out:  # extra literature rows, relative to the manifest
         lit = (manifest.parent / str(out["literature"])).resolve()
         if not lit.is_file():

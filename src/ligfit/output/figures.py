@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from ..constants import DEFAULT_MAX_STRAIN
+from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
 from ..properties import PROPERTY_COLUMNS
 from ..simulate import ConstantCrosshead
 from ..stats import group_labels, group_order
@@ -330,11 +330,15 @@ def spread_column(prop: str, columns: Sequence[str]) -> str | None:
     return f"{prop}_spread" if f"{prop}_spread" in columns else None
 
 
-def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
-    """Render a figure to PNG and SVG bytes (closing it).
+def save(ax_or_fig: Any, stem: str,
+         formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
+    """Render a figure to bytes in each of ``formats`` (closing it).
 
-    The bytes depend only on the figure: SVG ids come from a fixed ``svg.hashsalt`` and no
-    file carries a date, so identical runs give identical files.
+    The figure is laid out once, by the first format drawn; the other formats reuse that
+    layout (the layout engine is switched off after the first draw), so a figure asked for
+    in PNG, SVG and PDF is not laid out three times.  The bytes depend only on the figure:
+    SVG ids come from a fixed ``svg.hashsalt`` and no file carries a date, so identical runs
+    give identical files.
     """
     plt = pyplot()
     fig = ax_or_fig.figure if hasattr(ax_or_fig, "figure") and not hasattr(ax_or_fig, "savefig") \
@@ -342,12 +346,16 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
     import matplotlib  # already loaded by pyplot()
 
     out = {}
+    meta: dict[str, Any] = {"png": None, "svg": {"Date": None},
+                            "pdf": {"CreationDate": None, "ModDate": None}}
     # SVG text stays text: editable in Inkscape/Illustrator, and much faster to write
-    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "ligfit"}):
-        for ext in ("png", "svg"):
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "ligfit",
+                                "pdf.fonttype": 42}):
+        for k, ext in enumerate(formats):
+            if k == 1:
+                fig.set_layout_engine("none")  # keep the layout the first draw computed
             buf = io.BytesIO()
-            fig.savefig(buf, format=ext, dpi=110,
-                        metadata={"Date": None} if ext == "svg" else None)
+            fig.savefig(buf, format=ext, dpi=110, metadata=meta[ext])
             out[f"{stem}.{ext}"] = buf.getvalue()
     plt.close(fig)
     return out
@@ -358,27 +366,32 @@ LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_fai
                          "strain_energy_density_mJ_per_mm3")
 
 
-def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
-    """Every figure of an ``analyze`` output set: file name (``stem.png``/``.svg``) -> bytes."""
+def analysis_figures(o: AnalysisOutput,
+                     formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
+    """Every figure of an ``analyze`` output set: file name (``stem.png``, ...) -> bytes.
+
+    PNG is always drawn (the report embeds it); ``formats`` adds SVG and/or PDF.
+    """
+    formats = ("png", *[f for f in formats if f != "png"])
     plt = pyplot()
     figs: dict[str, bytes] = {}
     gcol = o.study.group_column
     fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
     for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
         plot_property(o.properties, prop, gcol, o.pairwise, o.study.groups, ax=ax)
-    figs.update(save(fig, "properties"))
+    figs.update(save(fig, "properties", formats))
     if len(o.sites):
-        figs.update(save(plot_rupture_sites(o.sites, gcol), "rupture_sites"))
-    figs.update(save(plot_curves(o.study, o.analyses), "curves"))
+        figs.update(save(plot_rupture_sites(o.sites, gcol), "rupture_sites", formats))
+    figs.update(save(plot_curves(o.study, o.analyses), "curves", formats))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     plot_fit(o.average, o.fit_paper or o.fit, o.study, ax=axes[0])
     plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1])
-    figs.update(save(fig, "fit"))
+    figs.update(save(fig, "fit", formats))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
                              width_ratios=[1.5, 1])
     plot_residuals(o.fit, ax=axes[0])
     plot_correlation(o.fit, ax=axes[1])
-    figs.update(save(fig, "fit_diagnostics"))
+    figs.update(save(fig, "fit_diagnostics", formats))
     if o.literature is not None:
         fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
         for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
@@ -393,16 +406,18 @@ def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
                    frameon=False, fontsize=8)
         fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
                      "published) and this study (mean ± SEM)", fontsize=9)
-        figs.update(save(fig, "literature"))
+        figs.update(save(fig, "literature", formats))
     return figs
 
 
-def stats_figures(s: StatsOutput) -> dict[str, bytes]:
-    """The figures of a ``stats`` output set: one per property, and the rupture sites."""
+def stats_figures(s: StatsOutput,
+                  formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
+    """The figures of a ``stats`` output set: one per property, and the rupture sites, in each
+    of ``formats``."""
     figs: dict[str, bytes] = {}
     for prop in dict.fromkeys(s.summary["property"]):
         figs.update(save(plot_property(s.table, prop, s.group_by, s.pairwise, list(s.groups)),
-                         prop))
+                         prop, formats))
     if s.sites is not None:
-        figs.update(save(plot_rupture_sites(s.sites, s.group_by), "rupture_sites"))
+        figs.update(save(plot_rupture_sites(s.sites, s.group_by), "rupture_sites", formats))
     return figs

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._version import __version__
+from ..constants import DEFAULT_FIGURE_FORMATS
 from ..io.write import dir_mode, file_mode
 from .figures import analysis_figures, stats_figures
 from .folder import check_out_dir
@@ -49,9 +50,13 @@ OLD = ".ligfit-old-"
 LEFTOVER_AGE_S = 600.0
 
 
-def analysis_files(o: AnalysisOutput, *, figures: bool = True,
-                   xlsx: bool = True) -> dict[str, bytes]:
-    """Every output of an analysis (docs/file-formats.md): relative file name -> bytes."""
+def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
+                   figure_formats: Sequence[str] | None = None) -> dict[str, bytes]:
+    """Every output of an analysis (docs/file-formats.md): relative file name -> bytes.
+
+    ``figure_formats`` (default: the study manifest's ``[report] figures``, else PNG only)
+    lists the figure formats; PNG is always written, since the report embeds it.
+    """
     files: dict[str, bytes] = {
         "properties.csv": csv_bytes(o.properties), "group_summary.csv": csv_bytes(o.summary),
         "kruskal_wallis.csv": csv_bytes(o.kruskal), "pairwise.csv": csv_bytes(o.pairwise)}
@@ -73,7 +78,8 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True,
             sheets["rupture_sites"] = o.sites.reset_index()
         sheets["fit"] = fit_table(o.fit)
         files["results.xlsx"] = workbook_bytes(sheets)
-    figs = analysis_figures(o) if figures else {}
+    formats = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
+    figs = analysis_figures(o, formats) if figures else {}
     files.update({f"figures/{k}": v for k, v in figs.items()})
     notes = [n for n in getattr(o, "fit_notes", ()) if n]
     text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
@@ -83,7 +89,8 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True,
     return files
 
 
-def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True) -> dict[str, bytes]:
+def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True,
+                figure_formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """Every output of ``ligfit stats``: relative file name -> bytes."""
     files = {"group_summary.csv": csv_bytes(s.summary), "kruskal_wallis.csv": csv_bytes(s.kruskal),
              "pairwise.csv": csv_bytes(s.pairwise), "dunn.csv": csv_bytes(s.dunn)}
@@ -96,7 +103,7 @@ def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True) -> d
             sheets["rupture_sites"] = s.sites.reset_index()
         files["results.xlsx"] = workbook_bytes(sheets)
     if figures:
-        files.update({f"figures/{k}": v for k, v in stats_figures(s).items()})
+        files.update({f"figures/{k}": v for k, v in stats_figures(s, figure_formats).items()})
     return files
 
 

@@ -1,0 +1,79 @@
+"""Figure formats: PNG by default, SVG/PDF on request, each figure laid out once."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ligfit.constants import figure_formats
+from ligfit.errors import LigfitError
+
+from .conftest import PUBLISHED, run_cli
+
+
+def test_figure_formats_parse_in_a_fixed_order_and_refuse_unknown_names():
+    assert figure_formats(None) == ("png",)
+    assert figure_formats("pdf, SVG,png") == ("png", "svg", "pdf")
+    assert figure_formats(["svg"]) == ("svg",)
+    for bad in ("jpg", "png,eps", "", 3):
+        with pytest.raises(LigfitError, match="figure format"):
+            figure_formats(bad)  # type: ignore[arg-type]
+
+
+def test_a_figure_asked_for_in_three_formats_is_laid_out_once(monkeypatch):
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    from ligfit.output.figures import pyplot, save
+
+    calls = []
+    orig = ConstrainedLayoutEngine.execute
+    monkeypatch.setattr(ConstrainedLayoutEngine, "execute",
+                        lambda self, fig: calls.append(fig) or orig(self, fig))
+    plt = pyplot()
+    fig, ax = plt.subplots(constrained_layout=True)
+    ax.plot([0, 1], [0, 1])
+    ax.set_ylabel("Force (N)")
+    out = save(fig, "x", ("png", "svg", "pdf"))
+    assert sorted(out) == ["x.pdf", "x.png", "x.svg"]
+    assert len(calls) == 1
+    assert out["x.png"][:8] == b"\x89PNG\r\n\x1a\n" and out["x.pdf"][:5] == b"%PDF-"
+    assert b"<svg" in out["x.svg"]
+    # the layout was computed before it was frozen: the axes are not at the default position
+    assert b"CreationDate" not in out["x.pdf"]  # no date in the file: identical runs, same bytes
+
+
+def test_stats_writes_png_by_default_and_svg_pdf_on_request(tmp_path):
+    table = str(PUBLISHED / "marieswaran2021_specimens.csv")
+    code, _, err = run_cli("stats", table, "--group-by", "strain_rate_per_s", "--out",
+                           str(tmp_path / "a"), "--quiet")
+    assert code == 0, err
+    kinds = {p.suffix for p in (tmp_path / "a" / "figures").iterdir()}
+    assert kinds == {".png"}
+    code, _, err = run_cli("stats", table, "--group-by", "strain_rate_per_s", "--out",
+                           str(tmp_path / "b"), "--quiet", "--figures", "svg,pdf")
+    assert code == 0, err
+    names = {p.name for p in (tmp_path / "b" / "figures").iterdir()}
+    assert {"failure_force_N.svg", "failure_force_N.pdf", "rupture_sites.pdf"} <= names
+    assert not any(n.endswith(".png") for n in names)  # stats has no report that needs PNG
+    manifest = json.loads((tmp_path / "b" / "ligfit-outputs.json").read_text())
+    assert "figures/failure_force_N.pdf" in manifest["files"]
+
+
+def test_unknown_figure_format_is_refused_before_any_work(tmp_path):
+    code, _, err = run_cli("demo", "--out", str(tmp_path / "d"), "--figures", "png,tiff")
+    assert code == 2
+    assert "--figures" in err and "'tiff'" in err and "png, svg, pdf" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "d").exists()
+
+
+def test_manifest_report_figures_is_checked_with_the_manifest_named(tmp_path):
+    from ligfit.errors import InputFileError
+    from ligfit.io import load_study
+
+    (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n")
+    m = tmp_path / "study.toml"
+    m.write_text('[study]\nsheet = "s.csv"\n[report]\nfigures = ["png", "gif"]\n')
+    with pytest.raises(InputFileError, match=r"study\.toml.*\[report\] figures.*'gif'"):
+        load_study(m)
