@@ -98,14 +98,22 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
     for patch, c in zip(bp["boxes"], COLORS, strict=False):
         patch.set_facecolor(c)
         patch.set_alpha(0.25)
+    # every specimen as a point and every group's mean ± SEM: one artist each for all groups
+    # (drawing is per artist: 3 groups x 8 properties as separate artists cost 2x the time)
     rng = np.random.default_rng(0)
-    for i, (d, c) in enumerate(zip(data, COLORS * 4, strict=False)):
-        ax.scatter(i + rng.uniform(-0.12, 0.12, len(d)), d, s=18, color=c, zorder=3,
-                   edgecolor="white", linewidth=0.5)
-        if len(d):
-            m = d.mean()
-            se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0
-            ax.errorbar(i + 0.32, m, yerr=se, fmt="D", color="black", ms=4, capsize=3, lw=1)
+    jitter = [rng.uniform(-0.12, 0.12, len(d)) for d in data]  # same draws as one per group
+    px = np.concatenate([i + j for i, j in enumerate(jitter)]) if data else np.array([])
+    py = np.concatenate(data) if data else np.array([])
+    pc = [c for d, c in zip(data, COLORS * 4, strict=False) for _ in range(len(d))]
+    if len(py):
+        ax.scatter(px, py, s=18, c=pc, zorder=3, edgecolor="white", linewidth=0.5)
+    have = [i for i, d in enumerate(data) if len(d)]
+    if have:
+        means = [data[i].mean() for i in have]
+        sems = [data[i].std(ddof=1) / np.sqrt(len(data[i])) if len(data[i]) > 1 else 0.0
+                for i in have]
+        ax.errorbar(np.asarray(have) + 0.32, means, yerr=sems, fmt="D", color="black", ms=4,
+                    capsize=3, lw=1, linestyle="none")
     ax.set_xticks(pos, [tick_label(group_label(g, group_by)) for g in groups])
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
@@ -310,6 +318,11 @@ def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame |
         except ValueError:
             pass
     ax.set_xscale("log")
+    # minor ticks at 2 and 5 per decade only: enough to read a rate, and a third of the tick
+    # artists of the default 2..9 (ticks are most of this figure's drawing time)
+    from matplotlib.ticker import LogLocator
+
+    ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
     ax.set_xlabel("Strain rate (s⁻¹)")
     ax.set_ylabel(LABELS.get(prop, prop))
     if legend:
