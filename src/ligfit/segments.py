@@ -1,0 +1,205 @@
+"""Splitting a multi-ramp record into its loading ramps (sheet ``protocol = ramps``).
+
+A ``ramps`` record holds several loading ramps on one specimen, each up from near the
+origin to a peak, back down, perhaps a rest, typically at different crosshead speeds with
+the last one to failure.  :func:`split_ramps` finds them with one documented, deterministic
+rule on the elongation channel:
+
+1. **Rest band.**  A sample is *at rest* when its elongation is within ``rest_tol_mm`` of
+   the record's minimum elongation (default: 2 % of the record's elongation range).
+2. **Excursions.**  Each maximal run of consecutive samples *not* at rest is an excursion.
+   An excursion whose peak rises less than ``min_peak_mm`` above the minimum (default:
+   5 × ``rest_tol_mm``) is noise and is ignored.
+3. **Ramp.**  Each remaining excursion is one ramp.  It starts at the last local minimum
+   of elongation before it (``start``: walking back from the excursion through the rest
+   band to the last sample after which elongation only rises), loads up to its largest
+   elongation (``peak``) and ends at the first local minimum after it (walking on from the
+   excursion to the first sample after which elongation no longer falls), or at the end
+   of the record (``stop`` is one past that sample).
+4. **Measured rate.**  The crosshead speed of a ramp is the least-squares slope of
+   elongation against time between 10 % and 90 % of its rise (the constant-speed part of a
+   machine ramp, free of the acceleration at its ends); ``strain_rate_per_s`` is that speed
+   divided by the resting length (the nominal rate, as in the sheet).
+5. **To failure.**  A ramp ends in failure when it never returns to rest and its force at
+   the end of the record is below half of its peak force.
+
+Everything is vectorised: the rest mask, the run boundaries and the per-ramp peaks are
+whole-array operations; only the handful of ramps found is looped over.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import LigfitError
+
+RISE_FRACTIONS = (0.1, 0.9)
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """One loading ramp of a multi-ramp record (indices into the record's arrays).
+
+    Attributes
+    ----------
+    index : int
+        0-based position in the record.
+    start, peak, stop : int
+        First sample (last rest sample before the ramp), sample of the largest elongation,
+        one past the last sample (first rest sample after the ramp, or the record's length).
+    crosshead_mm_per_s : float
+        Measured crosshead speed (mm/s) over 10-90 % of the rise.
+    strain_rate_per_s : float
+        ``crosshead_mm_per_s / length_mm`` (1/s); NaN when no length was given.
+    peak_elongation_mm : float
+        Peak elongation above the record's minimum (mm).
+    peak_force_N : float
+        Largest force within the ramp (N).
+    to_failure : bool
+        The ramp does not return to rest and its force ends below half of its peak.
+    """
+
+    index: int
+    start: int
+    peak: int
+    stop: int
+    crosshead_mm_per_s: float
+    strain_rate_per_s: float
+    peak_elongation_mm: float
+    peak_force_N: float
+    to_failure: bool
+
+    @property
+    def loading(self) -> slice:
+        """Samples from the ramp's start to its peak, inclusive."""
+        return slice(self.start, self.peak + 1)
+
+    @property
+    def samples(self) -> slice:
+        """All samples of the ramp, loading and unloading."""
+        return slice(self.start, self.stop)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ramp": self.index, "start": self.start, "peak": self.peak, "stop": self.stop,
+                "crosshead_mm_per_s": self.crosshead_mm_per_s,
+                "strain_rate_per_s": self.strain_rate_per_s,
+                "peak_elongation_mm": self.peak_elongation_mm,
+                "peak_force_N": self.peak_force_N, "to_failure": self.to_failure}
+
+
+def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
+                length_mm: float | None = None, rest_tol_mm: float | None = None,
+                min_peak_mm: float | None = None, name: str = "record") -> list[Ramp]:
+    """Split a multi-ramp record into loading ramps by the rule of this module's docstring.
+
+    Parameters
+    ----------
+    time_s, elongation_mm, force_N : array_like
+        The record (s, mm, N), time strictly increasing.
+    length_mm : float, optional
+        Resting length L0 (mm), for each ramp's nominal ``strain_rate_per_s``.
+    rest_tol_mm : float, optional
+        Half-width of the rest band above the minimum elongation (mm); default 2 % of the
+        record's elongation range.
+    min_peak_mm : float, optional
+        Smallest peak elongation above the minimum that counts as a ramp (mm); default
+        5 × ``rest_tol_mm``.
+    name : str
+        Used in messages.
+
+    Returns
+    -------
+    list of Ramp
+        In time order.
+
+    Raises
+    ------
+    LigfitError
+        Arrays of different length, non-increasing time, or no ramp found.
+    """
+    t = np.asarray(time_s, float)
+    x = np.asarray(elongation_mm, float)
+    F = np.asarray(force_N, float)
+    if not (t.shape == x.shape == F.shape) or t.ndim != 1:
+        raise LigfitError(f"{name}: time, elongation and force must be 1-D arrays of one "
+                          f"length; found {t.shape}, {x.shape}, {F.shape}")
+    if len(t) < 3:
+        raise LigfitError(f"{name}: a multi-ramp record needs at least 3 samples")
+    if np.any(np.diff(t) <= 0):
+        raise LigfitError(f"{name}: time must increase strictly to split ramps; found repeated "
+                          "or decreasing time samples; sort or resample the record")
+    x0 = float(x.min())
+    span = float(x.max()) - x0
+    if not span > 0:
+        raise LigfitError(f"{name}: the elongation never changes; no ramp to find")
+    tol = 0.02 * span if rest_tol_mm is None else float(rest_tol_mm)
+    min_peak = 5.0 * tol if min_peak_mm is None else float(min_peak_mm)
+    if not 0 < tol < min_peak:
+        raise LigfitError(f"{name}: need 0 < rest_tol_mm < min_peak_mm; found {tol:g}, "
+                          f"{min_peak:g}")
+    moving = (x - x0) > tol
+    edges = np.diff(moving.astype(np.int8))
+    starts = np.flatnonzero(edges == 1) + 1  # first moving sample of each excursion
+    ends = np.flatnonzero(edges == -1) + 1  # first rest sample after each excursion
+    if moving[0]:
+        starts = np.concatenate([[0], starts])
+    if moving[-1]:
+        ends = np.concatenate([ends, [len(x)]])
+    if starts.size == 0:
+        raise LigfitError(f"{name}: no ramp rises more than {tol:g} mm above the minimum "
+                          "elongation; is this a multi-ramp record?")
+    peak_x = np.maximum.reduceat(x, starts) - x0
+    # argmax within each excursion: the first index where x equals the excursion's maximum
+    marker = np.zeros(len(x), np.int64)
+    marker[starts] = 1
+    run_id = np.cumsum(marker) - 1
+    at_max = moving & (x - x0 == peak_x[np.maximum(run_id, 0)])
+    idx = np.flatnonzero(at_max)  # sorted, so np.unique's first occurrence is the first max
+    runs, first = np.unique(run_id[idx], return_index=True)
+    first_max = np.full(starts.size, -1)
+    first_max[runs] = idx[first]
+    keep = peak_x >= min_peak
+    dx = np.diff(x)
+    not_rising = np.flatnonzero(dx <= 0)  # j: x[j + 1] <= x[j]
+    not_falling = np.flatnonzero(dx >= 0)
+    # start: one past the last non-rising step before the excursion's first moving sample
+    k0 = np.searchsorted(not_rising, starts - 1, side="left") - 1
+    start_idx = np.where(k0 >= 0, not_rising[np.maximum(k0, 0)] + 1, 0)
+    start_idx = np.minimum(start_idx, np.maximum(starts - 1, 0))
+    # stop: the first non-falling step at or after the excursion's first rest sample
+    k1 = np.searchsorted(not_falling, ends - 1, side="left")
+    last = np.where(k1 < not_falling.size, not_falling[np.minimum(k1, not_falling.size - 1)],
+                    len(x) - 1)
+    stop_idx = np.where(ends >= len(x), len(x), last + 1)
+    ramps: list[Ramp] = []
+    for s0, e, p, px in zip(start_idx[keep], stop_idx[keep], first_max[keep], peak_x[keep],
+                            strict=True):
+        s0, e, p = int(s0), int(e), int(p)
+        rise = x[s0:p + 1] - x[s0]
+        lo, hi = RISE_FRACTIONS
+        sel = (rise >= lo * rise[-1]) & (rise <= hi * rise[-1])
+        if sel.sum() >= 2:
+            tt, xx = t[s0:p + 1][sel], x[s0:p + 1][sel]
+            v = float(np.polyfit(tt - tt.mean(), xx, 1)[0])
+        else:
+            v = float((x[p] - x[s0]) / (t[p] - t[s0])) if p > s0 else float("nan")
+        Fpk = float(F[s0:e].max())
+        failed = bool(e == len(x) and F[-1] < 0.5 * Fpk)
+        ramps.append(Ramp(index=len(ramps), start=s0, peak=int(p), stop=int(e),
+                          crosshead_mm_per_s=v,
+                          strain_rate_per_s=v / length_mm if length_mm else float("nan"),
+                          peak_elongation_mm=float(px), peak_force_N=Fpk, to_failure=failed))
+    if not ramps:
+        raise LigfitError(f"{name}: no ramp reaches {min_peak:g} mm above the minimum "
+                          "elongation; lower min_peak_mm")
+    return ramps
+
+
+def final_ramp(ramps: list[Ramp]) -> Ramp:
+    """The last ramp of a record: the one failure properties are taken from."""
+    if not ramps:
+        raise LigfitError("no ramps")
+    return ramps[-1]
