@@ -26,7 +26,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         bounds: Mapping[str, tuple[float, float]] | None = None, weights: Any = "curve",
         n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int = 2,
         analyses: Sequence[CurveAnalysis] | None = None, paper_length_mm: float = 30.0,
-        max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
+        max_points_per_curve: int | None = 500, max_nfev: int = 400,
+        population: bool = False) -> FitResult:
     """Fit one parameter set of ``model`` to curves at several strain rates at once.
 
     Parameters
@@ -54,6 +55,9 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         Thin each specimen curve to this many samples after computing its rate.
     max_nfev : int
         Evaluation budget per start; a fit that exhausts it says so (not converged).
+    population : bool
+        After the global fit, fit shared shape and per-specimen scale parameters and
+        describe their spread (see :mod:`ligfit.fitting.population`).
     """
     cls = get_model(model) if isinstance(model, str) else model
     if not 0 < max_strain <= 5:
@@ -110,6 +114,13 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     if bootstrap:
         _bootstrap(result, prob, curves, cls, free, fixed, best.x, tlo, thi, w, bootstrap, seed,
                    workers)
+    if population:
+        if mode == "paper":
+            raise FitError("a population fit needs the specimens' own curves; use "
+                           "mode='specimen'")
+        from .population import fit_population
+
+        return fit_population(result, curves, fixed=fixed)
     return result
 
 

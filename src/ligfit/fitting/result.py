@@ -40,6 +40,8 @@ class FitResult:
     warnings: list[str] = field(default_factory=list)
     combinations: list[dict[str, Any]] = field(default_factory=list)
     data: list[FitCurve] = field(default_factory=list, repr=False)
+    population: dict[str, Any] = field(default_factory=dict)
+    specimens: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def model_name(self) -> str:
@@ -65,6 +67,22 @@ class FitResult:
             protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
         return simulate(self.model, protocol, area_mm2=A, length_mm=L)
 
+    def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
+             max_strain: float = 0.3, **kwargs: Any) -> tuple[Any, Any, Any]:
+        """(elongation_mm, force_low_N, force_high_N): the band holding ``fraction`` of new
+        specimens (population fits only); see :func:`ligfit.fitting.population_band`."""
+        from .population import population_band
+
+        return population_band(self, fraction, strain_rate_per_s=strain_rate_per_s,
+                               max_strain=max_strain, **kwargs)
+
+    def validate(self, study: Any, **kwargs: Any) -> Any:
+        """Predict every curve of an independent study and compare (see
+        :func:`ligfit.fitting.validate_study`)."""
+        from .independent import validate_study
+
+        return validate_study(self, study, **kwargs)
+
     # --- output ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         return {"model": self.model.name, "parameters": self.parameters,
@@ -72,7 +90,9 @@ class FitResult:
                 "curves": self.curves, "settings": self.settings, "success": self.success,
                 "message": self.message, "nfev": self.nfev, "aic": self.aic, "bic": self.bic,
                 "condition_number": self.condition_number, "warnings": self.warnings,
-                "well_determined": self.combinations, "ligfit_version": _version()}
+                "well_determined": self.combinations, "ligfit_version": _version(),
+                **({"population": self.population} if self.population else {}),
+                **({"specimens": self.specimens} if self.specimens else {})}
 
     def to_json(self, path: Path | str | None = None) -> str:
         text = json.dumps(_clean(self.to_dict()), indent=2, allow_nan=False)
@@ -103,7 +123,8 @@ class FitResult:
         return cls(model=m, parameters=d["parameters"], correlation=d.get("correlation", {}),
                    goodness=d.get("goodness", {}), curves=d.get("curves", []), settings=settings,
                    success=d.get("success", True), message=d.get("message", ""),
-                   warnings=d.get("warnings", []), combinations=d.get("well_determined", []))
+                   warnings=d.get("warnings", []), combinations=d.get("well_determined", []),
+                   population=d.get("population") or {}, specimens=d.get("specimens") or [])
 
     def report(self) -> str:
         """A plain-text fit report (parameters, intervals, correlations, goodness, warnings)."""

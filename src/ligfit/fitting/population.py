@@ -1,0 +1,338 @@
+"""Population fit: shared shape parameters, per-specimen scale parameters, and their spread.
+
+Estimation route: a **two-stage** method (Davidian & Giltinan 1995, *Nonlinear Models for
+Repeated Measurement Data*, §5.3, "global two-stage"):
+
+1. *Joint least squares.*  All curves are fitted at once with the shape parameters shared
+   (De Vita–Slaughter: α, β) and the scale parameters per specimen (K_i, η_i; a specimen
+   with several curves — a multi-ramp record — has one K_i, η_i for all of them).  Scale
+   parameters are optimised on the log scale; the asymptotic covariance of all parameters
+   comes from the Jacobian, scaled by the residual variance.
+2. *Distribution.*  The per-specimen log scale parameters are described by a bivariate
+   normal, i.e. the scale parameters by a **log-normal** (positive, multiplicative scatter,
+   as reported for ligament moduli): the median is exp(mean log pᵢ), the log-SD the SD of
+   log pᵢ.  The observed covariance of the log pᵢ contains each estimate's own error, so
+   the mean estimation covariance is subtracted (the global-two-stage correction), clipped
+   at zero.  Intervals: Student t for the log median, χ² for the log-SD.
+
+Why not a full mixed-effects (marginal likelihood) fit: with curves of hundreds of samples
+each specimen's K_i, η_i are determined to a few per cent, so the two-stage estimate is
+nearly efficient, exact in its algebra, fast (one least-squares problem) and easy to check.
+
+Prediction band (:func:`population_band`): Monte-Carlo over *new specimens* — each draw takes
+shape parameters from their asymptotic normal, a population mean from its sampling
+distribution (covariance S/n), a between-specimen covariance scaled by (n − 1)/χ²ₙ₋₁, and
+then one specimen's log scale parameters from that normal; the band is the central quantile
+range of the simulated forces.  Parameter uncertainty is thus included by propagation (a
+parametric predictive distribution), not only the population spread.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats as sps
+from scipy.optimize import least_squares
+
+from ..errors import FitError, LigfitError
+from ..models.base import Model
+from ..simulate import ConstantCrosshead, simulate
+from .curves import FitCurve
+from .problem import _goodness, _weights
+from .result import FitResult
+
+SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
+                    "qlv-fung": ("A_MPa",), "exponential": (), "blankevoort": ()}
+METHOD = ("global two-stage: joint least squares (shared shape, per-specimen log scale "
+          "parameters), then a log-normal of the per-specimen estimates with the mean "
+          "estimation covariance subtracted (Davidian & Giltinan 1995)")
+
+
+def _gradient(m: Model, c: FitCurve) -> dict[str, np.ndarray]:
+    if not m.has_memory:
+        return m.stress_gradient(c.log_strain, c.log_strain_rate_per_s, c.time_s)
+    if hasattr(m, "history_gradient"):
+        return m.history_gradient(c.time_s, c.log_strain)  # type: ignore[no-any-return]
+    return m.stress_gradient(c.log_strain, c.log_strain_rate_per_s, c.time_s)
+
+
+def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
+                   scale: Sequence[str] | None = None, fixed: dict[str, float] | None = None,
+                   max_nfev: int = 200) -> FitResult:
+    """Population fit started from a global fit ``base`` of the same ``curves``.
+
+    Parameters
+    ----------
+    base : FitResult
+        The one-parameter-set fit (its values start the joint fit).
+    curves : list of FitCurve
+        Curves, grouped into specimens by ``FitCurve.specimen``.
+    scale : sequence of str, optional
+        Per-specimen parameters (default for De Vita–Slaughter: K_MPa, eta_MPa_s).
+    fixed : dict, optional
+        Parameters held fixed (shared).
+
+    Returns
+    -------
+    FitResult
+        ``model`` at the shared values and the population median scale parameters;
+        ``population`` (median, log-SD, intervals, log covariance, method) and
+        ``specimens`` (per-specimen estimates) filled in.
+    """
+    cls = type(base.model)
+    scale = tuple(scale if scale is not None else SCALE_PARAMETERS.get(cls.name, ()))
+    fixed = dict(fixed or {})
+    names = cls.parameter_names()
+    if not scale or any(s not in names for s in scale):
+        raise FitError(f"population fit of {cls.name}: give per-specimen scale parameters "
+                       f"among {', '.join(names)}")
+    if set(scale) & set(fixed):
+        raise FitError("a per-specimen scale parameter cannot be fixed; remove it from "
+                       "the fixed parameters or from the scale list")
+    ids = list(dict.fromkeys(c.specimen for c in curves))
+    n_spec = len(ids)
+    if n_spec < 3:
+        raise FitError(f"a population fit needs at least 3 specimens; found {n_spec}")
+    spec_of = np.array([ids.index(c.specimen) for c in curves])
+    table = {p.name: p for p in cls.parameter_table}
+    shared = [n for n in names if n not in scale and n not in fixed]
+    slog = np.array([table[n].lower > 0 for n in shared], bool)
+    v0 = base.model.values()
+    k_sh, k_sc = len(shared), len(scale)
+    w = _weights(curves, "curve")
+    rows = np.cumsum([0] + [len(c.force_N) for c in curves])
+    F = np.concatenate([c.force_N for c in curves])
+
+    def unpack(theta: np.ndarray) -> tuple[dict[str, float], np.ndarray]:
+        sh = theta[:k_sh]
+        with np.errstate(over="ignore"):
+            shv = np.where(slog, np.exp(sh), sh)
+            sc = np.exp(theta[k_sh:].reshape(n_spec, k_sc))
+        return {**fixed, **dict(zip(shared, shv.tolist(), strict=True))}, sc
+
+    def models(theta: np.ndarray) -> list[Model]:
+        common, sc = unpack(theta)
+        return [cls(**common, **dict(zip(scale, sc[j].tolist(), strict=True)))
+                for j in range(n_spec)]
+
+    def predict(ms: list[Model]) -> np.ndarray:
+        return np.concatenate([c.area_mm2 * ms[j].stress_along_MPa(
+            c.time_s, c.log_strain, c.log_strain_rate_per_s) for c, j in
+            zip(curves, spec_of, strict=True)])
+
+    def residuals(theta: np.ndarray) -> np.ndarray:
+        try:
+            ms = models(theta)
+        except LigfitError:
+            return np.full(len(F), 1e6)
+        return np.concatenate([w[i] * (p - c.force_N) for i, (c, p) in enumerate(
+            zip(curves, np.split(predict(ms), rows[1:-1]), strict=True))])
+
+    def jacobian(theta: np.ndarray) -> np.ndarray:
+        J = np.zeros((len(F), k_sh + n_spec * k_sc))
+        try:
+            ms = models(theta)
+        except LigfitError:
+            return J
+        common, sc = unpack(theta)
+        for i, (c, j) in enumerate(zip(curves, spec_of, strict=True)):
+            g = _gradient(ms[j], c)
+            a, b = rows[i], rows[i + 1]
+            for q, n in enumerate(shared):
+                J[a:b, q] = w[i] * c.area_mm2 * g[n] * (common[n] if slog[q] else 1.0)
+            for q, n in enumerate(scale):
+                J[a:b, k_sh + j * k_sc + q] = w[i] * c.area_mm2 * g[n] * sc[j, q]
+        return J
+
+    lo_sh = np.array([table[n].lower for n in shared])
+    hi_sh = np.array([table[n].upper for n in shared])
+    tlo_sh = np.where(slog, np.log(np.maximum(lo_sh, 1e-300)), lo_sh)
+    thi_sh = np.where(slog, np.log(hi_sh), hi_sh)
+    sc0 = np.array([max(v0[n], 1e-6 * max(table[n].upper, 1.0), 1e-9) for n in scale])
+    tlo_sc = np.array([math.log(max(table[n].lower, 1e-9 * sc0[q])) for q, n in
+                       enumerate(scale)])
+    thi_sc = np.log([table[n].upper for n in scale])
+    theta0 = np.concatenate([np.where(slog, np.log(np.maximum([v0[n] for n in shared], 1e-300)),
+                                      [v0[n] for n in shared]),
+                             np.tile(np.log(sc0), n_spec)])
+    tlo = np.concatenate([tlo_sh, np.tile(tlo_sc, n_spec)])
+    thi = np.concatenate([thi_sh, np.tile(thi_sc, n_spec)])
+    theta0 = np.clip(theta0, tlo + 1e-9, thi - 1e-9)
+    sol = least_squares(residuals, theta0, jac=jacobian, bounds=(tlo, thi), method="trf",
+                        x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+    r = sol.fun
+    N, k = len(r), len(theta0)
+    s2 = float(r @ r) / max(N - k, 1)
+    Jm = jacobian(sol.x)
+    u, sv, vt = np.linalg.svd(Jm, full_matrices=False)
+    inv = np.where(sv > sv[0] * 1e-12, 1.0 / sv**2, 0.0)
+    cov = (vt.T * inv) @ vt * s2
+    common, sc = unpack(sol.x)
+    logs = np.log(sc)  # specimens × scale
+    est_cov = np.mean([cov[k_sh + j * k_sc:k_sh + (j + 1) * k_sc,
+                           k_sh + j * k_sc:k_sh + (j + 1) * k_sc] for j in range(n_spec)],
+                      axis=0)
+    S = np.atleast_2d(np.cov(logs, rowvar=False, ddof=1))
+    between = S - est_cov
+    ev, evec = np.linalg.eigh(between)
+    between = (evec * np.maximum(ev, 0.0)) @ evec.T
+    mu = logs.mean(axis=0)
+    tq = float(sps.t.ppf(0.975, n_spec - 1))
+    chi_hi, chi_lo = sps.chi2.ppf([0.975, 0.025], n_spec - 1)
+    pop: dict[str, Any] = {"method": METHOD, "distribution": "log-normal",
+                           "n_specimens": n_spec, "scale_parameters": list(scale),
+                           "shared_parameters": shared, "parameters": {},
+                           "log_mean": mu.tolist(), "log_covariance": between.tolist(),
+                           "log_mean_covariance": (S / n_spec).tolist(),
+                           "mean_estimation_log_covariance": est_cov.tolist()}
+    warn = list(base.warnings) if not sol.success else []
+    for q, n in enumerate(scale):
+        sd_obs = math.sqrt(S[q, q])
+        ci_obs = [sd_obs * math.sqrt((n_spec - 1) / chi_hi),
+                  sd_obs * math.sqrt((n_spec - 1) / chi_lo)]
+        ci_sd = [math.sqrt(max(c * c - est_cov[q, q], 0.0)) for c in ci_obs]
+        half = tq * math.sqrt(S[q, q] / n_spec)
+        pop["parameters"][n] = {
+            "median": math.exp(mu[q]), "median_ci95": [math.exp(mu[q] - half),
+                                                       math.exp(mu[q] + half)],
+            "log_sd": math.sqrt(between[q, q]), "log_sd_ci95": ci_sd,
+            "observed_log_sd": sd_obs,
+            "mean_estimation_log_sd": math.sqrt(max(est_cov[q, q], 0.0)),
+            "unit": table[n].unit}
+        if est_cov[q, q] > 0.5 * S[q, q]:
+            warn.append(f"{n}: the per-specimen estimates are too uncertain to describe the "
+                        f"spread (estimation error {math.sqrt(est_cov[q, q]):.2g} vs observed "
+                        f"log-SD {sd_obs:.2g}); the log-SD is not meaningful")
+    if not sol.success:
+        warn.append(f"the population fit did not converge: {sol.message}")
+    yhat = predict(models(sol.x))
+    specimens = []
+    curve_rows = []
+    for i, c in enumerate(curves):
+        g = _goodness(c.force_N, yhat[rows[i]:rows[i + 1]])
+        curve_rows.append({"specimen": c.specimen, "group": c.group,
+                           "strain_rate_per_s": c.strain_rate_per_s, **g,
+                           "rate_definition": c.rate_definition})
+    for j, sid in enumerate(ids):
+        mine = [i for i in range(len(curves)) if spec_of[i] == j]
+        est = {}
+        for q, n in enumerate(scale):
+            se_log = math.sqrt(max(cov[k_sh + j * k_sc + q, k_sh + j * k_sc + q], 0.0))
+            est[n] = {"value": float(sc[j, q]), "stderr": float(sc[j, q]) * se_log,
+                      "ci95": [float(sc[j, q] * math.exp(-1.96 * se_log)),
+                               float(sc[j, q] * math.exp(1.96 * se_log))],
+                      "unit": table[n].unit}
+        yi = np.concatenate([curves[i].force_N for i in mine])
+        pi = np.concatenate([yhat[rows[i]:rows[i + 1]] for i in mine])
+        specimens.append({"specimen": sid, "group": curves[mine[0]].group,
+                          "strain_rates_per_s": sorted({float(curves[i].strain_rate_per_s)
+                                                        for i in mine}),
+                          "n_curves": len(mine), "parameters": est, **_goodness(yi, pi)})
+    params: dict[str, dict[str, Any]] = {}
+    median_vals = {n: pop["parameters"][n]["median"] for n in scale}
+    for n in names:
+        if n in fixed:
+            params[n] = {"value": fixed[n], "stderr": 0.0, "ci95": [fixed[n]] * 2,
+                         "unit": table[n].unit, "fixed": True}
+        elif n in shared:
+            q = shared.index(n)
+            se = math.sqrt(max(cov[q, q], 0.0))
+            v = common[n]
+            if slog[q]:
+                params[n] = {"value": v, "stderr": v * se,
+                             "ci95": [v * math.exp(-tq * se), v * math.exp(tq * se)],
+                             "unit": table[n].unit, "fixed": False}
+            else:
+                params[n] = {"value": v, "stderr": se, "ci95": [v - tq * se, v + tq * se],
+                             "unit": table[n].unit, "fixed": False}
+        else:
+            p = pop["parameters"][n]
+            params[n] = {"value": p["median"], "stderr": float("nan"),
+                         "ci95": p["median_ci95"], "unit": table[n].unit, "fixed": False,
+                         "population": "median of the per-specimen values"}
+    sh_cov = cov[:k_sh, :k_sh]
+    pop["shared_covariance"] = sh_cov.tolist()
+    pop["shared_log_scale"] = slog.tolist()
+    se_sh = np.sqrt(np.maximum(np.diag(sh_cov), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = sh_cov / np.outer(se_sh, se_sh)
+    settings = dict(base.settings)
+    settings["population"] = True
+    model = cls(**common, **median_vals)
+    return FitResult(model=model, parameters=params,
+                     correlation={a: {b: float(corr[i, j]) for j, b in enumerate(shared)}
+                                  for i, a in enumerate(shared)},
+                     goodness=_goodness(F, yhat), curves=curve_rows, settings=settings,
+                     success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
+                     warnings=warn, data=list(curves), population=pop, specimens=specimens)
+
+
+def population_band(result: FitResult, fraction: float = 0.9, *,
+                    strain_rate_per_s: float | None = None, max_strain: float = 0.3,
+                    area_mm2: float | None = None, length_mm: float | None = None,
+                    protocol: Any = None, n: int = 301, draws: int = 1000,
+                    seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Force band within which ``fraction`` of new specimens are predicted to lie.
+
+    Returns ``(elongation_mm, force_low_N, force_high_N)`` along the same protocol as
+    :meth:`FitResult.predict`.  See the module docstring for how parameter uncertainty is
+    propagated.  The band is for one specimen geometry (area, length): scatter of geometry
+    between specimens is not in it.
+    """
+    pop = result.population
+    if not pop:
+        raise FitError("this fit has no population description; fit with population=True "
+                       "(ligfit fit --population) to predict a band")
+    if not 0 < fraction < 1:
+        raise LigfitError(f"band fraction must be in (0, 1); found {fraction}")
+    A = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
+    L = length_mm if length_mm is not None else result.settings["reference_length_mm"]
+    if protocol is None:
+        if strain_rate_per_s is None or not strain_rate_per_s > 0:
+            raise LigfitError("a band needs a positive strain_rate_per_s or a protocol")
+        protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
+    rng = np.random.default_rng(seed)
+    nsp = int(pop["n_specimens"])
+    scale = list(pop["scale_parameters"])
+    shared = list(pop["shared_parameters"])
+    mu = np.array(pop["log_mean"], float)
+    mean_cov = np.array(pop["log_mean_covariance"], float)
+    between = np.array(pop["log_covariance"], float)
+    sh_cov = np.array(pop.get("shared_covariance", np.zeros((len(shared),) * 2)), float)
+    slog = np.array(pop.get("shared_log_scale", [True] * len(shared)), bool)
+    base = result.model.values()
+    sh0 = np.array([base[s] for s in shared], float)
+    th0 = np.where(slog, np.log(np.maximum(sh0, 1e-300)), sh0)
+    mus = rng.multivariate_normal(mu, mean_cov, size=draws, method="eigh")
+    infl = (nsp - 1) / rng.chisquare(nsp - 1, size=draws)
+    z = rng.multivariate_normal(np.zeros(len(mu)), between, size=draws, method="eigh")
+    logs = mus + z * np.sqrt(infl)[:, None]
+    ths = (rng.multivariate_normal(th0, sh_cov, size=draws, method="eigh") if len(shared)
+           else np.zeros((draws, 0)))
+    table = {p.name: p for p in type(result.model).parameter_table}
+    forces = []
+    x = None
+    for d in range(draws):
+        vals = dict(base)
+        for q, s in enumerate(shared):
+            v = float(np.exp(ths[d, q]) if slog[q] else ths[d, q])
+            vals[s] = float(np.clip(v, table[s].lower, table[s].upper))
+        for q, s in enumerate(scale):
+            vals[s] = float(np.clip(np.exp(logs[d, q]), table[s].lower, table[s].upper))
+        try:
+            sim = simulate(result.model.with_values(**vals), protocol, area_mm2=A, length_mm=L)
+        except LigfitError:
+            continue
+        x = sim.elongation_mm
+        forces.append(sim.force_N)
+    if x is None or len(forces) < draws // 2:
+        raise FitError("the population band could not be simulated for most draws")
+    arr = np.array(forces)
+    lo, hi = np.quantile(arr, [(1 - fraction) / 2, (1 + fraction) / 2], axis=0)
+    return x, lo, hi
+
+
+__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population", "population_band"]

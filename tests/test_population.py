@@ -1,0 +1,72 @@
+"""Population fit (shared alpha, beta; per-specimen K, eta) and prediction bands, on a
+seeded SYNTHETIC population with a known log-normal spread."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ligfit
+from ligfit.errors import FitError
+from tests.synthetic import POP_LOG_SD, POP_MEDIAN, population_curves, population_draw
+
+START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
+
+
+@pytest.fixture(scope="module")
+def pop():
+    curves, truth = population_curves(seed=1)  # 18 SYNTHETIC specimens at 3 rates
+    return ligfit.fit(curves, initial=START, max_strain=0.2, population=True), truth
+
+
+def test_population_log_sd_within_25_percent_of_truth(pop):
+    r, truth = pop
+    for name in ("K_MPa", "eta_MPa_s"):
+        p = r.population["parameters"][name]
+        # against the generating distribution (18 draws: sampling SE of an SD ≈ 17 %)
+        assert p["log_sd"] == pytest.approx(POP_LOG_SD[name], rel=0.25), name
+        # against the SD of the 18 values actually drawn: isolates the fitting error
+        drawn = np.std([np.log(getattr(m, name)) for m in truth], ddof=1)
+        assert p["log_sd"] == pytest.approx(drawn, rel=0.03), name
+        assert p["log_sd_ci95"][0] < POP_LOG_SD[name] < p["log_sd_ci95"][1]
+        assert p["median_ci95"][0] < POP_MEDIAN[name] < p["median_ci95"][1]
+
+
+def test_population_recovers_shared_shape_and_each_specimen(pop):
+    r, truth = pop
+    assert r.values()["alpha"] == pytest.approx(0.06, rel=0.01)
+    assert r.values()["beta"] == pytest.approx(2.5, rel=0.01)
+    assert len(r.specimens) == 18
+    for s, m in zip(r.specimens, truth, strict=True):
+        assert s["parameters"]["K_MPa"]["value"] == pytest.approx(m.K_MPa, rel=0.01)
+        assert s["parameters"]["eta_MPa_s"]["value"] == pytest.approx(m.eta_MPa_s, rel=0.1)
+
+
+def test_band_at_a_new_rate_holds_about_90_percent_of_new_specimens(pop):
+    r, _ = pop
+    x, lo, hi = r.band(0.9, 0.1, max_strain=0.2, area_mm2=70.0, length_mm=32.0)
+    assert np.all(lo <= hi)
+    rng = np.random.default_rng(123)
+    F = []
+    for _ in range(200):  # 200 new SYNTHETIC specimens at 0.1 1/s, force at 20 % strain
+        sim = ligfit.simulate(population_draw(rng), ligfit.ConstantCrosshead(0.1, 0.2, n=301),
+                              area_mm2=70.0, length_mm=32.0)
+        F.append(sim.force_N[-1])
+    inside = np.mean((np.array(F) >= lo[-1]) & (np.array(F) <= hi[-1]))
+    assert 0.80 <= inside <= 0.97
+
+
+def test_population_survives_fit_json_and_bands_need_it(pop, tmp_path):
+    r, _ = pop
+    path = tmp_path / "FIT.json"
+    r.to_json(path)
+    back = ligfit.FitResult.from_json(path)
+    assert back.population["parameters"]["K_MPa"]["log_sd"] == \
+        r.population["parameters"]["K_MPa"]["log_sd"]
+    assert [s["specimen"] for s in back.specimens] == [s["specimen"] for s in r.specimens]
+    a = r.band(0.9, 0.1, max_strain=0.2, seed=5)
+    b = back.band(0.9, 0.1, max_strain=0.2, seed=5)
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-9)
+    plain = ligfit.fit(population_curves(seed=1)[0][:6], initial=START, max_strain=0.2)
+    with pytest.raises(FitError, match="population"):
+        plain.band(0.9, 0.1)
