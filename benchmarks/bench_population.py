@@ -8,8 +8,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent.parent))
 
-import ligfit  # noqa: E402
 from tests.synthetic import population_curves  # noqa: E402
+
+import ligfit  # noqa: E402
 
 
 def main() -> None:
