@@ -97,9 +97,13 @@ def cmd_fit(a: argparse.Namespace) -> int:
     weights: Any = dict(_kv(x) for x in a.weight) if a.weight else "curve"
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
               bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
-              seed=a.seed)
+              seed=a.seed, population=a.population)
     res.to_json(a.out)
     print(res.report())
+    if res.population:
+        from .fitting.population import population_report
+
+        print(population_report(res))
     print(f"wrote {a.out}", file=sys.stderr)
     return 0
 
@@ -160,6 +164,12 @@ def cmd_predict(a: argparse.Namespace) -> int:
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s})
+    if a.band is not None:
+        _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=a.area_mm2,
+                             length_mm=a.length_mm, protocol=proto, n=a.points)
+        df["force_low_N"], df["force_high_N"] = lo, hi
+        print(f"band: {a.band:.0%} of specimens predicted between force_low_N and "
+              "force_high_N (population spread and parameter uncertainty)", file=sys.stderr)
     if a.out:
         write_csv_atomic(a.out, df)
         print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out}",
@@ -182,6 +192,27 @@ def cmd_export(a: argparse.Namespace) -> int:
               f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
               f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
               else ""), file=sys.stderr)
+    return 0
+
+
+def cmd_validate(a: argparse.Namespace) -> int:
+    from .fitting import FitResult
+    from .io import load_study
+    from .io.write import atomic_write_bytes
+    from .validation_output import validation_files
+
+    res = FitResult.from_json(a.fit)
+    st = load_study(a.study, progress=not a.quiet)
+    v = res.validate(st)
+    files = validation_files(v, res.model.name)  # everything rendered before anything written
+    out = Path(a.out)
+    for name, data in files.items():
+        atomic_write_bytes(out / name, data)
+    cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
+            "extrapolated"]
+    print(v.per_rate[cols].to_string(index=False))
+    print(v.verdict)
+    print(f"wrote {len(files)} files to {out.resolve()}", file=sys.stderr)
     return 0
 
 
@@ -241,6 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
     f.add_argument("--bootstrap", type=int, default=0, help="specimen resamples for intervals")
     f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--population", action="store_true",
+                   help="shared shape, per-specimen scale parameters and their log-normal spread")
     f.add_argument("--out", default="fit.json")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=cmd_fit)
@@ -253,8 +286,18 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--length-mm", type=float, default=None)
     pd_.add_argument("--history", default=None, help="CSV with time and elongation columns")
     pd_.add_argument("--points", type=int, default=301)
+    pd_.add_argument("--band", type=float, default=None, metavar="F",
+                     help="add force_low_N, force_high_N: the band holding fraction F of "
+                          "specimens (needs a fit --population)")
     pd_.add_argument("--out", default=None)
     pd_.set_defaults(func=cmd_predict)
+
+    va = sub.add_parser("validate", help="predicted vs measured curves of independent specimens")
+    va.add_argument("fit")
+    va.add_argument("study")
+    va.add_argument("--out", default="ligfit-validation")
+    va.add_argument("--quiet", action="store_true")
+    va.set_defaults(func=cmd_validate)
 
     ex = sub.add_parser("export", help="export a fitted ligament")
     exs = ex.add_subparsers(dest="target", required=True, metavar="TARGET")

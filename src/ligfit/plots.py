@@ -305,3 +305,27 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
             out[f"{stem}.{ext}"] = buf.getvalue()
     plt.close(fig)
     return out
+
+
+def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = None) -> Axes:
+    """Independent specimens: measured mean ± SD per rate and the predicted curve (Fig. 6d)."""
+    ax = _ax(ax, (5.2, 3.8))
+    avg, pred = validation.average, validation.predicted
+    for k, (g, d) in enumerate(avg.groupby("group", sort=False)):
+        c = COLORS[k % len(COLORS)]
+        d = d[d["n_specimens"] > 0]
+        x = d["elongation_mm"].to_numpy()
+        m, s = d["mean_force_N"].to_numpy(), np.nan_to_num(d["sd_force_N"].to_numpy())
+        ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
+        ax.plot(x, m, color=c, lw=1.6, label=f"{g} s⁻¹ measured mean ± SD (n = "
+                f"{int(d['n_specimens'].max())})")
+        p = pred[pred["group"] == g]
+        ax.plot(p["elongation_mm"], p["force_N"], "--", color=c, lw=1.5,
+                label=f"{g} s⁻¹ predicted")
+    ax.set_xlabel("Elongation (mm)")
+    ax.set_ylabel("Force (N)")
+    ax.legend(frameon=False, fontsize=7)
+    ax.set_title(f"validation on independent specimens — {model_name}".rstrip(" —"),
+                 fontsize=8, loc="left", color="0.35")
+    ax.spines[["top", "right"]].set_visible(False)
+    return ax

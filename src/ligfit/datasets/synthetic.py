@@ -191,3 +191,41 @@ def relaxation_record(model: Model, *, strain: float = 0.06, rate_per_s: float =
     F = F + rng.normal(0.0, noise_N, F.size)
     return SyntheticRecord(t, x, F, L, float(area_mm2), [(0, t_ramp.size - 1, len(t))],
                            {"model": model.name, **model.values()})
+
+
+def write_study(out_dir: Any, specimens: list[dict[str, Any]], name: str = "",
+                analysis: dict[str, float] | None = None) -> Any:
+    """Write a SYNTHETIC study: ``specimens.csv`` and one canonical curve file per record.
+
+    Each entry of ``specimens`` holds ``specimen``, ``record`` (a :class:`SyntheticRecord`),
+    ``strain_rate_per_s`` and optionally ``protocol`` and ``group``.  Returns the sheet path,
+    or, with ``analysis`` options, the path of a ``study.toml`` manifest pointing to it.
+    """
+    from pathlib import Path
+
+    import pandas as pd
+
+    out = Path(out_dir)
+    (out / "curves").mkdir(parents=True, exist_ok=True)
+    rows = []
+    for s in specimens:
+        rec: SyntheticRecord = s["record"]
+        f = f"curves/{s['specimen']}.csv"
+        (out / f).write_text(rec.to_csv_text(f"({name} {s['specimen']}; NOT measured data)"))
+        row = {"specimen": s["specimen"], "file": f,
+               "strain_rate_per_s": s["strain_rate_per_s"], "length_mm": rec.length_mm,
+               "area_mm2": rec.area_mm2, "data": SYNTHETIC}
+        for k in ("protocol", "group", "crosshead_mm_per_s"):
+            if k in s:
+                row[k] = s[k]
+        rows.append(row)
+    sheet = out / "specimens.csv"
+    pd.DataFrame(rows).to_csv(sheet, index=False, lineterminator="\n")
+    if not analysis:
+        return sheet
+    opts = "\n".join(f"{k} = {v!r}" for k, v in analysis.items())
+    manifest = out / "study.toml"
+    manifest.write_text(f'# SYNTHETIC study written by ligfit.datasets.synthetic\n[study]\n'
+                        f'sheet = "specimens.csv"\nname = "SYNTHETIC {name}"\n'
+                        f'synthetic = true\n\n[analysis]\n{opts}\n')
+    return manifest

@@ -335,4 +335,25 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
     return x, lo, hi
 
 
-__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population", "population_band"]
+def population_report(result: FitResult) -> str:
+    """Plain-text summary of a population fit: distribution and per-specimen table."""
+    pop = result.population
+    lines = ["[[Population]] " + pop["method"],
+             f"    {pop['n_specimens']} specimens; shared: {', '.join(pop['shared_parameters'])}"]
+    for n, p in pop["parameters"].items():
+        lines.append(f"    {n:<12} median {p['median']:.4g} {p['unit']} "
+                     f"[{p['median_ci95'][0]:.4g}, {p['median_ci95'][1]:.4g}]   log-SD "
+                     f"{p['log_sd']:.3f} [{p['log_sd_ci95'][0]:.3f}, {p['log_sd_ci95'][1]:.3f}]"
+                     f"   (observed {p['observed_log_sd']:.3f}, estimation "
+                     f"{p['mean_estimation_log_sd']:.3f})")
+    lines.append("[[Specimens]]")
+    for s in result.specimens:
+        vals = "  ".join(f"{k} {v['value']:.4g} ± {v['stderr']:.2g}"
+                         for k, v in s["parameters"].items())
+        rates = ",".join(f"{r:g}" for r in s["strain_rates_per_s"])
+        lines.append(f"    {s['specimen']:<16} rate {rates:<10} {vals}  NRMSE {s['nrmse']:.3g}")
+    return "\n".join(lines)
+
+
+__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population", "population_band",
+           "population_report"]

@@ -1,0 +1,188 @@
+"""Validation on independent specimens (the reference study's Fig. 6d): predict every curve
+of a study that the fit has not seen, along its own measured history and geometry, and
+compare with what was measured.
+
+Each curve is prepared exactly as the fit prepared its own data (same cut-off, rate
+definition), then predicted with the fitted model.  Per curve: R², RMSE, NRMSE (RMSE over
+the measured force range), the force error (predicted − measured, N) at 10, 20 and 30 %
+strain where the curve reaches them and at its cut-off, and whether its rate lies outside
+the fitted rates (``extrapolated``).  Per rate: the means, and the mean *bias* (mean
+predicted − measured force over mean measured force).
+
+The verdict, in words, follows a fixed rule:
+
+* every rate's mean NRMSE ≤ ``GOOD_NRMSE`` → the fit predicts the independent specimens;
+* else, when the bias differs between rates by more than ``RATE_BIAS_SPREAD`` (a fraction of
+  the force) → a **rate-dependent error**: the fitted rate dependence does not match;
+* else → an error of similar size at every rate: level or shape, not the rate effect.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FitError
+from .curves import average_curves, prepare_curves
+from .problem import _goodness
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..io.study import Study
+    from .result import FitResult
+
+GOOD_NRMSE = 0.05
+RATE_BIAS_SPREAD = 0.05
+STRAINS = (0.1, 0.2, 0.3)
+COLUMNS = ["specimen", "strain_rate_per_s", "n", "r2", "rmse_N", "nrmse", "extrapolated"]
+
+
+def _err_col(s: float) -> str:
+    return f"force_error_N_at_strain_{s:g}"
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Per-curve table, per-rate summary, verdict and figure data of a validation."""
+
+    table: pd.DataFrame
+    per_rate: pd.DataFrame
+    verdict: str
+    fitted_rates_per_s: list[float]
+    max_strain: float
+    average: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
+    predicted: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        def rows(df: pd.DataFrame) -> list[dict[str, Any]]:
+            return [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                     for k, v in r.items()} for r in df.to_dict("records")]
+
+        return {"curves": rows(self.table), "per_rate": rows(self.per_rate),
+                "verdict": self.verdict, "fitted_rates_per_s": self.fitted_rates_per_s,
+                "max_strain": self.max_strain, "warnings": self.warnings,
+                "rules": {"good_nrmse": GOOD_NRMSE, "rate_bias_spread": RATE_BIAS_SPREAD,
+                          "bias": "mean(predicted - measured) / mean(measured) per rate",
+                          "extrapolated": "rate outside the fitted rates' range"}}
+
+
+def validate_study(result: FitResult, study: Study, *, max_strain: float | None = None,
+                   strains: tuple[float, ...] = STRAINS) -> ValidationResult:
+    """Predict every curve of an independent ``study`` with ``result`` and compare.
+
+    Parameters
+    ----------
+    result : FitResult
+        A fit (from :func:`ligfit.fit` or ``FIT.json``).
+    study : Study
+        Independent specimens (own geometry, rates and measured histories).
+    max_strain : float, optional
+        Cut-off (engineering strain); default the fit's own.
+    strains : tuple of float
+        Strains at which the force error is reported.
+
+    Returns
+    -------
+    ValidationResult
+    """
+    cut = float(max_strain if max_strain is not None else result.settings.get("max_strain", 0.3))
+    rate_opt = str(result.settings.get("rate_option", "auto"))
+    curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None)
+    fitted = sorted(float(r) for r in result.settings.get("rates_per_s", []))
+    if not curves:
+        raise FitError("the validation study has no curves")
+    lo, hi = (min(fitted), max(fitted)) if fitted else (float("nan"), float("nan"))
+    m = result.model
+    rows = []
+    for c in curves:
+        yhat = c.area_mm2 * m.stress_along_MPa(c.time_s, c.log_strain, c.log_strain_rate_per_s)
+        g = _goodness(c.force_N, yhat)
+        rate = float(c.strain_rate_per_s)
+        extra = bool(fitted) and not (lo * (1 - 1e-6) <= rate <= hi * (1 + 1e-6))
+        row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
+                               "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
+                               "rmse_N": g["rmse_N"], "nrmse": g["nrmse"],
+                               "extrapolated": extra,
+                               "bias_N": float(np.mean(yhat - c.force_N)),
+                               "mean_force_N": float(np.mean(c.force_N))}
+        order = np.argsort(c.elongation_mm, kind="stable")
+        xs = c.elongation_mm[order]
+        for s in strains:
+            target = s * c.length_mm
+            if s <= cut + 1e-12 and xs[0] <= target <= xs[-1]:
+                row[_err_col(s)] = float(np.interp(target, xs, yhat[order])
+                                         - np.interp(target, xs, c.force_N[order]))
+            else:
+                row[_err_col(s)] = float("nan")
+        row["force_error_N_at_cutoff"] = float(yhat[-1] - c.force_N[-1])
+        row["strain_at_cutoff"] = float(c.elongation_mm[-1] / c.length_mm)
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
+    per = []
+    for rate, d in table.groupby("strain_rate_per_s", sort=True):
+        per.append({"strain_rate_per_s": float(rate), "n_curves": len(d),
+                    "nrmse_mean": float(d["nrmse"].mean()), "nrmse_max": float(d["nrmse"].max()),
+                    "r2_mean": float(d["r2"].mean()), "rmse_N_mean": float(d["rmse_N"].mean()),
+                    "bias_fraction": float(d["bias_N"].sum() / d["mean_force_N"].sum()),
+                    "extrapolated": bool(d["extrapolated"].any()),
+                    **{_err_col(s) + "_mean": float(d[_err_col(s)].mean()) for s in strains},
+                    "force_error_N_at_cutoff_mean": float(d["force_error_N_at_cutoff"].mean())})
+    per_rate = pd.DataFrame(per)
+    warnings = []
+    ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
+    if ext:
+        far = [r for r in ext if fitted and (r > 2 * hi or r < lo / 2)]
+        warnings.append("extrapolation: rates " + ", ".join(f"{r:g}" for r in ext)
+                        + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
+                        + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
+                           if far else ""))
+    verdict = _verdict(per_rate, warnings)
+    avg, pred = _figure_data(result, study, cut)
+    return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
+                            fitted_rates_per_s=fitted, max_strain=cut, average=avg,
+                            predicted=pred, warnings=warnings)
+
+
+def _verdict(per_rate: pd.DataFrame, warnings: list[str]) -> str:
+    worst = float(per_rate["nrmse_mean"].max())
+    biases = ", ".join(f"{b:+.1%} at {r:g} 1/s" for r, b in
+                       zip(per_rate["strain_rate_per_s"], per_rate["bias_fraction"],
+                           strict=True))
+    if worst <= GOOD_NRMSE:
+        text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.3f} at every "
+                f"rate (criterion {GOOD_NRMSE}); bias {biases}.")
+    elif (len(per_rate) > 1 and float(per_rate["bias_fraction"].max()
+                                      - per_rate["bias_fraction"].min()) > RATE_BIAS_SPREAD):
+        text = (f"Rate-dependent error: the prediction bias changes with the strain rate "
+                f"({biases}), so the fitted rate dependence does not match these specimens "
+                f"(worst mean NRMSE {worst:.3f}).")
+    else:
+        text = (f"The prediction misses at every rate by a similar amount ({biases}; worst "
+                f"mean NRMSE {worst:.3f}): the force level or curve shape differs, not the "
+                "rate effect (between-specimen scatter can do this; see a population fit).")
+    if warnings:
+        text += " " + " ".join(w[0].upper() + w[1:] + "." for w in warnings)
+    return text
+
+
+def _figure_data(result: FitResult, study: Study, cut: float
+                 ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Measured mean ± SD per rate on a common grid, and the predicted curve per rate (at
+    that rate's mean area and length, constant crosshead speed)."""
+    L = float(np.mean([s.length_mm for s in study.specimens]))
+    avg = average_curves(study, max_strain=cut, length_mm=L)
+    preds = []
+    for g in study.groups:
+        specs = [s for s in study.specimens if s.group == g]
+        A = float(np.mean([s.area_mm2 for s in specs]))
+        rate = float(np.mean([s.strain_rate_per_s for s in specs]))
+        sim = result.predict(rate, cut, area_mm2=A, length_mm=L)
+        preds.append(pd.DataFrame({"group": g, "strain_rate_per_s": rate,
+                                   "elongation_mm": sim.elongation_mm,
+                                   "force_N": sim.force_N}))
+    return avg, pd.concat(preds, ignore_index=True)

@@ -1,0 +1,90 @@
+"""Validation on independent SYNTHETIC specimens (the reference study's Fig. 6d)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import ligfit
+from ligfit.cli import main
+from ligfit.datasets.synthetic import single_ramp_record, write_study
+
+TRUE = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=150.0, eta_MPa_s=50.0)
+START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
+
+
+def _study(path, rates, per_rate, seed):
+    rng = np.random.default_rng(seed)
+    specs = []
+    for r in rates:
+        for k in range(per_rate):
+            rec = single_ramp_record(TRUE, rate_per_s=r, failure_strain=0.25,
+                                     length_mm=float(rng.uniform(28, 34)),
+                                     area_mm2=float(rng.uniform(45, 90)), sample_hz=200.0,
+                                     noise_N=0.05, seed=int(rng.integers(1 << 30)))
+            specs.append({"specimen": f"SYN-{r:g}-{k}", "record": rec, "strain_rate_per_s": r})
+    # a low load-bearing threshold: the fit's elongation origin is where the force first
+    # exceeds it, so it must sit near the records' true zero for an exact-model comparison
+    return write_study(path, specs, "validation test", analysis={"zero_force_N": 0.2})
+
+
+@pytest.fixture(scope="module")
+def studies(tmp_path_factory):
+    base = tmp_path_factory.mktemp("val")
+    train = _study(base / "train", (0.003, 0.03, 0.3), 3, seed=1)
+    new = _study(base / "new", (0.01, 0.1), 3, seed=2)  # two rates the fit never saw
+    return base, ligfit.load_study(train), ligfit.load_study(new), new
+
+
+def test_right_model_predicts_new_specimens_at_new_rates(studies):
+    _, train, new, _ = studies
+    r = ligfit.fit(train, initial=START, max_strain=0.2)
+    v = r.validate(new)
+    assert len(v.table) == 6
+    assert (v.table["nrmse"] <= 0.02).all(), v.table[["specimen", "nrmse"]]
+    assert not v.table["extrapolated"].any()
+    assert v.verdict.startswith("The fit predicts")
+    # the force error at 10 % strain is reported (within 2 % of the force there)
+    assert v.table["force_error_N_at_strain_0.1"].abs().max() < 0.02 * v.table[
+        "mean_force_N"].max()
+    assert v.table["force_error_N_at_strain_0.3"].isna().all()  # beyond the 20 % cut-off
+
+
+def test_fit_without_viscosity_shows_a_rate_dependent_error(studies):
+    _, train, new, _ = studies
+    wrong = ligfit.fit(train, initial=START, max_strain=0.2, fixed={"eta_MPa_s": 0.0})
+    v = wrong.validate(new)
+    assert v.table["nrmse"].max() > 0.02
+    b = v.per_rate.set_index("strain_rate_per_s")["bias_fraction"]
+    # without viscosity the prediction is relatively too low at the fast rate
+    assert b[0.01] - b[0.1] > 0.05
+    assert "Rate-dependent error" in v.verdict
+
+
+def test_validate_cli_writes_csv_json_and_figure(studies, tmp_path):
+    base, train, _, new_sheet = studies
+    fit_json = tmp_path / "FIT.json"
+    ligfit.fit(train, initial=START, max_strain=0.2).to_json(fit_json)
+    out = tmp_path / "val"
+    assert main(["validate", str(fit_json), str(new_sheet), "--out", str(out), "--quiet"]) == 0
+    df = pd.read_csv(out / "validation.csv")
+    assert list(df.columns[:7]) == ["specimen", "strain_rate_per_s", "n", "r2", "rmse_N",
+                                    "nrmse", "extrapolated"]
+    d = json.loads((out / "validation.json").read_text())
+    assert {p["strain_rate_per_s"] for p in d["per_rate"]} == {0.01, 0.1}
+    assert d["verdict"].startswith("The fit predicts")
+    assert (out / "figures" / "validation.png").stat().st_size > 10_000
+
+
+def test_validate_flags_extrapolated_rates(studies, tmp_path):
+    _, train, new, _ = studies
+    slow = [c for c in ligfit.fitting.prepare_curves(train, max_strain=0.2)
+            if c.strain_rate_per_s < 0.1]
+    r = ligfit.fit(slow, initial=START, max_strain=0.2)
+    v = r.validate(new)
+    assert v.table.set_index("specimen")["extrapolated"].to_dict() == {
+        s: s.startswith("SYN-0.1-") for s in v.table["specimen"]}
+    assert "extrapolation" in v.verdict.lower()
