@@ -97,13 +97,17 @@ def cmd_fit(a: argparse.Namespace) -> int:
     weights: Any = dict(_kv(x) for x in a.weight) if a.weight else "curve"
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
               bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
-              seed=a.seed, population=a.population)
+              seed=a.seed, population=a.population, per_specimen=a.per_specimen)
     res.to_json(a.out)
     print(res.report())
     if res.population:
         from .fitting.population import population_report
 
         print(population_report(res))
+    if a.per_specimen:
+        from .fitting.population import per_specimen_table
+
+        print(per_specimen_table(res))
     print(f"wrote {a.out}", file=sys.stderr)
     return 0
 
@@ -274,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--population", action="store_true",
                    help="shared shape, per-specimen scale parameters and their log-normal spread")
+    f.add_argument("--per-specimen", action="store_true",
+                   help="also fit every specimen on its own (e.g. multi-ramp records): table "
+                        "and spread of the parameters")
     f.add_argument("--out", default="fit.json")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=cmd_fit)

@@ -198,6 +198,31 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
     return ramps
 
 
+def protocol_of(specimen: Any) -> str:
+    """The test protocol of a specimen: ``ramp`` (default), ``ramps`` or ``relaxation``.
+
+    Read from a ``protocol`` attribute when the specimen has one, else from the sheet's
+    ``protocol`` column (kept in the specimen's metadata).
+    """
+    p = getattr(specimen, "protocol", None) or dict(getattr(specimen, "metadata", {}) or {}
+                                                    ).get("protocol", "")
+    p = str(p or "").strip().lower() or "ramp"
+    if p not in {"ramp", "ramps", "relaxation"}:
+        raise LigfitError(f"specimen {getattr(specimen, 'id', '?')}: protocol '{p}' is not "
+                          "known; use ramp, ramps or relaxation")
+    return p
+
+
+def specimen_ramps(specimen: Any) -> list[Ramp]:
+    """:func:`split_ramps` of a ``ramps`` specimen's record (needs a time column)."""
+    c = specimen.curve
+    if c.time_s is None:
+        raise LigfitError(f"{c.source} (specimen {specimen.id}): a 'ramps' record needs a "
+                          "time column to split and to give each ramp its rate; export time")
+    return split_ramps(c.time_s, c.elongation_mm, c.force_N, length_mm=specimen.length_mm,
+                       name=f"{c.source} (specimen {specimen.id})")
+
+
 def final_ramp(ramps: list[Ramp]) -> Ramp:
     """The last ramp of a record: the one failure properties are taken from."""
     if not ramps:

@@ -27,7 +27,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int = 2,
         analyses: Sequence[CurveAnalysis] | None = None, paper_length_mm: float = 30.0,
         max_points_per_curve: int | None = 500, max_nfev: int = 400,
-        population: bool = False) -> FitResult:
+        population: bool = False, per_specimen: bool = False) -> FitResult:
     """Fit one parameter set of ``model`` to curves at several strain rates at once.
 
     Parameters
@@ -58,6 +58,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     population : bool
         After the global fit, fit shared shape and per-specimen scale parameters and
         describe their spread (see :mod:`ligfit.fitting.population`).
+    per_specimen : bool
+        After the global fit, fit every specimen's curves on their own (e.g. the ramps of a
+        multi-ramp record) and report the parameter table and its spread in ``specimens``
+        and ``settings["per_specimen"]`` (see :func:`ligfit.fitting.population.per_specimen`).
     """
     cls = get_model(model) if isinstance(model, str) else model
     if not 0 < max_strain <= 5:
@@ -67,7 +71,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         if mode == "paper":
             curves = paper_curves(data, res, max_strain, paper_length_mm)
         elif mode == "specimen":
-            curves = prepare_curves(data, res, max_strain, rate, max_points_per_curve)
+            curves = prepare_curves(data, res, max_strain, rate, max_points_per_curve,
+                                    history=cls.has_memory)
         else:
             raise FitError(f"mode must be 'specimen' or 'paper'; found '{mode}'")
     else:
@@ -121,6 +126,11 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         from .population import fit_population
 
         return fit_population(result, curves, fixed=fixed)
+    if per_specimen:
+        from .population import fit_per_specimen
+
+        fit_per_specimen(result, curves, fixed=fixed, bounds=bounds, max_strain=max_strain,
+                         n_starts=n_starts, seed=seed, max_nfev=max_nfev)
     return result
 
 
@@ -192,7 +202,9 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         g = _goodness(prob.F[a:b], yhat[a:b])
         curve_rows.append({"specimen": c.specimen, "group": c.group,
                            "strain_rate_per_s": c.strain_rate_per_s, **g,
-                           "rate_definition": c.rate_definition})
+                           "rate_definition": c.rate_definition,
+                           **({"protocol": c.protocol} if c.protocol != "ramp" else {}),
+                           **({"ramp": c.ramp} if c.ramp is not None else {})})
     good = _goodness(prob.F, yhat)
     rss = float(r @ r)
     aic = N * math.log(rss / N) + 2 * k if rss > 0 else float("-inf")

@@ -31,6 +31,8 @@ class FitCurve:
     rate_definition: str
     weight: float = 1.0
     force_sd_N: np.ndarray | None = None
+    protocol: str = "ramp"
+    ramp: int | None = None
 
     @property
     def log_strain(self) -> np.ndarray:
@@ -52,9 +54,81 @@ def _thin(n: int, max_points: int | None) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
 
 
+def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int | None
+                  ) -> np.ndarray:
+    """Indices evenly spaced along the curve's arc length in (time, elongation, force), each
+    axis scaled to its range: fast ramps keep their samples, long holds and rests are thinned.
+    The first and last samples and every turning point of elongation are kept."""
+    n = len(t)
+    if max_points is None or n <= max_points:
+        return np.arange(n)
+    def rel(a: np.ndarray) -> np.ndarray:
+        span = float(np.ptp(a))
+        return np.abs(np.diff(a)) / span if span > 0 else np.zeros(n - 1)
+    arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(F))])
+    pick = np.searchsorted(arc, np.linspace(0.0, arc[-1], max_points))
+    dx = np.sign(np.diff(x))
+    turns = np.flatnonzero(dx[1:] != dx[:-1]) + 1
+    return np.unique(np.concatenate([[0, n - 1], np.minimum(pick, n - 1), turns]))
+
+
+def _history_curves(sp: Any, a: CurveAnalysis, proto: str, max_strain: float, history: bool,
+                    max_points: int | None) -> list[FitCurve]:
+    """FitCurves of a ``ramps`` or ``relaxation`` record (see :func:`prepare_curves`)."""
+    from ..segments import specimen_ramps
+
+    c = sp.curve
+    if c.time_s is None:
+        raise FitError(f"specimen {sp.id}: a '{proto}' record needs a time column")
+    t_all = np.asarray(c.time_s, float)
+    # elongation origin: the record's rest level (its minimum elongation, where every ramp
+    # starts), not the load-bearing zero of the final ramp, which serves failure only
+    x_all = np.asarray(c.elongation_mm, float)
+    x_all = x_all - float(x_all.min())
+    F_all = np.asarray(c.force_N, float)
+    cut = max_strain * sp.length_mm
+    pieces: list[tuple[slice, int | None, float]] = []
+    if proto == "relaxation" or history:
+        end = a.failure_index + 1 if proto == "ramps" else len(t_all)
+        over = np.flatnonzero(x_all[:end] > cut)
+        if proto == "relaxation" and over.size:
+            raise FitError(f"specimen {sp.id}: the relaxation record exceeds the "
+                           f"{max_strain:.0%} strain cut-off; raise max_strain")
+        end = int(over[0]) if over.size else end
+        pieces.append((slice(0, end), None, sp.strain_rate_per_s))
+    else:
+        for r in specimen_ramps(sp):
+            stop = r.peak + 1 if not r.to_failure else a.failure_index + 1
+            idx = np.arange(r.start, stop)
+            idx = idx[x_all[idx] <= cut]
+            if idx.size:
+                pieces.append((slice(int(idx[0]), int(idx[-1]) + 1), r.index,
+                               r.strain_rate_per_s))
+    out = []
+    for sl, ramp, nominal in pieces:
+        t, x, F = t_all[sl] - t_all[sl][0], x_all[sl], F_all[sl]
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        t, x, F = t[keep], x[keep], F[keep]
+        if len(t) < 5:
+            raise FitError(f"specimen {sp.id}: fewer than 5 points in a ramp below "
+                           f"{max_strain:.0%} strain; raise max_strain")
+        v = smooth_derivative(t, x)
+        if ramp is not None:  # a loading ramp: the rate is positive
+            v = np.where(v > 0, v, nominal * sp.length_mm)
+        k = (_thin(len(x), max_points) if ramp is not None
+             else _thin_history(t, x, F, None if max_points is None else 2 * max_points))
+        out.append(FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=float(nominal),
+                            time_s=t[k], elongation_mm=x[k], force_N=F[k],
+                            log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
+                            area_mm2=sp.area_mm2, length_mm=sp.length_mm,
+                            rate_definition="measured", protocol=proto, ramp=ramp))
+    return out
+
+
 def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None,
                    max_strain: float = 0.3, rate: str = "auto",
-                   max_points_per_curve: int | None = 500) -> list[FitCurve]:
+                   max_points_per_curve: int | None = 500, history: bool = False
+                   ) -> list[FitCurve]:
     """Per-specimen curves up to ``max_strain`` (engineering ΔL/L0), each with its own geometry.
 
     ``rate``: ``"auto"`` uses the measured elongation history when a curve has a
@@ -62,12 +136,25 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis] | None = None
     force one definition.  The rate is computed on the full record; the curve is
     then thinned to at most ``max_points_per_curve`` evenly spaced samples (None:
     keep all), which leaves the fit unchanged within noise and makes it fast.
+
+    ``ramps`` records (sheet column ``protocol``) give one curve per loading ramp, each with
+    its own measured rate (from the ramp's start to its peak, the final ramp to failure;
+    elongation from the record's rest level, where every ramp starts), or,
+    with ``history=True`` (models with memory), one curve along the whole measured history
+    up to failure.  ``relaxation`` records always give their whole history (ramp and hold),
+    thinned along its arc length so the ramp keeps its samples.
     """
+    from ..segments import protocol_of
+
     if rate not in {"auto", "measured", "crosshead"}:
         raise FitError(f"rate must be auto, measured or crosshead; found '{rate}'")
     res = list(analyses) if analyses is not None else analyze_study(study)
     out = []
     for sp, a in zip(study.specimens, res, strict=True):
+        proto = protocol_of(sp)
+        if proto != "ramp":
+            out.extend(_history_curves(sp, a, proto, max_strain, history, max_points_per_curve))
+            continue
         t, x, F = _loading_part(sp, a)
         keep = x <= max_strain * sp.length_mm
         x, F = x[keep], F[keep]

@@ -91,7 +91,8 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     """
     cut = float(max_strain if max_strain is not None else result.settings.get("max_strain", 0.3))
     rate_opt = str(result.settings.get("rate_option", "auto"))
-    curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None)
+    curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None,
+                            history=result.model.has_memory)
     fitted = sorted(float(r) for r in result.settings.get("rates_per_s", []))
     if not curves:
         raise FitError("the validation study has no curves")
@@ -103,7 +104,8 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
         g = _goodness(c.force_N, yhat)
         rate = float(c.strain_rate_per_s)
         extra = bool(fitted) and not (lo * (1 - 1e-6) <= rate <= hi * (1 + 1e-6))
-        row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
+        row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
+                               else f"{c.specimen} ramp {c.ramp + 1}", "group": c.group,
                                "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
                                "rmse_N": g["rmse_N"], "nrmse": g["nrmse"],
                                "extrapolated": extra,

@@ -335,6 +335,59 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
     return x, lo, hi
 
 
+def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any) -> None:
+    """Fit each specimen's curves on their own (one parameter set per specimen).
+
+    Fills ``result.specimens`` (parameters with intervals, goodness) and
+    ``result.settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
+    max of each parameter across specimens).  Each fit starts from the global values.
+    Useful when every specimen was tested at several rates (a multi-ramp record), which is
+    what removes between-specimen variation from the rate effect.
+    """
+    from .core import fit
+
+    ids = list(dict.fromkeys(c.specimen for c in curves))
+    rows: list[dict[str, Any]] = []
+    start = result.model.values()
+    kw = dict(kwargs)
+    fixed = dict(kw.pop("fixed", None) or {})
+    for sid in ids:
+        mine = [c for c in curves if c.specimen == sid]
+        r = fit(mine, type(result.model), initial={k: v for k, v in start.items()
+                                                   if k not in fixed}, fixed=fixed, **kw)
+        rows.append({"specimen": sid, "group": mine[0].group,
+                     "strain_rates_per_s": sorted({float(c.strain_rate_per_s) for c in mine}),
+                     "n_curves": len(mine), "success": r.success,
+                     "parameters": r.parameters, "warnings": r.warnings, **r.goodness})
+    names = [n for n in result.model.parameter_names() if n not in fixed]
+    spread = {}
+    for n in names:
+        v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
+        sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+        spread[n] = {"mean": float(v.mean()), "sd": sd,
+                     "cv": sd / float(v.mean()) if v.mean() else float("nan"),
+                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+    result.specimens = rows
+    result.settings["per_specimen"] = {"n_specimens": len(rows), "spread": spread}
+
+
+def per_specimen_table(result: FitResult) -> str:
+    """Plain-text table of a per-specimen fit and the spread of its parameters."""
+    names = list(result.settings["per_specimen"]["spread"])
+    head = f"    {'specimen':<16} {'rates (1/s)':<20} " + " ".join(f"{n:>12}" for n in names) \
+        + "   NRMSE"
+    lines = ["[[Per-specimen fits]]", head]
+    for s in result.specimens:
+        rates = ",".join(f"{r:.3g}" for r in s["strain_rates_per_s"])
+        vals = " ".join(f"{s['parameters'][n]['value']:>12.5g}" for n in names)
+        lines.append(f"    {s['specimen']:<16} {rates:<20} {vals}   {s['nrmse']:.3g}")
+    sp = result.settings["per_specimen"]["spread"]
+    for stat in ("mean", "sd", "cv"):
+        lines.append(f"    {stat:<16} {'':<20} " + " ".join(
+            f"{sp[n][stat]:>12.4g}" for n in names))
+    return "\n".join(lines)
+
+
 def population_report(result: FitResult) -> str:
     """Plain-text summary of a population fit: distribution and per-specimen table."""
     pop = result.population
@@ -355,5 +408,5 @@ def population_report(result: FitResult) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population", "population_band",
-           "population_report"]
+__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_per_specimen", "fit_population",
+           "per_specimen_table", "population_band", "population_report"]

@@ -18,6 +18,7 @@ REQUIRED = ("specimen", "file", "length_mm", "area_mm2")
 KNOWN_COLUMNS = REQUIRED + ("strain_rate_per_s", "crosshead_mm_per_s", "rupture_site",
                             "group", "format", "linear_start_mm", "linear_end_mm")
 MIN_POINTS = 10
+PROTOCOLS = ("", "ramp", "ramps", "relaxation")
 
 
 @dataclass(frozen=True)
@@ -295,6 +296,14 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                                  "name an existing column")
         group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"
         meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+        proto = str(meta.get("protocol", "") or "").strip().lower()
+        if proto not in PROTOCOLS:
+            raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
+                                 "write ramp (one ramp to failure), ramps (several loading "
+                                 "ramps, failure from the last) or relaxation (ramp and hold)",
+                                 f"row {row}, column protocol")
+        if "protocol" in meta:
+            meta["protocol"] = proto or "ramp"
         specimens.append(Specimen(
             id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
             crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),

@@ -1,0 +1,92 @@
+"""Multi-ramp records in a study (sheet protocol = ramps): failure properties from the final
+ramp, every ramp fitted with its own measured rate, per-specimen fits.  SYNTHETIC data."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import ligfit
+from ligfit.cli import main
+from ligfit.datasets.synthetic import multi_ramp_record, write_study
+from ligfit.errors import InputFileError
+from ligfit.properties import analyze_curve
+
+START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    rng = np.random.default_rng(7)
+    specs, truth, recs = [], [], []
+    for i in range(6):  # 6 SYNTHETIC specimens, each 3 sub-failure ramps + one to failure
+        m = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5,
+                                   K_MPa=150.0 * float(np.exp(rng.normal(0, 0.2))),
+                                   eta_MPa_s=50.0 * float(np.exp(rng.normal(0, 0.2))))
+        rec = multi_ramp_record(m, length_mm=float(rng.uniform(28, 34)),
+                                area_mm2=float(rng.uniform(45, 90)), sample_hz=500.0,
+                                noise_N=0.5, seed=i)
+        specs.append({"specimen": f"MR{i}", "record": rec, "strain_rate_per_s": 0.03,
+                      "protocol": "ramps"})
+        truth.append(m)
+        recs.append(rec)
+    sheet = write_study(tmp_path_factory.mktemp("mr"), specs, "multi-ramp test")
+    return sheet, ligfit.load_study(sheet), truth, recs
+
+
+def test_failure_properties_come_from_the_final_ramp_only(study):
+    _, st, _, recs = study
+    props = ligfit.properties_table(st)
+    for (_, row), rec in zip(props.iterrows(), recs, strict=True):
+        s0, _, s1 = rec.ramps[-1]
+        alone = analyze_curve(rec.elongation_mm[s0:s1], rec.force_N[s0:s1], rec.length_mm,
+                              rec.area_mm2).properties()
+        for k, v in alone.items():
+            assert row[k] == pytest.approx(v, rel=1e-6), k
+        assert "4 ramps" in row["warnings"]
+
+
+def test_every_ramp_is_fitted_with_its_measured_rate(study):
+    _, st, _, _ = study
+    curves = ligfit.fitting.prepare_curves(st, max_strain=0.2)
+    assert len(curves) == 24
+    rates = [c.strain_rate_per_s for c in curves if c.specimen == "MR0"]
+    np.testing.assert_allclose(rates, [0.003, 0.03, 0.3, 0.03], rtol=1e-6)
+    assert [c.ramp for c in curves if c.specimen == "MR0"] == [0, 1, 2, 3]
+
+
+def test_per_specimen_parameters_recovered_within_3_percent(study):
+    _, st, truth, _ = study
+    r = ligfit.fit(st, initial=START, max_strain=0.2, per_specimen=True)
+    assert len(r.specimens) == 6
+    for s, m in zip(r.specimens, truth, strict=True):
+        for k, v in s["parameters"].items():
+            assert v["value"] == pytest.approx(getattr(m, k), rel=0.03), (s["specimen"], k)
+    spread = r.settings["per_specimen"]["spread"]["K_MPa"]
+    true_k = np.array([m.K_MPa for m in truth])
+    assert spread["sd"] == pytest.approx(float(np.std(true_k, ddof=1)), rel=0.03)
+
+
+def test_fit_per_specimen_cli_prints_the_table(study, tmp_path, capsys):
+    sheet, _, _, _ = study
+    out = tmp_path / "FIT.json"
+    assert main(["fit", str(sheet), "--max-strain", "0.2", "--per-specimen", "--starts", "1",
+                 "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "[[Per-specimen fits]]" in text and "MR5" in text
+    d = json.loads(out.read_text())
+    assert [s["specimen"] for s in d["specimens"]] == [f"MR{i}" for i in range(6)]
+    assert {c.get("ramp") for c in d["curves"]} == {0, 1, 2, 3}
+
+
+def test_unknown_protocol_is_refused_with_row_and_fix(study, tmp_path):
+    sheet, _, _, _ = study
+    df = pd.read_csv(sheet)
+    df.loc[2, "protocol"] = "creep"
+    bad = sheet.parent / "bad.csv"
+    df.to_csv(bad, index=False)
+    with pytest.raises(InputFileError, match=r"row 4, column protocol.*|protocol 'creep'"):
+        ligfit.load_study(bad)
