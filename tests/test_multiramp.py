@@ -74,7 +74,7 @@ def test_fit_per_specimen_cli_prints_the_table(study, tmp_path, capsys):
     sheet, _, _, _ = study
     out = tmp_path / "FIT.json"
     assert main(["fit", str(sheet), "--max-strain", "0.2", "--per-specimen", "--starts", "1",
-                 "--out", str(out), "--quiet"]) == 0
+                 "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "[[Per-specimen fits]]" in text and "MR5" in text
     d = json.loads(out.read_text())

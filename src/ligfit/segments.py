@@ -199,18 +199,32 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
 
 
 def protocol_of(specimen: Any) -> str:
-    """The test protocol of a specimen: ``ramp`` (default), ``ramps`` or ``relaxation``.
+    """The test protocol of a specimen for analysis and fitting: ``ramp``, ``ramps`` or
+    ``relaxation``.
 
-    Read from a ``protocol`` attribute when the specimen has one, else from the sheet's
-    ``protocol`` column (kept in the specimen's metadata).
+    The sheet's ``protocol`` column (kept in the specimen's metadata) decides when given;
+    otherwise a record detected as a relaxation test (:mod:`ligfit.io.protocol`) is
+    ``relaxation`` and every other record a ``ramp``.
     """
-    p = getattr(specimen, "protocol", None) or dict(getattr(specimen, "metadata", {}) or {}
-                                                    ).get("protocol", "")
-    p = str(p or "").strip().lower() or "ramp"
+    p = str(dict(getattr(specimen, "metadata", {}) or {}).get("protocol", "") or "")
+    p = p.strip().lower()
+    if not p:
+        detected = getattr(getattr(specimen, "curve", None), "protocol", None)
+        p = "relaxation" if getattr(detected, "kind", "") == "relaxation" else "ramp"
     if p not in {"ramp", "ramps", "relaxation"}:
         raise LigfitError(f"specimen {getattr(specimen, 'id', '?')}: protocol '{p}' is not "
                           "known; use ramp, ramps or relaxation")
     return p
+
+
+def is_failure_test(specimen: Any) -> bool:
+    """Whether failure properties are claimed: a declared ``ramp``/``ramps`` record, or an
+    undeclared one whose detected protocol is a failure test (not relaxation or cyclic)."""
+    declared = str(dict(getattr(specimen, "metadata", {}) or {}).get("protocol", "") or "")
+    if declared.strip():
+        return protocol_of(specimen) != "relaxation"
+    detected = getattr(getattr(specimen, "curve", None), "protocol", None)
+    return detected is None or bool(detected.is_failure_test)
 
 
 def specimen_ramps(specimen: Any) -> list[Ramp]:

@@ -9,7 +9,7 @@ from typing import Any
 
 def validation_files(validation: Any, model_name: str = "") -> dict[str, bytes]:
     """Rendered outputs of a :class:`ligfit.fitting.independent.ValidationResult`."""
-    from .plots import plot_validation, save
+    from .figures import plot_validation, save
 
     files = {"validation.csv": validation.table.to_csv(index=False, lineterminator="\n")
              .encode("utf-8"),
