@@ -24,11 +24,9 @@ def _study(path, rates, per_rate, seed):
             rec = single_ramp_record(TRUE, rate_per_s=r, failure_strain=0.25,
                                      length_mm=float(rng.uniform(28, 34)),
                                      area_mm2=float(rng.uniform(45, 90)), sample_hz=200.0,
-                                     noise_N=0.05, seed=int(rng.integers(1 << 30)))
+                                     noise_N=0.5, seed=int(rng.integers(1 << 30)))
             specs.append({"specimen": f"SYN-{r:g}-{k}", "record": rec, "strain_rate_per_s": r})
-    # a low load-bearing threshold: the fit's elongation origin is where the force first
-    # exceeds it, so it must sit near the records' true zero for an exact-model comparison
-    return write_study(path, specs, "validation test", analysis={"zero_force_N": 0.2})
+    return write_study(path, specs, "validation test")
 
 
 @pytest.fixture(scope="module")

@@ -20,13 +20,14 @@ The verdict, in words, follows a fixed rule:
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from ..errors import FitError
+from ..errors import ExtrapolationWarning, FitError
 from .curves import average_curves, prepare_curves
 from .problem import _goodness
 
@@ -91,8 +92,14 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     """
     cut = float(max_strain if max_strain is not None else result.settings.get("max_strain", 0.3))
     rate_opt = str(result.settings.get("rate_option", "auto"))
+    origin = str(result.settings.get("origin", "recorded"))
+    notes = []
+    if origin == "fit":
+        notes.append("the fit estimated a slack per fitted specimen (origin 'fit'), which does "
+                     "not carry over to new specimens: their elongation is used as recorded")
+        origin = "recorded"
     curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None,
-                            history=result.model.has_memory)
+                            origin=origin, history=result.model.has_memory)
     fitted = sorted(float(r) for r in result.settings.get("rates_per_s", []))
     if not curves:
         raise FitError("the validation study has no curves")
@@ -135,22 +142,22 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
                     **{_err_col(s) + "_mean": float(d[_err_col(s)].mean()) for s in strains},
                     "force_error_N_at_cutoff_mean": float(d["force_error_N_at_cutoff"].mean())})
     per_rate = pd.DataFrame(per)
-    warnings = []
+    notes_out = list(notes)
     ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
     if ext:
         far = [r for r in ext if fitted and (r > 2 * hi or r < lo / 2)]
-        warnings.append("extrapolation: rates " + ", ".join(f"{r:g}" for r in ext)
+        notes_out.append("extrapolation: rates " + ", ".join(f"{r:g}" for r in ext)
                         + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
                         + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
                            if far else ""))
-    verdict = _verdict(per_rate, warnings)
+    verdict = _verdict(per_rate, notes_out)
     avg, pred = _figure_data(result, study, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
                             fitted_rates_per_s=fitted, max_strain=cut, average=avg,
-                            predicted=pred, warnings=warnings)
+                            predicted=pred, warnings=notes_out)
 
 
-def _verdict(per_rate: pd.DataFrame, warnings: list[str]) -> str:
+def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
     worst = float(per_rate["nrmse_mean"].max())
     biases = ", ".join(f"{b:+.1%} at {r:g} 1/s" for r, b in
                        zip(per_rate["strain_rate_per_s"], per_rate["bias_fraction"],
@@ -167,8 +174,8 @@ def _verdict(per_rate: pd.DataFrame, warnings: list[str]) -> str:
         text = (f"The prediction misses at every rate by a similar amount ({biases}; worst "
                 f"mean NRMSE {worst:.3f}): the force level or curve shape differs, not the "
                 "rate effect (between-specimen scatter can do this; see a population fit).")
-    if warnings:
-        text += " " + " ".join(w[0].upper() + w[1:] + "." for w in warnings)
+    if notes:
+        text += " " + " ".join(w[0].upper() + w[1:] + "." for w in notes)
     return text
 
 
@@ -183,7 +190,9 @@ def _figure_data(result: FitResult, study: Study, cut: float
         specs = [s for s in study.specimens if s.group == g]
         A = float(np.mean([s.area_mm2 for s in specs]))
         rate = float(np.mean([s.strain_rate_per_s for s in specs]))
-        sim = result.predict(rate, cut, area_mm2=A, length_mm=L)
+        with warnings.catch_warnings():  # the verdict already names extrapolated rates
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            sim = result.predict(rate, cut, area_mm2=A, length_mm=L)
         preds.append(pd.DataFrame({"group": g, "strain_rate_per_s": rate,
                                    "elongation_mm": sim.elongation_mm,
                                    "force_N": sim.force_N}))

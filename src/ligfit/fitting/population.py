@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -42,7 +43,7 @@ from ..models.base import Model
 from ..simulate import ConstantCrosshead, simulate
 from .curves import FitCurve
 from .problem import _goodness, _weights
-from .result import FitResult
+from .result import FitParameter, FitResult
 
 SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
                     "qlv-fung": ("A_MPa",), "exponential": (), "blankevoort": ()}
@@ -231,28 +232,29 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                           "strain_rates_per_s": sorted({float(curves[i].strain_rate_per_s)
                                                         for i in mine}),
                           "n_curves": len(mine), "parameters": est, **_goodness(yi, pi)})
-    params: dict[str, dict[str, Any]] = {}
+    params: dict[str, FitParameter] = {}
     median_vals = {n: pop["parameters"][n]["median"] for n in scale}
     for n in names:
+        unit = table[n].unit
         if n in fixed:
-            params[n] = {"value": fixed[n], "stderr": 0.0, "ci95": [fixed[n]] * 2,
-                         "unit": table[n].unit, "fixed": True}
+            params[n] = FitParameter(value=fixed[n], stderr=0.0, ci95=[fixed[n], fixed[n]],
+                                     unit=unit, fixed=True, ci_method="fixed")
         elif n in shared:
             q = shared.index(n)
             se = math.sqrt(max(cov[q, q], 0.0))
             v = common[n]
             if slog[q]:
-                params[n] = {"value": v, "stderr": v * se,
-                             "ci95": [v * math.exp(-tq * se), v * math.exp(tq * se)],
-                             "unit": table[n].unit, "fixed": False}
+                params[n] = FitParameter(value=v, stderr=v * se,
+                                         ci95=[v * math.exp(-tq * se), v * math.exp(tq * se)],
+                                         unit=unit, scale="log", ci_method="asymptotic")
             else:
-                params[n] = {"value": v, "stderr": se, "ci95": [v - tq * se, v + tq * se],
-                             "unit": table[n].unit, "fixed": False}
+                params[n] = FitParameter(value=v, stderr=se, ci95=[v - tq * se, v + tq * se],
+                                         unit=unit, ci_method="asymptotic")
         else:
             p = pop["parameters"][n]
-            params[n] = {"value": p["median"], "stderr": float("nan"),
-                         "ci95": p["median_ci95"], "unit": table[n].unit, "fixed": False,
-                         "population": "median of the per-specimen values"}
+            params[n] = FitParameter(value=p["median"], stderr=float("nan"),
+                                     ci95=list(p["median_ci95"]), unit=unit, scale="log",
+                                     ci_method="population median (Student t on log values)")
     sh_cov = cov[:k_sh, :k_sh]
     pop["shared_covariance"] = sh_cov.tolist()
     pop["shared_log_scale"] = slog.tolist()
@@ -335,11 +337,12 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
     return x, lo, hi
 
 
-def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any) -> None:
+def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any
+                     ) -> FitResult:
     """Fit each specimen's curves on their own (one parameter set per specimen).
 
-    Fills ``result.specimens`` (parameters with intervals, goodness) and
-    ``result.settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
+    Returns a copy of ``result`` with ``specimens`` (parameters with intervals, goodness) and
+    ``settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
     max of each parameter across specimens).  Each fit starts from the global values.
     Useful when every specimen was tested at several rates (a multi-ramp record), which is
     what removes between-specimen variation from the rate effect.
@@ -358,7 +361,8 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
         rows.append({"specimen": sid, "group": mine[0].group,
                      "strain_rates_per_s": sorted({float(c.strain_rate_per_s) for c in mine}),
                      "n_curves": len(mine), "success": r.success,
-                     "parameters": r.parameters, "warnings": r.warnings, **r.goodness})
+                     "parameters": {k: p.to_dict() for k, p in r.parameters.items()},
+                     "warnings": r.warnings, **r.goodness})
     names = [n for n in result.model.parameter_names() if n not in fixed]
     spread = {}
     for n in names:
@@ -367,8 +371,9 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
         spread[n] = {"mean": float(v.mean()), "sd": sd,
                      "cv": sd / float(v.mean()) if v.mean() else float("nan"),
                      "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
-    result.specimens = rows
-    result.settings["per_specimen"] = {"n_specimens": len(rows), "spread": spread}
+    return replace(result, specimens=rows,
+                   settings={**result.settings,
+                             "per_specimen": {"n_specimens": len(rows), "spread": spread}})
 
 
 def per_specimen_table(result: FitResult) -> str:
