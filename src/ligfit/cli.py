@@ -240,7 +240,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     res = FitResult.from_json(a.fit)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
-                          forces_only=a.forces_only, blankevoort=not a.no_blankevoort)
+                          forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
+                          band=a.band)
     if not a.quiet:
         print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
               f"{info['pcsa_force_N']:.1f} N)" + (
@@ -500,6 +501,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="write only the force objects, to paste into an existing model")
     eo.add_argument("--no-blankevoort", action="store_true",
                     help="leave out the Blankevoort1991Ligament fitted to the same curve")
+    eo.add_argument("--band", type=_fraction, default=None, metavar="F",
+                    help="also write the low and high curves of the band holding fraction F "
+                         "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
+                         "off; needs a fit --population)")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)

@@ -64,9 +64,15 @@ def fit_blankevoort(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: f
 
 
 def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, length_mm: float,
-                max_strain: float = DEFAULT_MAX_STRAIN, n_points: int = 61, blankevoort: bool = True
-                ) -> tuple[Any, dict[str, Any]]:
-    """The OpenSim Model (femur welded to ground, tibia on a slider along the ligament axis)."""
+                max_strain: float = DEFAULT_MAX_STRAIN, n_points: int = 61, blankevoort: bool = True,
+                band: float | None = None) -> tuple[Any, dict[str, Any]]:
+    """The OpenSim Model (femur welded to ground, tibia on a slider along the ligament axis).
+
+    With ``band`` (a population fit), two more ``Ligament`` components carry the low and
+    high curves of the band holding that fraction of specimens (``ligament_ligfit_low``,
+    ``ligament_ligfit_high``); they are written with ``appliesForce`` off, so the model's
+    force is the median ligament's until the user switches one of them on instead.
+    """
     check_max_strain(max_strain, "max_strain")
     osim = _opensim()
     for name, v in (("strain_rate_per_s", strain_rate_per_s), ("area_mm2", area_mm2),
@@ -116,6 +122,31 @@ def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, lengt
     info: dict[str, Any] = {"ligament_points": spline.getSize(), "pcsa_force_N": pcsa,
                             "resting_length_m": L_m, "strain_rate_per_s": strain_rate_per_s,
                             "model": result.model.name, "max_strain": max_strain}
+    if band is not None:
+        xb, lo, hi = result.band(band, strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                 length_mm=length_mm, n=n_points)
+        for tag, Fb in (("low", lo), ("high", hi)):
+            peak = float(np.max(Fb))
+            if not peak > 0:
+                raise LigfitError(f"the {tag} band curve carries no force up to max_strain; "
+                                  "raise --max-strain")
+            sp = osim.SimmSpline()
+            for x in (0.5, 0.9, 0.97):
+                sp.addPoint(x, 0.0)
+            for dl, f in zip(xb, Fb, strict=True):
+                sp.addPoint(1.0 + dl / length_mm, f / peak)
+            bl = osim.Ligament()
+            bl.setName(f"ligament_ligfit_{tag}")
+            bl.set_resting_length(L_m)
+            bl.set_pcsa_force(peak)
+            bl.set_force_length_curve(sp)
+            bl.set_appliesForce(False)
+            g2 = bl.updGeometryPath()
+            g2.appendNewPathPoint("on_femur", femur, osim.Vec3(0, 0, 0))
+            g2.appendNewPathPoint("on_tibia", tibia, osim.Vec3(0, 0, 0))
+            model.addForce(bl)
+            info[f"pcsa_force_{tag}_N"] = peak
+        info["band"] = band
     if blankevoort:
         bm, rmse, nrmse = fit_blankevoort(sim.elongation_mm, F, length_mm, area_mm2)
         b = osim.Blankevoort1991Ligament()
@@ -138,11 +169,14 @@ def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, lengt
 
 def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, area_mm2: float,
                    length_mm: float, max_strain: float = DEFAULT_MAX_STRAIN,
-                   forces_only: bool = False, blankevoort: bool = True) -> dict[str, Any]:
-    """Write ``out`` (.osim): the whole model, or with ``forces_only`` just its ForceSet."""
+                   forces_only: bool = False, blankevoort: bool = True,
+                   band: float | None = None) -> dict[str, Any]:
+    """Write ``out`` (.osim): the whole model, or with ``forces_only`` just its ForceSet;
+    ``band``: also the low and high ligaments of a population band (see :func:`build_model`)."""
     osim = _opensim()
     model, info = build_model(result, strain_rate_per_s=strain_rate_per_s, area_mm2=area_mm2,
-                              length_mm=length_mm, max_strain=max_strain, blankevoort=blankevoort)
+                              length_mm=length_mm, max_strain=max_strain, blankevoort=blankevoort,
+                              band=band)
     p = Path(out)
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(f".{p.name}.tmp")
