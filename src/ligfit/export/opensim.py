@@ -64,8 +64,9 @@ def fit_blankevoort(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: f
 
 
 def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, length_mm: float,
-                max_strain: float = DEFAULT_MAX_STRAIN, n_points: int = 61, blankevoort: bool = True,
-                band: float | None = None) -> tuple[Any, dict[str, Any]]:
+                max_strain: float = DEFAULT_MAX_STRAIN, n_points: int = 61,
+                blankevoort: bool = True, band: float | None = None
+                ) -> tuple[Any, dict[str, Any]]:
     """The OpenSim Model (femur welded to ground, tibia on a slider along the ligament axis).
 
     With ``band`` (a population fit), two more ``Ligament`` components carry the low and
