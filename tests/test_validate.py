@@ -86,3 +86,30 @@ def test_validate_flags_extrapolated_rates(studies, tmp_path):
     assert v.table.set_index("specimen")["extrapolated"].to_dict() == {
         s: s.startswith("SYN-0.1-") for s in v.table["specimen"]}
     assert "extrapolation" in v.verdict.lower()
+
+
+def test_analyze_with_a_validation_study_adds_files_and_a_report_section(studies):
+    from ligfit.output.write import analysis_files
+    from ligfit.pipeline import run
+
+    base, _, _, new_sheet = studies
+    manifest = base / "train" / "with_validation.toml"
+    manifest.write_text("# SYNTHETIC\n[study]\nsheet = \"specimens.csv\"\nsynthetic = true\n"
+                        "validation = \"../new/specimens.csv\"\n\n[fit]\nmax_strain = 0.2\n")
+    o = run(manifest, compare=False)
+    assert o.validation is not None and len(o.validation.table) == 6
+    files = analysis_files(o, xlsx=False)
+    assert {"validation.csv", "validation.json", "figures/validation.png"} <= set(files)
+    html = files["report.html"].decode()
+    assert "Validation on independent specimens" in html
+    assert "The fit predicts the independent specimens" in html
+
+
+def test_a_missing_validation_study_is_refused_at_load(studies):
+    from ligfit.errors import InputFileError
+
+    base, _, _, _ = studies
+    manifest = base / "train" / "bad_validation.toml"
+    manifest.write_text("[study]\nsheet = \"specimens.csv\"\nvalidation = \"nowhere.csv\"\n")
+    with pytest.raises(InputFileError, match="validation study 'nowhere.csv' does not exist"):
+        ligfit.load_study(manifest)

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -57,6 +58,7 @@ class AnalysisOutput:
     comparison: pd.DataFrame
     prediction_rates: tuple[float, ...]
     literature: pd.DataFrame | None = None
+    validation: Any = None  # ligfit.fitting.independent.ValidationResult, with [study] validation
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -156,10 +158,15 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                         max_strain=ms, max_points_per_curve=200,
                                         loro_done={mname: loro})
         say("validated by leave-one-rate-out and compared models")
+    validation = None
+    if st.validation:
+        validation = res.validate(load_study(st.validation, progress=progress))
+        say(f"validated on {len(validation.table)} independent curves ({st.validation})")
     return AnalysisOutput(study=st, analyses=tuple(analyses), properties=props, summary=summary,
                           kruskal=kw, pairwise=pw, sites=sites, site_tests=site_tests, fit=res,
                           fit_paper=res_paper, average=avg, predictions=predictions, loro=loro,
-                          comparison=comparison, prediction_rates=rates, literature=lit)
+                          comparison=comparison, prediction_rates=rates, literature=lit,
+                          validation=validation)
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

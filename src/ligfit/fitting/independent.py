@@ -163,7 +163,7 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
                        zip(per_rate["strain_rate_per_s"], per_rate["bias_fraction"],
                            strict=True))
     if worst <= GOOD_NRMSE:
-        text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.3f} at every "
+        text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.2g} at every "
                 f"rate (criterion {GOOD_NRMSE}); bias {biases}.")
     elif (len(per_rate) > 1 and float(per_rate["bias_fraction"].max()
                                       - per_rate["bias_fraction"].min()) > RATE_BIAS_SPREAD):

@@ -197,6 +197,7 @@ class Study:
     analysis: Mapping[str, Any] = field(default_factory=dict)
     fit: Mapping[str, Any] = field(default_factory=dict)
     report: Mapping[str, Any] = field(default_factory=dict)
+    validation: str = ""  # an independent study to validate the fit on ([study] validation)
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
@@ -216,7 +217,7 @@ class Study:
 
 _MANIFEST_KEYS = {
     "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
-              "source"},
+              "source", "validation"},
     "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
@@ -494,7 +495,23 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                  name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
                  synthetic=bool(study_opts.get("synthetic", False)),
                  analysis=manifest.get("analysis", {}), fit=manifest.get("fit", {}),
-                 report=_report_options(p, manifest.get("report", {})))
+                 report=_report_options(p, manifest.get("report", {})),
+                 validation=_validation_path(p, study_opts.get("validation")))
+
+
+def _validation_path(manifest: Path, value: Any) -> str:
+    """``[study] validation``: a sheet or manifest of independent specimens, relative to
+    the manifest; checked to exist here, read when the analysis validates the fit."""
+    if value in (None, ""):
+        return ""
+    path = (manifest.parent / str(value)).resolve()
+    if path == manifest.resolve():
+        raise InputFileError(manifest, "[study] validation names this study itself",
+                             "give a study of other, independent specimens")
+    if not path.is_file():
+        raise InputFileError(manifest, f"[study] validation study '{value}' does not exist",
+                             "fix the path (relative to the manifest)")
+    return str(path)
 
 
 def _report_options(manifest: Path, opts: dict[str, Any]) -> dict[str, Any]:

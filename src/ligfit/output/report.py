@@ -177,7 +177,7 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "groups": [{"label": g, "n": n} for g, n in counts.items()],
         "figs": {k: png_data_uri(figures, k) for k in
                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
-                 "literature")},
+                 "literature", "validation")},
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
         "properties": _properties_table(o), "table2": _table2(o),
         "mwu_method": o.pairwise["method"].iloc[0] if len(o.pairwise) else "",
@@ -191,8 +191,20 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
+        "validation": _validation(o),
         "files": [str(f) for f in files if not str(f).startswith("figures")],
     }
+
+
+def _validation(o: AnalysisOutput) -> dict[str, Any] | None:
+    v = o.validation
+    if v is None:
+        return None
+    cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "r2_mean",
+            "bias_fraction", "extrapolated"]
+    return {"source": o.study.validation, "verdict": v.verdict, "n": len(v.table),
+            "per_rate": table(v.per_rate[cols], {"nrmse_mean": ".3f", "nrmse_max": ".3f",
+                                                 "r2_mean": ".3f", "bias_fraction": "+.1%"})}
 
 
 def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],

@@ -7,7 +7,8 @@ import json
 from typing import Any
 
 
-def validation_files(validation: Any, model_name: str = "") -> dict[str, bytes]:
+def validation_files(validation: Any, model_name: str = "", figures: bool = True
+                     ) -> dict[str, bytes]:
     """Rendered outputs of a :class:`ligfit.fitting.independent.ValidationResult`."""
     from .figures import plot_validation, save
 
@@ -15,7 +16,8 @@ def validation_files(validation: Any, model_name: str = "") -> dict[str, bytes]:
              .encode("utf-8"),
              "validation.json": (json.dumps({"model": model_name, **validation.to_dict()},
                                             indent=2, allow_nan=False) + "\n").encode("utf-8")}
-    ax = plot_validation(validation, model_name)
-    for name, data in save(ax, "validation").items():
-        files[f"figures/{name}"] = data
+    if figures:
+        ax = plot_validation(validation, model_name)
+        for name, data in save(ax, "validation").items():
+            files[f"figures/{name}"] = data
     return files

@@ -74,6 +74,15 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True,
         sheets["fit"] = fit_table(o.fit)
         files["results.xlsx"] = workbook_bytes(sheets)
     figs = analysis_figures(o) if figures else {}
+    if o.validation is not None:
+        from .validation import validation_files
+
+        vfiles = validation_files(o.validation, o.fit.model.name, figures=figures)
+        for name, data in vfiles.items():
+            if name.startswith("figures/"):
+                figs[name.removeprefix("figures/")] = data
+            else:
+                files[name] = data
     files.update({f"figures/{k}": v for k, v in figs.items()})
     files["fit_report.txt"] = (o.fit.report() + "\n").encode("utf-8")
     files["report.html"] = render_report(o, figs, [*files, MANIFEST]).encode("utf-8")
