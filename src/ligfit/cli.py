@@ -182,6 +182,9 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
     _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
+    if a.band is not None and not res.population:
+        raise LigfitError(f"{a.fit}: --band needs a population fit (ligfit fit --population); "
+                          "this fit has one parameter set and no between-specimen spread")
     proto = None
     if a.history:
         from .io import read_curve

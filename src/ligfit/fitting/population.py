@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
 from ..errors import FitError, LigfitError
 from ..models.base import Model
@@ -162,13 +163,17 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
     tlo = np.concatenate([tlo_sh, np.tile(tlo_sc, n_spec)])
     thi = np.concatenate([thi_sh, np.tile(thi_sc, n_spec)])
     theta0 = np.clip(theta0, tlo + 1e-9, thi - 1e-9)
-    sol = least_squares(residuals, theta0, jac=jacobian, bounds=(tlo, thi), method="trf",
-                        x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+    # one BLAS thread: the SVDs here are small (points × 2n+2), and multi-threaded BLAS on a
+    # loaded machine made them ten times slower (benchmarks/bench_population.py)
+    with threadpool_limits(limits=1, user_api="blas"):
+        sol = least_squares(residuals, theta0, jac=jacobian, bounds=(tlo, thi), method="trf",
+                            x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                            max_nfev=max_nfev)
+        Jm = jacobian(sol.x)
+        u, sv, vt = np.linalg.svd(Jm, full_matrices=False)
     r = sol.fun
     N, k = len(r), len(theta0)
     s2 = float(r @ r) / max(N - k, 1)
-    Jm = jacobian(sol.x)
-    u, sv, vt = np.linalg.svd(Jm, full_matrices=False)
     inv = np.where(sv > sv[0] * 1e-12, 1.0 / sv**2, 0.0)
     cov = (vt.T * inv) @ vt * s2
     common, sc = unpack(sol.x)
