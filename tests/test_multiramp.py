@@ -90,3 +90,18 @@ def test_unknown_protocol_is_refused_with_row_and_fix(study, tmp_path):
     df.to_csv(bad, index=False)
     with pytest.raises(InputFileError, match=r"row 4, column protocol.*|protocol 'creep'"):
         ligfit.load_study(bad)
+
+
+def test_qlv_is_fitted_along_the_whole_multi_ramp_history(tmp_path):
+    true = ligfit.QLV(A_MPa=2.0, B=10.0, g1=0.3, tau1_s=1.0, g2=0.2, tau2_s=20.0)
+    rec = multi_ramp_record(true, sample_hz=200.0, noise_N=0.1, seed=1)  # SYNTHETIC
+    st = ligfit.load_study(write_study(tmp_path, [{"specimen": "Q1", "record": rec,
+                                                   "strain_rate_per_s": 0.03,
+                                                   "protocol": "ramps"}], "QLV multi-ramp"))
+    r = ligfit.fit(st, "qlv", initial=dict(A_MPa=1.0, B=8.0, g1=0.2, tau1_s=3.0, g2=0.3,
+                                           tau2_s=50.0), max_strain=0.2, n_starts=3)
+    assert len(r.data) == 1  # one curve: loading, unloading and rests up to failure
+    assert r.data[0].time_s[-1] == pytest.approx(rec.time_s[rec.ramps[-1][0]] - rec.time_s[0]
+                                                 + 0.2 * 30.0 / 0.9, rel=1e-3)
+    for k, v in true.values().items():
+        assert r.values()[k] == pytest.approx(v, rel=0.03), k
