@@ -70,3 +70,29 @@ def test_population_survives_fit_json_and_bands_need_it(pop, tmp_path):
     plain = ligfit.fit(population_curves(seed=1)[0][:6], initial=START, max_strain=0.2)
     with pytest.raises(FitError, match="population"):
         plain.band(0.9, 0.1)
+
+
+def test_analyze_with_population_fit_writes_band_columns(tmp_path):
+    from ligfit.datasets.synthetic import single_ramp_record, write_study
+    from ligfit.pipeline import run
+
+    rng = np.random.default_rng(4)
+    specs = []
+    for r in (0.003, 0.03, 0.3):
+        for k in range(3):  # 9 SYNTHETIC specimens from the log-normal population
+            rec = single_ramp_record(population_draw(rng), rate_per_s=r, failure_strain=0.25,
+                                     length_mm=float(rng.uniform(28, 34)),
+                                     area_mm2=float(rng.uniform(45, 90)), sample_hz=100.0,
+                                     noise_N=0.5, seed=int(rng.integers(1 << 30)))
+            specs.append({"specimen": f"P{r:g}-{k}", "record": rec, "strain_rate_per_s": r})
+    write_study(tmp_path, specs, "population analyze test")
+    manifest = tmp_path / "study.toml"
+    manifest.write_text("# SYNTHETIC\n[study]\nsheet = \"specimens.csv\"\nsynthetic = true\n\n"
+                        "[fit]\nmax_strain = 0.2\npopulation = true\nband = 0.8\n")
+    o = run(manifest, compare=False)
+    assert o.fit.population["n_specimens"] == 9 and o.band == 0.8
+    p = o.predictions
+    inside = p["force_N"].between(p["force_low_N"] - 1e-9, p["force_high_N"] + 1e-9)
+    assert inside.all()  # the median specimen lies inside its band
+    assert (p.loc[p["elongation_mm"] > 1, "force_high_N"]
+            > p.loc[p["elongation_mm"] > 1, "force_low_N"]).all()

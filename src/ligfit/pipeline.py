@@ -59,6 +59,7 @@ class AnalysisOutput:
     prediction_rates: tuple[float, ...]
     literature: pd.DataFrame | None = None
     validation: Any = None  # ligfit.fitting.independent.ValidationResult, with [study] validation
+    band: float | None = None  # prediction band fraction of a population fit ([fit] population)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,7 +133,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     else:
         ms = check_max_strain(st.fit.get("max_strain", DEFAULT_MAX_STRAIN),
                               f"{st.source}: [fit] max_strain")
-    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3)
+    population = bool(st.fit.get("population", False))
+    band = float(st.fit.get("band", 0.9)) if population else None
+    if band is not None and not 0 < band < 1:
+        raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
+                             "write e.g. band = 0.9")
+    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, population=population)
     res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3) \
         if len(st.groups) > 1 else None
     say(f"fitted {mname}: R² {res.goodness['r2']:.3f}")
@@ -143,10 +149,14 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     pred_rows = []
     for r in sorted(set(tested) | set(float(x) for x in rates)):
         sim = res.predict(r, ms)
-        pred_rows.append(pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
-                                       "force_N": sim.force_N, "time_s": sim.time_s,
-                                       "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                                       "tested": r in tested}))
+        frame = pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
+                              "force_N": sim.force_N, "time_s": sim.time_s,
+                              "log_strain_rate_per_s": sim.log_strain_rate_per_s,
+                              "tested": r in tested})
+        if band is not None:
+            _, lo, hi = res.band(band, r, ms)
+            frame["force_low_N"], frame["force_high_N"] = lo, hi
+        pred_rows.append(frame)
     predictions = pd.concat(pred_rows, ignore_index=True)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
@@ -166,7 +176,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           kruskal=kw, pairwise=pw, sites=sites, site_tests=site_tests, fit=res,
                           fit_paper=res_paper, average=avg, predictions=predictions, loro=loro,
                           comparison=comparison, prediction_rates=rates, literature=lit,
-                          validation=validation)
+                          validation=validation, band=band)
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

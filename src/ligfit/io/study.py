@@ -223,7 +223,7 @@ _MANIFEST_KEYS = {
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
                  "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction"},
-    "fit": {"max_strain", "model", "mode"},
+    "fit": {"max_strain", "model", "mode", "population", "band"},
     "report": {"prediction_rates_per_s", "literature"},
 }
 

@@ -188,8 +188,9 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
 
 def plot_predictions(result: FitResult, rates: Sequence[float],
                      max_strain: float = DEFAULT_MAX_STRAIN,
-                     ax: Axes | None = None) -> Axes:
-    """Predicted force-elongation at the given nominal rates (constant crosshead speed)."""
+                     ax: Axes | None = None, band: float | None = None) -> Axes:
+    """Predicted force-elongation at the given nominal rates (constant crosshead speed);
+    with ``band`` (a population fit) the band holding that fraction of specimens, shaded."""
     ax = _ax(ax, (5.2, 3.8))
     tested = result.settings.get("rates_per_s", [])
     allr = sorted(set(list(rates) + list(tested)))
@@ -197,9 +198,13 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     for k, r in enumerate(allr):
         sim = result.predict(r, max_strain)
         new = r not in tested
+        color = cmap(k / max(1, len(allr) - 1))
         ax.plot(sim.elongation_mm, sim.force_N, "-" if new else ":", lw=2 if new else 1.2,
-                color=cmap(k / max(1, len(allr) - 1)),
-                label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
+                color=color, label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
+        if band is not None and result.population:
+            x, lo, hi = result.band(band, r, max_strain)
+            ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0,
+                            label=f"{band:.0%} of specimens" if k == 0 else None)
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
@@ -329,7 +334,8 @@ def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
     figs.update(save(plot_curves(o.study, o.analyses), "curves"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     plot_fit(o.average, o.fit_paper or o.fit, o.study, ax=axes[0])
-    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1])
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+                     band=o.band)
     figs.update(save(fig, "fit"))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
                              width_ratios=[1.5, 1])

@@ -192,6 +192,7 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
         "validation": _validation(o),
+        "band": f"{o.band:.0%}" if o.band is not None else None,
         "files": [str(f) for f in files if not str(f).startswith("figures")],
     }
 
