@@ -119,15 +119,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
               seed=a.seed, population=a.population, per_specimen=a.per_specimen)
     res.to_json(a.out)
     if not a.quiet:
-        print(res.report())
-        if res.population:
-            from .fitting.population import population_report
-
-            print(population_report(res))
-        if a.per_specimen:
-            from .fitting.population import per_specimen_table
-
-            print(per_specimen_table(res))
+        print(res.report())  # with the population or per-specimen table when asked for
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
 

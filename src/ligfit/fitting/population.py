@@ -257,7 +257,9 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                                          unit=unit, ci_method="asymptotic")
         else:
             p = pop["parameters"][n]
-            params[n] = FitParameter(value=p["median"], stderr=float("nan"),
+            q = scale.index(n)
+            params[n] = FitParameter(value=p["median"],
+                                     stderr=p["median"] * math.sqrt(S[q, q] / n_spec),
                                      ci95=list(p["median_ci95"]), unit=unit, scale="log",
                                      ci_method="population median (Student t on log values)")
     sh_cov = cov[:k_sh, :k_sh]
@@ -268,13 +270,17 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
         corr = sh_cov / np.outer(se_sh, se_sh)
     settings = dict(base.settings)
     settings["population"] = True
+    rss = float(r @ r)
+    aic = N * math.log(rss / N) + 2 * k if rss > 0 else float("-inf")
+    bic = N * math.log(rss / N) + k * math.log(N) if rss > 0 else float("-inf")
     model = cls(**common, **median_vals)
     return FitResult(model=model, parameters=params,
                      correlation={a: {b: float(corr[i, j]) for j, b in enumerate(shared)}
                                   for i, a in enumerate(shared)},
                      goodness=_goodness(F, yhat), curves=curve_rows, settings=settings,
                      success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
-                     warnings=warn, data=list(curves), population=pop, specimens=specimens)
+                     aic=aic, bic=bic, warnings=warn, data=list(curves), population=pop,
+                     specimens=specimens)
 
 
 def population_band(result: FitResult, fraction: float = 0.9, *,

@@ -385,6 +385,11 @@ class FitResult:
             lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
                          f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
                          f"{c['nrmse']:.3g}{o}")
+        if self.population or self.settings.get("per_specimen"):
+            from .population import per_specimen_table, population_report
+
+            lines.append(population_report(self) if self.population
+                         else per_specimen_table(self))
         return "\n".join(lines)
 
 
