@@ -84,3 +84,12 @@ def test_relaxation_record_follows_the_qlv_closed_form_during_the_hold():
     T = rec.time_s[-1]
     expected = quad(lambda s: float(qlv.relaxation(T - s)) * dse(s), 0.0, tr, limit=200)[0]
     assert rec.force_N[-1] / 50.0 == pytest.approx(expected, rel=1e-4)
+
+
+def test_a_record_stopped_during_unloading_is_not_a_failure():
+    rec = multi_ramp_record(TRUE, seed=5)
+    s0, peak, _ = rec.ramps[1]  # cut the record half-way down the second ramp's unloading
+    end = peak + (peak - s0) // 2
+    ramps = split_ramps(rec.time_s[:end], rec.elongation_mm[:end], rec.force_N[:end])
+    assert len(ramps) == 2 and ramps[-1].stop == end
+    assert not ramps[-1].to_failure

@@ -399,6 +399,9 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         note = (f"multi-ramp record: {len(ramps)} ramps; failure properties from the final "
                 f"ramp (samples {last.start}-{last.stop - 1}, "
                 f"{last.strain_rate_per_s:.3g} 1/s)",)
+        if not last.to_failure:
+            note += ("the final ramp does not end in failure (it unloads or stops): its "
+                     "'failure' values are those of its peak, not of a rupture",)
     try:
         a = analyze_curve(x, F, spec.length_mm, spec.area_mm2, settings, spec.linear_range_mm,
                           name=name, failure_test=is_failure_test(spec))

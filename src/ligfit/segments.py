@@ -20,8 +20,10 @@ rule on the elongation channel:
    elongation against time between 10 % and 90 % of its rise (the constant-speed part of a
    machine ramp, free of the acceleration at its ends); ``strain_rate_per_s`` is that speed
    divided by the resting length (the nominal rate, as in the sheet).
-5. **To failure.**  A ramp ends in failure when it never returns to rest and its force at
-   the end of the record is below half of its peak force.
+5. **To failure.**  A ramp ends in failure when it never returns to rest, its force at the
+   end of the record is below half of its peak force, and its elongation there is still at
+   least 90 % of its peak elongation (the crosshead kept pulling while the force dropped; a
+   record that simply stops during an unloading is not a failure).
 
 Everything is vectorised: the rest mask, the run boundaries and the per-ramp peaks are
 whole-array operations; only the handful of ramps found is looped over.
@@ -59,7 +61,8 @@ class Ramp:
     peak_force_N : float
         Largest force within the ramp (N).
     to_failure : bool
-        The ramp does not return to rest and its force ends below half of its peak.
+        The ramp does not return to rest, its force ends below half of its peak and its
+        elongation is still near its peak (rule 5).
     """
 
     index: int
@@ -187,7 +190,7 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
         else:
             v = float((x[p] - x[s0]) / (t[p] - t[s0])) if p > s0 else float("nan")
         Fpk = float(F[s0:e].max())
-        failed = bool(e == len(x) and F[-1] < 0.5 * Fpk)
+        failed = bool(e == len(x) and F[-1] < 0.5 * Fpk and x[-1] - x0 >= 0.9 * px)
         ramps.append(Ramp(index=len(ramps), start=s0, peak=int(p), stop=int(e),
                           crosshead_mm_per_s=v,
                           strain_rate_per_s=v / length_mm if length_mm else float("nan"),
