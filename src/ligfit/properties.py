@@ -480,6 +480,12 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "geometry_source": sp.geometry_source,
         })
         row.update(dict(sp.metadata))
-        row["warnings"] = "; ".join(a.warnings + sp.curve.notes)
+        notes = sp.curve.notes
+        if is_failure_test(sp):  # a declared ramp/ramps protocol overrides the detection
+            notes = tuple(n if "not a failure test" not in n else
+                          n.split(":")[0] + f" (detected; the sheet declares protocol "
+                          f"'{protocol_of(sp)}', so failure properties are reported)"
+                          for n in notes)
+        row["warnings"] = "; ".join(a.warnings + notes)
         rows.append(row)
     return pd.DataFrame(rows)
