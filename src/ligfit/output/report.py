@@ -77,6 +77,15 @@ def _pmatrix(o: AnalysisOutput) -> dict[str, Any] | None:
     return {"pairs": [f"{a} vs {b}" for a, b in pairs], "rows": rows}
 
 
+def _ci(ci: Any) -> str:
+    """An interval as text; an open end (the data do not bound it) reads 'open'."""
+    if not ci:
+        return "–"
+    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
+    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
+    return f"[{lo}, {hi}]"
+
+
 def _params(res: FitResult) -> list[dict[str, Any]]:
     rows = []
     for name, p in res.parameters.items():
@@ -84,13 +93,32 @@ def _params(res: FitResult) -> list[dict[str, Any]]:
             rows.append({"name": name, "value": f"{p['value']:.4g}", "fixed": True,
                          "unit": p["unit"]})
             continue
-        ci = p.get("ci95") or [float("nan")] * 2
-        boot = p.get("bootstrap_ci95")
         rows.append({"name": name, "value": f"{p['value']:.4g}", "fixed": False,
-                     "stderr": f"{p['stderr']:.3g}", "ci": f"[{ci[0]:.4g}, {ci[1]:.4g}]",
-                     "boot": f"[{boot[0]:.4g}, {boot[1]:.4g}]" if boot else "–",
-                     "unit": p["unit"]})
+                     "stderr": f"{p['stderr']:.3g}",
+                     "ci": f"{_ci(p.get('asymptotic_ci95') or p.get('ci95'))} "
+                           f"({p.get('scale', '')})",
+                     "profile": _ci(p.get("profile_ci95")),
+                     "boot": _ci(p.get("bootstrap_ci95")),
+                     "at_bound": p.get("at_bound") or "", "unit": p["unit"]})
     return rows
+
+
+def _fit_notes(o: AnalysisOutput) -> dict[str, Any]:
+    """Samples and origin of the main fit, per-curve origins, paper-fit warnings, notes."""
+    res = o.fit
+    origin = str(res.settings.get("origin", "recorded"))
+    origins = None
+    if origin != "recorded":
+        rows = [{"curve": c["specimen"], "rate (1/s)": c["strain_rate_per_s"], "n": c.get("n"),
+                 "R²": c.get("r2"), "origin (mm)": c.get("origin_mm"),
+                 "± SE (mm)": c.get("origin_stderr_mm")} for c in res.curves]
+        origins = table(pd.DataFrame(rows), {"R²": ".4f", "origin (mm)": ".3f",
+                                             "± SE (mm)": ".3f", "rate (1/s)": "g"})
+    paper = list(o.fit_paper.warnings) if o.fit_paper is not None else []
+    return {"samples": str(res.settings.get("samples", "")), "origin": origin,
+            "origins": origins, "paper_warnings": paper,
+            "identifiability": str((res.identifiability or {}).get("statement", "")),
+            "notes": [n for n in getattr(o, "fit_notes", ()) if n]}
 
 
 def _combinations(res: FitResult) -> list[dict[str, str]]:
@@ -187,7 +215,7 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "rmse": f"{res.goodness['rmse_N']:.1f}", "nrmse": f"{res.goodness['nrmse']:.3f}",
         "max_strain": f"{res.settings['max_strain']:.0%}",
         "rate_definition": res.settings["rate_definition"],
-        "params": _params(res), "warnings": list(res.warnings),
+        "params": _params(res), "warnings": list(res.warnings), "fitinfo": _fit_notes(o),
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
