@@ -113,3 +113,17 @@ def test_a_missing_validation_study_is_refused_at_load(studies):
     manifest.write_text("[study]\nsheet = \"specimens.csv\"\nvalidation = \"nowhere.csv\"\n")
     with pytest.raises(InputFileError, match="validation study 'nowhere.csv' does not exist"):
         ligfit.load_study(manifest)
+
+
+def test_rate_dependence_needs_a_bias_difference_beyond_the_curves_scatter():
+    from ligfit.fitting.independent import _rate_dependent
+
+    def table(se):
+        return pd.DataFrame({"strain_rate_per_s": [0.03, 0.1], "bias_fraction": [0.0, 0.08],
+                             "bias_fraction_se": [se, se]})
+    # difference 0.08 > 0.05; 2·√(2)·SE = 0.141 for SE 0.05 (scatter explains it), 0.028 for 0.01
+    assert not _rate_dependent(table(0.05))
+    assert _rate_dependent(table(0.01))
+    small = table(0.0)
+    small.loc[1, "bias_fraction"] = 0.04  # below the 5 % spread: never rate-dependent
+    assert not _rate_dependent(small)

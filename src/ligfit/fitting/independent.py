@@ -12,9 +12,12 @@ predicted − measured force over mean measured force).
 The verdict, in words, follows a fixed rule:
 
 * every rate's mean NRMSE ≤ ``GOOD_NRMSE`` → the fit predicts the independent specimens;
-* else, when the bias differs between rates by more than ``RATE_BIAS_SPREAD`` (a fraction of
-  the force) → a **rate-dependent error**: the fitted rate dependence does not match;
-* else → an error of similar size at every rate: level or shape, not the rate effect.
+* else, when the bias of two rates differs by more than ``RATE_BIAS_SPREAD`` (a fraction of
+  the force) and by more than twice the standard error of that difference (the scatter of
+  the curves' own biases) → a **rate-dependent error**: the fitted rate dependence does not
+  match;
+* else → errors that do not differ between rates beyond that scatter: level or shape, not
+  the rate effect.
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ class ValidationResult:
                 "verdict": self.verdict, "fitted_rates_per_s": self.fitted_rates_per_s,
                 "max_strain": self.max_strain, "warnings": self.warnings,
                 "rules": {"good_nrmse": GOOD_NRMSE, "rate_bias_spread": RATE_BIAS_SPREAD,
+                          "rate_dependent": "bias difference > rate_bias_spread and > 2 SE",
                           "bias": "mean(predicted - measured) / mean(measured) per rate",
                           "extrapolated": "rate outside the fitted rates' range"}}
 
@@ -133,11 +137,18 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     table = pd.DataFrame(rows)
     table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
     per = []
-    for rate, d in table.groupby("strain_rate_per_s", sort=True):
+    # curves are grouped by their rate to 3 significant digits (measured rates of the ramps
+    # of multi-ramp records differ in the last digits)
+    rate_key = table["strain_rate_per_s"].map(lambda r: float(f"{r:.3g}"))
+    rel_bias = table["bias_N"] / table["mean_force_N"]
+    for rate, d in table.groupby(rate_key, sort=True):
+        rb = rel_bias.loc[d.index]
         per.append({"strain_rate_per_s": float(rate), "n_curves": len(d),
                     "nrmse_mean": float(d["nrmse"].mean()), "nrmse_max": float(d["nrmse"].max()),
                     "r2_mean": float(d["r2"].mean()), "rmse_N_mean": float(d["rmse_N"].mean()),
                     "bias_fraction": float(d["bias_N"].sum() / d["mean_force_N"].sum()),
+                    "bias_fraction_se": (float(rb.std(ddof=1) / np.sqrt(len(rb)))
+                                         if len(rb) > 1 else float("nan")),
                     "extrapolated": bool(d["extrapolated"].any()),
                     **{_err_col(s) + "_mean": float(d[_err_col(s)].mean()) for s in strains},
                     "force_error_N_at_cutoff_mean": float(d["force_error_N_at_cutoff"].mean())})
@@ -157,6 +168,19 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
                             predicted=pred, warnings=notes_out)
 
 
+def _rate_dependent(per_rate: pd.DataFrame) -> bool:
+    """Whether two rates' biases differ by more than ``RATE_BIAS_SPREAD`` and by more than
+    twice the standard error of their difference (between-curve scatter), for some pair."""
+    b = per_rate["bias_fraction"].to_numpy(float)
+    se = np.nan_to_num(per_rate["bias_fraction_se"].to_numpy(float), nan=0.0)
+    for i in range(len(b)):
+        for j in range(i + 1, len(b)):
+            diff = abs(b[i] - b[j])
+            if diff > RATE_BIAS_SPREAD and diff > 2.0 * float(np.hypot(se[i], se[j])):
+                return True
+    return False
+
+
 def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
     worst = float(per_rate["nrmse_mean"].max())
     biases = ", ".join(f"{b:+.1%} at {r:g} 1/s" for r, b in
@@ -165,15 +189,15 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
     if worst <= GOOD_NRMSE:
         text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.2g} at every "
                 f"rate (criterion {GOOD_NRMSE}); bias {biases}.")
-    elif (len(per_rate) > 1 and float(per_rate["bias_fraction"].max()
-                                      - per_rate["bias_fraction"].min()) > RATE_BIAS_SPREAD):
+    elif len(per_rate) > 1 and _rate_dependent(per_rate):
         text = (f"Rate-dependent error: the prediction bias changes with the strain rate "
                 f"({biases}), so the fitted rate dependence does not match these specimens "
                 f"(worst mean NRMSE {worst:.3f}).")
     else:
-        text = (f"The prediction misses at every rate by a similar amount ({biases}; worst "
-                f"mean NRMSE {worst:.3f}): the force level or curve shape differs, not the "
-                "rate effect (between-specimen scatter can do this; see a population fit).")
+        text = (f"The prediction errors do not differ between rates beyond the scatter of the "
+                f"curves (bias {biases}; worst mean NRMSE {worst:.3f}): the force level or "
+                "curve shape differs from these specimens, not the rate effect "
+                "(between-specimen scatter can do this; see a population fit).")
     if notes:
         text += " " + " ".join(w[0].upper() + w[1:] + "." for w in notes)
     return text
