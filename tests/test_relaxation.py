@@ -60,6 +60,8 @@ def test_relaxation_fit_predicts_records_ramped_ten_times_faster(fitted):
     v = r.validate(fast)
     assert (v.table["nrmse"] <= 0.02).all()
     assert v.table["extrapolated"].all()  # 0.1 1/s is outside the fitted 0.01 1/s
+    # the figure shows whole histories against time, not an elongation average
+    assert v.average.empty and set(v.history["specimen"]) == set(v.table["specimen"])
     assert "extrapolation" in v.verdict.lower()
 
 

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ExtrapolationWarning, FitError
-from .curves import average_curves, prepare_curves
+from .curves import FitCurve, prepare_curves
 from .problem import _goodness
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -59,6 +59,7 @@ class ValidationResult:
     max_strain: float
     average: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
     predicted: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
+    history: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -110,8 +111,10 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     lo, hi = (min(fitted), max(fitted)) if fitted else (float("nan"), float("nan"))
     m = result.model
     rows = []
+    preds = []
     for c in curves:
         yhat = c.area_mm2 * m.stress_along_MPa(c.time_s, c.log_strain, c.log_strain_rate_per_s)
+        preds.append(yhat)
         g = _goodness(c.force_N, yhat)
         rate = float(c.strain_rate_per_s)
         extra = bool(fitted) and not (lo * (1 - 1e-6) <= rate <= hi * (1 + 1e-6))
@@ -162,10 +165,10 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
                         + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
                            if far else ""))
     verdict = _verdict(per_rate, notes_out)
-    avg, pred = _figure_data(result, study, cut)
+    avg, pred, hist = _figure_data(result, curves, preds, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
                             fitted_rates_per_s=fitted, max_strain=cut, average=avg,
-                            predicted=pred, warnings=notes_out)
+                            predicted=pred, history=hist, warnings=notes_out)
 
 
 def _rate_dependent(per_rate: pd.DataFrame) -> bool:
@@ -203,21 +206,51 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
     return text
 
 
-def _figure_data(result: FitResult, study: Study, cut: float
-                 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Measured mean ± SD per rate on a common grid, and the predicted curve per rate (at
-    that rate's mean area and length, constant crosshead speed)."""
-    L = float(np.mean([s.length_mm for s in study.specimens]))
-    avg = average_curves(study, max_strain=cut, length_mm=L)
-    preds = []
-    for g in study.groups:
-        specs = [s for s in study.specimens if s.group == g]
-        A = float(np.mean([s.area_mm2 for s in specs]))
-        rate = float(np.mean([s.strain_rate_per_s for s in specs]))
+def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarray],
+                 cut: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Figure data: for loading ramps, measured mean ± SD per rate (3 significant digits) on a
+    common elongation grid and the curve predicted at that rate for the rate's mean area and
+    length (constant crosshead speed); for whole histories (relaxation, multi-ramp records
+    of models with memory), measured and predicted force against time per curve."""
+    ramps = [(c, p) for c, p in zip(curves, preds, strict=True)
+             if c.protocol == "ramp" or c.ramp is not None]
+    hist = [(c, p) for c, p in zip(curves, preds, strict=True)
+            if not (c.protocol == "ramp" or c.ramp is not None)]
+    avg_rows, pred_rows = [], []
+    by_rate: dict[float, list[FitCurve]] = {}
+    for c, _ in ramps:
+        by_rate.setdefault(float(f"{c.strain_rate_per_s:.3g}"), []).append(c)
+    for rate, cs in sorted(by_rate.items()):
+        L = float(np.mean([c.length_mm for c in cs]))
+        A = float(np.mean([c.area_mm2 for c in cs]))
+        grid = np.linspace(0.0, cut * L, 200)
+        stack = np.full((len(cs), grid.size), np.nan)
+        for i, c in enumerate(cs):
+            order = np.argsort(c.elongation_mm, kind="stable")
+            x, F = c.elongation_mm[order], c.force_N[order]
+            inside = (grid >= x[0]) & (grid <= x[-1])
+            stack[i, inside] = np.interp(grid[inside], x, F)
+        cnt = np.isfinite(stack).sum(axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # columns without any curve
+            mean = np.nanmean(stack, axis=0)
+            sd = np.where(cnt > 1, np.nanstd(stack, axis=0, ddof=1), np.nan)
+        label = f"{rate:g}"
+        avg_rows.append(pd.DataFrame({"group": label, "strain_rate_per_s": rate,
+                                      "elongation_mm": grid, "mean_force_N": mean,
+                                      "sd_force_N": sd, "n_specimens": cnt}))
         with warnings.catch_warnings():  # the verdict already names extrapolated rates
             warnings.simplefilter("ignore", ExtrapolationWarning)
-            sim = result.predict(rate, cut, area_mm2=A, length_mm=L)
-        preds.append(pd.DataFrame({"group": g, "strain_rate_per_s": rate,
-                                   "elongation_mm": sim.elongation_mm,
-                                   "force_N": sim.force_N}))
-    return avg, pd.concat(preds, ignore_index=True)
+            reach = max(float(c.elongation_mm.max()) / c.length_mm for c in cs)
+            sim = result.predict(rate, min(cut, reach), area_mm2=A, length_mm=L)
+        pred_rows.append(pd.DataFrame({"group": label, "strain_rate_per_s": rate,
+                                       "elongation_mm": sim.elongation_mm,
+                                       "force_N": sim.force_N}))
+    history = pd.concat([pd.DataFrame({"specimen": c.specimen, "time_s": c.time_s,
+                                       "force_N": c.force_N, "predicted_force_N": p})
+                         for c, p in hist], ignore_index=True) if hist else pd.DataFrame()
+    cols = ["group", "strain_rate_per_s", "elongation_mm"]
+    return (pd.concat(avg_rows, ignore_index=True) if avg_rows else
+            pd.DataFrame(columns=cols + ["mean_force_N", "sd_force_N", "n_specimens"]),
+            pd.concat(pred_rows, ignore_index=True) if pred_rows else
+            pd.DataFrame(columns=cols + ["force_N"]), history)

@@ -379,10 +379,19 @@ def stats_figures(s: StatsOutput) -> dict[str, bytes]:
     return figs
 
 
-def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = None) -> Axes:
-    """Independent specimens: measured mean ± SD per rate and the predicted curve (Fig. 6d)."""
-    ax = _ax(ax, (5.2, 3.8))
+def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = None) -> Any:
+    """Independent specimens: measured mean ± SD per rate and the predicted curve (Fig. 6d);
+    whole histories (relaxation records) as measured and predicted force against time, in a
+    second panel.  Returns the axes (one panel) or the figure (two panels)."""
     avg, pred = validation.average, validation.predicted
+    hist = getattr(validation, "history", pd.DataFrame())
+    panels = int(len(avg) > 0) + int(len(hist) > 0)
+    if ax is None and panels == 2:
+        fig, axes = pyplot().subplots(1, 2, figsize=(10.5, 3.8), constrained_layout=True)
+        ax, ax_h = axes
+    else:
+        ax = _ax(ax, (5.2, 3.8))
+        ax_h = ax if len(hist) and not len(avg) else None
     for k, (g, d) in enumerate(avg.groupby("group", sort=False)):
         c = COLORS[k % len(COLORS)]
         d = d[d["n_specimens"] > 0]
@@ -394,10 +403,23 @@ def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = Non
         p = pred[pred["group"] == g]
         ax.plot(p["elongation_mm"], p["force_N"], "--", color=c, lw=1.5,
                 label=f"{g} s⁻¹ predicted")
-    ax.set_xlabel("Elongation (mm)")
-    ax.set_ylabel("Force (N)")
-    ax.legend(frameon=False, fontsize=7)
+    if len(avg):
+        ax.set_xlabel("Elongation (mm)")
+        ax.set_ylabel("Force (N)")
+        ax.legend(frameon=False, fontsize=7)
+        ax.spines[["top", "right"]].set_visible(False)
+    if ax_h is not None:
+        for k, (sid, d) in enumerate(hist.groupby("specimen", sort=False)):
+            c = COLORS[k % len(COLORS)]
+            t = np.maximum(d["time_s"].to_numpy(), 1e-3)
+            ax_h.plot(t, d["force_N"], color=c, lw=1.2, label=f"{sid} measured")
+            ax_h.plot(t, d["predicted_force_N"], "--", color="black", lw=0.9,
+                      label="predicted" if k == 0 else None)
+        ax_h.set_xscale("log")
+        ax_h.set_xlabel("Time (s, log scale)")
+        ax_h.set_ylabel("Force (N)")
+        ax_h.legend(frameon=False, fontsize=7)
+        ax_h.spines[["top", "right"]].set_visible(False)
     ax.set_title(f"validation on independent specimens — {model_name}".rstrip(" —"),
                  fontsize=8, loc="left", color="0.35")
-    ax.spines[["top", "right"]].set_visible(False)
-    return ax
+    return ax.figure if panels == 2 else ax
