@@ -117,8 +117,13 @@ def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int |
 
 
 def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: float,
-                    history: bool, max_points: int | None, origin: str) -> list[FitCurve]:
-    """FitCurves of a ``ramps`` or ``relaxation`` record (see :func:`prepare_curves`)."""
+                    history: bool, max_points: int | None, origin: str,
+                    groups_are_rates: bool = True) -> list[FitCurve]:
+    """FitCurves of a ``ramps`` or ``relaxation`` record (see :func:`prepare_curves`).
+
+    Each ramp's rate is its measured nominal rate to 3 significant digits; when the study is
+    grouped by rate, a ramp's group is that rate (so averages and per-rate summaries put the
+    ramps of all specimens at one rate together)."""
     from ..segments import specimen_ramps
 
     c = sp.curve
@@ -164,7 +169,7 @@ def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: fl
             idx = idx[x_all[idx] <= cut]
             if idx.size:
                 pieces.append((slice(int(idx[0]), int(idx[-1]) + 1), r.index,
-                               r.strain_rate_per_s))
+                               float(f"{r.strain_rate_per_s:.3g}")))
     out = []
     for sl, ramp, nominal in pieces:
         t, x, F = t_all[sl] - t_all[sl][0], x_all[sl], F_all[sl]
@@ -180,7 +185,8 @@ def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: fl
             v = np.where(v > 0, v, nominal * sp.length_mm)
         k = (_thin(len(x), max_points) if ramp is not None
              else _thin_history(t, x, F, None if max_points is None else 2 * max_points))
-        out.append(FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=float(nominal),
+        group = f"{nominal:g}" if (ramp is not None and groups_are_rates) else sp.group
+        out.append(FitCurve(specimen=sp.id, group=group, strain_rate_per_s=float(nominal),
                             time_s=t[k], elongation_mm=x[k], force_N=F[k],
                             log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
                             area_mm2=sp.area_mm2, length_mm=sp.length_mm,
@@ -244,7 +250,7 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
         proto = protocol_of(sp)
         if proto != "ramp":
             out.extend(_history_curves(sp, a, proto, max_strain, history, max_points_per_curve,
-                                       origin))
+                                       origin, study.group_column == "strain_rate_per_s"))
             continue
         c = sp.curve
         end = _end_index(sp, a) + 1
