@@ -383,13 +383,12 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
 
     A ``ramps`` record (sheet column ``protocol``) is split into its ramps
     (:func:`ligfit.segments.split_ramps`) and analysed on the final ramp only; the indices
-    of the result still refer to the whole record.  A ``relaxation`` record has no failure
-    properties: they are NaN, and the fit uses its whole history.
+    of the result still refer to the whole record.  A ``relaxation`` record is analysed as
+    recorded, but :func:`properties_table` reports no failure properties for it (NaN); the
+    fit uses its whole history.
     """
     name = f"{spec.curve.source} (specimen {spec.id})"
     proto = protocol_of(spec)
-    if proto == "relaxation":
-        return _relaxation_analysis(spec)
     x, F = spec.curve.elongation_mm, spec.curve.force_N
     start = 0
     note: tuple[str, ...] = ()
@@ -411,24 +410,13 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
         raise AnalysisError(f"{name}: {exc}") from None
+    if proto == "relaxation":
+        note += ("relaxation record: no failure properties (the ramp's stiffness and modulus "
+                 "are kept); fitted along its whole history",)
     if start or note:
         a = replace(a, zero_index=a.zero_index + start, failure_index=a.failure_index + start,
                     warnings=a.warnings + note)
     return a
-
-
-def _relaxation_analysis(spec: Specimen) -> CurveAnalysis:
-    nan = float("nan")
-    x = spec.curve.elongation_mm
-    return CurveAnalysis(
-        failure_force_N=nan, failure_elongation_mm=nan, stiffness_N_per_mm=nan,
-        energy_to_failure_Nmm=nan, failure_stress_MPa=nan, failure_strain=nan,
-        youngs_modulus_MPa=nan, strain_energy_density_mJ_per_mm3=nan, linear_start_mm=nan,
-        linear_end_mm=nan, linear_r2=nan, linear_method="none (relaxation record)",
-        toe_end_mm=nan, yield_elongation_mm=nan, yield_force_N=nan,
-        zero_offset_mm=float(x[0]), zero_index=0, failure_index=len(x) - 1,
-        has_failure_drop=False,
-        warnings=("relaxation record: no failure properties; fitted along its whole history",))
 
 
 def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
