@@ -146,13 +146,38 @@ def test_rupture_site_exact_test_matches_fisher_for_2x2_and_counts_the_study():
     assert tab.loc["0.3"].to_dict() == {"FI": 2, "MS": 0, "TI": 4}
 
 
-def test_dunn_posthoc_runs_through_scikit_posthocs():
+def test_dunn_p_equals_a_hand_computation_with_tie_correction():
+    """Dunn (1964): z = (R̄i − R̄j) / sqrt((N(N+1)/12 − Σ(t³−t)/(12(N−1))) (1/ni + 1/nj)),
+    p = 2(1 − Φ(|z|)); ranks averaged over ties. Computed here from scratch, not with
+    scikit-posthocs."""
+    import math
+
     from ligfit.stats import dunn
 
     d = pd.read_csv(PUBLISHED / "marieswaran2021_specimens.csv")
     m = dunn(d, "strain_rate_per_s", "failure_stress_MPa")
     assert list(m.index) == ["0.003", "0.03", "0.3"]
-    assert 0 < m.loc["0.003", "0.3"] < 0.05
+    v = d["failure_stress_MPa"].to_numpy(float)
+    g = d["strain_rate_per_s"].map(lambda x: f"{x:g}").to_numpy()
+    order = np.argsort(v, kind="mergesort")
+    ranks = np.empty(len(v))
+    i = 0
+    while i < len(v):  # average ranks of tied runs
+        j = i
+        while j + 1 < len(v) and v[order[j + 1]] == v[order[i]]:
+            j += 1
+        ranks[order[i:j + 1]] = (i + j) / 2 + 1
+        i = j + 1
+    n = len(v)
+    _, t = np.unique(v, return_counts=True)
+    var = n * (n + 1) / 12 - float(np.sum(t**3 - t)) / (12 * (n - 1))
+    for a, b in [("0.003", "0.03"), ("0.003", "0.3"), ("0.03", "0.3")]:
+        ra, rb = ranks[g == a], ranks[g == b]
+        z = (ra.mean() - rb.mean()) / math.sqrt(var * (1 / len(ra) + 1 / len(rb)))
+        p = math.erfc(abs(z) / math.sqrt(2))
+        assert m.loc[a, b] == pytest.approx(p, rel=1e-12), (a, b)
+    bonf = dunn(d, "strain_rate_per_s", "failure_stress_MPa", "bonferroni")
+    assert bonf.loc["0.003", "0.03"] == pytest.approx(min(1.0, 3 * m.loc["0.003", "0.03"]))
 
 
 def test_rank_biserial_is_positive_when_group_b_is_larger():
