@@ -203,6 +203,14 @@ def test_no_interval_leaves_its_parameter_bounds_on_real_silicone_exports(model,
         r.model.rate_parameters  # one rate: no rate spread
 
 
+@pytest.mark.parametrize("model", list(REGISTRY))
+def test_no_interval_leaves_its_parameter_bounds_on_the_demo(model):
+    from ligfit.datasets import demo_study_path
+
+    r = fit(ligfit.load_study(demo_study_path()), model, max_points_per_curve=60)
+    _ends_inside(r)
+
+
 def test_no_interval_leaves_its_bounds_on_the_demo_with_profile_intervals():
     from ligfit.datasets import demo_study_path
 
@@ -346,6 +354,8 @@ def test_predict_cli_writes_extrapolated_and_warns(tmp_path):
     assert code == 0, err
     assert "extrapolation" in err
     assert pd.read_csv(out)["extrapolated"].all()
+    side = json.loads(Path(f"{out}.json").read_text())
+    assert side["extrapolated"] is True and "extrapolation" in side["warnings"][0]
     code, _, err = run_cli("predict", str(fj), "--strain-rate", "0.1", "--area-mm2", "50",
                            "--length-mm", "30", "--out", str(out))
     assert code == 0 and "extrapolation" not in err

@@ -276,6 +276,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "geometry": ("the fit's reference geometry (not given)" if defaulted
                              else "given on the command line"),
                 "defaulted": defaulted,
+                "extrapolated": bool(sim.meta.get("extrapolated", False)),
+                "warnings": list(sim.meta.get("warnings", [])),
                 **({"band": a.band} if a.band is not None else {})}
         write_csv_atomic(a.out, df)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
