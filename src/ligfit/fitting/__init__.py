@@ -8,10 +8,10 @@ FIT.json, ``validation`` leave-one-rate-out and model comparison.
 
 from __future__ import annotations
 
-from .core import check_settings, fit
+from .core import check_settings, fit, fit_per_specimen
 from .curves import FitCurve, average_curves, paper_curves, parse_origin, prepare_curves
 from .independent import ValidationResult, validate_study
-from .population import fit_per_specimen, fit_population, population_band
+from .population import fit_population, population_band
 from .result import FitParameter, FitResult, format_relative
 from .uncertainty import CORRELATION_WARN, domain_interval, interval
 from .validation import compare_models, fit_per_group, leave_one_rate_out, loro_verdict

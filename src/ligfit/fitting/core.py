@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -117,7 +118,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     per_specimen : bool
         After the global fit, fit every specimen's curves on their own (e.g. the ramps of a
         multi-ramp record) and report the parameter table and its spread in ``specimens``
-        and ``settings["per_specimen"]`` (see :func:`ligfit.fitting.population.fit_per_specimen`).
+        and ``settings["per_specimen"]`` (see :func:`fit_per_specimen`).
     """
     check_settings(n_starts, bootstrap, intervals)
     cls = get_model(model) if isinstance(model, str) else model
@@ -216,10 +217,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
                            "mode='specimen'")
         from .population import fit_population
 
-        return fit_population(result, curves, fixed=fixed)
+        parts = fit_population(result, curves, fixed=fixed)
+        parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
+        return FitResult(**parts)
     if per_specimen:
-        from .population import fit_per_specimen
-
         result = fit_per_specimen(result, curves, fixed=fixed, bounds=bounds,
                                   max_strain=max_strain, n_starts=n_starts, seed=seed,
                                   max_nfev=max_nfev)
@@ -343,3 +344,40 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=cond, warnings=warn, combinations=combos,
                      identifiability=ident, data=list(curves))
+
+
+def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any
+                     ) -> FitResult:
+    """Fit each specimen's curves on their own (one parameter set per specimen).
+
+    Returns a copy of ``result`` with ``specimens`` (parameters with intervals, goodness) and
+    ``settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
+    max of each parameter across specimens).  Each fit starts from the global values.
+    Useful when every specimen was tested at several rates (a multi-ramp record), which is
+    what removes between-specimen variation from the rate effect.
+    """
+    ids = list(dict.fromkeys(c.specimen for c in curves))
+    rows: list[dict[str, Any]] = []
+    start = result.model.values()
+    kw = dict(kwargs)
+    fixed = dict(kw.pop("fixed", None) or {})
+    for sid in ids:
+        mine = [c for c in curves if c.specimen == sid]
+        r = fit(mine, type(result.model), initial={k: v for k, v in start.items()
+                                                   if k not in fixed}, fixed=fixed, **kw)
+        rows.append({"specimen": sid, "group": mine[0].group,
+                     "strain_rates_per_s": sorted({float(c.strain_rate_per_s) for c in mine}),
+                     "n_curves": len(mine), "success": r.success,
+                     "parameters": {k: p.to_dict() for k, p in r.parameters.items()},
+                     "warnings": r.warnings, **r.goodness})
+    names = [n for n in result.model.parameter_names() if n not in fixed]
+    spread = {}
+    for n in names:
+        v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
+        sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+        spread[n] = {"mean": float(v.mean()), "sd": sd,
+                     "cv": sd / float(v.mean()) if v.mean() else float("nan"),
+                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+    return replace(result, specimens=rows,
+                   settings={**result.settings,
+                             "per_specimen": {"n_specimens": len(rows), "spread": spread}})

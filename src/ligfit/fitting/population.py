@@ -31,8 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import stats as sps
@@ -44,7 +43,9 @@ from ..models.base import Model
 from ..simulate import ConstantCrosshead, simulate
 from .curves import FitCurve
 from .problem import _goodness, _weights
-from .result import FitParameter, FitResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .result import FitResult
 
 SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
                     "qlv-fung": ("A_MPa",), "exponential": (), "blankevoort": ()}
@@ -63,7 +64,7 @@ def _gradient(m: Model, c: FitCurve) -> dict[str, np.ndarray]:
 
 def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                    scale: Sequence[str] | None = None, fixed: dict[str, float] | None = None,
-                   max_nfev: int = 200) -> FitResult:
+                   max_nfev: int = 200) -> dict[str, Any]:
     """Population fit started from a global fit ``base`` of the same ``curves``.
 
     Parameters
@@ -79,10 +80,12 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
 
     Returns
     -------
-    FitResult
-        ``model`` at the shared values and the population median scale parameters;
-        ``population`` (median, log-SD, intervals, log covariance, method) and
-        ``specimens`` (per-specimen estimates) filled in.
+    dict
+        The fields of a :class:`~ligfit.fitting.result.FitResult` (``parameters`` as plain
+        dicts of :class:`~ligfit.fitting.result.FitParameter` fields): ``model`` at the shared
+        values and the population median scale parameters, ``population`` (median, log-SD,
+        intervals, log covariance, method) and ``specimens`` (per-specimen estimates).
+        :func:`ligfit.fitting.fit` with ``population=True`` builds the FitResult.
     """
     cls = type(base.model)
     scale = tuple(scale if scale is not None else SCALE_PARAMETERS.get(cls.name, ()))
@@ -237,28 +240,28 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                           "strain_rates_per_s": sorted({float(curves[i].strain_rate_per_s)
                                                         for i in mine}),
                           "n_curves": len(mine), "parameters": est, **_goodness(yi, pi)})
-    params: dict[str, FitParameter] = {}
+    params: dict[str, dict[str, Any]] = {}
     median_vals = {n: pop["parameters"][n]["median"] for n in scale}
     for n in names:
         unit = table[n].unit
         if n in fixed:
-            params[n] = FitParameter(value=fixed[n], stderr=0.0, ci95=[fixed[n], fixed[n]],
+            params[n] = dict(value=fixed[n], stderr=0.0, ci95=[fixed[n], fixed[n]],
                                      unit=unit, fixed=True, ci_method="fixed")
         elif n in shared:
             q = shared.index(n)
             se = math.sqrt(max(cov[q, q], 0.0))
             v = common[n]
             if slog[q]:
-                params[n] = FitParameter(value=v, stderr=v * se,
+                params[n] = dict(value=v, stderr=v * se,
                                          ci95=[v * math.exp(-tq * se), v * math.exp(tq * se)],
                                          unit=unit, scale="log", ci_method="asymptotic")
             else:
-                params[n] = FitParameter(value=v, stderr=se, ci95=[v - tq * se, v + tq * se],
+                params[n] = dict(value=v, stderr=se, ci95=[v - tq * se, v + tq * se],
                                          unit=unit, ci_method="asymptotic")
         else:
             p = pop["parameters"][n]
             q = scale.index(n)
-            params[n] = FitParameter(value=p["median"],
+            params[n] = dict(value=p["median"],
                                      stderr=p["median"] * math.sqrt(S[q, q] / n_spec),
                                      ci95=list(p["median_ci95"]), unit=unit, scale="log",
                                      ci_method="population median (Student t on log values)")
@@ -274,13 +277,13 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
     aic = N * math.log(rss / N) + 2 * k if rss > 0 else float("-inf")
     bic = N * math.log(rss / N) + k * math.log(N) if rss > 0 else float("-inf")
     model = cls(**common, **median_vals)
-    return FitResult(model=model, parameters=params,
-                     correlation={a: {b: float(corr[i, j]) for j, b in enumerate(shared)}
-                                  for i, a in enumerate(shared)},
-                     goodness=_goodness(F, yhat), curves=curve_rows, settings=settings,
-                     success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
-                     aic=aic, bic=bic, warnings=warn, data=list(curves), population=pop,
-                     specimens=specimens)
+    return dict(model=model, parameters=params,
+                correlation={a: {b: float(corr[i, j]) for j, b in enumerate(shared)}
+                             for i, a in enumerate(shared)},
+                goodness=_goodness(F, yhat), curves=curve_rows, settings=settings,
+                success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
+                aic=aic, bic=bic, warnings=warn, data=list(curves), population=pop,
+                specimens=specimens)
 
 
 def population_band(result: FitResult, fraction: float = 0.9, *,
@@ -348,45 +351,6 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
     return x, lo, hi
 
 
-def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any
-                     ) -> FitResult:
-    """Fit each specimen's curves on their own (one parameter set per specimen).
-
-    Returns a copy of ``result`` with ``specimens`` (parameters with intervals, goodness) and
-    ``settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
-    max of each parameter across specimens).  Each fit starts from the global values.
-    Useful when every specimen was tested at several rates (a multi-ramp record), which is
-    what removes between-specimen variation from the rate effect.
-    """
-    from .core import fit
-
-    ids = list(dict.fromkeys(c.specimen for c in curves))
-    rows: list[dict[str, Any]] = []
-    start = result.model.values()
-    kw = dict(kwargs)
-    fixed = dict(kw.pop("fixed", None) or {})
-    for sid in ids:
-        mine = [c for c in curves if c.specimen == sid]
-        r = fit(mine, type(result.model), initial={k: v for k, v in start.items()
-                                                   if k not in fixed}, fixed=fixed, **kw)
-        rows.append({"specimen": sid, "group": mine[0].group,
-                     "strain_rates_per_s": sorted({float(c.strain_rate_per_s) for c in mine}),
-                     "n_curves": len(mine), "success": r.success,
-                     "parameters": {k: p.to_dict() for k, p in r.parameters.items()},
-                     "warnings": r.warnings, **r.goodness})
-    names = [n for n in result.model.parameter_names() if n not in fixed]
-    spread = {}
-    for n in names:
-        v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
-        sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
-        spread[n] = {"mean": float(v.mean()), "sd": sd,
-                     "cv": sd / float(v.mean()) if v.mean() else float("nan"),
-                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
-    return replace(result, specimens=rows,
-                   settings={**result.settings,
-                             "per_specimen": {"n_specimens": len(rows), "spread": spread}})
-
-
 def per_specimen_table(result: FitResult) -> str:
     """Plain-text table of a per-specimen fit and the spread of its parameters."""
     names = list(result.settings["per_specimen"]["spread"])
@@ -424,5 +388,5 @@ def population_report(result: FitResult) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_per_specimen", "fit_population",
+__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population",
            "per_specimen_table", "population_band", "population_report"]
