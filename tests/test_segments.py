@@ -93,3 +93,20 @@ def test_a_record_stopped_during_unloading_is_not_a_failure():
     ramps = split_ramps(rec.time_s[:end], rec.elongation_mm[:end], rec.force_N[:end])
     assert len(ramps) == 2 and ramps[-1].stop == end
     assert not ramps[-1].to_failure
+
+
+def test_inspect_lists_the_ramps_of_a_multi_ramp_export(tmp_path):
+    from ligfit.io import inspect
+
+    rec = multi_ramp_record(TRUE, seed=5)
+    path = tmp_path / "multi.csv"
+    path.write_text(rec.to_csv_text())
+    ins = inspect(path)
+    assert ins.protocol.kind in ("cyclic", "preconditioning+ramp")
+    # the generator's own ramp boundaries, found from the exported text (6-7 digits)
+    assert [(r.start, r.peak, r.stop) for r in ins.ramps] == rec.ramps
+    text = ins.text()
+    assert text.count("\nramp ") == len(rec.ramps) == 4
+    assert "protocol = ramps" in text
+    # crosshead speed = rate × L0: 0.003 × 30 mm = 0.09 mm/s for the first ramp
+    assert "crosshead 0.09 mm/s" in text

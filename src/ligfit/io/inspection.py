@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import LigfitError
+from ..segments import Ramp, split_ramps
 from .protocol import Protocol, detect_protocol
 from .readers import READERS, ChannelInfo, RawCurve, read_curve
 from .study import Curve, apply_sign, curve_from_raw, sign_decisions
@@ -37,6 +38,9 @@ class Inspection:
         Length, area (mm, mm²) and crosshead rate (mm/s) stated in the metadata.
     auto_sign : list of str
         What ``sign = "auto"`` would flip.
+    ramps : tuple of Ramp
+        The loading ramps :func:`ligfit.segments.split_ramps` finds in a record with more
+        than one load-unload cycle (empty for a single ramp or without a time channel).
     """
 
     raw: RawCurve
@@ -45,6 +49,7 @@ class Inspection:
     geometry: dict[str, Any] = field(default_factory=dict)
     sign: str | Mapping[str, str] = "none"
     auto_sign: tuple[str, ...] = ()
+    ramps: tuple[Ramp, ...] = ()
 
     @property
     def channels(self) -> list[ChannelInfo]:
@@ -132,6 +137,16 @@ class Inspection:
         lines.append(f"protocol    {self.protocol.kind}: {self.protocol.reason}" + (
             "" if self.protocol.is_failure_test else
             " -- not a failure test; failure properties are not reported"))
+        for r in self.ramps:
+            rate = ("" if math.isnan(r.strain_rate_per_s)
+                    else f" = {r.strain_rate_per_s:.4g} 1/s at the stated length")
+            lines.append(f"ramp {r.index + 1:<6d} samples {r.start}..{r.stop - 1}, peak "
+                         f"{r.peak_elongation_mm:.4g} mm, {r.peak_force_N:.4g} N, crosshead "
+                         f"{r.crosshead_mm_per_s:.4g} mm/s{rate}"
+                         + (", to failure" if r.to_failure else ""))
+        if self.ramps:
+            lines.append("            (a multi-ramp test: declare protocol = ramps in the sheet "
+                         "to take failure from the last ramp and fit every ramp)")
         notes = list(self.curve.notes if self.curve is not None else self.raw.notes)
         notes = [n for n in notes if "not a failure test" not in n]
         if notes:
@@ -175,5 +190,13 @@ def inspect(path: Path | str, format: str | None = None, *, encoding: str | None
         protocol = detect_protocol(as_read.time_s, e_auto, f_auto)
     else:
         protocol = Protocol("ramp", "not judged: stress-strain export without geometry")
+    ramps: tuple[Ramp, ...] = ()
+    if (curve is not None and curve.time_s is not None
+            and protocol.kind in ("cyclic", "preconditioning+ramp")):
+        try:
+            ramps = tuple(split_ramps(as_read.time_s, e_auto, f_auto,
+                                      length_mm=geo.get("length_mm"), name=str(path)))
+        except LigfitError:  # time not increasing, or no excursion: nothing to show
+            ramps = ()
     return Inspection(raw=raw, curve=curve, protocol=protocol, geometry=geometry, sign=sign,
-                      auto_sign=auto)
+                      auto_sign=auto, ramps=ramps)
