@@ -137,13 +137,13 @@ class Inspection:
         lines.append(f"protocol    {self.protocol.kind}: {self.protocol.reason}" + (
             "" if self.protocol.is_failure_test else
             " -- not a failure test; failure properties are not reported"))
-        for r in self.ramps:
-            rate = ("" if math.isnan(r.strain_rate_per_s)
-                    else f" = {r.strain_rate_per_s:.4g} 1/s at the stated length")
-            lines.append(f"ramp {r.index + 1:<6d} samples {r.start}..{r.stop - 1}, peak "
-                         f"{r.peak_elongation_mm:.4g} mm, {r.peak_force_N:.4g} N, crosshead "
-                         f"{r.crosshead_mm_per_s:.4g} mm/s{rate}"
-                         + (", to failure" if r.to_failure else ""))
+        for rp in self.ramps:
+            rate = ("" if math.isnan(rp.strain_rate_per_s)
+                    else f" = {rp.strain_rate_per_s:.4g} 1/s at the stated length")
+            lines.append(f"ramp {rp.index + 1:<6d} samples {rp.start}..{rp.stop - 1}, peak "
+                         f"{rp.peak_elongation_mm:.4g} mm, {rp.peak_force_N:.4g} N, crosshead "
+                         f"{rp.crosshead_mm_per_s:.4g} mm/s{rate}"
+                         + (", to failure" if rp.to_failure else ""))
         if self.ramps:
             lines.append("            (a multi-ramp test: declare protocol = ramps in the sheet "
                          "to take failure from the last ramp and fit every ramp)")
