@@ -165,10 +165,11 @@ def cmd_fit(a: argparse.Namespace) -> int:
     length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
               bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
-              seed=a.seed, origin=origin, intervals=a.intervals, paper_length_mm=length)
+              seed=a.seed, origin=origin, intervals=a.intervals, paper_length_mm=length,
+              population=a.population, per_specimen=a.per_specimen)
     res.to_json(a.out)
     if not a.quiet:
-        print(res.report())
+        print(res.report())  # with the population or per-specimen table when asked for
     for w in res.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     if not a.quiet:
@@ -233,6 +234,9 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from .simulate import Measured
 
     res = FitResult.from_json(a.fit)
+    if a.band is not None and not res.population:
+        raise LigfitError(f"{a.fit}: --band needs a population fit (ligfit fit --population); "
+                          "this fit has one parameter set and no between-specimen spread")
     proto = None
     if a.history:
         from .io import read_curve
@@ -262,6 +266,14 @@ def cmd_predict(a: argparse.Namespace) -> int:
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
                        "extrapolated": bool(sim.meta.get("extrapolated", False))})
+    if a.band is not None:
+        _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=area,
+                             length_mm=length, protocol=proto, n=a.points)
+        df["force_low_N"], df["force_high_N"] = lo, hi
+        if not a.quiet:
+            print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
+                  "predicted between force_low_N and force_high_N (population spread and "
+                  "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
     if a.out:
         meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
                 "model": res.model.name, "protocol": sim.protocol, "area_mm2": area,
@@ -270,7 +282,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
                              else "given on the command line"),
                 "defaulted": defaulted,
                 "extrapolated": bool(sim.meta.get("extrapolated", False)),
-                "warnings": list(sim.meta.get("warnings", []))}
+                "warnings": list(sim.meta.get("warnings", [])),
+                **({"band": a.band} if a.band is not None else {})}
         write_csv_atomic(a.out, df)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
         if not a.quiet:
@@ -291,13 +304,34 @@ def cmd_export(a: argparse.Namespace) -> int:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
-                          forces_only=a.forces_only, blankevoort=not a.no_blankevoort)
+                          forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
+                          band=a.band)
     if not a.quiet:
         print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
               f"{info['pcsa_force_N']:.1f} N)" + (
                   f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
                   f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
                   else ""), file=sys.stderr)
+    return 0
+
+
+def cmd_validate(a: argparse.Namespace) -> int:
+    from .fitting import FitResult
+    from .io import load_study
+    from .output.validation import validation_files
+    from .output.write import write_set
+
+    res = FitResult.from_json(a.fit)
+    st = load_study(a.study, progress=not a.quiet)
+    v = res.validate(st)
+    files = validation_files(v, res.model.name)  # everything rendered before anything written
+    write_set(files, a.out, _command(a))
+    if not a.quiet:
+        cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
+                "extrapolated"]
+        print(v.per_rate[cols].to_string(index=False))
+        print(v.verdict)
+        print(f"wrote {len(files)} files to {Path(a.out).resolve()}", file=sys.stderr)
     return 0
 
 
@@ -322,6 +356,18 @@ def _positive(unit: str) -> Any:
                                              f"{text}")
         return v
     return conv
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number; give a fraction such as "
+                                         "0.9") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"must be a fraction between 0 and 1 (0.9 = 90 %), "
+                                         f"found {text}")
+    return v
 
 
 def _count(minimum: int, what: str) -> Any:
@@ -483,6 +529,13 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=0, metavar="B",
                    help="specimen resamples for bootstrap intervals; 0 = off, else at least 20")
     f.add_argument("--seed", type=int, default=0, help="random seed of starts and bootstrap")
+    f.add_argument("--population", action="store_true",
+                   help="also fit shared shape and per-specimen scale parameters (De "
+                        "Vita-Slaughter: alpha, beta shared; K, eta per specimen) and their "
+                        "log-normal spread, for predict --band")
+    f.add_argument("--per-specimen", action="store_true",
+                   help="also fit every specimen on its own (e.g. multi-ramp records): a "
+                        "table of the parameters and their spread")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
                    help="the fit result (JSON, docs/file-formats.md)")
     quiet(f)
@@ -508,8 +561,20 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "
                           "standard output")
+    pd_.add_argument("--band", type=_fraction, default=None, metavar="F",
+                     help="add force_low_N, force_high_N: the band holding fraction F (e.g. "
+                          "0.9) of specimens (needs a fit --population)")
     quiet(pd_)
     pd_.set_defaults(func=cmd_predict)
+
+    va = parser("validate", "predicted vs measured curves of independent specimens")
+    va.add_argument("fit", metavar="FIT.json", help="a fit result written by ligfit fit")
+    va.add_argument("study", metavar="STUDY", help=STUDY_HELP + "; specimens the fit has not "
+                    "seen")
+    va.add_argument("--out", default="ligfit-validation", metavar="DIR",
+                    help="folder for validation.csv, validation.json, figures/validation.png")
+    quiet(va)
+    va.set_defaults(func=cmd_validate)
 
     ex = parser("export", "export a fitted ligament")
     exs = ex.add_subparsers(dest="target", required=True, metavar="TARGET",
@@ -529,6 +594,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="write only the force objects, to paste into an existing model")
     eo.add_argument("--no-blankevoort", action="store_true",
                     help="leave out the Blankevoort1991Ligament fitted to the same curve")
+    eo.add_argument("--band", type=_fraction, default=None, metavar="F",
+                    help="also write the low and high curves of the band holding fraction F "
+                         "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
+                         "off; needs a fit --population)")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)

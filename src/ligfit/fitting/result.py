@@ -130,6 +130,8 @@ class FitResult:
     combinations: list[dict[str, Any]] = field(default_factory=list)
     identifiability: dict[str, Any] = field(default_factory=dict)
     data: list[FitCurve] = field(default_factory=list, repr=False, compare=False)
+    population: dict[str, Any] = field(default_factory=dict)
+    specimens: list[dict[str, Any]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         # plain mappings (as older code and hand-made results give) become FitParameter
@@ -208,6 +210,22 @@ class FitResult:
         sim.meta["warnings"] = notes
         return sim
 
+    def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
+             max_strain: float = 0.3, **kwargs: Any) -> tuple[Any, Any, Any]:
+        """(elongation_mm, force_low_N, force_high_N): the band holding ``fraction`` of new
+        specimens (population fits only); see :func:`ligfit.fitting.population_band`."""
+        from .population import population_band
+
+        return population_band(self, fraction, strain_rate_per_s=strain_rate_per_s,
+                               max_strain=max_strain, **kwargs)
+
+    def validate(self, study: Any, **kwargs: Any) -> Any:
+        """Predict every curve of an independent study and compare (see
+        :func:`ligfit.fitting.validate_study`)."""
+        from .independent import validate_study
+
+        return validate_study(self, study, **kwargs)
+
     # --- output ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         return {"model": self.model.name,
@@ -217,7 +235,9 @@ class FitResult:
                 "message": self.message, "nfev": self.nfev, "aic": self.aic, "bic": self.bic,
                 "condition_number": self.condition_number, "warnings": self.warnings,
                 "identifiability": self.identifiability,
-                "well_determined": self.combinations, "ligfit_version": _version()}
+                "well_determined": self.combinations, "ligfit_version": _version(),
+                **({"population": self.population} if self.population else {}),
+                **({"specimens": self.specimens} if self.specimens else {})}
 
     def to_json(self, path: Path | str | None = None) -> str:
         text = json.dumps(_clean(self.to_dict()), indent=2, allow_nan=False)
@@ -316,7 +336,9 @@ class FitResult:
                    condition_number=num_or_nan("condition_number"),
                    warnings=[str(w) for w in d.get("warnings") or []],
                    combinations=list(d.get("well_determined") or []),
-                   identifiability=dict(d.get("identifiability") or {}))
+                   identifiability=dict(d.get("identifiability") or {}),
+                   population=dict(d.get("population") or {}),
+                   specimens=list(d.get("specimens") or []))
 
     def report(self) -> str:
         """A plain-text fit report (parameters, intervals, identifiability, goodness, warnings)."""
@@ -376,6 +398,11 @@ class FitResult:
             lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
                          f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
                          f"{c['nrmse']:.3g}{o}")
+        if self.population or self.settings.get("per_specimen"):
+            from .population import per_specimen_table, population_report
+
+            lines.append(population_report(self) if self.population
+                         else per_specimen_table(self))
         return "\n".join(lines)
 
 

@@ -78,8 +78,19 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
             sheets["rupture_sites"] = o.sites.reset_index()
         sheets["fit"] = fit_table(o.fit)
         files["results.xlsx"] = workbook_bytes(sheets)
-    formats = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
+    asked = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
+    formats = ("png", *[f for f in asked if f != "png"])  # the report embeds the PNGs
     figs = analysis_figures(o, formats) if figures else {}
+    if o.validation is not None:
+        from .validation import validation_files
+
+        vfiles = validation_files(o.validation, o.fit.model.name, figures=figures,
+                                  figure_formats=formats)
+        for name, data in vfiles.items():
+            if name.startswith("figures/"):
+                figs[name.removeprefix("figures/")] = data
+            else:
+                files[name] = data
     files.update({f"figures/{k}": v for k, v in figs.items()})
     notes = [n for n in getattr(o, "fit_notes", ()) if n]
     text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
