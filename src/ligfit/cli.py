@@ -1,4 +1,8 @@
-"""Command line: parses arguments, calls the Python API, maps errors to exit codes."""
+"""Command line: parses arguments, calls the Python API, maps errors to exit codes.
+
+Numerical modules are imported inside the command functions (lazy: start-up time), so
+``ligfit --version`` and ``--help`` load no numpy, scipy, pandas or matplotlib.
+"""
 
 from __future__ import annotations
 
@@ -280,7 +284,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        return int(a.func(a))
+        from .threads import single_blas_thread  # lazy: start-up time (loads numpy)
+
+        with single_blas_thread():  # tall thin matrices: a 2nd BLAS thread only costs
+            return int(a.func(a))
     except LigfitError as exc:
         print(f"ligfit: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -94,8 +94,11 @@ def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None 
 
     Non-uniform samples are interpolated to a uniform grid, differentiated and
     interpolated back.  The default window spans 5 % of the record (≥ 7 samples).
+    Equal to ``scipy.signal.savgol_filter(deriv=1, mode="interp")`` (edges: one
+    quadratic through the first/last window), computed in O(n) by
+    :func:`ligfit.derivative.savgol_derivative`.
     """
-    from scipy.signal import savgol_filter
+    from .derivative import savgol_derivative
 
     t = np.asarray(time_s, float)
     y = np.asarray(y, float)
@@ -117,7 +120,7 @@ def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None 
         w = n if n % 2 else n - 1
     if w < 3:
         return np.gradient(y, t)
-    d = savgol_filter(yu, w, polyorder=min(2, w - 1), deriv=1, delta=h, mode="interp")
+    d = savgol_derivative(yu, w, polyorder=min(2, w - 1), delta=h)
     return d if uniform else np.interp(t, tu, d)
 
 

@@ -1,0 +1,90 @@
+"""Savitzky–Golay derivative of a uniformly sampled record in O(n) time.
+
+:func:`scipy.signal.savgol_filter` convolves directly, which costs O(n·w) for a
+window of w samples; with ligfit's default window (5 % of the record) that is
+O(n²) and takes minutes on a 10 M-sample test record.  :func:`savgol_derivative`
+computes the same numbers with an FFT convolution (overlap-add for short
+windows, O(n log w)):
+
+* **interior** (samples ``w//2 … n-1-w//2``): the record convolved with
+  :func:`scipy.signal.savgol_coeffs` — the local least-squares polynomial of
+  order ``polyorder`` through the w samples centred on each point,
+  differentiated at its centre;
+* **edges** (the first and last ``w//2`` samples): one least-squares polynomial
+  of order ``polyorder`` fitted to the first (last) w samples, differentiated at
+  each edge sample.  This is exactly ``savgol_filter(..., mode="interp")``.
+
+Before convolving, the straight line through the first and last samples is
+subtracted (its derivative, the constant slope, is added back).  Every
+Savitzky–Golay derivative of order ≥ 1 differentiates a straight line exactly,
+so the result is unchanged in exact arithmetic, while the FFT round-off, which
+scales with the magnitude of the signal, shrinks to that of the deviation from
+a ramp.  Agreement with ``savgol_filter(deriv=1, mode="interp")`` is checked to
+1e-9 of the derivative's magnitude in ``tests/test_derivative.py``.
+
+References
+----------
+Savitzky A., Golay M. J. E. (1964), Smoothing and differentiation of data by
+simplified least squares procedures, Anal. Chem. 36(8):1627-1639.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Below this window length the direct convolution of scipy is faster than an FFT.
+DIRECT_MAX_WINDOW = 64
+
+
+def _edge_derivative(y: np.ndarray, w: int, polyorder: int, h: float) -> np.ndarray:
+    """d/dt of the order-``polyorder`` least-squares polynomial through ``y[:w]``, at 0…w//2-1."""
+    k = np.arange(w, dtype=float)
+    c = 0.5 * (w - 1)  # centred abscissa: a well-conditioned fit even for wide windows
+    coef = np.polynomial.polynomial.polyfit(k - c, y[:w], polyorder)
+    dcoef = np.polynomial.polynomial.polyder(coef)
+    return np.polynomial.polynomial.polyval(k[: w // 2] - c, dcoef) / h
+
+
+def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) -> np.ndarray:
+    """First derivative by a Savitzky–Golay filter, ``mode="interp"``, in O(n log w) time.
+
+    Parameters
+    ----------
+    y : ndarray
+        Uniformly sampled record (any unit, e.g. mm).
+    window : int
+        Odd window length in samples, ``polyorder < window <= len(y)``.
+    polyorder : int
+        Order of the local polynomial (≥ 1).
+    delta : float
+        Sample spacing (e.g. s); the result is in units of y per unit of delta.
+
+    Returns
+    -------
+    ndarray
+        dy/dt, equal to ``scipy.signal.savgol_filter(y, window, polyorder, deriv=1,
+        delta=delta, mode="interp")`` to round-off.
+    """
+    from scipy.signal import fftconvolve, oaconvolve, savgol_coeffs, savgol_filter
+
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    if window % 2 == 0 or not polyorder < window <= n or polyorder < 1:
+        raise ValueError(f"need an odd window with polyorder < window <= n; found "
+                         f"window={window}, polyorder={polyorder}, n={n}")
+    if window <= DIRECT_MAX_WINDOW:
+        return np.asarray(savgol_filter(y, window, polyorder, deriv=1, delta=delta,
+                                        mode="interp"))
+    slope = (y[-1] - y[0]) / (n - 1)  # per sample
+    r = y - (y[0] + slope * np.arange(n))
+    half = window // 2
+    out = np.empty(n)
+    coeffs = savgol_coeffs(window, polyorder, deriv=1, delta=delta)
+    # overlap-add wins for short kernels, one whole-record FFT for long ones (measured
+    # 0.6 s vs 1.1 s at w = 50 001 and 3.8 s vs 1.0 s at w = 500 001, n = 10 M)
+    conv = oaconvolve if window * 50 < n else fftconvolve
+    out[half: n - half] = conv(r, coeffs, mode="valid")
+    out[:half] = _edge_derivative(r, window, polyorder, delta)
+    out[n - half:] = -_edge_derivative(r[::-1], window, polyorder, delta)[::-1]
+    out += slope / delta
+    return out

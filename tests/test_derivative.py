@@ -1,0 +1,85 @@
+"""The O(n) Savitzky–Golay derivative equals scipy's direct savgol_filter(deriv=1, mode="interp").
+
+Reference: scipy.signal.savgol_filter (direct convolution, polynomial fit at the edges).
+Histories are SYNTHETIC (seeded random walks on a ramp, and pure noise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.signal import savgol_filter
+
+from ligfit.derivative import savgol_derivative
+from ligfit.simulate import smooth_derivative
+
+
+def _histories(seed: int, n: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    ramp = np.linspace(0.0, 15.0, n)
+    walk = np.cumsum(rng.normal(0.0, 0.01, n))
+    return [ramp + walk + rng.normal(0.0, 0.005, n),  # ramp with drift and noise (mm)
+            rng.normal(0.0, 1.0, n),  # pure noise
+            1e3 + 50.0 * np.sin(np.linspace(0, 20, n)) + rng.normal(0, 0.1, n)]  # offset wave
+
+
+def _rel_err(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+# ligfit uses polyorder 2.  For polyorder 3 the window stops at 2001: beyond it scipy's own
+# savgol_coeffs (a Vandermonde least squares) loses digits (4e-9 on an exact cubic at 9999).
+CASES = [(w, p) for p in (1, 2) for w in (65, 101, 501, 2001, 9999)] + [(101, 3), (2001, 3)]
+
+
+@pytest.mark.parametrize(("window", "polyorder"), CASES)
+def test_fft_savgol_derivative_equals_scipy_interior_and_edges(window: int,
+                                                               polyorder: int) -> None:
+    n, h = 20_000, 0.01
+    half = window // 2
+    for y in _histories(window + polyorder, n):
+        ref = savgol_filter(y, window, polyorder, deriv=1, delta=h, mode="interp")
+        got = savgol_derivative(y, window, polyorder, h)
+        assert _rel_err(got[half:-half], ref[half:-half]) < 1e-9  # interior
+        assert _rel_err(got[:half], ref[:half]) < 1e-9  # leading edge
+        assert _rel_err(got[-half:], ref[-half:]) < 1e-9  # trailing edge
+
+
+def test_window_spanning_the_whole_record_equals_scipy() -> None:
+    y = _histories(1, 401)[0]
+    ref = savgol_filter(y, 401, 2, deriv=1, delta=0.1, mode="interp")
+    assert _rel_err(savgol_derivative(y, 401, 2, 0.1), ref) < 1e-9
+
+
+def test_smooth_derivative_default_window_equals_scipy() -> None:
+    # 100 000 uniform samples: the default 5 % window is 5001 samples (FFT path).
+    n = 100_000
+    t = np.arange(n) * 0.01
+    y = _histories(7, n)[0]
+    w = int(round(0.05 * (t[-1] - t[0]) / 0.01)) | 1
+    ref = savgol_filter(y, w, 2, deriv=1, delta=0.01, mode="interp")
+    assert _rel_err(smooth_derivative(t, y), ref) < 1e-9
+
+
+def test_smooth_derivative_non_uniform_time_goes_through_the_uniform_grid() -> None:
+    rng = np.random.default_rng(3)
+    n = 20_000
+    t = np.cumsum(rng.uniform(0.5, 1.5, n)) * 0.01
+    y = 0.8 * t + 0.5 * np.sin(t / 20)
+    tu = np.linspace(t[0], t[-1], n)
+    h = tu[1] - tu[0]
+    w = int(round(0.05 * (tu[-1] - tu[0]) / h)) | 1
+    ref = np.interp(t, tu, savgol_filter(np.interp(tu, t, y), w, 2, deriv=1, delta=h,
+                                         mode="interp"))
+    got = smooth_derivative(t, y)
+    assert _rel_err(got, ref) < 1e-9
+    # and the closed form dy/dt = 0.8 + 0.025 cos(t/20), within the smoothing of a 5 % window
+    inner = slice(n // 10, -n // 10)
+    assert np.max(np.abs(got[inner] - (0.8 + 0.025 * np.cos(t[inner] / 20)))) < 1e-3
+
+
+def test_savgol_derivative_refuses_bad_windows() -> None:
+    y = np.zeros(100)
+    for w, p in [(100, 2), (3, 3), (201, 2), (101, 0)]:
+        with pytest.raises(ValueError):
+            savgol_derivative(y, w, p, 1.0)

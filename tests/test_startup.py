@@ -1,0 +1,75 @@
+"""Start-up: `ligfit --version` / `--help` and `import ligfit` load no numerical library;
+the lazy public names still resolve; the CLI runs its commands with BLAS on one thread."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+HEAVY = ("numpy", "scipy", "pandas", "matplotlib")
+
+
+def _run(code: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, check=False, timeout=120)
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"], ["fit", "--help"]])
+def test_version_and_help_import_no_numerical_library(argv: list[str]) -> None:
+    code = ("import sys\nfrom ligfit.cli import main\n"
+            f"try:\n    main({argv!r})\nexcept SystemExit as e:\n    assert e.code == 0, e.code\n"
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n")
+    r = _run(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout
+
+
+def test_python_m_ligfit_version_importtime_has_no_numpy() -> None:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    r = subprocess.run([sys.executable, "-X", "importtime", "-m", "ligfit", "--version"],
+                       capture_output=True, text=True, env=env, check=False, timeout=120)
+    assert r.returncode == 0
+    assert r.stdout.strip() == "ligfit 0.1.0"
+    imported = {line.split("|")[-1].strip() for line in r.stderr.splitlines() if "|" in line}
+    assert "ligfit.cli" in imported  # the import log is what we think it is
+    assert not imported & set(HEAVY), sorted(imported & set(HEAVY))
+
+
+def test_every_public_name_is_importable_and_lazy() -> None:
+    import ligfit
+
+    code = ("import sys, ligfit\nassert 'numpy' not in sys.modules\n"
+            "names = [n for n in ligfit.__all__ if getattr(ligfit, n) is None]\n"
+            "from ligfit import DeVitaSlaughter, fit, simulate\n"
+            "import ligfit.simulate as s\n"
+            "assert s is simulate and callable(simulate), s\n"
+            "print(names, 'numpy' in sys.modules)\n")
+    r = _run(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["[]", "True"]
+    assert set(ligfit.__all__) <= set(dir(ligfit))
+    with pytest.raises(AttributeError):
+        _ = ligfit.no_such_name  # type: ignore[attr-defined]
+
+
+def test_single_blas_thread_limits_and_restores() -> None:
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    import scipy.linalg  # noqa: F401  (both BLAS copies loaded before counting)
+
+    import ligfit
+
+    before = [i["num_threads"] for i in threadpoolctl.threadpool_info()
+              if i["user_api"] == "blas"]
+    with ligfit.single_blas_thread():
+        inside = [i["num_threads"] for i in threadpoolctl.threadpool_info()
+                  if i["user_api"] == "blas"]
+    after = [i["num_threads"] for i in threadpoolctl.threadpool_info()
+             if i["user_api"] == "blas"]
+    assert inside and all(n == 1 for n in inside)
+    assert after == before
