@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))  # this checkout's ligfit, installed or not
 CACHE = Path(tempfile.gettempdir()) / "ligfit-bench-issue13"
 ENV = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep
        + os.environ.get("PYTHONPATH", "")}
