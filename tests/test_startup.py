@@ -73,3 +73,10 @@ def test_single_blas_thread_limits_and_restores() -> None:
              if i["user_api"] == "blas"]
     assert inside and all(n == 1 for n in inside)
     assert after == before
+
+
+def test_cli_model_names_are_the_registered_models() -> None:
+    from ligfit.cli import MODEL_NAMES
+    from ligfit.models import REGISTRY
+
+    assert sorted(MODEL_NAMES) == sorted(REGISTRY)
