@@ -305,6 +305,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     cm = np.maximum.accumulate(F)
     drop = (cm >= 0.1 * peak) & (F < (1.0 - s.drop_fraction) * cm)
     first = int(np.argmax(drop)) if drop.any() else -1
+    del cm, drop  # memory: n-sized temporaries (80 MB each at 10 M samples)
     has_drop = first >= 0
     i_fail = int(np.argmax(F[:first])) if has_drop else int(np.argmax(F))
     if not has_drop:
@@ -316,9 +317,9 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     if thr >= Ff:
         raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
                             f"({Ff:g} N); lower it")
-    below = np.flatnonzero(F[: i_fail + 1] < thr)
-    if below.size:
-        j = int(below[-1])
+    below = F[: i_fail + 1] < thr  # the last such sample, without an index array of all
+    if below.any():
+        j = i_fail - int(np.argmax(below[::-1]))
         f0, f1 = F[j], F[j + 1]
         x0 = float(x[j] + (thr - f0) / (f1 - f0) * (x[j + 1] - x[j]))
         xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
@@ -338,6 +339,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                             "elongation column and its sign")
     energy = float(np.trapezoid(Fs, xs))
     Fr = _smooth(Fs, s.smoothing_points)
+    idx: np.ndarray | slice  # a slice (a view) where the region is contiguous
     if linear_range_mm is not None:
         a_mm, b_mm = linear_range_mm
         idx = np.flatnonzero((xs >= a_mm) & (xs <= b_mm))
@@ -347,21 +349,24 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         a = int(np.argmax(Fr >= lo * Ff))
         over = np.flatnonzero(Fr[a:] > hi * Ff)
         b = a + int(over[0]) - 1 if over.size else len(Fr) - 1
-        idx = np.arange(a, b + 1)
+        idx = slice(a, b + 1)  # a view, not an index array (memory)
         method = f"force-band {lo:g}-{hi:g}"
     else:
         a, b = _max_slope_window(xs, Fr, s.window_fraction * xf)
-        idx = np.arange(a, b + 1)
+        idx = slice(a, b + 1)
         method = f"max-slope window {s.window_fraction:g}"
-    if idx.size < 3:
-        raise AnalysisError(f"{name}: only {idx.size} points in the linear region "
+    xl, Fl = xs[idx], Fs[idx]
+    if xl.size < 3:
+        raise AnalysisError(f"{name}: only {xl.size} points in the linear region "
                             f"({method}); widen it or record more points")
-    k, c, r2 = _ols(xs[idx], Fs[idx])
-    a_i, b_i = int(idx[0]), int(idx[-1])
-    after = np.arange(b_i + 1, len(xs))
-    line = k * xs[after] + c
-    yl = after[Fr[after] < (1.0 - s.yield_tolerance) * line]
-    y_i = int(yl[0]) if yl.size else len(xs) - 1
+    k, c, r2 = _ols(xl, Fl)
+    if isinstance(idx, slice):
+        a_i, b_i = a, b
+    else:
+        a_i, b_i = int(idx[0]), int(idx[-1])
+    del below, xl, Fl
+    yl = Fr[b_i + 1:] < (1.0 - s.yield_tolerance) * (k * xs[b_i + 1:] + c)
+    y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
     res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
