@@ -42,33 +42,47 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep
        + os.environ.get("PYTHONPATH", "")}
 LIGFIT = [sys.executable, "-m", "ligfit"]
 
-# A child that runs a command and reports its own wall time and the command's peak RSS.
+# A child that runs a command and reports its wall time, its CPU time (user + system, all
+# threads) and its peak resident set size.  CPU time is far less disturbed by other load on
+# the machine than wall time; both are printed.
 _MEASURE = ("import resource, subprocess, sys, time\n"
             "t = time.perf_counter()\n"
             "r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)\n"
             "dt = time.perf_counter() - t\n"
             "if r.returncode: sys.exit(r.stderr.decode()[-2000:])\n"
-            "print(dt, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n")
+            "u = resource.getrusage(resource.RUSAGE_CHILDREN)\n"
+            "print(dt, u.ru_utime + u.ru_stime, u.ru_maxrss)\n")
 
 
-def run(cmd: list[str]) -> tuple[float, float]:
-    """Wall time (s) and peak resident memory (bytes) of one whole process."""
+def run(cmd: list[str]) -> tuple[float, float, float]:
+    """Wall time (s), CPU time (s) and peak resident memory (bytes) of one whole process."""
     out = subprocess.run([sys.executable, "-c", _MEASURE, *cmd], capture_output=True,
                          text=True, env=ENV, check=False)
     if out.returncode:
         raise SystemExit(f"failed: {' '.join(cmd)}\n{out.stderr}")
-    dt, kib = out.stdout.split()
-    return float(dt), float(kib) * 1024.0
+    dt, cpu, kib = out.stdout.split()
+    return float(dt), float(cpu), float(kib) * 1024.0
 
 
-def median_run(cmd: list[str], repeat: int) -> tuple[float, float]:
+def median_run(cmd: list[str], repeat: int) -> tuple[tuple[float, float], float]:
+    """Median (wall, CPU) times over ``repeat`` runs, and the largest peak memory."""
     runs = [run(cmd) for _ in range(repeat)]
-    return statistics.median(r[0] for r in runs), max(r[1] for r in runs)
+    return ((statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)),
+            max(r[2] for r in runs))
 
 
-def row(name: str, value: float, base: float, unit: str, goal: str) -> None:
+def row(name: str, value: float, base: float, unit: str, goal: str,
+        cpu: tuple[float, float] | None = None) -> None:
+    """One table row: value vs baseline and their ratio; ``cpu``: (value, baseline) CPU s."""
+    extra = f"  cpu {cpu[0] / cpu[1]:6.2f}x" if cpu else ""
     print(f"{name:<58} {value:9.3g} {unit:<3} vs {base:9.3g} {unit:<3} = {value / base:6.2f}x"
-          f"   (goal {goal})", flush=True)
+          f"{extra}   (goal {goal})", flush=True)
+
+
+def timed_row(name: str, value: tuple[float, float], base: tuple[float, float],
+              goal: str) -> None:
+    """A row of whole-process (wall, CPU) medians."""
+    row(name, value[0], base[0], "s", goal, cpu=(value[1], base[1]))
 
 
 # ---------------------------------------------------------------- SYNTHETIC data
@@ -132,14 +146,14 @@ def bench_demo(repeat: int) -> None:
                          repeat)
     with tempfile.TemporaryDirectory() as d:
         demo, _ = median_run(LIGFIT + ["demo", "--out", d, "--quiet"], repeat)
-    row("ligfit demo  [import numpy, scipy, pandas, matplotlib]", demo, base, "s", "<= 6x")
+    timed_row("ligfit demo  [import numpy, scipy, pandas, matplotlib]", demo, base, "<= 6x")
 
 
 def bench_startup(repeat: int) -> None:
     base, _ = median_run([sys.executable, "-c", "pass"], repeat)
     for arg in ("--version", "--help"):
         t, _ = median_run(LIGFIT + [arg], repeat)
-        row(f"ligfit {arg}  [python -c pass]", t, base, "s", "<= 0.3 s absolute")
+        timed_row(f"ligfit {arg}  [python -c pass]", t, base, "<= 0.3 s absolute")
 
 
 def bench_curve(n: int, repeat: int, memory: bool) -> None:
@@ -150,7 +164,7 @@ def bench_curve(n: int, repeat: int, memory: bool) -> None:
         tf, _ = median_run(LIGFIT + ["fit", str(sheet), "--quiet", "--out",
                                      str(Path(d) / "f.json")], repeat)
     label = f"{n / 1e6:g} M"
-    row(f"ligfit fit, one {label}-sample curve  [ligfit properties]", tf, tp, "s", "<= 2x")
+    timed_row(f"ligfit fit, one {label}-sample curve  [ligfit properties]", tf, tp, "<= 2x")
     if memory:
         size = curve.stat().st_size
         print(f"{'ligfit properties peak memory, ' + label + ' samples  [file size]':<58} "
@@ -165,7 +179,7 @@ def bench_study(repeat: int) -> None:
                                      str(Path(d) / "a.json")], repeat)
         t2, _ = median_run(LIGFIT + ["fit", str(large), "--quiet", "--out",
                                      str(Path(d) / "b.json")], repeat)
-    row("ligfit fit, 1 800-curve study  [180-curve study]", t2, t1, "s", "<= 11x")
+    timed_row("ligfit fit, 1 800-curve study  [180-curve study]", t2, t1, "<= 11x")
 
 
 def bench_model() -> None:
