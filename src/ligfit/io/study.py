@@ -140,12 +140,18 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
                      f"A = {A:g} mm², L0 = {L:g} mm")
     t = ch.get("time")
     cols = [force, elong] + ([t] if t is not None else [])
-    stacked = np.column_stack(cols)
-    if np.isinf(stacked).any():
-        row = int(np.flatnonzero(np.isinf(stacked).any(axis=1))[0])
+    # column by column, not np.column_stack: no n x 3 copy of a large record (memory)
+    inf = np.zeros(len(force), dtype=bool)
+    nan = np.zeros(len(force), dtype=bool)
+    for col in cols:
+        inf |= np.isinf(col)
+        nan |= np.isnan(col)
+    if inf.any():
+        row = int(np.argmax(inf))
         raise InputFileError(src, "an infinite value is in the data",
                              "remove or fix that row in the export", where or f"data row {row + 1}")
-    ok = ~np.isnan(stacked).any(axis=1)
+    ok = ~nan
+    del inf, nan
     if not ok.any():
         raise InputFileError(src, "every force or elongation value is missing (NaN)",
                              "export the curve again with its data", where)
