@@ -194,16 +194,14 @@ def bench_model() -> None:
     s = 1.0 + 1.0 / m.beta
     z = (e / m.alpha) ** m.beta
 
-    def best(fn: object, repeat: int = 20) -> float:
-        out = float("inf")
-        for _ in range(repeat):
-            t = time.perf_counter()
-            fn()  # type: ignore[operator]
-            out = min(out, time.perf_counter() - t)
-        return out
-
-    tm = best(lambda: m.nominal_stress_MPa(e, r))
-    tg = best(lambda: gammainc(s, z))
+    tm = tg = float("inf")
+    for _ in range(20):  # alternate the two, so both see the same load; best of 20 each
+        t = time.perf_counter()
+        m.nominal_stress_MPa(e, r)
+        tm = min(tm, time.perf_counter() - t)
+        t = time.perf_counter()
+        gammainc(s, z)
+        tg = min(tg, time.perf_counter() - t)
     row("De Vita-Slaughter stress, 1e6 points  [gammainc alone]", tm * 1e3, tg * 1e3, "ms",
         "<= 1.5x")
 

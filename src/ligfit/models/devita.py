@@ -63,7 +63,10 @@ class DeVitaSlaughter(Model):
 
     # pieces ---------------------------------------------------------------------------
     def _z(self, e: np.ndarray) -> np.ndarray:
-        return (np.maximum(e, 0.0) / self.alpha) ** self.beta
+        z = np.maximum(e, 0.0)  # in place below: fewer n-sized temporaries (speed)
+        z /= self.alpha
+        z **= self.beta
+        return z
 
     def recruited_fraction(self, log_strain: Any) -> np.ndarray:
         """Fraction of fibres taut at strain ε: Weibull CDF F(ε) = 1 − exp(−(ε/α)^β)."""
@@ -87,8 +90,11 @@ class DeVitaSlaughter(Model):
         s = 1.0 + 1.0 / self.beta
         zc = self._z(c)
         Fc = -np.expm1(-zc)
-        first_moment = self.alpha * gamma_fn(s) * gammainc(s, zc)
-        return e * Fc - first_moment, Fc
+        first_moment = gammainc(s, zc)
+        first_moment *= self.alpha * gamma_fn(s)
+        G = e * Fc
+        G -= first_moment
+        return G, Fc
 
     def nominal_stress_MPa(self, log_strain: Any, log_strain_rate_per_s: Any) -> np.ndarray:
         e, r = np.broadcast_arrays(np.asarray(log_strain, float),
@@ -96,7 +102,11 @@ class DeVitaSlaughter(Model):
         if not np.any(r < 0):  # loading: no fibre is clipped; e <= 0 gives z = 0 and P = 0
             ep = np.maximum(e, 0.0)
             G, F = self._G(ep, ep)
-            return self.K_MPa * G + self.eta_MPa_s * r * F
+            G *= self.K_MPa  # K G + (eta r) F, in place: same arithmetic, fewer temporaries
+            viscous = self.eta_MPa_s * r
+            viscous *= F
+            G += viscous
+            return G
         c = np.minimum(e, e + self.eta_MPa_s * np.minimum(r, 0.0) / self.K_MPa)
         c = np.maximum(c, 0.0)
         G, Fc = self._G(e, c)
