@@ -1,9 +1,11 @@
 """ligfit: tensile properties, SPSS-identical group statistics and rate-dependent fits for
 ligaments and tendons.
 
-Public names are imported on first use (PEP 562 module ``__getattr__``) — lazy: start-up
-time — so ``import ligfit`` and ``ligfit --version`` / ``--help`` load no numerical
-library.  ``from ligfit import fit`` and ``ligfit.DeVitaSlaughter`` work as usual.
+The public names below are imported on first use (PEP 562), not when ``ligfit`` is imported:
+the command line then starts, and refuses bad arguments such as an ``--out`` that is a file,
+without loading pandas, scipy's optimisers or matplotlib. ``from ligfit import fit`` and
+``ligfit.fit`` work as usual; ``ligfit --version`` and ``--help`` load no numerical library
+(tests/test_startup.py).
 """
 
 from __future__ import annotations
@@ -13,27 +15,21 @@ import sys
 import types
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
-
+from ._version import __version__
 from .errors import LigfitError
 
-# Public name -> module that defines it (relative to this package).  To add a public name,
-# add it here and to __all__; a plain top-level import would load numpy at start-up.
-_LAZY: dict[str, str] = {
-    "FitResult": ".fitting", "average_curves": ".fitting", "fit": ".fitting",
-    "Curve": ".io", "Specimen": ".io", "Study": ".io", "load_study": ".io",
-    "read_curve": ".io",
-    "QLV": ".models", "Blankevoort": ".models", "DeVitaSlaughter": ".models",
-    "Exponential": ".models", "QLVFung": ".models", "get_model": ".models",
-    "AnalysisSettings": ".properties", "CurveAnalysis": ".properties",
-    "analyze_curve": ".properties", "properties_table": ".properties",
-    "ConstantCrosshead": ".simulate", "ConstantLogRate": ".simulate",
-    "LandingPulse": ".simulate", "Measured": ".simulate", "Simulation": ".simulate",
-    "simulate": ".simulate",
-    "single_blas_thread": ".threads",
+_PUBLIC = {
+    ".fitting": ("FitResult", "average_curves", "fit"),
+    ".io": ("Curve", "Specimen", "Study", "load_study", "read_curve"),
+    ".models": ("QLV", "Blankevoort", "DeVitaSlaughter", "Exponential", "QLVFung", "get_model"),
+    ".properties": ("AnalysisSettings", "CurveAnalysis", "analyze_curve", "properties_table"),
+    ".simulate": ("ConstantCrosshead", "ConstantLogRate", "LandingPulse", "Measured",
+                  "Simulation", "simulate"),
+    ".threads": ("single_blas_thread",),
 }
+_WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
 
-if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .fitting import FitResult, average_curves, fit
     from .io import Curve, Specimen, Study, load_study, read_curve
     from .models import QLV, Blankevoort, DeVitaSlaughter, Exponential, QLVFung, get_model
@@ -50,33 +46,27 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
+    module = _WHERE.get(name)
     if module is None:
         raise AttributeError(f"module 'ligfit' has no attribute '{name}'")
     value = getattr(importlib.import_module(module, __name__), name)
-    globals()[name] = value  # later look-ups skip this function
+    globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_WHERE))
 
 
 class _Package(types.ModuleType):
-    """``ligfit.simulate`` is the function (as in 0.1.0), not the submodule of that name.
+    """Keeps a public function whose name is also a submodule's (``ligfit.simulate``): the
+    import system's ``setattr(ligfit, "simulate", <module>)`` is ignored, as the eager
+    ``from .simulate import simulate`` used to overwrite it."""
 
-    Importing the submodule ``ligfit.simulate`` makes Python bind it as an attribute of the
-    package; this property keeps the public function in that place (the submodule stays in
-    ``sys.modules`` for ``from ligfit.simulate import ...``).
-    """
-
-    @property
-    def simulate(self) -> Any:
-        return importlib.import_module(".simulate", __name__).simulate
-
-    @simulate.setter
-    def simulate(self, value: Any) -> None:  # the import system binding the submodule
-        pass
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _WHERE and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
 
 
 sys.modules[__name__].__class__ = _Package

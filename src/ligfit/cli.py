@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .errors import LigfitError
 
@@ -42,11 +42,12 @@ def _command(a: argparse.Namespace) -> list[str]:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.tables import format_table2
-    from .output.write import analysis_files, check_out_dir, write_set
-    from .pipeline import run
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)  # before any data is read
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    from .output.tables import format_table2
+    from .output.write import analysis_files, write_set
+    from .pipeline import run
     t0 = time.perf_counter()
     say = _log(t0)
     src = study or a.study
@@ -57,6 +58,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
     files = write_set(analysis_files(out, xlsx=not a.no_xlsx), a.out, _command(a))
+    _print_specimen_warnings(out.properties)
     if not a.quiet:
         unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
         print(format_table2(out.summary, out.kruskal, unit))
@@ -73,14 +75,48 @@ def cmd_demo(a: argparse.Namespace) -> int:
     return cmd_analyze(a, study=demo_study_path())
 
 
+def _print_specimen_warnings(df: Any) -> None:
+    """Plausibility, protocol and geometry warnings: one line per specimen on stderr."""
+    from .properties import specimen_warnings
+
+    for line in specimen_warnings(df):
+        print(f"ligfit: warning: {line}", file=sys.stderr)
+
+
+def _sign_arg(text: str | None) -> Any:
+    """``auto``/``flip``/``none`` or ``force=flip,elongation=none``."""
+    if text is None:
+        return "none"
+    if "=" not in text:
+        return text
+    out = {}
+    for part in text.split(","):
+        k, _, v = part.partition("=")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def cmd_inspect(a: argparse.Namespace) -> int:
+    from .io import inspect
+
+    res = inspect(a.export, a.format, encoding=a.encoding, sign=_sign_arg(a.sign))
+    print(res.text())
+    if a.out:
+        res.write_canonical(a.out)
+        print(f"wrote {len(res.canonical())} rows (time_s, elongation_mm, force_N) to {a.out}",
+              file=sys.stderr)
+    return 0
+
+
 def cmd_properties(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .io import load_study, write_csv_atomic
     from .io.write import csv_text
     from .properties import properties_table
 
-    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     df = properties_table(st, progress=not a.quiet)
+    _print_specimen_warnings(df)
     if a.out:
         write_csv_atomic(a.out, df)
         if not a.quiet:
@@ -91,11 +127,12 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .output.tables import format_table2
-    from .output.write import check_out_dir, stats_files, write_set
-    from .pipeline import read_table, run_stats
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)
+    check_out_dir(a.out)  # before the table is read
+    from .output.tables import format_table2
+    from .output.write import stats_files, write_set
+    from .pipeline import read_table, run_stats
     df = read_table(a.table)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
@@ -110,10 +147,10 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import fit
     from .io import load_study
 
-    _check_out_file(a.out)
     st = load_study(a.study, progress=not a.quiet)
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
@@ -168,6 +205,7 @@ def _kv(text: str) -> tuple[str, float]:
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     import numpy as np
     import pandas as pd
 
@@ -176,7 +214,6 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from .io.write import atomic_write_text, csv_text
     from .simulate import Measured
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     proto = None
     if a.history:
@@ -220,10 +257,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
@@ -241,9 +278,9 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 def _strain(text: str) -> float:
     try:
-        return check_max_strain(text)  # type: ignore[arg-type]
+        return check_max_strain(text, "")  # type: ignore[arg-type]
     except LigfitError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-strain ")) from None
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _positive(unit: str) -> Any:
@@ -365,6 +402,21 @@ def build_parser() -> argparse.ArgumentParser:
     quiet(pr)
     pr.set_defaults(func=cmd_properties)
 
+    ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "
+                 "units, metadata, protocol)")
+    ins.add_argument("export", metavar="EXPORT", help="one testing-machine export (text, CSV "
+                     "or .xlsx)")
+    ins.add_argument("--format", default=None, metavar="F",
+                     help="reader name; default: detected")
+    ins.add_argument("--encoding", default=None, metavar="E",
+                     help="text encoding; default: detected")
+    ins.add_argument("--sign", default=None, metavar="SIGN",
+                     help="auto, flip or none (default none: as read), or per channel, "
+                     "e.g. force=flip,elongation=none")
+    ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
+                     help="write time_s,elongation_mm,force_N (N, mm, s) atomically")
+    ins.set_defaults(func=cmd_inspect)
+
     f = parser("fit", "global multi-rate fit of a model")
     f.add_argument("study", metavar="STUDY", help=STUDY_HELP)
     f.add_argument("--model", default="devita-slaughter", metavar="NAME",
@@ -410,7 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--history", default=None, metavar="FILE",
                      help="a loading history: CSV with time (s) and elongation (mm) columns; "
                           "replaces --strain-rate")
-    pd_.add_argument("--points", type=_count(2, "--points: samples of the predicted curve"),
+    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve"),
                      default=301, help="number of samples of the predicted ramp")
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "

@@ -38,7 +38,8 @@ CHANNELS: dict[str, tuple[str, ...]] = {
                    "axial displacement", "crosshead", "crosshead displacement", "position",
                    "stroke", "machine displacement", "machine", "maschine", "maschinenweg",
                    "standardweg", "traversenweg", "weg", "verlängerung",
-                   "längenänderung", "ストローク", "変位", "伸び", "deformation"),
+                   "längenänderung", "ストローク", "変位", "伸び", "deformation",
+                   "clip-gauge", "clip gauge", "extensometer"),  # last: used only alone
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
                "dehnung", "ひずみ", "歪み", "歪"),
     "stress": ("engineering stress", "stress", "tensile stress", "nominal stress", "spannung",
@@ -174,6 +175,8 @@ class RawCurve:
                 if parsed is None or not math.isfinite(parsed[0]) or parsed[0] <= 0:
                     continue
                 q = _META_QUANTITY[target]
+                if q == "velocity" and not parsed[1]:
+                    continue  # a rate without a unit could be a strain rate: not guessed
                 try:
                     f = U.factor(q, parsed[1] or U.BASE_UNIT[q])
                 except UnitError:
@@ -227,7 +230,8 @@ READERS: dict[str, Reader] = {r.name: r for r in (
            (r"^\ufeff?\s*time_s\s*,\s*elongation_mm\s*,\s*force_n",), priority=10),
     Reader("bluehill", "Instron Bluehill 2/3 RawData CSV (name row + unit row; also the "
            "'Specimen properties' layout)",
-           (r"^\s*\"?(Text Inputs|General|Results Table \d*|Specimen properties|Test)\s*:",
+           (r"^\s*\"?(Text Inputs|General|Results Table \d*|Specimen properties)\s*:",
+            r"^\s*\"?Test\s*:\s*Rate",
             r"^\s*\"?Time\"?,\"?Extension\"?,\"?Load\"?",
             r"^\s*\"?Extension\"?,\"?Load\"?"), priority=5),
     Reader("bluehill-universal", "Instron Bluehill Universal tracking CSV",
@@ -304,10 +308,12 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
         syns = reader.prefer.get(channel, ()) + syns
         taken = set(found.values())
 
-        def first(allow_command: bool, syns: tuple[str, ...] = syns,
-                  taken: set[int] = taken) -> tuple[int, str] | None:
+        def first(allow_command: bool, allow_extenso: bool = False,
+                  syns: tuple[str, ...] = syns, taken: set[int] = taken
+                  ) -> tuple[int, str] | None:
             for syn in syns:  # exact name first, then whole-word containment
-                ok = [i for i in range(len(normed)) if i not in taken and not extenso[i]
+                ok = [i for i in range(len(normed)) if i not in taken
+                      and extenso[i] == allow_extenso
                       and command[i] == allow_command and not normed[i].startswith("true")]
                 hit = next((i for i in ok if normed[i] == syn), None)
                 if hit is None:
@@ -321,6 +327,12 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
         if got is not None:
             found[channel] = got[0]
             why[got[0]] = f"name matches '{got[1]}'"
+            continue
+        got = first(False, True)
+        if got is not None:
+            found[channel] = got[0]
+            why[got[0]] = (f"name matches '{got[1]}'; an extensometer channel, used because no "
+                           "machine displacement channel exists")
             continue
         got = first(True)
         if got is not None:
@@ -495,6 +507,9 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         every channel and why it was or was not used).
     """
     p = Path(path)
+    if p.is_dir():
+        raise InputFileError(p, "is a directory, not a curve file",
+                             "give the path of the export file inside it")
     if not p.is_file():
         raise InputFileError(p, "the file does not exist",
                              "check the path (paths in a sheet are relative to the sheet)")
@@ -531,6 +546,10 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     units_read: dict[str, str] = {}
     notes: list[str] = []
     conversions: list[str] = []
+    for channel, idx in found.items():
+        if "set-point/command channel, used" in why.get(idx, ""):
+            notes.append(f"{channel} column '{table.names[idx]}' is a set-point/command channel "
+                         "(no measured one in the file): check the export")
     for channel, idx in list(found.items()):
         unit_row = table.units[idx] if idx < len(table.units) else ""
         name, unit_in_name = split_name_unit(table.names[idx], unit_row)

@@ -81,6 +81,17 @@ def _sign_setting(sign: str | Mapping[str, str]) -> dict[str, str]:
     return per
 
 
+def sign_decisions(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
+                   ) -> tuple[bool, bool]:
+    """Whether :func:`apply_sign` flips (force, elongation) for this setting."""
+    per = _sign_setting(sign)
+    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
+    k = int(np.argmax(np.abs(force)))
+    e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
+                                             and elong[k] - elong[0] < 0)
+    return bool(f_flip), bool(e_flip)
+
+
 def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
                ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Make tension positive, per channel.
@@ -91,12 +102,8 @@ def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, st
     extreme (the actuator moves in negative coordinates while pulling).
     ``flip`` always flips that channel, ``none`` never does.
     """
-    per = _sign_setting(sign)
+    f_flip, e_flip = sign_decisions(force, elong, sign)
     notes: list[str] = []
-    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
-    k = int(np.argmax(np.abs(force)))
-    e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
-                                             and elong[k] - elong[0] < 0)
     if f_flip:
         force = -force
     if e_flip:
@@ -166,7 +173,7 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
     notes += sign_notes
     proto = detect_protocol(t, elong, force)
     if not proto.is_failure_test:
-        notes.append(f"{proto.kind} record ({proto.reason}): not a failure test; failure "
+        notes.append(f"{proto.kind} record ({proto.reason}): not a failure test, so failure "
                      "properties are not reported")
     return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
                  units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto)
@@ -205,6 +212,17 @@ class Study:
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
+
+    def __repr__(self) -> str:
+        """One line for the study, then one line per specimen (no raw arrays)."""
+        head = (f"Study({self.name or self.source!r}: {len(self.specimens)} specimens, "
+                f"grouped by {self.group_column}"
+                + (", SYNTHETIC" if self.synthetic else "") + ")")
+        lines = [f"  {s.id}: group {s.group}, {s.strain_rate_per_s:g} 1/s, "
+                 f"L0 {s.length_mm:g} mm, A {s.area_mm2:g} mm², {len(s.curve.force_N)} samples"
+                 + (f", site {s.rupture_site}" if s.rupture_site else "")
+                 for s in self.specimens]
+        return "\n".join([head, *lines])
 
     def __len__(self) -> int:
         return len(self.specimens)
@@ -339,14 +357,14 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     def need(col: str, what: str) -> InputFileError:
         absent = "" if col in columns else f" (no {col} column; found " \
             f"{', '.join(columns)})"
-        return InputFileError(sheet, f"{col} is missing{absent} and the export states no "
+        return InputFileError(sheet, f"{col} is missing{absent} and the export states "
                               f"{what}", f"fill in {col}", f"row {row}")
 
     def compare(col: str, sheet_v: float, export_v: float, key: str) -> None:
         if abs(sheet_v - export_v) > AGREEMENT * abs(sheet_v):
             notes.append(f"{col} {sheet_v:.4g} in the sheet and {export_v:.4g} from the export "
-                         f"({key}) disagree by {abs(export_v / sheet_v - 1):.1%}; the sheet's "
-                         "value is used")
+                         f"({key}) disagree by {abs(export_v / sheet_v - 1):.1%} (the sheet's "
+                         "value is used)")
 
     geo = raw.geometry_from_metadata()
     if given("length_mm"):
@@ -358,7 +376,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         L = geo["length_mm"]
         src["length_mm"] = f"export '{mv['length_mm_key']}'"
     else:
-        raise need("length_mm", "a length")
+        raise need("length_mm", "no length")
     if "area_mm2" in mv:
         how = f"'{mv['area_mm2_key']}'"
     elif "diameter_mm" in mv:
@@ -374,7 +392,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         A = geo["area_mm2"]
         src["area_mm2"] = f"export {how}"
     else:
-        raise need("area_mm2", "an area, diameter, or width and thickness")
+        raise need("area_mm2", "no area, diameter, or width and thickness")
     v_export = mv.get("crosshead_mm_per_s")
     v_key = f"'{mv.get('crosshead_mm_per_s_key')}'"
     if given("strain_rate_per_s"):
@@ -395,13 +413,13 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         rate = v / L
         src["strain_rate_per_s"] = f"export {v_key} / L0"
     else:
-        raise need("strain_rate_per_s", "a crosshead rate (or give crosshead_mm_per_s)")
+        raise need("strain_rate_per_s", "no crosshead rate (or give crosshead_mm_per_s)")
     source = "; ".join(f"{k}: {v_}" for k, v_ in src.items())
     return L, A, rate, v, source, notes
 
 
 def load_study(path: Path | str, progress: bool = False) -> Study:
-    """Load a study from a CSV specimen sheet or a TOML manifest (SPEC §6).
+    """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
 
     Parameters
     ----------

@@ -31,10 +31,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import __version__
-from ..errors import LigfitError
+from .._version import __version__
 from ..io.write import dir_mode, file_mode
 from .figures import analysis_figures, stats_figures
+from .folder import check_out_dir
 from .report import render_report
 from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
@@ -97,24 +97,6 @@ def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True) -> d
     return files
 
 
-def check_out_dir(out_dir: str | Path) -> Path:
-    """Refuse an output folder that cannot be one, before any data is read.
-
-    Raises
-    ------
-    LigfitError
-        When ``out_dir`` (or a parent) is an existing non-folder.
-    """
-    d = Path(out_dir)
-    for p in (d, *d.parents):
-        if p.exists():
-            if not p.is_dir():
-                raise LigfitError(f"--out {d}: {p} is a file, not a folder; give a folder "
-                                  "name (it is created if missing)")
-            break
-    return d
-
-
 def read_manifest(out_dir: str | Path) -> dict[str, Any]:
     """The ``ligfit-outputs.json`` of a folder, or ``{}`` when there is none (or it is broken)."""
     try:
@@ -158,12 +140,16 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+def _raise(exc: OSError) -> None:
+    raise exc  # an unreadable folder of the user's: stop rather than lose it
+
+
 def _keep_foreign(target: Path, stage: Path, ours: set[str]) -> None:
     """Hard-link every file of ``target`` that ligfit does not own into ``stage``.
 
     Where the file system refuses hard links, the file is copied with its metadata.
     """
-    for root, dirs, names in os.walk(target):
+    for root, dirs, names in os.walk(target, onerror=_raise):
         rel = Path(root).relative_to(target)
         if not dirs and not names and rel != Path("."):  # an empty folder of the user's
             (stage / rel).mkdir(parents=True, exist_ok=True)
@@ -213,7 +199,8 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
     list of Path
         The files of the new set in ``out_dir`` (the manifest last).
     """
-    target = check_out_dir(out_dir).absolute()
+    # a symlink to a folder: write into the folder it points to, not over the link
+    target = check_out_dir(out_dir).resolve()
     target.parent.mkdir(parents=True, exist_ok=True)
     names = sorted(files)
     manifest = {"ligfit_version": __version__, "command": list(command),
