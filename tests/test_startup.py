@@ -80,3 +80,21 @@ def test_cli_model_names_are_the_registered_models() -> None:
     from ligfit.models import REGISTRY
 
     assert sorted(MODEL_NAMES) == sorted(REGISTRY)
+
+
+def test_command_blas_limit_reaches_libraries_loaded_later() -> None:
+    # a fresh process: the limit is set before numpy/scipy load their BLAS, and the user's
+    # own OPENBLAS_NUM_THREADS is restored afterwards
+    code = ("import os, sys\nos.environ.pop('OPENBLAS_NUM_THREADS', None)\n"
+            "from ligfit.threads import blas_limit_for_command\n"
+            "with blas_limit_for_command():\n"
+            "    assert 'numpy' not in sys.modules\n"
+            "    import numpy, scipy.linalg, threadpoolctl\n"
+            "    n = [i['num_threads'] for i in threadpoolctl.threadpool_info()\n"
+            "         if i['user_api'] == 'blas']\n"
+            "print(n, os.environ.get('OPENBLAS_NUM_THREADS'))\n")
+    r = _run(code)
+    assert r.returncode == 0, r.stderr
+    counts, env = r.stdout.rsplit(" ", 1)
+    assert env.strip() == "None"
+    assert counts.startswith("[1") and set(counts.strip("[]").split(", ")) == {"1"}, counts

@@ -501,10 +501,10 @@ def main(argv: list[str] | None = None) -> int:
     a = parser.parse_args(argv)
     a.argv = argv
     try:
-        from .threads import single_blas_thread  # lazy: start-up time (loads numpy)
+        from .threads import blas_limit_for_command
 
         # tall thin matrices: a second BLAS thread only costs (see ligfit.threads)
-        with single_blas_thread(), warnings.catch_warnings():
+        with blas_limit_for_command(), warnings.catch_warnings():
             if not os.environ.get("LIGFIT_DEBUG"):  # library warnings are not for users
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
