@@ -7,6 +7,7 @@ writing are the job of :mod:`ligfit.output`.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import combinations
@@ -17,8 +18,16 @@ import pandas as pd
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
 from .errors import InputFileError
-from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
+from .fitting import (
+    FitResult,
+    average_curves,
+    compare_models,
+    fit,
+    leave_one_rate_out,
+    loro_verdict,
+)
 from .io.study import Study, load_study
+from .models import get_model
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
@@ -57,6 +66,8 @@ class AnalysisOutput:
     comparison: pd.DataFrame
     prediction_rates: tuple[float, ...]
     literature: pd.DataFrame | None = None
+    #: fit notes for the report: leave-one-rate-out verdict, prediction extrapolation warnings
+    fit_notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -130,36 +141,54 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     else:
         ms = check_max_strain(st.fit.get("max_strain", DEFAULT_MAX_STRAIN),
                               f"{st.source}: [fit] max_strain")
-    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3)
-    res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3) \
-        if len(st.groups) > 1 else None
+    origin = str(st.fit.get("origin", "recorded"))
+    # profile-likelihood intervals by default when the fit is small enough (<= 6 parameters)
+    intervals = str(st.fit.get("intervals", "profile" if len(
+        get_model(mname).parameter_table) <= 6 else "asymptotic"))
+    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
+              intervals=intervals)
+    res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3,
+                    origin=origin, intervals=intervals,
+                    paper_length_mm=st.fit.get("length_mm")) if len(st.groups) > 1 else None
     say(f"fitted {mname}: R² {res.goodness['r2']:.3f}")
-    avg = average_curves(st, analyses, ms)
+    avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
+                         res_paper.settings["reference_length_mm"], origin=origin)
     rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s",
                                                     DEFAULT_PREDICTION_RATES))
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
     pred_rows = []
+    notes: list[str] = []
     for r in sorted(set(tested) | set(float(x) for x in rates)):
-        sim = res.predict(r, ms)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # collected below for the report
+            sim = res.predict(r, ms)
+        notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
         pred_rows.append(pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
                                        "force_N": sim.force_N, "time_s": sim.time_s,
                                        "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                                       "tested": r in tested}))
+                                       "tested": r in tested,
+                                       "extrapolated": bool(sim.meta.get("extrapolated"))}))
     predictions = pd.concat(pred_rows, ignore_index=True)
+    for n in notes:
+        say(n)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
-                                  max_points_per_curve=200)
-        if compare:  # the main model's validation (same settings) is reused, not redone
+                                  max_points_per_curve=200, origin=origin)
+        if compare:  # the main fit and its validation are reused, not redone: same R²
             comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
-                                        max_strain=ms, max_points_per_curve=200,
-                                        loro_done={mname: loro})
-        say("validated by leave-one-rate-out and compared models")
+                                        max_strain=ms, max_points_per_curve=500,
+                                        loro_done={mname: loro}, fits_done={mname: res},
+                                        origin=origin, n_starts=3)
+        verdict = loro_verdict(loro, comparison if len(comparison) else None)
+        notes.insert(0, verdict)
+        say(verdict)
     return AnalysisOutput(study=st, analyses=tuple(analyses), properties=props, summary=summary,
                           kruskal=kw, pairwise=pw, sites=sites, site_tests=site_tests, fit=res,
                           fit_paper=res_paper, average=avg, predictions=predictions, loro=loro,
-                          comparison=comparison, prediction_rates=rates, literature=lit)
+                          comparison=comparison, prediction_rates=rates, literature=lit,
+                          fit_notes=tuple(notes))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

@@ -1,0 +1,20 @@
+"""Global multi-rate fitting of a constitutive model, prediction and validation (SPEC §5).
+
+``curves`` prepares curves (elongation origin, per-specimen and per-(group, rate) average
+curves), ``problem`` holds the least-squares problem, ``core`` the fit, ``uncertainty`` the
+intervals, identifiability and bootstrap, ``result`` the frozen :class:`FitResult` and its
+FIT.json, ``validation`` leave-one-rate-out and model comparison.
+"""
+
+from __future__ import annotations
+
+from .core import check_settings, fit
+from .curves import FitCurve, average_curves, paper_curves, parse_origin, prepare_curves
+from .result import FitParameter, FitResult, format_relative
+from .uncertainty import CORRELATION_WARN, domain_interval, interval
+from .validation import compare_models, fit_per_group, leave_one_rate_out, loro_verdict
+
+__all__ = ["CORRELATION_WARN", "FitCurve", "FitParameter", "FitResult", "average_curves",
+           "check_settings", "compare_models", "domain_interval", "fit", "fit_per_group",
+           "format_relative", "interval", "leave_one_rate_out", "loro_verdict", "paper_curves",
+           "parse_origin", "prepare_curves"]
