@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -66,6 +67,8 @@ class AnalysisOutput:
     comparison: pd.DataFrame
     prediction_rates: tuple[float, ...]
     literature: pd.DataFrame | None = None
+    validation: Any = None  # ligfit.fitting.independent.ValidationResult, with [study] validation
+    band: float | None = None  # prediction band fraction of a population fit ([fit] population)
     #: fit notes for the report: leave-one-rate-out verdict, prediction extrapolation warnings
     fit_notes: tuple[str, ...] = ()
 
@@ -145,8 +148,13 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     # profile-likelihood intervals by default when the fit is small enough (<= 6 parameters)
     intervals = str(st.fit.get("intervals", "profile" if len(
         get_model(mname).parameter_table) <= 6 else "asymptotic"))
+    population = bool(st.fit.get("population", False))
+    band = float(st.fit.get("band", 0.9)) if population else None
+    if band is not None and not 0 < band < 1:
+        raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
+                             "write e.g. band = 0.9")
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
-              intervals=intervals)
+              intervals=intervals, population=population)
     res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3,
                     origin=origin, intervals=intervals,
                     paper_length_mm=st.fit.get("length_mm")) if len(st.groups) > 1 else None
@@ -163,11 +171,15 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
             warnings.simplefilter("ignore")  # collected below for the report
             sim = res.predict(r, ms)
         notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
-        pred_rows.append(pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
-                                       "force_N": sim.force_N, "time_s": sim.time_s,
-                                       "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                                       "tested": r in tested,
-                                       "extrapolated": bool(sim.meta.get("extrapolated"))}))
+        frame = pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
+                              "force_N": sim.force_N, "time_s": sim.time_s,
+                              "log_strain_rate_per_s": sim.log_strain_rate_per_s,
+                              "tested": r in tested,
+                              "extrapolated": bool(sim.meta.get("extrapolated"))})
+        if band is not None:
+            _, lo, hi = res.band(band, r, ms)
+            frame["force_low_N"], frame["force_high_N"] = lo, hi
+        pred_rows.append(frame)
     predictions = pd.concat(pred_rows, ignore_index=True)
     for n in notes:
         say(n)
@@ -184,11 +196,15 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         verdict = loro_verdict(loro, comparison if len(comparison) else None)
         notes.insert(0, verdict)
         say(verdict)
+    validation = None
+    if st.validation:
+        validation = res.validate(load_study(st.validation, progress=progress))
+        say(f"validated on {len(validation.table)} independent curves ({st.validation})")
     return AnalysisOutput(study=st, analyses=tuple(analyses), properties=props, summary=summary,
                           kruskal=kw, pairwise=pw, sites=sites, site_tests=site_tests, fit=res,
                           fit_paper=res_paper, average=avg, predictions=predictions, loro=loro,
                           comparison=comparison, prediction_rates=rates, literature=lit,
-                          fit_notes=tuple(notes))
+                          fit_notes=tuple(notes), validation=validation, band=band)
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

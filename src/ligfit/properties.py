@@ -50,6 +50,7 @@ import pandas as pd
 
 from .errors import AnalysisError, LigfitError
 from .io.study import Specimen, Study
+from .segments import is_failure_test, protocol_of, specimen_ramps
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -390,17 +391,44 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
 
 
 def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -> CurveAnalysis:
-    """:func:`analyze_curve` for one specimen of a study."""
+    """:func:`analyze_curve` for one specimen of a study.
+
+    A ``ramps`` record (sheet column ``protocol``) is split into its ramps
+    (:func:`ligfit.segments.split_ramps`) and analysed on the final ramp only; the indices
+    of the result still refer to the whole record.  A ``relaxation`` record is analysed as
+    recorded, but :func:`properties_table` reports no failure properties for it (NaN); the
+    fit uses its whole history.
+    """
+    name = f"{spec.curve.source} (specimen {spec.id})"
+    proto = protocol_of(spec)
+    x, F = spec.curve.elongation_mm, spec.curve.force_N
+    start = 0
+    note: tuple[str, ...] = ()
+    if proto == "ramps":
+        ramps = specimen_ramps(spec)
+        last = ramps[-1]
+        start = last.start
+        x, F = x[last.samples], F[last.samples]
+        note = (f"multi-ramp record: {len(ramps)} ramps; failure properties from the final "
+                f"ramp (samples {last.start}-{last.stop - 1}, "
+                f"{last.strain_rate_per_s:.3g} 1/s)",)
+        if not last.to_failure:
+            note += ("the final ramp does not end in failure (it unloads or stops): its "
+                     "'failure' values are those of its peak, not of a rupture",)
     try:
-        return analyze_curve(spec.curve.elongation_mm, spec.curve.force_N, spec.length_mm,
-                             spec.area_mm2, settings, spec.linear_range_mm,
-                             name=f"{spec.curve.source} (specimen {spec.id})",
-                             failure_test=spec.curve.protocol is None
-                             or spec.curve.protocol.is_failure_test)
+        a = analyze_curve(x, F, spec.length_mm, spec.area_mm2, settings, spec.linear_range_mm,
+                          name=name, failure_test=is_failure_test(spec))
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
-        raise AnalysisError(f"{spec.curve.source} (specimen {spec.id}): {exc}") from None
+        raise AnalysisError(f"{name}: {exc}") from None
+    if proto == "relaxation":
+        note += ("relaxation record: no failure properties (the ramp's stiffness and modulus "
+                 "are kept); fitted along its whole history",)
+    if start or note:
+        a = replace(a, zero_index=a.zero_index + start, failure_index=a.failure_index + start,
+                    warnings=a.warnings + note)
+    return a
 
 
 def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
@@ -461,7 +489,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["rupture_site"] = sp.rupture_site
         row.update(a.properties())
         proto = sp.curve.protocol
-        if proto is not None and not proto.is_failure_test:  # not failure properties
+        if not is_failure_test(sp):  # not failure properties
             for k in FAILURE_COLUMNS:
                 row[k] = float("nan")
         row.update({
@@ -475,6 +503,12 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "geometry_source": sp.geometry_source,
         })
         row.update(dict(sp.metadata))
-        row["warnings"] = "; ".join(a.warnings + sp.curve.notes)
+        notes = sp.curve.notes
+        if is_failure_test(sp):  # a declared ramp/ramps protocol overrides the detection
+            notes = tuple(n if "not a failure test" not in n else
+                          n.split(":")[0] + f" (detected; the sheet declares protocol "
+                          f"'{protocol_of(sp)}', so failure properties are reported)"
+                          for n in notes)
+        row["warnings"] = "; ".join(a.warnings + notes)
         rows.append(row)
     return pd.DataFrame(rows)

@@ -56,6 +56,8 @@ class FitCurve:
     origin_mm: float = 0.0
     n_specimens: int = 1
     note: str = ""
+    protocol: str = "ramp"
+    ramp: int | None = None
 
     @property
     def log_strain(self) -> np.ndarray:
@@ -96,6 +98,103 @@ def _thin(n: int, max_points: int | None) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
 
 
+def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int | None
+                  ) -> np.ndarray:
+    """Indices evenly spaced along the curve's arc length in (time, elongation, force), each
+    axis scaled to its range: fast ramps keep their samples, long holds and rests are thinned.
+    The first and last samples and every turning point of elongation are kept."""
+    n = len(t)
+    if max_points is None or n <= max_points:
+        return np.arange(n)
+    def rel(a: np.ndarray) -> np.ndarray:
+        span = float(np.ptp(a))
+        return np.abs(np.diff(a)) / span if span > 0 else np.zeros(n - 1)
+    arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(F))])
+    pick = np.searchsorted(arc, np.linspace(0.0, arc[-1], max_points))
+    dx = np.sign(np.diff(x))
+    turns = np.flatnonzero(dx[1:] != dx[:-1]) + 1
+    return np.unique(np.concatenate([[0, n - 1], np.minimum(pick, n - 1), turns]))
+
+
+def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: float,
+                    history: bool, max_points: int | None, origin: str,
+                    groups_are_rates: bool = True) -> list[FitCurve]:
+    """FitCurves of a ``ramps`` or ``relaxation`` record (see :func:`prepare_curves`).
+
+    Each ramp's rate is its measured nominal rate to 3 significant digits; when the study is
+    grouped by rate, a ramp's group is that rate (so averages and per-rate summaries put the
+    ramps of all specimens at one rate together)."""
+    from ..segments import specimen_ramps
+
+    c = sp.curve
+    if c.time_s is None:
+        raise FitError(f"specimen {sp.id}: a '{proto}' record needs a time column")
+    kind, preload = parse_origin(origin)
+    if kind == "fit":
+        raise FitError(f"specimen {sp.id}: origin='fit' (a fitted slack) is not available for "
+                       f"'{proto}' records; use origin 'recorded' or 'preload:N'")
+    t_all = np.asarray(c.time_s, float)
+    problem = _time_problem(sp, t_all)
+    if problem:
+        raise FitError(f"{problem}; a '{proto}' record is fitted along its measured history, "
+                       "so fix or sort the record")
+    x_all = np.asarray(c.elongation_mm, float)
+    F_all = np.asarray(c.force_N, float)
+    x0 = 0.0
+    if kind == "preload":
+        hit = np.flatnonzero(F_all >= preload)
+        if not len(hit):
+            raise FitError(f"specimen {sp.id}: the force never reaches the preload {preload:g} "
+                           "N; lower N in --origin preload:N")
+        x0 = float(x_all[int(hit[0])])
+    x_all = x_all - x0
+    if proto == "relaxation":
+        fail = len(t_all) - 1
+    else:
+        fail = _end_index(sp, a)
+    cut = max_strain * sp.length_mm
+    pieces: list[tuple[slice, int | None, float]] = []
+    if proto == "relaxation" or history:
+        end = fail + 1
+        over = np.flatnonzero(x_all[:end] > cut)
+        if proto == "relaxation" and over.size:
+            raise FitError(f"specimen {sp.id}: the relaxation record exceeds the "
+                           f"{max_strain:.0%} strain cut-off; raise max_strain")
+        end = int(over[0]) if over.size else end
+        pieces.append((slice(0, end), None, sp.strain_rate_per_s))
+    else:
+        for r in specimen_ramps(sp):
+            stop = r.peak + 1 if not r.to_failure else fail + 1
+            idx = np.arange(r.start, stop)
+            idx = idx[x_all[idx] <= cut]
+            if idx.size:
+                pieces.append((slice(int(idx[0]), int(idx[-1]) + 1), r.index,
+                               float(f"{r.strain_rate_per_s:.3g}")))
+    out = []
+    for sl, ramp, nominal in pieces:
+        t, x, F = t_all[sl] - t_all[sl][0], x_all[sl], F_all[sl]
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        t, x, F = t[keep], x[keep], F[keep]
+        keep = x >= 0
+        t, x, F = t[keep], x[keep], F[keep]
+        if len(t) < 5:
+            raise FitError(f"specimen {sp.id}: fewer than 5 points in a ramp below "
+                           f"{max_strain:.0%} strain; raise max_strain")
+        v = smooth_derivative(t, x)
+        if ramp is not None:  # a loading ramp: the rate is positive
+            v = np.where(v > 0, v, nominal * sp.length_mm)
+        k = (_thin(len(x), max_points) if ramp is not None
+             else _thin_history(t, x, F, None if max_points is None else 2 * max_points))
+        group = f"{nominal:g}" if (ramp is not None and groups_are_rates) else sp.group
+        out.append(FitCurve(specimen=sp.id, group=group, strain_rate_per_s=float(nominal),
+                            time_s=t[k], elongation_mm=x[k], force_N=F[k],
+                            log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
+                            area_mm2=sp.area_mm2, length_mm=sp.length_mm,
+                            rate_definition="measured", origin_mm=x0, protocol=proto,
+                            ramp=ramp))
+    return out
+
+
 def _time_problem(spec: Any, t: np.ndarray) -> str:
     """Where the time column stops increasing strictly ('' when it does not)."""
     bad = np.flatnonzero(np.diff(t) <= 0)
@@ -108,8 +207,8 @@ def _time_problem(spec: Any, t: np.ndarray) -> str:
 
 def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
                    max_strain: float = 0.3, rate: str = "auto",
-                   max_points_per_curve: int | None = 500, origin: str = "recorded"
-                   ) -> list[FitCurve]:
+                   max_points_per_curve: int | None = 500, origin: str = "recorded",
+                   history: bool = False) -> list[FitCurve]:
     """Per-specimen curves up to ``max_strain`` (engineering ΔL/L0), each with its own geometry.
 
     Parameters
@@ -128,7 +227,19 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
         Thin each curve to at most this many evenly spaced samples (None: keep all).
     origin : {"recorded", "preload:N", "fit"}
         The elongation origin (module docstring).
+    history : bool
+        For models with memory: a ``ramps`` record becomes one curve along its whole
+        history up to failure instead of one curve per ramp.
+
+    ``ramps`` records (sheet column ``protocol``) give one curve per loading ramp, each with
+    its own measured rate (from the ramp's start to its peak, the final ramp to failure), or,
+    with ``history=True``, one curve along the whole measured history up to failure.
+    ``relaxation`` records always give their whole history (ramp and hold), thinned along
+    its arc length so the ramp keeps its samples.  Both need a time column; ``origin='fit'``
+    is refused for them.
     """
+    from ..segments import protocol_of
+
     if rate not in {"auto", "measured", "crosshead"}:
         raise FitError(f"rate must be auto, measured or crosshead; found '{rate}'")
     kind, preload = parse_origin(origin)
@@ -136,6 +247,11 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
                                        else [None] * len(study.specimens))
     out = []
     for sp, a in zip(study.specimens, res, strict=True):
+        proto = protocol_of(sp)
+        if proto != "ramp":
+            out.extend(_history_curves(sp, a, proto, max_strain, history, max_points_per_curve,
+                                       origin, study.group_column == "strain_rate_per_s"))
+            continue
         c = sp.curve
         end = _end_index(sp, a) + 1
         x = np.asarray(c.elongation_mm, float)[:end]

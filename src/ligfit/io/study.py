@@ -23,6 +23,7 @@ KNOWN_COLUMNS = REQUIRED + FROM_EXPORT + ("crosshead_mm_per_s", "rupture_site", 
                                           "format", "linear_start_mm", "linear_end_mm")
 AGREEMENT = 0.01  # sheet and export values further apart than this (relative) are flagged
 MIN_POINTS = 10
+PROTOCOLS = ("", "ramp", "ramps", "relaxation")
 
 
 @dataclass(frozen=True)
@@ -209,6 +210,7 @@ class Study:
     analysis: Mapping[str, Any] = field(default_factory=dict)
     fit: Mapping[str, Any] = field(default_factory=dict)
     report: Mapping[str, Any] = field(default_factory=dict)
+    validation: str = ""  # an independent study to validate the fit on ([study] validation)
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
@@ -239,13 +241,14 @@ class Study:
 
 _MANIFEST_KEYS = {
     "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
-              "source"},
+              "source", "validation"},
     "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
                  "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction"},
-    "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm"},
+    "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm", "population",
+            "band"},
     "report": {"prediction_rates_per_s", "literature"},
 }
 
@@ -501,6 +504,14 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                                  "name an existing column")
         group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"
         meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+        proto = str(meta.get("protocol", "") or "").strip().lower()
+        if proto not in PROTOCOLS:
+            raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
+                                 "write ramp (one ramp to failure), ramps (several loading "
+                                 "ramps, failure from the last) or relaxation (ramp and hold)",
+                                 f"row {row}, column protocol")
+        if "protocol" in meta:
+            meta["protocol"] = proto or "ramp"
         specimens.append(Specimen(
             id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
             crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
@@ -509,7 +520,23 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                  name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
                  synthetic=bool(study_opts.get("synthetic", False)),
                  analysis=manifest.get("analysis", {}), fit=manifest.get("fit", {}),
-                 report=_report_options(p, manifest.get("report", {})))
+                 report=_report_options(p, manifest.get("report", {})),
+                 validation=_validation_path(p, study_opts.get("validation")))
+
+
+def _validation_path(manifest: Path, value: Any) -> str:
+    """``[study] validation``: a sheet or manifest of independent specimens, relative to
+    the manifest; checked to exist here, read when the analysis validates the fit."""
+    if value in (None, ""):
+        return ""
+    path = (manifest.parent / str(value)).resolve()
+    if path == manifest.resolve():
+        raise InputFileError(manifest, "[study] validation names this study itself",
+                             "give a study of other, independent specimens")
+    if not path.is_file():
+        raise InputFileError(manifest, f"[study] validation study '{value}' does not exist",
+                             "fix the path (relative to the manifest)")
+    return str(path)
 
 
 def _report_options(manifest: Path, opts: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,256 @@
+"""Validation on independent specimens (the reference study's Fig. 6d): predict every curve
+of a study that the fit has not seen, along its own measured history and geometry, and
+compare with what was measured.
+
+Each curve is prepared exactly as the fit prepared its own data (same cut-off, rate
+definition), then predicted with the fitted model.  Per curve: R², RMSE, NRMSE (RMSE over
+the measured force range), the force error (predicted − measured, N) at 10, 20 and 30 %
+strain where the curve reaches them and at its cut-off, and whether its rate lies outside
+the fitted rates (``extrapolated``).  Per rate: the means, and the mean *bias* (mean
+predicted − measured force over mean measured force).
+
+The verdict, in words, follows a fixed rule:
+
+* every rate's mean NRMSE ≤ ``GOOD_NRMSE`` → the fit predicts the independent specimens;
+* else, when the bias of two rates differs by more than ``RATE_BIAS_SPREAD`` (a fraction of
+  the force) and by more than twice the standard error of that difference (the scatter of
+  the curves' own biases) → a **rate-dependent error**: the fitted rate dependence does not
+  match;
+* else → errors that do not differ between rates beyond that scatter: level or shape, not
+  the rate effect.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ExtrapolationWarning, FitError
+from .curves import FitCurve, prepare_curves
+from .problem import _goodness
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..io.study import Study
+    from .result import FitResult
+
+GOOD_NRMSE = 0.05
+RATE_BIAS_SPREAD = 0.05
+STRAINS = (0.1, 0.2, 0.3)
+COLUMNS = ["specimen", "strain_rate_per_s", "n", "r2", "rmse_N", "nrmse", "extrapolated"]
+
+
+def _err_col(s: float) -> str:
+    return f"force_error_N_at_strain_{s:g}"
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Per-curve table, per-rate summary, verdict and figure data of a validation."""
+
+    table: pd.DataFrame
+    per_rate: pd.DataFrame
+    verdict: str
+    fitted_rates_per_s: list[float]
+    max_strain: float
+    average: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
+    predicted: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
+    history: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        def rows(df: pd.DataFrame) -> list[dict[str, Any]]:
+            return [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                     for k, v in r.items()} for r in df.to_dict("records")]
+
+        return {"curves": rows(self.table), "per_rate": rows(self.per_rate),
+                "verdict": self.verdict, "fitted_rates_per_s": self.fitted_rates_per_s,
+                "max_strain": self.max_strain, "warnings": self.warnings,
+                "rules": {"good_nrmse": GOOD_NRMSE, "rate_bias_spread": RATE_BIAS_SPREAD,
+                          "rate_dependent": "bias difference > rate_bias_spread and > 2 SE",
+                          "bias": "mean(predicted - measured) / mean(measured) per rate",
+                          "extrapolated": "rate outside the fitted rates' range"}}
+
+
+def validate_study(result: FitResult, study: Study, *, max_strain: float | None = None,
+                   strains: tuple[float, ...] = STRAINS) -> ValidationResult:
+    """Predict every curve of an independent ``study`` with ``result`` and compare.
+
+    Parameters
+    ----------
+    result : FitResult
+        A fit (from :func:`ligfit.fit` or ``FIT.json``).
+    study : Study
+        Independent specimens (own geometry, rates and measured histories).
+    max_strain : float, optional
+        Cut-off (engineering strain); default the fit's own.
+    strains : tuple of float
+        Strains at which the force error is reported.
+
+    Returns
+    -------
+    ValidationResult
+    """
+    cut = float(max_strain if max_strain is not None else result.settings.get("max_strain", 0.3))
+    rate_opt = str(result.settings.get("rate_option", "auto"))
+    origin = str(result.settings.get("origin", "recorded"))
+    notes = []
+    if origin == "fit":
+        notes.append("the fit estimated a slack per fitted specimen (origin 'fit'), which does "
+                     "not carry over to new specimens: their elongation is used as recorded")
+        origin = "recorded"
+    curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None,
+                            origin=origin, history=result.model.has_memory)
+    fitted = sorted(float(r) for r in result.settings.get("rates_per_s", []))
+    if not curves:
+        raise FitError("the validation study has no curves")
+    lo, hi = (min(fitted), max(fitted)) if fitted else (float("nan"), float("nan"))
+    m = result.model
+    rows = []
+    preds = []
+    for c in curves:
+        yhat = c.area_mm2 * m.stress_along_MPa(c.time_s, c.log_strain, c.log_strain_rate_per_s)
+        preds.append(yhat)
+        g = _goodness(c.force_N, yhat)
+        rate = float(c.strain_rate_per_s)
+        extra = bool(fitted) and not (lo * (1 - 1e-6) <= rate <= hi * (1 + 1e-6))
+        row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
+                               else f"{c.specimen} ramp {c.ramp + 1}", "group": c.group,
+                               "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
+                               "rmse_N": g["rmse_N"], "nrmse": g["nrmse"],
+                               "extrapolated": extra,
+                               "bias_N": float(np.mean(yhat - c.force_N)),
+                               "mean_force_N": float(np.mean(c.force_N))}
+        order = np.argsort(c.elongation_mm, kind="stable")
+        xs = c.elongation_mm[order]
+        for s in strains:
+            target = s * c.length_mm
+            if s <= cut + 1e-12 and xs[0] <= target <= xs[-1]:
+                row[_err_col(s)] = float(np.interp(target, xs, yhat[order])
+                                         - np.interp(target, xs, c.force_N[order]))
+            else:
+                row[_err_col(s)] = float("nan")
+        row["force_error_N_at_cutoff"] = float(yhat[-1] - c.force_N[-1])
+        row["strain_at_cutoff"] = float(c.elongation_mm[-1] / c.length_mm)
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
+    per = []
+    # curves are grouped by their rate to 3 significant digits (measured rates of the ramps
+    # of multi-ramp records differ in the last digits)
+    rate_key = table["strain_rate_per_s"].map(lambda r: float(f"{r:.3g}"))
+    rel_bias = table["bias_N"] / table["mean_force_N"]
+    for rate, d in table.groupby(rate_key, sort=True):
+        rb = rel_bias.loc[d.index]
+        per.append({"strain_rate_per_s": float(rate), "n_curves": len(d),
+                    "nrmse_mean": float(d["nrmse"].mean()), "nrmse_max": float(d["nrmse"].max()),
+                    "r2_mean": float(d["r2"].mean()), "rmse_N_mean": float(d["rmse_N"].mean()),
+                    "bias_fraction": float(d["bias_N"].sum() / d["mean_force_N"].sum()),
+                    "bias_fraction_se": (float(rb.std(ddof=1) / np.sqrt(len(rb)))
+                                         if len(rb) > 1 else float("nan")),
+                    "extrapolated": bool(d["extrapolated"].any()),
+                    **{_err_col(s) + "_mean": float(d[_err_col(s)].mean()) for s in strains},
+                    "force_error_N_at_cutoff_mean": float(d["force_error_N_at_cutoff"].mean())})
+    per_rate = pd.DataFrame(per)
+    notes_out = list(notes)
+    ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
+    if ext:
+        far = [r for r in ext if fitted and (r > 2 * hi or r < lo / 2)]
+        notes_out.append("extrapolation: rates " + ", ".join(f"{r:g}" for r in ext)
+                        + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
+                        + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
+                           if far else ""))
+    verdict = _verdict(per_rate, notes_out)
+    avg, pred, hist = _figure_data(result, curves, preds, cut)
+    return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
+                            fitted_rates_per_s=fitted, max_strain=cut, average=avg,
+                            predicted=pred, history=hist, warnings=notes_out)
+
+
+def _rate_dependent(per_rate: pd.DataFrame) -> bool:
+    """Whether two rates' biases differ by more than ``RATE_BIAS_SPREAD`` and by more than
+    twice the standard error of their difference (between-curve scatter), for some pair."""
+    b = per_rate["bias_fraction"].to_numpy(float)
+    se = np.nan_to_num(per_rate["bias_fraction_se"].to_numpy(float), nan=0.0)
+    for i in range(len(b)):
+        for j in range(i + 1, len(b)):
+            diff = abs(b[i] - b[j])
+            if diff > RATE_BIAS_SPREAD and diff > 2.0 * float(np.hypot(se[i], se[j])):
+                return True
+    return False
+
+
+def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
+    worst = float(per_rate["nrmse_mean"].max())
+    biases = ", ".join(f"{b:+.1%} at {r:g} 1/s" for r, b in
+                       zip(per_rate["strain_rate_per_s"], per_rate["bias_fraction"],
+                           strict=True))
+    if worst <= GOOD_NRMSE:
+        text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.2g} at every "
+                f"rate (criterion {GOOD_NRMSE}); bias {biases}.")
+    elif len(per_rate) > 1 and _rate_dependent(per_rate):
+        text = (f"Rate-dependent error: the prediction bias changes with the strain rate "
+                f"({biases}), so the fitted rate dependence does not match these specimens "
+                f"(worst mean NRMSE {worst:.3f}).")
+    else:
+        text = (f"The prediction errors do not differ between rates beyond the scatter of the "
+                f"curves (bias {biases}; worst mean NRMSE {worst:.3f}): the force level or "
+                "curve shape differs from these specimens, not the rate effect "
+                "(between-specimen scatter can do this; see a population fit).")
+    if notes:
+        text += " " + " ".join(w[0].upper() + w[1:] + "." for w in notes)
+    return text
+
+
+def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarray],
+                 cut: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Figure data: for loading ramps, measured mean ± SD per rate (3 significant digits) on a
+    common elongation grid and the curve predicted at that rate for the rate's mean area and
+    length (constant crosshead speed); for whole histories (relaxation, multi-ramp records
+    of models with memory), measured and predicted force against time per curve."""
+    ramps = [(c, p) for c, p in zip(curves, preds, strict=True)
+             if c.protocol == "ramp" or c.ramp is not None]
+    hist = [(c, p) for c, p in zip(curves, preds, strict=True)
+            if not (c.protocol == "ramp" or c.ramp is not None)]
+    avg_rows, pred_rows = [], []
+    by_rate: dict[float, list[FitCurve]] = {}
+    for c, _ in ramps:
+        by_rate.setdefault(float(f"{c.strain_rate_per_s:.3g}"), []).append(c)
+    for rate, cs in sorted(by_rate.items()):
+        L = float(np.mean([c.length_mm for c in cs]))
+        A = float(np.mean([c.area_mm2 for c in cs]))
+        grid = np.linspace(0.0, cut * L, 200)
+        stack = np.full((len(cs), grid.size), np.nan)
+        for i, c in enumerate(cs):
+            order = np.argsort(c.elongation_mm, kind="stable")
+            x, F = c.elongation_mm[order], c.force_N[order]
+            inside = (grid >= x[0]) & (grid <= x[-1])
+            stack[i, inside] = np.interp(grid[inside], x, F)
+        cnt = np.isfinite(stack).sum(axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # columns without any curve
+            mean = np.nanmean(stack, axis=0)
+            sd = np.where(cnt > 1, np.nanstd(stack, axis=0, ddof=1), np.nan)
+        label = f"{rate:g}"
+        avg_rows.append(pd.DataFrame({"group": label, "strain_rate_per_s": rate,
+                                      "elongation_mm": grid, "mean_force_N": mean,
+                                      "sd_force_N": sd, "n_specimens": cnt}))
+        with warnings.catch_warnings():  # the verdict already names extrapolated rates
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            reach = max(float(c.elongation_mm.max()) / c.length_mm for c in cs)
+            sim = result.predict(rate, min(cut, reach), area_mm2=A, length_mm=L)
+        pred_rows.append(pd.DataFrame({"group": label, "strain_rate_per_s": rate,
+                                       "elongation_mm": sim.elongation_mm,
+                                       "force_N": sim.force_N}))
+    history = pd.concat([pd.DataFrame({"specimen": c.specimen, "time_s": c.time_s,
+                                       "force_N": c.force_N, "predicted_force_N": p})
+                         for c, p in hist], ignore_index=True) if hist else pd.DataFrame()
+    cols = ["group", "strain_rate_per_s", "elongation_mm"]
+    return (pd.concat(avg_rows, ignore_index=True) if avg_rows else
+            pd.DataFrame(columns=cols + ["mean_force_N", "sd_force_N", "n_specimens"]),
+            pd.concat(pred_rows, ignore_index=True) if pred_rows else
+            pd.DataFrame(columns=cols + ["force_N"]), history)
