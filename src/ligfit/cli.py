@@ -21,23 +21,49 @@ def _log(start: float) -> Any:
     return say
 
 
+def _load(a: argparse.Namespace, path: Any) -> Any:
+    """The study with the run's ``--overrides`` and ``--exclude`` applied (in that order)."""
+    from .io import load_study
+    from .io.study import parse_exclude_option
+
+    st = load_study(path, progress=not getattr(a, "quiet", False))
+    if getattr(a, "overrides", None):
+        st = st.with_overrides(a.overrides)
+    if getattr(a, "exclude", None):
+        st = st.with_exclusions(parse_exclude_option(a.exclude))
+    return st
+
+
+def _print_checks(study: Any, analyses: Any) -> None:
+    """After a run: the study's notes, then one line per specimen that has warnings."""
+    from .pipeline import specimen_warnings
+    from .stats import group_sanity
+
+    for note in list(study.notes) + group_sanity(
+            [s.group for s in study.included().specimens], study.group_column):
+        print(f"check: {note}", file=sys.stderr)
+    for sid, ws in specimen_warnings(study, analyses).items():
+        print(f"check: {sid}: {'; '.join(ws)}", file=sys.stderr)
+
+
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     from .pipeline import run, write
 
     t0 = time.perf_counter()
     say = _log(t0)
-    src = study or a.study
     if study is not None:
         say("running the full pipeline on the bundled SYNTHETIC demo study "
             "(curves generated to match Marieswaran et al. 2021; not measured data)")
+    st = _load(a, study or a.study)
     rates = tuple(a.predict_rates) if a.predict_rates else None
-    out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
+    out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
     files = write(out, a.out)
     if not a.quiet:
         _print_table2(out)
         if out.study.synthetic:
             print("NOTE: SYNTHETIC demo data — not measurements.", file=sys.stderr)
+    _print_checks(out.study, out.analyses)
     print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
           file=sys.stderr)
     return 0
@@ -45,9 +71,10 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
 
 def _print_table2(out: Any) -> None:
     from .pipeline import format_table2
+    from .stats import group_unit
 
-    unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
-    print(format_table2(out.summary, out.kruskal, unit))
+    unit = group_unit(out.study.group_column)
+    print(format_table2(out.summary, out.kruskal, f" {unit}" if unit else ""))
 
 
 def cmd_demo(a: argparse.Namespace) -> int:
@@ -57,11 +84,13 @@ def cmd_demo(a: argparse.Namespace) -> int:
 
 
 def cmd_properties(a: argparse.Namespace) -> int:
-    from .io import load_study, write_csv_atomic
-    from .properties import properties_table
+    from .io import write_csv_atomic
+    from .properties import analyze_study, properties_table
 
-    st = load_study(a.study, progress=not a.quiet)
-    df = properties_table(st, progress=not a.quiet)
+    st = _load(a, a.study)
+    analyses = analyze_study(st, progress=not a.quiet)
+    df = properties_table(st, analyses=analyses)
+    _print_checks(st, analyses)
     if a.out:
         write_csv_atomic(a.out, df)
         print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
@@ -72,9 +101,11 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 def cmd_stats(a: argparse.Namespace) -> int:
     from .io.write import atomic_write_bytes
-    from .pipeline import read_table, stats_outputs
+    from .pipeline import read_table, stats_outputs, stats_table
 
     df = read_table(a.table)
+    for note in stats_table(df, a.group_by)[1]:
+        print(f"check: {note}", file=sys.stderr)
     labels = dict(_label(x) for x in a.label or [])
     files, table = stats_outputs(df, a.group_by, mwu=a.mwu, correction=a.correction,
                                  labels=labels, figures=not a.no_figures)
@@ -89,9 +120,14 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 def cmd_fit(a: argparse.Namespace) -> int:
     from .fitting import fit
-    from .io import load_study
 
-    st = load_study(a.study, progress=not a.quiet)
+    full = _load(a, a.study)
+    st = full.included()
+    if not len(st):
+        raise LigfitError(f"{a.study}: every specimen is excluded; keep at least one")
+    if len(st) < len(full):
+        print(f"left out {len(full) - len(st)} excluded specimen(s): "
+              + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
     weights: Any = dict(_kv(x) for x in a.weight) if a.weight else "curve"
@@ -202,12 +238,22 @@ def build_parser() -> argparse.ArgumentParser:
                        help="rates (1/s) to predict (default 0.1 1)")
         q.add_argument("--quiet", action="store_true")
 
+    def study_opts(q: argparse.ArgumentParser, overrides: bool = True) -> None:
+        q.add_argument("--exclude", metavar="ID[,ID]", default=None,
+                       help="leave these specimens out of statistics and fits for this run")
+        if overrides:
+            q.add_argument("--overrides", metavar="CSV", default=None,
+                           help="manual linear region, zero, failure point or exclusion per "
+                                "specimen (the file ligfit review downloads)")
+
     d = sub.add_parser("demo", help="full pipeline on the bundled SYNTHETIC demo study")
+    study_opts(d)
     pipeline_opts(d, "ligfit-demo")
     d.set_defaults(func=cmd_demo)
     an = sub.add_parser("analyze", help="full pipeline on a study (TOML manifest or CSV sheet)")
     an.add_argument("study")
     pipeline_opts(an, "ligfit-out")
+    study_opts(an)
     an.set_defaults(func=cmd_analyze)
 
     s = sub.add_parser("stats", help="group statistics of any per-specimen table")
@@ -225,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("study")
     pr.add_argument("--out", default=None, help="CSV file (default: standard output)")
     pr.add_argument("--quiet", action="store_true")
+    study_opts(pr)
     pr.set_defaults(func=cmd_properties)
 
     f = sub.add_parser("fit", help="global multi-rate fit of a model")
@@ -243,6 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", default="fit.json")
     f.add_argument("--quiet", action="store_true")
+    study_opts(f)
     f.set_defaults(func=cmd_fit)
 
     pd_ = sub.add_parser("predict", help="force-elongation at a rate or loading history")

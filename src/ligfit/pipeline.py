@@ -12,6 +12,7 @@ from typing import Any
 
 import pandas as pd
 
+from .errors import LigfitError
 from .fitting import FitResult, average_curves, compare_models, fit, leave_one_rate_out
 from .io.study import Study, load_study
 from .io.write import atomic_write_bytes
@@ -44,6 +45,41 @@ class AnalysisOutput:
     figures: dict[str, bytes] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
     literature: pd.DataFrame | None = None
+    #: one analysis per specimen of ``study`` (excluded ones too), in sheet order
+    analyses: list[Any] = field(default_factory=list)
+    #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
+    checks: list[str] = field(default_factory=list)
+
+    @property
+    def included(self) -> Study:
+        """The specimens that statistics, average curves and fits used."""
+        return self.study.included()
+
+
+def specimen_warnings(study: Study, analyses: list[Any]) -> dict[str, list[str]]:
+    """Warnings of each specimen (analysis, import and exclusion), by id in sheet order."""
+    out: dict[str, list[str]] = {}
+    for sp, a in zip(study.specimens, analyses, strict=True):
+        w = list(a.warnings) + list(sp.curve.notes)
+        if sp.excluded:
+            w.insert(0, f"excluded: {sp.exclude_reason}")
+        if sp.overridden:
+            w.append("manual values: " + ", ".join(sp.overridden))
+        if w:
+            out[sp.id] = w
+    return out
+
+
+def run_checks(study: Study, analyses: list[Any]) -> list[str]:
+    """Study-level notes, group-sanity warnings and every specimen's warnings, as sentences."""
+    from .stats import group_sanity
+
+    kept = study.included()
+    checks = list(study.notes)
+    checks += group_sanity([s.group for s in kept.specimens], study.group_column)
+    checks += [f"{sid}: {w}" for sid, ws in specimen_warnings(study, analyses).items()
+               for w in ws]
+    return checks
 
 
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
@@ -52,11 +88,21 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         compare: bool = True, progress: bool = False, log: Any = None) -> AnalysisOutput:
     """Properties, statistics, fit, predictions, validation and figures for one study."""
     say = log or (lambda msg: None)
-    st = study if isinstance(study, Study) else load_study(study, progress=progress)
-    say(f"read {len(st)} specimens from {st.source}")
-    analyses = analyze_study(st, study_settings(st), progress=progress)
-    props = properties_table(st, analyses=analyses)
+    full = study if isinstance(study, Study) else load_study(study, progress=progress)
+    say(f"read {len(full)} specimens from {full.source}")
+    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
+    # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
+    st = full.included()
+    if not len(st):
+        raise LigfitError(f"{full.source}: every specimen is excluded; keep at least one "
+                          "(empty or 'no' in the exclude column)")
+    if len(st) < len(full):
+        say(f"left out {len(full) - len(st)} excluded specimen(s): "
+            + ", ".join(s.id for s in full.excluded_specimens))
+    analyses = [a for sp, a in zip(full.specimens, all_analyses, strict=True) if not sp.excluded]
+    props = all_props[~all_props["excluded"].astype(bool)].reset_index(drop=True)
     gcol = st.group_column
     cols = [c for c in PROPERTY_COLUMNS if c in props.columns]
     if len(st.groups) >= 2:
@@ -97,8 +143,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         from .datasets.literature import load_literature
 
         lit = load_literature(st.report.get("literature"))
-    out = AnalysisOutput(st, props, summary, kw, pw, sites, site_tests, res, res_paper, avg,
-                         predictions, pd.DataFrame(), pd.DataFrame(), rates, literature=lit)
+    out = AnalysisOutput(full, all_props, summary, kw, pw, sites, site_tests, res, res_paper,
+                         avg, predictions, pd.DataFrame(), pd.DataFrame(), rates, literature=lit,
+                         analyses=all_analyses, checks=run_checks(full, all_analyses))
     if len(st.groups) > 2:
         out.loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                       max_points_per_curve=200)
@@ -108,7 +155,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                             loro_done={mname: out.loro})
         say("validated by leave-one-rate-out and compared models")
     if figures:
-        out.figures = make_figures(out, analyses)
+        out.figures = make_figures(out, all_analyses)
         say(f"drew {len(out.figures) // 2} figures")
     return out
 
@@ -119,20 +166,23 @@ def make_figures(o: AnalysisOutput, analyses: list[Any]) -> dict[str, bytes]:
     plt = plots.pyplot()
     figs: dict[str, bytes] = {}
     gcol = o.study.group_column
+    kept = o.included
+    kept_an = [a for sp, a in zip(o.study.specimens, analyses, strict=True) if not sp.excluded]
+    kept_props = o.properties[~o.properties["excluded"].astype(bool)]
     fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
     for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
-        plots.plot_property(o.properties, prop, gcol, o.pairwise, o.study.groups, ax=ax)
+        plots.plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
     figs.update(plots.save(fig, "properties"))
     if len(o.sites):
         figs.update(plots.save(plots.plot_rupture_sites(o.sites, gcol), "rupture_sites"))
-    figs.update(plots.save(plots.plot_curves(o.study, analyses), "curves"))
+    figs.update(plots.save(plots.plot_curves(kept, kept_an), "curves"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    plots.plot_fit(o.average, o.fit_paper or o.fit, o.study, ax=axes[0])
+    plots.plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
     plots.plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1])
     figs.update(plots.save(fig, "fit"))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
                              width_ratios=[1.5, 1])
-    plots.plot_residuals(o.fit, ax=axes[0])
+    plots.plot_residuals(o.fit, ax=axes[0], group_by=gcol)
     plots.plot_correlation(o.fit, ax=axes[1])
     figs.update(plots.save(fig, "fit_diagnostics"))
     if o.literature is not None:
@@ -209,9 +259,10 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     """Files of ``ligfit stats`` (name -> bytes) and a Table-2-like text table."""
     from itertools import combinations
 
-    from .stats import dunn, group_labels, group_order
+    from .stats import dunn, group_labels, group_order, group_unit
 
-    if group_by in df.columns and labels:
+    df, _ = stats_table(df, group_by)
+    if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))
     s, kw, pw = group_statistics(df, group_by, mwu=mwu, correction=correction)
@@ -223,13 +274,15 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
              "pairwise.csv": csv(pw)}
     dunn_rows = []
     for prop in dict.fromkeys(s["property"]):
+        if not kw.loc[kw["property"] == prop, "H"].notna().any():
+            continue  # no Kruskal-Wallis test, no post-hoc test
         m = dunn(df, group_by, prop, correction)
         for ga, gb in combinations(m.index, 2):
             dunn_rows.append({"property": prop, "group_a": ga, "group_b": gb,
                               "p": float(m.loc[ga, gb]), "correction": correction})
     files["dunn.csv"] = csv(pd.DataFrame(dunn_rows))
     tab = None
-    if "rupture_site" in df.columns:
+    if "rupture_site" in df.columns and group_by != "rupture_site":
         tab, _ = rupture_sites(df, group_by)
         if tab.empty:  # the column is there but no site was recorded
             tab = None
@@ -247,7 +300,30 @@ def stats_outputs(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
             for k, v in plots.save(plots.plot_rupture_sites(tab, group_by),
                                    "rupture_sites").items():
                 files[f"figures/{k}"] = v
-    return files, format_table2(s, kw, " 1/s" if group_by == "strain_rate_per_s" else "")
+    unit = group_unit(group_by)
+    return files, format_table2(s, kw, f" {unit}" if unit and not labels else "")
+
+
+def stats_table(df: pd.DataFrame, group_by: str) -> tuple[pd.DataFrame, list[str]]:
+    """The rows of a per-specimen table that statistics use, and warnings about its groups.
+
+    Rows marked ``excluded`` (a properties.csv column) are left out, as ``analyze`` does.
+    """
+    from .stats import group_sanity
+
+    notes = []
+    if group_by not in df.columns:
+        raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
+                          f"{', '.join(map(str, df.columns))}); name an existing column")
+    if "excluded" in df.columns:
+        ex = df["excluded"].astype(str).str.strip().str.lower().isin({"true", "1", "yes"})
+        if ex.any():
+            ids = (", ".join(df.loc[ex, "specimen"].astype(str)) if "specimen" in df.columns
+                   else f"{int(ex.sum())} rows")
+            notes.append(f"left out {int(ex.sum())} excluded specimen(s): {ids}")
+            df = df[~ex].reset_index(drop=True)
+    notes += group_sanity(df[group_by].tolist(), group_by)
+    return df, notes
 
 
 def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "") -> str:
@@ -261,7 +337,12 @@ def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "") 
     for prop in dict.fromkeys(summary["property"]):
         sub = summary[summary["property"] == prop].set_index("group")
         k = kruskal[kruskal["property"] == prop]
-        hp = f"{k['H'].iloc[0]:>9.3f}{k['p'].iloc[0]:>8.3f}" if len(k) else ""
+        if len(k) and pd.notna(k["H"].iloc[0]):
+            hp = f"{k['H'].iloc[0]:>9.3f}{k['p'].iloc[0]:>8.3f}"
+        elif len(k):
+            hp = "  " + str(k["note"].iloc[0] if "note" in k.columns else "no test")
+        else:
+            hp = ""
         top, bottom = [], []
         for g in groups:
             r = sub.loc[g]
@@ -284,8 +365,10 @@ def table2(o: AnalysisOutput) -> pd.DataFrame:
             row[str(r.group)] = (f"{r.mean:.2f} ± {sem}\n{r.median:.2f} "
                                  f"({r.min:.2f}–{r.max:.2f})")
         k = o.kruskal[o.kruskal["property"] == prop]
-        row["H"] = f"{float(k['H'].iloc[0]):.3f}" if len(k) else ""
-        row["p"] = f"{float(k['p'].iloc[0]):.3f}" if len(k) else ""
+        tested = len(k) and pd.notna(k["H"].iloc[0])
+        row["H"] = f"{float(k['H'].iloc[0]):.3f}" if tested else (
+            str(k["note"].iloc[0]) if len(k) and "note" in k.columns else "")
+        row["p"] = f"{float(k['p'].iloc[0]):.3f}" if tested else ""
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -44,16 +44,11 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
     return ax
 
 
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
 def group_label(g: str, group_by: str) -> str:
-    return f"{g} s⁻¹" if group_by == "strain_rate_per_s" else str(g)
+    """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`)."""
+    from .stats import group_label as label
+
+    return label(g, group_by)
 
 
 def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
@@ -81,7 +76,10 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
             m = d.mean()
             se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0
             ax.errorbar(i + 0.32, m, yerr=se, fmt="D", color="black", ms=4, capsize=3, lw=1)
+    from .stats import group_title
+
     ax.set_xticks(pos, [group_label(g, group_by) for g in groups])
+    ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
     if pairwise is not None and len(pairwise):
@@ -205,8 +203,9 @@ def plot_predictions(result: FitResult, rates: Sequence[float], max_strain: floa
     return ax
 
 
-def plot_residuals(result: FitResult, ax: Axes | None = None) -> Axes:
-    """Model minus measured force along each fitted curve."""
+def plot_residuals(result: FitResult, ax: Axes | None = None,
+                   group_by: str = "strain_rate_per_s") -> Axes:
+    """Model minus measured force along each fitted curve (legend: groups of ``group_by``)."""
     ax = _ax(ax, (5.2, 3.4))
     groups = list(dict.fromkeys(c.group for c in result.data))
     for c in result.data:
@@ -215,8 +214,8 @@ def plot_residuals(result: FitResult, ax: Axes | None = None) -> Axes:
         ax.plot(c.elongation_mm, pred - c.force_N, lw=0.7,
                 color=COLORS[groups.index(c.group) % len(COLORS)], alpha=0.8)
     for g in groups:
-        lab = f"{g} s⁻¹" if _is_number(g) else str(g)
-        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)], label=lab)
+        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)],
+                label=group_label(g, group_by))
     ax.axhline(0, color="black", lw=0.6)
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Model − measured force (N)")

@@ -182,7 +182,8 @@ def _max_slope_window(x: np.ndarray, y: np.ndarray, width: float) -> tuple[int, 
 def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
-                  name: str = "curve") -> CurveAnalysis:
+                  name: str = "curve", zero_mm: float | None = None,
+                  failure_mm: float | None = None) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the SPEC §2 properties.
 
     Parameters
@@ -198,6 +199,12 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         Manual linear region, elongation from the load-bearing zero (mm).
     name : str
         Used in messages.
+    zero_mm : float, optional
+        Manual load-bearing zero on the recorded elongation axis (mm): elongation is
+        measured from there, the force at it interpolated between samples.
+    failure_mm : float, optional
+        Manual failure point on the recorded elongation axis (mm): the sample nearest to
+        it is the failure point.
 
     Returns
     -------
@@ -216,7 +223,15 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     first = int(np.argmax(drop)) if drop.any() else -1
     has_drop = first >= 0
     i_fail = int(np.argmax(F[:first])) if has_drop else int(np.argmax(F))
-    if not has_drop:
+    if failure_mm is not None:
+        i_fail = int(np.argmin(np.abs(x - failure_mm)))
+        if abs(float(x[i_fail]) - failure_mm) > 0.05 * (np.ptp(x) or 1.0):
+            raise AnalysisError(f"{name}: the manual failure point {failure_mm:g} mm is off the "
+                                f"recorded elongation range {x.min():g}–{x.max():g} mm; fix "
+                                "failure_mm in the overrides")
+        notes.append(f"failure point set by hand at {float(x[i_fail]):.3f} mm (recorded axis)")
+        has_drop = True
+    elif not has_drop:
         notes.append("no failure drop: failure taken at the maximum force")
         warnings.warn(f"{name}: no failure drop larger than {s.drop_fraction:.0%}; failure "
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=2)
@@ -226,7 +241,21 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
                             f"({Ff:g} N); lower it")
     below = np.flatnonzero(F[: i_fail + 1] < thr)
-    if below.size:
+    if zero_mm is not None:
+        before = np.flatnonzero(x[: i_fail + 1] <= zero_mm)
+        if not before.size or before[-1] >= i_fail - 1:
+            raise AnalysisError(f"{name}: the manual zero {zero_mm:g} mm is not before the "
+                                f"failure point ({float(x[i_fail]):g} mm on the recorded axis); "
+                                "fix zero_mm in the overrides")
+        j = int(before[-1])
+        x0 = float(zero_mm)
+        dxj = x[j + 1] - x[j]
+        f0 = float(F[j] + (F[j + 1] - F[j]) * (x0 - x[j]) / dxj) if dxj > 0 else float(F[j])
+        xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
+        Fs = np.concatenate([[f0], F[j + 1: i_fail + 1]])
+        zero_idx = j + 1
+        notes.append(f"load-bearing zero set by hand at {x0:.3f} mm (recorded axis)")
+    elif below.size:
         j = int(below[-1])
         f0, f1 = F[j], F[j + 1]
         x0 = float(x[j] + (thr - f0) / (f1 - f0) * (x[j + 1] - x[j]))
@@ -287,7 +316,8 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     try:
         return analyze_curve(spec.curve.elongation_mm, spec.curve.force_N, spec.length_mm,
                              spec.area_mm2, settings, spec.linear_range_mm,
-                             name=f"{spec.curve.source} (specimen {spec.id})")
+                             name=f"{spec.curve.source} (specimen {spec.id})",
+                             zero_mm=spec.zero_mm, failure_mm=spec.failure_mm)
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
@@ -319,7 +349,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
                      analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:
     """One row per specimen: id, group, rupture site, the eight properties and the regions.
 
-    Extra metadata columns of the sheet are kept.
+    Extra metadata columns of the sheet are kept.  Excluded specimens are analysed and listed
+    like the others, with ``excluded`` True and their ``exclude_reason``; ``overridden`` names
+    the values an overrides file set (space-separated, empty when none).
     """
     res = analyses if analyses is not None else analyze_study(study, settings, progress)
     rows = []
@@ -339,6 +371,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "file": sp.curve.source, "reader": sp.curve.reader,
         })
         row.update(dict(sp.metadata))
+        row["excluded"] = sp.excluded
+        row["exclude_reason"] = sp.exclude_reason
+        row["overridden"] = " ".join(sp.overridden)
         row["warnings"] = "; ".join(a.warnings + sp.curve.notes)
         rows.append(row)
     return pd.DataFrame(rows)

@@ -27,7 +27,13 @@ from .errors import LigfitError
 NON_PROPERTY = {"specimen", "strain_rate_per_s", "rupture_site", "length_mm", "area_mm2",
                 "crosshead_mm_per_s", "linear_start_mm", "linear_end_mm", "linear_r2",
                 "toe_end_mm", "yield_elongation_mm", "yield_force_N", "area_mm2_inferred",
-                "resting_length_mm_inferred", "group"}
+                "resting_length_mm_inferred", "group", "excluded"}
+#: relative distance under which two numeric group values are suspiciously close
+CLOSE_GROUPS = 0.15
+#: units of grouping columns whose name does not end in a unit
+_UNIT_SUFFIXES = (("_per_s", "s⁻¹"), ("_mm_per_s", "mm/s"), ("_mm2", "mm²"), ("_mm", "mm"),
+                  ("_N", "N"), ("_MPa", "MPa"), ("_s", "s"), ("_deg", "°"), ("_C", "°C"),
+                  ("_y", "y"), ("_kg", "kg"))
 
 
 def group_order(values: Sequence[object]) -> list[str]:
@@ -37,6 +43,68 @@ def group_order(values: Sequence[object]) -> list[str]:
         return sorted(labels, key=float)
     except ValueError:
         return labels
+
+
+def group_unit(group_by: str) -> str:
+    """Unit of a grouping column from its name (``strain_rate_per_s`` -> ``s⁻¹``), else ""."""
+    for suffix, unit in sorted(_UNIT_SUFFIXES, key=lambda t: -len(t[0])):
+        if group_by.endswith(suffix) and len(group_by) > len(suffix):
+            return unit
+    return ""
+
+
+def group_label(group: object, group_by: str) -> str:
+    """How a group is printed: its value with the grouping column's unit (``0.003 s⁻¹``).
+
+    A column without a unit in its name prints the bare value (``incubated``); say the
+    column's name beside it (:func:`group_title`).
+    """
+    unit = group_unit(group_by)
+    return f"{group} {unit}" if unit else str(group)
+
+
+def group_title(group_by: str) -> str:
+    """The grouping column's name for axis labels and legends (``strain rate (s⁻¹)``)."""
+    name = {"strain_rate_per_s": "strain rate", "crosshead_mm_per_s": "crosshead speed"}.get(
+        group_by, group_by)
+    unit = group_unit(group_by)
+    return f"{name} ({unit})" if unit and name != group_by else name
+
+
+def group_sanity(values: Sequence[object], group_by: str) -> list[str]:
+    """Warnings about the groups a column forms: groups of one, numeric values close together.
+
+    Parameters
+    ----------
+    values : sequence
+        The grouping column, one value per specimen (included specimens only).
+    group_by : str
+        Its name, used in the messages.
+
+    Returns
+    -------
+    list of str
+        One sentence per problem; empty when the groups look deliberate.
+    """
+    labels = [str(v) for v in group_labels(pd.Series(list(values), dtype=object))]
+    counts = pd.Series(labels).value_counts()
+    out = []
+    ones = [g for g in group_order(labels) if counts.get(g, 0) == 1]
+    if ones:
+        out.append(f"{len(ones)} group(s) of {group_by} with one specimen "
+                   f"({', '.join(group_label(g, group_by) for g in ones)}): no statistical "
+                   "test for them (n = 1: no test)")
+    try:
+        nums = sorted({float(g) for g in counts.index})
+    except ValueError:
+        return out
+    for a, b in zip(nums, nums[1:], strict=False):
+        if abs(b - a) <= CLOSE_GROUPS * max(abs(a), abs(b)):
+            out.append(f"groups {group_label(f'{a:g}', group_by)} and "
+                       f"{group_label(f'{b:g}', group_by)} of {group_by} are within "
+                       f"{CLOSE_GROUPS:.0%} of each other: did you mean one group? (fix the "
+                       "value in the sheet or add a group column)")
+    return out
 
 
 def group_labels(series: pd.Series) -> pd.Series:
@@ -180,26 +248,46 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
         samples = [vals[labels == g].dropna().to_numpy(float) for g in groups]
         for g, x in zip(groups, samples, strict=True):
             summary.append({"property": prop, "group": g, **describe(x)})
+        # Kruskal-Wallis keeps every group with data (as SPSS) but needs two groups of at
+        # least two; a pairwise test with a group of one is not run (n = 1: no test)
+        single = [g for g, x in zip(groups, samples, strict=True) if len(x) == 1]
         usable = [x for x in samples if len(x)]
         n_total = sum(len(x) for x in usable)
+        note = (f"includes group(s) {', '.join(single)} with n = 1" if single else "")
+        if sum(len(x) >= 2 for x in usable) < 2:
+            usable = [x for x in usable if len(x) >= 2]
         if len(usable) >= 2 and len(np.unique(np.concatenate(usable))) > 1:
             H, p = sps.kruskal(*usable)
             kw.append({"property": prop, "H": float(H), "df": len(usable) - 1, "p": float(p),
-                       "epsilon_squared": float(H) / (n_total - 1), "n": n_total})
+                       "epsilon_squared": float(H) / (n_total - 1), "n": n_total,
+                       "note": note})
         else:
-            kw.append({"property": prop, "H": float("nan"), "df": len(usable) - 1,
-                       "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total})
+            why = ("n = 1: no test" if single and len(usable) < 2 else
+                   "fewer than two groups with data" if len(usable) < 2 else
+                   "all values equal: no test")
+            kw.append({"property": prop, "H": float("nan"), "df": max(len(usable) - 1, 0),
+                       "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total,
+                       "note": why})
         label = ("exact (SPSS Exact Sig. [2*(1-tailed Sig.)], untied, floor(U))" if mwu == "exact"
                  else "asymptotic (SPSS Asymp. Sig., tie-corrected, no continuity)")
-        tests = [(ga, gb, mann_whitney(xa, xb, mwu)) for (ga, xa), (gb, xb) in
+        pairs = [(ga, xa, gb, xb) for (ga, xa), (gb, xb) in
                  combinations(zip(groups, samples, strict=True), 2) if len(xa) and len(xb)]
+        tests = [(ga, gb, mann_whitney(xa, xb, mwu)) for ga, xa, gb, xb in pairs
+                 if len(xa) >= 2 and len(xb) >= 2]
         adj = adjust([t["p"] for _, _, t in tests], correction)
         for (ga, gb, t), pa in zip(tests, adj, strict=True):
             pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": t["U"],
                        "p": float(pa), "method": label, "z": t["z"], "p_unadjusted": t["p"],
-                       "correction": correction, "r_rank_biserial": t["r_rank_biserial"]})
+                       "correction": correction, "r_rank_biserial": t["r_rank_biserial"],
+                       "note": ""})
+        for ga, xa, gb, xb in pairs:
+            if len(xa) < 2 or len(xb) < 2:
+                pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": float("nan"),
+                           "p": float("nan"), "method": label, "z": float("nan"),
+                           "p_unadjusted": float("nan"), "correction": correction,
+                           "r_rank_biserial": float("nan"), "note": "n = 1: no test"})
     cols = ["property", "group_a", "group_b", "U", "p", "method", "z", "p_unadjusted",
-            "correction", "r_rank_biserial"]
+            "correction", "r_rank_biserial", "note"]
     return pd.DataFrame(summary), pd.DataFrame(kw), pd.DataFrame(pw, columns=cols)
 
 
@@ -262,6 +350,9 @@ def rupture_sites(df: pd.DataFrame, group_by: str, site_column: str = "rupture_s
     """Counts of rupture sites by group, with Fisher-Freeman-Halton exact and χ² tests."""
     if site_column not in df.columns:
         raise LigfitError(f"column '{site_column}' is not in the table; add rupture sites")
+    if group_by == site_column:
+        raise LigfitError(f"rupture sites cannot be counted by '{site_column}' itself; group by "
+                          "another column")
     d = df[[group_by, site_column]].copy()
     d[group_by] = group_labels(d[group_by])
     d = d[d[site_column].astype(str).str.strip() != ""]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -16,8 +16,27 @@ from .readers import RawCurve, read_curve
 
 REQUIRED = ("specimen", "file", "length_mm", "area_mm2")
 KNOWN_COLUMNS = REQUIRED + ("strain_rate_per_s", "crosshead_mm_per_s", "rupture_site",
-                            "group", "format", "linear_start_mm", "linear_end_mm")
+                            "group", "format", "linear_start_mm", "linear_end_mm", "exclude")
 MIN_POINTS = 10
+#: values of the sheet's ``exclude`` column (case-insensitive) that mean "keep the specimen"
+KEEP_VALUES = frozenset({"", "no", "n", "false", "0", "keep"})
+#: columns of an overrides file (``ligfit review`` writes it; SPEC §6)
+OVERRIDE_COLUMNS = ("specimen", "linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm",
+                    "exclude")
+
+
+def exclusion_reason(value: object) -> str:
+    """The reason of an ``exclude`` cell: ``""`` when the specimen is kept.
+
+    Empty, ``no``, ``n``, ``false``, ``0`` and ``keep`` keep the specimen; any other text is
+    the reason (``yes`` or ``x`` become "excluded in the sheet (no reason given)").
+    """
+    text = str(value if value is not None else "").strip()
+    if text.lower() in KEEP_VALUES or text.lower() == "nan":
+        return ""
+    if text.lower() in {"yes", "y", "true", "1", "x"}:
+        return "excluded (no reason given)"
+    return text
 
 
 @dataclass(frozen=True)
@@ -123,6 +142,19 @@ class Specimen:
     rupture_site: str = ""
     linear_range_mm: tuple[float, float] | None = None
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    #: why the specimen is left out of statistics, average curves and fits ("" = kept)
+    exclude_reason: str = ""
+    #: manual load-bearing zero, elongation on the export's own axis (mm)
+    zero_mm: float | None = None
+    #: manual failure point, elongation on the export's own axis (mm)
+    failure_mm: float | None = None
+    #: names of the values set by an overrides file (e.g. ``("linear_start_mm", ...)``)
+    overridden: tuple[str, ...] = ()
+
+    @property
+    def excluded(self) -> bool:
+        """True when the specimen is shown but left out of statistics and fits."""
+        return bool(self.exclude_reason)
 
 
 @dataclass(frozen=True)
@@ -138,6 +170,8 @@ class Study:
     analysis: Mapping[str, Any] = field(default_factory=dict)
     fit: Mapping[str, Any] = field(default_factory=dict)
     report: Mapping[str, Any] = field(default_factory=dict)
+    #: study-level remarks for the user (e.g. how the groups were formed)
+    notes: tuple[str, ...] = ()
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
@@ -154,12 +188,121 @@ class Study:
         except ValueError:
             return labels
 
+    def included(self) -> Study:
+        """The study without its excluded specimens (what statistics and fits see)."""
+        return replace(self, specimens=tuple(s for s in self.specimens if not s.excluded))
+
+    @property
+    def excluded_specimens(self) -> tuple[Specimen, ...]:
+        """Specimens left out of statistics and fits, in sheet order."""
+        return tuple(s for s in self.specimens if s.excluded)
+
+    def with_exclusions(self, reasons: Mapping[str, str]) -> Study:
+        """A copy with the given specimens excluded (id -> reason; ``""`` re-includes).
+
+        Raises
+        ------
+        LigfitError
+            When an id is not a specimen of the study.
+        """
+        ids = {s.id for s in self.specimens}
+        unknown = [k for k in reasons if k not in ids]
+        if unknown:
+            raise LigfitError(f"cannot exclude '{unknown[0]}': no such specimen in "
+                              f"{self.source}; use one of {', '.join(sorted(ids))}")
+        specs = tuple(replace(s, exclude_reason=reasons[s.id]) if s.id in reasons else s
+                      for s in self.specimens)
+        return replace(self, specimens=specs)
+
+    def with_overrides(self, path: Path | str) -> Study:
+        """A copy with the manual values of an overrides file (:func:`read_overrides`) applied."""
+        table = read_overrides(path)
+        ids = {s.id for s in self.specimens}
+        for sid, (row, _) in table.items():
+            if sid not in ids:
+                raise InputFileError(path, f"specimen '{sid}' is not in the study {self.source}",
+                                     "remove the row or fix the id", f"row {row}")
+        specs = []
+        for s in self.specimens:
+            if s.id not in table:
+                specs.append(s)
+                continue
+            _, vals = table[s.id]
+            changes: dict[str, Any] = {}
+            if "linear_start_mm" in vals:
+                changes["linear_range_mm"] = (vals["linear_start_mm"], vals["linear_end_mm"])
+            if "zero_mm" in vals:
+                changes["zero_mm"] = vals["zero_mm"]
+            if "failure_mm" in vals:
+                changes["failure_mm"] = vals["failure_mm"]
+            if "exclude" in vals:
+                changes["exclude_reason"] = vals["exclude"]
+            specs.append(replace(s, overridden=tuple(vals), **changes))
+        return replace(self, specimens=tuple(specs),
+                       notes=self.notes + (f"manual values from {path} applied to "
+                                           f"{len(table)} specimen(s)",))
+
+
+def read_overrides(path: Path | str) -> dict[str, tuple[int, dict[str, Any]]]:
+    """Read an overrides file: specimen id -> (sheet row, {column: value}).
+
+    Columns (all but ``specimen`` optional, empty cells = no override):
+    ``linear_start_mm``, ``linear_end_mm`` (from the load-bearing zero, mm; both or neither),
+    ``zero_mm``, ``failure_mm`` (on the export's own elongation axis, mm) and ``exclude``
+    (``no`` = include, any other text = the reason for excluding).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(p, "the overrides file does not exist", "check the path")
+    try:
+        df = pd.read_csv(p, dtype=str, keep_default_na=False, skipinitialspace=True,
+                         encoding="utf-8-sig")
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(p, f"is not a readable CSV ({exc.__class__.__name__})",
+                             "save it as UTF-8 CSV with the header "
+                             + ",".join(OVERRIDE_COLUMNS)) from None
+    df.columns = [c.strip() for c in df.columns]
+    bad = [c for c in df.columns if c not in OVERRIDE_COLUMNS]
+    if "specimen" not in df.columns or bad:
+        raise InputFileError(p, f"unexpected header ({', '.join(bad) or 'no specimen column'})",
+                             "use the columns " + ", ".join(OVERRIDE_COLUMNS))
+    out: dict[str, tuple[int, dict[str, Any]]] = {}
+    for idx, r in df.iterrows():
+        row = int(idx) + 2  # type: ignore[call-overload]
+        sid = r["specimen"].strip()
+        if not sid:
+            raise InputFileError(p, "the specimen id is empty", "give the id", f"row {row}")
+        if sid in out:
+            raise InputFileError(p, f"specimen '{sid}' appears more than once",
+                                 "keep one row per specimen", f"row {row}")
+        vals: dict[str, Any] = {}
+        for col in ("linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm"):
+            if r.get(col, "").strip() != "":
+                vals[col] = _number(p, row, col, r[col], positive=False)
+        if ("linear_start_mm" in vals) != ("linear_end_mm" in vals):
+            raise InputFileError(p, "only one end of the linear region is given",
+                                 "give both linear_start_mm and linear_end_mm", f"row {row}")
+        if "linear_start_mm" in vals and not vals["linear_end_mm"] > vals["linear_start_mm"]:
+            raise InputFileError(p, "linear_end_mm must exceed linear_start_mm",
+                                 "correct the linear region", f"row {row}")
+        if r.get("exclude", "").strip() != "":
+            vals["exclude"] = exclusion_reason(r["exclude"])
+        out[sid] = (row, vals)
+    return out
+
+
+def parse_exclude_option(text: str | None) -> dict[str, str]:
+    """``--exclude ID[,ID]`` -> {id: reason}."""
+    ids = [t.strip() for t in (text or "").split(",") if t.strip()]
+    return {i: "excluded on the command line (--exclude)" for i in ids}
+
 
 _MANIFEST_KEYS = {
     "study": {"sheet", "name", "tissue", "synthetic", "group_by", "description", "source"},
     "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
-                 "force_band", "window_fraction", "smoothing_points", "yield_tolerance"},
+                 "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
+                 "overrides"},
     "fit": {"max_strain", "model", "mode"},
     "report": {"prediction_rates_per_s", "literature"},
 }
@@ -251,6 +394,8 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     study_opts = manifest.get("study", {})
     group_by = study_opts.get("group_by", "group" if "group" in df.columns else
                               "strain_rate_per_s")
+    default_grouping = "group_by" not in study_opts and "group" not in df.columns
+    rate_from_length = False
     specimens: list[Specimen] = []
     rows = list(df.iterrows())
     iterator: Any = rows
@@ -272,6 +417,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         else:
             v = _number(sheet, row, "crosshead_mm_per_s", r.get("crosshead_mm_per_s", ""))
             rate = v / L
+            rate_from_length = True
         fname = r["file"].strip()
         if not fname:
             raise InputFileError(sheet, "the curve file is empty", "give the path of the export",
@@ -298,12 +444,30 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         specimens.append(Specimen(
             id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
             crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
-            linear_range_mm=lin, metadata=meta))
-    return Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
-                 name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
-                 synthetic=bool(study_opts.get("synthetic", False)),
-                 analysis=manifest.get("analysis", {}), fit=manifest.get("fit", {}),
-                 report=_report_options(p, manifest.get("report", {})))
+            linear_range_mm=lin, metadata=meta, exclude_reason=exclusion_reason(
+                r.get("exclude", ""))))
+    notes: list[str] = []
+    n_rates = len({s.strain_rate_per_s for s in specimens})
+    n_speeds = len({s.crosshead_mm_per_s for s in specimens})
+    if default_grouping and rate_from_length and n_rates > n_speeds:
+        # one crosshead speed over specimens of different lengths gives one rate per
+        # specimen: grouping by rate would make groups of one
+        specimens = [replace(s, group=f"{s.crosshead_mm_per_s:g}") for s in specimens]
+        group_by = "crosshead_mm_per_s"
+        notes.append(f"no group column: the strain rates come from each specimen's length "
+                     f"({n_rates} different rates at {n_speeds} crosshead speed(s)), so the "
+                     "specimens are grouped by crosshead_mm_per_s; add a group column to "
+                     "group otherwise")
+    analysis = dict(manifest.get("analysis", {}))
+    overrides = analysis.pop("overrides", None)
+    st = Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
+               name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
+               synthetic=bool(study_opts.get("synthetic", False)),
+               analysis=analysis, fit=manifest.get("fit", {}),
+               report=_report_options(p, manifest.get("report", {})), notes=tuple(notes))
+    if overrides:
+        st = st.with_overrides((p.parent / str(overrides)).resolve())
+    return st
 
 
 def _report_options(manifest: Path, opts: dict[str, Any]) -> dict[str, Any]:
