@@ -121,6 +121,8 @@ class CurveAnalysis:
     failure_index: int
     has_failure_drop: bool
     warnings: tuple[str, ...] = field(default=())
+    #: intercept of the linear-region line F = k·ΔL + c, ΔL from the load-bearing zero (N)
+    linear_intercept_N: float = float("nan")
 
     def properties(self) -> dict[str, float]:
         """The eight SPEC §2 properties."""
@@ -308,7 +310,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         linear_start_mm=float(xs[a_i]), linear_end_mm=float(xs[b_i]), linear_r2=r2,
         linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
         yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
-        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes))
+        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes),
+        linear_intercept_N=c)
 
 
 def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -> CurveAnalysis:

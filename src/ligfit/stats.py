@@ -64,11 +64,12 @@ def group_label(group: object, group_by: str) -> str:
 
 
 def group_title(group_by: str) -> str:
-    """The grouping column's name for axis labels and legends (``strain rate (s⁻¹)``)."""
-    name = {"strain_rate_per_s": "strain rate", "crosshead_mm_per_s": "crosshead speed"}.get(
+    """The grouping column's name for headings and axis labels (``strain rate``).
+
+    The unit goes with each value (:func:`group_label`).
+    """
+    return {"strain_rate_per_s": "strain rate", "crosshead_mm_per_s": "crosshead speed"}.get(
         group_by, group_by)
-    unit = group_unit(group_by)
-    return f"{name} ({unit})" if unit and name != group_by else name
 
 
 def group_sanity(values: Sequence[object], group_by: str) -> list[str]:

@@ -309,6 +309,154 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
     return out
 
 
+def specimen_file_stem(sid: str) -> str:
+    """A file-name-safe stem for a specimen id (characters other than letters, digits,
+    ``.``, ``_`` and ``-`` become ``_``)."""
+    import re
+
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", sid).strip(".") or "specimen"
+    return stem
+
+
+def specimen_file_stems(ids: Sequence[str]) -> dict[str, str]:
+    """Unique file stems for specimen ids, in order (a clash gets ``-2``, ``-3`` …)."""
+    out: dict[str, str] = {}
+    used: set[str] = set()
+    for sid in ids:
+        base = specimen_file_stem(sid)
+        stem, k = base, 1
+        while stem.lower() in used:
+            k += 1
+            stem = f"{base}-{k}"
+        used.add(stem.lower())
+        out[sid] = stem
+    return out
+
+
+def model_along_specimen(result: FitResult | None, sid: str, zero_offset_mm: float
+                         ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fitted model's force along a specimen's fitted curve, on the recorded axis.
+
+    Returns ``(elongation_mm, force_N)`` or None when the specimen was not in the fit.
+    """
+    if result is None:
+        return None
+    for c in getattr(result, "data", []):
+        if c.specimen != sid:
+            continue
+        origin = getattr(c, "origin_mm", None)
+        origin = zero_offset_mm if origin is None else float(origin)
+        force = c.area_mm2 * result.model.stress_along_MPa(c.time_s, c.log_strain,
+                                                            c.log_strain_rate_per_s)
+        return np.asarray(c.elongation_mm) + origin, np.asarray(force)
+    return None
+
+
+def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
+                  ax: Axes | None = None, max_points: int = 1500) -> Axes:
+    """QA figure of one specimen: the curve as recorded and every point the analysis picked.
+
+    Force against the export's own elongation axis, with the load-bearing zero, the linear
+    region (shaded, with its fitted line), toe end, yield and failure point marked, the fitted
+    model along the curve when ``result`` has the specimen, and the specimen's warnings as
+    text under the axes. An excluded specimen is drawn in grey with the reason in the title.
+
+    Parameters
+    ----------
+    sp : Specimen
+    a : CurveAnalysis
+        Its analysis (elongations from the load-bearing zero, ``zero_offset_mm`` on the
+        recorded axis).
+    result : FitResult, optional
+    group_by : str
+        Grouping column, for the group's label.
+    ax : Axes, optional
+    max_points : int
+        The drawn curve is thinned to about this many samples (markers use the exact ones).
+
+    Returns
+    -------
+    Axes
+        Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
+        ``failure`` and ``model`` so that tests can read back what was marked.
+    """
+    import textwrap
+
+    from ..stats import group_label as glabel
+
+    ax = _ax(ax, (5.0, 3.6))
+    grey = sp.excluded
+    main = "0.55" if grey else "#1f2933"
+    x = np.asarray(sp.curve.elongation_mm)
+    F = np.asarray(sp.curve.force_N)
+    step = max(1, len(x) // max_points)
+    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve", label="recorded")
+    x0 = a.zero_offset_mm
+    ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
+    ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
+               label=f"linear region {a.linear_start_mm:.2f}–{a.linear_end_mm:.2f} mm")
+    k, c = a.stiffness_N_per_mm, a.linear_intercept_N
+    if np.isfinite(c):
+        span = le - ls
+        xl = np.array([max(x0, ls - 0.3 * span), le + 0.3 * span])
+        ax.plot(xl, k * (xl - x0) + c, "--", color="0.4" if grey else "#1b6ca8", lw=1.1,
+                gid="linear_fit", label=f"k = {k:.1f} N/mm (R² {a.linear_r2:.3f})")
+    ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
+               label=f"load-bearing zero {x0:.2f} mm")
+    fz = float(np.interp(x0, x[: a.failure_index + 1], F[: a.failure_index + 1])) \
+        if np.all(np.diff(x[: a.failure_index + 1]) >= 0) else 0.0
+    ax.plot([x0], [fz], "o", color="0.5" if grey else "#3a9d5d", ms=5)
+    toe_F = float(np.interp(a.toe_end_mm, [a.linear_start_mm, a.linear_end_mm],
+                            [k * a.linear_start_mm + c, k * a.linear_end_mm + c])) \
+        if np.isfinite(c) else np.nan
+    ax.plot([x0 + a.toe_end_mm], [toe_F], "s", color="0.5" if grey else "#7a5195", ms=5,
+            gid="toe_end", label=f"toe end {a.toe_end_mm:.2f} mm")
+    ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
+            color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
+            label=f"yield {a.yield_force_N:.0f} N")
+    ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
+            color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
+            label=f"failure {a.failure_force_N:.1f} N at ΔL {a.failure_elongation_mm:.2f} mm")
+    mod = model_along_specimen(result, sp.id, x0)
+    if mod is not None:
+        ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
+                gid="model", label=f"fitted {result.model.name}" if result else "model")
+    ax.set_xlabel("Elongation as recorded (mm)")
+    ax.set_ylabel("Force (N)")
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, fontsize=6, loc="upper left")
+    gl = glabel(sp.group, group_by) if group_by else str(sp.group)
+    title = f"{sp.id} · {gl}"
+    if grey:
+        title += f" · EXCLUDED: {sp.exclude_reason}"
+    ax.set_title(textwrap.shorten(title, 90), fontsize=9, loc="left",
+                 color="0.35" if grey else "black")
+    notes = list(a.warnings) + list(sp.curve.notes)
+    if sp.overridden:
+        notes.append("manual values: " + ", ".join(sp.overridden))
+    text = "\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes) if notes else "no warnings"
+    ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
+            color="#b03a48" if notes and not grey else "0.35", gid="warnings")
+    return ax
+
+
+def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None
+                     ) -> dict[str, bytes]:
+    """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order."""
+    plt = pyplot()
+    stems = specimen_file_stems([s.id for s in study.specimens])
+    out: dict[str, bytes] = {}
+    for sp, a in zip(study.specimens, analyses, strict=True):
+        n_notes = len(a.warnings) + len(sp.curve.notes) + bool(sp.overridden)
+        fig, ax = plt.subplots(figsize=(5.6, 4.0 + 0.16 * n_notes), constrained_layout=True)
+        plot_specimen(sp, a, result, study.group_column, ax=ax)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90)
+        plt.close(fig)
+        out[f"specimens/{stems[sp.id]}.png"] = buf.getvalue()
+    return out
+
+
 LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_failure_Nmm",
                          "failure_stress_MPa", "youngs_modulus_MPa",
                          "strain_energy_density_mJ_per_mm3")
@@ -352,6 +500,7 @@ def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
         fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
                      "published) and this study (mean ± SEM)", fontsize=9)
         figs.update(save(fig, "literature"))
+    figs.update(specimen_figures(o.study, o.analyses, o.fit))
     return figs
 
 

@@ -17,6 +17,7 @@ import jinja2
 import pandas as pd
 
 from ..datasets.literature import nearest_groups
+from ..stats import group_label, group_title
 from .tables import LABELS, SHORT, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -110,7 +111,7 @@ def _literature(o: AnalysisOutput) -> dict[str, Any] | None:
         except ValueError:
             continue
         for r in near.itertuples():
-            rows.append({"this group": f"{g} s⁻¹", "study": r.study,
+            rows.append({"this group": group_label(g, o.study.group_column), "study": r.study,
                          "rate (1/s)": r.strain_rate_per_s, "sample": r.sample_type,
                          "age": r.age_group, "n": r.n, "failure force (N)": r.failure_force_N,
                          "stiffness (N/mm)": r.stiffness_N_per_mm})
@@ -146,6 +147,26 @@ def _table2(o: AnalysisOutput) -> dict[str, Any]:
                      for r in rows]}
 
 
+def _specimen_panels(o: AnalysisOutput, figures: Mapping[str, bytes]) -> list[dict[str, Any]]:
+    """QA figures as small multiples: one block per group (group order), sheet order within."""
+    from .figures import specimen_file_stems
+
+    st = o.study
+    stems = specimen_file_stems([s.id for s in st.specimens])
+    out = []
+    for g in st.groups:
+        panels = []
+        for sp in st.specimens:
+            if sp.group != g:
+                continue
+            panels.append({"id": sp.id, "excluded": sp.excluded, "reason": sp.exclude_reason,
+                           "src": png_data_uri(figures, f"specimens/{stems[sp.id]}"),
+                           "href": f"figures/specimens/{stems[sp.id]}.png"})
+        if any(p["src"] for p in panels):
+            out.append({"label": group_label(g, st.group_column), "panels": panels})
+    return out
+
+
 def context(o: AnalysisOutput, figures: Mapping[str, bytes],
             files: Iterable[str | Path]) -> dict[str, Any]:
     """The values the report template shows (plain strings and numbers, not markup)."""
@@ -168,13 +189,20 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         comparison = table(o.comparison, {"aic": ".1f", "bic": ".1f", "r2": ".3f",
                                           "rmse_N": ".1f", "held_out_nrmse_mean": ".3f",
                                           "held_out_rmse_N_mean": ".1f"})
-    counts = {g: sum(1 for s in st.specimens if s.group == g) for g in st.groups}
+    kept = st.included()
+    counts = {g: sum(1 for s in kept.specimens if s.group == g) for g in kept.groups}
     methods = o.properties["linear_method"].value_counts().to_dict()
     return {
         "title": st.name or Path(st.source).stem,
         "n_specimens": len(st), "tissue": st.tissue or "not stated",
         "group_column": st.group_column, "synthetic": st.synthetic,
-        "groups": [{"label": g, "n": n} for g, n in counts.items()],
+        "groups": [{"label": group_label(g, st.group_column), "n": n}
+                   for g, n in counts.items()],
+        "group_title": group_title(st.group_column),
+        "checks": list(o.checks),
+        "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
+                      "reason": s.exclude_reason} for s in st.excluded_specimens],
+        "specimen_groups": _specimen_panels(o, figures),
         "figs": {k: png_data_uri(figures, k) for k in
                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
                  "literature")},
