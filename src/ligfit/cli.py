@@ -100,6 +100,22 @@ def cmd_properties(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_review(a: argparse.Namespace) -> int:
+    from .io.write import atomic_write_text
+    from .output.review import render_review
+    from .properties import analyze_study
+
+    st = _load(a, a.study)
+    analyses = analyze_study(st, progress=not a.quiet)
+    page = render_review(st, analyses)
+    path = atomic_write_text(Path(a.out) / "review.html", page)
+    _print_checks(st, analyses)
+    print(f"wrote {path} ({len(page.encode('utf-8')) / 1e6:.2f} MB, {len(st)} specimens): open "
+          "it in a browser, edit, press 'Download overrides', then run ligfit analyze "
+          f"{a.study} --overrides overrides.csv", file=sys.stderr)
+    return 0
+
+
 def cmd_stats(a: argparse.Namespace) -> int:
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
@@ -276,6 +292,15 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--quiet", action="store_true")
     study_opts(pr)
     pr.set_defaults(func=cmd_properties)
+
+    rv = sub.add_parser("review", help="review.html: drag regions and points, exclude "
+                        "specimens, download overrides.csv")
+    rv.add_argument("study")
+    rv.add_argument("--out", default="ligfit-review", help="output folder (default "
+                    "ligfit-review)")
+    rv.add_argument("--quiet", action="store_true")
+    study_opts(rv)
+    rv.set_defaults(func=cmd_review)
 
     f = sub.add_parser("fit", help="global multi-rate fit of a model")
     f.add_argument("study")
