@@ -436,7 +436,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                 raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
                                      "correct the manual linear range", f"row {row}")
             lin = (a, b)
-        if group_by not in df.columns:
+        if group_by not in df.columns and group_by != "strain_rate_per_s":
             raise InputFileError(p, f"group_by column '{group_by}' is not in the sheet",
                                  "name an existing column")
         group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"

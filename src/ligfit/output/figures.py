@@ -394,29 +394,33 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     x0 = a.zero_offset_mm
     ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
     ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
-               label=f"linear region {a.linear_start_mm:.2f}–{a.linear_end_mm:.2f} mm")
+               label=f"linear region {a.linear_start_mm:.4g}–{a.linear_end_mm:.4g} mm "
+                     "from zero")
     k, c = a.stiffness_N_per_mm, a.linear_intercept_N
     if np.isfinite(c):
         span = le - ls
         xl = np.array([max(x0, ls - 0.3 * span), le + 0.3 * span])
         ax.plot(xl, k * (xl - x0) + c, "--", color="0.4" if grey else "#1b6ca8", lw=1.1,
-                gid="linear_fit", label=f"k = {k:.1f} N/mm (R² {a.linear_r2:.3f})")
+                gid="linear_fit", label=f"k = {k:.4g} N/mm (R² {a.linear_r2:.3f})")
     ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
-               label=f"load-bearing zero {x0:.2f} mm")
-    fz = float(np.interp(x0, x[: a.failure_index + 1], F[: a.failure_index + 1])) \
-        if np.all(np.diff(x[: a.failure_index + 1]) >= 0) else 0.0
-    ax.plot([x0], [fz], "o", color="0.5" if grey else "#3a9d5d", ms=5)
-    toe_F = float(np.interp(a.toe_end_mm, [a.linear_start_mm, a.linear_end_mm],
-                            [k * a.linear_start_mm + c, k * a.linear_end_mm + c])) \
-        if np.isfinite(c) else np.nan
-    ax.plot([x0 + a.toe_end_mm], [toe_F], "s", color="0.5" if grey else "#7a5195", ms=5,
-            gid="toe_end", label=f"toe end {a.toe_end_mm:.2f} mm")
+               label=f"load-bearing zero at {x0:.4g} mm")
+    xl_, Fl_ = x[: a.failure_index + 1], F[: a.failure_index + 1]
+
+    def on_curve(xq: float) -> float:  # force of the loading curve at a recorded elongation
+        if len(xl_) > 1 and np.all(np.diff(xl_) >= 0):
+            return float(np.interp(xq, xl_, Fl_))
+        return float(Fl_[int(np.argmin(np.abs(xl_ - xq)))])
+
+    ax.plot([x0], [on_curve(x0)], "o", color="0.5" if grey else "#3a9d5d", ms=5)
+    ax.plot([x0 + a.toe_end_mm], [on_curve(x0 + a.toe_end_mm)], "s",
+            color="0.5" if grey else "#7a5195", ms=5, gid="toe_end",
+            label=f"toe end {a.toe_end_mm:.3g} mm")
     ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
             color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
-            label=f"yield {a.yield_force_N:.0f} N")
+            label=f"yield {a.yield_force_N:.4g} N")
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
-            label=f"failure {a.failure_force_N:.1f} N at ΔL {a.failure_elongation_mm:.2f} mm")
+            label=f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm")
     mod = model_along_specimen(result, sp.id, x0)
     if mod is not None:
         ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
