@@ -47,7 +47,7 @@ def test_demo_has_a_qa_figure_for_every_specimen(demo_dir):
 
 def test_vendor_sample_study_has_qa_figures(tmp_path):
     out = tmp_path / "out"
-    code, _, err = run_cli("analyze", str(SILICONES), "--out", str(out), "--quiet")
+    code, _, err = run_cli("analyze", str(SILICONES), "--out", str(out))
     assert code == 0, err
     for stem in ("Ecoflex_00-30", "Dragon_Skin_10_MEDIUM", "Ecoflex_00-35_FAST"):
         _png_ok(out / "figures" / "specimens" / f"{stem}.png")
