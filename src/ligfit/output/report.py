@@ -68,7 +68,7 @@ def _pmatrix(o: AnalysisOutput) -> dict[str, Any] | None:
         cells: list[dict[str, Any] | None] = []
         for a, b in pairs:
             m = pw[(pw["property"] == prop) & (pw["group_a"] == a) & (pw["group_b"] == b)]
-            if len(m):
+            if len(m) and pd.notna(m["p"].iloc[0]):
                 p = float(m["p"].iloc[0])
                 cells.append({"p": f"{p:.3f}", "U": f"{float(m['U'].iloc[0]):g}",
                               "sig": p < 0.05})
@@ -132,6 +132,8 @@ def _properties_table(o: AnalysisOutput) -> dict[str, Any]:
                                                  ptab.pop("linear_end_mm"), strict=True)]
     ptab.insert(len(ptab.columns) - 1, "linear region (mm)", region)
     ptab["strain_rate_per_s"] = ptab["strain_rate_per_s"].map(lambda v: f"{v:g}")
+    if "exclude_reason" in o.properties.columns and o.properties["excluded"].astype(bool).any():
+        ptab.insert(1, "excluded", o.properties["exclude_reason"].fillna("").astype(str))
     ptab = ptab.rename(columns=SHORT)
     return table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f", "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f",
                         "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
