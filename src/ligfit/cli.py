@@ -15,7 +15,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .errors import LigfitError
 from .models import REGISTRY
@@ -299,9 +299,9 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 def _strain(text: str) -> float:
     try:
-        return check_max_strain(text)  # type: ignore[arg-type]
+        return check_max_strain(text, "")  # type: ignore[arg-type]
     except LigfitError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-strain ")) from None
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _positive(unit: str) -> Any:
@@ -490,7 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--history", default=None, metavar="FILE",
                      help="a loading history: CSV with time (s) and elongation (mm) columns; "
                           "replaces --strain-rate")
-    pd_.add_argument("--points", type=_count(2, "--points: samples of the predicted curve"),
+    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve"),
                      default=301, help="number of samples of the predicted ramp")
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "
