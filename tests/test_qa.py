@@ -116,6 +116,15 @@ def test_excluded_specimen_is_grey_with_reason_and_warnings_under_it():
     pyplot().close(ax.figure)
 
 
+def test_qa_figure_draws_dollar_signs_in_user_text_as_text():
+    from ligfit.output.figures import specimen_figures
+
+    sp, _, _ = _fixture_specimen(exclude_reason=r"$\unknowncommand$ 5")
+    st = load_study_from([sp])
+    figs = specimen_figures(st, analyze_study(st))  # mathtext would raise here
+    assert list(figs) == ["specimens/F1.png"]
+
+
 # --- exclusion ----------------------------------------------------------------------------
 
 def test_stats_leave_out_excluded_rows_hand_checked(tmp_path):

@@ -94,8 +94,9 @@ def group_sanity(values: Sequence[object], group_by: str) -> list[str]:
     ones = [g for g in group_order(labels) if counts.get(g, 0) == 1]
     if ones:
         out.append(f"{len(ones)} group(s) of {group_by} with one specimen "
-                   f"({', '.join(group_label(g, group_by) for g in ones)}): no statistical "
-                   "test for them (n = 1: no test)")
+                   f"({', '.join(group_label(g, group_by) for g in ones)}): no pairwise "
+                   "test with them (n = 1: no test), and no Kruskal–Wallis test unless two "
+                   "groups have two or more")
     try:
         nums = sorted({float(g) for g in counts.index})
     except ValueError:

@@ -445,16 +445,20 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.set_ylabel("Force (N)")
     ax.spines[["top", "right"]].set_visible(False)
     ax.legend(frameon=False, fontsize=6, loc="upper left")
+    def plain(t: str) -> str:  # user text is shown as written, never as mathtext
+        return t.replace("$", r"\$")
+
     gl = glabel(sp.group, group_by) if group_by else str(sp.group)
     title = f"{sp.id} · {gl}"
     if grey:
         title += f" · EXCLUDED: {sp.exclude_reason}"
-    ax.set_title(textwrap.shorten(title, 90), fontsize=9, loc="left",
+    ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
     notes = list(a.warnings) + list(sp.curve.notes)
     if sp.overridden:
         notes.append("manual values: " + ", ".join(sp.overridden))
-    text = "\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes) if notes else "no warnings"
+    text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
+        else "no warnings"
     ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
             color="#b03a48" if notes and not grey else "0.35", gid="warnings")
     return ax
