@@ -467,12 +467,21 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
 def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None
                      ) -> dict[str, bytes]:
     """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order."""
+    import textwrap
+
     plt = pyplot()
     stems = specimen_file_stems([s.id for s in study.specimens])
     out: dict[str, bytes] = {}
     for sp, a in zip(study.specimens, analyses, strict=True):
-        n_notes = len(a.warnings) + len(sp.curve.notes) + bool(sp.overridden)
-        fig, ax = plt.subplots(figsize=(5.6, 4.0 + 0.16 * n_notes), constrained_layout=True)
+        notes = list(a.warnings) + list(sp.curve.notes) + (["m"] if sp.overridden else [])
+        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
+        # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
+        # tick labels, axis label and one 0.13 in line per warning line below
+        bottom_in, top_in = 0.8 + 0.13 * lines, 0.3
+        height = 2.95 + bottom_in + top_in
+        fig, ax = plt.subplots(figsize=(5.6, height))
+        fig.subplots_adjust(left=0.11, right=0.975, bottom=bottom_in / height,
+                            top=1 - top_in / height)
         plot_specimen(sp, a, result, study.group_column, ax=ax)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=90)
