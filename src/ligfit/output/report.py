@@ -228,11 +228,19 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "max_strain": f"{res.settings['max_strain']:.0%}",
         "rate_definition": res.settings["rate_definition"],
         "params": _params(res), "warnings": list(res.warnings),
+        "specimen_warnings": _specimen_warnings(o),
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
         "files": [str(f) for f in files if not str(f).startswith("figures")],
     }
+
+
+def _specimen_warnings(o: AnalysisOutput) -> list[str]:
+    """Plausibility, protocol and geometry warnings, one line per specimen."""
+    from ..properties import specimen_warnings
+
+    return specimen_warnings(o.properties) if "warnings" in o.properties else []
 
 
 def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],
