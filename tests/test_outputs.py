@@ -7,6 +7,7 @@ import argparse
 import ast
 import json
 import os
+import re
 import stat
 import subprocess
 import sys
@@ -477,7 +478,9 @@ def test_report_tables_use_human_headings_and_literature_orientation(demo_dir):
         assert raw not in html, raw
     assert "held-out NRMSE, mean (–)" in html and "RMSE (N)" in html
     assert "<th>orientation</th>" in html
-    assert "SPEC" not in html and "docs/model.md" in html
+    # (embedded PNGs are base64: any four letters occur in them by chance)
+    text = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", html)
+    assert "SPEC" not in text and "docs/model.md" in text
 
 
 def test_opensim_export_writes_no_log_file(demo_dir, tmp_path):
