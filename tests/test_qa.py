@@ -333,3 +333,25 @@ def test_review_page_escapes_user_text(tmp_path):
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
     assert "\\u003cscript\\u003ealert(1)" in page  # in the JSON the script reads
     assert "B&amp;1" in page
+
+
+def test_manifest_overrides_and_cli_exclude(tmp_path):
+    demo_copy = tmp_path / "demo"
+    shutil.copytree(DEMO, demo_copy)
+    (demo_copy / "ov.csv").write_text("specimen,zero_mm\nS4,2.0\n")
+    text = (demo_copy / "study.toml").read_text()
+    (demo_copy / "with_ov.toml").write_text(text + '\n[analysis]\noverrides = "ov.csv"\n')
+    out = tmp_path / "p.csv"
+    code, _, err = run_cli("properties", str(demo_copy / "with_ov.toml"), "--exclude", "S5,S6",
+                           "--out", str(out), "--quiet")
+    assert code == 0, err
+    p = pd.read_csv(out, keep_default_na=False).set_index("specimen")
+    assert p.loc["S4", "overridden"] == "zero_mm"
+    # the failure point is a recorded sample; elongation is measured from the manual zero
+    st = load_study(demo_copy / "study.toml")
+    x = np.asarray(st.specimens[3].curve.elongation_mm)
+    a = analyze_study(st)[3]
+    assert p.loc["S4", "failure_elongation_mm"] == pytest.approx(x[a.failure_index] - 2.0)
+    assert [s for s in p.index if str(p.loc[s, "excluded"]) == "True"] == ["S5", "S6"]
+    assert set(p.loc[["S5", "S6"], "exclude_reason"]) == {"excluded on the command line "
+                                                          "(--exclude)"}
