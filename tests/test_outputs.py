@@ -75,11 +75,15 @@ def _payload_study(tmp_path: Path) -> Path:
 
 
 def test_report_has_no_element_or_attribute_a_payload_created(tmp_path):
+    import warnings
+
     from ligfit.output.write import analysis_files
     from ligfit.pipeline import run
 
     out = run(_payload_study(tmp_path), compare=False)
-    files = analysis_files(out)
+    with warnings.catch_warnings():  # long labels must not collapse a figure's layout
+        warnings.simplefilter("error")
+        files = analysis_files(out)
     html = files["report.html"].decode()
     p = _Elements()
     p.feed(html)
@@ -132,6 +136,51 @@ def test_stale_ligfit_file_is_removed_and_user_files_survive(tmp_path):
     assert set(m["files"]) == {"a.csv", "figures/y.png", MANIFEST}
     assert {"ligfit_version", "command", "time"} <= set(m)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
+
+
+def test_an_unreadable_user_folder_stops_the_write_and_keeps_the_old_set(tmp_path):
+    if os.geteuid() == 0:
+        pytest.skip("root reads every folder")
+    out = tmp_path / "out"
+    write_set({"a.csv": b"old\n"}, out)
+    (out / "private").mkdir()
+    (out / "private" / "x.txt").write_text("mine")
+    os.chmod(out / "private", 0)
+    try:
+        with pytest.raises(PermissionError):
+            write_set({"a.csv": b"new\n"}, out)
+        assert (out / "a.csv").read_bytes() == b"old\n"
+    finally:
+        os.chmod(out / "private", 0o755)
+    assert (out / "private" / "x.txt").read_text() == "mine"
+
+
+def test_a_folder_walk_error_stops_the_write_and_keeps_the_old_set(tmp_path, monkeypatch):
+    import ligfit.output.write as w
+
+    out = tmp_path / "out"
+    write_set({"a.csv": b"old\n"}, out)
+    real_walk = os.walk
+
+    def walk(top, onerror=None, **kw):  # as os.walk does on a folder it cannot list
+        if Path(top) == out.resolve() and onerror is not None:
+            onerror(PermissionError(13, "Permission denied", str(top)))
+        yield from real_walk(top, **kw)
+
+    monkeypatch.setattr(w.os, "walk", walk)
+    with pytest.raises(PermissionError):
+        write_set({"a.csv": b"new\n"}, out)
+    monkeypatch.undo()
+    assert _set(out)["a.csv"] == b"old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_a_symlinked_output_folder_is_written_through(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    write_set({"a.csv": b"1\n"}, tmp_path / "link")
+    assert (tmp_path / "link").is_symlink() and (real / "a.csv").read_bytes() == b"1\n"
 
 
 def test_outputs_follow_the_umask(tmp_path):

@@ -70,11 +70,12 @@ def _unit(group_by: str) -> str:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.tables import format_table2
-    from .output.write import analysis_files, check_out_dir, write_set
-    from .pipeline import run
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)  # before any data is read
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    from .output.tables import format_table2
+    from .output.write import analysis_files, write_set
+    from .pipeline import run
     t0 = time.perf_counter()
     say = _log(t0)
     if study is not None and not a.quiet:
@@ -137,11 +138,11 @@ def cmd_inspect(a: argparse.Namespace) -> int:
 
 
 def cmd_properties(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .io import write_csv_atomic
     from .io.write import csv_text
     from .properties import analyze_study, properties_table
 
-    _check_out_file(a.out)
     st = _load(a, a.study)
     analyses = analyze_study(st, progress=not a.quiet)
     df = properties_table(st, analyses=analyses)
@@ -159,12 +160,13 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_review(a: argparse.Namespace) -> int:
+    from .output.folder import check_out_dir
+
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
     from .io.write import atomic_write_text
     from .output.review import render_review
-    from .output.write import check_out_dir
     from .properties import analyze_study
 
-    check_out_dir(a.out)
     st = _load(a, a.study)
     analyses = analyze_study(st, progress=not a.quiet)
     page = render_review(st, analyses)
@@ -179,11 +181,12 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .output.tables import format_table2
-    from .output.write import check_out_dir, stats_files, write_set
-    from .pipeline import read_table, run_stats, stats_table
+    from .output.folder import check_out_dir
 
-    check_out_dir(a.out)
+    check_out_dir(a.out)  # before the table is read
+    from .output.tables import format_table2
+    from .output.write import stats_files, write_set
+    from .pipeline import read_table, run_stats, stats_table
     df = read_table(a.table)
     if not a.quiet:
         for note in stats_table(df, a.group_by)[1]:
@@ -200,9 +203,9 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import fit
 
-    _check_out_file(a.out)
     full = _load(a, a.study)
     st = full.included()  # excluded specimens are not fitted
     if not len(st):
@@ -263,6 +266,7 @@ def _kv(text: str) -> tuple[str, float]:
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     import numpy as np
     import pandas as pd
 
@@ -271,7 +275,6 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from .io.write import atomic_write_text, csv_text
     from .simulate import Measured
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     proto = None
     if a.history:
@@ -315,10 +318,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
+    _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
-    _check_out_file(a.out)
     res = FitResult.from_json(a.fit)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
