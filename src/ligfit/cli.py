@@ -204,8 +204,16 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 def cmd_fit(a: argparse.Namespace) -> int:
     _check_out_file(a.out)  # before any data is read or heavy module loaded
-    from .fitting import fit
+    from .fitting import check_settings, fit, parse_origin
 
+    check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
+    if a.origin is not None:
+        parse_origin(a.origin)
+    if a.length_mm is not None and not (a.length_mm > 0 and a.length_mm < float("inf")):
+        raise LigfitError(f"--length-mm must be a positive length in mm; found {a.length_mm}")
+    fixed = dict(_kv(x) for x in a.fix or [])
+    bounds = dict(_bound(x) for x in a.bound or [])
+    weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
     full = _load(a, a.study)
     st = full.included()  # excluded specimens are not fitted
     if not len(st):
@@ -213,15 +221,17 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if len(st) < len(full) and not a.quiet:
         print(f"left out {len(full) - len(st)} excluded specimen(s): "
               + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
-    fixed = dict(_kv(x) for x in a.fix or [])
-    bounds = dict(_bound(x) for x in a.bound or [])
-    weights: Any = dict(_kv(x) for x in a.weight) if a.weight else "curve"
+    origin = a.origin or str(st.fit.get("origin", "recorded"))
+    length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
               bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
-              seed=a.seed)
+              seed=a.seed, origin=origin, intervals=a.intervals, paper_length_mm=length)
     res.to_json(a.out)
     if not a.quiet:
         print(res.report())
+    for w in res.warnings:
+        print(f"ligfit: warning: {w}", file=sys.stderr)
+    if not a.quiet:
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
 
@@ -254,19 +264,26 @@ def _bound(text: str) -> tuple[str, tuple[float, float]]:
                           f"found '{text}'") from None
 
 
-def _kv(text: str) -> tuple[str, float]:
+def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[str, float]:
+    import math
+
     k, sep, v = text.partition("=")
     try:
-        if not sep:
+        if not sep or not k.strip():
             raise ValueError
-        return k.strip(), float(v)
+        f = float(v)
+        if not math.isfinite(f):
+            raise ValueError
+        return k.strip(), f
     except ValueError:
-        raise LigfitError(f"--fix and --weight take NAME=VALUE (e.g. alpha=1.14); found "
-                          f"'{text}'") from None
+        raise LigfitError(f"{option} takes NAME=VALUE with a finite number (e.g. {example}); "
+                          f"found '{text}'") from None
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
     _check_out_file(a.out)  # before any data is read or heavy module loaded
+    import warnings
+
     import numpy as np
     import pandas as pd
 
@@ -295,18 +312,25 @@ def cmd_predict(a: argparse.Namespace) -> int:
         print(f"ligfit: note: {' and '.join(defaulted)} not given: using the fit's reference "
               f"geometry (area {area:g} mm², length {length:g} mm, the fitted study's "
               "averages); give them for your specimen", file=sys.stderr)
-    sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
-                      protocol=proto, n=a.points)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # printed below, once each
+        sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
+                          protocol=proto, n=a.points)
+    for w in sim.meta.get("warnings", []):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
-                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s})
+                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
+                       "extrapolated": bool(sim.meta.get("extrapolated", False))})
     if a.out:
         meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
                 "model": res.model.name, "protocol": sim.protocol, "area_mm2": area,
                 "length_mm": length, "max_strain": a.max_strain,
                 "geometry": ("the fit's reference geometry (not given)" if defaulted
                              else "given on the command line"),
-                "defaulted": defaulted}
+                "defaulted": defaulted,
+                "extrapolated": bool(sim.meta.get("extrapolated", False)),
+                "warnings": list(sim.meta.get("warnings", []))}
         write_csv_atomic(a.out, df)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
         if not a.quiet:
@@ -323,6 +347,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     from .fitting import FitResult
 
     res = FitResult.from_json(a.fit)
+    for w in res.extrapolation(a.strain_rate, a.max_strain):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort)
@@ -506,7 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
     strain(f, DEFAULT_MAX_STRAIN)
     f.add_argument("--mode", choices=["specimen", "paper"], default="specimen",
                    help="specimen: every curve with its own area, length and rate; paper: "
-                        "average curves per rate, study-average area, L0 = 30 mm")
+                        "average curves per (group, rate), study-average area and length")
     f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default="auto",
                    help="strain-rate definition: measured from the time column, crosshead "
                         "(nominal, constant crosshead speed), auto = measured where there is "
@@ -519,10 +545,20 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--weight", action="append", metavar="KEY=W",
                    help="relative weight of a specimen, group or rate (repeatable); default: "
                         "every curve weighs the same")
+    f.add_argument("--origin", default=None, metavar="recorded|preload:N|fit",
+                   help="elongation origin: as recorded (default; manifest [fit] origin), the "
+                        "first time the force reaches N newtons, or a slack per specimen "
+                        "fitted with the parameters")
+    f.add_argument("--intervals", choices=["asymptotic", "profile"], default="asymptotic",
+                   help="which 95 %% interval ci95 reports: asymptotic (on the domain's "
+                        "scale) or profile likelihood")
+    f.add_argument("--length-mm", type=float, default=None, metavar="L",
+                   help="paper mode: resting length (mm) of the average curves; default: the "
+                        "study's mean length")
     f.add_argument("--starts", type=_count(1, "least-squares starts"), default=3,
                    help="number of least-squares starts (multi-start)")
     f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=0, metavar="B",
-                   help="specimen resamples for bootstrap intervals; 0 = off")
+                   help="specimen resamples for bootstrap intervals; 0 = off, else at least 20")
     f.add_argument("--seed", type=int, default=0, help="random seed of starts and bootstrap")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
                    help="the fit result (JSON, docs/file-formats.md)")

@@ -383,7 +383,7 @@ _MANIFEST_KEYS = {
                  "plausible_failure_strain", "plausible_modulus_MPa",
                  "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction",
                  "overrides"},
-    "fit": {"max_strain", "model", "mode"},
+    "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm"},
     "report": {"prediction_rates_per_s", "literature"},
 }
 
