@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -71,7 +72,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int = 2,
         analyses: Sequence[CurveAnalysis | None] | None = None,
         paper_length_mm: float | None = None, max_points_per_curve: int | None = 500,
-        max_nfev: int = 400, intervals: str = "asymptotic") -> FitResult:
+        max_nfev: int = 400, intervals: str = "asymptotic", population: bool = False,
+        per_specimen: bool = False) -> FitResult:
     """Fit one parameter set of ``model`` to curves at several strain rates at once.
 
     Parameters
@@ -110,6 +112,13 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         Evaluation budget per start; a fit that exhausts it says so (not converged).
     intervals : {"asymptotic", "profile"}
         Which 95 % interval ``ci95`` reports; asymptotic ones are kept beside profile ones.
+    population : bool
+        After the global fit, fit shared shape and per-specimen scale parameters and
+        describe their spread (see :mod:`ligfit.fitting.population`).
+    per_specimen : bool
+        After the global fit, fit every specimen's curves on their own (e.g. the ramps of a
+        multi-ramp record) and report the parameter table and its spread in ``specimens``
+        and ``settings["per_specimen"]`` (see :func:`fit_per_specimen`).
     """
     check_settings(n_starts, bootstrap, intervals)
     cls = get_model(model) if isinstance(model, str) else model
@@ -130,7 +139,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
             curves = average_fit_curves(specimen_curves, max_strain, L, area, 200)
         elif mode == "specimen":
             curves = prepare_curves(data, analyses, max_strain, rate, max_points_per_curve,
-                                    origin=origin)
+                                    origin=origin, history=cls.has_memory)
         else:
             raise FitError(f"mode must be 'specimen' or 'paper'; found '{mode}'")
     else:
@@ -202,6 +211,19 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
 
         result = _bootstrap(result, cls, curves, specimen_curves, free, fixed, best.x, tlo,
                             thi, weights_fn, slack, bootstrap, seed, workers, paper)
+    if population:
+        if mode == "paper":
+            raise FitError("a population fit needs the specimens' own curves; use "
+                           "mode='specimen'")
+        from .population import fit_population
+
+        parts = fit_population(result, curves, fixed=fixed)
+        parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
+        return FitResult(**parts)
+    if per_specimen:
+        result = fit_per_specimen(result, curves, fixed=fixed, bounds=bounds,
+                                  max_strain=max_strain, n_starts=n_starts, seed=seed,
+                                  max_nfev=max_nfev)
     return result
 
 
@@ -282,7 +304,9 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
                                "strain_rate_per_s": c.strain_rate_per_s, **g,
                                "rate_definition": c.rate_definition,
-                               "origin_mm": float(c.origin_mm + slacks[i])}
+                               "origin_mm": float(c.origin_mm + slacks[i]),
+                               **({"protocol": c.protocol} if c.protocol != "ramp" else {}),
+                               **({"ramp": c.ramp} if c.ramp is not None else {})}
         if prob.slack:
             row["origin_stderr_mm"] = float(se[k + i])
         if c.n_specimens > 1:
@@ -320,3 +344,40 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=cond, warnings=warn, combinations=combos,
                      identifiability=ident, data=list(curves))
+
+
+def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any
+                     ) -> FitResult:
+    """Fit each specimen's curves on their own (one parameter set per specimen).
+
+    Returns a copy of ``result`` with ``specimens`` (parameters with intervals, goodness) and
+    ``settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
+    max of each parameter across specimens).  Each fit starts from the global values.
+    Useful when every specimen was tested at several rates (a multi-ramp record), which is
+    what removes between-specimen variation from the rate effect.
+    """
+    ids = list(dict.fromkeys(c.specimen for c in curves))
+    rows: list[dict[str, Any]] = []
+    start = result.model.values()
+    kw = dict(kwargs)
+    fixed = dict(kw.pop("fixed", None) or {})
+    for sid in ids:
+        mine = [c for c in curves if c.specimen == sid]
+        r = fit(mine, type(result.model), initial={k: v for k, v in start.items()
+                                                   if k not in fixed}, fixed=fixed, **kw)
+        rows.append({"specimen": sid, "group": mine[0].group,
+                     "strain_rates_per_s": sorted({float(c.strain_rate_per_s) for c in mine}),
+                     "n_curves": len(mine), "success": r.success,
+                     "parameters": {k: p.to_dict() for k, p in r.parameters.items()},
+                     "warnings": r.warnings, **r.goodness})
+    names = [n for n in result.model.parameter_names() if n not in fixed]
+    spread = {}
+    for n in names:
+        v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
+        sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+        spread[n] = {"mean": float(v.mean()), "sd": sd,
+                     "cv": sd / float(v.mean()) if v.mean() else float("nan"),
+                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+    return replace(result, specimens=rows,
+                   settings={**result.settings,
+                             "per_specimen": {"n_specimens": len(rows), "spread": spread}})

@@ -157,6 +157,8 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
         # an exponent is a number or (coefficient, parameter name): coefficient × parameter
         if not set(expo) <= set(vals):
             continue
+        if any(vals[n] <= 0 for n in expo):  # e.g. eta fixed at 0: no log-scale combination
+            continue
         g = np.zeros(k)
         lnv = 0.0
         for n, e in expo.items():

@@ -223,8 +223,9 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
 
 def plot_predictions(result: FitResult, rates: Sequence[float],
                      max_strain: float = DEFAULT_MAX_STRAIN,
-                     ax: Axes | None = None) -> Axes:
-    """Predicted force-elongation at the given nominal rates (constant crosshead speed)."""
+                     ax: Axes | None = None, band: float | None = None) -> Axes:
+    """Predicted force-elongation at the given nominal rates (constant crosshead speed);
+    with ``band`` (a population fit) the band holding that fraction of specimens, shaded."""
     ax = _ax(ax, (5.2, 3.8))
     tested = result.settings.get("rates_per_s", [])
     allr = sorted(set(list(rates) + list(tested)))
@@ -232,9 +233,13 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     for k, r in enumerate(allr):
         sim = _quiet_predict(result, r, max_strain)
         new = r not in tested
+        color = colors[k]
         ax.plot(sim.elongation_mm, sim.force_N, "-" if new else ":", lw=2 if new else 1.2,
-                color=colors[k],
-                label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
+                color=color, label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
+        if band is not None and result.population:
+            x, lo, hi = result.band(band, r, max_strain)
+            ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0,
+                            label=f"{band:.0%} of specimens" if k == 0 else None)
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
@@ -537,7 +542,8 @@ def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
     figs.update(save(plot_curves(kept, o.included_analyses), "curves"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
-    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1])
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+                     band=o.band)
     figs.update(save(fig, "fit"))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
                              width_ratios=[1.5, 1])
@@ -572,3 +578,49 @@ def stats_figures(s: StatsOutput) -> dict[str, bytes]:
     if s.sites is not None:
         figs.update(save(plot_rupture_sites(s.sites, s.group_by), "rupture_sites"))
     return figs
+
+
+def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = None) -> Any:
+    """Independent specimens: measured mean ± SD per rate and the predicted curve (Fig. 6d);
+    whole histories (relaxation records) as measured and predicted force against time, in a
+    second panel.  Returns the axes (one panel) or the figure (two panels)."""
+    avg, pred = validation.average, validation.predicted
+    hist = getattr(validation, "history", pd.DataFrame())
+    panels = int(len(avg) > 0) + int(len(hist) > 0)
+    if ax is None and panels == 2:
+        fig, axes = pyplot().subplots(1, 2, figsize=(10.5, 3.8), constrained_layout=True)
+        ax, ax_h = axes
+    else:
+        ax = _ax(ax, (5.2, 3.8))
+        ax_h = ax if len(hist) and not len(avg) else None
+    for k, (g, d) in enumerate(avg.groupby("group", sort=False)):
+        c = COLORS[k % len(COLORS)]
+        d = d[d["n_specimens"] > 0]
+        x = d["elongation_mm"].to_numpy()
+        m, s = d["mean_force_N"].to_numpy(), np.nan_to_num(d["sd_force_N"].to_numpy())
+        ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
+        ax.plot(x, m, color=c, lw=1.6, label=f"{g} s⁻¹ measured mean ± SD (n = "
+                f"{int(d['n_specimens'].max())})")
+        p = pred[pred["group"] == g]
+        ax.plot(p["elongation_mm"], p["force_N"], "--", color=c, lw=1.5,
+                label=f"{g} s⁻¹ predicted")
+    if len(avg):
+        ax.set_xlabel("Elongation (mm)")
+        ax.set_ylabel("Force (N)")
+        ax.legend(frameon=False, fontsize=7)
+        ax.spines[["top", "right"]].set_visible(False)
+    if ax_h is not None:
+        for k, (sid, d) in enumerate(hist.groupby("specimen", sort=False)):
+            c = COLORS[k % len(COLORS)]
+            t = np.maximum(d["time_s"].to_numpy(), 1e-3)
+            ax_h.plot(t, d["force_N"], color=c, lw=1.2, label=f"{sid} measured")
+            ax_h.plot(t, d["predicted_force_N"], "--", color="black", lw=0.9,
+                      label="predicted" if k == 0 else None)
+        ax_h.set_xscale("log")
+        ax_h.set_xlabel("Time (s, log scale)")
+        ax_h.set_ylabel("Force (N)")
+        ax_h.legend(frameon=False, fontsize=7)
+        ax_h.spines[["top", "right"]].set_visible(False)
+    ax.set_title(f"validation on independent specimens — {model_name}".rstrip(" —"),
+                 fontsize=8, loc="left", color="0.35")
+    return ax.figure if panels == 2 else ax
