@@ -166,6 +166,8 @@ class CurveAnalysis:
     failure_index: int
     has_failure_drop: bool
     warnings: tuple[str, ...] = field(default=())
+    #: intercept of the linear-region line F = k·ΔL + c, ΔL from the load-bearing zero (N)
+    linear_intercept_N: float = float("nan")
 
     def properties(self) -> dict[str, float]:
         """The eight properties of docs/model.md."""
@@ -276,7 +278,9 @@ def plausibility_warnings(a: CurveAnalysis, n_points: int,
 def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
-                  name: str = "curve", failure_test: bool = True) -> CurveAnalysis:
+                  name: str = "curve", failure_test: bool = True,
+                  zero_mm: float | None = None, failure_mm: float | None = None
+                  ) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the properties
     (docs/model.md).
 
@@ -295,6 +299,12 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         Used in messages.
     failure_test : bool
         False for a relaxation or cyclic record (no failure plausibility checks).
+    zero_mm : float, optional
+        Manual load-bearing zero on the recorded elongation axis (mm): elongation is
+        measured from there, the force at it interpolated between samples.
+    failure_mm : float, optional
+        Manual failure point on the recorded elongation axis (mm): the sample nearest to
+        it is the failure point.
 
     Returns
     -------
@@ -318,7 +328,15 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     del cm, drop  # memory: n-sized temporaries (80 MB each at 10 M samples)
     has_drop = first >= 0
     i_fail = int(np.argmax(F[:first])) if has_drop else int(np.argmax(F))
-    if not has_drop:
+    if failure_mm is not None:
+        i_fail = int(np.argmin(np.abs(x - failure_mm)))
+        if abs(float(x[i_fail]) - failure_mm) > 0.05 * (np.ptp(x) or 1.0):
+            raise AnalysisError(f"{name}: the manual failure point {failure_mm:g} mm is off the "
+                                f"recorded elongation range {x.min():g}–{x.max():g} mm; fix "
+                                "failure_mm in the overrides")
+        notes.append(f"failure point set by hand at {float(x[i_fail]):.3f} mm (recorded axis)")
+        has_drop = True
+    elif not has_drop:
         notes.append("no failure drop: failure taken at the maximum force")
         warnings.warn(f"{name}: no failure drop larger than {s.drop_fraction:.0%}; failure "
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=2)
@@ -328,7 +346,21 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
                             f"({Ff:g} N); lower it")
     below = F[: i_fail + 1] < thr  # the last such sample, without an index array of all
-    if below.any():
+    if zero_mm is not None:
+        before = np.flatnonzero(x[: i_fail + 1] <= zero_mm)
+        if not before.size or before[-1] >= i_fail - 1:
+            raise AnalysisError(f"{name}: the manual zero {zero_mm:g} mm is not before the "
+                                f"failure point ({float(x[i_fail]):g} mm on the recorded axis); "
+                                "fix zero_mm in the overrides")
+        j = int(before[-1])
+        x0 = float(zero_mm)
+        dxj = x[j + 1] - x[j]
+        f0 = float(F[j] + (F[j + 1] - F[j]) * (x0 - x[j]) / dxj) if dxj > 0 else float(F[j])
+        xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
+        Fs = np.concatenate([[f0], F[j + 1: i_fail + 1]])
+        zero_idx = j + 1
+        notes.append(f"load-bearing zero set by hand at {x0:.3f} mm (recorded axis)")
+    elif below.any():
         j = i_fail - int(np.argmax(below[::-1]))
         f0, f1 = F[j], F[j + 1]
         x0 = float(x[j] + (thr - f0) / (f1 - f0) * (x[j + 1] - x[j]))
@@ -385,7 +417,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         linear_start_mm=float(xs[a_i]), linear_end_mm=float(xs[b_i]), linear_r2=r2,
         linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
         yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
-        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes))
+        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes),
+        linear_intercept_N=c)
     return replace(res, warnings=res.warnings + tuple(
         plausibility_warnings(res, len(F), s, failure_test)))
 
@@ -416,8 +449,10 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
             note += ("the final ramp does not end in failure (it unloads or stops): its "
                      "'failure' values are those of its peak, not of a rupture",)
     try:
+        # manual zero/failure are on the recorded axis, like the (sliced) samples
         a = analyze_curve(x, F, spec.length_mm, spec.area_mm2, settings, spec.linear_range_mm,
-                          name=name, failure_test=is_failure_test(spec))
+                          name=name, failure_test=is_failure_test(spec), zero_mm=spec.zero_mm,
+                          failure_mm=spec.failure_mm)
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
@@ -477,7 +512,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
                      analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:
     """One row per specimen: id, group, rupture site, the eight properties and the regions.
 
-    Extra metadata columns of the sheet are kept.
+    Extra metadata columns of the sheet are kept.  Excluded specimens are analysed and listed
+    like the others, with ``excluded`` True and their ``exclude_reason``; ``overridden`` names
+    the values an overrides file set (space-separated, empty when none).
     """
     res = analyses if analyses is not None else analyze_study(study, settings, progress)
     rows = []
@@ -509,6 +546,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
                           n.split(":")[0] + f" (detected; the sheet declares protocol "
                           f"'{protocol_of(sp)}', so failure properties are reported)"
                           for n in notes)
+        row["excluded"] = sp.excluded
+        row["exclude_reason"] = sp.exclude_reason
+        row["overridden"] = " ".join(sp.overridden)
         row["warnings"] = "; ".join(a.warnings + notes)
         rows.append(row)
     return pd.DataFrame(rows)

@@ -64,17 +64,11 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
     return ax
 
 
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
 def group_label(g: str, group_by: str) -> str:
-    """A group as people read it: ``0.003 s⁻¹`` for a rate, else the label itself."""
-    return f"{g} s⁻¹" if group_by == "strain_rate_per_s" else str(g)
+    """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`)."""
+    from ..stats import group_label as label
+
+    return label(g, group_by)
 
 
 def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
@@ -106,7 +100,10 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
             m = d.mean()
             se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0
             ax.errorbar(i + 0.32, m, yerr=se, fmt="D", color="black", ms=4, capsize=3, lw=1)
+    from ..stats import group_title
+
     ax.set_xticks(pos, [tick_label(group_label(g, group_by)) for g in groups])
+    ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
     if pairwise is not None and len(pairwise):
@@ -253,8 +250,9 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     return ax
 
 
-def plot_residuals(result: FitResult, ax: Axes | None = None) -> Axes:
-    """Model minus measured force along each fitted curve."""
+def plot_residuals(result: FitResult, ax: Axes | None = None,
+                   group_by: str = "strain_rate_per_s") -> Axes:
+    """Model minus measured force along each fitted curve (legend: groups of ``group_by``)."""
     ax = _ax(ax, (5.2, 3.4))
     groups = list(dict.fromkeys(c.group for c in result.data))
     for c in result.data:
@@ -263,8 +261,8 @@ def plot_residuals(result: FitResult, ax: Axes | None = None) -> Axes:
         ax.plot(c.elongation_mm, pred - c.force_N, lw=0.7,
                 color=COLORS[groups.index(c.group) % len(COLORS)], alpha=0.8)
     for g in groups:
-        lab = f"{g} s⁻¹" if _is_number(g) else str(g)
-        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)], label=lab)
+        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)],
+                label=group_label(g, group_by))
     ax.axhline(0, color="black", lw=0.6)
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Model − measured force (N)")
@@ -358,6 +356,171 @@ def save(ax_or_fig: Any, stem: str) -> dict[str, bytes]:
     return out
 
 
+def specimen_file_stem(sid: str) -> str:
+    """A file-name-safe stem for a specimen id (characters other than letters, digits,
+    ``.``, ``_`` and ``-`` become ``_``)."""
+    import re
+
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", sid).strip(".") or "specimen"
+    return stem
+
+
+def specimen_file_stems(ids: Sequence[str]) -> dict[str, str]:
+    """Unique file stems for specimen ids, in order (a clash gets ``-2``, ``-3`` …)."""
+    out: dict[str, str] = {}
+    used: set[str] = set()
+    for sid in ids:
+        base = specimen_file_stem(sid)
+        stem, k = base, 1
+        while stem.lower() in used:
+            k += 1
+            stem = f"{base}-{k}"
+        used.add(stem.lower())
+        out[sid] = stem
+    return out
+
+
+def model_along_specimen(result: FitResult | None, sid: str, zero_offset_mm: float
+                         ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fitted model's force along a specimen's fitted curve, on the recorded axis.
+
+    Returns ``(elongation_mm, force_N)`` or None when the specimen was not in the fit.
+    """
+    if result is None:
+        return None
+    for c in getattr(result, "data", []):
+        if c.specimen != sid:
+            continue
+        origin = getattr(c, "origin_mm", None)
+        origin = zero_offset_mm if origin is None else float(origin)
+        force = c.area_mm2 * result.model.stress_along_MPa(c.time_s, c.log_strain,
+                                                            c.log_strain_rate_per_s)
+        return np.asarray(c.elongation_mm) + origin, np.asarray(force)
+    return None
+
+
+def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
+                  ax: Axes | None = None, max_points: int = 1500) -> Axes:
+    """QA figure of one specimen: the curve as recorded and every point the analysis picked.
+
+    Force against the export's own elongation axis, with the load-bearing zero, the linear
+    region (shaded, with its fitted line), toe end, yield and failure point marked, the fitted
+    model along the curve when ``result`` has the specimen, and the specimen's warnings as
+    text under the axes. An excluded specimen is drawn in grey with the reason in the title.
+
+    Parameters
+    ----------
+    sp : Specimen
+    a : CurveAnalysis
+        Its analysis (elongations from the load-bearing zero, ``zero_offset_mm`` on the
+        recorded axis).
+    result : FitResult, optional
+    group_by : str
+        Grouping column, for the group's label.
+    ax : Axes, optional
+    max_points : int
+        The drawn curve is thinned to about this many samples (markers use the exact ones).
+
+    Returns
+    -------
+    Axes
+        Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
+        ``failure`` and ``model`` so that tests can read back what was marked.
+    """
+    import textwrap
+
+    from ..stats import group_label as glabel
+
+    ax = _ax(ax, (5.0, 3.6))
+    grey = sp.excluded
+    main = "0.55" if grey else "#1f2933"
+    x = np.asarray(sp.curve.elongation_mm)
+    F = np.asarray(sp.curve.force_N)
+    step = max(1, len(x) // max_points)
+    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve", label="recorded")
+    x0 = a.zero_offset_mm
+    ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
+    ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
+               label=f"linear region {a.linear_start_mm:.4g}–{a.linear_end_mm:.4g} mm "
+                     "from zero")
+    k, c = a.stiffness_N_per_mm, a.linear_intercept_N
+    if np.isfinite(c):
+        span = le - ls
+        xl = np.array([max(x0, ls - 0.3 * span), le + 0.3 * span])
+        ax.plot(xl, k * (xl - x0) + c, "--", color="0.4" if grey else "#1b6ca8", lw=1.1,
+                gid="linear_fit", label=f"k = {k:.4g} N/mm (R² {a.linear_r2:.3f})")
+    ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
+               label=f"load-bearing zero at {x0:.4g} mm")
+    xl_, Fl_ = x[: a.failure_index + 1], F[: a.failure_index + 1]
+
+    def on_curve(xq: float) -> float:  # force of the loading curve at a recorded elongation
+        if len(xl_) > 1 and np.all(np.diff(xl_) >= 0):
+            return float(np.interp(xq, xl_, Fl_))
+        return float(Fl_[int(np.argmin(np.abs(xl_ - xq)))])
+
+    ax.plot([x0], [on_curve(x0)], "o", color="0.5" if grey else "#3a9d5d", ms=5)
+    ax.plot([x0 + a.toe_end_mm], [on_curve(x0 + a.toe_end_mm)], "s",
+            color="0.5" if grey else "#7a5195", ms=5, gid="toe_end",
+            label=f"toe end {a.toe_end_mm:.3g} mm")
+    ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
+            color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
+            label=f"yield {a.yield_force_N:.4g} N")
+    ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
+            color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
+            label=f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm")
+    mod = model_along_specimen(result, sp.id, x0)
+    if mod is not None:
+        ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
+                gid="model", label=f"fitted {result.model.name}" if result else "model")
+    ax.set_xlabel("Elongation as recorded (mm)")
+    ax.set_ylabel("Force (N)")
+    ax.spines[["top", "right"]].set_visible(False)
+    ax.legend(frameon=False, fontsize=6, loc="upper left")
+    def plain(t: str) -> str:  # user text is shown as written, never as mathtext
+        return t.replace("$", r"\$")
+
+    gl = glabel(sp.group, group_by) if group_by else str(sp.group)
+    title = f"{sp.id} · {gl}"
+    if grey:
+        title += f" · EXCLUDED: {sp.exclude_reason}"
+    ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
+                 color="0.35" if grey else "black")
+    notes = list(a.warnings) + list(sp.curve.notes)
+    if sp.overridden:
+        notes.append("manual values: " + ", ".join(sp.overridden))
+    text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
+        else "no warnings"
+    ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
+            color="#b03a48" if notes and not grey else "0.35", gid="warnings")
+    return ax
+
+
+def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None
+                     ) -> dict[str, bytes]:
+    """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order."""
+    import textwrap
+
+    plt = pyplot()
+    stems = specimen_file_stems([s.id for s in study.specimens])
+    out: dict[str, bytes] = {}
+    for sp, a in zip(study.specimens, analyses, strict=True):
+        notes = list(a.warnings) + list(sp.curve.notes) + (["m"] if sp.overridden else [])
+        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
+        # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
+        # tick labels, axis label and one 0.13 in line per warning line below
+        bottom_in, top_in = 0.8 + 0.13 * lines, 0.3
+        height = 2.95 + bottom_in + top_in
+        fig, ax = plt.subplots(figsize=(5.6, height))
+        fig.subplots_adjust(left=0.11, right=0.975, bottom=bottom_in / height,
+                            top=1 - top_in / height)
+        plot_specimen(sp, a, result, study.group_column, ax=ax)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90)
+        plt.close(fig)
+        out[f"specimens/{stems[sp.id]}.png"] = buf.getvalue()
+    return out
+
+
 LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_failure_Nmm",
                          "failure_stress_MPa", "youngs_modulus_MPa",
                          "strain_energy_density_mJ_per_mm3")
@@ -368,21 +531,23 @@ def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
     plt = pyplot()
     figs: dict[str, bytes] = {}
     gcol = o.study.group_column
+    kept = o.included  # excluded specimens appear only in their QA figures
+    kept_props = o.properties[~o.properties["excluded"].astype(bool)]
     fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
     for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
-        plot_property(o.properties, prop, gcol, o.pairwise, o.study.groups, ax=ax)
+        plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
     figs.update(save(fig, "properties"))
     if len(o.sites):
         figs.update(save(plot_rupture_sites(o.sites, gcol), "rupture_sites"))
-    figs.update(save(plot_curves(o.study, o.analyses), "curves"))
+    figs.update(save(plot_curves(kept, o.included_analyses), "curves"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    plot_fit(o.average, o.fit_paper or o.fit, o.study, ax=axes[0])
+    plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
     plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
                      band=o.band)
     figs.update(save(fig, "fit"))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
                              width_ratios=[1.5, 1])
-    plot_residuals(o.fit, ax=axes[0])
+    plot_residuals(o.fit, ax=axes[0], group_by=gcol)
     plot_correlation(o.fit, ax=axes[1])
     figs.update(save(fig, "fit_diagnostics"))
     if o.literature is not None:
@@ -400,6 +565,7 @@ def analysis_figures(o: AnalysisOutput) -> dict[str, bytes]:
         fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
                      "published) and this study (mean ± SEM)", fontsize=9)
         figs.update(save(fig, "literature"))
+    figs.update(specimen_figures(o.study, o.analyses, o.fit))
     return figs
 
 
