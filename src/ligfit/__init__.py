@@ -4,7 +4,8 @@ ligaments and tendons.
 The public names below are imported on first use (PEP 562), not when ``ligfit`` is imported:
 the command line then starts, and refuses bad arguments such as an ``--out`` that is a file,
 without loading pandas, scipy's optimisers or matplotlib. ``from ligfit import fit`` and
-``ligfit.fit`` work as usual.
+``ligfit.fit`` work as usual; ``ligfit --version`` and ``--help`` load no numerical library
+(tests/test_startup.py).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ _PUBLIC = {
     ".properties": ("AnalysisSettings", "CurveAnalysis", "analyze_curve", "properties_table"),
     ".simulate": ("ConstantCrosshead", "ConstantLogRate", "LandingPulse", "Measured",
                   "Simulation", "simulate"),
+    ".threads": ("single_blas_thread",),
 }
 _WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
 
@@ -40,6 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         Simulation,
         simulate,
     )
+    from .threads import single_blas_thread
 
 
 def __getattr__(name: str) -> Any:
@@ -73,4 +76,4 @@ __all__ = ["QLV", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "Const
            "Curve", "CurveAnalysis", "DeVitaSlaughter", "Exponential", "FitResult",
            "LandingPulse", "LigfitError", "Measured", "QLVFung", "Simulation", "Specimen", "Study",
            "__version__", "analyze_curve", "average_curves", "fit", "get_model", "load_study",
-           "properties_table", "read_curve", "simulate"]
+           "properties_table", "read_curve", "simulate", "single_blas_thread"]

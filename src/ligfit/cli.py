@@ -1,7 +1,8 @@
 """Command line: parses arguments, calls the Python API, prints, maps errors to exit codes.
 
-Command modules are imported inside the command functions so that ``ligfit --help`` and the
-light commands start without loading pandas, matplotlib, Jinja2 or openpyxl.
+Command modules are imported inside the command functions (lazy: start-up time) so that
+``ligfit --version`` and ``--help`` load no numpy, scipy, pandas, matplotlib, Jinja2 or
+openpyxl (checked by tests/test_startup.py).
 """
 
 from __future__ import annotations
@@ -18,7 +19,10 @@ from typing import Any
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
-from .models import REGISTRY
+
+#: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
+#: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
+MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -37,6 +41,38 @@ def _command(a: argparse.Namespace) -> list[str]:
     return ["ligfit", *getattr(a, "argv", [])]
 
 
+def _load(a: argparse.Namespace, path: Any) -> Any:
+    """The study with the run's ``--overrides`` and ``--exclude`` applied (in that order)."""
+    from .io import load_study
+    from .io.study import parse_exclude_option
+
+    st = load_study(path, progress=not getattr(a, "quiet", False))
+    if getattr(a, "overrides", None):
+        st = st.with_overrides(a.overrides)
+    if getattr(a, "exclude", None):
+        st = st.with_exclusions(parse_exclude_option(a.exclude))
+    return st
+
+
+def _print_checks(study: Any, analyses: Any) -> None:
+    """After a run: the study's notes, then one line per specimen that has warnings."""
+    from .pipeline import specimen_warnings
+    from .stats import group_sanity
+
+    for note in list(study.notes) + group_sanity(
+            [s.group for s in study.included().specimens], study.group_column):
+        print(f"check: {note}", file=sys.stderr)
+    for sid, ws in specimen_warnings(study, analyses).items():
+        print(f"check: {sid}: {'; '.join(ws)}", file=sys.stderr)
+
+
+def _unit(group_by: str) -> str:
+    from .stats import group_unit
+
+    u = group_unit(group_by)
+    return f" {u}" if u else ""
+
+
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     from .output.folder import check_out_dir
 
@@ -47,21 +83,22 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     from .pipeline import run
     t0 = time.perf_counter()
     say = _log(t0)
-    src = study or a.study
     if study is not None and not a.quiet:
         say("running the full pipeline on the bundled SYNTHETIC demo study "
             "(curves generated to match Marieswaran et al. 2021; not measured data)")
+    st = _load(a, study or a.study)
     rates = tuple(a.predict_rates) if a.predict_rates else None
-    out = run(src, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
+    out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
     files = write_set(analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats), a.out,
                       _command(a))
-    _print_specimen_warnings(out.properties)
-    if not a.quiet:
-        unit = " 1/s" if out.study.group_column == "strain_rate_per_s" else ""
-        print(format_table2(out.summary, out.kruskal, unit))
+    if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
+        _print_specimen_warnings(out.properties)
+    else:
+        print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC demo data — not measurements.", file=sys.stderr)
+        _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
     return 0
@@ -108,19 +145,44 @@ def cmd_inspect(a: argparse.Namespace) -> int:
 
 def cmd_properties(a: argparse.Namespace) -> int:
     _check_out_file(a.out)  # before any data is read or heavy module loaded
-    from .io import load_study, write_csv_atomic
+    from .io import write_csv_atomic
     from .io.write import csv_text
-    from .properties import properties_table
+    from .properties import analyze_study, properties_table
 
-    st = load_study(a.study, progress=not a.quiet)
-    df = properties_table(st, progress=not a.quiet)
-    _print_specimen_warnings(df)
+    st = _load(a, a.study)
+    analyses = analyze_study(st, progress=not a.quiet)
+    df = properties_table(st, analyses=analyses)
+    if a.quiet:  # the serious warnings, even when quiet
+        _print_specimen_warnings(df)
+    else:  # every warning, one line per specimen
+        _print_checks(st, analyses)
     if a.out:
         write_csv_atomic(a.out, df)
         if not a.quiet:
             print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
     else:
         sys.stdout.write(csv_text(df))
+    return 0
+
+
+def cmd_review(a: argparse.Namespace) -> int:
+    from .output.folder import check_out_dir
+
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    from .io.write import atomic_write_text
+    from .output.review import render_review
+    from .properties import analyze_study
+
+    st = _load(a, a.study)
+    analyses = analyze_study(st, progress=not a.quiet)
+    page = render_review(st, analyses)
+    # one file, written on its own: other files in the folder (an analysis) are left alone
+    path = atomic_write_text(Path(a.out) / "review.html", page)
+    if not a.quiet:
+        _print_checks(st, analyses)
+        print(f"wrote {path} ({len(page.encode('utf-8')) / 1e6:.2f} MB, {len(st)} specimens): "
+              "open it in a browser, edit, press 'Download overrides', then run ligfit analyze "
+              f"{a.study} --overrides overrides.csv", file=sys.stderr)
     return 0
 
 
@@ -131,17 +193,18 @@ def cmd_stats(a: argparse.Namespace) -> int:
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
-    from .pipeline import read_table, run_stats
-
+    from .pipeline import read_table, run_stats, stats_table
     df = read_table(a.table)
+    if not a.quiet:
+        for note in stats_table(df, a.group_by)[1]:
+            print(f"check: {note}", file=sys.stderr)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
                       _command(a))
     if not a.quiet:
-        print(format_table2(res.summary, res.kruskal,
-                            " 1/s" if a.group_by == "strain_rate_per_s" else ""))
+        print(format_table2(res.summary, res.kruskal, "" if labels else _unit(a.group_by)))
         print(f"Mann-Whitney: {a.mwu}; correction {a.correction}. Wrote {len(files)} files to "
               f"{Path(a.out).resolve()}", file=sys.stderr)
     return 0
@@ -150,7 +213,6 @@ def cmd_stats(a: argparse.Namespace) -> int:
 def cmd_fit(a: argparse.Namespace) -> int:
     _check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import check_settings, fit, parse_origin
-    from .io import load_study
 
     check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
     if a.origin is not None:
@@ -160,7 +222,13 @@ def cmd_fit(a: argparse.Namespace) -> int:
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
     weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
-    st = load_study(a.study, progress=not a.quiet)
+    full = _load(a, a.study)
+    st = full.included()  # excluded specimens are not fitted
+    if not len(st):
+        raise LigfitError(f"{a.study}: every specimen is excluded; keep at least one")
+    if len(st) < len(full) and not a.quiet:
+        print(f"left out {len(full) - len(st)} excluded specimen(s): "
+              + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
     origin = a.origin or str(st.fit.get("origin", "recorded"))
     length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
@@ -403,7 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
                            help="what to do (ligfit COMMAND --help for its options)")
-    models = ", ".join(REGISTRY)
+    models = ", ".join(MODEL_NAMES)
 
     def parser(name: str, help_: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
@@ -433,6 +501,14 @@ def build_parser() -> argparse.ArgumentParser:
                             "and demo always write png, which report.html embeds; default "
                             "there: the manifest's [report] figures)")
 
+    def study_opts(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--exclude", metavar="ID[,ID]", default=None,
+                       help="leave these specimens out of statistics, average curves and fits "
+                            "for this run (they are still analysed and shown)")
+        q.add_argument("--overrides", metavar="CSV", default=None,
+                       help="manual linear region, zero, failure point or exclusion per "
+                            "specimen: the overrides.csv that ligfit review downloads")
+
     def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
         q.add_argument("--out", default=default_out, metavar="DIR",
                        help="output folder, created if missing; ligfit's files of an earlier "
@@ -446,6 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="nominal strain rates (1/s) to predict beside the tested ones; "
                             "default: the manifest's [report] prediction_rates_per_s, else "
                             "0.1 1")
+        study_opts(q)
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -476,8 +553,20 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("study", metavar="STUDY", help=STUDY_HELP)
     pr.add_argument("--out", default=None, metavar="FILE.csv",
                     help="CSV file to write; default: standard output")
+    study_opts(pr)
     quiet(pr)
     pr.set_defaults(func=cmd_properties)
+
+    rv = parser("review", "review.html: every specimen's curve with its picked points; drag "
+                "the linear region, zero and failure point, exclude specimens, download "
+                "overrides.csv")
+    rv.add_argument("study", metavar="STUDY", help=STUDY_HELP)
+    rv.add_argument("--out", default="ligfit-review", metavar="DIR",
+                    help="folder for review.html, created if missing (other files there are "
+                         "left alone)")
+    study_opts(rv)
+    quiet(rv)
+    rv.set_defaults(func=cmd_review)
 
     ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "
                  "units, metadata, protocol)")
@@ -538,6 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "table of the parameters and their spread")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
                    help="the fit result (JSON, docs/file-formats.md)")
+    study_opts(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)
 
@@ -611,7 +701,10 @@ def main(argv: list[str] | None = None) -> int:
     a = parser.parse_args(argv)
     a.argv = argv
     try:
-        with warnings.catch_warnings():
+        from .threads import blas_limit_for_command
+
+        # tall thin matrices: a second BLAS thread only costs (see ligfit.threads)
+        with blas_limit_for_command(), warnings.catch_warnings():
             if not os.environ.get("LIGFIT_DEBUG"):  # library warnings are not for users
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))

@@ -8,7 +8,7 @@ writing are the job of :mod:`ligfit.output`.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
@@ -18,7 +18,7 @@ import pandas as pd
 
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
-from .errors import InputFileError
+from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -36,7 +36,15 @@ from .properties import (
     properties_table,
     study_settings,
 )
-from .stats import describe, dunn, group_labels, group_order, group_statistics, rupture_sites
+from .stats import (
+    describe,
+    dunn,
+    group_labels,
+    group_order,
+    group_sanity,
+    group_statistics,
+    rupture_sites,
+)
 
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
 # the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
@@ -71,6 +79,43 @@ class AnalysisOutput:
     band: float | None = None  # prediction band fraction of a population fit ([fit] population)
     #: fit notes for the report: leave-one-rate-out verdict, prediction extrapolation warnings
     fit_notes: tuple[str, ...] = ()
+    #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
+    checks: tuple[str, ...] = ()
+
+    @property
+    def included(self) -> Study:
+        """The specimens that statistics, average curves and fits used."""
+        return self.study.included()
+
+    @property
+    def included_analyses(self) -> tuple[CurveAnalysis, ...]:
+        """The analyses of :attr:`included`, in the same order."""
+        return tuple(a for sp, a in zip(self.study.specimens, self.analyses, strict=True)
+                     if not sp.excluded)
+
+
+def specimen_warnings(study: Study, analyses: Sequence[CurveAnalysis]) -> dict[str, list[str]]:
+    """Warnings of each specimen (exclusion, analysis, import, manual values), by id."""
+    out: dict[str, list[str]] = {}
+    for sp, a in zip(study.specimens, analyses, strict=True):
+        w = list(a.warnings) + list(sp.curve.notes)
+        if sp.excluded:
+            w.insert(0, f"excluded: {sp.exclude_reason}")
+        if sp.overridden:
+            w.append("manual values: " + ", ".join(sp.overridden))
+        if w:
+            out[sp.id] = w
+    return out
+
+
+def run_checks(study: Study, analyses: Sequence[CurveAnalysis]) -> list[str]:
+    """Study-level notes, group-sanity warnings and every specimen's warnings, as sentences."""
+    kept = study.included()
+    checks = list(study.notes)
+    checks += group_sanity([s.group for s in kept.specimens], study.group_column)
+    checks += [f"{sid}: {w}" for sid, ws in specimen_warnings(study, analyses).items()
+               for w in ws]
+    return checks
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,11 +163,21 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     AnalysisOutput
     """
     say = log or (lambda msg: None)
-    st = study if isinstance(study, Study) else load_study(study, progress=progress)
-    say(f"read {len(st)} specimens from {st.source}")
-    analyses = analyze_study(st, study_settings(st), progress=progress)
-    props = properties_table(st, analyses=analyses)
+    full = study if isinstance(study, Study) else load_study(study, progress=progress)
+    say(f"read {len(full)} specimens from {full.source}")
+    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
+    # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
+    st = full.included()
+    if not len(st):
+        raise LigfitError(f"{full.source}: every specimen is excluded; keep at least one "
+                          "(empty or 'no' in the exclude column)")
+    if len(st) < len(full):
+        say(f"left out {len(full) - len(st)} excluded specimen(s): "
+            + ", ".join(s.id for s in full.excluded_specimens))
+    analyses = [a for sp, a in zip(full.specimens, all_analyses, strict=True) if not sp.excluded]
+    props = all_props[~all_props["excluded"].astype(bool)].reset_index(drop=True)
     gcol = st.group_column
     cols = [c for c in PROPERTY_COLUMNS if c in props.columns]
     if len(st.groups) >= 2:
@@ -201,11 +256,13 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if st.validation:
         validation = res.validate(load_study(st.validation, progress=progress))
         say(f"validated on {len(validation.table)} independent curves ({st.validation})")
-    return AnalysisOutput(study=st, analyses=tuple(analyses), properties=props, summary=summary,
-                          kruskal=kw, pairwise=pw, sites=sites, site_tests=site_tests, fit=res,
-                          fit_paper=res_paper, average=avg, predictions=predictions, loro=loro,
-                          comparison=comparison, prediction_rates=rates, literature=lit,
-                          fit_notes=tuple(notes), validation=validation, band=band)
+    return AnalysisOutput(study=full, analyses=tuple(all_analyses), properties=all_props,
+                          summary=summary, kruskal=kw, pairwise=pw, sites=sites,
+                          site_tests=site_tests, fit=res, fit_paper=res_paper, average=avg,
+                          predictions=predictions, loro=loro, comparison=comparison,
+                          prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
+                          validation=validation, band=band,
+                          checks=tuple(run_checks(full, all_analyses)))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
@@ -234,21 +291,44 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     labels : dict, optional
         Group value -> label used in every output.
     """
-    if group_by in df.columns and labels:
+    df, _ = stats_table(df, group_by)
+    if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))
     s, kw, pw = group_statistics(df, group_by, mwu=mwu, correction=correction)
     dunn_rows = []
     for prop in dict.fromkeys(s["property"]):
+        if not kw.loc[kw["property"] == prop, "H"].notna().any():
+            continue  # no Kruskal-Wallis test, no post-hoc test
         m = dunn(df, group_by, prop, correction)
         for ga, gb in combinations(m.index, 2):
             dunn_rows.append({"property": prop, "group_a": ga, "group_b": gb,
                               "p": float(m.loc[ga, gb]), "correction": correction})
     tab = None
-    if "rupture_site" in df.columns:
+    if "rupture_site" in df.columns and group_by != "rupture_site":
         tab, _ = rupture_sites(df, group_by)
         if tab.empty:  # the column is there but no site was recorded
             tab = None
     groups = tuple(group_order(group_labels(df[group_by]).tolist()))
     return StatsOutput(table=df, group_by=group_by, groups=groups, summary=s, kruskal=kw,
                        pairwise=pw, dunn=pd.DataFrame(dunn_rows), sites=tab)
+
+
+def stats_table(df: pd.DataFrame, group_by: str) -> tuple[pd.DataFrame, list[str]]:
+    """The rows of a per-specimen table that statistics use, and warnings about its groups.
+
+    Rows marked ``excluded`` (a properties.csv column) are left out, as ``analyze`` does.
+    """
+    notes = []
+    if group_by not in df.columns:
+        raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
+                          f"{', '.join(map(str, df.columns))}); name an existing column")
+    if "excluded" in df.columns:
+        ex = df["excluded"].astype(str).str.strip().str.lower().isin({"true", "1", "yes"})
+        if ex.any():
+            ids = (", ".join(df.loc[ex, "specimen"].astype(str)) if "specimen" in df.columns
+                   else f"{int(ex.sum())} rows")
+            notes.append(f"left out {int(ex.sum())} excluded specimen(s): {ids}")
+            df = df[~ex].reset_index(drop=True)
+    notes += group_sanity(df[group_by].tolist(), group_by)
+    return df, notes

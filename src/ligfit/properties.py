@@ -166,6 +166,8 @@ class CurveAnalysis:
     failure_index: int
     has_failure_drop: bool
     warnings: tuple[str, ...] = field(default=())
+    #: intercept of the linear-region line F = k·ΔL + c, ΔL from the load-bearing zero (N)
+    linear_intercept_N: float = float("nan")
 
     def properties(self) -> dict[str, float]:
         """The eight properties of docs/model.md."""
@@ -276,7 +278,9 @@ def plausibility_warnings(a: CurveAnalysis, n_points: int,
 def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
-                  name: str = "curve", failure_test: bool = True) -> CurveAnalysis:
+                  name: str = "curve", failure_test: bool = True,
+                  zero_mm: float | None = None, failure_mm: float | None = None
+                  ) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the properties
     (docs/model.md).
 
@@ -295,6 +299,12 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         Used in messages.
     failure_test : bool
         False for a relaxation or cyclic record (no failure plausibility checks).
+    zero_mm : float, optional
+        Manual load-bearing zero on the recorded elongation axis (mm): elongation is
+        measured from there, the force at it interpolated between samples.
+    failure_mm : float, optional
+        Manual failure point on the recorded elongation axis (mm): the sample nearest to
+        it is the failure point.
 
     Returns
     -------
@@ -315,9 +325,18 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     cm = np.maximum.accumulate(F)
     drop = (cm >= 0.1 * peak) & (F < (1.0 - s.drop_fraction) * cm)
     first = int(np.argmax(drop)) if drop.any() else -1
+    del cm, drop  # memory: n-sized temporaries (80 MB each at 10 M samples)
     has_drop = first >= 0
     i_fail = int(np.argmax(F[:first])) if has_drop else int(np.argmax(F))
-    if not has_drop:
+    if failure_mm is not None:
+        i_fail = int(np.argmin(np.abs(x - failure_mm)))
+        if abs(float(x[i_fail]) - failure_mm) > 0.05 * (np.ptp(x) or 1.0):
+            raise AnalysisError(f"{name}: the manual failure point {failure_mm:g} mm is off the "
+                                f"recorded elongation range {x.min():g}–{x.max():g} mm; fix "
+                                "failure_mm in the overrides")
+        notes.append(f"failure point set by hand at {float(x[i_fail]):.3f} mm (recorded axis)")
+        has_drop = True
+    elif not has_drop:
         notes.append("no failure drop: failure taken at the maximum force")
         warnings.warn(f"{name}: no failure drop larger than {s.drop_fraction:.0%}; failure "
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=2)
@@ -326,9 +345,23 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     if thr >= Ff:
         raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
                             f"({Ff:g} N); lower it")
-    below = np.flatnonzero(F[: i_fail + 1] < thr)
-    if below.size:
-        j = int(below[-1])
+    below = F[: i_fail + 1] < thr  # the last such sample, without an index array of all
+    if zero_mm is not None:
+        before = np.flatnonzero(x[: i_fail + 1] <= zero_mm)
+        if not before.size or before[-1] >= i_fail - 1:
+            raise AnalysisError(f"{name}: the manual zero {zero_mm:g} mm is not before the "
+                                f"failure point ({float(x[i_fail]):g} mm on the recorded axis); "
+                                "fix zero_mm in the overrides")
+        j = int(before[-1])
+        x0 = float(zero_mm)
+        dxj = x[j + 1] - x[j]
+        f0 = float(F[j] + (F[j + 1] - F[j]) * (x0 - x[j]) / dxj) if dxj > 0 else float(F[j])
+        xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
+        Fs = np.concatenate([[f0], F[j + 1: i_fail + 1]])
+        zero_idx = j + 1
+        notes.append(f"load-bearing zero set by hand at {x0:.3f} mm (recorded axis)")
+    elif below.any():
+        j = i_fail - int(np.argmax(below[::-1]))
         f0, f1 = F[j], F[j + 1]
         x0 = float(x[j] + (thr - f0) / (f1 - f0) * (x[j + 1] - x[j]))
         xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
@@ -348,6 +381,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                             "elongation column and its sign")
     energy = float(np.trapezoid(Fs, xs))
     Fr = _smooth(Fs, s.smoothing_points)
+    idx: np.ndarray | slice  # a slice (a view) where the region is contiguous
     if linear_range_mm is not None:
         a_mm, b_mm = linear_range_mm
         idx = np.flatnonzero((xs >= a_mm) & (xs <= b_mm))
@@ -357,21 +391,24 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         a = int(np.argmax(Fr >= lo * Ff))
         over = np.flatnonzero(Fr[a:] > hi * Ff)
         b = a + int(over[0]) - 1 if over.size else len(Fr) - 1
-        idx = np.arange(a, b + 1)
+        idx = slice(a, b + 1)  # a view, not an index array (memory)
         method = f"force-band {lo:g}-{hi:g}"
     else:
         a, b = _max_slope_window(xs, Fr, s.window_fraction * xf)
-        idx = np.arange(a, b + 1)
+        idx = slice(a, b + 1)
         method = f"max-slope window {s.window_fraction:g}"
-    if idx.size < 3:
-        raise AnalysisError(f"{name}: only {idx.size} points in the linear region "
+    xl, Fl = xs[idx], Fs[idx]
+    if xl.size < 3:
+        raise AnalysisError(f"{name}: only {xl.size} points in the linear region "
                             f"({method}); widen it or record more points")
-    k, c, r2 = _ols(xs[idx], Fs[idx])
-    a_i, b_i = int(idx[0]), int(idx[-1])
-    after = np.arange(b_i + 1, len(xs))
-    line = k * xs[after] + c
-    yl = after[Fr[after] < (1.0 - s.yield_tolerance) * line]
-    y_i = int(yl[0]) if yl.size else len(xs) - 1
+    k, c, r2 = _ols(xl, Fl)
+    if isinstance(idx, slice):
+        a_i, b_i = a, b
+    else:
+        a_i, b_i = int(idx[0]), int(idx[-1])
+    del below, xl, Fl
+    yl = Fr[b_i + 1:] < (1.0 - s.yield_tolerance) * (k * xs[b_i + 1:] + c)
+    y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
     res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
@@ -380,7 +417,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         linear_start_mm=float(xs[a_i]), linear_end_mm=float(xs[b_i]), linear_r2=r2,
         linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
         yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
-        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes))
+        failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes),
+        linear_intercept_N=c)
     return replace(res, warnings=res.warnings + tuple(
         plausibility_warnings(res, len(F), s, failure_test)))
 
@@ -411,8 +449,10 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
             note += ("the final ramp does not end in failure (it unloads or stops): its "
                      "'failure' values are those of its peak, not of a rupture",)
     try:
+        # manual zero/failure are on the recorded axis, like the (sliced) samples
         a = analyze_curve(x, F, spec.length_mm, spec.area_mm2, settings, spec.linear_range_mm,
-                          name=name, failure_test=is_failure_test(spec))
+                          name=name, failure_test=is_failure_test(spec), zero_mm=spec.zero_mm,
+                          failure_mm=spec.failure_mm)
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
@@ -472,7 +512,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
                      analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:
     """One row per specimen: id, group, rupture site, the eight properties and the regions.
 
-    Extra metadata columns of the sheet are kept.
+    Extra metadata columns of the sheet are kept.  Excluded specimens are analysed and listed
+    like the others, with ``excluded`` True and their ``exclude_reason``; ``overridden`` names
+    the values an overrides file set (space-separated, empty when none).
     """
     res = analyses if analyses is not None else analyze_study(study, settings, progress)
     rows = []
@@ -504,6 +546,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
                           n.split(":")[0] + f" (detected; the sheet declares protocol "
                           f"'{protocol_of(sp)}', so failure properties are reported)"
                           for n in notes)
+        row["excluded"] = sp.excluded
+        row["exclude_reason"] = sp.exclude_reason
+        row["overridden"] = " ".join(sp.overridden)
         row["warnings"] = "; ".join(a.warnings + notes)
         rows.append(row)
     return pd.DataFrame(rows)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -261,7 +262,7 @@ def detect_reader(text: str) -> Reader:
 
 def detect_reader_why(text: str) -> tuple[Reader, str]:
     """:func:`detect_reader` and the reason (the marker found), after NFKC normalisation."""
-    head = U.nfkc("\n".join(text.splitlines()[:60]))
+    head = U.nfkc("\n".join(head_lines(text, 60)))
     hits = [(r, r.match(head)) for r in READERS.values() if r.markers]
     hits = [(r, m) for r, m in hits if m is not None]
     if not hits:
@@ -382,38 +383,78 @@ def _range(col: np.ndarray) -> tuple[float, float]:
     return (float(finite.min()), float(finite.max())) if finite.size else (np.nan, np.nan)
 
 
-def _read_canonical(text: str, p: Path) -> RawCurve | None:
-    """Fast path for the canonical CSV (leading '#' comment lines allowed); None if not clean."""
-    import io
+def head_lines(text: str, k: int) -> list[str]:
+    """The first ``k`` lines of ``text`` without splitting all of it (O(k), not O(file))."""
+    lines: list[str] = []
+    pos = 0
+    while len(lines) < k and pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end + 1
+        lines.extend(text[pos:end].splitlines() or [""])
+        pos = end
+    return lines[:k]
 
+
+class _TextStream:
+    """Read-only file-like view of a str from an offset, handed to pandas piece by piece.
+
+    ``io.StringIO(text)`` would copy the whole text into a 4-byte-per-character buffer
+    (about 1.2 GB more for a 300 MB export); this hands out slices as pandas asks.
+    """
+
+    def __init__(self, text: str, pos: int = 0) -> None:
+        self.text, self.pos = text, pos
+
+    def read(self, size: int | None = -1) -> str:
+        end = len(self.text) if size is None or size < 0 else self.pos + size
+        out = self.text[self.pos:end]
+        self.pos += len(out)
+        return out
+
+    def __iter__(self) -> Iterator[str]:  # pandas wants a file-like object to have it
+        return iter(self.text[self.pos:].splitlines(keepends=True))
+
+
+def _read_canonical(text: str, p: Path) -> RawCurve | None:
+    """Fast path for the canonical CSV (leading '#' comment lines allowed); None if not clean.
+
+    Memory: the text is streamed to pandas' C parser with float64 dtypes and the three
+    columns are taken without copies (about 0.9 GB peak for a 10 M-sample, 300 MB file).
+    """
     import pandas as pd
 
-    lines = text.splitlines()
-    skip = 0
+    pos = skip = 0  # character offset and count of the leading comment/blank lines
     meta: dict[str, str] = {}
-    while skip < len(lines) and (lines[skip].startswith("#") or not lines[skip].strip()):
-        if lines[skip].startswith("#"):
-            meta[f"comment {len(meta) + 1}"] = lines[skip].lstrip("# ").strip()
-        skip += 1
+    while pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end + 1
+        line = text[pos:end]
+        if not (line.startswith("#") or not line.strip()):
+            break
+        if line.startswith("#"):
+            meta[f"comment {len(meta) + 1}"] = line.lstrip("# ").strip()
+        pos, skip = end, skip + 1
     try:
-        df = pd.read_csv(io.StringIO(text), skiprows=skip, dtype=float, engine="c")
+        df = pd.read_csv(_TextStream(text, pos), dtype="float64", engine="c")
     except (ValueError, pd.errors.ParserError):
         return None
     cols = [c.strip().casefold() for c in df.columns]
     if cols[:3] != ["time_s", "elongation_mm", "force_n"] or len(df) < 2:
         return None
-    v = df.to_numpy(float)
+    v = [df.iloc[:, i].to_numpy(dtype=float) for i in range(3)]  # views, no copies
     names = [str(c) for c in df.columns]
-    info = [ChannelInfo(i + 1, nm, u, r, "canonical column", *_range(v[:, i]))
+    rows = len(df)
+    del df
+    info = [ChannelInfo(i + 1, nm, u, r, "canonical column", *_range(v[i]))
             for i, (nm, u, r) in enumerate(zip(names[:3], ("s", "mm", "N"),
                                                ("time", "elongation", "force"), strict=True))]
     info += [ChannelInfo(i + 1, nm, "", "ignored", "not a canonical column")
              for i, nm in enumerate(names) if i >= 3]
     return RawCurve(source=str(p), reader="canonical",
-                    channels={"time": v[:, 0], "elongation": v[:, 1], "force": v[:, 2]},
+                    channels={"time": v[0], "elongation": v[1], "force": v[2]},
                     columns={"time": names[0], "elongation": names[1], "force": names[2]},
                     units_as_read={"time": "s", "elongation": "mm", "force": "N"}, metadata=meta,
-                    details={"delimiter": ",", "decimal": ".", "rows": len(df), "blocks": 1,
+                    details={"delimiter": ",", "decimal": ".", "rows": rows, "blocks": 1,
                              "channels": info, "conversions": [], "declared": {},
                              "first_data_line": skip + 2})
 
@@ -477,6 +518,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"
     else:
         text, enc = decode_detected(raw, p, encoding)
+    del raw  # one copy of a large export in memory, not two
     if format:
         reader, reason = get_reader(format), "named in the sheet or manifest"
     else:

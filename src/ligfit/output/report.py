@@ -17,7 +17,7 @@ import jinja2
 import pandas as pd
 
 from ..datasets.literature import nearest_groups
-from .figures import group_label
+from ..stats import group_label, group_title
 from .tables import LABELS, SHORT, heading, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -68,7 +68,7 @@ def _pmatrix(o: AnalysisOutput) -> dict[str, Any] | None:
         cells: list[dict[str, Any] | None] = []
         for a, b in pairs:
             m = pw[(pw["property"] == prop) & (pw["group_a"] == a) & (pw["group_b"] == b)]
-            if len(m):
+            if len(m) and pd.notna(m["p"].iloc[0]):
                 p = float(m["p"].iloc[0])
                 cells.append({"p": f"{p:.3f}", "U": f"{float(m['U'].iloc[0]):g}",
                               "sig": p < 0.05})
@@ -141,7 +141,7 @@ def _literature(o: AnalysisOutput) -> dict[str, Any] | None:
         except ValueError:
             continue
         for r in near.to_dict("records"):
-            rows.append({"this group": f"{g} s⁻¹", "study": r["study"],
+            rows.append({"this group": group_label(g, o.study.group_column), "study": r["study"],
                          "rate (1/s)": r["strain_rate_per_s"], "sample": r["sample_type"],
                          "age group": r["age_group"], "age (years)": r.get("age_years"),
                          "orientation": r.get("orientation"), "sex": r.get("sex"), "n": r["n"],
@@ -168,6 +168,8 @@ def _properties_table(o: AnalysisOutput) -> dict[str, Any]:
                                                  ptab.pop("linear_end_mm"), strict=True)]
     ptab.insert(len(ptab.columns) - 1, "linear region (mm)", region)
     ptab["strain_rate_per_s"] = ptab["strain_rate_per_s"].map(lambda v: f"{v:g}")
+    if "exclude_reason" in o.properties.columns and o.properties["excluded"].astype(bool).any():
+        ptab.insert(1, "excluded", o.properties["exclude_reason"].fillna("").astype(str))
     ptab = ptab.rename(columns=SHORT)
     return table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f", "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f",
                         "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
@@ -182,6 +184,26 @@ def _table2(o: AnalysisOutput) -> dict[str, Any]:
             "rows": [[LABELS.get(r["property"], r["property"]),
                       *("\n".join(r["cells"][g]) for g in groups), r["H"], r["p"]]
                      for r in rows]}
+
+
+def _specimen_panels(o: AnalysisOutput, figures: Mapping[str, bytes]) -> list[dict[str, Any]]:
+    """QA figures as small multiples: one block per group (group order), sheet order within."""
+    from .figures import specimen_file_stems
+
+    st = o.study
+    stems = specimen_file_stems([s.id for s in st.specimens])
+    out = []
+    for g in st.groups:
+        panels = []
+        for sp in st.specimens:
+            if sp.group != g:
+                continue
+            panels.append({"id": sp.id, "excluded": sp.excluded, "reason": sp.exclude_reason,
+                           "src": png_data_uri(figures, f"specimens/{stems[sp.id]}"),
+                           "href": f"figures/specimens/{stems[sp.id]}.png"})
+        if any(p["src"] for p in panels):
+            out.append({"label": group_label(g, st.group_column), "panels": panels})
+    return out
 
 
 def context(o: AnalysisOutput, figures: Mapping[str, bytes],
@@ -210,7 +232,8 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
                                           "rmse_N": ".1f", "held_out_nrmse_mean": ".3f",
                                           "held_out_rmse_N_mean": ".1f"})
         comparison["columns"] = [heading(c) for c in comparison["columns"]]
-    counts = {g: sum(1 for s in st.specimens if s.group == g) for g in st.groups}
+    kept = st.included()
+    counts = {g: sum(1 for s in kept.specimens if s.group == g) for g in kept.groups}
     methods = o.properties["linear_method"].value_counts().to_dict()
     return {
         "title": st.name or Path(st.source).stem,
@@ -218,6 +241,11 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "group_column": st.group_column, "synthetic": st.synthetic,
         "groups": [{"label": group_label(g, st.group_column), "n": n}
                    for g, n in counts.items()],
+        "group_title": group_title(st.group_column),
+        "checks": list(o.checks),
+        "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
+                      "reason": s.exclude_reason} for s in st.excluded_specimens],
+        "specimen_groups": _specimen_panels(o, figures),
         "figs": {k: png_data_uri(figures, k) for k in
                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
                  "literature", "validation")},

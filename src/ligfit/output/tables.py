@@ -54,7 +54,8 @@ def table2_rows(summary: pd.DataFrame, kruskal: pd.DataFrame) -> list[dict[str, 
     """The cells of a Table-2 layout (as in Marieswaran et al. 2021, Table 2).
 
     One entry per property: ``property``, ``cells`` (group -> (``mean ± SEM``,
-    ``median (min–max)``), 2 decimals), ``H`` and ``p`` (3 decimals, empty without a test).
+    ``median (min–max)``), 2 decimals), ``H`` and ``p`` (3 decimals, empty without a test)
+    and ``note`` (why there is no test, e.g. "n = 1: no test").
     Every other rendering of Table 2 (console, report, workbook) is built from these cells.
     """
     rows = []
@@ -66,9 +67,12 @@ def table2_rows(summary: pd.DataFrame, kruskal: pd.DataFrame) -> list[dict[str, 
             cells[str(r.group)] = (f"{r.mean:.2f} ± {sem}",
                                    f"{r.median:.2f} ({r.min:.2f}–{r.max:.2f})")
         k = kruskal[kruskal["property"] == prop]
+        tested = bool(len(k)) and bool(pd.notna(k["H"].iloc[0]))
+        note = str(k["note"].iloc[0]) if len(k) and "note" in k.columns else ""
         rows.append({"property": prop, "cells": cells,
-                     "H": f"{float(k['H'].iloc[0]):.3f}" if len(k) else "",
-                     "p": f"{float(k['p'].iloc[0]):.3f}" if len(k) else ""})
+                     "H": f"{float(k['H'].iloc[0]):.3f}" if tested else "",
+                     "p": f"{float(k['p'].iloc[0]):.3f}" if tested else "",
+                     "note": "" if tested else (note if note != "nan" else "no test")})
     return rows
 
 
@@ -97,6 +101,8 @@ def format_table2(summary: pd.DataFrame, kruskal: pd.DataFrame, unit: str = "",
             title = LABELS.get(row["property"], row["property"])
             if row["H"]:
                 title += f"   Kruskal–Wallis H = {row['H']}, p = {row['p']}"
+            elif row.get("note"):
+                title += f"   Kruskal–Wallis: {row['note']}"
             lines.append(title[:width])
             for i, what in enumerate(("  mean ± SEM", "  median (min–max)")):
                 lines.append(f"{what:<{label_w}}"
@@ -111,6 +117,6 @@ def table2(summary: pd.DataFrame, kruskal: pd.DataFrame) -> pd.DataFrame:
     for row in table2_rows(summary, kruskal):
         d: dict[str, Any] = {"property": row["property"]}
         d.update({g: f"{a}\n{b}" for g, (a, b) in row["cells"].items()})
-        d["H"], d["p"] = row["H"], row["p"]
+        d["H"], d["p"] = row["H"] or row["note"], row["p"]
         out.append(d)
     return pd.DataFrame(out)
