@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -31,7 +33,11 @@ def test_ligament_and_blankevoort_forces_match_ligfit_within_1_percent(fitted, t
     out = tmp_path / "knee.osim"
     info = export_opensim(fitted, out, strain_rate_per_s=rate, area_mm2=area, length_mm=length)
     f = ligament_forces(out, STRAINS)
-    sim = fitted.predict(rate, 0.3, area_mm2=area, length_mm=length, n=3001)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sim = fitted.predict(rate, 0.3, area_mm2=area, length_mm=length, n=3001)
+    # fitted at 0.003-0.3 1/s: 1 1/s is more than a factor 2 beyond, 0.05 1/s inside
+    assert any("extrapolation" in str(c.message) for c in caught) == (rate > 0.6)
     ref = np.interp(STRAINS * length, sim.elongation_mm, sim.force_N)
     np.testing.assert_allclose(f["ligament"], ref, rtol=0.01)
     # Blankevoort component: OpenSim's computed force equals ligfit's Blankevoort model with
