@@ -342,6 +342,17 @@ def test_extrapolation_warning_at_10x_top_rate_and_beyond_max_strain_absent_insi
     assert r.extrapolation(0.5, 0.3) == []  # within a factor of 2 of 0.3
 
 
+def test_prediction_figure_labels_an_extrapolated_rate_as_such():
+    from ligfit.output.figures import plot_predictions, pyplot
+
+    r = fit(synthetic_curves(TRUE, noise_N=1.0, seed=26, per_rate=1), initial=START)
+    ax = plot_predictions(r, [0.1, 3.0], 0.3)  # fitted 0.003-0.3 1/s: 3 is 10 x the top
+    labels = ax.get_legend_handles_labels()[1]
+    assert "3 s⁻¹ (extrapolation)" in labels and "0.1 s⁻¹ (predicted)" in labels
+    assert "0.3 s⁻¹ (tested)" in labels
+    pyplot().close(ax.figure)
+
+
 def test_predict_cli_writes_extrapolated_and_warns(tmp_path):
     import pandas as pd
 

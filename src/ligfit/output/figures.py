@@ -242,8 +242,11 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
         sim = _quiet_predict(result, r, max_strain)
         new = r not in tested
         color = colors[k]
+        kind = " (tested)"
+        if new:  # an extrapolated curve says so where it is drawn, not only in the log
+            kind = " (extrapolation)" if result.extrapolation(r) else " (predicted)"
         ax.plot(sim.elongation_mm, sim.force_N, "-" if new else ":", lw=2 if new else 1.2,
-                color=color, label=f"{r:g} s⁻¹" + (" (predicted)" if new else " (tested)"))
+                color=color, label=f"{r:g} s⁻¹{kind}")
         if band is not None and result.population:
             x, lo, hi = result.band(band, r, max_strain)
             ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0,
