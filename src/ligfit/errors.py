@@ -42,4 +42,5 @@ class AnalysisError(LigfitError):
 
 
 class ExtrapolationWarning(UserWarning):
-    """A prediction outside the fitted rates (factor > 2) or strains (SPEC §5)."""
+    """A prediction outside the fitted rates (factor > 2) or strains (docs/model.md, "Fitting
+    and prediction")."""

@@ -1,4 +1,5 @@
-"""The global multi-rate fit (SPEC §5): :func:`fit` with multi-start.
+"""The global multi-rate fit: :func:`fit` with multi-start (docs/model.md, "Fitting and
+prediction").
 
 One set of parameters is fitted to curves at several strain rates at once with
 :func:`scipy.optimize.least_squares` (trust-region reflective, bounds, the model's analytic
@@ -18,12 +19,12 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
-from threadpoolctl import threadpool_limits
 
 from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
 from ..properties import CurveAnalysis
+from ..threads import single_blas_thread
 from .curves import (
     FitCurve,
     average_fit_curves,
@@ -193,7 +194,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     best = None
     # tall, narrow Jacobians: one BLAS thread is faster than several (and far faster on a
     # shared machine, where threaded SVDs of a 9000 x 22 matrix take 20x longer)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_blas_thread():
         for th in starts:
             sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
                                 method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10,

@@ -1,7 +1,7 @@
 """Curves prepared for fitting: the elongation origin, per-specimen curves, per-rate averages.
 
-The elongation origin of a fit is a setting (SPEC §5), never the properties' load-bearing
-zero (which serves failure elongation only):
+The elongation origin of a fit is a setting (docs/model.md, "Fitting and prediction"), never
+the properties' load-bearing zero (which serves failure elongation only):
 
 ``recorded`` (default)
     Elongation exactly as exported: the reference study measured L0 before the test and

@@ -36,11 +36,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
-from threadpoolctl import threadpool_limits
 
 from ..errors import FitError, LigfitError
 from ..models.base import Model
 from ..simulate import ConstantCrosshead, simulate
+from ..threads import single_blas_thread
 from .curves import FitCurve
 from .problem import _goodness, _weights
 
@@ -168,7 +168,7 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
     theta0 = np.clip(theta0, tlo + 1e-9, thi - 1e-9)
     # one BLAS thread: the SVDs here are small (points × 2n+2), and multi-threaded BLAS on a
     # loaded machine made them ten times slower (benchmarks/bench_population.py)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_blas_thread():
         sol = least_squares(residuals, theta0, jac=jacobian, bounds=(tlo, thi), method="trf",
                             x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
                             max_nfev=max_nfev)

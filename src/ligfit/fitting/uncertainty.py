@@ -30,10 +30,10 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
-from threadpoolctl import threadpool_limits
 
 from ..errors import FitError
 from ..models.base import Model, Parameter
+from ..threads import single_blas_thread
 from .curves import FitCurve, average_fit_curves, cell_of
 from .problem import _Problem
 from .result import FitResult, format_relative
@@ -286,7 +286,7 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
 
 # --- bootstrap ---------------------------------------------------------------------------
 def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_blas_thread():
         return _refit_one(args)
 
 

@@ -28,7 +28,7 @@ MIN_POINTS = 10
 PROTOCOLS = ("", "ramp", "ramps", "relaxation")
 #: values of the sheet's ``exclude`` column (case-insensitive) that mean "keep the specimen"
 KEEP_VALUES = frozenset({"", "no", "n", "false", "0", "keep"})
-#: columns of an overrides file (``ligfit review`` writes it; SPEC §6)
+#: columns of an overrides file (``ligfit review`` writes it; docs/file-formats.md, "overrides.csv")
 OVERRIDE_COLUMNS = ("specimen", "linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm",
                     "exclude")
 

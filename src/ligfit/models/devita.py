@@ -131,7 +131,8 @@ class DeVitaSlaughter(Model):
     def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, Any]]]:
         """K/α^β and η/α^β: while few fibres are recruited (z ≪ 1), P ≈ ε^(β+1) K/α^β …
 
-        so the data fix these scales long before they fix α and K separately (SPEC §4).
+        so the data fix these scales long before they fix α and K separately (docs/model.md,
+        "The De Vita–Slaughter model").
         """
         b = self.beta
         return [(f"K_MPa/alpha^beta (beta = {b:.3g})", {"K_MPa": 1.0, "alpha": (-1.0, "beta")}),
