@@ -259,7 +259,6 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "max_strain": f"{res.settings['max_strain']:.0%}",
         "rate_definition": res.settings["rate_definition"],
         "params": _params(res), "warnings": list(res.warnings), "fitinfo": _fit_notes(o),
-        "specimen_warnings": _specimen_warnings(o),
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
@@ -278,13 +277,6 @@ def _validation(o: AnalysisOutput) -> dict[str, Any] | None:
     return {"source": o.study.validation, "verdict": v.verdict, "n": len(v.table),
             "per_rate": table(v.per_rate[cols], {"nrmse_mean": ".3f", "nrmse_max": ".3f",
                                                  "r2_mean": ".3f", "bias_fraction": "+.1%"})}
-
-
-def _specimen_warnings(o: AnalysisOutput) -> list[str]:
-    """Plausibility, protocol and geometry warnings, one line per specimen."""
-    from ..properties import specimen_warnings
-
-    return specimen_warnings(o.properties) if "warnings" in o.properties else []
 
 
 def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],
