@@ -56,11 +56,9 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
 
 def _print_checks(study: Any, analyses: Any) -> None:
     """After a run: the study's notes, then one line per specimen that has warnings."""
-    from .pipeline import specimen_warnings
-    from .stats import group_sanity
+    from .pipeline import specimen_warnings, study_checks
 
-    for note in list(study.notes) + group_sanity(
-            [s.group for s in study.included().specimens], study.group_column):
+    for note in study_checks(study):
         print(f"check: {note}", file=sys.stderr)
     for sid, ws in specimen_warnings(study, analyses).items():
         print(f"check: {sid}: {'; '.join(ws)}", file=sys.stderr)
@@ -217,8 +215,6 @@ def cmd_fit(a: argparse.Namespace) -> int:
     check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
     if a.origin is not None:
         parse_origin(a.origin)
-    if a.length_mm is not None and not (a.length_mm > 0 and a.length_mm < float("inf")):
-        raise LigfitError(f"--length-mm must be a positive length in mm; found {a.length_mm}")
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
     weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
@@ -610,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--intervals", choices=["asymptotic", "profile"], default="asymptotic",
                    help="which 95 %% interval ci95 reports: asymptotic (on the domain's "
                         "scale) or profile likelihood")
-    f.add_argument("--length-mm", type=float, default=None, metavar="L",
+    f.add_argument("--length-mm", type=_positive("mm"), default=None, metavar="L",
                    help="paper mode: resting length (mm) of the average curves; default: the "
                         "study's mean length")
     f.add_argument("--starts", type=_count(1, "least-squares starts"), default=3,

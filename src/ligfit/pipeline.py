@@ -108,14 +108,17 @@ def specimen_warnings(study: Study, analyses: Sequence[CurveAnalysis]) -> dict[s
     return out
 
 
+def study_checks(study: Study) -> list[str]:
+    """Study-level notes and the group-sanity warnings of the included specimens."""
+    kept = study.included()
+    return list(study.notes) + group_sanity([s.group for s in kept.specimens],
+                                            study.group_column)
+
+
 def run_checks(study: Study, analyses: Sequence[CurveAnalysis]) -> list[str]:
     """Study-level notes, group-sanity warnings and every specimen's warnings, as sentences."""
-    kept = study.included()
-    checks = list(study.notes)
-    checks += group_sanity([s.group for s in kept.specimens], study.group_column)
-    checks += [f"{sid}: {w}" for sid, ws in specimen_warnings(study, analyses).items()
-               for w in ws]
-    return checks
+    return study_checks(study) + [f"{sid}: {w}" for sid, ws in
+                                  specimen_warnings(study, analyses).items() for w in ws]
 
 
 @dataclass(frozen=True, kw_only=True)
