@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..constants import DEFAULT_FIGURE_FORMATS
+from ..io.write import csv_text
 
 
 def validation_files(validation: Any, model_name: str = "", figures: bool = True,
@@ -18,8 +19,7 @@ def validation_files(validation: Any, model_name: str = "", figures: bool = True
     in each of ``figure_formats`` (PNG only by default)."""
     from .figures import plot_validation, save
 
-    files = {"validation.csv": validation.table.to_csv(index=False, lineterminator="\n")
-             .encode("utf-8"),
+    files = {"validation.csv": csv_text(validation.table).encode("utf-8"),
              "validation.json": (json.dumps({"model": model_name, **validation.to_dict()},
                                             indent=2, allow_nan=False) + "\n").encode("utf-8")}
     if figures:
