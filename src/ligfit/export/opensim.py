@@ -106,20 +106,30 @@ def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, lengt
     coord.setRangeMin(-0.5 * L_m)
     coord.setRangeMax(2.0 * L_m)
     model.addJoint(slider)
-    spline = osim.SimmSpline()
-    for x in (0.5, 0.9, 0.97):
-        spline.addPoint(x, 0.0)
-    for dl, f in zip(sim.elongation_mm, F, strict=True):
-        spline.addPoint(1.0 + dl / length_mm, f / pcsa)
-    lig = osim.Ligament()
-    lig.setName("ligament_ligfit")
-    lig.set_resting_length(L_m)
-    lig.set_pcsa_force(pcsa)
-    lig.set_force_length_curve(spline)
-    gp = lig.updGeometryPath()
-    gp.appendNewPathPoint("on_femur", femur, osim.Vec3(0, 0, 0))
-    gp.appendNewPathPoint("on_tibia", tibia, osim.Vec3(0, 0, 0))
-    model.addForce(lig)
+
+    def ligament(name: str, elongation_mm: np.ndarray, force_N: np.ndarray, peak_N: float,
+                 applies_force: bool = True) -> Any:
+        """An ``osim.Ligament`` femur to tibia whose force-length spline is ``force_N`` /
+        ``peak_N`` against ``1 + elongation_mm / length_mm`` (slack below 0.97), added."""
+        spline = osim.SimmSpline()
+        for x in (0.5, 0.9, 0.97):
+            spline.addPoint(x, 0.0)
+        for dl, f in zip(elongation_mm, force_N, strict=True):
+            spline.addPoint(1.0 + dl / length_mm, f / peak_N)
+        lig = osim.Ligament()
+        lig.setName(name)
+        lig.set_resting_length(L_m)
+        lig.set_pcsa_force(peak_N)
+        lig.set_force_length_curve(spline)
+        if not applies_force:
+            lig.set_appliesForce(False)
+        gp = lig.updGeometryPath()
+        gp.appendNewPathPoint("on_femur", femur, osim.Vec3(0, 0, 0))
+        gp.appendNewPathPoint("on_tibia", tibia, osim.Vec3(0, 0, 0))
+        model.addForce(lig)
+        return spline
+
+    spline = ligament("ligament_ligfit", sim.elongation_mm, F, pcsa)
     info: dict[str, Any] = {"ligament_points": spline.getSize(), "pcsa_force_N": pcsa,
                             "resting_length_m": L_m, "strain_rate_per_s": strain_rate_per_s,
                             "model": result.model.name, "max_strain": max_strain}
@@ -131,21 +141,7 @@ def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, lengt
             if not peak > 0:
                 raise LigfitError(f"the {tag} band curve carries no force up to max_strain; "
                                   "raise --max-strain")
-            sp = osim.SimmSpline()
-            for x in (0.5, 0.9, 0.97):
-                sp.addPoint(x, 0.0)
-            for dl, f in zip(xb, Fb, strict=True):
-                sp.addPoint(1.0 + dl / length_mm, f / peak)
-            bl = osim.Ligament()
-            bl.setName(f"ligament_ligfit_{tag}")
-            bl.set_resting_length(L_m)
-            bl.set_pcsa_force(peak)
-            bl.set_force_length_curve(sp)
-            bl.set_appliesForce(False)
-            g2 = bl.updGeometryPath()
-            g2.appendNewPathPoint("on_femur", femur, osim.Vec3(0, 0, 0))
-            g2.appendNewPathPoint("on_tibia", tibia, osim.Vec3(0, 0, 0))
-            model.addForce(bl)
+            ligament(f"ligament_ligfit_{tag}", xb, Fb, peak, applies_force=False)
             info[f"pcsa_force_{tag}_N"] = peak
         info["band"] = band
     if blankevoort:
