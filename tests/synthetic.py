@@ -9,21 +9,24 @@ import ligfit
 from ligfit.fitting import FitCurve
 
 
+def _curve(model: ligfit.models.Model, rate: float, k: int, rng: np.random.Generator,
+           noise_N: float, n: int, max_strain: float) -> FitCurve:
+    """One SYNTHETIC constant-crosshead curve: area and length drawn from ``rng``, then the
+    model's force plus Gaussian noise ``noise_N``."""
+    A, L = rng.uniform(45, 95), rng.uniform(30, 35)
+    sim = ligfit.simulate(model, ligfit.ConstantCrosshead(rate, max_strain=max_strain, n=n),
+                          area_mm2=A, length_mm=L)
+    F = sim.force_N + rng.normal(0, noise_N, n)
+    return FitCurve(f"SYNTHETIC-{rate:g}-{k}", f"{rate:g}", rate, sim.time_s, sim.elongation_mm,
+                    F, sim.log_strain_rate_per_s, A, L, "crosshead")
+
+
 def synthetic_curves(model: ligfit.models.Model, rates=(0.003, 0.03, 0.3), per_rate: int = 6,
                      noise_N: float = 1.0, seed: int = 0, n: int = 300,
                      max_strain: float = 0.3) -> list[FitCurve]:
     rng = np.random.default_rng(seed)
-    out = []
-    for rate in rates:
-        for k in range(per_rate):
-            A, L = rng.uniform(45, 95), rng.uniform(30, 35)
-            sim = ligfit.simulate(model, ligfit.ConstantCrosshead(rate, max_strain=max_strain,
-                                                                  n=n), area_mm2=A, length_mm=L)
-            F = sim.force_N + rng.normal(0, noise_N, n)
-            out.append(FitCurve(f"SYNTHETIC-{rate:g}-{k}", f"{rate:g}", rate, sim.time_s,
-                                sim.elongation_mm, F, sim.log_strain_rate_per_s, A, L,
-                                "crosshead"))
-    return out
+    return [_curve(model, rate, k, rng, noise_N, n, max_strain)
+            for rate in rates for k in range(per_rate)]
 
 
 def synthetic_study(model: ligfit.models.Model, rates=(0.003, 0.03, 0.3), per_rate: int = 3,
@@ -80,12 +83,6 @@ def population_curves(rates=(0.003, 0.03, 0.3), per_rate: int = 6, noise_N: floa
     for rate in rates:
         for k in range(per_rate):
             m = population_draw(rng)
-            A, L = rng.uniform(45, 95), rng.uniform(30, 35)
-            sim = ligfit.simulate(m, ligfit.ConstantCrosshead(rate, max_strain=max_strain, n=n),
-                                  area_mm2=A, length_mm=L)
-            F = sim.force_N + rng.normal(0, noise_N, n)
-            out.append(FitCurve(f"SYNTHETIC-{rate:g}-{k}", f"{rate:g}", rate, sim.time_s,
-                                sim.elongation_mm, F, sim.log_strain_rate_per_s, A, L,
-                                "crosshead"))
+            out.append(_curve(m, rate, k, rng, noise_N, n, max_strain))
             truth.append(m)
     return out, truth
