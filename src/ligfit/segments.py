@@ -238,10 +238,3 @@ def specimen_ramps(specimen: Any) -> list[Ramp]:
                           "time column to split and to give each ramp its rate; export time")
     return split_ramps(c.time_s, c.elongation_mm, c.force_N, length_mm=specimen.length_mm,
                        name=f"{c.source} (specimen {specimen.id})")
-
-
-def final_ramp(ramps: list[Ramp]) -> Ramp:
-    """The last ramp of a record: the one failure properties are taken from."""
-    if not ramps:
-        raise LigfitError("no ramps")
-    return ramps[-1]
