@@ -19,6 +19,7 @@ from typing import Any
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
+from .output.folder import check_out_dir, check_out_file
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -72,8 +73,6 @@ def _unit(group_by: str) -> str:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.folder import check_out_dir
-
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     formats = figure_formats(a.figures) if a.figures is not None else None
     from .output.tables import format_table2
@@ -142,7 +141,7 @@ def cmd_inspect(a: argparse.Namespace) -> int:
 
 
 def cmd_properties(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     from .io import write_csv_atomic
     from .io.write import csv_text
     from .properties import analyze_study, properties_table
@@ -164,8 +163,6 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_review(a: argparse.Namespace) -> int:
-    from .output.folder import check_out_dir
-
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     from .io.write import atomic_write_text
     from .output.review import render_review
@@ -185,8 +182,6 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .output.folder import check_out_dir
-
     check_out_dir(a.out)  # before the table is read
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
@@ -209,7 +204,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import check_settings, fit, parse_origin
 
     check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
@@ -239,12 +234,6 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if not a.quiet:
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
-
-
-def _check_out_file(out: str | None) -> None:
-    """Refuse an output file name that is an existing folder, before any data is read."""
-    if out and Path(out).is_dir():
-        raise LigfitError(f"--out {out}: is a folder; give a file name")
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -286,7 +275,7 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     import warnings
 
     import numpy as np
@@ -359,7 +348,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
@@ -380,6 +369,7 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
     from .fitting import FitResult
     from .io import load_study
     from .output.validation import validation_files

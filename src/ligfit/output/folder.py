@@ -1,5 +1,5 @@
-"""The output-folder check, kept free of heavy imports so that the command line can refuse a
-bad ``--out`` before it loads pandas or reads any data."""
+"""The output-folder and output-file checks, kept free of heavy imports so that the command
+line can refuse a bad ``--out`` before it loads pandas or reads any data."""
 
 from __future__ import annotations
 
@@ -24,3 +24,15 @@ def check_out_dir(out_dir: str | Path) -> Path:
                                   "name (it is created if missing)")
             break
     return d
+
+
+def check_out_file(out: str | Path | None) -> None:
+    """Refuse an output file name that is an existing folder, before any data is read.
+
+    Raises
+    ------
+    LigfitError
+        When ``out`` is an existing folder.
+    """
+    if out and Path(out).is_dir():
+        raise LigfitError(f"--out {out}: is a folder; give a file name")
