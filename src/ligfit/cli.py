@@ -19,6 +19,7 @@ from typing import Any
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
+from .output.folder import check_out_dir, check_out_file
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -56,11 +57,9 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
 
 def _print_checks(study: Any, analyses: Any) -> None:
     """After a run: the study's notes, then one line per specimen that has warnings."""
-    from .pipeline import specimen_warnings
-    from .stats import group_sanity
+    from .pipeline import specimen_warnings, study_checks
 
-    for note in list(study.notes) + group_sanity(
-            [s.group for s in study.included().specimens], study.group_column):
+    for note in study_checks(study):
         print(f"check: {note}", file=sys.stderr)
     for sid, ws in specimen_warnings(study, analyses).items():
         print(f"check: {sid}: {'; '.join(ws)}", file=sys.stderr)
@@ -74,8 +73,6 @@ def _unit(group_by: str) -> str:
 
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    from .output.folder import check_out_dir
-
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     formats = figure_formats(a.figures) if a.figures is not None else None
     from .output.tables import format_table2
@@ -144,7 +141,7 @@ def cmd_inspect(a: argparse.Namespace) -> int:
 
 
 def cmd_properties(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     from .io import write_csv_atomic
     from .io.write import csv_text
     from .properties import analyze_study, properties_table
@@ -166,8 +163,6 @@ def cmd_properties(a: argparse.Namespace) -> int:
 
 
 def cmd_review(a: argparse.Namespace) -> int:
-    from .output.folder import check_out_dir
-
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     from .io.write import atomic_write_text
     from .output.review import render_review
@@ -187,8 +182,6 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    from .output.folder import check_out_dir
-
     check_out_dir(a.out)  # before the table is read
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
@@ -211,14 +204,12 @@ def cmd_stats(a: argparse.Namespace) -> int:
 
 
 def cmd_fit(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     from .fitting import check_settings, fit, parse_origin
 
     check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
     if a.origin is not None:
         parse_origin(a.origin)
-    if a.length_mm is not None and not (a.length_mm > 0 and a.length_mm < float("inf")):
-        raise LigfitError(f"--length-mm must be a positive length in mm; found {a.length_mm}")
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
     weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
@@ -243,12 +234,6 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if not a.quiet:
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
-
-
-def _check_out_file(out: str | None) -> None:
-    """Refuse an output file name that is an existing folder, before any data is read."""
-    if out and Path(out).is_dir():
-        raise LigfitError(f"--out {out}: is a folder; give a file name")
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -290,7 +275,7 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 
 def cmd_predict(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     import warnings
 
     import numpy as np
@@ -363,7 +348,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
 
 
 def cmd_export(a: argparse.Namespace) -> int:
-    _check_out_file(a.out)  # before any data is read or heavy module loaded
+    check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
@@ -384,6 +369,7 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
+    check_out_dir(a.out)  # before any data is read or heavy module loaded
     from .fitting import FitResult
     from .io import load_study
     from .output.validation import validation_files
@@ -610,7 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--intervals", choices=["asymptotic", "profile"], default="asymptotic",
                    help="which 95 %% interval ci95 reports: asymptotic (on the domain's "
                         "scale) or profile likelihood")
-    f.add_argument("--length-mm", type=float, default=None, metavar="L",
+    f.add_argument("--length-mm", type=_positive("mm"), default=None, metavar="L",
                    help="paper mode: resting length (mm) of the average curves; default: the "
                         "study's mean length")
     f.add_argument("--starts", type=_count(1, "least-squares starts"), default=3,
