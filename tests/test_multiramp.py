@@ -105,3 +105,29 @@ def test_qlv_is_fitted_along_the_whole_multi_ramp_history(tmp_path):
                                                  + 0.2 * 30.0 / 0.9, rel=1e-3)
     for k, v in true.values().items():
         assert r.values()[k] == pytest.approx(v, rel=0.03), k
+
+
+def test_checks_and_properties_word_a_declared_protocol_the_same_way(tmp_path):
+    """The real Bluehill cyclic export (CC0, tests/fixtures/vendor-samples) is detected as
+    cyclic; declared 'ramps' in the sheet, its failure values are reported, and no check may
+    still say they are not."""
+    from pathlib import Path
+
+    from ligfit.pipeline import specimen_warnings
+    from ligfit.properties import analyze_study
+
+    raw = (Path(__file__).parent / "fixtures" / "vendor-samples" / "bluer_bluehill2_cyclic_CC0"
+           / "vero_clear.is_ccyclic_RawData" / "Specimen_RawData_6.csv")
+    (tmp_path / "sheet.csv").write_text(
+        "specimen,file,strain_rate_per_s,length_mm,area_mm2,protocol\n"
+        f"B1,{raw.as_posix()},0.01,20,10,ramps\n")
+    (tmp_path / "study.toml").write_text('[study]\nsheet = "sheet.csv"\n'
+                                         '[import]\nsign = "auto"\n')
+    st = ligfit.load_study(tmp_path / "study.toml")
+    assert any("not a failure test" in n for n in st.specimens[0].curve.notes)  # detected
+    row = ligfit.properties_table(st).iloc[0]
+    assert np.isfinite(row["failure_force_N"])
+    checks = specimen_warnings(st, analyze_study(st))["B1"]
+    assert not any("failure properties are not reported" in w for w in checks)
+    assert any("the sheet declares protocol 'ramps'" in w for w in checks)
+    assert [w for w in checks if "cyclic record" in w][0] in row["warnings"]

@@ -48,6 +48,13 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
 def __getattr__(name: str) -> Any:
     module = _WHERE.get(name)
     if module is None:
+        # a subpackage used as an attribute (``ligfit.fitting.prepare_curves``) is imported
+        # on first use too, whatever was imported before
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as e:
+            if e.name != f"{__name__}.{name}":
+                raise
         raise AttributeError(f"module 'ligfit' has no attribute '{name}'")
     value = getattr(importlib.import_module(module, __name__), name)
     globals()[name] = value

@@ -33,6 +33,7 @@ from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
     analyze_study,
+    curve_notes,
     properties_table,
     study_settings,
 )
@@ -98,7 +99,7 @@ def specimen_warnings(study: Study, analyses: Sequence[CurveAnalysis]) -> dict[s
     """Warnings of each specimen (exclusion, analysis, import, manual values), by id."""
     out: dict[str, list[str]] = {}
     for sp, a in zip(study.specimens, analyses, strict=True):
-        w = list(a.warnings) + list(sp.curve.notes)
+        w = list(a.warnings) + list(curve_notes(sp))
         if sp.excluded:
             w.insert(0, f"excluded: {sp.exclude_reason}")
         if sp.overridden:

@@ -507,6 +507,23 @@ def curve_path(curve_source: str, study_source: str) -> str:
         return curve.as_posix()
 
 
+def curve_notes(sp: Any) -> tuple[str, ...]:
+    """The import notes of a specimen's curve as every output shows them.
+
+    A protocol the sheet declares overrides the detected one: a record detected as "not a
+    failure test" but declared ``ramp``/``ramps`` keeps its note, re-worded to say that
+    failure properties are reported (one wording for properties.csv, the report's Checks,
+    the console and the QA figures).
+    """
+    notes = tuple(sp.curve.notes)
+    if is_failure_test(sp):
+        notes = tuple(n if "not a failure test" not in n else
+                      n.split(":")[0] + f" (detected; the sheet declares protocol "
+                      f"'{protocol_of(sp)}', so failure properties are reported)"
+                      for n in notes)
+    return notes
+
+
 def properties_table(study: Study, settings: AnalysisSettings | None = None,
                      progress: bool = False,
                      analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:
@@ -540,12 +557,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "geometry_source": sp.geometry_source,
         })
         row.update(dict(sp.metadata))
-        notes = sp.curve.notes
-        if is_failure_test(sp):  # a declared ramp/ramps protocol overrides the detection
-            notes = tuple(n if "not a failure test" not in n else
-                          n.split(":")[0] + f" (detected; the sheet declares protocol "
-                          f"'{protocol_of(sp)}', so failure properties are reported)"
-                          for n in notes)
+        notes = curve_notes(sp)
         row["excluded"] = sp.excluded
         row["exclude_reason"] = sp.exclude_reason
         row["overridden"] = " ".join(sp.overridden)

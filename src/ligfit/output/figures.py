@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
-from ..properties import PROPERTY_COLUMNS
+from ..properties import PROPERTY_COLUMNS, curve_notes
 from ..simulate import ConstantCrosshead
 from ..stats import group_labels, group_order
 from .tables import LABELS
@@ -509,7 +509,7 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         title += f" · EXCLUDED: {sp.exclude_reason}"
     ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
-    notes = list(a.warnings) + list(sp.curve.notes)
+    notes = list(a.warnings) + list(curve_notes(sp))
     if sp.overridden:
         notes.append("manual values: " + ", ".join(sp.overridden))
     text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
@@ -528,7 +528,7 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     stems = specimen_file_stems([s.id for s in study.specimens])
     out: dict[str, bytes] = {}
     for sp, a in zip(study.specimens, analyses, strict=True):
-        notes = list(a.warnings) + list(sp.curve.notes) + (["m"] if sp.overridden else [])
+        notes = list(a.warnings) + list(curve_notes(sp)) + (["m"] if sp.overridden else [])
         lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
         # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
         # tick labels, axis label and one 0.13 in line per warning line below

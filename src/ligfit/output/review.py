@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..io.study import Specimen, Study
-from ..properties import CurveAnalysis
+from ..properties import CurveAnalysis, curve_notes
 from ..stats import group_label
 from .report import environment
 
@@ -57,7 +57,7 @@ def specimen_data(sp: Specimen, a: CurveAnalysis, group_by: str,
         "fail_F": _num(a.failure_force_N), "stiffness": _num(a.stiffness_N_per_mm),
         "excluded": sp.excluded, "reason": sp.exclude_reason,
         "overridden": list(sp.overridden),
-        "warnings": list(a.warnings) + list(sp.curve.notes),
+        "warnings": list(a.warnings) + list(curve_notes(sp)),
         "area": sp.area_mm2, "length": sp.length_mm,
     }
 
