@@ -43,6 +43,7 @@ from ..models.base import Model
 from ..simulate import ConstantCrosshead, simulate
 from .curves import FitCurve
 from .problem import _goodness, _weights
+from .uncertainty import domain_interval
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import FitResult
@@ -230,9 +231,12 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
         est = {}
         for q, n in enumerate(scale):
             se_log = math.sqrt(max(cov[k_sh + j * k_sc + q, k_sh + j * k_sc + q], 0.0))
-            est[n] = {"value": float(sc[j, q]), "stderr": float(sc[j, q]) * se_log,
-                      "ci95": [float(sc[j, q] * math.exp(-1.96 * se_log)),
-                               float(sc[j, q] * math.exp(1.96 * se_log))],
+            v_j = float(sc[j, q])
+            # an undetermined specimen (e.g. a curve in the wrong unit) has a huge log-SE:
+            # its interval is open (None), never an overflow
+            est[n] = {"value": v_j, "stderr": v_j * se_log,
+                      "ci95": domain_interval(v_j, v_j * se_log, 1.96, table[n].lower,
+                                              table[n].upper, "log"),
                       "unit": table[n].unit}
         yi = np.concatenate([curves[i].force_N for i in mine])
         pi = np.concatenate([yhat[rows[i]:rows[i + 1]] for i in mine])
@@ -253,7 +257,8 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
             v = common[n]
             if slog[q]:
                 params[n] = dict(value=v, stderr=v * se,
-                                         ci95=[v * math.exp(-tq * se), v * math.exp(tq * se)],
+                                         ci95=domain_interval(v, v * se, tq, table[n].lower,
+                                                              table[n].upper, "log"),
                                          unit=unit, scale="log", ci_method="asymptotic")
             else:
                 params[n] = dict(value=v, stderr=se, ci95=[v - tq * se, v + tq * se],

@@ -1,0 +1,56 @@
+"""A hand-made lab study (SYNTHETIC demo curves, ';' sheet, decimal commas, one curve
+written in kN under a force_N header) run through the CLI as a new user would."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .conftest import run_cli
+
+DEMO = Path(__file__).resolve().parents[1] / "src" / "ligfit" / "data" / "demo" / "curves"
+ROWS = [("S1", "0,003", "32,0", "50,0", "FI"), ("S3", "0,003", "34,0", "80,0", "FI"),
+        ("S7", "0,03", "35,0", "44,0", "FI"), ("S8", "0,03", "30,0", "50,0", "FI"),
+        ("S9", "0,03", "32,0", "50,0", "MS"), ("S13", "0,3", "31,0", "77,0", "FI"),
+        ("S14", "0,3", "30,0", "99,0", "FI")]
+
+
+def lab_study(tmp: Path, kn_specimen: str = "S8") -> Path:
+    """SYNTHETIC study from the bundled demo curves; ``kn_specimen``'s force is in kN."""
+    (tmp / "curves").mkdir()
+    for sid, *_ in ROWS:
+        text = (DEMO / f"{sid}.csv").read_text()
+        if sid == kn_specimen:
+            lines = text.splitlines()
+            body = [lines[0], lines[1]] + [
+                ",".join([*ln.split(",")[:2], f"{float(ln.split(',')[2]) / 1000:.6f}"])
+                for ln in lines[2:]]
+            text = "\n".join(body) + "\n"
+        (tmp / "curves" / f"{sid}.csv").write_text(text)
+    sheet = tmp / "specimens.csv"
+    sheet.write_text("specimen;file;strain_rate_per_s;length_mm;area_mm2;rupture_site;data\n"
+                     + "".join(f"{s};curves/{s}.csv;{r};{L};{A};{site};SYNTHETIC\n"
+                               for s, r, L, A, site in ROWS))
+    return sheet
+
+
+def test_population_fit_with_an_undetermined_specimen_gives_open_interval(tmp_path):
+    # S8's force is 1000x too small: its per-specimen scale parameters are undetermined
+    # (log-SE in the thousands); exp(1.96 * se) used to overflow into an internal error
+    sheet = lab_study(tmp_path)
+    out = tmp_path / "fit.json"
+    code, _, err = run_cli("fit", str(sheet), "--population", "--out", str(out))
+    assert code == 0, err
+    assert "Traceback" not in err and "internal error" not in err
+    fit = json.loads(out.read_text())
+    for s in fit["specimens"]:
+        for p in s["parameters"].values():
+            lo, hi = p["ci95"]
+            if lo is not None and hi is not None:  # a closed interval holds its value
+                assert lo <= p["value"] <= hi and np.isfinite([lo, hi]).all()
+    ks = {s["specimen"]: s["parameters"]["K_MPa"] for s in fit["specimens"]}
+    # relative SE of the kN specimen's K is far beyond any meaningful interval
+    assert ks["S8"]["stderr"] > 5 * ks["S8"]["value"]
+    assert None in ks["S8"]["ci95"]
