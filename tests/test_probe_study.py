@@ -54,3 +54,15 @@ def test_population_fit_with_an_undetermined_specimen_gives_open_interval(tmp_pa
     # relative SE of the kN specimen's K is far beyond any meaningful interval
     assert ks["S8"]["stderr"] > 5 * ks["S8"]["value"]
     assert None in ks["S8"]["ci95"]
+
+
+def test_fit_says_the_plausibility_check_of_a_curve_in_kN(tmp_path):
+    # 'properties' flags S8 (modulus ~0.04 MPa: force in kN labelled N); 'fit' fits the same
+    # curves and used to say nothing about it
+    sheet = lab_study(tmp_path)
+    for extra in ((), ("--quiet",)):
+        code, _, err = run_cli("fit", str(sheet), "--out", str(tmp_path / "fit.json"), *extra)
+        assert code == 0, err
+        s8 = [ln for ln in err.splitlines() if "S8" in ln and "implausible Young" in ln]
+        assert len(s8) == 1 and "kN" in s8[0], err
+        assert not any("S1" in ln and "implausible" in ln for ln in err.splitlines())

@@ -229,6 +229,15 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if len(st) < len(full) and not a.quiet:
         print(f"left out {len(full) - len(st)} excluded specimen(s): "
               + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
+    # the properties' plausibility checks (a curve in kN under a force_N header, a rate typo)
+    # concern the fit as much as the statistics: say them here too, before the fit
+    from .properties import analyze_study, properties_table
+
+    analyses = analyze_study(st, progress=False)
+    if a.quiet:
+        _print_specimen_warnings(properties_table(st, analyses=analyses))
+    else:
+        _print_checks(st, analyses)
     origin = a.origin or str(st.fit.get("origin", "recorded"))
     length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
