@@ -66,3 +66,24 @@ def test_fit_says_the_plausibility_check_of_a_curve_in_kN(tmp_path):
         s8 = [ln for ln in err.splitlines() if "S8" in ln and "implausible Young" in ln]
         assert len(s8) == 1 and "kN" in s8[0], err
         assert not any("S1" in ln and "implausible" in ln for ln in err.splitlines())
+
+
+def test_validate_leaves_out_excluded_specimens_and_says_when_not_independent(tmp_path):
+    sheet = lab_study(tmp_path, kn_specimen="")
+    fit_json = tmp_path / "fit.json"
+    assert run_cli("fit", str(sheet), "--quiet", "--out", str(fit_json))[0] == 0
+    # the same sheet, S3 now excluded: a user "validating" on the fitted specimens
+    text = sheet.read_text().splitlines()
+    text[0] += ";exclude"
+    text[1:] = [ln + (";grip slippage" if ln.startswith("S3;") else ";") for ln in text[1:]]
+    sheet2 = tmp_path / "again.csv"
+    sheet2.write_text("\n".join(text) + "\n")
+    out = tmp_path / "val"
+    code, stdout, err = run_cli("validate", str(fit_json), str(sheet2), "--out", str(out))
+    assert code == 0, err
+    table = (out / "validation.csv").read_text().splitlines()
+    ids = [ln.split(",")[0] for ln in table[1:]]
+    assert "S3" not in ids and len(ids) == len(ROWS) - 1  # the excluded one is not validated
+    assert "excluded" in err and "S3" in err
+    assert "not independent" in err and "not independent" in json.loads(
+        (out / "validation.json").read_text())["verdict"].lower()

@@ -401,6 +401,8 @@ def cmd_validate(a: argparse.Namespace) -> int:
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
     v = res.validate(st)
+    for w in v.warnings:
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     files = validation_files(v, res.model.name)  # everything rendered before anything written
     write_set(files, a.out, _command(a))
     if not a.quiet:

@@ -99,6 +99,20 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     rate_opt = str(result.settings.get("rate_option", "auto"))
     origin = str(result.settings.get("origin", "recorded"))
     notes = []
+    kept = study.included()  # excluded specimens are shown nowhere in a validation's numbers
+    if not len(kept):
+        raise FitError("every specimen of the validation study is excluded; keep at least one")
+    if len(kept) < len(study):
+        notes.append(f"left out {len(study) - len(kept)} excluded specimen(s): "
+                     + ", ".join(sp.id for sp in study.excluded_specimens))
+    fitted_ids = {str(c.get("specimen")) for c in result.curves}
+    same = [sp.id for sp in kept.specimens if sp.id in fitted_ids]
+    if same:
+        notes.append(f"not independent: specimen(s) {', '.join(same)} have the ids of "
+                     f"specimens the fit was made from ({len(same)} of {len(kept)}); if they "
+                     "are the same specimens this only re-measures the fit: validate on "
+                     "specimens that were not fitted")
+    study = kept
     if origin == "fit":
         notes.append("the fit estimated a slack per fitted specimen (origin 'fit'), which does "
                      "not carry over to new specimens: their elongation is used as recorded")
