@@ -87,3 +87,31 @@ def test_validate_leaves_out_excluded_specimens_and_says_when_not_independent(tm
     assert "excluded" in err and "S3" in err
     assert "not independent" in err and "not independent" in json.loads(
         (out / "validation.json").read_text())["verdict"].lower()
+
+
+def test_a_sheet_or_curves_marked_synthetic_label_report_review_and_fit(tmp_path):
+    # no manifest saying synthetic = true: the sheet's data column and the curve headers say
+    # SYNTHETIC, as ligfit.datasets.synthetic.write_study writes them
+    from ligfit.io import load_study
+
+    sheet = lab_study(tmp_path, kn_specimen="")
+    assert load_study(sheet).synthetic
+    out = tmp_path / "out"
+    code, stdout, err = run_cli("analyze", str(sheet), "--out", str(out), "--quiet")
+    assert code == 0, err
+    assert "SYNTHETIC DATA" in (out / "report.html").read_text()
+    assert json.loads((out / "fit.json").read_text())["settings"]["data"] == "SYNTHETIC"
+    code, stdout, err = run_cli("fit", str(sheet), "--out", str(tmp_path / "f.json"))
+    assert code == 0 and "data: SYNTHETIC" in stdout, err
+    assert run_cli("review", str(sheet), "--out", str(tmp_path / "rev"), "--quiet")[0] == 0
+    assert "SYNTHETIC DATA" in (tmp_path / "rev" / "review.html").read_text()
+
+
+def test_lower_case_synthetic_is_a_material_not_a_label(tmp_path):
+    from ligfit.io import load_study
+
+    sheet = lab_study(tmp_path, kn_specimen="")
+    sheet.write_text(sheet.read_text().replace(";SYNTHETIC\n", ";synthetic graft\n"))
+    for f in (tmp_path / "curves").iterdir():  # measured-looking files: no banner line
+        f.write_text("\n".join(f.read_text().splitlines()[1:]) + "\n")
+    assert not load_study(sheet).synthetic

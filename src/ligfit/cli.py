@@ -97,7 +97,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
         if out.study.synthetic:
-            print("NOTE: SYNTHETIC demo data — not measurements.", file=sys.stderr)
+            print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)

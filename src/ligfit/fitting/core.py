@@ -219,11 +219,18 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
 
         parts = fit_population(result, curves, fixed=fixed)
         parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
-        return FitResult(**parts)
+        return _label_synthetic(FitResult(**parts), data)
     if per_specimen:
         result = fit_per_specimen(result, curves, fixed=fixed, bounds=bounds,
                                   max_strain=max_strain, n_starts=n_starts, seed=seed,
                                   max_nfev=max_nfev)
+    return _label_synthetic(result, data)
+
+
+def _label_synthetic(result: FitResult, data: Any) -> FitResult:
+    """A fit of a study marked SYNTHETIC says so in ``settings["data"]`` (and in FIT.json)."""
+    if isinstance(data, Study) and data.synthetic:
+        return replace(result, settings={**result.settings, "data": "SYNTHETIC"})
     return result
 
 

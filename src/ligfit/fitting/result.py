@@ -345,7 +345,8 @@ class FitResult:
         s = self.settings
         lines = [f"[[Model]] {self.model.name}  ({self.model.reference})",
                  "[[Fit statistics]]",
-                 f"    data: {len(self.curves)} curves, {self.goodness.get('n', '?')} points, "
+                 f"    data: {'SYNTHETIC, ' if s.get('data') == 'SYNTHETIC' else ''}"
+                 f"{len(self.curves)} curves, {self.goodness.get('n', '?')} points, "
                  f"max strain {s.get('max_strain')}, mode {s.get('mode')}, rate "
                  f"{s.get('rate_definition')}, origin {s.get('origin', 'recorded')}",
                  f"    samples used: {s.get('samples', 'as prepared')}",

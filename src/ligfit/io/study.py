@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -572,6 +573,16 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     return L, A, rate, v, source, notes
 
 
+_SYNTHETIC_WORD = re.compile(r"\bSYNTHETIC\b")
+
+
+def _marked_synthetic(texts: Sequence[object]) -> bool:
+    """Whether any text carries the upper-case word SYNTHETIC (the label ligfit's generators
+    write into sheets and curve headers; lower-case "synthetic", as in a synthetic graft, is
+    a material, not a label)."""
+    return any(_SYNTHETIC_WORD.search(str(t)) for t in texts)
+
+
 def load_study(path: Path | str, progress: bool = False) -> Study:
     """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
 
@@ -625,6 +636,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         from tqdm import tqdm
 
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
+    marked_synthetic = False  # a sheet cell or an export's header says SYNTHETIC
     for idx, r in iterator:
         row = int(idx) + 2  # 1-based, after the header line
         sid = r["specimen"].strip()
@@ -658,6 +670,8 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                                  "name an existing column")
         group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"
         meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+        marked_synthetic = marked_synthetic or _marked_synthetic(
+            [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
         proto = str(meta.get("protocol", "") or "").strip().lower()
         if proto not in PROTOCOLS:
             raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
@@ -687,7 +701,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     overrides = analysis.pop("overrides", None)
     st = Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
                name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
-               synthetic=bool(study_opts.get("synthetic", False)),
+               synthetic=bool(study_opts.get("synthetic", False)) or marked_synthetic,
                analysis=analysis, fit=manifest.get("fit", {}),
                report=_report_options(p, manifest.get("report", {})), notes=tuple(notes),
                validation=_validation_path(p, study_opts.get("validation")))
