@@ -115,3 +115,14 @@ def test_lower_case_synthetic_is_a_material_not_a_label(tmp_path):
     for f in (tmp_path / "curves").iterdir():  # measured-looking files: no banner line
         f.write_text("\n".join(f.read_text().splitlines()[1:]) + "\n")
     assert not load_study(sheet).synthetic
+
+
+def test_prediction_from_a_synthetic_fit_says_synthetic(tmp_path):
+    sheet = lab_study(tmp_path, kn_specimen="")
+    fit_json = tmp_path / "fit.json"
+    assert run_cli("fit", str(sheet), "--quiet", "--out", str(fit_json))[0] == 0
+    out = tmp_path / "p.csv"
+    code, _, err = run_cli("predict", str(fit_json), "--strain-rate", "0.03", "--area-mm2",
+                           "50", "--length-mm", "30", "--out", str(out))
+    assert code == 0 and "SYNTHETIC" in err, err
+    assert json.loads((tmp_path / "p.csv.json").read_text())["data"] == "SYNTHETIC"

@@ -339,6 +339,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
                           protocol=proto, n=a.points)
     for w in sim.meta.get("warnings", []):
         print(f"ligfit: warning: {w}", file=sys.stderr)
+    synthetic = res.settings.get("data") == "SYNTHETIC"
+    if synthetic:
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
+              "based on measurements", file=sys.stderr)
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
@@ -360,7 +364,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "defaulted": defaulted,
                 "extrapolated": bool(sim.meta.get("extrapolated", False)),
                 "warnings": list(sim.meta.get("warnings", [])),
-                **({"band": a.band} if a.band is not None else {})}
+                **({"band": a.band} if a.band is not None else {}),
+                **({"data": "SYNTHETIC"} if synthetic else {})}
         write_csv_atomic(a.out, df)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
         if not a.quiet:
