@@ -126,3 +126,32 @@ def test_prediction_from_a_synthetic_fit_says_synthetic(tmp_path):
                            "50", "--length-mm", "30", "--out", str(out))
     assert code == 0 and "SYNTHETIC" in err, err
     assert json.loads((tmp_path / "p.csv.json").read_text())["data"] == "SYNTHETIC"
+
+
+def test_out_on_an_input_file_is_refused_and_the_input_kept(tmp_path):
+    sheet = lab_study(tmp_path, kn_specimen="")
+    curve = tmp_path / "curves" / "S1.csv"
+    before = {p: p.read_bytes() for p in (sheet, curve)}
+    for args in (("properties", str(sheet), "--out", str(sheet)),
+                 ("inspect", str(curve), "--out", str(curve)),
+                 ("fit", str(sheet), "--out", str(curve))):
+        code, _, err = run_cli(*args)
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert "input file" in err and "another output name" in err
+    assert {p: p.read_bytes() for p in before} == before
+
+
+def test_usage_errors_are_one_line_exit_2(tmp_path):
+    sheet = lab_study(tmp_path, kn_specimen="")
+    code, _, err = run_cli("fit", str(sheet), "--max-strain", "30")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--max-strain" in err and "0.3" in err
+
+
+def test_unknown_unit_fix_names_a_unit_of_the_right_quantity(tmp_path):
+    f = tmp_path / "unk.csv"
+    f.write_text("Time (s),Extension (furlong),Load (N)\n"
+                 + "".join(f"{i},{i},{i * i}\n" for i in range(8)))
+    code, _, err = run_cli("inspect", str(f))
+    assert code == 2 and "furlong" in err
+    assert 'elongation = "mm"' in err  # not a force unit for a length column

@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
@@ -47,6 +47,7 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     from .io.study import parse_exclude_option
 
     st = load_study(path, progress=not getattr(a, "quiet", False))
+    _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     if getattr(a, "overrides", None):
         st = st.with_overrides(a.overrides)
     if getattr(a, "exclude", None):
@@ -252,6 +253,26 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if not a.quiet:
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
+    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten)."""
+    out = getattr(a, "out", None)
+    if not out:
+        return
+    inputs = [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
+                                            "overrides")]
+    for src in [*inputs, *extra]:
+        if src and _same_file(Path(out), Path(src)):
+            raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
+                              "destroy it: give another output name")
 
 
 def _check_out_file(out: str | None) -> None:
@@ -477,9 +498,17 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return h + " (default: %(default)s)"
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit 2), like every
+    other bad input."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} -h')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``ligfit`` argument parser (every argument has a help text with unit and default)."""
-    p = argparse.ArgumentParser(prog="ligfit", formatter_class=_Formatter, description=(
+    p = _Parser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
         "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
         "(0.3 = 30 %%). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
@@ -717,6 +746,7 @@ def main(argv: list[str] | None = None) -> int:
     a = parser.parse_args(argv)
     a.argv = argv
     try:
+        _refuse_out_on_input(a)
         from .threads import blas_limit_for_command
 
         # tall thin matrices: a second BLAS thread only costs (see ligfit.threads)

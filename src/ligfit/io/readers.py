@@ -567,9 +567,10 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
                 why[idx] = f"unit '{unit}' is not a known {QUANTITY[channel]} unit (not needed)"
                 notes.append(f"{channel} column '{table.names[idx]}' ignored: {why[idx]}")
                 continue
+            example = U.BASE_UNIT[QUANTITY[channel]] or "%"  # mm for elongation, N for force
             raise InputFileError(p, str(exc).split(";")[0] + f" (column '{table.names[idx]}')",
                                  "set the unit in the manifest, e.g. [import.units] "
-                                 f"{channel} = \"N\"") from None
+                                 f"{channel} = \"{example}\"") from None
         channels[channel] = table.data[:, idx] * f
         colnames[channel] = table.names[idx]
         units_read[channel] = unit
