@@ -155,3 +155,23 @@ def test_unknown_unit_fix_names_a_unit_of_the_right_quantity(tmp_path):
     code, _, err = run_cli("inspect", str(f))
     assert code == 2 and "furlong" in err
     assert 'elongation = "mm"' in err  # not a force unit for a length column
+
+
+def test_tampered_fit_json_rates_and_domain_give_one_clean_error(tmp_path):
+    sheet = lab_study(tmp_path, kn_specimen="")
+    good = tmp_path / "fit.json"
+    assert run_cli("fit", str(sheet), "--quiet", "--out", str(good))[0] == 0
+    d = json.loads(good.read_text())
+    bad_rates = json.loads(json.dumps(d))
+    bad_rates["settings"]["rates_per_s"] = "abc"  # was an internal error (float('a'))
+    neg = json.loads(json.dumps(d))
+    neg["parameters"]["K_MPa"]["value"] = -5.0  # its message used to nest itself twice
+    for name, doc, words in (("rates", bad_rates, "settings.rates_per_s"),
+                             ("neg", neg, "outside its domain")):
+        f = tmp_path / f"{name}.json"
+        f.write_text(json.dumps(doc))
+        out = tmp_path / f"{name}.csv"
+        code, _, err = run_cli("predict", str(f), "--strain-rate", "0.03", "--out", str(out))
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert words in err and err.count("give a FIT.json") == 1, err
+        assert not out.exists()

@@ -303,6 +303,8 @@ class FitResult:
                     kw[k] = _ends(raw.get(k))
                 if raw.get("bootstrap_stderr") is not None:
                     kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
+            except InputFileError:
+                raise
             except (TypeError, ValueError) as exc:
                 raise InputFileError(source, f"bad value ({exc})", fix, where) from None
             params[name] = FitParameter(**kw)
@@ -319,6 +321,12 @@ class FitResult:
             except TypeError:
                 raise InputFileError(source, f"settings.{k} must be a positive number; found "
                                      f"{settings.get(k)!r}", fix) from None
+        rates = settings.get("rates_per_s", [])
+        if not (isinstance(rates, list) and all(
+                isinstance(r, int | float) and not isinstance(r, bool) and math.isfinite(r)
+                and r > 0 for r in rates)):
+            raise InputFileError(source, "settings.rates_per_s must be a list of positive "
+                                 f"strain rates (1/s); found {rates!r}", fix)
         model = mcls(**{k: p.value for k, p in params.items()})
 
         def num_or_nan(k: str) -> float:
