@@ -175,3 +175,14 @@ def test_tampered_fit_json_rates_and_domain_give_one_clean_error(tmp_path):
         assert code == 2 and len(err.strip().splitlines()) == 1, err
         assert words in err and err.count("give a FIT.json") == 1, err
         assert not out.exists()
+
+
+def test_stats_of_a_properties_table_repeats_its_plausibility_warnings(tmp_path):
+    sheet = lab_study(tmp_path)
+    props = tmp_path / "props.csv"
+    assert run_cli("properties", str(sheet), "--quiet", "--out", str(props))[0] == 0
+    code, _, err = run_cli("stats", str(props), "--group-by", "rupture_site", "--quiet",
+                           "--out", str(tmp_path / "st"))
+    assert code == 0, err
+    lines = [ln for ln in err.splitlines() if "implausible" in ln]
+    assert len(lines) == 1 and "S8" in lines[0], err
