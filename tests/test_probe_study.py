@@ -186,3 +186,22 @@ def test_stats_of_a_properties_table_repeats_its_plausibility_warnings(tmp_path)
     assert code == 0, err
     lines = [ln for ln in err.splitlines() if "implausible" in ln]
     assert len(lines) == 1 and "S8" in lines[0], err
+
+
+def test_figures_of_a_synthetic_study_say_synthetic(tmp_path, monkeypatch):
+    from ligfit.io import load_study
+    from ligfit.output import figures
+    from ligfit.properties import analyze_study
+
+    sheet = lab_study(tmp_path, kn_specimen="")
+    out = tmp_path / "out"
+    code, _, err = run_cli("analyze", str(sheet), "--out", str(out), "--quiet",
+                           "--figures", "png,svg")
+    assert code == 0, err
+    for stem in ("curves", "fit", "properties"):  # the mark's gid is kept in the SVG
+        assert 'id="synthetic"' in (out / "figures" / f"{stem}.svg").read_text()
+    marked = []
+    monkeypatch.setattr(figures, "mark_synthetic", lambda fig: marked.append(fig))
+    st = load_study(sheet)
+    figures.specimen_figures(st, analyze_study(st))
+    assert len(marked) == len(st.specimens)  # every QA figure is marked

@@ -516,6 +516,12 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     return ax
 
 
+def mark_synthetic(fig: Any) -> None:
+    """Write SYNTHETIC in the top right corner of a figure of generated (not measured) data."""
+    fig.text(0.995, 0.995, "SYNTHETIC", ha="right", va="top", fontsize=8, color="#b03a48",
+             fontweight="bold", gid="synthetic")
+
+
 def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None
                      ) -> dict[str, bytes]:
     """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order."""
@@ -535,6 +541,8 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         fig.subplots_adjust(left=0.11, right=0.975, bottom=bottom_in / height,
                             top=1 - top_in / height)
         plot_specimen(sp, a, result, study.group_column, ax=ax)
+        if getattr(study, "synthetic", False):
+            mark_synthetic(fig)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=90)
         plt.close(fig)
@@ -557,25 +565,31 @@ def analysis_figures(o: AnalysisOutput,
     plt = pyplot()
     figs: dict[str, bytes] = {}
     gcol = o.study.group_column
+
+    def save_marked(fig_or_ax: Any, stem: str, fmts: Sequence[str]) -> dict[str, bytes]:
+        if o.study.synthetic:
+            mark_synthetic(getattr(fig_or_ax, "figure", fig_or_ax))
+        return save(fig_or_ax, stem, fmts)
+
     kept = o.included  # excluded specimens appear only in their QA figures
     kept_props = o.properties[~o.properties["excluded"].astype(bool)]
     fig, axes = plt.subplots(2, 4, figsize=(15, 7), constrained_layout=True)
     for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
         plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
-    figs.update(save(fig, "properties", formats))
+    figs.update(save_marked(fig, "properties", formats))
     if len(o.sites):
-        figs.update(save(plot_rupture_sites(o.sites, gcol), "rupture_sites", formats))
-    figs.update(save(plot_curves(kept, o.included_analyses), "curves", formats))
+        figs.update(save_marked(plot_rupture_sites(o.sites, gcol), "rupture_sites", formats))
+    figs.update(save_marked(plot_curves(kept, o.included_analyses), "curves", formats))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
     plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
                      band=o.band)
-    figs.update(save(fig, "fit", formats))
+    figs.update(save_marked(fig, "fit", formats))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True,
                              width_ratios=[1.5, 1])
     plot_residuals(o.fit, ax=axes[0], group_by=gcol)
     plot_correlation(o.fit, ax=axes[1])
-    figs.update(save(fig, "fit_diagnostics", formats))
+    figs.update(save_marked(fig, "fit_diagnostics", formats))
     if o.literature is not None:
         fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
         for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
@@ -590,7 +604,7 @@ def analysis_figures(o: AnalysisOutput,
                    frameon=False, fontsize=8)
         fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
                      "published) and this study (mean ± SEM)", fontsize=9)
-        figs.update(save(fig, "literature", formats))
+        figs.update(save_marked(fig, "literature", formats))
     figs.update(specimen_figures(o.study, o.analyses, o.fit))
     return figs
 
