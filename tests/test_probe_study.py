@@ -205,3 +205,14 @@ def test_figures_of_a_synthetic_study_say_synthetic(tmp_path, monkeypatch):
     st = load_study(sheet)
     figures.specimen_figures(st, analyze_study(st))
     assert len(marked) == len(st.specimens)  # every QA figure is marked
+
+
+def test_opensim_export_of_a_synthetic_fit_says_synthetic(tmp_path):
+    sheet = lab_study(tmp_path, kn_specimen="")
+    fit_json = tmp_path / "fit.json"
+    assert run_cli("fit", str(sheet), "--quiet", "--out", str(fit_json))[0] == 0
+    osim = tmp_path / "lig.osim"
+    code, _, err = run_cli("export", "opensim", str(fit_json), "--strain-rate", "0.03",
+                           "--area-mm2", "50", "--length-mm", "30", "--out", str(osim))
+    assert code == 0 and "SYNTHETIC" in err, err
+    assert "SYNTHETIC" in osim.read_text().splitlines()[1]  # the header comment

@@ -414,6 +414,10 @@ def cmd_export(a: argparse.Namespace) -> int:
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
                           band=a.band)
+    if info.get("synthetic"):
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
+              "based on measurements (the .osim file says so in its header comment)",
+              file=sys.stderr)
     if not a.quiet:
         print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
               f"{info['pcsa_force_N']:.1f} N)" + (

@@ -197,7 +197,10 @@ def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, ar
     info["extrapolated"] = bool(notes)
     info["warnings"] = notes
     extra = "; extrapolated: true (" + "; ".join(notes) + ")" if notes else ""
-    note = (f"<!-- written by ligfit from a {info['model']} fit at {strain_rate_per_s:g} 1/s "
+    synthetic = getattr(result, "settings", {}).get("data") == "SYNTHETIC"
+    info["synthetic"] = synthetic
+    note = (f"<!-- written by ligfit from a {'SYNTHETIC-data ' if synthetic else ''}"
+            f"{info['model']} fit at {strain_rate_per_s:g} 1/s "
             f"(constant crosshead speed), A = {area_mm2:g} mm^2, L0 = {length_mm:g} mm"
             f"{extra.replace('--', '-')} -->\n")
     first, _, rest = text.partition("\n")
