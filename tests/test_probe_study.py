@@ -216,3 +216,21 @@ def test_opensim_export_of_a_synthetic_fit_says_synthetic(tmp_path):
                            "--area-mm2", "50", "--length-mm", "30", "--out", str(osim))
     assert code == 0 and "SYNTHETIC" in err, err
     assert "SYNTHETIC" in osim.read_text().splitlines()[1]  # the header comment
+
+
+def test_validation_figure_shows_the_mean_of_all_curves_and_says_not_independent(tmp_path):
+    import ligfit
+    from ligfit.io import load_study
+    from ligfit.output.figures import plot_validation, pyplot
+
+    st = load_study(lab_study(tmp_path, kn_specimen=""))
+    res = ligfit.fit(st)
+    v = res.validate(st)
+    ax = plot_validation(v, res.model.name)
+    assert "NOT independent" in ax.get_title(loc="left")
+    for g, d in v.average.groupby("group"):
+        full = d.loc[d["n_specimens"] == d["n_specimens"].max(), "elongation_mm"]
+        line = next(ln for ln in ax.get_lines() if ln.get_label().startswith(f"{g} s⁻¹ measured"))
+        # the plotted mean stops where the shortest curve of the rate ends
+        assert line.get_xdata().max() == full.max()
+    pyplot().close("all")

@@ -201,7 +201,9 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
         g = key[0] if isinstance(key, tuple) else key
         rate = key[1] if isinstance(key, tuple) and len(key) > 1 else None
         c = COLORS[k % len(COLORS)]
-        d = d[d["n_specimens"] > 0]
+        # the mean of all the rate's curves only: where a curve has ended the "mean" of the
+        # rest jumps, which reads as a feature of the data
+        d = d[(d["n_specimens"] > 0) & (d["n_specimens"] == d["n_specimens"].max())]
         x = d["elongation_mm"].to_numpy()
         m, s = d["mean_force_N"].to_numpy(), d["sd_force_N"].to_numpy()
         ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
@@ -637,7 +639,9 @@ def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = Non
         ax_h = ax if len(hist) and not len(avg) else None
     for k, (g, d) in enumerate(avg.groupby("group", sort=False)):
         c = COLORS[k % len(COLORS)]
-        d = d[d["n_specimens"] > 0]
+        # the mean of all the rate's curves only: where a curve has ended the "mean" of the
+        # rest jumps, which reads as a feature of the data
+        d = d[(d["n_specimens"] > 0) & (d["n_specimens"] == d["n_specimens"].max())]
         x = d["elongation_mm"].to_numpy()
         m, s = d["mean_force_N"].to_numpy(), np.nan_to_num(d["sd_force_N"].to_numpy())
         ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
@@ -663,6 +667,8 @@ def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = Non
         ax_h.set_ylabel("Force (N)")
         ax_h.legend(frameon=False, fontsize=7)
         ax_h.spines[["top", "right"]].set_visible(False)
-    ax.set_title(f"validation on independent specimens — {model_name}".rstrip(" —"),
+    independent = not any("not independent" in w for w in getattr(validation, "warnings", []))
+    what = "independent specimens" if independent else "the fitted specimens (NOT independent)"
+    ax.set_title(f"validation on {what} — {model_name}".rstrip(" —"),
                  fontsize=8, loc="left", color="0.35")
     return ax.figure if panels == 2 else ax
