@@ -234,3 +234,18 @@ def test_validation_figure_shows_the_mean_of_all_curves_and_says_not_independent
         # the plotted mean stops where the shortest curve of the rate ends
         assert line.get_xdata().max() == full.max()
     pyplot().close("all")
+
+
+def test_a_tenfold_rate_typo_is_caught_from_the_recorded_speed(tmp_path):
+    # S9 was pulled at 0.83 mm/s (L0 32 mm, 0.026 1/s); the sheet says 0.3 instead of 0.03:
+    # it would silently join the 0.3 1/s group of the statistics
+    sheet = lab_study(tmp_path, kn_specimen="")
+    sheet.write_text(sheet.read_text().replace("S9;curves/S9.csv;0,03;", "S9;curves/S9.csv;0,3;"))
+    code, _, err = run_cli("properties", str(sheet), "--quiet", "--out", str(tmp_path / "p.csv"))
+    assert code == 0, err
+    s9 = [ln for ln in err.splitlines() if "S9" in ln]
+    assert len(s9) == 1 and "0.83 mm/s" in s9[0] and "disagree" in s9[0], err
+    # the correct sheet (nominal rates, 15 % from the recorded speeds) raises no such note
+    sheet.write_text(sheet.read_text().replace("S9;curves/S9.csv;0,3;", "S9;curves/S9.csv;0,03;"))
+    code, _, err = run_cli("properties", str(sheet), "--quiet", "--out", str(tmp_path / "p.csv"))
+    assert code == 0 and "record's own" not in err, err

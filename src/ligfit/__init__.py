@@ -45,9 +45,17 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from .threads import single_blas_thread
 
 
+#: subpackages reachable as attributes of ``ligfit`` (imported on first use)
+_SUBPACKAGES = frozenset({"datasets", "export", "fitting", "io", "models", "output"})
+
+
 def __getattr__(name: str) -> Any:
     module = _WHERE.get(name)
     if module is None:
+        if name in _SUBPACKAGES:  # ligfit.fitting etc. without importing them first
+            sub = importlib.import_module(f".{name}", __name__)
+            globals()[name] = sub
+            return sub
         raise AttributeError(f"module 'ligfit' has no attribute '{name}'")
     value = getattr(importlib.import_module(module, __name__), name)
     globals()[name] = value

@@ -495,6 +495,35 @@ def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
     return df
 
 
+#: the sheet's crosshead speed and the record's own may differ by this factor before a note
+#: (nominal rates are rounded, e.g. 0.83 mm/s over 32 mm is "0.03 1/s": 15 % apart)
+SPEED_FACTOR = 1.5
+
+
+def _recorded_speed_note(curve: Curve, rate: float, v: float) -> str:
+    """A warning when the record's own crosshead speed (from its time and elongation columns,
+    over the middle of the loading ramp) and the sheet's differ by more than
+    :data:`SPEED_FACTOR`: a typo in the sheet's rate (0.3 for 0.03) regroups a specimen."""
+    t, x, f = curve.time_s, curve.elongation_mm, curve.force_N
+    if t is None or len(x) < 10 or not (v > 0):
+        return ""
+    k = int(np.argmax(f))  # the loading ramp: up to the peak force
+    xs, ts = x[:k + 1], t[:k + 1]
+    if xs.size < 10 or not np.ptp(xs) > 0:
+        return ""
+    lo, hi = xs.min() + 0.1 * np.ptp(xs), xs.min() + 0.9 * np.ptp(xs)
+    i, j = int(np.argmax(xs >= lo)), int(np.argmax(xs >= hi))
+    if not (j > i and ts[j] > ts[i]):
+        return ""
+    measured = float((xs[j] - xs[i]) / (ts[j] - ts[i]))
+    if not (measured > 0) or max(measured / v, v / measured) <= SPEED_FACTOR:
+        return ""
+    return (f"strain_rate_per_s {rate:g} (crosshead {v:.4g} mm/s) and the record's own "
+            f"crosshead speed {measured:.4g} mm/s (from its time and elongation) disagree by a "
+            f"factor {max(measured / v, v / measured):.3g}: a typo in the sheet? (the sheet's "
+            "value groups the specimen; fits use the measured history)")
+
+
 def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
                       columns: list[str]) -> tuple[float, float, float, float, str, list[str]]:
     """Length, area, strain rate and crosshead speed from the sheet, else the export.
@@ -680,6 +709,10 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                                  f"row {row}, column protocol")
         if "protocol" in meta:
             meta["protocol"] = proto or "ramp"
+        if proto in ("", "ramp"):
+            speed_note = _recorded_speed_note(curve, rate, v)
+            if speed_note:
+                curve = replace(curve, notes=curve.notes + (speed_note,))
         specimens.append(Specimen(
             id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
             crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
