@@ -43,7 +43,6 @@ from ..models.base import Model
 from ..simulate import ConstantCrosshead, simulate
 from .curves import FitCurve
 from .problem import _goodness, _weights
-from .uncertainty import domain_interval
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import FitResult
@@ -235,8 +234,8 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
             # an undetermined specimen (e.g. a curve in the wrong unit) has a huge log-SE:
             # its interval is open (None), never an overflow
             est[n] = {"value": v_j, "stderr": v_j * se_log,
-                      "ci95": domain_interval(v_j, v_j * se_log, 1.96, table[n].lower,
-                                              table[n].upper, "log"),
+                      "ci95": _log_interval(v_j, se_log, 1.96, table[n].lower,
+                                            table[n].upper),
                       "unit": table[n].unit}
         yi = np.concatenate([curves[i].force_N for i in mine])
         pi = np.concatenate([yhat[rows[i]:rows[i + 1]] for i in mine])
@@ -257,8 +256,8 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
             v = common[n]
             if slog[q]:
                 params[n] = dict(value=v, stderr=v * se,
-                                         ci95=domain_interval(v, v * se, tq, table[n].lower,
-                                                              table[n].upper, "log"),
+                                         ci95=_log_interval(v, se, tq, table[n].lower,
+                                                            table[n].upper),
                                          unit=unit, scale="log", ci_method="asymptotic")
             else:
                 params[n] = dict(value=v, stderr=se, ci95=[v - tq * se, v + tq * se],
@@ -289,6 +288,25 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                 success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
                 aic=aic, bic=bic, warnings=warn, data=list(curves), population=pop,
                 specimens=specimens)
+
+
+#: a log-scale interval wider than this factor either side is open (None), as in
+#: :data:`ligfit.fitting.uncertainty.UNDETERMINED_FACTOR` (not imported: uncertainty
+#: imports the result type, which imports this module)
+_OPEN_FACTOR = 1000.0
+
+
+def _log_interval(value: float, se_log: float, t_quantile: float, lower: float,
+                  upper: float) -> list[float | None]:
+    """``value ×/÷ exp(t·se_log)`` inside [lower, upper]; an end that is undetermined (factor
+    above :data:`_OPEN_FACTOR`, or outside the domain) is None, never an overflow."""
+    if not (math.isfinite(value) and value > 0 and math.isfinite(se_log)):
+        return [None, None]
+    z = t_quantile * se_log
+    if z > math.log(_OPEN_FACTOR):
+        return [None, None]
+    f = math.exp(z)
+    return [v if lower <= v <= upper else None for v in (value / f, value * f)]
 
 
 def population_band(result: FitResult, fraction: float = 0.9, *,
