@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
@@ -48,6 +48,7 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     from .io.study import parse_exclude_option
 
     st = load_study(path, progress=not getattr(a, "quiet", False))
+    _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     if getattr(a, "overrides", None):
         st = st.with_overrides(a.overrides)
     if getattr(a, "exclude", None):
@@ -94,7 +95,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
         if out.study.synthetic:
-            print("NOTE: SYNTHETIC demo data — not measurements.", file=sys.stderr)
+            print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
@@ -188,9 +189,14 @@ def cmd_stats(a: argparse.Namespace) -> int:
     from .output.write import stats_files, write_set
     from .pipeline import read_table, run_stats, stats_table
     df = read_table(a.table)
+    kept, notes = stats_table(df, a.group_by)
     if not a.quiet:
-        for note in stats_table(df, a.group_by)[1]:
+        for note in notes:
             print(f"check: {note}", file=sys.stderr)
+    if "warnings" in kept.columns and "specimen" in kept.columns:
+        # a properties table carries each specimen's plausibility warnings (a curve in kN):
+        # its values enter these statistics, so say them here too (even when quiet)
+        _print_specimen_warnings(kept)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
@@ -220,6 +226,15 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if len(st) < len(full) and not a.quiet:
         print(f"left out {len(full) - len(st)} excluded specimen(s): "
               + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
+    # the properties' plausibility checks (a curve in kN under a force_N header, a rate typo)
+    # concern the fit as much as the statistics: say them here too, before the fit
+    from .properties import analyze_study, properties_table
+
+    analyses = analyze_study(st, progress=False)
+    if a.quiet:
+        _print_specimen_warnings(properties_table(st, analyses=analyses))
+    else:
+        _print_checks(st, analyses)
     origin = a.origin or str(st.fit.get("origin", "recorded"))
     length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
     res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
@@ -234,6 +249,26 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if not a.quiet:
         print(f"wrote {a.out}", file=sys.stderr)
     return 0
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
+    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten)."""
+    out = getattr(a, "out", None)
+    if not out:
+        return
+    inputs = [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
+                                            "overrides")]
+    for src in [*inputs, *extra]:
+        if src and _same_file(Path(out), Path(src)):
+            raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
+                              "destroy it: give another output name")
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -315,6 +350,10 @@ def cmd_predict(a: argparse.Namespace) -> int:
                           protocol=proto, n=a.points)
     for w in sim.meta.get("warnings", []):
         print(f"ligfit: warning: {w}", file=sys.stderr)
+    synthetic = res.settings.get("data") == "SYNTHETIC"
+    if synthetic:
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
+              "based on measurements", file=sys.stderr)
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
@@ -336,7 +375,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "defaulted": defaulted,
                 "extrapolated": bool(sim.meta.get("extrapolated", False)),
                 "warnings": list(sim.meta.get("warnings", [])),
-                **({"band": a.band} if a.band is not None else {})}
+                **({"band": a.band} if a.band is not None else {}),
+                **({"data": "SYNTHETIC"} if synthetic else {})}
         write_csv_atomic(a.out, df)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")
         if not a.quiet:
@@ -359,6 +399,10 @@ def cmd_export(a: argparse.Namespace) -> int:
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
                           band=a.band)
+    if info.get("synthetic"):
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
+              "based on measurements (the .osim file says so in its header comment)",
+              file=sys.stderr)
     if not a.quiet:
         print(f"wrote {a.out}: Ligament ({info['ligament_points']} spline points, pcsa_force "
               f"{info['pcsa_force_N']:.1f} N)" + (
@@ -378,6 +422,8 @@ def cmd_validate(a: argparse.Namespace) -> int:
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
     v = res.validate(st)
+    for w in v.warnings:
+        print(f"ligfit: warning: {w}", file=sys.stderr)
     files = validation_files(v, res.model.name)  # everything rendered before anything written
     write_set(files, a.out, _command(a))
     if not a.quiet:
@@ -447,9 +493,17 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return h + " (default: %(default)s)"
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit 2), like every
+    other bad input."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} -h')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``ligfit`` argument parser (every argument has a help text with unit and default)."""
-    p = argparse.ArgumentParser(prog="ligfit", formatter_class=_Formatter, description=(
+    p = _Parser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
         "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
         "(0.3 = 30 %%). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
@@ -687,6 +741,7 @@ def main(argv: list[str] | None = None) -> int:
     a = parser.parse_args(argv)
     a.argv = argv
     try:
+        _refuse_out_on_input(a)
         from .threads import blas_limit_for_command
 
         # tall thin matrices: a second BLAS thread only costs (see ligfit.threads)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -494,6 +495,35 @@ def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
     return df
 
 
+#: the sheet's crosshead speed and the record's own may differ by this factor before a note
+#: (nominal rates are rounded, e.g. 0.83 mm/s over 32 mm is "0.03 1/s": 15 % apart)
+SPEED_FACTOR = 1.5
+
+
+def _recorded_speed_note(curve: Curve, rate: float, v: float) -> str:
+    """A warning when the record's own crosshead speed (from its time and elongation columns,
+    over the middle of the loading ramp) and the sheet's differ by more than
+    :data:`SPEED_FACTOR`: a typo in the sheet's rate (0.3 for 0.03) regroups a specimen."""
+    t, x, f = curve.time_s, curve.elongation_mm, curve.force_N
+    if t is None or len(x) < 10 or not (v > 0):
+        return ""
+    k = int(np.argmax(f))  # the loading ramp: up to the peak force
+    xs, ts = x[:k + 1], t[:k + 1]
+    if xs.size < 10 or not np.ptp(xs) > 0:
+        return ""
+    lo, hi = xs.min() + 0.1 * np.ptp(xs), xs.min() + 0.9 * np.ptp(xs)
+    i, j = int(np.argmax(xs >= lo)), int(np.argmax(xs >= hi))
+    if not (j > i and ts[j] > ts[i]):
+        return ""
+    measured = float((xs[j] - xs[i]) / (ts[j] - ts[i]))
+    if not (measured > 0) or max(measured / v, v / measured) <= SPEED_FACTOR:
+        return ""
+    return (f"strain_rate_per_s {rate:g} (crosshead {v:.4g} mm/s) and the record's own "
+            f"crosshead speed {measured:.4g} mm/s (from its time and elongation) disagree by a "
+            f"factor {max(measured / v, v / measured):.3g}: a typo in the sheet? (the sheet's "
+            "value groups the specimen; fits use the measured history)")
+
+
 def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
                       columns: list[str]) -> tuple[float, float, float, float, str, list[str]]:
     """Length, area, strain rate and crosshead speed from the sheet, else the export.
@@ -572,6 +602,16 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     return L, A, rate, v, source, notes
 
 
+_SYNTHETIC_WORD = re.compile(r"\bSYNTHETIC\b")
+
+
+def _marked_synthetic(texts: Sequence[object]) -> bool:
+    """Whether any text carries the upper-case word SYNTHETIC (the label ligfit's generators
+    write into sheets and curve headers; lower-case "synthetic", as in a synthetic graft, is
+    a material, not a label)."""
+    return any(_SYNTHETIC_WORD.search(str(t)) for t in texts)
+
+
 def load_study(path: Path | str, progress: bool = False) -> Study:
     """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
 
@@ -625,6 +665,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         from tqdm import tqdm
 
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
+    marked_synthetic = False  # a sheet cell or an export's header says SYNTHETIC
     for idx, r in iterator:
         row = int(idx) + 2  # 1-based, after the header line
         sid = r["specimen"].strip()
@@ -658,6 +699,8 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                                  "name an existing column")
         group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"
         meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+        marked_synthetic = marked_synthetic or _marked_synthetic(
+            [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
         proto = str(meta.get("protocol", "") or "").strip().lower()
         if proto not in PROTOCOLS:
             raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
@@ -666,6 +709,10 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                                  f"row {row}, column protocol")
         if "protocol" in meta:
             meta["protocol"] = proto or "ramp"
+        if proto in ("", "ramp"):
+            speed_note = _recorded_speed_note(curve, rate, v)
+            if speed_note:
+                curve = replace(curve, notes=curve.notes + (speed_note,))
         specimens.append(Specimen(
             id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
             crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
@@ -687,7 +734,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     overrides = analysis.pop("overrides", None)
     st = Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
                name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
-               synthetic=bool(study_opts.get("synthetic", False)),
+               synthetic=bool(study_opts.get("synthetic", False)) or marked_synthetic,
                analysis=analysis, fit=manifest.get("fit", {}),
                report=_report_options(p, manifest.get("report", {})), notes=tuple(notes),
                validation=_validation_path(p, study_opts.get("validation")))
