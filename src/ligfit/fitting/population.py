@@ -39,7 +39,7 @@ from scipy.optimize import least_squares
 
 from ..errors import FitError, LigfitError
 from ..models.base import Model
-from ..simulate import ConstantCrosshead, simulate
+from ..simulate import simulate
 from ..threads import single_blas_thread
 from .curves import FitCurve
 from .problem import _goodness, _weights
@@ -327,12 +327,9 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
                        "(ligfit fit --population) to predict a band")
     if not 0 < fraction < 1:
         raise LigfitError(f"band fraction must be in (0, 1); found {fraction}")
-    A = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
-    L = length_mm if length_mm is not None else result.settings["reference_length_mm"]
-    if protocol is None:
-        if strain_rate_per_s is None or not strain_rate_per_s > 0:
-            raise LigfitError("a band needs a positive strain_rate_per_s or a protocol")
-        protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
+    A, L, protocol = result.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                    length_mm=length_mm, protocol=protocol, n=n,
+                                    what="a band")
     rng = np.random.default_rng(seed)
     nsp = int(pop["n_specimens"])
     scale = list(pop["scale_parameters"])

@@ -169,6 +169,24 @@ class FitResult:
                        f"max_strain {float(ms):.3g}")
         return out
 
+    def loading(self, strain_rate_per_s: float | None, max_strain: float, *,
+                area_mm2: float | None = None, length_mm: float | None = None,
+                protocol: Any = None, n: int = 301, what: str = "predict"
+                ) -> tuple[float, float, Any]:
+        """Area (mm²), length (mm) and loading protocol of a prediction.
+
+        Area and length default to the fit's reference geometry; without a protocol, a
+        constant crosshead ramp at the nominal ``strain_rate_per_s`` to ``max_strain``.
+        ``what`` names the caller in the error for a missing or non-positive rate.
+        """
+        A = area_mm2 if area_mm2 is not None else self.settings["reference_area_mm2"]
+        L = length_mm if length_mm is not None else self.settings["reference_length_mm"]
+        if protocol is None:
+            if strain_rate_per_s is None or not strain_rate_per_s > 0:
+                raise LigfitError(f"{what} needs a positive strain_rate_per_s or a protocol")
+            protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
+        return A, L, protocol
+
     def predict(self, strain_rate_per_s: float | None = None, max_strain: float = 0.3, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
@@ -179,12 +197,8 @@ class FitResult:
         sets ``meta["extrapolated"] = True``; ``meta["warnings"]`` lists every note
         (also a positive force that decreases with elongation along a ramp).
         """
-        A = area_mm2 if area_mm2 is not None else self.settings["reference_area_mm2"]
-        L = length_mm if length_mm is not None else self.settings["reference_length_mm"]
-        if protocol is None:
-            if strain_rate_per_s is None or not strain_rate_per_s > 0:
-                raise LigfitError("predict needs a positive strain_rate_per_s or a protocol")
-            protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
+        A, L, protocol = self.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                      length_mm=length_mm, protocol=protocol, n=n)
         sim = simulate(self.model, protocol, area_mm2=A, length_mm=L)
         eng = sim.elongation_mm / L
         if strain_rate_per_s is None:
