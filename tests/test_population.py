@@ -56,6 +56,20 @@ def test_band_at_a_new_rate_holds_about_90_percent_of_new_specimens(pop):
     assert 0.80 <= inside <= 0.97
 
 
+def test_a_band_at_an_extrapolated_rate_says_so_and_inside_does_not(pop):
+    import warnings
+
+    from ligfit.errors import ExtrapolationWarning
+
+    r, _ = pop
+    top = max(r.settings["rates_per_s"])
+    with pytest.warns(ExtrapolationWarning, match="population band outside"):
+        r.band(0.9, 10 * top, max_strain=0.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r.band(0.9, top, max_strain=0.2)  # a fitted rate: no warning
+
+
 def test_population_survives_fit_json_and_bands_need_it(pop, tmp_path):
     r, _ = pop
     path = tmp_path / "FIT.json"

@@ -30,6 +30,7 @@ parametric predictive distribution), not only the population spread.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -37,7 +38,7 @@ import numpy as np
 from scipy import stats as sps
 from scipy.optimize import least_squares
 
-from ..errors import FitError, LigfitError
+from ..errors import ExtrapolationWarning, FitError, LigfitError
 from ..models.base import Model
 from ..simulate import simulate
 from ..threads import single_blas_thread
@@ -330,6 +331,14 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
     A, L, protocol = result.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
                                     length_mm=length_mm, protocol=protocol, n=n,
                                     what="a band")
+    # with a protocol of its own, max_strain is not the strain it reaches: rate only
+    if result.extrapolation(strain_rate_per_s, max_strain if protocol is None else None):
+        # the median curve already warns; the band's spread is worse off: its log-normal
+        # scale parameters multiply rate and strain effects no specimen was tested at
+        warnings.warn("extrapolation: a population band outside the fitted rates or strains "
+                      "describes no tested condition (its width grows without bound there); "
+                      "read it as an order of magnitude at most", ExtrapolationWarning,
+                      stacklevel=2)
     rng = np.random.default_rng(seed)
     nsp = int(pop["n_specimens"])
     scale = list(pop["scale_parameters"])
