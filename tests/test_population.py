@@ -103,7 +103,11 @@ def test_analyze_with_population_fit_writes_band_columns(tmp_path):
     manifest = tmp_path / "study.toml"
     manifest.write_text("# SYNTHETIC\n[study]\nsheet = \"specimens.csv\"\nsynthetic = true\n\n"
                         "[fit]\nmax_strain = 0.2\npopulation = true\nband = 0.8\n")
-    o = run(manifest, compare=False)
+    from ligfit.errors import ExtrapolationWarning
+
+    # analyze predicts 0.1 and 1 1/s; 1 1/s is beyond 2 x the top fitted rate 0.3
+    with pytest.warns(ExtrapolationWarning, match="population band outside"):
+        o = run(manifest, compare=False)
     assert o.fit.population["n_specimens"] == 9 and o.band == 0.8
     p = o.predictions
     inside = p["force_N"].between(p["force_low_N"] - 1e-9, p["force_high_N"] + 1e-9)
