@@ -76,6 +76,14 @@ def _unit(group_by: str) -> str:
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     formats = figure_formats(a.figures) if a.figures is not None else None
+    from .parallel import helper
+
+    # the helper process starts first: its imports run on the other core beside ours
+    with helper() as h:
+        return _analyze(a, study() if callable(study) else study, formats, h)
+
+
+def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     from .output.tables import format_table2
     from .output.write import analysis_files, write_set
     from .pipeline import run
@@ -87,9 +95,13 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     st = _load(a, study or a.study)
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
-              prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say)
-    files = write_set(analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats), a.out,
-                      _command(a))
+              prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
+              helper=h)
+    rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
+    if not a.quiet:
+        say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
+            "and the report")
+    files = write_set(rendered, a.out, _command(a))
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
@@ -103,9 +115,12 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
 
 
 def cmd_demo(a: argparse.Namespace) -> int:
-    from .datasets.demo import demo_study_path
+    def demo_study() -> Path:  # imported after the helper process has started
+        from .datasets.demo import demo_study_path
 
-    return cmd_analyze(a, study=demo_study_path())
+        return demo_study_path()
+
+    return cmd_analyze(a, study=demo_study)
 
 
 def _print_specimen_warnings(df: Any) -> None:

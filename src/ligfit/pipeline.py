@@ -22,13 +22,14 @@ from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
-    compare_models,
     fit,
     leave_one_rate_out,
     loro_verdict,
 )
+from .fitting.validation import comparison_rows, comparison_table
 from .io.study import Study, load_study
 from .models import get_model
+from .parallel import Helper, shareable
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
@@ -139,7 +140,8 @@ class StatsOutput:
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
-        progress: bool = False, log: Callable[[str], None] | None = None) -> AnalysisOutput:
+        progress: bool = False, log: Callable[[str], None] | None = None,
+        helper: Helper | None = None) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -161,6 +163,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Show progress bars.
     log : callable, optional
         Receives one line per finished step.
+    helper : Helper, optional
+        A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
+        comparison models, which then run beside the main fit; the result is the same.
 
     Returns
     -------
@@ -212,6 +217,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if band is not None and not 0 < band < 1:
         raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
                              "write e.g. band = 0.9")
+    # the comparison models do not need the main fit: the helper fits them beside it
+    helper = helper if helper is not None and shareable(st) else Helper()
+    others = [m for m in COMPARED_MODELS if m != mname]
+    compared = helper.submit(comparison_rows, st, others, analyses=analyses, max_strain=ms,
+                             max_points_per_curve=500, origin=origin, n_starts=3) \
+        if compare and len(st.groups) > 2 else None
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
               intervals=intervals, population=population)
     res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3,
@@ -248,11 +259,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         # every refit starts from the all-rates optimum (warm start: same held-out error)
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                   max_points_per_curve=200, origin=origin, initial=res)
-        if compare:  # the main fit and its validation are reused, not redone: same R²
-            comparison = compare_models(st, COMPARED_MODELS, analyses=analyses,
-                                        max_strain=ms, max_points_per_curve=500,
-                                        loro_done={mname: loro}, fits_done={mname: res},
-                                        origin=origin, n_starts=3)
+        if compared is not None:  # the main fit and its validation are reused: same R²
+            rows = dict(zip(others, compared.result(), strict=True))
+            if mname in COMPARED_MODELS:
+                rows[mname] = comparison_rows(st, [mname], loro_done={mname: loro},
+                                              fits_done={mname: res})[0]
+            comparison = comparison_table([rows[m] for m in COMPARED_MODELS if m in rows])
         verdict = loro_verdict(loro, comparison if len(comparison) else None)
         notes.insert(0, verdict)
         say(verdict)

@@ -129,6 +129,25 @@ def compare_models(study: Study, models: Sequence[str] | None = None, *,
     ``loro_done`` map a model name to a fit / leave-one-rate-out table already computed with
     these settings (the comparison then reports exactly that fit's R²).
     """
+    rows = comparison_rows(study, models, analyses=analyses, max_strain=max_strain, mode=mode,
+                           max_points_per_curve=max_points_per_curve, loro_done=loro_done,
+                           fits_done=fits_done, origin=origin, n_starts=n_starts)
+    return comparison_table(rows)
+
+
+def comparison_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """The rows of :func:`comparison_rows` as the comparison table, lowest AIC first."""
+    return pd.DataFrame(list(rows)).sort_values("aic", ignore_index=True)
+
+
+def comparison_rows(study: Study, models: Sequence[str] | None = None, *,
+                    analyses: Sequence[CurveAnalysis | None] | None = None,
+                    max_strain: float = 0.3, mode: str = "specimen",
+                    max_points_per_curve: int | None = 500,
+                    loro_done: Mapping[str, pd.DataFrame] | None = None,
+                    fits_done: Mapping[str, FitResult] | None = None,
+                    origin: str = "recorded", n_starts: int = 1) -> list[dict[str, Any]]:
+    """One row of :func:`compare_models` per model, in the order given (same arguments)."""
     from ..models.base import REGISTRY
 
     rows = []
@@ -149,4 +168,4 @@ def compare_models(study: Study, models: Sequence[str] | None = None, *,
                      "rmse_N": r.goodness["rmse_N"],
                      "held_out_nrmse_mean": float(lo["nrmse"].mean()),
                      "held_out_rmse_N_mean": float(lo["rmse_N"].mean())})
-    return pd.DataFrame(rows).sort_values("aic", ignore_index=True)
+    return rows

@@ -41,6 +41,7 @@ from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..parallel import Helper
     from ..pipeline import AnalysisOutput, StatsOutput
 
 MANIFEST = "ligfit-outputs.json"
@@ -51,11 +52,13 @@ LEFTOVER_AGE_S = 600.0
 
 
 def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
-                   figure_formats: Sequence[str] | None = None) -> dict[str, bytes]:
+                   figure_formats: Sequence[str] | None = None,
+                   helper: Helper | None = None) -> dict[str, bytes]:
     """Every output of an analysis (docs/file-formats.md): relative file name -> bytes.
 
     ``figure_formats`` (default: the study manifest's ``[report] figures``, else PNG only)
-    lists the figure formats; PNG is always written, since the report embeds it.
+    lists the figure formats; PNG is always written, since the report embeds it.  A
+    ``helper`` process draws the QA figures beside the others (same bytes).
     """
     files: dict[str, bytes] = {
         "properties.csv": csv_bytes(o.properties), "group_summary.csv": csv_bytes(o.summary),
@@ -80,7 +83,7 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
         files["results.xlsx"] = workbook_bytes(sheets)
     asked = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
     formats = ("png", *[f for f in asked if f != "png"])  # the report embeds the PNGs
-    figs = analysis_figures(o, formats) if figures else {}
+    figs = analysis_figures(o, formats, helper) if figures else {}
     if o.validation is not None:
         from .validation import validation_files
 

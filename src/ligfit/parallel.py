@@ -1,0 +1,196 @@
+"""A second process for the independent parts of an analysis (issue 13).
+
+``ligfit analyze`` and ``ligfit demo`` do several pieces of work that do not depend on one
+another: the main fit, the paper-mode fit, the comparison models' fits and their
+leave-one-rate-out refits, the summary figures and one QA figure per specimen.  Run one
+after another they keep one core busy; :class:`Helper` hands some of them to one helper
+process so that a two-core machine finishes in about half the time.
+
+The helper changes where a result is computed, never what it is: every task is a pure
+function of its arguments, computed by the same code with one BLAS thread in either process,
+so an analysis with a helper writes byte-identical files to one without (a test checks it).
+
+Rules:
+
+* The helper is a *spawned* process (not forked: a fork of a process with BLAS or tqdm
+  threads can deadlock), started before the parent imports its numerical libraries, so that
+  its own start-up runs on the other core while the parent reads the study.
+* A task whose helper fails for any reason — a broken process, an unpicklable argument, or
+  an error raised by the task itself — is computed again in the calling process, so that a
+  genuine error is raised there, with its own type and message, exactly as without a helper.
+* Warnings a task raises in the helper are raised again in the caller when its result is
+  collected.
+* ``LIGFIT_JOBS=1`` (or a machine with one core) runs every task in the calling process.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+#: Modules the helper imports while it starts (its first tasks are fits) ...
+HELPER_MODULES = ("ligfit.fitting", "ligfit.fitting.validation")
+#: ... and once its first task is queued, so that matplotlib loads after that task rather
+#: than before it (figures come later in an analysis).
+HELPER_LATER_MODULES = ("ligfit.output.figures",)
+#: Environment variable: ``1`` turns the helper off; ``2`` (the default on a machine with
+#: two or more cores) turns it on.
+JOBS_VARIABLE = "LIGFIT_JOBS"
+#: Studies with more samples than this (all curves, all channels) are not sent to the
+#: helper: copying them would cost more memory and time than the helper saves.
+MAX_SHARED_SAMPLES = 6_000_000
+
+
+def jobs_setting() -> int:
+    """Processes an analysis may use: ``LIGFIT_JOBS`` if set (1 or 2), else 2 on a machine
+    with at least two cores, else 1."""
+    text = os.environ.get(JOBS_VARIABLE, "").strip()
+    if text:
+        try:
+            n = int(text)
+        except ValueError:
+            from .errors import LigfitError
+
+            raise LigfitError(f"{JOBS_VARIABLE} must be a whole number (1 = no helper "
+                              f"process, 2 = one helper); found '{text}'") from None
+        return max(1, n)
+    return 2 if (os.cpu_count() or 1) >= 2 else 1
+
+
+def _start(modules: Sequence[str], initial: bool = False) -> None:
+    """Import ``modules`` in the helper (its initialiser, and a task of its own).
+
+    ``initial``: the helper ignores Ctrl-C (the terminal sends it to the whole process
+    group); the parent handles it and kills the helper.
+    """
+    import importlib
+
+    if initial:
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    for m in modules:
+        mod = importlib.import_module(m)
+        if hasattr(mod, "pyplot"):  # ligfit.output.figures: select the Agg backend once
+            mod.pyplot()
+
+
+def _ready() -> bool:
+    return True
+
+
+def _captured(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
+              filters: list[Any]) -> tuple[Any, list[tuple[type[Warning], str]]]:
+    """Run ``fn`` in the helper with one BLAS thread and the caller's warning filters;
+    return its value and the warnings those filters let through."""
+    from .threads import single_blas_thread
+    with warnings.catch_warnings(record=True) as caught, single_blas_thread():
+        warnings.filters[:] = filters  # type: ignore[index]  # a list at run time
+        value = fn(*args, **kwargs)
+    return value, [(w.category, str(w.message)) for w in caught]
+
+
+class Task:
+    """A piece of work given to a :class:`Helper`; :meth:`result` returns its value."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
+                 future: Any = None) -> None:
+        self._fn, self._args, self._kwargs, self._future = fn, args, kwargs, future
+
+    def result(self) -> Any:
+        """The task's value: from the helper, or computed here if it has none or failed."""
+        if self._future is not None:
+            try:
+                value, caught = self._future.result()
+            except Exception:  # noqa: BLE001 - recomputed here, where a real error is raised
+                pass
+            else:
+                for category, message in caught:
+                    warnings.warn(message, category, stacklevel=2)
+                return value
+        return self._fn(*self._args, **self._kwargs)
+
+
+class Helper:
+    """One helper process, or none (every task then runs when its result is asked for).
+
+    Use :func:`helper` to make one.  :meth:`submit` has the signature of
+    :meth:`concurrent.futures.Executor.submit`, but returns a :class:`Task`.
+    """
+
+    def __init__(self, executor: Any = None, later: Sequence[str] = ()) -> None:
+        self._executor = executor
+        self._later = tuple(later)
+
+    @property
+    def active(self) -> bool:
+        """Whether a helper process takes tasks."""
+        return self._executor is not None
+
+    def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Task:
+        """Start ``fn(*args, **kwargs)`` in the helper (``fn`` a module-level function)."""
+        future = None
+        if self._executor is not None:
+            try:
+                future = self._executor.submit(_captured, fn, args, kwargs,
+                                               list(warnings.filters))
+                if self._later:
+                    self._executor.submit(_start, self._later)
+                    self._later = ()
+            except Exception:  # noqa: BLE001 - a broken or shut-down helper: compute here
+                future = None
+        return Task(fn, args, kwargs, future)
+
+    def close(self, kill: bool = False) -> None:
+        """Stop the helper; ``kill`` ends it at once, with any task still running."""
+        ex, self._executor = self._executor, None
+        if ex is None:
+            return
+        procs = list(getattr(ex, "_processes", {}).values()) if kill else []
+        for p in procs:
+            p.kill()
+        ex.shutdown(wait=not kill, cancel_futures=True)
+        for p in procs:  # reaped at once: SIGKILL cannot be caught
+            p.join(timeout=5)
+
+
+@contextmanager
+def helper(jobs: int | None = None) -> Iterator[Helper]:
+    """A :class:`Helper` for the duration of a ``with`` block (none when ``jobs`` = 1).
+
+    The process is started at once (its imports overlap the caller's work) and stopped at
+    the end of the block; an exception or Ctrl-C inside the block kills it.
+    """
+    jobs = jobs_setting() if jobs is None else jobs
+    h = Helper()
+    if jobs >= 2:
+        try:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            ex = ProcessPoolExecutor(max_workers=1,
+                                     mp_context=multiprocessing.get_context("spawn"),
+                                     initializer=_start, initargs=(HELPER_MODULES, True))
+            ex.submit(_ready)  # starts the process now, not at the first real task
+            h = Helper(ex, later=HELPER_LATER_MODULES)
+        except Exception:  # noqa: BLE001 - no helper process here: every task runs serially
+            h = Helper()
+    try:
+        yield h
+    finally:
+        # the helper holds nothing worth keeping: killing it saves the 0.3 s a Python
+        # process with matplotlib loaded takes to shut down
+        h.close(kill=True)
+
+
+def shareable(study: Any) -> bool:
+    """Whether a study is small enough to copy to the helper (:data:`MAX_SHARED_SAMPLES`)."""
+    n = 0
+    for sp in getattr(study, "specimens", ()):
+        c = sp.curve
+        n += 3 * len(c.force_N)
+    return n <= MAX_SHARED_SAMPLES

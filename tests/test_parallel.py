@@ -1,0 +1,118 @@
+"""The helper process of ``analyze``/``demo`` (ligfit.parallel): same files, errors and
+warnings as without it."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+import pytest
+
+from ligfit.errors import ExtrapolationWarning, InputFileError, LigfitError
+from ligfit.parallel import Helper, helper, jobs_setting
+
+from .conftest import run_cli
+
+
+def raise_input_error(path: str) -> None:
+    """A task that fails as bad input does (an error whose __init__ takes three arguments)."""
+    raise InputFileError(path, "the force column holds text", "fix row 3")
+
+
+def warn_and_return(x: float) -> float:
+    warnings.warn(f"rate {x:g} 1/s is outside the fitted rates", ExtrapolationWarning,
+                  stacklevel=1)
+    return 2 * x
+
+
+def process_id() -> int:
+    return os.getpid()
+
+
+def test_demo_files_are_identical_with_and_without_the_helper(demo_dir: Path,
+                                                             tmp_path: Path) -> None:
+    # demo_dir ran with the helper (the default on this >= 2-core machine); run it without
+    out = tmp_path / "serial"
+    p = subprocess.run([sys.executable, "-m", "ligfit", "demo", "--out", str(out), "--quiet",
+                        "--figures", "png,svg,pdf"], capture_output=True, text=True,
+                       env={**os.environ, "LIGFIT_JOBS": "1", "MPLBACKEND": "Agg"},
+                       timeout=600, check=False)
+    assert p.returncode == 0, p.stderr
+    a = sorted(f.relative_to(demo_dir) for f in demo_dir.rglob("*") if f.is_file())
+    b = sorted(f.relative_to(out) for f in out.rglob("*") if f.is_file())
+    assert a == b
+    compared = 0
+    for rel in a:
+        if rel.name == "ligfit-outputs.json":  # carries the folder and the time
+            continue
+        assert (demo_dir / rel).read_bytes() == (out / rel).read_bytes(), rel
+        compared += 1
+    assert compared >= 30  # the tables, fit JSON, report, 24 PNGs and their SVG/PDF
+
+
+def test_helper_runs_tasks_in_another_process() -> None:
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: no helper")
+    with helper(jobs=2) as h:
+        assert h.active
+        assert h.submit(process_id).result() != os.getpid()
+
+
+def test_an_error_in_the_helper_is_raised_in_the_caller_with_its_type() -> None:
+    with helper(jobs=2) as h:
+        task = h.submit(raise_input_error, "curves/S3.csv")
+        with pytest.raises(InputFileError) as exc:
+            task.result()
+    assert str(exc.value) == "curves/S3.csv: the force column holds text; fix row 3"
+
+
+def test_warnings_in_the_helper_reach_the_caller() -> None:
+    with helper(jobs=2) as h:
+        task = h.submit(warn_and_return, 10.0)
+        with pytest.warns(ExtrapolationWarning, match="rate 10 1/s is outside"):
+            assert task.result() == 20.0
+
+
+class _BrokenFuture:
+    def result(self) -> None:
+        raise BrokenProcessPool("the helper died")
+
+
+class _BrokenExecutor:
+    def submit(self, *a: object, **k: object) -> _BrokenFuture:
+        return _BrokenFuture()
+
+
+def test_a_broken_helper_is_replaced_by_computing_in_the_caller() -> None:
+    h = Helper(_BrokenExecutor())
+    assert h.submit(process_id).result() == os.getpid()
+    assert Helper().submit(divmod, 7, 2).result() == (3, 1)  # no helper at all
+
+
+def test_helper_process_ends_with_the_block() -> None:
+    with helper(jobs=2) as h:
+        procs = list(getattr(h._executor, "_processes", {}).values())
+        h.submit(process_id).result()
+    assert procs and all(not p.is_alive() for p in procs)
+
+
+def test_jobs_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("LIGFIT_JOBS", "1")
+    assert jobs_setting() == 1
+    with helper() as h:
+        assert not h.active
+    monkeypatch.setenv("LIGFIT_JOBS", "two")
+    with pytest.raises(LigfitError, match="LIGFIT_JOBS must be a whole number"):
+        jobs_setting()
+
+
+def test_cli_refuses_a_bad_jobs_setting(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("LIGFIT_JOBS", "two")
+    code, _, err = run_cli("demo", "--out", str(tmp_path / "o"), "--quiet")
+    assert code == 2
+    assert "LIGFIT_JOBS must be a whole number" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
