@@ -8,7 +8,9 @@ this same script.  Whole processes through the public CLI (``python -m ligfit``)
 
 Rows (baseline in brackets):
 
-* ``demo``     ``ligfit demo``  [``python -c "import numpy, scipy, pandas, matplotlib"``], goal ≤ 6×
+* ``demo``     ``ligfit demo``  [``python -c "import numpy, scipy, pandas, matplotlib"``],
+  goal ≤ 6×; also without its helper process (``LIGFIT_JOBS=1``), and the two against each
+  other (the three commands alternate, so that they see the same load)
 * ``startup``  ``ligfit --version`` / ``--help``  [``python -c pass``], goal ≤ 0.3 s
 * ``1M``, ``10M``  ``ligfit fit`` on one curve of 1 M / 10 M samples  [``ligfit properties`` on
   the same file], goal ≤ 2×
@@ -54,19 +56,20 @@ _MEASURE = ("import resource, subprocess, sys, time\n"
             "print(dt, u.ru_utime + u.ru_stime, u.ru_maxrss)\n")
 
 
-def run(cmd: list[str]) -> tuple[float, float, float]:
+def run(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
     """Wall time (s), CPU time (s) and peak resident memory (bytes) of one whole process."""
     out = subprocess.run([sys.executable, "-c", _MEASURE, *cmd], capture_output=True,
-                         text=True, env=ENV, check=False)
+                         text=True, env={**ENV, **(env or {})}, check=False)
     if out.returncode:
         raise SystemExit(f"failed: {' '.join(cmd)}\n{out.stderr}")
     dt, cpu, kib = out.stdout.split()
     return float(dt), float(cpu), float(kib) * 1024.0
 
 
-def median_run(cmd: list[str], repeat: int) -> tuple[tuple[float, float], float]:
+def median_run(cmd: list[str], repeat: int, env: dict[str, str] | None = None
+               ) -> tuple[tuple[float, float], float]:
     """Median (wall, CPU) times over ``repeat`` runs, and the largest peak memory."""
-    runs = [run(cmd) for _ in range(repeat)]
+    runs = [run(cmd, env) for _ in range(repeat)]
     return ((statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)),
             max(r[2] for r in runs))
 
@@ -142,11 +145,21 @@ def replicated_demo_study(copies: int) -> Path:
 
 # ---------------------------------------------------------------- rows
 def bench_demo(repeat: int) -> None:
-    base, _ = median_run([sys.executable, "-c", "import numpy, scipy, pandas, matplotlib"],
-                         repeat)
+    # baseline, demo and serial demo alternate, so that all three see the same load
+    cmds = [([sys.executable, "-c", "import numpy, scipy, pandas, matplotlib"], None),
+            (LIGFIT + ["demo", "--out", "{d}", "--quiet"], None),
+            (LIGFIT + ["demo", "--out", "{d}", "--quiet"], {"LIGFIT_JOBS": "1"})]
+    times: list[list[tuple[float, float, float]]] = [[], [], []]
     with tempfile.TemporaryDirectory() as d:
-        demo, _ = median_run(LIGFIT + ["demo", "--out", d, "--quiet"], repeat)
+        for _ in range(repeat):
+            for k, (cmd, env) in enumerate(cmds):
+                times[k].append(run([c.format(d=d) for c in cmd], env))
+    base, demo, serial = ((statistics.median(r[0] for r in t), statistics.median(r[1] for r in t))
+                          for t in times)
     timed_row("ligfit demo  [import numpy, scipy, pandas, matplotlib]", demo, base, "<= 6x")
+    timed_row("ligfit demo, no helper (LIGFIT_JOBS=1)  [same baseline]", serial, base,
+              "for comparison")
+    timed_row("ligfit demo with helper  [LIGFIT_JOBS=1]", demo, serial, "< 1x")
 
 
 def bench_startup(repeat: int) -> None:
