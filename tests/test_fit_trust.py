@@ -537,3 +537,54 @@ def test_a_predicted_force_that_decreases_along_a_ramp_is_said():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert r2.predict(0.05, 0.3).meta["warnings"] == []
+
+
+def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch):
+    """The demo's profile is far from quadratic along the α–K ridge: one interpolation over
+    the last step put the upper α and K ends 17 % and 15 % too far out.  Each end must be
+    where RSS − RSS_min reaches s²·t², found here independently by walking the profile in
+    1/40 steps (each refit warm-started from the last) and interpolating the fine step."""
+    import scipy.stats as sps
+
+    import ligfit.fitting.core as core
+    from ligfit.datasets.demo import demo_study_path
+    from ligfit.fitting.problem import _Problem
+    from ligfit.fitting.uncertainty import _sub_fit
+    from ligfit.properties import analyze_study, study_settings
+
+    study = ligfit.load_study(demo_study_path()).included()
+    analyses = analyze_study(study, study_settings(study))
+    seen = {}
+    real = core.profile_intervals
+
+    def spy(*args, **kwargs):
+        seen["args"] = args
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(core, "profile_intervals", spy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(study, analyses=analyses, n_starts=3, intervals="profile")
+    cls, curves, free, fixed, w, slack, theta, tlo, thi, rss_min, s2, dof, _ = seen["args"]
+    prob = _Problem(cls, curves, free, fixed, w, slack)
+    thr = s2 * float(sps.t.ppf(0.975, dof)) ** 2
+    for name in ("alpha", "K_MPa"):
+        j = free.index(name)
+        others = [i for i in range(len(theta)) if i != j]
+        sub_free = [n for n in free if n != name]
+        end = r.parameters[name].profile_ci95[1]
+        stop = math.log(end) - theta[j]  # both are fitted on a log scale
+        start, prev = theta[others], (theta[j], -thr)
+        for t in np.linspace(0.0, 1.5, 61)[1:]:
+            u = theta[j] + t * stop
+            pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
+            rss, x, _ = _sub_fit(cls, curves, sub_free, {**fixed, name: pv[name]}, w, slack,
+                                 start, tlo[others], thi[others])
+            d = rss - rss_min - thr
+            if d >= 0:
+                uc = prev[0] + (u - prev[0]) * (-prev[1]) / (d - prev[1])
+                break
+            start, prev = x, (u, d)
+        else:
+            pytest.fail(f"the profile of {name} never reached the threshold")
+        assert end == pytest.approx(math.exp(uc), rel=0.005), name

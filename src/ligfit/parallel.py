@@ -31,17 +31,14 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-#: Modules the helper imports while it starts (its first tasks are fits) ...
-HELPER_MODULES = ("ligfit.fitting", "ligfit.fitting.validation")
-#: ... and once its first task is queued, so that matplotlib loads after that task rather
-#: than before it (figures come later in an analysis).
-HELPER_LATER_MODULES = ("ligfit.output.figures",)
-#: Environment variable: ``1`` turns the helper off; ``2`` (the default on a machine with
-#: two or more cores) turns it on.
+#: Modules the helper imports while it starts, beside the caller's own imports.
+HELPER_MODULES = ("ligfit.fitting", "ligfit.fitting.validation", "ligfit.output.figures")
+#: Environment variable: ``1`` turns the helper off; ``2`` or more (the default on a
+#: machine with two or more cores) turns one helper on.
 JOBS_VARIABLE = "LIGFIT_JOBS"
-#: Studies with more samples than this (all curves, all channels) are not sent to the
-#: helper: copying them would cost more memory and time than the helper saves.
-MAX_SHARED_SAMPLES = 6_000_000
+#: Studies with more samples than this (rows of all curves) are not sent to the helper:
+#: copying them would cost more memory and time than the helper saves.
+MAX_SHARED_SAMPLES = 2_000_000
 
 
 def jobs_setting() -> int:
@@ -60,18 +57,13 @@ def jobs_setting() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
-def _start(modules: Sequence[str], initial: bool = False) -> None:
-    """Import ``modules`` in the helper (its initialiser, and a task of its own).
-
-    ``initial``: the helper ignores Ctrl-C (the terminal sends it to the whole process
-    group); the parent handles it and kills the helper.
-    """
+def _start(modules: Sequence[str]) -> None:
+    """The helper's initialiser: ignore Ctrl-C (the terminal sends it to the whole process
+    group; the parent handles it and kills the helper) and import ``modules``."""
     import importlib
+    import signal
 
-    if initial:
-        import signal
-
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     for m in modules:
         mod = importlib.import_module(m)
@@ -88,6 +80,7 @@ def _captured(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, A
     """Run ``fn`` in the helper with one BLAS thread and the caller's warning filters;
     return its value and the warnings those filters let through."""
     from .threads import single_blas_thread
+
     with warnings.catch_warnings(record=True) as caught, single_blas_thread():
         warnings.filters[:] = filters  # type: ignore[index]  # a list at run time
         value = fn(*args, **kwargs)
@@ -122,9 +115,8 @@ class Helper:
     :meth:`concurrent.futures.Executor.submit`, but returns a :class:`Task`.
     """
 
-    def __init__(self, executor: Any = None, later: Sequence[str] = ()) -> None:
+    def __init__(self, executor: Any = None) -> None:
         self._executor = executor
-        self._later = tuple(later)
 
     @property
     def active(self) -> bool:
@@ -138,9 +130,6 @@ class Helper:
             try:
                 future = self._executor.submit(_captured, fn, args, kwargs,
                                                list(warnings.filters))
-                if self._later:
-                    self._executor.submit(_start, self._later)
-                    self._later = ()
             except Exception:  # noqa: BLE001 - a broken or shut-down helper: compute here
                 future = None
         return Task(fn, args, kwargs, future)
@@ -162,8 +151,8 @@ class Helper:
 def helper(jobs: int | None = None) -> Iterator[Helper]:
     """A :class:`Helper` for the duration of a ``with`` block (none when ``jobs`` = 1).
 
-    The process is started at once (its imports overlap the caller's work) and stopped at
-    the end of the block; an exception or Ctrl-C inside the block kills it.
+    The process is started at once (its imports overlap the caller's work) and killed at
+    the end of the block, however it ends (it holds nothing worth keeping).
     """
     jobs = jobs_setting() if jobs is None else jobs
     h = Helper()
@@ -174,23 +163,20 @@ def helper(jobs: int | None = None) -> Iterator[Helper]:
 
             ex = ProcessPoolExecutor(max_workers=1,
                                      mp_context=multiprocessing.get_context("spawn"),
-                                     initializer=_start, initargs=(HELPER_MODULES, True))
+                                     initializer=_start, initargs=(HELPER_MODULES,))
             ex.submit(_ready)  # starts the process now, not at the first real task
-            h = Helper(ex, later=HELPER_LATER_MODULES)
+            h = Helper(ex)
         except Exception:  # noqa: BLE001 - no helper process here: every task runs serially
             h = Helper()
     try:
         yield h
     finally:
-        # the helper holds nothing worth keeping: killing it saves the 0.3 s a Python
-        # process with matplotlib loaded takes to shut down
-        h.close(kill=True)
+        h.close(kill=True)  # 0.3 s sooner than a clean shutdown of a process with matplotlib
 
 
 def shareable(study: Any) -> bool:
     """Whether a study is small enough to copy to the helper (:data:`MAX_SHARED_SAMPLES`)."""
     n = 0
     for sp in getattr(study, "specimens", ()):
-        c = sp.curve
-        n += 3 * len(c.force_N)
+        n += len(sp.curve.force_N)
     return n <= MAX_SHARED_SAMPLES

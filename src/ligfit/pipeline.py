@@ -217,17 +217,20 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if band is not None and not 0 < band < 1:
         raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
                              "write e.g. band = 0.9")
-    # the comparison models do not need the main fit: the helper fits them beside it
+    # the paper-mode fit and the comparison models do not need the main fit: the helper
+    # fits them beside it
     helper = helper if helper is not None and shareable(st) else Helper()
+    paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
+                              n_starts=3, origin=origin, intervals=intervals,
+                              paper_length_mm=st.fit.get("length_mm")) \
+        if len(st.groups) > 1 else None
     others = [m for m in COMPARED_MODELS if m != mname]
     compared = helper.submit(comparison_rows, st, others, analyses=analyses, max_strain=ms,
                              max_points_per_curve=500, origin=origin, n_starts=3) \
         if compare and len(st.groups) > 2 else None
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
               intervals=intervals, population=population)
-    res_paper = fit(st, mname, max_strain=ms, analyses=analyses, mode="paper", n_starts=3,
-                    origin=origin, intervals=intervals,
-                    paper_length_mm=st.fit.get("length_mm")) if len(st.groups) > 1 else None
+    res_paper = paper_fit.result() if paper_fit is not None else None
     say(f"fitted {mname}: R² {res.goodness['r2']:.3f}")
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)

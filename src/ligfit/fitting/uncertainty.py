@@ -21,6 +21,7 @@ Identifiability
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -233,29 +234,79 @@ def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
     return float(2 * sol.cost), sol.x, bool(sol.success)
 
 
+def _profile_excess(prob: _Problem, curves: Sequence[FitCurve], sub_free: list[str],
+                    fixed: dict[str, float], w: np.ndarray, slack: bool, theta: np.ndarray,
+                    j: int, lo: np.ndarray, hi: np.ndarray, rss_min: float, target: float,
+                    u: float, x0: np.ndarray) -> tuple[float, np.ndarray]:
+    """√(RSS − RSS_min) − s·t with free parameter ``j`` held at ``u`` (θ scale) and the
+    others refitted from ``x0``; returns it and the refit."""
+    name = prob.free[j]
+    pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
+    rss, x, _ = _sub_fit(prob.cls, curves, sub_free, {**fixed, name: pv[name]}, w, slack, x0,
+                         lo, hi)
+    return math.sqrt(max(rss - rss_min, 0.0)) - target, x
+
+
+def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tuple[float, float],
+              target: float, max_refine: int, tolerance: float) -> float:
+    """Where ``excess`` crosses zero between an inside point (u, excess < 0, its refit) and an
+    outside point (u, excess ≥ 0): regula falsi with the Illinois modification, each trial
+    warm-started from the nearest inside refit."""
+    (ua, fa, xa), (ub, fb) = inside, outside
+    kept = 0  # which end was kept by the last trial: -1 inside, +1 outside
+    uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
+    for _ in range(max_refine):
+        fc, xc = excess(uc, xa)
+        if abs(fc) <= tolerance * target:
+            break
+        if fc < 0:
+            ua, fa, xa = uc, fc, xc
+            if kept == -1:
+                fb /= 2.0
+            kept = -1
+        else:
+            ub, fb = uc, fc
+            if kept == 1:
+                fa /= 2.0
+            kept = 1
+        uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
+    return uc
+
+
 def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
                       fixed: dict[str, float], w: np.ndarray, slack: bool, theta: np.ndarray,
                       tlo: np.ndarray, thi: np.ndarray, rss_min: float, s2: float, dof: int,
-                      se_theta: np.ndarray, max_steps: int = 12) -> dict[str, list[float | None]]:
+                      se_theta: np.ndarray, max_steps: int = 12, max_refine: int = 8,
+                      crossing_tolerance: float = 0.001) -> dict[str, list[float | None]]:
     """Profile-likelihood 95 % interval of every free model parameter (natural scale).
 
     Walks from the optimum along each parameter in θ (its optimisation scale) in steps
     starting at one asymptotic SE and doubling, refitting the others, until RSS − RSS_min
-    exceeds s²·t²; the crossing is interpolated linearly in √(RSS − RSS_min) (exact for a
-    quadratic profile).  An end not reached inside the bounds within ``max_steps`` is open.
+    exceeds s²·t².  The crossing inside that last step is then solved for: regula falsi
+    (Illinois) on √(RSS − RSS_min) − s·t, each trial a refit warm-started from the nearest
+    solved point inside the interval, until √(RSS − RSS_min) is within
+    ``crossing_tolerance`` (relative) of s·t or ``max_refine`` trials are spent.  (One
+    linear interpolation over the step, exact only for a quadratic profile, put the demo's
+    upper α and K ends 17 % and 15 % too far out.)  An end not reached inside the bounds
+    within ``max_steps`` is open.
     """
     thr = s2 * float(sps.t.ppf(0.975, dof)) ** 2
+    target = math.sqrt(thr)
     prob = _Problem(cls, curves, free, fixed, w, slack)
     out: dict[str, list[float | None]] = {}
     for j, name in enumerate(free):
         others = [i for i in range(len(theta)) if i != j]
         sub_free = [n for n in free if n != name]
+
+        excess = functools.partial(_profile_excess, prob, curves, sub_free, fixed, w, slack,
+                                   theta, j, tlo[others], thi[others], rss_min, target)
+
         ends: list[float | None] = []
         for direction in (-1.0, 1.0):
             step = float(se_theta[j]) if math.isfinite(se_theta[j]) and se_theta[j] > 0 else 0.1
             floor = 1e-6 if prob.log[j] else 1e-6 * max(abs(theta[j]), 1e-3)
             step = min(max(step, floor), 2.0 if prob.log[j] else 2.0 * max(abs(theta[j]), 1.0))
-            prev_u, prev_d = float(theta[j]), 0.0
+            prev_u, prev_f = float(theta[j]), -target
             start = theta[others]
             end: float | None = None
             for _ in range(max_steps):
@@ -264,19 +315,15 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
                 hit_bound = (u <= bound) if direction < 0 else (u >= bound)
                 if hit_bound:
                     u = float(bound)
-                pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
-                rss, x, _ = _sub_fit(cls, curves, sub_free, {**fixed, name: pv[name]}, w,
-                                     slack, start, tlo[others], thi[others])
-                d = rss - rss_min
-                if d >= thr:
-                    # the profile is near-quadratic: interpolate its square root linearly
-                    a0, a1 = math.sqrt(prev_d), math.sqrt(d)
-                    uc = prev_u + (u - prev_u) * (math.sqrt(thr) - a0) / max(a1 - a0, 1e-300)
+                f, x = excess(u, start)
+                if f >= 0:
+                    uc = _crossing(excess, (prev_u, prev_f, start), (u, f), target,
+                                   max_refine, crossing_tolerance)
                     end = prob.to_params(np.concatenate([theta[:j], [uc], theta[j + 1:]]))[name]
                     break
                 if hit_bound:
                     break
-                prev_u, prev_d, start = u, max(d, 0.0), x
+                prev_u, prev_f, start = u, f, x
                 step *= 2.0
             ends.append(end)
         out[name] = ends
