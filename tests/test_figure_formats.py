@@ -77,3 +77,40 @@ def test_manifest_report_figures_is_checked_with_the_manifest_named(tmp_path):
     m.write_text('[study]\nsheet = "s.csv"\n[report]\nfigures = ["png", "gif"]\n')
     with pytest.raises(InputFileError, match=r"study\.toml.*\[report\] figures.*'gif'"):
         load_study(m)
+
+
+def test_long_group_labels_are_wrapped_so_that_neighbours_never_overlap():
+    # three treatment groups named the way a lab names them, in the 2x4 properties grid
+    import numpy as np
+    import pandas as pd
+
+    from ligfit.output.figures import (
+        fixed_margins,
+        group_tick_labels,
+        plot_property,
+        pyplot,
+        tick_label_lines,
+    )
+
+    groups = ["control, fresh-frozen donor tissue", "collagenase 24 h",
+              "cyclic preconditioned ×10"]
+    df = pd.DataFrame({"group": np.repeat(groups, 4),
+                       "failure_force_N": np.linspace(500.0, 1200.0, 12)})
+    labels = group_tick_labels(groups, "group")
+    assert tick_label_lines(labels) == 2
+    extra = 0.17 * (tick_label_lines(labels) - 1)
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
+    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
+                  hspace=0.9 + extra)
+    for ax in axes.flat:
+        plot_property(df, "failure_force_N", "group", groups=groups, ax=ax)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in axes.flat:
+        boxes = [t.get_window_extent(r) for t in ax.get_xticklabels()]
+        for a, b in zip(boxes, boxes[1:]):
+            assert a.x1 < b.x0, [t.get_text() for t in ax.get_xticklabels()]
+        # the wrapped labels stay inside the figure and above the next row's titles
+        assert min(b.y0 for b in boxes) > 0
+    plt.close(fig)

@@ -96,6 +96,21 @@ def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
     return text if len(text) <= width else text[: width - 1] + "…"
 
 
+def group_tick_labels(groups: Sequence[str], group_by: str) -> list[str]:
+    """Group labels for the x axis of a per-group plot about 2.9 in wide: each shortened
+    (:func:`tick_label`) and wrapped to the width of its slot, so that neighbours never
+    overlap (three groups: 11 characters a line)."""
+    import textwrap
+
+    width = max(5, 34 // max(1, len(groups)))
+    return [textwrap.fill(tick_label(group_label(str(g), group_by)), width) for g in groups]
+
+
+def tick_label_lines(labels: Sequence[str]) -> int:
+    """Lines of the tallest of ``labels`` (for the figure's fixed margins)."""
+    return max((lab.count("\n") + 1 for lab in labels), default=1)
+
+
 def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                   pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
                   ax: Axes | None = None, alpha_level: float = 0.05) -> Axes:
@@ -129,7 +144,7 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                     capsize=3, lw=1, linestyle="none")
     from ..stats import group_title
 
-    ax.set_xticks(pos, [tick_label(group_label(g, group_by)) for g in groups])
+    ax.set_xticks(pos, group_tick_labels(groups, group_by))
     ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
@@ -168,7 +183,7 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
                 ax.text(float(xi), b + vi / 2, f"{int(vi)}", ha="center", va="center",
                         color="white", fontsize=9, fontweight="bold")
         bottom += v
-    ax.set_xticks(x, [tick_label(group_label(str(g), group_by)) for g in table.index])
+    ax.set_xticks(x, group_tick_labels([str(g) for g in table.index], group_by))
     ax.set_ylabel("Specimens")
     ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.spines[["top", "right"]].set_visible(False)
@@ -604,15 +619,23 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     kept = o.included  # excluded specimens appear only in their QA figures
     kept_props = o.properties[~o.properties["excluded"].astype(bool)]
     # fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
-    fig, axes = plt.subplots(2, 4, figsize=(15, 7))
-    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6, top=0.3, wspace=0.8, hspace=0.9)
+    extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
+    fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
+    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
+                  hspace=0.9 + extra)
     for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
         plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
     figs.update(save_marked(fig, "properties", formats))
     if len(o.sites):
-        fig, ax = plt.subplots(figsize=(5.4, 3.4))
-        fixed_margins(fig, left=0.6, right=1.95, bottom=0.45, top=0.2)
-        figs.update(save_marked(plot_rupture_sites(o.sites, gcol, ax=ax), "rupture_sites",
+        # groups in the order of every other figure (the table's order is its own)
+        order = {str(g): k for k, g in enumerate(kept.groups)}
+        sites = o.sites.iloc[sorted(range(len(o.sites)),
+                                    key=lambda i: order.get(str(o.sites.index[i]), len(order)))]
+        extra = 0.17 * (tick_label_lines(group_tick_labels(
+            [str(g) for g in sites.index], gcol)) - 1)
+        fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
+        fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
+        figs.update(save_marked(plot_rupture_sites(sites, gcol, ax=ax), "rupture_sites",
                                 formats))
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
     fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
