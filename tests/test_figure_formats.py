@@ -109,7 +109,7 @@ def test_long_group_labels_are_wrapped_so_that_neighbours_never_overlap():
     r = fig.canvas.get_renderer()
     for ax in axes.flat:
         boxes = [t.get_window_extent(r) for t in ax.get_xticklabels()]
-        for a, b in zip(boxes, boxes[1:]):
+        for a, b in zip(boxes, boxes[1:], strict=False):
             assert a.x1 < b.x0, [t.get_text() for t in ax.get_xticklabels()]
         # the wrapped labels stay inside the figure and above the next row's titles
         assert min(b.y0 for b in boxes) > 0
