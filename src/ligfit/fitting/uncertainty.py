@@ -248,24 +248,37 @@ def _profile_excess(prob: _Problem, curves: Sequence[FitCurve], sub_free: list[s
 
 
 def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tuple[float, float],
-              target: float, max_refine: int, tolerance: float) -> float:
+              target: float, max_refine: int, tolerance: float,
+              deeper: tuple[float, float] | None = None) -> float:
     """Where ``excess`` crosses zero between an inside point (u, excess < 0, its refit) and an
     outside point (u, excess ≥ 0): regula falsi with the Illinois modification, each trial
-    warm-started from the nearest inside refit."""
+    warm-started from the nearest inside refit.  The first trial is the root of the parabola
+    through ``deeper`` (an inside point further in, if any), the inside and the outside point
+    when it lies between them (a curved profile), else of the chord."""
     (ua, fa, xa), (ub, fb) = inside, outside
     kept = 0  # which end was kept by the last trial: -1 inside, +1 outside
     uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
+    if deeper is not None and len({deeper[0], ua, ub}) == 3:
+        roots = np.roots(np.polyfit([deeper[0], ua, ub], [deeper[1], fa, fb], 2))
+        inner = [float(r.real) for r in roots if abs(r.imag) < 1e-12
+                 and min(ua, ub) < r.real < max(ua, ub)]
+        if len(inner) == 1:
+            uc = inner[0]
+    fa_true, fb_true = fa, fb  # Illinois halves fa or fb; the final step uses true values
     for _ in range(max_refine):
         fc, xc = excess(uc, xa)
         if abs(fc) <= tolerance * target:
-            break
+            # one last secant step from the trial to the other side: free, and on a flat
+            # profile a small excess can still be a visible distance from the crossing
+            uo, fo = (ub, fb_true) if fc < 0 else (ua, fa_true)
+            return uc - fc * (uc - uo) / (fc - fo) if fc != fo else uc
         if fc < 0:
-            ua, fa, xa = uc, fc, xc
+            ua, fa, xa, fa_true = uc, fc, xc, fc
             if kept == -1:
                 fb /= 2.0
             kept = -1
         else:
-            ub, fb = uc, fc
+            ub, fb, fb_true = uc, fc, fc
             if kept == 1:
                 fa /= 2.0
             kept = 1
@@ -277,15 +290,17 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
                       fixed: dict[str, float], w: np.ndarray, slack: bool, theta: np.ndarray,
                       tlo: np.ndarray, thi: np.ndarray, rss_min: float, s2: float, dof: int,
                       se_theta: np.ndarray, max_steps: int = 12, max_refine: int = 8,
-                      crossing_tolerance: float = 0.001) -> dict[str, list[float | None]]:
+                      crossing_tolerance: float = 0.003) -> dict[str, list[float | None]]:
     """Profile-likelihood 95 % interval of every free model parameter (natural scale).
 
     Walks from the optimum along each parameter in θ (its optimisation scale) in steps
     starting at one asymptotic SE and doubling, refitting the others, until RSS − RSS_min
-    exceeds s²·t².  The crossing inside that last step is then solved for: regula falsi
-    (Illinois) on √(RSS − RSS_min) − s·t, each trial a refit warm-started from the nearest
-    solved point inside the interval, until √(RSS − RSS_min) is within
-    ``crossing_tolerance`` (relative) of s·t or ``max_refine`` trials are spent.  (One
+    exceeds s²·t².  The crossing inside that last step is then solved for (:func:`_crossing`):
+    regula falsi (Illinois) on √(RSS − RSS_min) − s·t, started at the root of the parabola
+    through the last three points of the walk, each trial a refit warm-started from the
+    nearest solved point inside the interval, until √(RSS − RSS_min) is within
+    ``crossing_tolerance`` (relative) of s·t (then one secant step) or ``max_refine``
+    trials are spent; on the demo every end is within 0.05 % of an independent fine walk.  (One
     linear interpolation over the step, exact only for a quadratic profile, put the demo's
     upper α and K ends 17 % and 15 % too far out.)  An end not reached inside the bounds
     within ``max_steps`` is open.
@@ -307,6 +322,7 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
             floor = 1e-6 if prob.log[j] else 1e-6 * max(abs(theta[j]), 1e-3)
             step = min(max(step, floor), 2.0 if prob.log[j] else 2.0 * max(abs(theta[j]), 1.0))
             prev_u, prev_f = float(theta[j]), -target
+            deeper: tuple[float, float] | None = None
             start = theta[others]
             end: float | None = None
             for _ in range(max_steps):
@@ -318,11 +334,12 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
                 f, x = excess(u, start)
                 if f >= 0:
                     uc = _crossing(excess, (prev_u, prev_f, start), (u, f), target,
-                                   max_refine, crossing_tolerance)
+                                   max_refine, crossing_tolerance, deeper)
                     end = prob.to_params(np.concatenate([theta[:j], [uc], theta[j + 1:]]))[name]
                     break
                 if hit_bound:
                     break
+                deeper = (prev_u, prev_f)
                 prev_u, prev_f, start = u, f, x
                 step *= 2.0
             ends.append(end)
