@@ -116,3 +116,36 @@ def test_cli_refuses_a_bad_jobs_setting(tmp_path: Path, monkeypatch: pytest.Monk
     assert code == 2
     assert "LIGFIT_JOBS must be a whole number" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_helper_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    if sys.platform == "win32":
+        pytest.skip("SIGKILL")
+    script = ("import os, sys, time\n"
+              "from ligfit.parallel import helper\n"
+              "with helper(jobs=2) as h:\n"
+              "    print(h.submit(os.getpid).result(), flush=True)\n"
+              "    time.sleep(120)\n")
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert p.stdout is not None
+    child = int(p.stdout.readline())
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        # a zombie is gone for good; only a running helper counts
+        stat = Path(f"/proc/{pid}/stat")
+        return not (stat.exists() and stat.read_text().split()[2] == "Z")
+
+    deadline = time.monotonic() + 10
+    while alive(child) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not alive(child), "the helper outlived its killed parent"

@@ -57,13 +57,27 @@ def jobs_setting() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
+def _orphan_watch(parent: int, period_s: float = 0.5) -> None:
+    """End the helper when its parent has gone (killed with SIGKILL, say: the helper would
+    otherwise wait for work for ever)."""
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(period_s)
+    os._exit(0)
+
+
 def _start(modules: Sequence[str]) -> None:
     """The helper's initialiser: ignore Ctrl-C (the terminal sends it to the whole process
-    group; the parent handles it and kills the helper) and import ``modules``."""
+    group; the parent handles it and kills the helper), watch for the parent's end and
+    import ``modules``."""
     import importlib
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True,
+                     name="ligfit-orphan-watch").start()
 
     for m in modules:
         mod = importlib.import_module(m)
