@@ -588,3 +588,31 @@ def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch
         else:
             pytest.fail(f"the profile of {name} never reached the threshold")
         assert end == pytest.approx(math.exp(uc), rel=0.005), name
+
+
+def test_profile_crossing_solver_on_known_profiles():
+    """_crossing on profiles with a known crossing: a curved one, one whose outside refit
+    failed (inf), and one it cannot finish in the trials allowed (then the outside end, so
+    that an interval is never narrower than the profile's)."""
+    from ligfit.fitting.uncertainty import _crossing
+
+    def curved(u, x):  # √ΔRSS = u √(1 + u²) reaches 2 at u = √((√17 − 1)/2)
+        return u * math.sqrt(1 + u * u) - 2.0, x
+
+    root = math.sqrt((math.sqrt(17.0) - 1.0) / 2.0)
+    u = _crossing(curved, (1.0, curved(1.0, 0)[0], None), (3.0, curved(3.0, 0)[0]), 2.0, 8,
+                  0.003, (0.0, -2.0))
+    assert u == pytest.approx(root, rel=1e-4)
+
+    def failed_outside(u, x):
+        return (math.inf if u > 1.5 else u - 1.0), x
+
+    assert _crossing(failed_outside, (0.5, -0.5, None), (2.0, math.inf), 1.0, 8, 0.003,
+                     (0.25, -0.75)) == pytest.approx(1.0, abs=0.003)
+
+    def steep(u, x):
+        return u ** 4 - 1.0, x
+
+    u = _crossing(steep, (0.5, steep(0.5, 0)[0], None), (8.0, steep(8.0, 0)[0]), 1.0, 3,
+                  0.003, None)
+    assert steep(u, 0)[0] >= 0  # not converged in 3 trials: an outside point

@@ -57,14 +57,17 @@ def jobs_setting() -> int:
     return 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
-def _orphan_watch(parent: int, period_s: float = 0.5) -> None:
+def _orphan_watch() -> None:
     """End the helper when its parent has gone (killed with SIGKILL, say: the helper would
-    otherwise wait for work for ever)."""
-    import time
+    otherwise wait for work for ever).  Waits on the parent's sentinel, which the operating
+    system signals when the parent ends: no polling, no race at start-up, POSIX and
+    Windows alike."""
+    import multiprocessing
 
-    while os.getppid() == parent:
-        time.sleep(period_s)
-    os._exit(0)
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        parent.join()
+        os._exit(0)
 
 
 def _start(modules: Sequence[str]) -> None:
@@ -76,8 +79,7 @@ def _start(modules: Sequence[str]) -> None:
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True,
-                     name="ligfit-orphan-watch").start()
+    threading.Thread(target=_orphan_watch, daemon=True, name="ligfit-orphan-watch").start()
 
     for m in modules:
         mod = importlib.import_module(m)
@@ -99,6 +101,14 @@ def _captured(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, A
         warnings.filters[:] = filters  # type: ignore[index]  # a list at run time
         value = fn(*args, **kwargs)
     return value, [(w.category, str(w.message)) for w in caught]
+
+
+def _filters() -> list[Any]:
+    """The caller's warning filters that the helper can rebuild: a filter on a warning class
+    defined in ``__main__`` (a notebook, ``python -c``) is left out, since the helper cannot
+    import it (and none of its code raises it)."""
+    return [f for f in warnings.filters
+            if getattr(f[2], "__module__", "") not in ("__main__", "__mp_main__")]
 
 
 class Task:
@@ -142,8 +152,7 @@ class Helper:
         future = None
         if self._executor is not None:
             try:
-                future = self._executor.submit(_captured, fn, args, kwargs,
-                                               list(warnings.filters))
+                future = self._executor.submit(_captured, fn, args, kwargs, _filters())
             except Exception:  # noqa: BLE001 - a broken or shut-down helper: compute here
                 future = None
         return Task(fn, args, kwargs, future)
@@ -168,11 +177,20 @@ def helper(jobs: int | None = None) -> Iterator[Helper]:
     The process is started at once (its imports overlap the caller's work) and killed at
     the end of the block, however it ends (it holds nothing worth keeping).
     """
+    import multiprocessing
+
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        from .errors import LigfitError
+
+        # a script without a main guard, re-run by the helper process as it starts
+        raise LigfitError("a script that runs an analysis with a helper process must keep "
+                          "its main code under 'if __name__ == \"__main__\":' (the helper "
+                          "imports the script as it starts); add the guard, or set "
+                          "LIGFIT_JOBS=1")
     jobs = jobs_setting() if jobs is None else jobs
     h = Helper()
     if jobs >= 2:
         try:
-            import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
             ex = ProcessPoolExecutor(max_workers=1,

@@ -256,17 +256,27 @@ def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tup
     through ``deeper`` (an inside point further in, if any), the inside and the outside point
     when it lies between them (a curved profile), else of the chord."""
     (ua, fa, xa), (ub, fb) = inside, outside
-    kept = 0  # which end was kept by the last trial: -1 inside, +1 outside
+    bisect = not math.isfinite(fb)  # a refit that failed outright: no chord to follow
+    if bisect:
+        fb = 1e6 * target
+    replaced = 0  # which end the last trial replaced: -1 inside, +1 outside (Illinois)
     uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
-    if deeper is not None and len({deeper[0], ua, ub}) == 3:
+    if bisect:
+        uc = 0.5 * (ua + ub)
+    elif deeper is not None and len({deeper[0], ua, ub}) == 3 and \
+            all(math.isfinite(v) for v in (deeper[0], deeper[1], fa)):
         roots = np.roots(np.polyfit([deeper[0], ua, ub], [deeper[1], fa, fb], 2))
         inner = [float(r.real) for r in roots if abs(r.imag) < 1e-12
                  and min(ua, ub) < r.real < max(ua, ub)]
         if len(inner) == 1:
             uc = inner[0]
     fa_true, fb_true = fa, fb  # Illinois halves fa or fb; the final step uses true values
+    sizes = [math.inf] * 2  # |excess| of the last trials
     for _ in range(max_refine):
         fc, xc = excess(uc, xa)
+        bisect = not math.isfinite(fc)
+        if bisect:
+            fc = 1e6 * target
         if abs(fc) <= tolerance * target:
             # one last secant step from the trial to the other side: free, and on a flat
             # profile a small excess can still be a visible distance from the crossing
@@ -274,16 +284,21 @@ def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tup
             return uc - fc * (uc - uo) / (fc - fo) if fc != fo else uc
         if fc < 0:
             ua, fa, xa, fa_true = uc, fc, xc, fc
-            if kept == -1:
+            if replaced == -1:
                 fb /= 2.0
-            kept = -1
+            replaced = -1
         else:
             ub, fb, fb_true = uc, fc, fc
-            if kept == 1:
+            if replaced == 1:
                 fa /= 2.0
-            kept = 1
-        uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
-    return uc
+            replaced = 1
+        # bisect after a non-finite value, or when two trials have not halved |excess|
+        bisect = bisect or abs(fc) > 0.5 * sizes[-2]
+        sizes.append(abs(fc))
+        uc = 0.5 * (ua + ub) if bisect else ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
+    # not converged within max_refine trials: the outside end, so that the interval is
+    # never narrower than the profile's
+    return ub
 
 
 def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
