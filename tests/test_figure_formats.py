@@ -114,3 +114,25 @@ def test_long_group_labels_are_wrapped_so_that_neighbours_never_overlap():
         # the wrapped labels stay inside the figure and above the next row's titles
         assert min(b.y0 for b in boxes) > 0
     plt.close(fig)
+
+
+def test_fixed_margins_make_room_for_wide_y_tick_labels():
+    # a bovine tendon's 14 kN, and a residual of -1000 N beside it: the y labels stay inside
+    # the figure and clear of the neighbouring panel
+    from ligfit.output.figures import fixed_margins, pyplot
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    axes[0].plot([0, 10], [0, 14000])
+    axes[0].set_ylabel("Force (N)")
+    axes[1].plot([0, 10], [-1000, 140000])
+    axes[1].set_ylabel("Model − measured force (N)")
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    assert axes[0].yaxis.label.get_window_extent(r).x0 >= 0
+    right_of_first = axes[0].get_window_extent(r).x1
+    for t in [axes[1].yaxis.label, *axes[1].get_yticklabels()]:
+        if t.get_text():
+            assert t.get_window_extent(r).x0 > right_of_first, t.get_text()
+    plt.close(fig)

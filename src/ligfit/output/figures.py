@@ -47,17 +47,50 @@ def pyplot() -> Any:
 
 
 
+def ytick_label_width_in(ax: Any) -> float:
+    """Width (in) of an axes' widest y tick label, estimated from the formatted labels
+    without drawing: 0.64 em per character (DejaVu Sans digits are 0.636 em wide)."""
+    import matplotlib
+
+    lo, hi = sorted(ax.get_ylim())
+    locs = [v for v in ax.yaxis.get_major_locator()() if lo <= v <= hi]
+    labels = ax.yaxis.get_major_formatter().format_ticks(locs) if locs else []
+    ticks = ax.yaxis.get_majorticklabels()
+    size = ticks[0].get_fontsize() if ticks else \
+        matplotlib.font_manager.FontProperties(size=matplotlib.rcParams["ytick.labelsize"]
+                                               ).get_size_in_points()
+    return 0.64 * size / 72.0 * max((len(t) for t in labels), default=0)
+
+
+#: Space (in) left of the tick labels for the ticks, the y label and their pads.
+Y_LABEL_SPACE_IN = 0.4
+
+
 def fixed_margins(fig: Any, *, left: float, right: float, bottom: float, top: float,
                   wspace: float = 0.0, hspace: float = 0.0) -> None:
     """Lay out a figure's grid of axes with margins and gaps given in inches.
 
-    A fixed layout for the figures of an output set, whose contents (tick labels of a few
-    digits, one-line axis labels) are known: constrained layout measures every text twice
-    before drawing and took 45 % of their drawing time.  Gaps are between neighbouring axes.
+    A fixed layout for the figures of an output set: constrained layout measures every text
+    twice before drawing and took 44 % of their drawing time.  Gaps are between neighbouring
+    axes.  Call it after plotting: ``left`` and ``wspace`` grow to fit the widest y tick
+    labels (:func:`ytick_label_width_in`), so that five-digit forces or long parameter
+    names never push the y label off the figure or into the next panel.
     """
     W, H = fig.get_size_inches()
     gs = fig.axes[0].get_subplotspec().get_gridspec()
     nrows, ncols = gs.get_geometry()
+    need: dict[int, float] = {}
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is None or ax.yaxis.get_ticks_position() == "right":
+            continue  # a colorbar: its labels are on the right, inside the gap
+        outer = spec.get_topmost_subplotspec()
+        if outer.get_gridspec() is not gs:
+            continue
+        col = outer.colspan.start
+        need[col] = max(need.get(col, 0.0), ytick_label_width_in(ax) + Y_LABEL_SPACE_IN)
+    left = max(left, need.get(0, 0.0))
+    wspace = max([wspace] + [need[c] + 0.15 for c in need if c > 0])
     aw = (W - left - right - (ncols - 1) * wspace) / ncols  # mean axes width (in)
     ah = (H - bottom - top - (nrows - 1) * hspace) / nrows
     fig.subplots_adjust(left=left / W, right=1 - right / W, bottom=bottom / H, top=1 - top / H,
@@ -96,18 +129,37 @@ def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
     return text if len(text) <= width else text[: width - 1] + "…"
 
 
+#: More groups than this on a per-group axis: labels are rotated, not wrapped.
+ROTATE_GROUPS = 6
+
+
 def group_tick_labels(groups: Sequence[str], group_by: str) -> list[str]:
     """Group labels for the x axis of a per-group plot about 2.9 in wide: each shortened
     (:func:`tick_label`) and wrapped to the width of its slot, so that neighbours never
-    overlap (three groups: 11 characters a line)."""
+    overlap (three groups: 11 characters a line); more than :data:`ROTATE_GROUPS` groups get
+    one-line labels of at most 12 characters, drawn at 45° (:func:`set_group_ticks`)."""
     import textwrap
 
+    if len(groups) > ROTATE_GROUPS:
+        return [tick_label(group_label(str(g), group_by), 12) for g in groups]
     width = max(5, 34 // max(1, len(groups)))
     return [textwrap.fill(tick_label(group_label(str(g), group_by)), width) for g in groups]
 
 
-def tick_label_lines(labels: Sequence[str]) -> int:
-    """Lines of the tallest of ``labels`` (for the figure's fixed margins)."""
+def set_group_ticks(ax: Any, pos: Any, labels: Sequence[str]) -> None:
+    """Put :func:`group_tick_labels` on an axis (rotated when there are many)."""
+    if len(labels) > ROTATE_GROUPS:
+        ax.set_xticks(pos, labels, rotation=45, ha="right", rotation_mode="anchor")
+    else:
+        ax.set_xticks(pos, labels)
+
+
+def tick_label_lines(labels: Sequence[str]) -> float:
+    """Height of the tallest of ``labels`` in text lines (for the figure's fixed margins);
+    a rotated label counts its diagonal extent."""
+    if len(labels) > ROTATE_GROUPS:
+        longest = max((len(t) for t in labels), default=1)
+        return 1 + 0.71 * 0.64 * longest * 10 / 12  # 45°: 0.64 em a character, 1.2 em a line
     return max((lab.count("\n") + 1 for lab in labels), default=1)
 
 
@@ -144,7 +196,7 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                     capsize=3, lw=1, linestyle="none")
     from ..stats import group_title
 
-    ax.set_xticks(pos, group_tick_labels(groups, group_by))
+    set_group_ticks(ax, pos, group_tick_labels(groups, group_by))
     ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
@@ -177,13 +229,14 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
     for k, site in enumerate(table.columns):
         v = table[site].to_numpy(float)
         ax.bar(x, v, bottom=bottom, color=COLORS[k % len(COLORS)], width=0.6,
-               label=tick_label(f"{site} ({names.get(site, site)})", 40))
+               label=tick_label(f"{site} ({names[site]})" if site in names else str(site),
+                                28))
         for xi, b, vi in zip(x, bottom, v, strict=True):
             if vi:
                 ax.text(float(xi), b + vi / 2, f"{int(vi)}", ha="center", va="center",
                         color="white", fontsize=9, fontweight="bold")
         bottom += v
-    ax.set_xticks(x, group_tick_labels([str(g) for g in table.index], group_by))
+    set_group_ticks(ax, x, group_tick_labels([str(g) for g in table.index], group_by))
     ax.set_ylabel("Specimens")
     ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.spines[["top", "right"]].set_visible(False)
@@ -577,9 +630,8 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         bottom_in, top_in = 0.8 + 0.13 * lines, 0.3
         height = 2.95 + bottom_in + top_in
         fig, ax = plt.subplots(figsize=(5.6, height))
-        fig.subplots_adjust(left=0.11, right=0.975, bottom=bottom_in / height,
-                            top=1 - top_in / height)
         plot_specimen(sp, a, result, study.group_column, ax=ax)
+        fixed_margins(fig, left=0.62, right=0.14, bottom=bottom_in, top=top_in)
         if getattr(study, "synthetic", False):
             mark_synthetic(fig)
         buf = io.BytesIO()
@@ -621,10 +673,10 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     # fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
     extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
     fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
-    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
-                  hspace=0.9 + extra)
     for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
         plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
+    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
+                  hspace=0.9 + extra)
     figs.update(save_marked(fig, "properties", formats))
     if len(o.sites):
         # groups in the order of every other figure (the table's order is its own)
@@ -634,27 +686,26 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
         extra = 0.17 * (tick_label_lines(group_tick_labels(
             [str(g) for g in sites.index], gcol)) - 1)
         fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
+        plot_rupture_sites(sites, gcol, ax=ax)
         fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
-        figs.update(save_marked(plot_rupture_sites(sites, gcol, ax=ax), "rupture_sites",
-                                formats))
+        figs.update(save_marked(fig, "rupture_sites", formats))
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    plot_curves(kept, o.included_analyses, ax=ax)
     fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
-    figs.update(save_marked(plot_curves(kept, o.included_analyses, ax=ax), "curves", formats))
+    figs.update(save_marked(fig, "curves", formats))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
     plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
     plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
                      band=o.band)
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
     figs.update(save_marked(fig, "fit", formats))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
-    fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
     plot_residuals(o.fit, ax=axes[0], group_by=gcol)
     plot_correlation(o.fit, ax=axes[1])
+    fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
     figs.update(save_marked(fig, "fit_diagnostics", formats))
     if o.literature is not None:
         fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
-        fixed_margins(fig, left=0.75, right=0.15, bottom=1.05, top=0.35, wspace=0.85,
-                      hspace=0.6)
         for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
             plot_literature(o.literature, prop, o.summary, gcol,
                             "this study (SYNTHETIC)" if o.study.synthetic else
@@ -665,6 +716,9 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
                 handles.setdefault(lab, h)
         fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=5,
                    frameon=False, fontsize=8)
+        rows = -(-len(handles) // 5)  # a user's literature table may have many groups
+        fixed_margins(fig, left=0.75, right=0.15, bottom=0.65 + 0.2 * rows, top=0.35,
+                      wspace=0.85, hspace=0.6)
         fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
                      "published) and this study (mean ± SEM)", fontsize=9)
         figs.update(save_marked(fig, "literature", formats))
