@@ -136,3 +136,33 @@ def test_fixed_margins_make_room_for_wide_y_tick_labels():
         if t.get_text():
             assert t.get_window_extent(r).x0 > right_of_first, t.get_text()
     plt.close(fig)
+
+
+def test_fit_figure_legend_stays_inside_its_axes_with_long_group_names():
+    import numpy as np
+    import pandas as pd
+
+    import ligfit
+    from ligfit.fitting import fit
+    from ligfit.output.figures import fixed_margins, plot_fit, pyplot
+
+    from .synthetic import synthetic_curves
+
+    true = ligfit.DeVitaSlaughter(alpha=0.2, beta=2.5, K_MPa=300.0, eta_MPa_s=50.0)
+    r = fit(synthetic_curves(true, noise_N=1.0, per_rate=1),
+            initial=dict(alpha=0.3, beta=2.2, K_MPa=400.0, eta_MPa_s=40.0))
+    x = np.linspace(0.0, 8.0, 50)
+    names = {0.003: "control, fresh-frozen donor tissue", 0.03: "collagenase 24 h",
+             0.3: "cyclic preconditioned ×10"}
+    avg = pd.concat([pd.DataFrame({"group": g, "strain_rate_per_s": rate, "elongation_mm": x,
+                                   "mean_force_N": 5.0 * x ** 2, "sd_force_N": x,
+                                   "n_specimens": 3}) for rate, g in names.items()])
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    plot_fit(avg, r, ax=axes[0])
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
+    fig.canvas.draw()
+    rend = fig.canvas.get_renderer()
+    box, leg = axes[0].get_window_extent(rend), axes[0].get_legend().get_window_extent(rend)
+    assert box.x0 <= leg.x0 and leg.x1 <= box.x1
+    plt.close(fig)

@@ -294,8 +294,9 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
         x = d["elongation_mm"].to_numpy()
         m, s = d["mean_force_N"].to_numpy(), d["sd_force_N"].to_numpy()
         ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
-        gl = group_label(str(g), study.group_column if study is not None else
-                         "strain_rate_per_s")
+        # a legend inside the axes: a long group name is shortened (the tables keep it)
+        gl = tick_label(group_label(str(g), study.group_column if study is not None else
+                                    "strain_rate_per_s"), 24)
         if rate is not None and str(g) != f"{rate:g}":
             gl = f"{gl} @ {rate:g} s⁻¹"
         ax.plot(x, m, color=c, lw=1.6, label=f"{gl} mean ± SD")
@@ -311,7 +312,9 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
                 label=f"{gl} {result.model.name}")
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
-    ax.legend(frameon=False, fontsize=7, ncol=2)
+    # two columns hold labels of up to 32 characters in a 4.6 in axes; longer ones need one
+    longest = max((len(t) for t in ax.get_legend_handles_labels()[1]), default=0)
+    ax.legend(frameon=False, fontsize=7, ncol=2 if longest <= 32 else 1)
     ax.set_title(f"model at A = {A:.1f} mm², L0 = {L:.1f} mm, constant crosshead speed",
                  fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
