@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from ligfit.derivative import savgol_derivative
+from ligfit.derivative import savgol_derivative, savgol_weights
 from ligfit.simulate import smooth_derivative
 
 
@@ -29,7 +29,9 @@ def _rel_err(a: np.ndarray, b: np.ndarray) -> float:
 
 # ligfit uses polyorder 2.  For polyorder 3 the window stops at 2001: beyond it scipy's own
 # savgol_coeffs (a Vandermonde least squares) loses digits (4e-9 on an exact cubic at 9999).
-CASES = [(w, p) for p in (1, 2) for w in (65, 101, 501, 2001, 9999)] + [(101, 3), (2001, 3)]
+# Windows up to DIRECT_MAX_WINDOW (64) are convolved directly, wider ones by FFT.
+CASES = ([(w, p) for p in (1, 2) for w in (7, 21, 63, 65, 101, 501, 2001, 9999)]
+         + [(3, 1), (5, 2), (101, 3), (2001, 3)])
 
 
 @pytest.mark.parametrize(("window", "polyorder"), CASES)
@@ -83,3 +85,22 @@ def test_savgol_derivative_refuses_bad_windows() -> None:
     for w, p in [(100, 2), (3, 3), (201, 2), (101, 0)]:
         with pytest.raises(ValueError):
             savgol_derivative(y, w, p, 1.0)
+
+
+@pytest.mark.parametrize(("window", "polyorder"),
+                         [(3, 1), (5, 2), (7, 2), (21, 2), (63, 2), (101, 3), (501, 2)])
+def test_savgol_weights_equal_scipy_savgol_coeffs(window: int, polyorder: int) -> None:
+    from scipy.signal import savgol_coeffs
+
+    ref = savgol_coeffs(window, polyorder, deriv=1, delta=0.02)
+    assert _rel_err(savgol_weights(window, polyorder, 0.02), ref) < 1e-11
+
+
+def test_records_over_a_million_samples_take_scipys_convolution_and_agree() -> None:
+    # n > NUMPY_FFT_MAX_SAMPLES: scipy's overlap-add path (the others: direct, numpy FFT)
+    from ligfit.derivative import NUMPY_FFT_MAX_SAMPLES
+
+    n = NUMPY_FFT_MAX_SAMPLES + 200_001
+    y = _histories(3, n)[0]
+    ref = savgol_filter(y, 65, 2, deriv=1, delta=0.001, mode="interp")
+    assert _rel_err(savgol_derivative(y, 65, 2, 0.001), ref) < 1e-9

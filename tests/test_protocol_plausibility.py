@@ -168,3 +168,33 @@ def test_vendor_samples_raise_no_unit_or_protocol_false_alarms(tmp_path):
     assert df.loc["s0", "strain_rate_per_s"] == pytest.approx(450 / 60 / 33)  # v / L0
     default = ligfit.properties_table(ligfit.load_study(tmp_path / "s.csv"))
     assert default["warnings"].str.contains("implausible failure strain").sum() == 3
+
+
+def test_cycle_tops_fast_path_equals_find_peaks_on_random_histories() -> None:
+    # cycle_tops answers a record with no large descent without scipy.signal; its answer
+    # must be find_peaks' (topographic prominence) on every kind of history
+    from scipy.signal import find_peaks
+
+    from ligfit.io.protocol import cycle_tops
+
+    def reference(x: np.ndarray, prominence: float) -> np.ndarray:
+        x = np.nan_to_num(np.asarray(x, dtype=float), nan=-np.inf)
+        finite = x[np.isfinite(x)]
+        span = float(finite.max() - finite.min())
+        padded = np.concatenate([[-np.inf], x, [-np.inf]])
+        return find_peaks(padded, prominence=prominence * span)[0] - 1
+
+    rng = np.random.default_rng(0)
+    for k in range(4000):
+        n = int(rng.integers(3, 60))
+        x = [np.cumsum(rng.normal(0.3, 1, n)),  # random walk with drift
+             np.linspace(0, 5, n) + rng.normal(0, 0.05, n),  # noisy ramp
+             np.round(np.cumsum(rng.random(n)) * 2) / 2,  # ramp with plateaus (ties)
+             np.sin(np.linspace(0, rng.uniform(1, 20), n))
+             + np.linspace(0, rng.uniform(0, 3), n)][k % 4]  # cycles on a drift
+        if k % 50 == 0:
+            x[rng.integers(0, n)] = np.nan
+        if np.ptp(x[np.isfinite(x)]) == 0:
+            continue
+        pr = float(rng.choice([0.01, 0.05, 0.2]))
+        assert np.array_equal(cycle_tops(x, pr), reference(x, pr)), (k, x)

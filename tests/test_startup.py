@@ -98,3 +98,16 @@ def test_command_blas_limit_reaches_libraries_loaded_later() -> None:
     counts, env = r.stdout.rsplit(" ", 1)
     assert env.strip() == "None"
     assert counts.startswith("[1") and set(counts.strip("[]").split(", ")) == {"1"}, counts
+
+
+def test_an_analysis_of_ordinary_curves_imports_neither_scipy_stats_nor_signal() -> None:
+    # importing scipy.stats (scipy.signal loads it too) costs 0.33-0.4 s per process, a
+    # tenth of `ligfit demo`: ligfit.distributions, the direct/numpy Savitzky-Golay path and
+    # the exact fast path of cycle_tops keep the demo clear of both
+    code = ("import sys\nfrom ligfit.datasets.demo import demo_study_path\n"
+            "from ligfit.pipeline import run\nfrom ligfit.output.write import analysis_files\n"
+            "analysis_files(run(demo_study_path()))\n"
+            "print(sorted(m for m in ('scipy.stats', 'scipy.signal') if m in sys.modules))\n")
+    r = _run(code)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout

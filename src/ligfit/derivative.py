@@ -6,10 +6,14 @@ O(n²) and takes minutes on a 10 M-sample test record.  :func:`savgol_derivative
 computes the same numbers with an FFT convolution (overlap-add for short
 windows, O(n log w)):
 
-* **interior** (samples ``w//2 … n-1-w//2``): the record convolved with
-  :func:`scipy.signal.savgol_coeffs` — the local least-squares polynomial of
+* **interior** (samples ``w//2 … n-1-w//2``): the record convolved with the
+  Savitzky–Golay derivative weights (:func:`savgol_weights`, the same numbers as
+  :func:`scipy.signal.savgol_coeffs`) — the local least-squares polynomial of
   order ``polyorder`` through the w samples centred on each point,
-  differentiated at its centre;
+  differentiated at its centre; directly for windows up to
+  :data:`DIRECT_MAX_WINDOW` samples or records of up to :data:`DIRECT_MAX_WORK`
+  samples × window, by FFT above (numpy's up to :data:`NUMPY_FFT_MAX_SAMPLES`
+  samples, scipy's beyond);
 * **edges** (the first and last ``w//2`` samples): one least-squares polynomial
   of order ``polyorder`` fitted to the first (last) w samples, differentiated at
   each edge sample.  This is exactly ``savgol_filter(..., mode="interp")``.
@@ -22,6 +26,9 @@ scales with the magnitude of the signal, shrinks to that of the deviation from
 a ramp.  Agreement with ``savgol_filter(deriv=1, mode="interp")`` is checked to
 1e-9 of the derivative's magnitude in ``tests/test_derivative.py``.
 
+Records of up to a million samples need no :mod:`scipy.signal`: its import loads
+:mod:`scipy.stats` too, 0.4 s, a tenth of ``ligfit demo``.
+
 References
 ----------
 Savitzky A., Golay M. J. E. (1964), Smoothing and differentiation of data by
@@ -32,8 +39,33 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Below this window length the direct convolution of scipy is faster than an FFT.
+#: Up to this window length a direct convolution is faster than an FFT.
 DIRECT_MAX_WINDOW = 64
+#: ... and up to this many multiply-adds (samples × window) it takes at most 2-3 ms
+#: (measured: 1.9 ms at 20 000 × 1 001, FFT 1.0 ms), less than importing scipy.signal.
+DIRECT_MAX_WORK = 20_000_000
+#: Longer records up to this length: one whole-record FFT of numpy's (no scipy.signal
+#: import); beyond, scipy's overlap-add or FFT convolution, faster on 10 M samples.
+NUMPY_FFT_MAX_SAMPLES = 1_000_000
+
+
+def savgol_weights(window: int, polyorder: int, delta: float) -> np.ndarray:
+    """Convolution weights of the Savitzky–Golay first derivative at the window's centre.
+
+    ``np.convolve(y, weights, "valid")`` is dy/dt of the order-``polyorder`` least-squares
+    polynomial through each run of ``window`` samples, at its middle sample (the weights of
+    ``scipy.signal.savgol_coeffs(window, polyorder, deriv=1, delta=delta)``).  They are the
+    minimum-norm solution of A c = e₁/δ, A the Vandermonde matrix of the sample offsets:
+    the offsets are scaled to [−1, 1] first, which leaves that solution unchanged and keeps
+    A well conditioned for wide windows.
+    """
+    half = window // 2
+    u = np.arange(half, -half - 1, -1, dtype=float) / max(half, 1)  # reversed: convolution
+    A = u[np.newaxis, :] ** np.arange(polyorder + 1)[:, np.newaxis]
+    rhs = np.zeros(polyorder + 1)
+    rhs[1] = 1.0 / (delta * max(half, 1))  # d/dx = (1/half) d/du
+    weights: np.ndarray = np.linalg.lstsq(A, rhs, rcond=None)[0]
+    return weights
 
 
 def _edge_derivative(y: np.ndarray, w: int, polyorder: int, h: float) -> np.ndarray:
@@ -65,25 +97,29 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) 
         dy/dt, equal to ``scipy.signal.savgol_filter(y, window, polyorder, deriv=1,
         delta=delta, mode="interp")`` to round-off.
     """
-    from scipy.signal import fftconvolve, oaconvolve, savgol_coeffs, savgol_filter
-
     y = np.asarray(y, dtype=float)
     n = len(y)
     if window % 2 == 0 or not polyorder < window <= n or polyorder < 1:
         raise ValueError(f"need an odd window with polyorder < window <= n; found "
                          f"window={window}, polyorder={polyorder}, n={n}")
-    if window <= DIRECT_MAX_WINDOW:
-        return np.asarray(savgol_filter(y, window, polyorder, deriv=1, delta=delta,
-                                        mode="interp"))
     slope = (y[-1] - y[0]) / (n - 1)  # per sample
     r = y - (y[0] + slope * np.arange(n))
     half = window // 2
     out = np.empty(n)
-    coeffs = savgol_coeffs(window, polyorder, deriv=1, delta=delta)
-    # overlap-add wins for short kernels, one whole-record FFT for long ones (measured
-    # 0.6 s vs 1.1 s at w = 50 001 and 3.8 s vs 1.0 s at w = 500 001, n = 10 M)
-    conv = oaconvolve if window * 50 < n else fftconvolve
-    out[half: n - half] = conv(r, coeffs, mode="valid")
+    coeffs = savgol_weights(window, polyorder, delta)
+    if window <= DIRECT_MAX_WINDOW or n * window <= DIRECT_MAX_WORK:
+        out[half: n - half] = np.convolve(r, coeffs, mode="valid")
+    elif n <= NUMPY_FFT_MAX_SAMPLES:
+        size = 1 << (n + window - 2).bit_length()  # ≥ the full convolution's length
+        full = np.fft.irfft(np.fft.rfft(r, size) * np.fft.rfft(coeffs, size), size)
+        out[half: n - half] = full[window - 1: n]
+    else:
+        from scipy.signal import fftconvolve, oaconvolve
+
+        # overlap-add wins for short kernels, one whole-record FFT for long ones (measured
+        # 0.6 s vs 1.1 s at w = 50 001 and 3.8 s vs 1.0 s at w = 500 001, n = 10 M)
+        conv = oaconvolve if window * 50 < n else fftconvolve
+        out[half: n - half] = conv(r, coeffs, mode="valid")
     out[:half] = _edge_derivative(r, window, polyorder, delta)
     out[n - half:] = -_edge_derivative(r[::-1], window, polyorder, delta)[::-1]
     out += slope / delta

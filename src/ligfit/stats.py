@@ -21,8 +21,8 @@ from itertools import combinations
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
 
+from .distributions import chi2_sf, norm_sf, rank_average
 from .errors import LigfitError
 
 NON_PROPERTY = {"specimen", "strain_rate_per_s", "rupture_site", "length_mm", "area_mm2",
@@ -173,6 +173,40 @@ def mwu_exact_p(u: float, n1: int, n2: int) -> float:
     return float(min(1.0, p))
 
 
+def kruskal_wallis(samples: Sequence[np.ndarray]) -> tuple[float, float]:
+    """Kruskal-Wallis H with the tie correction, and its p from χ²(k − 1).
+
+    H = [12 / (N(N + 1)) Σ R_i²/n_i − 3(N + 1)] / [1 − Σ(t³ − t)/(N³ − N)], R_i the rank sum
+    of group i, t the sizes of the runs of tied values (Kruskal & Wallis 1952, JASA 47:583;
+    SPSS's algorithm).  Equal to ``scipy.stats.kruskal`` (tests); written here so that an
+    analysis does not import :mod:`scipy.stats` (:mod:`ligfit.distributions`).  Needs two or
+    more groups and not all values equal.
+    """
+    n = [len(x) for x in samples]
+    N = sum(n)
+    pooled = np.concatenate([np.asarray(x, float) for x in samples])
+    ranks = rank_average(pooled)
+    _, t = np.unique(pooled, return_counts=True)
+    t = t.astype(float)
+    ties = 1 - np.sum(t**3 - t) / (N**3 - N)
+    bounds = np.cumsum([0, *n])
+    ssbn = sum(np.sum(ranks[bounds[i]:bounds[i + 1]]) ** 2 / n[i] for i in range(len(n)))
+    h = 12.0 / (N * (N + 1)) * ssbn - 3 * (N + 1)
+    h /= ties
+    return float(h), float(chi2_sf(h, len(n) - 1))
+
+
+def chi2_independence(table: np.ndarray) -> tuple[float, float, int]:
+    """Pearson's χ² test of independence of an r × c table of counts, no continuity
+    correction: (χ², p, degrees of freedom).  Equal to ``scipy.stats.chi2_contingency(...,
+    correction=False)`` (tests)."""
+    o = np.asarray(table, float)
+    expected = np.outer(o.sum(axis=1), o.sum(axis=0)) / o.sum()
+    stat = float(((o - expected) ** 2 / expected).sum())
+    dof = (o.shape[0] - 1) * (o.shape[1] - 1)
+    return stat, float(chi2_sf(stat, dof)), dof
+
+
 def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
                  ) -> dict[str, float]:
     """Two-sided Mann-Whitney U test with SPSS's conventions.
@@ -185,7 +219,7 @@ def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
     n1, n2 = len(x), len(y)
     if n1 == 0 or n2 == 0:
         raise LigfitError("Mann-Whitney needs at least one value per group")
-    ranks = sps.rankdata(np.concatenate([x, y]))
+    ranks = rank_average(np.concatenate([x, y]))
     u1 = float(ranks[:n1].sum() - n1 * (n1 + 1) / 2)
     u2 = n1 * n2 - u1
     u = min(u1, u2)
@@ -197,7 +231,7 @@ def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
     if method == "exact":
         p = mwu_exact_p(u, n1, n2)
     elif method == "asymptotic":
-        p = float(2 * sps.norm.sf(abs(z)))
+        p = float(2 * norm_sf(abs(z)))
     else:
         raise LigfitError(f"Mann-Whitney method must be 'exact' or 'asymptotic'; found "
                           f"'{method}'")
@@ -260,7 +294,7 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
         if sum(len(x) >= 2 for x in usable) < 2:
             usable = [x for x in usable if len(x) >= 2]
         if len(usable) >= 2 and len(np.unique(np.concatenate(usable))) > 1:
-            H, p = sps.kruskal(*usable)
+            H, p = kruskal_wallis(usable)
             kw.append({"property": prop, "H": float(H), "df": len(usable) - 1, "p": float(p),
                        "epsilon_squared": float(H) / (n_total - 1), "n": n_total,
                        "note": note})
@@ -364,7 +398,7 @@ def rupture_sites(df: pd.DataFrame, group_by: str, site_column: str = "rupture_s
     t = tab.to_numpy()
     tests: dict[str, float] = {"n": float(t.sum())}
     if t.shape[0] >= 2 and t.shape[1] >= 2:
-        chi2, p, dof, _ = sps.chi2_contingency(t, correction=False)
+        chi2, p, dof = chi2_independence(t)
         tests.update({"chi2": float(chi2), "chi2_df": float(dof), "chi2_p": float(p)})
         tests["fisher_freeman_halton_p"] = _ffh_exact(t) if t.sum() <= 60 else float("nan")
     return tab, tests

@@ -17,9 +17,9 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from scipy import stats as sps
 from scipy.optimize import least_squares
 
+from ..distributions import latin_hypercube, t_ppf
 from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
@@ -184,7 +184,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
     starts = [theta0]
     if n_starts > 1 and free:
-        qmc = sps.qmc.LatinHypercube(d=len(free), seed=seed).random(n_starts - 1)
+        qmc = latin_hypercube(n_starts - 1, len(free), seed)
         nk = len(free)
         span = np.where(prob.log, math.log(10.0), np.maximum(np.abs(theta0[:nk]), 1.0))
         for row in qmc:
@@ -251,7 +251,7 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
     J = prob.jac_params(m, sol.x)
     cov, cond, _ = covariance(J, s2)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    tq = float(sps.t.ppf(0.975, dof))
+    tq = float(t_ppf(0.975, dof))
     vals = m.values()
     table = {p.name: p for p in cls.parameter_table}
     prof: dict[str, list[float | None]] = {}

@@ -35,9 +35,9 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy import stats as sps
 from scipy.optimize import least_squares
 
+from ..distributions import chi2_ppf, t_ppf
 from ..errors import ExtrapolationWarning, FitError, LigfitError
 from ..models.base import Model
 from ..simulate import simulate
@@ -190,8 +190,8 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
     ev, evec = np.linalg.eigh(between)
     between = (evec * np.maximum(ev, 0.0)) @ evec.T
     mu = logs.mean(axis=0)
-    tq = float(sps.t.ppf(0.975, n_spec - 1))
-    chi_hi, chi_lo = sps.chi2.ppf([0.975, 0.025], n_spec - 1)
+    tq = float(t_ppf(0.975, n_spec - 1))
+    chi_hi, chi_lo = chi2_ppf([0.975, 0.025], n_spec - 1)
     pop: dict[str, Any] = {"method": METHOD, "distribution": "log-normal",
                            "n_specimens": n_spec, "scale_parameters": list(scale),
                            "shared_parameters": shared, "parameters": {},

@@ -29,9 +29,9 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from scipy import stats as sps
 from scipy.optimize import least_squares
 
+from ..distributions import t_ppf
 from ..errors import FitError
 from ..models.base import Model, Parameter
 from ..threads import single_blas_thread
@@ -320,7 +320,7 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
     upper α and K ends 17 % and 15 % too far out.)  An end not reached inside the bounds
     within ``max_steps`` is open.
     """
-    thr = s2 * float(sps.t.ppf(0.975, dof)) ** 2
+    thr = s2 * float(t_ppf(0.975, dof)) ** 2
     target = math.sqrt(thr)
     prob = _Problem(cls, curves, free, fixed, w, slack)
     out: dict[str, list[float | None]] = {}

@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
 
 KINDS = ("ramp", "preconditioning+ramp", "cyclic", "relaxation")
 #: Protocols whose record is not a failure test: no failure properties are claimed.
@@ -72,8 +71,21 @@ def cycle_tops(elongation_mm: np.ndarray, prominence: float = 0.05) -> np.ndarra
     span = float(finite.max() - finite.min()) if finite.size else 0.0
     if not span > 0:
         return np.zeros(0, int)
+    p = prominence * span
+    # Fast exact answer without scipy.signal (whose import pulls in scipy.stats: 0.4 s): a
+    # maximum that is not the highest point is separated from higher ground by a descent
+    # smaller than its prominence, so when no descent in the record reaches p (largest
+    # drop below the running maximum < p), only the highest point can count, and a single
+    # highest sample is a top (the padding below makes its prominence infinite).
+    with np.errstate(invalid="ignore"):  # a missing sample (-inf here): NaN, no fast answer
+        drawdown = float(np.max(np.maximum.accumulate(x) - x))
+    top = int(np.argmax(x))
+    if drawdown < p and np.count_nonzero(x == x[top]) == 1:
+        return np.array([top])
+    from scipy.signal import find_peaks
+
     padded = np.concatenate([[-np.inf], x, [-np.inf]])
-    peaks, _ = find_peaks(padded, prominence=prominence * span)
+    peaks, _ = find_peaks(padded, prominence=p)
     return (peaks - 1).astype(int)
 
 
