@@ -33,6 +33,13 @@ def process_id() -> int:
     return os.getpid()
 
 
+def pid_after(seconds: float) -> int:
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()
+
+
 def test_demo_files_are_identical_with_and_without_the_helper(demo_dir: Path,
                                                              tmp_path: Path) -> None:
     # demo_dir ran with the helper (the default on this >= 2-core machine); run it without
@@ -59,14 +66,14 @@ def test_helper_runs_tasks_in_another_process() -> None:
         pytest.skip("one core: no helper")
     with helper(jobs=2) as h:
         assert h.active
-        assert h.submit(process_id).result() != os.getpid()
+        assert h.submit(process_id).result(take_back=False) != os.getpid()
 
 
 def test_an_error_in_the_helper_is_raised_in_the_caller_with_its_type() -> None:
     with helper(jobs=2) as h:
         task = h.submit(raise_input_error, "curves/S3.csv")
         with pytest.raises(InputFileError) as exc:
-            task.result()
+            task.result(take_back=False)
     assert str(exc.value) == "curves/S3.csv: the force column holds text; fix row 3"
 
 
@@ -74,7 +81,7 @@ def test_warnings_in_the_helper_reach_the_caller() -> None:
     with helper(jobs=2) as h:
         task = h.submit(warn_and_return, 10.0)
         with pytest.warns(ExtrapolationWarning, match="rate 10 1/s is outside"):
-            assert task.result() == 20.0
+            assert task.result(take_back=False) == 20.0
 
 
 class _BrokenFuture:
@@ -96,8 +103,27 @@ def test_a_broken_helper_is_replaced_by_computing_in_the_caller() -> None:
 def test_helper_process_ends_with_the_block() -> None:
     with helper(jobs=2) as h:
         procs = list(getattr(h._executor, "_processes", {}).values())
-        h.submit(process_id).result()
+        h.submit(process_id).result(take_back=False)
     assert procs and all(not p.is_alive() for p in procs)
+
+
+def test_a_task_the_busy_helper_has_not_begun_is_taken_back_by_the_caller() -> None:
+    # work sharing: the caller computes a queued task itself instead of waiting idle
+    import time
+
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: no helper")
+    with helper(jobs=2) as h:
+        busy = h.submit(pid_after, 1.5)
+        queued = h.submit(process_id)
+        while h._queue and h._queue[0] is busy:  # until the helper has taken the first
+            time.sleep(0.01)
+        t = time.perf_counter()
+        assert queued.result() == os.getpid()  # taken back: computed here, at once
+        assert time.perf_counter() - t < 1.0
+        assert busy.result() != os.getpid()  # begun in the helper: its value from there
+        waited = h.submit(process_id)
+        assert waited.result(take_back=False) != os.getpid()
 
 
 def test_jobs_setting(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -127,7 +153,7 @@ def test_helper_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
     script = ("import os, sys, time\n"
               "from ligfit.parallel import helper\n"
               "with helper(jobs=2) as h:\n"
-              "    print(h.submit(os.getpid).result(), flush=True)\n"
+              "    print(h.submit(os.getpid).result(take_back=False), flush=True)\n"
               "    time.sleep(120)\n")
     p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})

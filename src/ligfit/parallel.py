@@ -20,6 +20,9 @@ Rules:
   genuine error is raised there, with its own type and message, exactly as without a helper.
 * Warnings a task raises in the helper are raised again in the caller when its result is
   collected.
+* A task the helper has not begun when the caller asks for its result is taken back and
+  computed by the caller, which would otherwise wait idle: work given as several small
+  tasks (the QA figures) is so shared between the two cores as it goes.
 * ``LIGFIT_JOBS=1`` (or a machine with one core) runs every task in the calling process.
 """
 
@@ -111,15 +114,30 @@ def _filters() -> list[Any]:
             if getattr(f[2], "__module__", "") not in ("__main__", "__mp_main__")]
 
 
+def _wait(future: Any) -> None:
+    """Until ``future`` is done, whatever its outcome (the task's owner reads it)."""
+    try:
+        future.result()
+    except BaseException:  # noqa: BLE001, S110 - its owner sees the same error
+        pass
+
+
 class Task:
     """A piece of work given to a :class:`Helper`; :meth:`result` returns its value."""
 
     def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
-                 future: Any = None) -> None:
+                 future: Any = None, helper: Helper | None = None) -> None:
         self._fn, self._args, self._kwargs, self._future = fn, args, kwargs, future
+        self._helper = helper
+        self._filters = _filters() if helper is not None else []
 
-    def result(self) -> Any:
-        """The task's value: from the helper, or computed here if it has none or failed."""
+    def result(self, take_back: bool = True) -> Any:
+        """The task's value: from the helper, or computed here if the helper has none or
+        failed.  ``take_back``: a task the helper has not begun is computed here at once,
+        rather than after the helper's earlier tasks (the caller's core is free: the two
+        so share the work); ``False`` waits for the helper."""
+        if self._helper is not None and self._helper._take(self, take_back):
+            return self._fn(*self._args, **self._kwargs)
         if self._future is not None:
             try:
                 value, caught = self._future.result()
@@ -136,11 +154,21 @@ class Helper:
     """One helper process, or none (every task then runs when its result is asked for).
 
     Use :func:`helper` to make one.  :meth:`submit` has the signature of
-    :meth:`concurrent.futures.Executor.submit`, but returns a :class:`Task`.
+    :meth:`concurrent.futures.Executor.submit`, but returns a :class:`Task`.  Tasks wait in
+    a queue of this process and go to the helper one at a time, when it has finished the
+    one before (and, first, its start-up): so every task it has not begun can still be
+    taken back by :meth:`Task.result`.
     """
 
-    def __init__(self, executor: Any = None) -> None:
+    def __init__(self, executor: Any = None, ready: Any = None) -> None:
+        import collections
+        import threading
+
         self._executor = executor
+        self._ready = ready  # the future of the start-up task, if any
+        self._queue: collections.deque[Task] = collections.deque()
+        self._cond = threading.Condition()
+        self._feeder: threading.Thread | None = None
 
     @property
     def active(self) -> bool:
@@ -148,18 +176,59 @@ class Helper:
         return self._executor is not None
 
     def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Task:
-        """Start ``fn(*args, **kwargs)`` in the helper (``fn`` a module-level function)."""
-        future = None
-        if self._executor is not None:
-            try:
-                future = self._executor.submit(_captured, fn, args, kwargs, _filters())
-            except Exception:  # noqa: BLE001 - a broken or shut-down helper: compute here
-                future = None
-        return Task(fn, args, kwargs, future)
+        """Queue ``fn(*args, **kwargs)`` for the helper (``fn`` a module-level function)."""
+        if self._executor is None:
+            return Task(fn, args, kwargs)
+        task = Task(fn, args, kwargs, helper=self)
+        with self._cond:
+            self._queue.append(task)
+            if self._feeder is None:
+                import threading
+
+                self._feeder = threading.Thread(target=self._feed, daemon=True,
+                                                name="ligfit-helper-feeder")
+                self._feeder.start()
+            self._cond.notify()
+        return task
+
+    def _take(self, task: Task, take_back: bool) -> bool:
+        """Whether ``task`` is to be computed here: taken back from the queue (when
+        ``take_back``), else wait until the feeder has given it to the helper."""
+        with self._cond:
+            while task in self._queue:
+                if take_back or self._executor is None:
+                    self._queue.remove(task)
+                    return True
+                self._cond.wait()
+        return False
+
+    def _feed(self) -> None:
+        """Feeder thread: hand queued tasks to the helper one at a time."""
+        if self._ready is not None:
+            _wait(self._ready)
+        while True:
+            with self._cond:
+                while not self._queue and self._executor is not None:
+                    self._cond.wait()
+                ex = self._executor
+                if ex is None:
+                    return
+                task = self._queue.popleft()
+                try:
+                    task._future = ex.submit(_captured, task._fn, task._args, task._kwargs,
+                                             task._filters)
+                except Exception:  # noqa: BLE001 - a broken or shut-down helper: compute here
+                    task._future = None
+                self._cond.notify_all()
+            if task._future is not None:
+                _wait(task._future)
 
     def close(self, kill: bool = False) -> None:
-        """Stop the helper; ``kill`` ends it at once, with any task still running."""
-        ex, self._executor = self._executor, None
+        """Stop the helper; ``kill`` ends it at once, with any task still running.  Tasks
+        still queued are computed here when their result is asked for."""
+        with self._cond:
+            ex, self._executor = self._executor, None
+            self._cond.notify_all()
         if ex is None:
             return
         procs = list(getattr(ex, "_processes", {}).values()) if kill else []
@@ -196,8 +265,8 @@ def helper(jobs: int | None = None) -> Iterator[Helper]:
             ex = ProcessPoolExecutor(max_workers=1,
                                      mp_context=multiprocessing.get_context("spawn"),
                                      initializer=_start, initargs=(HELPER_MODULES,))
-            ex.submit(_ready)  # starts the process now, not at the first real task
-            h = Helper(ex)
+            ready = ex.submit(_ready)  # starts the process now, not at the first real task
+            h = Helper(ex, ready)
         except Exception:  # noqa: BLE001 - no helper process here: every task runs serially
             h = Helper()
     try:

@@ -8,7 +8,7 @@ and :func:`stats_figures` lay the plots out into the figures of an output set.
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -623,13 +623,17 @@ def mark_synthetic(fig: Any) -> None:
              fontweight="bold", gid="synthetic")
 
 
-def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None
-                     ) -> dict[str, bytes]:
-    """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order."""
+def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None,
+                     stems: Mapping[str, str] | None = None) -> dict[str, bytes]:
+    """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order.
+
+    ``stems``: specimen id -> file stem, when ``study`` holds part of a study's specimens
+    (default: :func:`specimen_file_stems` of the ids of ``study``).
+    """
     import textwrap
 
     plt = pyplot()
-    stems = specimen_file_stems([s.id for s in study.specimens])
+    stems = stems or specimen_file_stems([s.id for s in study.specimens])
     out: dict[str, bytes] = {}
     for sp, a in zip(study.specimens, analyses, strict=True):
         notes = list(a.warnings) + list(curve_notes(sp)) + (["m"] if sp.overridden else [])
@@ -650,9 +654,21 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     return out
 
 
+#: Specimens per QA-figure task given to the helper process (about 0.15 s of drawing).
+QA_TASK_SPECIMENS = 2
+
 LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_failure_Nmm",
                          "failure_stress_MPa", "youngs_modulus_MPa",
                          "strain_energy_density_mJ_per_mm3")
+
+
+#: The summary figures of an ``analyze`` output set, in the order of its files.
+SUMMARY_FIGURES = ("properties", "rupture_sites", "curves", "fit", "fit_diagnostics",
+                   "literature")
+#: The order in which they are given to the helper process: the longest first, so that
+#: the two processes end close together (the caller takes tasks back from the end).
+_HELPER_ORDER = ("properties", "literature", "fit", "fit_diagnostics", "curves",
+                 "rupture_sites")
 
 
 def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
@@ -660,16 +676,46 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     """Every figure of an ``analyze`` output set: file name (``stem.png``, ...) -> bytes.
 
     PNG is always drawn (the report embeds it); ``formats`` adds SVG and/or PDF.  With a
-    ``helper`` (:func:`ligfit.parallel.helper`) the QA figures are drawn in it, beside the
-    others; the bytes are the same.
+    ``helper`` (:func:`ligfit.parallel.helper`) the figures are shared between it and this
+    process: each figure, and each pair of QA figures, is one task; the helper takes them
+    from the longest on, this process takes back the ones not yet begun from the other end.
+    The bytes are the same either way.
     """
     from ..parallel import Helper, shareable
 
-    helper = helper if helper is not None and shareable(o.study) else Helper()
-    qa = helper.submit(specimen_figures, o.study, o.analyses, o.fit)
     formats = ("png", *[f for f in formats if f != "png"])
+    helper = helper if helper is not None and shareable(o.study) else Helper()
+    if not helper.active:
+        figs: dict[str, bytes] = {}
+        for name in SUMMARY_FIGURES:
+            figs.update(summary_figure(o, name, formats))
+        figs.update(specimen_figures(o.study, o.analyses, o.fit))
+        return figs
+    import dataclasses
+
+    tasks = {name: helper.submit(summary_figure, o, name, formats) for name in _HELPER_ORDER}
+    sp, an = o.study.specimens, o.analyses
+    stems = specimen_file_stems([s.id for s in sp])
+    qa = []
+    for i in range(0, len(sp), QA_TASK_SPECIMENS):  # each task: its specimens only
+        part = dataclasses.replace(o.study, specimens=sp[i: i + QA_TASK_SPECIMENS])
+        qa.append(helper.submit(specimen_figures, part, an[i: i + QA_TASK_SPECIMENS], o.fit,
+                                stems))
+    order = [*tasks.values(), *qa]
+    done = {id(t): t.result() for t in reversed(order)}  # from the end: see the docstring
+    figs = {}
+    for name in SUMMARY_FIGURES:
+        figs.update(done[id(tasks[name])])
+    for t in qa:
+        figs.update(done[id(t)])
+    return figs
+
+
+def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
+    """One summary figure of :data:`SUMMARY_FIGURES` in ``formats``: file name -> bytes
+    (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
+    """
     plt = pyplot()
-    figs: dict[str, bytes] = {}
     gcol = o.study.group_column
 
     def save_marked(fig_or_ax: Any, stem: str, fmts: Sequence[str]) -> dict[str, bytes]:
@@ -678,16 +724,19 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
         return save(fig_or_ax, stem, fmts)
 
     kept = o.included  # excluded specimens appear only in their QA figures
-    kept_props = o.properties[~o.properties["excluded"].astype(bool)]
     # fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
-    extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
-    fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
-    for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
-        plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
-    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
-                  hspace=0.9 + extra)
-    figs.update(save_marked(fig, "properties", formats))
-    if len(o.sites):
+    if name == "properties":
+        kept_props = o.properties[~o.properties["excluded"].astype(bool)]
+        extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
+        fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
+        for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
+            plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
+        fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
+                      hspace=0.9 + extra)
+        return save_marked(fig, "properties", formats)
+    if name == "rupture_sites":
+        if not len(o.sites):
+            return {}
         # groups in the order of every other figure (the table's order is its own)
         order = {str(g): k for k, g in enumerate(kept.groups)}
         sites = o.sites.iloc[sorted(range(len(o.sites)),
@@ -697,23 +746,28 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
         fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
         plot_rupture_sites(sites, gcol, ax=ax)
         fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
-        figs.update(save_marked(fig, "rupture_sites", formats))
-    fig, ax = plt.subplots(figsize=(5.2, 3.6))
-    plot_curves(kept, o.included_analyses, ax=ax)
-    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
-    figs.update(save_marked(fig, "curves", formats))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
-    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
-                     band=o.band)
-    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
-    figs.update(save_marked(fig, "fit", formats))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
-    plot_residuals(o.fit, ax=axes[0], group_by=gcol)
-    plot_correlation(o.fit, ax=axes[1])
-    fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
-    figs.update(save_marked(fig, "fit_diagnostics", formats))
-    if o.literature is not None:
+        return save_marked(fig, "rupture_sites", formats)
+    if name == "curves":
+        fig, ax = plt.subplots(figsize=(5.2, 3.6))
+        plot_curves(kept, o.included_analyses, ax=ax)
+        fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
+        return save_marked(fig, "curves", formats)
+    if name == "fit":
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
+        plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+                         band=o.band)
+        fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
+        return save_marked(fig, "fit", formats)
+    if name == "fit_diagnostics":
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
+        plot_residuals(o.fit, ax=axes[0], group_by=gcol)
+        plot_correlation(o.fit, ax=axes[1])
+        fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
+        return save_marked(fig, "fit_diagnostics", formats)
+    if name == "literature":
+        if o.literature is None:
+            return {}
         fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
         for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
             plot_literature(o.literature, prop, o.summary, gcol,
@@ -730,9 +784,8 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
                       wspace=0.85, hspace=0.6)
         fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
                      "published) and this study (mean ± SEM)", fontsize=9)
-        figs.update(save_marked(fig, "literature", formats))
-    figs.update(qa.result())
-    return figs
+        return save_marked(fig, "literature", formats)
+    raise ValueError(f"unknown summary figure '{name}'; one of {', '.join(SUMMARY_FIGURES)}")
 
 
 def stats_figures(s: StatsOutput,
