@@ -78,7 +78,10 @@ def cycle_tops(elongation_mm: np.ndarray, prominence: float = 0.05) -> np.ndarra
     # drop below the running maximum < p), only the highest point can count, and a single
     # highest sample is a top (the padding below makes its prominence infinite).
     with np.errstate(invalid="ignore"):  # a missing sample (-inf here): NaN, no fast answer
-        drawdown = float(np.max(np.maximum.accumulate(x) - x))
+        below = np.maximum.accumulate(x)
+        np.subtract(below, x, out=below)  # in place: one record-sized temporary
+        drawdown = float(np.max(below))
+        del below
     top = int(np.argmax(x))
     if drawdown < p and np.count_nonzero(x == x[top]) == 1:
         return np.array([top])
