@@ -219,6 +219,16 @@ def bench_model() -> None:
         "<= 1.5x")
 
 
+def compile_bytecode() -> None:
+    """Compile this checkout's ligfit to bytecode first, as ``pip install`` does for an
+    installed ligfit and had done for the baseline's libraries: without it (and with
+    ``PYTHONDONTWRITEBYTECODE`` set, as on the development machine) every process would
+    compile ligfit's 54 modules from source, 0.14 s that no installed copy pays."""
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "src" / "ligfit"), quiet=1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs per command (median)")
@@ -231,8 +241,10 @@ def main() -> None:
     def want(name: str) -> bool:
         return not only or name in only
 
+    compile_bytecode()
     print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load "
-          f"{os.getloadavg()[0]:.2f}; medians of {a.repeat} whole-process runs", flush=True)
+          f"{os.getloadavg()[0]:.2f}; medians of {a.repeat} whole-process runs; ligfit "
+          "compiled to bytecode first, as installed", flush=True)
     if want("startup"):
         bench_startup(max(a.repeat, 5))
     if want("model"):
