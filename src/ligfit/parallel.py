@@ -235,8 +235,15 @@ class Helper:
         for p in procs:
             p.kill()
         ex.shutdown(wait=not kill, cancel_futures=True)
+        import time
+
         for p in procs:  # reaped at once: SIGKILL cannot be caught
             p.join(timeout=5)
+            # the executor's own thread may reap it first (then join returns while this
+            # process has not yet seen the exit status): wait until it has
+            until = time.monotonic() + 2.0
+            while p.is_alive() and time.monotonic() < until:
+                time.sleep(0.005)
 
 
 @contextmanager
