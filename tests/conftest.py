@@ -39,3 +39,15 @@ def demo_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     code, _, err = run_cli("demo", "--out", str(out), "--quiet", "--figures", "png,svg,pdf")
     assert code == 0, err
     return out
+
+
+@pytest.fixture(scope="session")
+def demo_analysis() -> object:
+    """The demo's AnalysisOutput (ligfit.pipeline.run on the bundled SYNTHETIC study),
+    computed once per test session."""
+    from ligfit.datasets.demo import demo_study_path
+    from ligfit.pipeline import run
+    from ligfit.threads import single_blas_thread
+
+    with single_blas_thread():
+        return run(demo_study_path())

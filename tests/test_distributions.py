@@ -73,3 +73,16 @@ def test_latin_hypercube_equals_scipy_qmc_with_the_same_seed(n: int, d: int, see
     assert np.array_equal(got, sps.qmc.LatinHypercube(d=d, seed=seed).random(n))
     strata = np.sort(np.floor(got * n), axis=0)  # one point in each of the n strata
     assert np.array_equal(strata, np.tile(np.arange(n)[:, None], (1, d)))
+
+
+def test_degenerate_inputs_are_refused_in_words() -> None:
+    from ligfit.errors import LigfitError
+
+    with pytest.raises(LigfitError, match="two or more groups"):
+        kruskal_wallis([np.array([1.0, 2.0])])
+    with pytest.raises(LigfitError, match="not all equal"):
+        kruskal_wallis([np.array([1.0, 1.0]), np.array([1.0])])
+    with pytest.raises(LigfitError, match="no empty row or column"):
+        chi2_independence(np.array([[1, 2], [0, 0]]))
+    with pytest.raises(LigfitError, match="at least 2 × 2"):
+        chi2_independence(np.array([[1, 2, 3]]))

@@ -90,14 +90,59 @@ class _BrokenFuture:
 
 
 class _BrokenExecutor:
+    submitted = 0
+
     def submit(self, *a: object, **k: object) -> _BrokenFuture:
+        self.submitted += 1
         return _BrokenFuture()
+
+    def shutdown(self, *a: object, **k: object) -> None:
+        pass
 
 
 def test_a_broken_helper_is_replaced_by_computing_in_the_caller() -> None:
-    h = Helper(_BrokenExecutor())
-    assert h.submit(process_id).result() == os.getpid()
+    ex = _BrokenExecutor()
+    h = Helper(ex)
+    try:  # take_back=False: the task does go to the broken helper, whose future fails
+        assert h.submit(process_id).result(take_back=False) == os.getpid()
+        assert ex.submitted == 1
+    finally:
+        h.close()
     assert Helper().submit(divmod, 7, 2).result() == (3, 1)  # no helper at all
+
+
+def fail_if_odd(k: int) -> int:
+    if k % 2:
+        raise ValueError(f"task {k} failed")
+    return k
+
+
+def test_gather_returns_in_order_and_raises_the_first_error_in_list_order() -> None:
+    # as a caller running the tasks in order would see it, though gather works from the end
+    with helper(jobs=2) as h:
+        assert h.gather([h.submit(fail_if_odd, k) for k in (0, 2, 4, 6)]) == [0, 2, 4, 6]
+        tasks = [h.submit(fail_if_odd, k) for k in (0, 2, 3, 4, 5)]
+        with pytest.raises(ValueError, match="task 3 failed"):
+            h.gather(tasks)
+        assert not h._queue  # nothing of that list is left for the helper
+
+
+def test_figures_are_drawn_under_the_callers_matplotlib_settings_in_both_processes(
+        demo_analysis: object) -> None:
+    # a notebook's style or rcParams must reach the helper: the same bytes with and without
+    import matplotlib
+
+    from ligfit.output.figures import analysis_figures
+
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: no helper")
+    with matplotlib.rc_context({"font.size": 13, "lines.linewidth": 2.5}):
+        alone = analysis_figures(demo_analysis)  # type: ignore[arg-type]
+        with helper(jobs=2) as h:
+            shared = analysis_figures(demo_analysis, helper=h)  # type: ignore[arg-type]
+    assert list(shared) == list(alone)
+    assert all(shared[k] == alone[k] for k in alone), [k for k in alone
+                                                       if shared[k] != alone[k]]
 
 
 def test_helper_process_ends_with_the_block() -> None:

@@ -191,6 +191,39 @@ class Helper:
             self._cond.notify()
         return task
 
+    def gather(self, tasks: Sequence[Task]) -> list[Any]:
+        """The results of ``tasks``, in their order, collected from the last: each one the
+        helper has not begun is computed here, so the two processes share the list.
+
+        If any task fails, the error of the first failing task in the list is raised, as a
+        caller running them in order would see it; this list's tasks still queued are
+        withdrawn from the helper first.
+        """
+        results: dict[int, Any] = {}
+        errors: dict[int, Exception] = {}
+        try:
+            for k in range(len(tasks) - 1, -1, -1):
+                try:
+                    results[k] = tasks[k].result()
+                except Exception as exc:  # noqa: BLE001 - raised below, in list order
+                    errors[k] = exc
+                    self.discard(tasks)
+        except BaseException:  # Ctrl-C: nothing more for the helper from this list
+            self.discard(tasks)
+            raise
+        if errors:
+            raise errors[min(errors)]
+        return [results[k] for k in range(len(tasks))]
+
+    def discard(self, tasks: Sequence[Task]) -> None:
+        """Withdraw those of ``tasks`` that still wait for the helper (their
+        :meth:`Task.result` then computes them here)."""
+        with self._cond:
+            for t in tasks:
+                if t in self._queue:
+                    self._queue.remove(t)
+            self._cond.notify_all()
+
     def _take(self, task: Task, take_back: bool) -> bool:
         """Whether ``task`` is to be computed here: taken back from the queue (when
         ``take_back``), else wait until the feeder has given it to the helper."""

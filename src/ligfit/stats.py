@@ -184,7 +184,13 @@ def kruskal_wallis(samples: Sequence[np.ndarray]) -> tuple[float, float]:
     """
     n = [len(x) for x in samples]
     N = sum(n)
+    if len(n) < 2 or min(n) < 1:
+        raise LigfitError(f"Kruskal-Wallis needs two or more groups, each with a value; found "
+                          f"group sizes {n}")
     pooled = np.concatenate([np.asarray(x, float) for x in samples])
+    if np.all(pooled == pooled[0]):
+        raise LigfitError("Kruskal-Wallis needs values that are not all equal (no ranks to "
+                          "compare)")
     ranks = rank_average(pooled)
     _, t = np.unique(pooled, return_counts=True)
     t = t.astype(float)
@@ -201,6 +207,10 @@ def chi2_independence(table: np.ndarray) -> tuple[float, float, int]:
     correction: (χ², p, degrees of freedom).  Equal to ``scipy.stats.chi2_contingency(...,
     correction=False)`` (tests)."""
     o = np.asarray(table, float)
+    if o.ndim != 2 or min(o.shape) < 2 or (o.sum(axis=1) == 0).any() or \
+            (o.sum(axis=0) == 0).any():
+        raise LigfitError(f"a χ² test of independence needs a table of at least 2 × 2 counts "
+                          f"with no empty row or column; found shape {o.shape}")
     expected = np.outer(o.sum(axis=1), o.sum(axis=0)) / o.sum()
     stat = float(((o - expected) ** 2 / expected).sum())
     dof = (o.shape[0] - 1) * (o.shape[1] - 1)

@@ -679,7 +679,8 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     ``helper`` (:func:`ligfit.parallel.helper`) the figures are shared between it and this
     process: each figure, and each pair of QA figures, is one task; the helper takes them
     from the longest on, this process takes back the ones not yet begun from the other end.
-    The bytes are the same either way.
+    Both draw under the caller's matplotlib settings (:func:`_matplotlib_changes`), so the
+    bytes are the same either way, and an error is the one a run without the helper raises.
     """
     from ..parallel import Helper, shareable
 
@@ -693,22 +694,43 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
         return figs
     import dataclasses
 
-    tasks = {name: helper.submit(summary_figure, o, name, formats) for name in _HELPER_ORDER}
+    pyplot()
+    rc = _matplotlib_changes()  # drawn under the caller's settings in either process
+    tasks = {name: helper.submit(_drawn_with, rc, summary_figure, o, name, formats)
+             for name in _HELPER_ORDER}
     sp, an = o.study.specimens, o.analyses
     stems = specimen_file_stems([s.id for s in sp])
     qa = []
     for i in range(0, len(sp), QA_TASK_SPECIMENS):  # each task: its specimens only
         part = dataclasses.replace(o.study, specimens=sp[i: i + QA_TASK_SPECIMENS])
-        qa.append(helper.submit(specimen_figures, part, an[i: i + QA_TASK_SPECIMENS], o.fit,
-                                stems))
-    order = [*tasks.values(), *qa]
-    done = {id(t): t.result() for t in reversed(order)}  # from the end: see the docstring
+        qa.append(helper.submit(_drawn_with, rc, specimen_figures, part,
+                                an[i: i + QA_TASK_SPECIMENS], o.fit, stems))
+    # in file order: gather() collects from the end and raises the first error in this order
+    parts = helper.gather([*(tasks[n] for n in SUMMARY_FIGURES), *qa])
     figs = {}
-    for name in SUMMARY_FIGURES:
-        figs.update(done[id(tasks[name])])
-    for t in qa:
-        figs.update(done[id(t)])
+    for part in parts:
+        figs.update(part)
     return figs
+
+
+def _matplotlib_changes() -> dict[str, Any]:
+    """The caller's matplotlib settings that differ from those its matplotlibrc gave at
+    start-up (a style, a changed rcParam in a notebook), the backend aside: the helper
+    starts with the same file, so drawing under these gives the same bytes in both."""
+    import matplotlib
+
+    skip = ("backend", "backend_fallback", "interactive")
+    return {k: v for k, v in matplotlib.rcParams.items()
+            if k not in skip and k in matplotlib.rcParamsOrig and matplotlib.rcParamsOrig[k] != v}
+
+
+def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
+    """``fn(*args)`` under the matplotlib ``settings`` of :func:`_matplotlib_changes`."""
+    import matplotlib
+
+    pyplot()
+    with matplotlib.rc_context(dict(settings)):  # type: ignore[arg-type]  # keys checked at run time
+        return fn(*args)
 
 
 def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
