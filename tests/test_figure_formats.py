@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -166,3 +167,42 @@ def test_fit_figure_legend_stays_inside_its_axes_with_long_group_names():
     box, leg = axes[0].get_window_extent(rend), axes[0].get_legend().get_window_extent(rend)
     assert box.x0 <= leg.x0 and leg.x1 <= box.x1
     plt.close(fig)
+
+
+def test_a_rate_whose_curves_share_no_elongation_range_is_said_in_the_fit_figure(
+        tmp_path) -> None:
+    # a lab's curve in m labelled mm makes its rate's common averaging range ~0: analyze once
+    # stopped there with "a ramp needs max_strain > 0 ... give a positive max_strain", an
+    # option the user never gave; now the figure says why that rate has no mean, and the
+    # checks name the curve
+    import shutil
+
+    import numpy as np
+    import pandas as pd
+
+    from ligfit.output.figures import plot_fit, pyplot
+    from ligfit.pipeline import run
+
+    src = Path(__file__).resolve().parents[1] / "src" / "ligfit" / "data" / "demo"
+    study = tmp_path / "study"
+    shutil.copytree(src, study)
+    curve = study / "curves" / "S13.csv"  # a 0.3 1/s specimen
+    lines = curve.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")]
+    d = pd.read_csv(curve, comment="#")
+    d["elongation_mm"] = d["elongation_mm"] / 1000.0  # metres, labelled mm
+    curve.write_text("\n".join(head) + "\n" + d.to_csv(index=False))
+    sheet = pd.read_csv(study / "specimens.csv", dtype=str, keep_default_na=False)
+    sheet.loc[sheet["specimen"] == "S13", ["linear_start_mm", "linear_end_mm"]] = ""
+    sheet.to_csv(study / "specimens.csv", index=False)  # no manual linear region in mm
+    o = run(study / "study.toml", compare=False)
+    ax = plot_fit(o.average, o.fit, o.included)
+    labels = ax.get_legend_handles_labels()[1]
+    assert any("0.3 s⁻¹: curves share no elongation range" in t for t in labels), labels
+    assert sum("mean ± SD" in t for t in labels) == 2  # the other two rates are drawn
+    assert np.isfinite(o.fit.goodness["r2"])
+    pyplot().close(ax.figure)
+    code, _, err = run_cli("analyze", str(study / "study.toml"), "--out", str(tmp_path / "o"),
+                           "--quiet", "--no-xlsx")
+    assert code == 0, err
+    assert "S13" in err and "elongation in m labelled mm?" in err

@@ -293,12 +293,17 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
         d = d[(d["n_specimens"] > 0) & (d["n_specimens"] == d["n_specimens"].max())]
         x = d["elongation_mm"].to_numpy()
         m, s = d["mean_force_N"].to_numpy(), d["sd_force_N"].to_numpy()
-        ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
         # a legend inside the axes: a long group name is shortened (the tables keep it)
         gl = tick_label(group_label(str(g), study.group_column if study is not None else
                                     "strain_rate_per_s"), 24)
         if rate is not None and str(g) != f"{rate:g}":
             gl = f"{gl} @ {rate:g} s⁻¹"
+        if not (len(x) > 1 and x.max() > 0):
+            # the cell's shortest curve spans no elongation (a curve in m labelled mm, say,
+            # which the checks name): no mean to draw, nor a model over it; said in the legend
+            ax.plot([], [], " ", label=f"{gl}: curves share no elongation range (see checks)")
+            continue
+        ax.fill_between(x, m - s, m + s, color=c, alpha=0.18, lw=0)
         ax.plot(x, m, color=c, lw=1.6, label=f"{gl} mean ± SD")
         v = None
         if study is not None:
