@@ -207,4 +207,4 @@ def test_a_rate_whose_curves_share_no_elongation_range_is_said_in_the_fit_figure
     assert code == 0, err
     assert "S13" in err and "elongation in m labelled mm?" in err
     # and the log points at the fit's own warnings (S13's curve fits worse than its mean)
-    assert "warning(s) on the fit, in fit_report.txt" in err
+    assert "note(s) on the fit, in fit_report.txt" in err

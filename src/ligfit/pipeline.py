@@ -236,7 +236,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     r2 = res.goodness["r2"]
     say(f"fitted {mname}: R² {r2:.3f}"
         + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
-        + (f"; {len(res.warnings)} warning(s) on the fit, in fit_report.txt and the report"
+        + (f"; {len(res.warnings)} note(s) on the fit, in fit_report.txt and the report"
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
