@@ -28,7 +28,10 @@ Rules:
 
 from __future__ import annotations
 
+import collections
 import os
+import threading
+import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -126,8 +129,9 @@ class Task:
     """A piece of work given to a :class:`Helper`; :meth:`result` returns its value."""
 
     def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
-                 future: Any = None, helper: Helper | None = None) -> None:
-        self._fn, self._args, self._kwargs, self._future = fn, args, kwargs, future
+                 helper: Helper | None = None) -> None:
+        self._fn, self._args, self._kwargs = fn, args, kwargs
+        self._future: Any = None  # set by the feeder thread when the helper takes it
         self._helper = helper
         self._filters = _filters() if helper is not None else []
 
@@ -161,9 +165,6 @@ class Helper:
     """
 
     def __init__(self, executor: Any = None, ready: Any = None) -> None:
-        import collections
-        import threading
-
         self._executor = executor
         self._ready = ready  # the future of the start-up task, if any
         self._queue: collections.deque[Task] = collections.deque()
@@ -183,8 +184,6 @@ class Helper:
         with self._cond:
             self._queue.append(task)
             if self._feeder is None:
-                import threading
-
                 self._feeder = threading.Thread(target=self._feed, daemon=True,
                                                 name="ligfit-helper-feeder")
                 self._feeder.start()
@@ -197,8 +196,11 @@ class Helper:
 
         If any task fails, the error of the first failing task in the list is raised, as a
         caller running them in order would see it; this list's tasks still queued are
-        withdrawn from the helper first.
+        withdrawn from the helper first.  Without a helper process they run in order, and
+        the first error is raised at once.
         """
+        if self._executor is None:
+            return [t.result() for t in tasks]
         results: dict[int, Any] = {}
         errors: dict[int, Exception] = {}
         try:
@@ -268,8 +270,6 @@ class Helper:
         for p in procs:
             p.kill()
         ex.shutdown(wait=not kill, cancel_futures=True)
-        import time
-
         for p in procs:  # reaped at once: SIGKILL cannot be caught
             p.join(timeout=5)
             # the executor's own thread may reap it first (then join returns while this

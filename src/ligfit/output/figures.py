@@ -687,19 +687,12 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     Both draw under the caller's matplotlib settings (:func:`_matplotlib_changes`), so the
     bytes are the same either way, and an error is the one a run without the helper raises.
     """
+    import dataclasses
+
     from ..parallel import Helper, shareable
 
     formats = ("png", *[f for f in formats if f != "png"])
     helper = helper if helper is not None and shareable(o.study) else Helper()
-    if not helper.active:
-        figs: dict[str, bytes] = {}
-        for name in SUMMARY_FIGURES:
-            figs.update(summary_figure(o, name, formats))
-        figs.update(specimen_figures(o.study, o.analyses, o.fit))
-        return figs
-    import dataclasses
-
-    pyplot()
     rc = _matplotlib_changes()  # drawn under the caller's settings in either process
     tasks = {name: helper.submit(_drawn_with, rc, summary_figure, o, name, formats)
              for name in _HELPER_ORDER}
@@ -712,7 +705,7 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
                                 an[i: i + QA_TASK_SPECIMENS], o.fit, stems))
     # in file order: gather() collects from the end and raises the first error in this order
     parts = helper.gather([*(tasks[n] for n in SUMMARY_FIGURES), *qa])
-    figs = {}
+    figs: dict[str, bytes] = {}
     for part in parts:
         figs.update(part)
     return figs
@@ -733,7 +726,6 @@ def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
     """``fn(*args)`` under the matplotlib ``settings`` of :func:`_matplotlib_changes`."""
     import matplotlib
 
-    pyplot()
     with matplotlib.rc_context(dict(settings)):  # type: ignore[arg-type]  # keys checked at run time
         return fn(*args)
 
