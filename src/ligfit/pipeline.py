@@ -166,8 +166,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     helper : Helper, optional
         A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
         comparison models, which then run beside the main fit.  The helper computes with
-        one BLAS thread and matplotlib's default style: the result is bit-identical to a
-        run without it when the caller does the same (as the command line does).
+        one BLAS thread: the result is bit-identical to a run without it when the caller
+        does the same (as the command line does).
 
     Returns
     -------
