@@ -208,3 +208,25 @@ def test_a_rate_whose_curves_share_no_elongation_range_is_said_in_the_fit_figure
     assert "S13" in err and "elongation in m labelled mm?" in err
     # and the log points at the fit's own warnings (S13's curve fits worse than its mean)
     assert "note(s) on the fit, in fit_report.txt" in err
+
+
+def test_figures_draw_text_unhinted_unless_the_caller_chose_a_hinting():
+    # ligfit's figures draw text without FreeType hinting (a tenth of their drawing time);
+    # a caller's own text.hinting is kept
+    import matplotlib
+
+    from ligfit.output.figures import output_text_settings, pyplot, save
+
+    def drawn() -> bytes:
+        fig, ax = pyplot().subplots(figsize=(2.5, 1.5))
+        ax.set_title("Failure force (N) 1234")
+        return save(fig, "x", ("png",))["x.png"]
+
+    assert output_text_settings() == {"text.hinting": "no_hinting"}
+    default = drawn()
+    with matplotlib.rc_context({"text.hinting": "no_hinting"}):
+        assert output_text_settings() == {}
+        assert drawn() == default  # the same as the caller asking for it
+    with matplotlib.rc_context({"text.hinting": "force_autohint"}):
+        assert output_text_settings() == {}
+        assert drawn() != default  # the caller's hinting, not ours

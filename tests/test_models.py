@@ -104,6 +104,18 @@ def test_devita_parameter_derivatives_match_finite_differences():
         fd = (m.with_values(**{name: v + h}).nominal_stress_MPa(e, r)
               - m.with_values(**{name: v - h}).nominal_stress_MPa(e, r)) / (2 * h)
         np.testing.assert_allclose(g[name], fd, rtol=1e-6, atol=1e-12 * np.abs(fd).max())
+    # the optimiser's cheaper gradient (forward difference in the order of γ): the same
+    # analytic columns, beta within 1e-5 of the finite differences (1e-6 of the column's
+    # largest value where it changes sign); ``wrt`` keeps only the parameters asked for
+    gs = m.stress_gradient(e, r, search=True)
+    for name in ("alpha", "K_MPa", "eta_MPa_s"):
+        np.testing.assert_array_equal(gs[name], g[name])
+    fd_beta = (m.with_values(beta=2.7 + 2.7e-6).nominal_stress_MPa(e, r)
+               - m.with_values(beta=2.7 - 2.7e-6).nominal_stress_MPa(e, r)) / 5.4e-6
+    np.testing.assert_allclose(gs["beta"], fd_beta, rtol=1e-5, atol=1e-6 * np.abs(fd_beta).max())
+    part = m.stress_gradient(e, r, wrt=["K_MPa", "eta_MPa_s"])
+    assert sorted(part) == ["K_MPa", "eta_MPa_s"]
+    np.testing.assert_array_equal(part["K_MPa"], g["K_MPa"])
     # tangent stiffness = dP/de at fixed rate
     h = 1e-7
     fd = (m.nominal_stress_MPa(e + h, r) - m.nominal_stress_MPa(e - h, r)) / (2 * h)

@@ -227,9 +227,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                               paper_length_mm=st.fit.get("length_mm")) \
         if len(st.groups) > 1 else None
     others = [m for m in COMPARED_MODELS if m != mname]
-    compared = helper.submit(comparison_rows, st, others, analyses=analyses, max_strain=ms,
-                             max_points_per_curve=500, origin=origin, n_starts=3) \
-        if compare and len(st.groups) > 2 else None
+    # one task per model: this process takes back those the helper has not begun
+    compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
+                              max_points_per_curve=500, origin=origin, n_starts=3)
+                for m in others] if compare and len(st.groups) > 2 else None
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
               intervals=intervals, population=population)
     res_paper = paper_fit.result() if paper_fit is not None else None
@@ -269,7 +270,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                   max_points_per_curve=200, origin=origin, initial=res)
         if compared is not None:  # the main fit and its validation are reused: same R²
-            rows = dict(zip(others, compared.result(), strict=True))
+            rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
             if mname in COMPARED_MODELS:
                 rows[mname] = comparison_rows(st, [mname], loro_done={mname: loro},
                                               fits_done={mname: res})[0]

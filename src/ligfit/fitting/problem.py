@@ -104,12 +104,17 @@ class _Problem:
             return np.full(len(self.F), 1e6)
         return self.w * (self.predict(m, theta) - self.F)
 
-    def jac_params(self, m: Model, theta: np.ndarray | None = None) -> np.ndarray:
-        """∂(weighted residual)/∂(free parameter, natural scale; then slacks in mm)."""
+    def jac_params(self, m: Model, theta: np.ndarray | None = None,
+                   search: bool = False) -> np.ndarray:
+        """∂(weighted residual)/∂(free parameter, natural scale; then slacks in mm).
+
+        ``search``: for the optimiser's steps only (see :meth:`Model.stress_gradient`); the
+        covariance of a result uses the exact one.
+        """
         s = self.slacks(theta) if theta is not None else np.zeros(len(self.curves))
         e, r, xs = self.kinematics(s)
         if not m.has_memory:
-            g = m.stress_gradient(e, r, self.t)
+            g = m.stress_gradient(e, r, self.t, wrt=self.free, search=search)
             J = np.column_stack([self.w * self.A * g[n] for n in self.free]) if self.free \
                 else np.zeros((len(self.F), 0))
         else:
@@ -172,7 +177,7 @@ class _Problem:
             m = self.model(theta)
         except LigfitError:
             return np.zeros((len(self.F), self.k + self.ns))
-        J = self.jac_params(m, theta)
+        J = self.jac_params(m, theta, search=True)
         with np.errstate(over="ignore"):
             vals = np.where(self.log, np.exp(np.asarray(theta, float)[: self.k]), 1.0)
         scale = np.concatenate([vals, np.ones(self.ns)])

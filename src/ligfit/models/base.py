@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+from collections.abc import Collection
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, ClassVar
 
@@ -93,10 +94,18 @@ class Model:
         return area_mm2 * self.nominal_stress_MPa(e, log_strain_rate_per_s)
 
     def stress_gradient(self, log_strain: Any, log_strain_rate_per_s: Any,
-                        time_s: Any = None) -> dict[str, np.ndarray]:
-        """∂stress/∂parameter (central differences; models override with analytic forms)."""
+                        time_s: Any = None, *, wrt: Collection[str] | None = None,
+                        search: bool = False) -> dict[str, np.ndarray]:
+        """∂stress/∂parameter (central differences; models override with analytic forms).
+
+        ``wrt``: the parameters wanted (default all; others may be left out).  ``search``:
+        the gradient only steers an optimiser's steps (never a reported uncertainty), so a
+        model may return a cheaper, less exact one (relative error up to ~1e-6).
+        """
         out = {}
         for p in self.parameter_table:
+            if wrt is not None and p.name not in wrt:
+                continue
             v = getattr(self, p.name)
             h = 1e-6 * max(abs(v), 1e-3)
             lo, hi = max(v - h, p.lower), min(v + h, p.upper)

@@ -9,6 +9,7 @@ Marieswaran M. et al. (2021) Acta Bioeng Biomech 23(1), eq. S1 (the form used he
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Any
 
@@ -140,18 +141,23 @@ class DeVitaSlaughter(Model):
                  {"eta_MPa_s": 1.0, "alpha": (-1.0, "beta")})]
 
     def stress_gradient(self, log_strain: Any, log_strain_rate_per_s: Any,
-                        time_s: Any = None) -> dict[str, np.ndarray]:
+                        time_s: Any = None, *, wrt: Collection[str] | None = None,
+                        search: bool = False) -> dict[str, np.ndarray]:
         """Analytic ∂P/∂(alpha, K, eta); ∂/∂beta via the order derivative of γ(s, z).
 
         With γ the lower incomplete gamma and s = 1 + 1/β:
         ∂G/∂α = −γ(s, z);  ∂F/∂α = −(β z/α) e^(−z);
         ∂G/∂β = (α/β²) ∂γ(s, z)/∂s (at fixed z);  ∂F/∂β = z ln(ε/α) e^(−z).
-        ∂γ/∂s is a central difference in s (relative error ~1e-9).  Valid for
-        ε̇ ≥ 0; unloading points (clipped fibres) fall back to central differences.
+        ∂γ/∂s is a central difference in s (relative error ~1e-9); with ``search`` a
+        forward difference from the γ(s, z) already at hand (~1e-6, one ``gammainc`` call
+        instead of two: a third less time), enough to steer an optimiser's steps.  Without
+        "beta" in ``wrt`` it is not computed at all.  Valid for ε̇ ≥ 0; unloading points
+        (clipped fibres) fall back to central differences.
         """
         e, r = np.broadcast_arrays(np.asarray(log_strain, float),
                                    np.asarray(log_strain_rate_per_s, float))
         a, b, K, eta = self.alpha, self.beta, self.K_MPa, self.eta_MPa_s
+        want = set(wrt) if wrt is not None else {p.name for p in self.parameter_table}
         pos = e > 0
         ep = np.where(pos, e, 1.0)
         z = (ep / a) ** b
@@ -159,24 +165,26 @@ class DeVitaSlaughter(Model):
         F = -np.expm1(-z)
         s = 1.0 + 1.0 / b
         lower_gamma = gamma_fn(s) * gammainc(s, z)
-        G = ep * F - a * lower_gamma
-        h = 1e-5 * s
-        dgamma_ds = (gamma_fn(s + h) * gammainc(s + h, z)
-                     - gamma_fn(s - h) * gammainc(s - h, z)) / (2 * h)
-        dG_da = -lower_gamma
-        dF_da = -(b * z / a) * ez
-        dG_db = (a / b**2) * dgamma_ds
-        dF_db = z * np.log(ep / a) * ez
-        out = {
-            "alpha": K * dG_da + eta * r * dF_da,
-            "beta": K * dG_db + eta * r * dF_db,
-            "K_MPa": G.copy(),
-            "eta_MPa_s": r * F,
-        }
+        out: dict[str, np.ndarray] = {}
+        if "alpha" in want:
+            out["alpha"] = K * -lower_gamma + eta * r * (-(b * z / a) * ez)
+        if "beta" in want:
+            if search:
+                h = 1e-7 * s
+                dgamma_ds = (gamma_fn(s + h) * gammainc(s + h, z) - lower_gamma) / h
+            else:
+                h = 1e-5 * s
+                dgamma_ds = (gamma_fn(s + h) * gammainc(s + h, z)
+                             - gamma_fn(s - h) * gammainc(s - h, z)) / (2 * h)
+            out["beta"] = K * ((a / b**2) * dgamma_ds) + eta * r * (z * np.log(ep / a) * ez)
+        if "K_MPa" in want:
+            out["K_MPa"] = ep * F - a * lower_gamma
+        if "eta_MPa_s" in want:
+            out["eta_MPa_s"] = r * F
         for k in out:
             out[k] = np.where(pos, out[k], 0.0)
         if np.any(r < 0):
-            num = Model.stress_gradient(self, e, r)
+            num = Model.stress_gradient(self, e, r, wrt=want)
             for k in out:
                 out[k] = np.where(r < 0, num[k], out[k])
         return out

@@ -9,6 +9,7 @@ J Orthop Res 11:58-67.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,7 +51,8 @@ class Exponential(Model):
         return self.A_MPa * np.expm1(self.B * e)
 
     def stress_gradient(self, log_strain: Any, log_strain_rate_per_s: Any,
-                        time_s: Any = None) -> dict[str, np.ndarray]:
+                        time_s: Any = None, *, wrt: Collection[str] | None = None,
+                        search: bool = False) -> dict[str, np.ndarray]:
         el, _ = np.broadcast_arrays(np.asarray(log_strain, float),
                                     np.asarray(log_strain_rate_per_s, float))
         e = np.expm1(np.maximum(el, 0.0))

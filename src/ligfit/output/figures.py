@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -55,8 +56,10 @@ def ytick_label_width_in(ax: Any) -> float:
     lo, hi = sorted(ax.get_ylim())
     locs = [v for v in ax.yaxis.get_major_locator()() if lo <= v <= hi]
     labels = ax.yaxis.get_major_formatter().format_ticks(locs) if locs else []
-    ticks = ax.yaxis.get_majorticklabels()
-    size = ticks[0].get_fontsize() if ticks else \
+    # the size from the axis' first tick (one tick, made as the draw would make it):
+    # get_majorticklabels() would update every tick, 4 % of all drawing time
+    ticks = ax.yaxis.majorTicks
+    size = ticks[0].label1.get_fontsize() if ticks else \
         matplotlib.font_manager.FontProperties(size=matplotlib.rcParams["ytick.labelsize"]
                                                ).get_size_in_points()
     return 0.64 * size / 72.0 * max((len(t) for t in labels), default=0)
@@ -446,6 +449,21 @@ def spread_column(prop: str, columns: Sequence[str]) -> str | None:
     return f"{prop}_spread" if f"{prop}_spread" in columns else None
 
 
+def output_text_settings() -> dict[Any, Any]:  # rcParams keys: a Literal type to mypy
+    """Text settings of the figures ligfit writes: glyphs drawn without hinting (``text.hinting``
+    ``no_hinting``), unless the caller has set ``text.hinting`` themselves.
+
+    matplotlib 3.11 lays out and renders text glyph by glyph; FreeType's hinting of each
+    glyph was a third of the text time and 10 % of all drawing time of an output set
+    (at 90-110 dpi the unhinted glyphs look the same to the eye).
+    """
+    import matplotlib
+
+    if matplotlib.rcParams["text.hinting"] != matplotlib.rcParamsOrig["text.hinting"]:
+        return {}
+    return {"text.hinting": "no_hinting"}
+
+
 def save(ax_or_fig: Any, stem: str,
          formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """Render a figure to bytes in each of ``formats`` (closing it).
@@ -466,7 +484,7 @@ def save(ax_or_fig: Any, stem: str,
                             "pdf": {"CreationDate": None, "ModDate": None}}
     # SVG text stays text: editable in Inkscape/Illustrator, and much faster to write
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "ligfit",
-                                "pdf.fonttype": 42}):
+                                "pdf.fonttype": 42, **output_text_settings()}):
         for k, ext in enumerate(formats):
             if k == 1:
                 fig.set_layout_engine("none")  # keep the layout the first draw computed
@@ -638,6 +656,8 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     import textwrap
 
     plt = pyplot()
+    import matplotlib  # already loaded by pyplot()
+
     stems = stems or specimen_file_stems([s.id for s in study.specimens])
     out: dict[str, bytes] = {}
     for sp, a in zip(study.specimens, analyses, strict=True):
@@ -653,7 +673,8 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         if getattr(study, "synthetic", False):
             mark_synthetic(fig)
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=90)
+        with matplotlib.rc_context(output_text_settings()):
+            fig.savefig(buf, format="png", dpi=90)
         plt.close(fig)
         out[f"specimens/{stems[sp.id]}.png"] = buf.getvalue()
     return out
@@ -687,8 +708,13 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     Both draw under the caller's matplotlib settings (:func:`_matplotlib_changes`), so the
     bytes are the same either way, and an error is the one a run without the helper raises.
     """
-    import dataclasses
+    return collect_figures(figure_tasks(o, formats, helper))
 
+
+def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
+                 helper: Helper | None = None) -> FigureTasks:
+    """The figures of :func:`analysis_figures`, given to ``helper`` at once (the caller
+    can do other work, the tables, while it draws); :func:`collect_figures` returns them."""
     from ..parallel import Helper, shareable
 
     formats = ("png", *[f for f in formats if f != "png"])
@@ -700,13 +726,26 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     stems = specimen_file_stems([s.id for s in sp])
     qa = []
     for i in range(0, len(sp), QA_TASK_SPECIMENS):  # each task: its specimens only
-        part = dataclasses.replace(o.study, specimens=sp[i: i + QA_TASK_SPECIMENS])
+        part = replace(o.study, specimens=sp[i: i + QA_TASK_SPECIMENS])
         qa.append(helper.submit(_drawn_with, rc, specimen_figures, part,
                                 an[i: i + QA_TASK_SPECIMENS], o.fit, stems))
-    # in file order: gather() collects from the end and raises the first error in this order
-    parts = helper.gather([*(tasks[n] for n in SUMMARY_FIGURES), *qa])
+    return FigureTasks(helper, [*(tasks[n] for n in SUMMARY_FIGURES), *qa])
+
+
+@dataclass(frozen=True)
+class FigureTasks:
+    """Figure tasks of :func:`figure_tasks`, in file order, and the helper that has them."""
+
+    helper: Helper
+    tasks: list[Any]
+
+
+def collect_figures(ft: FigureTasks) -> dict[str, bytes]:
+    """The figures of :func:`figure_tasks`: file name -> bytes, in file order (a task not
+    yet begun by the helper is drawn here)."""
+    # gather() collects from the end and raises the first error in this order
     figs: dict[str, bytes] = {}
-    for part in parts:
+    for part in ft.helper.gather(ft.tasks):
         figs.update(part)
     return figs
 
@@ -714,7 +753,13 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
 def _matplotlib_changes() -> dict[str, Any]:
     """The caller's matplotlib settings that differ from those its matplotlibrc gave at
     start-up (a style, a changed rcParam in a notebook), the backend aside: the helper
-    starts with the same file, so drawing under these gives the same bytes in both."""
+    starts with the same file, so drawing under these gives the same bytes in both.
+    None when matplotlib is not loaded (nothing can have changed; and the helper can start
+    drawing without waiting for this process to import it)."""
+    import sys
+
+    if "matplotlib" not in sys.modules:
+        return {}
     import matplotlib
 
     skip = ("backend", "backend_fallback", "interactive")

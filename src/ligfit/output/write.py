@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 from .._version import __version__
 from ..constants import DEFAULT_FIGURE_FORMATS
 from ..io.write import dir_mode, file_mode
-from .figures import analysis_figures, stats_figures
+from .figures import collect_figures, figure_tasks, stats_figures
 from .folder import check_out_dir
 from .report import render_report
 from .tables import csv_bytes
@@ -60,6 +60,10 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
     lists the figure formats; PNG is always written, since the report embeds it.  A
     ``helper`` process draws the QA figures beside the others (same bytes).
     """
+    asked = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
+    formats = ("png", *[f for f in asked if f != "png"])  # the report embeds the PNGs
+    # the helper draws while this process writes the tables
+    drawing = figure_tasks(o, formats, helper) if figures else None
     files: dict[str, bytes] = {
         "properties.csv": csv_bytes(o.properties), "group_summary.csv": csv_bytes(o.summary),
         "kruskal_wallis.csv": csv_bytes(o.kruskal), "pairwise.csv": csv_bytes(o.pairwise)}
@@ -81,9 +85,7 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
             sheets["rupture_sites"] = o.sites.reset_index()
         sheets["fit"] = fit_table(o.fit)
         files["results.xlsx"] = workbook_bytes(sheets)
-    asked = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
-    formats = ("png", *[f for f in asked if f != "png"])  # the report embeds the PNGs
-    figs = analysis_figures(o, formats, helper) if figures else {}
+    figs = collect_figures(drawing) if drawing is not None else {}
     if o.validation is not None:
         from .validation import validation_files
 
