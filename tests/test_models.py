@@ -300,3 +300,35 @@ def test_qlv_fung_quadrature_matches_the_exponential_integral_form():
     for k in (300, 1500, 3000):
         ref = np.sum(m.relaxation(tt[k] - mid[:k]) * dse[:k])
         assert got[k] == pytest.approx(ref, rel=5e-4)
+
+
+def test_qlv_histories_computed_as_rows_match_one_curve_at_a_time():
+    # the fit hands a QLV model all curves at once, as rows padded to one length; each row
+    # must be what the curve gives alone: the SYNTHETIC demo study's curves, of unequal
+    # lengths, with time constants that let all rows be computed at once (elapsed time
+    # <= 600 tau) and with a short one that makes the recursion go in chunks, row by row
+    from ligfit.datasets import demo_study_path
+    from ligfit.fitting.curves import prepare_curves
+    from ligfit.fitting.problem import _Problem, _weights
+    from ligfit.models.qlv import QLVFung
+
+    st = ligfit.load_study(demo_study_path())
+    curves = prepare_curves(st, max_strain=0.3, history=True)
+    assert len({len(c.force_N) for c in curves}) > 1
+    span = max(float(c.time_s[-1] - c.time_s[0]) for c in curves)
+    w = _weights(curves, "curve")
+    for tau1 in (span / 500, span / 5000):  # all rows at once; in chunks
+        for cls, kw in ((ligfit.QLV, dict(A_MPa=0.62, B=8.1, g1=0.13, tau1_s=tau1, g2=0.35,
+                                          tau2_s=10 * span)),
+                        (QLVFung, dict(A_MPa=0.62, B=8.1, C=3.6, tau1_s=tau1,
+                                       tau2_s=10 * span))):
+            rows = _Problem(cls, curves, list(kw), {}, w)
+            alone = _Problem(cls, curves, list(kw), {}, w)
+            alone._rows = None
+            assert rows._rows is not None
+            th = rows.to_theta(kw)
+            m = cls(**kw)
+            np.testing.assert_allclose(rows.predict(m, th), alone.predict(m, th), rtol=1e-14,
+                                       atol=1e-14)
+            J1, J2 = rows.jacobian(th), alone.jacobian(th)
+            np.testing.assert_allclose(J1, J2, rtol=0, atol=1e-10 * np.abs(J2).max())

@@ -45,6 +45,30 @@ class _Problem:
         self.cid = np.repeat(np.arange(len(self.curves)), np.diff(self.bounds_idx))
         self.w = np.concatenate([np.full(len(c.force_N), w) for c, w in zip(curves, weights,
                                                                             strict=True)])
+        self._rows: np.ndarray | None = None
+        if cls.has_memory and cls.batched_history and len(self.curves) > 1:
+            self._pack_rows()
+
+    def _pack_rows(self) -> None:
+        """The curves' times as rows of one array, for a model that computes all its
+        histories at once (``batched_history``): 4-5x faster than one call per curve.
+        A short row is continued by times 1e-9 apart (relative), strictly increasing, whose
+        values are never read."""
+        n = np.diff(self.bounds_idx)
+        length = int(n.max())
+        self._mask = np.arange(length)[None, :] < n[:, None]
+        self._last = self.bounds_idx[1:] - 1
+        t_last = self.t[self._last]
+        step = 1e-9 * np.maximum(np.abs(t_last), 1.0)
+        rows = t_last[:, None] + step[:, None] * (np.arange(length)[None, :] - (n - 1)[:, None])
+        rows[self._mask] = self.t
+        self._rows = rows
+
+    def _as_rows(self, v: np.ndarray) -> np.ndarray:
+        """Per-point values as rows of :attr:`_rows` (a short row continued by its last)."""
+        out = np.repeat(v[self._last][:, None], self._mask.shape[1], axis=1)
+        out[self._mask] = v
+        return out
 
     # --- parameter vector --------------------------------------------------------------
     def to_params(self, theta: np.ndarray) -> dict[str, float]:
@@ -91,6 +115,8 @@ class _Problem:
         e, r, _ = self.kinematics(s)
         if not m.has_memory:
             return self.A * m.nominal_stress_MPa(e, r)
+        if self._rows is not None:
+            return m.stress_history_MPa(self._rows, self._as_rows(e))[self._mask] * self.A
         parts = []
         for i, c in enumerate(self.curves):
             a, b = self.bounds_idx[i], self.bounds_idx[i + 1]
@@ -142,6 +168,10 @@ class _Problem:
         """The model's history gradient, or None where its steps would leave the bounds."""
         parts = []
         try:
+            if self._rows is not None:
+                gd = m.history_gradient(self._rows, self._as_rows(e))  # type: ignore[attr-defined]
+                return self.w[:, None] * (self.A[:, None] * np.column_stack(
+                    [gd[n][self._mask] for n in self.free]))
             for i, c in enumerate(self.curves):
                 a, b = self.bounds_idx[i], self.bounds_idx[i + 1]
                 gd = m.history_gradient(c.time_s, e[a:b])  # type: ignore[attr-defined]

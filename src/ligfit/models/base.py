@@ -36,6 +36,9 @@ class Model:
     name: ClassVar[str]
     parameter_table: ClassVar[tuple[Parameter, ...]]
     has_memory: ClassVar[bool] = False
+    #: A model with memory whose :meth:`stress_history_MPa` (and ``history_gradient``)
+    #: also take several histories of one length as the rows of 2-D arrays.
+    batched_history: ClassVar[bool] = False
     reference: ClassVar[str] = ""
     #: parameters that only a spread of strain rates can determine (viscosity, damping)
     rate_parameters: ClassVar[tuple[str, ...]] = ()

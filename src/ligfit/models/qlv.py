@@ -24,26 +24,34 @@ def prony_terms(time_s: np.ndarray, elastic: np.ndarray, tau: np.ndarray) -> np.
     The recursion hᵢ(n) = aₙ hᵢ(n−1) + Δσᵉₙ τᵢ/Δtₙ (1 − aₙ), aₙ = exp(−Δtₙ/τᵢ), is exact for
     piecewise-linear σᵉ and is solved in O(n) with vectorised cumulative sums, in chunks
     short enough (≤ 500 τ) that the scaling factors cannot overflow.
+
+    ``time_s`` and ``elastic`` may hold several histories of one length as rows (shape
+    (m, n)); the result then has shape (len(tau), m, n), each row as if computed alone.
     """
     t = np.asarray(time_s, float)
     se = np.asarray(elastic, float)
-    out = np.zeros((len(tau), len(t)))
-    if len(t) < 2:
+    tau = np.asarray(tau, float)
+    out = np.zeros((len(tau), *t.shape))
+    if t.shape[-1] < 2:
         return out
-    dt = np.diff(t)
-    dse = np.diff(se)
+    dt = np.diff(t, axis=-1)
+    dse = np.diff(se, axis=-1)
     if np.any(dt <= 0):
         raise LigfitError("QLV needs strictly increasing time; found repeated or decreasing "
                           "time samples; resample the history")
-    tau = np.asarray(tau, float)
-    X = dt[None, :] / tau[:, None]
+    X = dt[None, ...] / tau.reshape((-1,) + (1,) * dt.ndim)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = np.where(X > 1e-8, -np.expm1(-X) / np.where(X > 0, X, 1.0), 1.0 - X / 2)
-    B = dse[None, :] * frac
-    elapsed = np.cumsum(X, axis=1)
-    if elapsed[:, -1].max() <= 600.0:  # one chunk: all terms at once
+    B = dse[None, ...] * frac
+    elapsed = np.cumsum(X, axis=-1)
+    one = elapsed[..., -1] <= 600.0  # these rows in one chunk: all their terms at once
+    if one.all():
         scale = np.exp(elapsed)
-        out[:, 1:] = np.cumsum(B * scale, axis=1) / scale
+        out[..., 1:] = np.cumsum(B * scale, axis=-1) / scale
+        return out
+    if t.ndim > 1:  # some rows need chunks: each row alone
+        for i in range(t.shape[0]):
+            out[:, i] = prony_terms(t[i], se[i], tau)
         return out
     for k in range(len(tau)):
         h = out[k, 1:]
@@ -61,15 +69,20 @@ def prony_terms(time_s: np.ndarray, elastic: np.ndarray, tau: np.ndarray) -> np.
     return out
 
 
+def weighted_terms(g: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Σᵢ gᵢ hᵢ over the first axis of ``h`` (the terms of :func:`prony_terms`)."""
+    return np.tensordot(np.asarray(g, float), h, axes=1)
+
+
 def prony_convolution(time_s: np.ndarray, elastic: np.ndarray, g: np.ndarray,
                       tau: np.ndarray) -> np.ndarray:
     """σ(t) = g∞ σᵉ(t) + Σᵢ gᵢ ∫ exp(−(t−s)/τᵢ) dσᵉ/ds ds, σᵉ piecewise linear in time.
 
-    See :func:`prony_terms` for the algorithm.
+    See :func:`prony_terms` for the algorithm (and for several histories as rows).
     """
     se = np.asarray(elastic, float)
     h = prony_terms(time_s, se, np.asarray(tau, float))
-    return (1.0 - np.sum(g)) * se + np.asarray(g, float) @ h
+    return (1.0 - np.sum(g)) * se + weighted_terms(g, h)
 
 
 _ELASTIC_PARAMETERS = (
@@ -84,6 +97,7 @@ class _QuasiLinear(Model):
 
     A_MPa: float
     B: float
+    batched_history = True
 
     def relaxation(self, time_s: Any) -> np.ndarray:
         raise NotImplementedError
@@ -178,8 +192,8 @@ class QLV(_QuasiLinear):
         h = hh[:2]
         hB = prony_terms(t, dse_dB, tau)
         ginf = 1.0 - g.sum()
-        sigma = ginf * se + g @ h
-        out = {"A_MPa": sigma / self.A_MPa, "B": ginf * dse_dB + g @ hB,
+        sigma = ginf * se + weighted_terms(g, h)
+        out = {"A_MPa": sigma / self.A_MPa, "B": ginf * dse_dB + weighted_terms(g, hB),
                "g1": h[0] - se, "g2": h[1] - se}
         for i, name in enumerate(("tau1_s", "tau2_s")):
             out[name] = g[i] * (hh[2 + i] - hh[4 + i]) / (2 * step[i])
@@ -251,7 +265,7 @@ class QLVFung(_QuasiLinear):
     def stress_history_MPa(self, time_s: Any, log_strain: Any) -> np.ndarray:
         tau, g, ginf = self.prony()
         se = self.elastic_stress_MPa(log_strain)
-        return ginf * se + g @ prony_terms(np.asarray(time_s, float), se, tau)
+        return ginf * se + weighted_terms(g, prony_terms(np.asarray(time_s, float), se, tau))
 
     def history_gradient(self, time_s: Any, log_strain: Any) -> dict[str, np.ndarray]:
         """∂σ/∂parameter: analytic in A, B, C; τ1, τ2 (which move the nodes) by differences."""
@@ -264,8 +278,9 @@ class QLVFung(_QuasiLinear):
         g, ginf = self.C * dlnw / norm, 1.0 / norm
         h = prony_terms(t, se, tau)
         hB = prony_terms(t, dse_dB, tau)
-        out = {"A_MPa": (ginf * se + g @ h) / self.A_MPa, "B": ginf * dse_dB + g @ hB,
-               "C": (-L * se + dlnw @ h) / norm**2}
+        out = {"A_MPa": (ginf * se + weighted_terms(g, h)) / self.A_MPa,
+               "B": ginf * dse_dB + weighted_terms(g, hB),
+               "C": (-L * se + weighted_terms(dlnw, h)) / norm**2}
         for name in ("tau1_s", "tau2_s"):
             v = getattr(self, name)
             step = 1e-5 * v
