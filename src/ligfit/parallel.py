@@ -267,9 +267,12 @@ class Helper:
         if ex is None:
             return
         procs = list(getattr(ex, "_processes", {}).values()) if kill else []
+        manager = getattr(ex, "_executor_manager_thread", None)
         for p in procs:
             p.kill()
         ex.shutdown(wait=not kill, cancel_futures=True)
+        if manager is not None:  # it closes the queues once it has seen the process end
+            manager.join(timeout=5)
         for p in procs:  # reaped at once: SIGKILL cannot be caught
             p.join(timeout=5)
             # the executor's own thread may reap it first (then join returns while this
