@@ -104,3 +104,18 @@ def test_records_over_a_million_samples_take_scipys_convolution_and_agree() -> N
     y = _histories(3, n)[0]
     ref = savgol_filter(y, 65, 2, deriv=1, delta=0.001, mode="interp")
     assert _rel_err(savgol_derivative(y, 65, 2, 0.001), ref) < 1e-9
+
+
+def test_fft_size_is_the_smallest_5_smooth_length_at_least_n() -> None:
+    # a hand check against a brute-force search: numpy's FFT is fast for these lengths
+    from ligfit.derivative import fft_size
+
+    def smooth(m: int) -> bool:
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        return m == 1
+
+    for n in [1, 2, 7, 11, 97, 1000, 1023, 1025, 4097, 50_001, 1_050_000, 2**20 + 1]:
+        assert fft_size(n) == next(m for m in range(n, 2 * n + 2) if smooth(m)), n
+    assert fft_size(1_050_000) == 1_062_882  # 2·3^12, not 2^21 = 2 097 152

@@ -77,6 +77,21 @@ def _edge_derivative(y: np.ndarray, w: int, polyorder: int, h: float) -> np.ndar
     return np.polynomial.polynomial.polyval(k[: w // 2] - c, dcoef) / h
 
 
+def fft_size(n: int) -> int:
+    """The smallest 2^a·3^b·5^c ≥ ``n``: a length numpy's FFT transforms fast, at most 1.25
+    times ``n`` (a power of two can be twice it: 0.09 s → 0.05 s for 1 M samples)."""
+    best = 1 << max(n - 1, 0).bit_length()
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35 * (1 << max(-(-n // p35) - 1, 0).bit_length())
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) -> np.ndarray:
     """First derivative by a Savitzky–Golay filter, ``mode="interp"``, in O(n log w) time.
 
@@ -110,7 +125,7 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) 
     if window <= DIRECT_MAX_WINDOW or n * window <= DIRECT_MAX_WORK:
         out[half: n - half] = np.convolve(r, coeffs, mode="valid")
     elif n <= NUMPY_FFT_MAX_SAMPLES:
-        size = 1 << (n + window - 2).bit_length()  # ≥ the full convolution's length
+        size = fft_size(n + window - 1)  # ≥ the full convolution's length
         full = np.fft.irfft(np.fft.rfft(r, size) * np.fft.rfft(coeffs, size), size)
         out[half: n - half] = full[window - 1: n]
     else:
