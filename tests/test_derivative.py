@@ -106,6 +106,30 @@ def test_records_over_a_million_samples_take_scipys_convolution_and_agree() -> N
     assert _rel_err(savgol_derivative(y, 65, 2, 0.001), ref) < 1e-9
 
 
+def test_a_long_window_on_over_a_million_samples_takes_one_fft_and_agrees_with_scipy() -> None:
+    # n > NUMPY_FFT_MAX_SAMPLES with the default 5 % window: numpy's whole-record FFT; the
+    # interior against scipy.signal.fftconvolve with scipy's own Savitzky-Golay weights
+    # (savgol_filter itself would convolve directly: minutes), the edges against
+    # savgol_filter's polynomial fit on the first and last windows
+    from scipy.signal import fftconvolve, savgol_coeffs
+
+    from ligfit.derivative import NUMPY_FFT_MAX_SAMPLES
+
+    n = NUMPY_FFT_MAX_SAMPLES + 200_001
+    window = (n // 20) | 1
+    y = _histories(3, n)[1]
+    d = savgol_derivative(y, window, 2, 0.001)
+    half = window // 2
+    interior = fftconvolve(y, savgol_coeffs(window, 2, deriv=1, delta=0.001, use="conv"),
+                           mode="valid")
+    assert _rel_err(d[half: n - half], interior) < 1e-9
+    k = 3 * window
+    ref_head = savgol_filter(y[:k], window, 2, deriv=1, delta=0.001, mode="interp")
+    ref_tail = savgol_filter(y[-k:], window, 2, deriv=1, delta=0.001, mode="interp")
+    assert _rel_err(d[:half], ref_head[:half]) < 1e-9
+    assert _rel_err(d[n - half:], ref_tail[k - half:]) < 1e-9
+
+
 def test_fft_size_is_the_smallest_5_smooth_length_at_least_n() -> None:
     # a hand check against a brute-force search: numpy's FFT is fast for these lengths
     from ligfit.derivative import fft_size

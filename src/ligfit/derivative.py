@@ -12,8 +12,8 @@ windows, O(n log w)):
   order ``polyorder`` through the w samples centred on each point,
   differentiated at its centre; directly for windows up to
   :data:`DIRECT_MAX_WINDOW` samples or records of up to :data:`DIRECT_MAX_WORK`
-  samples × window, by FFT above (numpy's up to :data:`NUMPY_FFT_MAX_SAMPLES`
-  samples, scipy's beyond);
+  samples × window, by FFT above (numpy's, for the whole record; scipy's
+  overlap-add for a window under 2 % of a record over :data:`NUMPY_FFT_MAX_SAMPLES`);
 * **edges** (the first and last ``w//2`` samples): one least-squares polynomial
   of order ``polyorder`` fitted to the first (last) w samples, differentiated at
   each edge sample.  This is exactly ``savgol_filter(..., mode="interp")``.
@@ -26,8 +26,8 @@ scales with the magnitude of the signal, shrinks to that of the deviation from
 a ramp.  Agreement with ``savgol_filter(deriv=1, mode="interp")`` is checked to
 1e-9 of the derivative's magnitude in ``tests/test_derivative.py``.
 
-Records of up to a million samples need no :mod:`scipy.signal`: its import loads
-:mod:`scipy.stats` too, 0.4 s, a tenth of ``ligfit demo``.
+Only a short window on a record of over a million samples needs :mod:`scipy.signal`: its
+import loads :mod:`scipy.stats` too, 0.4 s, a tenth of ``ligfit demo``.
 
 References
 ----------
@@ -45,7 +45,8 @@ DIRECT_MAX_WINDOW = 64
 #: (measured: 1.9 ms at 20 000 × 1 001, FFT 1.0 ms), less than importing scipy.signal.
 DIRECT_MAX_WORK = 20_000_000
 #: Longer records up to this length: one whole-record FFT of numpy's (no scipy.signal
-#: import); beyond, scipy's overlap-add or FFT convolution, faster on 10 M samples.
+#: import); beyond, the same for a window of 2 % of the record or more, else scipy's
+#: overlap-add, faster for short windows.
 NUMPY_FFT_MAX_SAMPLES = 1_000_000
 
 
@@ -124,17 +125,18 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) 
     coeffs = savgol_weights(window, polyorder, delta)
     if window <= DIRECT_MAX_WINDOW or n * window <= DIRECT_MAX_WORK:
         out[half: n - half] = np.convolve(r, coeffs, mode="valid")
-    elif n <= NUMPY_FFT_MAX_SAMPLES:
+    elif n <= NUMPY_FFT_MAX_SAMPLES or window * 50 >= n:
+        # one whole-record FFT, at a length numpy transforms fast (the same numbers as
+        # scipy.signal.fftconvolve, without importing it)
         size = fft_size(n + window - 1)  # ≥ the full convolution's length
         full = np.fft.irfft(np.fft.rfft(r, size) * np.fft.rfft(coeffs, size), size)
         out[half: n - half] = full[window - 1: n]
     else:
-        from scipy.signal import fftconvolve, oaconvolve
+        from scipy.signal import oaconvolve
 
-        # overlap-add wins for short kernels, one whole-record FFT for long ones (measured
-        # 0.6 s vs 1.1 s at w = 50 001 and 3.8 s vs 1.0 s at w = 500 001, n = 10 M)
-        conv = oaconvolve if window * 50 < n else fftconvolve
-        out[half: n - half] = conv(r, coeffs, mode="valid")
+        # a short kernel on a long record: overlap-add (measured 0.6 s against 1.1 s for a
+        # whole-record FFT at w = 50 001, n = 10 M)
+        out[half: n - half] = oaconvolve(r, coeffs, mode="valid")
     out[:half] = _edge_derivative(r, window, polyorder, delta)
     out[n - half:] = -_edge_derivative(r[::-1], window, polyorder, delta)[::-1]
     out += slope / delta
