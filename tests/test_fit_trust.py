@@ -616,3 +616,55 @@ def test_profile_crossing_solver_on_known_profiles():
     u = _crossing(steep, (0.5, steep(0.5, 0)[0], None), (8.0, steep(8.0, 0)[0]), 1.0, 3,
                   0.003, None)
     assert steep(u, 0)[0] >= 0  # not converged in 3 trials: an outside point
+
+
+def test_profile_refits_solving_for_k_and_eta_equal_full_refits_on_the_demo(monkeypatch):
+    """K and η enter the De Vita–Slaughter stress linearly (P = K G + η ε̇ F on loading):
+    a profile refit solves for them by linear least squares and searches the others only.
+    It must reach the same minimum as the full three-parameter refit, at held values of each
+    parameter out to the profile's ends, and give the same interval ends."""
+    import ligfit.fitting.core as core
+    from ligfit.datasets.demo import demo_study_path
+    from ligfit.fitting.problem import _Problem
+    from ligfit.fitting.uncertainty import _projected_sub_fit, _sub_fit
+    from ligfit.models.devita import DeVitaSlaughter
+    from ligfit.properties import analyze_study, study_settings
+
+    study = ligfit.load_study(demo_study_path()).included()
+    analyses = analyze_study(study, study_settings(study))
+    seen = {}
+    real = core.profile_intervals
+
+    def spy(*args, **kwargs):
+        seen["args"] = args
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(core, "profile_intervals", spy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(study, analyses=analyses, n_starts=3, intervals="profile")
+    cls, curves, free, fixed, w, slack, theta, tlo, thi, *_ = seen["args"]
+    prob = _Problem(cls, curves, free, fixed, w, slack)
+    for j, name in enumerate(free):
+        others = [i for i in range(len(theta)) if i != j]
+        sub_free = [n for n in free if n != name]
+        lo_end, hi_end = r.parameters[name].profile_ci95
+        for v in (lo_end, hi_end, float(np.sqrt(lo_end * hi_end))):
+            u = math.log(v) if prob.log[j] else v
+            pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
+            held = {**fixed, name: pv[name]}
+            sub = _Problem(cls, curves, sub_free, held, w, slack)
+            projected = _projected_sub_fit(sub, theta[others], tlo[others], thi[others])
+            assert projected is not None, name
+            with monkeypatch.context() as m:
+                m.setattr(DeVitaSlaughter, "linear_parameters", ())
+                full, _, _ = _sub_fit(cls, curves, sub_free, held, w, slack, theta[others],
+                                      tlo[others], thi[others])
+            assert projected[0] == pytest.approx(full, rel=1e-9), (name, v)
+    monkeypatch.setattr(DeVitaSlaughter, "linear_parameters", ())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r_full = fit(study, analyses=analyses, n_starts=3, intervals="profile")
+    for name in free:
+        assert r.parameters[name].profile_ci95 == pytest.approx(
+            r_full.parameters[name].profile_ci95, rel=1e-6), name

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..distributions import t_ppf
-from ..errors import FitError
+from ..errors import FitError, LigfitError
 from ..models.base import Model, Parameter
 from ..threads import single_blas_thread
 from .curves import FitCurve, average_fit_curves, cell_of
@@ -221,6 +221,68 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
 
 
 # --- profile likelihood ------------------------------------------------------------------
+def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi: np.ndarray
+                       ) -> tuple[float, np.ndarray, bool] | None:
+    """The refit of :func:`_sub_fit` with the model's linear parameters solved for by linear
+    least squares at each value of the others (variable projection): the same optimum, with
+    one or two parameters left to search instead of three, 2-3x faster.  None where it does
+    not apply (unloading, where the fibres' clipping makes the stress non-linear in them) or
+    where the linear solution leaves its parameters' bounds (then the full refit decides)."""
+    lin = [n for n in prob.free if n in prob.cls.linear_parameters]
+    if not lin or prob.slack or prob.cls.has_memory or np.any(prob.r < 0):
+        return None
+    held = [n for n in prob.cls.linear_parameters if n in prob.fixed]  # their terms are known
+    li = [prob.free.index(n) for n in lin]
+    nl = [i for i in range(len(prob.free)) if i not in li]
+    y = prob.w * prob.F
+    wa = prob.w * prob.A
+
+    def design(th_nl: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        th = np.array(theta0, float)
+        th[nl] = th_nl
+        try:
+            m = prob.model(th)
+        except LigfitError:
+            return None
+        g = m.stress_gradient(prob.e, prob.r, prob.t, wrt=lin + held)
+        known = sum((prob.fixed[n] * g[n] for n in held), np.zeros(len(y)))
+        return np.column_stack([wa * g[n] for n in lin]), wa * known
+
+    def fitted(th_nl: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        d = design(th_nl)
+        if d is None:
+            return None
+        D, known = d
+        c = np.linalg.lstsq(D, y - known, rcond=None)[0]
+        return c, D @ c + known - y
+
+    def residuals(th_nl: np.ndarray) -> np.ndarray:
+        f = fitted(th_nl)
+        return np.full(len(y), 1e6) if f is None else f[1]
+
+    x_nl = np.clip(np.asarray(theta0, float)[nl], tlo[nl] + 1e-12, thi[nl] - 1e-12)
+    ok = True
+    if nl:
+        sol = least_squares(residuals, x_nl, jac="2-point", bounds=(tlo[nl], thi[nl]),
+                            method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
+                            max_nfev=400)
+        x_nl, ok = sol.x, bool(sol.success)
+    f = fitted(x_nl)
+    if f is None:
+        return None
+    c, r = f
+    x = np.array(theta0, float)
+    x[nl] = x_nl
+    for k, i in enumerate(li):
+        q = next(p for p in prob.cls.parameter_table if p.name == lin[k])
+        if not q.lower <= c[k] <= q.upper or (prob.log[i] and c[k] <= 0):
+            return None
+        x[i] = math.log(c[k]) if prob.log[i] else c[k]
+    if not (np.all(x >= tlo) and np.all(x <= thi)):
+        return None
+    return float(r @ r), x, ok
+
+
 def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
              fixed: dict[str, float], w: np.ndarray, slack: bool, theta0: np.ndarray,
              tlo: np.ndarray, thi: np.ndarray) -> tuple[float, np.ndarray, bool]:
@@ -228,6 +290,9 @@ def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
     if len(theta0) == 0:
         r = prob.residuals(theta0)
         return float(r @ r), theta0, True
+    projected = _projected_sub_fit(prob, theta0, tlo, thi)
+    if projected is not None:
+        return projected
     sol = least_squares(prob.residuals, np.clip(theta0, tlo + 1e-12, thi - 1e-12),
                         jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
                         xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=400)

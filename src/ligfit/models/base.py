@@ -42,6 +42,10 @@ class Model:
     reference: ClassVar[str] = ""
     #: parameters that only a spread of strain rates can determine (viscosity, damping)
     rate_parameters: ClassVar[tuple[str, ...]] = ()
+    #: parameters the stress is a sum of, each times its own term: P = Σ p_j ∂P/∂p_j,
+    #: the terms free of every p_j (on loading, ε̇ ≥ 0).  Refits with the other parameters
+    #: held solve for them by linear least squares (profile likelihood).
+    linear_parameters: ClassVar[tuple[str, ...]] = ()
 
     # --- parameters ---------------------------------------------------------------
     def values(self) -> dict[str, float]:
