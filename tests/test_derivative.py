@@ -143,3 +143,25 @@ def test_fft_size_is_the_smallest_5_smooth_length_at_least_n() -> None:
     for n in [1, 2, 7, 11, 97, 1000, 1023, 1025, 4097, 50_001, 1_050_000, 2**20 + 1]:
         assert fft_size(n) == next(m for m in range(n, 2 * n + 2) if smooth(m)), n
     assert fft_size(1_050_000) == 1_062_882  # 2·3^12, not 2^21 = 2 097 152
+
+
+def test_the_derivative_at_a_few_samples_of_a_long_record_equals_the_whole_records() -> None:
+    # a fit uses ~500 samples of a record: there, each is one window-long dot product
+    # instead of a whole-record FFT; same numbers (interior, both edges, any order), on a
+    # uniform record and through the uniform grid of a non-uniform one
+    from ligfit.derivative import derivative_work
+
+    n, window = 300_001, 15_001
+    assert derivative_work(n, window) == "fft"
+    assert derivative_work(n, window, 500) == "pointwise"
+    assert derivative_work(10_000, 501, 500) == "direct"  # a short record: as before
+    rng = np.random.default_rng(5)
+    at = np.concatenate([[0, 1, window // 2 - 1, window // 2, n - 1 - window // 2,
+                          n - window // 2, n - 1], rng.integers(0, n, 400)])
+    for y in _histories(11, n):
+        whole = savgol_derivative(y, window, 2, 0.01)
+        assert _rel_err(savgol_derivative(y, window, 2, 0.01, at=at), whole[at]) < 1e-12
+    t = np.cumsum(rng.uniform(0.5, 1.5, n))  # non-uniform time
+    y = _histories(12, n)[0]
+    whole = smooth_derivative(t, y)
+    assert _rel_err(smooth_derivative(t, y, at=at), whole[at]) < 1e-9

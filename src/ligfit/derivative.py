@@ -78,6 +78,21 @@ def _edge_derivative(y: np.ndarray, w: int, polyorder: int, h: float) -> np.ndar
     return np.polynomial.polynomial.polyval(k[: w // 2] - c, dcoef) / h
 
 
+def derivative_work(n: int, window: int, points: int | None = None) -> str:
+    """How :func:`savgol_derivative` computes a record of ``n`` samples: ``direct``
+    convolution, one numpy ``fft``, scipy's overlap-add (``oaconvolve``), or, for ``points``
+    samples only, ``pointwise`` (one window-long dot product each: chosen when the whole
+    record would take an FFT and the dot products number at most 100 n multiply-adds;
+    measured: 1 000 windows of 500 001 samples 0.33 s, the FFT of 10 M samples 1.6 s)."""
+    if window <= DIRECT_MAX_WINDOW or n * window <= DIRECT_MAX_WORK:
+        return "direct"
+    if points is not None and points * window <= 100 * n:
+        return "pointwise"
+    if n <= NUMPY_FFT_MAX_SAMPLES or window * 50 >= n:
+        return "fft"
+    return "oaconvolve"
+
+
 def fft_size(n: int) -> int:
     """The smallest 2^a·3^b·5^c ≥ ``n``: a length numpy's FFT transforms fast, at most 1.25
     times ``n`` (a power of two can be twice it: 0.09 s → 0.05 s for 1 M samples)."""
@@ -93,7 +108,8 @@ def fft_size(n: int) -> int:
     return best
 
 
-def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) -> np.ndarray:
+def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float,
+                      at: np.ndarray | None = None) -> np.ndarray:
     """First derivative by a Savitzky–Golay filter, ``mode="interp"``, in O(n log w) time.
 
     Parameters
@@ -106,12 +122,16 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) 
         Order of the local polynomial (≥ 1).
     delta : float
         Sample spacing (e.g. s); the result is in units of y per unit of delta.
+    at : array of int, optional
+        Only these samples' derivatives (in this order): a fit uses a few hundred samples
+        of a record of millions, whose whole-record FFT would cost more than a dot product
+        of the window at each (see :func:`derivative_work`).
 
     Returns
     -------
     ndarray
         dy/dt, equal to ``scipy.signal.savgol_filter(y, window, polyorder, deriv=1,
-        delta=delta, mode="interp")`` to round-off.
+        delta=delta, mode="interp")`` to round-off (at ``at``, if given).
     """
     y = np.asarray(y, dtype=float)
     n = len(y)
@@ -121,11 +141,30 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float) 
     slope = (y[-1] - y[0]) / (n - 1)  # per sample
     r = y - (y[0] + slope * np.arange(n))
     half = window // 2
-    out = np.empty(n)
     coeffs = savgol_weights(window, polyorder, delta)
-    if window <= DIRECT_MAX_WINDOW or n * window <= DIRECT_MAX_WORK:
+    if at is not None:
+        idx = np.asarray(at, dtype=np.intp)
+        if derivative_work(n, window, len(idx)) != "pointwise":
+            return savgol_derivative(y, window, polyorder, delta)[idx]
+        if len(idx) and (idx.min() < 0 or idx.max() >= n):
+            raise IndexError(f"sample indices must lie in 0..{n - 1}")
+        out = np.empty(len(idx))
+        inner = (idx >= half) & (idx < n - half)
+        rev = coeffs[::-1].copy()  # the convolution at sample i: its window times these
+        out[inner] = np.fromiter((r[i - half: i + half + 1] @ rev for i in idx[inner]),
+                                 float, int(inner.sum()))
+        head, tail = idx < half, idx >= n - half
+        if head.any():
+            out[head] = _edge_derivative(r, window, polyorder, delta)[idx[head]]
+        if tail.any():
+            out[tail] = -_edge_derivative(r[::-1], window, polyorder, delta)[n - 1 - idx[tail]]
+        out += slope / delta
+        return out
+    out = np.empty(n)
+    how = derivative_work(n, window)
+    if how == "direct":
         out[half: n - half] = np.convolve(r, coeffs, mode="valid")
-    elif n <= NUMPY_FFT_MAX_SAMPLES or window * 50 >= n:
+    elif how == "fft":
         # one whole-record FFT, at a length numpy transforms fast (the same numbers as
         # scipy.signal.fftconvolve, without importing it)
         size = fft_size(n + window - 1)  # ≥ the full convolution's length

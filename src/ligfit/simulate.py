@@ -88,15 +88,16 @@ class ConstantLogRate:
         return e / r, length_mm * np.expm1(e), np.full(self.n, float(r))
 
 
-def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None = None
-                      ) -> np.ndarray:
+def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None = None,
+                      at: np.ndarray | None = None) -> np.ndarray:
     """dy/dt by a Savitzky-Golay local quadratic fit (does not amplify sample noise).
 
     Non-uniform samples are interpolated to a uniform grid, differentiated and
     interpolated back.  The default window spans 5 % of the record (≥ 7 samples).
     Equal to ``scipy.signal.savgol_filter(deriv=1, mode="interp")`` (edges: one
     quadratic through the first/last window), computed in O(n) by
-    :func:`ligfit.derivative.savgol_derivative`.
+    :func:`ligfit.derivative.savgol_derivative`.  ``at``: only these samples'
+    derivatives (indices, in this order), the same numbers to round-off.
     """
     from .derivative import savgol_derivative
 
@@ -119,9 +120,21 @@ def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None 
     if w > n:
         w = n if n % 2 else n - 1
     if w < 3:
-        return np.gradient(y, t)
-    d = savgol_derivative(yu, w, polyorder=min(2, w - 1), delta=h)
-    return d if uniform else np.interp(t, tu, d)
+        g = np.gradient(y, t)
+        return g if at is None else g[np.asarray(at, dtype=np.intp)]
+    p = min(2, w - 1)
+    if at is None:
+        d = savgol_derivative(yu, w, polyorder=p, delta=h)
+        return d if uniform else np.interp(t, tu, d)
+    idx = np.asarray(at, dtype=np.intp)
+    if uniform:
+        return savgol_derivative(yu, w, polyorder=p, delta=h, at=idx)
+    # the grid samples either side of each point: interpolating between them alone is
+    # interpolating the whole grid's derivative
+    tq = t[idx]
+    j = np.clip(np.searchsorted(tu, tq), 1, n - 1)
+    need = np.unique(np.concatenate([j - 1, j]))
+    return np.interp(tq, tu[need], savgol_derivative(yu, w, polyorder=p, delta=h, at=need))
 
 
 @dataclass(frozen=True)

@@ -273,12 +273,6 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
                 note = (f"{problem}: its strain rate is the nominal crosshead rate, not the "
                         "measured one; fix the time column to use it")
                 use_measured = False
-        if use_measured:
-            assert t is not None
-            v = smooth_derivative(t, x) if len(t) >= 3 else np.full(len(x), np.nan)
-            v = np.where(v > 0, v, sp.crosshead_mm_per_s)
-        else:
-            v = np.full(len(x), sp.crosshead_mm_per_s)
         neg = np.flatnonzero(x < 0)
         start = int(neg[-1]) + 1 if len(neg) else 0
         x0 = 0.0
@@ -294,9 +288,10 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
                 x0 = float(x[i])
             start = i
         sl = slice(start, None)
-        xr, Fr, vr = x[sl] - x0, F[sl], v[sl]
+        xr, Fr = x[sl] - x0, F[sl]
         keep = (xr >= 0) & (xr <= max_strain * sp.length_mm)
-        xr, Fr, vr = xr[keep], Fr[keep], vr[keep]
+        xr, Fr = xr[keep], Fr[keep]
+        used = np.arange(start, len(x))[keep]  # the record's samples left, in order
         if use_measured:
             assert t is not None
             tr = t[sl][keep]
@@ -309,9 +304,15 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
             raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain "
                            f"from the origin ({origin}); raise max_strain or check the origin")
         k = _thin(len(xr), max_points_per_curve)
+        if use_measured:  # the rate of the whole record, at the samples kept only
+            assert t is not None
+            vk = smooth_derivative(t, x, at=used[k]) if len(t) >= 3 else np.full(len(k), np.nan)
+            vk = np.where(vk > 0, vk, sp.crosshead_mm_per_s)
+        else:
+            vk = np.full(len(k), sp.crosshead_mm_per_s)
         out.append(FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=sp.strain_rate_per_s,
                             time_s=tr[k], elongation_mm=xr[k], force_N=Fr[k],
-                            log_strain_rate_per_s=(vr / (sp.length_mm + xr))[k],
+                            log_strain_rate_per_s=vk / (sp.length_mm + xr[k]),
                             area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef,
                             origin_mm=x0, note=note))
     return out
