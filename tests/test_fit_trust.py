@@ -539,17 +539,11 @@ def test_a_predicted_force_that_decreases_along_a_ramp_is_said():
         assert r2.predict(0.05, 0.3).meta["warnings"] == []
 
 
-def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch):
-    """The demo's profile is far from quadratic along the α–K ridge: one interpolation over
-    the last step put the upper α and K ends 17 % and 15 % too far out.  Each end must be
-    where RSS − RSS_min reaches s²·t², found here independently by walking the profile in
-    1/40 steps (each refit warm-started from the last) and interpolating the fine step."""
-    import scipy.stats as sps
-
+def _demo_profile_fit(monkeypatch):
+    """The SYNTHETIC demo study's fit with profile intervals, its analyses, and the arguments
+    its profile_intervals call received."""
     import ligfit.fitting.core as core
     from ligfit.datasets.demo import demo_study_path
-    from ligfit.fitting.problem import _Problem
-    from ligfit.fitting.uncertainty import _sub_fit
     from ligfit.properties import analyze_study, study_settings
 
     study = ligfit.load_study(demo_study_path()).included()
@@ -565,7 +559,21 @@ def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = fit(study, analyses=analyses, n_starts=3, intervals="profile")
-    cls, curves, free, fixed, w, slack, theta, tlo, thi, rss_min, s2, dof, _ = seen["args"]
+    return study, analyses, r, seen["args"]
+
+
+def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch):
+    """The demo's profile is far from quadratic along the α–K ridge: one interpolation over
+    the last step put the upper α and K ends 17 % and 15 % too far out.  Each end must be
+    where RSS − RSS_min reaches s²·t², found here independently by walking the profile in
+    1/40 steps (each refit warm-started from the last) and interpolating the fine step."""
+    import scipy.stats as sps
+
+    from ligfit.fitting.problem import _Problem
+    from ligfit.fitting.uncertainty import _sub_fit
+
+    _, _, r, args = _demo_profile_fit(monkeypatch)
+    cls, curves, free, fixed, w, slack, theta, tlo, thi, rss_min, s2, dof, _ = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     thr = s2 * float(sps.t.ppf(0.975, dof)) ** 2
     for name in ("alpha", "K_MPa"):
@@ -623,27 +631,12 @@ def test_profile_refits_solving_for_k_and_eta_equal_full_refits_on_the_demo(monk
     a profile refit solves for them by linear least squares and searches the others only.
     It must reach the same minimum as the full three-parameter refit, at held values of each
     parameter out to the profile's ends, and give the same interval ends."""
-    import ligfit.fitting.core as core
-    from ligfit.datasets.demo import demo_study_path
     from ligfit.fitting.problem import _Problem
     from ligfit.fitting.uncertainty import _projected_sub_fit, _sub_fit
     from ligfit.models.devita import DeVitaSlaughter
-    from ligfit.properties import analyze_study, study_settings
 
-    study = ligfit.load_study(demo_study_path()).included()
-    analyses = analyze_study(study, study_settings(study))
-    seen = {}
-    real = core.profile_intervals
-
-    def spy(*args, **kwargs):
-        seen["args"] = args
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(core, "profile_intervals", spy)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = fit(study, analyses=analyses, n_starts=3, intervals="profile")
-    cls, curves, free, fixed, w, slack, theta, tlo, thi, *_ = seen["args"]
+    study, analyses, r, args = _demo_profile_fit(monkeypatch)
+    cls, curves, free, fixed, w, slack, theta, tlo, thi, *_ = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     for j, name in enumerate(free):
         others = [i for i in range(len(theta)) if i != j]
