@@ -142,26 +142,25 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float,
     r = y - (y[0] + slope * np.arange(n))
     half = window // 2
     coeffs = savgol_weights(window, polyorder, delta)
-    if at is not None:
-        idx = np.asarray(at, dtype=np.intp)
-        if derivative_work(n, window, len(idx)) != "pointwise":
-            return savgol_derivative(y, window, polyorder, delta)[idx]
-        if len(idx) and (idx.min() < 0 or idx.max() >= n):
-            raise IndexError(f"sample indices must lie in 0..{n - 1}")
+    idx = None if at is None else np.asarray(at, dtype=np.intp)
+    if idx is not None and len(idx) and (idx.min() < 0 or idx.max() >= n):
+        raise IndexError(f"sample indices must lie in 0..{n - 1}")
+    head = _edge_derivative(r, window, polyorder, delta)
+    tail = -_edge_derivative(r[::-1], window, polyorder, delta)[::-1]
+    how = derivative_work(n, window, None if idx is None else len(idx))
+    if how == "pointwise":
+        assert idx is not None
         out = np.empty(len(idx))
         inner = (idx >= half) & (idx < n - half)
         rev = coeffs[::-1].copy()  # the convolution at sample i: its window times these
         out[inner] = np.fromiter((r[i - half: i + half + 1] @ rev for i in idx[inner]),
                                  float, int(inner.sum()))
-        head, tail = idx < half, idx >= n - half
-        if head.any():
-            out[head] = _edge_derivative(r, window, polyorder, delta)[idx[head]]
-        if tail.any():
-            out[tail] = -_edge_derivative(r[::-1], window, polyorder, delta)[n - 1 - idx[tail]]
+        first, last = idx < half, idx >= n - half
+        out[first] = head[idx[first]]
+        out[last] = tail[idx[last] - (n - half)]
         out += slope / delta
         return out
     out = np.empty(n)
-    how = derivative_work(n, window)
     if how == "direct":
         out[half: n - half] = np.convolve(r, coeffs, mode="valid")
     elif how == "fft":
@@ -176,7 +175,7 @@ def savgol_derivative(y: np.ndarray, window: int, polyorder: int, delta: float,
         # a short kernel on a long record: overlap-add (measured 0.6 s against 1.1 s for a
         # whole-record FFT at w = 50 001, n = 10 M)
         out[half: n - half] = oaconvolve(r, coeffs, mode="valid")
-    out[:half] = _edge_derivative(r, window, polyorder, delta)
-    out[n - half:] = -_edge_derivative(r[::-1], window, polyorder, delta)[::-1]
+    out[:half] = head
+    out[n - half:] = tail
     out += slope / delta
-    return out
+    return out if idx is None else out[idx]
