@@ -230,3 +230,35 @@ def test_figures_draw_text_unhinted_unless_the_caller_chose_a_hinting():
     with matplotlib.rc_context({"text.hinting": "force_autohint"}):
         assert output_text_settings() == {}
         assert drawn() != default  # the caller's hinting, not ours
+
+
+def test_png_figures_have_matplotlibs_pixels_and_resolution_as_rgb_when_opaque():
+    # ligfit writes its PNGs itself (RGB when opaque, zlib level 3: 40 % less time):
+    # decoded, they must be the pixels and pHYs of matplotlib's own PNG of the same figure
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    from ligfit.output.figures import png_bytes, pyplot
+
+    def figure(transparent: bool):
+        fig, ax = pyplot().subplots(figsize=(2.5, 1.5))
+        ax.plot([0, 1, 2], [0, 3, 1], label="curve")
+        ax.set_title("Failure force (N) 1234")
+        ax.legend()
+        if transparent:
+            fig.patch.set_alpha(0.0)
+            ax.patch.set_alpha(0.0)
+        return fig
+
+    for transparent, mode in ((False, "RGB"), (True, "RGBA")):
+        ours = Image.open(io.BytesIO(png_bytes(figure(transparent), 90)))
+        buf = io.BytesIO()
+        figure(transparent).savefig(buf, format="png", dpi=90)
+        theirs = Image.open(io.BytesIO(buf.getvalue()))
+        assert ours.mode == mode and theirs.mode == "RGBA"
+        assert ours.size == theirs.size == (225, 135)
+        assert ours.info["dpi"] == pytest.approx(theirs.info["dpi"])
+        assert np.array_equal(np.asarray(ours.convert("RGBA")), np.asarray(theirs))
+    pyplot().close("all")

@@ -583,12 +583,15 @@ def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch
         end = r.parameters[name].profile_ci95[1]
         stop = math.log(end) - theta[j]  # both are fitted on a log scale
         start, prev = theta[others], (theta[j], -thr)
-        for t in np.linspace(0.0, 1.5, 61)[1:]:
-            u = theta[j] + t * stop
+        def excess(u, x0):
             pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
             rss, x, _ = _sub_fit(cls, curves, sub_free, {**fixed, name: pv[name]}, w, slack,
-                                 start, tlo[others], thi[others])
-            d = rss - rss_min - thr
+                                 x0, tlo[others], thi[others])
+            return rss - rss_min - thr, x
+
+        for t in np.linspace(0.0, 1.5, 61)[1:]:
+            u = theta[j] + t * stop
+            d, x = excess(u, start)
             if d >= 0:
                 uc = prev[0] + (u - prev[0]) * (-prev[1]) / (d - prev[1])
                 break
@@ -596,6 +599,24 @@ def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch
         else:
             pytest.fail(f"the profile of {name} never reached the threshold")
         assert end == pytest.approx(math.exp(uc), rel=0.005), name
+        # closer than the fine step can tell: the crossing lies within 1e-4 of the end
+        assert excess(math.log(end * (1 - 1e-4)), start)[0] < 0 <= \
+            excess(math.log(end * (1 + 1e-4)), start)[0], name
+
+
+def test_profile_walk_steps_past_the_crossing_its_last_two_points_predict():
+    """_next_step: on a profile whose excess grows linearly (−1 at the optimum, −0.5 one step
+    out) the chord reaches zero one step further; the walk goes 1.25 of that.  Capped at
+    twice the step, at least a tenth of it, and doubling when the excess did not grow."""
+    from ligfit.fitting.uncertainty import WALK_OVERSHOOT, _next_step
+
+    assert WALK_OVERSHOOT == 1.25
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.5)) == pytest.approx(1.25)
+    assert _next_step(1.0, (0.0, -1.0), (-1.0, -0.5)) == pytest.approx(1.25)  # downwards
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.9)) == 2.0  # far: at most double
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.01)) == pytest.approx(0.1)  # at least 1/10
+    assert _next_step(1.0, (0.0, -0.5), (1.0, -0.6)) == 2.0  # excess fell: no chord
+    assert _next_step(1.0, (0.0, -1.0), (1.0, math.nan)) == 2.0
 
 
 def test_profile_crossing_solver_on_known_profiles():

@@ -50,6 +50,7 @@ import pandas as pd
 
 from .errors import AnalysisError, LigfitError
 from .io.study import Specimen, Study
+from .progress import terminal
 from .segments import is_failure_test, protocol_of, specimen_ramps
 
 PROPERTY_COLUMNS = (
@@ -477,7 +478,7 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
     """Analyse every specimen of a study, in order."""
     s = settings or study_settings(study)
     it: Any = study.specimens
-    if progress and len(study) > 1:
+    if progress and len(study) > 1 and terminal():
         from tqdm import tqdm
 
         it = tqdm(it, desc="analysing curves", unit="specimen", leave=False, disable=None)

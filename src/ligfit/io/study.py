@@ -14,6 +14,7 @@ import pandas as pd
 
 from ..constants import figure_formats
 from ..errors import InputFileError, LigfitError
+from ..progress import terminal
 from .protocol import Protocol, detect_protocol
 from .readers import RawCurve, read_curve
 
@@ -661,7 +662,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     specimens: list[Specimen] = []
     rows = list(df.iterrows())
     iterator: Any = rows
-    if progress and len(rows) > 1:
+    if progress and len(rows) > 1 and terminal():
         from tqdm import tqdm
 
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)

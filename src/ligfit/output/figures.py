@@ -464,6 +464,42 @@ def output_text_settings() -> dict[Any, Any]:  # rcParams keys: a Literal type t
     return {"text.hinting": "no_hinting"}
 
 
+#: zlib level of the PNG figures: 3 writes them in 60 % of the time of zlib's default (6),
+#: and no larger, on the demo's figures (flat colours and thin lines compress alike).
+PNG_COMPRESS_LEVEL = 3
+
+
+def png_bytes(fig: Any, dpi: float) -> bytes:
+    """A figure as PNG bytes, drawn with ``savefig`` (the caller's savefig settings apply).
+
+    Written as RGB when every pixel is opaque (a quarter less to compress than matplotlib's
+    RGBA, and a smaller file), else as RGBA; at :data:`PNG_COMPRESS_LEVEL`; the same pixels
+    and resolution (pHYs) as ``savefig(format="png")``, no date.
+    """
+    import matplotlib
+    from PIL import Image, PngImagePlugin
+
+    raw = io.BytesIO()
+    fig.savefig(raw, format="rgba", dpi=dpi)
+    data = raw.getvalue()
+    renderer = getattr(fig.canvas, "renderer", None)
+    w, h = (int(renderer.width), int(renderer.height)) if renderer is not None else (0, 0)
+    if w * h * 4 != len(data):  # not the Agg canvas that drew it: matplotlib's own PNG
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi)
+        return buf.getvalue()
+    img = Image.frombuffer("RGBA", (w, h), data, "raw", "RGBA", 0, 1)
+    if np.frombuffer(data, np.uint8)[3::4].min() == 255:
+        img = img.convert("RGB")
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, "
+                  "https://matplotlib.org/")
+    buf = io.BytesIO()
+    img.save(buf, format="png", pnginfo=info, dpi=(dpi, dpi),
+             compress_level=PNG_COMPRESS_LEVEL)
+    return buf.getvalue()
+
+
 def save(ax_or_fig: Any, stem: str,
          formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """Render a figure to bytes in each of ``formats`` (closing it).
@@ -480,7 +516,7 @@ def save(ax_or_fig: Any, stem: str,
     import matplotlib  # already loaded by pyplot()
 
     out = {}
-    meta: dict[str, Any] = {"png": None, "svg": {"Date": None},
+    meta: dict[str, Any] = {"svg": {"Date": None},
                             "pdf": {"CreationDate": None, "ModDate": None}}
     # SVG text stays text: editable in Inkscape/Illustrator, and much faster to write
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "ligfit",
@@ -488,6 +524,9 @@ def save(ax_or_fig: Any, stem: str,
         for k, ext in enumerate(formats):
             if k == 1:
                 fig.set_layout_engine("none")  # keep the layout the first draw computed
+            if ext == "png":
+                out[f"{stem}.png"] = png_bytes(fig, 110)
+                continue
             buf = io.BytesIO()
             fig.savefig(buf, format=ext, dpi=110, metadata=meta[ext])
             out[f"{stem}.{ext}"] = buf.getvalue()
@@ -672,11 +711,10 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         fixed_margins(fig, left=0.62, right=0.14, bottom=bottom_in, top=top_in)
         if getattr(study, "synthetic", False):
             mark_synthetic(fig)
-        buf = io.BytesIO()
         with matplotlib.rc_context(output_text_settings()):
-            fig.savefig(buf, format="png", dpi=90)
+            png = png_bytes(fig, 90)
         plt.close(fig)
-        out[f"specimens/{stems[sp.id]}.png"] = buf.getvalue()
+        out[f"specimens/{stems[sp.id]}.png"] = png
     return out
 
 
