@@ -583,7 +583,7 @@ def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch
         end = r.parameters[name].profile_ci95[1]
         stop = math.log(end) - theta[j]  # both are fitted on a log scale
         start, prev = theta[others], (theta[j], -thr)
-        def excess(u, x0):
+        def excess(u, x0, j=j, name=name, sub_free=sub_free, others=others):
             pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
             rss, x, _ = _sub_fit(cls, curves, sub_free, {**fixed, name: pv[name]}, w, slack,
                                  x0, tlo[others], thi[others])
@@ -682,3 +682,34 @@ def test_profile_refits_solving_for_k_and_eta_equal_full_refits_on_the_demo(monk
     for name in free:
         assert r.parameters[name].profile_ci95 == pytest.approx(
             r_full.parameters[name].profile_ci95, rel=1e-6), name
+
+
+@pytest.mark.parametrize("which", ["demo", "one rate"])
+def test_fit_solving_for_k_and_eta_first_reaches_the_full_fits_optimum(which, monkeypatch):
+    """Each start of a De Vita–Slaughter fit first searches α and β with K and η solved by
+    linear least squares (variable projection), then polishes all four.  It must reach the
+    optimum of the same fit without that stage (``linear_parameters`` emptied): RMSE to 1e-8
+    (relative), the parameters the data determine to 1e-4, in fewer evaluations.  On the
+    SYNTHETIC demo (three rates) and on a SYNTHETIC one-rate study, where η is barely
+    determined and the four-parameter fit crawls along it."""
+    from ligfit.models.devita import DeVitaSlaughter
+
+    if which == "demo":
+        from ligfit.datasets.demo import demo_study_path
+
+        study = ligfit.load_study(demo_study_path()).included()
+    else:
+        study, _ = synthetic_study(DeVitaSlaughter(alpha=0.08, beta=1.6, K_MPa=40.0,
+                                                   eta_MPa_s=30.0), rates=(0.03,),
+                                   per_rate=2, noise_N=0.5, seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(study, n_starts=3)
+        with monkeypatch.context() as m:
+            m.setattr(DeVitaSlaughter, "linear_parameters", ())
+            full = fit(study, n_starts=3)
+    assert r.goodness["rmse_N"] == pytest.approx(full.goodness["rmse_N"], rel=1e-8)
+    for name in ("alpha", "beta", "K_MPa") + (("eta_MPa_s",) if which == "demo" else ()):
+        assert r.parameters[name].value == pytest.approx(full.parameters[name].value,
+                                                         rel=1e-4), name
+    assert r.nfev < full.nfev, (r.nfev, full.nfev)

@@ -222,12 +222,14 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
 
 # --- profile likelihood ------------------------------------------------------------------
 def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi: np.ndarray
-                       ) -> tuple[float, np.ndarray, bool] | None:
+                       ) -> tuple[float, np.ndarray, bool, int] | None:
     """The refit of :func:`_sub_fit` with the model's linear parameters solved for by linear
     least squares at each value of the others (variable projection): the same optimum, with
     one or two parameters left to search instead of three, 2-3x faster.  None where it does
     not apply (unloading, where the fibres' clipping makes the stress non-linear in them) or
-    where the linear solution leaves its parameters' bounds (then the full refit decides)."""
+    where the linear solution leaves its parameters' bounds (then the full refit decides).
+
+    Returns (RSS, θ, converged, function evaluations of the search)."""
     lin = [n for n in prob.free if n in prob.cls.linear_parameters]
     if not lin or prob.slack or prob.cls.has_memory or np.any(prob.r < 0):
         return None
@@ -261,12 +263,12 @@ def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi:
         return np.full(len(y), 1e6) if f is None else f[1]
 
     x_nl = np.clip(np.asarray(theta0, float)[nl], tlo[nl] + 1e-12, thi[nl] - 1e-12)
-    ok = True
+    ok, nfev = True, 1
     if nl:
         sol = least_squares(residuals, x_nl, jac="2-point", bounds=(tlo[nl], thi[nl]),
                             method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
                             max_nfev=400)
-        x_nl, ok = sol.x, bool(sol.success)
+        x_nl, ok, nfev = sol.x, bool(sol.success), int(sol.nfev) + 1
     f = fitted(x_nl)
     if f is None:
         return None
@@ -280,7 +282,7 @@ def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi:
         x[i] = math.log(c[k]) if prob.log[i] else c[k]
     if not (np.all(x >= tlo) and np.all(x <= thi)):
         return None
-    return float(r @ r), x, ok
+    return float(r @ r), x, ok, nfev
 
 
 def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
@@ -292,7 +294,7 @@ def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
         return float(r @ r), theta0, True
     projected = _projected_sub_fit(prob, theta0, tlo, thi)
     if projected is not None:
-        return projected
+        return projected[:3]
     sol = least_squares(prob.residuals, np.clip(theta0, tlo + 1e-12, thi - 1e-12),
                         jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
                         xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=400)
