@@ -220,17 +220,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
                              "write e.g. band = 0.9")
     # the paper-mode fit and the comparison models do not need the main fit: the helper
-    # fits them beside it
+    # fits them beside it, one task per model, the longest (QLV) first; this process takes
+    # back those the helper has not begun (the paper-mode fit first, after its main fit)
     helper = helper if helper is not None and shareable(st) else Helper()
+    others = [m for m in COMPARED_MODELS if m != mname]
+    compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
+                              max_points_per_curve=500, origin=origin, n_starts=3)
+                for m in others] if compare and len(st.groups) > 2 else None
     paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
                               n_starts=3, origin=origin, intervals=intervals,
                               paper_length_mm=st.fit.get("length_mm")) \
         if len(st.groups) > 1 else None
-    others = [m for m in COMPARED_MODELS if m != mname]
-    # one task per model: this process takes back those the helper has not begun
-    compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
-                              max_points_per_curve=500, origin=origin, n_starts=3)
-                for m in others] if compare and len(st.groups) > 2 else None
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
               intervals=intervals, population=population)
     res_paper = paper_fit.result() if paper_fit is not None else None
