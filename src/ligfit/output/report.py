@@ -209,6 +209,26 @@ def _specimen_panels(o: AnalysisOutput, figures: Mapping[str, bytes]) -> list[di
 def context(o: AnalysisOutput, figures: Mapping[str, bytes],
             files: Iterable[str | Path]) -> dict[str, Any]:
     """The values the report template shows (plain strings and numbers, not markup)."""
+    return {**figure_free_context(o), **_figure_context(o, figures, files)}
+
+
+def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
+                    files: Iterable[str | Path]) -> dict[str, Any]:
+    """The values of :func:`context` that need the figures and the file list."""
+    return {
+        "specimen_groups": _specimen_panels(o, figures),
+        "figs": {k: png_data_uri(figures, k) for k in
+                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
+                  "literature", "validation")},
+        "files": [str(f) for f in files if not str(f).startswith("figures")],
+    }
+
+
+def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
+    """The values of :func:`context` that need neither the figures nor the file list: an
+    analysis computes them while its figures are still being drawn (and compiles the
+    template once, too)."""
+    _ENV.get_template("report.html.j2")
     st = o.study
     res = o.fit
     sites = None
@@ -245,10 +265,6 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "checks": list(o.checks),
         "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
-        "specimen_groups": _specimen_panels(o, figures),
-        "figs": {k: png_data_uri(figures, k) for k in
-                ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
-                 "literature", "validation")},
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
         "properties": _properties_table(o), "table2": _table2(o),
         "mwu_method": o.pairwise["method"].iloc[0] if len(o.pairwise) else "",
@@ -264,7 +280,6 @@ def context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "loro": loro, "comparison": comparison, "literature": _literature(o),
         "validation": _validation(o),
         "band": f"{o.band:.0%}" if o.band is not None else None,
-        "files": [str(f) for f in files if not str(f).startswith("figures")],
     }
 
 
@@ -280,7 +295,8 @@ def _validation(o: AnalysisOutput) -> dict[str, Any] | None:
 
 
 def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],
-                  files: Iterable[str | Path]) -> str:
+                  files: Iterable[str | Path], prepared: Mapping[str, Any] | None = None
+                  ) -> str:
     """The HTML text of the report.
 
     Parameters
@@ -292,5 +308,9 @@ def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],
         :func:`ligfit.output.figures.analysis_figures`; PNGs are embedded.
     files : iterable of str or Path
         The output set's file names (relative), listed with links.
+    prepared : mapping, optional
+        :func:`figure_free_context` of ``o``, when already computed.
     """
-    return _ENV.get_template("report.html.j2").render(**context(o, figures, files))
+    base = figure_free_context(o) if prepared is None else prepared
+    return _ENV.get_template("report.html.j2").render(**base,
+                                                      **_figure_context(o, figures, files))

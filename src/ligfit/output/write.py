@@ -36,7 +36,7 @@ from ..constants import DEFAULT_FIGURE_FORMATS
 from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
 from .folder import check_out_dir
-from .report import render_report
+from .report import figure_free_context, render_report
 from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
 
@@ -85,6 +85,7 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
             sheets["rupture_sites"] = o.sites.reset_index()
         sheets["fit"] = fit_table(o.fit)
         files["results.xlsx"] = workbook_bytes(sheets)
+    report = figure_free_context(o)  # while the helper draws
     figs = collect_figures(drawing) if drawing is not None else {}
     if o.validation is not None:
         from .validation import validation_files
@@ -101,7 +102,7 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
     text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
         f"    {n}" for n in notes) if notes else "")
     files["fit_report.txt"] = (text + "\n").encode("utf-8")
-    files["report.html"] = render_report(o, figs, [*files, MANIFEST]).encode("utf-8")
+    files["report.html"] = render_report(o, figs, [*files, MANIFEST], report).encode("utf-8")
     return files
 
 
