@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import shutil
+import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -355,3 +357,31 @@ def test_manifest_overrides_and_cli_exclude(tmp_path):
     assert [s for s in p.index if str(p.loc[s, "excluded"]) == "True"] == ["S5", "S6"]
     assert set(p.loc[["S5", "S6"], "exclude_reason"]) == {"excluded on the command line "
                                                           "(--exclude)"}
+
+
+def test_qa_figures_drawn_into_one_reused_figure_are_those_of_new_figures(tmp_path):
+    """specimen_figures draws each specimen after the first into the cleared figure of the
+    one before (a quarter less time): every PNG must be byte-identical to that of a new
+    figure per specimen, on the SYNTHETIC demo (three rates, notes of different lengths,
+    hence figures of different heights) and on a study with an excluded specimen drawn
+    grey."""
+    import ligfit
+    from ligfit.datasets.demo import demo_study_path
+    from ligfit.output.figures import specimen_figures
+    from ligfit.properties import analyze_study, study_settings
+
+    study = ligfit.load_study(demo_study_path())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        analyses = analyze_study(study, study_settings(study))
+        result = ligfit.fit(study.included(), analyses=[
+            a for s, a in zip(study.specimens, analyses, strict=True) if not s.excluded])
+    excluded = replace(study, specimens=[replace(study.specimens[1],
+                                                 exclude_reason="grip slipped"),
+                                         *study.specimens[2:5]])
+    for st, an in ((study, analyses), (excluded, [analyses[1], *analyses[2:5]])):
+        new = specimen_figures(st, an, result, reuse=False)
+        reused = specimen_figures(st, an, result)
+        assert list(reused) == list(new)
+        for name in new:
+            assert reused[name] == new[name], name

@@ -686,11 +686,15 @@ def mark_synthetic(fig: Any) -> None:
 
 
 def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None,
-                     stems: Mapping[str, str] | None = None) -> dict[str, bytes]:
+                     stems: Mapping[str, str] | None = None, reuse: bool = True
+                     ) -> dict[str, bytes]:
     """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order.
 
     ``stems``: specimen id -> file stem, when ``study`` holds part of a study's specimens
-    (default: :func:`specimen_file_stems` of the ids of ``study``).
+    (default: :func:`specimen_file_stems` of the ids of ``study``).  With ``reuse`` each
+    specimen after the first is drawn into the figure of the one before, cleared
+    (:func:`_cleared_for_next`): its axes, ticks and text measurements are kept, a quarter
+    less time per figure than a new one, and the same bytes (a test checks it).
     """
     import textwrap
 
@@ -699,6 +703,7 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
 
     stems = stems or specimen_file_stems([s.id for s in study.specimens])
     out: dict[str, bytes] = {}
+    fig = ax = None
     for sp, a in zip(study.specimens, analyses, strict=True):
         notes = list(a.warnings) + list(curve_notes(sp)) + (["m"] if sp.overridden else [])
         lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
@@ -706,20 +711,45 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         # tick labels, axis label and one 0.13 in line per warning line below
         bottom_in, top_in = 0.8 + 0.13 * lines, 0.3
         height = 2.95 + bottom_in + top_in
-        fig, ax = plt.subplots(figsize=(5.6, height))
+        if fig is None:
+            fig, ax = plt.subplots(figsize=(5.6, height))
+        else:
+            _cleared_for_next(fig, ax)
+            fig.set_size_inches(5.6, height)
         plot_specimen(sp, a, result, study.group_column, ax=ax)
         fixed_margins(fig, left=0.62, right=0.14, bottom=bottom_in, top=top_in)
         if getattr(study, "synthetic", False):
             mark_synthetic(fig)
         with matplotlib.rc_context(output_text_settings()):
             png = png_bytes(fig, 90)
-        plt.close(fig)
+        if not reuse:
+            plt.close(fig)
+            fig = ax = None
         out[f"specimens/{stems[sp.id]}.png"] = png
+    if fig is not None:
+        plt.close(fig)
     return out
 
 
-#: Specimens per QA-figure task given to the helper process (about 0.15 s of drawing).
-QA_TASK_SPECIMENS = 2
+def _cleared_for_next(fig: Any, ax: Axes) -> None:
+    """Remove everything :func:`plot_specimen` and :func:`mark_synthetic` put on a QA
+    figure, keeping the axes, so that the next specimen is drawn as into a new figure: its
+    data limits forgotten, autoscaling on, the colour cycle at its start."""
+    for artist in [*ax.lines, *ax.patches, *ax.texts, *ax.collections, *ax.images,
+                   *fig.texts]:
+        artist.remove()
+    legend = ax.get_legend()
+    if legend is not None:
+        legend.remove()
+    ax.relim()  # no data left: the next plot sets the limits afresh
+    ax.ignore_existing_data_limits = True
+    ax.set_autoscale_on(True)
+    ax.set_prop_cycle(None)
+
+
+#: Specimens per QA-figure task given to the helper process (about 0.15 s of drawing: the
+#: second and third are drawn into the first one's figure, :func:`specimen_figures`).
+QA_TASK_SPECIMENS = 3
 
 LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_failure_Nmm",
                          "failure_stress_MPa", "youngs_modulus_MPa",
@@ -741,7 +771,7 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
 
     PNG is always drawn (the report embeds it); ``formats`` adds SVG and/or PDF.  With a
     ``helper`` (:func:`ligfit.parallel.helper`) the figures are shared between it and this
-    process: each figure, and each pair of QA figures, is one task; the helper takes them
+    process: each figure, and each three QA figures, is one task; the helper takes them
     from the longest on, this process takes back the ones not yet begun from the other end.
     Both draw under the caller's matplotlib settings (:func:`_matplotlib_changes`), so the
     bytes are the same either way, and an error is the one a run without the helper raises.
