@@ -332,3 +332,29 @@ def test_qlv_histories_computed_as_rows_match_one_curve_at_a_time():
                                        atol=1e-14)
             J1, J2 = rows.jacobian(th), alone.jacobian(th)
             np.testing.assert_allclose(J1, J2, rtol=0, atol=1e-10 * np.abs(J2).max())
+
+
+def test_qlv_tau_derivative_of_its_terms_matches_the_closed_form_of_a_ramp():
+    """For a linear ramp σᵉ = c t the Prony term is h = c τ (1 − e^(−t/τ)) exactly, so
+    ∂h/∂τ = c (1 − e^(−x) (1 + x)), x = t/τ (hand calculation); the recursion's derivative
+    must give it on an uneven time axis.  A history over 600 τ long takes the central-
+    difference path, which must agree with the closed form too."""
+    from ligfit.models.qlv import prony_terms, prony_terms_and_tau_derivatives
+
+    rng = np.random.default_rng(1)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.001, 0.05, size=299)])
+    c = 2.5
+    tau = np.array([0.3, 1.0, 10.0])
+    h, q = prony_terms_and_tau_derivatives(t, c * t, tau)
+    np.testing.assert_allclose(h, prony_terms(t, c * t, tau), rtol=0, atol=1e-14)
+    for i, T in enumerate(tau):
+        x = t / T
+        exact = c * (-np.expm1(-x) - x * np.exp(-x))
+        np.testing.assert_allclose(q[i], exact, rtol=1e-12, atol=1e-15)
+    # rows of several histories, as the fits batch them, and a long history (> 600 τ)
+    rows = np.vstack([t, 2 * t])
+    _, qr = prony_terms_and_tau_derivatives(rows, c * rows, tau[:1])
+    np.testing.assert_allclose(qr[0, 0], q[0], rtol=1e-12, atol=1e-15)
+    _, ql = prony_terms_and_tau_derivatives(t, c * t, np.array([0.01]))
+    x = t / 0.01
+    np.testing.assert_allclose(ql[0], c * (-np.expm1(-x) - x * np.exp(-x)), rtol=1e-6)

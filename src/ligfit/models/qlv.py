@@ -69,6 +69,52 @@ def prony_terms(time_s: np.ndarray, elastic: np.ndarray, tau: np.ndarray) -> np.
     return out
 
 
+def prony_terms_and_tau_derivatives(time_s: np.ndarray, elastic: np.ndarray, tau: np.ndarray
+                                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The terms hᵢ of :func:`prony_terms` and their exact derivatives ∂hᵢ/∂τᵢ.
+
+    Differentiating the recursion hᵢ(n) = aₙ hᵢ(n−1) + Δσᵉₙ φ(Xₙ), Xₙ = Δtₙ/τᵢ, aₙ = e^(−Xₙ),
+    φ(X) = (1 − e^(−X))/X, gives one of the same form for qᵢ = ∂hᵢ/∂τᵢ::
+
+        qᵢ(n) = aₙ qᵢ(n−1) + (aₙ Xₙ/τᵢ) hᵢ(n−1) + Δσᵉₙ (1 − aₙ(1 + Xₙ)) / (Xₙ τᵢ)
+
+    solved with the same cumulative sums as hᵢ (half the work of central differences, which
+    need the terms at τ ± δ).  Histories that need chunks (more than 600 τ long) fall back to
+    central differences of :func:`prony_terms`.
+    """
+    t = np.asarray(time_s, float)
+    se = np.asarray(elastic, float)
+    tau = np.asarray(tau, float)
+    if t.shape[-1] < 2:
+        z = np.zeros((len(tau), *t.shape))
+        return z, z.copy()
+    dt = np.diff(t, axis=-1)
+    col = tau.reshape((-1,) + (1,) * dt.ndim)
+    X = dt[None, ...] / col
+    elapsed = np.cumsum(X, axis=-1)
+    if np.any(dt <= 0) or not np.all(elapsed[..., -1] <= 600.0):
+        h = prony_terms(t, se, tau)  # raises on a bad time axis
+        step = 1e-5 * tau
+        hh = prony_terms(t, se, np.concatenate([tau + step, tau - step]))
+        k = len(tau)
+        return h, (hh[:k] - hh[k:]) / (2 * step).reshape(col.shape)
+    dse = np.diff(se, axis=-1)[None, ...]
+    a = np.exp(-X)
+    one_minus_a = -np.expm1(-X)
+    small = X < 1e-4  # series, where 1 − a and 1 − a(1 + X) lose digits
+    with np.errstate(invalid="ignore", divide="ignore"):
+        phi = np.where(small, 1.0 - X / 2 + X * X / 6, one_minus_a / np.where(small, 1.0, X))
+        psi = np.where(small, X / 2 - X * X / 3 + X ** 3 / 8,
+                       (one_minus_a - X * a) / np.where(small, 1.0, X))
+    scale = np.exp(elapsed)
+    h = np.zeros((len(tau), *t.shape))
+    h[..., 1:] = np.cumsum(dse * phi * scale, axis=-1) / scale
+    source = (a * X * h[..., :-1] + dse * psi) / col
+    q = np.zeros_like(h)
+    q[..., 1:] = np.cumsum(source * scale, axis=-1) / scale
+    return h, q
+
+
 def weighted_terms(g: np.ndarray, h: np.ndarray) -> np.ndarray:
     """Σᵢ gᵢ hᵢ over the first axis of ``h`` (the terms of :func:`prony_terms`)."""
     return np.tensordot(np.asarray(g, float), h, axes=1)
@@ -182,21 +228,20 @@ class QLV(_QuasiLinear):
                                  np.array([self.tau1_s, self.tau2_s]))
 
     def history_gradient(self, time_s: Any, log_strain: Any) -> dict[str, np.ndarray]:
-        """∂σ/∂parameter along a history: analytic in A, B, g1, g2; τ by central differences."""
+        """∂σ/∂parameter along a history, analytic in every parameter (τ through
+        :func:`prony_terms_and_tau_derivatives`)."""
         t = np.asarray(time_s, float)
         se, dse_dB = self._elastic_and_dB(log_strain)
         tau = np.array([self.tau1_s, self.tau2_s])
         g = np.array([self.g1, self.g2])
-        step = 1e-5 * tau
-        hh = prony_terms(t, se, np.concatenate([tau, tau + step, tau - step]))
-        h = hh[:2]
+        h, dh_dtau = prony_terms_and_tau_derivatives(t, se, tau)
         hB = prony_terms(t, dse_dB, tau)
         ginf = 1.0 - g.sum()
         sigma = ginf * se + weighted_terms(g, h)
         out = {"A_MPa": sigma / self.A_MPa, "B": ginf * dse_dB + weighted_terms(g, hB),
                "g1": h[0] - se, "g2": h[1] - se}
         for i, name in enumerate(("tau1_s", "tau2_s")):
-            out[name] = g[i] * (hh[2 + i] - hh[4 + i]) / (2 * step[i])
+            out[name] = g[i] * dh_dtau[i]
         return out
 
 

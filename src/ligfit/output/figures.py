@@ -703,7 +703,8 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
 
     stems = stems or specimen_file_stems([s.id for s in study.specimens])
     out: dict[str, bytes] = {}
-    fig = ax = None
+    fig: Any = None
+    ax: Any = None
     for sp, a in zip(study.specimens, analyses, strict=True):
         notes = list(a.warnings) + list(curve_notes(sp)) + (["m"] if sp.overridden else [])
         lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
