@@ -126,3 +126,19 @@ def test_delimiters_decimal_commas_quotes_and_enotation(text, expected):
                                         ("strain", "%", 0.01), ("area", "cm^2", 100)])
 def test_unit_factors_are_the_standard_definitions(q, unit, f):
     assert factor(q, unit) == pytest.approx(f)
+
+
+def test_text_with_many_control_characters_is_refused_as_binary_but_whitespace_is_not():
+    # more than 1 % control characters other than \t \n \v \f \r (here \x01-\x08, \x1b,
+    # \x1f, no NUL byte) is a binary file; any amount of that whitespace is text
+    from ligfit.errors import InputFileError
+    from ligfit.io.text import decode_detected
+
+    body = "time;force\n" + "0,1;2,5\n" * 200
+    ctrl = "".join(chr(c) for c in (1, 2, 3, 4, 5, 6, 7, 8, 0x1B, 0x1F))
+    with pytest.raises(InputFileError, match="binary file"):
+        decode_detected((body + ctrl * 20).encode(), "x.csv")
+    text, enc = decode_detected((body + ctrl[:1]).encode(), "x.csv")  # < 1 %: text
+    assert enc == "utf-8" and text.endswith("\x01")
+    spaced = body.replace("\n", "\r\n") + "\t\f\v" * 500
+    assert decode_detected(spaced.encode(), "x.csv")[0] == spaced

@@ -20,6 +20,8 @@ from ..errors import InputFileError
 from .units import is_unit
 
 _JAPANESE = re.compile(r"[\u3040-\u30ff\u4e00-\u9fff\uff66-\uff9f]")
+#: Control characters other than tab, line feed, vertical tab, form feed and carriage return.
+_CONTROL = re.compile(r"[\x00-\x08\x0e-\x1f]")
 _NUM_DOT = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
 _NUM_COMMA = re.compile(r"^[+-]?(?:\d+,?\d*|,\d+)(?:[eE][+-]?\d+)?$")
 _THOUSANDS_DOT = re.compile(r"^[+-]?\d{1,3}(?:,\d{3})+(?:\.\d*)?$")
@@ -76,7 +78,7 @@ def decode_detected(raw: bytes, path: Path | str, encoding: str | None = None
                 except UnicodeDecodeError:
                     text, enc = raw.decode("latin-1"), "latin-1 (not UTF-8 or cp1252)"
     sample = text[:65536]
-    controls = sum(1 for c in sample if ord(c) < 32 and c not in "\t\r\n\f\v")
+    controls = len(_CONTROL.findall(sample))
     if controls > 0.01 * len(sample):
         raise InputFileError(path, "is a binary file, not a text export",
                              "export the curve as CSV or text from the testing software")
