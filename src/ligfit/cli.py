@@ -86,7 +86,10 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
 def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     from .output.tables import format_table2
     from .output.write import analysis_files, write_set
+    from .parallel import freeze_imported_objects
     from .pipeline import run
+
+    freeze_imported_objects()  # numpy, pandas, scipy: nothing of theirs becomes garbage
     t0 = time.perf_counter()
     say = _log(t0)
     if study is not None and not a.quiet:

@@ -76,6 +76,17 @@ def _orphan_watch() -> None:
         os._exit(0)
 
 
+def freeze_imported_objects() -> None:
+    """Move every object alive now (after a command's imports: ~130 000 modules, functions
+    and classes) out of the garbage collector's reach, so that its full collections traverse
+    only what the run itself creates: 0.2 s of full collections in a demo became 0.08 s.
+    For ligfit's own processes only (the ``ligfit`` command and its helper), never called
+    by the library: an object frozen is never collected, even once it is garbage."""
+    import gc
+
+    gc.freeze()
+
+
 def _start(modules: Sequence[str]) -> None:
     """The helper's initialiser: ignore Ctrl-C (the terminal sends it to the whole process
     group; the parent handles it and kills the helper), watch for the parent's end and
@@ -91,6 +102,7 @@ def _start(modules: Sequence[str]) -> None:
         mod = importlib.import_module(m)
         if hasattr(mod, "pyplot"):  # ligfit.output.figures: select the Agg backend once
             mod.pyplot()
+    freeze_imported_objects()
 
 
 def _ready() -> bool:
