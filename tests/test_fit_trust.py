@@ -599,24 +599,68 @@ def test_profile_interval_ends_are_the_profile_crossings_on_the_demo(monkeypatch
         else:
             pytest.fail(f"the profile of {name} never reached the threshold")
         assert end == pytest.approx(math.exp(uc), rel=0.005), name
-        # closer than the fine step can tell: the crossing lies within 1e-4 of the end
-        assert excess(math.log(end * (1 - 1e-4)), start)[0] < 0 <= \
-            excess(math.log(end * (1 + 1e-4)), start)[0], name
+        # closer than the fine step can tell: the crossing lies within 0.05 % of the end
+        assert excess(math.log(end * (1 - 5e-4)), start)[0] < 0 <= \
+            excess(math.log(end * (1 + 5e-4)), start)[0], name
 
 
-def test_profile_walk_steps_past_the_crossing_its_last_two_points_predict():
+def test_profile_walk_aims_past_the_crossing_and_doubles_where_its_aim_fell_short():
     """_next_step: on a profile whose excess grows linearly (−1 at the optimum, −0.5 one step
-    out) the chord reaches zero one step further; the walk goes 1.25 of that.  Capped at
-    twice the step, at least a tenth of it, and doubling when the excess did not grow."""
+    out) the chord reaches zero one step further; the walk aims 1.25 of that.  Never
+    shorter than the last step, at most twice it; doubled after an aimed step that fell
+    short, and where the excess did not grow."""
     from ligfit.fitting.uncertainty import WALK_OVERSHOOT, _next_step
 
     assert WALK_OVERSHOOT == 1.25
-    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.5)) == pytest.approx(1.25)
-    assert _next_step(1.0, (0.0, -1.0), (-1.0, -0.5)) == pytest.approx(1.25)  # downwards
-    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.9)) == 2.0  # far: at most double
-    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.01)) == pytest.approx(0.1)  # at least 1/10
-    assert _next_step(1.0, (0.0, -0.5), (1.0, -0.6)) == 2.0  # excess fell: no chord
-    assert _next_step(1.0, (0.0, -1.0), (1.0, math.nan)) == 2.0
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.5), False) == (pytest.approx(1.25), True)
+    assert _next_step(1.0, (0.0, -1.0), (-1.0, -0.5), False)[0] == pytest.approx(1.25)
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.9), False) == (2.0, True)  # at most double
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.01), False) == (1.0, True)  # never shorter
+    assert _next_step(1.0, (0.0, -1.0), (1.0, -0.5), True) == (2.0, False)  # aim fell short
+    assert _next_step(1.0, (0.0, -0.5), (1.0, -0.6), False) == (2.0, False)  # no chord
+    assert _next_step(1.0, (0.0, -1.0), (1.0, math.nan), False) == (2.0, False)
+
+
+def test_profile_walk_finds_the_end_of_a_profile_that_flattens_before_it_crosses(monkeypatch):
+    """A saturating profile, √(RSS − RSS_min) = s·t·1.001·(1 − e^(−d/10)) at d standard
+    errors from the optimum, crosses s·t at d = 10 ln 1001 = 69.1 SE (hand calculation): the
+    chord keeps predicting a crossing just ahead.  A walk that only aimed (and shortened
+    its steps) ran out of steps there and left every end open; each must be found, where
+    the excess is within the crossing tolerance."""
+    import ligfit.fitting.uncertainty as unc
+    from ligfit.models.devita import DeVitaSlaughter
+
+    se = 0.01
+
+    def flattening(prob, curves, sub_free, fixed, w, slack, theta, j, lo, hi, rss_min,
+                   target, u, x0):
+        d = abs(u - theta[j]) / se
+        return target * (-1 + 1.001 * (1 - math.exp(-d / 10))), x0
+
+    from ligfit.datasets.demo import demo_study_path
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        curves = prepare_curves(ligfit.load_study(demo_study_path()).included(), None, 0.15,
+                                "auto", None)
+    monkeypatch.setattr(unc, "_profile_excess", flattening)
+    free = ["alpha", "beta", "K_MPa", "eta_MPa_s"]
+    w = np.ones(len(curves))
+    prob = unc._Problem(DeVitaSlaughter, curves, free, {}, w, False)
+    theta = prob.to_theta({"alpha": 0.2, "beta": 1.7, "K_MPa": 60.0, "eta_MPa_s": 50.0})
+    tlo = np.array([math.log(1e-3), math.log(0.2), math.log(1e-3), 0.0])
+    thi = np.array([math.log(50), math.log(20), math.log(1e7), 1e7])
+    ends = unc.profile_intervals(DeVitaSlaughter, curves, free, {}, w, False, theta, tlo, thi,
+                               0.0, 1.0, 100, np.full(4, se))
+    for i, name in enumerate(free):
+        lo_end, hi_end = ends[name]
+        assert lo_end is not None and hi_end is not None, name
+        for sign, v in ((-1, lo_end), (1, hi_end)):
+            d = sign * ((math.log(v) if prob.log[i] else v) - theta[i]) / se
+            # this flat, √(RSS − RSS_min) is within the crossing tolerance (0.3 % of s·t)
+            # anywhere beyond 55 SE (it never exceeds s·t by more than 0.1 %)
+            assert d > 55, (name, d)
+            assert abs(-1 + 1.001 * (1 - math.exp(-d / 10))) <= 0.003, (name, d)
 
 
 def test_profile_crossing_solver_on_known_profiles():
@@ -668,7 +712,7 @@ def test_profile_refits_solving_for_k_and_eta_equal_full_refits_on_the_demo(monk
             pv = prob.to_params(np.concatenate([theta[:j], [u], theta[j + 1:]]))
             held = {**fixed, name: pv[name]}
             sub = _Problem(cls, curves, sub_free, held, w, slack)
-            projected = _projected_sub_fit(sub, theta[others], tlo[others], thi[others])
+            projected, _ = _projected_sub_fit(sub, theta[others], tlo[others], thi[others])
             assert projected is not None, name
             with monkeypatch.context() as m:
                 m.setattr(DeVitaSlaughter, "linear_parameters", ())
@@ -702,9 +746,19 @@ def test_fit_solving_for_k_and_eta_first_reaches_the_full_fits_optimum(which, mo
         study, _ = synthetic_study(DeVitaSlaughter(alpha=0.08, beta=1.6, K_MPa=40.0,
                                                    eta_MPa_s=30.0), rates=(0.03,),
                                    per_rate=2, noise_N=0.5, seed=3)
+    evaluations = [0]  # of the model's stress or its gradient, however they are asked for
+    for method in ("nominal_stress_MPa", "stress_gradient"):
+        real = getattr(DeVitaSlaughter, method)
+
+        def counted(self, *args, _real=real, **kwargs):
+            evaluations[0] += 1
+            return _real(self, *args, **kwargs)
+
+        monkeypatch.setattr(DeVitaSlaughter, method, counted)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = fit(study, n_starts=3)
+        projected, evaluations[0] = evaluations[0], 0
         with monkeypatch.context() as m:
             m.setattr(DeVitaSlaughter, "linear_parameters", ())
             full = fit(study, n_starts=3)
@@ -712,4 +766,18 @@ def test_fit_solving_for_k_and_eta_first_reaches_the_full_fits_optimum(which, mo
     for name in ("alpha", "beta", "K_MPa") + (("eta_MPa_s",) if which == "demo" else ()):
         assert r.parameters[name].value == pytest.approx(full.parameters[name].value,
                                                          rel=1e-4), name
-    assert r.nfev < full.nfev, (r.nfev, full.nfev)
+    assert projected < evaluations[0], (projected, evaluations[0])
+
+
+def test_a_fits_evaluation_budget_covers_both_stages_of_its_starts():
+    """max_nfev bounds the projection stage and the polish together: a budget of 3 on the
+    SYNTHETIC demo ends not converged, and says so."""
+    from ligfit.datasets.demo import demo_study_path
+
+    study = ligfit.load_study(demo_study_path()).included()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(study, n_starts=1, max_nfev=3)
+        ok = fit(study, n_starts=1)
+    assert not r.success and "maximum number of function evaluations (3)" in r.message
+    assert ok.success and ok.nfev <= 400

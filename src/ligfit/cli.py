@@ -89,7 +89,8 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     from .parallel import freeze_imported_objects
     from .pipeline import run
 
-    freeze_imported_objects()  # numpy, pandas, scipy: nothing of theirs becomes garbage
+    if _ONE_COMMAND_PROCESS:  # the process ends with this command (not main() in Python)
+        freeze_imported_objects()  # numpy, pandas, scipy: nothing of theirs becomes garbage
     t0 = time.perf_counter()
     say = _log(t0)
     if study is not None and not a.quiet:
@@ -785,6 +786,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+#: True in the ``ligfit`` command's own process (set by :func:`entry`), which ends when the
+#: command does: only there may a run freeze the garbage collector's view of its imports.
+_ONE_COMMAND_PROCESS = False
+
+
 def entry() -> None:
     """The ``ligfit`` command (and ``python -m ligfit``): :func:`main`, then the process ends
     at once with its exit code.
@@ -795,6 +801,8 @@ def entry() -> None:
     standard streams are flushed and the process ended (``os._exit``).
     :func:`main` itself, called from Python, returns as usual.
     """
+    global _ONE_COMMAND_PROCESS
+    _ONE_COMMAND_PROCESS = True
     code = main()
     for stream in (sys.stdout, sys.stderr):
         try:

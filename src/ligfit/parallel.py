@@ -80,8 +80,10 @@ def freeze_imported_objects() -> None:
     """Move every object alive now (after a command's imports: ~130 000 modules, functions
     and classes) out of the garbage collector's reach, so that its full collections traverse
     only what the run itself creates: 0.2 s of full collections in a demo became 0.08 s.
-    For ligfit's own processes only (the ``ligfit`` command and its helper), never called
-    by the library: an object frozen is never collected, even once it is garbage."""
+    For ligfit's own processes only (the ``ligfit`` command, which ends with its run, and
+    its helper), never called by the library or by ``ligfit.cli.main()`` from Python: an
+    object frozen is never collected, even once it is garbage (each run would leak what
+    was alive, garbage included, when it began)."""
     import gc
 
     gc.freeze()

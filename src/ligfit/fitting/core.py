@@ -197,11 +197,15 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     # shared machine, where threaded SVDs of a 9000 x 22 matrix take 20x longer)
     with single_blas_thread():
         for th in starts:
-            th, searched = _projected_start(prob, th, tlo, thi)
+            th, used = _projected_start(prob, th, tlo, thi, max_nfev)
             sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
                                 method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10,
-                                gtol=1e-10, max_nfev=max_nfev)
-            sol.nfev = int(sol.nfev) + searched  # the evaluations of both stages
+                                gtol=1e-10, max_nfev=max(max_nfev - used, 1))
+            sol.nfev = int(sol.nfev) + used  # the model evaluations of both stages
+            if sol.nfev > max_nfev:  # the budget is for both stages
+                sol.success, sol.status = False, 0
+                sol.message = (f"the maximum number of function evaluations ({max_nfev}) is "
+                               "exceeded")
             if best is None or sol.cost < best.cost:
                 best = sol
         assert best is not None
@@ -231,24 +235,25 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     return _label_synthetic(result, data)
 
 
-def _projected_start(prob: _Problem, theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray
-                     ) -> tuple[np.ndarray, int]:
+def _projected_start(prob: _Problem, theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
+                     max_nfev: int) -> tuple[np.ndarray, int]:
     """A fit's start moved to the optimum over the model's non-linear parameters, its linear
     ones (:attr:`Model.linear_parameters`) solved for by linear least squares at each step
     (variable projection, :func:`~ligfit.fitting.uncertainty._projected_sub_fit`), and the
-    function evaluations that took.  The full fit from there only polishes: on the demo the
-    De Vita–Slaughter fit takes 7 evaluations from its three starts instead of 117 (α and
-    β searched, K and η solved), to the same optimum (parameters within 1e-6, RMSE within
-    1e-9), and a one-rate curve no longer crawls for 200 evaluations along η.  The start
+    model evaluations that took (finite differences included; spent even where the
+    projection does not apply).  The full fit from there only polishes: on the demo the
+    De Vita–Slaughter fit makes 96 model evaluations for its three starts instead of 222 (α
+    and β searched, K and η solved), to the same optimum (parameters within 1e-6, RMSE
+    within 1e-9), and a one-rate curve no longer crawls for 200 evaluations along η.  The start
     unchanged where projection does not apply (no linear parameters, slack, memory,
     unloading) or its linear solution leaves the bounds."""
     if not prob.cls.linear_parameters or not any(n in prob.free
                                                  for n in prob.cls.linear_parameters):
         return theta, 0
-    projected = _projected_sub_fit(prob, theta, tlo, thi)
+    projected, used = _projected_sub_fit(prob, theta, tlo, thi, max_nfev)
     if projected is None:
-        return theta, 0
-    return np.clip(projected[1], tlo, thi), projected[3]
+        return theta, used
+    return np.clip(projected[1], tlo, thi), used
 
 
 def _label_synthetic(result: FitResult, data: Any) -> FitResult:

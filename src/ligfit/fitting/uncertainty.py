@@ -221,18 +221,21 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
 
 
 # --- profile likelihood ------------------------------------------------------------------
-def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi: np.ndarray
-                       ) -> tuple[float, np.ndarray, bool, int] | None:
+def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
+                       max_nfev: int = 400
+                       ) -> tuple[tuple[float, np.ndarray, bool] | None, int]:
     """The refit of :func:`_sub_fit` with the model's linear parameters solved for by linear
     least squares at each value of the others (variable projection): the same optimum, with
-    one or two parameters left to search instead of three, 2-3x faster.  None where it does
-    not apply (unloading, where the fibres' clipping makes the stress non-linear in them) or
-    where the linear solution leaves its parameters' bounds (then the full refit decides).
+    one or two parameters left to search instead of three, 2-3x faster.
 
-    Returns (RSS, θ, converged, function evaluations of the search)."""
+    Returns ((RSS, θ, converged), the model evaluations it took, finite-difference ones
+    included); the first is None where projection does not apply (unloading, where the
+    fibres' clipping makes the stress non-linear in them) or where the linear solution
+    leaves its parameters' bounds (then the full refit decides).  ``max_nfev`` bounds the
+    search's steps as in ``least_squares`` (its finite differences not counted there)."""
     lin = [n for n in prob.free if n in prob.cls.linear_parameters]
     if not lin or prob.slack or prob.cls.has_memory or np.any(prob.r < 0):
-        return None
+        return None, 0
     held = [n for n in prob.cls.linear_parameters if n in prob.fixed]  # their terms are known
     li = [prob.free.index(n) for n in lin]
     nl = [i for i in range(len(prob.free)) if i not in li]
@@ -250,7 +253,10 @@ def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi:
         known = sum((prob.fixed[n] * g[n] for n in held), np.zeros(len(y)))
         return np.column_stack([wa * g[n] for n in lin]), wa * known
 
+    calls = [0]
+
     def fitted(th_nl: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        calls[0] += 1
         d = design(th_nl)
         if d is None:
             return None
@@ -263,26 +269,26 @@ def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi:
         return np.full(len(y), 1e6) if f is None else f[1]
 
     x_nl = np.clip(np.asarray(theta0, float)[nl], tlo[nl] + 1e-12, thi[nl] - 1e-12)
-    ok, nfev = True, 1
+    ok = True
     if nl:
         sol = least_squares(residuals, x_nl, jac="2-point", bounds=(tlo[nl], thi[nl]),
                             method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10,
-                            max_nfev=400)
-        x_nl, ok, nfev = sol.x, bool(sol.success), int(sol.nfev) + 1
+                            max_nfev=max_nfev)
+        x_nl, ok = sol.x, bool(sol.success)
     f = fitted(x_nl)
     if f is None:
-        return None
+        return None, calls[0]
     c, r = f
     x = np.array(theta0, float)
     x[nl] = x_nl
     for k, i in enumerate(li):
         q = next(p for p in prob.cls.parameter_table if p.name == lin[k])
         if not q.lower <= c[k] <= q.upper or (prob.log[i] and c[k] <= 0):
-            return None
+            return None, calls[0]
         x[i] = math.log(c[k]) if prob.log[i] else c[k]
     if not (np.all(x >= tlo) and np.all(x <= thi)):
-        return None
-    return float(r @ r), x, ok, nfev
+        return None, calls[0]
+    return (float(r @ r), x, ok), calls[0]
 
 
 def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
@@ -292,9 +298,9 @@ def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
     if len(theta0) == 0:
         r = prob.residuals(theta0)
         return float(r @ r), theta0, True
-    projected = _projected_sub_fit(prob, theta0, tlo, thi)
+    projected, _ = _projected_sub_fit(prob, theta0, tlo, thi)
     if projected is not None:
-        return projected[:3]
+        return projected
     sol = least_squares(prob.residuals, np.clip(theta0, tlo + 1e-12, thi - 1e-12),
                         jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
                         xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=400)
@@ -368,21 +374,28 @@ def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tup
     return ub
 
 
-#: A profile walk steps this far past the crossing the last two points predict, so that
-#: the next point usually lies just outside: the crossing is then solved in a short bracket.
+#: A profile walk aims this far past the crossing its last two points predict, so that the
+#: next point usually lies just outside: the crossing is then solved in a short bracket.
 WALK_OVERSHOOT = 1.25
 
 
-def _next_step(step: float, before: tuple[float, float], last: tuple[float, float]) -> float:
+def _next_step(step: float, before: tuple[float, float], last: tuple[float, float],
+               aimed: bool) -> tuple[float, bool]:
     """The next step of a profile walk from ``last`` (u, excess < 0), ``before`` the point
-    before it: :data:`WALK_OVERSHOOT` times the distance to where the chord through the two
-    reaches zero, between a tenth of the last step and twice it (twice it when the excess
-    did not grow: no chord to follow)."""
+    before it, and whether it is aimed by the chord.
+
+    Aimed: :data:`WALK_OVERSHOOT` times the distance to where the chord through the two
+    points reaches zero, at least the last step and at most twice it.  Doubled instead when
+    the last step was aimed and still fell short (the profile bends away from its chord: a
+    concave or saturating profile), or when there is no chord to follow (the excess did not
+    grow, or is not finite).  The walk so never reaches less far in two steps than one
+    doubling would, and never shortens its step.
+    """
     (u0, f0), (u1, f1) = before, last
-    if not (math.isfinite(f0) and math.isfinite(f1)) or f1 <= f0:
-        return 2.0 * step
+    if aimed or not (math.isfinite(f0) and math.isfinite(f1)) or f1 <= f0:
+        return 2.0 * step, False
     to_crossing = abs(u1 - u0) * -f1 / (f1 - f0)
-    return min(2.0 * step, max(WALK_OVERSHOOT * to_crossing, 0.1 * step))
+    return min(2.0 * step, max(WALK_OVERSHOOT * to_crossing, step)), True
 
 
 def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[str],
@@ -393,16 +406,17 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
     """Profile-likelihood 95 % interval of every free model parameter (natural scale).
 
     Walks from the optimum along each parameter in θ (its optimisation scale), refitting the
-    others, until RSS − RSS_min exceeds s²·t²: the first step one asymptotic SE, each next
-    one a quarter past the crossing the chord through the last two points predicts (at most
-    double the step before; :func:`_next_step`).  The crossing inside that last step is then
+    others, until RSS − RSS_min exceeds s²·t²: the first step one asymptotic SE, the next
+    ones aimed a quarter past the crossing the chord through the last two points predicts,
+    or doubled where an aimed step fell short (:func:`_next_step`; as far as ``max_steps``
+    doublings reach, in at most twice as many steps).  The crossing inside that last step is then
     solved for (:func:`_crossing`): regula falsi (Illinois) on √(RSS − RSS_min) − s·t,
     started at the root of the parabola through the last three points of the walk, each
     trial a refit warm-started from the nearest solved point inside the interval, until
     √(RSS − RSS_min) is within ``crossing_tolerance`` (relative) of s·t (then one secant
-    step) or ``max_refine`` trials are spent.  On the demo every end is within 2.4e-5
-    (relative) of the crossing found by bisection to machine precision, with 37 refits for
-    the 8 ends (a walk that doubled its step took 45, and its ends were within 3.2e-4).
+    step) or ``max_refine`` trials are spent.  On the demo every end is within 2.7e-4
+    (relative) of the crossing found by bisection to machine precision, with 39 refits for
+    the 8 ends (a walk that doubled every step took 45, its ends within 3.2e-4).
     (One linear interpolation over the step, exact only for a quadratic profile, put the
     demo's upper α and K ends 17 % and 15 % too far out.)  An end not reached inside the
     bounds within ``max_steps`` is open.
@@ -427,7 +441,10 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
             deeper: tuple[float, float] | None = None
             start = theta[others]
             end: float | None = None
-            for _ in range(max_steps):
+            # as far as max_steps doublings would reach, in at most twice as many steps
+            reach = (2.0 ** max_steps - 1.0) * step
+            aimed = False
+            for _ in range(2 * max_steps):
                 u = prev_u + direction * step
                 bound = tlo[j] if direction < 0 else thi[j]
                 hit_bound = (u <= bound) if direction < 0 else (u >= bound)
@@ -439,9 +456,9 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
                                    max_refine, crossing_tolerance, deeper)
                     end = prob.to_params(np.concatenate([theta[:j], [uc], theta[j + 1:]]))[name]
                     break
-                if hit_bound:
+                if hit_bound or abs(u - theta[j]) >= reach * (1 - 1e-12):
                     break
-                step = _next_step(step, (prev_u, prev_f), (u, f))
+                step, aimed = _next_step(step, (prev_u, prev_f), (u, f), aimed)
                 deeper = (prev_u, prev_f)
                 prev_u, prev_f, start = u, f, x
             ends.append(end)

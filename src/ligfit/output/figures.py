@@ -736,8 +736,10 @@ def _cleared_for_next(fig: Any, ax: Axes) -> None:
     """Remove everything :func:`plot_specimen` and :func:`mark_synthetic` put on a QA
     figure, keeping the axes, so that the next specimen is drawn as into a new figure: its
     data limits forgotten, autoscaling on, the colour cycle at its start."""
+    for container in list(ax.containers):  # an errorbar or bar group, as a legend sees it
+        container.remove()
     for artist in [*ax.lines, *ax.patches, *ax.texts, *ax.collections, *ax.images,
-                   *fig.texts]:
+                   *ax.artists, *fig.texts, *fig.patches, *fig.legends]:
         artist.remove()
     legend = ax.get_legend()
     if legend is not None:
