@@ -346,7 +346,7 @@ def test_qlv_tau_derivative_of_its_terms_matches_the_closed_form_of_a_ramp():
     c = 2.5
     tau = np.array([0.3, 1.0, 10.0])
     h, q = prony_terms_and_tau_derivatives(t, c * t, tau)
-    np.testing.assert_allclose(h, prony_terms(t, c * t, tau), rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(h, prony_terms(t, c * t, tau))  # the same terms
     for i, T in enumerate(tau):
         x = t / T
         exact = c * (-np.expm1(-x) - x * np.exp(-x))

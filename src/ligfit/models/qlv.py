@@ -101,9 +101,10 @@ def prony_terms_and_tau_derivatives(time_s: np.ndarray, elastic: np.ndarray, tau
     dse = np.diff(se, axis=-1)[None, ...]
     a = np.exp(-X)
     one_minus_a = -np.expm1(-X)
-    small = X < 1e-4  # series, where 1 − a and 1 − a(1 + X) lose digits
+    small = X < 1e-4  # series, where 1 − a(1 + X) loses digits
     with np.errstate(invalid="ignore", divide="ignore"):
-        phi = np.where(small, 1.0 - X / 2 + X * X / 6, one_minus_a / np.where(small, 1.0, X))
+        # φ exactly as prony_terms takes it, so that hᵢ is its hᵢ to the last bit
+        phi = np.where(X > 1e-8, one_minus_a / np.where(X > 0, X, 1.0), 1.0 - X / 2)
         psi = np.where(small, X / 2 - X * X / 3 + X ** 3 / 8,
                        (one_minus_a - X * a) / np.where(small, 1.0, X))
     scale = np.exp(elapsed)
