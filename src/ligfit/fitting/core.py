@@ -245,15 +245,10 @@ def _projected_start(prob: _Problem, theta: np.ndarray, tlo: np.ndarray, thi: np
     De Vita–Slaughter fit makes 96 model evaluations for its three starts instead of 222 (α
     and β searched, K and η solved), to the same optimum (parameters within 1e-6, RMSE
     within 1e-9), and a one-rate curve no longer crawls for 200 evaluations along η.  The start
-    unchanged where projection does not apply (no linear parameters, slack, memory,
+    unchanged where projection does not apply (no free linear parameter, slack, memory,
     unloading) or its linear solution leaves the bounds."""
-    if not prob.cls.linear_parameters or not any(n in prob.free
-                                                 for n in prob.cls.linear_parameters):
-        return theta, 0
     projected, used = _projected_sub_fit(prob, theta, tlo, thi, max_nfev)
-    if projected is None:
-        return theta, used
-    return np.clip(projected[1], tlo, thi), used
+    return (theta if projected is None else projected[1]), used
 
 
 def _label_synthetic(result: FitResult, data: Any) -> FitResult:

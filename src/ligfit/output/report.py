@@ -206,10 +206,12 @@ def _specimen_panels(o: AnalysisOutput, figures: Mapping[str, bytes]) -> list[di
     return out
 
 
-def context(o: AnalysisOutput, figures: Mapping[str, bytes],
-            files: Iterable[str | Path]) -> dict[str, Any]:
-    """The values the report template shows (plain strings and numbers, not markup)."""
-    return {**figure_free_context(o), **_figure_context(o, figures, files)}
+def context(o: AnalysisOutput, figures: Mapping[str, bytes], files: Iterable[str | Path],
+            prepared: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The values the report template shows (plain strings and numbers, not markup);
+    ``prepared``: :func:`figure_free_context` of ``o``, when already computed."""
+    base = figure_free_context(o) if prepared is None else prepared
+    return {**base, **_figure_context(o, figures, files)}
 
 
 def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
@@ -311,6 +313,4 @@ def render_report(o: AnalysisOutput, figures: Mapping[str, bytes],
     prepared : mapping, optional
         :func:`figure_free_context` of ``o``, when already computed.
     """
-    base = figure_free_context(o) if prepared is None else prepared
-    return _ENV.get_template("report.html.j2").render(**base,
-                                                      **_figure_context(o, figures, files))
+    return _ENV.get_template("report.html.j2").render(**context(o, figures, files, prepared))
