@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ligfit.errors import ExtrapolationWarning, InputFileError, LigfitError
-from ligfit.parallel import JOBS_VARIABLE, Helper, helper, jobs_setting
+from ligfit.parallel import Helper, helper, jobs_setting
 
 from .conftest import run_cli
 
@@ -220,65 +220,3 @@ def test_helper_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
     while alive(child) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not alive(child), "the helper outlived its killed parent"
-
-
-def module_loaded(name: str) -> bool:
-    return name in sys.modules
-
-
-def _helper_script(body: str, threads_first: bool = False) -> subprocess.CompletedProcess[str]:
-    """Run ``body`` in a fresh interpreter with BLAS on one thread, as the command line
-    runs; ``threads_first`` starts a sleeping thread before anything else."""
-    head = "import os, sys, threading, time\n"
-    if threads_first:
-        head += "threading.Thread(target=time.sleep, args=(30,), daemon=True).start()\n"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1",
-           "MKL_NUM_THREADS": "1", "BLIS_NUM_THREADS": "1"}
-    env.pop(JOBS_VARIABLE, None)
-    return subprocess.run([sys.executable, "-c", head + body], capture_output=True, text=True,
-                          env=env, timeout=300, check=False)
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork is used on Linux only")
-def test_a_one_thread_caller_on_linux_forks_its_helper_and_writes_its_output_once() -> None:
-    # "before" sits unflushed in the pipe's buffer when the helper is forked: printed twice
-    # if the copy kept it (multiprocessing flushes the streams before it forks)
-    p = _helper_script(
-        "print('before')\n"
-        "from ligfit.parallel import helper\n"
-        "from tests.test_parallel import module_loaded\n"
-        "with helper(jobs=2) as h:\n"
-        "    pid = h.submit(os.getpid).result(take_back=False)\n"
-        "    time.sleep(0.3)  # the helper, idle, imports the figures' modules\n"
-        "    figs = h.submit(module_loaded, 'ligfit.output.figures').result(take_back=False)\n"
-        "    h.close()  # a clean end: the helper flushes its copy of the streams\n"
-        "print(h.start_method, pid != os.getpid(), figs, 'ligfit.output.figures' in sys.modules)\n")
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["before", "fork", "True", "True", "False"], p.stdout
-
-
-def test_a_caller_with_another_thread_spawns_its_helper() -> None:
-    p = _helper_script("from ligfit.parallel import helper\n"
-                       "with helper(jobs=2) as h:\n"
-                       "    pid = h.submit(os.getpid).result(take_back=False)\n"
-                       "    print(h.start_method, pid != os.getpid())\n", threads_first=True)
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["spawn", "True"], p.stdout
-
-
-def test_os_thread_count_counts_a_new_thread() -> None:
-    from ligfit.parallel import os_thread_count
-
-    n = os_thread_count()
-    if n is None:
-        pytest.skip("no /proc/self/status here")
-    import threading
-
-    stop = threading.Event()
-    t = threading.Thread(target=stop.wait)
-    t.start()
-    try:
-        assert os_thread_count() == n + 1
-    finally:
-        stop.set()
-        t.join()

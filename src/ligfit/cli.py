@@ -78,8 +78,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     formats = figure_formats(a.figures) if a.figures is not None else None
     from .parallel import helper
 
-    # the helper process starts first: spawned, its imports run on the other core beside
-    # ours; forked (Linux), once ours are done, it shares them
+    # the helper process starts first: its imports run on the other core beside ours
     with helper() as h:
         return _analyze(a, study() if callable(study) else study, formats, h)
 

@@ -12,14 +12,9 @@ so an analysis with a helper writes byte-identical files to one without (a test 
 
 Rules:
 
-* On Linux, when the caller has a single thread (the command line, which loads BLAS with
-  one thread), the helper is *forked* once the caller has imported what it needs first
-  (:data:`FORK_AFTER_MODULES`): it starts with numpy, pandas, scipy and ligfit loaded,
-  0.7 s less CPU time than importing them again, and imports the figures' modules
-  (:data:`IDLE_MODULES`) while it has no task.  Anywhere else it is *spawned* (a fork of a
-  process with other threads, a BLAS pool or a notebook's, can deadlock; macOS's system
-  libraries are not fork-safe), before the caller imports its numerical libraries, so that
-  its own start-up runs on the other core while the caller reads the study.
+* The helper is a *spawned* process (not forked: a fork of a process with BLAS or tqdm
+  threads can deadlock), started before the parent imports its numerical libraries, so that
+  its own start-up runs on the other core while the parent reads the study.
 * A task whose helper fails for any reason — a broken process, an unpicklable argument, or
   an error raised by the task itself — is computed again in the calling process, so that a
   genuine error is raised there, with its own type and message, exactly as without a helper.
@@ -42,13 +37,8 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-#: Modules a spawned helper imports while it starts, beside the caller's own imports.
+#: Modules the helper imports while it starts, beside the caller's own imports.
 HELPER_MODULES = ("ligfit.fitting", "ligfit.fitting.validation", "ligfit.output.figures")
-#: Where the helper is forked (:func:`_start_method`): the modules the caller imports
-#: before it forks (it needs them at once; the helper then starts with them loaded), and
-#: those the helper imports when it has no task (the figures: needed last).
-FORK_AFTER_MODULES = ("ligfit.pipeline", "ligfit.fitting.validation")
-IDLE_MODULES = ("ligfit.output.figures",)
 #: Environment variable: ``1`` turns the helper off; ``2`` or more (the default on a
 #: machine with two or more cores) turns one helper on.
 JOBS_VARIABLE = "LIGFIT_JOBS"
@@ -103,63 +93,22 @@ def _start(modules: Sequence[str]) -> None:
     """The helper's initialiser: ignore Ctrl-C (the terminal sends it to the whole process
     group; the parent handles it and kills the helper), watch for the parent's end and
     import ``modules``."""
+    import importlib
     import signal
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_orphan_watch, daemon=True, name="ligfit-orphan-watch").start()
 
-    _import(modules)
-    freeze_imported_objects()
-
-
-def _import(modules: Sequence[str]) -> None:
-    """Import ``modules`` (ligfit.output.figures: with matplotlib's Agg backend)."""
-    import importlib
-
     for m in modules:
         mod = importlib.import_module(m)
         if hasattr(mod, "pyplot"):  # ligfit.output.figures: select the Agg backend once
             mod.pyplot()
+    freeze_imported_objects()
 
 
 def _ready() -> bool:
     return True
-
-
-def os_thread_count() -> int | None:
-    """Threads of this process as the operating system counts them (BLAS and OpenMP pools
-    included, which :mod:`threading` does not see); None where it cannot tell (not Linux)."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Threads:"):
-                    return int(line.split()[1])
-    except (OSError, ValueError):
-        pass
-    return None
-
-
-def _start_method(before_fork: Sequence[str]) -> str:
-    """``fork`` where that is safe and cheaper, else ``spawn``.
-
-    A fork shares the caller's imported modules (numpy, pandas, scipy and ligfit: about
-    0.7 s of CPU time a spawned helper spends importing them again) but is safe only when
-    the caller has one thread: a thread holding a lock when the process is copied leaves
-    that lock held for ever in the copy.  So: Linux only (macOS's system libraries are not
-    safe to fork), ``before_fork`` imported first, and one operating-system thread counted
-    after that (the command line loads BLAS with one thread,
-    :func:`ligfit.threads.blas_limit_for_command`; a BLAS pool, a notebook's threads or a
-    progress bar's monitor thread mean ``spawn``).
-    """
-    import multiprocessing
-    import sys
-
-    if not sys.platform.startswith("linux") or os_thread_count() != 1 or \
-            "fork" not in multiprocessing.get_all_start_methods():
-        return "spawn"
-    _import(before_fork)
-    return "fork" if os_thread_count() == 1 else "spawn"
 
 
 def _captured(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
@@ -229,18 +178,12 @@ class Helper:
     taken back by :meth:`Task.result`.
     """
 
-    def __init__(self, executor: Any = None, ready: Any = None,
-                 idle_imports: Sequence[str] = (), start_method: str | None = None) -> None:
+    def __init__(self, executor: Any = None, ready: Any = None) -> None:
         self._executor = executor
-        #: How the helper process was started: ``fork``, ``spawn``, or None (no helper).
-        self.start_method = start_method if executor is not None else None
         self._ready = ready  # the future of the start-up task, if any
-        self._idle_imports = tuple(idle_imports)  # imported by the helper when it has no task
         self._queue: collections.deque[Task] = collections.deque()
         self._cond = threading.Condition()
         self._feeder: threading.Thread | None = None
-        if self._idle_imports:
-            self._start_feeder()
 
     @property
     def active(self) -> bool:
@@ -254,15 +197,12 @@ class Helper:
         task = Task(fn, args, kwargs, helper=self)
         with self._cond:
             self._queue.append(task)
-            self._start_feeder()
+            if self._feeder is None:
+                self._feeder = threading.Thread(target=self._feed, daemon=True,
+                                                name="ligfit-helper-feeder")
+                self._feeder.start()
             self._cond.notify()
         return task
-
-    def _start_feeder(self) -> None:
-        if self._feeder is None:
-            self._feeder = threading.Thread(target=self._feed, daemon=True,
-                                            name="ligfit-helper-feeder")
-            self._feeder.start()
 
     def gather(self, tasks: Sequence[Task]) -> list[Any]:
         """The results of ``tasks``, in their order, collected from the last: each one the
@@ -316,16 +256,6 @@ class Helper:
         if self._ready is not None:
             _wait(self._ready)
         while True:
-            idle = None
-            with self._cond:  # nothing to do yet: load what the later tasks need
-                if not self._queue and self._idle_imports and self._executor is not None:
-                    modules, self._idle_imports = self._idle_imports, ()
-                    try:
-                        idle = self._executor.submit(_import, modules)
-                    except Exception:  # noqa: BLE001 - a broken helper: its tasks fail over
-                        idle = None
-            if idle is not None:
-                _wait(idle)
             with self._cond:
                 while not self._queue and self._executor is not None:
                     self._cond.wait()
@@ -389,15 +319,11 @@ def helper(jobs: int | None = None) -> Iterator[Helper]:
         try:
             from concurrent.futures import ProcessPoolExecutor
 
-            method = _start_method(FORK_AFTER_MODULES)
-            forked = method == "fork"  # the helper starts with the caller's modules
             ex = ProcessPoolExecutor(max_workers=1,
-                                     mp_context=multiprocessing.get_context(method),
-                                     initializer=_start,
-                                     initargs=(() if forked else HELPER_MODULES,))
+                                     mp_context=multiprocessing.get_context("spawn"),
+                                     initializer=_start, initargs=(HELPER_MODULES,))
             ready = ex.submit(_ready)  # starts the process now, not at the first real task
-            h = Helper(ex, ready, idle_imports=IDLE_MODULES if forked else (),
-                       start_method=method)
+            h = Helper(ex, ready)
         except Exception:  # noqa: BLE001 - no helper process here: every task runs serially
             h = Helper()
     try:
