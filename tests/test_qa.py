@@ -385,3 +385,32 @@ def test_qa_figures_drawn_into_one_reused_figure_are_those_of_new_figures(tmp_pa
         assert list(reused) == list(new)
         for name in new:
             assert reused[name] == new[name], name
+
+
+def test_qa_figure_of_a_curve_the_fit_fits_worse_than_its_mean_lists_that(demo_analysis):
+    # the demo's fit notes R² < 0 on some curves (fit_report.txt); their QA figures must
+    # say so, not "no warnings".  R² recomputed here from the model's forces along each curve
+    from ligfit.output.figures import plot_specimen, pyplot
+
+    o = demo_analysis
+    res = o.fit
+    hand = {}
+    for c in res.data:
+        force = c.area_mm2 * res.model.stress_along_MPa(c.time_s, c.log_strain,
+                                                        c.log_strain_rate_per_s)
+        f = np.asarray(c.force_N)
+        hand[c.specimen] = 1 - np.sum((f - force) ** 2) / np.sum((f - f.mean()) ** 2)
+    negative = sorted(s for s, r2 in hand.items() if r2 < 0)
+    assert negative, "the demo fit no longer has a curve with R² < 0: pick another case"
+    positive = sorted(s for s, r2 in hand.items() if r2 >= 0)
+    by_id = {sp.id: (sp, a) for sp, a in zip(o.study.specimens, o.analyses, strict=True)}
+    for sid in (*negative, positive[0]):
+        sp, a = by_id[sid]
+        ax = plot_specimen(sp, a, res, o.study.group_column)
+        text = " ".join(_artist(ax, "warnings").get_text().split())  # wrapped to 95 columns
+        if hand[sid] < 0:
+            assert f"fit: R² {hand[sid]:.3f} < 0 on this curve" in text, text
+            assert "worse than its mean force" in text
+        else:
+            assert "fit: R²" not in text
+        pyplot().close(ax.figure)

@@ -669,14 +669,32 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         title += f" · EXCLUDED: {sp.exclude_reason}"
     ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
-    notes = list(a.warnings) + list(curve_notes(sp))
-    if sp.overridden:
-        notes.append("manual values: " + ", ".join(sp.overridden))
+    notes = specimen_notes(sp, a, result)
     text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
         else "no warnings"
     ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
             color="#b03a48" if notes and not grey else "0.35", gid="warnings")
     return ax
+
+
+def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str]:
+    """The warnings a specimen's QA figure lists: its analysis's, its curve's import notes,
+    the values set by hand, and each of its curves that the fit in ``result`` fits worse
+    than the curve's mean force (R² < 0: the fit report's note, which the figure of that
+    curve must not contradict with "no warnings")."""
+    notes = list(a.warnings) + list(curve_notes(sp))
+    if sp.overridden:
+        notes.append("manual values: " + ", ".join(sp.overridden))
+    for c in getattr(result, "curves", None) or []:
+        r2 = c.get("r2")
+        if c.get("specimen") != sp.id or r2 is None or not np.isfinite(r2) or r2 >= 0:
+            continue
+        ramp = f", ramp {c['ramp']}" if c.get("ramp") is not None else ""
+        notes.append(f"fit: R² {r2:.3f} < 0 on this curve (rate "
+                     f"{c.get('strain_rate_per_s', float('nan')):g} 1/s{ramp}): the "
+                     f"{result.model.name if result is not None else ''} model fits it "
+                     "worse than its mean force")
+    return notes
 
 
 def mark_synthetic(fig: Any) -> None:
@@ -706,7 +724,7 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     fig: Any = None
     ax: Any = None
     for sp, a in zip(study.specimens, analyses, strict=True):
-        notes = list(a.warnings) + list(curve_notes(sp)) + (["m"] if sp.overridden else [])
+        notes = specimen_notes(sp, a, result)
         lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
         # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
         # tick labels, axis label and one 0.13 in line per warning line below
