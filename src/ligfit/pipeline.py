@@ -33,8 +33,8 @@ from .parallel import Helper, shareable
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
+    analysis_notes,
     analyze_study,
-    curve_notes,
     properties_table,
     study_settings,
 )
@@ -100,11 +100,9 @@ def specimen_warnings(study: Study, analyses: Sequence[CurveAnalysis]) -> dict[s
     """Warnings of each specimen (exclusion, analysis, import, manual values), by id."""
     out: dict[str, list[str]] = {}
     for sp, a in zip(study.specimens, analyses, strict=True):
-        w = list(a.warnings) + list(curve_notes(sp))
+        w = analysis_notes(sp, a)
         if sp.excluded:
             w.insert(0, f"excluded: {sp.exclude_reason}")
-        if sp.overridden:
-            w.append("manual values: " + ", ".join(sp.overridden))
         if w:
             out[sp.id] = w
     return out

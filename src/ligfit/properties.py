@@ -525,6 +525,16 @@ def curve_notes(sp: Any) -> tuple[str, ...]:
     return notes
 
 
+def analysis_notes(sp: Any, a: CurveAnalysis) -> list[str]:
+    """A specimen's warnings as the console, the report's Checks and its QA figure list
+    them: its analysis's, its curve's import notes (:func:`curve_notes`) and the values set
+    by hand."""
+    notes = list(a.warnings) + list(curve_notes(sp))
+    if sp.overridden:
+        notes.append("manual values: " + ", ".join(sp.overridden))
+    return notes
+
+
 def properties_table(study: Study, settings: AnalysisSettings | None = None,
                      progress: bool = False,
                      analyses: list[CurveAnalysis] | None = None) -> pd.DataFrame:

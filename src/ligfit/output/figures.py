@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
-from ..properties import PROPERTY_COLUMNS, curve_notes
+from ..properties import PROPERTY_COLUMNS, analysis_notes
 from ..simulate import ConstantCrosshead
 from ..stats import group_labels, group_order
 from .tables import LABELS
@@ -682,18 +682,17 @@ def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str
     the values set by hand, and each of its curves that the fit in ``result`` fits worse
     than the curve's mean force (R² < 0: the fit report's note, which the figure of that
     curve must not contradict with "no warnings")."""
-    notes = list(a.warnings) + list(curve_notes(sp))
-    if sp.overridden:
-        notes.append("manual values: " + ", ".join(sp.overridden))
-    for c in getattr(result, "curves", None) or []:
+    notes = analysis_notes(sp, a)
+    if result is None:
+        return notes
+    for c in result.curves:
         r2 = c.get("r2")
-        if c.get("specimen") != sp.id or r2 is None or not np.isfinite(r2) or r2 >= 0:
+        if c["specimen"] != sp.id or r2 is None or not np.isfinite(r2) or r2 >= 0:
             continue
         ramp = f", ramp {c['ramp']}" if c.get("ramp") is not None else ""
-        notes.append(f"fit: R² {r2:.3f} < 0 on this curve (rate "
-                     f"{c.get('strain_rate_per_s', float('nan')):g} 1/s{ramp}): the "
-                     f"{result.model.name if result is not None else ''} model fits it "
-                     "worse than its mean force")
+        notes.append(f"fit: R² {r2:.3f} < 0 on this curve (rate {c['strain_rate_per_s']:g} "
+                     f"1/s{ramp}): the {result.model.name} model fits it worse than its "
+                     "mean force")
     return notes
 
 
