@@ -70,3 +70,22 @@ def test_manifest_literature_rows_reach_the_report(tmp_path):
                  f'[report]\nliterature = "mine.csv"\n')
     out = run(m, compare=False)
     assert "My lab 2026" in set(out.literature["study"])
+
+
+def test_literature_figure_labels_rates_in_plain_decimals():
+    # strain rates as papers write them (0.01, 0.1, 1 s⁻¹), not 10⁻² in mathtext
+    from ligfit.output.figures import plot_literature, pyplot
+
+    ax = plot_literature(load_literature(), "failure_force_N")
+    fig = ax.figure
+    fig.canvas.draw()
+    lo, hi = ax.get_xlim()
+    shown = [(t.get_position()[0], t.get_text()) for t in ax.get_xticklabels()
+             if lo <= t.get_position()[0] <= hi]
+    assert shown, "no labelled ticks inside the axis"
+    for x, text in shown:
+        assert "$" not in text and float(text) == pytest.approx(x, rel=1e-9)
+    # the decades of the published rates (0.0006-1 1/s in Table 4) are all labelled
+    assert {"0.01", "0.1", "1"} <= {t for _, t in shown}
+    assert not any(t.get_text() for t in ax.xaxis.get_minorticklabels())
+    pyplot().close(fig)

@@ -423,12 +423,7 @@ def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame |
                         label=f"{study_label} (mean ± SEM)", zorder=5)
         except ValueError:
             pass
-    ax.set_xscale("log")
-    # minor ticks at 2 and 5 per decade only: enough to read a rate, and a third of the tick
-    # artists of the default 2..9 (ticks are most of this figure's drawing time)
-    from matplotlib.ticker import LogLocator
-
-    ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+    plain_log_x(ax)
     ax.set_xlabel("Strain rate (s⁻¹)")
     ax.set_ylabel(LABELS.get(prop, prop))
     if legend:
@@ -437,6 +432,23 @@ def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame |
                      color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
+
+
+def plain_log_x(ax: Any) -> None:
+    """A log x axis labelled in plain decimals (0.01, 0.1, 1: strain rates as papers write
+    them), minor ticks at 2 and 5 per decade, unlabelled.
+
+    Matplotlib's default labels (10⁻², 10⁻¹) are mathtext, whose parser takes 0.15 s to
+    build in each process that first draws one; plain labels cost nothing extra.  Minor
+    ticks at 2 and 5 only: enough to read a rate, and a third of the tick artists of the
+    default 2..9 (ticks are most of a small figure's drawing time).
+    """
+    from matplotlib.ticker import LogLocator, NullFormatter, StrMethodFormatter
+
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(StrMethodFormatter("{x:g}"))
+    ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def spread_column(prop: str, columns: Sequence[str]) -> str | None:
@@ -991,7 +1003,7 @@ def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = Non
             ax_h.plot(t, d["force_N"], color=c, lw=1.2, label=f"{sid} measured")
             ax_h.plot(t, d["predicted_force_N"], "--", color="black", lw=0.9,
                       label="predicted" if k == 0 else None)
-        ax_h.set_xscale("log")
+        plain_log_x(ax_h)
         ax_h.set_xlabel("Time (s, log scale)")
         ax_h.set_ylabel("Force (N)")
         ax_h.legend(frameon=False, fontsize=7)
