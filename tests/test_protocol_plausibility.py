@@ -152,7 +152,9 @@ def test_vendor_samples_raise_no_unit_or_protocol_false_alarms(tmp_path):
     cyc = VENDOR / "bluer_bluehill2_cyclic_CC0" / "vero_clear.is_ccyclic_RawData" / \
         "Specimen_RawData_6.csv"
     shutil.copy(cyc, tmp_path / "cyc.csv")
-    rows = ["specimen,file,strain_rate_per_s,length_mm,area_mm2", "cyc,cyc.csv,0.01,20,100"]
+    # the cyclic record's geometry is not in its export: a size like the silicones' (18 mm²),
+    # since a specimen 5x larger than the study's median is itself flagged (geometry_outliers)
+    rows = ["specimen,file,strain_rate_per_s,length_mm,area_mm2", "cyc,cyc.csv,0.01,20,20"]
     for i, name in enumerate(["Ecoflex 00-30.csv", "Dragon Skin 10 MEDIUM.csv",
                               "Ecoflex 00-35 FAST.csv"]):
         shutil.copy(VENDOR / "soro_materials_db_silicones_ODbL" / name, tmp_path / f"s{i}.csv")

@@ -5,8 +5,9 @@ loops):
 
 1. **Failure point** — the force peak before the first drop of more than
    ``drop_fraction`` (default 20 %) below the running maximum, counted once the
-   running maximum exceeds 10 % of the curve's peak.  No such drop: the maximum
-   force, with a warning.
+   running maximum exceeds 10 % of the curve's peak, that the force never climbs back
+   from (a recovered drop — noise in a small specimen's toe, a partial rupture — is
+   named in the warnings, not taken).  No such drop: the maximum force, with a warning.
 2. **Load-bearing zero** — the last upward crossing, before the failure point, of
    ``zero_force_N`` (if set) or ``zero_force_fraction`` × failure force (default
    1 %), interpolated between samples.  Earlier points are discarded and
@@ -27,8 +28,8 @@ loops):
    have are flagged with their likely cause — failure strain outside
    ``plausible_failure_strain`` (0.005–3, i.e. 0.5–300 %: elongation in m
    labelled mm?), Young's modulus outside ``plausible_modulus_MPa`` (0.1–10 000)
-   or failure stress outside ``plausible_failure_stress_MPa`` (0.01–1 000: force
-   in kN labelled N?), a linear-region R² below ``min_linear_r2`` (0.9), and a
+   or failure stress outside ``plausible_failure_stress_MPa`` (0.01–500: force
+   in kN labelled N? area in cm²?), a linear-region R² below ``min_linear_r2`` (0.9), and a
    failure point within the first ``early_failure_fraction`` (2 %) of the record
    (grip slip?).  Each message starts with "implausible".
 
@@ -94,7 +95,7 @@ class AnalysisSettings:
     yield_tolerance: float = 0.05
     plausible_failure_strain: tuple[float, float] = (0.005, 3.0)
     plausible_modulus_MPa: tuple[float, float] = (0.1, 10000.0)
-    plausible_failure_stress_MPa: tuple[float, float] = (0.01, 1000.0)
+    plausible_failure_stress_MPa: tuple[float, float] = (0.01, 500.0)
     min_linear_r2: float = 0.9
     early_failure_fraction: float = 0.02
 
@@ -262,7 +263,7 @@ def plausibility_warnings(a: CurveAnalysis, n_points: int,
     if failure_test and not lo <= a.failure_stress_MPa <= hi:
         cause = ("force in kN labelled N? (or area_mm2 too large)"
                  if a.failure_stress_MPa < lo else
-                 "force in N labelled kN? (or area_mm2 too small)")
+                 "force in N labelled kN? (or area_mm2 too small: cm² entered as mm²?)")
         out.append(f"implausible failure stress {a.failure_stress_MPa:.4g} MPa (expected "
                    f"{lo:g}-{hi:g} MPa): {cause}")
     if a.linear_r2 < s.min_linear_r2:
@@ -325,10 +326,22 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                             "check that the force column is the load-cell channel")
     cm = np.maximum.accumulate(F)
     drop = (cm >= 0.1 * peak) & (F < (1.0 - s.drop_fraction) * cm)
-    first = int(np.argmax(drop)) if drop.any() else -1
-    del cm, drop  # memory: n-sized temporaries (80 MB each at 10 M samples)
+    # a drop the force later climbs back above (noise in a toe region, a partial rupture)
+    # is not the failure: the failure drop is the first one after which the force never
+    # again exceeds its running maximum
+    recovered = np.maximum.accumulate(F[::-1])[::-1] > cm
+    kept = drop & ~recovered
+    first_any = int(np.argmax(drop)) if drop.any() else -1
+    first = int(np.argmax(kept)) if kept.any() else -1
+    recovered_from_N = float(cm[first_any]) if 0 <= first_any != first else 0.0
+    del cm, drop, recovered, kept  # memory: n-sized temporaries (80 MB each at 10 M samples)
     has_drop = first >= 0
     i_fail = int(np.argmax(F[:first])) if has_drop else int(np.argmax(F))
+    if recovered_from_N and failure_mm is None and failure_test:
+        notes.append(f"a drop of more than {s.drop_fraction:.0%} from {recovered_from_N:.4g} N at "
+                     f"{float(x[first_any]):.4g} mm (recorded axis) was followed by higher "
+                     f"forces: not taken as the failure (noise, or a partial rupture); check "
+                     "the QA figure, or set failure_mm by hand")
     if failure_mm is not None:
         i_fail = int(np.argmin(np.abs(x - failure_mm)))
         if abs(float(x[i_fail]) - failure_mm) > 0.05 * (np.ptp(x) or 1.0):
@@ -372,7 +385,18 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         x0 = float(x[0])
         xs, Fs = x[: i_fail + 1] - x0, F[: i_fail + 1]
         zero_idx = 0
-        notes.append("the curve starts above the zero-force threshold")
+        notes.append(f"the curve starts above the zero-force threshold, at {float(F[0]):.4g} N "
+                     f"({float(F[0]) / Ff:.1%} of the failure force): a preload, or a load "
+                     "cell not zeroed (its offset is in every force)")
+    # a load cell not zeroed before the test: the slack region before the load-bearing zero
+    # reads a steady negative force, and every force and the zero are off by it
+    slack = F[: max(5, zero_idx // 5)] if zero_idx >= 5 else F[:0]  # its first fifth
+    offset = float(np.median(slack)) if slack.size else 0.0
+    if offset < -TARE_OFFSET_FRACTION * Ff:
+        notes.append(f"implausible force offset: the force before loading reads {offset:.4g} N "
+                     f"({-offset / Ff:.1%} of the failure force) where a slack specimen "
+                     "carries none: the load cell was not zeroed? Every force, the zero and "
+                     "the failure values are off by it; re-zero the export or shift it")
     if xs.size < 5:
         raise AnalysisError(f"{name}: only {xs.size} points between the load-bearing zero and "
                             "failure; at least 5 are needed (record at a higher sampling rate)")
@@ -484,11 +508,45 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
         it = tqdm(it, desc="analysing curves", unit="specimen", leave=False, disable=None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
-        return [analyze_specimen(sp, s) for sp in it]
+        res = [analyze_specimen(sp, s) for sp in it]
+    return [replace(a, warnings=a.warnings + tuple(w)) if w else a
+            for a, w in zip(res, geometry_outliers(study), strict=True)]
+
+
+def geometry_outliers(study: Study) -> list[list[str]]:
+    """Per specimen, a warning when its area or resting length is more than
+    :data:`GEOMETRY_OUTLIER_FACTOR` times larger or smaller than the median of the study's
+    included specimens (three or more): cm² entered as mm², a decimal point in the wrong
+    place, metres for millimetres.  Stress, strain, modulus and energy density of such a
+    specimen are off by the same factor, and no per-curve bound catches a factor of 10
+    (an ACL's failure stress of 3 MPa or 30 MPa are both plausible)."""
+    kept = [sp for sp in study.specimens if not sp.excluded]
+    out: list[list[str]] = [[] for _ in study.specimens]
+    if len(kept) < 3:
+        return out
+    f = GEOMETRY_OUTLIER_FACTOR
+    for attr, what, unit in (("area_mm2", "cross-sectional area", "mm²"),
+                             ("length_mm", "resting length", "mm")):
+        med = float(np.median([getattr(sp, attr) for sp in kept]))
+        for k, sp in enumerate(study.specimens):
+            v = float(getattr(sp, attr))
+            if med > 0 and not med / f <= v <= med * f:
+                ratio = f"{v / med:.3g} times" if v > med else f"1/{med / v:.3g} of"
+                out[k].append(f"implausible {attr}: {v:g} {unit} is {ratio} the study's median "
+                              f"{what} ({med:g} {unit}): a unit slip (cm² for mm², m for mm) "
+                              "or a misplaced decimal point? Stress, strain, modulus and "
+                              "energy density follow it")
+    return out
 
 
 #: A record whose force varies by less than this fraction of its peak never loads the tissue.
 CONSTANT_FORCE_FRACTION = 0.05
+#: A median force below minus this fraction of the failure force before the load-bearing
+#: zero is a load cell that was not zeroed (noise about zero stays well inside it).
+TARE_OFFSET_FRACTION = 0.02
+#: A specimen whose area or length differs from the study's median by more than this factor
+#: is flagged (cm² entered as mm², a misplaced decimal point, m for mm).
+GEOMETRY_OUTLIER_FACTOR = 4.0
 
 
 def curve_path(curve_source: str, study_source: str) -> str:
