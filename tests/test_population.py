@@ -114,3 +114,22 @@ def test_analyze_with_population_fit_writes_band_columns(tmp_path):
     assert inside.all()  # the median specimen lies inside its band
     assert (p.loc[p["elongation_mm"] > 1, "force_high_N"]
             > p.loc[p["elongation_mm"] > 1, "force_low_N"]).all()
+
+
+def test_a_band_on_an_undetermined_spread_says_so():
+    from types import SimpleNamespace
+
+    from ligfit.fitting.population import MAX_BAND_RATIO, band_caveats
+
+    x = np.linspace(0.0, 9.0, 4)
+    lo = np.array([0.0, 20.0, 40.0, 60.0])
+    fine = SimpleNamespace(warnings=["an unrelated note"])
+    assert band_caveats(fine, x, lo, 3.0 * lo) == []  # a 3x band: a spread ligaments have
+    hi = lo * np.array([1.0, 2.0, 2.0, 2000.0])  # 60-120 000 N at 9 mm: a factor of 2000
+    undetermined = SimpleNamespace(warnings=[
+        "K_MPa: the per-specimen estimates are too uncertain to describe the spread "
+        "(estimation error 5.5e+03 vs observed log-SD 4.4); the log-SD is not meaningful"])
+    out = band_caveats(undetermined, x, lo, hi)
+    assert len(out) == 2 and "K_MPa" in out[0] and "not meaningful" in out[0]
+    assert "factor of 2e+03 (60-1.2e+05 N at 9 mm)" in out[1]
+    assert 2000.0 > MAX_BAND_RATIO

@@ -377,9 +377,15 @@ def cmd_predict(a: argparse.Namespace) -> int:
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
                        "extrapolated": bool(sim.meta.get("extrapolated", False))})
+    band_notes: list[str] = []
     if a.band is not None:
-        _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=area,
-                             length_mm=length, protocol=proto, n=a.points)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=area,
+                                 length_mm=length, protocol=proto, n=a.points)
+        band_notes = [f"band: {w.message}" for w in caught]
+        for w in band_notes:
+            print(f"ligfit: warning: {w}", file=sys.stderr)
         df["force_low_N"], df["force_high_N"] = lo, hi
         if not a.quiet:
             print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
@@ -393,7 +399,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
                              else "given on the command line"),
                 "defaulted": defaulted,
                 "extrapolated": bool(sim.meta.get("extrapolated", False)),
-                "warnings": list(sim.meta.get("warnings", [])),
+                "warnings": list(sim.meta.get("warnings", [])) + band_notes,
                 **({"band": a.band} if a.band is not None else {}),
                 **({"data": "SYNTHETIC"} if synthetic else {})}
         write_csv_atomic(a.out, df)

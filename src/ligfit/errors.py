@@ -41,6 +41,10 @@ class AnalysisError(LigfitError):
     """A curve has too little usable data for the requested analysis."""
 
 
+class BandWarning(UserWarning):
+    """A population band that rests on a spread the fitted specimens do not determine."""
+
+
 class ExtrapolationWarning(UserWarning):
     """A prediction outside the fitted rates (factor > 2) or strains (docs/model.md, "Fitting
     and prediction")."""

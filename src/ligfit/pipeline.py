@@ -18,7 +18,7 @@ import pandas as pd
 
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
-from .errors import InputFileError, LigfitError
+from .errors import BandWarning, InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -255,7 +255,14 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                               "tested": r in tested,
                               "extrapolated": bool(sim.meta.get("extrapolated"))})
         if band is not None:
-            _, lo, hi = res.band(band, r, ms)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                _, lo, hi = res.band(band, r, ms)
+            for w in caught:  # the band's caveats go to the report; the rest on, as raised
+                if issubclass(w.category, BandWarning):
+                    notes.append(f"prediction at {r:g} 1/s: band: {w.message}")
+                else:
+                    warnings.warn(w.message, w.category, stacklevel=1)
             frame["force_low_N"], frame["force_high_N"] = lo, hi
         pred_rows.append(frame)
     predictions = pd.concat(pred_rows, ignore_index=True)

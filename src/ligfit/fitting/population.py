@@ -38,7 +38,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..distributions import chi2_ppf, t_ppf
-from ..errors import ExtrapolationWarning, FitError, LigfitError
+from ..errors import BandWarning, ExtrapolationWarning, FitError, LigfitError
 from ..models.base import Model
 from ..simulate import simulate
 from ..threads import single_blas_thread
@@ -377,7 +377,35 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
         raise FitError("the population band could not be simulated for most draws")
     arr = np.array(forces)
     lo, hi = np.quantile(arr, [(1 - fraction) / 2, (1 + fraction) / 2], axis=0)
+    for w in band_caveats(result, x, lo, hi):
+        warnings.warn(w, BandWarning, stacklevel=2)
     return x, lo, hi
+
+
+#: A band whose high force is more than this many times its low force (where the curve
+#: carries load) describes no spread ligaments have: between-specimen CVs of 15-40 % give
+#: 90 % bands within a factor of about 1.5-4.
+MAX_BAND_RATIO = 10.0
+
+
+def band_caveats(result: FitResult, elongation_mm: np.ndarray, force_low_N: np.ndarray,
+                 force_high_N: np.ndarray) -> list[str]:
+    """Why a population band should not be read as a spread of specimens: the fit's own
+    warnings that a scale parameter's log-SD is not meaningful (or that the population fit
+    did not converge), and a band wider than :data:`MAX_BAND_RATIO` where it carries load."""
+    out = [f"the band rests on the population fit's warning: {w}" for w in result.warnings
+           if "not meaningful" in w or "did not converge" in w]
+    # where the band's centre (geometric mean of its ends) carries load: not at the origin
+    centre = np.sqrt(np.maximum(force_low_N, 0.0) * np.maximum(force_high_N, 0.0))
+    carrying = (force_low_N > 0) & (centre > 0.01 * float(np.max(centre, initial=0.0)))
+    ratio = np.where(carrying, force_high_N / np.where(carrying, force_low_N, 1.0), 1.0)
+    if ratio.size and float(ratio.max()) > MAX_BAND_RATIO:
+        k = int(np.argmax(ratio))
+        out.append(f"the band spans a factor of {ratio[k]:.3g} ({force_low_N[k]:.4g}-"
+                   f"{force_high_N[k]:.4g} N at {elongation_mm[k]:.4g} mm): no spread of "
+                   "specimens is that wide; the fitted specimens do not determine it (fewer "
+                   "free scale parameters, or more specimens, in the population fit)")
+    return out
 
 
 def per_specimen_table(result: FitResult) -> str:
