@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ligfit.errors import LigfitError
 from ligfit.io import curve_from_raw, read_curve
 from ligfit.io.text import decode, find_table
 from ligfit.io.units import factor
@@ -142,3 +143,27 @@ def test_text_with_many_control_characters_is_refused_as_binary_but_whitespace_i
     assert enc == "utf-8" and text.endswith("\x01")
     spaced = body.replace("\n", "\r\n") + "\t\f\v" * 500
     assert decode_detected(spaced.encode(), "x.csv")[0] == spaced
+
+
+def test_force_against_percent_strain_is_read_with_the_sheets_length(tmp_path):
+    # a machine that exports load and strain (%) but no extension: elongation = ε·L0
+    t = np.arange(50) * 0.1
+    strain_pct = t * 2.0  # 2 %/s
+    load = 25.0 * strain_pct
+    p = tmp_path / "load_strain.csv"
+    p.write_text("Time (s),Strain (%),Load (N)\n"
+                 + "".join(f"{a:.2f},{b:.3f},{c:.3f}\n" for a, b, c in zip(t, strain_pct, load,
+                                                                           strict=True)))
+    c = curve_from_raw(read_curve(p), length_mm=32.0, area_mm2=50.0)
+    np.testing.assert_allclose(c.elongation_mm, strain_pct / 100 * 32.0, rtol=1e-12)
+    np.testing.assert_allclose(c.force_N, load, rtol=1e-12)
+    assert any("elongation computed from strain with L0 = 32 mm" in n for n in c.notes)
+    with pytest.raises(LigfitError, match="no resting length"):
+        curve_from_raw(read_curve(p))  # no length: refused, not guessed
+
+
+def test_a_file_without_elongation_names_that_column_in_its_hint(tmp_path):
+    p = tmp_path / "load_only.csv"
+    p.write_text("Time (s),Load (N)\n" + "".join(f"{i * 0.1:.1f},{i:.1f}\n" for i in range(30)))
+    with pytest.raises(LigfitError, match=r'elongation = "Extension".*strain column'):
+        read_curve(p)

@@ -535,12 +535,19 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     found, why = _identify(table, reader, columns or {}, p)
     has_fe = "force" in found and "elongation" in found
     has_ss = "stress" in found and "strain" in found
-    if not (has_fe or has_ss):
+    # force against strain (percent or fraction): elongation is strain x L0 (study.py)
+    has_fs = "force" in found and "strain" in found
+    if not (has_fe or has_ss or has_fs):
         missing = [c for c in ("force", "elongation") if c not in found]
+        if "force" in missing and "stress" in found:
+            missing = ["strain"] if "strain" not in found else missing
+        example = {"force": '"Load"', "elongation": '"Extension"', "strain": '"Strain"'}
+        hint = (f"name the column in the manifest, e.g. [import.columns] {missing[0]} = "
+                f"{example[missing[0]]} (a strain column, in % or as a fraction, may stand "
+                "for elongation: it is multiplied by length_mm)")
         raise InputFileError(
             p, f"no {' or '.join(missing)} column was recognised among "
-            f"[{', '.join(table.names) or 'unnamed columns'}]",
-            "name the columns in the manifest, e.g. [import.columns] force = \"Load\"")
+            f"[{', '.join(table.names) or 'unnamed columns'}]", hint)
     channels: dict[str, np.ndarray] = {}
     colnames: dict[str, str] = {}
     units_read: dict[str, str] = {}

@@ -158,6 +158,15 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
     src = raw.source
     if "force" in ch and "elongation" in ch:
         force, elong = ch["force"], ch["elongation"]
+    elif "force" in ch and "strain" in ch:
+        L = length_mm if length_mm is not None else \
+            raw.geometry_from_metadata().get("length_mm")
+        if L is None:
+            raise InputFileError(src, "the export has force and strain but no elongation, and "
+                                 "no resting length to convert the strain",
+                                 "give length_mm in the specimen sheet", where)
+        force, elong = ch["force"], ch["strain"] * L
+        notes.append(f"elongation computed from strain with L0 = {L:g} mm")
     else:
         geo = raw.geometry_from_metadata()
         L = length_mm if length_mm is not None else geo.get("length_mm")
