@@ -541,9 +541,9 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         missing = [c for c in ("force", "elongation") if c not in found]
         if "force" in missing and "stress" in found:
             missing = ["strain"] if "strain" not in found else missing
-        example = {"force": '"Load"', "elongation": '"Extension"', "strain": '"Strain"'}
+        examples = {"force": '"Load"', "elongation": '"Extension"', "strain": '"Strain"'}
         hint = (f"name the column in the manifest, e.g. [import.columns] {missing[0]} = "
-                f"{example[missing[0]]} (a strain column, in % or as a fraction, may stand "
+                f"{examples[missing[0]]} (a strain column, in % or as a fraction, may stand "
                 "for elongation: it is multiplied by length_mm)")
         raise InputFileError(
             p, f"no {' or '.join(missing)} column was recognised among "
