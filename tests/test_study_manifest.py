@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -93,3 +95,34 @@ def test_plain_parameter_export_has_units(tmp_path):
     r = fit(synthetic_curves(ligfit.Exponential(A_MPa=2.0, B=8.0), noise_N=0.5), "exponential")
     d = pd.read_csv(export_parameters_csv(r, tmp_path / "p.csv"))
     assert list(d["parameter"]) == ["A_MPa", "B"] and d.loc[0, "unit"] == "MPa"
+
+
+def test_a_history_of_time_and_elongation_alone_is_predicted_and_its_slowing_named(tmp_path):
+    # the documented history format: no force column (the old reader required one)
+    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
+    from ligfit.fitting import FitResult
+
+    res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
+                                             "unit": ""} for k, v in m.values().items()},
+                    correlation={}, goodness={}, curves=[],
+                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0})
+    fj = tmp_path / "fit.json"
+    res.to_json(fj)
+    t = np.linspace(0, 2, 401)
+    dl = 4.0 * np.sin(np.pi * t / 4)  # slows to rest at t = 2 s
+    pd.DataFrame({"time_s": t, "elongation_mm": dl}).to_csv(tmp_path / "h.csv", index=False)
+    out = tmp_path / "pred.csv"
+    code, _, err = run_cli("predict", str(fj), "--history", str(tmp_path / "h.csv"), "--out",
+                           str(out))
+    assert code == 0, err
+    p = pd.read_csv(out)
+    rate = (4.0 * np.pi / 4 * np.cos(np.pi * t / 4)) / (30.0 + dl)
+    ref = m.force_N(dl, rate, area_mm2=60.0, length_mm=30.0)
+    np.testing.assert_allclose(p["force_N"][5:-5], ref[5:-5], rtol=1e-3)
+    # where the closed form's force falls (η ε̇ shrinking faster than K's term grows) the
+    # warning names the falling rate, not a softening material
+    falls = np.diff(ref[5:-5]) < 0
+    notes = json.loads(Path(f"{out}.json").read_text())["warnings"]
+    decreasing = [n for n in notes if "decreases with elongation" in n]
+    assert bool(decreasing) == bool(falls.any())
+    assert all("strain rate falls" in n and "softening" not in n for n in decreasing)

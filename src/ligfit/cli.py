@@ -348,10 +348,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
     if a.history:
         from .io import read_curve
 
-        raw = read_curve(a.history)
-        if "time" not in raw.channels or "elongation" not in raw.channels:
-            raise LigfitError(f"{a.history}: a history needs time and elongation columns; add "
-                              "them (time_s, elongation_mm)")
+        raw = read_curve(a.history, history=True)  # time and elongation; no force needed
         proto = Measured(raw.channels["time"], raw.channels["elongation"])
     elif a.strain_rate is None:
         raise LigfitError("predict needs --strain-rate R (1/s) or --history FILE")

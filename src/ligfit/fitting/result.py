@@ -214,9 +214,17 @@ class FitResult:
         drop = (dx > 0) & (F[1:] > 0) & (dF < -1e-9 * max(float(np.max(np.abs(F))), 1e-12))
         if np.any(drop):
             i = int(np.flatnonzero(drop)[0]) + 1
+            # along a measured history that slows down, the rate-dependent part of the force
+            # falls with the rate: that is the history, not a softening material
+            r = np.asarray(sim.log_strain_rate_per_s, float)
+            slowing = r.size > i and r[i] < 0.8 * float(np.max(r[: i + 1]))
+            why = ("the history's strain rate falls there (to "
+                   f"{r[i] / max(float(np.max(r[: i + 1])), 1e-300):.0%} of its peak), and the "
+                   "rate-dependent part of the force with it" if slowing else
+                   "the fitted parameters give a softening curve there")
             notes.append(f"the predicted force decreases with elongation along the loading "
                          f"ramp from {sim.elongation_mm[i]:.3g} mm ({F[i - 1]:.4g} N to "
-                         f"{F[i]:.4g} N): the fitted parameters give a softening curve there")
+                         f"{F[i]:.4g} N): {why}")
         for msg in notes:
             _warnings.warn(msg, ExtrapolationWarning if msg.startswith("extrapolation")
                            else UserWarning, stacklevel=2)

@@ -483,7 +483,7 @@ def _xlsx_text(p: Path) -> str:
 def read_curve(path: Path | str, format: str | None = None, *, encoding: str | None = None,
                block: int | None = None, columns: dict[str, str] | None = None,
                units: dict[str, str] | None = None, delimiter: str | None = None,
-               decimal: str | None = None) -> RawCurve:
+               decimal: str | None = None, history: bool = False) -> RawCurve:
     """Read one force-elongation (or stress-strain) export.
 
     Parameters
@@ -499,6 +499,9 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         ``strain``, ``stress``.
     units : dict, optional
         Channel -> unit, overriding units found in the file.
+    history : bool
+        A loading history (``ligfit predict --history``): time and elongation are enough,
+        no force column is needed.
 
     Returns
     -------
@@ -537,7 +540,13 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     has_ss = "stress" in found and "strain" in found
     # force against strain (percent or fraction): elongation is strain x L0 (study.py)
     has_fs = "force" in found and "strain" in found
-    if not (has_fe or has_ss or has_fs):
+    if history and not ("time" in found and "elongation" in found):
+        missing = [c for c in ("time", "elongation") if c not in found]
+        raise InputFileError(
+            p, f"a loading history needs time and elongation columns; no {' or '.join(missing)}"
+            f" column was recognised among [{', '.join(table.names) or 'unnamed columns'}]",
+            "name them time_s and elongation_mm (or e.g. 'Time (s)', 'Extension (mm)')")
+    if not (has_fe or has_ss or has_fs or history):
         missing = [c for c in ("force", "elongation") if c not in found]
         if "force" in missing and "stress" in found:
             missing = ["strain"] if "strain" not in found else missing
