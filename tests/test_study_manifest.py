@@ -126,3 +126,33 @@ def test_a_history_of_time_and_elongation_alone_is_predicted_and_its_slowing_nam
     decreasing = [n for n in notes if "decreases with elongation" in n]
     assert bool(decreasing) == bool(falls.any())
     assert all("strain rate falls" in n and "softening" not in n for n in decreasing)
+
+
+def test_predict_names_a_geometry_far_from_the_fitted_specimens_and_a_history_never_stretched(
+        tmp_path):
+    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
+    from ligfit.fitting import FitResult
+
+    res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
+                                             "unit": ""} for k, v in m.values().items()},
+                    correlation={}, goodness={}, curves=[],
+                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0})
+    fj = tmp_path / "fit.json"
+    res.to_json(fj)
+
+    def notes(*args: str) -> list[str]:
+        out = tmp_path / "p.csv"
+        code, _, err = run_cli("predict", str(fj), *args, "--out", str(out))
+        assert code == 0, err
+        return json.loads(Path(f"{out}.json").read_text())["warnings"]
+
+    assert notes("--strain-rate", "0.03", "--area-mm2", "45", "--length-mm", "35") == []
+    (w,) = notes("--strain-rate", "0.03", "--area-mm2", "45", "--length-mm", "0.03")
+    assert "--length-mm 0.03 mm is 1/1,000 of" in w and "m typed as mm" in w
+    (w,) = notes("--strain-rate", "0.03", "--area-mm2", "0.6", "--length-mm", "30")
+    assert "--area-mm2 0.6 mm² is 1/100 of" in w and "cm² typed as mm²" in w
+    t = np.linspace(0, 2, 201)
+    pd.DataFrame({"time_s": t, "elongation_mm": -2.0 * t}).to_csv(tmp_path / "neg.csv",
+                                                                  index=False)
+    ws = notes("--history", str(tmp_path / "neg.csv"), "--area-mm2", "60", "--length-mm", "30")
+    assert any("never stretches the specimen" in x for x in ws)

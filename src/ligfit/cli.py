@@ -364,7 +364,12 @@ def cmd_predict(a: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")  # printed below, once each
         sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
                           protocol=proto, n=a.points)
-    for w in sim.meta.get("warnings", []):
+    geometry_notes = _geometry_warnings(res, a.area_mm2, a.length_mm)
+    if len(sim.elongation_mm) and float(np.max(sim.elongation_mm)) <= 0:
+        geometry_notes.append("the history never stretches the specimen beyond its resting "
+                              "length (elongation <= 0 throughout): every force is 0 (check "
+                              "the sign of the elongation column)")
+    for w in list(sim.meta.get("warnings", [])) + geometry_notes:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     synthetic = res.settings.get("data") == "SYNTHETIC"
     if synthetic:
@@ -396,7 +401,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
                              else "given on the command line"),
                 "defaulted": defaulted,
                 "extrapolated": bool(sim.meta.get("extrapolated", False)),
-                "warnings": list(sim.meta.get("warnings", [])) + band_notes,
+                "warnings": list(sim.meta.get("warnings", [])) + geometry_notes + band_notes,
                 **({"band": a.band} if a.band is not None else {}),
                 **({"data": "SYNTHETIC"} if synthetic else {})}
         write_csv_atomic(a.out, df)
@@ -409,13 +414,35 @@ def cmd_predict(a: argparse.Namespace) -> int:
     return 0
 
 
+def _geometry_warnings(res: Any, area_mm2: float | None, length_mm: float | None) -> list[str]:
+    """A given geometry more than 4x off the fitted specimens' averages (the fit's reference
+    geometry): metres typed as millimetres, cm² as mm².  Forces scale with the area and the
+    rate and strain with the length, so such a prediction looks plausible and is not."""
+    from .properties import GEOMETRY_OUTLIER_FACTOR, ratio_words
+
+    f = GEOMETRY_OUTLIER_FACTOR
+    out = []
+    for opt, v, key, unit in (("--area-mm2", area_mm2, "reference_area_mm2", "mm²"),
+                              ("--length-mm", length_mm, "reference_length_mm", "mm")):
+        ref = res.settings.get(key)
+        if v is None or not ref or not ref / f <= v <= ref * f:
+            if v is not None and ref:
+                ratio = ratio_words(v, ref)
+                slip = "cm² typed as mm²" if unit == "mm²" else "m typed as mm"
+                out.append(f"{opt} {v:g} {unit} is {ratio} the fitted specimens' average "
+                           f"({ref:.4g} {unit}): {slip} or a misplaced decimal point? The "
+                           "prediction scales with it")
+    return out
+
+
 def cmd_export(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
     from .export.opensim import export_opensim
     from .fitting import FitResult
 
     res = FitResult.from_json(a.fit)
-    for w in res.extrapolation(a.strain_rate, a.max_strain):
+    for w in res.extrapolation(a.strain_rate, a.max_strain) + _geometry_warnings(
+            res, a.area_mm2, a.length_mm):
         print(f"ligfit: warning: {w}", file=sys.stderr)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,

@@ -513,6 +513,13 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
             for a, w in zip(res, geometry_outliers(study), strict=True)]
 
 
+def ratio_words(value: float, reference: float) -> str:
+    """'9.09 times' or '1/100 of' (to be followed by the reference): how far off a value is."""
+    r = value / reference if value > reference else reference / value
+    n = f"{r:,.0f}" if r >= 100 else f"{r:.3g}"
+    return f"{n} times" if value > reference else f"1/{n} of"
+
+
 def geometry_outliers(study: Study) -> list[list[str]]:
     """Per specimen, a warning when its area or resting length is more than
     :data:`GEOMETRY_OUTLIER_FACTOR` times larger or smaller than the median of the study's
@@ -531,7 +538,7 @@ def geometry_outliers(study: Study) -> list[list[str]]:
         for k, sp in enumerate(study.specimens):
             v = float(getattr(sp, attr))
             if med > 0 and not med / f <= v <= med * f:
-                ratio = f"{v / med:.3g} times" if v > med else f"1/{med / v:.3g} of"
+                ratio = ratio_words(v, med)
                 out[k].append(f"implausible {attr}: {v:g} {unit} is {ratio} the study's median "
                               f"{what} ({med:g} {unit}): a unit slip (cm² for mm², m for mm) "
                               "or a misplaced decimal point? Stress, strain, modulus and "
