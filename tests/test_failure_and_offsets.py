@@ -84,3 +84,18 @@ def test_an_area_typed_in_cm2_or_a_tenfold_typo_is_flagged_against_the_study():
     new_median = float(np.median([s.area_mm2 for s in specimens if not s.excluded]))
     assert f"1/{new_median / specimens[2].area_mm2:.3g} of" in w2
     assert new_median == pytest.approx(median, rel=0.1)  # two outliers barely move it
+
+
+def test_manual_regions_and_points_off_the_curve_say_where_it_is():
+    from ligfit.errors import LigfitError
+
+    x, F = sample(8001)
+    # the closed-form curve's zero (1 % of 850 N) lies in the toe; failure 10.42 mm from it
+    a = analyze_curve(x, F, L0, AREA, linear_range_mm=(-2.0, 5.0))
+    assert any("-2 to 5 mm reaches beyond the loading curve" in w and "fitted from 0 to 5 mm" in w
+               for w in a.warnings)
+    with pytest.raises(LigfitError, match="lies past the failure elongation"):
+        analyze_curve(x, F, L0, AREA, linear_range_mm=(20.0, 30.0))
+    # x = 3.5 mm on the recorded axis is in the slack (offset 5 mm, slack 1 mm): force 0
+    with pytest.raises(LigfitError, match="carries no load there; fix failure_mm"):
+        analyze_curve(x, F, L0, AREA, failure_mm=3.5)

@@ -355,6 +355,11 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         warnings.warn(f"{name}: no failure drop larger than {s.drop_fraction:.0%}; failure "
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=2)
     Ff = float(F[i_fail])
+    if failure_mm is not None and not Ff > 0:
+        raise AnalysisError(f"{name}: the force at the manual failure point "
+                            f"{float(x[i_fail]):g} mm is {Ff:.4g} N: the specimen carries no "
+                            "load there; fix failure_mm in the overrides (on the recorded "
+                            "elongation axis)")
     thr = s.zero_force_N if s.zero_force_N is not None else s.zero_force_fraction * Ff
     if thr >= Ff:
         raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
@@ -409,8 +414,17 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     idx: np.ndarray | slice  # a slice (a view) where the region is contiguous
     if linear_range_mm is not None:
         a_mm, b_mm = linear_range_mm
+        if a_mm >= xf:
+            raise AnalysisError(f"{name}: the manual linear region {a_mm:g} to {b_mm:g} mm lies "
+                                f"past the failure elongation ({xf:.4g} mm from the load-bearing "
+                                "zero); fix linear_start_mm and linear_end_mm (elongation from "
+                                "the zero)")
         idx = np.flatnonzero((xs >= a_mm) & (xs <= b_mm))
         method = "manual"
+        if a_mm < 0 or b_mm > xf:
+            notes.append(f"the manual linear region {a_mm:g} to {b_mm:g} mm reaches beyond the "
+                         f"loading curve (0 to {xf:.4g} mm from the load-bearing zero): fitted "
+                         f"from {max(a_mm, 0.0):g} to {min(b_mm, xf):.4g} mm")
     elif s.linear_method == "force-band":
         lo, hi = s.force_band
         a = int(np.argmax(Fr >= lo * Ff))
