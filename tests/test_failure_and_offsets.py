@@ -99,3 +99,21 @@ def test_manual_regions_and_points_off_the_curve_say_where_it_is():
     # x = 3.5 mm on the recorded axis is in the slack (offset 5 mm, slack 1 mm): force 0
     with pytest.raises(LigfitError, match="carries no load there; fix failure_mm"):
         analyze_curve(x, F, L0, AREA, failure_mm=3.5)
+
+
+def test_a_spike_or_an_overflow_value_is_refused_not_taken_as_the_failure():
+    from ligfit.errors import LigfitError
+
+    x, F = sample(2001)
+    spiked = F.copy()
+    spiked[500] = 1e9  # one corrupt sample
+    with pytest.raises(LigfitError, match=r"1e\+09 N is reached by 1 sample only \(sample 501"):
+        analyze_curve(x, spiked, L0, AREA)
+    saturated = F.copy()
+    saturated[1500:1506] = 99999.0  # an overflow code repeated by the logger
+    with pytest.raises(LigfitError, match=r"99999 N .* 6 samples only \(samples 1501-1506"):
+        analyze_curve(x, saturated, L0, AREA)
+    # a coarsely sampled real curve (few samples near its peak) is not a spike
+    xc = np.linspace(-1.0, XP + 1.0, 40) + 5.0
+    a = analyze_curve(xc, analytic(xc - 5.0), L0, AREA)
+    assert a.failure_force_N > 0.9 * FP

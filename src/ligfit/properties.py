@@ -277,6 +277,26 @@ def plausibility_warnings(a: CurveAnalysis, n_points: int,
     return out
 
 
+def _refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
+    """Refuse a failure force that only a few samples reach while every other sample stays
+    below a fifth of it: a spike or an overflow value in the export (1e9 N, 99999), not a
+    loading curve, whose samples climb continuously through half the peak."""
+    high = F >= 0.5 * Ff
+    n_high = int(np.count_nonzero(high))
+    if n_high >= 20:
+        return
+    below = max(float(np.max(F, where=~high, initial=-np.inf)), 0.0)
+    if below < 0.2 * Ff:
+        rows = np.flatnonzero(high) + 1
+        where = f"sample {rows[0]}" if n_high == 1 else f"samples {rows[0]}-{rows[-1]}"
+        raise AnalysisError(f"{name}: the peak force {Ff:.6g} N is reached by {n_high} "
+                            f"sample{'s' if n_high > 1 else ''} only ({where} of the curve) while "
+                            "every other "
+                            f"stays below {below:.4g} N: a spike or an overflow value in the "
+                            "export, not a loading curve; remove those rows (or set failure_mm "
+                            "in the overrides)")
+
+
 def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
@@ -355,6 +375,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         warnings.warn(f"{name}: no failure drop larger than {s.drop_fraction:.0%}; failure "
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=2)
     Ff = float(F[i_fail])
+    if failure_mm is None:
+        _refuse_spike(F, Ff, name)
     if failure_mm is not None and not Ff > 0:
         raise AnalysisError(f"{name}: the force at the manual failure point "
                             f"{float(x[i_fail]):g} mm is {Ff:.4g} N: the specimen carries no "
