@@ -73,3 +73,20 @@ def test_undeclared_ramp_hold_record_is_detected_as_relaxation(tmp_path):
     curves = ligfit.fitting.prepare_curves(st, history=True)
     assert curves[0].protocol == "relaxation"
     assert curves[0].time_s[-1] == pytest.approx(306.0, abs=0.02)
+
+
+def test_a_ramp_to_failure_declared_relaxation_is_named_in_properties_and_fit(tmp_path):
+    from ligfit.datasets.synthetic import single_ramp_record
+    from ligfit.errors import LigfitError
+
+    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
+    specs = [{"specimen": f"R{i}", "strain_rate_per_s": 0.03,
+              "record": single_ramp_record(m, rate_per_s=0.03, failure_strain=0.4,
+                                           length_mm=30.0, area_mm2=60.0, seed=i),
+              "protocol": "relaxation" if i == 0 else "ramp"} for i in range(3)]
+    st = ligfit.load_study(write_study(tmp_path, specs, "declared relaxation"))
+    w = ligfit.properties_table(st).set_index("specimen")["warnings"]
+    assert "the sheet's protocol 'relaxation' and the record disagree" in w["R0"]
+    assert "disagree" not in w["R1"]
+    with pytest.raises(LigfitError, match=r"reaches \d+% strain.*set its protocol to ramp"):
+        ligfit.fit(st)

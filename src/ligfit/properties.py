@@ -618,6 +618,14 @@ def curve_notes(sp: Any) -> tuple[str, ...]:
     the console and the QA figures).
     """
     notes = tuple(sp.curve.notes)
+    detected = sp.curve.protocol
+    declared = str(dict(getattr(sp, "metadata", {}) or {}).get("protocol", "") or "").strip()
+    if declared and protocol_of(sp) == "relaxation" and detected is not None and \
+            detected.kind != "relaxation":
+        notes += (f"the sheet's protocol 'relaxation' and the record disagree: it was detected "
+                  f"as '{detected.kind}' ({detected.reason}); no failure properties are "
+                  "reported and the fit reads it as a relaxation history: check the protocol "
+                  "column",)
     if is_failure_test(sp):
         notes = tuple(n if "not a failure test" not in n else
                       n.split(":")[0] + f" (detected; the sheet declares protocol "

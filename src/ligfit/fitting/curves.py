@@ -158,8 +158,14 @@ def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: fl
         end = fail + 1
         over = np.flatnonzero(x_all[:end] > cut)
         if proto == "relaxation" and over.size:
-            raise FitError(f"specimen {sp.id}: the relaxation record exceeds the "
-                           f"{max_strain:.0%} strain cut-off; raise max_strain")
+            reach = float(np.max(x_all[:end])) / sp.length_mm
+            detected = sp.curve.protocol.kind if sp.curve.protocol is not None else ""
+            hint = (f" (the record was detected as '{detected}': if it is a ramp to failure, "
+                    "set its protocol to ramp)" if detected and detected != "relaxation"
+                    else "")
+            raise FitError(f"specimen {sp.id}: the relaxation record reaches {reach:.0%} "
+                           f"strain, past the {max_strain:.0%} cut-off{hint}; a relaxation "
+                           "history is fitted whole: raise max_strain to include it")
         end = int(over[0]) if over.size else end
         pieces.append((slice(0, end), None, sp.strain_rate_per_s))
     else:
