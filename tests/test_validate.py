@@ -127,3 +127,23 @@ def test_rate_dependence_needs_a_bias_difference_beyond_the_curves_scatter():
     small = table(0.0)
     small.loc[1, "bias_fraction"] = 0.04  # below the 5 % spread: never rate-dependent
     assert not _rate_dependent(small)
+
+
+def test_the_force_error_at_the_default_cut_off_strain_is_reported(studies, tmp_path):
+    # curves cut at 30 % end on their last sample below it: the error at 30 % strain is the
+    # error there, not a blank column
+    _, train, _, _ = studies
+    r = ligfit.fit(train, initial=START, max_strain=0.2)
+    rng = np.random.default_rng(5)
+    specs = [{"specimen": f"LONG-{k}", "strain_rate_per_s": 0.01,
+              "record": single_ramp_record(TRUE, rate_per_s=0.01, failure_strain=0.35,
+                                           length_mm=float(rng.uniform(28, 34)), area_mm2=60.0,
+                                           sample_hz=200.0, noise_N=0.5, seed=k)}
+             for k in range(2)]
+    v = r.validate(ligfit.load_study(write_study(tmp_path, specs, "long curves")),
+                   max_strain=0.3)
+    at = v.table["force_error_N_at_strain_0.3"]
+    assert at.notna().all()
+    # the last sample lies within half a step of 30 %: the error there is the cut-off's
+    assert (v.table["strain_at_cutoff"] > 0.299).all()
+    np.testing.assert_allclose(at, v.table["force_error_N_at_cutoff"], rtol=0.02, atol=0.5)

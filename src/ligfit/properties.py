@@ -254,7 +254,7 @@ def plausibility_warnings(a: CurveAnalysis, n_points: int,
                    f"expected {lo:.1%}-{hi:.0%}): {cause}")
     lo, hi = s.plausible_modulus_MPa
     if not lo <= a.youngs_modulus_MPa <= hi:
-        cause = ("force in kN labelled N? (or area_mm2 too large)"
+        cause = ("force in kN labelled N? (or area_mm2 too large, length_mm in m)"
                  if a.youngs_modulus_MPa < lo else
                  "elongation in m labelled mm? (or force in N labelled kN, area_mm2 too small)")
         out.append(f"implausible Young's modulus {a.youngs_modulus_MPa:.4g} MPa (expected "

@@ -141,9 +141,12 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
                                "mean_force_N": float(np.mean(c.force_N))}
         order = np.argsort(c.elongation_mm, kind="stable")
         xs = c.elongation_mm[order]
+        # a curve cut at 30 % ends on the last (kept) sample below it (0.29998): the strain
+        # at the cut-off is on the curve to within its last step
+        last_step = float(xs[-1] - xs[-2]) if xs.size > 1 else 0.0
         for s in strains:
             target = s * c.length_mm
-            if s <= cut + 1e-12 and xs[0] <= target <= xs[-1]:
+            if s <= cut + 1e-12 and xs[0] <= target <= xs[-1] + last_step:
                 row[_err_col(s)] = float(np.interp(target, xs, yhat[order])
                                          - np.interp(target, xs, c.force_N[order]))
             else:

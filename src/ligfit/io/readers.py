@@ -523,7 +523,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         text, enc = decode_detected(raw, p, encoding)
     del raw  # one copy of a large export in memory, not two
     if format:
-        reader, reason = get_reader(format), "named in the sheet or manifest"
+        reader, reason = get_reader(format), "named (--format, or the sheet's or manifest's format)"
     else:
         reader, reason = detect_reader_why(text)
     if reader.name == "canonical" and not columns and not units and block is None:
