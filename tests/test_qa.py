@@ -414,3 +414,37 @@ def test_qa_figure_of_a_curve_the_fit_fits_worse_than_its_mean_lists_that(demo_a
         else:
             assert "fit: R²" not in text
         pyplot().close(ax.figure)
+
+
+def test_a_model_far_above_a_weak_specimen_does_not_squash_its_qa_figure():
+    """A global fit a specimen does not follow (a specimen 20x weaker than the others, as a
+    thinned-down curve from another lab) ran the model far above the recorded curve and the
+    axis with it, flattening the curve the figure is for: the axis now stays on the data
+    (1.15 x its peak), the legend says the model leaves it, and the next figure drawn into
+    the reused one is still that of a new figure."""
+    import ligfit
+    from ligfit.datasets.demo import demo_study_path
+    from ligfit.output.figures import plot_specimen, pyplot, specimen_figures
+    from ligfit.properties import analyze_study
+
+    study = ligfit.load_study(demo_study_path())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = ligfit.fit(study.included())
+    weak_sp = replace(study.specimens[0], curve=replace(
+        study.specimens[0].curve, force_N=np.asarray(study.specimens[0].curve.force_N) * 0.05))
+    st = replace(study, specimens=[weak_sp, *study.specimens[1:3]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        an = analyze_study(st)
+    ax = plot_specimen(st.specimens[0], an[0], result, st.group_column)
+    top = float(np.max(weak_sp.curve.force_N))
+    assert ax.get_ylim()[1] == pytest.approx(1.15 * top)
+    model = _artist(ax, "model")
+    assert model.get_ydata().max() > 1.25 * top and "(above the axis)" in model.get_label()
+    pyplot().close(ax.figure)
+    ax = plot_specimen(study.specimens[1], an[1], result, st.group_column)  # follows the fit
+    assert "(above the axis)" not in _artist(ax, "model").get_label()
+    pyplot().close(ax.figure)
+    new = specimen_figures(st, an, result, reuse=False)
+    assert specimen_figures(st, an, result) == new

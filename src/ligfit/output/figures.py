@@ -660,8 +660,16 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
             label=f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm")
     mod = model_along_specimen(result, sp.id, x0)
     if mod is not None:
+        top = float(np.nanmax(F)) if F.size else 0.0
+        # a model far above this specimen's curve (a global fit it does not follow) would
+        # squash the recorded curve, which is what the figure is for: the axis stays on the
+        # data and the legend says the model leaves it
+        off = top > 0 and float(np.nanmax(mod[1], initial=0.0)) > 1.25 * top
+        label = f"fitted {result.model.name}" if result else "model"
         ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
-                gid="model", label=f"fitted {result.model.name}" if result else "model")
+                gid="model", label=label + (" (above the axis)" if off else ""))
+        if off:
+            ax.set_ylim(min(0.0, float(np.nanmin(F))) - 0.05 * top, 1.15 * top)
     ax.set_xlabel("Elongation as recorded (mm)")
     ax.set_ylabel("Force (N)")
     # at most 6 intervals per axis: enough to read a QA curve, and 12 % less drawing time
