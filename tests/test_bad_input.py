@@ -62,6 +62,9 @@ CASES = {
     "non-numeric area": (dict(rows="S1,c/S1.csv,0.003,30,big,FI\n"), "area_mm2", "number"),
     "missing column": (dict(header="specimen,file,strain_rate_per_s,length_mm,rupture_site\n",
                             rows="S1,c/S1.csv,0.003,30,FI\n"), "area_mm2", "missing"),
+    "blank group": (dict(header=HEADER.replace("\n", ",group\n"),
+                         rows="S1,c/S1.csv,0.003,30,50,FI,a\nS2,c/S2.csv,0.03,31,52,TI,\n"),
+                    "row 3, column group", "empty group cell"),
     "unknown unit": (dict(curve="Time (s),Extension (mm),Load (stone)\n" + "1,2,3\n" * 20),
                      "stone", "unit"),
 }

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import ligfit
-from ligfit.errors import LigfitError
+from ligfit.errors import InputFileError, LigfitError
 
 from .conftest import FIXTURES, fixture_curve
 
@@ -111,3 +111,56 @@ def test_area_from_width_times_thickness_when_no_area_or_diameter(tmp_path):
     assert sp.strain_rate_per_s == pytest.approx(0.1 / 25)  # 6 mm/min = 0.1 mm/s, / L0
     assert "area_mm2: export 'Specimen Width (mm)' x 'Specimen Thickness (mm)'" in \
         sp.geometry_source
+
+
+def _grouped_sheet(tmp_path, last_group: str, last_exclude: str = "") -> None:
+    """Four specimens in groups a and b and a fifth, X, with the given group cell."""
+    _curves(tmp_path)
+    rows = [("A1", "a"), ("A2", "a"), ("B1", "b"), ("B2", "b")]
+    (tmp_path / "s.csv").write_text(
+        "specimen,file,strain_rate_per_s,length_mm,area_mm2,group,exclude\n"
+        + "".join(f"{sid},a.csv,0.003,30,50,{g},\n" for sid, g in rows)
+        + f"X,a.csv,0.003,30,50,{last_group},{last_exclude}\n")
+
+
+@pytest.mark.parametrize("cell", ["", "  ", "NaN"])
+def test_blank_group_cell_is_refused_naming_sheet_row_and_specimen(tmp_path, cell):
+    # X is the fifth specimen: line 6 of the file, after the header
+    _grouped_sheet(tmp_path, cell)
+    with pytest.raises(InputFileError) as err:
+        ligfit.load_study(tmp_path / "s.csv")
+    msg = str(err.value)
+    assert isinstance(err.value, ValueError)
+    assert msg.startswith(f"{tmp_path / 's.csv'}, row 6, column group: specimen 'X' has an "
+                          "empty group cell")
+    assert "give the specimen's group" in msg and "drop the group column to group by " \
+        "strain rate" in msg
+
+
+def test_blank_cell_of_the_manifests_group_by_column_is_refused(tmp_path):
+    _curves(tmp_path)
+    (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2,donor\n"
+                                    "A1,a.csv,0.003,30,50,d1\nA2,a.csv,0.003,30,50,\n")
+    (tmp_path / "m.toml").write_text('[study]\nsheet = "s.csv"\ngroup_by = "donor"\n')
+    with pytest.raises(InputFileError, match=r"s\.csv, row 3, column donor: specimen 'A2' has "
+                                             r"an empty donor cell.*set \[study\] group_by"):
+        ligfit.load_study(tmp_path / "m.toml")
+
+
+def test_excluded_specimen_may_leave_its_group_blank_but_cannot_be_re_included(tmp_path):
+    # accepted: an excluded specimen is read and shown but is in no statistic, so its
+    # missing group makes no nameless group; re-including it would, and is refused
+    _grouped_sheet(tmp_path, "", "slipped in grip")
+    st = ligfit.load_study(tmp_path / "s.csv")
+    x = st.specimens[-1]
+    assert (x.id, x.group, x.exclude_reason) == ("X", "", "slipped in grip")
+    assert st.included().groups == ["a", "b"]
+    with pytest.raises(LigfitError, match="specimen 'X' is included but has no group in the "
+                                          "sheet .*; give its group in the sheet, or keep it "
+                                          "excluded"):
+        st.with_exclusions({"X": ""})
+    (tmp_path / "ov.csv").write_text("specimen,exclude\nA1,\nX,no\n")
+    with pytest.raises(InputFileError, match=r"ov\.csv, row 3: specimen 'X' is included"):
+        st.with_overrides(tmp_path / "ov.csv")
+    df = ligfit.properties_table(st)
+    assert list(df["group"]) == ["a", "a", "b", "b", ""]  # as the sheet says

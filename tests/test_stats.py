@@ -202,3 +202,24 @@ def test_cli_labels_groups_and_writes_dunn_and_figures(tmp_path):
     assert (tmp_path / "figures" / "failure_stress_MPa.png").exists()
     assert (tmp_path / "figures" / "rupture_sites.png").exists()
     assert not list((tmp_path / "figures").glob("*.svg"))  # PNG only unless asked
+
+
+def test_cli_stats_refuses_a_blank_group_cell_naming_file_and_row(tmp_path):
+    # rows 2-5: groups a and b; row 6: X with no group (a nameless group of its own before)
+    table = tmp_path / "props.csv"
+    rows = "A1,a,1,False\nA2,a,2,False\nB1,b,3,False\nB2,b,4,False\n"
+    table.write_text("specimen,group,failure_force_N,excluded\n" + rows + "X,,5,False\n")
+    code, _, err = run_cli("stats", str(table), "--group-by", "group", "--out",
+                           str(tmp_path / "out"))
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err
+    assert f"{table}, row 6, column group: specimen 'X' has an empty group cell" in lines[0]
+    assert not (tmp_path / "out").exists()
+    # the same row excluded is left out, as analyze leaves it out: groups a and b only
+    table.write_text("specimen,group,failure_force_N,excluded\n" + rows + "X,,5,True\n")
+    code, _, err = run_cli("stats", str(table), "--group-by", "group", "--out",
+                           str(tmp_path / "out"))
+    assert code == 0, err
+    s = pd.read_csv(tmp_path / "out" / "group_summary.csv")
+    assert list(zip(s["group"], s["n"], s["mean"], strict=True)) == [("a", 2, 1.5),
+                                                                     ("b", 2, 3.5)]

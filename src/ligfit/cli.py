@@ -208,7 +208,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
     from .output.write import stats_files, write_set
     from .pipeline import read_table, run_stats, stats_table
     df = read_table(a.table)
-    kept, notes = stats_table(df, a.group_by)
+    kept, notes = stats_table(df, a.group_by, a.table)
     if not a.quiet:
         for note in notes:
             print(f"check: {note}", file=sys.stderr)
@@ -217,7 +217,8 @@ def cmd_stats(a: argparse.Namespace) -> int:
         # its values enter these statistics, so say them here too (even when quiet)
         _print_specimen_warnings(kept)
     labels = dict(_label(x) for x in a.label or [])
-    res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels)
+    res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels,
+                    source=a.table)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
                       _command(a))

@@ -27,7 +27,7 @@ from .fitting import (
     loro_verdict,
 )
 from .fitting.validation import comparison_rows, comparison_table
-from .io.study import Study, load_study
+from .io.study import Study, load_study, missing_group
 from .models import get_model
 from .parallel import Helper, shareable
 from .properties import (
@@ -301,7 +301,8 @@ def read_table(path: str | Path) -> pd.DataFrame:
 
 
 def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
-              correction: str = "none", labels: dict[str, str] | None = None) -> StatsOutput:
+              correction: str = "none", labels: dict[str, str] | None = None,
+              source: str | Path | None = None) -> StatsOutput:
     """Group statistics, Dunn's test and rupture sites of any per-specimen table.
 
     Parameters
@@ -314,8 +315,10 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         As in :func:`run`.
     labels : dict, optional
         Group value -> label used in every output.
+    source : path-like, optional
+        The table's file, named in errors (:func:`stats_table`).
     """
-    df, _ = stats_table(df, group_by)
+    df, _ = stats_table(df, group_by, source)
     if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))
@@ -338,21 +341,52 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
                        pairwise=pw, dunn=pd.DataFrame(dunn_rows), sites=tab)
 
 
-def stats_table(df: pd.DataFrame, group_by: str) -> tuple[pd.DataFrame, list[str]]:
+def stats_table(df: pd.DataFrame, group_by: str, source: str | Path | None = None
+                ) -> tuple[pd.DataFrame, list[str]]:
     """The rows of a per-specimen table that statistics use, and warnings about its groups.
 
     Rows marked ``excluded`` (a properties.csv column) are left out, as ``analyze`` does.
+
+    Parameters
+    ----------
+    df : DataFrame
+        One row per specimen, as :func:`read_table` read it (row 1 of the file is the
+        header, so the first specimen is row 2).
+    group_by : str
+        The grouping column.
+    source : path-like, optional
+        The table's file, named in errors.
+
+    Raises
+    ------
+    InputFileError or LigfitError
+        When the column is missing, or a row left in the statistics has no group (an empty
+        cell would be a nameless group of its own).
     """
     notes = []
     if group_by not in df.columns:
         raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
                           f"{', '.join(map(str, df.columns))}); name an existing column")
+    ex = pd.Series(False, index=df.index)
     if "excluded" in df.columns:
         ex = df["excluded"].astype(str).str.strip().str.lower().isin({"true", "1", "yes"})
-        if ex.any():
-            ids = (", ".join(df.loc[ex, "specimen"].astype(str)) if "specimen" in df.columns
-                   else f"{int(ex.sum())} rows")
-            notes.append(f"left out {int(ex.sum())} excluded specimen(s): {ids}")
-            df = df[~ex].reset_index(drop=True)
+    blank = df[group_by].map(missing_group) & ~ex  # excluded rows are in no statistic
+    if blank.any():
+        rows = [int(i) + 2 for i in df.index[blank]]
+        who = (f"specimen '{df.loc[blank, 'specimen'].iloc[0]}'" if "specimen" in df.columns
+               else "a row")
+        problem = (f"{who} has an empty {group_by} cell (every row in the statistics needs a "
+                   "group" + (f"; {len(rows)} rows have none" if len(rows) > 1 else "") + ")")
+        it, them = ("its", "the row") if len(rows) == 1 else ("their", "the rows")
+        fix = f"fill in {it} {group_by}, delete {them}, or mark {them} excluded (excluded = True)"
+        where = f"row{'s' if len(rows) > 1 else ''} {', '.join(map(str, rows))}, column {group_by}"
+        if source is not None:
+            raise InputFileError(source, problem, fix, where)
+        raise LigfitError(f"{where}: {problem}; {fix}")
+    if ex.any():
+        ids = (", ".join(df.loc[ex, "specimen"].astype(str)) if "specimen" in df.columns
+               else f"{int(ex.sum())} rows")
+        notes.append(f"left out {int(ex.sum())} excluded specimen(s): {ids}")
+        df = df[~ex].reset_index(drop=True)
     notes += group_sanity(df[group_by].tolist(), group_by)
     return df, notes

@@ -58,8 +58,11 @@ def group_label(group: object, group_by: str) -> str:
     """How a group is printed: its value with the grouping column's unit (``0.003 s⁻¹``).
 
     A column without a unit in its name prints the bare value (``incubated``); say the
-    column's name beside it (:func:`group_title`).
+    column's name beside it (:func:`group_title`).  An empty group (an excluded specimen's
+    blank cell) prints ``no group``.
     """
+    if not str(group).strip():  # an excluded specimen may leave its group empty
+        return "no group"
     unit = group_unit(group_by)
     return f"{group} {unit}" if unit else str(group)
 

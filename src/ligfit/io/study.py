@@ -35,6 +35,36 @@ OVERRIDE_COLUMNS = ("specimen", "linear_start_mm", "linear_end_mm", "zero_mm", "
                     "exclude")
 
 
+def missing_group(value: object) -> bool:
+    """Whether a grouping cell is empty: blank, or ``nan`` as pandas and R write a missing
+    value (a nameless group would enter the statistics as a group of its own)."""
+    text = str(value if value is not None else "").strip()
+    return not text or text.lower() == "nan"
+
+
+def _refuse_groupless(specimens: Sequence[Specimen], group_column: str, source: str,
+                      path: Path | str | None = None,
+                      rows: Mapping[str, int] | None = None) -> None:
+    """Refuse when a specimen the statistics would see (not excluded) has no group.
+
+    Raises
+    ------
+    InputFileError or LigfitError
+        Naming the specimen (and ``path``/row when the change came from a file).
+    """
+    bad = [s for s in specimens if not s.excluded and missing_group(s.group)]
+    if not bad:
+        return
+    sid = bad[0].id
+    problem = (f"specimen '{sid}' is included but has no {group_column} in the sheet {source} "
+               "(excluded there, so its empty cell was accepted)")
+    fix = f"give its {group_column} in the sheet, or keep it excluded"
+    if path is not None:
+        row = (rows or {}).get(sid)
+        raise InputFileError(path, problem, fix, f"row {row}" if row else None)
+    raise LigfitError(f"{problem}; {fix}")
+
+
 def exclusion_reason(value: object) -> str:
     """The reason of an ``exclude`` cell: ``""`` when the specimen is kept.
 
@@ -300,6 +330,7 @@ class Study:
                               f"{self.source}; use one of {', '.join(sorted(ids))}")
         specs = tuple(replace(s, exclude_reason=reasons[s.id]) if s.id in reasons else s
                       for s in self.specimens)
+        _refuse_groupless(specs, self.group_column, self.source)
         return replace(self, specimens=specs)
 
     def with_overrides(self, path: Path | str) -> Study:
@@ -326,6 +357,8 @@ class Study:
             if "exclude" in vals:
                 changes["exclude_reason"] = vals["exclude"]
             specs.append(replace(s, overridden=tuple(vals), **changes))
+        _refuse_groupless(specs, self.group_column, self.source, path,
+                          {sid: row for sid, (row, _) in table.items()})
         return replace(self, specimens=tuple(specs),
                        notes=self.notes + (f"manual values from {path} applied to "
                                            f"{len(table)} specimen(s)",))
@@ -658,6 +691,25 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     group_by = study_opts.get("group_by", "group" if "group" in df.columns else
                               "strain_rate_per_s")
     default_grouping = "group_by" not in study_opts and "group" not in df.columns
+    if group_by not in df.columns and group_by != "strain_rate_per_s":
+        raise InputFileError(p, f"group_by column '{group_by}' is not in the sheet",
+                             "name an existing column")
+    if group_by not in ("strain_rate_per_s", "crosshead_mm_per_s"):  # (those two come from
+        # the export when the cell is empty) a blank group would be a nameless group of its
+        # own in every statistic: refused, before any curve is read.  An excluded specimen
+        # may leave it blank: it is read and shown but is in no statistic, average or fit
+        # (re-including it by overrides or with_exclusions is refused, _refuse_groupless).
+        blank = [(int(i) + 2, str(r["specimen"]).strip()) for i, r in df.iterrows()
+                 if missing_group(r[group_by]) and not exclusion_reason(r.get("exclude", ""))]
+        if blank:
+            (row, sid), more = blank[0], [str(b[0]) for b in blank[1:]]
+            fix = (f"give the specimen's {group_by}, exclude it (column exclude), or "
+                   + ("drop the group column to group by strain rate" if "group_by" not in
+                      study_opts else "set [study] group_by to another column"))
+            raise InputFileError(sheet, f"specimen '{sid}' has an empty {group_by} cell "
+                                 "(every specimen in the statistics needs a group"
+                                 + (f"; rows {', '.join(more)} are empty too" if more else "")
+                                 + ")", fix, f"row {row}, column {group_by}")
     rate_from_length = False
     specimens: list[Specimen] = []
     rows = list(df.iterrows())
@@ -695,10 +747,12 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                 raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
                                      "correct the manual linear range", f"row {row}")
             lin = (a, b)
-        if group_by not in df.columns and group_by != "strain_rate_per_s":
-            raise InputFileError(p, f"group_by column '{group_by}' is not in the sheet",
-                                 "name an existing column")
-        group = r[group_by].strip() if group_by != "strain_rate_per_s" else f"{rate:g}"
+        if group_by == "strain_rate_per_s":
+            group = f"{rate:g}"
+        elif group_by == "crosshead_mm_per_s" and missing_group(r[group_by]):
+            group = f"{v:g}"  # the export's crosshead rate
+        else:
+            group = "" if missing_group(r[group_by]) else r[group_by].strip()
         meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
         marked_synthetic = marked_synthetic or _marked_synthetic(
             [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
