@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from ligfit.io import curve_from_raw, read_curve
 from ligfit.io.text import decode, find_table
 from ligfit.io.units import factor
 
-from .conftest import FIXTURES, VENDOR, fixture_curve
+from .conftest import FIXTURES, VENDOR, fixture_curve, run_cli
 
 
 @pytest.mark.parametrize("name, reader, force_scale", [
@@ -63,6 +64,68 @@ def test_two_data_blocks_longest_by_default_first_by_option():
     np.testing.assert_allclose(whole.elongation_mm, x, atol=1e-9)  # m -> mm
     first = read_curve(FIXTURES / "generic_two_blocks.csv", block=1)
     assert len(first.channels["force"]) == 10
+
+
+def _split_export(first: int) -> str:
+    """The fixture curve as canonical CSV with its header repeated before row ``first``."""
+    t, x, F = fixture_curve()
+    rows = [f"{a},{b},{c}\n" for a, b, c in zip(t, x, F, strict=True)]
+    head = "time_s,elongation_mm,force_N\n"
+    return head + "".join(rows[:first]) + head + "".join(rows[first:])
+
+
+def test_two_data_blocks_of_comparable_size_are_named_in_the_import_notes(tmp_path):
+    # 60 rows split 25 + 35: header line 1, rows on lines 2-26, header 27, rows 28-62
+    f = tmp_path / "split.csv"
+    f.write_text(_split_export(25))
+    raw = read_curve(f)
+    assert len(raw.channels["force"]) == 35  # the longest block, as before
+    assert raw.channels["elongation"][0] == pytest.approx(0.1 * 12.5)  # row 26: t = 12.5 s
+    assert raw.notes == (
+        "the file holds 2 data blocks of comparable size (block 1: lines 2–26, 25 rows; "
+        "block 2: lines 28–62, 35 rows); read block 2 (the longest), ignored block 1: if the "
+        "test is split over them, join them into one block (delete the repeated header lines) "
+        "or split the file; [import] block = 1 in the manifest reads block 1 of every curve",)
+    assert raw.metadata == {}  # block 1's rows and header are data, not key = value pairs
+    asked = read_curve(f, block=1)  # the user chose: no note
+    assert len(asked.channels["force"]) == 25 and asked.notes == ()
+
+
+def test_comparable_blocks_note_reaches_properties_warnings_and_check_lines(tmp_path):
+    (tmp_path / "split.csv").write_text(_split_export(25))
+    sheet = tmp_path / "s.csv"
+    sheet.write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                     "S1,split.csv,0.003,30,50\n")
+    code, _, err = run_cli("properties", str(sheet), "--out", str(tmp_path / "p.csv"))
+    assert code == 0, err
+    warnings = pd.read_csv(tmp_path / "p.csv")["warnings"][0]
+    assert "the file holds 2 data blocks of comparable size" in warnings
+    assert "check: S1: " in err and "read block 2 (the longest), ignored block 1" in err
+
+
+@pytest.mark.parametrize("small, large, noted", [
+    (19, 100, False),  # 19 % of the rows but under 20 rows: a results table
+    (25, 1000, False),  # 20+ rows but 2.5 %: a batch's results beside the curve
+    (100, 1000, True),  # 10 %: a part of the record
+    (20, 200, True),
+])
+def test_block_note_thresholds_twenty_rows_and_ten_percent(small, large, noted):
+    text = ("name,Fmax\n" + "".join(f"{i},{i * 2}\n" for i in range(small))
+            + "\ntime_s,elongation_mm,force_N\n"
+            + "".join(f"{i / 10},{i / 100},{i}\n" for i in range(large)))
+    table = find_table(text, "x.csv")
+    assert table.data.shape == (large, 3)
+    assert bool(table.notes) is noted
+    assert table.metadata == {}  # the other block's header and rows are not key = value pairs
+
+
+@pytest.mark.parametrize("path", sorted(
+    p for p in [*FIXTURES.glob("*.csv"), *FIXTURES.glob("*.txt"), *VENDOR.rglob("*.csv")]
+    if p.name not in {"qa_silicones_study.csv"}), ids=lambda p: p.name)
+def test_fixtures_and_vendor_samples_get_no_block_note(path):
+    """generic_two_blocks.csv (10 + 60 rows) and the real exports read as before."""
+    table = find_table(decode(path.read_bytes(), path), path)
+    assert table.notes == []
 
 
 def test_negative_tension_export_is_flipped_and_noted():

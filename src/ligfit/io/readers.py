@@ -544,7 +544,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     channels: dict[str, np.ndarray] = {}
     colnames: dict[str, str] = {}
     units_read: dict[str, str] = {}
-    notes: list[str] = []
+    notes: list[str] = list(table.notes)  # e.g. a data block of comparable size ignored
     conversions: list[str] = []
     for channel, idx in found.items():
         if "set-point/command channel, used" in why.get(idx, ""):

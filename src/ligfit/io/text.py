@@ -30,6 +30,16 @@ _MISSING = {"", "nan", "na", "n/a", "-nan", "--"}
 
 DELIMITERS = ("\t", ";", ",", " ")
 
+#: Another data block counts as "of comparable size" (the import says which block it read
+#: and which it ignored) when it has at least this fraction of the longest block's rows ...
+COMPARABLE_BLOCK_FRACTION = 0.1
+#: ... and at least this many rows.  A results or summary table beside the data block has a
+#: row per specimen or per computed value, a handful to a few dozen rows against the curve's
+#: thousands of samples (tests/fixtures/generic_two_blocks.csv: 10 rows beside 60; the real
+#: vendor samples hold one block), so it stays unnamed; a curve cut in two by a repeated
+#: header, a preconditioning record or a second test in the same file has hundreds of rows.
+COMPARABLE_BLOCK_ROWS = 20
+
 
 def decode(raw: bytes, path: Path | str, encoding: str | None = None) -> str:
     """Decode an export's bytes: BOM, then UTF-8, then Shift-JIS (if Japanese), then cp1252.
@@ -143,6 +153,10 @@ class Table:
     decimal: str = "."
     first_data_line: int = 0
     n_blocks: int = 1
+    #: (first, stop) 0-based line ranges of every numeric block in the file, in file order
+    blocks: list[tuple[int, int]] = field(default_factory=list)
+    #: import notes, in words (e.g. another data block of comparable size was ignored)
+    notes: list[str] = field(default_factory=list)
 
 
 def _mostly_numeric(row: list[str]) -> bool:
@@ -221,7 +235,9 @@ def find_table(text: str, path: Path | str, block: int | None = None,
         For error messages only.
     block : int, optional
         1-based index of the data block to use when the file holds several;
-        default the longest.
+        default the longest.  When no block is given and another block is of comparable
+        size (:data:`COMPARABLE_BLOCK_FRACTION`, :data:`COMPARABLE_BLOCK_ROWS`), the
+        table's ``notes`` say which block was read and which were ignored.
     delimiter, decimal : str, optional
         Override detection.
     """
@@ -282,6 +298,7 @@ def find_table(text: str, path: Path | str, block: int | None = None,
         start, stop = blocks[block - 1]
     else:
         start, stop = max(blocks, key=lambda b: b[1] - b[0])
+    notes = [] if block is not None else _comparable_blocks_note(blocks, (start, stop))
     for k, nxt in ((start - 1, start - 2), (stop, stop + 1)):
         # a stray row between two numeric runs is a bad data row, not a header
         if 0 <= k < n_lines and 0 <= nxt < n_lines and is_num[nxt] and lines[k].strip():
@@ -303,13 +320,15 @@ def find_table(text: str, path: Path | str, block: int | None = None,
     data = _parse_block(body_lines, delim, decimal, width, path, start)
 
     # header: a name row, optionally followed by a unit row
-    k = start - 1
-    while k >= 0 and not row_at(k):
-        k -= 1
-    names = [""] * width
-    units = [""] * width
-    header_top = start
-    if k >= 0 and not is_num[k]:
+    def header_of(first: int, width: int) -> tuple[int, list[str], list[str]]:
+        """The first line of a block's header, its names and units."""
+        k = first - 1
+        while k >= 0 and not row_at(k):
+            k -= 1
+        names = [""] * width
+        units = [""] * width
+        if k < 0 or is_num[k]:
+            return first, names, units
         cand = row_at(k) + [""] * (width - len(row_at(k)))
         nonempty = [c for c in cand[:width] if c]
         if nonempty and all(is_unit(c) or re.fullmatch(r"[\(\[].*[\)\]]", c) for c in nonempty):
@@ -317,16 +336,22 @@ def find_table(text: str, path: Path | str, block: int | None = None,
             k2 = k - 1
             while k2 >= 0 and not row_at(k2):
                 k2 -= 1
-            if k2 >= 0:
-                names = (row_at(k2) + [""] * width)[:width]
-                header_top = k2
-            else:
-                header_top = k
-        else:
-            names = cand[:width]
-            header_top = k
+            if k2 < 0:
+                return k, names, units
+            return k2, (row_at(k2) + [""] * width)[:width], units
+        return k, cand[:width], units
+
+    header_top, names, units = header_of(start, width)
+    # metadata: the lines above the header, but not another data block or its header (a
+    # curve split by a repeated header is data, not key = value pairs)
+    other = np.zeros(header_top, bool)
+    for b0, b1 in blocks:
+        if b0 < header_top and (b0, b1) != (start, stop):
+            other[header_of(b0, int(width_of[b0]))[0]:min(b1, header_top)] = True
     metadata: dict[str, str] = {}
     for kk in range(header_top):
+        if other[kk]:
+            continue
         row = row_at(kk)
         cells = [c for c in row if c != ""]
         if not cells:
@@ -350,4 +375,30 @@ def find_table(text: str, path: Path | str, block: int | None = None,
         metadata[key.strip().rstrip(":").strip()] = value
     return Table(names=[n.strip() for n in names], units=[u.strip() for u in units], data=data,
                  metadata=metadata, delimiter=delim, decimal=decimal,
-                 first_data_line=start + 1, n_blocks=len(blocks))
+                 first_data_line=start + 1, n_blocks=len(blocks), blocks=blocks,
+                 notes=notes)
+
+
+def _comparable_blocks_note(blocks: list[tuple[int, int]], chosen: tuple[int, int]
+                            ) -> list[str]:
+    """A note when blocks other than the longest (``chosen``) are of comparable size.
+
+    Comparable: :data:`COMPARABLE_BLOCK_FRACTION` of the longest block's rows and at least
+    :data:`COMPARABLE_BLOCK_ROWS` rows; smaller blocks (a results table) are not named.
+    """
+    longest = chosen[1] - chosen[0]
+    least = max(COMPARABLE_BLOCK_ROWS, COMPARABLE_BLOCK_FRACTION * longest)
+    comparable = [i for i, (b0, b1) in enumerate(blocks) if b1 - b0 >= least]
+    if len(comparable) < 2:
+        return []
+    read = blocks.index(chosen) + 1
+    ignored = [i + 1 for i in comparable if i + 1 != read]
+    sizes = "; ".join(f"block {i + 1}: lines {blocks[i][0] + 1}–{blocks[i][1]}, "
+                      f"{blocks[i][1] - blocks[i][0]} rows" for i in comparable)
+    of = (f"{len(comparable)} data blocks of comparable size" if len(comparable) == len(blocks)
+          else f"{len(blocks)} data blocks, {len(comparable)} of comparable size")
+    return [f"the file holds {of} ({sizes}); read block {read} (the longest), ignored block"
+            f"{'s' if len(ignored) > 1 else ''} {', '.join(map(str, ignored))}: if the test is "
+            "split over them, join them into one block (delete the repeated header lines) or "
+            f"split the file; [import] block = {ignored[0]} in the manifest reads block "
+            f"{ignored[0]} of every curve"]
