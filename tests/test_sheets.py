@@ -164,3 +164,36 @@ def test_excluded_specimen_may_leave_its_group_blank_but_cannot_be_re_included(t
         st.with_overrides(tmp_path / "ov.csv")
     df = ligfit.properties_table(st)
     assert list(df["group"]) == ["a", "a", "b", "b", ""]  # as the sheet says
+
+
+def test_tab_separated_sheet_and_trailing_blank_rows_read_like_the_comma_sheet(tmp_path):
+    # Excel's "Text (Tab delimited)" and the ",,,,," rows it leaves after the last specimen
+    _curves(tmp_path)
+    (tmp_path / "tab.csv").write_text("specimen\tfile\tstrain_rate_per_s\tlength_mm\tarea_mm2\n"
+                                      "A1\ta.csv\t0.003\t30.5\t50.25\n"
+                                      "A2\ta2.csv\t0.03\t31\t48\n")
+    shutil.copy(tmp_path / "a.csv", tmp_path / "a2.csv")
+    (tmp_path / "trail.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                                        "A1,a.csv,0.003,30.5,50.25\n,,,,\n , ,,,\n")
+    tab = ligfit.load_study(tmp_path / "tab.csv")
+    assert [(s.id, s.length_mm, s.area_mm2) for s in tab.specimens] == [
+        ("A1", 30.5, 50.25), ("A2", 31.0, 48.0)]
+    assert [s.id for s in ligfit.load_study(tmp_path / "trail.csv").specimens] == ["A1"]
+    # a blank row between specimens keeps the row numbers of the sheet in messages
+    (tmp_path / "gap.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                                      "A1,a.csv,0.003,30.5,50.25\n,,,,\nA2,a.csv,-0.03,30,50\n")
+    with pytest.raises(InputFileError, match=r"row 4, column strain_rate_per_s.*"
+                                             r"units: 1/s"):
+        ligfit.load_study(tmp_path / "gap.csv")
+
+
+def test_two_rows_reading_one_curve_file_are_named(tmp_path):
+    _curves(tmp_path)
+    shutil.copy(tmp_path / "a.csv", tmp_path / "b.csv")
+    (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n"
+                                    "A1,a.csv,0.003,30,50\nA2,b.csv,0.003,30,50\n"
+                                    "A3,./a.csv,0.003,30,50\n")
+    notes = ligfit.load_study(tmp_path / "s.csv").notes
+    same = [n for n in notes if "read the same curve file" in n]
+    assert same == ["specimens A1, A3 read the same curve file (a.csv): each row counts as a "
+                    "specimen in the statistics; a copy-paste slip in the sheet's file column?"]

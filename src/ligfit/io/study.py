@@ -468,6 +468,11 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     return data
 
 
+#: Units of the sheet's numeric columns, as messages write them.
+COLUMN_UNITS = {"strain_rate_per_s": "1/s", "crosshead_mm_per_s": "mm/s", "area_mm2": "mm²",
+                "length_mm": "mm", "linear_start_mm": "mm", "linear_end_mm": "mm"}
+
+
 def _number(path: Path, row: int, col: str, value: Any, positive: bool = True) -> float:
     try:
         v = float(value)
@@ -477,9 +482,9 @@ def _number(path: Path, row: int, col: str, value: Any, positive: bool = True) -
     if not np.isfinite(v):
         raise InputFileError(path, f"{col} is missing", f"fill in {col}", f"row {row}")
     if positive and v <= 0:
+        unit = COLUMN_UNITS.get(col, col.rsplit("_", 1)[-1])
         raise InputFileError(path, f"{col} must be positive; found {v:g}",
-                             f"correct {col} (units: {col.rsplit('_', 1)[-1]})",
-                             f"row {row}, column {col}")
+                             f"correct {col} (units: {unit})", f"row {row}, column {col}")
     return v
 
 
@@ -524,13 +529,18 @@ def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
     try:
         head = sheet.read_bytes()[:4096].decode("utf-8-sig", errors="replace").splitlines()
         first = head[0] if head else ""
-        sep = ";" if first.count(";") > first.count(",") else ","
+        # the separator the header line uses most: "," ";" or TAB (Excel's "Text (Tab
+        # delimited)"); a header of one column (no separator) is read as ","
+        sep = max((",", ";", "\t"), key=lambda c: (first.count(c), c == ","))
         df = pd.read_csv(sheet, dtype=str, keep_default_na=False, skipinitialspace=True,
                          encoding="utf-8-sig", sep=sep)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InputFileError(sheet, f"is not a readable CSV sheet ({exc.__class__.__name__})",
                              "save the specimen sheet as UTF-8 CSV with a header row") from None
     df.columns = [c.strip() for c in df.columns]
+    # rows with every cell blank (",,,,," at the end of an Excel export) are no specimens;
+    # the index (hence the row numbers in messages) is kept
+    df = df[df.apply(lambda r: any(str(v).strip() for v in r), axis=1)] if len(df) else df
     if sep == ";":
         for c in NUMERIC:
             if c in df.columns:
@@ -783,6 +793,15 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
             linear_range_mm=lin, metadata=meta, geometry_source=geo_source,
             exclude_reason=exclusion_reason(r.get("exclude", ""))))
     notes: list[str] = []
+    by_file: dict[str, list[str]] = {}
+    for s in specimens:
+        if s.curve.source:
+            by_file.setdefault(str(Path(s.curve.source).resolve()), []).append(s.id)
+    for f, ids in by_file.items():
+        if len(ids) > 1:  # a copy-paste slip counts one test as several specimens
+            notes.append(f"specimens {', '.join(ids)} read the same curve file "
+                         f"({Path(f).name}): each row counts as a specimen in the statistics; "
+                         "a copy-paste slip in the sheet's file column?")
     n_rates = len({s.strain_rate_per_s for s in specimens})
     n_speeds = len({s.crosshead_mm_per_s for s in specimens})
     if default_grouping and rate_from_length and n_rates > n_speeds:
