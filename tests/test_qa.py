@@ -448,3 +448,13 @@ def test_a_model_far_above_a_weak_specimen_does_not_squash_its_qa_figure():
     pyplot().close(ax.figure)
     new = specimen_figures(st, an, result, reuse=False)
     assert specimen_figures(st, an, result) == new
+
+
+def test_a_curve_fitted_worse_than_its_mean_gets_its_likely_causes_in_the_fit_notes(
+        demo_analysis):
+    res = demo_analysis.fit
+    bad = [c["specimen"] for c in res.curves if c["r2"] < 0]
+    assert bad, "the demo fit no longer has a curve with R² < 0: pick another case"
+    for sid in bad:
+        (w,) = [w for w in res.warnings if w.startswith(f"curve {sid} ")]
+        assert "worse than its mean force" in w and "--origin fit" in w and "QA figure" in w
