@@ -230,3 +230,21 @@ def test_a_file_without_elongation_names_that_column_in_its_hint(tmp_path):
     p.write_text("Time (s),Load (N)\n" + "".join(f"{i * 0.1:.1f},{i:.1f}\n" for i in range(30)))
     with pytest.raises(LigfitError, match=r'elongation = "Extension".*strain column'):
         read_curve(p)
+
+
+def test_rows_with_their_last_cells_empty_stay_in_the_curve(tmp_path):
+    # a vendor export whose load and extension are blank for five samples ("12.00,,"): the
+    # table finder took those rows as a block break and read only the longer half
+    rows = ["Test report", "Specimen,S1", "", "Time (s),Extension (mm),Load (N)"]
+    for i in range(300):
+        t = i * 0.1
+        rows.append(f"{t:.2f},,," if 120 <= i < 125 else f"{t:.2f},{t * 0.5:.3f},{t * 50:.2f},")
+    p = tmp_path / "gap.csv"
+    p.write_text("\n".join(rows) + "\n")
+    raw = read_curve(p)
+    assert raw.details["blocks"] == 1
+    c = curve_from_raw(raw, 30.0, 50.0)
+    assert len(c.force_N) == 295 and "5 rows with missing values were dropped" in c.notes
+    kept = np.r_[0:120, 125:300] * 0.1
+    np.testing.assert_allclose(c.elongation_mm, kept * 0.5, atol=5e-4)
+    np.testing.assert_allclose(c.force_N, kept * 50, atol=5e-3)

@@ -262,17 +262,25 @@ def find_table(text: str, path: Path | str, block: int | None = None,
     # classify rows: a C-speed regex for clean numeric rows, cell checks for the rest
     is_num = np.zeros(len(lines), bool)
     width_of = np.zeros(len(lines), int)
+    # a data row whose last cells are empty ("50.01,,": a channel missing for a moment) has
+    # as many separators as the rows around it: it stays in their block (its empty cells
+    # are missing values, dropped later with a note) instead of splitting the curve in two
+    partial_width = np.zeros(len(lines), int)
     rows: dict[int, list[str]] = {}
     for i, ln in enumerate(lines):
         if fast.match(ln):
             is_num[i] = True
             width_of[i] = _count_fields(ln, delim)
         elif ln.strip():
-            r = _trim(_split([ln], delim)[0])
+            full = _split([ln], delim)[0]
+            r = _trim(full)
             rows[i] = r
             if _mostly_numeric(r):
                 is_num[i] = True
                 width_of[i] = len(r)
+            elif delim != " " and len(full) >= 2 and r and _is_num_any(r[0]) and all(
+                    _is_num_any(c) or c.casefold() in _MISSING for c in r):
+                partial_width[i] = len(full)
     def row_at(k: int) -> list[str]:
         if k not in rows:
             rows[k] = _trim(_split([lines[k]], delim)[0])
@@ -284,7 +292,8 @@ def find_table(text: str, path: Path | str, block: int | None = None,
     while i < n_lines:
         if is_num[i]:
             j = i + 1
-            while j < n_lines and is_num[j] and width_of[j] == width_of[i]:
+            while j < n_lines and ((is_num[j] and width_of[j] == width_of[i])
+                                   or partial_width[j] >= width_of[i] > 1):
                 j += 1
             blocks.append((i, j))
             i = j
