@@ -363,6 +363,7 @@ def test_results_xlsx_read_back_equals_the_csvs(demo_dir):
     units = dict(zip(header, [c.value for c in ws[2]], strict=True))
     assert units["failure_force_N"] == "N" and units["stiffness_N_per_mm"] == "N/mm"
     assert units["strain_rate_per_s"] == "1/s" and units["failure_strain"].startswith("–")
+    assert units["crosshead_mm_per_s"] == "mm/s"  # not '1/s' ('_per_s' matched first)
     assert all(wb[s].freeze_panes == "A3" for s in wb.sheetnames)
 
 

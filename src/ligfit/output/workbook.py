@@ -30,7 +30,8 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Document date written into results.xlsx (a fixed value keeps the file reproducible).
 FIXED_DATE = dt.datetime(2000, 1, 1)
 
-_SUFFIX_UNITS = [("_mJ_per_mm3", "mJ/mm³"), ("_N_per_mm", "N/mm"), ("_per_s", "1/s"),
+_SUFFIX_UNITS = [("_mJ_per_mm3", "mJ/mm³"), ("_N_per_mm", "N/mm"), ("_mm_per_s", "mm/s"),
+                 ("_per_s", "1/s"),
                  ("_Nmm", "N·mm"), ("_MPa_s", "MPa·s"), ("_MPa", "MPa"), ("_mm2", "mm²"),
                  ("_mm", "mm"), ("_N", "N"), ("_s", "s")]
 _PLAIN = {"failure_strain": "– (fraction)", "n": "count", "H": "–", "df": "count",
