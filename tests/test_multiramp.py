@@ -68,6 +68,37 @@ def test_per_specimen_parameters_recovered_within_3_percent(study):
     spread = r.settings["per_specimen"]["spread"]["K_MPa"]
     true_k = np.array([m.K_MPa for m in truth])
     assert spread["sd"] == pytest.approx(float(np.std(true_k, ddof=1)), rel=0.03)
+    # several rates per specimen: every estimate is its data's, no spread is marked
+    assert all(not s["undetermined_specimens"] for s in r.settings["per_specimen"]["spread"]
+               .values())
+    assert not [w for w in r.warnings if w.startswith("per-specimen spread")]
+
+
+def test_per_specimen_spread_of_one_rate_specimens_is_marked_not_a_spread():
+    """The demo tests each specimen at one rate: its own fit cannot separate η from K, so the
+    spread of η (and of any estimate at a limit) is named, not offered as the paper's
+    between-specimen variation; paper mode (rate-average curves) is refused."""
+    from ligfit.datasets import demo_study_path
+    from ligfit.errors import LigfitError
+    from ligfit.fitting.population import per_specimen_table
+
+    st = ligfit.load_study(demo_study_path())
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = ligfit.fit(st.included(), per_specimen=True, n_starts=1)
+    spread = r.settings["per_specimen"]["spread"]
+    ids = [s["specimen"] for s in r.specimens]
+    assert spread["eta_MPa_s"]["undetermined_specimens"] == ids  # one rate each
+    at_limit = {s["specimen"] for s in r.specimens for n, p in s["parameters"].items()
+                if p.get("at_bound") and n == "K_MPa"}
+    assert set(spread["K_MPa"]["undetermined_specimens"]) == at_limit
+    (w,) = [w for w in r.warnings if w.startswith("per-specimen spread of eta_MPa_s")]
+    assert "not a between-specimen spread" in w and "several rates" in w
+    assert "* at a limit or not determined" in per_specimen_table(r)
+    with pytest.raises(LigfitError, match="needs the specimens' own curves"):
+        ligfit.fit(st.included(), per_specimen=True, mode="paper")
 
 
 def test_fit_per_specimen_cli_prints_the_table(study, tmp_path, capsys):

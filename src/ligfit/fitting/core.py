@@ -229,6 +229,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
         return _label_synthetic(FitResult(**parts), data)
     if per_specimen:
+        if mode == "paper":
+            raise FitError("a per-specimen fit needs the specimens' own curves; paper mode "
+                           "fits the rate-average curves (their spread is between rates, not "
+                           "specimens): use mode='specimen' (drop --mode paper)")
         result = fit_per_specimen(result, curves, fixed=fixed, bounds=bounds,
                                   max_strain=max_strain, n_starts=n_starts, seed=seed,
                                   max_nfev=max_nfev)
@@ -409,12 +413,30 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
                      "warnings": r.warnings, **r.goodness})
     names = [n for n in result.model.parameter_names() if n not in fixed]
     spread = {}
+    notes = list(result.warnings)
+    one_rate = all(len(row["strain_rates_per_s"]) < 2 for row in rows)
+    rate_params = [n for n in getattr(result.model, "rate_parameters", ()) if n in names]
     for n in names:
         v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
         sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+        # estimates the specimen's own data do not fix: at a limit of the parameter, or a
+        # rate parameter of a specimen tested at one rate
+        loose = [row["specimen"] for row in rows if row["parameters"][n].get("at_bound")
+                 or (n in rate_params and len(row["strain_rates_per_s"]) < 2)]
         spread[n] = {"mean": float(v.mean()), "sd": sd,
                      "cv": sd / float(v.mean()) if v.mean() else float("nan"),
-                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
-    return replace(result, specimens=rows,
+                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()),
+                     "undetermined_specimens": loose}
+        if loose:
+            listed = ", ".join(loose[:8]) + (f" and {len(loose) - 8} more" if len(loose) > 8
+                                             else "")
+            notes.append(f"per-specimen spread of {n}: the estimates of {listed} are at a limit "
+                         "or not determined by their own data, so its mean, SD and CV are not "
+                         "a between-specimen spread"
+                         + ("; every specimen was tested at one rate, which cannot separate "
+                            f"{', '.join(rate_params)} from the elastic parameters: test each "
+                            "specimen at several rates (protocol = ramps)" if one_rate and
+                            n in rate_params else ""))
+    return replace(result, specimens=rows, warnings=notes,
                    settings={**result.settings,
                              "per_specimen": {"n_specimens": len(rows), "spread": spread}})

@@ -414,14 +414,19 @@ def per_specimen_table(result: FitResult) -> str:
     head = f"    {'specimen':<16} {'rates (1/s)':<20} " + " ".join(f"{n:>12}" for n in names) \
         + "   NRMSE"
     lines = ["[[Per-specimen fits]]", head]
+    sp = result.settings["per_specimen"]["spread"]
+    loose = {n: set(sp[n].get("undetermined_specimens", ())) for n in names}
     for s in result.specimens:
         rates = ",".join(f"{r:.3g}" for r in s["strain_rates_per_s"])
-        vals = " ".join(f"{s['parameters'][n]['value']:>12.5g}" for n in names)
+        vals = " ".join(f"{s['parameters'][n]['value']:>11.5g}"
+                        + ("*" if s["specimen"] in loose[n] else " ") for n in names)
         lines.append(f"    {s['specimen']:<16} {rates:<20} {vals}   {s['nrmse']:.3g}")
-    sp = result.settings["per_specimen"]["spread"]
     for stat in ("mean", "sd", "cv"):
         lines.append(f"    {stat:<16} {'':<20} " + " ".join(
-            f"{sp[n][stat]:>12.4g}" for n in names))
+            f"{sp[n][stat]:>11.4g}" + ("*" if loose[n] else " ") for n in names))
+    if any(loose.values()):
+        lines.append("    * at a limit or not determined by the specimen's own data (see the "
+                     "notes): a spread marked * is not a between-specimen spread")
     return "\n".join(lines)
 
 
