@@ -147,3 +147,39 @@ def test_the_force_error_at_the_default_cut_off_strain_is_reported(studies, tmp_
     # the last sample lies within half a step of 30 %: the error there is the cut-off's
     assert (v.table["strain_at_cutoff"] > 0.299).all()
     np.testing.assert_allclose(at, v.table["force_error_N_at_cutoff"], rtol=0.02, atol=0.5)
+
+
+def test_synthetic_fits_and_studies_are_marked_in_validate_and_stats_outputs(studies,
+                                                                              tmp_path):
+    """Every output of SYNTHETIC data says so (the brief): validate's JSON and figure, and
+    stats' figures, on tables whose data column says SYNTHETIC (as the demo's)."""
+    from matplotlib.image import imread
+
+    base, train, _, new_sheet = studies
+    fj = tmp_path / "fit.json"
+    ligfit.fit(train, initial=START, max_strain=0.2).to_json(fj)
+    assert main(["validate", str(fj), str(new_sheet), "--out", str(tmp_path / "v"),
+                 "--quiet"]) == 0
+    assert json.loads((tmp_path / "v" / "validation.json").read_text())["data"] == "SYNTHETIC"
+    props = tmp_path / "p.csv"
+    assert main(["properties", str(new_sheet), "--out", str(props), "--quiet"]) == 0
+    assert (pd.read_csv(props)["data"] == "SYNTHETIC").all()
+    assert main(["stats", str(props), "--group-by", "strain_rate_per_s", "--out",
+                 str(tmp_path / "s"), "--quiet"]) == 0
+    from ligfit.output.figures import mark_synthetic, pyplot
+
+    # the mark's red pixels (#b03a48) are in every figure, and in none without the mark
+    def red(png):
+        img = imread(png)[..., :3]
+        return int((np.abs(img - np.array([0xb0, 0x3a, 0x48]) / 255).max(axis=2) < 0.08).sum())
+
+    figs = [tmp_path / "v" / "figures" / "validation.png",
+            *sorted((tmp_path / "s" / "figures").glob("*.png"))]
+    assert len(figs) > 3 and all(red(f) > 20 for f in figs), [(f.name, red(f)) for f in figs]
+    fig = pyplot().figure()
+    fig.savefig(tmp_path / "blank.png")
+    assert red(tmp_path / "blank.png") == 0
+    mark_synthetic(fig)
+    fig.savefig(tmp_path / "marked.png")
+    assert red(tmp_path / "marked.png") > 20
+    pyplot().close(fig)

@@ -224,6 +224,8 @@ def cmd_stats(a: argparse.Namespace) -> int:
                       _command(a))
     if not a.quiet:
         print(format_table2(res.summary, res.kruskal, "" if labels else _unit(a.group_by)))
+        if res.synthetic:
+            print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         print(f"Mann-Whitney: {a.mwu}; correction {a.correction}. Wrote {len(files)} files to "
               f"{Path(a.out).resolve()}", file=sys.stderr)
     return 0
@@ -474,13 +476,17 @@ def cmd_validate(a: argparse.Namespace) -> int:
     v = res.validate(st)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
-    files = validation_files(v, res.model.name)  # everything rendered before anything written
+    synthetic = st.synthetic or res.settings.get("data") == "SYNTHETIC"
+    # everything rendered before anything written
+    files = validation_files(v, res.model.name, synthetic=synthetic)
     write_set(files, a.out, _command(a))
     if not a.quiet:
         cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
                 "extrapolated"]
         print(v.per_rate[cols].to_string(index=False))
         print(v.verdict)
+        if synthetic:
+            print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()}", file=sys.stderr)
     return 0
 

@@ -133,6 +133,8 @@ class StatsOutput:
     pairwise: pd.DataFrame
     dunn: pd.DataFrame
     sites: pd.DataFrame | None
+    #: the table's ``data`` column says SYNTHETIC (ligfit's generated studies): figures marked
+    synthetic: bool = False
 
 
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
@@ -344,8 +346,11 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         if tab.empty:  # the column is there but no site was recorded
             tab = None
     groups = tuple(group_order(group_labels(df[group_by]).tolist()))
+    synthetic = "data" in df.columns and bool(
+        df["data"].astype(str).str.contains(r"\bSYNTHETIC\b", regex=True).any())
     return StatsOutput(table=df, group_by=group_by, groups=groups, summary=s, kruskal=kw,
-                       pairwise=pw, dunn=pd.DataFrame(dunn_rows), sites=tab)
+                       pairwise=pw, dunn=pd.DataFrame(dunn_rows), sites=tab,
+                       synthetic=synthetic)
 
 
 def stats_table(df: pd.DataFrame, group_by: str, source: str | Path | None = None

@@ -716,9 +716,11 @@ def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str
     return notes
 
 
-def mark_synthetic(fig: Any) -> None:
-    """Write SYNTHETIC in the top right corner of a figure of generated (not measured) data."""
-    fig.text(0.995, 0.995, "SYNTHETIC", ha="right", va="top", fontsize=8, color="#b03a48",
+def mark_synthetic(fig: Any, corner: str = "top") -> None:
+    """Write SYNTHETIC in the top (or ``corner="bottom"``) right corner of a figure of
+    generated (not measured) data."""
+    y, va = (0.995, "top") if corner == "top" else (0.005, "bottom")
+    fig.text(0.995, y, "SYNTHETIC", ha="right", va=va, fontsize=8, color="#b03a48",
              fontweight="bold", gid="synthetic")
 
 
@@ -965,11 +967,18 @@ def stats_figures(s: StatsOutput,
     """The figures of a ``stats`` output set: one per property, and the rupture sites, in each
     of ``formats``."""
     figs: dict[str, bytes] = {}
+
+    def marked(ax: Any) -> Any:
+        if s.synthetic:
+            mark_synthetic(ax.figure)
+        return ax
+
     for prop in dict.fromkeys(s.summary["property"]):
-        figs.update(save(plot_property(s.table, prop, s.group_by, s.pairwise, list(s.groups)),
-                         prop, formats))
+        figs.update(save(marked(plot_property(s.table, prop, s.group_by, s.pairwise,
+                                              list(s.groups))), prop, formats))
     if s.sites is not None:
-        figs.update(save(plot_rupture_sites(s.sites, s.group_by), "rupture_sites", formats))
+        figs.update(save(marked(plot_rupture_sites(s.sites, s.group_by)), "rupture_sites",
+                         formats))
     return figs
 
 

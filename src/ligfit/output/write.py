@@ -91,7 +91,9 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
         from .validation import validation_files
 
         vfiles = validation_files(o.validation, o.fit.model.name, figures=figures,
-                                  figure_formats=formats)
+                                  figure_formats=formats, synthetic=bool(
+                                      o.study.synthetic
+                                      or o.fit.settings.get("data") == "SYNTHETIC"))
         for name, data in vfiles.items():
             if name.startswith("figures/"):
                 figs[name.removeprefix("figures/")] = data
