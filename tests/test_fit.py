@@ -257,3 +257,15 @@ def test_intervals_by_hand_and_undetermined_positive_parameter_is_open_ended():
 
     assert json.loads(json.dumps(_clean({"ci95": [lo, hi]}), allow_nan=False)) == {
         "ci95": [0.0, None]}
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--length-mm", "30"], "sets the reference length of paper mode"),
+    (["--fix", "alpha=1.14", "--bound", "alpha=0.1:0.5"], "outside its own --bound"),
+])
+def test_fit_options_that_would_be_ignored_are_refused(tmp_path, args, words):
+    from ligfit.datasets import demo_study_path
+
+    fj = tmp_path / "f.json"
+    code, _, err = run_cli("fit", str(demo_study_path()), *args, "--out", str(fj))
+    assert code == 2 and words in err and "Traceback" not in err and not fj.exists()

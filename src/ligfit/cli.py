@@ -240,6 +240,15 @@ def cmd_fit(a: argparse.Namespace) -> int:
         parse_origin(a.origin)
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
+    if a.length_mm is not None and a.mode != "paper":
+        raise LigfitError(f"--length-mm {a.length_mm:g} sets the reference length of paper mode "
+                          "(the rate-average curves); a specimen fit uses each specimen's own "
+                          "length_mm from the sheet: add --mode paper or drop --length-mm")
+    for k in sorted(set(fixed) & set(bounds)):
+        lo, hi = bounds[k]
+        if not lo <= fixed[k] <= hi:
+            raise LigfitError(f"--fix {k}={fixed[k]:g} lies outside its own --bound {k}={lo:g}:"
+                              f"{hi:g}; a fixed parameter is not fitted: drop one of the two")
     weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
     full = _load(a, a.study)
     st = full.included()  # excluded specimens are not fitted
