@@ -117,3 +117,16 @@ def test_a_spike_or_an_overflow_value_is_refused_not_taken_as_the_failure():
     xc = np.linspace(-1.0, XP + 1.0, 40) + 5.0
     a = analyze_curve(xc, analytic(xc - 5.0), L0, AREA)
     assert a.failure_force_N > 0.9 * FP
+
+
+def test_manual_zero_and_failure_point_say_what_they_changed():
+    from ligfit.errors import LigfitError
+
+    x, F = sample(8001)  # recorded axis: slack from 4 mm, loading from 5 mm, peak at 16 mm
+    a = analyze_curve(x, F, L0, AREA, failure_mm=7.0)  # 2 mm into the toe: 50 N of 850 N
+    note = next(w for w in a.warnings if w.startswith("implausible manual failure point"))
+    assert f"{a.failure_force_N / FP:.0%} of the curve's peak 850 N" in note
+    b = analyze_curve(x, F, L0, AREA, zero_mm=5.5, linear_range_mm=(3.0, 6.0))
+    assert any("measured from the hand-set zero (5.5 mm" in w for w in b.warnings)
+    with pytest.raises(LigfitError, match="off the recorded elongation range"):
+        analyze_curve(x, F, L0, AREA, zero_mm=-5.0)

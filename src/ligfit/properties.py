@@ -369,6 +369,10 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                                 f"recorded elongation range {x.min():g}–{x.max():g} mm; fix "
                                 "failure_mm in the overrides")
         notes.append(f"failure point set by hand at {float(x[i_fail]):.3f} mm (recorded axis)")
+        if float(F[i_fail]) < 0.5 * peak:
+            notes.append(f"implausible manual failure point: its force {float(F[i_fail]):.4g} N "
+                         f"is {float(F[i_fail]) / peak:.0%} of the curve's peak {peak:.4g} N; "
+                         "check failure_mm (on the recorded elongation axis)")
         has_drop = True
     elif not has_drop:
         notes.append("no failure drop: failure taken at the maximum force")
@@ -388,6 +392,15 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                             f"({Ff:g} N); lower it")
     below = F[: i_fail + 1] < thr  # the last such sample, without an index array of all
     if zero_mm is not None:
+        if not float(np.min(x)) <= zero_mm <= float(np.max(x)):
+            raise AnalysisError(f"{name}: the manual zero {zero_mm:g} mm is off the recorded "
+                                f"elongation range {float(np.min(x)):g}-{float(np.max(x)):g} mm; "
+                                "fix zero_mm in the overrides (on the recorded axis)")
+        if linear_range_mm is not None:
+            notes.append(f"the manual linear region {linear_range_mm[0]:g} to "
+                         f"{linear_range_mm[1]:g} mm is measured from the hand-set zero "
+                         f"({zero_mm:g} mm on the recorded axis): moving the zero moved it "
+                         "along the curve")
         before = np.flatnonzero(x[: i_fail + 1] <= zero_mm)
         if not before.size or before[-1] >= i_fail - 1:
             raise AnalysisError(f"{name}: the manual zero {zero_mm:g} mm is not before the "
