@@ -458,3 +458,24 @@ def test_a_curve_fitted_worse_than_its_mean_gets_its_likely_causes_in_the_fit_no
     for sid in bad:
         (w,) = [w for w in res.warnings if w.startswith(f"curve {sid} ")]
         assert "worse than its mean force" in w and "--origin fit" in w and "QA figure" in w
+
+
+def test_figures_name_the_fit_they_show_and_a_missing_yield(demo_analysis):
+    from ligfit.output.figures import plot_fit, plot_predictions, plot_specimen, pyplot
+
+    o = demo_analysis
+    ax = plot_fit(o.average, o.fit_paper, o.study)
+    assert ax.get_title(loc="left").startswith("paper-mode fit (rate averages): ")
+    pyplot().close(ax.figure)
+    ax = plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"])
+    assert ax.get_title(loc="left").startswith("specimen fit: ")
+    pyplot().close(ax.figure)
+    for sp, a in zip(o.study.specimens, o.analyses, strict=True):
+        ax = plot_specimen(sp, a, o.fit, o.study.group_column)
+        label = _artist(ax, "yield").get_label()
+        # the analysis's own values decide: yield before failure, or none
+        if a.yield_elongation_mm < a.failure_elongation_mm:
+            assert label == f"yield {a.yield_force_N:.4g} N"
+        else:
+            assert a.yield_force_N == a.failure_force_N and "none before failure" in label
+        pyplot().close(ax.figure)

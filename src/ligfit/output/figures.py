@@ -277,6 +277,13 @@ def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:
         return result.predict(*args, **kwargs)
 
 
+def fit_name(result: FitResult) -> str:
+    """Which fit a panel shows: the paper-mode fit (the rate-average curves, fit_paper_mode.json)
+    or the specimen fit (every specimen's own curve, fit.json)."""
+    return ("paper-mode fit (rate averages)" if result.settings.get("mode") == "paper"
+            else "specimen fit")
+
+
 def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
              ax: Axes | None = None) -> Axes:
     """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
@@ -323,8 +330,8 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
     # two columns hold labels of up to 32 characters in a 4.6 in axes; longer ones need one
     longest = max((len(t) for t in ax.get_legend_handles_labels()[1]), default=0)
     ax.legend(frameon=False, fontsize=7, ncol=2 if longest <= 32 else 1)
-    ax.set_title(f"model at A = {A:.1f} mm², L0 = {L:.1f} mm, constant crosshead speed",
-                 fontsize=7, loc="left", color="0.35")
+    ax.set_title(f"{fit_name(result)}: model at A = {A:.1f} mm², L0 = {L:.1f} mm, constant "
+                 "crosshead speed", fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
 
@@ -355,8 +362,8 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
     A, L = result.settings["reference_area_mm2"], result.settings["reference_length_mm"]
-    ax.set_title(f"{result.model.name}, A = {A:.1f} mm², L0 = {L:.1f} mm", fontsize=7,
-                 loc="left", color="0.35")
+    ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.1f} mm², L0 = {L:.1f} mm",
+                 fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
 
@@ -654,7 +661,8 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
             label=f"toe end {a.toe_end_mm:.3g} mm")
     ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
             color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
-            label=f"yield {a.yield_force_N:.4g} N")
+            label=f"yield {a.yield_force_N:.4g} N" if a.yield_elongation_mm
+            < a.failure_elongation_mm else "yield: none before failure (= failure point)")
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
             label=f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm")
