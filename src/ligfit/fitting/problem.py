@@ -231,7 +231,8 @@ def weight_key_check(curves: Sequence[FitCurve], weights: Mapping[str, Any]) -> 
     for k, v in weights.items():
         if str(k) not in known:
             raise FitError(f"weight '{k}': no specimen, group or rate of that name among the "
-                           f"fitted curves; use one of {', '.join(sorted(known)[:12])}")
+                           f"fitted curves; use one of {', '.join(sorted(known)[:12])}"
+                           + (f" (and {len(known) - 12} more)" if len(known) > 12 else ""))
         try:
             f = float(v)
         except (TypeError, ValueError):
