@@ -269,3 +269,22 @@ def test_fit_options_that_would_be_ignored_are_refused(tmp_path, args, words):
     fj = tmp_path / "f.json"
     code, _, err = run_cli("fit", str(demo_study_path()), *args, "--out", str(fj))
     assert code == 2 and words in err and "Traceback" not in err and not fj.exists()
+
+
+def test_an_interval_end_beyond_the_fits_own_bound_is_open():
+    # alpha pinned at a user bound of 0.5: its asymptotic interval reached 0.064, below the
+    # bound the fit was told to respect; the README's rule is that such an end is open
+    from ligfit.datasets import demo_study_path
+
+    st = ligfit.load_study(demo_study_path()).included()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(st, bounds={"alpha": (0.5, 5.0)}, intervals="asymptotic", n_starts=1)
+    p = r.parameters["alpha"]
+    assert p.at_bound == "lower" and p.value == pytest.approx(0.5)
+    for lo_end, hi_end in (p.ci95, p.asymptotic_ci95):
+        assert lo_end is None or lo_end >= 0.5
+        assert hi_end is None or hi_end <= 5.0
+    assert p.ci95[0] is None

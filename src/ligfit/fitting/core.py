@@ -299,6 +299,9 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         i = free.index(name)
         v = vals[name]
         asym = domain_interval(v, float(se[i]), tq, q.lower, q.upper, scale)
+        # an end beyond the fit's own bounds (--bound) is not bounded by the data: open
+        asym = [None if e is not None and not float(lo[i]) <= e <= float(hi[i]) else e
+                for e in asym]
         ab = at_bound(v, float(lo[i]), float(hi[i]), q.default)
         if ab:
             bound = lo[i] if ab == "lower" else hi[i]
