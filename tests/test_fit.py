@@ -288,3 +288,21 @@ def test_an_interval_end_beyond_the_fits_own_bound_is_open():
         assert lo_end is None or lo_end >= 0.5
         assert hi_end is None or hi_end <= 5.0
     assert p.ci95[0] is None
+
+
+def test_a_bootstrap_interval_that_reaches_a_bound_says_so():
+    # on the demo, a quarter of 20 resamples put eta at the bottom of its search (6e-24
+    # MPa·s against 3.3): the percentile interval's low end is then no measurement
+    from ligfit.datasets import demo_study_path
+
+    st = ligfit.load_study(demo_study_path()).included()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(st, bootstrap=20, seed=1, n_starts=1, workers=1)
+    for name, p in r.parameters.items():
+        degenerate = p.bootstrap_ci95[0] < 1e-6 * p.value
+        named = [w for w in r.warnings if w.startswith(f"bootstrap: {name} ends at a bound")]
+        assert bool(named) == degenerate, (name, p.bootstrap_ci95)
+    assert any(w.startswith("bootstrap: eta_MPa_s ends at a bound") for w in r.warnings)

@@ -540,4 +540,29 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
         warnings.append(f"bootstrap: {int(ok.sum())} of {B} refits converged"
                         + ("; intervals from the converged ones" if ok.sum() >= MIN_BOOTSTRAP
                            else "; intervals from all refits"))
+    # resamples whose refit ends at a bound of the search (eta at 0, say) make a percentile
+    # interval that reaches the bound: a degenerate end, not a measured spread
+    k = len(free)
+    lo_nat, hi_nat = _natural(cls, free, tlo[:k]), _natural(cls, free, thi[:k])
+    table = {p.name: p for p in cls.parameter_table}
+    for i, n in enumerate(free):
+        at = sum(at_bound(float(v), float(lo_nat[i]), float(hi_nat[i]), table[n].default)
+                 is not None for v in use[:, i])
+        ci = params[n].bootstrap_ci95 or [float("nan")] * 2
+        if at >= max(1, int(0.025 * len(use))):
+            warnings.append(f"bootstrap: {n} ends at a bound of its search in {at} of "
+                            f"{len(use)} resamples, so its bootstrap interval "
+                            f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is "
+                            "not determined by the data")
     return replace(result, parameters=params, settings=settings, warnings=warnings)
+
+
+def _natural(cls: type[Model], free: list[str], theta: np.ndarray) -> np.ndarray:
+    """θ (the optimiser's scale: log for positive parameters) back to the parameters' own
+    values, with ±inf kept."""
+    table = {p.name: p for p in cls.parameter_table}
+    out = np.empty(len(free))
+    for i, n in enumerate(free):  # log scale exactly where _Problem uses it (lower > 0)
+        t = float(theta[i])
+        out[i] = math.exp(t) if table[n].lower > 0 and np.isfinite(t) else t
+    return out
