@@ -156,3 +156,26 @@ def test_predict_names_a_geometry_far_from_the_fitted_specimens_and_a_history_ne
                                                                   index=False)
     ws = notes("--history", str(tmp_path / "neg.csv"), "--area-mm2", "60", "--length-mm", "30")
     assert any("never stretches the specimen" in x for x in ws)
+
+
+def test_predict_flags_as_extrapolated_the_rows_beyond_the_fitted_strain_only(tmp_path):
+    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
+    from ligfit.fitting import FitResult
+
+    res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
+                                             "unit": ""} for k, v in m.values().items()},
+                    correlation={}, goodness={}, curves=[],
+                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0,
+                              "max_strain": 0.3, "rates_per_s": [0.003, 0.3]})
+    fj = tmp_path / "fit.json"
+    res.to_json(fj)
+    out = tmp_path / "p.csv"
+    for rate, every in (("0.03", False), ("3", True)):  # inside the fitted rates, and not
+        code, _, err = run_cli("predict", str(fj), "--strain-rate", rate, "--max-strain",
+                               "0.6", "--area-mm2", "60", "--length-mm", "30", "--out",
+                               str(out))
+        assert code == 0, err
+        p = pd.read_csv(out)
+        beyond = p["elongation_mm"] / 30.0 > 0.3 * (1 + 1e-9)
+        assert beyond.any() and not beyond.all()
+        assert (p["extrapolated"] == (True if every else beyond)).all()

@@ -387,10 +387,17 @@ def cmd_predict(a: argparse.Namespace) -> int:
     if synthetic:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
               "based on measurements", file=sys.stderr)
+    # per row: beyond the fitted strains, or at a rate outside the fitted ones (every row)
+    rates = np.asarray(sim.log_strain_rate_per_s, float)
+    rate = a.strain_rate if a.strain_rate else (float(rates[rates > 0].max()) if np.any(
+        rates > 0) else None)  # a history: its fastest rate, as predict() judges it
+    rate_out = bool(res.extrapolation(rate, None))
+    fitted_strain = float(res.settings.get("max_strain") or np.inf)
+    beyond = np.asarray(sim.elongation_mm) / length > fitted_strain * (1 + 1e-9)
     df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
                        "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
                        "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                       "extrapolated": bool(sim.meta.get("extrapolated", False))})
+                       "extrapolated": rate_out | beyond})
     band_notes: list[str] = []
     if a.band is not None:
         with warnings.catch_warnings(record=True) as caught:
