@@ -45,16 +45,23 @@ def test_manifest_typos_are_refused_with_the_known_keys(tmp_path):
         ligfit.load_study(tmp_path / "study.toml")
 
 
-def test_predict_along_a_measured_history(tmp_path):
-    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
+
+def _known_fit(tmp_path, settings=None):
+    """A FIT.json of known De Vita–Slaughter parameters (reference geometry 60 mm², 30 mm)."""
     from ligfit.fitting import FitResult
 
+    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
     res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
                                              "unit": ""} for k, v in m.values().items()},
                     correlation={}, goodness={}, curves=[],
-                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0})
+                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0,
+                              **(settings or {})})
     fj = tmp_path / "fit.json"
     res.to_json(fj)
+    return m, fj
+
+def test_predict_along_a_measured_history(tmp_path):
+    m, fj = _known_fit(tmp_path)
     t = np.linspace(0, 2, 401)
     dl = 4.0 * np.sin(np.pi * t / 4)  # a smooth loading history
     pd.DataFrame({"time_s": t, "elongation_mm": dl, "force_N": 0.0}).to_csv(tmp_path / "h.csv",
@@ -99,15 +106,7 @@ def test_plain_parameter_export_has_units(tmp_path):
 
 def test_a_history_of_time_and_elongation_alone_is_predicted_and_its_slowing_named(tmp_path):
     # the documented history format: no force column (the old reader required one)
-    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
-    from ligfit.fitting import FitResult
-
-    res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
-                                             "unit": ""} for k, v in m.values().items()},
-                    correlation={}, goodness={}, curves=[],
-                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0})
-    fj = tmp_path / "fit.json"
-    res.to_json(fj)
+    m, fj = _known_fit(tmp_path)
     t = np.linspace(0, 2, 401)
     dl = 4.0 * np.sin(np.pi * t / 4)  # slows to rest at t = 2 s
     pd.DataFrame({"time_s": t, "elongation_mm": dl}).to_csv(tmp_path / "h.csv", index=False)
@@ -130,15 +129,7 @@ def test_a_history_of_time_and_elongation_alone_is_predicted_and_its_slowing_nam
 
 def test_predict_names_a_geometry_far_from_the_fitted_specimens_and_a_history_never_stretched(
         tmp_path):
-    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
-    from ligfit.fitting import FitResult
-
-    res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
-                                             "unit": ""} for k, v in m.values().items()},
-                    correlation={}, goodness={}, curves=[],
-                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0})
-    fj = tmp_path / "fit.json"
-    res.to_json(fj)
+    _, fj = _known_fit(tmp_path)
 
     def notes(*args: str) -> list[str]:
         out = tmp_path / "p.csv"
@@ -159,16 +150,7 @@ def test_predict_names_a_geometry_far_from_the_fitted_specimens_and_a_history_ne
 
 
 def test_predict_flags_as_extrapolated_the_rows_beyond_the_fitted_strain_only(tmp_path):
-    m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
-    from ligfit.fitting import FitResult
-
-    res = FitResult(model=m, parameters={k: {"value": v, "stderr": 0, "ci95": [v, v],
-                                             "unit": ""} for k, v in m.values().items()},
-                    correlation={}, goodness={}, curves=[],
-                    settings={"reference_area_mm2": 60.0, "reference_length_mm": 30.0,
-                              "max_strain": 0.3, "rates_per_s": [0.003, 0.3]})
-    fj = tmp_path / "fit.json"
-    res.to_json(fj)
+    _, fj = _known_fit(tmp_path, {"max_strain": 0.3, "rates_per_s": [0.003, 0.3]})
     out = tmp_path / "p.csv"
     for rate, every in (("0.03", False), ("3", True)):  # inside the fitted rates, and not
         code, _, err = run_cli("predict", str(fj), "--strain-rate", rate, "--max-strain",
