@@ -60,22 +60,6 @@ def _known_fit(tmp_path, settings=None):
     res.to_json(fj)
     return m, fj
 
-def test_predict_along_a_measured_history(tmp_path):
-    m, fj = _known_fit(tmp_path)
-    t = np.linspace(0, 2, 401)
-    dl = 4.0 * np.sin(np.pi * t / 4)  # a smooth loading history
-    pd.DataFrame({"time_s": t, "elongation_mm": dl, "force_N": 0.0}).to_csv(tmp_path / "h.csv",
-                                                                            index=False)
-    out = tmp_path / "pred.csv"
-    code, _, err = run_cli("predict", str(fj), "--history", str(tmp_path / "h.csv"), "--out",
-                           str(out))
-    assert code == 0, err
-    p = pd.read_csv(out)
-    rate = (4.0 * np.pi / 4 * np.cos(np.pi * t / 4)) / (30.0 + dl)
-    ref = m.force_N(dl, rate, area_mm2=60.0, length_mm=30.0)
-    np.testing.assert_allclose(p["force_N"][5:-5], ref[5:-5], rtol=1e-3)
-
-
 def test_missing_opensim_gives_an_install_hint(monkeypatch):
     import builtins
 
@@ -104,12 +88,17 @@ def test_plain_parameter_export_has_units(tmp_path):
     assert list(d["parameter"]) == ["A_MPa", "B"] and d.loc[0, "unit"] == "MPa"
 
 
-def test_a_history_of_time_and_elongation_alone_is_predicted_and_its_slowing_named(tmp_path):
-    # the documented history format: no force column (the old reader required one)
+@pytest.mark.parametrize("force_column", [False, True])
+def test_predict_along_a_measured_history_names_its_slowing(tmp_path, force_column):
+    # the documented history format is time and elongation (the old reader required a
+    # force column as well); an export with one is read the same
     m, fj = _known_fit(tmp_path)
     t = np.linspace(0, 2, 401)
-    dl = 4.0 * np.sin(np.pi * t / 4)  # slows to rest at t = 2 s
-    pd.DataFrame({"time_s": t, "elongation_mm": dl}).to_csv(tmp_path / "h.csv", index=False)
+    dl = 4.0 * np.sin(np.pi * t / 4)  # a smooth loading history, slowing to rest at t = 2 s
+    h = pd.DataFrame({"time_s": t, "elongation_mm": dl})
+    if force_column:
+        h["force_N"] = 0.0
+    h.to_csv(tmp_path / "h.csv", index=False)
     out = tmp_path / "pred.csv"
     code, _, err = run_cli("predict", str(fj), "--history", str(tmp_path / "h.csv"), "--out",
                            str(out))
