@@ -52,7 +52,7 @@ import pandas as pd
 from .errors import AnalysisError, LigfitError
 from .io.study import Specimen, Study
 from .progress import terminal
-from .segments import is_failure_test, protocol_of, specimen_ramps
+from .segments import declared_protocol, is_failure_test, protocol_of, specimen_ramps
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -632,8 +632,7 @@ def curve_notes(sp: Any) -> tuple[str, ...]:
     """
     notes = tuple(sp.curve.notes)
     detected = sp.curve.protocol
-    declared = str(dict(getattr(sp, "metadata", {}) or {}).get("protocol", "") or "").strip()
-    if declared and protocol_of(sp) == "relaxation" and detected is not None and \
+    if declared_protocol(sp) and protocol_of(sp) == "relaxation" and detected is not None and \
             detected.kind != "relaxation":
         notes += (f"the sheet's protocol 'relaxation' and the record disagree: it was detected "
                   f"as '{detected.kind}' ({detected.reason}); no failure properties are "

@@ -201,6 +201,11 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
     return ramps
 
 
+def declared_protocol(specimen: Any) -> str:
+    """The sheet's ``protocol`` cell of a specimen as written (stripped; '' when none)."""
+    return str(dict(getattr(specimen, "metadata", {}) or {}).get("protocol", "") or "").strip()
+
+
 def protocol_of(specimen: Any) -> str:
     """The test protocol of a specimen for analysis and fitting: ``ramp``, ``ramps`` or
     ``relaxation``.
@@ -209,8 +214,7 @@ def protocol_of(specimen: Any) -> str:
     otherwise a record detected as a relaxation test (:mod:`ligfit.io.protocol`) is
     ``relaxation`` and every other record a ``ramp``.
     """
-    p = str(dict(getattr(specimen, "metadata", {}) or {}).get("protocol", "") or "")
-    p = p.strip().lower()
+    p = declared_protocol(specimen).lower()
     if not p:
         detected = getattr(getattr(specimen, "curve", None), "protocol", None)
         p = "relaxation" if getattr(detected, "kind", "") == "relaxation" else "ramp"
@@ -223,8 +227,7 @@ def protocol_of(specimen: Any) -> str:
 def is_failure_test(specimen: Any) -> bool:
     """Whether failure properties are claimed: a declared ``ramp``/``ramps`` record, or an
     undeclared one whose detected protocol is a failure test (not relaxation or cyclic)."""
-    declared = str(dict(getattr(specimen, "metadata", {}) or {}).get("protocol", "") or "")
-    if declared.strip():
+    if declared_protocol(specimen):
         return protocol_of(specimen) != "relaxation"
     detected = getattr(getattr(specimen, "curve", None), "protocol", None)
     return detected is None or bool(detected.is_failure_test)
