@@ -437,20 +437,15 @@ def _geometry_warnings(res: Any, area_mm2: float | None, length_mm: float | None
     """A given geometry more than 4x off the fitted specimens' averages (the fit's reference
     geometry): metres typed as millimetres, cm² as mm².  Forces scale with the area and the
     rate and strain with the length, so such a prediction looks plausible and is not."""
-    from .properties import GEOMETRY_OUTLIER_FACTOR, ratio_words
+    from .properties import geometry_off
 
-    f = GEOMETRY_OUTLIER_FACTOR
     out = []
     for opt, v, key, unit in (("--area-mm2", area_mm2, "reference_area_mm2", "mm²"),
                               ("--length-mm", length_mm, "reference_length_mm", "mm")):
-        ref = res.settings.get(key)
-        if v is None or not ref or not ref / f <= v <= ref * f:
-            if v is not None and ref:
-                ratio = ratio_words(v, ref)
-                slip = "cm² typed as mm²" if unit == "mm²" else "m typed as mm"
-                out.append(f"{opt} {v:g} {unit} is {ratio} the fitted specimens' average "
-                           f"({ref:.4g} {unit}): {slip} or a misplaced decimal point? The "
-                           "prediction scales with it")
+        note = geometry_off(opt, v, float(res.settings.get(key) or 0.0), unit,
+                            "the fitted specimens' average") if v is not None else None
+        if note:
+            out.append(f"{note} The prediction scales with it")
     return out
 
 

@@ -27,7 +27,7 @@ from .fitting import (
     loro_verdict,
 )
 from .fitting.validation import comparison_rows, comparison_table
-from .io.study import Study, load_study, missing_group
+from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .parallel import Helper, shareable
 from .properties import (
@@ -346,8 +346,7 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         if tab.empty:  # the column is there but no site was recorded
             tab = None
     groups = tuple(group_order(group_labels(df[group_by]).tolist()))
-    synthetic = "data" in df.columns and bool(
-        df["data"].astype(str).str.contains(r"\bSYNTHETIC\b", regex=True).any())
+    synthetic = "data" in df.columns and marked_synthetic(df["data"].tolist())
     return StatsOutput(table=df, group_by=group_by, groups=groups, summary=s, kruskal=kw,
                        pairwise=pw, dunn=pd.DataFrame(dunn_rows), sites=tab,
                        synthetic=synthetic)

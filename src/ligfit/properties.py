@@ -569,6 +569,19 @@ def ratio_words(value: float, reference: float) -> str:
     return f"{n} times" if value > reference else f"1/{n} of"
 
 
+def geometry_off(what: str, value: float, reference: float, unit: str, against: str
+                 ) -> str | None:
+    """A note when ``value`` is more than :data:`GEOMETRY_OUTLIER_FACTOR` times larger or
+    smaller than ``reference`` (``against`` names it), else None: the unit slip it likely
+    is (cm² for mm², m for mm) or a misplaced decimal point."""
+    f = GEOMETRY_OUTLIER_FACTOR
+    if not reference > 0 or reference / f <= value <= reference * f:
+        return None
+    slip = "cm² typed as mm²" if unit == "mm²" else "m typed as mm"
+    return (f"{what} {value:g} {unit} is {ratio_words(value, reference)} {against} "
+            f"({reference:.4g} {unit}): {slip} or a misplaced decimal point?")
+
+
 def geometry_outliers(study: Study) -> list[list[str]]:
     """Per specimen, a warning when its area or resting length is more than
     :data:`GEOMETRY_OUTLIER_FACTOR` times larger or smaller than the median of the study's
@@ -580,18 +593,14 @@ def geometry_outliers(study: Study) -> list[list[str]]:
     out: list[list[str]] = [[] for _ in study.specimens]
     if len(kept) < 3:
         return out
-    f = GEOMETRY_OUTLIER_FACTOR
     for attr, what, unit in (("area_mm2", "cross-sectional area", "mm²"),
                              ("length_mm", "resting length", "mm")):
         med = float(np.median([getattr(sp, attr) for sp in kept]))
         for k, sp in enumerate(study.specimens):
-            v = float(getattr(sp, attr))
-            if med > 0 and not med / f <= v <= med * f:
-                ratio = ratio_words(v, med)
-                out[k].append(f"implausible {attr}: {v:g} {unit} is {ratio} the study's median "
-                              f"{what} ({med:g} {unit}): a unit slip (cm² for mm², m for mm) "
-                              "or a misplaced decimal point? Stress, strain, modulus and "
-                              "energy density follow it")
+            note = geometry_off(f"implausible {attr}:", float(getattr(sp, attr)), med, unit,
+                                f"the study's median {what}")
+            if note:
+                out[k].append(f"{note} Stress, strain, modulus and energy density follow it")
     return out
 
 

@@ -335,7 +335,7 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         warn.append(f"the optimiser did not converge: {sol.message}")
     warn.extend(c.note for c in curves if c.note)
     slacks = prob.slacks(sol.x)
-    okind_r, _ = parse_origin(origin)
+    okind, _ = parse_origin(origin)
     curve_rows = []
     for i, (c, a, b) in enumerate(zip(curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
                                       strict=True)):
@@ -354,7 +354,7 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         if math.isfinite(g["r2"]) and g["r2"] < 0:
             hint = ("; see its QA figure: an elongation offset on its recorded axis (then fit "
                     "with --origin fit or preload:N), a specimen unlike the others (units, "
-                    "geometry), or a shape the model cannot follow" if okind_r == "recorded"
+                    "geometry), or a shape the model cannot follow" if okind == "recorded"
                     else "; see its QA figure")
             warn.append(f"curve {c.specimen} (rate {c.strain_rate_per_s:g} 1/s): R² "
                         f"{g['r2']:.3f} < 0, the model fits it worse than its mean force"
@@ -363,7 +363,6 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
     aic = N * math.log(rss / N) + 2 * npar if rss > 0 else float("-inf")
     bic = N * math.log(rss / N) + npar * math.log(N) if rss > 0 else float("-inf")
     rdefs = sorted({c.rate_definition for c in curves})
-    okind, _ = parse_origin(origin)
     samples = (f"each curve from its origin ({origin}) to the failure point (else peak force) "
                f"or {max_strain:g} strain, whichever comes first"
                + (f", thinned evenly to at most {max_points} samples" if max_points and

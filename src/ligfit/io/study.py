@@ -658,7 +658,7 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
 _SYNTHETIC_WORD = re.compile(r"\bSYNTHETIC\b")
 
 
-def _marked_synthetic(texts: Sequence[object]) -> bool:
+def marked_synthetic(texts: Sequence[object]) -> bool:
     """Whether any text carries the upper-case word SYNTHETIC (the label ligfit's generators
     write into sheets and curve headers; lower-case "synthetic", as in a synthetic graft, is
     a material, not a label)."""
@@ -737,7 +737,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         from tqdm import tqdm
 
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
-    marked_synthetic = False  # a sheet cell or an export's header says SYNTHETIC
+    any_marked = False  # a sheet cell or an export's header says SYNTHETIC
     for idx, r in iterator:
         row = int(idx) + 2  # 1-based, after the header line
         sid = r["specimen"].strip()
@@ -773,7 +773,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         else:
             group = "" if missing_group(r[group_by]) else r[group_by].strip()
         meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
-        marked_synthetic = marked_synthetic or _marked_synthetic(
+        any_marked = any_marked or marked_synthetic(
             [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
         proto = str(meta.get("protocol", "") or "").strip().lower()
         if proto not in PROTOCOLS:
@@ -817,7 +817,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     overrides = analysis.pop("overrides", None)
     st = Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
                name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
-               synthetic=bool(study_opts.get("synthetic", False)) or marked_synthetic,
+               synthetic=bool(study_opts.get("synthetic", False)) or any_marked,
                analysis=analysis, fit=manifest.get("fit", {}),
                report=_report_options(p, manifest.get("report", {})), notes=tuple(notes),
                validation=_validation_path(p, study_opts.get("validation")))
