@@ -26,6 +26,8 @@ from .output.folder import check_out_dir, check_out_file
 MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
 
 EXIT_BAD_INPUT = 2
+#: most samples ``predict --points`` computes (a 10⁶-sample curve is ~50 MB of CSV)
+MAX_PREDICT_POINTS = 1_000_000
 EXIT_INTERRUPTED = 130
 STUDY_HELP = ("the study: a specimen sheet (CSV or XLSX, one row per specimen, curve paths "
               "relative to the sheet) or a TOML manifest pointing to one (see "
@@ -537,7 +539,7 @@ def _fraction(text: str) -> float:
     return v
 
 
-def _count(minimum: int, what: str) -> Any:
+def _count(minimum: int, what: str, maximum: int | None = None) -> Any:
     def conv(text: str) -> int:
         try:
             v = int(text)
@@ -545,6 +547,9 @@ def _count(minimum: int, what: str) -> Any:
             raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
         if v < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum} ({what}), found {v}")
+        if maximum is not None and v > maximum:
+            raise argparse.ArgumentTypeError(f"must be at most {maximum:,} ({what}), found "
+                                             f"{v:,}")
         return v
     return conv
 
@@ -753,8 +758,10 @@ def build_parser() -> argparse.ArgumentParser:
     pd_.add_argument("--history", default=None, metavar="FILE",
                      help="a loading history: CSV with time (s) and elongation (mm) columns; "
                           "replaces --strain-rate")
-    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve"),
-                     default=301, help="number of samples of the predicted ramp")
+    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve",
+                                             MAX_PREDICT_POINTS),
+                     default=301, help="number of samples of the predicted ramp (at most "
+                     f"{MAX_PREDICT_POINTS:,})")
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "
                           "standard output")

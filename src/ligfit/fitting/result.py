@@ -258,6 +258,7 @@ class FitResult:
                 "condition_number": self.condition_number, "warnings": self.warnings,
                 "identifiability": self.identifiability,
                 "well_determined": self.combinations, "ligfit_version": _version(),
+                "format_version": _format_version(),
                 **({"population": self.population} if self.population else {}),
                 **({"specimens": self.specimens} if self.specimens else {})}
 
@@ -269,17 +270,13 @@ class FitResult:
 
     @classmethod
     def from_json(cls, path: Path | str) -> FitResult:
-        """Rebuild a result from FIT.json; refuses anything it would have to guess."""
-        p = Path(path)
-        try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputFileError(p, "the fit file does not exist", "run 'ligfit fit' first") \
-                from None
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise InputFileError(p, "is not valid JSON", "give a FIT.json written by ligfit") \
-                from None
-        return cls.from_dict(d, p)
+        """Rebuild a result from FIT.json; refuses anything it would have to guess.
+
+        Read bounded and checked field by field first (:func:`ligfit.io.fitfile.read_fit`).
+        """
+        from ..io.fitfile import read_fit
+
+        return read_fit(path)  # type: ignore[no-any-return]
 
     @classmethod
     def from_dict(cls, d: Any, source: Path | str = "FIT.json") -> FitResult:
@@ -435,6 +432,12 @@ class FitResult:
             lines.append(population_report(self) if self.population
                          else per_specimen_table(self))
         return "\n".join(lines)
+
+
+def _format_version() -> int:
+    from ..io.fitfile import FORMAT_VERSION
+
+    return FORMAT_VERSION
 
 
 def _version() -> str:

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputFileError, UnitError, UnknownNameError
+from . import guard
 from . import units as U  # noqa: N812
 from .text import Table, decode_detected, find_table
 
@@ -471,7 +472,7 @@ def _xlsx_text(p: Path) -> str:
     try:
         ws = wb.worksheets[0]
         lines = []
-        for row in ws.iter_rows(values_only=True):
+        for row in guard.capped_rows(ws.iter_rows(values_only=True), p):
             cells = ["" if v is None else repr(v) if isinstance(v, float) else str(v)
                      for v in row]
             lines.append("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells))
@@ -513,13 +514,13 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     if p.is_dir():
         raise InputFileError(p, "is a directory, not a curve file",
                              "give the path of the export file inside it")
-    if not p.is_file():
-        raise InputFileError(p, "the file does not exist",
-                             "check the path (paths in a sheet are relative to the sheet)")
-    raw = p.read_bytes()
-    if raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
+    xlsx = p.suffix.lower() in {".xlsx", ".xlsm"}
+    raw = guard.read_bytes(p, "curve file", text=not xlsx)  # what it is, bounded (guard.py)
+    if raw[:4] == b"PK\x03\x04" and xlsx:
+        guard.check_xlsx(p, "curve workbook")
         text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"
     else:
+        guard.check_columns(raw, p)
         text, enc = decode_detected(raw, p, encoding)
     del raw  # one copy of a large export in memory, not two
     if format:

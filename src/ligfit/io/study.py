@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import io
+import os
 import re
 import tomllib
+import unicodedata
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -15,6 +18,7 @@ import pandas as pd
 from ..constants import figure_formats
 from ..errors import InputFileError, LigfitError
 from ..progress import terminal
+from . import guard
 from .protocol import Protocol, detect_protocol
 from .readers import RawCurve, read_curve
 
@@ -382,10 +386,10 @@ def read_overrides(path: Path | str) -> dict[str, tuple[int, dict[str, Any]]]:
     (``no`` = include, any other text = the reason for excluding).
     """
     p = Path(path)
-    if not p.is_file():
-        raise InputFileError(p, "the overrides file does not exist", "check the path")
+    raw = guard.read_bytes(p, "overrides file", text=True)
+    guard.check_columns(raw, p)
     try:
-        df = pd.read_csv(p, dtype=str, keep_default_na=False, skipinitialspace=True,
+        df = pd.read_csv(io.BytesIO(raw), dtype=str, keep_default_na=False, skipinitialspace=True,
                          encoding="utf-8-sig")
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InputFileError(p, f"is not a readable CSV ({exc.__class__.__name__})",
@@ -399,7 +403,7 @@ def read_overrides(path: Path | str) -> dict[str, tuple[int, dict[str, Any]]]:
     out: dict[str, tuple[int, dict[str, Any]]] = {}
     for idx, r in df.iterrows():
         row = int(idx) + 2  # type: ignore[call-overload]
-        sid = r["specimen"].strip()
+        sid = id_key(r["specimen"])
         if not sid:
             raise InputFileError(p, "the specimen id is empty", "give the id", f"row {row}")
         if sid in out:
@@ -423,14 +427,15 @@ def read_overrides(path: Path | str) -> dict[str, tuple[int, dict[str, Any]]]:
 
 def parse_exclude_option(text: str | None) -> dict[str, str]:
     """``--exclude ID[,ID]`` -> {id: reason}."""
-    ids = [t.strip() for t in (text or "").split(",") if t.strip()]
+    ids = [id_key(t) for t in (text or "").split(",") if id_key(t)]
     return {i: "excluded on the command line (--exclude)" for i in ids}
 
 
 _MANIFEST_KEYS = {
     "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
               "source", "validation"},
-    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
+    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal",
+               *guard.LIMIT_KEYS},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
@@ -444,7 +449,7 @@ _MANIFEST_KEYS = {
 
 def _read_manifest(path: Path) -> dict[str, Any]:
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(guard.read_bytes(path, "manifest", text=True).decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputFileError(path, f"is not valid TOML ({exc})", "fix the manifest syntax") \
             from None
@@ -479,13 +484,39 @@ def _number(path: Path, row: int, col: str, value: Any, positive: bool = True) -
     except (TypeError, ValueError):
         raise InputFileError(path, f"'{value}' is not a number", f"give {col} as a number",
                              f"row {row}, column {col}") from None
-    if not np.isfinite(v):
+    if np.isnan(v):
         raise InputFileError(path, f"{col} is missing", f"fill in {col}", f"row {row}")
+    if not np.isfinite(v):  # 'inf', '1e309': a number, but not a finite one
+        raise InputFileError(path, f"{col} = '{str(value).strip()}' is not a finite number",
+                             f"give {col} as a finite number", f"row {row}, column {col}")
     if positive and v <= 0:
         unit = COLUMN_UNITS.get(col, col.rsplit("_", 1)[-1])
         raise InputFileError(path, f"{col} must be positive; found {v:g}",
                              f"correct {col} (units: {unit})", f"row {row}, column {col}")
     return v
+
+
+def id_key(value: object) -> str:
+    """A specimen id as ids are compared: NFKC-normalised, leading and trailing white space
+    stripped (``'X1 '``, ``' X1'`` and the full-width ``'Ｘ1'`` are all ``'X1'``)."""
+    return unicodedata.normalize("NFKC", str(value)).strip()
+
+
+def refuse_duplicate_ids(ids: pd.Series, sheet: Path | str) -> None:
+    """Refuse two rows whose ids are the same after :func:`id_key`, naming both rows
+    (row numbers as a spreadsheet shows them: the header is row 1)."""
+    seen: dict[str, tuple[int, str]] = {}
+    for idx, value in ids.items():
+        key, row = id_key(value), int(idx) + 2  # type: ignore[call-overload]
+        if key and key in seen:
+            first_row, first = seen[key]
+            same = "the same id" if first == str(value) else (
+                f"ids {first!r} and {str(value)!r}, the same after white space is stripped "
+                "and Unicode is normalised (NFKC)")
+            raise InputFileError(sheet, f"specimen id '{key}' appears more than once: rows "
+                                 f"{first_row} and {row} have {same}",
+                                 "give every specimen a unique id", f"rows {first_row} and {row}")
+        seen.setdefault(key, (row, str(value)))
 
 
 def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
@@ -496,6 +527,7 @@ def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
     the first worksheet, or ``sheet_name``.
     """
     if sheet.suffix.lower() in {".xlsx", ".xlsm"}:
+        guard.check_xlsx(sheet, "specimen sheet")
         try:
             import openpyxl
 
@@ -511,7 +543,8 @@ def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
                                      f"{', '.join(names)})", "fix [study] sheet_name")
             ws = wb[sheet_name] if sheet_name is not None else wb.worksheets[0]
             rows = [["" if v is None else repr(v) if isinstance(v, float) else str(v)
-                     for v in row] for row in ws.iter_rows(values_only=True)]
+                     for v in row] for row in guard.capped_rows(ws.iter_rows(values_only=True),
+                                                                sheet, "specimen sheet")]
         finally:
             wb.close()
         rows = [r for r in rows if any(c.strip() for c in r)]
@@ -527,13 +560,16 @@ def read_sheet(sheet: Path, sheet_name: str | None = None) -> pd.DataFrame:
         df.columns = [c.strip() for c in df.columns]
         return df
     try:
-        head = sheet.read_bytes()[:4096].decode("utf-8-sig", errors="replace").splitlines()
+        raw = guard.read_bytes(sheet, "specimen sheet", text=True)
+        guard.check_columns(raw, sheet)
+        guard.check_rows(raw.count(b"\n"), sheet, "specimen sheet")
+        head = raw[:4096].decode("utf-8-sig", errors="replace").splitlines()
         first = head[0] if head else ""
         # the separator the header line uses most: "," ";" or TAB (Excel's "Text (Tab
         # delimited)"); a header of one column (no separator) is read as ","
         sep = max((",", ";", "\t"), key=lambda c: (first.count(c), c == ","))
-        df = pd.read_csv(sheet, dtype=str, keep_default_na=False, skipinitialspace=True,
-                         encoding="utf-8-sig", sep=sep)
+        df = pd.read_csv(io.BytesIO(raw), dtype=str, keep_default_na=False,
+                         skipinitialspace=True, encoding="utf-8-sig", sep=sep)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InputFileError(sheet, f"is not a readable CSV sheet ({exc.__class__.__name__})",
                              "save the specimen sheet as UTF-8 CSV with a header row") from None
@@ -680,15 +716,19 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     LigfitError
         Naming the file, row or field and the fix, for any problem with the input.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise InputFileError(p, "the study file does not exist", "check the path")
+    with guard.scope():  # the manifest's [import] read limits hold for this study only
+        return _load_study(Path(path), progress)
+
+
+def _load_study(p: Path, progress: bool) -> Study:
+    guard.check_path(p, "study file")
     manifest: dict[str, Any] = {}
     sheet = p
     if p.suffix.lower() == ".toml":
         manifest = _read_manifest(p)
+        guard.configure(manifest.get("import", {}), p)
         sheet = (p.parent / manifest["study"]["sheet"]).resolve()
-        if not sheet.is_file():
+        if not os.path.lexists(sheet):  # (a FIFO or a link loop: read_sheet says what it is)
             raise InputFileError(p, f"the sheet '{manifest['study']['sheet']}' does not exist",
                                  "fix [study] sheet (relative to the manifest)")
     df = read_sheet(sheet, manifest.get("study", {}).get("sheet_name"))
@@ -700,11 +740,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                              "length_mm,area_mm2,rupture_site")
     if df.empty:
         raise InputFileError(sheet, "has no specimen rows", "add one row per specimen")
-    dup = df["specimen"][df["specimen"].duplicated()].tolist()
-    if dup:
-        row = int(df.index[df["specimen"].duplicated()][0]) + 2
-        raise InputFileError(sheet, f"specimen id '{dup[0]}' appears more than once",
-                             "give every specimen a unique id", f"row {row}")
+    refuse_duplicate_ids(df["specimen"], sheet)
     imp = manifest.get("import", {})
     study_opts = manifest.get("study", {})
     group_by = study_opts.get("group_by", "group" if "group" in df.columns else
@@ -740,7 +776,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
     any_marked = False  # a sheet cell or an export's header says SYNTHETIC
     for idx, r in iterator:
         row = int(idx) + 2  # 1-based, after the header line
-        sid = r["specimen"].strip()
+        sid = id_key(r["specimen"])
         if not sid:
             raise InputFileError(sheet, "the specimen id is empty", "give it an id", f"row {row}")
         fname = r["file"].strip()

@@ -1,0 +1,373 @@
+"""FIT.json: read it bounded, check every field's type and range, then build the result.
+
+:func:`read_fit` is how ``predict``, ``validate``, ``export`` (and their ``--band``) read a
+fit: the file must be a regular file of at most :data:`MAX_FIT_MB` (a FIFO or
+``/dev/zero`` is refused at once, :mod:`.guard`), valid JSON (a 5 000-digit integer or an
+array nested 100 000 deep is refused, not a crash), and pass :func:`check_fit`: every
+field ligfit writes has the type it writes (lists where lists belong, mappings where
+mappings belong, ``nfev`` a whole number), numbers are finite where a number is needed,
+positive where physical (areas, lengths, rates, standard errors), ``settings.max_strain``
+is in (0, 1], ``settings.rates_per_s`` is a non-empty list and a population block has
+every key a band needs, of matching sizes.  A failure is one :class:`InputFileError`
+naming the field (``settings.max_strain``, ``population.log_covariance``) — exit 2.
+
+Fields ligfit does not know are ignored (a newer ligfit may add some); ``format_version``
+(written from version 1 on; absent in older files, read as 1) above
+:data:`FORMAT_VERSION` is refused.  ``null`` stands for a number that is not finite (JSON
+has no NaN) where ligfit writes one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputFileError
+from . import guard
+
+#: the FIT.json layout this ligfit writes and reads
+FORMAT_VERSION = 1
+#: the largest FIT.json read (MiB): a population fit of 2 000 specimens is ~3 MB
+MAX_FIT_MB = 64.0
+#: physical ranges of the reference geometry (a fit's specimens' averages): up to 1 m² and
+#: 10 m; 1e308 mm² would give infinite forces
+MAX_AREA_MM2 = 1e6
+MAX_LENGTH_MM = 1e4
+
+_FIX = "give a FIT.json written by 'ligfit fit' (or rerun it)"
+
+
+class _Check:
+    """Type and range checks that name the field (``where``) of one FIT.json."""
+
+    def __init__(self, source: Path | str) -> None:
+        self.source = source
+
+    def fail(self, where: str, problem: str) -> InputFileError:
+        return InputFileError(self.source, f"{where} {problem}", _FIX, where)
+
+    def mapping(self, v: Any, where: str) -> Mapping[str, Any]:
+        if not isinstance(v, dict):
+            raise self.fail(where, f"must be a mapping (JSON object); found {_kind(v)}")
+        return v
+
+    def items(self, v: Any, where: str, n: int | None = None, nonempty: bool = False
+              ) -> list[Any]:
+        if not isinstance(v, list):
+            raise self.fail(where, f"must be a list; found {_kind(v)}")
+        if n is not None and len(v) != n:
+            raise self.fail(where, f"must have {n} entries; found {len(v)}")
+        if nonempty and not v:
+            raise self.fail(where, "must not be empty")
+        return v
+
+    def text(self, v: Any, where: str) -> str:
+        if not isinstance(v, str):
+            raise self.fail(where, f"must be text; found {_kind(v)}")
+        return v
+
+    def flag(self, v: Any, where: str) -> bool:
+        if not isinstance(v, bool):
+            raise self.fail(where, f"must be true or false; found {_kind(v)}")
+        return v
+
+    def whole(self, v: Any, where: str, minimum: int = 0) -> int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.fail(where, f"must be a whole number; found {_kind(v)}")
+        if not minimum <= v <= 10**15:
+            raise self.fail(where, f"must be a whole number from {minimum} to 1e15; found "
+                            f"{_short(v)}")
+        return v
+
+    def number(self, v: Any, where: str, *, null: bool = False, positive: bool = False,
+               nonnegative: bool = False, low: float = -math.inf, high: float = math.inf
+               ) -> float | None:
+        """A JSON number (finite; ``null`` allowed if ``null``), in range."""
+        if v is None and null:
+            return None
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.fail(where, f"must be a number{' or null' if null else ''}; found "
+                            f"{_kind(v)}")
+        try:
+            x = float(v)
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x):
+            raise self.fail(where, f"must be a finite number; found {_short(v)}")
+        if positive and not x > 0:
+            raise self.fail(where, f"must be positive; found {x:g}")
+        if nonnegative and x < 0:
+            raise self.fail(where, f"must not be negative; found {x:g}")
+        if not low <= x <= high:
+            raise self.fail(where, f"must be within [{low:g}, {high:g}]; found {x:g}")
+        return x
+
+    def interval(self, v: Any, where: str, null: bool = True) -> None:
+        if v is None and null:
+            return
+        for i, e in enumerate(self.items(v, where, 2)):
+            self.number(e, f"{where}[{i}]", null=True)
+
+    def matrix(self, v: Any, where: str, n: int) -> None:
+        for i, row in enumerate(self.items(v, where, n)):
+            for j, e in enumerate(self.items(row, f"{where}[{i}]", n)):
+                self.number(e, f"{where}[{i}][{j}]")
+
+
+def _kind(v: Any) -> str:
+    names = {dict: "a mapping", list: "a list", str: "text", bool: "true/false",
+             int: "a whole number", float: "a number", type(None): "null"}
+    return f"{names.get(type(v), type(v).__name__)} ({_short(v)})"
+
+
+def _short(v: Any) -> str:
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**15:
+        return f"a whole number of {len(str(abs(v)))} digits"
+    r = repr(v) if not isinstance(v, dict | list) else ("{…}" if isinstance(v, dict)
+                                                         else "[…]")
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _parameter(c: _Check, p: Any, where: str, full: bool = True) -> None:
+    p = c.mapping(p, where)
+    c.number(p.get("value"), f"{where}.value")
+    if "stderr" in p:
+        c.number(p["stderr"], f"{where}.stderr", null=True, nonnegative=True)
+    if "ci95" in p:
+        c.interval(p["ci95"], f"{where}.ci95")
+    for k in ("unit", "ci_method"):
+        if k in p:
+            c.text(p[k], f"{where}.{k}")
+    if "fixed" in p:
+        c.flag(p["fixed"], f"{where}.fixed")
+    if p.get("at_bound") is not None:
+        c.text(p["at_bound"], f"{where}.at_bound")
+    if p.get("scale") is not None and c.text(p["scale"], f"{where}.scale") not in ("linear",
+                                                                                   "log"):
+        raise c.fail(f"{where}.scale", f"must be 'linear' or 'log'; found {p['scale']!r}")
+    if full:
+        for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95"):
+            c.interval(p.get(k), f"{where}.{k}")
+        c.number(p.get("bootstrap_stderr"), f"{where}.bootstrap_stderr", null=True,
+                 nonnegative=True)
+
+
+def _goodness(c: _Check, g: Any, where: str) -> None:
+    for k in ("r2", "rmse_N", "nrmse"):
+        if k in g:
+            c.number(g[k], f"{where}.{k}", null=True, nonnegative=k != "r2")
+    if "n" in g:
+        c.whole(g["n"], f"{where}.n")
+
+
+def _settings(c: _Check, s: Any) -> None:
+    s = c.mapping(s, "settings")
+    if s.get("max_strain") is not None:
+        c.number(s["max_strain"], "settings.max_strain", positive=True, high=1.0)
+    c.number(s.get("reference_area_mm2"), "settings.reference_area_mm2", positive=True,
+             high=MAX_AREA_MM2)
+    c.number(s.get("reference_length_mm"), "settings.reference_length_mm", positive=True,
+             high=MAX_LENGTH_MM)
+    for i, r in enumerate(c.items(s.get("rates_per_s"), "settings.rates_per_s",
+                                  nonempty=True)):
+        c.number(r, f"settings.rates_per_s[{i}]", positive=True)
+    for k in ("mode", "origin", "rate_definition", "optimizer", "intervals", "strain_measure",
+              "samples", "data"):
+        if k in s:
+            c.text(s[k], f"settings.{k}")
+    if "fixed" in s:
+        fixed = s["fixed"]
+        if isinstance(fixed, dict):
+            for k, v in fixed.items():
+                c.number(v, f"settings.fixed.{k}")
+        else:
+            for i, k in enumerate(c.items(fixed, "settings.fixed")):
+                c.text(k, f"settings.fixed[{i}]")
+    if "population" in s:
+        c.flag(s["population"], "settings.population")
+    if "per_specimen" in s:
+        ps = c.mapping(s["per_specimen"], "settings.per_specimen")
+        spread = c.mapping(ps.get("spread"), "settings.per_specimen.spread")
+        for name, st in spread.items():
+            w = f"settings.per_specimen.spread.{name}"
+            st = c.mapping(st, w)
+            for k in ("mean", "sd", "cv"):
+                c.number(st.get(k), f"{w}.{k}", null=True)
+            for i, sid in enumerate(c.items(st.get("undetermined_specimens", []),
+                                            f"{w}.undetermined_specimens")):
+                c.text(sid, f"{w}.undetermined_specimens[{i}]")
+
+
+def _population(c: _Check, pop: Any, names: set[str]) -> None:
+    pop = c.mapping(pop, "population")
+    if not pop:
+        return
+    for k in ("method", "distribution"):
+        c.text(pop.get(k), f"population.{k}")
+    c.whole(pop.get("n_specimens"), "population.n_specimens", minimum=2)
+    lists = {}
+    for k in ("scale_parameters", "shared_parameters"):
+        lists[k] = [c.text(n, f"population.{k}[{i}]")
+                    for i, n in enumerate(c.items(pop.get(k), f"population.{k}"))]
+        unknown = [n for n in lists[k] if n not in names]
+        if unknown:
+            raise c.fail(f"population.{k}", f"names {', '.join(unknown)}, not parameters of "
+                         "the model")
+    scale, shared = lists["scale_parameters"], lists["shared_parameters"]
+    if not scale:
+        raise c.fail("population.scale_parameters", "must not be empty")
+    k, s = len(scale), len(shared)
+    params = c.mapping(pop.get("parameters"), "population.parameters")
+    for n in scale:
+        w = f"population.parameters.{n}"
+        p = c.mapping(params.get(n), w)
+        c.number(p.get("median"), f"{w}.median", positive=True)
+        c.number(p.get("log_sd"), f"{w}.log_sd", nonnegative=True)
+        for key in ("median_ci95", "log_sd_ci95"):
+            c.interval(p.get(key), f"{w}.{key}", null=False)
+        for key in ("observed_log_sd", "mean_estimation_log_sd"):
+            c.number(p.get(key), f"{w}.{key}", null=True, nonnegative=True)
+        c.text(p.get("unit"), f"{w}.unit")
+    for i, v in enumerate(c.items(pop.get("log_mean"), "population.log_mean", k)):
+        c.number(v, f"population.log_mean[{i}]")
+    for key in ("log_covariance", "log_mean_covariance"):
+        c.matrix(pop.get(key), f"population.{key}", k)
+    if "mean_estimation_log_covariance" in pop:
+        c.matrix(pop["mean_estimation_log_covariance"],
+                 "population.mean_estimation_log_covariance", k)
+    if "shared_covariance" in pop:
+        c.matrix(pop["shared_covariance"], "population.shared_covariance", s)
+    if "shared_log_scale" in pop:
+        for i, v in enumerate(c.items(pop["shared_log_scale"], "population.shared_log_scale",
+                                      s)):
+            c.flag(v, f"population.shared_log_scale[{i}]")
+
+
+def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
+    """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
+
+    Raises
+    ------
+    InputFileError
+        The first field of the wrong type or out of range, named (``settings.max_strain``).
+    """
+    c = _Check(source)
+    if not isinstance(d, dict):
+        raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", _FIX)
+    if "format_version" in d:
+        v = c.whole(d["format_version"], "format_version", minimum=1)
+        if v > FORMAT_VERSION:
+            raise InputFileError(source, f"format_version {v} was written by a newer ligfit "
+                                 f"(this one reads up to {FORMAT_VERSION})",
+                                 "upgrade ligfit to read it", "format_version")
+    for k in ("model", "ligfit_version", "message"):
+        if k in d or k == "model":
+            c.text(d.get(k), k)
+    params = c.mapping(d.get("parameters"), "parameters")
+    for name, p in params.items():
+        _parameter(c, p, f"parameters.{name}")
+    corr = c.mapping(d.get("correlation", {}), "correlation")
+    for a, row in corr.items():
+        for b, r in c.mapping(row, f"correlation.{a}").items():
+            c.number(r, f"correlation.{a}.{b}", null=True, low=-1 - 1e-6, high=1 + 1e-6)
+    _goodness(c, c.mapping(d.get("goodness", {}), "goodness"), "goodness")
+    for i, row in enumerate(c.items(d.get("curves", []), "curves")):
+        w = f"curves[{i}]"
+        row = c.mapping(row, w)
+        c.text(row.get("specimen"), f"{w}.specimen")
+        c.number(row.get("strain_rate_per_s"), f"{w}.strain_rate_per_s", positive=True)
+        _goodness(c, row, w)
+        for k in ("origin_mm", "origin_stderr_mm"):
+            if k in row:
+                c.number(row[k], f"{w}.{k}", null=True)
+        for k in ("group", "rate_definition"):
+            if k in row:
+                c.text(row[k], f"{w}.{k}")
+    _settings(c, d.get("settings"))
+    if "success" in d:
+        c.flag(d["success"], "success")
+    if "nfev" in d:
+        c.whole(d["nfev"], "nfev")
+    for k in ("aic", "bic", "condition_number"):
+        if k in d:
+            c.number(d[k], k, null=True)
+    for i, w in enumerate(c.items(d.get("warnings", []), "warnings")):
+        c.text(w, f"warnings[{i}]")
+    ident = c.mapping(d.get("identifiability", {}), "identifiability")
+    if "statement" in ident:
+        c.text(ident["statement"], "identifiability.statement")
+    for k in ("determined", "free"):
+        if k in ident:
+            c.whole(ident[k], f"identifiability.{k}")
+    for k in ("singular_values", "direction_relative_se"):
+        for i, v in enumerate(c.items(ident.get(k, []), f"identifiability.{k}")):
+            c.number(v, f"identifiability.{k}[{i}]", null=True)
+    for i, comb in enumerate(c.items(d.get("well_determined", []), "well_determined")):
+        w = f"well_determined[{i}]"
+        comb = c.mapping(comb, w)
+        c.text(comb.get("expression"), f"{w}.expression")
+        for k in ("value", "stderr", "relative_stderr"):
+            c.number(comb.get(k), f"{w}.{k}", null=k != "value")
+    _population(c, d.get("population", {}), set(params))
+    for i, sp in enumerate(c.items(d.get("specimens", []), "specimens")):
+        w = f"specimens[{i}]"
+        sp = c.mapping(sp, w)
+        c.text(sp.get("specimen"), f"{w}.specimen")
+        if "group" in sp:
+            c.text(sp["group"], f"{w}.group")
+        for j, r in enumerate(c.items(sp.get("strain_rates_per_s", []),
+                                      f"{w}.strain_rates_per_s")):
+            c.number(r, f"{w}.strain_rates_per_s[{j}]", positive=True)
+        if "n_curves" in sp:
+            c.whole(sp["n_curves"], f"{w}.n_curves", minimum=1)
+        for name, p in c.mapping(sp.get("parameters", {}), f"{w}.parameters").items():
+            _parameter(c, p, f"{w}.parameters.{name}", full=False)
+        _goodness(c, sp, w)
+    return d
+
+
+def parse_fit(raw: bytes, source: Path | str = "FIT.json") -> Any:
+    """The JSON value of a FIT.json's bytes; refuses bad UTF-8, bad JSON, a whole number too
+    long to convert and nesting too deep to parse (each an :class:`InputFileError`)."""
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputFileError(source, "is not UTF-8 text", _FIX) from None
+    except json.JSONDecodeError as exc:
+        raise InputFileError(source, f"is not valid JSON ({exc.msg}, line {exc.lineno})",
+                             _FIX) from None
+    except RecursionError:
+        raise InputFileError(source, "is nested too deep to be a FIT.json (lists or mappings "
+                             "inside each other thousands of levels deep)", _FIX) from None
+    except ValueError as exc:  # a whole number of more than sys.get_int_max_str_digits()
+        raise InputFileError(source, f"holds a number ligfit cannot read ({exc})", _FIX) \
+            from None
+
+
+def read_fit(path: Path | str) -> Any:
+    """Read, check and rebuild a FIT.json (returns a :class:`ligfit.fitting.FitResult`).
+
+    Raises
+    ------
+    InputFileError
+        What the path is if it is no regular file (FIFO, device, link loop), a file larger
+        than :data:`MAX_FIT_MB`, bad JSON, or the first field that fails :func:`check_fit`.
+    """
+    from ..fitting.result import FitResult
+
+    p = Path(path)
+    try:
+        raw = guard.read_bytes(p, "FIT.json", max_mb=MAX_FIT_MB, setting=None)
+    except InputFileError as exc:
+        if "does not exist" in str(exc):
+            raise InputFileError(p, "the fit file does not exist", "run 'ligfit fit' first") \
+                from None
+        raise
+    d = check_fit(parse_fit(raw, p), p)
+    return FitResult.from_dict(d, p)
+
+
+__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "parse_fit", "read_fit"]
