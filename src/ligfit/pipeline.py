@@ -137,6 +137,10 @@ class StatsOutput:
     synthetic: bool = False
 
 
+#: a study of more specimens than this says when a long step starts (fit, leave-one-rate-out)
+LARGE_STUDY = 100
+
+
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
@@ -194,7 +198,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if len(st.groups) >= 2:
         summary, kw, pw = group_statistics(props, gcol, cols, mwu=mwu, correction=correction,
                                            order=st.groups)
-        say("computed group statistics")
+        n_asym = int(pw["note"].astype(str).str.startswith("exact p not computed").sum())
+        say("computed group statistics" + (
+            f"; {n_asym} pairwise Mann-Whitney test(s) asymptotic, not exact (groups too "
+            "large for the exact distribution: see pairwise.csv method)" if n_asym else ""))
     else:  # one group: descriptives only, nothing to compare
         summary = pd.DataFrame([{"property": c, "group": st.groups[0],
                                  **describe(props[c].to_numpy(float))} for c in cols])
@@ -231,6 +238,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                               n_starts=3, origin=origin, intervals=intervals,
                               paper_length_mm=st.fit.get("length_mm")) \
         if len(st.groups) > 1 else None
+    if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
+        say(f"fitting {mname} to {len(st)} specimens ...")
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
               intervals=intervals, population=population)
     res_paper = paper_fit.result() if paper_fit is not None else None
@@ -274,6 +283,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
+        if len(st) > LARGE_STUDY:
+            say(f"leave-one-rate-out: refitting {mname} without each of {len(st.groups)} "
+                "groups, and comparing models ...")
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                   max_points_per_curve=200, origin=origin, initial=res)
         if compared is not None:  # the main fit and its validation are reused: same R²

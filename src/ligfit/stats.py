@@ -144,35 +144,54 @@ def describe(values: Sequence[float]) -> dict[str, float]:
             "max": float(x.max()) if n else float("nan")}
 
 
-@lru_cache(maxsize=256)
-def _u_counts(n1: int, n2: int) -> np.ndarray:
-    """Number of arrangements giving each U = 0..n1·n2 for untied samples.
+#: the exact Mann-Whitney p is computed when min(n₁, n₂)·n₁·n₂ is at most this (its cost in
+#: integer additions; 100 + 100 specimens: ~0.1 s, memory ~ n₁·n₂ floats); above it the
+#: asymptotic p is used and ``pairwise.csv`` says so (SPSS limits its exact tests by time)
+EXACT_MAX_COST = 1_000_000
 
-    Coefficients of the Gaussian binomial [n1+n2 choose n1]_q, built with the
-    recurrence c(m, n) = c(m−1, n) shifted by n + c(m, n−1).
+
+def exact_is_cheap(n1: int, n2: int) -> bool:
+    """Whether the exact Mann-Whitney distribution of n₁ + n₂ untied values is cheap
+    (:data:`EXACT_MAX_COST`)."""
+    return min(n1, n2) * n1 * n2 <= EXACT_MAX_COST
+
+
+def _u_counts(n1: int, n2: int) -> np.ndarray:
+    """Number of arrangements giving each U = 0..n1·n2 for untied samples (exact integers).
+
+    The coefficients of the Gaussian binomial [n1+n2 choose n1]_q =
+    Π_{i=1..m} (1 − q^(n+i)) / (1 − q^i), m = min(n1, n2), n = max(n1, n2): each factor's
+    numerator is a shifted subtraction, its denominator a running sum with stride i (one
+    cumulative sum over a reshaped array).  Time ~ m·n1·n2 integer additions, memory one
+    array of n1·n2 + 1 integers.
     """
-    # table[n] holds counts for (m, n) as m grows
-    prev = [np.ones(1, dtype=object) for _ in range(n2 + 1)]  # m = 0
-    for m in range(1, n1 + 1):
-        cur = [np.ones(1, dtype=object)]  # n = 0
-        for n in range(1, n2 + 1):
-            a = prev[n]  # c(m-1, n) shifted by n
-            b = cur[n - 1]  # c(m, n-1)
-            size = m * n + 1
-            out = np.zeros(size, dtype=object)
-            out[n: n + len(a)] += a
-            out[: len(b)] += b
-            cur.append(out)
-        prev = cur
-    return prev[n2].astype(object)
+    m, n = min(n1, n2), max(n1, n2)
+    size = m * n + 1
+    c = np.zeros(size, dtype=object)
+    c[0] = 1
+    for i in range(1, m + 1):
+        s = n + i
+        if s < size:
+            c[s:] = c[s:] - c[:-s].copy()
+        padded = np.zeros(-(-size // i) * i, dtype=object)
+        padded[:size] = c
+        c = np.cumsum(padded.reshape(-1, i), axis=0).reshape(-1)[:size]
+    return c
+
+
+@lru_cache(maxsize=64)
+def _u_cdf(n1: int, n2: int) -> np.ndarray:
+    """P(U ≤ k), k = 0..n1·n2, each the correctly rounded quotient of exact integers."""
+    counts = _u_counts(n1, n2)
+    cum = np.cumsum(counts)
+    total = cum[-1]
+    return np.array([int(x) / total for x in cum], dtype=float)
 
 
 def mwu_exact_p(u: float, n1: int, n2: int) -> float:
     """SPSS exact two-sided p: 2·P(U ≤ floor(u)) for untied samples, capped at 1."""
-    counts = _u_counts(n1, n2)
     k = int(math.floor(u + 1e-9))
-    total = sum(counts)
-    p = 2 * sum(counts[: k + 1]) / total
+    p = 2 * float(_u_cdf(n1, n2)[k])
     return float(min(1.0, p))
 
 
@@ -224,7 +243,9 @@ def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
                  ) -> dict[str, float]:
     """Two-sided Mann-Whitney U test with SPSS's conventions.
 
-    Returns U (the smaller of U_a, U_b), z (tie-corrected), p, and rank-biserial r.
+    Returns U (the smaller of U_a, U_b), z (tie-corrected), p, rank-biserial r and
+    ``method``, the p actually computed: ``exact`` is used only where it is cheap
+    (:func:`exact_is_cheap`), else ``asymptotic``.
     """
     x = np.asarray(a, float)
     y = np.asarray(b, float)
@@ -241,15 +262,23 @@ def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
     tie = float(((t**3 - t).sum()) / (N * (N - 1))) if N > 1 else 0.0
     var = n1 * n2 / 12.0 * ((N + 1) - tie)
     z = (u - n1 * n2 / 2.0) / math.sqrt(var) if var > 0 else 0.0
-    if method == "exact":
+    if method == "exact" and exact_is_cheap(n1, n2):
         p = mwu_exact_p(u, n1, n2)
-    elif method == "asymptotic":
+    elif method in ("exact", "asymptotic"):
+        method = "asymptotic"
         p = float(2 * norm_sf(abs(z)))
     else:
         raise LigfitError(f"Mann-Whitney method must be 'exact' or 'asymptotic'; found "
                           f"'{method}'")
     return {"U": u, "z": z, "p": p, "r_rank_biserial": 1.0 - 2.0 * u1 / (n1 * n2),
-            "n_a": n1, "n_b": n2}
+            "n_a": n1, "n_b": n2, "method": method}
+
+
+MWU_LABELS = {"exact": "exact (SPSS Exact Sig. [2*(1-tailed Sig.)], untied, floor(U))",
+              "asymptotic": "asymptotic (SPSS Asymp. Sig., tie-corrected, no continuity)"}
+#: appended to the method of a pairwise test asked exact but too large for it
+EXACT_SKIPPED = (f"; exact not computed: groups too large (min(n1,n2)*n1*n2 > "
+                 f"{EXACT_MAX_COST:g})")
 
 
 def adjust(p: Sequence[float], correction: str) -> np.ndarray:
@@ -318,18 +347,22 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
             kw.append({"property": prop, "H": float("nan"), "df": max(len(usable) - 1, 0),
                        "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total,
                        "note": why})
-        label = ("exact (SPSS Exact Sig. [2*(1-tailed Sig.)], untied, floor(U))" if mwu == "exact"
-                 else "asymptotic (SPSS Asymp. Sig., tie-corrected, no continuity)")
+        label = MWU_LABELS[mwu] if mwu in MWU_LABELS else mwu
         pairs = [(ga, xa, gb, xb) for (ga, xa), (gb, xb) in
                  combinations(zip(groups, samples, strict=True), 2) if len(xa) and len(xb)]
         tests = [(ga, gb, mann_whitney(xa, xb, mwu)) for ga, xa, gb, xb in pairs
                  if len(xa) >= 2 and len(xb) >= 2]
         adj = adjust([t["p"] for _, _, t in tests], correction)
         for (ga, gb, t), pa in zip(tests, adj, strict=True):
+            skipped = mwu == "exact" and t["method"] != "exact"
             pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": t["U"],
-                       "p": float(pa), "method": label, "z": t["z"], "p_unadjusted": t["p"],
-                       "correction": correction, "r_rank_biserial": t["r_rank_biserial"],
-                       "note": ""})
+                       "p": float(pa), "method": MWU_LABELS[t["method"]]
+                       + (EXACT_SKIPPED if skipped else ""), "z": t["z"],
+                       "p_unadjusted": t["p"], "correction": correction,
+                       "r_rank_biserial": t["r_rank_biserial"],
+                       "note": (f"exact p not computed: n = {t['n_a']} + {t['n_b']} is above "
+                                "the exact test's size limit; asymptotic p"
+                                if skipped else "")})
         for ga, xa, gb, xb in pairs:
             if len(xa) < 2 or len(xb) < 2:
                 pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": float("nan"),

@@ -269,7 +269,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
         "properties": _properties_table(o), "table2": _table2(o),
-        "mwu_method": o.pairwise["method"].iloc[0] if len(o.pairwise) else "",
+        "mwu_method": "; ".join(dict.fromkeys(o.pairwise["method"].dropna().astype(str))),
         "correction": str(o.pairwise["correction"].iloc[0]) if len(o.pairwise) else "",
         "pmatrix": _pmatrix(o), "sites": sites,
         "model": res.model.name, "r2": f"{res.goodness['r2']:.3f}",
