@@ -297,6 +297,56 @@ def _refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
                             "in the overrides)")
 
 
+#: a run of at most this many samples below the zero threshold, after the force has carried
+#: load (:data:`HELD_SAMPLES` samples above it, reaching :data:`HELD_FACTOR` × the
+#: threshold), is a signal dropout: it does not move the load-bearing zero
+DROPOUT_SAMPLES = 3
+HELD_SAMPLES = 5
+HELD_FACTOR = 3.0
+
+
+def _held_crossing(below: np.ndarray, x: np.ndarray, F: np.ndarray, thr: float
+                   ) -> tuple[int | None, list[str]]:
+    """The last sample before the load-bearing zero: the end of the last run of samples
+    below ``thr`` (up to the failure point) that is not a dropout.
+
+    A dropout is a run of at most :data:`DROPOUT_SAMPLES` samples after the force held above
+    the threshold (:data:`HELD_SAMPLES` samples, peaking above :data:`HELD_FACTOR` × thr);
+    it is skipped and named.  A longer run after such a held load moves the zero past it,
+    and is named too.  None: every run below is a dropout (the curve starts loaded).
+    """
+    d = np.diff(below.astype(np.int8))
+    starts = np.flatnonzero(d == 1) + 1
+    ends = np.flatnonzero(d == -1)  # below[-1] (the failure point) is False: every run ends
+    if below[0]:
+        starts = np.concatenate(([0], starts))
+    notes: list[str] = []
+    skipped: list[str] = []
+    for k in range(len(starts) - 1, -1, -1):
+        a, b = int(starts[k]), int(ends[k])
+        held_from = int(ends[k - 1]) + 1 if k else 0
+        held = a - held_from >= HELD_SAMPLES and a > 0 and \
+            float(F[held_from:a].max()) >= HELD_FACTOR * thr
+        if held and b - a + 1 <= DROPOUT_SAMPLES:
+            skipped.append(f"{b - a + 1} sample(s) at {float(x[a]):.4g} mm (recorded axis, "
+                           f"{float(F[a:b + 1].min()):.4g} N)")
+            continue
+        if held:
+            notes.append(f"the force fell below the zero threshold ({thr:.4g} N) for {b - a + 1} "
+                         f"samples at {float(x[a]):.4g}-{float(x[b]):.4g} mm (recorded axis) after "
+                         f"carrying up to {float(F[held_from:a].max()):.4g} N: the load-bearing "
+                         "zero is placed after it; if that was a signal dropout or a grip slip, "
+                         "set zero_mm by hand (overrides)")
+        if skipped:
+            notes.append("signal dropout(s) below the zero threshold inside the loading ramp "
+                         f"ignored for the load-bearing zero: {'; '.join(skipped)}")
+        return b, notes
+    if skipped:
+        notes.append("signal dropout(s) below the zero threshold inside the loading ramp "
+                     f"ignored for the load-bearing zero: {'; '.join(skipped)}")
+    return None, notes
+
+
 def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: float,
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
@@ -391,6 +441,10 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         raise AnalysisError(f"{name}: zero_force_N ({thr:g} N) is not below the failure force "
                             f"({Ff:g} N); lower it")
     below = F[: i_fail + 1] < thr  # the last such sample, without an index array of all
+    j_zero = None
+    if zero_mm is None and below.any():
+        j_zero, zero_notes = _held_crossing(below, x, F, thr)
+        notes.extend(zero_notes)
     if zero_mm is not None:
         if not float(np.min(x)) <= zero_mm <= float(np.max(x)):
             raise AnalysisError(f"{name}: the manual zero {zero_mm:g} mm is off the recorded "
@@ -414,8 +468,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         Fs = np.concatenate([[f0], F[j + 1: i_fail + 1]])
         zero_idx = j + 1
         notes.append(f"load-bearing zero set by hand at {x0:.3f} mm (recorded axis)")
-    elif below.any():
-        j = i_fail - int(np.argmax(below[::-1]))
+    elif j_zero is not None:
+        j = j_zero
         f0, f1 = F[j], F[j + 1]
         x0 = float(x[j] + (thr - f0) / (f1 - f0) * (x[j + 1] - x[j]))
         xs = np.concatenate([[0.0], x[j + 1: i_fail + 1] - x0])
