@@ -102,7 +102,8 @@ class _Check:
         if nonnegative and x < 0:
             raise self.fail(where, f"must not be negative; found {x:g}")
         if not low <= x <= high:
-            raise self.fail(where, f"must be within [{low:g}, {high:g}]; found {x:g}")
+            span = f"(0, {high:g}]" if positive and low == -math.inf else f"[{low:g}, {high:g}]"
+            raise self.fail(where, f"must be within {span}; found {x:g}")
         return x
 
     def interval(self, v: Any, where: str, null: bool = True) -> None:

@@ -510,12 +510,12 @@ def refuse_duplicate_ids(ids: pd.Series, sheet: Path | str) -> None:
         key, row = id_key(value), int(idx) + 2  # type: ignore[call-overload]
         if key and key in seen:
             first_row, first = seen[key]
-            same = "the same id" if first == str(value) else (
-                f"ids {first!r} and {str(value)!r}, the same after white space is stripped "
-                "and Unicode is normalised (NFKC)")
-            raise InputFileError(sheet, f"specimen id '{key}' appears more than once: rows "
-                                 f"{first_row} and {row} have {same}",
-                                 "give every specimen a unique id", f"rows {first_row} and {row}")
+            same = "" if first == str(value) else (
+                f" (as {first!r} and {str(value)!r}: the same after white space is stripped "
+                "and Unicode is normalised, NFKC)")
+            raise InputFileError(sheet, f"specimen id '{key}' appears more than once{same}",
+                                 "give every specimen a unique id",
+                                 f"row {first_row} and row {row}")
         seen.setdefault(key, (row, str(value)))
 
 
