@@ -20,6 +20,7 @@ them as an upper bound of an idle machine's.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import resource
 import subprocess
@@ -91,16 +92,24 @@ def main() -> None:
     cmd = [sys.executable, "-m", "ligfit", "analyze", str(manifest), "--out",
            str(root / "out"), "--mwu", a.mwu, *a.extra.split()]
     t = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    load0 = os.getloadavg()[0]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    tail: list[str] = []
+    assert proc.stderr is not None
+    for line in proc.stderr:  # the run's own step log, as it comes
+        if re.match(r"\[\s*\d+\.\d s\]", line):
+            print(line.rstrip()[:200], flush=True)
+        tail = (tail + [line])[-30:]
+    code = proc.wait()
     wall = time.perf_counter() - t
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    steps = [ln for ln in proc.stderr.splitlines() if re.match(r"\[\s*\d+\.\d s\]", ln)]
-    print("\n".join(steps))
-    if proc.returncode:
-        print(proc.stderr[-3000:], file=sys.stderr)
-        raise SystemExit(f"analyze failed (exit {proc.returncode})")
-    print(f"analyze, {a.n} SYNTHETIC specimens (mwu {a.mwu}): wall {wall:.1f} s, peak memory "
-          f"{peak_mb:.0f} MB (largest process; shared machine)")
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if code:
+        print("".join(tail), file=sys.stderr)
+        raise SystemExit(f"analyze failed (exit {code})")
+    print(f"analyze, {a.n} SYNTHETIC specimens (mwu {a.mwu}): wall {wall:.1f} s, CPU "
+          f"{use.ru_utime + use.ru_stime:.1f} s (all its processes), peak memory "
+          f"{use.ru_maxrss / 1024:.0f} MB (largest process); load average {load0:.1f} at the "
+          f"start, {os.getloadavg()[0]:.1f} at the end (a shared 2-core machine)")
     if tmp is not None:
         tmp.cleanup()
 

@@ -426,7 +426,8 @@ def test_a_longer_dropout_that_moves_the_zero_is_named() -> None:
 
 # ----------------------------------------------------------------------- ids and numbers
 
-@pytest.mark.parametrize("second", ["X1 ", "\u00a0X1", "\uff381"])  # trailing space, NBSP, full width
+# a trailing space, a leading no-break space, a full-width X
+@pytest.mark.parametrize("second", ["X1 ", "\u00a0X1", "\uff381"])
 def test_ids_that_read_the_same_are_refused_with_both_rows(tmp_path: Path, second: str) -> None:
     sheet = study(tmp_path, f"X1,c/S1.csv,0.003,32,50,FI\n{second},c/S2.csv,0.003,30,72,TI\n")
     with pytest.raises(InputFileError, match="row 2 and row 3: specimen id 'X1' appears more "

@@ -456,8 +456,8 @@ def test_round_trip_keeps_every_field(tmp_path):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d["parameters"].pop("beta"), "'beta' is missing"),
-    (lambda d: d["parameters"]["beta"].update(value="2"), "bad value"),
-    (lambda d: d["parameters"]["beta"].update(value=True), "bad value"),
+    (lambda d: d["parameters"]["beta"].update(value="2"), "beta.value must be a number"),
+    (lambda d: d["parameters"]["beta"].update(value=True), "beta.value must be a number"),
     (lambda d: d["parameters"]["beta"].update(value=-1.0), "outside its domain"),
     (lambda d: d.update(model="devita-slaugter"), "did you mean"),
     (lambda d: d["settings"].pop("reference_area_mm2"), "reference_area_mm2"),

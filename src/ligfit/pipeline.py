@@ -139,6 +139,19 @@ class StatsOutput:
 
 #: a study of more specimens than this says when a long step starts (fit, leave-one-rate-out)
 LARGE_STUDY = 100
+#: samples of all curves together that one of the analysis' fits uses at most: a study of
+#: more curves than budget / 500 has each curve thinned evenly to budget / n samples (at
+#: least :data:`MIN_POINTS_PER_CURVE`; FIT.json ``settings.samples`` says how many)
+FIT_SAMPLE_BUDGET = 200_000
+MIN_POINTS_PER_CURVE = 50
+
+
+def points_per_curve(n_curves: int, default: int) -> int:
+    """Samples per curve of a fit of ``n_curves`` curves: ``default`` within
+    :data:`FIT_SAMPLE_BUDGET`, fewer beyond it (a 2 000-specimen study: 100)."""
+    if n_curves * default <= FIT_SAMPLE_BUDGET:
+        return default
+    return max(MIN_POINTS_PER_CURVE, FIT_SAMPLE_BUDGET // max(n_curves, 1))
 
 
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
@@ -232,7 +245,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
-                              max_points_per_curve=500, origin=origin, n_starts=3)
+                              max_points_per_curve=points_per_curve(len(st), 500),
+                              origin=origin, n_starts=3)
                 for m in others] if compare and len(st.groups) > 2 else None
     paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
                               n_starts=3, origin=origin, intervals=intervals,
@@ -241,7 +255,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
         say(f"fitting {mname} to {len(st)} specimens ...")
     res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
-              intervals=intervals, population=population)
+              intervals=intervals, population=population,
+              max_points_per_curve=points_per_curve(len(st), 500))
     res_paper = paper_fit.result() if paper_fit is not None else None
     r2 = res.goodness["r2"]
     say(f"fitted {mname}: R² {r2:.3f}"
@@ -287,7 +302,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
             say(f"leave-one-rate-out: refitting {mname} without each of {len(st.groups)} "
                 "groups, and comparing models ...")
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
-                                  max_points_per_curve=200, origin=origin, initial=res)
+                                  max_points_per_curve=points_per_curve(len(st), 200),
+                                  origin=origin, initial=res)
         if compared is not None:  # the main fit and its validation are reused: same R²
             rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
             if mname in COMPARED_MODELS:

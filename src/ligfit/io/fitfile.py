@@ -7,7 +7,9 @@ array nested 100 000 deep is refused, not a crash), and pass :func:`check_fit`: 
 field ligfit writes has the type it writes (lists where lists belong, mappings where
 mappings belong, ``nfev`` a whole number), numbers are finite where a number is needed,
 positive where physical (areas, lengths, rates, standard errors), ``settings.max_strain``
-is in (0, 1], ``settings.rates_per_s`` is a non-empty list and a population block has
+is in (0, 1], ``settings.rates_per_s`` is a non-empty list (absent only in a result built
+in Python rather than by a fit: no rate is then judged an extrapolation) and a population
+block has
 every key a band needs, of matching sizes.  A failure is one :class:`InputFileError`
 naming the field (``settings.max_strain``, ``population.log_covariance``) — exit 2.
 
@@ -172,8 +174,10 @@ def _settings(c: _Check, s: Any) -> None:
              high=MAX_AREA_MM2)
     c.number(s.get("reference_length_mm"), "settings.reference_length_mm", positive=True,
              high=MAX_LENGTH_MM)
-    for i, r in enumerate(c.items(s.get("rates_per_s"), "settings.rates_per_s",
-                                  nonempty=True)):
+    # absent only in a result built in Python, not by a fit (then no rate is judged an
+    # extrapolation, as FitResult.extrapolation does); an empty list is a tampered file
+    for i, r in enumerate(c.items(s["rates_per_s"], "settings.rates_per_s", nonempty=True)
+                          if "rates_per_s" in s else []):
         c.number(r, f"settings.rates_per_s[{i}]", positive=True)
     for k in ("mode", "origin", "rate_definition", "optimizer", "intervals", "strain_measure",
               "samples", "data"):
