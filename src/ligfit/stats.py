@@ -18,6 +18,7 @@ import math
 from collections.abc import Sequence
 from functools import lru_cache
 from itertools import combinations
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -240,7 +241,7 @@ def chi2_independence(table: np.ndarray) -> tuple[float, float, int]:
 
 
 def mann_whitney(a: Sequence[float], b: Sequence[float], method: str = "exact"
-                 ) -> dict[str, float]:
+                 ) -> dict[str, Any]:
     """Two-sided Mann-Whitney U test with SPSS's conventions.
 
     Returns U (the smaller of U_a, U_b), z (tie-corrected), p, rank-biserial r and

@@ -213,18 +213,18 @@ def _population(c: _Check, pop: Any, names: set[str]) -> None:
     for k in ("method", "distribution"):
         c.text(pop.get(k), f"population.{k}")
     c.whole(pop.get("n_specimens"), "population.n_specimens", minimum=2)
-    lists = {}
-    for k in ("scale_parameters", "shared_parameters"):
-        lists[k] = [c.text(n, f"population.{k}[{i}]")
-                    for i, n in enumerate(c.items(pop.get(k), f"population.{k}"))]
-        unknown = [n for n in lists[k] if n not in names]
+    lists: dict[str, list[str]] = {}
+    for key in ("scale_parameters", "shared_parameters"):
+        lists[key] = [c.text(n, f"population.{key}[{i}]")
+                      for i, n in enumerate(c.items(pop.get(key), f"population.{key}"))]
+        unknown = [n for n in lists[key] if n not in names]
         if unknown:
-            raise c.fail(f"population.{k}", f"names {', '.join(unknown)}, not parameters of "
-                         "the model")
+            raise c.fail(f"population.{key}", f"names {', '.join(unknown)}, not parameters "
+                         "of the model")
     scale, shared = lists["scale_parameters"], lists["shared_parameters"]
     if not scale:
         raise c.fail("population.scale_parameters", "must not be empty")
-    k, s = len(scale), len(shared)
+    n_scale, n_shared = len(scale), len(shared)
     params = c.mapping(pop.get("parameters"), "population.parameters")
     for n in scale:
         w = f"population.parameters.{n}"
@@ -236,18 +236,18 @@ def _population(c: _Check, pop: Any, names: set[str]) -> None:
         for key in ("observed_log_sd", "mean_estimation_log_sd"):
             c.number(p.get(key), f"{w}.{key}", null=True, nonnegative=True)
         c.text(p.get("unit"), f"{w}.unit")
-    for i, v in enumerate(c.items(pop.get("log_mean"), "population.log_mean", k)):
+    for i, v in enumerate(c.items(pop.get("log_mean"), "population.log_mean", n_scale)):
         c.number(v, f"population.log_mean[{i}]")
     for key in ("log_covariance", "log_mean_covariance"):
-        c.matrix(pop.get(key), f"population.{key}", k)
+        c.matrix(pop.get(key), f"population.{key}", n_scale)
     if "mean_estimation_log_covariance" in pop:
         c.matrix(pop["mean_estimation_log_covariance"],
-                 "population.mean_estimation_log_covariance", k)
+                 "population.mean_estimation_log_covariance", n_scale)
     if "shared_covariance" in pop:
-        c.matrix(pop["shared_covariance"], "population.shared_covariance", s)
+        c.matrix(pop["shared_covariance"], "population.shared_covariance", n_shared)
     if "shared_log_scale" in pop:
         for i, v in enumerate(c.items(pop["shared_log_scale"], "population.shared_log_scale",
-                                      s)):
+                                      n_shared)):
             c.flag(v, f"population.shared_log_scale[{i}]")
 
 
