@@ -449,3 +449,12 @@ def test_a_fifo_as_sheet_is_named(tmp_path: Path) -> None:
     assert stat.S_ISFIFO(fifo.stat().st_mode)
     with pytest.raises(InputFileError, match="named pipe"):
         load_study(fifo)
+
+
+def test_a_fifo_as_stats_table_is_named(tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    fifo = tmp_path / "properties.csv"
+    os.mkfifo(fifo)
+    assert main(["stats", str(fifo), "--group-by", "g", "--out", str(tmp_path / "o")]) == 2
+    assert "named pipe" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -328,10 +328,14 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
 
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
+    import io
+
+    from .io import guard
+
+    raw = guard.read_bytes(path, "per-specimen table", text=True)  # what it is, bounded
+    guard.check_columns(raw, path)
     try:
-        return pd.read_csv(path)
-    except FileNotFoundError:
-        raise InputFileError(path, "the table does not exist", "check the path") from None
+        return pd.read_csv(io.BytesIO(raw))
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InputFileError(path, f"is not a readable CSV ({exc.__class__.__name__})",
                              "give a per-specimen CSV table with a header row") from None
