@@ -12,8 +12,8 @@ which
 * sniffs a bounded prefix (64 KiB) for NUL bytes before reading a text file whole, so a
   binary or sparse file is refused after 64 KiB, not after gigabytes.
 
-:func:`check_columns` caps the columns of any one row of a delimited text (vectorised over
-the bytes), :func:`capped_rows` the rows and columns of a worksheet, and :func:`check_xlsx`
+:func:`check_columns` caps the columns of any one row of a delimited text (one search per
+block of bytes), :func:`capped_rows` the rows and columns of a worksheet, and :func:`check_xlsx`
 the uncompressed size of a workbook's parts (a zip bomb is refused before it is unpacked).
 
 The limits in force are those of the study being read (:func:`scope`, :func:`configure`);
@@ -33,8 +33,6 @@ from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from ..errors import InputFileError
 
@@ -227,10 +225,14 @@ def read_bytes(path: Path | str, what: str = "file", *, max_mb: float | None = N
                 raise InputFileError(p, "is a binary file, not a text export",
                                      "export the curve as CSV or text from the testing "
                                      "software")
-            rest = fh.read(max(limit + 1 - len(head), 0))
+            if len(head) < SNIFF_BYTES:
+                data = head
+            else:  # a regular file: read it whole from the start (no second copy)
+                fh.seek(0)
+                del head
+                data = fh.read(limit + 1)
     finally:
         os.close(fd)
-    data = head + rest if rest else head
     if len(data) > limit:
         raise _too_large(p, len(data), mb, what, setting)
     return data
@@ -239,34 +241,32 @@ def read_bytes(path: Path | str, what: str = "file", *, max_mb: float | None = N
 def check_columns(raw: bytes, path: Path | str, max_columns: int | None = None) -> None:
     """Refuse a delimited text with a row of more than ``max_columns`` columns.
 
-    Only lines at least ``max_columns`` bytes long can hold that many columns; they are
-    found vectorised (the gaps between line feeds) and their fields counted (``,``, ``;``,
-    TAB or runs of spaces, whichever gives most).
+    Such a row is at least ``max_columns`` bytes long, so it holds a whole aligned block of
+    ``max_columns // 2`` bytes without a line feed: one ``bytes.find`` per block finds the
+    candidates (a few milliseconds for 100 MB), whose fields are then counted (``,``,
+    ``;``, TAB or runs of spaces, whichever gives most).
     """
     cap = limits().max_columns if max_columns is None else max_columns
     if len(raw) < cap:
         return
-    buf = np.frombuffer(raw, np.uint8)
-    chunk = 1 << 26
-    prev = -1  # position of the last line feed before the chunk
-    line_no = 0
-    for lo in range(0, len(buf), chunk):
-        nl = np.flatnonzero(buf[lo:lo + chunk] == 10) + lo
-        ends = np.append(nl, len(buf)) if lo + chunk >= len(buf) else nl
-        starts = np.concatenate(([prev + 1], ends[:-1] + 1)) if len(ends) else np.array([])
-        long = np.flatnonzero(ends - starts >= cap)
-        for k in long:
-            line = raw[int(starts[k]):int(ends[k])]
-            n = max(line.count(b","), line.count(b";"), line.count(b"\t"),
-                    len(line.split()) - 1) + 1
-            if n > cap:
-                raise InputFileError(path, f"line {line_no + int(k) + 1} has {n} columns, more "
-                                     f"than the limit of {cap} per row",
-                                     "give an export with one column per channel, or raise "
-                                     "[import] max_columns in the manifest")
-        if len(nl):
-            prev = int(nl[-1])
-        line_no += len(nl)
+    block = max(cap // 2, 1)
+    done = 0  # end of the last line checked
+    for i in range(0, len(raw) - block + 1, block):
+        if i < done or raw.find(b"\n", i, i + block) != -1:
+            continue
+        start = raw.rfind(b"\n", 0, i) + 1
+        end = raw.find(b"\n", i)
+        end = len(raw) if end == -1 else end
+        done = end
+        line = raw[start:end]
+        n = max(line.count(b","), line.count(b";"), line.count(b"\t"),
+                len(line.split()) - 1) + 1
+        if n > cap:
+            line_no = raw.count(b"\n", 0, start) + 1
+            raise InputFileError(path, f"line {line_no} has {n} "
+                                 f"columns, more than the limit of {cap} per row",
+                                 "give an export with one column per channel, or raise "
+                                 "[import] max_columns in the manifest")
 
 
 def check_rows(n_rows: int, path: Path | str, what: str = "sheet",
