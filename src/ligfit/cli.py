@@ -103,6 +103,8 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
               helper=h)
+    if not a.quiet and len(out.study) > 100:  # a minute or more: said before, not only after
+        say(f"drawing the figures ({len(out.study)} QA figures), the tables and the report ...")
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
