@@ -116,10 +116,10 @@ def test_fit_per_specimen_cli_prints_the_table(study, tmp_path, capsys):
 def test_unknown_protocol_is_refused_with_row_and_fix(study, tmp_path):
     sheet, _, _, _ = study
     df = pd.read_csv(sheet)
-    df.loc[2, "protocol"] = "creep"
+    df.loc[2, "protocol"] = "fatigue"
     bad = sheet.parent / "bad.csv"
     df.to_csv(bad, index=False)
-    with pytest.raises(InputFileError, match=r"row 4, column protocol.*|protocol 'creep'"):
+    with pytest.raises(InputFileError, match=r"row 4, column protocol.*|protocol 'fatigue'"):
         ligfit.load_study(bad)
 
 

@@ -46,7 +46,8 @@ def staged_failure() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("make, kind", [(relaxation, "relaxation"), (cyclic, "cyclic"),
                                         (precondition_then_ramp, "preconditioning+ramp"),
-                                        (staged_failure, "ramp"), (fixture_curve, "ramp")])
+                                        (staged_failure, "failure"),
+                                        (fixture_curve, "failure")])
 def test_protocol_is_detected_from_the_history(make, kind):
     t, x, F = make()
     p = detect_protocol(t, x, F)
@@ -81,7 +82,7 @@ def test_relaxation_and_cyclic_records_claim_no_failure_properties(tmp_path):
         assert np.isfinite(df.loc[sid, "stiffness_N_per_mm"])
         ws = [w for w in df.loc[sid, "warnings"].split("; ") if "not a failure test" in w]
         assert len(ws) == 1  # one warning
-    assert df.loc["OK", "protocol"] == "ramp"
+    assert df.loc["OK", "protocol"] == "failure"  # issue 28: named 'ramp' before
     assert df.loc["OK", "failure_force_N"] == pytest.approx(fixture_curve()[2].max())
 
 
@@ -169,7 +170,14 @@ def test_vendor_samples_raise_no_unit_or_protocol_false_alarms(tmp_path):
     assert df.loc["s0", "area_mm2"] == pytest.approx(18.0)  # 0.18 cm²
     assert df.loc["s0", "strain_rate_per_s"] == pytest.approx(450 / 60 / 33)  # v / L0
     default = ligfit.properties_table(ligfit.load_study(tmp_path / "s.csv"))
-    assert default["warnings"].str.contains("implausible failure strain").sum() == 3
+    # issue 28: the silicone exports end at their largest force (no drop), which is the
+    # sub-failure rule: no failure properties unless the sheet declares failure
+    assert (default["protocol"].iloc[1:] == "subfailure").all()
+    assert default["failure_strain"].iloc[1:].isna().all()
+    (tmp_path / "s.csv").write_text("\n".join([rows[0] + ",protocol", rows[1] + ","]
+                                              + [r + ",failure" for r in rows[2:]]) + "\n")
+    declared = ligfit.properties_table(ligfit.load_study(tmp_path / "s.csv"))
+    assert declared["warnings"].str.contains("implausible failure strain").sum() == 3
 
 
 def test_cycle_tops_fast_path_equals_find_peaks_on_random_histories() -> None:

@@ -52,7 +52,12 @@ import pandas as pd
 from .errors import AnalysisError, LigfitError
 from .io.study import Specimen, Study
 from .progress import terminal
-from .segments import declared_protocol, is_failure_test, protocol_of, specimen_ramps
+from .segments import (
+    is_failure_test,
+    protocol_of,
+    record_protocol,
+    specimen_ramps,
+)
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -534,10 +539,50 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     if proto == "relaxation":
         note += ("relaxation record: no failure properties (the ramp's stiffness and modulus "
                  "are kept); fitted along its whole history",)
+    a = protocol_analysis(spec, a)
     if start or note:
         a = replace(a, zero_index=a.zero_index + start, failure_index=a.failure_index + start,
                     warnings=a.warnings + note)
     return a
+
+
+def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
+    """What a record's protocol changes in its curve analysis (:mod:`ligfit.protocol_properties`).
+
+    Not a failure test: the "no failure drop" note goes (there was no failure to drop
+    from).  ``subfailure`` without a manual linear region: stiffness and modulus are fitted
+    over the top of the loading ramp (force 80-100 % of the peak), and the method says so.
+    """
+    from .protocol_properties import TOP_BAND, top_of_ramp
+
+    rp = record_protocol(spec)
+    if rp.failure_test:
+        return a
+    kept = tuple(w for w in a.warnings if not w.startswith("no failure drop"))
+    a = replace(a, warnings=kept)
+    if rp.name != "subfailure" or spec.linear_range_mm is not None:
+        return a
+    x = np.asarray(spec.curve.elongation_mm, float)[a.zero_index: a.failure_index + 1]
+    F = np.asarray(spec.curve.force_N, float)[a.zero_index: a.failure_index + 1]
+    top = top_of_ramp(x - a.zero_offset_mm, F)
+    if top is None:
+        return replace(a, warnings=a.warnings + (
+            "subfailure record: fewer than 3 samples in the top of the loading ramp; the "
+            "stiffness is that of the force band",))
+    i, j, k, c, r2 = top
+    lo, hi = TOP_BAND
+    return replace(
+        a, stiffness_N_per_mm=k, youngs_modulus_MPa=k * spec.length_mm / spec.area_mm2,
+        linear_start_mm=float(x[i] - a.zero_offset_mm),
+        linear_end_mm=float(x[j] - a.zero_offset_mm), linear_r2=r2, linear_intercept_N=c,
+        linear_method=f"top of the loading ramp (force {lo:.0%}-{hi:.0%} of the peak)",
+        toe_end_mm=float("nan"), yield_elongation_mm=float(a.failure_elongation_mm),
+        yield_force_N=float(a.failure_force_N),
+        warnings=a.warnings + (
+            f"subfailure record (test stopped at {a.failure_force_N:.4g} N, before failure): "
+            "no failure properties; stiffness and modulus over the top of the loading ramp "
+            f"(force {lo:.0%}-{hi:.0%} of the peak), the region the test reached, not a "
+            "linear region past the toe",))
 
 
 def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
@@ -640,17 +685,20 @@ def curve_notes(sp: Any) -> tuple[str, ...]:
     the console and the QA figures).
     """
     notes = tuple(sp.curve.notes)
-    detected = sp.curve.protocol
-    if declared_protocol(sp) and protocol_of(sp) == "relaxation" and detected is not None and \
-            detected.kind != "relaxation":
-        notes += (f"the sheet's protocol 'relaxation' and the record disagree: it was detected "
-                  f"as '{detected.kind}' ({detected.reason}); no failure properties are "
-                  "reported and the fit reads it as a relaxation history: check the protocol "
-                  "column",)
+    rp = record_protocol(sp)
+    if rp.disagrees:
+        what = ("failure properties are reported" if rp.failure_test else
+                "no failure properties are reported")
+        fit = {"relaxation": "the fit reads it as a relaxation history",
+               "ramps": "the fit reads one curve per ramp"}.get(
+            rp.name, "the fit reads its loading ramp")
+        notes += (f"the sheet's protocol '{rp.name}' and the record disagree: it was "
+                  f"detected as '{rp.detected}' ({rp.reason}); '{rp.name}' is used: {what} "
+                  f"and {fit}: check the protocol column",)
     if is_failure_test(sp):
         notes = tuple(n if "not a failure test" not in n else
                       n.split(":")[0] + f" (detected; the sheet declares protocol "
-                      f"'{protocol_of(sp)}', so failure properties are reported)"
+                      f"'{rp.name}', so failure properties are reported)"
                       for n in notes)
     return notes
 
@@ -683,10 +731,11 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["strain_rate_per_s"] = sp.strain_rate_per_s
         row["rupture_site"] = sp.rupture_site
         row.update(a.properties())
-        proto = sp.curve.protocol
-        if not is_failure_test(sp):  # not failure properties
+        rp = record_protocol(sp)
+        if not rp.failure_test:  # not failure properties
             for k in FAILURE_COLUMNS:
                 row[k] = float("nan")
+        extra = protocol_row(sp, a, rp.name)
         row.update({
             "linear_start_mm": a.linear_start_mm, "linear_end_mm": a.linear_end_mm,
             "linear_r2": a.linear_r2, "linear_method": a.linear_method,
@@ -694,14 +743,40 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "yield_force_N": a.yield_force_N, "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
-            "protocol": proto.kind if proto is not None else "",
+            "protocol": rp.name, "protocol_source": rp.source,
             "geometry_source": sp.geometry_source,
         })
+        row.update(extra[0])
         row.update(dict(sp.metadata))
         notes = curve_notes(sp)
         row["excluded"] = sp.excluded
         row["exclude_reason"] = sp.exclude_reason
         row["overridden"] = " ".join(sp.overridden)
-        row["warnings"] = "; ".join(a.warnings + notes)
+        row["warnings"] = "; ".join(a.warnings + notes + tuple(extra[1]))
         rows.append(row)
-    return pd.DataFrame(rows)
+    df = pd.DataFrame(rows)
+    from .protocol_properties import COLUMNS_BY_PROTOCOL
+
+    for name, cols in COLUMNS_BY_PROTOCOL.items():  # a protocol's columns, when it is there
+        if (df["protocol"] == name).any():
+            for c in cols:
+                if c not in df.columns:
+                    df[c] = float("nan")
+    return df
+
+
+def protocol_row(sp: Specimen, a: CurveAnalysis, name: str) -> tuple[dict[str, float],
+                                                                      list[str]]:
+    """The columns a specimen's protocol adds to properties.csv, and notes on them
+    (:func:`ligfit.protocol_properties.protocol_values`)."""
+    from .protocol_properties import protocol_values
+
+    if name in ("failure", "ramps"):
+        return {}, []
+    c = sp.curve
+    peaks = c.protocol.peaks if c.protocol is not None else ()
+    try:
+        return protocol_values(name, c.time_s, np.asarray(c.elongation_mm, float),
+                               np.asarray(c.force_N, float), a, sp.length_mm, tuple(peaks))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return {}, [f"{name} properties could not be computed for specimen {sp.id}: {exc}"]

@@ -201,36 +201,109 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
     return ramps
 
 
+#: The protocols of a record (as :data:`ligfit.io.protocol.PROTOCOL_NAMES`; not imported
+#: from there: ligfit.io imports this module).
+PROTOCOL_NAMES = ("failure", "subfailure", "load-unload", "cyclic", "ramps", "relaxation",
+                  "creep")
+#: Protocols whose record is a failure test (failure properties reported).
+FAILURE_PROTOCOLS = ("failure", "ramps")
+#: Sheet values read as another protocol name.
+PROTOCOL_ALIASES = {"ramp": "failure", "load-unload": "load-unload", "loadunload": "load-unload",
+                    "load_unload": "load-unload", "sub-failure": "subfailure"}
+#: Declared and detected protocols that are not a disagreement: a multi-ramp record looks
+#: like cycles to the detector, one load-unload cycle is the first of a cyclic test.
+COMPATIBLE = {("ramps", "cyclic"), ("ramps", "load-unload"), ("ramps", "failure"),
+              ("ramps", "subfailure"), ("cyclic", "load-unload"), ("load-unload", "cyclic")}
+
+
+@dataclass(frozen=True)
+class RecordProtocol:
+    """The protocol of one record, decided once (:func:`record_protocol`).
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`ligfit.io.protocol.PROTOCOL_NAMES`.
+    source : str
+        ``sheet`` (the sheet's ``protocol`` column) or ``detected`` (from the history).
+    detected : str
+        The protocol detected from the history ('' when the record was not judged).
+    reason : str
+        What in the history the detector saw.
+    """
+
+    name: str
+    source: str
+    detected: str
+    reason: str
+
+    @property
+    def failure_test(self) -> bool:
+        """Failure properties are reported (``failure``, ``ramps``)."""
+        return self.name in FAILURE_PROTOCOLS
+
+    @property
+    def fit_kind(self) -> str:
+        """How the fit reads the record: ``ramps`` (one curve per ramp), ``relaxation``
+        (the whole history) or ``ramp`` (the loading part up to the peak or failure)."""
+        return self.name if self.name in ("ramps", "relaxation") else "ramp"
+
+    @property
+    def disagrees(self) -> bool:
+        """The sheet declares a protocol the history does not look like."""
+        return (self.source == "sheet" and bool(self.detected) and self.detected != self.name
+                and (self.name, self.detected) not in COMPATIBLE)
+
+    def words(self) -> str:
+        """'protocol subfailure (detected: ...)' for figures and checks."""
+        how = (f"detected: {self.reason}" if self.source == "detected"
+               else "declared in the sheet" + (f"; detected as {self.detected}"
+                                               if self.disagrees else ""))
+        return f"protocol {self.name} ({how})"
+
+
+def canonical_protocol(text: str) -> str:
+    """A sheet's protocol cell as a protocol name ('' when empty; unknown names kept)."""
+    p = str(text or "").strip().lower()
+    return PROTOCOL_ALIASES.get(p, p)
+
+
 def declared_protocol(specimen: Any) -> str:
     """The sheet's ``protocol`` cell of a specimen as written (stripped; '' when none)."""
     return str(dict(getattr(specimen, "metadata", {}) or {}).get("protocol", "") or "").strip()
 
 
-def protocol_of(specimen: Any) -> str:
-    """The test protocol of a specimen for analysis and fitting: ``ramp``, ``ramps`` or
-    ``relaxation``.
+def record_protocol(specimen: Any) -> RecordProtocol:
+    """The one protocol of a specimen's record: the sheet's ``protocol`` column when given,
+    else the one detected from the history (:func:`ligfit.io.protocol.detect_protocol`).
 
-    The sheet's ``protocol`` column (kept in the specimen's metadata) decides when given;
-    otherwise a record detected as a relaxation test (:mod:`ligfit.io.protocol`) is
-    ``relaxation`` and every other record a ``ramp``.
+    Raises
+    ------
+    LigfitError
+        A declared protocol that is not one of :data:`PROTOCOL_NAMES`.
     """
-    p = declared_protocol(specimen).lower()
-    if not p:
-        detected = getattr(getattr(specimen, "curve", None), "protocol", None)
-        p = "relaxation" if getattr(detected, "kind", "") == "relaxation" else "ramp"
-    if p not in {"ramp", "ramps", "relaxation"}:
-        raise LigfitError(f"specimen {getattr(specimen, 'id', '?')}: protocol '{p}' is not "
-                          "known; use ramp, ramps or relaxation")
-    return p
+    detected = getattr(getattr(specimen, "curve", None), "protocol", None)
+    dname = detected.name if detected is not None else ""
+    reason = detected.reason if detected is not None else "no history judged"
+    p = canonical_protocol(declared_protocol(specimen))
+    if p:
+        if p not in PROTOCOL_NAMES:
+            raise LigfitError(f"specimen {getattr(specimen, 'id', '?')}: protocol '{p}' is "
+                              f"not known; use one of {', '.join(PROTOCOL_NAMES)}")
+        return RecordProtocol(p, "sheet", dname, reason)
+    return RecordProtocol(dname or "failure", "detected", dname, reason)
+
+
+def protocol_of(specimen: Any) -> str:
+    """How analysis and fitting read a specimen's record: ``ramp``, ``ramps`` or
+    ``relaxation`` (:attr:`RecordProtocol.fit_kind` of :func:`record_protocol`)."""
+    return record_protocol(specimen).fit_kind
 
 
 def is_failure_test(specimen: Any) -> bool:
-    """Whether failure properties are claimed: a declared ``ramp``/``ramps`` record, or an
-    undeclared one whose detected protocol is a failure test (not relaxation or cyclic)."""
-    if declared_protocol(specimen):
-        return protocol_of(specimen) != "relaxation"
-    detected = getattr(getattr(specimen, "curve", None), "protocol", None)
-    return detected is None or bool(detected.is_failure_test)
+    """Whether failure properties are claimed: the record's protocol (declared, else
+    detected) is ``failure`` or ``ramps``."""
+    return record_protocol(specimen).failure_test
 
 
 def specimen_ramps(specimen: Any) -> list[Ramp]:

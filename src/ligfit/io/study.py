@@ -27,7 +27,9 @@ KNOWN_COLUMNS = REQUIRED + FROM_EXPORT + ("crosshead_mm_per_s", "rupture_site", 
                                           "exclude")
 AGREEMENT = 0.01  # sheet and export values further apart than this (relative) are flagged
 MIN_POINTS = 10
-PROTOCOLS = ("", "ramp", "ramps", "relaxation")
+#: the sheet's ``protocol`` values (case-insensitive; empty: detected from the record)
+PROTOCOLS = ("", "ramp", "failure", "subfailure", "sub-failure", "load-unload", "cyclic",
+             "ramps", "relaxation", "creep")
 #: values of the sheet's ``exclude`` column (case-insensitive) that mean "keep the specimen"
 KEEP_VALUES = frozenset({"", "no", "n", "false", "0", "keep"})
 #: columns of an overrides file (``ligfit review`` writes it; docs/file-formats.md, "overrides.csv")
@@ -778,12 +780,14 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         proto = str(meta.get("protocol", "") or "").strip().lower()
         if proto not in PROTOCOLS:
             raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
-                                 "write ramp (one ramp to failure), ramps (several loading "
-                                 "ramps, failure from the last) or relaxation (ramp and hold)",
+                                 "write failure (or ramp: one ramp to failure), subfailure, "
+                                 "load-unload, cyclic, ramps (several loading ramps, failure "
+                                 "from the last), relaxation (ramp and hold), creep (force "
+                                 "held), or leave it empty to detect it from the record",
                                  f"row {row}, column protocol")
         if "protocol" in meta:
-            meta["protocol"] = proto or "ramp"
-        if proto in ("", "ramp"):
+            meta["protocol"] = proto  # empty: detected from the record
+        if proto in ("", "ramp", "failure", "subfailure", "sub-failure"):
             speed_note = _recorded_speed_note(curve, rate, v)
             if speed_note:
                 curve = replace(curve, notes=curve.notes + (speed_note,))

@@ -693,6 +693,9 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
 
     gl = glabel(sp.group, group_by) if group_by else str(sp.group)
     title = f"{sp.id} · {gl}"
+    rp = _protocol_words(sp)
+    if rp:
+        title += f" · {rp}"
     if grey:
         title += f" · EXCLUDED: {sp.exclude_reason}"
     ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
@@ -703,6 +706,18 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
             color="#b03a48" if notes and not grey else "0.35", gid="warnings")
     return ax
+
+
+def _protocol_words(sp: Any) -> str:
+    """'protocol subfailure (detected)' for a QA figure's title ('' when not judged)."""
+    from ..errors import LigfitError
+    from ..segments import record_protocol
+
+    try:
+        rp = record_protocol(sp)
+    except (LigfitError, AttributeError):
+        return ""
+    return f"protocol {rp.name} ({'sheet' if rp.source == 'sheet' else 'detected'})"
 
 
 def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str]:
