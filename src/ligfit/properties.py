@@ -748,6 +748,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         })
         row.update(extra[0])
         row.update(dict(sp.metadata))
+        row["protocol"] = rp.name  # the sheet's cell as read (empty: detected)
         notes = curve_notes(sp)
         row["excluded"] = sp.excluded
         row["exclude_reason"] = sp.exclude_reason
