@@ -12,6 +12,7 @@ import pytest
 
 import ligfit
 from ligfit.errors import LigfitError
+from ligfit.prediction import STRAIN_TOLERANCE
 
 from .conftest import FIXTURES, fixture_curve, run_cli
 
@@ -147,6 +148,7 @@ def test_predict_flags_as_extrapolated_the_rows_beyond_the_fitted_strain_only(tm
                                str(out))
         assert code == 0, err
         p = pd.read_csv(out)
-        beyond = p["elongation_mm"] / 30.0 > 0.3 * (1 + 1e-9)
+        # issue 28: the one rule allows the documented 1 % (a last sample step) beyond
+        beyond = p["elongation_mm"] / 30.0 > 0.3 * (1 + STRAIN_TOLERANCE)
         assert beyond.any() and not beyond.all()
         assert (p["extrapolated"] == (True if every else beyond)).all()

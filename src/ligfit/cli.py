@@ -342,14 +342,13 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 def cmd_predict(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
-    import warnings
 
     import numpy as np
-    import pandas as pd
 
     from .fitting import FitResult
     from .io import write_csv_atomic
     from .io.write import atomic_write_text, csv_text
+    from .prediction import predict_frame, strain_limits
     from .simulate import Measured
 
     res = FitResult.from_json(a.fit)
@@ -372,46 +371,29 @@ def cmd_predict(a: argparse.Namespace) -> int:
         print(f"ligfit: note: {' and '.join(defaulted)} not given: using the fit's reference "
               f"geometry (area {area:g} mm², length {length:g} mm, the fitted study's "
               "averages); give them for your specimen", file=sys.stderr)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # printed below, once each
-        sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
-                          protocol=proto, n=a.points)
+    # one prediction table for predict and analyze (ligfit.prediction: one extrapolation rule)
+    df, sim, pred_notes = predict_frame(res, a.strain_rate, a.max_strain, area_mm2=area,
+                                        length_mm=length, protocol=proto, n=a.points,
+                                        band=a.band)
+    band_notes = [w for w in pred_notes if w.startswith("band: ")]
     geometry_notes = _geometry_warnings(res, a.area_mm2, a.length_mm)
     if len(sim.elongation_mm) and float(np.max(sim.elongation_mm)) <= 0:
         geometry_notes.append("the history never stretches the specimen beyond its resting "
                               "length (elongation <= 0 throughout): every force is 0 (check "
                               "the sign of the elongation column)")
-    for w in list(sim.meta.get("warnings", [])) + geometry_notes:
+    for w in list(sim.meta.get("warnings", [])) + geometry_notes + band_notes:
         print(f"ligfit: warning: {w}", file=sys.stderr)
+    _, old_fit = strain_limits(res)
+    if old_fit:
+        print(f"ligfit: note: {old_fit}", file=sys.stderr)
     synthetic = res.settings.get("data") == "SYNTHETIC"
     if synthetic:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
               "based on measurements", file=sys.stderr)
-    # per row: beyond the fitted strains, or at a rate outside the fitted ones (every row)
-    rates = np.asarray(sim.log_strain_rate_per_s, float)
-    rate = a.strain_rate if a.strain_rate else (float(rates[rates > 0].max()) if np.any(
-        rates > 0) else None)  # a history: its fastest rate, as predict() judges it
-    rate_out = bool(res.extrapolation(rate, None))
-    fitted_strain = float(res.settings.get("max_strain") or np.inf)
-    beyond = np.asarray(sim.elongation_mm) / length > fitted_strain * (1 + 1e-9)
-    df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
-                       "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
-                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                       "extrapolated": rate_out | beyond})
-    band_notes: list[str] = []
-    if a.band is not None:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=area,
-                                 length_mm=length, protocol=proto, n=a.points)
-        band_notes = [f"band: {w.message}" for w in caught]
-        for w in band_notes:
-            print(f"ligfit: warning: {w}", file=sys.stderr)
-        df["force_low_N"], df["force_high_N"] = lo, hi
-        if not a.quiet:
-            print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
-                  "predicted between force_low_N and force_high_N (population spread and "
-                  "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
+    if a.band is not None and not a.quiet:
+        print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
+              "predicted between force_low_N and force_high_N (population spread and "
+              "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
     if a.out:
         meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
                 "model": res.model.name, "protocol": sim.protocol, "area_mm2": area,
@@ -419,7 +401,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "geometry": ("the fit's reference geometry (not given)" if defaulted
                              else "given on the command line"),
                 "defaulted": defaulted,
-                "extrapolated": bool(sim.meta.get("extrapolated", False)),
+                "extrapolated": bool(df["extrapolated"].any()),
                 "warnings": list(sim.meta.get("warnings", [])) + geometry_notes + band_notes,
                 **({"band": a.band} if a.band is not None else {}),
                 **({"data": "SYNTHETIC"} if synthetic else {})}

@@ -7,7 +7,6 @@ writing are the job of :mod:`ligfit.output`.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from itertools import combinations
@@ -18,7 +17,7 @@ import pandas as pd
 
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
-from .errors import BandWarning, InputFileError, LigfitError
+from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -30,6 +29,7 @@ from .fitting.validation import comparison_rows, comparison_table
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .parallel import Helper, shareable
+from .prediction import default_prediction_rates, prediction_table
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
@@ -48,6 +48,8 @@ from .stats import (
     rupture_sites,
 )
 
+#: no longer the default (issue 28): the study's rates, their midpoints and a decade above
+#: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
 # the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
@@ -241,33 +243,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
-    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s",
-                                                    DEFAULT_PREDICTION_RATES))
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
-    pred_rows = []
-    notes: list[str] = []
-    for r in sorted(set(tested) | set(float(x) for x in rates)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # collected below for the report
-            sim = res.predict(r, ms)
-        notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
-        frame = pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
-                              "force_N": sim.force_N, "time_s": sim.time_s,
-                              "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                              "tested": r in tested,
-                              "extrapolated": bool(sim.meta.get("extrapolated"))})
-        if band is not None:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                _, lo, hi = res.band(band, r, ms)
-            for w in caught:  # the band's caveats go to the report; the rest on, as raised
-                if issubclass(w.category, BandWarning):
-                    notes.append(f"prediction at {r:g} 1/s: band: {w.message}")
-                else:
-                    warnings.warn(w.message, w.category, stacklevel=1)
-            frame["force_low_N"], frame["force_high_N"] = lo, hi
-        pred_rows.append(frame)
-    predictions = pd.concat(pred_rows, ignore_index=True)
+    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s", ())
+                  or default_prediction_rates(tested))
+    # each rate's curve stops at the strain measured at its nearest fitted rate, unless
+    # --max-strain asks for more (rows beyond the data are then marked extrapolated)
+    predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:
         say(n)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None

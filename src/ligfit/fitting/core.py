@@ -379,7 +379,8 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                 "reference_area_mm2": float(np.mean([c.area_mm2 for c in curves])),
                 "reference_length_mm": float(paper_length if paper_length is not None else
                                              np.mean([c.length_mm for c in curves])),
-                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves})}
+                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves}),
+                "strain_reached_by_rate": strain_reached_by_rate(curves)}
     if okind == "fit":
         settings["slack_bound_fraction"] = MAX_SLACK_FRACTION
     return FitResult(model=m, parameters=params, correlation=correlation, goodness=good,
@@ -387,6 +388,18 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=cond, warnings=warn, combinations=combos,
                      identifiability=ident, data=list(curves))
+
+
+def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
+    """``[rate, strain]`` pairs: per fitted rate (1/s), the largest engineering strain
+    ΔL/L0 its curves reached in the fit (what predictions may use without extrapolating,
+    :mod:`ligfit.prediction`)."""
+    best: dict[float, float] = {}
+    for c in curves:
+        if len(c.elongation_mm):
+            r = float(c.strain_rate_per_s)
+            best[r] = max(best.get(r, 0.0), float(np.max(c.elongation_mm)) / c.length_mm)
+    return [[r, s] for r, s in sorted(best.items())]
 
 
 def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any

@@ -5,9 +5,10 @@ compare with what was measured.
 Each curve is prepared exactly as the fit prepared its own data (same cut-off, rate
 definition), then predicted with the fitted model.  Per curve: R², RMSE, NRMSE (RMSE over
 the measured force range), the force error (predicted − measured, N) at 10, 20 and 30 %
-strain where the curve reaches them and at its cut-off, and whether its rate lies outside
-the fitted rates (``extrapolated``).  Per rate: the means, and the mean *bias* (mean
-predicted − measured force over mean measured force).
+strain where the curve reaches them and at its cut-off, and whether it is an extrapolation
+(``extrapolated``: the one rule of :mod:`ligfit.prediction`, rate and strain reached).  Per
+rate: the means, and the mean *bias* (mean predicted − measured force over mean measured
+force).
 
 The verdict, in words, follows a fixed rule:
 
@@ -31,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ExtrapolationWarning, FitError
+from ..prediction import RATE_FACTOR, extrapolation
 from .curves import FitCurve, prepare_curves
 from .problem import _goodness
 
@@ -73,7 +75,9 @@ class ValidationResult:
                 "rules": {"good_nrmse": GOOD_NRMSE, "rate_bias_spread": RATE_BIAS_SPREAD,
                           "rate_dependent": "bias difference > rate_bias_spread and > 2 SE",
                           "bias": "mean(predicted - measured) / mean(measured) per rate",
-                          "extrapolated": "rate outside the fitted rates' range"}}
+                          "extrapolated": "rate more than a factor 2 outside the fitted "
+                                          "rates, or strain beyond the largest measured at "
+                                          "the nearest fitted rate (ligfit.prediction)"}}
 
 
 def validate_study(result: FitResult, study: Study, *, max_strain: float | None = None,
@@ -131,7 +135,10 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
         preds.append(yhat)
         g = _goodness(c.force_N, yhat)
         rate = float(c.strain_rate_per_s)
-        extra = bool(fitted) and not (lo * (1 - 1e-6) <= rate <= hi * (1 + 1e-6))
+        # the one extrapolation rule (ligfit.prediction): the rate, or the strain reached
+        reach = float(np.max(c.elongation_mm)) / c.length_mm if len(c.elongation_mm) else 0.0
+        ext = extrapolation(result, rate, reach)
+        extra = ext.rate_outside or bool(ext.beyond(reach))
         row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
                                else f"{c.specimen} ramp {c.ramp + 1}", "group": c.group,
                                "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
@@ -176,11 +183,17 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     notes_out = list(notes)
     ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
     if ext:
-        far = [r for r in ext if fitted and (r > 2 * hi or r < lo / 2)]
-        notes_out.append("extrapolation: rates " + ", ".join(f"{r:g}" for r in ext)
-                        + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
-                        + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
-                           if far else ""))
+        far = [r for r in ext if fitted and (r > RATE_FACTOR * hi or r < lo / RATE_FACTOR)]
+        deep = [r for r in ext if r not in far]
+        parts = []
+        if far:
+            parts.append(f"rates {', '.join(f'{r:g}' for r in far)} 1/s lie outside the "
+                         f"fitted rates ({lo:g}–{hi:g} 1/s) by more than a factor "
+                         f"{RATE_FACTOR:g}")
+        if deep:
+            parts.append(f"curves at {', '.join(f'{r:g}' for r in deep)} 1/s reach strains "
+                         "beyond the largest measured at the nearest fitted rate")
+        notes_out.append("extrapolation: " + "; ".join(parts))
     verdict = _verdict(per_rate, notes_out)
     avg, pred, hist = _figure_data(result, curves, preds, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,

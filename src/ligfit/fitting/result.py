@@ -25,6 +25,7 @@ from ..simulate import ConstantCrosshead, Simulation, simulate
 from .curves import FitCurve
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
+#: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)
 RATE_EXTRAPOLATION_FACTOR = 2.0
 
 
@@ -154,20 +155,12 @@ class FitResult:
     # --- prediction --------------------------------------------------------------
     def extrapolation(self, strain_rate_per_s: float | None = None,
                       max_strain: float | None = None) -> list[str]:
-        """Why a prediction at this rate (1/s) and strain would be an extrapolation (or [])."""
-        out = []
-        rates = [float(r) for r in self.settings.get("rates_per_s") or []]
-        if strain_rate_per_s is not None and rates:
-            lo, hi = min(rates), max(rates)
-            f = RATE_EXTRAPOLATION_FACTOR
-            if strain_rate_per_s > hi * f or strain_rate_per_s < lo / f:
-                out.append(f"extrapolation: rate {strain_rate_per_s:g} 1/s is outside the fitted "
-                           f"rates {lo:g}–{hi:g} 1/s by more than a factor of {f:g}")
-        ms = self.settings.get("max_strain")
-        if max_strain is not None and ms is not None and max_strain > float(ms) * (1 + 1e-9):
-            out.append(f"extrapolation: strain up to {max_strain:.3g} is beyond the fitted "
-                       f"max_strain {float(ms):.3g}")
-        return out
+        """Why a prediction at this rate (1/s) and strain would be an extrapolation (or []):
+        the one rule of :mod:`ligfit.prediction` (a rate more than a factor 2 outside the
+        fitted rates; a strain beyond the largest measured at the nearest fitted rate)."""
+        from ..prediction import extrapolation
+
+        return extrapolation(self, strain_rate_per_s, max_strain).notes
 
     def loading(self, strain_rate_per_s: float | None, max_strain: float, *,
                 area_mm2: float | None = None, length_mm: float | None = None,

@@ -337,27 +337,49 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
 
 
 def plot_predictions(result: FitResult, rates: Sequence[float],
-                     max_strain: float = DEFAULT_MAX_STRAIN,
-                     ax: Axes | None = None, band: float | None = None) -> Axes:
-    """Predicted force-elongation at the given nominal rates (constant crosshead speed);
-    with ``band`` (a population fit) the band holding that fraction of specimens, shaded."""
+                     max_strain: float | None = DEFAULT_MAX_STRAIN,
+                     ax: Axes | None = None, band: float | None = None,
+                     table: pd.DataFrame | None = None) -> Axes:
+    """Predicted force-elongation at the given nominal rates (constant crosshead speed):
+    the rows of ``table`` (``predictions.csv``; default
+    :func:`ligfit.prediction.prediction_table` to ``max_strain``), solid within the data
+    and dashed where a row is ``extrapolated`` (a rate outside the fitted ones, or strain
+    beyond that measured); with ``band`` (a population fit) the band holding that fraction
+    of specimens, shaded."""
+    from ..prediction import prediction_table
+
     ax = _ax(ax, (5.2, 3.8))
+    if table is None:
+        table, _ = prediction_table(result, rates, max_strain, band=band if
+                                    result.population else None)
     tested = result.settings.get("rates_per_s", [])
-    allr = sorted(set(list(rates) + list(tested)))
+    allr = sorted(set(table["strain_rate_per_s"].astype(float)))
     colors = sequential_colors(len(allr))
     for k, r in enumerate(allr):
-        sim = _quiet_predict(result, r, max_strain)
+        d = table[table["strain_rate_per_s"] == r]
+        x, F = d["elongation_mm"].to_numpy(), d["force_N"].to_numpy()
+        ext = d["extrapolated"].to_numpy(bool)
         new = r not in tested
         color = colors[k]
         kind = " (tested)"
         if new:  # an extrapolated curve says so where it is drawn, not only in the log
-            kind = " (extrapolation)" if result.extrapolation(r) else " (predicted)"
-        ax.plot(sim.elongation_mm, sim.force_N, "-" if new else ":", lw=2 if new else 1.2,
-                color=color, label=f"{r:g} s⁻¹{kind}")
-        if band is not None and result.population:
-            x, lo, hi = result.band(band, r, max_strain)
-            ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0,
+            kind = " (extrapolation)" if ext.all() else " (predicted)"
+        lw = 2 if new else 1.2
+        inside = np.flatnonzero(~ext)
+        label: str | None = f"{r:g} s⁻¹{kind}"
+        if inside.size:  # rows within the data: solid (they come first along the ramp)
+            j = int(inside[-1]) + 1
+            ax.plot(x[:j], F[:j], "-", lw=lw, color=color, label=label, gid=f"solid {r:g}")
+            label = None
+            x, F, ext = x[j - 1:], F[j - 1:], np.concatenate([[True], ext[j:]])
+        if ext.size > 1 or (ext.size and not inside.size):
+            ax.plot(x, F, "--", lw=lw, color=color, label=label, gid=f"extrapolated {r:g}")
+        if band is not None and result.population and "force_low_N" in d.columns:
+            ax.fill_between(d["elongation_mm"], d["force_low_N"], d["force_high_N"],
+                            color=color, alpha=0.15, lw=0,
                             label=f"{band:.0%} of specimens" if k == 0 else None)
+    if table["extrapolated"].any():
+        ax.plot([], [], "--", color="0.4", lw=1.2, label="dashed: extrapolation")
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
@@ -953,7 +975,7 @@ def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
         plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
-                         band=o.band)
+                         band=o.band, table=o.predictions)
         fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
         return save_marked(fig, "fit", formats)
     if name == "fit_diagnostics":

@@ -1,0 +1,221 @@
+"""Predictions that know their data: one extrapolation rule and one prediction table.
+
+**The extrapolation rule** (used by ``predict``, ``validate``, ``analyze`` and
+``export opensim``, through :func:`extrapolation`):
+
+* a **rate** is an extrapolation when it lies outside the fitted rates by more than a
+  factor of :data:`RATE_FACTOR` (2): below ``min / 2`` or above ``max × 2``;
+* a **strain** is an extrapolation when it exceeds the largest engineering strain measured
+  at the fitted rate nearest to the predicted one (nearest on a log scale), by more than
+  :data:`STRAIN_TOLERANCE` (1 %, the last sample step of a curve cut at the cut-off).
+  ``FIT.json`` records those strains in ``settings.strain_reached_by_rate`` (pairs
+  ``[rate, strain]``); a FIT.json written before it has only ``max_strain``, which then
+  stands for every rate's (:func:`strain_limits` says so).
+
+A prediction row is ``extrapolated`` when its rate or its strain is.  :func:`prediction_table`
+builds the table of ``predictions.csv`` (``analyze``) and of ``ligfit predict`` from it.
+Default prediction rates (:func:`default_prediction_rates`) come from the study: its rates,
+the geometric midpoints between neighbours, and one decade above the top rate (an
+extrapolation, marked as such).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .errors import BandWarning
+
+#: a rate further than this factor outside the fitted rates is an extrapolation
+RATE_FACTOR = 2.0
+#: a strain more than this fraction beyond the strain measured is an extrapolation
+STRAIN_TOLERANCE = 0.01
+
+
+def _rates(result: Any) -> list[float]:
+    return sorted({float(r) for r in (result.settings.get("rates_per_s") or [])})
+
+
+def strain_limits(result: Any) -> tuple[dict[float, float], str]:
+    """The largest engineering strain measured per fitted rate, and a note when FIT.json
+    does not record it (then the fit's ``max_strain`` stands for every rate)."""
+    pairs = result.settings.get("strain_reached_by_rate")
+    if pairs:
+        return {float(r): float(s) for r, s in pairs}, ""
+    ms = result.settings.get("max_strain")
+    if ms is None:
+        return {}, ""
+    return ({r: float(ms) for r in _rates(result)} or {float("nan"): float(ms)},
+            f"the fit does not record the strain its curves reached per rate (a FIT.json "
+            f"from an older ligfit): its cut-off max_strain {float(ms):g} stands for it, "
+            "though the curves may have ended earlier; refit to record it")
+
+
+@dataclass(frozen=True)
+class Extrapolation:
+    """How far a prediction at one rate stays within the data (:func:`extrapolation`).
+
+    Attributes
+    ----------
+    rate_outside : bool
+        The rate is more than :data:`RATE_FACTOR` outside the fitted rates.
+    nearest_rate : float
+        The fitted rate nearest (log scale) to the predicted one (NaN: none recorded).
+    strain_limit : float
+        The largest engineering strain measured at ``nearest_rate`` (inf: not known).
+    notes : list of str
+        Why the prediction is an extrapolation, each starting with "extrapolation".
+    """
+
+    rate_outside: bool
+    nearest_rate: float
+    strain_limit: float
+    notes: list[str] = field(default_factory=list)
+
+    def beyond(self, strain: Any) -> np.ndarray:
+        """Per value of engineering strain: beyond the strain measured."""
+        return np.asarray(strain, float) > self.strain_limit * (1 + STRAIN_TOLERANCE)
+
+    def rows(self, strain: Any) -> np.ndarray:
+        """``extrapolated`` per prediction row: the rate, or the row's strain."""
+        return self.rate_outside | self.beyond(strain)
+
+
+def extrapolation(result: Any, strain_rate_per_s: float | None = None,
+                  max_strain: float | None = None) -> Extrapolation:
+    """The extrapolation rule of this module's docstring for a prediction of ``result``
+    at ``strain_rate_per_s`` (1/s; None: the rate is not judged) up to ``max_strain``
+    (engineering; None: the strain is not judged)."""
+    rates = _rates(result)
+    notes: list[str] = []
+    outside = False
+    if strain_rate_per_s is not None and rates:
+        lo, hi = rates[0], rates[-1]
+        f = RATE_FACTOR
+        if strain_rate_per_s > hi * f or strain_rate_per_s < lo / f:
+            outside = True
+            notes.append(f"extrapolation: rate {strain_rate_per_s:g} 1/s is outside the fitted "
+                         f"rates {lo:g}–{hi:g} 1/s by more than a factor of {f:g}")
+    limits, _ = strain_limits(result)
+    nearest, limit = float("nan"), math.inf
+    if limits:
+        known = [r for r in limits if math.isfinite(r) and r > 0]
+        if known and strain_rate_per_s is not None and strain_rate_per_s > 0:
+            nearest = min(known, key=lambda r: abs(math.log(r / strain_rate_per_s)))
+            limit = limits[nearest]
+        else:  # no rate to be near to: the largest strain any fitted curve reached
+            limit = max(limits.values())
+            nearest = max(limits, key=lambda r: limits[r]) if known else float("nan")
+    if max_strain is not None and max_strain > limit * (1 + STRAIN_TOLERANCE):
+        at = f" at the nearest fitted rate {nearest:g} 1/s" if math.isfinite(nearest) else ""
+        notes.append(f"extrapolation: strain up to {max_strain:.3g} is beyond the largest "
+                     f"strain measured{at} ({limit:.3g})")
+    return Extrapolation(outside, nearest, limit, notes)
+
+
+def default_prediction_rates(tested: Sequence[float]) -> tuple[float, ...]:
+    """The study's rates, the geometric midpoints between neighbours, and one decade above
+    the top rate (1/s), each rounded to 3 significant digits."""
+    r = sorted({float(f"{float(x):.3g}") for x in tested if float(x) > 0})
+    if not r:
+        return ()
+    mids = [float(f"{math.sqrt(a * b):.3g}") for a, b in zip(r[:-1], r[1:], strict=True)]
+    return tuple(sorted(set(r) | set(mids) | {float(f"{10 * r[-1]:.3g}")}))
+
+
+def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: float, *,
+                  area_mm2: float | None = None, length_mm: float | None = None,
+                  protocol: Any = None, n: int = 301, band: float | None = None,
+                  ) -> tuple[pd.DataFrame, Any, list[str]]:
+    """One prediction as rows of the prediction table, with ``extrapolated`` per row.
+
+    Parameters
+    ----------
+    result : FitResult
+    strain_rate_per_s : float or None
+        Nominal rate (1/s) at constant crosshead speed; None with a ``protocol``.
+    max_strain : float
+        Engineering strain to predict to (a constant-crosshead ramp).
+    area_mm2, length_mm : float, optional
+        Geometry; default the fit's reference geometry.
+    protocol : LoadingProtocol, optional
+        A loading history instead of the ramp (its fastest rate is judged).
+    n : int
+        Samples of the ramp.
+    band : float, optional
+        Population fits: add ``force_low_N``, ``force_high_N`` holding this fraction.
+
+    Returns
+    -------
+    (frame, simulation, notes)
+        ``notes``: every warning of the prediction and its band, in words.
+    """
+    A = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
+    L = length_mm if length_mm is not None else result.settings["reference_length_mm"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # returned as notes
+        sim = result.predict(strain_rate_per_s, max_strain, area_mm2=A, length_mm=L,
+                             protocol=protocol, n=n)
+    notes = list(sim.meta.get("warnings", []))
+    rates = np.asarray(sim.log_strain_rate_per_s, float)
+    rate = strain_rate_per_s if strain_rate_per_s else (
+        float(rates[rates > 0].max()) if np.any(rates > 0) else None)
+    ext = extrapolation(result, rate, None)
+    strain = np.asarray(sim.elongation_mm, float) / L
+    frame = pd.DataFrame({"strain_rate_per_s": strain_rate_per_s if strain_rate_per_s
+                          else np.nan,
+                          "elongation_mm": sim.elongation_mm, "force_N": sim.force_N,
+                          "time_s": sim.time_s,
+                          "log_strain_rate_per_s": sim.log_strain_rate_per_s,
+                          "extrapolated": ext.rows(strain)})
+    if band is not None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            _, lo, hi = result.band(band, strain_rate_per_s, max_strain, area_mm2=A,
+                                    length_mm=L, protocol=protocol, n=n)
+        for w in caught:  # the band's caveats are notes; the rest on, as raised
+            if issubclass(w.category, BandWarning) or "extrapolation" in str(w.message):
+                notes.append(f"band: {w.message}")
+            else:
+                warnings.warn(w.message, w.category, stacklevel=2)
+        frame["force_low_N"], frame["force_high_N"] = lo, hi
+    return frame, sim, notes
+
+
+def prediction_table(result: Any, rates: Sequence[float], max_strain: float | None = None, *,
+                     band: float | None = None, n: int = 301
+                     ) -> tuple[pd.DataFrame, list[str]]:
+    """Predictions at the fitted rates and ``rates`` (1/s), at the fit's reference geometry
+    under constant crosshead speed: the table of ``predictions.csv``.
+
+    Each rate's curve runs to ``max_strain`` when given, else stops at the largest strain
+    measured at its nearest fitted rate (:func:`extrapolation`); rows beyond it, or at a
+    rate outside the fitted ones, are ``extrapolated``; ``tested`` marks the fitted rates.
+
+    Returns
+    -------
+    (table, notes)
+        ``notes`` start with "prediction at R 1/s:" (and one note when FIT.json does not
+        record the strain reached per rate).
+    """
+    tested = _rates(result)
+    frames, notes = [], []
+    _, old = strain_limits(result)
+    if old:
+        notes.append(f"predictions: {old}")
+    fit_ms = float(result.settings.get("max_strain") or 0.3)
+    for r in sorted(set(tested) | {float(x) for x in rates}):
+        ext = extrapolation(result, r, None)
+        end = max_strain if max_strain is not None else (
+            ext.strain_limit if math.isfinite(ext.strain_limit) else fit_ms)
+        frame, _, w = predict_frame(result, r, end, n=n, band=band)
+        frame.insert(5, "tested", r in tested)
+        frames.append(frame)
+        notes.extend(f"prediction at {r:g} 1/s: {m}" for m in w)
+    return pd.concat(frames, ignore_index=True), notes
