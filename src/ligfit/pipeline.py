@@ -25,7 +25,7 @@ from .fitting import (
     leave_one_rate_out,
     loro_verdict,
 )
-from .fitting.validation import comparison_rows, comparison_table
+from .fitting.validation import comparison_rows, comparison_table, distinct_rates
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .parallel import Helper, shareable
@@ -226,9 +226,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     # back those the helper has not begun (the paper-mode fit first, after its main fit)
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
+    # validation runs over distinct rates (not groups) whenever at least three are present
+    n_rates = len(distinct_rates(st))
+    loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
                               max_points_per_curve=500, origin=origin, n_starts=3)
-                for m in others] if compare and len(st.groups) > 2 else None
+                for m in others] if compare and loro_ok else None
     paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
                               n_starts=3, origin=origin, intervals=intervals,
                               paper_length_mm=st.fit.get("length_mm")) \
@@ -253,7 +256,15 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         say(n)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
-    if len(st.groups) > 2:
+    if not loro_ok:
+        why = (f"leave-one-rate-out and the model comparison did not run: the study has "
+               f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
+               + ", ".join(f"{r:g}" for r in distinct_rates(st))
+               + " 1/s; rates within 10 % of each other count as one) and they need at least "
+               "3 (two to fit, one to hold out)")
+        notes.insert(0, why)
+        say(why)
+    else:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                   max_points_per_curve=200, origin=origin, initial=res)

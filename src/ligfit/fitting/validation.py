@@ -64,12 +64,17 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                                 max_points_per_curve=max_points_per_curve,
                                 origin="recorded" if origin == "fit" else origin)
     rows = []
-    groups = list(dict.fromkeys(c.group for c in curves))
-    for g in groups:
-        train = [c for c in curves if c.group != g]
-        test = [c for c in curves if c.group == g]
+    # held out by distinct rate (rates within RATE_MERGE of each other are one), not by
+    # group: a group tested at several rates keeps its other rates in the training set
+    cls = rate_classes([float(c.strain_rate_per_s) for c in curves])
+    key = [cls[float(c.strain_rate_per_s)] for c in curves]
+    for rk in sorted(set(key)):
+        train = [c for c, k in zip(curves, key, strict=True) if k != rk]
+        test = [c for c, k in zip(curves, key, strict=True) if k == rk]
         if not train:
             continue
+        names = list(dict.fromkeys(c.group for c in test))
+        g = names[0] if len(names) == 1 else f"{rk:g}"
         r = fit(train, model, max_strain=max_strain, **kwargs)
         y = np.concatenate([c.force_N for c in test])
         yhat = np.concatenate([c.area_mm2 * r.model.stress_along_MPa(c.time_s, c.log_strain,
@@ -82,6 +87,41 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                      "nrmse": gd["nrmse"], "train_r2": r.goodness["r2"],
                      **{f"fit_{k}": v for k, v in r.values().items()}})
     return pd.DataFrame(rows)
+
+
+#: rates within this fraction of each other are one rate for leave-one-rate-out
+RATE_MERGE = 0.10
+
+
+def rate_classes(rates: Sequence[float], merge: float = RATE_MERGE) -> dict[float, float]:
+    """Each rate (1/s) -> its distinct rate: sorted rates whose neighbours lie within
+    ``merge`` (10 %) of each other form one class, named by its geometric mean rounded to
+    3 significant digits (one crosshead speed over specimens of slightly different length
+    gives one rate, not several)."""
+    r = sorted({float(x) for x in rates})
+    out: dict[float, float] = {}
+    group: list[float] = []
+    for x in r + [math.inf]:
+        if group and not x <= group[-1] * (1 + merge):
+            name = float(f"{math.exp(np.mean(np.log(group))):.3g}")
+            out.update(dict.fromkeys(group, name))
+            group = []
+        group.append(x)
+    return out
+
+
+def distinct_rates(study: Study) -> list[float]:
+    """The distinct rates (:func:`rate_classes`) of a study's included specimens (1/s);
+    a ``ramps`` record contributes the measured rate of each of its ramps."""
+    from ..segments import protocol_of, specimen_ramps
+
+    rates: list[float] = []
+    for sp in study.included().specimens:
+        if protocol_of(sp) == "ramps":
+            rates.extend(float(f"{r.strain_rate_per_s:.3g}") for r in specimen_ramps(sp))
+        else:
+            rates.append(float(sp.strain_rate_per_s))
+    return sorted(set(rate_classes([r for r in rates if r > 0]).values()))
 
 
 def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> str:
