@@ -55,8 +55,10 @@ def test_vendor_sample_study_has_qa_figures(tmp_path):
         _png_ok(out / "figures" / "specimens" / f"{stem}.png")
     # every specimen's warnings reach the console, one line per specimen
     lines = [ln for ln in err.splitlines() if ln.startswith("check: Ecoflex 00-30:")]
-    assert len(lines) == 1 and "no failure drop" in lines[0]
-    assert "no failure drop" in (out / "report.html").read_text()
+    # issue 28: the exports end at their largest force, so they are read as sub-failure
+    # tests (no "failure drop" to miss) and the console and report say so
+    assert len(lines) == 1 and "subfailure record" in lines[0]
+    assert "subfailure record" in (out / "report.html").read_text()
 
 
 def _fixture_specimen(**kw) -> tuple[Specimen, np.ndarray, np.ndarray]:

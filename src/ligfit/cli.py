@@ -376,6 +376,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
                                         length_mm=length, protocol=proto, n=a.points,
                                         band=a.band)
     band_notes = [w for w in pred_notes if w.startswith("band: ")]
+    first = ["strain_rate_per_s", "time_s", "elongation_mm", "force_N"]  # CURVE.csv's order
+    df = df[first + [c for c in df.columns if c not in first]]
     geometry_notes = _geometry_warnings(res, a.area_mm2, a.length_mm)
     if len(sim.elongation_mm) and float(np.max(sim.elongation_mm)) <= 0:
         geometry_notes.append("the history never stretches the specimen beyond its resting "

@@ -7,7 +7,9 @@
   factor of :data:`RATE_FACTOR` (2): below ``min / 2`` or above ``max × 2``;
 * a **strain** is an extrapolation when it exceeds the largest engineering strain measured
   at the fitted rate nearest to the predicted one (nearest on a log scale), by more than
-  :data:`STRAIN_TOLERANCE` (1 %, the last sample step of a curve cut at the cut-off).
+  :data:`STRAIN_TOLERANCE` (1 %, the last sample step of a curve cut at the cut-off); a rate
+  whose curves reach the fit's cut-off ``max_strain`` (to that tolerance) was cut there, and
+  the cut-off is its strain.
   ``FIT.json`` records those strains in ``settings.strain_reached_by_rate`` (pairs
   ``[rate, strain]``); a FIT.json written before it has only ``max_strain``, which then
   stands for every rate's (:func:`strain_limits` says so).
@@ -46,9 +48,13 @@ def strain_limits(result: Any) -> tuple[dict[float, float], str]:
     """The largest engineering strain measured per fitted rate, and a note when FIT.json
     does not record it (then the fit's ``max_strain`` stands for every rate)."""
     pairs = result.settings.get("strain_reached_by_rate")
-    if pairs:
-        return {float(r): float(s) for r, s in pairs}, ""
     ms = result.settings.get("max_strain")
+    if pairs:
+        # a curve that reached the cut-off (to its last sample step) was cut there, not
+        # ended: its data go at least to the cut-off
+        cut = float(ms) if ms is not None else math.inf
+        return {float(r): (cut if float(s) >= cut * (1 - STRAIN_TOLERANCE) else float(s))
+                for r, s in pairs}, ""
     if ms is None:
         return {}, ""
     return ({r: float(ms) for r in _rates(result)} or {float("nan"): float(ms)},
@@ -132,7 +138,7 @@ def default_prediction_rates(tested: Sequence[float]) -> tuple[float, ...]:
 def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: float, *,
                   area_mm2: float | None = None, length_mm: float | None = None,
                   protocol: Any = None, n: int = 301, band: float | None = None,
-                  ) -> tuple[pd.DataFrame, Any, list[str]]:
+                  reraise: bool = False) -> tuple[pd.DataFrame, Any, list[str]]:
     """One prediction as rows of the prediction table, with ``extrapolated`` per row.
 
     Parameters
@@ -150,6 +156,9 @@ def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: floa
         Samples of the ramp.
     band : float, optional
         Population fits: add ``force_low_N``, ``force_high_N`` holding this fraction.
+    reraise : bool
+        Warnings of the band other than :class:`~ligfit.errors.BandWarning` are raised
+        again (as ``analyze`` does) instead of returned as notes.
 
     Returns
     -------
@@ -180,7 +189,7 @@ def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: floa
             _, lo, hi = result.band(band, strain_rate_per_s, max_strain, area_mm2=A,
                                     length_mm=L, protocol=protocol, n=n)
         for w in caught:  # the band's caveats are notes; the rest on, as raised
-            if issubclass(w.category, BandWarning) or "extrapolation" in str(w.message):
+            if issubclass(w.category, BandWarning) or not reraise:
                 notes.append(f"band: {w.message}")
             else:
                 warnings.warn(w.message, w.category, stacklevel=2)
@@ -214,7 +223,7 @@ def prediction_table(result: Any, rates: Sequence[float], max_strain: float | No
         ext = extrapolation(result, r, None)
         end = max_strain if max_strain is not None else (
             ext.strain_limit if math.isfinite(ext.strain_limit) else fit_ms)
-        frame, _, w = predict_frame(result, r, end, n=n, band=band)
+        frame, _, w = predict_frame(result, r, end, n=n, band=band, reraise=True)
         frame.insert(5, "tested", r in tested)
         frames.append(frame)
         notes.extend(f"prediction at {r:g} 1/s: {m}" for m in w)
