@@ -347,20 +347,51 @@ def _average(curves: Sequence[FitCurve], grid: np.ndarray) -> tuple[np.ndarray, 
     return mean, sd, cnt
 
 
+def _average_history(cs: Sequence[FitCurve], length_mm: float, area_mm2: float, n: int,
+                     label: str) -> FitCurve:
+    """The average of relaxation histories of one cell **on time**: mean elongation, force
+    and elongation rate at common times from 0 to the end of the shortest record, ``n // 2``
+    samples evenly over the ramp (to the earliest peak of elongation) and as many
+    log-spaced over the hold (an elongation grid has no time in a hold)."""
+    t_end = min(float(c.time_s[-1]) for c in cs)
+    t_pk = min(float(c.time_s[int(np.argmax(c.elongation_mm))]) for c in cs)
+    m = max(n // 2, 10)
+    ramp = np.linspace(0.0, t_pk, m)
+    hold = np.geomspace(t_pk, t_end, m) if 0 < t_pk < t_end else np.zeros(0)
+    t = np.unique(np.concatenate([ramp, hold]))
+    X = np.array([np.interp(t, c.time_s, c.elongation_mm) for c in cs])
+    Fs = np.array([np.interp(t, c.time_s, c.force_N) for c in cs])
+    V = np.array([np.interp(t, c.time_s, c.speed) for c in cs])
+    x = X.mean(axis=0)
+    sd = Fs.std(axis=0, ddof=1) if len(cs) > 1 else np.full(len(t), np.nan)
+    c0 = cs[0]
+    return FitCurve(specimen=label, group=c0.group, strain_rate_per_s=c0.strain_rate_per_s,
+                    time_s=t, elongation_mm=x, force_N=Fs.mean(axis=0),
+                    log_strain_rate_per_s=V.mean(axis=0) / (length_mm + x), area_mm2=area_mm2,
+                    length_mm=length_mm, rate_definition="measured", force_sd_N=sd,
+                    origin_mm=float(np.mean([c.origin_mm for c in cs])), n_specimens=len(cs),
+                    protocol="relaxation")
+
+
 def average_fit_curves(curves: Sequence[FitCurve], max_strain: float, length_mm: float,
                        area_mm2: float, n: int = 200) -> list[FitCurve]:
     """One average curve per (group, rate) cell on the grid 0 … max_strain·length_mm.
 
     The mean and SD of force across the cell's specimen curves (each interpolated within
     its own range); the curve carries the given area and length and the cell's mean
-    crosshead speed.
+    crosshead speed.  Relaxation histories (ramp and hold) are averaged on time instead
+    (:func:`_average_history`).
     """
     grid = np.linspace(0.0, max_strain * length_mm, n)
     cells: dict[tuple[str, float], list[FitCurve]] = {}
-    for c in curves:
-        cells.setdefault(cell_of(c), []).append(c)
-    groups_are_rates = all(g == f"{r:g}" for g, r in cells)
-    out = []
+    histories: dict[tuple[str, float], list[FitCurve]] = {}
+    for c in curves:  # relaxation histories (ramp and hold) are averaged on time
+        (histories if c.protocol == "relaxation" else cells).setdefault(cell_of(c),
+                                                                        []).append(c)
+    groups_are_rates = all(g == f"{r:g}" for g, r in list(cells) + list(histories))
+    out = [_average_history(cs, length_mm, area_mm2, n,
+                            f"mean of {_cell_label(g, r, groups_are_rates)}")
+           for (g, r), cs in histories.items()]
     for (g, r), cs in cells.items():
         mean, sd, cnt = _average(cs, grid)
         use = cnt > 0

@@ -22,6 +22,23 @@ from ..models.base import Model
 from .curves import FitCurve
 
 
+def check_histories(model: str, curves: Sequence[FitCurve]) -> None:
+    """A model with memory integrates along each curve's time: refuse, naming the curve
+    and the sample, a curve whose time does not increase strictly (instead of the model's
+    error that names no specimen)."""
+    for c in curves:
+        bad = np.flatnonzero(np.diff(np.asarray(c.time_s, float)) <= 0)
+        if bad.size:
+            i = int(bad[0]) + 1
+            raise FitError(f"curve {c.specimen} (rate {c.strain_rate_per_s:g} 1/s): the "
+                           f"{model} model integrates along time, but its time does not "
+                           f"increase at sample {i + 1} of the fitted curve "
+                           f"({float(c.time_s[i - 1]):g} s then {float(c.time_s[i]):g} s)"
+                           + ("; it is an average curve of paper mode: fit with --mode "
+                              "specimen" if c.n_specimens > 1 else
+                              "; fix or resample the record's time column"))
+
+
 class _Problem:
     """Residuals and Jacobian of a weighted multi-curve least-squares problem."""
 
@@ -46,6 +63,8 @@ class _Problem:
         self.w = np.concatenate([np.full(len(c.force_N), w) for c, w in zip(curves, weights,
                                                                             strict=True)])
         self._rows: np.ndarray | None = None
+        if cls.has_memory:
+            check_histories(cls.name, curves)
         if cls.has_memory and cls.batched_history and len(self.curves) > 1:
             self._pack_rows()
 
