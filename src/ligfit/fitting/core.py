@@ -35,6 +35,7 @@ from .curves import (
 )
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
+from .starts import start_values
 from .uncertainty import (
     MAX_SLACK_FRACTION,
     MIN_BOOTSTRAP,
@@ -166,6 +167,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
             raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
                            f"{table[k].upper:g}]; give a value in range")
     start = {p.name: p.default for p in cls.parameter_table}
+    default_start = dict(start, **fixed)
+    # relaxation records: QLV starts from their Prony fits and the ramps' elastic law
+    auto = start_values(cls.name, curves, fixed, initial)
+    start.update(auto)
     start.update(initial or {})
     start.update(fixed)
     w = _weights(curves, weights)
@@ -184,6 +189,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
     theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
     starts = [theta0]
+    if auto:  # the model's defaults too: the best optimum of both is kept
+        starts.append(np.clip(prob.to_theta(default_start), tlo + 1e-9, thi - 1e-9))
     if n_starts > 1 and free:
         qmc = latin_hypercube(n_starts - 1, len(free), seed)
         nk = len(free)
