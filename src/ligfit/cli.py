@@ -612,7 +612,8 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--predict-rates", type=_positive("1/s"), nargs="+", metavar="R",
                        help="nominal strain rates (1/s) to predict beside the tested ones; "
                             "default: the manifest's [report] prediction_rates_per_s, else "
-                            "0.1 1")
+                            "the tested rates, their geometric midpoints and a decade above "
+                            "the top rate")
         study_opts(q)
         quiet(q)
 

@@ -559,6 +559,8 @@ def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
     if rp.failure_test:
         return a
     kept = tuple(w for w in a.warnings if not w.startswith("no failure drop"))
+    # the notes on the protocol's own values (a Prony fit, a cycle) reach every check
+    kept += tuple(protocol_row(spec, a, rp.name)[1])
     a = replace(a, warnings=kept)
     if rp.name != "subfailure" or spec.linear_range_mm is not None:
         return a
@@ -753,7 +755,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["excluded"] = sp.excluded
         row["exclude_reason"] = sp.exclude_reason
         row["overridden"] = " ".join(sp.overridden)
-        row["warnings"] = "; ".join(a.warnings + notes + tuple(extra[1]))
+        row["warnings"] = "; ".join(a.warnings + notes)  # extra[1] is in a.warnings
         rows.append(row)
     df = pd.DataFrame(rows)
     from .protocol_properties import COLUMNS_BY_PROTOCOL
