@@ -400,7 +400,9 @@ def test_analyze_report_has_fit_warnings_verdict_and_comparison_r2_of_the_main_f
     assert o.fit.settings["intervals"] == "profile"  # default in analyze for <= 6 parameters
     assert o.fit_notes and o.fit_notes[0].startswith("leave-one-rate-out:")
     assert "extrapolated" in o.predictions.columns
-    assert o.predictions.loc[o.predictions["strain_rate_per_s"] == 1.0, "extrapolated"].all()
+    # issue 28: the default rates end a decade above the top tested rate (0.3 -> 3 1/s)
+    top = o.predictions["strain_rate_per_s"] == 3.0
+    assert top.any() and o.predictions.loc[top, "extrapolated"].all()
     from ligfit.output.report import render_report
 
     html = render_report(o, {}, [])
