@@ -186,3 +186,33 @@ def test_a_rupture_followed_by_the_crosshead_returning_is_a_failure():
     t, x, F = load_unload()
     F = np.where(np.arange(len(F)) > 1500, 0.01, F)  # broke at 1.5 mm, then returned
     assert detect_protocol(t, x, F).name == "failure"
+
+
+def test_three_load_unload_cycles_are_cyclic_with_the_hysteresis_of_each(tmp_path):
+    t1, x1, F1 = load_unload()
+    x = np.concatenate([x1, x1[1:], x1[1:]])
+    F = np.concatenate([F1, F1[1:], F1[1:]])
+    st = _study(tmp_path, {"CY": (np.linspace(0, 120, len(x)), x, F)})
+    row = ligfit.properties_table(st).iloc[0]
+    assert row["protocol"] == "cyclic" and row["n_cycles"] == 3
+    load = K * XM**2 / 2 + C * XM**3 / 6
+    unload = K * XM**2 / 2 - C * XM**3 / 6
+    for col in ("hysteresis_percent", "hysteresis_percent_last"):
+        assert row[col] == pytest.approx(100 * (load - unload) / load, rel=1e-4)
+    assert row[list(FAILURE_COLUMNS)].isna().all()
+
+
+def test_force_held_while_elongation_grows_is_creep(tmp_path):
+    """SYNTHETIC creep: a 10 s ramp to 50 N, then 50 N held for 200 s while elongation
+    creeps by 0.3 (1 - exp(-t / 40 s)) mm."""
+    t = np.linspace(0, 210, 4201)
+    ramp = t <= 10
+    x = np.where(ramp, 0.1 * t, 1.0 + 0.3 * (1 - np.exp(-(t - 10) / 40)))
+    F = np.where(ramp, 5.0 * t, 50.0)
+    p = detect_protocol(t, x, F)
+    assert p.name == "creep", p.reason
+    row = ligfit.properties_table(_study(tmp_path, {"CR": (t, x, F)})).iloc[0]
+    assert row["protocol"] == "creep"
+    assert row["creep_elongation_mm"] == pytest.approx(0.3 * (1 - np.exp(-200 / 40)), rel=1e-3)
+    assert row["peak_force_N"] == pytest.approx(50.0)
+    assert row[list(FAILURE_COLUMNS)].isna().all()

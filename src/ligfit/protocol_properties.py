@@ -26,8 +26,9 @@ column, else detected) decides which columns of ``properties.csv`` are filled:
     ``tau2_s`` with 95 % intervals (``tau1_s_ci95_low`` …), and ``g1``, ``g2``, ``g_inf``
     corrected for the finite ramp (:func:`ramp_corrected_g`).
 ``creep``
-    no failure properties; ``peak_force_N`` (the held force), ``peak_elongation_mm`` and
-    ``creep_elongation_mm`` (the elongation gained while the force was held).
+    no failure properties; ``peak_force_N`` (the held force: the median over the samples
+    within 2 % of the maximum), ``peak_elongation_mm`` and ``creep_elongation_mm`` (the
+    elongation gained from the first sample at the held force to the end of the hold).
 
 Every function here is vectorised over samples.
 """
@@ -311,9 +312,17 @@ def protocol_values(name: str, time_s: np.ndarray | None, x: np.ndarray, F: np.n
     if name == "subfailure":
         out["peak_strain"] = float(a.failure_elongation_mm) / length_mm
     elif name == "creep":
-        k0 = int(np.argmax(F >= (1 - HOLD_TOLERANCE) * float(np.max(F))))
-        out["peak_elongation_mm"] = float(np.max(x[k0:]) - a.zero_offset_mm)
-        out["creep_elongation_mm"] = float(np.max(x[k0:]) - x[k0])
+        # the hold: the run of samples within HOLD_TOLERANCE of the maximum force; it starts
+        # where the ramp first reaches the held force (the run's median), so the ramp's
+        # last 2 % is not counted as creep
+        near = F >= (1 - HOLD_TOLERANCE) * float(np.max(F))
+        k0 = int(np.argmax(near))
+        low = np.flatnonzero(~near[k0:])
+        e = k0 + (int(low[0]) if low.size else len(F) - k0)
+        k0 = k0 + int(np.argmax(F[k0:e] >= float(np.median(F[k0:e]))))
+        out["peak_force_N"] = float(np.median(F[k0:e]))
+        out["peak_elongation_mm"] = float(np.max(x[k0:e]) - a.zero_offset_mm)
+        out["creep_elongation_mm"] = float(np.max(x[k0:e]) - x[k0])
     elif name in ("load-unload", "cyclic"):
         from .io.protocol import cycle_tops
 
