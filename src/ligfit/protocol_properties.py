@@ -318,11 +318,11 @@ def protocol_values(name: str, time_s: np.ndarray | None, x: np.ndarray, F: np.n
         near = F >= (1 - HOLD_TOLERANCE) * float(np.max(F))
         k0 = int(np.argmax(near))
         low = np.flatnonzero(~near[k0:])
-        e = k0 + (int(low[0]) if low.size else len(F) - k0)
-        k0 = k0 + int(np.argmax(F[k0:e] >= float(np.median(F[k0:e]))))
-        out["peak_force_N"] = float(np.median(F[k0:e]))
-        out["peak_elongation_mm"] = float(np.max(x[k0:e]) - a.zero_offset_mm)
-        out["creep_elongation_mm"] = float(np.max(x[k0:e]) - x[k0])
+        stop = k0 + (int(low[0]) if low.size else len(F) - k0)
+        k0 = k0 + int(np.argmax(F[k0:stop] >= float(np.median(F[k0:stop]))))
+        out["peak_force_N"] = float(np.median(F[k0:stop]))
+        out["peak_elongation_mm"] = float(np.max(x[k0:stop]) - a.zero_offset_mm)
+        out["creep_elongation_mm"] = float(np.max(x[k0:stop]) - x[k0])
     elif name in ("load-unload", "cyclic"):
         from .io.protocol import cycle_tops
 
