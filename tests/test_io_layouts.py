@@ -167,7 +167,7 @@ def test_inspect_reports_reader_encoding_separators_channels_and_conversions():
     assert "area 50.2655 mm² = π d²/4 from diameter 8 mm" in txt  # π·8²/4 = 50.2655
     assert "force: kN x 1000 -> N" in txt
     assert "60 rows from line 9" in txt
-    assert "protocol    ramp" in txt
+    assert "protocol    failure" in txt  # issue 28: a ramp to failure is named failure
     line = next(ln for ln in txt.splitlines() if "Ch 1 Kraft Sollwert" in ln)
     assert "ignored" in line and "set-point" in line
     sj = inspect(FIXTURES / "shimadzu_halfwidth_katakana_sjis.csv").text()

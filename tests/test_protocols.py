@@ -216,3 +216,23 @@ def test_force_held_while_elongation_grows_is_creep(tmp_path):
     assert row["creep_elongation_mm"] == pytest.approx(0.3 * (1 - np.exp(-200 / 40)), rel=1e-3)
     assert row["peak_force_N"] == pytest.approx(50.0)
     assert row[list(FAILURE_COLUMNS)].isna().all()
+
+
+def test_cycles_csv_has_one_row_per_cycle():
+    from ligfit.protocol_properties import cycles_table
+
+    t1, x1, F1 = load_unload()
+    x = np.concatenate([x1, 0.5 * x1[1:]])  # a second, half-size cycle: F scales as below
+    F = np.concatenate([F1, K * 0.5 * x1[1:]])  # elastic second cycle: no hysteresis
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        st = _study(Path(d), {"LU2": (np.linspace(0, 60, len(x)), x, F)},
+                    protocol={"LU2": "cyclic"})
+        tab = cycles_table(st)
+    assert list(tab["cycle"]) == [1, 2]
+    load = K * XM**2 / 2 + C * XM**3 / 6
+    assert tab["loading_energy_Nmm"].iloc[0] == pytest.approx(load, rel=1e-5)
+    assert tab["loading_energy_Nmm"].iloc[1] == pytest.approx(K * (XM / 2) ** 2 / 2, rel=1e-5)
+    assert tab["hysteresis_percent"].iloc[1] == pytest.approx(0.0, abs=1e-6)

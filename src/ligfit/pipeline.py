@@ -38,6 +38,7 @@ from .properties import (
     properties_table,
     study_settings,
 )
+from .protocol_properties import cycles_table
 from .stats import (
     describe,
     dunn,
@@ -85,6 +86,8 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
+    cycles: pd.DataFrame | None = None
 
     @property
     def included(self) -> Study:
@@ -287,7 +290,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)))
+                          checks=tuple(run_checks(full, all_analyses)),
+                          cycles=cycles_table(full))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

@@ -16,7 +16,8 @@ column, else detected) decides which columns of ``properties.csv`` are filled:
     loading energy (area under force over rising elongation, N·mm), the unloading energy
     (area under force over falling elongation) and ``hysteresis_percent`` = 100 × (loading −
     unloading) / loading.  The columns hold the first cycle; ``n_cycles`` counts them and,
-    for ``cyclic``, ``hysteresis_percent_last`` is the last cycle's.
+    for ``cyclic``, ``hysteresis_percent_last`` is the last cycle's; ``cycles.csv``
+    (:func:`cycles_table`) holds every cycle.
 ``relaxation``
     no failure properties; ``peak_force_N``; the force 10 s and 100 s after the peak
     (``force_at_10s_N``, ``force_at_100s_N``, NaN when the hold is shorter) and at the end
@@ -38,6 +39,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 #: Fractions of the peak force between which the top-of-ramp stiffness is fitted.
 TOP_BAND = (0.8, 1.0)
@@ -286,6 +288,45 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
     return out, notes
 
 
+def _tops(name: str, x: np.ndarray, tops: tuple[int, ...]) -> np.ndarray:
+    """Cycle tops of a load-unload or cyclic record: the detector's (cyclic), else the
+    elongation maxima :func:`ligfit.io.protocol.cycle_tops` finds, else the largest."""
+    from .io.protocol import cycle_tops
+
+    tp = np.asarray(tops if name == "cyclic" and len(tops) >= 2 else cycle_tops(x), int)
+    return tp if tp.size else np.array([int(np.argmax(x))])
+
+
+CYCLES_COLUMNS = ["specimen", "protocol", "cycle", "top_elongation_mm", "peak_force_N",
+                  "loading_energy_Nmm", "unloading_energy_Nmm", "hysteresis_percent"]
+
+
+def cycles_table(study: Any) -> pd.DataFrame:
+    """``cycles.csv``: one row per load–unload cycle of every ``load-unload`` or ``cyclic``
+    record (``top_elongation_mm`` on the recorded axis; energies as :func:`cycle_energies`).
+    Empty (with its columns) when the study has no such record."""
+    from .segments import record_protocol
+
+    rows = []
+    for sp in study.specimens:
+        name = record_protocol(sp).name
+        if name not in ("load-unload", "cyclic"):
+            continue
+        c = sp.curve
+        x, F = np.asarray(c.elongation_mm, float), np.asarray(c.force_N, float)
+        tp = _tops(name, x, tuple(c.protocol.peaks) if c.protocol is not None else ())
+        e = cycle_energies(x, F, tp)
+        for i in range(len(tp)):
+            lo, hi = int(e["start"][i]), int(e["end"][i])
+            rows.append({"specimen": sp.id, "protocol": name, "cycle": i + 1,
+                         "top_elongation_mm": float(x[tp[i]]),
+                         "peak_force_N": float(np.max(F[lo:hi + 1])),
+                         "loading_energy_Nmm": float(e["loading_energy_Nmm"][i]),
+                         "unloading_energy_Nmm": float(e["unloading_energy_Nmm"][i]),
+                         "hysteresis_percent": float(e["hysteresis_percent"][i])})
+    return pd.DataFrame(rows, columns=CYCLES_COLUMNS)
+
+
 def protocol_values(name: str, time_s: np.ndarray | None, x: np.ndarray, F: np.ndarray,
                     a: Any, length_mm: float, tops: tuple[int, ...] = ()
                     ) -> tuple[dict[str, float], list[str]]:
@@ -324,11 +365,7 @@ def protocol_values(name: str, time_s: np.ndarray | None, x: np.ndarray, F: np.n
         out["peak_elongation_mm"] = float(np.max(x[k0:stop]) - a.zero_offset_mm)
         out["creep_elongation_mm"] = float(np.max(x[k0:stop]) - x[k0])
     elif name in ("load-unload", "cyclic"):
-        from .io.protocol import cycle_tops
-
-        tp = np.asarray(tops if name == "cyclic" and len(tops) >= 2 else cycle_tops(x), int)
-        if tp.size == 0:
-            tp = np.array([int(np.argmax(x))])
+        tp = _tops(name, x, tops)
         e = cycle_energies(x, F, tp)
         out["loading_energy_Nmm"] = float(e["loading_energy_Nmm"][0])
         out["unloading_energy_Nmm"] = float(e["unloading_energy_Nmm"][0])

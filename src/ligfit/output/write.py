@@ -73,6 +73,9 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
     if o.fit_paper is not None:
         files["fit_paper_mode.json"] = (o.fit_paper.to_json() + "\n").encode("utf-8")
     files["predictions.csv"] = csv_bytes(o.predictions)
+    cycles = getattr(o, "cycles", None)
+    if cycles is not None and len(cycles):  # load-unload and cyclic records
+        files["cycles.csv"] = csv_bytes(cycles)
     files["average_curves.csv"] = csv_bytes(o.average)
     if len(o.loro):
         files["leave_one_rate_out.csv"] = csv_bytes(o.loro)
