@@ -687,7 +687,9 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
             < a.failure_elongation_mm else "yield: none before failure (= failure point)")
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
-            label=f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm")
+            label=(f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm"
+                   if _failure_tested(sp) else f"peak {a.failure_force_N:.4g} N at ΔL "
+                   f"{a.failure_elongation_mm:.4g} mm (no failure tested)"))
     mod = model_along_specimen(result, sp.id, x0)
     if mod is not None:
         top = float(np.nanmax(F)) if F.size else 0.0
@@ -728,6 +730,17 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
             color="#b03a48" if notes and not grey else "0.35", gid="warnings")
     return ax
+
+
+def _failure_tested(sp: Any) -> bool:
+    """The record's protocol is a failure test (its QA figure marks a failure point)."""
+    from ..errors import LigfitError
+    from ..segments import record_protocol
+
+    try:
+        return record_protocol(sp).failure_test
+    except (LigfitError, AttributeError):
+        return True
 
 
 def _protocol_words(sp: Any) -> str:
