@@ -132,7 +132,8 @@ def _ramp_end(F: np.ndarray, end_tolerance: float) -> tuple[str, str]:
     if Fend >= (1.0 - end_tolerance) * Fmax:
         return "subfailure", (f"no drop: the force at the end of the record ({Fend:.4g} N) is "
                               f"within {end_tolerance:.0%} of its maximum ({Fmax:.4g} N), so the "
-                              "test stopped before failure")
+                              "test stopped before failure; if the export was cut at the "
+                              "rupture, declare protocol = failure in the sheet")
     return "failure", (f"a single loading ramp to {Fmax:.4g} N, ending at {Fend:.4g} N "
                        f"({Fend / Fmax:.0%} of the peak; no unloading, no hold)")
 
