@@ -23,7 +23,45 @@ def fixture_curve() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def run_cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
-    """Run the installed CLI as a user would (a fresh interpreter)."""
+    """Run ``ligfit ARGS`` in this process (``ligfit.cli.main``) and return (exit code,
+    stdout, stderr).
+
+    In-process: the command's own code, messages and exit code, without a fresh interpreter's
+    1 s of imports per call.  Figures are drawn here, not in the helper process
+    (``LIGFIT_JOBS=1``; tests/test_parallel.py proves the helper gives the same files).  What
+    only a fresh process shows (exit codes of the installed command, signals, start-up
+    imports, the helper) is run with :func:`run_cli_process`.
+    """
+    import contextlib
+    import io
+
+    from ligfit.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    saved = {k: os.environ.get(k) for k in ("MPLBACKEND", "LIGFIT_JOBS")}
+    here = os.getcwd()
+    try:
+        os.environ["MPLBACKEND"] = "Agg"
+        os.environ["LIGFIT_JOBS"] = "1"
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(args))
+            except SystemExit as exc:  # argparse: --help, --version, a usage error
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    finally:
+        os.chdir(here)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return code, out.getvalue(), err.getvalue()
+
+
+def run_cli_process(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
+    """Run the installed CLI as a user would (a fresh interpreter, ``python -m ligfit``)."""
     import subprocess
 
     p = subprocess.run([sys.executable, "-m", "ligfit", *args], capture_output=True, text=True,
@@ -36,7 +74,8 @@ def demo_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The demo pipeline's output (figures in PNG, SVG and PDF), run once per test session
     through the CLI."""
     out = tmp_path_factory.mktemp("demo") / "out"
-    code, _, err = run_cli("demo", "--out", str(out), "--quiet", "--figures", "png,svg,pdf")
+    code, _, err = run_cli_process("demo", "--out", str(out), "--quiet", "--figures",
+                                   "png,svg,pdf")
     assert code == 0, err
     return out
 

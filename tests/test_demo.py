@@ -65,13 +65,38 @@ def test_demo_is_labelled_synthetic_everywhere(demo_dir):
     assert "SYNTHETIC DATA" in (demo_dir / "report.html").read_text()
 
 
-def test_bundled_demo_is_exactly_what_the_seeded_generator_writes(tmp_path):
+@pytest.mark.slow
+def test_seeded_generator_reproduces_the_published_targets_not_its_bytes(tmp_path):
+    # The generator solves each curve's shape with scipy.optimize.least_squares, whose
+    # iterates (and so the curve's bytes and a manual linear range) differ between numpy,
+    # scipy and BLAS builds: on numpy 2.4.6/scipy 1.17.1 another build put S4's manual range
+    # at 5.4587–9.6312 mm against the bundled 4.7916–8.9641 mm.  The bundled demo is the
+    # reference (its bytes are pinned by requirements/reproduce.txt, see the README); what
+    # the generator must do on every supported version is what it promises: curves whose
+    # properties, as ligfit measures them, are within 2 % of the published Tables S2/S3,
+    # with the published geometry, rates, speeds and rupture sites, marked SYNTHETIC.
     from ligfit.datasets import demo_study_path
+    from ligfit.io.study import load_study
+    from ligfit.properties import analyze_study
 
-    bundled = demo_study_path().parent
+    bundled = pd.read_csv(demo_study_path().parent / "specimens.csv")
     out = generate(tmp_path / "regen", PUBLISHED / "marieswaran2021_specimens.csv")
-    for f in ["specimens.csv", "study.toml"] + [f"curves/S{i}.csv" for i in range(1, 19)]:
-        assert (out / f).read_bytes() == (bundled / f).read_bytes(), f
+    regen = pd.read_csv(out / "specimens.csv")
+    same = ["specimen", "file", "strain_rate_per_s", "length_mm", "area_mm2", "rupture_site",
+            "crosshead_mm_per_s", "data"]
+    pd.testing.assert_frame_equal(regen[same], bundled[same])
+    # the same specimens need an operator-chosen linear region (the family has no curve
+    # whose force-band slope is the published stiffness for them; README)
+    assert list(regen["linear_start_mm"].notna()) == list(bundled["linear_start_mm"].notna())
+    for f in (out / "curves").glob("*.csv"):
+        assert f.read_text().startswith("# SYNTHETIC")
+    got = analyze_study(load_study(out / "study.toml"))
+    pub = pd.read_csv(PUBLISHED / "marieswaran2021_specimens.csv")
+    for c in ("failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm",
+              "energy_to_failure_Nmm"):
+        measured = np.array([getattr(a, c) for a in got])
+        err = np.abs(measured - pub[c].to_numpy()) / pub[c].to_numpy()
+        assert err.max() < 0.02, (c, err.max())
 
 
 def test_demo_curves_have_the_documented_sampling_and_speeds():

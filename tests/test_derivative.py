@@ -1,10 +1,14 @@
-"""The O(n) Savitzky–Golay derivative equals scipy's direct savgol_filter(deriv=1, mode="interp").
+"""The O(n) Savitzky–Golay derivative equals the exact Savitzky–Golay filter (mode="interp").
 
-Reference: scipy.signal.savgol_filter (direct convolution, polynomial fit at the edges).
+References: weights solved in rational arithmetic (interior), a QR least squares (edges), and
+scipy.signal.savgol_filter where its weights are accurate (polyorder <= 2).
 Histories are SYNTHETIC (seeded random walks on a ramp, and pure noise).
 """
 
 from __future__ import annotations
+
+import functools
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -27,24 +31,71 @@ def _rel_err(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
-# ligfit uses polyorder 2.  For polyorder 3 the window stops at 2001: beyond it scipy's own
-# savgol_coeffs (a Vandermonde least squares) loses digits (4e-9 on an exact cubic at 9999).
-# Windows up to DIRECT_MAX_WINDOW (64) are convolved directly, wider ones by FFT.
+# The reference of the interior is exact: the Savitzky–Golay weights solved in rational
+# arithmetic (fractions.Fraction: the normal equations of the window's offsets have integer
+# entries), convolved directly in float64.  Its only error is the convolution's rounding,
+# about eps · max|y| · sum|c| / max|y'| relative (the "rounding bound" below, 1e-15–4e-13 for
+# these histories).  scipy's savgol_coeffs is not that reference at polyorder 3: it solves a
+# Vandermonde least squares whose digits depend on the LAPACK build (measured against the exact
+# weights: 5e-10 at window 2001 with scipy 1.17.1 here, 8e-8 on another build), so it is
+# compared only where it is accurate (polyorder <= 2, below).  The edges (mode="interp": the
+# order-p fit of the first and last window) are checked against an independent QR solution on
+# offsets scaled to [-1, 1] (condition number < 10 for p <= 3), accurate to a few eps.
+# Tolerance: 50 times the rounding bound, and never below 1e-12 (measured worst: 6e-14).
 CASES = ([(w, p) for p in (1, 2) for w in (7, 21, 63, 65, 101, 501, 2001, 9999)]
          + [(3, 1), (5, 2), (101, 3), (2001, 3)])
 
 
+@functools.lru_cache(maxsize=None)
+def _exact_weights(window: int, polyorder: int) -> tuple[float, ...]:
+    """c_k (k = -m..m, unit spacing) with sum_k c_k y(k) = d/dk of the least-squares
+    polynomial at k = 0, solved exactly in rationals."""
+    m = window // 2
+    ks = range(-m, m + 1)
+    n = polyorder + 1
+    a = [[sum(Fraction(k) ** (i + j) for k in ks) for j in range(n)]
+         + [Fraction(int(i == j)) for j in range(n)] for i in range(n)]
+    for c in range(n):  # Gauss-Jordan; the Gram matrix is positive definite (no pivoting)
+        pv = a[c][c]
+        a[c] = [x / pv for x in a[c]]
+        for r in range(n):
+            if r != c and a[r][c] != 0:
+                f = a[r][c]
+                a[r] = [x - f * y for x, y in zip(a[r], a[c], strict=True)]
+    row = [a[1][n + j] for j in range(n)]  # second row of the inverse: the slope's weights
+    return tuple(float(sum(row[j] * Fraction(k) ** j for j in range(n))) for k in ks)
+
+
+def _qr_edge(y: np.ndarray, window: int, polyorder: int, h: float) -> np.ndarray:
+    """d/dt of the order-p least-squares fit through y[:window] at samples 0..window//2-1."""
+    half = window // 2
+    u = (np.arange(window) - half) / max(half, 1)
+    q, r = np.linalg.qr(np.vander(u, polyorder + 1, increasing=True))
+    coef = np.linalg.solve(r, q.T @ y[:window])
+    j = np.arange(1, polyorder + 1)
+    uu = u[:half, np.newaxis]
+    return (uu ** (j - 1) * j) @ coef[1:] / (max(half, 1) * h)
+
+
 @pytest.mark.parametrize(("window", "polyorder"), CASES)
-def test_fft_savgol_derivative_equals_scipy_interior_and_edges(window: int,
-                                                               polyorder: int) -> None:
+def test_fft_savgol_derivative_equals_exact_weights_interior_and_edges(window: int,
+                                                                       polyorder: int) -> None:
     n, h = 20_000, 0.01
     half = window // 2
+    c = np.asarray(_exact_weights(window, polyorder)) / h
     for y in _histories(window + polyorder, n):
-        ref = savgol_filter(y, window, polyorder, deriv=1, delta=h, mode="interp")
         got = savgol_derivative(y, window, polyorder, h)
-        assert _rel_err(got[half:-half], ref[half:-half]) < 1e-9  # interior
-        assert _rel_err(got[:half], ref[:half]) < 1e-9  # leading edge
-        assert _rel_err(got[-half:], ref[-half:]) < 1e-9  # trailing edge
+        interior = np.convolve(y, c[::-1], mode="valid")
+        bound = np.finfo(float).eps * np.max(np.abs(y)) * np.sum(np.abs(c)) / np.max(
+            np.abs(interior))
+        tol = max(1e-12, 50 * bound)
+        assert _rel_err(got[half:-half], interior) < tol  # interior
+        assert _rel_err(got[:half], _qr_edge(y, window, polyorder, h)) < tol  # leading edge
+        tail = -_qr_edge(y[::-1], window, polyorder, h)[::-1]
+        assert _rel_err(got[-half:], tail) < tol  # trailing edge
+        if polyorder <= 2:  # and scipy itself, where its weights are accurate (see above)
+            ref = savgol_filter(y, window, polyorder, deriv=1, delta=h, mode="interp")
+            assert _rel_err(got, ref) < 1e-9
 
 
 def test_window_spanning_the_whole_record_equals_scipy() -> None:

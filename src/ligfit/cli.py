@@ -573,7 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
         "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
-        "(0.3 = 30 %%). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
+        "(0.3 = 30 %). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
     p.add_argument("--version", action="version", version=f"ligfit {__version__}",
                    help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -581,7 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
     models = ", ".join(MODEL_NAMES)
 
     def parser(name: str, help_: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
+        # a description is not %-formatted as a help text is: one % where the help says %%
+        return sub.add_parser(name, help=help_, description=help_.replace("%%", "%"),
+                              formatter_class=_Formatter)
 
     def quiet(q: argparse.ArgumentParser) -> None:
         q.add_argument("--quiet", action="store_true",
