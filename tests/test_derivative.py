@@ -46,7 +46,7 @@ CASES = ([(w, p) for p in (1, 2) for w in (7, 21, 63, 65, 101, 501, 2001, 9999)]
          + [(3, 1), (5, 2), (101, 3), (2001, 3)])
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _exact_weights(window: int, polyorder: int) -> tuple[float, ...]:
     """c_k (k = -m..m, unit spacing) with sum_k c_k y(k) = d/dk of the least-squares
     polynomial at k = 0, solved exactly in rationals."""

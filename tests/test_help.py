@@ -32,3 +32,30 @@ def test_help_pages_show_single_percent_signs(argv: list[str]) -> None:
     code, out, err = run_cli(*argv, "--help")
     assert code == 0, err
     assert "%%" not in out, [ln for ln in out.splitlines() if "%%" in ln]
+
+
+@pytest.mark.parametrize("argv", _commands(), ids=lambda a: " ".join(a) or "ligfit")
+def test_help_points_only_to_guides_the_install_has(argv: list[str]) -> None:
+    # pip install does not install the repository's docs/ folder: help names `ligfit docs X`
+    import re
+
+    from ligfit.docs import GUIDES, guide_path
+
+    out = run_cli(*argv, "--help")[1]
+    assert "docs/" not in out
+    out = re.sub(r"-\n\s+", "-", out)  # argparse wraps 'file-formats' at its hyphen
+    for name in re.findall(r"ligfit docs ([a-z-]+)", out):
+        assert name in GUIDES and guide_path(name).is_file(), name
+
+
+def test_ligfit_docs_lists_and_prints_the_installed_guides() -> None:
+    from ligfit.docs import GUIDES, guide_path
+
+    code, out, _ = run_cli("docs")
+    assert code == 0
+    for name in GUIDES:
+        assert str(guide_path(name)) in out and guide_path(name).is_file()
+    code, out, _ = run_cli("docs", "statistics")
+    assert code == 0 and out == guide_path("statistics").read_text(encoding="utf-8")
+    code, _, err = run_cli("docs", "nonsense")
+    assert code == 2 and "model, statistics, file-formats" in err

@@ -534,7 +534,7 @@ def test_report_tables_use_human_headings_and_literature_orientation(demo_dir):
     assert "<th>orientation</th>" in html
     # (embedded PNGs are base64: any four letters occur in them by chance)
     text = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", html)
-    assert "SPEC" not in text and "docs/model.md" in text
+    assert "SPEC" not in text and "ligfit docs model" in text  # a guide the install has
 
 
 def test_opensim_export_writes_no_log_file(demo_dir, tmp_path):

@@ -29,7 +29,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 STUDY_HELP = ("the study: a specimen sheet (CSV or XLSX, one row per specimen, curve paths "
               "relative to the sheet) or a TOML manifest pointing to one (see "
-              "docs/file-formats.md)")
+              "`ligfit docs file-formats`)")
 
 
 def _log(start: float) -> Any:
@@ -146,6 +146,19 @@ def _sign_arg(text: str | None) -> Any:
         k, _, v = part.partition("=")
         out[k.strip()] = v.strip()
     return out
+
+
+def cmd_docs(a: argparse.Namespace) -> int:
+    """``ligfit docs [NAME]``: list the installed guides, or print one."""
+    from .docs import GUIDES, guide_path
+
+    if a.name is None:
+        for name, what in GUIDES.items():
+            print(f"{name:13s} {what}\n{'':13s} {guide_path(name)}")
+        print("ligfit docs NAME prints one (e.g. ligfit docs statistics | less)")
+        return 0
+    print(guide_path(a.name).read_text(encoding="utf-8"), end="")
+    return 0
 
 
 def cmd_inspect(a: argparse.Namespace) -> int:
@@ -573,7 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
         "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
-        "(0.3 = 30 %). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
+        "(0.3 = 30 %). Documentation: `ligfit docs` (model, statistics, file-formats)."))
     p.add_argument("--version", action="version", version=f"ligfit {__version__}",
                    help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -600,7 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact",
                        help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
                             "Sig.)]', asymptotic = normal approximation with tie correction "
-                            "(docs/statistics.md)")
+                            "(`ligfit docs statistics`)")
         q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",
@@ -677,6 +690,12 @@ def build_parser() -> argparse.ArgumentParser:
     quiet(rv)
     rv.set_defaults(func=cmd_review)
 
+    dc = parser("docs", "the user guides installed with ligfit: list them, or print one")
+    dc.add_argument("name", nargs="?", default=None, metavar="NAME",
+                    help="model, statistics or file-formats (default: list them with their "
+                         "installed paths)")
+    dc.set_defaults(func=cmd_docs)
+
     ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "
                  "units, metadata, protocol)")
     ins.add_argument("export", metavar="EXPORT", help="one testing-machine export (text, CSV "
@@ -735,7 +754,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also fit every specimen on its own (e.g. multi-ramp records): a "
                         "table of the parameters and their spread")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
-                   help="the fit result (JSON, docs/file-formats.md)")
+                   help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)

@@ -1,6 +1,6 @@
 """Named defaults shared by the pipeline, the CLI and the outputs (imports only ligfit.errors).
 
-See ``docs/model.md`` for where each value comes from.
+See ``ligfit/docs/model.md`` for where each value comes from.
 """
 
 from __future__ import annotations

@@ -46,5 +46,5 @@ class BandWarning(UserWarning):
 
 
 class ExtrapolationWarning(UserWarning):
-    """A prediction outside the fitted rates (factor > 2) or strains (docs/model.md, "Fitting
+    """A prediction outside the fitted rates (factor > 2) or strains (ligfit/docs/model.md, "Fitting
     and prediction")."""

@@ -49,7 +49,7 @@ from .stats import (
 )
 
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
-# the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
+# the models of ligfit/docs/model.md compared in every report (qlv-fung is slower: on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
@@ -57,7 +57,7 @@ COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 class AnalysisOutput:
     """Everything ``analyze`` computed for one study (nothing rendered, nothing written).
 
-    Tables are pandas DataFrames in the units of ``docs/file-formats.md``; ``analyses`` holds
+    Tables are pandas DataFrames in the units of ``ligfit/docs/file-formats.md``; ``analyses`` holds
     the per-specimen curve analyses the figures draw from.
     """
 

@@ -1,4 +1,4 @@
-"""Per-specimen structural and material properties (docs/model.md, "Properties").
+"""Per-specimen structural and material properties (ligfit/docs/model.md, "Properties").
 
 The analysis of one curve is deterministic and vectorised (no per-sample Python
 loops):
@@ -172,7 +172,7 @@ class CurveAnalysis:
     linear_intercept_N: float = float("nan")
 
     def properties(self) -> dict[str, float]:
-        """The eight properties of docs/model.md."""
+        """The eight properties of ligfit/docs/model.md."""
         return {k: getattr(self, k) for k in PROPERTY_COLUMNS}
 
     def to_dict(self) -> dict[str, Any]:
@@ -304,7 +304,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                   zero_mm: float | None = None, failure_mm: float | None = None
                   ) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the properties
-    (docs/model.md).
+    (ligfit/docs/model.md).
 
     Parameters
     ----------

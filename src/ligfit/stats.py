@@ -1,5 +1,5 @@
 """Group statistics as biomechanics papers report them, with SPSS's conventions
-(docs/statistics.md).
+(ligfit/docs/statistics.md).
 
 - Descriptives: n, mean, SEM = SD(n − 1)/√n, median, min, max.
 - Kruskal-Wallis H with tie correction, p from χ²(k − 1); effect size ε² = H/(n − 1).
@@ -275,12 +275,12 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
                      mwu: str = "exact", correction: str = "none",
                      order: Sequence[str] | None = None
                      ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """The three statistics tables of docs/file-formats.md for a per-specimen table.
+    """The three statistics tables of ligfit/docs/file-formats.md for a per-specimen table.
 
     Returns
     -------
     group_summary, kruskal_wallis, pairwise : DataFrame
-        Columns as docs/file-formats.md (plus effect sizes and the z of each pairwise test).
+        Columns as ligfit/docs/file-formats.md (plus effect sizes and the z of each pairwise test).
     """
     if group_by not in df.columns:
         raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "

@@ -1,5 +1,5 @@
 """Global multi-rate fitting of a constitutive model, prediction and validation
-(docs/model.md, "Fitting and prediction").
+(ligfit/docs/model.md, "Fitting and prediction").
 
 ``curves`` prepares curves (elongation origin, per-specimen and per-(group, rate) average
 curves), ``problem`` holds the least-squares problem, ``core`` the fit, ``uncertainty`` the

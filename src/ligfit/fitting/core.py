@@ -1,4 +1,4 @@
-"""The global multi-rate fit: :func:`fit` with multi-start (docs/model.md, "Fitting and
+"""The global multi-rate fit: :func:`fit` with multi-start (ligfit/docs/model.md, "Fitting and
 prediction").
 
 One set of parameters is fitted to curves at several strain rates at once with

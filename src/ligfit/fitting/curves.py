@@ -1,6 +1,6 @@
 """Curves prepared for fitting: the elongation origin, per-specimen curves, per-rate averages.
 
-The elongation origin of a fit is a setting (docs/model.md, "Fitting and prediction"), never
+The elongation origin of a fit is a setting (ligfit/docs/model.md, "Fitting and prediction"), never
 the properties' load-bearing zero (which serves failure elongation only):
 
 ``recorded`` (default)

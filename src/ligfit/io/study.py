@@ -30,7 +30,8 @@ MIN_POINTS = 10
 PROTOCOLS = ("", "ramp", "ramps", "relaxation")
 #: values of the sheet's ``exclude`` column (case-insensitive) that mean "keep the specimen"
 KEEP_VALUES = frozenset({"", "no", "n", "false", "0", "keep"})
-#: columns of an overrides file (``ligfit review`` writes it; docs/file-formats.md, "overrides.csv")
+#: columns of an overrides file (``ligfit review`` writes it; ligfit/docs/file-formats.md,
+#: "overrides.csv")
 OVERRIDE_COLUMNS = ("specimen", "linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm",
                     "exclude")
 
@@ -666,7 +667,7 @@ def marked_synthetic(texts: Sequence[object]) -> bool:
 
 
 def load_study(path: Path | str, progress: bool = False) -> Study:
-    """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
+    """Load a study from a CSV specimen sheet or a TOML manifest (ligfit/docs/file-formats.md).
 
     Parameters
     ----------

@@ -16,7 +16,7 @@ from ..errors import LigfitError
 
 #: How floats are written in every CSV ligfit produces: 10 significant digits, enough for
 #: any measured or fitted quantity and free of binary noise (0.9 stays 0.9, not
-#: 0.8999999999999999). See docs/file-formats.md.
+#: 0.8999999999999999). See ligfit/docs/file-formats.md.
 CSV_FLOAT_FORMAT = "%.10g"
 
 

@@ -28,7 +28,7 @@ class Model:
     """Mixin for frozen dataclass models whose fields are the unit-named parameters.
 
     Inputs are always the logarithmic (true) axial strain and its rate, as in
-    docs/model.md; models defined on engineering strain convert internally.
+    ligfit/docs/model.md; models defined on engineering strain convert internally.
     Memoryless models implement :meth:`nominal_stress_MPa`; models with memory
     (``has_memory = True``) implement :meth:`stress_history_MPa`.
     """

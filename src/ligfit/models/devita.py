@@ -25,7 +25,7 @@ from .base import Model, Parameter, register
 class DeVitaSlaughter(Model):
     """Nominal stress P(ε, ε̇) = ∫₀^ε [K(ε − x) + η ε̇] f(x) dx, f the Weibull(α, β) density.
 
-    Closed form (docs/model.md), z = (ε/α)^β, F = 1 − e^(−z), P_reg = ``gammainc``::
+    Closed form (ligfit/docs/model.md), z = (ε/α)^β, F = 1 − e^(−z), P_reg = ``gammainc``::
 
         G(ε) = ε F(ε) − α Γ(1 + 1/β) P_reg(1 + 1/β, z)
         P    = K G(ε) + η ε̇ F(ε)                  (ε > 0; P = 0 for ε ≤ 0)
@@ -133,7 +133,7 @@ class DeVitaSlaughter(Model):
     def determined_combinations(self, max_strain: float) -> list[tuple[str, dict[str, Any]]]:
         """K/α^β and η/α^β: while few fibres are recruited (z ≪ 1), P ≈ ε^(β+1) K/α^β …
 
-        so the data fix these scales long before they fix α and K separately (docs/model.md,
+        so the data fix these scales long before they fix α and K separately (ligfit/docs/model.md,
         "The De Vita–Slaughter model").
         """
         b = self.beta

@@ -54,7 +54,7 @@ LEFTOVER_AGE_S = 600.0
 def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
                    figure_formats: Sequence[str] | None = None,
                    helper: Helper | None = None) -> dict[str, bytes]:
-    """Every output of an analysis (docs/file-formats.md): relative file name -> bytes.
+    """Every output of an analysis (ligfit/docs/file-formats.md): relative file name -> bytes.
 
     ``figure_formats`` (default: the study manifest's ``[report] figures``, else PNG only)
     lists the figure formats; PNG is always written, since the report embeds it.  A

@@ -1,0 +1,24 @@
+"""The user guides, installed with the package (``ligfit docs`` prints them).
+
+``model.md`` (properties, the models, fitting), ``statistics.md`` (SPSS conventions) and
+``file-formats.md`` (every input and output) ship as package data, so the guides that help
+texts and messages point to are on every machine ligfit is installed on.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import LigfitError
+
+#: guide name -> what it covers
+GUIDES = {"model": "properties, the constitutive models, fitting and prediction",
+          "statistics": "group statistics and their SPSS conventions",
+          "file-formats": "every input (sheet, manifest, exports) and output file"}
+
+
+def guide_path(name: str) -> Path:
+    """Installed path of guide ``name`` (a key of :data:`GUIDES`)."""
+    if name not in GUIDES:
+        raise LigfitError(f"no guide named {name!r}; the guides are {', '.join(GUIDES)}")
+    return Path(__file__).with_name(f"{name}.md")
