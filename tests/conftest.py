@@ -28,9 +28,9 @@ def run_cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
 
     In-process: the command's own code, messages and exit code, without a fresh interpreter's
     1 s of imports per call.  Figures are drawn here, not in the helper process
-    (``LIGFIT_JOBS=1``; tests/test_parallel.py proves the helper gives the same files).  What
-    only a fresh process shows (exit codes of the installed command, signals, start-up
-    imports, the helper) is run with :func:`run_cli_process`.
+    (``LIGFIT_JOBS=1`` unless the test sets it; tests/test_parallel.py proves the helper
+    gives the same files).  What only a fresh process shows (exit codes of the installed
+    command, signals, start-up imports, the helper) is run with :func:`run_cli_process`.
     """
     import contextlib
     import io
@@ -41,8 +41,8 @@ def run_cli(*args: str, cwd: Path | None = None) -> tuple[int, str, str]:
     saved = {k: os.environ.get(k) for k in ("MPLBACKEND", "LIGFIT_JOBS")}
     here = os.getcwd()
     try:
-        os.environ["MPLBACKEND"] = "Agg"
-        os.environ["LIGFIT_JOBS"] = "1"
+        os.environ.setdefault("MPLBACKEND", "Agg")
+        os.environ.setdefault("LIGFIT_JOBS", "1")  # a test may set its own
         if cwd is not None:
             os.chdir(cwd)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

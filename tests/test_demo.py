@@ -129,6 +129,7 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
     assert tests in ci  # CI runs exactly the README's test command
 
 
+@pytest.mark.slow
 def test_readme_demo_command_runs_as_written(tmp_path):
     install = readme_commands()[0]
     # the install half needs the network-free local checkout: run what follows it

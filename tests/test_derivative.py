@@ -157,6 +157,7 @@ def test_records_over_a_million_samples_take_scipys_convolution_and_agree() -> N
     assert _rel_err(savgol_derivative(y, 65, 2, 0.001), ref) < 1e-9
 
 
+@pytest.mark.slow
 def test_a_long_window_on_over_a_million_samples_takes_one_fft_and_agrees_with_scipy() -> None:
     # n > NUMPY_FFT_MAX_SAMPLES with the default 5 % window: numpy's whole-record FFT; the
     # interior against scipy.signal.fftconvolve with scipy's own Savitzky-Golay weights

@@ -44,6 +44,7 @@ def test_a_figure_asked_for_in_three_formats_is_laid_out_once(monkeypatch):
     assert b"CreationDate" not in out["x.pdf"]  # no date in the file: identical runs, same bytes
 
 
+@pytest.mark.slow
 def test_stats_writes_png_by_default_and_svg_pdf_on_request(tmp_path):
     table = str(PUBLISHED / "marieswaran2021_specimens.csv")
     code, _, err = run_cli("stats", table, "--group-by", "strain_rate_per_s", "--out",
@@ -169,6 +170,7 @@ def test_fit_figure_legend_stays_inside_its_axes_with_long_group_names():
     plt.close(fig)
 
 
+@pytest.mark.slow
 def test_a_rate_whose_curves_share_no_elongation_range_is_said_in_the_fit_figure(
         tmp_path) -> None:
     # a lab's curve in m labelled mm makes its rate's common averaging range ~0: analyze once

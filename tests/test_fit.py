@@ -30,6 +30,7 @@ RECOVERY = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("true, start, weak", RECOVERY, ids=[m.name for m, _, _ in RECOVERY])
 def test_synthetic_three_rate_study_recovers_parameters_within_2_percent(true, start, weak):
     curves = synthetic_curves(true, noise_N=1.0, seed=1)

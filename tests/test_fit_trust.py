@@ -192,6 +192,7 @@ def _silicone_study(tmp_path):
     return ligfit.load_study(tmp_path / "silicones.csv")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", list(REGISTRY))
 def test_no_interval_leaves_its_parameter_bounds_on_real_silicone_exports(model, tmp_path):
     st = _silicone_study(tmp_path)
@@ -203,6 +204,7 @@ def test_no_interval_leaves_its_parameter_bounds_on_real_silicone_exports(model,
         r.model.rate_parameters  # one rate: no rate spread
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", list(REGISTRY))
 def test_no_interval_leaves_its_parameter_bounds_on_the_demo(model):
     from ligfit.datasets import demo_study_path
@@ -390,6 +392,7 @@ def test_leave_one_rate_out_verdict_in_words():
     assert "predicts every held-out rate" in loro_verdict(ok)
 
 
+@pytest.mark.slow
 def test_analyze_report_has_fit_warnings_verdict_and_comparison_r2_of_the_main_fit(tmp_path):
     from ligfit.pipeline import run
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from ligfit.datasets import demo_study_path
 from ligfit.fitting import fit, leave_one_rate_out, validation
@@ -11,6 +12,7 @@ from ligfit.io import load_study
 from ligfit.properties import analyze_study, study_settings
 
 
+@pytest.mark.slow
 def test_warm_started_qlv_leave_one_rate_out_matches_the_cold_start_in_fewer_evaluations(
         monkeypatch):
     # the bundled SYNTHETIC demo study; QLV is the model whose cold refits are slowest

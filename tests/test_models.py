@@ -40,6 +40,7 @@ def _quad(e: float, rate: float, a: float, b: float, K: float, eta: float) -> fl
     return float(mp.quad(f, pts))
 
 
+@pytest.mark.slow
 def test_devita_closed_form_matches_quadrature_to_1e_10():
     rng = np.random.default_rng(7)
     worst = 0.0
@@ -302,6 +303,7 @@ def test_qlv_fung_quadrature_matches_the_exponential_integral_form():
         assert got[k] == pytest.approx(ref, rel=5e-4)
 
 
+@pytest.mark.slow
 def test_qlv_histories_computed_as_rows_match_one_curve_at_a_time():
     # the fit hands a QLV model all curves at once, as rows padded to one length; each row
     # must be what the curve gives alone: the SYNTHETIC demo study's curves, of unequal

@@ -74,6 +74,7 @@ def test_per_specimen_parameters_recovered_within_3_percent(study):
     assert not [w for w in r.warnings if w.startswith("per-specimen spread")]
 
 
+@pytest.mark.slow
 def test_per_specimen_spread_of_one_rate_specimens_is_marked_not_a_spread():
     """The demo tests each specimen at one rate: its own fit cannot separate η from K, so the
     spread of η (and of any estimate at a limit) is named, not offered as the paper's

@@ -76,6 +76,7 @@ def _payload_study(tmp_path: Path) -> Path:
     return tmp_path / "study.toml"
 
 
+@pytest.mark.slow
 def test_report_has_no_element_or_attribute_a_payload_created(tmp_path):
     import warnings
 
@@ -292,6 +293,7 @@ def test_ctrl_c_says_nothing_was_written(tmp_path, monkeypatch, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_two_identical_runs_are_byte_identical_and_quiet_of_warnings(demo_dir, tmp_path):
     # the second run is not --quiet: its stderr must hold no library warning either
     code, stdout, err = run_cli("demo", "--out", str(tmp_path / "again"), "--figures",

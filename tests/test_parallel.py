@@ -40,6 +40,7 @@ def pid_after(seconds: float) -> int:
     return os.getpid()
 
 
+@pytest.mark.slow
 def test_demo_files_are_identical_with_and_without_the_helper(demo_dir: Path,
                                                              tmp_path: Path) -> None:
     # demo_dir ran with the helper (the default on this >= 2-core machine); run it without
@@ -69,6 +70,7 @@ def test_helper_runs_tasks_in_another_process() -> None:
         assert h.submit(process_id).result(take_back=False) != os.getpid()
 
 
+@pytest.mark.slow
 def test_an_error_in_the_helper_is_raised_in_the_caller_with_its_type() -> None:
     with helper(jobs=2) as h:
         task = h.submit(raise_input_error, "curves/S3.csv")
@@ -127,6 +129,7 @@ def test_gather_returns_in_order_and_raises_the_first_error_in_list_order() -> N
         assert not h._queue  # nothing of that list is left for the helper
 
 
+@pytest.mark.slow
 def test_figures_are_drawn_under_the_callers_matplotlib_settings_in_both_processes(
         demo_analysis: object) -> None:
     # a notebook's style or rcParams must reach the helper: the same bytes with and without
@@ -145,6 +148,7 @@ def test_figures_are_drawn_under_the_callers_matplotlib_settings_in_both_process
                                                        if shared[k] != alone[k]]
 
 
+@pytest.mark.slow
 def test_helper_process_ends_with_the_block() -> None:
     with helper(jobs=2) as h:
         procs = list(getattr(h._executor, "_processes", {}).values())
@@ -152,6 +156,7 @@ def test_helper_process_ends_with_the_block() -> None:
     assert procs and all(not p.is_alive() for p in procs)
 
 
+@pytest.mark.slow
 def test_a_task_the_busy_helper_has_not_begun_is_taken_back_by_the_caller() -> None:
     # work sharing: the caller computes a queued task itself instead of waiting idle
     import time
@@ -181,6 +186,7 @@ def test_jobs_setting(monkeypatch: pytest.MonkeyPatch) -> None:
         jobs_setting()
 
 
+@pytest.mark.slow
 def test_cli_refuses_a_bad_jobs_setting(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("LIGFIT_JOBS", "two")
     code, _, err = run_cli("demo", "--out", str(tmp_path / "o"), "--quiet")
@@ -189,6 +195,7 @@ def test_cli_refuses_a_bad_jobs_setting(tmp_path: Path, monkeypatch: pytest.Monk
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_helper_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
     import signal
     import time

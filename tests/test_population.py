@@ -86,6 +86,7 @@ def test_population_survives_fit_json_and_bands_need_it(pop, tmp_path):
         plain.band(0.9, 0.1)
 
 
+@pytest.mark.slow
 def test_analyze_with_population_fit_writes_band_columns(tmp_path):
     from ligfit.datasets.synthetic import single_ramp_record, write_study
     from ligfit.pipeline import run

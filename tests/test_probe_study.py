@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from .conftest import run_cli
 
@@ -89,6 +90,7 @@ def test_validate_leaves_out_excluded_specimens_and_says_when_not_independent(tm
         (out / "validation.json").read_text())["verdict"].lower()
 
 
+@pytest.mark.slow
 def test_a_sheet_or_curves_marked_synthetic_label_report_review_and_fit(tmp_path):
     # no manifest saying synthetic = true: the sheet's data column and the curve headers say
     # SYNTHETIC, as ligfit.datasets.synthetic.write_study writes them
@@ -177,6 +179,7 @@ def test_tampered_fit_json_rates_and_domain_give_one_clean_error(tmp_path):
         assert not out.exists()
 
 
+@pytest.mark.slow
 def test_stats_of_a_properties_table_repeats_its_plausibility_warnings(tmp_path):
     sheet = lab_study(tmp_path)
     props = tmp_path / "props.csv"
@@ -188,6 +191,7 @@ def test_stats_of_a_properties_table_repeats_its_plausibility_warnings(tmp_path)
     assert len(lines) == 1 and "S8" in lines[0], err
 
 
+@pytest.mark.slow
 def test_figures_of_a_synthetic_study_say_synthetic(tmp_path, monkeypatch):
     from ligfit.io import load_study
     from ligfit.output import figures

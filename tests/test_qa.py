@@ -47,6 +47,7 @@ def test_demo_has_a_qa_figure_for_every_specimen(demo_dir):
     assert report.count('alt="QA figure of specimen ') == len(props)
 
 
+@pytest.mark.slow
 def test_vendor_sample_study_has_qa_figures(tmp_path):
     out = tmp_path / "out"
     code, _, err = run_cli("analyze", str(SILICONES), "--out", str(out))
@@ -168,6 +169,7 @@ def demo_copy(tmp_path_factory):
     return d / "demo"
 
 
+@pytest.mark.slow
 def test_sheet_exclusion_gives_exactly_the_statistics_without_the_specimen(demo_copy):
     from ligfit.pipeline import run
 
@@ -359,6 +361,7 @@ def test_manifest_overrides_and_cli_exclude(tmp_path):
                                                           "(--exclude)"}
 
 
+@pytest.mark.slow
 def test_qa_figures_drawn_into_one_reused_figure_are_those_of_new_figures(tmp_path):
     """specimen_figures draws each specimen after the first into the cleared figure of the
     one before (a quarter less time): every PNG must be byte-identical to that of a new

@@ -38,6 +38,7 @@ def _read_all(p, fmt):
             pass
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", list(READERS))
 @settings(max_examples=30, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])

@@ -40,6 +40,7 @@ def test_report_images_load_in_chromium(chromium, demo_dir, tmp_path):
     assert int(m.group(1)) >= 6 and int(m.group(2)) == 0
 
 
+@pytest.mark.slow
 def test_report_screenshot_is_not_blank(chromium, demo_dir, tmp_path):
     shot = tmp_path / "shot.png"
     url = (demo_dir / "report.html").resolve().as_uri()

@@ -72,6 +72,7 @@ def _drag(drv, panel, kind: str, dx: int) -> tuple[float, float]:
     return before, float(handle.get_attribute("data-value"))
 
 
+@pytest.mark.slow
 def test_review_drag_download_and_reanalyse(browser, tmp_path):
     from selenium.webdriver.common.by import By
 

@@ -41,6 +41,7 @@ def test_python_m_ligfit_version_importtime_has_no_numpy() -> None:
     assert not imported & set(HEAVY), sorted(imported & set(HEAVY))
 
 
+@pytest.mark.slow
 def test_every_public_name_is_importable_and_lazy() -> None:
     import ligfit
 
@@ -100,6 +101,7 @@ def test_command_blas_limit_reaches_libraries_loaded_later() -> None:
     assert counts.startswith("[1") and set(counts.strip("[]").split(", ")) == {"1"}, counts
 
 
+@pytest.mark.slow
 def test_an_analysis_of_ordinary_curves_imports_neither_scipy_stats_nor_signal() -> None:
     # importing scipy.stats (scipy.signal loads it too) costs 0.33-0.4 s per process, a
     # tenth of `ligfit demo`: ligfit.distributions, the direct/numpy Savitzky-Golay path and

@@ -186,6 +186,7 @@ def test_rank_biserial_is_positive_when_group_b_is_larger():
     assert pw["r_rank_biserial"].iloc[0] == 1.0 and pw["U"].iloc[0] == 0
 
 
+@pytest.mark.slow
 def test_cli_labels_groups_and_writes_dunn_and_figures(tmp_path):
     code, stdout, err = run_cli("stats", str(PUBLISHED / "marieswaran2021_specimens.csv"),
                                 "--group-by", "strain_rate_per_s", "--label", "0.003=A",

@@ -88,6 +88,7 @@ def test_validate_flags_extrapolated_rates(studies, tmp_path):
     assert "extrapolation" in v.verdict.lower()
 
 
+@pytest.mark.slow
 def test_analyze_with_a_validation_study_adds_files_and_a_report_section(studies):
     from ligfit.output.write import analysis_files
     from ligfit.pipeline import run
@@ -149,6 +150,7 @@ def test_the_force_error_at_the_default_cut_off_strain_is_reported(studies, tmp_
     np.testing.assert_allclose(at, v.table["force_error_N_at_cutoff"], rtol=0.02, atol=0.5)
 
 
+@pytest.mark.slow
 def test_synthetic_fits_and_studies_are_marked_in_validate_and_stats_outputs(studies,
                                                                               tmp_path):
     """Every output of SYNTHETIC data says so (the brief): validate's JSON and figure, and
