@@ -33,6 +33,7 @@ from .curves import (
     specimen_curves_for_averaging,
     study_geometry,
 )
+from .design import design_of
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
 from .uncertainty import (
@@ -323,11 +324,13 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         corr = cov_p / np.outer(se_p, se_p)
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
                    for i, a in enumerate(free)}
-    n_rates = len({float(c.strain_rate_per_s) for c in curves})
+    design = design_of(curves, free, {n: params[n].at_bound for n in free})
+    n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
     vals_free = np.array([vals[n] for n in free])
     ident, combos = identifiability(J[:, :k], vals_free, free, s2, m, cov_p, max_strain,
-                                    n_rates)
+                                    n_rates, design)
     ident["condition_number"] = cond
+    ident["design"] = design.to_dict()
     if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
                                            in ident.get("statement", "")):
         warn.append(f"identifiability: {ident['statement']}")

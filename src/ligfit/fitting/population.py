@@ -43,7 +43,9 @@ from ..models.base import Model
 from ..simulate import simulate
 from ..threads import single_blas_thread
 from .curves import FitCurve
+from .design import design_of
 from .problem import _goodness, _weights
+from .uncertainty import at_bound
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import FitResult
@@ -203,12 +205,14 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
         sd_obs = math.sqrt(S[q, q])
         ci_obs = [sd_obs * math.sqrt((n_spec - 1) / chi_hi),
                   sd_obs * math.sqrt((n_spec - 1) / chi_lo)]
-        ci_sd = [math.sqrt(max(c * c - est_cov[q, q], 0.0)) for c in ci_obs]
+        log_sd = math.sqrt(max(between[q, q], 0.0))
+        ci_sd = log_sd_interval(ci_obs, float(est_cov[q, q]), log_sd)
         half = tq * math.sqrt(S[q, q] / n_spec)
+        med_ci: list[float | None] = ([math.exp(mu[q] - half), math.exp(mu[q] + half)]
+                                      if half > 0 else [None, None])
         pop["parameters"][n] = {
-            "median": math.exp(mu[q]), "median_ci95": [math.exp(mu[q] - half),
-                                                       math.exp(mu[q] + half)],
-            "log_sd": math.sqrt(between[q, q]), "log_sd_ci95": ci_sd,
+            "median": math.exp(mu[q]), "median_ci95": med_ci,
+            "log_sd": log_sd, "log_sd_ci95": ci_sd,
             "observed_log_sd": sd_obs,
             "mean_estimation_log_sd": math.sqrt(max(est_cov[q, q], 0.0)),
             "unit": table[n].unit}
@@ -237,7 +241,9 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
             est[n] = {"value": v_j, "stderr": v_j * se_log,
                       "ci95": _log_interval(v_j, se_log, 1.96, table[n].lower,
                                             table[n].upper),
-                      "unit": table[n].unit}
+                      "unit": table[n].unit,
+                      "at_bound": at_bound(v_j, math.exp(float(tlo_sc[q])),
+                                           math.exp(float(thi_sc[q])), table[n].default)}
         yi = np.concatenate([curves[i].force_N for i in mine])
         pi = np.concatenate([yhat[rows[i]:rows[i + 1]] for i in mine])
         specimens.append({"specimen": sid, "group": curves[mine[0]].group,
@@ -255,6 +261,7 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
             q = shared.index(n)
             se = math.sqrt(max(cov[q, q], 0.0))
             v = common[n]
+            ab = at_bound(v, table[n].lower, table[n].upper, table[n].default)
             if slog[q]:
                 params[n] = dict(value=v, stderr=v * se,
                                          ci95=_log_interval(v, se, tq, table[n].lower,
@@ -263,6 +270,16 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
             else:
                 params[n] = dict(value=v, stderr=se, ci95=[v - tq * se, v + tq * se],
                                          unit=unit, ci_method="asymptotic")
+            if ab:
+                # at a bound the local slope says nothing about the far side: open there
+                ci = list(params[n]["ci95"])
+                ci[0 if ab == "lower" else 1] = None
+                params[n].update(at_bound=ab, ci95=ci)
+                bound = table[n].lower if ab == "lower" else table[n].upper
+                warn.append(f"population fit: {n} is at its {ab} bound ({v:.6g}, bound "
+                            f"{bound:g}), not determined: its interval is not meaningful, and "
+                            "the per-specimen scale parameters follow that bound (widen the "
+                            "bound or fix the parameter)")
         else:
             p = pop["parameters"][n]
             q = scale.index(n)
@@ -276,6 +293,29 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
     se_sh = np.sqrt(np.maximum(np.diag(sh_cov), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = sh_cov / np.outer(se_sh, se_sh)
+    loose = [(s_["specimen"], n, s_["parameters"][n]["at_bound"]) for s_ in specimens
+             for n in scale if s_["parameters"][n]["at_bound"]]
+    if loose:
+        listed = ", ".join(f"{sid} ({n} at its {b} bound)" for sid, n, b in loose[:6]) + (
+            f" and {len(loose) - 6} more" if len(loose) > 6 else "")
+        warn.append(f"population fit: the estimates of {listed} are at a bound of their "
+                    "search, not determined by their own data: the median and log-SD "
+                    "include them")
+    one_rate = [sid for sid in ids
+                if design_of([c for c in curves if c.specimen == sid]).n_rates < 2]
+    rate_sc = [n for n in cls.rate_parameters if n in scale]
+    if rate_sc and len(one_rate) == n_spec:
+        warn.append(f"population fit: every specimen was pulled at one rate, so its own "
+                    f"{', '.join(rate_sc)} is not determined by rate (it rests on the shape of "
+                    "one curve, not on a rate effect); "
+                    f"the spread of {', '.join(rate_sc)} mixes specimen and rate effects: "
+                    "test each specimen at several rates (protocol = ramps)")
+    pop["rates_per_specimen"] = "one" if len(one_rate) == n_spec else "several"
+    pop["global_fit"] = {k: float(v) for k, v in v0.items()}
+    pop["comparison_with_global"] = compare_with_global(
+        v0, common, pop["parameters"], shared, n_spec, len(curves),
+        {n: params[n].get("at_bound") for n in shared},
+        rate_sc if len(one_rate) == n_spec else [])
     settings = dict(base.settings)
     settings["population"] = True
     rss = float(r @ r)
@@ -289,6 +329,60 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                 success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
                 aic=aic, bic=bic, warnings=warn, data=list(curves), population=pop,
                 specimens=specimens)
+
+
+#: a population median this many times the global fit's value (or its inverse) is "far"
+FAR_FROM_GLOBAL = 1.5
+
+
+def log_sd_interval(observed_ci: Sequence[float], estimation_var: float, log_sd: float
+                    ) -> list[float | None]:
+    """95 % interval of the between-specimen log-SD from that of the observed log-SD
+    (χ²) with the mean estimation variance subtracted.
+
+    An end below the estimation error is clipped at 0 (the data do not exclude no spread);
+    when even the upper end is, the spread is not determined at all: both ends are open
+    (None), never a zero-width [0, 0] beside a positive estimate.  An upper end below the
+    estimate itself (the estimate comes from the clipped covariance matrix) is open too."""
+    lo2 = observed_ci[0] ** 2 - estimation_var
+    hi2 = observed_ci[1] ** 2 - estimation_var
+    if not (math.isfinite(hi2) and hi2 > 0):
+        return [None, None]
+    hi = math.sqrt(hi2)
+    return [math.sqrt(max(lo2, 0.0)), hi if hi >= log_sd else None]
+
+
+def compare_with_global(global_values: dict[str, float], shared_values: dict[str, float],
+                        pop_params: dict[str, Any], shared: Sequence[str], n_spec: int,
+                        n_curves: int, shared_at_bound: dict[str, str | None],
+                        one_rate_scale: Sequence[str]) -> str:
+    """Why the population medians differ from the global fit's values ('' when every scale
+    parameter is within :data:`FAR_FROM_GLOBAL` of it): which fit is the average of what."""
+    far = []
+    for n, p in pop_params.items():
+        g = float(global_values.get(n, float("nan")))
+        m = float(p["median"])
+        if g > 0 and m > 0 and max(m / g, g / m) > FAR_FROM_GLOBAL:
+            far.append(f"{n} {m:.4g} against {g:.4g} {p['unit']} ({m / g:.3g}×)".strip())
+    if not far:
+        return ""
+    sh_pop = ", ".join(f"{n} {shared_values[n]:.4g}" for n in shared)
+    sh_glob = ", ".join(f"{n} {global_values[n]:.4g}" for n in shared)
+    text = (f"the population medians differ from the global fit: {'; '.join(far)}. They are "
+            f"averages of different things: the global fit is one parameter set fitted to all "
+            f"{n_curves} curves at once (each curve equal weight; {sh_glob}), a compromise "
+            "between the curves; a population median is the median of the "
+            f"{n_spec} specimens' own estimates, each fitted to that specimen's curves with "
+            f"the shape shared at the population fit's values ({sh_pop})")
+    bound = [f"{n} ({b} bound)" for n, b in shared_at_bound.items() if b]
+    if bound:
+        text += (f"; {', '.join(bound)} is at its bound in the population fit, and the scale "
+                 "parameters trade off with it")
+    if one_rate_scale:
+        text += (f"; every specimen was pulled at one rate, so each specimen's "
+                 f"{', '.join(one_rate_scale)} is fitted to its curve's shape, not to a rate "
+                 "effect, while the global fit takes it from the differences between rates")
+    return text + ": compare the predicted curves, not the parameters"
 
 
 #: a log-scale interval wider than this factor either side is open (None), as in
@@ -435,15 +529,27 @@ def population_report(result: FitResult) -> str:
     pop = result.population
     lines = ["[[Population]] " + pop["method"],
              f"    {pop['n_specimens']} specimens; shared: {', '.join(pop['shared_parameters'])}"]
+    def end(v: float | None, fmt: str) -> str:
+        return "open" if v is None else format(v, fmt)
+
     for n, p in pop["parameters"].items():
+        mci, sci = p["median_ci95"], p["log_sd_ci95"]
         lines.append(f"    {n:<12} median {p['median']:.4g} {p['unit']} "
-                     f"[{p['median_ci95'][0]:.4g}, {p['median_ci95'][1]:.4g}]   log-SD "
-                     f"{p['log_sd']:.3f} [{p['log_sd_ci95'][0]:.3f}, {p['log_sd_ci95'][1]:.3f}]"
+                     f"[{end(mci[0], '.4g')}, {end(mci[1], '.4g')}]   log-SD "
+                     f"{p['log_sd']:.3f} [{end(sci[0], '.3f')}, {end(sci[1], '.3f')}]"
                      f"   (observed {p['observed_log_sd']:.3f}, estimation "
                      f"{p['mean_estimation_log_sd']:.3f})")
+    for n, p in result.parameters.items():
+        if n in pop.get("shared_parameters", ()) and p.at_bound:
+            lines.append(f"    {n} (shared) is at its {p.at_bound} bound ({p.value:.4g}): not "
+                         "determined")
+    if pop.get("comparison_with_global"):
+        lines.append("[[Population vs global fit]]")
+        lines.append(f"    {pop['comparison_with_global']}")
     lines.append("[[Specimens]]")
     for s in result.specimens:
         vals = "  ".join(f"{k} {v['value']:.4g} ± {v['stderr']:.2g}"
+                         + (f" (at its {v['at_bound']} bound)" if v.get("at_bound") else "")
                          for k, v in s["parameters"].items())
         rates = ",".join(f"{r:g}" for r in s["strain_rates_per_s"])
         lines.append(f"    {s['specimen']:<16} rate {rates:<10} {vals}  NRMSE {s['nrmse']:.3g}")

@@ -36,6 +36,7 @@ from ..errors import FitError, LigfitError
 from ..models.base import Model, Parameter
 from ..threads import single_blas_thread
 from .curves import FitCurve, average_fit_curves, cell_of
+from .design import Design, design_of
 from .problem import _Problem
 from .result import FitResult, format_relative
 
@@ -132,14 +133,25 @@ def covariance(J: np.ndarray, s2: float) -> tuple[np.ndarray, float, np.ndarray]
 
 
 def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: float,
-                    model: Model, cov: np.ndarray, max_strain: float, n_rates: int
+                    model: Model, cov: np.ndarray, max_strain: float, n_rates: int,
+                    design: Design | None = None
                     ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Statement in words from the SVD of the relative-scaled Jacobian, and determined combos.
 
     ``J`` holds ∂(weighted residual)/∂(parameter, natural scale) for the ``free`` model
-    parameters only; ``cov`` their covariance.
+    parameters only; ``cov`` their covariance.  ``design`` (:func:`.design.design_of`), when
+    given, decides the number of distinct rates (rates within 10 % or from one crosshead speed
+    are one) and which parameters are at a bound: a parameter at its bound, or a rate
+    parameter without two distinct rates, is never called determined (nor is a combination
+    holding it), whatever its standard error.
     """
     k = len(free)
+    if design is not None:
+        n_rates = design.n_rates
+    bound = dict(design.at_bound) if design is not None else {}
+    rate_free = [n for n in model.rate_parameters if n in free] if n_rates < 2 else []
+    # estimates the data cannot stand behind: at a bound, or a rate effect without rates
+    loose = set(bound) | set(rate_free)
     scale = np.where(values != 0, np.abs(values), 1.0)
     Js = J * scale  # ∂r/∂ln p
     sigma = math.sqrt(max(s2, 0.0))
@@ -175,15 +187,20 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
                 g[idx[n]] += ev
         if not np.any(g):
             continue
+        if loose & (set(expo) | {e[1] for e in expo.values() if isinstance(e, tuple)}):
+            continue  # rests on a parameter at a bound or a rate effect with no rate spread
         var = float(g @ cov_log @ g)
         rse = math.sqrt(max(var, 0.0))
         v = math.exp(lnv)
         if rse < DETERMINED_RELATIVE_SE:
             combos.append({"expression": expr, "value": v, "stderr": v * rse,
                            "relative_stderr": rse})
-    alone = [n for n, r in zip(free, rel_se, strict=True) if r < DETERMINED_RELATIVE_SE]
+    alone = [n for n, r in zip(free, rel_se, strict=True)
+             if r < DETERMINED_RELATIVE_SE and n not in loose]
+    # a direction is not determined for a parameter the data cannot stand behind
+    determined = min(determined, k - len(loose & set(free)))
     parts = []
-    if determined == k or len(alone) == k:
+    if not loose and (determined == k or len(alone) == k):
         determined = k
         parts.append(f"the data determine all {k} free parameters (each to better than "
                      f"{DETERMINED_RELATIVE_SE:.0%} relative standard error)")
@@ -205,13 +222,16 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
             if len(movers) >= 2:
                 names = ", ".join(movers[:-1]) + f" and {movers[-1]}"
                 parts.append(f"{names} cannot be separated")
-            elif movers:
+            elif movers and movers[0] not in loose:
                 parts.append(f"{movers[0]} is not determined")
-    if n_rates < 2:
-        rp = [n for n in model.rate_parameters if n in idx]
-        if rp:
-            parts.append(f"{', '.join(rp)} is not determined by rate (one rate only: no rate "
-                         "spread)")
+    for n in free:
+        if n in bound:
+            parts.append(f"{n} is at its {bound[n]} bound ({vals[n]:.4g}), not determined: "
+                         "its standard error is a one-sided slope at the bound")
+    if rate_free:
+        why = (design.rate_statement() if design is not None else "") or \
+            "one rate only: no rate spread"
+        parts.append(f"{', '.join(rate_free)} is not determined by rate ({why})")
     statement = "; ".join(parts)
     info = {"statement": statement, "determined": determined, "free": k,
             "singular_values": [float(x) for x in sv],
@@ -506,12 +526,10 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
                        f"interval; found {B}; use --bootstrap 200 (or 0 for none)")
     rng = np.random.default_rng(seed)
     pool = list(specimen_curves) if specimen_curves is not None else list(curves)
-    cells: dict[tuple[str, float], list[int]] = {}
-    for i, c in enumerate(pool):
-        cells.setdefault(cell_of(c), []).append(i)
+    cells, widened = resampling_cells(pool, paper is not None)
     jobs = []
     for _ in range(B):
-        idx = np.concatenate([rng.choice(v, size=len(v), replace=True) for v in cells.values()])
+        idx = np.concatenate([rng.choice(v, size=len(v), replace=True) for v in cells])
         sample = [pool[i] for i in idx]
         if paper is not None:
             sample = average_fit_curves(sample, paper["max_strain"], paper["length_mm"],
@@ -533,9 +551,22 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
     scheme = ("specimens resampled within each (group, rate); average curves rebuilt from "
               "each resample" if paper is not None else
               "specimens resampled within each (group, rate)")
+    warnings = list(result.warnings)
+    if widened:
+        scheme = ("specimens resampled within each distinct rate (rates within 10 % or from "
+                  "one crosshead speed merged, groups pooled)")
+        warnings.append(f"bootstrap: {widened}; the specimens were resampled within each "
+                        "distinct rate instead (groups pooled), so the intervals include the "
+                        "spread between those cells")
     settings = {**result.settings, "bootstrap": {"resamples": B, "converged": int(ok.sum()),
                                                  "seed": seed, "scheme": scheme}}
-    warnings = list(result.warnings)
+    for i, n in enumerate(free):
+        if np.ptp(use[:, i]) <= 1e-12 * max(abs(float(np.median(use[:, i]))), 1e-300):
+            # every resample gave the same value: no spread was measured, the interval is open
+            params[n] = replace(params[n], bootstrap_ci95=[None, None])
+            warnings.append(f"bootstrap: every resample gave {n} = {float(use[0, i]):.4g}, so "
+                            "the resamples measure no spread of it: its bootstrap interval "
+                            "is open")
     if ok.sum() < B:
         warnings.append(f"bootstrap: {int(ok.sum())} of {B} refits converged"
                         + ("; intervals from the converged ones" if ok.sum() >= MIN_BOOTSTRAP
@@ -555,6 +586,42 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
                             f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is "
                             "not determined by the data")
     return replace(result, parameters=params, settings=settings, warnings=warnings)
+
+
+def resampling_cells(pool: Sequence[FitCurve], paper: bool = False
+                     ) -> tuple[list[list[int]], str]:
+    """The cells a specimen bootstrap resamples within, and why they were widened ('').
+
+    Cells are the (group, rate) cells of ``pool``.  When one holds a single specimen, every
+    resample of it is the original (a zero-width interval, as ``bootstrap [3488, 3488]``), so
+    the cells are widened to the distinct rates of :func:`.design.design_of` (groups pooled)
+    when each of those holds at least two specimens; otherwise, and in paper mode (whose
+    average curves are rebuilt per cell), the bootstrap is refused with a
+    :class:`~ligfit.errors.FitError`."""
+    design = design_of(pool)
+    cells: dict[tuple[str, float], list[int]] = {}
+    for i, c in enumerate(pool):
+        cells.setdefault(cell_of(c), []).append(i)
+    single = design.one_specimen_cells
+    if not single:
+        return list(cells.values()), ""
+    listed = ", ".join(f"{g} at {r:g} 1/s" for g, r in single[:6]) + (
+        f" and {len(single) - 6} more" if len(single) > 6 else "")
+    what = (f"{len(single)} of the {len(cells)} (group, rate) cells hold one specimen "
+            f"({listed}), so every resample of them is the original and would give a "
+            "zero-width interval")
+    thin = design.one_specimen_rates
+    if paper or thin:
+        why = ("paper mode rebuilds each cell's average curve from its own specimens"
+               if paper and not thin else
+               "the distinct rate(s) " + ", ".join(r.label for r in thin)
+               + " hold one specimen even with the groups pooled")
+        raise FitError(f"bootstrap: {what}; {why}: a specimen bootstrap needs at least two "
+                       "specimens per rate; test more specimens, or drop --bootstrap (use the "
+                       "asymptotic or --intervals profile intervals)")
+    widened = [[i for i, c in enumerate(pool) if r.contains(float(c.strain_rate_per_s))]
+               for r in design.rates]
+    return widened, what
 
 
 def _natural(cls: type[Model], free: list[str], theta: np.ndarray) -> np.ndarray:
