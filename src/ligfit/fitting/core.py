@@ -46,6 +46,7 @@ from .uncertainty import (
     identifiability,
     interval_scale,
     profile_intervals,
+    resampling_cells,
 )
 from .uncertainty import bootstrap as _bootstrap
 
@@ -149,6 +150,9 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         curves = list(data)
     if not curves:
         raise FitError("no curves to fit")
+    if bootstrap:  # a design with a one-specimen cell is refused before any work
+        resampling_cells(specimen_curves if specimen_curves is not None else curves,
+                         paper is not None)
     fixed = dict(fixed or {})
     names = cls.parameter_names()
     for k in list(fixed) + list(initial or {}) + list(bounds or {}):

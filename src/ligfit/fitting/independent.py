@@ -18,6 +18,10 @@ The verdict, in words, follows a fixed rule:
   match;
 * else → errors that do not differ between rates beyond that scatter: level or shape, not
   the rate effect.
+
+Before any of these, the design (:mod:`.design`): rates within 10 % of each other or from one
+crosshead speed are one rate, every bias is given with its n, and with fewer than 2 curves at
+a rate (or 3 in all) the verdict is "too few curves for a verdict".
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import pandas as pd
 
 from ..errors import ExtrapolationWarning, FitError
 from .curves import FitCurve, prepare_curves
+from .design import MIN_CURVES_PER_RATE, Design, design_of
 from .problem import _goodness
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -157,13 +162,19 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     table = pd.DataFrame(rows)
     table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
     per = []
-    # curves are grouped by their rate to 3 significant digits (measured rates of the ramps
-    # of multi-ramp records differ in the last digits)
-    rate_key = table["strain_rate_per_s"].map(lambda r: float(f"{r:.3g}"))
+    # curves are grouped by distinct rate (design.design_of): rates within 10 % of each
+    # other or from one crosshead speed are one rate (the ramps of multi-ramp records
+    # differ in the last digits; one speed on specimens of several lengths gives several
+    # nominal rates that differ only by length)
+    design = design_of(curves)
+    rate_key = pd.Series([design.rates[design.rate_index(float(c.strain_rate_per_s))].rate_per_s
+                          for c in curves], index=table.index)
     rel_bias = table["bias_N"] / table["mean_force_N"]
     for rate, d in table.groupby(rate_key, sort=True):
         rb = rel_bias.loc[d.index]
-        per.append({"strain_rate_per_s": float(rate), "n_curves": len(d),
+        per.append({"strain_rate_per_s": float(rate),
+                    "rates_per_s": design.rates[design.rate_index(float(rate))].label,
+                    "n_curves": len(d),
                     "nrmse_mean": float(d["nrmse"].mean()), "nrmse_max": float(d["nrmse"].max()),
                     "r2_mean": float(d["r2"].mean()), "rmse_N_mean": float(d["rmse_N"].mean()),
                     "bias_fraction": float(d["bias_N"].sum() / d["mean_force_N"].sum()),
@@ -181,7 +192,7 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
                         + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
                         + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
                            if far else ""))
-    verdict = _verdict(per_rate, notes_out)
+    verdict = _verdict(per_rate, notes_out, design)
     avg, pred, hist = _figure_data(result, curves, preds, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
                             fitted_rates_per_s=fitted, max_strain=cut, average=avg,
@@ -201,12 +212,20 @@ def _rate_dependent(per_rate: pd.DataFrame) -> bool:
     return False
 
 
-def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
+def _verdict(per_rate: pd.DataFrame, notes: list[str], design: Design | None = None) -> str:
     worst = float(per_rate["nrmse_mean"].max())
-    biases = ", ".join(f"{b:+.1%} at {r:g} 1/s" for r, b in
-                       zip(per_rate["strain_rate_per_s"], per_rate["bias_fraction"],
+    labels = (per_rate["rates_per_s"] if "rates_per_s" in per_rate else
+              per_rate["strain_rate_per_s"].map(lambda r: f"{r:g} 1/s"))
+    biases = ", ".join(f"{b:+.1%} at {r} (n = {n})" for r, b, n in
+                       zip(labels, per_rate["bias_fraction"], per_rate["n_curves"],
                            strict=True))
-    if worst <= GOOD_NRMSE:
+    few = design.too_few_for_verdict() if design is not None else ""
+    if few:
+        text = (f"Too few curves for a verdict: {few}; with fewer than "
+                f"{MIN_CURVES_PER_RATE} curves per rate the difference between rates cannot "
+                "be told from the scatter between specimens (bias "
+                f"{biases}; worst mean NRMSE {worst:.3f}).")
+    elif worst <= GOOD_NRMSE:
         text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.2g} at every "
                 f"rate (criterion {GOOD_NRMSE}); bias {biases}.")
     elif len(per_rate) > 1 and _rate_dependent(per_rate):
@@ -225,7 +244,7 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
 
 def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarray],
                  cut: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Figure data: for loading ramps, measured mean ± SD per rate (3 significant digits) on a
+    """Figure data: for loading ramps, measured mean ± SD per distinct rate (:mod:`.design`) on a
     common elongation grid and the curve predicted at that rate for the rate's mean area and
     length (constant crosshead speed); for whole histories (relaxation, multi-ramp records
     of models with memory), measured and predicted force against time per curve."""
@@ -235,8 +254,10 @@ def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarr
             if not (c.protocol == "ramp" or c.ramp is not None)]
     avg_rows, pred_rows = [], []
     by_rate: dict[float, list[FitCurve]] = {}
+    design = design_of([c for c, _ in ramps])  # one distinct rate per panel, as the table
     for c, _ in ramps:
-        by_rate.setdefault(float(f"{c.strain_rate_per_s:.3g}"), []).append(c)
+        by_rate.setdefault(design.rates[design.rate_index(float(c.strain_rate_per_s))]
+                           .rate_per_s, []).append(c)
     for rate, cs in sorted(by_rate.items()):
         L = float(np.mean([c.length_mm for c in cs]))
         A = float(np.mean([c.area_mm2 for c in cs]))

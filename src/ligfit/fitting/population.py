@@ -223,7 +223,7 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
     if not sol.success:
         warn.append(f"the population fit did not converge: {sol.message}")
     yhat = predict(models(sol.x))
-    specimens = []
+    specimens: list[dict[str, Any]] = []
     curve_rows = []
     for i, c in enumerate(curves):
         g = _goodness(c.force_N, yhat[rows[i]:rows[i + 1]])

@@ -23,6 +23,7 @@ from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
 from ..simulate import ConstantCrosshead, Simulation, simulate
 from .curves import FitCurve
+from .noise import significant_drop
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 RATE_EXTRAPOLATION_FACTOR = 2.0
@@ -209,11 +210,10 @@ class FitResult:
         notes = self.extrapolation(rate, float(eng.max()) if len(eng) else None)
         extrapolated = bool(notes)
         F = sim.force_N
-        dx = np.diff(sim.elongation_mm)
-        dF = np.diff(F)
-        drop = (dx > 0) & (F[1:] > 0) & (dF < -1e-9 * max(float(np.max(np.abs(F))), 1e-12))
-        if np.any(drop):
-            i = int(np.flatnonzero(drop)[0]) + 1
+        # once per curve, and only a fall larger than the noise the history puts into it
+        drop = significant_drop(sim.elongation_mm, F)
+        if drop is not None:
+            j, i, noise = drop
             # along a measured history that slows down, the rate-dependent part of the force
             # falls with the rate: that is the history, not a softening material
             r = np.asarray(sim.log_strain_rate_per_s, float)
@@ -223,8 +223,10 @@ class FitResult:
                    "rate-dependent part of the force with it" if slowing else
                    "the fitted parameters give a softening curve there")
             notes.append(f"the predicted force decreases with elongation along the loading "
-                         f"ramp from {sim.elongation_mm[i]:.3g} mm ({F[i - 1]:.4g} N to "
-                         f"{F[i]:.4g} N): {why}")
+                         f"ramp from {sim.elongation_mm[j]:.3g} mm to "
+                         f"{sim.elongation_mm[i]:.3g} mm ({F[j]:.4g} N to {F[i]:.4g} N, "
+                         f"a fall of {F[j] - F[i]:.3g} N against a noise of {noise:.2g} N): "
+                         f"{why}")
         for msg in notes:
             _warnings.warn(msg, ExtrapolationWarning if msg.startswith("extrapolation")
                            else UserWarning, stacklevel=2)

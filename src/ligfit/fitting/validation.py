@@ -13,6 +13,7 @@ from ..io.study import Study
 from ..properties import CurveAnalysis
 from .core import fit
 from .curves import paper_curves, prepare_curves
+from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL
 from .problem import _goodness
 from .result import FitResult
 
@@ -78,7 +79,9 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
         gd = _goodness(y, yhat)
         rows.append({"model": r.model.name, "held_out_group": g,
                      "held_out_rate_per_s": float(np.mean([c.strain_rate_per_s for c in test])),
-                     "n_curves": len(test), "r2": gd["r2"], "rmse_N": gd["rmse_N"],
+                     "n_curves": len(test),
+                     "n_specimens": int(sum(c.n_specimens for c in test)),
+                     "r2": gd["r2"], "rmse_N": gd["rmse_N"],
                      "nrmse": gd["nrmse"], "train_r2": r.goodness["r2"],
                      **{f"fit_{k}": v for k, v in r.values().items()}})
     return pd.DataFrame(rows)
@@ -89,21 +92,41 @@ def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> 
 
     A held-out rate is failed when its NRMSE exceeds :data:`LORO_NRMSE_FAIL` or its R² is
     below 0; a model with fewer parameters whose mean held-out NRMSE is lower is named.
+    Every held-out rate is given with its n; a held-out rate with fewer than 2 curves is
+    "too few curves for a verdict" (and the whole verdict is, when every held-out rate is,
+    or fewer than 3 curves are held out in all).
     """
     if loro is None or not len(loro):
         return ""
     name = str(loro["model"].iloc[0])
     bad = []
-    for r in loro.itertuples():
+    # n: specimens behind a held-out rate (a paper-mode average curve stands for several)
+    col = next((c for c in ("n_specimens", "n_curves") if c in loro.columns), None)
+    counts = [int(v) for v in loro[col]] if col else [MIN_CURVES_TOTAL] * len(loro)
+    total = sum(counts)
+    few = [f"{r.held_out_group} (n = {k})" for r, k in zip(loro.itertuples(), counts,
+                                                           strict=True)
+           if k < MIN_CURVES_PER_RATE]
+    for r, k in zip(loro.itertuples(), counts, strict=True):
         r2 = float(r.r2)
+        n = f", n = {k}" if col else ""
         if (math.isfinite(r2) and r2 < 0) or float(r.nrmse) > LORO_NRMSE_FAIL:
-            bad.append(f"{r.held_out_group} (NRMSE {float(r.nrmse):.3f}, R² {r2:.3f})")
+            bad.append(f"{r.held_out_group} (NRMSE {float(r.nrmse):.3f}, R² {r2:.3f}{n})")
+    if total < MIN_CURVES_TOTAL or (few and len(few) == len(loro)):
+        return (f"leave-one-rate-out: too few curves for a verdict on {name} ("
+                + (f"{total} held-out curves in all" if total < MIN_CURVES_TOTAL else
+                   "one curve at every held-out rate: " + ", ".join(few))
+                + f"; at least {MIN_CURVES_PER_RATE} per rate and {MIN_CURVES_TOTAL} in all); "
+                f"held-out NRMSE at most {float(loro['nrmse'].max()):.3f}")
     if bad:
         text = (f"leave-one-rate-out: {name} fails to predict the held-out rate(s) "
                 f"{'; '.join(bad)} (threshold NRMSE {LORO_NRMSE_FAIL:g} or R² < 0)")
     else:
         text = (f"leave-one-rate-out: {name} predicts every held-out rate (NRMSE at most "
                 f"{float(loro['nrmse'].max()):.3f} <= {LORO_NRMSE_FAIL:g}, R² >= 0)")
+    if few:
+        text += (f"; too few curves for a verdict at {', '.join(few)} (fewer than "
+                 f"{MIN_CURVES_PER_RATE} per rate)")
     if comparison is not None and len(comparison) and name in set(comparison["model"]):
         me = comparison[comparison["model"] == name].iloc[0]
         better = comparison[(comparison["n_parameters"] < me["n_parameters"])
