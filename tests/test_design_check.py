@@ -367,3 +367,66 @@ def test_design_is_written_to_fit_json_and_read_back(tmp_path):
     d = back.identifiability["design"]
     assert d["n_rates"] == 2 and [x["n_curves"] for x in d["distinct_rates"]] == [2, 2]
     assert math.isfinite(d["specimens_per_parameter"])
+
+
+# --- 4. checks that agree with the figures ----------------------------------------------------
+def test_report_checks_list_every_warning_a_qa_figure_shows(demo_analysis):
+    # on the demo the QA figures of S4 and S13 carry the fit's "R² < 0" warning in red, while
+    # the Checks box said "No warnings" (the run's checks held the analyses' notes only)
+    from ligfit.output.figures import specimen_notes
+    from ligfit.output.report import report_checks
+
+    o = demo_analysis
+    shown = [f"{sp.id}: {w}" for sp, a in zip(o.study.specimens, o.analyses, strict=True)
+             for w in specimen_notes(sp, a, o.fit)]
+    assert shown  # the demo has such figures
+    checks = report_checks(o)
+    assert all(s in checks for s in shown)
+    assert len(checks) == len(set(checks))  # each once
+
+
+def test_an_empty_rupture_sites_section_is_left_out(demo_analysis):
+    from ligfit.output.report import context, environment
+
+    ctx = context(demo_analysis, {}, [])
+    tpl = environment().get_template("report.html.j2")
+    assert "<h3>Rupture sites</h3>" in tpl.render(**ctx)  # the demo records its sites
+    assert "Rupture sites" not in tpl.render(**{**ctx, "sites": None})
+    assert "Pairwise Mann" not in tpl.render(**{**ctx, "pmatrix": None})
+
+
+def test_figure_titles_keep_three_significant_digits():
+    from ligfit.fitting import FitResult
+    from ligfit.output.figures import plot_predictions, pyplot
+
+    m = ligfit.Exponential(A_MPa=2.0, B=8.0)
+    r = FitResult(model=m, parameters={k: {"value": v, "stderr": 0.0, "ci95": [v, v],
+                                           "unit": ""} for k, v in m.values().items()},
+                  correlation={}, goodness={}, curves=[],
+                  settings={"reference_area_mm2": 0.0755, "reference_length_mm": 12.34,
+                            "max_strain": 0.3, "rates_per_s": [0.01]})
+    ax = plot_predictions(r, [0.01], 0.3)
+    title = ax.get_title(loc="left")
+    pyplot().close(ax.figure)
+    assert "A = 0.0755 mm²" in title and "L0 = 12.3 mm" in title  # before: "A = 0.1 mm²"
+
+
+def test_qa_legend_is_below_the_curve_readable_and_names_each_values_frame(demo_analysis):
+    import re
+
+    from ligfit.output.figures import QA_LEGEND_PT, plot_specimen, pyplot
+
+    o = demo_analysis
+    sp, a = o.study.specimens[0], o.analyses[0]
+    ax = plot_specimen(sp, a, o.fit, o.study.group_column)
+    leg = ax.get_legend()
+    labels = [t.get_text() for t in leg.get_texts()]
+    anchor = leg.get_bbox_to_anchor().transformed(ax.transAxes.inverted())
+    sizes = {t.get_fontsize() for t in leg.get_texts()}
+    pyplot().close(ax.figure)
+    assert anchor.y0 < 0  # below the axes: it no longer covers the curve
+    assert min(sizes) >= QA_LEGEND_PT >= 7.5  # before: 6 pt, ~4 px in the report's multiples
+    with_mm = [lab for lab in labels if re.search(r"\d mm\b", lab)]
+    assert with_mm
+    for lab in with_mm:  # every elongation says on which frame it is
+        assert lab.endswith("from zero") or "(recorded)" in lab, lab

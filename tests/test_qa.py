@@ -475,7 +475,9 @@ def test_figures_name_the_fit_they_show_and_a_missing_yield(demo_analysis):
         label = _artist(ax, "yield").get_label()
         # the analysis's own values decide: yield before failure, or none
         if a.yield_elongation_mm < a.failure_elongation_mm:
-            assert label == f"yield {a.yield_force_N:.4g} N"
+            # a value from the load-bearing zero says so (the axis is as recorded)
+            assert label == (f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm "
+                             "from zero")
         else:
-            assert a.yield_force_N == a.failure_force_N and "none before failure" in label
+            assert a.yield_force_N == a.failure_force_N and "no yield before failure" in label
         pyplot().close(ax.figure)

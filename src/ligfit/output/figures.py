@@ -330,7 +330,7 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
     # two columns hold labels of up to 32 characters in a 4.6 in axes; longer ones need one
     longest = max((len(t) for t in ax.get_legend_handles_labels()[1]), default=0)
     ax.legend(frameon=False, fontsize=7, ncol=2 if longest <= 32 else 1)
-    ax.set_title(f"{fit_name(result)}: model at A = {A:.1f} mm², L0 = {L:.1f} mm, constant "
+    ax.set_title(f"{fit_name(result)}: model at A = {A:.3g} mm², L0 = {L:.3g} mm, constant "
                  "crosshead speed", fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
@@ -362,7 +362,8 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
     A, L = result.settings["reference_area_mm2"], result.settings["reference_length_mm"]
-    ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.1f} mm², L0 = {L:.1f} mm",
+    # three significant digits: an area of 0.0755 mm² is not "0.1 mm²"
+    ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.3g} mm², L0 = {L:.3g} mm",
                  fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
@@ -634,12 +635,13 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     x = np.asarray(sp.curve.elongation_mm)
     F = np.asarray(sp.curve.force_N)
     step = max(1, len(x) // max_points)
-    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve", label="recorded")
+    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve",
+            label="recorded curve")
     x0 = a.zero_offset_mm
     ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
     ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
-               label=f"linear region {a.linear_start_mm:.4g}–{a.linear_end_mm:.4g} mm "
-                     "from zero")
+               label=f"linear region {a.linear_start_mm:.3g}–{a.linear_end_mm:.3g} mm "
+                     "from zero")  # values from the zero, drawn on the recorded axis
     k, c = a.stiffness_N_per_mm, a.linear_intercept_N
     if np.isfinite(c):
         span = le - ls
@@ -647,7 +649,7 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         ax.plot(xl, k * (xl - x0) + c, "--", color="0.4" if grey else "#1b6ca8", lw=1.1,
                 gid="linear_fit", label=f"k = {k:.4g} N/mm (R² {a.linear_r2:.3f})")
     ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
-               label=f"load-bearing zero at {x0:.4g} mm")
+               label=f"load-bearing zero at {x0:.3g} mm (recorded)")
     xl_, Fl_ = x[: a.failure_index + 1], F[: a.failure_index + 1]
 
     def on_curve(xq: float) -> float:  # force of the loading curve at a recorded elongation
@@ -658,14 +660,16 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.plot([x0], [on_curve(x0)], "o", color="0.5" if grey else "#3a9d5d", ms=5)
     ax.plot([x0 + a.toe_end_mm], [on_curve(x0 + a.toe_end_mm)], "s",
             color="0.5" if grey else "#7a5195", ms=5, gid="toe_end",
-            label=f"toe end {a.toe_end_mm:.3g} mm")
+            label=f"toe end {a.toe_end_mm:.3g} mm from zero")
     ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
             color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
-            label=f"yield {a.yield_force_N:.4g} N" if a.yield_elongation_mm
-            < a.failure_elongation_mm else "yield: none before failure (= failure point)")
+            label=f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm from zero"
+            if a.yield_elongation_mm < a.failure_elongation_mm
+            else "no yield before failure")
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
-            label=f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm")
+            label=f"failure {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
+                  "from zero")
     mod = model_along_specimen(result, sp.id, x0)
     if mod is not None:
         top = float(np.nanmax(F)) if F.size else 0.0
@@ -687,7 +691,12 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
     ax.spines[["top", "right"]].set_visible(False)
-    ax.legend(frameon=False, fontsize=6, loc="upper left")
+    # the legend below the axes (inside, it covered the curve), in a size the report's
+    # small multiples still show legibly; the warnings below the legend
+    leg = ax.legend(frameon=False, fontsize=QA_LEGEND_PT, loc="upper left",
+                    bbox_to_anchor=(-0.02, QA_LEGEND_Y), ncol=2, columnspacing=1.0,
+                    handlelength=1.6, borderaxespad=0.0)
+
     def plain(t: str) -> str:  # user text is shown as written, never as mathtext
         return t.replace("$", r"\$")
 
@@ -698,11 +707,28 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
     notes = specimen_notes(sp, a, result)
-    text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
+    text = plain("\n".join(textwrap.fill(f"⚠ {w}", QA_WRAP_CHARS) for w in notes)) if notes \
         else "no warnings"
-    ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
-            color="#b03a48" if notes and not grey else "0.35", gid="warnings")
+    ax.annotate(text, xy=(0.0, QA_LEGEND_Y), xycoords="axes fraction",
+                xytext=(0.0, -qa_legend_height_pt(len(leg.legend_handles)) - 4.0),
+                textcoords="offset points", ha="left", va="top", fontsize=QA_WARNING_PT,
+                color="#b03a48" if notes and not grey else "0.35", gid="warnings")
     return ax
+
+
+#: QA figure: legend and warning font sizes (pt; the report shows the figure at about 0.8×)
+QA_LEGEND_PT = 7.5
+QA_WARNING_PT = 7.5
+#: warning lines under a QA figure wrap at this many characters (its axes' width at 7.5 pt)
+QA_WRAP_CHARS = 88
+#: top of the QA legend below the axes (axes fraction: below the tick labels and x label)
+QA_LEGEND_Y = -0.16
+
+
+def qa_legend_height_pt(entries: int) -> float:
+    """Height (pt) of the QA figure's two-column legend of ``entries`` entries."""
+    rows = -(-entries // 2)
+    return rows * QA_LEGEND_PT * 1.55
 
 
 def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str]:
@@ -754,10 +780,13 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     ax: Any = None
     for sp, a in zip(study.specimens, analyses, strict=True):
         notes = specimen_notes(sp, a, result)
-        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
+        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", QA_WRAP_CHARS)) for w in notes))
         # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
-        # tick labels, axis label and one 0.13 in line per warning line below
-        bottom_in, top_in = 0.8 + 0.13 * lines, 0.3
+        # tick labels and axis label, the legend (at most 8 entries in 4 rows) and one
+        # line per warning line below
+        legend_in = qa_legend_height_pt(8) / 72.0
+        bottom_in = 0.55 + legend_in + 0.1 + lines * QA_WARNING_PT * 1.25 / 72.0 + 0.1
+        top_in = 0.3
         height = 2.95 + bottom_in + top_in
         if fig is None:
             fig, ax = plt.subplots(figsize=(5.6, height))

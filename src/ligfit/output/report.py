@@ -226,6 +226,26 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
     }
 
 
+def report_checks(o: AnalysisOutput) -> list[str]:
+    """The Checks box: the run's checks and every warning a specimen's QA figure shows.
+
+    One source: the QA figures list :func:`~ligfit.output.figures.specimen_notes` (the
+    analysis's warnings and the fit's R² < 0 note of the specimen's curves); each is listed
+    here as ``"<specimen>: <warning>"``, once, so that the box never says "No warnings" beside
+    a figure that carries one."""
+    from .figures import specimen_notes
+
+    out = list(o.checks)
+    seen = set(out)
+    for sp, a in zip(o.study.specimens, o.analyses, strict=True):
+        for w in specimen_notes(sp, a, o.fit):
+            line = f"{sp.id}: {w}"
+            if line not in seen:
+                seen.add(line)
+                out.append(line)
+    return out
+
+
 def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
     """The values of :func:`context` that need neither the figures nor the file list: an
     analysis computes them while its figures are still being drawn (and compiles the
@@ -264,7 +284,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "groups": [{"label": group_label(g, st.group_column), "n": n}
                    for g, n in counts.items()],
         "group_title": group_title(st.group_column),
-        "checks": list(o.checks),
+        "checks": report_checks(o),
         "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
