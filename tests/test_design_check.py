@@ -430,3 +430,18 @@ def test_qa_legend_is_below_the_curve_readable_and_names_each_values_frame(demo_
     assert with_mm
     for lab in with_mm:  # every elongation says on which frame it is
         assert lab.endswith("from zero") or "(recorded)" in lab, lab
+
+
+def test_a_per_specimen_parameter_at_its_bound_is_said_in_words():
+    # two SYNTHETIC specimens, each pulled at three rates (one specimen id per three curves),
+    # K bounded at 100 MPa below its true 150: every specimen's K is at its bound
+    rng = np.random.default_rng(9)
+    cs = [_curve(TRUE, rate, 30.0 + k, 60.0, rng, 0.2, specimen=f"SYNTHETIC-S{k}")
+          for k in range(2) for rate in (0.003, 0.03, 0.3)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(cs, initial=START, bounds={"K_MPa": (1.0, 100.0)}, per_specimen=True)
+    text = r.report()
+    for s in r.specimens:
+        assert s["parameters"]["K_MPa"]["at_bound"] == "upper"
+        assert f"{s['specimen']}: K_MPa is at its upper bound (100), not determined" in text

@@ -36,6 +36,21 @@ RATE_MERGE_FACTOR = 1.10
 MIN_CURVES_PER_RATE = 2
 #: fewest curves in total for a verdict of a validation
 MIN_CURVES_TOTAL = 3
+#: a parameter within this relative distance of a bound is flagged "at bound"
+AT_BOUND_RELATIVE = 1e-3
+
+
+def at_bound(value: float, lo: float, hi: float, default: float) -> str | None:
+    """'lower' or 'upper' when ``value`` is within 0.1 % of that bound, else None (a bound of
+    0 is reached within 1e-6 of the parameter's scale, ``default``, or of 1)."""
+    def near(b: float) -> bool:
+        tol = AT_BOUND_RELATIVE * (abs(b) if b != 0 else max(abs(default), 1.0) * 1e-3)
+        return abs(value - b) <= tol
+    if math.isfinite(lo) and near(lo):
+        return "lower"
+    if math.isfinite(hi) and near(hi):
+        return "upper"
+    return None
 
 
 def curve_speed_mm_per_s(c: FitCurve) -> float:
@@ -246,5 +261,6 @@ def design_of(curves: Sequence[FitCurve], free: Iterable[str] = (),
                   n_free_parameters=len(free), at_bound=flags)
 
 
-__all__ = ["Design", "DistinctRate", "MIN_CURVES_PER_RATE", "MIN_CURVES_TOTAL",
-           "RATE_MERGE_FACTOR", "curve_speed_mm_per_s", "design_of"]
+__all__ = ["AT_BOUND_RELATIVE", "Design", "DistinctRate", "MIN_CURVES_PER_RATE",
+           "MIN_CURVES_TOTAL", "RATE_MERGE_FACTOR", "at_bound", "curve_speed_mm_per_s",
+           "design_of"]

@@ -43,9 +43,8 @@ from ..models.base import Model
 from ..simulate import simulate
 from ..threads import single_blas_thread
 from .curves import FitCurve
-from .design import design_of
+from .design import at_bound, design_of
 from .problem import _goodness, _weights
-from .uncertainty import at_bound
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import FitResult
@@ -521,6 +520,12 @@ def per_specimen_table(result: FitResult) -> str:
     if any(loose.values()):
         lines.append("    * at a limit or not determined by the specimen's own data (see the "
                      "notes): a spread marked * is not a between-specimen spread")
+    for s in result.specimens:  # at-bound wins over any standard error: said in words
+        for n in names:
+            p = s["parameters"][n]
+            if p.get("at_bound"):
+                lines.append(f"    {s['specimen']}: {n} is at its {p['at_bound']} bound "
+                             f"({float(p['value']):.4g}), not determined")
     return "\n".join(lines)
 
 

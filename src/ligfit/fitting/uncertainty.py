@@ -36,7 +36,7 @@ from ..errors import FitError, LigfitError
 from ..models.base import Model, Parameter
 from ..threads import single_blas_thread
 from .curves import FitCurve, average_fit_curves, cell_of
-from .design import Design, design_of
+from .design import AT_BOUND_RELATIVE, Design, at_bound, design_of
 from .problem import _Problem
 from .result import FitResult, format_relative
 
@@ -45,8 +45,6 @@ CORRELATION_WARN = 0.95
 DETERMINED_RELATIVE_SE = 0.10
 #: a parameter moves along an undetermined direction when its loading exceeds this
 DIRECTION_LOADING = 0.3
-#: a parameter within this relative distance of a bound is flagged "at bound"
-AT_BOUND_RELATIVE = 1e-3
 #: an asymptotic log-scale interval wider than ×/÷ this factor is reported open (undetermined)
 UNDETERMINED_FACTOR = 1000.0
 #: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
@@ -109,18 +107,6 @@ def domain_interval(value: float, stderr: float, t_quantile: float, lower: float
             _inside(value + t_quantile * stderr, lower, upper)]
 
 
-def at_bound(value: float, lo: float, hi: float, default: float) -> str | None:
-    """'lower' or 'upper' when ``value`` is within 0.1 % of that bound, else None."""
-    def near(b: float) -> bool:
-        tol = AT_BOUND_RELATIVE * (abs(b) if b != 0 else max(abs(default), 1.0) * 1e-3)
-        return abs(value - b) <= tol
-    if math.isfinite(lo) and near(lo):
-        return "lower"
-    if math.isfinite(hi) and near(hi):
-        return "upper"
-    return None
-
-
 def covariance(J: np.ndarray, s2: float) -> tuple[np.ndarray, float, np.ndarray]:
     """Covariance s²(JᵀJ)⁺ (pseudo-inverse), condition number, singular values."""
     if J.shape[1] == 0:
@@ -161,6 +147,7 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
     with np.errstate(divide="ignore"):
         dir_se = np.where(sv > 0, sigma / np.where(sv > 0, sv, 1.0), np.inf)
     determined = int(np.sum(dir_se < DETERMINED_RELATIVE_SE))
+    svd_determined = determined  # the directions the singular values call determined
     cov_log = cov / np.outer(scale, scale)
     rel_se = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
     combos: list[dict[str, Any]] = []
@@ -213,16 +200,17 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
         parts.append(f"the data determine {determined} of the {k} free parameters (as "
                      f"independent combinations){what}")
         said: set[frozenset[str]] = set()
-        for j in range(determined, k):
+        for j in range(svd_determined, k):
             order = np.argsort(-np.abs(vt[j]))
-            movers = [free[i] for i in order if abs(vt[j, i]) > DIRECTION_LOADING]
+            movers = [free[i] for i in order if abs(vt[j, i]) > DIRECTION_LOADING
+                      and free[i] not in loose]  # those are said below
             if frozenset(movers) in said:
                 continue
             said.add(frozenset(movers))
             if len(movers) >= 2:
                 names = ", ".join(movers[:-1]) + f" and {movers[-1]}"
                 parts.append(f"{names} cannot be separated")
-            elif movers and movers[0] not in loose:
+            elif movers:
                 parts.append(f"{movers[0]} is not determined")
     for n in free:
         if n in bound:
@@ -605,7 +593,8 @@ def resampling_cells(pool: Sequence[FitCurve], paper: bool = False
     single = design.one_specimen_cells
     if not single:
         return list(cells.values()), ""
-    listed = ", ".join(f"{g} at {r:g} 1/s" for g, r in single[:6]) + (
+    listed = ", ".join(f"{r:g} 1/s" if g == f"{r:g}" else f"{g} at {r:g} 1/s"
+                       for g, r in single[:6]) + (
         f" and {len(single) - 6} more" if len(single) > 6 else "")
     what = (f"{len(single)} of the {len(cells)} (group, rate) cells hold one specimen "
             f"({listed}), so every resample of them is the original and would give a "
