@@ -445,3 +445,17 @@ def test_a_per_specimen_parameter_at_its_bound_is_said_in_words():
     for s in r.specimens:
         assert s["parameters"]["K_MPa"]["at_bound"] == "upper"
         assert f"{s['specimen']}: K_MPa is at its upper bound (100), not determined" in text
+
+
+def test_fewer_specimens_than_free_parameters_is_said():
+    # three SYNTHETIC specimens for the four De Vita-Slaughter parameters
+    rng = np.random.default_rng(5)
+    cs = [_curve(TRUE, rate, 30.0, 60.0, rng, 0.2, specimen=f"SYNTHETIC-{rate:g}")
+          for rate in (0.003, 0.03, 0.3)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = fit(cs, initial=START)
+    assert any(w.startswith("design: 3 specimens for 4 free parameters") for w in r.warnings)
+    r2 = fit(cs, "exponential")  # two parameters: no note
+    assert not any(w.startswith("design:") for w in r2.warnings)
+    assert r2.identifiability["design"]["specimens_per_parameter"] == pytest.approx(1.5)

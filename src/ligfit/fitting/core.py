@@ -335,6 +335,8 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                                     n_rates, design)
     ident["condition_number"] = cond
     ident["design"] = design.to_dict()
+    if design.parameter_note():
+        warn.append(design.parameter_note())
     if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
                                            in ident.get("statement", "")):
         warn.append(f"identifiability: {ident['statement']}")

@@ -159,6 +159,14 @@ class Design:
     def is_at_bound(self, name: str) -> bool:
         return name in self.at_bound
 
+    def parameter_note(self) -> str:
+        """A warning when 2 or more specimens are fewer than the free parameters ('' else)."""
+        if not 2 <= self.n_specimens < self.n_free_parameters:
+            return ""
+        return (f"design: {self.n_specimens} specimens for {self.n_free_parameters} free "
+                "parameters: the intervals rest on the noise along the curves, not on the "
+                "spread between specimens, which so few specimens cannot measure")
+
     # --- verdicts ---------------------------------------------------------------------
     def too_few_for_verdict(self) -> str:
         """Why the curves are too few for a verdict ('' when they suffice): fewer than
