@@ -310,6 +310,7 @@ def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
                     f"the spread of {', '.join(rate_sc)} mixes specimen and rate effects: "
                     "test each specimen at several rates (protocol = ramps)")
     pop["rates_per_specimen"] = "one" if len(one_rate) == n_spec else "several"
+    pop["design"] = dict(base.identifiability.get("design") or {})  # the global fit's
     pop["global_fit"] = {k: float(v) for k, v in v0.items()}
     pop["comparison_with_global"] = compare_with_global(
         v0, common, pop["parameters"], shared, n_spec, len(curves),
