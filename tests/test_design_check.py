@@ -172,6 +172,7 @@ def test_validate_treats_rates_from_one_speed_as_one_and_gives_n(one_speed, tmp_
     assert len(v.per_rate) == 1  # before: five "rates" 0.00417 ... 0.00463
     assert int(v.per_rate["n_curves"].iloc[0]) == 5
     assert "(n = 5)" in v.verdict
+    assert "the fit rests on one distinct rate" in v.verdict.lower()
 
 
 # --- 1c/2. a population whose alpha goes to its bound ----------------------------------------

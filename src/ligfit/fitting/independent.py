@@ -192,6 +192,12 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
                         + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
                         + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
                            if far else ""))
+    fit_design = (result.identifiability or {}).get("design") or {}
+    if fit_design.get("n_rates") == 1 and result.model.rate_parameters:
+        notes_out.append("the fit rests on one distinct rate (rates within 10 % or from one "
+                         "crosshead speed), so its rate dependence ("
+                         f"{', '.join(result.model.rate_parameters)}) is not determined by "
+                         "rate: a prediction at another rate tests a guess")
     verdict = _verdict(per_rate, notes_out, design)
     avg, pred, hist = _figure_data(result, curves, preds, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,

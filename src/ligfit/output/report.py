@@ -311,6 +311,8 @@ def _validation(o: AnalysisOutput) -> dict[str, Any] | None:
         return None
     cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "r2_mean",
             "bias_fraction", "extrapolated"]
+    if "rates_per_s" in v.per_rate.columns:  # the nominal rates merged into a distinct rate
+        cols.insert(1, "rates_per_s")
     return {"source": o.study.validation, "verdict": v.verdict, "n": len(v.table),
             "per_rate": table(v.per_rate[cols], {"nrmse_mean": ".3f", "nrmse_max": ".3f",
                                                  "r2_mean": ".3f", "bias_fraction": "+.1%"})}
