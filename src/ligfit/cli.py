@@ -100,7 +100,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h)
+              helper=h, independent=a.independent)
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
@@ -218,7 +218,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
         _print_specimen_warnings(kept)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels,
-                    source=a.table)
+                    source=a.table, independent=a.independent)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
                       _command(a))
@@ -599,6 +599,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
                             "Sig.)]', asymptotic = normal approximation with tie correction "
                             "(docs/statistics.md)")
+        q.add_argument("--independent", action="store_true",
+                       help="run Kruskal-Wallis and Mann-Whitney even when one specimen "
+                            "(a subject column) appears in several groups")
         q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",

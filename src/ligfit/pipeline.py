@@ -38,6 +38,7 @@ from .properties import (
     properties_table,
     study_settings,
 )
+from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
 from .stats import (
     describe,
     dunn,
@@ -83,6 +84,14 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: one row per ramp of the ``ramps`` records (``ramps.csv``; empty without such records)
+    ramps: pd.DataFrame | None = None
+    #: repeated-measures tables (:mod:`ligfit.repeated`); None when no specimen repeats
+    friedman: pd.DataFrame | None = None
+    wilcoxon: pd.DataFrame | None = None
+    mixed_model: pd.DataFrame | None = None
+    #: what the repeated-measures analysis compared, and why independent tests were skipped
+    repeated_notes: tuple[str, ...] = ()
 
     @property
     def included(self) -> Study:
@@ -141,7 +150,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None) -> AnalysisOutput:
+        helper: Helper | None = None, independent: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -163,6 +172,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Show progress bars.
     log : callable, optional
         Receives one line per finished step.
+    independent : bool
+        Run Kruskal–Wallis and Mann–Whitney even when a ``subject`` appears in several
+        groups (by default they are replaced by the repeated-measures tests).
     helper : Helper, optional
         A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
         comparison models, which then run beside the main fit.  The helper computes with
@@ -176,9 +188,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     say = log or (lambda msg: None)
     full = study if isinstance(study, Study) else load_study(study, progress=progress)
     say(f"read {len(full)} specimens from {full.source}")
-    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    settings = study_settings(full)
+    all_analyses = analyze_study(full, settings, progress=progress)
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
+    ramps = ramp_table(full, all_analyses, strains=settings.ramp_strains)
     # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
     st = full.included()
     if not len(st):
@@ -201,6 +215,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         kw = pd.DataFrame(columns=["property", "H", "df", "p"])
         pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
         say("one group only: descriptives written, no between-group tests")
+    fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
+    if repeats and not independent:  # pseudo-replication: the repeated tests replace them
+        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
+        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; not computed "
+                        "(--independent computes them anyway)")
+    elif repeats:
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; computed anyway, "
+                        "as --independent asked")
+    for n in rm_notes:
+        say(n)
     has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
@@ -295,7 +320,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)))
+                          checks=tuple(run_checks(full, all_analyses)), ramps=ramps,
+                          friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
+                          mixed_model=mm if len(mm) else None,
+                          repeated_notes=tuple(rm_notes))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
@@ -311,7 +339,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
 
 def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
               correction: str = "none", labels: dict[str, str] | None = None,
-              source: str | Path | None = None) -> StatsOutput:
+              source: str | Path | None = None, independent: bool = False) -> StatsOutput:
     """Group statistics, Dunn's test and rupture sites of any per-specimen table.
 
     Parameters
@@ -326,8 +354,14 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         Group value -> label used in every output.
     source : path-like, optional
         The table's file, named in errors (:func:`stats_table`).
+    independent : bool
+        Test rows in which one specimen (``subject``, or a repeated ``specimen``) appears in
+        several groups as if independent; without it such a table is refused
+        (:class:`ligfit.repeated.RepeatedMeasuresError`).
     """
     df, _ = stats_table(df, group_by, source)
+    if not independent:
+        refuse_repeats(df, group_by, source)
     if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))

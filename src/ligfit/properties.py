@@ -20,7 +20,11 @@ loops):
    are reported.
 4. **Toe end** = start of the linear region; **yield** = first point after the
    linear region where force falls more than ``yield_tolerance`` (5 %) below the
-   linear fit, else the failure point.
+   linear fit, else the failure point (``yield_method = "tolerance"``, the default); or,
+   with ``yield_method = "offset"``, the offset yield of materials-testing software: the
+   first intersection, from the end of the linear region on, of the curve with the linear
+   fit shifted right by ``yield_offset`` × L0 (strain, default 0.002), interpolated
+   linearly between the two samples that straddle it (none: the failure point, with a note).
 5. Energy to failure = trapezoidal area from the zero to the failure point;
    σ = F/A, ε = ΔL/L0, E = k·L0/A (same region in stress–strain), u = W/(A·L0).
 
@@ -93,6 +97,9 @@ class AnalysisSettings:
     window_fraction: float = 0.2
     smoothing_points: int = 0
     yield_tolerance: float = 0.05
+    yield_method: str = "tolerance"
+    yield_offset: float = 0.002
+    ramp_strains: tuple[float, ...] = (0.01, 0.02, 0.03)
     plausible_failure_strain: tuple[float, float] = (0.005, 3.0)
     plausible_modulus_MPa: tuple[float, float] = (0.1, 10000.0)
     plausible_failure_stress_MPa: tuple[float, float] = (0.01, 500.0)
@@ -113,6 +120,12 @@ class AnalysisSettings:
             (0 < self.window_fraction < 1, "window_fraction must be in (0, 1)"),
             (self.smoothing_points >= 0, "smoothing_points must be >= 0"),
             (0 < self.yield_tolerance < 1, "yield_tolerance must be in (0, 1)"),
+            (self.yield_method in {"tolerance", "offset"},
+             "yield_method must be 'tolerance' or 'offset'"),
+            (0 < self.yield_offset < 0.5, "yield_offset must be a strain in (0, 0.5), "
+             "e.g. 0.002"),
+            (all(0 < e < 3 for e in self.ramp_strains),
+             "ramp_strains must be strains (fractions) in (0, 3), e.g. [0.01, 0.02]"),
             (all(len(r) == 2 and 0 <= r[0] < r[1] for r in ranges),
              "plausible_* ranges must be two numbers 0 <= low < high"),
             (0 <= self.min_linear_r2 <= 1, "min_linear_r2 must be in [0, 1]"),
@@ -129,6 +142,12 @@ class AnalysisSettings:
         bad = set(m) - names
         if bad:
             raise LigfitError(f"unknown analysis setting(s) {sorted(bad)}; use {sorted(names)}")
+        if "ramp_strains" in m:
+            try:
+                m["ramp_strains"] = tuple(float(v) for v in m["ramp_strains"])
+            except (TypeError, ValueError):
+                raise LigfitError(f"ramp_strains must be a list of strains; found "
+                                  f"{m['ramp_strains']!r}; fix the [analysis] settings") from None
         for key in ("force_band", "plausible_failure_strain", "plausible_modulus_MPa",
                     "plausible_failure_stress_MPa"):
             if key in m:
@@ -170,6 +189,10 @@ class CurveAnalysis:
     warnings: tuple[str, ...] = field(default=())
     #: intercept of the linear-region line F = k·ΔL + c, ΔL from the load-bearing zero (N)
     linear_intercept_N: float = float("nan")
+    #: how the yield point was found: ``tolerance 5%`` or ``offset 0.002``
+    yield_method: str = "tolerance"
+    #: elongation shift of the offset-yield line (mm; 0 for the tolerance method)
+    yield_offset_mm: float = 0.0
 
     def properties(self) -> dict[str, float]:
         """The eight properties of docs/model.md."""
@@ -481,18 +504,38 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     else:
         a_i, b_i = int(idx[0]), int(idx[-1])
     del below, xl, Fl
-    yl = Fr[b_i + 1:] < (1.0 - s.yield_tolerance) * (k * xs[b_i + 1:] + c)
-    y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
+    yield_x = yield_F = float("nan")
+    shift = 0.0
+    if s.yield_method == "offset":
+        shift = s.yield_offset * length_mm
+        g = Fr[b_i:] - (k * (xs[b_i:] - shift) + c)  # > 0 above the shifted line
+        cross = np.flatnonzero((g[:-1] > 0) & (g[1:] <= 0))
+        if cross.size:
+            j = b_i + int(cross[0])
+            g0, g1 = float(g[j - b_i]), float(g[j + 1 - b_i])
+            yield_x = float(xs[j] + (xs[j + 1] - xs[j]) * g0 / (g0 - g1))
+            yield_F = float(k * (yield_x - shift) + c)
+        else:
+            yield_x, yield_F = xf, Ff
+            notes.append(f"offset yield: the curve never meets the linear fit shifted by "
+                         f"{s.yield_offset:g} strain ({shift:.4g} mm); yield taken at failure")
+    else:
+        yl = Fr[b_i + 1:] < (1.0 - s.yield_tolerance) * (k * xs[b_i + 1:] + c)
+        y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
+        yield_x, yield_F = float(xs[y_i]), float(Fs[y_i])
     res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
         failure_strain=xf / length_mm, youngs_modulus_MPa=k * length_mm / area_mm2,
         strain_energy_density_mJ_per_mm3=energy / (area_mm2 * length_mm),
         linear_start_mm=float(xs[a_i]), linear_end_mm=float(xs[b_i]), linear_r2=r2,
-        linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
-        yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
+        linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=yield_x,
+        yield_force_N=yield_F, zero_offset_mm=x0, zero_index=zero_idx,
         failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes),
-        linear_intercept_N=c)
+        linear_intercept_N=c,
+        yield_method=(f"offset {s.yield_offset:g}" if s.yield_method == "offset"
+                      else f"tolerance {s.yield_tolerance:.0%}"),
+        yield_offset_mm=shift)
     return replace(res, warnings=res.warnings + tuple(
         plausibility_warnings(res, len(F), s, failure_test)))
 
@@ -691,7 +734,8 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "linear_start_mm": a.linear_start_mm, "linear_end_mm": a.linear_end_mm,
             "linear_r2": a.linear_r2, "linear_method": a.linear_method,
             "toe_end_mm": a.toe_end_mm, "yield_elongation_mm": a.yield_elongation_mm,
-            "yield_force_N": a.yield_force_N, "length_mm": sp.length_mm,
+            "yield_force_N": a.yield_force_N, "yield_method": a.yield_method,
+            "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
             "protocol": proto.kind if proto is not None else "",

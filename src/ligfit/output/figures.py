@@ -659,9 +659,17 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.plot([x0 + a.toe_end_mm], [on_curve(x0 + a.toe_end_mm)], "s",
             color="0.5" if grey else "#7a5195", ms=5, gid="toe_end",
             label=f"toe end {a.toe_end_mm:.3g} mm")
+    off = float(getattr(a, "yield_offset_mm", 0.0) or 0.0)
+    if off > 0 and np.isfinite(c):  # the offset-yield line: the linear fit shifted by off
+        xo = np.array([x0 + a.linear_start_mm + off,
+                       x0 + max(a.yield_elongation_mm, a.linear_end_mm) + 0.1 * (le - ls)])
+        ax.plot(xo, k * (xo - x0 - off) + c, ":", color="0.4" if grey else "#e07a1f", lw=1.0,
+                gid="offset_line", label=f"linear fit shifted by {off:.3g} mm "
+                f"({a.yield_method})")
     ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
             color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
-            label=f"yield {a.yield_force_N:.4g} N" if a.yield_elongation_mm
+            label=(f"yield {a.yield_force_N:.4g} N" + (" (offset)" if off > 0 else ""))
+            if a.yield_elongation_mm
             < a.failure_elongation_mm else "yield: none before failure (= failure point)")
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,

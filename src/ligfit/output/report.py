@@ -18,6 +18,7 @@ import pandas as pd
 
 from ..datasets.literature import nearest_groups
 from ..stats import group_label, group_title
+from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -223,7 +224,35 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
                  ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
                   "literature", "validation")},
         "files": [str(f) for f in files if not str(f).startswith("figures")],
+        "repeated_figs": [png_data_uri(figures, k) for k in spaghetti_names(o)
+                          if f"{k}.png" in figures],
     }
+
+
+def _repeated(o: AnalysisOutput) -> dict[str, Any] | None:
+    """The report's repeated-measures section: ramps.csv, Friedman, Wilcoxon, mixed model."""
+    ramps = getattr(o, "ramps", None)
+    if (ramps is None or not len(ramps)) and getattr(o, "friedman", None) is None:
+        return None
+    out: dict[str, Any] = {"notes": list(getattr(o, "repeated_notes", ()))}
+    if ramps is not None and len(ramps):
+        cols = [c for c in ("specimen", "ramp", "strain_rate_per_s", "rate_level", "final",
+                            "peak_force_N", "peak_strain", "stiffness_N_per_mm",
+                            "youngs_modulus_MPa", "energy_Nmm") if c in ramps.columns]
+        out["ramps"] = table(ramps[cols], {"strain_rate_per_s": ".3g", "peak_strain": ".4f"})
+    if o.friedman is not None:
+        out["friedman"] = table(o.friedman[["table", "property", "chi2", "df", "p", "method",
+                                            "kendall_w", "n", "k"]],
+                                {"chi2": ".3f", "p": ".3f", "kendall_w": ".3f"})
+    if o.wilcoxon is not None:
+        out["wilcoxon"] = table(o.wilcoxon[["table", "property", "rate_a", "rate_b", "W", "n",
+                                            "p", "method", "correction"]],
+                                {"W": ".1f", "p": ".3f"})
+    if o.mixed_model is not None:
+        out["mixed"] = table(o.mixed_model[["table", "property", "rate_exponent", "ci95_low",
+                                            "ci95_high", "n_specimens", "n_observations"]],
+                             {"rate_exponent": ".4f", "ci95_low": ".4f", "ci95_high": ".4f"})
+    return out
 
 
 def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
@@ -280,7 +309,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
-        "validation": _validation(o),
+        "validation": _validation(o), "repeated": _repeated(o),
         "band": f"{o.band:.0%}" if o.band is not None else None,
     }
 

@@ -69,6 +69,9 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
         "kruskal_wallis.csv": csv_bytes(o.kruskal), "pairwise.csv": csv_bytes(o.pairwise)}
     if len(o.sites):
         files["rupture_sites.csv"] = csv_bytes(o.sites.reset_index())
+    repeated = {"ramps": o.ramps if o.ramps is not None and len(o.ramps) else None,
+                "friedman": o.friedman, "wilcoxon": o.wilcoxon, "mixed_model": o.mixed_model}
+    files.update({f"{k}.csv": csv_bytes(v) for k, v in repeated.items() if v is not None})
     files["fit.json"] = (o.fit.to_json() + "\n").encode("utf-8")
     if o.fit_paper is not None:
         files["fit_paper_mode.json"] = (o.fit_paper.to_json() + "\n").encode("utf-8")
@@ -83,10 +86,15 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
                   "kruskal_wallis": o.kruskal, "pairwise": o.pairwise}
         if len(o.sites):
             sheets["rupture_sites"] = o.sites.reset_index()
+        sheets.update({k: v for k, v in repeated.items() if v is not None})
         sheets["fit"] = fit_table(o.fit)
         files["results.xlsx"] = workbook_bytes(sheets)
     report = figure_free_context(o)  # while the helper draws
     figs = collect_figures(drawing) if drawing is not None else {}
+    if figures and o.friedman is not None:
+        from .repeated_figures import repeated_figures
+
+        figs.update(repeated_figures(o, formats))
     if o.validation is not None:
         from .validation import validation_files
 
