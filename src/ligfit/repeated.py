@@ -45,6 +45,8 @@ from .stats import adjust
 RATE_LEVEL_FACTOR = 1.5
 #: Fraction of a ramp's rise (elongation above its start) whose top part gives its stiffness.
 TOP_FRACTION = 0.25
+#: Points of the even elongation grid on which the top of a ramp is interpolated for its slope.
+TOP_GRID_POINTS = 41
 #: Exact signed-rank p up to this many non-zero differences (without ties), as SPSS.
 EXACT_WILCOXON_MAX_N = 50
 #: Exact Friedman p while the table of rank sums has at most this many cells.
@@ -76,7 +78,9 @@ def ramp_properties(elongation_mm: np.ndarray, force_N: np.ndarray, ramp: Any, l
     Elongation is measured from the ramp's start (the last rest sample before it).  Peak
     force is the largest force of the ramp, peak strain its largest elongation over L0;
     stiffness is the least-squares slope of force on elongation over the top
-    :data:`TOP_FRACTION` of the rise (elongation from 75 % to 100 % of the peak), modulus
+    :data:`TOP_FRACTION` of the rise (elongation from 75 % to 100 % of the peak), the
+    loading curve linearly interpolated on :data:`TOP_GRID_POINTS` even elongations there
+    (so that the slope does not depend on how many samples a fast ramp has), modulus
     = stiffness · L0 / A; energy = trapezoidal area under the loading part (start to peak,
     N·mm); the force at each strain is interpolated on the loading part (NaN where the ramp
     does not reach it).
@@ -96,10 +100,13 @@ def ramp_properties(elongation_mm: np.ndarray, force_N: np.ndarray, ramp: Any, l
     F = np.asarray(force_N, float)[ramp.loading]
     u = np.maximum.accumulate(x - x[0])  # monotone for interpolation (noisy encoders)
     rise = float(u[-1])
-    top = u >= (1.0 - TOP_FRACTION) * rise
     k = float("nan")
-    if top.sum() >= 3 and np.ptp(u[top]) > 0:
-        k = float(np.polyfit(u[top] - u[top].mean(), F[top], 1)[0])
+    if rise > 0 and len(u) >= 3:
+        # on an even grid, not on the samples: a fast ramp has a handful of samples in its
+        # top, and a least-squares line through them weights the toe's curvature by where
+        # they fall (3 % stiffer with 4 samples than with 300: a false rate effect)
+        grid = np.linspace((1.0 - TOP_FRACTION) * rise, rise, TOP_GRID_POINTS)
+        k = float(np.polyfit(grid - grid.mean(), np.interp(grid, u, F), 1)[0])
     peak_force = float(np.asarray(force_N, float)[ramp.samples].max())
     out = {"peak_force_N": peak_force, "peak_elongation_mm": rise,
            "peak_strain": rise / length_mm, "stiffness_N_per_mm": k,
