@@ -435,7 +435,7 @@ _MANIFEST_KEYS = {
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
                  "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction",
-                 "overrides"},
+                 "overrides", "yield_method", "yield_offset", "ramp_strains"},
     "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm", "population",
             "band"},
     "report": {"prediction_rates_per_s", "literature", "figures"},
