@@ -461,7 +461,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
-                          band=a.band)
+                          band=a.band, reference_strain=a.reference_strain,
+                          reference_force_N=a.reference_force_N)
     if info.get("synthetic"):
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
               "based on measurements (the .osim file says so in its header comment)",
@@ -472,6 +473,10 @@ def cmd_export(a: argparse.Namespace) -> int:
                   f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
                   f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
                   else ""), file=sys.stderr)
+        if a.reference_strain is not None or a.reference_force_N is not None:
+            print(f"slack length {info['slack_length_m'] * 1000:.4g} mm: the ligament is "
+                  f"{a.length_mm:g} mm long at strain {info['reference_strain']:.4g} in the "
+                  "reference pose (slider coordinate 0)", file=sys.stderr)
     return 0
 
 
@@ -798,6 +803,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the low and high curves of the band holding fraction F "
                          "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
                          "off; needs a fit --population)")
+    ref = eo.add_mutually_exclusive_group()
+    ref.add_argument("--reference-strain", type=float, default=None, metavar="E",
+                     help="strain of the ligament in the model's reference pose, where it is "
+                          "--length-mm long: slack length = L / (1 + E) (a fraction)")
+    ref.add_argument("--reference-force-N", type=_positive("N"), default=None, metavar="F",
+                     help="force of the ligament in the reference pose: the slack length "
+                          "from the strain at which the prediction carries F")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)
