@@ -507,6 +507,45 @@ def cmd_validate(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plan(a: argparse.Namespace) -> int:
+    if a.out:
+        check_out_file(a.out)
+    from .fitting import FitResult
+    from .plan import plan
+
+    res = FitResult.from_json(a.fit)
+    p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
+             within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
+    for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(
+            min(p.rates_per_s)):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
+    if res.settings.get("data") == "SYNTHETIC":
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
+    print(p.text())
+    if a.out:
+        from .io import write_csv_atomic
+
+        write_csv_atomic(a.out, p.table)
+        if not a.quiet:
+            print(f"wrote the power at every n computed to {a.out}", file=sys.stderr)
+    return 0
+
+
+def _rates(text: str) -> list[float]:
+    conv = _positive("1/s")
+    return [conv(t.strip()) for t in text.split(",") if t.strip()]
+
+
+def _log_sd(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= v < 5:
+        raise argparse.ArgumentTypeError(f"must be a log-SD in [0, 5), found {text}")
+    return v
+
+
 # ---------------------------------------------------------------------------- argument types
 
 def _strain(text: str) -> float:
@@ -813,6 +852,27 @@ def build_parser() -> argparse.ArgumentParser:
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)
+
+    pl = parser("plan", "specimens needed to detect a rate effect, from a population fit")
+    pl.add_argument("fit", metavar="FIT.json", help="a population fit (ligfit fit --population)")
+    pl.add_argument("--rates", type=_rates, required=True, metavar="R1,R2",
+                    help="two or more nominal strain rates (1/s), comma-separated")
+    pl.add_argument("--strain", type=_fraction, required=True, metavar="E",
+                    help="engineering strain (fraction) at which the force is compared")
+    pl.add_argument("--power", type=_fraction, default=0.8, help="target power")
+    pl.add_argument("--alpha", type=_fraction, default=0.05, help="significance level")
+    pl.add_argument("--draws", type=_count(100, "simulated studies per n"), default=2000,
+                    help="simulated studies per n")
+    pl.add_argument("--seed", type=int, default=0, help="random seed")
+    pl.add_argument("--within-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="test-retest scatter: SD of the log force of one specimen tested "
+                         "again at the same rate")
+    pl.add_argument("--area-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="SD of log area between specimens")
+    pl.add_argument("--out", default=None, metavar="PLAN.csv",
+                    help="also write the power at every n computed")
+    quiet(pl)
+    pl.set_defaults(func=cmd_plan)
     return p
 
 

@@ -297,21 +297,15 @@ def _friedman_stat(rank_sums: np.ndarray, n: int, k: int, sum_r2: float) -> Any:
         return np.where(den > 1e-12, num / den, np.nan)
 
 
-def friedman_exact_p(ranks: np.ndarray) -> float | None:
-    """Exact permutation p of Friedman's χ² (None when the enumeration would be too large).
-
-    ``ranks`` is n × k, each row the (mid)ranks of one specimen.  Every distinct
-    permutation of each row is equally likely under the null; the joint distribution of
-    the rank sums of the first k − 1 levels is built block by block (a convolution over a
-    table of rank sums, doubled to integers), and p = P(χ² ≥ χ²_obs).
-    """
+def _friedman_distribution(ranks: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Null distribution of Friedman's χ² given each specimen's (mid)ranks: the χ² values
+    and their probabilities (None when the table of rank sums would be too large)."""
     rr = np.rint(2 * np.asarray(ranks, float)).astype(np.int64)
     n, k = rr.shape
     if k < 2 or n < 1:
         return None
     dims = k - 1
-    hi = int(rr.max(axis=1).sum()) if dims else 0
-    size = hi + 1
+    size = int(rr.max(axis=1).sum()) + 1
     if size**dims > EXACT_FRIEDMAN_CELLS or n > 100:
         return None
     dist = np.zeros((size,) * dims)
@@ -328,11 +322,41 @@ def friedman_exact_p(ranks: np.ndarray) -> float | None:
     sum_r2 = float((np.asarray(ranks, float) ** 2).sum())
     grid = np.stack(np.meshgrid(*[np.arange(size)] * dims, indexing="ij"), axis=-1)
     sums = np.concatenate([grid, total - grid.sum(axis=-1, keepdims=True)], axis=-1) / 2.0
-    obs = float(_friedman_stat(np.asarray(ranks, float).sum(axis=0), n, k, sum_r2))
     stat = _friedman_stat(sums, n, k, sum_r2)
     keep = dist > 0
+    return stat[keep], dist[keep]
+
+
+def friedman_exact_p(ranks: np.ndarray) -> float | None:
+    """Exact permutation p of Friedman's χ² (None when the enumeration would be too large).
+
+    ``ranks`` is n × k, each row the (mid)ranks of one specimen.  Every distinct
+    permutation of each row is equally likely under the null; the joint distribution of
+    the rank sums of the first k − 1 levels is built block by block (a convolution over a
+    table of rank sums, doubled to integers), and p = P(χ² ≥ χ²_obs).
+    """
+    d = _friedman_distribution(ranks)
+    if d is None:
+        return None
+    stat, prob = d
+    r = np.asarray(ranks, float)
+    n, k = r.shape
+    obs = float(_friedman_stat(r.sum(axis=0), n, k, float((r**2).sum())))
     tol = 1e-9 * max(1.0, abs(obs))
-    return float(min(1.0, dist[keep & (stat >= obs - tol)].sum()))
+    return float(min(1.0, prob[stat >= obs - tol].sum()))
+
+
+def friedman_null_table(n: int, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """For untied data: the distinct χ² values of n specimens × k levels, ascending, and
+    P(χ² ≥ value) for each (None when too large to enumerate)."""
+    d = _friedman_distribution(np.tile(np.arange(1.0, k + 1), (n, 1)))
+    if d is None:
+        return None
+    stat, prob = d
+    vals, inv = np.unique(np.round(stat, 9), return_inverse=True)
+    pv = np.bincount(inv.ravel(), weights=prob.ravel())
+    upper = np.cumsum(pv[::-1])[::-1]
+    return vals, np.minimum(upper, 1.0)
 
 
 def friedman(values: np.ndarray, exact: bool = True) -> dict[str, Any]:
