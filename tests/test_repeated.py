@@ -308,3 +308,32 @@ def test_ramp_stiffness_does_not_depend_on_how_densely_a_fast_ramp_is_sampled():
         ks.append(ligfit.repeated.ramp_properties(rec.elongation_mm, rec.force_N, ramps[0],
                                                   30.0, 50.0)["stiffness_N_per_mm"])
     assert ks[0] == pytest.approx(ks[1], rel=5e-3)
+
+
+def test_analyze_of_a_sheet_with_subjects_runs_friedman_not_kruskal_wallis(tmp_path):
+    """SYNTHETIC: 6 subjects, each with one single-ramp file at 0.003 and one at 0.3 1/s (the
+    sheet-row workaround); viscosity makes every subject's failure force rise with rate."""
+    from ligfit.datasets.synthetic import single_ramp_record
+    from ligfit.pipeline import run
+
+    rng = np.random.default_rng(0)
+    specs = []
+    for i in range(6):
+        m = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5,
+                                   K_MPa=400 * float(np.exp(rng.normal(0, 0.2))), eta_MPa_s=30.0)
+        for r in (0.003, 0.3):
+            rec = single_ramp_record(m, rate_per_s=r, sample_hz=50.0 if r < 0.01 else 4000.0,
+                                     noise_N=0.2, seed=i)
+            specs.append({"specimen": f"S{i}_{r}", "record": rec, "strain_rate_per_s": r})
+    sheet = write_study(tmp_path, specs, "subjects")
+    df = pd.read_csv(sheet)
+    df["subject"] = df["specimen"].str.split("_").str[0]
+    df.to_csv(sheet, index=False)
+    o = run(sheet, compare=False)
+    assert o.kruskal.empty and o.pairwise.empty
+    f = o.friedman.set_index("property").loc["failure_force_N"]
+    assert (f["n"], f["k"], f["table"]) == (6, 2, "properties.csv")
+    assert f["p"] == pytest.approx(2 / 64)  # k = 2: the sign test, all six of one sign
+    w = o.wilcoxon.set_index("property").loc["failure_force_N"]
+    assert (w["W"], w["p"]) == (21.0, 2 / 64)
+    assert any("pseudo-replication" in n and "S0 (0.003, 0.3)" in n for n in o.repeated_notes)

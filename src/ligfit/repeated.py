@@ -145,8 +145,8 @@ def ramp_table(study: Any, analyses: Sequence[Any] | None = None,
     :func:`rate_levels`, over the sub-failure ramps of the study), ``final`` (the record's
     last ramp, whose failure properties are in properties.csv), ``to_failure``, the
     properties of :func:`ramp_properties`, ``values_from``, ``length_mm``, ``area_mm2``,
-    ``excluded``.  The final ramp's peak force, stiffness, modulus and energy are those of
-    the failure analysis (``analyses``, in study order; NaN without them): the top of a
+    ``excluded``.  The final ramp's peak force and elongation (strain), stiffness, modulus and
+    energy are those of the failure analysis (``analyses``, in study order; NaN without them): the top of a
     ramp to failure is the failure, not a region to fit a slope to.
     An empty frame when no specimen is a ``ramps`` record.
     """
@@ -168,6 +168,8 @@ def ramp_table(study: Any, analyses: Sequence[Any] | None = None,
             if row["final"]:  # its top is the failure: the failure analysis' values
                 a = analyses[k] if analyses is not None else None
                 row.update({"peak_force_N": a.failure_force_N if a else float("nan"),
+                            "peak_elongation_mm": a.failure_elongation_mm if a else float("nan"),
+                            "peak_strain": a.failure_strain if a else float("nan"),
                             "stiffness_N_per_mm": a.stiffness_N_per_mm if a else float("nan"),
                             "youngs_modulus_MPa": a.youngs_modulus_MPa if a else float("nan"),
                             "energy_Nmm": a.energy_to_failure_Nmm if a else float("nan"),
