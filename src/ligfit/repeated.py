@@ -145,9 +145,9 @@ def ramp_table(study: Any, analyses: Sequence[Any] | None = None,
     :func:`rate_levels`, over the sub-failure ramps of the study), ``final`` (the record's
     last ramp, whose failure properties are in properties.csv), ``to_failure``, the
     properties of :func:`ramp_properties`, ``values_from``, ``length_mm``, ``area_mm2``,
-    ``excluded``.  The final ramp's peak force and elongation (strain), stiffness, modulus and
-    energy are those of the failure analysis (``analyses``, in study order; NaN without them): the top of a
-    ramp to failure is the failure, not a region to fit a slope to.
+    ``excluded``.  The final ramp's peak force and elongation (strain), stiffness, modulus
+    and energy are those of the failure analysis (``analyses``, in study order; NaN without
+    them): the top of a ramp to failure is the failure, not a region to fit a slope to.
     An empty frame when no specimen is a ``ramps`` record.
     """
     from .segments import protocol_of, specimen_ramps
