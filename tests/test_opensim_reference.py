@@ -78,6 +78,10 @@ def test_reference_strain_sets_the_slack_length_and_opensim_reproduces_the_predi
     assert t["reference_length"][0] == pytest.approx(LENGTH / 1000, rel=1e-12)
     assert abs(t["ligament"][0]) < 1e-9 and abs(t["blankevoort"][0]) < 1e-9  # 0 at slack
     np.testing.assert_allclose(t["ligament"][1:4], closed_form_force(strains), rtol=0.01)
+    # and ligfit's own prediction for a specimen of the slack length (what `predict` gives)
+    sim = fit_result.predict(RATE, 0.3, area_mm2=AREA, length_mm=slack_m * 1000, n=3001)
+    pred = np.interp(strains * slack_m * 1000, sim.elongation_mm, sim.force_N)
+    np.testing.assert_allclose(t["ligament"][1:4], pred, rtol=0.01)
     # in the reference pose the ligament carries the force of its reference strain
     assert t["ligament"][4] == pytest.approx(float(closed_form_force(0.03)), rel=0.01)
 

@@ -44,7 +44,8 @@ from .distributions import chi2_sf, norm_sf
 from .errors import LigfitError
 
 LINEAR_SCAN = 20  # n = 2..LINEAR_SCAN computed one by one, then doubling and bisection
-MAX_N = 2000
+MAX_N = 500  # the largest n searched
+CHUNK_VALUES = 4_000_000  # simulated values per batch of studies (memory)
 
 
 @dataclass(frozen=True)
@@ -210,16 +211,21 @@ def simulated_power(basis: np.ndarray, mu: np.ndarray, cov: np.ndarray, *, desig
     k = basis.shape[1]
     d = {"independent": 0, "repeated": 1}[design]
     rng = np.random.default_rng([seed, d, n])
-    if d == 0:  # k groups of n different specimens, group j at rate j
-        sc = _draw_scales(rng, (draws, k, n), mu, cov, area_log_sd)
-        F = np.einsum("djis,sj->dji", sc, basis)  # draws × k × n
-    else:
-        sc = _draw_scales(rng, (draws, n), mu, cov, area_log_sd)
-        F = sc @ basis  # draws × n × k
-    if within_log_sd > 0:
-        F = F * np.exp(rng.normal(0.0, within_log_sd, size=F.shape))
-    p = independent_p(F) if d == 0 else repeated_p(F)
-    return float(np.mean(p < alpha))
+    chunk = max(1, CHUNK_VALUES // (k * n * basis.shape[0]))  # studies per batch (memory)
+    hits = 0
+    for start in range(0, draws, chunk):
+        m = min(chunk, draws - start)
+        if d == 0:  # k groups of n different specimens, group j at rate j
+            sc = _draw_scales(rng, (m, k, n), mu, cov, area_log_sd)
+            F = np.einsum("djis,sj->dji", sc, basis)  # studies × k × n
+        else:
+            sc = _draw_scales(rng, (m, n), mu, cov, area_log_sd)
+            F = sc @ basis  # studies × n × k
+        if within_log_sd > 0:
+            F = F * np.exp(rng.normal(0.0, within_log_sd, size=F.shape))
+        p = independent_p(F) if d == 0 else repeated_p(F)
+        hits += int(np.count_nonzero(p < alpha))
+    return hits / draws
 
 
 def plan(result: Any, rates_per_s: Any, strain: float, *, power: float = 0.8,

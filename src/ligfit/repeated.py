@@ -497,10 +497,15 @@ def repeated_statistics(df: pd.DataFrame, level: str, subject: str, properties: 
             base = {"property": prop, "n_specimens": n_sp, "n_observations": int(ok.sum()),
                     "method": "MixedLM REML, random intercept per specimen, Wald 95 % interval",
                     "table": table}
+            dropped = int((np.isfinite(vv) & ~ok).sum())
+            left = (f"{dropped} row(s) with a non-positive value or rate left out (a log "
+                    "needs them positive)") if dropped else ""
             if n_sp >= 3 and len(np.unique(np.round(np.log(rr[ok]), 6))) >= 2 \
                     and ok.sum() > n_sp + 1:
                 try:
-                    mm.append({**base, **mixed_model(np.log(vv[ok]), np.log(rr[ok]), subj)})
+                    fitd = mixed_model(np.log(vv[ok]), np.log(rr[ok]), subj)
+                    fitd["note"] = "; ".join(x for x in (left, fitd["note"]) if x)
+                    mm.append({**base, **fitd})
                 except (np.linalg.LinAlgError, ValueError) as exc:
                     mm.append({**base, "note": f"the mixed model could not be fitted: {exc}"})
             else:
