@@ -337,3 +337,14 @@ def test_analyze_of_a_sheet_with_subjects_runs_friedman_not_kruskal_wallis(tmp_p
     w = o.wilcoxon.set_index("property").loc["failure_force_N"]
     assert (w["W"], w["p"]) == (21.0, 2 / 64)
     assert any("pseudo-replication" in n and "S0 (0.003, 0.3)" in n for n in o.repeated_notes)
+
+
+def test_console_summary_names_each_test_with_its_values():
+    from ligfit.repeated import format_repeated
+
+    fr, _, mm, _, _ = study_repeated(_subject_table(), None, "strain_rate_per_s")
+    text = format_repeated(fr, mm)
+    r, m = fr.iloc[0], mm.iloc[0]
+    assert f"chi2 {r['chi2']:.3f} (df 2), p {r['p']:.3g} exact" in text
+    assert f"exponent {m['rate_exponent']:.4f} [{m['ci95_low']:.4f}, {m['ci95_high']:.4f}]" \
+        in text

@@ -110,6 +110,10 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         _print_specimen_warnings(out.properties)
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
+        if out.friedman is not None:
+            from .repeated import format_repeated
+
+            print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         _print_checks(out.study, out.analyses)

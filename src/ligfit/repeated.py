@@ -589,3 +589,20 @@ def study_repeated(properties: pd.DataFrame, ramps: pd.DataFrame | None, group_b
         return (*empty_tables(), repeats, notes)
     fr, wx, mm = (pd.concat([p[i] for p in parts], ignore_index=True) for i in range(3))
     return fr, wx, mm, repeats, notes
+
+
+def format_repeated(friedman_table: pd.DataFrame, mixed: pd.DataFrame | None) -> str:
+    """Console lines of the repeated-measures tests: one per property and source table."""
+    lines = ["Repeated measures (Friedman; mixed-model rate exponent, 95 % interval):"]
+    mm = mixed.set_index(["table", "property"]) if mixed is not None and len(mixed) else None
+    for _, r in friedman_table.iterrows():
+        text = (f"  {r['property']} ({r['table']}, n = {r['n']}): chi2 {r['chi2']:.3f} "
+                f"(df {r['df']}), p {r['p']:.3g} {r['method']}, Kendall's W "
+                f"{r['kendall_w']:.3f}")
+        key = (r["table"], r["property"])
+        if mm is not None and key in mm.index and pd.notna(mm.loc[key, "rate_exponent"]):
+            m = mm.loc[key]
+            text += (f"; exponent {m['rate_exponent']:.4f} [{m['ci95_low']:.4f}, "
+                     f"{m['ci95_high']:.4f}]")
+        lines.append(text)
+    return "\n".join(lines)
