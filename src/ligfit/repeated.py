@@ -50,7 +50,7 @@ TOP_GRID_POINTS = 41
 #: Exact signed-rank p up to this many non-zero differences (without ties), as SPSS.
 EXACT_WILCOXON_MAX_N = 50
 #: Exact Friedman p while the table of rank sums has at most this many cells.
-EXACT_FRIEDMAN_CELLS = 2_000_000
+EXACT_FRIEDMAN_CELLS = 250_000
 #: Default strains (engineering, fraction) at which ``ramps.csv`` gives each ramp's force.
 DEFAULT_RAMP_STRAINS = (0.01, 0.02, 0.03)
 
@@ -302,7 +302,9 @@ def _friedman_stat(rank_sums: np.ndarray, n: int, k: int, sum_r2: float) -> Any:
 def _friedman_distribution(ranks: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Null distribution of Friedman's χ² given each specimen's (mid)ranks: the χ² values
     and their probabilities (None when the table of rank sums would be too large)."""
-    rr = np.rint(2 * np.asarray(ranks, float)).astype(np.int64)
+    r0 = np.asarray(ranks, float)
+    scale = 1 if np.all(r0 == np.rint(r0)) else 2  # mid-ranks are halves: doubled to integers
+    rr = np.rint(scale * r0).astype(np.int64)
     n, k = rr.shape
     if k < 2 or n < 1:
         return None
@@ -323,7 +325,7 @@ def _friedman_distribution(ranks: np.ndarray) -> tuple[np.ndarray, np.ndarray] |
     total = int(rr.sum())
     sum_r2 = float((np.asarray(ranks, float) ** 2).sum())
     grid = np.stack(np.meshgrid(*[np.arange(size)] * dims, indexing="ij"), axis=-1)
-    sums = np.concatenate([grid, total - grid.sum(axis=-1, keepdims=True)], axis=-1) / 2.0
+    sums = np.concatenate([grid, total - grid.sum(axis=-1, keepdims=True)], axis=-1) / scale
     stat = _friedman_stat(sums, n, k, sum_r2)
     keep = dist > 0
     return stat[keep], dist[keep]
@@ -337,17 +339,25 @@ def friedman_exact_p(ranks: np.ndarray) -> float | None:
     the rank sums of the first k − 1 levels is built block by block (a convolution over a
     table of rank sums, doubled to integers), and p = P(χ² ≥ χ²_obs).
     """
-    d = _friedman_distribution(ranks)
-    if d is None:
-        return None
-    stat, prob = d
     r = np.asarray(ranks, float)
     n, k = r.shape
     obs = float(_friedman_stat(r.sum(axis=0), n, k, float((r**2).sum())))
     tol = 1e-9 * max(1.0, abs(obs))
+    if np.array_equal(np.sort(r, axis=1), np.tile(np.arange(1.0, k + 1), (n, 1))):
+        table = friedman_null_table(n, k)  # untied: one table per (n, k), cached
+        if table is None:
+            return None
+        vals, upper = table
+        i = int(np.searchsorted(vals, obs - tol, side="left"))
+        return float(upper[i]) if i < len(upper) else 0.0
+    d = _friedman_distribution(r)
+    if d is None:
+        return None
+    stat, prob = d
     return float(min(1.0, prob[stat >= obs - tol].sum()))
 
 
+@lru_cache(maxsize=32)
 def friedman_null_table(n: int, k: int) -> tuple[np.ndarray, np.ndarray] | None:
     """For untied data: the distinct χ² values of n specimens × k levels, ascending, and
     P(χ² ≥ value) for each (None when too large to enumerate)."""
