@@ -100,7 +100,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h)
+              helper=h, independent=a.independent)
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
@@ -110,6 +110,10 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         _print_specimen_warnings(out.properties)
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
+        if out.friedman is not None:
+            from .repeated import format_repeated
+
+            print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         _print_checks(out.study, out.analyses)
@@ -231,7 +235,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
         _print_specimen_warnings(kept)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels,
-                    source=a.table)
+                    source=a.table, independent=a.independent)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
                       _command(a))
@@ -474,7 +478,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
-                          band=a.band)
+                          band=a.band, reference_strain=a.reference_strain,
+                          reference_force_N=a.reference_force_N)
     if info.get("synthetic"):
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
               "based on measurements (the .osim file says so in its header comment)",
@@ -485,6 +490,10 @@ def cmd_export(a: argparse.Namespace) -> int:
                   f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
                   f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
                   else ""), file=sys.stderr)
+        if a.reference_strain is not None or a.reference_force_N is not None:
+            print(f"slack length {info['slack_length_m'] * 1000:.4g} mm: the ligament is "
+                  f"{a.length_mm:g} mm long at strain {info['reference_strain']:.4g} in the "
+                  "reference pose (slider coordinate 0)", file=sys.stderr)
     return 0
 
 
@@ -513,6 +522,45 @@ def cmd_validate(a: argparse.Namespace) -> int:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()}", file=sys.stderr)
     return 0
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    if a.out:
+        check_out_file(a.out)
+    from .fitting import FitResult
+    from .plan import plan
+
+    res = FitResult.from_json(a.fit)
+    p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
+             within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
+    for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(
+            min(p.rates_per_s)):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
+    if res.settings.get("data") == "SYNTHETIC":
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
+    print(p.text())
+    if a.out:
+        from .io import write_csv_atomic
+
+        write_csv_atomic(a.out, p.table)
+        if not a.quiet:
+            print(f"wrote the power at every n computed to {a.out}", file=sys.stderr)
+    return 0
+
+
+def _rates(text: str) -> list[float]:
+    conv = _positive("1/s")
+    return [conv(t.strip()) for t in text.split(",") if t.strip()]
+
+
+def _log_sd(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= v < 5:
+        raise argparse.ArgumentTypeError(f"must be a log-SD in [0, 5), found {text}")
+    return v
 
 
 # ---------------------------------------------------------------------------- argument types
@@ -614,6 +662,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
                             "Sig.)]', asymptotic = normal approximation with tie correction "
                             "(`ligfit docs statistics`)")
+        q.add_argument("--independent", action="store_true",
+                       help="run Kruskal-Wallis and Mann-Whitney even when one specimen "
+                            "(a subject column) appears in several groups")
         q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",
@@ -816,9 +867,37 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the low and high curves of the band holding fraction F "
                          "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
                          "off; needs a fit --population)")
+    ref = eo.add_mutually_exclusive_group()
+    ref.add_argument("--reference-strain", type=float, default=None, metavar="E",
+                     help="strain of the ligament in the model's reference pose, where it is "
+                          "--length-mm long: slack length = L / (1 + E) (a fraction)")
+    ref.add_argument("--reference-force-N", type=_positive("N"), default=None, metavar="F",
+                     help="force of the ligament in the reference pose: the slack length "
+                          "from the strain at which the prediction carries F")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)
+
+    pl = parser("plan", "specimens needed to detect a rate effect, from a population fit")
+    pl.add_argument("fit", metavar="FIT.json", help="a population fit (ligfit fit --population)")
+    pl.add_argument("--rates", type=_rates, required=True, metavar="R1,R2",
+                    help="two or more nominal strain rates (1/s), comma-separated")
+    pl.add_argument("--strain", type=_fraction, required=True, metavar="E",
+                    help="engineering strain (fraction) at which the force is compared")
+    pl.add_argument("--power", type=_fraction, default=0.8, help="target power")
+    pl.add_argument("--alpha", type=_fraction, default=0.05, help="significance level")
+    pl.add_argument("--draws", type=_count(100, "simulated studies per n"), default=2000,
+                    help="simulated studies per n")
+    pl.add_argument("--seed", type=int, default=0, help="random seed")
+    pl.add_argument("--within-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="test-retest scatter: SD of the log force of one specimen tested "
+                         "again at the same rate")
+    pl.add_argument("--area-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="SD of log area between specimens")
+    pl.add_argument("--out", default=None, metavar="PLAN.csv",
+                    help="also write the power at every n computed")
+    quiet(pl)
+    pl.set_defaults(func=cmd_plan)
     return p
 
 
