@@ -19,7 +19,9 @@ from typing import Any, NoReturn
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
-from .output.folder import check_out_dir, check_out_file
+from .neutral import escaped_terminal, terminal_line, write_data
+from .output import folder as _folder
+from .output.folder import check_out_dir, check_out_file, check_out_set
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -73,8 +75,14 @@ def _unit(group_by: str) -> str:
     return f" {u}" if u else ""
 
 
+def _inputs(a: argparse.Namespace) -> list[Any]:
+    return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
+                                          "overrides")]
+
+
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    # before any data is read or heavy module loaded
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.ANALYSIS_NAMES, force=a.force)
     formats = figure_formats(a.figures) if a.figures is not None else None
     from .parallel import helper
 
@@ -105,7 +113,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
             "and the report")
-    files = write_set(rendered, a.out, _command(a))
+    files = write_set(rendered, a.out, _command(a), force=a.force)
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
@@ -178,7 +186,7 @@ def cmd_properties(a: argparse.Namespace) -> int:
         if not a.quiet:
             print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
     else:
-        sys.stdout.write(csv_text(df))
+        write_data(csv_text(df))
     return 0
 
 
@@ -202,7 +210,8 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    check_out_dir(a.out)  # before the table is read
+    # before the table is read
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.STATS_NAMES, force=a.force)
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
@@ -221,7 +230,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
                     source=a.table)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
-                      _command(a))
+                      _command(a), force=a.force)
     if not a.quiet:
         print(format_table2(res.summary, res.kruskal, "" if labels else _unit(a.group_by)))
         if res.synthetic:
@@ -290,16 +299,24 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
-    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten)."""
+    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten),
+    whose settings file beside it (predict's ``CURVE.csv.json``) is one, or, for an output
+    folder, the folder of one."""
     out = getattr(a, "out", None)
     if not out:
         return
-    inputs = [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
-                                            "overrides")]
-    for src in [*inputs, *extra]:
+    inputs = [*_inputs(a), *extra]
+    sidecar = f"{out}.json" if getattr(a, "command", "") == "predict" else None
+    for src in inputs:
         if src and _same_file(Path(out), Path(src)):
             raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
                               "destroy it: give another output name")
+        if src and sidecar and _same_file(Path(sidecar), Path(src)):
+            raise LigfitError(f"--out {out}: its settings file {sidecar} would replace the "
+                              f"input file {src}: give another output name (e.g. --out "
+                              f"{out}.csv)")
+    if getattr(a, "command", "") in ("analyze", "demo", "stats", "validate"):
+        _folder.refuse_input_folder(out, inputs)
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -429,7 +446,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
             print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out} "
                   f"(settings in {a.out}.json)", file=sys.stderr)
     else:
-        sys.stdout.write(csv_text(df))
+        write_data(csv_text(df))
     return 0
 
 
@@ -476,7 +493,8 @@ def cmd_export(a: argparse.Namespace) -> int:
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
-    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    # before any data is read or heavy module loaded
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.VALIDATION_NAMES, force=a.force)
     from .fitting import FitResult
     from .io import load_study
     from .output.validation import validation_files
@@ -490,7 +508,7 @@ def cmd_validate(a: argparse.Namespace) -> int:
     synthetic = st.synthetic or res.settings.get("data") == "SYNTHETIC"
     # everything rendered before anything written
     files = validation_files(v, res.model.name, synthetic=synthetic)
-    write_set(files, a.out, _command(a))
+    write_set(files, a.out, _command(a), force=a.force)
     if not a.quiet:
         cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
                 "extrapolated"]
@@ -616,10 +634,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="manual linear region, zero, failure point or exclusion per "
                             "specimen: the overrides.csv that ligfit review downloads")
 
+    def force(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--force", action="store_true",
+                       help="replace files in --out that have the names of ligfit's outputs "
+                            "but are not listed in its ligfit-outputs.json (else refused)")
+
     def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
         q.add_argument("--out", default=default_out, metavar="DIR",
                        help="output folder, created if missing; ligfit's files of an earlier "
                             "run there are replaced, other files are kept")
+        force(q)
         stats_opts(q)
         q.add_argument("--model", default=None, metavar="NAME",
                        help=f"model to fit, one of: {models}; default: the manifest's [fit] "
@@ -650,6 +674,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="ligfit-stats", metavar="DIR",
                    help="output folder, created if missing; ligfit's files of an earlier run "
                         "there are replaced, other files are kept")
+    force(s)
     s.add_argument("--no-figures", action="store_true", help="do not draw figures")
     s.add_argument("--label", action="append", metavar="GROUP=LABEL",
                    help="rename a group in the outputs, e.g. --label 0.003=A (repeatable)")
@@ -770,6 +795,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "seen")
     va.add_argument("--out", default="ligfit-validation", metavar="DIR",
                     help="folder for validation.csv, validation.json, figures/validation.png")
+    force(va)
     quiet(va)
     va.set_defaults(func=cmd_validate)
 
@@ -802,7 +828,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Every line printed shows control characters escaped (:mod:`ligfit.neutral`).
+    """
+    with escaped_terminal():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a = parser.parse_args(argv)
@@ -817,10 +851,11 @@ def main(argv: list[str] | None = None) -> int:
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
     except LigfitError as exc:
-        print(f"ligfit: error: {exc}", file=sys.stderr)
+        print(f"ligfit: error: {terminal_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
-        print(f"ligfit: error: {exc}; check the path and permissions", file=sys.stderr)
+        print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("ligfit: interrupted; nothing was written", file=sys.stderr)
@@ -828,8 +863,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a bug, not bad input: say so in one line
         if os.environ.get("LIGFIT_DEBUG"):
             raise
-        print(f"ligfit: internal error ({exc.__class__.__name__}: {exc}); this is a bug in "
-              "ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
+        print(f"ligfit: internal error ({exc.__class__.__name__}: {terminal_line(exc)}); this "
+              "is a bug in ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
               file=sys.stderr)
         return 1
 

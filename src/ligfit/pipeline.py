@@ -29,6 +29,7 @@ from .fitting import (
 from .fitting.validation import comparison_rows, comparison_table
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
+from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
 from .properties import (
     PROPERTY_COLUMNS,
@@ -301,7 +302,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
     try:
-        return pd.read_csv(path)
+        return csv_unprefixed_frame(pd.read_csv(path))  # '=x as ligfit writes it: =x
     except FileNotFoundError:
         raise InputFileError(path, "the table does not exist", "check the path") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

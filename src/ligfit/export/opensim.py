@@ -16,6 +16,7 @@ constant crosshead speed is baked in, as OpenSim's components have no strain-rat
 from __future__ import annotations
 
 import math
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -176,8 +177,10 @@ def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, ar
                               band=band)
     p = Path(out)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.name}.tmp")
-    try:
+    # OpenSim prints to a path: a fresh private folder of ligfit's own, so that no file or
+    # link of the user's (a ``.NAME.osim.tmp`` beside the target) is followed or removed
+    with tempfile.TemporaryDirectory(prefix="ligfit-osim-") as private:
+        tmp = Path(private) / "model.osim"
         if forces_only:
             fs = osim.ForceSet()
             for i in range(model.getForceSet().getSize()):
@@ -186,8 +189,6 @@ def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, ar
         else:
             model.printToXML(str(tmp))
         text = tmp.read_text(encoding="utf-8")
-    finally:
-        tmp.unlink(missing_ok=True)
     notes = result.extrapolation(strain_rate_per_s, max_strain) \
         if hasattr(result, "extrapolation") else []
     info["extrapolated"] = bool(notes)

@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import LigfitError
+from ..neutral import csv_safe_frame
 
 #: How floats are written in every CSV ligfit produces: 10 significant digits, enough for
 #: any measured or fitted quantity and free of binary noise (0.9 stays 0.9, not
@@ -35,7 +36,12 @@ def dir_mode() -> int:
 
 
 def atomic_write_bytes(path: Path | str, data: bytes) -> Path:
-    """Write ``data`` to ``path`` so that readers see either the old file or the whole new one."""
+    """Write ``data`` to ``path`` so that readers see either the old file or the whole new one.
+
+    The temporary file is created beside the target under a fresh random name with
+    ``O_EXCL | O_NOFOLLOW`` (:func:`tempfile.mkstemp`): no existing file or link is opened,
+    followed or removed.
+    """
     p = Path(path)
     if p.is_dir():
         raise LigfitError(f"{p}: is a directory; give a file name for the output")
@@ -58,8 +64,11 @@ def atomic_write_text(path: Path | str, text: str) -> Path:
 
 
 def csv_text(df: pd.DataFrame) -> str:
-    """A DataFrame as CSV text: no index, ``\\n`` line ends, floats as :data:`CSV_FLOAT_FORMAT`."""
-    return df.to_csv(index=False, lineterminator="\n", float_format=CSV_FLOAT_FORMAT)
+    """A DataFrame as CSV text: no index, ``\\n`` line ends, floats as :data:`CSV_FLOAT_FORMAT`;
+    a text cell that would start a spreadsheet formula gets an apostrophe before it
+    (:func:`ligfit.neutral.csv_text_cell`)."""
+    return csv_safe_frame(df).to_csv(index=False, lineterminator="\n",
+                                     float_format=CSV_FLOAT_FORMAT)
 
 
 def write_csv_atomic(path: Path | str, df: pd.DataFrame) -> Path:

@@ -7,15 +7,17 @@ and :func:`stats_figures` lay the plots out into the figures of an output set.
 
 from __future__ import annotations
 
+import functools
 import io
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numpy as np
 import pandas as pd
 
 from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
+from ..neutral import PLAIN_FIGURE_TEXT, terminal_text
 from ..properties import PROPERTY_COLUMNS, analysis_notes
 from ..simulate import ConstantCrosshead
 from ..stats import group_labels, group_order
@@ -31,6 +33,30 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Longest group label drawn in full on an axis (longer ones end in '…').
 TICK_LABEL_CHARS = 18
 COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def plain_text(fn: _F) -> _F:
+    """``fn`` drawing every text as written: mathtext and LaTeX off
+    (:data:`ligfit.neutral.PLAIN_FIGURE_TEXT`), so that a label ``$\\bar{$`` from a sheet
+    is shown, not parsed (and a parse error cannot stop a run after its work); a control
+    character no font has a glyph for is drawn as nothing, without a warning."""
+
+    @functools.wraps(fn)
+    def drawn_plain(*args: Any, **kwargs: Any) -> Any:
+        import warnings
+
+        import matplotlib
+
+        plain: dict[Any, Any] = dict(PLAIN_FIGURE_TEXT)  # rcParams keys: a Literal type
+        with matplotlib.rc_context(plain), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", r"Glyph \d+ \(.*\) missing from font",
+                                    UserWarning)
+            return fn(*args, **kwargs)
+
+    return cast(_F, drawn_plain)
 
 
 def pyplot() -> Any:
@@ -120,10 +146,11 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
 
 
 def group_label(g: str, group_by: str) -> str:
-    """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`)."""
+    """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`),
+    control characters shown escaped (``\\x1b``, :func:`ligfit.neutral.terminal_text`)."""
     from ..stats import group_label as label
 
-    return label(g, group_by)
+    return terminal_text(label(g, group_by))
 
 
 def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
@@ -166,6 +193,7 @@ def tick_label_lines(labels: Sequence[str]) -> float:
     return max((lab.count("\n") + 1 for lab in labels), default=1)
 
 
+@plain_text
 def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                   pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
                   ax: Axes | None = None, alpha_level: float = 0.05) -> Axes:
@@ -222,6 +250,7 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
     return ax
 
 
+@plain_text
 def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
                        ax: Axes | None = None) -> Axes:
     """Stacked bars of rupture-site counts per group (cf. Marieswaran 2021 Fig 5)."""
@@ -246,6 +275,7 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
     return ax
 
 
+@plain_text
 def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> Axes:
     """Every loading curve from its load-bearing zero, coloured by group, failure marked."""
     ax = _ax(ax, (5.2, 3.6))
@@ -284,6 +314,7 @@ def fit_name(result: FitResult) -> str:
             else "specimen fit")
 
 
+@plain_text
 def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
              ax: Axes | None = None) -> Axes:
     """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
@@ -336,6 +367,7 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
     return ax
 
 
+@plain_text
 def plot_predictions(result: FitResult, rates: Sequence[float],
                      max_strain: float = DEFAULT_MAX_STRAIN,
                      ax: Axes | None = None, band: float | None = None) -> Axes:
@@ -368,6 +400,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     return ax
 
 
+@plain_text
 def plot_residuals(result: FitResult, ax: Axes | None = None,
                    group_by: str = "strain_rate_per_s") -> Axes:
     """Model minus measured force along each fitted curve (legend: groups of ``group_by``)."""
@@ -389,6 +422,7 @@ def plot_residuals(result: FitResult, ax: Axes | None = None,
     return ax
 
 
+@plain_text
 def plot_correlation(result: FitResult, ax: Axes | None = None) -> Axes:
     """Parameter correlation matrix as a heat map with values."""
     ax = _ax(ax, (3.8, 3.2))
@@ -406,6 +440,7 @@ def plot_correlation(result: FitResult, ax: Axes | None = None) -> Axes:
     return ax
 
 
+@plain_text
 def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame | None = None,
                     group_by: str = "strain_rate_per_s", study_label: str = "this study",
                     ax: Axes | None = None, legend: bool = True) -> Axes:
@@ -519,6 +554,7 @@ def png_bytes(fig: Any, dpi: float) -> bytes:
     return buf.getvalue()
 
 
+@plain_text
 def save(ax_or_fig: Any, stem: str,
          formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """Render a figure to bytes in each of ``formats`` (closing it).
@@ -596,6 +632,7 @@ def model_along_specimen(result: FitResult | None, sid: str, zero_offset_mm: flo
     return None
 
 
+@plain_text
 def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
                   ax: Axes | None = None, max_points: int = 1500) -> Axes:
     """QA figure of one specimen: the curve as recorded and every point the analysis picked.
@@ -688,17 +725,14 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
     ax.spines[["top", "right"]].set_visible(False)
     ax.legend(frameon=False, fontsize=6, loc="upper left")
-    def plain(t: str) -> str:  # user text is shown as written, never as mathtext
-        return t.replace("$", r"\$")
-
     gl = glabel(sp.group, group_by) if group_by else str(sp.group)
     title = f"{sp.id} · {gl}"
     if grey:
         title += f" · EXCLUDED: {sp.exclude_reason}"
-    ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
+    ax.set_title(terminal_text(textwrap.shorten(title, 90)), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
     notes = specimen_notes(sp, a, result)
-    text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
+    text = "\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes) if notes \
         else "no warnings"
     ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
             color="#b03a48" if notes and not grey else "0.35", gid="warnings")
@@ -732,6 +766,7 @@ def mark_synthetic(fig: Any, corner: str = "top") -> None:
              fontweight="bold", gid="synthetic")
 
 
+@plain_text
 def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None,
                      stems: Mapping[str, str] | None = None, reuse: bool = True
                      ) -> dict[str, bytes]:
@@ -893,6 +928,7 @@ def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
         return fn(*args)
 
 
+@plain_text
 def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
     """One summary figure of :data:`SUMMARY_FIGURES` in ``formats``: file name -> bytes
     (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
@@ -970,6 +1006,7 @@ def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict
     raise ValueError(f"unknown summary figure '{name}'; one of {', '.join(SUMMARY_FIGURES)}")
 
 
+@plain_text
 def stats_figures(s: StatsOutput,
                   formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """The figures of a ``stats`` output set: one per property, and the rupture sites, in each
@@ -990,6 +1027,7 @@ def stats_figures(s: StatsOutput,
     return figs
 
 
+@plain_text
 def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = None) -> Any:
     """Independent specimens: measured mean ± SD per rate and the predicted curve (Fig. 6d);
     whole histories (relaxation records) as measured and predicted force against time, in a

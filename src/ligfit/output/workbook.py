@@ -6,6 +6,10 @@ their units, data from row 3; the two header rows are frozen. Floats are rounded
 CSVs (:data:`ligfit.io.write.CSV_FLOAT_FORMAT`), so reading a sheet with
 ``pandas.read_excel(path, sheet, skiprows=[1])`` gives the CSV's values. The file is
 byte-reproducible: fixed document dates and fixed ZIP entry times.
+
+User text is written as text: a cell ``=HYPERLINK(...)`` is a string cell, never a formula,
+and the control characters a worksheet cannot hold are written escaped (``\\x0b``; see
+:mod:`ligfit.neutral`).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import pandas as pd
 from openpyxl.styles import Font
 
 from ..io.write import CSV_FLOAT_FORMAT
+from ..neutral import CSV_FORMULA_START, is_number, xlsx_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..fitting import FitResult
@@ -54,6 +59,8 @@ def unit_of(column: str) -> str:
 
 
 def _cell(v: Any) -> Any:
+    if isinstance(v, str):
+        return xlsx_text(v)
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return None
     if isinstance(v, bool):
@@ -65,17 +72,35 @@ def _cell(v: Any) -> Any:
     return v
 
 
+def _as_text(cell: Any) -> None:
+    """A string cell stays text: never a formula (``=...``) or an error value (``#N/A``); one
+    that a spreadsheet would read as a formula when edited (``=``, ``+``, ``-``, ``@``, tab,
+    CR) is marked quote-prefixed, as Excel marks text typed after an apostrophe."""
+    cell.data_type = "s"
+    if cell.value[:1] in CSV_FORMULA_START and not is_number(cell.value):
+        cell.quotePrefix = True
+
+
+def _append(ws: Any, values: list[Any]) -> None:
+    """Append one row, its text cells written as text (:func:`_as_text`)."""
+    ws.append(values)
+    r = ws.max_row
+    for j, v in enumerate(values, start=1):
+        if isinstance(v, str):
+            _as_text(ws.cell(r, j))
+
+
 def _sheet(wb: Any, name: str, df: pd.DataFrame, units: Mapping[str, str] | None = None) -> None:
     ws = wb.create_sheet(name)
     cols = [str(c) for c in df.columns]
-    ws.append(cols)
+    _append(ws, [xlsx_text(c) for c in cols])
     ws.append([(units or {}).get(c, unit_of(c)) for c in cols])
     for c in ws[1]:
         c.font = Font(bold=True)
     for c in ws[2]:
         c.font = Font(italic=True)
     for row in df.itertuples(index=False):
-        ws.append([_cell(v) for v in row])
+        _append(ws, [_cell(v) for v in row])
     ws.freeze_panes = "A3"
     for i, c in enumerate(cols, start=1):
         ws.column_dimensions[openpyxl.utils.get_column_letter(i)].width = max(9, len(c) + 2)

@@ -1,29 +1,36 @@
-"""Output sets: every file of ``analyze``/``demo``/``stats`` rendered in memory, then put into
-the output folder as a whole.
+"""Output sets: every file of ``analyze``/``demo``/``stats``/``validate`` rendered in memory,
+then put into the output folder as a whole.
 
 How a set is written (:func:`write_set`):
 
-1. Every file is written into a staging folder beside the target (``.NAME.ligfit-staging-*``),
-   with a manifest ``ligfit-outputs.json`` (ligfit version, command, time, files).
-2. Files of the folder that ligfit did not write in its previous run (not in the old
-   manifest) are hard-linked into the staging folder, untouched; ligfit's own files of the
-   previous run that the new set does not contain (stale files) are left out.
-3. The staging folder and the target are swapped in one atomic ``renameat2(RENAME_EXCHANGE)``
-   (on systems without it, two renames in quick succession), and the old folder is removed.
+1. The folder is checked (:func:`ligfit.output.folder.check_out_set`): not ``/``, a home,
+   a folder holding a mount point or a write-protected one, and no file with the set's
+   names that the folder's manifest does not list (unless ``force``).
+2. Every file is written into a private staging folder (``.ligfit-staging-*`` inside the
+   output folder; ``.NAME.ligfit-staging-*`` beside a folder that does not exist yet), with
+   a manifest ``ligfit-outputs.json`` (ligfit version, command, time, files).  The staging
+   folder holds a lock while the run lives.
+3. A new folder is renamed into place whole.  Into an existing folder the files are moved
+   one by one (``rename``: each file is the old or the new one, never half), under a lock
+   on the folder and with Ctrl-C held off; then ligfit's files of the previous set that
+   the new one lacks are removed.  The folder itself is never replaced: its inode, owner,
+   mode and every file ligfit did not write stay as they are.
 
-A failure, Ctrl-C or a kill before step 3 leaves the old folder as it was; after step 3 the
-new set is complete. Files follow the umask (0644 and 0755 under umask 022).
+A failure, Ctrl-C or a kill before step 3 leaves the old set as it was.  The moves of step
+3 take milliseconds; a kill -9 inside them leaves files of both sets, every one listed in
+the manifest, and the next run replaces them.  Staging folders that killed runs left are
+removed by the next run (its user's, older than it, their lock free).  Files follow the
+umask (0644 and 0755 under umask 022).
 """
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import datetime as dt
 import json
 import os
 import shutil
 import signal
+import stat
 import tempfile
 import time
 from collections.abc import Iterator, Mapping, Sequence
@@ -31,11 +38,16 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX
+    fcntl = None  # type: ignore[assignment]
+
 from .._version import __version__
 from ..constants import DEFAULT_FIGURE_FORMATS
 from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
-from .folder import check_out_dir
+from .folder import MANIFEST, check_out_set, read_manifest, safe_name
 from .report import figure_free_context, render_report
 from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
@@ -44,11 +56,14 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..parallel import Helper
     from ..pipeline import AnalysisOutput, StatsOutput
 
-MANIFEST = "ligfit-outputs.json"
+__all__ = ["MANIFEST", "analysis_files", "read_manifest", "stats_files", "write_set"]
+
+#: Prefix of a staging folder (inside an existing output folder; ``.NAME`` + it beside a new one).
 STAGING = ".ligfit-staging-"
+#: Prefix of the old-set folders earlier versions left beside the output folder.
 OLD = ".ligfit-old-"
-#: Staging folders older than this (s) are leftovers of a killed run and are removed.
-LEFTOVER_AGE_S = 600.0
+#: The lock file a running write holds in its staging folder.
+LOCK = ".lock"
 
 
 def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
@@ -126,18 +141,29 @@ def stats_files(s: StatsOutput, *, figures: bool = True, xlsx: bool = True,
     return files
 
 
-def read_manifest(out_dir: str | Path) -> dict[str, Any]:
-    """The ``ligfit-outputs.json`` of a folder, or ``{}`` when there is none (or it is broken)."""
+def _stage_dir(parent: Path, prefix: str) -> tuple[Path, int]:
+    """A new private staging folder in ``parent`` and an open lock on it (held while this run
+    uses it: a staging folder whose lock can be taken is a killed run's leftover)."""
+    stage = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
+    fd = os.open(stage / LOCK, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+    _lock(fd, blocking=True)
+    return stage, fd
+
+
+def _lock(fd: int, blocking: bool) -> bool:
+    """An exclusive ``flock`` on ``fd``; False when another process holds it (non-blocking)."""
+    if fcntl is None:  # pragma: no cover - not POSIX
+        return True
     try:
-        m = json.loads((Path(out_dir) / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    return m if isinstance(m, dict) and isinstance(m.get("files"), list) else {}
+        fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+    except BlockingIOError:
+        return False
+    return True
 
 
 @contextmanager
 def _sigint_ignored() -> Iterator[None]:
-    """Ignore Ctrl-C while the set is swapped into place (a few system calls)."""
+    """Ignore Ctrl-C while the set is moved into place (a few system calls)."""
     try:
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     except ValueError:  # not the main thread: signals go to the main thread anyway
@@ -149,69 +175,79 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
-_RENAME_EXCHANGE = 2
-_AT_FDCWD = -100
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths atomically (Linux renameat2); False when the system cannot."""
+@contextmanager
+def _folder_locked(target: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the output folder itself: two runs into one folder commit
+    one after the other, each set whole."""
+    fd = os.open(target, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError, TypeError):
-        return False
-    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
-    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: file system cannot exchange
-        return False
-    raise OSError(err, os.strerror(err), str(b))
+        _lock(fd, blocking=True)
+        yield
+    finally:
+        os.close(fd)
 
 
-def _raise(exc: OSError) -> None:
-    raise exc  # an unreadable folder of the user's: stop rather than lose it
+def _write_stage(stage: Path, files: Mapping[str, bytes], manifest: Mapping[str, Any]) -> None:
+    """Every file of the set and its manifest into the (private) staging folder, with the
+    modes the umask gives."""
+    fmode = file_mode()
+    for name in sorted(files):
+        p = stage / name
+        p.parent.mkdir(parents=True, exist_ok=True)  # mode from the umask
+        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(files[name])
+            os.fchmod(fh.fileno(), fmode)
+    _write_json(stage / MANIFEST, manifest, fmode)
 
 
-def _keep_foreign(target: Path, stage: Path, ours: set[str]) -> None:
-    """Hard-link every file of ``target`` that ligfit does not own into ``stage``.
+def _write_json(path: Path, data: Mapping[str, Any], mode: int) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(data, indent=2) + "\n")
+        os.fchmod(fh.fileno(), mode)
 
-    Where the file system refuses hard links, the file is copied with its metadata.
+
+def _commit(stage: Path, target: Path, names: Sequence[str], manifest: Mapping[str, Any],
+            old: Sequence[str]) -> None:
+    """Move the staged set into ``target`` file by file (the folder itself stays: its inode,
+    owner and mode), then remove ligfit's files of the previous set that the new one lacks.
+
+    First the manifest lists both sets, so that whatever a kill in between leaves is listed
+    (and replaced by the next run); last it lists the new set alone.
     """
-    for root, dirs, names in os.walk(target, onerror=_raise):
-        rel = Path(root).relative_to(target)
-        if not dirs and not names and rel != Path("."):  # an empty folder of the user's
-            (stage / rel).mkdir(parents=True, exist_ok=True)
-        links = [d for d in dirs if (Path(root) / d).is_symlink()]
-        dirs[:] = [d for d in dirs if d not in links]
-        for name in [*names, *links]:
-            r = (rel / name).as_posix()
-            src, dst = Path(root) / name, stage / rel / name
-            if r in ours or dst.exists() or dst.is_symlink():  # ligfit's, or replaced by new
-                continue
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            if src.is_symlink():
-                os.symlink(os.readlink(src), dst)
-                continue
-            try:
-                os.link(src, dst)
-            except OSError:
-                shutil.copy2(src, dst)
+    both = sorted({*old, *manifest["files"]})
+    union = stage / (MANIFEST + ".both")
+    _write_json(union, {**manifest, "files": both}, file_mode())
+    os.replace(union, target / MANIFEST)
+    for name in names:
+        dst = target / name
+        dst.parent.mkdir(parents=True, exist_ok=True)  # mode from the umask
+        os.replace(stage / name, dst)
+    new = set(manifest["files"])
+    for name in old:
+        if name in new:
+            continue
+        p = target / name
+        if p.is_symlink() or p.is_file():
+            p.unlink(missing_ok=True)
+            _prune_empty(p.parent, target)
+    os.replace(stage / MANIFEST, target / MANIFEST)
 
 
-def _rescue(old: Path, target: Path, ours: set[str]) -> None:
-    """Move back any foreign file that appeared in the old folder while the set was staged."""
-    for root, _dirs, names in os.walk(old):
-        rel = Path(root).relative_to(old)
-        for name in names:
-            r = (rel / name).as_posix()
-            if r not in ours and not (target / rel / name).exists():
-                (target / rel).mkdir(parents=True, exist_ok=True)
-                os.rename(Path(root) / name, target / rel / name)
+def _prune_empty(folder: Path, top: Path) -> None:
+    """Remove ``folder`` and its parents up to ``top`` (kept) while they are empty (a folder
+    that held only ligfit's stale files)."""
+    while folder != top and top in folder.parents:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+        folder = folder.parent
 
 
 def write_set(files: Mapping[str, bytes], out_dir: str | Path,
-              command: Sequence[str] = ()) -> list[Path]:
+              command: Sequence[str] = (), *, force: bool = False) -> list[Path]:
     """Put a whole output set (relative name -> bytes) into ``out_dir``; see the module notes.
 
     Parameters
@@ -222,65 +258,78 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
         The output folder (created if missing).
     command : sequence of str
         The command line, recorded in the manifest.
+    force : bool
+        Replace files with the set's names that the folder's manifest does not list (else
+        refused, :func:`ligfit.output.folder.check_out_set`).
 
     Returns
     -------
     list of Path
         The files of the new set in ``out_dir`` (the manifest last).
     """
-    # a symlink to a folder: write into the folder it points to, not over the link
-    target = check_out_dir(out_dir).resolve()
-    target.parent.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    bad = [n for n in files if not safe_name(n) or n == MANIFEST]
+    if bad:
+        raise ValueError(f"not a file name of an output set: {bad[0]!r}")
     names = sorted(files)
+    # a symlink to a folder: write into the folder it points to, not over the link
+    target = check_out_set(out_dir, names=[*names, MANIFEST], force=force)
     manifest = {"ligfit_version": __version__, "command": list(command),
                 "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "files": [*names, MANIFEST]}
-    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}{STAGING}", dir=target.parent))
-    try:
-        fmode, dmode = file_mode(), dir_mode()
-        for name in names:
-            p = stage / name
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_bytes(files[name])
-        (stage / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
-        for root, dirs, fnames in os.walk(stage):
-            for f in fnames:
-                os.chmod(Path(root) / f, fmode)
-            for dname in dirs:
-                os.chmod(Path(root) / dname, dmode)
-        if target.exists():
-            os.chmod(stage, target.stat().st_mode & 0o7777)
-            ours = set(read_manifest(target).get("files", []))
-            _keep_foreign(target, stage, ours)
-            with _sigint_ignored():
-                if _exchange(stage, target):
-                    old = stage  # now holds the previous set
-                else:
-                    old = Path(tempfile.mkdtemp(prefix=f".{target.name}{OLD}",
-                                                dir=target.parent)) / "set"
-                    os.rename(target, old)
-                    os.rename(stage, target)
-                stage = target  # committed: nothing to clean up on failure
-                _rescue(old, target, ours)
-            shutil.rmtree(old if old.name != "set" else old.parent, ignore_errors=True)
-        else:
-            os.chmod(stage, dmode)
+    if not target.exists():  # a new folder: staged beside it and renamed into place whole
+        target.parent.mkdir(parents=True, exist_ok=True)
+        stage, fd = _stage_dir(target.parent, f".{target.name}{STAGING}")
+        try:
+            _write_stage(stage, files, manifest)
+            os.unlink(stage / LOCK)
+            os.chmod(stage, dir_mode())
             with _sigint_ignored():
                 os.rename(stage, target)
-                stage = target
-    except BaseException:
-        if stage != target:
+        except BaseException:
             shutil.rmtree(stage, ignore_errors=True)
-        raise
-    _remove_leftovers(target)
+            raise
+        finally:
+            os.close(fd)
+    else:  # the user's folder: staged inside it, then moved in file by file
+        stage, fd = _stage_dir(target, STAGING)
+        try:
+            _write_stage(stage, files, manifest)
+            with _folder_locked(target):
+                old = read_manifest(target).get("files", [])
+                with _sigint_ignored():
+                    _commit(stage, target, names, manifest, old)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+            os.close(fd)
+    _remove_leftovers(target, started)
     return [target / n for n in manifest["files"]]
 
 
-def _remove_leftovers(target: Path) -> None:
-    """Staging or old folders a killed earlier run left beside ``target``."""
-    now = time.time()
-    for p in target.parent.glob(f".{target.name}.ligfit-*"):
-        if (p.is_dir() and p.name.startswith((f".{target.name}{STAGING}",
-                                              f".{target.name}{OLD}"))
-                and now - p.stat().st_mtime > LEFTOVER_AGE_S):  # not a concurrent run's
-            shutil.rmtree(p, ignore_errors=True)
+def _remove_leftovers(target: Path, started: float) -> None:
+    """Staging (or, of earlier versions, old-set) folders that killed earlier runs left in
+    ``target`` or beside it: only folders of this user, older than the running one, whose
+    lock no running process holds."""
+    cands = [*target.glob(f"{STAGING}*"), *target.parent.glob(f".{target.name}{STAGING}*"),
+             *target.parent.glob(f".{target.name}{OLD}*")]
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    for p in cands:
+        try:
+            st = p.lstat()
+        except OSError:
+            continue
+        if not stat.S_ISDIR(st.st_mode) or (uid is not None and st.st_uid != uid) \
+                or st.st_mtime >= started:
+            continue
+        try:
+            fd = os.open(p / LOCK, os.O_RDONLY | os.O_NOFOLLOW)
+        except FileNotFoundError:
+            fd = None  # an earlier version's, or a run killed before it took its lock
+        except OSError:
+            continue
+        try:
+            if fd is None or _lock(fd, blocking=False):
+                shutil.rmtree(p, ignore_errors=True)
+        finally:
+            if fd is not None:
+                os.close(fd)
