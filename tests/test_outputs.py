@@ -118,7 +118,9 @@ def _set(tmp: Path) -> dict[str, bytes]:
 
 
 def _names(d: Path) -> set[str]:
-    return {p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file()}
+    """The files of a folder, a staging folder inside it (hidden) aside."""
+    return {p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file()
+            and not any(part.startswith(".") for part in p.relative_to(d).parts)}
 
 
 def test_stale_ligfit_file_is_removed_and_user_files_survive(tmp_path):
@@ -141,41 +143,19 @@ def test_stale_ligfit_file_is_removed_and_user_files_survive(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
 
 
-def test_an_unreadable_user_folder_stops_the_write_and_keeps_the_old_set(tmp_path):
-    if os.geteuid() == 0:
-        pytest.skip("root reads every folder")
+def test_an_unreadable_user_folder_is_left_alone_and_the_set_written(tmp_path):
+    # the set is moved in file by file: a folder of the user's is never read or copied
     out = tmp_path / "out"
     write_set({"a.csv": b"old\n"}, out)
     (out / "private").mkdir()
     (out / "private" / "x.txt").write_text("mine")
     os.chmod(out / "private", 0)
     try:
-        with pytest.raises(PermissionError):
-            write_set({"a.csv": b"new\n"}, out)
-        assert (out / "a.csv").read_bytes() == b"old\n"
+        write_set({"a.csv": b"new\n"}, out)
+        assert (out / "a.csv").read_bytes() == b"new\n"
     finally:
         os.chmod(out / "private", 0o755)
     assert (out / "private" / "x.txt").read_text() == "mine"
-
-
-def test_a_folder_walk_error_stops_the_write_and_keeps_the_old_set(tmp_path, monkeypatch):
-    import ligfit.output.write as w
-
-    out = tmp_path / "out"
-    write_set({"a.csv": b"old\n"}, out)
-    real_walk = os.walk
-
-    def walk(top, onerror=None, **kw):  # as os.walk does on a folder it cannot list
-        if Path(top) == out.resolve() and onerror is not None:
-            onerror(PermissionError(13, "Permission denied", str(top)))
-        yield from real_walk(top, **kw)
-
-    monkeypatch.setattr(w.os, "walk", walk)
-    with pytest.raises(PermissionError):
-        write_set({"a.csv": b"new\n"}, out)
-    monkeypatch.undo()
-    assert _set(out)["a.csv"] == b"old\n"
-    assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
 def test_a_symlinked_output_folder_is_written_through(tmp_path):
@@ -220,11 +200,12 @@ def test_a_failure_while_staging_leaves_the_old_set(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise PermissionError(13, "Permission denied", "figures")
 
-    monkeypatch.setattr(w, "_keep_foreign", boom)
+    monkeypatch.setattr(w, "_commit", boom)
     with pytest.raises(PermissionError):
         write_set({"a.csv": b"new\n", "figures/c.png": b"x"}, out)
     assert _set(out) == before
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # staging folder removed
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
 
 
 _KILL = """
@@ -234,15 +215,13 @@ import ligfit.output.write as w
 where = sys.argv[1]
 orig = getattr(w, where)
 def killer(*a, **k):
-    if where == "_rescue":
-        orig(*a, **k)
     os.kill(os.getpid(), signal.SIGKILL)
 setattr(w, where, killer)
 w.write_set({{"a.csv": b"new\\n", "c.csv": b"new c\\n"}}, {out!r})
 """
 
 
-@pytest.mark.parametrize(("where", "expect"), [("_keep_foreign", "old"), ("_rescue", "new")])
+@pytest.mark.parametrize(("where", "expect"), [("_commit", "old"), ("_remove_leftovers", "new")])
 def test_sigkill_during_writing_leaves_the_old_or_the_new_set(tmp_path, where, expect):
     out = tmp_path / "out"
     write_set({"a.csv": b"old\n", "b.csv": b"old b\n"}, out)
@@ -257,14 +236,12 @@ def test_sigkill_during_writing_leaves_the_old_or_the_new_set(tmp_path, where, e
     else:
         assert set(got) == {"a.csv", "c.csv", "mine.txt", MANIFEST}
         assert got["a.csv"] == b"new\n" and got["mine.txt"] == b"mine"
-    # the next run clears what the killed one left beside the folder (once it is stale)
-    import ligfit.output.write as w
-
-    for p in tmp_path.iterdir():
-        if p.name.startswith("."):
-            os.utime(p, (time.time() - 2 * w.LEFTOVER_AGE_S,) * 2)
+    # the next run clears the staging folder the killed one left (its lock is free)
+    assert [p.name for p in out.iterdir() if p.name.startswith(".ligfit-staging-")] \
+        or expect == "new"
     write_set({"a.csv": b"third\n"}, out)
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
 
 
 def test_out_naming_a_file_fails_fast_before_reading_data(tmp_path, capsys):

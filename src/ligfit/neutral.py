@@ -186,6 +186,22 @@ def csv_safe_frame(df: Any) -> Any:
     return out
 
 
+def has_carriage_return(df: Any) -> bool:
+    """True when a text cell or column name of ``df`` holds a carriage return: Python's CSV
+    writer, ending lines with ``\\n``, does not quote such a cell, and a reader would see a
+    new row there."""
+    from pandas.api.types import is_string_dtype
+
+    if any("\r" in str(c) for c in df.columns):
+        return True
+    for j in range(df.shape[1]):
+        col = df.iloc[:, j]
+        if (col.dtype == object or is_string_dtype(col.dtype)) and bool(
+                col.map(lambda v: isinstance(v, str) and "\r" in v).astype(bool).any()):
+            return True
+    return False
+
+
 def xlsx_text(text: str) -> str:
     """Text a worksheet cell can hold: its illegal control characters escaped (``\\x0b``)."""
     return _XLSX_ILLEGAL.sub(_hex, text)

@@ -6,6 +6,7 @@ the 0600 of :func:`tempfile.mkstemp`.
 
 from __future__ import annotations
 
+import csv
 import os
 import tempfile
 from pathlib import Path
@@ -13,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import LigfitError
-from ..neutral import csv_safe_frame
+from ..neutral import csv_safe_frame, has_carriage_return
 
 #: How floats are written in every CSV ligfit produces: 10 significant digits, enough for
 #: any measured or fitted quantity and free of binary noise (0.9 stays 0.9, not
@@ -67,8 +68,11 @@ def csv_text(df: pd.DataFrame) -> str:
     """A DataFrame as CSV text: no index, ``\\n`` line ends, floats as :data:`CSV_FLOAT_FORMAT`;
     a text cell that would start a spreadsheet formula gets an apostrophe before it
     (:func:`ligfit.neutral.csv_text_cell`)."""
-    return csv_safe_frame(df).to_csv(index=False, lineterminator="\n",
-                                     float_format=CSV_FLOAT_FORMAT)
+    safe = csv_safe_frame(df)
+    # a carriage return in a cell: every text cell quoted, so that it stays in its cell
+    quoting = csv.QUOTE_NONNUMERIC if has_carriage_return(safe) else csv.QUOTE_MINIMAL
+    return safe.to_csv(index=False, lineterminator="\n", float_format=CSV_FLOAT_FORMAT,
+                       quoting=quoting)
 
 
 def write_csv_atomic(path: Path | str, df: pd.DataFrame) -> Path:
