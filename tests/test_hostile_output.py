@@ -13,6 +13,7 @@ import json
 import os
 import stat
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -373,3 +374,28 @@ def test_manifest_cannot_make_ligfit_remove_files_outside_its_set(tmp_path):
     write_set({"a.csv": b"1\n"}, out)
     assert (tmp_path / "precious.txt").read_text() == "keep"
     assert (out / "data" / "sheet.csv").read_text() == "keep too"
+
+
+_WRITER = """
+import sys
+sys.path.insert(0, {src!r})
+from ligfit.output.write import write_set
+tag = sys.argv[1].encode()
+for _ in range(6):
+    write_set({{f"f{{i}}.csv": tag for i in range(40)}}, {out!r})
+"""
+
+
+def test_two_runs_into_one_folder_leave_one_whole_set(tmp_path):
+    from .conftest import ROOT
+
+    out = tmp_path / "out"
+    write_set({"f0.csv": b"start"}, out)
+    code = _WRITER.format(src=str(ROOT / "src"), out=str(out))
+    procs = [subprocess.Popen([sys.executable, "-c", code, tag]) for tag in ("A", "B")]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0]
+    got = {p.name: p.read_bytes() for p in out.iterdir() if p.name != MANIFEST}
+    assert len(got) == 40 and len(set(got.values())) == 1  # all of one run's set
+    assert json.loads((out / MANIFEST).read_text())["files"] == sorted(
+        [*got, MANIFEST])
+    assert not [p for p in [*out.iterdir(), *tmp_path.iterdir()] if p.name.startswith(".")]
