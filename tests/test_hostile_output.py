@@ -386,6 +386,7 @@ for _ in range(6):
 """
 
 
+@pytest.mark.slow  # two fresh interpreters importing ligfit: 5-15 s on a busy machine
 def test_two_runs_into_one_folder_leave_one_whole_set(tmp_path):
     from .conftest import ROOT
 
@@ -399,3 +400,17 @@ def test_two_runs_into_one_folder_leave_one_whole_set(tmp_path):
     assert json.loads((out / MANIFEST).read_text())["files"] == sorted(
         [*got, MANIFEST])
     assert not [p for p in [*out.iterdir(), *tmp_path.iterdir()] if p.name.startswith(".")]
+
+
+def test_a_folder_or_link_where_the_set_has_a_file_or_folder_is_refused_even_with_force(
+        tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.xlsx").mkdir()  # a folder of the user's with the name of an output
+    with pytest.raises(LigfitError, match="results.xlsx is a folder"):
+        write_set({"results.xlsx": b"x"}, out, force=True)
+    (tmp_path / "elsewhere").mkdir()
+    (out / "figures").symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(LigfitError, match="figures is a symbolic link"):
+        write_set({"figures/a.png": b"x"}, out, force=True)
+    assert list((tmp_path / "elsewhere").iterdir()) == []

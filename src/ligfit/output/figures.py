@@ -36,6 +36,7 @@ COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
 
 
 _F = TypeVar("_F", bound=Callable[..., Any])
+_plain_depth = 0  # calls of plain_text functions under way (matplotlib draws in one thread)
 
 
 def plain_text(fn: _F) -> _F:
@@ -46,15 +47,25 @@ def plain_text(fn: _F) -> _F:
 
     @functools.wraps(fn)
     def drawn_plain(*args: Any, **kwargs: Any) -> Any:
+        global _plain_depth
+        if _plain_depth:  # inside another: already plain
+            return fn(*args, **kwargs)
         import warnings
 
         import matplotlib
 
-        plain: dict[Any, Any] = dict(PLAIN_FIGURE_TEXT)  # rcParams keys: a Literal type
-        with matplotlib.rc_context(plain), warnings.catch_warnings():
-            warnings.filterwarnings("ignore", r"Glyph \d+ \(.*\) missing from font",
-                                    UserWarning)
-            return fn(*args, **kwargs)
+        rc: Any = matplotlib.rcParams  # two keys set and put back: a whole rc_context
+        old = {k: rc[k] for k in PLAIN_FIGURE_TEXT}  # copies every setting (1 ms a call)
+        _plain_depth += 1
+        try:
+            rc.update(PLAIN_FIGURE_TEXT)
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", r"Glyph \d+ \(.*\) missing from font",
+                                        UserWarning)
+                return fn(*args, **kwargs)
+        finally:
+            rc.update(old)
+            _plain_depth -= 1
 
     return cast(_F, drawn_plain)
 

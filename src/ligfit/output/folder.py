@@ -273,6 +273,11 @@ def check_out_set(out_dir: str | Path, *, inputs: Iterable[str | Path] = (),
             what = "a symbolic link" if p.is_symlink() else "a file"
             raise LigfitError(f"{where}: {sub} is {what}, where ligfit writes a folder of "
                               "its outputs; move it away or give another --out")
+    folders = [n for n in present if (target / n).is_dir() and not (target / n).is_symlink()]
+    if folders:
+        what = "is a folder" if len(folders) == 1 else "are folders"
+        raise LigfitError(f"{where}: {_listed(folders)} {what}, where ligfit writes a file; "
+                          "move it away or give another --out")
     locked = [n for n in present if _write_protected(target / n)]
     locked += [s + "/" for s in subs if (target / s).is_dir() and _write_protected(target / s)]
     if locked:
