@@ -502,6 +502,7 @@ def cmd_validate(a: argparse.Namespace) -> int:
 
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
+    _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     v = res.validate(st)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import pwd
 import re
 import stat
 from collections.abc import Iterable
@@ -107,8 +106,10 @@ def _homes() -> set[Path]:
 
 def _pw_home() -> str:
     try:
+        import pwd
+
         return pwd.getpwuid(os.getuid()).pw_dir
-    except (KeyError, OSError):
+    except (ImportError, AttributeError, KeyError, OSError):  # not POSIX, or no entry
         return ""
 
 
@@ -260,11 +261,11 @@ def check_out_set(out_dir: str | Path, *, inputs: Iterable[str | Path] = (),
                                                      or (target / n).is_symlink())]
     foreign = [n for n in present if n not in listed]
     if foreign and not force:
-        raise LigfitError(f"{where}: holds {_listed(foreign)}, which ligfit would replace but "
-                          f"did not write ({MANIFEST} does not list "
-                          f"{'it' if len(foreign) == 1 else 'them'}); move "
-                          f"{'it' if len(foreign) == 1 else 'them'} away, give another --out, "
-                          "or add --force to replace them")
+        it = "it" if len(foreign) == 1 else "them"
+        raise LigfitError(f"{where}: holds {_listed(foreign)}, with the names of ligfit's "
+                          f"outputs but not written by ligfit ({MANIFEST} does not list {it}); "
+                          f"move {it} away, give another --out, or add --force to replace "
+                          f"{it}")
     subs = sorted({"/".join(n.split("/")[:k]) for n in names
                    for k in range(1, n.count("/") + 1)})
     for sub in subs:

@@ -64,6 +64,8 @@ STAGING = ".ligfit-staging-"
 OLD = ".ligfit-old-"
 #: The lock file a running write holds in its staging folder.
 LOCK = ".lock"
+#: New files are created with O_EXCL and, where the system has it, O_NOFOLLOW.
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
 
 def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
@@ -145,7 +147,7 @@ def _stage_dir(parent: Path, prefix: str) -> tuple[Path, int]:
     """A new private staging folder in ``parent`` and an open lock on it (held while this run
     uses it: a staging folder whose lock can be taken is a killed run's leftover)."""
     stage = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
-    fd = os.open(stage / LOCK, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+    fd = os.open(stage / LOCK, os.O_RDWR | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o600)
     _lock(fd, blocking=True)
     return stage, fd
 
@@ -194,7 +196,7 @@ def _write_stage(stage: Path, files: Mapping[str, bytes], manifest: Mapping[str,
     for name in sorted(files):
         p = stage / name
         p.parent.mkdir(parents=True, exist_ok=True)  # mode from the umask
-        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o600)
         with os.fdopen(fd, "wb") as fh:
             fh.write(files[name])
             os.fchmod(fh.fileno(), fmode)
@@ -202,7 +204,7 @@ def _write_stage(stage: Path, files: Mapping[str, bytes], manifest: Mapping[str,
 
 
 def _write_json(path: Path, data: Mapping[str, Any], mode: int) -> None:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o600)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(json.dumps(data, indent=2) + "\n")
         os.fchmod(fh.fileno(), mode)
@@ -322,7 +324,7 @@ def _remove_leftovers(target: Path, started: float) -> None:
                 or st.st_mtime >= started:
             continue
         try:
-            fd = os.open(p / LOCK, os.O_RDONLY | os.O_NOFOLLOW)
+            fd = os.open(p / LOCK, os.O_RDONLY | _NOFOLLOW)
         except FileNotFoundError:
             fd = None  # an earlier version's, or a run killed before it took its lock
         except OSError:
