@@ -309,12 +309,14 @@ def test_results_xlsx_holds_user_text_as_text_and_illegal_characters_escaped():
 
 def _hostile_table(tmp_path: Path) -> Path:
     """A SYNTHETIC per-specimen table: three groups whose labels are a mathtext error, a
-    formula and a terminal title-setting sequence; two specimens each."""
+    formula and a terminal title-setting sequence; two specimens each, and one excluded."""
     groups = ["$\\bar{$", '=HYPERLINK("http://x")', "+1\x1b]0;pwned\x07"]
     rows = [{"specimen": f"{g}#{k}", "group": g, "failure_force_N": 100.0 * (i + 1) + k,
              "rupture_site": ["@SUM(1)", "mid\x0bsub", "-2+3"][i],
-             "warnings": "implausible \x1b[2J screen cleared" if i == 2 else ""}
+             "warnings": "implausible \x1b[2J screen cleared" if i == 2 else "",
+             "excluded": False}
             for i, g in enumerate(groups) for k in range(2)]
+    rows.append({**rows[0], "specimen": "gone\x1b[31m", "excluded": True})  # a check: line
     p = tmp_path / "table.csv"
     pd.DataFrame(rows).to_csv(p, index=False)
     return p
@@ -341,6 +343,7 @@ def test_stats_on_hostile_labels_writes_text_draws_and_escapes_the_terminal(tmp_
         assert "\x1b" not in stream and "\x07" not in stream
     assert "\\x1b]0;pwned\\x07" in cap.out  # the group heading of Table 2
     assert "\\x1b[2J screen cleared" in cap.err  # the specimen's warning line
+    assert "check: left out 1 excluded specimen(s): gone\\x1b[31m" in cap.err
 
 
 def test_error_and_usage_lines_show_control_characters_escaped(tmp_path, capsys):
