@@ -417,3 +417,31 @@ def test_a_folder_or_link_where_the_set_has_a_file_or_folder_is_refused_even_wit
     with pytest.raises(LigfitError, match="figures is a symbolic link"):
         write_set({"figures/a.png": b"x"}, out, force=True)
     assert list((tmp_path / "elsewhere").iterdir()) == []
+
+
+@pytest.mark.slow  # a whole analyze (3 specimens, one rate: no leave-one-rate-out): 12-25 s
+def test_analyze_writes_no_formula_from_ids_groups_sites_metadata_or_reasons(tmp_path,
+                                                                            capsys):
+    cells = {"specimen": ["=cmd|' /C calc'!A0", "@S2\x1b]0;t\x07", "+S3"],
+             "group": ['=HYPERLINK("http://x","y")'] * 3,
+             "rupture_site": ["-mid\x0bsubstance", "@femur", "=tibia"],
+             "donor": ["=1+1", "+2", "-3-"], "exclude": ["", "", "=reason()"]}
+    sheet = tmp_path / "study" / "sheet.csv"
+    sheet.parent.mkdir()
+    rows = pd.DataFrame({**cells, "file": [str(DEMO_CURVES / f"S{k}.csv") for k in (1, 2, 3)],
+                         "strain_rate_per_s": 0.003, "length_mm": 30, "area_mm2": 60})
+    rows.to_csv(sheet, index=False)
+    out = tmp_path / "out"
+    assert main(["analyze", str(sheet), "--out", str(out), "--quiet"]) == 0, _err(capsys)
+    wb = openpyxl.load_workbook(out / "results.xlsx")
+    assert {"properties", "group_summary", "kruskal_wallis", "pairwise"} <= set(wb.sheetnames)
+    assert [(ws.title, c.coordinate) for ws in wb for row in ws.iter_rows() for c in row
+            if c.data_type == "f"] == []
+    props = pd.read_csv(out / "properties.csv", dtype=str, keep_default_na=False)
+    for col in ("specimen", "group", "rupture_site", "donor"):
+        assert [csv_unprefixed(v) for v in props[col]] == cells[col], col
+    assert csv_unprefixed(props["exclude_reason"].iloc[2]) == "=reason()"
+    ws = wb["properties"]
+    head = [c.value for c in ws[1]]
+    got = [ws.cell(r, head.index("specimen") + 1).value for r in (3, 4, 5)]
+    assert got == ["=cmd|' /C calc'!A0", "@S2\\x1b]0;t\\x07", "+S3"]  # escaped, not lost
