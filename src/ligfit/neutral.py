@@ -68,10 +68,11 @@ class EscapingStream:
         self._stream = stream
 
     def write(self, text: str) -> int:
-        if isinstance(text, str):
-            head = "\r" if text[:1] == "\r" else ""
-            text = head + terminal_text(text[len(head):])
-        return self._stream.write(text)
+        if not isinstance(text, str):
+            return self._stream.write(text)
+        head = "\r" if text[:1] == "\r" else ""
+        self._stream.write(head + terminal_text(text[len(head):]))
+        return len(text)  # as a text stream does: the characters given
 
     def write_data(self, text: str) -> int:
         try:
@@ -135,22 +136,37 @@ def csv_unprefixed(text: str) -> str:
     return text[1:] if text[:1] == "'" and text[1:2] in CSV_FORMULA_START else text
 
 
-def csv_unprefixed_frame(df: Any) -> Any:
-    """``df`` read from a CSV with :func:`csv_unprefixed` applied to every text cell and
-    column name (the same object when no cell carries the prefix)."""
+def _text_columns(df: Any) -> Iterator[tuple[int, Any, Any]]:
+    """Each text column of ``df``: position, the column, and its cells' text (``NaN`` where a
+    cell is not a string), computed column-wise (no Python call per cell)."""
     from pandas.api.types import is_string_dtype
 
-    out = df
     for j in range(df.shape[1]):
         col = df.iloc[:, j]
         if not (col.dtype == object or is_string_dtype(col.dtype)):
             continue
-        hit = col.map(lambda v: isinstance(v, str) and v[:1] == "'"
-                      and v[1:2] in CSV_FORMULA_START).astype(bool)
+        if col.dtype == object:
+            strs = col.map(type).eq(str) if len(col) else col.astype(bool)
+            text = col.where(strs)
+            if not bool(strs.any()):
+                continue
+            text = text.astype("string")
+        else:
+            text = col.astype("string")
+        yield j, col, text
+
+
+def csv_unprefixed_frame(df: Any) -> Any:
+    """``df`` read from a CSV with :func:`csv_unprefixed` applied to every text cell and
+    column name (the same object when no cell carries the prefix)."""
+    out = df
+    for j, col, text in _text_columns(df):
+        hit = (text.str[:1].eq("'") & text.str[1:2].isin(CSV_FORMULA_START)).fillna(False)
+        hit = hit.astype(bool)
         if bool(hit.any()):
             if out is df:
                 out = df.copy()
-            out.isetitem(j, col.mask(hit, col[hit].astype(str).str[1:]))
+            out.isetitem(j, col.mask(hit, text[hit].str[1:].astype(object)))
     cols = [csv_unprefixed(c) if isinstance(c, str) else c for c in df.columns]
     if cols != list(df.columns):
         if out is df:
@@ -163,22 +179,19 @@ def csv_safe_frame(df: Any) -> Any:
     """``df`` (a pandas DataFrame) with :func:`csv_text_cell` applied to every text cell and
     column name; the same object when nothing needs it (numeric columns are never touched).
     """
-    from pandas.api.types import is_string_dtype
-
     cols = [str(c) for c in df.columns]
     new_cols = [csv_text_cell(c) for c in cols]
     out = df
-    for j in range(df.shape[1]):
-        col = df.iloc[:, j]
-        if not (col.dtype == object or is_string_dtype(col.dtype)):
+    for j, col, text in _text_columns(df):
+        hit = text.str[:1].isin(CSV_FORMULA_START).fillna(False).astype(bool)
+        if not bool(hit.any()):
             continue
-        hit = col.map(lambda v: isinstance(v, str) and v[:1] in CSV_FORMULA_START
-                      and not is_number(v)).astype(bool)
+        hit[hit] = ~text[hit].map(is_number).astype(bool)  # the few candidates only
         if not bool(hit.any()):
             continue
         if out is df:
             out = df.copy()
-        out.isetitem(j, col.mask(hit, "'" + col[hit].astype(str)))
+        out.isetitem(j, col.mask(hit, ("'" + text[hit]).astype(object)))
     if new_cols != cols:
         if out is df:
             out = df.copy()
@@ -190,16 +203,10 @@ def has_carriage_return(df: Any) -> bool:
     """True when a text cell or column name of ``df`` holds a carriage return: Python's CSV
     writer, ending lines with ``\\n``, does not quote such a cell, and a reader would see a
     new row there."""
-    from pandas.api.types import is_string_dtype
-
     if any("\r" in str(c) for c in df.columns):
         return True
-    for j in range(df.shape[1]):
-        col = df.iloc[:, j]
-        if (col.dtype == object or is_string_dtype(col.dtype)) and bool(
-                col.map(lambda v: isinstance(v, str) and "\r" in v).astype(bool).any()):
-            return True
-    return False
+    return any(bool(text.str.contains("\r", regex=False).fillna(False).any())
+               for _, _, text in _text_columns(df))
 
 
 def xlsx_text(text: str) -> str:
