@@ -19,7 +19,9 @@ from typing import Any, NoReturn
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
-from .output.folder import check_out_dir, check_out_file
+from .neutral import escaped_terminal, terminal_line, write_data
+from .output import folder as _folder
+from .output.folder import check_out_dir, check_out_file, check_out_set
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -29,7 +31,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 STUDY_HELP = ("the study: a specimen sheet (CSV or XLSX, one row per specimen, curve paths "
               "relative to the sheet) or a TOML manifest pointing to one (see "
-              "docs/file-formats.md)")
+              "`ligfit docs file-formats`)")
 
 
 def _log(start: float) -> Any:
@@ -73,8 +75,14 @@ def _unit(group_by: str) -> str:
     return f" {u}" if u else ""
 
 
+def _inputs(a: argparse.Namespace) -> list[Any]:
+    return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
+                                          "overrides")]
+
+
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    # before any data is read or heavy module loaded
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.ANALYSIS_NAMES, force=a.force)
     formats = figure_formats(a.figures) if a.figures is not None else None
     from .parallel import helper
 
@@ -100,16 +108,20 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h)
+              helper=h, independent=a.independent)
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
             "and the report")
-    files = write_set(rendered, a.out, _command(a))
+    files = write_set(rendered, a.out, _command(a), force=a.force)
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
+        if out.friedman is not None:
+            from .repeated import format_repeated
+
+            print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         _print_checks(out.study, out.analyses)
@@ -148,6 +160,19 @@ def _sign_arg(text: str | None) -> Any:
     return out
 
 
+def cmd_docs(a: argparse.Namespace) -> int:
+    """``ligfit docs [NAME]``: list the installed guides, or print one."""
+    from .docs import GUIDES, guide_path
+
+    if a.name is None:
+        for name, what in GUIDES.items():
+            print(f"{name:13s} {what}\n{'':13s} {guide_path(name)}")
+        print("ligfit docs NAME prints one (e.g. ligfit docs statistics | less)")
+        return 0
+    print(guide_path(a.name).read_text(encoding="utf-8"), end="")
+    return 0
+
+
 def cmd_inspect(a: argparse.Namespace) -> int:
     from .io import inspect
 
@@ -178,7 +203,7 @@ def cmd_properties(a: argparse.Namespace) -> int:
         if not a.quiet:
             print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
     else:
-        sys.stdout.write(csv_text(df))
+        write_data(csv_text(df))
     return 0
 
 
@@ -202,7 +227,8 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    check_out_dir(a.out)  # before the table is read
+    # before the table is read
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.STATS_NAMES, force=a.force)
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
@@ -218,10 +244,10 @@ def cmd_stats(a: argparse.Namespace) -> int:
         _print_specimen_warnings(kept)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels,
-                    source=a.table)
+                    source=a.table, independent=a.independent)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
-                      _command(a))
+                      _command(a), force=a.force)
     if not a.quiet:
         print(format_table2(res.summary, res.kruskal, "" if labels else _unit(a.group_by)))
         if res.synthetic:
@@ -290,16 +316,24 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
-    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten)."""
+    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten),
+    whose settings file beside it (predict's ``CURVE.csv.json``) is one, or, for an output
+    folder, the folder of one."""
     out = getattr(a, "out", None)
     if not out:
         return
-    inputs = [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
-                                            "overrides")]
-    for src in [*inputs, *extra]:
+    inputs = [*_inputs(a), *extra]
+    sidecar = f"{out}.json" if getattr(a, "command", "") == "predict" else None
+    for src in inputs:
         if src and _same_file(Path(out), Path(src)):
             raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
                               "destroy it: give another output name")
+        if src and sidecar and _same_file(Path(sidecar), Path(src)):
+            raise LigfitError(f"--out {out}: its settings file {sidecar} would replace the "
+                              f"input file {src}: give another output name (e.g. --out "
+                              f"{out}.csv)")
+    if getattr(a, "command", "") in ("analyze", "demo", "stats", "validate"):
+        _folder.refuse_input_folder(out, inputs)
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -413,7 +447,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
             print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out} "
                   f"(settings in {a.out}.json)", file=sys.stderr)
     else:
-        sys.stdout.write(csv_text(df))
+        write_data(csv_text(df))
     return 0
 
 
@@ -445,7 +479,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
-                          band=a.band)
+                          band=a.band, reference_strain=a.reference_strain,
+                          reference_force_N=a.reference_force_N)
     if info.get("synthetic"):
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
               "based on measurements (the .osim file says so in its header comment)",
@@ -456,11 +491,16 @@ def cmd_export(a: argparse.Namespace) -> int:
                   f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
                   f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
                   else ""), file=sys.stderr)
+        if a.reference_strain is not None or a.reference_force_N is not None:
+            print(f"slack length {info['slack_length_m'] * 1000:.4g} mm: the ligament is "
+                  f"{a.length_mm:g} mm long at strain {info['reference_strain']:.4g} in the "
+                  "reference pose (slider coordinate 0)", file=sys.stderr)
     return 0
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
-    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    # before any data is read or heavy module loaded
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.VALIDATION_NAMES, force=a.force)
     from .fitting import FitResult
     from .io import load_study
     from .output.validation import validation_files
@@ -468,13 +508,14 @@ def cmd_validate(a: argparse.Namespace) -> int:
 
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
+    _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     v = res.validate(st)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     synthetic = st.synthetic or res.settings.get("data") == "SYNTHETIC"
     # everything rendered before anything written
     files = validation_files(v, res.model.name, synthetic=synthetic)
-    write_set(files, a.out, _command(a))
+    write_set(files, a.out, _command(a), force=a.force)
     if not a.quiet:
         cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
                 "extrapolated"]
@@ -484,6 +525,45 @@ def cmd_validate(a: argparse.Namespace) -> int:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()}", file=sys.stderr)
     return 0
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    if a.out:
+        check_out_file(a.out)
+    from .fitting import FitResult
+    from .plan import plan
+
+    res = FitResult.from_json(a.fit)
+    p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
+             within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
+    for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(
+            min(p.rates_per_s)):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
+    if res.settings.get("data") == "SYNTHETIC":
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
+    print(p.text())
+    if a.out:
+        from .io import write_csv_atomic
+
+        write_csv_atomic(a.out, p.table)
+        if not a.quiet:
+            print(f"wrote the power at every n computed to {a.out}", file=sys.stderr)
+    return 0
+
+
+def _rates(text: str) -> list[float]:
+    conv = _positive("1/s")
+    return [conv(t.strip()) for t in text.split(",") if t.strip()]
+
+
+def _log_sd(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= v < 5:
+        raise argparse.ArgumentTypeError(f"must be a log-SD in [0, 5), found {text}")
+    return v
 
 
 # ---------------------------------------------------------------------------- argument types
@@ -557,7 +637,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
         "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
-        "(0.3 = 30 %%). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
+        "(0.3 = 30 %). Documentation: `ligfit docs` (model, statistics, file-formats)."))
     p.add_argument("--version", action="version", version=f"ligfit {__version__}",
                    help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -565,7 +645,9 @@ def build_parser() -> argparse.ArgumentParser:
     models = ", ".join(MODEL_NAMES)
 
     def parser(name: str, help_: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
+        # a description is not %-formatted as a help text is: one % where the help says %%
+        return sub.add_parser(name, help=help_, description=help_.replace("%%", "%"),
+                              formatter_class=_Formatter)
 
     def quiet(q: argparse.ArgumentParser) -> None:
         q.add_argument("--quiet", action="store_true",
@@ -582,7 +664,10 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact",
                        help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
                             "Sig.)]', asymptotic = normal approximation with tie correction "
-                            "(docs/statistics.md)")
+                            "(`ligfit docs statistics`)")
+        q.add_argument("--independent", action="store_true",
+                       help="run Kruskal-Wallis and Mann-Whitney even when one specimen "
+                            "(a subject column) appears in several groups")
         q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",
@@ -600,10 +685,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="manual linear region, zero, failure point or exclusion per "
                             "specimen: the overrides.csv that ligfit review downloads")
 
+    def force(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--force", action="store_true",
+                       help="replace files in --out that have the names of ligfit's outputs "
+                            "but are not listed in its ligfit-outputs.json (else refused)")
+
     def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
         q.add_argument("--out", default=default_out, metavar="DIR",
                        help="output folder, created if missing; ligfit's files of an earlier "
                             "run there are replaced, other files are kept")
+        force(q)
         stats_opts(q)
         q.add_argument("--model", default=None, metavar="NAME",
                        help=f"model to fit, one of: {models}; default: the manifest's [fit] "
@@ -635,6 +726,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="ligfit-stats", metavar="DIR",
                    help="output folder, created if missing; ligfit's files of an earlier run "
                         "there are replaced, other files are kept")
+    force(s)
     s.add_argument("--no-figures", action="store_true", help="do not draw figures")
     s.add_argument("--label", action="append", metavar="GROUP=LABEL",
                    help="rename a group in the outputs, e.g. --label 0.003=A (repeatable)")
@@ -659,6 +751,12 @@ def build_parser() -> argparse.ArgumentParser:
     study_opts(rv)
     quiet(rv)
     rv.set_defaults(func=cmd_review)
+
+    dc = parser("docs", "the user guides installed with ligfit: list them, or print one")
+    dc.add_argument("name", nargs="?", default=None, metavar="NAME",
+                    help="model, statistics or file-formats (default: list them with their "
+                         "installed paths)")
+    dc.set_defaults(func=cmd_docs)
 
     ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "
                  "units, metadata, protocol)")
@@ -718,7 +816,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also fit every specimen on its own (e.g. multi-ramp records): a "
                         "table of the parameters and their spread")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
-                   help="the fit result (JSON, docs/file-formats.md)")
+                   help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)
@@ -755,6 +853,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "seen")
     va.add_argument("--out", default="ligfit-validation", metavar="DIR",
                     help="folder for validation.csv, validation.json, figures/validation.png")
+    force(va)
     quiet(va)
     va.set_defaults(func=cmd_validate)
 
@@ -780,14 +879,50 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the low and high curves of the band holding fraction F "
                          "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
                          "off; needs a fit --population)")
+    ref = eo.add_mutually_exclusive_group()
+    ref.add_argument("--reference-strain", type=float, default=None, metavar="E",
+                     help="strain of the ligament in the model's reference pose, where it is "
+                          "--length-mm long: slack length = L / (1 + E) (a fraction)")
+    ref.add_argument("--reference-force-N", type=_positive("N"), default=None, metavar="F",
+                     help="force of the ligament in the reference pose: the slack length "
+                          "from the strain at which the prediction carries F")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)
+
+    pl = parser("plan", "specimens needed to detect a rate effect, from a population fit")
+    pl.add_argument("fit", metavar="FIT.json", help="a population fit (ligfit fit --population)")
+    pl.add_argument("--rates", type=_rates, required=True, metavar="R1,R2",
+                    help="two or more nominal strain rates (1/s), comma-separated")
+    pl.add_argument("--strain", type=_fraction, required=True, metavar="E",
+                    help="engineering strain (fraction) at which the force is compared")
+    pl.add_argument("--power", type=_fraction, default=0.8, help="target power")
+    pl.add_argument("--alpha", type=_fraction, default=0.05, help="significance level")
+    pl.add_argument("--draws", type=_count(100, "simulated studies per n"), default=2000,
+                    help="simulated studies per n")
+    pl.add_argument("--seed", type=int, default=0, help="random seed")
+    pl.add_argument("--within-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="test-retest scatter: SD of the log force of one specimen tested "
+                         "again at the same rate")
+    pl.add_argument("--area-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="SD of log area between specimens")
+    pl.add_argument("--out", default=None, metavar="PLAN.csv",
+                    help="also write the power at every n computed")
+    quiet(pl)
+    pl.set_defaults(func=cmd_plan)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Every line printed shows control characters escaped (:mod:`ligfit.neutral`).
+    """
+    with escaped_terminal():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a = parser.parse_args(argv)
@@ -802,10 +937,11 @@ def main(argv: list[str] | None = None) -> int:
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
     except LigfitError as exc:
-        print(f"ligfit: error: {exc}", file=sys.stderr)
+        print(f"ligfit: error: {terminal_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
-        print(f"ligfit: error: {exc}; check the path and permissions", file=sys.stderr)
+        print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("ligfit: interrupted; nothing was written", file=sys.stderr)
@@ -813,8 +949,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a bug, not bad input: say so in one line
         if os.environ.get("LIGFIT_DEBUG"):
             raise
-        print(f"ligfit: internal error ({exc.__class__.__name__}: {exc}); this is a bug in "
-              "ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
+        print(f"ligfit: internal error ({exc.__class__.__name__}: {terminal_line(exc)}); this "
+              "is a bug in ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
               file=sys.stderr)
         return 1
 

@@ -28,6 +28,7 @@ from .fitting import (
 from .fitting.validation import comparison_rows, comparison_table, distinct_rates
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
+from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
 from .prediction import default_prediction_rates, prediction_table
 from .properties import (
@@ -39,6 +40,7 @@ from .properties import (
     study_settings,
 )
 from .protocol_properties import cycles_table
+from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
 from .stats import (
     describe,
     dunn,
@@ -52,7 +54,7 @@ from .stats import (
 #: no longer the default (issue 28): the study's rates, their midpoints and a decade above
 #: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
-# the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
+# the models of ligfit/docs/model.md compared in every report (qlv-fung is slower: on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
@@ -60,7 +62,7 @@ COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 class AnalysisOutput:
     """Everything ``analyze`` computed for one study (nothing rendered, nothing written).
 
-    Tables are pandas DataFrames in the units of ``docs/file-formats.md``; ``analyses`` holds
+    Tables are pandas DataFrames in the units of ``ligfit/docs/file-formats.md``; ``analyses`` holds
     the per-specimen curve analyses the figures draw from.
     """
 
@@ -86,6 +88,14 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: one row per ramp of the ``ramps`` records (``ramps.csv``; empty without such records)
+    ramps: pd.DataFrame | None = None
+    #: repeated-measures tables (:mod:`ligfit.repeated`); None when no specimen repeats
+    friedman: pd.DataFrame | None = None
+    wilcoxon: pd.DataFrame | None = None
+    mixed_model: pd.DataFrame | None = None
+    #: what the repeated-measures analysis compared, and why independent tests were skipped
+    repeated_notes: tuple[str, ...] = ()
     #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
     cycles: pd.DataFrame | None = None
 
@@ -146,7 +156,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None) -> AnalysisOutput:
+        helper: Helper | None = None, independent: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -168,6 +178,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Show progress bars.
     log : callable, optional
         Receives one line per finished step.
+    independent : bool
+        Run Kruskal–Wallis and Mann–Whitney even when a ``subject`` appears in several
+        groups (by default they are replaced by the repeated-measures tests).
     helper : Helper, optional
         A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
         comparison models, which then run beside the main fit.  The helper computes with
@@ -181,9 +194,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     say = log or (lambda msg: None)
     full = study if isinstance(study, Study) else load_study(study, progress=progress)
     say(f"read {len(full)} specimens from {full.source}")
-    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    settings = study_settings(full)
+    all_analyses = analyze_study(full, settings, progress=progress)
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
+    ramps = ramp_table(full, all_analyses, strains=settings.ramp_strains)
     # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
     st = full.included()
     if not len(st):
@@ -206,6 +221,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         kw = pd.DataFrame(columns=["property", "H", "df", "p"])
         pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
         say("one group only: descriptives written, no between-group tests")
+    fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
+    if repeats and not independent:  # pseudo-replication: the repeated tests replace them
+        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
+        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; not computed "
+                        "(--independent computes them anyway)")
+    elif repeats:
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; computed anyway, "
+                        "as --independent asked")
+    for n in rm_notes:
+        say(n)
     has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
@@ -230,7 +256,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
     # validation runs over distinct rates (not groups) whenever at least three are present
-    n_rates = len(distinct_rates(st))
+    rates_distinct = distinct_rates(st, analyses, ms, origin)
+    n_rates = len(rates_distinct)
     loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
                               max_points_per_curve=500, origin=origin, n_starts=3)
@@ -262,8 +289,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if not loro_ok:
         why = (f"leave-one-rate-out and the model comparison did not run: the study has "
                f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
-               + ", ".join(f"{r:g}" for r in distinct_rates(st))
-               + " 1/s; rates within 10 % of each other count as one) and they need at least "
+               + ", ".join(f"{r:g}" for r in rates_distinct)
+               + " 1/s; rates within 10 % of each other or from one crosshead speed count as "
+               "one) and they need at least "
                "3 (two to fit, one to hold out)")
         notes.insert(0, why)
         say(why)
@@ -290,14 +318,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)),
+                          checks=tuple(run_checks(full, all_analyses)), ramps=ramps,
+                          friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
+                          mixed_model=mm if len(mm) else None,
+                          repeated_notes=tuple(rm_notes),
                           cycles=cycles_table(full))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
     try:
-        return pd.read_csv(path)
+        return csv_unprefixed_frame(pd.read_csv(path))  # '=x as ligfit writes it: =x
     except FileNotFoundError:
         raise InputFileError(path, "the table does not exist", "check the path") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
@@ -307,7 +338,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
 
 def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
               correction: str = "none", labels: dict[str, str] | None = None,
-              source: str | Path | None = None) -> StatsOutput:
+              source: str | Path | None = None, independent: bool = False) -> StatsOutput:
     """Group statistics, Dunn's test and rupture sites of any per-specimen table.
 
     Parameters
@@ -322,8 +353,14 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         Group value -> label used in every output.
     source : path-like, optional
         The table's file, named in errors (:func:`stats_table`).
+    independent : bool
+        Test rows in which one specimen (``subject``, or a repeated ``specimen``) appears in
+        several groups as if independent; without it such a table is refused
+        (:class:`ligfit.repeated.RepeatedMeasuresError`).
     """
     df, _ = stats_table(df, group_by, source)
+    if not independent:
+        refuse_repeats(df, group_by, source)
     if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))

@@ -13,6 +13,7 @@ from ..io.study import Study
 from ..properties import CurveAnalysis
 from .core import fit
 from .curves import paper_curves, prepare_curves
+from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL, design_of
 from .problem import _goodness
 from .result import FitResult
 
@@ -64,17 +65,17 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                                 max_points_per_curve=max_points_per_curve,
                                 origin="recorded" if origin == "fit" else origin)
     rows = []
-    # held out by distinct rate (rates within RATE_MERGE of each other are one), not by
-    # group: a group tested at several rates keeps its other rates in the training set
-    cls = rate_classes([float(c.strain_rate_per_s) for c in curves])
-    key = [cls[float(c.strain_rate_per_s)] for c in curves]
+    # held out by distinct rate (the design check's: within 10 % or one crosshead speed),
+    # not by group: a group tested at several rates keeps its other rates in training
+    design = design_of(curves)
+    key = [design.rate_index(float(c.strain_rate_per_s)) for c in curves]
     for rk in sorted(set(key)):
         train = [c for c, k in zip(curves, key, strict=True) if k != rk]
         test = [c for c, k in zip(curves, key, strict=True) if k == rk]
         if not train:
             continue
         names = list(dict.fromkeys(c.group for c in test))
-        g = names[0] if len(names) == 1 else f"{rk:g}"
+        g = names[0] if len(names) == 1 else f"{design.rates[rk].rate_per_s:g}"
         r = fit(train, model, max_strain=max_strain, **kwargs)
         y = np.concatenate([c.force_N for c in test])
         yhat = np.concatenate([c.area_mm2 * r.model.stress_along_MPa(c.time_s, c.log_strain,
@@ -83,45 +84,26 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
         gd = _goodness(y, yhat)
         rows.append({"model": r.model.name, "held_out_group": g,
                      "held_out_rate_per_s": float(np.mean([c.strain_rate_per_s for c in test])),
-                     "n_curves": len(test), "r2": gd["r2"], "rmse_N": gd["rmse_N"],
+                     "n_curves": len(test),
+                     "n_specimens": int(sum(c.n_specimens for c in test)),
+                     "r2": gd["r2"], "rmse_N": gd["rmse_N"],
                      "nrmse": gd["nrmse"], "train_r2": r.goodness["r2"],
                      **{f"fit_{k}": v for k, v in r.values().items()}})
     return pd.DataFrame(rows)
 
 
-#: rates within this fraction of each other are one rate for leave-one-rate-out
-RATE_MERGE = 0.10
-
-
-def rate_classes(rates: Sequence[float], merge: float = RATE_MERGE) -> dict[float, float]:
-    """Each rate (1/s) -> its distinct rate: sorted rates whose neighbours lie within
-    ``merge`` (10 %) of each other form one class, named by its geometric mean rounded to
-    3 significant digits (one crosshead speed over specimens of slightly different length
-    gives one rate, not several)."""
-    r = sorted({float(x) for x in rates})
-    out: dict[float, float] = {}
-    group: list[float] = []
-    for x in r + [math.inf]:
-        if group and not x <= group[-1] * (1 + merge):
-            name = float(f"{math.exp(np.mean(np.log(group))):.3g}")
-            out.update(dict.fromkeys(group, name))
-            group = []
-        group.append(x)
-    return out
-
-
-def distinct_rates(study: Study) -> list[float]:
-    """The distinct rates (:func:`rate_classes`) of a study's included specimens (1/s);
-    a ``ramps`` record contributes the measured rate of each of its ramps."""
-    from ..segments import protocol_of, specimen_ramps
-
-    rates: list[float] = []
-    for sp in study.included().specimens:
-        if protocol_of(sp) == "ramps":
-            rates.extend(float(f"{r.strain_rate_per_s:.3g}") for r in specimen_ramps(sp))
-        else:
-            rates.append(float(sp.strain_rate_per_s))
-    return sorted(set(rate_classes([r for r in rates if r > 0]).values()))
+def distinct_rates(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
+                   max_strain: float = 0.3, origin: str = "recorded") -> list[float]:
+    """The distinct rates (1/s) of a study's included specimens, as the design check
+    (:func:`ligfit.fitting.design.design_of`) merges them: within 10 % or from one crosshead
+    speed; a ``ramps`` record contributes each of its ramps."""
+    st = study.included()
+    if analyses is not None and len(analyses) == len(study.specimens) != len(st.specimens):
+        analyses = [a for sp, a in zip(study.specimens, analyses, strict=True)
+                    if not sp.excluded]
+    curves = prepare_curves(st, analyses, max_strain, max_points_per_curve=50,
+                            origin="recorded" if origin == "fit" else origin)
+    return [r.rate_per_s for r in design_of(curves).rates]
 
 
 def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> str:
@@ -129,21 +111,41 @@ def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> 
 
     A held-out rate is failed when its NRMSE exceeds :data:`LORO_NRMSE_FAIL` or its R² is
     below 0; a model with fewer parameters whose mean held-out NRMSE is lower is named.
+    Every held-out rate is given with its n; a held-out rate with fewer than 2 curves is
+    "too few curves for a verdict" (and the whole verdict is, when every held-out rate is,
+    or fewer than 3 curves are held out in all).
     """
     if loro is None or not len(loro):
         return ""
     name = str(loro["model"].iloc[0])
     bad = []
-    for r in loro.itertuples():
+    # n: specimens behind a held-out rate (a paper-mode average curve stands for several)
+    col = next((c for c in ("n_specimens", "n_curves") if c in loro.columns), None)
+    counts = [int(v) for v in loro[col]] if col else [MIN_CURVES_TOTAL] * len(loro)
+    total = sum(counts)
+    few = [f"{r.held_out_group} (n = {k})" for r, k in zip(loro.itertuples(), counts,
+                                                           strict=True)
+           if k < MIN_CURVES_PER_RATE]
+    for r, k in zip(loro.itertuples(), counts, strict=True):
         r2 = float(r.r2)
+        n = f", n = {k}" if col else ""
         if (math.isfinite(r2) and r2 < 0) or float(r.nrmse) > LORO_NRMSE_FAIL:
-            bad.append(f"{r.held_out_group} (NRMSE {float(r.nrmse):.3f}, R² {r2:.3f})")
+            bad.append(f"{r.held_out_group} (NRMSE {float(r.nrmse):.3f}, R² {r2:.3f}{n})")
+    if total < MIN_CURVES_TOTAL or (few and len(few) == len(loro)):
+        return (f"leave-one-rate-out: too few curves for a verdict on {name} ("
+                + (f"{total} held-out curves in all" if total < MIN_CURVES_TOTAL else
+                   "one curve at every held-out rate: " + ", ".join(few))
+                + f"; at least {MIN_CURVES_PER_RATE} per rate and {MIN_CURVES_TOTAL} in all); "
+                f"held-out NRMSE at most {float(loro['nrmse'].max()):.3f}")
     if bad:
         text = (f"leave-one-rate-out: {name} fails to predict the held-out rate(s) "
                 f"{'; '.join(bad)} (threshold NRMSE {LORO_NRMSE_FAIL:g} or R² < 0)")
     else:
         text = (f"leave-one-rate-out: {name} predicts every held-out rate (NRMSE at most "
                 f"{float(loro['nrmse'].max()):.3f} <= {LORO_NRMSE_FAIL:g}, R² >= 0)")
+    if few:
+        text += (f"; too few curves for a verdict at {', '.join(few)} (fewer than "
+                 f"{MIN_CURVES_PER_RATE} per rate)")
     if comparison is not None and len(comparison) and name in set(comparison["model"]):
         me = comparison[comparison["model"] == name].iloc[0]
         better = comparison[(comparison["n_parameters"] < me["n_parameters"])

@@ -32,7 +32,8 @@ PROTOCOLS = ("", "ramp", "failure", "subfailure", "sub-failure", "load-unload", 
              "ramps", "relaxation", "creep")
 #: values of the sheet's ``exclude`` column (case-insensitive) that mean "keep the specimen"
 KEEP_VALUES = frozenset({"", "no", "n", "false", "0", "keep"})
-#: columns of an overrides file (``ligfit review`` writes it; docs/file-formats.md, "overrides.csv")
+#: columns of an overrides file (``ligfit review`` writes it; ligfit/docs/file-formats.md,
+#: "overrides.csv")
 OVERRIDE_COLUMNS = ("specimen", "linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm",
                     "exclude")
 
@@ -437,7 +438,7 @@ _MANIFEST_KEYS = {
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
                  "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction",
-                 "overrides"},
+                 "overrides", "yield_method", "yield_offset", "ramp_strains"},
     "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm", "population",
             "band"},
     "report": {"prediction_rates_per_s", "literature", "figures"},
@@ -668,7 +669,7 @@ def marked_synthetic(texts: Sequence[object]) -> bool:
 
 
 def load_study(path: Path | str, progress: bool = False) -> Study:
-    """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
+    """Load a study from a CSV specimen sheet or a TOML manifest (ligfit/docs/file-formats.md).
 
     Parameters
     ----------

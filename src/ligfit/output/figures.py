@@ -7,15 +7,17 @@ and :func:`stats_figures` lay the plots out into the figures of an output set.
 
 from __future__ import annotations
 
+import functools
 import io
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numpy as np
 import pandas as pd
 
 from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
+from ..neutral import PLAIN_FIGURE_TEXT, terminal_text
 from ..properties import PROPERTY_COLUMNS, analysis_notes
 from ..simulate import ConstantCrosshead
 from ..stats import group_labels, group_order
@@ -31,6 +33,41 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Longest group label drawn in full on an axis (longer ones end in '…').
 TICK_LABEL_CHARS = 18
 COLORS = ["#1b6ca8", "#e07a1f", "#3a9d5d", "#b03a48", "#7a5195", "#6c757d"]
+
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+_plain_depth = 0  # calls of plain_text functions under way (matplotlib draws in one thread)
+
+
+def plain_text(fn: _F) -> _F:
+    """``fn`` drawing every text as written: mathtext and LaTeX off
+    (:data:`ligfit.neutral.PLAIN_FIGURE_TEXT`), so that a label ``$\\bar{$`` from a sheet
+    is shown, not parsed (and a parse error cannot stop a run after its work); a control
+    character no font has a glyph for is drawn as nothing, without a warning."""
+
+    @functools.wraps(fn)
+    def drawn_plain(*args: Any, **kwargs: Any) -> Any:
+        global _plain_depth
+        if _plain_depth:  # inside another: already plain
+            return fn(*args, **kwargs)
+        import warnings
+
+        import matplotlib
+
+        rc: Any = matplotlib.rcParams  # two keys set and put back: a whole rc_context
+        old = {k: rc[k] for k in PLAIN_FIGURE_TEXT}  # copies every setting (1 ms a call)
+        _plain_depth += 1
+        try:
+            rc.update(PLAIN_FIGURE_TEXT)
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", r"Glyph \d+ \(.*\) missing from font",
+                                        UserWarning)
+                return fn(*args, **kwargs)
+        finally:
+            rc.update(old)
+            _plain_depth -= 1
+
+    return cast(_F, drawn_plain)
 
 
 def pyplot() -> Any:
@@ -120,10 +157,11 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
 
 
 def group_label(g: str, group_by: str) -> str:
-    """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`)."""
+    """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`),
+    control characters shown escaped (``\\x1b``, :func:`ligfit.neutral.terminal_text`)."""
     from ..stats import group_label as label
 
-    return label(g, group_by)
+    return terminal_text(label(g, group_by))
 
 
 def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
@@ -166,6 +204,7 @@ def tick_label_lines(labels: Sequence[str]) -> float:
     return max((lab.count("\n") + 1 for lab in labels), default=1)
 
 
+@plain_text
 def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                   pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
                   ax: Axes | None = None, alpha_level: float = 0.05) -> Axes:
@@ -222,6 +261,7 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
     return ax
 
 
+@plain_text
 def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
                        ax: Axes | None = None) -> Axes:
     """Stacked bars of rupture-site counts per group (cf. Marieswaran 2021 Fig 5)."""
@@ -246,6 +286,7 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
     return ax
 
 
+@plain_text
 def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> Axes:
     """Every loading curve from its load-bearing zero, coloured by group, failure marked."""
     ax = _ax(ax, (5.2, 3.6))
@@ -284,6 +325,7 @@ def fit_name(result: FitResult) -> str:
             else "specimen fit")
 
 
+@plain_text
 def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
              ax: Axes | None = None) -> Axes:
     """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
@@ -330,12 +372,13 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
     # two columns hold labels of up to 32 characters in a 4.6 in axes; longer ones need one
     longest = max((len(t) for t in ax.get_legend_handles_labels()[1]), default=0)
     ax.legend(frameon=False, fontsize=7, ncol=2 if longest <= 32 else 1)
-    ax.set_title(f"{fit_name(result)}: model at A = {A:.1f} mm², L0 = {L:.1f} mm, constant "
+    ax.set_title(f"{fit_name(result)}: model at A = {A:.3g} mm², L0 = {L:.3g} mm, constant "
                  "crosshead speed", fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
 
 
+@plain_text
 def plot_predictions(result: FitResult, rates: Sequence[float],
                      max_strain: float | None = DEFAULT_MAX_STRAIN,
                      ax: Axes | None = None, band: float | None = None,
@@ -384,12 +427,14 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
     A, L = result.settings["reference_area_mm2"], result.settings["reference_length_mm"]
-    ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.1f} mm², L0 = {L:.1f} mm",
+    # three significant digits: an area of 0.0755 mm² is not "0.1 mm²"
+    ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.3g} mm², L0 = {L:.3g} mm",
                  fontsize=7, loc="left", color="0.35")
     ax.spines[["top", "right"]].set_visible(False)
     return ax
 
 
+@plain_text
 def plot_residuals(result: FitResult, ax: Axes | None = None,
                    group_by: str = "strain_rate_per_s") -> Axes:
     """Model minus measured force along each fitted curve (legend: groups of ``group_by``)."""
@@ -411,6 +456,7 @@ def plot_residuals(result: FitResult, ax: Axes | None = None,
     return ax
 
 
+@plain_text
 def plot_correlation(result: FitResult, ax: Axes | None = None) -> Axes:
     """Parameter correlation matrix as a heat map with values."""
     ax = _ax(ax, (3.8, 3.2))
@@ -428,6 +474,7 @@ def plot_correlation(result: FitResult, ax: Axes | None = None) -> Axes:
     return ax
 
 
+@plain_text
 def plot_literature(literature: pd.DataFrame, prop: str, summary: pd.DataFrame | None = None,
                     group_by: str = "strain_rate_per_s", study_label: str = "this study",
                     ax: Axes | None = None, legend: bool = True) -> Axes:
@@ -541,6 +588,7 @@ def png_bytes(fig: Any, dpi: float) -> bytes:
     return buf.getvalue()
 
 
+@plain_text
 def save(ax_or_fig: Any, stem: str,
          formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """Render a figure to bytes in each of ``formats`` (closing it).
@@ -618,6 +666,7 @@ def model_along_specimen(result: FitResult | None, sid: str, zero_offset_mm: flo
     return None
 
 
+@plain_text
 def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
                   ax: Axes | None = None, max_points: int = 1500) -> Axes:
     """QA figure of one specimen: the curve as recorded and every point the analysis picked.
@@ -656,12 +705,13 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     x = np.asarray(sp.curve.elongation_mm)
     F = np.asarray(sp.curve.force_N)
     step = max(1, len(x) // max_points)
-    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve", label="recorded")
+    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve",
+            label="recorded curve")
     x0 = a.zero_offset_mm
     ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
     ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
-               label=f"linear region {a.linear_start_mm:.4g}–{a.linear_end_mm:.4g} mm "
-                     "from zero")
+               label=f"linear region {a.linear_start_mm:.3g}–{a.linear_end_mm:.3g} mm "
+                     "from zero")  # values from the zero, drawn on the recorded axis
     k, c = a.stiffness_N_per_mm, a.linear_intercept_N
     if np.isfinite(c):
         span = le - ls
@@ -669,7 +719,7 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         ax.plot(xl, k * (xl - x0) + c, "--", color="0.4" if grey else "#1b6ca8", lw=1.1,
                 gid="linear_fit", label=f"k = {k:.4g} N/mm (R² {a.linear_r2:.3f})")
     ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
-               label=f"load-bearing zero at {x0:.4g} mm")
+               label=f"load-bearing zero at {x0:.3g} mm (recorded)")
     xl_, Fl_ = x[: a.failure_index + 1], F[: a.failure_index + 1]
 
     def on_curve(xq: float) -> float:  # force of the loading curve at a recorded elongation
@@ -680,16 +730,26 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     ax.plot([x0], [on_curve(x0)], "o", color="0.5" if grey else "#3a9d5d", ms=5)
     ax.plot([x0 + a.toe_end_mm], [on_curve(x0 + a.toe_end_mm)], "s",
             color="0.5" if grey else "#7a5195", ms=5, gid="toe_end",
-            label=f"toe end {a.toe_end_mm:.3g} mm")
+            label=f"toe end {a.toe_end_mm:.3g} mm from zero")
+    off = float(getattr(a, "yield_offset_mm", 0.0) or 0.0)
+    if off > 0 and np.isfinite(c):  # the offset-yield line: the linear fit shifted by off
+        xo = np.array([x0 + a.linear_start_mm + off,
+                       x0 + max(a.yield_elongation_mm, a.linear_end_mm) + 0.1 * (le - ls)])
+        ax.plot(xo, k * (xo - x0 - off) + c, ":", color="0.4" if grey else "#e07a1f", lw=1.0,
+                gid="offset_line", label=f"linear fit shifted by {off:.3g} mm "
+                f"({a.yield_method})")
     ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
             color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
-            label=f"yield {a.yield_force_N:.4g} N" if a.yield_elongation_mm
-            < a.failure_elongation_mm else "yield: none before failure (= failure point)")
+            label=f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm from zero"
+            + (" (offset)" if off > 0 else "")
+            if a.yield_elongation_mm < a.failure_elongation_mm
+            else "no yield before failure")
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
-            label=(f"failure {a.failure_force_N:.4g} N at ΔL {a.failure_elongation_mm:.4g} mm"
-                   if _failure_tested(sp) else f"peak {a.failure_force_N:.4g} N at ΔL "
-                   f"{a.failure_elongation_mm:.4g} mm (no failure tested)"))
+            label=(f"failure {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
+                   "from zero" if _failure_tested(sp) else
+                   f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm from "
+                   "zero (no failure tested)"))
     mod = model_along_specimen(result, sp.id, x0)
     if mod is not None:
         top = float(np.nanmax(F)) if F.size else 0.0
@@ -711,9 +771,11 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
     ax.spines[["top", "right"]].set_visible(False)
-    ax.legend(frameon=False, fontsize=6, loc="upper left")
-    def plain(t: str) -> str:  # user text is shown as written, never as mathtext
-        return t.replace("$", r"\$")
+    # the legend below the axes (inside, it covered the curve), in a size the report's
+    # small multiples still show legibly; the warnings below the legend
+    leg = ax.legend(frameon=False, fontsize=QA_LEGEND_PT, loc="upper left",
+                    bbox_to_anchor=(-0.02, QA_LEGEND_Y), ncol=2, columnspacing=1.0,
+                    handlelength=1.6, borderaxespad=0.0)
 
     gl = glabel(sp.group, group_by) if group_by else str(sp.group)
     title = f"{sp.id} · {gl}"
@@ -722,14 +784,31 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         title += f" · {rp}"
     if grey:
         title += f" · EXCLUDED: {sp.exclude_reason}"
-    ax.set_title(plain(textwrap.shorten(title, 90)), fontsize=9, loc="left",
+    ax.set_title(terminal_text(textwrap.shorten(title, 90)), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
     notes = specimen_notes(sp, a, result)
-    text = plain("\n".join(textwrap.fill(f"⚠ {w}", 95) for w in notes)) if notes \
+    text = "\n".join(textwrap.fill(f"⚠ {w}", QA_WRAP_CHARS) for w in notes) if notes \
         else "no warnings"
-    ax.text(0.0, -0.2, text, transform=ax.transAxes, ha="left", va="top", fontsize=6.5,
-            color="#b03a48" if notes and not grey else "0.35", gid="warnings")
+    ax.annotate(text, xy=(0.0, QA_LEGEND_Y), xycoords="axes fraction",
+                xytext=(0.0, -qa_legend_height_pt(len(leg.legend_handles)) - 4.0),
+                textcoords="offset points", ha="left", va="top", fontsize=QA_WARNING_PT,
+                color="#b03a48" if notes and not grey else "0.35", gid="warnings")
     return ax
+
+
+#: QA figure: legend and warning font sizes (pt; the report shows the figure at about 0.8×)
+QA_LEGEND_PT = 7.5
+QA_WARNING_PT = 7.5
+#: warning lines under a QA figure wrap at this many characters (its axes' width at 7.5 pt)
+QA_WRAP_CHARS = 88
+#: top of the QA legend below the axes (axes fraction: below the tick labels and x label)
+QA_LEGEND_Y = -0.16
+
+
+def qa_legend_height_pt(entries: int) -> float:
+    """Height (pt) of the QA figure's two-column legend of ``entries`` entries."""
+    rows = -(-entries // 2)
+    return rows * QA_LEGEND_PT * 1.55
 
 
 def _failure_tested(sp: Any) -> bool:
@@ -782,6 +861,7 @@ def mark_synthetic(fig: Any, corner: str = "top") -> None:
              fontweight="bold", gid="synthetic")
 
 
+@plain_text
 def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None,
                      stems: Mapping[str, str] | None = None, reuse: bool = True
                      ) -> dict[str, bytes]:
@@ -804,10 +884,13 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     ax: Any = None
     for sp, a in zip(study.specimens, analyses, strict=True):
         notes = specimen_notes(sp, a, result)
-        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", 95)) for w in notes))
+        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", QA_WRAP_CHARS)) for w in notes))
         # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
-        # tick labels, axis label and one 0.13 in line per warning line below
-        bottom_in, top_in = 0.8 + 0.13 * lines, 0.3
+        # tick labels and axis label, the legend (at most 8 entries in 4 rows) and one
+        # line per warning line below
+        legend_in = qa_legend_height_pt(8) / 72.0
+        bottom_in = 0.55 + legend_in + 0.1 + lines * QA_WARNING_PT * 1.25 / 72.0 + 0.1
+        top_in = 0.3
         height = 2.95 + bottom_in + top_in
         if fig is None:
             fig, ax = plt.subplots(figsize=(5.6, height))
@@ -943,6 +1026,7 @@ def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
         return fn(*args)
 
 
+@plain_text
 def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
     """One summary figure of :data:`SUMMARY_FIGURES` in ``formats``: file name -> bytes
     (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
@@ -1020,6 +1104,7 @@ def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict
     raise ValueError(f"unknown summary figure '{name}'; one of {', '.join(SUMMARY_FIGURES)}")
 
 
+@plain_text
 def stats_figures(s: StatsOutput,
                   formats: Sequence[str] = DEFAULT_FIGURE_FORMATS) -> dict[str, bytes]:
     """The figures of a ``stats`` output set: one per property, and the rupture sites, in each
@@ -1040,6 +1125,7 @@ def stats_figures(s: StatsOutput,
     return figs
 
 
+@plain_text
 def plot_validation(validation: Any, model_name: str = "", ax: Axes | None = None) -> Any:
     """Independent specimens: measured mean ± SD per rate and the predicted curve (Fig. 6d);
     whole histories (relaxation records) as measured and predicted force against time, in a
