@@ -26,24 +26,27 @@ import numpy as np
 
 from ..errors import InputFileError, UnitError, UnknownNameError
 from . import units as U  # noqa: N812
-from .text import Table, decode_detected, find_table
+from .text import Table, decode_detected, find_table, mojibake_hint
 
 # Channel names, normalised (NFKC, case-folded, unit removed).  Order = preference.
 CHANNELS: dict[str, tuple[str, ...]] = {
     "time": ("time_s", "time", "test time", "elapsed time", "zeit", "prüfzeit", "testzeit",
-             "versuchszeit", "laufzeit", "時間", "経過時間", "試験時間", "time sec"),
+             "versuchszeit", "laufzeit", "時間", "経過時間", "試験時間", "time sec",
+             "时间", "试验时间", "시간"),
     "force": ("force_n", "force", "load", "axial force", "standardkraft", "kraft",
-              "prüfkraft", "試験力", "荷重", "tensile load", "axial load", "load cell"),
+              "prüfkraft", "試験力", "荷重", "tensile load", "axial load", "load cell",
+              "力", "负荷", "试验力", "하중"),
     "elongation": ("elongation_mm", "elongation", "extension", "displacement",
                    "axial displacement", "crosshead", "crosshead displacement", "position",
                    "stroke", "machine displacement", "machine", "maschine", "maschinenweg",
                    "standardweg", "traversenweg", "weg", "verlängerung",
                    "längenänderung", "ストローク", "変位", "伸び", "deformation",
+                   "位移", "变形", "伸长", "변위",
                    "clip-gauge", "clip gauge", "extensometer"),  # last: used only alone
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
-               "dehnung", "ひずみ", "歪み", "歪"),
+               "dehnung", "ひずみ", "歪み", "歪", "应变", "변형률"),
     "stress": ("engineering stress", "stress", "tensile stress", "nominal stress", "spannung",
-               "応力"),
+               "応力", "应力", "응력"),
 }
 QUANTITY = {"time": "time", "force": "force", "elongation": "length", "strain": "strain",
             "stress": "stress"}
@@ -52,7 +55,12 @@ COMMAND = re.compile(r"sollwert|\bsoll\b|set ?point|\bcommand|\bdemand|\btarget|
                      re.I)
 #: Extensometer channels: used for elongation only when the manifest names them.
 EXTENSOMETER = re.compile(r"clip|extenso|feindehnung|video|laser|\bdic\b|伸び計", re.I)
-_SUFFIX_UNIT = re.compile(r"_(s|ms|min|mm|m|cm|in|n|kn|lbf|mpa|kpa|pa)$", re.I)
+_SUFFIX_UNIT = re.compile(r"_(s|ms|min|mm|m|cm|in|n|kn|lbf|mpa|kpa|pa|percent|pct)$", re.I)
+#: a rate written into a name (``stress_MPa_0.1pct_per_min``, ``load_N_5mm/min``): a
+#: qualifier of the column, not its unit
+_RATE_IN_NAME = re.compile(r"[_\s]+(?:\d+(?:[.,]\d+)?)\s*(?:pct|percent|%|mm|in|um|μm)?"
+                           r"(?:_?per_?|/)(?:s|sec|min|h|hr)$", re.I)
+_SUFFIX_WORDS = {"percent": "%", "pct": "%"}
 _BRACKET_UNIT = re.compile(r"\s*[\(\[]([^\)\]]*)[\)\]]\s*$")
 _IN_UNIT = re.compile(r"\s+in\s+(\S+)$", re.I)
 _ALL_SYNONYMS = {syn for syns in CHANNELS.values() for syn in syns}
@@ -76,10 +84,30 @@ def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | 
     m = _IN_UNIT.search(n)
     if m and U.is_unit(m.group(1)):
         return n[: m.start()].strip(), m.group(1)
-    m = _SUFFIX_UNIT.search(n)
+    m = _SUFFIX_UNIT.search(_RATE_IN_NAME.sub("", n))
     if m:
-        return n, m.group(1)
+        return n, _SUFFIX_WORDS.get(m.group(1).casefold(), m.group(1))
     return n, None
+
+
+def quantity_key(name: str, unit_row: str | None = None) -> str:
+    """A column's name without its unit and any rate in it (``stress_MPa_1pct_per_min`` ->
+    ``stress``): columns with one key hold the same quantity."""
+    n = _RATE_IN_NAME.sub("", U.nfkc(name).strip().strip('"'))
+    base, unit = split_name_unit(n, unit_row)
+    if unit is not None and _SUFFIX_UNIT.search(base):
+        base = _SUFFIX_UNIT.sub("", base)
+    return _norm(base)
+
+
+def channel_of(name: str) -> str | None:
+    """The channel (``stress``, ``force`` ...) whose names ``name`` matches, else None."""
+    key = quantity_key(name)
+    for channel in ("stress", "strain", "force", "elongation", "time"):
+        if any(key == syn or re.search(rf"(^|\W){re.escape(syn)}($|\W)", key)
+               for syn in CHANNELS[channel]):
+            return channel
+    return None
 
 
 def _norm(name: str) -> str:
@@ -284,13 +312,17 @@ def get_reader(name: str) -> Reader:
 
 
 def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
-              ) -> tuple[dict[str, int], dict[int, str]]:
-    """Channel -> column index, and for each column why it was (not) chosen."""
+              ) -> tuple[dict[str, int], dict[int, str], dict[str, list[int]]]:
+    """Channel -> column index, for each column why it was (not) chosen, and the channels
+    that several columns of one quantity (:func:`quantity_key`) could be."""
     names = [split_name_unit(n, table.units[i] if i < len(table.units) else None)[0]
              for i, n in enumerate(table.names)]
     normed = [_norm(n) for n in names]
+    keys = [quantity_key(n, table.units[i] if i < len(table.units) else None)
+            for i, n in enumerate(table.names)]
     found: dict[str, int] = {}
     why: dict[int, str] = {}
+    ambiguous: dict[str, list[int]] = {}
     for channel, wanted in mapping.items():
         hits = [i for i, n in enumerate(table.names) if n == wanted or names[i] == wanted
                 or normed[i] == _norm(wanted)]
@@ -327,6 +359,10 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
         if got is not None:
             found[channel] = got[0]
             why[got[0]] = f"name matches '{got[1]}'"
+            same = [i for i in range(len(keys)) if i != got[0] and i not in taken
+                    and not command[i] and not extenso[i] and keys[i] == keys[got[0]]]
+            if same:
+                ambiguous[channel] = [got[0], *same]
             continue
         got = first(False, True)
         if got is not None:
@@ -355,7 +391,41 @@ def _identify(table: Table, reader: Reader, mapping: dict[str, str], path: Path
             why[i] = f"also matches {hit}; '{table.names[found[hit]]}' is preferred"
         else:
             why[i] = "not a time, force or elongation channel"
-    return found, why
+    return found, why, ambiguous
+
+
+def _roles_from_units(table: Table, found: dict[str, int], why: dict[int, str]
+                      ) -> list[str]:
+    """Time, force and elongation from the unit row when no name says which column is which.
+
+    A column is given a role only when it is the one unassigned column whose unit is a unit
+    of that quantity (``(s)``, ``(N)``, ``(mm)``); returns the notes that say so.
+    """
+    notes = []
+    taken = set(found.values())
+    for channel in ("force", "elongation", "time"):
+        if channel in found:
+            continue
+        cands = []
+        for i, nm in enumerate(table.names):
+            unit_row = table.units[i] if i < len(table.units) else ""
+            unit = split_name_unit(nm, unit_row)[1] or unit_row
+            if i in taken or not unit or U.normalise_unit(unit) == "":
+                continue
+            if U.knows(QUANTITY[channel], unit):
+                cands.append(i)
+        if len(cands) == 1:
+            i = cands[0]
+            found[channel] = i
+            taken.add(i)
+            unit = (table.units[i] if i < len(table.units) and table.units[i] else
+                    split_name_unit(table.names[i])[1] or "")
+            why[i] = (f"unit '{unit}' is a {QUANTITY[channel]} unit (its name is not a known "
+                      f"{channel} name)")
+            notes.append(f"column {i + 1} '{table.names[i]}' taken as {channel} from its unit "
+                         f"'{unit}' (the name is not one ligfit knows): check the roles with "
+                         "ligfit inspect, or name the columns in [import] columns")
+    return notes
 
 
 def _mts_declared(text: str) -> dict[str, str]:
@@ -483,7 +553,8 @@ def _xlsx_text(p: Path) -> str:
 def read_curve(path: Path | str, format: str | None = None, *, encoding: str | None = None,
                block: int | None = None, columns: dict[str, str] | None = None,
                units: dict[str, str] | None = None, delimiter: str | None = None,
-               decimal: str | None = None, history: bool = False) -> RawCurve:
+               decimal: str | None = None, history: bool = False, wide: str | None = None
+               ) -> RawCurve:
     """Read one force-elongation (or stress-strain) export.
 
     Parameters
@@ -502,6 +573,10 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     history : bool
         A loading history (``ligfit predict --history``): time and elongation are enough,
         no force column is needed.
+    wide : str, optional
+        A table with one column per curve (``[import] wide = "stress"``): ``path`` ends in
+        ``#column``, the column of that channel to read.  Without ``wide`` a ``#column``
+        suffix is still read, its channel judged from the column's name.
 
     Returns
     -------
@@ -510,6 +585,14 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         every channel and why it was or was not used).
     """
     p = Path(path)
+    fragment = None
+    if not p.exists() and "#" in p.name:  # 'table.csv#stress_MPa_1pct_per_min'
+        file_part, _, fragment = str(path).rpartition("#")
+        p = Path(file_part)
+    elif wide:
+        raise InputFileError(p, f"[import] wide = \"{wide}\" reads one column per specimen, "
+                             "but this file name names no column",
+                             f"write the file as \"{p.name}#COLUMN\" in the sheet")
     if p.is_dir():
         raise InputFileError(p, "is a directory, not a curve file",
                              "give the path of the export file inside it")
@@ -517,6 +600,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         raise InputFileError(p, "the file does not exist",
                              "check the path (paths in a sheet are relative to the sheet)")
     raw = p.read_bytes()
+    head_bytes = raw[:65536]  # for a mojibake hint
     if raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
         text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"
     else:
@@ -535,7 +619,20 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     if decimal is None and "decimal" in declared:
         decimal = declared["decimal"]
     table = find_table(text, p, block=block, delimiter=delimiter, decimal=decimal)
-    found, why = _identify(table, reader, columns or {}, p)
+    columns = dict(columns or {})
+    if fragment is not None:
+        channel = wide or channel_of(fragment)
+        if channel is None:
+            raise InputFileError(p, f"the column '{fragment}' named after '#' is not a time, "
+                                 "force, elongation, strain or stress column by its name",
+                                 "set [import] wide = \"stress\" (or the channel it holds)")
+        columns[channel] = fragment
+    found, why, ambiguous = _identify(table, reader, columns, p)
+    unit_notes: list[str] = []
+    if not ("force" in found and "elongation" in found) and not (
+            "stress" in found and "strain" in found):
+        unit_notes = _roles_from_units(table, found, why)
+    garbled = mojibake_hint(head_bytes, table.names, enc) if table.names else ""
     has_fe = "force" in found and "elongation" in found
     has_ss = "stress" in found and "strain" in found
     # force against strain (percent or fraction): elongation is strain x L0 (study.py)
@@ -546,6 +643,25 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
             p, f"a loading history needs time and elongation columns; no {' or '.join(missing)}"
             f" column was recognised among [{', '.join(table.names) or 'unnamed columns'}]",
             "name them time_s and elongation_mm (or e.g. 'Time (s)', 'Extension (mm)')")
+    required = ({"time", "elongation"} if history else set()) | (
+        {"force", "elongation"} if has_fe or not (has_ss or has_fs) else
+        {"stress", "strain"} if has_ss else {"force", "strain"})
+    for channel, same_cols in ambiguous.items():
+        if channel not in required or channel in columns:
+            continue
+        cols = ", ".join(f"'{table.names[i]}'" for i in same_cols)
+        raise InputFileError(
+            p, f"{len(same_cols)} columns hold {channel} ({cols}): ligfit will not pick one",
+            f"choose one in the manifest, [import] columns = {{{channel} = "
+            f"\"{table.names[same_cols[1]]}\"}} (or --columns {channel}=...), or read one "
+            f"curve per column: [import] wide = \"{channel}\" and file = "
+            f"\"{p.name}#{table.names[same_cols[0]]}\" in each sheet row")
+    for channel, same_cols in ambiguous.items():
+        if channel in found and channel not in required and channel not in columns:
+            for i in same_cols:
+                why[i] = (f"one of {len(same_cols)} {channel} columns (not required: force and "
+                          "elongation are used)")
+            del found[channel]
     if not (has_fe or has_ss or has_fs or history):
         missing = [c for c in ("force", "elongation") if c not in found]
         if "force" in missing and "stress" in found:
@@ -554,6 +670,8 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         hint = (f"name the column in the manifest, e.g. [import.columns] {missing[0]} = "
                 f"{examples[missing[0]]} (a strain column, in % or as a fraction, may stand "
                 "for elongation: it is multiplied by length_mm)")
+        if garbled:
+            hint = f"{garbled}; or {hint}"
         raise InputFileError(
             p, f"no {' or '.join(missing)} column was recognised among "
             f"[{', '.join(table.names) or 'unnamed columns'}]", hint)
@@ -561,6 +679,9 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     colnames: dict[str, str] = {}
     units_read: dict[str, str] = {}
     notes: list[str] = list(table.notes)  # e.g. a data block of comparable size ignored
+    notes += unit_notes
+    if garbled:
+        notes.append(garbled)
     conversions: list[str] = []
     for channel, idx in found.items():
         if "set-point/command channel, used" in why.get(idx, ""):
@@ -608,6 +729,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
                table.first_data_line, "rows": int(table.data.shape[0]),
                "blocks": table.n_blocks, "channels": info, "conversions": conversions}
     meta = {k: v for k, v in table.metadata.items() if not re.match(r"MTS\s*793\|", k)}
-    return RawCurve(source=str(p), reader=reader.name, channels=channels, columns=colnames,
+    source = f"{p}#{fragment}" if fragment is not None else str(p)
+    return RawCurve(source=source, reader=reader.name, channels=channels, columns=colnames,
                     units_as_read=units_read, metadata=meta, notes=tuple(notes),
                     details=details)

@@ -113,6 +113,11 @@ def factor(quantity: str, unit: str) -> float:
     )
 
 
+def knows(quantity: str, unit: str) -> bool:
+    """True if ``unit`` is a known unit of ``quantity`` (no exception, unlike :func:`factor`)."""
+    return _lookup(quantity, unit) is not None
+
+
 def is_unit(text: str) -> bool:
     """True if ``text`` looks like a unit of any quantity (used to spot unit rows)."""
     if normalise_unit(text) == "":
