@@ -255,7 +255,7 @@ def to_float(cell: str, decimal: str) -> float | None:
 def _is_num_any(c: str) -> bool:
     c = c.strip().strip('"').replace(" ", "")
     return bool(c) and bool(_NUM_DOT.match(c) or _NUM_COMMA.match(c)
-                            or _THOUSANDS_DOT.match(c))
+                            or _THOUSANDS_DOT.match(c) or _THOUSANDS_COMMA.match(c))
 
 
 @dataclass

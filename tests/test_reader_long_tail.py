@@ -1,0 +1,198 @@
+"""Issue 27: real exports' long tail read by construction (SYNTHETIC fixtures, see
+tests/fixtures/write_long_tail_fixtures.py), each to the known fixture curve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ligfit.errors import InputFileError
+from ligfit.io import curve_from_raw, read_curve
+from ligfit.io.readers import split_name_unit
+from ligfit.io.text import decode_detected, find_table
+
+from .conftest import FIXTURES, fixture_curve
+
+LT = FIXTURES / "long_tail"
+SCALE = 10.0  # the long-tail fixtures' force scale (write_long_tail_fixtures.FORCE_SCALE)
+
+
+def known() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t, x, F = fixture_curve()
+    return t, x, F * SCALE
+
+
+def assert_known_curve(raw, area_mm2=None, length_mm=None):
+    t, x, F = known()
+    c = curve_from_raw(raw, length_mm, area_mm2)
+    np.testing.assert_allclose(c.elongation_mm, x, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(c.force_N, F, rtol=1e-6, atol=1e-4)
+    if c.time_s is not None:
+        np.testing.assert_allclose(c.time_s, t, atol=1e-9)
+    return c
+
+
+def test_bluehill_forces_with_thousands_separators_read_whole():
+    raw = read_curve(LT / "bluehill_rawdata_thousands.csv")
+    assert raw.reader == "bluehill" and raw.details["blocks"] == 1
+    assert raw.details["rows"] == 60
+    assert_known_curve(raw)
+    # the header's tensile strength x width x thickness is the maximum load (Bluehill's own)
+    s = float(raw.metadata["Tensile stress at Tensile strength"].split()[0].replace(",", ""))
+    g = raw.geometry_from_metadata()
+    assert raw.channels["force"].max() == pytest.approx(s * g["area_mm2"], rel=1e-6)
+    assert g["length_mm"] == 26.0
+
+
+def test_a_bad_row_in_a_quoted_thousands_table_is_named_by_its_own_line(tmp_path):
+    lines = (LT / "bluehill_rawdata_thousands.csv").read_text().splitlines()
+    k = 40  # 0-based: file line 41
+    lines[k] = lines[k].replace(lines[k].split(",")[1], '"x.y"', 1)
+    p = tmp_path / "bad.csv"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputFileError, match=r"line 41\b"):
+        read_curve(p)
+
+
+def test_geometry_beside_the_data_is_metadata_not_channels():
+    raw = read_curve(LT / "geometry_beside_data.csv")
+    assert raw.columns == {"time": "Time", "elongation": "Extension", "force": "Load"}
+    assert raw.geometry_from_metadata() == {"length_mm": 26.0,
+                                            "area_mm2": pytest.approx(10.144 * 1.989)}
+    assert any("beside the table" in n and "Width = 10.144 mm" in n for n in raw.notes)
+    assert_known_curve(raw)
+
+
+def test_nul_bytes_are_a_note_and_a_voltage_unit_row_is_not_the_name_row():
+    raw = read_curve(LT / "nul_bytes_voltage_unit.txt")
+    assert raw.columns == {"time": "Elapsed Time", "elongation": "Displacement",
+                           "force": "Load"}
+    assert raw.metadata["File Name"] == "specimen_07.TXT"
+    assert any("3 NUL/control bytes removed" in n and "line 1" in n for n in raw.notes)
+    assert_known_curve(raw)
+
+
+def test_a_file_of_mostly_nul_bytes_is_still_binary():
+    with pytest.raises(InputFileError, match="binary"):
+        decode_detected(b"Time,Load\n" + b"\x00" * 500 + b"1,2\n", "x.bin")
+
+
+def test_gb18030_chinese_names_are_detected_and_recognised():
+    raw = read_curve(LT / "gb18030_chinese_names.csv")
+    assert raw.details["encoding"].startswith("gb18030")
+    assert raw.columns == {"time": "时间", "elongation": "位移", "force": "力"}
+    assert raw.units_as_read["force"] == "(kN)"
+    assert_known_curve(raw)
+
+
+def test_a_unit_row_alone_assigns_roles_with_a_note():
+    raw = read_curve(LT / "gb18030_unit_row_only.csv")
+    assert raw.columns == {"time": "通道1", "elongation": "通道2", "force": "通道3"}
+    assert sum("taken as" in n and "from its unit" in n for n in raw.notes) == 3
+    assert_known_curve(raw)
+
+
+def test_korean_names_are_recognised():
+    raw = read_curve(LT / "korean_names.csv")
+    assert raw.columns == {"time": "시간(s)", "elongation": "변위(mm)", "force": "하중(N)"}
+    assert_known_curve(raw)
+
+
+def test_mojibake_names_name_the_likely_encoding_and_the_import_key(tmp_path):
+    # GB18030 bytes forced through cp1252: [Ê±¼ä, Î»ÒÆ, Á¦] and no unit row
+    p = tmp_path / "gbk.csv"
+    t, x, F = known()
+    p.write_bytes(("时间,位移,力\n" + "".join(f"{a},{b},{c}\n" for a, b, c in zip(
+        t, x, F, strict=True))).encode("gb18030"))
+    with pytest.raises(InputFileError, match=r'gb18030.*\[import\] encoding = "gb18030"'):
+        read_curve(p, encoding="cp1252")
+    assert read_curve(p).columns["force"] == "力"  # detected unaided
+
+
+@pytest.mark.parametrize("name, unit", [("strain_percent", "%"), ("strain_pct", "%"),
+                                        ("Strain (%)", "%"), ("stress_MPa", "MPa"),
+                                        ("force_kN", "kN"), ("elongation_mm", "mm"),
+                                        ("stress_MPa_0.1pct_per_min", "MPa")])
+def test_units_in_name_suffixes_and_rates_inside_names(name, unit):
+    assert split_name_unit(name)[1] == unit
+
+
+def test_several_stress_columns_are_refused_naming_them_and_one_is_read_by_column():
+    p = LT / "wide_stress_per_rate.csv"
+    with pytest.raises(InputFileError, match=r"3 columns hold stress.*"
+                       r"stress_MPa_0\.1pct_per_min.*wide = \"stress\""):
+        read_curve(p)
+    _, x, F = known()
+    for k, col in enumerate(["stress_MPa_0.1pct_per_min", "stress_MPa_1pct_per_min",
+                             "stress_MPa_10pct_per_min"]):
+        raw = read_curve(f"{p}#{col}", wide="stress")
+        assert raw.columns["stress"] == col and raw.source.endswith("#" + col)
+        np.testing.assert_allclose(raw.channels["stress"], F / 20.0 * (k + 1), rtol=1e-6)
+        # strain_percent is a percentage: x / 26 mm as a fraction
+        np.testing.assert_allclose(raw.channels["strain"], x / 26.0, rtol=1e-5, atol=1e-7)
+        c = curve_from_raw(raw, 26.0, 20.0)
+        np.testing.assert_allclose(c.force_N, F * (k + 1), rtol=1e-5, atol=1e-4)
+    raw = read_curve(p, columns={"stress": "stress_MPa_1pct_per_min"})
+    np.testing.assert_allclose(raw.channels["stress"], F / 20.0 * 2, rtol=1e-6)
+
+
+# --- property: every disguise of a plain CSV reads to the same numbers --------------------
+
+values = st.floats(-5e4, 5e4, allow_nan=False).map(lambda v: round(v, 4))
+
+
+def _plain_and_disguised(cols, disguises):
+    n = len(cols[0])
+    names, units = ["Time", "Extension", "Load"], ["(s)", "(mm)", "(N)"]
+    plain = ["Time (s),Extension (mm),Load (N)"]
+    plain += [",".join(f"{c[i]:.4f}" for c in cols) for i in range(n)]
+    delim = ";" if "decimal comma" in disguises else ","
+    if "gb18030" in disguises:
+        names = ["时间", "位移", "力"]
+    extra = "unknown unit" in disguises
+    lines = [delim.join(names + (["Aux"] if extra else [])),
+             delim.join(units + (["V"] if extra else []))]
+    for i in range(n):
+        cells = []
+        for c in cols:
+            v = c[i]
+            s = f"{v:,.4f}" if "thousands" in disguises else f"{v:.4f}"
+            if "decimal comma" in disguises:
+                s = s.replace(",", " ").replace(".", ",").replace(" ", ".")
+            if "quoted" in disguises or ("thousands" in disguises and delim == ","):
+                s = f'"{s}"'
+            cells.append(s)
+        aux = "0,5" if "decimal comma" in disguises else "0.5"
+        lines.append(delim.join(cells + ([aux] if extra else [])))
+    head = "Operator,X\x00\n" if "nul" in disguises else ""
+    text = head + "\n".join(lines) + "\n"
+    data = text.encode("gb18030" if "gb18030" in disguises else "utf-8")
+    if "bom" in disguises and "gb18030" not in disguises:
+        data = b"\xef\xbb\xbf" + data
+    return "\n".join(plain) + "\n", data
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(n=st.integers(3, 30), data=st.data(),
+       disguises=st.sets(st.sampled_from(["thousands", "quoted", "decimal comma", "bom", "nul",
+                                          "unknown unit", "gb18030"]), min_size=1))
+def test_disguised_curve_reads_to_the_same_numbers_as_its_plain_csv(tmp_path, n, data,
+                                                                     disguises):
+    cols = [data.draw(st.lists(values, min_size=n, max_size=n)) for _ in range(3)]
+    plain, disguised = _plain_and_disguised(cols, disguises)
+    a, b = tmp_path / "plain.csv", tmp_path / "disguised.csv"
+    a.write_text(plain)
+    b.write_bytes(disguised)
+    ra, rb = read_curve(a), read_curve(b)
+    for ch in ("time", "elongation", "force"):
+        np.testing.assert_array_equal(rb.channels[ch], ra.channels[ch])
+        np.testing.assert_allclose(ra.channels[ch], cols[("time", "elongation", "force")
+                                                          .index(ch)], rtol=0, atol=5e-5)
+
+
+def test_find_table_keeps_a_quoted_thousands_cell_as_one_field():
+    t = find_table('Time,Load\n"1.0","1,004.80328"\n"2.0","2,000.5"\n"3.0","999.25"\n', "x")
+    np.testing.assert_array_equal(t.data, [[1.0, 1004.80328], [2.0, 2000.5], [3.0, 999.25]])
