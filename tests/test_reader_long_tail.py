@@ -196,3 +196,34 @@ def test_disguised_curve_reads_to_the_same_numbers_as_its_plain_csv(tmp_path, n,
 def test_find_table_keeps_a_quoted_thousands_cell_as_one_field():
     t = find_table('Time,Load\n"1.0","1,004.80328"\n"2.0","2,000.5"\n"3.0","999.25"\n', "x")
     np.testing.assert_array_equal(t.data, [[1.0, 1004.80328], [2.0, 2000.5], [3.0, 999.25]])
+
+
+def test_inspect_applies_the_manifests_import_settings(tmp_path, capsys):
+    from ligfit.cli import main
+
+    p = tmp_path / "wide.csv"
+    p.write_bytes((LT / "wide_stress_per_rate.csv").read_bytes())
+    (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2,"
+                                    "rupture_site\n")
+    (tmp_path / "study.toml").write_text('[study]\nsheet = "s.csv"\n[import]\n'
+                                         'columns = {stress = "stress_MPa_1pct_per_min"}\n')
+    assert main(["inspect", str(p)]) == 2  # refused: three stress columns
+    assert "3 columns hold stress" in capsys.readouterr().err
+    assert main(["inspect", str(p), "--manifest", str(tmp_path / "study.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "stress_MPa_1pct_per_min    MPa   stress" in out
+    # a command-line mapping overrides the manifest's
+    assert main(["inspect", str(p), "--manifest", str(tmp_path / "study.toml"),
+                 "--columns", "stress=stress_MPa_10pct_per_min"]) == 0
+    assert "stress_MPa_10pct_per_min   MPa   stress" in capsys.readouterr().out
+
+
+def test_inspect_encoding_and_units_options_change_what_is_read(capsys):
+    from ligfit.cli import main
+
+    f = str(LT / "gb18030_chinese_names.csv")
+    assert main(["inspect", f, "--encoding", "cp1252"]) == 0
+    out = capsys.readouterr().out
+    assert 'probably gb18030' in out and '[import] encoding = "gb18030"' in out
+    assert main(["inspect", f, "--units", "force=N"]) == 0  # the file says kN: 1000x smaller
+    assert "force 0 .. 2.2 N" in capsys.readouterr().out

@@ -148,10 +148,33 @@ def _sign_arg(text: str | None) -> Any:
     return out
 
 
+def _mapping_arg(text: str, option: str) -> dict[str, str]:
+    """``force=Kraft,elongation=Weg`` -> {"force": "Kraft", "elongation": "Weg"}."""
+    out = {}
+    for part in text.split(","):
+        k, eq, v = part.partition("=")
+        if not eq or not k.strip() or not v.strip():
+            raise LigfitError(f"{option} '{text}': write channel=value pairs, e.g. "
+                              f"{option} force=Load,elongation=Extension")
+        out[k.strip()] = v.strip()
+    return out
+
+
 def cmd_inspect(a: argparse.Namespace) -> int:
     from .io import inspect
 
-    res = inspect(a.export, a.format, encoding=a.encoding, sign=_sign_arg(a.sign))
+    from .io.inspection import import_settings
+
+    imp: dict[str, Any] = import_settings(a.manifest) if a.manifest else {}
+    for key, opt in (("format", a.format), ("encoding", a.encoding), ("block", a.block)):
+        if opt is not None:
+            imp[key] = opt
+    for key, opt in (("columns", a.columns), ("units", a.units)):
+        if opt:
+            imp[key] = {**imp.get(key, {}), **_mapping_arg(opt, f"--{key}")}
+    if a.sign is not None or "sign" not in imp:
+        imp["sign"] = _sign_arg(a.sign)
+    res = inspect(a.export, imp.pop("format", None), **imp)
     print(res.text())
     if a.out:
         res.write_canonical(a.out)
@@ -686,6 +709,15 @@ def build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--sign", default=None, metavar="SIGN",
                      help="auto, flip or none (default none: as read), or per channel, "
                      "e.g. force=flip,elongation=none")
+    ins.add_argument("--manifest", default=None, metavar="STUDY.toml",
+                     help="apply the manifest's [import] settings as analyze would (options "
+                     "given here override them)")
+    ins.add_argument("--columns", default=None, metavar="MAP",
+                     help="channel=column pairs, e.g. force=Kraft,elongation=Weg")
+    ins.add_argument("--units", default=None, metavar="MAP",
+                     help="channel=unit pairs, e.g. force=kN")
+    ins.add_argument("--block", default=None, type=int, metavar="N",
+                     help="read data block N (1-based) of a file that holds several")
     ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
                      help="write time_s,elongation_mm,force_N (N, mm, s) atomically")
     ins.set_defaults(func=cmd_inspect)

@@ -154,17 +154,35 @@ class Inspection:
         return "\n".join(lines)
 
 
+#: the ``[import]`` keys :func:`inspect` applies as ``analyze`` would
+IMPORT_KEYS = ("format", "encoding", "block", "sign", "columns", "units", "delimiter",
+               "decimal", "wide")
+
+
+def import_settings(manifest: Path | str) -> dict[str, Any]:
+    """The ``[import]`` section of a study manifest, checked as ``analyze`` checks it."""
+    from .study import _read_manifest
+
+    p = Path(manifest)
+    if not p.is_file():
+        raise LigfitError(f"{p}: the manifest does not exist; check the path")
+    return dict(_read_manifest(p).get("import", {}))
+
+
 def inspect(path: Path | str, format: str | None = None, *, encoding: str | None = None,
             sign: str | Mapping[str, str] = "none", columns: dict[str, str] | None = None,
-            units: dict[str, str] | None = None) -> Inspection:
+            units: dict[str, str] | None = None, block: int | None = None,
+            delimiter: str | None = None, decimal: str | None = None,
+            wide: str | None = None) -> Inspection:
     """Read one export and report what was read, before any analysis.
 
     Parameters
     ----------
     path : path-like
         The export.
-    format, encoding, columns, units : optional
-        As in :func:`ligfit.io.read_curve`.
+    format, encoding, columns, units, block, delimiter, decimal, wide : optional
+        As in :func:`ligfit.io.read_curve` (the manifest's ``[import]`` keys, see
+        :func:`import_settings`).
     sign : str or mapping
         ``"none"`` (default: as read), ``"auto"``, ``"flip"`` or per channel
         (``{"force": "flip"}``), as in the manifest's ``[import] sign``.
@@ -173,7 +191,8 @@ def inspect(path: Path | str, format: str | None = None, *, encoding: str | None
     -------
     Inspection
     """
-    raw = read_curve(path, format, encoding=encoding, columns=columns, units=units)
+    raw = read_curve(path, format, encoding=encoding, columns=columns, units=units,
+                     block=block, delimiter=delimiter, decimal=decimal, wide=wide)
     geometry = raw.metadata_values()
     geo = raw.geometry_from_metadata()
     curve: Curve | None = None

@@ -430,7 +430,8 @@ def parse_exclude_option(text: str | None) -> dict[str, str]:
 _MANIFEST_KEYS = {
     "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
               "source", "validation"},
-    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
+    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal",
+               "wide"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
@@ -751,7 +752,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
                          block=imp.get("block"), columns=imp.get("columns"),
                          units=imp.get("units"), delimiter=imp.get("delimiter"),
-                         decimal=imp.get("decimal"))
+                         decimal=imp.get("decimal"), wide=imp.get("wide"))
         L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
                                                                  list(df.columns))
         rate_from_length = rate_from_length or "/ L0" in geo_source
