@@ -227,3 +227,19 @@ def test_inspect_encoding_and_units_options_change_what_is_read(capsys):
     assert 'probably gb18030' in out and '[import] encoding = "gb18030"' in out
     assert main(["inspect", f, "--units", "force=N"]) == 0  # the file says kN: 1000x smaller
     assert "force 0 .. 2.2 N" in capsys.readouterr().out
+
+
+def test_sheet_rates_as_labs_write_them_are_converted_and_shown(tmp_path):
+    from ligfit.io import load_study
+
+    (tmp_path / "c.csv").write_bytes((LT / "geometry_beside_data.csv").read_bytes())
+    (tmp_path / "a.csv").write_text("specimen,file,strain_rate_percent_per_min\nA,c.csv,60\n")
+    s = load_study(tmp_path / "a.csv").specimens[0]
+    assert s.strain_rate_per_s == pytest.approx(60 / 100 / 60)  # 60 %/min = 0.01 /s
+    assert s.length_mm == 26.0 and s.area_mm2 == pytest.approx(10.144 * 1.989)  # side cells
+    assert "strain_rate_percent_per_min 60" in s.geometry_source
+    (tmp_path / "b.csv").write_text("specimen,file,crosshead_mm_per_min\nB,c.csv,15.6\n")
+    s = load_study(tmp_path / "b.csv").specimens[0]
+    assert s.crosshead_mm_per_s == pytest.approx(15.6 / 60)
+    assert s.strain_rate_per_s == pytest.approx(15.6 / 60 / 26.0)  # v / L0
+    assert "crosshead_mm_per_min 15.6" in s.geometry_source

@@ -162,7 +162,6 @@ def _mapping_arg(text: str, option: str) -> dict[str, str]:
 
 def cmd_inspect(a: argparse.Namespace) -> int:
     from .io import inspect
-
     from .io.inspection import import_settings
 
     imp: dict[str, Any] = import_settings(a.manifest) if a.manifest else {}

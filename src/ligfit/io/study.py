@@ -24,7 +24,11 @@ FROM_EXPORT = ("length_mm", "area_mm2", "strain_rate_per_s")
 NUMERIC = FROM_EXPORT + ("crosshead_mm_per_s", "linear_start_mm", "linear_end_mm")
 KNOWN_COLUMNS = REQUIRED + FROM_EXPORT + ("crosshead_mm_per_s", "rupture_site", "group",
                                           "format", "linear_start_mm", "linear_end_mm",
-                                          "exclude")
+                                          "exclude", "strain_rate_percent_per_min",
+                                          "crosshead_mm_per_min")
+#: rates as labs write them in a sheet: (column, ligfit column, factor to ligfit's unit)
+SHEET_RATE_UNITS = (("strain_rate_percent_per_min", "strain_rate_per_s", 1 / 6000),
+                    ("crosshead_mm_per_min", "crosshead_mm_per_s", 1 / 60))
 AGREEMENT = 0.01  # sheet and export values further apart than this (relative) are flagged
 MIN_POINTS = 10
 PROTOCOLS = ("", "ramp", "ramps", "relaxation")
@@ -588,6 +592,19 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     mv = raw.metadata_values()
     notes: list[str] = []
     src: dict[str, str] = {}
+    converted: dict[str, str] = {}  # ligfit column -> how it came from a lab's unit
+    for col, target, f in SHEET_RATE_UNITS:
+        if str(r.get(col, "")).strip() == "":
+            continue
+        v_lab = _number(sheet, row, col, r[col])
+        if str(r.get(target, "")).strip() != "":
+            if abs(float(r[target]) - v_lab * f) > AGREEMENT * abs(v_lab * f):
+                notes.append(f"{target} {float(r[target]):.4g} and {col} {v_lab:g} "
+                             f"(= {v_lab * f:.4g}) in the sheet disagree ({target} is used)")
+            continue
+        r = r.copy()
+        r[target] = repr(v_lab * f)
+        converted[target] = f"sheet {col} {v_lab:g} x {f:.4g}"
 
     def given(col: str) -> bool:
         return str(r.get(col, "")).strip() != ""
@@ -652,6 +669,14 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         src["strain_rate_per_s"] = f"export {v_key} / L0"
     else:
         raise need("strain_rate_per_s", "no crosshead rate (or give crosshead_mm_per_s)")
+    for target, how in converted.items():
+        if target == "crosshead_mm_per_s" and src.get("strain_rate_per_s", "").startswith(
+                "sheet crosshead_mm_per_s"):
+            src["strain_rate_per_s"] = f"{how} = crosshead_mm_per_s / L0"
+        elif src.get(target) == "sheet":
+            src[target] = how
+        elif target == "crosshead_mm_per_s":
+            src[target] = how
     source = "; ".join(f"{k}: {v_}" for k, v_ in src.items())
     return L, A, rate, v, source, notes
 
