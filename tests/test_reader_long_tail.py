@@ -243,3 +243,24 @@ def test_sheet_rates_as_labs_write_them_are_converted_and_shown(tmp_path):
     assert s.crosshead_mm_per_s == pytest.approx(15.6 / 60)
     assert s.strain_rate_per_s == pytest.approx(15.6 / 60 / 26.0)  # v / L0
     assert "crosshead_mm_per_min 15.6" in s.geometry_source
+
+
+def test_tdms_round_trip_reads_channels_by_name_and_unit_string(tmp_path):
+    nptdms = pytest.importorskip("nptdms")
+    t, x, F = known()
+    path = tmp_path / "rig.tdms"
+    with nptdms.TdmsWriter(str(path)) as w:
+        w.write_segment([
+            nptdms.RootObject(properties={"Specimen": "S7", "Gauge length": "26 mm"}),
+            nptdms.GroupObject("Settings", properties={}),
+            nptdms.ChannelObject("Settings", "Setpoint", np.array([1.0])),
+            nptdms.ChannelObject("Data", "Time", t, properties={"unit_string": "s"}),
+            nptdms.ChannelObject("Data", "Displacement", x / 1000,
+                                 properties={"unit_string": "m"}),
+            nptdms.ChannelObject("Data", "Load", F / 1000, properties={"unit_string": "kN"}),
+        ])
+    raw = read_curve(path)
+    assert raw.columns == {"time": "Time", "elongation": "Displacement", "force": "Load"}
+    assert raw.units_as_read == {"time": "s", "elongation": "m", "force": "kN"}
+    assert raw.geometry_from_metadata() == {"length_mm": 26.0}
+    assert_known_curve(raw)

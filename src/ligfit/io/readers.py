@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import InputFileError, UnitError, UnknownNameError
 from . import units as U  # noqa: N812
+from .tdms import TDMS_MAGIC, read_tdms_table
 from .text import Table, decode_detected, find_table, mojibake_hint
 
 # Channel names, normalised (NFKC, case-folded, unit removed).  Order = preference.
@@ -601,12 +602,18 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
                              "check the path (paths in a sheet are relative to the sheet)")
     raw = p.read_bytes()
     head_bytes = raw[:65536]  # for a mojibake hint
-    if raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
+    tdms = None
+    if raw[:4] == TDMS_MAGIC:
+        tdms = read_tdms_table(p, block)
+        text, enc = "", "TDMS (binary, read with npTDMS)"
+    elif raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
         text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"
     else:
         text, enc = decode_detected(raw, p, encoding)
     del raw  # one copy of a large export in memory, not two
-    if format:
+    if tdms is not None:
+        reader, reason = READERS["generic"], "a NI TDMS file (channels by name and unit_string)"
+    elif format:
         reader, reason = get_reader(format), "named (--format, or the sheet's or manifest's format)"
     else:
         reader, reason = detect_reader_why(text)
@@ -618,7 +625,8 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     declared = _mts_declared(text)
     if decimal is None and "decimal" in declared:
         decimal = declared["decimal"]
-    table = find_table(text, p, block=block, delimiter=delimiter, decimal=decimal)
+    table = tdms if tdms is not None else find_table(text, p, block=block, delimiter=delimiter,
+                                                    decimal=decimal)
     columns = dict(columns or {})
     if fragment is not None:
         channel = wide or channel_of(fragment)
