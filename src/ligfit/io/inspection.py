@@ -18,7 +18,8 @@ from .readers import READERS, ChannelInfo, RawCurve, read_curve
 from .study import Curve, apply_sign, curve_from_raw, sign_decisions
 from .write import write_csv_atomic
 
-_DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'", " ": "spaces"}
+_DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'",
+                " ": "spaces"}
 
 
 @dataclass(frozen=True)
