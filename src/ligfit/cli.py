@@ -47,7 +47,9 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     from .io import load_study
     from .io.study import parse_exclude_option
 
-    st = load_study(path, progress=not getattr(a, "quiet", False))
+    # analyze reads every specimen before reporting a problem (--keep-going: the rest go on)
+    st = load_study(path, progress=not getattr(a, "quiet", False),
+                    keep_going=hasattr(a, "keep_going"))
     _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     if getattr(a, "overrides", None):
         st = st.with_overrides(a.overrides)
@@ -100,7 +102,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h)
+              helper=h, keep_going=a.keep_going)
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
@@ -115,6 +117,12 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
+    if out.study.failures:  # --keep-going: a summary naming them, even when quiet
+        n_ok = len(out.study) - len(out.study.failures)
+        print(f"ligfit: kept going: {n_ok} specimens analysed, {len(out.study.failures)} "
+              "excluded because they could not be read or analysed: "
+              + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})"
+                          for sid, msg in out.study.failures), file=sys.stderr)
     return 0
 
 
@@ -652,6 +660,10 @@ def build_parser() -> argparse.ArgumentParser:
                             "default: the manifest's [report] prediction_rates_per_s, else "
                             "0.1 1")
         study_opts(q)
+        q.add_argument("--keep-going", action="store_true",
+                       help="a specimen that cannot be read or analysed is excluded with its "
+                            "problem as the reason and the rest are analysed (default: list "
+                            "every problem, exit 2, write nothing)")
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")

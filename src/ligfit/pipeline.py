@@ -137,11 +137,68 @@ class StatsOutput:
     synthetic: bool = False
 
 
+def _no_analysis(reason: str) -> CurveAnalysis:
+    """The analysis of a specimen that could not be analysed: every value NaN."""
+    nan = float("nan")
+    floats = ("failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm",
+              "energy_to_failure_Nmm", "failure_stress_MPa", "failure_strain",
+              "youngs_modulus_MPa", "strain_energy_density_mJ_per_mm3", "linear_start_mm",
+              "linear_end_mm", "linear_r2")
+    return CurveAnalysis(**dict.fromkeys(floats, nan), linear_method="none", toe_end_mm=nan,
+                         yield_elongation_mm=nan, yield_force_N=nan, zero_offset_mm=nan,
+                         zero_index=0, failure_index=0, has_failure_drop=False,
+                         warnings=(reason,))
+
+
+def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool = False
+                          ) -> tuple[list[CurveAnalysis], Study]:
+    """Analyse every specimen; collect every problem before any is reported.
+
+    Returns the analyses and the study; with ``keep_going`` a specimen that could not be
+    read (``Study.failures`` from :func:`~ligfit.io.load_study`) or analysed is excluded with
+    its problem as the reason and has an all-NaN analysis.  Without it, any problem raises
+    :class:`~ligfit.io.study.SpecimenProblemError` listing them all, one line each.
+    """
+    from dataclasses import replace
+
+    from .io.study import SpecimenProblemError
+    from .properties import NoFailureDropWarning, analyze_specimen, geometry_outliers
+
+    settings = study_settings(full)
+    if not full.failures:
+        try:
+            return analyze_study(full, settings, progress=progress), full
+        except LigfitError:
+            pass  # analyse the others too, then report every problem together
+    unread = dict(full.failures)
+    problems = list(full.failures)
+    analyses: list[CurveAnalysis] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoFailureDropWarning)
+        for sp in full.specimens:
+            if sp.id in unread:
+                analyses.append(_no_analysis(sp.exclude_reason))
+                continue
+            try:
+                analyses.append(analyze_specimen(sp, settings))
+            except LigfitError as exc:
+                problems.append((sp.id, str(exc)))
+                analyses.append(_no_analysis(f"could not be analysed: {exc}"))
+    if not keep_going:
+        raise SpecimenProblemError(full.source, problems, analysed=True)
+    failed = {sid for sid, _ in problems if sid not in unread}
+    full = replace(full.with_exclusions({sid: f"could not be analysed: {msg}"
+                                         for sid, msg in problems if sid in failed}),
+                   failures=tuple(problems))
+    return [replace(a, warnings=a.warnings + tuple(w)) if w else a
+            for a, w in zip(analyses, geometry_outliers(full), strict=True)], full
+
+
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None) -> AnalysisOutput:
+        helper: Helper | None = None, keep_going: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -168,15 +225,24 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         comparison models, which then run beside the main fit.  The helper computes with
         one BLAS thread: the result is bit-identical to a run without it when the caller
         does the same (as the command line does).
+    keep_going : bool
+        A specimen that cannot be read or analysed is marked excluded with its problem as the
+        reason (``Study.failures`` lists them) and the rest are analysed.  Default: every
+        specimen is read and analysed, then all problems are raised together
+        (:class:`~ligfit.io.study.SpecimenProblemError`).
 
     Returns
     -------
     AnalysisOutput
     """
     say = log or (lambda msg: None)
-    full = study if isinstance(study, Study) else load_study(study, progress=progress)
+    full = study if isinstance(study, Study) else load_study(study, progress=progress,
+                                                              keep_going=True)
     say(f"read {len(full)} specimens from {full.source}")
-    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    all_analyses, full = analyze_keeping_going(full, progress=progress, keep_going=keep_going)
+    if full.failures:
+        say(f"kept going: {len(full.failures)} specimen(s) excluded: "
+            + ", ".join(sid for sid, _ in full.failures))
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
     # excluded specimens are analysed and shown, but statistics, averages and fits use the rest

@@ -292,6 +292,8 @@ class Study:
     validation: str = ""  # an independent study to validate the fit on ([study] validation)
     #: study-level remarks for the user (e.g. how the groups were formed)
     notes: tuple[str, ...] = ()
+    #: (specimen id, problem) of specimens that could not be read or analysed (kept going)
+    failures: tuple[tuple[str, str], ...] = ()
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
@@ -691,7 +693,7 @@ def marked_synthetic(texts: Sequence[object]) -> bool:
     return any(_SYNTHETIC_WORD.search(str(t)) for t in texts)
 
 
-def load_study(path: Path | str, progress: bool = False) -> Study:
+def load_study(path: Path | str, progress: bool = False, keep_going: bool = False) -> Study:
     """Load a study from a CSV specimen sheet or a TOML manifest (docs/file-formats.md).
 
     Parameters
@@ -700,6 +702,11 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         ``*.csv`` sheet, or ``*.toml`` manifest pointing to one.
     progress : bool
         Show a progress bar while reading curves.
+    keep_going : bool
+        A specimen whose curve or row cannot be read does not stop the study: it is kept
+        as an excluded specimen with an empty curve, its problem in ``exclude_reason`` and
+        in :attr:`Study.failures` (``ligfit analyze --keep-going``).  Default: every row
+        is read, then all problems are raised together (:class:`SpecimenProblemError`).
 
     Raises
     ------
@@ -764,60 +771,70 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
 
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
     any_marked = False  # a sheet cell or an export's header says SYNTHETIC
+    failures: list[tuple[str, str]] = []  # (specimen, problem) of rows that cannot be read
     for idx, r in iterator:
-        row = int(idx) + 2  # 1-based, after the header line
-        sid = r["specimen"].strip()
-        if not sid:
-            raise InputFileError(sheet, "the specimen id is empty", "give it an id", f"row {row}")
-        fname = r["file"].strip()
-        if not fname:
-            raise InputFileError(sheet, "the curve file is empty", "give the path of the export",
-                                 f"row {row}, column file")
-        fmt = (r.get("format", "") or "").strip() or imp.get("format")
-        raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
-                         block=imp.get("block"), columns=imp.get("columns"),
-                         units=imp.get("units"), delimiter=imp.get("delimiter"),
-                         decimal=imp.get("decimal"), wide=imp.get("wide"))
-        L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
-                                                                 list(df.columns))
-        rate_from_length = rate_from_length or "/ L0" in geo_source
-        curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
-        if geo_notes:
-            curve = replace(curve, notes=curve.notes + tuple(geo_notes))
-        lin = None
-        if r.get("linear_start_mm", "") != "" or r.get("linear_end_mm", "") != "":
-            a = _number(sheet, row, "linear_start_mm", r.get("linear_start_mm", ""), False)
-            b = _number(sheet, row, "linear_end_mm", r.get("linear_end_mm", ""), False)
-            if not b > a:
-                raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
-                                     "correct the manual linear range", f"row {row}")
-            lin = (a, b)
-        if group_by == "strain_rate_per_s":
-            group = f"{rate:g}"
-        elif group_by == "crosshead_mm_per_s" and missing_group(r[group_by]):
-            group = f"{v:g}"  # the export's crosshead rate
-        else:
-            group = "" if missing_group(r[group_by]) else r[group_by].strip()
-        meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
-        any_marked = any_marked or marked_synthetic(
-            [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
-        proto = str(meta.get("protocol", "") or "").strip().lower()
-        if proto not in PROTOCOLS:
-            raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
-                                 "write ramp (one ramp to failure), ramps (several loading "
-                                 "ramps, failure from the last) or relaxation (ramp and hold)",
-                                 f"row {row}, column protocol")
-        if "protocol" in meta:
-            meta["protocol"] = proto or "ramp"
-        if proto in ("", "ramp"):
-            speed_note = _recorded_speed_note(curve, rate, v)
-            if speed_note:
-                curve = replace(curve, notes=curve.notes + (speed_note,))
-        specimens.append(Specimen(
-            id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
-            crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
-            linear_range_mm=lin, metadata=meta, geometry_source=geo_source,
-            exclude_reason=exclusion_reason(r.get("exclude", ""))))
+        try:
+            row = int(idx) + 2  # 1-based, after the header line
+            sid = r["specimen"].strip()
+            if not sid:
+                raise InputFileError(sheet, "the specimen id is empty", "give it an id",
+                                     f"row {row}")
+            fname = r["file"].strip()
+            if not fname:
+                raise InputFileError(sheet, "the curve file is empty",
+                                     "give the path of the export", f"row {row}, column file")
+            fmt = (r.get("format", "") or "").strip() or imp.get("format")
+            raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
+                             block=imp.get("block"), columns=imp.get("columns"),
+                             units=imp.get("units"), delimiter=imp.get("delimiter"),
+                             decimal=imp.get("decimal"), wide=imp.get("wide"))
+            L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
+                                                                     list(df.columns))
+            rate_from_length = rate_from_length or "/ L0" in geo_source
+            curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
+            if geo_notes:
+                curve = replace(curve, notes=curve.notes + tuple(geo_notes))
+            lin = None
+            if r.get("linear_start_mm", "") != "" or r.get("linear_end_mm", "") != "":
+                a = _number(sheet, row, "linear_start_mm", r.get("linear_start_mm", ""), False)
+                b = _number(sheet, row, "linear_end_mm", r.get("linear_end_mm", ""), False)
+                if not b > a:
+                    raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
+                                         "correct the manual linear range", f"row {row}")
+                lin = (a, b)
+            if group_by == "strain_rate_per_s":
+                group = f"{rate:g}"
+            elif group_by == "crosshead_mm_per_s" and missing_group(r[group_by]):
+                group = f"{v:g}"  # the export's crosshead rate
+            else:
+                group = "" if missing_group(r[group_by]) else r[group_by].strip()
+            meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+            any_marked = any_marked or marked_synthetic(
+                [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
+            proto = str(meta.get("protocol", "") or "").strip().lower()
+            if proto not in PROTOCOLS:
+                raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
+                                     "write ramp (one ramp to failure), ramps (several loading "
+                                     "ramps, failure from the last) or relaxation (ramp and hold)",
+                                     f"row {row}, column protocol")
+            if "protocol" in meta:
+                meta["protocol"] = proto or "ramp"
+            if proto in ("", "ramp"):
+                speed_note = _recorded_speed_note(curve, rate, v)
+                if speed_note:
+                    curve = replace(curve, notes=curve.notes + (speed_note,))
+            specimens.append(Specimen(
+                id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
+                crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
+                linear_range_mm=lin, metadata=meta, geometry_source=geo_source,
+                exclude_reason=exclusion_reason(r.get("exclude", ""))))
+        except LigfitError as exc:  # every row is read before any problem is reported
+            sid = str(r.get("specimen", "")).strip() or f"row {int(idx) + 2}"
+            failures.append((sid, str(exc)))
+            specimens.append(_unreadable(sid, r, sheet, group_by, str(exc)))
+    if failures and not keep_going:
+        raise SpecimenProblemError(sheet, failures)
+
     notes: list[str] = []
     by_file: dict[str, list[str]] = {}
     for s in specimens:
@@ -846,10 +863,49 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                synthetic=bool(study_opts.get("synthetic", False)) or any_marked,
                analysis=analysis, fit=manifest.get("fit", {}),
                report=_report_options(p, manifest.get("report", {})), notes=tuple(notes),
-               validation=_validation_path(p, study_opts.get("validation")))
+               validation=_validation_path(p, study_opts.get("validation")),
+               failures=tuple(failures))
     if overrides:
         st = st.with_overrides((p.parent / str(overrides)).resolve())
     return st
+
+
+class SpecimenProblemError(LigfitError):
+    """Specimens that cannot be read or analysed, all listed, one line each."""
+
+    def __init__(self, source: object, problems: Sequence[tuple[str, str]],
+                 analysed: bool = False):
+        self.problems = list(problems)
+        n = len(self.problems)
+        lines = "\n".join(f"  {sid}: {msg}" for sid, msg in self.problems)
+        them = "them" if n > 1 else "it"
+        super().__init__(
+            f"{source}: {n} specimen{'s' if n > 1 else ''} cannot be used (every specimen was "
+            f"read{' and analysed' if analysed else ''} first):\n{lines}\nfix {them}, exclude "
+            f"{them} (column exclude), or run ligfit analyze with --keep-going to analyse the "
+            f"rest and mark {them} excluded")
+
+
+def _unreadable(sid: str, r: Any, sheet: Path, group_by: str, problem: str) -> Specimen:
+    """An excluded placeholder for a sheet row whose curve or cells cannot be read."""
+    nan = float("nan")
+
+    def num(col: str) -> float:
+        try:
+            return float(str(r.get(col, "")).strip() or "nan")
+        except ValueError:
+            return nan
+
+    rate = num("strain_rate_per_s")
+    cell = "" if missing_group(r.get(group_by, "")) else str(r.get(group_by, "")).strip()
+    group = cell or (f"{rate:g}" if group_by == "strain_rate_per_s" and rate == rate else "")
+    fname = str(r.get("file", "")).strip()
+    curve = Curve(np.array([nan]), np.array([nan]), None,
+                  source=str(sheet.parent / fname) if fname else "")
+    return Specimen(id=sid, curve=curve, length_mm=num("length_mm"), area_mm2=num("area_mm2"),
+                    strain_rate_per_s=rate, crosshead_mm_per_s=num("crosshead_mm_per_s"),
+                    group=group, rupture_site=str(r.get("rupture_site", "")).strip(),
+                    geometry_source="not read", exclude_reason=f"could not be read: {problem}")
 
 
 def _validation_path(manifest: Path, value: Any) -> str:
