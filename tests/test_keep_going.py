@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from ligfit.cli import main
+from ligfit.errors import InputFileError
 from ligfit.io import load_study
-from ligfit.io.study import SpecimenProblemError
 
 HEADER = "specimen,file,strain_rate_per_s,length_mm,area_mm2,rupture_site,linear_start_mm," \
          "linear_end_mm"
@@ -45,10 +45,10 @@ def _write_study(d: Path, broken: bool = True) -> Path:
 
 def test_all_problems_are_listed_together_and_nothing_is_written(tmp_path, capsys):
     sheet = _write_study(tmp_path)
-    with pytest.raises(SpecimenProblemError) as exc:
-        load_study(sheet)  # reading: every row read first, the unreadable one named
-    assert [sid for sid, _ in exc.value.problems] == ["S17"]
-    assert "line 61" in exc.value.problems[0][1]
+    with pytest.raises(InputFileError, match="S17.csv, line 61"):
+        load_study(sheet)  # reading: every row read first; one problem is raised as itself
+    st = load_study(sheet, keep_going=True)
+    assert [sid for sid, _ in st.failures] == ["S17"] and st.specimens[16].excluded
     out = tmp_path / "out"
     assert main(["analyze", str(sheet), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err

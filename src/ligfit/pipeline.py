@@ -165,11 +165,12 @@ def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool 
     from .properties import NoFailureDropWarning, analyze_specimen, geometry_outliers
 
     settings = study_settings(full)
+    first: LigfitError | None = None
     if not full.failures:
         try:
             return analyze_study(full, settings, progress=progress), full
-        except LigfitError:
-            pass  # analyse the others too, then report every problem together
+        except LigfitError as exc:
+            first = exc  # analyse the others too, then report every problem together
     unread = dict(full.failures)
     problems = list(full.failures)
     analyses: list[CurveAnalysis] = []
@@ -185,6 +186,8 @@ def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool 
                 problems.append((sp.id, str(exc)))
                 analyses.append(_no_analysis(f"could not be analysed: {exc}"))
     if not keep_going:
+        if len(problems) == 1 and first is not None:
+            raise first  # one problem: as itself
         raise SpecimenProblemError(full.source, problems, analysed=True)
     failed = {sid for sid, _ in problems if sid not in unread}
     full = replace(full.with_exclusions({sid: f"could not be analysed: {msg}"

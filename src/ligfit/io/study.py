@@ -772,6 +772,7 @@ def load_study(path: Path | str, progress: bool = False, keep_going: bool = Fals
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
     any_marked = False  # a sheet cell or an export's header says SYNTHETIC
     failures: list[tuple[str, str]] = []  # (specimen, problem) of rows that cannot be read
+    first_error: LigfitError | None = None
     for idx, r in iterator:
         try:
             row = int(idx) + 2  # 1-based, after the header line
@@ -831,8 +832,11 @@ def load_study(path: Path | str, progress: bool = False, keep_going: bool = Fals
         except LigfitError as exc:  # every row is read before any problem is reported
             sid = str(r.get("specimen", "")).strip() or f"row {int(idx) + 2}"
             failures.append((sid, str(exc)))
+            first_error = first_error or exc
             specimens.append(_unreadable(sid, r, sheet, group_by, str(exc)))
     if failures and not keep_going:
+        if len(failures) == 1 and first_error is not None:
+            raise first_error
         raise SpecimenProblemError(sheet, failures)
 
     notes: list[str] = []
@@ -870,8 +874,9 @@ def load_study(path: Path | str, progress: bool = False, keep_going: bool = Fals
     return st
 
 
-class SpecimenProblemError(LigfitError):
-    """Specimens that cannot be read or analysed, all listed, one line each."""
+class SpecimenProblemError(InputFileError):
+    """Specimens that cannot be read or analysed, all listed, one line each (a single
+    problem is raised as itself)."""
 
     def __init__(self, source: object, problems: Sequence[tuple[str, str]],
                  analysed: bool = False):
@@ -879,7 +884,11 @@ class SpecimenProblemError(LigfitError):
         n = len(self.problems)
         lines = "\n".join(f"  {sid}: {msg}" for sid, msg in self.problems)
         them = "them" if n > 1 else "it"
-        super().__init__(
+        self.path, self.where = str(source), None
+        if n == 1:  # one problem: its own one-line message
+            LigfitError.__init__(self, self.problems[0][1])
+            return
+        LigfitError.__init__(self,
             f"{source}: {n} specimen{'s' if n > 1 else ''} cannot be used (every specimen was "
             f"read{' and analysed' if analysed else ''} first):\n{lines}\nfix {them}, exclude "
             f"{them} (column exclude), or run ligfit analyze with --keep-going to analyse the "
