@@ -264,3 +264,44 @@ def test_tdms_round_trip_reads_channels_by_name_and_unit_string(tmp_path):
     assert raw.units_as_read == {"time": "s", "elongation": "m", "force": "kN"}
     assert raw.geometry_from_metadata() == {"length_mm": 26.0}
     assert_known_curve(raw)
+
+
+@pytest.mark.parametrize("codec, bom", [("utf-16-le", b""), ("utf-16-be", b""),
+                                        ("utf-16-le", b"\xff\xfe")])
+def test_utf16_with_or_without_a_byte_order_mark_reads_the_curve(tmp_path, codec, bom):
+    src = (LT / "korean_names.csv").read_text(encoding="utf-8")
+    p = tmp_path / "u16.csv"
+    p.write_bytes(bom + src.encode(codec))
+    raw = read_curve(p)
+    assert raw.details["encoding"].startswith("utf-16")
+    assert_known_curve(raw)
+
+
+def test_a_long_cp1252_file_is_decoded_whole_after_choosing_on_its_head(tmp_path):
+    # the choice is made on the first 256 kB; a byte of another encoding beyond it still reads
+    body = "".join(f"{i * 0.5:.3f};{i * 0.05:.5f};{i * 1.0:.3f}\n" for i in range(30000))
+    text = "Prüfer;Müller\nZeit;Weg;Kraft\ns;mm;N\n" + body + "Bemerkung;Länge ok\n"
+    p = tmp_path / "long.txt"
+    p.write_bytes(text.encode("cp1252"))
+    raw = read_curve(p)
+    assert raw.details["encoding"].startswith("cp1252")
+    assert raw.metadata["Prüfer"] == "Müller" and raw.details["rows"] == 30000
+
+
+def test_a_sheet_reads_one_curve_per_column_of_a_wide_table(tmp_path):
+    from ligfit.io import load_study
+
+    (tmp_path / "wide.csv").write_bytes((LT / "wide_stress_per_rate.csv").read_bytes())
+    (tmp_path / "study.toml").write_text('[study]\nsheet = "s.csv"\n[import]\nwide = "stress"\n')
+    cols = ["stress_MPa_0.1pct_per_min", "stress_MPa_1pct_per_min", "stress_MPa_10pct_per_min"]
+    (tmp_path / "s.csv").write_text(
+        "specimen,file,strain_rate_per_s,length_mm,area_mm2\n" + "".join(
+            f"R{k},wide.csv#{c},{[1.67e-5, 1.67e-4, 1.67e-3][k]},26,20\n"
+            for k, c in enumerate(cols)))
+    st = load_study(tmp_path / "study.toml")
+    _, x, F = known()
+    assert [s.id for s in st.specimens] == ["R0", "R1", "R2"]
+    for k, s in enumerate(st.specimens):
+        np.testing.assert_allclose(s.curve.force_N, F * (k + 1), rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(s.curve.elongation_mm, x, rtol=1e-5, atol=1e-5)
+    assert not any("read the same curve file" in n for n in st.notes)

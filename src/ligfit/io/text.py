@@ -153,7 +153,29 @@ def _plausibility(text: str, encoding: str) -> float:
 
 
 def _decode_legacy(raw: bytes) -> tuple[str, str]:
-    """Pick the legacy encoding of a non-UTF-8 export (see :func:`decode_detected`)."""
+    """Pick the legacy encoding of a non-UTF-8 export (see :func:`decode_detected`).
+
+    The choice is made on the head of the file (256 kB, cut at a line end); the whole file
+    is then decoded once with it (or, should a later byte not fit, the next that does).
+    """
+    head = raw[:262144]
+    if len(raw) > len(head) and b"\n" in head:
+        head = head[:head.rindex(b"\n") + 1]
+    text, enc, name = _choose_legacy(head)
+    if len(head) == len(raw):
+        return text, name
+    order = [enc, *(e for e in LEGACY_ENCODINGS if e != enc), "latin-1"]
+    for e in order:
+        try:
+            full = raw.decode(e)
+        except UnicodeDecodeError:
+            continue
+        return full, name if e == enc else f"{e} (not UTF-8; {enc} fits the head only)"
+    return raw.decode("latin-1"), "latin-1 (not UTF-8 or cp1252)"  # pragma: no cover
+
+
+def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
+    """(text, codec, description) of the best legacy decoding of ``raw``."""
     from .units import nfkc
 
     decoded: dict[str, str] = {}
@@ -163,25 +185,26 @@ def _decode_legacy(raw: bytes) -> tuple[str, str]:
         except UnicodeDecodeError:
             continue
     if not decoded:
-        return raw.decode("latin-1"), "latin-1 (not UTF-8 or cp1252)"
+        return raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)"
     words = {e: sum(nfkc(t[:65536]).count(w) for w in CJK_WORDS) for e, t in decoded.items()
              if e != "cp1252"}
     if words and max(words.values()) > 0:
         best = max(words, key=lambda e: (words[e], _plausibility(decoded[e], e)))
-        return decoded[best], f"{_ENC_NAMES[best]}, not UTF-8: its channel names decode"
+        return (decoded[best], best,
+                f"{_ENC_NAMES[best]}, not UTF-8: its channel names decode")
     score = {e: _plausibility(t, e) for e, t in decoded.items()}
     if "cp1252" in score and score["cp1252"] >= 0.5:
-        return decoded["cp1252"], "cp1252 (not UTF-8)"
+        return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
     cjk = [e for e in ("shift_jis", "gb18030") if e in score and score[e] >= 0.8 and (
         _KANA.search(decoded[e]) if e == "shift_jis" else len(_HAN.findall(decoded[e])) >= 2)]
     if not cjk and "shift_jis" in score and score["shift_jis"] >= 0.8 and _HALF_KANA.search(
             decoded["shift_jis"]):
         cjk = ["shift_jis"]
     if cjk:
-        return decoded[cjk[0]], f"{_ENC_NAMES[cjk[0]]}, not UTF-8"
+        return decoded[cjk[0]], cjk[0], f"{_ENC_NAMES[cjk[0]]}, not UTF-8"
     if "cp1252" in decoded:
-        return decoded["cp1252"], "cp1252 (not UTF-8)"
-    return raw.decode("latin-1"), "latin-1 (not UTF-8 or cp1252)"
+        return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
+    return raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)"
 
 
 def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:
