@@ -367,6 +367,11 @@ def _numeric_column(col: pd.Series, decimal: str) -> np.ndarray:
     """
     import pandas as pd
 
+    if decimal == ".":  # plain cells (the C reader removed quotes): no string operations
+        try:
+            return pd.to_numeric(col, errors="raise").to_numpy(float)
+        except (ValueError, TypeError):
+            pass
     s = col.str.strip().str.strip('"').str.replace("\u00a0", "", regex=False)
     thousands = "," if decimal == "." else "."
     has = s.str.contains(thousands, regex=False, na=False)
