@@ -24,6 +24,7 @@ cell = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
                  st.text(max_size=6))
 row = st.lists(cell, min_size=1, max_size=6)
 FILES = sorted(p.name for p in FIXTURES.iterdir() if p.is_file() and p.suffix in {".csv", ".txt"})
+FILES += sorted(f"long_tail/{p.name}" for p in (FIXTURES / "long_tail").iterdir())
 
 
 def _read_all(p, fmt):
@@ -61,7 +62,7 @@ def test_damaged_fixture_files_raise_only_ligfit_errors(tmp_path, name, data):
         i = data.draw(st.integers(0, len(raw)))
         j = data.draw(st.integers(i, min(len(raw), i + 200)))
         raw[i:j] = data.draw(st.binary(max_size=20))
-    p = tmp_path / name
+    p = tmp_path / name.replace("/", "_")
     p.write_bytes(bytes(raw))
     _read_all(p, None)
 

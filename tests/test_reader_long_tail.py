@@ -305,3 +305,23 @@ def test_a_sheet_reads_one_curve_per_column_of_a_wide_table(tmp_path):
         np.testing.assert_allclose(s.curve.force_N, F * (k + 1), rtol=1e-5, atol=1e-4)
         np.testing.assert_allclose(s.curve.elongation_mm, x, rtol=1e-5, atol=1e-5)
     assert not any("read the same curve file" in n for n in st.notes)
+
+
+@pytest.mark.parametrize("text, expected, decimal", [
+    ('a;b\n1,5;2.000.000\n3,5;4\n', [[1.5, 2e6], [3.5, 4]], ","),  # '.' repeated: thousands
+    ('a;b\n1,500,000;2\n3;4\n', [[1.5e6, 2], [3, 4]], "."),         # ',' repeated: thousands
+    ('a,b\n"1,004.5","2"\n"3","4"\n', [[1004.5, 2], [3, 4]], "."),  # both marks: the last
+    ('a;b\n"1.004,5";2\n3;4\n', [[1004.5, 2], [3, 4]], ","),
+])
+def test_decimal_and_thousands_marks_are_told_apart(text, expected, decimal):
+    t = find_table(text, "x")
+    assert t.decimal == decimal
+    np.testing.assert_array_equal(t.data, expected)
+
+
+def test_a_decimal_comma_in_a_comma_file_is_said_and_can_be_overridden(tmp_path):
+    t = find_table('a,b\n"1,5","2,25"\n"3,5","4"\n', "x")
+    np.testing.assert_array_equal(t.data, [[1.5, 2.25], [3.5, 4]])
+    assert any("decimal comma" in n and '[import] decimal = "."' in n for n in t.notes)
+    with pytest.raises(InputFileError, match="'1,5' is not a number"):
+        find_table('a,b\n"1,5","2,25"\n"3,5","4"\n', "x", decimal=".")

@@ -346,6 +346,10 @@ def detect_decimal(cells: list[str], delim: str) -> str:
     """
     comma = [c for c in cells if "," in c]
     dot = [c for c in cells if "." in c]
+    if any(c.count(",") > 1 for c in comma):  # '1,004,800': only thousands repeat
+        return "."
+    if any(c.count(".") > 1 for c in dot):
+        return ","
     both = [c for c in comma if "." in c]
     if both:
         last_dot = sum(c.rfind(".") > c.rfind(",") for c in both)
@@ -589,8 +593,13 @@ def find_table(text: str, path: Path | str, block: int | None = None,
                                      "the export", where=f"line {k + 1}")
     body_lines = lines[start:stop]
     if decimal is None:
-        decimal = detect_decimal([c for r in _split(body_lines[:200], delim) for c in r[:width]],
-                                 delim)
+        head_cells = [c for r in _split(body_lines[:200], delim) for c in r[:width]]
+        decimal = detect_decimal(head_cells, delim)
+        if decimal == "," and delim == ",":
+            example = next(c for c in head_cells if "," in c)
+            notes.append(f"quoted cells with a comma and no point (e.g. '{example}') in a "
+                         "comma-separated file are read with a decimal comma; if the comma "
+                         "is a thousands separator, set [import] decimal = \".\"")
     data = _parse_block(body_lines, delim, decimal, width, path, start)
 
     # header: a name row, optionally followed by a unit row
