@@ -325,3 +325,17 @@ def test_a_decimal_comma_in_a_comma_file_is_said_and_can_be_overridden(tmp_path)
     assert any("decimal comma" in n and '[import] decimal = "."' in n for n in t.notes)
     with pytest.raises(InputFileError, match="'1,5' is not a number"):
         find_table('a,b\n"1,5","2,25"\n"3,5","4"\n', "x", decimal=".")
+
+
+@pytest.mark.parametrize("text, codec, expected", [
+    ("Prüfzeit;Länge;Kraft", "cp1252", "cp1252"),
+    ("Temp ± 0.5 K;23 °C", "cp1252", "cp1252"),  # lone symbols are not half-width katakana
+    ("時間,試験力,ストローク", "shift_jis", "shift_jis"),
+    ("ｽﾄﾛｰｸ,時間", "shift_jis", "shift_jis"),
+    ("时间(s),位移(mm),力(N)", "gb18030", "gb18030"),
+    ("时间,变形,负荷", "gbk", "gb18030"),
+    ("시간,변위,하중", "cp949", "cp949"),
+])
+def test_legacy_encodings_are_told_apart_by_their_names(text, codec, expected):
+    decoded, how = decode_detected((text + "\n1,2,3\n").encode(codec), "x.csv")
+    assert decoded.startswith(text) and how.startswith(expected)

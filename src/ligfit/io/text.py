@@ -108,6 +108,9 @@ _HAN = re.compile(r"[\u4e00-\u9fff]")
 _KANA = re.compile(r"[\u3040-\u30ff]")
 _HALF_KANA = re.compile(r"[\uff66-\uff9f]")
 _HANGUL = re.compile(r"[\uac00-\ud7a3]")
+_HALF_KANA_WORD = re.compile(r"[\uff66-\uff9f]{2,}")
+#: symbols of Western exports that stand alone (``± 0.5``, ``23 °C``)
+_WESTERN_SYMBOLS = frozenset("°±µ²³·×÷§")
 _ENC_NAMES = {"shift_jis": "shift_jis (Japanese)", "gb18030": "gb18030 (Chinese, GBK)",
               "cp949": "cp949 (Korean)", "cp1252": "cp1252 (Western European)"}
 
@@ -142,7 +145,8 @@ def _plausibility(text: str, encoding: str) -> float:
         left = text[i - 1] if i > 0 else " "
         right = text[i + 1] if i + 1 < len(text) else " "
         if encoding == "cp1252":
-            good += (left.isascii() and left.isalnum()) or (right.isascii() and right.isalnum())
+            good += (ch in _WESTERN_SYMBOLS or (left.isascii() and left.isalnum())
+                     or (right.isascii() and right.isalnum()))
         else:
             latin = (left.isascii() and left.isalpha()) or (right.isascii() and right.isalpha())
             mixed = bool(_HALF_KANA.match(ch)) and bool(
@@ -197,7 +201,7 @@ def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
         return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
     cjk = [e for e in ("shift_jis", "gb18030") if e in score and score[e] >= 0.8 and (
         _KANA.search(decoded[e]) if e == "shift_jis" else len(_HAN.findall(decoded[e])) >= 2)]
-    if not cjk and "shift_jis" in score and score["shift_jis"] >= 0.8 and _HALF_KANA.search(
+    if not cjk and "shift_jis" in score and score["shift_jis"] >= 0.8 and _HALF_KANA_WORD.search(
             decoded["shift_jis"]):
         cjk = ["shift_jis"]
     if cjk:
@@ -220,17 +224,22 @@ def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:
                                       or "latin" in encoding_used else "gb18030") >= 0.5:
         if "\ufffd" not in joined:
             return ""
+    hits: dict[str, tuple[int, float]] = {}
     for enc in ("utf-8", *LEGACY_ENCODINGS):
         if encoding_used.startswith(enc):
             continue
         try:
-            t = nfkc(raw[:65536].decode(enc))
+            t = raw[:65536].decode(enc)
         except UnicodeDecodeError:
             continue
-        if any(w in t for w in CJK_WORDS):
-            return (f"the column names look garbled (mojibake of another encoding): the file "
-                    f"is probably {_ENC_NAMES.get(enc, enc)}; set [import] encoding = "
-                    f"\"{enc}\" in the manifest (or --encoding {enc})")
+        n = sum(nfkc(t).count(w) for w in CJK_WORDS)
+        if n:
+            hits[enc] = (n, _plausibility(t, enc))
+    if hits:
+        enc = max(hits, key=lambda e: hits[e])
+        return (f"the column names look garbled (mojibake of another encoding): the file "
+                f"is probably {_ENC_NAMES.get(enc, enc)}; set [import] encoding = "
+                f"\"{enc}\" in the manifest (or --encoding {enc})")
     return ("the column names look garbled (mojibake): set the file's encoding with "
             "[import] encoding in the manifest (or --encoding), e.g. gb18030, shift_jis, cp1252")
 
