@@ -229,7 +229,10 @@ def test_figures_draw_text_unhinted_unless_the_caller_chose_a_hinting():
     with matplotlib.rc_context({"text.hinting": "no_hinting"}):
         assert output_text_settings() == {}
         assert drawn() == default  # the same as the caller asking for it
-    with matplotlib.rc_context({"text.hinting": "force_autohint"}):
+    # a hinting other than matplotlib's default (force_autohint is the default of 3.8)
+    other = next(h for h in ("force_autohint", "native")
+                 if h != matplotlib.rcParamsOrig["text.hinting"])
+    with matplotlib.rc_context({"text.hinting": other}):
         assert output_text_settings() == {}
         assert drawn() != default  # the caller's hinting, not ours
 
