@@ -995,7 +995,11 @@ def _main(argv: list[str] | None = None) -> int:
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
     except LigfitError as exc:
-        print(f"ligfit: error: {terminal_line(exc)}", file=sys.stderr)
+        # several specimens' problems (io.study.SpecimenProblemError): one line each
+        lines = getattr(exc, "lines", None) or [exc]
+        print(f"ligfit: error: {terminal_line(lines[0])}", file=sys.stderr)
+        for line in lines[1:]:
+            print(f"  {terminal_line(line)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
         print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",

@@ -876,24 +876,25 @@ def load_study(path: Path | str, progress: bool = False, keep_going: bool = Fals
 
 
 class SpecimenProblemError(InputFileError):
-    """Specimens that cannot be read or analysed, all listed, one line each (a single
-    problem is raised as itself)."""
+    """Specimens that cannot be read or analysed, all listed: ``lines`` holds one line each
+    (the command line prints them so); a single problem is its own one-line message."""
 
     def __init__(self, source: object, problems: Sequence[tuple[str, str]],
                  analysed: bool = False):
         self.problems = list(problems)
         n = len(self.problems)
-        lines = "\n".join(f"  {sid}: {msg}" for sid, msg in self.problems)
         them = "them" if n > 1 else "it"
         self.path, self.where = str(source), None
         if n == 1:  # one problem: its own one-line message
-            LigfitError.__init__(self, self.problems[0][1])
-            return
-        LigfitError.__init__(self,
-            f"{source}: {n} specimen{'s' if n > 1 else ''} cannot be used (every specimen was "
-            f"read{' and analysed' if analysed else ''} first):\n{lines}\nfix {them}, exclude "
-            f"{them} (column exclude), or run ligfit analyze with --keep-going to analyse the "
-            f"rest and mark {them} excluded")
+            self.lines = [self.problems[0][1]]
+        else:
+            self.lines = [
+                f"{source}: {n} specimens cannot be used (every specimen was read"
+                f"{' and analysed' if analysed else ''} first):",
+                *(f"{sid}: {msg}" for sid, msg in self.problems),
+                f"fix {them}, exclude {them} (column exclude), or run ligfit analyze with "
+                f"--keep-going to analyse the rest and mark {them} excluded"]
+        LigfitError.__init__(self, "\n".join(self.lines))
 
 
 def _unreadable(sid: str, r: Any, sheet: Path, group_by: str, problem: str) -> Specimen:

@@ -135,7 +135,8 @@ def _plausibility(text: str, encoding: str) -> float:
     (cp1252 ``Prüfzeit`` read as GB18030), half-width katakana beside kanji (GBK read as
     Shift-JIS), accented capitals and symbols with no Latin letter beside them (GBK read as
     cp1252, ``Ê±¼ä``).  The score is the fraction of non-ASCII characters that sit in a
-    word of one script (CJK decodings) or next to an ASCII letter or digit (cp1252).
+    word of one script (CJK decodings), or next to an ASCII letter (cp1252; a symbol such as
+    ``°`` or ``±`` between ASCII characters).
     """
     chars = [(i, ch) for i, ch in enumerate(text[:65536]) if ord(ch) > 127]
     if not chars:
@@ -145,8 +146,11 @@ def _plausibility(text: str, encoding: str) -> float:
         left = text[i - 1] if i > 0 else " "
         right = text[i + 1] if i + 1 < len(text) else " "
         if encoding == "cp1252":
-            good += (ch in _WESTERN_SYMBOLS or (left.isascii() and left.isalnum())
-                     or (right.isascii() and right.isalnum()))
+            if ch in _WESTERN_SYMBOLS:  # '± 0.5', '23 °C', 'µm': not beside other bytes
+                good += left.isascii() and right.isascii()
+            else:  # a letter of a word: 'Prüfzeit', 'Länge'
+                good += (left.isascii() and left.isalpha()) or (right.isascii()
+                                                                and right.isalpha())
         else:
             latin = (left.isascii() and left.isalpha()) or (right.isascii() and right.isalpha())
             mixed = bool(_HALF_KANA.match(ch)) and bool(
@@ -604,8 +608,8 @@ def find_table(text: str, path: Path | str, block: int | None = None,
     if decimal is None:
         head_cells = [c for r in _split(body_lines[:200], delim) for c in r[:width]]
         decimal = detect_decimal(head_cells, delim)
-        if decimal == "," and delim == ",":
-            example = next(c for c in head_cells if "," in c)
+        example = next((c for c in head_cells if "," in c and "." not in c), "")
+        if decimal == "," and delim == "," and example:
             notes.append(f"quoted cells with a comma and no point (e.g. '{example}') in a "
                          "comma-separated file are read with a decimal comma; if the comma "
                          "is a thousands separator, set [import] decimal = \".\"")
