@@ -339,3 +339,16 @@ def test_a_decimal_comma_in_a_comma_file_is_said_and_can_be_overridden(tmp_path)
 def test_legacy_encodings_are_told_apart_by_their_names(text, codec, expected):
     decoded, how = decode_detected((text + "\n1,2,3\n").encode(codec), "x.csv")
     assert decoded.startswith(text) and how.startswith(expected)
+
+
+def test_a_unit_row_assigns_no_role_when_two_columns_share_a_unit(tmp_path):
+    # two unknown length channels: which one is the elongation is not guessed
+    p = tmp_path / "two.csv"
+    t, x, F = known()
+    p.write_text("A,B,C,D\n(s),(mm),(mm),(N)\n" + "".join(
+        f"{a},{b},{b * 2},{c}\n" for a, b, c in zip(t, x, F, strict=True)))
+    with pytest.raises(InputFileError, match="no elongation column was recognised"):
+        read_curve(p)
+    raw = read_curve(p, columns={"elongation": "C"})
+    np.testing.assert_allclose(raw.channels["elongation"], 2 * x)
+    assert raw.columns["force"] == "D" and raw.columns["time"] == "A"

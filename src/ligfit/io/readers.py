@@ -411,8 +411,9 @@ def _roles_from_units(table: Table, found: dict[str, int], why: dict[int, str]
         for i, nm in enumerate(table.names):
             unit_row = table.units[i] if i < len(table.units) else ""
             unit = split_name_unit(nm, unit_row)[1] or unit_row
-            if i in taken or not unit or U.normalise_unit(unit) == "":
-                continue
+            if i in taken or not unit or U.normalise_unit(unit) == "" or COMMAND.search(
+                    _norm(nm)) or EXTENSOMETER.search(_norm(nm)):
+                continue  # a set-point or extensometer channel is never taken by its unit
             if U.knows(QUANTITY[channel], unit):
                 cands.append(i)
         if len(cands) == 1:
