@@ -264,6 +264,12 @@ def test_tdms_round_trip_reads_channels_by_name_and_unit_string(tmp_path):
     assert raw.units_as_read == {"time": "s", "elongation": "m", "force": "kN"}
     assert raw.geometry_from_metadata() == {"length_mm": 26.0}
     assert_known_curve(raw)
+    # channels named by group/channel: the group is chosen by the mapping
+    raw = read_curve(path, columns={"force": "Data/Load", "elongation": "Data/Displacement"})
+    assert raw.columns["force"] == "Load"
+    assert_known_curve(raw)
+    with pytest.raises(InputFileError, match="TDMS group 'Other'"):
+        read_curve(path, columns={"force": "Other/Load"})
 
 
 @pytest.mark.parametrize("codec, bom", [("utf-16-le", b""), ("utf-16-be", b""),

@@ -605,7 +605,14 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     head_bytes = raw[:65536]  # for a mojibake hint
     tdms = None
     if raw[:4] == TDMS_MAGIC:
-        tdms = read_tdms_table(p, block)
+        # a mapping "Group/Channel" names the group to read and the channel in it
+        groups = sorted({v.split("/", 1)[0] for v in (columns or {}).values() if "/" in v})
+        if len(groups) > 1:
+            raise InputFileError(p, f"the column mapping names channels of {len(groups)} TDMS "
+                                 f"groups ({', '.join(groups)})", "map channels of one group")
+        tdms = read_tdms_table(p, block, groups[0] if groups else None)
+        if groups and columns:
+            columns = {k: v.split("/", 1)[1] if "/" in v else v for k, v in columns.items()}
         text, enc = "", "TDMS (binary, read with npTDMS)"
     elif raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
         text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"

@@ -20,8 +20,11 @@ from .text import Table
 TDMS_MAGIC = b"TDSm"
 
 
-def read_tdms_table(path: Path, block: int | None = None) -> Table:
+def read_tdms_table(path: Path, block: int | None = None, group: str | None = None) -> Table:
     """The numeric channels of one group of a TDMS file as a :class:`~ligfit.io.text.Table`.
+
+    ``group`` names the group to read (from a ``"Group/Channel"`` column mapping), else
+    ``block`` (1-based), else the group with the most samples.
 
     Raises
     ------
@@ -51,7 +54,15 @@ def read_tdms_table(path: Path, block: int | None = None) -> Table:
     if not groups:
         raise InputFileError(path, "no TDMS group holds two or more numeric channels of one "
                              "length", "check that this file is a force-elongation record")
-    if block is not None:
+    if group is not None:
+        named = [gr for gr in groups if gr[0].name == group]
+        if not named:
+            raise InputFileError(path, f"the TDMS group '{group}' named in the column mapping "
+                                 "holds no data (groups: "
+                                 f"{', '.join(repr(gr[0].name) for gr in groups)})",
+                                 "name a group and channel as \"Group/Channel\"")
+        g, chans, n = named[0]
+    elif block is not None:
         if not 1 <= block <= len(groups):
             raise InputFileError(path, f"group {block} was asked for ([import] block) but the "
                                  f"file has {len(groups)} groups with data",
@@ -60,7 +71,7 @@ def read_tdms_table(path: Path, block: int | None = None) -> Table:
     else:
         g, chans, n = max(groups, key=lambda gr: gr[2])
     notes = []
-    if len(groups) > 1 and block is None:
+    if len(groups) > 1 and block is None and group is None:
         notes.append(f"the TDMS file holds {len(groups)} groups with data "
                      f"({', '.join(repr(gr[0].name) for gr in groups)}); read '{g.name}' (the "
                      "most samples); [import] block = N reads the N-th")
