@@ -24,7 +24,11 @@ FROM_EXPORT = ("length_mm", "area_mm2", "strain_rate_per_s")
 NUMERIC = FROM_EXPORT + ("crosshead_mm_per_s", "linear_start_mm", "linear_end_mm")
 KNOWN_COLUMNS = REQUIRED + FROM_EXPORT + ("crosshead_mm_per_s", "rupture_site", "group",
                                           "format", "linear_start_mm", "linear_end_mm",
-                                          "exclude")
+                                          "exclude", "strain_rate_percent_per_min",
+                                          "crosshead_mm_per_min")
+#: rates as labs write them in a sheet: (column, ligfit column, factor to ligfit's unit)
+SHEET_RATE_UNITS = (("strain_rate_percent_per_min", "strain_rate_per_s", 1 / 6000),
+                    ("crosshead_mm_per_min", "crosshead_mm_per_s", 1 / 60))
 AGREEMENT = 0.01  # sheet and export values further apart than this (relative) are flagged
 MIN_POINTS = 10
 PROTOCOLS = ("", "ramp", "ramps", "relaxation")
@@ -289,6 +293,8 @@ class Study:
     validation: str = ""  # an independent study to validate the fit on ([study] validation)
     #: study-level remarks for the user (e.g. how the groups were formed)
     notes: tuple[str, ...] = ()
+    #: (specimen id, problem) of specimens that could not be read or analysed (kept going)
+    failures: tuple[tuple[str, str], ...] = ()
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
@@ -431,7 +437,8 @@ def parse_exclude_option(text: str | None) -> dict[str, str]:
 _MANIFEST_KEYS = {
     "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
               "source", "validation"},
-    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
+    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal",
+               "wide"},
     "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
                  "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
                  "plausible_failure_strain", "plausible_modulus_MPa",
@@ -588,6 +595,19 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     mv = raw.metadata_values()
     notes: list[str] = []
     src: dict[str, str] = {}
+    converted: dict[str, str] = {}  # ligfit column -> how it came from a lab's unit
+    for col, target, f in SHEET_RATE_UNITS:
+        if str(r.get(col, "")).strip() == "":
+            continue
+        v_lab = _number(sheet, row, col, r[col])
+        if str(r.get(target, "")).strip() != "":
+            if abs(float(r[target]) - v_lab * f) > AGREEMENT * abs(v_lab * f):
+                notes.append(f"{target} {float(r[target]):.4g} and {col} {v_lab:g} "
+                             f"(= {v_lab * f:.4g}) in the sheet disagree ({target} is used)")
+            continue
+        r = r.copy()
+        r[target] = repr(v_lab * f)
+        converted[target] = f"sheet {col} {v_lab:g} x {f:.4g}"
 
     def given(col: str) -> bool:
         return str(r.get(col, "")).strip() != ""
@@ -652,6 +672,14 @@ def _resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
         src["strain_rate_per_s"] = f"export {v_key} / L0"
     else:
         raise need("strain_rate_per_s", "no crosshead rate (or give crosshead_mm_per_s)")
+    for target, how in converted.items():
+        if target == "crosshead_mm_per_s" and src.get("strain_rate_per_s", "").startswith(
+                "sheet crosshead_mm_per_s"):
+            src["strain_rate_per_s"] = f"{how} = crosshead_mm_per_s / L0"
+        elif src.get(target) == "sheet":
+            src[target] = how
+        elif target == "crosshead_mm_per_s":
+            src[target] = how
     source = "; ".join(f"{k}: {v_}" for k, v_ in src.items())
     return L, A, rate, v, source, notes
 
@@ -666,7 +694,7 @@ def marked_synthetic(texts: Sequence[object]) -> bool:
     return any(_SYNTHETIC_WORD.search(str(t)) for t in texts)
 
 
-def load_study(path: Path | str, progress: bool = False) -> Study:
+def load_study(path: Path | str, progress: bool = False, keep_going: bool = False) -> Study:
     """Load a study from a CSV specimen sheet or a TOML manifest (ligfit/docs/file-formats.md).
 
     Parameters
@@ -675,6 +703,11 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         ``*.csv`` sheet, or ``*.toml`` manifest pointing to one.
     progress : bool
         Show a progress bar while reading curves.
+    keep_going : bool
+        A specimen whose curve or row cannot be read does not stop the study: it is kept
+        as an excluded specimen with an empty curve, its problem in ``exclude_reason`` and
+        in :attr:`Study.failures` (``ligfit analyze --keep-going``).  Default: every row
+        is read, then all problems are raised together (:class:`SpecimenProblemError`).
 
     Raises
     ------
@@ -739,60 +772,74 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
 
         iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
     any_marked = False  # a sheet cell or an export's header says SYNTHETIC
+    failures: list[tuple[str, str]] = []  # (specimen, problem) of rows that cannot be read
+    first_error: LigfitError | None = None
     for idx, r in iterator:
-        row = int(idx) + 2  # 1-based, after the header line
-        sid = r["specimen"].strip()
-        if not sid:
-            raise InputFileError(sheet, "the specimen id is empty", "give it an id", f"row {row}")
-        fname = r["file"].strip()
-        if not fname:
-            raise InputFileError(sheet, "the curve file is empty", "give the path of the export",
-                                 f"row {row}, column file")
-        fmt = (r.get("format", "") or "").strip() or imp.get("format")
-        raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
-                         block=imp.get("block"), columns=imp.get("columns"),
-                         units=imp.get("units"), delimiter=imp.get("delimiter"),
-                         decimal=imp.get("decimal"))
-        L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
-                                                                 list(df.columns))
-        rate_from_length = rate_from_length or "/ L0" in geo_source
-        curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
-        if geo_notes:
-            curve = replace(curve, notes=curve.notes + tuple(geo_notes))
-        lin = None
-        if r.get("linear_start_mm", "") != "" or r.get("linear_end_mm", "") != "":
-            a = _number(sheet, row, "linear_start_mm", r.get("linear_start_mm", ""), False)
-            b = _number(sheet, row, "linear_end_mm", r.get("linear_end_mm", ""), False)
-            if not b > a:
-                raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
-                                     "correct the manual linear range", f"row {row}")
-            lin = (a, b)
-        if group_by == "strain_rate_per_s":
-            group = f"{rate:g}"
-        elif group_by == "crosshead_mm_per_s" and missing_group(r[group_by]):
-            group = f"{v:g}"  # the export's crosshead rate
-        else:
-            group = "" if missing_group(r[group_by]) else r[group_by].strip()
-        meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
-        any_marked = any_marked or marked_synthetic(
-            [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
-        proto = str(meta.get("protocol", "") or "").strip().lower()
-        if proto not in PROTOCOLS:
-            raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
-                                 "write ramp (one ramp to failure), ramps (several loading "
-                                 "ramps, failure from the last) or relaxation (ramp and hold)",
-                                 f"row {row}, column protocol")
-        if "protocol" in meta:
-            meta["protocol"] = proto or "ramp"
-        if proto in ("", "ramp"):
-            speed_note = _recorded_speed_note(curve, rate, v)
-            if speed_note:
-                curve = replace(curve, notes=curve.notes + (speed_note,))
-        specimens.append(Specimen(
-            id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
-            crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
-            linear_range_mm=lin, metadata=meta, geometry_source=geo_source,
-            exclude_reason=exclusion_reason(r.get("exclude", ""))))
+        try:
+            row = int(idx) + 2  # 1-based, after the header line
+            sid = r["specimen"].strip()
+            if not sid:
+                raise InputFileError(sheet, "the specimen id is empty", "give it an id",
+                                     f"row {row}")
+            fname = r["file"].strip()
+            if not fname:
+                raise InputFileError(sheet, "the curve file is empty",
+                                     "give the path of the export", f"row {row}, column file")
+            fmt = (r.get("format", "") or "").strip() or imp.get("format")
+            raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
+                             block=imp.get("block"), columns=imp.get("columns"),
+                             units=imp.get("units"), delimiter=imp.get("delimiter"),
+                             decimal=imp.get("decimal"), wide=imp.get("wide"))
+            L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
+                                                                     list(df.columns))
+            rate_from_length = rate_from_length or "/ L0" in geo_source
+            curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
+            if geo_notes:
+                curve = replace(curve, notes=curve.notes + tuple(geo_notes))
+            lin = None
+            if r.get("linear_start_mm", "") != "" or r.get("linear_end_mm", "") != "":
+                a = _number(sheet, row, "linear_start_mm", r.get("linear_start_mm", ""), False)
+                b = _number(sheet, row, "linear_end_mm", r.get("linear_end_mm", ""), False)
+                if not b > a:
+                    raise InputFileError(sheet, "linear_end_mm must exceed linear_start_mm",
+                                         "correct the manual linear range", f"row {row}")
+                lin = (a, b)
+            if group_by == "strain_rate_per_s":
+                group = f"{rate:g}"
+            elif group_by == "crosshead_mm_per_s" and missing_group(r[group_by]):
+                group = f"{v:g}"  # the export's crosshead rate
+            else:
+                group = "" if missing_group(r[group_by]) else r[group_by].strip()
+            meta = {k: r[k] for k in df.columns if k not in KNOWN_COLUMNS}
+            any_marked = any_marked or marked_synthetic(
+                [*meta.values(), *raw.metadata.keys(), *raw.metadata.values()])
+            proto = str(meta.get("protocol", "") or "").strip().lower()
+            if proto not in PROTOCOLS:
+                raise InputFileError(sheet, f"protocol '{meta['protocol']}' is not known",
+                                     "write ramp (one ramp to failure), ramps (several loading "
+                                     "ramps, failure from the last) or relaxation (ramp and hold)",
+                                     f"row {row}, column protocol")
+            if "protocol" in meta:
+                meta["protocol"] = proto or "ramp"
+            if proto in ("", "ramp"):
+                speed_note = _recorded_speed_note(curve, rate, v)
+                if speed_note:
+                    curve = replace(curve, notes=curve.notes + (speed_note,))
+            specimens.append(Specimen(
+                id=sid, curve=curve, length_mm=L, area_mm2=A, strain_rate_per_s=rate,
+                crosshead_mm_per_s=v, group=group, rupture_site=r.get("rupture_site", "").strip(),
+                linear_range_mm=lin, metadata=meta, geometry_source=geo_source,
+                exclude_reason=exclusion_reason(r.get("exclude", ""))))
+        except LigfitError as exc:  # every row is read before any problem is reported
+            sid = str(r.get("specimen", "")).strip() or f"row {int(idx) + 2}"
+            failures.append((sid, str(exc)))
+            first_error = first_error or exc
+            specimens.append(_unreadable(sid, r, sheet, group_by, str(exc)))
+    if failures and not keep_going:
+        if len(failures) == 1 and first_error is not None:
+            raise first_error
+        raise SpecimenProblemError(sheet, failures)
+
     notes: list[str] = []
     by_file: dict[str, list[str]] = {}
     for s in specimens:
@@ -821,10 +868,55 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                synthetic=bool(study_opts.get("synthetic", False)) or any_marked,
                analysis=analysis, fit=manifest.get("fit", {}),
                report=_report_options(p, manifest.get("report", {})), notes=tuple(notes),
-               validation=_validation_path(p, study_opts.get("validation")))
+               validation=_validation_path(p, study_opts.get("validation")),
+               failures=tuple(failures))
     if overrides:
         st = st.with_overrides((p.parent / str(overrides)).resolve())
     return st
+
+
+class SpecimenProblemError(InputFileError):
+    """Specimens that cannot be read or analysed, all listed: ``lines`` holds one line each
+    (the command line prints them so); a single problem is its own one-line message."""
+
+    def __init__(self, source: object, problems: Sequence[tuple[str, str]],
+                 analysed: bool = False):
+        self.problems = list(problems)
+        n = len(self.problems)
+        them = "them" if n > 1 else "it"
+        self.path, self.where = str(source), None
+        if n == 1:  # one problem: its own one-line message
+            self.lines = [self.problems[0][1]]
+        else:
+            self.lines = [
+                f"{source}: {n} specimens cannot be used (every specimen was read"
+                f"{' and analysed' if analysed else ''} first):",
+                *(f"{sid}: {msg}" for sid, msg in self.problems),
+                f"fix {them}, exclude {them} (column exclude), or run ligfit analyze with "
+                f"--keep-going to analyse the rest and mark {them} excluded"]
+        LigfitError.__init__(self, "\n".join(self.lines))
+
+
+def _unreadable(sid: str, r: Any, sheet: Path, group_by: str, problem: str) -> Specimen:
+    """An excluded placeholder for a sheet row whose curve or cells cannot be read."""
+    nan = float("nan")
+
+    def num(col: str) -> float:
+        try:
+            return float(str(r.get(col, "")).strip() or "nan")
+        except ValueError:
+            return nan
+
+    rate = num("strain_rate_per_s")
+    cell = "" if missing_group(r.get(group_by, "")) else str(r.get(group_by, "")).strip()
+    group = cell or (f"{rate:g}" if group_by == "strain_rate_per_s" and rate == rate else "")
+    fname = str(r.get("file", "")).strip()
+    curve = Curve(np.array([nan]), np.array([nan]), None,
+                  source=str(sheet.parent / fname) if fname else "")
+    return Specimen(id=sid, curve=curve, length_mm=num("length_mm"), area_mm2=num("area_mm2"),
+                    strain_rate_per_s=rate, crosshead_mm_per_s=num("crosshead_mm_per_s"),
+                    group=group, rupture_site=str(r.get("rupture_site", "")).strip(),
+                    geometry_source="not read", exclude_reason=f"could not be read: {problem}")
 
 
 def _validation_path(manifest: Path, value: Any) -> str:
