@@ -49,7 +49,9 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     from .io import load_study
     from .io.study import parse_exclude_option
 
-    st = load_study(path, progress=not getattr(a, "quiet", False))
+    # analyze reads every specimen before reporting a problem (--keep-going: the rest go on)
+    st = load_study(path, progress=not getattr(a, "quiet", False),
+                    keep_going=hasattr(a, "keep_going"))
     _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     if getattr(a, "overrides", None):
         st = st.with_overrides(a.overrides)
@@ -108,7 +110,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h, independent=a.independent)
+              helper=h, keep_going=a.keep_going, independent=a.independent)
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
@@ -127,6 +129,12 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
+    if out.study.failures:  # --keep-going: a summary naming them, even when quiet
+        n_ok = len(out.study) - len(out.study.failures)
+        print(f"ligfit: kept going: {n_ok} specimens analysed, {len(out.study.failures)} "
+              "excluded because they could not be read or analysed: "
+              + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})"
+                          for sid, msg in out.study.failures), file=sys.stderr)
     return 0
 
 
@@ -160,6 +168,18 @@ def _sign_arg(text: str | None) -> Any:
     return out
 
 
+def _mapping_arg(text: str, option: str) -> dict[str, str]:
+    """``force=Kraft,elongation=Weg`` -> {"force": "Kraft", "elongation": "Weg"}."""
+    out = {}
+    for part in text.split(","):
+        k, eq, v = part.partition("=")
+        if not eq or not k.strip() or not v.strip():
+            raise LigfitError(f"{option} '{text}': write channel=value pairs, e.g. "
+                              f"{option} force=Load,elongation=Extension")
+        out[k.strip()] = v.strip()
+    return out
+
+
 def cmd_docs(a: argparse.Namespace) -> int:
     """``ligfit docs [NAME]``: list the installed guides, or print one."""
     from .docs import GUIDES, guide_path
@@ -175,8 +195,18 @@ def cmd_docs(a: argparse.Namespace) -> int:
 
 def cmd_inspect(a: argparse.Namespace) -> int:
     from .io import inspect
+    from .io.inspection import import_settings
 
-    res = inspect(a.export, a.format, encoding=a.encoding, sign=_sign_arg(a.sign))
+    imp: dict[str, Any] = import_settings(a.manifest) if a.manifest else {}
+    for key, opt in (("format", a.format), ("encoding", a.encoding), ("block", a.block)):
+        if opt is not None:
+            imp[key] = opt
+    for key, opt in (("columns", a.columns), ("units", a.units)):
+        if opt:
+            imp[key] = {**imp.get(key, {}), **_mapping_arg(opt, f"--{key}")}
+    if a.sign is not None or "sign" not in imp:
+        imp["sign"] = _sign_arg(a.sign)
+    res = inspect(a.export, imp.pop("format", None), **imp)
     print(res.text())
     if a.out:
         res.write_canonical(a.out)
@@ -706,6 +736,10 @@ def build_parser() -> argparse.ArgumentParser:
                             "the tested rates, their geometric midpoints and a decade above "
                             "the top rate")
         study_opts(q)
+        q.add_argument("--keep-going", action="store_true",
+                       help="a specimen that cannot be read or analysed is excluded with its "
+                            "problem as the reason and the rest are analysed (default: list "
+                            "every problem, exit 2, write nothing)")
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -769,6 +803,15 @@ def build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--sign", default=None, metavar="SIGN",
                      help="auto, flip or none (default none: as read), or per channel, "
                      "e.g. force=flip,elongation=none")
+    ins.add_argument("--manifest", default=None, metavar="STUDY.toml",
+                     help="apply the manifest's [import] settings as analyze would (options "
+                     "given here override them)")
+    ins.add_argument("--columns", default=None, metavar="MAP",
+                     help="channel=column pairs, e.g. force=Kraft,elongation=Weg")
+    ins.add_argument("--units", default=None, metavar="MAP",
+                     help="channel=unit pairs, e.g. force=kN")
+    ins.add_argument("--block", default=None, type=int, metavar="N",
+                     help="read data block N (1-based) of a file that holds several")
     ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
                      help="write time_s,elongation_mm,force_N (N, mm, s) atomically")
     ins.set_defaults(func=cmd_inspect)
@@ -937,7 +980,11 @@ def _main(argv: list[str] | None = None) -> int:
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
     except LigfitError as exc:
-        print(f"ligfit: error: {terminal_line(exc)}", file=sys.stderr)
+        # several specimens' problems (io.study.SpecimenProblemError): one line each
+        lines = getattr(exc, "lines", None) or [exc]
+        print(f"ligfit: error: {terminal_line(lines[0])}", file=sys.stderr)
+        for line in lines[1:]:
+            print(f"  {terminal_line(line)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
         print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",
