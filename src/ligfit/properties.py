@@ -818,9 +818,9 @@ def protocol_row(sp: Specimen, a: CurveAnalysis, name: str) -> tuple[dict[str, f
     (:func:`ligfit.protocol_properties.protocol_values`)."""
     from .protocol_properties import protocol_values
 
-    if name in ("failure", "ramps"):
-        return {}, []
     c = sp.curve
+    if name in ("failure", "ramps") or len(c.force_N) < 5:  # (an unreadable placeholder)
+        return {}, []
     peaks = c.protocol.peaks if c.protocol is not None else ()
     try:
         return protocol_values(name, c.time_s, np.asarray(c.elongation_mm, float),
