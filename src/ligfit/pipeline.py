@@ -18,7 +18,7 @@ import pandas as pd
 
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
-from .errors import BandWarning, InputFileError, LigfitError
+from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -26,11 +26,12 @@ from .fitting import (
     leave_one_rate_out,
     loro_verdict,
 )
-from .fitting.validation import comparison_rows, comparison_table
+from .fitting.validation import comparison_rows, comparison_table, distinct_rates
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
+from .prediction import default_prediction_rates, prediction_table
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
@@ -39,6 +40,7 @@ from .properties import (
     properties_table,
     study_settings,
 )
+from .protocol_properties import cycles_table
 from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
 from .stats import (
     describe,
@@ -50,6 +52,8 @@ from .stats import (
     rupture_sites,
 )
 
+#: no longer the default (issue 28): the study's rates, their midpoints and a decade above
+#: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
 # the models of ligfit/docs/model.md compared in every report (qlv-fung is slower: on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
@@ -93,6 +97,8 @@ class AnalysisOutput:
     mixed_model: pd.DataFrame | None = None
     #: what the repeated-measures analysis compared, and why independent tests were skipped
     repeated_notes: tuple[str, ...] = ()
+    #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
+    cycles: pd.DataFrame | None = None
 
     @property
     def included(self) -> Study:
@@ -320,9 +326,13 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     # back those the helper has not begun (the paper-mode fit first, after its main fit)
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
+    # validation runs over distinct rates (not groups) whenever at least three are present
+    rates_distinct = distinct_rates(st, analyses, ms, origin)
+    n_rates = len(rates_distinct)
+    loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
                               max_points_per_curve=500, origin=origin, n_starts=3)
-                for m in others] if compare and len(st.groups) > 2 else None
+                for m in others] if compare and loro_ok else None
     paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
                               n_starts=3, origin=origin, intervals=intervals,
                               paper_length_mm=st.fit.get("length_mm")) \
@@ -337,38 +347,26 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
-    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s",
-                                                    DEFAULT_PREDICTION_RATES))
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
-    pred_rows = []
-    notes: list[str] = []
-    for r in sorted(set(tested) | set(float(x) for x in rates)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # collected below for the report
-            sim = res.predict(r, ms)
-        notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
-        frame = pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
-                              "force_N": sim.force_N, "time_s": sim.time_s,
-                              "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                              "tested": r in tested,
-                              "extrapolated": bool(sim.meta.get("extrapolated"))})
-        if band is not None:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                _, lo, hi = res.band(band, r, ms)
-            for w in caught:  # the band's caveats go to the report; the rest on, as raised
-                if issubclass(w.category, BandWarning):
-                    notes.append(f"prediction at {r:g} 1/s: band: {w.message}")
-                else:
-                    warnings.warn(w.message, w.category, stacklevel=1)
-            frame["force_low_N"], frame["force_high_N"] = lo, hi
-        pred_rows.append(frame)
-    predictions = pd.concat(pred_rows, ignore_index=True)
+    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s", ())
+                  or default_prediction_rates(tested))
+    # each rate's curve stops at the strain measured at its nearest fitted rate, unless
+    # --max-strain asks for more (rows beyond the data are then marked extrapolated)
+    predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:
         say(n)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
-    if len(st.groups) > 2:
+    if not loro_ok:
+        why = (f"leave-one-rate-out and the model comparison did not run: the study has "
+               f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
+               + ", ".join(f"{r:g}" for r in rates_distinct)
+               + " 1/s; rates within 10 % of each other or from one crosshead speed count as "
+               "one) and they need at least "
+               "3 (two to fit, one to hold out)")
+        notes.insert(0, why)
+        say(why)
+    else:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                   max_points_per_curve=200, origin=origin, initial=res)
@@ -394,7 +392,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           checks=tuple(run_checks(full, all_analyses)), ramps=ramps,
                           friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
                           mixed_model=mm if len(mm) else None,
-                          repeated_notes=tuple(rm_notes))
+                          repeated_notes=tuple(rm_notes),
+                          cycles=cycles_table(full))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

@@ -36,6 +36,7 @@ from .curves import (
 from .design import design_of
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
+from .starts import start_values
 from .uncertainty import (
     MAX_SLACK_FRACTION,
     MIN_BOOTSTRAP,
@@ -171,6 +172,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
             raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
                            f"{table[k].upper:g}]; give a value in range")
     start = {p.name: p.default for p in cls.parameter_table}
+    default_start = dict(start, **fixed)
+    # relaxation records: QLV starts from their Prony fits and the ramps' elastic law
+    auto = start_values(cls.name, curves, fixed, initial)
+    start.update(auto)
     start.update(initial or {})
     start.update(fixed)
     w = _weights(curves, weights)
@@ -189,6 +194,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
     theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
     starts = [theta0]
+    if auto:  # the model's defaults too: the best optimum of both is kept
+        starts.append(np.clip(prob.to_theta(default_start), tlo + 1e-9, thi - 1e-9))
     if n_starts > 1 and free:
         qmc = latin_hypercube(n_starts - 1, len(free), seed)
         nk = len(free)
@@ -388,7 +395,8 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                 "reference_area_mm2": float(np.mean([c.area_mm2 for c in curves])),
                 "reference_length_mm": float(paper_length if paper_length is not None else
                                              np.mean([c.length_mm for c in curves])),
-                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves})}
+                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves}),
+                "strain_reached_by_rate": strain_reached_by_rate(curves)}
     if okind == "fit":
         settings["slack_bound_fraction"] = MAX_SLACK_FRACTION
     return FitResult(model=m, parameters=params, correlation=correlation, goodness=good,
@@ -396,6 +404,18 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=cond, warnings=warn, combinations=combos,
                      identifiability=ident, data=list(curves))
+
+
+def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
+    """``[rate, strain]`` pairs: per fitted rate (1/s), the largest engineering strain
+    ΔL/L0 its curves reached in the fit (what predictions may use without extrapolating,
+    :mod:`ligfit.prediction`)."""
+    best: dict[float, float] = {}
+    for c in curves:
+        if len(c.elongation_mm):
+            r = float(c.strain_rate_per_s)
+            best[r] = max(best.get(r, 0.0), float(np.max(c.elongation_mm)) / c.length_mm)
+    return [[r, s] for r, s in sorted(best.items())]
 
 
 def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any
