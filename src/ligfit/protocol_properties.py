@@ -1,4 +1,4 @@
-"""The properties each test protocol defines (docs/model.md, "Properties per protocol").
+"""The properties each test protocol defines (ligfit/docs/model.md, "Properties per protocol").
 
 A record's protocol (:func:`ligfit.segments.record_protocol`: the sheet's ``protocol``
 column, else detected) decides which columns of ``properties.csv`` are filled:

@@ -1,7 +1,7 @@
 """Which loading protocol a record follows, from its history alone.
 
 :func:`detect_protocol` tells apart, on the arrays of one record (tension positive), the
-protocols of the sheet's ``protocol`` column (docs/file-formats.md):
+protocols of the sheet's ``protocol`` column (ligfit/docs/file-formats.md):
 
 ``failure``
     one loading ramp to failure: the force ends more than ``end_tolerance`` (5 %) below
