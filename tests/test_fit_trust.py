@@ -192,6 +192,7 @@ def _silicone_study(tmp_path):
     return ligfit.load_study(tmp_path / "silicones.csv")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", list(REGISTRY))
 def test_no_interval_leaves_its_parameter_bounds_on_real_silicone_exports(model, tmp_path):
     st = _silicone_study(tmp_path)
@@ -203,6 +204,7 @@ def test_no_interval_leaves_its_parameter_bounds_on_real_silicone_exports(model,
         r.model.rate_parameters  # one rate: no rate spread
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", list(REGISTRY))
 def test_no_interval_leaves_its_parameter_bounds_on_the_demo(model):
     from ligfit.datasets import demo_study_path
@@ -390,6 +392,7 @@ def test_leave_one_rate_out_verdict_in_words():
     assert "predicts every held-out rate" in loro_verdict(ok)
 
 
+@pytest.mark.slow
 def test_analyze_report_has_fit_warnings_verdict_and_comparison_r2_of_the_main_fit(tmp_path):
     from ligfit.pipeline import run
 
@@ -400,7 +403,9 @@ def test_analyze_report_has_fit_warnings_verdict_and_comparison_r2_of_the_main_f
     assert o.fit.settings["intervals"] == "profile"  # default in analyze for <= 6 parameters
     assert o.fit_notes and o.fit_notes[0].startswith("leave-one-rate-out:")
     assert "extrapolated" in o.predictions.columns
-    assert o.predictions.loc[o.predictions["strain_rate_per_s"] == 1.0, "extrapolated"].all()
+    # issue 28: the default rates end a decade above the top tested rate (0.3 -> 3 1/s)
+    top = o.predictions["strain_rate_per_s"] == 3.0
+    assert top.any() and o.predictions.loc[top, "extrapolated"].all()
     from ligfit.output.report import render_report
 
     html = render_report(o, {}, [])

@@ -74,6 +74,7 @@ def test_per_specimen_parameters_recovered_within_3_percent(study):
     assert not [w for w in r.warnings if w.startswith("per-specimen spread")]
 
 
+@pytest.mark.slow
 def test_per_specimen_spread_of_one_rate_specimens_is_marked_not_a_spread():
     """The demo tests each specimen at one rate: its own fit cannot separate η from K, so the
     spread of η (and of any estimate at a limit) is named, not offered as the paper's
@@ -116,10 +117,10 @@ def test_fit_per_specimen_cli_prints_the_table(study, tmp_path, capsys):
 def test_unknown_protocol_is_refused_with_row_and_fix(study, tmp_path):
     sheet, _, _, _ = study
     df = pd.read_csv(sheet)
-    df.loc[2, "protocol"] = "creep"
+    df.loc[2, "protocol"] = "fatigue"
     bad = sheet.parent / "bad.csv"
     df.to_csv(bad, index=False)
-    with pytest.raises(InputFileError, match=r"row 4, column protocol.*|protocol 'creep'"):
+    with pytest.raises(InputFileError, match=r"row 4, column protocol.*|protocol 'fatigue'"):
         ligfit.load_study(bad)
 
 

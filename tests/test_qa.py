@@ -47,6 +47,7 @@ def test_demo_has_a_qa_figure_for_every_specimen(demo_dir):
     assert report.count('alt="QA figure of specimen ') == len(props)
 
 
+@pytest.mark.slow
 def test_vendor_sample_study_has_qa_figures(tmp_path):
     out = tmp_path / "out"
     code, _, err = run_cli("analyze", str(SILICONES), "--out", str(out))
@@ -55,8 +56,10 @@ def test_vendor_sample_study_has_qa_figures(tmp_path):
         _png_ok(out / "figures" / "specimens" / f"{stem}.png")
     # every specimen's warnings reach the console, one line per specimen
     lines = [ln for ln in err.splitlines() if ln.startswith("check: Ecoflex 00-30:")]
-    assert len(lines) == 1 and "no failure drop" in lines[0]
-    assert "no failure drop" in (out / "report.html").read_text()
+    # issue 28: the exports end at their largest force, so they are read as sub-failure
+    # tests (no "failure drop" to miss) and the console and report say so
+    assert len(lines) == 1 and "subfailure record" in lines[0]
+    assert "subfailure record" in (out / "report.html").read_text()
 
 
 def _fixture_specimen(**kw) -> tuple[Specimen, np.ndarray, np.ndarray]:
@@ -168,6 +171,7 @@ def demo_copy(tmp_path_factory):
     return d / "demo"
 
 
+@pytest.mark.slow
 def test_sheet_exclusion_gives_exactly_the_statistics_without_the_specimen(demo_copy):
     from ligfit.pipeline import run
 
@@ -359,6 +363,7 @@ def test_manifest_overrides_and_cli_exclude(tmp_path):
                                                           "(--exclude)"}
 
 
+@pytest.mark.slow
 def test_qa_figures_drawn_into_one_reused_figure_are_those_of_new_figures(tmp_path):
     """specimen_figures draws each specimen after the first into the cleared figure of the
     one before (a quarter less time): every PNG must be byte-identical to that of a new
@@ -475,7 +480,9 @@ def test_figures_name_the_fit_they_show_and_a_missing_yield(demo_analysis):
         label = _artist(ax, "yield").get_label()
         # the analysis's own values decide: yield before failure, or none
         if a.yield_elongation_mm < a.failure_elongation_mm:
-            assert label == f"yield {a.yield_force_N:.4g} N"
+            # a value from the load-bearing zero says so (the axis is as recorded)
+            assert label == (f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm "
+                             "from zero")
         else:
-            assert a.yield_force_N == a.failure_force_N and "none before failure" in label
+            assert a.yield_force_N == a.failure_force_N and "no yield before failure" in label
         pyplot().close(ax.figure)

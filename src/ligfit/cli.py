@@ -19,7 +19,9 @@ from typing import Any, NoReturn
 from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
-from .output.folder import check_out_dir, check_out_file
+from .neutral import escaped_terminal, terminal_line, write_data
+from .output import folder as _folder
+from .output.folder import check_out_dir, check_out_file, check_out_set
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -31,7 +33,7 @@ MAX_PREDICT_POINTS = 1_000_000
 EXIT_INTERRUPTED = 130
 STUDY_HELP = ("the study: a specimen sheet (CSV or XLSX, one row per specimen, curve paths "
               "relative to the sheet) or a TOML manifest pointing to one (see "
-              "docs/file-formats.md)")
+              "`ligfit docs file-formats`)")
 
 
 def _log(start: float) -> Any:
@@ -49,7 +51,9 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     from .io import load_study
     from .io.study import parse_exclude_option
 
-    st = load_study(path, progress=not getattr(a, "quiet", False))
+    # analyze reads every specimen before reporting a problem (--keep-going: the rest go on)
+    st = load_study(path, progress=not getattr(a, "quiet", False),
+                    keep_going=hasattr(a, "keep_going"))
     _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     if getattr(a, "overrides", None):
         st = st.with_overrides(a.overrides)
@@ -75,8 +79,14 @@ def _unit(group_by: str) -> str:
     return f" {u}" if u else ""
 
 
+def _inputs(a: argparse.Namespace) -> list[Any]:
+    return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
+                                          "overrides")]
+
+
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
-    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    # before any data is read or heavy module loaded
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.ANALYSIS_NAMES, force=a.force)
     formats = figure_formats(a.figures) if a.figures is not None else None
     from .parallel import helper
 
@@ -102,23 +112,33 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h)
+              helper=h, keep_going=a.keep_going, independent=a.independent)
     if not a.quiet and len(out.study) > 100:  # a minute or more: said before, not only after
         say(f"drawing the figures ({len(out.study)} QA figures), the tables and the report ...")
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
             "and the report")
-    files = write_set(rendered, a.out, _command(a))
+    files = write_set(rendered, a.out, _command(a), force=a.force)
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
+        if out.friedman is not None:
+            from .repeated import format_repeated
+
+            print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
+    if out.study.failures:  # --keep-going: a summary naming them, even when quiet
+        n_ok = len(out.study) - len(out.study.failures)
+        print(f"ligfit: kept going: {n_ok} specimens analysed, {len(out.study.failures)} "
+              "excluded because they could not be read or analysed: "
+              + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})"
+                          for sid, msg in out.study.failures), file=sys.stderr)
     return 0
 
 
@@ -152,10 +172,45 @@ def _sign_arg(text: str | None) -> Any:
     return out
 
 
+def _mapping_arg(text: str, option: str) -> dict[str, str]:
+    """``force=Kraft,elongation=Weg`` -> {"force": "Kraft", "elongation": "Weg"}."""
+    out = {}
+    for part in text.split(","):
+        k, eq, v = part.partition("=")
+        if not eq or not k.strip() or not v.strip():
+            raise LigfitError(f"{option} '{text}': write channel=value pairs, e.g. "
+                              f"{option} force=Load,elongation=Extension")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def cmd_docs(a: argparse.Namespace) -> int:
+    """``ligfit docs [NAME]``: list the installed guides, or print one."""
+    from .docs import GUIDES, guide_path
+
+    if a.name is None:
+        for name, what in GUIDES.items():
+            print(f"{name:13s} {what}\n{'':13s} {guide_path(name)}")
+        print("ligfit docs NAME prints one (e.g. ligfit docs statistics | less)")
+        return 0
+    print(guide_path(a.name).read_text(encoding="utf-8"), end="")
+    return 0
+
+
 def cmd_inspect(a: argparse.Namespace) -> int:
     from .io import inspect
+    from .io.inspection import import_settings
 
-    res = inspect(a.export, a.format, encoding=a.encoding, sign=_sign_arg(a.sign))
+    imp: dict[str, Any] = import_settings(a.manifest) if a.manifest else {}
+    for key, opt in (("format", a.format), ("encoding", a.encoding), ("block", a.block)):
+        if opt is not None:
+            imp[key] = opt
+    for key, opt in (("columns", a.columns), ("units", a.units)):
+        if opt:
+            imp[key] = {**imp.get(key, {}), **_mapping_arg(opt, f"--{key}")}
+    if a.sign is not None or "sign" not in imp:
+        imp["sign"] = _sign_arg(a.sign)
+    res = inspect(a.export, imp.pop("format", None), **imp)
     print(res.text())
     if a.out:
         res.write_canonical(a.out)
@@ -182,7 +237,7 @@ def cmd_properties(a: argparse.Namespace) -> int:
         if not a.quiet:
             print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
     else:
-        sys.stdout.write(csv_text(df))
+        write_data(csv_text(df))
     return 0
 
 
@@ -206,7 +261,8 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 
 def cmd_stats(a: argparse.Namespace) -> int:
-    check_out_dir(a.out)  # before the table is read
+    # before the table is read
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.STATS_NAMES, force=a.force)
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
@@ -222,10 +278,10 @@ def cmd_stats(a: argparse.Namespace) -> int:
         _print_specimen_warnings(kept)
     labels = dict(_label(x) for x in a.label or [])
     res = run_stats(df, a.group_by, mwu=a.mwu, correction=a.correction, labels=labels,
-                    source=a.table)
+                    source=a.table, independent=a.independent)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
-                      _command(a))
+                      _command(a), force=a.force)
     if not a.quiet:
         print(format_table2(res.summary, res.kruskal, "" if labels else _unit(a.group_by)))
         if res.synthetic:
@@ -294,16 +350,24 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
-    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten)."""
+    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten),
+    whose settings file beside it (predict's ``CURVE.csv.json``) is one, or, for an output
+    folder, the folder of one."""
     out = getattr(a, "out", None)
     if not out:
         return
-    inputs = [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
-                                            "overrides")]
-    for src in [*inputs, *extra]:
+    inputs = [*_inputs(a), *extra]
+    sidecar = f"{out}.json" if getattr(a, "command", "") == "predict" else None
+    for src in inputs:
         if src and _same_file(Path(out), Path(src)):
             raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
                               "destroy it: give another output name")
+        if src and sidecar and _same_file(Path(sidecar), Path(src)):
+            raise LigfitError(f"--out {out}: its settings file {sidecar} would replace the "
+                              f"input file {src}: give another output name (e.g. --out "
+                              f"{out}.csv)")
+    if getattr(a, "command", "") in ("analyze", "demo", "stats", "validate"):
+        _folder.refuse_input_folder(out, inputs)
 
 
 def _label(text: str) -> tuple[str, str]:
@@ -346,14 +410,13 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 def cmd_predict(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
-    import warnings
 
     import numpy as np
-    import pandas as pd
 
     from .fitting import FitResult
     from .io import write_csv_atomic
     from .io.write import atomic_write_text, csv_text
+    from .prediction import predict_frame, strain_limits
     from .simulate import Measured
 
     res = FitResult.from_json(a.fit)
@@ -376,46 +439,31 @@ def cmd_predict(a: argparse.Namespace) -> int:
         print(f"ligfit: note: {' and '.join(defaulted)} not given: using the fit's reference "
               f"geometry (area {area:g} mm², length {length:g} mm, the fitted study's "
               "averages); give them for your specimen", file=sys.stderr)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # printed below, once each
-        sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
-                          protocol=proto, n=a.points)
+    # one prediction table for predict and analyze (ligfit.prediction: one extrapolation rule)
+    df, sim, pred_notes = predict_frame(res, a.strain_rate, a.max_strain, area_mm2=area,
+                                        length_mm=length, protocol=proto, n=a.points,
+                                        band=a.band)
+    band_notes = [w for w in pred_notes if w.startswith("band: ")]
+    first = ["strain_rate_per_s", "time_s", "elongation_mm", "force_N"]  # CURVE.csv's order
+    df = df[first + [c for c in df.columns if c not in first]]
     geometry_notes = _geometry_warnings(res, a.area_mm2, a.length_mm)
     if len(sim.elongation_mm) and float(np.max(sim.elongation_mm)) <= 0:
         geometry_notes.append("the history never stretches the specimen beyond its resting "
                               "length (elongation <= 0 throughout): every force is 0 (check "
                               "the sign of the elongation column)")
-    for w in list(sim.meta.get("warnings", [])) + geometry_notes:
+    for w in list(sim.meta.get("warnings", [])) + geometry_notes + band_notes:
         print(f"ligfit: warning: {w}", file=sys.stderr)
+    _, old_fit = strain_limits(res)
+    if old_fit:
+        print(f"ligfit: note: {old_fit}", file=sys.stderr)
     synthetic = res.settings.get("data") == "SYNTHETIC"
     if synthetic:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
               "based on measurements", file=sys.stderr)
-    # per row: beyond the fitted strains, or at a rate outside the fitted ones (every row)
-    rates = np.asarray(sim.log_strain_rate_per_s, float)
-    rate = a.strain_rate if a.strain_rate else (float(rates[rates > 0].max()) if np.any(
-        rates > 0) else None)  # a history: its fastest rate, as predict() judges it
-    rate_out = bool(res.extrapolation(rate, None))
-    fitted_strain = float(res.settings.get("max_strain") or np.inf)
-    beyond = np.asarray(sim.elongation_mm) / length > fitted_strain * (1 + 1e-9)
-    df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
-                       "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
-                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                       "extrapolated": rate_out | beyond})
-    band_notes: list[str] = []
-    if a.band is not None:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=area,
-                                 length_mm=length, protocol=proto, n=a.points)
-        band_notes = [f"band: {w.message}" for w in caught]
-        for w in band_notes:
-            print(f"ligfit: warning: {w}", file=sys.stderr)
-        df["force_low_N"], df["force_high_N"] = lo, hi
-        if not a.quiet:
-            print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
-                  "predicted between force_low_N and force_high_N (population spread and "
-                  "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
+    if a.band is not None and not a.quiet:
+        print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
+              "predicted between force_low_N and force_high_N (population spread and "
+              "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
     if a.out:
         meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
                 "model": res.model.name, "protocol": sim.protocol, "area_mm2": area,
@@ -423,7 +471,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "geometry": ("the fit's reference geometry (not given)" if defaulted
                              else "given on the command line"),
                 "defaulted": defaulted,
-                "extrapolated": bool(sim.meta.get("extrapolated", False)),
+                "extrapolated": bool(df["extrapolated"].any()),
                 "warnings": list(sim.meta.get("warnings", [])) + geometry_notes + band_notes,
                 **({"band": a.band} if a.band is not None else {}),
                 **({"data": "SYNTHETIC"} if synthetic else {})}
@@ -433,7 +481,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
             print(f"wrote {len(df)} points ({sim.protocol}, {res.model.name}) to {a.out} "
                   f"(settings in {a.out}.json)", file=sys.stderr)
     else:
-        sys.stdout.write(csv_text(df))
+        write_data(csv_text(df))
     return 0
 
 
@@ -465,7 +513,8 @@ def cmd_export(a: argparse.Namespace) -> int:
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
-                          band=a.band)
+                          band=a.band, reference_strain=a.reference_strain,
+                          reference_force_N=a.reference_force_N)
     if info.get("synthetic"):
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
               "based on measurements (the .osim file says so in its header comment)",
@@ -476,11 +525,16 @@ def cmd_export(a: argparse.Namespace) -> int:
                   f" and Blankevoort1991Ligament (fit RMSE {info['blankevoort_rmse_N']:.2f} N, "
                   f"{info['blankevoort_nrmse']:.1%} of peak)" if 'blankevoort_rmse_N' in info
                   else ""), file=sys.stderr)
+        if a.reference_strain is not None or a.reference_force_N is not None:
+            print(f"slack length {info['slack_length_m'] * 1000:.4g} mm: the ligament is "
+                  f"{a.length_mm:g} mm long at strain {info['reference_strain']:.4g} in the "
+                  "reference pose (slider coordinate 0)", file=sys.stderr)
     return 0
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
-    check_out_dir(a.out)  # before any data is read or heavy module loaded
+    # before any data is read or heavy module loaded
+    check_out_set(a.out, inputs=_inputs(a), names=_folder.VALIDATION_NAMES, force=a.force)
     from .fitting import FitResult
     from .io import load_study
     from .output.validation import validation_files
@@ -488,13 +542,14 @@ def cmd_validate(a: argparse.Namespace) -> int:
 
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
+    _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     v = res.validate(st)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     synthetic = st.synthetic or res.settings.get("data") == "SYNTHETIC"
     # everything rendered before anything written
     files = validation_files(v, res.model.name, synthetic=synthetic)
-    write_set(files, a.out, _command(a))
+    write_set(files, a.out, _command(a), force=a.force)
     if not a.quiet:
         cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
                 "extrapolated"]
@@ -504,6 +559,45 @@ def cmd_validate(a: argparse.Namespace) -> int:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()}", file=sys.stderr)
     return 0
+
+
+def cmd_plan(a: argparse.Namespace) -> int:
+    if a.out:
+        check_out_file(a.out)
+    from .fitting import FitResult
+    from .plan import plan
+
+    res = FitResult.from_json(a.fit)
+    p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
+             within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
+    for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(
+            min(p.rates_per_s)):
+        print(f"ligfit: warning: {w}", file=sys.stderr)
+    if res.settings.get("data") == "SYNTHETIC":
+        print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
+    print(p.text())
+    if a.out:
+        from .io import write_csv_atomic
+
+        write_csv_atomic(a.out, p.table)
+        if not a.quiet:
+            print(f"wrote the power at every n computed to {a.out}", file=sys.stderr)
+    return 0
+
+
+def _rates(text: str) -> list[float]:
+    conv = _positive("1/s")
+    return [conv(t.strip()) for t in text.split(",") if t.strip()]
+
+
+def _log_sd(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= v < 5:
+        raise argparse.ArgumentTypeError(f"must be a log-SD in [0, 5), found {text}")
+    return v
 
 
 # ---------------------------------------------------------------------------- argument types
@@ -580,7 +674,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ligfit", formatter_class=_Formatter, description=(
         "Tensile properties, SPSS-identical group statistics and rate-dependent constitutive "
         "fits for bone-ligament-bone tests. Units: N, mm, s, MPa; strain is a fraction "
-        "(0.3 = 30 %%). Documentation: docs/ (model.md, statistics.md, file-formats.md)."))
+        "(0.3 = 30 %). Documentation: `ligfit docs` (model, statistics, file-formats)."))
     p.add_argument("--version", action="version", version=f"ligfit {__version__}",
                    help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -588,7 +682,9 @@ def build_parser() -> argparse.ArgumentParser:
     models = ", ".join(MODEL_NAMES)
 
     def parser(name: str, help_: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
+        # a description is not %-formatted as a help text is: one % where the help says %%
+        return sub.add_parser(name, help=help_, description=help_.replace("%%", "%"),
+                              formatter_class=_Formatter)
 
     def quiet(q: argparse.ArgumentParser) -> None:
         q.add_argument("--quiet", action="store_true",
@@ -605,7 +701,10 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact",
                        help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
                             "Sig.)]', asymptotic = normal approximation with tie correction "
-                            "(docs/statistics.md)")
+                            "(`ligfit docs statistics`)")
+        q.add_argument("--independent", action="store_true",
+                       help="run Kruskal-Wallis and Mann-Whitney even when one specimen "
+                            "(a subject column) appears in several groups")
         q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",
@@ -623,10 +722,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="manual linear region, zero, failure point or exclusion per "
                             "specimen: the overrides.csv that ligfit review downloads")
 
+    def force(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--force", action="store_true",
+                       help="replace files in --out that have the names of ligfit's outputs "
+                            "but are not listed in its ligfit-outputs.json (else refused)")
+
     def pipeline_opts(q: argparse.ArgumentParser, default_out: str) -> None:
         q.add_argument("--out", default=default_out, metavar="DIR",
                        help="output folder, created if missing; ligfit's files of an earlier "
                             "run there are replaced, other files are kept")
+        force(q)
         stats_opts(q)
         q.add_argument("--model", default=None, metavar="NAME",
                        help=f"model to fit, one of: {models}; default: the manifest's [fit] "
@@ -635,8 +740,13 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--predict-rates", type=_positive("1/s"), nargs="+", metavar="R",
                        help="nominal strain rates (1/s) to predict beside the tested ones; "
                             "default: the manifest's [report] prediction_rates_per_s, else "
-                            "0.1 1")
+                            "the tested rates, their geometric midpoints and a decade above "
+                            "the top rate")
         study_opts(q)
+        q.add_argument("--keep-going", action="store_true",
+                       help="a specimen that cannot be read or analysed is excluded with its "
+                            "problem as the reason and the rest are analysed (default: list "
+                            "every problem, exit 2, write nothing)")
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -657,6 +767,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="ligfit-stats", metavar="DIR",
                    help="output folder, created if missing; ligfit's files of an earlier run "
                         "there are replaced, other files are kept")
+    force(s)
     s.add_argument("--no-figures", action="store_true", help="do not draw figures")
     s.add_argument("--label", action="append", metavar="GROUP=LABEL",
                    help="rename a group in the outputs, e.g. --label 0.003=A (repeatable)")
@@ -682,6 +793,12 @@ def build_parser() -> argparse.ArgumentParser:
     quiet(rv)
     rv.set_defaults(func=cmd_review)
 
+    dc = parser("docs", "the user guides installed with ligfit: list them, or print one")
+    dc.add_argument("name", nargs="?", default=None, metavar="NAME",
+                    help="model, statistics or file-formats (default: list them with their "
+                         "installed paths)")
+    dc.set_defaults(func=cmd_docs)
+
     ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "
                  "units, metadata, protocol)")
     ins.add_argument("export", metavar="EXPORT", help="one testing-machine export (text, CSV "
@@ -693,6 +810,15 @@ def build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--sign", default=None, metavar="SIGN",
                      help="auto, flip or none (default none: as read), or per channel, "
                      "e.g. force=flip,elongation=none")
+    ins.add_argument("--manifest", default=None, metavar="STUDY.toml",
+                     help="apply the manifest's [import] settings as analyze would (options "
+                     "given here override them)")
+    ins.add_argument("--columns", default=None, metavar="MAP",
+                     help="channel=column pairs, e.g. force=Kraft,elongation=Weg")
+    ins.add_argument("--units", default=None, metavar="MAP",
+                     help="channel=unit pairs, e.g. force=kN")
+    ins.add_argument("--block", default=None, type=int, metavar="N",
+                     help="read data block N (1-based) of a file that holds several")
     ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
                      help="write time_s,elongation_mm,force_N (N, mm, s) atomically")
     ins.set_defaults(func=cmd_inspect)
@@ -740,7 +866,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also fit every specimen on its own (e.g. multi-ramp records): a "
                         "table of the parameters and their spread")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
-                   help="the fit result (JSON, docs/file-formats.md)")
+                   help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)
@@ -779,6 +905,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "seen")
     va.add_argument("--out", default="ligfit-validation", metavar="DIR",
                     help="folder for validation.csv, validation.json, figures/validation.png")
+    force(va)
     quiet(va)
     va.set_defaults(func=cmd_validate)
 
@@ -804,14 +931,50 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the low and high curves of the band holding fraction F "
                          "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
                          "off; needs a fit --population)")
+    ref = eo.add_mutually_exclusive_group()
+    ref.add_argument("--reference-strain", type=float, default=None, metavar="E",
+                     help="strain of the ligament in the model's reference pose, where it is "
+                          "--length-mm long: slack length = L / (1 + E) (a fraction)")
+    ref.add_argument("--reference-force-N", type=_positive("N"), default=None, metavar="F",
+                     help="force of the ligament in the reference pose: the slack length "
+                          "from the strain at which the prediction carries F")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
     quiet(eo)
     eo.set_defaults(func=cmd_export)
+
+    pl = parser("plan", "specimens needed to detect a rate effect, from a population fit")
+    pl.add_argument("fit", metavar="FIT.json", help="a population fit (ligfit fit --population)")
+    pl.add_argument("--rates", type=_rates, required=True, metavar="R1,R2",
+                    help="two or more nominal strain rates (1/s), comma-separated")
+    pl.add_argument("--strain", type=_fraction, required=True, metavar="E",
+                    help="engineering strain (fraction) at which the force is compared")
+    pl.add_argument("--power", type=_fraction, default=0.8, help="target power")
+    pl.add_argument("--alpha", type=_fraction, default=0.05, help="significance level")
+    pl.add_argument("--draws", type=_count(100, "simulated studies per n"), default=2000,
+                    help="simulated studies per n")
+    pl.add_argument("--seed", type=int, default=0, help="random seed")
+    pl.add_argument("--within-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="test-retest scatter: SD of the log force of one specimen tested "
+                         "again at the same rate")
+    pl.add_argument("--area-log-sd", type=_log_sd, default=0.0, metavar="S",
+                    help="SD of log area between specimens")
+    pl.add_argument("--out", default=None, metavar="PLAN.csv",
+                    help="also write the power at every n computed")
+    quiet(pl)
+    pl.set_defaults(func=cmd_plan)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Every line printed shows control characters escaped (:mod:`ligfit.neutral`).
+    """
+    with escaped_terminal():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a = parser.parse_args(argv)
@@ -826,10 +989,15 @@ def main(argv: list[str] | None = None) -> int:
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
     except LigfitError as exc:
-        print(f"ligfit: error: {exc}", file=sys.stderr)
+        # several specimens' problems (io.study.SpecimenProblemError): one line each
+        lines = getattr(exc, "lines", None) or [exc]
+        print(f"ligfit: error: {terminal_line(lines[0])}", file=sys.stderr)
+        for line in lines[1:]:
+            print(f"  {terminal_line(line)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
-        print(f"ligfit: error: {exc}; check the path and permissions", file=sys.stderr)
+        print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("ligfit: interrupted; nothing was written", file=sys.stderr)
@@ -837,8 +1005,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a bug, not bad input: say so in one line
         if os.environ.get("LIGFIT_DEBUG"):
             raise
-        print(f"ligfit: internal error ({exc.__class__.__name__}: {exc}); this is a bug in "
-              "ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
+        print(f"ligfit: internal error ({exc.__class__.__name__}: {terminal_line(exc)}); this "
+              "is a bug in ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
               file=sys.stderr)
         return 1
 

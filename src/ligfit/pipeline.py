@@ -18,7 +18,7 @@ import pandas as pd
 
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
-from .errors import BandWarning, InputFileError, LigfitError
+from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -26,10 +26,12 @@ from .fitting import (
     leave_one_rate_out,
     loro_verdict,
 )
-from .fitting.validation import comparison_rows, comparison_table
+from .fitting.validation import comparison_rows, comparison_table, distinct_rates
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
+from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
+from .prediction import default_prediction_rates, prediction_table
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
@@ -38,6 +40,8 @@ from .properties import (
     properties_table,
     study_settings,
 )
+from .protocol_properties import cycles_table
+from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
 from .stats import (
     describe,
     dunn,
@@ -48,8 +52,10 @@ from .stats import (
     rupture_sites,
 )
 
+#: no longer the default (issue 28): the study's rates, their midpoints and a decade above
+#: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
-# the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
+# the models of ligfit/docs/model.md compared in every report (qlv-fung is slower: on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
@@ -57,7 +63,7 @@ COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 class AnalysisOutput:
     """Everything ``analyze`` computed for one study (nothing rendered, nothing written).
 
-    Tables are pandas DataFrames in the units of ``docs/file-formats.md``; ``analyses`` holds
+    Tables are pandas DataFrames in the units of ``ligfit/docs/file-formats.md``; ``analyses`` holds
     the per-specimen curve analyses the figures draw from.
     """
 
@@ -83,6 +89,16 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: one row per ramp of the ``ramps`` records (``ramps.csv``; empty without such records)
+    ramps: pd.DataFrame | None = None
+    #: repeated-measures tables (:mod:`ligfit.repeated`); None when no specimen repeats
+    friedman: pd.DataFrame | None = None
+    wilcoxon: pd.DataFrame | None = None
+    mixed_model: pd.DataFrame | None = None
+    #: what the repeated-measures analysis compared, and why independent tests were skipped
+    repeated_notes: tuple[str, ...] = ()
+    #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
+    cycles: pd.DataFrame | None = None
 
     @property
     def included(self) -> Study:
@@ -154,11 +170,72 @@ def points_per_curve(n_curves: int, default: int) -> int:
     return max(MIN_POINTS_PER_CURVE, FIT_SAMPLE_BUDGET // max(n_curves, 1))
 
 
+def _no_analysis(reason: str) -> CurveAnalysis:
+    """The analysis of a specimen that could not be analysed: every value NaN."""
+    nan = float("nan")
+    return CurveAnalysis(failure_force_N=nan, failure_elongation_mm=nan,
+                         stiffness_N_per_mm=nan, energy_to_failure_Nmm=nan,
+                         failure_stress_MPa=nan, failure_strain=nan, youngs_modulus_MPa=nan,
+                         strain_energy_density_mJ_per_mm3=nan, linear_start_mm=nan,
+                         linear_end_mm=nan, linear_r2=nan, linear_method="none", toe_end_mm=nan,
+                         yield_elongation_mm=nan, yield_force_N=nan, zero_offset_mm=nan,
+                         zero_index=0, failure_index=0, has_failure_drop=False,
+                         warnings=(reason,))
+
+
+def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool = False
+                          ) -> tuple[list[CurveAnalysis], Study]:
+    """Analyse every specimen; collect every problem before any is reported.
+
+    Returns the analyses and the study; with ``keep_going`` a specimen that could not be
+    read (``Study.failures`` from :func:`~ligfit.io.load_study`) or analysed is excluded with
+    its problem as the reason and has an all-NaN analysis.  Without it, any problem raises
+    :class:`~ligfit.io.study.SpecimenProblemError` listing them all, one line each.
+    """
+    from dataclasses import replace
+
+    from .io.study import SpecimenProblemError
+    from .properties import NoFailureDropWarning, analyze_specimen, geometry_outliers
+
+    settings = study_settings(full)
+    first: LigfitError | None = None
+    if not full.failures:
+        try:
+            return analyze_study(full, settings, progress=progress), full
+        except LigfitError as exc:
+            first = exc  # analyse the others too, then report every problem together
+    unread = dict(full.failures)
+    problems = list(full.failures)
+    analyses: list[CurveAnalysis] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoFailureDropWarning)
+        for sp in full.specimens:
+            if sp.id in unread:
+                analyses.append(_no_analysis(sp.exclude_reason))
+                continue
+            try:
+                analyses.append(analyze_specimen(sp, settings))
+            except LigfitError as exc:
+                problems.append((sp.id, str(exc)))
+                analyses.append(_no_analysis(f"could not be analysed: {exc}"))
+    if not keep_going:
+        if len(problems) == 1 and first is not None:
+            raise first  # one problem: as itself
+        raise SpecimenProblemError(full.source, problems, analysed=True)
+    failed = {sid for sid, _ in problems if sid not in unread}
+    full = replace(full.with_exclusions({sid: f"could not be analysed: {msg}"
+                                         for sid, msg in problems if sid in failed}),
+                   failures=tuple(problems))
+    return [replace(a, warnings=a.warnings + tuple(w)) if w else a
+            for a, w in zip(analyses, geometry_outliers(full), strict=True)], full
+
+
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None) -> AnalysisOutput:
+        helper: Helper | None = None, independent: bool = False,
+        keep_going: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -180,22 +257,36 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Show progress bars.
     log : callable, optional
         Receives one line per finished step.
+    independent : bool
+        Run Kruskal–Wallis and Mann–Whitney even when a ``subject`` appears in several
+        groups (by default they are replaced by the repeated-measures tests).
     helper : Helper, optional
         A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
         comparison models, which then run beside the main fit.  The helper computes with
         one BLAS thread: the result is bit-identical to a run without it when the caller
         does the same (as the command line does).
+    keep_going : bool
+        A specimen that cannot be read or analysed is marked excluded with its problem as the
+        reason (``Study.failures`` lists them) and the rest are analysed.  Default: every
+        specimen is read and analysed, then all problems are raised together
+        (:class:`~ligfit.io.study.SpecimenProblemError`).
 
     Returns
     -------
     AnalysisOutput
     """
     say = log or (lambda msg: None)
-    full = study if isinstance(study, Study) else load_study(study, progress=progress)
+    full = study if isinstance(study, Study) else load_study(study, progress=progress,
+                                                              keep_going=True)
     say(f"read {len(full)} specimens from {full.source}")
-    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    settings = study_settings(full)
+    all_analyses, full = analyze_keeping_going(full, progress=progress, keep_going=keep_going)
+    if full.failures:
+        say(f"kept going: {len(full.failures)} specimen(s) excluded: "
+            + ", ".join(sid for sid, _ in full.failures))
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
+    ramps = ramp_table(full, all_analyses, strains=settings.ramp_strains)
     # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
     st = full.included()
     if not len(st):
@@ -221,6 +312,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         kw = pd.DataFrame(columns=["property", "H", "df", "p"])
         pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
         say("one group only: descriptives written, no between-group tests")
+    fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
+    if repeats and not independent:  # pseudo-replication: the repeated tests replace them
+        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
+        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; not computed "
+                        "(--independent computes them anyway)")
+    elif repeats:
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; computed anyway, "
+                        "as --independent asked")
+    for n in rm_notes:
+        say(n)
     has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
@@ -244,10 +346,14 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     # back those the helper has not begun (the paper-mode fit first, after its main fit)
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
+    # validation runs over distinct rates (not groups) whenever at least three are present
+    rates_distinct = distinct_rates(st, analyses, ms, origin)
+    n_rates = len(rates_distinct)
+    loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
                               max_points_per_curve=points_per_curve(len(st), 500),
                               origin=origin, n_starts=3)
-                for m in others] if compare and len(st.groups) > 2 else None
+                for m in others] if compare and loro_ok else None
     paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
                               n_starts=3, origin=origin, intervals=intervals,
                               paper_length_mm=st.fit.get("length_mm")) \
@@ -265,42 +371,30 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
-    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s",
-                                                    DEFAULT_PREDICTION_RATES))
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
-    pred_rows = []
-    notes: list[str] = []
-    for r in sorted(set(tested) | set(float(x) for x in rates)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # collected below for the report
-            sim = res.predict(r, ms)
-        notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
-        frame = pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
-                              "force_N": sim.force_N, "time_s": sim.time_s,
-                              "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                              "tested": r in tested,
-                              "extrapolated": bool(sim.meta.get("extrapolated"))})
-        if band is not None:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                _, lo, hi = res.band(band, r, ms)
-            for w in caught:  # the band's caveats go to the report; the rest on, as raised
-                if issubclass(w.category, BandWarning):
-                    notes.append(f"prediction at {r:g} 1/s: band: {w.message}")
-                else:
-                    warnings.warn(w.message, w.category, stacklevel=1)
-            frame["force_low_N"], frame["force_high_N"] = lo, hi
-        pred_rows.append(frame)
-    predictions = pd.concat(pred_rows, ignore_index=True)
+    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s", ())
+                  or default_prediction_rates(tested))
+    # each rate's curve stops at the strain measured at its nearest fitted rate, unless
+    # --max-strain asks for more (rows beyond the data are then marked extrapolated)
+    predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:
         say(n)
     lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
-    if len(st.groups) > 2:
+    if not loro_ok:
+        why = (f"leave-one-rate-out and the model comparison did not run: the study has "
+               f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
+               + ", ".join(f"{r:g}" for r in rates_distinct)
+               + " 1/s; rates within 10 % of each other or from one crosshead speed count as "
+               "one) and they need at least "
+               "3 (two to fit, one to hold out)")
+        notes.insert(0, why)
+        say(why)
+    else:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
         if len(st) > LARGE_STUDY:
-            say(f"leave-one-rate-out: refitting {mname} without each of {len(st.groups)} "
-                "groups, and comparing models ...")
+            say(f"leave-one-rate-out: refitting {mname} without each of {n_rates} rates, "
+                "and comparing models ...")
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
                                   max_points_per_curve=points_per_curve(len(st), 200),
                                   origin=origin, initial=res)
@@ -323,7 +417,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)))
+                          checks=tuple(run_checks(full, all_analyses)), ramps=ramps,
+                          friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
+                          mixed_model=mm if len(mm) else None,
+                          repeated_notes=tuple(rm_notes),
+                          cycles=cycles_table(full))
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
@@ -335,7 +433,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
     raw = guard.read_bytes(path, "per-specimen table", text=True)  # what it is, bounded
     guard.check_columns(raw, path)
     try:
-        return pd.read_csv(io.BytesIO(raw))
+        return csv_unprefixed_frame(pd.read_csv(io.BytesIO(raw)))  # '=x as ligfit writes it
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InputFileError(path, f"is not a readable CSV ({exc.__class__.__name__})",
                              "give a per-specimen CSV table with a header row") from None
@@ -343,7 +441,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
 
 def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
               correction: str = "none", labels: dict[str, str] | None = None,
-              source: str | Path | None = None) -> StatsOutput:
+              source: str | Path | None = None, independent: bool = False) -> StatsOutput:
     """Group statistics, Dunn's test and rupture sites of any per-specimen table.
 
     Parameters
@@ -358,8 +456,14 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         Group value -> label used in every output.
     source : path-like, optional
         The table's file, named in errors (:func:`stats_table`).
+    independent : bool
+        Test rows in which one specimen (``subject``, or a repeated ``specimen``) appears in
+        several groups as if independent; without it such a table is refused
+        (:class:`ligfit.repeated.RepeatedMeasuresError`).
     """
     df, _ = stats_table(df, group_by, source)
+    if not independent:
+        refuse_repeats(df, group_by, source)
     if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))

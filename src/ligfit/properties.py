@@ -1,4 +1,4 @@
-"""Per-specimen structural and material properties (docs/model.md, "Properties").
+"""Per-specimen structural and material properties (ligfit/docs/model.md, "Properties").
 
 The analysis of one curve is deterministic and vectorised (no per-sample Python
 loops):
@@ -20,7 +20,11 @@ loops):
    are reported.
 4. **Toe end** = start of the linear region; **yield** = first point after the
    linear region where force falls more than ``yield_tolerance`` (5 %) below the
-   linear fit, else the failure point.
+   linear fit, else the failure point (``yield_method = "tolerance"``, the default); or,
+   with ``yield_method = "offset"``, the offset yield of materials-testing software: the
+   first intersection, from the end of the linear region on, of the curve with the linear
+   fit shifted right by ``yield_offset`` × L0 (strain, default 0.002), interpolated
+   linearly between the two samples that straddle it (none: the failure point, with a note).
 5. Energy to failure = trapezoidal area from the zero to the failure point;
    σ = F/A, ε = ΔL/L0, E = k·L0/A (same region in stress–strain), u = W/(A·L0).
 
@@ -52,7 +56,12 @@ import pandas as pd
 from .errors import AnalysisError, LigfitError
 from .io.study import Specimen, Study
 from .progress import terminal
-from .segments import declared_protocol, is_failure_test, protocol_of, specimen_ramps
+from .segments import (
+    is_failure_test,
+    protocol_of,
+    record_protocol,
+    specimen_ramps,
+)
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -93,6 +102,9 @@ class AnalysisSettings:
     window_fraction: float = 0.2
     smoothing_points: int = 0
     yield_tolerance: float = 0.05
+    yield_method: str = "tolerance"
+    yield_offset: float = 0.002
+    ramp_strains: tuple[float, ...] = (0.01, 0.02, 0.03)
     plausible_failure_strain: tuple[float, float] = (0.005, 3.0)
     plausible_modulus_MPa: tuple[float, float] = (0.1, 10000.0)
     plausible_failure_stress_MPa: tuple[float, float] = (0.01, 500.0)
@@ -113,6 +125,12 @@ class AnalysisSettings:
             (0 < self.window_fraction < 1, "window_fraction must be in (0, 1)"),
             (self.smoothing_points >= 0, "smoothing_points must be >= 0"),
             (0 < self.yield_tolerance < 1, "yield_tolerance must be in (0, 1)"),
+            (self.yield_method in {"tolerance", "offset"},
+             "yield_method must be 'tolerance' or 'offset'"),
+            (0 < self.yield_offset < 0.5, "yield_offset must be a strain in (0, 0.5), "
+             "e.g. 0.002"),
+            (all(0 < e < 3 for e in self.ramp_strains),
+             "ramp_strains must be strains (fractions) in (0, 3), e.g. [0.01, 0.02]"),
             (all(len(r) == 2 and 0 <= r[0] < r[1] for r in ranges),
              "plausible_* ranges must be two numbers 0 <= low < high"),
             (0 <= self.min_linear_r2 <= 1, "min_linear_r2 must be in [0, 1]"),
@@ -129,6 +147,12 @@ class AnalysisSettings:
         bad = set(m) - names
         if bad:
             raise LigfitError(f"unknown analysis setting(s) {sorted(bad)}; use {sorted(names)}")
+        if "ramp_strains" in m:
+            try:
+                m["ramp_strains"] = tuple(float(v) for v in m["ramp_strains"])
+            except (TypeError, ValueError):
+                raise LigfitError(f"ramp_strains must be a list of strains; found "
+                                  f"{m['ramp_strains']!r}; fix the [analysis] settings") from None
         for key in ("force_band", "plausible_failure_strain", "plausible_modulus_MPa",
                     "plausible_failure_stress_MPa"):
             if key in m:
@@ -170,9 +194,13 @@ class CurveAnalysis:
     warnings: tuple[str, ...] = field(default=())
     #: intercept of the linear-region line F = k·ΔL + c, ΔL from the load-bearing zero (N)
     linear_intercept_N: float = float("nan")
+    #: how the yield point was found: ``tolerance 5%`` or ``offset 0.002``
+    yield_method: str = "tolerance"
+    #: elongation shift of the offset-yield line (mm; 0 for the tolerance method)
+    yield_offset_mm: float = 0.0
 
     def properties(self) -> dict[str, float]:
-        """The eight properties of docs/model.md."""
+        """The eight properties of ligfit/docs/model.md."""
         return {k: getattr(self, k) for k in PROPERTY_COLUMNS}
 
     def to_dict(self) -> dict[str, Any]:
@@ -354,7 +382,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                   zero_mm: float | None = None, failure_mm: float | None = None
                   ) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the properties
-    (docs/model.md).
+    (ligfit/docs/model.md).
 
     Parameters
     ----------
@@ -535,18 +563,38 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     else:
         a_i, b_i = int(idx[0]), int(idx[-1])
     del below, xl, Fl
-    yl = Fr[b_i + 1:] < (1.0 - s.yield_tolerance) * (k * xs[b_i + 1:] + c)
-    y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
+    yield_x = yield_F = float("nan")
+    shift = 0.0
+    if s.yield_method == "offset":
+        shift = s.yield_offset * length_mm
+        g = Fr[b_i:] - (k * (xs[b_i:] - shift) + c)  # > 0 above the shifted line
+        cross = np.flatnonzero((g[:-1] > 0) & (g[1:] <= 0))
+        if cross.size:
+            j = b_i + int(cross[0])
+            g0, g1 = float(g[j - b_i]), float(g[j + 1 - b_i])
+            yield_x = float(xs[j] + (xs[j + 1] - xs[j]) * g0 / (g0 - g1))
+            yield_F = float(k * (yield_x - shift) + c)
+        else:
+            yield_x, yield_F = xf, Ff
+            notes.append(f"offset yield: the curve never meets the linear fit shifted by "
+                         f"{s.yield_offset:g} strain ({shift:.4g} mm); yield taken at failure")
+    else:
+        yl = Fr[b_i + 1:] < (1.0 - s.yield_tolerance) * (k * xs[b_i + 1:] + c)
+        y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
+        yield_x, yield_F = float(xs[y_i]), float(Fs[y_i])
     res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
         failure_strain=xf / length_mm, youngs_modulus_MPa=k * length_mm / area_mm2,
         strain_energy_density_mJ_per_mm3=energy / (area_mm2 * length_mm),
         linear_start_mm=float(xs[a_i]), linear_end_mm=float(xs[b_i]), linear_r2=r2,
-        linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=float(xs[y_i]),
-        yield_force_N=float(Fs[y_i]), zero_offset_mm=x0, zero_index=zero_idx,
+        linear_method=method, toe_end_mm=float(xs[a_i]), yield_elongation_mm=yield_x,
+        yield_force_N=yield_F, zero_offset_mm=x0, zero_index=zero_idx,
         failure_index=i_fail, has_failure_drop=has_drop, warnings=tuple(notes),
-        linear_intercept_N=c)
+        linear_intercept_N=c,
+        yield_method=(f"offset {s.yield_offset:g}" if s.yield_method == "offset"
+                      else f"tolerance {s.yield_tolerance:.0%}"),
+        yield_offset_mm=shift)
     return replace(res, warnings=res.warnings + tuple(
         plausibility_warnings(res, len(F), s, failure_test)))
 
@@ -588,10 +636,52 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     if proto == "relaxation":
         note += ("relaxation record: no failure properties (the ramp's stiffness and modulus "
                  "are kept); fitted along its whole history",)
+    a = protocol_analysis(spec, a)
     if start or note:
         a = replace(a, zero_index=a.zero_index + start, failure_index=a.failure_index + start,
                     warnings=a.warnings + note)
     return a
+
+
+def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
+    """What a record's protocol changes in its curve analysis (:mod:`ligfit.protocol_properties`).
+
+    Not a failure test: the "no failure drop" note goes (there was no failure to drop
+    from).  ``subfailure`` without a manual linear region: stiffness and modulus are fitted
+    over the top of the loading ramp (force 80-100 % of the peak), and the method says so.
+    """
+    from .protocol_properties import TOP_BAND, top_of_ramp
+
+    rp = record_protocol(spec)
+    if rp.failure_test:
+        return a
+    kept = tuple(w for w in a.warnings if not w.startswith("no failure drop"))
+    # the notes on the protocol's own values (a Prony fit, a cycle) reach every check
+    kept += tuple(protocol_row(spec, a, rp.name)[1])
+    a = replace(a, warnings=kept)
+    if rp.name != "subfailure" or spec.linear_range_mm is not None:
+        return a
+    x = np.asarray(spec.curve.elongation_mm, float)[a.zero_index: a.failure_index + 1]
+    F = np.asarray(spec.curve.force_N, float)[a.zero_index: a.failure_index + 1]
+    top = top_of_ramp(x - a.zero_offset_mm, F)
+    if top is None:
+        return replace(a, warnings=a.warnings + (
+            "subfailure record: fewer than 3 samples in the top of the loading ramp; the "
+            "stiffness is that of the force band",))
+    i, j, k, c, r2 = top
+    lo, hi = TOP_BAND
+    return replace(
+        a, stiffness_N_per_mm=k, youngs_modulus_MPa=k * spec.length_mm / spec.area_mm2,
+        linear_start_mm=float(x[i] - a.zero_offset_mm),
+        linear_end_mm=float(x[j] - a.zero_offset_mm), linear_r2=r2, linear_intercept_N=c,
+        linear_method=f"top of the loading ramp (force {lo:.0%}-{hi:.0%} of the peak)",
+        toe_end_mm=float("nan"), yield_elongation_mm=float(a.failure_elongation_mm),
+        yield_force_N=float(a.failure_force_N),
+        warnings=a.warnings + (
+            f"subfailure record (test stopped at {a.failure_force_N:.4g} N, before failure): "
+            "no failure properties; stiffness and modulus over the top of the loading ramp "
+            f"(force {lo:.0%}-{hi:.0%} of the peak), the region the test reached, not a "
+            "linear region past the toe",))
 
 
 def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
@@ -694,17 +784,20 @@ def curve_notes(sp: Any) -> tuple[str, ...]:
     the console and the QA figures).
     """
     notes = tuple(sp.curve.notes)
-    detected = sp.curve.protocol
-    if declared_protocol(sp) and protocol_of(sp) == "relaxation" and detected is not None and \
-            detected.kind != "relaxation":
-        notes += (f"the sheet's protocol 'relaxation' and the record disagree: it was detected "
-                  f"as '{detected.kind}' ({detected.reason}); no failure properties are "
-                  "reported and the fit reads it as a relaxation history: check the protocol "
-                  "column",)
+    rp = record_protocol(sp)
+    if rp.disagrees:
+        what = ("failure properties are reported" if rp.failure_test else
+                "no failure properties are reported")
+        fit = {"relaxation": "the fit reads it as a relaxation history",
+               "ramps": "the fit reads one curve per ramp"}.get(
+            rp.name, "the fit reads its loading ramp")
+        notes += (f"the sheet's protocol '{rp.name}' and the record disagree: it was "
+                  f"detected as '{rp.detected}' ({rp.reason}); '{rp.name}' is used: {what} "
+                  f"and {fit}: check the protocol column",)
     if is_failure_test(sp):
         notes = tuple(n if "not a failure test" not in n else
                       n.split(":")[0] + f" (detected; the sheet declares protocol "
-                      f"'{protocol_of(sp)}', so failure properties are reported)"
+                      f"'{rp.name}', so failure properties are reported)"
                       for n in notes)
     return notes
 
@@ -737,25 +830,54 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["strain_rate_per_s"] = sp.strain_rate_per_s
         row["rupture_site"] = sp.rupture_site
         row.update(a.properties())
-        proto = sp.curve.protocol
-        if not is_failure_test(sp):  # not failure properties
+        rp = record_protocol(sp)
+        if not rp.failure_test:  # not failure properties
             for k in FAILURE_COLUMNS:
                 row[k] = float("nan")
+        extra = protocol_row(sp, a, rp.name)
         row.update({
             "linear_start_mm": a.linear_start_mm, "linear_end_mm": a.linear_end_mm,
             "linear_r2": a.linear_r2, "linear_method": a.linear_method,
             "toe_end_mm": a.toe_end_mm, "yield_elongation_mm": a.yield_elongation_mm,
-            "yield_force_N": a.yield_force_N, "length_mm": sp.length_mm,
+            "yield_force_N": a.yield_force_N, "yield_method": a.yield_method,
+            "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
-            "protocol": proto.kind if proto is not None else "",
+            "protocol": rp.name, "protocol_source": rp.source,
             "geometry_source": sp.geometry_source,
         })
+        row.update(extra[0])
         row.update(dict(sp.metadata))
+        row["protocol"] = rp.name  # the sheet's cell as read (empty: detected)
         notes = curve_notes(sp)
         row["excluded"] = sp.excluded
         row["exclude_reason"] = sp.exclude_reason
         row["overridden"] = " ".join(sp.overridden)
-        row["warnings"] = "; ".join(a.warnings + notes)
+        row["warnings"] = "; ".join(a.warnings + notes)  # extra[1] is in a.warnings
         rows.append(row)
-    return pd.DataFrame(rows)
+    df = pd.DataFrame(rows)
+    from .protocol_properties import COLUMNS_BY_PROTOCOL
+
+    for name, cols in COLUMNS_BY_PROTOCOL.items():  # a protocol's columns, when it is there
+        if (df["protocol"] == name).any():
+            for c in cols:
+                if c not in df.columns:
+                    df[c] = float("nan")
+    return df
+
+
+def protocol_row(sp: Specimen, a: CurveAnalysis, name: str) -> tuple[dict[str, float],
+                                                                      list[str]]:
+    """The columns a specimen's protocol adds to properties.csv, and notes on them
+    (:func:`ligfit.protocol_properties.protocol_values`)."""
+    from .protocol_properties import protocol_values
+
+    c = sp.curve
+    if name in ("failure", "ramps") or len(c.force_N) < 5:  # (an unreadable placeholder)
+        return {}, []
+    peaks = c.protocol.peaks if c.protocol is not None else ()
+    try:
+        return protocol_values(name, c.time_s, np.asarray(c.elongation_mm, float),
+                               np.asarray(c.force_N, float), a, sp.length_mm, tuple(peaks))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return {}, [f"{name} properties could not be computed for specimen {sp.id}: {exc}"]

@@ -1,4 +1,4 @@
-"""The global multi-rate fit: :func:`fit` with multi-start (docs/model.md, "Fitting and
+"""The global multi-rate fit: :func:`fit` with multi-start (ligfit/docs/model.md, "Fitting and
 prediction").
 
 One set of parameters is fitted to curves at several strain rates at once with
@@ -33,8 +33,10 @@ from .curves import (
     specimen_curves_for_averaging,
     study_geometry,
 )
+from .design import design_of
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
+from .starts import start_values
 from .uncertainty import (
     MAX_SLACK_FRACTION,
     MIN_BOOTSTRAP,
@@ -45,6 +47,7 @@ from .uncertainty import (
     identifiability,
     interval_scale,
     profile_intervals,
+    resampling_cells,
 )
 from .uncertainty import bootstrap as _bootstrap
 
@@ -148,6 +151,9 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         curves = list(data)
     if not curves:
         raise FitError("no curves to fit")
+    if bootstrap:  # a design with a one-specimen cell is refused before any work
+        resampling_cells(specimen_curves if specimen_curves is not None else curves,
+                         paper is not None)
     fixed = dict(fixed or {})
     names = cls.parameter_names()
     for k in list(fixed) + list(initial or {}) + list(bounds or {}):
@@ -166,6 +172,10 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
             raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
                            f"{table[k].upper:g}]; give a value in range")
     start = {p.name: p.default for p in cls.parameter_table}
+    default_start = dict(start, **fixed)
+    # relaxation records: QLV starts from their Prony fits and the ramps' elastic law
+    auto = start_values(cls.name, curves, fixed, initial)
+    start.update(auto)
     start.update(initial or {})
     start.update(fixed)
     w = _weights(curves, weights)
@@ -184,6 +194,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
     theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
     starts = [theta0]
+    if auto:  # the model's defaults too: the best optimum of both is kept
+        starts.append(np.clip(prob.to_theta(default_start), tlo + 1e-9, thi - 1e-9))
     if n_starts > 1 and free:
         qmc = latin_hypercube(n_starts - 1, len(free), seed)
         nk = len(free)
@@ -323,11 +335,15 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         corr = cov_p / np.outer(se_p, se_p)
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
                    for i, a in enumerate(free)}
-    n_rates = len({float(c.strain_rate_per_s) for c in curves})
+    design = design_of(curves, free, {n: params[n].at_bound for n in free})
+    n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
     vals_free = np.array([vals[n] for n in free])
     ident, combos = identifiability(J[:, :k], vals_free, free, s2, m, cov_p, max_strain,
-                                    n_rates)
+                                    n_rates, design)
     ident["condition_number"] = cond
+    ident["design"] = design.to_dict()
+    if design.parameter_note():
+        warn.append(design.parameter_note())
     if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
                                            in ident.get("statement", "")):
         warn.append(f"identifiability: {ident['statement']}")
@@ -379,7 +395,8 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                 "reference_area_mm2": float(np.mean([c.area_mm2 for c in curves])),
                 "reference_length_mm": float(paper_length if paper_length is not None else
                                              np.mean([c.length_mm for c in curves])),
-                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves})}
+                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves}),
+                "strain_reached_by_rate": strain_reached_by_rate(curves)}
     if okind == "fit":
         settings["slack_bound_fraction"] = MAX_SLACK_FRACTION
     return FitResult(model=m, parameters=params, correlation=correlation, goodness=good,
@@ -387,6 +404,18 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=cond, warnings=warn, combinations=combos,
                      identifiability=ident, data=list(curves))
+
+
+def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
+    """``[rate, strain]`` pairs: per fitted rate (1/s), the largest engineering strain
+    ΔL/L0 its curves reached in the fit (what predictions may use without extrapolating,
+    :mod:`ligfit.prediction`)."""
+    best: dict[float, float] = {}
+    for c in curves:
+        if len(c.elongation_mm):
+            r = float(c.strain_rate_per_s)
+            best[r] = max(best.get(r, 0.0), float(np.max(c.elongation_mm)) / c.length_mm)
+    return [[r, s] for r, s in sorted(best.items())]
 
 
 def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any

@@ -5,9 +5,10 @@ compare with what was measured.
 Each curve is prepared exactly as the fit prepared its own data (same cut-off, rate
 definition), then predicted with the fitted model.  Per curve: R², RMSE, NRMSE (RMSE over
 the measured force range), the force error (predicted − measured, N) at 10, 20 and 30 %
-strain where the curve reaches them and at its cut-off, and whether its rate lies outside
-the fitted rates (``extrapolated``).  Per rate: the means, and the mean *bias* (mean
-predicted − measured force over mean measured force).
+strain where the curve reaches them and at its cut-off, and whether it is an extrapolation
+(``extrapolated``: the one rule of :mod:`ligfit.prediction`, rate and strain reached).  Per
+rate: the means, and the mean *bias* (mean predicted − measured force over mean measured
+force).
 
 The verdict, in words, follows a fixed rule:
 
@@ -18,6 +19,10 @@ The verdict, in words, follows a fixed rule:
   match;
 * else → errors that do not differ between rates beyond that scatter: level or shape, not
   the rate effect.
+
+Before any of these, the design (:mod:`.design`): rates within 10 % of each other or from one
+crosshead speed are one rate, every bias is given with its n, and with fewer than 2 curves at
+a rate (or 3 in all) the verdict is "too few curves for a verdict".
 """
 
 from __future__ import annotations
@@ -31,7 +36,9 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ExtrapolationWarning, FitError
+from ..prediction import RATE_FACTOR, extrapolation
 from .curves import FitCurve, prepare_curves
+from .design import MIN_CURVES_PER_RATE, Design, design_of
 from .problem import _goodness
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -73,7 +80,9 @@ class ValidationResult:
                 "rules": {"good_nrmse": GOOD_NRMSE, "rate_bias_spread": RATE_BIAS_SPREAD,
                           "rate_dependent": "bias difference > rate_bias_spread and > 2 SE",
                           "bias": "mean(predicted - measured) / mean(measured) per rate",
-                          "extrapolated": "rate outside the fitted rates' range"}}
+                          "extrapolated": "rate more than a factor 2 outside the fitted "
+                                          "rates, or strain beyond the largest measured at "
+                                          "the nearest fitted rate (ligfit.prediction)"}}
 
 
 def validate_study(result: FitResult, study: Study, *, max_strain: float | None = None,
@@ -131,7 +140,10 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
         preds.append(yhat)
         g = _goodness(c.force_N, yhat)
         rate = float(c.strain_rate_per_s)
-        extra = bool(fitted) and not (lo * (1 - 1e-6) <= rate <= hi * (1 + 1e-6))
+        # the one extrapolation rule (ligfit.prediction): the rate, or the strain reached
+        reach = float(np.max(c.elongation_mm)) / c.length_mm if len(c.elongation_mm) else 0.0
+        ext = extrapolation(result, rate, reach)
+        extra = ext.rate_outside or bool(ext.beyond(reach))
         row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
                                else f"{c.specimen} ramp {c.ramp + 1}", "group": c.group,
                                "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
@@ -157,13 +169,19 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     table = pd.DataFrame(rows)
     table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
     per = []
-    # curves are grouped by their rate to 3 significant digits (measured rates of the ramps
-    # of multi-ramp records differ in the last digits)
-    rate_key = table["strain_rate_per_s"].map(lambda r: float(f"{r:.3g}"))
+    # curves are grouped by distinct rate (design.design_of): rates within 10 % of each
+    # other or from one crosshead speed are one rate (the ramps of multi-ramp records
+    # differ in the last digits; one speed on specimens of several lengths gives several
+    # nominal rates that differ only by length)
+    design = design_of(curves)
+    rate_key = pd.Series([design.rates[design.rate_index(float(c.strain_rate_per_s))].rate_per_s
+                          for c in curves], index=table.index)
     rel_bias = table["bias_N"] / table["mean_force_N"]
     for rate, d in table.groupby(rate_key, sort=True):
         rb = rel_bias.loc[d.index]
-        per.append({"strain_rate_per_s": float(rate), "n_curves": len(d),
+        per.append({"strain_rate_per_s": float(rate),
+                    "rates_per_s": design.rates[design.rate_index(float(rate))].label,
+                    "n_curves": len(d),
                     "nrmse_mean": float(d["nrmse"].mean()), "nrmse_max": float(d["nrmse"].max()),
                     "r2_mean": float(d["r2"].mean()), "rmse_N_mean": float(d["rmse_N"].mean()),
                     "bias_fraction": float(d["bias_N"].sum() / d["mean_force_N"].sum()),
@@ -176,12 +194,24 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     notes_out = list(notes)
     ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
     if ext:
-        far = [r for r in ext if fitted and (r > 2 * hi or r < lo / 2)]
-        notes_out.append("extrapolation: rates " + ", ".join(f"{r:g}" for r in ext)
-                        + f" 1/s lie outside the fitted rates ({lo:g}–{hi:g} 1/s)"
-                        + (f"; {', '.join(f'{r:g}' for r in far)} by more than a factor 2"
-                           if far else ""))
-    verdict = _verdict(per_rate, notes_out)
+        far = [r for r in ext if fitted and (r > RATE_FACTOR * hi or r < lo / RATE_FACTOR)]
+        deep = [r for r in ext if r not in far]
+        parts = []
+        if far:
+            parts.append(f"rates {', '.join(f'{r:g}' for r in far)} 1/s lie outside the "
+                         f"fitted rates ({lo:g}–{hi:g} 1/s) by more than a factor "
+                         f"{RATE_FACTOR:g}")
+        if deep:
+            parts.append(f"curves at {', '.join(f'{r:g}' for r in deep)} 1/s reach strains "
+                         "beyond the largest measured at the nearest fitted rate")
+        notes_out.append("extrapolation: " + "; ".join(parts))
+    fit_design = (result.identifiability or {}).get("design") or {}
+    if fit_design.get("n_rates") == 1 and result.model.rate_parameters:
+        notes_out.append("the fit rests on one distinct rate (rates within 10 % or from one "
+                         "crosshead speed), so its rate dependence ("
+                         f"{', '.join(result.model.rate_parameters)}) is not determined by "
+                         "rate: a prediction at another rate tests a guess")
+    verdict = _verdict(per_rate, notes_out, design)
     avg, pred, hist = _figure_data(result, curves, preds, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
                             fitted_rates_per_s=fitted, max_strain=cut, average=avg,
@@ -201,12 +231,20 @@ def _rate_dependent(per_rate: pd.DataFrame) -> bool:
     return False
 
 
-def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
+def _verdict(per_rate: pd.DataFrame, notes: list[str], design: Design | None = None) -> str:
     worst = float(per_rate["nrmse_mean"].max())
-    biases = ", ".join(f"{b:+.1%} at {r:g} 1/s" for r, b in
-                       zip(per_rate["strain_rate_per_s"], per_rate["bias_fraction"],
+    labels = (per_rate["rates_per_s"] if "rates_per_s" in per_rate else
+              per_rate["strain_rate_per_s"].map(lambda r: f"{r:g} 1/s"))
+    biases = ", ".join(f"{b:+.1%} at {r} (n = {n})" for r, b, n in
+                       zip(labels, per_rate["bias_fraction"], per_rate["n_curves"],
                            strict=True))
-    if worst <= GOOD_NRMSE:
+    few = design.too_few_for_verdict() if design is not None else ""
+    if few:
+        text = (f"Too few curves for a verdict: {few}; with fewer than "
+                f"{MIN_CURVES_PER_RATE} curves per rate the difference between rates cannot "
+                "be told from the scatter between specimens (bias "
+                f"{biases}; worst mean NRMSE {worst:.3f}).")
+    elif worst <= GOOD_NRMSE:
         text = (f"The fit predicts the independent specimens: mean NRMSE ≤ {worst:.2g} at every "
                 f"rate (criterion {GOOD_NRMSE}); bias {biases}.")
     elif len(per_rate) > 1 and _rate_dependent(per_rate):
@@ -225,7 +263,7 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
 
 def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarray],
                  cut: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Figure data: for loading ramps, measured mean ± SD per rate (3 significant digits) on a
+    """Figure data: for loading ramps, measured mean ± SD per distinct rate (:mod:`.design`) on a
     common elongation grid and the curve predicted at that rate for the rate's mean area and
     length (constant crosshead speed); for whole histories (relaxation, multi-ramp records
     of models with memory), measured and predicted force against time per curve."""
@@ -235,8 +273,10 @@ def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarr
             if not (c.protocol == "ramp" or c.ramp is not None)]
     avg_rows, pred_rows = [], []
     by_rate: dict[float, list[FitCurve]] = {}
+    design = design_of([c for c, _ in ramps])  # one distinct rate per panel, as the table
     for c, _ in ramps:
-        by_rate.setdefault(float(f"{c.strain_rate_per_s:.3g}"), []).append(c)
+        by_rate.setdefault(design.rates[design.rate_index(float(c.strain_rate_per_s))]
+                           .rate_per_s, []).append(c)
     for rate, cs in sorted(by_rate.items()):
         L = float(np.mean([c.length_mm for c in cs]))
         A = float(np.mean([c.area_mm2 for c in cs]))

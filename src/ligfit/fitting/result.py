@@ -23,8 +23,10 @@ from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
 from ..simulate import ConstantCrosshead, Simulation, simulate
 from .curves import FitCurve
+from .noise import significant_drop
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
+#: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)
 RATE_EXTRAPOLATION_FACTOR = 2.0
 
 
@@ -154,20 +156,12 @@ class FitResult:
     # --- prediction --------------------------------------------------------------
     def extrapolation(self, strain_rate_per_s: float | None = None,
                       max_strain: float | None = None) -> list[str]:
-        """Why a prediction at this rate (1/s) and strain would be an extrapolation (or [])."""
-        out = []
-        rates = [float(r) for r in self.settings.get("rates_per_s") or []]
-        if strain_rate_per_s is not None and rates:
-            lo, hi = min(rates), max(rates)
-            f = RATE_EXTRAPOLATION_FACTOR
-            if strain_rate_per_s > hi * f or strain_rate_per_s < lo / f:
-                out.append(f"extrapolation: rate {strain_rate_per_s:g} 1/s is outside the fitted "
-                           f"rates {lo:g}–{hi:g} 1/s by more than a factor of {f:g}")
-        ms = self.settings.get("max_strain")
-        if max_strain is not None and ms is not None and max_strain > float(ms) * (1 + 1e-9):
-            out.append(f"extrapolation: strain up to {max_strain:.3g} is beyond the fitted "
-                       f"max_strain {float(ms):.3g}")
-        return out
+        """Why a prediction at this rate (1/s) and strain would be an extrapolation (or []):
+        the one rule of :mod:`ligfit.prediction` (a rate more than a factor 2 outside the
+        fitted rates; a strain beyond the largest measured at the nearest fitted rate)."""
+        from ..prediction import extrapolation
+
+        return extrapolation(self, strain_rate_per_s, max_strain).notes
 
     def loading(self, strain_rate_per_s: float | None, max_strain: float, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
@@ -209,11 +203,10 @@ class FitResult:
         notes = self.extrapolation(rate, float(eng.max()) if len(eng) else None)
         extrapolated = bool(notes)
         F = sim.force_N
-        dx = np.diff(sim.elongation_mm)
-        dF = np.diff(F)
-        drop = (dx > 0) & (F[1:] > 0) & (dF < -1e-9 * max(float(np.max(np.abs(F))), 1e-12))
-        if np.any(drop):
-            i = int(np.flatnonzero(drop)[0]) + 1
+        # once per curve, and only a fall larger than the noise the history puts into it
+        drop = significant_drop(sim.elongation_mm, F)
+        if drop is not None:
+            j, i, noise = drop
             # along a measured history that slows down, the rate-dependent part of the force
             # falls with the rate: that is the history, not a softening material
             r = np.asarray(sim.log_strain_rate_per_s, float)
@@ -223,8 +216,10 @@ class FitResult:
                    "rate-dependent part of the force with it" if slowing else
                    "the fitted parameters give a softening curve there")
             notes.append(f"the predicted force decreases with elongation along the loading "
-                         f"ramp from {sim.elongation_mm[i]:.3g} mm ({F[i - 1]:.4g} N to "
-                         f"{F[i]:.4g} N): {why}")
+                         f"ramp from {sim.elongation_mm[j]:.3g} mm to "
+                         f"{sim.elongation_mm[i]:.3g} mm ({F[j]:.4g} N to {F[i]:.4g} N, "
+                         f"a fall of {F[j] - F[i]:.3g} N against a noise of {noise:.2g} N): "
+                         f"{why}")
         for msg in notes:
             _warnings.warn(msg, ExtrapolationWarning if msg.startswith("extrapolation")
                            else UserWarning, stacklevel=2)

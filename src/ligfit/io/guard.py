@@ -196,14 +196,16 @@ def check_path(path: Path | str, what: str = "file", *, max_mb: float | None = N
 
 
 def read_bytes(path: Path | str, what: str = "file", *, max_mb: float | None = None,
-               setting: str | None = "max_file_mb", text: bool = False) -> bytes:
+               setting: str | None = "max_file_mb", text: bool = False,
+               binary_ok: tuple[bytes, ...] = ()) -> bytes:
     """The bytes of a regular file of at most the size limit (see :func:`check_path`).
 
     The file is opened without blocking and checked on the open descriptor (a path swapped
     for a FIFO between a check and the read is still refused); reading stops one byte past
     the limit (a file that grows while it is read).  With ``text``, the first
     :data:`SNIFF_BYTES` are read first and a NUL byte there (not UTF-16 with a byte-order
-    mark) refuses the file as binary before the rest is read.
+    mark, nor one of the ``binary_ok`` signatures, e.g. a TDMS file) refuses the file as
+    binary before the rest is read.
     """
     p = Path(path)
     limit, mb = _limit_bytes(max_mb)
@@ -221,7 +223,8 @@ def read_bytes(path: Path | str, what: str = "file", *, max_mb: float | None = N
             raise _too_large(p, st.st_size, mb, what, setting)
         with os.fdopen(os.dup(fd), "rb") as fh:
             head = fh.read(min(SNIFF_BYTES, limit + 1))
-            if text and b"\x00" in head and not head.startswith((b"\xff\xfe", b"\xfe\xff")):
+            if text and b"\x00" in head and not head.startswith(
+                    (b"\xff\xfe", b"\xfe\xff", *binary_ok)):
                 raise InputFileError(p, "is a binary file, not a text export",
                                      "export the curve as CSV or text from the testing "
                                      "software")
