@@ -9,8 +9,8 @@ which
   (endless), a socket, a folder — instead of "does not exist";
 * refuses a file larger than a stated limit (:class:`Limits`, ``[import] max_file_mb``)
   before reading it, and stops reading when a file grows past the limit while it is read;
-* sniffs a bounded prefix (64 KiB) for NUL bytes before reading a text file whole, so a
-  binary or sparse file is refused after 64 KiB, not after gigabytes.
+* sniffs a bounded prefix (64 KiB) before reading a text file whole, so a sparse or
+  zero-filled file is refused after 64 KiB, not after gigabytes.
 
 :func:`check_columns` caps the columns of any one row of a delimited text (one search per
 block of bytes), :func:`capped_rows` the rows and columns of a worksheet, and :func:`check_xlsx`
@@ -39,6 +39,10 @@ from ..errors import InputFileError
 MB = 1024 * 1024
 #: bytes read before a text file is read whole, to find a binary one early
 SNIFF_BYTES = 65536
+#: a prefix more than this fraction NUL bytes is no text (a sparse or zero-filled file);
+#: UTF-16 text without a byte-order mark is at most half NUL, and a few stray NULs are
+#: the text reader's to judge (it removes them with a note)
+NUL_FRACTION = 0.75
 
 
 @dataclass(frozen=True)
@@ -203,8 +207,8 @@ def read_bytes(path: Path | str, what: str = "file", *, max_mb: float | None = N
     The file is opened without blocking and checked on the open descriptor (a path swapped
     for a FIFO between a check and the read is still refused); reading stops one byte past
     the limit (a file that grows while it is read).  With ``text``, the first
-    :data:`SNIFF_BYTES` are read first and a NUL byte there (not UTF-16 with a byte-order
-    mark, nor one of the ``binary_ok`` signatures, e.g. a TDMS file) refuses the file as
+    :data:`SNIFF_BYTES` are read first, and a prefix of more than :data:`NUL_FRACTION` NUL
+    bytes (not one of the ``binary_ok`` signatures, e.g. a TDMS file) refuses the file as
     binary before the rest is read.
     """
     p = Path(path)
@@ -223,8 +227,8 @@ def read_bytes(path: Path | str, what: str = "file", *, max_mb: float | None = N
             raise _too_large(p, st.st_size, mb, what, setting)
         with os.fdopen(os.dup(fd), "rb") as fh:
             head = fh.read(min(SNIFF_BYTES, limit + 1))
-            if text and b"\x00" in head and not head.startswith(
-                    (b"\xff\xfe", b"\xfe\xff", *binary_ok)):
+            if text and head.count(b"\x00") > NUL_FRACTION * len(head) and not \
+                    head.startswith(binary_ok):
                 raise InputFileError(p, "is a binary file, not a text export",
                                      "export the curve as CSV or text from the testing "
                                      "software")
