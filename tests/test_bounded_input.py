@@ -328,10 +328,10 @@ def test_a_fifo_as_fit_json_is_refused_promptly(tmp_path: Path,
 
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
 def test_dev_zero_as_fit_json_is_refused_promptly(capsys: pytest.CaptureFixture[str]) -> None:
-    from ligfit.io.fitfile import read_fit  # old code: no such module (and /dev/zero never ends)
+    from ligfit.io.fitfile import read_fit_json  # old code: no such module (/dev/zero: endless)
 
     with pytest.raises(InputFileError, match="character device"):
-        read_fit("/dev/zero")
+        read_fit_json("/dev/zero")
     assert main(["export", "opensim", "/dev/zero", "--strain-rate", "0.01", "--area-mm2", "50",
                  "--length-mm", "30", "--out", os.devnull]) == 2
     assert "character device" in capsys.readouterr().err

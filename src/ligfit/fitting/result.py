@@ -267,11 +267,12 @@ class FitResult:
     def from_json(cls, path: Path | str) -> FitResult:
         """Rebuild a result from FIT.json; refuses anything it would have to guess.
 
-        Read bounded and checked field by field first (:func:`ligfit.io.fitfile.read_fit`).
+        Read bounded and checked field by field first
+        (:func:`ligfit.io.fitfile.read_fit_json`).
         """
-        from ..io.fitfile import read_fit
+        from ..io.fitfile import read_fit_json
 
-        return read_fit(path)  # type: ignore[no-any-return]
+        return cls.from_dict(read_fit_json(path), path)
 
     @classmethod
     def from_dict(cls, d: Any, source: Path | str = "FIT.json") -> FitResult:

@@ -1,15 +1,15 @@
-"""FIT.json: read it bounded, check every field's type and range, then build the result.
+"""FIT.json: read it bounded and check every field's type and range before it is used.
 
-:func:`read_fit` is how ``predict``, ``validate``, ``export`` (and their ``--band``) read a
-fit: the file must be a regular file of at most :data:`MAX_FIT_MB` (a FIFO or
-``/dev/zero`` is refused at once, :mod:`.guard`), valid JSON (a 5 000-digit integer or an
-array nested 100 000 deep is refused, not a crash), and pass :func:`check_fit`: every
-field ligfit writes has the type it writes (lists where lists belong, mappings where
-mappings belong, ``nfev`` a whole number), numbers are finite where a number is needed,
-positive where physical (areas, lengths, rates, standard errors), ``settings.max_strain``
-is in (0, 1], ``settings.rates_per_s`` is a non-empty list (absent only in a result built
-in Python rather than by a fit: no rate is then judged an extrapolation) and a population
-block has
+:func:`read_fit_json` is how :meth:`ligfit.fitting.FitResult.from_json` — so ``predict``,
+``validate``, ``export`` and their ``--band`` — reads a fit. The file must be a regular
+file of at most :data:`MAX_FIT_MB` (a FIFO or ``/dev/zero`` is refused at once,
+:mod:`.guard`) and valid JSON (a 5 000-digit integer or an array nested 100 000 deep is
+refused, not a crash), and it must pass :func:`check_fit`: every field ligfit writes has
+the type it writes (lists where lists belong, mappings where mappings belong, ``nfev`` a
+whole number), numbers are finite where a number is needed, positive where physical
+(areas, lengths, rates, standard errors), ``settings.max_strain`` is in (0, 1],
+``settings.rates_per_s`` is a non-empty list (absent only in a result built in Python
+rather than by a fit: no rate is then judged an extrapolation), and a population block has
 every key a band needs, of matching sizes.  A failure is one :class:`InputFileError`
 naming the field (``settings.max_strain``, ``population.log_covariance``) — exit 2.
 
@@ -352,8 +352,10 @@ def parse_fit(raw: bytes, source: Path | str = "FIT.json") -> Any:
             from None
 
 
-def read_fit(path: Path | str) -> Any:
-    """Read, check and rebuild a FIT.json (returns a :class:`ligfit.fitting.FitResult`).
+def read_fit_json(path: Path | str) -> dict[str, Any]:
+    """Read and check a FIT.json: the parsed object, every field checked (:func:`check_fit`).
+
+    :meth:`ligfit.fitting.FitResult.from_json` builds the result from it.
 
     Raises
     ------
@@ -361,8 +363,6 @@ def read_fit(path: Path | str) -> Any:
         What the path is if it is no regular file (FIFO, device, link loop), a file larger
         than :data:`MAX_FIT_MB`, bad JSON, or the first field that fails :func:`check_fit`.
     """
-    from ..fitting.result import FitResult
-
     p = Path(path)
     try:
         raw = guard.read_bytes(p, "FIT.json", max_mb=MAX_FIT_MB, setting=None)
@@ -371,8 +371,7 @@ def read_fit(path: Path | str) -> Any:
             raise InputFileError(p, "the fit file does not exist", "run 'ligfit fit' first") \
                 from None
         raise
-    d = check_fit(parse_fit(raw, p), p)
-    return FitResult.from_dict(d, p)
+    return check_fit(parse_fit(raw, p), p)
 
 
-__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "parse_fit", "read_fit"]
+__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "parse_fit", "read_fit_json"]

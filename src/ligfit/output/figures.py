@@ -969,6 +969,10 @@ def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORM
     from ..parallel import Helper, shareable
 
     formats = ("png", *[f for f in formats if f != "png"])
+    # a study too large to copy (parallel.shareable) keeps its summary figures, which need
+    # the whole output, here; the QA tasks carry their own few specimens and fitted curves
+    # only, so the helper draws those for a study of any size
+    qa_helper = helper if helper is not None else Helper()
     helper = helper if helper is not None and shareable(o.study) else Helper()
     rc = _matplotlib_changes()  # drawn under the caller's settings in either process
     tasks = {name: helper.submit(_drawn_with, rc, summary_figure, o, name, formats)
@@ -978,9 +982,13 @@ def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORM
     qa = []
     for i in range(0, len(sp), QA_TASK_SPECIMENS):  # each task: its specimens only
         part = replace(o.study, specimens=sp[i: i + QA_TASK_SPECIMENS])
-        qa.append(helper.submit(_drawn_with, rc, specimen_figures, part,
-                                an[i: i + QA_TASK_SPECIMENS], o.fit, stems))
-    return FigureTasks(helper, [*(tasks[n] for n in SUMMARY_FIGURES), *qa])
+        ids = {s.id for s in part.specimens}
+        fit = None if o.fit is None else replace(  # what the task draws and notes
+            o.fit, data=[c for c in o.fit.data if c.specimen in ids],
+            curves=[c for c in o.fit.curves if c.get("specimen") in ids])
+        qa.append(qa_helper.submit(_drawn_with, rc, specimen_figures, part,
+                                   an[i: i + QA_TASK_SPECIMENS], fit, stems))
+    return FigureTasks(qa_helper, [*(tasks[n] for n in SUMMARY_FIGURES), *qa])
 
 
 @dataclass(frozen=True)
