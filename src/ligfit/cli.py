@@ -20,6 +20,7 @@ from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
 from .output.folder import check_out_dir, check_out_file
+from .settings import FitSettings, layered
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -105,7 +106,10 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
             "and the report")
-    files = write_set(rendered, a.out, _command(a))
+    asked = formats or out.study.report_settings.figures  # --figures wins over [report]
+    used = {**out.settings, "report": {**out.settings["report"],
+                                       "figures": list(dict.fromkeys(("png", *asked)))}}
+    files = write_set(rendered, a.out, _command(a), settings=used)
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
@@ -231,26 +235,41 @@ def cmd_stats(a: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_fit(a: argparse.Namespace) -> int:
-    check_out_file(a.out)  # before any data is read or heavy module loaded
-    from .fitting import check_settings, fit, parse_origin
-
-    check_settings(a.starts, a.bootstrap, a.intervals)  # before any work
-    if a.origin is not None:
-        parse_origin(a.origin)
+def _fit_options(a: argparse.Namespace) -> dict[str, Any]:
+    """The ``ligfit fit`` options as settings keys; ``None``: not given on the command line."""
     fixed = dict(_kv(x) for x in a.fix or [])
     bounds = dict(_bound(x) for x in a.bound or [])
-    if a.length_mm is not None and a.mode != "paper":
-        raise LigfitError(f"--length-mm {a.length_mm:g} sets the reference length of paper mode "
-                          "(the rate-average curves); a specimen fit uses each specimen's own "
-                          "length_mm from the sheet: add --mode paper or drop --length-mm")
     for k in sorted(set(fixed) & set(bounds)):
         lo, hi = bounds[k]
         if not lo <= fixed[k] <= hi:
             raise LigfitError(f"--fix {k}={fixed[k]:g} lies outside its own --bound {k}={lo:g}:"
                               f"{hi:g}; a fixed parameter is not fitted: drop one of the two")
-    weights: Any = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else "curve"
+    weights = dict(_kv(x, "--weight", "S1=2") for x in a.weight) if a.weight else None
+    return {"model": a.model, "max_strain": a.max_strain, "mode": a.mode, "rate": a.rate,
+            "origin": a.origin, "intervals": a.intervals, "weights": weights,
+            "starts": a.starts, "bootstrap": a.bootstrap, "seed": a.seed,
+            "population": a.population, "per_specimen": a.per_specimen,
+            "length_mm": a.length_mm,
+            "parameters": FitSettings.from_maps(fixed=fixed, bounds=bounds) or None}
+
+
+def cmd_fit(a: argparse.Namespace) -> int:
+    check_out_file(a.out)  # before any data is read or heavy module loaded
+    options = _fit_options(a)
+    layered(FitSettings(), None, options)  # the command line's own values, before any work
     full = _load(a, a.study)
+    # built-in default < manifest [fit] < command line
+    settings = layered(FitSettings(), full.fit, options, manifest_where=f"{a.study} [fit]")
+    if a.length_mm is not None and settings.mode != "paper":
+        raise LigfitError(f"--length-mm {a.length_mm:g} sets the reference length of paper mode "
+                          "(the rate-average curves); a specimen fit uses each specimen's own "
+                          "length_mm from the sheet: add --mode paper or drop --length-mm")
+    from .fitting import fit_study
+    from .models import get_model
+
+    get_model(settings.model)  # an unknown name: refused before the curves are analysed
+    if not a.quiet:
+        print(f"fit settings: {settings.summary()}", file=sys.stderr)
     st = full.included()  # excluded specimens are not fitted
     if not len(st):
         raise LigfitError(f"{a.study}: every specimen is excluded; keep at least one")
@@ -266,12 +285,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
         _print_checks(st, analyses)
-    origin = a.origin or str(st.fit.get("origin", "recorded"))
-    length = a.length_mm if a.length_mm is not None else st.fit.get("length_mm")
-    res = fit(st, a.model, max_strain=a.max_strain, mode=a.mode, rate=a.rate, fixed=fixed,
-              bounds=bounds, weights=weights, n_starts=a.starts, bootstrap=a.bootstrap,
-              seed=a.seed, origin=origin, intervals=a.intervals, paper_length_mm=length,
-              population=a.population, per_specimen=a.per_specimen)
+    res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off, as before)
     res.to_json(a.out)
     if not a.quiet:
         print(res.report())  # with the population or per-specimen table when asked for
@@ -692,16 +706,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     f = parser("fit", "global multi-rate fit of a model")
     f.add_argument("study", metavar="STUDY", help=STUDY_HELP)
-    f.add_argument("--model", default="devita-slaughter", metavar="NAME",
-                   help=f"model to fit, one of: {models}")
-    strain(f, DEFAULT_MAX_STRAIN)
-    f.add_argument("--mode", choices=["specimen", "paper"], default="specimen",
+    fd = FitSettings()  # the built-in defaults, said in the help
+    f.add_argument("--model", default=None, metavar="NAME",
+                   help=f"model to fit, one of: {models}; default: the manifest's [fit] "
+                        f"model, else {fd.model}")
+    strain(f, None)
+    f.add_argument("--mode", choices=["specimen", "paper"], default=None,
                    help="specimen: every curve with its own area, length and rate; paper: "
-                        "average curves per (group, rate), study-average area and length")
-    f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default="auto",
+                        "average curves per (group, rate), study-average area and length; "
+                        f"default: the manifest's [fit] mode, else {fd.mode}")
+    f.add_argument("--rate", choices=["auto", "measured", "crosshead"], default=None,
                    help="strain-rate definition: measured from the time column, crosshead "
                         "(nominal, constant crosshead speed), auto = measured where there is "
-                        "a time column")
+                        f"a time column (default {fd.rate})")
     f.add_argument("--fix", action="append", metavar="NAME=VALUE",
                    help="hold a parameter at a value in its unit (e.g. beta=2; repeatable)")
     f.add_argument("--bound", action="append", metavar="NAME=LOW:HIGH",
@@ -711,25 +728,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="relative weight of a specimen, group or rate (repeatable); default: "
                         "every curve weighs the same")
     f.add_argument("--origin", default=None, metavar="recorded|preload:N|fit",
-                   help="elongation origin: as recorded (default; manifest [fit] origin), the "
-                        "first time the force reaches N newtons, or a slack per specimen "
-                        "fitted with the parameters")
-    f.add_argument("--intervals", choices=["asymptotic", "profile"], default="asymptotic",
+                   help="elongation origin: as recorded, the first time the force reaches N "
+                        "newtons, or a slack per specimen fitted with the parameters; "
+                        f"default: the manifest's [fit] origin, else {fd.origin}")
+    f.add_argument("--intervals", choices=["asymptotic", "profile", "auto"], default=None,
                    help="which 95 %% interval ci95 reports: asymptotic (on the domain's "
-                        "scale) or profile likelihood")
+                        "scale), profile likelihood, or auto (profile for a model of at most "
+                        "6 parameters); default: the manifest's [fit] intervals, else "
+                        f"{fd.intervals}")
     f.add_argument("--length-mm", type=_positive("mm"), default=None, metavar="L",
                    help="paper mode: resting length (mm) of the average curves; default: the "
-                        "study's mean length")
-    f.add_argument("--starts", type=_count(1, "least-squares starts"), default=3,
-                   help="number of least-squares starts (multi-start)")
-    f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=0, metavar="B",
-                   help="specimen resamples for bootstrap intervals; 0 = off, else at least 20")
-    f.add_argument("--seed", type=int, default=0, help="random seed of starts and bootstrap")
-    f.add_argument("--population", action="store_true",
+                        "manifest's [fit] length_mm, else the study's mean length")
+    f.add_argument("--starts", type=_count(1, "least-squares starts"), default=None,
+                   help=f"number of least-squares starts (multi-start; default {fd.starts})")
+    f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=None, metavar="B",
+                   help="specimen resamples for bootstrap intervals; 0 = off (default), else "
+                        "at least 20")
+    f.add_argument("--seed", type=int, default=None,
+                   help=f"random seed of starts and bootstrap (default {fd.seed})")
+    f.add_argument("--population", action="store_true", default=None,
                    help="also fit shared shape and per-specimen scale parameters (De "
                         "Vita-Slaughter: alpha, beta shared; K, eta per specimen) and their "
-                        "log-normal spread, for predict --band")
-    f.add_argument("--per-specimen", action="store_true",
+                        "log-normal spread, for predict --band; default: the manifest's "
+                        "[fit] population")
+    f.add_argument("--per-specimen", action="store_true", default=None,
                    help="also fit every specimen on its own (e.g. multi-ramp records): a "
                         "table of the parameters and their spread")
     f.add_argument("--out", default="fit.json", metavar="FIT.json",

@@ -13,6 +13,9 @@ from .errors import LigfitError
 #: (Marieswaran et al. 2021 fitted up to 30 % strain). A fraction, never percent.
 DEFAULT_MAX_STRAIN = 0.3
 
+#: Fewest specimen resamples of a bootstrap 95 % interval (fewer: refused).
+MIN_BOOTSTRAP = 20
+
 #: Resting length (mm) the reference study used for its average-curve ("paper" mode) fit.
 PAPER_LENGTH_MM = 30.0
 

@@ -9,20 +9,19 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from .constants import DEFAULT_MAX_STRAIN, check_max_strain
 from .datasets.literature import load_literature
 from .errors import BandWarning, InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
-    fit,
+    fit_study,
     leave_one_rate_out,
     loro_verdict,
 )
@@ -38,6 +37,12 @@ from .properties import (
     properties_table,
     study_settings,
 )
+from .settings import (
+    ANALYZE_FIT_DEFAULTS,
+    FitSettings,
+    ReportSettings,
+    layered,
+)
 from .stats import (
     describe,
     dunn,
@@ -48,7 +53,6 @@ from .stats import (
     rupture_sites,
 )
 
-DEFAULT_PREDICTION_RATES = (0.1, 1.0)
 # the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
@@ -83,6 +87,8 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: the effective settings by section (:func:`effective_settings`)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def included(self) -> Study:
@@ -204,36 +210,31 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
-    mname = model or st.fit.get("model", "devita-slaughter")
-    if max_strain is not None:
-        ms = check_max_strain(max_strain, "--max-strain")
-    else:
-        ms = check_max_strain(st.fit.get("max_strain", DEFAULT_MAX_STRAIN),
-                              f"{st.source}: [fit] max_strain")
-    origin = str(st.fit.get("origin", "recorded"))
-    # profile-likelihood intervals by default when the fit is small enough (<= 6 parameters)
-    intervals = str(st.fit.get("intervals", "profile" if len(
-        get_model(mname).parameter_table) <= 6 else "asymptotic"))
-    population = bool(st.fit.get("population", False))
-    band = float(st.fit.get("band", 0.9)) if population else None
-    if band is not None and not 0 < band < 1:
-        raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
-                             "write e.g. band = 0.9")
+    # built-in default < manifest < command line (ligfit.settings.layered)
+    fs = layered(ANALYZE_FIT_DEFAULTS, st.fit, {"model": model, "max_strain": max_strain},
+                 manifest_where=f"{st.source} [fit]")
+    get_model(fs.model)  # an unknown model name: refused before any fit
+    report_settings = st.report_settings
+    say(f"fit settings: {fs.summary()}")
+    mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
+    band = fs.band if fs.population else None
     # the paper-mode fit and the comparison models do not need the main fit: the helper
     # fits them beside it, one task per model, the longest (QLV) first; this process takes
     # back those the helper has not begun (the paper-mode fit first, after its main fit)
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
-                              max_points_per_curve=500, origin=origin, n_starts=3)
+                              mode=fs.mode, max_points_per_curve=500, origin=origin,
+                              n_starts=fs.starts)
                 for m in others] if compare and len(st.groups) > 2 else None
-    paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
-                              n_starts=3, origin=origin, intervals=intervals,
-                              paper_length_mm=st.fit.get("length_mm")) \
-        if len(st.groups) > 1 else None
-    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
-              intervals=intervals, population=population)
-    res_paper = paper_fit.result() if paper_fit is not None else None
+    # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
+    paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
+                                                        per_specimen=False),
+                              analyses=analyses) \
+        if len(st.groups) > 1 and fs.mode != "paper" else None
+    res = fit_study(st, fs, analyses=analyses)
+    res_paper = paper_fit.result() if paper_fit is not None else (
+        res if fs.mode == "paper" and len(st.groups) > 1 else None)
     r2 = res.goodness["r2"]
     say(f"fitted {mname}: R² {r2:.3f}"
         + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
@@ -241,8 +242,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
-    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s",
-                                                    DEFAULT_PREDICTION_RATES))
+    rates = tuple(prediction_rates or report_settings.prediction_rates_per_s)
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
     pred_rows = []
     notes: list[str] = []
@@ -274,7 +274,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
-        loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
+        loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms, mode=fs.mode,
                                   max_points_per_curve=200, origin=origin, initial=res)
         if compared is not None:  # the main fit and its validation are reused: same R²
             rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
@@ -295,7 +295,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)))
+                          checks=tuple(run_checks(full, all_analyses)),
+                          settings=effective_settings(full, fs, report_settings.replace(
+                              prediction_rates_per_s=rates)))
+
+
+def effective_settings(study: Study, fit_settings: FitSettings,
+                       report: ReportSettings | None = None) -> dict[str, Any]:
+    """Every setting a run used, by manifest section (dict forms; ``ligfit-outputs.json``)."""
+    return {"study": study.study_settings.to_dict(), "import": study.import_settings.to_dict(),
+            "analysis": study.analysis_settings.to_dict(), "fit": fit_settings.to_dict(),
+            "report": (report or study.report_settings).to_dict()}
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

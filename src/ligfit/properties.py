@@ -42,17 +42,20 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .errors import AnalysisError, LigfitError
+from .errors import AnalysisError
 from .io.study import Specimen, Study
 from .progress import terminal
 from .segments import declared_protocol, is_failure_test, protocol_of, specimen_ramps
+
+# moved to ligfit.settings (every setting record lives there); re-exported for old imports
+from .settings import AnalysisSettings
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -79,65 +82,6 @@ def specimen_warnings(table: pd.DataFrame) -> list[str]:
 
 class NoFailureDropWarning(UserWarning):
     """The curve has no drop after its peak; failure was taken at the maximum force."""
-
-
-@dataclass(frozen=True)
-class AnalysisSettings:
-    """Parameters of the curve analysis (see the module docstring for the method)."""
-
-    zero_force_fraction: float = 0.01
-    zero_force_N: float | None = None
-    drop_fraction: float = 0.2
-    linear_method: str = "force-band"
-    force_band: tuple[float, float] = (0.2, 0.8)
-    window_fraction: float = 0.2
-    smoothing_points: int = 0
-    yield_tolerance: float = 0.05
-    plausible_failure_strain: tuple[float, float] = (0.005, 3.0)
-    plausible_modulus_MPa: tuple[float, float] = (0.1, 10000.0)
-    plausible_failure_stress_MPa: tuple[float, float] = (0.01, 500.0)
-    min_linear_r2: float = 0.9
-    early_failure_fraction: float = 0.02
-
-    def __post_init__(self) -> None:
-        lo, hi = self.force_band
-        ranges = (self.plausible_failure_strain, self.plausible_modulus_MPa,
-                  self.plausible_failure_stress_MPa)
-        checks = [
-            (0 < self.zero_force_fraction < 0.5, "zero_force_fraction must be in (0, 0.5)"),
-            (self.zero_force_N is None or self.zero_force_N > 0, "zero_force_N must be > 0"),
-            (0 < self.drop_fraction < 1, "drop_fraction must be in (0, 1)"),
-            (self.linear_method in {"force-band", "max-slope"},
-             "linear_method must be 'force-band' or 'max-slope'"),
-            (0 <= lo < hi <= 1, "force_band must be two fractions 0 <= low < high <= 1"),
-            (0 < self.window_fraction < 1, "window_fraction must be in (0, 1)"),
-            (self.smoothing_points >= 0, "smoothing_points must be >= 0"),
-            (0 < self.yield_tolerance < 1, "yield_tolerance must be in (0, 1)"),
-            (all(len(r) == 2 and 0 <= r[0] < r[1] for r in ranges),
-             "plausible_* ranges must be two numbers 0 <= low < high"),
-            (0 <= self.min_linear_r2 <= 1, "min_linear_r2 must be in [0, 1]"),
-            (0 <= self.early_failure_fraction < 1, "early_failure_fraction must be in [0, 1)"),
-        ]
-        for ok, msg in checks:
-            if not ok:
-                raise LigfitError(f"{msg}; fix the [analysis] settings")
-
-    @classmethod
-    def from_mapping(cls, m: dict[str, Any] | None) -> AnalysisSettings:
-        m = dict(m or {})
-        names = {f.name for f in fields(cls)}
-        bad = set(m) - names
-        if bad:
-            raise LigfitError(f"unknown analysis setting(s) {sorted(bad)}; use {sorted(names)}")
-        for key in ("force_band", "plausible_failure_strain", "plausible_modulus_MPa",
-                    "plausible_failure_stress_MPa"):
-            if key in m:
-                try:
-                    m[key] = tuple(float(v) for v in m[key])
-                except (TypeError, ValueError):
-                    raise LigfitError(f"{key} must be two numbers [low, high]; found "
-                                      f"{m[key]!r}; fix the [analysis] settings") from None
-        return cls(**m)
 
 
 @dataclass(frozen=True)
@@ -543,7 +487,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
 def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
     """Analysis settings of a study's manifest, with keyword overrides."""
     base = AnalysisSettings.from_mapping(dict(study.analysis))
-    return replace(base, **overrides) if overrides else base
+    return base.replace(**overrides) if overrides else base
 
 
 def analyze_study(study: Study, settings: AnalysisSettings | None = None,

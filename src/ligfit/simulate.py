@@ -14,6 +14,7 @@ from typing import Protocol as TypingProtocol
 import numpy as np
 import pandas as pd
 
+from .constants import DEFAULT_MAX_STRAIN
 from .errors import LigfitError
 from .models.base import Model
 
@@ -49,7 +50,7 @@ class ConstantCrosshead:
     """
 
     strain_rate_per_s: float | None = None
-    max_strain: float = 0.3
+    max_strain: float = DEFAULT_MAX_STRAIN
     n: int = 301
     crosshead_mm_per_s: float | None = None
     name: str = "constant crosshead speed"
@@ -75,7 +76,7 @@ class ConstantLogRate:
     """Constant true (logarithmic) strain rate: ε = r t, ΔL = L0 (e^(r t) − 1)."""
 
     log_strain_rate_per_s: float
-    max_strain: float = 0.3
+    max_strain: float = DEFAULT_MAX_STRAIN
     n: int = 301
     name: str = "constant log-strain rate"
 

@@ -9,7 +9,7 @@ FIT.json, ``validation`` leave-one-rate-out and model comparison.
 
 from __future__ import annotations
 
-from .core import check_settings, fit, fit_per_specimen
+from .core import check_settings, fit, fit_per_specimen, fit_study
 from .curves import FitCurve, average_curves, paper_curves, parse_origin, prepare_curves
 from .independent import ValidationResult, validate_study
 from .population import fit_population, population_band
@@ -21,4 +21,4 @@ __all__ = ["CORRELATION_WARN", "FitCurve", "FitParameter", "FitResult", "average
            "check_settings", "compare_models", "domain_interval", "fit", "fit_per_group",
            "format_relative", "interval", "leave_one_rate_out", "loro_verdict", "paper_curves",
            "parse_origin", "prepare_curves", "ValidationResult", "validate_study",
-           "fit_per_specimen", "fit_population", "population_band"]
+           "fit_per_specimen", "fit_study", "fit_population", "population_band"]

@@ -19,11 +19,13 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..distributions import latin_hypercube, t_ppf
 from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
 from ..properties import CurveAnalysis
+from ..settings import FitSettings
 from ..threads import single_blas_thread
 from .curves import (
     FitCurve,
@@ -67,7 +69,7 @@ def check_settings(n_starts: Any = 1, bootstrap: Any = 0, intervals: str = "asym
 
 
 def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-slaughter", *,
-        max_strain: float = 0.3, mode: str = "specimen", rate: str = "auto",
+        max_strain: float = DEFAULT_MAX_STRAIN, mode: str = "specimen", rate: str = "auto",
         origin: str = "recorded", fixed: Mapping[str, float] | None = None,
         initial: Mapping[str, float] | None = None,
         bounds: Mapping[str, tuple[float, float]] | None = None, weights: Any = "curve",
@@ -86,7 +88,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     model : str or Model class
         Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``).
     max_strain : float
-        Engineering-strain cut-off ΔL/L0 from the origin (default 0.3, as the reference study).
+        Engineering-strain cut-off ΔL/L0 from the origin (default
+        :data:`~ligfit.constants.DEFAULT_MAX_STRAIN`, as the reference study).
     mode : {"specimen", "paper"}
         ``specimen``: every curve with its own area and length; ``paper``: the average
         curve per (group, rate) with the study's mean area and mean length (Marieswaran 2021,
@@ -237,6 +240,36 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
                                   max_strain=max_strain, n_starts=n_starts, seed=seed,
                                   max_nfev=max_nfev)
     return _label_synthetic(result, data)
+
+
+def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
+              analyses: Sequence[CurveAnalysis | None] | None = None, workers: int = 2,
+              max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
+    """:func:`fit` with every option from one :class:`~ligfit.settings.FitSettings`.
+
+    The result's ``settings["options"]`` records ``settings`` (its dict form), so FIT.json
+    says which model, cut-off, mode, origin, intervals, starts, ... the run used.
+
+    Parameters
+    ----------
+    data : Study or list of FitCurve
+        As :func:`fit`.
+    settings : FitSettings
+        The effective settings (built-in default < manifest < command line,
+        :func:`ligfit.settings.layered`); ``intervals = "auto"`` is resolved for the model.
+    analyses, workers, max_points_per_curve, max_nfev
+        As :func:`fit` (how, not what, is computed).
+    """
+    cls = get_model(settings.model)
+    res = fit(data, cls, max_strain=settings.max_strain, mode=settings.mode, rate=settings.rate,
+              origin=str(settings.origin), fixed=settings.fixed, initial=settings.initial,
+              bounds=settings.bounds, weights=settings.weights, n_starts=settings.starts,
+              bootstrap=settings.bootstrap, seed=settings.seed, workers=workers,
+              analyses=analyses, paper_length_mm=settings.length_mm,
+              max_points_per_curve=max_points_per_curve, max_nfev=max_nfev,
+              intervals=settings.intervals_for(len(cls.parameter_table)),
+              population=settings.population, per_specimen=settings.per_specimen)
+    return replace(res, settings={**res.settings, "options": settings.to_dict()})
 
 
 def _projected_start(prob: _Problem, theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray,

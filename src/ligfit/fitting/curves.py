@@ -26,9 +26,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import FitError
 from ..io.study import Study
 from ..properties import CurveAnalysis
+from ..settings import Origin
 from ..simulate import smooth_derivative
 
 
@@ -69,21 +71,11 @@ class FitCurve:
         return self.log_strain_rate_per_s * (self.length_mm + self.elongation_mm)
 
 
-def parse_origin(origin: str) -> tuple[str, float]:
-    """``("recorded", 0)``, ``("fit", 0)`` or ``("preload", N)`` from an origin setting."""
-    text = str(origin).strip()
-    if text in ("recorded", "fit"):
-        return text, 0.0
-    kind, sep, val = text.partition(":")
-    if kind == "preload" and sep:
-        try:
-            n = float(val)
-        except ValueError:
-            n = float("nan")
-        if np.isfinite(n) and n > 0:
-            return "preload", n
-    raise FitError(f"origin must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons "
-                   f"(e.g. preload:2); found '{origin}'")
+def parse_origin(origin: str | Origin) -> tuple[str, float]:
+    """``("recorded", 0)``, ``("fit", 0)`` or ``("preload", N)`` from an origin setting
+    (parsed by :meth:`ligfit.settings.Origin.parse`, the one parser of the language)."""
+    o = Origin.parse(origin)
+    return o.kind, o.preload_N
 
 
 def _end_index(spec: Any, a: CurveAnalysis | None) -> int:
@@ -212,7 +204,7 @@ def _time_problem(spec: Any, t: np.ndarray) -> str:
 
 
 def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
-                   max_strain: float = 0.3, rate: str = "auto",
+                   max_strain: float = DEFAULT_MAX_STRAIN, rate: str = "auto",
                    max_points_per_curve: int | None = 500, origin: str = "recorded",
                    history: bool = False) -> list[FitCurve]:
     """Per-specimen curves up to ``max_strain`` (engineering ΔL/L0), each with its own geometry.
@@ -383,8 +375,8 @@ def study_geometry(study: Study) -> tuple[float, float]:
 
 
 def average_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
-                   max_strain: float = 0.3, length_mm: float | None = None, n: int = 200,
-                   origin: str = "recorded") -> pd.DataFrame:
+                   max_strain: float = DEFAULT_MAX_STRAIN, length_mm: float | None = None,
+                   n: int = 200, origin: str = "recorded") -> pd.DataFrame:
     """Mean and SD of force per (group, rate) on a common elongation grid.
 
     The grid runs 0 … max_strain·length_mm (default: the study's mean resting length);
@@ -406,8 +398,8 @@ def average_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
 
 
 def paper_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
-                 max_strain: float = 0.3, length_mm: float | None = None, n: int = 200,
-                 origin: str = "recorded") -> list[FitCurve]:
+                 max_strain: float = DEFAULT_MAX_STRAIN, length_mm: float | None = None,
+                 n: int = 200, origin: str = "recorded") -> list[FitCurve]:
     """The paper's fitting data: one average curve per (group, rate), study-average geometry.
 
     Area and resting length are the study's means (the reference study's 30 mm was its

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, FitError
 from .curves import FitCurve, prepare_curves
 from .problem import _goodness
@@ -95,7 +96,8 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     -------
     ValidationResult
     """
-    cut = float(max_strain if max_strain is not None else result.settings.get("max_strain", 0.3))
+    cut = float(max_strain if max_strain is not None
+                else result.settings.get("max_strain", DEFAULT_MAX_STRAIN))
     rate_opt = str(result.settings.get("rate_option", "auto"))
     origin = str(result.settings.get("origin", "recorded"))
     notes = []

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..distributions import chi2_ppf, t_ppf
 from ..errors import BandWarning, ExtrapolationWarning, FitError, LigfitError
 from ..models.base import Model
@@ -311,7 +312,7 @@ def _log_interval(value: float, se_log: float, t_quantile: float, lower: float,
 
 
 def population_band(result: FitResult, fraction: float = 0.9, *,
-                    strain_rate_per_s: float | None = None, max_strain: float = 0.3,
+                    strain_rate_per_s: float | None = None, max_strain: float = DEFAULT_MAX_STRAIN,
                     area_mm2: float | None = None, length_mm: float | None = None,
                     protocol: Any = None, n: int = 301, draws: int = 1000,
                     seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
 from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
@@ -187,7 +188,8 @@ class FitResult:
             protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
         return A, L, protocol
 
-    def predict(self, strain_rate_per_s: float | None = None, max_strain: float = 0.3, *,
+    def predict(self, strain_rate_per_s: float | None = None,
+                max_strain: float = DEFAULT_MAX_STRAIN, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
         """Force-elongation at a nominal rate (constant crosshead speed) or any protocol.
@@ -233,7 +235,7 @@ class FitResult:
         return sim
 
     def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
-             max_strain: float = 0.3, **kwargs: Any) -> tuple[Any, Any, Any]:
+             max_strain: float = DEFAULT_MAX_STRAIN, **kwargs: Any) -> tuple[Any, Any, Any]:
         """(elongation_mm, force_low_N, force_high_N): the band holding ``fraction`` of new
         specimens (population fits only); see :func:`ligfit.fitting.population_band`."""
         from .population import population_band

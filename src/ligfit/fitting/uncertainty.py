@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..constants import MIN_BOOTSTRAP
 from ..distributions import t_ppf
 from ..errors import FitError, LigfitError
 from ..models.base import Model, Parameter
@@ -50,8 +51,6 @@ AT_BOUND_RELATIVE = 1e-3
 UNDETERMINED_FACTOR = 1000.0
 #: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
 MAX_SLACK_FRACTION = 0.5
-#: fewest bootstrap resamples for a 95 % percentile interval
-MIN_BOOTSTRAP = 20
 
 
 def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> list[float]:

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..io.study import Study
 from ..properties import CurveAnalysis
 from .core import fit
@@ -24,7 +25,7 @@ def fit_per_group(study: Study, model: str = "exponential", *,
                   analyses: Sequence[CurveAnalysis | None] | None = None, **kwargs: Any
                   ) -> dict[str, FitResult]:
     """Fit separately at each rate group (Danto & Woo 1993 practice)."""
-    curves = prepare_curves(study, analyses, kwargs.pop("max_strain", 0.3),
+    curves = prepare_curves(study, analyses, kwargs.pop("max_strain", DEFAULT_MAX_STRAIN),
                             kwargs.pop("rate", "auto"),
                             origin=kwargs.pop("origin", "recorded"))
     return {g: fit([c for c in curves if c.group == g], model, **kwargs) for g in study.groups}
@@ -32,7 +33,7 @@ def fit_per_group(study: Study, model: str = "exponential", *,
 
 def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                        analyses: Sequence[CurveAnalysis | None] | None = None,
-                       max_strain: float = 0.3, mode: str = "specimen",
+                       max_strain: float = DEFAULT_MAX_STRAIN, mode: str = "specimen",
                        max_points_per_curve: int | None = 500, origin: str = "recorded",
                        initial: Mapping[str, float] | FitResult | None = None,
                        **kwargs: Any) -> pd.DataFrame:
@@ -118,7 +119,7 @@ def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> 
 
 def compare_models(study: Study, models: Sequence[str] | None = None, *,
                    analyses: Sequence[CurveAnalysis | None] | None = None,
-                   max_strain: float = 0.3, mode: str = "specimen",
+                   max_strain: float = DEFAULT_MAX_STRAIN, mode: str = "specimen",
                    max_points_per_curve: int | None = 500,
                    loro_done: Mapping[str, pd.DataFrame] | None = None,
                    fits_done: Mapping[str, FitResult] | None = None,
@@ -142,7 +143,7 @@ def comparison_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
 
 def comparison_rows(study: Study, models: Sequence[str] | None = None, *,
                     analyses: Sequence[CurveAnalysis | None] | None = None,
-                    max_strain: float = 0.3, mode: str = "specimen",
+                    max_strain: float = DEFAULT_MAX_STRAIN, mode: str = "specimen",
                     max_points_per_curve: int | None = 500,
                     loro_done: Mapping[str, pd.DataFrame] | None = None,
                     fits_done: Mapping[str, FitResult] | None = None,

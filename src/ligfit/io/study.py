@@ -15,6 +15,14 @@ import pandas as pd
 from ..constants import figure_formats
 from ..errors import InputFileError, LigfitError
 from ..progress import terminal
+from ..settings import (
+    SECTIONS,
+    AnalysisSettings,
+    FitSettings,
+    ImportSettings,
+    ReportSettings,
+    StudySettings,
+)
 from .protocol import Protocol, detect_protocol
 from .readers import RawCurve, read_curve
 
@@ -288,6 +296,24 @@ class Study:
     validation: str = ""  # an independent study to validate the fit on ([study] validation)
     #: study-level remarks for the user (e.g. how the groups were formed)
     notes: tuple[str, ...] = ()
+    #: the manifest's [import] and [study] as read (the other sections: the properties below)
+    import_settings: ImportSettings = field(default_factory=ImportSettings)
+    study_settings: StudySettings = field(default_factory=StudySettings)
+
+    @property
+    def fit_settings(self) -> FitSettings:
+        """The manifest's ``[fit]`` over the built-in defaults (no command line)."""
+        return FitSettings.from_mapping(self.fit, f"{self.source} [fit]")
+
+    @property
+    def report_settings(self) -> ReportSettings:
+        """The manifest's ``[report]`` over the built-in defaults (paths resolved)."""
+        return ReportSettings.from_mapping(self.report, f"{self.source} [report]")
+
+    @property
+    def analysis_settings(self) -> AnalysisSettings:
+        """The manifest's ``[analysis]`` over the built-in defaults."""
+        return AnalysisSettings.from_mapping(self.analysis, f"{self.source} [analysis]")
 
     def __iter__(self) -> Iterator[Specimen]:
         return iter(self.specimens)
@@ -427,18 +453,14 @@ def parse_exclude_option(text: str | None) -> dict[str, str]:
     return {i: "excluded on the command line (--exclude)" for i in ids}
 
 
-_MANIFEST_KEYS = {
-    "study": {"sheet", "sheet_name", "name", "tissue", "synthetic", "group_by", "description",
-              "source", "validation"},
-    "import": {"format", "encoding", "block", "sign", "columns", "units", "delimiter", "decimal"},
-    "analysis": {"zero_force_N", "zero_force_fraction", "drop_fraction", "linear_method",
-                 "force_band", "window_fraction", "smoothing_points", "yield_tolerance",
-                 "plausible_failure_strain", "plausible_modulus_MPa",
-                 "plausible_failure_stress_MPa", "min_linear_r2", "early_failure_fraction",
-                 "overrides"},
-    "fit": {"max_strain", "model", "mode", "origin", "intervals", "length_mm", "population",
-            "band"},
-    "report": {"prediction_rates_per_s", "literature", "figures"},
+#: the keys of each manifest section: the fields of its settings record (ligfit.settings)
+_MANIFEST_KEYS: dict[str, tuple[str, ...]] = {
+    "study": StudySettings.keys(),
+    "import": ImportSettings.keys(),
+    # overrides: an overrides file applied by load_study (not an analysis parameter)
+    "analysis": (*AnalysisSettings.keys(), "overrides"),
+    "fit": FitSettings.MANIFEST_KEYS,
+    "report": ReportSettings.keys(),
 }
 
 
@@ -465,6 +487,9 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     if "sheet" not in data.get("study", {}):
         raise InputFileError(path, "[study] has no 'sheet'",
                              "add sheet = \"specimens.csv\" (relative to the manifest)")
+    for section, record in SECTIONS.items():  # types and ranges, before any curve is read
+        values = {k: v for k, v in data.get(section, {}).items() if k != "overrides"}
+        record.from_mapping(values, f"{path} [{section}]")
     return data
 
 
@@ -705,7 +730,7 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         row = int(df.index[df["specimen"].duplicated()][0]) + 2
         raise InputFileError(sheet, f"specimen id '{dup[0]}' appears more than once",
                              "give every specimen a unique id", f"row {row}")
-    imp = manifest.get("import", {})
+    imp = ImportSettings.from_mapping(manifest.get("import"), f"{p} [import]")
     study_opts = manifest.get("study", {})
     group_by = study_opts.get("group_by", "group" if "group" in df.columns else
                               "strain_rate_per_s")
@@ -747,15 +772,12 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         if not fname:
             raise InputFileError(sheet, "the curve file is empty", "give the path of the export",
                                  f"row {row}, column file")
-        fmt = (r.get("format", "") or "").strip() or imp.get("format")
-        raw = read_curve(sheet.parent / fname, fmt, encoding=imp.get("encoding"),
-                         block=imp.get("block"), columns=imp.get("columns"),
-                         units=imp.get("units"), delimiter=imp.get("delimiter"),
-                         decimal=imp.get("decimal"))
+        fmt = (r.get("format", "") or "").strip() or imp.format
+        raw = read_curve(sheet.parent / fname, fmt, **imp.reader_options())
         L, A, rate, v, geo_source, geo_notes = _resolve_geometry(sheet, row, r, raw,
                                                                  list(df.columns))
         rate_from_length = rate_from_length or "/ L0" in geo_source
-        curve = curve_from_raw(raw, L, A, sign=imp.get("sign", "auto"))
+        curve = curve_from_raw(raw, L, A, sign=imp.sign)
         if geo_notes:
             curve = replace(curve, notes=curve.notes + tuple(geo_notes))
         lin = None
@@ -820,7 +842,9 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
                synthetic=bool(study_opts.get("synthetic", False)) or any_marked,
                analysis=analysis, fit=manifest.get("fit", {}),
                report=_report_options(p, manifest.get("report", {})), notes=tuple(notes),
-               validation=_validation_path(p, study_opts.get("validation")))
+               validation=_validation_path(p, study_opts.get("validation")),
+               import_settings=imp,
+               study_settings=StudySettings.from_mapping(study_opts, f"{p} [study]"))
     if overrides:
         st = st.with_overrides((p.parent / str(overrides)).resolve())
     return st

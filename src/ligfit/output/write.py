@@ -211,7 +211,8 @@ def _rescue(old: Path, target: Path, ours: set[str]) -> None:
 
 
 def write_set(files: Mapping[str, bytes], out_dir: str | Path,
-              command: Sequence[str] = ()) -> list[Path]:
+              command: Sequence[str] = (), settings: Mapping[str, Any] | None = None
+              ) -> list[Path]:
     """Put a whole output set (relative name -> bytes) into ``out_dir``; see the module notes.
 
     Parameters
@@ -222,6 +223,9 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
         The output folder (created if missing).
     command : sequence of str
         The command line, recorded in the manifest.
+    settings : mapping, optional
+        The run's effective settings by section (:func:`ligfit.pipeline.effective_settings`),
+        recorded in the manifest under ``settings``.
 
     Returns
     -------
@@ -234,7 +238,8 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
     names = sorted(files)
     manifest = {"ligfit_version": __version__, "command": list(command),
                 "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-                "files": [*names, MANIFEST]}
+                "files": [*names, MANIFEST],
+                **({"settings": dict(settings)} if settings is not None else {})}
     stage = Path(tempfile.mkdtemp(prefix=f".{target.name}{STAGING}", dir=target.parent))
     try:
         fmode, dmode = file_mode(), dir_mode()

@@ -1,0 +1,727 @@
+"""Typed run settings: one frozen, validated record per manifest section.
+
+Every option of a run is a field of one of these records (docs/file-formats.md, "TOML
+manifest"); its default is declared here, once, beside the check its values must pass:
+
+- :class:`StudySettings` — ``[study]``
+- :class:`ImportSettings` — ``[import]``, how the curve files are read
+- :class:`AnalysisSettings` — ``[analysis]``, the curve analysis of docs/model.md
+- :class:`FitSettings` — ``[fit]`` and the options of ``ligfit fit``; the elongation origin
+  is a parsed :class:`Origin` and each parameter one :class:`ParameterSetting`
+- :class:`ReportSettings` — ``[report]``
+- :class:`ValidationSettings` — the independent study a fit is validated on
+
+Each record has ``from_mapping`` (an unknown key, a wrong type or a value out of range is a
+:class:`SettingsError` naming the key, the value and what must hold: exit 2 from the command
+line), ``replace(**changes)`` (validated like construction) and a lossless
+``to_dict``/``from_dict``.
+
+Precedence, stated once (:func:`layered`): **built-in default < manifest < command line**.
+A command may declare its own built-in defaults (:data:`ANALYZE_FIT_DEFAULTS`); the manifest's
+keys replace them and the command-line options given (not ``None``) replace those.
+
+This module imports only the standard library, :mod:`ligfit.constants` and
+:mod:`ligfit.errors`, so the command line may use it before any numerical library loads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from dataclasses import replace as _dc_replace
+from typing import Any, ClassVar, TypeVar
+
+from .constants import (
+    DEFAULT_FIGURE_FORMATS,
+    DEFAULT_MAX_STRAIN,
+    MIN_BOOTSTRAP,
+    figure_formats,
+)
+from .errors import FitError, LigfitError
+
+__all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "FitSettings", "ImportSettings",
+           "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StudySettings",
+           "ValidationSettings", "layered", "option_name"]
+
+S = TypeVar("S", bound="_Section")
+
+
+class SettingsError(LigfitError):
+    """A setting is unknown, of the wrong type or out of range (the message says which)."""
+
+
+class _Bad(Exception):  # noqa: N818 (a signal between converter and record, never raised out)
+    """Raised by a converter: ``must`` says what the value must be."""
+
+    def __init__(self, must: str):
+        super().__init__(must)
+        self.must = must
+
+
+def option_name(key: str) -> str:
+    """The command-line option of a settings key: ``max_strain`` -> ``--max-strain``."""
+    return "--" + key.replace("_", "-")
+
+
+# --- converters: raw value (TOML, JSON, argparse) -> typed value, or _Bad ------------------
+
+Conv = Callable[[Any], Any]
+
+
+def _number(v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise _Bad("must be a number")
+    f = float(v)
+    if not math.isfinite(f):
+        raise _Bad("must be a finite number")
+    return f
+
+
+def _real(lo: float | None = None, hi: float | None = None, *, lo_open: bool = True,
+          hi_open: bool = True, must: str = "") -> Conv:
+    def conv(v: Any) -> float:
+        f = _number(v)
+        ok = ((lo is None or (f > lo if lo_open else f >= lo))
+              and (hi is None or (f < hi if hi_open else f <= hi)))
+        if not ok:
+            left = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}, "
+            right = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
+            raise _Bad(must or f"must lie in {left or '(-inf, '}{right or 'inf)'}")
+        return f
+    return conv
+
+
+def _whole(lo: int, must: str) -> Conv:
+    def conv(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise _Bad(must)
+        return int(v)
+    return conv
+
+
+def _flag(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise _Bad("must be true or false")
+    return v
+
+
+def _text(v: Any) -> str:
+    if not isinstance(v, str):
+        raise _Bad("must be a text")
+    return v
+
+
+def _choice(*options: str) -> Conv:
+    def conv(v: Any) -> str:
+        if not isinstance(v, str) or v not in options:
+            raise _Bad("must be one of " + ", ".join(repr(o) for o in options))
+        return v
+    return conv
+
+
+def _optional(inner: Conv) -> Conv:
+    def conv(v: Any) -> Any:
+        return None if v is None else inner(v)
+    return conv
+
+
+def _text_map(v: Any) -> dict[str, str]:
+    if not isinstance(v, Mapping) or not all(isinstance(k, str) and isinstance(x, str)
+                                             for k, x in v.items()):
+        raise _Bad("must be a table of names to texts (e.g. {force = \"Load\"})")
+    return dict(v)
+
+
+def _pair(lo_min: float, must: str) -> Conv:
+    def conv(v: Any) -> tuple[float, float]:
+        try:
+            lo, hi = (_number(x) for x in v)
+        except (TypeError, ValueError, _Bad):
+            raise _Bad(must) from None
+        if not lo_min <= lo < hi:
+            raise _Bad(must)
+        return lo, hi
+    return conv
+
+
+# --- the base of every record ---------------------------------------------------------------
+
+def _opt(default: Any, conv: Conv, doc: str = "") -> Any:
+    """A settings field: its default, its converter (which says what must hold) and a doc."""
+    if isinstance(default, dict | list):
+        return field(default_factory=lambda: type(default)(default),
+                     metadata={"conv": conv, "doc": doc})
+    return field(default=default, metadata={"conv": conv, "doc": doc})
+
+
+def _plain(v: Any) -> Any:
+    """A JSON/TOML-ready copy (tuples -> lists, records -> their dict form)."""
+    if isinstance(v, Origin):
+        return str(v)
+    if isinstance(v, ParameterSetting):
+        return v.to_dict()
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, tuple | list):
+        return [_plain(x) for x in v]
+    return v
+
+
+@dataclass(frozen=True)
+class _Section:
+    """Shared behaviour: convert and check every field, build from a mapping, dict forms."""
+
+    #: the manifest section the record is read from (``""``: none)
+    SECTION: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            conv = f.metadata.get("conv")
+            if conv is None:
+                continue
+            value = getattr(self, f.name)
+            try:
+                object.__setattr__(self, f.name, conv(value))
+            except _Bad as bad:
+                raise SettingsError(f"{f.name} = {value!r}: {bad.must}") from None
+        self._check_together()
+
+    def _check_together(self) -> None:
+        """Checks between fields (none by default)."""
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """The names of the settings, in declaration order."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """Each setting's built-in default, in its dict form."""
+        return cls().to_dict()
+
+    @classmethod
+    def from_mapping(cls: type[S], m: Mapping[str, Any] | None, where: str = "") -> S:
+        """The record from a manifest section or option mapping; missing keys take defaults.
+
+        Parameters
+        ----------
+        m : mapping, optional
+            Key -> value (TOML or JSON types).
+        where : str
+            Where the values come from, for the messages (e.g. ``"study.toml [fit]"``).
+
+        Raises
+        ------
+        SettingsError
+            An unknown key (naming it and the known ones), a wrong type or a value out of
+            range (naming the key, the value and what must hold).
+        """
+        return cls().replace_from(m, where)
+
+    def replace_from(self: S, m: Mapping[str, Any] | None, where: str = "",
+                     options: bool = False) -> S:
+        """A copy with the keys of ``m`` replaced (``options``: name them as ``--options``)."""
+        m = dict(m or {})
+        if not m:
+            return self
+        known = self.keys()
+        label = option_name if options else str
+        unknown = [k for k in m if k not in known]
+        if unknown:
+            raise SettingsError(f"{where + ': ' if where else ''}unknown "
+                                f"{'option' if options else 'key'} {label(unknown[0])!r}"
+                                + (f" in [{self.SECTION}]" if self.SECTION and not options
+                                   and not where else "")
+                                + f"; the known ones are {', '.join(map(label, known))}")
+        try:
+            return _dc_replace(self, **self._convert_input(m))
+        except SettingsError as exc:
+            text = str(exc)
+            if options:  # "max_strain = 3.0: ..." -> "--max-strain 3.0: ..."
+                key = text.split(" = ", 1)[0]
+                if key in known:
+                    text = option_name(key) + " " + text.split(" = ", 1)[1]
+            raise SettingsError(f"{where}: {text}" if where else text) from None
+
+    @classmethod
+    def _convert_input(cls, m: dict[str, Any]) -> dict[str, Any]:
+        """Hook: turn dict-form values (e.g. parameter tables) into field values."""
+        return m
+
+    def replace(self: S, **changes: Any) -> S:
+        """A validated copy with ``changes`` (unknown names refused like unknown keys)."""
+        return self.replace_from(changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every setting, JSON-ready; ``from_dict`` of it gives an equal record."""
+        return {f.name: _plain(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls: type[S], d: Mapping[str, Any]) -> S:
+        """The inverse of :meth:`to_dict`."""
+        return cls.from_mapping(d)
+
+    def changed(self) -> dict[str, Any]:
+        """The settings that differ from the built-in defaults (dict form)."""
+        base = type(self)().to_dict()
+        return {k: v for k, v in self.to_dict().items() if base[k] != v}
+
+
+def layered(base: S, manifest: Mapping[str, Any] | None = None,
+            command_line: Mapping[str, Any] | None = None, *, manifest_where: str = "") -> S:
+    """Built-in default < manifest < command line, applied in that order.
+
+    Parameters
+    ----------
+    base : settings record
+        The built-in defaults (``FitSettings()`` or a command's declared defaults).
+    manifest : mapping, optional
+        The manifest section (every key given there replaces the default).
+    command_line : mapping, optional
+        Option values by settings key; ``None`` means "not given" (the manifest's or the
+        default value stays).
+    manifest_where : str
+        Names the manifest in messages, e.g. ``"study.toml [fit]"``.
+    """
+    out = base.replace_from(manifest, manifest_where)
+    given = {k: v for k, v in (command_line or {}).items() if v is not None}
+    return out.replace_from(given, "command line", options=True)
+
+
+# --- the records ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Origin:
+    """The elongation origin of a fit (docs/model.md, "Fitting and prediction").
+
+    ``recorded`` (the export's own zero), ``preload`` (the first time the force reaches
+    ``preload_N`` newtons) or ``fit`` (a slack per curve fitted with the parameters).
+    Written ``recorded``, ``preload:N`` or ``fit``; :meth:`parse` is the only parser.
+    """
+
+    kind: str = "recorded"
+    preload_N: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("recorded", "preload", "fit") or (
+                self.kind == "preload") != (math.isfinite(self.preload_N)
+                                            and self.preload_N > 0):
+            raise FitError(f"origin must be 'recorded', 'fit' or 'preload:N' with N > 0 "
+                           f"newtons (e.g. preload:2); found {self.kind}:{self.preload_N}")
+
+    @classmethod
+    def parse(cls, text: str | Origin) -> Origin:
+        """``"recorded"``, ``"fit"`` or ``"preload:N"`` (N > 0 newtons) -> Origin.
+
+        Raises
+        ------
+        FitError
+            Anything else (the message shows the three forms).
+        """
+        if isinstance(text, Origin):
+            return text
+        s = str(text).strip()
+        if s in ("recorded", "fit"):
+            return cls(s)
+        kind, sep, val = s.partition(":")
+        if kind == "preload" and sep:
+            try:
+                n = float(val)
+            except ValueError:
+                n = float("nan")
+            if math.isfinite(n) and n > 0:
+                return cls("preload", n)
+        raise FitError(f"origin must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons "
+                       f"(e.g. preload:2); found '{text}'")
+
+    def __str__(self) -> str:
+        return f"preload:{self.preload_N:g}" if self.kind == "preload" else self.kind
+
+
+def _origin(v: Any) -> Origin:
+    if not isinstance(v, str | Origin):
+        raise _Bad("must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons")
+    try:
+        return Origin.parse(v)
+    except FitError:
+        raise _Bad("must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons "
+                   "(e.g. preload:2)") from None
+
+
+@dataclass(frozen=True)
+class ParameterSetting:
+    """How one model parameter enters a fit (in the spirit of lmfit's ``Parameter``).
+
+    Attributes
+    ----------
+    value : float, optional
+        Start value (or the held value when ``fixed``), in the parameter's unit; ``None``:
+        the model's default start.
+    fixed : bool
+        Held at ``value``, not fitted.
+    lower, upper : float, optional
+        Bounds of the fit, inside the parameter's domain; ``None``: the model's domain.
+    """
+
+    value: float | None = None
+    fixed: bool = False
+    lower: float | None = None
+    upper: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("value", "lower", "upper"):
+            v = getattr(self, name)
+            if v is not None:
+                try:
+                    object.__setattr__(self, name, _number(v))
+                except _Bad as bad:
+                    raise SettingsError(f"parameter {name} = {v!r}: {bad.must}") from None
+        if not isinstance(self.fixed, bool):
+            raise SettingsError(f"parameter fixed = {self.fixed!r}: must be true or false")
+        if self.fixed and self.value is None:
+            raise SettingsError("a fixed parameter needs a value")
+        if (self.lower is None) != (self.upper is None):
+            raise SettingsError(f"parameter bounds ({self.lower}, {self.upper}): give both "
+                                "lower and upper, or neither")
+        if self.lower is not None and self.upper is not None and not self.lower < self.upper:
+            raise SettingsError(f"parameter bounds ({self.lower:g}, {self.upper:g}): lower "
+                                "must be below upper")
+
+    @property
+    def bounds(self) -> tuple[float, float] | None:
+        """``(lower, upper)`` or ``None``."""
+        if self.lower is None or self.upper is None:
+            return None
+        return self.lower, self.upper
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"value": self.value, "fixed": self.fixed, "lower": self.lower,
+                "upper": self.upper}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ParameterSetting:
+        unknown = set(d) - {"value", "fixed", "lower", "upper"}
+        if unknown:
+            raise SettingsError(f"unknown parameter field(s) {sorted(unknown)}; use value, "
+                                "fixed, lower, upper")
+        return cls(**dict(d))
+
+
+def _parameters(v: Any) -> dict[str, ParameterSetting]:
+    if not isinstance(v, Mapping):
+        raise _Bad("must be a table of parameter names to {value, fixed, lower, upper}")
+    out = {}
+    for k, p in v.items():
+        if not isinstance(k, str):
+            raise _Bad("parameter names must be texts")
+        if isinstance(p, ParameterSetting):
+            out[k] = p
+        elif isinstance(p, Mapping):
+            try:
+                out[k] = ParameterSetting.from_dict(p)
+            except SettingsError as exc:
+                raise _Bad(f"{k}: {exc}") from None
+        else:
+            raise _Bad(f"{k}: must be a table {{value, fixed, lower, upper}}")
+    return out
+
+
+def _weights(v: Any) -> str | dict[str, float]:
+    if v in ("curve", "point"):
+        return str(v)
+    if isinstance(v, Mapping) and v:
+        try:
+            out = {str(k): _number(x) for k, x in v.items()}
+        except _Bad:
+            out = {}
+        if out and all(x >= 0 for x in out.values()):
+            return out
+    raise _Bad("must be 'curve', 'point' or a table of specimen, group or rate to a weight "
+               ">= 0")
+
+
+def _rates(v: Any) -> tuple[float, ...]:
+    if isinstance(v, str) or not isinstance(v, Sequence) or not v:
+        raise _Bad("must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]")
+    try:
+        out = tuple(_number(x) for x in v)
+    except _Bad:
+        raise _Bad("must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]") from None
+    if not all(x > 0 for x in out):
+        raise _Bad("must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]")
+    return out
+
+
+def _formats(v: Any) -> tuple[str, ...]:
+    try:
+        return figure_formats(v, "figures")
+    except LigfitError:
+        raise _Bad("must be a list of png, svg, pdf (e.g. [\"png\", \"svg\"])") from None
+
+
+def _strains(v: Any) -> tuple[float, ...]:
+    if isinstance(v, str) or not isinstance(v, Sequence) or not v:
+        raise _Bad("must be a list of strains, fractions in (0, 1]")
+    try:
+        out = tuple(_number(x) for x in v)
+    except _Bad:
+        raise _Bad("must be a list of strains, fractions in (0, 1]") from None
+    if not all(0 < x <= 1 for x in out):
+        raise _Bad("must be a list of strains, fractions in (0, 1]")
+    return out
+
+
+MAX_STRAIN_MUST = "must be a strain fraction in (0, 1] (0.3 = 30 %)"
+SIGNS = ("auto", "flip", "none")
+
+
+def _sign(v: Any) -> str | dict[str, str]:
+    must = ("must be 'auto', 'flip', 'none' or a table per channel, e.g. "
+            "{force = \"flip\", elongation = \"none\"}")
+    if isinstance(v, str) and v in SIGNS:
+        return v
+    if isinstance(v, Mapping) and v and set(v) <= {"force", "elongation"} \
+            and all(x in SIGNS for x in v.values()):
+        return {str(k): str(x) for k, x in v.items()}
+    raise _Bad(must)
+
+
+@dataclass(frozen=True)
+class StudySettings(_Section):
+    """``[study]``: the sheet and what the study is (paths as written in the manifest)."""
+
+    SECTION: ClassVar[str] = "study"
+
+    sheet: str = _opt("", _text, "the specimen sheet, relative to the manifest")
+    sheet_name: str | None = _opt(None, _optional(_text), "the worksheet of an .xlsx sheet")
+    name: str = _opt("", _text, "the study's name (default: the manifest's file name)")
+    tissue: str = _opt("", _text, "tissue, e.g. ACL (ACL adds the literature table)")
+    synthetic: bool = _opt(False, _flag, "the data are generated, not measured")
+    group_by: str | None = _opt(None, _optional(_text), "the grouping column")
+    description: str = _opt("", _text, "free text")
+    source: str = _opt("", _text, "where the data come from")
+    validation: str = _opt("", _text, "a study of independent specimens to validate the fit")
+
+
+@dataclass(frozen=True)
+class ImportSettings(_Section):
+    """``[import]``: how curve exports are read (``None``: detected per file)."""
+
+    SECTION: ClassVar[str] = "import"
+
+    format: str | None = _opt(None, _optional(_text), "reader name")
+    encoding: str | None = _opt(None, _optional(_text), "text encoding")
+    block: int | None = _opt(None, _optional(_whole(1, "must be a whole number >= 1 (the "
+                                                      "1-based data block)")), "data block")
+    sign: str | dict[str, str] = _opt("auto", _sign, "tension positive: auto, flip, none")
+    columns: dict[str, str] | None = _opt(None, _optional(_text_map),
+                                          "channel -> column name")
+    units: dict[str, str] | None = _opt(None, _optional(_text_map), "channel -> unit")
+    delimiter: str | None = _opt(None, _optional(_text), "field delimiter")
+    decimal: str | None = _opt(None, _optional(_choice(".", ",")), "decimal mark")
+
+    def reader_options(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`ligfit.io.read_curve` (not ``format``)."""
+        return {"encoding": self.encoding, "block": self.block, "columns": self.columns,
+                "units": self.units, "delimiter": self.delimiter, "decimal": self.decimal}
+
+
+def _fraction_open(name: str) -> Conv:
+    return _real(0.0, 1.0, must=f"{name} must be a fraction in (0, 1)")
+
+
+@dataclass(frozen=True)
+class AnalysisSettings(_Section):
+    """``[analysis]``: parameters of the curve analysis (docs/model.md, "Properties")."""
+
+    SECTION: ClassVar[str] = "analysis"
+
+    zero_force_fraction: float = _opt(0.01, _real(0, 0.5, must="must be in (0, 0.5)"))
+    zero_force_N: float | None = _opt(None, _optional(_real(0, must="must be > 0 (newtons)")))
+    drop_fraction: float = _opt(0.2, _real(0, 1, must="must be in (0, 1)"))
+    linear_method: str = _opt("force-band", _choice("force-band", "max-slope"))
+    force_band: tuple[float, float] = _opt(
+        (0.2, 0.8), _pair(0, "must be two fractions [low, high], 0 <= low < high <= 1"))
+    window_fraction: float = _opt(0.2, _real(0, 1, must="must be in (0, 1)"))
+    smoothing_points: int = _opt(0, _whole(0, "must be a whole number >= 0"))
+    yield_tolerance: float = _opt(0.05, _real(0, 1, must="must be in (0, 1)"))
+    plausible_failure_strain: tuple[float, float] = _opt(
+        (0.005, 3.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
+    plausible_modulus_MPa: tuple[float, float] = _opt(
+        (0.1, 10000.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
+    plausible_failure_stress_MPa: tuple[float, float] = _opt(
+        (0.01, 500.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
+    min_linear_r2: float = _opt(0.9, _real(0, 1, lo_open=False, hi_open=False,
+                                           must="must be in [0, 1]"))
+    early_failure_fraction: float = _opt(0.02, _real(0, 1, lo_open=False,
+                                                     must="must be in [0, 1)"))
+
+    def _check_together(self) -> None:
+        if self.force_band[1] > 1:
+            raise SettingsError(f"force_band = {list(self.force_band)}: must be two fractions "
+                                "[low, high], 0 <= low < high <= 1")
+
+
+#: ``[fit] intervals = "auto"``: profile-likelihood intervals for a model of at most this many
+#: parameters, else asymptotic ones (profiles cost one refit per parameter and end)
+AUTO_PROFILE_MAX_PARAMETERS = 6
+
+
+@dataclass(frozen=True)
+class FitSettings(_Section):
+    """``[fit]`` and the options of ``ligfit fit``: what is fitted, and how.
+
+    The defaults are those of ``ligfit fit``; ``analyze`` and ``demo`` start from
+    :data:`ANALYZE_FIT_DEFAULTS`.
+    """
+
+    SECTION: ClassVar[str] = "fit"
+    #: the keys a manifest's ``[fit]`` may give (the others are command-line options)
+    MANIFEST_KEYS: ClassVar[tuple[str, ...]] = ("max_strain", "model", "mode", "origin",
+                                                "intervals", "length_mm", "population",
+                                                "band")
+
+    model: str = _opt("devita-slaughter", _text, "registered model name")
+    max_strain: float = _opt(DEFAULT_MAX_STRAIN, _real(0, 1, hi_open=False,
+                                                       must=MAX_STRAIN_MUST),
+                             "engineering-strain cut-off ΔL/L0")
+    mode: str = _opt("specimen", _choice("specimen", "paper"))
+    rate: str = _opt("auto", _choice("auto", "measured", "crosshead"), "strain-rate definition")
+    origin: Origin = _opt(Origin(), _origin, "elongation origin")
+    intervals: str = _opt("asymptotic", _choice("asymptotic", "profile", "auto"))
+    weights: str | dict[str, float] = _opt("curve", _weights)
+    starts: int = _opt(3, _whole(1, "must be a whole number >= 1"), "least-squares starts")
+    bootstrap: int = _opt(0, _whole(0, "must be a whole number >= 0"), "specimen resamples")
+    seed: int = _opt(0, _whole(-(2 ** 63), "must be a whole number"))
+    population: bool = _opt(False, _flag, "also fit the population model")
+    band: float = _opt(0.9, _real(0, 1, must="must be a fraction in (0, 1), e.g. 0.9"),
+                       "prediction-band fraction of a population fit")
+    per_specimen: bool = _opt(False, _flag, "also fit every specimen on its own")
+    length_mm: float | None = _opt(None, _optional(_real(0, must="must be > 0 (mm)")),
+                                   "paper mode: resting length of the average curves")
+    parameters: dict[str, ParameterSetting] = _opt({}, _parameters,
+                                            "start value, fixed, bounds per parameter")
+
+    def _check_together(self) -> None:
+        if 0 < self.bootstrap < MIN_BOOTSTRAP:
+            raise SettingsError(f"bootstrap = {self.bootstrap}: needs at least "
+                                f"{MIN_BOOTSTRAP} resamples for a 95 % interval (or 0 for "
+                                "none)")
+        if self.mode == "paper" and self.population:
+            raise SettingsError("population = true needs the specimens' own curves; mode = "
+                                "'paper' fits the rate-average curves: use mode 'specimen'")
+        if self.mode == "paper" and self.per_specimen:
+            raise SettingsError("per_specimen = true needs the specimens' own curves; mode = "
+                                "'paper' fits the rate-average curves: use mode 'specimen'")
+        for k, p in self.parameters.items():
+            b = p.bounds
+            if p.fixed and b is not None and p.value is not None \
+                    and not b[0] <= p.value <= b[1]:
+                raise SettingsError(f"parameter {k}: fixed value {p.value:g} lies outside its "
+                                    f"own bounds {p.lower:g}:{p.upper:g}; a fixed parameter is "
+                                    "not fitted: drop one of the two")
+
+    # --- the three maps the fit takes ------------------------------------------------------
+    @property
+    def fixed(self) -> dict[str, float]:
+        """Held parameters: name -> value."""
+        return {k: float(p.value) for k, p in self.parameters.items()
+                if p.fixed and p.value is not None}
+
+    @property
+    def initial(self) -> dict[str, float]:
+        """Start values of the free parameters that have one."""
+        return {k: float(p.value) for k, p in self.parameters.items()
+                if not p.fixed and p.value is not None}
+
+    @property
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """(lower, upper) of the parameters that have bounds."""
+        return {k: b for k, p in self.parameters.items() if (b := p.bounds) is not None}
+
+    def intervals_for(self, n_parameters: int) -> str:
+        """The interval method for a model of ``n_parameters`` (resolves ``auto``)."""
+        if self.intervals != "auto":
+            return self.intervals
+        return "profile" if n_parameters <= AUTO_PROFILE_MAX_PARAMETERS else "asymptotic"
+
+    def summary(self) -> str:
+        """One line: the effective settings a user needs to see which value won."""
+        parts = [f"model {self.model}", f"max_strain {self.max_strain:g}", f"mode {self.mode}",
+                 f"origin {self.origin}", f"intervals {self.intervals}",
+                 f"rate {self.rate}", f"starts {self.starts}"]
+        if self.bootstrap:
+            parts.append(f"bootstrap {self.bootstrap} (seed {self.seed})")
+        if self.population:
+            parts.append(f"population (band {self.band:g})")
+        if self.per_specimen:
+            parts.append("per-specimen")
+        if self.length_mm is not None:
+            parts.append(f"length_mm {self.length_mm:g}")
+        if self.weights != "curve":
+            parts.append(f"weights {self.weights}")
+        for k, p in self.parameters.items():
+            parts.append(f"{k} fixed at {p.value:g}" if p.fixed else
+                         f"{k} " + ", ".join(x for x in (
+                             f"from {p.value:g}" if p.value is not None else "",
+                             f"in [{p.lower:g}, {p.upper:g}]" if p.bounds else "") if x))
+        return "; ".join(parts)
+
+    @staticmethod
+    def from_maps(*, fixed: Mapping[str, float] | None = None,
+                  initial: Mapping[str, float] | None = None,
+                  bounds: Mapping[str, tuple[float, float]] | None = None
+                  ) -> dict[str, ParameterSetting]:
+        """One :class:`ParameterSetting` per name from the three maps of :func:`ligfit.fit`."""
+        names = dict.fromkeys([*(initial or {}), *(fixed or {}), *(bounds or {})])
+        out = {}
+        for k in names:
+            b = (bounds or {}).get(k)
+            fx = k in (fixed or {})
+            v = (fixed or {})[k] if fx else (initial or {}).get(k)
+            out[k] = ParameterSetting(value=v, fixed=fx, lower=None if b is None else b[0],
+                               upper=None if b is None else b[1])
+        return out
+
+
+#: ``analyze`` and ``demo``: profile intervals where the model is small (``intervals =
+#: "auto"``); everything else as :class:`FitSettings`
+ANALYZE_FIT_DEFAULTS = FitSettings(intervals="auto")
+
+#: nominal strain rates (1/s) predicted beside the tested ones
+DEFAULT_PREDICTION_RATES = (0.1, 1.0)
+
+
+@dataclass(frozen=True)
+class ReportSettings(_Section):
+    """``[report]``: what the analysis adds to its report."""
+
+    SECTION: ClassVar[str] = "report"
+
+    prediction_rates_per_s: tuple[float, ...] = _opt(DEFAULT_PREDICTION_RATES, _rates)
+    literature: str | None = _opt(None, _optional(_text), "extra literature rows (CSV)")
+    figures: tuple[str, ...] = _opt(DEFAULT_FIGURE_FORMATS, _formats, "figure formats")
+
+
+#: strains (fractions) at which a validation reports the force error
+VALIDATION_STRAINS = (0.1, 0.2, 0.3)
+
+
+@dataclass(frozen=True)
+class ValidationSettings(_Section):
+    """How a fit is validated on independent specimens (``ligfit validate``, ``[study]
+    validation``)."""
+
+    study: str = _opt("", _text, "the independent study (sheet or manifest)")
+    max_strain: float | None = _opt(None, _optional(_real(0, 1, hi_open=False,
+                                                          must=MAX_STRAIN_MUST)),
+                                    "cut-off; default: the fit's own")
+    strains: tuple[float, ...] = _opt(VALIDATION_STRAINS, _strains)
+
+
+#: every record, by manifest section (``ligfit-outputs.json`` records them under these names)
+SECTIONS: dict[str, type[_Section]] = {"study": StudySettings, "import": ImportSettings,
+                                       "analysis": AnalysisSettings, "fit": FitSettings,
+                                       "report": ReportSettings}
+
