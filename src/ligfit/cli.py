@@ -20,7 +20,7 @@ from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
 from .errors import LigfitError
 from .output.folder import check_out_dir, check_out_file
-from .settings import FitSettings, layered
+from .settings import FitSettings, StatsSettings, layered
 
 #: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
 #: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
@@ -108,7 +108,8 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
             "and the report")
     asked = formats or out.study.report_settings.figures  # --figures wins over [report]
     used = {**out.settings, "report": {**out.settings["report"],
-                                       "figures": list(dict.fromkeys(("png", *asked)))}}
+                                       "figures": list(dict.fromkeys(("png", *asked)))},
+            "statistics": StatsSettings(mwu=a.mwu, correction=a.correction).to_dict()}
     files = write_set(rendered, a.out, _command(a), settings=used)
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
@@ -207,6 +208,9 @@ def cmd_review(a: argparse.Namespace) -> int:
 
 def cmd_stats(a: argparse.Namespace) -> int:
     check_out_dir(a.out)  # before the table is read
+    if a.no_figures and a.figures is not None:
+        raise LigfitError(f"--figures {a.figures} chooses the formats of the figures that "
+                          "--no-figures leaves out: give one of the two")
     formats = figure_formats(a.figures)
     from .output.tables import format_table2
     from .output.write import stats_files, write_set
@@ -225,7 +229,9 @@ def cmd_stats(a: argparse.Namespace) -> int:
                     source=a.table)
     files = write_set(stats_files(res, figures=not a.no_figures, xlsx=not a.no_xlsx,
                                   figure_formats=formats), a.out,
-                      _command(a))
+                      _command(a), settings={"statistics": StatsSettings(
+                          mwu=a.mwu, correction=a.correction).to_dict(),
+                          "group_by": a.group_by, "labels": labels})
     if not a.quiet:
         print(format_table2(res.summary, res.kruskal, "" if labels else _unit(a.group_by)))
         if res.synthetic:
@@ -609,11 +615,12 @@ def build_parser() -> argparse.ArgumentParser:
                                               f"else {DEFAULT_MAX_STRAIN}"))
 
     def stats_opts(q: argparse.ArgumentParser) -> None:
-        q.add_argument("--mwu", choices=["exact", "asymptotic"], default="exact",
+        q.add_argument("--mwu", choices=["exact", "asymptotic"], default=StatsSettings().mwu,
                        help="pairwise Mann–Whitney p: exact = SPSS 'Exact Sig. [2*(1-tailed "
                             "Sig.)]', asymptotic = normal approximation with tie correction "
                             "(docs/statistics.md)")
-        q.add_argument("--correction", choices=["none", "bonferroni", "holm"], default="none",
+        q.add_argument("--correction", choices=["none", "bonferroni", "holm"],
+                       default=StatsSettings().correction,
                        help="multiple-comparison correction of the pairwise p values")
         q.add_argument("--no-xlsx", action="store_true",
                        help="do not write results.xlsx (the tables as worksheets)")

@@ -41,8 +41,8 @@ from .constants import (
 from .errors import FitError, LigfitError
 
 __all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "FitSettings", "ImportSettings",
-           "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StudySettings",
-           "ValidationSettings", "layered", "option_name"]
+           "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StatsSettings",
+           "StudySettings", "ValidationSettings", "layered", "option_name"]
 
 S = TypeVar("S", bound="_Section")
 
@@ -702,6 +702,15 @@ class ReportSettings(_Section):
     prediction_rates_per_s: tuple[float, ...] = _opt(DEFAULT_PREDICTION_RATES, _rates)
     literature: str | None = _opt(None, _optional(_text), "extra literature rows (CSV)")
     figures: tuple[str, ...] = _opt(DEFAULT_FIGURE_FORMATS, _formats, "figure formats")
+
+
+@dataclass(frozen=True)
+class StatsSettings(_Section):
+    """The group statistics (``--mwu``, ``--correction``; docs/statistics.md)."""
+
+    mwu: str = _opt("exact", _choice("exact", "asymptotic"), "Mann-Whitney p method")
+    correction: str = _opt("none", _choice("none", "bonferroni", "holm"),
+                           "multiple-comparison correction of the pairwise p values")
 
 
 #: strains (fractions) at which a validation reports the force error

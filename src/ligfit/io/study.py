@@ -716,7 +716,12 @@ def load_study(path: Path | str, progress: bool = False) -> Study:
         if not sheet.is_file():
             raise InputFileError(p, f"the sheet '{manifest['study']['sheet']}' does not exist",
                                  "fix [study] sheet (relative to the manifest)")
-    df = read_sheet(sheet, manifest.get("study", {}).get("sheet_name"))
+    sheet_name = manifest.get("study", {}).get("sheet_name")
+    if sheet_name is not None and sheet.suffix.lower() not in {".xlsx", ".xlsm"}:
+        raise InputFileError(p, f"[study] sheet_name = '{sheet_name}' names a worksheet, but "
+                             f"the sheet {sheet.name} is not a workbook (it would be ignored)",
+                             "drop sheet_name, or point sheet to the .xlsx workbook")
+    df = read_sheet(sheet, sheet_name)
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
         raise InputFileError(sheet, f"required column(s) {', '.join(missing)} missing (found "
