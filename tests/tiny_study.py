@@ -16,9 +16,12 @@ TRUE = ligfit.DeVitaSlaughter(alpha=1.14, beta=2.0, K_MPa=1000.0, eta_MPa_s=70.0
 
 
 def write_tiny_study(folder: Path, rates: tuple[float, ...] = (0.01, 0.1),
-                     per_rate: int = 2, n: int = 60, manifest: str = "") -> Path:
-    """Write ``specimens.csv``, ``curves/*.csv`` and ``study.toml`` (``[study]`` plus the
-    extra manifest text ``manifest``) into ``folder``; returns the manifest's path.
+                     per_rate: int = 2, n: int = 60, manifest: str = "",
+                     study_keys: str = 'name = "SYNTHETIC tiny study"\nsynthetic = true\n'
+                     ) -> Path:
+    """Write ``specimens.csv``, ``curves/*.csv`` and ``study.toml`` (``[study]`` with
+    ``study_keys``, then the extra manifest text ``manifest``) into ``folder``; returns the
+    manifest's path.
 
     Each SYNTHETIC curve: ``n`` samples up to 35 % strain, then five samples at 2 % of the
     peak force (a clear failure drop); area 50 mm², length 30 mm (+1 mm per specimen).
@@ -46,6 +49,5 @@ def write_tiny_study(folder: Path, rates: tuple[float, ...] = (0.01, 0.1),
             k += 1
     (folder / "specimens.csv").write_text("\n".join(rows) + "\n")
     path = folder / "study.toml"
-    path.write_text('[study]\nsheet = "specimens.csv"\nname = "SYNTHETIC tiny study"\n'
-                    'synthetic = true\n' + manifest)
+    path.write_text('[study]\nsheet = "specimens.csv"\n' + study_keys + manifest)
     return path

@@ -388,7 +388,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
     length = a.length_mm if a.length_mm is not None else res.settings["reference_length_mm"]
     defaulted = [n for n, v in (("--area-mm2", a.area_mm2), ("--length-mm", a.length_mm))
                  if v is None]
-    if defaulted:
+    if defaulted and not a.quiet:
         print(f"ligfit: note: {' and '.join(defaulted)} not given: using the fit's reference "
               f"geometry (area {area:g} mm², length {length:g} mm, the fitted study's "
               "averages); give them for your specimen", file=sys.stderr)
@@ -404,7 +404,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
     for w in list(sim.meta.get("warnings", [])) + geometry_notes:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     synthetic = res.settings.get("data") == "SYNTHETIC"
-    if synthetic:
+    if synthetic and not a.quiet:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
               "based on measurements", file=sys.stderr)
     # per row: beyond the fitted strains, or at a rate outside the fitted ones (every row)
@@ -482,7 +482,7 @@ def cmd_export(a: argparse.Namespace) -> int:
                           length_mm=a.length_mm, max_strain=a.max_strain,
                           forces_only=a.forces_only, blankevoort=not a.no_blankevoort,
                           band=a.band)
-    if info.get("synthetic"):
+    if info.get("synthetic") and not a.quiet:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this ligament is not "
               "based on measurements (the .osim file says so in its header comment)",
               file=sys.stderr)

@@ -182,6 +182,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     say = log or (lambda msg: None)
     full = study if isinstance(study, Study) else load_study(study, progress=progress)
     say(f"read {len(full)} specimens from {full.source}")
+    report_settings = full.report_settings
+    if report_settings.literature and full.tissue.upper() != "ACL":
+        raise InputFileError(full.source, "[report] literature adds rows to the ACL literature "
+                             "table, which the report shows for tissue = \"ACL\" only; this "
+                             f"study's tissue is '{full.tissue}' (the rows would be ignored)",
+                             "set [study] tissue = \"ACL\" or drop literature")
     all_analyses = analyze_study(full, study_settings(full), progress=progress)
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
@@ -214,7 +220,6 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     fs = layered(ANALYZE_FIT_DEFAULTS, st.fit, {"model": model, "max_strain": max_strain},
                  manifest_where=f"{st.source} [fit]")
     get_model(fs.model)  # an unknown model name: refused before any fit
-    report_settings = st.report_settings
     say(f"fit settings: {fs.summary()}")
     mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
     band = fs.band if fs.population else None
@@ -270,7 +275,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     predictions = pd.concat(pred_rows, ignore_index=True)
     for n in notes:
         say(n)
-    lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
+    lit = load_literature(report_settings.literature) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if len(st.groups) > 2:
         # every refit starts from the all-rates optimum (warm start: same held-out error)

@@ -183,8 +183,9 @@ class _Section:
             value = getattr(self, f.name)
             try:
                 object.__setattr__(self, f.name, conv(value))
-            except _Bad as bad:
-                raise SettingsError(f"{f.name} = {value!r}: {bad.must}") from None
+            except _Bad as bad:  # "key = value: must ..." or "key = value is ..."
+                sep = " " if bad.must.startswith("is ") else ": "
+                raise SettingsError(f"{f.name} = {value!r}{sep}{bad.must}") from None
         self._check_together()
 
     def _check_together(self) -> None:
@@ -239,9 +240,9 @@ class _Section:
         except SettingsError as exc:
             text = str(exc)
             if options:  # "max_strain = 3.0: ..." -> "--max-strain 3.0: ..."
-                key = text.split(" = ", 1)[0]
-                if key in known:
-                    text = option_name(key) + " " + text.split(" = ", 1)[1]
+                key, sep, rest = text.partition(" = ")
+                if sep and key in known:
+                    text = f"{option_name(key)} {rest}"
             raise SettingsError(f"{where}: {text}" if where else text) from None
 
     @classmethod
@@ -473,6 +474,16 @@ def _strains(v: Any) -> tuple[float, ...]:
 
 
 MAX_STRAIN_MUST = "must be a strain fraction in (0, 1] (0.3 = 30 %)"
+
+
+def _max_strain(v: Any) -> float:
+    f = _number(v)
+    if f > 1:
+        raise _Bad(f"is above 1: strain is a fraction (0.3 = 30 %); give {f / 100:g} for "
+                   f"{v} %")
+    if not f > 0:
+        raise _Bad(MAX_STRAIN_MUST)
+    return f
 SIGNS = ("auto", "flip", "none")
 
 
@@ -583,9 +594,8 @@ class FitSettings(_Section):
                                                 "band")
 
     model: str = _opt("devita-slaughter", _text, "registered model name")
-    max_strain: float = _opt(DEFAULT_MAX_STRAIN, _real(0, 1, hi_open=False,
-                                                       must=MAX_STRAIN_MUST),
-                             "engineering-strain cut-off ΔL/L0")
+    max_strain: float = _opt(DEFAULT_MAX_STRAIN, _max_strain, "engineering-strain cut-off "
+                             "ΔL/L0")
     mode: str = _opt("specimen", _choice("specimen", "paper"))
     rate: str = _opt("auto", _choice("auto", "measured", "crosshead"), "strain-rate definition")
     origin: Origin = _opt(Origin(), _origin, "elongation origin")
@@ -723,8 +733,7 @@ class ValidationSettings(_Section):
     validation``)."""
 
     study: str = _opt("", _text, "the independent study (sheet or manifest)")
-    max_strain: float | None = _opt(None, _optional(_real(0, 1, hi_open=False,
-                                                          must=MAX_STRAIN_MUST)),
+    max_strain: float | None = _opt(None, _optional(_max_strain),
                                     "cut-off; default: the fit's own")
     strains: tuple[float, ...] = _opt(VALIDATION_STRAINS, _strains)
 
