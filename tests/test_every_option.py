@@ -273,7 +273,7 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("stats", "--no-figures"): ["--no-figures"],
     ("stats", "--label"): ["--label", "0.01=slow"],
     ("stats", "--quiet"): ["print", "--quiet"],
-    ("properties", "--out"): ["--out", "p.csv"],
+    ("properties", "--out"): ["--out", "other.csv"],
     ("properties", "--exclude"): ["--exclude", "S1"],
     ("properties", "--overrides"): ["--overrides", "{study}/overrides.csv"],
     ("properties", "--quiet"): ["print", "--quiet"],
@@ -330,7 +330,7 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
 BASE: dict[str, list[str]] = {
     "analyze": ["analyze", "{study}/study.toml"],
     "stats": ["stats", "{table}", "--group-by", "strain_rate_per_s"],
-    "properties": ["properties", "{study}/study.toml"],
+    "properties": ["properties", "{study}/study.toml", "--out", "p.csv"],
     "review": ["review", "{study}/study.toml"],
     "inspect": ["inspect", "{study}/curves/S2.csv"],
     "fit": ["fit", "{study}/study.toml", "--starts", "1"],

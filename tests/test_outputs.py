@@ -562,14 +562,16 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _imports(path: Path, modules: set[str]) -> set[str]:
-    """ligfit modules imported by a file (lazy imports too; TYPE_CHECKING blocks excluded)."""
+def _imports(path: Path, modules: set[str], type_only: bool = True) -> set[str]:
+    """ligfit modules imported by a file (lazy imports too; the imports of TYPE_CHECKING
+    blocks unless ``type_only`` is false)."""
     tree = ast.parse(path.read_text())
     me = _module_name(path)
     pkg = me if path.name == "__init__.py" else me.rpartition(".")[0]
     skip: set[int] = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+        if not type_only and isinstance(node, ast.If) \
+                and "TYPE_CHECKING" in ast.unparse(node.test):
             skip |= {id(n) for b in node.body for n in ast.walk(b)}
     out: set[str] = set()
     for node in ast.walk(tree):
@@ -593,6 +595,7 @@ def _imports(path: Path, modules: set[str]) -> set[str]:
 
 
 def test_module_import_graph_is_acyclic_and_one_way():
+    """No circle, type-only (TYPE_CHECKING) and function-local imports included."""
     import graphlib
 
     files = list(SRC.rglob("*.py"))
@@ -605,6 +608,39 @@ def test_module_import_graph_is_acyclic_and_one_way():
         assert "ligfit.cli" not in deps or m == "ligfit.__main__", m
     assert "ligfit.output.report" in graph["ligfit.output.write"]
     assert not any(d.startswith("ligfit.output") for d in graph["ligfit.pipeline"])
+
+
+def _local_imports(path: Path) -> set[str]:
+    """Absolute names of the modules a file imports inside functions."""
+    tree = ast.parse(path.read_text())
+    me = _module_name(path)
+    pkg = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    out = set()
+    for fn in ast.walk(tree):
+        if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        for node in ast.walk(fn):
+            if isinstance(node, ast.Import):
+                out |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = pkg.split(".")
+                    base = base[: len(base) - (node.level - 1)]
+                    out.add(".".join(base + ([node.module] if node.module else [])))
+                else:
+                    out.add(node.module or "")
+    return out
+
+
+def test_every_function_local_import_is_a_listed_lazy_import():
+    from ligfit.lazy import LAZY_IMPORTS
+
+    found = {_module_name(p): _local_imports(p) for p in SRC.rglob("*.py")}
+    found = {m: v for m, v in found.items() if v}
+    unlisted = {m: sorted(v - set(LAZY_IMPORTS.get(m, {}))) for m, v in found.items()}
+    assert not {m: v for m, v in unlisted.items() if v}
+    stale = {m: sorted(set(v) - found.get(m, set())) for m, v in LAZY_IMPORTS.items()}
+    assert not {m: v for m, v in stale.items() if v}
 
 
 def test_only_output_imports_matplotlib_and_jinja2():

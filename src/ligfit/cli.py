@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -345,8 +346,6 @@ def _bound(text: str) -> tuple[str, tuple[float, float]]:
 
 
 def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[str, float]:
-    import math
-
     k, sep, v = text.partition("=")
     try:
         if not sep or not k.strip():
@@ -362,8 +361,6 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 def cmd_predict(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
-    import warnings
-
     import numpy as np
     import pandas as pd
 

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from .constants import DEFAULT_MAX_STRAIN
+from .derivative import savgol_derivative
 from .errors import LigfitError
 from .models.base import Model
 
@@ -100,8 +101,6 @@ def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None 
     :func:`ligfit.derivative.savgol_derivative`.  ``at``: only these samples'
     derivatives (indices, in this order), the same numbers to round-off.
     """
-    from .derivative import savgol_derivative
-
     t = np.asarray(time_s, float)
     y = np.asarray(y, float)
     n = len(t)

@@ -35,6 +35,7 @@ from .curves import (
     specimen_curves_for_averaging,
     study_geometry,
 )
+from .population import fit_population
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
 from .uncertainty import (
@@ -226,8 +227,6 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         if mode == "paper":
             raise FitError("a population fit needs the specimens' own curves; use "
                            "mode='specimen'")
-        from .population import fit_population
-
         parts = fit_population(result, curves, fixed=fixed)
         parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
         return _label_synthetic(FitResult(**parts), data)

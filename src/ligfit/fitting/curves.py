@@ -30,6 +30,7 @@ from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import FitError
 from ..io.study import Study
 from ..properties import CurveAnalysis
+from ..segments import protocol_of, specimen_ramps
 from ..settings import Origin
 from ..simulate import smooth_derivative
 
@@ -116,8 +117,6 @@ def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: fl
     Each ramp's rate is its measured nominal rate to 3 significant digits; when the study is
     grouped by rate, a ramp's group is that rate (so averages and per-rate summaries put the
     ramps of all specimens at one rate together)."""
-    from ..segments import specimen_ramps
-
     c = sp.curve
     if c.time_s is None:
         raise FitError(f"specimen {sp.id}: a '{proto}' record needs a time column")
@@ -236,8 +235,6 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
     its arc length so the ramp keeps its samples.  Both need a time column; ``origin='fit'``
     is refused for them.
     """
-    from ..segments import protocol_of
-
     if rate not in {"auto", "measured", "crosshead"}:
         raise FitError(f"rate must be auto, measured or crosshead; found '{rate}'")
     kind, preload = parse_origin(origin)

@@ -34,10 +34,10 @@ from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, FitError
 from .curves import FitCurve, prepare_curves
 from .problem import _goodness
+from .record import FitRecord
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.study import Study
-    from .result import FitResult
 
 GOOD_NRMSE = 0.05
 RATE_BIAS_SPREAD = 0.05
@@ -77,13 +77,13 @@ class ValidationResult:
                           "extrapolated": "rate outside the fitted rates' range"}}
 
 
-def validate_study(result: FitResult, study: Study, *, max_strain: float | None = None,
+def validate_study(result: FitRecord, study: Study, *, max_strain: float | None = None,
                    strains: tuple[float, ...] = STRAINS) -> ValidationResult:
     """Predict every curve of an independent ``study`` with ``result`` and compare.
 
     Parameters
     ----------
-    result : FitResult
+    result : FitRecord
         A fit (from :func:`ligfit.fit` or ``FIT.json``).
     study : Study
         Independent specimens (own geometry, rates and measured histories).
@@ -225,7 +225,7 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str]) -> str:
     return text
 
 
-def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarray],
+def _figure_data(result: FitRecord, curves: list[FitCurve], preds: list[np.ndarray],
                  cut: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Figure data: for loading ramps, measured mean ± SD per rate (3 significant digits) on a
     common elongation grid and the curve predicted at that rate for the rate's mean area and

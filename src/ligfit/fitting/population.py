@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -45,9 +45,7 @@ from ..simulate import simulate
 from ..threads import single_blas_thread
 from .curves import FitCurve
 from .problem import _goodness, _weights
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .result import FitResult
+from .record import FitRecord
 
 SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
                     "qlv-fung": ("A_MPa",), "exponential": (), "blankevoort": ()}
@@ -64,14 +62,14 @@ def _gradient(m: Model, c: FitCurve) -> dict[str, np.ndarray]:
     return m.stress_gradient(c.log_strain, c.log_strain_rate_per_s, c.time_s)
 
 
-def fit_population(base: FitResult, curves: Sequence[FitCurve], *,
+def fit_population(base: FitRecord, curves: Sequence[FitCurve], *,
                    scale: Sequence[str] | None = None, fixed: dict[str, float] | None = None,
                    max_nfev: int = 200) -> dict[str, Any]:
     """Population fit started from a global fit ``base`` of the same ``curves``.
 
     Parameters
     ----------
-    base : FitResult
+    base : FitRecord
         The one-parameter-set fit (its values start the joint fit).
     curves : list of FitCurve
         Curves, grouped into specimens by ``FitCurve.specimen``.
@@ -311,7 +309,7 @@ def _log_interval(value: float, se_log: float, t_quantile: float, lower: float,
     return [v if lower <= v <= upper else None for v in (value / f, value * f)]
 
 
-def population_band(result: FitResult, fraction: float = 0.9, *,
+def population_band(result: FitRecord, fraction: float = 0.9, *,
                     strain_rate_per_s: float | None = None, max_strain: float = DEFAULT_MAX_STRAIN,
                     area_mm2: float | None = None, length_mm: float | None = None,
                     protocol: Any = None, n: int = 301, draws: int = 1000,
@@ -389,7 +387,7 @@ def population_band(result: FitResult, fraction: float = 0.9, *,
 MAX_BAND_RATIO = 10.0
 
 
-def band_caveats(result: FitResult, elongation_mm: np.ndarray, force_low_N: np.ndarray,
+def band_caveats(result: FitRecord, elongation_mm: np.ndarray, force_low_N: np.ndarray,
                  force_high_N: np.ndarray) -> list[str]:
     """Why a population band should not be read as a spread of specimens: the fit's own
     warnings that a scale parameter's log-SD is not meaningful (or that the population fit
@@ -409,7 +407,7 @@ def band_caveats(result: FitResult, elongation_mm: np.ndarray, force_low_N: np.n
     return out
 
 
-def per_specimen_table(result: FitResult) -> str:
+def per_specimen_table(result: FitRecord) -> str:
     """Plain-text table of a per-specimen fit and the spread of its parameters."""
     names = list(result.settings["per_specimen"]["spread"])
     head = f"    {'specimen':<16} {'rates (1/s)':<20} " + " ".join(f"{n:>12}" for n in names) \
@@ -431,7 +429,7 @@ def per_specimen_table(result: FitResult) -> str:
     return "\n".join(lines)
 
 
-def population_report(result: FitResult) -> str:
+def population_report(result: FitRecord) -> str:
     """Plain-text summary of a population fit: distribution and per-specimen table."""
     pop = result.population
     lines = ["[[Population]] " + pop["method"],

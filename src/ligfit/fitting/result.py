@@ -18,12 +18,15 @@ from typing import Any
 
 import numpy as np
 
+from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
 from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
 from ..simulate import ConstantCrosshead, Simulation, simulate
 from .curves import FitCurve
+from .independent import validate_study
+from .population import per_specimen_table, population_band, population_report
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 RATE_EXTRAPOLATION_FACTOR = 2.0
@@ -238,16 +241,12 @@ class FitResult:
              max_strain: float = DEFAULT_MAX_STRAIN, **kwargs: Any) -> tuple[Any, Any, Any]:
         """(elongation_mm, force_low_N, force_high_N): the band holding ``fraction`` of new
         specimens (population fits only); see :func:`ligfit.fitting.population_band`."""
-        from .population import population_band
-
         return population_band(self, fraction, strain_rate_per_s=strain_rate_per_s,
                                max_strain=max_strain, **kwargs)
 
     def validate(self, study: Any, **kwargs: Any) -> Any:
         """Predict every curve of an independent study and compare (see
         :func:`ligfit.fitting.validate_study`)."""
-        from .independent import validate_study
-
         return validate_study(self, study, **kwargs)
 
     # --- output ------------------------------------------------------------------
@@ -432,16 +431,12 @@ class FitResult:
                          f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
                          f"{c['nrmse']:.3g}{o}")
         if self.population or self.settings.get("per_specimen"):
-            from .population import per_specimen_table, population_report
-
             lines.append(population_report(self) if self.population
                          else per_specimen_table(self))
         return "\n".join(lines)
 
 
 def _version() -> str:
-    from .._version import __version__
-
     return __version__
 
 

@@ -11,6 +11,7 @@ import pandas as pd
 
 from ..constants import DEFAULT_MAX_STRAIN
 from ..io.study import Study
+from ..models.base import REGISTRY
 from ..properties import CurveAnalysis
 from .core import fit
 from .curves import paper_curves, prepare_curves
@@ -149,8 +150,6 @@ def comparison_rows(study: Study, models: Sequence[str] | None = None, *,
                     fits_done: Mapping[str, FitResult] | None = None,
                     origin: str = "recorded", n_starts: int = 1) -> list[dict[str, Any]]:
     """One row of :func:`compare_models` per model, in the order given (same arguments)."""
-    from ..models.base import REGISTRY
-
     rows = []
     for name in models or list(REGISTRY):
         r = (fits_done or {}).get(name)

@@ -8,6 +8,10 @@ and :func:`stats_figures` lay the plots out into the figures of an output set.
 from __future__ import annotations
 
 import io
+import re
+import sys
+import textwrap
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -16,16 +20,17 @@ import numpy as np
 import pandas as pd
 
 from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
+from ..parallel import Helper, shareable
 from ..properties import PROPERTY_COLUMNS, analysis_notes
 from ..simulate import ConstantCrosshead
-from ..stats import group_labels, group_order
+from ..stats import group_label as stats_group_label
+from ..stats import group_labels, group_order, group_title
 from .tables import LABELS
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
     from ..fitting import FitResult
-    from ..parallel import Helper
     from ..pipeline import AnalysisOutput, StatsOutput
 
 #: Longest group label drawn in full on an axis (longer ones end in '…').
@@ -121,9 +126,7 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
 
 def group_label(g: str, group_by: str) -> str:
     """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`)."""
-    from ..stats import group_label as label
-
-    return label(g, group_by)
+    return stats_group_label(g, group_by)
 
 
 def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
@@ -141,8 +144,6 @@ def group_tick_labels(groups: Sequence[str], group_by: str) -> list[str]:
     (:func:`tick_label`) and wrapped to the width of its slot, so that neighbours never
     overlap (three groups: 11 characters a line); more than :data:`ROTATE_GROUPS` groups get
     one-line labels of at most 12 characters, drawn at 45° (:func:`set_group_ticks`)."""
-    import textwrap
-
     if len(groups) > ROTATE_GROUPS:
         return [tick_label(group_label(str(g), group_by), 12) for g in groups]
     width = max(5, 34 // max(1, len(groups)))
@@ -197,8 +198,6 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                 for i in have]
         ax.errorbar(np.asarray(have) + 0.32, means, yerr=sems, fmt="D", color="black", ms=4,
                     capsize=3, lw=1, linestyle="none")
-    from ..stats import group_title
-
     set_group_ticks(ax, pos, group_tick_labels(groups, group_by))
     ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
@@ -270,8 +269,6 @@ def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> 
 
 def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:
     """A prediction for a figure: its extrapolation warnings are in the report's notes."""
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return result.predict(*args, **kwargs)
@@ -556,8 +553,6 @@ def save(ax_or_fig: Any, stem: str,
 def specimen_file_stem(sid: str) -> str:
     """A file-name-safe stem for a specimen id (characters other than letters, digits,
     ``.``, ``_`` and ``-`` become ``_``)."""
-    import re
-
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", sid).strip(".") or "specimen"
     return stem
 
@@ -624,10 +619,7 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
         ``failure`` and ``model`` so that tests can read back what was marked.
     """
-    import textwrap
-
-    from ..stats import group_label as glabel
-
+    glabel = stats_group_label
     ax = _ax(ax, (5.0, 3.6))
     grey = sp.excluded
     main = "0.55" if grey else "#1f2933"
@@ -743,8 +735,6 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     (:func:`_cleared_for_next`): its axes, ticks and text measurements are kept, a quarter
     less time per figure than a new one, and the same bytes (a test checks it).
     """
-    import textwrap
-
     plt = pyplot()
     import matplotlib  # already loaded by pyplot()
 
@@ -833,8 +823,6 @@ def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORM
                  helper: Helper | None = None) -> FigureTasks:
     """The figures of :func:`analysis_figures`, given to ``helper`` at once (the caller
     can do other work, the tables, while it draws); :func:`collect_figures` returns them."""
-    from ..parallel import Helper, shareable
-
     formats = ("png", *[f for f in formats if f != "png"])
     helper = helper if helper is not None and shareable(o.study) else Helper()
     rc = _matplotlib_changes()  # drawn under the caller's settings in either process
@@ -874,8 +862,6 @@ def _matplotlib_changes() -> dict[str, Any]:
     starts with the same file, so drawing under these gives the same bytes in both.
     None when matplotlib is not loaded (nothing can have changed; and the helper can start
     drawing without waiting for this process to import it)."""
-    import sys
-
     if "matplotlib" not in sys.modules:
         return {}
     import matplotlib

@@ -1,0 +1,54 @@
+"""Every function-local (lazy) import of ligfit, in one place, with its reason.
+
+An import inside a function is deliberate only when it keeps a heavy or optional library out
+of a process that does not need it: the command line's start-up (``ligfit --help`` loads no
+numpy, scipy, pandas, matplotlib, Jinja2 or openpyxl; tests/test_startup.py), matplotlib
+until a figure is drawn, the helper process's start-up (ligfit.parallel), and optional
+extras.  An import inside a function must never hide an import circle.
+tests/test_outputs.py checks that every function-local import is listed here, and that
+every entry listed is still used.
+
+``LAZY_IMPORTS[importer]`` maps each module imported lazily by ``importer`` to the reason.
+"""
+
+from __future__ import annotations
+
+_CLI = "command-line start-up: --help and --version load no numerical library"
+_MPL = "matplotlib (and Pillow) load when a figure is drawn, not when ligfit.output is imported"
+_HELPER = "helper-process start-up: the spawned helper imports ligfit.parallel first"
+_FIGS = "tables and the report without figures load no matplotlib"
+_OPTIONAL = "an optional or seldom-needed library, loaded when that feature is used"
+_SCIPY = "a scipy submodule loaded only by the feature that needs it (start-up of ligfit demo)"
+_TODO = ("no start-up reason: kept only because the module is being rewritten in parallel "
+         "(issue 25 lists it to move to the top)")
+
+LAZY_IMPORTS: dict[str, dict[str, str]] = {
+    "ligfit.cli": {m: _CLI for m in (
+        "ligfit.io", "ligfit.io.study", "ligfit.io.write", "ligfit.pipeline", "ligfit.stats",
+        "ligfit.parallel", "ligfit.output.tables", "ligfit.output.write",
+        "ligfit.output.review", "ligfit.output.validation", "ligfit.datasets.demo",
+        "ligfit.properties", "ligfit.fitting", "ligfit.models", "ligfit.simulate",
+        "ligfit.export.opensim", "ligfit.threads", "numpy", "pandas")},
+    "ligfit.output.figures": {m: _MPL for m in (
+        "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},
+    "ligfit.output.report": {"ligfit.output.figures": _FIGS},
+    "ligfit.output.validation": {"ligfit.output.figures": _FIGS},
+    "ligfit.output.write": {"ligfit.output.validation": _FIGS},
+    "ligfit.parallel": {m: _HELPER for m in (
+        "multiprocessing", "gc", "importlib", "signal", "threading", "concurrent.futures",
+        "ligfit.threads", "ligfit.errors")},
+    "ligfit.threads": {m: "BLAS thread limits: numpy, scipy's BLAS and threadpoolctl load "
+                          "only when a command limits threads" for m in (
+                              "numpy", "scipy.linalg", "threadpoolctl")},
+    "ligfit.export.opensim": {"opensim": _OPTIONAL},
+    "ligfit.io.readers": {"openpyxl": _OPTIONAL, "difflib": _TODO, "pandas": _TODO},
+    "ligfit.io.study": {"openpyxl": _OPTIONAL, "tqdm": _OPTIONAL},
+    "ligfit.io.text": {"io": _TODO, "pandas": _TODO},
+    "ligfit.properties": {"tqdm": _OPTIONAL, "scipy.ndimage": _SCIPY},
+    "ligfit.stats": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
+    "ligfit.derivative": {"scipy.signal": _SCIPY},
+    "ligfit.io.protocol": {"scipy.signal": _SCIPY},
+    "ligfit.models.qlv": {"scipy.special": _SCIPY},
+    "ligfit.datasets.demo": {"scipy.optimize": _SCIPY},
+    "ligfit.datasets.synthetic": {"pathlib": _TODO, "pandas": _TODO},
+}
