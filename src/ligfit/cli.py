@@ -18,14 +18,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ._version import __version__
-from .constants import DEFAULT_MAX_STRAIN, check_max_strain, figure_formats
+from .constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain, figure_formats
 from .errors import LigfitError
 from .output.folder import check_out_dir, check_out_file
 from .settings import FitSettings, StatsSettings, layered
-
-#: Registered model names, for the help text (lazy: start-up time — importing ligfit.models
-#: loads numpy; tests/test_startup.py checks this list equals ligfit.models.REGISTRY).
-MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130

@@ -49,6 +49,14 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
     return v
 
 
+#: The registered model names (for the command line's help, which must not import the
+#: models: start-up time); tests/test_startup.py checks it equals ligfit.models.REGISTRY.
+MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
+
+#: The models ``analyze`` compares in every report (docs/model.md), in the order of the
+#: comparison table; qlv-fung is slower: fit it on request.  The one list of them.
+COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
+
 #: Figure file formats ligfit can write; PNG is the default (and the one the report embeds).
 FIGURE_FORMATS = ("png", "svg", "pdf")
 DEFAULT_FIGURE_FORMATS = ("png",)

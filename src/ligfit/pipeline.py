@@ -16,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 
+from .constants import COMPARED_MODELS
 from .datasets.literature import load_literature
 from .errors import BandWarning, InputFileError, LigfitError
 from .fitting import (
@@ -52,9 +53,6 @@ from .stats import (
     group_statistics,
     rupture_sites,
 )
-
-# the models of docs/model.md compared in every report (qlv-fung is slower; fit it on request)
-COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
 @dataclass(frozen=True, kw_only=True)
