@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ligfit.cli import main
@@ -269,3 +270,28 @@ def test_analyze_honours_the_manifests_fit_section_and_records_every_setting(tmp
 
 def test_settings_errors_are_ligfit_errors():
     assert issubclass(SettingsError, LigfitError)
+
+
+def test_a_fit_json_written_before_the_settings_layer_still_loads_and_predicts(tmp_path):
+    """tests/fixtures/fit-json/fit-0.1-tiny.json: written by 0.1.x (no settings.options)."""
+    from ligfit.fitting import FitResult
+
+    path = Path(__file__).parent / "fixtures" / "fit-json" / "fit-0.1-tiny.json"
+    raw = json.loads(path.read_text())
+    assert "options" not in raw["settings"]
+    res = FitResult.from_json(path)
+    assert res.model.name == "devita-slaughter" and res.parameters["beta"].fixed
+    assert res.parameters["beta"].value == 2.0
+    # the reloaded model gives the force the file's parameters give (independent rebuild)
+    from ligfit import DeVitaSlaughter
+
+    ref = DeVitaSlaughter(**{k: v["value"] for k, v in raw["parameters"].items()})
+    sim = res.predict(0.01, 0.2, area_mm2=50.0, length_mm=30.0)
+    assert np.allclose(sim.force_N, ref.force_N(sim.elongation_mm, sim.log_strain_rate_per_s,
+                                                area_mm2=50.0, length_mm=30.0), rtol=1e-12)
+    # the same fit today writes the same file layout plus the effective options
+    new = _fit_json(tmp_path, "--fix", "beta=2", manifest="")
+    assert set(new) == set(raw)
+    assert set(new["settings"]) == set(raw["settings"]) | {"options"}
+    assert new["settings"]["options"]["parameters"] == {
+        "beta": {"value": 2.0, "fixed": True, "lower": None, "upper": None}}
