@@ -234,6 +234,8 @@ def test_fit_prints_the_effective_settings_in_one_line(tmp_path, capsys):
     ('[import]\nblock = 0\n', ["[import]", "block = 0", ">= 1"]),
     ('[report]\nprediction_rates_per_s = "fast"\n', ["prediction_rates_per_s", "1/s"]),
     ('sheet_name = "Sheet1"\n', ["sheet_name", "not a workbook"]),  # in [study]
+    ('[fit]\nband = 0.8\n', ["band = 0.8", "there is none",
+                             "add population = true"]),
 ])
 def test_a_bad_manifest_value_exits_2_naming_the_file_key_and_fix(tmp_path, capsys,
                                                                   manifest, words):
@@ -295,3 +297,10 @@ def test_a_fit_json_written_before_the_settings_layer_still_loads_and_predicts(t
     assert set(new["settings"]) == set(raw["settings"]) | {"options"}
     assert new["settings"]["options"]["parameters"] == {
         "beta": {"value": 2.0, "fixed": True, "lower": None, "upper": None}}
+
+
+def test_a_paper_length_in_a_specimen_fit_is_said_not_silently_dropped(tmp_path, capsys):
+    study = write_tiny_study(tmp_path / "study", manifest="[fit]\nlength_mm = 31\n")
+    assert main(["fit", str(study), "--out", str(tmp_path / "f.json"), "--starts", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "[fit] length_mm = 31 is the length of paper mode" in err

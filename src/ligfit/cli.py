@@ -21,7 +21,7 @@ from ._version import __version__
 from .constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain, figure_formats
 from .errors import LigfitError
 from .output.folder import check_out_dir, check_out_file
-from .settings import FitSettings, StatsSettings, layered
+from .settings import FitSettings, StatsSettings, ValidationSettings, layered
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -273,6 +273,10 @@ def cmd_fit(a: argparse.Namespace) -> int:
     get_model(settings.model)  # an unknown name: refused before the curves are analysed
     if not a.quiet:
         print(f"fit settings: {settings.summary()}", file=sys.stderr)
+        if settings.length_mm is not None and settings.mode != "paper":
+            print(f"ligfit: note: [fit] length_mm = {settings.length_mm:g} is the length of "
+                  "paper mode (analyze's fit_paper_mode.json); this specimen-mode fit uses "
+                  "each specimen's own length_mm", file=sys.stderr)
     st = full.included()  # excluded specimens are not fitted
     if not len(st):
         raise LigfitError(f"{a.study}: every specimen is excluded; keep at least one")
@@ -497,13 +501,14 @@ def cmd_validate(a: argparse.Namespace) -> int:
 
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
-    v = res.validate(st)
+    vs = ValidationSettings(study=str(a.study))  # cut-off: the fit's own
+    v = res.validate(st, max_strain=vs.max_strain, strains=vs.strains)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     synthetic = st.synthetic or res.settings.get("data") == "SYNTHETIC"
     # everything rendered before anything written
     files = validation_files(v, res.model.name, synthetic=synthetic)
-    write_set(files, a.out, _command(a))
+    write_set(files, a.out, _command(a), settings={"validation": vs.to_dict()})
     if not a.quiet:
         cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "bias_fraction",
                 "extrapolated"]

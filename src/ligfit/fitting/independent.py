@@ -32,6 +32,7 @@ import pandas as pd
 
 from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, FitError
+from ..settings import VALIDATION_STRAINS
 from .curves import FitCurve, prepare_curves
 from .problem import _goodness
 from .record import FitRecord
@@ -41,7 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 GOOD_NRMSE = 0.05
 RATE_BIAS_SPREAD = 0.05
-STRAINS = (0.1, 0.2, 0.3)
+STRAINS = VALIDATION_STRAINS  # declared with the other settings
 COLUMNS = ["specimen", "strain_rate_per_s", "n", "r2", "rmse_N", "nrmse", "extrapolated"]
 
 

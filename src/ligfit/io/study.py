@@ -490,6 +490,11 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     for section, record in SECTIONS.items():  # types and ranges, before any curve is read
         values = {k: v for k, v in data.get(section, {}).items() if k != "overrides"}
         record.from_mapping(values, f"{path} [{section}]")
+    fit = data.get("fit", {})
+    if "band" in fit and fit.get("population") is not True:
+        raise InputFileError(path, f"[fit] band = {fit['band']!r} is the prediction band of a "
+                             "population fit, and there is none (it would be ignored)",
+                             "add population = true, or drop band")
     return data
 
 
