@@ -31,7 +31,6 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.export.opensim", "ligfit.threads", "numpy", "pandas")},
     "ligfit.output.figures": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},
-    "ligfit.output.report": {"ligfit.output.figures": _FIGS},
     "ligfit.output.validation": {"ligfit.output.figures": _FIGS},
     "ligfit.output.write": {"ligfit.output.validation": _FIGS},
     "ligfit.parallel": {m: _HELPER for m in (

@@ -22,6 +22,7 @@ keys replace them and the command-line options given (not ``None``) replace thos
 
 This module imports only the standard library, :mod:`ligfit.constants` and
 :mod:`ligfit.errors`, so the command line may use it before any numerical library loads.
+It is one concept (every setting, its default and its check), hence its length.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ import re
 import sys
 import textwrap
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +31,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
     from ..fitting import FitResult
+    from ..io.study import Study
     from ..pipeline import AnalysisOutput, StatsOutput
 
 #: Longest group label drawn in full on an axis (longer ones end in '…').
@@ -796,13 +797,27 @@ LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_fai
                          "strain_energy_density_mJ_per_mm3")
 
 
-#: The summary figures of an ``analyze`` output set, in the order of its files.
-SUMMARY_FIGURES = ("properties", "rupture_sites", "curves", "fit", "fit_diagnostics",
-                   "literature")
-#: The order in which they are given to the helper process: the longest first, so that
-#: the two processes end close together (the caller takes tasks back from the end).
-_HELPER_ORDER = ("properties", "literature", "fit", "fit_diagnostics", "curves",
-                 "rupture_sites")
+@dataclass(frozen=True)
+class SummaryFigure:
+    """One summary figure of an ``analyze`` output set: the registry's entry.
+
+    Attributes
+    ----------
+    name : str
+        File stem (``figures/<name>.png``) and the key the report shows it by.
+    draw : callable
+        ``draw(o, formats)`` -> file name -> bytes (``{}`` when the figure does not apply).
+    helper_rank : int
+        Order in which the figures are given to the helper process: the longest first, so
+        that the two processes end close together (the caller takes tasks back from the end).
+    alt : str
+        The report's alternative text of the image.
+    """
+
+    name: str
+    draw: Callable[[AnalysisOutput, Sequence[str]], dict[str, bytes]]
+    helper_rank: int
+    alt: str
 
 
 def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
@@ -879,80 +894,122 @@ def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
         return fn(*args)
 
 
-def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
-    """One summary figure of :data:`SUMMARY_FIGURES` in ``formats``: file name -> bytes
-    (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
-    """
-    plt = pyplot()
-    gcol = o.study.group_column
-
+def _context(o: AnalysisOutput) -> tuple[Any, str, Study, Callable[..., dict[str, bytes]]]:
+    """What every summary figure draws with: pyplot, the grouping column, the included
+    specimens and a ``save`` that marks SYNTHETIC data."""
     def save_marked(fig_or_ax: Any, stem: str, fmts: Sequence[str]) -> dict[str, bytes]:
         if o.study.synthetic:
             mark_synthetic(getattr(fig_or_ax, "figure", fig_or_ax))
         return save(fig_or_ax, stem, fmts)
 
-    kept = o.included  # excluded specimens appear only in their QA figures
-    # fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
-    if name == "properties":
-        kept_props = o.properties[~o.properties["excluded"].astype(bool)]
-        extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
-        fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
-        for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
-            plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
-        fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
-                      hspace=0.9 + extra)
-        return save_marked(fig, "properties", formats)
-    if name == "rupture_sites":
-        if not len(o.sites):
-            return {}
-        # groups in the order of every other figure (the table's order is its own)
-        order = {str(g): k for k, g in enumerate(kept.groups)}
-        sites = o.sites.iloc[sorted(range(len(o.sites)),
-                                    key=lambda i: order.get(str(o.sites.index[i]), len(order)))]
-        extra = 0.17 * (tick_label_lines(group_tick_labels(
-            [str(g) for g in sites.index], gcol)) - 1)
-        fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
-        plot_rupture_sites(sites, gcol, ax=ax)
-        fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
-        return save_marked(fig, "rupture_sites", formats)
-    if name == "curves":
-        fig, ax = plt.subplots(figsize=(5.2, 3.6))
-        plot_curves(kept, o.included_analyses, ax=ax)
-        fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
-        return save_marked(fig, "curves", formats)
-    if name == "fit":
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
-        plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
-                         band=o.band)
-        fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
-        return save_marked(fig, "fit", formats)
-    if name == "fit_diagnostics":
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
-        plot_residuals(o.fit, ax=axes[0], group_by=gcol)
-        plot_correlation(o.fit, ax=axes[1])
-        fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
-        return save_marked(fig, "fit_diagnostics", formats)
-    if name == "literature":
-        if o.literature is None:
-            return {}
-        fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
-        for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
-            plot_literature(o.literature, prop, o.summary, gcol,
-                            "this study (SYNTHETIC)" if o.study.synthetic else
-                            "this study", ax=ax, legend=False)
-        handles: dict[str, Any] = {}
-        for ax in axes.flat:
-            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-                handles.setdefault(lab, h)
-        fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=5,
-                   frameon=False, fontsize=8)
-        rows = -(-len(handles) // 5)  # a user's literature table may have many groups
-        fixed_margins(fig, left=0.75, right=0.15, bottom=0.65 + 0.2 * rows, top=0.35,
-                      wspace=0.85, hspace=0.6)
-        fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
-                     "published) and this study (mean ± SEM)", fontsize=9)
-        return save_marked(fig, "literature", formats)
+    # excluded specimens appear only in their QA figures
+    return pyplot(), o.study.group_column, o.included, save_marked
+
+
+# fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
+
+def _draw_properties(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, gcol, kept, save_marked = _context(o)
+    kept_props = o.properties[~o.properties["excluded"].astype(bool)]
+    extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
+    fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
+    for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
+        plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
+    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
+                  hspace=0.9 + extra)
+    return save_marked(fig, "properties", formats)
+
+
+def _draw_rupture_sites(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    if not len(o.sites):
+        return {}
+    plt, gcol, kept, save_marked = _context(o)
+    # groups in the order of every other figure (the table's order is its own)
+    order = {str(g): k for k, g in enumerate(kept.groups)}
+    sites = o.sites.iloc[sorted(range(len(o.sites)),
+                                key=lambda i: order.get(str(o.sites.index[i]), len(order)))]
+    extra = 0.17 * (tick_label_lines(group_tick_labels(
+        [str(g) for g in sites.index], gcol)) - 1)
+    fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
+    plot_rupture_sites(sites, gcol, ax=ax)
+    fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
+    return save_marked(fig, "rupture_sites", formats)
+
+
+def _draw_curves(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, _, kept, save_marked = _context(o)
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    plot_curves(kept, o.included_analyses, ax=ax)
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
+    return save_marked(fig, "curves", formats)
+
+
+def _draw_fit(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, _, kept, save_marked = _context(o)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+                     band=o.band)
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
+    return save_marked(fig, "fit", formats)
+
+
+def _draw_fit_diagnostics(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, gcol, _, save_marked = _context(o)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
+    plot_residuals(o.fit, ax=axes[0], group_by=gcol)
+    plot_correlation(o.fit, ax=axes[1])
+    fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
+    return save_marked(fig, "fit_diagnostics", formats)
+
+
+def _draw_literature(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    if o.literature is None:
+        return {}
+    plt, gcol, _, save_marked = _context(o)
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
+    for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
+        plot_literature(o.literature, prop, o.summary, gcol,
+                        "this study (SYNTHETIC)" if o.study.synthetic else
+                        "this study", ax=ax, legend=False)
+    handles: dict[str, Any] = {}
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=5,
+               frameon=False, fontsize=8)
+    rows = -(-len(handles) // 5)  # a user's literature table may have many groups
+    fixed_margins(fig, left=0.75, right=0.15, bottom=0.65 + 0.2 * rows, top=0.35,
+                  wspace=0.85, hspace=0.6)
+    fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
+                 "published) and this study (mean ± SEM)", fontsize=9)
+    return save_marked(fig, "literature", formats)
+
+
+#: The summary figures of an ``analyze`` output set, in the order of its files: the one
+#: registry that the file names, the helper's schedule and the report's images follow.
+SUMMARY_REGISTRY: tuple[SummaryFigure, ...] = (
+    SummaryFigure("properties", _draw_properties, 0, "properties by rate"),
+    SummaryFigure("rupture_sites", _draw_rupture_sites, 5, "rupture sites per rate"),
+    SummaryFigure("curves", _draw_curves, 4, "loading curves"),
+    SummaryFigure("fit", _draw_fit, 2, "average curves with model and predictions"),
+    SummaryFigure("fit_diagnostics", _draw_fit_diagnostics, 3,
+                  "residuals and parameter correlation"),
+    SummaryFigure("literature", _draw_literature, 1, "comparison with published ACL data"),
+)
+#: Their names, in file order.
+SUMMARY_FIGURES = tuple(f.name for f in SUMMARY_REGISTRY)
+#: Their names in the order given to the helper process (:attr:`SummaryFigure.helper_rank`).
+_HELPER_ORDER = tuple(f.name for f in sorted(SUMMARY_REGISTRY, key=lambda f: f.helper_rank))
+
+
+def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
+    """One summary figure of :data:`SUMMARY_REGISTRY` in ``formats``: file name -> bytes
+    (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
+    """
+    for f in SUMMARY_REGISTRY:
+        if f.name == name:
+            return f.draw(o, formats)
     raise ValueError(f"unknown summary figure '{name}'; one of {', '.join(SUMMARY_FIGURES)}")
 
 

@@ -18,6 +18,7 @@ import pandas as pd
 
 from ..datasets.literature import nearest_groups
 from ..stats import group_label, group_title
+from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
 from .tables import LABELS, SHORT, heading, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -188,8 +189,6 @@ def _table2(o: AnalysisOutput) -> dict[str, Any]:
 
 def _specimen_panels(o: AnalysisOutput, figures: Mapping[str, bytes]) -> list[dict[str, Any]]:
     """QA figures as small multiples: one block per group (group order), sheet order within."""
-    from .figures import specimen_file_stems
-
     st = o.study
     stems = specimen_file_stems([s.id for s in st.specimens])
     out = []
@@ -219,9 +218,8 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
     """The values of :func:`context` that need the figures and the file list."""
     return {
         "specimen_groups": _specimen_panels(o, figures),
-        "figs": {k: png_data_uri(figures, k) for k in
-                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
-                  "literature", "validation")},
+        "figs": {k: png_data_uri(figures, k) for k in (*SUMMARY_FIGURES, "validation")},
+        "alt": {f.name: f.alt for f in SUMMARY_REGISTRY},
         "files": [str(f) for f in files if not str(f).startswith("figures")],
     }
 
