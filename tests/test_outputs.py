@@ -407,7 +407,8 @@ def test_every_cli_argument_has_help_and_shows_its_default():
     fit_help = h["fit"].format_help()
     assert all(m in " ".join(fit_help.split()) for m in REGISTRY)
     assert "0 = off" in fit_help and "TOML" in fit_help and "CSV" in fit_help
-    assert "(default: 0.3)" in " ".join(fit_help.split())
+    # the manifest's value comes before the built-in default (ligfit.settings.layered)
+    assert "default: the manifest's [fit] max_strain, else 0.3" in " ".join(fit_help.split())
 
 
 @pytest.mark.parametrize("cmd", [["fit", "s.csv"], ["predict", "f.json", "--strain-rate", "1"],
