@@ -2,7 +2,7 @@
 changes what the run records in its outputs or is refused with exit 2.
 
 The keys come from the manifest schema (``ligfit.io.study._MANIFEST_KEYS``, which
-docs/file-formats.md's table must list, checked here) and the options from
+ligfit/docs/file-formats.md's table must list, checked here) and the options from
 ``build_parser()``'s actions: a key or option added without a probe here fails
 ``test_every_key_has_a_probe`` / ``test_every_option_has_a_probe``.  The probes give a valid
 value other than the default; the test compares the outputs with and without it.
@@ -59,6 +59,9 @@ KEY_PROBES: dict[tuple[str, str], str] = {
     ("analysis", "window_fraction"): "0.25",
     ("analysis", "smoothing_points"): "3",
     ("analysis", "yield_tolerance"): "0.08",
+    ("analysis", "yield_method"): '"offset"',
+    ("analysis", "yield_offset"): "0.004",
+    ("analysis", "ramp_strains"): "[0.02]",
     ("analysis", "plausible_failure_strain"): "[0.01, 2.0]",
     ("analysis", "plausible_modulus_MPa"): "[1.0, 5000.0]",
     ("analysis", "plausible_failure_stress_MPa"): "[0.1, 200.0]",
@@ -92,8 +95,8 @@ GROUPS: dict[str, list[tuple[str, str]]] = {
 
 
 def _documented_keys() -> set[tuple[str, str]]:
-    """(section, key) of the manifest-key table of docs/file-formats.md."""
-    text = (ROOT / "docs" / "file-formats.md").read_text(encoding="utf-8")
+    """(section, key) of the manifest-key table of ligfit/docs/file-formats.md."""
+    text = (ROOT / "src" / "ligfit" / "docs" / "file-formats.md").read_text(encoding="utf-8")
     rows = re.findall(r"^\|\s*`\[(\w+)\]`\s*\|\s*`(\w+)`\s*\|", text, flags=re.M)
     return set(rows)
 
@@ -324,7 +327,35 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("export opensim", "--band"): ["refused", "--band", "0.9"],  # not a population fit
     ("export opensim", "--out"): ["--out", "m2.osim"],
     ("export opensim", "--quiet"): ["print", "--quiet"],
+    ("export opensim", "--reference-strain"): ["--reference-strain", "0.02"],
+    ("export opensim", "--reference-force-N"): ["--reference-force-N", "5"],
+    ("analyze", "--force"): ["unlocks", "--force"],
+    ("stats", "--force"): ["unlocks", "--force"],
+    ("validate", "--force"): ["unlocks", "--force"],
+    ("analyze", "--independent"): ["--independent"],  # base: the study with subjects
+    ("stats", "--independent"): ["--independent"],
+    ("plan", "--rates"): ["--rates", "0.01,1"],
+    ("plan", "--strain"): ["--strain", "0.2"],
+    ("plan", "--power"): ["--power", "0.9"],
+    ("plan", "--alpha"): ["--alpha", "0.1"],
+    ("plan", "--draws"): ["--draws", "200"],
+    ("plan", "--seed"): ["--seed", "3"],
+    ("plan", "--within-log-sd"): ["--within-log-sd", "0.1"],
+    ("plan", "--area-log-sd"): ["--area-log-sd", "0.1"],
+    ("plan", "--out"): ["--out", "other.csv"],
+    ("plan", "--quiet"): ["print", "--quiet"],
 }
+
+#: probes run on another base: the repeated-measures ones need a subject seen at two rates
+PROBE_BASE: dict[tuple[str, str], list[str]] = {
+    ("analyze", "--independent"): ["analyze", "{rstudy}/study.toml"],
+    ("stats", "--independent"): ["stats", "{rtable}", "--group-by", "strain_rate_per_s"],
+}
+
+#: "unlocks" probes: a file of the set's names that no ligfit-outputs.json lists, in the
+#: default output folder, makes the base refuse (exit 2); the option lets the run replace it
+FOREIGN = {"analyze": "ligfit-out/fit.json", "stats": "ligfit-stats/dunn.csv",
+           "validate": "ligfit-validation/validation.csv"}
 
 #: the base command of each probe (``{study}``, ``{fit}``: files made once per module)
 BASE: dict[str, list[str]] = {
@@ -338,6 +369,8 @@ BASE: dict[str, list[str]] = {
     "validate": ["validate", "{fit}", "{study}/study.toml"],
     "export opensim": ["export", "opensim", "{fit}", "--strain-rate", "0.01", "--area-mm2",
                        "50", "--length-mm", "30", "--out", "m.osim"],
+    "plan": ["plan", "{pfit}", "--rates", "0.01,0.1", "--strain", "0.1", "--draws", "100",
+             "--out", "plan.csv"],
 }
 
 
@@ -363,7 +396,20 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     table = root / "properties.csv"
     assert main(["properties", str(study / "study.toml"), "--out", str(table),
                  "--quiet"]) == 0
-    return {"study": str(study), "fit": str(fit), "table": str(table)}
+    pfit = root / "pfit.json"
+    assert main(["fit", str(study / "study.toml"), "--out", str(pfit), "--quiet",
+                 "--starts", "1", "--population"]) == 0
+    rstudy = root / "rstudy"  # subjects A and B, each at both rates
+    write_tiny_study(rstudy)
+    sheet = (rstudy / "specimens.csv").read_text().splitlines()
+    (rstudy / "specimens.csv").write_text("\n".join(
+        [sheet[0] + ",subject"] + [row + f",{'AB'[i % 2]}" for i, row in
+                                   enumerate(sheet[1:])]) + "\n")
+    rtable = root / "rproperties.csv"
+    assert main(["properties", str(rstudy / "study.toml"), "--out", str(rtable),
+                 "--quiet"]) == 0
+    return {"study": str(study), "fit": str(fit), "table": str(table), "pfit": str(pfit),
+            "rstudy": str(rstudy), "rtable": str(rtable)}
 
 
 def _volatile(name: str, data: bytes) -> bytes:
@@ -383,7 +429,7 @@ _BASE_RUNS: dict[str, tuple[int, dict[str, bytes], str]] = {}
 def _run(cwd: Path, argv: list[str], monkeypatch: pytest.MonkeyPatch,
          capsys: pytest.CaptureFixture[str]) -> tuple[int, dict[str, bytes], str, str]:
     """Exit code, the files written (under ``cwd``), standard output and standard error."""
-    cwd.mkdir(parents=True)
+    cwd.mkdir(parents=True, exist_ok=True)
     monkeypatch.chdir(cwd)
     capsys.readouterr()
     try:
@@ -404,8 +450,22 @@ def test_every_option_changes_the_outputs_or_is_refused(probe, inputs, tmp_path,
     inspect write there without --out); a ``print`` probe changes only what is printed."""
     command, option = probe
     extra = [x.format(**inputs) for x in OPTION_PROBES[probe]]
-    kind = extra.pop(0) if extra[0] in ("print", "refused") else "files"
-    base = [x.format(**inputs) for x in BASE[command]]
+    kind = extra.pop(0) if extra[0] in ("print", "refused", "unlocks") else "files"
+    base = [x.format(**inputs) for x in PROBE_BASE.get(probe, BASE[command])]
+    if kind == "unlocks":
+        for where in ("base", "probe"):
+            foreign = tmp_path / where / FOREIGN[command]
+            foreign.parent.mkdir(parents=True)
+            foreign.write_text("a file of the user's\n")
+        monkeypatch.chdir(tmp_path / "base")
+        code0 = main(base)
+        monkeypatch.chdir(tmp_path / "probe")
+        code1 = main(base + extra)
+        err = capsys.readouterr().err
+        assert (code0, code1) == (2, 0), err
+        assert (tmp_path / "base" / FOREIGN[command]).read_text() == "a file of the user's\n"
+        assert (tmp_path / "probe" / FOREIGN[command]).read_text() != "a file of the user's\n"
+        return
     key = " ".join(base)
     if key not in _BASE_RUNS:  # each base command runs once per session
         _BASE_RUNS[key] = _run(tmp_path / "base", base, monkeypatch, capsys)

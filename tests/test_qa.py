@@ -47,6 +47,7 @@ def test_demo_has_a_qa_figure_for_every_specimen(demo_dir):
     assert report.count('alt="QA figure of specimen ') == len(props)
 
 
+@pytest.mark.slow
 def test_vendor_sample_study_has_qa_figures(tmp_path):
     out = tmp_path / "out"
     code, _, err = run_cli("analyze", str(SILICONES), "--out", str(out))
@@ -168,6 +169,7 @@ def demo_copy(tmp_path_factory):
     return d / "demo"
 
 
+@pytest.mark.slow
 def test_sheet_exclusion_gives_exactly_the_statistics_without_the_specimen(demo_copy):
     from ligfit.pipeline import run
 
@@ -359,6 +361,7 @@ def test_manifest_overrides_and_cli_exclude(tmp_path):
                                                           "(--exclude)"}
 
 
+@pytest.mark.slow
 def test_qa_figures_drawn_into_one_reused_figure_are_those_of_new_figures(tmp_path):
     """specimen_figures draws each specimen after the first into the cleared figure of the
     one before (a quarter less time): every PNG must be byte-identical to that of a new
@@ -475,7 +478,9 @@ def test_figures_name_the_fit_they_show_and_a_missing_yield(demo_analysis):
         label = _artist(ax, "yield").get_label()
         # the analysis's own values decide: yield before failure, or none
         if a.yield_elongation_mm < a.failure_elongation_mm:
-            assert label == f"yield {a.yield_force_N:.4g} N"
+            # a value from the load-bearing zero says so (the axis is as recorded)
+            assert label == (f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm "
+                             "from zero")
         else:
-            assert a.yield_force_N == a.failure_force_N and "none before failure" in label
+            assert a.yield_force_N == a.failure_force_N and "no yield before failure" in label
         pyplot().close(ax.figure)

@@ -29,6 +29,7 @@ from .fitting import (
 from .fitting.validation import comparison_rows, comparison_table
 from .io.study import Study, load_study, marked_synthetic, missing_group
 from .models import get_model
+from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
 from .properties import (
     PROPERTY_COLUMNS,
@@ -38,6 +39,7 @@ from .properties import (
     properties_table,
     study_settings,
 )
+from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
 from .settings import (
     ANALYZE_FIT_DEFAULTS,
     FitSettings,
@@ -59,7 +61,7 @@ from .stats import (
 class AnalysisOutput:
     """Everything ``analyze`` computed for one study (nothing rendered, nothing written).
 
-    Tables are pandas DataFrames in the units of ``docs/file-formats.md``; ``analyses`` holds
+    Tables are pandas DataFrames in the units of ``ligfit/docs/file-formats.md``; ``analyses`` holds
     the per-specimen curve analyses the figures draw from.
     """
 
@@ -85,6 +87,14 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: one row per ramp of the ``ramps`` records (``ramps.csv``; empty without such records)
+    ramps: pd.DataFrame | None = None
+    #: repeated-measures tables (:mod:`ligfit.repeated`); None when no specimen repeats
+    friedman: pd.DataFrame | None = None
+    wilcoxon: pd.DataFrame | None = None
+    mixed_model: pd.DataFrame | None = None
+    #: what the repeated-measures analysis compared, and why independent tests were skipped
+    repeated_notes: tuple[str, ...] = ()
     #: the effective settings by section (:func:`effective_settings`)
     settings: dict[str, Any] = field(default_factory=dict)
 
@@ -145,7 +155,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None) -> AnalysisOutput:
+        helper: Helper | None = None, independent: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -167,6 +177,9 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Show progress bars.
     log : callable, optional
         Receives one line per finished step.
+    independent : bool
+        Run Kruskal–Wallis and Mann–Whitney even when a ``subject`` appears in several
+        groups (by default they are replaced by the repeated-measures tests).
     helper : Helper, optional
         A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
         comparison models, which then run beside the main fit.  The helper computes with
@@ -186,9 +199,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                              "table, which the report shows for tissue = \"ACL\" only; this "
                              f"study's tissue is '{full.tissue}' (the rows would be ignored)",
                              "set [study] tissue = \"ACL\" or drop literature")
-    all_analyses = analyze_study(full, study_settings(full), progress=progress)
+    settings = study_settings(full)
+    all_analyses = analyze_study(full, settings, progress=progress)
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
+    ramps = ramp_table(full, all_analyses, strains=settings.ramp_strains)
     # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
     st = full.included()
     if not len(st):
@@ -211,6 +226,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         kw = pd.DataFrame(columns=["property", "H", "df", "p"])
         pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
         say("one group only: descriptives written, no between-group tests")
+    fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
+    if repeats and not independent:  # pseudo-replication: the repeated tests replace them
+        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
+        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; not computed "
+                        "(--independent computes them anyway)")
+    elif repeats:
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; computed anyway, "
+                        "as --independent asked")
+    for n in rm_notes:
+        say(n)
     has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
@@ -298,7 +324,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)),
+                          checks=tuple(run_checks(full, all_analyses)), ramps=ramps,
+                          friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
+                          mixed_model=mm if len(mm) else None,
+                          repeated_notes=tuple(rm_notes),
                           settings=effective_settings(full, fs, report_settings.replace(
                               prediction_rates_per_s=rates)))
 
@@ -314,7 +343,7 @@ def effective_settings(study: Study, fit_settings: FitSettings,
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
     try:
-        return pd.read_csv(path)
+        return csv_unprefixed_frame(pd.read_csv(path))  # '=x as ligfit writes it: =x
     except FileNotFoundError:
         raise InputFileError(path, "the table does not exist", "check the path") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
@@ -324,7 +353,7 @@ def read_table(path: str | Path) -> pd.DataFrame:
 
 def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
               correction: str = "none", labels: dict[str, str] | None = None,
-              source: str | Path | None = None) -> StatsOutput:
+              source: str | Path | None = None, independent: bool = False) -> StatsOutput:
     """Group statistics, Dunn's test and rupture sites of any per-specimen table.
 
     Parameters
@@ -339,8 +368,14 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
         Group value -> label used in every output.
     source : path-like, optional
         The table's file, named in errors (:func:`stats_table`).
+    independent : bool
+        Test rows in which one specimen (``subject``, or a repeated ``specimen``) appears in
+        several groups as if independent; without it such a table is refused
+        (:class:`ligfit.repeated.RepeatedMeasuresError`).
     """
     df, _ = stats_table(df, group_by, source)
+    if not independent:
+        refuse_repeats(df, group_by, source)
     if labels:
         df = df.copy()
         df[group_by] = group_labels(df[group_by]).map(lambda g: labels.get(g, g))

@@ -539,6 +539,19 @@ class ImportSettings(_Section):
                 "units": self.units, "delimiter": self.delimiter, "decimal": self.decimal}
 
 
+def _ramp_strains(v: Any) -> tuple[float, ...]:
+    must = "must be a list of strains (fractions) in (0, 3), e.g. [0.01, 0.02]"
+    if isinstance(v, str) or not isinstance(v, Sequence):
+        raise _Bad(must)
+    try:
+        out = tuple(_number(x) for x in v)
+    except _Bad:
+        raise _Bad(must) from None
+    if not all(0 < x < 3 for x in out):
+        raise _Bad(must)
+    return out
+
+
 def _fraction_open(name: str) -> Conv:
     return _real(0.0, 1.0, must=f"{name} must be a fraction in (0, 1)")
 
@@ -558,6 +571,12 @@ class AnalysisSettings(_Section):
     window_fraction: float = _opt(0.2, _real(0, 1, must="must be in (0, 1)"))
     smoothing_points: int = _opt(0, _whole(0, "must be a whole number >= 0"))
     yield_tolerance: float = _opt(0.05, _real(0, 1, must="must be in (0, 1)"))
+    yield_method: str = _opt("tolerance", _choice("tolerance", "offset"),
+                             "yield: first point below the linear fit, or offset yield")
+    yield_offset: float = _opt(0.002, _real(0, 0.5, must="must be a strain in (0, 0.5), "
+                                            "e.g. 0.002"), "offset of the offset yield")
+    ramp_strains: tuple[float, ...] = _opt((0.01, 0.02, 0.03), _ramp_strains,
+                                           "strains at which each ramp's force is reported")
     plausible_failure_strain: tuple[float, float] = _opt(
         (0.005, 3.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
     plausible_modulus_MPa: tuple[float, float] = _opt(

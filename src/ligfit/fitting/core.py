@@ -1,4 +1,4 @@
-"""The global multi-rate fit: :func:`fit` with multi-start (docs/model.md, "Fitting and
+"""The global multi-rate fit: :func:`fit` with multi-start (ligfit/docs/model.md, "Fitting and
 prediction").
 
 One set of parameters is fitted to curves at several strain rates at once with
@@ -35,6 +35,7 @@ from .curves import (
     specimen_curves_for_averaging,
     study_geometry,
 )
+from .design import design_of
 from .population import fit_population
 from .problem import _goodness, _Problem, _weights, weight_key_check
 from .result import FitParameter, FitResult
@@ -48,6 +49,7 @@ from .uncertainty import (
     identifiability,
     interval_scale,
     profile_intervals,
+    resampling_cells,
 )
 from .uncertainty import bootstrap as _bootstrap
 
@@ -152,6 +154,9 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         curves = list(data)
     if not curves:
         raise FitError("no curves to fit")
+    if bootstrap:  # a design with a one-specimen cell is refused before any work
+        resampling_cells(specimen_curves if specimen_curves is not None else curves,
+                         paper is not None)
     fixed = dict(fixed or {})
     names = cls.parameter_names()
     for k in list(fixed) + list(initial or {}) + list(bounds or {}):
@@ -355,11 +360,15 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
         corr = cov_p / np.outer(se_p, se_p)
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
                    for i, a in enumerate(free)}
-    n_rates = len({float(c.strain_rate_per_s) for c in curves})
+    design = design_of(curves, free, {n: params[n].at_bound for n in free})
+    n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
     vals_free = np.array([vals[n] for n in free])
     ident, combos = identifiability(J[:, :k], vals_free, free, s2, m, cov_p, max_strain,
-                                    n_rates)
+                                    n_rates, design)
     ident["condition_number"] = cond
+    ident["design"] = design.to_dict()
+    if design.parameter_note():
+        warn.append(design.parameter_note())
     if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
                                            in ident.get("statement", "")):
         warn.append(f"identifiability: {ident['statement']}")

@@ -19,6 +19,7 @@ import pandas as pd
 from ..datasets.literature import nearest_groups
 from ..stats import group_label, group_title
 from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
+from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -152,8 +153,9 @@ def _literature(o: AnalysisOutput) -> dict[str, Any] | None:
     # the columns that tell the rows apart; a column no row fills is left out
     df = df[[c for c in df.columns if df[c].astype(str).str.strip().replace(
         {"nan": "", "None": ""}).ne("").any()]]
-    return {"table": table(df.fillna("–"), {"failure force (N)": ".0f",
-                                            "stiffness (N/mm)": ".0f"})}
+    # object first: filling a float column with text is deprecated (an error in pandas 4)
+    return {"table": table(df.astype(object).fillna("–"), {"failure force (N)": ".0f",
+                                                           "stiffness (N/mm)": ".0f"})}
 
 
 PROPERTY_TABLE_COLUMNS = ["specimen", "strain_rate_per_s", "rupture_site", "failure_force_N",
@@ -221,7 +223,55 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
         "figs": {k: png_data_uri(figures, k) for k in (*SUMMARY_FIGURES, "validation")},
         "alt": {f.name: f.alt for f in SUMMARY_REGISTRY},
         "files": [str(f) for f in files if not str(f).startswith("figures")],
+        "repeated_figs": [png_data_uri(figures, k) for k in spaghetti_names(o)
+                          if f"{k}.png" in figures],
     }
+
+
+def report_checks(o: AnalysisOutput) -> list[str]:
+    """The Checks box: the run's checks and every warning a specimen's QA figure shows.
+
+    One source: the QA figures list :func:`~ligfit.output.figures.specimen_notes` (the
+    analysis's warnings and the fit's R² < 0 note of the specimen's curves); each is listed
+    here as ``"<specimen>: <warning>"``, once, so that the box never says "No warnings" beside
+    a figure that carries one."""
+    from .figures import specimen_notes
+
+    out = list(o.checks)
+    seen = set(out)
+    for sp, a in zip(o.study.specimens, o.analyses, strict=True):
+        for w in specimen_notes(sp, a, o.fit):
+            line = f"{sp.id}: {w}"
+            if line not in seen:
+                seen.add(line)
+                out.append(line)
+    return out
+
+
+def _repeated(o: AnalysisOutput) -> dict[str, Any] | None:
+    """The report's repeated-measures section: ramps.csv, Friedman, Wilcoxon, mixed model."""
+    ramps = getattr(o, "ramps", None)
+    if (ramps is None or not len(ramps)) and getattr(o, "friedman", None) is None:
+        return None
+    out: dict[str, Any] = {"notes": list(getattr(o, "repeated_notes", ()))}
+    if ramps is not None and len(ramps):
+        cols = [c for c in ("specimen", "ramp", "strain_rate_per_s", "rate_level", "final",
+                            "peak_force_N", "peak_strain", "stiffness_N_per_mm",
+                            "youngs_modulus_MPa", "energy_Nmm") if c in ramps.columns]
+        out["ramps"] = table(ramps[cols], {"strain_rate_per_s": ".3g", "peak_strain": ".4f"})
+    if o.friedman is not None:
+        out["friedman"] = table(o.friedman[["table", "property", "chi2", "df", "p", "method",
+                                            "kendall_w", "n", "k"]],
+                                {"chi2": ".3f", "p": ".3f", "kendall_w": ".3f"})
+    if o.wilcoxon is not None:
+        out["wilcoxon"] = table(o.wilcoxon[["table", "property", "rate_a", "rate_b", "W", "n",
+                                            "p", "method", "correction"]],
+                                {"W": ".1f", "p": ".3f"})
+    if o.mixed_model is not None:
+        out["mixed"] = table(o.mixed_model[["table", "property", "rate_exponent", "ci95_low",
+                                            "ci95_high", "n_specimens", "n_observations"]],
+                             {"rate_exponent": ".4f", "ci95_low": ".4f", "ci95_high": ".4f"})
+    return out
 
 
 def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
@@ -262,7 +312,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "groups": [{"label": group_label(g, st.group_column), "n": n}
                    for g, n in counts.items()],
         "group_title": group_title(st.group_column),
-        "checks": list(o.checks),
+        "checks": report_checks(o),
         "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
@@ -278,7 +328,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
-        "validation": _validation(o),
+        "validation": _validation(o), "repeated": _repeated(o),
         "band": f"{o.band:.0%}" if o.band is not None else None,
     }
 
@@ -289,6 +339,8 @@ def _validation(o: AnalysisOutput) -> dict[str, Any] | None:
         return None
     cols = ["strain_rate_per_s", "n_curves", "nrmse_mean", "nrmse_max", "r2_mean",
             "bias_fraction", "extrapolated"]
+    if "rates_per_s" in v.per_rate.columns:  # the nominal rates merged into a distinct rate
+        cols.insert(1, "rates_per_s")
     return {"source": o.study.validation, "verdict": v.verdict, "n": len(v.table),
             "per_rate": table(v.per_rate[cols], {"nrmse_mean": ".3f", "nrmse_max": ".3f",
                                                  "r2_mean": ".3f", "bias_fraction": "+.1%"})}
