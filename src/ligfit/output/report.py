@@ -253,7 +253,10 @@ def _repeated(o: AnalysisOutput) -> dict[str, Any] | None:
     ramps = getattr(o, "ramps", None)
     if (ramps is None or not len(ramps)) and getattr(o, "friedman", None) is None:
         return None
-    out: dict[str, Any] = {"notes": list(getattr(o, "repeated_notes", ()))}
+    # every key the template reads is present (a study with subjects but no ramps records
+    # has no ramps table: None, not missing)
+    out: dict[str, Any] = {"notes": list(getattr(o, "repeated_notes", ())), "ramps": None,
+                           "friedman": None, "wilcoxon": None, "mixed": None}
     if ramps is not None and len(ramps):
         cols = [c for c in ("specimen", "ramp", "strain_rate_per_s", "rate_level", "final",
                             "peak_force_N", "peak_strain", "stiffness_N_per_mm",
