@@ -254,7 +254,8 @@ def _options(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
 INFORMATIONAL = {"--help", "--version"}
 
 #: (command, option) -> the extra arguments of the probe; "print" probes change only what
-#: is printed (nothing is written differently), "refused" probes must exit 2
+#: is printed (nothing is written differently), "refused" probes must exit 2, "allows" and
+#: "unlocks" probes turn a refused base run (exit 2) into one that writes its set
 OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("analyze", "--out"): ["--out", "elsewhere"],
     ("analyze", "--mwu"): ["--mwu", "asymptotic"],
@@ -333,7 +334,7 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("stats", "--force"): ["unlocks", "--force"],
     ("validate", "--force"): ["unlocks", "--force"],
     ("analyze", "--independent"): ["--independent"],  # base: the study with subjects
-    ("stats", "--independent"): ["--independent"],
+    ("stats", "--independent"): ["allows", "--independent"],  # else refused: repeats
     ("plan", "--rates"): ["--rates", "0.01,1"],
     ("plan", "--strain"): ["--strain", "0.2"],
     ("plan", "--power"): ["--power", "0.9"],
@@ -450,8 +451,14 @@ def test_every_option_changes_the_outputs_or_is_refused(probe, inputs, tmp_path,
     inspect write there without --out); a ``print`` probe changes only what is printed."""
     command, option = probe
     extra = [x.format(**inputs) for x in OPTION_PROBES[probe]]
-    kind = extra.pop(0) if extra[0] in ("print", "refused", "unlocks") else "files"
+    kind = extra.pop(0) if extra[0] in ("print", "refused", "unlocks", "allows") else "files"
     base = [x.format(**inputs) for x in PROBE_BASE.get(probe, BASE[command])]
+    if kind == "allows":  # the base is refused; the option makes the same run go through
+        code0, _, _, err0 = _run(tmp_path / "base", base, monkeypatch, capsys)
+        code1, files1, _, err1 = _run(tmp_path / "probe", base + extra, monkeypatch, capsys)
+        assert (code0, code1) == (2, 0), (err0, err1)
+        assert files1
+        return
     if kind == "unlocks":
         for where in ("base", "probe"):
             foreign = tmp_path / where / FOREIGN[command]

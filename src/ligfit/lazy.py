@@ -28,11 +28,16 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.parallel", "ligfit.output.tables", "ligfit.output.write",
         "ligfit.output.review", "ligfit.output.validation", "ligfit.datasets.demo",
         "ligfit.properties", "ligfit.fitting", "ligfit.models", "ligfit.simulate",
-        "ligfit.export.opensim", "ligfit.threads", "numpy", "pandas")},
+        "ligfit.export.opensim", "ligfit.threads", "ligfit.docs", "ligfit.plan",
+        "ligfit.repeated", "numpy", "pandas")},
+    "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
     "ligfit.output.figures": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},
     "ligfit.output.validation": {"ligfit.output.figures": _FIGS},
-    "ligfit.output.write": {"ligfit.output.validation": _FIGS},
+    "ligfit.output.write": {"ligfit.output.validation": _FIGS,
+                            "ligfit.output.repeated_figures": _FIGS},
+    "ligfit.output.folder": {"pwd": "POSIX only: pwd does not exist on Windows"},
+    "ligfit.repeated": {"statsmodels.api": _OPTIONAL + " (an import of about 1 s)"},
     "ligfit.parallel": {m: _HELPER for m in (
         "multiprocessing", "gc", "importlib", "signal", "threading", "concurrent.futures",
         "ligfit.threads", "ligfit.errors")},

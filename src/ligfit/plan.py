@@ -42,6 +42,8 @@ import pandas as pd
 
 from .distributions import chi2_sf, norm_sf
 from .errors import LigfitError
+from .repeated import friedman_null_table, signed_rank_exact_p
+from .stats import mwu_exact_p
 
 LINEAR_SCAN = 20  # n = 2..LINEAR_SCAN computed one by one, then doubling and bisection
 MAX_N = 500  # the largest n searched
@@ -141,23 +143,17 @@ def _ranks(a: np.ndarray, axis: int) -> np.ndarray:
 
 @lru_cache(maxsize=256)
 def _mwu_table(n: int) -> np.ndarray:
-    from .stats import mwu_exact_p
-
     return np.array([mwu_exact_p(min(u, n * n - u), n, n) for u in range(n * n + 1)])
 
 
 @lru_cache(maxsize=256)
 def _wilcoxon_table(n: int) -> np.ndarray:
-    from .repeated import signed_rank_exact_p
-
     top = n * (n + 1) // 2
     return np.array([signed_rank_exact_p(t, n) for t in range(top + 1)])
 
 
 @lru_cache(maxsize=64)
 def _friedman_table(n: int, k: int) -> tuple[np.ndarray, np.ndarray] | None:
-    from .repeated import friedman_null_table
-
     return friedman_null_table(n, k)
 
 

@@ -39,6 +39,8 @@ import pandas as pd
 
 from .distributions import chi2_sf, norm_sf, rank_average
 from .errors import LigfitError
+from .properties import PROPERTY_COLUMNS
+from .segments import protocol_of, specimen_ramps
 from .stats import adjust
 
 #: Ramp rates within this factor of their neighbour (sorted) form one rate level.
@@ -150,8 +152,6 @@ def ramp_table(study: Any, analyses: Sequence[Any] | None = None,
     them): the top of a ramp to failure is the failure, not a region to fit a slope to.
     An empty frame when no specimen is a ``ramps`` record.
     """
-    from .segments import protocol_of, specimen_ramps
-
     rows: list[dict[str, Any]] = []
     for k, sp in enumerate(study.specimens):
         if protocol_of(sp) != "ramps":
@@ -569,8 +569,6 @@ def study_repeated(properties: pd.DataFrame, ramps: pd.DataFrame | None, group_b
     notes : list of str
         What was compared, for the log and the report.
     """
-    from .properties import PROPERTY_COLUMNS
-
     parts: list[tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]] = []
     notes: list[str] = []
     if ramps is not None and len(ramps):

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from .figures import _ax, mark_synthetic, plain_log_x, save
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
@@ -43,8 +45,6 @@ def plot_spaghetti(table: pd.DataFrame, prop: str, level: str = "rate_level",
     -------
     matplotlib Axes
     """
-    from .figures import _ax, plain_log_x
-
     ax = _ax(ax)
     d = table[[subject, level, prop]].copy()
     d[level] = d[level].astype(str)
@@ -79,8 +79,6 @@ def plot_spaghetti(table: pd.DataFrame, prop: str, level: str = "rate_level",
 
 def repeated_figures(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
     """Spaghetti figures ``repeated_<property>`` of an analysis with repeated measures."""
-    from .figures import mark_synthetic, save
-
     if o.friedman is None:
         return {}
     out: dict[str, bytes] = {}

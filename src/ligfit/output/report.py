@@ -18,7 +18,7 @@ import pandas as pd
 
 from ..datasets.literature import nearest_groups
 from ..stats import group_label, group_title
-from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
+from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
 from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, table2_rows
 
@@ -235,8 +235,6 @@ def report_checks(o: AnalysisOutput) -> list[str]:
     analysis's warnings and the fit's R² < 0 note of the specimen's curves); each is listed
     here as ``"<specimen>: <warning>"``, once, so that the box never says "No warnings" beside
     a figure that carries one."""
-    from .figures import specimen_notes
-
     out = list(o.checks)
     seen = set(out)
     for sp, a in zip(o.study.specimens, o.analyses, strict=True):
