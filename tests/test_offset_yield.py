@@ -84,7 +84,9 @@ def test_properties_csv_reports_the_offset_yield_from_the_manifest(tmp_path):
 def test_unknown_yield_method_is_refused_with_exit_2(tmp_path, capsys):
     manifest = _study(tmp_path, 'yield_method = "0.2%"')
     assert main(["properties", str(manifest), "--quiet"]) == 2
-    assert "yield_method must be 'tolerance' or 'offset'" in capsys.readouterr().err
+    # the settings layer names the file, the key, the value and what must hold
+    assert "[analysis]: yield_method = '0.2%': must be one of 'tolerance', 'offset'" in \
+        capsys.readouterr().err
 
 
 def test_qa_figure_draws_the_offset_line_through_the_yield_point(tmp_path):
