@@ -51,6 +51,7 @@ KEY_PROBES: dict[tuple[str, str], str] = {
     ("import", "units"): '{force = "N"}',
     ("import", "delimiter"): '","',
     ("import", "decimal"): '"."',
+    ("import", "wide"): 'refused:"force"',  # the sheet's files name no #column
     ("analysis", "zero_force_fraction"): "0.02",
     ("analysis", "zero_force_N"): "2.0",
     ("analysis", "drop_fraction"): "0.3",
@@ -83,7 +84,7 @@ KEY_PROBES: dict[tuple[str, str], str] = {
 
 #: keys whose probes run together (compatible values); the others run one at a time
 GROUPS: dict[str, list[tuple[str, str]]] = {
-    "import": [k for k in KEY_PROBES if k[0] == "import"],
+    "import": [k for k in KEY_PROBES if k[0] == "import" and k[1] != "wide"],
     "analysis": [k for k in KEY_PROBES if k[0] == "analysis"],
     "report": [k for k in KEY_PROBES if k[0] == "report" and k[1] != "literature"],
     "fit": [k for k in KEY_PROBES if k[0] == "fit" and k[1] not in ("mode", "population",
@@ -345,12 +346,18 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("plan", "--area-log-sd"): ["--area-log-sd", "0.1"],
     ("plan", "--out"): ["--out", "other.csv"],
     ("plan", "--quiet"): ["print", "--quiet"],
+    ("analyze", "--keep-going"): ["allows", "--keep-going"],  # base: a broken curve file
+    ("inspect", "--manifest"): ["--manifest", "{imanifest}"],
+    ("inspect", "--columns"): ["--columns", "force=force_N"],
+    ("inspect", "--units"): ["--units", "force=kN"],
+    ("inspect", "--block"): ["--block", "1"],
 }
 
 #: probes run on another base: the repeated-measures ones need a subject seen at two rates
 PROBE_BASE: dict[tuple[str, str], list[str]] = {
     ("analyze", "--independent"): ["analyze", "{rstudy}/study.toml"],
     ("stats", "--independent"): ["stats", "{rtable}", "--group-by", "strain_rate_per_s"],
+    ("analyze", "--keep-going"): ["analyze", "{bstudy}/study.toml"],
 }
 
 #: "unlocks" probes: a file of the set's names that no ligfit-outputs.json lists, in the
@@ -409,8 +416,15 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     rtable = root / "rproperties.csv"
     assert main(["properties", str(rstudy / "study.toml"), "--out", str(rtable),
                  "--quiet"]) == 0
+    bstudy = root / "bstudy"  # S4's curve file holds no numbers
+    write_tiny_study(bstudy)
+    (bstudy / "curves" / "S4.csv").write_text("not a curve\n")
+    imanifest = root / "import.toml"  # [import] settings for inspect --manifest
+    imanifest.write_text(f'[study]\nsheet = "{study / "specimens.csv"}"\n'
+                         '[import]\nsign = "flip"\n')
     return {"study": str(study), "fit": str(fit), "table": str(table), "pfit": str(pfit),
-            "rstudy": str(rstudy), "rtable": str(rtable)}
+            "rstudy": str(rstudy), "rtable": str(rtable), "bstudy": str(bstudy),
+            "imanifest": str(imanifest)}
 
 
 def _volatile(name: str, data: bytes) -> bytes:

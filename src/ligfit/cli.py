@@ -47,7 +47,9 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     from .io import load_study
     from .io.study import parse_exclude_option
 
-    st = load_study(path, progress=not getattr(a, "quiet", False))
+    # analyze reads every specimen before reporting a problem (--keep-going: the rest go on)
+    st = load_study(path, progress=not getattr(a, "quiet", False),
+                    keep_going=hasattr(a, "keep_going"))
     _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     if getattr(a, "overrides", None):
         st = st.with_overrides(a.overrides)
@@ -106,7 +108,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h, independent=a.independent)
+              helper=h, keep_going=a.keep_going, independent=a.independent)
     rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
@@ -129,6 +131,12 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
+    if out.study.failures:  # --keep-going: a summary naming them, even when quiet
+        n_ok = len(out.study) - len(out.study.failures)
+        print(f"ligfit: kept going: {n_ok} specimens analysed, {len(out.study.failures)} "
+              "excluded because they could not be read or analysed: "
+              + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})"
+                          for sid, msg in out.study.failures), file=sys.stderr)
     return 0
 
 
@@ -162,6 +170,18 @@ def _sign_arg(text: str | None) -> Any:
     return out
 
 
+def _mapping_arg(text: str, option: str) -> dict[str, str]:
+    """``force=Kraft,elongation=Weg`` -> {"force": "Kraft", "elongation": "Weg"}."""
+    out = {}
+    for part in text.split(","):
+        k, eq, v = part.partition("=")
+        if not eq or not k.strip() or not v.strip():
+            raise LigfitError(f"{option} '{text}': write channel=value pairs, e.g. "
+                              f"{option} force=Load,elongation=Extension")
+        out[k.strip()] = v.strip()
+    return out
+
+
 def cmd_docs(a: argparse.Namespace) -> int:
     """``ligfit docs [NAME]``: list the installed guides, or print one."""
     from .docs import GUIDES, guide_path
@@ -177,8 +197,18 @@ def cmd_docs(a: argparse.Namespace) -> int:
 
 def cmd_inspect(a: argparse.Namespace) -> int:
     from .io import inspect
+    from .io.inspection import import_settings
 
-    res = inspect(a.export, a.format, encoding=a.encoding, sign=_sign_arg(a.sign))
+    imp: dict[str, Any] = import_settings(a.manifest) if a.manifest else {}
+    for key, opt in (("format", a.format), ("encoding", a.encoding), ("block", a.block)):
+        if opt is not None:
+            imp[key] = opt
+    for key, opt in (("columns", a.columns), ("units", a.units)):
+        if opt:
+            imp[key] = {**imp.get(key, {}), **_mapping_arg(opt, f"--{key}")}
+    if a.sign is not None or "sign" not in imp:
+        imp["sign"] = _sign_arg(a.sign)
+    res = inspect(a.export, imp.pop("format", None), **imp)
     print(res.text())
     if a.out:
         res.write_canonical(a.out)
@@ -395,12 +425,13 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 def cmd_predict(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
+
     import numpy as np
-    import pandas as pd
 
     from .fitting import FitResult
     from .io import write_csv_atomic
     from .io.write import atomic_write_text, csv_text
+    from .prediction import predict_frame, strain_limits
     from .simulate import Measured
 
     res = FitResult.from_json(a.fit)
@@ -423,46 +454,31 @@ def cmd_predict(a: argparse.Namespace) -> int:
         print(f"ligfit: note: {' and '.join(defaulted)} not given: using the fit's reference "
               f"geometry (area {area:g} mm², length {length:g} mm, the fitted study's "
               "averages); give them for your specimen", file=sys.stderr)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # printed below, once each
-        sim = res.predict(a.strain_rate, a.max_strain, area_mm2=area, length_mm=length,
-                          protocol=proto, n=a.points)
+    # one prediction table for predict and analyze (ligfit.prediction: one extrapolation rule)
+    df, sim, pred_notes = predict_frame(res, a.strain_rate, a.max_strain, area_mm2=area,
+                                        length_mm=length, protocol=proto, n=a.points,
+                                        band=a.band)
+    band_notes = [w for w in pred_notes if w.startswith("band: ")]
+    first = ["strain_rate_per_s", "time_s", "elongation_mm", "force_N"]  # CURVE.csv's order
+    df = df[first + [c for c in df.columns if c not in first]]
     geometry_notes = _geometry_warnings(res, a.area_mm2, a.length_mm)
     if len(sim.elongation_mm) and float(np.max(sim.elongation_mm)) <= 0:
         geometry_notes.append("the history never stretches the specimen beyond its resting "
                               "length (elongation <= 0 throughout): every force is 0 (check "
                               "the sign of the elongation column)")
-    for w in list(sim.meta.get("warnings", [])) + geometry_notes:
+    for w in list(sim.meta.get("warnings", [])) + geometry_notes + band_notes:
         print(f"ligfit: warning: {w}", file=sys.stderr)
+    _, old_fit = strain_limits(res)
+    if old_fit:
+        print(f"ligfit: note: {old_fit}", file=sys.stderr)
     synthetic = res.settings.get("data") == "SYNTHETIC"
     if synthetic and not a.quiet:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
               "based on measurements", file=sys.stderr)
-    # per row: beyond the fitted strains, or at a rate outside the fitted ones (every row)
-    rates = np.asarray(sim.log_strain_rate_per_s, float)
-    rate = a.strain_rate if a.strain_rate else (float(rates[rates > 0].max()) if np.any(
-        rates > 0) else None)  # a history: its fastest rate, as predict() judges it
-    rate_out = bool(res.extrapolation(rate, None))
-    fitted_strain = float(res.settings.get("max_strain") or np.inf)
-    beyond = np.asarray(sim.elongation_mm) / length > fitted_strain * (1 + 1e-9)
-    df = pd.DataFrame({"strain_rate_per_s": a.strain_rate if a.strain_rate else np.nan,
-                       "time_s": sim.time_s, "elongation_mm": sim.elongation_mm,
-                       "force_N": sim.force_N, "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                       "extrapolated": rate_out | beyond})
-    band_notes: list[str] = []
-    if a.band is not None:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            _, lo, hi = res.band(a.band, a.strain_rate, a.max_strain, area_mm2=area,
-                                 length_mm=length, protocol=proto, n=a.points)
-        band_notes = [f"band: {w.message}" for w in caught]
-        for w in band_notes:
-            print(f"ligfit: warning: {w}", file=sys.stderr)
-        df["force_low_N"], df["force_high_N"] = lo, hi
-        if not a.quiet:
-            print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
-                  "predicted between force_low_N and force_high_N (population spread and "
-                  "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
+    if a.band is not None and not a.quiet:
+        print(f"ligfit: note: band: {a.band:.0%} of specimens of this geometry are "
+              "predicted between force_low_N and force_high_N (population spread and "
+              "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
     if a.out:
         meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
                 "model": res.model.name, "protocol": sim.protocol, "area_mm2": area,
@@ -470,7 +486,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
                 "geometry": ("the fit's reference geometry (not given)" if defaulted
                              else "given on the command line"),
                 "defaulted": defaulted,
-                "extrapolated": bool(sim.meta.get("extrapolated", False)),
+                "extrapolated": bool(df["extrapolated"].any()),
                 "warnings": list(sim.meta.get("warnings", [])) + geometry_notes + band_notes,
                 **({"band": a.band} if a.band is not None else {}),
                 **({"data": "SYNTHETIC"} if synthetic else {})}
@@ -738,8 +754,13 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--predict-rates", type=_positive("1/s"), nargs="+", metavar="R",
                        help="nominal strain rates (1/s) to predict beside the tested ones; "
                             "default: the manifest's [report] prediction_rates_per_s, else "
-                            "0.1 1")
+                            "the tested rates, their geometric midpoints and a decade above "
+                            "the top rate")
         study_opts(q)
+        q.add_argument("--keep-going", action="store_true",
+                       help="a specimen that cannot be read or analysed is excluded with its "
+                            "problem as the reason and the rest are analysed (default: list "
+                            "every problem, exit 2, write nothing)")
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -803,6 +824,15 @@ def build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--sign", default=None, metavar="SIGN",
                      help="auto, flip or none (default none: as read), or per channel, "
                      "e.g. force=flip,elongation=none")
+    ins.add_argument("--manifest", default=None, metavar="STUDY.toml",
+                     help="apply the manifest's [import] settings as analyze would (options "
+                     "given here override them)")
+    ins.add_argument("--columns", default=None, metavar="MAP",
+                     help="channel=column pairs, e.g. force=Kraft,elongation=Weg")
+    ins.add_argument("--units", default=None, metavar="MAP",
+                     help="channel=unit pairs, e.g. force=kN")
+    ins.add_argument("--block", default=None, type=int, metavar="N",
+                     help="read data block N (1-based) of a file that holds several")
     ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
                      help="write time_s,elongation_mm,force_N (N, mm, s) atomically")
     ins.set_defaults(func=cmd_inspect)
@@ -979,7 +1009,11 @@ def _main(argv: list[str] | None = None) -> int:
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
             return int(a.func(a))
     except LigfitError as exc:
-        print(f"ligfit: error: {terminal_line(exc)}", file=sys.stderr)
+        # several specimens' problems (io.study.SpecimenProblemError): one line each
+        lines = getattr(exc, "lines", None) or [exc]
+        print(f"ligfit: error: {terminal_line(lines[0])}", file=sys.stderr)
+        for line in lines[1:]:
+            print(f"  {terminal_line(line)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, UnicodeError) as exc:
         print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",

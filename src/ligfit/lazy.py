@@ -29,7 +29,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.output.review", "ligfit.output.validation", "ligfit.datasets.demo",
         "ligfit.properties", "ligfit.fitting", "ligfit.models", "ligfit.simulate",
         "ligfit.export.opensim", "ligfit.threads", "ligfit.docs", "ligfit.plan",
-        "ligfit.repeated", "numpy", "pandas")},
+        "ligfit.repeated", "ligfit.io.inspection", "ligfit.prediction", "numpy")},
     "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
     "ligfit.output.figures": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},
@@ -47,6 +47,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
     "ligfit.io.readers": {"openpyxl": _OPTIONAL, "difflib": _TODO, "pandas": _TODO},
     "ligfit.io.study": {"openpyxl": _OPTIONAL, "tqdm": _OPTIONAL},
+    "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
     "ligfit.io.text": {"io": _TODO, "pandas": _TODO},
     "ligfit.properties": {"tqdm": _OPTIONAL, "scipy.ndimage": _SCIPY},
     "ligfit.stats": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
@@ -54,5 +55,6 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.io.protocol": {"scipy.signal": _SCIPY},
     "ligfit.models.qlv": {"scipy.special": _SCIPY},
     "ligfit.datasets.demo": {"scipy.optimize": _SCIPY},
+    "ligfit.protocol_properties": {"scipy.optimize": _SCIPY},
     "ligfit.datasets.synthetic": {"pathlib": _TODO, "pandas": _TODO},
 }

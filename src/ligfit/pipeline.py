@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -18,7 +18,7 @@ import pandas as pd
 
 from .constants import COMPARED_MODELS
 from .datasets.literature import load_literature
-from .errors import BandWarning, InputFileError, LigfitError
+from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -26,19 +26,24 @@ from .fitting import (
     leave_one_rate_out,
     loro_verdict,
 )
-from .fitting.validation import comparison_rows, comparison_table
-from .io.study import Study, load_study, marked_synthetic, missing_group
+from .fitting.validation import comparison_rows, comparison_table, distinct_rates
+from .io.study import SpecimenProblemError, Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
+from .prediction import default_prediction_rates, prediction_table
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
+    NoFailureDropWarning,
     analysis_notes,
+    analyze_specimen,
     analyze_study,
+    geometry_outliers,
     properties_table,
     study_settings,
 )
+from .protocol_properties import cycles_table
 from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
 from .settings import (
     ANALYZE_FIT_DEFAULTS,
@@ -55,6 +60,10 @@ from .stats import (
     group_statistics,
     rupture_sites,
 )
+
+#: no longer the default (issue 28): the study's rates, their midpoints and a decade above
+#: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
+DEFAULT_PREDICTION_RATES = (0.1, 1.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,6 +104,8 @@ class AnalysisOutput:
     mixed_model: pd.DataFrame | None = None
     #: what the repeated-measures analysis compared, and why independent tests were skipped
     repeated_notes: tuple[str, ...] = ()
+    #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
+    cycles: pd.DataFrame | None = None
     #: the effective settings by section (:func:`effective_settings`)
     settings: dict[str, Any] = field(default_factory=dict)
 
@@ -151,11 +162,67 @@ class StatsOutput:
     synthetic: bool = False
 
 
+def _no_analysis(reason: str) -> CurveAnalysis:
+    """The analysis of a specimen that could not be analysed: every value NaN."""
+    nan = float("nan")
+    return CurveAnalysis(failure_force_N=nan, failure_elongation_mm=nan,
+                         stiffness_N_per_mm=nan, energy_to_failure_Nmm=nan,
+                         failure_stress_MPa=nan, failure_strain=nan, youngs_modulus_MPa=nan,
+                         strain_energy_density_mJ_per_mm3=nan, linear_start_mm=nan,
+                         linear_end_mm=nan, linear_r2=nan, linear_method="none", toe_end_mm=nan,
+                         yield_elongation_mm=nan, yield_force_N=nan, zero_offset_mm=nan,
+                         zero_index=0, failure_index=0, has_failure_drop=False,
+                         warnings=(reason,))
+
+
+def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool = False
+                          ) -> tuple[list[CurveAnalysis], Study]:
+    """Analyse every specimen; collect every problem before any is reported.
+
+    Returns the analyses and the study; with ``keep_going`` a specimen that could not be
+    read (``Study.failures`` from :func:`~ligfit.io.load_study`) or analysed is excluded with
+    its problem as the reason and has an all-NaN analysis.  Without it, any problem raises
+    :class:`~ligfit.io.study.SpecimenProblemError` listing them all, one line each.
+    """
+    settings = study_settings(full)
+    first: LigfitError | None = None
+    if not full.failures:
+        try:
+            return analyze_study(full, settings, progress=progress), full
+        except LigfitError as exc:
+            first = exc  # analyse the others too, then report every problem together
+    unread = dict(full.failures)
+    problems = list(full.failures)
+    analyses: list[CurveAnalysis] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NoFailureDropWarning)
+        for sp in full.specimens:
+            if sp.id in unread:
+                analyses.append(_no_analysis(sp.exclude_reason))
+                continue
+            try:
+                analyses.append(analyze_specimen(sp, settings))
+            except LigfitError as exc:
+                problems.append((sp.id, str(exc)))
+                analyses.append(_no_analysis(f"could not be analysed: {exc}"))
+    if not keep_going:
+        if len(problems) == 1 and first is not None:
+            raise first  # one problem: as itself
+        raise SpecimenProblemError(full.source, problems, analysed=True)
+    failed = {sid for sid, _ in problems if sid not in unread}
+    full = replace(full.with_exclusions({sid: f"could not be analysed: {msg}"
+                                         for sid, msg in problems if sid in failed}),
+                   failures=tuple(problems))
+    return [replace(a, warnings=a.warnings + tuple(w)) if w else a
+            for a, w in zip(analyses, geometry_outliers(full), strict=True)], full
+
+
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None, independent: bool = False) -> AnalysisOutput:
+        helper: Helper | None = None, independent: bool = False,
+        keep_going: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
     Parameters
@@ -185,13 +252,19 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         comparison models, which then run beside the main fit.  The helper computes with
         one BLAS thread: the result is bit-identical to a run without it when the caller
         does the same (as the command line does).
+    keep_going : bool
+        A specimen that cannot be read or analysed is marked excluded with its problem as the
+        reason (``Study.failures`` lists them) and the rest are analysed.  Default: every
+        specimen is read and analysed, then all problems are raised together
+        (:class:`~ligfit.io.study.SpecimenProblemError`).
 
     Returns
     -------
     AnalysisOutput
     """
     say = log or (lambda msg: None)
-    full = study if isinstance(study, Study) else load_study(study, progress=progress)
+    full = study if isinstance(study, Study) else load_study(study, progress=progress,
+                                                              keep_going=True)
     say(f"read {len(full)} specimens from {full.source}")
     report_settings = full.report_settings
     if report_settings.literature and full.tissue.upper() != "ACL":
@@ -200,7 +273,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                              f"study's tissue is '{full.tissue}' (the rows would be ignored)",
                              "set [study] tissue = \"ACL\" or drop literature")
     settings = study_settings(full)
-    all_analyses = analyze_study(full, settings, progress=progress)
+    all_analyses, full = analyze_keeping_going(full, progress=progress, keep_going=keep_going)
+    if full.failures:
+        say(f"kept going: {len(full.failures)} specimen(s) excluded: "
+            + ", ".join(sid for sid, _ in full.failures))
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
     ramps = ramp_table(full, all_analyses, strains=settings.ramp_strains)
@@ -252,10 +328,14 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     # back those the helper has not begun (the paper-mode fit first, after its main fit)
     helper = helper if helper is not None and shareable(st) else Helper()
     others = [m for m in COMPARED_MODELS if m != mname]
+    # validation runs over distinct rates (not groups) whenever at least three are present
+    rates_distinct = distinct_rates(st, analyses, ms, origin)
+    n_rates = len(rates_distinct)
+    loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
                               mode=fs.mode, max_points_per_curve=500, origin=origin,
                               n_starts=fs.starts)
-                for m in others] if compare and len(st.groups) > 2 else None
+                for m in others] if compare and loro_ok else None
     # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
     paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
                                                         per_specimen=False),
@@ -271,37 +351,26 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
-    rates = tuple(prediction_rates or report_settings.prediction_rates_per_s)
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
-    pred_rows = []
-    notes: list[str] = []
-    for r in sorted(set(tested) | set(float(x) for x in rates)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # collected below for the report
-            sim = res.predict(r, ms)
-        notes.extend(f"prediction at {r:g} 1/s: {w}" for w in sim.meta.get("warnings", []))
-        frame = pd.DataFrame({"strain_rate_per_s": r, "elongation_mm": sim.elongation_mm,
-                              "force_N": sim.force_N, "time_s": sim.time_s,
-                              "log_strain_rate_per_s": sim.log_strain_rate_per_s,
-                              "tested": r in tested,
-                              "extrapolated": bool(sim.meta.get("extrapolated"))})
-        if band is not None:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                _, lo, hi = res.band(band, r, ms)
-            for w in caught:  # the band's caveats go to the report; the rest on, as raised
-                if issubclass(w.category, BandWarning):
-                    notes.append(f"prediction at {r:g} 1/s: band: {w.message}")
-                else:
-                    warnings.warn(w.message, w.category, stacklevel=1)
-            frame["force_low_N"], frame["force_high_N"] = lo, hi
-        pred_rows.append(frame)
-    predictions = pd.concat(pred_rows, ignore_index=True)
+    rates = tuple(prediction_rates or report_settings.prediction_rates_per_s
+                  or default_prediction_rates(tested))
+    # each rate's curve stops at the strain measured at its nearest fitted rate, unless
+    # --max-strain asks for more (rows beyond the data are then marked extrapolated)
+    predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:
         say(n)
     lit = load_literature(report_settings.literature) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
-    if len(st.groups) > 2:
+    if not loro_ok:
+        why = (f"leave-one-rate-out and the model comparison did not run: the study has "
+               f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
+               + ", ".join(f"{r:g}" for r in rates_distinct)
+               + " 1/s; rates within 10 % of each other or from one crosshead speed count as "
+               "one) and they need at least "
+               "3 (two to fit, one to hold out)")
+        notes.insert(0, why)
+        say(why)
+    else:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms, mode=fs.mode,
                                   max_points_per_curve=200, origin=origin, initial=res)
@@ -328,6 +397,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
                           mixed_model=mm if len(mm) else None,
                           repeated_notes=tuple(rm_notes),
+                          cycles=cycles_table(full),
                           settings=effective_settings(full, fs, report_settings.replace(
                               prediction_rates_per_s=rates)))
 

@@ -532,11 +532,14 @@ class ImportSettings(_Section):
     units: dict[str, str] | None = _opt(None, _optional(_text_map), "channel -> unit")
     delimiter: str | None = _opt(None, _optional(_text), "field delimiter")
     decimal: str | None = _opt(None, _optional(_choice(".", ",")), "decimal mark")
+    wide: str | None = _opt(None, _optional(_text), "the channel of a table with one curve "
+                            "per column (file = \"table.csv#COLUMN\")")
 
     def reader_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`ligfit.io.read_curve` (not ``format``)."""
         return {"encoding": self.encoding, "block": self.block, "columns": self.columns,
-                "units": self.units, "delimiter": self.delimiter, "decimal": self.decimal}
+                "units": self.units, "delimiter": self.delimiter, "decimal": self.decimal,
+                "wide": self.wide}
 
 
 def _ramp_strains(v: Any) -> tuple[float, ...]:
@@ -719,17 +722,15 @@ class FitSettings(_Section):
 #: "auto"``); everything else as :class:`FitSettings`
 ANALYZE_FIT_DEFAULTS = FitSettings(intervals="auto")
 
-#: nominal strain rates (1/s) predicted beside the tested ones
-DEFAULT_PREDICTION_RATES = (0.1, 1.0)
-
-
 @dataclass(frozen=True)
 class ReportSettings(_Section):
     """``[report]``: what the analysis adds to its report."""
 
     SECTION: ClassVar[str] = "report"
 
-    prediction_rates_per_s: tuple[float, ...] = _opt(DEFAULT_PREDICTION_RATES, _rates)
+    #: nominal strain rates (1/s) predicted beside the tested ones; None: the tested rates,
+    #: their midpoints and a decade above (:func:`ligfit.prediction.default_prediction_rates`)
+    prediction_rates_per_s: tuple[float, ...] | None = _opt(None, _optional(_rates))
     literature: str | None = _opt(None, _optional(_text), "extra literature rows (CSV)")
     figures: tuple[str, ...] = _opt(DEFAULT_FIGURE_FORMATS, _formats, "figure formats")
 

@@ -15,7 +15,7 @@ from ..models.base import REGISTRY
 from ..properties import CurveAnalysis
 from .core import fit
 from .curves import paper_curves, prepare_curves
-from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL
+from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL, design_of
 from .problem import _goodness
 from .result import FitResult
 
@@ -67,12 +67,17 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                                 max_points_per_curve=max_points_per_curve,
                                 origin="recorded" if origin == "fit" else origin)
     rows = []
-    groups = list(dict.fromkeys(c.group for c in curves))
-    for g in groups:
-        train = [c for c in curves if c.group != g]
-        test = [c for c in curves if c.group == g]
+    # held out by distinct rate (the design check's: within 10 % or one crosshead speed),
+    # not by group: a group tested at several rates keeps its other rates in training
+    design = design_of(curves)
+    key = [design.rate_index(float(c.strain_rate_per_s)) for c in curves]
+    for rk in sorted(set(key)):
+        train = [c for c, k in zip(curves, key, strict=True) if k != rk]
+        test = [c for c, k in zip(curves, key, strict=True) if k == rk]
         if not train:
             continue
+        names = list(dict.fromkeys(c.group for c in test))
+        g = names[0] if len(names) == 1 else f"{design.rates[rk].rate_per_s:g}"
         r = fit(train, model, max_strain=max_strain, **kwargs)
         y = np.concatenate([c.force_N for c in test])
         yhat = np.concatenate([c.area_mm2 * r.model.stress_along_MPa(c.time_s, c.log_strain,
@@ -87,6 +92,20 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
                      "nrmse": gd["nrmse"], "train_r2": r.goodness["r2"],
                      **{f"fit_{k}": v for k, v in r.values().items()}})
     return pd.DataFrame(rows)
+
+
+def distinct_rates(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
+                   max_strain: float = 0.3, origin: str = "recorded") -> list[float]:
+    """The distinct rates (1/s) of a study's included specimens, as the design check
+    (:func:`ligfit.fitting.design.design_of`) merges them: within 10 % or from one crosshead
+    speed; a ``ramps`` record contributes each of its ramps."""
+    st = study.included()
+    if analyses is not None and len(analyses) == len(study.specimens) != len(st.specimens):
+        analyses = [a for sp, a in zip(study.specimens, analyses, strict=True)
+                    if not sp.excluded]
+    curves = prepare_curves(st, analyses, max_strain, max_points_per_curve=50,
+                            origin="recorded" if origin == "fit" else origin)
+    return [r.rate_per_s for r in design_of(curves).rates]
 
 
 def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> str:
