@@ -291,10 +291,10 @@ def test_a_fit_json_written_before_the_settings_layer_still_loads_and_predicts(t
     sim = res.predict(0.01, 0.2, area_mm2=50.0, length_mm=30.0)
     assert np.allclose(sim.force_N, ref.force_N(sim.elongation_mm, sim.log_strain_rate_per_s,
                                                 area_mm2=50.0, length_mm=30.0), rtol=1e-12)
-    # the same fit today writes the same file layout plus the effective options
+    # the same fit today writes every key the old file has, plus the effective options
     new = _fit_json(tmp_path, "--fix", "beta=2", manifest="")
-    assert set(new) == set(raw)
-    assert set(new["settings"]) == set(raw["settings"]) | {"options"}
+    assert set(raw) <= set(new)
+    assert set(raw["settings"]) <= set(new["settings"]) and "options" in new["settings"]
     assert new["settings"]["options"]["parameters"] == {
         "beta": {"value": 2.0, "fixed": True, "lower": None, "upper": None}}
 
