@@ -24,12 +24,33 @@ _TODO = ("no start-up reason: kept only because the module is being rewritten in
 
 LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.study", "ligfit.io.write", "ligfit.pipeline", "ligfit.stats",
-        "ligfit.parallel", "ligfit.output.tables", "ligfit.output.write",
-        "ligfit.output.review", "ligfit.output.validation", "ligfit.datasets.demo",
-        "ligfit.properties", "ligfit.fitting", "ligfit.models", "ligfit.simulate",
-        "ligfit.export.opensim", "ligfit.threads", "ligfit.docs", "ligfit.plan",
-        "ligfit.repeated", "ligfit.io.inspection", "ligfit.prediction", "numpy")},
+        "ligfit.threads",)},
+    "ligfit.cli.commands.analyze": {m: _CLI for m in (
+        "ligfit.datasets.demo", "ligfit.output.tables", "ligfit.output.write",
+        "ligfit.parallel", "ligfit.pipeline", "ligfit.repeated")},
+    "ligfit.cli.commands.docs": {m: _CLI for m in (
+        "ligfit.docs",)},
+    "ligfit.cli.commands.export": {m: _CLI for m in (
+        "ligfit.export.opensim", "ligfit.fitting")},
+    "ligfit.cli.commands.fit": {m: _CLI for m in (
+        "ligfit.fitting", "ligfit.models", "ligfit.properties")},
+    "ligfit.cli.commands.inspect": {m: _CLI for m in (
+        "ligfit.io", "ligfit.io.inspection")},
+    "ligfit.cli.commands.plan": {m: _CLI for m in (
+        "ligfit.fitting", "ligfit.io", "ligfit.plan")},
+    "ligfit.cli.commands.predict": {m: _CLI for m in (
+        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.prediction",
+        "ligfit.simulate", "numpy")},
+    "ligfit.cli.commands.properties": {m: _CLI for m in (
+        "ligfit.io", "ligfit.io.write", "ligfit.properties")},
+    "ligfit.cli.commands.review": {m: _CLI for m in (
+        "ligfit.io.write", "ligfit.output.review", "ligfit.properties")},
+    "ligfit.cli.commands.stats": {m: _CLI for m in (
+        "ligfit.output.tables", "ligfit.output.write", "ligfit.pipeline")},
+    "ligfit.cli.commands.validate": {m: _CLI for m in (
+        "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
+    "ligfit.cli.common": {m: _CLI for m in (
+        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.properties", "ligfit.stats")},
     "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
     "ligfit.output.figures": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},

@@ -1,0 +1,96 @@
+"""Command line: parses arguments, calls the Python API, prints, maps errors to exit codes.
+
+Command modules are imported inside the command functions (lazy: start-up time) so that
+``ligfit --version`` and ``--help`` load no numpy, scipy, pandas, matplotlib, Jinja2 or
+openpyxl (checked by tests/test_startup.py).
+
+One module per command (:mod:`ligfit.cli.commands`), the parser in
+:mod:`ligfit.cli.parser`, what the commands share in :mod:`ligfit.cli.common`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+
+from ..constants import MODEL_NAMES
+from ..errors import LigfitError
+from ..neutral import escaped_terminal, terminal_line
+from . import common
+from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, _refuse_out_on_input
+from .parser import build_parser
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "MODEL_NAMES", "build_parser", "entry",
+           "main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Every line printed shows control characters escaped (:mod:`ligfit.neutral`).
+    """
+    with escaped_terminal():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    a = parser.parse_args(argv)
+    a.argv = argv
+    try:
+        _refuse_out_on_input(a)
+        from ..threads import blas_limit_for_command
+
+        # tall thin matrices: a second BLAS thread only costs (see ligfit.threads)
+        with blas_limit_for_command(), warnings.catch_warnings():
+            if not os.environ.get("LIGFIT_DEBUG"):  # library warnings are not for users
+                warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
+            return int(a.func(a))
+    except LigfitError as exc:
+        # several specimens' problems (io.study.SpecimenProblemError): one line each
+        lines = getattr(exc, "lines", None) or [exc]
+        print(f"ligfit: error: {terminal_line(lines[0])}", file=sys.stderr)
+        for line in lines[1:]:
+            print(f"  {terminal_line(line)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (OSError, UnicodeError) as exc:
+        print(f"ligfit: error: {terminal_line(exc)}; check the path and permissions",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("ligfit: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not bad input: say so in one line
+        if os.environ.get("LIGFIT_DEBUG"):
+            raise
+        print(f"ligfit: internal error ({exc.__class__.__name__}: {terminal_line(exc)}); this "
+              "is a bug in ligfit, please report it; rerun with LIGFIT_DEBUG=1 for the traceback",
+              file=sys.stderr)
+        return 1
+
+
+def entry() -> None:
+    """The ``ligfit`` command (and ``python -m ligfit``): :func:`main`, then the process ends
+    at once with its exit code.
+
+    Every output is written, renamed into place and closed, and the helper process ended,
+    before :func:`main` returns; what is left is the interpreter's tear-down of each module
+    and object, 0.2-0.35 s after a demo run (7 % of it), which changes nothing.  So the
+    standard streams are flushed and the process ended (``os._exit``).
+    :func:`main` itself, called from Python, returns as usual.
+    """
+    common.one_command_process = True
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (ligfit ... | head): nothing to save
+            pass
+    os._exit(code)
+
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()

@@ -1,0 +1,1 @@
+"""One module per command: ``cmd_<name>(args) -> exit code``."""

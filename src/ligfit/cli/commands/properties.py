@@ -1,0 +1,36 @@
+"""``ligfit properties``: argv to settings, one call of the API, what is printed."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ...neutral import write_data
+from ...output.folder import check_out_file
+from ..common import (
+    _load,
+    _print_checks,
+    _print_specimen_warnings,
+)
+
+
+def cmd_properties(a: argparse.Namespace) -> int:
+    check_out_file(a.out)  # before any data is read or heavy module loaded
+    from ...io import write_csv_atomic
+    from ...io.write import csv_text
+    from ...properties import analyze_study, properties_table
+
+    st = _load(a, a.study)
+    analyses = analyze_study(st, progress=not a.quiet)
+    df = properties_table(st, analyses=analyses)
+    if a.quiet:  # the serious warnings, even when quiet
+        _print_specimen_warnings(df)
+    else:  # every warning, one line per specimen
+        _print_checks(st, analyses)
+    if a.out:
+        write_csv_atomic(a.out, df)
+        if not a.quiet:
+            print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
+    else:
+        write_data(csv_text(df))
+    return 0

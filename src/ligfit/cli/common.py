@@ -1,0 +1,192 @@
+"""What every command shares: loading a study with the run's overrides and exclusions,
+printing its checks, option texts of the form NAME=VALUE, exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ..errors import LigfitError
+from ..output import folder as _folder
+
+#: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
+#: ends when the command does: only there may a run freeze the garbage collector's view
+#: of its imports.
+one_command_process = False
+
+
+EXIT_BAD_INPUT = 2
+
+
+EXIT_INTERRUPTED = 130
+
+
+STUDY_HELP = ("the study: a specimen sheet (CSV or XLSX, one row per specimen, curve paths "
+              "relative to the sheet) or a TOML manifest pointing to one (see "
+              "`ligfit docs file-formats`)")
+
+
+def _log(start: float) -> Any:
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - start:5.1f} s] {msg}", file=sys.stderr, flush=True)
+    return say
+
+
+def _command(a: argparse.Namespace) -> list[str]:
+    return ["ligfit", *getattr(a, "argv", [])]
+
+
+def _load(a: argparse.Namespace, path: Any) -> Any:
+    """The study with the run's ``--overrides`` and ``--exclude`` applied (in that order)."""
+    from ..io import load_study
+    from ..io.study import parse_exclude_option
+
+    # analyze reads every specimen before reporting a problem (--keep-going: the rest go on)
+    st = load_study(path, progress=not getattr(a, "quiet", False),
+                    keep_going=hasattr(a, "keep_going"))
+    _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
+    if getattr(a, "overrides", None):
+        st = st.with_overrides(a.overrides)
+    if getattr(a, "exclude", None):
+        st = st.with_exclusions(parse_exclude_option(a.exclude))
+    return st
+
+
+def _inputs(a: argparse.Namespace) -> list[Any]:
+    return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
+                                          "overrides")]
+
+
+def _mapping_arg(text: str, option: str) -> dict[str, str]:
+    """``force=Kraft,elongation=Weg`` -> {"force": "Kraft", "elongation": "Weg"}."""
+    out = {}
+    for part in text.split(","):
+        k, eq, v = part.partition("=")
+        if not eq or not k.strip() or not v.strip():
+            raise LigfitError(f"{option} '{text}': write channel=value pairs, e.g. "
+                              f"{option} force=Load,elongation=Extension")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _print_checks(study: Any, analyses: Any) -> None:
+    """After a run: the study's notes, then one line per specimen that has warnings."""
+    from ..pipeline import specimen_warnings, study_checks
+
+    for note in study_checks(study):
+        print(f"check: {note}", file=sys.stderr)
+    for sid, ws in specimen_warnings(study, analyses).items():
+        print(f"check: {sid}: {'; '.join(ws)}", file=sys.stderr)
+
+
+def _unit(group_by: str) -> str:
+    from ..stats import group_unit
+
+    u = group_unit(group_by)
+    return f" {u}" if u else ""
+
+
+def _print_specimen_warnings(df: Any) -> None:
+    """Plausibility, protocol and geometry warnings: one line per specimen on stderr."""
+    from ..properties import specimen_warnings
+
+    for line in specimen_warnings(df):
+        print(f"ligfit: warning: {line}", file=sys.stderr)
+
+
+def _sign_arg(text: str | None) -> Any:
+    """``auto``/``flip``/``none`` or ``force=flip,elongation=none``."""
+    if text is None:
+        return "none"
+    if "=" not in text:
+        return text
+    out = {}
+    for part in text.split(","):
+        k, _, v = part.partition("=")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
+    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten),
+    whose settings file beside it (predict's ``CURVE.csv.json``) is one, or, for an output
+    folder, the folder of one."""
+    out = getattr(a, "out", None)
+    if not out:
+        return
+    inputs = [*_inputs(a), *extra]
+    sidecar = f"{out}.json" if getattr(a, "command", "") == "predict" else None
+    for src in inputs:
+        if src and _same_file(Path(out), Path(src)):
+            raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
+                              "destroy it: give another output name")
+        if src and sidecar and _same_file(Path(sidecar), Path(src)):
+            raise LigfitError(f"--out {out}: its settings file {sidecar} would replace the "
+                              f"input file {src}: give another output name (e.g. --out "
+                              f"{out}.csv)")
+    if getattr(a, "command", "") in ("analyze", "demo", "stats", "validate"):
+        _folder.refuse_input_folder(out, inputs)
+
+
+def _label(text: str) -> tuple[str, str]:
+    k, sep, v = text.partition("=")
+    if not sep or not k.strip() or not v.strip():
+        raise LigfitError(f"--label takes GROUP=LABEL (e.g. 0.003=A); found '{text}'")
+    return k.strip(), v.strip()
+
+
+def _bound(text: str) -> tuple[str, tuple[float, float]]:
+    k, sep, v = text.partition("=")
+    lo, colon, hi = v.partition(":")
+    try:
+        if not (sep and colon):
+            raise ValueError
+        b = (float(lo), float(hi))
+        if not b[0] < b[1]:
+            raise ValueError
+        return k.strip(), b
+    except ValueError:
+        raise LigfitError(f"--bound takes NAME=LOW:HIGH with LOW < HIGH (e.g. alpha=0.1:5); "
+                          f"found '{text}'") from None
+
+
+def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[str, float]:
+    k, sep, v = text.partition("=")
+    try:
+        if not sep or not k.strip():
+            raise ValueError
+        f = float(v)
+        if not math.isfinite(f):
+            raise ValueError
+        return k.strip(), f
+    except ValueError:
+        raise LigfitError(f"{option} takes NAME=VALUE with a finite number (e.g. {example}); "
+                          f"found '{text}'") from None
+
+
+def _geometry_warnings(res: Any, area_mm2: float | None, length_mm: float | None) -> list[str]:
+    """A given geometry more than 4x off the fitted specimens' averages (the fit's reference
+    geometry): metres typed as millimetres, cm² as mm².  Forces scale with the area and the
+    rate and strain with the length, so such a prediction looks plausible and is not."""
+    from ..properties import geometry_off
+
+    out = []
+    for opt, v, key, unit in (("--area-mm2", area_mm2, "reference_area_mm2", "mm²"),
+                              ("--length-mm", length_mm, "reference_length_mm", "mm")):
+        note = geometry_off(opt, v, float(res.settings.get(key) or 0.0), unit,
+                            "the fitted specimens' average") if v is not None else None
+        if note:
+            out.append(f"{note} The prediction scales with it")
+    return out
