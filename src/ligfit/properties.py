@@ -46,22 +46,26 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .errors import AnalysisError, LigfitError
+from .errors import AnalysisError
 from .io.study import Specimen, Study
 from .progress import terminal
+from .protocol_properties import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
 from .segments import (
     is_failure_test,
     protocol_of,
     record_protocol,
     specimen_ramps,
 )
+
+# moved to ligfit.settings (every setting record lives there); re-exported for old imports
+from .settings import AnalysisSettings
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -88,80 +92,6 @@ def specimen_warnings(table: pd.DataFrame) -> list[str]:
 
 class NoFailureDropWarning(UserWarning):
     """The curve has no drop after its peak; failure was taken at the maximum force."""
-
-
-@dataclass(frozen=True)
-class AnalysisSettings:
-    """Parameters of the curve analysis (see the module docstring for the method)."""
-
-    zero_force_fraction: float = 0.01
-    zero_force_N: float | None = None
-    drop_fraction: float = 0.2
-    linear_method: str = "force-band"
-    force_band: tuple[float, float] = (0.2, 0.8)
-    window_fraction: float = 0.2
-    smoothing_points: int = 0
-    yield_tolerance: float = 0.05
-    yield_method: str = "tolerance"
-    yield_offset: float = 0.002
-    ramp_strains: tuple[float, ...] = (0.01, 0.02, 0.03)
-    plausible_failure_strain: tuple[float, float] = (0.005, 3.0)
-    plausible_modulus_MPa: tuple[float, float] = (0.1, 10000.0)
-    plausible_failure_stress_MPa: tuple[float, float] = (0.01, 500.0)
-    min_linear_r2: float = 0.9
-    early_failure_fraction: float = 0.02
-
-    def __post_init__(self) -> None:
-        lo, hi = self.force_band
-        ranges = (self.plausible_failure_strain, self.plausible_modulus_MPa,
-                  self.plausible_failure_stress_MPa)
-        checks = [
-            (0 < self.zero_force_fraction < 0.5, "zero_force_fraction must be in (0, 0.5)"),
-            (self.zero_force_N is None or self.zero_force_N > 0, "zero_force_N must be > 0"),
-            (0 < self.drop_fraction < 1, "drop_fraction must be in (0, 1)"),
-            (self.linear_method in {"force-band", "max-slope"},
-             "linear_method must be 'force-band' or 'max-slope'"),
-            (0 <= lo < hi <= 1, "force_band must be two fractions 0 <= low < high <= 1"),
-            (0 < self.window_fraction < 1, "window_fraction must be in (0, 1)"),
-            (self.smoothing_points >= 0, "smoothing_points must be >= 0"),
-            (0 < self.yield_tolerance < 1, "yield_tolerance must be in (0, 1)"),
-            (self.yield_method in {"tolerance", "offset"},
-             "yield_method must be 'tolerance' or 'offset'"),
-            (0 < self.yield_offset < 0.5, "yield_offset must be a strain in (0, 0.5), "
-             "e.g. 0.002"),
-            (all(0 < e < 3 for e in self.ramp_strains),
-             "ramp_strains must be strains (fractions) in (0, 3), e.g. [0.01, 0.02]"),
-            (all(len(r) == 2 and 0 <= r[0] < r[1] for r in ranges),
-             "plausible_* ranges must be two numbers 0 <= low < high"),
-            (0 <= self.min_linear_r2 <= 1, "min_linear_r2 must be in [0, 1]"),
-            (0 <= self.early_failure_fraction < 1, "early_failure_fraction must be in [0, 1)"),
-        ]
-        for ok, msg in checks:
-            if not ok:
-                raise LigfitError(f"{msg}; fix the [analysis] settings")
-
-    @classmethod
-    def from_mapping(cls, m: dict[str, Any] | None) -> AnalysisSettings:
-        m = dict(m or {})
-        names = {f.name for f in fields(cls)}
-        bad = set(m) - names
-        if bad:
-            raise LigfitError(f"unknown analysis setting(s) {sorted(bad)}; use {sorted(names)}")
-        if "ramp_strains" in m:
-            try:
-                m["ramp_strains"] = tuple(float(v) for v in m["ramp_strains"])
-            except (TypeError, ValueError):
-                raise LigfitError(f"ramp_strains must be a list of strains; found "
-                                  f"{m['ramp_strains']!r}; fix the [analysis] settings") from None
-        for key in ("force_band", "plausible_failure_strain", "plausible_modulus_MPa",
-                    "plausible_failure_stress_MPa"):
-            if key in m:
-                try:
-                    m[key] = tuple(float(v) for v in m[key])
-                except (TypeError, ValueError):
-                    raise LigfitError(f"{key} must be two numbers [low, high]; found "
-                                      f"{m[key]!r}; fix the [analysis] settings") from None
-        return cls(**m)
 
 
 @dataclass(frozen=True)
@@ -596,8 +526,6 @@ def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
     from).  ``subfailure`` without a manual linear region: stiffness and modulus are fitted
     over the top of the loading ramp (force 80-100 % of the peak), and the method says so.
     """
-    from .protocol_properties import TOP_BAND, top_of_ramp
-
     rp = record_protocol(spec)
     if rp.failure_test:
         return a
@@ -633,7 +561,7 @@ def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
 def study_settings(study: Study, **overrides: Any) -> AnalysisSettings:
     """Analysis settings of a study's manifest, with keyword overrides."""
     base = AnalysisSettings.from_mapping(dict(study.analysis))
-    return replace(base, **overrides) if overrides else base
+    return base.replace(**overrides) if overrides else base
 
 
 def analyze_study(study: Study, settings: AnalysisSettings | None = None,
@@ -802,8 +730,6 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["warnings"] = "; ".join(a.warnings + notes)  # extra[1] is in a.warnings
         rows.append(row)
     df = pd.DataFrame(rows)
-    from .protocol_properties import COLUMNS_BY_PROTOCOL
-
     for name, cols in COLUMNS_BY_PROTOCOL.items():  # a protocol's columns, when it is there
         if (df["protocol"] == name).any():
             for c in cols:
@@ -816,8 +742,6 @@ def protocol_row(sp: Specimen, a: CurveAnalysis, name: str) -> tuple[dict[str, f
                                                                       list[str]]:
     """The columns a specimen's protocol adds to properties.csv, and notes on them
     (:func:`ligfit.protocol_properties.protocol_values`)."""
-    from .protocol_properties import protocol_values
-
     c = sp.curve
     if name in ("failure", "ramps") or len(c.force_N) < 5:  # (an unreadable placeholder)
         return {}, []

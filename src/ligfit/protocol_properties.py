@@ -41,6 +41,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .io.protocol import cycle_tops
+from .segments import record_protocol
+
 #: Fractions of the peak force between which the top-of-ramp stiffness is fitted.
 TOP_BAND = (0.8, 1.0)
 #: Half-width of the hold band, as a fraction of the elongation range (as the detector).
@@ -291,8 +294,6 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
 def _tops(name: str, x: np.ndarray, tops: tuple[int, ...]) -> np.ndarray:
     """Cycle tops of a load-unload or cyclic record: the detector's (cyclic), else the
     elongation maxima :func:`ligfit.io.protocol.cycle_tops` finds, else the largest."""
-    from .io.protocol import cycle_tops
-
     tp = np.asarray(tops if name == "cyclic" and len(tops) >= 2 else cycle_tops(x), int)
     return tp if tp.size else np.array([int(np.argmax(x))])
 
@@ -305,8 +306,6 @@ def cycles_table(study: Any) -> pd.DataFrame:
     """``cycles.csv``: one row per load–unload cycle of every ``load-unload`` or ``cyclic``
     record (``top_elongation_mm`` on the recorded axis; energies as :func:`cycle_energies`).
     Empty (with its columns) when the study has no such record."""
-    from .segments import record_protocol
-
     rows = []
     for sp in study.specimens:
         name = record_protocol(sp).name

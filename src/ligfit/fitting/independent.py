@@ -35,19 +35,21 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, FitError
 from ..prediction import RATE_FACTOR, extrapolation
+from ..settings import VALIDATION_STRAINS
 from .curves import FitCurve, prepare_curves
 from .design import MIN_CURVES_PER_RATE, Design, design_of
 from .problem import _goodness
+from .record import FitRecord
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.study import Study
-    from .result import FitResult
 
 GOOD_NRMSE = 0.05
 RATE_BIAS_SPREAD = 0.05
-STRAINS = (0.1, 0.2, 0.3)
+STRAINS = VALIDATION_STRAINS  # declared with the other settings
 COLUMNS = ["specimen", "strain_rate_per_s", "n", "r2", "rmse_N", "nrmse", "extrapolated"]
 
 
@@ -85,13 +87,13 @@ class ValidationResult:
                                           "the nearest fitted rate (ligfit.prediction)"}}
 
 
-def validate_study(result: FitResult, study: Study, *, max_strain: float | None = None,
+def validate_study(result: FitRecord, study: Study, *, max_strain: float | None = None,
                    strains: tuple[float, ...] = STRAINS) -> ValidationResult:
     """Predict every curve of an independent ``study`` with ``result`` and compare.
 
     Parameters
     ----------
-    result : FitResult
+    result : FitRecord
         A fit (from :func:`ligfit.fit` or ``FIT.json``).
     study : Study
         Independent specimens (own geometry, rates and measured histories).
@@ -104,7 +106,8 @@ def validate_study(result: FitResult, study: Study, *, max_strain: float | None 
     -------
     ValidationResult
     """
-    cut = float(max_strain if max_strain is not None else result.settings.get("max_strain", 0.3))
+    cut = float(max_strain if max_strain is not None
+                else result.settings.get("max_strain", DEFAULT_MAX_STRAIN))
     rate_opt = str(result.settings.get("rate_option", "auto"))
     origin = str(result.settings.get("origin", "recorded"))
     notes = []
@@ -261,7 +264,7 @@ def _verdict(per_rate: pd.DataFrame, notes: list[str], design: Design | None = N
     return text
 
 
-def _figure_data(result: FitResult, curves: list[FitCurve], preds: list[np.ndarray],
+def _figure_data(result: FitRecord, curves: list[FitCurve], preds: list[np.ndarray],
                  cut: float) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Figure data: for loading ramps, measured mean ± SD per distinct rate (:mod:`.design`) on a
     common elongation grid and the curve predicted at that rate for the rate's mean area and

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 from ..errors import InputFileError
-from .units import is_unit
+from .units import is_unit, nfkc
 
 _JAPANESE = re.compile(r"[\u3040-\u30ff\u4e00-\u9fff\uff66-\uff9f]")
 #: Control characters other than tab, line feed, vertical tab, form feed and carriage return.
@@ -184,8 +184,6 @@ def _decode_legacy(raw: bytes) -> tuple[str, str]:
 
 def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
     """(text, codec, description) of the best legacy decoding of ``raw``."""
-    from .units import nfkc
-
     decoded: dict[str, str] = {}
     for enc in LEGACY_ENCODINGS:
         try:
@@ -220,8 +218,6 @@ def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:
 
     Returns ``""`` when the names do not look garbled or no other encoding explains them.
     """
-    from .units import nfkc
-
     joined = " ".join(names)
     non_ascii = [c for c in joined if ord(c) > 127]
     if not non_ascii or _plausibility(joined, "cp1252" if "cp1252" in encoding_used

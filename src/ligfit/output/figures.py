@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import functools
 import io
+import re
+import sys
+import textwrap
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, TypeVar, cast
@@ -17,17 +21,22 @@ import numpy as np
 import pandas as pd
 
 from ..constants import DEFAULT_FIGURE_FORMATS, DEFAULT_MAX_STRAIN
+from ..errors import LigfitError
 from ..neutral import PLAIN_FIGURE_TEXT, terminal_text
+from ..parallel import Helper, shareable
+from ..prediction import prediction_table
 from ..properties import PROPERTY_COLUMNS, analysis_notes
+from ..segments import record_protocol
 from ..simulate import ConstantCrosshead
-from ..stats import group_labels, group_order
+from ..stats import group_label as stats_group_label
+from ..stats import group_labels, group_order, group_title
 from .tables import LABELS
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
     from ..fitting import FitResult
-    from ..parallel import Helper
+    from ..io.study import Study
     from ..pipeline import AnalysisOutput, StatsOutput
 
 #: Longest group label drawn in full on an axis (longer ones end in '…').
@@ -50,8 +59,6 @@ def plain_text(fn: _F) -> _F:
         global _plain_depth
         if _plain_depth:  # inside another: already plain
             return fn(*args, **kwargs)
-        import warnings
-
         import matplotlib
 
         rc: Any = matplotlib.rcParams  # two keys set and put back: a whole rc_context
@@ -159,9 +166,7 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
 def group_label(g: str, group_by: str) -> str:
     """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`),
     control characters shown escaped (``\\x1b``, :func:`ligfit.neutral.terminal_text`)."""
-    from ..stats import group_label as label
-
-    return terminal_text(label(g, group_by))
+    return terminal_text(stats_group_label(g, group_by))
 
 
 def tick_label(text: str, width: int = TICK_LABEL_CHARS) -> str:
@@ -179,8 +184,6 @@ def group_tick_labels(groups: Sequence[str], group_by: str) -> list[str]:
     (:func:`tick_label`) and wrapped to the width of its slot, so that neighbours never
     overlap (three groups: 11 characters a line); more than :data:`ROTATE_GROUPS` groups get
     one-line labels of at most 12 characters, drawn at 45° (:func:`set_group_ticks`)."""
-    import textwrap
-
     if len(groups) > ROTATE_GROUPS:
         return [tick_label(group_label(str(g), group_by), 12) for g in groups]
     width = max(5, 34 // max(1, len(groups)))
@@ -236,8 +239,6 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                 for i in have]
         ax.errorbar(np.asarray(have) + 0.32, means, yerr=sems, fmt="D", color="black", ms=4,
                     capsize=3, lw=1, linestyle="none")
-    from ..stats import group_title
-
     set_group_ticks(ax, pos, group_tick_labels(groups, group_by))
     ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
@@ -311,8 +312,6 @@ def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> 
 
 def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:
     """A prediction for a figure: its extrapolation warnings are in the report's notes."""
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return result.predict(*args, **kwargs)
@@ -389,8 +388,6 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     and dashed where a row is ``extrapolated`` (a rate outside the fitted ones, or strain
     beyond that measured); with ``band`` (a population fit) the band holding that fraction
     of specimens, shaded."""
-    from ..prediction import prediction_table
-
     ax = _ax(ax, (5.2, 3.8))
     if table is None:
         table, _ = prediction_table(result, rates, max_strain, band=band if
@@ -626,8 +623,6 @@ def save(ax_or_fig: Any, stem: str,
 def specimen_file_stem(sid: str) -> str:
     """A file-name-safe stem for a specimen id (characters other than letters, digits,
     ``.``, ``_`` and ``-`` become ``_``)."""
-    import re
-
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", sid).strip(".") or "specimen"
     return stem
 
@@ -695,10 +690,7 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
         Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
         ``failure`` and ``model`` so that tests can read back what was marked.
     """
-    import textwrap
-
-    from ..stats import group_label as glabel
-
+    glabel = stats_group_label
     ax = _ax(ax, (5.0, 3.6))
     grey = sp.excluded
     main = "0.55" if grey else "#1f2933"
@@ -813,9 +805,6 @@ def qa_legend_height_pt(entries: int) -> float:
 
 def _failure_tested(sp: Any) -> bool:
     """The record's protocol is a failure test (its QA figure marks a failure point)."""
-    from ..errors import LigfitError
-    from ..segments import record_protocol
-
     try:
         return record_protocol(sp).failure_test
     except (LigfitError, AttributeError):
@@ -824,9 +813,6 @@ def _failure_tested(sp: Any) -> bool:
 
 def _protocol_words(sp: Any) -> str:
     """'protocol subfailure (detected)' for a QA figure's title ('' when not judged)."""
-    from ..errors import LigfitError
-    from ..segments import record_protocol
-
     try:
         rp = record_protocol(sp)
     except (LigfitError, AttributeError):
@@ -873,8 +859,6 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
     (:func:`_cleared_for_next`): its axes, ticks and text measurements are kept, a quarter
     less time per figure than a new one, and the same bytes (a test checks it).
     """
-    import textwrap
-
     plt = pyplot()
     import matplotlib  # already loaded by pyplot()
 
@@ -939,13 +923,27 @@ LITERATURE_PROPERTIES = ("failure_force_N", "stiffness_N_per_mm", "energy_to_fai
                          "strain_energy_density_mJ_per_mm3")
 
 
-#: The summary figures of an ``analyze`` output set, in the order of its files.
-SUMMARY_FIGURES = ("properties", "rupture_sites", "curves", "fit", "fit_diagnostics",
-                   "literature")
-#: The order in which they are given to the helper process: the longest first, so that
-#: the two processes end close together (the caller takes tasks back from the end).
-_HELPER_ORDER = ("properties", "literature", "fit", "fit_diagnostics", "curves",
-                 "rupture_sites")
+@dataclass(frozen=True)
+class SummaryFigure:
+    """One summary figure of an ``analyze`` output set: the registry's entry.
+
+    Attributes
+    ----------
+    name : str
+        File stem (``figures/<name>.png``) and the key the report shows it by.
+    draw : callable
+        ``draw(o, formats)`` -> file name -> bytes (``{}`` when the figure does not apply).
+    helper_rank : int
+        Order in which the figures are given to the helper process: the longest first, so
+        that the two processes end close together (the caller takes tasks back from the end).
+    alt : str
+        The report's alternative text of the image.
+    """
+
+    name: str
+    draw: Callable[[AnalysisOutput, Sequence[str]], dict[str, bytes]]
+    helper_rank: int
+    alt: str
 
 
 def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
@@ -966,8 +964,6 @@ def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORM
                  helper: Helper | None = None) -> FigureTasks:
     """The figures of :func:`analysis_figures`, given to ``helper`` at once (the caller
     can do other work, the tables, while it draws); :func:`collect_figures` returns them."""
-    from ..parallel import Helper, shareable
-
     formats = ("png", *[f for f in formats if f != "png"])
     helper = helper if helper is not None and shareable(o.study) else Helper()
     rc = _matplotlib_changes()  # drawn under the caller's settings in either process
@@ -1007,8 +1003,6 @@ def _matplotlib_changes() -> dict[str, Any]:
     starts with the same file, so drawing under these gives the same bytes in both.
     None when matplotlib is not loaded (nothing can have changed; and the helper can start
     drawing without waiting for this process to import it)."""
-    import sys
-
     if "matplotlib" not in sys.modules:
         return {}
     import matplotlib
@@ -1026,81 +1020,123 @@ def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
         return fn(*args)
 
 
-@plain_text
-def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
-    """One summary figure of :data:`SUMMARY_FIGURES` in ``formats``: file name -> bytes
-    (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
-    """
-    plt = pyplot()
-    gcol = o.study.group_column
-
+def _context(o: AnalysisOutput) -> tuple[Any, str, Study, Callable[..., dict[str, bytes]]]:
+    """What every summary figure draws with: pyplot, the grouping column, the included
+    specimens and a ``save`` that marks SYNTHETIC data."""
     def save_marked(fig_or_ax: Any, stem: str, fmts: Sequence[str]) -> dict[str, bytes]:
         if o.study.synthetic:
             mark_synthetic(getattr(fig_or_ax, "figure", fig_or_ax))
         return save(fig_or_ax, stem, fmts)
 
-    kept = o.included  # excluded specimens appear only in their QA figures
-    # fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
-    if name == "properties":
-        kept_props = o.properties[~o.properties["excluded"].astype(bool)]
-        extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
-        fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
-        for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
-            plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
-        fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
-                      hspace=0.9 + extra)
-        return save_marked(fig, "properties", formats)
-    if name == "rupture_sites":
-        if not len(o.sites):
-            return {}
-        # groups in the order of every other figure (the table's order is its own)
-        order = {str(g): k for k, g in enumerate(kept.groups)}
-        sites = o.sites.iloc[sorted(range(len(o.sites)),
-                                    key=lambda i: order.get(str(o.sites.index[i]), len(order)))]
-        extra = 0.17 * (tick_label_lines(group_tick_labels(
-            [str(g) for g in sites.index], gcol)) - 1)
-        fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
-        plot_rupture_sites(sites, gcol, ax=ax)
-        fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
-        return save_marked(fig, "rupture_sites", formats)
-    if name == "curves":
-        fig, ax = plt.subplots(figsize=(5.2, 3.6))
-        plot_curves(kept, o.included_analyses, ax=ax)
-        fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
-        return save_marked(fig, "curves", formats)
-    if name == "fit":
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
-        plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
-                         band=o.band, table=o.predictions)
-        fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
-        return save_marked(fig, "fit", formats)
-    if name == "fit_diagnostics":
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
-        plot_residuals(o.fit, ax=axes[0], group_by=gcol)
-        plot_correlation(o.fit, ax=axes[1])
-        fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
-        return save_marked(fig, "fit_diagnostics", formats)
-    if name == "literature":
-        if o.literature is None:
-            return {}
-        fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
-        for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
-            plot_literature(o.literature, prop, o.summary, gcol,
-                            "this study (SYNTHETIC)" if o.study.synthetic else
-                            "this study", ax=ax, legend=False)
-        handles: dict[str, Any] = {}
-        for ax in axes.flat:
-            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-                handles.setdefault(lab, h)
-        fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=5,
-                   frameon=False, fontsize=8)
-        rows = -(-len(handles) // 5)  # a user's literature table may have many groups
-        fixed_margins(fig, left=0.75, right=0.15, bottom=0.65 + 0.2 * rows, top=0.35,
-                      wspace=0.85, hspace=0.6)
-        fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
-                     "published) and this study (mean ± SEM)", fontsize=9)
-        return save_marked(fig, "literature", formats)
+    # excluded specimens appear only in their QA figures
+    return pyplot(), o.study.group_column, o.included, save_marked
+
+
+# fixed layouts (see fixed_margins): inches for tick labels, axis labels and titles
+
+def _draw_properties(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, gcol, kept, save_marked = _context(o)
+    kept_props = o.properties[~o.properties["excluded"].astype(bool)]
+    extra = 0.17 * (tick_label_lines(group_tick_labels(kept.groups, gcol)) - 1)  # in
+    fig, axes = plt.subplots(2, 4, figsize=(15, 7 + 2 * extra))
+    for ax, prop in zip(axes.flat, PROPERTY_COLUMNS, strict=True):
+        plot_property(kept_props, prop, gcol, o.pairwise, kept.groups, ax=ax)
+    fixed_margins(fig, left=0.75, right=0.1, bottom=0.6 + extra, top=0.3, wspace=0.8,
+                  hspace=0.9 + extra)
+    return save_marked(fig, "properties", formats)
+
+
+def _draw_rupture_sites(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    if not len(o.sites):
+        return {}
+    plt, gcol, kept, save_marked = _context(o)
+    # groups in the order of every other figure (the table's order is its own)
+    order = {str(g): k for k, g in enumerate(kept.groups)}
+    sites = o.sites.iloc[sorted(range(len(o.sites)),
+                                key=lambda i: order.get(str(o.sites.index[i]), len(order)))]
+    extra = 0.17 * (tick_label_lines(group_tick_labels(
+        [str(g) for g in sites.index], gcol)) - 1)
+    fig, ax = plt.subplots(figsize=(5.4, 3.4 + extra))
+    plot_rupture_sites(sites, gcol, ax=ax)
+    fixed_margins(fig, left=0.6, right=1.95, bottom=0.45 + extra, top=0.2)
+    return save_marked(fig, "rupture_sites", formats)
+
+
+def _draw_curves(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, _, kept, save_marked = _context(o)
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    plot_curves(kept, o.included_analyses, ax=ax)
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
+    return save_marked(fig, "curves", formats)
+
+
+def _draw_fit(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, _, kept, save_marked = _context(o)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+                     band=o.band, table=o.predictions)
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
+    return save_marked(fig, "fit", formats)
+
+
+def _draw_fit_diagnostics(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    plt, gcol, _, save_marked = _context(o)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), width_ratios=[1.5, 1])
+    plot_residuals(o.fit, ax=axes[0], group_by=gcol)
+    plot_correlation(o.fit, ax=axes[1])
+    fixed_margins(fig, left=0.7, right=0.1, bottom=0.75, top=0.3, wspace=1.1)
+    return save_marked(fig, "fit_diagnostics", formats)
+
+
+def _draw_literature(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
+    if o.literature is None:
+        return {}
+    plt, gcol, _, save_marked = _context(o)
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
+    for ax, prop in zip(axes.flat, LITERATURE_PROPERTIES, strict=True):
+        plot_literature(o.literature, prop, o.summary, gcol,
+                        "this study (SYNTHETIC)" if o.study.synthetic else
+                        "this study", ax=ax, legend=False)
+    handles: dict[str, Any] = {}
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=5,
+               frameon=False, fontsize=8)
+    rows = -(-len(handles) // 5)  # a user's literature table may have many groups
+    fixed_margins(fig, left=0.75, right=0.15, bottom=0.65 + 0.2 * rows, top=0.35,
+                  wspace=0.85, hspace=0.6)
+    fig.suptitle("Published human ACL groups (mean ± spread; spreads mix SD and SEM as "
+                 "published) and this study (mean ± SEM)", fontsize=9)
+    return save_marked(fig, "literature", formats)
+
+
+#: The summary figures of an ``analyze`` output set, in the order of its files: the one
+#: registry that the file names, the helper's schedule and the report's images follow.
+SUMMARY_REGISTRY: tuple[SummaryFigure, ...] = (
+    SummaryFigure("properties", _draw_properties, 0, "properties by rate"),
+    SummaryFigure("rupture_sites", _draw_rupture_sites, 5, "rupture sites per rate"),
+    SummaryFigure("curves", _draw_curves, 4, "loading curves"),
+    SummaryFigure("fit", _draw_fit, 2, "average curves with model and predictions"),
+    SummaryFigure("fit_diagnostics", _draw_fit_diagnostics, 3,
+                  "residuals and parameter correlation"),
+    SummaryFigure("literature", _draw_literature, 1, "comparison with published ACL data"),
+)
+#: Their names, in file order.
+SUMMARY_FIGURES = tuple(f.name for f in SUMMARY_REGISTRY)
+#: Their names in the order given to the helper process (:attr:`SummaryFigure.helper_rank`).
+_HELPER_ORDER = tuple(f.name for f in sorted(SUMMARY_REGISTRY, key=lambda f: f.helper_rank))
+
+
+@plain_text
+def summary_figure(o: AnalysisOutput, name: str, formats: Sequence[str]) -> dict[str, bytes]:
+    """One summary figure of :data:`SUMMARY_REGISTRY` in ``formats``: file name -> bytes
+    (none for ``rupture_sites`` without sites or ``literature`` without a literature table).
+    """
+    for f in SUMMARY_REGISTRY:
+        if f.name == name:
+            return f.draw(o, formats)
     raise ValueError(f"unknown summary figure '{name}'; one of {', '.join(SUMMARY_FIGURES)}")
 
 

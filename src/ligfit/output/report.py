@@ -18,6 +18,7 @@ import pandas as pd
 
 from ..datasets.literature import nearest_groups
 from ..stats import group_label, group_title
+from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
 from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, table2_rows
 
@@ -190,8 +191,6 @@ def _table2(o: AnalysisOutput) -> dict[str, Any]:
 
 def _specimen_panels(o: AnalysisOutput, figures: Mapping[str, bytes]) -> list[dict[str, Any]]:
     """QA figures as small multiples: one block per group (group order), sheet order within."""
-    from .figures import specimen_file_stems
-
     st = o.study
     stems = specimen_file_stems([s.id for s in st.specimens])
     out = []
@@ -221,9 +220,8 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
     """The values of :func:`context` that need the figures and the file list."""
     return {
         "specimen_groups": _specimen_panels(o, figures),
-        "figs": {k: png_data_uri(figures, k) for k in
-                 ("curves", "properties", "rupture_sites", "fit", "fit_diagnostics",
-                  "literature", "validation")},
+        "figs": {k: png_data_uri(figures, k) for k in (*SUMMARY_FIGURES, "validation")},
+        "alt": {f.name: f.alt for f in SUMMARY_REGISTRY},
         "files": [str(f) for f in files if not str(f).startswith("figures")],
         "repeated_figs": [png_data_uri(figures, k) for k in spaghetti_names(o)
                           if f"{k}.png" in figures],
@@ -237,8 +235,6 @@ def report_checks(o: AnalysisOutput) -> list[str]:
     analysis's warnings and the fit's R² < 0 note of the specimen's curves); each is listed
     here as ``"<specimen>: <warning>"``, once, so that the box never says "No warnings" beside
     a figure that carries one."""
-    from .figures import specimen_notes
-
     out = list(o.checks)
     seen = set(out)
     for sp, a in zip(o.study.specimens, o.analyses, strict=True):
@@ -255,7 +251,10 @@ def _repeated(o: AnalysisOutput) -> dict[str, Any] | None:
     ramps = getattr(o, "ramps", None)
     if (ramps is None or not len(ramps)) and getattr(o, "friedman", None) is None:
         return None
-    out: dict[str, Any] = {"notes": list(getattr(o, "repeated_notes", ()))}
+    # every key the template reads is present (a study with subjects but no ramps records
+    # has no ramps table: None, not missing)
+    out: dict[str, Any] = {"notes": list(getattr(o, "repeated_notes", ())), "ramps": None,
+                           "friedman": None, "wilcoxon": None, "mixed": None}
     if ramps is not None and len(ramps):
         cols = [c for c in ("specimen", "ramp", "strain_rate_per_s", "rate_level", "final",
                             "peak_force_N", "peak_strain", "stiffness_N_per_mm",

@@ -260,7 +260,8 @@ def _prune_empty(folder: Path, top: Path) -> None:
 
 
 def write_set(files: Mapping[str, bytes], out_dir: str | Path,
-              command: Sequence[str] = (), *, force: bool = False) -> list[Path]:
+              command: Sequence[str] = (), *, force: bool = False,
+              settings: Mapping[str, Any] | None = None) -> list[Path]:
     """Put a whole output set (relative name -> bytes) into ``out_dir``; see the module notes.
 
     Parameters
@@ -274,6 +275,9 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
     force : bool
         Replace files with the set's names that the folder's manifest does not list (else
         refused, :func:`ligfit.output.folder.check_out_set`).
+    settings : mapping, optional
+        The run's effective settings by section (:func:`ligfit.pipeline.effective_settings`),
+        recorded in the manifest under ``settings``.
 
     Returns
     -------
@@ -289,7 +293,8 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
     target = check_out_set(out_dir, names=[*names, MANIFEST], force=force)
     manifest = {"ligfit_version": __version__, "command": list(command),
                 "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-                "files": [*names, MANIFEST]}
+                "files": [*names, MANIFEST],
+                **({"settings": dict(settings)} if settings is not None else {})}
     if not target.exists():  # a new folder: staged beside it and renamed into place whole
         target.parent.mkdir(parents=True, exist_ok=True)
         stage, fd = _stage_dir(target.parent, f".{target.name}{STAGING}")
