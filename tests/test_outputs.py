@@ -386,7 +386,8 @@ def test_every_cli_argument_has_help_and_shows_its_default():
     fit_help = h["fit"].format_help()
     assert all(m in " ".join(fit_help.split()) for m in REGISTRY)
     assert "0 = off" in fit_help and "TOML" in fit_help and "CSV" in fit_help
-    assert "(default: 0.3)" in " ".join(fit_help.split())
+    # the manifest's value comes before the built-in default (ligfit.settings.layered)
+    assert "default: the manifest's [fit] max_strain, else 0.3" in " ".join(fit_help.split())
 
 
 @pytest.mark.parametrize("cmd", [["fit", "s.csv"], ["predict", "f.json", "--strain-rate", "1"],
@@ -406,7 +407,7 @@ def test_manifest_max_strain_is_validated_the_same_way(tmp_path, capsys):
                                      '[fit]\nmax_strain = 30\n')
     assert main(["analyze", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "[fit] max_strain = 30 is above 1: strain is a fraction" in err
+    assert "[fit]: max_strain = 30 is above 1: strain is a fraction" in err
     assert not (tmp_path / "o").exists()
 
 
@@ -541,14 +542,16 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _imports(path: Path, modules: set[str]) -> set[str]:
-    """ligfit modules imported by a file (lazy imports too; TYPE_CHECKING blocks excluded)."""
+def _imports(path: Path, modules: set[str], type_only: bool = True) -> set[str]:
+    """ligfit modules imported by a file (lazy imports too; the imports of TYPE_CHECKING
+    blocks unless ``type_only`` is false)."""
     tree = ast.parse(path.read_text())
     me = _module_name(path)
     pkg = me if path.name == "__init__.py" else me.rpartition(".")[0]
     skip: set[int] = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+        if not type_only and isinstance(node, ast.If) \
+                and "TYPE_CHECKING" in ast.unparse(node.test):
             skip |= {id(n) for b in node.body for n in ast.walk(b)}
     out: set[str] = set()
     for node in ast.walk(tree):
@@ -572,6 +575,7 @@ def _imports(path: Path, modules: set[str]) -> set[str]:
 
 
 def test_module_import_graph_is_acyclic_and_one_way():
+    """No circle, type-only (TYPE_CHECKING) and function-local imports included."""
     import graphlib
 
     files = list(SRC.rglob("*.py"))
@@ -584,6 +588,39 @@ def test_module_import_graph_is_acyclic_and_one_way():
         assert "ligfit.cli" not in deps or m == "ligfit.__main__", m
     assert "ligfit.output.report" in graph["ligfit.output.write"]
     assert not any(d.startswith("ligfit.output") for d in graph["ligfit.pipeline"])
+
+
+def _local_imports(path: Path) -> set[str]:
+    """Absolute names of the modules a file imports inside functions."""
+    tree = ast.parse(path.read_text())
+    me = _module_name(path)
+    pkg = me if path.name == "__init__.py" else me.rpartition(".")[0]
+    out = set()
+    for fn in ast.walk(tree):
+        if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        for node in ast.walk(fn):
+            if isinstance(node, ast.Import):
+                out |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = pkg.split(".")
+                    base = base[: len(base) - (node.level - 1)]
+                    out.add(".".join(base + ([node.module] if node.module else [])))
+                else:
+                    out.add(node.module or "")
+    return out
+
+
+def test_every_function_local_import_is_a_listed_lazy_import():
+    from ligfit.lazy import LAZY_IMPORTS
+
+    found = {_module_name(p): _local_imports(p) for p in SRC.rglob("*.py")}
+    found = {m: v for m, v in found.items() if v}
+    unlisted = {m: sorted(v - set(LAZY_IMPORTS.get(m, {}))) for m, v in found.items()}
+    assert not {m: v for m, v in unlisted.items() if v}
+    stale = {m: sorted(set(v) - found.get(m, set())) for m, v in LAZY_IMPORTS.items()}
+    assert not {m: v for m, v in stale.items() if v}
 
 
 def test_only_output_imports_matplotlib_and_jinja2():

@@ -13,6 +13,9 @@ from .errors import LigfitError
 #: (Marieswaran et al. 2021 fitted up to 30 % strain). A fraction, never percent.
 DEFAULT_MAX_STRAIN = 0.3
 
+#: Fewest specimen resamples of a bootstrap 95 % interval (fewer: refused).
+MIN_BOOTSTRAP = 20
+
 #: Resting length (mm) the reference study used for its average-curve ("paper" mode) fit.
 PAPER_LENGTH_MM = 30.0
 
@@ -45,6 +48,14 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
                           f"give {v / 100:g} for {value} %")
     return v
 
+
+#: The registered model names (for the command line's help, which must not import the
+#: models: start-up time); tests/test_startup.py checks it equals ligfit.models.REGISTRY.
+MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
+
+#: The models ``analyze`` compares in every report (docs/model.md), in the order of the
+#: comparison table; qlv-fung is slower: fit it on request.  The one list of them.
+COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 #: Figure file formats ligfit can write; PNG is the default (and the one the report embeds).
 FIGURE_FORMATS = ("png", "svg", "pdf")

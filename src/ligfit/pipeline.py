@@ -9,25 +9,25 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from itertools import combinations
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from .constants import DEFAULT_MAX_STRAIN, check_max_strain
+from .constants import COMPARED_MODELS
 from .datasets.literature import load_literature
 from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
-    fit,
+    fit_study,
     leave_one_rate_out,
     loro_verdict,
 )
 from .fitting.validation import comparison_rows, comparison_table, distinct_rates
-from .io.study import Study, load_study, marked_synthetic, missing_group
+from .io.study import SpecimenProblemError, Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .neutral import csv_unprefixed_frame
 from .parallel import Helper, shareable
@@ -35,13 +35,22 @@ from .prediction import default_prediction_rates, prediction_table
 from .properties import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
+    NoFailureDropWarning,
     analysis_notes,
+    analyze_specimen,
     analyze_study,
+    geometry_outliers,
     properties_table,
     study_settings,
 )
 from .protocol_properties import cycles_table
 from .repeated import ramp_table, refuse_repeats, repeats_message, study_repeated
+from .settings import (
+    ANALYZE_FIT_DEFAULTS,
+    FitSettings,
+    ReportSettings,
+    layered,
+)
 from .stats import (
     describe,
     dunn,
@@ -55,8 +64,6 @@ from .stats import (
 #: no longer the default (issue 28): the study's rates, their midpoints and a decade above
 #: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
-# the models of ligfit/docs/model.md compared in every report (qlv-fung is slower: on request)
-COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -99,6 +106,8 @@ class AnalysisOutput:
     repeated_notes: tuple[str, ...] = ()
     #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
     cycles: pd.DataFrame | None = None
+    #: the effective settings by section (:func:`effective_settings`)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def included(self) -> Study:
@@ -192,11 +201,6 @@ def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool 
     its problem as the reason and has an all-NaN analysis.  Without it, any problem raises
     :class:`~ligfit.io.study.SpecimenProblemError` listing them all, one line each.
     """
-    from dataclasses import replace
-
-    from .io.study import SpecimenProblemError
-    from .properties import NoFailureDropWarning, analyze_specimen, geometry_outliers
-
     settings = study_settings(full)
     first: LigfitError | None = None
     if not full.failures:
@@ -279,6 +283,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     full = study if isinstance(study, Study) else load_study(study, progress=progress,
                                                               keep_going=True)
     say(f"read {len(full)} specimens from {full.source}")
+    report_settings = full.report_settings
+    if report_settings.literature and full.tissue.upper() != "ACL":
+        raise InputFileError(full.source, "[report] literature adds rows to the ACL literature "
+                             "table, which the report shows for tissue = \"ACL\" only; this "
+                             f"study's tissue is '{full.tissue}' (the rows would be ignored)",
+                             "set [study] tissue = \"ACL\" or drop literature")
     settings = study_settings(full)
     all_analyses, full = analyze_keeping_going(full, progress=progress, keep_going=keep_going)
     if full.failures:
@@ -326,21 +336,13 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
     sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
         else (pd.DataFrame(), {})
-    mname = model or st.fit.get("model", "devita-slaughter")
-    if max_strain is not None:
-        ms = check_max_strain(max_strain, "--max-strain")
-    else:
-        ms = check_max_strain(st.fit.get("max_strain", DEFAULT_MAX_STRAIN),
-                              f"{st.source}: [fit] max_strain")
-    origin = str(st.fit.get("origin", "recorded"))
-    # profile-likelihood intervals by default when the fit is small enough (<= 6 parameters)
-    intervals = str(st.fit.get("intervals", "profile" if len(
-        get_model(mname).parameter_table) <= 6 else "asymptotic"))
-    population = bool(st.fit.get("population", False))
-    band = float(st.fit.get("band", 0.9)) if population else None
-    if band is not None and not 0 < band < 1:
-        raise InputFileError(st.source, f"[fit] band must be a fraction in (0, 1); found {band}",
-                             "write e.g. band = 0.9")
+    # built-in default < manifest < command line (ligfit.settings.layered)
+    fs = layered(ANALYZE_FIT_DEFAULTS, st.fit, {"model": model, "max_strain": max_strain},
+                 manifest_where=f"{st.source} [fit]")
+    get_model(fs.model)  # an unknown model name: refused before any fit
+    say(f"fit settings: {fs.summary()}")
+    mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
+    band = fs.band if fs.population else None
     # the paper-mode fit and the comparison models do not need the main fit: the helper
     # fits them beside it, one task per model, the longest (QLV) first; this process takes
     # back those the helper has not begun (the paper-mode fit first, after its main fit)
@@ -351,19 +353,20 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     n_rates = len(rates_distinct)
     loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
-                              max_points_per_curve=points_per_curve(len(st), 500),
-                              origin=origin, n_starts=3)
+                              mode=fs.mode, max_points_per_curve=points_per_curve(len(st), 500),
+                              origin=origin, n_starts=fs.starts)
                 for m in others] if compare and loro_ok else None
-    paper_fit = helper.submit(fit, st, mname, max_strain=ms, analyses=analyses, mode="paper",
-                              n_starts=3, origin=origin, intervals=intervals,
-                              paper_length_mm=st.fit.get("length_mm")) \
-        if len(st.groups) > 1 else None
+    # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
+    paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
+                                                        per_specimen=False),
+                              analyses=analyses) \
+        if len(st.groups) > 1 and fs.mode != "paper" else None
     if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
         say(f"fitting {mname} to {len(st)} specimens ...")
-    res = fit(st, mname, max_strain=ms, analyses=analyses, n_starts=3, origin=origin,
-              intervals=intervals, population=population,
-              max_points_per_curve=points_per_curve(len(st), 500))
-    res_paper = paper_fit.result() if paper_fit is not None else None
+    res = fit_study(st, fs, analyses=analyses,
+                    max_points_per_curve=points_per_curve(len(st), 500))
+    res_paper = paper_fit.result() if paper_fit is not None else (
+        res if fs.mode == "paper" and len(st.groups) > 1 else None)
     r2 = res.goodness["r2"]
     say(f"fitted {mname}: R² {r2:.3f}"
         + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
@@ -372,14 +375,14 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
     tested = sorted({float(r) for r in res.settings["rates_per_s"]})
-    rates = tuple(prediction_rates or st.report.get("prediction_rates_per_s", ())
+    rates = tuple(prediction_rates or report_settings.prediction_rates_per_s
                   or default_prediction_rates(tested))
     # each rate's curve stops at the strain measured at its nearest fitted rate, unless
     # --max-strain asks for more (rows beyond the data are then marked extrapolated)
     predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:
         say(n)
-    lit = load_literature(st.report.get("literature")) if st.tissue.upper() == "ACL" else None
+    lit = load_literature(report_settings.literature) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if not loro_ok:
         why = (f"leave-one-rate-out and the model comparison did not run: the study has "
@@ -395,7 +398,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         if len(st) > LARGE_STUDY:
             say(f"leave-one-rate-out: refitting {mname} without each of {n_rates} rates, "
                 "and comparing models ...")
-        loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms,
+        loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms, mode=fs.mode,
                                   max_points_per_curve=points_per_curve(len(st), 200),
                                   origin=origin, initial=res)
         if compared is not None:  # the main fit and its validation are reused: same R²
@@ -421,7 +424,17 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
                           mixed_model=mm if len(mm) else None,
                           repeated_notes=tuple(rm_notes),
-                          cycles=cycles_table(full))
+                          cycles=cycles_table(full),
+                          settings=effective_settings(full, fs, report_settings.replace(
+                              prediction_rates_per_s=rates)))
+
+
+def effective_settings(study: Study, fit_settings: FitSettings,
+                       report: ReportSettings | None = None) -> dict[str, Any]:
+    """Every setting a run used, by manifest section (dict forms; ``ligfit-outputs.json``)."""
+    return {"study": study.study_settings.to_dict(), "import": study.import_settings.to_dict(),
+            "analysis": study.analysis_settings.to_dict(), "fit": fit_settings.to_dict(),
+            "report": (report or study.report_settings).to_dict()}
 
 
 def read_table(path: str | Path) -> pd.DataFrame:

@@ -18,12 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from .._version import __version__
+from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
 from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
+from ..prediction import extrapolation
 from ..simulate import ConstantCrosshead, Simulation, simulate
 from .curves import FitCurve
+from .independent import validate_study
 from .noise import significant_drop
+from .population import per_specimen_table, population_band, population_report
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 #: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)
@@ -159,8 +164,6 @@ class FitResult:
         """Why a prediction at this rate (1/s) and strain would be an extrapolation (or []):
         the one rule of :mod:`ligfit.prediction` (a rate more than a factor 2 outside the
         fitted rates; a strain beyond the largest measured at the nearest fitted rate)."""
-        from ..prediction import extrapolation
-
         return extrapolation(self, strain_rate_per_s, max_strain).notes
 
     def loading(self, strain_rate_per_s: float | None, max_strain: float, *,
@@ -181,7 +184,8 @@ class FitResult:
             protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
         return A, L, protocol
 
-    def predict(self, strain_rate_per_s: float | None = None, max_strain: float = 0.3, *,
+    def predict(self, strain_rate_per_s: float | None = None,
+                max_strain: float = DEFAULT_MAX_STRAIN, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
         """Force-elongation at a nominal rate (constant crosshead speed) or any protocol.
@@ -228,19 +232,15 @@ class FitResult:
         return sim
 
     def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
-             max_strain: float = 0.3, **kwargs: Any) -> tuple[Any, Any, Any]:
+             max_strain: float = DEFAULT_MAX_STRAIN, **kwargs: Any) -> tuple[Any, Any, Any]:
         """(elongation_mm, force_low_N, force_high_N): the band holding ``fraction`` of new
         specimens (population fits only); see :func:`ligfit.fitting.population_band`."""
-        from .population import population_band
-
         return population_band(self, fraction, strain_rate_per_s=strain_rate_per_s,
                                max_strain=max_strain, **kwargs)
 
     def validate(self, study: Any, **kwargs: Any) -> Any:
         """Predict every curve of an independent study and compare (see
         :func:`ligfit.fitting.validate_study`)."""
-        from .independent import validate_study
-
         return validate_study(self, study, **kwargs)
 
     # --- output ------------------------------------------------------------------
@@ -423,8 +423,6 @@ class FitResult:
                          f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
                          f"{c['nrmse']:.3g}{o}")
         if self.population or self.settings.get("per_specimen"):
-            from .population import per_specimen_table, population_report
-
             lines.append(population_report(self) if self.population
                          else per_specimen_table(self))
         return "\n".join(lines)
@@ -437,8 +435,6 @@ def _format_version() -> int:
 
 
 def _version() -> str:
-    from .._version import __version__
-
     return __version__
 
 

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..protocol_properties import relaxation_properties
 from .curves import FitCurve
 
 
@@ -73,8 +74,6 @@ def data_start(model: str, curves: Sequence[FitCurve], fixed: Mapping[str, float
     """
     if model != "qlv":
         return {}
-    from ..protocol_properties import relaxation_properties
-
     rel = [c for c in curves if c.protocol == "relaxation"]
     if not rel:
         return {}

@@ -15,7 +15,7 @@ from ..errors import LigfitError
 from ..segments import Ramp, split_ramps
 from .protocol import Protocol, detect_protocol
 from .readers import READERS, ChannelInfo, RawCurve, read_curve
-from .study import Curve, apply_sign, curve_from_raw, sign_decisions
+from .study import Curve, _read_manifest, apply_sign, curve_from_raw, sign_decisions
 from .write import write_csv_atomic
 
 _DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'",
@@ -162,8 +162,6 @@ IMPORT_KEYS = ("format", "encoding", "block", "sign", "columns", "units", "delim
 
 def import_settings(manifest: Path | str) -> dict[str, Any]:
     """The ``[import]`` section of a study manifest, checked as ``analyze`` checks it."""
-    from .study import _read_manifest
-
     p = Path(manifest)
     if not p.is_file():
         raise LigfitError(f"{p}: the manifest does not exist; check the path")
