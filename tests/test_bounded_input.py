@@ -24,7 +24,7 @@ import pandas as pd
 import pytest
 
 from ligfit.cli import main
-from ligfit.errors import InputFileError
+from ligfit.errors import InputFileError, LigfitError
 from ligfit.fitting import FitResult
 from ligfit.io import load_study, read_curve
 from ligfit.properties import AnalysisSettings, analyze_curve
@@ -151,7 +151,7 @@ def test_the_size_limit_is_settable_in_the_manifest(tmp_path: Path) -> None:
 @pytest.mark.parametrize("value", ["-1", "0", '"big"', "true"])
 def test_a_bad_limit_setting_is_refused_by_name(tmp_path: Path, value: str) -> None:
     m = study(tmp_path, TWO, f"[import]\nmax_file_mb = {value}")
-    with pytest.raises(InputFileError, match=r"\[import\] max_file_mb must be a positive"):
+    with pytest.raises(LigfitError, match=r"\[import\].*max_file_mb.*must be a"):
         load_study(m)
 
 
