@@ -7,6 +7,7 @@ writing are the job of :mod:`ligfit.output`.
 
 from __future__ import annotations
 
+import io
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -27,6 +28,7 @@ from .fitting import (
     loro_verdict,
 )
 from .fitting.validation import comparison_rows, comparison_table, distinct_rates
+from .io import guard
 from .io.study import SpecimenProblemError, Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .neutral import csv_unprefixed_frame
@@ -439,10 +441,6 @@ def effective_settings(study: Study, fit_settings: FitSettings,
 
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
-    import io
-
-    from .io import guard
-
     raw = guard.read_bytes(path, "per-specimen table", text=True)  # what it is, bounded
     guard.check_columns(raw, path)
     try:

@@ -21,6 +21,7 @@ import numpy as np
 from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
+from ..io.fitfile import FORMAT_VERSION, read_fit_json
 from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
 from ..prediction import extrapolation
@@ -253,7 +254,7 @@ class FitResult:
                 "condition_number": self.condition_number, "warnings": self.warnings,
                 "identifiability": self.identifiability,
                 "well_determined": self.combinations, "ligfit_version": _version(),
-                "format_version": _format_version(),
+                "format_version": FORMAT_VERSION,
                 **({"population": self.population} if self.population else {}),
                 **({"specimens": self.specimens} if self.specimens else {})}
 
@@ -270,8 +271,6 @@ class FitResult:
         Read bounded and checked field by field first
         (:func:`ligfit.io.fitfile.read_fit_json`).
         """
-        from ..io.fitfile import read_fit_json
-
         return cls.from_dict(read_fit_json(path), path)
 
     @classmethod
@@ -426,12 +425,6 @@ class FitResult:
             lines.append(population_report(self) if self.population
                          else per_specimen_table(self))
         return "\n".join(lines)
-
-
-def _format_version() -> int:
-    from ..io.fitfile import FORMAT_VERSION
-
-    return FORMAT_VERSION
 
 
 def _version() -> str:
