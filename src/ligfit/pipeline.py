@@ -7,6 +7,7 @@ writing are the job of :mod:`ligfit.output`.
 
 from __future__ import annotations
 
+import io
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -27,6 +28,7 @@ from .fitting import (
     loro_verdict,
 )
 from .fitting.validation import comparison_rows, comparison_table, distinct_rates
+from .io import guard
 from .io.study import SpecimenProblemError, Study, load_study, marked_synthetic, missing_group
 from .models import get_model
 from .neutral import csv_unprefixed_frame
@@ -162,6 +164,23 @@ class StatsOutput:
     synthetic: bool = False
 
 
+#: a study of more specimens than this says when a long step starts (fit, leave-one-rate-out)
+LARGE_STUDY = 100
+#: samples of all curves together that one of the analysis' fits uses at most: a study of
+#: more curves than budget / 500 has each curve thinned evenly to budget / n samples (at
+#: least :data:`MIN_POINTS_PER_CURVE`; FIT.json ``settings.samples`` says how many)
+FIT_SAMPLE_BUDGET = 200_000
+MIN_POINTS_PER_CURVE = 50
+
+
+def points_per_curve(n_curves: int, default: int) -> int:
+    """Samples per curve of a fit of ``n_curves`` curves: ``default`` within
+    :data:`FIT_SAMPLE_BUDGET`, fewer beyond it (a 2 000-specimen study: 100)."""
+    if n_curves * default <= FIT_SAMPLE_BUDGET:
+        return default
+    return max(MIN_POINTS_PER_CURVE, FIT_SAMPLE_BUDGET // max(n_curves, 1))
+
+
 def _no_analysis(reason: str) -> CurveAnalysis:
     """The analysis of a specimen that could not be analysed: every value NaN."""
     nan = float("nan")
@@ -295,7 +314,10 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     if len(st.groups) >= 2:
         summary, kw, pw = group_statistics(props, gcol, cols, mwu=mwu, correction=correction,
                                            order=st.groups)
-        say("computed group statistics")
+        n_asym = int(pw["note"].astype(str).str.startswith("exact p not computed").sum())
+        say("computed group statistics" + (
+            f"; {n_asym} pairwise Mann-Whitney test(s) asymptotic, not exact (groups too "
+            "large for the exact distribution: see pairwise.csv method)" if n_asym else ""))
     else:  # one group: descriptives only, nothing to compare
         summary = pd.DataFrame([{"property": c, "group": st.groups[0],
                                  **describe(props[c].to_numpy(float))} for c in cols])
@@ -333,15 +355,18 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     n_rates = len(rates_distinct)
     loro_ok = n_rates >= 3
     compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
-                              mode=fs.mode, max_points_per_curve=500, origin=origin,
-                              n_starts=fs.starts)
+                              mode=fs.mode, max_points_per_curve=points_per_curve(len(st), 500),
+                              origin=origin, n_starts=fs.starts)
                 for m in others] if compare and loro_ok else None
     # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
     paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
                                                         per_specimen=False),
                               analyses=analyses) \
         if len(st.groups) > 1 and fs.mode != "paper" else None
-    res = fit_study(st, fs, analyses=analyses)
+    if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
+        say(f"fitting {mname} to {len(st)} specimens ...")
+    res = fit_study(st, fs, analyses=analyses,
+                    max_points_per_curve=points_per_curve(len(st), 500))
     res_paper = paper_fit.result() if paper_fit is not None else (
         res if fs.mode == "paper" and len(st.groups) > 1 else None)
     r2 = res.goodness["r2"]
@@ -372,8 +397,12 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         say(why)
     else:
         # every refit starts from the all-rates optimum (warm start: same held-out error)
+        if len(st) > LARGE_STUDY:
+            say(f"leave-one-rate-out: refitting {mname} without each of {n_rates} rates, "
+                "and comparing models ...")
         loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms, mode=fs.mode,
-                                  max_points_per_curve=200, origin=origin, initial=res)
+                                  max_points_per_curve=points_per_curve(len(st), 200),
+                                  origin=origin, initial=res)
         if compared is not None:  # the main fit and its validation are reused: same R²
             rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
             if mname in COMPARED_MODELS:
@@ -412,10 +441,10 @@ def effective_settings(study: Study, fit_settings: FitSettings,
 
 def read_table(path: str | Path) -> pd.DataFrame:
     """A per-specimen CSV table, with a ligfit error for a missing or unreadable file."""
+    raw = guard.read_bytes(path, "per-specimen table", text=True)  # what it is, bounded
+    guard.check_columns(raw, path)
     try:
-        return csv_unprefixed_frame(pd.read_csv(path))  # '=x as ligfit writes it: =x
-    except FileNotFoundError:
-        raise InputFileError(path, "the table does not exist", "check the path") from None
+        return csv_unprefixed_frame(pd.read_csv(io.BytesIO(raw)))  # '=x as ligfit writes it
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise InputFileError(path, f"is not a readable CSV ({exc.__class__.__name__})",
                              "give a per-specimen CSV table with a header row") from None

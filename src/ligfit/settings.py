@@ -534,6 +534,14 @@ class ImportSettings(_Section):
     decimal: str | None = _opt(None, _optional(_choice(".", ",")), "decimal mark")
     wide: str | None = _opt(None, _optional(_text), "the channel of a table with one curve "
                             "per column (file = \"table.csv#COLUMN\")")
+    # read limits (ligfit.io.guard.Limits holds the same defaults; guard.configure applies
+    # them while the study is read)
+    max_file_mb: float = _opt(512.0, _real(0, must="must be a positive number (MB)"),
+                              "largest file read, and largest unpacked .xlsx (MB)")
+    max_columns: int = _opt(10_000, _whole(1, "must be a whole number >= 1"),
+                            "most columns in one row")
+    max_rows: int = _opt(1_048_576, _whole(1, "must be a whole number >= 1"),
+                         "most rows of a sheet")
 
     def reader_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`ligfit.io.read_curve` (not ``format``)."""

@@ -21,6 +21,7 @@ import numpy as np
 from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
 from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
+from ..io.fitfile import FORMAT_VERSION, read_fit_json
 from ..io.write import atomic_write_text
 from ..models.base import Model, get_model
 from ..prediction import extrapolation
@@ -253,6 +254,7 @@ class FitResult:
                 "condition_number": self.condition_number, "warnings": self.warnings,
                 "identifiability": self.identifiability,
                 "well_determined": self.combinations, "ligfit_version": _version(),
+                "format_version": FORMAT_VERSION,
                 **({"population": self.population} if self.population else {}),
                 **({"specimens": self.specimens} if self.specimens else {})}
 
@@ -264,17 +266,12 @@ class FitResult:
 
     @classmethod
     def from_json(cls, path: Path | str) -> FitResult:
-        """Rebuild a result from FIT.json; refuses anything it would have to guess."""
-        p = Path(path)
-        try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputFileError(p, "the fit file does not exist", "run 'ligfit fit' first") \
-                from None
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise InputFileError(p, "is not valid JSON", "give a FIT.json written by ligfit") \
-                from None
-        return cls.from_dict(d, p)
+        """Rebuild a result from FIT.json; refuses anything it would have to guess.
+
+        Read bounded and checked field by field first
+        (:func:`ligfit.io.fitfile.read_fit_json`).
+        """
+        return cls.from_dict(read_fit_json(path), path)
 
     @classmethod
     def from_dict(cls, d: Any, source: Path | str = "FIT.json") -> FitResult:

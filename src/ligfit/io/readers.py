@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputFileError, UnitError, UnknownNameError
+from . import guard
 from . import units as U  # noqa: N812
 from .tdms import TDMS_MAGIC, read_tdms_table
 from .text import Table, decode_detected, find_table, mojibake_hint
@@ -543,7 +544,7 @@ def _xlsx_text(p: Path) -> str:
     try:
         ws = wb.worksheets[0]
         lines = []
-        for row in ws.iter_rows(values_only=True):
+        for row in guard.capped_rows(ws.iter_rows(values_only=True), p):
             cells = ["" if v is None else repr(v) if isinstance(v, float) else str(v)
                      for v in row]
             lines.append("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells))
@@ -598,10 +599,9 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     if p.is_dir():
         raise InputFileError(p, "is a directory, not a curve file",
                              "give the path of the export file inside it")
-    if not p.is_file():
-        raise InputFileError(p, "the file does not exist",
-                             "check the path (paths in a sheet are relative to the sheet)")
-    raw = p.read_bytes()
+    xlsx = p.suffix.lower() in {".xlsx", ".xlsm"}
+    # what it is, bounded (guard.py); a text file with a NUL byte early is refused unread
+    raw = guard.read_bytes(p, "curve file", text=not xlsx, binary_ok=(TDMS_MAGIC,))
     head_bytes = raw[:65536]  # for a mojibake hint
     tdms = None
     if raw[:4] == TDMS_MAGIC:
@@ -614,9 +614,11 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
         if groups and columns:
             columns = {k: v.split("/", 1)[1] if "/" in v else v for k, v in columns.items()}
         text, enc = "", "TDMS (binary, read with npTDMS)"
-    elif raw[:4] == b"PK\x03\x04" and p.suffix.lower() in {".xlsx", ".xlsm"}:
+    elif raw[:4] == b"PK\x03\x04" and xlsx:
+        guard.check_xlsx(p, "curve workbook")
         text, enc = _xlsx_text(p), "xlsx workbook (first sheet)"
     else:
+        guard.check_columns(raw, p)
         text, enc = decode_detected(raw, p, encoding)
     del raw  # one copy of a large export in memory, not two
     if tdms is not None:
