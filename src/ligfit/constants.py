@@ -53,7 +53,7 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
 #: models: start-up time); tests/test_startup.py checks it equals ligfit.models.REGISTRY.
 MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
 
-#: The models ``analyze`` compares in every report (docs/model.md), in the order of the
+#: The models ``analyze`` compares in every report (ligfit/docs/model.md), in the order of the
 #: comparison table; qlv-fung is slower: fit it on request.  The one list of them.
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")
 

@@ -1,11 +1,11 @@
 """Typed run settings: one frozen, validated record per manifest section.
 
-Every option of a run is a field of one of these records (docs/file-formats.md, "TOML
+Every option of a run is a field of one of these records (ligfit/docs/file-formats.md, "TOML
 manifest"); its default is declared here, once, beside the check its values must pass:
 
 - :class:`StudySettings` — ``[study]``
 - :class:`ImportSettings` — ``[import]``, how the curve files are read
-- :class:`AnalysisSettings` — ``[analysis]``, the curve analysis of docs/model.md
+- :class:`AnalysisSettings` — ``[analysis]``, the curve analysis of ligfit/docs/model.md
 - :class:`FitSettings` — ``[fit]`` and the options of ``ligfit fit``; the elongation origin
   is a parsed :class:`Origin` and each parameter one :class:`ParameterSetting`
 - :class:`ReportSettings` — ``[report]``
@@ -295,7 +295,7 @@ def layered(base: S, manifest: Mapping[str, Any] | None = None,
 
 @dataclass(frozen=True)
 class Origin:
-    """The elongation origin of a fit (docs/model.md, "Fitting and prediction").
+    """The elongation origin of a fit (ligfit/docs/model.md, "Fitting and prediction").
 
     ``recorded`` (the export's own zero), ``preload`` (the first time the force reaches
     ``preload_N`` newtons) or ``fit`` (a slack per curve fitted with the parameters).
@@ -569,7 +569,7 @@ def _fraction_open(name: str) -> Conv:
 
 @dataclass(frozen=True)
 class AnalysisSettings(_Section):
-    """``[analysis]``: parameters of the curve analysis (docs/model.md, "Properties")."""
+    """``[analysis]``: parameters of the curve analysis (ligfit/docs/model.md, "Properties")."""
 
     SECTION: ClassVar[str] = "analysis"
 
@@ -745,7 +745,7 @@ class ReportSettings(_Section):
 
 @dataclass(frozen=True)
 class StatsSettings(_Section):
-    """The group statistics (``--mwu``, ``--correction``; docs/statistics.md)."""
+    """The group statistics (``--mwu``, ``--correction``; ligfit/docs/statistics.md)."""
 
     mwu: str = _opt("exact", _choice("exact", "asymptotic"), "Mann-Whitney p method")
     correction: str = _opt("none", _choice("none", "bonferroni", "holm"),
