@@ -52,6 +52,9 @@ KEY_PROBES: dict[tuple[str, str], str] = {
     ("import", "delimiter"): '","',
     ("import", "decimal"): '"."',
     ("import", "wide"): 'refused:"force"',  # the sheet's files name no #column
+    ("import", "max_file_mb"): "100",
+    ("import", "max_columns"): "500",
+    ("import", "max_rows"): "100000",
     ("analysis", "zero_force_fraction"): "0.02",
     ("analysis", "zero_force_N"): "2.0",
     ("analysis", "drop_fraction"): "0.3",

@@ -28,6 +28,7 @@ from scipy import integrate
 import ligfit
 from ligfit.cli import main
 from ligfit.fitting import FitResult
+from ligfit.fitting.population import METHOD
 from ligfit.plan import _force_basis, plan, simulated_power
 
 MODEL = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
@@ -44,18 +45,30 @@ S_W = DELTA / (math.sqrt(2) * 2.2)  # repeated: each difference ~ N(δ, (δ/2.2)
 S_B = math.sqrt((DELTA / 3.0) ** 2 - S_W**2)  # independent: δ / s = 3
 
 
+# what `ligfit fit --population` writes (FIT.json's strict schema requires the method)
+POPULATION_METHOD = METHOD
+
+
 def population(sd_b: float = S_B) -> FitResult:
-    """A SYNTHETIC population fit: median K, eta and a rank-one log covariance."""
+    """A SYNTHETIC population fit: median K, eta and a rank-one log covariance (with every
+    field `ligfit fit --population` writes, as FIT.json's strict schema asks)."""
     v = MODEL.values()
+    medians = {"K_MPa": 500.0, "eta_MPa_s": 40.0}
     return FitResult(model=MODEL, parameters={k: {"value": x, "stderr": 0, "ci95": [x, x],
                                                   "unit": ""} for k, x in v.items()},
                      correlation={}, goodness={}, curves=[],
                      settings={"reference_area_mm2": AREA, "reference_length_mm": 30.0,
                                "rates_per_s": [0.003, 0.03, 0.3], "max_strain": 0.3,
                                "data": "SYNTHETIC"},
-                     population={"scale_parameters": ["K_MPa", "eta_MPa_s"],
-                                 "log_mean": [math.log(500.0), math.log(40.0)],
+                     population={"method": POPULATION_METHOD, "distribution": "log-normal",
+                                 "scale_parameters": list(medians), "shared_parameters": [],
+                                 "parameters": {k: {"median": m, "log_sd": sd_b,
+                                                    "median_ci95": [m, m],
+                                                    "log_sd_ci95": [sd_b, sd_b],
+                                                    "unit": "MPa"} for k, m in medians.items()},
+                                 "log_mean": [math.log(m) for m in medians.values()],
                                  "log_covariance": (sd_b**2 * np.ones((2, 2))).tolist(),
+                                 "log_mean_covariance": np.zeros((2, 2)).tolist(),
                                  "n_specimens": 12})
 
 

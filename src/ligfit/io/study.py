@@ -933,6 +933,10 @@ def _load_study(p: Path, progress: bool, keep_going: bool) -> Study:
                      "group otherwise")
     analysis = dict(manifest.get("analysis", {}))
     overrides = analysis.pop("overrides", None)
+    if overrides is not None and not isinstance(overrides, str):
+        raise InputFileError(p, f"[analysis] overrides must be the path of an overrides file "
+                             f"(text); found {overrides!r}", 'write e.g. overrides = '
+                             '"overrides.csv"', "[analysis] overrides")
     st = Study(specimens=tuple(specimens), source=str(p), group_column=group_by,
                name=study_opts.get("name", p.stem), tissue=study_opts.get("tissue", ""),
                synthetic=bool(study_opts.get("synthetic", False)) or any_marked,
