@@ -166,7 +166,9 @@ def test_wilcoxon_with_ties_or_zeros_is_asymptotic_without_continuity_correction
     a = np.arange(1, 10.0)
     b = a + np.array([1, 1, 2, 2, -3, 3, 4, 0, 2.0])  # ties, and one zero difference
     w = wilcoxon_signed_rank(a, b)
-    ref = ss.wilcoxon(a, b, method="asymptotic", correction=False, zero_method="wilcox")
+    # scipy < 1.15 calls the normal approximation "approx" (renamed "asymptotic")
+    approx = "asymptotic" if "asymptotic" in ss.wilcoxon.__doc__ else "approx"
+    ref = ss.wilcoxon(a, b, method=approx, correction=False, zero_method="wilcox")
     assert w["method"] == "asymptotic" and w["n"] == 8
     assert w["p"] == pytest.approx(ref.pvalue, rel=1e-10)
 

@@ -186,7 +186,10 @@ def csv_safe_frame(df: Any) -> Any:
         hit = text.str[:1].isin(CSV_FORMULA_START).fillna(False).astype(bool)
         if not bool(hit.any()):
             continue
-        hit[hit] = ~text[hit].map(is_number).astype(bool)  # the few candidates only
+        # the few candidates only; a boolean mask combined, not assigned into (pandas 2.2
+        # warns on setting values of another dtype into a bool column)
+        numeric = text[hit].map(is_number).astype(bool)
+        hit = hit & ~numeric.reindex(hit.index, fill_value=False).astype(bool)
         if not bool(hit.any()):
             continue
         if out is df:

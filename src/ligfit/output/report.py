@@ -153,9 +153,10 @@ def _literature(o: AnalysisOutput) -> dict[str, Any] | None:
     # the columns that tell the rows apart; a column no row fills is left out
     df = df[[c for c in df.columns if df[c].astype(str).str.strip().replace(
         {"nan": "", "None": ""}).ne("").any()]]
-    # object first: filling a float column with text is deprecated (an error in pandas 4)
-    return {"table": table(df.astype(object).fillna("–"), {"failure force (N)": ".0f",
-                                                           "stiffness (N/mm)": ".0f"})}
+    # cell by cell: fillna with text on a float column is deprecated in pandas 3 (an error
+    # in 4), and on object columns pandas 2.2 warns that it downcasts (a small table)
+    shown = df.map(lambda v: "–" if v is None or (isinstance(v, float) and v != v) else v)
+    return {"table": table(shown, {"failure force (N)": ".0f", "stiffness (N/mm)": ".0f"})}
 
 
 PROPERTY_TABLE_COLUMNS = ["specimen", "strain_rate_per_s", "rupture_site", "failure_force_N",
