@@ -22,10 +22,7 @@ def lower_bounds(pyproject: Path, extras: list[str]) -> list[str]:
     for r in reqs:
         m = re.fullmatch(r"\s*([A-Za-z0-9_.\-]+)(\[[^\]]*\])?\s*>=\s*([0-9][0-9.]*)\s*(,.*)?", r)
         if m:
-            version = m.group(3)
-            if version.count(".") == 0:
-                version += ".0"
-            out.append(f"{m.group(1)}=={version}")
+            out.append(f"{m.group(1)}=={m.group(3)}")  # PEP 440: ==2.1 is ==2.1.0
     return out
 
 

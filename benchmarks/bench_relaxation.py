@@ -10,17 +10,10 @@ from __future__ import annotations
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-
-def wall(cmd: list[str], repeat: int = 3) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True)
-        best = min(best, time.perf_counter() - t)
-    return best
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import best_of  # noqa: E402
 
 
 def write_records(out: Path) -> Path:
@@ -45,8 +38,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         sheet = write_records(Path(d))
         for mode in ("specimen", "paper"):
-            t = wall([sys.executable, "-m", "ligfit", "fit", str(sheet), "--model", "qlv",
-                      "--mode", mode, "--out", str(Path(d) / f"{mode}.json"), "--quiet"])
+            cmd = [sys.executable, "-m", "ligfit", "fit", str(sheet), "--model", "qlv",
+                   "--mode", mode, "--out", str(Path(d) / f"{mode}.json"), "--quiet"]
+            t = best_of(lambda cmd=cmd: subprocess.run(cmd, check=True, capture_output=True),
+                        repeat=3)
             print(f"ligfit fit --model qlv --mode {mode}, 5 x 1e5 samples: {t:.2f} s "
                   f"(goal <= 10 s)")
 

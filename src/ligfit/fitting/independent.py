@@ -197,7 +197,7 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
     notes_out = list(notes)
     ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
     if ext:
-        far = [r for r in ext if fitted and (r > RATE_FACTOR * hi or r < lo / RATE_FACTOR)]
+        far = [r for r in ext if extrapolation(result, r).rate_outside]  # the one rule
         deep = [r for r in ext if r not in far]
         parts = []
         if far:
