@@ -207,7 +207,7 @@ def test_todays_fit_json_still_loads() -> None:
     res = FitResult.from_json(FIT_V0)
     assert res.model.name == d["model"]
     assert res.parameters["alpha"].value == d["parameters"]["alpha"]["value"]
-    assert res.settings["rates_per_s"] == [0.003, 0.03, 0.3]
+    assert res.settings.fitted_rates_per_s == [0.003, 0.03, 0.3]
     pop = FitResult.from_json(POP_V0)
     assert pop.population["n_specimens"] == 18
     # and what this ligfit writes carries the version and reads back

@@ -121,7 +121,7 @@ def test_bootstrap_with_one_specimen_per_cell_widens_to_the_distinct_rate_and_sa
         assert p.bootstrap_stderr > 0
     assert any(w.startswith("bootstrap: 6 of the 6 (group, rate) cells hold one specimen")
                and "resampled within each distinct rate" in w for w in r.warnings)
-    assert "distinct rate" in r.settings["bootstrap"]["scheme"]
+    assert "distinct rate" in r.settings.bootstrap.scheme
 
 
 def test_bootstrap_with_one_specimen_per_distinct_rate_is_refused_with_exit_2(tmp_path, capsys):

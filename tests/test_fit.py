@@ -185,7 +185,7 @@ def test_specimen_bootstrap_gives_percentile_intervals_around_the_estimate():
         lo, hi = r.parameters[name]["bootstrap_ci95"]
         assert lo <= r.values()[name] <= hi
         assert r.parameters[name]["bootstrap_stderr"] > 0
-    assert r.settings["bootstrap"]["resamples"] == 40
+    assert r.settings.bootstrap.resamples == 40
     assert "bootstrap [" in r.report()
 
 
@@ -254,7 +254,7 @@ def test_intervals_by_hand_and_undetermined_positive_parameter_is_open_ended():
     assert (lo, hi) == pytest.approx((2.0 / np.exp(0.098), 2.0 * np.exp(0.098)))
     lo, hi = interval(1.0, 1e4, 1.96, True)  # exp(19600) overflows: open-ended, no error
     assert lo == 0.0 and hi == float("inf")
-    from ligfit.fitting.result import _clean
+    from ligfit.io.fitfile import _clean
 
     assert json.loads(json.dumps(_clean({"ci95": [lo, hi]}), allow_nan=False)) == {
         "ci95": [0.0, None]}

@@ -54,7 +54,7 @@ def test_synthetic_3_rate_9_specimen_study_default_fit_recovers_within_2_percent
     study, _ = synthetic_study(TRUE, seed=11)  # constant crosshead, 100 Hz, 0.3 N noise
     assert len(study) == 9
     r = fit(study, initial=START, n_starts=3)
-    assert r.settings["origin"] == "recorded"
+    assert str(r.settings.origin) == "recorded"
     for name, v in TRUE.values().items():
         assert r.values()[name] == pytest.approx(v, rel=0.02), name
     assert r.goodness["r2"] >= 0.999
@@ -69,7 +69,7 @@ def test_origin_fit_recovers_parameters_within_3_percent_and_slack_within_0_05_m
     found = np.array([c["origin_mm"] for c in r.curves])
     np.testing.assert_allclose(found, slack, atol=0.05)
     assert all(c["origin_stderr_mm"] > 0 for c in r.curves)
-    assert r.settings["origin"] == "fit"
+    assert str(r.settings.origin) == "fit"
     # the same curves fitted from the recorded origin are biased: the slack matters
     biased = fit(study, initial=START, n_starts=3)
     assert max(abs(biased.values()[n] / v - 1) for n, v in TRUE.values().items()) > 0.03
@@ -280,9 +280,10 @@ def test_paper_mode_bootstrap_rebuilds_average_curves_and_has_nonzero_width():
              for s in study.specimens]
     st = Study(specimens=tuple(specs), synthetic=True)
     r = fit(st, mode="paper", initial=START, bootstrap=20, workers=1, seed=3)
-    b = r.settings["bootstrap"]
-    assert b["resamples"] == 20 and 0 < b["converged"] <= 20
-    assert "average curves rebuilt" in b["scheme"]
+    b = r.settings.bootstrap
+    assert b is not None
+    assert b.resamples == 20 and 0 < b.converged <= 20
+    assert "average curves rebuilt" in b.scheme
     for name in ("beta", "K_MPa"):
         lo, hi = r.parameters[name].bootstrap_ci95
         assert hi - lo > 1e-6 * abs(r.values()[name])
@@ -400,7 +401,7 @@ def test_analyze_report_has_fit_warnings_verdict_and_comparison_r2_of_the_main_f
     o = run(study)
     main = o.comparison[o.comparison["model"] == "devita-slaughter"].iloc[0]
     assert main["r2"] == o.fit.goodness["r2"]
-    assert o.fit.settings["intervals"] == "profile"  # default in analyze for <= 6 parameters
+    assert o.fit.settings.intervals == "profile"  # default in analyze for <= 6 parameters
     assert o.fit_notes and o.fit_notes[0].startswith("leave-one-rate-out:")
     assert "extrapolated" in o.predictions.columns
     # issue 28: the default rates end a decade above the top tested rate (0.3 -> 3 1/s)

@@ -65,11 +65,11 @@ def test_per_specimen_parameters_recovered_within_3_percent(study):
     for s, m in zip(r.specimens, truth, strict=True):
         for k, v in s["parameters"].items():
             assert v["value"] == pytest.approx(getattr(m, k), rel=0.03), (s["specimen"], k)
-    spread = r.settings["per_specimen"]["spread"]["K_MPa"]
+    spread = r.settings.per_specimen["spread"]["K_MPa"]
     true_k = np.array([m.K_MPa for m in truth])
     assert spread["sd"] == pytest.approx(float(np.std(true_k, ddof=1)), rel=0.03)
     # several rates per specimen: every estimate is its data's, no spread is marked
-    assert all(not s["undetermined_specimens"] for s in r.settings["per_specimen"]["spread"]
+    assert all(not s["undetermined_specimens"] for s in r.settings.per_specimen["spread"]
                .values())
     assert not [w for w in r.warnings if w.startswith("per-specimen spread")]
 
@@ -89,7 +89,7 @@ def test_per_specimen_spread_of_one_rate_specimens_is_marked_not_a_spread():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = ligfit.fit(st.included(), per_specimen=True, n_starts=1)
-    spread = r.settings["per_specimen"]["spread"]
+    spread = r.settings.per_specimen["spread"]
     ids = [s["specimen"] for s in r.specimens]
     assert spread["eta_MPa_s"]["undetermined_specimens"] == ids  # one rate each
     at_limit = {s["specimen"] for s in r.specimens for n, p in s["parameters"].items()

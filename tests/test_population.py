@@ -62,7 +62,7 @@ def test_a_band_at_an_extrapolated_rate_says_so_and_inside_does_not(pop):
     from ligfit.errors import ExtrapolationWarning
 
     r, _ = pop
-    top = max(r.settings["rates_per_s"])
+    top = max(r.settings.fitted_rates_per_s)
     with pytest.warns(ExtrapolationWarning, match="population band outside"):
         r.band(0.9, 10 * top, max_strain=0.2)
     with warnings.catch_warnings():

@@ -63,7 +63,7 @@ def test_fit_json_records_the_strain_reached_per_rate(fitted):
 def test_every_prediction_row_beyond_the_data_is_extrapolated(fitted):
     _, _, res, _ = fitted
     table, _ = prediction_table(res, default_prediction_rates([0.003, 0.03, 0.3]), 0.3)
-    strain = table["elongation_mm"] / res.settings["reference_length_mm"]
+    strain = table["elongation_mm"] / res.settings.reference_length_mm
     beyond = strain > END * (1 + STRAIN_TOLERANCE) + 0.002
     assert beyond.any()
     assert table.loc[beyond, "extrapolated"].all()
@@ -75,7 +75,7 @@ def test_every_prediction_row_beyond_the_data_is_extrapolated(fitted):
 def test_analyze_predictions_stop_at_the_strain_measured(fitted):
     _, _, res, _ = fitted
     table, _ = prediction_table(res, [0.01, 0.1], None)  # no --max-strain: stop at the data
-    strain = table["elongation_mm"] / res.settings["reference_length_mm"]
+    strain = table["elongation_mm"] / res.settings.reference_length_mm
     assert strain.max() == pytest.approx(END, abs=0.002)
     assert not table["extrapolated"].any()  # 0.01 and 0.1 lie between the fitted rates
 
@@ -87,7 +87,7 @@ def test_no_extrapolated_row_is_drawn_solid(fitted):
 
     _, _, res, _ = fitted
     ax = plot_predictions(res, default_prediction_rates([0.003, 0.03, 0.3]), 0.3)
-    L = res.settings["reference_length_mm"]
+    L = res.settings.reference_length_mm
     solid = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-" and len(ln.get_xdata())]
     dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"
               and len(ln.get_xdata())]

@@ -472,7 +472,7 @@ def test_figures_name_the_fit_they_show_and_a_missing_yield(demo_analysis):
     ax = plot_fit(o.average, o.fit_paper, o.study)
     assert ax.get_title(loc="left").startswith("paper-mode fit (rate averages): ")
     pyplot().close(ax.figure)
-    ax = plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"])
+    ax = plot_predictions(o.fit, o.prediction_rates, o.fit.settings.max_strain)
     assert ax.get_title(loc="left").startswith("specimen fit: ")
     pyplot().close(ax.figure)
     for sp, a in zip(o.study.specimens, o.analyses, strict=True):

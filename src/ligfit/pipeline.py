@@ -375,8 +375,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         + (f"; {len(res.warnings)} note(s) on the fit, in fit_report.txt and the report"
            if res.warnings else ""))
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
-                         res_paper.settings["reference_length_mm"], origin=origin)
-    tested = sorted({float(r) for r in res.settings["rates_per_s"]})
+                         res_paper.settings.reference_length_mm, origin=origin)
+    tested = sorted({float(r) for r in res.settings.fitted_rates_per_s})
     rates = tuple(prediction_rates or report_settings.prediction_rates_per_s
                   or default_prediction_rates(tested))
     # each rate's curve stops at the strain measured at its nearest fitted rate, unless

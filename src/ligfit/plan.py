@@ -269,7 +269,7 @@ def plan(result: Any, rates_per_s: Any, strain: float, *, power: float = 0.8,
     scale, basis, med_stress = _force_basis(result, rates, strain)
     mu = np.array(pop["log_mean"], float)
     cov = np.array(pop["log_covariance"], float)
-    A = float(area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"])
+    A = float(area_mm2 if area_mm2 is not None else result.settings.reference_area_mm2)
     k = len(rates)
     rows: list[dict[str, Any]] = []
 

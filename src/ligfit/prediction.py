@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .constants import DEFAULT_MAX_STRAIN
 from .errors import BandWarning
 
 #: a rate further than this factor outside the fitted rates is an extrapolation
@@ -41,14 +42,14 @@ STRAIN_TOLERANCE = 0.01
 
 
 def _rates(result: Any) -> list[float]:
-    return sorted({float(r) for r in (result.settings.get("rates_per_s") or [])})
+    return sorted({float(r) for r in result.settings.fitted_rates_per_s})
 
 
 def strain_limits(result: Any) -> tuple[dict[float, float], str]:
     """The largest engineering strain measured per fitted rate, and a note when FIT.json
     does not record it (then the fit's ``max_strain`` stands for every rate)."""
-    pairs = result.settings.get("strain_reached_by_rate")
-    ms = result.settings.get("max_strain")
+    pairs = result.settings.strain_reached_by_rate
+    ms = result.settings.max_strain
     if pairs:
         # a curve that reached the cut-off (to its last sample step) was cut there, not
         # ended: its data go at least to the cut-off
@@ -165,8 +166,8 @@ def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: floa
     (frame, simulation, notes)
         ``notes``: every warning of the prediction and its band, in words.
     """
-    A = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
-    L = length_mm if length_mm is not None else result.settings["reference_length_mm"]
+    A = area_mm2 if area_mm2 is not None else result.settings.reference_area_mm2
+    L = length_mm if length_mm is not None else result.settings.reference_length_mm
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # returned as notes
         sim = result.predict(strain_rate_per_s, max_strain, area_mm2=A, length_mm=L,
@@ -218,7 +219,7 @@ def prediction_table(result: Any, rates: Sequence[float], max_strain: float | No
     _, old = strain_limits(result)
     if old:
         notes.append(f"predictions: {old}")
-    fit_ms = float(result.settings.get("max_strain") or 0.3)
+    fit_ms = float(result.settings.max_strain or DEFAULT_MAX_STRAIN)
     for r in sorted(set(tested) | {float(x) for x in rates}):
         ext = extrapolation(result, r, None)
         end = max_strain if max_strain is not None else (

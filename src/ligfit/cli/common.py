@@ -185,7 +185,7 @@ def _geometry_warnings(res: Any, area_mm2: float | None, length_mm: float | None
     out = []
     for opt, v, key, unit in (("--area-mm2", area_mm2, "reference_area_mm2", "mm²"),
                               ("--length-mm", length_mm, "reference_length_mm", "mm")):
-        note = geometry_off(opt, v, float(res.settings.get(key) or 0.0), unit,
+        note = geometry_off(opt, v, float(getattr(res.settings, key) or 0.0), unit,
                             "the fitted specimens' average") if v is not None else None
         if note:
             out.append(f"{note} The prediction scales with it")

@@ -297,7 +297,7 @@ def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, ar
     info["extrapolated"] = bool(notes)
     info["warnings"] = notes
     extra = "; extrapolated: true (" + "; ".join(notes) + ")" if notes else ""
-    synthetic = getattr(result, "settings", {}).get("data") == "SYNTHETIC"
+    synthetic = bool(getattr(getattr(result, "settings", None), "synthetic", False))
     info["synthetic"] = synthetic
     note = (f"<!-- written by ligfit from a {'SYNTHETIC-data ' if synthetic else ''}"
             f"{info['model']} fit at {strain_rate_per_s:g} 1/s "

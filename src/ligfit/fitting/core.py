@@ -25,8 +25,9 @@ from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
 from ..properties import CurveAnalysis
-from ..settings import FitSettings
+from ..settings import FitSettings, Origin
 from ..threads import single_blas_thread
+from .conditions import SYNTHETIC, FitConditions
 from .curves import (
     FitCurve,
     average_fit_curves,
@@ -127,7 +128,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     per_specimen : bool
         After the global fit, fit every specimen's curves on their own (e.g. the ramps of a
         multi-ramp record) and report the parameter table and its spread in ``specimens``
-        and ``settings["per_specimen"]`` (see :func:`fit_per_specimen`).
+        and ``settings.per_specimen`` (see :func:`fit_per_specimen`).
     """
     check_settings(n_starts, bootstrap, intervals)
     cls = get_model(model) if isinstance(model, str) else model
@@ -258,7 +259,7 @@ def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
               max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
     """:func:`fit` with every option from one :class:`~ligfit.settings.FitSettings`.
 
-    The result's ``settings["options"]`` records ``settings`` (its dict form), so FIT.json
+    The result's ``settings.options`` records ``settings``, so FIT.json
     says which model, cut-off, mode, origin, intervals, starts, ... the run used.
 
     Parameters
@@ -280,7 +281,7 @@ def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
               max_points_per_curve=max_points_per_curve, max_nfev=max_nfev,
               intervals=settings.intervals_for(len(cls.parameter_table)),
               population=settings.population, per_specimen=settings.per_specimen)
-    return replace(res, settings={**res.settings, "options": settings.to_dict()})
+    return replace(res, settings=res.settings.replace(options=settings))
 
 
 def _projected_start(prob: _Problem, theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
@@ -300,9 +301,9 @@ def _projected_start(prob: _Problem, theta: np.ndarray, tlo: np.ndarray, thi: np
 
 
 def _label_synthetic(result: FitResult, data: Any) -> FitResult:
-    """A fit of a study marked SYNTHETIC says so in ``settings["data"]`` (and in FIT.json)."""
+    """A fit of a study marked SYNTHETIC says so in ``settings.data`` (and in FIT.json)."""
     if isinstance(data, Study) and data.synthetic:
-        return replace(result, settings={**result.settings, "data": "SYNTHETIC"})
+        return replace(result, settings=result.settings.replace(data=SYNTHETIC))
     return result
 
 
@@ -417,20 +418,18 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                   mode == "specimen" else "")
                + ("; paper mode: average curves on a 200-point elongation grid"
                   if mode == "paper" else ""))
-    settings = {"max_strain": max_strain, "mode": mode, "origin": origin,
-                "rate_definition": rdefs[0] if len(rdefs) == 1 else "mixed",
-                "rate_option": rate, "weights": weights if isinstance(weights, str) else
-                dict(weights), "fixed": sorted(fixed), "optimizer": "scipy least_squares (trf)",
-                "intervals": intervals,
-                "strain_measure": "log strain ln(1 + dL/L0); cut-off on dL/L0",
-                "samples": samples,
-                "reference_area_mm2": float(np.mean([c.area_mm2 for c in curves])),
-                "reference_length_mm": float(paper_length if paper_length is not None else
-                                             np.mean([c.length_mm for c in curves])),
-                "rates_per_s": sorted({float(c.strain_rate_per_s) for c in curves}),
-                "strain_reached_by_rate": strain_reached_by_rate(curves)}
-    if okind == "fit":
-        settings["slack_bound_fraction"] = MAX_SLACK_FRACTION
+    settings = FitConditions(
+        max_strain=max_strain, mode=mode, origin=Origin.parse(origin),
+        rate_definition=rdefs[0] if len(rdefs) == 1 else "mixed", rate_option=rate,
+        weights=weights if isinstance(weights, str) else dict(weights), fixed=tuple(sorted(fixed)),
+        optimizer="scipy least_squares (trf)", intervals=intervals,
+        strain_measure="log strain ln(1 + dL/L0); cut-off on dL/L0", samples=samples,
+        reference_area_mm2=float(np.mean([c.area_mm2 for c in curves])),
+        reference_length_mm=float(paper_length if paper_length is not None else
+                                  np.mean([c.length_mm for c in curves])),
+        rates_per_s=tuple(sorted({float(c.strain_rate_per_s) for c in curves})),
+        strain_reached_by_rate=tuple((r, s) for r, s in strain_reached_by_rate(curves)),
+        slack_bound_fraction=MAX_SLACK_FRACTION if okind == "fit" else None)
     return FitResult(model=m, parameters=params, correlation=correlation, goodness=good,
                      curves=curve_rows, settings=settings, success=bool(sol.success),
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
@@ -455,7 +454,7 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
     """Fit each specimen's curves on their own (one parameter set per specimen).
 
     Returns a copy of ``result`` with ``specimens`` (parameters with intervals, goodness) and
-    ``settings["per_specimen"]`` (mean, SD, coefficient of variation, median, min and
+    ``settings.per_specimen`` (mean, SD, coefficient of variation, median, min and
     max of each parameter across specimens).  Each fit starts from the global values.
     Useful when every specimen was tested at several rates (a multi-ramp record), which is
     what removes between-specimen variation from the rate effect.
@@ -501,5 +500,5 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
                             "specimen at several rates (protocol = ramps)" if one_rate and
                             n in rate_params else ""))
     return replace(result, specimens=rows, warnings=notes,
-                   settings={**result.settings,
-                             "per_specimen": {"n_specimens": len(rows), "spread": spread}})
+                   settings=result.settings.replace(
+                       per_specimen={"n_specimens": len(rows), "spread": spread}))

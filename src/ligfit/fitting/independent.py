@@ -107,9 +107,9 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
     ValidationResult
     """
     cut = float(max_strain if max_strain is not None
-                else result.settings.get("max_strain", DEFAULT_MAX_STRAIN))
-    rate_opt = str(result.settings.get("rate_option", "auto"))
-    origin = str(result.settings.get("origin", "recorded"))
+                else result.settings.max_strain or DEFAULT_MAX_STRAIN)
+    rate_opt = result.settings.rate_option or "auto"
+    origin = str(result.settings.origin)
     notes = []
     kept = study.included()  # excluded specimens are shown nowhere in a validation's numbers
     if not len(kept):
@@ -131,7 +131,7 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
         origin = "recorded"
     curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None,
                             origin=origin, history=result.model.has_memory)
-    fitted = sorted(float(r) for r in result.settings.get("rates_per_s", []))
+    fitted = result.settings.fitted_rates_per_s
     if not curves:
         raise FitError("the validation study has no curves")
     lo, hi = (min(fitted), max(fitted)) if fitted else (float("nan"), float("nan"))

@@ -315,8 +315,7 @@ def fit_population(base: FitRecord, curves: Sequence[FitCurve], *,
         v0, common, pop["parameters"], shared, n_spec, len(curves),
         {n: params[n].get("at_bound") for n in shared},
         rate_sc if len(one_rate) == n_spec else [])
-    settings = dict(base.settings)
-    settings["population"] = True
+    settings = base.settings.replace(population=True)
     rss = float(r @ r)
     aic = N * math.log(rss / N) + 2 * k if rss > 0 else float("-inf")
     bic = N * math.log(rss / N) + k * math.log(N) if rss > 0 else float("-inf")
@@ -503,11 +502,11 @@ def band_caveats(result: FitRecord, elongation_mm: np.ndarray, force_low_N: np.n
 
 def per_specimen_table(result: FitRecord) -> str:
     """Plain-text table of a per-specimen fit and the spread of its parameters."""
-    names = list(result.settings["per_specimen"]["spread"])
+    names = list((result.settings.per_specimen or {})["spread"])
     head = f"    {'specimen':<16} {'rates (1/s)':<20} " + " ".join(f"{n:>12}" for n in names) \
         + "   NRMSE"
     lines = ["[[Per-specimen fits]]", head]
-    sp = result.settings["per_specimen"]["spread"]
+    sp = (result.settings.per_specimen or {})["spread"]
     loose = {n: set(sp[n].get("undetermined_specimens", ())) for n in names}
     for s in result.specimens:
         rates = ",".join(f"{r:.3g}" for r in s["strain_rates_per_s"])

@@ -12,6 +12,7 @@ from typing import Any, Protocol
 
 from ..models.base import Model
 from ..simulate import Simulation
+from .conditions import FitConditions
 
 
 class FitRecord(Protocol):
@@ -21,7 +22,7 @@ class FitRecord(Protocol):
     def model(self) -> Model: ...
 
     @property
-    def settings(self) -> dict[str, Any]: ...
+    def settings(self) -> FitConditions: ...
 
     @property
     def curves(self) -> list[dict[str, Any]]: ...

@@ -9,7 +9,6 @@ a default.
 
 from __future__ import annotations
 
-import json
 import math
 import warnings as _warnings
 from dataclasses import dataclass, field, fields
@@ -20,12 +19,12 @@ import numpy as np
 
 from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
-from ..io.fitfile import FORMAT_VERSION, read_fit_json
-from ..io.write import atomic_write_text
+from ..errors import ExtrapolationWarning, LigfitError
+from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..models.base import Model, get_model
 from ..prediction import extrapolation
 from ..simulate import ConstantCrosshead, Simulation, simulate
+from .conditions import FitConditions
 from .curves import FitCurve
 from .independent import validate_study
 from .noise import significant_drop
@@ -95,6 +94,22 @@ def _ends(v: Any) -> list[float | None] | None:
     return [None if e is None else _num(e) for e in v]
 
 
+def _parameter(raw: dict[str, Any], unit: str) -> FitParameter:
+    """One checked FIT.json parameter (:func:`ligfit.io.fitfile.check_fit`) as a record."""
+    v = _num(raw["value"])
+    kw: dict[str, Any] = {"value": v, "stderr": _num(raw.get("stderr", 0.0)),
+                          "ci95": _ends(raw.get("ci95")) or [v, v],
+                          "unit": str(raw.get("unit", unit)),
+                          "fixed": bool(raw.get("fixed", False))}
+    kw.update({k: str(raw[k]) for k in ("at_bound", "scale", "ci_method")
+               if raw.get(k) is not None})
+    kw.update({k: _ends(raw.get(k)) for k in ("asymptotic_ci95", "profile_ci95",
+                                               "bootstrap_ci95")})
+    if raw.get("bootstrap_stderr") is not None:
+        kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
+    return FitParameter(**kw)
+
+
 def format_relative(rel: float) -> str:
     """A relative error a person can read: '3.1 %', '> 1000 %', 'n/a'."""
     if not math.isfinite(rel):
@@ -127,7 +142,7 @@ class FitResult:
     correlation: dict[str, dict[str, float]]
     goodness: dict[str, float]
     curves: list[dict[str, Any]]
-    settings: dict[str, Any]
+    settings: FitConditions
     success: bool = True
     message: str = ""
     nfev: int = 0
@@ -151,6 +166,7 @@ class FitResult:
                 known = {f.name for f in fields(FitParameter)}
                 conv[k] = FitParameter(**{a: b for a, b in dict(p).items() if a in known})
         object.__setattr__(self, "parameters", conv)
+        object.__setattr__(self, "settings", FitConditions.coerce(self.settings))
 
     @property
     def model_name(self) -> str:
@@ -177,8 +193,8 @@ class FitResult:
         constant crosshead ramp at the nominal ``strain_rate_per_s`` to ``max_strain``.
         ``what`` names the caller in the error for a missing or non-positive rate.
         """
-        A = area_mm2 if area_mm2 is not None else self.settings["reference_area_mm2"]
-        L = length_mm if length_mm is not None else self.settings["reference_length_mm"]
+        A = area_mm2 if area_mm2 is not None else self.settings.reference_area_mm2
+        L = length_mm if length_mm is not None else self.settings.reference_length_mm
         if protocol is None:
             if strain_rate_per_s is None or not strain_rate_per_s > 0:
                 raise LigfitError(f"{what} needs a positive strain_rate_per_s or a protocol")
@@ -249,7 +265,8 @@ class FitResult:
         return {"model": self.model.name,
                 "parameters": {k: p.to_dict() for k, p in self.parameters.items()},
                 "correlation": self.correlation, "goodness": self.goodness,
-                "curves": self.curves, "settings": self.settings, "success": self.success,
+                "curves": self.curves, "settings": self.settings.to_dict(),
+                "success": self.success,
                 "message": self.message, "nfev": self.nfev, "aic": self.aic, "bic": self.bic,
                 "condition_number": self.condition_number, "warnings": self.warnings,
                 "identifiability": self.identifiability,
@@ -259,10 +276,10 @@ class FitResult:
                 **({"specimens": self.specimens} if self.specimens else {})}
 
     def to_json(self, path: Path | str | None = None) -> str:
-        text = json.dumps(_clean(self.to_dict()), indent=2, allow_nan=False)
-        if path is not None:
-            atomic_write_text(path, text + "\n")
-        return text
+        """FIT.json text of :meth:`to_dict`, written atomically to ``path`` if given
+        (:func:`ligfit.io.fitfile.write_fit_json`)."""
+        d = self.to_dict()
+        return fit_json_text(d) if path is None else write_fit_json(d, path)
 
     @classmethod
     def from_json(cls, path: Path | str) -> FitResult:
@@ -271,91 +288,29 @@ class FitResult:
         Read bounded and checked field by field first
         (:func:`ligfit.io.fitfile.read_fit_json`).
         """
-        return cls.from_dict(read_fit_json(path), path)
+        return cls._from_checked(read_fit_json(path))
 
     @classmethod
     def from_dict(cls, d: Any, source: Path | str = "FIT.json") -> FitResult:
-        fix = "give a FIT.json written by 'ligfit fit' (or rerun it)"
-        if not isinstance(d, dict):
-            raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", fix)
-        if "model" not in d:
-            raise InputFileError(source, "has no 'model'", fix)
-        try:
-            mcls = get_model(str(d["model"]))
-        except UnknownNameError as exc:
-            raise InputFileError(source, str(exc), fix) from None
-        params_in = d.get("parameters")
-        if not isinstance(params_in, dict):
-            raise InputFileError(source, "has no 'parameters' object", fix)
-        table = {q.name: q for q in mcls.parameter_table}
-        extra = set(params_in) - set(table)
-        if extra:
-            raise InputFileError(source, f"parameter(s) {', '.join(sorted(extra))} are not "
-                                 f"parameters of {mcls.name}", fix)
-        params: dict[str, FitParameter] = {}
-        for name, q in table.items():
-            where = f"parameters.{name}"
-            if name not in params_in or not isinstance(params_in[name], dict):
-                raise InputFileError(source, f"{mcls.name} parameter '{name}' is missing", fix,
-                                     where)
-            raw = params_in[name]
-            try:
-                v = _num(raw.get("value"))
-                if not math.isfinite(v):
-                    raise TypeError("value is not a finite number")
-                if not q.lower <= v <= q.upper:
-                    raise InputFileError(source, f"{name} = {v:g} is outside its domain "
-                                         f"[{q.lower:g}, {q.upper:g}]", fix, where)
-                kw: dict[str, Any] = {"value": v, "stderr": _num(raw.get("stderr", 0.0)),
-                                      "ci95": _ends(raw.get("ci95")) or [v, v],
-                                      "unit": str(raw.get("unit", q.unit)),
-                                      "fixed": bool(raw.get("fixed", False))}
-                for k in ("at_bound", "scale", "ci_method"):
-                    if raw.get(k) is not None:
-                        kw[k] = str(raw[k])
-                for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95"):
-                    kw[k] = _ends(raw.get(k))
-                if raw.get("bootstrap_stderr") is not None:
-                    kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
-            except InputFileError:
-                raise
-            except (TypeError, ValueError) as exc:
-                raise InputFileError(source, f"bad value ({exc})", fix, where) from None
-            params[name] = FitParameter(**kw)
-        settings = d.get("settings")
-        if not isinstance(settings, dict):
-            raise InputFileError(source, "has no 'settings' object", fix)
-        for k in ("reference_area_mm2", "reference_length_mm", "max_strain"):
-            if k == "max_strain" and settings.get(k) is None:
-                continue
-            try:
-                val = _num(settings.get(k))
-                if not (math.isfinite(val) and val > 0):
-                    raise TypeError
-            except TypeError:
-                raise InputFileError(source, f"settings.{k} must be a positive number; found "
-                                     f"{settings.get(k)!r}", fix) from None
-        rates = settings.get("rates_per_s", [])
-        if not (isinstance(rates, list) and all(
-                isinstance(r, int | float) and not isinstance(r, bool) and math.isfinite(r)
-                and r > 0 for r in rates)):
-            raise InputFileError(source, "settings.rates_per_s must be a list of positive "
-                                 f"strain rates (1/s); found {rates!r}", fix)
-        model = mcls(**{k: p.value for k, p in params.items()})
+        """The result of a FIT.json mapping, checked field by field first
+        (:func:`ligfit.io.fitfile.check_fit`: unknown model, a missing, non-numeric or
+        out-of-domain parameter, a bad setting is one :class:`InputFileError`)."""
+        return cls._from_checked(check_fit(d, source))
 
-        def num_or_nan(k: str) -> float:
-            try:
-                return _num(d.get(k))
-            except TypeError:
-                raise InputFileError(source, f"'{k}' must be a number", fix) from None
-
-        return cls(model=model, parameters=params, correlation=d.get("correlation") or {},
+    @classmethod
+    def _from_checked(cls, d: dict[str, Any]) -> FitResult:
+        mcls = get_model(str(d["model"]))
+        params = {q.name: _parameter(d["parameters"][q.name], q.unit)
+                  for q in mcls.parameter_table}
+        return cls(model=mcls(**{k: p.value for k, p in params.items()}), parameters=params,
+                   correlation=d.get("correlation") or {},
                    goodness={k: (float("nan") if v is None else v)
                              for k, v in (d.get("goodness") or {}).items()},
-                   curves=list(d.get("curves") or []), settings=settings,
+                   curves=list(d.get("curves") or []),
+                   settings=FitConditions.from_dict(d["settings"]),
                    success=bool(d.get("success", True)), message=str(d.get("message", "")),
-                   nfev=int(d.get("nfev") or 0), aic=num_or_nan("aic"), bic=num_or_nan("bic"),
-                   condition_number=num_or_nan("condition_number"),
+                   nfev=int(d.get("nfev") or 0), aic=_num(d.get("aic")),
+                   bic=_num(d.get("bic")), condition_number=_num(d.get("condition_number")),
                    warnings=[str(w) for w in d.get("warnings") or []],
                    combinations=list(d.get("well_determined") or []),
                    identifiability=dict(d.get("identifiability") or {}),
@@ -367,11 +322,11 @@ class FitResult:
         s = self.settings
         lines = [f"[[Model]] {self.model.name}  ({self.model.reference})",
                  "[[Fit statistics]]",
-                 f"    data: {'SYNTHETIC, ' if s.get('data') == 'SYNTHETIC' else ''}"
+                 f"    data: {'SYNTHETIC, ' if s.synthetic else ''}"
                  f"{len(self.curves)} curves, {self.goodness.get('n', '?')} points, "
-                 f"max strain {s.get('max_strain')}, mode {s.get('mode')}, rate "
-                 f"{s.get('rate_definition')}, origin {s.get('origin', 'recorded')}",
-                 f"    samples used: {s.get('samples', 'as prepared')}",
+                 f"max strain {s.max_strain}, mode {s.mode}, rate "
+                 f"{s.rate_definition}, origin {s.origin}",
+                 f"    samples used: {s.samples or 'as prepared'}",
                  f"    converged: {self.success} ({self.message}); function evals {self.nfev}",
                  f"    R² {self.goodness.get('r2', float('nan')):.4f}   RMSE "
                  f"{self.goodness.get('rmse_N', float('nan')):.3g} N   NRMSE "
@@ -421,7 +376,7 @@ class FitResult:
             lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
                          f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
                          f"{c['nrmse']:.3g}{o}")
-        if self.population or self.settings.get("per_specimen"):
+        if self.population or self.settings.per_specimen:
             lines.append(population_report(self) if self.population
                          else per_specimen_table(self))
         return "\n".join(lines)
@@ -429,15 +384,3 @@ class FitResult:
 
 def _version() -> str:
     return __version__
-
-
-def _clean(o: Any) -> Any:
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o

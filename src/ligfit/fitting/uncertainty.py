@@ -36,6 +36,7 @@ from ..distributions import t_ppf
 from ..errors import FitError, LigfitError
 from ..models.base import Model, Parameter
 from ..threads import single_blas_thread
+from .conditions import BootstrapRecord
 from .curves import FitCurve, average_fit_curves, cell_of
 from .design import AT_BOUND_RELATIVE, Design, at_bound, design_of
 from .problem import _Problem
@@ -545,8 +546,8 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
         warnings.append(f"bootstrap: {widened}; the specimens were resampled within each "
                         "distinct rate instead (groups pooled), so the intervals include the "
                         "spread between those cells")
-    settings = {**result.settings, "bootstrap": {"resamples": B, "converged": int(ok.sum()),
-                                                 "seed": seed, "scheme": scheme}}
+    settings = result.settings.replace(bootstrap=BootstrapRecord(
+        resamples=B, converged=int(ok.sum()), seed=seed, scheme=scheme))
     for i, n in enumerate(free):
         if np.ptp(use[:, i]) <= 1e-12 * max(abs(float(np.median(use[:, i]))), 1e-300):
             # every resample gave the same value: no spread was measured, the interval is open

@@ -27,8 +27,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputFileError
+import numpy as np
+
+from ..errors import InputFileError, LigfitError, UnknownNameError
+from ..models import get_model
+from ..settings import FitSettings
 from . import guard
+from .write import atomic_write_text
 
 #: the FIT.json layout this ligfit writes and reads
 FORMAT_VERSION = 1
@@ -193,6 +198,28 @@ def _settings(c: _Check, s: Any) -> None:
                 c.text(k, f"settings.fixed[{i}]")
     if "population" in s:
         c.flag(s["population"], "settings.population")
+    if s.get("strain_reached_by_rate") is not None:
+        for i, pair in enumerate(c.items(s["strain_reached_by_rate"],
+                                         "settings.strain_reached_by_rate")):
+            w = f"settings.strain_reached_by_rate[{i}]"
+            rate, strain = c.items(pair, w, n=2)
+            c.number(rate, f"{w}[0]", positive=True)
+            c.number(strain, f"{w}[1]", nonnegative=True)
+    if s.get("bootstrap") is not None:
+        b = c.mapping(s["bootstrap"], "settings.bootstrap")
+        for k in ("resamples", "converged"):
+            c.whole(b.get(k), f"settings.bootstrap.{k}")
+        seed = b.get("seed")
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise c.fail("settings.bootstrap.seed", f"must be a whole number; found "
+                         f"{_kind(seed)}")
+        c.text(b.get("scheme"), "settings.bootstrap.scheme")
+    if s.get("options") is not None:
+        try:
+            FitSettings.from_dict(c.mapping(s["options"], "settings.options"))
+        except LigfitError as exc:
+            raise c.fail("settings.options", f"are not settings this ligfit knows ({exc})") \
+                from None
     if "per_specimen" in s:
         ps = c.mapping(s["per_specimen"], "settings.per_specimen")
         spread = c.mapping(ps.get("spread"), "settings.per_specimen.spread")
@@ -331,7 +358,31 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         for name, p in c.mapping(sp.get("parameters", {}), f"{w}.parameters").items():
             _parameter(c, p, f"{w}.parameters.{name}", full=False)
         _goodness(c, sp, w)
+    _model(c, d["model"], params)
     return d
+
+
+def _model(c: _Check, name: str, params: Mapping[str, Any]) -> None:
+    """The model is registered and ``parameters`` holds each of its parameters, and only
+    those, every value inside the parameter's domain."""
+    try:
+        mcls = get_model(name)
+    except UnknownNameError as exc:
+        raise InputFileError(c.source, str(exc), _FIX) from None
+    table = {q.name: q for q in mcls.parameter_table}
+    extra = set(params) - set(table)
+    if extra:
+        raise InputFileError(c.source, f"parameter(s) {', '.join(sorted(extra))} are not "
+                             f"parameters of {mcls.name}", _FIX)
+    for pname, q in table.items():
+        where = f"parameters.{pname}"
+        if pname not in params:
+            raise InputFileError(c.source, f"{mcls.name} parameter '{pname}' is missing", _FIX,
+                                 where)
+        v = params[pname]["value"]
+        if not q.lower <= v <= q.upper:
+            raise InputFileError(c.source, f"{pname} = {v:g} is outside its domain "
+                                 f"[{q.lower:g}, {q.upper:g}]", _FIX, where)
 
 
 def parse_fit(raw: bytes, source: Path | str = "FIT.json") -> Any:
@@ -374,4 +425,31 @@ def read_fit_json(path: Path | str) -> dict[str, Any]:
     return check_fit(parse_fit(raw, p), p)
 
 
-__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "parse_fit", "read_fit_json"]
+def _clean(o: Any) -> Any:
+    """JSON-ready: numpy scalars as Python numbers, a non-finite float as null."""
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+def fit_json_text(d: Mapping[str, Any]) -> str:
+    """The FIT.json text of a fit's mapping (:meth:`ligfit.fitting.FitResult.to_dict`):
+    indented JSON, ``null`` for a number that is not finite (JSON has no NaN)."""
+    return json.dumps(_clean(dict(d)), indent=2, allow_nan=False)
+
+
+def write_fit_json(d: Mapping[str, Any], path: Path | str) -> str:
+    """Write :func:`fit_json_text` of ``d`` to ``path`` atomically; returns the text."""
+    text = fit_json_text(d)
+    atomic_write_text(path, text + "\n")
+    return text
+
+
+__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "fit_json_text", "parse_fit",
+           "read_fit_json", "write_fit_json"]

@@ -320,7 +320,7 @@ def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:
 def fit_name(result: FitResult) -> str:
     """Which fit a panel shows: the paper-mode fit (the rate-average curves, fit_paper_mode.json)
     or the specimen fit (every specimen's own curve, fit.json)."""
-    return ("paper-mode fit (rate averages)" if result.settings.get("mode") == "paper"
+    return ("paper-mode fit (rate averages)" if result.settings.mode == "paper"
             else "specimen fit")
 
 
@@ -329,8 +329,8 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
              ax: Axes | None = None) -> Axes:
     """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
     ax = _ax(ax, (5.2, 3.8))
-    A = result.settings["reference_area_mm2"]
-    L = result.settings["reference_length_mm"]
+    A = result.settings.reference_area_mm2
+    L = result.settings.reference_length_mm
     # one average per (group, rate) cell: a treatment tested at several rates is never pooled
     keys = ["group", "strain_rate_per_s"] if "strain_rate_per_s" in average.columns \
         else ["group"]
@@ -392,7 +392,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     if table is None:
         table, _ = prediction_table(result, rates, max_strain, band=band if
                                     result.population else None)
-    tested = result.settings.get("rates_per_s", [])
+    tested = result.settings.fitted_rates_per_s
     allr = sorted(set(table["strain_rate_per_s"].astype(float)))
     colors = sequential_colors(len(allr))
     for k, r in enumerate(allr):
@@ -423,7 +423,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
-    A, L = result.settings["reference_area_mm2"], result.settings["reference_length_mm"]
+    A, L = result.settings.reference_area_mm2, result.settings.reference_length_mm
     # three significant digits: an area of 0.0755 mm² is not "0.1 mm²"
     ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.3g} mm², L0 = {L:.3g} mm",
                  fontsize=7, loc="left", color="0.35")
@@ -1082,7 +1082,7 @@ def _draw_fit(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
     plt, _, kept, save_marked = _context(o)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
-    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings.max_strain, ax=axes[1],
                      band=o.band, table=o.predictions)
     fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
     return save_marked(fig, "fit", formats)

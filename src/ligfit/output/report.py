@@ -111,7 +111,7 @@ def _params(res: FitResult) -> list[dict[str, Any]]:
 def _fit_notes(o: AnalysisOutput) -> dict[str, Any]:
     """Samples and origin of the main fit, per-curve origins, paper-fit warnings, notes."""
     res = o.fit
-    origin = str(res.settings.get("origin", "recorded"))
+    origin = str(res.settings.origin)
     origins = None
     if origin != "recorded":
         rows = [{"curve": c["specimen"], "rate (1/s)": c["strain_rate_per_s"], "n": c.get("n"),
@@ -120,7 +120,7 @@ def _fit_notes(o: AnalysisOutput) -> dict[str, Any]:
         origins = table(pd.DataFrame(rows), {"R²": ".4f", "origin (mm)": ".3f",
                                              "± SE (mm)": ".3f", "rate (1/s)": "g"})
     paper = list(o.fit_paper.warnings) if o.fit_paper is not None else []
-    return {"samples": str(res.settings.get("samples", "")), "origin": origin,
+    return {"samples": str(res.settings.samples or ""), "origin": origin,
             "origins": origins, "paper_warnings": paper,
             "identifiability": str((res.identifiability or {}).get("statement", "")),
             "notes": [n for n in getattr(o, "fit_notes", ()) if n]}
@@ -324,8 +324,8 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "pmatrix": _pmatrix(o), "sites": sites,
         "model": res.model.name, "r2": f"{res.goodness['r2']:.3f}",
         "rmse": f"{res.goodness['rmse_N']:.1f}", "nrmse": f"{res.goodness['nrmse']:.3f}",
-        "max_strain": f"{res.settings['max_strain']:.0%}",
-        "rate_definition": res.settings["rate_definition"],
+        "max_strain": f"{res.settings.max_strain:.0%}",
+        "rate_definition": res.settings.rate_definition,
         "params": _params(res), "warnings": list(res.warnings), "fitinfo": _fit_notes(o),
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),

@@ -45,6 +45,7 @@ except ImportError:  # pragma: no cover - not POSIX
 
 from .._version import __version__
 from ..constants import DEFAULT_FIGURE_FORMATS
+from ..errors import LigfitError
 from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
 from .folder import MANIFEST, check_out_set, read_manifest, safe_name
@@ -121,7 +122,7 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
         vfiles = validation_files(o.validation, o.fit.model.name, figures=figures,
                                   figure_formats=formats, synthetic=bool(
                                       o.study.synthetic
-                                      or o.fit.settings.get("data") == "SYNTHETIC"))
+                                      or o.fit.settings.synthetic))
         for name, data in vfiles.items():
             if name.startswith("figures/"):
                 figs[name.removeprefix("figures/")] = data
@@ -290,7 +291,7 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
         raise ValueError(f"not a file name of an output set: {bad[0]!r}")
     names = sorted(files)
     # a symlink to a folder: write into the folder it points to, not over the link
-    target = check_out_set(out_dir, names=[*names, MANIFEST], force=force)
+    target = _checked_target(out_dir, [*names, MANIFEST], force)
     manifest = {"ligfit_version": __version__, "command": list(command),
                 "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "files": [*names, MANIFEST],
@@ -314,6 +315,8 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
         try:
             _write_stage(stage, files, manifest)
             with _folder_locked(target):
+                # what another run committed while this one staged: checked again, whole
+                check_out_set(target, names=[*names, MANIFEST], force=force)
                 old = read_manifest(target).get("files", [])
                 with _sigint_ignored():
                     _commit(stage, target, names, manifest, old)
@@ -322,6 +325,22 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
             os.close(fd)
     _remove_leftovers(target, started)
     return [target / n for n in manifest["files"]]
+
+
+def _checked_target(out_dir: Path | str, names: list[str], force: bool) -> Path:
+    """:func:`check_out_set`; a refusal is looked at again once the folder's lock is free.
+
+    Another run committing into the same folder has moved some of its files in but not yet
+    its manifest: for that moment its files look like the user's. Under the folder's lock no
+    commit is half done, so only a refusal that holds then is raised.
+    """
+    try:
+        return check_out_set(out_dir, names=names, force=force)
+    except LigfitError:
+        if not Path(out_dir).is_dir():
+            raise
+        with _folder_locked(Path(out_dir)):
+            return check_out_set(out_dir, names=names, force=force)
 
 
 def _remove_leftovers(target: Path, started: float) -> None:

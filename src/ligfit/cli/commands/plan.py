@@ -20,7 +20,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
     for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(
             min(p.rates_per_s)):
         print(f"ligfit: warning: {w}", file=sys.stderr)
-    if res.settings.get("data") == "SYNTHETIC":
+    if res.settings.synthetic:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
     print(p.text())
     if a.out:

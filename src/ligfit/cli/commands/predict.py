@@ -39,8 +39,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
         proto = Measured(raw.channels["time"], raw.channels["elongation"])
     elif a.strain_rate is None:
         raise LigfitError("predict needs --strain-rate R (1/s) or --history FILE")
-    area = a.area_mm2 if a.area_mm2 is not None else res.settings["reference_area_mm2"]
-    length = a.length_mm if a.length_mm is not None else res.settings["reference_length_mm"]
+    area = a.area_mm2 if a.area_mm2 is not None else res.settings.reference_area_mm2
+    length = a.length_mm if a.length_mm is not None else res.settings.reference_length_mm
     defaulted = [n for n, v in (("--area-mm2", a.area_mm2), ("--length-mm", a.length_mm))
                  if v is None]
     if defaulted and not a.quiet:
@@ -64,7 +64,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
     _, old_fit = strain_limits(res)
     if old_fit:
         print(f"ligfit: note: {old_fit}", file=sys.stderr)
-    synthetic = res.settings.get("data") == "SYNTHETIC"
+    synthetic = res.settings.synthetic
     if synthetic and not a.quiet:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data: this prediction is not "
               "based on measurements", file=sys.stderr)

@@ -31,7 +31,7 @@ def cmd_validate(a: argparse.Namespace) -> int:
     v = res.validate(st, max_strain=vs.max_strain, strains=vs.strains)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
-    synthetic = st.synthetic or res.settings.get("data") == "SYNTHETIC"
+    synthetic = st.synthetic or res.settings.synthetic
     # everything rendered before anything written
     files = validation_files(v, res.model.name, synthetic=synthetic)
     write_set(files, a.out, _command(a), force=a.force, settings={"validation": vs.to_dict()})
