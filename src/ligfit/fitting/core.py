@@ -11,9 +11,10 @@ is computed on exactly the samples the fit used.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,7 @@ from ..constants import DEFAULT_MAX_STRAIN
 from ..distributions import latin_hypercube, t_ppf
 from ..errors import FitError
 from ..io.study import Study
-from ..models.base import Model, get_model
+from ..models.base import Model, Parameter, get_model
 from ..properties import CurveAnalysis
 from ..settings import FitSettings, Origin
 from ..threads import single_blas_thread
@@ -131,127 +132,20 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         and ``settings.per_specimen`` (see :func:`fit_per_specimen`).
     """
     check_settings(n_starts, bootstrap, intervals)
-    cls = get_model(model) if isinstance(model, str) else model
-    if not 0 < max_strain <= 5:
-        raise FitError(f"max_strain must be in (0, 5]; found {max_strain}")
-    okind, _ = parse_origin(origin)
-    slack = okind == "fit"
-    specimen_curves: list[FitCurve] | None = None
-    paper: dict[str, Any] | None = None
-    if isinstance(data, Study):
-        if mode == "paper":
-            area, L = study_geometry(data)
-            L = float(paper_length_mm) if paper_length_mm is not None else L
-            if not (math.isfinite(L) and L > 0):
-                raise FitError(f"the paper-mode length must be positive; found {L}")
-            specimen_curves = specimen_curves_for_averaging(data, analyses, max_strain, L, origin)
-            paper = {"max_strain": max_strain, "length_mm": L, "area_mm2": area, "n": 200}
-            curves = average_fit_curves(specimen_curves, max_strain, L, area, 200)
-        elif mode == "specimen":
-            curves = prepare_curves(data, analyses, max_strain, rate, max_points_per_curve,
-                                    origin=origin, history=cls.has_memory)
-        else:
-            raise FitError(f"mode must be 'specimen' or 'paper'; found '{mode}'")
-    else:
-        curves = list(data)
-    if not curves:
-        raise FitError("no curves to fit")
-    if bootstrap:  # a design with a one-specimen cell is refused before any work
-        resampling_cells(specimen_curves if specimen_curves is not None else curves,
-                         paper is not None)
-    fixed = dict(fixed or {})
-    names = cls.parameter_names()
-    for k in list(fixed) + list(initial or {}) + list(bounds or {}):
-        if k not in names:
-            raise FitError(f"'{k}' is not a parameter of {cls.name}; its parameters are "
-                           f"{', '.join(names)}")
-    free = [n for n in names if n not in fixed]
-    if not free and not slack:
-        raise FitError(f"every parameter of {cls.name} is fixed, so there is nothing to fit; "
-                       "free at least one (remove a --fix) or use 'ligfit predict'")
-    if isinstance(weights, Mapping):
-        weight_key_check(curves, weights)
-    table = {p.name: p for p in cls.parameter_table}
-    for k, v in fixed.items():
-        if not (math.isfinite(float(v)) and table[k].lower <= float(v) <= table[k].upper):
-            raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
-                           f"{table[k].upper:g}]; give a value in range")
-    start = {p.name: p.default for p in cls.parameter_table}
-    default_start = dict(start, **fixed)
-    # relaxation records: QLV starts from their Prony fits and the ramps' elastic law
-    auto = start_values(cls.name, curves, fixed, initial)
-    start.update(auto)
-    start.update(initial or {})
-    start.update(fixed)
-    w = _weights(curves, weights)
-    prob = _Problem(cls, curves, free, fixed, w, slack)
-    lo = np.array([(bounds or {}).get(n, (table[n].lower, table[n].upper))[0] for n in free])
-    hi = np.array([(bounds or {}).get(n, (table[n].lower, table[n].upper))[1] for n in free])
-    for n, a, b in zip(free, lo, hi, strict=True):
-        if not table[n].lower <= a < b <= table[n].upper:
-            raise FitError(f"bounds of {n} must satisfy {table[n].lower:g} <= low < high <= "
-                           f"{table[n].upper:g}; found ({a:g}, {b:g}); narrow them")
-    tlo = np.where(prob.log, np.log(np.maximum(lo, 1e-300)), lo)
-    thi = np.where(prob.log, np.log(hi), hi)
-    if slack:
-        smax = np.array([MAX_SLACK_FRACTION * float(np.ptp(c.elongation_mm)) for c in curves])
-        tlo = np.concatenate([tlo, np.zeros(len(curves))])
-        thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
-    theta0 = np.clip(prob.to_theta(start), tlo + 1e-9, thi - 1e-9)
-    starts = [theta0]
-    if auto:  # the model's defaults too: the best optimum of both is kept
-        starts.append(np.clip(prob.to_theta(default_start), tlo + 1e-9, thi - 1e-9))
-    if n_starts > 1 and free:
-        qmc = latin_hypercube(n_starts - 1, len(free), seed)
-        nk = len(free)
-        span = np.where(prob.log, math.log(10.0), np.maximum(np.abs(theta0[:nk]), 1.0))
-        for row in qmc:
-            th = theta0.copy()
-            th[:nk] = np.clip(theta0[:nk] + (2 * row - 1) * span, tlo[:nk] + 1e-9, thi[:nk] - 1e-9)
-            starts.append(th)
-    best = None
+    opts = _options(model, max_strain=max_strain, mode=mode, rate=rate, origin=origin,
+                    fixed=fixed, initial=initial, bounds=bounds, weights=weights,
+                    n_starts=n_starts, bootstrap=bootstrap, seed=seed, workers=workers,
+                    paper_length_mm=paper_length_mm,
+                    max_points_per_curve=max_points_per_curve, max_nfev=max_nfev,
+                    intervals=intervals, population=population, per_specimen=per_specimen)
+    prep = _prepare(data, opts, analyses)
+    starts = _starting_points(prep, opts)
     # tall, narrow Jacobians: one BLAS thread is faster than several (and far faster on a
     # shared machine, where threaded SVDs of a 9000 x 22 matrix take 20x longer)
     with single_blas_thread():
-        for th in starts:
-            th, used = _projected_start(prob, th, tlo, thi, max_nfev)
-            sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
-                                method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10,
-                                gtol=1e-10, max_nfev=max(max_nfev - used, 1))
-            sol.nfev = int(sol.nfev) + used  # the model evaluations of both stages
-            if sol.nfev > max_nfev:  # the budget is for both stages
-                sol.success, sol.status = False, 0
-                sol.message = (f"the maximum number of function evaluations ({max_nfev}) is "
-                               "exceeded")
-            if best is None or sol.cost < best.cost:
-                best = sol
-        assert best is not None
-        result = _summarise(prob, best, cls, curves, free, fixed, lo, hi, max_strain, mode,
-                            rate, weights, origin, intervals, tlo, thi, w,
-                            None if paper is None else paper["length_mm"],
-                            max_points_per_curve)
-    if bootstrap:
-        def weights_fn(cs: Sequence[FitCurve]) -> np.ndarray:
-            return _weights(cs, weights)
-
-        result = _bootstrap(result, cls, curves, specimen_curves, free, fixed, best.x, tlo,
-                            thi, weights_fn, slack, bootstrap, seed, workers, paper)
-    if population:
-        if mode == "paper":
-            raise FitError("a population fit needs the specimens' own curves; use "
-                           "mode='specimen'")
-        parts = fit_population(result, curves, fixed=fixed)
-        parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
-        return _label_synthetic(FitResult(**parts), data)
-    if per_specimen:
-        if mode == "paper":
-            raise FitError("a per-specimen fit needs the specimens' own curves; paper mode "
-                           "fits the rate-average curves (their spread is between rates, not "
-                           "specimens): use mode='specimen' (drop --mode paper)")
-        result = fit_per_specimen(result, curves, fixed=fixed, bounds=bounds,
-                                  max_strain=max_strain, n_starts=n_starts, seed=seed,
-                                  max_nfev=max_nfev)
-    return _label_synthetic(result, data)
+        best = _solve(prep.prob, starts, prep.tlo, prep.thi, opts.max_nfev)
+        result = _summarise(prep, best, opts)
+    return _label_synthetic(_follow_ups(result, prep, best.x, opts), data)
 
 
 def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
@@ -307,88 +201,462 @@ def _label_synthetic(result: FitResult, data: Any) -> FitResult:
     return result
 
 
-def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitCurve],
-               free: list[str], fixed: dict[str, float], lo: np.ndarray, hi: np.ndarray,
-               max_strain: float, mode: str, rate: str, weights: Any, origin: str,
-               intervals: str, tlo: np.ndarray, thi: np.ndarray, w: np.ndarray,
-               paper_length: float | None, max_points: int | None) -> FitResult:
+@dataclass(frozen=True)
+class FitOptions:
+    """What :func:`fit` was asked to do, as one checked record (the keyword arguments of
+    :func:`fit`, which travel together through preparation, solving and summary).
+
+    Attributes
+    ----------
+    cls : Model class
+        The model fitted.
+    max_strain : float
+        Engineering-strain cut-off ΔL/L0 (fraction).
+    mode, rate, origin, intervals : str
+        As :func:`fit`.
+    fixed, initial : dict
+        Held parameter values and start values (parameter units).
+    bounds : dict
+        (lower, upper) of parameters given bounds (parameter units).
+    weights : "curve", "point" or mapping
+        Curve weights, as :func:`fit`.
+    n_starts, bootstrap, seed, workers, max_nfev : int
+        Starts, specimen resamples, random seed, bootstrap processes, evaluations per start.
+    paper_length_mm : float or None
+        Paper mode's resting length (mm), None for the study's mean.
+    max_points_per_curve : int or None
+        Samples kept per specimen curve.
+    population, per_specimen : bool
+        The follow-up fits asked for.
+    """
+
+    cls: type[Model]
+    max_strain: float
+    mode: str
+    rate: str
+    origin: str
+    fixed: dict[str, float]
+    initial: dict[str, float]
+    bounds: dict[str, tuple[float, float]]
+    weights: Any
+    n_starts: int
+    bootstrap: int
+    seed: int
+    workers: int
+    paper_length_mm: float | None
+    max_points_per_curve: int | None
+    max_nfev: int
+    intervals: str
+    population: bool
+    per_specimen: bool
+
+    @property
+    def slack(self) -> bool:
+        """Whether a slack (mm) per curve is fitted with the parameters (``origin='fit'``)."""
+        return parse_origin(self.origin)[0] == "fit"
+
+
+@dataclass(frozen=True)
+class PreparedFit:
+    """The least-squares problem :func:`fit` solves, with what it was built from.
+
+    Attributes
+    ----------
+    curves : list of FitCurve
+        The fitted curves.
+    specimen_curves : list of FitCurve or None
+        Paper mode: the specimen curves the average curves were built from.
+    paper : dict or None
+        Paper mode: ``max_strain``, ``length_mm`` (mm), ``area_mm2`` (mm²) and ``n`` (grid
+        points) of the average curves.
+    free : list of str
+        Free model parameters, in the model's order.
+    start, default_start : dict
+        Start values (the model's defaults updated by the data's and the caller's) and the
+        model's defaults alone (parameter units).
+    auto : dict
+        Start values the data gave (:func:`~ligfit.fitting.starts.start_values`); when
+        there are any, the model's defaults are a start too.
+    w : ndarray
+        Weight per curve.
+    prob : _Problem
+        Residuals and Jacobian.
+    lo, hi : ndarray
+        Bounds of the free parameters (their units).
+    tlo, thi : ndarray
+        Bounds of θ (log scale where the parameter is positive; slacks in mm last).
+    """
+
+    curves: list[FitCurve]
+    specimen_curves: list[FitCurve] | None
+    paper: dict[str, Any] | None
+    free: list[str]
+    start: dict[str, float]
+    default_start: dict[str, float]
+    auto: dict[str, float]
+    w: np.ndarray
+    prob: _Problem
+    lo: np.ndarray
+    hi: np.ndarray
+    tlo: np.ndarray
+    thi: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Estimate:
+    """The optimum's numbers that parameters, goodness and intervals are built from.
+
+    ``yhat`` predicted force (N); ``rss`` weighted residual sum of squares (N²); ``n``
+    samples; ``n_params`` free model parameters plus slacks; ``s2`` residual variance
+    rss/dof; ``jac`` ∂(weighted residual)/∂(parameter, natural scale); ``cov``, ``cond``,
+    ``se`` its covariance, condition number and standard errors; ``tq`` the Student t
+    quantile (0.975, dof).
+    """
+
+    model: Model
+    yhat: np.ndarray
+    rss: float
+    n: int
+    n_params: int
+    dof: int
+    s2: float
+    jac: np.ndarray
+    cov: np.ndarray
+    cond: float
+    se: np.ndarray
+    tq: float
+
+
+def _options(model: str | type[Model], **kw: Any) -> FitOptions:
+    """The checked :class:`FitOptions` of a :func:`fit` call (``kw``: its keyword arguments).
+
+    Raises
+    ------
+    FitError
+        An unknown model, ``max_strain`` outside (0, 5], or an origin not understood.
+    """
+    cls = get_model(model) if isinstance(model, str) else model
+    if not 0 < kw["max_strain"] <= 5:
+        raise FitError(f"max_strain must be in (0, 5]; found {kw['max_strain']}")
+    parse_origin(kw["origin"])
+    return FitOptions(cls=cls, **{**kw, "fixed": dict(kw["fixed"] or {}),
+                                  "initial": dict(kw["initial"] or {}),
+                                  "bounds": dict(kw["bounds"] or {})})
+
+
+def _fit_curves(data: Study | Sequence[FitCurve], opts: FitOptions,
+                analyses: Sequence[CurveAnalysis | None] | None
+                ) -> tuple[list[FitCurve], list[FitCurve] | None, dict[str, Any] | None]:
+    """The curves to fit (a study's prepared by ``opts.mode``), paper mode's specimen curves
+    and its average-curve settings (None in specimen mode)."""
+    if not isinstance(data, Study):
+        return list(data), None, None
+    if opts.mode == "paper":
+        area, L = study_geometry(data)
+        L = float(opts.paper_length_mm) if opts.paper_length_mm is not None else L
+        if not (math.isfinite(L) and L > 0):
+            raise FitError(f"the paper-mode length must be positive; found {L}")
+        specimen_curves = specimen_curves_for_averaging(data, analyses, opts.max_strain, L,
+                                                        opts.origin)
+        paper = {"max_strain": opts.max_strain, "length_mm": L, "area_mm2": area, "n": 200}
+        curves = average_fit_curves(specimen_curves, opts.max_strain, L, area, 200)
+        return curves, specimen_curves, paper
+    if opts.mode == "specimen":
+        return prepare_curves(data, analyses, opts.max_strain, opts.rate,
+                              opts.max_points_per_curve, origin=opts.origin,
+                              history=opts.cls.has_memory), None, None
+    raise FitError(f"mode must be 'specimen' or 'paper'; found '{opts.mode}'")
+
+
+def _free_parameters(opts: FitOptions) -> list[str]:
+    """The model's parameters not held fixed; refuses an unknown parameter name and a fit
+    with nothing left to fit."""
+    cls, names = opts.cls, opts.cls.parameter_names()
+    for k in list(opts.fixed) + list(opts.initial) + list(opts.bounds):
+        if k not in names:
+            raise FitError(f"'{k}' is not a parameter of {cls.name}; its parameters are "
+                           f"{', '.join(names)}")
+    free = [n for n in names if n not in opts.fixed]
+    if not free and not opts.slack:
+        raise FitError(f"every parameter of {cls.name} is fixed, so there is nothing to fit; "
+                       "free at least one (remove a --fix) or use 'ligfit predict'")
+    return free
+
+
+def _check_fixed(opts: FitOptions) -> None:
+    """Refuse a fixed value outside its parameter's domain."""
+    table = {p.name: p for p in opts.cls.parameter_table}
+    for k, v in opts.fixed.items():
+        if not (math.isfinite(float(v)) and table[k].lower <= float(v) <= table[k].upper):
+            raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
+                           f"{table[k].upper:g}]; give a value in range")
+
+
+def _search_bounds(opts: FitOptions, prob: _Problem, curves: Sequence[FitCurve]
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(lo, hi, tlo, thi)``: the free parameters' bounds (their units; ``bounds`` or the
+    domain) and θ's (log scale where positive; with ``origin='fit'`` each curve's slack in
+    [0, :data:`MAX_SLACK_FRACTION` × its elongation range] mm)."""
+    table = {p.name: p for p in opts.cls.parameter_table}
+    free = prob.free
+    lo = np.array([opts.bounds.get(n, (table[n].lower, table[n].upper))[0] for n in free])
+    hi = np.array([opts.bounds.get(n, (table[n].lower, table[n].upper))[1] for n in free])
+    for n, a, b in zip(free, lo, hi, strict=True):
+        if not table[n].lower <= a < b <= table[n].upper:
+            raise FitError(f"bounds of {n} must satisfy {table[n].lower:g} <= low < high <= "
+                           f"{table[n].upper:g}; found ({a:g}, {b:g}); narrow them")
+    tlo = np.where(prob.log, np.log(np.maximum(lo, 1e-300)), lo)
+    thi = np.where(prob.log, np.log(hi), hi)
+    if prob.slack:
+        smax = np.array([MAX_SLACK_FRACTION * float(np.ptp(c.elongation_mm)) for c in curves])
+        tlo = np.concatenate([tlo, np.zeros(len(curves))])
+        thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
+    return lo, hi, tlo, thi
+
+
+def _prepare(data: Study | Sequence[FitCurve], opts: FitOptions,
+             analyses: Sequence[CurveAnalysis | None] | None) -> PreparedFit:
+    """Curves, free parameters, start values, weights and bounds of a fit, every input
+    checked before any optimisation (the checks in the order users meet them)."""
+    curves, specimen_curves, paper = _fit_curves(data, opts, analyses)
+    if not curves:
+        raise FitError("no curves to fit")
+    if opts.bootstrap:  # a design with a one-specimen cell is refused before any work
+        resampling_cells(specimen_curves if specimen_curves is not None else curves,
+                         paper is not None)
+    free = _free_parameters(opts)
+    if isinstance(opts.weights, Mapping):
+        weight_key_check(curves, opts.weights)
+    _check_fixed(opts)
+    start = {p.name: p.default for p in opts.cls.parameter_table}
+    default_start = dict(start, **opts.fixed)
+    # relaxation records: QLV starts from their Prony fits and the ramps' elastic law
+    auto = start_values(opts.cls.name, curves, opts.fixed, opts.initial)
+    start.update(auto)
+    start.update(opts.initial)
+    start.update(opts.fixed)
+    w = _weights(curves, opts.weights)
+    prob = _Problem(opts.cls, curves, free, opts.fixed, w, opts.slack)
+    lo, hi, tlo, thi = _search_bounds(opts, prob, curves)
+    return PreparedFit(curves=curves, specimen_curves=specimen_curves, paper=paper, free=free,
+                       start=start, default_start=default_start, auto=auto, w=w, prob=prob,
+                       lo=lo, hi=hi, tlo=tlo, thi=thi)
+
+
+def _starting_points(prep: PreparedFit, opts: FitOptions) -> list[np.ndarray]:
+    """The starts θ₀ of the multi-start: the start values; the model's defaults when the
+    data gave starts; and ``n_starts − 1`` Latin-hypercube draws within ×/÷10 (log scale)
+    or ± max(|θ₀|, 1) (linear) of θ₀, inside the bounds."""
+    prob, tlo, thi = prep.prob, prep.tlo, prep.thi
+    theta0 = np.clip(prob.to_theta(prep.start), tlo + 1e-9, thi - 1e-9)
+    starts = [theta0]
+    if prep.auto:  # the model's defaults too: the best optimum of both is kept
+        starts.append(np.clip(prob.to_theta(prep.default_start), tlo + 1e-9, thi - 1e-9))
+    if opts.n_starts > 1 and prep.free:
+        qmc = latin_hypercube(opts.n_starts - 1, len(prep.free), opts.seed)
+        nk = len(prep.free)
+        span = np.where(prob.log, math.log(10.0), np.maximum(np.abs(theta0[:nk]), 1.0))
+        for row in qmc:
+            th = theta0.copy()
+            th[:nk] = np.clip(theta0[:nk] + (2 * row - 1) * span, tlo[:nk] + 1e-9, thi[:nk] - 1e-9)
+            starts.append(th)
+    return starts
+
+
+def _solve(prob: _Problem, starts: Sequence[np.ndarray], tlo: np.ndarray, thi: np.ndarray,
+           max_nfev: int) -> Any:
+    """The best (lowest cost) ``least_squares`` solution over ``starts``, each first moved
+    by :func:`_projected_start`; ``max_nfev`` model evaluations per start cover both stages
+    (a start that exceeds them is marked not converged)."""
+    best = None
+    for th in starts:
+        th, used = _projected_start(prob, th, tlo, thi, max_nfev)
+        sol = least_squares(prob.residuals, th, jac=prob.jacobian, bounds=(tlo, thi),
+                            method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10,
+                            gtol=1e-10, max_nfev=max(max_nfev - used, 1))
+        sol.nfev = int(sol.nfev) + used  # the model evaluations of both stages
+        if sol.nfev > max_nfev:  # the budget is for both stages
+            sol.success, sol.status = False, 0
+            sol.message = (f"the maximum number of function evaluations ({max_nfev}) is "
+                           "exceeded")
+        if best is None or sol.cost < best.cost:
+            best = sol
+    assert best is not None
+    return best
+
+
+def _follow_ups(result: FitResult, prep: PreparedFit, theta: np.ndarray, opts: FitOptions
+                ) -> FitResult:
+    """The global fit ``result`` (optimum θ ``theta``) with what was asked after it:
+    bootstrap intervals, then a population fit (which replaces it) or per-specimen fits."""
+    if opts.bootstrap:
+        result = _bootstrap(result, opts.cls, prep.curves, prep.specimen_curves, prep.free,
+                            opts.fixed, theta, prep.tlo, prep.thi,
+                            functools.partial(_weights, weights=opts.weights), opts.slack,
+                            opts.bootstrap, opts.seed, opts.workers, prep.paper)
+    if opts.population:
+        if opts.mode == "paper":
+            raise FitError("a population fit needs the specimens' own curves; use "
+                           "mode='specimen'")
+        parts = fit_population(result, prep.curves, fixed=opts.fixed)
+        parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
+        return FitResult(**parts)
+    if opts.per_specimen:
+        if opts.mode == "paper":
+            raise FitError("a per-specimen fit needs the specimens' own curves; paper mode "
+                           "fits the rate-average curves (their spread is between rates, not "
+                           "specimens): use mode='specimen' (drop --mode paper)")
+        result = fit_per_specimen(result, prep.curves, fixed=opts.fixed, bounds=opts.bounds,
+                                  max_strain=opts.max_strain, n_starts=opts.n_starts,
+                                  seed=opts.seed, max_nfev=opts.max_nfev)
+    return result
+
+
+def _summarise(prep: PreparedFit, sol: Any, opts: FitOptions) -> FitResult:
+    """The :class:`FitResult` of the optimum ``sol``: parameters with intervals, correlation,
+    identifiability, goodness per curve and overall, information criteria, the fit's
+    conditions and its warnings in words."""
+    est = _estimate(prep.prob, sol)
+    params, warn = _parameters(prep, est, _profile(prep, sol, est, opts))
+    ident, combos, notes = _identifiability(prep, est, params, opts.max_strain)
+    warn.extend(notes)
+    if not sol.success:
+        warn.append(f"the optimiser did not converge: {sol.message}")
+    warn.extend(c.note for c in prep.curves if c.note)
+    curve_rows, notes = _curve_rows(prep, est, sol.x, opts.origin)
+    warn.extend(notes)
+    aic, bic = _information_criteria(est)
+    return FitResult(model=est.model, parameters=params,
+                     correlation=_correlation(est, prep.free),
+                     goodness=_goodness(prep.prob.F, est.yhat), curves=curve_rows,
+                     settings=_conditions(prep, opts), success=bool(sol.success),
+                     message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
+                     condition_number=est.cond, warnings=warn, combinations=combos,
+                     identifiability=ident, data=list(prep.curves))
+
+
+def _estimate(prob: _Problem, sol: Any) -> _Estimate:
+    """Residual variance, covariance (from the Jacobian at the optimum, natural scale),
+    standard errors and t quantile of the optimum ``sol.x``."""
     m = prob.model(sol.x)
     yhat = prob.predict(m, sol.x)
     r = prob.w * (yhat - prob.F)
-    N, k = len(r), len(free)
-    npar = k + prob.ns
+    N = len(r)
+    npar = prob.k + prob.ns
     dof = max(N - npar, 1)
     rss = float(r @ r)
     s2 = rss / dof
     J = prob.jac_params(m, sol.x)
     cov, cond, _ = covariance(J, s2)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    tq = float(t_ppf(0.975, dof))
-    vals = m.values()
-    table = {p.name: p for p in cls.parameter_table}
-    prof: dict[str, list[float | None]] = {}
-    if intervals == "profile" and k:
-        se_theta = se[:k] / np.where(prob.log, np.array([vals[n] for n in free]), 1.0)
-        prof = profile_intervals(cls, curves, free, fixed, w, prob.slack, sol.x, tlo, thi,
-                                 rss, s2, dof, se_theta)
+    return _Estimate(model=m, yhat=yhat, rss=rss, n=N, n_params=npar, dof=dof, s2=s2, jac=J,
+                     cov=cov, cond=cond, se=se, tq=float(t_ppf(0.975, dof)))
+
+
+def _profile(prep: PreparedFit, sol: Any, est: _Estimate, opts: FitOptions
+             ) -> dict[str, list[float | None]]:
+    """Profile-likelihood intervals of the free parameters (their units) when
+    ``intervals='profile'``, else {}."""
+    k = len(prep.free)
+    if opts.intervals != "profile" or not k:
+        return {}
+    vals = est.model.values()
+    se_theta = est.se[:k] / np.where(prep.prob.log, np.array([vals[n] for n in prep.free]), 1.0)
+    return profile_intervals(opts.cls, prep.curves, prep.free, opts.fixed, prep.w,
+                             prep.prob.slack, sol.x, prep.tlo, prep.thi, est.rss, est.s2,
+                             est.dof, se_theta)
+
+
+def _parameters(prep: PreparedFit, est: _Estimate, prof: Mapping[str, list[float | None]]
+                ) -> tuple[dict[str, FitParameter], list[str]]:
+    """Every model parameter with its value, standard error and 95 % intervals, and the
+    warnings of those at a bound of their search."""
+    vals = est.model.values()
     params: dict[str, FitParameter] = {}
     warn: list[str] = []
-    for name in cls.parameter_names():
-        q = table[name]
-        scale = interval_scale(q)
-        if name in fixed:
-            params[name] = FitParameter(value=vals[name], stderr=0.0,
-                                        ci95=[vals[name], vals[name]], unit=q.unit, fixed=True,
-                                        scale=scale, ci_method="fixed")
+    for q in prep.prob.cls.parameter_table:
+        if q.name in prep.prob.fixed:
+            v = vals[q.name]
+            params[q.name] = FitParameter(value=v, stderr=0.0, ci95=[v, v], unit=q.unit,
+                                          fixed=True, scale=interval_scale(q),
+                                          ci_method="fixed")
             continue
-        i = free.index(name)
-        v = vals[name]
-        asym = domain_interval(v, float(se[i]), tq, q.lower, q.upper, scale)
-        # an end beyond the fit's own bounds (--bound) is not bounded by the data: open
-        asym = [None if e is not None and not float(lo[i]) <= e <= float(hi[i]) else e
-                for e in asym]
-        ab = at_bound(v, float(lo[i]), float(hi[i]), q.default)
-        if ab:
-            bound = lo[i] if ab == "lower" else hi[i]
-            warn.append(f"{name} is at its {ab} bound ({v:.6g}, bound {bound:g}); its interval "
-                        "is not meaningful: widen the bound or fix the parameter")
-        if name in prof:
-            pr = prof[name]
-            params[name] = FitParameter(value=v, stderr=float(se[i]), ci95=list(pr),
-                                        unit=q.unit, at_bound=ab, scale=scale,
-                                        ci_method="profile", asymptotic_ci95=asym,
-                                        profile_ci95=list(pr))
-        else:
-            params[name] = FitParameter(value=v, stderr=float(se[i]), ci95=asym, unit=q.unit,
-                                        at_bound=ab, scale=scale, ci_method="asymptotic",
-                                        asymptotic_ci95=asym)
-    cov_p = cov[:k, :k]
-    se_p = se[:k]
+        i = prep.free.index(q.name)
+        params[q.name], note = _free_parameter(q, vals[q.name], float(est.se[i]), est.tq,
+                                               (float(prep.lo[i]), float(prep.hi[i])),
+                                               prof.get(q.name))
+        if note:
+            warn.append(note)
+    return params, warn
+
+
+def _free_parameter(q: Parameter, value: float, stderr: float, tq: float,
+                    search: tuple[float, float], profile: list[float | None] | None
+                    ) -> tuple[FitParameter, str]:
+    """One free parameter's estimate: ``value`` ± ``stderr`` (its unit), the asymptotic
+    interval on its scale (t quantile ``tq``) open where it leaves the ``search`` bounds, the
+    ``profile`` interval when computed, and a warning ('' if none) when at a bound."""
+    scale = interval_scale(q)
+    asym = domain_interval(value, stderr, tq, q.lower, q.upper, scale)
+    # an end beyond the fit's own bounds (--bound) is not bounded by the data: open
+    asym = [None if e is not None and not search[0] <= e <= search[1] else e for e in asym]
+    ab = at_bound(value, search[0], search[1], q.default)
+    note = ""
+    if ab:
+        bound = search[0] if ab == "lower" else search[1]
+        note = (f"{q.name} is at its {ab} bound ({value:.6g}, bound {bound:g}); its interval "
+                "is not meaningful: widen the bound or fix the parameter")
+    if profile is not None:
+        return FitParameter(value=value, stderr=stderr, ci95=list(profile), unit=q.unit,
+                            at_bound=ab, scale=scale, ci_method="profile",
+                            asymptotic_ci95=asym, profile_ci95=list(profile)), note
+    return FitParameter(value=value, stderr=stderr, ci95=asym, unit=q.unit, at_bound=ab,
+                        scale=scale, ci_method="asymptotic", asymptotic_ci95=asym), note
+
+
+def _correlation(est: _Estimate, free: list[str]) -> dict[str, dict[str, float]]:
+    """Correlation matrix of the free model parameters (slacks left out), by name."""
+    k = len(free)
+    cov_p, se_p = est.cov[:k, :k], est.se[:k]
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_p / np.outer(se_p, se_p)
-    correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(free)}
-                   for i, a in enumerate(free)}
-    design = design_of(curves, free, {n: params[n].at_bound for n in free})
+    return {a: {b: float(corr[i, j]) for j, b in enumerate(free)} for i, a in enumerate(free)}
+
+
+def _identifiability(prep: PreparedFit, est: _Estimate, params: Mapping[str, FitParameter],
+                     max_strain: float
+                     ) -> tuple[dict[str, Any], list[dict[str, Any]], list[str]]:
+    """The identifiability statement (with the design and condition number), the determined
+    combinations, and the warnings of the design and of undetermined parameters."""
+    free, k = prep.free, len(prep.free)
+    design = design_of(prep.curves, free, {n: params[n].at_bound for n in free})
     n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
-    vals_free = np.array([vals[n] for n in free])
-    ident, combos = identifiability(J[:, :k], vals_free, free, s2, m, cov_p, max_strain,
-                                    n_rates, design)
-    ident["condition_number"] = cond
+    vals = est.model.values()
+    ident, combos = identifiability(est.jac[:, :k], np.array([vals[n] for n in free]), free,
+                                    est.s2, est.model, est.cov[:k, :k], max_strain, n_rates,
+                                    design)
+    ident["condition_number"] = est.cond
     ident["design"] = design.to_dict()
+    warn = []
     if design.parameter_note():
         warn.append(design.parameter_note())
     if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
                                            in ident.get("statement", "")):
         warn.append(f"identifiability: {ident['statement']}")
-    if not sol.success:
-        warn.append(f"the optimiser did not converge: {sol.message}")
-    warn.extend(c.note for c in curves if c.note)
-    slacks = prob.slacks(sol.x)
-    okind, _ = parse_origin(origin)
-    curve_rows = []
-    for i, (c, a, b) in enumerate(zip(curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
+    return ident, combos, warn
+
+
+def _curve_rows(prep: PreparedFit, est: _Estimate, theta: np.ndarray, origin: str
+                ) -> tuple[list[dict[str, Any]], list[str]]:
+    """Goodness and origin (mm) per fitted curve, and a warning for each curve the model
+    fits worse than its mean force (R² < 0)."""
+    prob = prep.prob
+    slacks = prob.slacks(theta)
+    recorded = parse_origin(origin)[0] == "recorded"
+    rows, warn = [], []
+    for i, (c, a, b) in enumerate(zip(prep.curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
                                       strict=True)):
-        g = _goodness(prob.F[a:b], yhat[a:b])
+        g = _goodness(prob.F[a:b], est.yhat[a:b])
         row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
                                "strain_rate_per_s": c.strain_rate_per_s, **g,
                                "rate_definition": c.rate_definition,
@@ -396,45 +664,56 @@ def _summarise(prob: _Problem, sol: Any, cls: type[Model], curves: Sequence[FitC
                                **({"protocol": c.protocol} if c.protocol != "ramp" else {}),
                                **({"ramp": c.ramp} if c.ramp is not None else {})}
         if prob.slack:
-            row["origin_stderr_mm"] = float(se[k + i])
+            row["origin_stderr_mm"] = float(est.se[prob.k + i])
         if c.n_specimens > 1:
             row["n_specimens"] = c.n_specimens
-        curve_rows.append(row)
+        rows.append(row)
         if math.isfinite(g["r2"]) and g["r2"] < 0:
             hint = ("; see its QA figure: an elongation offset on its recorded axis (then fit "
                     "with --origin fit or preload:N), a specimen unlike the others (units, "
-                    "geometry), or a shape the model cannot follow" if okind == "recorded"
+                    "geometry), or a shape the model cannot follow" if recorded
                     else "; see its QA figure")
             warn.append(f"curve {c.specimen} (rate {c.strain_rate_per_s:g} 1/s): R² "
                         f"{g['r2']:.3f} < 0, the model fits it worse than its mean force"
                         + hint)
-    good = _goodness(prob.F, yhat)
+    return rows, warn
+
+
+def _information_criteria(est: _Estimate) -> tuple[float, float]:
+    """AIC and BIC of the least-squares fit (−inf for a perfect fit, RSS = 0)."""
+    N, npar, rss = est.n, est.n_params, est.rss
     aic = N * math.log(rss / N) + 2 * npar if rss > 0 else float("-inf")
     bic = N * math.log(rss / N) + npar * math.log(N) if rss > 0 else float("-inf")
+    return aic, bic
+
+
+def _conditions(prep: PreparedFit, opts: FitOptions) -> FitConditions:
+    """The conditions the fit was made under (FIT.json's ``settings``): cut-off, mode,
+    origin, rates, weights, which samples, reference geometry (mm², mm)."""
+    curves = prep.curves
+    max_points = opts.max_points_per_curve
     rdefs = sorted({c.rate_definition for c in curves})
-    samples = (f"each curve from its origin ({origin}) to the failure point (else peak force) "
-               f"or {max_strain:g} strain, whichever comes first"
+    samples = (f"each curve from its origin ({opts.origin}) to the failure point (else peak "
+               f"force) or {opts.max_strain:g} strain, whichever comes first"
                + (f", thinned evenly to at most {max_points} samples" if max_points and
-                  mode == "specimen" else "")
+                  opts.mode == "specimen" else "")
                + ("; paper mode: average curves on a 200-point elongation grid"
-                  if mode == "paper" else ""))
-    settings = FitConditions(
-        max_strain=max_strain, mode=mode, origin=Origin.parse(origin),
-        rate_definition=rdefs[0] if len(rdefs) == 1 else "mixed", rate_option=rate,
-        weights=weights if isinstance(weights, str) else dict(weights), fixed=tuple(sorted(fixed)),
-        optimizer="scipy least_squares (trf)", intervals=intervals,
+                  if opts.mode == "paper" else ""))
+    paper_length = None if prep.paper is None else prep.paper["length_mm"]
+    weights = opts.weights
+    return FitConditions(
+        max_strain=opts.max_strain, mode=opts.mode, origin=Origin.parse(opts.origin),
+        rate_definition=rdefs[0] if len(rdefs) == 1 else "mixed", rate_option=opts.rate,
+        weights=weights if isinstance(weights, str) else dict(weights),
+        fixed=tuple(sorted(opts.fixed)), optimizer="scipy least_squares (trf)",
+        intervals=opts.intervals,
         strain_measure="log strain ln(1 + dL/L0); cut-off on dL/L0", samples=samples,
         reference_area_mm2=float(np.mean([c.area_mm2 for c in curves])),
         reference_length_mm=float(paper_length if paper_length is not None else
                                   np.mean([c.length_mm for c in curves])),
         rates_per_s=tuple(sorted({float(c.strain_rate_per_s) for c in curves})),
         strain_reached_by_rate=tuple((r, s) for r, s in strain_reached_by_rate(curves)),
-        slack_bound_fraction=MAX_SLACK_FRACTION if okind == "fit" else None)
-    return FitResult(model=m, parameters=params, correlation=correlation, goodness=good,
-                     curves=curve_rows, settings=settings, success=bool(sol.success),
-                     message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
-                     condition_number=cond, warnings=warn, combinations=combos,
-                     identifiability=ident, data=list(curves))
+        slack_bound_fraction=MAX_SLACK_FRACTION if opts.slack else None)
 
 
 def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
