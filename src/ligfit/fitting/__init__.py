@@ -3,12 +3,15 @@
 
 ``curves`` prepares curves (elongation origin, per-specimen and per-(group, rate) average
 curves), ``problem`` holds the least-squares problem, ``core`` the fit, ``uncertainty`` the
-intervals, identifiability and bootstrap, ``result`` the frozen :class:`FitResult` and its
-FIT.json, ``validation`` leave-one-rate-out and model comparison.
+intervals, identifiability and bootstrap, ``result`` the frozen :class:`FitResult`,
+``conditions`` its typed :class:`FitConditions` (``result.settings``; FIT.json itself is read,
+checked and written by :mod:`ligfit.io.fitfile`), ``validation`` leave-one-rate-out and
+model comparison.
 """
 
 from __future__ import annotations
 
+from .conditions import BootstrapRecord, FitConditions
 from .core import check_settings, fit, fit_per_specimen, fit_study
 from .curves import FitCurve, average_curves, paper_curves, parse_origin, prepare_curves
 from .independent import ValidationResult, validate_study
@@ -17,7 +20,8 @@ from .result import FitParameter, FitResult, format_relative
 from .uncertainty import CORRELATION_WARN, domain_interval, interval
 from .validation import compare_models, fit_per_group, leave_one_rate_out, loro_verdict
 
-__all__ = ["CORRELATION_WARN", "FitCurve", "FitParameter", "FitResult", "average_curves",
+__all__ = ["CORRELATION_WARN", "BootstrapRecord", "FitConditions", "FitCurve", "FitParameter",
+           "FitResult", "average_curves",
            "check_settings", "compare_models", "domain_interval", "fit", "fit_per_group",
            "format_relative", "interval", "leave_one_rate_out", "loro_verdict", "paper_curves",
            "parse_origin", "prepare_curves", "ValidationResult", "validate_study",
