@@ -9,7 +9,9 @@ manifest"); its default is declared here, once, beside the check its values must
 - :class:`FitSettings` — ``[fit]`` and the options of ``ligfit fit``; the elongation origin
   is a parsed :class:`Origin` and each parameter one :class:`ParameterSetting`
 - :class:`ReportSettings` — ``[report]``
+- :class:`StatsSettings` — the group statistics (``--mwu``, ``--correction``)
 - :class:`ValidationSettings` — the independent study a fit is validated on
+- :class:`RunSettings` — every record one run used (``ligfit-outputs.json`` ``settings``)
 
 Each record has ``from_mapping`` (an unknown key, a wrong type or a value out of range is a
 :class:`SettingsError` naming the key, the value and what must hold: exit 2 from the command
@@ -43,7 +45,7 @@ from .errors import FitError, LigfitError
 
 __all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "FitSettings", "ImportSettings",
            "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StatsSettings",
-           "StudySettings", "ValidationSettings", "layered", "option_name"]
+           "RunSettings", "StudySettings", "ValidationSettings", "layered", "option_name"]
 
 S = TypeVar("S", bound="_Section")
 
@@ -772,3 +774,29 @@ SECTIONS: dict[str, type[_Section]] = {"study": StudySettings, "import": ImportS
                                        "analysis": AnalysisSettings, "fit": FitSettings,
                                        "report": ReportSettings}
 
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Every settings record one run used, by section: what ``ligfit-outputs.json`` records
+    under ``settings`` (a section the command has no use for is None and left out).
+
+    ``import_`` is the ``[import]`` section (``import`` is a Python keyword).
+    """
+
+    study: StudySettings | None = None
+    import_: ImportSettings | None = None
+    analysis: AnalysisSettings | None = None
+    fit: FitSettings | None = None
+    report: ReportSettings | None = None
+    statistics: StatsSettings | None = None
+    validation: ValidationSettings | None = None
+
+    def replace(self, **changes: Any) -> RunSettings:
+        """A copy with whole records replaced (``report=...``, ``statistics=...``)."""
+        return _dc_replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{section: record.to_dict()}`` for each section given, in manifest order."""
+        return {f.name.rstrip("_"): rec.to_dict() for f in fields(self)
+                if (rec := getattr(self, f.name)) is not None}
