@@ -5,7 +5,8 @@
 curves), ``problem`` holds the least-squares problem, ``core`` the fit, ``uncertainty`` the
 intervals, identifiability and bootstrap, ``result`` the frozen :class:`FitResult`,
 ``conditions`` its typed :class:`FitConditions` (``result.settings``; FIT.json itself is read,
-checked and written by :mod:`ligfit.io.fitfile`), ``validation`` leave-one-rate-out and
+checked and written by :mod:`ligfit.io.fitfile`), ``forecast`` its predictions,
+``text_report`` its plain-text report, ``validation`` leave-one-rate-out and
 model comparison.
 """
 

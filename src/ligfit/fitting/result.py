@@ -9,26 +9,22 @@ a default.
 
 from __future__ import annotations
 
-import math
-import warnings as _warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import ExtrapolationWarning, LigfitError
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..models.base import Model, get_model
 from ..prediction import extrapolation
-from ..simulate import ConstantCrosshead, Simulation, simulate
+from ..simulate import Simulation
+from . import forecast
 from .conditions import FitConditions
 from .curves import FitCurve
 from .independent import validate_study
-from .noise import significant_drop
-from .population import per_specimen_table, population_band, population_report
+from .population import population_band
+from .text_report import fit_report, format_relative
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 #: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)
@@ -110,23 +106,6 @@ def _parameter(raw: dict[str, Any], unit: str) -> FitParameter:
     return FitParameter(**kw)
 
 
-def format_relative(rel: float) -> str:
-    """A relative error a person can read: '3.1 %', '> 1000 %', 'n/a'."""
-    if not math.isfinite(rel):
-        return "n/a"
-    if rel > 10:
-        return "> 1000 %"
-    return f"{rel * 100:.2g} %" if rel < 0.01 else f"{rel * 100:.1f} %"
-
-
-def _fmt_ci(ci: list[float | None] | None) -> str:
-    if not ci:
-        return "[–]"
-    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
-    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
-    return f"[{lo}, {hi}]"
-
-
 @dataclass(frozen=True)
 class FitResult:
     """Outcome of a global fit: the fitted model, its uncertainty and goodness of fit.
@@ -187,66 +166,20 @@ class FitResult:
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301, what: str = "predict"
                 ) -> tuple[float, float, Any]:
-        """Area (mm²), length (mm) and loading protocol of a prediction.
-
-        Area and length default to the fit's reference geometry; without a protocol, a
-        constant crosshead ramp at the nominal ``strain_rate_per_s`` to ``max_strain``.
-        ``what`` names the caller in the error for a missing or non-positive rate.
-        """
-        A = area_mm2 if area_mm2 is not None else self.settings.reference_area_mm2
-        L = length_mm if length_mm is not None else self.settings.reference_length_mm
-        if protocol is None:
-            if strain_rate_per_s is None or not strain_rate_per_s > 0:
-                raise LigfitError(f"{what} needs a positive strain_rate_per_s or a protocol")
-            protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
-        return A, L, protocol
+        """Area (mm²), length (mm) and loading protocol of a prediction
+        (:func:`ligfit.fitting.forecast.loading`)."""
+        return forecast.loading(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                length_mm=length_mm, protocol=protocol, n=n, what=what)
 
     def predict(self, strain_rate_per_s: float | None = None,
                 max_strain: float = DEFAULT_MAX_STRAIN, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
-        """Force-elongation at a nominal rate (constant crosshead speed) or any protocol.
-
-        Area and length default to the fit's reference geometry.  A prediction outside the
-        fitted rates (factor > 2) or strains issues an :class:`ExtrapolationWarning` and
-        sets ``meta["extrapolated"] = True``; ``meta["warnings"]`` lists every note
-        (also a positive force that decreases with elongation along a ramp).
-        """
-        A, L, protocol = self.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
-                                      length_mm=length_mm, protocol=protocol, n=n)
-        sim = simulate(self.model, protocol, area_mm2=A, length_mm=L)
-        eng = sim.elongation_mm / L
-        if strain_rate_per_s is None:
-            pos = sim.log_strain_rate_per_s[sim.log_strain_rate_per_s > 0]
-            rate = float(pos.max()) if len(pos) else None
-        else:
-            rate = float(strain_rate_per_s)
-        notes = self.extrapolation(rate, float(eng.max()) if len(eng) else None)
-        extrapolated = bool(notes)
-        F = sim.force_N
-        # once per curve, and only a fall larger than the noise the history puts into it
-        drop = significant_drop(sim.elongation_mm, F)
-        if drop is not None:
-            j, i, noise = drop
-            # along a measured history that slows down, the rate-dependent part of the force
-            # falls with the rate: that is the history, not a softening material
-            r = np.asarray(sim.log_strain_rate_per_s, float)
-            slowing = r.size > i and r[i] < 0.8 * float(np.max(r[: i + 1]))
-            why = ("the history's strain rate falls there (to "
-                   f"{r[i] / max(float(np.max(r[: i + 1])), 1e-300):.0%} of its peak), and the "
-                   "rate-dependent part of the force with it" if slowing else
-                   "the fitted parameters give a softening curve there")
-            notes.append(f"the predicted force decreases with elongation along the loading "
-                         f"ramp from {sim.elongation_mm[j]:.3g} mm to "
-                         f"{sim.elongation_mm[i]:.3g} mm ({F[j]:.4g} N to {F[i]:.4g} N, "
-                         f"a fall of {F[j] - F[i]:.3g} N against a noise of {noise:.2g} N): "
-                         f"{why}")
-        for msg in notes:
-            _warnings.warn(msg, ExtrapolationWarning if msg.startswith("extrapolation")
-                           else UserWarning, stacklevel=2)
-        sim.meta["extrapolated"] = extrapolated
-        sim.meta["warnings"] = notes
-        return sim
+        """Force-elongation at a nominal rate (constant crosshead speed) or any protocol
+        (:func:`ligfit.fitting.forecast.predict`: area and length default to the fit's
+        reference geometry; an extrapolation warns and sets ``meta["extrapolated"]``)."""
+        return forecast.predict(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                length_mm=length_mm, protocol=protocol, n=n)
 
     def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
              max_strain: float = DEFAULT_MAX_STRAIN, **kwargs: Any) -> tuple[Any, Any, Any]:
@@ -318,69 +251,12 @@ class FitResult:
                    specimens=list(d.get("specimens") or []))
 
     def report(self) -> str:
-        """A plain-text fit report (parameters, intervals, identifiability, goodness, warnings)."""
-        s = self.settings
-        lines = [f"[[Model]] {self.model.name}  ({self.model.reference})",
-                 "[[Fit statistics]]",
-                 f"    data: {'SYNTHETIC, ' if s.synthetic else ''}"
-                 f"{len(self.curves)} curves, {self.goodness.get('n', '?')} points, "
-                 f"max strain {s.max_strain}, mode {s.mode}, rate "
-                 f"{s.rate_definition}, origin {s.origin}",
-                 f"    samples used: {s.samples or 'as prepared'}",
-                 f"    converged: {self.success} ({self.message}); function evals {self.nfev}",
-                 f"    R² {self.goodness.get('r2', float('nan')):.4f}   RMSE "
-                 f"{self.goodness.get('rmse_N', float('nan')):.3g} N   NRMSE "
-                 f"{self.goodness.get('nrmse', float('nan')):.3g}   AIC {self.aic:.1f}   "
-                 f"BIC {self.bic:.1f}",
-                 "[[Parameters]]  value ± stderr (relative) [95 % interval]"]
-        for name, p in self.parameters.items():
-            if p.fixed:
-                lines.append(f"    {name:<18} {p.value:.6g} {p.unit}  (fixed)")
-                continue
-            rel = abs(p.stderr / p.value) if p.value else float("nan")
-            line = (f"    {name:<18} {p.value:.6g} ± {p.stderr:.3g} ({format_relative(rel)}) "
-                    f"{_fmt_ci(p.ci95)} {p.unit} ({p.ci_method}")
-            line += f", {p.scale} scale)" if p.ci_method == "asymptotic" else ")"
-            if p.bootstrap_ci95:
-                line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)}"
-            if p.at_bound:
-                line += f"  AT {p.at_bound.upper()} BOUND"
-            lines.append(line)
-        ident = self.identifiability.get("statement")
-        if ident:
-            lines.append("[[Identifiability]]")
-            lines.append(f"    {ident}")
-        if self.combinations:
-            lines.append("[[Best determined]]")
-            for c in self.combinations:
-                lines.append(f"    {c['expression']} = {c['value']:.6g} ± {c['stderr']:.3g} "
-                             f"({format_relative(c['relative_stderr'])})")
-        lines.append("[[Correlations]] (|r| > 0.5)")
-        seen = set()
-        for a, row in self.correlation.items():
-            for b, r in row.items():
-                if a != b and (b, a) not in seen and r is not None and abs(r) > 0.5:
-                    seen.add((a, b))
-                    lines.append(f"    C({a}, {b}) = {r:+.4f}")
-        if self.warnings:
-            lines.append("[[Warnings]]")
-            lines.extend(f"    {w}" for w in self.warnings)
-        lines.append("[[Curves]]  (goodness on the samples used, export elongation frame)")
-        for c in self.curves:
-            org = c.get("origin_mm")
-            o = "" if org is None else f"  origin {org:.3g} mm"
-            if c.get("origin_stderr_mm") is not None:
-                o += f" ± {c['origin_stderr_mm']:.2g}"
-            r2 = c.get("r2")
-            r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
-            lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
-                         f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
-                         f"{c['nrmse']:.3g}{o}")
-        if self.population or self.settings.per_specimen:
-            lines.append(population_report(self) if self.population
-                         else per_specimen_table(self))
-        return "\n".join(lines)
+        """A plain-text fit report (:func:`ligfit.fitting.text_report.fit_report`)."""
+        return fit_report(self)
 
 
 def _version() -> str:
     return __version__
+
+
+__all__ = ["FitParameter", "FitResult", "format_relative"]
