@@ -20,41 +20,32 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..constants import DEFAULT_MAX_STRAIN
-from ..distributions import latin_hypercube, t_ppf
+from ..constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
+from ..distributions import t_ppf
 from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, Parameter, get_model
 from ..properties import CurveAnalysis
 from ..settings import FitSettings, Origin
 from ..threads import single_blas_thread
+from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC, FitConditions
-from .curves import (
-    FitCurve,
-    average_fit_curves,
-    parse_origin,
-    prepare_curves,
-    specimen_curves_for_averaging,
-    study_geometry,
-)
+from .curves import FitCurve, parse_origin
 from .design import design_of
+from .identifiability import identifiability
 from .population import fit_population
-from .problem import _goodness, _Problem, _weights, weight_key_check
+from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
+from .problem import _goodness, _Problem, _weights
 from .result import FitParameter, FitResult
-from .starts import start_values
 from .uncertainty import (
     MAX_SLACK_FRACTION,
-    MIN_BOOTSTRAP,
     _projected_sub_fit,
     at_bound,
     covariance,
     domain_interval,
-    identifiability,
     interval_scale,
     profile_intervals,
-    resampling_cells,
 )
-from .uncertainty import bootstrap as _bootstrap
 
 INTERVAL_METHODS = ("asymptotic", "profile")
 
@@ -132,14 +123,14 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         and ``settings.per_specimen`` (see :func:`fit_per_specimen`).
     """
     check_settings(n_starts, bootstrap, intervals)
-    opts = _options(model, max_strain=max_strain, mode=mode, rate=rate, origin=origin,
-                    fixed=fixed, initial=initial, bounds=bounds, weights=weights,
-                    n_starts=n_starts, bootstrap=bootstrap, seed=seed, workers=workers,
-                    paper_length_mm=paper_length_mm,
-                    max_points_per_curve=max_points_per_curve, max_nfev=max_nfev,
-                    intervals=intervals, population=population, per_specimen=per_specimen)
-    prep = _prepare(data, opts, analyses)
-    starts = _starting_points(prep, opts)
+    opts = fit_options(model, max_strain=max_strain, mode=mode, rate=rate, origin=origin,
+                       fixed=fixed, initial=initial, bounds=bounds, weights=weights,
+                       n_starts=n_starts, bootstrap=bootstrap, seed=seed, workers=workers,
+                       paper_length_mm=paper_length_mm,
+                       max_points_per_curve=max_points_per_curve, max_nfev=max_nfev,
+                       intervals=intervals, population=population, per_specimen=per_specimen)
+    prep = prepare_fit(data, opts, analyses)
+    starts = starting_points(prep, opts)
     # tall, narrow Jacobians: one BLAS thread is faster than several (and far faster on a
     # shared machine, where threaded SVDs of a 9000 x 22 matrix take 20x longer)
     with single_blas_thread():
@@ -202,107 +193,6 @@ def _label_synthetic(result: FitResult, data: Any) -> FitResult:
 
 
 @dataclass(frozen=True)
-class FitOptions:
-    """What :func:`fit` was asked to do, as one checked record (the keyword arguments of
-    :func:`fit`, which travel together through preparation, solving and summary).
-
-    Attributes
-    ----------
-    cls : Model class
-        The model fitted.
-    max_strain : float
-        Engineering-strain cut-off ΔL/L0 (fraction).
-    mode, rate, origin, intervals : str
-        As :func:`fit`.
-    fixed, initial : dict
-        Held parameter values and start values (parameter units).
-    bounds : dict
-        (lower, upper) of parameters given bounds (parameter units).
-    weights : "curve", "point" or mapping
-        Curve weights, as :func:`fit`.
-    n_starts, bootstrap, seed, workers, max_nfev : int
-        Starts, specimen resamples, random seed, bootstrap processes, evaluations per start.
-    paper_length_mm : float or None
-        Paper mode's resting length (mm), None for the study's mean.
-    max_points_per_curve : int or None
-        Samples kept per specimen curve.
-    population, per_specimen : bool
-        The follow-up fits asked for.
-    """
-
-    cls: type[Model]
-    max_strain: float
-    mode: str
-    rate: str
-    origin: str
-    fixed: dict[str, float]
-    initial: dict[str, float]
-    bounds: dict[str, tuple[float, float]]
-    weights: Any
-    n_starts: int
-    bootstrap: int
-    seed: int
-    workers: int
-    paper_length_mm: float | None
-    max_points_per_curve: int | None
-    max_nfev: int
-    intervals: str
-    population: bool
-    per_specimen: bool
-
-    @property
-    def slack(self) -> bool:
-        """Whether a slack (mm) per curve is fitted with the parameters (``origin='fit'``)."""
-        return parse_origin(self.origin)[0] == "fit"
-
-
-@dataclass(frozen=True)
-class PreparedFit:
-    """The least-squares problem :func:`fit` solves, with what it was built from.
-
-    Attributes
-    ----------
-    curves : list of FitCurve
-        The fitted curves.
-    specimen_curves : list of FitCurve or None
-        Paper mode: the specimen curves the average curves were built from.
-    paper : dict or None
-        Paper mode: ``max_strain``, ``length_mm`` (mm), ``area_mm2`` (mm²) and ``n`` (grid
-        points) of the average curves.
-    free : list of str
-        Free model parameters, in the model's order.
-    start, default_start : dict
-        Start values (the model's defaults updated by the data's and the caller's) and the
-        model's defaults alone (parameter units).
-    auto : dict
-        Start values the data gave (:func:`~ligfit.fitting.starts.start_values`); when
-        there are any, the model's defaults are a start too.
-    w : ndarray
-        Weight per curve.
-    prob : _Problem
-        Residuals and Jacobian.
-    lo, hi : ndarray
-        Bounds of the free parameters (their units).
-    tlo, thi : ndarray
-        Bounds of θ (log scale where the parameter is positive; slacks in mm last).
-    """
-
-    curves: list[FitCurve]
-    specimen_curves: list[FitCurve] | None
-    paper: dict[str, Any] | None
-    free: list[str]
-    start: dict[str, float]
-    default_start: dict[str, float]
-    auto: dict[str, float]
-    w: np.ndarray
-    prob: _Problem
-    lo: np.ndarray
-    hi: np.ndarray
-    tlo: np.ndarray
-    thi: np.ndarray
-
-
-@dataclass(frozen=True)
 class _Estimate:
     """The optimum's numbers that parameters, goodness and intervals are built from.
 
@@ -325,142 +215,6 @@ class _Estimate:
     cond: float
     se: np.ndarray
     tq: float
-
-
-def _options(model: str | type[Model], **kw: Any) -> FitOptions:
-    """The checked :class:`FitOptions` of a :func:`fit` call (``kw``: its keyword arguments).
-
-    Raises
-    ------
-    FitError
-        An unknown model, ``max_strain`` outside (0, 5], or an origin not understood.
-    """
-    cls = get_model(model) if isinstance(model, str) else model
-    if not 0 < kw["max_strain"] <= 5:
-        raise FitError(f"max_strain must be in (0, 5]; found {kw['max_strain']}")
-    parse_origin(kw["origin"])
-    return FitOptions(cls=cls, **{**kw, "fixed": dict(kw["fixed"] or {}),
-                                  "initial": dict(kw["initial"] or {}),
-                                  "bounds": dict(kw["bounds"] or {})})
-
-
-def _fit_curves(data: Study | Sequence[FitCurve], opts: FitOptions,
-                analyses: Sequence[CurveAnalysis | None] | None
-                ) -> tuple[list[FitCurve], list[FitCurve] | None, dict[str, Any] | None]:
-    """The curves to fit (a study's prepared by ``opts.mode``), paper mode's specimen curves
-    and its average-curve settings (None in specimen mode)."""
-    if not isinstance(data, Study):
-        return list(data), None, None
-    if opts.mode == "paper":
-        area, L = study_geometry(data)
-        L = float(opts.paper_length_mm) if opts.paper_length_mm is not None else L
-        if not (math.isfinite(L) and L > 0):
-            raise FitError(f"the paper-mode length must be positive; found {L}")
-        specimen_curves = specimen_curves_for_averaging(data, analyses, opts.max_strain, L,
-                                                        opts.origin)
-        paper = {"max_strain": opts.max_strain, "length_mm": L, "area_mm2": area, "n": 200}
-        curves = average_fit_curves(specimen_curves, opts.max_strain, L, area, 200)
-        return curves, specimen_curves, paper
-    if opts.mode == "specimen":
-        return prepare_curves(data, analyses, opts.max_strain, opts.rate,
-                              opts.max_points_per_curve, origin=opts.origin,
-                              history=opts.cls.has_memory), None, None
-    raise FitError(f"mode must be 'specimen' or 'paper'; found '{opts.mode}'")
-
-
-def _free_parameters(opts: FitOptions) -> list[str]:
-    """The model's parameters not held fixed; refuses an unknown parameter name and a fit
-    with nothing left to fit."""
-    cls, names = opts.cls, opts.cls.parameter_names()
-    for k in list(opts.fixed) + list(opts.initial) + list(opts.bounds):
-        if k not in names:
-            raise FitError(f"'{k}' is not a parameter of {cls.name}; its parameters are "
-                           f"{', '.join(names)}")
-    free = [n for n in names if n not in opts.fixed]
-    if not free and not opts.slack:
-        raise FitError(f"every parameter of {cls.name} is fixed, so there is nothing to fit; "
-                       "free at least one (remove a --fix) or use 'ligfit predict'")
-    return free
-
-
-def _check_fixed(opts: FitOptions) -> None:
-    """Refuse a fixed value outside its parameter's domain."""
-    table = {p.name: p for p in opts.cls.parameter_table}
-    for k, v in opts.fixed.items():
-        if not (math.isfinite(float(v)) and table[k].lower <= float(v) <= table[k].upper):
-            raise FitError(f"fixed {k} = {v} is outside its domain [{table[k].lower:g}, "
-                           f"{table[k].upper:g}]; give a value in range")
-
-
-def _search_bounds(opts: FitOptions, prob: _Problem, curves: Sequence[FitCurve]
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(lo, hi, tlo, thi)``: the free parameters' bounds (their units; ``bounds`` or the
-    domain) and θ's (log scale where positive; with ``origin='fit'`` each curve's slack in
-    [0, :data:`MAX_SLACK_FRACTION` × its elongation range] mm)."""
-    table = {p.name: p for p in opts.cls.parameter_table}
-    free = prob.free
-    lo = np.array([opts.bounds.get(n, (table[n].lower, table[n].upper))[0] for n in free])
-    hi = np.array([opts.bounds.get(n, (table[n].lower, table[n].upper))[1] for n in free])
-    for n, a, b in zip(free, lo, hi, strict=True):
-        if not table[n].lower <= a < b <= table[n].upper:
-            raise FitError(f"bounds of {n} must satisfy {table[n].lower:g} <= low < high <= "
-                           f"{table[n].upper:g}; found ({a:g}, {b:g}); narrow them")
-    tlo = np.where(prob.log, np.log(np.maximum(lo, 1e-300)), lo)
-    thi = np.where(prob.log, np.log(hi), hi)
-    if prob.slack:
-        smax = np.array([MAX_SLACK_FRACTION * float(np.ptp(c.elongation_mm)) for c in curves])
-        tlo = np.concatenate([tlo, np.zeros(len(curves))])
-        thi = np.concatenate([thi, np.maximum(smax, 1e-6)])
-    return lo, hi, tlo, thi
-
-
-def _prepare(data: Study | Sequence[FitCurve], opts: FitOptions,
-             analyses: Sequence[CurveAnalysis | None] | None) -> PreparedFit:
-    """Curves, free parameters, start values, weights and bounds of a fit, every input
-    checked before any optimisation (the checks in the order users meet them)."""
-    curves, specimen_curves, paper = _fit_curves(data, opts, analyses)
-    if not curves:
-        raise FitError("no curves to fit")
-    if opts.bootstrap:  # a design with a one-specimen cell is refused before any work
-        resampling_cells(specimen_curves if specimen_curves is not None else curves,
-                         paper is not None)
-    free = _free_parameters(opts)
-    if isinstance(opts.weights, Mapping):
-        weight_key_check(curves, opts.weights)
-    _check_fixed(opts)
-    start = {p.name: p.default for p in opts.cls.parameter_table}
-    default_start = dict(start, **opts.fixed)
-    # relaxation records: QLV starts from their Prony fits and the ramps' elastic law
-    auto = start_values(opts.cls.name, curves, opts.fixed, opts.initial)
-    start.update(auto)
-    start.update(opts.initial)
-    start.update(opts.fixed)
-    w = _weights(curves, opts.weights)
-    prob = _Problem(opts.cls, curves, free, opts.fixed, w, opts.slack)
-    lo, hi, tlo, thi = _search_bounds(opts, prob, curves)
-    return PreparedFit(curves=curves, specimen_curves=specimen_curves, paper=paper, free=free,
-                       start=start, default_start=default_start, auto=auto, w=w, prob=prob,
-                       lo=lo, hi=hi, tlo=tlo, thi=thi)
-
-
-def _starting_points(prep: PreparedFit, opts: FitOptions) -> list[np.ndarray]:
-    """The starts θ₀ of the multi-start: the start values; the model's defaults when the
-    data gave starts; and ``n_starts − 1`` Latin-hypercube draws within ×/÷10 (log scale)
-    or ± max(|θ₀|, 1) (linear) of θ₀, inside the bounds."""
-    prob, tlo, thi = prep.prob, prep.tlo, prep.thi
-    theta0 = np.clip(prob.to_theta(prep.start), tlo + 1e-9, thi - 1e-9)
-    starts = [theta0]
-    if prep.auto:  # the model's defaults too: the best optimum of both is kept
-        starts.append(np.clip(prob.to_theta(prep.default_start), tlo + 1e-9, thi - 1e-9))
-    if opts.n_starts > 1 and prep.free:
-        qmc = latin_hypercube(opts.n_starts - 1, len(prep.free), opts.seed)
-        nk = len(prep.free)
-        span = np.where(prob.log, math.log(10.0), np.maximum(np.abs(theta0[:nk]), 1.0))
-        for row in qmc:
-            th = theta0.copy()
-            th[:nk] = np.clip(theta0[:nk] + (2 * row - 1) * span, tlo[:nk] + 1e-9, thi[:nk] - 1e-9)
-            starts.append(th)
-    return starts
 
 
 def _solve(prob: _Problem, starts: Sequence[np.ndarray], tlo: np.ndarray, thi: np.ndarray,
@@ -738,12 +492,32 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
     Useful when every specimen was tested at several rates (a multi-ramp record), which is
     what removes between-specimen variation from the rate effect.
     """
-    ids = list(dict.fromkeys(c.specimen for c in curves))
-    rows: list[dict[str, Any]] = []
-    start = result.model.values()
     kw = dict(kwargs)
     fixed = dict(kw.pop("fixed", None) or {})
-    for sid in ids:
+    rows = _specimen_fits(result, curves, fixed, kw)
+    names = [n for n in result.model.parameter_names() if n not in fixed]
+    spread = {}
+    notes = list(result.warnings)
+    one_rate = all(len(row["strain_rates_per_s"]) < 2 for row in rows)
+    rate_params = [n for n in getattr(result.model, "rate_parameters", ()) if n in names]
+    for n in names:
+        spread[n] = _specimen_spread(rows, n, n in rate_params)
+        note = _spread_note(n, spread[n]["undetermined_specimens"], rate_params,
+                            one_rate and n in rate_params)
+        if note:
+            notes.append(note)
+    return replace(result, specimens=rows, warnings=notes,
+                   settings=result.settings.replace(
+                       per_specimen={"n_specimens": len(rows), "spread": spread}))
+
+
+def _specimen_fits(result: FitResult, curves: Sequence[FitCurve], fixed: dict[str, float],
+                   kw: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One row per specimen: its own :func:`fit` (``fixed`` held, started from ``result``'s
+    values, options ``kw``), rates (1/s), parameters and goodness."""
+    start = result.model.values()
+    rows: list[dict[str, Any]] = []
+    for sid in dict.fromkeys(c.specimen for c in curves):
         mine = [c for c in curves if c.specimen == sid]
         r = fit(mine, type(result.model), initial={k: v for k, v in start.items()
                                                    if k not in fixed}, fixed=fixed, **kw)
@@ -752,32 +526,36 @@ def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: An
                      "n_curves": len(mine), "success": r.success,
                      "parameters": {k: p.to_dict() for k, p in r.parameters.items()},
                      "warnings": r.warnings, **r.goodness})
-    names = [n for n in result.model.parameter_names() if n not in fixed]
-    spread = {}
-    notes = list(result.warnings)
-    one_rate = all(len(row["strain_rates_per_s"]) < 2 for row in rows)
-    rate_params = [n for n in getattr(result.model, "rate_parameters", ()) if n in names]
-    for n in names:
-        v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
-        sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
-        # estimates the specimen's own data do not fix: at a limit of the parameter, or a
-        # rate parameter of a specimen tested at one rate
-        loose = [row["specimen"] for row in rows if row["parameters"][n].get("at_bound")
-                 or (n in rate_params and len(row["strain_rates_per_s"]) < 2)]
-        spread[n] = {"mean": float(v.mean()), "sd": sd,
-                     "cv": sd / float(v.mean()) if v.mean() else float("nan"),
-                     "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()),
-                     "undetermined_specimens": loose}
-        if loose:
-            listed = ", ".join(loose[:8]) + (f" and {len(loose) - 8} more" if len(loose) > 8
-                                             else "")
-            notes.append(f"per-specimen spread of {n}: the estimates of {listed} are at a limit "
-                         "or not determined by their own data, so its mean, SD and CV are not "
-                         "a between-specimen spread"
-                         + ("; every specimen was tested at one rate, which cannot separate "
-                            f"{', '.join(rate_params)} from the elastic parameters: test each "
-                            "specimen at several rates (protocol = ramps)" if one_rate and
-                            n in rate_params else ""))
-    return replace(result, specimens=rows, warnings=notes,
-                   settings=result.settings.replace(
-                       per_specimen={"n_specimens": len(rows), "spread": spread}))
+    return rows
+
+
+def _specimen_spread(rows: Sequence[Mapping[str, Any]], n: str, rate_parameter: bool
+                     ) -> dict[str, Any]:
+    """Mean, SD, CV, median, min and max (parameter ``n``'s unit) of ``n`` across the
+    specimens' fits ``rows``, and the specimens whose own data do not fix it."""
+    v = np.asarray([float(row["parameters"][n]["value"]) for row in rows], dtype=np.float64)
+    sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+    # estimates the specimen's own data do not fix: at a limit of the parameter, or a
+    # rate parameter of a specimen tested at one rate
+    loose = [row["specimen"] for row in rows if row["parameters"][n].get("at_bound")
+             or (rate_parameter and len(row["strain_rates_per_s"]) < 2)]
+    return {"mean": float(v.mean()), "sd": sd,
+            "cv": sd / float(v.mean()) if v.mean() else float("nan"),
+            "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()),
+            "undetermined_specimens": loose}
+
+
+def _spread_note(n: str, loose: Sequence[str], rate_params: Sequence[str], one_rate: bool
+                 ) -> str:
+    """Why the spread of ``n`` is not a between-specimen spread ('' when it is): the
+    specimens ``loose`` whose estimates are at a limit or undetermined, and (``one_rate``)
+    that one rate per specimen cannot separate ``rate_params``."""
+    if not loose:
+        return ""
+    listed = ", ".join(loose[:8]) + (f" and {len(loose) - 8} more" if len(loose) > 8 else "")
+    return (f"per-specimen spread of {n}: the estimates of {listed} are at a limit "
+            "or not determined by their own data, so its mean, SD and CV are not "
+            "a between-specimen spread"
+            + ("; every specimen was tested at one rate, which cannot separate "
+               f"{', '.join(rate_params)} from the elastic parameters: test each "
+               "specimen at several rates (protocol = ramps)" if one_rate else ""))

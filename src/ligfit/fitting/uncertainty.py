@@ -1,5 +1,4 @@
-"""Uncertainty of a fit: covariance, intervals inside the domain, profile likelihood,
-identifiability from singular values, and the specimen bootstrap.
+"""Uncertainty of a fit: covariance, intervals inside the domain and profile likelihood.
 
 Intervals (95 %)
     Asymptotic intervals are built on the scale of a parameter's domain
@@ -11,12 +10,10 @@ Intervals (95 %)
     Profile-likelihood intervals refit the other parameters with one held at a time and
     find where the residual sum of squares has risen by s²·t²(0.975, dof); an end the
     profile does not reach inside the bounds is open.
-Identifiability
-    The SVD of the Jacobian with columns scaled to relative changes (∂r/∂ln p) gives
-    directions in log-parameter space with standard errors σ/sᵢ.  A direction is
-    *determined* when that error is below :data:`DETERMINED_RELATIVE_SE` (10 %); the
-    statement says how many of the free parameters are determined and which move together
-    along each undetermined direction (components above :data:`DIRECTION_LOADING`).
+
+Identifiability (:func:`identifiability`, :data:`DETERMINED_RELATIVE_SE`,
+:data:`DIRECTION_LOADING`) is :mod:`ligfit.fitting.identifiability`, importable from here
+too; the specimen bootstrap is :mod:`ligfit.fitting.bootstrap`.
 """
 
 from __future__ import annotations
@@ -24,33 +21,29 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..constants import MIN_BOOTSTRAP
 from ..distributions import t_ppf
-from ..errors import FitError, LigfitError
+from ..errors import LigfitError
 from ..models.base import Model, Parameter
-from ..threads import single_blas_thread
-from .conditions import BootstrapRecord
-from .curves import FitCurve, average_fit_curves, cell_of
-from .design import AT_BOUND_RELATIVE, Design, at_bound, design_of
+from .curves import FitCurve
+from .design import AT_BOUND_RELATIVE, at_bound
+from .identifiability import DETERMINED_RELATIVE_SE, DIRECTION_LOADING, identifiability
 from .problem import _Problem
-from .result import FitResult, format_relative
 
 CORRELATION_WARN = 0.95
-#: a direction (or combination) with relative standard error below this is "determined"
-DETERMINED_RELATIVE_SE = 0.10
-#: a parameter moves along an undetermined direction when its loading exceeds this
-DIRECTION_LOADING = 0.3
 #: an asymptotic log-scale interval wider than ×/÷ this factor is reported open (undetermined)
 UNDETERMINED_FACTOR = 1000.0
 #: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
 MAX_SLACK_FRACTION = 0.5
+
+__all__ = ["CORRELATION_WARN", "DETERMINED_RELATIVE_SE", "DIRECTION_LOADING",
+           "MAX_SLACK_FRACTION", "UNDETERMINED_FACTOR", "WALK_OVERSHOOT", "at_bound",
+           "covariance", "domain_interval", "identifiability", "interval", "interval_scale",
+           "profile_intervals"]
 
 
 def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> list[float]:
@@ -116,116 +109,6 @@ def covariance(J: np.ndarray, s2: float) -> tuple[np.ndarray, float, np.ndarray]
     inv_sv2 = np.where(sv > sv[0] * 1e-14, 1.0 / np.where(sv > 0, sv, 1.0) ** 2, 0.0)
     cov = (vt.T * inv_sv2) @ vt * s2
     return cov, cond, sv
-
-
-def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: float,
-                    model: Model, cov: np.ndarray, max_strain: float, n_rates: int,
-                    design: Design | None = None
-                    ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """Statement in words from the SVD of the relative-scaled Jacobian, and determined combos.
-
-    ``J`` holds ∂(weighted residual)/∂(parameter, natural scale) for the ``free`` model
-    parameters only; ``cov`` their covariance.  ``design`` (:func:`.design.design_of`), when
-    given, decides the number of distinct rates (rates within 10 % or from one crosshead speed
-    are one) and which parameters are at a bound: a parameter at its bound, or a rate
-    parameter without two distinct rates, is never called determined (nor is a combination
-    holding it), whatever its standard error.
-    """
-    k = len(free)
-    if design is not None:
-        n_rates = design.n_rates
-    bound = dict(design.at_bound) if design is not None else {}
-    rate_free = [n for n in model.rate_parameters if n in free] if n_rates < 2 else []
-    # estimates the data cannot stand behind: at a bound, or a rate effect without rates
-    loose = set(bound) | set(rate_free)
-    scale = np.where(values != 0, np.abs(values), 1.0)
-    Js = J * scale  # ∂r/∂ln p
-    sigma = math.sqrt(max(s2, 0.0))
-    if k == 0:
-        return {"statement": "all parameters are fixed", "determined": 0, "free": 0}, []
-    _, sv, vt = np.linalg.svd(Js, full_matrices=False)
-    with np.errstate(divide="ignore"):
-        dir_se = np.where(sv > 0, sigma / np.where(sv > 0, sv, 1.0), np.inf)
-    determined = int(np.sum(dir_se < DETERMINED_RELATIVE_SE))
-    svd_determined = determined  # the directions the singular values call determined
-    cov_log = cov / np.outer(scale, scale)
-    rel_se = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
-    combos: list[dict[str, Any]] = []
-    vals = model.values()
-    idx = {n: i for i, n in enumerate(free)}
-    for expr, expo in model.determined_combinations(max_strain):
-        # an exponent is a number or (coefficient, parameter name): coefficient × parameter
-        if not set(expo) <= set(vals):
-            continue
-        if any(vals[n] <= 0 for n in expo):  # e.g. eta fixed at 0: no log-scale combination
-            continue
-        g = np.zeros(k)
-        lnv = 0.0
-        for n, e in expo.items():
-            if isinstance(e, tuple):
-                coef, pname = e
-                ev = coef * vals[pname]
-                if pname in idx:  # d(ev ln p)/d ln(pname) = ev ln p
-                    g[idx[pname]] += ev * math.log(vals[n])
-            else:
-                ev = float(e)
-            lnv += ev * math.log(vals[n])
-            if n in idx:
-                g[idx[n]] += ev
-        if not np.any(g):
-            continue
-        if loose & (set(expo) | {e[1] for e in expo.values() if isinstance(e, tuple)}):
-            continue  # rests on a parameter at a bound or a rate effect with no rate spread
-        var = float(g @ cov_log @ g)
-        rse = math.sqrt(max(var, 0.0))
-        v = math.exp(lnv)
-        if rse < DETERMINED_RELATIVE_SE:
-            combos.append({"expression": expr, "value": v, "stderr": v * rse,
-                           "relative_stderr": rse})
-    alone = [n for n, r in zip(free, rel_se, strict=True)
-             if r < DETERMINED_RELATIVE_SE and n not in loose]
-    # a direction is not determined for a parameter the data cannot stand behind
-    determined = min(determined, k - len(loose & set(free)))
-    parts = []
-    if not loose and (determined == k or len(alone) == k):
-        determined = k
-        parts.append(f"the data determine all {k} free parameters (each to better than "
-                     f"{DETERMINED_RELATIVE_SE:.0%} relative standard error)")
-    else:
-        listed = [f"{n} ({format_relative(float(rel_se[idx[n]]))})" for n in alone]
-        listed += [f"{c['expression']} ({format_relative(c['relative_stderr'])})"
-                   for c in combos]
-        what = ("; determined to better than 10 %: " + ", ".join(listed)) if listed else \
-            "; no single parameter or model combination is determined to 10 %"
-        parts.append(f"the data determine {determined} of the {k} free parameters (as "
-                     f"independent combinations){what}")
-        said: set[frozenset[str]] = set()
-        for j in range(svd_determined, k):
-            order = np.argsort(-np.abs(vt[j]))
-            movers = [free[i] for i in order if abs(vt[j, i]) > DIRECTION_LOADING
-                      and free[i] not in loose]  # those are said below
-            if frozenset(movers) in said:
-                continue
-            said.add(frozenset(movers))
-            if len(movers) >= 2:
-                names = ", ".join(movers[:-1]) + f" and {movers[-1]}"
-                parts.append(f"{names} cannot be separated")
-            elif movers:
-                parts.append(f"{movers[0]} is not determined")
-    for n in free:
-        if n in bound:
-            parts.append(f"{n} is at its {bound[n]} bound ({vals[n]:.4g}), not determined: "
-                         "its standard error is a one-sided slope at the bound")
-    if rate_free:
-        why = (design.rate_statement() if design is not None else "") or \
-            "one rate only: no rate spread"
-        parts.append(f"{', '.join(rate_free)} is not determined by rate ({why})")
-    statement = "; ".join(parts)
-    info = {"statement": statement, "determined": determined, "free": k,
-            "singular_values": [float(x) for x in sv],
-            "direction_relative_se": [float(x) for x in dir_se],
-            "threshold_relative_se": DETERMINED_RELATIVE_SE}
-    return info, combos
 
 
 # --- profile likelihood ------------------------------------------------------------------
@@ -472,153 +355,4 @@ def profile_intervals(cls: type[Model], curves: Sequence[FitCurve], free: list[s
             ends.append(end)
         out[name] = ends
 
-    return out
-
-
-# --- bootstrap ---------------------------------------------------------------------------
-def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
-    with single_blas_thread():
-        return _refit_one(args)
-
-
-def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
-    cls, curves, free, fixed, theta, tlo, thi, w, slack = args
-    prob = _Problem(cls, curves, free, fixed, w, slack)
-    th = np.asarray(theta, float)
-    if slack:  # a resample's curves are other curves: their slacks start from zero
-        k = len(free)
-        smax = np.array([max(MAX_SLACK_FRACTION * float(np.ptp(c.elongation_mm)), 1e-6)
-                         for c in curves])
-        th = np.concatenate([th[:k], np.zeros(len(curves))])
-        tlo = np.concatenate([tlo[:k], np.zeros(len(curves))])
-        thi = np.concatenate([thi[:k], smax])
-    sol = least_squares(prob.residuals, np.clip(th, tlo + 1e-12, thi - 1e-12),
-                        jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
-                        max_nfev=500)
-    return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success)
-
-
-def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
-              specimen_curves: Sequence[FitCurve] | None, free: list[str],
-              fixed: dict[str, float], theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
-              weights_fn: Any, slack: bool, B: int, seed: int, workers: int,
-              paper: dict[str, Any] | None = None) -> FitResult:
-    """A new result with percentile intervals from ``B`` specimen resamples.
-
-    Specimens are resampled with replacement within each (group, rate) cell.  In paper mode
-    (``specimen_curves`` and ``paper`` given) each resample rebuilds the average curves from
-    its specimens before refitting; otherwise the resampled specimen curves are refitted.
-    """
-    if B < MIN_BOOTSTRAP:
-        raise FitError(f"bootstrap needs at least {MIN_BOOTSTRAP} resamples for a 95 % "
-                       f"interval; found {B}; use --bootstrap 200 (or 0 for none)")
-    rng = np.random.default_rng(seed)
-    pool = list(specimen_curves) if specimen_curves is not None else list(curves)
-    cells, widened = resampling_cells(pool, paper is not None)
-    jobs = []
-    for _ in range(B):
-        idx = np.concatenate([rng.choice(v, size=len(v), replace=True) for v in cells])
-        sample = [pool[i] for i in idx]
-        if paper is not None:
-            sample = average_fit_curves(sample, paper["max_strain"], paper["length_mm"],
-                                        paper["area_mm2"], paper["n"])
-        jobs.append((cls, sample, free, fixed, theta, tlo, thi, weights_fn(sample), slack))
-    if workers > 1 and B > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            outs = list(ex.map(_refit, jobs, chunksize=max(1, B // (4 * workers))))
-    else:
-        outs = [_refit(j) for j in jobs]
-    draws = np.array([o[0] for o in outs])
-    ok = np.array([o[1] for o in outs])
-    use = draws[ok] if ok.sum() >= MIN_BOOTSTRAP else draws
-    params = dict(result.parameters)
-    for i, n in enumerate(free):
-        lo, hi = np.percentile(use[:, i], [2.5, 97.5])
-        params[n] = replace(params[n], bootstrap_ci95=[float(lo), float(hi)],
-                            bootstrap_stderr=float(np.std(use[:, i], ddof=1)))
-    scheme = ("specimens resampled within each (group, rate); average curves rebuilt from "
-              "each resample" if paper is not None else
-              "specimens resampled within each (group, rate)")
-    warnings = list(result.warnings)
-    if widened:
-        scheme = ("specimens resampled within each distinct rate (rates within 10 % or from "
-                  "one crosshead speed merged, groups pooled)")
-        warnings.append(f"bootstrap: {widened}; the specimens were resampled within each "
-                        "distinct rate instead (groups pooled), so the intervals include the "
-                        "spread between those cells")
-    settings = result.settings.replace(bootstrap=BootstrapRecord(
-        resamples=B, converged=int(ok.sum()), seed=seed, scheme=scheme))
-    for i, n in enumerate(free):
-        if np.ptp(use[:, i]) <= 1e-12 * max(abs(float(np.median(use[:, i]))), 1e-300):
-            # every resample gave the same value: no spread was measured, the interval is open
-            params[n] = replace(params[n], bootstrap_ci95=[None, None])
-            warnings.append(f"bootstrap: every resample gave {n} = {float(use[0, i]):.4g}, so "
-                            "the resamples measure no spread of it: its bootstrap interval "
-                            "is open")
-    if ok.sum() < B:
-        warnings.append(f"bootstrap: {int(ok.sum())} of {B} refits converged"
-                        + ("; intervals from the converged ones" if ok.sum() >= MIN_BOOTSTRAP
-                           else "; intervals from all refits"))
-    # resamples whose refit ends at a bound of the search (eta at 0, say) make a percentile
-    # interval that reaches the bound: a degenerate end, not a measured spread
-    k = len(free)
-    lo_nat, hi_nat = _natural(cls, free, tlo[:k]), _natural(cls, free, thi[:k])
-    table = {p.name: p for p in cls.parameter_table}
-    for i, n in enumerate(free):
-        at = sum(at_bound(float(v), float(lo_nat[i]), float(hi_nat[i]), table[n].default)
-                 is not None for v in use[:, i])
-        ci = params[n].bootstrap_ci95 or [float("nan")] * 2
-        if at >= max(1, int(0.025 * len(use))):
-            warnings.append(f"bootstrap: {n} ends at a bound of its search in {at} of "
-                            f"{len(use)} resamples, so its bootstrap interval "
-                            f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is "
-                            "not determined by the data")
-    return replace(result, parameters=params, settings=settings, warnings=warnings)
-
-
-def resampling_cells(pool: Sequence[FitCurve], paper: bool = False
-                     ) -> tuple[list[list[int]], str]:
-    """The cells a specimen bootstrap resamples within, and why they were widened ('').
-
-    Cells are the (group, rate) cells of ``pool``.  When one holds a single specimen, every
-    resample of it is the original (a zero-width interval, as ``bootstrap [3488, 3488]``), so
-    the cells are widened to the distinct rates of :func:`.design.design_of` (groups pooled)
-    when each of those holds at least two specimens; otherwise, and in paper mode (whose
-    average curves are rebuilt per cell), the bootstrap is refused with a
-    :class:`~ligfit.errors.FitError`."""
-    design = design_of(pool)
-    cells: dict[tuple[str, float], list[int]] = {}
-    for i, c in enumerate(pool):
-        cells.setdefault(cell_of(c), []).append(i)
-    single = design.one_specimen_cells
-    if not single:
-        return list(cells.values()), ""
-    listed = ", ".join(f"{r:g} 1/s" if g == f"{r:g}" else f"{g} at {r:g} 1/s"
-                       for g, r in single[:6]) + (
-        f" and {len(single) - 6} more" if len(single) > 6 else "")
-    what = (f"{len(single)} of the {len(cells)} (group, rate) cells hold one specimen "
-            f"({listed}), so every resample of them is the original and would give a "
-            "zero-width interval")
-    thin = design.one_specimen_rates
-    if paper or thin:
-        why = ("paper mode rebuilds each cell's average curve from its own specimens"
-               if paper and not thin else
-               "the distinct rate(s) " + ", ".join(r.label for r in thin)
-               + " hold one specimen even with the groups pooled")
-        raise FitError(f"bootstrap: {what}; {why}: a specimen bootstrap needs at least two "
-                       "specimens per rate; test more specimens, or drop --bootstrap (use the "
-                       "asymptotic or --intervals profile intervals)")
-    widened = [[i for i, c in enumerate(pool) if r.contains(float(c.strain_rate_per_s))]
-               for r in design.rates]
-    return widened, what
-
-
-def _natural(cls: type[Model], free: list[str], theta: np.ndarray) -> np.ndarray:
-    """θ (the optimiser's scale: log for positive parameters) back to the parameters' own
-    values, with ±inf kept."""
-    table = {p.name: p for p in cls.parameter_table}
-    out = np.empty(len(free))
-    for i, n in enumerate(free):  # log scale exactly where _Problem uses it (lower > 0)
-        t = float(theta[i])
-        out[i] = math.exp(t) if table[n].lower > 0 and np.isfinite(t) else t
     return out
