@@ -108,8 +108,55 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
     """
     cut = float(max_strain if max_strain is not None
                 else result.settings.max_strain or DEFAULT_MAX_STRAIN)
-    rate_opt = result.settings.rate_option or "auto"
+    study, notes = _independent(result, study)
     origin = str(result.settings.origin)
+    if origin == "fit":
+        notes.append("the fit estimated a slack per fitted specimen (origin 'fit'), which does "
+                     "not carry over to new specimens: their elongation is used as recorded")
+        origin = "recorded"
+    curves = prepare_curves(study, max_strain=cut, rate=result.settings.rate_option or "auto",
+                            max_points_per_curve=None, origin=origin,
+                            history=result.model.has_memory)
+    fitted = result.settings.fitted_rates_per_s
+    if not curves:
+        raise FitError("the validation study has no curves")
+    m = result.model
+    preds = [c.area_mm2 * m.stress_along_MPa(c.time_s, c.log_strain, c.log_strain_rate_per_s)
+             for c in curves]
+    table = pd.DataFrame([_curve_row(result, c, yhat, cut, strains)
+                          for c, yhat in zip(curves, preds, strict=True)])
+    table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
+    # curves are grouped by distinct rate (design.design_of): rates within 10 % of each
+    # other or from one crosshead speed are one rate (the ramps of multi-ramp records
+    # differ in the last digits; one speed on specimens of several lengths gives several
+    # nominal rates that differ only by length)
+    design = design_of(curves)
+    per_rate = _per_rate(table, curves, design, strains)
+    note = _extrapolation_note(result, per_rate, fitted)
+    if note:
+        notes.append(note)
+    fit_design = (result.identifiability or {}).get("design") or {}
+    if fit_design.get("n_rates") == 1 and result.model.rate_parameters:
+        notes.append("the fit rests on one distinct rate (rates within 10 % or from one "
+                     "crosshead speed), so its rate dependence ("
+                     f"{', '.join(result.model.rate_parameters)}) is not determined by "
+                     "rate: a prediction at another rate tests a guess")
+    verdict = _verdict(per_rate, notes, design)
+    avg, pred, hist = _figure_data(result, curves, preds, cut)
+    return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
+                            fitted_rates_per_s=fitted, max_strain=cut, average=avg,
+                            predicted=pred, history=hist, warnings=notes)
+
+
+def _independent(result: FitRecord, study: Study) -> tuple[Study, list[str]]:
+    """The included specimens of ``study`` and notes: which were left out (excluded), and
+    which carry the ids of specimens ``result`` was fitted to (not independent).
+
+    Raises
+    ------
+    FitError
+        Every specimen is excluded.
+    """
     notes = []
     kept = study.included()  # excluded specimens are shown nowhere in a validation's numbers
     if not len(kept):
@@ -124,62 +171,61 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
                      f"specimens the fit was made from ({len(same)} of {len(kept)}); if they "
                      "are the same specimens this only re-measures the fit: validate on "
                      "specimens that were not fitted")
-    study = kept
-    if origin == "fit":
-        notes.append("the fit estimated a slack per fitted specimen (origin 'fit'), which does "
-                     "not carry over to new specimens: their elongation is used as recorded")
-        origin = "recorded"
-    curves = prepare_curves(study, max_strain=cut, rate=rate_opt, max_points_per_curve=None,
-                            origin=origin, history=result.model.has_memory)
-    fitted = result.settings.fitted_rates_per_s
-    if not curves:
-        raise FitError("the validation study has no curves")
-    lo, hi = (min(fitted), max(fitted)) if fitted else (float("nan"), float("nan"))
-    m = result.model
-    rows = []
-    preds = []
-    for c in curves:
-        yhat = c.area_mm2 * m.stress_along_MPa(c.time_s, c.log_strain, c.log_strain_rate_per_s)
-        preds.append(yhat)
-        g = _goodness(c.force_N, yhat)
-        rate = float(c.strain_rate_per_s)
-        # the one extrapolation rule (ligfit.prediction): the rate, or the strain reached
-        reach = float(np.max(c.elongation_mm)) / c.length_mm if len(c.elongation_mm) else 0.0
-        ext = extrapolation(result, rate, reach)
-        extra = ext.rate_outside or bool(ext.beyond(reach))
-        row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
-                               else f"{c.specimen} ramp {c.ramp + 1}", "group": c.group,
-                               "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
-                               "rmse_N": g["rmse_N"], "nrmse": g["nrmse"],
-                               "extrapolated": extra,
-                               "bias_N": float(np.mean(yhat - c.force_N)),
-                               "mean_force_N": float(np.mean(c.force_N))}
-        order = np.argsort(c.elongation_mm, kind="stable")
-        xs = c.elongation_mm[order]
-        # a curve cut at 30 % ends on the last (kept) sample below it (0.29998): the strain
-        # at the cut-off is on the curve to within its last step
-        last_step = float(xs[-1] - xs[-2]) if xs.size > 1 else 0.0
-        for s in strains:
-            target = s * c.length_mm
-            if s <= cut + 1e-12 and xs[0] <= target <= xs[-1] + last_step:
-                row[_err_col(s)] = float(np.interp(target, xs, yhat[order])
-                                         - np.interp(target, xs, c.force_N[order]))
-            else:
-                row[_err_col(s)] = float("nan")
-        row["force_error_N_at_cutoff"] = float(yhat[-1] - c.force_N[-1])
-        row["strain_at_cutoff"] = float(c.elongation_mm[-1] / c.length_mm)
-        rows.append(row)
-    table = pd.DataFrame(rows)
-    table = table[COLUMNS + [k for k in table.columns if k not in COLUMNS]]
-    per = []
-    # curves are grouped by distinct rate (design.design_of): rates within 10 % of each
-    # other or from one crosshead speed are one rate (the ramps of multi-ramp records
-    # differ in the last digits; one speed on specimens of several lengths gives several
-    # nominal rates that differ only by length)
-    design = design_of(curves)
+    return kept, notes
+
+
+def _curve_row(result: FitRecord, c: FitCurve, yhat: np.ndarray, cut: float,
+               strains: tuple[float, ...]) -> dict[str, Any]:
+    """One curve's row: goodness of the prediction ``yhat`` (N), whether it extrapolates,
+    its bias (N), and the force errors (predicted − measured, N) at ``strains`` and at the
+    cut-off ``cut`` (engineering strain)."""
+    g = _goodness(c.force_N, yhat)
+    rate = float(c.strain_rate_per_s)
+    # the one extrapolation rule (ligfit.prediction): the rate, or the strain reached
+    reach = float(np.max(c.elongation_mm)) / c.length_mm if len(c.elongation_mm) else 0.0
+    ext = extrapolation(result, rate, reach)
+    row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
+                           else f"{c.specimen} ramp {c.ramp + 1}", "group": c.group,
+                           "strain_rate_per_s": rate, "n": g["n"], "r2": g["r2"],
+                           "rmse_N": g["rmse_N"], "nrmse": g["nrmse"],
+                           "extrapolated": ext.rate_outside or bool(ext.beyond(reach)),
+                           "bias_N": float(np.mean(yhat - c.force_N)),
+                           "mean_force_N": float(np.mean(c.force_N))}
+    row.update(_force_errors(c, yhat, cut, strains))
+    row["force_error_N_at_cutoff"] = float(yhat[-1] - c.force_N[-1])
+    row["strain_at_cutoff"] = float(c.elongation_mm[-1] / c.length_mm)
+    return row
+
+
+def _force_errors(c: FitCurve, yhat: np.ndarray, cut: float, strains: tuple[float, ...]
+                  ) -> dict[str, float]:
+    """Predicted − measured force (N) at each of ``strains`` the curve reaches within the
+    cut-off ``cut``, NaN at the others."""
+    order = np.argsort(c.elongation_mm, kind="stable")
+    xs = c.elongation_mm[order]
+    # a curve cut at 30 % ends on the last (kept) sample below it (0.29998): the strain
+    # at the cut-off is on the curve to within its last step
+    last_step = float(xs[-1] - xs[-2]) if xs.size > 1 else 0.0
+    out = {}
+    for s in strains:
+        target = s * c.length_mm
+        if s <= cut + 1e-12 and xs[0] <= target <= xs[-1] + last_step:
+            out[_err_col(s)] = float(np.interp(target, xs, yhat[order])
+                                     - np.interp(target, xs, c.force_N[order]))
+        else:
+            out[_err_col(s)] = float("nan")
+    return out
+
+
+def _per_rate(table: pd.DataFrame, curves: list[FitCurve], design: Design,
+              strains: tuple[float, ...]) -> pd.DataFrame:
+    """Per distinct rate of ``design``: curves, mean and worst NRMSE, mean R² and RMSE (N),
+    bias fraction with its standard error, whether any curve extrapolates, mean force
+    errors (N)."""
     rate_key = pd.Series([design.rates[design.rate_index(float(c.strain_rate_per_s))].rate_per_s
                           for c in curves], index=table.index)
     rel_bias = table["bias_N"] / table["mean_force_N"]
+    per = []
     for rate, d in table.groupby(rate_key, sort=True):
         rb = rel_bias.loc[d.index]
         per.append({"strain_rate_per_s": float(rate),
@@ -193,32 +239,29 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
                     "extrapolated": bool(d["extrapolated"].any()),
                     **{_err_col(s) + "_mean": float(d[_err_col(s)].mean()) for s in strains},
                     "force_error_N_at_cutoff_mean": float(d["force_error_N_at_cutoff"].mean())})
-    per_rate = pd.DataFrame(per)
-    notes_out = list(notes)
+    return pd.DataFrame(per)
+
+
+def _extrapolation_note(result: FitRecord, per_rate: pd.DataFrame, fitted: list[float]
+                        ) -> str:
+    """Which rates lie outside the ``fitted`` rates (1/s) by more than the factor of the one
+    rule (:mod:`ligfit.prediction`), and at which the curves reach strains beyond those
+    measured ('' when none extrapolates)."""
     ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
-    if ext:
-        far = [r for r in ext if extrapolation(result, r).rate_outside]  # the one rule
-        deep = [r for r in ext if r not in far]
-        parts = []
-        if far:
-            parts.append(f"rates {', '.join(f'{r:g}' for r in far)} 1/s lie outside the "
-                         f"fitted rates ({lo:g}–{hi:g} 1/s) by more than a factor "
-                         f"{RATE_FACTOR:g}")
-        if deep:
-            parts.append(f"curves at {', '.join(f'{r:g}' for r in deep)} 1/s reach strains "
-                         "beyond the largest measured at the nearest fitted rate")
-        notes_out.append("extrapolation: " + "; ".join(parts))
-    fit_design = (result.identifiability or {}).get("design") or {}
-    if fit_design.get("n_rates") == 1 and result.model.rate_parameters:
-        notes_out.append("the fit rests on one distinct rate (rates within 10 % or from one "
-                         "crosshead speed), so its rate dependence ("
-                         f"{', '.join(result.model.rate_parameters)}) is not determined by "
-                         "rate: a prediction at another rate tests a guess")
-    verdict = _verdict(per_rate, notes_out, design)
-    avg, pred, hist = _figure_data(result, curves, preds, cut)
-    return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
-                            fitted_rates_per_s=fitted, max_strain=cut, average=avg,
-                            predicted=pred, history=hist, warnings=notes_out)
+    if not ext:
+        return ""
+    lo, hi = (min(fitted), max(fitted)) if fitted else (float("nan"), float("nan"))
+    far = [r for r in ext if extrapolation(result, r).rate_outside]  # the one rule
+    deep = [r for r in ext if r not in far]
+    parts = []
+    if far:
+        parts.append(f"rates {', '.join(f'{r:g}' for r in far)} 1/s lie outside the "
+                     f"fitted rates ({lo:g}–{hi:g} 1/s) by more than a factor "
+                     f"{RATE_FACTOR:g}")
+    if deep:
+        parts.append(f"curves at {', '.join(f'{r:g}' for r in deep)} 1/s reach strains "
+                     "beyond the largest measured at the nearest fitted rate")
+    return "extrapolation: " + "; ".join(parts)
 
 
 def _rate_dependent(per_rate: pd.DataFrame) -> bool:
