@@ -2,8 +2,13 @@
 (ligfit/docs/model.md, "Fitting and prediction").
 
 ``curves`` prepares curves (elongation origin, per-specimen and per-(group, rate) average
-curves), ``problem`` holds the least-squares problem, ``core`` the fit, ``uncertainty`` the
-intervals, identifiability and bootstrap, ``result`` the frozen :class:`FitResult`,
+curves), ``problem`` holds the least-squares problem, ``prepare`` checks a fit's options
+(:class:`~.prepare.FitOptions`) and builds its problem and starts, ``core`` the fit (solve,
+summary, follow-up fits), ``uncertainty`` the intervals and profile likelihood,
+``identifiability`` the statement from the singular values, ``bootstrap`` the specimen
+bootstrap, ``population`` the population fit (its joint problem ``population_problem``, its
+band of new specimens ``band``), ``independent`` the validation on independent specimens,
+``result`` the frozen :class:`FitResult`,
 ``conditions`` its typed :class:`FitConditions` (``result.settings``; FIT.json itself is read,
 checked and written by :mod:`ligfit.io.fitfile`), ``forecast`` its predictions,
 ``text_report`` its plain-text report, ``validation`` leave-one-rate-out and

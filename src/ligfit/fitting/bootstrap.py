@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -26,17 +26,58 @@ from ..threads import single_blas_thread
 from .conditions import BootstrapRecord
 from .curves import FitCurve, average_fit_curves, cell_of
 from .design import at_bound, design_of
-from .problem import _Problem
+from .problem import _Problem, _weights
 from .result import FitResult
 from .uncertainty import MAX_SLACK_FRACTION
 
 
+@dataclass(frozen=True)
+class Resampling:
+    """What every refit of a specimen bootstrap shares: the fit's problem without its curves.
+
+    Attributes
+    ----------
+    cls : Model class
+        The model.
+    free : list of str
+        Free model parameters.
+    fixed : dict
+        Held parameters (their units).
+    theta : ndarray
+        The fit's optimum θ (log scale where a parameter is positive): each refit starts
+        there.
+    tlo, thi : ndarray
+        Bounds of θ.
+    weights : "curve", "point" or mapping
+        Curve weights, as :func:`ligfit.fitting.fit` (computed for each resample's curves).
+    slack : bool
+        Whether a slack (mm) per curve is fitted (``origin='fit'``).
+    """
+
+    cls: type[Model]
+    free: list[str]
+    fixed: dict[str, float]
+    theta: np.ndarray
+    tlo: np.ndarray
+    thi: np.ndarray
+    weights: Any
+    slack: bool
+
+    def job(self, sample: list[FitCurve]) -> tuple[Any, ...]:
+        """The picklable arguments of :func:`_refit` for the resample ``sample``."""
+        return (self.cls, sample, self.free, self.fixed, self.theta, self.tlo, self.thi,
+                _weights(sample, self.weights), self.slack)
+
+
 def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+    """:func:`_refit_one` with one BLAS thread (run in the helper processes)."""
     with single_blas_thread():
         return _refit_one(args)
 
 
 def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+    """Refit one resample (``args``: :meth:`Resampling.job`); its free parameters' values
+    (their units) and whether the optimiser converged.  Slacks start from zero."""
     cls, curves, free, fixed, theta, tlo, thi, w, slack = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     th = np.asarray(theta, float)
@@ -53,10 +94,8 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
     return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success)
 
 
-def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
-              specimen_curves: Sequence[FitCurve] | None, free: list[str],
-              fixed: dict[str, float], theta: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
-              weights_fn: Any, slack: bool, B: int, seed: int, workers: int,
+def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
+              specimen_curves: Sequence[FitCurve] | None, B: int, seed: int, workers: int,
               paper: dict[str, Any] | None = None) -> FitResult:
     """A new result with percentile intervals from ``B`` specimen resamples.
 
@@ -68,24 +107,12 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
     ----------
     result : FitResult
         The fit whose parameters get bootstrap intervals.
-    cls : Model class
-        Its model.
+    refit : Resampling
+        The fit's problem each resample is refitted with.
     curves : list of FitCurve
         The fitted curves.
     specimen_curves : list of FitCurve or None
         Paper mode: the specimen curves averaged.
-    free : list of str
-        Free model parameters.
-    fixed : dict
-        Held parameters (their units).
-    theta : ndarray
-        The fit's optimum θ (each refit starts there).
-    tlo, thi : ndarray
-        Bounds of θ.
-    weights_fn : callable
-        Curve weights of a resample's curves.
-    slack : bool
-        Whether a slack (mm) per curve is fitted (``origin='fit'``).
     B : int
         Resamples (at least :data:`~ligfit.constants.MIN_BOOTSTRAP`).
     seed : int
@@ -93,16 +120,16 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
     workers : int
         Processes for the refits (1: in this process).
     paper : dict, optional
-        Paper mode's average-curve settings (``max_strain``, ``length_mm``, ``area_mm2``,
-        ``n``).
+        Paper mode's average-curve settings (``max_strain``, ``length_mm`` in mm,
+        ``area_mm2`` in mm², ``n`` grid points).
     """
     if B < MIN_BOOTSTRAP:
         raise FitError(f"bootstrap needs at least {MIN_BOOTSTRAP} resamples for a 95 % "
                        f"interval; found {B}; use --bootstrap 200 (or 0 for none)")
     pool = list(specimen_curves) if specimen_curves is not None else list(curves)
     cells, widened = resampling_cells(pool, paper is not None)
-    jobs = [(cls, sample, free, fixed, theta, tlo, thi, weights_fn(sample), slack)
-            for sample in _resamples(pool, cells, B, seed, paper)]
+    jobs = [refit.job(sample) for sample in _resamples(pool, cells, B, seed, paper)]
+    free = refit.free
     outs = _refit_all(jobs, workers)
     draws = np.array([o[0] for o in outs])
     ok = np.array([o[1] for o in outs])
@@ -120,7 +147,7 @@ def bootstrap(result: FitResult, cls: type[Model], curves: Sequence[FitCurve],
         warnings.append(f"bootstrap: {int(ok.sum())} of {B} refits converged"
                         + ("; intervals from the converged ones" if ok.sum() >= MIN_BOOTSTRAP
                            else "; intervals from all refits"))
-    warnings += _at_search_bounds(params, cls, free, tlo, thi, use)
+    warnings += _at_search_bounds(params, refit.cls, free, refit.tlo, refit.thi, use)
     return replace(result, parameters=params, settings=settings, warnings=warnings)
 
 

@@ -11,7 +11,6 @@ is computed on exactly the samples the fit used.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -28,6 +27,7 @@ from ..models.base import Model, Parameter, get_model
 from ..properties import CurveAnalysis
 from ..settings import FitSettings, Origin
 from ..threads import single_blas_thread
+from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC, FitConditions
 from .curves import FitCurve, parse_origin
@@ -35,7 +35,7 @@ from .design import design_of
 from .identifiability import identifiability
 from .population import fit_population
 from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
-from .problem import _goodness, _Problem, _weights
+from .problem import _goodness, _Problem
 from .result import FitParameter, FitResult
 from .uncertainty import (
     MAX_SLACK_FRACTION,
@@ -244,10 +244,10 @@ def _follow_ups(result: FitResult, prep: PreparedFit, theta: np.ndarray, opts: F
     """The global fit ``result`` (optimum θ ``theta``) with what was asked after it:
     bootstrap intervals, then a population fit (which replaces it) or per-specimen fits."""
     if opts.bootstrap:
-        result = _bootstrap(result, opts.cls, prep.curves, prep.specimen_curves, prep.free,
-                            opts.fixed, theta, prep.tlo, prep.thi,
-                            functools.partial(_weights, weights=opts.weights), opts.slack,
-                            opts.bootstrap, opts.seed, opts.workers, prep.paper)
+        refit = Resampling(cls=opts.cls, free=prep.free, fixed=opts.fixed, theta=theta,
+                           tlo=prep.tlo, thi=prep.thi, weights=opts.weights, slack=opts.slack)
+        result = _bootstrap(result, refit, prep.curves, prep.specimen_curves, opts.bootstrap,
+                            opts.seed, opts.workers, prep.paper)
     if opts.population:
         if opts.mode == "paper":
             raise FitError("a population fit needs the specimens' own curves; use "
