@@ -7,45 +7,50 @@ Jacobian where it has one).  Parameters with a positive lower bound are optimise
 scale.  Residuals are weighted so that each curve counts equally by default (a 0.003 1/s
 curve has ~100× more samples than a 0.3 1/s curve at 100 Hz).  Goodness (R², RMSE, NRMSE)
 is computed on exactly the samples the fit used.
+
+A fit runs in steps, one function each: :func:`~.prepare.fit_options` and
+:func:`~.prepare.prepare_fit` check the options and build the problem
+(:class:`~.prepare.PreparedFit`), :func:`~.prepare.starting_points` the multi-start,
+:func:`_solve` the least squares, :func:`_summarise` the result (with :mod:`.summary`), and
+:func:`_follow_ups` the bootstrap, population or per-specimen fits asked for after it.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from ..constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
-from ..distributions import t_ppf
 from ..errors import FitError
 from ..io.study import Study
-from ..models.base import Model, Parameter, get_model
+from ..models.base import Model, get_model
 from ..properties import CurveAnalysis
-from ..settings import FitSettings, Origin
+from ..settings import FitSettings
 from ..threads import single_blas_thread
 from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
-from .conditions import SYNTHETIC, FitConditions
-from .curves import FitCurve, parse_origin
-from .design import design_of
-from .identifiability import identifiability
+from .conditions import SYNTHETIC
+from .curves import FitCurve
 from .population import fit_population
 from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
 from .problem import _goodness, _Problem
 from .result import FitParameter, FitResult
-from .uncertainty import (
-    MAX_SLACK_FRACTION,
-    _projected_sub_fit,
-    at_bound,
-    covariance,
-    domain_interval,
-    interval_scale,
-    profile_intervals,
+from .summary import (
+    Estimate,
+    conditions,
+    correlation,
+    curve_rows,
+    estimate,
+    identifiability_of,
+    information_criteria,
+    parameter_estimates,
 )
+from .summary import strain_reached_by_rate as strain_reached_by_rate
+from .uncertainty import _projected_sub_fit, profile_intervals
 
 INTERVAL_METHODS = ("asymptotic", "profile")
 
@@ -192,29 +197,19 @@ def _label_synthetic(result: FitResult, data: Any) -> FitResult:
     return result
 
 
-@dataclass(frozen=True)
-class _Estimate:
-    """The optimum's numbers that parameters, goodness and intervals are built from.
-
-    ``yhat`` predicted force (N); ``rss`` weighted residual sum of squares (N²); ``n``
-    samples; ``n_params`` free model parameters plus slacks; ``s2`` residual variance
-    rss/dof; ``jac`` ∂(weighted residual)/∂(parameter, natural scale); ``cov``, ``cond``,
-    ``se`` its covariance, condition number and standard errors; ``tq`` the Student t
-    quantile (0.975, dof).
-    """
-
-    model: Model
-    yhat: np.ndarray
-    rss: float
-    n: int
-    n_params: int
-    dof: int
-    s2: float
-    jac: np.ndarray
-    cov: np.ndarray
-    cond: float
-    se: np.ndarray
-    tq: float
+def _profile(prep: PreparedFit, sol: Any, est: Estimate, opts: FitOptions
+             ) -> dict[str, list[float | None]]:
+    """Profile-likelihood intervals of the free parameters (their units) when
+    ``intervals='profile'``, else {} (:func:`profile_intervals` is called through this
+    module, where tests watch its arguments)."""
+    k = len(prep.free)
+    if opts.intervals != "profile" or not k:
+        return {}
+    vals = est.model.values()
+    se_theta = est.se[:k] / np.where(prep.prob.log, np.array([vals[n] for n in prep.free]), 1.0)
+    return profile_intervals(opts.cls, prep.curves, prep.free, opts.fixed, prep.w,
+                             prep.prob.slack, sol.x, prep.tlo, prep.thi, est.rss, est.s2,
+                             est.dof, se_theta)
 
 
 def _solve(prob: _Problem, starts: Sequence[np.ndarray], tlo: np.ndarray, thi: np.ndarray,
@@ -270,216 +265,23 @@ def _summarise(prep: PreparedFit, sol: Any, opts: FitOptions) -> FitResult:
     """The :class:`FitResult` of the optimum ``sol``: parameters with intervals, correlation,
     identifiability, goodness per curve and overall, information criteria, the fit's
     conditions and its warnings in words."""
-    est = _estimate(prep.prob, sol)
-    params, warn = _parameters(prep, est, _profile(prep, sol, est, opts))
-    ident, combos, notes = _identifiability(prep, est, params, opts.max_strain)
+    est = estimate(prep.prob, sol)
+    params, warn = parameter_estimates(prep, est, _profile(prep, sol, est, opts))
+    ident, combos, notes = identifiability_of(prep, est, params, opts.max_strain)
     warn.extend(notes)
     if not sol.success:
         warn.append(f"the optimiser did not converge: {sol.message}")
     warn.extend(c.note for c in prep.curves if c.note)
-    curve_rows, notes = _curve_rows(prep, est, sol.x, opts.origin)
+    rows, notes = curve_rows(prep, est, sol.x, opts.origin)
     warn.extend(notes)
-    aic, bic = _information_criteria(est)
+    aic, bic = information_criteria(est)
     return FitResult(model=est.model, parameters=params,
-                     correlation=_correlation(est, prep.free),
-                     goodness=_goodness(prep.prob.F, est.yhat), curves=curve_rows,
-                     settings=_conditions(prep, opts), success=bool(sol.success),
+                     correlation=correlation(est, prep.free),
+                     goodness=_goodness(prep.prob.F, est.yhat), curves=rows,
+                     settings=conditions(prep, opts), success=bool(sol.success),
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=est.cond, warnings=warn, combinations=combos,
                      identifiability=ident, data=list(prep.curves))
-
-
-def _estimate(prob: _Problem, sol: Any) -> _Estimate:
-    """Residual variance, covariance (from the Jacobian at the optimum, natural scale),
-    standard errors and t quantile of the optimum ``sol.x``."""
-    m = prob.model(sol.x)
-    yhat = prob.predict(m, sol.x)
-    r = prob.w * (yhat - prob.F)
-    N = len(r)
-    npar = prob.k + prob.ns
-    dof = max(N - npar, 1)
-    rss = float(r @ r)
-    s2 = rss / dof
-    J = prob.jac_params(m, sol.x)
-    cov, cond, _ = covariance(J, s2)
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return _Estimate(model=m, yhat=yhat, rss=rss, n=N, n_params=npar, dof=dof, s2=s2, jac=J,
-                     cov=cov, cond=cond, se=se, tq=float(t_ppf(0.975, dof)))
-
-
-def _profile(prep: PreparedFit, sol: Any, est: _Estimate, opts: FitOptions
-             ) -> dict[str, list[float | None]]:
-    """Profile-likelihood intervals of the free parameters (their units) when
-    ``intervals='profile'``, else {}."""
-    k = len(prep.free)
-    if opts.intervals != "profile" or not k:
-        return {}
-    vals = est.model.values()
-    se_theta = est.se[:k] / np.where(prep.prob.log, np.array([vals[n] for n in prep.free]), 1.0)
-    return profile_intervals(opts.cls, prep.curves, prep.free, opts.fixed, prep.w,
-                             prep.prob.slack, sol.x, prep.tlo, prep.thi, est.rss, est.s2,
-                             est.dof, se_theta)
-
-
-def _parameters(prep: PreparedFit, est: _Estimate, prof: Mapping[str, list[float | None]]
-                ) -> tuple[dict[str, FitParameter], list[str]]:
-    """Every model parameter with its value, standard error and 95 % intervals, and the
-    warnings of those at a bound of their search."""
-    vals = est.model.values()
-    params: dict[str, FitParameter] = {}
-    warn: list[str] = []
-    for q in prep.prob.cls.parameter_table:
-        if q.name in prep.prob.fixed:
-            v = vals[q.name]
-            params[q.name] = FitParameter(value=v, stderr=0.0, ci95=[v, v], unit=q.unit,
-                                          fixed=True, scale=interval_scale(q),
-                                          ci_method="fixed")
-            continue
-        i = prep.free.index(q.name)
-        params[q.name], note = _free_parameter(q, vals[q.name], float(est.se[i]), est.tq,
-                                               (float(prep.lo[i]), float(prep.hi[i])),
-                                               prof.get(q.name))
-        if note:
-            warn.append(note)
-    return params, warn
-
-
-def _free_parameter(q: Parameter, value: float, stderr: float, tq: float,
-                    search: tuple[float, float], profile: list[float | None] | None
-                    ) -> tuple[FitParameter, str]:
-    """One free parameter's estimate: ``value`` ± ``stderr`` (its unit), the asymptotic
-    interval on its scale (t quantile ``tq``) open where it leaves the ``search`` bounds, the
-    ``profile`` interval when computed, and a warning ('' if none) when at a bound."""
-    scale = interval_scale(q)
-    asym = domain_interval(value, stderr, tq, q.lower, q.upper, scale)
-    # an end beyond the fit's own bounds (--bound) is not bounded by the data: open
-    asym = [None if e is not None and not search[0] <= e <= search[1] else e for e in asym]
-    ab = at_bound(value, search[0], search[1], q.default)
-    note = ""
-    if ab:
-        bound = search[0] if ab == "lower" else search[1]
-        note = (f"{q.name} is at its {ab} bound ({value:.6g}, bound {bound:g}); its interval "
-                "is not meaningful: widen the bound or fix the parameter")
-    if profile is not None:
-        return FitParameter(value=value, stderr=stderr, ci95=list(profile), unit=q.unit,
-                            at_bound=ab, scale=scale, ci_method="profile",
-                            asymptotic_ci95=asym, profile_ci95=list(profile)), note
-    return FitParameter(value=value, stderr=stderr, ci95=asym, unit=q.unit, at_bound=ab,
-                        scale=scale, ci_method="asymptotic", asymptotic_ci95=asym), note
-
-
-def _correlation(est: _Estimate, free: list[str]) -> dict[str, dict[str, float]]:
-    """Correlation matrix of the free model parameters (slacks left out), by name."""
-    k = len(free)
-    cov_p, se_p = est.cov[:k, :k], est.se[:k]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov_p / np.outer(se_p, se_p)
-    return {a: {b: float(corr[i, j]) for j, b in enumerate(free)} for i, a in enumerate(free)}
-
-
-def _identifiability(prep: PreparedFit, est: _Estimate, params: Mapping[str, FitParameter],
-                     max_strain: float
-                     ) -> tuple[dict[str, Any], list[dict[str, Any]], list[str]]:
-    """The identifiability statement (with the design and condition number), the determined
-    combinations, and the warnings of the design and of undetermined parameters."""
-    free, k = prep.free, len(prep.free)
-    design = design_of(prep.curves, free, {n: params[n].at_bound for n in free})
-    n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
-    vals = est.model.values()
-    ident, combos = identifiability(est.jac[:, :k], np.array([vals[n] for n in free]), free,
-                                    est.s2, est.model, est.cov[:k, :k], max_strain, n_rates,
-                                    design)
-    ident["condition_number"] = est.cond
-    ident["design"] = design.to_dict()
-    warn = []
-    if design.parameter_note():
-        warn.append(design.parameter_note())
-    if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
-                                           in ident.get("statement", "")):
-        warn.append(f"identifiability: {ident['statement']}")
-    return ident, combos, warn
-
-
-def _curve_rows(prep: PreparedFit, est: _Estimate, theta: np.ndarray, origin: str
-                ) -> tuple[list[dict[str, Any]], list[str]]:
-    """Goodness and origin (mm) per fitted curve, and a warning for each curve the model
-    fits worse than its mean force (R² < 0)."""
-    prob = prep.prob
-    slacks = prob.slacks(theta)
-    recorded = parse_origin(origin)[0] == "recorded"
-    rows, warn = [], []
-    for i, (c, a, b) in enumerate(zip(prep.curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
-                                      strict=True)):
-        g = _goodness(prob.F[a:b], est.yhat[a:b])
-        row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
-                               "strain_rate_per_s": c.strain_rate_per_s, **g,
-                               "rate_definition": c.rate_definition,
-                               "origin_mm": float(c.origin_mm + slacks[i]),
-                               **({"protocol": c.protocol} if c.protocol != "ramp" else {}),
-                               **({"ramp": c.ramp} if c.ramp is not None else {})}
-        if prob.slack:
-            row["origin_stderr_mm"] = float(est.se[prob.k + i])
-        if c.n_specimens > 1:
-            row["n_specimens"] = c.n_specimens
-        rows.append(row)
-        if math.isfinite(g["r2"]) and g["r2"] < 0:
-            hint = ("; see its QA figure: an elongation offset on its recorded axis (then fit "
-                    "with --origin fit or preload:N), a specimen unlike the others (units, "
-                    "geometry), or a shape the model cannot follow" if recorded
-                    else "; see its QA figure")
-            warn.append(f"curve {c.specimen} (rate {c.strain_rate_per_s:g} 1/s): R² "
-                        f"{g['r2']:.3f} < 0, the model fits it worse than its mean force"
-                        + hint)
-    return rows, warn
-
-
-def _information_criteria(est: _Estimate) -> tuple[float, float]:
-    """AIC and BIC of the least-squares fit (−inf for a perfect fit, RSS = 0)."""
-    N, npar, rss = est.n, est.n_params, est.rss
-    aic = N * math.log(rss / N) + 2 * npar if rss > 0 else float("-inf")
-    bic = N * math.log(rss / N) + npar * math.log(N) if rss > 0 else float("-inf")
-    return aic, bic
-
-
-def _conditions(prep: PreparedFit, opts: FitOptions) -> FitConditions:
-    """The conditions the fit was made under (FIT.json's ``settings``): cut-off, mode,
-    origin, rates, weights, which samples, reference geometry (mm², mm)."""
-    curves = prep.curves
-    max_points = opts.max_points_per_curve
-    rdefs = sorted({c.rate_definition for c in curves})
-    samples = (f"each curve from its origin ({opts.origin}) to the failure point (else peak "
-               f"force) or {opts.max_strain:g} strain, whichever comes first"
-               + (f", thinned evenly to at most {max_points} samples" if max_points and
-                  opts.mode == "specimen" else "")
-               + ("; paper mode: average curves on a 200-point elongation grid"
-                  if opts.mode == "paper" else ""))
-    paper_length = None if prep.paper is None else prep.paper["length_mm"]
-    weights = opts.weights
-    return FitConditions(
-        max_strain=opts.max_strain, mode=opts.mode, origin=Origin.parse(opts.origin),
-        rate_definition=rdefs[0] if len(rdefs) == 1 else "mixed", rate_option=opts.rate,
-        weights=weights if isinstance(weights, str) else dict(weights),
-        fixed=tuple(sorted(opts.fixed)), optimizer="scipy least_squares (trf)",
-        intervals=opts.intervals,
-        strain_measure="log strain ln(1 + dL/L0); cut-off on dL/L0", samples=samples,
-        reference_area_mm2=float(np.mean([c.area_mm2 for c in curves])),
-        reference_length_mm=float(paper_length if paper_length is not None else
-                                  np.mean([c.length_mm for c in curves])),
-        rates_per_s=tuple(sorted({float(c.strain_rate_per_s) for c in curves})),
-        strain_reached_by_rate=tuple((r, s) for r, s in strain_reached_by_rate(curves)),
-        slack_bound_fraction=MAX_SLACK_FRACTION if opts.slack else None)
-
-
-def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
-    """``[rate, strain]`` pairs: per fitted rate (1/s), the largest engineering strain
-    ΔL/L0 its curves reached in the fit (what predictions may use without extrapolating,
-    :mod:`ligfit.prediction`)."""
-    best: dict[float, float] = {}
-    for c in curves:
-        if len(c.elongation_mm):
-            r = float(c.strain_rate_per_s)
-            best[r] = max(best.get(r, 0.0), float(np.max(c.elongation_mm)) / c.length_mm)
-    return [[r, s] for r, s in sorted(best.items())]
 
 
 def fit_per_specimen(result: FitResult, curves: Sequence[FitCurve], **kwargs: Any

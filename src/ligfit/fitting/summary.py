@@ -1,0 +1,232 @@
+"""The summary of a global fit's optimum (:func:`ligfit.fitting.fit`): residual variance
+and covariance (:class:`Estimate`), every parameter with its 95 % intervals, correlation,
+identifiability, goodness per curve, information criteria and the conditions the fit was made
+under (:class:`~ligfit.fitting.conditions.FitConditions`), each with its warnings in words.
+:func:`ligfit.fitting.core._summarise` assembles them into the
+:class:`~ligfit.fitting.result.FitResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..distributions import t_ppf
+from ..models.base import Model, Parameter
+from ..settings import Origin
+from .conditions import FitConditions
+from .curves import FitCurve, parse_origin
+from .design import design_of
+from .identifiability import identifiability
+from .prepare import FitOptions, PreparedFit
+from .problem import _goodness, _Problem
+from .result import FitParameter
+from .uncertainty import MAX_SLACK_FRACTION, at_bound, covariance, domain_interval, interval_scale
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The optimum's numbers that parameters, goodness and intervals are built from.
+
+    ``yhat`` predicted force (N); ``rss`` weighted residual sum of squares (N²); ``n``
+    samples; ``n_params`` free model parameters plus slacks; ``s2`` residual variance
+    rss/dof; ``jac`` ∂(weighted residual)/∂(parameter, natural scale); ``cov``, ``cond``,
+    ``se`` its covariance, condition number and standard errors; ``tq`` the Student t
+    quantile (0.975, dof).
+    """
+
+    model: Model
+    yhat: np.ndarray
+    rss: float
+    n: int
+    n_params: int
+    dof: int
+    s2: float
+    jac: np.ndarray
+    cov: np.ndarray
+    cond: float
+    se: np.ndarray
+    tq: float
+
+
+def estimate(prob: _Problem, sol: Any) -> Estimate:
+    """Residual variance, covariance (from the Jacobian at the optimum, natural scale),
+    standard errors and t quantile of the optimum ``sol.x``."""
+    m = prob.model(sol.x)
+    yhat = prob.predict(m, sol.x)
+    r = prob.w * (yhat - prob.F)
+    N = len(r)
+    npar = prob.k + prob.ns
+    dof = max(N - npar, 1)
+    rss = float(r @ r)
+    s2 = rss / dof
+    J = prob.jac_params(m, sol.x)
+    cov, cond, _ = covariance(J, s2)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return Estimate(model=m, yhat=yhat, rss=rss, n=N, n_params=npar, dof=dof, s2=s2, jac=J,
+                     cov=cov, cond=cond, se=se, tq=float(t_ppf(0.975, dof)))
+
+
+def parameter_estimates(prep: PreparedFit, est: Estimate, prof: Mapping[str, list[float | None]]
+                ) -> tuple[dict[str, FitParameter], list[str]]:
+    """Every model parameter with its value, standard error and 95 % intervals, and the
+    warnings of those at a bound of their search."""
+    vals = est.model.values()
+    params: dict[str, FitParameter] = {}
+    warn: list[str] = []
+    for q in prep.prob.cls.parameter_table:
+        if q.name in prep.prob.fixed:
+            v = vals[q.name]
+            params[q.name] = FitParameter(value=v, stderr=0.0, ci95=[v, v], unit=q.unit,
+                                          fixed=True, scale=interval_scale(q),
+                                          ci_method="fixed")
+            continue
+        i = prep.free.index(q.name)
+        params[q.name], note = _free_parameter(q, vals[q.name], float(est.se[i]), est.tq,
+                                               (float(prep.lo[i]), float(prep.hi[i])),
+                                               prof.get(q.name))
+        if note:
+            warn.append(note)
+    return params, warn
+
+
+def _free_parameter(q: Parameter, value: float, stderr: float, tq: float,
+                    search: tuple[float, float], profile: list[float | None] | None
+                    ) -> tuple[FitParameter, str]:
+    """One free parameter's estimate: ``value`` ± ``stderr`` (its unit), the asymptotic
+    interval on its scale (t quantile ``tq``) open where it leaves the ``search`` bounds, the
+    ``profile`` interval when computed, and a warning ('' if none) when at a bound."""
+    scale = interval_scale(q)
+    asym = domain_interval(value, stderr, tq, q.lower, q.upper, scale)
+    # an end beyond the fit's own bounds (--bound) is not bounded by the data: open
+    asym = [None if e is not None and not search[0] <= e <= search[1] else e for e in asym]
+    ab = at_bound(value, search[0], search[1], q.default)
+    note = ""
+    if ab:
+        bound = search[0] if ab == "lower" else search[1]
+        note = (f"{q.name} is at its {ab} bound ({value:.6g}, bound {bound:g}); its interval "
+                "is not meaningful: widen the bound or fix the parameter")
+    if profile is not None:
+        return FitParameter(value=value, stderr=stderr, ci95=list(profile), unit=q.unit,
+                            at_bound=ab, scale=scale, ci_method="profile",
+                            asymptotic_ci95=asym, profile_ci95=list(profile)), note
+    return FitParameter(value=value, stderr=stderr, ci95=asym, unit=q.unit, at_bound=ab,
+                        scale=scale, ci_method="asymptotic", asymptotic_ci95=asym), note
+
+
+def correlation(est: Estimate, free: list[str]) -> dict[str, dict[str, float]]:
+    """Correlation matrix of the free model parameters (slacks left out), by name."""
+    k = len(free)
+    cov_p, se_p = est.cov[:k, :k], est.se[:k]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov_p / np.outer(se_p, se_p)
+    return {a: {b: float(corr[i, j]) for j, b in enumerate(free)} for i, a in enumerate(free)}
+
+
+def identifiability_of(prep: PreparedFit, est: Estimate, params: Mapping[str, FitParameter],
+                     max_strain: float
+                     ) -> tuple[dict[str, Any], list[dict[str, Any]], list[str]]:
+    """The identifiability statement (with the design and condition number), the determined
+    combinations, and the warnings of the design and of undetermined parameters."""
+    free, k = prep.free, len(prep.free)
+    design = design_of(prep.curves, free, {n: params[n].at_bound for n in free})
+    n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
+    vals = est.model.values()
+    ident, combos = identifiability(est.jac[:, :k], np.array([vals[n] for n in free]), free,
+                                    est.s2, est.model, est.cov[:k, :k], max_strain, n_rates,
+                                    design)
+    ident["condition_number"] = est.cond
+    ident["design"] = design.to_dict()
+    warn = []
+    if design.parameter_note():
+        warn.append(design.parameter_note())
+    if ident.get("determined", k) < k or (n_rates < 2 and "not determined by rate"
+                                           in ident.get("statement", "")):
+        warn.append(f"identifiability: {ident['statement']}")
+    return ident, combos, warn
+
+
+def curve_rows(prep: PreparedFit, est: Estimate, theta: np.ndarray, origin: str
+                ) -> tuple[list[dict[str, Any]], list[str]]:
+    """Goodness and origin (mm) per fitted curve, and a warning for each curve the model
+    fits worse than its mean force (R² < 0)."""
+    prob = prep.prob
+    slacks = prob.slacks(theta)
+    recorded = parse_origin(origin)[0] == "recorded"
+    rows, warn = [], []
+    for i, (c, a, b) in enumerate(zip(prep.curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
+                                      strict=True)):
+        g = _goodness(prob.F[a:b], est.yhat[a:b])
+        row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
+                               "strain_rate_per_s": c.strain_rate_per_s, **g,
+                               "rate_definition": c.rate_definition,
+                               "origin_mm": float(c.origin_mm + slacks[i]),
+                               **({"protocol": c.protocol} if c.protocol != "ramp" else {}),
+                               **({"ramp": c.ramp} if c.ramp is not None else {})}
+        if prob.slack:
+            row["origin_stderr_mm"] = float(est.se[prob.k + i])
+        if c.n_specimens > 1:
+            row["n_specimens"] = c.n_specimens
+        rows.append(row)
+        if math.isfinite(g["r2"]) and g["r2"] < 0:
+            hint = ("; see its QA figure: an elongation offset on its recorded axis (then fit "
+                    "with --origin fit or preload:N), a specimen unlike the others (units, "
+                    "geometry), or a shape the model cannot follow" if recorded
+                    else "; see its QA figure")
+            warn.append(f"curve {c.specimen} (rate {c.strain_rate_per_s:g} 1/s): R² "
+                        f"{g['r2']:.3f} < 0, the model fits it worse than its mean force"
+                        + hint)
+    return rows, warn
+
+
+def information_criteria(est: Estimate) -> tuple[float, float]:
+    """AIC and BIC of the least-squares fit (−inf for a perfect fit, RSS = 0)."""
+    N, npar, rss = est.n, est.n_params, est.rss
+    aic = N * math.log(rss / N) + 2 * npar if rss > 0 else float("-inf")
+    bic = N * math.log(rss / N) + npar * math.log(N) if rss > 0 else float("-inf")
+    return aic, bic
+
+
+def conditions(prep: PreparedFit, opts: FitOptions) -> FitConditions:
+    """The conditions the fit was made under (FIT.json's ``settings``): cut-off, mode,
+    origin, rates, weights, which samples, reference geometry (mm², mm)."""
+    curves = prep.curves
+    max_points = opts.max_points_per_curve
+    rdefs = sorted({c.rate_definition for c in curves})
+    samples = (f"each curve from its origin ({opts.origin}) to the failure point (else peak "
+               f"force) or {opts.max_strain:g} strain, whichever comes first"
+               + (f", thinned evenly to at most {max_points} samples" if max_points and
+                  opts.mode == "specimen" else "")
+               + ("; paper mode: average curves on a 200-point elongation grid"
+                  if opts.mode == "paper" else ""))
+    paper_length = None if prep.paper is None else prep.paper["length_mm"]
+    weights = opts.weights
+    return FitConditions(
+        max_strain=opts.max_strain, mode=opts.mode, origin=Origin.parse(opts.origin),
+        rate_definition=rdefs[0] if len(rdefs) == 1 else "mixed", rate_option=opts.rate,
+        weights=weights if isinstance(weights, str) else dict(weights),
+        fixed=tuple(sorted(opts.fixed)), optimizer="scipy least_squares (trf)",
+        intervals=opts.intervals,
+        strain_measure="log strain ln(1 + dL/L0); cut-off on dL/L0", samples=samples,
+        reference_area_mm2=float(np.mean([c.area_mm2 for c in curves])),
+        reference_length_mm=float(paper_length if paper_length is not None else
+                                  np.mean([c.length_mm for c in curves])),
+        rates_per_s=tuple(sorted({float(c.strain_rate_per_s) for c in curves})),
+        strain_reached_by_rate=tuple((r, s) for r, s in strain_reached_by_rate(curves)),
+        slack_bound_fraction=MAX_SLACK_FRACTION if opts.slack else None)
+
+
+def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
+    """``[rate, strain]`` pairs: per fitted rate (1/s), the largest engineering strain
+    ΔL/L0 its curves reached in the fit (what predictions may use without extrapolating,
+    :mod:`ligfit.prediction`)."""
+    best: dict[float, float] = {}
+    for c in curves:
+        if len(c.elongation_mm):
+            r = float(c.strain_rate_per_s)
+            best[r] = max(best.get(r, 0.0), float(np.max(c.elongation_mm)) / c.length_mm)
+    return [[r, s] for r, s in sorted(best.items())]
