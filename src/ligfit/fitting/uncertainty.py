@@ -172,14 +172,26 @@ def _projected_sub_fit(prob: _Problem, theta0: np.ndarray, tlo: np.ndarray, thi:
     c, r = f
     x = np.array(theta0, float)
     x[nl] = x_nl
-    for k, i in enumerate(li):
-        q = next(p for p in prob.cls.parameter_table if p.name == lin[k])
+    full = _with_linear(prob, x, lin, c, tlo, thi)
+    return (None if full is None else (float(r @ r), full, ok)), calls[0]
+
+
+def _with_linear(prob: _Problem, x: np.ndarray, lin: list[str], c: np.ndarray,
+                 tlo: np.ndarray, thi: np.ndarray) -> np.ndarray | None:
+    """θ ``x`` with the linear parameters ``lin`` set to their least-squares values ``c``
+    (their units; log scale in θ where the parameter is positive), or None when one leaves
+    its domain or θ leaves [``tlo``, ``thi``]."""
+    x = np.array(x, float)
+    table = {p.name: p for p in prob.cls.parameter_table}
+    for k, n in enumerate(lin):
+        i = prob.free.index(n)
+        q = table[n]
         if not q.lower <= c[k] <= q.upper or (prob.log[i] and c[k] <= 0):
-            return None, calls[0]
+            return None
         x[i] = math.log(c[k]) if prob.log[i] else c[k]
     if not (np.all(x >= tlo) and np.all(x <= thi)):
-        return None, calls[0]
-    return (float(r @ r), x, ok), calls[0]
+        return None
+    return x
 
 
 def _sub_fit(cls: type[Model], curves: Sequence[FitCurve], free: list[str],

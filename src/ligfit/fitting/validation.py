@@ -14,7 +14,7 @@ from ..io.study import Study
 from ..models.base import REGISTRY
 from ..properties import CurveAnalysis
 from .core import fit
-from .curves import paper_curves, prepare_curves
+from .curves import FitCurve, paper_curves, prepare_curves
 from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL, design_of
 from .problem import _goodness
 from .result import FitResult
@@ -59,13 +59,12 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
     if initial is not None:
         kwargs["initial"] = {k: float(v) for k, v in initial.items()
                              if k not in (kwargs.get("fixed") or {})}
+    held = "recorded" if origin == "fit" else origin
     if mode == "paper":
-        curves = paper_curves(study, analyses, max_strain,
-                              origin="recorded" if origin == "fit" else origin)
+        curves = paper_curves(study, analyses, max_strain, origin=held)
     else:
         curves = prepare_curves(study, analyses, max_strain,
-                                max_points_per_curve=max_points_per_curve,
-                                origin="recorded" if origin == "fit" else origin)
+                                max_points_per_curve=max_points_per_curve, origin=held)
     rows = []
     # held out by distinct rate (the design check's: within 10 % or one crosshead speed),
     # not by group: a group tested at several rates keeps its other rates in training
@@ -78,20 +77,26 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
             continue
         names = list(dict.fromkeys(c.group for c in test))
         g = names[0] if len(names) == 1 else f"{design.rates[rk].rate_per_s:g}"
-        r = fit(train, model, max_strain=max_strain, **kwargs)
-        y = np.concatenate([c.force_N for c in test])
-        yhat = np.concatenate([c.area_mm2 * r.model.stress_along_MPa(c.time_s, c.log_strain,
-                                                                     c.log_strain_rate_per_s)
-                               for c in test])
-        gd = _goodness(y, yhat)
-        rows.append({"model": r.model.name, "held_out_group": g,
-                     "held_out_rate_per_s": float(np.mean([c.strain_rate_per_s for c in test])),
-                     "n_curves": len(test),
-                     "n_specimens": int(sum(c.n_specimens for c in test)),
-                     "r2": gd["r2"], "rmse_N": gd["rmse_N"],
-                     "nrmse": gd["nrmse"], "train_r2": r.goodness["r2"],
-                     **{f"fit_{k}": v for k, v in r.values().items()}})
+        rows.append(_held_out_row(fit(train, model, max_strain=max_strain, **kwargs), test, g))
     return pd.DataFrame(rows)
+
+
+def _held_out_row(r: FitResult, test: Sequence[FitCurve], group: str) -> dict[str, Any]:
+    """A leave-one-rate-out row: the fit ``r`` of the other rates predicting the held-out
+    curves ``test`` (labelled ``group``): R², RMSE (N), NRMSE, the training R², the fitted
+    values."""
+    y = np.concatenate([c.force_N for c in test])
+    yhat = np.concatenate([c.area_mm2 * r.model.stress_along_MPa(c.time_s, c.log_strain,
+                                                                 c.log_strain_rate_per_s)
+                           for c in test])
+    gd = _goodness(y, yhat)
+    return {"model": r.model.name, "held_out_group": group,
+            "held_out_rate_per_s": float(np.mean([c.strain_rate_per_s for c in test])),
+            "n_curves": len(test),
+            "n_specimens": int(sum(c.n_specimens for c in test)),
+            "r2": gd["r2"], "rmse_N": gd["rmse_N"],
+            "nrmse": gd["nrmse"], "train_r2": r.goodness["r2"],
+            **{f"fit_{k}": v for k, v in r.values().items()}}
 
 
 def distinct_rates(study: Study, analyses: Sequence[CurveAnalysis | None] | None = None,
@@ -148,16 +153,23 @@ def loro_verdict(loro: pd.DataFrame, comparison: pd.DataFrame | None = None) -> 
     if few:
         text += (f"; too few curves for a verdict at {', '.join(few)} (fewer than "
                  f"{MIN_CURVES_PER_RATE} per rate)")
-    if comparison is not None and len(comparison) and name in set(comparison["model"]):
-        me = comparison[comparison["model"] == name].iloc[0]
-        better = comparison[(comparison["n_parameters"] < me["n_parameters"])
-                            & (comparison["held_out_nrmse_mean"] < me["held_out_nrmse_mean"])]
-        if len(better):
-            names = ", ".join(f"{b.model} ({b.n_parameters} parameters, mean held-out NRMSE "
-                              f"{b.held_out_nrmse_mean:.3f})" for b in better.itertuples())
-            text += (f"; simpler model(s) predict the held-out rates better than {name} (mean "
-                     f"NRMSE {me['held_out_nrmse_mean']:.3f}): {names}")
-    return text
+    return text + _simpler_models(comparison, name)
+
+
+def _simpler_models(comparison: pd.DataFrame | None, name: str) -> str:
+    """The models of ``comparison`` with fewer parameters than ``name`` and a lower mean
+    held-out NRMSE, as a clause ('' when none or no comparison)."""
+    if comparison is None or not len(comparison) or name not in set(comparison["model"]):
+        return ""
+    me = comparison[comparison["model"] == name].iloc[0]
+    better = comparison[(comparison["n_parameters"] < me["n_parameters"])
+                        & (comparison["held_out_nrmse_mean"] < me["held_out_nrmse_mean"])]
+    if not len(better):
+        return ""
+    names = ", ".join(f"{b.model} ({b.n_parameters} parameters, mean held-out NRMSE "
+                      f"{b.held_out_nrmse_mean:.3f})" for b in better.itertuples())
+    return (f"; simpler model(s) predict the held-out rates better than {name} (mean "
+            f"NRMSE {me['held_out_nrmse_mean']:.3f}): {names}")
 
 
 def compare_models(study: Study, models: Sequence[str] | None = None, *,
