@@ -139,10 +139,24 @@ def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: fl
                            "N; lower N in --origin preload:N")
         x0 = float(x_all[int(hit[0])])
     x_all = x_all - x0
-    if proto == "relaxation":
-        fail = len(t_all) - 1
-    else:
-        fail = _end_index(sp, a)
+    pieces = _history_pieces(sp, a, proto, x_all, max_strain, history)
+    return [_piece_curve(sp, t_all, x_all, F_all, piece, proto, max_strain, max_points, x0,
+                         groups_are_rates) for piece in pieces]
+
+
+def _history_pieces(sp: Any, a: CurveAnalysis | None, proto: str, x_all: np.ndarray,
+                    max_strain: float, history: bool) -> list[tuple[slice, int | None, float]]:
+    """The parts of a ``ramps`` or ``relaxation`` record fitted as curves: (samples, ramp
+    index or None for the whole history, nominal rate 1/s); each ramp from its start to its
+    peak (the last to failure), up to ``max_strain`` (elongation ``x_all`` in mm from the
+    origin).
+
+    Raises
+    ------
+    FitError
+        A relaxation record that passes the cut-off (it is fitted whole).
+    """
+    fail = len(x_all) - 1 if proto == "relaxation" else _end_index(sp, a)
     cut = max_strain * sp.length_mm
     pieces: list[tuple[slice, int | None, float]] = []
     if proto == "relaxation" or history:
@@ -158,38 +172,44 @@ def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: fl
                            f"strain, past the {max_strain:.0%} cut-off{hint}; a relaxation "
                            "history is fitted whole: raise max_strain to include it")
         end = int(over[0]) if over.size else end
-        pieces.append((slice(0, end), None, sp.strain_rate_per_s))
-    else:
-        for r in specimen_ramps(sp):
-            stop = r.peak + 1 if not r.to_failure else fail + 1
-            idx = np.arange(r.start, stop)
-            idx = idx[x_all[idx] <= cut]
-            if idx.size:
-                pieces.append((slice(int(idx[0]), int(idx[-1]) + 1), r.index,
-                               float(f"{r.strain_rate_per_s:.3g}")))
-    out = []
-    for sl, ramp, nominal in pieces:
-        t, x, F = t_all[sl] - t_all[sl][0], x_all[sl], F_all[sl]
-        keep = np.concatenate([[True], np.diff(t) > 0])
-        t, x, F = t[keep], x[keep], F[keep]
-        keep = x >= 0
-        t, x, F = t[keep], x[keep], F[keep]
-        if len(t) < 5:
-            raise FitError(f"specimen {sp.id}: fewer than 5 points in a ramp below "
-                           f"{max_strain:.0%} strain; raise max_strain")
-        v = smooth_derivative(t, x)
-        if ramp is not None:  # a loading ramp: the rate is positive
-            v = np.where(v > 0, v, nominal * sp.length_mm)
-        k = (_thin(len(x), max_points) if ramp is not None
-             else _thin_history(t, x, F, None if max_points is None else 2 * max_points))
-        group = f"{nominal:g}" if (ramp is not None and groups_are_rates) else sp.group
-        out.append(FitCurve(specimen=sp.id, group=group, strain_rate_per_s=float(nominal),
-                            time_s=t[k], elongation_mm=x[k], force_N=F[k],
-                            log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
-                            area_mm2=sp.area_mm2, length_mm=sp.length_mm,
-                            rate_definition="measured", origin_mm=x0, protocol=proto,
-                            ramp=ramp))
-    return out
+        return [(slice(0, end), None, sp.strain_rate_per_s)]
+    for r in specimen_ramps(sp):
+        stop = r.peak + 1 if not r.to_failure else fail + 1
+        idx = np.arange(r.start, stop)
+        idx = idx[x_all[idx] <= cut]
+        if idx.size:
+            pieces.append((slice(int(idx[0]), int(idx[-1]) + 1), r.index,
+                           float(f"{r.strain_rate_per_s:.3g}")))
+    return pieces
+
+
+def _piece_curve(sp: Any, t_all: np.ndarray, x_all: np.ndarray, F_all: np.ndarray,
+                 piece: tuple[slice, int | None, float], proto: str, max_strain: float,
+                 max_points: int | None, x0: float, groups_are_rates: bool) -> FitCurve:
+    """One FitCurve of a history record: the ``piece`` of :func:`_history_pieces` from the
+    record's time (s), elongation from the origin ``x0`` (mm) and force (N), its time from
+    zero, strictly increasing, thinned (a ramp evenly, a history along its arc length)."""
+    sl, ramp, nominal = piece
+    t, x, F = t_all[sl] - t_all[sl][0], x_all[sl], F_all[sl]
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t, x, F = t[keep], x[keep], F[keep]
+    keep = x >= 0
+    t, x, F = t[keep], x[keep], F[keep]
+    if len(t) < 5:
+        raise FitError(f"specimen {sp.id}: fewer than 5 points in a ramp below "
+                       f"{max_strain:.0%} strain; raise max_strain")
+    v = smooth_derivative(t, x)
+    if ramp is not None:  # a loading ramp: the rate is positive
+        v = np.where(v > 0, v, nominal * sp.length_mm)
+    k = (_thin(len(x), max_points) if ramp is not None
+         else _thin_history(t, x, F, None if max_points is None else 2 * max_points))
+    group = f"{nominal:g}" if (ramp is not None and groups_are_rates) else sp.group
+    return FitCurve(specimen=sp.id, group=group, strain_rate_per_s=float(nominal),
+                    time_s=t[k], elongation_mm=x[k], force_N=F[k],
+                    log_strain_rate_per_s=(v / (sp.length_mm + x))[k],
+                    area_mm2=sp.area_mm2, length_mm=sp.length_mm,
+                    rate_definition="measured", origin_mm=x0, protocol=proto,
+                    ramp=ramp)
 
 
 def _time_problem(spec: Any, t: np.ndarray) -> str:
@@ -237,7 +257,7 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
     """
     if rate not in {"auto", "measured", "crosshead"}:
         raise FitError(f"rate must be auto, measured or crosshead; found '{rate}'")
-    kind, preload = parse_origin(origin)
+    parse_origin(origin)
     res: list[CurveAnalysis | None] = (list(analyses) if analyses is not None
                                        else [None] * len(study.specimens))
     out = []
@@ -246,71 +266,99 @@ def prepare_curves(study: Study, analyses: Sequence[CurveAnalysis | None] | None
         if proto != "ramp":
             out.extend(_history_curves(sp, a, proto, max_strain, history, max_points_per_curve,
                                        origin, study.group_column == "strain_rate_per_s"))
-            continue
-        c = sp.curve
-        end = _end_index(sp, a) + 1
-        x = np.asarray(c.elongation_mm, float)[:end]
-        F = np.asarray(c.force_N, float)[:end]
-        t = None if c.time_s is None else np.asarray(c.time_s, float)[:end]
-        use_measured = rate == "measured" or (rate == "auto" and t is not None)
-        if use_measured and t is None:
-            raise FitError(f"specimen {sp.id}: rate='measured' needs a time column; use "
-                           "rate='crosshead'")
-        note = ""
-        if use_measured:
-            assert t is not None
-            problem = _time_problem(sp, t)
-            if problem and rate == "measured":
-                raise FitError(f"{problem}; the strain rate is measured from the time column, "
-                               "so fix the record, or fit with rate='crosshead' "
-                               "(--rate crosshead)")
-            if problem:  # auto: never re-sort a record; use the nominal rate and say so
-                note = (f"{problem}: its strain rate is the nominal crosshead rate, not the "
-                        "measured one; fix the time column to use it")
-                use_measured = False
-        neg = np.flatnonzero(x < 0)
-        start = int(neg[-1]) + 1 if len(neg) else 0
-        x0 = 0.0
-        if kind == "preload":
-            hit = np.flatnonzero(F[start:] >= preload)
-            if not len(hit):
-                raise FitError(f"specimen {sp.id}: the force never reaches the preload "
-                               f"{preload:g} N before failure; lower N in --origin preload:N")
-            i = start + int(hit[0])
-            if i > start and F[i] > F[i - 1]:
-                x0 = float(x[i - 1] + (preload - F[i - 1]) * (x[i] - x[i - 1]) / (F[i] - F[i - 1]))
-            else:
-                x0 = float(x[i])
-            start = i
-        sl = slice(start, None)
-        xr, Fr = x[sl] - x0, F[sl]
-        keep = (xr >= 0) & (xr <= max_strain * sp.length_mm)
-        xr, Fr = xr[keep], Fr[keep]
-        used = np.arange(start, len(x))[keep]  # the record's samples left, in order
-        if use_measured:
-            assert t is not None
-            tr = t[sl][keep]
-            tr = tr - tr[0] if len(tr) else tr
-            rdef = "measured"
         else:
-            tr = xr / sp.crosshead_mm_per_s
-            rdef = "crosshead"
-        if len(xr) < 5:
-            raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain "
-                           f"from the origin ({origin}); raise max_strain or check the origin")
-        k = _thin(len(xr), max_points_per_curve)
-        if use_measured:  # the rate of the whole record, at the samples kept only
-            assert t is not None
-            vk = smooth_derivative(t, x, at=used[k]) if len(t) >= 3 else np.full(len(k), np.nan)
-            vk = np.where(vk > 0, vk, sp.crosshead_mm_per_s)
-        else:
-            vk = np.full(len(k), sp.crosshead_mm_per_s)
-        out.append(FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=sp.strain_rate_per_s,
-                            time_s=tr[k], elongation_mm=xr[k], force_N=Fr[k],
-                            log_strain_rate_per_s=vk / (sp.length_mm + xr[k]),
-                            area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef,
-                            origin_mm=x0, note=note))
+            out.append(_ramp_curve(sp, a, max_strain, rate, max_points_per_curve, origin))
     return out
+
+
+def _rate_source(sp: Any, t: np.ndarray | None, rate: str) -> tuple[bool, str]:
+    """Whether a ramp's strain rate is measured from its time column ``t`` (s) under the
+    ``rate`` option, and a note ('' if none) when ``auto`` falls back to the nominal rate
+    because the time does not increase strictly.
+
+    Raises
+    ------
+    FitError
+        ``rate='measured'`` without a time column, or with one that does not increase.
+    """
+    use_measured = rate == "measured" or (rate == "auto" and t is not None)
+    if use_measured and t is None:
+        raise FitError(f"specimen {sp.id}: rate='measured' needs a time column; use "
+                       "rate='crosshead'")
+    if not use_measured:
+        return False, ""
+    assert t is not None
+    problem = _time_problem(sp, t)
+    if problem and rate == "measured":
+        raise FitError(f"{problem}; the strain rate is measured from the time column, "
+                       "so fix the record, or fit with rate='crosshead' "
+                       "(--rate crosshead)")
+    if problem:  # auto: never re-sort a record; use the nominal rate and say so
+        return False, (f"{problem}: its strain rate is the nominal crosshead rate, not the "
+                       "measured one; fix the time column to use it")
+    return True, ""
+
+
+def _preload_origin(sp: Any, x: np.ndarray, F: np.ndarray, start: int, preload: float
+                    ) -> tuple[int, float]:
+    """The first sample at or after ``start`` where the force ``F`` (N) reaches ``preload``
+    (N), and the elongation origin (mm) there, interpolated between that sample and the one
+    before it."""
+    hit = np.flatnonzero(F[start:] >= preload)
+    if not len(hit):
+        raise FitError(f"specimen {sp.id}: the force never reaches the preload "
+                       f"{preload:g} N before failure; lower N in --origin preload:N")
+    i = start + int(hit[0])
+    if i > start and F[i] > F[i - 1]:
+        return i, float(x[i - 1] + (preload - F[i - 1]) * (x[i] - x[i - 1]) / (F[i] - F[i - 1]))
+    return i, float(x[i])
+
+
+def _ramp_curve(sp: Any, a: CurveAnalysis | None, max_strain: float, rate: str,
+                max_points: int | None, origin: str) -> FitCurve:
+    """The FitCurve of a ramp-to-failure record (see :func:`prepare_curves`): from its
+    origin to its failure point (else peak force) or ``max_strain``, thinned to
+    ``max_points`` samples, with its measured or crosshead strain rate."""
+    kind, preload = parse_origin(origin)
+    c = sp.curve
+    end = _end_index(sp, a) + 1
+    x = np.asarray(c.elongation_mm, float)[:end]
+    F = np.asarray(c.force_N, float)[:end]
+    t = None if c.time_s is None else np.asarray(c.time_s, float)[:end]
+    use_measured, note = _rate_source(sp, t, rate)
+    neg = np.flatnonzero(x < 0)
+    start = int(neg[-1]) + 1 if len(neg) else 0
+    x0 = 0.0
+    if kind == "preload":
+        start, x0 = _preload_origin(sp, x, F, start, preload)
+    sl = slice(start, None)
+    xr, Fr = x[sl] - x0, F[sl]
+    keep = (xr >= 0) & (xr <= max_strain * sp.length_mm)
+    xr, Fr = xr[keep], Fr[keep]
+    used = np.arange(start, len(x))[keep]  # the record's samples left, in order
+    if use_measured:
+        assert t is not None
+        tr = t[sl][keep]
+        tr = tr - tr[0] if len(tr) else tr
+        rdef = "measured"
+    else:
+        tr = xr / sp.crosshead_mm_per_s
+        rdef = "crosshead"
+    if len(xr) < 5:
+        raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain "
+                       f"from the origin ({origin}); raise max_strain or check the origin")
+    k = _thin(len(xr), max_points)
+    if use_measured:  # the rate of the whole record, at the samples kept only
+        assert t is not None
+        vk = smooth_derivative(t, x, at=used[k]) if len(t) >= 3 else np.full(len(k), np.nan)
+        vk = np.where(vk > 0, vk, sp.crosshead_mm_per_s)
+    else:
+        vk = np.full(len(k), sp.crosshead_mm_per_s)
+    return FitCurve(specimen=sp.id, group=sp.group, strain_rate_per_s=sp.strain_rate_per_s,
+                    time_s=tr[k], elongation_mm=xr[k], force_N=Fr[k],
+                    log_strain_rate_per_s=vk / (sp.length_mm + xr[k]),
+                    area_mm2=sp.area_mm2, length_mm=sp.length_mm, rate_definition=rdef,
+                    origin_mm=x0, note=note)
 
 
 def cell_of(c: FitCurve) -> tuple[str, float]:
