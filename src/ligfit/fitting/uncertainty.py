@@ -236,16 +236,7 @@ def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tup
     if bisect:
         fb = 1e6 * target
     replaced = 0  # which end the last trial replaced: -1 inside, +1 outside (Illinois)
-    uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
-    if bisect:
-        uc = 0.5 * (ua + ub)
-    elif deeper is not None and len({deeper[0], ua, ub}) == 3 and \
-            all(math.isfinite(v) for v in (deeper[0], deeper[1], fa)):
-        roots = np.roots(np.polyfit([deeper[0], ua, ub], [deeper[1], fa, fb], 2))
-        inner = [float(r.real) for r in roots if abs(r.imag) < 1e-12
-                 and min(ua, ub) < r.real < max(ua, ub)]
-        if len(inner) == 1:
-            uc = inner[0]
+    uc = 0.5 * (ua + ub) if bisect else _first_trial((ua, fa), (ub, fb), deeper)
     fa_true, fb_true = fa, fb  # Illinois halves fa or fb; the final step uses true values
     sizes = [math.inf] * 2  # |excess| of the last trials
     for _ in range(max_refine):
@@ -275,6 +266,23 @@ def _crossing(excess: Any, inside: tuple[float, float, np.ndarray], outside: tup
     # not converged within max_refine trials: the outside end, so that the interval is
     # never narrower than the profile's
     return ub
+
+
+def _first_trial(inside: tuple[float, float], outside: tuple[float, float],
+                 deeper: tuple[float, float] | None) -> float:
+    """The first trial of :func:`_crossing` between ``inside`` and ``outside`` (u, excess):
+    the one root between them of the parabola through ``deeper`` (a point further in, when
+    given and finite), inside and outside, else the root of the chord."""
+    (ua, fa), (ub, fb) = inside, outside
+    uc = ua + (ub - ua) * (-fa) / max(fb - fa, 1e-300)
+    if deeper is not None and len({deeper[0], ua, ub}) == 3 and \
+            all(math.isfinite(v) for v in (deeper[0], deeper[1], fa)):
+        roots = np.roots(np.polyfit([deeper[0], ua, ub], [deeper[1], fa, fb], 2))
+        inner = [float(r.real) for r in roots if abs(r.imag) < 1e-12
+                 and min(ua, ub) < r.real < max(ua, ub)]
+        if len(inner) == 1:
+            uc = inner[0]
+    return uc
 
 
 #: A profile walk aims this far past the crossing its last two points predict, so that the
