@@ -10,7 +10,7 @@ import pytest
 
 from ligfit.output import figures
 
-TEMPLATE = (Path(figures.__file__).parent / "templates" / "report.html.j2").read_text()
+TEMPLATE = (Path(figures.__file__).parents[1] / "templates" / "report.html.j2").read_text()
 
 
 def test_file_order_and_helper_schedule_are_the_registry():

@@ -205,7 +205,8 @@ def test_figures_of_a_synthetic_study_say_synthetic(tmp_path, monkeypatch):
     for stem in ("curves", "fit", "properties"):  # the mark's gid is kept in the SVG
         assert 'id="synthetic"' in (out / "figures" / f"{stem}.svg").read_text()
     marked = []
-    monkeypatch.setattr(figures, "mark_synthetic", lambda fig: marked.append(fig))
+    # the QA figures look the mark up in their own module, figures.specimen
+    monkeypatch.setattr(figures.specimen, "mark_synthetic", lambda fig: marked.append(fig))
     st = load_study(sheet)
     figures.specimen_figures(st, analyze_study(st))
     assert len(marked) == len(st.specimens)  # every QA figure is marked

@@ -52,8 +52,11 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.common": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.properties", "ligfit.stats")},
     "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
-    "ligfit.output.figures": {m: _MPL for m in (
-        "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},
+    "ligfit.output.figures.style": {m: _MPL for m in (
+        "matplotlib", "matplotlib.pyplot", "matplotlib.ticker")},
+    "ligfit.output.figures.render": {m: _MPL for m in ("matplotlib", "PIL")},
+    "ligfit.output.figures.specimen": {m: _MPL for m in ("matplotlib", "matplotlib.ticker")},
+    "ligfit.output.figures.registry": {"matplotlib": _MPL},
     "ligfit.output.validation": {"ligfit.output.figures": _FIGS},
     "ligfit.output.write": {"ligfit.output.validation": _FIGS,
                             "ligfit.output.repeated_figures": _FIGS},

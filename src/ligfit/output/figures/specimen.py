@@ -1,0 +1,318 @@
+"""The QA figure of each specimen (``figures/specimens/<stem>.png``): its curve as recorded,
+every point the analysis picked, the fitted model along it, and its warnings."""
+
+from __future__ import annotations
+
+import re
+import textwrap
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ...errors import LigfitError
+from ...neutral import terminal_text
+from ...properties import analysis_notes
+from ...segments import record_protocol
+from ...stats import group_label as stats_group_label
+from .render import output_text_settings, png_bytes
+from .style import _ax, fixed_margins, mark_synthetic, plain_text, pyplot
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+
+    from ...fitting import FitResult
+
+
+def specimen_file_stem(sid: str) -> str:
+    """A file-name-safe stem for a specimen id (characters other than letters, digits,
+    ``.``, ``_`` and ``-`` become ``_``)."""
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", sid).strip(".") or "specimen"
+    return stem
+
+
+def specimen_file_stems(ids: Sequence[str]) -> dict[str, str]:
+    """Unique file stems for specimen ids, in order (a clash gets ``-2``, ``-3`` …)."""
+    out: dict[str, str] = {}
+    used: set[str] = set()
+    for sid in ids:
+        base = specimen_file_stem(sid)
+        stem, k = base, 1
+        while stem.lower() in used:
+            k += 1
+            stem = f"{base}-{k}"
+        used.add(stem.lower())
+        out[sid] = stem
+    return out
+
+
+def model_along_specimen(result: FitResult | None, sid: str, zero_offset_mm: float
+                         ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fitted model's force along a specimen's fitted curve, on the recorded axis.
+
+    Returns ``(elongation_mm, force_N)`` or None when the specimen was not in the fit.
+    """
+    if result is None:
+        return None
+    for c in getattr(result, "data", []):
+        if c.specimen != sid:
+            continue
+        origin = getattr(c, "origin_mm", None)
+        origin = zero_offset_mm if origin is None else float(origin)
+        force = c.area_mm2 * result.model.stress_along_MPa(c.time_s, c.log_strain,
+                                                            c.log_strain_rate_per_s)
+        return np.asarray(c.elongation_mm) + origin, np.asarray(force)
+    return None
+
+
+@plain_text
+def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
+                  ax: Axes | None = None, max_points: int = 1500) -> Axes:
+    """QA figure of one specimen: the curve as recorded and every point the analysis picked.
+
+    Force against the export's own elongation axis, with the load-bearing zero, the linear
+    region (shaded, with its fitted line), toe end, yield and failure point marked, the fitted
+    model along the curve when ``result`` has the specimen, and the specimen's warnings as
+    text under the axes. An excluded specimen is drawn in grey with the reason in the title.
+
+    Parameters
+    ----------
+    sp : Specimen
+    a : CurveAnalysis
+        Its analysis (elongations from the load-bearing zero, ``zero_offset_mm`` on the
+        recorded axis).
+    result : FitResult, optional
+    group_by : str
+        Grouping column, for the group's label.
+    ax : Axes, optional
+    max_points : int
+        The drawn curve is thinned to about this many samples (markers use the exact ones).
+
+    Returns
+    -------
+    Axes
+        Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
+        ``failure`` and ``model`` so that tests can read back what was marked.
+    """
+    glabel = stats_group_label
+    ax = _ax(ax, (5.0, 3.6))
+    grey = sp.excluded
+    main = "0.55" if grey else "#1f2933"
+    x = np.asarray(sp.curve.elongation_mm)
+    F = np.asarray(sp.curve.force_N)
+    step = max(1, len(x) // max_points)
+    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve",
+            label="recorded curve")
+    x0 = a.zero_offset_mm
+    ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
+    ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
+               label=f"linear region {a.linear_start_mm:.3g}–{a.linear_end_mm:.3g} mm "
+                     "from zero")  # values from the zero, drawn on the recorded axis
+    k, c = a.stiffness_N_per_mm, a.linear_intercept_N
+    if np.isfinite(c):
+        span = le - ls
+        xl = np.array([max(x0, ls - 0.3 * span), le + 0.3 * span])
+        ax.plot(xl, k * (xl - x0) + c, "--", color="0.4" if grey else "#1b6ca8", lw=1.1,
+                gid="linear_fit", label=f"k = {k:.4g} N/mm (R² {a.linear_r2:.3f})")
+    ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
+               label=f"load-bearing zero at {x0:.3g} mm (recorded)")
+    xl_, Fl_ = x[: a.failure_index + 1], F[: a.failure_index + 1]
+
+    def on_curve(xq: float) -> float:  # force of the loading curve at a recorded elongation
+        if len(xl_) > 1 and np.all(np.diff(xl_) >= 0):
+            return float(np.interp(xq, xl_, Fl_))
+        return float(Fl_[int(np.argmin(np.abs(xl_ - xq)))])
+
+    ax.plot([x0], [on_curve(x0)], "o", color="0.5" if grey else "#3a9d5d", ms=5)
+    ax.plot([x0 + a.toe_end_mm], [on_curve(x0 + a.toe_end_mm)], "s",
+            color="0.5" if grey else "#7a5195", ms=5, gid="toe_end",
+            label=f"toe end {a.toe_end_mm:.3g} mm from zero")
+    off = float(getattr(a, "yield_offset_mm", 0.0) or 0.0)
+    if off > 0 and np.isfinite(c):  # the offset-yield line: the linear fit shifted by off
+        xo = np.array([x0 + a.linear_start_mm + off,
+                       x0 + max(a.yield_elongation_mm, a.linear_end_mm) + 0.1 * (le - ls)])
+        ax.plot(xo, k * (xo - x0 - off) + c, ":", color="0.4" if grey else "#e07a1f", lw=1.0,
+                gid="offset_line", label=f"linear fit shifted by {off:.3g} mm "
+                f"({a.yield_method})")
+    ax.plot([x0 + a.yield_elongation_mm], [a.yield_force_N], "D",
+            color="0.5" if grey else "#e07a1f", ms=5, gid="yield",
+            label=f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm from zero"
+            + (" (offset)" if off > 0 else "")
+            if a.yield_elongation_mm < a.failure_elongation_mm
+            else "no yield before failure")
+    ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
+            color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
+            label=(f"failure {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
+                   "from zero" if _failure_tested(sp) else
+                   f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm from "
+                   "zero (no failure tested)"))
+    mod = model_along_specimen(result, sp.id, x0)
+    if mod is not None:
+        top = float(np.nanmax(F)) if F.size else 0.0
+        # a model far above this specimen's curve (a global fit it does not follow) would
+        # squash the recorded curve, which is what the figure is for: the axis stays on the
+        # data and the legend says the model leaves it
+        off = top > 0 and float(np.nanmax(mod[1], initial=0.0)) > 1.25 * top
+        label = f"fitted {result.model.name}" if result else "model"
+        ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
+                gid="model", label=label + (" (above the axis)" if off else ""))
+        if off:
+            ax.set_ylim(min(0.0, float(np.nanmin(F))) - 0.05 * top, 1.15 * top)
+    ax.set_xlabel("Elongation as recorded (mm)")
+    ax.set_ylabel("Force (N)")
+    # at most 6 intervals per axis: enough to read a QA curve, and 12 % less drawing time
+    # than matplotlib's default (up to 10 on this width) over a study's QA figures
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
+    ax.spines[["top", "right"]].set_visible(False)
+    # the legend below the axes (inside, it covered the curve), in a size the report's
+    # small multiples still show legibly; the warnings below the legend
+    leg = ax.legend(frameon=False, fontsize=QA_LEGEND_PT, loc="upper left",
+                    bbox_to_anchor=(-0.02, QA_LEGEND_Y), ncol=2, columnspacing=1.0,
+                    handlelength=1.6, borderaxespad=0.0)
+
+    gl = glabel(sp.group, group_by) if group_by else str(sp.group)
+    title = f"{sp.id} · {gl}"
+    rp = _protocol_words(sp)
+    if rp:
+        title += f" · {rp}"
+    if grey:
+        title += f" · EXCLUDED: {sp.exclude_reason}"
+    ax.set_title(terminal_text(textwrap.shorten(title, 90)), fontsize=9, loc="left",
+                 color="0.35" if grey else "black")
+    notes = specimen_notes(sp, a, result)
+    text = "\n".join(textwrap.fill(f"⚠ {w}", QA_WRAP_CHARS) for w in notes) if notes \
+        else "no warnings"
+    ax.annotate(text, xy=(0.0, QA_LEGEND_Y), xycoords="axes fraction",
+                xytext=(0.0, -qa_legend_height_pt(len(leg.legend_handles)) - 4.0),
+                textcoords="offset points", ha="left", va="top", fontsize=QA_WARNING_PT,
+                color="#b03a48" if notes and not grey else "0.35", gid="warnings")
+    return ax
+
+
+#: QA figure: legend and warning font sizes (pt; the report shows the figure at about 0.8×)
+QA_LEGEND_PT = 7.5
+
+QA_WARNING_PT = 7.5
+
+#: warning lines under a QA figure wrap at this many characters (its axes' width at 7.5 pt)
+QA_WRAP_CHARS = 88
+
+#: top of the QA legend below the axes (axes fraction: below the tick labels and x label)
+QA_LEGEND_Y = -0.16
+
+
+def qa_legend_height_pt(entries: int) -> float:
+    """Height (pt) of the QA figure's two-column legend of ``entries`` entries."""
+    rows = -(-entries // 2)
+    return rows * QA_LEGEND_PT * 1.55
+
+
+def _failure_tested(sp: Any) -> bool:
+    """The record's protocol is a failure test (its QA figure marks a failure point)."""
+    try:
+        return record_protocol(sp).failure_test
+    except (LigfitError, AttributeError):
+        return True
+
+
+def _protocol_words(sp: Any) -> str:
+    """'protocol subfailure (detected)' for a QA figure's title ('' when not judged)."""
+    try:
+        rp = record_protocol(sp)
+    except (LigfitError, AttributeError):
+        return ""
+    return f"protocol {rp.name} ({'sheet' if rp.source == 'sheet' else 'detected'})"
+
+
+def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str]:
+    """The warnings a specimen's QA figure lists: its analysis's, its curve's import notes,
+    the values set by hand, and each of its curves that the fit in ``result`` fits worse
+    than the curve's mean force (R² < 0: the fit report's note, which the figure of that
+    curve must not contradict with "no warnings")."""
+    notes = analysis_notes(sp, a)
+    if result is None:
+        return notes
+    for c in result.curves:
+        r2 = c.get("r2")
+        if c["specimen"] != sp.id or r2 is None or not np.isfinite(r2) or r2 >= 0:
+            continue
+        ramp = f", ramp {c['ramp']}" if c.get("ramp") is not None else ""
+        notes.append(f"fit: R² {r2:.3f} < 0 on this curve (rate {c['strain_rate_per_s']:g} "
+                     f"1/s{ramp}): the {result.model.name} model fits it worse than its "
+                     "mean force")
+    return notes
+
+
+@plain_text
+def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | None = None,
+                     stems: Mapping[str, str] | None = None, reuse: bool = True
+                     ) -> dict[str, bytes]:
+    """One QA figure per specimen: ``specimens/<stem>.png`` -> PNG bytes, in sheet order.
+
+    ``stems``: specimen id -> file stem, when ``study`` holds part of a study's specimens
+    (default: :func:`specimen_file_stems` of the ids of ``study``).  With ``reuse`` each
+    specimen after the first is drawn into the figure of the one before, cleared
+    (:func:`_cleared_for_next`): its axes, ticks and text measurements are kept, a quarter
+    less time per figure than a new one, and the same bytes (a test checks it).
+    """
+    plt = pyplot()
+    import matplotlib  # already loaded by pyplot()
+
+    stems = stems or specimen_file_stems([s.id for s in study.specimens])
+    out: dict[str, bytes] = {}
+    fig: Any = None
+    ax: Any = None
+    for sp, a in zip(study.specimens, analyses, strict=True):
+        notes = specimen_notes(sp, a, result)
+        lines = max(1, sum(len(textwrap.wrap(f"⚠ {w}", QA_WRAP_CHARS)) for w in notes))
+        # a fixed layout (constrained layout doubles the time): 0.3 in above the axes, the
+        # tick labels and axis label, the legend (at most 8 entries in 4 rows) and one
+        # line per warning line below
+        legend_in = qa_legend_height_pt(8) / 72.0
+        bottom_in = 0.55 + legend_in + 0.1 + lines * QA_WARNING_PT * 1.25 / 72.0 + 0.1
+        top_in = 0.3
+        height = 2.95 + bottom_in + top_in
+        if fig is None:
+            fig, ax = plt.subplots(figsize=(5.6, height))
+        else:
+            _cleared_for_next(fig, ax)
+            fig.set_size_inches(5.6, height)
+        plot_specimen(sp, a, result, study.group_column, ax=ax)
+        fixed_margins(fig, left=0.62, right=0.14, bottom=bottom_in, top=top_in)
+        if getattr(study, "synthetic", False):
+            mark_synthetic(fig)
+        with matplotlib.rc_context(output_text_settings()):
+            png = png_bytes(fig, 90)
+        if not reuse:
+            plt.close(fig)
+            fig = ax = None
+        out[f"specimens/{stems[sp.id]}.png"] = png
+    if fig is not None:
+        plt.close(fig)
+    return out
+
+
+def _cleared_for_next(fig: Any, ax: Axes) -> None:
+    """Remove everything :func:`plot_specimen` and :func:`mark_synthetic` put on a QA
+    figure, keeping the axes, so that the next specimen is drawn as into a new figure: its
+    data limits forgotten, autoscaling on, the colour cycle at its start."""
+    for container in list(ax.containers):  # an errorbar or bar group, as a legend sees it
+        container.remove()
+    for artist in [*ax.lines, *ax.patches, *ax.texts, *ax.collections, *ax.images,
+                   *ax.artists, *fig.texts, *fig.patches, *fig.legends]:
+        artist.remove()
+    legend = ax.get_legend()
+    if legend is not None:
+        legend.remove()
+    ax.relim()  # no data left: the next plot sets the limits afresh
+    ax.ignore_existing_data_limits = True
+    ax.set_autoscale_on(True)
+    ax.set_prop_cycle(None)
+
+
+#: Specimens per QA-figure task given to the helper process (about 0.15 s of drawing: the
+#: second and third are drawn into the first one's figure, :func:`specimen_figures`).
+QA_TASK_SPECIMENS = 3
