@@ -65,44 +65,18 @@ def model_along_specimen(result: FitResult | None, sid: str, zero_offset_mm: flo
     return None
 
 
-@plain_text
-def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
-                  ax: Axes | None = None, max_points: int = 1500) -> Axes:
-    """QA figure of one specimen: the curve as recorded and every point the analysis picked.
-
-    Force against the export's own elongation axis, with the load-bearing zero, the linear
-    region (shaded, with its fitted line), toe end, yield and failure point marked, the fitted
-    model along the curve when ``result`` has the specimen, and the specimen's warnings as
-    text under the axes. An excluded specimen is drawn in grey with the reason in the title.
+def _draw_linear_region(ax: Axes, a: Any, grey: bool) -> None:
+    """The linear region (shaded), its fitted line and the load-bearing zero of a QA figure.
 
     Parameters
     ----------
-    sp : Specimen
+    ax : Axes
     a : CurveAnalysis
-        Its analysis (elongations from the load-bearing zero, ``zero_offset_mm`` on the
-        recorded axis).
-    result : FitResult, optional
-    group_by : str
-        Grouping column, for the group's label.
-    ax : Axes, optional
-    max_points : int
-        The drawn curve is thinned to about this many samples (markers use the exact ones).
-
-    Returns
-    -------
-    Axes
-        Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
-        ``failure`` and ``model`` so that tests can read back what was marked.
+        Elongations (mm) from the load-bearing zero, drawn on the recorded axis
+        (``zero_offset_mm`` added).
+    grey : bool
+        The specimen is excluded: drawn in grey.
     """
-    glabel = stats_group_label
-    ax = _ax(ax, (5.0, 3.6))
-    grey = sp.excluded
-    main = "0.55" if grey else "#1f2933"
-    x = np.asarray(sp.curve.elongation_mm)
-    F = np.asarray(sp.curve.force_N)
-    step = max(1, len(x) // max_points)
-    ax.plot(x[::step], F[::step], color=main, lw=0.9, gid="curve",
-            label="recorded curve")
     x0 = a.zero_offset_mm
     ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
     ax.axvspan(ls, le, color="0.85" if grey else "#cfe3f3", lw=0, zorder=0,
@@ -116,6 +90,27 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
                 gid="linear_fit", label=f"k = {k:.4g} N/mm (R² {a.linear_r2:.3f})")
     ax.axvline(x0, color="0.5" if grey else "#3a9d5d", lw=0.9, ls=":", gid="zero",
                label=f"load-bearing zero at {x0:.3g} mm (recorded)")
+
+
+def _draw_picked_points(ax: Axes, sp: Any, a: Any, x: np.ndarray, F: np.ndarray,
+                        grey: bool) -> None:
+    """The points the analysis picked, on a QA figure: load-bearing zero and toe end on the
+    loading curve, the offset-yield line (when the yield is an offset yield), yield and
+    failure (or peak, when the protocol tests no failure).
+
+    Parameters
+    ----------
+    ax : Axes
+    sp : Specimen
+    a : CurveAnalysis
+    x, F : numpy.ndarray
+        The recorded elongation (mm) and force (N).
+    grey : bool
+        The specimen is excluded: drawn in grey.
+    """
+    x0 = a.zero_offset_mm
+    ls, le = x0 + a.linear_start_mm, x0 + a.linear_end_mm
+    k, c = a.stiffness_N_per_mm, a.linear_intercept_N
     xl_, Fl_ = x[: a.failure_index + 1], F[: a.failure_index + 1]
 
     def on_curve(xq: float) -> float:  # force of the loading curve at a recorded elongation
@@ -146,49 +141,117 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
                    "from zero" if _failure_tested(sp) else
                    f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm from "
                    "zero (no failure tested)"))
-    mod = model_along_specimen(result, sp.id, x0)
-    if mod is not None:
-        top = float(np.nanmax(F)) if F.size else 0.0
-        # a model far above this specimen's curve (a global fit it does not follow) would
-        # squash the recorded curve, which is what the figure is for: the axis stays on the
-        # data and the legend says the model leaves it
-        off = top > 0 and float(np.nanmax(mod[1], initial=0.0)) > 1.25 * top
-        label = f"fitted {result.model.name}" if result else "model"
-        ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
-                gid="model", label=label + (" (above the axis)" if off else ""))
-        if off:
-            ax.set_ylim(min(0.0, float(np.nanmin(F))) - 0.05 * top, 1.15 * top)
+
+
+def _draw_model(ax: Axes, sp: Any, a: Any, F: np.ndarray, result: FitResult | None,
+                grey: bool) -> None:
+    """The fitted model along a specimen's curve on its QA figure (nothing when the fit in
+    ``result`` does not have the specimen).
+
+    A model far above the curve (a global fit it does not follow) would squash the recorded
+    curve, which is what the figure is for: the axis then stays on the data (up to 1.15 x
+    the peak force, N) and the legend says the model leaves it.
+    """
+    mod = model_along_specimen(result, sp.id, a.zero_offset_mm)
+    if mod is None:
+        return
+    top = float(np.nanmax(F)) if F.size else 0.0
+    off = top > 0 and float(np.nanmax(mod[1], initial=0.0)) > 1.25 * top
+    label = f"fitted {result.model.name}" if result else "model"
+    ax.plot(mod[0], mod[1], color="0.6" if grey else "#e07a1f", lw=1.3, alpha=0.9,
+            gid="model", label=label + (" (above the axis)" if off else ""))
+    if off:
+        ax.set_ylim(min(0.0, float(np.nanmin(F))) - 0.05 * top, 1.15 * top)
+
+
+def _qa_axes_and_legend(ax: Axes) -> Any:
+    """Axis labels, at most 6 tick intervals per axis, and the legend below the axes of a
+    QA figure; returns the legend.
+
+    Six intervals are enough to read a QA curve and cost 12 % less drawing time than
+    matplotlib's default (up to 10 on this width) over a study's QA figures.  The legend is
+    below the axes (inside, it covered the curve), in a size the report's small multiples
+    still show legibly; the warnings go below it (:func:`_annotate_warnings`).
+    """
     ax.set_xlabel("Elongation as recorded (mm)")
     ax.set_ylabel("Force (N)")
-    # at most 6 intervals per axis: enough to read a QA curve, and 12 % less drawing time
-    # than matplotlib's default (up to 10 on this width) over a study's QA figures
     from matplotlib.ticker import MaxNLocator
 
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
     ax.spines[["top", "right"]].set_visible(False)
-    # the legend below the axes (inside, it covered the curve), in a size the report's
-    # small multiples still show legibly; the warnings below the legend
-    leg = ax.legend(frameon=False, fontsize=QA_LEGEND_PT, loc="upper left",
-                    bbox_to_anchor=(-0.02, QA_LEGEND_Y), ncol=2, columnspacing=1.0,
-                    handlelength=1.6, borderaxespad=0.0)
+    return ax.legend(frameon=False, fontsize=QA_LEGEND_PT, loc="upper left",
+                     bbox_to_anchor=(-0.02, QA_LEGEND_Y), ncol=2, columnspacing=1.0,
+                     handlelength=1.6, borderaxespad=0.0)
 
-    gl = glabel(sp.group, group_by) if group_by else str(sp.group)
+
+def _qa_title(sp: Any, group_by: str) -> str:
+    """A QA figure's title: id · group (with its unit) · protocol · EXCLUDED: reason,
+    shortened to 90 characters, control characters shown escaped."""
+    gl = stats_group_label(sp.group, group_by) if group_by else str(sp.group)
     title = f"{sp.id} · {gl}"
     rp = _protocol_words(sp)
     if rp:
         title += f" · {rp}"
-    if grey:
+    if sp.excluded:
         title += f" · EXCLUDED: {sp.exclude_reason}"
-    ax.set_title(terminal_text(textwrap.shorten(title, 90)), fontsize=9, loc="left",
-                 color="0.35" if grey else "black")
-    notes = specimen_notes(sp, a, result)
+    return terminal_text(textwrap.shorten(title, 90))
+
+
+def _annotate_warnings(ax: Axes, legend: Any, notes: Sequence[str], grey: bool) -> None:
+    """The specimen's warnings (or "no warnings") as text below the legend of a QA figure,
+    wrapped at :data:`QA_WRAP_CHARS` characters."""
     text = "\n".join(textwrap.fill(f"⚠ {w}", QA_WRAP_CHARS) for w in notes) if notes \
         else "no warnings"
     ax.annotate(text, xy=(0.0, QA_LEGEND_Y), xycoords="axes fraction",
-                xytext=(0.0, -qa_legend_height_pt(len(leg.legend_handles)) - 4.0),
+                xytext=(0.0, -qa_legend_height_pt(len(legend.legend_handles)) - 4.0),
                 textcoords="offset points", ha="left", va="top", fontsize=QA_WARNING_PT,
                 color="#b03a48" if notes and not grey else "0.35", gid="warnings")
+
+
+@plain_text
+def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: str = "",
+                  ax: Axes | None = None, max_points: int = 1500) -> Axes:
+    """QA figure of one specimen: the curve as recorded and every point the analysis picked.
+
+    Force against the export's own elongation axis, with the load-bearing zero, the linear
+    region (shaded, with its fitted line), toe end, yield and failure point marked, the fitted
+    model along the curve when ``result`` has the specimen, and the specimen's warnings as
+    text under the axes. An excluded specimen is drawn in grey with the reason in the title.
+
+    Parameters
+    ----------
+    sp : Specimen
+    a : CurveAnalysis
+        Its analysis (elongations from the load-bearing zero, ``zero_offset_mm`` on the
+        recorded axis).
+    result : FitResult, optional
+    group_by : str
+        Grouping column, for the group's label.
+    ax : Axes, optional
+    max_points : int
+        The drawn curve is thinned to about this many samples (markers use the exact ones).
+
+    Returns
+    -------
+    Axes
+        Artists carry ``gid`` ``curve``, ``zero``, ``linear_fit``, ``toe_end``, ``yield``,
+        ``failure`` and ``model`` so that tests can read back what was marked.
+    """
+    ax = _ax(ax, (5.0, 3.6))
+    grey = sp.excluded
+    x = np.asarray(sp.curve.elongation_mm)
+    F = np.asarray(sp.curve.force_N)
+    step = max(1, len(x) // max_points)
+    ax.plot(x[::step], F[::step], color="0.55" if grey else "#1f2933", lw=0.9, gid="curve",
+            label="recorded curve")
+    _draw_linear_region(ax, a, grey)
+    _draw_picked_points(ax, sp, a, x, F, grey)
+    _draw_model(ax, sp, a, F, result, grey)
+    leg = _qa_axes_and_legend(ax)
+    ax.set_title(_qa_title(sp, group_by), fontsize=9, loc="left",
+                 color="0.35" if grey else "black")
+    _annotate_warnings(ax, leg, specimen_notes(sp, a, result), grey)
     return ax
 
 
