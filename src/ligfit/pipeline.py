@@ -236,6 +236,212 @@ def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool 
             for a, w in zip(analyses, geometry_outliers(full), strict=True)], full
 
 
+Say = Callable[[str], None]
+
+
+def _read_study(study: Study | str | Path, progress: bool, say: Say) -> Study:
+    """The study of :func:`run`, read (every specimen, problems kept for
+    :func:`analyze_keeping_going`) unless given loaded; a literature table for a tissue
+    other than the ACL is refused before any work."""
+    full = study if isinstance(study, Study) else load_study(study, progress=progress,
+                                                              keep_going=True)
+    say(f"read {len(full)} specimens from {full.source}")
+    report_settings = full.report_settings
+    if report_settings.literature and full.tissue.upper() != "ACL":
+        raise InputFileError(full.source, "[report] literature adds rows to the ACL literature "
+                             "table, which the report shows for tissue = \"ACL\" only; this "
+                             f"study's tissue is '{full.tissue}' (the rows would be ignored)",
+                             "set [study] tissue = \"ACL\" or drop literature")
+    return full
+
+
+def _included_part(full: Study, all_analyses: Sequence[CurveAnalysis],
+                   all_props: pd.DataFrame, say: Say
+                   ) -> tuple[Study, list[CurveAnalysis], pd.DataFrame]:
+    """The included specimens, their analyses and their rows of the properties table:
+    excluded specimens are analysed and shown, but statistics, averages and fits use the
+    rest.  Raises :class:`LigfitError` when every specimen is excluded."""
+    st = full.included()
+    if not len(st):
+        raise LigfitError(f"{full.source}: every specimen is excluded; keep at least one "
+                          "(empty or 'no' in the exclude column)")
+    if len(st) < len(full):
+        say(f"left out {len(full) - len(st)} excluded specimen(s): "
+            + ", ".join(s.id for s in full.excluded_specimens))
+    analyses = [a for sp, a in zip(full.specimens, all_analyses, strict=True) if not sp.excluded]
+    props = all_props[~all_props["excluded"].astype(bool)].reset_index(drop=True)
+    return st, analyses, props
+
+
+def _no_independent_tests() -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Empty Kruskal–Wallis and pairwise Mann–Whitney tables (their columns only)."""
+    return (pd.DataFrame(columns=["property", "H", "df", "p"]),
+            pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"]))
+
+
+def _group_tests(props: pd.DataFrame, st: Study, mwu: str, correction: str, say: Say
+                 ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Descriptives per group and property, Kruskal–Wallis and pairwise Mann–Whitney tests
+    of the included specimens (``summary``, ``kruskal``, ``pairwise``); one group:
+    descriptives only, the test tables empty."""
+    gcol = st.group_column
+    cols = [c for c in PROPERTY_COLUMNS if c in props.columns]
+    if len(st.groups) >= 2:
+        summary, kw, pw = group_statistics(props, gcol, cols, mwu=mwu, correction=correction,
+                                           order=st.groups)
+        n_asym = int(pw["note"].astype(str).str.startswith("exact p not computed").sum())
+        say("computed group statistics" + (
+            f"; {n_asym} pairwise Mann-Whitney test(s) asymptotic, not exact (groups too "
+            "large for the exact distribution: see pairwise.csv method)" if n_asym else ""))
+        return summary, kw, pw
+    # one group: descriptives only, nothing to compare
+    summary = pd.DataFrame([{"property": c, "group": st.groups[0],
+                             **describe(props[c].to_numpy(float))} for c in cols])
+    kw, pw = _no_independent_tests()
+    say("one group only: descriptives written, no between-group tests")
+    return summary, kw, pw
+
+
+def _repeated_measures(props: pd.DataFrame, ramps: pd.DataFrame, gcol: str, correction: str,
+                       independent: bool, say: Say
+                       ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, list[str], bool]:
+    """The repeated-measures tests (:func:`ligfit.repeated.study_repeated`): Friedman,
+    Wilcoxon and mixed-model tables, their notes, and whether the independent tests must be
+    dropped (a subject in several groups is pseudo-replication, unless ``independent``)."""
+    fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
+    drop_independent = bool(repeats) and not independent
+    if drop_independent:  # pseudo-replication: the repeated tests replace them
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; not computed "
+                        "(--independent computes them anyway)")
+    elif repeats:
+        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; computed anyway, "
+                        "as --independent asked")
+    for n in rm_notes:
+        say(n)
+    return fr, wx, mm, rm_notes, drop_independent
+
+
+def _study_sites(props: pd.DataFrame, st: Study) -> tuple[pd.DataFrame, dict[str, float]]:
+    """Rupture-site counts per group and their test (empty with fewer than two groups or no
+    site recorded)."""
+    has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
+    return rupture_sites(props, st.group_column) if has_sites and len(st.groups) >= 2 \
+        else (pd.DataFrame(), {})
+
+
+def _fit_settings(st: Study, model: str | None, max_strain: float | None,
+                  say: Say) -> FitSettings:
+    """The effective fit settings: built-in default < manifest < command line
+    (:func:`ligfit.settings.layered`); an unknown model name is refused before any fit."""
+    fs = layered(ANALYZE_FIT_DEFAULTS, st.fit, {"model": model, "max_strain": max_strain},
+                 manifest_where=f"{st.source} [fit]")
+    get_model(fs.model)  # an unknown model name: refused before any fit
+    say(f"fit settings: {fs.summary()}")
+    return fs
+
+
+def _main_fit(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
+              paper_fit: Any, say: Say) -> tuple[FitResult, FitResult | None]:
+    """The main fit and the paper-mode fit (the helper's task ``paper_fit``, or the main fit
+    itself when ``[fit] mode = "paper"``; None with one group)."""
+    if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
+        say(f"fitting {fs.model} to {len(st)} specimens ...")
+    res = fit_study(st, fs, analyses=analyses,
+                    max_points_per_curve=points_per_curve(len(st), 500))
+    res_paper = paper_fit.result() if paper_fit is not None else (
+        res if fs.mode == "paper" and len(st.groups) > 1 else None)
+    r2 = res.goodness["r2"]
+    say(f"fitted {fs.model}: R² {r2:.3f}"
+        + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
+        + (f"; {len(res.warnings)} note(s) on the fit, in fit_report.txt and the report"
+           if res.warnings else ""))
+    return res, res_paper
+
+
+def _too_few_rates_note(rates_distinct: Sequence[float]) -> str:
+    """Why leave-one-rate-out and the model comparison did not run (fewer than 3 rates)."""
+    n_rates = len(rates_distinct)
+    return (f"leave-one-rate-out and the model comparison did not run: the study has "
+            f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
+            + ", ".join(f"{r:g}" for r in rates_distinct)
+            + " 1/s; rates within 10 % of each other or from one crosshead speed count as "
+            "one) and they need at least "
+            "3 (two to fit, one to hold out)")
+
+
+def _rate_validation(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
+                     res: FitResult, n_rates: int, helper: Helper, compared: list[Any] | None,
+                     others: Sequence[str], say: Say) -> tuple[pd.DataFrame, pd.DataFrame, str]:
+    """Leave-one-rate-out of the main model, the comparison of :data:`COMPARED_MODELS`
+    (the other models' rows from the helper's tasks ``compared``; the main fit and its
+    validation reused: same R²) and the verdict on both."""
+    mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
+    comparison = pd.DataFrame()
+    # every refit starts from the all-rates optimum (warm start: same held-out error)
+    if len(st) > LARGE_STUDY:
+        say(f"leave-one-rate-out: refitting {mname} without each of {n_rates} rates, "
+            "and comparing models ...")
+    loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms, mode=fs.mode,
+                              max_points_per_curve=points_per_curve(len(st), 200),
+                              origin=origin, initial=res)
+    if compared is not None:  # the main fit and its validation are reused: same R²
+        rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
+        if mname in COMPARED_MODELS:
+            rows[mname] = comparison_rows(st, [mname], loro_done={mname: loro},
+                                          fits_done={mname: res})[0]
+        comparison = comparison_table([rows[m] for m in COMPARED_MODELS if m in rows])
+    verdict = loro_verdict(loro, comparison if len(comparison) else None)
+    return loro, comparison, verdict
+
+
+def _submit_side_fits(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
+                      helper: Helper, others: Sequence[str], compare: bool
+                      ) -> tuple[list[Any] | None, Any]:
+    """Give the helper the fits that do not need the main fit: one comparison task per model
+    of ``others`` (when ``compare``) and the paper-mode fit (with two or more groups, unless
+    ``[fit] mode = "paper"`` makes the main fit the paper-mode one: then there is one fit).
+    Returns the tasks (None where not submitted)."""
+    ms, origin = fs.max_strain, str(fs.origin)
+    compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
+                              mode=fs.mode, max_points_per_curve=points_per_curve(len(st), 500),
+                              origin=origin, n_starts=fs.starts)
+                for m in others] if compare else None
+    # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
+    paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
+                                                        per_specimen=False),
+                              analyses=analyses) \
+        if len(st.groups) > 1 and fs.mode != "paper" else None
+    return compared, paper_fit
+
+
+def _predictions(res: FitResult, asked: Sequence[float] | None, max_strain: float | None,
+                 band: float | None, say: Say
+                 ) -> tuple[tuple[float, ...], pd.DataFrame, list[str]]:
+    """The prediction rates (1/s: those ``asked``, else
+    :func:`ligfit.prediction.default_prediction_rates` of the fitted ones), the predictions
+    table and its notes (extrapolation warnings, each also said).
+
+    Each rate's curve stops at the strain measured at its nearest fitted rate, unless
+    ``max_strain`` (fraction, ``--max-strain``) asks for more (rows beyond the data are then
+    marked extrapolated)."""
+    tested = sorted({float(r) for r in res.settings["rates_per_s"]})
+    rates = tuple(asked or default_prediction_rates(tested))
+    predictions, notes = prediction_table(res, rates, max_strain, band=band)
+    for n in notes:
+        say(n)
+    return rates, predictions, notes
+
+
+def _independent_validation(st: Study, res: FitResult, progress: bool, say: Say) -> Any:
+    """The fit validated on the independent specimens of ``[study] validation`` (None
+    without)."""
+    if not st.validation:
+        return None
+    validation = res.validate(load_study(st.validation, progress=progress))
+    say(f"validated on {len(validation.table)} independent curves ({st.validation})")
+    return validation
+
+
 def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "none",
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
@@ -282,15 +488,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     AnalysisOutput
     """
     say = log or (lambda msg: None)
-    full = study if isinstance(study, Study) else load_study(study, progress=progress,
-                                                              keep_going=True)
-    say(f"read {len(full)} specimens from {full.source}")
+    full = _read_study(study, progress, say)
     report_settings = full.report_settings
-    if report_settings.literature and full.tissue.upper() != "ACL":
-        raise InputFileError(full.source, "[report] literature adds rows to the ACL literature "
-                             "table, which the report shows for tissue = \"ACL\" only; this "
-                             f"study's tissue is '{full.tissue}' (the rows would be ignored)",
-                             "set [study] tissue = \"ACL\" or drop literature")
     settings = study_settings(full)
     all_analyses, full = analyze_keeping_going(full, progress=progress, keep_going=keep_going)
     if full.failures:
@@ -299,50 +498,15 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     all_props = properties_table(full, analyses=all_analyses)
     say("computed per-specimen properties")
     ramps = ramp_table(full, all_analyses, strains=settings.ramp_strains)
-    # excluded specimens are analysed and shown, but statistics, averages and fits use the rest
-    st = full.included()
-    if not len(st):
-        raise LigfitError(f"{full.source}: every specimen is excluded; keep at least one "
-                          "(empty or 'no' in the exclude column)")
-    if len(st) < len(full):
-        say(f"left out {len(full) - len(st)} excluded specimen(s): "
-            + ", ".join(s.id for s in full.excluded_specimens))
-    analyses = [a for sp, a in zip(full.specimens, all_analyses, strict=True) if not sp.excluded]
-    props = all_props[~all_props["excluded"].astype(bool)].reset_index(drop=True)
+    st, analyses, props = _included_part(full, all_analyses, all_props, say)
     gcol = st.group_column
-    cols = [c for c in PROPERTY_COLUMNS if c in props.columns]
-    if len(st.groups) >= 2:
-        summary, kw, pw = group_statistics(props, gcol, cols, mwu=mwu, correction=correction,
-                                           order=st.groups)
-        n_asym = int(pw["note"].astype(str).str.startswith("exact p not computed").sum())
-        say("computed group statistics" + (
-            f"; {n_asym} pairwise Mann-Whitney test(s) asymptotic, not exact (groups too "
-            "large for the exact distribution: see pairwise.csv method)" if n_asym else ""))
-    else:  # one group: descriptives only, nothing to compare
-        summary = pd.DataFrame([{"property": c, "group": st.groups[0],
-                                 **describe(props[c].to_numpy(float))} for c in cols])
-        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
-        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
-        say("one group only: descriptives written, no between-group tests")
-    fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
-    if repeats and not independent:  # pseudo-replication: the repeated tests replace them
-        kw = pd.DataFrame(columns=["property", "H", "df", "p"])
-        pw = pd.DataFrame(columns=["property", "group_a", "group_b", "U", "p", "method"])
-        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; not computed "
-                        "(--independent computes them anyway)")
-    elif repeats:
-        rm_notes.append(repeats_message(repeats, "subject", gcol) + "; computed anyway, "
-                        "as --independent asked")
-    for n in rm_notes:
-        say(n)
-    has_sites = props["rupture_site"].astype(str).str.strip().ne("").any()
-    sites, site_tests = rupture_sites(props, gcol) if has_sites and len(st.groups) >= 2 \
-        else (pd.DataFrame(), {})
-    # built-in default < manifest < command line (ligfit.settings.layered)
-    fs = layered(ANALYZE_FIT_DEFAULTS, st.fit, {"model": model, "max_strain": max_strain},
-                 manifest_where=f"{st.source} [fit]")
-    get_model(fs.model)  # an unknown model name: refused before any fit
-    say(f"fit settings: {fs.summary()}")
+    summary, kw, pw = _group_tests(props, st, mwu, correction, say)
+    fr, wx, mm, rm_notes, drop_independent = _repeated_measures(props, ramps, gcol, correction,
+                                                                independent, say)
+    if drop_independent:
+        kw, pw = _no_independent_tests()
+    sites, site_tests = _study_sites(props, st)
+    fs = _fit_settings(st, model, max_strain, say)
     mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
     band = fs.band if fs.population else None
     # the paper-mode fit and the comparison models do not need the main fit: the helper
@@ -352,70 +516,25 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     others = [m for m in COMPARED_MODELS if m != mname]
     # validation runs over distinct rates (not groups) whenever at least three are present
     rates_distinct = distinct_rates(st, analyses, ms, origin)
-    n_rates = len(rates_distinct)
-    loro_ok = n_rates >= 3
-    compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
-                              mode=fs.mode, max_points_per_curve=points_per_curve(len(st), 500),
-                              origin=origin, n_starts=fs.starts)
-                for m in others] if compare and loro_ok else None
-    # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
-    paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
-                                                        per_specimen=False),
-                              analyses=analyses) \
-        if len(st.groups) > 1 and fs.mode != "paper" else None
-    if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
-        say(f"fitting {mname} to {len(st)} specimens ...")
-    res = fit_study(st, fs, analyses=analyses,
-                    max_points_per_curve=points_per_curve(len(st), 500))
-    res_paper = paper_fit.result() if paper_fit is not None else (
-        res if fs.mode == "paper" and len(st.groups) > 1 else None)
-    r2 = res.goodness["r2"]
-    say(f"fitted {mname}: R² {r2:.3f}"
-        + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
-        + (f"; {len(res.warnings)} note(s) on the fit, in fit_report.txt and the report"
-           if res.warnings else ""))
+    loro_ok = len(rates_distinct) >= 3
+    compared, paper_fit = _submit_side_fits(st, fs, analyses, helper, others,
+                                            compare and loro_ok)
+    res, res_paper = _main_fit(st, fs, analyses, paper_fit, say)
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
                          res_paper.settings["reference_length_mm"], origin=origin)
-    tested = sorted({float(r) for r in res.settings["rates_per_s"]})
-    rates = tuple(prediction_rates or report_settings.prediction_rates_per_s
-                  or default_prediction_rates(tested))
-    # each rate's curve stops at the strain measured at its nearest fitted rate, unless
-    # --max-strain asks for more (rows beyond the data are then marked extrapolated)
-    predictions, notes = prediction_table(res, rates, max_strain, band=band)
-    for n in notes:
-        say(n)
+    rates, predictions, notes = _predictions(res, prediction_rates or
+                                             report_settings.prediction_rates_per_s,
+                                             max_strain, band, say)
     lit = load_literature(report_settings.literature) if st.tissue.upper() == "ACL" else None
     loro, comparison = pd.DataFrame(), pd.DataFrame()
     if not loro_ok:
-        why = (f"leave-one-rate-out and the model comparison did not run: the study has "
-               f"{n_rates} distinct strain rate{'s' if n_rates != 1 else ''} ("
-               + ", ".join(f"{r:g}" for r in rates_distinct)
-               + " 1/s; rates within 10 % of each other or from one crosshead speed count as "
-               "one) and they need at least "
-               "3 (two to fit, one to hold out)")
-        notes.insert(0, why)
-        say(why)
+        verdict = _too_few_rates_note(rates_distinct)
     else:
-        # every refit starts from the all-rates optimum (warm start: same held-out error)
-        if len(st) > LARGE_STUDY:
-            say(f"leave-one-rate-out: refitting {mname} without each of {n_rates} rates, "
-                "and comparing models ...")
-        loro = leave_one_rate_out(st, mname, analyses=analyses, max_strain=ms, mode=fs.mode,
-                                  max_points_per_curve=points_per_curve(len(st), 200),
-                                  origin=origin, initial=res)
-        if compared is not None:  # the main fit and its validation are reused: same R²
-            rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
-            if mname in COMPARED_MODELS:
-                rows[mname] = comparison_rows(st, [mname], loro_done={mname: loro},
-                                              fits_done={mname: res})[0]
-            comparison = comparison_table([rows[m] for m in COMPARED_MODELS if m in rows])
-        verdict = loro_verdict(loro, comparison if len(comparison) else None)
-        notes.insert(0, verdict)
-        say(verdict)
-    validation = None
-    if st.validation:
-        validation = res.validate(load_study(st.validation, progress=progress))
-        say(f"validated on {len(validation.table)} independent curves ({st.validation})")
+        loro, comparison, verdict = _rate_validation(st, fs, analyses, res, len(rates_distinct),
+                                                     helper, compared, others, say)
+    notes.insert(0, verdict)
+    say(verdict)
+    validation = _independent_validation(st, res, progress, say)
     return AnalysisOutput(study=full, analyses=tuple(all_analyses), properties=all_props,
                           summary=summary, kruskal=kw, pairwise=pw, sites=sites,
                           site_tests=site_tests, fit=res, fit_paper=res_paper, average=avg,
