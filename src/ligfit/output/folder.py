@@ -199,6 +199,75 @@ def refuse_input_folder(out_dir: str | Path, inputs: Iterable[str | Path]) -> No
                           "give a folder of its own (e.g. --out results)")
 
 
+def _refuse_root_or_home(target: Path, where: str) -> None:
+    """Refuse ``/`` (a drive's root), a home folder and a folder holding one."""
+    if target == Path(target.anchor):
+        raise LigfitError(f"{where}: is the root folder {target}; give a folder of its own "
+                          "for the outputs (e.g. --out results)")
+    for home in _homes():
+        if target == home or target in home.parents:
+            what = "your home folder" if target == home else "a folder holding your home"
+            raise LigfitError(f"{where}: is {what} ({target}); give a folder of its own "
+                              "for the outputs (e.g. --out results)")
+
+
+def _refuse_unwritable_parent(target: Path, where: str) -> None:
+    """Refuse a folder still to be created whose nearest existing parent is
+    write-protected."""
+    parent = next((p for p in target.parents if p.exists()), Path(target.anchor))
+    if _write_protected(parent):
+        raise LigfitError(f"{where}: {parent} is write-protected; give a folder you can "
+                          "write to")
+
+
+def _refuse_folder(target: Path, where: str) -> None:
+    """Refuse an existing folder that is write-protected or holds a mount point."""
+    if _write_protected(target):
+        raise LigfitError(f"{where}: the folder is write-protected (mode "
+                          f"{stat.S_IMODE(target.stat().st_mode):03o}); make it writable "
+                          "(chmod u+w) or give another folder")
+    mounts = mounts_inside(target)
+    if mounts:
+        raise LigfitError(f"{where}: holds the mount point(s) {_listed([str(m) for m in mounts])}; "
+                          "ligfit does not write a set into a folder that holds another "
+                          "file system: give a folder of its own")
+
+
+def _refuse_foreign(present: list[str], listed: set[str], where: str, force: bool) -> None:
+    """Refuse files with ligfit's output names (``present``) that the folder's
+    ``ligfit-outputs.json`` does not list (``listed``): the user's, unless ``force``."""
+    foreign = [n for n in present if n not in listed]
+    if foreign and not force:
+        it = "it" if len(foreign) == 1 else "them"
+        raise LigfitError(f"{where}: holds {_listed(foreign)}, with the names of ligfit's "
+                          f"outputs but not written by ligfit ({MANIFEST} does not list {it}); "
+                          f"move {it} away, give another --out, or add --force to replace "
+                          f"{it}")
+
+
+def _refuse_in_the_way(target: Path, where: str, present: list[str], subs: list[str]) -> None:
+    """Refuse what stands where the set goes: a file or symbolic link where a subfolder of
+    outputs goes (``subs``), a folder where an output file goes, and write-protected
+    outputs or subfolders."""
+    for sub in subs:
+        p = target / sub
+        if p.is_symlink() or (p.exists() and not p.is_dir()):
+            what = "a symbolic link" if p.is_symlink() else "a file"
+            raise LigfitError(f"{where}: {sub} is {what}, where ligfit writes a folder of "
+                              "its outputs; move it away or give another --out")
+    folders = [n for n in present if (target / n).is_dir() and not (target / n).is_symlink()]
+    if folders:
+        what = "is a folder" if len(folders) == 1 else "are folders"
+        raise LigfitError(f"{where}: {_listed(folders)} {what}, where ligfit writes a file; "
+                          "move it away or give another --out")
+    locked = [n for n in present if _write_protected(target / n)]
+    locked += [s + "/" for s in subs if (target / s).is_dir() and _write_protected(target / s)]
+    if locked:
+        raise LigfitError(f"{where}: {_listed(locked)} {'is' if len(locked) == 1 else 'are'} "
+                          "write-protected; make them writable (chmod u+w) or give another "
+                          "folder")
+
+
 def check_out_set(out_dir: str | Path, *, inputs: Iterable[str | Path] = (),
                   names: Iterable[str] = (), force: bool = False) -> Path:
     """Refuse, before any work, an ``--out`` folder that is not ligfit's to write a set into.
@@ -231,58 +300,18 @@ def check_out_set(out_dir: str | Path, *, inputs: Iterable[str | Path] = (),
     d = check_out_dir(out_dir)
     target = d.resolve()
     where = f"--out {d}"
-    if target == Path(target.anchor):
-        raise LigfitError(f"{where}: is the root folder {target}; give a folder of its own "
-                          "for the outputs (e.g. --out results)")
-    for home in _homes():
-        if target == home or target in home.parents:
-            what = "your home folder" if target == home else "a folder holding your home"
-            raise LigfitError(f"{where}: is {what} ({target}); give a folder of its own "
-                              "for the outputs (e.g. --out results)")
+    _refuse_root_or_home(target, where)
     refuse_input_folder(d, inputs)
     if not target.exists():
-        parent = next((p for p in target.parents if p.exists()), Path(target.anchor))
-        if _write_protected(parent):
-            raise LigfitError(f"{where}: {parent} is write-protected; give a folder you can "
-                              "write to")
+        _refuse_unwritable_parent(target, where)
         return target
-    if _write_protected(target):
-        raise LigfitError(f"{where}: the folder is write-protected (mode "
-                          f"{stat.S_IMODE(target.stat().st_mode):03o}); make it writable "
-                          "(chmod u+w) or give another folder")
-    mounts = mounts_inside(target)
-    if mounts:
-        raise LigfitError(f"{where}: holds the mount point(s) {_listed([str(m) for m in mounts])}; "
-                          "ligfit does not write a set into a folder that holds another "
-                          "file system: give a folder of its own")
+    _refuse_folder(target, where)
     listed = set(read_manifest(target).get("files", []))
     names = sorted(set(names))
     present = [n for n in names if safe_name(n) and ((target / n).exists()
                                                      or (target / n).is_symlink())]
-    foreign = [n for n in present if n not in listed]
-    if foreign and not force:
-        it = "it" if len(foreign) == 1 else "them"
-        raise LigfitError(f"{where}: holds {_listed(foreign)}, with the names of ligfit's "
-                          f"outputs but not written by ligfit ({MANIFEST} does not list {it}); "
-                          f"move {it} away, give another --out, or add --force to replace "
-                          f"{it}")
+    _refuse_foreign(present, listed, where, force)
     subs = sorted({"/".join(n.split("/")[:k]) for n in names
                    for k in range(1, n.count("/") + 1)})
-    for sub in subs:
-        p = target / sub
-        if p.is_symlink() or (p.exists() and not p.is_dir()):
-            what = "a symbolic link" if p.is_symlink() else "a file"
-            raise LigfitError(f"{where}: {sub} is {what}, where ligfit writes a folder of "
-                              "its outputs; move it away or give another --out")
-    folders = [n for n in present if (target / n).is_dir() and not (target / n).is_symlink()]
-    if folders:
-        what = "is a folder" if len(folders) == 1 else "are folders"
-        raise LigfitError(f"{where}: {_listed(folders)} {what}, where ligfit writes a file; "
-                          "move it away or give another --out")
-    locked = [n for n in present if _write_protected(target / n)]
-    locked += [s + "/" for s in subs if (target / s).is_dir() and _write_protected(target / s)]
-    if locked:
-        raise LigfitError(f"{where}: {_listed(locked)} {'is' if len(locked) == 1 else 'are'} "
-                          "write-protected; make them writable (chmod u+w) or give another "
-                          "folder")
+    _refuse_in_the_way(target, where, present, subs)
     return target
