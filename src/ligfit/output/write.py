@@ -68,26 +68,27 @@ LOCK = ".lock"
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
 
-def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
-                   figure_formats: Sequence[str] | None = None,
-                   helper: Helper | None = None) -> dict[str, bytes]:
-    """Every output of an analysis (ligfit/docs/file-formats.md): relative file name -> bytes.
-
-    ``figure_formats`` (default: the study manifest's ``[report] figures``, else PNG only)
-    lists the figure formats; PNG is always written, since the report embeds it.  A
-    ``helper`` process draws the QA figures beside the others (same bytes).
-    """
+def _figure_formats(o: AnalysisOutput, figure_formats: Sequence[str] | None) -> tuple[str, ...]:
+    """The figure formats of an analysis' set: PNG first and always (the report embeds the
+    PNGs), then those asked (default: the manifest's ``[report] figures``)."""
     asked = figure_formats or o.study.report.get("figures") or DEFAULT_FIGURE_FORMATS
-    formats = ("png", *[f for f in asked if f != "png"])  # the report embeds the PNGs
-    # the helper draws while this process writes the tables
-    drawing = figure_tasks(o, formats, helper) if figures else None
+    return ("png", *[f for f in asked if f != "png"])  # the report embeds the PNGs
+
+
+def _repeated_tables(o: AnalysisOutput) -> dict[str, Any]:
+    """The ramps and repeated-measures tables by name (None where there is none)."""
+    return {"ramps": o.ramps if o.ramps is not None and len(o.ramps) else None,
+            "friedman": o.friedman, "wilcoxon": o.wilcoxon, "mixed_model": o.mixed_model}
+
+
+def _table_files(o: AnalysisOutput, repeated: Mapping[str, Any]) -> dict[str, bytes]:
+    """The tables (CSV) and fits (JSON) of an analysis' set, in file order: those that apply
+    only (rupture sites when recorded, cycles for load-unload and cyclic records, ...)."""
     files: dict[str, bytes] = {
         "properties.csv": csv_bytes(o.properties), "group_summary.csv": csv_bytes(o.summary),
         "kruskal_wallis.csv": csv_bytes(o.kruskal), "pairwise.csv": csv_bytes(o.pairwise)}
     if len(o.sites):
         files["rupture_sites.csv"] = csv_bytes(o.sites.reset_index())
-    repeated = {"ramps": o.ramps if o.ramps is not None and len(o.ramps) else None,
-                "friedman": o.friedman, "wilcoxon": o.wilcoxon, "mixed_model": o.mixed_model}
     files.update({f"{k}.csv": csv_bytes(v) for k, v in repeated.items() if v is not None})
     files["fit.json"] = (o.fit.to_json() + "\n").encode("utf-8")
     if o.fit_paper is not None:
@@ -101,37 +102,79 @@ def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True
         files["leave_one_rate_out.csv"] = csv_bytes(o.loro)
     if len(o.comparison):
         files["model_comparison.csv"] = csv_bytes(o.comparison)
+    return files
+
+
+def _analysis_workbook(o: AnalysisOutput, repeated: Mapping[str, Any]) -> bytes:
+    """``results.xlsx`` of an analysis: one worksheet per table, and the fit."""
+    sheets = {"properties": o.properties, "group_summary": o.summary,
+              "kruskal_wallis": o.kruskal, "pairwise": o.pairwise}
+    if len(o.sites):
+        sheets["rupture_sites"] = o.sites.reset_index()
+    sheets.update({k: v for k, v in repeated.items() if v is not None})
+    sheets["fit"] = fit_table(o.fit)
+    return workbook_bytes(sheets)
+
+
+def _validation_outputs(o: AnalysisOutput, figures: bool, formats: Sequence[str]
+                        ) -> tuple[dict[str, bytes], dict[str, bytes]]:
+    """The files of the validation on independent specimens (``[study] validation``): the
+    tables by file name, and the figures by name inside ``figures/`` (both empty without
+    a validation)."""
+    files: dict[str, bytes] = {}
+    figs: dict[str, bytes] = {}
+    if o.validation is None:
+        return files, figs
+    from .validation import validation_files
+
+    vfiles = validation_files(o.validation, o.fit.model.name, figures=figures,
+                              figure_formats=formats, synthetic=bool(
+                                  o.study.synthetic
+                                  or o.fit.settings.get("data") == "SYNTHETIC"))
+    for name, data in vfiles.items():
+        if name.startswith("figures/"):
+            figs[name.removeprefix("figures/")] = data
+        else:
+            files[name] = data
+    return files, figs
+
+
+def _fit_report_bytes(o: AnalysisOutput) -> bytes:
+    """``fit_report.txt``: the fit's text report and the run's notes on validation and
+    predictions."""
+    notes = [n for n in getattr(o, "fit_notes", ()) if n]
+    text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
+        f"    {n}" for n in notes) if notes else "")
+    return (text + "\n").encode("utf-8")
+
+
+def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
+                   figure_formats: Sequence[str] | None = None,
+                   helper: Helper | None = None) -> dict[str, bytes]:
+    """Every output of an analysis (ligfit/docs/file-formats.md): relative file name -> bytes.
+
+    ``figure_formats`` (default: the study manifest's ``[report] figures``, else PNG only)
+    lists the figure formats; PNG is always written, since the report embeds it.  A
+    ``helper`` process draws the QA figures beside the others (same bytes).
+    """
+    formats = _figure_formats(o, figure_formats)
+    # the helper draws while this process writes the tables
+    drawing = figure_tasks(o, formats, helper) if figures else None
+    repeated = _repeated_tables(o)
+    files = _table_files(o, repeated)
     if xlsx:
-        sheets = {"properties": o.properties, "group_summary": o.summary,
-                  "kruskal_wallis": o.kruskal, "pairwise": o.pairwise}
-        if len(o.sites):
-            sheets["rupture_sites"] = o.sites.reset_index()
-        sheets.update({k: v for k, v in repeated.items() if v is not None})
-        sheets["fit"] = fit_table(o.fit)
-        files["results.xlsx"] = workbook_bytes(sheets)
+        files["results.xlsx"] = _analysis_workbook(o, repeated)
     report = figure_free_context(o)  # while the helper draws
     figs = collect_figures(drawing) if drawing is not None else {}
     if figures and o.friedman is not None:
         from .repeated_figures import repeated_figures
 
         figs.update(repeated_figures(o, formats))
-    if o.validation is not None:
-        from .validation import validation_files
-
-        vfiles = validation_files(o.validation, o.fit.model.name, figures=figures,
-                                  figure_formats=formats, synthetic=bool(
-                                      o.study.synthetic
-                                      or o.fit.settings.get("data") == "SYNTHETIC"))
-        for name, data in vfiles.items():
-            if name.startswith("figures/"):
-                figs[name.removeprefix("figures/")] = data
-            else:
-                files[name] = data
+    vfiles, vfigs = _validation_outputs(o, figures, formats)
+    files.update(vfiles)
+    figs.update(vfigs)
     files.update({f"figures/{k}": v for k, v in figs.items()})
-    notes = [n for n in getattr(o, "fit_notes", ()) if n]
-    text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
-        f"    {n}" for n in notes) if notes else "")
-    files["fit_report.txt"] = (text + "\n").encode("utf-8")
+    files["fit_report.txt"] = _fit_report_bytes(o)
     files["report.html"] = render_report(o, figs, [*files, MANIFEST], report).encode("utf-8")
     return files
 
