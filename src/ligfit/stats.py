@@ -301,6 +301,86 @@ def adjust(p: Sequence[float], correction: str) -> np.ndarray:
     raise LigfitError(f"correction must be none, bonferroni or holm; found '{correction}'")
 
 
+#: The columns of the pairwise table (``pairwise.csv``), in order.
+PAIRWISE_COLUMNS = ["property", "group_a", "group_b", "U", "p", "method", "z", "p_unadjusted",
+                    "correction", "r_rank_biserial", "note"]
+
+
+def _groups_and_properties(df: pd.DataFrame, group_by: str,
+                           properties: Sequence[str] | None, order: Sequence[str] | None
+                           ) -> tuple[pd.Series, list[str], list[str]]:
+    """The group label of each row, the groups (``order``, else :func:`group_order`) and the
+    properties to compare (default: every numeric property column); refuses a missing
+    column, a single group and a table without properties."""
+    if group_by not in df.columns:
+        raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
+                          f"{', '.join(df.columns)}); name an existing column")
+    labels = group_labels(df[group_by])
+    groups = list(order) if order else group_order(labels.tolist())
+    if len(groups) < 2:
+        raise LigfitError(f"column '{group_by}' has only one group; statistics need two or more")
+    props = list(properties) if properties else property_columns(df, group_by)
+    if not props:
+        raise LigfitError("the table has no numeric property columns to compare")
+    return labels, groups, props
+
+
+def _kruskal_row(prop: str, groups: Sequence[str], samples: Sequence[np.ndarray]
+                 ) -> dict[str, Any]:
+    """The Kruskal–Wallis row of one property (``kruskal_wallis.csv``).
+
+    Every group with data is kept (as SPSS), but the test needs two groups of at least two
+    values; otherwise H and p are NaN and the note says why.  ε² = H / (n − 1).
+    """
+    single = [g for g, x in zip(groups, samples, strict=True) if len(x) == 1]
+    usable = [x for x in samples if len(x)]
+    n_total = sum(len(x) for x in usable)
+    note = (f"includes group(s) {', '.join(single)} with n = 1" if single else "")
+    if sum(len(x) >= 2 for x in usable) < 2:
+        usable = [x for x in usable if len(x) >= 2]
+    if len(usable) >= 2 and len(np.unique(np.concatenate(usable))) > 1:
+        H, p = kruskal_wallis(usable)
+        return {"property": prop, "H": float(H), "df": len(usable) - 1, "p": float(p),
+                "epsilon_squared": float(H) / (n_total - 1), "n": n_total, "note": note}
+    why = ("n = 1: no test" if single and len(usable) < 2 else
+           "fewer than two groups with data" if len(usable) < 2 else
+           "all values equal: no test")
+    return {"property": prop, "H": float("nan"), "df": max(len(usable) - 1, 0),
+            "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total, "note": why}
+
+
+def _pairwise_rows(prop: str, groups: Sequence[str], samples: Sequence[Any],
+                   mwu: str, correction: str) -> list[dict[str, Any]]:
+    """The pairwise Mann–Whitney rows of one property (``pairwise.csv``; ``samples``: the
+    values of each group, arrays in the units of the property): the tests of every
+    two groups of at least two values, p adjusted over them (``correction``), then a row
+    "n = 1: no test" for each pair with a group of one value."""
+    label = MWU_LABELS[mwu] if mwu in MWU_LABELS else mwu
+    pairs = [(ga, xa, gb, xb) for (ga, xa), (gb, xb) in
+             combinations(zip(groups, samples, strict=True), 2) if len(xa) and len(xb)]
+    tests = [(ga, gb, mann_whitney(xa, xb, mwu)) for ga, xa, gb, xb in pairs
+             if len(xa) >= 2 and len(xb) >= 2]
+    adj = adjust([t["p"] for _, _, t in tests], correction)
+    rows = []
+    for (ga, gb, t), pa in zip(tests, adj, strict=True):
+        skipped = mwu == "exact" and t["method"] != "exact"
+        rows.append({"property": prop, "group_a": ga, "group_b": gb, "U": t["U"],
+                     "p": float(pa), "method": MWU_LABELS[t["method"]]
+                     + (EXACT_SKIPPED if skipped else ""), "z": t["z"],
+                     "p_unadjusted": t["p"], "correction": correction,
+                     "r_rank_biserial": t["r_rank_biserial"],
+                     "note": (f"exact p not computed: n = {t['n_a']} + {t['n_b']} is above "
+                              "the exact test's size limit; asymptotic p"
+                              if skipped else "")})
+    for ga, xa, gb, xb in pairs:
+        if len(xa) < 2 or len(xb) < 2:
+            rows.append({"property": prop, "group_a": ga, "group_b": gb, "U": float("nan"),
+                         "p": float("nan"), "method": label, "z": float("nan"),
+                         "p_unadjusted": float("nan"), "correction": correction,
+                         "r_rank_biserial": float("nan"), "note": "n = 1: no test"})
+    return rows
+
+
 def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] | None = None,
                      mwu: str = "exact", correction: str = "none",
                      order: Sequence[str] | None = None
@@ -312,67 +392,16 @@ def group_statistics(df: pd.DataFrame, group_by: str, properties: Sequence[str] 
     group_summary, kruskal_wallis, pairwise : DataFrame
         Columns as ligfit/docs/file-formats.md (plus effect sizes and the z of each pairwise test).
     """
-    if group_by not in df.columns:
-        raise LigfitError(f"group-by column '{group_by}' is not in the table (columns: "
-                          f"{', '.join(df.columns)}); name an existing column")
-    labels = group_labels(df[group_by])
-    groups = list(order) if order else group_order(labels.tolist())
-    if len(groups) < 2:
-        raise LigfitError(f"column '{group_by}' has only one group; statistics need two or more")
-    props = list(properties) if properties else property_columns(df, group_by)
-    if not props:
-        raise LigfitError("the table has no numeric property columns to compare")
+    labels, groups, props = _groups_and_properties(df, group_by, properties, order)
     summary, kw, pw = [], [], []
     for prop in props:
         vals = pd.to_numeric(df[prop], errors="coerce")
         samples = [vals[labels == g].dropna().to_numpy(float) for g in groups]
         for g, x in zip(groups, samples, strict=True):
             summary.append({"property": prop, "group": g, **describe(x)})
-        # Kruskal-Wallis keeps every group with data (as SPSS) but needs two groups of at
-        # least two; a pairwise test with a group of one is not run (n = 1: no test)
-        single = [g for g, x in zip(groups, samples, strict=True) if len(x) == 1]
-        usable = [x for x in samples if len(x)]
-        n_total = sum(len(x) for x in usable)
-        note = (f"includes group(s) {', '.join(single)} with n = 1" if single else "")
-        if sum(len(x) >= 2 for x in usable) < 2:
-            usable = [x for x in usable if len(x) >= 2]
-        if len(usable) >= 2 and len(np.unique(np.concatenate(usable))) > 1:
-            H, p = kruskal_wallis(usable)
-            kw.append({"property": prop, "H": float(H), "df": len(usable) - 1, "p": float(p),
-                       "epsilon_squared": float(H) / (n_total - 1), "n": n_total,
-                       "note": note})
-        else:
-            why = ("n = 1: no test" if single and len(usable) < 2 else
-                   "fewer than two groups with data" if len(usable) < 2 else
-                   "all values equal: no test")
-            kw.append({"property": prop, "H": float("nan"), "df": max(len(usable) - 1, 0),
-                       "p": float("nan"), "epsilon_squared": float("nan"), "n": n_total,
-                       "note": why})
-        label = MWU_LABELS[mwu] if mwu in MWU_LABELS else mwu
-        pairs = [(ga, xa, gb, xb) for (ga, xa), (gb, xb) in
-                 combinations(zip(groups, samples, strict=True), 2) if len(xa) and len(xb)]
-        tests = [(ga, gb, mann_whitney(xa, xb, mwu)) for ga, xa, gb, xb in pairs
-                 if len(xa) >= 2 and len(xb) >= 2]
-        adj = adjust([t["p"] for _, _, t in tests], correction)
-        for (ga, gb, t), pa in zip(tests, adj, strict=True):
-            skipped = mwu == "exact" and t["method"] != "exact"
-            pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": t["U"],
-                       "p": float(pa), "method": MWU_LABELS[t["method"]]
-                       + (EXACT_SKIPPED if skipped else ""), "z": t["z"],
-                       "p_unadjusted": t["p"], "correction": correction,
-                       "r_rank_biserial": t["r_rank_biserial"],
-                       "note": (f"exact p not computed: n = {t['n_a']} + {t['n_b']} is above "
-                                "the exact test's size limit; asymptotic p"
-                                if skipped else "")})
-        for ga, xa, gb, xb in pairs:
-            if len(xa) < 2 or len(xb) < 2:
-                pw.append({"property": prop, "group_a": ga, "group_b": gb, "U": float("nan"),
-                           "p": float("nan"), "method": label, "z": float("nan"),
-                           "p_unadjusted": float("nan"), "correction": correction,
-                           "r_rank_biserial": float("nan"), "note": "n = 1: no test"})
-    cols = ["property", "group_a", "group_b", "U", "p", "method", "z", "p_unadjusted",
-            "correction", "r_rank_biserial", "note"]
-    return pd.DataFrame(summary), pd.DataFrame(kw), pd.DataFrame(pw, columns=cols)
+        kw.append(_kruskal_row(prop, groups, samples))
+        pw.extend(_pairwise_rows(prop, groups, samples, mwu, correction))
+    return pd.DataFrame(summary), pd.DataFrame(kw), pd.DataFrame(pw, columns=PAIRWISE_COLUMNS)
 
 
 def dunn(df: pd.DataFrame, group_by: str, prop: str, correction: str = "none") -> pd.DataFrame:
