@@ -39,8 +39,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.plan": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.plan")},
     "ligfit.cli.commands.predict": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.prediction",
-        "ligfit.simulate", "numpy")},
+        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.prediction")},
     "ligfit.cli.commands.properties": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.write", "ligfit.properties")},
     "ligfit.cli.commands.review": {m: _CLI for m in (
@@ -50,7 +49,8 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.validate": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.properties", "ligfit.stats")},
+        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.prediction",
+        "ligfit.properties", "ligfit.stats")},
     "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
     "ligfit.output.figures.style": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker")},

@@ -27,12 +27,17 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from .constants import DEFAULT_MAX_STRAIN
 from .errors import BandWarning
+from .io import read_curve
+from .properties import geometry_off
+from .simulate import Measured
 
 #: a rate further than this factor outside the fitted rates is an extrapolation
 RATE_FACTOR = 2.0
@@ -228,3 +233,158 @@ def prediction_table(result: Any, rates: Sequence[float], max_strain: float | No
         frames.append(frame)
         notes.extend(f"prediction at {r:g} 1/s: {m}" for m in w)
     return pd.concat(frames, ignore_index=True), notes
+
+
+def geometry_warnings(result: Any, area_mm2: float | None, length_mm: float | None,
+                      names: tuple[str, str] = ("area_mm2", "length_mm")) -> list[str]:
+    """Warnings for a given geometry more than 4x off the fitted specimens' averages (the
+    fit's reference geometry): metres typed as millimetres, cm² as mm².
+
+    Forces scale with the area and the rate and strain with the length, so such a
+    prediction looks plausible and is not.
+
+    Parameters
+    ----------
+    result : FitResult
+    area_mm2, length_mm : float or None
+        The geometry asked for (mm², mm); None: not given (no warning).
+    names : (str, str)
+        How the messages name the two values (the command line: ``--area-mm2``,
+        ``--length-mm``).
+
+    Returns
+    -------
+    list of str
+    """
+    out = []
+    for opt, v, key, unit in ((names[0], area_mm2, "reference_area_mm2", "mm²"),
+                              (names[1], length_mm, "reference_length_mm", "mm")):
+        note = geometry_off(opt, v, float(result.settings.get(key) or 0.0), unit,
+                            "the fitted specimens' average") if v is not None else None
+        if note:
+            out.append(f"{note} The prediction scales with it")
+    return out
+
+
+#: The columns a prediction table starts with (the order of ``ligfit predict``'s CURVE.csv).
+CURVE_COLUMNS = ("strain_rate_per_s", "time_s", "elongation_mm", "force_N")
+
+
+@dataclass(frozen=True)
+class SpecimenPrediction:
+    """One prediction of :func:`predict_specimen`: the curve, its geometry and its caveats.
+
+    Attributes
+    ----------
+    table : DataFrame
+        The predicted curve: ``strain_rate_per_s`` (1/s; NaN for a history),
+        ``time_s``, ``elongation_mm``, ``force_N``, then ``log_strain_rate_per_s``,
+        ``extrapolated`` (per row, :func:`extrapolation`) and, with a band,
+        ``force_low_N`` / ``force_high_N``.
+    simulation : Simulation
+        What :meth:`FitResult.predict` returned (``protocol`` names the loading).
+    area_mm2, length_mm : float
+        The geometry predicted for (mm², mm).
+    defaulted : list of str
+        The names of the geometry values not given, for which the fit's reference
+        geometry (the fitted study's averages) was used.
+    warnings : list of str
+        The simulation's warnings, the geometry's (:func:`geometry_warnings`), a history
+        that never stretches the specimen, and the band's notes (``band: ...``).
+    old_fit : str
+        A note when FIT.json does not record the strain reached per rate
+        (:func:`strain_limits`); empty otherwise.
+    synthetic : bool
+        The fit is of SYNTHETIC data.
+    max_strain : float
+        Engineering strain of the ramp (fraction).
+    band : float or None
+        The band's fraction of specimens (population fits).
+    """
+
+    table: pd.DataFrame
+    simulation: Any
+    area_mm2: float
+    length_mm: float
+    defaulted: list[str]
+    warnings: list[str]
+    old_fit: str
+    synthetic: bool
+    max_strain: float
+    band: float | None = None
+
+    def record(self, model: str) -> dict[str, Any]:
+        """What the prediction used, as ``ligfit predict`` writes it beside CURVE.csv
+        (``CURVE.csv.json``, after the version, command and fit file)."""
+        return {"model": model, "protocol": self.simulation.protocol,
+                "area_mm2": self.area_mm2, "length_mm": self.length_mm,
+                "max_strain": self.max_strain,
+                "geometry": ("the fit's reference geometry (not given)" if self.defaulted
+                             else "given on the command line"),
+                "defaulted": self.defaulted,
+                "extrapolated": bool(self.table["extrapolated"].any()),
+                "warnings": list(self.warnings),
+                **({"band": self.band} if self.band is not None else {}),
+                **({"data": "SYNTHETIC"} if self.synthetic else {})}
+
+
+def predict_specimen(result: Any, strain_rate_per_s: float | None = None,
+                     max_strain: float = DEFAULT_MAX_STRAIN, *,
+                     area_mm2: float | None = None, length_mm: float | None = None,
+                     history: str | Path | None = None, n: int = 301,
+                     band: float | None = None,
+                     names: tuple[str, str] = ("area_mm2", "length_mm")
+                     ) -> SpecimenPrediction:
+    """The force-elongation curve of a specimen predicted by a fit (``ligfit predict``).
+
+    Parameters
+    ----------
+    result : FitResult
+    strain_rate_per_s : float, optional
+        Nominal strain rate (1/s) of a ramp at constant crosshead speed; not needed with a
+        ``history``.
+    max_strain : float
+        Engineering strain (fraction) the ramp runs to.
+    area_mm2, length_mm : float, optional
+        The specimen's cross-sectional area (mm²) and resting length (mm); default the
+        fit's reference geometry (listed in :attr:`SpecimenPrediction.defaulted`).
+    history : path, optional
+        A loading history to predict instead of the ramp: a CSV of time (s) and
+        elongation (mm) (:func:`ligfit.io.read_curve` with ``history=True``).
+    n : int
+        Samples of the ramp.
+    band : float, optional
+        Population fits: the fraction of specimens the band ``force_low_N`` to
+        ``force_high_N`` holds.
+    names : (str, str)
+        How the geometry warnings name the area and the length (the command line:
+        ``--area-mm2``, ``--length-mm``).
+
+    Returns
+    -------
+    SpecimenPrediction
+        Rows are marked ``extrapolated`` by the one rule of :func:`extrapolation`, as in
+        :func:`prediction_table`.
+    """
+    proto = None
+    if history is not None:
+        raw = read_curve(history, history=True)  # time and elongation; no force needed
+        proto = Measured(raw.channels["time"], raw.channels["elongation"])
+    area = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
+    length = length_mm if length_mm is not None else result.settings["reference_length_mm"]
+    defaulted = [nm for nm, v in zip(names, (area_mm2, length_mm), strict=True) if v is None]
+    df, sim, pred_notes = predict_frame(result, strain_rate_per_s, max_strain, area_mm2=area,
+                                        length_mm=length, protocol=proto, n=n, band=band)
+    band_notes = [w for w in pred_notes if w.startswith("band: ")]
+    df = df[list(CURVE_COLUMNS) + [c for c in df.columns if c not in CURVE_COLUMNS]]
+    notes = geometry_warnings(result, area_mm2, length_mm, names)
+    if len(sim.elongation_mm) and float(np.max(sim.elongation_mm)) <= 0:
+        notes.append("the history never stretches the specimen beyond its resting "
+                     "length (elongation <= 0 throughout): every force is 0 (check "
+                     "the sign of the elongation column)")
+    _, old_fit = strain_limits(result)
+    return SpecimenPrediction(
+        table=df, simulation=sim, area_mm2=area, length_mm=length, defaulted=defaulted,
+        warnings=list(sim.meta.get("warnings", [])) + notes + band_notes, old_fit=old_fit,
+        synthetic=result.settings.get("data") == "SYNTHETIC", max_strain=max_strain,
+        band=band)

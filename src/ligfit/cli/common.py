@@ -177,16 +177,8 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 
 def _geometry_warnings(res: Any, area_mm2: float | None, length_mm: float | None) -> list[str]:
-    """A given geometry more than 4x off the fitted specimens' averages (the fit's reference
-    geometry): metres typed as millimetres, cm² as mm².  Forces scale with the area and the
-    rate and strain with the length, so such a prediction looks plausible and is not."""
-    from ..properties import geometry_off
+    """:func:`ligfit.prediction.geometry_warnings`, naming the options ``--area-mm2`` and
+    ``--length-mm``."""
+    from ..prediction import geometry_warnings
 
-    out = []
-    for opt, v, key, unit in (("--area-mm2", area_mm2, "reference_area_mm2", "mm²"),
-                              ("--length-mm", length_mm, "reference_length_mm", "mm")):
-        note = geometry_off(opt, v, float(res.settings.get(key) or 0.0), unit,
-                            "the fitted specimens' average") if v is not None else None
-        if note:
-            out.append(f"{note} The prediction scales with it")
-    return out
+    return geometry_warnings(res, area_mm2, length_mm, names=("--area-mm2", "--length-mm"))
