@@ -45,7 +45,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.review": {m: _CLI for m in (
         "ligfit.io.write", "ligfit.output.review", "ligfit.properties")},
     "ligfit.cli.commands.stats": {m: _CLI for m in (
-        "ligfit.output.tables", "ligfit.output.write", "ligfit.pipeline")},
+        "ligfit.output.tables", "ligfit.output.write", "ligfit.stats_pipeline")},
     "ligfit.cli.commands.validate": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
     "ligfit.cli.common": {m: _CLI for m in (

@@ -54,7 +54,8 @@ from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..parallel import Helper
-    from ..pipeline import AnalysisOutput, StatsOutput
+    from ..pipeline import AnalysisOutput
+    from ..stats_pipeline import StatsOutput
 
 __all__ = ["MANIFEST", "analysis_files", "read_manifest", "stats_files", "write_set"]
 

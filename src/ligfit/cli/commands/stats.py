@@ -29,7 +29,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
     formats = figure_formats(a.figures)
     from ...output.tables import format_table2
     from ...output.write import stats_files, write_set
-    from ...pipeline import read_table, run_stats, stats_table
+    from ...stats_pipeline import read_table, run_stats, stats_table
     df = read_table(a.table)
     kept, notes = stats_table(df, a.group_by, a.table)
     if not a.quiet:

@@ -30,7 +30,8 @@ from .style import (
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...io.study import Study
-    from ...pipeline import AnalysisOutput, StatsOutput
+    from ...pipeline import AnalysisOutput
+    from ...stats_pipeline import StatsOutput
 
 
 #: The properties of the literature figure, one panel each.
