@@ -37,6 +37,48 @@ if TYPE_CHECKING:  # pragma: no cover
     from ...fitting import FitResult
 
 
+def _points_and_means(ax: Axes, data: Sequence[np.ndarray]) -> None:
+    """Every specimen as a jittered point and every group's mean ± SEM (a diamond beside the
+    box), each one artist for all groups: drawing is per artist, and 3 groups x 8
+    properties as separate artists cost twice the time."""
+    rng = np.random.default_rng(0)
+    jitter = [rng.uniform(-0.12, 0.12, len(d)) for d in data]  # same draws as one per group
+    px = np.concatenate([i + j for i, j in enumerate(jitter)]) if data else np.array([])
+    py = np.concatenate(data) if data else np.array([])
+    pc = [c for d, c in zip(data, COLORS * 4, strict=False) for _ in range(len(d))]
+    if len(py):
+        ax.scatter(px, py, s=18, c=pc, zorder=3, edgecolor="white", linewidth=0.5)
+    have = [i for i, d in enumerate(data) if len(d)]
+    if have:
+        means = [data[i].mean() for i in have]
+        sems = [data[i].std(ddof=1) / np.sqrt(len(data[i])) if len(data[i]) > 1 else 0.0
+                for i in have]
+        ax.errorbar(np.asarray(have) + 0.32, means, yerr=sems, fmt="D", color="black", ms=4,
+                    capsize=3, lw=1, linestyle="none")
+
+
+def _significance_brackets(ax: Axes, pairwise: pd.DataFrame, prop: str,
+                           groups: Sequence[str], data: Sequence[np.ndarray],
+                           alpha_level: float) -> None:
+    """A bracket with stars and p above each two groups whose pairwise test of ``prop`` has
+    p < ``alpha_level`` (``*`` < 0.05, ``**`` < 0.01, ``***`` < 0.001), stacked, the y axis
+    raised to hold them."""
+    sub = pairwise[(pairwise["property"] == prop) & (pairwise["p"] < alpha_level)]
+    allv = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) else \
+        np.array([0.0, 1.0])
+    top, span = allv.max(), np.ptp(allv) or 1.0
+    level = 0
+    for r in sub.itertuples():
+        i, j = groups.index(str(r.group_a)), groups.index(str(r.group_b))
+        y = top + span * (0.08 + 0.11 * level)
+        ax.plot([i, i, j, j], [y - span * 0.02, y, y, y - span * 0.02], color="black", lw=0.9)
+        stars = "***" if r.p < 0.001 else "**" if r.p < 0.01 else "*"
+        ax.text((i + j) / 2, y, f"{stars} p={r.p:.3f}", ha="center", va="bottom",
+                fontsize=7)
+        level += 1
+    ax.set_ylim(top=top + span * (0.15 + 0.11 * level))
+
+
 @plain_text
 def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
                   pairwise: pd.DataFrame | None = None, groups: Sequence[str] | None = None,
@@ -53,41 +95,13 @@ def plot_property(properties: pd.DataFrame, prop: str, group_by: str,
     for patch, c in zip(bp["boxes"], COLORS, strict=False):
         patch.set_facecolor(c)
         patch.set_alpha(0.25)
-    # every specimen as a point and every group's mean ± SEM: one artist each for all groups
-    # (drawing is per artist: 3 groups x 8 properties as separate artists cost 2x the time)
-    rng = np.random.default_rng(0)
-    jitter = [rng.uniform(-0.12, 0.12, len(d)) for d in data]  # same draws as one per group
-    px = np.concatenate([i + j for i, j in enumerate(jitter)]) if data else np.array([])
-    py = np.concatenate(data) if data else np.array([])
-    pc = [c for d, c in zip(data, COLORS * 4, strict=False) for _ in range(len(d))]
-    if len(py):
-        ax.scatter(px, py, s=18, c=pc, zorder=3, edgecolor="white", linewidth=0.5)
-    have = [i for i, d in enumerate(data) if len(d)]
-    if have:
-        means = [data[i].mean() for i in have]
-        sems = [data[i].std(ddof=1) / np.sqrt(len(data[i])) if len(data[i]) > 1 else 0.0
-                for i in have]
-        ax.errorbar(np.asarray(have) + 0.32, means, yerr=sems, fmt="D", color="black", ms=4,
-                    capsize=3, lw=1, linestyle="none")
+    _points_and_means(ax, data)
     set_group_ticks(ax, pos, group_tick_labels(groups, group_by))
     ax.set_xlabel(group_title(group_by), fontsize=8)
     ax.set_ylabel(LABELS.get(prop, prop))
     ax.spines[["top", "right"]].set_visible(False)
     if pairwise is not None and len(pairwise):
-        sub = pairwise[(pairwise["property"] == prop) & (pairwise["p"] < alpha_level)]
-        allv = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) else \
-            np.array([0.0, 1.0])
-        top, span = allv.max(), np.ptp(allv) or 1.0
-        level = 0
-        for r in sub.itertuples():
-            i, j = groups.index(str(r.group_a)), groups.index(str(r.group_b))
-            y = top + span * (0.08 + 0.11 * level)
-            ax.plot([i, i, j, j], [y - span * 0.02, y, y, y - span * 0.02], color="black", lw=0.9)
-            stars = "***" if r.p < 0.001 else "**" if r.p < 0.01 else "*"
-            ax.text((i + j) / 2, y, f"{stars} p={r.p:.3f}", ha="center", va="bottom",
-                    fontsize=7)
-            level += 1
-        ax.set_ylim(top=top + span * (0.15 + 0.11 * level))
+        _significance_brackets(ax, pairwise, prop, groups, data, alpha_level)
     ax.set_title("box: median & quartiles; ◆ mean ± SEM", fontsize=7, loc="left", color="0.35")
     return ax
 
