@@ -409,7 +409,7 @@ def _predictions(res: FitResult, asked: Sequence[float] | None, max_strain: floa
     Each rate's curve stops at the strain measured at its nearest fitted rate, unless
     ``max_strain`` (fraction, ``--max-strain``) asks for more (rows beyond the data are then
     marked extrapolated)."""
-    tested = sorted({float(r) for r in res.settings["rates_per_s"]})
+    tested = sorted({float(r) for r in res.settings.fitted_rates_per_s})
     rates = tuple(asked or default_prediction_rates(tested))
     predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:
@@ -506,7 +506,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                                             compare and loro_ok)
     res, res_paper = _main_fit(st, fs, analyses, paper_fit, say)
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
-                         res_paper.settings["reference_length_mm"], origin=origin)
+                         res_paper.settings.reference_length_mm, origin=origin)
     rates, predictions, notes = _predictions(res, prediction_rates or
                                              report_settings.prediction_rates_per_s,
                                              max_strain, band, say)

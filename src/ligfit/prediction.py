@@ -46,14 +46,14 @@ STRAIN_TOLERANCE = 0.01
 
 
 def _rates(result: Any) -> list[float]:
-    return sorted({float(r) for r in (result.settings.get("rates_per_s") or [])})
+    return sorted({float(r) for r in result.settings.fitted_rates_per_s})
 
 
 def strain_limits(result: Any) -> tuple[dict[float, float], str]:
     """The largest engineering strain measured per fitted rate, and a note when FIT.json
     does not record it (then the fit's ``max_strain`` stands for every rate)."""
-    pairs = result.settings.get("strain_reached_by_rate")
-    ms = result.settings.get("max_strain")
+    pairs = result.settings.strain_reached_by_rate
+    ms = result.settings.max_strain
     if pairs:
         # a curve that reached the cut-off (to its last sample step) was cut there, not
         # ended: its data go at least to the cut-off
@@ -170,8 +170,8 @@ def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: floa
     (frame, simulation, notes)
         ``notes``: every warning of the prediction and its band, in words.
     """
-    A = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
-    L = length_mm if length_mm is not None else result.settings["reference_length_mm"]
+    A = area_mm2 if area_mm2 is not None else result.settings.reference_area_mm2
+    L = length_mm if length_mm is not None else result.settings.reference_length_mm
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # returned as notes
         sim = result.predict(strain_rate_per_s, max_strain, area_mm2=A, length_mm=L,
@@ -223,7 +223,7 @@ def prediction_table(result: Any, rates: Sequence[float], max_strain: float | No
     _, old = strain_limits(result)
     if old:
         notes.append(f"predictions: {old}")
-    fit_ms = float(result.settings.get("max_strain") or 0.3)
+    fit_ms = float(result.settings.max_strain or DEFAULT_MAX_STRAIN)
     for r in sorted(set(tested) | {float(x) for x in rates}):
         ext = extrapolation(result, r, None)
         end = max_strain if max_strain is not None else (
@@ -259,7 +259,7 @@ def geometry_warnings(result: Any, area_mm2: float | None, length_mm: float | No
     out = []
     for opt, v, key, unit in ((names[0], area_mm2, "reference_area_mm2", "mm²"),
                               (names[1], length_mm, "reference_length_mm", "mm")):
-        note = geometry_off(opt, v, float(result.settings.get(key) or 0.0), unit,
+        note = geometry_off(opt, v, float(getattr(result.settings, key) or 0.0), unit,
                             "the fitted specimens' average") if v is not None else None
         if note:
             out.append(f"{note} The prediction scales with it")
@@ -370,8 +370,8 @@ def predict_specimen(result: Any, strain_rate_per_s: float | None = None,
     if history is not None:
         raw = read_curve(history, history=True)  # time and elongation; no force needed
         proto = Measured(raw.channels["time"], raw.channels["elongation"])
-    area = area_mm2 if area_mm2 is not None else result.settings["reference_area_mm2"]
-    length = length_mm if length_mm is not None else result.settings["reference_length_mm"]
+    area = area_mm2 if area_mm2 is not None else result.settings.reference_area_mm2
+    length = length_mm if length_mm is not None else result.settings.reference_length_mm
     defaulted = [nm for nm, v in zip(names, (area_mm2, length_mm), strict=True) if v is None]
     df, sim, pred_notes = predict_frame(result, strain_rate_per_s, max_strain, area_mm2=area,
                                         length_mm=length, protocol=proto, n=n, band=band)
@@ -386,5 +386,5 @@ def predict_specimen(result: Any, strain_rate_per_s: float | None = None,
     return SpecimenPrediction(
         table=df, simulation=sim, area_mm2=area, length_mm=length, defaulted=defaulted,
         warnings=list(sim.meta.get("warnings", [])) + notes + band_notes, old_fit=old_fit,
-        synthetic=result.settings.get("data") == "SYNTHETIC", max_strain=max_strain,
+        synthetic=result.settings.synthetic, max_strain=max_strain,
         band=band)

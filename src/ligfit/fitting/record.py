@@ -12,6 +12,7 @@ from typing import Any, Protocol
 
 from ..models.base import Model
 from ..simulate import Simulation
+from .conditions import FitConditions
 
 
 class FitRecord(Protocol):
@@ -21,7 +22,7 @@ class FitRecord(Protocol):
     def model(self) -> Model: ...
 
     @property
-    def settings(self) -> dict[str, Any]: ...
+    def settings(self) -> FitConditions: ...
 
     @property
     def curves(self) -> list[dict[str, Any]]: ...
@@ -40,6 +41,30 @@ class FitRecord(Protocol):
 
     @property
     def parameters(self) -> dict[str, Any]: ...
+
+    @property
+    def goodness(self) -> dict[str, float]: ...
+
+    @property
+    def correlation(self) -> dict[str, dict[str, float]]: ...
+
+    @property
+    def combinations(self) -> list[dict[str, Any]]: ...
+
+    @property
+    def success(self) -> bool: ...
+
+    @property
+    def message(self) -> str: ...
+
+    @property
+    def nfev(self) -> int: ...
+
+    @property
+    def aic(self) -> float: ...
+
+    @property
+    def bic(self) -> float: ...
 
     def extrapolation(self, strain_rate_per_s: float | None = None,
                       max_strain: float | None = None) -> list[str]: ...

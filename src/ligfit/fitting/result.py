@@ -9,27 +9,22 @@ a default.
 
 from __future__ import annotations
 
-import json
-import math
-import warnings as _warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import ExtrapolationWarning, InputFileError, LigfitError, UnknownNameError
-from ..io.fitfile import FORMAT_VERSION, read_fit_json
-from ..io.write import atomic_write_text
+from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..models.base import Model, get_model
 from ..prediction import extrapolation
-from ..simulate import ConstantCrosshead, Simulation, simulate
+from ..simulate import Simulation
+from . import forecast
+from .conditions import FitConditions
 from .curves import FitCurve
 from .independent import validate_study
-from .noise import significant_drop
-from .population import per_specimen_table, population_band, population_report
+from .population import population_band
+from .text_report import fit_report, format_relative
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 #: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)
@@ -95,21 +90,20 @@ def _ends(v: Any) -> list[float | None] | None:
     return [None if e is None else _num(e) for e in v]
 
 
-def format_relative(rel: float) -> str:
-    """A relative error a person can read: '3.1 %', '> 1000 %', 'n/a'."""
-    if not math.isfinite(rel):
-        return "n/a"
-    if rel > 10:
-        return "> 1000 %"
-    return f"{rel * 100:.2g} %" if rel < 0.01 else f"{rel * 100:.1f} %"
-
-
-def _fmt_ci(ci: list[float | None] | None) -> str:
-    if not ci:
-        return "[–]"
-    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
-    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
-    return f"[{lo}, {hi}]"
+def _parameter(raw: dict[str, Any], unit: str) -> FitParameter:
+    """One checked FIT.json parameter (:func:`ligfit.io.fitfile.check_fit`) as a record."""
+    v = _num(raw["value"])
+    kw: dict[str, Any] = {"value": v, "stderr": _num(raw.get("stderr", 0.0)),
+                          "ci95": _ends(raw.get("ci95")) or [v, v],
+                          "unit": str(raw.get("unit", unit)),
+                          "fixed": bool(raw.get("fixed", False))}
+    kw.update({k: str(raw[k]) for k in ("at_bound", "scale", "ci_method")
+               if raw.get(k) is not None})
+    kw.update({k: _ends(raw.get(k)) for k in ("asymptotic_ci95", "profile_ci95",
+                                               "bootstrap_ci95")})
+    if raw.get("bootstrap_stderr") is not None:
+        kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
+    return FitParameter(**kw)
 
 
 @dataclass(frozen=True)
@@ -127,7 +121,7 @@ class FitResult:
     correlation: dict[str, dict[str, float]]
     goodness: dict[str, float]
     curves: list[dict[str, Any]]
-    settings: dict[str, Any]
+    settings: FitConditions
     success: bool = True
     message: str = ""
     nfev: int = 0
@@ -151,6 +145,7 @@ class FitResult:
                 known = {f.name for f in fields(FitParameter)}
                 conv[k] = FitParameter(**{a: b for a, b in dict(p).items() if a in known})
         object.__setattr__(self, "parameters", conv)
+        object.__setattr__(self, "settings", FitConditions.coerce(self.settings))
 
     @property
     def model_name(self) -> str:
@@ -171,66 +166,20 @@ class FitResult:
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301, what: str = "predict"
                 ) -> tuple[float, float, Any]:
-        """Area (mm²), length (mm) and loading protocol of a prediction.
-
-        Area and length default to the fit's reference geometry; without a protocol, a
-        constant crosshead ramp at the nominal ``strain_rate_per_s`` to ``max_strain``.
-        ``what`` names the caller in the error for a missing or non-positive rate.
-        """
-        A = area_mm2 if area_mm2 is not None else self.settings["reference_area_mm2"]
-        L = length_mm if length_mm is not None else self.settings["reference_length_mm"]
-        if protocol is None:
-            if strain_rate_per_s is None or not strain_rate_per_s > 0:
-                raise LigfitError(f"{what} needs a positive strain_rate_per_s or a protocol")
-            protocol = ConstantCrosshead(strain_rate_per_s, max_strain=max_strain, n=n)
-        return A, L, protocol
+        """Area (mm²), length (mm) and loading protocol of a prediction
+        (:func:`ligfit.fitting.forecast.loading`)."""
+        return forecast.loading(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                length_mm=length_mm, protocol=protocol, n=n, what=what)
 
     def predict(self, strain_rate_per_s: float | None = None,
                 max_strain: float = DEFAULT_MAX_STRAIN, *,
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
-        """Force-elongation at a nominal rate (constant crosshead speed) or any protocol.
-
-        Area and length default to the fit's reference geometry.  A prediction outside the
-        fitted rates (factor > 2) or strains issues an :class:`ExtrapolationWarning` and
-        sets ``meta["extrapolated"] = True``; ``meta["warnings"]`` lists every note
-        (also a positive force that decreases with elongation along a ramp).
-        """
-        A, L, protocol = self.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
-                                      length_mm=length_mm, protocol=protocol, n=n)
-        sim = simulate(self.model, protocol, area_mm2=A, length_mm=L)
-        eng = sim.elongation_mm / L
-        if strain_rate_per_s is None:
-            pos = sim.log_strain_rate_per_s[sim.log_strain_rate_per_s > 0]
-            rate = float(pos.max()) if len(pos) else None
-        else:
-            rate = float(strain_rate_per_s)
-        notes = self.extrapolation(rate, float(eng.max()) if len(eng) else None)
-        extrapolated = bool(notes)
-        F = sim.force_N
-        # once per curve, and only a fall larger than the noise the history puts into it
-        drop = significant_drop(sim.elongation_mm, F)
-        if drop is not None:
-            j, i, noise = drop
-            # along a measured history that slows down, the rate-dependent part of the force
-            # falls with the rate: that is the history, not a softening material
-            r = np.asarray(sim.log_strain_rate_per_s, float)
-            slowing = r.size > i and r[i] < 0.8 * float(np.max(r[: i + 1]))
-            why = ("the history's strain rate falls there (to "
-                   f"{r[i] / max(float(np.max(r[: i + 1])), 1e-300):.0%} of its peak), and the "
-                   "rate-dependent part of the force with it" if slowing else
-                   "the fitted parameters give a softening curve there")
-            notes.append(f"the predicted force decreases with elongation along the loading "
-                         f"ramp from {sim.elongation_mm[j]:.3g} mm to "
-                         f"{sim.elongation_mm[i]:.3g} mm ({F[j]:.4g} N to {F[i]:.4g} N, "
-                         f"a fall of {F[j] - F[i]:.3g} N against a noise of {noise:.2g} N): "
-                         f"{why}")
-        for msg in notes:
-            _warnings.warn(msg, ExtrapolationWarning if msg.startswith("extrapolation")
-                           else UserWarning, stacklevel=2)
-        sim.meta["extrapolated"] = extrapolated
-        sim.meta["warnings"] = notes
-        return sim
+        """Force-elongation at a nominal rate (constant crosshead speed) or any protocol
+        (:func:`ligfit.fitting.forecast.predict`: area and length default to the fit's
+        reference geometry; an extrapolation warns and sets ``meta["extrapolated"]``)."""
+        return forecast.predict(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
+                                length_mm=length_mm, protocol=protocol, n=n)
 
     def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
              max_strain: float = DEFAULT_MAX_STRAIN, **kwargs: Any) -> tuple[Any, Any, Any]:
@@ -249,7 +198,8 @@ class FitResult:
         return {"model": self.model.name,
                 "parameters": {k: p.to_dict() for k, p in self.parameters.items()},
                 "correlation": self.correlation, "goodness": self.goodness,
-                "curves": self.curves, "settings": self.settings, "success": self.success,
+                "curves": self.curves, "settings": self.settings.to_dict(),
+                "success": self.success,
                 "message": self.message, "nfev": self.nfev, "aic": self.aic, "bic": self.bic,
                 "condition_number": self.condition_number, "warnings": self.warnings,
                 "identifiability": self.identifiability,
@@ -259,10 +209,10 @@ class FitResult:
                 **({"specimens": self.specimens} if self.specimens else {})}
 
     def to_json(self, path: Path | str | None = None) -> str:
-        text = json.dumps(_clean(self.to_dict()), indent=2, allow_nan=False)
-        if path is not None:
-            atomic_write_text(path, text + "\n")
-        return text
+        """FIT.json text of :meth:`to_dict`, written atomically to ``path`` if given
+        (:func:`ligfit.io.fitfile.write_fit_json`)."""
+        d = self.to_dict()
+        return fit_json_text(d) if path is None else write_fit_json(d, path)
 
     @classmethod
     def from_json(cls, path: Path | str) -> FitResult:
@@ -271,91 +221,29 @@ class FitResult:
         Read bounded and checked field by field first
         (:func:`ligfit.io.fitfile.read_fit_json`).
         """
-        return cls.from_dict(read_fit_json(path), path)
+        return cls._from_checked(read_fit_json(path))
 
     @classmethod
     def from_dict(cls, d: Any, source: Path | str = "FIT.json") -> FitResult:
-        fix = "give a FIT.json written by 'ligfit fit' (or rerun it)"
-        if not isinstance(d, dict):
-            raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", fix)
-        if "model" not in d:
-            raise InputFileError(source, "has no 'model'", fix)
-        try:
-            mcls = get_model(str(d["model"]))
-        except UnknownNameError as exc:
-            raise InputFileError(source, str(exc), fix) from None
-        params_in = d.get("parameters")
-        if not isinstance(params_in, dict):
-            raise InputFileError(source, "has no 'parameters' object", fix)
-        table = {q.name: q for q in mcls.parameter_table}
-        extra = set(params_in) - set(table)
-        if extra:
-            raise InputFileError(source, f"parameter(s) {', '.join(sorted(extra))} are not "
-                                 f"parameters of {mcls.name}", fix)
-        params: dict[str, FitParameter] = {}
-        for name, q in table.items():
-            where = f"parameters.{name}"
-            if name not in params_in or not isinstance(params_in[name], dict):
-                raise InputFileError(source, f"{mcls.name} parameter '{name}' is missing", fix,
-                                     where)
-            raw = params_in[name]
-            try:
-                v = _num(raw.get("value"))
-                if not math.isfinite(v):
-                    raise TypeError("value is not a finite number")
-                if not q.lower <= v <= q.upper:
-                    raise InputFileError(source, f"{name} = {v:g} is outside its domain "
-                                         f"[{q.lower:g}, {q.upper:g}]", fix, where)
-                kw: dict[str, Any] = {"value": v, "stderr": _num(raw.get("stderr", 0.0)),
-                                      "ci95": _ends(raw.get("ci95")) or [v, v],
-                                      "unit": str(raw.get("unit", q.unit)),
-                                      "fixed": bool(raw.get("fixed", False))}
-                for k in ("at_bound", "scale", "ci_method"):
-                    if raw.get(k) is not None:
-                        kw[k] = str(raw[k])
-                for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95"):
-                    kw[k] = _ends(raw.get(k))
-                if raw.get("bootstrap_stderr") is not None:
-                    kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
-            except InputFileError:
-                raise
-            except (TypeError, ValueError) as exc:
-                raise InputFileError(source, f"bad value ({exc})", fix, where) from None
-            params[name] = FitParameter(**kw)
-        settings = d.get("settings")
-        if not isinstance(settings, dict):
-            raise InputFileError(source, "has no 'settings' object", fix)
-        for k in ("reference_area_mm2", "reference_length_mm", "max_strain"):
-            if k == "max_strain" and settings.get(k) is None:
-                continue
-            try:
-                val = _num(settings.get(k))
-                if not (math.isfinite(val) and val > 0):
-                    raise TypeError
-            except TypeError:
-                raise InputFileError(source, f"settings.{k} must be a positive number; found "
-                                     f"{settings.get(k)!r}", fix) from None
-        rates = settings.get("rates_per_s", [])
-        if not (isinstance(rates, list) and all(
-                isinstance(r, int | float) and not isinstance(r, bool) and math.isfinite(r)
-                and r > 0 for r in rates)):
-            raise InputFileError(source, "settings.rates_per_s must be a list of positive "
-                                 f"strain rates (1/s); found {rates!r}", fix)
-        model = mcls(**{k: p.value for k, p in params.items()})
+        """The result of a FIT.json mapping, checked field by field first
+        (:func:`ligfit.io.fitfile.check_fit`: unknown model, a missing, non-numeric or
+        out-of-domain parameter, a bad setting is one :class:`InputFileError`)."""
+        return cls._from_checked(check_fit(d, source))
 
-        def num_or_nan(k: str) -> float:
-            try:
-                return _num(d.get(k))
-            except TypeError:
-                raise InputFileError(source, f"'{k}' must be a number", fix) from None
-
-        return cls(model=model, parameters=params, correlation=d.get("correlation") or {},
+    @classmethod
+    def _from_checked(cls, d: dict[str, Any]) -> FitResult:
+        mcls = get_model(str(d["model"]))
+        params = {q.name: _parameter(d["parameters"][q.name], q.unit)
+                  for q in mcls.parameter_table}
+        return cls(model=mcls(**{k: p.value for k, p in params.items()}), parameters=params,
+                   correlation=d.get("correlation") or {},
                    goodness={k: (float("nan") if v is None else v)
                              for k, v in (d.get("goodness") or {}).items()},
-                   curves=list(d.get("curves") or []), settings=settings,
+                   curves=list(d.get("curves") or []),
+                   settings=FitConditions.from_dict(d["settings"]),
                    success=bool(d.get("success", True)), message=str(d.get("message", "")),
-                   nfev=int(d.get("nfev") or 0), aic=num_or_nan("aic"), bic=num_or_nan("bic"),
-                   condition_number=num_or_nan("condition_number"),
+                   nfev=int(d.get("nfev") or 0), aic=_num(d.get("aic")),
+                   bic=_num(d.get("bic")), condition_number=_num(d.get("condition_number")),
                    warnings=[str(w) for w in d.get("warnings") or []],
                    combinations=list(d.get("well_determined") or []),
                    identifiability=dict(d.get("identifiability") or {}),
@@ -363,81 +251,12 @@ class FitResult:
                    specimens=list(d.get("specimens") or []))
 
     def report(self) -> str:
-        """A plain-text fit report (parameters, intervals, identifiability, goodness, warnings)."""
-        s = self.settings
-        lines = [f"[[Model]] {self.model.name}  ({self.model.reference})",
-                 "[[Fit statistics]]",
-                 f"    data: {'SYNTHETIC, ' if s.get('data') == 'SYNTHETIC' else ''}"
-                 f"{len(self.curves)} curves, {self.goodness.get('n', '?')} points, "
-                 f"max strain {s.get('max_strain')}, mode {s.get('mode')}, rate "
-                 f"{s.get('rate_definition')}, origin {s.get('origin', 'recorded')}",
-                 f"    samples used: {s.get('samples', 'as prepared')}",
-                 f"    converged: {self.success} ({self.message}); function evals {self.nfev}",
-                 f"    R² {self.goodness.get('r2', float('nan')):.4f}   RMSE "
-                 f"{self.goodness.get('rmse_N', float('nan')):.3g} N   NRMSE "
-                 f"{self.goodness.get('nrmse', float('nan')):.3g}   AIC {self.aic:.1f}   "
-                 f"BIC {self.bic:.1f}",
-                 "[[Parameters]]  value ± stderr (relative) [95 % interval]"]
-        for name, p in self.parameters.items():
-            if p.fixed:
-                lines.append(f"    {name:<18} {p.value:.6g} {p.unit}  (fixed)")
-                continue
-            rel = abs(p.stderr / p.value) if p.value else float("nan")
-            line = (f"    {name:<18} {p.value:.6g} ± {p.stderr:.3g} ({format_relative(rel)}) "
-                    f"{_fmt_ci(p.ci95)} {p.unit} ({p.ci_method}")
-            line += f", {p.scale} scale)" if p.ci_method == "asymptotic" else ")"
-            if p.bootstrap_ci95:
-                line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)}"
-            if p.at_bound:
-                line += f"  AT {p.at_bound.upper()} BOUND"
-            lines.append(line)
-        ident = self.identifiability.get("statement")
-        if ident:
-            lines.append("[[Identifiability]]")
-            lines.append(f"    {ident}")
-        if self.combinations:
-            lines.append("[[Best determined]]")
-            for c in self.combinations:
-                lines.append(f"    {c['expression']} = {c['value']:.6g} ± {c['stderr']:.3g} "
-                             f"({format_relative(c['relative_stderr'])})")
-        lines.append("[[Correlations]] (|r| > 0.5)")
-        seen = set()
-        for a, row in self.correlation.items():
-            for b, r in row.items():
-                if a != b and (b, a) not in seen and r is not None and abs(r) > 0.5:
-                    seen.add((a, b))
-                    lines.append(f"    C({a}, {b}) = {r:+.4f}")
-        if self.warnings:
-            lines.append("[[Warnings]]")
-            lines.extend(f"    {w}" for w in self.warnings)
-        lines.append("[[Curves]]  (goodness on the samples used, export elongation frame)")
-        for c in self.curves:
-            org = c.get("origin_mm")
-            o = "" if org is None else f"  origin {org:.3g} mm"
-            if c.get("origin_stderr_mm") is not None:
-                o += f" ± {c['origin_stderr_mm']:.2g}"
-            r2 = c.get("r2")
-            r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
-            lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
-                         f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
-                         f"{c['nrmse']:.3g}{o}")
-        if self.population or self.settings.get("per_specimen"):
-            lines.append(population_report(self) if self.population
-                         else per_specimen_table(self))
-        return "\n".join(lines)
+        """A plain-text fit report (:func:`ligfit.fitting.text_report.fit_report`)."""
+        return fit_report(self)
 
 
 def _version() -> str:
     return __version__
 
 
-def _clean(o: Any) -> Any:
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.generic):
-        o = o.item()
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
+__all__ = ["FitParameter", "FitResult", "format_relative"]

@@ -164,7 +164,7 @@ def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:
 def fit_name(result: FitResult) -> str:
     """Which fit a panel shows: the paper-mode fit (the rate-average curves, fit_paper_mode.json)
     or the specimen fit (every specimen's own curve, fit.json)."""
-    return ("paper-mode fit (rate averages)" if result.settings.get("mode") == "paper"
+    return ("paper-mode fit (rate averages)" if result.settings.mode == "paper"
             else "specimen fit")
 
 
@@ -173,8 +173,8 @@ def plot_fit(average: pd.DataFrame, result: FitResult, study: Any = None,
              ax: Axes | None = None) -> Axes:
     """Average experimental curve ± SD per rate with the fitted model (cf. Fig 6)."""
     ax = _ax(ax, (5.2, 3.8))
-    A = result.settings["reference_area_mm2"]
-    L = result.settings["reference_length_mm"]
+    A = result.settings.reference_area_mm2
+    L = result.settings.reference_length_mm
     # one average per (group, rate) cell: a treatment tested at several rates is never pooled
     keys = ["group", "strain_rate_per_s"] if "strain_rate_per_s" in average.columns \
         else ["group"]
@@ -236,7 +236,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     if table is None:
         table, _ = prediction_table(result, rates, max_strain, band=band if
                                     result.population else None)
-    tested = result.settings.get("rates_per_s", [])
+    tested = result.settings.fitted_rates_per_s
     allr = sorted(set(table["strain_rate_per_s"].astype(float)))
     colors = sequential_colors(len(allr))
     for k, r in enumerate(allr):
@@ -267,7 +267,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
     ax.set_xlabel("Elongation (mm)")
     ax.set_ylabel("Force (N)")
     ax.legend(frameon=False, fontsize=7)
-    A, L = result.settings["reference_area_mm2"], result.settings["reference_length_mm"]
+    A, L = result.settings.reference_area_mm2, result.settings.reference_length_mm
     # three significant digits: an area of 0.0755 mm² is not "0.1 mm²"
     ax.set_title(f"{fit_name(result)}: {result.model.name}, A = {A:.3g} mm², L0 = {L:.3g} mm",
                  fontsize=7, loc="left", color="0.35")

@@ -94,7 +94,7 @@ def _draw_fit(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
     plt, _, kept, save_marked = _context(o)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     plot_fit(o.average, o.fit_paper or o.fit, kept, ax=axes[0])
-    plot_predictions(o.fit, o.prediction_rates, o.fit.settings["max_strain"], ax=axes[1],
+    plot_predictions(o.fit, o.prediction_rates, o.fit.settings.max_strain, ax=axes[1],
                      band=o.band, table=o.predictions)
     fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.3, wspace=0.8)
     return save_marked(fig, "fit", formats)
