@@ -1,37 +1,55 @@
-"""Decoding and table discovery for delimited testing-machine exports.
+"""Finding the data table of a delimited testing-machine export.
 
 Real exports put a metadata block, a name row and sometimes a unit row before the
-numbers; they use ``,``, ``;``, TAB or spaces between fields, decimal points or
-commas, and UTF-8, cp1252 or Shift-JIS.  :func:`decode` and :func:`find_table`
-turn such a file into a :class:`Table` of floats plus the header and metadata,
-without being told the layout.
+numbers; they use ``,``, ``;``, TAB or spaces between fields and decimal points or
+commas.  :func:`find_table` turns such a text into a :class:`Table` of floats plus the
+header and metadata, without being told the layout, in steps that each do one job:
+sniff the separator, classify every line (numeric or not, and its field count), group
+numeric lines into blocks, choose the block, read its header rows above it, and read the
+lines above the header as ``key = value`` metadata.
+
+Decoding bytes to text is :mod:`ligfit.io.decoding` (:func:`decode`, :func:`decode_detected`
+and :func:`mojibake_hint` are re-exported here, where they always were); splitting rows
+into cells and cells into numbers is :mod:`ligfit.io.tokens`.
 """
 
 from __future__ import annotations
 
-import csv
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import NamedTuple
 
 import numpy as np
 
-if TYPE_CHECKING:
-    import pandas as pd
-
 from ..errors import InputFileError
-from .units import is_unit, nfkc
+from .decoding import (
+    CJK_WORDS,
+    CONTROL,
+    LEGACY_ENCODINGS,
+    decode,
+    decode_detected,
+    mojibake_hint,
+)
+from .tokens import (
+    MISSING,
+    count_fields,
+    detect_decimal,
+    is_number,
+    is_unit_row,
+    mostly_numeric,
+    parse_block,
+    row_regex,
+    split_rows,
+    to_float,
+    trim,
+)
+from .units import is_unit
 
-_JAPANESE = re.compile(r"[\u3040-\u30ff\u4e00-\u9fff\uff66-\uff9f]")
-#: Control characters other than tab, line feed, vertical tab, form feed and carriage return.
-_CONTROL = re.compile(r"[\x00-\x08\x0e-\x1f]")
-_NUM_DOT = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
-_NUM_COMMA = re.compile(r"^[+-]?(?:\d+,?\d*|,\d+)(?:[eE][+-]?\d+)?$")
-_THOUSANDS_DOT = re.compile(r"^[+-]?\d{1,3}(?:,\d{3})+(?:\.\d*)?$")
-_THOUSANDS_COMMA = re.compile(r"^[+-]?\d{1,3}(?:\.\d{3})+(?:,\d*)?$")
-_MISSING = {"", "nan", "na", "n/a", "-nan", "--"}
+__all__ = ["CJK_WORDS", "COMPARABLE_BLOCK_FRACTION", "COMPARABLE_BLOCK_ROWS", "DELIMITERS",
+           "LEGACY_ENCODINGS", "SIDE_ROWS", "Table", "decode", "decode_detected",
+           "detect_decimal", "find_table", "is_unit_row", "mojibake_hint", "to_float"]
 
 DELIMITERS = ("\t", ";", ",", " ")
 
@@ -44,250 +62,13 @@ COMPARABLE_BLOCK_FRACTION = 0.1
 #: vendor samples hold one block), so it stays unnamed; a curve cut in two by a repeated
 #: header, a preconditioning record or a second test in the same file has hundreds of rows.
 COMPARABLE_BLOCK_ROWS = 20
+#: at most this many rows at the top of a data block may carry extra cells beside it
+#: (geometry typed into the first data row: ``0,0,0.1,,5.2,1.3,25``)
+SIDE_ROWS = 5
+_SEP_LINE = re.compile(r'^\ufeff?\s*"?sep=(.)"?\s*$', re.I)
 
-
-def decode(raw: bytes, path: Path | str, encoding: str | None = None) -> str:
-    """Decode an export's bytes: BOM, then UTF-8, then Shift-JIS (if Japanese), then cp1252.
-
-    Raises
-    ------
-    InputFileError
-        For an empty file, a binary file, or an encoding that does not fit.
-    """
-    return decode_detected(raw, path, encoding)[0]
-
-
-def decode_detected(raw: bytes, path: Path | str, encoding: str | None = None
-                    ) -> tuple[str, str]:
-    """:func:`decode`, also returning the encoding used (and how it was chosen).
-
-    Detection: a byte-order mark (UTF-8, UTF-16), UTF-16 without one (every other byte
-    NUL), strict UTF-8, then the candidates of :data:`LEGACY_ENCODINGS` (Shift-JIS,
-    GB18030, cp949, cp1252) judged by :func:`_plausibility`; latin-1 as the last resort.
-    NUL and other control bytes up to 1 % of the text are kept here (the table finder
-    removes them with a note); more is a binary file.
-    """
-    if not raw.strip():
-        raise InputFileError(path, "the file is empty", "export the test data again")
-    if encoding:
-        try:
-            return raw.decode(encoding), f"{encoding} (as asked)"
-        except (UnicodeDecodeError, LookupError) as exc:
-            raise InputFileError(
-                path, f"cannot be decoded as {encoding} ({exc.__class__.__name__})",
-                "set the right [import] encoding in the manifest (or --encoding) or remove "
-                "it to detect it",
-            ) from None
-    if raw.startswith(b"\xef\xbb\xbf"):
-        text, enc = raw[3:].decode("utf-8", errors="replace"), "utf-8 (byte-order mark)"
-    elif raw.startswith((b"\xff\xfe", b"\xfe\xff")):
-        text, enc = raw.decode("utf-16", errors="replace"), "utf-16 (byte-order mark)"
-    elif (bom_less := _utf16_without_bom(raw)) is not None:
-        text, enc = raw.decode(bom_less, errors="replace"), f"{bom_less} (no byte-order mark)"
-    else:
-        try:
-            text, enc = raw.decode("utf-8"), "utf-8"
-        except UnicodeDecodeError:
-            text, enc = _decode_legacy(raw)
-    sample = text[:65536]
-    controls = len(_CONTROL.findall(sample))
-    if controls > 0.01 * len(sample):
-        raise InputFileError(path, "is a binary file, not a text export",
-                             "export the curve as CSV or text from the testing software")
-    return text, enc
-
-
-#: Legacy (non-UTF) encodings tried when a file is not UTF-8, in order of preference on a tie.
-LEGACY_ENCODINGS = ("shift_jis", "gb18030", "cp949", "cp1252")
-#: Channel names and units whose presence in a decoding is strong evidence for it
-#: (Japanese, Chinese and Korean exports), after NFKC normalisation.
-CJK_WORDS = ("試験力", "荷重", "ストローク", "変位", "時間", "経過時間", "ひずみ", "応力", "伸び",
-             "时间", "位移", "变形", "负荷", "应变", "应力", "试验力", "伸长", "力",
-             "시간", "변위", "하중", "응력", "변형률", "秒")
-_HAN = re.compile(r"[\u4e00-\u9fff]")
-_KANA = re.compile(r"[\u3040-\u30ff]")
-_HALF_KANA = re.compile(r"[\uff66-\uff9f]")
-_HANGUL = re.compile(r"[\uac00-\ud7a3]")
-_HALF_KANA_WORD = re.compile(r"[\uff66-\uff9f]{2,}")
-#: symbols of Western exports that stand alone (``± 0.5``, ``23 °C``)
-_WESTERN_SYMBOLS = frozenset("°±µ²³·×÷§")
-_ENC_NAMES = {"shift_jis": "shift_jis (Japanese)", "gb18030": "gb18030 (Chinese, GBK)",
-              "cp949": "cp949 (Korean)", "cp1252": "cp1252 (Western European)"}
-
-
-def _utf16_without_bom(raw: bytes) -> str | None:
-    """``utf-16-le``/``-be`` when nearly every other byte of the head is NUL, else None."""
-    head = raw[:4096]
-    if len(head) < 8:
-        return None
-    even, odd = head[0::2], head[1::2]
-    if odd.count(0) > 0.6 * len(odd) and even.count(0) < 0.1 * len(even):
-        return "utf-16-le"
-    if even.count(0) > 0.6 * len(even) and odd.count(0) < 0.1 * len(odd):
-        return "utf-16-be"
-    return None
-
-
-def _plausibility(text: str, encoding: str) -> float:
-    """How much ``text`` looks like real text in ``encoding`` (0 .. 1).
-
-    Mojibake mixes scripts inside one word: a Chinese character between Latin letters
-    (cp1252 ``Prüfzeit`` read as GB18030), half-width katakana beside kanji (GBK read as
-    Shift-JIS), accented capitals and symbols with no Latin letter beside them (GBK read as
-    cp1252, ``Ê±¼ä``).  The score is the fraction of non-ASCII characters that sit in a
-    word of one script (CJK decodings), or next to an ASCII letter (cp1252; a symbol such as
-    ``°`` or ``±`` between ASCII characters).
-    """
-    chars = [(i, ch) for i, ch in enumerate(text[:65536]) if ord(ch) > 127]
-    if not chars:
-        return 1.0
-    good = 0
-    for i, ch in chars:
-        left = text[i - 1] if i > 0 else " "
-        right = text[i + 1] if i + 1 < len(text) else " "
-        if encoding == "cp1252":
-            if ch in _WESTERN_SYMBOLS:  # '± 0.5', '23 °C', 'µm': not beside other bytes
-                good += left.isascii() and right.isascii()
-            else:  # a letter of a word: 'Prüfzeit', 'Länge'
-                good += (left.isascii() and left.isalpha()) or (right.isascii()
-                                                                and right.isalpha())
-        else:
-            latin = (left.isascii() and left.isalpha()) or (right.isascii() and right.isalpha())
-            mixed = bool(_HALF_KANA.match(ch)) and bool(
-                _HAN.match(left) or _HAN.match(right)) or bool(_HAN.match(ch)) and bool(
-                _HALF_KANA.match(left) or _HALF_KANA.match(right))
-            good += not latin and not mixed and not 0x80 <= ord(ch) < 0x100
-    return good / len(chars)
-
-
-def _decode_legacy(raw: bytes) -> tuple[str, str]:
-    """Pick the legacy encoding of a non-UTF-8 export (see :func:`decode_detected`).
-
-    The choice is made on the head of the file (256 kB, cut at a line end); the whole file
-    is then decoded once with it (or, should a later byte not fit, the next that does).
-    """
-    head = raw[:262144]
-    if len(raw) > len(head) and b"\n" in head:
-        head = head[:head.rindex(b"\n") + 1]
-    text, enc, name = _choose_legacy(head)
-    if len(head) == len(raw):
-        return text, name
-    order = [enc, *(e for e in LEGACY_ENCODINGS if e != enc), "latin-1"]
-    for e in order:
-        try:
-            full = raw.decode(e)
-        except UnicodeDecodeError:
-            continue
-        return full, name if e == enc else f"{e} (not UTF-8; {enc} fits the head only)"
-    return raw.decode("latin-1"), "latin-1 (not UTF-8 or cp1252)"  # pragma: no cover
-
-
-def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
-    """(text, codec, description) of the best legacy decoding of ``raw``."""
-    decoded: dict[str, str] = {}
-    for enc in LEGACY_ENCODINGS:
-        try:
-            decoded[enc] = raw.decode(enc)
-        except UnicodeDecodeError:
-            continue
-    if not decoded:
-        return raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)"
-    words = {e: sum(nfkc(t[:65536]).count(w) for w in CJK_WORDS) for e, t in decoded.items()
-             if e != "cp1252"}
-    if words and max(words.values()) > 0:
-        best = max(words, key=lambda e: (words[e], _plausibility(decoded[e], e)))
-        return (decoded[best], best,
-                f"{_ENC_NAMES[best]}, not UTF-8: its channel names decode")
-    score = {e: _plausibility(t, e) for e, t in decoded.items()}
-    if "cp1252" in score and score["cp1252"] >= 0.5:
-        return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
-    cjk = [e for e in ("shift_jis", "gb18030") if e in score and score[e] >= 0.8 and (
-        _KANA.search(decoded[e]) if e == "shift_jis" else len(_HAN.findall(decoded[e])) >= 2)]
-    if not cjk and "shift_jis" in score and score["shift_jis"] >= 0.8 and _HALF_KANA_WORD.search(
-            decoded["shift_jis"]):
-        cjk = ["shift_jis"]
-    if cjk:
-        return decoded[cjk[0]], cjk[0], f"{_ENC_NAMES[cjk[0]]}, not UTF-8"
-    if "cp1252" in decoded:
-        return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
-    return raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)"
-
-
-def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:
-    """When ``names`` look like mojibake, the encoding they probably are in, in words.
-
-    Returns ``""`` when the names do not look garbled or no other encoding explains them.
-    """
-    joined = " ".join(names)
-    non_ascii = [c for c in joined if ord(c) > 127]
-    if not non_ascii or _plausibility(joined, "cp1252" if "cp1252" in encoding_used
-                                      or "latin" in encoding_used else "gb18030") >= 0.5:
-        if "\ufffd" not in joined:
-            return ""
-    hits: dict[str, tuple[int, float]] = {}
-    for enc in ("utf-8", *LEGACY_ENCODINGS):
-        if encoding_used.startswith(enc):
-            continue
-        try:
-            t = raw[:65536].decode(enc)
-        except UnicodeDecodeError:
-            continue
-        n = sum(nfkc(t).count(w) for w in CJK_WORDS)
-        if n:
-            hits[enc] = (n, _plausibility(t, enc))
-    if hits:
-        enc = max(hits, key=lambda e: hits[e])
-        return (f"the column names look garbled (mojibake of another encoding): the file "
-                f"is probably {_ENC_NAMES.get(enc, enc)}; set [import] encoding = "
-                f"\"{enc}\" in the manifest (or --encoding {enc})")
-    return ("the column names look garbled (mojibake): set the file's encoding with "
-            "[import] encoding in the manifest (or --encoding), e.g. gb18030, shift_jis, cp1252")
-
-
-def _split(lines: list[str], delim: str) -> list[list[str]]:
-    if delim == " ":
-        return [ln.split() for ln in lines]
-    rows = []
-    for ln in lines:
-        try:
-            row = next(csv.reader([ln], delimiter=delim, quotechar='"'))
-        except (csv.Error, StopIteration):
-            row = [ln]
-        rows.append([c.strip() for c in row])
-    return rows
-
-
-def _trim(row: list[str]) -> list[str]:
-    end = len(row)
-    while end > 0 and row[end - 1] == "":
-        end -= 1
-    return row[:end]
-
-
-def to_float(cell: str, decimal: str) -> float | None:
-    """Parse one cell; ``None`` if it is not a number, ``nan`` for a missing value."""
-    c = cell.strip().strip('"').replace("\u00a0", "").replace(" ", "")
-    if c.casefold() in _MISSING:
-        return float("nan")
-    if decimal == ",":
-        if _THOUSANDS_COMMA.match(c):
-            c = c.replace(".", "")
-        if _NUM_COMMA.match(c):
-            return float(c.replace(",", "."))
-        return None
-    if _THOUSANDS_DOT.match(c):
-        c = c.replace(",", "")
-    if _NUM_DOT.match(c):
-        return float(c)
-    if c.casefold() in {"inf", "+inf", "-inf", "infinity", "-infinity"}:
-        return float(c)
-    return None
-
-
-def _is_num_any(c: str) -> bool:
-    c = c.strip().strip('"').replace(" ", "")
-    return bool(c) and bool(_NUM_DOT.match(c) or _NUM_COMMA.match(c)
-                            or _THOUSANDS_DOT.match(c) or _THOUSANDS_COMMA.match(c))
+#: a block of lines, ``(first, stop)``: 0-based, ``stop`` excluded
+Block = tuple[int, int]
 
 
 @dataclass
@@ -308,165 +89,320 @@ class Table:
     notes: list[str] = field(default_factory=list)
 
 
-def _mostly_numeric(row: list[str]) -> bool:
-    cells = [c for c in row if c != ""]
-    if len(cells) < 2:
-        return False
-    n = sum(_is_num_any(c) or c.casefold() in _MISSING for c in cells)
-    return n * 2 >= len(cells) and n >= 2 and _is_num_any(cells[0]) or n == len(cells)
-
-
-_UNQUOTED_NUM = r"[+-]?(?:\d+[.,]?\d*|[.,]\d+)(?:[eE][+-]?\d+)?"
-#: a quoted number may carry thousands separators (Bluehill: ``"1,004.80328"``)
-_QUOTED_NUM = r'"\s*[+-]?(?:\d[\d.,\u00a0\' ]*|[.,]\d+)(?:[eE][+-]?\d+)?\s*"'
-_NUM_CELL = rf"\s*(?:{_UNQUOTED_NUM}|{_QUOTED_NUM})\s*"
-_QUOTED = re.compile(r'"[^"]*"')
-_SEP_LINE = re.compile(r'^\ufeff?\s*"?sep=(.)"?\s*$', re.I)
-_THOUSANDS_FULL = {".": re.compile(r"^[+-]?\d{1,3}(?:,\d{3})+(?:\.\d*)?(?:[eE][+-]?\d+)?$"),
-                   ",": re.compile(r"^[+-]?\d{1,3}(?:\.\d{3})+(?:,\d*)?(?:[eE][+-]?\d+)?$")}
-#: at most this many rows at the top of a data block may carry extra cells beside it
-#: (geometry typed into the first data row: ``0,0,0.1,,5.2,1.3,25``)
-SIDE_ROWS = 5
-
-
-def _row_regex(delim: str) -> re.Pattern[str]:
-    if delim == " ":
-        return re.compile(rf"^\s*{_NUM_CELL}(?:\s+{_NUM_CELL})+$")
-    d = re.escape(delim)
-    return re.compile(rf"^{_NUM_CELL}(?:{d}{_NUM_CELL})+(?:{d}\s*)*$")
-
-
-def _count_fields(line: str, delim: str) -> int:
-    """Fields of a row that the fast pattern matched; a quoted cell counts once (its
-    thousands separator is not a field separator)."""
-    if delim == " ":
-        return len(line.split())
-    s = _QUOTED.sub("0", line) if '"' in line else line
-    return len(s.rstrip().rstrip(delim).split(delim))
-
-
-def detect_decimal(cells: list[str], delim: str) -> str:
-    """The decimal character of a block's cells (after tokenising): ``'.'`` or ``','``.
-
-    A cell with both marks has its decimal mark last (``1,004.8``, ``1.004,8``); a comma
-    in a ``,``-separated file is inside quotes and is a thousands separator when every such
-    cell groups digits by three and some cell has a point; otherwise commas outnumbering
-    points mean a decimal comma.
-    """
-    comma = [c for c in cells if "," in c]
-    dot = [c for c in cells if "." in c]
-    if any(c.count(",") > 1 for c in comma):  # '1,004,800': only thousands repeat
-        return "."
-    if any(c.count(".") > 1 for c in dot):
-        return ","
-    both = [c for c in comma if "." in c]
-    if both:
-        last_dot = sum(c.rfind(".") > c.rfind(",") for c in both)
-        return "." if last_dot * 2 >= len(both) else ","
-    if not comma:
-        return "."
-    if dot and all(_THOUSANDS_FULL["."].match(c.strip('" ')) for c in comma):
-        return "."
-    if delim == ",":
-        return "," if not dot else "."
-    ncomma = sum(bool(re.match(r"^[+-]?\d*,\d+", c.strip('" '))) for c in comma)
-    ndot = sum(bool(re.match(r"^[+-]?\d*\.\d+", c.strip('" '))) for c in dot)
-    return "," if ncomma > ndot else "."
-
-
-def _numeric_column(col: pd.Series, decimal: str) -> np.ndarray:
-    """One column of cells (pandas Series of str/NaN) to floats; ValueError if a cell is not
-    a number.  The thousands separator is removed only from cells that group digits by three.
-    """
-    import pandas as pd
-
-    if decimal == ".":  # plain cells (the C reader removed quotes): no string operations
-        try:
-            return pd.to_numeric(col, errors="raise").to_numpy(float)
-        except (ValueError, TypeError):
-            pass
-    s = col.str.strip().str.strip('"').str.replace("\u00a0", "", regex=False)
-    thousands = "," if decimal == "." else "."
-    has = s.str.contains(thousands, regex=False, na=False)
-    if has.any():
-        if not s[has].str.fullmatch(_THOUSANDS_FULL[decimal].pattern[1:-1]).all():
-            raise ValueError("a separator that is not a thousands group")
-        s = s.str.replace(thousands, "", regex=False)
-    if decimal == ",":
-        s = s.str.replace(",", ".", regex=False)
-    return pd.to_numeric(s, errors="raise").to_numpy(float)
-
-
-def _parse_block(body: list[str], delim: str, decimal: str, width: int, path: Path | str,
-                 start: int) -> np.ndarray:
-    """Parse the data block with pandas' C reader; report the first bad cell exactly."""
-    import io
-
-    import pandas as pd
-
-    try:
-        df = pd.read_csv(io.StringIO("\n".join(body)), sep=r"\s+" if delim == " " else delim,
-                         header=None, quotechar='"', skipinitialspace=True,
-                         na_values=list(_MISSING), keep_default_na=True,
-                         engine="c" if delim != " " else "python", dtype=str)
-    except (pd.errors.ParserError, ValueError):
-        df = None
-    if df is not None and df.shape == (len(body), df.shape[1]) and df.shape[1] >= width:
-        try:
-            vals = np.column_stack([_numeric_column(df.iloc[:, k], decimal)
-                                    for k in range(width)])
-            if vals.shape == (len(body), width):
-                return vals
-        except (ValueError, TypeError, AttributeError):
-            pass
-    # slow path, to name the offending cell
-    out = np.empty((len(body), width))
-    for r, row in enumerate(_split(body, delim)):
-        row = _trim(row)
-        for c in range(width):
-            v = to_float(row[c], decimal) if c < len(row) else float("nan")
-            if v is None:
-                raise InputFileError(path, f"cell '{row[c]}' is not a number",
-                                     "fix or delete that row in the export",
-                                     where=f"line {start + r + 1}, column {c + 1}")
-            out[r, c] = v
-    return out
-
-
-def _bracketed(c: str) -> bool:
-    return bool(re.fullmatch(r"[\(\[].*[\)\]]", c))
-
-
-def _unit_like(c: str) -> bool:
-    """A known unit, a bracketed cell, or a short symbol such as ``V`` or ``degC``."""
-    return is_unit(c) or _bracketed(c) or bool(
-        re.fullmatch(r"[^\W\d_]{1,4}(?:/[^\W\d_]{1,4})?|%|°[CF]?|[^\W\d_]{1,3}[²³23]", c))
-
-
-def is_unit_row(cells: list[str]) -> bool:
-    """Whether a header row just above the data is a unit row, not the name row.
-
-    Every non-empty cell looks like a unit (:func:`_unit_like`: known, bracketed, or a short
-    symbol such as ``V``) and at least half are known units or bracketed.
-    """
-    nonempty = [c for c in cells if c]
-    if not nonempty or not all(_unit_like(c) for c in nonempty):
-        return False
-    return 2 * sum(is_unit(c) or _bracketed(c) for c in nonempty) >= len(nonempty)
-
 
 def _strip_controls(text: str) -> tuple[str, list[str]]:
     """Remove NUL and other control bytes (not TAB/CR/LF/FF/VT), with a note naming them."""
-    first = _CONTROL.search(text)
+    first = CONTROL.search(text)
     if first is None:
         return text, []
-    n = len(_CONTROL.findall(text))
+    n = len(CONTROL.findall(text))
     line = text.count("\n", 0, first.start()) + 1
     ch = text[first.start()]
     kinds = "NUL" if ch == "\x00" else f"control (U+{ord(ch):04X})"
-    return _CONTROL.sub("", text), [
+    return CONTROL.sub("", text), [
         f"{n} NUL/control byte{'s' if n > 1 else ''} removed from the text (the first, a "
         f"{kinds} byte, on line {line}): a text export with stray bytes, read as text"]
+
+
+@dataclass
+class _Lines:
+    """The lines of an export and their cells, tokenised once and on demand."""
+
+    lines: list[str]
+    delim: str
+    cells: dict[int, list[str]] = field(default_factory=dict)
+
+    def row(self, k: int) -> list[str]:
+        """The cells of line ``k`` (0-based), trailing empty cells trimmed."""
+        if k not in self.cells:
+            self.cells[k] = trim(split_rows([self.lines[k]], self.delim)[0])
+        return self.cells[k]
+
+
+@dataclass(frozen=True)
+class _LineKinds:
+    """What each line of an export is, as arrays over the lines.
+
+    Attributes
+    ----------
+    numeric : ndarray of bool
+        A data row (every cell, or most with a number first, a number).
+    width : ndarray of int
+        Fields of a data row (0 for other lines).
+    partial : ndarray of int
+        Fields of a row whose last cells are empty (``"50.01,,"``, a channel missing for a
+        moment): it stays in the block around it (0 for other lines).
+    """
+
+    numeric: np.ndarray
+    width: np.ndarray
+    partial: np.ndarray
+
+
+class _Header(NamedTuple):
+    """A block's header: its first line, the names and units, and their lines (-1: none)."""
+
+    top: int
+    names: list[str]
+    units: list[str]
+    name_line: int
+    unit_line: int
+
+
+def _declared_separator(lines: list[str], delimiter: str | None
+                        ) -> tuple[str | None, list[str]]:
+    """The separator declared by an Excel first line ``sep=;``, and a note saying so.
+
+    The declaring line is blanked in ``lines`` (it is no header).  An explicit
+    ``delimiter`` wins and the first line is left alone.
+    """
+    if lines and delimiter is None and (m := _SEP_LINE.match(lines[0])):
+        note = f"separator '{m.group(1)}' declared in the first line ({lines[0].strip()})"
+        lines[0] = ""
+        return m.group(1), [note]
+    return delimiter, []
+
+
+def _sniff_delimiter(lines: list[str], candidates: tuple[str, ...], path: Path | str) -> str:
+    """The candidate separator that splits most sampled lines into two or more numbers.
+
+    The sample is the first 200 lines plus an even spread of about 300 more; a tie keeps
+    the earlier candidate (:data:`DELIMITERS` order).
+
+    Raises
+    ------
+    InputFileError
+        When no candidate gives a single numeric row of two or more fields.
+    """
+    step = max(1, len(lines) // 300)
+    sample_idx = sorted(set(range(min(len(lines), 200))) | set(range(0, len(lines), step)))
+    sample = [lines[i] for i in sample_idx]
+    best: tuple[int, str] | None = None
+    for d in candidates:
+        rows_s = [trim(r) for r in split_rows(sample, d)]
+        score = sum(1 for r in rows_s if len(r) >= 2 and all(is_number(c) for c in r))
+        if best is None or score > best[0]:
+            best = (score, d)
+    assert best is not None
+    score, delim = best
+    if score == 0:
+        raise InputFileError(path, "no block of numeric data with two or more columns was found",
+                             "check that this is a force-elongation export (CSV or text)")
+    return delim
+
+
+def _classify_lines(doc: _Lines) -> _LineKinds:
+    """Judge every line: a C-speed pattern for clean numeric rows, cell checks for the rest.
+
+    The cells of the lines checked cell by cell are kept in ``doc`` (no second split).
+    """
+    lines, delim = doc.lines, doc.delim
+    fast = row_regex(delim)
+    numeric = np.zeros(len(lines), bool)
+    width = np.zeros(len(lines), int)
+    # a data row whose last cells are empty ("50.01,,": a channel missing for a moment) has
+    # as many separators as the rows around it: it stays in their block (its empty cells
+    # are missing values, dropped later with a note) instead of splitting the curve in two
+    partial = np.zeros(len(lines), int)
+    for i, ln in enumerate(lines):
+        if fast.match(ln):
+            numeric[i] = True
+            width[i] = count_fields(ln, delim)
+        elif ln.strip():
+            full = split_rows([ln], delim)[0]
+            r = trim(full)
+            doc.cells[i] = r
+            if mostly_numeric(r):
+                numeric[i] = True
+                width[i] = len(r)
+            elif delim != " " and len(full) >= 2 and r and is_number(r[0]) and all(
+                    is_number(c) or c.casefold() in MISSING for c in r):
+                partial[i] = len(full)
+    return _LineKinds(numeric, width, partial)
+
+
+def _numeric_runs(kinds: _LineKinds) -> list[Block]:
+    """Runs of consecutive data rows of one field count (a partial row joins the run)."""
+    runs: list[Block] = []
+    numeric, width, partial = kinds.numeric, kinds.width, kinds.partial
+    i = 0
+    n_lines = len(numeric)
+    while i < n_lines:
+        if numeric[i]:
+            j = i + 1
+            while j < n_lines and ((numeric[j] and width[j] == width[i])
+                                   or partial[j] >= width[i] > 1):
+                j += 1
+            runs.append((i, j))
+            i = j
+        else:
+            i += 1
+    return runs
+
+
+def _join_side_rows(runs: list[Block], kinds: _LineKinds, doc: _Lines
+                    ) -> tuple[list[Block], dict[Block, int], dict[Block, Block]]:
+    """Join a few wider rows on top of a run to it: data rows with cells beside the table.
+
+    A run of at most :data:`SIDE_ROWS` rows right above a longer run, wider than it and
+    numeric over the longer run's width, is that run's first rows (geometry typed beside
+    the first data row), not a block of its own.
+
+    Returns
+    -------
+    blocks : list of (int, int)
+        The runs after joining, in file order.
+    width : dict
+        Each block's field count (the longer run's).
+    side : dict
+        Block -> its side rows ``(first, stop)``, for blocks that have them.
+    """
+    bwidth = {b: int(kinds.width[b[0]]) for b in runs}
+    side: dict[Block, Block] = {}
+    merged: list[Block] = []
+    for b in runs:
+        w = bwidth[b]
+        if merged and merged[-1][1] == b[0] and b[1] - b[0] >= 2 and w >= 2:
+            top = merged[-1]
+            if (bwidth[top] > w and top[1] - top[0] <= SIDE_ROWS and top not in side
+                    and all(all(is_number(c) or c.casefold() in MISSING
+                                for c in (doc.row(k) + [""] * w)[:w])
+                            for k in range(*top))):
+                nb = (top[0], b[1])
+                merged[-1] = nb
+                bwidth[nb] = w
+                side[nb] = top
+                continue
+        merged.append(b)
+    return merged, bwidth, side
+
+
+def _choose_block(blocks: list[Block], block: int | None, path: Path | str) -> Block:
+    """The block asked for (1-based ``block``), else the longest (the first on a tie).
+
+    Raises
+    ------
+    InputFileError
+        When ``block`` is not between 1 and the number of blocks.
+    """
+    if block is None:
+        return max(blocks, key=lambda b: b[1] - b[0])
+    if not 1 <= block <= len(blocks):
+        raise InputFileError(path, f"data block {block} was asked for but the file has "
+                             f"{len(blocks)}", f"set 'block' between 1 and {len(blocks)}")
+    return blocks[block - 1]
+
+
+def _refuse_stray_rows(doc: _Lines, kinds: _LineKinds, chosen: Block, path: Path | str
+                       ) -> None:
+    """Refuse a bad data row: a row with a number between two numeric runs is no header.
+
+    Raises
+    ------
+    InputFileError
+        Naming the line, its first cell that is not a number and its field count.
+    """
+    start, stop = chosen
+    n_lines = len(doc.lines)
+    for k, nxt in ((start - 1, start - 2), (stop, stop + 1)):
+        if 0 <= k < n_lines and 0 <= nxt < n_lines and kinds.numeric[nxt] \
+                and doc.lines[k].strip():
+            cells = doc.row(k)
+            if any(is_number(c) for c in cells):
+                bad = next((c for c in cells if not is_number(c) and c.casefold()
+                            not in MISSING), cells[0])
+                raise InputFileError(path, f"cell '{bad}' is not a number (or the row has "
+                                     f"{len(cells)} fields where its neighbours have "
+                                     f"{int(kinds.width[nxt])})", "fix or delete that row in "
+                                     "the export", where=f"line {k + 1}")
+
+
+def _block_decimal(body: list[str], delim: str, width: int) -> tuple[str, list[str]]:
+    """The decimal mark of a block, judged on its first 200 rows, and a note when a comma
+    in a comma-separated file is read as a decimal comma."""
+    head_cells = [c for r in split_rows(body[:200], delim) for c in r[:width]]
+    decimal = detect_decimal(head_cells, delim)
+    example = next((c for c in head_cells if "," in c and "." not in c), "")
+    if decimal == "," and delim == "," and example:
+        return decimal, [f"quoted cells with a comma and no point (e.g. '{example}') in a "
+                         "comma-separated file are read with a decimal comma; if the comma "
+                         "is a thousands separator, set [import] decimal = \".\""]
+    return decimal, []
+
+
+def _above(doc: _Lines, k: int) -> int:
+    """The nearest line at or above ``k`` that has a cell (-1 when there is none)."""
+    while k >= 0 and not doc.row(k):
+        k -= 1
+    return k
+
+
+def _header_of(doc: _Lines, numeric: np.ndarray, first: int, width: int) -> _Header:
+    """The header of the block starting at line ``first``: a name row, optionally followed
+    by a unit row (:func:`is_unit_row`), padded or cut to ``width`` cells."""
+    names = [""] * width
+    units = [""] * width
+    k = _above(doc, first - 1)
+    if k < 0 or numeric[k]:
+        return _Header(first, names, units, -1, -1)
+    cand = doc.row(k) + [""] * (width - len(doc.row(k)))
+    if not is_unit_row(cand):
+        return _Header(k, cand[:width], units, k, -1)
+    units = list(cand[:width])
+    k2 = _above(doc, k - 1)
+    if k2 < 0 or numeric[k2]:
+        return _Header(k, names, units, -1, k)
+    return _Header(k2, (doc.row(k2) + [""] * width)[:width], units, k2, k)
+
+
+def _other_blocks(doc: _Lines, numeric: np.ndarray, blocks: list[Block],
+                  width: dict[Block, int], chosen: Block, header_top: int) -> np.ndarray:
+    """Lines above the header that belong to another data block or its header.
+
+    A curve split by a repeated header is data, not ``key = value`` pairs.
+    """
+    other = np.zeros(header_top, bool)
+    for b0, b1 in blocks:
+        if b0 < header_top and (b0, b1) != chosen:
+            other[_header_of(doc, numeric, b0, width[(b0, b1)]).top:min(b1, header_top)] = True
+    return other
+
+
+def _metadata_pairs(cells: list[str], delim: str) -> list[tuple[str, str]]:
+    """The ``(key, value)`` pairs of one metadata line's non-empty cells.
+
+    ``key,value[,unit]`` (a unit cell is appended to the value: ``'Length,"18.5",mm'``),
+    Bluehill's ``Text Inputs : Specimen label,value``, ``key: value`` in one cell, and a
+    ``;``-separated line above a TAB- or ``,``-separated table (HBM logger:
+    ``key;value;key;value``).
+    """
+    if len(cells) == 1 and delim != ";" and cells[0].count(";") >= 1:
+        parts = [c.strip() for c in cells[0].split(";")]
+        return [(parts[j].rstrip(":").strip(), parts[j + 1])
+                for j in range(0, len(parts) - 1, 2) if parts[j]]
+    key = cells[0]
+    if " : " in key:  # Bluehill: 'Text Inputs : Specimen label'
+        key = key.split(" : ", 1)[1]
+    elif ":" in key and len(cells) == 1:
+        key, _, rest = key.partition(":")
+        cells = [key, rest.strip()]
+    value = cells[1] if len(cells) > 1 else ""
+    if len(cells) > 2 and is_unit(cells[2]):  # 'Length,"18.5",mm'
+        value = f"{value} {cells[2]}"
+    return [(key.strip().rstrip(":").strip(), value)]
+
+
+def _metadata(doc: _Lines, header_top: int, skip: np.ndarray) -> dict[str, str]:
+    """``key -> value`` of the lines above the header, except those in ``skip``; a later
+    line with the same key wins."""
+    metadata: dict[str, str] = {}
+    for k in range(header_top):
+        if skip[k]:
+            continue
+        cells = [c for c in doc.row(k) if c != ""]
+        if cells:
+            metadata.update(_metadata_pairs(cells, doc.delim))
+    return metadata
 
 
 def find_table(text: str, path: Path | str, block: int | None = None,
@@ -498,178 +434,34 @@ def find_table(text: str, path: Path | str, block: int | None = None,
     """
     text, notes = _strip_controls(text)
     lines = text.splitlines()
-    if lines and delimiter is None and (m := _SEP_LINE.match(lines[0])):
-        delimiter = m.group(1)
-        notes.append(f"separator '{delimiter}' declared in the first line ({lines[0].strip()})")
-        lines[0] = ""
-    cands = (delimiter,) if delimiter else DELIMITERS
-    # sniff the delimiter on a sample of lines (head plus an even spread)
-    step = max(1, len(lines) // 300)
-    sample_idx = sorted(set(range(min(len(lines), 200))) | set(range(0, len(lines), step)))
-    sample = [lines[i] for i in sample_idx]
-    best: tuple[int, str] | None = None
-    for d in cands:
-        rows_s = [_trim(r) for r in _split(sample, d)]
-        score = sum(1 for r in rows_s if len(r) >= 2 and all(_is_num_any(c) for c in r))
-        if best is None or score > best[0]:
-            best = (score, d)
-    assert best is not None
-    score, delim = best
-    if score == 0:
-        raise InputFileError(path, "no block of numeric data with two or more columns was found",
-                             "check that this is a force-elongation export (CSV or text)")
-    fast = _row_regex(delim)
-    # classify rows: a C-speed regex for clean numeric rows, cell checks for the rest
-    is_num = np.zeros(len(lines), bool)
-    width_of = np.zeros(len(lines), int)
-    # a data row whose last cells are empty ("50.01,,": a channel missing for a moment) has
-    # as many separators as the rows around it: it stays in their block (its empty cells
-    # are missing values, dropped later with a note) instead of splitting the curve in two
-    partial_width = np.zeros(len(lines), int)
-    rows: dict[int, list[str]] = {}
-    for i, ln in enumerate(lines):
-        if fast.match(ln):
-            is_num[i] = True
-            width_of[i] = _count_fields(ln, delim)
-        elif ln.strip():
-            full = _split([ln], delim)[0]
-            r = _trim(full)
-            rows[i] = r
-            if _mostly_numeric(r):
-                is_num[i] = True
-                width_of[i] = len(r)
-            elif delim != " " and len(full) >= 2 and r and _is_num_any(r[0]) and all(
-                    _is_num_any(c) or c.casefold() in _MISSING for c in r):
-                partial_width[i] = len(full)
-    def row_at(k: int) -> list[str]:
-        if k not in rows:
-            rows[k] = _trim(_split([lines[k]], delim)[0])
-        return rows[k]
-
-    runs: list[tuple[int, int]] = []
-    i = 0
-    n_lines = len(lines)
-    while i < n_lines:
-        if is_num[i]:
-            j = i + 1
-            while j < n_lines and ((is_num[j] and width_of[j] == width_of[i])
-                                   or partial_width[j] >= width_of[i] > 1):
-                j += 1
-            runs.append((i, j))
-            i = j
-        else:
-            i += 1
-    # a few wider rows on top of a run whose first cells are numbers: data rows with
-    # cells beside the table (side cells), not a block of their own
-    bwidth = {b: int(width_of[b[0]]) for b in runs}
-    side: dict[tuple[int, int], tuple[int, int]] = {}  # block -> its side rows (first, stop)
-    merged: list[tuple[int, int]] = []
-    for b in runs:
-        w = bwidth[b]
-        if merged and merged[-1][1] == b[0] and b[1] - b[0] >= 2 and w >= 2:
-            top = merged[-1]
-            top_w = bwidth[top]
-            if (top_w > w and top[1] - top[0] <= SIDE_ROWS and top not in side
-                    and all(all(_is_num_any(c) or c.casefold() in _MISSING
-                                for c in (row_at(k) + [""] * w)[:w])
-                            for k in range(*top))):
-                nb = (top[0], b[1])
-                merged[-1] = nb
-                bwidth[nb] = w
-                side[nb] = top
-                continue
-        merged.append(b)
+    delimiter, sep_notes = _declared_separator(lines, delimiter)
+    notes += sep_notes
+    delim = _sniff_delimiter(lines, (delimiter,) if delimiter else DELIMITERS, path)
+    doc = _Lines(lines, delim)
+    kinds = _classify_lines(doc)
+    merged, bwidth, side = _join_side_rows(_numeric_runs(kinds), kinds, doc)
     blocks = [b for b in merged if b[1] - b[0] >= 2] or merged
-    if block is not None:
-        if not 1 <= block <= len(blocks):
-            raise InputFileError(path, f"data block {block} was asked for but the file has "
-                                 f"{len(blocks)}", f"set 'block' between 1 and {len(blocks)}")
-        start, stop = blocks[block - 1]
-    else:
-        start, stop = max(blocks, key=lambda b: b[1] - b[0])
-    notes += [] if block is not None else _comparable_blocks_note(blocks, (start, stop))
-    width = bwidth[(start, stop)]
-    for k, nxt in ((start - 1, start - 2), (stop, stop + 1)):
-        # a stray row between two numeric runs is a bad data row, not a header
-        if 0 <= k < n_lines and 0 <= nxt < n_lines and is_num[nxt] and lines[k].strip():
-            cells = row_at(k)
-            if any(_is_num_any(c) for c in cells):
-                bad = next((c for c in cells if not _is_num_any(c) and c.casefold()
-                            not in _MISSING), cells[0])
-                raise InputFileError(path, f"cell '{bad}' is not a number (or the row has "
-                                     f"{len(cells)} fields where its neighbours have "
-                                     f"{int(width_of[nxt])})", "fix or delete that row in "
-                                     "the export", where=f"line {k + 1}")
+    chosen = _choose_block(blocks, block, path)
+    if block is None:
+        notes += _comparable_blocks_note(blocks, chosen)
+    start, stop = chosen
+    width = bwidth[chosen]
+    _refuse_stray_rows(doc, kinds, chosen, path)
     body_lines = lines[start:stop]
     if decimal is None:
-        head_cells = [c for r in _split(body_lines[:200], delim) for c in r[:width]]
-        decimal = detect_decimal(head_cells, delim)
-        example = next((c for c in head_cells if "," in c and "." not in c), "")
-        if decimal == "," and delim == "," and example:
-            notes.append(f"quoted cells with a comma and no point (e.g. '{example}') in a "
-                         "comma-separated file are read with a decimal comma; if the comma "
-                         "is a thousands separator, set [import] decimal = \".\"")
-    data = _parse_block(body_lines, delim, decimal, width, path, start)
-
-    # header: a name row, optionally followed by a unit row
-    def header_of(first: int, width: int) -> tuple[int, list[str], list[str], int, int]:
-        """The first line of a block's header, its names and units (and their lines)."""
-        k = first - 1
-        while k >= 0 and not row_at(k):
-            k -= 1
-        names = [""] * width
-        units = [""] * width
-        if k < 0 or is_num[k]:
-            return first, names, units, -1, -1
-        cand = row_at(k) + [""] * (width - len(row_at(k)))
-        if is_unit_row(cand):
-            units = [c for c in cand[:width]]
-            k2 = k - 1
-            while k2 >= 0 and not row_at(k2):
-                k2 -= 1
-            if k2 < 0 or is_num[k2]:
-                return k, names, units, -1, k
-            return k2, (row_at(k2) + [""] * width)[:width], units, k2, k
-        return k, cand[:width], units, k, -1
-
-    header_top, names, units, name_line, unit_line = header_of(start, width)
-    # metadata: the lines above the header, but not another data block or its header (a
-    # curve split by a repeated header is data, not key = value pairs)
-    other = np.zeros(header_top, bool)
-    for b0, b1 in blocks:
-        if b0 < header_top and (b0, b1) != (start, stop):
-            other[header_of(b0, bwidth[(b0, b1)])[0]:min(b1, header_top)] = True
-    metadata: dict[str, str] = {}
-    for kk in range(header_top):
-        if other[kk]:
-            continue
-        row = row_at(kk)
-        cells = [c for c in row if c != ""]
-        if not cells:
-            continue
-        if len(cells) == 1 and delim != ";" and cells[0].count(";") >= 1:
-            # a ';'-separated metadata line above a TAB/','-separated table (HBM logger)
-            parts = [c.strip() for c in cells[0].split(";")]
-            for j in range(0, len(parts) - 1, 2):
-                if parts[j]:
-                    metadata[parts[j].rstrip(":").strip()] = parts[j + 1]
-            continue
-        key = cells[0]
-        if " : " in key:  # Bluehill: 'Text Inputs : Specimen label'
-            key = key.split(" : ", 1)[1]
-        elif ":" in key and len(cells) == 1:
-            key, _, rest = key.partition(":")
-            cells = [key, rest.strip()]
-        value = cells[1] if len(cells) > 1 else ""
-        if len(cells) > 2 and is_unit(cells[2]):  # 'Length,"18.5",mm'
-            value = f"{value} {cells[2]}"
-        metadata[key.strip().rstrip(":").strip()] = value
-    if (start, stop) in side:
-        notes += _side_cells(side[(start, stop)], width, row_at, name_line, unit_line, metadata)
-    return Table(names=[n.strip() for n in names], units=[u.strip() for u in units], data=data,
-                 metadata=metadata, delimiter=delim, decimal=decimal,
-                 first_data_line=start + 1, n_blocks=len(blocks), blocks=blocks,
-                 notes=notes)
+        decimal, decimal_notes = _block_decimal(body_lines, delim, width)
+        notes += decimal_notes
+    data = parse_block(body_lines, delim, decimal, width, path, start)
+    header = _header_of(doc, kinds.numeric, start, width)
+    other = _other_blocks(doc, kinds.numeric, blocks, bwidth, chosen, header.top)
+    metadata = _metadata(doc, header.top, other)
+    if chosen in side:
+        notes += _side_cells(side[chosen], width, doc.row, header.name_line, header.unit_line,
+                             metadata)
+    return Table(names=[n.strip() for n in header.names],
+                 units=[u.strip() for u in header.units], data=data, metadata=metadata,
+                 delimiter=delim, decimal=decimal, first_data_line=start + 1,
+                 n_blocks=len(blocks), blocks=blocks, notes=notes)
 
 
 def _side_cells(rows: tuple[int, int], width: int, row_at: Callable[[int], list[str]],
