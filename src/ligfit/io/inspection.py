@@ -13,9 +13,10 @@ import pandas as pd
 
 from ..errors import LigfitError
 from ..segments import Ramp, split_ramps
+from .curve import Curve, apply_sign, curve_from_raw, sign_decisions
+from .manifest import read_manifest
 from .protocol import Protocol, detect_protocol
 from .readers import READERS, ChannelInfo, RawCurve, read_curve
-from .study import Curve, _read_manifest, apply_sign, curve_from_raw, sign_decisions
 from .write import write_csv_atomic
 
 _DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'",
@@ -165,7 +166,7 @@ def import_settings(manifest: Path | str) -> dict[str, Any]:
     p = Path(manifest)
     if not p.is_file():
         raise LigfitError(f"{p}: the manifest does not exist; check the path")
-    return dict(_read_manifest(p).get("import", {}))
+    return dict(read_manifest(p).get("import", {}))
 
 
 def inspect(path: Path | str, format: str | None = None, *, encoding: str | None = None,

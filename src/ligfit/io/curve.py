@@ -1,0 +1,184 @@
+"""A force-elongation record in ligfit units, made from what a reader read.
+
+:class:`Curve` is the record every analysis works on (read-only arrays in N, mm, s);
+:func:`curve_from_raw` converts a :class:`~ligfit.io.readers.RawCurve` (stress-strain or
+force-strain exports with the specimen's geometry), drops missing rows, refuses infinite
+values and short records, makes tension positive (:func:`apply_sign`) and detects the
+test protocol from the history.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputFileError, LigfitError
+from .protocol import Protocol, detect_protocol
+from .readers import RawCurve
+
+MIN_POINTS = 10
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One force-elongation record in ligfit units (read-only arrays).
+
+    Attributes
+    ----------
+    elongation_mm, force_N : ndarray
+        As recorded (the load-bearing zero is found later by :mod:`ligfit.properties`).
+    time_s : ndarray or None
+        Test time, when the export has it.
+    """
+
+    elongation_mm: np.ndarray
+    force_N: np.ndarray
+    time_s: np.ndarray | None = None
+    source: str = ""
+    reader: str = ""
+    units_as_read: Mapping[str, str] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    protocol: Protocol | None = None  # detected from the history (ligfit.io.protocol)
+
+    def __post_init__(self) -> None:
+        for name in ("elongation_mm", "force_N", "time_s"):
+            a = getattr(self, name)
+            if a is not None:
+                a = np.array(a, dtype=float)
+                a.setflags(write=False)
+                object.__setattr__(self, name, a)
+
+    def __len__(self) -> int:
+        return len(self.force_N)
+
+
+SIGNS = ("auto", "flip", "none")
+
+
+def _sign_setting(sign: str | Mapping[str, str]) -> dict[str, str]:
+    """``"auto"`` or ``{force = "flip", elongation = "auto"}`` -> per-channel setting."""
+    if isinstance(sign, str):
+        per = {"force": sign, "elongation": sign}
+    elif isinstance(sign, Mapping):
+        bad = set(sign) - {"force", "elongation"}
+        if bad:
+            raise LigfitError(f"sign takes the channels force and elongation; found "
+                              f"{sorted(bad)}; fix [import] sign, e.g. sign = {{force = \"flip\"}}")
+        per = {"force": "auto", "elongation": "auto", **{k: str(v) for k, v in sign.items()}}
+    else:
+        raise LigfitError(f"sign must be 'auto', 'flip', 'none' or a table per channel; found "
+                          f"{sign!r}; fix [import] sign")
+    for k, v in per.items():
+        if v not in SIGNS:
+            raise LigfitError(f"sign of {k} must be 'auto', 'flip' or 'none'; found '{v}'; fix "
+                              "the manifest ([import] sign) or --sign")
+    return per
+
+
+def sign_decisions(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
+                   ) -> tuple[bool, bool]:
+    """Whether :func:`apply_sign` flips (force, elongation) for this setting."""
+    per = _sign_setting(sign)
+    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
+    k = int(np.argmax(np.abs(force)))
+    e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
+                                             and elong[k] - elong[0] < 0)
+    return bool(f_flip), bool(e_flip)
+
+
+def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
+               ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Make tension positive, per channel.
+
+    ``auto`` decides each channel on its own: force is flipped when its most
+    negative value exceeds its largest positive one (compression-positive load
+    cell); elongation is flipped when it decreases from the start to the force
+    extreme (the actuator moves in negative coordinates while pulling).
+    ``flip`` always flips that channel, ``none`` never does.
+    """
+    f_flip, e_flip = sign_decisions(force, elong, sign)
+    notes: list[str] = []
+    if f_flip:
+        force = -force
+    if e_flip:
+        elong = -elong
+    how = {(True, True): "force and elongation were negative (compression-positive or "
+                         "negative-tension export): signs flipped",
+           (True, False): "force was negative while elongation increased (load cell wired in "
+                          "compression): force sign flipped",
+           (False, True): "elongation decreased while force rose (actuator pulling in negative "
+                          "coordinates): elongation sign flipped"}
+    if f_flip or e_flip:
+        notes.append(how[(f_flip, e_flip)])
+    return force, elong, notes
+
+
+def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
+                   area_mm2: float | None = None, sign: str | Mapping[str, str] = "auto",
+                   where: str | None = None) -> Curve:
+    """Turn a :class:`RawCurve` into a validated :class:`Curve`.
+
+    Stress-strain exports are converted with the specimen's area and length
+    (from the sheet, else from the export's metadata block).  ``sign`` is
+    ``"auto"``, ``"flip"``, ``"none"`` or a mapping per channel
+    (``{"force": "flip"}``); see :func:`apply_sign`.
+    """
+    ch = raw.channels
+    notes = list(raw.notes)
+    src = raw.source
+    if "force" in ch and "elongation" in ch:
+        force, elong = ch["force"], ch["elongation"]
+    elif "force" in ch and "strain" in ch:
+        L = length_mm if length_mm is not None else \
+            raw.geometry_from_metadata().get("length_mm")
+        if L is None:
+            raise InputFileError(src, "the export has force and strain but no elongation, and "
+                                 "no resting length to convert the strain",
+                                 "give length_mm in the specimen sheet", where)
+        force, elong = ch["force"], ch["strain"] * L
+        notes.append(f"elongation computed from strain with L0 = {L:g} mm")
+    else:
+        geo = raw.geometry_from_metadata()
+        L = length_mm if length_mm is not None else geo.get("length_mm")
+        A = area_mm2 if area_mm2 is not None else geo.get("area_mm2")
+        if L is None or A is None:
+            raise InputFileError(src, "the export has stress and strain but no force and "
+                                 "elongation, and no area or length to convert them",
+                                 "give length_mm and area_mm2 in the specimen sheet", where)
+        force, elong = ch["stress"] * A, ch["strain"] * L
+        notes.append(f"force and elongation computed from stress and strain with "
+                     f"A = {A:g} mm², L0 = {L:g} mm")
+    t = ch.get("time")
+    cols = [force, elong] + ([t] if t is not None else [])
+    # column by column, not np.column_stack: no n x 3 copy of a large record (memory)
+    inf = np.zeros(len(force), dtype=bool)
+    nan = np.zeros(len(force), dtype=bool)
+    for col in cols:
+        inf |= np.isinf(col)
+        nan |= np.isnan(col)
+    if inf.any():
+        row = int(np.argmax(inf))
+        raise InputFileError(src, "an infinite value is in the data",
+                             "remove or fix that row in the export", where or f"data row {row + 1}")
+    ok = ~nan
+    del inf, nan
+    if not ok.any():
+        raise InputFileError(src, "every force or elongation value is missing (NaN)",
+                             "export the curve again with its data", where)
+    if not ok.all():
+        notes.append(f"{int((~ok).sum())} rows with missing values were dropped")
+        force, elong = force[ok], elong[ok]
+        t = t[ok] if t is not None else None
+    if len(force) < MIN_POINTS:
+        raise InputFileError(src, f"only {len(force)} data points; at least {MIN_POINTS} are "
+                             "needed", "export the full test record", where)
+    force, elong, sign_notes = apply_sign(force, elong, sign)
+    notes += sign_notes
+    proto = detect_protocol(t, elong, force)
+    if not proto.is_failure_test:
+        notes.append(f"{proto.kind} record ({proto.reason}): not a failure test, so failure "
+                     "properties are not reported")
+    return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
+                 units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto)
