@@ -19,8 +19,6 @@ _HELPER = "helper-process start-up: the spawned helper imports ligfit.parallel f
 _FIGS = "tables and the report without figures load no matplotlib"
 _OPTIONAL = "an optional or seldom-needed library, loaded when that feature is used"
 _SCIPY = "a scipy submodule loaded only by the feature that needs it (start-up of ligfit demo)"
-_TODO = ("no start-up reason: kept only because the module is being rewritten in parallel "
-         "(issue 25 lists it to move to the top)")
 
 LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli": {m: _CLI for m in (
@@ -66,10 +64,10 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
-    "ligfit.io.readers": {"openpyxl": _OPTIONAL, "difflib": _TODO, "pandas": _TODO},
-    "ligfit.io.study": {"openpyxl": _OPTIONAL, "tqdm": _OPTIONAL},
+    "ligfit.io.readers": {"openpyxl": _OPTIONAL},
+    "ligfit.io.sheet": {"openpyxl": _OPTIONAL},
+    "ligfit.io.study": {"tqdm": _OPTIONAL},
     "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
-    "ligfit.io.text": {"io": _TODO, "pandas": _TODO},
     "ligfit.properties": {"tqdm": _OPTIONAL, "scipy.ndimage": _SCIPY},
     "ligfit.stats": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
     "ligfit.derivative": {"scipy.signal": _SCIPY},
@@ -77,5 +75,4 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.models.qlv": {"scipy.special": _SCIPY},
     "ligfit.datasets.demo": {"scipy.optimize": _SCIPY},
     "ligfit.protocol_properties": {"scipy.optimize": _SCIPY},
-    "ligfit.datasets.synthetic": {"pathlib": _TODO, "pandas": _TODO},
 }

@@ -14,9 +14,11 @@ Every array these return is SYNTHETIC; files written from them must say so.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from ..models.base import Model
 
@@ -201,10 +203,6 @@ def write_study(out_dir: Any, specimens: list[dict[str, Any]], name: str = "",
     ``strain_rate_per_s`` and optionally ``protocol`` and ``group``.  Returns the sheet path,
     or, with ``analysis`` options, the path of a ``study.toml`` manifest pointing to it.
     """
-    from pathlib import Path
-
-    import pandas as pd
-
     out = Path(out_dir)
     (out / "curves").mkdir(parents=True, exist_ok=True)
     rows = []
