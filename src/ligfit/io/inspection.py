@@ -76,84 +76,118 @@ class Inspection:
 
     def text(self) -> str:
         """A plain-text account, one topic per line (what ``ligfit inspect`` prints)."""
-        d = self.raw.details
-        r = READERS.get(self.raw.reader)
-        lines = [f"file        {self.raw.source}",
-                 f"reader      {self.raw.reader}: {r.description if r else ''} "
-                 f"({d.get('reason', '')})",
-                 f"encoding    {d.get('encoding', '')}"]
-        sep = (f"fields {_DELIM_NAMES.get(str(d.get('delimiter')), repr(d.get('delimiter')))}, "
-               f"decimal '{d.get('decimal')}'")
-        declared = d.get("declared") or {}
-        if declared:
-            sep += " (declared in the first line: " + ", ".join(
-                f"{k} '{v}'" for k, v in declared.items() if k != "language") + ")"
-        lines.append(f"separators  {sep}")
-        lines.append(f"data        {d.get('rows')} rows from line {d.get('first_data_line')} "
-                     f"({d.get('blocks')} data block{'s' if d.get('blocks') != 1 else ''})")
-        meta = "; ".join(f"{k} = {v}" for k, v in self.raw.metadata.items() if v)
-        lines.append(f"metadata    {meta or 'none'}")
-        g = self.geometry
-        geo = []
-        if "length_mm" in g:
-            geo.append(f"length {g['length_mm']:.6g} mm ('{g['length_mm_key']}')")
-        if "area_mm2" in g:
-            geo.append(f"area {g['area_mm2']:.6g} mm² ('{g['area_mm2_key']}')")
-        elif "diameter_mm" in g:
-            d_mm = float(g["diameter_mm"])
-            geo.append(f"area {math.pi * d_mm**2 / 4:.6g} mm² = π d²/4 from diameter "
-                       f"{d_mm:.6g} mm ('{g['diameter_mm_key']}')")
-        elif "width_mm" in g and "thickness_mm" in g:
-            geo.append(f"area {float(g['width_mm']) * float(g['thickness_mm']):.6g} mm² = "
-                       f"width {g['width_mm']:.6g} mm × thickness {g['thickness_mm']:.6g} mm")
-        if "crosshead_mm_per_s" in g:
-            v = float(g["crosshead_mm_per_s"])
-            rate = (f", strain rate v/L0 = {v / g['length_mm']:.4g} 1/s"
-                    if "length_mm" in g else "")
-            geo.append(f"crosshead {v:.6g} mm/s ('{g['crosshead_mm_per_s_key']}'){rate}")
-        if "specimen_label" in g:
-            geo.append(f"specimen '{g['specimen_label']}'")
-        lines.append(f"geometry    {'; '.join(geo) or 'none stated'}")
-        lines.append("channels")
-        rows = [("#", "name", "unit", "role", "range (as in file)", "why")]
-        for c in self.channels:
-            rng = "" if math.isnan(c.minimum) else f"{c.minimum:.6g} .. {c.maximum:.6g}"
-            rows.append((str(c.column), c.name, c.unit or "-", c.role, rng, c.why))
-        widths = [max(len(row[i]) for row in rows) for i in range(5)]
-        for row in rows:
-            lines.append("  " + "  ".join(row[i].ljust(widths[i]) for i in range(5)) +
-                         "  " + row[5])
-        conv = d.get("conversions") or []
-        lines.append(f"conversions {'; '.join(conv) or 'none (already N, mm, s)'}")
+        conv = self.raw.details.get("conversions") or []
+        lines = [*_reading_lines(self.raw), f"geometry    {_geometry_text(self.geometry)}",
+                 "channels", *_channel_lines(self.channels),
+                 f"conversions {'; '.join(conv) or 'none (already N, mm, s)'}"]
         if self.curve is not None:
-            cv = self.curve
-            lines.append(f"ranges      force {cv.force_N.min():.6g} .. {cv.force_N.max():.6g} N; "
-                         f"elongation {cv.elongation_mm.min():.6g} .. "
-                         f"{cv.elongation_mm.max():.6g} mm" + (
-                             f"; time {cv.time_s.min():.6g} .. {cv.time_s.max():.6g} s"
-                             if cv.time_s is not None else "; no time channel"))
-        sign = self.sign if isinstance(self.sign, str) else ", ".join(
-            f"{k} {v}" for k, v in self.sign.items())
-        auto = ", ".join(self.auto_sign) or "nothing"
-        lines.append(f"sign        {sign} (sign = auto would flip: {auto})")
-        lines.append(f"protocol    {self.protocol.kind}: {self.protocol.reason}" + (
-            "" if self.protocol.is_failure_test else
-            " -- not a failure test; failure properties are not reported"))
-        for rp in self.ramps:
-            rate = ("" if math.isnan(rp.strain_rate_per_s)
-                    else f" = {rp.strain_rate_per_s:.4g} 1/s at the stated length")
-            lines.append(f"ramp {rp.index + 1:<6d} samples {rp.start}..{rp.stop - 1}, peak "
-                         f"{rp.peak_elongation_mm:.4g} mm, {rp.peak_force_N:.4g} N, crosshead "
-                         f"{rp.crosshead_mm_per_s:.4g} mm/s{rate}"
-                         + (", to failure" if rp.to_failure else ""))
-        if self.ramps:
-            lines.append("            (a multi-ramp test: declare protocol = ramps in the sheet "
-                         "to take failure from the last ramp and fit every ramp)")
+            lines.append(f"ranges      {_ranges_text(self.curve)}")
+        lines.append(f"sign        {_sign_text(self.sign, self.auto_sign)}")
+        lines += _protocol_lines(self.protocol, self.ramps)
         notes = list(self.curve.notes if self.curve is not None else self.raw.notes)
         notes = [n for n in notes if "not a failure test" not in n]
         if notes:
             lines.append(f"notes       {'; '.join(notes)}")
         return "\n".join(lines)
+
+
+def _reading_lines(raw: RawCurve) -> list[str]:
+    """How the file was read: file, reader and why, encoding, separators, data, metadata."""
+    d = raw.details
+    r = READERS.get(raw.reader)
+    lines = [f"file        {raw.source}",
+             f"reader      {raw.reader}: {r.description if r else ''} "
+             f"({d.get('reason', '')})",
+             f"encoding    {d.get('encoding', '')}"]
+    sep = (f"fields {_DELIM_NAMES.get(str(d.get('delimiter')), repr(d.get('delimiter')))}, "
+           f"decimal '{d.get('decimal')}'")
+    declared = d.get("declared") or {}
+    if declared:
+        sep += " (declared in the first line: " + ", ".join(
+            f"{k} '{v}'" for k, v in declared.items() if k != "language") + ")"
+    lines.append(f"separators  {sep}")
+    lines.append(f"data        {d.get('rows')} rows from line {d.get('first_data_line')} "
+                 f"({d.get('blocks')} data block{'s' if d.get('blocks') != 1 else ''})")
+    meta = "; ".join(f"{k} = {v}" for k, v in raw.metadata.items() if v)
+    lines.append(f"metadata    {meta or 'none'}")
+    return lines
+
+
+def _area_text(g: Mapping[str, Any]) -> str | None:
+    """The area (mm²) the metadata states or implies, and from what; None without one."""
+    if "area_mm2" in g:
+        return f"area {g['area_mm2']:.6g} mm² ('{g['area_mm2_key']}')"
+    if "diameter_mm" in g:
+        d_mm = float(g["diameter_mm"])
+        return (f"area {math.pi * d_mm**2 / 4:.6g} mm² = π d²/4 from diameter "
+                f"{d_mm:.6g} mm ('{g['diameter_mm_key']}')")
+    if "width_mm" in g and "thickness_mm" in g:
+        return (f"area {float(g['width_mm']) * float(g['thickness_mm']):.6g} mm² = "
+                f"width {g['width_mm']:.6g} mm × thickness {g['thickness_mm']:.6g} mm")
+    return None
+
+
+def _geometry_text(g: Mapping[str, Any]) -> str:
+    """Length (mm), area (mm²), crosshead rate (mm/s, and v/L0 in 1/s) and label stated in
+    the metadata (:meth:`RawCurve.metadata_values`), each with its key."""
+    geo = []
+    if "length_mm" in g:
+        geo.append(f"length {g['length_mm']:.6g} mm ('{g['length_mm_key']}')")
+    area = _area_text(g)
+    if area is not None:
+        geo.append(area)
+    if "crosshead_mm_per_s" in g:
+        v = float(g["crosshead_mm_per_s"])
+        rate = (f", strain rate v/L0 = {v / g['length_mm']:.4g} 1/s"
+                if "length_mm" in g else "")
+        geo.append(f"crosshead {v:.6g} mm/s ('{g['crosshead_mm_per_s_key']}'){rate}")
+    if "specimen_label" in g:
+        geo.append(f"specimen '{g['specimen_label']}'")
+    return "; ".join(geo) or "none stated"
+
+
+def _channel_lines(channels: list[ChannelInfo]) -> list[str]:
+    """The channel table: column, name, unit, role, range as in the file, why."""
+    rows = [("#", "name", "unit", "role", "range (as in file)", "why")]
+    for c in channels:
+        rng = "" if math.isnan(c.minimum) else f"{c.minimum:.6g} .. {c.maximum:.6g}"
+        rows.append((str(c.column), c.name, c.unit or "-", c.role, rng, c.why))
+    widths = [max(len(row[i]) for row in rows) for i in range(5)]
+    return ["  " + "  ".join(row[i].ljust(widths[i]) for i in range(5)) + "  " + row[5]
+            for row in rows]
+
+
+def _ranges_text(cv: Curve) -> str:
+    """Force (N), elongation (mm) and time (s) ranges of the record, in ligfit units."""
+    return (f"force {cv.force_N.min():.6g} .. {cv.force_N.max():.6g} N; "
+            f"elongation {cv.elongation_mm.min():.6g} .. {cv.elongation_mm.max():.6g} mm" + (
+                f"; time {cv.time_s.min():.6g} .. {cv.time_s.max():.6g} s"
+                if cv.time_s is not None else "; no time channel"))
+
+
+def _sign_text(sign: str | Mapping[str, str], auto_sign: tuple[str, ...]) -> str:
+    """The sign setting and what ``sign = auto`` would flip."""
+    shown = sign if isinstance(sign, str) else ", ".join(f"{k} {v}" for k, v in sign.items())
+    auto = ", ".join(auto_sign) or "nothing"
+    return f"{shown} (sign = auto would flip: {auto})"
+
+
+def _protocol_lines(protocol: Protocol, ramps: tuple[Ramp, ...]) -> list[str]:
+    """The detected protocol and, for a multi-ramp record, one line per loading ramp."""
+    lines = [f"protocol    {protocol.kind}: {protocol.reason}" + (
+        "" if protocol.is_failure_test else
+        " -- not a failure test; failure properties are not reported")]
+    for rp in ramps:
+        rate = ("" if math.isnan(rp.strain_rate_per_s)
+                else f" = {rp.strain_rate_per_s:.4g} 1/s at the stated length")
+        lines.append(f"ramp {rp.index + 1:<6d} samples {rp.start}..{rp.stop - 1}, peak "
+                     f"{rp.peak_elongation_mm:.4g} mm, {rp.peak_force_N:.4g} N, crosshead "
+                     f"{rp.crosshead_mm_per_s:.4g} mm/s{rate}"
+                     + (", to failure" if rp.to_failure else ""))
+    if ramps:
+        lines.append("            (a multi-ramp test: declare protocol = ramps in the sheet "
+                     "to take failure from the last ramp and fit every ramp)")
+    return lines
 
 
 #: the ``[import]`` keys :func:`inspect` applies as ``analyze`` would
