@@ -251,17 +251,9 @@ def _population(c: _Check, pop: Any, names: set[str]) -> None:
             c.flag(v, f"population.shared_log_scale[{i}]")
 
 
-def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
-    """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
-
-    Raises
-    ------
-    InputFileError
-        The first field of the wrong type or out of range, named (``settings.max_strain``).
-    """
-    c = _Check(source)
-    if not isinstance(d, dict):
-        raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", _FIX)
+def _header(c: _Check, d: dict[str, Any], source: Path | str) -> None:
+    """``format_version`` (refused when newer than this ligfit reads), ``model``,
+    ``ligfit_version`` and ``message``."""
     if "format_version" in d:
         v = c.whole(d["format_version"], "format_version", minimum=1)
         if v > FORMAT_VERSION:
@@ -271,14 +263,19 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     for k in ("model", "ligfit_version", "message"):
         if k in d or k == "model":
             c.text(d.get(k), k)
-    params = c.mapping(d.get("parameters"), "parameters")
-    for name, p in params.items():
-        _parameter(c, p, f"parameters.{name}")
+
+
+def _correlation(c: _Check, d: dict[str, Any]) -> None:
+    """``correlation``: parameter -> parameter -> a number in [-1, 1] (or null)."""
     corr = c.mapping(d.get("correlation", {}), "correlation")
     for a, row in corr.items():
         for b, r in c.mapping(row, f"correlation.{a}").items():
             c.number(r, f"correlation.{a}.{b}", null=True, low=-1 - 1e-6, high=1 + 1e-6)
-    _goodness(c, c.mapping(d.get("goodness", {}), "goodness"), "goodness")
+
+
+def _curves(c: _Check, d: dict[str, Any]) -> None:
+    """``curves``: one entry per fitted curve (specimen, positive rate in 1/s, goodness,
+    origin in mm)."""
     for i, row in enumerate(c.items(d.get("curves", []), "curves")):
         w = f"curves[{i}]"
         row = c.mapping(row, w)
@@ -291,7 +288,11 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         for k in ("group", "rate_definition"):
             if k in row:
                 c.text(row[k], f"{w}.{k}")
-    _settings(c, d.get("settings"))
+
+
+def _run(c: _Check, d: dict[str, Any]) -> None:
+    """How the optimiser ran: ``success``, ``nfev``, ``aic``, ``bic``,
+    ``condition_number`` and ``warnings``."""
     if "success" in d:
         c.flag(d["success"], "success")
     if "nfev" in d:
@@ -301,6 +302,11 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
             c.number(d[k], k, null=True)
     for i, w in enumerate(c.items(d.get("warnings", []), "warnings")):
         c.text(w, f"warnings[{i}]")
+
+
+def _identifiability(c: _Check, d: dict[str, Any]) -> None:
+    """``identifiability`` (statement, counts, singular values) and ``well_determined``
+    (combinations of parameters with value and standard errors)."""
     ident = c.mapping(d.get("identifiability", {}), "identifiability")
     if "statement" in ident:
         c.text(ident["statement"], "identifiability.statement")
@@ -316,7 +322,11 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         c.text(comb.get("expression"), f"{w}.expression")
         for k in ("value", "stderr", "relative_stderr"):
             c.number(comb.get(k), f"{w}.{k}", null=k != "value")
-    _population(c, d.get("population", {}), set(params))
+
+
+def _specimens(c: _Check, d: dict[str, Any]) -> None:
+    """``specimens`` of a population fit: id, group, positive rates (1/s), curve count,
+    per-specimen parameters and goodness."""
     for i, sp in enumerate(c.items(d.get("specimens", []), "specimens")):
         w = f"specimens[{i}]"
         sp = c.mapping(sp, w)
@@ -331,6 +341,33 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         for name, p in c.mapping(sp.get("parameters", {}), f"{w}.parameters").items():
             _parameter(c, p, f"{w}.parameters.{name}", full=False)
         _goodness(c, sp, w)
+
+
+def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
+    """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
+
+    The sections are checked in file order, so the first bad field is the one named.
+
+    Raises
+    ------
+    InputFileError
+        The first field of the wrong type or out of range, named (``settings.max_strain``).
+    """
+    c = _Check(source)
+    if not isinstance(d, dict):
+        raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", _FIX)
+    _header(c, d, source)
+    params = c.mapping(d.get("parameters"), "parameters")
+    for name, p in params.items():
+        _parameter(c, p, f"parameters.{name}")
+    _correlation(c, d)
+    _goodness(c, c.mapping(d.get("goodness", {}), "goodness"), "goodness")
+    _curves(c, d)
+    _settings(c, d.get("settings"))
+    _run(c, d)
+    _identifiability(c, d)
+    _population(c, d.get("population", {}), set(params))
+    _specimens(c, d)
     return d
 
 
