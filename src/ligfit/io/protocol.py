@@ -138,6 +138,84 @@ def _ramp_end(F: np.ndarray, end_tolerance: float) -> tuple[str, str]:
                        f"({Fend / Fmax:.0%} of the peak; no unloading, no hold)")
 
 
+def _cycles(F: np.ndarray, tops: np.ndarray, ramp_ratio: float, end_tolerance: float
+            ) -> Protocol:
+    """A record with two or more elongation maxima: cyclic, or preconditioning cycles and
+    then a ramp whose force exceeds ``ramp_ratio`` times the cycles' median peak (N)."""
+    # largest force of each cycle: from the previous top to this one (last: to the end)
+    starts = np.concatenate([[0], tops[:-1] + 1])
+    amp = np.maximum.reduceat(np.nan_to_num(F, nan=-np.inf), starts)
+    earlier = amp[:-1]
+    if amp[-1] > ramp_ratio * float(np.median(earlier)):
+        final, why = _ramp_end(F, end_tolerance)
+        return Protocol("preconditioning+ramp",
+                        f"{len(earlier)} load-unload cycle(s) up to "
+                        f"{float(earlier.max()):.3g} N, then a ramp to "
+                        f"{float(np.nanmax(F)):.3g} N ({final}: {why})",
+                        tuple(int(p) for p in tops), final=final)
+    lo, hi = float(amp.min()), float(amp.max())
+    return Protocol("cyclic", f"{len(tops)} load-unload cycles with peak forces "
+                    f"{lo:.3g}-{hi:.3g} N", tuple(int(p) for p in tops))
+
+
+def _relaxation(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, span: float,
+                hold_tolerance: float, hold_fraction: float, decay_fraction: float,
+                failure_fraction: float) -> Protocol | None:
+    """Relaxation: elongation (mm) held after the peak force (sample ``k``) for at least
+    ``hold_fraction`` of the ramp time (s) while force decays, without failing; else None."""
+    Fk = float(F[k])
+    off = np.abs(x[k:] - x[k]) > hold_tolerance * span
+    end = k + (int(np.argmax(off)) if off.any() else len(off))  # first sample off the hold
+    hold = F[k:end]
+    ramp_time = t[k] - t[0]
+    hold_time = t[end - 1] - t[k]
+    if (hold.size >= 5 and ramp_time > 0 and hold_time >= hold_fraction * ramp_time
+            and hold[-1] < (1 - decay_fraction) * Fk
+            and hold.min() >= failure_fraction * Fk):
+        return Protocol("relaxation",
+                        f"elongation held at {x[k]:.3g} mm for {hold_time:.3g} s after the "
+                        f"peak while force decayed from {Fk:.3g} to {hold[-1]:.3g} N",
+                        (k,))
+    return None
+
+
+def _creep(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, hold_tolerance: float,
+           decay_fraction: float, creep_fraction: float) -> Protocol | None:
+    """Creep: the force (N) held near its maximum (sample ``k``) for at least
+    ``creep_fraction`` of the ramp time (s) while elongation (mm) grows; else None."""
+    Fk = float(F[k])
+    n = len(F)
+    k0 = int(np.argmax(F >= (1 - hold_tolerance) * Fk))
+    low = np.flatnonzero(F[k0:] < (1 - hold_tolerance) * Fk)
+    e = k0 + (int(low[0]) if low.size else n - k0)  # one past the held run
+    held_time = t[e - 1] - t[k0]
+    ramp_time = t[k0] - t[0]
+    grown = float(x[e - 1] - x[k0])
+    reach = float(x[k0] - np.nanmin(x[: k0 + 1]))
+    if (e - k0 >= 5 and ramp_time > 0 and held_time >= creep_fraction * ramp_time
+            and reach > 0 and grown > decay_fraction * reach):
+        return Protocol("creep", f"force held at {Fk:.3g} N (within {hold_tolerance:.0%}) "
+                        f"for {held_time:.3g} s while elongation grew by {grown:.3g} mm",
+                        (k0,))
+    return None
+
+
+def _load_unload(x: np.ndarray, F: np.ndarray, Fk: float, span: float, prominence: float
+                 ) -> Protocol | None:
+    """Load-unload: elongation (mm) returns by more than ``prominence`` of its range after
+    its maximum while the specimen still carried at least half the peak force ``Fk`` (N)
+    at the turnaround; else None."""
+    top = int(np.nanargmax(x))
+    back = float(x[top] - np.nanmin(x[top:]))
+    if back > prominence * span and F[top] >= 0.5 * Fk:
+        return Protocol("load-unload",
+                        f"loaded to {x[top]:.4g} mm ({float(F[top]):.4g} N), then "
+                        f"elongation returned by {back:.4g} mm ({back / span:.0%} of its "
+                        "range) while the specimen still carried load at the turnaround",
+                        (top,))
+    return None
+
+
 def detect_protocol(time_s: np.ndarray | None, elongation_mm: np.ndarray, force_N: np.ndarray,
                     *, prominence: float = 0.05, ramp_ratio: float = 1.3,
                     hold_tolerance: float = 0.02, hold_fraction: float = 0.2,
@@ -169,56 +247,16 @@ def detect_protocol(time_s: np.ndarray | None, elongation_mm: np.ndarray, force_
     span = float(finite.max() - finite.min()) if finite.size else 0.0
     tops = cycle_tops(x, prominence)
     if len(tops) >= 2:
-        # largest force of each cycle: from the previous top to this one (last: to the end)
-        starts = np.concatenate([[0], tops[:-1] + 1])
-        amp = np.maximum.reduceat(np.nan_to_num(F, nan=-np.inf), starts)
-        earlier = amp[:-1]
-        if amp[-1] > ramp_ratio * float(np.median(earlier)):
-            final, why = _ramp_end(F, end_tolerance)
-            return Protocol("preconditioning+ramp",
-                            f"{len(earlier)} load-unload cycle(s) up to "
-                            f"{float(earlier.max()):.3g} N, then a ramp to "
-                            f"{float(np.nanmax(F)):.3g} N ({final}: {why})",
-                            tuple(int(p) for p in tops), final=final)
-        lo, hi = float(amp.min()), float(amp.max())
-        return Protocol("cyclic", f"{len(tops)} load-unload cycles with peak forces "
-                        f"{lo:.3g}-{hi:.3g} N", tuple(int(p) for p in tops))
+        return _cycles(F, tops, ramp_ratio, end_tolerance)
     k = int(np.nanargmax(F))
-    Fk = float(F[k])
+    held: Protocol | None = None
     if span > 0 and k < n - 2:
-        off = np.abs(x[k:] - x[k]) > hold_tolerance * span
-        end = k + (int(np.argmax(off)) if off.any() else len(off))  # first sample off the hold
-        hold = F[k:end]
-        ramp_time = t[k] - t[0]
-        hold_time = t[end - 1] - t[k]
-        if (hold.size >= 5 and ramp_time > 0 and hold_time >= hold_fraction * ramp_time
-                and hold[-1] < (1 - decay_fraction) * Fk
-                and hold.min() >= failure_fraction * Fk):
-            return Protocol("relaxation",
-                            f"elongation held at {x[k]:.3g} mm for {hold_time:.3g} s after the "
-                            f"peak while force decayed from {Fk:.3g} to {hold[-1]:.3g} N",
-                            (k,))
-        # creep: the force held near its maximum while elongation grows
-        k0 = int(np.argmax(F >= (1 - hold_tolerance) * Fk))
-        low = np.flatnonzero(F[k0:] < (1 - hold_tolerance) * Fk)
-        e = k0 + (int(low[0]) if low.size else n - k0)  # one past the held run
-        held_time = t[e - 1] - t[k0]
-        ramp_time = t[k0] - t[0]
-        grown = float(x[e - 1] - x[k0])
-        reach = float(x[k0] - np.nanmin(x[: k0 + 1]))
-        if (e - k0 >= 5 and ramp_time > 0 and held_time >= creep_fraction * ramp_time
-                and reach > 0 and grown > decay_fraction * reach):
-            return Protocol("creep", f"force held at {Fk:.3g} N (within {hold_tolerance:.0%}) "
-                            f"for {held_time:.3g} s while elongation grew by {grown:.3g} mm",
-                            (k0,))
-    if span > 0:
-        top = int(np.nanargmax(x))
-        back = float(x[top] - np.nanmin(x[top:]))
-        if back > prominence * span and F[top] >= 0.5 * Fk:
-            return Protocol("load-unload",
-                            f"loaded to {x[top]:.4g} mm ({float(F[top]):.4g} N), then "
-                            f"elongation returned by {back:.4g} mm ({back / span:.0%} of its "
-                            "range) while the specimen still carried load at the turnaround",
-                            (top,))
+        held = _relaxation(x, F, t, k, span, hold_tolerance, hold_fraction, decay_fraction,
+                           failure_fraction) or _creep(x, F, t, k, hold_tolerance,
+                                                       decay_fraction, creep_fraction)
+    if held is None and span > 0:
+        held = _load_unload(x, F, float(F[k]), span, prominence)
+    if held is not None:
+        return held
     kind, why = _ramp_end(F, end_tolerance)
     return Protocol(kind, why, tuple(int(p) for p in tops))

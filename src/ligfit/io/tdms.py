@@ -10,6 +10,7 @@ property.  File and group properties become metadata.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,6 +19,55 @@ from .text import Table
 
 #: the first bytes of a TDMS segment ("TDSm"; an index file starts "TDSh")
 TDMS_MAGIC = b"TDSm"
+
+
+def _numeric_groups(f: Any, path: Path) -> list[tuple[Any, list[Any], int]]:
+    """The groups of a TDMS file with two or more numeric channels of the group's longest
+    length: ``(group, those channels, samples)``, in file order.
+
+    Raises
+    ------
+    InputFileError
+        When no group has two such channels.
+    """
+    groups = []
+    for g in f.groups():
+        chans = [c for c in g.channels() if np.issubdtype(np.asarray(c[:]).dtype, np.number)]
+        if not chans:
+            continue
+        n = max(len(c) for c in chans)
+        groups.append((g, [c for c in chans if len(c) == n], n))
+    groups = [gr for gr in groups if len(gr[1]) >= 2 and gr[2] >= 2]
+    if not groups:
+        raise InputFileError(path, "no TDMS group holds two or more numeric channels of one "
+                             "length", "check that this file is a force-elongation record")
+    return groups
+
+
+def _choose_group(groups: list[tuple[Any, list[Any], int]], group: str | None,
+                  block: int | None, path: Path) -> tuple[Any, list[Any], int]:
+    """The group named (``group``), else the ``block``-th (1-based), else the longest.
+
+    Raises
+    ------
+    InputFileError
+        For a named group without data, or a ``block`` out of range.
+    """
+    if group is not None:
+        named = [gr for gr in groups if gr[0].name == group]
+        if not named:
+            raise InputFileError(path, f"the TDMS group '{group}' named in the column mapping "
+                                 "holds no data (groups: "
+                                 f"{', '.join(repr(gr[0].name) for gr in groups)})",
+                                 "name a group and channel as \"Group/Channel\"")
+        return named[0]
+    if block is not None:
+        if not 1 <= block <= len(groups):
+            raise InputFileError(path, f"group {block} was asked for ([import] block) but the "
+                                 f"file has {len(groups)} groups with data",
+                                 f"set block between 1 and {len(groups)}")
+        return groups[block - 1]
+    return max(groups, key=lambda gr: gr[2])
 
 
 def read_tdms_table(path: Path, block: int | None = None, group: str | None = None) -> Table:
@@ -43,33 +93,8 @@ def read_tdms_table(path: Path, block: int | None = None, group: str | None = No
     except Exception as exc:  # npTDMS raises many types for a damaged file
         raise InputFileError(path, f"is not a readable TDMS file ({exc.__class__.__name__})",
                              "save it again from LabVIEW, or export it as CSV/text") from None
-    groups = []
-    for g in f.groups():
-        chans = [c for c in g.channels() if np.issubdtype(np.asarray(c[:]).dtype, np.number)]
-        if not chans:
-            continue
-        n = max(len(c) for c in chans)
-        groups.append((g, [c for c in chans if len(c) == n], n))
-    groups = [gr for gr in groups if len(gr[1]) >= 2 and gr[2] >= 2]
-    if not groups:
-        raise InputFileError(path, "no TDMS group holds two or more numeric channels of one "
-                             "length", "check that this file is a force-elongation record")
-    if group is not None:
-        named = [gr for gr in groups if gr[0].name == group]
-        if not named:
-            raise InputFileError(path, f"the TDMS group '{group}' named in the column mapping "
-                                 "holds no data (groups: "
-                                 f"{', '.join(repr(gr[0].name) for gr in groups)})",
-                                 "name a group and channel as \"Group/Channel\"")
-        g, chans, n = named[0]
-    elif block is not None:
-        if not 1 <= block <= len(groups):
-            raise InputFileError(path, f"group {block} was asked for ([import] block) but the "
-                                 f"file has {len(groups)} groups with data",
-                                 f"set block between 1 and {len(groups)}")
-        g, chans, n = groups[block - 1]
-    else:
-        g, chans, n = max(groups, key=lambda gr: gr[2])
+    groups = _numeric_groups(f, path)
+    g, chans, n = _choose_group(groups, group, block, path)
     notes = []
     if len(groups) > 1 and block is None and group is None:
         notes.append(f"the TDMS file holds {len(groups)} groups with data "
