@@ -99,6 +99,24 @@ def _utf16_without_bom(raw: bytes) -> str | None:
     return None
 
 
+def _beside_latin(left: str, right: str) -> bool:
+    """Whether an ASCII letter is on either side."""
+    return (left.isascii() and left.isalpha()) or (right.isascii() and right.isalpha())
+
+
+def _char_fits(ch: str, left: str, right: str, encoding: str) -> bool:
+    """Whether the non-ASCII character ``ch`` between ``left`` and ``right`` looks like real
+    text in ``encoding`` (see :func:`_plausibility`)."""
+    if encoding == "cp1252":
+        if ch in _WESTERN_SYMBOLS:  # '± 0.5', '23 °C', 'µm': not beside other bytes
+            return left.isascii() and right.isascii()
+        return _beside_latin(left, right)  # a letter of a word: 'Prüfzeit', 'Länge'
+    mixed = bool(_HALF_KANA.match(ch)) and bool(
+        _HAN.match(left) or _HAN.match(right)) or bool(_HAN.match(ch)) and bool(
+        _HALF_KANA.match(left) or _HALF_KANA.match(right))
+    return not _beside_latin(left, right) and not mixed and not 0x80 <= ord(ch) < 0x100
+
+
 def _plausibility(text: str, encoding: str) -> float:
     """How much ``text`` looks like real text in ``encoding`` (0 .. 1).
 
@@ -116,18 +134,7 @@ def _plausibility(text: str, encoding: str) -> float:
     for i, ch in chars:
         left = text[i - 1] if i > 0 else " "
         right = text[i + 1] if i + 1 < len(text) else " "
-        if encoding == "cp1252":
-            if ch in _WESTERN_SYMBOLS:  # '± 0.5', '23 °C', 'µm': not beside other bytes
-                good += left.isascii() and right.isascii()
-            else:  # a letter of a word: 'Prüfzeit', 'Länge'
-                good += (left.isascii() and left.isalpha()) or (right.isascii()
-                                                                and right.isalpha())
-        else:
-            latin = (left.isascii() and left.isalpha()) or (right.isascii() and right.isalpha())
-            mixed = bool(_HALF_KANA.match(ch)) and bool(
-                _HAN.match(left) or _HAN.match(right)) or bool(_HAN.match(ch)) and bool(
-                _HALF_KANA.match(left) or _HALF_KANA.match(right))
-            good += not latin and not mixed and not 0x80 <= ord(ch) < 0x100
+        good += _char_fits(ch, left, right, encoding)
     return good / len(chars)
 
 
@@ -163,12 +170,25 @@ def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
             continue
     if not decoded:
         return raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)"
+    return _by_channel_words(decoded) or _by_plausibility(decoded) or (
+        raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)")
+
+
+def _by_channel_words(decoded: dict[str, str]) -> tuple[str, str, str] | None:
+    """The CJK decoding in which most known channel names (:data:`CJK_WORDS`) appear (the
+    more plausible on a tie); None when none appears."""
     words = {e: sum(nfkc(t[:65536]).count(w) for w in CJK_WORDS) for e, t in decoded.items()
              if e != "cp1252"}
-    if words and max(words.values()) > 0:
-        best = max(words, key=lambda e: (words[e], _plausibility(decoded[e], e)))
-        return (decoded[best], best,
-                f"{_ENC_NAMES[best]}, not UTF-8: its channel names decode")
+    if not words or max(words.values()) == 0:
+        return None
+    best = max(words, key=lambda e: (words[e], _plausibility(decoded[e], e)))
+    return decoded[best], best, f"{_ENC_NAMES[best]}, not UTF-8: its channel names decode"
+
+
+def _by_plausibility(decoded: dict[str, str]) -> tuple[str, str, str] | None:
+    """The decoding that reads as real text (:func:`_plausibility`): cp1252 from 0.5, a
+    CJK one from 0.8 with kana (Shift-JIS) or two Han characters (GB18030), or Shift-JIS
+    with a half-width katakana word; else cp1252 if it decodes at all; else None."""
     score = {e: _plausibility(t, e) for e, t in decoded.items()}
     if "cp1252" in score and score["cp1252"] >= 0.5:
         return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
@@ -181,7 +201,7 @@ def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
         return decoded[cjk[0]], cjk[0], f"{_ENC_NAMES[cjk[0]]}, not UTF-8"
     if "cp1252" in decoded:
         return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
-    return raw.decode("latin-1"), "latin-1", "latin-1 (not UTF-8 or cp1252)"
+    return None
 
 
 def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:

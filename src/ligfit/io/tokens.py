@@ -126,6 +126,24 @@ def detect_decimal(cells: list[str], delim: str) -> str:
     """
     comma = [c for c in cells if "," in c]
     dot = [c for c in cells if "." in c]
+    by_marks = _decimal_by_marks(comma, dot)
+    if by_marks is not None:
+        return by_marks
+    if delim == ",":
+        return "," if not dot else "."
+    ncomma = sum(bool(re.match(r"^[+-]?\d*,\d+", c.strip('" '))) for c in comma)
+    ndot = sum(bool(re.match(r"^[+-]?\d*\.\d+", c.strip('" '))) for c in dot)
+    return "," if ncomma > ndot else "."
+
+
+def _decimal_by_marks(comma: list[str], dot: list[str]) -> str | None:
+    """The decimal mark the cells' structure shows (``comma``: the cells with a comma,
+    ``dot``: with a point), or None when only counting can tell.
+
+    A mark repeated in one cell is a thousands separator; in a cell with both, the last is
+    the decimal mark (the majority of such cells decides); no comma means a point; commas
+    that all group digits by three beside a point are thousands separators.
+    """
     if any(c.count(",") > 1 for c in comma):  # '1,004,800': only thousands repeat
         return "."
     if any(c.count(".") > 1 for c in dot):
@@ -138,11 +156,7 @@ def detect_decimal(cells: list[str], delim: str) -> str:
         return "."
     if dot and all(THOUSANDS_FULL["."].match(c.strip('" ')) for c in comma):
         return "."
-    if delim == ",":
-        return "," if not dot else "."
-    ncomma = sum(bool(re.match(r"^[+-]?\d*,\d+", c.strip('" '))) for c in comma)
-    ndot = sum(bool(re.match(r"^[+-]?\d*\.\d+", c.strip('" '))) for c in dot)
-    return "," if ncomma > ndot else "."
+    return None
 
 
 def _numeric_column(col: pd.Series, decimal: str) -> np.ndarray:
