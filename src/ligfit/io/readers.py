@@ -13,7 +13,8 @@ Bluehill 2 layout was checked on a real file; the others on fixtures written fro
 the documented layouts (see ``tests/fixtures``).
 
 :func:`read_curve` runs the steps of reading, each its own function: open and decode
-the file (text, ``.xlsx`` or TDMS), choose the layout (:mod:`ligfit.io.layouts`), find
+the file (text, ``.xlsx`` or TDMS), choose the layout (:mod:`ligfit.io.layouts`; a clean
+canonical CSV takes the fast path of :mod:`ligfit.io.canonical`), find
 the table (:mod:`ligfit.io.text`), give the columns their roles (:mod:`ligfit.io.channels`),
 check that the required channels are there and unambiguous, convert units
 (:mod:`ligfit.io.units`), and record what was read for ``ligfit inspect``.  The names of
@@ -23,17 +24,16 @@ those modules that outside code imports from here are re-exported.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from ..errors import InputFileError, UnitError
 from . import guard
 from . import units as U  # noqa: N812
+from .canonical import read_canonical
 from .channels import (
     CHANNELS,
     COMMAND,
@@ -47,7 +47,7 @@ from .channels import (
     split_name_unit,
 )
 from .layouts import READERS, Reader, detect_reader, detect_reader_why, get_reader, head_lines
-from .metadata import geometry_from_values, metadata_values
+from .raw import RawCurve, finite_range
 from .tdms import TDMS_MAGIC, read_tdms_table
 from .text import Table, decode_detected, find_table, mojibake_hint
 
@@ -56,38 +56,6 @@ __all__ = ["CHANNELS", "COMMAND", "EXTENSOMETER", "QUANTITY", "READERS", "Channe
            "get_reader", "head_lines", "quantity_key", "read_curve", "split_name_unit"]
 
 _EXAMPLES = {"force": '"Load"', "elongation": '"Extension"', "strain": '"Strain"'}
-
-
-@dataclass(frozen=True)
-class RawCurve:
-    """Channels of one export in ligfit units (N, mm, s, strain fraction, MPa)."""
-
-    source: str
-    reader: str
-    channels: dict[str, np.ndarray]
-    columns: dict[str, str]  # channel -> column name in the file
-    units_as_read: dict[str, str]
-    metadata: dict[str, str] = field(default_factory=dict)
-    notes: tuple[str, ...] = ()
-    details: dict[str, Any] = field(default_factory=dict)  # what inspect reports
-
-    def metadata_values(self) -> dict[str, Any]:
-        """Geometry, rate and label stated in the metadata, in ligfit units.
-
-        Returns a dict with any of ``length_mm``, ``area_mm2``, ``diameter_mm``,
-        ``width_mm``, ``thickness_mm``, ``crosshead_mm_per_s`` (float) and
-        ``specimen_label`` (str); each entry's source key is in ``"<name>_key"``
-        (:func:`ligfit.io.metadata.metadata_values`).
-        """
-        return metadata_values(self.metadata, str(self.details.get("decimal", ".")))
-
-    def geometry_from_metadata(self) -> dict[str, float]:
-        """Length (mm) and area (mm²) stated in the metadata block, if any.
-
-        The area is taken as stated, else π d²/4 from a diameter, else width ×
-        thickness.
-        """
-        return geometry_from_values(self.metadata_values())
 
 
 def _mts_declared(text: str) -> dict[str, str]:
@@ -108,74 +76,6 @@ def _mts_declared(text: str) -> dict[str, str]:
     if len(parts) > 7 and parts[7]:
         out["time separator"] = parts[7]
     return out
-
-
-def _range(col: np.ndarray) -> tuple[float, float]:
-    finite = col[np.isfinite(col)]
-    return (float(finite.min()), float(finite.max())) if finite.size else (np.nan, np.nan)
-
-
-
-class _TextStream:
-    """Read-only file-like view of a str from an offset, handed to pandas piece by piece.
-
-    ``io.StringIO(text)`` would copy the whole text into a 4-byte-per-character buffer
-    (about 1.2 GB more for a 300 MB export); this hands out slices as pandas asks.
-    """
-
-    def __init__(self, text: str, pos: int = 0) -> None:
-        self.text, self.pos = text, pos
-
-    def read(self, size: int | None = -1) -> str:
-        end = len(self.text) if size is None or size < 0 else self.pos + size
-        out = self.text[self.pos:end]
-        self.pos += len(out)
-        return out
-
-    def __iter__(self) -> Iterator[str]:  # pandas wants a file-like object to have it
-        return iter(self.text[self.pos:].splitlines(keepends=True))
-
-
-def _read_canonical(text: str, p: Path) -> RawCurve | None:
-    """Fast path for the canonical CSV (leading '#' comment lines allowed); None if not clean.
-
-    Memory: the text is streamed to pandas' C parser with float64 dtypes and the three
-    columns are taken without copies (about 0.9 GB peak for a 10 M-sample, 300 MB file).
-    """
-    pos = skip = 0  # character offset and count of the leading comment/blank lines
-    meta: dict[str, str] = {}
-    while pos < len(text):
-        end = text.find("\n", pos)
-        end = len(text) if end < 0 else end + 1
-        line = text[pos:end]
-        if not (line.startswith("#") or not line.strip()):
-            break
-        if line.startswith("#"):
-            meta[f"comment {len(meta) + 1}"] = line.lstrip("# ").strip()
-        pos, skip = end, skip + 1
-    try:
-        df = pd.read_csv(_TextStream(text, pos), dtype="float64", engine="c")
-    except (ValueError, pd.errors.ParserError):
-        return None
-    cols = [c.strip().casefold() for c in df.columns]
-    if cols[:3] != ["time_s", "elongation_mm", "force_n"] or len(df) < 2:
-        return None
-    v = [df.iloc[:, i].to_numpy(dtype=float) for i in range(3)]  # views, no copies
-    names = [str(c) for c in df.columns]
-    rows = len(df)
-    del df
-    info = [ChannelInfo(i + 1, nm, u, r, "canonical column", *_range(v[i]))
-            for i, (nm, u, r) in enumerate(zip(names[:3], ("s", "mm", "N"),
-                                               ("time", "elongation", "force"), strict=True))]
-    info += [ChannelInfo(i + 1, nm, "", "ignored", "not a canonical column")
-             for i, nm in enumerate(names) if i >= 3]
-    return RawCurve(source=str(p), reader="canonical",
-                    channels={"time": v[0], "elongation": v[1], "force": v[2]},
-                    columns={"time": names[0], "elongation": names[1], "force": names[2]},
-                    units_as_read={"time": "s", "elongation": "mm", "force": "N"}, metadata=meta,
-                    details={"delimiter": ",", "decimal": ".", "rows": rows, "blocks": 1,
-                             "channels": info, "conversions": [], "declared": {},
-                             "first_data_line": skip + 2})
 
 
 def _xlsx_text(p: Path) -> str:
@@ -471,7 +371,7 @@ def _channel_infos(table: Table, found: Mapping[str, int], why: Mapping[int, str
     info = []
     role = {i: c for c, i in found.items()}
     for i, nm in enumerate(table.names):
-        lo, hi = _range(table.data[:, i]) if i < table.data.shape[1] else (np.nan, np.nan)
+        lo, hi = finite_range(table.data[:, i]) if i < table.data.shape[1] else (np.nan, np.nan)
         unit_row = table.units[i] if i < len(table.units) else ""
         unit = units_read.get(role.get(i, ""), "") or split_name_unit(nm, unit_row)[1] \
             or unit_row
@@ -520,7 +420,7 @@ def read_curve(path: Path | str, format: str | None = None, *, encoding: str | N
     columns = export.columns
     reader, reason = _choose_reader(export, format)
     if reader.name == "canonical" and not columns and not units and block is None:
-        fast = _read_canonical(export.text, p)
+        fast = read_canonical(export.text, p)
         if fast is not None:
             d = dict(fast.details, encoding=export.encoding, reason=reason)
             return RawCurve(**{**fast.__dict__, "details": d})

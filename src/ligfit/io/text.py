@@ -11,6 +11,9 @@ lines above the header as ``key = value`` metadata.
 Decoding bytes to text is :mod:`ligfit.io.decoding` (:func:`decode`, :func:`decode_detected`
 and :func:`mojibake_hint` are re-exported here, where they always were); splitting rows
 into cells and cells into numbers is :mod:`ligfit.io.tokens`.
+
+The module is one concept, finding the table (a little over 500 lines): its steps feed
+each other in order and share two private records (:class:`_Lines`, :class:`_LineKinds`).
 """
 
 from __future__ import annotations
