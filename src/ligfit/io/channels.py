@@ -106,7 +106,6 @@ def norm_name(name: str) -> str:
     return re.sub(r"\s+", " ", U.nfkc(name).replace("_", " ").casefold()).strip()
 
 
-
 @dataclass(frozen=True)
 class ChannelInfo:
     """One column of an export as read: name, unit, role and why (for ``ligfit inspect``)."""
@@ -118,7 +117,6 @@ class ChannelInfo:
     why: str
     minimum: float = float("nan")
     maximum: float = float("nan")
-
 
 
 @dataclass(frozen=True)

@@ -77,7 +77,6 @@ def read_manifest(path: Path) -> dict[str, Any]:
     return data
 
 
-
 def validation_path(manifest: Path, value: Any) -> str:
     """``[study] validation``: a sheet or manifest of independent specimens, relative to
     the manifest; checked to exist here, read when the analysis validates the fit."""

@@ -60,7 +60,6 @@ META_QUANTITY = {"length_mm": "length", "area_mm2": "area", "diameter_mm": "leng
                   "crosshead_mm_per_s": "velocity"}
 
 
-
 def _meta_value(target: str, value: str, unit: str | None, decimal: str) -> Any:
     """One metadata value for ``target`` in ligfit units, or None when it is not usable.
 

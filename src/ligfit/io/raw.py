@@ -48,7 +48,6 @@ class RawCurve:
         return geometry_from_values(self.metadata_values())
 
 
-
 def finite_range(col: np.ndarray) -> tuple[float, float]:
     """The smallest and largest finite value of a column (NaN, NaN when it has none)."""
     finite = col[np.isfinite(col)]

@@ -114,7 +114,6 @@ def refuse_duplicate_ids(ids: pd.Series, sheet: Path | str) -> None:
         seen.setdefault(key, (row, str(value)))
 
 
-
 def _xlsx_sheet(sheet: Path, sheet_name: str | None) -> pd.DataFrame:
     """The first worksheet of a workbook (or ``sheet_name``) as strings, blank rows dropped,
     the header cut after its last named column."""

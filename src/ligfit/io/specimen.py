@@ -95,7 +95,6 @@ def _recorded_speed_note(curve: Curve, rate: float, v: float) -> str:
             "value groups the specimen; fits use the measured history)")
 
 
-
 def _lab_rates(sheet: Path, row: int, r: Any) -> tuple[Any, dict[str, str], list[str]]:
     """The row with rates as labs write them (``strain_rate_percent_per_min``,
     ``crosshead_mm_per_min``) converted to ligfit's columns where those are empty.
@@ -259,10 +258,6 @@ def resolve_geometry(sheet: Path, row: int, r: Any, raw: RawCurve,
     A = _area(res, geo, mv)
     rate, v = _rate_and_speed(res, mv, L)
     return L, A, rate, v, _source_text(res.src, converted), res.notes
-
-
-#: the old private name
-_resolve_geometry = resolve_geometry
 
 
 _SYNTHETIC_WORD = re.compile(r"\bSYNTHETIC\b")

@@ -92,7 +92,6 @@ class Table:
     notes: list[str] = field(default_factory=list)
 
 
-
 def _strip_controls(text: str) -> tuple[str, list[str]]:
     """Remove NUL and other control bytes (not TAB/CR/LF/FF/VT), with a note naming them."""
     first = CONTROL.search(text)
