@@ -1,7 +1,7 @@
 """A force-elongation record in ligfit units, made from what a reader read.
 
 :class:`Curve` is the record every analysis works on (read-only arrays in N, mm, s);
-:func:`curve_from_raw` converts a :class:`~ligfit.io.readers.RawCurve` (stress-strain or
+:func:`curve_from_raw` converts a :class:`~ligfit.io.raw.RawCurve` (stress-strain or
 force-strain exports with the specimen's geometry), drops missing rows, refuses infinite
 values and short records, makes tension positive (:func:`apply_sign`) and detects the
 test protocol from the history.
@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputFileError, LigfitError
 from .protocol import Protocol, detect_protocol
-from .readers import RawCurve
+from .raw import RawCurve
 
 MIN_POINTS = 10
 

@@ -68,14 +68,13 @@ __all__ = ["AGREEMENT", "COLUMN_UNITS", "FROM_EXPORT", "KEEP_VALUES", "KNOWN_COL
            "SpecimenProblemError", "Study", "apply_sign", "curve_from_raw", "exclusion_reason",
            "id_key", "load_study", "marked_synthetic", "missing_group", "parse_exclude_option",
            "read_manifest", "read_overrides", "read_sheet", "refuse_duplicate_ids",
-           "resolve_geometry", "sheet_number", "sign_decisions"]
+           "resolve_geometry", "sheet_number", "sign_decisions", "_MANIFEST_KEYS"]
 
 #: the old private names (kept: tests and older code import them from here)
 _read_manifest = read_manifest
 _number = sheet_number
 _unreadable = unreadable
 _resolve_geometry = resolve_geometry
-__all__ += ["_MANIFEST_KEYS"]
 
 
 def _refuse_groupless(specimens: Sequence[Specimen], group_column: str, source: str,
