@@ -171,6 +171,43 @@ def _goodness(c: _Check, g: Any, where: str) -> None:
         c.whole(g["n"], f"{where}.n")
 
 
+def _fixed(c: _Check, fixed: Any) -> None:
+    """``settings.fixed``: parameter -> value, or (older files) a list of names."""
+    if isinstance(fixed, dict):
+        for k, v in fixed.items():
+            c.number(v, f"settings.fixed.{k}")
+    else:
+        for i, k in enumerate(c.items(fixed, "settings.fixed")):
+            c.text(k, f"settings.fixed[{i}]")
+
+
+def _bootstrap(c: _Check, b: Any) -> None:
+    """``settings.bootstrap``: resamples, converged, seed (whole numbers) and scheme."""
+    b = c.mapping(b, "settings.bootstrap")
+    for k in ("resamples", "converged"):
+        c.whole(b.get(k), f"settings.bootstrap.{k}")
+    seed = b.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise c.fail("settings.bootstrap.seed", f"must be a whole number; found "
+                     f"{_kind(seed)}")
+    c.text(b.get("scheme"), "settings.bootstrap.scheme")
+
+
+def _per_specimen(c: _Check, ps: Any) -> None:
+    """``settings.per_specimen.spread``: per parameter mean, sd, cv and the specimens whose
+    value is undetermined."""
+    ps = c.mapping(ps, "settings.per_specimen")
+    spread = c.mapping(ps.get("spread"), "settings.per_specimen.spread")
+    for name, st in spread.items():
+        w = f"settings.per_specimen.spread.{name}"
+        st = c.mapping(st, w)
+        for k in ("mean", "sd", "cv"):
+            c.number(st.get(k), f"{w}.{k}", null=True)
+        for i, sid in enumerate(c.items(st.get("undetermined_specimens", []),
+                                        f"{w}.undetermined_specimens")):
+            c.text(sid, f"{w}.undetermined_specimens[{i}]")
+
+
 def _settings(c: _Check, s: Any) -> None:
     s = c.mapping(s, "settings")
     if s.get("max_strain") is not None:
@@ -189,13 +226,7 @@ def _settings(c: _Check, s: Any) -> None:
         if k in s:
             c.text(s[k], f"settings.{k}")
     if "fixed" in s:
-        fixed = s["fixed"]
-        if isinstance(fixed, dict):
-            for k, v in fixed.items():
-                c.number(v, f"settings.fixed.{k}")
-        else:
-            for i, k in enumerate(c.items(fixed, "settings.fixed")):
-                c.text(k, f"settings.fixed[{i}]")
+        _fixed(c, s["fixed"])
     if "population" in s:
         c.flag(s["population"], "settings.population")
     if s.get("strain_reached_by_rate") is not None:
@@ -206,14 +237,7 @@ def _settings(c: _Check, s: Any) -> None:
             c.number(rate, f"{w}[0]", positive=True)
             c.number(strain, f"{w}[1]", nonnegative=True)
     if s.get("bootstrap") is not None:
-        b = c.mapping(s["bootstrap"], "settings.bootstrap")
-        for k in ("resamples", "converged"):
-            c.whole(b.get(k), f"settings.bootstrap.{k}")
-        seed = b.get("seed")
-        if isinstance(seed, bool) or not isinstance(seed, int):
-            raise c.fail("settings.bootstrap.seed", f"must be a whole number; found "
-                         f"{_kind(seed)}")
-        c.text(b.get("scheme"), "settings.bootstrap.scheme")
+        _bootstrap(c, s["bootstrap"])
     if s.get("options") is not None:
         try:
             FitSettings.from_dict(c.mapping(s["options"], "settings.options"))
@@ -221,16 +245,7 @@ def _settings(c: _Check, s: Any) -> None:
             raise c.fail("settings.options", f"are not settings this ligfit knows ({exc})") \
                 from None
     if "per_specimen" in s:
-        ps = c.mapping(s["per_specimen"], "settings.per_specimen")
-        spread = c.mapping(ps.get("spread"), "settings.per_specimen.spread")
-        for name, st in spread.items():
-            w = f"settings.per_specimen.spread.{name}"
-            st = c.mapping(st, w)
-            for k in ("mean", "sd", "cv"):
-                c.number(st.get(k), f"{w}.{k}", null=True)
-            for i, sid in enumerate(c.items(st.get("undetermined_specimens", []),
-                                            f"{w}.undetermined_specimens")):
-                c.text(sid, f"{w}.undetermined_specimens[{i}]")
+        _per_specimen(c, s["per_specimen"])
 
 
 def _population(c: _Check, pop: Any, names: set[str]) -> None:
@@ -278,17 +293,9 @@ def _population(c: _Check, pop: Any, names: set[str]) -> None:
             c.flag(v, f"population.shared_log_scale[{i}]")
 
 
-def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
-    """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
-
-    Raises
-    ------
-    InputFileError
-        The first field of the wrong type or out of range, named (``settings.max_strain``).
-    """
-    c = _Check(source)
-    if not isinstance(d, dict):
-        raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", _FIX)
+def _header(c: _Check, d: dict[str, Any], source: Path | str) -> None:
+    """``format_version`` (refused when newer than this ligfit reads), ``model``,
+    ``ligfit_version`` and ``message``."""
     if "format_version" in d:
         v = c.whole(d["format_version"], "format_version", minimum=1)
         if v > FORMAT_VERSION:
@@ -298,14 +305,19 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     for k in ("model", "ligfit_version", "message"):
         if k in d or k == "model":
             c.text(d.get(k), k)
-    params = c.mapping(d.get("parameters"), "parameters")
-    for name, p in params.items():
-        _parameter(c, p, f"parameters.{name}")
+
+
+def _correlation(c: _Check, d: dict[str, Any]) -> None:
+    """``correlation``: parameter -> parameter -> a number in [-1, 1] (or null)."""
     corr = c.mapping(d.get("correlation", {}), "correlation")
     for a, row in corr.items():
         for b, r in c.mapping(row, f"correlation.{a}").items():
             c.number(r, f"correlation.{a}.{b}", null=True, low=-1 - 1e-6, high=1 + 1e-6)
-    _goodness(c, c.mapping(d.get("goodness", {}), "goodness"), "goodness")
+
+
+def _curves(c: _Check, d: dict[str, Any]) -> None:
+    """``curves``: one entry per fitted curve (specimen, positive rate in 1/s, goodness,
+    origin in mm)."""
     for i, row in enumerate(c.items(d.get("curves", []), "curves")):
         w = f"curves[{i}]"
         row = c.mapping(row, w)
@@ -318,7 +330,11 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         for k in ("group", "rate_definition"):
             if k in row:
                 c.text(row[k], f"{w}.{k}")
-    _settings(c, d.get("settings"))
+
+
+def _run(c: _Check, d: dict[str, Any]) -> None:
+    """How the optimiser ran: ``success``, ``nfev``, ``aic``, ``bic``,
+    ``condition_number`` and ``warnings``."""
     if "success" in d:
         c.flag(d["success"], "success")
     if "nfev" in d:
@@ -328,6 +344,11 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
             c.number(d[k], k, null=True)
     for i, w in enumerate(c.items(d.get("warnings", []), "warnings")):
         c.text(w, f"warnings[{i}]")
+
+
+def _identifiability(c: _Check, d: dict[str, Any]) -> None:
+    """``identifiability`` (statement, counts, singular values) and ``well_determined``
+    (combinations of parameters with value and standard errors)."""
     ident = c.mapping(d.get("identifiability", {}), "identifiability")
     if "statement" in ident:
         c.text(ident["statement"], "identifiability.statement")
@@ -343,7 +364,11 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         c.text(comb.get("expression"), f"{w}.expression")
         for k in ("value", "stderr", "relative_stderr"):
             c.number(comb.get(k), f"{w}.{k}", null=k != "value")
-    _population(c, d.get("population", {}), set(params))
+
+
+def _specimens(c: _Check, d: dict[str, Any]) -> None:
+    """``specimens`` of a population fit: id, group, positive rates (1/s), curve count,
+    per-specimen parameters and goodness."""
     for i, sp in enumerate(c.items(d.get("specimens", []), "specimens")):
         w = f"specimens[{i}]"
         sp = c.mapping(sp, w)
@@ -358,6 +383,33 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
         for name, p in c.mapping(sp.get("parameters", {}), f"{w}.parameters").items():
             _parameter(c, p, f"{w}.parameters.{name}", full=False)
         _goodness(c, sp, w)
+
+
+def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
+    """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
+
+    The sections are checked in file order, so the first bad field is the one named.
+
+    Raises
+    ------
+    InputFileError
+        The first field of the wrong type or out of range, named (``settings.max_strain``).
+    """
+    c = _Check(source)
+    if not isinstance(d, dict):
+        raise InputFileError(source, "is not a ligfit fit file (not a JSON object)", _FIX)
+    _header(c, d, source)
+    params = c.mapping(d.get("parameters"), "parameters")
+    for name, p in params.items():
+        _parameter(c, p, f"parameters.{name}")
+    _correlation(c, d)
+    _goodness(c, c.mapping(d.get("goodness", {}), "goodness"), "goodness")
+    _curves(c, d)
+    _settings(c, d.get("settings"))
+    _run(c, d)
+    _identifiability(c, d)
+    _population(c, d.get("population", {}), set(params))
+    _specimens(c, d)
     _model(c, d["model"], params)
     return d
 
