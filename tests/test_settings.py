@@ -304,3 +304,21 @@ def test_a_paper_length_in_a_specimen_fit_is_said_not_silently_dropped(tmp_path,
     assert main(["fit", str(study), "--out", str(tmp_path / "f.json"), "--starts", "1"]) == 0
     err = capsys.readouterr().err
     assert "[fit] length_mm = 31 is the length of paper mode" in err
+
+
+def test_a_run_s_settings_are_one_record_per_section_written_under_manifest_names():
+    from ligfit.settings import (
+        FitSettings,
+        ImportSettings,
+        ReportSettings,
+        RunSettings,
+        StatsSettings,
+    )
+
+    run = RunSettings(import_=ImportSettings(), fit=FitSettings(max_strain=0.2),
+                      report=ReportSettings())
+    d = run.replace(statistics=StatsSettings(mwu="asymptotic")).to_dict()
+    # 'import' is the manifest's section name; absent sections are left out, not null
+    assert list(d) == ["import", "fit", "report", "statistics"]
+    assert d["fit"]["max_strain"] == 0.2 and d["statistics"]["mwu"] == "asymptotic"
+    assert FitSettings.from_dict(d["fit"]) == run.fit

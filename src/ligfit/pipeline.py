@@ -49,6 +49,7 @@ from .settings import (
     ANALYZE_FIT_DEFAULTS,
     FitSettings,
     ReportSettings,
+    RunSettings,
     layered,
 )
 from .stats import (
@@ -108,7 +109,7 @@ class AnalysisOutput:
     #: one row per load-unload cycle of load-unload and cyclic records (``cycles.csv``)
     cycles: pd.DataFrame | None = None
     #: the effective settings by section (:func:`effective_settings`)
-    settings: dict[str, Any] = field(default_factory=dict)
+    settings: RunSettings = field(default_factory=RunSettings)
 
     @property
     def included(self) -> Study:
@@ -536,11 +537,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
 
 
 def effective_settings(study: Study, fit_settings: FitSettings,
-                       report: ReportSettings | None = None) -> dict[str, Any]:
-    """Every setting a run used, by manifest section (dict forms; ``ligfit-outputs.json``)."""
-    return {"study": study.study_settings.to_dict(), "import": study.import_settings.to_dict(),
-            "analysis": study.analysis_settings.to_dict(), "fit": fit_settings.to_dict(),
-            "report": (report or study.report_settings).to_dict()}
+                       report: ReportSettings | None = None) -> RunSettings:
+    """Every setting a run used, by manifest section (``ligfit-outputs.json``)."""
+    return RunSettings(study=study.study_settings, import_=study.import_settings,
+                       analysis=study.analysis_settings, fit=fit_settings,
+                       report=report or study.report_settings)
 
 
 

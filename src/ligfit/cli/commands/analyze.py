@@ -60,10 +60,11 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
             "and the report")
     asked = formats or out.study.report_settings.figures  # --figures wins over [report]
-    used = {**out.settings, "report": {**out.settings["report"],
-                                       "figures": list(dict.fromkeys(("png", *asked)))},
-            "statistics": StatsSettings(mwu=a.mwu, correction=a.correction).to_dict()}
-    files = write_set(rendered, a.out, _command(a), force=a.force, settings=used)
+    report = out.settings.report or out.study.report_settings
+    used = out.settings.replace(
+        report=report.replace(figures=tuple(dict.fromkeys(("png", *asked)))),
+        statistics=StatsSettings(mwu=a.mwu, correction=a.correction))
+    files = write_set(rendered, a.out, _command(a), force=a.force, settings=used.to_dict())
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
