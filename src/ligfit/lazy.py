@@ -19,8 +19,6 @@ _HELPER = "helper-process start-up: the spawned helper imports ligfit.parallel f
 _FIGS = "tables and the report without figures load no matplotlib"
 _OPTIONAL = "an optional or seldom-needed library, loaded when that feature is used"
 _SCIPY = "a scipy submodule loaded only by the feature that needs it (start-up of ligfit demo)"
-_TODO = ("no start-up reason: kept only because the module is being rewritten in parallel "
-         "(issue 25 lists it to move to the top)")
 
 LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli": {m: _CLI for m in (
@@ -39,21 +37,24 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.plan": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.plan")},
     "ligfit.cli.commands.predict": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.prediction",
-        "ligfit.simulate", "numpy")},
+        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.prediction")},
     "ligfit.cli.commands.properties": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.write", "ligfit.properties")},
     "ligfit.cli.commands.review": {m: _CLI for m in (
         "ligfit.io.write", "ligfit.output.review", "ligfit.properties")},
     "ligfit.cli.commands.stats": {m: _CLI for m in (
-        "ligfit.output.tables", "ligfit.output.write", "ligfit.pipeline")},
+        "ligfit.output.tables", "ligfit.output.write", "ligfit.stats_pipeline")},
     "ligfit.cli.commands.validate": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.properties", "ligfit.stats")},
+        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.prediction",
+        "ligfit.properties", "ligfit.stats")},
     "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
-    "ligfit.output.figures": {m: _MPL for m in (
-        "matplotlib", "matplotlib.pyplot", "matplotlib.ticker", "PIL")},
+    "ligfit.output.figures.style": {m: _MPL for m in (
+        "matplotlib", "matplotlib.pyplot", "matplotlib.ticker")},
+    "ligfit.output.figures.render": {m: _MPL for m in ("matplotlib", "PIL")},
+    "ligfit.output.figures.specimen": {m: _MPL for m in ("matplotlib", "matplotlib.ticker")},
+    "ligfit.output.figures.registry": {"matplotlib": _MPL},
     "ligfit.output.validation": {"ligfit.output.figures": _FIGS},
     "ligfit.output.write": {"ligfit.output.validation": _FIGS,
                             "ligfit.output.repeated_figures": _FIGS},
@@ -66,16 +67,16 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
-    "ligfit.io.readers": {"openpyxl": _OPTIONAL, "difflib": _TODO, "pandas": _TODO},
-    "ligfit.io.study": {"openpyxl": _OPTIONAL, "tqdm": _OPTIONAL},
+    "ligfit.io.readers": {"openpyxl": _OPTIONAL},
+    "ligfit.io.sheet": {"openpyxl": _OPTIONAL},
+    "ligfit.io.study": {"tqdm": _OPTIONAL},
     "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
-    "ligfit.io.text": {"io": _TODO, "pandas": _TODO},
-    "ligfit.properties": {"tqdm": _OPTIONAL, "scipy.ndimage": _SCIPY},
+    "ligfit.properties": {"tqdm": _OPTIONAL},
+    "ligfit.linear_region": {"scipy.ndimage": _SCIPY},
     "ligfit.stats": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
     "ligfit.derivative": {"scipy.signal": _SCIPY},
     "ligfit.io.protocol": {"scipy.signal": _SCIPY},
     "ligfit.models.qlv": {"scipy.special": _SCIPY},
     "ligfit.datasets.demo": {"scipy.optimize": _SCIPY},
     "ligfit.protocol_properties": {"scipy.optimize": _SCIPY},
-    "ligfit.datasets.synthetic": {"pathlib": _TODO, "pandas": _TODO},
 }
