@@ -460,3 +460,23 @@ def test_fewer_specimens_than_free_parameters_is_said():
     r2 = fit(cs, "exponential")  # two parameters: no note
     assert not any(w.startswith("design:") for w in r2.warnings)
     assert r2.identifiability["design"]["specimens_per_parameter"] == pytest.approx(1.5)
+
+
+def test_a_parameter_every_resample_puts_at_its_search_bound_is_said_in_words_not_a_crash():
+    """Every refit at alpha's upper search bound 50 (θ = ln 50): _no_spread opens its interval,
+    and the at-bound note must then say 'open' (it formatted None and crashed before)."""
+    from ligfit.fitting.bootstrap import _at_search_bounds, _no_spread
+    from ligfit.fitting.result import FitParameter
+    from ligfit.models import DeVitaSlaughter
+
+    free = ["alpha", "beta"]
+    use = np.column_stack([np.full(40, 50.0), np.linspace(1.9, 2.1, 40)])
+    params = {n: FitParameter(value=float(use[0, i]), stderr=0.0, ci95=[None, None], unit="",
+                              bootstrap_ci95=[float(use[:, i].min()), float(use[:, i].max())])
+              for i, n in enumerate(free)}
+    notes = _no_spread(params, free, use)
+    assert params["alpha"].bootstrap_ci95 == [None, None] and len(notes) == 1
+    notes = _at_search_bounds(params, DeVitaSlaughter, free, np.log([1e-3, 0.2]),
+                              np.log([50.0, 20.0]), use)
+    assert notes == ["bootstrap: alpha ends at a bound of its search in 40 of 40 resamples, "
+                     "so its bootstrap interval is open"]

@@ -221,10 +221,12 @@ def _at_search_bounds(params: dict[str, Any], cls: type[Model], free: list[str],
                  is not None for v in use[:, i])
         ci = params[n].bootstrap_ci95 or [float("nan")] * 2
         if at >= max(1, int(0.025 * len(use))):
+            # an interval opened by _no_spread (every resample at one value) has no ends
+            ends = ("is open" if None in ci else
+                    f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is not "
+                    "determined by the data")
             warnings.append(f"bootstrap: {n} ends at a bound of its search in {at} of "
-                            f"{len(use)} resamples, so its bootstrap interval "
-                            f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is "
-                            "not determined by the data")
+                            f"{len(use)} resamples, so its bootstrap interval {ends}")
     return warnings
 
 
