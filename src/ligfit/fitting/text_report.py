@@ -6,6 +6,7 @@ determined combinations, correlations, warnings and per-curve goodness.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from .population import per_specimen_table, population_report
 from .record import FitRecord
@@ -30,67 +31,88 @@ def _fmt_ci(ci: list[float | None] | None) -> str:
 
 def fit_report(result: FitRecord) -> str:
     """A plain-text fit report (parameters, intervals, identifiability, goodness, warnings)."""
-    s = result.settings
-    lines = [f"[[Model]] {result.model.name}  ({result.model.reference})",
-             "[[Fit statistics]]",
-             f"    data: {'SYNTHETIC, ' if s.synthetic else ''}"
-             f"{len(result.curves)} curves, {result.goodness.get('n', '?')} points, "
-             f"max strain {s.max_strain}, mode {s.mode}, rate "
-             f"{s.rate_definition}, origin {s.origin}",
-             f"    samples used: {s.samples or 'as prepared'}",
-             f"    converged: {result.success} ({result.message}); function evals {result.nfev}",
-             f"    R² {result.goodness.get('r2', float('nan')):.4f}   RMSE "
-             f"{result.goodness.get('rmse_N', float('nan')):.3g} N   NRMSE "
-             f"{result.goodness.get('nrmse', float('nan')):.3g}   AIC {result.aic:.1f}   "
-             f"BIC {result.bic:.1f}",
-             "[[Parameters]]  value ± stderr (relative) [95 % interval]"]
-    for name, p in result.parameters.items():
-        if p.fixed:
-            lines.append(f"    {name:<18} {p.value:.6g} {p.unit}  (fixed)")
-            continue
-        rel = abs(p.stderr / p.value) if p.value else float("nan")
-        line = (f"    {name:<18} {p.value:.6g} ± {p.stderr:.3g} ({format_relative(rel)}) "
-                f"{_fmt_ci(p.ci95)} {p.unit} ({p.ci_method}")
-        line += f", {p.scale} scale)" if p.ci_method == "asymptotic" else ")"
-        if p.bootstrap_ci95:
-            line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)}"
-        if p.at_bound:
-            line += f"  AT {p.at_bound.upper()} BOUND"
-        lines.append(line)
+    lines = [*_statistics(result), "[[Parameters]]  value ± stderr (relative) [95 % interval]",
+             *(_parameter_line(name, p) for name, p in result.parameters.items()),
+             *_identifiability(result), *_correlations(result)]
+    if result.warnings:
+        lines.append("[[Warnings]]")
+        lines.extend(f"    {w}" for w in result.warnings)
+    lines.append("[[Curves]]  (goodness on the samples used, export elongation frame)")
+    lines.extend(_curve_line(c) for c in result.curves)
+    if result.population or result.settings.per_specimen:
+        lines.append(population_report(result) if result.population
+                     else per_specimen_table(result))
+    return "\n".join(lines)
+
+
+def _statistics(result: FitRecord) -> list[str]:
+    """[[Model]] and [[Fit statistics]]: data, samples, convergence, goodness."""
+    s, g = result.settings, result.goodness
+    return [f"[[Model]] {result.model.name}  ({result.model.reference})",
+            "[[Fit statistics]]",
+            f"    data: {'SYNTHETIC, ' if s.synthetic else ''}"
+            f"{len(result.curves)} curves, {g.get('n', '?')} points, "
+            f"max strain {s.max_strain}, mode {s.mode}, rate "
+            f"{s.rate_definition}, origin {s.origin}",
+            f"    samples used: {s.samples or 'as prepared'}",
+            f"    converged: {result.success} ({result.message}); function evals {result.nfev}",
+            f"    R² {g.get('r2', float('nan')):.4f}   RMSE "
+            f"{g.get('rmse_N', float('nan')):.3g} N   NRMSE "
+            f"{g.get('nrmse', float('nan')):.3g}   AIC {result.aic:.1f}   "
+            f"BIC {result.bic:.1f}"]
+
+
+def _parameter_line(name: str, p: Any) -> str:
+    """One parameter: value ± stderr (relative) [interval] unit (method), bootstrap, bound."""
+    if p.fixed:
+        return f"    {name:<18} {p.value:.6g} {p.unit}  (fixed)"
+    rel = abs(p.stderr / p.value) if p.value else float("nan")
+    line = (f"    {name:<18} {p.value:.6g} ± {p.stderr:.3g} ({format_relative(rel)}) "
+            f"{_fmt_ci(p.ci95)} {p.unit} ({p.ci_method}")
+    line += f", {p.scale} scale)" if p.ci_method == "asymptotic" else ")"
+    if p.bootstrap_ci95:
+        line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)}"
+    if p.at_bound:
+        line += f"  AT {p.at_bound.upper()} BOUND"
+    return line
+
+
+def _identifiability(result: FitRecord) -> list[str]:
+    """[[Identifiability]] and [[Best determined]] (each only when there is one)."""
+    lines = []
     ident = result.identifiability.get("statement")
     if ident:
-        lines.append("[[Identifiability]]")
-        lines.append(f"    {ident}")
+        lines += ["[[Identifiability]]", f"    {ident}"]
     if result.combinations:
         lines.append("[[Best determined]]")
-        for c in result.combinations:
-            lines.append(f"    {c['expression']} = {c['value']:.6g} ± {c['stderr']:.3g} "
-                         f"({format_relative(c['relative_stderr'])})")
-    lines.append("[[Correlations]] (|r| > 0.5)")
+        lines += [f"    {c['expression']} = {c['value']:.6g} ± {c['stderr']:.3g} "
+                  f"({format_relative(c['relative_stderr'])})" for c in result.combinations]
+    return lines
+
+
+def _correlations(result: FitRecord) -> list[str]:
+    """[[Correlations]]: each pair with |r| > 0.5, once."""
+    lines = ["[[Correlations]] (|r| > 0.5)"]
     seen = set()
     for a, row in result.correlation.items():
         for b, r in row.items():
             if a != b and (b, a) not in seen and r is not None and abs(r) > 0.5:
                 seen.add((a, b))
                 lines.append(f"    C({a}, {b}) = {r:+.4f}")
-    if result.warnings:
-        lines.append("[[Warnings]]")
-        lines.extend(f"    {w}" for w in result.warnings)
-    lines.append("[[Curves]]  (goodness on the samples used, export elongation frame)")
-    for c in result.curves:
-        org = c.get("origin_mm")
-        o = "" if org is None else f"  origin {org:.3g} mm"
-        if c.get("origin_stderr_mm") is not None:
-            o += f" ± {c['origin_stderr_mm']:.2g}"
-        r2 = c.get("r2")
-        r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
-        lines.append(f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
-                     f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
-                     f"{c['nrmse']:.3g}{o}")
-    if result.population or result.settings.per_specimen:
-        lines.append(population_report(result) if result.population
-                     else per_specimen_table(result))
-    return "\n".join(lines)
+    return lines
+
+
+def _curve_line(c: dict[str, Any]) -> str:
+    """One curve's goodness on the samples used, and its elongation origin."""
+    org = c.get("origin_mm")
+    o = "" if org is None else f"  origin {org:.3g} mm"
+    if c.get("origin_stderr_mm") is not None:
+        o += f" ± {c['origin_stderr_mm']:.2g}"
+    r2 = c.get("r2")
+    r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
+    return (f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
+            f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
+            f"{c['nrmse']:.3g}{o}")
 
 
 __all__ = ["fit_report", "format_relative"]
