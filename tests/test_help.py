@@ -59,3 +59,27 @@ def test_ligfit_docs_lists_and_prints_the_installed_guides() -> None:
     assert code == 0 and out == guide_path("statistics").read_text(encoding="utf-8")
     code, _, err = run_cli("docs", "nonsense")
     assert code == 2 and "model, statistics, file-formats" in err
+
+
+def test_a_warning_raised_during_a_command_reaches_the_user_as_one_line_in_words(
+        monkeypatch, capsys) -> None:
+    """A ligfit warning that a command lets through (analyze's band at an extrapolated
+    rate) was printed by Python as 'path/prediction.py:231: ExtrapolationWarning: ...' and
+    the source line; the command line says it as one 'ligfit: warning:' line."""
+    import warnings
+
+    import ligfit.cli.parser as parser
+    from ligfit.cli import main
+    from ligfit.errors import ExtrapolationWarning
+
+    def noisy(a: argparse.Namespace) -> int:
+        warnings.warn("extrapolation: a population band outside the fitted rates",
+                      ExtrapolationWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(parser, "cmd_docs", noisy)
+    monkeypatch.delenv("LIGFIT_DEBUG", raising=False)
+    assert main(["docs"]) == 0
+    err = capsys.readouterr().err
+    assert err == ("ligfit: warning: extrapolation: a population band outside the fitted "
+                   "rates\n")

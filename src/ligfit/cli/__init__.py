@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import sys
 import warnings
+from typing import Any
 
 from ..constants import MODEL_NAMES
 from ..errors import LigfitError
@@ -34,6 +35,12 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
 
 
+def _say_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: Any = None, line: str | None = None) -> None:
+    """A warning that reaches the user during a command: one ``ligfit: warning:`` line."""
+    print(f"ligfit: warning: {terminal_line(message)}", file=sys.stderr)
+
+
 def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -47,6 +54,8 @@ def _main(argv: list[str] | None = None) -> int:
         with blas_limit_for_command(), warnings.catch_warnings():
             if not os.environ.get("LIGFIT_DEBUG"):  # library warnings are not for users
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")
+                # ligfit's own (an extrapolated band, ...): in words, not a file and line
+                warnings.showwarning = _say_warning
             return int(a.func(a))
     except LigfitError as exc:
         # several specimens' problems (io.study.SpecimenProblemError): one line each
