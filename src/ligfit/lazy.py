@@ -59,7 +59,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.output.write": {"ligfit.output.validation": _FIGS,
                             "ligfit.output.repeated_figures": _FIGS},
     "ligfit.output.folder": {"pwd": "POSIX only: pwd does not exist on Windows"},
-    "ligfit.repeated": {"statsmodels.api": _OPTIONAL + " (an import of about 1 s)"},
+    "ligfit.related_tests": {"statsmodels.api": _OPTIONAL + " (an import of about 1 s)"},
     "ligfit.parallel": {m: _HELPER for m in (
         "multiprocessing", "gc", "importlib", "signal", "threading", "concurrent.futures",
         "ligfit.threads", "ligfit.errors")},

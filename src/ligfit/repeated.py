@@ -3,7 +3,8 @@
 When the same specimen appears in several groups — the ramps of one multi-ramp record
 (sheet ``protocol = ramps``), or sheet rows that share a ``subject`` — its values are not
 independent, and Kruskal–Wallis or Mann–Whitney on them is pseudo-replication.  This module
-gives the tests the design calls for, with SPSS's "Related Samples" conventions:
+gives the tests the design calls for, with SPSS's "Related Samples" conventions (the tests
+themselves are :mod:`ligfit.related_tests`; their names are re-exported here):
 
 - **Friedman** χ² with the tie correction (the general form
   χ² = (k − 1) Σⱼ (Rⱼ − n(k + 1)/2)² / (Σ r² − n k (k + 1)²/4), equal to the textbook
@@ -28,18 +29,25 @@ on any long table (one row per specimen × level).
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
-from functools import lru_cache
-from itertools import combinations, permutations
+from itertools import combinations
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .distributions import chi2_sf, norm_sf, rank_average
 from .errors import LigfitError
 from .properties import PROPERTY_COLUMNS
+from .related_tests import (  # re-exported: the tests' home before they had their own
+    EXACT_FRIEDMAN_CELLS,
+    EXACT_WILCOXON_MAX_N,
+    friedman,
+    friedman_exact_p,
+    friedman_null_table,
+    mixed_model,
+    signed_rank_exact_p,
+    wilcoxon_signed_rank,
+)
 from .segments import protocol_of, specimen_ramps
 from .stats import adjust
 
@@ -49,10 +57,6 @@ RATE_LEVEL_FACTOR = 1.5
 TOP_FRACTION = 0.25
 #: Points of the even elongation grid on which the top of a ramp is interpolated for its slope.
 TOP_GRID_POINTS = 41
-#: Exact signed-rank p up to this many non-zero differences (without ties), as SPSS.
-EXACT_WILCOXON_MAX_N = 50
-#: Exact Friedman p while the table of rank sums has at most this many cells.
-EXACT_FRIEDMAN_CELLS = 250_000
 #: Default strains (engineering, fraction) at which ``ramps.csv`` gives each ramp's force.
 DEFAULT_RAMP_STRAINS = (0.01, 0.02, 0.03)
 
@@ -229,193 +233,6 @@ def repeats_message(repeats: dict[str, list[str]], column: str, group_by: str) -
 
 # --- the tests ---------------------------------------------------------------------------
 
-@lru_cache(maxsize=64)
-def _signed_rank_counts(n: int) -> np.ndarray:
-    """Number of subsets of {1..n} with each sum 0..n(n+1)/2 (null distribution of T⁺)."""
-    c = np.zeros(n * (n + 1) // 2 + 1)
-    c[0] = 1.0
-    for i in range(1, n + 1):
-        c[i:] = c[i:] + c[:-i].copy()
-    return c
-
-
-def signed_rank_exact_p(t: float, n: int) -> float:
-    """Two-sided exact p of the signed-rank statistic for n untied non-zero differences:
-    2·P(T ≤ min(t, n(n+1)/2 − t)), capped at 1."""
-    c = _signed_rank_counts(n)
-    tmin = min(t, n * (n + 1) / 2 - t)
-    return float(min(1.0, 2.0 * c[: int(math.floor(tmin + 1e-9)) + 1].sum() / 2.0**n))
-
-
-def wilcoxon_signed_rank(a: Sequence[float], b: Sequence[float],
-                         method: str = "auto") -> dict[str, Any]:
-    """Two-sided Wilcoxon signed-rank test of paired values, SPSS conventions (module doc).
-
-    Parameters
-    ----------
-    a, b : sequence of float
-        Paired values (pairs with a NaN are dropped).
-    method : {"auto", "exact", "asymptotic"}
-        ``auto``: exact for n ≤ :data:`EXACT_WILCOXON_MAX_N` without ties, else asymptotic.
-        ``exact`` with ties or zeros is refused (the exact distribution is for untied data).
-
-    Returns
-    -------
-    dict
-        ``W`` (sum of positive ranks of b − a), ``n`` (non-zero differences), ``z``, ``p``,
-        ``method`` (``exact`` or ``asymptotic``), ``median_difference``.
-    """
-    x, y = np.asarray(a, float), np.asarray(b, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    d = y[ok] - x[ok]
-    med = float(np.median(d)) if d.size else float("nan")
-    d = d[d != 0]
-    n = int(d.size)
-    if n == 0:
-        return {"W": float("nan"), "n": 0, "z": float("nan"), "p": float("nan"),
-                "method": "", "median_difference": med}
-    r = rank_average(np.abs(d))
-    w = float(r[d > 0].sum())
-    _, t = np.unique(np.abs(d), return_counts=True)
-    ties = bool((t > 1).any())
-    var = n * (n + 1) * (2 * n + 1) / 24.0 - float((t**3 - t).sum()) / 48.0
-    z = (w - n * (n + 1) / 4.0) / math.sqrt(var) if var > 0 else 0.0
-    zeros = int(ok.sum()) - n
-    if method not in {"auto", "exact", "asymptotic"}:
-        raise LigfitError(f"Wilcoxon method must be auto, exact or asymptotic; found '{method}'")
-    if method == "exact" and (ties or zeros):
-        raise LigfitError("the exact signed-rank p is for untied, non-zero differences; "
-                          "use method='asymptotic' (or 'auto')")
-    exact = method == "exact" or (method == "auto" and n <= EXACT_WILCOXON_MAX_N and not ties)
-    p = signed_rank_exact_p(w, n) if exact else float(min(1.0, 2 * norm_sf(abs(z))))
-    return {"W": w, "n": n, "z": z, "p": p, "method": "exact" if exact else "asymptotic",
-            "median_difference": med}
-
-
-def _friedman_stat(rank_sums: np.ndarray, n: int, k: int, sum_r2: float) -> Any:
-    den = sum_r2 - n * k * (k + 1) ** 2 / 4.0
-    num = (k - 1) * ((rank_sums - n * (k + 1) / 2.0) ** 2).sum(axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 1e-12, num / den, np.nan)
-
-
-def _friedman_distribution(ranks: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Null distribution of Friedman's χ² given each specimen's (mid)ranks: the χ² values
-    and their probabilities (None when the table of rank sums would be too large)."""
-    r0 = np.asarray(ranks, float)
-    scale = 1 if np.all(r0 == np.rint(r0)) else 2  # mid-ranks are halves: doubled to integers
-    rr = np.rint(scale * r0).astype(np.int64)
-    n, k = rr.shape
-    if k < 2 or n < 1:
-        return None
-    dims = k - 1
-    size = int(rr.max(axis=1).sum()) + 1
-    if size**dims > EXACT_FRIEDMAN_CELLS or n > 100:
-        return None
-    dist = np.zeros((size,) * dims)
-    dist[(0,) * dims] = 1.0
-    for row in rr:
-        perms = np.array(sorted(set(permutations(row.tolist()))), np.int64)[:, :dims]
-        new = np.zeros_like(dist)
-        for pmt in perms:  # at most k! shifts per specimen
-            src = tuple(slice(0, size - s) for s in pmt)
-            dst = tuple(slice(s, size) for s in pmt)
-            new[dst] += dist[src]
-        dist = new / len(perms)
-    total = int(rr.sum())
-    sum_r2 = float((np.asarray(ranks, float) ** 2).sum())
-    grid = np.stack(np.meshgrid(*[np.arange(size)] * dims, indexing="ij"), axis=-1)
-    sums = np.concatenate([grid, total - grid.sum(axis=-1, keepdims=True)], axis=-1) / scale
-    stat = _friedman_stat(sums, n, k, sum_r2)
-    keep = dist > 0
-    return stat[keep], dist[keep]
-
-
-def friedman_exact_p(ranks: np.ndarray) -> float | None:
-    """Exact permutation p of Friedman's χ² (None when the enumeration would be too large).
-
-    ``ranks`` is n × k, each row the (mid)ranks of one specimen.  Every distinct
-    permutation of each row is equally likely under the null; the joint distribution of
-    the rank sums of the first k − 1 levels is built block by block (a convolution over a
-    table of rank sums, doubled to integers), and p = P(χ² ≥ χ²_obs).
-    """
-    r = np.asarray(ranks, float)
-    n, k = r.shape
-    obs = float(_friedman_stat(r.sum(axis=0), n, k, float((r**2).sum())))
-    tol = 1e-9 * max(1.0, abs(obs))
-    if np.array_equal(np.sort(r, axis=1), np.tile(np.arange(1.0, k + 1), (n, 1))):
-        table = friedman_null_table(n, k)  # untied: one table per (n, k), cached
-        if table is None:
-            return None
-        vals, upper = table
-        i = int(np.searchsorted(vals, obs - tol, side="left"))
-        return float(upper[i]) if i < len(upper) else 0.0
-    d = _friedman_distribution(r)
-    if d is None:
-        return None
-    stat, prob = d
-    return float(min(1.0, prob[stat >= obs - tol].sum()))
-
-
-@lru_cache(maxsize=32)
-def friedman_null_table(n: int, k: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """For untied data: the distinct χ² values of n specimens × k levels, ascending, and
-    P(χ² ≥ value) for each (None when too large to enumerate)."""
-    d = _friedman_distribution(np.tile(np.arange(1.0, k + 1), (n, 1)))
-    if d is None:
-        return None
-    stat, prob = d
-    vals, inv = np.unique(np.round(stat, 9), return_inverse=True)
-    pv = np.bincount(inv.ravel(), weights=prob.ravel())
-    upper = np.cumsum(pv[::-1])[::-1]
-    return vals, np.minimum(upper, 1.0)
-
-
-def friedman(values: np.ndarray, exact: bool = True) -> dict[str, Any]:
-    """Friedman test and Kendall's W of an n × k table (specimens × levels, no NaN).
-
-    Returns ``chi2``, ``df``, ``p`` (the exact p where enumerated, else asymptotic),
-    ``p_exact`` (NaN when not enumerated), ``p_asymptotic``, ``kendall_w``, ``n``, ``k``,
-    ``method``.
-    """
-    v = np.asarray(values, float)
-    n, k = v.shape
-    ranks = np.vstack([rank_average(row) for row in v]) if n else np.zeros((0, k))
-    chi2 = float(_friedman_stat(ranks.sum(axis=0), n, k, float((ranks**2).sum())))
-    p_as = float(chi2_sf(chi2, k - 1)) if math.isfinite(chi2) else float("nan")
-    p_ex = friedman_exact_p(ranks) if exact and math.isfinite(chi2) else None
-    return {"chi2": chi2, "df": k - 1, "p": p_ex if p_ex is not None else p_as,
-            "p_exact": float("nan") if p_ex is None else p_ex, "p_asymptotic": p_as,
-            "kendall_w": chi2 / (n * (k - 1)) if math.isfinite(chi2) else float("nan"),
-            "n": n, "k": k, "method": "exact" if p_ex is not None else "asymptotic"}
-
-
-def mixed_model(log_y: np.ndarray, log_rate: np.ndarray, groups: Sequence[str]
-                ) -> dict[str, Any]:
-    """Random-intercept linear mixed model log y = a + b log rate + u_specimen + e (REML).
-
-    Returns ``rate_exponent`` (b), ``stderr``, ``ci95_low``, ``ci95_high`` (Wald, normal),
-    ``intercept``, ``between_sd_log`` (SD of u), ``residual_sd_log``, ``note`` (statsmodels'
-    warnings, e.g. a between-specimen variance on its boundary of 0).
-    """
-    import statsmodels.api as sm  # lazy: an import of ~1 s
-
-    y = np.asarray(log_y, float)
-    X = sm.add_constant(np.asarray(log_rate, float), has_constant="add")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        res = sm.MixedLM(y, X, groups=np.asarray(groups, dtype=object)).fit(reml=True)
-    b = float(res.fe_params[1])
-    se = float(res.bse_fe[1])
-    ci = np.asarray(res.conf_int(alpha=0.05))[1]
-    notes = sorted({str(w.message).split("\n")[0] for w in caught})
-    return {"rate_exponent": b, "stderr": se, "ci95_low": float(ci[0]),
-            "ci95_high": float(ci[1]), "intercept": float(res.fe_params[0]),
-            "between_sd_log": float(np.sqrt(max(float(np.asarray(res.cov_re)[0, 0]), 0.0))),
-            "residual_sd_log": float(np.sqrt(res.scale)),
-            "note": "; ".join(notes)}
-
-
 def _level_order(levels: Sequence[str]) -> list[str]:
     def key(v: str) -> tuple[int, float, str]:
         try:
@@ -423,6 +240,82 @@ def _level_order(levels: Sequence[str]) -> list[str]:
         except ValueError:
             return (1, 0.0, v)
     return sorted(dict.fromkeys(levels), key=key)
+
+
+def _wide(subjects: pd.Series, levels_of_rows: pd.Series, vals: pd.Series,
+          levels: list[str]) -> tuple[pd.DataFrame, list[str]]:
+    """One row per specimen, one column per level (a specimen's several rows at one level:
+    their mean, said in the notes)."""
+    long = pd.DataFrame({"s": subjects, "g": levels_of_rows, "v": vals})
+    dup = long.duplicated(["s", "g"], keep=False)
+    notes = []
+    if dup.any():
+        notes.append("specimens with several rows at one level take their mean: "
+                     + ", ".join(dict.fromkeys(long.loc[dup, "s"])))
+    wide = long.groupby(["s", "g"], sort=False)["v"].mean().unstack("g")
+    return wide.reindex(columns=levels), notes
+
+
+def _friedman_row(wide: pd.DataFrame, levels: list[str], notes: list[str]) -> dict[str, Any]:
+    """The Friedman test of the specimens with a value at every level (or why there is
+    none)."""
+    complete = wide.dropna()
+    notes = list(notes)
+    if len(complete) < len(wide):
+        notes.append(f"{len(wide) - len(complete)} specimen(s) without a value at every "
+                     "level left out of the Friedman test: "
+                     + ", ".join(map(str, wide.index.difference(complete.index))))
+    if len(levels) >= 2 and len(complete) >= 2:
+        f = friedman(complete.to_numpy(float))
+    else:
+        f = {"chi2": float("nan"), "df": len(levels) - 1, "p": float("nan"),
+             "p_exact": float("nan"), "p_asymptotic": float("nan"),
+             "kendall_w": float("nan"), "n": len(complete), "k": len(levels), "method": ""}
+        notes.append("fewer than 2 complete specimens or levels: no test")
+    return {**f, "levels": " ".join(levels), "note": "; ".join(notes)}
+
+
+def _wilcoxon_rows(wide: pd.DataFrame, levels: list[str], method: str, correction: str
+                   ) -> list[dict[str, Any]]:
+    """The pairwise signed-rank tests between levels, p adjusted within the property."""
+    rows = []
+    for ga, gb in combinations(levels, 2):
+        pair = wide[[ga, gb]].dropna()
+        w = wilcoxon_signed_rank(pair[ga], pair[gb], method)
+        rows.append({"rate_a": ga, "rate_b": gb, **w,
+                     "note": "" if w["n"] else "no non-zero paired difference: no test"})
+    ps = [r["p"] for r in rows]
+    finite = [i for i, p in enumerate(ps) if math.isfinite(p)]
+    adj = adjust([ps[i] for i in finite], correction)
+    for r in rows:
+        r["p_unadjusted"], r["correction"] = r["p"], correction
+    for i, p in zip(finite, adj, strict=True):
+        rows[i]["p"] = float(p)
+    return rows
+
+
+def _mixed_row(d: pd.DataFrame, rate: str, vals: pd.Series) -> dict[str, Any]:
+    """The mixed model log value ~ log rate of one property (or why there is none)."""
+    rr = pd.to_numeric(d[rate], errors="coerce").to_numpy(float)
+    vv = vals.to_numpy(float)
+    ok = np.isfinite(rr) & (rr > 0) & np.isfinite(vv) & (vv > 0)
+    subj = d["_subject"].to_numpy()[ok]
+    n_sp = len(set(subj))
+    base = {"n_specimens": n_sp, "n_observations": int(ok.sum()),
+            "method": "MixedLM REML, random intercept per specimen, Wald 95 % interval"}
+    dropped = int((np.isfinite(vv) & ~ok).sum())
+    left = (f"{dropped} row(s) with a non-positive value or rate left out (a log "
+            "needs them positive)") if dropped else ""
+    if not (n_sp >= 3 and len(np.unique(np.round(np.log(rr[ok]), 6))) >= 2
+            and ok.sum() > n_sp + 1):
+        return {**base, "note": "needs 3 or more specimens, 2 or more rates and "
+                                "repeated values per specimen: no model"}
+    try:
+        fitd = mixed_model(np.log(vv[ok]), np.log(rr[ok]), subj)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        return {**base, "note": f"the mixed model could not be fitted: {exc}"}
+    fitd["note"] = "; ".join(x for x in (left, fitd["note"]) if x)
+    return {**base, **fitd}
 
 
 def repeated_statistics(df: pd.DataFrame, level: str, subject: str, properties: Sequence[str],
@@ -458,69 +351,17 @@ def repeated_statistics(df: pd.DataFrame, level: str, subject: str, properties: 
     d["_subject"] = d[subject].astype(str).str.strip()
     d = d[d["_level"].ne("") & d["_subject"].ne("")]
     levels = _level_order(d["_level"].tolist())
-    fr, wx, mm = [], [], []
+    fr: list[dict[str, Any]] = []
+    wx: list[dict[str, Any]] = []
+    mm: list[dict[str, Any]] = []
     for prop in properties:
         vals = pd.to_numeric(d[prop], errors="coerce")
-        long = pd.DataFrame({"s": d["_subject"], "g": d["_level"], "v": vals})
-        dup = long.duplicated(["s", "g"], keep=False)
-        notes = []
-        if dup.any():
-            notes.append("specimens with several rows at one level take their mean: "
-                         + ", ".join(dict.fromkeys(long.loc[dup, "s"])))
-        wide = long.groupby(["s", "g"], sort=False)["v"].mean().unstack("g")
-        wide = wide.reindex(columns=levels)
-        complete = wide.dropna()
-        if len(complete) < len(wide):
-            notes.append(f"{len(wide) - len(complete)} specimen(s) without a value at every "
-                         "level left out of the Friedman test: "
-                         + ", ".join(map(str, wide.index.difference(complete.index))))
-        note = "; ".join(notes)
-        if len(levels) >= 2 and len(complete) >= 2:
-            f = friedman(complete.to_numpy(float))
-        else:
-            f = {"chi2": float("nan"), "df": len(levels) - 1, "p": float("nan"),
-                 "p_exact": float("nan"), "p_asymptotic": float("nan"),
-                 "kendall_w": float("nan"), "n": len(complete), "k": len(levels), "method": ""}
-            note = "; ".join([*notes, "fewer than 2 complete specimens or levels: no test"])
-        fr.append({"property": prop, **f, "levels": " ".join(levels), "table": table,
-                   "note": note})
-        rows = []
-        for ga, gb in combinations(levels, 2):
-            pair = wide[[ga, gb]].dropna()
-            w = wilcoxon_signed_rank(pair[ga], pair[gb], wilcoxon_method)
-            rows.append({"property": prop, "rate_a": ga, "rate_b": gb, **w, "table": table,
-                         "note": "" if w["n"] else "no non-zero paired difference: no test"})
-        ps = [r["p"] for r in rows]
-        finite = [i for i, p in enumerate(ps) if math.isfinite(p)]
-        adj = adjust([ps[i] for i in finite], correction)
-        for r in rows:
-            r["p_unadjusted"], r["correction"] = r["p"], correction
-        for i, p in zip(finite, adj, strict=True):
-            rows[i]["p"] = float(p)
-        wx.extend(rows)
+        wide, notes = _wide(d["_subject"], d["_level"], vals, levels)
+        fr.append({"property": prop, **_friedman_row(wide, levels, notes), "table": table})
+        wx.extend({"property": prop, **r, "table": table}
+                  for r in _wilcoxon_rows(wide, levels, wilcoxon_method, correction))
         if rate is not None and rate in d.columns:
-            rr = pd.to_numeric(d[rate], errors="coerce").to_numpy(float)
-            vv = vals.to_numpy(float)
-            ok = np.isfinite(rr) & (rr > 0) & np.isfinite(vv) & (vv > 0)
-            subj = d["_subject"].to_numpy()[ok]
-            n_sp = len(set(subj))
-            base = {"property": prop, "n_specimens": n_sp, "n_observations": int(ok.sum()),
-                    "method": "MixedLM REML, random intercept per specimen, Wald 95 % interval",
-                    "table": table}
-            dropped = int((np.isfinite(vv) & ~ok).sum())
-            left = (f"{dropped} row(s) with a non-positive value or rate left out (a log "
-                    "needs them positive)") if dropped else ""
-            if n_sp >= 3 and len(np.unique(np.round(np.log(rr[ok]), 6))) >= 2 \
-                    and ok.sum() > n_sp + 1:
-                try:
-                    fitd = mixed_model(np.log(vv[ok]), np.log(rr[ok]), subj)
-                    fitd["note"] = "; ".join(x for x in (left, fitd["note"]) if x)
-                    mm.append({**base, **fitd})
-                except (np.linalg.LinAlgError, ValueError) as exc:
-                    mm.append({**base, "note": f"the mixed model could not be fitted: {exc}"})
-            else:
-                mm.append({**base, "note": "needs 3 or more specimens, 2 or more rates and "
-                                           "repeated values per specimen: no model"})
+            mm.append({"property": prop, **_mixed_row(d, rate, vals), "table": table})
     return (pd.DataFrame(fr, columns=FRIEDMAN_COLUMNS),
             pd.DataFrame(wx, columns=WILCOXON_COLUMNS),
             pd.DataFrame(mm, columns=MIXED_COLUMNS))
@@ -614,3 +455,13 @@ def format_repeated(friedman_table: pd.DataFrame, mixed: pd.DataFrame | None) ->
                      f"{m['ci95_high']:.4f}]")
         lines.append(text)
     return "\n".join(lines)
+
+
+__all__ = ["DEFAULT_RAMP_STRAINS", "EXACT_FRIEDMAN_CELLS", "EXACT_WILCOXON_MAX_N",
+           "FRIEDMAN_COLUMNS", "MIXED_COLUMNS", "RAMP_PROPERTIES", "RATE_LEVEL_FACTOR",
+           "RepeatedMeasuresError", "TOP_FRACTION", "TOP_GRID_POINTS", "WILCOXON_COLUMNS",
+           "empty_tables", "force_column", "format_repeated", "friedman", "friedman_exact_p",
+           "friedman_null_table", "mixed_model", "ramp_properties", "ramp_property_columns",
+           "ramp_table", "rate_levels", "refuse_repeats", "repeated_statistics",
+           "repeated_subjects", "repeats_message", "signed_rank_exact_p", "study_repeated",
+           "subject_column", "wilcoxon_signed_rank"]
