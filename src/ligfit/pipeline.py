@@ -4,7 +4,8 @@
 (read, analyse, group tests, repeated measures, fit, predictions, validation); it writes
 nothing. Rendering and writing are the job of :mod:`ligfit.output`.  ``ligfit stats``
 (:func:`run_stats`, :class:`StatsOutput`) lives in :mod:`ligfit.stats_pipeline`, its names
-re-exported here.
+re-exported here.  One concept (the computation of an analysis, in its order), hence its
+length.
 """
 
 from __future__ import annotations

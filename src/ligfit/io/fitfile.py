@@ -17,6 +17,10 @@ Fields ligfit does not know are ignored (a newer ligfit may add some); ``format_
 (written from version 1 on; absent in older files, read as 1) above
 :data:`FORMAT_VERSION` is refused.  ``null`` stands for a number that is not finite (JSON
 has no NaN) where ligfit writes one.
+
+:func:`write_fit_json` writes :meth:`~ligfit.fitting.FitResult.to_dict` atomically.  The
+module is one concept, the FIT.json format (its schema, checks, reading and writing), hence
+its length.
 """
 
 from __future__ import annotations
