@@ -8,6 +8,7 @@ Every study here is SYNTHETIC: multi-ramp records generated with a known power l
 from __future__ import annotations
 
 import math
+import warnings
 from itertools import permutations, product
 
 import numpy as np
@@ -168,7 +169,9 @@ def test_wilcoxon_with_ties_or_zeros_is_asymptotic_without_continuity_correction
     w = wilcoxon_signed_rank(a, b)
     # scipy < 1.15 calls the normal approximation "approx" (renamed "asymptotic")
     approx = "asymptotic" if "asymptotic" in ss.wilcoxon.__doc__ else "approx"
-    ref = ss.wilcoxon(a, b, method=approx, correction=False, zero_method="wilcox")
+    with warnings.catch_warnings():  # scipy < 1.15 warns that n = 8 is small: asked for
+        warnings.filterwarnings("ignore", "Sample size too small", UserWarning)
+        ref = ss.wilcoxon(a, b, method=approx, correction=False, zero_method="wilcox")
     assert w["method"] == "asymptotic" and w["n"] == 8
     assert w["p"] == pytest.approx(ref.pvalue, rel=1e-10)
 
