@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputFileError, LigfitError, UnknownNameError
+from ..errors import FitError, InputFileError, LigfitError, UnknownNameError
 from ..models import get_model
-from ..settings import FitSettings
+from ..settings import FitSettings, Origin
 from . import guard
 from .write import atomic_write_text
 
@@ -229,6 +229,12 @@ def _settings(c: _Check, s: Any) -> None:
               "samples", "data"):
         if k in s:
             c.text(s[k], f"settings.{k}")
+    if "origin" in s:  # the record holds an Origin: refused here, naming the field
+        try:
+            Origin.parse(s["origin"])
+        except FitError:
+            raise c.fail("settings.origin", "must be 'recorded', 'fit' or 'preload:N' with N > "
+                         f"0 newtons; found {_short(s['origin'])}") from None
     if "fixed" in s:
         _fixed(c, s["fixed"])
     if "population" in s:
@@ -243,8 +249,9 @@ def _settings(c: _Check, s: Any) -> None:
     if s.get("bootstrap") is not None:
         _bootstrap(c, s["bootstrap"])
     if s.get("options") is not None:
+        options = c.mapping(s["options"], "settings.options")
         try:
-            FitSettings.from_dict(c.mapping(s["options"], "settings.options"))
+            FitSettings.from_dict(options)
         except LigfitError as exc:
             raise c.fail("settings.options", f"are not settings this ligfit knows ({exc})") \
                 from None
