@@ -64,3 +64,45 @@ def test_settings_options_that_are_no_mapping_are_refused_with_one_message(tmp_p
     # the file and the field are named once, not a message nested inside another
     assert msg.count(str(p)) == 1 and msg.count("give a FIT.json written by") == 1
     assert "must be a mapping (JSON object)" in msg
+
+
+def _older_options() -> dict[str, object]:
+    """The options a run records, without the keys a later ligfit may have added."""
+    from ligfit.settings import FitSettings
+
+    opts = FitSettings().to_dict()
+    for k in ("band", "per_specimen"):
+        del opts[k]
+    return opts
+
+
+@pytest.mark.parametrize("change", [
+    {"population": False},
+    {"fixed": {"beta": 2.0}},
+    {"weights": {"S1": 1.0, "S2": 2.0}},
+    {"something_a_newer_ligfit_writes": {"a": 1}},
+    {"options": "older"},
+], ids=["population-false", "fixed-as-mapping", "weights-as-mapping", "unknown-key",
+        "options-of-an-older-run"])
+def test_a_hand_edit_of_a_setting_the_model_does_not_use_loads_and_predicts_the_same(
+        tmp_path, change):
+    if change.get("options") == "older":
+        change = {"options": _older_options()}
+    base = FitResult.from_json(BASE).predict(0.01, 0.2, n=21)
+    res = FitResult.from_json(_edited(tmp_path, **change))
+    sim = res.predict(0.01, 0.2, n=21)
+    # the fitted parameters and the reference geometry alone give the force
+    assert sim.force_N.tolist() == pytest.approx(base.force_N.tolist(), rel=1e-12)
+
+
+@pytest.mark.parametrize("key", ["max_strain", "mode", "origin", "rate_definition",
+                                 "rate_option", "weights", "fixed", "optimizer", "intervals",
+                                 "strain_measure", "samples", "data"])
+def test_a_fit_json_without_an_optional_setting_loads(tmp_path, key):
+    d = json.loads(BASE.read_text())
+    del d["settings"][key]
+    p = tmp_path / "fit.json"
+    p.write_text(json.dumps(d))
+    res = FitResult.from_json(p)
+    assert res.settings.reference_area_mm2 == d["settings"]["reference_area_mm2"]
+    assert res.settings.fitted_rates_per_s == sorted(d["settings"]["rates_per_s"])
