@@ -110,3 +110,10 @@ def test_no_module_reads_a_fit_s_settings_by_string_key():
                 found.append(f"{p.name}:{node.lineno}")
     # the pipeline's own effective-settings mapping (one section per record) is not a fit's
     assert [f for f in found if not f.startswith("analyze.py")] == []
+
+
+def test_an_option_this_ligfit_does_not_know_is_refused_with_the_upgrade_hint():
+    d = json.loads(OLD_FILES[0].read_text())
+    d["settings"]["options"] = {**FitSettings().to_dict(), "from_a_newer_ligfit": 1}
+    with pytest.raises(InputFileError, match=r"from_a_newer_ligfit.*upgrade ligfit"):
+        check_fit(d, "fit.json")

@@ -13,7 +13,10 @@ rather than by a fit: no rate is then judged an extrapolation), and a population
 every key a band needs, of matching sizes.  A failure is one :class:`InputFileError`
 naming the field (``settings.max_strain``, ``population.log_covariance``) — exit 2.
 
-Fields ligfit does not know are ignored (a newer ligfit may add some); ``format_version``
+Fields ligfit does not know are ignored (a newer ligfit may add some), except inside
+``settings.options``: those are the run's typed :class:`~ligfit.settings.FitSettings` and
+are checked as strictly as a manifest's ``[fit]`` (an unknown key is refused, with a hint
+to upgrade if a newer ligfit wrote it); ``format_version``
 (written from version 1 on; absent in older files, read as 1) above
 :data:`FORMAT_VERSION` is refused.  ``null`` stands for a number that is not finite (JSON
 has no NaN) where ligfit writes one.
@@ -253,8 +256,8 @@ def _settings(c: _Check, s: Any) -> None:
         try:
             FitSettings.from_dict(options)
         except LigfitError as exc:
-            raise c.fail("settings.options", f"are not settings this ligfit knows ({exc})") \
-                from None
+            raise c.fail("settings.options", f"are not settings this ligfit knows ({exc}); "
+                         "if a newer ligfit wrote the file, upgrade ligfit") from None
     if "per_specimen" in s:
         _per_specimen(c, s["per_specimen"])
 
