@@ -117,3 +117,20 @@ def test_an_option_this_ligfit_does_not_know_is_refused_with_the_upgrade_hint():
     d["settings"]["options"] = {**FitSettings().to_dict(), "from_a_newer_ligfit": 1}
     with pytest.raises(InputFileError, match=r"from_a_newer_ligfit.*upgrade ligfit"):
         check_fit(d, "fit.json")
+
+
+def test_the_report_of_a_loaded_fit_says_n_a_for_a_number_saved_as_null(tmp_path):
+    """JSON has no NaN: a number that was not finite is saved as null; the report of the
+    loaded file says 'n/a' there (it crashed formatting None)."""
+    d = json.loads((FIXTURES / "fit_json" / "demo_population_fit_v0.json").read_text())
+    d["curves"][0]["rmse_N"] = d["curves"][0]["nrmse"] = None
+    name = next(iter(d["population"]["parameters"]))
+    d["population"]["parameters"][name]["observed_log_sd"] = None
+    d["well_determined"] = [{"expression": "K_MPa", "value": 1000.0, "stderr": None,
+                             "relative_stderr": None}]
+    p = tmp_path / "fit.json"
+    p.write_text(json.dumps(d))
+    text = FitResult.from_json(p).report()
+    assert "RMSE n/a N  NRMSE n/a" in text
+    assert "K_MPa = 1000 ± n/a (n/a)" in text
+    assert "(observed n/a, estimation" in text

@@ -460,13 +460,16 @@ def population_report(result: FitRecord) -> str:
     def end(v: float | None, fmt: str) -> str:
         return "open" if v is None else format(v, fmt)
 
+    def num(v: float | None, fmt: str) -> str:  # null in a loaded FIT.json: not finite
+        return "n/a" if v is None or not math.isfinite(v) else format(v, fmt)
+
     for n, p in pop["parameters"].items():
         mci, sci = p["median_ci95"], p["log_sd_ci95"]
         lines.append(f"    {n:<12} median {p['median']:.4g} {p['unit']} "
                      f"[{end(mci[0], '.4g')}, {end(mci[1], '.4g')}]   log-SD "
-                     f"{p['log_sd']:.3f} [{end(sci[0], '.3f')}, {end(sci[1], '.3f')}]"
-                     f"   (observed {p['observed_log_sd']:.3f}, estimation "
-                     f"{p['mean_estimation_log_sd']:.3f})")
+                     f"{num(p['log_sd'], '.3f')} [{end(sci[0], '.3f')}, {end(sci[1], '.3f')}]"
+                     f"   (observed {num(p['observed_log_sd'], '.3f')}, estimation "
+                     f"{num(p['mean_estimation_log_sd'], '.3f')})")
     for n, p in result.parameters.items():
         if n in pop.get("shared_parameters", ()) and p.at_bound:
             lines.append(f"    {n} (shared) is at its {p.at_bound} bound ({p.value:.4g}): not "

@@ -85,8 +85,9 @@ def _identifiability(result: FitRecord) -> list[str]:
         lines += ["[[Identifiability]]", f"    {ident}"]
     if result.combinations:
         lines.append("[[Best determined]]")
-        lines += [f"    {c['expression']} = {c['value']:.6g} ± {c['stderr']:.3g} "
-                  f"({format_relative(c['relative_stderr'])})" for c in result.combinations]
+        lines += [f"    {c['expression']} = {c['value']:.6g} ± {_num(c['stderr'], '.3g')} "
+                  f"({format_relative(_nan(c['relative_stderr']))})"
+                  for c in result.combinations]
     return lines
 
 
@@ -111,8 +112,18 @@ def _curve_line(c: dict[str, Any]) -> str:
     r2 = c.get("r2")
     r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
     return (f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
-            f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {c['rmse_N']:.3g} N  NRMSE "
-            f"{c['nrmse']:.3g}{o}")
+            f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {_num(c['rmse_N'], '.3g')} N  NRMSE "
+            f"{_num(c['nrmse'], '.3g')}{o}")
+
+
+def _nan(v: float | None) -> float:
+    """A number of a loaded FIT.json: null (written for a number that is not finite) as NaN."""
+    return float("nan") if v is None else float(v)
+
+
+def _num(v: float | None, fmt: str) -> str:
+    """``v`` in ``fmt``; 'n/a' for null or a number that is not finite."""
+    return "n/a" if v is None or not math.isfinite(v) else format(v, fmt)
 
 
 __all__ = ["fit_report", "format_relative"]
