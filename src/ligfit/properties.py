@@ -23,6 +23,9 @@ from .curve_analysis import PROPERTY_COLUMNS as PROPERTY_COLUMNS
 from .curve_analysis import CurveAnalysis, analyze_curve
 from .curve_analysis import plausibility_warnings as plausibility_warnings
 from .curve_points import CONSTANT_FORCE_FRACTION as CONSTANT_FORCE_FRACTION
+from .curve_points import DROPOUT_SAMPLES as DROPOUT_SAMPLES
+from .curve_points import HELD_FACTOR as HELD_FACTOR
+from .curve_points import HELD_SAMPLES as HELD_SAMPLES
 from .curve_points import TARE_OFFSET_FRACTION as TARE_OFFSET_FRACTION
 from .curve_points import LoadBearingZero as LoadBearingZero
 from .curve_points import NoFailureDropWarning
