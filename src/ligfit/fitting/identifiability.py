@@ -20,7 +20,7 @@ import numpy as np
 
 from ..models.base import Model
 from .design import Design
-from .text_report import format_relative
+from .formats import format_relative
 
 #: a direction (or combination) with relative standard error below this is "determined"
 DETERMINED_RELATIVE_SE = 0.10

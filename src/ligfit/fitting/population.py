@@ -40,6 +40,7 @@ from ..threads import single_blas_thread
 from .band import MAX_BAND_RATIO, band_caveats, population_band
 from .curves import FitCurve
 from .design import at_bound, design_of
+from .formats import interval_text, number_text
 from .population_problem import PopulationProblem, population_problem
 from .problem import _goodness
 from .record import FitRecord
@@ -457,19 +458,12 @@ def population_report(result: FitRecord) -> str:
     pop = result.population
     lines = ["[[Population]] " + pop["method"],
              f"    {pop['n_specimens']} specimens; shared: {', '.join(pop['shared_parameters'])}"]
-    def end(v: float | None, fmt: str) -> str:
-        return "open" if v is None else format(v, fmt)
-
-    def num(v: float | None, fmt: str) -> str:  # null in a loaded FIT.json: not finite
-        return "n/a" if v is None or not math.isfinite(v) else format(v, fmt)
-
     for n, p in pop["parameters"].items():
-        mci, sci = p["median_ci95"], p["log_sd_ci95"]
         lines.append(f"    {n:<12} median {p['median']:.4g} {p['unit']} "
-                     f"[{end(mci[0], '.4g')}, {end(mci[1], '.4g')}]   log-SD "
-                     f"{num(p['log_sd'], '.3f')} [{end(sci[0], '.3f')}, {end(sci[1], '.3f')}]"
-                     f"   (observed {num(p['observed_log_sd'], '.3f')}, estimation "
-                     f"{num(p['mean_estimation_log_sd'], '.3f')})")
+                     f"{interval_text(p['median_ci95'])}   log-SD "
+                     f"{number_text(p['log_sd'], '.3f')} {interval_text(p['log_sd_ci95'], '.3f')}"
+                     f"   (observed {number_text(p['observed_log_sd'], '.3f')}, estimation "
+                     f"{number_text(p['mean_estimation_log_sd'], '.3f')})")
     for n, p in result.parameters.items():
         if n in pop.get("shared_parameters", ()) and p.at_bound:
             lines.append(f"    {n} (shared) is at its {p.at_bound} bound ({p.value:.4g}): not "

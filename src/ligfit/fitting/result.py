@@ -22,9 +22,10 @@ from ..simulate import Simulation
 from . import forecast
 from .conditions import FitConditions
 from .curves import FitCurve
+from .formats import format_relative
 from .independent import validate_study
 from .population import population_band
-from .text_report import fit_report, format_relative
+from .text_report import fit_report
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 #: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)

@@ -5,28 +5,15 @@ determined combinations, correlations, warnings and per-curve goodness.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
+from .formats import format_relative, interval_text, number_text
 from .population import per_specimen_table, population_report
 from .record import FitRecord
 
 
-def format_relative(rel: float) -> str:
-    """A relative error a person can read: '3.1 %', '> 1000 %', 'n/a'."""
-    if not math.isfinite(rel):
-        return "n/a"
-    if rel > 10:
-        return "> 1000 %"
-    return f"{rel * 100:.2g} %" if rel < 0.01 else f"{rel * 100:.1f} %"
-
-
 def _fmt_ci(ci: list[float | None] | None) -> str:
-    if not ci:
-        return "[–]"
-    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
-    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
-    return f"[{lo}, {hi}]"
+    return interval_text(ci) if ci else "[–]"
 
 
 def fit_report(result: FitRecord) -> str:
@@ -85,8 +72,8 @@ def _identifiability(result: FitRecord) -> list[str]:
         lines += ["[[Identifiability]]", f"    {ident}"]
     if result.combinations:
         lines.append("[[Best determined]]")
-        lines += [f"    {c['expression']} = {c['value']:.6g} ± {_num(c['stderr'], '.3g')} "
-                  f"({format_relative(_nan(c['relative_stderr']))})"
+        lines += [f"    {c['expression']} = {c['value']:.6g} ± {number_text(c['stderr'], '.3g')} "
+                  f"({format_relative(c['relative_stderr'])})"
                   for c in result.combinations]
     return lines
 
@@ -109,21 +96,9 @@ def _curve_line(c: dict[str, Any]) -> str:
     o = "" if org is None else f"  origin {org:.3g} mm"
     if c.get("origin_stderr_mm") is not None:
         o += f" ± {c['origin_stderr_mm']:.2g}"
-    r2 = c.get("r2")
-    r2s = "n/a" if r2 is None or not math.isfinite(r2) else f"{r2:.4f}"
     return (f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
-            f"n {c.get('n', '?'):<5} R² {r2s}  RMSE {_num(c['rmse_N'], '.3g')} N  NRMSE "
-            f"{_num(c['nrmse'], '.3g')}{o}")
-
-
-def _nan(v: float | None) -> float:
-    """A number of a loaded FIT.json: null (written for a number that is not finite) as NaN."""
-    return float("nan") if v is None else float(v)
-
-
-def _num(v: float | None, fmt: str) -> str:
-    """``v`` in ``fmt``; 'n/a' for null or a number that is not finite."""
-    return "n/a" if v is None or not math.isfinite(v) else format(v, fmt)
+            f"n {c.get('n', '?'):<5} R² {number_text(c.get('r2'), '.4f')}  RMSE "
+            f"{number_text(c['rmse_N'], '.3g')} N  NRMSE {number_text(c['nrmse'], '.3g')}{o}")
 
 
 __all__ = ["fit_report", "format_relative"]

@@ -17,6 +17,7 @@ import jinja2
 import pandas as pd
 
 from ..datasets.literature import nearest_groups
+from ..fitting.formats import interval_text
 from ..stats import group_label, group_title
 from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
 from .repeated_figures import spaghetti_names
@@ -84,11 +85,7 @@ def _pmatrix(o: AnalysisOutput) -> dict[str, Any] | None:
 
 def _ci(ci: Any) -> str:
     """An interval as text; an open end (the data do not bound it) reads 'open'."""
-    if not ci:
-        return "–"
-    lo = "open" if ci[0] is None else f"{ci[0]:.4g}"
-    hi = "open" if ci[1] is None else f"{ci[1]:.4g}"
-    return f"[{lo}, {hi}]"
+    return interval_text(ci) if ci else "–"
 
 
 def _params(res: FitResult) -> list[dict[str, Any]]:
