@@ -411,7 +411,7 @@ def _predictions(res: FitResult, asked: Sequence[float] | None, max_strain: floa
     Each rate's curve stops at the strain measured at its nearest fitted rate, unless
     ``max_strain`` (fraction, ``--max-strain``) asks for more (rows beyond the data are then
     marked extrapolated)."""
-    tested = sorted({float(r) for r in res.settings.fitted_rates_per_s})
+    tested = res.settings.fitted_rates_per_s
     rates = tuple(asked or default_prediction_rates(tested))
     predictions, notes = prediction_table(res, rates, max_strain, band=band)
     for n in notes:

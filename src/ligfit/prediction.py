@@ -46,7 +46,7 @@ STRAIN_TOLERANCE = 0.01
 
 
 def _rates(result: Any) -> list[float]:
-    return sorted({float(r) for r in result.settings.fitted_rates_per_s})
+    return result.settings.fitted_rates_per_s  # sorted, distinct (FitConditions)
 
 
 def strain_limits(result: Any) -> tuple[dict[float, float], str]:

@@ -445,16 +445,22 @@ def _weights(v: Any) -> str | dict[str, float]:
                ">= 0")
 
 
-def _rates(v: Any) -> tuple[float, ...]:
-    if isinstance(v, str) or not isinstance(v, Sequence) or not v:
-        raise _Bad("must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]")
-    try:
-        out = tuple(_number(x) for x in v)
-    except _Bad:
-        raise _Bad("must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]") from None
-    if not all(x > 0 for x in out):
-        raise _Bad("must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]")
-    return out
+def _numbers(ok: Callable[[float], bool], must: str, empty: bool = False) -> Conv:
+    """A list of numbers each passing ``ok`` (``empty``: none at all is allowed)."""
+    def conv(v: Any) -> tuple[float, ...]:
+        if isinstance(v, str) or not isinstance(v, Sequence) or not (v or empty):
+            raise _Bad(must)
+        try:
+            out = tuple(_number(x) for x in v)
+        except _Bad:
+            raise _Bad(must) from None
+        if not all(ok(x) for x in out):
+            raise _Bad(must)
+        return out
+    return conv
+
+
+_rates = _numbers(lambda x: x > 0, "must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]")
 
 
 def _formats(v: Any) -> tuple[str, ...]:
@@ -464,16 +470,7 @@ def _formats(v: Any) -> tuple[str, ...]:
         raise _Bad("must be a list of png, svg, pdf (e.g. [\"png\", \"svg\"])") from None
 
 
-def _strains(v: Any) -> tuple[float, ...]:
-    if isinstance(v, str) or not isinstance(v, Sequence) or not v:
-        raise _Bad("must be a list of strains, fractions in (0, 1]")
-    try:
-        out = tuple(_number(x) for x in v)
-    except _Bad:
-        raise _Bad("must be a list of strains, fractions in (0, 1]") from None
-    if not all(0 < x <= 1 for x in out):
-        raise _Bad("must be a list of strains, fractions in (0, 1]")
-    return out
+_strains = _numbers(lambda x: 0 < x <= 1, "must be a list of strains, fractions in (0, 1]")
 
 
 MAX_STRAIN_MUST = "must be a strain fraction in (0, 1] (0.3 = 30 %)"
@@ -552,17 +549,8 @@ class ImportSettings(_Section):
                 "wide": self.wide}
 
 
-def _ramp_strains(v: Any) -> tuple[float, ...]:
-    must = "must be a list of strains (fractions) in (0, 3), e.g. [0.01, 0.02]"
-    if isinstance(v, str) or not isinstance(v, Sequence):
-        raise _Bad(must)
-    try:
-        out = tuple(_number(x) for x in v)
-    except _Bad:
-        raise _Bad(must) from None
-    if not all(0 < x < 3 for x in out):
-        raise _Bad(must)
-    return out
+_ramp_strains = _numbers(lambda x: 0 < x < 3, "must be a list of strains (fractions) in "
+                         "(0, 3), e.g. [0.01, 0.02]", empty=True)
 
 
 def _fraction_open(name: str) -> Conv:

@@ -188,8 +188,6 @@ class FitConditions:
         known = {f.name for f in fields(cls)} - {"extra"}
         kw = {k: v for k, v in d.items() if k in known and v is not None}
         extra = {k: v for k, v in d.items() if k not in known}
-        if "rates_per_s" in kw:
-            kw["rates_per_s"] = tuple(kw["rates_per_s"])
         if "population" in kw:
             kw["population"] = bool(kw["population"])
         if "per_specimen" in kw:
