@@ -295,6 +295,10 @@ def layered(base: S, manifest: Mapping[str, Any] | None = None,
 
 # --- the records ----------------------------------------------------------------------------
 
+#: what an elongation origin must be (every message about one says it the same way)
+ORIGIN_MUST = "must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons"
+
+
 @dataclass(frozen=True)
 class Origin:
     """The elongation origin of a fit (ligfit/docs/model.md, "Fitting and prediction").
@@ -311,8 +315,8 @@ class Origin:
         if self.kind not in ("recorded", "preload", "fit") or (
                 self.kind == "preload") != (math.isfinite(self.preload_N)
                                             and self.preload_N > 0):
-            raise FitError(f"origin must be 'recorded', 'fit' or 'preload:N' with N > 0 "
-                           f"newtons (e.g. preload:2); found {self.kind}:{self.preload_N}")
+            raise FitError(f"origin {ORIGIN_MUST} (e.g. preload:2); found "
+                           f"{self.kind}:{self.preload_N}")
 
     @classmethod
     def parse(cls, text: str | Origin) -> Origin:
@@ -336,8 +340,7 @@ class Origin:
                 n = float("nan")
             if math.isfinite(n) and n > 0:
                 return cls("preload", n)
-        raise FitError(f"origin must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons "
-                       f"(e.g. preload:2); found '{text}'")
+        raise FitError(f"origin {ORIGIN_MUST} (e.g. preload:2); found '{text}'")
 
     def __str__(self) -> str:
         return f"preload:{self.preload_N:g}" if self.kind == "preload" else self.kind
@@ -345,12 +348,11 @@ class Origin:
 
 def _origin(v: Any) -> Origin:
     if not isinstance(v, str | Origin):
-        raise _Bad("must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons")
+        raise _Bad(ORIGIN_MUST)
     try:
         return Origin.parse(v)
     except FitError:
-        raise _Bad("must be 'recorded', 'fit' or 'preload:N' with N > 0 newtons "
-                   "(e.g. preload:2)") from None
+        raise _Bad(f"{ORIGIN_MUST} (e.g. preload:2)") from None
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import FitError, InputFileError, LigfitError, UnknownNameError
 from ..models import get_model
-from ..settings import FitSettings, Origin
+from ..settings import ORIGIN_MUST, FitSettings, Origin
 from . import guard
 from .write import atomic_write_text
 
@@ -236,8 +236,8 @@ def _settings(c: _Check, s: Any) -> None:
         try:
             Origin.parse(s["origin"])
         except FitError:
-            raise c.fail("settings.origin", "must be 'recorded', 'fit' or 'preload:N' with N > "
-                         f"0 newtons; found {_short(s['origin'])}") from None
+            raise c.fail("settings.origin", f"{ORIGIN_MUST}; found {_short(s['origin'])}") \
+                from None
     if "fixed" in s:
         _fixed(c, s["fixed"])
     if "population" in s:
