@@ -84,9 +84,9 @@ def demo_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def demo_analysis() -> object:
     """The demo's AnalysisOutput (ligfit.pipeline.run on the bundled SYNTHETIC study),
     computed once per test session."""
+    from ligfit.core.threads import single_blas_thread
     from ligfit.datasets.demo import demo_study_path
     from ligfit.pipeline import run
-    from ligfit.threads import single_blas_thread
 
     with single_blas_thread():
         return run(demo_study_path())

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ligfit.errors import LigfitError
+from ligfit.core.errors import LigfitError
 from ligfit.io import curve_from_raw, read_curve
 
 from .conftest import run_cli

@@ -24,7 +24,7 @@ import pandas as pd
 import pytest
 
 from ligfit.cli import main
-from ligfit.errors import InputFileError, LigfitError
+from ligfit.core.errors import InputFileError, LigfitError
 from ligfit.fitting import FitResult
 from ligfit.io import load_study, read_curve
 from ligfit.properties import AnalysisSettings, analyze_curve

@@ -318,7 +318,7 @@ def test_a_force_decrease_below_the_noise_of_the_history_is_not_a_warning():
     # steady 0.1 mm/s ramp with 2 µm of elongation noise.  Before: "the predicted force
     # decreases ... (26.13 N to 26.13 N)" from one noisy sample pair.
     from ligfit.fitting import FitResult
-    from ligfit.simulate import Measured
+    from ligfit.models.loading import Measured
 
     rng = np.random.default_rng(1)
     t = np.linspace(0, 60, 3001)

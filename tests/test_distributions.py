@@ -1,6 +1,6 @@
 """ligfit's scipy.special-based distribution functions, ranks, Kruskal-Wallis, χ² test of
 independence and Latin hypercube equal their scipy.stats counterparts (the reference
-library), so that an analysis can skip importing scipy.stats (ligfit.distributions)."""
+library), so that an analysis can skip importing scipy.stats (ligfit.stats.distributions)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from ligfit import distributions as dist
+from ligfit.stats import distributions as dist
 from ligfit.stats import chi2_independence, kruskal_wallis
 
 Q = np.linspace(0.001, 0.999, 97)
@@ -76,7 +76,7 @@ def test_latin_hypercube_equals_scipy_qmc_with_the_same_seed(n: int, d: int, see
 
 
 def test_degenerate_inputs_are_refused_in_words() -> None:
-    from ligfit.errors import LigfitError
+    from ligfit.core.errors import LigfitError
 
     with pytest.raises(LigfitError, match="two or more groups"):
         kruskal_wallis([np.array([1.0, 2.0])])

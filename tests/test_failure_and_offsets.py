@@ -87,7 +87,7 @@ def test_an_area_typed_in_cm2_or_a_tenfold_typo_is_flagged_against_the_study():
 
 
 def test_manual_regions_and_points_off_the_curve_say_where_it_is():
-    from ligfit.errors import LigfitError
+    from ligfit.core.errors import LigfitError
 
     x, F = sample(8001)
     # the closed-form curve's zero (1 % of 850 N) lies in the toe; failure 10.42 mm from it
@@ -102,7 +102,7 @@ def test_manual_regions_and_points_off_the_curve_say_where_it_is():
 
 
 def test_a_spike_or_an_overflow_value_is_refused_not_taken_as_the_failure():
-    from ligfit.errors import LigfitError
+    from ligfit.core.errors import LigfitError
 
     x, F = sample(2001)
     spiked = F.copy()
@@ -120,7 +120,7 @@ def test_a_spike_or_an_overflow_value_is_refused_not_taken_as_the_failure():
 
 
 def test_manual_zero_and_failure_point_say_what_they_changed():
-    from ligfit.errors import LigfitError
+    from ligfit.core.errors import LigfitError
 
     x, F = sample(8001)  # recorded axis: slack from 4 mm, loading from 5 mm, peak at 16 mm
     a = analyze_curve(x, F, L0, AREA, failure_mm=7.0)  # 2 mm into the toe: 50 N of 850 N

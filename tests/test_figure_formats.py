@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from ligfit.constants import figure_formats
-from ligfit.errors import LigfitError
+from ligfit.core.constants import figure_formats
+from ligfit.core.errors import LigfitError
 
 from .conftest import PUBLISHED, run_cli
 
@@ -71,7 +71,7 @@ def test_unknown_figure_format_is_refused_before_any_work(tmp_path):
 
 
 def test_manifest_report_figures_is_checked_with_the_manifest_named(tmp_path):
-    from ligfit.errors import InputFileError
+    from ligfit.core.errors import InputFileError
     from ligfit.io import load_study
 
     (tmp_path / "s.csv").write_text("specimen,file,strain_rate_per_s,length_mm,area_mm2\n")

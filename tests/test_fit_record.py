@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from ligfit.errors import InputFileError
+from ligfit.core.errors import InputFileError
+from ligfit.core.settings import FitSettings, Origin
 from ligfit.fitting import FitResult
 from ligfit.fitting.conditions import BootstrapRecord, FitConditions
 from ligfit.io.fitfile import check_fit, fit_json_text
-from ligfit.settings import FitSettings, Origin
 
 FIXTURES = Path(__file__).parent / "fixtures"
 OLD_FILES = [FIXTURES / "fit-json" / "fit-0.1-tiny.json",

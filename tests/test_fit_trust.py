@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import ligfit
-from ligfit.errors import ExtrapolationWarning, FitError, LigfitError
+from ligfit.core.errors import ExtrapolationWarning, FitError, LigfitError
 from ligfit.fitting import FitResult, fit, prepare_curves
 from ligfit.models.base import REGISTRY
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from ligfit.cli import main
-from ligfit.errors import InputFileError
+from ligfit.core.errors import InputFileError
+from ligfit.core.settings import Origin
 from ligfit.fitting import FitResult
-from ligfit.settings import Origin
 
 BASE = Path(__file__).parent / "fixtures" / "fit-json" / "fit-0.1-tiny.json"
 
@@ -68,7 +68,7 @@ def test_settings_options_that_are_no_mapping_are_refused_with_one_message(tmp_p
 
 def _older_options() -> dict[str, object]:
     """The options a run records, without the keys a later ligfit may have added."""
-    from ligfit.settings import FitSettings
+    from ligfit.core.settings import FitSettings
 
     opts = FitSettings().to_dict()
     for k in ("band", "per_specimen"):

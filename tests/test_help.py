@@ -70,7 +70,7 @@ def test_a_warning_raised_during_a_command_reaches_the_user_as_one_line_in_words
 
     import ligfit.cli.parser as parser
     from ligfit.cli import main
-    from ligfit.errors import ExtrapolationWarning
+    from ligfit.core.errors import ExtrapolationWarning
 
     def noisy(a: argparse.Namespace) -> int:
         warnings.warn("extrapolation: a population band outside the fitted rates",

@@ -22,9 +22,9 @@ import pandas as pd
 import pytest
 
 from ligfit.cli import main
+from ligfit.core.errors import LigfitError
+from ligfit.core.neutral import csv_unprefixed, terminal_text
 from ligfit.datasets import demo_study_path
-from ligfit.errors import LigfitError
-from ligfit.neutral import csv_unprefixed, terminal_text
 from ligfit.output.folder import MANIFEST
 from ligfit.output.write import write_set
 

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 import ligfit
-from ligfit.errors import LigfitError
+from ligfit.core.errors import LigfitError
 from ligfit.io import curve_from_raw, inspect, read_curve
 
 from .conftest import FIXTURES, VENDOR, fixture_curve, run_cli

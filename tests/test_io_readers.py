@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ligfit.errors import LigfitError
+from ligfit.core.errors import LigfitError
 from ligfit.io import curve_from_raw, read_curve
 from ligfit.io.text import decode, find_table
 from ligfit.io.units import factor
@@ -195,7 +195,7 @@ def test_unit_factors_are_the_standard_definitions(q, unit, f):
 def test_text_with_many_control_characters_is_refused_as_binary_but_whitespace_is_not():
     # more than 1 % control characters other than \t \n \v \f \r (here \x01-\x08, \x1b,
     # \x1f, no NUL byte) is a binary file; any amount of that whitespace is text
-    from ligfit.errors import InputFileError
+    from ligfit.core.errors import InputFileError
     from ligfit.io.text import decode_detected
 
     body = "time;force\n" + "0,1;2,5\n" * 200

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from ligfit.cli import main
-from ligfit.errors import InputFileError
+from ligfit.core.errors import InputFileError
 from ligfit.io import load_study
 
 HEADER = "specimen,file,strain_rate_per_s,length_mm,area_mm2,rupture_site,linear_start_mm," \

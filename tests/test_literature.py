@@ -5,8 +5,8 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
+from ligfit.core.errors import LigfitError
 from ligfit.datasets.literature import LITERATURE_CSV, load_literature, nearest_groups
-from ligfit.errors import LigfitError
 
 from .conftest import FIXTURES
 

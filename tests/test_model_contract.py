@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ligfit.constants import COMPARED_MODELS, MODEL_NAMES
+from ligfit.core.constants import COMPARED_MODELS, MODEL_NAMES
 from ligfit.models import (
     REGISTRY,
     Exponential,

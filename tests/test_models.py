@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import ligfit
-from ligfit.errors import LigfitError
+from ligfit.core.errors import LigfitError
 from ligfit.models import REGISTRY, get_model
 from ligfit.models.base import Model
-from ligfit.simulate import (
+from ligfit.models.loading import (
     ConstantCrosshead,
     ConstantLogRate,
     LandingPulse,

@@ -11,8 +11,8 @@ import pytest
 
 import ligfit
 from ligfit.cli import main
+from ligfit.core.errors import InputFileError
 from ligfit.datasets.synthetic import multi_ramp_record, write_study
-from ligfit.errors import InputFileError
 from ligfit.properties import analyze_curve
 
 START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
@@ -79,8 +79,8 @@ def test_per_specimen_spread_of_one_rate_specimens_is_marked_not_a_spread():
     """The demo tests each specimen at one rate: its own fit cannot separate η from K, so the
     spread of η (and of any estimate at a limit) is named, not offered as the paper's
     between-specimen variation; paper mode (rate-average curves) is refused."""
+    from ligfit.core.errors import LigfitError
     from ligfit.datasets import demo_study_path
-    from ligfit.errors import LigfitError
     from ligfit.fitting.population import per_specimen_table
 
     st = ligfit.load_study(demo_study_path())

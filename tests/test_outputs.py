@@ -386,7 +386,7 @@ def test_every_cli_argument_has_help_and_shows_its_default():
     fit_help = h["fit"].format_help()
     assert all(m in " ".join(fit_help.split()) for m in REGISTRY)
     assert "0 = off" in fit_help and "TOML" in fit_help and "CSV" in fit_help
-    # the manifest's value comes before the built-in default (ligfit.settings.layered)
+    # the manifest's value comes before the built-in default (ligfit.core.settings.layered)
     assert "default: the manifest's [fit] max_strain, else 0.3" in " ".join(fit_help.split())
 
 
@@ -613,7 +613,7 @@ def _local_imports(path: Path) -> set[str]:
 
 
 def test_every_function_local_import_is_a_listed_lazy_import():
-    from ligfit.lazy import LAZY_IMPORTS
+    from ligfit.core.lazy import LAZY_IMPORTS
 
     found = {_module_name(p): _local_imports(p) for p in SRC.rglob("*.py")}
     found = {m: v for m, v in found.items() if v}

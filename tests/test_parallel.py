@@ -1,4 +1,4 @@
-"""The helper process of ``analyze``/``demo`` (ligfit.parallel): same files, errors and
+"""The helper process of ``analyze``/``demo`` (ligfit.core.parallel): same files, errors and
 warnings as without it."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from ligfit.errors import ExtrapolationWarning, InputFileError, LigfitError
-from ligfit.parallel import Helper, helper, jobs_setting
+from ligfit.core.errors import ExtrapolationWarning, InputFileError, LigfitError
+from ligfit.core.parallel import Helper, helper, jobs_setting
 
 from .conftest import run_cli
 
@@ -203,7 +203,7 @@ def test_helper_ends_when_its_parent_is_killed(tmp_path: Path) -> None:
     if sys.platform == "win32":
         pytest.skip("SIGKILL")
     script = ("import os, sys, time\n"
-              "from ligfit.parallel import helper\n"
+              "from ligfit.core.parallel import helper\n"
               "with helper(jobs=2) as h:\n"
               "    print(h.submit(os.getpid).result(take_back=False), flush=True)\n"
               "    time.sleep(120)\n")

@@ -29,7 +29,7 @@ import ligfit
 from ligfit.cli import main
 from ligfit.fitting import FitResult
 from ligfit.fitting.population import METHOD
-from ligfit.plan import _force_basis, plan, simulated_power
+from ligfit.predict.plan import _force_basis, plan, simulated_power
 
 MODEL = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
 STRAIN, RATES, AREA = 0.1, (0.003, 0.3), 60.0

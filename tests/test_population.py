@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ligfit
-from ligfit.errors import FitError
+from ligfit.core.errors import FitError
 from tests.synthetic import POP_LOG_SD, POP_MEDIAN, population_curves, population_draw
 
 START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
@@ -59,7 +59,7 @@ def test_band_at_a_new_rate_holds_about_90_percent_of_new_specimens(pop):
 def test_a_band_at_an_extrapolated_rate_says_so_and_inside_does_not(pop):
     import warnings
 
-    from ligfit.errors import ExtrapolationWarning
+    from ligfit.core.errors import ExtrapolationWarning
 
     r, _ = pop
     top = max(r.settings.fitted_rates_per_s)
@@ -104,7 +104,7 @@ def test_analyze_with_population_fit_writes_band_columns(tmp_path):
     manifest = tmp_path / "study.toml"
     manifest.write_text("# SYNTHETIC\n[study]\nsheet = \"specimens.csv\"\nsynthetic = true\n\n"
                         "[fit]\nmax_strain = 0.2\npopulation = true\nband = 0.8\n")
-    from ligfit.errors import ExtrapolationWarning
+    from ligfit.core.errors import ExtrapolationWarning
 
     # analyze predicts 0.1 and 1 1/s; 1 1/s is beyond 2 x the top fitted rate 0.3
     with pytest.warns(ExtrapolationWarning, match="population band outside"):

@@ -1,4 +1,4 @@
-"""``ligfit.prediction.predict_specimen``: the prediction behind ``ligfit predict``, usable
+"""``ligfit.predict.prediction.predict_specimen``: the prediction behind ``ligfit predict``, usable
 from Python (issue 25: the command line only translates and prints).
 
 The study is SYNTHETIC: ramps of a known De Vita-Slaughter material at three rates.
@@ -11,7 +11,7 @@ import pytest
 
 import ligfit
 from ligfit.datasets.synthetic import single_ramp_record, write_study
-from ligfit.prediction import CURVE_COLUMNS, geometry_warnings, predict_specimen
+from ligfit.predict.prediction import CURVE_COLUMNS, geometry_warnings, predict_specimen
 
 TRUE = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=150.0, eta_MPa_s=50.0)
 START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)

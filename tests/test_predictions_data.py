@@ -14,7 +14,7 @@ import pytest
 
 import ligfit
 from ligfit.datasets.synthetic import single_ramp_record, write_study
-from ligfit.prediction import (
+from ligfit.predict.prediction import (
     STRAIN_TOLERANCE,
     default_prediction_rates,
     extrapolation,

@@ -120,7 +120,7 @@ def test_properties_are_invariant_to_sampling_rate(n):
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=0,
                 max_size=80))
 def test_arbitrary_arrays_raise_only_ligfit_errors(values):
-    from ligfit.errors import LigfitError
+    from ligfit.core.errors import LigfitError
 
     F = np.array(values, dtype=float)
     x = np.arange(len(F), dtype=float)

@@ -222,7 +222,7 @@ def test_force_held_while_elongation_grows_is_creep(tmp_path):
 
 
 def test_cycles_csv_has_one_row_per_cycle():
-    from ligfit.protocol_properties import cycles_table
+    from ligfit.properties.protocols import cycles_table
 
     t1, x1, F1 = load_unload()
     x = np.concatenate([x1, 0.5 * x1[1:]])  # a second, half-size cycle: F scales as below

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ligfit.errors import LigfitError
+from ligfit.core.errors import LigfitError
 from ligfit.io import READERS, curve_from_raw, inspect, read_curve
 
 from .conftest import FIXTURES

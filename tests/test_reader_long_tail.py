@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ligfit.errors import InputFileError
+from ligfit.core.errors import InputFileError
 from ligfit.io import curve_from_raw, read_curve
 from ligfit.io.readers import split_name_unit
 from ligfit.io.text import decode_detected, find_table

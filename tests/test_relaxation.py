@@ -76,8 +76,8 @@ def test_undeclared_ramp_hold_record_is_detected_as_relaxation(tmp_path):
 
 
 def test_a_ramp_to_failure_declared_relaxation_is_named_in_properties_and_fit(tmp_path):
+    from ligfit.core.errors import LigfitError
     from ligfit.datasets.synthetic import single_ramp_record
-    from ligfit.errors import LigfitError
 
     m = ligfit.DeVitaSlaughter(alpha=0.3, beta=2.0, K_MPa=500.0, eta_MPa_s=40.0)
     specs = [{"specimen": f"R{i}", "strain_rate_per_s": 0.03,

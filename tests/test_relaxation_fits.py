@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import ligfit
+from ligfit.core.errors import FitError
 from ligfit.datasets.synthetic import relaxation_record, write_study
-from ligfit.errors import FitError
 from ligfit.fitting.curves import FitCurve
 from ligfit.fitting.starts import data_start
 

@@ -19,7 +19,7 @@ import scipy.stats as ss
 import ligfit
 from ligfit.cli import main
 from ligfit.datasets.synthetic import SyntheticRecord, multi_ramp_record, write_study
-from ligfit.repeated import (
+from ligfit.stats.repeated import (
     friedman,
     ramp_table,
     rate_levels,
@@ -303,14 +303,14 @@ def test_ramp_stiffness_does_not_depend_on_how_densely_a_fast_ramp_is_sampled():
     """SYNTHETIC: one 0.3 1/s ramp sampled at 100 Hz (4 samples in its top quarter) and at
     5 kHz: the slope over the top quarter agrees within 0.5 % (a fit through the 4 samples
     alone is about 3 % stiffer on this toe curve — a false rate effect)."""
-    from ligfit.segments import split_ramps
+    from ligfit.properties.segments import split_ramps
 
     m = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=400.0, eta_MPa_s=0.0)
     ks = []
     for hz in (100.0, 5000.0):
         rec = multi_ramp_record(m, rates_per_s=(0.3,), sample_hz=hz, noise_N=0.0)
         ramps = split_ramps(rec.time_s, rec.elongation_mm, rec.force_N, length_mm=30.0)
-        ks.append(ligfit.repeated.ramp_properties(rec.elongation_mm, rec.force_N, ramps[0],
+        ks.append(ligfit.stats.repeated.ramp_properties(rec.elongation_mm, rec.force_N, ramps[0],
                                                   30.0, 50.0)["stiffness_N_per_mm"])
     assert ks[0] == pytest.approx(ks[1], rel=5e-3)
 
@@ -345,7 +345,7 @@ def test_analyze_of_a_sheet_with_subjects_runs_friedman_not_kruskal_wallis(tmp_p
 
 
 def test_console_summary_names_each_test_with_its_values():
-    from ligfit.repeated import format_repeated
+    from ligfit.stats.repeated import format_repeated
 
     fr, _, mm, _, _ = study_repeated(_subject_table(), None, "strain_rate_per_s")
     text = format_repeated(fr, mm)

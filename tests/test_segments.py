@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import ligfit
+from ligfit.core.errors import LigfitError
 from ligfit.datasets.synthetic import multi_ramp_record, relaxation_record, single_ramp_record
-from ligfit.errors import LigfitError
 from ligfit.properties import analyze_curve
-from ligfit.segments import split_ramps
+from ligfit.properties.segments import split_ramps
 
 # An identifiable De Vita-Slaughter parameter set (fibres recruit within the tested range);
 # the published set is not separately identifiable (SPEC §4).

@@ -1,4 +1,4 @@
-"""The settings layer (ligfit.settings): typed records, their checks, and the precedence
+"""The settings layer (ligfit.core.settings): typed records, their checks, and the precedence
 built-in default < manifest < command line, through ``ligfit fit`` and ``ligfit analyze``."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from ligfit.cli import main
-from ligfit.constants import DEFAULT_MAX_STRAIN
-from ligfit.errors import FitError, LigfitError
-from ligfit.settings import (
+from ligfit.core.constants import DEFAULT_MAX_STRAIN
+from ligfit.core.errors import FitError, LigfitError
+from ligfit.core.settings import (
     ANALYZE_FIT_DEFAULTS,
     SECTIONS,
     AnalysisSettings,
@@ -307,7 +307,7 @@ def test_a_paper_length_in_a_specimen_fit_is_said_not_silently_dropped(tmp_path,
 
 
 def test_a_run_s_settings_are_one_record_per_section_written_under_manifest_names():
-    from ligfit.settings import (
+    from ligfit.core.settings import (
         FitSettings,
         ImportSettings,
         ReportSettings,

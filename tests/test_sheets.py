@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import ligfit
-from ligfit.errors import InputFileError, LigfitError
+from ligfit.core.errors import InputFileError, LigfitError
 
 from .conftest import FIXTURES, fixture_curve
 

@@ -48,7 +48,7 @@ def test_every_public_name_is_importable_and_lazy() -> None:
     code = ("import sys, ligfit\nassert 'numpy' not in sys.modules\n"
             "names = [n for n in ligfit.__all__ if getattr(ligfit, n) is None]\n"
             "from ligfit import DeVitaSlaughter, fit, simulate\n"
-            "import ligfit.simulate as s\n"
+            "import ligfit.models.loading as s\n"
             "assert s is simulate and callable(simulate), s\n"
             "print(names, 'numpy' in sys.modules)\n")
     r = _run(code)
@@ -87,7 +87,7 @@ def test_command_blas_limit_reaches_libraries_loaded_later() -> None:
     # a fresh process: the limit is set before numpy/scipy load their BLAS, and the user's
     # own OPENBLAS_NUM_THREADS is restored afterwards
     code = ("import os, sys\nos.environ.pop('OPENBLAS_NUM_THREADS', None)\n"
-            "from ligfit.threads import blas_limit_for_command\n"
+            "from ligfit.core.threads import blas_limit_for_command\n"
             "with blas_limit_for_command():\n"
             "    assert 'numpy' not in sys.modules\n"
             "    import numpy, scipy.linalg, threadpoolctl\n"
@@ -104,7 +104,7 @@ def test_command_blas_limit_reaches_libraries_loaded_later() -> None:
 @pytest.mark.slow
 def test_an_analysis_of_ordinary_curves_imports_neither_scipy_stats_nor_signal() -> None:
     # importing scipy.stats (scipy.signal loads it too) costs 0.33-0.4 s per process, a
-    # tenth of `ligfit demo`: ligfit.distributions, the direct/numpy Savitzky-Golay path and
+    # tenth of `ligfit demo`: ligfit.stats.distributions, the direct/numpy Savitzky-Golay path and
     # the exact fast path of cycle_tops keep the demo clear of both
     code = ("import sys\nfrom ligfit.datasets.demo import demo_study_path\n"
             "from ligfit.pipeline import run\nfrom ligfit.output.write import analysis_files\n"

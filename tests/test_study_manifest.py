@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 import ligfit
-from ligfit.errors import LigfitError
-from ligfit.prediction import STRAIN_TOLERANCE
+from ligfit.core.errors import LigfitError
+from ligfit.predict.prediction import STRAIN_TOLERANCE
 
 from .conftest import FIXTURES, fixture_curve, run_cli
 

@@ -6,7 +6,7 @@ import unicodedata
 
 import pytest
 
-from ligfit.errors import UnitError
+from ligfit.core.errors import UnitError
 from ligfit.io import units as U  # noqa: N812
 from ligfit.io.readers import split_name_unit
 

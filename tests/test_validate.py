@@ -107,7 +107,7 @@ def test_analyze_with_a_validation_study_adds_files_and_a_report_section(studies
 
 
 def test_a_missing_validation_study_is_refused_at_load(studies):
-    from ligfit.errors import InputFileError
+    from ligfit.core.errors import InputFileError
 
     base, _, _, _ = studies
     manifest = base / "train" / "bad_validation.toml"

@@ -16,25 +16,25 @@ import types
 from typing import TYPE_CHECKING, Any
 
 from ._version import __version__
-from .errors import LigfitError
+from .core.errors import LigfitError
 
 _PUBLIC = {
     ".fitting": ("FitResult", "average_curves", "fit"),
     ".io": ("Curve", "Specimen", "Study", "load_study", "read_curve"),
     ".models": ("QLV", "Blankevoort", "DeVitaSlaughter", "Exponential", "QLVFung", "get_model"),
     ".properties": ("AnalysisSettings", "CurveAnalysis", "analyze_curve", "properties_table"),
-    ".simulate": ("ConstantCrosshead", "ConstantLogRate", "LandingPulse", "Measured",
+    ".models.loading": ("ConstantCrosshead", "ConstantLogRate", "LandingPulse", "Measured",
                   "Simulation", "simulate"),
-    ".threads": ("single_blas_thread",),
+    ".core.threads": ("single_blas_thread",),
 }
 _WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .core.threads import single_blas_thread
     from .fitting import FitResult, average_curves, fit
     from .io import Curve, Specimen, Study, load_study, read_curve
     from .models import QLV, Blankevoort, DeVitaSlaughter, Exponential, QLVFung, get_model
-    from .properties import AnalysisSettings, CurveAnalysis, analyze_curve, properties_table
-    from .simulate import (
+    from .models.loading import (
         ConstantCrosshead,
         ConstantLogRate,
         LandingPulse,
@@ -42,7 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         Simulation,
         simulate,
     )
-    from .threads import single_blas_thread
+    from .properties import AnalysisSettings, CurveAnalysis, analyze_curve, properties_table
 
 
 #: subpackages reachable as attributes of ``ligfit`` (imported on first use)
@@ -67,7 +67,7 @@ def __dir__() -> list[str]:
 
 
 class _Package(types.ModuleType):
-    """Keeps a public function whose name is also a submodule's (``ligfit.simulate``): the
+    """Keeps a public function whose name is also a submodule's (``ligfit.models.loading``): the
     import system's ``setattr(ligfit, "simulate", <module>)`` is ignored, as the eager
     ``from .simulate import simulate`` used to overwrite it."""
 

@@ -3,7 +3,7 @@
 :func:`run` turns a study into a frozen :class:`AnalysisOutput`, one step per function
 (read, analyse, group tests, repeated measures, fit, predictions, validation); it writes
 nothing. Rendering and writing are the job of :mod:`ligfit.output`.  ``ligfit stats``
-(:func:`run_stats`, :class:`StatsOutput`) lives in :mod:`ligfit.stats_pipeline`, its names
+(:func:`run_stats`, :class:`StatsOutput`) lives in :mod:`ligfit.stats.step`, its names
 re-exported here.  One concept (the computation of an analysis, in its order), hence its
 length.
 """
@@ -18,9 +18,17 @@ from typing import Any
 
 import pandas as pd
 
-from .constants import COMPARED_MODELS
+from .core.constants import COMPARED_MODELS
+from .core.errors import InputFileError, LigfitError
+from .core.parallel import Helper, shareable
+from .core.settings import (
+    ANALYZE_FIT_DEFAULTS,
+    FitSettings,
+    ReportSettings,
+    RunSettings,
+    layered,
+)
 from .datasets.literature import load_literature
-from .errors import InputFileError, LigfitError
 from .fitting import (
     FitResult,
     average_curves,
@@ -31,9 +39,9 @@ from .fitting import (
 from .fitting.validation import comparison_rows, comparison_table, distinct_rates
 from .io.study import SpecimenProblemError, Study, load_study
 from .models import get_model
-from .parallel import Helper, shareable
-from .prediction import default_prediction_rates, prediction_table
-from .properties import (
+from .predict.prediction import default_prediction_rates, prediction_table
+from .properties.protocols import cycles_table
+from .properties.table import (
     PROPERTY_COLUMNS,
     CurveAnalysis,
     NoFailureDropWarning,
@@ -44,28 +52,20 @@ from .properties import (
     properties_table,
     study_settings,
 )
-from .protocol_properties import cycles_table
-from .repeated import ramp_table, repeats_message, study_repeated
-from .settings import (
-    ANALYZE_FIT_DEFAULTS,
-    FitSettings,
-    ReportSettings,
-    RunSettings,
-    layered,
-)
-from .stats import (
+from .stats.groups import (
     describe,
     group_sanity,
     group_statistics,
     rupture_sites,
 )
-from .stats_pipeline import StatsOutput as StatsOutput
-from .stats_pipeline import read_table as read_table
-from .stats_pipeline import run_stats as run_stats
-from .stats_pipeline import stats_table as stats_table
+from .stats.repeated import ramp_table, repeats_message, study_repeated
+from .stats.step import StatsOutput as StatsOutput
+from .stats.step import read_table as read_table
+from .stats.step import run_stats as run_stats
+from .stats.step import stats_table as stats_table
 
 #: no longer the default (issue 28): the study's rates, their midpoints and a decade above
-#: (:func:`ligfit.prediction.default_prediction_rates`); kept for callers that import it
+#: (:func:`ligfit.predict.prediction.default_prediction_rates`); kept for callers that import it
 DEFAULT_PREDICTION_RATES = (0.1, 1.0)
 
 
@@ -101,7 +101,7 @@ class AnalysisOutput:
     checks: tuple[str, ...] = ()
     #: one row per ramp of the ``ramps`` records (``ramps.csv``; empty without such records)
     ramps: pd.DataFrame | None = None
-    #: repeated-measures tables (:mod:`ligfit.repeated`); None when no specimen repeats
+    #: repeated-measures tables (:mod:`ligfit.stats.repeated`); None when no specimen repeats
     friedman: pd.DataFrame | None = None
     wilcoxon: pd.DataFrame | None = None
     mixed_model: pd.DataFrame | None = None
@@ -292,7 +292,7 @@ def _group_tests(props: pd.DataFrame, st: Study, mwu: str, correction: str, say:
 def _repeated_measures(props: pd.DataFrame, ramps: pd.DataFrame, gcol: str, correction: str,
                        independent: bool, say: Say
                        ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, list[str], bool]:
-    """The repeated-measures tests (:func:`ligfit.repeated.study_repeated`): Friedman,
+    """The repeated-measures tests (:func:`ligfit.stats.repeated.study_repeated`): Friedman,
     Wilcoxon and mixed-model tables, their notes, and whether the independent tests must be
     dropped (a subject in several groups is pseudo-replication, unless ``independent``)."""
     fr, wx, mm, repeats, rm_notes = study_repeated(props, ramps, gcol, correction=correction)
@@ -319,7 +319,7 @@ def _study_sites(props: pd.DataFrame, st: Study) -> tuple[pd.DataFrame, dict[str
 def _fit_settings(st: Study, model: str | None, max_strain: float | None,
                   say: Say) -> FitSettings:
     """The effective fit settings: built-in default < manifest < command line
-    (:func:`ligfit.settings.layered`); an unknown model name is refused before any fit."""
+    (:func:`ligfit.core.settings.layered`); an unknown model name is refused before any fit."""
     fs = layered(ANALYZE_FIT_DEFAULTS, st.fit, {"model": model, "max_strain": max_strain},
                  manifest_where=f"{st.source} [fit]")
     get_model(fs.model)  # an unknown model name: refused before any fit
@@ -405,7 +405,7 @@ def _predictions(res: FitResult, asked: Sequence[float] | None, max_strain: floa
                  band: float | None, say: Say
                  ) -> tuple[tuple[float, ...], pd.DataFrame, list[str]]:
     """The prediction rates (1/s: those ``asked``, else
-    :func:`ligfit.prediction.default_prediction_rates` of the fitted ones), the predictions
+    :func:`ligfit.predict.prediction.default_prediction_rates` of the fitted ones), the predictions
     table and its notes (extrapolation warnings, each also said).
 
     Each rate's curve stops at the strain measured at its nearest fitted rate, unless
@@ -447,7 +447,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Registered model name (default: the manifest's, else ``devita-slaughter``).
     max_strain : float, optional
         Engineering-strain cut-off of the fit (fraction; default the manifest's, else
-        :data:`~ligfit.constants.DEFAULT_MAX_STRAIN`).
+        :data:`~ligfit.core.constants.DEFAULT_MAX_STRAIN`).
     prediction_rates : tuple of float, optional
         Nominal strain rates (1/s) to predict beside the tested ones.
     compare : bool
@@ -460,7 +460,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         Run Kruskal–Wallis and Mann–Whitney even when a ``subject`` appears in several
         groups (by default they are replaced by the repeated-measures tests).
     helper : Helper, optional
-        A helper process (:func:`ligfit.parallel.helper`) for the paper-mode fit and the
+        A helper process (:func:`ligfit.core.parallel.helper`) for the paper-mode fit and the
         comparison models, which then run beside the main fit.  The helper computes with
         one BLAS thread: the result is bit-identical to a run without it when the caller
         does the same (as the command line does).

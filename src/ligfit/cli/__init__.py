@@ -15,9 +15,9 @@ import sys
 import warnings
 from typing import Any
 
-from ..constants import MODEL_NAMES
-from ..errors import LigfitError
-from ..neutral import escaped_terminal, terminal_line
+from ..core.constants import MODEL_NAMES
+from ..core.errors import LigfitError
+from ..core.neutral import escaped_terminal, terminal_line
 from . import common
 from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, _refuse_out_on_input
 from .parser import build_parser
@@ -29,7 +29,7 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "MODEL_NAMES", "build_parser", 
 def main(argv: list[str] | None = None) -> int:
     """Run ``ligfit`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
 
-    Every line printed shows control characters escaped (:mod:`ligfit.neutral`).
+    Every line printed shows control characters escaped (:mod:`ligfit.core.neutral`).
     """
     with escaped_terminal():
         return _main(argv)
@@ -48,9 +48,9 @@ def _main(argv: list[str] | None = None) -> int:
     a.argv = argv
     try:
         _refuse_out_on_input(a)
-        from ..threads import blas_limit_for_command
+        from ..core.threads import blas_limit_for_command
 
-        # tall thin matrices: a second BLAS thread only costs (see ligfit.threads)
+        # tall thin matrices: a second BLAS thread only costs (see ligfit.core.threads)
         with blas_limit_for_command(), warnings.catch_warnings():
             if not os.environ.get("LIGFIT_DEBUG"):  # library warnings are not for users
                 warnings.filterwarnings("ignore", module=r"(matplotlib|numpy|pandas|scipy)\b")

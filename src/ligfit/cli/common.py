@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 from ..output import folder as _folder
 
 #: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
@@ -85,7 +85,7 @@ def _print_checks(study: Any, analyses: Any) -> None:
 
 
 def _unit(group_by: str) -> str:
-    from ..stats import group_unit
+    from ..stats.groups import group_unit
 
     u = group_unit(group_by)
     return f" {u}" if u else ""
@@ -93,7 +93,7 @@ def _unit(group_by: str) -> str:
 
 def _print_specimen_warnings(df: Any) -> None:
     """Plausibility, protocol and geometry warnings: one line per specimen on stderr."""
-    from ..properties import specimen_warnings
+    from ..properties.table import specimen_warnings
 
     for line in specimen_warnings(df):
         print(f"ligfit: warning: {line}", file=sys.stderr)
@@ -177,8 +177,8 @@ def _kv(text: str, option: str = "--fix", example: str = "alpha=1.14") -> tuple[
 
 
 def _geometry_warnings(res: Any, area_mm2: float | None, length_mm: float | None) -> list[str]:
-    """:func:`ligfit.prediction.geometry_warnings`, naming the options ``--area-mm2`` and
+    """:func:`ligfit.predict.prediction.geometry_warnings`, naming the options ``--area-mm2`` and
     ``--length-mm``."""
-    from ..prediction import geometry_warnings
+    from ..predict.prediction import geometry_warnings
 
     return geometry_warnings(res, area_mm2, length_mm, names=("--area-mm2", "--length-mm"))

@@ -6,9 +6,9 @@ import argparse
 from typing import Any, NoReturn
 
 from .._version import __version__
-from ..constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
-from ..errors import LigfitError
-from ..settings import FitSettings, StatsSettings
+from ..core.constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
+from ..core.errors import LigfitError
+from ..core.settings import FitSettings, StatsSettings
 from .commands.analyze import cmd_analyze, cmd_demo
 from .commands.docs import cmd_docs
 from .commands.export import cmd_export

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 
 LITERATURE_CSV = Path(__file__).parent.parent / "data" / "acl_tensile_literature.csv"
 REQUIRED = ("study", "reference", "species", "sample_type", "strain_rate_per_s")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 
 #: guide name -> what it covers
 GUIDES = {"model": "properties, the constitutive models, fitting and prediction",

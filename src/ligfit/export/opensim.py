@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..constants import DEFAULT_MAX_STRAIN, check_max_strain
-from ..errors import LigfitError
+from ..core.constants import DEFAULT_MAX_STRAIN, check_max_strain
+from ..core.errors import LigfitError
 from ..io.write import atomic_write_text
 from ..models import Blankevoort
-from ..simulate import ConstantCrosshead, simulate
+from ..models.loading import ConstantCrosshead, simulate
 
 
 def _opensim() -> Any:

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..constants import MIN_BOOTSTRAP
-from ..errors import FitError
+from ..core.constants import MIN_BOOTSTRAP
+from ..core.errors import FitError
+from ..core.threads import single_blas_thread
 from ..models.base import Model
-from ..threads import single_blas_thread
 from .conditions import BootstrapRecord
 from .curves import FitCurve, average_fit_curves, cell_of
 from .design import at_bound, design_of
@@ -114,7 +114,7 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
     specimen_curves : list of FitCurve or None
         Paper mode: the specimen curves averaged.
     B : int
-        Resamples (at least :data:`~ligfit.constants.MIN_BOOTSTRAP`).
+        Resamples (at least :data:`~ligfit.core.constants.MIN_BOOTSTRAP`).
     seed : int
         Random seed.
     workers : int
@@ -239,7 +239,7 @@ def resampling_cells(pool: Sequence[FitCurve], paper: bool = False
     the cells are widened to the distinct rates of :func:`.design.design_of` (groups pooled)
     when each of those holds at least two specimens; otherwise, and in paper mode (whose
     average curves are rebuilt per cell), the bootstrap is refused with a
-    :class:`~ligfit.errors.FitError`."""
+    :class:`~ligfit.core.errors.FitError`."""
     design = design_of(pool)
     cells: dict[tuple[str, float], list[int]] = {}
     for i, c in enumerate(pool):

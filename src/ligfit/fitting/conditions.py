@@ -3,7 +3,7 @@
 A :class:`~ligfit.fitting.FitResult` carries one as ``result.settings``. It holds the
 reference geometry a prediction uses, the rates and strains the data reached (which decide
 what is an extrapolation), how the samples were chosen, how intervals were computed, and the
-effective :class:`~ligfit.settings.FitSettings` (``options``) of a run from the command line
+effective :class:`~ligfit.core.settings.FitSettings` (``options``) of a run from the command line
 or a manifest.  Code reads its typed attributes (``result.settings.max_strain``); FIT.json
 stores :meth:`FitConditions.to_dict` under ``"settings"`` with the keys ligfit has always
 written, so files of 0.1.x and of today load alike.
@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from ..settings import FitSettings, Origin
+from ..core.settings import FitSettings, Origin
 
 #: the label a study marked SYNTHETIC gives its fits (``settings.data``)
 SYNTHETIC = "SYNTHETIC"

@@ -24,13 +24,13 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
-from ..errors import FitError
+from ..core.constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
+from ..core.errors import FitError
+from ..core.settings import FitSettings
+from ..core.threads import single_blas_thread
 from ..io.study import Study
 from ..models.base import Model, get_model
-from ..properties import CurveAnalysis
-from ..settings import FitSettings
-from ..threads import single_blas_thread
+from ..properties.table import CurveAnalysis
 from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC
@@ -91,7 +91,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``).
     max_strain : float
         Engineering-strain cut-off ΔL/L0 from the origin (default
-        :data:`~ligfit.constants.DEFAULT_MAX_STRAIN`, as the reference study).
+        :data:`~ligfit.core.constants.DEFAULT_MAX_STRAIN`, as the reference study).
     mode : {"specimen", "paper"}
         ``specimen``: every curve with its own area and length; ``paper``: the average
         curve per (group, rate) with the study's mean area and mean length (Marieswaran 2021,
@@ -147,7 +147,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
 def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
               analyses: Sequence[CurveAnalysis | None] | None = None, workers: int = 2,
               max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
-    """:func:`fit` with every option from one :class:`~ligfit.settings.FitSettings`.
+    """:func:`fit` with every option from one :class:`~ligfit.core.settings.FitSettings`.
 
     The result's ``settings.options`` records ``settings``, so FIT.json
     says which model, cut-off, mode, origin, intervals, starts, ... the run used.
@@ -158,7 +158,7 @@ def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
         As :func:`fit`.
     settings : FitSettings
         The effective settings (built-in default < manifest < command line,
-        :func:`ligfit.settings.layered`); ``intervals = "auto"`` is resolved for the model.
+        :func:`ligfit.core.settings.layered`); ``intervals = "auto"`` is resolved for the model.
     analyses, workers, max_points_per_curve, max_nfev
         As :func:`fit` (how, not what, is computed).
     """

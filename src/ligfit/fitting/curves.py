@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import FitError
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.errors import FitError
+from ..core.settings import Origin
 from ..io.study import Study
-from ..properties import CurveAnalysis
-from ..segments import protocol_of, specimen_ramps
-from ..settings import Origin
-from ..simulate import smooth_derivative
+from ..models.loading import smooth_derivative
+from ..properties.segments import protocol_of, specimen_ramps
+from ..properties.table import CurveAnalysis
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class FitCurve:
 
 def parse_origin(origin: str | Origin) -> tuple[str, float]:
     """``("recorded", 0)``, ``("fit", 0)`` or ``("preload", N)`` from an origin setting
-    (parsed by :meth:`ligfit.settings.Origin.parse`, the one parser of the language)."""
+    (parsed by :meth:`ligfit.core.settings.Origin.parse`, the one parser of the language)."""
     o = Origin.parse(origin)
     return o.kind, o.preload_N
 

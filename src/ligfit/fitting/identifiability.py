@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from ..core.formats import format_relative
 from ..models.base import Model
 from .design import Design
-from .formats import format_relative
 
 #: a direction (or combination) with relative standard error below this is "determined"
 DETERMINED_RELATIVE_SE = 0.10

@@ -6,7 +6,7 @@ Each curve is prepared exactly as the fit prepared its own data (same cut-off, r
 definition), then predicted with the fitted model.  Per curve: R², RMSE, NRMSE (RMSE over
 the measured force range), the force error (predicted − measured, N) at 10, 20 and 30 %
 strain where the curve reaches them and at its cut-off, and whether it is an extrapolation
-(``extrapolated``: the one rule of :mod:`ligfit.prediction`, rate and strain reached).  Per
+(``extrapolated``: the one rule of :mod:`ligfit.predict.prediction`, rate and strain reached).  Per
 rate: the means, and the mean *bias* (mean predicted − measured force over mean measured
 force).
 
@@ -35,10 +35,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import ExtrapolationWarning, FitError
-from ..prediction import RATE_FACTOR, extrapolation
-from ..settings import VALIDATION_STRAINS
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.errors import ExtrapolationWarning, FitError
+from ..core.settings import VALIDATION_STRAINS
+from ..predict.prediction import RATE_FACTOR, extrapolation
 from .curves import FitCurve, prepare_curves
 from .design import MIN_CURVES_PER_RATE, Design, design_of
 from .problem import _goodness
@@ -84,7 +84,7 @@ class ValidationResult:
                           "bias": "mean(predicted - measured) / mean(measured) per rate",
                           "extrapolated": "rate more than a factor 2 outside the fitted "
                                           "rates, or strain beyond the largest measured at "
-                                          "the nearest fitted rate (ligfit.prediction)"}}
+                                          "the nearest fitted rate (ligfit.predict.prediction)"}}
 
 
 def validate_study(result: FitRecord, study: Study, *, max_strain: float | None = None,
@@ -181,7 +181,7 @@ def _curve_row(result: FitRecord, c: FitCurve, yhat: np.ndarray, cut: float,
     cut-off ``cut`` (engineering strain)."""
     g = _goodness(c.force_N, yhat)
     rate = float(c.strain_rate_per_s)
-    # the one extrapolation rule (ligfit.prediction): the rate, or the strain reached
+    # the one extrapolation rule (ligfit.predict.prediction): the rate, or the strain reached
     reach = float(np.max(c.elongation_mm)) / c.length_mm if len(c.elongation_mm) else 0.0
     ext = extrapolation(result, rate, reach)
     row: dict[str, Any] = {"specimen": c.specimen if c.ramp is None
@@ -245,7 +245,7 @@ def _per_rate(table: pd.DataFrame, curves: list[FitCurve], design: Design,
 def _extrapolation_note(result: FitRecord, per_rate: pd.DataFrame, fitted: list[float]
                         ) -> str:
     """Which rates lie outside the ``fitted`` rates (1/s) by more than the factor of the one
-    rule (:mod:`ligfit.prediction`), and at which the curves reach strains beyond those
+    rule (:mod:`ligfit.predict.prediction`), and at which the curves reach strains beyond those
     measured ('' when none extrapolates)."""
     ext = per_rate.loc[per_rate["extrapolated"], "strain_rate_per_s"].tolist()
     if not ext:

@@ -20,7 +20,7 @@ each specimen's K_i, η_i are determined to a few per cent, so the two-stage est
 nearly efficient, exact in its algebra, fast (one least-squares problem) and easy to check.
 
 The joint problem is :mod:`ligfit.fitting.population_problem`; the prediction band of new
-specimens (:func:`population_band`, :func:`band_caveats`) is :mod:`ligfit.fitting.band`
+specimens (:func:`population_band`, :func:`band_caveats`) is :mod:`ligfit.predict.band`
 (both importable from here too).
 """
 
@@ -34,13 +34,13 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..distributions import chi2_ppf, t_ppf
+from ..core.formats import interval_text, number_text
+from ..core.threads import single_blas_thread
 from ..models.base import Parameter
-from ..threads import single_blas_thread
-from .band import MAX_BAND_RATIO, band_caveats, population_band
+from ..predict.band import MAX_BAND_RATIO, band_caveats, population_band
+from ..stats.distributions import chi2_ppf, t_ppf
 from .curves import FitCurve
 from .design import at_bound, design_of
-from .formats import interval_text, number_text
 from .population_problem import PopulationProblem, population_problem
 from .problem import _goodness
 from .record import FitRecord

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import FitError, LigfitError
+from ..core.errors import FitError, LigfitError
 from ..models.base import Model
 from .curves import FitCurve
 from .problem import _weights

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from ..distributions import latin_hypercube
-from ..errors import FitError
+from ..core.errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
-from ..properties import CurveAnalysis
+from ..properties.table import CurveAnalysis
+from ..stats.distributions import latin_hypercube
 from .bootstrap import resampling_cells
 from .curves import (
     FitCurve,

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FitError, LigfitError
+from ..core.errors import FitError, LigfitError
 from ..models.base import Model
 from .curves import FitCurve
 

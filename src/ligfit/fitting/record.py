@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from ..models.base import Model
-from ..simulate import Simulation
+from ..models.loading import Simulation
 from .conditions import FitConditions
 
 

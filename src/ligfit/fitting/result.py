@@ -14,21 +14,21 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ..constants import DEFAULT_MAX_STRAIN
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.formats import format_relative
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..models.base import Model, get_model
-from ..prediction import extrapolation
-from ..simulate import Simulation
-from . import forecast
+from ..models.loading import Simulation
+from ..predict import forecast
+from ..predict.prediction import extrapolation
+from ..report.text import fit_report
 from .conditions import FitConditions
 from .curves import FitCurve
-from .formats import format_relative
 from .independent import validate_study
 from .population import population_band
-from .text_report import fit_report
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
-#: (:data:`ligfit.prediction.RATE_FACTOR`, the one rule)
+#: (:data:`ligfit.predict.prediction.RATE_FACTOR`, the one rule)
 RATE_EXTRAPOLATION_FACTOR = 2.0
 
 
@@ -159,7 +159,7 @@ class FitResult:
     def extrapolation(self, strain_rate_per_s: float | None = None,
                       max_strain: float | None = None) -> list[str]:
         """Why a prediction at this rate (1/s) and strain would be an extrapolation (or []):
-        the one rule of :mod:`ligfit.prediction` (a rate more than a factor 2 outside the
+        the one rule of :mod:`ligfit.predict.prediction` (a rate more than a factor 2 outside the
         fitted rates; a strain beyond the largest measured at the nearest fitted rate)."""
         return extrapolation(self, strain_rate_per_s, max_strain).notes
 
@@ -168,7 +168,7 @@ class FitResult:
                 protocol: Any = None, n: int = 301, what: str = "predict"
                 ) -> tuple[float, float, Any]:
         """Area (mm²), length (mm) and loading protocol of a prediction
-        (:func:`ligfit.fitting.forecast.loading`)."""
+        (:func:`ligfit.predict.forecast.loading`)."""
         return forecast.loading(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
                                 length_mm=length_mm, protocol=protocol, n=n, what=what)
 
@@ -177,7 +177,7 @@ class FitResult:
                 area_mm2: float | None = None, length_mm: float | None = None,
                 protocol: Any = None, n: int = 301) -> Simulation:
         """Force-elongation at a nominal rate (constant crosshead speed) or any protocol
-        (:func:`ligfit.fitting.forecast.predict`: area and length default to the fit's
+        (:func:`ligfit.predict.forecast.predict`: area and length default to the fit's
         reference geometry; an extrapolation warns and sets ``meta["extrapolated"]``)."""
         return forecast.predict(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
                                 length_mm=length_mm, protocol=protocol, n=n)
@@ -252,7 +252,7 @@ class FitResult:
                    specimens=list(d.get("specimens") or []))
 
     def report(self) -> str:
-        """A plain-text fit report (:func:`ligfit.fitting.text_report.fit_report`)."""
+        """A plain-text fit report (:func:`ligfit.report.text.fit_report`)."""
         return fit_report(self)
 
 

@@ -3,7 +3,7 @@
 For ``qlv`` fitted to relaxation histories (:func:`data_start`):
 
 * the relaxation function starts from the two-term Prony fit of each record's normalised
-  relaxation over its hold (:func:`ligfit.protocol_properties.relaxation_properties`, ramp
+  relaxation over its hold (:func:`ligfit.properties.protocols.relaxation_properties`, ramp
   corrected), the median over the records of ``g1``, ``tau1_s``, ``g2``, ``tau2_s``;
 * the elastic response σᵉ = A (e^(Bε) − 1) starts from a least-squares fit to the loading
   ramps: stress F/A against engineering strain ΔL/L0 over every ramp, divided by the
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..protocol_properties import relaxation_properties
+from ..properties.protocols import relaxation_properties
 from .curves import FitCurve
 
 

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..distributions import t_ppf
+from ..core.settings import Origin
 from ..models.base import Model, Parameter
-from ..settings import Origin
+from ..stats.distributions import t_ppf
 from .conditions import FitConditions
 from .curves import FitCurve, parse_origin
 from .design import design_of
@@ -223,7 +223,7 @@ def conditions(prep: PreparedFit, opts: FitOptions) -> FitConditions:
 def strain_reached_by_rate(curves: Sequence[FitCurve]) -> list[list[float]]:
     """``[rate, strain]`` pairs: per fitted rate (1/s), the largest engineering strain
     ΔL/L0 its curves reached in the fit (what predictions may use without extrapolating,
-    :mod:`ligfit.prediction`)."""
+    :mod:`ligfit.predict.prediction`)."""
     best: dict[float, float] = {}
     for c in curves:
         if len(c.elongation_mm):

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..distributions import t_ppf
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 from ..models.base import Model, Parameter
+from ..stats.distributions import t_ppf
 from .curves import FitCurve
 from .design import AT_BOUND_RELATIVE, at_bound
 from .identifiability import DETERMINED_RELATIVE_SE, DIRECTION_LOADING, identifiability

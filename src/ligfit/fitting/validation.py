@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..constants import DEFAULT_MAX_STRAIN
+from ..core.constants import DEFAULT_MAX_STRAIN
 from ..io.study import Study
 from ..models.base import REGISTRY
-from ..properties import CurveAnalysis
+from ..properties.table import CurveAnalysis
 from .core import fit
 from .curves import FitCurve, paper_curves, prepare_curves
 from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL, design_of

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 from . import units as U  # noqa: N812
 from .text import Table
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputFileError, LigfitError
+from ..core.errors import InputFileError, LigfitError
 from .protocol import Protocol, detect_protocol
 from .raw import RawCurve
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 from .units import nfkc
 
 #: Control characters other than tab, line feed, vertical tab, form feed and carriage return.

@@ -14,7 +14,7 @@ every key a band needs, of matching sizes.  A failure is one :class:`InputFileEr
 naming the field (``settings.max_strain``, ``population.log_covariance``) — exit 2.
 
 Fields ligfit does not know are ignored (a newer ligfit may add some), except inside
-``settings.options``: those are the run's typed :class:`~ligfit.settings.FitSettings` and
+``settings.options``: those are the run's typed :class:`~ligfit.core.settings.FitSettings` and
 are checked as strictly as a manifest's ``[fit]`` (an unknown key is refused, with a hint
 to upgrade if a newer ligfit wrote it); ``format_version``
 (written from version 1 on; absent in older files, read as 1) above
@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FitError, InputFileError, LigfitError, UnknownNameError
+from ..core.errors import FitError, InputFileError, LigfitError, UnknownNameError
+from ..core.settings import ORIGIN_MUST, FitSettings, Origin
 from ..models import get_model
-from ..settings import ORIGIN_MUST, FitSettings, Origin
 from . import guard
 from .write import atomic_write_text
 

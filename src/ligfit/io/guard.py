@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 
 MB = 1024 * 1024
 #: bytes read before a text file is read whole, to find a binary one early

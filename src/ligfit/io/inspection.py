@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import LigfitError
-from ..segments import Ramp, split_ramps
+from ..core.errors import LigfitError
+from ..properties.segments import Ramp, split_ramps
 from .curve import Curve, apply_sign, curve_from_raw, sign_decisions
 from .manifest import read_manifest
 from .protocol import Protocol, detect_protocol
@@ -41,7 +41,7 @@ class Inspection:
     auto_sign : list of str
         What ``sign = "auto"`` would flip.
     ramps : tuple of Ramp
-        The loading ramps :func:`ligfit.segments.split_ramps` finds in a record with more
+        The loading ramps :func:`ligfit.properties.segments.split_ramps` finds in a record with more
         than one load-unload cycle (empty for a single ramp or without a time channel).
     """
 

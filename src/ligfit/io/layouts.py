@@ -12,7 +12,7 @@ import difflib
 import re
 from dataclasses import dataclass, field
 
-from ..errors import UnknownNameError
+from ..core.errors import UnknownNameError
 from . import units as U  # noqa: N812
 
 

@@ -1,7 +1,7 @@
 """The TOML study manifest: its sections and keys, checked before any curve is read.
 
 :func:`read_manifest` parses the manifest and refuses an unknown section or key, a
-value of the wrong type or range (through the settings records of :mod:`ligfit.settings`)
+value of the wrong type or range (through the settings records of :mod:`ligfit.core.settings`)
 and a key that would be ignored; the paths it names (validation study, literature file)
 are resolved relative to the manifest.
 """
@@ -12,9 +12,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..constants import figure_formats
-from ..errors import InputFileError, LigfitError
-from ..settings import (
+from ..core.constants import figure_formats
+from ..core.errors import InputFileError, LigfitError
+from ..core.settings import (
     SECTIONS,
     AnalysisSettings,
     FitSettings,
@@ -24,7 +24,7 @@ from ..settings import (
 )
 from . import guard
 
-#: the keys of each manifest section: the fields of its settings record (ligfit.settings)
+#: the keys of each manifest section: the fields of its settings record (ligfit.core.settings)
 _MANIFEST_KEYS: dict[str, tuple[str, ...]] = {
     "study": StudySettings.keys(),
     "import": ImportSettings.keys(),

@@ -13,7 +13,7 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from ..errors import UnitError
+from ..core.errors import UnitError
 from . import units as U  # noqa: N812
 from .channels import norm_name, split_name_unit
 

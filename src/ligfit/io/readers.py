@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputFileError, UnitError
+from ..core.errors import InputFileError, UnitError
 from . import guard
 from . import units as U  # noqa: N812
 from .canonical import read_canonical

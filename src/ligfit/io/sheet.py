@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 from . import guard
 
 REQUIRED = ("specimen", "file")

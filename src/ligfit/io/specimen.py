@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputFileError
-from ..settings import ImportSettings
+from ..core.errors import InputFileError
+from ..core.settings import ImportSettings
 from .curve import Curve, curve_from_raw
 from .readers import RawCurve, read_curve
 from .sheet import (

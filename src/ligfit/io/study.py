@@ -20,9 +20,9 @@ from typing import Any
 
 import pandas as pd
 
-from ..errors import InputFileError, LigfitError
-from ..progress import terminal
-from ..settings import (
+from ..core.errors import InputFileError, LigfitError
+from ..core.progress import terminal
+from ..core.settings import (
     AnalysisSettings,
     FitSettings,
     ImportSettings,

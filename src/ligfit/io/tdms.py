@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 from .text import Table
 
 #: the first bytes of a TDMS segment ("TDSm"; an index file starts "TDSh")

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 from .decoding import (
     CJK_WORDS,
     CONTROL,

@@ -5,7 +5,7 @@ half-width forms, ``㎜``, ``mm²`` -> ``mm2``, micro sign U+00B5 -> Greek mu U+
 brackets, quotes and spaces removed.  Matching is case-insensitive except where an
 SI prefix differs only in case (``MN`` = meganewton, ``mN`` = millinewton): those
 are matched exactly and refused when the case is ambiguous (``mn``).  Unknown
-units raise :class:`~ligfit.errors.UnitError` naming the unit and listing the ones
+units raise :class:`~ligfit.core.errors.UnitError` naming the unit and listing the ones
 ligfit knows.
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 import unicodedata
 
-from ..errors import UnitError
+from ..core.errors import UnitError
 
 # quantity -> {normalised unit: factor to the base unit}
 _FACTORS: dict[str, dict[str, float]] = {

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..errors import LigfitError
-from ..neutral import csv_safe_frame, has_carriage_return
+from ..core.errors import LigfitError
+from ..core.neutral import csv_safe_frame, has_carriage_return
 
 #: How floats are written in every CSV ligfit produces: 10 significant digits, enough for
 #: any measured or fitted quantity and free of binary noise (0.9 stays 0.9, not
@@ -67,7 +67,7 @@ def atomic_write_text(path: Path | str, text: str) -> Path:
 def csv_text(df: pd.DataFrame) -> str:
     """A DataFrame as CSV text: no index, ``\\n`` line ends, floats as :data:`CSV_FLOAT_FORMAT`;
     a text cell that would start a spreadsheet formula gets an apostrophe before it
-    (:func:`ligfit.neutral.csv_text_cell`)."""
+    (:func:`ligfit.core.neutral.csv_text_cell`)."""
     safe = csv_safe_frame(df)
     # a carriage return in a cell: every text cell quoted, so that it stays in its cell
     quoting = csv.QUOTE_NONNUMERIC if has_carriage_return(safe) else csv.QUOTE_MINIMAL

@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import LigfitError, UnknownNameError
+from ..core.errors import LigfitError, UnknownNameError
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from dataclasses import fields, is_dataclass
 
 import numpy as np
 
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 from .base import REGISTRY, Model
 
 #: relative agreement asked of an analytic derivative with central differences

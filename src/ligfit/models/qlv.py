@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 from .base import Model, Parameter, register
 
 

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 
 MANIFEST = "ligfit-outputs.json"
 

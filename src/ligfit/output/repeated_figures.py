@@ -1,4 +1,4 @@
-"""Figures of the repeated-measures analysis (:mod:`ligfit.repeated`): spaghetti plots."""
+"""Figures of the repeated-measures analysis (:mod:`ligfit.stats.repeated`): spaghetti plots."""
 
 from __future__ import annotations
 

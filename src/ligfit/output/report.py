@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING, Any
 import jinja2
 import pandas as pd
 
+from ..core.formats import interval_text
 from ..datasets.literature import nearest_groups
-from ..fitting.formats import interval_text
-from ..stats import group_label, group_title
+from ..stats.groups import group_label, group_title
 from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
 from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, table2_rows

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from ..io.study import Specimen, Study
-from ..properties import CurveAnalysis, curve_notes
-from ..stats import group_label
+from ..properties.table import CurveAnalysis, curve_notes
+from ..stats.groups import group_label
 from .report import environment
 
 #: points of each drawn curve (the detected points are kept exactly)

@@ -8,7 +8,7 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
-from ..constants import DEFAULT_FIGURE_FORMATS
+from ..core.constants import DEFAULT_FIGURE_FORMATS
 from ..io.write import csv_text
 
 

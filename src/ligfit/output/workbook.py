@@ -9,7 +9,7 @@ byte-reproducible: fixed document dates and fixed ZIP entry times.
 
 User text is written as text: a cell ``=HYPERLINK(...)`` is a string cell, never a formula,
 and the control characters a worksheet cannot hold are written escaped (``\\x0b``; see
-:mod:`ligfit.neutral`).
+:mod:`ligfit.core.neutral`).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import openpyxl
 import pandas as pd
 from openpyxl.styles import Font
 
+from ..core.neutral import CSV_FORMULA_START, is_number, xlsx_text
 from ..io.write import CSV_FLOAT_FORMAT
-from ..neutral import CSV_FORMULA_START, is_number, xlsx_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..fitting import FitResult

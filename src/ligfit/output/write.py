@@ -44,8 +44,8 @@ except ImportError:  # pragma: no cover - not POSIX
     fcntl = None  # type: ignore[assignment]
 
 from .._version import __version__
-from ..constants import DEFAULT_FIGURE_FORMATS
-from ..errors import LigfitError
+from ..core.constants import DEFAULT_FIGURE_FORMATS
+from ..core.errors import LigfitError
 from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
 from .folder import MANIFEST, check_out_set, read_manifest, safe_name
@@ -54,9 +54,9 @@ from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..parallel import Helper
+    from ..core.parallel import Helper
     from ..pipeline import AnalysisOutput
-    from ..stats_pipeline import StatsOutput
+    from ..stats.step import StatsOutput
 
 __all__ = ["MANIFEST", "analysis_files", "read_manifest", "stats_files", "write_set"]
 

@@ -8,10 +8,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ...constants import figure_formats
+from ...core.constants import figure_formats
+from ...core.settings import StatsSettings
 from ...output import folder as _folder
 from ...output.folder import check_out_set
-from ...settings import StatsSettings
 from .. import common
 from ..common import (
     _command,
@@ -28,7 +28,7 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     # before any data is read or heavy module loaded
     check_out_set(a.out, inputs=_inputs(a), names=_folder.ANALYSIS_NAMES, force=a.force)
     formats = figure_formats(a.figures) if a.figures is not None else None
-    from ...parallel import helper
+    from ...core.parallel import helper
 
     # the helper process starts first: its imports run on the other core beside ours
     with helper() as h:
@@ -36,9 +36,9 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
 
 
 def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
+    from ...core.parallel import freeze_imported_objects
     from ...output.tables import format_table2
     from ...output.write import analysis_files, write_set
-    from ...parallel import freeze_imported_objects
     from ...pipeline import run
 
     if common.one_command_process:  # the process ends with this command (not main() in Python)
@@ -70,7 +70,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     else:
         print(format_table2(out.summary, out.kruskal, _unit(out.study.group_column)))
         if out.friedman is not None:
-            from ...repeated import format_repeated
+            from ...stats.repeated import format_repeated
 
             print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:

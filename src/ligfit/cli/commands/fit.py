@@ -6,9 +6,9 @@ import argparse
 import sys
 from typing import Any
 
-from ...errors import LigfitError
+from ...core.errors import LigfitError
+from ...core.settings import FitSettings, layered
 from ...output.folder import check_out_file
-from ...settings import FitSettings, layered
 from ..common import (
     _bound,
     _kv,
@@ -65,7 +65,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
               + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
     # the properties' plausibility checks (a curve in kN under a force_N header, a rate typo)
     # concern the fit as much as the statistics: say them here too, before the fit
-    from ...properties import analyze_study, properties_table
+    from ...properties.table import analyze_study, properties_table
 
     analyses = analyze_study(st, progress=False)
     if a.quiet:

@@ -12,7 +12,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
     if a.out:
         check_out_file(a.out)
     from ...fitting import FitResult
-    from ...plan import plan
+    from ...predict.plan import plan
 
     res = FitResult.from_json(a.fit)
     p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,

@@ -7,8 +7,8 @@ import json
 import sys
 
 from ..._version import __version__
-from ...errors import LigfitError
-from ...neutral import write_data
+from ...core.errors import LigfitError
+from ...core.neutral import write_data
 from ...output.folder import check_out_file
 from ..common import _command
 
@@ -19,7 +19,7 @@ def cmd_predict(a: argparse.Namespace) -> int:
     from ...fitting import FitResult
     from ...io import write_csv_atomic
     from ...io.write import atomic_write_text, csv_text
-    from ...prediction import predict_specimen
+    from ...predict.prediction import predict_specimen
 
     res = FitResult.from_json(a.fit)
     if a.band is not None and not res.population:
@@ -27,7 +27,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
                           "this fit has one parameter set and no between-specimen spread")
     if not a.history and a.strain_rate is None:
         raise LigfitError("predict needs --strain-rate R (1/s) or --history FILE")
-    # one prediction table for predict and analyze (ligfit.prediction: one extrapolation rule)
+    # one prediction table for predict and analyze
+    # (ligfit.predict.prediction: one extrapolation rule)
     p = predict_specimen(res, a.strain_rate, a.max_strain, area_mm2=a.area_mm2,
                          length_mm=a.length_mm, history=a.history or None, n=a.points,
                          band=a.band, names=("--area-mm2", "--length-mm"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ...neutral import write_data
+from ...core.neutral import write_data
 from ...output.folder import check_out_file
 from ..common import (
     _load,
@@ -18,7 +18,7 @@ def cmd_properties(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
     from ...io import write_csv_atomic
     from ...io.write import csv_text
-    from ...properties import analyze_study, properties_table
+    from ...properties.table import analyze_study, properties_table
 
     st = _load(a, a.study)
     analyses = analyze_study(st, progress=not a.quiet)

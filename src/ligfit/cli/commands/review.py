@@ -17,7 +17,7 @@ def cmd_review(a: argparse.Namespace) -> int:
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     from ...io.write import atomic_write_text
     from ...output.review import render_review
-    from ...properties import analyze_study
+    from ...properties.table import analyze_study
 
     st = _load(a, a.study)
     analyses = analyze_study(st, progress=not a.quiet)

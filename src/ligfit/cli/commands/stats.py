@@ -6,11 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from ...constants import figure_formats
-from ...errors import LigfitError
+from ...core.constants import figure_formats
+from ...core.errors import LigfitError
+from ...core.settings import StatsSettings
 from ...output import folder as _folder
 from ...output.folder import check_out_set
-from ...settings import StatsSettings
 from ..common import (
     _command,
     _inputs,
@@ -29,7 +29,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
     formats = figure_formats(a.figures)
     from ...output.tables import format_table2
     from ...output.write import stats_files, write_set
-    from ...stats_pipeline import read_table, run_stats, stats_table
+    from ...stats.step import read_table, run_stats, stats_table
     df = read_table(a.table)
     kept, notes = stats_table(df, a.group_by, a.table)
     if not a.quiet:

@@ -6,9 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from ...core.settings import ValidationSettings
 from ...output import folder as _folder
 from ...output.folder import check_out_set
-from ...settings import ValidationSettings
 from ..common import (
     _command,
     _inputs,

@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from ...constants import DEFAULT_MAX_STRAIN
-from ...prediction import prediction_table
-from ...simulate import ConstantCrosshead
-from ...stats import group_labels, group_order, group_title
+from ...core.constants import DEFAULT_MAX_STRAIN
+from ...models.loading import ConstantCrosshead
+from ...predict.prediction import prediction_table
+from ...stats.groups import group_labels, group_order, group_title
 from ..tables import LABELS
 from .style import (
     COLORS,
@@ -228,7 +228,7 @@ def plot_predictions(result: FitResult, rates: Sequence[float],
                      table: pd.DataFrame | None = None) -> Axes:
     """Predicted force-elongation at the given nominal rates (constant crosshead speed):
     the rows of ``table`` (``predictions.csv``; default
-    :func:`ligfit.prediction.prediction_table` to ``max_strain``), solid within the data
+    :func:`ligfit.predict.prediction.prediction_table` to ``max_strain``), solid within the data
     and dashed where a row is ``extrapolated`` (a rate outside the fitted ones, or strain
     beyond that measured); with ``band`` (a population fit) the band holding that fraction
     of specimens, shaded."""

@@ -9,8 +9,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
-from ...constants import DEFAULT_FIGURE_FORMATS
-from ...parallel import Helper, shareable
+from ...core.constants import DEFAULT_FIGURE_FORMATS
+from ...core.parallel import Helper, shareable
 from .specimen import QA_TASK_SPECIMENS, specimen_figures, specimen_file_stems
 from .style import plain_text
 from .summary import (
@@ -54,7 +54,7 @@ def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_
     """Every figure of an ``analyze`` output set: file name (``stem.png``, ...) -> bytes.
 
     PNG is always drawn (the report embeds it); ``formats`` adds SVG and/or PDF.  With a
-    ``helper`` (:func:`ligfit.parallel.helper`) the figures are shared between it and this
+    ``helper`` (:func:`ligfit.core.parallel.helper`) the figures are shared between it and this
     process: each figure, and each three QA figures, is one task; the helper takes them
     from the longest on, this process takes back the ones not yet begun from the other end.
     Both draw under the caller's matplotlib settings (:func:`_matplotlib_changes`), so the

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ...constants import DEFAULT_FIGURE_FORMATS
+from ...core.constants import DEFAULT_FIGURE_FORMATS
 from .style import plain_text, pyplot
 
 

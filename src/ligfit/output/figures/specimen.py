@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ...errors import LigfitError
-from ...neutral import terminal_text
-from ...properties import analysis_notes
-from ...segments import record_protocol
-from ...stats import group_label as stats_group_label
+from ...core.errors import LigfitError
+from ...core.neutral import terminal_text
+from ...properties.segments import record_protocol
+from ...properties.table import analysis_notes
+from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes
 from .style import _ax, fixed_margins, mark_synthetic, plain_text, pyplot
 

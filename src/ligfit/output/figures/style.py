@@ -13,8 +13,8 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, TypeVar, cast
 
-from ...neutral import PLAIN_FIGURE_TEXT, terminal_text
-from ...stats import group_label as stats_group_label
+from ...core.neutral import PLAIN_FIGURE_TEXT, terminal_text
+from ...stats.groups import group_label as stats_group_label
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -33,7 +33,7 @@ _plain_depth = 0  # calls of plain_text functions under way (matplotlib draws in
 
 def plain_text(fn: _F) -> _F:
     """``fn`` drawing every text as written: mathtext and LaTeX off
-    (:data:`ligfit.neutral.PLAIN_FIGURE_TEXT`), so that a label ``$\\bar{$`` from a sheet
+    (:data:`ligfit.core.neutral.PLAIN_FIGURE_TEXT`), so that a label ``$\\bar{$`` from a sheet
     is shown, not parsed (and a parse error cannot stop a run after its work); a control
     character no font has a glyph for is drawn as nothing, without a warning."""
 
@@ -147,7 +147,7 @@ def _ax(ax: Axes | None, size: tuple[float, float] = (4.2, 3.4)) -> Axes:
 
 def group_label(g: str, group_by: str) -> str:
     """A group's value with the grouping column's unit (see :func:`ligfit.stats.group_label`),
-    control characters shown escaped (``\\x1b``, :func:`ligfit.neutral.terminal_text`)."""
+    control characters shown escaped (``\\x1b``, :func:`ligfit.core.neutral.terminal_text`)."""
     return terminal_text(stats_group_label(g, group_by))
 
 

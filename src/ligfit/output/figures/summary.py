@@ -6,8 +6,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from ...constants import DEFAULT_FIGURE_FORMATS
-from ...properties import PROPERTY_COLUMNS
+from ...core.constants import DEFAULT_FIGURE_FORMATS
+from ...properties.table import PROPERTY_COLUMNS
 from .plots import (
     plot_correlation,
     plot_curves,
@@ -31,7 +31,7 @@ from .style import (
 if TYPE_CHECKING:  # pragma: no cover
     from ...io.study import Study
     from ...pipeline import AnalysisOutput
-    from ...stats_pipeline import StatsOutput
+    from ...stats.step import StatsOutput
 
 
 #: The properties of the literature figure, one panel each.

@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from .errors import InputFileError, LigfitError
-from .io import guard
-from .io.study import marked_synthetic, missing_group
-from .neutral import csv_unprefixed_frame
+from ..core.errors import InputFileError, LigfitError
+from ..core.neutral import csv_unprefixed_frame
+from ..io import guard
+from ..io.study import marked_synthetic, missing_group
+from .groups import dunn, group_labels, group_order, group_sanity, group_statistics, rupture_sites
 from .repeated import refuse_repeats
-from .stats import dunn, group_labels, group_order, group_sanity, group_statistics, rupture_sites
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -67,7 +67,7 @@ def run_stats(df: pd.DataFrame, group_by: str, *, mwu: str = "exact",
     independent : bool
         Test rows in which one specimen (``subject``, or a repeated ``specimen``) appears in
         several groups as if independent; without it such a table is refused
-        (:class:`ligfit.repeated.RepeatedMeasuresError`).
+        (:class:`ligfit.stats.repeated.RepeatedMeasuresError`).
     """
     df, _ = stats_table(df, group_by, source)
     if not independent:

@@ -22,8 +22,8 @@ Precedence, stated once (:func:`layered`): **built-in default < manifest < comma
 A command may declare its own built-in defaults (:data:`ANALYZE_FIT_DEFAULTS`); the manifest's
 keys replace them and the command-line options given (not ``None``) replace those.
 
-This module imports only the standard library, :mod:`ligfit.constants` and
-:mod:`ligfit.errors`, so the command line may use it before any numerical library loads.
+This module imports only the standard library, :mod:`ligfit.core.constants` and
+:mod:`ligfit.core.errors`, so the command line may use it before any numerical library loads.
 It is one concept (every setting, its default and its check), hence its length.
 """
 
@@ -729,7 +729,8 @@ class ReportSettings(_Section):
     SECTION: ClassVar[str] = "report"
 
     #: nominal strain rates (1/s) predicted beside the tested ones; None: the tested rates,
-    #: their midpoints and a decade above (:func:`ligfit.prediction.default_prediction_rates`)
+    #: their midpoints and a decade above
+    #: (:func:`ligfit.predict.prediction.default_prediction_rates`)
     prediction_rates_per_s: tuple[float, ...] | None = _opt(None, _optional(_rates))
     literature: str | None = _opt(None, _optional(_text), "extra literature rows (CSV)")
     figures: tuple[str, ...] = _opt(DEFAULT_FIGURE_FORMATS, _formats, "figure formats")

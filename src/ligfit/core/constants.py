@@ -1,4 +1,4 @@
-"""Named defaults shared by the pipeline, the CLI and the outputs (imports only ligfit.errors).
+"""Named defaults shared by the pipeline, the CLI and the outputs (imports only ligfit.core.errors).
 
 See ``ligfit/docs/model.md`` for where each value comes from.
 """

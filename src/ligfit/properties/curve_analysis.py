@@ -55,10 +55,10 @@ from typing import Any
 
 import numpy as np
 
-from .curve_points import NoFailureDropWarning as NoFailureDropWarning
-from .curve_points import failure_point, load_bearing_zero
+from ..core.settings import AnalysisSettings
 from .linear_region import linear_region, smoothed, yield_point
-from .settings import AnalysisSettings
+from .points import NoFailureDropWarning as NoFailureDropWarning
+from .points import failure_point, load_bearing_zero
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",

@@ -1,5 +1,5 @@
 """The related-samples tests of a repeated-measures design, SPSS conventions
-(ligfit/docs/statistics.md; :mod:`ligfit.repeated` applies them to a study).
+(ligfit/docs/statistics.md; :mod:`ligfit.stats.repeated` applies them to a study).
 
 - :func:`wilcoxon_signed_rank` with its exact null distribution
   (:func:`signed_rank_exact_p`, for n ≤ :data:`EXACT_WILCOXON_MAX_N` without ties);
@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.errors import LigfitError
 from .distributions import chi2_sf, norm_sf, rank_average
-from .errors import LigfitError
 
 #: Exact signed-rank p up to this many non-zero differences (without ties), as SPSS.
 EXACT_WILCOXON_MAX_N = 50

@@ -1,5 +1,5 @@
 """The linear region and the yield point of a loading curve (steps 3 and 4 of
-:mod:`ligfit.curve_analysis`): a least-squares line through the force band, the stiffest
+:mod:`ligfit.properties.curve_analysis`): a least-squares line through the force band, the stiffest
 window or a manual range, and the yield by the tolerance or the offset method.
 """
 
@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import AnalysisError
-from .settings import AnalysisSettings
+from ..core.errors import AnalysisError
+from ..core.settings import AnalysisSettings
 
 
 def _ols(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LigfitError
+from ..core.errors import LigfitError
 
 RISE_FRACTIONS = (0.1, 0.9)
 

@@ -33,11 +33,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .constants import DEFAULT_MAX_STRAIN
-from .errors import BandWarning
-from .io import read_curve
-from .properties import geometry_off
-from .simulate import Measured
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.errors import BandWarning
+from ..io import read_curve
+from ..models.loading import Measured
+from ..properties.table import geometry_off
 
 #: a rate further than this factor outside the fitted rates is an extrapolation
 RATE_FACTOR = 2.0
@@ -162,7 +162,7 @@ def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: floa
     band : float, optional
         Population fits: add ``force_low_N``, ``force_high_N`` holding this fraction.
     reraise : bool
-        Warnings of the band other than :class:`~ligfit.errors.BandWarning` are raised
+        Warnings of the band other than :class:`~ligfit.core.errors.BandWarning` are raised
         again (as ``analyze`` does) instead of returned as notes.
 
     Returns

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from .formats import format_relative, interval_text, number_text
-from .population import per_specimen_table, population_report
-from .record import FitRecord
+from ..core.formats import format_relative, interval_text, number_text
+from ..fitting.population import per_specimen_table, population_report
+from ..fitting.record import FitRecord
 
 
 def _fmt_ci(ci: list[float | None] | None) -> str:

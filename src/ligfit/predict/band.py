@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import BandWarning, ExtrapolationWarning, FitError, LigfitError
-from ..simulate import simulate
-from .record import FitRecord
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.errors import BandWarning, ExtrapolationWarning, FitError, LigfitError
+from ..fitting.record import FitRecord
+from ..models.loading import simulate
 
 
 def population_band(result: FitRecord, fraction: float = 0.9, *,

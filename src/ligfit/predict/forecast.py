@@ -11,12 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from ..constants import DEFAULT_MAX_STRAIN
-from ..errors import ExtrapolationWarning, LigfitError
-from ..prediction import extrapolation
-from ..simulate import ConstantCrosshead, Simulation, simulate
-from .noise import significant_drop
-from .record import FitRecord
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.errors import ExtrapolationWarning, LigfitError
+from ..fitting.noise import significant_drop
+from ..fitting.record import FitRecord
+from ..models.loading import ConstantCrosshead, Simulation, simulate
+from .prediction import extrapolation
 
 
 def loading(result: FitRecord, strain_rate_per_s: float | None, max_strain: float, *,

@@ -3,7 +3,7 @@
 An import inside a function is deliberate only when it keeps a heavy or optional library out
 of a process that does not need it: the command line's start-up (``ligfit --help`` loads no
 numpy, scipy, pandas, matplotlib, Jinja2 or openpyxl; tests/test_startup.py), matplotlib
-until a figure is drawn, the helper process's start-up (ligfit.parallel), and optional
+until a figure is drawn, the helper process's start-up (ligfit.core.parallel), and optional
 extras.  An import inside a function must never hide an import circle.
 tests/test_outputs.py checks that every function-local import is listed here, and that
 every entry listed is still used.
@@ -15,41 +15,42 @@ from __future__ import annotations
 
 _CLI = "command-line start-up: --help and --version load no numerical library"
 _MPL = "matplotlib (and Pillow) load when a figure is drawn, not when ligfit.output is imported"
-_HELPER = "helper-process start-up: the spawned helper imports ligfit.parallel first"
+_HELPER = "helper-process start-up: the spawned helper imports ligfit.core.parallel first"
 _FIGS = "tables and the report without figures load no matplotlib"
 _OPTIONAL = "an optional or seldom-needed library, loaded when that feature is used"
 _SCIPY = "a scipy submodule loaded only by the feature that needs it (start-up of ligfit demo)"
 
 LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli": {m: _CLI for m in (
-        "ligfit.threads",)},
+        "ligfit.core.threads",)},
     "ligfit.cli.commands.analyze": {m: _CLI for m in (
         "ligfit.datasets.demo", "ligfit.output.tables", "ligfit.output.write",
-        "ligfit.parallel", "ligfit.pipeline", "ligfit.repeated")},
+        "ligfit.core.parallel", "ligfit.pipeline", "ligfit.stats.repeated")},
     "ligfit.cli.commands.docs": {m: _CLI for m in (
         "ligfit.docs",)},
     "ligfit.cli.commands.export": {m: _CLI for m in (
         "ligfit.export.opensim", "ligfit.fitting")},
     "ligfit.cli.commands.fit": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.models", "ligfit.properties")},
+        "ligfit.fitting", "ligfit.models", "ligfit.properties.table")},
     "ligfit.cli.commands.inspect": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.inspection")},
     "ligfit.cli.commands.plan": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.io", "ligfit.plan")},
+        "ligfit.fitting", "ligfit.io", "ligfit.predict.plan")},
     "ligfit.cli.commands.predict": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.prediction")},
+        "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.predict.prediction")},
     "ligfit.cli.commands.properties": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.write", "ligfit.properties")},
+        "ligfit.io", "ligfit.io.write", "ligfit.properties.table")},
     "ligfit.cli.commands.review": {m: _CLI for m in (
-        "ligfit.io.write", "ligfit.output.review", "ligfit.properties")},
+        "ligfit.io.write", "ligfit.output.review", "ligfit.properties.table")},
     "ligfit.cli.commands.stats": {m: _CLI for m in (
-        "ligfit.output.tables", "ligfit.output.write", "ligfit.stats_pipeline")},
+        "ligfit.output.tables", "ligfit.output.write", "ligfit.stats.step")},
     "ligfit.cli.commands.validate": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.prediction",
-        "ligfit.properties", "ligfit.stats")},
-    "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
+        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.predict.prediction",
+        "ligfit.properties.table", "ligfit.stats.groups")},
+    "ligfit.core.neutral": {"pandas.api.types": _CLI + " (ligfit.core.neutral is one of its "
+                                                         "imports)"},
     "ligfit.output.figures.style": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker")},
     "ligfit.output.figures.render": {m: _MPL for m in ("matplotlib", "PIL")},
@@ -59,11 +60,11 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.output.write": {"ligfit.output.validation": _FIGS,
                             "ligfit.output.repeated_figures": _FIGS},
     "ligfit.output.folder": {"pwd": "POSIX only: pwd does not exist on Windows"},
-    "ligfit.related_tests": {"statsmodels.api": _OPTIONAL + " (an import of about 1 s)"},
-    "ligfit.parallel": {m: _HELPER for m in (
+    "ligfit.stats.related": {"statsmodels.api": _OPTIONAL + " (an import of about 1 s)"},
+    "ligfit.core.parallel": {m: _HELPER for m in (
         "multiprocessing", "gc", "importlib", "signal", "threading", "concurrent.futures",
-        "ligfit.threads", "ligfit.errors")},
-    "ligfit.threads": {m: "BLAS thread limits: numpy, scipy's BLAS and threadpoolctl load "
+        "ligfit.core.threads", "ligfit.core.errors")},
+    "ligfit.core.threads": {m: "BLAS thread limits: numpy, scipy's BLAS and threadpoolctl load "
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
@@ -71,12 +72,12 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.io.sheet": {"openpyxl": _OPTIONAL},
     "ligfit.io.study": {"tqdm": _OPTIONAL},
     "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
-    "ligfit.properties": {"tqdm": _OPTIONAL},
-    "ligfit.linear_region": {"scipy.ndimage": _SCIPY},
-    "ligfit.stats": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
-    "ligfit.derivative": {"scipy.signal": _SCIPY},
+    "ligfit.properties.table": {"tqdm": _OPTIONAL},
+    "ligfit.properties.linear_region": {"scipy.ndimage": _SCIPY},
+    "ligfit.stats.groups": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
+    "ligfit.properties.derivative": {"scipy.signal": _SCIPY},
     "ligfit.io.protocol": {"scipy.signal": _SCIPY},
     "ligfit.models.qlv": {"scipy.special": _SCIPY},
     "ligfit.datasets.demo": {"scipy.optimize": _SCIPY},
-    "ligfit.protocol_properties": {"scipy.optimize": _SCIPY},
+    "ligfit.properties.protocols": {"scipy.optimize": _SCIPY},
 }

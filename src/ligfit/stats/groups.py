@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..core.errors import LigfitError
 from .distributions import chi2_sf, norm_sf, rank_average
-from .errors import LigfitError
 
 NON_PROPERTY = {"specimen", "strain_rate_per_s", "rupture_site", "length_mm", "area_mm2",
                 "crosshead_mm_per_s", "linear_start_mm", "linear_end_mm", "linear_r2",
@@ -202,7 +202,7 @@ def kruskal_wallis(samples: Sequence[np.ndarray]) -> tuple[float, float]:
     H = [12 / (N(N + 1)) Σ R_i²/n_i − 3(N + 1)] / [1 − Σ(t³ − t)/(N³ − N)], R_i the rank sum
     of group i, t the sizes of the runs of tied values (Kruskal & Wallis 1952, JASA 47:583;
     SPSS's algorithm).  Equal to ``scipy.stats.kruskal`` (tests); written here so that an
-    analysis does not import :mod:`scipy.stats` (:mod:`ligfit.distributions`).  Needs two or
+    analysis does not import :mod:`scipy.stats` (:mod:`ligfit.stats.distributions`).  Needs two or
     more groups and not all values equal.
     """
     n = [len(x) for x in samples]

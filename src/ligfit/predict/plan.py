@@ -10,7 +10,7 @@ the test ligfit itself uses on such a study at α (default 0.05):
   Kruskal–Wallis (χ²(k − 1)) for three or more;
 - **repeated-measures design** (n specimens, each tested at every rate): the Wilcoxon
   signed-rank test (exact for n ≤ 50) for two rates, Friedman (exact p where the rank-sum
-  table is small, else χ²) for three or more (:mod:`ligfit.repeated`).
+  table is small, else χ²) for three or more (:mod:`ligfit.stats.repeated`).
 
 A simulated specimen's log scale parameters are drawn from the fit's between-specimen
 normal (``population.log_mean``, ``population.log_covariance``; the fit's point estimates:
@@ -40,10 +40,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .distributions import chi2_sf, norm_sf
-from .errors import LigfitError
-from .repeated import friedman_null_table, signed_rank_exact_p
-from .stats import mwu_exact_p
+from ..core.errors import LigfitError
+from ..stats.distributions import chi2_sf, norm_sf
+from ..stats.groups import mwu_exact_p
+from ..stats.repeated import friedman_null_table, signed_rank_exact_p
 
 LINEAR_SCAN = 20  # n = 2..LINEAR_SCAN computed one by one, then doubling and bisection
 MAX_N = 500  # the largest n searched

@@ -14,10 +14,10 @@ from typing import Protocol as TypingProtocol
 import numpy as np
 import pandas as pd
 
-from .constants import DEFAULT_MAX_STRAIN
-from .derivative import savgol_derivative
-from .errors import LigfitError
-from .models.base import Model
+from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.errors import LigfitError
+from ..properties.derivative import savgol_derivative
+from .base import Model
 
 
 class LoadingProtocol(TypingProtocol):
@@ -98,7 +98,7 @@ def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None 
     interpolated back.  The default window spans 5 % of the record (≥ 7 samples).
     Equal to ``scipy.signal.savgol_filter(deriv=1, mode="interp")`` (edges: one
     quadratic through the first/last window), computed in O(n) by
-    :func:`ligfit.derivative.savgol_derivative`.  ``at``: only these samples'
+    :func:`ligfit.properties.derivative.savgol_derivative`.  ``at``: only these samples'
     derivatives (indices, in this order), the same numbers to round-off.
     """
     t = np.asarray(time_s, float)

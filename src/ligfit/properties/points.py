@@ -1,5 +1,5 @@
 """The failure point and the load-bearing zero of a recorded force-elongation curve (steps 1
-and 2 of :mod:`ligfit.curve_analysis`): the peak before the first drop the force never
+and 2 of :mod:`ligfit.properties.curve_analysis`): the peak before the first drop the force never
 recovers from (or a hand-set point), and the last upward crossing of the zero-force
 threshold before it (signal dropouts skipped; or a hand-set zero), with the notes on both.
 """
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import AnalysisError
-from .settings import AnalysisSettings
+from ..core.errors import AnalysisError
+from ..core.settings import AnalysisSettings
 
 
 class NoFailureDropWarning(UserWarning):

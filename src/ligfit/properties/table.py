@@ -1,11 +1,10 @@
 """Per-specimen structural and material properties of a study (ligfit/docs/model.md,
 "Properties"): each specimen's curve analysed (:func:`analyze_specimen`, by
-:func:`ligfit.curve_analysis.analyze_curve`, whose docstring gives the method), what its
+:func:`ligfit.properties.curve_analysis.analyze_curve`, whose docstring gives the method), what its
 protocol changes (:func:`protocol_analysis`), the study-level checks (geometry outliers) and
 the per-specimen table (:func:`properties_table`, ``properties.csv``).
 
-The analysis of one curve lives in :mod:`ligfit.curve_analysis`; its names are re-exported
-here for the imports of before the split.
+The analysis of one curve lives in :mod:`ligfit.properties.curve_analysis`.
 """
 
 from __future__ import annotations
@@ -19,34 +18,34 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..core.errors import AnalysisError
+from ..core.progress import terminal
+
+# moved to ligfit.core.settings (every setting record lives there); re-exported for old imports
+from ..core.settings import AnalysisSettings
+from ..io.study import Specimen, Study
 from .curve_analysis import PROPERTY_COLUMNS as PROPERTY_COLUMNS
 from .curve_analysis import CurveAnalysis, analyze_curve
 from .curve_analysis import plausibility_warnings as plausibility_warnings
-from .curve_points import CONSTANT_FORCE_FRACTION as CONSTANT_FORCE_FRACTION
-from .curve_points import DROPOUT_SAMPLES as DROPOUT_SAMPLES
-from .curve_points import HELD_FACTOR as HELD_FACTOR
-from .curve_points import HELD_SAMPLES as HELD_SAMPLES
-from .curve_points import TARE_OFFSET_FRACTION as TARE_OFFSET_FRACTION
-from .curve_points import LoadBearingZero as LoadBearingZero
-from .curve_points import NoFailureDropWarning
-from .curve_points import failure_point as failure_point
-from .curve_points import load_bearing_zero as load_bearing_zero
-from .errors import AnalysisError
-from .io.study import Specimen, Study
 from .linear_region import LinearRegion as LinearRegion
 from .linear_region import linear_region as linear_region
 from .linear_region import yield_point as yield_point
-from .progress import terminal
-from .protocol_properties import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
+from .points import CONSTANT_FORCE_FRACTION as CONSTANT_FORCE_FRACTION
+from .points import DROPOUT_SAMPLES as DROPOUT_SAMPLES
+from .points import HELD_FACTOR as HELD_FACTOR
+from .points import HELD_SAMPLES as HELD_SAMPLES
+from .points import TARE_OFFSET_FRACTION as TARE_OFFSET_FRACTION
+from .points import LoadBearingZero as LoadBearingZero
+from .points import NoFailureDropWarning
+from .points import failure_point as failure_point
+from .points import load_bearing_zero as load_bearing_zero
+from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
 from .segments import (
     is_failure_test,
     protocol_of,
     record_protocol,
     specimen_ramps,
 )
-
-# moved to ligfit.settings (every setting record lives there); re-exported for old imports
-from .settings import AnalysisSettings
 
 #: Properties of the failure point: not reported for relaxation or cyclic records.
 FAILURE_COLUMNS = ("failure_force_N", "failure_elongation_mm", "energy_to_failure_Nmm",
@@ -68,8 +67,8 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     """:func:`analyze_curve` for one specimen of a study.
 
     A ``ramps`` record (sheet column ``protocol``) is split into its ramps
-    (:func:`ligfit.segments.split_ramps`) and analysed on the final ramp only; the indices
-    of the result still refer to the whole record.  A ``relaxation`` record is analysed as
+    (:func:`ligfit.properties.segments.split_ramps`) and analysed on the final ramp only; the
+    indices of the result still refer to the whole record.  A ``relaxation`` record is analysed as
     recorded, but :func:`properties_table` reports no failure properties for it (NaN); the
     fit uses its whole history.
     """
@@ -109,7 +108,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
 
 
 def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
-    """What a record's protocol changes in its curve analysis (:mod:`ligfit.protocol_properties`).
+    """What a record's protocol changes in its curve analysis (:mod:`ligfit.properties.protocols`).
 
     Not a failure test: the "no failure drop" note goes (there was no failure to drop
     from).  ``subfailure`` without a manual linear region: stiffness and modulus are fitted
@@ -325,7 +324,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
 def protocol_row(sp: Specimen, a: CurveAnalysis, name: str) -> tuple[dict[str, float],
                                                                       list[str]]:
     """The columns a specimen's protocol adds to properties.csv, and notes on them
-    (:func:`ligfit.protocol_properties.protocol_values`)."""
+    (:func:`ligfit.properties.protocols.protocol_values`)."""
     c = sp.curve
     if name in ("failure", "ramps") or len(c.force_N) < 5:  # (an unreadable placeholder)
         return {}, []

@@ -4,7 +4,7 @@ When the same specimen appears in several groups — the ramps of one multi-ramp
 (sheet ``protocol = ramps``), or sheet rows that share a ``subject`` — its values are not
 independent, and Kruskal–Wallis or Mann–Whitney on them is pseudo-replication.  This module
 gives the tests the design calls for, with SPSS's "Related Samples" conventions (the tests
-themselves are :mod:`ligfit.related_tests`; their names are re-exported here):
+themselves are :mod:`ligfit.stats.related`; their names are re-exported here):
 
 - **Friedman** χ² with the tie correction (the general form
   χ² = (k − 1) Σⱼ (Rⱼ − n(k + 1)/2)² / (Σ r² − n k (k + 1)²/4), equal to the textbook
@@ -36,9 +36,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .errors import LigfitError
-from .properties import PROPERTY_COLUMNS
-from .related_tests import (  # re-exported: the tests' home before they had their own
+from ..core.errors import LigfitError
+from ..properties.segments import protocol_of, specimen_ramps
+from ..properties.table import PROPERTY_COLUMNS
+from .groups import adjust
+from .related import (  # re-exported: the tests' home before they had their own
     EXACT_FRIEDMAN_CELLS,
     EXACT_WILCOXON_MAX_N,
     friedman,
@@ -48,8 +50,6 @@ from .related_tests import (  # re-exported: the tests' home before they had the
     signed_rank_exact_p,
     wilcoxon_signed_rank,
 )
-from .segments import protocol_of, specimen_ramps
-from .stats import adjust
 
 #: Ramp rates within this factor of their neighbour (sorted) form one rate level.
 RATE_LEVEL_FACTOR = 1.5
@@ -95,7 +95,7 @@ def ramp_properties(elongation_mm: np.ndarray, force_N: np.ndarray, ramp: Any, l
     ----------
     elongation_mm, force_N : ndarray
         The whole record (mm, N).
-    ramp : ligfit.segments.Ramp
+    ramp : ligfit.properties.segments.Ramp
         The ramp (indices into the record).
     length_mm, area_mm2 : float
         Resting length L0 (mm) and area A (mm²).

@@ -1,0 +1,1 @@
+"""Plain-text reports of a fit: ``text`` (the fit report)."""
