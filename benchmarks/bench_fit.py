@@ -39,7 +39,9 @@ def synthetic(n_total: int = 50_000) -> list[FitCurve]:
 
 def slack_study(per_rate: int = 6, seed: int = 0) -> ligfit.Study:
     """SYNTHETIC study: 3 rates x ``per_rate`` specimens, 100 Hz, 0.3 N noise, 0.5-1.5 mm slack."""
-    from ligfit.io.study import Curve, Specimen, Study
+    from ligfit.io.curve import Curve
+    from ligfit.io.specimen import Specimen
+    from ligfit.io.study import Study
 
     true = ligfit.DeVitaSlaughter(alpha=0.2, beta=2.5, K_MPa=300.0, eta_MPa_s=50.0)
     rng = np.random.default_rng(seed)

@@ -6,6 +6,8 @@ import sys
 import time
 from pathlib import Path
 
+from ligfit.predict import population_band
+
 sys.path.insert(0, str(Path(__file__).parent.parent))
 
 from tests.synthetic import population_curves  # noqa: E402
@@ -21,7 +23,7 @@ def main() -> None:
     r = ligfit.fit(curves, initial=start, max_strain=0.2, population=True)
     dt = time.perf_counter() - t
     t = time.perf_counter()
-    r.band(0.9, 0.1, max_strain=0.2)
+    population_band(r, 0.9, 0.1, max_strain=0.2)
     db = time.perf_counter() - t
     print(f"population fit: 18 specimens, {n:,} points, {len(r.parameters)} + 36 parameters: "
           f"{dt:.2f} s (goal < 10 s); 90 % band (1000 draws): {db:.2f} s")

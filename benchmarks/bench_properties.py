@@ -15,7 +15,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _common import best_of  # noqa: E402
 
-from ligfit.properties import AnalysisSettings, analyze_curve  # noqa: E402
+from ligfit.core.settings import AnalysisSettings
+from ligfit.properties import analyze_curve
 
 
 def curves(n_curves: int, n: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -11,7 +11,7 @@ from _common import best_of  # noqa: E402
 
 import ligfit  # noqa: E402
 from ligfit.datasets.synthetic import multi_ramp_record  # noqa: E402
-from ligfit.properties.segments import split_ramps  # noqa: E402
+from ligfit.io.segments import split_ramps  # noqa: E402
 
 
 def main() -> None:

@@ -37,7 +37,9 @@ def synthetic_study(model: ligfit.models.Model, rates=(0.003, 0.03, 0.3), per_ra
     ``slack_mm`` (force = 0 + noise while the slack is taken up), then a failure drop.
 
     Returns the Study and the true slack per specimen (mm)."""
-    from ligfit.io.study import Curve, Specimen, Study
+    from ligfit.io.curve import Curve
+    from ligfit.io.specimen import Specimen
+    from ligfit.io.study import Study
 
     rng = np.random.default_rng(seed)
     specs, slacks = [], []

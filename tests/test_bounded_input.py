@@ -25,9 +25,10 @@ import pytest
 
 from ligfit.cli import main
 from ligfit.core.errors import InputFileError, LigfitError
+from ligfit.core.settings import AnalysisSettings
 from ligfit.fitting import FitResult
 from ligfit.io import load_study, read_curve
-from ligfit.properties import AnalysisSettings, analyze_curve
+from ligfit.properties import analyze_curve
 
 from .conftest import FIXTURES, PUBLISHED
 

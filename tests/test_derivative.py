@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
+from ligfit.core.derivative import savgol_derivative, savgol_weights
 from ligfit.models.loading import smooth_derivative
-from ligfit.properties.derivative import savgol_derivative, savgol_weights
 
 
 def _histories(seed: int, n: int) -> list[np.ndarray]:
@@ -149,7 +149,7 @@ def test_savgol_weights_equal_scipy_savgol_coeffs(window: int, polyorder: int) -
 
 def test_records_over_a_million_samples_take_scipys_convolution_and_agree() -> None:
     # n > NUMPY_FFT_MAX_SAMPLES: scipy's overlap-add path (the others: direct, numpy FFT)
-    from ligfit.properties.derivative import NUMPY_FFT_MAX_SAMPLES
+    from ligfit.core.derivative import NUMPY_FFT_MAX_SAMPLES
 
     n = NUMPY_FFT_MAX_SAMPLES + 200_001
     y = _histories(3, n)[0]
@@ -165,7 +165,7 @@ def test_a_long_window_on_over_a_million_samples_takes_one_fft_and_agrees_with_s
     # savgol_filter's polynomial fit on the first and last windows
     from scipy.signal import fftconvolve, savgol_coeffs
 
-    from ligfit.properties.derivative import NUMPY_FFT_MAX_SAMPLES
+    from ligfit.core.derivative import NUMPY_FFT_MAX_SAMPLES
 
     n = NUMPY_FFT_MAX_SAMPLES + 200_001
     window = (n // 20) | 1
@@ -184,7 +184,7 @@ def test_a_long_window_on_over_a_million_samples_takes_one_fft_and_agrees_with_s
 
 def test_fft_size_is_the_smallest_5_smooth_length_at_least_n() -> None:
     # a hand check against a brute-force search: numpy's FFT is fast for these lengths
-    from ligfit.properties.derivative import fft_size
+    from ligfit.core.derivative import fft_size
 
     def smooth(m: int) -> bool:
         for p in (2, 3, 5):
@@ -201,7 +201,7 @@ def test_the_derivative_at_a_few_samples_of_a_long_record_equals_the_whole_recor
     # a fit uses ~500 samples of a record: there, each is one window-long dot product
     # instead of a whole-record FFT; same numbers (interior, both edges, any order), on a
     # uniform record and through the uniform grid of a non-uniform one
-    from ligfit.properties.derivative import derivative_work
+    from ligfit.core.derivative import derivative_work
 
     n, window = 300_001, 15_001
     assert derivative_work(n, window) == "fft"

@@ -23,6 +23,8 @@ from ligfit.cli import main
 from ligfit.fitting import FitCurve, fit
 from ligfit.fitting.design import RATE_MERGE_FACTOR, design_of
 from ligfit.fitting.noise import noise_sd, significant_drop
+from ligfit.predict import predict, validate_study
+from ligfit.report import fit_report
 
 TRUE = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=150.0, eta_MPa_s=50.0)
 START = {"alpha": 0.08, "beta": 2.0, "K_MPa": 100.0, "eta_MPa_s": 30.0}
@@ -168,7 +170,8 @@ def test_validate_treats_rates_from_one_speed_as_one_and_gives_n(one_speed, tmp_
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = fit(ligfit.load_study(one_speed), initial=START, max_points_per_curve=150)
-    v = r.validate(ligfit.load_study(one_speed))  # the same specimens: only the design counts
+    # the same specimens: only the design counts
+    v = validate_study(r, ligfit.load_study(one_speed))
     assert len(v.per_rate) == 1  # before: five "rates" 0.00417 ... 0.00463
     assert int(v.per_rate["n_curves"].iloc[0]) == 5
     assert "(n = 5)" in v.verdict
@@ -209,7 +212,7 @@ def test_a_population_parameter_at_its_bound_is_flagged_in_words(bound_populatio
     assert a.at_bound == "upper"  # before: None (only the global fit flagged it)
     assert a.ci95[1] is None
     assert any(w.startswith("population fit: alpha is at its upper bound") for w in r.warnings)
-    assert "AT UPPER BOUND" in r.report()
+    assert "AT UPPER BOUND" in fit_report(r)
     # every per-specimen estimate within 0.1 % of its search bound says so in words
     for s in r.specimens:
         for name, p in s["parameters"].items():
@@ -228,7 +231,7 @@ def test_population_intervals_are_never_zero_width(bound_population):
         # an estimate outside its own interval is impossible
         lo, hi = p["log_sd_ci95"]
         assert (lo is None or lo <= p["log_sd"]) and (hi is None or p["log_sd"] <= hi)
-    assert "[0.000, 0.000]" not in r.report()
+    assert "[0.000, 0.000]" not in fit_report(r)
 
 
 def test_population_report_explains_a_median_far_from_the_global_fit(bound_population):
@@ -242,7 +245,7 @@ def test_population_report_explains_a_median_far_from_the_global_fit(bound_popul
         assert n in text
     assert "one parameter set fitted to all 6 curves" in text
     assert "median of the 6 specimens' own estimates" in text
-    assert "[[Population vs global fit]]" in r.report()
+    assert "[[Population vs global fit]]" in fit_report(r)
 
 
 def test_a_global_parameter_at_its_bound_is_never_called_determined():
@@ -332,7 +335,7 @@ def test_a_force_decrease_below_the_noise_of_the_history_is_not_a_warning():
                               "max_strain": 0.3, "rates_per_s": [0.003, 0.3]})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = res.predict(None, 0.3, protocol=Measured(t, x))
+        sim = predict(res, None, 0.3, protocol=Measured(t, x))
     F = sim.force_N
     assert np.any((np.diff(sim.elongation_mm) > 0) & (np.diff(F) < 0))  # sample-pair dips
     assert not [w for w in sim.meta["warnings"] if "decreases" in w]
@@ -342,7 +345,7 @@ def test_a_force_decrease_below_the_noise_of_the_history_is_not_a_warning():
     x2 = np.concatenate([x, x[-1] + 0.001 * np.linspace(0.02, 60, 3000)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim2 = res.predict(None, 0.3, protocol=Measured(t2, x2))
+        sim2 = predict(res, None, 0.3, protocol=Measured(t2, x2))
     falls = [w for w in sim2.meta["warnings"] if "decreases" in w]
     assert len(falls) == 1 and "against a noise of" in falls[0]
     j, i, sigma = significant_drop(sim2.elongation_mm, sim2.force_N)
@@ -442,7 +445,7 @@ def test_a_per_specimen_parameter_at_its_bound_is_said_in_words():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = fit(cs, initial=START, bounds={"K_MPa": (1.0, 100.0)}, per_specimen=True)
-    text = r.report()
+    text = fit_report(r)
     for s in r.specimens:
         assert s["parameters"]["K_MPa"]["at_bound"] == "upper"
         assert f"{s['specimen']}: K_MPa is at its upper bound (100), not determined" in text

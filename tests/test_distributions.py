@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from ligfit.stats import distributions as dist
 from ligfit.stats import chi2_independence, kruskal_wallis
+from ligfit.stats import distributions as dist
 
 Q = np.linspace(0.001, 0.999, 97)
 

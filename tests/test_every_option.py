@@ -24,7 +24,7 @@ from typing import Any
 import pytest
 
 from ligfit.cli import build_parser, main
-from ligfit.io.study import _MANIFEST_KEYS
+from ligfit.io.manifest import _MANIFEST_KEYS
 
 from .tiny_study import write_tiny_study
 

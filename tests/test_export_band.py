@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import ligfit
+from ligfit.predict import population_band
 from tests.synthetic import population_curves
 
 opensim = pytest.importorskip("opensim")
@@ -41,7 +42,7 @@ def test_band_ligaments_reproduce_the_predicted_band(tmp_path):
     assert main(["export", "opensim", str(fit_json), "--strain-rate", "0.1", "--area-mm2", "70",
                  "--length-mm", "32", "--max-strain", "0.2", "--band", "0.9", "--out", str(out),
                  "--quiet"]) == 0
-    x, lo, hi = ligfit.FitResult.from_json(fit_json).band(0.9, 0.1, 0.2, area_mm2=70.0,
+    x, lo, hi = population_band(ligfit.FitResult.from_json(fit_json), 0.9, 0.1, 0.2, area_mm2=70.0,
                                                           length_mm=32.0, n=61)
     strains = np.array([0.1, 0.15, 0.2])
     for name, ref in (("ligament_ligfit_low", lo), ("ligament_ligfit_high", hi)):

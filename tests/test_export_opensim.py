@@ -9,6 +9,7 @@ import pytest
 
 import ligfit
 from ligfit.fitting import fit
+from ligfit.predict import predict
 
 from .conftest import run_cli
 from .synthetic import synthetic_curves
@@ -35,7 +36,7 @@ def test_ligament_and_blankevoort_forces_match_ligfit_within_1_percent(fitted, t
     f = ligament_forces(out, STRAINS)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sim = fitted.predict(rate, 0.3, area_mm2=area, length_mm=length, n=3001)
+        sim = predict(fitted, rate, 0.3, area_mm2=area, length_mm=length, n=3001)
     # fitted at 0.003-0.3 1/s: 1 1/s is more than a factor 2 beyond, 0.05 1/s inside
     assert any("extrapolation" in str(c.message) for c in caught) == (rate > 0.6)
     ref = np.interp(STRAINS * length, sim.elongation_mm, sim.force_N)

@@ -10,7 +10,8 @@ import warnings
 import numpy as np
 import pytest
 
-from ligfit.properties import AnalysisSettings, analyze_curve, analyze_study, properties_table
+from ligfit.core.settings import AnalysisSettings
+from ligfit.properties import analyze_curve, analyze_study, properties_table
 
 from .test_properties import AREA, FP, L0, XP, XY, analytic, sample
 

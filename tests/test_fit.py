@@ -10,6 +10,8 @@ import pytest
 
 import ligfit
 from ligfit.fitting import FitResult, fit, leave_one_rate_out
+from ligfit.predict import predict
+from ligfit.report import fit_report
 
 from .conftest import run_cli
 from .synthetic import synthetic_curves
@@ -72,7 +74,7 @@ def test_paper_regime_states_identifiability_in_words_from_singular_values():
     b = r.values()["beta"]
     true_combo = paper.K_MPa / paper.alpha ** b
     assert abs(combo["K_MPa"]["value"] - true_combo) < 4 * combo["K_MPa"]["stderr"]
-    text = r.report()
+    text = fit_report(r)
     assert "[[Identifiability]]" in text and "Best determined" in text
 
 
@@ -99,8 +101,8 @@ def test_result_json_round_trip_and_predict_reproduce_the_model(tmp_path):
     assert {"specimen", "strain_rate_per_s", "r2", "rmse_N"} <= set(d["curves"][0])
     back = FitResult.from_json(p)
     back.parameters["A_MPa"]["ci95"][1] = None  # as JSON stores an open-ended interval
-    assert "A_MPa" in back.report()
-    sim = back.predict(0.1, 0.2, area_mm2=50.0, length_mm=30.0)
+    assert "A_MPa" in fit_report(back)
+    sim = predict(back, 0.1, 0.2, area_mm2=50.0, length_mm=30.0)
     ref = 50.0 * 2.0 * np.expm1(8.0 * np.expm1(sim.log_strain))
     np.testing.assert_allclose(sim.force_N, ref, rtol=5e-3)
 
@@ -119,7 +121,9 @@ def test_leave_one_rate_out_predicts_held_out_rate_of_a_model_consistent_study()
 
 def _study_from_curves(curves, analysis=None):
     """Wrap SYNTHETIC FitCurves as a Study (curves start at zero force: zero point is 0)."""
-    from ligfit.io.study import Curve, Specimen, Study
+    from ligfit.io.curve import Curve
+    from ligfit.io.specimen import Specimen
+    from ligfit.io.study import Study
 
     specs = []
     for c in curves:
@@ -186,7 +190,7 @@ def test_specimen_bootstrap_gives_percentile_intervals_around_the_estimate():
         assert lo <= r.values()[name] <= hi
         assert r.parameters[name]["bootstrap_stderr"] > 0
     assert r.settings.bootstrap.resamples == 40
-    assert "bootstrap [" in r.report()
+    assert "bootstrap [" in fit_report(r)
 
 
 def test_fit_per_group_recovers_each_rate_own_parameters():

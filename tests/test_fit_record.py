@@ -18,6 +18,7 @@ from ligfit.core.settings import FitSettings, Origin
 from ligfit.fitting import FitResult
 from ligfit.fitting.conditions import BootstrapRecord, FitConditions
 from ligfit.io.fitfile import check_fit, fit_json_text
+from ligfit.report import fit_report
 
 FIXTURES = Path(__file__).parent / "fixtures"
 OLD_FILES = [FIXTURES / "fit-json" / "fit-0.1-tiny.json",
@@ -130,7 +131,7 @@ def test_the_report_of_a_loaded_fit_says_n_a_for_a_number_saved_as_null(tmp_path
                              "relative_stderr": None}]
     p = tmp_path / "fit.json"
     p.write_text(json.dumps(d))
-    text = FitResult.from_json(p).report()
+    text = fit_report(FitResult.from_json(p))
     assert "RMSE n/a N  NRMSE n/a" in text
     assert "K_MPa = 1000 ± n/a (n/a)" in text
     assert "(observed n/a, estimation" in text

@@ -20,6 +20,7 @@ import ligfit
 from ligfit.core.errors import ExtrapolationWarning, FitError, LigfitError
 from ligfit.fitting import FitResult, fit, prepare_curves
 from ligfit.models.base import REGISTRY
+from ligfit.predict import extrapolation_notes, predict
 
 from .conftest import run_cli
 from .synthetic import synthetic_curves, synthetic_study
@@ -269,7 +270,9 @@ def test_profile_interval_is_open_ended_on_the_alpha_K_degenerate_problem():
 def test_paper_mode_bootstrap_rebuilds_average_curves_and_has_nonzero_width():
     study, _ = synthetic_study(TRUE, seed=22, noise_N=0.3)
     # specimen-to-specimen variation: scale each specimen's force by its own factor
-    from ligfit.io.study import Curve, Specimen, Study
+    from ligfit.io.curve import Curve
+    from ligfit.io.specimen import Specimen
+    from ligfit.io.study import Study
 
     rng = np.random.default_rng(0)
     specs = [Specimen(id=s.id, curve=Curve(s.curve.elongation_mm,
@@ -308,7 +311,7 @@ def test_parameter_within_0_1_percent_of_a_bound_is_flagged():
     assert r.parameters["alpha"].at_bound == "lower"
     assert any("alpha is at its lower bound" in w for w in r.warnings)
     assert r.parameters["beta"].at_bound is None
-    from ligfit.fitting.uncertainty import at_bound
+    from ligfit.fitting.design import at_bound
 
     assert at_bound(9.9999, 0.0, 10.0, 0.1) == "upper"  # qlv-fung's C = 9.9999 at 10
     assert at_bound(9.98, 0.0, 10.0, 0.1) is None
@@ -334,15 +337,15 @@ def test_extrapolation_warning_at_10x_top_rate_and_beyond_max_strain_absent_insi
     curves = synthetic_curves(TRUE, noise_N=1.0, seed=26, per_rate=1)
     r = fit(curves, initial=START)
     with pytest.warns(ExtrapolationWarning, match="extrapolation"):
-        sim = r.predict(3.0, 0.3)  # 10 x the top fitted rate 0.3
+        sim = predict(r, 3.0, 0.3)  # 10 x the top fitted rate 0.3
     assert sim.meta["extrapolated"]
     with pytest.warns(ExtrapolationWarning, match="extrapolation"):
-        assert r.predict(0.03, 0.4).meta["extrapolated"]  # beyond the fitted max_strain
+        assert predict(r, 0.03, 0.4).meta["extrapolated"]  # beyond the fitted max_strain
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        inside = r.predict(0.1, 0.25)
+        inside = predict(r, 0.1, 0.25)
     assert not inside.meta["extrapolated"] and inside.meta["warnings"] == []
-    assert r.extrapolation(0.5, 0.3) == []  # within a factor of 2 of 0.3
+    assert extrapolation_notes(r, 0.5, 0.3) == []  # within a factor of 2 of 0.3
 
 
 def test_prediction_figure_labels_an_extrapolated_rate_as_such():
@@ -417,7 +420,8 @@ def test_analyze_report_has_fit_warnings_verdict_and_comparison_r2_of_the_main_f
 
 def test_paper_mode_averages_within_each_group_and_rate():
     from ligfit.fitting import paper_curves
-    from ligfit.io.study import Specimen, Study
+    from ligfit.io.specimen import Specimen
+    from ligfit.io.study import Study
 
     study, _ = synthetic_study(TRUE, seed=29, per_rate=2)
     # two treatments, each tested at all three rates: group is not the rate
@@ -500,7 +504,7 @@ def test_cli_fit_numbers_are_checked_with_exit_2(tmp_path, args, message):
 
 
 def test_relative_errors_read_as_numbers():
-    from ligfit.fitting import format_relative
+    from ligfit.core.formats import format_relative
 
     assert format_relative(34.0) == "> 1000 %"
     assert format_relative(0.031) == "3.1 %"
@@ -531,7 +535,7 @@ def test_a_predicted_force_that_decreases_along_a_ramp_is_said():
                   settings={"reference_area_mm2": 50.0, "reference_length_mm": 30.0,
                             "max_strain": 0.3, "rates_per_s": [0.01, 0.1]})
     with pytest.warns(UserWarning, match="decreases with elongation"):
-        sim = r.predict(0.05, 0.3)
+        sim = predict(r, 0.05, 0.3)
     assert not sim.meta["extrapolated"]
     # the peak of e·exp(−10 e) is at e = 0.1, i.e. ΔL = 30·(e^0.1 − 1) = 3.16 mm
     first = float(sim.meta["warnings"][0].split("from ")[1].split(" mm")[0])
@@ -542,7 +546,7 @@ def test_a_predicted_force_that_decreases_along_a_ramp_is_said():
                    correlation={}, goodness={}, curves=[], settings=r.settings)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert r2.predict(0.05, 0.3).meta["warnings"] == []
+        assert predict(r2, 0.05, 0.3).meta["warnings"] == []
 
 
 def _demo_profile_fit(monkeypatch):

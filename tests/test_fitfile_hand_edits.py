@@ -16,6 +16,7 @@ from ligfit.cli import main
 from ligfit.core.errors import InputFileError
 from ligfit.core.settings import Origin
 from ligfit.fitting import FitResult
+from ligfit.predict import predict
 
 BASE = Path(__file__).parent / "fixtures" / "fit-json" / "fit-0.1-tiny.json"
 
@@ -88,9 +89,9 @@ def test_a_hand_edit_of_a_setting_the_model_does_not_use_loads_and_predicts_the_
         tmp_path, change):
     if change.get("options") == "older":
         change = {"options": _older_options()}
-    base = FitResult.from_json(BASE).predict(0.01, 0.2, n=21)
+    base = predict(FitResult.from_json(BASE), 0.01, 0.2, n=21)
     res = FitResult.from_json(_edited(tmp_path, **change))
-    sim = res.predict(0.01, 0.2, n=21)
+    sim = predict(res, 0.01, 0.2, n=21)
     # the fitted parameters and the reference geometry alone give the force
     assert sim.force_N.tolist() == pytest.approx(base.force_N.tolist(), rel=1e-12)
 

@@ -8,7 +8,8 @@ import pytest
 
 from ligfit.core.errors import LigfitError
 from ligfit.io import curve_from_raw, read_curve
-from ligfit.io.text import decode, find_table
+from ligfit.io.decoding import decode
+from ligfit.io.text import find_table
 from ligfit.io.units import factor
 
 from .conftest import FIXTURES, VENDOR, fixture_curve, run_cli
@@ -196,7 +197,7 @@ def test_text_with_many_control_characters_is_refused_as_binary_but_whitespace_i
     # more than 1 % control characters other than \t \n \v \f \r (here \x01-\x08, \x1b,
     # \x1f, no NUL byte) is a binary file; any amount of that whitespace is text
     from ligfit.core.errors import InputFileError
-    from ligfit.io.text import decode_detected
+    from ligfit.io.decoding import decode_detected
 
     body = "time;force\n" + "0,1;2,5\n" * 200
     ctrl = "".join(chr(c) for c in (1, 2, 3, 4, 5, 6, 7, 8, 0x1B, 0x1F))

@@ -9,7 +9,8 @@ import pandas as pd
 import pytest
 
 from ligfit.cli import main
-from ligfit.properties import AnalysisSettings, analyze_curve
+from ligfit.core.settings import AnalysisSettings
+from ligfit.properties import analyze_curve
 
 L0, AREA = 30.0, 50.0
 K1, K2, KNEE = 100.0, 20.0, 8.0  # N/mm, N/mm, mm: slope before and after the knee

@@ -16,6 +16,7 @@ from scipy.optimize import brentq
 import ligfit
 from ligfit.cli import main
 from ligfit.fitting import FitResult
+from ligfit.predict import predict
 
 osim = pytest.importorskip("opensim")
 
@@ -79,7 +80,7 @@ def test_reference_strain_sets_the_slack_length_and_opensim_reproduces_the_predi
     assert abs(t["ligament"][0]) < 1e-9 and abs(t["blankevoort"][0]) < 1e-9  # 0 at slack
     np.testing.assert_allclose(t["ligament"][1:4], closed_form_force(strains), rtol=0.01)
     # and ligfit's own prediction for a specimen of the slack length (what `predict` gives)
-    sim = fit_result.predict(RATE, 0.3, area_mm2=AREA, length_mm=slack_m * 1000, n=3001)
+    sim = predict(fit_result, RATE, 0.3, area_mm2=AREA, length_mm=slack_m * 1000, n=3001)
     pred = np.interp(strains * slack_m * 1000, sim.elongation_mm, sim.force_N)
     np.testing.assert_allclose(t["ligament"][1:4], pred, rtol=0.01)
     # in the reference pose the ligament carries the force of its reference strain

@@ -22,7 +22,8 @@ import pytest
 
 from ligfit.cli import build_parser, main
 from ligfit.datasets import demo_study_path
-from ligfit.output.write import MANIFEST, write_set
+from ligfit.output.folder import MANIFEST
+from ligfit.output.write import write_set
 
 from .conftest import ROOT, run_cli
 

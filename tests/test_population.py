@@ -8,6 +8,7 @@ import pytest
 
 import ligfit
 from ligfit.core.errors import FitError
+from ligfit.predict import population_band
 from tests.synthetic import POP_LOG_SD, POP_MEDIAN, population_curves, population_draw
 
 START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
@@ -44,7 +45,7 @@ def test_population_recovers_shared_shape_and_each_specimen(pop):
 
 def test_band_at_a_new_rate_holds_about_90_percent_of_new_specimens(pop):
     r, _ = pop
-    x, lo, hi = r.band(0.9, 0.1, max_strain=0.2, area_mm2=70.0, length_mm=32.0)
+    x, lo, hi = population_band(r, 0.9, 0.1, max_strain=0.2, area_mm2=70.0, length_mm=32.0)
     assert np.all(lo <= hi)
     rng = np.random.default_rng(123)
     F = []
@@ -64,10 +65,10 @@ def test_a_band_at_an_extrapolated_rate_says_so_and_inside_does_not(pop):
     r, _ = pop
     top = max(r.settings.fitted_rates_per_s)
     with pytest.warns(ExtrapolationWarning, match="population band outside"):
-        r.band(0.9, 10 * top, max_strain=0.2)
+        population_band(r, 0.9, 10 * top, max_strain=0.2)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        r.band(0.9, top, max_strain=0.2)  # a fitted rate: no warning
+        population_band(r, 0.9, top, max_strain=0.2)  # a fitted rate: no warning
 
 
 def test_population_survives_fit_json_and_bands_need_it(pop, tmp_path):
@@ -78,12 +79,12 @@ def test_population_survives_fit_json_and_bands_need_it(pop, tmp_path):
     assert back.population["parameters"]["K_MPa"]["log_sd"] == \
         r.population["parameters"]["K_MPa"]["log_sd"]
     assert [s["specimen"] for s in back.specimens] == [s["specimen"] for s in r.specimens]
-    a = r.band(0.9, 0.1, max_strain=0.2, seed=5)
-    b = back.band(0.9, 0.1, max_strain=0.2, seed=5)
+    a = population_band(r, 0.9, 0.1, max_strain=0.2, seed=5)
+    b = population_band(back, 0.9, 0.1, max_strain=0.2, seed=5)
     np.testing.assert_allclose(a[1], b[1], rtol=1e-9)
     plain = ligfit.fit(population_curves(seed=1)[0][:6], initial=START, max_strain=0.2)
     with pytest.raises(FitError, match="population"):
-        plain.band(0.9, 0.1)
+        population_band(plain, 0.9, 0.1)
 
 
 @pytest.mark.slow
@@ -120,7 +121,7 @@ def test_analyze_with_population_fit_writes_band_columns(tmp_path):
 def test_a_band_on_an_undetermined_spread_says_so():
     from types import SimpleNamespace
 
-    from ligfit.fitting.population import MAX_BAND_RATIO, band_caveats
+    from ligfit.predict.band import MAX_BAND_RATIO, band_caveats
 
     x = np.linspace(0.0, 9.0, 4)
     lo = np.array([0.0, 20.0, 40.0, 60.0])

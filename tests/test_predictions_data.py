@@ -14,12 +14,9 @@ import pytest
 
 import ligfit
 from ligfit.datasets.synthetic import single_ramp_record, write_study
-from ligfit.predict.prediction import (
-    STRAIN_TOLERANCE,
-    default_prediction_rates,
-    extrapolation,
-    prediction_table,
-)
+from ligfit.predict import validate_study
+from ligfit.predict.extrapolation import STRAIN_TOLERANCE, extrapolation
+from ligfit.predict.prediction import default_prediction_rates, prediction_table
 
 from .conftest import run_cli
 
@@ -112,7 +109,7 @@ def test_one_rate_rule_factor_two_in_predict_and_validate(fitted, tmp_path):
     assert not extrapolation(res, 0.0016).rate_outside and extrapolation(res, 0.0014).rate_outside
     # validate agrees: 0.5 1/s (1.7x the top rate) is no extrapolation, 1 1/s (3.3x) is
     new = ligfit.load_study(_sheet(tmp_path / "new", rates=(0.5, 1.0)))
-    v = res.validate(new)
+    v = validate_study(res, new)
     ext = v.per_rate.set_index("strain_rate_per_s")["extrapolated"].to_dict()
     assert ext == {0.5: False, 1.0: True}
 

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ligfit.predict import validate_study
+
 from .conftest import run_cli
 
 DEMO = Path(__file__).resolve().parents[1] / "src" / "ligfit" / "data" / "demo" / "curves"
@@ -230,7 +232,7 @@ def test_validation_figure_shows_the_mean_of_all_curves_and_says_not_independent
 
     st = load_study(lab_study(tmp_path, kn_specimen=""))
     res = ligfit.fit(st)
-    v = res.validate(st)
+    v = validate_study(res, st)
     ax = plot_validation(v, res.model.name)
     assert "NOT independent" in ax.get_title(loc="left")
     for g, d in v.average.groupby("group"):

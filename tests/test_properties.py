@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ligfit.properties import AnalysisSettings, NoFailureDropWarning, analyze_curve
+from ligfit.core.settings import AnalysisSettings
+from ligfit.properties import NoFailureDropWarning, analyze_curve
 
 from .conftest import PUBLISHED
 

@@ -11,8 +11,9 @@ import pandas as pd
 import pytest
 
 import ligfit
+from ligfit.core.settings import AnalysisSettings
 from ligfit.io.protocol import detect_protocol
-from ligfit.properties import AnalysisSettings, specimen_warnings
+from ligfit.properties import specimen_warnings
 
 from .conftest import VENDOR, fixture_curve, run_cli
 

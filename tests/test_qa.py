@@ -17,7 +17,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ligfit.io.study import Curve, Specimen, load_study
+from ligfit.io.curve import Curve
+from ligfit.io.specimen import Specimen
+from ligfit.io.study import load_study
 from ligfit.properties import analyze_curve, analyze_study, properties_table
 from ligfit.stats import group_label, group_sanity, group_statistics
 

@@ -10,8 +10,9 @@ from hypothesis import strategies as st
 
 from ligfit.core.errors import InputFileError
 from ligfit.io import curve_from_raw, read_curve
-from ligfit.io.readers import split_name_unit
-from ligfit.io.text import decode_detected, find_table
+from ligfit.io.channels import split_name_unit
+from ligfit.io.decoding import decode_detected
+from ligfit.io.text import find_table
 
 from .conftest import FIXTURES, fixture_curve
 

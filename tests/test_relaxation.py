@@ -10,6 +10,7 @@ import pytest
 
 import ligfit
 from ligfit.datasets.synthetic import relaxation_record, write_study
+from ligfit.predict import validate_study
 
 TRUE = ligfit.QLV(A_MPa=2.0, B=10.0, g1=0.3, tau1_s=1.0, g2=0.2, tau2_s=100.0)
 START = dict(A_MPa=1.0, B=8.0, g1=0.2, tau1_s=3.0, g2=0.3, tau2_s=50.0)
@@ -57,7 +58,7 @@ def test_fit_along_the_whole_history_recovers_elastic_parameters_within_2_percen
 def test_relaxation_fit_predicts_records_ramped_ten_times_faster(fitted):
     base, _, r = fitted
     fast = ligfit.load_study(_study(base / "fast", 0.1, 3, 2))
-    v = r.validate(fast)
+    v = validate_study(r, fast)
     assert (v.table["nrmse"] <= 0.02).all()
     assert v.table["extrapolated"].all()  # 0.1 1/s is outside the fitted 0.01 1/s
     # the figure shows whole histories against time, not an elongation average

@@ -19,14 +19,8 @@ import scipy.stats as ss
 import ligfit
 from ligfit.cli import main
 from ligfit.datasets.synthetic import SyntheticRecord, multi_ramp_record, write_study
-from ligfit.stats.repeated import (
-    friedman,
-    ramp_table,
-    rate_levels,
-    repeated_statistics,
-    study_repeated,
-    wilcoxon_signed_rank,
-)
+from ligfit.stats.related import friedman, wilcoxon_signed_rank
+from ligfit.stats.repeated import ramp_table, rate_levels, repeated_statistics, study_repeated
 
 RATES = (0.003, 0.03, 0.3)
 EXPONENT = 0.05  # the generator's rate exponent: every sub-failure ramp's force × (r/0.03)^b
@@ -303,7 +297,7 @@ def test_ramp_stiffness_does_not_depend_on_how_densely_a_fast_ramp_is_sampled():
     """SYNTHETIC: one 0.3 1/s ramp sampled at 100 Hz (4 samples in its top quarter) and at
     5 kHz: the slope over the top quarter agrees within 0.5 % (a fit through the 4 samples
     alone is about 3 % stiffer on this toe curve — a false rate effect)."""
-    from ligfit.properties.segments import split_ramps
+    from ligfit.io.segments import split_ramps
 
     m = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=400.0, eta_MPa_s=0.0)
     ks = []

@@ -8,8 +8,8 @@ import pytest
 import ligfit
 from ligfit.core.errors import LigfitError
 from ligfit.datasets.synthetic import multi_ramp_record, relaxation_record, single_ramp_record
+from ligfit.io.segments import split_ramps
 from ligfit.properties import analyze_curve
-from ligfit.properties.segments import split_ramps
 
 # An identifiable De Vita-Slaughter parameter set (fibres recruit within the tested range);
 # the published set is not separately identifiable (SPEC §4).

@@ -27,6 +27,7 @@ from ligfit.core.settings import (
     ValidationSettings,
     layered,
 )
+from ligfit.predict import predict
 
 from .tiny_study import write_tiny_study
 
@@ -130,7 +131,7 @@ def test_defaults_are_declared_once_in_the_records():
     assert ANALYZE_FIT_DEFAULTS.intervals_for(4) == "profile"
     assert ANALYZE_FIT_DEFAULTS.intervals_for(7) == "asymptotic"
     # the manifest schema is the records' fields (plus the overrides file of [analysis])
-    from ligfit.io.study import _MANIFEST_KEYS
+    from ligfit.io.manifest import _MANIFEST_KEYS
 
     for section, cls in SECTIONS.items():
         keys = set(_MANIFEST_KEYS[section]) - {"overrides"}
@@ -288,7 +289,7 @@ def test_a_fit_json_written_before_the_settings_layer_still_loads_and_predicts(t
     from ligfit import DeVitaSlaughter
 
     ref = DeVitaSlaughter(**{k: v["value"] for k, v in raw["parameters"].items()})
-    sim = res.predict(0.01, 0.2, area_mm2=50.0, length_mm=30.0)
+    sim = predict(res, 0.01, 0.2, area_mm2=50.0, length_mm=30.0)
     assert np.allclose(sim.force_N, ref.force_N(sim.elongation_mm, sim.log_strain_rate_per_s,
                                                 area_mm2=50.0, length_mm=30.0), rtol=1e-12)
     # the same fit today writes every key the old file has, plus the effective options

@@ -49,7 +49,7 @@ def test_every_public_name_is_importable_and_lazy() -> None:
             "names = [n for n in ligfit.__all__ if getattr(ligfit, n) is None]\n"
             "from ligfit import DeVitaSlaughter, fit, simulate\n"
             "import ligfit.models.loading as s\n"
-            "assert s is simulate and callable(simulate), s\n"
+            "assert s.simulate is simulate and callable(simulate), s\n"
             "print(names, 'numpy' in sys.modules)\n")
     r = _run(code)
     assert r.returncode == 0, r.stderr
@@ -77,7 +77,7 @@ def test_single_blas_thread_limits_and_restores() -> None:
 
 
 def test_cli_model_names_are_the_registered_models() -> None:
-    from ligfit.cli import MODEL_NAMES
+    from ligfit.core.constants import MODEL_NAMES
     from ligfit.models import REGISTRY
 
     assert sorted(MODEL_NAMES) == sorted(REGISTRY)

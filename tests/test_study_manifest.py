@@ -12,7 +12,7 @@ import pytest
 
 import ligfit
 from ligfit.core.errors import LigfitError
-from ligfit.predict.prediction import STRAIN_TOLERANCE
+from ligfit.predict.extrapolation import STRAIN_TOLERANCE
 
 from .conftest import FIXTURES, fixture_curve, run_cli
 

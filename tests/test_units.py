@@ -8,7 +8,7 @@ import pytest
 
 from ligfit.core.errors import UnitError
 from ligfit.io import units as U  # noqa: N812
-from ligfit.io.readers import split_name_unit
+from ligfit.io.channels import split_name_unit
 
 ALL = [(q, u) for q, table in U._FACTORS.items() for u in table if u] + \
       [(q, u) for q, table in U._CASED.items() for u, v in table.items() if v == v]

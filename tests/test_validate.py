@@ -11,6 +11,7 @@ import pytest
 import ligfit
 from ligfit.cli import main
 from ligfit.datasets.synthetic import single_ramp_record, write_study
+from ligfit.predict import validate_study
 
 TRUE = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=150.0, eta_MPa_s=50.0)
 START = dict(alpha=0.1, beta=2.0, K_MPa=100.0, eta_MPa_s=30.0)
@@ -40,7 +41,7 @@ def studies(tmp_path_factory):
 def test_right_model_predicts_new_specimens_at_new_rates(studies):
     _, train, new, _ = studies
     r = ligfit.fit(train, initial=START, max_strain=0.2)
-    v = r.validate(new)
+    v = validate_study(r, new)
     assert len(v.table) == 6
     assert (v.table["nrmse"] <= 0.02).all(), v.table[["specimen", "nrmse"]]
     assert not v.table["extrapolated"].any()
@@ -54,7 +55,7 @@ def test_right_model_predicts_new_specimens_at_new_rates(studies):
 def test_fit_without_viscosity_shows_a_rate_dependent_error(studies):
     _, train, new, _ = studies
     wrong = ligfit.fit(train, initial=START, max_strain=0.2, fixed={"eta_MPa_s": 0.0})
-    v = wrong.validate(new)
+    v = validate_study(wrong, new)
     assert v.table["nrmse"].max() > 0.02
     b = v.per_rate.set_index("strain_rate_per_s")["bias_fraction"]
     # without viscosity the prediction is relatively too low at the fast rate
@@ -82,7 +83,7 @@ def test_validate_flags_extrapolated_rates(studies, tmp_path):
     slow = [c for c in ligfit.fitting.prepare_curves(train, max_strain=0.2)
             if c.strain_rate_per_s < 0.1]
     r = ligfit.fit(slow, initial=START, max_strain=0.2)
-    v = r.validate(new)
+    v = validate_study(r, new)
     assert v.table.set_index("specimen")["extrapolated"].to_dict() == {
         s: s.startswith("SYN-0.1-") for s in v.table["specimen"]}
     assert "extrapolation" in v.verdict.lower()
@@ -117,7 +118,7 @@ def test_a_missing_validation_study_is_refused_at_load(studies):
 
 
 def test_rate_dependence_needs_a_bias_difference_beyond_the_curves_scatter():
-    from ligfit.fitting.independent import _rate_dependent
+    from ligfit.predict.validation import _rate_dependent
 
     def table(se):
         return pd.DataFrame({"strain_rate_per_s": [0.03, 0.1], "bias_fraction": [0.0, 0.08],
@@ -141,7 +142,7 @@ def test_the_force_error_at_the_default_cut_off_strain_is_reported(studies, tmp_
                                            length_mm=float(rng.uniform(28, 34)), area_mm2=60.0,
                                            sample_hz=200.0, noise_N=0.5, seed=k)}
              for k in range(2)]
-    v = r.validate(ligfit.load_study(write_study(tmp_path, specs, "long curves")),
+    v = validate_study(r, ligfit.load_study(write_study(tmp_path, specs, "long curves")),
                    max_strain=0.3)
     at = v.table["force_error_N_at_strain_0.3"]
     assert at.notna().all()

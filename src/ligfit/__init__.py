@@ -11,8 +11,6 @@ without loading pandas, scipy's optimisers or matplotlib. ``from ligfit import f
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 from ._version import __version__
@@ -22,14 +20,16 @@ _PUBLIC = {
     ".fitting": ("FitResult", "average_curves", "fit"),
     ".io": ("Curve", "Specimen", "Study", "load_study", "read_curve"),
     ".models": ("QLV", "Blankevoort", "DeVitaSlaughter", "Exponential", "QLVFung", "get_model"),
-    ".properties": ("AnalysisSettings", "CurveAnalysis", "analyze_curve", "properties_table"),
+    ".core.settings": ("AnalysisSettings",),
+    ".properties": ("CurveAnalysis", "analyze_curve", "properties_table"),
     ".models.loading": ("ConstantCrosshead", "ConstantLogRate", "LandingPulse", "Measured",
-                  "Simulation", "simulate"),
+                        "Simulation", "simulate"),
     ".core.threads": ("single_blas_thread",),
 }
 _WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from .core.settings import AnalysisSettings
     from .core.threads import single_blas_thread
     from .fitting import FitResult, average_curves, fit
     from .io import Curve, Specimen, Study, load_study, read_curve
@@ -42,7 +42,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         Simulation,
         simulate,
     )
-    from .properties import AnalysisSettings, CurveAnalysis, analyze_curve, properties_table
+    from .properties import CurveAnalysis, analyze_curve, properties_table
 
 
 #: subpackages reachable as attributes of ``ligfit`` (imported on first use)
@@ -64,20 +64,6 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_WHERE))
-
-
-class _Package(types.ModuleType):
-    """Keeps a public function whose name is also a submodule's (``ligfit.models.loading``): the
-    import system's ``setattr(ligfit, "simulate", <module>)`` is ignored, as the eager
-    ``from .simulate import simulate`` used to overwrite it."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _WHERE and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 __all__ = ["QLV", "AnalysisSettings", "Blankevoort", "ConstantCrosshead", "ConstantLogRate",

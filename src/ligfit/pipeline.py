@@ -40,11 +40,11 @@ from .fitting.validation import comparison_rows, comparison_table, distinct_rate
 from .io.study import SpecimenProblemError, Study, load_study
 from .models import get_model
 from .predict.prediction import default_prediction_rates, prediction_table
+from .predict.validation import validate_study
+from .properties.curve_analysis import PROPERTY_COLUMNS, CurveAnalysis
+from .properties.points import NoFailureDropWarning
 from .properties.protocols import cycles_table
 from .properties.table import (
-    PROPERTY_COLUMNS,
-    CurveAnalysis,
-    NoFailureDropWarning,
     analysis_notes,
     analyze_specimen,
     analyze_study,
@@ -59,10 +59,6 @@ from .stats.groups import (
     rupture_sites,
 )
 from .stats.repeated import ramp_table, repeats_message, study_repeated
-from .stats.step import StatsOutput as StatsOutput
-from .stats.step import read_table as read_table
-from .stats.step import run_stats as run_stats
-from .stats.step import stats_table as stats_table
 
 #: no longer the default (issue 28): the study's rates, their midpoints and a decade above
 #: (:func:`ligfit.predict.prediction.default_prediction_rates`); kept for callers that import it
@@ -93,7 +89,7 @@ class AnalysisOutput:
     comparison: pd.DataFrame
     prediction_rates: tuple[float, ...]
     literature: pd.DataFrame | None = None
-    validation: Any = None  # ligfit.fitting.independent.ValidationResult, with [study] validation
+    validation: Any = None  # ligfit.predict.validation.ValidationResult, with [study] validation
     band: float | None = None  # prediction band fraction of a population fit ([fit] population)
     #: fit notes for the report: leave-one-rate-out verdict, prediction extrapolation warnings
     fit_notes: tuple[str, ...] = ()
@@ -424,7 +420,7 @@ def _independent_validation(st: Study, res: FitResult, progress: bool, say: Say)
     without)."""
     if not st.validation:
         return None
-    validation = res.validate(load_study(st.validation, progress=progress))
+    validation = validate_study(res, load_study(st.validation, progress=progress))
     say(f"validated on {len(validation.table)} independent curves ({st.validation})")
     return validation
 

@@ -15,14 +15,13 @@ import sys
 import warnings
 from typing import Any
 
-from ..core.constants import MODEL_NAMES
 from ..core.errors import LigfitError
 from ..core.neutral import escaped_terminal, terminal_line
 from . import common
 from .common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, _refuse_out_on_input
 from .parser import build_parser
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "MODEL_NAMES", "build_parser", "entry",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "build_parser", "entry",
            "main"]
 
 

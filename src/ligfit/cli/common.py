@@ -44,7 +44,7 @@ def _command(a: argparse.Namespace) -> list[str]:
 def _load(a: argparse.Namespace, path: Any) -> Any:
     """The study with the run's ``--overrides`` and ``--exclude`` applied (in that order)."""
     from ..io import load_study
-    from ..io.study import parse_exclude_option
+    from ..io.sheet import parse_exclude_option
 
     # analyze reads every specimen before reporting a problem (--keep-going: the rest go on)
     st = load_study(path, progress=not getattr(a, "quiet", False),

@@ -29,13 +29,13 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.docs": {m: _CLI for m in (
         "ligfit.docs",)},
     "ligfit.cli.commands.export": {m: _CLI for m in (
-        "ligfit.export.opensim", "ligfit.fitting")},
+        "ligfit.export.opensim", "ligfit.fitting", "ligfit.predict.extrapolation")},
     "ligfit.cli.commands.fit": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.models", "ligfit.properties.table")},
+        "ligfit.fitting", "ligfit.models", "ligfit.properties.table", "ligfit.report.text")},
     "ligfit.cli.commands.inspect": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.inspection")},
     "ligfit.cli.commands.plan": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.io", "ligfit.predict.plan")},
+        "ligfit.fitting", "ligfit.io", "ligfit.predict.extrapolation", "ligfit.predict.plan")},
     "ligfit.cli.commands.predict": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.io.write", "ligfit.predict.prediction")},
     "ligfit.cli.commands.properties": {m: _CLI for m in (
@@ -45,10 +45,11 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.stats": {m: _CLI for m in (
         "ligfit.output.tables", "ligfit.output.write", "ligfit.stats.step")},
     "ligfit.cli.commands.validate": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
+        "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write",
+        "ligfit.predict.validation")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.study", "ligfit.pipeline", "ligfit.predict.prediction",
-        "ligfit.properties.table", "ligfit.stats.groups")},
+        "ligfit.io", "ligfit.io.sheet", "ligfit.io.study", "ligfit.pipeline",
+        "ligfit.predict.prediction", "ligfit.properties.table", "ligfit.stats.groups")},
     "ligfit.core.neutral": {"pandas.api.types": _CLI + " (ligfit.core.neutral is one of its "
                                                          "imports)"},
     "ligfit.output.figures.style": {m: _MPL for m in (
@@ -75,7 +76,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.properties.table": {"tqdm": _OPTIONAL},
     "ligfit.properties.linear_region": {"scipy.ndimage": _SCIPY},
     "ligfit.stats.groups": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
-    "ligfit.properties.derivative": {"scipy.signal": _SCIPY},
+    "ligfit.core.derivative": {"scipy.signal": _SCIPY},
     "ligfit.io.protocol": {"scipy.signal": _SCIPY},
     "ligfit.models.qlv": {"scipy.special": _SCIPY},
     "ligfit.datasets.demo": {"scipy.optimize": _SCIPY},

@@ -27,7 +27,8 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from ..properties.table import AnalysisSettings, analyze_curve
+from ..core.settings import AnalysisSettings
+from ..properties.curve_analysis import analyze_curve
 
 CROSSHEAD_MM_PER_S = {0.003: 0.083, 0.03: 0.83, 0.3: 8.33}
 SAMPLE_HZ = 100.0

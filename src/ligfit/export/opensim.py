@@ -28,6 +28,8 @@ from ..core.errors import LigfitError
 from ..io.write import atomic_write_text
 from ..models import Blankevoort
 from ..models.loading import ConstantCrosshead, simulate
+from ..predict.band import population_band
+from ..predict.extrapolation import extrapolation_notes
 
 
 def _opensim() -> Any:
@@ -229,7 +231,7 @@ def build_model(result: Any, *, strain_rate_per_s: float, area_mm2: float, lengt
     if reference_force_N is not None:
         info["reference_force_N"] = float(reference_force_N)
     if band is not None:
-        xb, lo, hi = result.band(band, strain_rate_per_s, max_strain, area_mm2=area_mm2,
+        xb, lo, hi = population_band(result, band, strain_rate_per_s, max_strain, area_mm2=area_mm2,
                                  length_mm=length_mm, n=n_points)
         for tag, Fb in (("low", lo), ("high", hi)):
             peak = float(np.max(Fb))
@@ -292,8 +294,8 @@ def export_opensim(result: Any, out: str | Path, *, strain_rate_per_s: float, ar
         else:
             model.printToXML(str(tmp))
         text = tmp.read_text(encoding="utf-8")
-    notes = result.extrapolation(strain_rate_per_s, max_strain) \
-        if hasattr(result, "extrapolation") else []
+    notes = extrapolation_notes(result, strain_rate_per_s, max_strain) \
+        if hasattr(result, "settings") else []  # a bare model knows no fitted range
     info["extrapolated"] = bool(notes)
     info["warnings"] = notes
     extra = "; extrapolated: true (" + "; ".join(notes) + ")" if notes else ""

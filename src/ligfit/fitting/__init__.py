@@ -20,15 +20,13 @@ from __future__ import annotations
 from .conditions import BootstrapRecord, FitConditions
 from .core import check_settings, fit, fit_per_specimen, fit_study
 from .curves import FitCurve, average_curves, paper_curves, parse_origin, prepare_curves
-from .independent import ValidationResult, validate_study
-from .population import fit_population, population_band
-from .result import FitParameter, FitResult, format_relative
+from .population import fit_population
+from .result import FitParameter, FitResult
 from .uncertainty import CORRELATION_WARN, domain_interval, interval
 from .validation import compare_models, fit_per_group, leave_one_rate_out, loro_verdict
 
 __all__ = ["CORRELATION_WARN", "BootstrapRecord", "FitConditions", "FitCurve", "FitParameter",
-           "FitResult", "average_curves",
-           "check_settings", "compare_models", "domain_interval", "fit", "fit_per_group",
-           "format_relative", "interval", "leave_one_rate_out", "loro_verdict", "paper_curves",
-           "parse_origin", "prepare_curves", "ValidationResult", "validate_study",
-           "fit_per_specimen", "fit_study", "fit_population", "population_band"]
+           "FitResult", "average_curves", "check_settings", "compare_models", "domain_interval",
+           "fit", "fit_per_group", "fit_per_specimen", "fit_population", "fit_study",
+           "interval", "leave_one_rate_out", "loro_verdict", "paper_curves", "parse_origin",
+           "prepare_curves"]

@@ -30,14 +30,14 @@ from ..core.settings import FitSettings
 from ..core.threads import single_blas_thread
 from ..io.study import Study
 from ..models.base import Model, get_model
-from ..properties.table import CurveAnalysis
+from ..properties.curve_analysis import CurveAnalysis
 from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC
 from .curves import FitCurve
 from .population import fit_population
 from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
-from .problem import _goodness, _Problem
+from .problem import _Problem, goodness_of_fit
 from .result import FitParameter, FitResult
 from .summary import (
     Estimate,
@@ -49,7 +49,6 @@ from .summary import (
     information_criteria,
     parameter_estimates,
 )
-from .summary import strain_reached_by_rate as strain_reached_by_rate
 from .uncertainty import _projected_sub_fit, profile_intervals
 
 INTERVAL_METHODS = ("asymptotic", "profile")
@@ -277,7 +276,7 @@ def _summarise(prep: PreparedFit, sol: Any, opts: FitOptions) -> FitResult:
     aic, bic = information_criteria(est)
     return FitResult(model=est.model, parameters=params,
                      correlation=correlation(est, prep.free),
-                     goodness=_goodness(prep.prob.F, est.yhat), curves=rows,
+                     goodness=goodness_of_fit(prep.prob.F, est.yhat), curves=rows,
                      settings=conditions(prep, opts), success=bool(sol.success),
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=est.cond, warnings=warn, combinations=combos,

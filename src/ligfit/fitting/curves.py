@@ -29,10 +29,10 @@ import pandas as pd
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import FitError
 from ..core.settings import Origin
+from ..io.segments import protocol_of, specimen_ramps
 from ..io.study import Study
 from ..models.loading import smooth_derivative
-from ..properties.segments import protocol_of, specimen_ramps
-from ..properties.table import CurveAnalysis
+from ..properties.curve_analysis import CurveAnalysis
 
 
 @dataclass(frozen=True)

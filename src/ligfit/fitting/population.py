@@ -37,12 +37,11 @@ from scipy.optimize import least_squares
 from ..core.formats import interval_text, number_text
 from ..core.threads import single_blas_thread
 from ..models.base import Parameter
-from ..predict.band import MAX_BAND_RATIO, band_caveats, population_band
 from ..stats.distributions import chi2_ppf, t_ppf
 from .curves import FitCurve
 from .design import at_bound, design_of
 from .population_problem import PopulationProblem, population_problem
-from .problem import _goodness
+from .problem import goodness_of_fit
 from .record import FitRecord
 
 SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
@@ -108,7 +107,7 @@ def fit_population(base: FitRecord, curves: Sequence[FitCurve], *,
     median_vals = {n: pop["parameters"][n]["median"] for n in prob.scale}
     return dict(model=cls(**common, **median_vals), parameters=params,
                 correlation=_correlation(sh_cov, prob.shared),
-                goodness=_goodness(prob.F, yhat), curves=_curve_rows(prob, yhat),
+                goodness=goodness_of_fit(prob.F, yhat), curves=_curve_rows(prob, yhat),
                 settings=base.settings.replace(population=True),
                 success=bool(sol.success), message=str(sol.message), nfev=int(sol.nfev),
                 aic=aic, bic=bic, warnings=warn, data=list(curves), population=pop,
@@ -213,7 +212,7 @@ def _curve_rows(prob: PopulationProblem, yhat: np.ndarray) -> list[dict[str, Any
     """Goodness of every curve under its specimen's model (``yhat``: stacked force, N)."""
     rows = prob.rows
     return [{"specimen": c.specimen, "group": c.group, "strain_rate_per_s": c.strain_rate_per_s,
-             **_goodness(c.force_N, yhat[rows[i]:rows[i + 1]]),
+             **goodness_of_fit(c.force_N, yhat[rows[i]:rows[i + 1]]),
              "rate_definition": c.rate_definition} for i, c in enumerate(prob.curves)]
 
 
@@ -245,7 +244,7 @@ def _specimen_rows(prob: PopulationProblem, sc: np.ndarray, cov: np.ndarray, yha
         specimens.append({"specimen": sid, "group": curves[mine[0]].group,
                           "strain_rates_per_s": sorted({float(curves[i].strain_rate_per_s)
                                                         for i in mine}),
-                          "n_curves": len(mine), "parameters": est, **_goodness(yi, pi)})
+                          "n_curves": len(mine), "parameters": est, **goodness_of_fit(yi, pi)})
     return specimens
 
 
@@ -481,5 +480,5 @@ def population_report(result: FitRecord) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["MAX_BAND_RATIO", "METHOD", "SCALE_PARAMETERS", "band_caveats", "fit_population",
-           "per_specimen_table", "population_band", "population_report"]
+__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population", "per_specimen_table",
+           "population_report"]

@@ -17,7 +17,7 @@ import numpy as np
 from ..core.errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
-from ..properties.table import CurveAnalysis
+from ..properties.curve_analysis import CurveAnalysis
 from ..stats.distributions import latin_hypercube
 from .bootstrap import resampling_cells
 from .curves import (

@@ -233,7 +233,7 @@ class _Problem:
         return J * scale
 
 
-def _goodness(y: np.ndarray, yhat: np.ndarray) -> dict[str, float]:
+def goodness_of_fit(y: np.ndarray, yhat: np.ndarray) -> dict[str, float]:
     """R², RMSE (N), NRMSE (RMSE / force range) and n on exactly the samples given."""
     res = yhat - y
     rmse = float(np.sqrt(np.mean(res**2))) if len(y) else float("nan")

@@ -11,12 +11,11 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from ..models.base import Model
-from ..models.loading import Simulation
 from .conditions import FitConditions
 
 
 class FitRecord(Protocol):
-    """The fields and prediction methods of a fit result that other fitting modules read."""
+    """The fields of a fit result that the stages after fitting read."""
 
     @property
     def model(self) -> Model: ...
@@ -65,15 +64,3 @@ class FitRecord(Protocol):
 
     @property
     def bic(self) -> float: ...
-
-    def extrapolation(self, strain_rate_per_s: float | None = None,
-                      max_strain: float | None = None) -> list[str]: ...
-
-    def loading(self, strain_rate_per_s: float | None, max_strain: float, *,
-                area_mm2: float | None = None, length_mm: float | None = None,
-                protocol: Any = None, n: int = 301, what: str = "predict"
-                ) -> tuple[float, float, Any]: ...
-
-    def predict(self, strain_rate_per_s: float | None = None, max_strain: float = ..., *,
-                area_mm2: float | None = None, length_mm: float | None = None,
-                protocol: Any = None, n: int = 301) -> Simulation: ...

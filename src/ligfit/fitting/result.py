@@ -14,18 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from ..core.constants import DEFAULT_MAX_STRAIN
-from ..core.formats import format_relative
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..models.base import Model, get_model
-from ..models.loading import Simulation
-from ..predict import forecast
-from ..predict.prediction import extrapolation
-from ..report.text import fit_report
 from .conditions import FitConditions
 from .curves import FitCurve
-from .independent import validate_study
-from .population import population_band
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 #: (:data:`ligfit.predict.prediction.RATE_FACTOR`, the one rule)
@@ -155,45 +147,6 @@ class FitResult:
     def values(self) -> dict[str, float]:
         return self.model.values()
 
-    # --- prediction --------------------------------------------------------------
-    def extrapolation(self, strain_rate_per_s: float | None = None,
-                      max_strain: float | None = None) -> list[str]:
-        """Why a prediction at this rate (1/s) and strain would be an extrapolation (or []):
-        the one rule of :mod:`ligfit.predict.prediction` (a rate more than a factor 2 outside the
-        fitted rates; a strain beyond the largest measured at the nearest fitted rate)."""
-        return extrapolation(self, strain_rate_per_s, max_strain).notes
-
-    def loading(self, strain_rate_per_s: float | None, max_strain: float, *,
-                area_mm2: float | None = None, length_mm: float | None = None,
-                protocol: Any = None, n: int = 301, what: str = "predict"
-                ) -> tuple[float, float, Any]:
-        """Area (mm²), length (mm) and loading protocol of a prediction
-        (:func:`ligfit.predict.forecast.loading`)."""
-        return forecast.loading(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
-                                length_mm=length_mm, protocol=protocol, n=n, what=what)
-
-    def predict(self, strain_rate_per_s: float | None = None,
-                max_strain: float = DEFAULT_MAX_STRAIN, *,
-                area_mm2: float | None = None, length_mm: float | None = None,
-                protocol: Any = None, n: int = 301) -> Simulation:
-        """Force-elongation at a nominal rate (constant crosshead speed) or any protocol
-        (:func:`ligfit.predict.forecast.predict`: area and length default to the fit's
-        reference geometry; an extrapolation warns and sets ``meta["extrapolated"]``)."""
-        return forecast.predict(self, strain_rate_per_s, max_strain, area_mm2=area_mm2,
-                                length_mm=length_mm, protocol=protocol, n=n)
-
-    def band(self, fraction: float = 0.9, strain_rate_per_s: float | None = None,
-             max_strain: float = DEFAULT_MAX_STRAIN, **kwargs: Any) -> tuple[Any, Any, Any]:
-        """(elongation_mm, force_low_N, force_high_N): the band holding ``fraction`` of new
-        specimens (population fits only); see :func:`ligfit.fitting.population_band`."""
-        return population_band(self, fraction, strain_rate_per_s=strain_rate_per_s,
-                               max_strain=max_strain, **kwargs)
-
-    def validate(self, study: Any, **kwargs: Any) -> Any:
-        """Predict every curve of an independent study and compare (see
-        :func:`ligfit.fitting.validate_study`)."""
-        return validate_study(self, study, **kwargs)
-
     # --- output ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         return {"model": self.model.name,
@@ -251,13 +204,9 @@ class FitResult:
                    population=dict(d.get("population") or {}),
                    specimens=list(d.get("specimens") or []))
 
-    def report(self) -> str:
-        """A plain-text fit report (:func:`ligfit.report.text.fit_report`)."""
-        return fit_report(self)
-
 
 def _version() -> str:
     return __version__
 
 
-__all__ = ["FitParameter", "FitResult", "format_relative"]
+__all__ = ["FitParameter", "FitResult"]

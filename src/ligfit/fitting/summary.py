@@ -20,12 +20,12 @@ from ..models.base import Model, Parameter
 from ..stats.distributions import t_ppf
 from .conditions import FitConditions
 from .curves import FitCurve, parse_origin
-from .design import design_of
+from .design import at_bound, design_of
 from .identifiability import identifiability
 from .prepare import FitOptions, PreparedFit
-from .problem import _goodness, _Problem
+from .problem import _Problem, goodness_of_fit
 from .result import FitParameter
-from .uncertainty import MAX_SLACK_FRACTION, at_bound, covariance, domain_interval, interval_scale
+from .uncertainty import MAX_SLACK_FRACTION, covariance, domain_interval, interval_scale
 
 
 @dataclass(frozen=True)
@@ -160,7 +160,7 @@ def curve_rows(prep: PreparedFit, est: Estimate, theta: np.ndarray, origin: str
     rows, warn = [], []
     for i, (c, a, b) in enumerate(zip(prep.curves, prob.bounds_idx[:-1], prob.bounds_idx[1:],
                                       strict=True)):
-        g = _goodness(prob.F[a:b], est.yhat[a:b])
+        g = goodness_of_fit(prob.F[a:b], est.yhat[a:b])
         row: dict[str, Any] = {"specimen": c.specimen, "group": c.group,
                                "strain_rate_per_s": c.strain_rate_per_s, **g,
                                "rate_definition": c.rate_definition,

@@ -30,8 +30,7 @@ from ..core.errors import LigfitError
 from ..models.base import Model, Parameter
 from ..stats.distributions import t_ppf
 from .curves import FitCurve
-from .design import AT_BOUND_RELATIVE, at_bound
-from .identifiability import DETERMINED_RELATIVE_SE, DIRECTION_LOADING, identifiability
+from .design import AT_BOUND_RELATIVE
 from .problem import _Problem
 
 CORRELATION_WARN = 0.95
@@ -40,10 +39,8 @@ UNDETERMINED_FACTOR = 1000.0
 #: slack of ``origin='fit'`` is bounded by this fraction of the curve's elongation range
 MAX_SLACK_FRACTION = 0.5
 
-__all__ = ["CORRELATION_WARN", "DETERMINED_RELATIVE_SE", "DIRECTION_LOADING",
-           "MAX_SLACK_FRACTION", "UNDETERMINED_FACTOR", "WALK_OVERSHOOT", "at_bound",
-           "covariance", "domain_interval", "identifiability", "interval", "interval_scale",
-           "profile_intervals"]
+__all__ = ["CORRELATION_WARN", "MAX_SLACK_FRACTION", "UNDETERMINED_FACTOR", "WALK_OVERSHOOT",
+           "covariance", "domain_interval", "interval", "interval_scale", "profile_intervals"]
 
 
 def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> list[float]:

@@ -12,11 +12,11 @@ import pandas as pd
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..io.study import Study
 from ..models.base import REGISTRY
-from ..properties.table import CurveAnalysis
+from ..properties.curve_analysis import CurveAnalysis
 from .core import fit
 from .curves import FitCurve, paper_curves, prepare_curves
 from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL, design_of
-from .problem import _goodness
+from .problem import goodness_of_fit
 from .result import FitResult
 
 #: a held-out rate whose NRMSE (RMSE / force range) exceeds this is "not predicted"
@@ -89,7 +89,7 @@ def _held_out_row(r: FitResult, test: Sequence[FitCurve], group: str) -> dict[st
     yhat = np.concatenate([c.area_mm2 * r.model.stress_along_MPa(c.time_s, c.log_strain,
                                                                  c.log_strain_rate_per_s)
                            for c in test])
-    gd = _goodness(y, yhat)
+    gd = goodness_of_fit(y, yhat)
     return {"model": r.model.name, "held_out_group": group,
             "held_out_rate_per_s": float(np.mean([c.strain_rate_per_s for c in test])),
             "n_curves": len(test),

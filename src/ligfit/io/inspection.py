@@ -12,11 +12,14 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import LigfitError
-from ..properties.segments import Ramp, split_ramps
+from .channels import ChannelInfo
 from .curve import Curve, apply_sign, curve_from_raw, sign_decisions
+from .layouts import READERS
 from .manifest import read_manifest
 from .protocol import Protocol, detect_protocol
-from .readers import READERS, ChannelInfo, RawCurve, read_curve
+from .raw import RawCurve
+from .readers import read_curve
+from .segments import Ramp, split_ramps
 from .write import write_csv_atomic
 
 _DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'",
@@ -41,7 +44,7 @@ class Inspection:
     auto_sign : list of str
         What ``sign = "auto"`` would flip.
     ramps : tuple of Ramp
-        The loading ramps :func:`ligfit.properties.segments.split_ramps` finds in a record with more
+        The loading ramps :func:`ligfit.io.segments.split_ramps` finds in a record with more
         than one load-unload cycle (empty for a single ramp or without a time channel).
     """
 

@@ -35,25 +35,20 @@ from . import guard
 from . import units as U  # noqa: N812
 from .canonical import read_canonical
 from .channels import (
-    CHANNELS,
-    COMMAND,
-    EXTENSOMETER,
     QUANTITY,
     ChannelInfo,
     channel_of,
     identify,
-    quantity_key,
     roles_from_units,
     split_name_unit,
 )
-from .layouts import READERS, Reader, detect_reader, detect_reader_why, get_reader, head_lines
+from .decoding import decode_detected, mojibake_hint
+from .layouts import READERS, Reader, detect_reader_why, get_reader
 from .raw import RawCurve, finite_range
 from .tdms import TDMS_MAGIC, read_tdms_table
-from .text import Table, decode_detected, find_table, mojibake_hint
+from .text import Table, find_table
 
-__all__ = ["CHANNELS", "COMMAND", "EXTENSOMETER", "QUANTITY", "READERS", "ChannelInfo",
-           "RawCurve", "Reader", "channel_of", "detect_reader", "detect_reader_why",
-           "get_reader", "head_lines", "quantity_key", "read_curve", "split_name_unit"]
+__all__ = ["read_curve"]
 
 _EXAMPLES = {"force": '"Load"', "elongation": '"Extension"', "strain": '"Strain"'}
 

@@ -20,7 +20,8 @@ import numpy as np
 from ..core.errors import InputFileError
 from ..core.settings import ImportSettings
 from .curve import Curve, curve_from_raw
-from .readers import RawCurve, read_curve
+from .raw import RawCurve
+from .readers import read_curve
 from .sheet import (
     KNOWN_COLUMNS,
     SHEET_RATE_UNITS,

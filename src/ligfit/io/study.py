@@ -30,45 +30,26 @@ from ..core.settings import (
     StudySettings,
 )
 from . import guard
-from .curve import MIN_POINTS, SIGNS, Curve, apply_sign, curve_from_raw, sign_decisions
-from .manifest import _MANIFEST_KEYS, read_manifest, report_options, validation_path
+from .manifest import read_manifest, report_options, validation_path
 from .sheet import (
-    COLUMN_UNITS,
-    FROM_EXPORT,
-    KEEP_VALUES,
-    KNOWN_COLUMNS,
-    NUMERIC,
-    OVERRIDE_COLUMNS,
     REQUIRED,
-    SHEET_RATE_UNITS,
     exclusion_reason,
     id_key,
     missing_group,
-    parse_exclude_option,
     read_overrides,
     read_sheet,
     refuse_duplicate_ids,
     sheet_number,
 )
 from .specimen import (
-    AGREEMENT,
-    PROTOCOLS,
-    SPEED_FACTOR,
     RowFlags,
     Specimen,
-    marked_synthetic,
     resolve_geometry,
     specimen_from_row,
     unreadable,
 )
 
-__all__ = ["AGREEMENT", "COLUMN_UNITS", "FROM_EXPORT", "KEEP_VALUES", "KNOWN_COLUMNS",
-           "MIN_POINTS", "NUMERIC", "OVERRIDE_COLUMNS", "PROTOCOLS", "REQUIRED",
-           "SHEET_RATE_UNITS", "SIGNS", "SPEED_FACTOR", "Curve", "Specimen",
-           "SpecimenProblemError", "Study", "apply_sign", "curve_from_raw", "exclusion_reason",
-           "id_key", "load_study", "marked_synthetic", "missing_group", "parse_exclude_option",
-           "read_manifest", "read_overrides", "read_sheet", "refuse_duplicate_ids",
-           "resolve_geometry", "sheet_number", "sign_decisions", "_MANIFEST_KEYS"]
+__all__ = ["SpecimenProblemError", "Study", "load_study"]
 
 #: the old private names (kept: tests and older code import them from here)
 _read_manifest = read_manifest

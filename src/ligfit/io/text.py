@@ -28,12 +28,7 @@ import numpy as np
 
 from ..core.errors import InputFileError
 from .decoding import (
-    CJK_WORDS,
     CONTROL,
-    LEGACY_ENCODINGS,
-    decode,
-    decode_detected,
-    mojibake_hint,
 )
 from .tokens import (
     MISSING,
@@ -45,14 +40,12 @@ from .tokens import (
     parse_block,
     row_regex,
     split_rows,
-    to_float,
     trim,
 )
 from .units import is_unit
 
-__all__ = ["CJK_WORDS", "COMPARABLE_BLOCK_FRACTION", "COMPARABLE_BLOCK_ROWS", "DELIMITERS",
-           "LEGACY_ENCODINGS", "SIDE_ROWS", "Table", "decode", "decode_detected",
-           "detect_decimal", "find_table", "is_unit_row", "mojibake_hint", "to_float"]
+__all__ = ["COMPARABLE_BLOCK_FRACTION", "COMPARABLE_BLOCK_ROWS", "DELIMITERS", "SIDE_ROWS", "Table",
+           "find_table"]
 
 DELIMITERS = ("\t", ";", ",", " ")
 

@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 
 from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.derivative import savgol_derivative
 from ..core.errors import LigfitError
-from ..properties.derivative import savgol_derivative
 from .base import Model
 
 
@@ -98,7 +98,7 @@ def smooth_derivative(time_s: np.ndarray, y: np.ndarray, window_s: float | None 
     interpolated back.  The default window spans 5 % of the record (≥ 7 samples).
     Equal to ``scipy.signal.savgol_filter(deriv=1, mode="interp")`` (edges: one
     quadratic through the first/last window), computed in O(n) by
-    :func:`ligfit.properties.derivative.savgol_derivative`.  ``at``: only these samples'
+    :func:`ligfit.core.derivative.savgol_derivative`.  ``at``: only these samples'
     derivatives (indices, in this order), the same numbers to round-off.
     """
     t = np.asarray(time_s, float)

@@ -20,8 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from ..io.study import Specimen, Study
-from ..properties.table import CurveAnalysis, curve_notes
+from ..io.specimen import Specimen
+from ..io.study import Study
+from ..properties.curve_analysis import CurveAnalysis
+from ..properties.table import curve_notes
 from ..stats.groups import group_label
 from .report import environment
 

@@ -15,7 +15,7 @@ from ..io.write import csv_text
 def validation_files(validation: Any, model_name: str = "", figures: bool = True,
                      figure_formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
                      synthetic: bool = False) -> dict[str, bytes]:
-    """Rendered outputs of a :class:`ligfit.fitting.independent.ValidationResult`; the figure
+    """Rendered outputs of a :class:`ligfit.predict.validation.ValidationResult`; the figure
     in each of ``figure_formats`` (PNG only by default).  ``synthetic``: the fit or the
     validation study is SYNTHETIC (``"data": "SYNTHETIC"`` in the JSON, a mark on the
     figure)."""

@@ -38,6 +38,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..report.text import fit_report
+
 try:
     import fcntl
 except ImportError:  # pragma: no cover - not POSIX
@@ -58,7 +60,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..pipeline import AnalysisOutput
     from ..stats.step import StatsOutput
 
-__all__ = ["MANIFEST", "analysis_files", "read_manifest", "stats_files", "write_set"]
+__all__ = ["analysis_files", "stats_files", "write_set"]
 
 #: Prefix of a staging folder (inside an existing output folder; ``.NAME`` + it beside a new one).
 STAGING = ".ligfit-staging-"
@@ -145,7 +147,7 @@ def _fit_report_bytes(o: AnalysisOutput) -> bytes:
     """``fit_report.txt``: the fit's text report and the run's notes on validation and
     predictions."""
     notes = [n for n in getattr(o, "fit_notes", ()) if n]
-    text = o.fit.report() + ("\n[[Validation and predictions]]\n" + "\n".join(
+    text = fit_report(o.fit) + ("\n[[Validation and predictions]]\n" + "\n".join(
         f"    {n}" for n in notes) if notes else "")
     return (text + "\n").encode("utf-8")
 

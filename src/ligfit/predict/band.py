@@ -20,10 +20,13 @@ from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import BandWarning, ExtrapolationWarning, FitError, LigfitError
 from ..fitting.record import FitRecord
 from ..models.loading import simulate
+from .extrapolation import extrapolation_notes
+from .forecast import loading
 
 
-def population_band(result: FitRecord, fraction: float = 0.9, *,
-                    strain_rate_per_s: float | None = None, max_strain: float = DEFAULT_MAX_STRAIN,
+def population_band(result: FitRecord, fraction: float = 0.9,
+                    strain_rate_per_s: float | None = None,
+                    max_strain: float = DEFAULT_MAX_STRAIN, *,
                     area_mm2: float | None = None, length_mm: float | None = None,
                     protocol: Any = None, n: int = 301, draws: int = 1000,
                     seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -40,11 +43,11 @@ def population_band(result: FitRecord, fraction: float = 0.9, *,
                        "(ligfit fit --population) to predict a band")
     if not 0 < fraction < 1:
         raise LigfitError(f"band fraction must be in (0, 1); found {fraction}")
-    A, L, protocol = result.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
+    A, L, protocol = loading(result, strain_rate_per_s, max_strain, area_mm2=area_mm2,
                                     length_mm=length_mm, protocol=protocol, n=n,
                                     what="a band")
     # with a protocol of its own, max_strain is not the strain it reaches: rate only
-    if result.extrapolation(strain_rate_per_s, max_strain if protocol is None else None):
+    if extrapolation_notes(result, strain_rate_per_s, max_strain if protocol is None else None):
         # the median curve already warns; the band's spread is worse off: its log-normal
         # scale parameters multiply rate and strain effects no specimen was tested at
         warnings.warn("extrapolation: a population band outside the fitted rates or strains "

@@ -16,7 +16,7 @@ from ..core.errors import ExtrapolationWarning, LigfitError
 from ..fitting.noise import significant_drop
 from ..fitting.record import FitRecord
 from ..models.loading import ConstantCrosshead, Simulation, simulate
-from .prediction import extrapolation
+from .extrapolation import extrapolation
 
 
 def loading(result: FitRecord, strain_rate_per_s: float | None, max_strain: float, *,
@@ -48,7 +48,7 @@ def predict(result: FitRecord, strain_rate_per_s: float | None = None,
     sets ``meta["extrapolated"] = True``; ``meta["warnings"]`` lists every note
     (also a positive force that decreases with elongation along a ramp).
     """
-    A, L, protocol = result.loading(strain_rate_per_s, max_strain, area_mm2=area_mm2,
+    A, L, protocol = loading(result, strain_rate_per_s, max_strain, area_mm2=area_mm2,
                                   length_mm=length_mm, protocol=protocol, n=n)
     sim = simulate(result.model, protocol, area_mm2=A, length_mm=L)
     eng = sim.elongation_mm / L

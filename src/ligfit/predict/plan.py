@@ -43,7 +43,7 @@ import pandas as pd
 from ..core.errors import LigfitError
 from ..stats.distributions import chi2_sf, norm_sf
 from ..stats.groups import mwu_exact_p
-from ..stats.repeated import friedman_null_table, signed_rank_exact_p
+from ..stats.related import friedman_null_table, signed_rank_exact_p
 
 LINEAR_SCAN = 20  # n = 2..LINEAR_SCAN computed one by one, then doubling and bisection
 MAX_N = 500  # the largest n searched

@@ -10,19 +10,17 @@ test protocol: hysteresis, relaxation), ``curve_analysis`` (one curve's
 
 from __future__ import annotations
 
+from .curve_analysis import CurveAnalysis, analyze_curve
+from .points import NoFailureDropWarning
 from .table import (
-    FAILURE_COLUMNS,
-    AnalysisSettings,
-    CurveAnalysis,
-    NoFailureDropWarning,
-    analyze_curve,
-    analyze_specimen,
-    analyze_study,
-    properties_table,
-    specimen_warnings,
-    study_settings,
+           FAILURE_COLUMNS,
+           analyze_specimen,
+           analyze_study,
+           properties_table,
+           specimen_warnings,
+           study_settings,
 )
 
-__all__ = ["FAILURE_COLUMNS", "AnalysisSettings", "CurveAnalysis", "NoFailureDropWarning",
+__all__ = ["FAILURE_COLUMNS", "CurveAnalysis", "NoFailureDropWarning",
            "analyze_curve", "analyze_specimen", "analyze_study", "properties_table",
            "specimen_warnings", "study_settings"]

@@ -57,7 +57,6 @@ import numpy as np
 
 from ..core.settings import AnalysisSettings
 from .linear_region import linear_region, smoothed, yield_point
-from .points import NoFailureDropWarning as NoFailureDropWarning
 from .points import failure_point, load_bearing_zero
 
 PROPERTY_COLUMNS = (

@@ -1,6 +1,6 @@
 """The properties each test protocol defines (ligfit/docs/model.md, "Properties per protocol").
 
-A record's protocol (:func:`ligfit.properties.segments.record_protocol`: the sheet's ``protocol``
+A record's protocol (:func:`ligfit.io.segments.record_protocol`: the sheet's ``protocol``
 column, else detected) decides which columns of ``properties.csv`` are filled:
 
 ``failure`` (and the final ramp of ``ramps``)
@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 
 from ..io.protocol import cycle_tops
-from .segments import record_protocol
+from ..io.segments import record_protocol
 
 #: Fractions of the peak force between which the top-of-ramp stiffness is fitted.
 TOP_BAND = (0.8, 1.0)

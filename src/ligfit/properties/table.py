@@ -23,29 +23,17 @@ from ..core.progress import terminal
 
 # moved to ligfit.core.settings (every setting record lives there); re-exported for old imports
 from ..core.settings import AnalysisSettings
-from ..io.study import Specimen, Study
-from .curve_analysis import PROPERTY_COLUMNS as PROPERTY_COLUMNS
-from .curve_analysis import CurveAnalysis, analyze_curve
-from .curve_analysis import plausibility_warnings as plausibility_warnings
-from .linear_region import LinearRegion as LinearRegion
-from .linear_region import linear_region as linear_region
-from .linear_region import yield_point as yield_point
-from .points import CONSTANT_FORCE_FRACTION as CONSTANT_FORCE_FRACTION
-from .points import DROPOUT_SAMPLES as DROPOUT_SAMPLES
-from .points import HELD_FACTOR as HELD_FACTOR
-from .points import HELD_SAMPLES as HELD_SAMPLES
-from .points import TARE_OFFSET_FRACTION as TARE_OFFSET_FRACTION
-from .points import LoadBearingZero as LoadBearingZero
-from .points import NoFailureDropWarning
-from .points import failure_point as failure_point
-from .points import load_bearing_zero as load_bearing_zero
-from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
-from .segments import (
+from ..io.segments import (
     is_failure_test,
     protocol_of,
     record_protocol,
     specimen_ramps,
 )
+from ..io.specimen import Specimen
+from ..io.study import Study
+from .curve_analysis import CurveAnalysis, analyze_curve
+from .points import NoFailureDropWarning
+from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
 
 #: Properties of the failure point: not reported for relaxation or cyclic records.
 FAILURE_COLUMNS = ("failure_force_N", "failure_elongation_mm", "energy_to_failure_Nmm",
@@ -67,7 +55,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     """:func:`analyze_curve` for one specimen of a study.
 
     A ``ramps`` record (sheet column ``protocol``) is split into its ramps
-    (:func:`ligfit.properties.segments.split_ramps`) and analysed on the final ramp only; the
+    (:func:`ligfit.io.segments.split_ramps`) and analysed on the final ramp only; the
     indices of the result still refer to the whole record.  A ``relaxation`` record is analysed as
     recorded, but :func:`properties_table` reports no failure properties for it (NaN); the
     fit uses its whole history.

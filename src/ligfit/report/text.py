@@ -101,4 +101,4 @@ def _curve_line(c: dict[str, Any]) -> str:
             f"{number_text(c['rmse_N'], '.3g')} N  NRMSE {number_text(c['nrmse'], '.3g')}{o}")
 
 
-__all__ = ["fit_report", "format_relative"]
+__all__ = ["fit_report"]

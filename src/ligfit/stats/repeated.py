@@ -37,17 +37,12 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import LigfitError
-from ..properties.segments import protocol_of, specimen_ramps
-from ..properties.table import PROPERTY_COLUMNS
+from ..io.segments import protocol_of, specimen_ramps
+from ..properties.curve_analysis import PROPERTY_COLUMNS
 from .groups import adjust
 from .related import (  # re-exported: the tests' home before they had their own
-    EXACT_FRIEDMAN_CELLS,
-    EXACT_WILCOXON_MAX_N,
     friedman,
-    friedman_exact_p,
-    friedman_null_table,
     mixed_model,
-    signed_rank_exact_p,
     wilcoxon_signed_rank,
 )
 
@@ -95,7 +90,7 @@ def ramp_properties(elongation_mm: np.ndarray, force_N: np.ndarray, ramp: Any, l
     ----------
     elongation_mm, force_N : ndarray
         The whole record (mm, N).
-    ramp : ligfit.properties.segments.Ramp
+    ramp : ligfit.io.segments.Ramp
         The ramp (indices into the record).
     length_mm, area_mm2 : float
         Resting length L0 (mm) and area A (mm²).
@@ -457,11 +452,9 @@ def format_repeated(friedman_table: pd.DataFrame, mixed: pd.DataFrame | None) ->
     return "\n".join(lines)
 
 
-__all__ = ["DEFAULT_RAMP_STRAINS", "EXACT_FRIEDMAN_CELLS", "EXACT_WILCOXON_MAX_N",
-           "FRIEDMAN_COLUMNS", "MIXED_COLUMNS", "RAMP_PROPERTIES", "RATE_LEVEL_FACTOR",
-           "RepeatedMeasuresError", "TOP_FRACTION", "TOP_GRID_POINTS", "WILCOXON_COLUMNS",
-           "empty_tables", "force_column", "format_repeated", "friedman", "friedman_exact_p",
-           "friedman_null_table", "mixed_model", "ramp_properties", "ramp_property_columns",
-           "ramp_table", "rate_levels", "refuse_repeats", "repeated_statistics",
-           "repeated_subjects", "repeats_message", "signed_rank_exact_p", "study_repeated",
-           "subject_column", "wilcoxon_signed_rank"]
+__all__ = ["DEFAULT_RAMP_STRAINS", "FRIEDMAN_COLUMNS", "MIXED_COLUMNS", "RAMP_PROPERTIES",
+           "RATE_LEVEL_FACTOR", "RepeatedMeasuresError", "TOP_FRACTION", "TOP_GRID_POINTS",
+           "WILCOXON_COLUMNS", "empty_tables", "force_column", "format_repeated", "ramp_properties",
+           "ramp_property_columns", "ramp_table", "rate_levels", "refuse_repeats",
+           "repeated_statistics", "repeated_subjects", "repeats_message", "study_repeated",
+           "subject_column"]

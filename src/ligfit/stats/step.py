@@ -15,7 +15,8 @@ import pandas as pd
 from ..core.errors import InputFileError, LigfitError
 from ..core.neutral import csv_unprefixed_frame
 from ..io import guard
-from ..io.study import marked_synthetic, missing_group
+from ..io.sheet import missing_group
+from ..io.specimen import marked_synthetic
 from .groups import dunn, group_labels, group_order, group_sanity, group_statistics, rupture_sites
 from .repeated import refuse_repeats
 

@@ -15,9 +15,10 @@ def cmd_export(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
     from ...export.opensim import export_opensim
     from ...fitting import FitResult
+    from ...predict.extrapolation import extrapolation_notes
 
     res = FitResult.from_json(a.fit)
-    for w in res.extrapolation(a.strain_rate, a.max_strain) + _geometry_warnings(
+    for w in extrapolation_notes(res, a.strain_rate, a.max_strain) + _geometry_warnings(
             res, a.area_mm2, a.length_mm):
         print(f"ligfit: warning: {w}", file=sys.stderr)
     info = export_opensim(res, a.out, strain_rate_per_s=a.strain_rate, area_mm2=a.area_mm2,

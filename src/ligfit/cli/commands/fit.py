@@ -49,6 +49,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
                           "length_mm from the sheet: add --mode paper or drop --length-mm")
     from ...fitting import fit_study
     from ...models import get_model
+    from ...report.text import fit_report
 
     get_model(settings.model)  # an unknown name: refused before the curves are analysed
     if not a.quiet:
@@ -75,7 +76,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
     res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off, as before)
     res.to_json(a.out)
     if not a.quiet:
-        print(res.report())  # with the population or per-specimen table when asked for
+        print(fit_report(res))  # with the population or per-specimen table when asked for
     for w in res.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     if not a.quiet:

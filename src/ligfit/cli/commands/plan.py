@@ -12,12 +12,13 @@ def cmd_plan(a: argparse.Namespace) -> int:
     if a.out:
         check_out_file(a.out)
     from ...fitting import FitResult
+    from ...predict.extrapolation import extrapolation_notes
     from ...predict.plan import plan
 
     res = FitResult.from_json(a.fit)
     p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
              within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
-    for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(
+    for w in extrapolation_notes(res, max(p.rates_per_s), a.strain) + extrapolation_notes(res,
             min(p.rates_per_s)):
         print(f"ligfit: warning: {w}", file=sys.stderr)
     if res.settings.synthetic:

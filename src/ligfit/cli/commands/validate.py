@@ -23,12 +23,13 @@ def cmd_validate(a: argparse.Namespace) -> int:
     from ...io import load_study
     from ...output.validation import validation_files
     from ...output.write import write_set
+    from ...predict.validation import validate_study
 
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
     _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
     vs = ValidationSettings(study=str(a.study))  # cut-off: the fit's own
-    v = res.validate(st, max_strain=vs.max_strain, strains=vs.strains)
+    v = validate_study(res, st, max_strain=vs.max_strain, strains=vs.strains)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     synthetic = st.synthetic or res.settings.synthetic

@@ -15,6 +15,7 @@ import pandas as pd
 
 from ...core.constants import DEFAULT_MAX_STRAIN
 from ...models.loading import ConstantCrosshead
+from ...predict.forecast import predict
 from ...predict.prediction import prediction_table
 from ...stats.groups import group_labels, group_order, group_title
 from ..tables import LABELS
@@ -158,7 +159,7 @@ def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:
     """A prediction for a figure: its extrapolation warnings are in the report's notes."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return result.predict(*args, **kwargs)
+        return predict(result, *args, **kwargs)
 
 
 def fit_name(result: FitResult) -> str:

@@ -12,7 +12,7 @@ import numpy as np
 
 from ...core.errors import LigfitError
 from ...core.neutral import terminal_text
-from ...properties.segments import record_protocol
+from ...io.segments import record_protocol
 from ...properties.table import analysis_notes
 from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes

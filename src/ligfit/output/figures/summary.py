@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from ...core.constants import DEFAULT_FIGURE_FORMATS
-from ...properties.table import PROPERTY_COLUMNS
+from ...properties.curve_analysis import PROPERTY_COLUMNS
 from .plots import (
     plot_correlation,
     plot_curves,

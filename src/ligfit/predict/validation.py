@@ -38,11 +38,12 @@ import pandas as pd
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import ExtrapolationWarning, FitError
 from ..core.settings import VALIDATION_STRAINS
-from ..predict.prediction import RATE_FACTOR, extrapolation
-from .curves import FitCurve, prepare_curves
-from .design import MIN_CURVES_PER_RATE, Design, design_of
-from .problem import _goodness
-from .record import FitRecord
+from ..fitting.curves import FitCurve, prepare_curves
+from ..fitting.design import MIN_CURVES_PER_RATE, Design, design_of
+from ..fitting.problem import goodness_of_fit
+from ..fitting.record import FitRecord
+from .extrapolation import RATE_FACTOR, extrapolation
+from .forecast import predict
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.study import Study
@@ -179,7 +180,7 @@ def _curve_row(result: FitRecord, c: FitCurve, yhat: np.ndarray, cut: float,
     """One curve's row: goodness of the prediction ``yhat`` (N), whether it extrapolates,
     its bias (N), and the force errors (predicted − measured, N) at ``strains`` and at the
     cut-off ``cut`` (engineering strain)."""
-    g = _goodness(c.force_N, yhat)
+    g = goodness_of_fit(c.force_N, yhat)
     rate = float(c.strain_rate_per_s)
     # the one extrapolation rule (ligfit.predict.prediction): the rate, or the strain reached
     reach = float(np.max(c.elongation_mm)) / c.length_mm if len(c.elongation_mm) else 0.0
@@ -345,7 +346,7 @@ def _figure_data(result: FitRecord, curves: list[FitCurve], preds: list[np.ndarr
         with warnings.catch_warnings():  # the verdict already names extrapolated rates
             warnings.simplefilter("ignore", ExtrapolationWarning)
             reach = max(float(c.elongation_mm.max()) / c.length_mm for c in cs)
-            sim = result.predict(rate, min(cut, reach), area_mm2=A, length_mm=L)
+            sim = predict(result, rate, min(cut, reach), area_mm2=A, length_mm=L)
         pred_rows.append(pd.DataFrame({"group": label, "strain_rate_per_s": rate,
                                        "elongation_mm": sim.elongation_mm,
                                        "force_N": sim.force_N}))
