@@ -48,7 +48,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write",
         "ligfit.predict.validation")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.sheet", "ligfit.io.study", "ligfit.pipeline",
+        "ligfit.io", "ligfit.io.sheet", "ligfit.pipeline",
         "ligfit.predict.prediction", "ligfit.properties.table", "ligfit.stats.groups")},
     "ligfit.core.neutral": {"pandas.api.types": _CLI + " (ligfit.core.neutral is one of its "
                                                          "imports)"},

@@ -44,8 +44,6 @@ from .population_problem import PopulationProblem, population_problem
 from .problem import goodness_of_fit
 from .record import FitRecord
 
-SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
-                    "qlv-fung": ("A_MPa",), "exponential": (), "blankevoort": ()}
 METHOD = ("global two-stage: joint least squares (shared shape, per-specimen log scale "
           "parameters), then a log-normal of the per-specimen estimates with the mean "
           "estimation covariance subtracted (Davidian & Giltinan 1995)")
@@ -78,7 +76,7 @@ def fit_population(base: FitRecord, curves: Sequence[FitCurve], *,
     """
     cls = type(base.model)
     prob = population_problem(cls, curves, tuple(scale if scale is not None else
-                                                 SCALE_PARAMETERS.get(cls.name, ())),
+                                                 cls.scale_parameters),
                               dict(fixed or {}))
     v0 = base.model.values()
     sol, cov = _solve(prob, v0, max_nfev)
@@ -480,5 +478,5 @@ def population_report(result: FitRecord) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["METHOD", "SCALE_PARAMETERS", "fit_population", "per_specimen_table",
+__all__ = ["METHOD", "fit_population", "per_specimen_table",
            "population_report"]

@@ -46,6 +46,10 @@ class Model:
     #: the terms free of every p_j (on loading, ε̇ ≥ 0).  Refits with the other parameters
     #: held solve for them by linear least squares (profile likelihood).
     linear_parameters: ClassVar[tuple[str, ...]] = ()
+    #: parameters that scale the stress of one specimen against another's (its size of
+    #: fibre or modulus): per specimen and log-normal in a population fit (``--population``);
+    #: a model without them has no population fit
+    scale_parameters: ClassVar[tuple[str, ...]] = ()
 
     # --- parameters ---------------------------------------------------------------
     def values(self) -> dict[str, float]:

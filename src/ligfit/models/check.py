@@ -55,7 +55,7 @@ def _check_table(cls: type[Model]) -> None:
         if p.unit and not p.name.endswith("_" + p.unit.replace(" ", "_")):
             _fail(cls, "unit names", f"{p.name} has unit '{p.unit}': its name must end in "
                   f"_{p.unit.replace(' ', '_')} (names carry units)")
-    for attr in ("rate_parameters", "linear_parameters"):
+    for attr in ("rate_parameters", "linear_parameters", "scale_parameters"):
         extra = set(getattr(cls, attr)) - set(names)
         if extra:
             _fail(cls, attr, f"{sorted(extra)} are not parameters")

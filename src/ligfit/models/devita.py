@@ -54,6 +54,7 @@ class DeVitaSlaughter(Model):
 
     name = "devita-slaughter"
     rate_parameters = ("eta_MPa_s",)
+    scale_parameters = ("K_MPa", "eta_MPa_s")
     linear_parameters = ("K_MPa", "eta_MPa_s")  # P = K G(ε) + η ε̇ F(ε) on loading
     reference = ("De Vita & Slaughter (2006) Int J Solids Struct 43:1561; "
                  "Marieswaran et al. (2021) Acta Bioeng Biomech 23(1) eq. S1")

@@ -145,6 +145,7 @@ class _QuasiLinear(Model):
     A_MPa: float
     B: float
     batched_history = True
+    scale_parameters = ("A_MPa",)
 
     def relaxation(self, time_s: Any) -> np.ndarray:
         raise NotImplementedError
