@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .errors import LigfitError
+from .errors import LigfitError, shown
 
 #: Engineering-strain cut-off ΔL/L0 of every fit and prediction, as in the reference study
 #: (Marieswaran et al. 2021 fitted up to 30 % strain). A fraction, never percent.
@@ -74,12 +74,15 @@ def figure_formats(value: str | Sequence[str] | None, where: str = "--figures") 
         return DEFAULT_FIGURE_FORMATS
     if not isinstance(value, str | list | tuple):
         raise LigfitError(f"{where}: give the figure formats as a list such as png,svg; "
-                          f"found {value!r}")
+                          f"found {shown(value)}")
     items = value.split(",") if isinstance(value, str) else list(value)
     names = [str(x).strip().lower().lstrip(".") for x in items]
     bad = [n for n in names if n not in FIGURE_FORMATS]
     if bad or not any(names):
-        raise LigfitError(f"{where}: unknown figure format(s) {', '.join(map(repr, bad or items))}"
+        named = list(dict.fromkeys(bad or items))  # each once, clipped
+        raise LigfitError(f"{where}: unknown figure format(s) "
+                          f"{', '.join(shown(n) for n in named[:8])}"
+                          f"{f' and {len(named) - 8} more' if len(named) > 8 else ''}"
                           f"; use a comma-separated list of {', '.join(FIGURE_FORMATS)} "
                           "(e.g. png,svg)")
     return tuple(f for f in FIGURE_FORMATS if f in names)

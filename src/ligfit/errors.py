@@ -7,6 +7,35 @@ fix it.  The command line turns these into one line on stderr and exit code 2.
 
 from __future__ import annotations
 
+import reprlib
+
+
+class _Shown(reprlib.Repr):
+    def repr_dict(self, x: dict[object, object], level: int) -> str:
+        """A table in its own order (``reprlib`` sorts the keys)."""
+        if not x:
+            return "{}"
+        if level <= 0:
+            return "{...}"
+        items = [f"{self.repr1(k, level - 1)}: {self.repr1(v, level - 1)}"
+                 for k, v in list(x.items())[:self.maxdict]]
+        return "{" + ", ".join(items) + (", ...}" if len(x) > self.maxdict else "}")
+
+
+#: how a message shows a value it quotes: short values as ``repr`` shows them; a long list,
+#: table or text clipped with ``...`` and nesting shown to three levels, so that a value of
+#: 10 000 items or 500 levels (a hostile manifest) gives a message of one readable line
+_SHOWN = _Shown()
+_SHOWN.maxlevel, _SHOWN.maxlist, _SHOWN.maxtuple, _SHOWN.maxdict = 3, 8, 8, 6
+_SHOWN.maxset = _SHOWN.maxfrozenset = 8
+_SHOWN.maxstring, _SHOWN.maxother, _SHOWN.maxlong = 80, 80, 40
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` for a message, clipped (at most about 200 characters; ``...`` where
+    items or characters are left out)."""
+    return _SHOWN.repr(value)
+
 
 class LigfitError(ValueError):
     """Base class of all ligfit errors caused by input or settings."""

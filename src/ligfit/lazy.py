@@ -67,8 +67,8 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
-    "ligfit.io.readers": {"openpyxl": _OPTIONAL},
-    "ligfit.io.sheet": {"openpyxl": _OPTIONAL},
+    "ligfit.io.xlsx": {m: _OPTIONAL for m in (
+        "openpyxl", "openpyxl.utils.cell", "openpyxl.utils.datetime")},
     "ligfit.io.study": {"tqdm": _OPTIONAL},
     "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
     "ligfit.properties": {"tqdm": _OPTIONAL},

@@ -36,6 +36,7 @@ import pandas as pd
 from .constants import DEFAULT_MAX_STRAIN
 from .errors import BandWarning
 from .io import read_curve
+from .io.curve import history_from_raw
 from .properties import geometry_off
 from .simulate import Measured
 
@@ -368,8 +369,8 @@ def predict_specimen(result: Any, strain_rate_per_s: float | None = None,
     """
     proto = None
     if history is not None:
-        raw = read_curve(history, history=True)  # time and elongation; no force needed
-        proto = Measured(raw.channels["time"], raw.channels["elongation"])
+        # time and elongation (no force needed), every row finite, time increasing
+        proto = Measured(*history_from_raw(read_curve(history, history=True)))
     area = area_mm2 if area_mm2 is not None else result.settings.reference_area_mm2
     length = length_mm if length_mm is not None else result.settings.reference_length_mm
     defaulted = [nm for nm, v in zip(names, (area_mm2, length_mm), strict=True) if v is None]

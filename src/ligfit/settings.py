@@ -41,7 +41,7 @@ from .constants import (
     MIN_BOOTSTRAP,
     figure_formats,
 )
-from .errors import FitError, LigfitError
+from .errors import FitError, LigfitError, shown
 
 __all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "FitSettings", "ImportSettings",
            "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StatsSettings",
@@ -188,7 +188,7 @@ class _Section:
                 object.__setattr__(self, f.name, conv(value))
             except _Bad as bad:  # "key = value: must ..." or "key = value is ..."
                 sep = " " if bad.must.startswith("is ") else ": "
-                raise SettingsError(f"{f.name} = {value!r}{sep}{bad.must}") from None
+                raise SettingsError(f"{f.name} = {shown(value)}{sep}{bad.must}") from None
         self._check_together()
 
     def _check_together(self) -> None:
@@ -382,7 +382,7 @@ class ParameterSetting:
                 try:
                     object.__setattr__(self, name, _number(v))
                 except _Bad as bad:
-                    raise SettingsError(f"parameter {name} = {v!r}: {bad.must}") from None
+                    raise SettingsError(f"parameter {name} = {shown(v)}: {bad.must}") from None
         if not isinstance(self.fixed, bool):
             raise SettingsError(f"parameter fixed = {self.fixed!r}: must be true or false")
         if self.fixed and self.value is None:

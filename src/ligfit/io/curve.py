@@ -182,3 +182,44 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
                      "properties are not reported")
     return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
                  units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto)
+
+
+def history_from_raw(raw: RawCurve) -> tuple[np.ndarray, np.ndarray]:
+    """The time (s) and elongation (mm) of a loading history (``ligfit predict --history``),
+    every row checked.
+
+    A missing or infinite value is refused, not dropped: a history is the protocol to
+    simulate, and a row left out (or a gap the rate is differentiated across) would change
+    the loading the prediction is of.
+
+    Raises
+    ------
+    InputFileError
+        Naming the data row (and the time it is at, when that is known) for a missing or
+        infinite time or elongation, a time that does not increase, or fewer than two rows.
+    """
+    t, x = raw.channels["time"], raw.channels["elongation"]
+    src = raw.source
+    cols = raw.columns
+    for name, col in (("time", t), ("elongation", x)):
+        bad = ~np.isfinite(col)
+        if bad.any():
+            i = int(np.argmax(bad))
+            what = "missing (NaN)" if np.isnan(col[i]) else "infinite"
+            at = f" (time {t[i]:g} s)" if name != "time" and np.isfinite(t[i]) else ""
+            more = f", and {int(bad.sum()) - 1} more row(s) like it" if bad.sum() > 1 else ""
+            raise InputFileError(src, f"the {name} ('{cols.get(name, name)}') is {what}{more}; "
+                                 "a loading history needs a finite time and elongation in "
+                                 "every row", "fill in the value, or delete the row",
+                                 f"data row {i + 1}{at}")
+    if len(t) < 2:
+        raise InputFileError(src, f"only {len(t)} data row(s); a loading history needs at "
+                             "least two", "give the whole history")
+    step = np.diff(t)
+    if (step <= 0).any():
+        i = int(np.argmax(step <= 0)) + 1
+        raise InputFileError(src, f"the time does not increase ({t[i - 1]:g} s, then "
+                             f"{t[i]:g} s); a loading history's time must rise row by row",
+                             "sort the rows by time and remove repeated times",
+                             f"data row {i + 1}")
+    return t, x

@@ -50,6 +50,7 @@ from .layouts import READERS, Reader, detect_reader, detect_reader_why, get_read
 from .raw import RawCurve, finite_range
 from .tdms import TDMS_MAGIC, read_tdms_table
 from .text import Table, decode_detected, find_table, mojibake_hint
+from .xlsx import worksheet_rows
 
 __all__ = ["CHANNELS", "COMMAND", "EXTENSOMETER", "QUANTITY", "READERS", "ChannelInfo",
            "RawCurve", "Reader", "channel_of", "detect_reader", "detect_reader_why",
@@ -79,24 +80,11 @@ def _mts_declared(text: str) -> dict[str, str]:
 
 
 def _xlsx_text(p: Path) -> str:
-    """The first sheet of an ``.xlsx`` export as TAB-separated text (numbers in full)."""
-    try:
-        import openpyxl
+    """The first sheet of an ``.xlsx`` export as TAB-separated text (numbers in full; line
+    N is the worksheet's row N)."""
+    return "\n".join("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells)
+                     for _, cells in worksheet_rows(p, "curve workbook"))
 
-        wb = openpyxl.load_workbook(p, read_only=True, data_only=True)
-    except Exception as exc:  # openpyxl raises many types for a broken file
-        raise InputFileError(p, f"is not a readable .xlsx workbook ({exc.__class__.__name__})",
-                             "save the export again as .xlsx, or as CSV/text") from None
-    try:
-        ws = wb.worksheets[0]
-        lines = []
-        for row in guard.capped_rows(ws.iter_rows(values_only=True), p):
-            cells = ["" if v is None else repr(v) if isinstance(v, float) else str(v)
-                     for v in row]
-            lines.append("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells))
-    finally:
-        wb.close()
-    return "\n".join(lines)
 
 @dataclass(frozen=True)
 class _Export:

@@ -19,6 +19,7 @@ import pandas as pd
 
 from ..errors import InputFileError
 from . import guard
+from .xlsx import worksheet_rows
 
 REQUIRED = ("specimen", "file")
 #: May be left empty (or left out) where the export's metadata states them.
@@ -115,38 +116,21 @@ def refuse_duplicate_ids(ids: pd.Series, sheet: Path | str) -> None:
 
 
 def _xlsx_sheet(sheet: Path, sheet_name: str | None) -> pd.DataFrame:
-    """The first worksheet of a workbook (or ``sheet_name``) as strings, blank rows dropped,
-    the header cut after its last named column."""
-    guard.check_xlsx(sheet, "specimen sheet")
-    try:
-        import openpyxl
-
-        wb = openpyxl.load_workbook(sheet, read_only=True, data_only=True)
-    except Exception as exc:  # openpyxl raises many types for a broken file
-        raise InputFileError(sheet, f"is not a readable .xlsx workbook "
-                             f"({exc.__class__.__name__})", "save the sheet again as "
-                             ".xlsx or as CSV") from None
-    try:
-        names = wb.sheetnames
-        if sheet_name is not None and sheet_name not in names:
-            raise InputFileError(sheet, f"has no worksheet '{sheet_name}' (it has "
-                                 f"{', '.join(names)})", "fix [study] sheet_name")
-        ws = wb[sheet_name] if sheet_name is not None else wb.worksheets[0]
-        rows = [["" if v is None else repr(v) if isinstance(v, float) else str(v)
-                 for v in row] for row in guard.capped_rows(ws.iter_rows(values_only=True),
-                                                            sheet, "specimen sheet")]
-    finally:
-        wb.close()
-    rows = [r for r in rows if any(c.strip() for c in r)]
+    """The first worksheet of a workbook (or ``sheet_name``) as strings, blank rows dropped
+    (row numbers kept), the header cut after its last named column."""
+    rows = [(n, cells) for n, cells in worksheet_rows(sheet, "specimen sheet", sheet_name)
+            if any(c.strip() for c in cells)]
     if not rows:
         raise InputFileError(sheet, "has no rows", "add a header row and one row per "
                              "specimen")
-    header = [c.strip() for c in rows[0]]
+    header = [c.strip() for c in rows[0][1]]
     width = len(header)
     while width and not header[width - 1]:
         width -= 1
-    df = pd.DataFrame([(r + [""] * width)[:width] for r in rows[1:]],
-                      columns=header[:width], dtype=str)
+    # the index is the worksheet's row number - 2, so that messages' "row N" (index + 2,
+    # as for a CSV sheet) is the row the spreadsheet shows, blank rows and all
+    df = pd.DataFrame([(r + [""] * width)[:width] for _, r in rows[1:]],
+                      columns=header[:width], dtype=str, index=[n - 2 for n, _ in rows[1:]])
     df.columns = [c.strip() for c in df.columns]
     return df
 

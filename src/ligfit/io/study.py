@@ -20,7 +20,7 @@ from typing import Any
 
 import pandas as pd
 
-from ..errors import InputFileError, LigfitError
+from ..errors import InputFileError, LigfitError, shown
 from ..progress import terminal
 from ..settings import (
     AnalysisSettings,
@@ -428,7 +428,7 @@ def _analysis_section(p: Path, manifest: Mapping[str, Any]) -> tuple[dict[str, A
     overrides = analysis.pop("overrides", None)
     if overrides is not None and not isinstance(overrides, str):
         raise InputFileError(p, f"[analysis] overrides must be the path of an overrides file "
-                             f"(text); found {overrides!r}", 'write e.g. overrides = '
+                             f"(text); found {shown(overrides)}", 'write e.g. overrides = '
                              '"overrides.csv"', "[analysis] overrides")
     return analysis, overrides
 
