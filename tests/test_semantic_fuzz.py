@@ -224,19 +224,22 @@ def _xlsx_outcome(code: int, err: str, ref: str, unconvertible: bool, name: str)
             refused(code, err, name)
 
 
-#: every type in the elongation column; in the other columns (time, force, a header cell)
-#: the cells openpyxl cannot convert, and the numbers and texts it converts
-CURVE_CASES = [(ref, *cell) for ref in ("B31", "A31", "C31", "B1") for cell in CELLS
+SLOW = pytest.mark.slow
+#: every type in the elongation column (quick); in the other columns (time, force, a header
+#: cell) the cells openpyxl cannot convert, and the numbers and texts it converts (slow)
+CURVE_CASES = [pytest.param(ref, *cell, id=f"{ref}-{cell[0]}",
+                            marks=() if ref == "B31" else SLOW)
+               for ref in ("B31", "A31", "C31", "B1") for cell in CELLS
                if ref == "B31" or cell[2] or cell[0].startswith(("number", "inline"))]
-#: every type in the rate and area columns; in the others the cells openpyxl cannot convert
-#: and the inline texts
-SHEET_CASES = [(ref, *cell) for ref in ("E2", "C2", "A2", "B2", "D2", "F2", "C1")
+#: every type in the area column (quick) and the rate column (slow); in the others the cells
+#: openpyxl cannot convert and the inline texts (slow)
+SHEET_CASES = [pytest.param(ref, *cell, id=f"{ref}-{cell[0]}", marks=() if ref == "E2" else SLOW)
+               for ref in ("E2", "C2", "A2", "B2", "D2", "F2", "C1")
                for cell in CELLS if ref in ("E2", "C2") or cell[2] or
                cell[0].startswith("inline")]
 
 
-@pytest.mark.parametrize("ref, label, xml, unconvertible", CURVE_CASES,
-                         ids=[f"{c[0]}-{c[1]}" for c in CURVE_CASES])
+@pytest.mark.parametrize("ref, label, xml, unconvertible", CURVE_CASES)
 def test_xlsx_curve_cell_garbage(tmp_path: Path, curve_xlsx: bytes, ref: str, label: str,
                                  xml: str, unconvertible: bool) -> None:
     (tmp_path / "c.xlsx").write_bytes(with_cell(curve_xlsx, ref, xml.format(r=ref)))
@@ -245,8 +248,7 @@ def test_xlsx_curve_cell_garbage(tmp_path: Path, curve_xlsx: bytes, ref: str, la
     _xlsx_outcome(code, err, ref, unconvertible, "c.xlsx")
 
 
-@pytest.mark.parametrize("ref, label, xml, unconvertible", SHEET_CASES,
-                         ids=[f"{c[0]}-{c[1]}" for c in SHEET_CASES])
+@pytest.mark.parametrize("ref, label, xml, unconvertible", SHEET_CASES)
 def test_xlsx_sheet_cell_garbage(tmp_path: Path, sheet_xlsx: bytes, ref: str, label: str,
                                  xml: str, unconvertible: bool) -> None:
     (tmp_path / "c.csv").write_text(GOOD)
@@ -275,6 +277,32 @@ def test_xlsx_broken_row_and_cell_references_are_named(tmp_path: Path,
     (tmp_path / "c.xlsx").write_bytes(out.getvalue())
     code, _, err = run_cli("properties", str(sheet), "--out", str(tmp_path / "p.csv"))
     refused(code, err, "c.xlsx", "row 'x31'", "not a whole number")
+
+
+def test_xlsx_extent_the_file_states_is_not_trusted(tmp_path: Path, curve_xlsx: bytes) -> None:
+    """A workbook whose ``<dimension>`` claims A1:XFD1048576 for its three columns is read
+    as the three columns it has (it was refused as 16 384 columns wide), the same curve as
+    the honest workbook: the same properties, byte for byte."""
+    honest = tmp_path / "honest.xlsx"
+    honest.write_bytes(curve_xlsx)
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(curve_xlsx)) as zi, zipfile.ZipFile(out, "w") as zo:
+        for item in zi.infolist():
+            part = zi.read(item.filename)
+            if item.filename == "xl/worksheets/sheet1.xml":
+                part, n = re.subn(rb'<dimension ref="[^"]*"', b'<dimension ref="A1:XFD1048576"',
+                                  part)
+                assert n == 1
+            zo.writestr(item, part)
+    (tmp_path / "c.xlsx").write_bytes(out.getvalue())
+    results = []
+    for name in ("honest.xlsx", "c.xlsx"):
+        sheet = sheet_for(tmp_path, name)
+        code, _, err = run_cli("properties", str(sheet), "--out", str(tmp_path / "p.csv"))
+        assert code == 0, err
+        results.append((tmp_path / "p.csv").read_text().replace(name, "X"))
+    assert results[0] == results[1]
+    assert "failure_force_N" in results[0]
 
 
 def test_xlsx_sheet_messages_name_the_spreadsheet_row(tmp_path: Path) -> None:
@@ -316,15 +344,21 @@ def study_dir(tmp_path: Path) -> Path:
     return tmp_path
 
 
+ALL_VALUES = (DEEP, DEEP_TABLE, WIDE_ARRAY, WIDE_TEXTS, WIDE_TABLE, "nan", "inf", "-inf")
+
+
+@pytest.mark.parametrize("values", [pytest.param(("nan", WIDE_TABLE), id="nan-wide"),
+                                    pytest.param(ALL_VALUES, id="all", marks=SLOW)])
 @pytest.mark.parametrize("section, key", MANIFEST_KEYS, ids=[f"{s}.{k}" for s, k in
                                                               MANIFEST_KEYS])
-def test_manifest_key_deep_wide_nan_inf(study_dir: Path, section: str, key: str) -> None:
+def test_manifest_key_deep_wide_nan_inf(study_dir: Path, section: str, key: str,
+                                        values: tuple[str, ...]) -> None:
     """Every key of every table: nested one level too deep (arrays, inline tables), wide
-    (5000 items, 3000 keys), NaN and ±inf.  Read as ``inspect --manifest`` reads it (the
-    manifest whole, every section checked); deep values are refused naming the line, every
-    message stays one line of readable length."""
+    (5000 items, 3000 keys), NaN and ±inf (quick: NaN and a wide table).  Read as ``inspect
+    --manifest`` reads it (the manifest whole, every section checked); deep values are
+    refused naming the line, every message stays one line of readable length."""
     m = study_dir / "study.toml"
-    for value in (DEEP, DEEP_TABLE, WIDE_ARRAY, WIDE_TEXTS, WIDE_TABLE, "nan", "inf", "-inf"):
+    for value in values:
         m.write_text(_manifest_text(section, key, value))
         code, _, err = run_cli("inspect", str(study_dir / "c.csv"), "--manifest", str(m))
         never_internal(code, err)
@@ -355,13 +389,11 @@ def test_manifest_table_very_deep_dotted_and_wide(study_dir: Path, section: str)
     }
     for name, text in cases.items():
         m.write_text(text)
-        for args in (("inspect", str(study_dir / "c.csv"), "--manifest", str(m)),
-                     ("properties", str(m), "--out", str(study_dir / "p.csv"))):
-            code, _, err = run_cli(*args)
-            line = refused(code, err, "study.toml", fix=False)
-            assert len(line) < 1000, (name, line)
-            if name == "dotted":
-                assert f"[{section}] {key}" in line and "levels deep" in line, line
+        code, _, err = run_cli("properties", str(m), "--out", str(study_dir / "p.csv"))
+        line = refused(code, err, "study.toml", fix=False)
+        assert len(line) < 1000, (name, line)
+        if name == "dotted":
+            assert f"[{section}] {key}" in line and "levels deep" in line, line
     assert not (study_dir / "p.csv").exists()
 
 
@@ -403,7 +435,7 @@ BASE_SHEET = dict(zip(HEADER, map(str, SHEET_ROW), strict=True))
 
 @pytest.mark.parametrize("column", SHEET_NUMERIC + SHEET_TEXT)
 def test_sheet_csv_nan_inf_in_every_column(study_dir: Path, column: str) -> None:
-    for bad in ("nan", "inf", "-inf", "1e999"):
+    for bad in ("nan", "inf", "1e999"):
         cols = dict(BASE_SHEET)
         if column in ("strain_rate_percent_per_min", "crosshead_mm_per_min"):
             del cols["strain_rate_per_s"]

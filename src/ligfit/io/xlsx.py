@@ -54,7 +54,8 @@ def worksheet_rows(path: Path, what: str, sheet_name: str | None = None,
     -------
     list of (int, list of str)
         Each row's number (1-based, as the spreadsheet shows it; rows the file leaves out
-        are there, empty) and its cells from column A on.  openpyxl's own warnings (an
+        are there, empty) and its cells from column A on, every row as wide as the widest
+        (the extent the file states is not trusted).  openpyxl's own warnings (an
         unsupported extension, a date out of range: the cell then reads ``#VALUE!``, which
         the sheet or curve reader refuses as not a number) are not shown.
 
@@ -84,11 +85,19 @@ def worksheet_rows(path: Path, what: str, sheet_name: str | None = None,
             if not names:
                 raise InputFileError(path, "has no worksheet", "save the data in a worksheet")
             ws = wb[sheet_name] if sheet_name is not None else wb.worksheets[0]
+            if not hasattr(ws, "iter_rows"):  # a chart sheet: no cells
+                raise InputFileError(path, f"worksheet '{sheet_name}' is a chart, not cells",
+                                     fix_sheet_name)
+            # the extent the file states (<dimension>) is not trusted: a workbook saying
+            # A1:XFD1048576 for three columns would be read 16 384 cells wide
+            ws.reset_dimensions()
             rows = _converted(ws.iter_rows(min_row=1, min_col=1, values_only=True), ws, path)
-            return [(number, [cell_text(v) for v in row]) for number, row in
-                    enumerate(guard.capped_rows(rows, path, what), start=1)]
+            out = [(number, [cell_text(v) for v in row]) for number, row in
+                   enumerate(guard.capped_rows(rows, path, what), start=1)]
         finally:
             wb.close()
+    width = max((len(cells) for _, cells in out), default=0)  # every row as wide as the
+    return [(n, cells + [""] * (width - len(cells))) for n, cells in out]  # widest one
 
 
 def _converted(rows: Iterator[tuple[Any, ...]], ws: Any, path: Path
