@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import iterparse
 
-from ..errors import InputFileError
+from ..core.errors import InputFileError
 from . import guard
 
 #: what a cell of each type attribute (``t``) must hold, in words
