@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from .curve_points import NoFailureDropWarning as NoFailureDropWarning
-from .curve_points import failure_point, load_bearing_zero
+from .curve_points import failure_point, load_bearing_zero, refuse_spike, remove_spikes
 from .linear_region import linear_region, smoothed, yield_point
 from .settings import AnalysisSettings
 
@@ -200,6 +200,11 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     x = np.asarray(elongation_mm, dtype=float)
     F = np.asarray(force_N, dtype=float)
     notes: list[str] = []
+    if failure_mm is None and F.size >= 10:
+        peak = float(np.max(F))
+        if peak > 0:
+            refuse_spike(F, peak, name)  # an overflow value alone at the top is refused
+        F = remove_spikes(F, int(np.argmax(F)), name, x, notes)
     i_fail, Ff, has_drop = failure_point(x, F, s, name, failure_test, failure_mm, notes)
     zero = load_bearing_zero(x, F, i_fail, Ff, s, name, zero_mm, linear_range_mm, notes)
     xs, Fs = zero.elongation_mm, zero.force_N

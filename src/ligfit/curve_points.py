@@ -19,7 +19,11 @@ class NoFailureDropWarning(UserWarning):
     """The curve has no drop after its peak; failure was taken at the maximum force."""
 
 
-def _refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
+class ForceSpikeWarning(UserWarning):
+    """A one-sample force spike was excluded from the failure point."""
+
+
+def refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
     """Refuse a failure force that only a few samples reach while every other sample stays
     below a fifth of it: a spike or an overflow value in the export (1e9 N, 99999), not a
     loading curve, whose samples climb continuously through half the peak."""
@@ -37,6 +41,73 @@ def _refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
                             f"stays below {below:.4g} N: a spike or an overflow value in the "
                             "export, not a loading curve; remove those rows (or set failure_mm "
                             "in the overrides)")
+
+
+#: a sample standing more than this many noise SDs above the line through its two
+#: neighbours on each side is a one-sample spike (the prediction error of that line has
+#: SD sqrt(6)·σ, so the threshold is ~6 of its SDs: a false alarm once in ~10⁹ samples)
+SPIKE_NOISE_FACTOR = 15.0
+#: ... and more than this fraction of the peak force (no spike is named within rounding)
+SPIKE_RELATIVE_FLOOR = 1e-3
+#: at most this many spikes are removed from the top of one curve
+MAX_SPIKES = 5
+
+
+def _is_spike(F: np.ndarray, i: int, limit: float) -> bool:
+    """Whether sample ``i`` is a one-sample spike: it stands more than ``limit`` (N) above
+    the straight-line extrapolation of its two neighbours on the left (2·F[i−1] − F[i−2])
+    and of its two neighbours on the right (2·F[i+1] − F[i+2]).  A failure peak passes the
+    left test only by noise (the loading curve leads smoothly into it), a spike fails both."""
+    n = F.size
+    if i < 2 or i > n - 3:
+        return False
+    left = F[i] - (2.0 * F[i - 1] - F[i - 2])
+    right = F[i] - (2.0 * F[i + 1] - F[i + 2])
+    return bool(left > limit and right > limit)
+
+
+def _noise_sd(y: np.ndarray) -> float:
+    """The robust noise SD of :func:`ligfit.fitting.noise.noise_sd` (imported here: the
+    fitting package imports this one)."""
+    from .fitting.noise import noise_sd
+
+    return noise_sd(y)
+
+
+def remove_spikes(F: np.ndarray, i_peak: int, name: str, x: np.ndarray,
+                  notes: list[str]) -> np.ndarray:
+    """``F`` with the one-sample spikes at the top of the curve replaced by the mean of their
+    neighbours (a copy; ``F`` itself when there is none).
+
+    A spike is a sample held by itself far above its neighbours on both sides (see
+    :func:`_is_spike`; the limit is :data:`SPIKE_NOISE_FACTOR` × the curve's robust noise SD,
+    :func:`ligfit.fitting.noise.noise_sd`, and at least :data:`SPIKE_RELATIVE_FLOOR` × the
+    peak).  Starting from the sample ``i_peak`` (the maximum), each spike found at the current
+    maximum is replaced and the maximum taken again, up to :data:`MAX_SPIKES` times; each is
+    named in ``notes`` and warned (:class:`ForceSpikeWarning`).
+    """
+    sigma = _noise_sd(F)
+    limit = max(SPIKE_NOISE_FACTOR * sigma, SPIKE_RELATIVE_FLOOR * float(np.max(np.abs(F))))
+    out = F
+    i = i_peak
+    found: list[str] = []
+    for _ in range(MAX_SPIKES):
+        if not _is_spike(out, i, limit):
+            break
+        if out is F:
+            out = F.copy()
+        found.append(f"{float(out[i]):.5g} N at {float(x[i]):.4g} mm (sample {i + 1})")
+        out[i] = 0.5 * (out[i - 1] + out[i + 1])
+        i = int(np.argmax(out))
+    if found:
+        msg = (f"one-sample force spike(s) above the curve excluded from the failure point: "
+               f"{'; '.join(found)}, each more than {limit:.3g} N ({SPIKE_NOISE_FACTOR:g} noise "
+               f"SDs of {sigma:.3g} N) above the line through its neighbours on both sides; "
+               "a glitch of the load cell or the export (check the QA figure, or set "
+               "failure_mm by hand)")
+        notes.append(msg)
+        warnings.warn(f"{name}: {msg}", ForceSpikeWarning, stacklevel=4)
+    return out
 
 
 #: a run of at most this many samples below the zero threshold, after the force has carried
@@ -199,7 +270,7 @@ def failure_point(x: np.ndarray, F: np.ndarray, s: AnalysisSettings, name: str =
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=3)
     Ff = float(F[i_fail])
     if failure_mm is None:
-        _refuse_spike(F, Ff, name)
+        refuse_spike(F, Ff, name)
     if failure_mm is not None and not Ff > 0:
         raise AnalysisError(f"{name}: the force at the manual failure point "
                             f"{float(x[i_fail]):g} mm is {Ff:.4g} N: the specimen carries no "

@@ -155,6 +155,40 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
     return LinearRegion(a_i, b_i, k, c, r2, method)
 
 
+#: the offset-yield crossing is located on a force whose noise is at most this fraction of
+#: the offset line's distance k·offset·L0 below the linear fit (8 noise SDs from a crossing)
+OFFSET_NOISE_RATIO = 0.125
+#: a noise above this fraction of k·offset·L0 is named in a note
+OFFSET_NOISE_NOTE = 0.1
+
+
+def _offset_yield_force(Fs: np.ndarray, Fr: np.ndarray, gap_N: float, s: AnalysisSettings,
+                        notes: list[str]) -> np.ndarray:
+    """The force on which the offset-yield crossing is located: ``Fr`` (smoothed by
+    ``smoothing_points``), or, when the curve's robust noise SD σ
+    (:func:`ligfit.fitting.noise.noise_sd`) exceeds :data:`OFFSET_NOISE_RATIO` × ``gap_N``
+    (k·offset·L0, the distance of the offset line below the linear fit), ``Fs`` smoothed by
+    a centred moving average of n = ⌈(σ / (ratio·gap))²⌉ samples, so that a noise dip does
+    not reach the line (at most a tenth of the curve).  A noise above
+    :data:`OFFSET_NOISE_NOTE` × the gap is named in ``notes``."""
+    from .fitting.noise import noise_sd
+
+    sigma = noise_sd(Fs)
+    if not gap_N > 0 or not sigma > OFFSET_NOISE_RATIO * gap_N:
+        return Fr
+    n_need = int(np.ceil((sigma / (OFFSET_NOISE_RATIO * gap_N)) ** 2))
+    n = max(min(n_need, max(Fs.size // 10, 1)), s.smoothing_points)
+    if sigma > OFFSET_NOISE_NOTE * gap_N:
+        capped = ("" if n >= n_need else
+                  f" (capped at a tenth of the curve: {n_need} would be needed, so the "
+                  "crossing may still be a noise dip)")
+        notes.append(f"offset yield: the force noise ({sigma:.3g} N SD) is more than a tenth "
+                     f"of the offset line's distance below the linear fit (k·offset·L0 = "
+                     f"{gap_N:.3g} N); the crossing was located on the force smoothed over "
+                     f"{n} samples{capped}: check it on the QA figure, or raise yield_offset")
+    return smoothed(Fs, n) if n > s.smoothing_points else Fr
+
+
 def yield_point(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, region: LinearRegion,
                 Ff: float, length_mm: float, s: AnalysisSettings,
                 notes: list[str] | None = None) -> tuple[float, float, float]:
@@ -187,6 +221,8 @@ def yield_point(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, region: LinearRe
         y_i = b_i + 1 + int(np.argmax(yl)) if yl.any() else len(xs) - 1
         return float(xs[y_i]), float(Fs[y_i]), 0.0
     shift = s.yield_offset * length_mm
+    Fr_in = Fr
+    Fr = _offset_yield_force(Fs, Fr, k * shift, s, notes)
     g = Fr[b_i:] - (k * (xs[b_i:] - shift) + c)  # > 0 above the shifted line
     cross = np.flatnonzero((g[:-1] > 0) & (g[1:] <= 0))
     if not cross.size:
@@ -196,4 +232,33 @@ def yield_point(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, region: LinearRe
     j = b_i + int(cross[0])
     g0, g1 = float(g[j - b_i]), float(g[j + 1 - b_i])
     yield_x = float(xs[j] + (xs[j + 1] - xs[j]) * g0 / (g0 - g1))
+    if Fr is not Fr_in:  # noisy: the root of a local quadratic through the raw force
+        yield_x = _refined_crossing(xs, Fs - (k * (xs - shift) + c), g, b_i, j, k * shift,
+                                    yield_x)
     return yield_x, float(k * (yield_x - shift) + c), shift
+
+
+def _refined_crossing(xs: np.ndarray, g_raw: np.ndarray, g_s: np.ndarray, b_i: int, j: int,
+                      gap_N: float, x_cross: float) -> float:
+    """The offset-yield crossing of a noisy curve: the root, nearest to the crossing
+    ``x_cross`` of the smoothed force, of a least-squares quadratic through the raw distance
+    ``g_raw`` (N) above the offset line over the samples where the smoothed distance ``g_s``
+    (from sample ``b_i`` on) goes from +``gap_N`` to −``gap_N`` around the crossing sample
+    ``j``.  The first crossing of a smoothed force is still pulled early by its remaining
+    noise; the fit uses every sample of the approach and is not.  ``x_cross`` when the
+    window holds fewer than 6 samples or the quadratic has no root in it."""
+    jj = j - b_i
+    above = np.flatnonzero(g_s[: jj + 1] >= gap_N)
+    a = b_i + (int(above[-1]) if above.size else 0)
+    below = np.flatnonzero(g_s[jj + 1:] <= -gap_N)
+    b = b_i + jj + 1 + (int(below[0]) if below.size else len(g_s) - jj - 2)
+    if b - a + 1 < 6:
+        return x_cross
+    u = xs[a:b + 1] - x_cross
+    q = np.polyfit(u, g_raw[a:b + 1], 2)
+    roots = np.roots(q)
+    roots = roots[np.isreal(roots)].real
+    roots = roots[(roots >= u[0]) & (roots <= u[-1])]
+    if not roots.size:
+        return x_cross
+    return float(x_cross + roots[np.argmin(np.abs(roots))])
