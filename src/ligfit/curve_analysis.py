@@ -220,7 +220,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         failure_strain=xf / length_mm, youngs_modulus_MPa=k * length_mm / area_mm2,
         strain_energy_density_mJ_per_mm3=energy / (area_mm2 * length_mm),
         linear_start_mm=float(xs[region.start]), linear_end_mm=float(xs[region.end]),
-        linear_r2=region.r2, linear_method=region.method, toe_end_mm=float(xs[region.start]),
+        linear_r2=region.r2, linear_method=region.method, toe_end_mm=region.toe_end_mm,
         yield_elongation_mm=yield_x, yield_force_N=yield_F, zero_offset_mm=zero.offset_mm,
         zero_index=zero.index, failure_index=i_fail, has_failure_drop=has_drop,
         warnings=tuple(notes), linear_intercept_N=c,

@@ -348,6 +348,56 @@ def _threshold_zero(x: np.ndarray, F: np.ndarray, i_fail: int, Ff: float, thr: f
     return LoadBearingZero(x0, 0, x[: i_fail + 1] - x0, F[: i_fail + 1])
 
 
+#: the window of the noisy zero's fit reaches this many noise SDs below and above the
+#: zero threshold
+ZERO_WINDOW_SD = 4.0
+
+
+def _noisy_zero(x: np.ndarray, F: np.ndarray, i_fail: int, thr: float, j: int,
+                notes: list[str]) -> LoadBearingZero | None:
+    """The load-bearing zero of a noisy curve, unbiased: the crossing of ``thr`` by a
+    least-squares quadratic through the force over the samples around the last upward
+    crossing ``j`` of the raw force (from the last sample below thr − 4σ to the first above
+    thr + 4σ, σ the robust noise SD of the loading curve).  The last raw crossing is late by
+    the largest noise dip below the threshold after the true crossing (≈ 3σ/slope at a fine
+    sampling); the fit uses every sample of the crossing and is not.  None (keep the raw
+    crossing) for a curve without noise or a window of fewer than 6 samples; a noise larger
+    than a quarter of the threshold is named in ``notes`` (the window reaches the slack)."""
+    sigma = _noise_sd(F[: i_fail + 1])
+    if not sigma > 0:
+        return None
+    h = ZERO_WINDOW_SD * sigma
+    if h >= thr:
+        notes.append(f"the zero-force threshold ({thr:.4g} N) is within {ZERO_WINDOW_SD:g} noise "
+                     f"SDs ({sigma:.3g} N) of zero: the load-bearing zero is the last noisy "
+                     "crossing and may be late; raise zero_force_N or zero_force_fraction")
+        return None
+    low = np.flatnonzero(F[: j + 1] < thr - h)
+    high = np.flatnonzero(F[j + 1: i_fail + 1] > thr + h)
+    if not low.size or not high.size:
+        return None
+    a, b = int(low[-1]), j + 1 + int(high[0])
+    if b - a + 1 < 6:
+        return None
+    xc = float(x[j])
+    u = x[a:b + 1] - xc
+    if not np.ptp(u) > 0:
+        return None
+    q = np.polyfit(u, F[a:b + 1] - thr, 2)
+    roots = np.roots(q)
+    roots = roots[np.isreal(roots)].real
+    roots = roots[(roots >= u[0]) & (roots <= u[-1])]
+    if not roots.size:
+        return None
+    x0 = xc + float(roots[np.argmin(np.abs(roots))])
+    k = int(np.searchsorted(x[: i_fail + 1], x0, side="right"))  # first sample after it
+    if k >= i_fail - 3:
+        return None
+    xs = np.concatenate([[0.0], x[k: i_fail + 1] - x0])
+    Fs = np.concatenate([[thr], F[k: i_fail + 1]])
+    return LoadBearingZero(x0, k, xs, Fs)
+
+
 def _tare_offset_note(F: np.ndarray, zero_idx: int, Ff: float, notes: list[str]) -> None:
     """Note a load cell not zeroed before the test: the slack region before the load-bearing
     zero (its first fifth) reads a steady negative force, and every force and the zero are
@@ -405,6 +455,8 @@ def load_bearing_zero(x: np.ndarray, F: np.ndarray, i_fail: int, Ff: float,
         zero = _manual_zero(x, F, i_fail, zero_mm, name, linear_range_mm, notes)
     else:
         zero = _threshold_zero(x, F, i_fail, Ff, thr, j_zero, notes)
+        if j_zero is not None:
+            zero = _noisy_zero(x, F, i_fail, thr, j_zero, notes) or zero
     _tare_offset_note(F, zero.index, Ff, notes)
     if zero.elongation_mm.size < 5:
         raise AnalysisError(f"{name}: only {zero.elongation_mm.size} points between the "

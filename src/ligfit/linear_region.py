@@ -104,6 +104,10 @@ class LinearRegion:
         Coefficient of determination of the line.
     method : str
         How the region was chosen (``manual``, ``force-band 0.2-0.8``, ...).
+    toe_end_mm : float
+        Where the toe ends (mm from the load-bearing zero, :func:`toe_end`): where the curve
+        joins the line of its linear part (this region's, or the stiffest window's when the
+        force band is curved).
     """
 
     start: int
@@ -112,6 +116,74 @@ class LinearRegion:
     intercept_N: float
     r2: float
     method: str
+    toe_end_mm: float = float("nan")
+
+
+#: a band's quadratic term is significant beyond this many standard errors (from the
+#: curve's robust noise SD) ...
+CURVATURE_T = 5.0
+#: ... and names the band as curved when its slope changes by more than this fraction across it
+CURVATURE_SLOPE_CHANGE = 0.1
+
+
+def band_curvature(xl: np.ndarray, Fl: np.ndarray, sigma: float) -> tuple[float, float]:
+    """The curvature of a region's force: (relative slope change across it, t statistic).
+
+    A least-squares quadratic F = a + b·u + q·u² in u ∈ [−1, 1] (the region's elongation
+    mapped onto it) has slope b ± 2q at the region's ends; the relative change is 4q/b
+    (> 0: steeper at the end, a toe reaching into it; < 0: yield).  The t statistic is q over
+    its standard error for white noise of SD ``sigma`` (N; infinite when ``sigma`` is 0 and
+    q is not).
+    """
+    lo, hi = float(xl[0]), float(xl[-1])
+    if not hi > lo or xl.size < 5:
+        return 0.0, 0.0
+    u = (2.0 * xl - (lo + hi)) / (hi - lo)
+    V = np.column_stack([np.ones_like(u), u, u * u])
+    coef, *_ = np.linalg.lstsq(V, Fl, rcond=None)
+    b, q = float(coef[1]), float(coef[2])
+    change = 4.0 * q / b if b != 0 else 0.0
+    try:
+        se = sigma * float(np.sqrt(np.linalg.inv(V.T @ V)[2, 2]))
+    except np.linalg.LinAlgError:
+        return change, 0.0
+    t = abs(q) / se if se > 0 else (np.inf if abs(q) > 1e-9 * abs(b) else 0.0)
+    return change, float(t)
+
+
+def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, start: int, Ff: float,
+            sigma: float) -> float:
+    """Where the toe ends (mm from the load-bearing zero): where the curve joins the line
+    F = k·ΔL + c of its linear part.
+
+    A convex toe lies above the tangent line of its linear part and joins it with a
+    continuous slope, so its distance above the line falls as the square of the distance to
+    the join: gap(ΔL) ≈ a·(ΔL_t − ΔL)².
+    ΔL_t is the zero of a least-squares line through √gap over the approach, the samples
+    before the linear part's first sample ``start`` whose gap lies between
+    max(5σ, 0.1 % of Ff) (σ the robust noise SD) and 5 % of Ff.  Fewer than 3 such samples: the
+    last sample before ``start`` lying more than that lower limit above the line (the
+    first sample when none does).
+    """
+    lo = max(5.0 * sigma, 1e-3 * Ff)
+    hi = 0.05 * Ff
+    gap = Fs[: start + 1] - (k * xs[: start + 1] + c)
+    deep = np.flatnonzero(gap > hi)
+    a = int(deep[-1]) if deep.size else 0
+    near = np.flatnonzero(gap[a:] < lo)
+    b = a + int(near[0]) if near.size else start
+    w = slice(a, b)
+    sel = (gap[w] >= lo) & (gap[w] <= hi)
+    if np.count_nonzero(sel) >= 3:
+        xw = xs[w][sel]
+        r = np.sqrt(gap[w][sel])
+        slope, icpt = np.polyfit(xw, r, 1)
+        if slope < 0:
+            xt = -icpt / slope
+            if float(xs[0]) <= xt <= float(xs[start]):
+                return float(xt)
+    out = np.flatnonzero(gap > lo)
+    return float(xs[int(out[-1])]) if out.size else float(xs[0])
 
 
 def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
@@ -152,7 +224,43 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
         a_i, b_i = int(idx.start), int(idx.stop) - 1
     else:
         a_i, b_i = int(idx[0]), int(idx[-1])
-    return LinearRegion(a_i, b_i, k, c, r2, method)
+    from .fitting.noise import noise_sd
+
+    sigma = noise_sd(Fs)
+    k_lin, c_lin, a_lin = k, c, a_i
+    if method.startswith("force-band"):
+        change, t = band_curvature(xl, Fl, sigma)
+        if t > CURVATURE_T and abs(change) > CURVATURE_SLOPE_CHANGE:
+            better = _better_region(xs, Fs, Fr, s, name)
+            if better is not None:
+                a2, b2, k_lin, c_lin = better
+                a_lin = a2
+                cause = ("the toe reaches into it" if change > 0
+                         else "it reaches into the yield region")
+                notes.append(
+                    f"curved linear region: the force band's slope changes by {change:+.0%} "
+                    f"across it ({t:.0f} standard errors of its quadratic term from the "
+                    f"noise of {sigma:.3g} N): {cause}, so its stiffness {k:.4g} N/mm is not "
+                    f"the linear part's; the stiffest window ({float(xs[a2]):.4g}-"
+                    f"{float(xs[b2]):.4g} mm from the zero, width window_fraction "
+                    f"{s.window_fraction:g}) gives {k_lin:.4g} N/mm "
+                    f"({k_lin / k - 1:+.1%}): set linear_method = \"max-slope\", another "
+                    "force_band, or the region by hand (linear_start_mm, linear_end_mm)")
+    toe = toe_end(xs, Fs, k_lin, c_lin, a_lin, Ff, sigma)
+    return LinearRegion(a_i, b_i, k, c, r2, method, toe)
+
+
+def _better_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, s: AnalysisSettings,
+                   name: str) -> tuple[int, int, float, float] | None:
+    """The stiffest window (``max-slope``) of the loading curve, named when a force band is
+    curved: its first and last sample, slope (N/mm) and intercept (N); None when the curve
+    is too short for it."""
+    try:
+        a, b = _max_slope_window(xs, Fr, s.window_fraction * float(xs[-1]))
+        k, c, _ = _ols(xs[a:b + 1], Fs[a:b + 1])
+    except AnalysisError:
+        return None
+    return a, b, k, c
 
 
 #: the offset-yield crossing is located on a force whose noise is at most this fraction of
