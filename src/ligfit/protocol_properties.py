@@ -48,7 +48,8 @@ from .segments import record_protocol
 TOP_BAND = (0.8, 1.0)
 #: Half-width of the hold band, as a fraction of the elongation range (as the detector).
 HOLD_TOLERANCE = 0.02
-#: The Prony fit uses at most this many samples of the hold, spaced evenly in log time.
+#: A longer hold is fitted by the Prony series as the means of this many bins evenly spaced
+#: in log time, each weighted by its number of samples (:func:`log_bins`).
 PRONY_POINTS = 2000
 
 SUBFAILURE_COLUMNS = ("peak_force_N", "peak_elongation_mm", "peak_strain")
@@ -130,7 +131,8 @@ def _prony_basis(t: np.ndarray, taus: np.ndarray) -> np.ndarray:
     return np.column_stack([np.ones_like(t)] + [np.exp(-t / tau) for tau in taus])
 
 
-def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+def prony_fit(t: np.ndarray, y: np.ndarray, weights: np.ndarray | None = None
+              ) -> dict[str, Any]:
     """Two-term Prony series y ≈ c0 + c1 exp(−t/τ1) + c2 exp(−t/τ2), τ1 < τ2.
 
     Variable projection: the amplitudes are linear least squares for given time constants;
@@ -145,6 +147,10 @@ def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
         Time from the start of the hold (s), increasing, first 0.
     y : ndarray
         Normalised force (1 at t = 0).
+    weights : ndarray, optional
+        Weight of each point (the number of samples a bin mean stands for,
+        :func:`log_bins`): the fit minimises Σ w·r²; the residual variance is per point of
+        unit weight.
 
     Returns
     -------
@@ -156,23 +162,25 @@ def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
 
     t = np.asarray(t, float)
     y = np.asarray(y, float)
+    sw = np.ones_like(t) if weights is None else np.sqrt(np.asarray(weights, float))
     T = float(t[-1])
     dt = float(np.min(np.diff(t))) if len(t) > 1 else T
     grid = np.geomspace(max(3 * dt, T * 1e-5), 3 * T, 24)
     best = (np.inf, grid[0], grid[-1])
+    yw = y * sw
     for i, a in enumerate(grid[:-1]):
         for b in grid[i + 1:]:
-            B = _prony_basis(t, np.array([a, b]))
-            coef, *_ = np.linalg.lstsq(B, y, rcond=None)
-            ss = float(np.sum((B @ coef - y) ** 2))
+            B = _prony_basis(t, np.array([a, b])) * sw[:, None]
+            coef, *_ = np.linalg.lstsq(B, yw, rcond=None)
+            ss = float(np.sum((B @ coef - yw) ** 2))
             if ss < best[0]:
                 best = (ss, a, b)
-    B = _prony_basis(t, np.array(best[1:]))
-    c0, *_ = np.linalg.lstsq(B, y, rcond=None)
+    B = _prony_basis(t, np.array(best[1:])) * sw[:, None]
+    c0, *_ = np.linalg.lstsq(B, yw, rcond=None)
     p0 = np.concatenate([c0, np.log(best[1:])])
 
     def resid(p: np.ndarray) -> np.ndarray:
-        return _prony_basis(t, np.exp(p[3:])) @ p[:3] - y
+        return (_prony_basis(t, np.exp(p[3:])) @ p[:3] - y) * sw
 
     sol = least_squares(resid, p0, method="lm", x_scale="jac")
     p = sol.x
@@ -191,6 +199,26 @@ def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
           for lt, s in zip(logtau, se, strict=True)]
     return {"c": c, "tau": tau, "tau_ci95": ci, "rmse": float(np.sqrt(s2)),
             "success": bool(sol.success), "message": str(sol.message)}
+
+
+def log_bins(t: np.ndarray, y: np.ndarray, n_bins: int
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A long hold reduced to at most ``n_bins`` + 1 points without losing its information:
+    the means of time and force over bins evenly spaced in log time (the first sample its
+    own bin; early bins narrower than a sample hold one sample each), and the number of
+    samples in each (the weight of its mean in :func:`prony_fit`).  Averaging, unlike
+    picking one sample per bin, keeps every sample's contribution: the mean of n samples
+    carries the information of all n."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    edges = np.concatenate([[0.0], np.geomspace(max(float(t[1]), 1e-12), float(t[-1]),
+                                                n_bins)])
+    b = np.searchsorted(edges, t, side="left")  # t = 0 -> bin 0; (e_{j-1}, e_j] -> bin j
+    n = np.bincount(b).astype(float)
+    keep = n > 0
+    tm = np.bincount(b, weights=t)[keep] / n[keep]
+    ym = np.bincount(b, weights=y)[keep] / n[keep]
+    return tm, ym, n[keep]
 
 
 def ramp_corrected_g(c: np.ndarray, tau: np.ndarray, t_ramp: np.ndarray,
@@ -223,6 +251,61 @@ def ramp_corrected_g(c: np.ndarray, tau: np.ndarray, t_ramp: np.ndarray,
     return (c[1:] / h) / elastic, float(c[0] / elastic)
 
 
+#: the peak of a ramp–hold is fitted through the ramp's samples above this fraction of the
+#: largest force (at least :data:`PEAK_FIT_MIN` of them) ...
+PEAK_FIT_FRACTION = 0.7
+PEAK_FIT_MIN = 5
+#: ... and the end of the hold through its last this fraction of samples (at least
+#: :data:`PEAK_FIT_MIN`)
+END_FIT_FRACTION = 0.01
+
+
+def _ramp_end_peak(t: np.ndarray, x: np.ndarray, F: np.ndarray, start: int, k: int,
+                   end: int) -> tuple[int, float]:
+    """The peak of a ramp–hold record from a local fit, not its single largest sample
+    (which noise lifts by ~2–3 noise SDs).
+
+    The hold starts at the first sample from ``start`` on that reaches the hold's
+    elongation (the median over the samples ``k:end`` of the largest force ``k`` and the
+    hold after it, less 4 noise SDs of it); the peak is the value there of a least-squares
+    quadratic in time through the ramp's last samples (those above
+    :data:`PEAK_FIT_FRACTION` × F[k], at least :data:`PEAK_FIT_MIN`).  The force is smooth
+    along the ramp; at the hold's start the relaxation turns it down, so the fit stops there.
+
+    Returns
+    -------
+    (int, float)
+        The first sample of the hold and the peak force (N); ``k`` and F[k] when the ramp
+        has fewer than :data:`PEAK_FIT_MIN` samples.
+    """
+    from .fitting.noise import noise_sd
+
+    x_hold = float(np.median(x[k:end]))
+    tol = max(4.0 * noise_sd(x[k:end]), 1e-6 * (float(np.ptp(x)) or 1.0))
+    reach = np.flatnonzero(x[start:end] >= x_hold - tol)
+    ke = start + int(reach[0]) if reach.size else k
+    ramp = np.flatnonzero(F[start:ke + 1] < PEAK_FIT_FRACTION * float(F[k]))
+    a = start + int(ramp[-1]) + 1 if ramp.size else start
+    a = min(a, ke + 1 - PEAK_FIT_MIN)
+    if a < start or ke - a + 1 < PEAK_FIT_MIN or not t[ke] > t[a]:
+        return k, float(F[k])
+    u = t[a:ke + 1] - t[ke]
+    q = np.polyfit(u / -u[0], F[a:ke + 1], 2)
+    return ke, float(q[-1])
+
+
+def _hold_end_force(th: np.ndarray, Fh: np.ndarray) -> float:
+    """The force at the end of a hold (N): the value at its last time of a least-squares
+    line through its last :data:`END_FIT_FRACTION` of samples (at least :data:`PEAK_FIT_MIN`;
+    the last sample itself for a shorter hold), so one noisy sample does not set it."""
+    m = max(PEAK_FIT_MIN, int(END_FIT_FRACTION * th.size))
+    if th.size < 2 * m or not th[-1] > th[-m]:
+        return float(Fh[-1])
+    u = th[-m:] - th[-1]
+    slope, icpt = np.polyfit(u, Fh[-m:], 1)
+    return float(icpt)
+
+
 def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
                           force_N: np.ndarray, start: int = 0) -> tuple[dict[str, float],
                                                                         list[str]]:
@@ -252,11 +335,14 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
     span = float(np.ptp(x))
     off = np.abs(x[k:] - x[k]) > HOLD_TOLERANCE * span
     end = k + (int(np.argmax(off)) if off.any() else len(off))
+    k, Fp = _ramp_end_peak(t, x, F, start, k, end)
+    out["peak_force_N"] = Fp
     th = t[k:end] - t[k]
     Fh = F[k:end]
+    F_end = _hold_end_force(th, Fh)
     out["hold_s"] = float(th[-1])
-    out["force_end_of_hold_N"] = float(Fh[-1])
-    out["relaxation_percent"] = 100.0 * (Fp - float(Fh[-1])) / Fp
+    out["force_end_of_hold_N"] = F_end
+    out["relaxation_percent"] = 100.0 * (Fp - F_end) / Fp
     for s, col in ((10.0, "force_at_10s_N"), (100.0, "force_at_100s_N")):
         if th[-1] >= s:
             out[col] = float(np.interp(s, th, Fh))
@@ -264,13 +350,12 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
         notes.append(f"relaxation hold of {len(th)} samples ({th[-1]:.3g} s) with time not "
                      "increasing strictly or too short for a two-term Prony fit")
         return out, notes
-    # log-spaced thinning: the early, fast part of the relaxation keeps its samples
+    # a long hold: bin means in log time with their counts as weights (every sample counts;
+    # the early, fast part of the relaxation keeps its samples)
+    w = None
     if len(th) > PRONY_POINTS:
-        q = np.unique(np.searchsorted(th, np.concatenate(
-            [[0.0], np.geomspace(max(th[1], 1e-9), th[-1], PRONY_POINTS)])).clip(0,
-                                                                                len(th) - 1))
-        th, Fh = th[q], Fh[q]
-    fit = prony_fit(th, Fh / Fp)
+        th, Fh, w = log_bins(th, Fh, PRONY_POINTS)
+    fit = prony_fit(th, Fh / Fp, w)
     if not fit["success"]:
         notes.append(f"the two-term Prony fit of the relaxation did not converge "
                      f"({fit['message']}); tau1_s and tau2_s are its last values")

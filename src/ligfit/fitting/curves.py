@@ -33,6 +33,7 @@ from ..properties import CurveAnalysis
 from ..segments import protocol_of, specimen_ramps
 from ..settings import Origin
 from ..simulate import smooth_derivative
+from .noise import noise_sd
 
 
 @dataclass(frozen=True)
@@ -94,19 +95,43 @@ def _thin(n: int, max_points: int | None) -> np.ndarray:
 def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int | None
                   ) -> np.ndarray:
     """Indices evenly spaced along the curve's arc length in (time, elongation, force), each
-    axis scaled to its range: fast ramps keep their samples, long holds and rests are thinned.
-    The first and last samples and every turning point of elongation are kept."""
+    axis scaled to its range, the force smoothed first: fast ramps keep their samples, long
+    holds and rests are thinned.
+
+    Every sample where the elongation moves (a step larger than 4 noise SDs of the
+    elongation, :func:`ligfit.fitting.noise.noise_sd`) is kept while they are at most half
+    of ``max_points`` (else half of them, evenly spaced); the first and last samples and every
+    turning point of elongation are kept.  The force's arc length is measured on the force
+    smoothed by a centred moving average over the samples one kept sample stands for
+    (n / ``max_points``, at least 3), so noise neither spends the budget nor makes the
+    picks fall on noise outliers (a jump of the raw force by noise is an arc-length step).
+    """
     n = len(t)
     if max_points is None or n <= max_points:
         return np.arange(n)
+    from scipy.ndimage import uniform_filter1d
+
     def rel(a: np.ndarray) -> np.ndarray:
         span = float(np.ptp(a))
         return np.abs(np.diff(a)) / span if span > 0 else np.zeros(n - 1)
-    arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(F))])
-    pick = np.searchsorted(arc, np.linspace(0.0, arc[-1], max_points))
+    w = max(3, n // max_points)
+    Fs = uniform_filter1d(np.asarray(F, float), size=w, mode="nearest")
+    arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(Fs))])
+    m = max_points
+    for _ in range(4):  # picks on a ramp's few samples coincide: spend the rest elsewhere
+        pick = np.unique(np.minimum(np.searchsorted(arc, np.linspace(0.0, arc[-1], m)), n - 1))
+        if pick.size >= 0.9 * max_points:
+            break
+        m = int(m * max_points / max(pick.size, 1))
     dx = np.sign(np.diff(x))
     turns = np.flatnonzero(dx[1:] != dx[:-1]) + 1
-    return np.unique(np.concatenate([[0, n - 1], np.minimum(pick, n - 1), turns]))
+    step = np.abs(np.diff(x))
+    moving = np.flatnonzero(step > 4.0 * noise_sd(x) + 1e-12 * (float(np.ptp(x)) or 1.0)) + 1
+    if moving.size > max_points // 2:
+        moving = moving[np.unique(np.linspace(0, moving.size - 1, max_points // 2)
+                                  .round().astype(int))]
+    return np.unique(np.concatenate([[0, n - 1], pick, turns, moving,
+                                     np.maximum(moving - 1, 0)]))
 
 
 def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: float,
