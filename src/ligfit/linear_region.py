@@ -124,6 +124,9 @@ class LinearRegion:
 CURVATURE_T = 5.0
 #: ... and names the band as curved when its slope changes by more than this fraction across it
 CURVATURE_SLOPE_CHANGE = 0.1
+#: ... and a curved band is named when the stiffest window's stiffness differs from the band's
+#: by more than this fraction (a few per cent separate any two definitions on a real curve)
+CURVATURE_STIFFNESS_CHANGE = 0.075
 
 
 def band_curvature(xl: np.ndarray, Fl: np.ndarray, sigma: float) -> tuple[float, float]:
@@ -151,7 +154,7 @@ def band_curvature(xl: np.ndarray, Fl: np.ndarray, sigma: float) -> tuple[float,
     return change, float(t)
 
 
-def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, start: int, Ff: float,
+def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, end: int, Ff: float,
             sigma: float) -> float:
     """Where the toe ends (mm from the load-bearing zero): where the curve joins the line
     F = k·ΔL + c of its linear part.
@@ -160,18 +163,18 @@ def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, start: int, Ff: 
     continuous slope, so its distance above the line falls as the square of the distance to
     the join: gap(ΔL) ≈ a·(ΔL_t − ΔL)².
     ΔL_t is the zero of a least-squares line through √gap over the approach, the samples
-    before the linear part's first sample ``start`` whose gap lies between
-    max(5σ, 0.1 % of Ff) (σ the robust noise SD) and 5 % of Ff.  Fewer than 3 such samples: the
-    last sample before ``start`` lying more than that lower limit above the line (the
+    up to the linear part's last sample ``end`` whose gap lies between
+    max(5σ, 0.1 % of Ff) (σ the robust noise SD) and the larger of 2 % of Ff and 4 times that.  Fewer than 3 such samples: the
+    last sample up to ``end`` lying more than that lower limit above the line (the
     first sample when none does).
     """
     lo = max(5.0 * sigma, 1e-3 * Ff)
-    hi = 0.05 * Ff
-    gap = Fs[: start + 1] - (k * xs[: start + 1] + c)
+    hi = max(0.02 * Ff, 4.0 * lo)
+    gap = Fs[: end + 1] - (k * xs[: end + 1] + c)
     deep = np.flatnonzero(gap > hi)
     a = int(deep[-1]) if deep.size else 0
     near = np.flatnonzero(gap[a:] < lo)
-    b = a + int(near[0]) if near.size else start
+    b = a + int(near[0]) if near.size else end
     w = slice(a, b)
     sel = (gap[w] >= lo) & (gap[w] <= hi)
     if np.count_nonzero(sel) >= 3:
@@ -180,7 +183,7 @@ def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, start: int, Ff: 
         slope, icpt = np.polyfit(xw, r, 1)
         if slope < 0:
             xt = -icpt / slope
-            if float(xs[0]) <= xt <= float(xs[start]):
+            if float(xs[0]) <= xt <= float(xs[end]):
                 return float(xt)
     out = np.flatnonzero(gap > lo)
     return float(xs[int(out[-1])]) if out.size else float(xs[0])
@@ -227,26 +230,27 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
     from .fitting.noise import noise_sd
 
     sigma = noise_sd(Fs)
-    k_lin, c_lin, a_lin = k, c, a_i
-    if method.startswith("force-band"):
+    k_lin, c_lin, end_lin = k, c, b_i
+    better = _better_region(xs, Fs, Fr, s, name) if method != "manual" else None
+    if better is not None:  # the toe ends where the curve joins the stiffest window's line
+        _, end_lin, k_lin, c_lin = better
+    if method.startswith("force-band") and better is not None:
         change, t = band_curvature(xl, Fl, sigma)
-        if t > CURVATURE_T and abs(change) > CURVATURE_SLOPE_CHANGE:
-            better = _better_region(xs, Fs, Fr, s, name)
-            if better is not None:
-                a2, b2, k_lin, c_lin = better
-                a_lin = a2
-                cause = ("the toe reaches into it" if change > 0
-                         else "it reaches into the yield region")
-                notes.append(
-                    f"curved linear region: the force band's slope changes by {change:+.0%} "
-                    f"across it ({t:.0f} standard errors of its quadratic term from the "
-                    f"noise of {sigma:.3g} N): {cause}, so its stiffness {k:.4g} N/mm is not "
-                    f"the linear part's; the stiffest window ({float(xs[a2]):.4g}-"
-                    f"{float(xs[b2]):.4g} mm from the zero, width window_fraction "
-                    f"{s.window_fraction:g}) gives {k_lin:.4g} N/mm "
-                    f"({k_lin / k - 1:+.1%}): set linear_method = \"max-slope\", another "
-                    "force_band, or the region by hand (linear_start_mm, linear_end_mm)")
-    toe = toe_end(xs, Fs, k_lin, c_lin, a_lin, Ff, sigma)
+        a2, b2, k2, _ = better
+        if (t > CURVATURE_T and abs(change) > CURVATURE_SLOPE_CHANGE
+                and abs(k2 / k - 1) > CURVATURE_STIFFNESS_CHANGE):
+            cause = ("the toe reaches into it" if change > 0
+                     else "it reaches into the yield region")
+            notes.append(
+                f"curved linear region: the force band's slope changes by {change:+.0%} "
+                f"across it ({t:.0f} standard errors of its quadratic term from the "
+                f"noise of {sigma:.3g} N): {cause}, so its stiffness {k:.4g} N/mm is not "
+                f"the linear part's; the stiffest window ({float(xs[a2]):.4g}-"
+                f"{float(xs[b2]):.4g} mm from the zero, width window_fraction "
+                f"{s.window_fraction:g}) gives {k2:.4g} N/mm ({k2 / k - 1:+.1%}): set "
+                "linear_method = \"max-slope\", another force_band, or the region by hand "
+                "(linear_start_mm, linear_end_mm)")
+    toe = toe_end(xs, Fs, k_lin, c_lin, end_lin, Ff, sigma)
     return LinearRegion(a_i, b_i, k, c, r2, method, toe)
 
 
