@@ -9,10 +9,10 @@ import warnings
 import numpy as np
 import pytest
 
-from ligfit.curve_points import ForceSpikeWarning
 from ligfit.fitting.curves import _thin_history
 from ligfit.properties import AnalysisSettings, analyze_curve
-from ligfit.protocol_properties import prony_fit, relaxation_properties
+from ligfit.properties.points import ForceSpikeWarning
+from ligfit.properties.protocols import prony_fit, relaxation_properties
 
 L0, AREA = 30.0, 60.0
 

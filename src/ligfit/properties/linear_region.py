@@ -1,5 +1,5 @@
 """The linear region and the yield point of a loading curve (steps 3 and 4 of
-:mod:`ligfit.curve_analysis`): a least-squares line through the force band, the stiffest
+:mod:`ligfit.properties.curve_analysis`): a least-squares line through the force band, the stiffest
 window or a manual range, and the yield by the tolerance or the offset method.
 """
 
@@ -9,8 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import AnalysisError
-from .settings import AnalysisSettings
+from ..core.errors import AnalysisError
+from ..core.settings import AnalysisSettings
+from .points import signal_noise_sd
 
 
 def _ols(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -164,9 +165,9 @@ def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, end: int, Ff: fl
     the join: gap(ΔL) ≈ a·(ΔL_t − ΔL)².
     ΔL_t is the zero of a least-squares line through √gap over the approach, the samples
     up to the linear part's last sample ``end`` whose gap lies between
-    max(5σ, 0.1 % of Ff) (σ the robust noise SD) and the larger of 2 % of Ff and 4 times that.  Fewer than 3 such samples: the
-    last sample up to ``end`` lying more than that lower limit above the line (the
-    first sample when none does).
+    lo = max(5σ, 0.1 % of Ff) (σ the robust noise SD) and max(2 % of Ff, 4·lo).  Fewer
+    than 3 such samples: the last sample up to ``end`` lying more than ``lo`` above the
+    line (the first sample when none does).
     """
     lo = max(5.0 * sigma, 1e-3 * Ff)
     hi = max(0.02 * Ff, 4.0 * lo)
@@ -227,9 +228,7 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
         a_i, b_i = int(idx.start), int(idx.stop) - 1
     else:
         a_i, b_i = int(idx[0]), int(idx[-1])
-    from .fitting.noise import noise_sd
-
-    sigma = noise_sd(Fs)
+    sigma = signal_noise_sd(Fs)
     k_lin, c_lin, end_lin = k, c, b_i
     better = _better_region(xs, Fs, Fr, s, name) if method != "manual" else None
     if better is not None:  # the toe ends where the curve joins the stiffest window's line
@@ -283,9 +282,7 @@ def _offset_yield_force(Fs: np.ndarray, Fr: np.ndarray, gap_N: float, s: Analysi
     a centred moving average of n = ⌈(σ / (ratio·gap))²⌉ samples, so that a noise dip does
     not reach the line (at most a tenth of the curve).  A noise above
     :data:`OFFSET_NOISE_NOTE` × the gap is named in ``notes``."""
-    from .fitting.noise import noise_sd
-
-    sigma = noise_sd(Fs)
+    sigma = signal_noise_sd(Fs)
     if not gap_N > 0 or not sigma > OFFSET_NOISE_RATIO * gap_N:
         return Fr
     n_need = int(np.ceil((sigma / (OFFSET_NOISE_RATIO * gap_N)) ** 2))

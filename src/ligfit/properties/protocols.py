@@ -1,6 +1,6 @@
 """The properties each test protocol defines (ligfit/docs/model.md, "Properties per protocol").
 
-A record's protocol (:func:`ligfit.segments.record_protocol`: the sheet's ``protocol``
+A record's protocol (:func:`ligfit.properties.segments.record_protocol`: the sheet's ``protocol``
 column, else detected) decides which columns of ``properties.csv`` are filled:
 
 ``failure`` (and the final ramp of ``ramps``)
@@ -41,7 +41,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .io.protocol import cycle_tops
+from ..io.protocol import cycle_tops
+from .points import signal_noise_sd
 from .segments import record_protocol
 
 #: Fractions of the peak force between which the top-of-ramp stiffness is fitted.
@@ -278,10 +279,8 @@ def _ramp_end_peak(t: np.ndarray, x: np.ndarray, F: np.ndarray, start: int, k: i
         The first sample of the hold and the peak force (N); ``k`` and F[k] when the ramp
         has fewer than :data:`PEAK_FIT_MIN` samples.
     """
-    from .fitting.noise import noise_sd
-
     x_hold = float(np.median(x[k:end]))
-    tol = max(4.0 * noise_sd(x[k:end]), 1e-6 * (float(np.ptp(x)) or 1.0))
+    tol = max(4.0 * signal_noise_sd(x[k:end]), 1e-6 * (float(np.ptp(x)) or 1.0))
     reach = np.flatnonzero(x[start:end] >= x_hold - tol)
     ke = start + int(reach[0]) if reach.size else k
     ramp = np.flatnonzero(F[start:ke + 1] < PEAK_FIT_FRACTION * float(F[k]))

@@ -1,5 +1,5 @@
 """The failure point and the load-bearing zero of a recorded force-elongation curve (steps 1
-and 2 of :mod:`ligfit.curve_analysis`): the peak before the first drop the force never
+and 2 of :mod:`ligfit.properties.curve_analysis`): the peak before the first drop the force never
 recovers from (or a hand-set point), and the last upward crossing of the zero-force
 threshold before it (signal dropouts skipped; or a hand-set zero), with the notes on both.
 """
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import AnalysisError
-from .settings import AnalysisSettings
+from ..core.errors import AnalysisError
+from ..core.settings import AnalysisSettings
 
 
 class NoFailureDropWarning(UserWarning):
@@ -66,10 +66,10 @@ def _is_spike(F: np.ndarray, i: int, limit: float) -> bool:
     return bool(left > limit and right > limit)
 
 
-def _noise_sd(y: np.ndarray) -> float:
+def signal_noise_sd(y: np.ndarray) -> float:
     """The robust noise SD of :func:`ligfit.fitting.noise.noise_sd` (imported here: the
     fitting package imports this one)."""
-    from .fitting.noise import noise_sd
+    from ..fitting.noise import noise_sd
 
     return noise_sd(y)
 
@@ -86,7 +86,7 @@ def remove_spikes(F: np.ndarray, i_peak: int, name: str, x: np.ndarray,
     maximum is replaced and the maximum taken again, up to :data:`MAX_SPIKES` times; each is
     named in ``notes`` and warned (:class:`ForceSpikeWarning`).
     """
-    sigma = _noise_sd(F)
+    sigma = signal_noise_sd(F)
     limit = max(SPIKE_NOISE_FACTOR * sigma, SPIKE_RELATIVE_FLOOR * float(np.max(np.abs(F))))
     out = F
     i = i_peak
@@ -363,7 +363,7 @@ def _noisy_zero(x: np.ndarray, F: np.ndarray, i_fail: int, thr: float, j: int,
     sampling); the fit uses every sample of the crossing and is not.  None (keep the raw
     crossing) for a curve without noise or a window of fewer than 6 samples; a noise larger
     than a quarter of the threshold is named in ``notes`` (the window reaches the slack)."""
-    sigma = _noise_sd(F[: i_fail + 1])
+    sigma = signal_noise_sd(F[: i_fail + 1])
     if not sigma > 0:
         return None
     h = ZERO_WINDOW_SD * sigma
