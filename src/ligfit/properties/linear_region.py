@@ -155,6 +155,10 @@ def band_curvature(xl: np.ndarray, Fl: np.ndarray, sigma: float) -> tuple[float,
     return change, float(t)
 
 
+#: the toe end is found on the distance above the line smoothed over this many samples
+TOE_SMOOTHING = 11
+
+
 def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, end: int, Ff: float,
             sigma: float) -> float:
     """Where the toe ends (mm from the load-bearing zero): where the curve joins the line
@@ -162,31 +166,32 @@ def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, end: int, Ff: fl
 
     A convex toe lies above the tangent line of its linear part and joins it with a
     continuous slope, so its distance above the line falls as the square of the distance to
-    the join: gap(ΔL) ≈ a·(ΔL_t − ΔL)².
-    ΔL_t is the zero of a least-squares line through √gap over the approach, the samples
-    up to the linear part's last sample ``end`` whose gap lies between
-    lo = max(5σ, 0.1 % of Ff) (σ the robust noise SD) and max(2 % of Ff, 4·lo).  Fewer
-    than 3 such samples: the last sample up to ``end`` lying more than ``lo`` above the
-    line (the first sample when none does).
+    the join: gap(ΔL) ≈ a·(ΔL_t − ΔL)², and √gap is a straight line that reaches zero at
+    ΔL_t.  The gap is smoothed over :data:`TOE_SMOOTHING` samples (a noisy curve only);
+    ΔL_t is the zero of a least-squares line through √gap over the approach: the samples, up
+    to the linear part's last sample ``end``, from the last whose gap exceeds
+    hi = max(2 % of Ff, 4·lo) to the first after it below lo = max(3σ, 0.1 % of Ff)
+    (σ the robust noise SD), with a gap between lo and hi.  Fewer than 4 such samples, or no
+    zero in the curve: the last sample up to ``end`` whose gap exceeds ``lo`` (the first
+    sample when none does).
     """
-    lo = max(5.0 * sigma, 1e-3 * Ff)
+    lo = max(3.0 * sigma, 1e-3 * Ff)
     hi = max(0.02 * Ff, 4.0 * lo)
     gap = Fs[: end + 1] - (k * xs[: end + 1] + c)
-    deep = np.flatnonzero(gap > hi)
+    gs = smoothed(gap, TOE_SMOOTHING) if sigma > 0 else gap
+    deep = np.flatnonzero(gs > hi)
     a = int(deep[-1]) if deep.size else 0
-    near = np.flatnonzero(gap[a:] < lo)
+    near = np.flatnonzero(gs[a:] < lo)
     b = a + int(near[0]) if near.size else end
-    w = slice(a, b)
-    sel = (gap[w] >= lo) & (gap[w] <= hi)
-    if np.count_nonzero(sel) >= 3:
-        xw = xs[w][sel]
-        r = np.sqrt(gap[w][sel])
-        slope, icpt = np.polyfit(xw, r, 1)
+    sel = np.arange(a, b)
+    sel = sel[(gs[sel] >= lo) & (gs[sel] <= hi)]
+    if sel.size >= 4:
+        slope, icpt = np.polyfit(xs[sel], np.sqrt(gs[sel]), 1)
         if slope < 0:
             xt = -icpt / slope
             if float(xs[0]) <= xt <= float(xs[end]):
                 return float(xt)
-    out = np.flatnonzero(gap > lo)
+    out = np.flatnonzero(gs > lo)
     return float(xs[int(out[-1])]) if out.size else float(xs[0])
 
 
@@ -230,14 +235,16 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
         a_i, b_i = int(idx[0]), int(idx[-1])
     sigma = signal_noise_sd(Fs)
     k_lin, c_lin, end_lin = k, c, b_i
-    better = _better_region(xs, Fs, Fr, s, name) if method != "manual" else None
-    if better is not None:  # the toe ends where the curve joins the stiffest window's line
-        _, end_lin, k_lin, c_lin = better
-    if method.startswith("force-band") and better is not None:
+    better = None
+    if method.startswith("force-band"):
         change, t = band_curvature(xl, Fl, sigma)
-        a2, b2, k2, _ = better
-        if (t > CURVATURE_T and abs(change) > CURVATURE_SLOPE_CHANGE
-                and abs(k2 / k - 1) > CURVATURE_STIFFNESS_CHANGE):
+        if t > CURVATURE_T and abs(change) > CURVATURE_SLOPE_CHANGE:
+            better = _better_region(xs, Fs, Fr, s, name)
+    if better is not None:
+        # a curved band: the toe ends where the curve joins the stiffest window's line
+        a2, b2, k2, c_lin = better
+        k_lin, end_lin = k2, b2
+        if abs(k2 / k - 1) > CURVATURE_STIFFNESS_CHANGE:
             cause = ("the toe reaches into it" if change > 0
                      else "it reaches into the yield region")
             notes.append(
