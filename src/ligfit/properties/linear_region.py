@@ -178,7 +178,8 @@ def toe_end(xs: np.ndarray, Fs: np.ndarray, k: float, c: float, end: int, Ff: fl
     lo = max(3.0 * sigma, 1e-3 * Ff)
     hi = max(0.02 * Ff, 4.0 * lo)
     gap = Fs[: end + 1] - (k * xs[: end + 1] + c)
-    gs = smoothed(gap, TOE_SMOOTHING) if sigma > 0 else gap
+    w = min(TOE_SMOOTHING, end // 40)  # a coarse curve: fewer (its toe has few samples)
+    gs = smoothed(gap, w) if sigma > 1e-9 * Ff and w > 1 else gap
     deep = np.flatnonzero(gs > hi)
     a = int(deep[-1]) if deep.size else 0
     near = np.flatnonzero(gs[a:] < lo)
