@@ -40,6 +40,7 @@ from .fitting.validation import comparison_rows, comparison_table, distinct_rate
 from .io.study import SpecimenProblemError, Study, load_study
 from .models import get_model
 from .predict.prediction import default_prediction_rates, prediction_table
+from .properties.points import ForceSpikeWarning
 from .properties.protocols import cycles_table
 from .properties.table import (
     PROPERTY_COLUMNS,
@@ -202,6 +203,7 @@ def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool 
     analyses: list[CurveAnalysis] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
+        warnings.simplefilter("ignore", ForceSpikeWarning)
         for sp in full.specimens:
             if sp.id in unread:
                 analyses.append(_no_analysis(sp.exclude_reason))

@@ -35,8 +35,8 @@ from .points import DROPOUT_SAMPLES as DROPOUT_SAMPLES
 from .points import HELD_FACTOR as HELD_FACTOR
 from .points import HELD_SAMPLES as HELD_SAMPLES
 from .points import TARE_OFFSET_FRACTION as TARE_OFFSET_FRACTION
+from .points import ForceSpikeWarning, NoFailureDropWarning
 from .points import LoadBearingZero as LoadBearingZero
-from .points import NoFailureDropWarning
 from .points import failure_point as failure_point
 from .points import load_bearing_zero as load_bearing_zero
 from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
@@ -163,6 +163,7 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
         it = tqdm(it, desc="analysing curves", unit="specimen", leave=False, disable=None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
+        warnings.simplefilter("ignore", ForceSpikeWarning)  # both are in the warnings column
         res = [analyze_specimen(sp, s) for sp in it]
     return [replace(a, warnings=a.warnings + tuple(w)) if w else a
             for a, w in zip(res, geometry_outliers(study), strict=True)]
