@@ -20,9 +20,9 @@ import pytest
 
 import ligfit
 from ligfit.cli import main
+from ligfit.core.noise import noise_sd, significant_drop
 from ligfit.fitting import FitCurve, fit
 from ligfit.fitting.design import RATE_MERGE_FACTOR, design_of
-from ligfit.fitting.noise import noise_sd, significant_drop
 
 TRUE = ligfit.DeVitaSlaughter(alpha=0.06, beta=2.5, K_MPa=150.0, eta_MPa_s=50.0)
 START = {"alpha": 0.08, "beta": 2.0, "K_MPa": 100.0, "eta_MPa_s": 30.0}

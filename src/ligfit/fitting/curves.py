@@ -28,12 +28,13 @@ import pandas as pd
 
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import FitError
+from ..core.noise import noise_sd
 from ..core.settings import Origin
 from ..io.study import Study
 from ..models.loading import smooth_derivative
+from ..properties.linear_region import smoothed
 from ..properties.segments import protocol_of, specimen_ramps
 from ..properties.table import CurveAnalysis
-from .noise import noise_sd
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int |
     holds and rests are thinned.
 
     Every sample where the elongation moves (a step larger than 4 noise SDs of the
-    elongation, :func:`ligfit.fitting.noise.noise_sd`) is kept while they are at most half
+    elongation, :func:`ligfit.core.noise.noise_sd`) is kept while they are at most half
     of ``max_points`` (else half of them, evenly spaced); the first and last samples and every
     turning point of elongation are kept.  The force's arc length is measured on the force
     smoothed by a centred moving average over the samples one kept sample stands for
@@ -109,13 +110,11 @@ def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int |
     n = len(t)
     if max_points is None or n <= max_points:
         return np.arange(n)
-    from scipy.ndimage import uniform_filter1d
-
     def rel(a: np.ndarray) -> np.ndarray:
         span = float(np.ptp(a))
         return np.abs(np.diff(a)) / span if span > 0 else np.zeros(n - 1)
     w = max(3, n // max_points)
-    Fs = uniform_filter1d(np.asarray(F, float), size=w, mode="nearest")
+    Fs = smoothed(np.asarray(F, float), w)
     arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(Fs))])
     m = max_points
     for _ in range(4):  # picks on a ramp's few samples coincide: spend the rest elsewhere

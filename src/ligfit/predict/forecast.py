@@ -13,7 +13,7 @@ import numpy as np
 
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import ExtrapolationWarning, LigfitError
-from ..fitting.noise import significant_drop
+from ..core.noise import significant_drop
 from ..fitting.record import FitRecord
 from ..models.loading import ConstantCrosshead, Simulation, simulate
 from .prediction import extrapolation

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import AnalysisError
+from ..core.noise import noise_sd
 from ..core.settings import AnalysisSettings
-from .points import signal_noise_sd
 
 
 def _ols(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -234,7 +234,7 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
         a_i, b_i = int(idx.start), int(idx.stop) - 1
     else:
         a_i, b_i = int(idx[0]), int(idx[-1])
-    sigma = signal_noise_sd(Fs)
+    sigma = noise_sd(Fs)
     k_lin, c_lin, end_lin = k, c, b_i
     better = None
     if method.startswith("force-band"):
@@ -285,12 +285,12 @@ def _offset_yield_force(Fs: np.ndarray, Fr: np.ndarray, gap_N: float, s: Analysi
                         notes: list[str]) -> np.ndarray:
     """The force on which the offset-yield crossing is located: ``Fr`` (smoothed by
     ``smoothing_points``), or, when the curve's robust noise SD σ
-    (:func:`ligfit.fitting.noise.noise_sd`) exceeds :data:`OFFSET_NOISE_RATIO` × ``gap_N``
+    (:func:`ligfit.core.noise.noise_sd`) exceeds :data:`OFFSET_NOISE_RATIO` × ``gap_N``
     (k·offset·L0, the distance of the offset line below the linear fit), ``Fs`` smoothed by
     a centred moving average of n = ⌈(σ / (ratio·gap))²⌉ samples, so that a noise dip does
     not reach the line (at most a tenth of the curve).  A noise above
     :data:`OFFSET_NOISE_NOTE` × the gap is named in ``notes``."""
-    sigma = signal_noise_sd(Fs)
+    sigma = noise_sd(Fs)
     if not gap_N > 0 or not sigma > OFFSET_NOISE_RATIO * gap_N:
         return Fr
     n_need = int(np.ceil((sigma / (OFFSET_NOISE_RATIO * gap_N)) ** 2))

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import AnalysisError
+from ..core.noise import noise_sd
 from ..core.settings import AnalysisSettings
 
 
@@ -66,14 +67,6 @@ def _is_spike(F: np.ndarray, i: int, limit: float) -> bool:
     return bool(left > limit and right > limit)
 
 
-def signal_noise_sd(y: np.ndarray) -> float:
-    """The robust noise SD of :func:`ligfit.fitting.noise.noise_sd` (imported here: the
-    fitting package imports this one)."""
-    from ..fitting.noise import noise_sd
-
-    return noise_sd(y)
-
-
 def remove_spikes(F: np.ndarray, i_peak: int, name: str, x: np.ndarray,
                   notes: list[str]) -> np.ndarray:
     """``F`` with the one-sample spikes at the top of the curve replaced by the mean of their
@@ -81,12 +74,12 @@ def remove_spikes(F: np.ndarray, i_peak: int, name: str, x: np.ndarray,
 
     A spike is a sample held by itself far above its neighbours on both sides (see
     :func:`_is_spike`; the limit is :data:`SPIKE_NOISE_FACTOR` × the curve's robust noise SD,
-    :func:`ligfit.fitting.noise.noise_sd`, and at least :data:`SPIKE_RELATIVE_FLOOR` × the
+    :func:`ligfit.core.noise.noise_sd`, and at least :data:`SPIKE_RELATIVE_FLOOR` × the
     peak).  Starting from the sample ``i_peak`` (the maximum), each spike found at the current
     maximum is replaced and the maximum taken again, up to :data:`MAX_SPIKES` times; each is
     named in ``notes`` and warned (:class:`ForceSpikeWarning`).
     """
-    sigma = signal_noise_sd(F)
+    sigma = noise_sd(F)
     limit = max(SPIKE_NOISE_FACTOR * sigma, SPIKE_RELATIVE_FLOOR * float(np.max(np.abs(F))))
     out = F
     i = i_peak
@@ -363,7 +356,7 @@ def _noisy_zero(x: np.ndarray, F: np.ndarray, i_fail: int, thr: float, j: int,
     sampling); the fit uses every sample of the crossing and is not.  None (keep the raw
     crossing) for a curve without noise or a window of fewer than 6 samples; a noise larger
     than a quarter of the threshold is named in ``notes`` (the window reaches the slack)."""
-    sigma = signal_noise_sd(F[: i_fail + 1])
+    sigma = noise_sd(F[: i_fail + 1])
     if not sigma > 0:
         return None
     h = ZERO_WINDOW_SD * sigma

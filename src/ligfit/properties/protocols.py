@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..core.noise import noise_sd
 from ..io.protocol import cycle_tops
-from .points import signal_noise_sd
 from .segments import record_protocol
 
 #: Fractions of the peak force between which the top-of-ramp stiffness is fitted.
@@ -280,7 +280,7 @@ def _ramp_end_peak(t: np.ndarray, x: np.ndarray, F: np.ndarray, start: int, k: i
         has fewer than :data:`PEAK_FIT_MIN` samples.
     """
     x_hold = float(np.median(x[k:end]))
-    tol = max(4.0 * signal_noise_sd(x[k:end]), 1e-6 * (float(np.ptp(x)) or 1.0))
+    tol = max(4.0 * noise_sd(x[k:end]), 1e-6 * (float(np.ptp(x)) or 1.0))
     reach = np.flatnonzero(x[start:end] >= x_hold - tol)
     ke = start + int(reach[0]) if reach.size else k
     ramp = np.flatnonzero(F[start:ke + 1] < PEAK_FIT_FRACTION * float(F[k]))
