@@ -95,17 +95,20 @@ def _thin(n: int, max_points: int | None) -> np.ndarray:
 
 def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int | None
                   ) -> np.ndarray:
-    """Indices evenly spaced along the curve's arc length in (time, elongation, force), each
-    axis scaled to its range, the force smoothed first: fast ramps keep their samples, long
-    holds and rests are thinned.
+    """At most about ``max_points`` indices: the samples where the elongation moves, and the
+    rest evenly spaced along the curve's arc length in (time, elongation, force), each axis
+    scaled to its range, the force smoothed first: ramps keep their samples, long holds and
+    rests are thinned.
 
-    Every sample where the elongation moves (a step larger than 4 noise SDs of the
-    elongation, :func:`ligfit.core.noise.noise_sd`) is kept while they are at most half
-    of ``max_points`` (else half of them, evenly spaced); the first and last samples and every
-    turning point of elongation are kept.  The force's arc length is measured on the force
-    smoothed by a centred moving average over the samples one kept sample stands for
-    (n / ``max_points``, at least 3), so noise neither spends the budget nor makes the
-    picks fall on noise outliers (a jump of the raw force by noise is an arc-length step).
+    A sample moves when its elongation step exceeds 4 noise SDs of the elongation
+    (:func:`ligfit.core.noise.noise_sd`); those samples (at most half of ``max_points``,
+    else half of them evenly spaced), the sample before each run of them, the first and last
+    samples and every turning point of the moving elongation are kept.  The arc length fills
+    the rest of the budget; its force is smoothed by a centred moving average over the
+    samples one kept sample stands for (n / ``max_points``, at least 3), so noise neither
+    spends the budget nor makes the picks fall on noise outliers (a jump of the raw force by
+    noise is an arc-length step), and an elongation that only jitters within its noise in a
+    hold does not turn at every sample.
     """
     n = len(t)
     if max_points is None or n <= max_points:
@@ -113,24 +116,31 @@ def _thin_history(t: np.ndarray, x: np.ndarray, F: np.ndarray, max_points: int |
     def rel(a: np.ndarray) -> np.ndarray:
         span = float(np.ptp(a))
         return np.abs(np.diff(a)) / span if span > 0 else np.zeros(n - 1)
-    w = max(3, n // max_points)
-    Fs = smoothed(np.asarray(F, float), w)
-    arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(Fs))])
-    m = max_points
-    for _ in range(4):  # picks on a ramp's few samples coincide: spend the rest elsewhere
-        pick = np.unique(np.minimum(np.searchsorted(arc, np.linspace(0.0, arc[-1], m)), n - 1))
-        if pick.size >= 0.9 * max_points:
-            break
-        m = int(m * max_points / max(pick.size, 1))
-    dx = np.sign(np.diff(x))
-    turns = np.flatnonzero(dx[1:] != dx[:-1]) + 1
-    step = np.abs(np.diff(x))
-    moving = np.flatnonzero(step > 4.0 * noise_sd(x) + 1e-12 * (float(np.ptp(x)) or 1.0)) + 1
+    step = np.diff(x)
+    mv = np.abs(step) > 4.0 * noise_sd(x) + 1e-12 * (float(np.ptp(x)) or 1.0)
+    steps = np.flatnonzero(mv)  # step i goes from sample i to i + 1
+    sign = np.sign(step[steps])
+    turns = steps[1:][sign[1:] != sign[:-1]]  # the sample where the moving elongation turns
+    run_starts = steps[np.concatenate([[True], np.diff(steps) > 1])] if steps.size else steps
+    moving = steps + 1
     if moving.size > max_points // 2:
         moving = moving[np.unique(np.linspace(0, moving.size - 1, max_points // 2)
                                   .round().astype(int))]
-    return np.unique(np.concatenate([[0, n - 1], pick, turns, moving,
-                                     np.maximum(moving - 1, 0)]))
+    fixed = np.unique(np.concatenate([[0, n - 1], turns, run_starts, moving]))
+    w = max(3, n // max_points)
+    Fs = smoothed(np.asarray(F, float), w)
+    arc = np.concatenate([[0.0], np.cumsum(rel(t) + rel(x) + rel(Fs))])
+    want = max(max_points - fixed.size, 2)
+    m = want
+    keep = fixed
+    for _ in range(6):  # picks on kept or coincident samples: spend the rest elsewhere
+        pick = np.minimum(np.searchsorted(arc, np.linspace(0.0, arc[-1], m)), n - 1)
+        keep = np.union1d(fixed, pick)
+        added = keep.size - fixed.size
+        if added >= 0.95 * want or m >= n:
+            break
+        m = min(int(m * want / max(added, 1)) + 1, n)
+    return keep
 
 
 def _history_curves(sp: Any, a: CurveAnalysis | None, proto: str, max_strain: float,
