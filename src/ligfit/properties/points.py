@@ -89,7 +89,8 @@ def remove_spikes(F: np.ndarray, i_peak: int, name: str, x: np.ndarray,
             break
         if out is F:
             out = F.copy()
-        found.append(f"{float(out[i]):.5g} N at {float(x[i]):.4g} mm (sample {i + 1})")
+        found.append(f"{float(out[i]):.5g} N at {float(x[i]):.4g} mm (recorded axis, sample "
+                     f"{i + 1})")
         out[i] = 0.5 * (out[i - 1] + out[i + 1])
         i = int(np.argmax(out))
     if found:
