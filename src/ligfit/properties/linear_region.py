@@ -275,10 +275,9 @@ def _better_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, s: AnalysisSe
 
 
 #: the offset-yield crossing is located on a force whose noise is at most this fraction of
-#: the offset line's distance k·offset·L0 below the linear fit (8 noise SDs from a crossing)
-OFFSET_NOISE_RATIO = 0.125
-#: a noise above this fraction of k·offset·L0 is named in a note
-OFFSET_NOISE_NOTE = 0.1
+#: the offset line's distance k·offset·L0 below the linear fit (10 noise SDs from a crossing);
+#: a noisier curve is named in a note
+OFFSET_NOISE_RATIO = 0.1
 
 
 def _offset_yield_force(Fs: np.ndarray, Fr: np.ndarray, gap_N: float, s: AnalysisSettings,
@@ -288,21 +287,19 @@ def _offset_yield_force(Fs: np.ndarray, Fr: np.ndarray, gap_N: float, s: Analysi
     (:func:`ligfit.core.noise.noise_sd`) exceeds :data:`OFFSET_NOISE_RATIO` × ``gap_N``
     (k·offset·L0, the distance of the offset line below the linear fit), ``Fs`` smoothed by
     a centred moving average of n = ⌈(σ / (ratio·gap))²⌉ samples, so that a noise dip does
-    not reach the line (at most a tenth of the curve).  A noise above
-    :data:`OFFSET_NOISE_NOTE` × the gap is named in ``notes``."""
+    not reach the line (at most a tenth of the curve), named in ``notes``."""
     sigma = noise_sd(Fs)
     if not gap_N > 0 or not sigma > OFFSET_NOISE_RATIO * gap_N:
         return Fr
     n_need = int(np.ceil((sigma / (OFFSET_NOISE_RATIO * gap_N)) ** 2))
     n = max(min(n_need, max(Fs.size // 10, 1)), s.smoothing_points)
-    if sigma > OFFSET_NOISE_NOTE * gap_N:
-        capped = ("" if n >= n_need else
-                  f" (capped at a tenth of the curve: {n_need} would be needed, so the "
-                  "crossing may still be a noise dip)")
-        notes.append(f"offset yield: the force noise ({sigma:.3g} N SD) is more than a tenth "
-                     f"of the offset line's distance below the linear fit (k·offset·L0 = "
-                     f"{gap_N:.3g} N); the crossing was located on the force smoothed over "
-                     f"{n} samples{capped}: check it on the QA figure, or raise yield_offset")
+    capped = ("" if n >= n_need else
+              f" (capped at a tenth of the curve: {n_need} would be needed, so the "
+              "crossing may still be a noise dip)")
+    notes.append(f"offset yield: the force noise ({sigma:.3g} N SD) is more than a tenth "
+                 f"of the offset line's distance below the linear fit (k·offset·L0 = "
+                 f"{gap_N:.3g} N); the crossing was located on the force smoothed over "
+                 f"{n} samples{capped}: check it on the QA figure, or raise yield_offset")
     return smoothed(Fs, n) if n > s.smoothing_points else Fr
 
 
