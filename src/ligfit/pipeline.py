@@ -42,7 +42,7 @@ from .models import get_model
 from .predict.prediction import default_prediction_rates, prediction_table
 from .predict.validation import validate_study
 from .properties.curve_analysis import PROPERTY_COLUMNS, CurveAnalysis
-from .properties.points import NoFailureDropWarning
+from .properties.points import ForceSpikeWarning, NoFailureDropWarning
 from .properties.protocols import cycles_table
 from .properties.table import (
     analysis_notes,
@@ -198,6 +198,7 @@ def analyze_keeping_going(full: Study, progress: bool = False, keep_going: bool 
     analyses: list[CurveAnalysis] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
+        warnings.simplefilter("ignore", ForceSpikeWarning)
         for sp in full.specimens:
             if sp.id in unread:
                 analyses.append(_no_analysis(sp.exclude_reason))
