@@ -92,7 +92,7 @@ def test_each_fixture_is_detected_as_its_protocol(make, name):
 def test_one_load_unload_cycle_gives_energies_and_hysteresis_not_failure(tmp_path):
     st = _study(tmp_path, {"LU": load_unload()})
     row = ligfit.properties_table(st).iloc[0]
-    assert row["protocol"] == "load-unload" and row["protocol_source"] == "detected"
+    assert row["protocol"] == "load-unload" and row["protocol_source"].startswith("detected: ")
     load = K * XM**2 / 2 + C * XM**3 / 6  # 40 + 5.333 N·mm
     unload = K * XM**2 / 2 - C * XM**3 / 6
     assert row["loading_energy_Nmm"] == pytest.approx(load, rel=1e-5)
@@ -176,13 +176,13 @@ def test_a_declared_protocol_wins_and_a_disagreement_warns(tmp_path):
     st = _study(tmp_path, {"LU": load_unload(), "SF": subfailure()},
                 protocol={"LU": "failure", "SF": ""})
     df = ligfit.properties_table(st).set_index("specimen")
-    assert df.loc["LU", "protocol"] == "failure" and df.loc["LU", "protocol_source"] == "sheet"
+    assert df.loc["LU", "protocol"] == "failure" and df.loc["LU", "protocol_source"].startswith("sheet (detected as load-unload: ")
     assert np.isfinite(df.loc["LU", "failure_force_N"])
     assert "the sheet's protocol 'failure' and the record disagree" in df.loc["LU", "warnings"]
     assert "detected as 'load-unload'" in df.loc["LU", "warnings"]
     # an empty cell is not a declaration: detected
-    assert df.loc["SF", "protocol"] == "subfailure" and df.loc["SF", "protocol_source"] == \
-        "detected"
+    assert df.loc["SF", "protocol"] == "subfailure" and df.loc["SF", "protocol_source"].startswith(
+        "detected: no drop")
 
 
 def test_a_rupture_followed_by_the_crosshead_returning_is_a_failure():

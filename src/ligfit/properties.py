@@ -301,7 +301,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
-            "protocol": rp.name, "protocol_source": rp.source,
+            "protocol": rp.name, "protocol_source": rp.evidence,
             "geometry_source": sp.geometry_source,
         })
         row.update(extra[0])

@@ -6,10 +6,15 @@ the last one to failure.  :func:`split_ramps` finds them with one documented, de
 rule on the elongation channel:
 
 1. **Rest band.**  A sample is *at rest* when its elongation is within ``rest_tol_mm`` of
-   the record's minimum elongation (default: 2 % of the record's elongation range).
+   the record's minimum elongation.  The default comes from the record itself, not from
+   its range: ``REST_SIGMAS`` (10) × its elongation noise (robust SD of the second
+   differences, :func:`ligfit.io.protocol.noise_sd`), at least two steps of its resolution
+   and 0.1 % of its range (noise-free records).
 2. **Excursions.**  Each maximal run of consecutive samples *not* at rest is an excursion.
    An excursion whose peak rises less than ``min_peak_mm`` above the minimum (default:
-   5 × ``rest_tol_mm``) is noise and is ignored.
+   5 × ``rest_tol_mm``, i.e. 50 noise SDs) is noise and is ignored; any larger one is a
+   ramp, however small beside the last one (sub-failure ramps to 4 % strain before a ramp
+   to failure at 40 %).
 3. **Ramp.**  Each remaining excursion is one ramp.  It starts at the last local minimum
    of elongation before it (``start``: walking back from the excursion through the rest
    band to the last sample after which elongation only rises), loads up to its largest
@@ -39,6 +44,8 @@ import numpy as np
 from .errors import LigfitError
 
 RISE_FRACTIONS = (0.1, 0.9)
+#: Half-width of the default rest band, in elongation noise SDs.
+REST_SIGMAS = 10.0
 
 
 @dataclass(frozen=True)
@@ -105,8 +112,8 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
     length_mm : float, optional
         Resting length L0 (mm), for each ramp's nominal ``strain_rate_per_s``.
     rest_tol_mm : float, optional
-        Half-width of the rest band above the minimum elongation (mm); default 2 % of the
-        record's elongation range.
+        Half-width of the rest band above the minimum elongation (mm); default from the
+        record's noise and resolution (rule 1).
     min_peak_mm : float, optional
         Smallest peak elongation above the minimum that counts as a ramp (mm); default
         5 × ``rest_tol_mm``.
@@ -138,7 +145,12 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
     span = float(x.max()) - x0
     if not span > 0:
         raise LigfitError(f"{name}: the elongation never changes; no ramp to find")
-    tol = 0.02 * span if rest_tol_mm is None else float(rest_tol_mm)
+    if rest_tol_mm is None:
+        from .io.protocol import SERVO_RESOLUTION, noise_sd, resolution
+
+        tol = max(REST_SIGMAS * noise_sd(x), 2.0 * resolution(x), SERVO_RESOLUTION * span)
+    else:
+        tol = float(rest_tol_mm)
     min_peak = 5.0 * tol if min_peak_mm is None else float(min_peak_mm)
     if not 0 < tol < min_peak:
         raise LigfitError(f"{name}: need 0 < rest_tol_mm < min_peak_mm; found {tol:g}, "
@@ -247,6 +259,15 @@ class RecordProtocol:
         """How the fit reads the record: ``ramps`` (one curve per ramp), ``relaxation``
         (the whole history) or ``ramp`` (the loading part up to the peak or failure)."""
         return self.name if self.name in ("ramps", "relaxation") else "ramp"
+
+    @property
+    def evidence(self) -> str:
+        """``sheet``, or ``detected: <what in the history decided it>`` (the
+        ``protocol_source`` column of ``properties.csv``)."""
+        if self.source == "sheet":
+            return "sheet" + (f" (detected as {self.detected}: {self.reason})"
+                              if self.disagrees else "")
+        return f"detected: {self.reason}"
 
     @property
     def disagrees(self) -> bool:

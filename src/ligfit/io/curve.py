@@ -77,11 +77,54 @@ def _sign_setting(sign: str | Mapping[str, str]) -> dict[str, str]:
     return per
 
 
+#: A force excursion counts as the loading when it first reaches this fraction of the
+#: largest excursion from the unloaded level.
+FIRST_EXCURSION = 0.2
+
+
+def force_sign_evidence(force: np.ndarray) -> tuple[bool, str]:
+    """Whether ``sign = auto`` flips the force, and a warning when the evidence is
+    ambiguous ('' when clear).
+
+    The force is compared with its unloaded level (the median of the first samples).  The
+    loading is the first excursion that reaches :data:`FIRST_EXCURSION` of the largest
+    one.  The force is flipped only when both say compression-positive: the largest
+    excursion is negative *and* so is the loading.  When they disagree (a torn strip: a
+    positive peak, then a larger negative swing as it snaps) the record is kept as
+    recorded, tension positive, with a warning naming both and the setting that settles it.
+    """
+    F = np.asarray(force, dtype=float)
+    F = F[np.isfinite(F)]
+    if F.size == 0:
+        return False, ""
+    F0 = float(np.median(F[: max(3, min(50, F.size // 100))]))
+    d = F - F0
+    pos, neg = float(d.max()), float(-d.min())
+    big = max(pos, neg)
+    if not big > 0:
+        return False, ""
+    first = int(np.argmax(np.abs(d) >= FIRST_EXCURSION * big))
+    loading_negative = d[first] < 0
+    if (neg > pos) == loading_negative:  # clear: both say the same
+        return bool(loading_negative), ""
+    ipos, ineg = int(np.argmax(d)), int(np.argmin(d))
+    kept = "tension positive as recorded"
+    return False, (f"force sign ambiguous: the force first rises to {F0 + pos:+.4g} N (sample "
+                   f"{ipos + 1}) and swings to {F0 - neg:+.4g} N (sample {ineg + 1}); the "
+                   f"first excursion is the loading, so it is kept {kept}"
+                   + (" although the larger swing is negative" if neg > pos else
+                      " although the loading went negative first")
+                   + "; if the load cell records tension as negative, set [import] sign = "
+                   "{force = \"flip\"} in the manifest (ligfit inspect --sign force=flip to "
+                   "check), else sign = {force = \"none\"} to silence this")
+
+
 def sign_decisions(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, str] = "auto"
                    ) -> tuple[bool, bool]:
     """Whether :func:`apply_sign` flips (force, elongation) for this setting."""
     per = _sign_setting(sign)
-    f_flip = per["force"] == "flip" or (per["force"] == "auto" and -force.min() > force.max())
+    f_flip = per["force"] == "flip" or (per["force"] == "auto"
+                                        and force_sign_evidence(force)[0])
     k = int(np.argmax(np.abs(force)))
     e_flip = per["elongation"] == "flip" or (per["elongation"] == "auto"
                                              and elong[k] - elong[0] < 0)
@@ -92,14 +135,19 @@ def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, st
                ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Make tension positive, per channel.
 
-    ``auto`` decides each channel on its own: force is flipped when its most
-    negative value exceeds its largest positive one (compression-positive load
-    cell); elongation is flipped when it decreases from the start to the force
+    ``auto`` decides each channel on its own: force is flipped only when the evidence
+    is unambiguous (:func:`force_sign_evidence`: its largest excursion and its loading
+    are both negative, a compression-positive load cell), else it is kept and a note
+    asks the user; elongation is flipped when it decreases from the start to the force
     extreme (the actuator moves in negative coordinates while pulling).
     ``flip`` always flips that channel, ``none`` never does.
     """
     f_flip, e_flip = sign_decisions(force, elong, sign)
     notes: list[str] = []
+    if _sign_setting(sign)["force"] == "auto":
+        doubt = force_sign_evidence(force)[1]
+        if doubt:
+            notes.append(doubt)
     if f_flip:
         force = -force
     if e_flip:
@@ -177,6 +225,8 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
     force, elong, sign_notes = apply_sign(force, elong, sign)
     notes += sign_notes
     proto = detect_protocol(t, elong, force)
+    if proto.ambiguous:
+        notes.append(proto.ambiguous)
     if not proto.is_failure_test:
         notes.append(f"{proto.kind} record ({proto.reason}): not a failure test, so failure "
                      "properties are not reported")
