@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LigfitError
+from ..core.errors import LigfitError
 
 RISE_FRACTIONS = (0.1, 0.9)
 #: Half-width of the default rest band, in elongation noise SDs.
