@@ -24,7 +24,7 @@ import pytest
 import ligfit
 from ligfit.io.curve import apply_sign, force_sign_evidence
 from ligfit.io.protocol import detect_protocol, noise_sd, reversal_threshold
-from ligfit.segments import split_ramps
+from ligfit.properties.segments import split_ramps
 
 
 def _study(tmp_path, curves: dict[str, tuple], protocol: dict[str, str] | None = None,

@@ -146,7 +146,7 @@ def split_ramps(time_s: Any, elongation_mm: Any, force_N: Any, *,
     if not span > 0:
         raise LigfitError(f"{name}: the elongation never changes; no ramp to find")
     if rest_tol_mm is None:
-        from .io.protocol import SERVO_RESOLUTION, noise_sd, resolution
+        from ..io.protocol import SERVO_RESOLUTION, noise_sd, resolution
 
         tol = max(REST_SIGMAS * noise_sd(x), 2.0 * resolution(x), SERVO_RESOLUTION * span)
     else:
