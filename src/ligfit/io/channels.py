@@ -46,7 +46,10 @@ COMMAND = re.compile(r"sollwert|\bsoll\b|set ?point|\bcommand|\bdemand|\btarget|
                      re.I)
 #: Extensometer channels: used for elongation only when the manifest names them.
 EXTENSOMETER = re.compile(r"clip|extenso|feindehnung|video|laser|\bdic\b|伸び計", re.I)
-_SUFFIX_UNIT = re.compile(r"_(s|ms|min|mm|m|cm|in|n|kn|lbf|mpa|kpa|pa|percent|pct)$", re.I)
+#: a unit written as the name's last ``_`` part (``force_mN``, ``time_s``, ``stress_kPa``):
+#: any unit :func:`ligfit.io.units.is_unit` reads (the SI grammar or the unit table), or
+#: ``percent``/``pct``
+_SUFFIX_UNIT = re.compile(r"_([^\W_\d][^\W_]{0,7}|%)$")
 #: a rate written into a name (``stress_MPa_0.1pct_per_min``, ``load_N_5mm/min``): a
 #: qualifier of the column, not its unit
 _RATE_IN_NAME = re.compile(r"[_\s]+(?:\d+(?:[.,]\d+)?)\s*(?:pct|percent|%|mm|in|um|μm)?"
@@ -55,6 +58,15 @@ _SUFFIX_WORDS = {"percent": "%", "pct": "%"}
 _BRACKET_UNIT = re.compile(r"\s*[\(\[]([^\)\]]*)[\)\]]\s*$")
 _IN_UNIT = re.compile(r"\s+in\s+(\S+)$", re.I)
 _ALL_SYNONYMS = {syn for syns in CHANNELS.values() for syn in syns}
+
+
+def _suffix_unit(name: str) -> str | None:
+    """The unit a name ends in after ``_`` (``force_mN`` -> ``mN``), else None."""
+    m = _SUFFIX_UNIT.search(name)
+    if m is None:
+        return None
+    u = m.group(1)
+    return u if u.casefold() in _SUFFIX_WORDS or U.is_unit(u) else None
 
 
 def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | None]:
@@ -75,9 +87,9 @@ def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | 
     m = _IN_UNIT.search(n)
     if m and U.is_unit(m.group(1)):
         return n[: m.start()].strip(), m.group(1)
-    m = _SUFFIX_UNIT.search(_RATE_IN_NAME.sub("", n))
+    m = _suffix_unit(_RATE_IN_NAME.sub("", n))
     if m:
-        return n, _SUFFIX_WORDS.get(m.group(1).casefold(), m.group(1))
+        return n, _SUFFIX_WORDS.get(m.casefold(), m)
     return n, None
 
 
@@ -86,7 +98,7 @@ def quantity_key(name: str, unit_row: str | None = None) -> str:
     ``stress``): columns with one key hold the same quantity."""
     n = _RATE_IN_NAME.sub("", U.nfkc(name).strip().strip('"'))
     base, unit = split_name_unit(n, unit_row)
-    if unit is not None and _SUFFIX_UNIT.search(base):
+    if unit is not None and _suffix_unit(base):
         base = _SUFFIX_UNIT.sub("", base)
     return norm_name(base)
 

@@ -2,9 +2,16 @@
 
 Unit strings are matched after normalisation: Unicode NFKC (full-width and
 half-width forms, ``㎜``, ``mm²`` -> ``mm2``, micro sign U+00B5 -> Greek mu U+03BC),
-brackets, quotes and spaces removed.  Matching is case-insensitive except where an
-SI prefix differs only in case (``MN`` = meganewton, ``mN`` = millinewton): those
-are matched exactly and refused when the case is ambiguous (``mn``).  Unknown
+brackets, quotes and spaces removed.  One grammar reads every SI unit, written with its
+exact case: an SI prefix (``G M k h da d c m µ/μ/u n``) times a base unit (``N``,
+``m``, ``Pa``, ``s``, ``m2``/``m^2``), so ``mN``, ``kN``, ``daN``, ``µm``, ``um``,
+``nm``, ``mm``, ``kPa``, ``MPa``, ``GPa``, ``ms`` and ``mm2`` each get their factor
+from the prefix (squared for an area), wherever the unit is written (a name suffix
+``force_mN``, brackets ``Load (mN)``, ``in mN``, a unit row).  Spellings not in SI
+case (``KN``, ``MPA``, ``mpa``, ``MM``) and the non-SI units (lbf, kgf, in, psi, %,
+min, mm/min ...) are matched case-insensitively from a table, except where an SI
+prefix differs only in case (``MN`` = meganewton, ``mN`` = millinewton): those are
+refused when the case is ambiguous (``mn``).  Unknown
 units raise :class:`~ligfit.core.errors.UnitError` naming the unit and listing the ones
 ligfit knows.
 """
@@ -54,6 +61,30 @@ _CASED: dict[str, dict[str, float]] = {
     "force": {"MN": 1e6, "mN": 1e-3, "Mn": float("nan")},
 }
 
+#: SI prefixes, exactly as written (``u`` for micro, as ASCII exports write it).
+SI_PREFIX = {"G": 9, "M": 6, "k": 3, "h": 2, "da": 1, "d": -1, "c": -2, "m": -3,
+             "\u03bc": -6, "u": -6, "n": -9}  # powers of ten
+#: Base units of the grammar: quantity, factor of the unprefixed unit to ligfit's base
+#: unit, and the power the prefix is raised to (2 for an area: mm² = (1e-3 m)²).
+SI_BASE = {"N": ("force", 1.0, 1), "m": ("length", 1000.0, 1), "Pa": ("stress", 1e-6, 1),
+           "s": ("time", 1.0, 1), "m2": ("area", 1e6, 2), "m^2": ("area", 1e6, 2)}
+_SI_UNIT = re.compile("^(?P<prefix>" + "|".join(sorted(map(re.escape, SI_PREFIX), key=len,
+                                                          reverse=True))
+                      + ")?(?P<base>" + "|".join(sorted(map(re.escape, SI_BASE), key=len,
+                                                        reverse=True)) + ")$")
+
+
+def si_unit(unit: str) -> tuple[str, float] | None:
+    """``(quantity, factor to ligfit's base unit)`` of an SI unit written with its exact
+    case (``mN`` -> ``("force", 1e-3)``, ``µm`` -> ``("length", 1e-3)``, ``kPa`` ->
+    ``("stress", 1e-3)``); None when ``unit`` is not prefix × base unit."""
+    m = _SI_UNIT.match(_strip(unit))
+    if m is None:
+        return None
+    quantity, f, power = SI_BASE[m.group("base")]
+    return quantity, f * 10.0 ** (SI_PREFIX.get(m.group("prefix") or "", 0) * power)
+
+
 BASE_UNIT = {"force": "N", "length": "mm", "time": "s", "strain": "", "stress": "MPa",
              "area": "mm²", "velocity": "mm/s"}
 
@@ -76,6 +107,9 @@ def normalise_unit(text: str) -> str:
 
 def _lookup(quantity: str, unit: str) -> float | None:
     exact = _strip(unit)
+    si = si_unit(exact)
+    if si is not None:
+        return si[1] if si[0] == quantity else None
     cased = _CASED.get(quantity, {})
     if exact in cased:
         v = cased[exact]
