@@ -23,21 +23,23 @@ from .text import Table
 CHANNELS: dict[str, tuple[str, ...]] = {
     "time": ("time_s", "time", "test time", "elapsed time", "zeit", "prüfzeit", "testzeit",
              "versuchszeit", "laufzeit", "時間", "経過時間", "試験時間", "time sec",
-             "时间", "试验时间", "시간"),
+             "时间", "试验时间", "시간", "время", "время испытания"),
     "force": ("force_n", "force", "load", "axial force", "standardkraft", "kraft",
               "prüfkraft", "試験力", "荷重", "tensile load", "axial load", "load cell",
-              "力", "负荷", "试验力", "하중"),
+              "力", "负荷", "试验力", "하중", "сила", "нагрузка", "усилие"),
     "elongation": ("elongation_mm", "elongation", "extension", "displacement",
                    "axial displacement", "crosshead", "crosshead displacement", "position",
                    "stroke", "machine displacement", "machine", "maschine", "maschinenweg",
                    "standardweg", "traversenweg", "weg", "verlängerung",
                    "längenänderung", "ストローク", "変位", "伸び", "deformation",
-                   "位移", "变形", "伸长", "변위",
+                   "位移", "变形", "伸长", "변위", "удлинение", "перемещение",
+                   "абсолютная деформация", "абсолютное удлинение",
                    "clip-gauge", "clip gauge", "extensometer"),  # last: used only alone
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
-               "dehnung", "ひずみ", "歪み", "歪", "应变", "변형률"),
+               "dehnung", "ひずみ", "歪み", "歪", "应变", "변형률",
+               "относительная деформация", "деформация"),
     "stress": ("engineering stress", "stress", "tensile stress", "nominal stress", "spannung",
-               "応力", "应力", "응력"),
+               "応力", "应力", "응력", "напряжение"),
 }
 QUANTITY = {"time": "time", "force": "force", "elongation": "length", "strain": "strain",
             "stress": "stress"}
@@ -57,6 +59,7 @@ _RATE_IN_NAME = re.compile(r"[_\s]+(?:\d+(?:[.,]\d+)?)\s*(?:pct|percent|%|mm|in|
 _SUFFIX_WORDS = {"percent": "%", "pct": "%"}
 _BRACKET_UNIT = re.compile(r"\s*[\(\[]([^\)\]]*)[\)\]]\s*$")
 _IN_UNIT = re.compile(r"\s+in\s+(\S+)$", re.I)
+_COMMA_UNIT = re.compile(r"\s*,\s*(\S+)$")  # 'Время, с', 'Сила, Н' (Russian exports)
 _ALL_SYNONYMS = {syn for syns in CHANNELS.values() for syn in syns}
 
 
@@ -84,9 +87,10 @@ def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | 
         if not qualifier:
             return n[: m.start()].strip(), inner
         return n, None
-    m = _IN_UNIT.search(n)
-    if m and U.is_unit(m.group(1)):
-        return n[: m.start()].strip(), m.group(1)
+    for pattern in (_IN_UNIT, _COMMA_UNIT):
+        m = pattern.search(n)
+        if m and U.is_unit(m.group(1)):
+            return n[: m.start()].strip(), m.group(1)
     m = _suffix_unit(_RATE_IN_NAME.sub("", n))
     if m:
         return n, _SUFFIX_WORDS.get(m.casefold(), m)

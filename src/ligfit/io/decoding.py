@@ -1,7 +1,7 @@
 """Decoding a testing-machine export's bytes to text, and naming its encoding.
 
 Exports come in UTF-8 (with or without a byte-order mark), UTF-16, or a legacy code page
-(Shift-JIS, GB18030, cp949, cp1252).  :func:`decode_detected` picks the encoding and says
+(Shift-JIS, GB18030, cp949, the Cyrillic cp1251, KOI8-R and cp866, cp1252).  :func:`decode_detected` picks the encoding and says
 how; :func:`mojibake_hint` names the likely encoding when column names read garbled.
 This module knows bytes and scripts, not tables (the table finder is :mod:`ligfit.io.text`).
 """
@@ -70,12 +70,18 @@ def decode_detected(raw: bytes, path: Path | str, encoding: str | None = None
 
 
 #: Legacy (non-UTF) encodings tried when a file is not UTF-8, in order of preference on a tie.
-LEGACY_ENCODINGS = ("shift_jis", "gb18030", "cp949", "cp1252")
+LEGACY_ENCODINGS = ("shift_jis", "gb18030", "cp949", "cp1251", "koi8_r", "cp866", "cp1252")
+#: The Cyrillic code pages (Russian, Ukrainian, Bulgarian ... exports).
+CYRILLIC_ENCODINGS = ("cp1251", "koi8_r", "cp866")
 #: Channel names and units whose presence in a decoding is strong evidence for it
 #: (Japanese, Chinese and Korean exports), after NFKC normalisation.
 CJK_WORDS = ("試験力", "荷重", "ストローク", "変位", "時間", "経過時間", "ひずみ", "応力", "伸び",
              "时间", "位移", "变形", "负荷", "应变", "应力", "试验力", "伸长", "力",
-             "시간", "변위", "하중", "응력", "변형률", "秒")
+             "시간", "변위", "하중", "응력", "변형률", "秒",
+             # Cyrillic (Russian) channel names, compared case-folded
+             "время", "сила", "нагрузка", "усилие", "удлинение", "перемещение",
+             "деформация", "напряжение", "мм", "сек")
+_CYRILLIC = re.compile(r"[\u0400-\u04ff]")
 _HAN = re.compile(r"[\u4e00-\u9fff]")
 _KANA = re.compile(r"[\u3040-\u30ff]")
 _HALF_KANA = re.compile(r"[\uff66-\uff9f]")
@@ -83,7 +89,9 @@ _HALF_KANA_WORD = re.compile(r"[\uff66-\uff9f]{2,}")
 #: symbols of Western exports that stand alone (``± 0.5``, ``23 °C``)
 _WESTERN_SYMBOLS = frozenset("°±µ²³·×÷§")
 _ENC_NAMES = {"shift_jis": "shift_jis (Japanese)", "gb18030": "gb18030 (Chinese, GBK)",
-              "cp949": "cp949 (Korean)", "cp1252": "cp1252 (Western European)"}
+              "cp949": "cp949 (Korean)", "cp1251": "cp1251 (Cyrillic, Windows)",
+              "koi8_r": "koi8_r (Cyrillic, KOI8-R)", "cp866": "cp866 (Cyrillic, DOS)",
+              "cp1252": "cp1252 (Western European)"}
 
 
 def _utf16_without_bom(raw: bytes) -> str | None:
@@ -107,6 +115,14 @@ def _beside_latin(left: str, right: str) -> bool:
 def _char_fits(ch: str, left: str, right: str, encoding: str) -> bool:
     """Whether the non-ASCII character ``ch`` between ``left`` and ``right`` looks like real
     text in ``encoding`` (see :func:`_plausibility`)."""
+    if encoding in CYRILLIC_ENCODINGS:
+        if not _CYRILLIC.match(ch):
+            return ch in "№°±µ" and left.isascii() and right.isascii()
+        # a letter of a Cyrillic word: no Latin letter beside it, and a capital only at
+        # the start of a word or inside a word of capitals (KOI8-R read as cp1251 mixes
+        # the case inside words: 'вРЕНЯ')
+        upper_inside = ch.isupper() and left.isalpha() and left.islower()
+        return not _beside_latin(left, right) and not upper_inside
     if encoding == "cp1252":
         if ch in _WESTERN_SYMBOLS:  # '± 0.5', '23 °C', 'µm': not beside other bytes
             return left.isascii() and right.isascii()
@@ -177,8 +193,8 @@ def _choose_legacy(raw: bytes) -> tuple[str, str, str]:
 def _by_channel_words(decoded: dict[str, str]) -> tuple[str, str, str] | None:
     """The CJK decoding in which most known channel names (:data:`CJK_WORDS`) appear (the
     more plausible on a tie); None when none appears."""
-    words = {e: sum(nfkc(t[:65536]).count(w) for w in CJK_WORDS) for e, t in decoded.items()
-             if e != "cp1252"}
+    words = {e: sum(nfkc(t[:65536]).casefold().count(w) for w in CJK_WORDS)
+             for e, t in decoded.items() if e != "cp1252"}
     if not words or max(words.values()) == 0:
         return None
     best = max(words, key=lambda e: (words[e], _plausibility(decoded[e], e)))
@@ -192,6 +208,11 @@ def _by_plausibility(decoded: dict[str, str]) -> tuple[str, str, str] | None:
     score = {e: _plausibility(t, e) for e, t in decoded.items()}
     if "cp1252" in score and score["cp1252"] >= 0.5:
         return decoded["cp1252"], "cp1252", "cp1252 (not UTF-8)"
+    cyr = [e for e in CYRILLIC_ENCODINGS if e in score and score[e] >= 0.8
+           and len(_CYRILLIC.findall(decoded[e])) >= 2]
+    if cyr:
+        best = max(cyr, key=lambda e: (score[e], -CYRILLIC_ENCODINGS.index(e)))
+        return decoded[best], best, f"{_ENC_NAMES[best]}, not UTF-8"
     cjk = [e for e in ("shift_jis", "gb18030") if e in score and score[e] >= 0.8 and (
         _KANA.search(decoded[e]) if e == "shift_jis" else len(_HAN.findall(decoded[e])) >= 2)]
     if not cjk and "shift_jis" in score and score["shift_jis"] >= 0.8 and _HALF_KANA_WORD.search(
@@ -223,7 +244,7 @@ def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:
             t = raw[:65536].decode(enc)
         except UnicodeDecodeError:
             continue
-        n = sum(nfkc(t).count(w) for w in CJK_WORDS)
+        n = sum(nfkc(t).casefold().count(w) for w in CJK_WORDS)
         if n:
             hits[enc] = (n, _plausibility(t, enc))
     if hits:
@@ -232,4 +253,5 @@ def mojibake_hint(raw: bytes, names: list[str], encoding_used: str) -> str:
                 f"is probably {_ENC_NAMES.get(enc, enc)}; set [import] encoding = "
                 f"\"{enc}\" in the manifest (or --encoding {enc})")
     return ("the column names look garbled (mojibake): set the file's encoding with "
-            "[import] encoding in the manifest (or --encoding), e.g. gb18030, shift_jis, cp1252")
+            "[import] encoding in the manifest (or --encoding), e.g. gb18030, shift_jis, cp1251, "
+            "cp1252")

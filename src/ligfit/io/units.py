@@ -29,15 +29,17 @@ _FACTORS: dict[str, dict[str, float]] = {
         "n": 1.0, "newton": 1.0, "newtons": 1.0, "kn": 1000.0, "dan": 10.0,
         "lbf": 4.4482216152605, "lb": 4.4482216152605, "lbs": 4.4482216152605,
         "kgf": 9.80665, "gf": 9.80665e-3, "kp": 9.80665,
+        "н": 1.0, "кн": 1000.0,  # Cyrillic (мН and МН differ in case: _CASED)
     },
     "length": {
         "mm": 1.0, "m": 1000.0, "cm": 10.0, "\u03bcm": 1e-3, "um": 1e-3, "in": 25.4,
-        "inch": 25.4, "inches": 25.4, "ft": 304.8,
+        "inch": 25.4, "inches": 25.4, "ft": 304.8, "мм": 1.0, "м": 1000.0, "см": 10.0,
+        "мкм": 1e-3,
     },
     "time": {
         "s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3,
         "msec": 1e-3, "min": 60.0, "h": 3600.0, "hr": 3600.0, "秒": 1.0, "d": 86400.0,
-        "分": 60.0,
+        "分": 60.0, "с": 1.0, "сек": 1.0, "мин": 60.0, "мс": 1e-3,
     },
     "strain": {
         "": 1.0, "mm/mm": 1.0, "m/m": 1.0, "in/in": 1.0, "-": 1.0, "1": 1.0, "%": 0.01,
@@ -45,7 +47,8 @@ _FACTORS: dict[str, dict[str, float]] = {
     },
     "stress": {
         "mpa": 1.0, "n/mm2": 1.0, "n/mm^2": 1.0, "kpa": 1e-3, "pa": 1e-6,
-        "gpa": 1000.0, "psi": 6.894757293168e-3, "ksi": 6.894757293168,
+        "gpa": 1000.0, "psi": 6.894757293168e-3, "ksi": 6.894757293168, "мпа": 1.0,
+        "кпа": 1e-3, "гпа": 1000.0, "па": 1e-6, "н/мм2": 1.0,
     },
     "area": {
         "mm2": 1.0, "mm^2": 1.0, "cm2": 100.0, "cm^2": 100.0, "m2": 1e6, "m^2": 1e6,
@@ -58,7 +61,7 @@ _FACTORS: dict[str, dict[str, float]] = {
 }
 # units whose SI prefix differs only in case: matched exactly (after NFKC)
 _CASED: dict[str, dict[str, float]] = {
-    "force": {"MN": 1e6, "mN": 1e-3, "Mn": float("nan")},
+    "force": {"MN": 1e6, "mN": 1e-3, "Mn": float("nan"), "МН": 1e6, "мН": 1e-3},
 }
 
 #: SI prefixes, exactly as written (``u`` for micro, as ASCII exports write it).
