@@ -407,7 +407,7 @@ def test_manifest_max_strain_is_validated_the_same_way(tmp_path, capsys):
                                      '[fit]\nmax_strain = 30\n')
     assert main(["analyze", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "[fit]: max_strain = 30 is above 1: strain is a fraction" in err
+    assert "[fit]: max_strain = 30 is above 10: strain is a fraction" in err
     assert not (tmp_path / "o").exists()
 
 

@@ -176,7 +176,8 @@ def test_a_declared_protocol_wins_and_a_disagreement_warns(tmp_path):
     st = _study(tmp_path, {"LU": load_unload(), "SF": subfailure()},
                 protocol={"LU": "failure", "SF": ""})
     df = ligfit.properties_table(st).set_index("specimen")
-    assert df.loc["LU", "protocol"] == "failure" and df.loc["LU", "protocol_source"].startswith("sheet (detected as load-unload: ")
+    assert df.loc["LU", "protocol"] == "failure" and df.loc["LU", "protocol_source"].startswith(
+        "sheet (detected as load-unload: ")
     assert np.isfinite(df.loc["LU", "failure_force_N"])
     assert "the sheet's protocol 'failure' and the record disagree" in df.loc["LU", "warnings"]
     assert "detected as 'load-unload'" in df.loc["LU", "warnings"]

@@ -78,8 +78,8 @@ def test_an_unknown_key_is_refused_naming_it_and_the_known_ones(cls):
 
 
 @pytest.mark.parametrize(("cls", "key", "value", "must"), [
-    (FitSettings, "max_strain", 2, "is above 1: strain is a fraction"),
-    (FitSettings, "max_strain", 0, "(0, 1]"),
+    (FitSettings, "max_strain", 20, "is above 10: strain is a fraction"),
+    (FitSettings, "max_strain", 0, "(0, 10]"),
     (FitSettings, "max_strain", "0.2", "must be a number"),
     (FitSettings, "starts", 0, ">= 1"),
     (FitSettings, "starts", 2.5, "whole number"),
@@ -114,8 +114,9 @@ def test_replace_is_validated_like_construction_and_keeps_the_rest():
     s = FitSettings(model="qlv")
     r = s.replace(max_strain=0.25)
     assert (r.model, r.max_strain) == ("qlv", 0.25) and s.max_strain == DEFAULT_MAX_STRAIN
-    with pytest.raises(SettingsError, match="max_strain = 1.5"):
-        s.replace(max_strain=1.5)
+    assert s.replace(max_strain=1.5).max_strain == 1.5  # 150 %: elastomers, skin (issue 35)
+    with pytest.raises(SettingsError, match="max_strain = 15"):
+        s.replace(max_strain=15)
     with pytest.raises(SettingsError, match="unknown key 'maxstrain'"):
         s.replace(maxstrain=0.2)
     with pytest.raises(SettingsError, match="needs the specimens' own curves"):
@@ -179,8 +180,8 @@ def test_precedence_default_then_manifest_then_command_line():
     # stays; origin: in neither, the built-in default
     assert (s.model, s.max_strain, s.mode, str(s.origin)) == ("exponential", 0.25, "paper",
                                                               "recorded")
-    with pytest.raises(SettingsError, match=r"^command line: --max-strain 3 is above 1"):
-        layered(FitSettings(), manifest, {"max_strain": 3})
+    with pytest.raises(SettingsError, match=r"^command line: --max-strain 30 is above 10"):
+        layered(FitSettings(), manifest, {"max_strain": 30})
     with pytest.raises(SettingsError, match=r"^s.toml \[fit\]: mode = 'papr'"):
         layered(FitSettings(), {"mode": "papr"}, None, manifest_where="s.toml [fit]")
 
@@ -227,7 +228,7 @@ def test_fit_prints_the_effective_settings_in_one_line(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(("manifest", "words"), [
-    ('[fit]\nmax_strain = 30\n', ["[fit]", "max_strain = 30 is above 1", "give 0.3 for 30 %"]),
+    ('[fit]\nmax_strain = 30\n', ["[fit]", "max_strain = 30 is above 10", "give 0.3 for 30 %"]),
     ('[fit]\nmode = "papr"\n', ["[fit]", "mode = 'papr'", "'specimen', 'paper'"]),
     ('[fit]\npopulation = "yes"\n', ["population = 'yes'", "true or false"]),
     ('[analysis]\nforce_band = [0.9, 0.1]\n', ["[analysis]", "force_band", "low < high"]),

@@ -20,6 +20,11 @@ MIN_BOOTSTRAP = 20
 PAPER_LENGTH_MM = 30.0
 
 
+#: The largest engineering-strain cut-off accepted (10 = 1 000 %: elastomers and skin go
+#: beyond 100 %); above it a value is taken for a percent and refused with the fraction.
+MAX_STRAIN_LIMIT = 10.0
+
+
 def check_max_strain(value: float, where: str = "--max-strain") -> float:
     """``value`` as a float if it is a usable strain cut-off, else a :class:`LigfitError`.
 
@@ -33,7 +38,7 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
     Returns
     -------
     float
-        The validated cut-off, 0 < value ≤ 1.
+        The validated cut-off, 0 < value ≤ :data:`MAX_STRAIN_LIMIT`.
     """
     loc = f"{where} = {value}" if where else f"{value}"
     try:
@@ -43,9 +48,10 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
             from None
     if not v > 0 or v != v:
         raise LigfitError(f"{loc} is not positive; give a strain fraction such as 0.3")
-    if v > 1:
-        raise LigfitError(f"{loc} is above 1: strain is a fraction (0.3 = 30 %); "
-                          f"give {v / 100:g} for {value} %")
+    if v > MAX_STRAIN_LIMIT:
+        raise LigfitError(f"{loc} is above {MAX_STRAIN_LIMIT:g}: strain is a fraction "
+                          f"(0.3 = 30 %); up to {MAX_STRAIN_LIMIT:g} (1.5 = 150 %) is accepted; give "
+                          f"{v / 100:g} for {value} %")
     return v
 
 

@@ -38,6 +38,7 @@ from typing import Any, ClassVar, TypeVar
 from .constants import (
     DEFAULT_FIGURE_FORMATS,
     DEFAULT_MAX_STRAIN,
+    MAX_STRAIN_LIMIT,
     MIN_BOOTSTRAP,
     figure_formats,
 )
@@ -475,13 +476,15 @@ def _formats(v: Any) -> tuple[str, ...]:
 _strains = _numbers(lambda x: 0 < x <= 1, "must be a list of strains, fractions in (0, 1]")
 
 
-MAX_STRAIN_MUST = "must be a strain fraction in (0, 1] (0.3 = 30 %)"
+MAX_STRAIN_MUST = (f"must be a strain fraction in (0, {MAX_STRAIN_LIMIT:g}] (0.3 = 30 %, "
+                   "1.5 = 150 %)")
 
 
 def _max_strain(v: Any) -> float:
     f = _number(v)
-    if f > 1:
-        raise _Bad(f"is above 1: strain is a fraction (0.3 = 30 %); give {f / 100:g} for "
+    if f > MAX_STRAIN_LIMIT:
+        raise _Bad(f"is above {MAX_STRAIN_LIMIT:g}: strain is a fraction (0.3 = 30 %); up "
+                   f"to {MAX_STRAIN_LIMIT:g} (1.5 = 150 %) is accepted; give {f / 100:g} for "
                    f"{v} %")
     if not f > 0:
         raise _Bad(MAX_STRAIN_MUST)

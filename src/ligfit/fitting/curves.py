@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..core.constants import DEFAULT_MAX_STRAIN
+from ..core.constants import DEFAULT_MAX_STRAIN, MAX_STRAIN_LIMIT
 from ..core.errors import FitError
 from ..core.settings import Origin
 from ..io.study import Study
@@ -71,6 +71,15 @@ class FitCurve:
         """Elongation rate dΔL/dt (mm/s) at each sample."""
         return self.log_strain_rate_per_s * (self.length_mm + self.elongation_mm)
 
+
+def raise_to(reach: float) -> str:
+    """A ``max_strain`` that would include a record reaching strain ``reach``, in words,
+    within what the settings accept (:data:`ligfit.core.constants.MAX_STRAIN_LIMIT`)."""
+    if not reach == reach or reach <= 0:
+        return f"a fraction up to {MAX_STRAIN_LIMIT:g}"
+    want = min(float(f"{reach * 1.05:.2g}"), MAX_STRAIN_LIMIT)
+    return (f"e.g. max_strain = {want:g} ({want:.0%}; the record reaches {reach:.0%}; "
+            f"accepted up to {MAX_STRAIN_LIMIT:g})")
 
 def parse_origin(origin: str | Origin) -> tuple[str, float]:
     """``("recorded", 0)``, ``("fit", 0)`` or ``("preload", N)`` from an origin setting
@@ -170,7 +179,8 @@ def _history_pieces(sp: Any, a: CurveAnalysis | None, proto: str, x_all: np.ndar
                     else "")
             raise FitError(f"specimen {sp.id}: the relaxation record reaches {reach:.0%} "
                            f"strain, past the {max_strain:.0%} cut-off{hint}; a relaxation "
-                           "history is fitted whole: raise max_strain to include it")
+                           "history is fitted whole: raise max_strain to include it, "
+                           f"{raise_to(reach)}")
         end = int(over[0]) if over.size else end
         return [(slice(0, end), None, sp.strain_rate_per_s)]
     for r in specimen_ramps(sp):
@@ -196,8 +206,9 @@ def _piece_curve(sp: Any, t_all: np.ndarray, x_all: np.ndarray, F_all: np.ndarra
     keep = x >= 0
     t, x, F = t[keep], x[keep], F[keep]
     if len(t) < 5:
+        reach = float(np.max(x_all)) / sp.length_mm if len(x_all) else float("nan")
         raise FitError(f"specimen {sp.id}: fewer than 5 points in a ramp below "
-                       f"{max_strain:.0%} strain; raise max_strain")
+                       f"{max_strain:.0%} strain; raise max_strain, {raise_to(reach)}")
     v = smooth_derivative(t, x)
     if ramp is not None:  # a loading ramp: the rate is positive
         v = np.where(v > 0, v, nominal * sp.length_mm)
@@ -345,8 +356,10 @@ def _ramp_curve(sp: Any, a: CurveAnalysis | None, max_strain: float, rate: str,
         tr = xr / sp.crosshead_mm_per_s
         rdef = "crosshead"
     if len(xr) < 5:
+        reach = float(np.max(x[sl] - x0)) / sp.length_mm if len(x[sl]) else float("nan")
         raise FitError(f"specimen {sp.id}: fewer than 5 points below {max_strain:.0%} strain "
-                       f"from the origin ({origin}); raise max_strain or check the origin")
+                       f"from the origin ({origin}); raise max_strain ({raise_to(reach)}) "
+                       "or check the origin")
     k = _thin(len(xr), max_points)
     if use_measured:  # the rate of the whole record, at the samples kept only
         assert t is not None

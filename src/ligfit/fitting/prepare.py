@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.constants import MAX_STRAIN_LIMIT
 from ..core.errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
@@ -140,11 +141,12 @@ def fit_options(model: str | type[Model], **kw: Any) -> FitOptions:
     Raises
     ------
     FitError
-        An unknown model, ``max_strain`` outside (0, 5], or an origin not understood.
+        An unknown model, ``max_strain`` outside (0, 10], or an origin not understood.
     """
     cls = get_model(model) if isinstance(model, str) else model
-    if not 0 < kw["max_strain"] <= 5:
-        raise FitError(f"max_strain must be in (0, 5]; found {kw['max_strain']}")
+    if not 0 < kw["max_strain"] <= MAX_STRAIN_LIMIT:
+        raise FitError(f"max_strain must be in (0, {MAX_STRAIN_LIMIT:g}]; found "
+                       f"{kw['max_strain']}")
     parse_origin(kw["origin"])
     return FitOptions(cls=cls, **{**kw, "fixed": dict(kw["fixed"] or {}),
                                   "initial": dict(kw["initial"] or {}),

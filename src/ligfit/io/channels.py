@@ -37,7 +37,9 @@ CHANNELS: dict[str, tuple[str, ...]] = {
                    "clip-gauge", "clip gauge", "extensometer"),  # last: used only alone
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
                "dehnung", "ひずみ", "歪み", "歪", "应变", "변형률",
-               "относительная деформация", "деформация"),
+               "относительная деформация", "деформация",
+               # a stretch L/L0: read as strain = stretch - 1, with a note
+               "stretch", "stretch ratio", "λ", "lambda", "l/l0"),
     "stress": ("engineering stress", "stress", "tensile stress", "nominal stress", "spannung",
                "応力", "应力", "응력", "напряжение"),
 }
@@ -46,6 +48,8 @@ QUANTITY = {"time": "time", "force": "force", "elongation": "length", "strain": 
 #: Command / set-point / target channels: never chosen when a measured one exists.
 COMMAND = re.compile(r"sollwert|\bsoll\b|set ?point|\bcommand|\bdemand|\btarget|目標|指令",
                      re.I)
+#: Names of a stretch (L/L0) column: read as strain = stretch - 1.
+STRETCH_NAME = re.compile(r"stretch|^λ|^lambda|l/l0", re.I)
 #: Extensometer channels: used for elongation only when the manifest names them.
 EXTENSOMETER = re.compile(r"clip|extenso|feindehnung|video|laser|\bdic\b|伸び計", re.I)
 #: a unit written as the name's last ``_`` part (``force_mN``, ``time_s``, ``stress_kPa``):
@@ -91,9 +95,9 @@ def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | 
         m = pattern.search(n)
         if m and U.is_unit(m.group(1)):
             return n[: m.start()].strip(), m.group(1)
-    m = _suffix_unit(_RATE_IN_NAME.sub("", n))
-    if m:
-        return n, _SUFFIX_WORDS.get(m.casefold(), m)
+    suffix = _suffix_unit(_RATE_IN_NAME.sub("", n))
+    if suffix:
+        return n, _SUFFIX_WORDS.get(suffix.casefold(), suffix)
     return n, None
 
 

@@ -1,8 +1,9 @@
 """Decoding a testing-machine export's bytes to text, and naming its encoding.
 
 Exports come in UTF-8 (with or without a byte-order mark), UTF-16, or a legacy code page
-(Shift-JIS, GB18030, cp949, the Cyrillic cp1251, KOI8-R and cp866, cp1252).  :func:`decode_detected` picks the encoding and says
-how; :func:`mojibake_hint` names the likely encoding when column names read garbled.
+(Shift-JIS, GB18030, cp949, the Cyrillic cp1251, KOI8-R and cp866, cp1252).
+:func:`decode_detected` picks the encoding and says how; :func:`mojibake_hint` names the
+likely encoding when column names read garbled.
 This module knows bytes and scripts, not tables (the table finder is :mod:`ligfit.io.text`).
 """
 

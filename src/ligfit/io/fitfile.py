@@ -7,7 +7,7 @@ file of at most :data:`MAX_FIT_MB` (a FIFO or ``/dev/zero`` is refused at once,
 refused, not a crash), and it must pass :func:`check_fit`: every field ligfit writes has
 the type it writes (lists where lists belong, mappings where mappings belong, ``nfev`` a
 whole number), numbers are finite where a number is needed, positive where physical
-(areas, lengths, rates, standard errors), ``settings.max_strain`` is in (0, 1],
+(areas, lengths, rates, standard errors), ``settings.max_strain`` is in (0, 10],
 ``settings.rates_per_s`` is a non-empty list (absent only in a result built in Python
 rather than by a fit: no rate is then judged an extrapolation), and a population block has
 every key a band needs, of matching sizes.  A failure is one :class:`InputFileError`
@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.constants import MAX_STRAIN_LIMIT
 from ..core.errors import FitError, InputFileError, LigfitError, UnknownNameError
 from ..core.settings import ORIGIN_MUST, FitSettings, Origin
 from ..models import get_model
@@ -218,7 +219,8 @@ def _per_specimen(c: _Check, ps: Any) -> None:
 def _settings(c: _Check, s: Any) -> None:
     s = c.mapping(s, "settings")
     if s.get("max_strain") is not None:
-        c.number(s["max_strain"], "settings.max_strain", positive=True, high=1.0)
+        c.number(s["max_strain"], "settings.max_strain", positive=True,
+                 high=MAX_STRAIN_LIMIT)
     c.number(s.get("reference_area_mm2"), "settings.reference_area_mm2", positive=True,
              high=MAX_AREA_MM2)
     c.number(s.get("reference_length_mm"), "settings.reference_length_mm", positive=True,

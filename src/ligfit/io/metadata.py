@@ -42,12 +42,14 @@ def _meta_number(value: str, key_unit: str | None, decimal: str = "."
 #: metadata keys (compared as :func:`ligfit.io.channels.norm_name` compares names) of each
 #: value, in order of preference
 META_KEYS: dict[str, tuple[str, ...]] = {
-    "length_mm": ("specimen length", "gauge length", "length", "messlänge", "anfangsmesslänge",
+    "length_mm": ("specimen length", "gauge length", "gage length", "length", "grip separation",
+                  "extensometer gauge length", "l0", "messlänge", "anfangsmesslänge",
                   "resting length", "länge", "probenlänge", "initial length", "試験片長さ",
                   "標点距離", "つかみ具間距離", "grip distance", "einspannlänge"),
     "area_mm2": ("area", "cross-section", "cross section", "cross sectional area",
+                 "cross-sectional area", "csa", "section area",
                  "specimen cross-section", "querschnitt", "querschnittsfläche", "断面積"),
-    "diameter_mm": ("diameter", "durchmesser", "specimen diameter", "直径"),
+    "diameter_mm": ("diameter", "outer diameter", "durchmesser", "specimen diameter", "直径"),
     "width_mm": ("width", "breite", "specimen width", "幅"),
     "thickness_mm": ("thickness", "dicke", "specimen thickness", "厚さ"),
     "crosshead_mm_per_s": ("rate", "rate 1", "speed", "test speed", "crosshead speed",
@@ -55,6 +57,10 @@ META_KEYS: dict[str, tuple[str, ...]] = {
     "specimen_label": ("specimen label", "specimen", "probe", "probenname", "specimen id",
                        "試験片名"),
 }
+#: qualifiers vendors put before a key (``Original Length (mm)``, ``Initial Diameter``,
+#: ``Nominal Width``, ``Sample thickness``): a key matches with or without them
+_KEY_QUALIFIER = re.compile(r"^(?:original|initial|nominal|specimen|sample|measured|"
+                            r"anfangs|ursprüngliche?)\s+")
 META_QUANTITY = {"length_mm": "length", "area_mm2": "area", "diameter_mm": "length",
                   "width_mm": "length", "thickness_mm": "length",
                   "crosshead_mm_per_s": "velocity"}
@@ -104,8 +110,9 @@ def metadata_values(metadata: Mapping[str, str], decimal: str = ".") -> dict[str
     for key, value in metadata.items():
         name, unit = split_name_unit(key)
         n = norm_name(name)
+        bare = _KEY_QUALIFIER.sub("", n)
         for target, keys in META_KEYS.items():
-            if target in out or n not in keys:
+            if target in out or (n not in keys and bare not in keys):
                 continue
             v = _meta_value(target, value, unit, decimal)
             if v is not None:

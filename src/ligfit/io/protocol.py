@@ -44,9 +44,9 @@ one however small beside the last ramp; a failure in stages (force drops and ris
 while elongation keeps growing) stays a ramp.  Every decision keeps its evidence in
 :attr:`Protocol.reason`; a decision within a factor of two of its threshold is *ambiguous*
 (:attr:`Protocol.candidates`), and the reader warns, naming the candidates and the sheet's
-``protocol`` column that settles it.  The force at each cycle top decides between preconditioning (the last top far above
-the others) and cyclic (similar tops).  The functions are pure: arrays in, a frozen result
-out.
+``protocol`` column that settles it.  The force at each cycle top decides between
+preconditioning (the last top far above the others) and cyclic (similar tops).  The
+functions are pure: arrays in, a frozen result out.
 """
 
 from __future__ import annotations
@@ -400,7 +400,8 @@ def detect_protocol(time_s: np.ndarray | None, elongation_mm: np.ndarray, force_
     Fv = F[np.isfinite(F)]
     sdF = noise_sd(Fv)
     # the unloaded level: the force before elongation first rose above the threshold
-    moved = np.flatnonzero(np.nan_to_num(x[: k + 1], nan=-np.inf) - float(np.nanmin(x[: k + 1])) > thr)
+    xs = np.nan_to_num(x[: k + 1], nan=-np.inf)
+    moved = np.flatnonzero(xs - float(np.nanmin(x[: k + 1])) > thr)
     F0 = float(np.nanmedian(F[: max(int(moved[0]) if moved.size else 1, 1)]))
     held: Protocol | None = None
     if span > 0 and k < n - 2:

@@ -39,9 +39,11 @@ from .channels import (
     COMMAND,
     EXTENSOMETER,
     QUANTITY,
+    STRETCH_NAME,
     ChannelInfo,
     channel_of,
     identify,
+    norm_name,
     quantity_key,
     roles_from_units,
     split_name_unit,
@@ -357,12 +359,49 @@ def _convert(table: Table, found: dict[str, int], why: dict[int, str],
                                  "set the unit in the manifest, e.g. [import.units] "
                                  f"{channel} = \"{example}\"") from None
         out.channels[channel] = table.data[:, idx] * f
+        if channel == "strain":
+            _stretch(out, table, idx, unit, has_fe, p)
         out.columns[channel] = table.names[idx]
         out.units[channel] = unit
         if f != 1.0:
             out.conversions.append(f"{channel}: {U.nfkc(unit).strip('()[] ')} x {f:g} -> "
                                    f"{U.BASE_UNIT[QUANTITY[channel]] or 'fraction'}")
     return out
+
+
+#: A strain column whose first values lie in this range (no % unit) starts near 1: a
+#: stretch L/L0, not a strain.
+STRETCH_START = (0.8, 1.25)
+
+
+def _stretch(out: _Converted, table: Table, idx: int, unit: str, has_fe: bool, p: Path
+             ) -> None:
+    """A strain channel that is a stretch L/L0: converted to strain (``- 1``) with a note
+    when its name or unit says so; refused with the fix when it only starts near 1 and it
+    is needed (a note when it is not: force and elongation are used)."""
+    name = table.names[idx]
+    values = out.channels["strain"]
+    if STRETCH_NAME.search(norm_name(split_name_unit(name)[0])) or U.is_stretch_unit(unit):
+        out.channels["strain"] = values - 1.0
+        out.notes.append(f"strain column '{name}' is a stretch L/L0: converted to strain = "
+                         "stretch - 1")
+        return
+    finite = values[np.isfinite(values)]
+    if finite.size < 3 or "%" in unit or U.normalise_unit(unit) in ("percent", "pct"):
+        return
+    start = float(np.median(finite[: min(5, finite.size)]))
+    lo, hi = STRETCH_START
+    if not (lo <= start <= hi and float(finite.min()) > 0.5):
+        return
+    what = (f"strain column '{name}' starts at {start:.3g}: a strain of {start:.0%} at the "
+            "start of a test is not plausible, so it looks like a stretch L/L0")
+    fix = ("if it is a stretch, set [import.units] strain = \"stretch\" in the manifest (or "
+           "name the column 'stretch'): it is then read as strain = stretch - 1; if it is a "
+           "strain in %, set strain = \"%\"")
+    if has_fe:
+        out.notes.append(f"{what} (not used: force and elongation are read); {fix}")
+        return
+    raise InputFileError(p, what, fix)
 
 
 def _channel_infos(table: Table, found: Mapping[str, int], why: Mapping[int, str],

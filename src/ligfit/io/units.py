@@ -44,6 +44,8 @@ _FACTORS: dict[str, dict[str, float]] = {
     "strain": {
         "": 1.0, "mm/mm": 1.0, "m/m": 1.0, "in/in": 1.0, "-": 1.0, "1": 1.0, "%": 0.01,
         "percent": 0.01,
+        # a stretch L/L0 (read as strain = stretch - 1 by the reader, with a note)
+        "stretch": 1.0, "l/l0": 1.0, "\u03bb": 1.0, "lambda": 1.0, "stretchratio": 1.0,
     },
     "stress": {
         "mpa": 1.0, "n/mm2": 1.0, "n/mm^2": 1.0, "kpa": 1e-3, "pa": 1e-6,
@@ -86,6 +88,15 @@ def si_unit(unit: str) -> tuple[str, float] | None:
         return None
     quantity, f, power = SI_BASE[m.group("base")]
     return quantity, f * 10.0 ** (SI_PREFIX.get(m.group("prefix") or "", 0) * power)
+
+
+#: Strain "units" that say the column is a stretch L/L0 (strain = stretch - 1).
+STRETCH_UNITS = frozenset({"stretch", "l/l0", "\u03bb", "lambda", "stretchratio"})
+
+
+def is_stretch_unit(unit: str) -> bool:
+    """True when ``unit`` says a column holds a stretch L/L0, not a strain."""
+    return normalise_unit(unit) in STRETCH_UNITS
 
 
 BASE_UNIT = {"force": "N", "length": "mm", "time": "s", "strain": "", "stress": "MPa",
