@@ -86,7 +86,7 @@ def force_sign_evidence(force: np.ndarray) -> tuple[bool, str]:
     """Whether ``sign = auto`` flips the force, and a warning when the evidence is
     ambiguous ('' when clear).
 
-    The force is compared with its unloaded level (the median of the first samples).  The
+    The force is compared with its unloaded level (the median of its first three samples).  The
     loading is the first excursion that reaches :data:`FIRST_EXCURSION` of the largest
     one.  The force is flipped only when both say compression-positive: the largest
     excursion is negative *and* so is the loading.  When they disagree (a torn strip: a
@@ -97,7 +97,8 @@ def force_sign_evidence(force: np.ndarray) -> tuple[bool, str]:
     F = F[np.isfinite(F)]
     if F.size == 0:
         return False, ""
-    F0 = float(np.median(F[: max(3, min(50, F.size // 100))]))
+    F0 = float(np.median(F[:3]))  # the first samples: before the loading (a fast ramp
+    # leaves the rest within a few samples, so no more are taken)
     d = F - F0
     pos, neg = float(d.max()), float(-d.min())
     big = max(pos, neg)

@@ -23,7 +23,9 @@ protocols of the sheet's ``protocol`` column (ligfit/docs/file-formats.md):
     fatigue records): several force peaks, none far above the others.
 ``relaxation``
     a ramp, then elongation held (within ``hold_tolerance`` of its range, or the
-    reversal threshold when larger) for at least ``hold_fraction`` of the ramp's duration
+    reversal threshold when larger, and moving by less than ``HOLD_SPEED_FRACTION`` (a
+    tenth) of what the ramp's speed would cover meanwhile: a yield drop while the
+    crosshead keeps pulling is no hold) for at least ``hold_fraction`` of the ramp's duration
     while force decays by more than the force noise, whatever the size of the decay, and
     never falls to the unloaded level (the force before the ramp, within the noise): a
     rupture unloads the specimen, relaxation does not.
@@ -73,6 +75,8 @@ FORCE_SIGMAS = 5.0
 #: Smallest return of an unload, as a fraction of the rise it ends: a hold's drift (the
 #: crosshead settling by 2 % of the stretch, a dip of 0.001 %) returns a sliver of it.
 RETURN_FRACTION = 0.1
+#: A hold moves by less than this fraction of what the ramp's mean speed covers in its time.
+HOLD_SPEED_FRACTION = 0.1
 #: Smallest reversal that counts, as a fraction of the elongation range: the servo
 #: resolution of a testing machine; decides only for noise-free (synthetic) records.
 SERVO_RESOLUTION = 1e-3
@@ -289,6 +293,13 @@ def _relaxation(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, span: float
     ramp_time = t[k] - t[0]
     hold_time = t[end - 1] - t[k]
     if not (hold.size >= 5 and ramp_time > 0 and hold_time >= hold_fraction * ramp_time):
+        return None
+    # held, not still pulling: over the hold the elongation moves by less than a tenth of
+    # what the ramp's mean speed would cover in that time (a yield drop or a necking
+    # polymer keeps pulling at the ramp speed while the force falls)
+    speed = abs(float(x[k] - np.nanmin(x[: k + 1]))) / ramp_time
+    drift = float(np.nanmax(np.abs(x[k:end] - x[k])))
+    if drift > HOLD_SPEED_FRACTION * speed * hold_time:
         return None
     decay = Fk - float(hold[-1])
     lowest = float(np.min(hold))
