@@ -163,7 +163,9 @@ def test_checks_and_qa_figure_say_which_protocol_was_read(tmp_path):
                                                     "relaxation"), strict=True):
         assert any(w.startswith(f"{name} record") for w in checks[sp.id]), checks[sp.id]
         ax = plot_specimen(sp, a)
-        assert f"protocol {name} (detected)" in ax.get_title(loc="left")
+        # the title says the protocol and, in brief, the evidence that decided it
+        assert f"protocol {name} (detected: " in ax.get_title(loc="left")
+        assert sp.curve.protocol.brief in ax.get_title(loc="left")
         # no failure point is claimed where no failure was tested
         (mark,) = [ln for ln in ax.get_lines() if ln.get_gid() == "failure"]
         assert mark.get_label().startswith("peak ") and "no failure tested" in mark.get_label()

@@ -143,6 +143,8 @@ class Protocol:
     candidates : tuple of str
         For an ambiguous record (the evidence within a factor of two of a threshold): the
         protocols it could be, the detected one first; else empty.
+    brief : str
+        The deciding evidence in a few words (for the QA figure's title).
     """
 
     kind: str
@@ -150,6 +152,7 @@ class Protocol:
     peaks: tuple[int, ...] = ()
     final: str = ""
     candidates: tuple[str, ...] = ()
+    brief: str = ""
 
     @property
     def name(self) -> str:
@@ -244,6 +247,12 @@ def unload_tops(x: np.ndarray, thr: float) -> np.ndarray:
     return peaks[keep].astype(int)
 
 
+def _ends_at(F: np.ndarray) -> str:
+    """'ends at 20 % of its peak' (the brief evidence of a single ramp)."""
+    Fmax = float(np.nanmax(F))
+    return f"ends at {float(F[np.isfinite(F)][-1]) / Fmax:.0%} of its peak"
+
+
 def _ramp_end(F: np.ndarray, end_tolerance: float) -> tuple[str, str]:
     """``failure`` or ``subfailure`` for a single ramp, from the force at its end."""
     Fmax = float(np.nanmax(F))
@@ -272,11 +281,13 @@ def _cycles(F: np.ndarray, tops: np.ndarray, ramp_ratio: float, end_tolerance: f
                         f"{float(earlier.max()):.3g} N (each returning by more than "
                         f"{why_thr}), then a ramp to {float(np.nanmax(F)):.3g} N "
                         f"({final}: {why})",
-                        tuple(int(p) for p in tops), final=final)
+                        tuple(int(p) for p in tops), final=final,
+                        brief=f"{len(earlier)} cycle(s), then a ramp")
     lo, hi = float(amp.min()), float(amp.max())
     return Protocol("cyclic", f"{len(tops)} load-unload cycles with peak forces "
                     f"{lo:.3g}-{hi:.3g} N, each returning by more than {why_thr}",
-                    tuple(int(p) for p in tops))
+                    tuple(int(p) for p in tops),
+                    brief=f"{len(tops)} cycles returning > {why_thr.split(' ')[0]} mm")
 
 
 def _relaxation(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, span: float,
@@ -313,7 +324,8 @@ def _relaxation(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, span: float
               f"({decay / max(Fk - F0, 1e-300):.0%}; force noise SD {sdF:.2g} N) and never "
               f"fell to the unloaded level {F0:.3g} N")
     cands = ("relaxation", "failure") if carried < 0.1 * (Fk - F0) else ()
-    return Protocol("relaxation", reason, (k,), candidates=cands)
+    return Protocol("relaxation", reason, (k,), candidates=cands,
+                    brief=f"held {hold_time:.3g} s, force -{decay / max(Fk - F0, 1e-300):.0%}")
 
 
 def _creep(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, hold_tolerance: float,
@@ -333,7 +345,7 @@ def _creep(x: np.ndarray, F: np.ndarray, t: np.ndarray, k: int, hold_tolerance: 
             and reach > 0 and grown > decay_fraction * reach):
         return Protocol("creep", f"force held at {Fk:.3g} N (within {hold_tolerance:.0%}) "
                         f"for {held_time:.3g} s while elongation grew by {grown:.3g} mm",
-                        (k0,))
+                        (k0,), brief=f"force held {held_time:.3g} s")
     return None
 
 
@@ -352,7 +364,8 @@ def _load_unload(x: np.ndarray, F: np.ndarray, Fk: float, span: float, thr: floa
                         f"loaded to {x[top]:.4g} mm ({float(F[top]):.4g} N), then "
                         f"elongation returned by {back:.4g} mm ({back / span:.0%} of its "
                         f"range; more than {why_thr}) while the specimen still carried "
-                        "load at the turnaround", (top,), candidates=cands)
+                        "load at the turnaround", (top,), candidates=cands,
+                        brief=f"returned {back:.3g} mm under load")
     return None
 
 
@@ -405,7 +418,7 @@ def detect_protocol(time_s: np.ndarray | None, elongation_mm: np.ndarray, force_
         if np.any(prom[:-1] < 2 * thr):
             others = ("relaxation", "failure") if proto.kind == "cyclic" else ("failure",)
             return Protocol(proto.kind, proto.reason, proto.peaks, proto.final,
-                            candidates=(proto.name, *others))
+                            candidates=(proto.name, *others), brief=proto.brief)
         return proto
     k = int(np.nanargmax(F))
     Fv = F[np.isfinite(F)]
@@ -424,4 +437,4 @@ def detect_protocol(time_s: np.ndarray | None, elongation_mm: np.ndarray, force_
     if held is not None:
         return held
     kind, why = _ramp_end(F, end_tolerance)
-    return Protocol(kind, why, tuple(int(p) for p in tops))
+    return Protocol(kind, why, tuple(int(p) for p in tops), brief=_ends_at(F))

@@ -282,12 +282,18 @@ def _failure_tested(sp: Any) -> bool:
 
 
 def _protocol_words(sp: Any) -> str:
-    """'protocol subfailure (detected)' for a QA figure's title ('' when not judged)."""
+    """'protocol relaxation (detected: held 1800 s, force -77 %)' for a QA figure's title,
+    with the deciding evidence in brief ('' when not judged)."""
     try:
         rp = record_protocol(sp)
     except (LigfitError, AttributeError):
         return ""
-    return f"protocol {rp.name} ({'sheet' if rp.source == 'sheet' else 'detected'})"
+    if rp.source == "sheet":
+        return f"protocol {rp.name} (sheet)"
+    proto = getattr(sp.curve, "protocol", None)
+    brief = getattr(proto, "brief", "") if proto is not None else ""
+    doubt = ", ambiguous" if proto is not None and proto.ambiguous else ""
+    return f"protocol {rp.name} (detected{': ' + brief if brief else ''}{doubt})"
 
 
 def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str]:
