@@ -200,3 +200,19 @@ def test_a_compression_positive_load_cell_is_still_flipped_without_a_word():
     force, _, notes = apply_sign(F, x)
     assert force.max() == pytest.approx(-F.min(), rel=1e-12)
     assert not any("ambiguous" in n for n in notes)
+
+
+# --- an ambiguous record says so, naming the candidates and the sheet column ----------
+def test_a_hold_that_relaxes_nearly_to_zero_is_ambiguous_and_says_how_to_settle_it(tmp_path):
+    """SYNTHETIC ramp-hold relaxing to 6 % of its peak: relaxation (it never unloads) but
+    close to a rupture; the warning names both and the sheet's protocol column."""
+    t = np.concatenate([np.arange(0, 2.0, 0.02), 2.0 + np.geomspace(0.02, 600, 2000)])
+    x = np.where(t < 2.0, 2.0 * t, 4.0)
+    F = np.where(t < 2.0, 5.0 * t, 10.0 * (0.06 + 0.94 * np.exp(-np.clip(t - 2, 0, None) / 60)))
+    F = F + np.random.default_rng(7).normal(0, 0.005, len(t))
+    p = detect_protocol(t, x, F)
+    assert p.name == "relaxation" and p.candidates == ("relaxation", "failure")
+    st = _study(tmp_path, {"R": (t, x, F)})
+    warn = "; ".join(st.specimens[0].curve.notes)
+    assert "protocol ambiguous: relaxation or failure" in warn
+    assert "sheet's protocol column" in warn
