@@ -17,7 +17,7 @@ from ligfit.core.constants import MAX_STRAIN_LIMIT, check_max_strain
 from ligfit.core.errors import InputFileError
 from ligfit.core.settings import FitSettings
 from ligfit.fitting.curves import raise_to
-from ligfit.io import units as U
+from ligfit.io import units
 from ligfit.io.curve import curve_from_raw
 from ligfit.io.readers import read_curve
 
@@ -35,7 +35,7 @@ F = 10.0 * X  # N
 def test_one_grammar_reads_prefix_times_unit(unit, quantity, factor):
     # factor from the definition: 10^prefix (squared for an area) x the base unit in
     # ligfit's units (N, mm, MPa, s, mm²)
-    assert U.factor(quantity, unit) == pytest.approx(factor, rel=1e-12)
+    assert units.factor(quantity, unit) == pytest.approx(factor, rel=1e-12)
 
 
 @pytest.mark.parametrize("name", ["force_mN", "Force (mN)", "Force [mN]", "Kraft in mN"])

@@ -50,8 +50,8 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
         raise LigfitError(f"{loc} is not positive; give a strain fraction such as 0.3")
     if v > MAX_STRAIN_LIMIT:
         raise LigfitError(f"{loc} is above {MAX_STRAIN_LIMIT:g}: strain is a fraction "
-                          f"(0.3 = 30 %); up to {MAX_STRAIN_LIMIT:g} (1.5 = 150 %) is accepted; give "
-                          f"{v / 100:g} for {value} %")
+                          f"(0.3 = 30 %); up to {MAX_STRAIN_LIMIT:g} (1.5 = 150 %) is "
+                          f"accepted; give {v / 100:g} for {value} %")
     return v
 
 
