@@ -61,7 +61,7 @@ def test_a_fit_written_today_round_trips_its_options_as_fit_settings(tmp_path):
 
 
 @pytest.mark.parametrize("change, field", [
-    (lambda s: s.update(options={"max_strain": 5}), "settings.options"),
+    (lambda s: s.update(options={"max_strain": 50}), "settings.options"),  # above 10
     (lambda s: s.update(options={"colour": "red"}), "settings.options"),
     (lambda s: s.update(bootstrap={"resamples": "40", "converged": 1, "seed": 0,
                                    "scheme": "x"}), "settings.bootstrap.resamples"),
