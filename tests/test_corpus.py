@@ -20,6 +20,7 @@ CORPUS = Path(__file__).parent / "corpus"
 SRMD = sorted((CORPUS / "srmd_elastomers_DbCL").glob("*.csv"))
 PCL = CORPUS / "mts_pcl_bulk_MIT"
 BLUEHILL = CORPUS / "bluehill_cyclic_CC0" / "Specimen_RawData_6.csv"
+BRAIN = sorted((CORPUS / "brain_digitized_MIT").glob("brain_*.csv"))
 
 
 def _sheet(tmp_path: Path, rows: list[dict[str, str]]) -> ligfit.Study:
@@ -45,10 +46,12 @@ def _srmd(path: Path) -> tuple[dict[str, str], np.ndarray]:
     return meta, data
 
 
-def test_the_corpus_has_at_least_15_records_from_3_licensed_sources():
-    records = len(SRMD) + len(list(PCL.glob("test_run_*.txt"))) + int(BLUEHILL.exists())
+def test_the_corpus_has_at_least_15_records_from_4_licensed_sources():
+    records = (len(SRMD) + len(list(PCL.glob("test_run_*.txt"))) + int(BLUEHILL.exists())
+               + len(BRAIN))
     assert records >= 15
-    for folder in ("srmd_elastomers_DbCL", "mts_pcl_bulk_MIT", "bluehill_cyclic_CC0"):
+    for folder in ("srmd_elastomers_DbCL", "mts_pcl_bulk_MIT", "bluehill_cyclic_CC0",
+                   "brain_digitized_MIT"):
         assert any((CORPUS / folder).glob("*LICENSE*")) or any(
             (CORPUS / folder).glob("*icense*")) or any((CORPUS / folder).glob("DESCRIPTION*"))
 
@@ -134,3 +137,27 @@ def test_bluehill_cyclic_compression_is_cyclic_with_its_own_cycle_count(tmp_path
     n_cycles = len(np.unique(count))  # the export's own cycle numbering: 0, 1, 2
     assert row["n_cycles"] == n_cycles == 3
     assert row["peak_force_N"] == pytest.approx(-load.min(), rel=1e-12)  # tension positive
+
+
+# --- brain tissue to failure: stretch and nominal stress in kPa (digitized) ------------
+def test_brain_tissue_stretch_records_fail_at_the_peak_nominal_stress(tmp_path):
+    L0, A = 10.0, 20.0  # mm, mm²: any geometry; the numbers below scale with it
+    rows = ["specimen,file,strain_rate_per_s,length_mm,area_mm2"]
+    for p in BRAIN:
+        shutil.copy(p, tmp_path / p.name)
+        rows.append(f"{p.stem},{p.name},0.01,{L0:g},{A:g}")
+    (tmp_path / "s.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "study.toml").write_text('[study]\nsheet = "s.csv"\n'
+                                         '[import]\nunits = {stress = "kPa"}\n')
+    st = ligfit.load_study(tmp_path / "study.toml")
+    df = ligfit.properties_table(st).set_index("specimen")
+    for p in BRAIN:
+        d = np.genfromtxt(p, delimiter=",", skip_header=1)
+        stretch, kpa = d[:, 0], d[:, 1]
+        k = int(np.argmax(kpa))
+        row = df.loc[p.stem]
+        assert row["protocol"] == "failure", row["protocol_source"]
+        assert row["failure_force_N"] == pytest.approx(kpa[k] * 1e-3 * A, rel=1e-9)
+        assert row["failure_stress_MPa"] == pytest.approx(kpa[k] * 1e-3, rel=1e-9)
+        assert "stretch L/L0: converted to strain" in row["warnings"]
+        assert stretch.max() > 2.0  # strains beyond 100 %, read as they are

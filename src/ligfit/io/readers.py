@@ -383,6 +383,8 @@ def _stretch(out: _Converted, table: Table, idx: int, unit: str, has_fe: bool, p
     values = out.channels["strain"]
     if STRETCH_NAME.search(norm_name(split_name_unit(name)[0])) or U.is_stretch_unit(unit):
         out.channels["strain"] = values - 1.0
+        out.notes[:] = [n for n in out.notes  # a stretch has no unit: no 'assumed' note
+                        if not n.startswith(f"no unit given for strain column '{name}'")]
         out.notes.append(f"strain column '{name}' is a stretch L/L0: converted to strain = "
                          "stretch - 1")
         return
