@@ -46,12 +46,12 @@ def _srmd(path: Path) -> tuple[dict[str, str], np.ndarray]:
     return meta, data
 
 
-def test_the_corpus_has_at_least_15_records_from_4_licensed_sources():
+def test_the_corpus_has_at_least_15_records_from_5_licensed_sources():
     records = (len(SRMD) + len(list(PCL.glob("test_run_*.txt"))) + int(BLUEHILL.exists())
-               + len(BRAIN))
+               + len(BRAIN) + len(list((CORPUS / "rubber_tables_MIT").glob("*.csv"))))
     assert records >= 15
     for folder in ("srmd_elastomers_DbCL", "mts_pcl_bulk_MIT", "bluehill_cyclic_CC0",
-                   "brain_digitized_MIT"):
+                   "brain_digitized_MIT", "rubber_tables_MIT"):
         assert any((CORPUS / folder).glob("*LICENSE*")) or any(
             (CORPUS / folder).glob("*icense*")) or any((CORPUS / folder).glob("DESCRIPTION*"))
 
@@ -161,3 +161,19 @@ def test_brain_tissue_stretch_records_fail_at_the_peak_nominal_stress(tmp_path):
         assert row["failure_stress_MPa"] == pytest.approx(kpa[k] * 1e-3, rel=1e-9)
         assert "stretch L/L0: converted to strain" in row["warnings"]
         assert stretch.max() > 2.0  # strains beyond 100 %, read as they are
+
+
+# --- published rubber tables (Treloar 1944, Kawabata 1981): strains to 660 % -----------
+@pytest.mark.parametrize("name, top_stretch", [("treloar_1944_uniaxial", 7.6),
+                                                ("kawabata_1981_uniaxial", 3.7)])
+def test_published_rubber_tables_are_read_point_for_point(name, top_stretch):
+    path = CORPUS / "rubber_tables_MIT" / f"{name}.csv"
+    d = np.genfromtxt(path, delimiter=",", skip_header=1)
+    stress, stretch = d[:, 0], d[:, 1]
+    L0, A = 10.0, 2.0
+    c = curve_from_raw(read_curve(path), length_mm=L0, area_mm2=A)
+    # from the definitions: ΔL = (λ - 1) L0, F = P A (nominal stress)
+    assert np.allclose(c.elongation_mm, (stretch - 1.0) * L0, rtol=0, atol=1e-12)
+    assert np.allclose(c.force_N, stress * A, rtol=0, atol=1e-12)
+    assert stretch.max() == pytest.approx(top_stretch)  # the published table's last point
+    assert c.protocol.name == "subfailure"  # a table to its last point, no drop
