@@ -338,8 +338,13 @@ def _main_fit(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
     res_paper = paper_fit.result() if paper_fit is not None else (
         res if fs.mode == "paper" and len(st.groups) > 1 else None)
     r2 = res.goodness["r2"]
+    down = res.robust.get("down_weighted") or {}
+    r2_kept = (res.robust.get("goodness_full_weight") or {}).get("r2", float("nan"))
     say(f"fitted {fs.model}: R² {r2:.3f}"
         + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
+        + (f"; robust fit: down-weighted " + ", ".join(f"{k} (weight {v:.2f})"
+                                                      for k, v in down.items())
+           + f", R² {r2_kept:.3f} on the full-weight curves" if down else "")
         + (f"; {len(res.warnings)} note(s) on the fit, in fit_report.txt and the report"
            if res.warnings else ""))
     return res, res_paper

@@ -28,13 +28,20 @@ from ..constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
 from ..errors import FitError
 from ..io.study import Study
 from ..models.base import Model, get_model
-from ..properties import CurveAnalysis
+from ..properties import CurveAnalysis, geometry_outliers
 from ..settings import FitSettings
 from ..threads import single_blas_thread
 from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC
 from .curves import FitCurve
+from .influence import (
+    ROBUST_METHOD,
+    influence_rows,
+    influence_warning,
+    leave_one_out,
+    robust_refit,
+)
 from .population import fit_population
 from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
 from .problem import _goodness, _Problem
@@ -79,7 +86,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         analyses: Sequence[CurveAnalysis | None] | None = None,
         paper_length_mm: float | None = None, max_points_per_curve: int | None = 500,
         max_nfev: int = 400, intervals: str = "asymptotic", population: bool = False,
-        per_specimen: bool = False) -> FitResult:
+        per_specimen: bool = False, influence: bool = True) -> FitResult:
     """Fit one parameter set of ``model`` to curves at several strain rates at once.
 
     Parameters
@@ -126,6 +133,12 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         After the global fit, fit every specimen's curves on their own (e.g. the ramps of a
         multi-ramp record) and report the parameter table and its spread in ``specimens``
         and ``settings.per_specimen`` (see :func:`fit_per_specimen`).
+    influence : bool
+        With three or more specimens (specimen mode): refit without each specimen, report
+        its influence (``influence``, one warning naming the influential ones) and, when a
+        specimen's misfit is far beyond the others', replace the least-squares result by
+        the specimen-reweighted one (``robust``; see :mod:`ligfit.fitting.influence`).
+        Off for the refits of validations and comparisons.
     """
     check_settings(n_starts, bootstrap, intervals)
     opts = fit_options(model, max_strain=max_strain, mode=mode, rate=rate, origin=origin,
@@ -141,7 +154,84 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     with single_blas_thread():
         best = _solve(prep.prob, starts, prep.tlo, prep.thi, opts.max_nfev)
         result = _summarise(prep, best, opts)
+        if influence and opts.mode == "specimen":
+            result, prep, best = _influence(result, prep, best, opts,
+                                            _plausibility_flags(data, prep, analyses))
     return _label_synthetic(_follow_ups(result, prep, best.x, opts), data)
+
+
+def _plausibility_flags(data: Study | Sequence[FitCurve], prep: PreparedFit,
+                        analyses: Sequence[CurveAnalysis | None] | None
+                        ) -> dict[str, list[str]]:
+    """What the properties' plausibility checks said of each fitted specimen (its
+    "implausible ..." notes: area, length, units, failure stress and strain), by id."""
+    fitted = {c.specimen for c in prep.curves}
+    out: dict[str, list[str]] = {}
+    if not isinstance(data, Study):
+        return out
+    notes: list[list[str]] = [[] for _ in data.specimens]
+    if analyses is not None and len(analyses) == len(data.specimens):
+        notes = [[w for w in (a.warnings if a is not None else ()) if w.startswith(
+            "implausible")] for a in analyses]
+    for k, extra in enumerate(geometry_outliers(data)):
+        notes[k] += [w for w in extra if w not in notes[k]]
+    for sp, ws in zip(data.specimens, notes, strict=True):
+        if ws and sp.id in fitted:
+            out[sp.id] = [w.split(": cm²")[0].split("; ")[0] for w in ws]
+    return out
+
+
+def _influence(result: FitResult, prep: PreparedFit, best: Any, opts: FitOptions,
+               flags: dict[str, list[str]]) -> tuple[FitResult, PreparedFit, Any]:
+    """The least-squares ``result`` with each specimen's influence, and the robust refit in
+    its place when that down-weights a specimen (:mod:`.influence`); returns the result and
+    the problem and solution the follow-up fits start from."""
+    los = leave_one_out(prep, best.x, opts.weights)
+    if not los:
+        return result, prep, best
+    rows = influence_rows(los, result.parameters, prep.free)
+    rob = robust_refit(prep, best, los, opts.max_nfev)
+    weights = rob.weights if rob is not None else None
+    warn = influence_warning(rows, result.parameters, flags, weights)
+    for r in rows:
+        r["robust_weight"] = 1.0 if weights is None else weights[r["specimen"]]
+        r["flagged"] = "; ".join(flags.get(r["specimen"], []))
+    robust: dict[str, Any] = {}
+    if rob is not None:
+        ls = result
+        result = _summarise(rob.prep, rob.sol, opts)
+        full = [c for c in prep.curves if weights is not None and weights[c.specimen] == 1.0]
+        robust = {"method": ROBUST_METHOD, "weights": dict(rob.weights),
+                  "down_weighted": {k: w for k, w in rob.weights.items() if w < 1.0},
+                  "started_without": rob.started_without, "iterations": rob.iterations,
+                  "nfev": rob.nfev,
+                  "goodness_full_weight": _goodness_of(rob.prep, rob.sol.x, full),
+                  "least_squares": {"parameters": {k: p.to_dict()
+                                                   for k, p in ls.parameters.items()},
+                                    "goodness": dict(ls.goodness),
+                                    "curves": [{k: c[k] for k in ("specimen",
+                                                                  "strain_rate_per_s", "r2",
+                                                                  "rmse_N") if k in c}
+                                               for c in ls.curves]}}
+        kept = [c for c in prep.curves if rob.weights[c.specimen] > 0]
+        # the reference geometry of predictions: of the specimens the result stands on
+        result = replace(result, settings=result.settings.replace(
+            reference_area_mm2=float(np.mean([c.area_mm2 for c in kept])),
+            reference_length_mm=float(np.mean([c.length_mm for c in kept]))))
+        prep, best = rob.prep, rob.sol
+    result = replace(result, influence=rows, robust=robust,
+                     warnings=[*result.warnings, *([warn] if warn else [])])
+    return result, prep, best
+
+
+def _goodness_of(prep: PreparedFit, theta: np.ndarray, curves: Sequence[FitCurve]
+                 ) -> dict[str, float]:
+    """R², RMSE, NRMSE and n of the samples of ``curves`` at ``theta``."""
+    prob = prep.prob
+    yhat = prob.predict(prob.model(theta), theta)
+    ids = {id(c) for c in curves}
+    m = np.isin(prob.cid, [i for i, c in enumerate(prep.curves) if id(c) in ids])
+    return _goodness(prob.F[m], yhat[m])
 
 
 def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
@@ -249,6 +339,8 @@ def _follow_ups(result: FitResult, prep: PreparedFit, theta: np.ndarray, opts: F
                            "mode='specimen'")
         parts = fit_population(result, prep.curves, fixed=opts.fixed)
         parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
+        parts.setdefault("influence", result.influence)
+        parts.setdefault("robust", result.robust)
         return FitResult(**parts)
     if opts.per_specimen:
         if opts.mode == "paper":

@@ -135,6 +135,11 @@ class FitResult:
     data: list[FitCurve] = field(default_factory=list, repr=False, compare=False)
     population: dict[str, Any] = field(default_factory=dict)
     specimens: list[dict[str, Any]] = field(default_factory=list)
+    #: one row per specimen: the fit without it (:mod:`.influence`); [] when not computed
+    influence: list[dict[str, Any]] = field(default_factory=list)
+    #: the specimen-level robust refit when it down-weighted a specimen: its weights and
+    #: the least-squares fit it replaced (:mod:`.influence`); {} otherwise
+    robust: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         # plain mappings (as older code and hand-made results give) become FitParameter
@@ -207,7 +212,9 @@ class FitResult:
                 "well_determined": self.combinations, "ligfit_version": _version(),
                 "format_version": FORMAT_VERSION,
                 **({"population": self.population} if self.population else {}),
-                **({"specimens": self.specimens} if self.specimens else {})}
+                **({"specimens": self.specimens} if self.specimens else {}),
+                **({"influence": self.influence} if self.influence else {}),
+                **({"robust": self.robust} if self.robust else {})}
 
     def to_json(self, path: Path | str | None = None) -> str:
         """FIT.json text of :meth:`to_dict`, written atomically to ``path`` if given
@@ -249,7 +256,9 @@ class FitResult:
                    combinations=list(d.get("well_determined") or []),
                    identifiability=dict(d.get("identifiability") or {}),
                    population=dict(d.get("population") or {}),
-                   specimens=list(d.get("specimens") or []))
+                   specimens=list(d.get("specimens") or []),
+                   influence=list(d.get("influence") or []),
+                   robust=dict(d.get("robust") or {}))
 
     def report(self) -> str:
         """A plain-text fit report (:func:`ligfit.fitting.text_report.fit_report`)."""

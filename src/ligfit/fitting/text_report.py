@@ -26,10 +26,55 @@ def fit_report(result: FitRecord) -> str:
         lines.extend(f"    {w}" for w in result.warnings)
     lines.append("[[Curves]]  (goodness on the samples used, export elongation frame)")
     lines.extend(_curve_line(c) for c in result.curves)
+    lines.extend(robust_lines(result))
+    lines.extend(influence_lines(result))
     if result.population or result.settings.per_specimen:
         lines.append(population_report(result) if result.population
                      else per_specimen_table(result))
     return "\n".join(lines)
+
+
+def robust_lines(result: FitRecord) -> list[str]:
+    """[[Robust fit]]: the specimens the specimen-level reweighting down-weighted, by how
+    much, and the least-squares fit it replaced ([] when it changed nothing)."""
+    rb = result.robust
+    if not rb:
+        return []
+    full = rb.get("goodness_full_weight") or {}
+    ls = rb.get("least_squares") or {}
+    lines = ["[[Robust fit]]  (the result above; specimen-level reweighting, "
+             "ligfit/docs/model.md)",
+             "    down-weighted: " + ", ".join(f"{k} weight {v:.2f}" for k, v in
+                                              (rb.get("down_weighted") or {}).items()),
+             f"    R² of the full-weight curves {number_text(full.get('r2'), '.4f')} "
+             f"(n {full.get('n', '?')}); least squares over all curves: R² "
+             f"{number_text((ls.get('goodness') or {}).get('r2'), '.4f')}",
+             "    least-squares parameters: " + ", ".join(
+                 f"{k} {number_text(p.get('value'), '.4g')}" for k, p in
+                 (ls.get("parameters") or {}).items())]
+    return lines
+
+
+def influence_lines(result: FitRecord) -> list[str]:
+    """[[Influence]]: per specimen, the change of each free parameter (in standard errors of
+    the least-squares fit) and of the other curves' R² when it is left out ([] when not
+    computed)."""
+    rows = result.influence
+    if not rows:
+        return []
+    names = [k[len("delta_"):-len("_se")] for k in rows[0] if k.startswith("delta_")
+             and k.endswith("_se") and k != "delta_r2_rest"]
+    head = "    " + f"{'specimen':<14}" + "".join(f"{'d' + n + '/SE':>16}" for n in names) \
+        + f"{'R² rest':>10}{'without':>10}{'weight':>8}"
+    lines = ["[[Influence]]  (each specimen left out; least-squares fit; * influential)", head]
+    for r in rows:
+        mark = "*" if r.get("influential") else " "
+        lines.append(f"  {mark} {str(r['specimen']):<14}"
+                     + "".join(f"{number_text(r.get(f'delta_{n}_se'), '+.2f'):>16}" for n in names)
+                     + f"{number_text(r.get('r2_rest'), '.4f'):>10}"
+                     + f"{number_text(r.get('r2_rest_without'), '.4f'):>10}"
+                     + f"{float(r.get('robust_weight', 1.0)):>8.2f}")
+    return lines
 
 
 def _statistics(result: FitRecord) -> list[str]:

@@ -30,7 +30,8 @@ def fit_per_group(study: Study, model: str = "exponential", *,
     curves = prepare_curves(study, analyses, kwargs.pop("max_strain", DEFAULT_MAX_STRAIN),
                             kwargs.pop("rate", "auto"),
                             origin=kwargs.pop("origin", "recorded"))
-    return {g: fit([c for c in curves if c.group == g], model, **kwargs) for g in study.groups}
+    return {g: fit([c for c in curves if c.group == g], model, **{"influence": False, **kwargs})
+            for g in study.groups}
 
 
 def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
@@ -77,7 +78,8 @@ def leave_one_rate_out(study: Study, model: str = "devita-slaughter", *,
             continue
         names = list(dict.fromkeys(c.group for c in test))
         g = names[0] if len(names) == 1 else f"{design.rates[rk].rate_per_s:g}"
-        rows.append(_held_out_row(fit(train, model, max_strain=max_strain, **kwargs), test, g))
+        rows.append(_held_out_row(fit(train, model, max_strain=max_strain,
+                                      **{"influence": False, **kwargs}), test, g))
     return pd.DataFrame(rows)
 
 
@@ -210,7 +212,7 @@ def comparison_rows(study: Study, models: Sequence[str] | None = None, *,
         if r is None:
             r = fit(study, name, analyses=analyses, max_strain=max_strain, mode=mode,
                     max_points_per_curve=max_points_per_curve, origin=origin,
-                    n_starts=n_starts)
+                    n_starts=n_starts, influence=False)
         lo = (loro_done or {}).get(name)
         if lo is None:
             # each refit starts from the all-rates optimum (warm start)

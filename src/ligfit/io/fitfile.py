@@ -399,6 +399,63 @@ def _specimens(c: _Check, d: dict[str, Any]) -> None:
         _goodness(c, sp, w)
 
 
+def _influence(c: _Check, d: dict[str, Any], names: set[str]) -> None:
+    """``influence``: one row per specimen (id text; ``delta_<p>_se`` and ``<p>_without``
+    numbers or null for parameters of the model; the others' R² numbers or null;
+    ``beyond_interval`` parameter names; ``influential``/``converged`` flags;
+    ``robust_weight`` in [0, 1])."""
+    for i, row in enumerate(c.items(d.get("influence", []), "influence")):
+        w = f"influence[{i}]"
+        row = c.mapping(row, w)
+        c.text(row.get("specimen"), f"{w}.specimen")
+        for k, v in row.items():
+            if k.startswith("delta_") and k.endswith("_se") and k[6:-3] not in names:
+                raise c.fail(f"{w}.{k}", f"names '{k[6:-3]}', not a parameter of the model")
+            if (k.startswith("delta_") or k.endswith("_without")
+                    or k in ("r2_rest", "r2_rest_without")):
+                c.number(v, f"{w}.{k}", null=True)
+        for j, n in enumerate(c.items(row.get("beyond_interval", []),
+                                      f"{w}.beyond_interval")):
+            if c.text(n, f"{w}.beyond_interval[{j}]") not in names:
+                raise c.fail(f"{w}.beyond_interval[{j}]", f"names '{n}', not a parameter "
+                             "of the model")
+        for k in ("influential", "converged"):
+            if k in row:
+                c.flag(row[k], f"{w}.{k}")
+        if "robust_weight" in row:
+            c.number(row["robust_weight"], f"{w}.robust_weight", low=0.0, high=1.0)
+        if "flagged" in row:
+            c.text(row["flagged"], f"{w}.flagged")
+
+
+def _robust(c: _Check, d: dict[str, Any], names: set[str]) -> None:
+    """``robust``: the method (text), each specimen's weight in [0, 1], the down-weighted
+    ones, the goodness of the full-weight curves and the least-squares fit it replaced
+    (parameters and goodness)."""
+    rb = c.mapping(d.get("robust", {}), "robust")
+    if not rb:
+        return
+    c.text(rb.get("method"), "robust.method")
+    for key in ("weights", "down_weighted"):
+        for sid, v in c.mapping(rb.get(key, {}), f"robust.{key}").items():
+            c.number(v, f"robust.{key}.{sid}", low=0.0, high=1.0)
+    if "started_without" in rb:
+        c.text(rb["started_without"], "robust.started_without")
+    for k in ("iterations", "nfev"):
+        if k in rb:
+            c.whole(rb[k], f"robust.{k}")
+    _goodness(c, c.mapping(rb.get("goodness_full_weight", {}), "robust.goodness_full_weight"),
+              "robust.goodness_full_weight")
+    ls = c.mapping(rb.get("least_squares"), "robust.least_squares")
+    for name, p in c.mapping(ls.get("parameters"), "robust.least_squares.parameters").items():
+        if name not in names:
+            raise c.fail(f"robust.least_squares.parameters.{name}", "is not a parameter of "
+                         "the model")
+        _parameter(c, p, f"robust.least_squares.parameters.{name}", full=False)
+    _goodness(c, c.mapping(ls.get("goodness", {}), "robust.least_squares.goodness"),
+              "robust.least_squares.goodness")
+
+
 def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
 
@@ -424,6 +481,8 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     _identifiability(c, d)
     _population(c, d.get("population", {}), set(params))
     _specimens(c, d)
+    _influence(c, d, set(params))
+    _robust(c, d, set(params))
     _model(c, d["model"], params)
     return d
 

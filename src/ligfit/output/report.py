@@ -21,7 +21,7 @@ from ..fitting.formats import interval_text
 from ..stats import group_label, group_title
 from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
 from .repeated_figures import spaghetti_names
-from .tables import LABELS, SHORT, heading, table2_rows
+from .tables import LABELS, SHORT, heading, influence_table, table2_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..fitting import FitResult
@@ -327,9 +327,47 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "combinations": _combinations(res),
         "prediction_rates": ", ".join(f"{r:g}" for r in o.prediction_rates),
         "loro": loro, "comparison": comparison, "literature": _literature(o),
+        "influence": _influence(o),
         "validation": _validation(o), "repeated": _repeated(o),
         "band": f"{o.band:.0%}" if o.band is not None else None,
     }
+
+
+def _influence(o: AnalysisOutput) -> dict[str, Any] | None:
+    """The influence table of the report (the columns of ``influence.csv`` a reader needs:
+    change in standard errors, the others' R² with and without, the robust weight) and the
+    robust fit's summary; None without an influence."""
+    res = o.fit
+    if not res.influence:
+        return None
+    df = influence_table(res)
+    cols = ["specimen", *[c for c in df.columns if c.startswith("delta_") and c.endswith("_se")
+                          and c != "delta_r2_rest"],
+            "r2_rest", "r2_rest_without", "influential", "robust_weight", "flagged"]
+    df = df[[c for c in cols if c in df.columns]]
+    t = table(df, {**{c: "+.2f" for c in df.columns if c.startswith("delta_")},
+                   "r2_rest": ".3f", "r2_rest_without": ".3f", "robust_weight": ".2f"})
+    t["columns"] = [c.replace("delta_", "Δ ").replace("_se", " (SE)") if c.startswith("delta_")
+                    else {"r2_rest": "R² of the others", "r2_rest_without":
+                          "R² of the others without it", "robust_weight": "robust weight",
+                          "flagged": "plausibility checks"}.get(c, c) for c in t["columns"]]
+    rb = res.robust
+    robust = None
+    if rb:
+        ls = rb.get("least_squares") or {}
+        full = rb.get("goodness_full_weight") or {}
+        robust = {"down": ", ".join(f"{k} (weight {v:.2f})"
+                                    for k, v in (rb.get("down_weighted") or {}).items()),
+                  "r2_full": _fmt(full.get("r2"), ".3f"),
+                  "r2_ls": _fmt((ls.get("goodness") or {}).get("r2"), ".3f"),
+                  "ls_params": ", ".join(f"{k} = {_fmt(p.get('value'), '.4g')}"
+                                         for k, p in (ls.get("parameters") or {}).items())}
+    return {"table": t, "robust": robust,
+            "n_influential": sum(1 for r in res.influence if r.get("influential"))}
+
+
+def _fmt(v: Any, f: str) -> str:
+    return "–" if v is None or not pd.notna(v) else format(float(v), f)
 
 
 def _validation(o: AnalysisOutput) -> dict[str, Any] | None:

@@ -120,3 +120,16 @@ def table2(summary: pd.DataFrame, kruskal: pd.DataFrame) -> pd.DataFrame:
         d["H"], d["p"] = row["H"] or row["note"], row["p"]
         out.append(d)
     return pd.DataFrame(out)
+
+
+def influence_table(fit: Any) -> pd.DataFrame:
+    """``influence.csv``: one row per fitted specimen of a fit's ``influence`` (the fit
+    without it, :mod:`ligfit.fitting.influence`): ``delta_<p>_se`` (change of each free
+    parameter in standard errors of the least-squares fit), ``<p>_without`` (parameter's
+    unit), ``r2_rest`` / ``r2_rest_without`` / ``delta_r2_rest`` (R² of the other curves
+    with and without it), ``beyond_interval`` (parameters changed by more than their 95 %
+    interval, ';'-separated), ``influential``, ``robust_weight`` (0–1), ``flagged`` (the
+    plausibility checks' notes), ``converged``.  Empty without an influence."""
+    rows = [dict(r, beyond_interval=";".join(r.get("beyond_interval", [])))
+            for r in fit.influence]
+    return pd.DataFrame(rows)
