@@ -342,7 +342,7 @@ def _main_fit(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
     r2_kept = (res.robust.get("goodness_full_weight") or {}).get("r2", float("nan"))
     say(f"fitted {fs.model}: R² {r2:.3f}"
         + (" (below 0: the model fits the study worse than its mean force)" if r2 < 0 else "")
-        + (f"; robust fit: down-weighted " + ", ".join(f"{k} (weight {v:.2f})"
+        + ("; robust fit: down-weighted " + ", ".join(f"{k} (weight {v:.2f})"
                                                       for k, v in down.items())
            + f", R² {r2_kept:.3f} on the full-weight curves" if down else "")
         + (f"; {len(res.warnings)} note(s) on the fit, in fit_report.txt and the report"

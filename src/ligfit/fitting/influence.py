@@ -7,10 +7,11 @@ in the wrong unit, a specimen of another tissue) move every fitted number.  Two 
 * :func:`leave_one_out`: for each specimen, the fit of the others, started from the optimum
   of all (warm start; the linear parameters solved for first, as the main fit does), so
   each costs a few model evaluations.  :func:`influence_rows` turns them into, per
-  specimen, the change of each free parameter in units of its standard error, whether the
-  value without the specimen leaves the fit's 95 % interval, and the R² of the other
-  curves with and without it.  A specimen is *influential* when a parameter leaves its
-  interval or the others' R² rises by more than :data:`R2_LIFT`.
+  specimen, the change of each free parameter in units of its standard error, whether that
+  change is larger than the parameter's whole 95 % interval (for a parameter the fit
+  determines: an interval narrower than its value), and the R² of the other curves with
+  and without it.  A specimen is *influential* when it changes a parameter by more than
+  its interval or its removal lifts the others' R² by more than :data:`R2_LIFT`.
 * :func:`robust_refit`: iteratively reweighted least squares at the specimen level.  Each
   specimen's misfit is its NRMSE (RMS residual / its force range) divided by the median of
   all specimens'; a Hampel weight (1 up to :data:`HAMPEL` ``a``, then ``a/u``, falling
@@ -152,21 +153,28 @@ def leave_one_out(prep: PreparedFit, theta: np.ndarray, weights: Any = "curve",
     return out
 
 
-def _beyond_interval(change: float, ci: Sequence[float | None] | None) -> bool:
-    """Whether a parameter's ``change`` is larger than its whole 95 % interval ``ci`` (its
-    width hi − lo; never for an open interval, which the data do not bound)."""
+def _beyond_interval(value: float, without: float, ci: Sequence[float | None] | None
+                     ) -> bool:
+    """Whether a parameter's change ``value`` → ``without`` is larger than its whole 95 %
+    interval ``ci`` (its width hi − lo).  Only for a parameter the fit determines: an open
+    interval, or one wider than the value itself (a relative standard error above about
+    25 %), is not a yardstick a single specimen can be measured against (the R² of the
+    others still is)."""
     if not ci or ci[0] is None or ci[1] is None:
         return False
-    return bool(abs(change) > float(ci[1]) - float(ci[0]))
+    width = float(ci[1]) - float(ci[0])
+    if not width < abs(value):
+        return False
+    return bool(abs(without - value) > width)
 
 
 def influence_rows(leave_outs: Sequence[LeaveOut], parameters: Mapping[str, Any],
                    free: Sequence[str]) -> list[dict[str, Any]]:
     """One row per specimen: ``delta_<p>_se`` (the parameter without it minus with it,
     divided by its standard error; NaN where the error is 0 or not finite),
-    ``<p>_without`` (parameter units), the parameters whose change is larger than their
-    whole 95 % interval (``beyond_interval``), the others' R² with and without it, and
-    ``influential``."""
+    ``<p>_without`` (parameter units), the determined parameters whose change is larger
+    than their whole 95 % interval (``beyond_interval``, see :func:`_beyond_interval`), the
+    others' R² with and without it, and ``influential``."""
     rows = []
     for lo in leave_outs:
         row: dict[str, Any] = {"specimen": lo.specimen}
@@ -178,7 +186,7 @@ def influence_rows(leave_outs: Sequence[LeaveOut], parameters: Mapping[str, Any]
             d = (w - v) / se if math.isfinite(se) and se > 0 else float("nan")
             row[f"delta_{n}_se"] = d
             row[f"{n}_without"] = w
-            if _beyond_interval(w - v, p.ci95):
+            if _beyond_interval(v, w, p.ci95):
                 outside.append(n)
         lift = lo.r2_rest_without - lo.r2_rest
         row.update({"beyond_interval": outside, "r2_rest": lo.r2_rest,
@@ -272,21 +280,20 @@ def robust_refit(prep: PreparedFit, sol: Any, leave_outs: Sequence[LeaveOut],
     weights = specimen_weights(prep, theta)
     if all(w == 1.0 for w in weights.values()):
         return None
-    nfev, it, cur, wp = 0, 0, None, prep
-    for it in range(1, MAX_ITERATIONS + 1):
-        wp = weighted_prep(prep, weights)
+    nfev, it, cur, wp, used = 0, 0, None, prep, weights
+    while it < MAX_ITERATIONS:
+        it += 1
+        used = weights
+        wp = weighted_prep(prep, used)
         cur = _solve_warm(wp.prob, theta, prep.tlo, prep.thi, max_nfev)
         nfev += int(cur.nfev)
         theta = np.asarray(cur.x, float)
-        new = specimen_weights(prep, theta)
-        if all(abs(new[k] - weights[k]) < 1e-3 for k in new):
-            weights = new
-            break
-        weights = new
-    if all(w == 1.0 for w in weights.values()):
+        weights = specimen_weights(prep, theta)
+        if all(abs(weights[k] - used[k]) < 1e-3 for k in weights):
+            break  # the weights of the last solve reproduce themselves
+    if all(w == 1.0 for w in used.values()):
         return None
-    wp = weighted_prep(prep, weights)
-    return RobustFit(weights=weights, prep=wp, sol=cur,
+    return RobustFit(weights=used, prep=wp, sol=cur,
                      started_without=start_from.specimen if start_from is not None else "",
                      iterations=it, nfev=nfev)
 
