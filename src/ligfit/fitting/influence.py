@@ -34,6 +34,7 @@ from scipy.optimize import least_squares
 
 from .prepare import PreparedFit
 from .problem import _goodness, _Problem, _weights
+from .uncertainty import _projected_sub_fit
 
 #: the others' R² rising by more than this when a specimen is left out makes it influential
 R2_LIFT = 0.1
@@ -107,8 +108,6 @@ def _solve_warm(prob: _Problem, theta: np.ndarray, lo: np.ndarray, hi: np.ndarra
                 max_nfev: int, project: bool = True) -> Any:
     """``least_squares`` from ``theta``, first moved to the optimum of the linear parameters
     (as :func:`ligfit.fitting.core._solve`); ``nfev`` counts both stages."""
-    from .uncertainty import _projected_sub_fit
-
     th = np.clip(theta, lo, hi)
     projected, used = _projected_sub_fit(prob, th, lo, hi, max_nfev) if project else (None, 0)
     th = th if projected is None else projected[1]

@@ -481,9 +481,9 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     _identifiability(c, d)
     _population(c, d.get("population", {}), set(params))
     _specimens(c, d)
-    _influence(c, d, set(params))
-    _robust(c, d, set(params))
     _model(c, d["model"], params)
+    _influence(c, d, set(params))  # after the model: names checked against a known model
+    _robust(c, d, set(params))
     return d
 
 
