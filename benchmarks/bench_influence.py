@@ -15,11 +15,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from _common import best_of  # noqa: E402
 
+from ligfit.core.threads import single_blas_thread  # noqa: E402
 from ligfit.datasets import demo_study_path  # noqa: E402
 from ligfit.fitting import fit  # noqa: E402
 from ligfit.io import load_study  # noqa: E402
 from ligfit.properties import analyze_study, study_settings  # noqa: E402
-from ligfit.threads import single_blas_thread  # noqa: E402
 
 
 def main() -> None:

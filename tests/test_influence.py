@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ligfit.errors import InputFileError
+from ligfit.core.errors import InputFileError
 from ligfit.fitting import FitResult, fit
 from ligfit.fitting.influence import HAMPEL, R2_LIFT, hampel_weight
 from ligfit.io import load_study
