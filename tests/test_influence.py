@@ -42,22 +42,24 @@ def toe_linear_curve(k_N_per_mm: float, rate_per_s: float, seed: int, L_mm: floa
 
 
 def write_outlier_study(folder: Path, bad_area_mm2: float | None = 500.0,
-                        exclude_bad: bool = False) -> Path:
-    """The SYNTHETIC ten-curve study; S7's sheet area ``bad_area_mm2`` (None: its true 50)."""
+                        exclude_bad: bool = False, prefix: str = "S", seed0: int = 0) -> Path:
+    """The SYNTHETIC ten-curve study; the seventh specimen's sheet area ``bad_area_mm2``
+    (None: its true 50); ids ``prefix`` + 1..10, noise seeds ``seed0`` + 0..9."""
     (folder / "curves").mkdir(parents=True, exist_ok=True)
     rows = []
     for i in range(10):
         rate = (0.003, 0.03, 0.3)[i % 3]
-        t, x, F = toe_linear_curve(120.0 * (1 + 0.08 * np.sin(i + 1)), rate, seed=i)
-        sid = f"S{i + 1}"
+        t, x, F = toe_linear_curve(120.0 * (1 + 0.08 * np.sin(i + 1)), rate, seed=seed0 + i)
+        sid = f"{prefix}{i + 1}"
+        bad = i == 6
         body = "\n".join(f"{a:.4f},{b:.5f},{c:.3f}" for a, b, c in zip(t, x, F, strict=True))
         (folder / f"curves/{sid}.csv").write_text(
             "# SYNTHETIC toe-linear-failure curve (ligfit tests; NOT measured data)\n"
             "time_s,elongation_mm,force_N\n" + body + "\n")
-        area = bad_area_mm2 if sid == BAD and bad_area_mm2 is not None else 50.0
+        area = bad_area_mm2 if bad and bad_area_mm2 is not None else 50.0
         rows.append({"specimen": sid, "file": f"curves/{sid}.csv", "strain_rate_per_s": rate,
                      "length_mm": 30.0, "area_mm2": area, "data": "SYNTHETIC",
-                     "exclude": "area not checked" if exclude_bad and sid == BAD else ""})
+                     "exclude": "area not checked" if exclude_bad and bad else ""})
     sheet = folder / "specimens.csv"
     pd.DataFrame(rows).to_csv(sheet, index=False)
     return sheet
@@ -244,3 +246,27 @@ def test_a_change_beyond_a_determined_interval_is_influential():
     assert rows[0]["delta_K_MPa_se"] == pytest.approx(8.5 / 2.0)
     assert rows[1]["delta_eta_MPa_s_se"] == pytest.approx(8.0)
     assert rows[2]["delta_r2_rest"] == pytest.approx(0.11)
+
+
+def test_a_validation_verdict_carried_by_one_curve_says_so(tmp_path):
+    from ligfit.fitting import validate_study
+
+    res = fit(load_study(write_outlier_study(tmp_path / "fit", bad_area_mm2=None)))
+    good = validate_study(res, load_study(write_outlier_study(
+        tmp_path / "good", bad_area_mm2=None, prefix="V", seed0=100)))
+    bad = validate_study(res, load_study(write_outlier_study(
+        tmp_path / "bad", prefix="V", seed0=100)))
+    # by hand from the per-curve table: with V7 the slow rate's mean NRMSE is far above the
+    # rule's 0.05, without it every rate's is below
+    t = bad.table
+    slow = t[t["strain_rate_per_s"] == 0.003]
+    assert slow["nrmse"].mean() > 0.05
+    assert slow.loc[slow["specimen"] != "V7", "nrmse"].mean() <= 0.05
+    assert t.loc[t["specimen"] != "V7"].groupby("strain_rate_per_s")["nrmse"].mean().max() \
+        <= 0.05
+    notes = [w for w in bad.warnings if "rests on one curve" in w]
+    assert len(notes) == 1 and "V7 (0.003 1/s" in notes[0]
+    assert "without it: the fit predicts the independent specimens" in notes[0]
+    assert "rests on one curve" in bad.verdict
+    # the clean validation: its verdict stands without any one curve
+    assert not any("rests on one curve" in w for w in good.warnings)

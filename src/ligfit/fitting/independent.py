@@ -141,6 +141,9 @@ def validate_study(result: FitRecord, study: Study, *, max_strain: float | None 
                      "crosshead speed), so its rate dependence ("
                      f"{', '.join(result.model.rate_parameters)}) is not determined by "
                      "rate: a prediction at another rate tests a guess")
+    carried = _carried_by_one_curve(table, curves, per_rate, design, strains)
+    if carried:
+        notes.append(carried)
     verdict = _verdict(per_rate, notes, design)
     avg, pred, hist = _figure_data(result, curves, preds, cut)
     return ValidationResult(table=table, per_rate=per_rate, verdict=verdict,
@@ -275,6 +278,51 @@ def _rate_dependent(per_rate: pd.DataFrame) -> bool:
             if diff > RATE_BIAS_SPREAD and diff > 2.0 * float(np.hypot(se[i], se[j])):
                 return True
     return False
+
+
+def _verdict_kind(per_rate: pd.DataFrame, design: Design | None) -> str:
+    """Which of the rule's verdicts ``per_rate`` gets: 'too few', 'predicts',
+    'rate-dependent' or 'level or shape' (module docstring)."""
+    if design is not None and design.too_few_for_verdict():
+        return "too few"
+    if float(per_rate["nrmse_mean"].max()) <= GOOD_NRMSE:
+        return "predicts"
+    if len(per_rate) > 1 and _rate_dependent(per_rate):
+        return "rate-dependent"
+    return "level or shape"
+
+
+#: the verdict's words by kind (for the note on a verdict one curve carries)
+_KIND_WORDS = {"predicts": "the fit predicts the independent specimens",
+               "rate-dependent": "a rate-dependent error",
+               "level or shape": "errors of level or shape, not of the rate effect"}
+
+
+def _carried_by_one_curve(table: pd.DataFrame, curves: list[FitCurve], per_rate: pd.DataFrame,
+                          design: Design, strains: tuple[float, ...]) -> str:
+    """A note naming the curves without any one of which the verdict would change ('' when
+    none does): each curve left out in turn, the rule applied to the others (a leave-out
+    with too few curves for a verdict does not count)."""
+    kind = _verdict_kind(per_rate, design)
+    if kind == "too few" or len(curves) < 4:
+        return ""
+    changed = []
+    for i, c in enumerate(curves):
+        rest = [k for k in range(len(curves)) if k != i]
+        sub_curves = [curves[k] for k in rest]
+        sub_design = design_of(sub_curves)
+        sub = _per_rate(table.iloc[rest], sub_curves, sub_design, strains)
+        other = _verdict_kind(sub, sub_design)
+        if other not in (kind, "too few"):
+            changed.append(f"{c.specimen} ({c.strain_rate_per_s:g} 1/s, NRMSE "
+                           f"{float(table['nrmse'].iloc[i]):.3f}; without it: "
+                           f"{_KIND_WORDS[other]})")
+    if not changed:
+        return ""
+    return ("the verdict rests on one curve: " + "; ".join(changed[:5])
+            + (f" and {len(changed) - 5} more" if len(changed) > 5 else "")
+            + "; check that curve (its QA figure, area, length, units) before reading the "
+            "verdict")
 
 
 def _verdict(per_rate: pd.DataFrame, notes: list[str], design: Design | None = None) -> str:
