@@ -270,3 +270,29 @@ def test_a_validation_verdict_carried_by_one_curve_says_so(tmp_path):
     assert "rests on one curve" in bad.verdict
     # the clean validation: its verdict stands without any one curve
     assert not any("rests on one curve" in w for w in good.warnings)
+
+
+def test_population_outlier_is_measured_against_the_others():
+    from ligfit.fitting.influence import POPULATION_Z, population_outliers
+
+    K = [80.0, 85.0, 90.0, 88.0, 9.0]
+    rows = [{"specimen": f"P{i}", "parameters": {"K_MPa": {"value": k}}}
+            for i, k in enumerate(K)]
+    w = population_outliers(rows, ["K_MPa"], {"P4": ["implausible area_mm2: 500 mm²"]})
+    # by hand: log 9 against the other four's log mean and sample SD
+    rest = np.log(K[:4])
+    z = abs(np.log(9.0) - rest.mean()) / rest.std(ddof=1)
+    assert z > POPULATION_Z
+    assert f"P4's own K_MPa 9 is {z:.0f} SDs" in w
+    assert f"geometric mean {np.exp(rest.mean()):.4g}; with it {np.exp(np.log(K).mean()):.4g}" in w
+    assert "already flagged: implausible area_mm2" in w and "P0" not in w
+    # at a limit of a specimen's search: no spread to measure against
+    rows[0]["parameters"]["K_MPa"]["at_bound"] = "lower"
+    assert population_outliers(rows, ["K_MPa"], {}) == ""
+
+
+def test_population_fit_keeps_the_influence_and_names_the_outlier(bad_sheet):
+    r = fit(load_study(bad_sheet), population=True)
+    assert len(r.influence) == 10 and r.robust["down_weighted"] == {BAD: 0.0}
+    assert sum("influential specimen: S7" in w for w in r.warnings) == 1
+    assert sum(w.startswith("population fit: S7's own K_MPa") for w in r.warnings) == 1

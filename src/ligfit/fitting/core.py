@@ -40,6 +40,7 @@ from .influence import (
     influence_rows,
     influence_warning,
     leave_one_out,
+    population_outliers,
     robust_refit,
 )
 from .population import fit_population
@@ -341,6 +342,15 @@ def _follow_ups(result: FitResult, prep: PreparedFit, theta: np.ndarray, opts: F
         parts["parameters"] = {k: FitParameter(**v) for k, v in parts["parameters"].items()}
         parts.setdefault("influence", result.influence)
         parts.setdefault("robust", result.robust)
+        # the global fit's influence warning stays; the population's own outliers join it
+        carried = [w for w in result.warnings if w.startswith("influential specimen")]
+        flags = {r["specimen"]: [r["flagged"]] for r in result.influence if r.get("flagged")}
+        own = population_outliers(parts.get("specimens") or [],
+                                  list((parts.get("population") or {}).get(
+                                      "scale_parameters") or []), flags)
+        parts["warnings"] = [*parts.get("warnings", []),
+                             *[w for w in carried if w not in parts.get("warnings", [])],
+                             *([own] if own else [])]
         return FitResult(**parts)
     if opts.per_specimen:
         if opts.mode == "paper":

@@ -297,6 +297,48 @@ def robust_refit(prep: PreparedFit, sol: Any, leave_outs: Sequence[LeaveOut],
                      iterations=it, nfev=nfev)
 
 
+#: a specimen's own log scale parameter this many SDs of the others' from their mean is
+#: named by the population fit (leave-one-out, so it cannot hide in its own spread)
+POPULATION_Z = 5.0
+
+
+def population_outliers(specimens: Sequence[Mapping[str, Any]], scale: Sequence[str],
+                        flags: Mapping[str, Sequence[str]]) -> str:
+    """One warning naming the specimens of a population fit whose own scale parameter
+    (log scale) lies more than :data:`POPULATION_Z` SDs of the other specimens' from their
+    mean, with how far it moves the population's geometric mean ('' when none; needs four
+    specimens; a parameter at a limit of any specimen's search is skipped)."""
+    if len(specimens) < 4:
+        return ""
+    parts = []
+    for n in scale:
+        v = np.array([float(r["parameters"][n]["value"]) for r in specimens], float)
+        # a parameter at a limit of some specimen's search has its own warning and no spread
+        if not np.all(v > 0) or any(r["parameters"][n].get("at_bound") for r in specimens):
+            continue
+        lv = np.log(v)
+        for i, r in enumerate(specimens):
+            rest = np.delete(lv, i)
+            sd = float(np.std(rest, ddof=1))
+            gap = lv[i] - float(rest.mean())
+            if not sd > 0:  # the others all equal (e.g. all at a bound): only a gap counts
+                z = 0.0 if abs(gap) < 1e-9 else float("inf")
+            else:
+                z = gap / sd
+            if abs(z) > POPULATION_Z:
+                sid = str(r["specimen"])
+                parts.append(f"{sid}'s own {n} {v[i]:.4g} is {abs(z):.0f} SDs (log scale) "
+                             f"from the others' (geometric mean {math.exp(rest.mean()):.4g}; "
+                             f"with it {math.exp(lv.mean()):.4g})"
+                             + (f"; already flagged: {'; '.join(flags[sid])}"
+                                if flags.get(sid) else ""))
+    if not parts:
+        return ""
+    return ("population fit: " + " | ".join(parts) + ". What to do: fix the sheet if the "
+            "specimen has a wrong area, length or unit; or exclude it with a reason in the "
+            "sheet's exclude column; or keep it (the population spread then includes it)")
+
+
 def _num(v: float, fmt: str = ".3g") -> str:
     return format(v, fmt) if math.isfinite(v) else "n/a"
 
@@ -344,6 +386,7 @@ def influence_warning(rows: Sequence[Mapping[str, Any]], parameters: Mapping[str
             f"or {keep}")
 
 
-__all__ = ["HAMPEL", "R2_LIFT", "ROBUST_METHOD", "LeaveOut", "RobustFit", "hampel_weight",
-           "influence_rows", "influence_warning", "leave_one_out", "robust_refit",
+__all__ = ["HAMPEL", "POPULATION_Z", "R2_LIFT", "ROBUST_METHOD", "LeaveOut", "RobustFit",
+           "hampel_weight", "influence_rows", "influence_warning", "leave_one_out",
+           "population_outliers", "robust_refit",
            "specimen_misfit", "specimen_weights", "weighted_prep"]
