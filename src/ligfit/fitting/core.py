@@ -47,7 +47,9 @@ from .summary import (
     estimate,
     identifiability_of,
     information_criteria,
+    interval_notes,
     parameter_estimates,
+    residual_summary,
 )
 from .summary import strain_reached_by_rate as strain_reached_by_rate
 from .uncertainty import _projected_sub_fit, profile_intervals
@@ -274,10 +276,12 @@ def _summarise(prep: PreparedFit, sol: Any, opts: FitOptions) -> FitResult:
     warn.extend(c.note for c in prep.curves if c.note)
     rows, notes = curve_rows(prep, est, sol.x, opts.origin)
     warn.extend(notes)
+    warn.extend(interval_notes(est, len({c.specimen for c in prep.curves}), len(prep.free)))
     aic, bic = information_criteria(est)
     return FitResult(model=est.model, parameters=params,
                      correlation=correlation(est, prep.free),
-                     goodness=_goodness(prep.prob.F, est.yhat), curves=rows,
+                     goodness={**_goodness(prep.prob.F, est.yhat), **residual_summary(est)},
+                     curves=rows,
                      settings=conditions(prep, opts), success=bool(sol.success),
                      message=str(sol.message), nfev=int(sol.nfev), aic=aic, bic=bic,
                      condition_number=est.cond, warnings=warn, combinations=combos,

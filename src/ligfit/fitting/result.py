@@ -36,9 +36,12 @@ RATE_EXTRAPOLATION_FACTOR = 2.0
 class FitParameter:
     """One fitted (or fixed) parameter.
 
-    ``ci95`` is the reported 95 % interval (``ci_method`` says which: asymptotic on the
-    ``scale`` of the parameter's domain, or profile likelihood); an end is ``None`` when the
-    data do not bound the parameter on that side within its domain.  Mapping-style access
+    ``ci95`` is the reported 95 % interval (``ci_method`` says which: for a fit over
+    several specimens the cluster-robust one by specimen, ``robust_ci95``; else asymptotic
+    on the ``scale`` of the parameter's domain, or profile likelihood); ``stderr`` is the
+    standard error it stands on.  ``white_ci95``, ``white_stderr`` and ``white_ci_method``
+    are the white-noise interval (independent samples) where ``ci95`` is another; an end is
+    ``None`` when the data do not bound the parameter on that side within its domain.  Mapping-style access
     (``p["value"]``, ``p.get("fixed")``) is kept for the report templates.
     """
 
@@ -54,6 +57,11 @@ class FitParameter:
     profile_ci95: list[float | None] | None = None
     bootstrap_ci95: list[float | None] | None = None
     bootstrap_stderr: float | None = None
+    robust_ci95: list[float | None] | None = None
+    white_ci95: list[float | None] | None = None
+    white_stderr: float | None = None
+    white_ci_method: str | None = None
+    bootstrap_method: str | None = None
 
     def __getitem__(self, key: str) -> Any:
         if key not in self.keys():
@@ -98,12 +106,15 @@ def _parameter(raw: dict[str, Any], unit: str) -> FitParameter:
                           "ci95": _ends(raw.get("ci95")) or [v, v],
                           "unit": str(raw.get("unit", unit)),
                           "fixed": bool(raw.get("fixed", False))}
-    kw.update({k: str(raw[k]) for k in ("at_bound", "scale", "ci_method")
+    kw.update({k: str(raw[k]) for k in ("at_bound", "scale", "ci_method", "white_ci_method",
+                                        "bootstrap_method")
                if raw.get(k) is not None})
     kw.update({k: _ends(raw.get(k)) for k in ("asymptotic_ci95", "profile_ci95",
-                                               "bootstrap_ci95")})
-    if raw.get("bootstrap_stderr") is not None:
-        kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
+                                               "bootstrap_ci95", "robust_ci95",
+                                               "white_ci95")})
+    for k in ("bootstrap_stderr", "white_stderr"):
+        if raw.get(k) is not None:
+            kw[k] = _num(raw[k])
     return FitParameter(**kw)
 
 

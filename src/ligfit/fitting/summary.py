@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,16 @@ from .identifiability import identifiability
 from .prepare import FitOptions, PreparedFit
 from .problem import _goodness, _Problem
 from .result import FitParameter
+from .robust import (
+    CORRELATED_LAG1,
+    MIN_EXTRA_CLUSTERS,
+    SCATTER_VARIANCE_RATIO,
+    ClusterCovariance,
+    ResidualDiagnostics,
+    cluster_ids,
+    residual_diagnostics,
+    robust_covariance,
+)
 from .uncertainty import MAX_SLACK_FRACTION, at_bound, covariance, domain_interval, interval_scale
 
 
@@ -36,7 +46,10 @@ class Estimate:
     samples; ``n_params`` free model parameters plus slacks; ``s2`` residual variance
     rss/dof; ``jac`` ∂(weighted residual)/∂(parameter, natural scale); ``cov``, ``cond``,
     ``se`` its covariance, condition number and standard errors; ``tq`` the Student t
-    quantile (0.975, dof).
+    quantile (0.975, dof): all under white noise.  ``robust`` is the cluster-robust
+    covariance by specimen (None with too few specimens, :mod:`.robust`), ``robust_se`` and
+    ``robust_tq`` (t quantile on G − 1 df) its standard errors and quantile; ``residuals``
+    the per-curve diagnostics.
     """
 
     model: Model
@@ -51,6 +64,20 @@ class Estimate:
     cond: float
     se: np.ndarray
     tq: float
+    robust: ClusterCovariance | None = None
+    robust_se: np.ndarray | None = None
+    robust_tq: float = float("nan")
+    residuals: ResidualDiagnostics | None = None
+
+    @property
+    def honest_cov(self) -> np.ndarray:
+        """The covariance the reported intervals stand on: cluster-robust where there is
+        one, else white-noise."""
+        return self.cov if self.robust is None else self.robust.cov
+
+    @property
+    def honest_se(self) -> np.ndarray:
+        return self.se if self.robust_se is None else self.robust_se
 
 
 def estimate(prob: _Problem, sol: Any) -> Estimate:
@@ -67,8 +94,15 @@ def estimate(prob: _Problem, sol: Any) -> Estimate:
     J = prob.jac_params(m, sol.x)
     cov, cond, _ = covariance(J, s2)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    clusters = cluster_ids([c.specimen for c in prob.curves])
+    rob = robust_covariance(J, r, prob.cid, clusters, prob.k)
+    diag = residual_diagnostics(J, r, prob.bounds_idx, None if rob is None else rob.cov, prob.k)
     return Estimate(model=m, yhat=yhat, rss=rss, n=N, n_params=npar, dof=dof, s2=s2, jac=J,
-                     cov=cov, cond=cond, se=se, tq=float(t_ppf(0.975, dof)))
+                    cov=cov, cond=cond, se=se, tq=float(t_ppf(0.975, dof)), robust=rob,
+                    robust_se=None if rob is None else
+                    np.sqrt(np.maximum(np.diag(rob.cov), 0.0)),
+                    robust_tq=float("nan") if rob is None else float(t_ppf(0.975, rob.dof)),
+                    residuals=diag)
 
 
 def parameter_estimates(prep: PreparedFit, est: Estimate, prof: Mapping[str, list[float | None]]
@@ -89,6 +123,10 @@ def parameter_estimates(prep: PreparedFit, est: Estimate, prof: Mapping[str, lis
         params[q.name], note = _free_parameter(q, vals[q.name], float(est.se[i]), est.tq,
                                                (float(prep.lo[i]), float(prep.hi[i])),
                                                prof.get(q.name))
+        if est.robust is not None and est.robust_se is not None:
+            params[q.name] = _robust(params[q.name], q, float(est.robust_se[i]),
+                                     est.robust_tq, (float(prep.lo[i]), float(prep.hi[i])),
+                                     est.robust.method)
         if note:
             warn.append(note)
     return params, warn
@@ -118,10 +156,23 @@ def _free_parameter(q: Parameter, value: float, stderr: float, tq: float,
                         scale=scale, ci_method="asymptotic", asymptotic_ci95=asym), note
 
 
+def _robust(p: FitParameter, q: Parameter, stderr: float, tq: float,
+            search: tuple[float, float], method: str) -> FitParameter:
+    """``p`` with the cluster-robust interval (standard error ``stderr``, t quantile ``tq``)
+    as its ``ci95`` and ``stderr``; the white-noise ones kept as ``white_ci95`` and
+    ``white_stderr`` (and ``asymptotic_ci95``, ``profile_ci95`` as before)."""
+    rob = domain_interval(p.value, stderr, tq, q.lower, q.upper, p.scale)
+    rob = [None if e is not None and not search[0] <= e <= search[1] else e for e in rob]
+    return replace(p, ci95=rob, stderr=stderr, ci_method=method, robust_ci95=rob,
+                   white_ci95=list(p.ci95), white_stderr=p.stderr,
+                   white_ci_method=p.ci_method)
+
+
 def correlation(est: Estimate, free: list[str]) -> dict[str, dict[str, float]]:
-    """Correlation matrix of the free model parameters (slacks left out), by name."""
+    """Correlation matrix of the free model parameters (slacks left out), by name, from the
+    covariance the intervals stand on (:attr:`Estimate.honest_cov`)."""
     k = len(free)
-    cov_p, se_p = est.cov[:k, :k], est.se[:k]
+    cov_p, se_p = est.honest_cov[:k, :k], est.honest_se[:k]
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_p / np.outer(se_p, se_p)
     return {a: {b: float(corr[i, j]) for j, b in enumerate(free)} for i, a in enumerate(free)}
@@ -137,8 +188,8 @@ def identifiability_of(prep: PreparedFit, est: Estimate, params: Mapping[str, Fi
     n_rates = design.n_rates  # rates within 10 % or from one crosshead speed are one
     vals = est.model.values()
     ident, combos = identifiability(est.jac[:, :k], np.array([vals[n] for n in free]), free,
-                                    est.s2, est.model, est.cov[:k, :k], max_strain, n_rates,
-                                    design)
+                                    est.s2, est.model, est.honest_cov[:k, :k], max_strain,
+                                    n_rates, design)
     ident["condition_number"] = est.cond
     ident["design"] = design.to_dict()
     warn = []
@@ -169,6 +220,10 @@ def curve_rows(prep: PreparedFit, est: Estimate, theta: np.ndarray, origin: str
                                **({"ramp": c.ramp} if c.ramp is not None else {})}
         if prob.slack:
             row["origin_stderr_mm"] = float(est.se[prob.k + i])
+        if est.residuals is not None:
+            lag = float(est.residuals.lag1[i])
+            row["residual_lag1"] = lag if math.isfinite(lag) else None
+            row["effective_n"] = float(est.residuals.effective_n[i])
         if c.n_specimens > 1:
             row["n_specimens"] = c.n_specimens
         rows.append(row)
@@ -181,6 +236,54 @@ def curve_rows(prep: PreparedFit, est: Estimate, theta: np.ndarray, origin: str
                         f"{g['r2']:.3f} < 0, the model fits it worse than its mean force"
                         + hint)
     return rows, warn
+
+
+def interval_notes(est: Estimate, n_specimens: int, n_model: int) -> list[str]:
+    """Warnings in words when the white-noise interval is not the one to read: residuals
+    correlated along the curves (median lag-1 autocorrelation ≥
+    :data:`~.robust.CORRELATED_LAG1`) and specimens that scatter more than their noise
+    explains (:data:`~.robust.SCATTER_VARIANCE_RATIO`), each naming the honest interval
+    (``n_specimens`` specimens, ``n_model`` free model parameters)."""
+    d = est.residuals
+    if d is None or not len(d.lag1):
+        return []
+    notes = []
+    lag = d.lag1[np.isfinite(d.lag1)]
+    honest = ("ci95 (cluster-robust by specimen) does not assume independent samples and is "
+              "the interval to read" if est.robust is not None else
+              f"with {n_specimens} specimen(s) there is no cluster-robust interval (it needs "
+              f"at least {n_model + MIN_EXTRA_CLUSTERS}): read the bootstrap (--bootstrap "
+              "200) or population (--population) intervals, and take ci95 as a lower bound "
+              "on the uncertainty")
+    white = "white_ci95" if est.robust is not None else "ci95"
+    if lag.size and float(np.median(lag)) >= CORRELATED_LAG1:
+        ess = float(np.median(d.effective_n))
+        notes.append(f"residuals are correlated along the curves: median lag-1 "
+                     f"autocorrelation {float(np.median(lag)):.2f}, about {ess:.3g} "
+                     "effective independent samples per curve (median); the white-noise "
+                     f"interval ({white}) treats every sample as independent and is too "
+                     f"narrow; {honest}")
+    if math.isfinite(d.scatter_ratio) and d.scatter_ratio >= SCATTER_VARIANCE_RATIO:
+        notes.append(f"the specimens' own fits scatter more than their noise explains (the "
+                     f"variance between specimens is up to {d.scatter_ratio:.3g}x what the "
+                     "curves' noise implies): specimens differ, and the fit describes their "
+                     "average curve; ci95 (cluster-robust by specimen) includes that "
+                     "scatter and is the interval to read, not white_ci95; for the spread "
+                     "between specimens fit with --population")
+    return notes
+
+
+def residual_summary(est: Estimate) -> dict[str, float]:
+    """The study-level residual diagnostics for ``goodness``: ``residual_lag1_median`` (the
+    median over curves of their lag-1 autocorrelation) and ``specimen_scatter_ratio``
+    (:class:`~.robust.ResidualDiagnostics`; absent without a cluster-robust covariance)."""
+    d = est.residuals
+    if d is None or not np.isfinite(d.lag1).any():
+        return {}
+    out = {"residual_lag1_median": float(np.nanmedian(d.lag1))}
+    if math.isfinite(d.scatter_ratio):
+        out["specimen_scatter_ratio"] = d.scatter_ratio
+    return out
 
 
 def information_criteria(est: Estimate) -> tuple[float, float]:

@@ -153,21 +153,23 @@ def _parameter(c: _Check, p: Any, where: str, full: bool = True) -> None:
         c.number(p["stderr"], f"{where}.stderr", null=True, nonnegative=True)
     if "ci95" in p:
         c.interval(p["ci95"], f"{where}.ci95")
-    for k in ("unit", "ci_method"):
-        if k in p:
+    for k in ("unit", "ci_method", "white_ci_method", "bootstrap_method"):
+        if p.get(k) is not None:
             c.text(p[k], f"{where}.{k}")
     if "fixed" in p:
         c.flag(p["fixed"], f"{where}.fixed")
     if p.get("at_bound") is not None:
         c.text(p["at_bound"], f"{where}.at_bound")
-    if p.get("scale") is not None and c.text(p["scale"], f"{where}.scale") not in ("linear",
-                                                                                   "log"):
-        raise c.fail(f"{where}.scale", f"must be 'linear' or 'log'; found {p['scale']!r}")
+    if p.get("scale") is not None and c.text(p["scale"], f"{where}.scale") not in (
+            "linear", "log", "logit"):
+        raise c.fail(f"{where}.scale", "must be 'linear', 'log' or 'logit'; found "
+                     f"{p['scale']!r}")
     if full:
-        for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95"):
+        for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95", "robust_ci95",
+                  "white_ci95"):
             c.interval(p.get(k), f"{where}.{k}")
-        c.number(p.get("bootstrap_stderr"), f"{where}.bootstrap_stderr", null=True,
-                 nonnegative=True)
+        for k in ("bootstrap_stderr", "white_stderr"):
+            c.number(p.get(k), f"{where}.{k}", null=True, nonnegative=True)
 
 
 def _goodness(c: _Check, g: Any, where: str) -> None:
@@ -176,6 +178,12 @@ def _goodness(c: _Check, g: Any, where: str) -> None:
             c.number(g[k], f"{where}.{k}", null=True, nonnegative=k != "r2")
     if "n" in g:
         c.whole(g["n"], f"{where}.n")
+    if "residual_lag1_median" in g:
+        c.number(g["residual_lag1_median"], f"{where}.residual_lag1_median", null=True,
+                 low=-1 - 1e-9, high=1 + 1e-9)
+    if "specimen_scatter_ratio" in g:
+        c.number(g["specimen_scatter_ratio"], f"{where}.specimen_scatter_ratio", null=True,
+                 nonnegative=True)
 
 
 def _fixed(c: _Check, fixed: Any) -> None:
@@ -341,6 +349,11 @@ def _curves(c: _Check, d: dict[str, Any]) -> None:
         for k in ("origin_mm", "origin_stderr_mm"):
             if k in row:
                 c.number(row[k], f"{w}.{k}", null=True)
+        if "residual_lag1" in row:
+            c.number(row["residual_lag1"], f"{w}.residual_lag1", null=True, low=-1 - 1e-9,
+                     high=1 + 1e-9)
+        if "effective_n" in row:
+            c.number(row["effective_n"], f"{w}.effective_n", null=True, nonnegative=True)
         for k in ("group", "rate_definition"):
             if k in row:
                 c.text(row[k], f"{w}.{k}")
