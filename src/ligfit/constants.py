@@ -15,6 +15,10 @@ DEFAULT_MAX_STRAIN = 0.3
 
 #: Fewest specimen resamples of a bootstrap 95 % interval (fewer: refused).
 MIN_BOOTSTRAP = 20
+#: specimen resamples of ``--bootstrap`` without a number: the ends of a 95 % interval then
+#: move by about 4 % of its half-width between seeds (a quantile's Monte Carlo SE at 2.5 %
+#: is 2.67/√B standard deviations of a normal estimate; Efron & Tibshirani 1993, §19)
+DEFAULT_BOOTSTRAP = 1000
 
 #: Resting length (mm) the reference study used for its average-curve ("paper" mode) fit.
 PAPER_LENGTH_MM = 30.0

@@ -6,7 +6,7 @@ import argparse
 from typing import Any, NoReturn
 
 from .._version import __version__
-from ..constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
+from ..constants import DEFAULT_BOOTSTRAP, DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
 from ..errors import LigfitError
 from ..settings import FitSettings, StatsSettings
 from .commands.analyze import cmd_analyze, cmd_demo
@@ -307,8 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--starts", type=_count(1, "least-squares starts"), default=None,
                    help=f"number of least-squares starts (multi-start; default {fd.starts})")
     f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=None, metavar="B",
-                   help="specimen resamples for bootstrap intervals; 0 = off (default), else "
-                        "at least 20")
+                   nargs="?", const=DEFAULT_BOOTSTRAP,
+                   help="specimen resamples for bootstrap intervals (studentized on the "
+                        "cluster-robust standard error); 0 = off (default), else at least "
+                        f"20; --bootstrap alone: {DEFAULT_BOOTSTRAP}, enough for stable ends")
     f.add_argument("--seed", type=int, default=None,
                    help=f"random seed of starts and bootstrap (default {fd.seed})")
     f.add_argument("--population", action="store_true", default=None,

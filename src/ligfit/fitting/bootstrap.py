@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..constants import MIN_BOOTSTRAP
+from ..constants import DEFAULT_BOOTSTRAP, MIN_BOOTSTRAP
 from ..errors import FitError
 from ..models.base import Model
 from ..threads import single_blas_thread
@@ -28,6 +28,7 @@ from .curves import FitCurve, average_fit_curves, cell_of
 from .design import at_bound, design_of
 from .problem import _Problem, _weights
 from .result import FitResult
+from .robust import robust_covariance
 from .uncertainty import MAX_SLACK_FRACTION
 
 
@@ -69,15 +70,18 @@ class Resampling:
                 _weights(sample, self.weights), self.slack)
 
 
-def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
     """:func:`_refit_one` with one BLAS thread (run in the helper processes)."""
     with single_blas_thread():
         return _refit_one(args)
 
 
-def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
     """Refit one resample (``args``: :meth:`Resampling.job`); its free parameters' values
-    (their units) and whether the optimiser converged.  Slacks start from zero."""
+    (their units), whether the optimiser converged, and their cluster-robust standard
+    errors on θ (the optimiser's scale: log for a positive parameter; NaN where the
+    resample has too few specimens for one), each drawn curve its own cluster.  Slacks
+    start from zero."""
     cls, curves, free, fixed, theta, tlo, thi, w, slack = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     th = np.asarray(theta, float)
@@ -91,7 +95,15 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
     sol = least_squares(prob.residuals, np.clip(th, tlo + 1e-12, thi - 1e-12),
                         jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
                         max_nfev=500)
-    return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success)
+    k = len(free)
+    se = np.full(k, np.nan)
+    if k:
+        J = prob.jacobian(sol.x)  # θ scale
+        rob = robust_covariance(J, prob.residuals(sol.x), prob.cid,
+                                np.arange(len(curves)), k)
+        if rob is not None:
+            se = np.sqrt(np.maximum(np.diag(rob.cov)[:k], 0.0))
+    return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success), se
 
 
 def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
@@ -133,13 +145,25 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
     outs = _refit_all(jobs, workers)
     draws = np.array([o[0] for o in outs])
     ok = np.array([o[1] for o in outs])
-    use = draws[ok] if ok.sum() >= MIN_BOOTSTRAP else draws
+    ses = np.array([o[2] for o in outs])
+    pick = ok if ok.sum() >= MIN_BOOTSTRAP else np.ones(len(ok), bool)
+    use, use_se = draws[pick], ses[pick]
     params = dict(result.parameters)
+    methods = set()
     for i, n in enumerate(free):
         lo, hi = np.percentile(use[:, i], [2.5, 97.5])
-        params[n] = replace(params[n], bootstrap_ci95=[float(lo), float(hi)],
+        pct: list[float | None] = [float(lo), float(hi)]
+        stud = _studentized(params[n], refit.cls, n, use[:, i], use_se[:, i])
+        methods.add("percentile" if stud is None else "studentized")
+        params[n] = replace(params[n], bootstrap_ci95=pct if stud is None else stud,
+                            bootstrap_percentile_ci95=pct,
+                            bootstrap_method=("percentile" if stud is None else
+                                              "studentized (bootstrap-t on the cluster-"
+                                              "robust standard error)"),
                             bootstrap_stderr=float(np.std(use[:, i], ddof=1)))
     scheme, warnings = _scheme(result.warnings, widened, paper is not None)
+    warnings += _stability(params, free, use, use_se, B)
+    warnings += _calibration(pool, "studentized" in methods)
     settings = result.settings.replace(bootstrap=BootstrapRecord(
         resamples=B, converged=int(ok.sum()), seed=seed, scheme=scheme))
     warnings += _no_spread(params, free, use)
@@ -149,6 +173,100 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
                            else "; intervals from all refits"))
     warnings += _at_search_bounds(params, refit.cls, free, refit.tlo, refit.thi, use)
     return replace(result, parameters=params, settings=settings, warnings=warnings)
+
+
+def _theta_scale(cls: type[Model], name: str) -> bool:
+    """Whether ``name`` is optimised on a log scale (its lower bound is positive)."""
+    return {p.name: p for p in cls.parameter_table}[name].lower > 0
+
+
+def _studentized(p: Any, cls: type[Model], name: str, draws: np.ndarray, se: np.ndarray
+                 ) -> list[float | None] | None:
+    """The bootstrap-t 95 % interval of parameter ``name`` (record ``p`` of the fit), or
+    None without cluster-robust standard errors (fit or resamples).
+
+    On θ (log scale for a positive parameter), t*_b = (θ*_b − θ̂) / se*_b for every resample
+    and the interval is [θ̂ − t*_(0.975) ŝe, θ̂ − t*_(0.025) ŝe], ŝe the fit's
+    cluster-robust standard error (Efron & Tibshirani 1993, §12.5; Hall 1992): second-order
+    accurate where the percentile interval is first-order.  Back on the natural scale it
+    stays inside the domain."""
+    log = _theta_scale(cls, name)
+    ok = np.isfinite(se) & (se > 0) & np.isfinite(draws) & ((draws > 0) if log else True)
+    if p.robust_ci95 is None or ok.sum() < MIN_BOOTSTRAP or not p.value > (0 if log else
+                                                                          -math.inf):
+        return None
+    value = float(p.value)
+    th = math.log(value) if log else value
+    se_fit = float(p.stderr) / value if log else float(p.stderr)
+    if not (math.isfinite(se_fit) and se_fit > 0):
+        return None
+    th_b = np.log(draws[ok]) if log else draws[ok]
+    t = (th_b - th) / se[ok]
+    q_lo, q_hi = np.percentile(t, [2.5, 97.5])
+    ends = [th - q_hi * se_fit, th - q_lo * se_fit]
+    if log:
+        with np.errstate(over="ignore"):
+            return [float(np.exp(ends[0])), float(np.exp(ends[1]))
+                    if ends[1] < 700 else None]
+    return [float(ends[0]), float(ends[1])]
+
+
+#: a bootstrap end is called unstable when its Monte Carlo standard error exceeds this
+#: fraction of the interval's half-width
+UNSTABLE_END = 0.1
+
+
+def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, se: np.ndarray,
+               B: int) -> list[str]:
+    """A warning when an end of a bootstrap interval is not stable at ``B`` resamples: its
+    Monte Carlo standard error, from the order statistics around the 2.5 and 97.5 %
+    ranks (a binomial ±1 SE band of ranks), exceeds :data:`UNSTABLE_END` of the
+    half-width."""
+    worst = 0.0
+    n = len(draws)
+    if n < MIN_BOOTSTRAP:
+        return []
+    for i, name in enumerate(free):
+        x = np.sort(draws[:, i])
+        ci = params[name].bootstrap_percentile_ci95
+        if not ci or None in ci or not ci[1] > ci[0]:
+            continue
+        half = 0.5 * (ci[1] - ci[0])
+        for q in (0.025, 0.975):
+            band = math.sqrt(n * q * (1 - q))
+            lo = int(max(math.floor(n * q - band), 0))
+            hi = int(min(math.ceil(n * q + band), n - 1))
+            worst = max(worst, 0.5 * float(x[hi] - x[lo]) / half)
+    if worst <= UNSTABLE_END:
+        return []
+    return [f"bootstrap: with {B} resamples the interval ends are not stable (an end's Monte "
+            f"Carlo error is up to {100 * worst:.0f} % of the interval's half-width); use "
+            f"--bootstrap {DEFAULT_BOOTSTRAP}"]
+
+
+#: measured coverage (benchmarks/coverage.py, scenario ``scatter``) of the bootstrap's
+#: reported interval: the fewest specimens per rate at which every parameter covered at
+#: least 90 %, and what it covered below that: (specimens per rate, lowest coverage)
+BOOTSTRAP_CALIBRATED_PER_RATE = 6
+BOOTSTRAP_MEASURED = {4: 0.0}
+
+
+def _calibration(pool: Sequence[FitCurve], studentized: bool) -> list[str]:
+    """A warning when the study has fewer specimens per rate than the bootstrap was
+    measured to need for 90 % coverage (:data:`BOOTSTRAP_CALIBRATED_PER_RATE`)."""
+    design = design_of(pool)
+    per_rate = min((len({c.specimen for c in pool if r.contains(float(c.strain_rate_per_s))})
+                    for r in design.rates), default=0)
+    if per_rate >= BOOTSTRAP_CALIBRATED_PER_RATE:
+        return []
+    known = [k for k in BOOTSTRAP_MEASURED if k >= per_rate]
+    measured = (f"; in simulation with {min(known)} specimens per rate its 95 % interval "
+                f"covered the truth in only {100 * BOOTSTRAP_MEASURED[min(known)]:.0f} % of "
+                "studies (lowest parameter)" if known else "")
+    return [f"bootstrap: {per_rate} specimen(s) per rate, fewer than the "
+            f"{BOOTSTRAP_CALIBRATED_PER_RATE} at which its intervals were measured to cover "
+            f"at least 90 %: the bootstrap interval is not calibrated at this size{measured}"
+            "; read ci95 (cluster-robust by specimen)"]
 
 
 def _resamples(pool: Sequence[FitCurve], cells: Sequence[Sequence[int]], B: int, seed: int,
@@ -167,7 +285,8 @@ def _resamples(pool: Sequence[FitCurve], cells: Sequence[Sequence[int]], B: int,
     return out
 
 
-def _refit_all(jobs: list[tuple[Any, ...]], workers: int) -> list[tuple[np.ndarray, bool]]:
+def _refit_all(jobs: list[tuple[Any, ...]], workers: int
+               ) -> list[tuple[np.ndarray, bool, np.ndarray]]:
     """Every refit of ``jobs`` (:func:`_refit`), in ``workers`` processes when more than
     one."""
     B = len(jobs)

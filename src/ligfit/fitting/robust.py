@@ -240,5 +240,5 @@ def residual_diagnostics(J: np.ndarray, r: np.ndarray, bounds: np.ndarray,
 
 
 __all__ = ["CORRELATED_LAG1", "MIN_EXTRA_CLUSTERS", "SCATTER_VARIANCE_RATIO",
-           "ClusterCovariance", "ResidualDiagnostics", "cluster_ids", "cluster_robust", "effective_samples",
-           "lag1_autocorrelation", "residual_diagnostics", "robust_covariance"]
+           "ClusterCovariance", "ResidualDiagnostics", "cluster_ids", "cluster_robust",
+           "effective_samples", "lag1_autocorrelation", "residual_diagnostics", "robust_covariance"]
