@@ -256,7 +256,8 @@ def test_a_global_parameter_at_its_bound_is_never_called_determined():
         r = fit(cs, initial=START, bounds={"K_MPa": (1.0, 100.0)})
     k = r.parameters["K_MPa"]
     assert k.at_bound == "upper"
-    assert abs(k.stderr / k.value) < 0.10  # small: the old statement called it determined
+    # small (white noise): the old statement called it determined
+    assert abs(k.white_stderr / k.value) < 0.10
     text = r.identifiability["statement"]
     assert "K_MPa is at its upper bound" in text and "not determined" in text
     assert "all 4 free parameters" not in text

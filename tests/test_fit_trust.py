@@ -246,7 +246,8 @@ def test_profile_intervals_agree_with_asymptotic_on_a_well_determined_problem():
     r = fit(curves, initial=START, intervals="profile")
     for name, p in r.parameters.items():
         a, pr = p.asymptotic_ci95, p.profile_ci95
-        assert p.ci95 == pr and p.ci_method == "profile"
+        # 9 specimens: ci95 is the cluster-robust one, the profile its white-noise interval
+        assert p.white_ci95 == pr and p.white_ci_method == "profile"
         for ea, ep in zip(a, pr, strict=True):
             half_a = abs(ea - p.value)
             assert abs(ep - p.value) == pytest.approx(half_a, rel=0.10), name

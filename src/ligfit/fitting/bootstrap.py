@@ -79,8 +79,8 @@ def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
 def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
     """Refit one resample (``args``: :meth:`Resampling.job`); its free parameters' values
     (their units), whether the optimiser converged, and their cluster-robust standard
-    errors on θ (the optimiser's scale: log for a positive parameter; NaN where the
-    resample has too few specimens for one), each drawn curve its own cluster.  Slacks
+    errors (their units; NaN where the resample has too few specimens for them), each drawn
+    curve its own cluster.  Slacks
     start from zero."""
     cls, curves, free, fixed, theta, tlo, thi, w, slack = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
@@ -101,8 +101,9 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
         J = prob.jacobian(sol.x)  # θ scale
         rob = robust_covariance(J, prob.residuals(sol.x), prob.cid,
                                 np.arange(len(curves)), k)
-        if rob is not None:
-            se = np.sqrt(np.maximum(np.diag(rob.cov)[:k], 0.0))
+        if rob is not None:  # θ scale to the parameters' own
+            se = np.sqrt(np.maximum(np.diag(rob.cov)[:k], 0.0)) \
+                * np.where(prob.log, np.exp(np.asarray(sol.x[:k], float)), 1.0)
     return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success), se
 
 
@@ -175,40 +176,63 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
     return replace(result, parameters=params, settings=settings, warnings=warnings)
 
 
-def _theta_scale(cls: type[Model], name: str) -> bool:
-    """Whether ``name`` is optimised on a log scale (its lower bound is positive)."""
-    return {p.name: p for p in cls.parameter_table}[name].lower > 0
-
-
 def _studentized(p: Any, cls: type[Model], name: str, draws: np.ndarray, se: np.ndarray
                  ) -> list[float | None] | None:
     """The bootstrap-t 95 % interval of parameter ``name`` (record ``p`` of the fit), or
     None without cluster-robust standard errors (fit or resamples).
 
-    On θ (log scale for a positive parameter), t*_b = (θ*_b − θ̂) / se*_b for every resample
-    and the interval is [θ̂ − t*_(0.975) ŝe, θ̂ − t*_(0.025) ŝe], ŝe the fit's
-    cluster-robust standard error (Efron & Tibshirani 1993, §12.5; Hall 1992): second-order
-    accurate where the percentile interval is first-order.  Back on the natural scale it
-    stays inside the domain."""
-    log = _theta_scale(cls, name)
-    ok = np.isfinite(se) & (se > 0) & np.isfinite(draws) & ((draws > 0) if log else True)
-    if p.robust_ci95 is None or ok.sum() < MIN_BOOTSTRAP or not p.value > (0 if log else
-                                                                          -math.inf):
-        return None
+    On the scale of the parameter's domain (``p.scale``: log, logit or linear, as its
+    asymptotic interval), u = h(value), t*_b = (u*_b − û) / se*_b for every resample and the
+    interval is [û − t*_(0.975) ŝe, û − t*_(0.025) ŝe], ŝe the fit's cluster-robust standard
+    error, both carried to that scale by the delta method (Efron & Tibshirani 1993, §12.5;
+    Hall 1992): second-order accurate where the percentile interval is first-order.  Back on
+    the natural scale it stays inside the domain; an end beyond it is open."""
+    q = {x.name: x for x in cls.parameter_table}[name]
+    lo, hi = q.lower, q.upper
     value = float(p.value)
-    th = math.log(value) if log else value
-    se_fit = float(p.stderr) / value if log else float(p.stderr)
-    if not (math.isfinite(se_fit) and se_fit > 0):
+    scale = p.scale if p.scale in ("log", "logit") else "linear"
+    if scale == "log" and not value > 0:
+        scale = "linear"
+    if scale == "logit" and not lo < value < hi:
+        scale = "linear"
+
+    def h(x: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if scale == "log":
+                return np.log(x)
+            if scale == "logit":
+                return np.log((x - lo) / (hi - x))
+            return x
+
+    def dh(x: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if scale == "log":
+                return 1.0 / x
+            if scale == "logit":
+                return (hi - lo) / ((x - lo) * (hi - x))
+            return np.ones_like(x)
+
+    u_b, se_b = h(draws), se * dh(draws)
+    ok = np.isfinite(u_b) & np.isfinite(se_b) & (se_b > 0)
+    v = np.array([value])
+    u, se_fit = float(h(v)[0]), float(p.stderr * dh(v)[0])
+    if p.robust_ci95 is None or ok.sum() < MIN_BOOTSTRAP or not (
+            math.isfinite(u) and math.isfinite(se_fit) and se_fit > 0):
         return None
-    th_b = np.log(draws[ok]) if log else draws[ok]
-    t = (th_b - th) / se[ok]
+    t = (u_b[ok] - u) / se_b[ok]
     q_lo, q_hi = np.percentile(t, [2.5, 97.5])
-    ends = [th - q_hi * se_fit, th - q_lo * se_fit]
-    if log:
-        with np.errstate(over="ignore"):
-            return [float(np.exp(ends[0])), float(np.exp(ends[1]))
-                    if ends[1] < 700 else None]
-    return [float(ends[0]), float(ends[1])]
+    ends = [u - q_hi * se_fit, u - q_lo * se_fit]
+
+    def back(x: float) -> float | None:
+        if scale == "log":
+            y = math.exp(x) if x < 700 else math.inf
+        elif scale == "logit":
+            y = lo + (hi - lo) / (1.0 + math.exp(-x)) if x > -700 else lo
+        else:
+            y = x
+        return y if math.isfinite(y) and lo <= y <= hi else None
+
+    return [back(ends[0]), back(ends[1])]
 
 
 #: a bootstrap end is called unstable when its Monte Carlo standard error exceeds this

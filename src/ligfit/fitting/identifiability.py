@@ -54,7 +54,9 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
     model : Model
         The fitted model.
     cov : ndarray
-        Covariance of the free parameters (their units squared).
+        Covariance of the free parameters (their units squared): the one the intervals
+        stand on (cluster-robust for a fit over several specimens); the directions'
+        relative standard errors are taken from it.
     max_strain : float
         The fit's cut-off (engineering strain), for the model's combinations.
     n_rates : int
@@ -84,10 +86,15 @@ def identifiability(J: np.ndarray, values: np.ndarray, free: list[str], s2: floa
     if k == 0:
         return {"statement": "all parameters are fixed", "determined": 0, "free": 0}, []
     _, sv, vt = np.linalg.svd(Js, full_matrices=False)
+    cov_log = cov / np.outer(scale, scale)
     with np.errstate(divide="ignore"):
         dir_se = np.where(sv > 0, sigma / np.where(sv > 0, sv, 1.0), np.inf)
+    if not np.allclose(cov_log, 0.0):
+        # each direction's relative SE from the covariance the intervals stand on (the
+        # cluster-robust one where there is one; for white noise this is σ / s_i)
+        along = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", vt, cov_log, vt), 0.0))
+        dir_se = np.where(sv > sv[0] * 1e-14 if sv.size else False, along, np.inf)
     svd_determined = int(np.sum(dir_se < DETERMINED_RELATIVE_SE))
-    cov_log = cov / np.outer(scale, scale)
     rel_se = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
     combos = determined_combinations(model, free, cov_log, max_strain, loose)
     alone = [n for n, r in zip(free, rel_se, strict=True)

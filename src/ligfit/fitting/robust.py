@@ -42,7 +42,7 @@ CORRELATED_LAG1 = 0.5
 #: the specimens' own fits are said to scatter more than the noise explains when the
 #: cluster-robust variance exceeds the one the curves' own (correlation-corrected) noise
 #: implies by this factor, for the best-determined parameter combination
-SCATTER_VARIANCE_RATIO = 4.0
+SCATTER_VARIANCE_RATIO = 6.0
 
 
 @dataclass(frozen=True)
@@ -92,10 +92,7 @@ def cluster_robust(J: np.ndarray, r: np.ndarray, rows: np.ndarray, n_clusters: i
     n, p = J.shape
     if p == 0:
         return np.zeros((0, 0))
-    _, sv, vt = np.linalg.svd(J, full_matrices=False)
-    keep = sv > sv[0] * 1e-12 if sv.size and sv[0] > 0 else np.zeros(p, bool)
-    inv_sv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
-    root_b = vt.T * inv_sv  # B^(1/2) in the sense B = root_b root_bᵀ, B = (JᵀJ)⁺
+    root_b = _root_bread(J)
     scores = np.zeros((n_clusters, p))
     order = np.argsort(rows, kind="stable")
     edges = np.searchsorted(rows[order], np.arange(n_clusters + 1))
@@ -119,6 +116,18 @@ def cluster_robust(J: np.ndarray, r: np.ndarray, rows: np.ndarray, n_clusters: i
         meat *= n_clusters / (n_clusters - 1) * (n - 1) / (n - p)
     bread = root_b @ root_b.T
     return bread @ meat @ bread
+
+
+def _root_bread(J: np.ndarray) -> np.ndarray:
+    """R with R Rᵀ = (JᵀJ)⁺, from the SVD of J with its columns scaled to unit length (so
+    that parameters of different units do not decide what is negligible; the cut-off of
+    :func:`~.uncertainty.covariance`, 1e-14 of the largest singular value)."""
+    norms = np.sqrt(np.einsum("ij,ij->j", J, J))
+    norms = np.where(norms > 0, norms, 1.0)
+    _, sv, vt = np.linalg.svd(J / norms, full_matrices=False)
+    keep = sv > sv[0] * 1e-14 if sv.size and sv[0] > 0 else np.zeros(len(sv), bool)
+    inv_sv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+    return (vt.T * inv_sv) / norms[:, None]
 
 
 def robust_covariance(J: np.ndarray, r: np.ndarray, curve_rows: np.ndarray,
@@ -183,7 +192,9 @@ def residual_diagnostics(J: np.ndarray, r: np.ndarray, bounds: np.ndarray,
 
         V_noise = B Σ_g κ_g s_g² J_gᵀ J_g B,   κ_g = (1 + ρ_g) / (1 − ρ_g)
 
-    (the long-run variance factor of AR(1) noise), to compare with the cluster-robust
+    (the long-run variance factor of AR(1) noise; where ρ_g ≥ :data:`CORRELATED_LAG1` the
+    larger of ρ_g and the lag-1 of the global residuals r_g, since a curve's own fit takes
+    up the slow part of correlated noise and biases ρ_g low), to compare with the cluster-robust
     ``robust`` (same scale as ``J``): the largest generalized eigenvalue of (robust,
     V_noise) over the first ``k`` (model) parameters is ``scatter_ratio``, about 1 when
     the specimens differ by their noise only.
@@ -218,14 +229,21 @@ def residual_diagnostics(J: np.ndarray, r: np.ndarray, bounds: np.ndarray,
         ess[c] = effective_samples(b - a, float(lag1[c]))
         if b - a > rank and p:
             s2 = float(e @ e) / (b - a - rank)
-            rho = min(max(float(lag1[c]), 0.0), 0.99) if math.isfinite(lag1[c]) else 0.0
+            rho = float(lag1[c]) if math.isfinite(lag1[c]) else 0.0
+            if rho >= CORRELATED_LAG1:
+                # correlated noise: after the curve's own fit its variance and lag-1 are
+                # biased low (the fit takes up the slow part of the noise), so the noise is
+                # taken as all the global fit leaves (r_g): the test then calls specimens
+                # different only when correlated noise could not explain their spread
+                glob = lag1_autocorrelation(rg)
+                rho = max(rho, glob) if math.isfinite(glob) else rho
+                s2 = max(s2, float(rg @ rg) / (b - a))
+            rho = min(max(rho, 0.0), 0.999)
             noise_meat += (1.0 + rho) / (1.0 - rho) * s2 * (Jg.T @ Jg)
     ratio = float("nan")
     if robust is not None and k:
-        _, sv, vt = np.linalg.svd(J, full_matrices=False)
-        keep = sv > sv[0] * 1e-12 if sv.size and sv[0] > 0 else np.zeros(p, bool)
-        inv = np.where(keep, 1.0 / np.where(keep, sv, 1.0) ** 2, 0.0)
-        bread = (vt.T * inv) @ vt
+        root = _root_bread(J)
+        bread = root @ root.T
         v_noise = (bread @ noise_meat @ bread)[:k, :k]
         v_rob = np.asarray(robust, float)[:k, :k]
         d = np.sqrt(np.maximum(np.diag(v_noise), 0.0))

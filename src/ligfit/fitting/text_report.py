@@ -18,7 +18,8 @@ def _fmt_ci(ci: list[float | None] | None) -> str:
 
 def fit_report(result: FitRecord) -> str:
     """A plain-text fit report (parameters, intervals, identifiability, goodness, warnings)."""
-    lines = [*_statistics(result), "[[Parameters]]  value ± stderr (relative) [95 % interval]",
+    lines = [*_statistics(result), "[[Parameters]]  value ± stderr (relative) [95 % interval]"
+             + _interval_legend(result),
              *(_parameter_line(name, p) for name, p in result.parameters.items()),
              *_identifiability(result), *_correlations(result)]
     if result.warnings:
@@ -30,6 +31,14 @@ def fit_report(result: FitRecord) -> str:
         lines.append(population_report(result) if result.population
                      else per_specimen_table(result))
     return "\n".join(lines)
+
+
+def _interval_legend(result: FitRecord) -> str:
+    """What the reported interval accounts for, when it is the cluster-robust one."""
+    if any(getattr(p, "robust_ci95", None) for p in result.parameters.values()):
+        return ("; the interval allows for specimens that differ and residuals correlated "
+                "along a curve")
+    return ""
 
 
 def _statistics(result: FitRecord) -> list[str]:
@@ -46,7 +55,13 @@ def _statistics(result: FitRecord) -> list[str]:
             f"    R² {g.get('r2', float('nan')):.4f}   RMSE "
             f"{g.get('rmse_N', float('nan')):.3g} N   NRMSE "
             f"{g.get('nrmse', float('nan')):.3g}   AIC {result.aic:.1f}   "
-            f"BIC {result.bic:.1f}"]
+            f"BIC {result.bic:.1f}",
+            *([f"    residuals: median lag-1 autocorrelation "
+               f"{number_text(g['residual_lag1_median'], '.2f')} (each curve after its own "
+               "fit)" + (f"; between-specimen variance {g['specimen_scatter_ratio']:.3g}x "
+                         "what the noise implies" if g.get("specimen_scatter_ratio")
+                         is not None else "")]
+              if g.get("residual_lag1_median") is not None else [])]
 
 
 def _parameter_line(name: str, p: Any) -> str:
@@ -56,9 +71,12 @@ def _parameter_line(name: str, p: Any) -> str:
     rel = abs(p.stderr / p.value) if p.value else float("nan")
     line = (f"    {name:<18} {p.value:.6g} ± {p.stderr:.3g} ({format_relative(rel)}) "
             f"{_fmt_ci(p.ci95)} {p.unit} ({p.ci_method}")
-    line += f", {p.scale} scale)" if p.ci_method == "asymptotic" else ")"
+    line += f", {p.scale} scale)" if p.ci_method != "profile" else ")"
+    if p.white_ci95:
+        line += f"  white noise {_fmt_ci(p.white_ci95)} ({p.white_ci_method or 'asymptotic'})"
     if p.bootstrap_ci95:
-        line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)}"
+        kind = (p.bootstrap_method or "percentile").split(" ")[0]
+        line += f"  bootstrap {_fmt_ci(p.bootstrap_ci95)} ({kind})"
     if p.at_bound:
         line += f"  AT {p.at_bound.upper()} BOUND"
     return line
@@ -96,6 +114,9 @@ def _curve_line(c: dict[str, Any]) -> str:
     o = "" if org is None else f"  origin {org:.3g} mm"
     if c.get("origin_stderr_mm") is not None:
         o += f" ± {c['origin_stderr_mm']:.2g}"
+    if "residual_lag1" in c:
+        o += (f"  lag-1 {number_text(c['residual_lag1'], '.2f')} (n_eff "
+              f"{number_text(c.get('effective_n'), '.3g')})")
     return (f"    {c['specimen']:<14} rate {c['strain_rate_per_s']:<7g} "
             f"n {c.get('n', '?'):<5} R² {number_text(c.get('r2'), '.4f')}  RMSE "
             f"{number_text(c['rmse_N'], '.3g')} N  NRMSE {number_text(c['nrmse'], '.3g')}{o}")
