@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> None:
         print(table(rows))
         return
     check_generator()
-    from ligfit.threads import single_blas_thread
+    from ligfit.core.threads import single_blas_thread
     rows = []
     out = opts.out.open("a") if opts.out else None
     with single_blas_thread():

@@ -209,7 +209,7 @@ def test_studentized_bootstrap_keeps_the_percentile_interval_and_stays_in_domain
 
 def test_cli_bootstrap_without_a_number_is_the_default_count():
     from ligfit.cli.parser import build_parser
-    from ligfit.constants import DEFAULT_BOOTSTRAP
+    from ligfit.core.constants import DEFAULT_BOOTSTRAP
 
     ns = build_parser().parse_args(["fit", "study.csv", "--bootstrap"])
     assert ns.bootstrap == DEFAULT_BOOTSTRAP == 1000
