@@ -308,9 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"number of least-squares starts (multi-start; default {fd.starts})")
     f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=None, metavar="B",
                    nargs="?", const=DEFAULT_BOOTSTRAP,
-                   help="specimen resamples for bootstrap intervals (studentized on the "
-                        "cluster-robust standard error); 0 = off (default), else at least "
-                        f"20; --bootstrap alone: {DEFAULT_BOOTSTRAP}, enough for stable ends")
+                   help="specimen resamples for bootstrap intervals; 0 = off (default), "
+                        f"else at least 20; --bootstrap alone: {DEFAULT_BOOTSTRAP}, enough "
+                        "for stable ends (studentized on the cluster-robust standard error)")
     f.add_argument("--seed", type=int, default=None,
                    help=f"random seed of starts and bootstrap (default {fd.seed})")
     f.add_argument("--population", action="store_true", default=None,

@@ -362,14 +362,19 @@ def _at_search_bounds(params: dict[str, Any], cls: type[Model], free: list[str],
     for i, n in enumerate(free):
         at = sum(at_bound(float(v), float(lo_nat[i]), float(hi_nat[i]), table[n].default)
                  is not None for v in use[:, i])
-        ci = params[n].bootstrap_ci95 or [float("nan")] * 2
+        ci = params[n].bootstrap_percentile_ci95 or params[n].bootstrap_ci95 \
+            or [float("nan")] * 2
         if at >= max(1, int(0.025 * len(use))):
             # an interval opened by _no_spread (every resample at one value) has no ends
             ends = ("is open" if None in ci else
                     f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is not "
                     "determined by the data")
             warnings.append(f"bootstrap: {n} ends at a bound of its search in {at} of "
-                            f"{len(use)} resamples, so its bootstrap interval {ends}")
+                            f"{len(use)} resamples, so its percentile bootstrap interval "
+                            f"{ends}" + ("; its studentized interval rests on those "
+                                         "resamples too" if params[n].bootstrap_method and
+                                         params[n].bootstrap_method.startswith("student")
+                                         else ""))
     return warnings
 
 

@@ -97,10 +97,14 @@ def _params(res: FitResult) -> list[dict[str, Any]]:
             continue
         rows.append({"name": name, "value": f"{p['value']:.4g}", "fixed": False,
                      "stderr": f"{p['stderr']:.3g}",
-                     "ci": f"{_ci(p.get('asymptotic_ci95') or p.get('ci95'))} "
-                           f"({p.get('scale', '')})",
+                     "ci": f"{_ci(p.get('ci95'))} ({p.get('ci_method', '')}"
+                           + (f", {p.get('scale', '')} scale)" if p.get("ci_method")
+                              != "profile" else ")"),
+                     "white": _ci(p.get("asymptotic_ci95")),
                      "profile": _ci(p.get("profile_ci95")),
-                     "boot": _ci(p.get("bootstrap_ci95")),
+                     "boot": _ci(p.get("bootstrap_ci95"))
+                             + (f" ({p.get('bootstrap_method').split(' ')[0]})"
+                                if p.get("bootstrap_method") else ""),
                      "at_bound": p.get("at_bound") or "", "unit": p["unit"]})
     return rows
 

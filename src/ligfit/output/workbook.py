@@ -111,13 +111,17 @@ def fit_table(res: FitResult) -> pd.DataFrame:
     rows = []
     for name, p in res.parameters.items():
         ci = p.get("ci95") or [None, None]
+        white = p.get("white_ci95") or [None, None]
         boot = p.get("bootstrap_ci95") or [None, None]
         rows.append({"parameter": name, "value": p["value"], "stderr": p.get("stderr"),
-                     "ci95_low": ci[0], "ci95_high": ci[1], "bootstrap_ci95_low": boot[0],
+                     "ci95_low": ci[0], "ci95_high": ci[1],
+                     "ci_method": p.get("ci_method", ""), "white_ci95_low": white[0],
+                     "white_ci95_high": white[1], "bootstrap_ci95_low": boot[0],
                      "bootstrap_ci95_high": boot[1], "unit": p.get("unit", ""),
                      "fixed": bool(p.get("fixed", False))})
     return pd.DataFrame(rows).astype({"value": float, "stderr": float, "ci95_low": float,
-                                      "ci95_high": float, "bootstrap_ci95_low": float,
+                                      "ci95_high": float, "white_ci95_low": float,
+                                      "white_ci95_high": float, "bootstrap_ci95_low": float,
                                       "bootstrap_ci95_high": float})
 
 
@@ -129,7 +133,8 @@ def workbook_bytes(sheets: Mapping[str, pd.DataFrame]) -> bytes:
         units = None
         if name == "fit":
             units = {"value": "unit column", "stderr": "unit column", "ci95_low": "unit column",
-                     "ci95_high": "unit column", "bootstrap_ci95_low": "unit column",
+                     "ci95_high": "unit column", "white_ci95_low": "unit column",
+                     "white_ci95_high": "unit column", "bootstrap_ci95_low": "unit column",
                      "bootstrap_ci95_high": "unit column"}
         elif name == "rupture_sites":
             units = {str(c): "count" for c in list(df.columns)[1:]}
