@@ -159,7 +159,7 @@ def replicate(seed: int, per_rate: int, scenario: str, opts: argparse.Namespace
                                   else p.asymptotic_ci95, TRUTH[n]),
             "profile_ci95": covered(p.profile_ci95, TRUTH[n]),
             "bootstrap_ci95": covered(p.bootstrap_ci95, TRUTH[n]),
-            "bootstrap_percentile_ci95": covered(p.bootstrap_percentile_ci95, TRUTH[n])}
+            "bootstrap_studentized_ci95": covered(p.bootstrap_studentized_ci95, TRUTH[n])}
         out["cover"][n] = {k: v for k, v in cov.items() if v is not None}
     if opts.population:
         t1 = time.perf_counter()
@@ -190,7 +190,7 @@ def table(rows: list[dict[str, Any]]) -> str:
     for (per_rate, scen), rs in sorted(groups.items(), key=lambda kv: (-kv[0][0],
                                                                           order[kv[0][1]])):
         kinds = ["ci95", "white_ci95", "profile_ci95", "bootstrap_ci95",
-                 "bootstrap_percentile_ci95", "population_ci95"]
+                 "bootstrap_studentized_ci95", "population_ci95"]
         first = True
         for kind in kinds:
             cells = []

@@ -136,6 +136,7 @@ def test_white_noise_fit_reports_the_cluster_robust_interval_and_no_warning():
         assert p.white_ci_method == "asymptotic" and p.white_stderr is not None
         assert p.ci95[0] < p.value < p.ci95[1]
     assert not _says(r, "residuals are correlated") and not _says(r, "scatter more")
+    assert not _says(r, "not calibrated")  # 6 per rate: measured to cover >= 92 %
     assert abs(r.goodness["residual_lag1_median"]) < 0.2
     assert all(c["effective_n"] > 40 for c in r.curves)
 
@@ -196,15 +197,37 @@ def test_logit_scale_written_by_a_bounded_parameter_is_read_back():
         check_fit(raw)
 
 
-def test_studentized_bootstrap_keeps_the_percentile_interval_and_stays_in_domain():
+def test_bootstrap_has_percentile_and_studentized_intervals_inside_the_domain():
     r = fit(_study(7, per_rate=4, scatter=0.25), initial=START, max_points_per_curve=None,
             bootstrap=40, workers=1, seed=1)
     for p in r.parameters.values():
-        assert p.bootstrap_method.startswith("studentized")
+        assert p.bootstrap_method == "percentile"
         lo, hi = p.bootstrap_ci95
-        assert 0 < lo < hi and p.bootstrap_percentile_ci95 is not None
+        assert 0 < lo < hi
+        s_lo, s_hi = p.bootstrap_studentized_ci95
+        assert (s_lo is None or s_lo > 0) and (s_hi is None or s_lo is None or s_hi > s_lo)
     assert _says(r, "bootstrap: with 40 resamples the interval ends are not stable")
-    assert _says(r, "bootstrap: 4 specimen(s) per rate")
+    note = next(w for w in r.warnings if w.startswith("bootstrap: 4 specimen(s) per rate"))
+    assert "not calibrated" in note and "78 %" in note
+    # the default interval at 4 per rate: its measured coverage, in words
+    note = next(w for w in r.warnings if w.startswith("ci95 (cluster-robust by specimen) is "
+                                                       "not calibrated at 4 specimen(s)"))
+    assert "89.5 %" in note
+
+
+def test_bootstrap_end_stability_from_order_statistics():
+    from ligfit.fitting.bootstrap import _stability
+    from ligfit.fitting.result import FitParameter
+
+    rng = np.random.default_rng(0)
+    for B, unstable in ((40, True), (20000, False)):
+        x = rng.normal(10.0, 1.0, size=(B, 1))
+        lo, hi = np.percentile(x[:, 0], [2.5, 97.5])
+        p = {"a": FitParameter(value=10.0, stderr=1.0, ci95=[8.0, 12.0], unit="",
+                               bootstrap_ci95=[float(lo), float(hi)])}
+        # a normal quantile's Monte Carlo SE at 2.5 %: 2.67/√B SD, half-width 1.96 SD
+        assert bool(_stability(p, ["a"], x, B)) == unstable
+        assert (2.67 / math.sqrt(B) / 1.96 > 0.1) == unstable
 
 
 def test_cli_bootstrap_without_a_number_is_the_default_count():

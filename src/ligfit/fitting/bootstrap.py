@@ -150,21 +150,15 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
     pick = ok if ok.sum() >= MIN_BOOTSTRAP else np.ones(len(ok), bool)
     use, use_se = draws[pick], ses[pick]
     params = dict(result.parameters)
-    methods = set()
     for i, n in enumerate(free):
         lo, hi = np.percentile(use[:, i], [2.5, 97.5])
-        pct: list[float | None] = [float(lo), float(hi)]
         stud = _studentized(params[n], refit.cls, n, use[:, i], use_se[:, i])
-        methods.add("percentile" if stud is None else "studentized")
-        params[n] = replace(params[n], bootstrap_ci95=pct if stud is None else stud,
-                            bootstrap_percentile_ci95=pct,
-                            bootstrap_method=("percentile" if stud is None else
-                                              "studentized (bootstrap-t on the cluster-"
-                                              "robust standard error)"),
+        params[n] = replace(params[n], bootstrap_ci95=[float(lo), float(hi)],
+                            bootstrap_studentized_ci95=stud, bootstrap_method="percentile",
                             bootstrap_stderr=float(np.std(use[:, i], ddof=1)))
     scheme, warnings = _scheme(result.warnings, widened, paper is not None)
-    warnings += _stability(params, free, use, use_se, B)
-    warnings += _calibration(pool, "studentized" in methods)
+    warnings += _stability(params, free, use, B)
+    warnings += _calibration(pool)
     settings = result.settings.replace(bootstrap=BootstrapRecord(
         resamples=B, converged=int(ok.sum()), seed=seed, scheme=scheme))
     warnings += _no_spread(params, free, use)
@@ -178,8 +172,9 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
 
 def _studentized(p: Any, cls: type[Model], name: str, draws: np.ndarray, se: np.ndarray
                  ) -> list[float | None] | None:
-    """The bootstrap-t 95 % interval of parameter ``name`` (record ``p`` of the fit), or
-    None without cluster-robust standard errors (fit or resamples).
+    """The bootstrap-t 95 % interval (``bootstrap_studentized_ci95``) of parameter ``name``
+    (record ``p`` of the fit), or None without cluster-robust standard errors (fit or
+    resamples).
 
     On the scale of the parameter's domain (``p.scale``: log, logit or linear, as its
     asymptotic interval), u = h(value), t*_b = (u*_b − û) / se*_b for every resample and the
@@ -240,8 +235,8 @@ def _studentized(p: Any, cls: type[Model], name: str, draws: np.ndarray, se: np.
 UNSTABLE_END = 0.1
 
 
-def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, se: np.ndarray,
-               B: int) -> list[str]:
+def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, B: int
+               ) -> list[str]:
     """A warning when an end of a bootstrap interval is not stable at ``B`` resamples: its
     Monte Carlo standard error, from the order statistics around the 2.5 and 97.5 %
     ranks (a binomial ±1 SE band of ranks), exceeds :data:`UNSTABLE_END` of the
@@ -252,7 +247,7 @@ def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, se: n
         return []
     for i, name in enumerate(free):
         x = np.sort(draws[:, i])
-        ci = params[name].bootstrap_percentile_ci95
+        ci = params[name].bootstrap_ci95
         if not ci or None in ci or not ci[1] > ci[0]:
             continue
         half = 0.5 * (ci[1] - ci[0])
@@ -268,29 +263,29 @@ def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, se: n
             f"--bootstrap {DEFAULT_BOOTSTRAP}"]
 
 
-#: measured coverage (benchmarks/coverage.py, scenario ``scatter``) of the bootstrap's
-#: reported interval: the fewest specimens per rate at which every parameter covered at
-#: least 90 %, and what it covered below that: (specimens per rate, lowest coverage)
-BOOTSTRAP_CALIBRATED_PER_RATE = 6
-BOOTSTRAP_MEASURED = {4: 0.0}
+#: measured coverage of the bootstrap's 95 % intervals (benchmarks/coverage.py, scenario
+#: ``scatter``, 3 rates, B = 100, 60 studies each; README "Intervals that cover"): specimens
+#: per rate -> (lowest coverage over the parameters, percentile; the same, studentized).
+#: Both undercover at these sizes; the fewest specimens per rate at which they cover 90 %
+#: is not known (more than the largest measured)
+BOOTSTRAP_MEASURED = {4: (0.783, 0.667), 6: (0.862, 0.776)}
 
 
-def _calibration(pool: Sequence[FitCurve], studentized: bool) -> list[str]:
-    """A warning when the study has fewer specimens per rate than the bootstrap was
-    measured to need for 90 % coverage (:data:`BOOTSTRAP_CALIBRATED_PER_RATE`)."""
+def _calibration(pool: Sequence[FitCurve]) -> list[str]:
+    """A warning when the study has no more specimens per rate than the largest study size
+    at which the bootstrap was measured to undercover (:data:`BOOTSTRAP_MEASURED`)."""
     design = design_of(pool)
     per_rate = min((len({c.specimen for c in pool if r.contains(float(c.strain_rate_per_s))})
                     for r in design.rates), default=0)
-    if per_rate >= BOOTSTRAP_CALIBRATED_PER_RATE:
+    if per_rate > max(BOOTSTRAP_MEASURED):
         return []
-    known = [k for k in BOOTSTRAP_MEASURED if k >= per_rate]
-    measured = (f"; in simulation with {min(known)} specimens per rate its 95 % interval "
-                f"covered the truth in only {100 * BOOTSTRAP_MEASURED[min(known)]:.0f} % of "
-                "studies (lowest parameter)" if known else "")
-    return [f"bootstrap: {per_rate} specimen(s) per rate, fewer than the "
-            f"{BOOTSTRAP_CALIBRATED_PER_RATE} at which its intervals were measured to cover "
-            f"at least 90 %: the bootstrap interval is not calibrated at this size{measured}"
-            "; read ci95 (cluster-robust by specimen)"]
+    size = min((k for k in BOOTSTRAP_MEASURED if k >= per_rate), default=max(BOOTSTRAP_MEASURED))
+    pct, stud = BOOTSTRAP_MEASURED[size]
+    return [f"bootstrap: {per_rate} specimen(s) per rate: its intervals are not calibrated at "
+            f"this size; in simulation with {size} specimens per rate (3 rates) the 95 % "
+            f"percentile interval covered the truth in as few as {100 * pct:.0f} % of studies "
+            f"(studentized: {100 * stud:.0f} %); read ci95 (cluster-robust by specimen), "
+            "which covered at least 89 % there"]
 
 
 def _resamples(pool: Sequence[FitCurve], cells: Sequence[Sequence[int]], B: int, seed: int,
@@ -362,19 +357,14 @@ def _at_search_bounds(params: dict[str, Any], cls: type[Model], free: list[str],
     for i, n in enumerate(free):
         at = sum(at_bound(float(v), float(lo_nat[i]), float(hi_nat[i]), table[n].default)
                  is not None for v in use[:, i])
-        ci = params[n].bootstrap_percentile_ci95 or params[n].bootstrap_ci95 \
-            or [float("nan")] * 2
+        ci = params[n].bootstrap_ci95 or [float("nan")] * 2
         if at >= max(1, int(0.025 * len(use))):
             # an interval opened by _no_spread (every resample at one value) has no ends
             ends = ("is open" if None in ci else
                     f"[{ci[0]:.4g}, {ci[1]:.4g}] reaches that bound: its end there is not "
                     "determined by the data")
             warnings.append(f"bootstrap: {n} ends at a bound of its search in {at} of "
-                            f"{len(use)} resamples, so its percentile bootstrap interval "
-                            f"{ends}" + ("; its studentized interval rests on those "
-                                         "resamples too" if params[n].bootstrap_method and
-                                         params[n].bootstrap_method.startswith("student")
-                                         else ""))
+                            f"{len(use)} resamples, so its bootstrap interval {ends}")
     return warnings
 
 

@@ -50,6 +50,7 @@ from .summary import (
     interval_notes,
     parameter_estimates,
     residual_summary,
+    specimens_per_rate,
 )
 from .summary import strain_reached_by_rate as strain_reached_by_rate
 from .uncertainty import _projected_sub_fit, profile_intervals
@@ -276,7 +277,8 @@ def _summarise(prep: PreparedFit, sol: Any, opts: FitOptions) -> FitResult:
     warn.extend(c.note for c in prep.curves if c.note)
     rows, notes = curve_rows(prep, est, sol.x, opts.origin)
     warn.extend(notes)
-    warn.extend(interval_notes(est, len({c.specimen for c in prep.curves}), len(prep.free)))
+    warn.extend(interval_notes(est, len({c.specimen for c in prep.curves}), len(prep.free),
+                               specimens_per_rate(prep.curves)))
     aic, bic = information_criteria(est)
     return FitResult(model=est.model, parameters=params,
                      correlation=correlation(est, prep.free),

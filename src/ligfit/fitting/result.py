@@ -42,9 +42,9 @@ class FitParameter:
     standard error it stands on.  ``white_ci95``, ``white_stderr`` and ``white_ci_method``
     are the white-noise interval (independent samples) where ``ci95`` is another; an end is
     ``None`` when the data do not bound the parameter on that side within its domain.
-    ``bootstrap_ci95`` is the bootstrap's interval (``bootstrap_method``: studentized where
-    there are cluster-robust standard errors, else percentile), ``bootstrap_percentile_ci95``
-    the percentile one.  Mapping-style access (``p["value"]``, ``p.get("fixed")``) is kept
+    ``bootstrap_ci95`` is the bootstrap's percentile interval (``bootstrap_method``),
+    ``bootstrap_studentized_ci95`` the bootstrap-t one where there are cluster-robust
+    standard errors.  Mapping-style access (``p["value"]``, ``p.get("fixed")``) is kept
     for the report templates.
     """
 
@@ -65,7 +65,7 @@ class FitParameter:
     white_stderr: float | None = None
     white_ci_method: str | None = None
     bootstrap_method: str | None = None
-    bootstrap_percentile_ci95: list[float | None] | None = None
+    bootstrap_studentized_ci95: list[float | None] | None = None
 
     def __getitem__(self, key: str) -> Any:
         if key not in self.keys():
@@ -115,7 +115,7 @@ def _parameter(raw: dict[str, Any], unit: str) -> FitParameter:
                if raw.get(k) is not None})
     kw.update({k: _ends(raw.get(k)) for k in ("asymptotic_ci95", "profile_ci95",
                                                "bootstrap_ci95", "robust_ci95",
-                                               "white_ci95", "bootstrap_percentile_ci95")})
+                                               "white_ci95", "bootstrap_studentized_ci95")})
     for k in ("bootstrap_stderr", "white_stderr"):
         if raw.get(k) is not None:
             kw[k] = _num(raw[k])

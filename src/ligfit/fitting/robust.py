@@ -44,6 +44,34 @@ CORRELATED_LAG1 = 0.5
 #: implies by this factor, for the best-determined parameter combination
 SCATTER_VARIANCE_RATIO = 6.0
 
+#: measured coverage of the cluster-robust 95 % ``ci95`` (benchmarks/coverage.py, 3 rates,
+#: 200 studies per scenario; README "Intervals that cover"): specimens per rate -> the lowest
+#: coverage over the parameters and the scenarios white, AR(1), scatter, both
+ROBUST_MEASURED = {4: 0.895, 6: 0.92}
+#: the fewest specimens per rate at which it covered at least 92 % in every scenario
+ROBUST_CALIBRATED_PER_RATE = 6
+
+
+def calibration_note(per_rate: int) -> str:
+    """Why ``ci95`` (cluster-robust) is not calibrated with ``per_rate`` specimens at the
+    thinnest rate ('' from :data:`ROBUST_CALIBRATED_PER_RATE` up)."""
+    if per_rate >= ROBUST_CALIBRATED_PER_RATE:
+        return ""
+    good = ROBUST_MEASURED[ROBUST_CALIBRATED_PER_RATE]
+    measured = [k for k in ROBUST_MEASURED if k <= per_rate]
+    if measured:
+        k = max(measured)
+        seen = (f"in simulation with {k} specimens per rate (3 rates) it covered the truth in "
+                f"as few as {100 * ROBUST_MEASURED[k]:.1f} % of studies (nominal 95 %)")
+    else:
+        k = min(ROBUST_MEASURED)
+        seen = (f"its coverage was not measured below {k} specimens per rate, where it was "
+                f"as low as {100 * ROBUST_MEASURED[k]:.1f} % (nominal 95 %)")
+    return (f"ci95 (cluster-robust by specimen) is not calibrated at {per_rate} specimen(s) "
+            f"per rate: {seen}, and at least {100 * good:.0f} % with "
+            f"{ROBUST_CALIBRATED_PER_RATE} per rate; read it as somewhat narrow, or test more "
+            "specimens")
+
 
 @dataclass(frozen=True)
 class ClusterCovariance:
@@ -257,6 +285,7 @@ def residual_diagnostics(J: np.ndarray, r: np.ndarray, bounds: np.ndarray,
     return ResidualDiagnostics(lag1=lag1, effective_n=ess, scatter_ratio=ratio)
 
 
-__all__ = ["CORRELATED_LAG1", "MIN_EXTRA_CLUSTERS", "SCATTER_VARIANCE_RATIO",
+__all__ = ["CORRELATED_LAG1", "MIN_EXTRA_CLUSTERS", "ROBUST_CALIBRATED_PER_RATE",
+           "ROBUST_MEASURED", "SCATTER_VARIANCE_RATIO", "calibration_note",
            "ClusterCovariance", "ResidualDiagnostics", "cluster_ids", "cluster_robust",
            "effective_samples", "lag1_autocorrelation", "residual_diagnostics", "robust_covariance"]

@@ -31,6 +31,7 @@ from .robust import (
     SCATTER_VARIANCE_RATIO,
     ClusterCovariance,
     ResidualDiagnostics,
+    calibration_note,
     cluster_ids,
     residual_diagnostics,
     robust_covariance,
@@ -238,16 +239,28 @@ def curve_rows(prep: PreparedFit, est: Estimate, theta: np.ndarray, origin: str
     return rows, warn
 
 
-def interval_notes(est: Estimate, n_specimens: int, n_model: int) -> list[str]:
+def specimens_per_rate(curves: Sequence[FitCurve]) -> int:
+    """The fewest specimens at any distinct rate of ``curves`` (:func:`.design.design_of`)."""
+    rates = design_of(curves).rates
+    return min((len({c.specimen for c in curves if r.contains(float(c.strain_rate_per_s))})
+                for r in rates), default=0)
+
+
+def interval_notes(est: Estimate, n_specimens: int, n_model: int, per_rate: int
+                   ) -> list[str]:
     """Warnings in words when the white-noise interval is not the one to read: residuals
     correlated along the curves (median lag-1 autocorrelation ≥
     :data:`~.robust.CORRELATED_LAG1`) and specimens that scatter more than their noise
     explains (:data:`~.robust.SCATTER_VARIANCE_RATIO`), each naming the honest interval
-    (``n_specimens`` specimens, ``n_model`` free model parameters)."""
+    (``n_specimens`` specimens, ``n_model`` free model parameters); and that the cluster-
+    robust ``ci95`` is not calibrated with ``per_rate`` specimens at the thinnest rate
+    (:func:`~.robust.calibration_note`)."""
     d = est.residuals
     if d is None or not len(d.lag1):
         return []
     notes = []
+    if est.robust is not None and calibration_note(per_rate):
+        notes.append(calibration_note(per_rate))
     lag = d.lag1[np.isfinite(d.lag1)]
     honest = ("ci95 (cluster-robust by specimen) does not assume independent samples and is "
               "the interval to read" if est.robust is not None else

@@ -166,7 +166,7 @@ def _parameter(c: _Check, p: Any, where: str, full: bool = True) -> None:
                      f"{p['scale']!r}")
     if full:
         for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95", "robust_ci95",
-                  "white_ci95", "bootstrap_percentile_ci95"):
+                  "white_ci95", "bootstrap_studentized_ci95"):
             c.interval(p.get(k), f"{where}.{k}")
         for k in ("bootstrap_stderr", "white_stderr"):
             c.number(p.get(k), f"{where}.{k}", null=True, nonnegative=True)
