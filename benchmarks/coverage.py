@@ -191,7 +191,6 @@ def table(rows: list[dict[str, Any]]) -> str:
                                                                           order[kv[0][1]])):
         kinds = ["ci95", "white_ci95", "profile_ci95", "bootstrap_ci95",
                  "bootstrap_studentized_ci95", "population_ci95"]
-        first = True
         for kind in kinds:
             cells = []
             n_used = 0
@@ -206,11 +205,14 @@ def table(rows: list[dict[str, Any]]) -> str:
             if not n_used:
                 continue
             name = ("default ci95 (" + rs[0]["ci_method"] + ")" if kind == "ci95" else kind)
-            wc = f"{100 * np.mean([r['warn_correlated'] for r in rs]):.0f} %" if first else ""
-            ws = f"{100 * np.mean([r['warn_scatter'] for r in rs]):.0f} %" if first else ""
+            # the warnings of the fits that gave the default interval
+            own = [r for r in rs if "ci95" in r["cover"][NAMES[0]]]
+            wc = (f"{100 * np.mean([r['warn_correlated'] for r in own]):.0f} %"
+                  if kind == "ci95" and own else "")
+            ws = (f"{100 * np.mean([r['warn_scatter'] for r in own]):.0f} %"
+                  if kind == "ci95" and own else "")
             lines.append(f"| 3 × {per_rate}, {scen} | {name} | {n_used} | "
                          + " | ".join(cells) + f" | {wc} | {ws} |")
-            first = False
     return "\n".join(lines)
 
 

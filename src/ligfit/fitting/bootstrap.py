@@ -268,7 +268,7 @@ def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, B: in
 #: per rate -> (lowest coverage over the parameters, percentile; the same, studentized).
 #: Both undercover at these sizes; the fewest specimens per rate at which they cover 90 %
 #: is not known (more than the largest measured)
-BOOTSTRAP_MEASURED = {4: (0.783, 0.667), 6: (0.862, 0.776)}
+BOOTSTRAP_MEASURED = {4: (0.783, 0.667), 6: (0.867, 0.783)}
 
 
 def _calibration(pool: Sequence[FitCurve]) -> list[str]:
