@@ -303,7 +303,7 @@ def test_a_bootstrap_interval_that_reaches_a_bound_says_so():
         warnings.simplefilter("ignore")
         r = fit(st, bootstrap=20, seed=1, n_starts=1, workers=1)
     for name, p in r.parameters.items():
-        degenerate = p.bootstrap_percentile_ci95[0] < 1e-6 * p.value
+        degenerate = p.bootstrap_ci95[0] < 1e-6 * p.value
         named = [w for w in r.warnings if w.startswith(f"bootstrap: {name} ends at a bound")]
         assert bool(named) == degenerate, (name, p.bootstrap_ci95)
     assert any(w.startswith("bootstrap: eta_MPa_s ends at a bound") for w in r.warnings)
