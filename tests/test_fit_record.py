@@ -91,7 +91,8 @@ def test_a_hand_made_record_takes_one_normal_form():
 
 
 def test_fit_json_text_writes_null_for_a_number_that_is_not_finite():
-    text = fit_json_text({"aic": float("nan"), "bic": float("-inf"), "n": 3})
+    # a fragment, not a whole FIT.json: the writer's reader check (check=True) is off
+    text = fit_json_text({"aic": float("nan"), "bic": float("-inf"), "n": 3}, check=False)
     assert json.loads(text) == {"aic": None, "bic": None, "n": 3}
 
 

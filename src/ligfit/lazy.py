@@ -27,7 +27,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.datasets.demo", "ligfit.output.tables", "ligfit.output.write",
         "ligfit.parallel", "ligfit.pipeline", "ligfit.repeated")},
     "ligfit.cli.commands.docs": {m: _CLI for m in (
-        "ligfit.docs",)},
+        "ligfit.docs", "ligfit.io.fitfile", "ligfit.io.fitschema", "ligfit.models")},
     "ligfit.cli.commands.export": {m: _CLI for m in (
         "ligfit.export.opensim", "ligfit.fitting")},
     "ligfit.cli.commands.fit": {m: _CLI for m in (

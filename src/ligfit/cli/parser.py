@@ -10,7 +10,7 @@ from ..constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
 from ..errors import LigfitError
 from ..settings import FitSettings, StatsSettings
 from .commands.analyze import cmd_analyze, cmd_demo
-from .commands.docs import cmd_docs
+from .commands.docs import SCHEMAS, cmd_docs
 from .commands.export import cmd_export
 from .commands.fit import cmd_fit
 from .commands.inspect import cmd_inspect
@@ -243,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
     dc.add_argument("name", nargs="?", default=None, metavar="NAME",
                     help="model, statistics or file-formats (default: list them with their "
                          "installed paths)")
+    dc.add_argument("--schema", default=None, choices=SCHEMAS, metavar="FORMAT",
+                    help="print the JSON Schema of a file ligfit writes and reads instead: "
+                         f"{', '.join(SCHEMAS)} (FIT.json), built from the declaration the "
+                         "reader checks")
     dc.set_defaults(func=cmd_docs)
 
     ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "

@@ -16,6 +16,7 @@ from typing import Any
 from .._version import __version__
 from ..constants import DEFAULT_MAX_STRAIN
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
+from ..io.fitschema import PARAMETER_FIELDS
 from ..models.base import Model, get_model
 from ..prediction import extrapolation
 from ..simulate import Simulation
@@ -65,7 +66,9 @@ class FitParameter:
         return default if v is None else v
 
     def keys(self) -> list[str]:
-        return [f.name for f in fields(self)]
+        """The FIT.json fields of a parameter, as declared (:data:`~ligfit.io.fitschema.
+        PARAMETER_FIELDS`, the order ligfit writes them)."""
+        return [f.name for f in PARAMETER_FIELDS]
 
     def __contains__(self, key: object) -> bool:
         return isinstance(key, str) and getattr(self, key, None) is not None

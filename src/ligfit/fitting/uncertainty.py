@@ -28,6 +28,7 @@ from scipy.optimize import least_squares
 
 from ..distributions import t_ppf
 from ..errors import LigfitError
+from ..io.fitschema import SCALES
 from ..models.base import Model, Parameter
 from .curves import FitCurve
 from .design import AT_BOUND_RELATIVE, at_bound
@@ -59,12 +60,14 @@ def interval(value: float, stderr: float, t_quantile: float, positive: bool) -> 
 
 
 def interval_scale(p: Parameter) -> str:
-    """The scale an interval of ``p`` is built on: ``logit``, ``log`` or ``linear``."""
+    """The scale an interval of ``p`` is built on: ``logit``, ``log`` or ``linear`` (one of
+    FIT.json's declared :data:`~ligfit.io.fitschema.SCALES`)."""
+    linear, log, logit = SCALES
     if math.isfinite(p.lower) and math.isfinite(p.upper) and p.upper - p.lower <= 1.0:
-        return "logit"
+        return logit
     if p.lower >= 0:
-        return "log"
-    return "linear"
+        return log
+    return linear
 
 
 def _inside(v: float, lo: float, hi: float) -> float | None:

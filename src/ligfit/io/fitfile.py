@@ -40,16 +40,25 @@ from ..errors import FitError, InputFileError, LigfitError, UnknownNameError
 from ..models import get_model
 from ..settings import ORIGIN_MUST, FitSettings, Origin
 from . import guard
+from .fitschema import (
+    CURVE_FIELDS,
+    GOODNESS_FIELDS,
+    MAX_AREA_MM2,
+    MAX_LENGTH_MM,
+    PARAMETER_FIELDS,
+    RUN_FIELDS,
+    SETTINGS_FIELDS,
+    SPECIMEN_PARAMETER_FIELDS,
+    check_fields,
+    kind_text,
+    short_text,
+)
 from .write import atomic_write_text
 
 #: the FIT.json layout this ligfit writes and reads
 FORMAT_VERSION = 1
 #: the largest FIT.json read (MiB): a population fit of 2 000 specimens is ~3 MB
 MAX_FIT_MB = 64.0
-#: physical ranges of the reference geometry (a fit's specimens' averages): up to 1 m² and
-#: 10 m; 1e308 mm² would give infinite forces
-MAX_AREA_MM2 = 1e6
-MAX_LENGTH_MM = 1e4
 
 _FIX = "give a FIT.json written by 'ligfit fit' (or rerun it)"
 
@@ -132,50 +141,18 @@ class _Check:
                 self.number(e, f"{where}[{i}][{j}]")
 
 
-def _kind(v: Any) -> str:
-    names = {dict: "a mapping", list: "a list", str: "text", bool: "true/false",
-             int: "a whole number", float: "a number", type(None): "null"}
-    return f"{names.get(type(v), type(v).__name__)} ({_short(v)})"
-
-
-def _short(v: Any) -> str:
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**15:
-        return f"a whole number of {len(str(abs(v)))} digits"
-    r = repr(v) if not isinstance(v, dict | list) else ("{…}" if isinstance(v, dict)
-                                                         else "[…]")
-    return r if len(r) <= 60 else r[:57] + "..."
+_kind, _short = kind_text, short_text
 
 
 def _parameter(c: _Check, p: Any, where: str, full: bool = True) -> None:
-    p = c.mapping(p, where)
-    c.number(p.get("value"), f"{where}.value")
-    if "stderr" in p:
-        c.number(p["stderr"], f"{where}.stderr", null=True, nonnegative=True)
-    if "ci95" in p:
-        c.interval(p["ci95"], f"{where}.ci95")
-    for k in ("unit", "ci_method"):
-        if k in p:
-            c.text(p[k], f"{where}.{k}")
-    if "fixed" in p:
-        c.flag(p["fixed"], f"{where}.fixed")
-    if p.get("at_bound") is not None:
-        c.text(p["at_bound"], f"{where}.at_bound")
-    if p.get("scale") is not None and c.text(p["scale"], f"{where}.scale") not in ("linear",
-                                                                                   "log"):
-        raise c.fail(f"{where}.scale", f"must be 'linear' or 'log'; found {p['scale']!r}")
-    if full:
-        for k in ("asymptotic_ci95", "profile_ci95", "bootstrap_ci95"):
-            c.interval(p.get(k), f"{where}.{k}")
-        c.number(p.get("bootstrap_stderr"), f"{where}.bootstrap_stderr", null=True,
-                 nonnegative=True)
+    """One parameter: the fields :data:`.fitschema.PARAMETER_FIELDS` declares (of a
+    population's specimen, :data:`~.fitschema.SPECIMEN_PARAMETER_FIELDS`)."""
+    check_fields(c.mapping(p, where), PARAMETER_FIELDS if full else SPECIMEN_PARAMETER_FIELDS,
+                 where, c.fail)
 
 
 def _goodness(c: _Check, g: Any, where: str) -> None:
-    for k in ("r2", "rmse_N", "nrmse"):
-        if k in g:
-            c.number(g[k], f"{where}.{k}", null=True, nonnegative=k != "r2")
-    if "n" in g:
-        c.whole(g["n"], f"{where}.n")
+    check_fields(g, GOODNESS_FIELDS, where, c.fail)
 
 
 def _fixed(c: _Check, fixed: Any) -> None:
@@ -217,21 +194,10 @@ def _per_specimen(c: _Check, ps: Any) -> None:
 
 def _settings(c: _Check, s: Any) -> None:
     s = c.mapping(s, "settings")
-    if s.get("max_strain") is not None:
-        c.number(s["max_strain"], "settings.max_strain", positive=True, high=1.0)
-    c.number(s.get("reference_area_mm2"), "settings.reference_area_mm2", positive=True,
-             high=MAX_AREA_MM2)
-    c.number(s.get("reference_length_mm"), "settings.reference_length_mm", positive=True,
-             high=MAX_LENGTH_MM)
-    # absent only in a result built in Python, not by a fit (then no rate is judged an
-    # extrapolation, as FitResult.extrapolation does); an empty list is a tampered file
-    for i, r in enumerate(c.items(s["rates_per_s"], "settings.rates_per_s", nonempty=True)
-                          if "rates_per_s" in s else []):
-        c.number(r, f"settings.rates_per_s[{i}]", positive=True)
-    for k in ("mode", "origin", "rate_definition", "optimizer", "intervals", "strain_measure",
-              "samples", "data"):
-        if k in s:
-            c.text(s[k], f"settings.{k}")
+    # the single-valued fields (fitschema.SETTINGS_FIELDS); rates_per_s is absent only in a
+    # result built in Python, not by a fit (then no rate is judged an extrapolation, as
+    # FitResult.extrapolation does); an empty list is a tampered file
+    check_fields(s, SETTINGS_FIELDS, "settings", c.fail)
     if "origin" in s:  # the record holds an Origin: refused here, naming the field
         try:
             Origin.parse(s["origin"])
@@ -240,8 +206,6 @@ def _settings(c: _Check, s: Any) -> None:
                 from None
     if "fixed" in s:
         _fixed(c, s["fixed"])
-    if "population" in s:
-        c.flag(s["population"], "settings.population")
     if s.get("strain_reached_by_rate") is not None:
         for i, pair in enumerate(c.items(s["strain_reached_by_rate"],
                                          "settings.strain_reached_by_rate")):
@@ -334,28 +298,13 @@ def _curves(c: _Check, d: dict[str, Any]) -> None:
     origin in mm)."""
     for i, row in enumerate(c.items(d.get("curves", []), "curves")):
         w = f"curves[{i}]"
-        row = c.mapping(row, w)
-        c.text(row.get("specimen"), f"{w}.specimen")
-        c.number(row.get("strain_rate_per_s"), f"{w}.strain_rate_per_s", positive=True)
-        _goodness(c, row, w)
-        for k in ("origin_mm", "origin_stderr_mm"):
-            if k in row:
-                c.number(row[k], f"{w}.{k}", null=True)
-        for k in ("group", "rate_definition"):
-            if k in row:
-                c.text(row[k], f"{w}.{k}")
+        check_fields(c.mapping(row, w), (*CURVE_FIELDS, *GOODNESS_FIELDS), w, c.fail)
 
 
 def _run(c: _Check, d: dict[str, Any]) -> None:
     """How the optimiser ran: ``success``, ``nfev``, ``aic``, ``bic``,
     ``condition_number`` and ``warnings``."""
-    if "success" in d:
-        c.flag(d["success"], "success")
-    if "nfev" in d:
-        c.whole(d["nfev"], "nfev")
-    for k in ("aic", "bic", "condition_number"):
-        if k in d:
-            c.number(d[k], k, null=True)
+    check_fields(d, RUN_FIELDS, "", c.fail)
     for i, w in enumerate(c.items(d.get("warnings", []), "warnings")):
         c.text(w, f"warnings[{i}]")
 
@@ -504,10 +453,27 @@ def _clean(o: Any) -> Any:
     return o
 
 
-def fit_json_text(d: Mapping[str, Any]) -> str:
+def fit_json_text(d: Mapping[str, Any], check: bool = True) -> str:
     """The FIT.json text of a fit's mapping (:meth:`ligfit.fitting.FitResult.to_dict`):
-    indented JSON, ``null`` for a number that is not finite (JSON has no NaN)."""
-    return json.dumps(_clean(dict(d)), indent=2, allow_nan=False)
+    indented JSON, ``null`` for a number that is not finite (JSON has no NaN).
+
+    The mapping passes the reader's checks (:func:`check_fit`) first (``check=False``: a
+    fragment, not a whole FIT.json): ligfit never writes a FIT.json it would refuse to read.
+
+    Raises
+    ------
+    FitError
+        The mapping holds a field the reader refuses (a bug in ligfit, said so).
+    """
+    clean = _clean(dict(d))
+    try:
+        if check:
+            check_fit(clean, "the fit being written")
+    except InputFileError as exc:
+        raise FitError(f"ligfit would write a FIT.json its own reader refuses ({exc}); "
+                       "nothing was written; this is a bug in ligfit, please report it") \
+            from None
+    return json.dumps(clean, indent=2, allow_nan=False)
 
 
 def write_fit_json(d: Mapping[str, Any], path: Path | str) -> str:
@@ -517,5 +483,5 @@ def write_fit_json(d: Mapping[str, Any], path: Path | str) -> str:
     return text
 
 
-__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "fit_json_text", "parse_fit",
-           "read_fit_json", "write_fit_json"]
+__all__ = ["FORMAT_VERSION", "MAX_AREA_MM2", "MAX_FIT_MB", "MAX_LENGTH_MM", "check_fit",
+           "fit_json_text", "parse_fit", "read_fit_json", "write_fit_json"]

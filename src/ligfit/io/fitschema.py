@@ -1,0 +1,366 @@
+"""FIT.json's fields declared once: name, type, allowed values or range, unit, meaning.
+
+The declaration is used three ways, so that a value ligfit writes is one it reads:
+
+* the writer: :class:`ligfit.fitting.FitParameter` writes exactly
+  :data:`PARAMETER_FIELDS` (``tests/test_fit_schema.py`` holds the two to the same names),
+  an interval's ``scale`` is one of :data:`SCALES` (what
+  :func:`ligfit.fitting.uncertainty.interval_scale` returns), and
+  :func:`ligfit.io.fitfile.write_fit_json` checks its mapping with the reader's checks
+  before it writes;
+* the reader: :func:`ligfit.io.fitfile.check_fit` checks every declared field with
+  :func:`check_fields` (type, range, allowed values, named by field);
+* other tools: :func:`fit_json_schema` is a JSON Schema (draft 2020-12) of FIT.json built
+  from the same tables, printed by ``ligfit docs --schema fit``.
+
+A :class:`Field` says what one key of a JSON object must be; the sections of FIT.json whose
+checks need more than one field at a time (a population's matrices of matching sizes, the
+model's parameter domains, ``settings.options``) keep their own checks in
+:mod:`.fitfile`, and the schema describes them as far as JSON Schema can.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+#: the scales an asymptotic interval is built on (``parameters.<name>.scale``): ``linear``
+#: value ± t·SE, ``log`` for a positive parameter (value ×/÷ exp(t·SE/value)), ``logit``
+#: for one bounded on both sides within a unit span (QLV's g1, g2)
+SCALES = ("linear", "log", "logit")
+#: ``parameters.<name>.at_bound``: the side of the search bounds a value sits on
+BOUND_SIDES = ("lower", "upper")
+#: the fit modes FIT.json's ``settings.mode`` records
+MODES = ("specimen", "paper")
+#: the largest whole number a FIT.json count may hold
+MAX_WHOLE = 10**15
+#: physical ranges of the reference geometry (a fit's specimens' averages): up to 1 m² and
+#: 10 m; 1e308 mm² would give infinite forces
+MAX_AREA_MM2 = 1e6
+MAX_LENGTH_MM = 1e4
+
+Kind = Literal["number", "whole", "text", "flag", "choice", "interval", "numbers"]
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of a JSON object in FIT.json.
+
+    Attributes
+    ----------
+    name : str
+        The key.
+    kind : {"number", "whole", "text", "flag", "choice", "interval", "numbers"}
+        A finite number, a whole number, text, true/false, one of ``choices``, an interval
+        ``[low, high]`` (an end ``null`` = open), or a list of numbers.
+    doc : str
+        What it means, in words (the schema's ``description``).
+    unit : str
+        Its unit (``""`` for none or the parameter's own unit).
+    required : bool
+        The key must be present.
+    null : bool
+        ``null`` is allowed (a number that is not finite, or "does not apply").
+    low, high : float
+        The closed range of a number (``low_open``: the low end excluded: positive).
+    choices : tuple of str
+        The allowed values of a ``choice``.
+    """
+
+    name: str
+    kind: Kind
+    doc: str
+    unit: str = ""
+    required: bool = False
+    null: bool = False
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+
+    def range_text(self) -> str:
+        """The range of a number in words: ``(0, 1]``, ``[0, inf)``; ``""`` if unbounded."""
+        if self.kind not in ("number", "whole", "numbers", "interval"):
+            return ""
+        lo = "(" if self.low_open or self.low == -math.inf else "["
+        hi = ")" if self.high == math.inf else "]"
+        if self.low == -math.inf and self.high == math.inf:
+            return ""
+        return f"{lo}{self.low:g}, {self.high:g}{hi}"
+
+
+#: one fitted (or fixed) parameter: ``parameters.<name>`` (and, without the last five,
+#: ``specimens[i].parameters.<name>``); the unit of a value is the parameter's ``unit``
+PARAMETER_FIELDS: tuple[Field, ...] = (
+    Field("value", "number", "the fitted (or fixed) value, in the parameter's unit",
+          required=True),
+    Field("stderr", "number", "asymptotic standard error (null: not finite)", null=True,
+          low=0.0),
+    Field("ci95", "interval", "the reported 95 % interval (ci_method says which); an end "
+          "null where the data do not bound the parameter", null=True),
+    Field("unit", "text", "the parameter's unit (names carry it: K_MPa)"),
+    Field("fixed", "flag", "held at its value, not fitted"),
+    Field("at_bound", "choice", "the search bound the value sits on, or null",
+          null=True, choices=BOUND_SIDES),
+    Field("scale", "choice", "the scale the asymptotic interval is built on", null=True,
+          choices=SCALES),
+    Field("ci_method", "text", "how ci95 was computed (asymptotic, profile, fixed, ...)"),
+    Field("asymptotic_ci95", "interval", "asymptotic 95 % interval on the scale",
+          null=True),
+    Field("profile_ci95", "interval", "profile-likelihood 95 % interval", null=True),
+    Field("bootstrap_ci95", "interval", "bootstrap 95 % interval", null=True),
+    Field("bootstrap_stderr", "number", "bootstrap standard error", null=True, low=0.0),
+)
+#: the parameter fields of one specimen of a population fit (``specimens[i].parameters``)
+SPECIMEN_PARAMETER_FIELDS = PARAMETER_FIELDS[:-4]
+
+#: goodness of fit (``goodness``, every ``curves[i]`` and ``specimens[i]``)
+GOODNESS_FIELDS: tuple[Field, ...] = (
+    Field("r2", "number", "coefficient of determination (null: not finite)", null=True),
+    Field("rmse_N", "number", "root-mean-square residual", unit="N", null=True, low=0.0),
+    Field("nrmse", "number", "RMSE over the force range", null=True, low=0.0),
+    Field("n", "whole", "samples fitted", low=0.0, high=MAX_WHOLE),
+)
+
+#: one fitted curve (``curves[i]``), besides its goodness
+CURVE_FIELDS: tuple[Field, ...] = (
+    Field("specimen", "text", "the specimen's id", required=True),
+    Field("strain_rate_per_s", "number", "the curve's strain rate", unit="1/s",
+          required=True, low=0.0, low_open=True),
+    Field("origin_mm", "number", "the elongation origin in the export's frame", unit="mm",
+          null=True),
+    Field("origin_stderr_mm", "number", "its standard error (origin = fit)", unit="mm",
+          null=True),
+    Field("group", "text", "the specimen's group"),
+    Field("rate_definition", "text", "how the rate was defined (measured, crosshead)"),
+)
+
+#: the single-valued fields of ``settings`` (the rest: :mod:`.fitfile`)
+SETTINGS_FIELDS: tuple[Field, ...] = (
+    Field("max_strain", "number", "engineering-strain cut-off ΔL/L0 of the fitted samples",
+          null=True, low=0.0, low_open=True, high=1.0),
+    Field("reference_area_mm2", "number", "area of a prediction that gives none",
+          unit="mm²", required=True, low=0.0, low_open=True, high=MAX_AREA_MM2),
+    Field("reference_length_mm", "number", "length of a prediction that gives none",
+          unit="mm", required=True, low=0.0, low_open=True, high=MAX_LENGTH_MM),
+    Field("mode", "text", f"fit mode ({', '.join(MODES)})"),
+    Field("origin", "text", "elongation origin: recorded, preload:N or fit"),
+    Field("rate_definition", "text", "measured, crosshead, nominal or mixed", null=True),
+    Field("optimizer", "text", "how the least squares ran", null=True),
+    Field("intervals", "text", "which interval ci95 reports", null=True),
+    Field("strain_measure", "text", "strain measure of the fit", null=True),
+    Field("samples", "text", "which samples were fitted", null=True),
+    Field("data", "text", "the data's provenance (SYNTHETIC, measured)", null=True),
+    Field("population", "flag", "a population (mixed-effects) fit"),
+    Field("rates_per_s", "numbers", "the distinct fitted strain rates", unit="1/s",
+          low=0.0, low_open=True),
+)
+
+#: the run of the optimiser (top level)
+RUN_FIELDS: tuple[Field, ...] = (
+    Field("success", "flag", "the optimiser converged"),
+    Field("nfev", "whole", "function evaluations", low=0.0, high=MAX_WHOLE),
+    Field("aic", "number", "Akaike information criterion", null=True),
+    Field("bic", "number", "Bayesian information criterion", null=True),
+    Field("condition_number", "number", "of the scaled Jacobian", null=True),
+)
+
+
+def short_text(v: Any) -> str:
+    """A JSON value in at most 60 characters (a huge whole number by its digit count)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_WHOLE:
+        return f"a whole number of {len(str(abs(v)))} digits"
+    r = repr(v) if not isinstance(v, dict | list) else ("{…}" if isinstance(v, dict)
+                                                         else "[…]")
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def kind_text(v: Any) -> str:
+    """What a JSON value is, in words, with the value: ``text ('logit')``."""
+    names = {dict: "a mapping", list: "a list", str: "text", bool: "true/false",
+             int: "a whole number", float: "a number", type(None): "null"}
+    return f"{names.get(type(v), type(v).__name__)} ({short_text(v)})"
+
+
+def _g(x: float) -> str:
+    return f"{x:g}".replace("e+", "e")
+
+
+def _number(f: Field, v: Any, where: str, fail: Callable[[str, str], Exception]) -> None:
+    if v is None and f.null:
+        return
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise fail(where, f"must be a number{' or null' if f.null else ''}; found "
+                   f"{kind_text(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise fail(where, f"must be a finite number; found {kind_text(v)}")
+    if f.low == 0.0 and f.low_open and not x > 0:
+        raise fail(where, f"must be positive; found {x:g}")
+    if f.low == 0.0 and x < 0:
+        raise fail(where, f"must not be negative; found {x:g}")
+    if x < f.low or x > f.high or (f.low_open and x <= f.low):
+        raise fail(where, f"must be within {f.range_text()}; found {x:g}")
+
+
+def check_value(f: Field, v: Any, where: str, fail: Callable[[str, str], Exception]) -> None:
+    """Check one value against its declaration; ``fail(where, problem)`` is raised."""
+    if f.kind == "number":
+        _number(f, v, where, fail)
+    elif f.kind == "whole":
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise fail(where, f"must be a whole number; found {kind_text(v)}")
+        if not f.low <= v <= f.high:
+            raise fail(where, f"must be a whole number from {_g(f.low)} to {_g(f.high)}; "
+                       f"found {short_text(v)}")
+    elif f.kind in ("text", "choice"):
+        if v is None and f.null:
+            return
+        if not isinstance(v, str):
+            raise fail(where, f"must be text; found {kind_text(v)}")
+        if f.kind == "choice" and v not in f.choices:
+            raise fail(where, f"must be one of {', '.join(map(repr, f.choices))}; found "
+                       f"{v!r}")
+    elif f.kind == "flag":
+        if not isinstance(v, bool):
+            raise fail(where, f"must be true or false; found {kind_text(v)}")
+    elif f.kind in ("interval", "numbers"):
+        if v is None and f.null:
+            return
+        if not isinstance(v, list):
+            raise fail(where, f"must be a list; found {kind_text(v)}")
+        if f.kind == "interval" and len(v) != 2:
+            raise fail(where, f"must have 2 entries; found {len(v)}")
+        if f.kind == "numbers" and not v:
+            raise fail(where, "must not be empty")
+        end = Field(f.name, "number", f.doc, low=f.low, high=f.high, low_open=f.low_open,
+                    null=f.kind == "interval")
+        for i, e in enumerate(v):
+            _number(end, e, f"{where}[{i}]", fail)
+
+
+def check_fields(d: Mapping[str, Any], fields: Sequence[Field], where: str,
+                 fail: Callable[[str, str], Exception]) -> None:
+    """Check the declared ``fields`` of the mapping ``d`` (the JSON object at ``where``):
+    a required one must be present, a present one must be what its :class:`Field` says.
+    Keys not declared are left alone (a newer ligfit may add some)."""
+    prefix = f"{where}." if where else ""
+    for f in fields:
+        if f.name not in d:
+            if f.required:  # missing: what null would be told
+                check_value(f, None, f"{prefix}{f.name}", fail)
+            continue
+        check_value(f, d[f.name], f"{prefix}{f.name}", fail)
+
+
+# --- JSON Schema -----------------------------------------------------------------------------
+
+def field_schema(f: Field) -> dict[str, Any]:
+    """The JSON Schema of one declared field."""
+    num: dict[str, Any] = {"type": "number"}
+    if f.low != -math.inf:
+        num["exclusiveMinimum" if f.low_open else "minimum"] = f.low
+    if f.high != math.inf:
+        num["maximum"] = f.high
+    s: dict[str, Any]
+    if f.kind == "number":
+        s = num
+    elif f.kind == "whole":
+        s = {**num, "type": "integer"}
+    elif f.kind == "text":
+        s = {"type": "string"}
+    elif f.kind == "choice":
+        s = {"enum": list(f.choices)}
+    elif f.kind == "flag":
+        s = {"type": "boolean"}
+    elif f.kind == "interval":
+        s = {"type": "array", "minItems": 2, "maxItems": 2,
+             "items": {"anyOf": [num, {"type": "null"}]}}
+    else:
+        s = {"type": "array", "minItems": 1, "items": num}
+    if f.null:
+        s = {"anyOf": [s, {"type": "null"}]} if f.kind != "choice" else \
+            {"enum": [*f.choices, None]}
+    s["description"] = f.doc + (f" ({f.unit})" if f.unit else "")
+    return s
+
+
+def object_schema(fields: Sequence[Field], doc: str = "") -> dict[str, Any]:
+    """The JSON Schema of an object whose keys are ``fields`` (others allowed)."""
+    s: dict[str, Any] = {"type": "object",
+                         "properties": {f.name: field_schema(f) for f in fields}}
+    req = [f.name for f in fields if f.required]
+    if req:
+        s["required"] = req
+    if doc:
+        s["description"] = doc
+    return s
+
+
+def fit_json_schema(model_names: Sequence[str], format_version: int) -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of FIT.json, from the declarations of this module.
+
+    Parameters
+    ----------
+    model_names
+        The registered models (``model``'s allowed values).
+    format_version
+        The largest ``format_version`` this ligfit reads.
+    """
+    goodness = object_schema(GOODNESS_FIELDS, "goodness of fit")
+    curve = object_schema((*CURVE_FIELDS, *GOODNESS_FIELDS), "one fitted curve")
+    specimen_param = object_schema(SPECIMEN_PARAMETER_FIELDS)
+    matrix = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://ligfit.invalid/schema/fit.json",
+        "title": "ligfit FIT.json",
+        "description": "A fit written by 'ligfit fit' (ligfit docs file-formats). Keys not "
+                       "listed are allowed (a newer ligfit may add some) and ignored. Checks "
+                       "JSON Schema cannot express (each parameter inside its model's "
+                       "domain, matrices of matching sizes, settings.options) are made by "
+                       "ligfit when it reads the file.",
+        "type": "object",
+        "required": ["model", "parameters", "settings"],
+        "properties": {
+            "format_version": {"type": "integer", "minimum": 1, "maximum": format_version,
+                               "description": "the FIT.json layout (absent: 1)"},
+            "model": {"enum": list(model_names), "description": "the fitted model"},
+            "ligfit_version": {"type": "string"},
+            "message": {"type": "string", "description": "the optimiser's message"},
+            "parameters": {"type": "object", "description": "parameter name -> estimate",
+                           "additionalProperties": object_schema(PARAMETER_FIELDS)},
+            "correlation": {"type": "object", "additionalProperties": {
+                "type": "object", "additionalProperties": {
+                    "anyOf": [{"type": "number", "minimum": -1.000001, "maximum": 1.000001},
+                              {"type": "null"}]}}},
+            "goodness": goodness,
+            "curves": {"type": "array", "items": curve},
+            "settings": object_schema(SETTINGS_FIELDS, "the conditions of the fit"),
+            **{f.name: field_schema(f) for f in RUN_FIELDS},
+            "warnings": {"type": "array", "items": {"type": "string"}},
+            "identifiability": {"type": "object"},
+            "well_determined": {"type": "array", "items": {"type": "object"}},
+            "population": {"type": "object", "properties": {
+                "log_mean": {"type": "array", "items": {"type": "number"}},
+                "log_covariance": matrix, "log_mean_covariance": matrix,
+                "n_specimens": {"type": "integer", "minimum": 2}}},
+            "specimens": {"type": "array", "items": {
+                "type": "object", "required": ["specimen"],
+                "properties": {"specimen": {"type": "string"},
+                               "parameters": {"type": "object",
+                                              "additionalProperties": specimen_param},
+                               **goodness["properties"]}}},
+        },
+    }
+
+
+__all__ = ["BOUND_SIDES", "CURVE_FIELDS", "GOODNESS_FIELDS", "MAX_AREA_MM2", "MAX_LENGTH_MM",
+           "MODES", "PARAMETER_FIELDS", "RUN_FIELDS", "SCALES", "SETTINGS_FIELDS",
+           "SPECIMEN_PARAMETER_FIELDS", "Field", "check_fields", "check_value", "field_schema",
+           "fit_json_schema", "kind_text", "object_schema", "short_text"]

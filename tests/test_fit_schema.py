@@ -1,0 +1,146 @@
+"""FIT.json declared once (ligfit.io.fitschema): the writer, the reader's checks and the
+JSON Schema come from one declaration, so a value ligfit writes is one it reads.
+
+The fits are of the SYNTHETIC tiny study (tests/tiny_study.py); the JSON Schema is checked
+with the reference implementation ``jsonschema`` (an independent validator).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import re
+from dataclasses import fields
+from pathlib import Path
+
+import pytest
+
+from ligfit.fitting import FitParameter, FitResult
+from ligfit.fitting.uncertainty import interval_scale
+from ligfit.io.fitfile import FORMAT_VERSION, check_fit
+from ligfit.io.fitschema import (
+    CURVE_FIELDS,
+    GOODNESS_FIELDS,
+    PARAMETER_FIELDS,
+    SCALES,
+    SETTINGS_FIELDS,
+    Field,
+    fit_json_schema,
+)
+from ligfit.models import REGISTRY
+
+from .conftest import run_cli
+from .tiny_study import write_tiny_study
+
+jsonschema = pytest.importorskip("jsonschema")
+
+
+@pytest.fixture(scope="module")
+def qlv_fit(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A QLV fit of the SYNTHETIC tiny study, written by ``ligfit fit``."""
+    d = tmp_path_factory.mktemp("qlv")
+    study = write_tiny_study(d, n=30)
+    out = d / "FIT.json"
+    code, _, err = run_cli("fit", str(study), "--model", "qlv", "--starts", "1", "--out",
+                           str(out), "--quiet")
+    assert code == 0, err
+    return out
+
+
+def test_a_qlv_fit_is_read_back_and_predicts(qlv_fit: Path, tmp_path: Path) -> None:
+    """QLV's g1, g2 lie in [0, 1): their intervals are on the logit scale, which the reader
+    refused before ("must be 'linear' or 'log'")."""
+    d = json.loads(qlv_fit.read_text())
+    assert {p["scale"] for p in d["parameters"].values()} >= {"logit"}
+    res = FitResult.from_json(qlv_fit)
+    assert res.model.name == "qlv"
+    for name, p in d["parameters"].items():
+        assert res.parameters[name].value == p["value"]
+        assert res.parameters[name].scale == p["scale"]
+    code, out, err = run_cli("predict", str(qlv_fit), "--strain-rate", "0.05", "--points",
+                             "11", "--quiet")
+    assert code == 0, err
+    assert len(out.strip().splitlines()) == 12  # a header and 11 samples
+
+
+def test_the_writer_writes_exactly_the_declared_parameter_fields() -> None:
+    declared = [f.name for f in PARAMETER_FIELDS]
+    assert {f.name for f in fields(FitParameter)} == set(declared)
+    p = FitParameter(value=1.0, stderr=0.1, ci95=[0.8, 1.2], unit="MPa")
+    assert list(p.to_dict()) == declared
+
+
+def test_every_scale_a_registered_model_gives_is_declared() -> None:
+    """A model added later joins here: its parameters' interval scales must be readable."""
+    scales = {interval_scale(q) for m in REGISTRY.values() for q in m.parameter_table}
+    assert scales <= set(SCALES)
+    assert "logit" in scales  # QLV's weights in [0, 1)
+
+
+def test_the_writer_refuses_what_the_reader_would(qlv_fit: Path) -> None:
+    res = FitResult.from_json(qlv_fit)
+    bad = FitResult(**{**{f.name: getattr(res, f.name) for f in fields(FitResult)},
+                       "parameters": {**res.parameters, "g1": FitParameter(
+                           value=0.2, stderr=-1.0, ci95=[0.1, 0.3], unit="")}})
+    from ligfit.errors import FitError
+
+    with pytest.raises(FitError, match=r"parameters\.g1\.stderr must not be negative"):
+        bad.to_json()
+
+
+def _schema() -> dict:
+    return fit_json_schema(sorted(REGISTRY), FORMAT_VERSION)
+
+
+def test_the_schema_is_valid_and_holds_a_fit_ligfit_wrote(qlv_fit: Path) -> None:
+    schema = _schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    jsonschema.validate(json.loads(qlv_fit.read_text()), schema)
+
+
+def _bad_values(f: Field) -> list[object]:
+    """Values its declaration excludes, derived from the declaration itself."""
+    out: list[object] = [{"a": 1}] if f.kind != "flag" else ["yes"]
+    if f.kind == "choice":
+        out.append("cubic")
+    if f.kind in ("number", "whole"):
+        out.append("1")
+        if f.low != -math.inf:
+            out.append(f.low if f.low_open else f.low - 1)
+        if f.high != math.inf:
+            out.append(f.high * 2 + 1)
+    if f.kind == "interval":
+        out.append([1.0])
+    return out
+
+
+SECTIONS = [(f, lambda d, f=f, v=None: d["parameters"]["g1"].__setitem__(f.name, v),
+             f"parameters.g1.{f.name}") for f in PARAMETER_FIELDS]
+SECTIONS += [(f, lambda d, f=f, v=None: d["goodness"].__setitem__(f.name, v),
+              f"goodness.{f.name}") for f in GOODNESS_FIELDS]
+SECTIONS += [(f, lambda d, f=f, v=None: d["curves"][0].__setitem__(f.name, v),
+              f"curves[0].{f.name}") for f in CURVE_FIELDS]
+SECTIONS += [(f, lambda d, f=f, v=None: d["settings"].__setitem__(f.name, v),
+              f"settings.{f.name}") for f in SETTINGS_FIELDS if f.name != "origin"]
+
+
+@pytest.mark.parametrize(("f", "put", "where"), SECTIONS, ids=[s[2] for s in SECTIONS])
+def test_reader_and_schema_refuse_the_same_values(qlv_fit: Path, f: Field, put, where: str
+                                                  ) -> None:
+    """For every declared field, each value outside its declaration is refused by the reader
+    (naming the field) and by the generated schema (jsonschema)."""
+    good = json.loads(qlv_fit.read_text())
+    validator = jsonschema.Draft202012Validator(_schema())
+    for v in _bad_values(f):
+        d = copy.deepcopy(good)
+        put(d, v=v)
+        with pytest.raises(ValueError, match=re.escape(where)):
+            check_fit(d)
+        assert not validator.is_valid(d), (where, v)
+
+
+def test_ligfit_docs_schema_fit_prints_the_declaration() -> None:
+    code, out, err = run_cli("docs", "--schema", "fit")
+    assert code == 0, err
+    assert json.loads(out) == _schema()
