@@ -53,6 +53,15 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
 #: models: start-up time); tests/test_startup.py checks it equals ligfit.models.REGISTRY.
 MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
 
+#: The ways ``ligfit fit`` fits a study, each with the options that select it: one
+#: parameter set to every specimen's curve, to the rate-average curves (paper), with
+#: per-specimen scale parameters and their spread (population), or also each specimen on its
+#: own (per-specimen).  tests/test_contract_matrix.py runs every registered model in every
+#: mode through every consumer of its FIT.json: a mode added here joins it.
+FIT_MODES: dict[str, tuple[str, ...]] = {"specimen": (), "paper": ("--mode", "paper"),
+                                         "population": ("--population",),
+                                         "per-specimen": ("--per-specimen",)}
+
 #: The models ``analyze`` compares in every report (ligfit/docs/model.md), in the order of the
 #: comparison table; qlv-fung is slower: fit it on request.  The one list of them.
 COMPARED_MODELS = ("devita-slaughter", "qlv", "blankevoort", "exponential")

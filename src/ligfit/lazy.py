@@ -31,7 +31,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.export": {m: _CLI for m in (
         "ligfit.export.opensim", "ligfit.fitting")},
     "ligfit.cli.commands.fit": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.models", "ligfit.properties")},
+        "ligfit.fitting", "ligfit.fitting.population", "ligfit.models", "ligfit.properties")},
     "ligfit.cli.commands.inspect": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.inspection")},
     "ligfit.cli.commands.plan": {m: _CLI for m in (

@@ -89,9 +89,42 @@ def population_band(result: FitRecord, fraction: float = 0.9, *,
         raise FitError("the population band could not be simulated for most draws")
     arr = np.array(forces)
     lo, hi = np.quantile(arr, [(1 - fraction) / 2, (1 + fraction) / 2], axis=0)
+    _holds_its_curve(result, protocol, A, L, x, lo, hi, shared)
     for w in band_caveats(result, x, lo, hi):
         warnings.warn(w, BandWarning, stacklevel=2)
     return x, lo, hi
+
+
+#: the band must hold the fit's own curve to within this fraction of its force
+CENTRE_TOLERANCE = 1e-3
+
+
+def _holds_its_curve(result: FitRecord, protocol: Any, area_mm2: float, length_mm: float,
+                     x: np.ndarray, lo: np.ndarray, hi: np.ndarray, shared: list[str]) -> None:
+    """Refuse a band that does not hold the fit's own curve where it carries load (beyond 1 %
+    of its peak): its draws are then ruled by parameters the data do not determine, and
+    what it shows is no spread of specimens.
+
+    Raises
+    ------
+    FitError
+        Naming where, the forces and the shared parameters at a bound of their domain.
+    """
+    f = simulate(result.model, protocol, area_mm2=area_mm2, length_mm=length_mm).force_N
+    if len(f) != len(lo):
+        return
+    tol = CENTRE_TOLERANCE * np.abs(f)
+    loaded = f > 0.01 * float(np.max(f, initial=0.0))
+    out = loaded & ((f < lo - tol) | (f > hi + tol))
+    if not out.any():
+        return
+    k = int(np.flatnonzero(out)[0])
+    loose = [s for s in shared if result.parameters[s].at_bound] or shared
+    raise FitError(f"the population band does not hold the fit's own curve (at {x[k]:.4g} mm "
+                   f"the fit gives {f[k]:.4g} N, the band {lo[k]:.4g}-{hi[k]:.4g} N): its "
+                   f"draws are ruled by {', '.join(loose)}, which the data do not determine; "
+                   "hold them (ligfit fit --fix NAME=VALUE --population) and refit, or predict "
+                   "without --band")
 
 
 #: A band whose high force is more than this many times its low force (where the curve
@@ -120,4 +153,4 @@ def band_caveats(result: FitRecord, elongation_mm: np.ndarray, force_low_N: np.n
     return out
 
 
-__all__ = ["MAX_BAND_RATIO", "band_caveats", "population_band"]
+__all__ = ["CENTRE_TOLERANCE", "MAX_BAND_RATIO", "band_caveats", "population_band"]

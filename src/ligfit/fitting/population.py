@@ -35,6 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..distributions import chi2_ppf, t_ppf
+from ..errors import FitError
 from ..models.base import Parameter
 from ..threads import single_blas_thread
 from .band import MAX_BAND_RATIO, band_caveats, population_band
@@ -47,6 +48,25 @@ from .record import FitRecord
 
 SCALE_PARAMETERS = {"devita-slaughter": ("K_MPa", "eta_MPa_s"), "qlv": ("A_MPa",),
                     "qlv-fung": ("A_MPa",), "exponential": (), "blankevoort": ()}
+
+
+def check_population_model(name: str) -> None:
+    """Refuse (before any work) a population fit of a model without declared per-specimen
+    scale parameters (:data:`SCALE_PARAMETERS`).
+
+    Raises
+    ------
+    FitError
+        Naming the models that have them.
+    """
+    if not SCALE_PARAMETERS.get(name):
+        able = ", ".join(k for k, v in SCALE_PARAMETERS.items() if v)
+        raise FitError(f"a population fit (--population, [fit] population = true) of {name} "
+                       "is not possible: ligfit declares no per-specimen scale parameter for "
+                       f"it; the models it declares them for are {able}: fit {name} without "
+                       "--population, or one of those with it")
+
+
 METHOD = ("global two-stage: joint least squares (shared shape, per-specimen log scale "
           "parameters), then a log-normal of the per-specimen estimates with the mean "
           "estimation covariance subtracted (Davidian & Giltinan 1995)")
@@ -481,5 +501,6 @@ def population_report(result: FitRecord) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["MAX_BAND_RATIO", "METHOD", "SCALE_PARAMETERS", "band_caveats", "fit_population",
+__all__ = ["MAX_BAND_RATIO", "METHOD", "SCALE_PARAMETERS", "band_caveats",
+           "check_population_model", "fit_population",
            "per_specimen_table", "population_band", "population_report"]

@@ -284,8 +284,10 @@ class QLVFung(_QuasiLinear):
     def __post_init__(self) -> None:
         self._check()
         if not self.tau1_s < self.tau2_s:
-            raise LigfitError(f"qlv-fung: tau1_s must be below tau2_s; found {self.tau1_s} and "
-                              f"{self.tau2_s}; swap or correct them")
+            raise LigfitError(f"qlv-fung: tau1_s must be below tau2_s; found {self.tau1_s:.6g} "
+                              f"and {self.tau2_s:.6g}; swap or correct them (in a fit: the "
+                              "data do not separate the spectrum's two limits; hold one, e.g. "
+                              "--fix tau2_s=500, or fit qlv)")
 
     def _box_quadrature(self) -> tuple[np.ndarray, np.ndarray]:
         """Gauss-Legendre nodes τₖ and weights of ∫ d(ln τ) over [ln τ1, ln τ2]."""

@@ -51,6 +51,10 @@ def cmd_fit(a: argparse.Namespace) -> int:
     from ...models import get_model
 
     get_model(settings.model)  # an unknown name: refused before the curves are analysed
+    if settings.population:
+        from ...fitting.population import check_population_model
+
+        check_population_model(settings.model)
     if not a.quiet:
         print(f"fit settings: {settings.summary()}", file=sys.stderr)
         if settings.length_mm is not None and settings.mode != "paper":
