@@ -57,9 +57,38 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     return st
 
 
-def _inputs(a: argparse.Namespace) -> list[Any]:
-    return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
-                                          "overrides")]
+#: the arguments that name a study (sheet or manifest): every file it reads is an input
+_STUDY_ARGS = ("study", "manifest")
+#: the arguments that name one input file, and what it is
+_FILE_ARGS = {"table": "the table", "export": "the export", "fit": "the fit file",
+              "history": "the history file", "overrides": "the overrides file"}
+#: the commands whose ``--out`` is a folder
+FOLDER_COMMANDS = ("analyze", "demo", "review", "stats", "validate")
+
+
+def _inputs(a: argparse.Namespace) -> list[tuple[str, str]]:
+    """(path, what it is) of every file the command reads, known before any is read: the
+    file arguments, and for a study every file it names (:func:`ligfit.io.inputs.
+    study_inputs`: manifest, sheet, curves, overrides, literature, validation study)."""
+    out: list[tuple[str, str]] = []
+    for k, what in _FILE_ARGS.items():
+        v = getattr(a, k, None)
+        if v:
+            out.append((str(v), what))
+    for k in _STUDY_ARGS:
+        v = getattr(a, k, None)
+        if v and Path(v).exists():
+            from ..io.inputs import study_inputs
+
+            out += [(str(f), what) for f, what in study_inputs(v)]
+        elif v:
+            out.append((str(v), "the study"))
+    return out
+
+
+def _input_paths(a: argparse.Namespace) -> list[str]:
+    """The paths of :func:`_inputs`."""
+    return [src for src, _ in _inputs(a)]
 
 
 def _mapping_arg(text: str, option: str) -> dict[str, str]:
@@ -120,24 +149,50 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def _refuse_out_on_input(a: argparse.Namespace, extra: Any = ()) -> None:
-    """Refuse an ``--out`` that is one of the run's input files (it would be overwritten),
-    whose settings file beside it (predict's ``CURVE.csv.json``) is one, or, for an output
-    folder, the folder of one."""
+    """Refuse, before any work, an ``--out`` that would replace a file the command reads.
+
+    The inputs are every file of :func:`_inputs` (the sheet the manifest names, every curve,
+    the manifest, an overrides file, a FIT.json, a history file, ...) and ``extra`` (the
+    curves a loaded study read).  Refused: ``--out`` that is one of them, whose settings file
+    beside it (predict's ``CURVE.csv.json``) is one, that is a folder holding one (a file
+    cannot replace it), or, for an output folder, the folder of one or a folder holding one
+    where ligfit writes (``figures/``).
+
+    Raises
+    ------
+    LigfitError
+        Naming the input and what it is.
+    """
     out = getattr(a, "out", None)
     if not out:
         return
-    inputs = [*_inputs(a), *extra]
+    inputs = [*_inputs(a), *((str(e), "a curve") for e in extra if e)]
     sidecar = f"{out}.json" if getattr(a, "command", "") == "predict" else None
-    for src in inputs:
-        if src and _same_file(Path(out), Path(src)):
-            raise LigfitError(f"--out {out}: is the input file {src}; writing there would "
-                              "destroy it: give another output name")
-        if src and sidecar and _same_file(Path(sidecar), Path(src)):
+    folder_out = getattr(a, "command", "") in FOLDER_COMMANDS
+    target = _resolved(Path(out))
+    for src, what in inputs:
+        if _same_file(Path(out), Path(src)):
+            raise LigfitError(f"--out {out}: is the input file {src} ({what}); writing there "
+                              "would destroy it: give another output name")
+        if sidecar and _same_file(Path(sidecar), Path(src)):
             raise LigfitError(f"--out {out}: its settings file {sidecar} would replace the "
-                              f"input file {src}: give another output name (e.g. --out "
-                              f"{out}.csv)")
-    if getattr(a, "command", "") in ("analyze", "demo", "stats", "validate"):
-        _folder.refuse_input_folder(out, inputs)
+                              f"input file {src} ({what}): give another output name (e.g. "
+                              f"--out {out}.csv)")
+        held = _resolved(Path(src))
+        if target is not None and held is not None and target in held.parents and (
+                not folder_out or held.relative_to(target).parts[0] in _folder.SUBFOLDERS):
+            why = "the outputs could replace it" if folder_out else "a file cannot replace it"
+            raise LigfitError(f"--out {out}: is a folder holding the input file {src} "
+                              f"({what}); {why}: give another output name")
+    if folder_out:
+        _folder.refuse_input_folder(out, [src for src, _ in inputs])
+
+
+def _resolved(p: Path) -> Path | None:
+    try:
+        return p.resolve()
+    except OSError:
+        return None
 
 
 def _label(text: str) -> tuple[str, str]:

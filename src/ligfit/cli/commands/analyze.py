@@ -15,7 +15,7 @@ from ...settings import StatsSettings
 from .. import common
 from ..common import (
     _command,
-    _inputs,
+    _input_paths,
     _load,
     _log,
     _print_checks,
@@ -26,7 +26,7 @@ from ..common import (
 
 def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     # before any data is read or heavy module loaded
-    check_out_set(a.out, inputs=_inputs(a), names=_folder.ANALYSIS_NAMES, force=a.force)
+    check_out_set(a.out, inputs=_input_paths(a), names=_folder.ANALYSIS_NAMES, force=a.force)
     formats = figure_formats(a.figures) if a.figures is not None else None
     from ...parallel import helper
 

@@ -13,7 +13,7 @@ from ...output.folder import check_out_set
 from ...settings import StatsSettings
 from ..common import (
     _command,
-    _inputs,
+    _input_paths,
     _label,
     _print_specimen_warnings,
     _unit,
@@ -25,7 +25,7 @@ def cmd_stats(a: argparse.Namespace) -> int:
         raise LigfitError(f"--figures {a.figures} chooses the formats of the figures that "
                           "--no-figures leaves out: give one of the two")
     # before the table is read
-    check_out_set(a.out, inputs=_inputs(a), names=_folder.STATS_NAMES, force=a.force)
+    check_out_set(a.out, inputs=_input_paths(a), names=_folder.STATS_NAMES, force=a.force)
     formats = figure_formats(a.figures)
     from ...output.tables import format_table2
     from ...output.write import stats_files, write_set

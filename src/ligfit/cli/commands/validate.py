@@ -11,14 +11,14 @@ from ...output.folder import check_out_set
 from ...settings import ValidationSettings
 from ..common import (
     _command,
-    _inputs,
+    _input_paths,
     _refuse_out_on_input,
 )
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
     # before any data is read or heavy module loaded
-    check_out_set(a.out, inputs=_inputs(a), names=_folder.VALIDATION_NAMES, force=a.force)
+    check_out_set(a.out, inputs=_input_paths(a), names=_folder.VALIDATION_NAMES, force=a.force)
     from ...fitting import FitResult
     from ...io import load_study
     from ...output.validation import validation_files
