@@ -195,7 +195,7 @@ def test_predict_points_are_capped(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:  # an argument error, before any work
         main(["predict", str(FIT_V0), "--strain-rate", "0.01", "--points", "20000000"])
     assert exc.value.code == 2
-    assert "at most 1,000,000" in capsys.readouterr().err
+    assert "must be a whole number in [2, 1000000]" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------- FIT.json

@@ -354,6 +354,7 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("inspect", "--columns"): ["--columns", "force=force_N"],
     ("inspect", "--units"): ["--units", "force=kN"],
     ("inspect", "--block"): ["--block", "1"],
+    ("docs", "--schema"): ["print", "--schema", "fit"],
 }
 
 #: probes run on another base: the repeated-measures ones need a subject seen at two rates
@@ -382,6 +383,7 @@ BASE: dict[str, list[str]] = {
                        "50", "--length-mm", "30", "--out", "m.osim"],
     "plan": ["plan", "{pfit}", "--rates", "0.01,0.1", "--strain", "0.1", "--draws", "100",
              "--out", "plan.csv"],
+    "docs": ["docs"],
 }
 
 
@@ -509,3 +511,117 @@ def test_every_option_changes_the_outputs_or_is_refused(probe, inputs, tmp_path,
         assert files1 == files0 and (out1, err1) != (out0, err0)
     else:
         assert (files1, out1) != (files0, out0)
+
+
+# --- every number bounded (issue 37) --------------------------------------------------------
+
+#: options whose text carries numbers that a setting converts (its range applies)
+NUMBERS_IN_TEXT = {"--fix": ("fit", "parameters"), "--bound": ("fit", "parameters"),
+                   "--weight": ("fit", "weights")}
+
+
+def _numeric_annotation(annotation: object) -> bool:
+    return bool(re.search(r"\b(int|float|ParameterSetting)\b", str(annotation)))
+
+
+def _bounded(rng: Any) -> bool:
+    import math
+
+    return bool(rng.elsewhere) or (math.isfinite(rng.lo) and math.isfinite(rng.hi)
+                                   and rng.lo < rng.hi)
+
+
+def test_every_numeric_setting_declares_a_finite_range():
+    from dataclasses import fields
+
+    from ligfit.settings import SECTIONS, StatsSettings, ValidationSettings
+
+    missing = []
+    for record in (*SECTIONS.values(), StatsSettings, ValidationSettings):
+        for f in fields(record):
+            if not _numeric_annotation(f.type):
+                continue
+            rng = getattr(f.metadata.get("conv"), "range", None)
+            if rng is None or not _bounded(rng):
+                missing.append(f"{record.__name__}.{f.name}")
+    assert not missing, f"numeric settings without a finite declared range: {missing}"
+
+
+def _typed_actions(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
+                   ) -> list[tuple[tuple[str, ...], argparse.Action]]:
+    out = []
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sub in a.choices.items():
+                out += _typed_actions(sub, (*path, name))
+        elif a.option_strings:
+            out.append((path, a))
+    return out
+
+
+def test_every_numeric_option_declares_a_finite_range_in_the_settings_layer():
+    """An option is numeric when it has a type, or when its probe's value is a number; each
+    must take its converter (and range) from ligfit.settings.OPTIONS, or carry its numbers
+    in text that a ranged setting converts (NUMBERS_IN_TEXT)."""
+    from ligfit.settings import OPTIONS, field_range
+    from ligfit.settings import SECTIONS as RECORDS
+
+    bad, used = [], set()
+    for path, a in _typed_actions(build_parser()):
+        opt = max(a.option_strings, key=len)
+        probe = OPTION_PROBES.get((" ".join(path), opt), [])
+        numeric_probe = any(re.fullmatch(r"-?[\d.]+(e-?\d+)?(,[\d.]+)*", v) for v in probe[1:])
+        if a.type is None and not numeric_probe:
+            continue
+        if opt in NUMBERS_IN_TEXT:
+            section, key = NUMBERS_IN_TEXT[opt]
+            rng = field_range(RECORDS[section], key)
+            if rng is None or not _bounded(rng):
+                bad.append(f"{' '.join(path)} {opt}")
+            continue
+        rng = getattr(a.type, "range", None)
+        if rng is None or opt not in OPTIONS or rng != OPTIONS[opt].range or not _bounded(rng):
+            bad.append(f"{' '.join(path)} {opt}")
+        used.add(opt)
+    assert not bad, f"numeric options without a range declared in ligfit.settings: {bad}"
+    assert used == set(OPTIONS)  # no declared option left unused
+
+
+@pytest.mark.parametrize(("where", "argv", "words"), [
+    ("manifest", None, ["smoothing_points = 1000000000", "[0, 100000]"]),
+    ("option", ["plan", "{fit}", "--rates", "0.01,0.1", "--strain", "0.1", "--draws",
+                "1000000000"], ["--draws", "[100, 100000]"]),
+    ("option", ["predict", "{fit}", "--strain-rate", "0.1", "--points", "1000000000"],
+     ["--points", "[2, 1000000]"]),
+    ("option", ["fit", "{study}", "--starts", "1000000000"], ["--starts", "[1, 100]"]),
+    ("option", ["fit", "{study}", "--bootstrap", "1000000000"],
+     ["--bootstrap", "0 or a whole number in [20, 10000]"]),
+])
+def test_a_huge_number_is_refused_at_once_naming_its_range(tmp_path, where, argv, words):
+    """Before: smoothing_points = 1e9 ended in 'internal error (MemoryError)' and plan
+    --draws 1e9 ran until killed.  A fresh process, with a timeout: the refusal must come
+    before any computation (the run used to hang)."""
+    import subprocess
+    import sys
+
+    study = write_tiny_study(tmp_path, n=20)
+    fit = tmp_path / "FIT.json"
+    fit.write_text("{}")  # never read: the option is refused while the line is parsed
+    if where == "manifest":
+        study.write_text(study.read_text() + "[analysis]\nsmoothing_points = 1000000000\n")
+        argv = ["analyze", "{study}", "--out", str(tmp_path / "out")]
+    argv = [a.format(study=study, fit=fit) for a in argv]
+    p = subprocess.run([sys.executable, "-m", "ligfit", *argv], capture_output=True,
+                       text=True, timeout=120, env={**__import__("os").environ,
+                                                    "MPLBACKEND": "Agg"})
+    assert p.returncode == 2, p.stderr
+    assert all(w in p.stderr for w in words), p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_docs_list_every_range_as_the_settings_layer_declares_it():
+    from ligfit.settings import ranges_markdown
+
+    text = (ROOT / "src" / "ligfit" / "docs" / "file-formats.md").read_text(encoding="utf-8")
+    assert ranges_markdown() in text

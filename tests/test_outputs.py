@@ -426,7 +426,7 @@ def test_predict_without_geometry_says_so_and_records_it(demo_dir, tmp_path):
 def test_predict_points_zero_names_points(capsys):
     with pytest.raises(SystemExit):
         main(["predict", "f.json", "--strain-rate", "1", "--points", "0"])
-    assert "argument --points: must be at least 2" in capsys.readouterr().err
+    assert "argument --points: must be a whole number in [2, 1000000]" in capsys.readouterr().err
 
 
 def test_predict_matches_an_independent_quadrature_of_the_model(demo_dir, tmp_path):

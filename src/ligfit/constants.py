@@ -49,6 +49,11 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
     return v
 
 
+#: physical ranges of a specimen's geometry: up to 1 m² and 10 m (1e308 mm² would give
+#: infinite forces); FIT.json's reference geometry and every --area-mm2 / --length-mm
+MAX_AREA_MM2 = 1e6
+MAX_LENGTH_MM = 1e4
+
 #: The registered model names (for the command line's help, which must not import the
 #: models: start-up time); tests/test_startup.py checks it equals ligfit.models.REGISTRY.
 MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")

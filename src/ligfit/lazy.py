@@ -47,8 +47,8 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.validate": {m: _CLI for m in (
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.inputs", "ligfit.io.study", "ligfit.pipeline", "ligfit.prediction",
-        "ligfit.properties", "ligfit.stats")},
+        "ligfit.io", "ligfit.io.inputs", "ligfit.io.study", "ligfit.pipeline",
+        "ligfit.prediction", "ligfit.properties", "ligfit.stats")},
     "ligfit.neutral": {"pandas.api.types": _CLI + " (ligfit.neutral is one of its imports)"},
     "ligfit.output.figures.style": {m: _MPL for m in (
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker")},

@@ -38,6 +38,8 @@ from typing import Any, ClassVar, TypeVar
 from .constants import (
     DEFAULT_FIGURE_FORMATS,
     DEFAULT_MAX_STRAIN,
+    MAX_AREA_MM2,
+    MAX_LENGTH_MM,
     MIN_BOOTSTRAP,
     figure_formats,
 )
@@ -62,6 +64,17 @@ class _Bad(Exception):  # noqa: N818 (a signal between converter and record, nev
         self.must = must
 
 
+#: the bounds of the numeric settings (each setting's range is declared beside it)
+MAX_RATE_PER_S = 1e4
+MAX_FORCE_N = 1e6
+MAX_FILE_MB = 1_048_576.0  # 1 TiB
+MAX_BLOCK = 10_000
+MAX_SMOOTHING_POINTS = 100_000
+MAX_STARTS = 100
+MAX_BOOTSTRAP = 10_000
+MAX_SEED = 2**63 - 1
+
+
 def option_name(key: str) -> str:
     """The command-line option of a settings key: ``max_strain`` -> ``--max-strain``."""
     return "--" + key.replace("_", "-")
@@ -81,26 +94,84 @@ def _number(v: Any) -> float:
     return f
 
 
-def _real(lo: float | None = None, hi: float | None = None, *, lo_open: bool = True,
-          hi_open: bool = True, must: str = "") -> Conv:
+@dataclass(frozen=True)
+class Range:
+    """The values a number may take: ``[lo, hi]`` (``lo_open``/``hi_open``: that end
+    excluded), whole numbers only if ``whole``, plus the single values ``also`` (``0`` =
+    off).  Every numeric setting and option declares one (:func:`setting_ranges`)."""
+
+    lo: float
+    hi: float
+    lo_open: bool = False
+    hi_open: bool = False
+    whole: bool = False
+    unit: str = ""
+    also: tuple[float, ...] = ()
+    #: instead of ``[lo, hi]``: where the range is declared (a model parameter's domain)
+    elsewhere: str = ""
+
+    def holds(self, x: float) -> bool:
+        if x in self.also or self.elsewhere:
+            return True
+        return ((x > self.lo if self.lo_open else x >= self.lo)
+                and (x < self.hi if self.hi_open else x <= self.hi))
+
+    def text(self) -> str:
+        """``(0, 1]``, ``[1, 100] whole``, ``0 or [20, 10000]``, with the unit."""
+        if self.elsewhere:
+            return self.elsewhere
+        span = (("(" if self.lo_open else "[") + f"{_num_text(self.lo)}, {_num_text(self.hi)}"
+                + (")" if self.hi_open else "]"))
+        also = "".join(f"{_num_text(a)} or " for a in self.also)
+        return f"{also}{span}" + (f" {self.unit}" if self.unit else "")
+
+    def must(self) -> str:
+        what = "a whole number" if self.whole else "a number"
+        if self.also and not self.elsewhere:
+            span = Range(self.lo, self.hi, self.lo_open, self.hi_open, unit=self.unit).text()
+            return f"must be {' or '.join(map(_num_text, self.also))} or {what} in {span}"
+        return f"must be {what} in {self.text()}"
+
+
+def _num_text(x: float) -> str:
+    if isinstance(x, int) or (float(x).is_integer() and abs(x) < 1e16):
+        return f"{int(x)}"
+    return f"{x:g}"
+
+
+#: a model parameter's value or bound: its model's domain, checked when the model is known
+DOMAIN = Range(-math.inf, math.inf, elsewhere="inside the model parameter's domain "
+               "(ligfit docs model)")
+
+
+def _ranged(conv: Conv, rng: Range) -> Conv:
+    conv.range = rng  # type: ignore[attr-defined]
+    return conv
+
+
+def _real(lo: float, hi: float, *, lo_open: bool = True, hi_open: bool = True,
+          unit: str = "", must: str = "") -> Conv:
+    """A finite number in ``lo``..``hi`` (``must``: the message, else the range)."""
+    rng = Range(lo, hi, lo_open, hi_open, unit=unit)
+
     def conv(v: Any) -> float:
         f = _number(v)
-        ok = ((lo is None or (f > lo if lo_open else f >= lo))
-              and (hi is None or (f < hi if hi_open else f <= hi)))
-        if not ok:
-            left = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}, "
-            right = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
-            raise _Bad(must or f"must lie in {left or '(-inf, '}{right or 'inf)'}")
+        if not rng.holds(f):
+            raise _Bad(must or rng.must())
         return f
-    return conv
+    return _ranged(conv, rng)
 
 
-def _whole(lo: int, must: str) -> Conv:
+def _whole(lo: int, hi: int, note: str = "", also: tuple[int, ...] = ()) -> Conv:
+    """A whole number in [lo, hi] (or one of ``also``); the message names the range."""
+    rng = Range(lo, hi, whole=True, also=also)
+    must = rng.must() + (f" ({note})" if note else "")
+
     def conv(v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        if isinstance(v, bool) or not isinstance(v, int) or not rng.holds(v):
             raise _Bad(must)
         return int(v)
-    return conv
+    return _ranged(conv, rng)
 
 
 def _flag(v: Any) -> bool:
@@ -126,7 +197,8 @@ def _choice(*options: str) -> Conv:
 def _optional(inner: Conv) -> Conv:
     def conv(v: Any) -> Any:
         return None if v is None else inner(v)
-    return conv
+    rng = getattr(inner, "range", None)
+    return _ranged(conv, rng) if rng is not None else conv
 
 
 def _text_map(v: Any) -> dict[str, str]:
@@ -136,16 +208,17 @@ def _text_map(v: Any) -> dict[str, str]:
     return dict(v)
 
 
-def _pair(lo_min: float, must: str) -> Conv:
+def _pair(lo_min: float, hi_max: float, must: str) -> Conv:
+    """Two numbers [low, high], ``lo_min <= low < high <= hi_max``."""
     def conv(v: Any) -> tuple[float, float]:
         try:
             lo, hi = (_number(x) for x in v)
         except (TypeError, ValueError, _Bad):
             raise _Bad(must) from None
-        if not lo_min <= lo < hi:
+        if not lo_min <= lo < hi <= hi_max:
             raise _Bad(must)
         return lo, hi
-    return conv
+    return _ranged(conv, Range(lo_min, hi_max))
 
 
 # --- the base of every record ---------------------------------------------------------------
@@ -415,6 +488,8 @@ class ParameterSetting:
 
 
 def _parameters(v: Any) -> dict[str, ParameterSetting]:
+    """``{name: {value, fixed, lower, upper}}``; the numbers' range is the model's domain
+    (:data:`DOMAIN`, checked by the fit, which knows the model)."""
     if not isinstance(v, Mapping):
         raise _Bad("must be a table of parameter names to {value, fixed, lower, upper}")
     out = {}
@@ -433,6 +508,9 @@ def _parameters(v: Any) -> dict[str, ParameterSetting]:
     return out
 
 
+_parameters.range = DOMAIN  # type: ignore[attr-defined]
+
+
 def _weights(v: Any) -> str | dict[str, float]:
     if v in ("curve", "point"):
         return str(v)
@@ -441,14 +519,19 @@ def _weights(v: Any) -> str | dict[str, float]:
             out = {str(k): _number(x) for k, x in v.items()}
         except _Bad:
             out = {}
-        if out and all(x >= 0 for x in out.values()):
+        if out and all(WEIGHT.holds(x) for x in out.values()):
             return out
     raise _Bad("must be 'curve', 'point' or a table of specimen, group or rate to a weight "
-               ">= 0")
+               "in [0, 1e6]")
 
 
-def _numbers(ok: Callable[[float], bool], must: str, empty: bool = False) -> Conv:
-    """A list of numbers each passing ``ok`` (``empty``: none at all is allowed)."""
+#: a relative weight of a specimen, group or rate
+WEIGHT = Range(0, 1e6)
+_weights.range = WEIGHT  # type: ignore[attr-defined]
+
+
+def _numbers(rng: Range, must: str, empty: bool = False) -> Conv:
+    """A list of numbers each in ``rng`` (``empty``: none at all is allowed)."""
     def conv(v: Any) -> tuple[float, ...]:
         if isinstance(v, str) or not isinstance(v, Sequence) or not (v or empty):
             raise _Bad(must)
@@ -456,13 +539,15 @@ def _numbers(ok: Callable[[float], bool], must: str, empty: bool = False) -> Con
             out = tuple(_number(x) for x in v)
         except _Bad:
             raise _Bad(must) from None
-        if not all(ok(x) for x in out):
+        if not all(rng.holds(x) for x in out):
             raise _Bad(must)
         return out
-    return conv
+    return _ranged(conv, rng)
 
 
-_rates = _numbers(lambda x: x > 0, "must be a list of strain rates (1/s) > 0, e.g. [0.1, 1]")
+#: the range of a strain rate (1/s), everywhere one is given
+RATE = Range(0, MAX_RATE_PER_S, lo_open=True, unit="1/s")
+_rates = _numbers(RATE, "must be a list of strain rates (1/s) in (0, 1e4], e.g. [0.1, 1]")
 
 
 def _formats(v: Any) -> tuple[str, ...]:
@@ -472,7 +557,8 @@ def _formats(v: Any) -> tuple[str, ...]:
         raise _Bad("must be a list of png, svg, pdf (e.g. [\"png\", \"svg\"])") from None
 
 
-_strains = _numbers(lambda x: 0 < x <= 1, "must be a list of strains, fractions in (0, 1]")
+_strains = _numbers(Range(0, 1, lo_open=True),
+                    "must be a list of strains, fractions in (0, 1]")
 
 
 MAX_STRAIN_MUST = "must be a strain fraction in (0, 1] (0.3 = 30 %)"
@@ -482,10 +568,13 @@ def _max_strain(v: Any) -> float:
     f = _number(v)
     if f > 1:
         raise _Bad(f"is above 1: strain is a fraction (0.3 = 30 %); give {f / 100:g} for "
-                   f"{v} %")
+                   f"{f:g} %")
     if not f > 0:
         raise _Bad(MAX_STRAIN_MUST)
     return f
+
+
+_max_strain.range = Range(0, 1, lo_open=True)  # type: ignore[attr-defined]
 SIGNS = ("auto", "flip", "none")
 
 
@@ -525,8 +614,8 @@ class ImportSettings(_Section):
 
     format: str | None = _opt(None, _optional(_text), "reader name")
     encoding: str | None = _opt(None, _optional(_text), "text encoding")
-    block: int | None = _opt(None, _optional(_whole(1, "must be a whole number >= 1 (the "
-                                                      "1-based data block)")), "data block")
+    block: int | None = _opt(None, _optional(_whole(1, MAX_BLOCK, "the 1-based data block")),
+                             "data block")
     sign: str | dict[str, str] = _opt("auto", _sign, "tension positive: auto, flip, none")
     columns: dict[str, str] | None = _opt(None, _optional(_text_map),
                                           "channel -> column name")
@@ -537,11 +626,11 @@ class ImportSettings(_Section):
                             "per column (file = \"table.csv#COLUMN\")")
     # read limits (ligfit.io.guard.Limits holds the same defaults; guard.configure applies
     # them while the study is read)
-    max_file_mb: float = _opt(512.0, _real(0, must="must be a positive number (MB)"),
+    max_file_mb: float = _opt(512.0, _real(0, MAX_FILE_MB, hi_open=False, unit="MB"),
                               "largest file read, and largest unpacked .xlsx (MB)")
-    max_columns: int = _opt(10_000, _whole(1, "must be a whole number >= 1"),
+    max_columns: int = _opt(10_000, _whole(1, 1_000_000),
                             "most columns in one row")
-    max_rows: int = _opt(1_048_576, _whole(1, "must be a whole number >= 1"),
+    max_rows: int = _opt(1_048_576, _whole(1, 100_000_000),
                          "most rows of a sheet")
 
     def reader_options(self) -> dict[str, Any]:
@@ -551,7 +640,7 @@ class ImportSettings(_Section):
                 "wide": self.wide}
 
 
-_ramp_strains = _numbers(lambda x: 0 < x < 3, "must be a list of strains (fractions) in "
+_ramp_strains = _numbers(Range(0, 3, True, True), "must be a list of strains (fractions) in "
                          "(0, 3), e.g. [0.01, 0.02]", empty=True)
 
 
@@ -566,13 +655,15 @@ class AnalysisSettings(_Section):
     SECTION: ClassVar[str] = "analysis"
 
     zero_force_fraction: float = _opt(0.01, _real(0, 0.5, must="must be in (0, 0.5)"))
-    zero_force_N: float | None = _opt(None, _optional(_real(0, must="must be > 0 (newtons)")))
+    zero_force_N: float | None = _opt(None, _optional(_real(0, MAX_FORCE_N, hi_open=False,
+                                                                   unit="N")))
     drop_fraction: float = _opt(0.2, _real(0, 1, must="must be in (0, 1)"))
     linear_method: str = _opt("force-band", _choice("force-band", "max-slope"))
     force_band: tuple[float, float] = _opt(
-        (0.2, 0.8), _pair(0, "must be two fractions [low, high], 0 <= low < high <= 1"))
+        (0.2, 0.8), _pair(0, 1, "must be two fractions [low, high], 0 <= low < high <= 1"))
     window_fraction: float = _opt(0.2, _real(0, 1, must="must be in (0, 1)"))
-    smoothing_points: int = _opt(0, _whole(0, "must be a whole number >= 0"))
+    smoothing_points: int = _opt(0, _whole(0, MAX_SMOOTHING_POINTS, "samples of the moving "
+                                           "average; 0 or 1 = none"))
     yield_tolerance: float = _opt(0.05, _real(0, 1, must="must be in (0, 1)"))
     yield_method: str = _opt("tolerance", _choice("tolerance", "offset"),
                              "yield: first point below the linear fit, or offset yield")
@@ -581,11 +672,13 @@ class AnalysisSettings(_Section):
     ramp_strains: tuple[float, ...] = _opt((0.01, 0.02, 0.03), _ramp_strains,
                                            "strains at which each ramp's force is reported")
     plausible_failure_strain: tuple[float, float] = _opt(
-        (0.005, 3.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
+        (0.005, 3.0), _pair(0, 100, "must be two strains [low, high], 0 <= low < high <= 100"))
     plausible_modulus_MPa: tuple[float, float] = _opt(
-        (0.1, 10000.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
+        (0.1, 10000.0), _pair(0, 1e6, "must be two moduli (MPa) [low, high], 0 <= low < high "
+                              "<= 1e6"))
     plausible_failure_stress_MPa: tuple[float, float] = _opt(
-        (0.01, 500.0), _pair(0, "must be two numbers [low, high], 0 <= low < high"))
+        (0.01, 500.0), _pair(0, 1e5, "must be two stresses (MPa) [low, high], 0 <= low < "
+                             "high <= 1e5"))
     min_linear_r2: float = _opt(0.9, _real(0, 1, lo_open=False, hi_open=False,
                                            must="must be in [0, 1]"))
     early_failure_fraction: float = _opt(0.02, _real(0, 1, lo_open=False,
@@ -624,14 +717,16 @@ class FitSettings(_Section):
     origin: Origin = _opt(Origin(), _origin, "elongation origin")
     intervals: str = _opt("asymptotic", _choice("asymptotic", "profile", "auto"))
     weights: str | dict[str, float] = _opt("curve", _weights)
-    starts: int = _opt(3, _whole(1, "must be a whole number >= 1"), "least-squares starts")
-    bootstrap: int = _opt(0, _whole(0, "must be a whole number >= 0"), "specimen resamples")
-    seed: int = _opt(0, _whole(-(2 ** 63), "must be a whole number"))
+    starts: int = _opt(3, _whole(1, MAX_STARTS), "least-squares starts")
+    bootstrap: int = _opt(0, _whole(MIN_BOOTSTRAP, MAX_BOOTSTRAP, "0 = off", also=(0,)),
+                          "specimen resamples")
+    seed: int = _opt(0, _whole(0, MAX_SEED), "random seed of starts and bootstrap")
     population: bool = _opt(False, _flag, "also fit the population model")
     band: float = _opt(0.9, _real(0, 1, must="must be a fraction in (0, 1), e.g. 0.9"),
                        "prediction-band fraction of a population fit")
     per_specimen: bool = _opt(False, _flag, "also fit every specimen on its own")
-    length_mm: float | None = _opt(None, _optional(_real(0, must="must be > 0 (mm)")),
+    length_mm: float | None = _opt(None, _optional(_real(0, MAX_LENGTH_MM, hi_open=False,
+                                                                  unit="mm")),
                                    "paper mode: resting length of the average curves")
     parameters: dict[str, ParameterSetting] = _opt({}, _parameters,
                                             "start value, fixed, bounds per parameter")
@@ -790,3 +885,154 @@ class RunSettings:
         """``{section: record.to_dict()}`` for each section given, in manifest order."""
         return {f.name.rstrip("_"): rec.to_dict() for f in fields(self)
                 if (rec := getattr(self, f.name)) is not None}
+
+
+# --- every numeric setting and command-line option, with its range ------------------------
+
+#: most samples ``predict --points`` computes (a 10⁶-sample curve is ~50 MB of CSV)
+MAX_PREDICT_POINTS = 1_000_000
+#: most simulated studies per n of ``ligfit plan --draws`` (10⁵ take minutes)
+MAX_DRAWS = 100_000
+
+
+def field_range(record: type[_Section], key: str) -> Range | None:
+    """The declared range of a numeric setting (``None`` for one that is not a number)."""
+    f = {x.name: x for x in fields(record)}[key]
+    return getattr(f.metadata.get("conv"), "range", None)
+
+
+@dataclass(frozen=True)
+class NumberOption:
+    """A numeric command-line option: its range, what it is, and the setting it sets (whose
+    converter then checks it, so the two cannot differ)."""
+
+    range: Range
+    doc: str
+    setting: tuple[type[_Section], str] | None = None
+    #: a comma-separated list of numbers (``--rates 0.01,0.1``)
+    listed: bool = False
+    #: one element of the setting's list (``--predict-rates R [R ...]``)
+    element: bool = False
+
+
+def _setting_option(record: type[_Section], key: str, doc: str, element: bool = False
+                    ) -> NumberOption:
+    rng = field_range(record, key)
+    assert rng is not None, key
+    return NumberOption(rng, doc, (record, key), element=element)
+
+
+_FRACTION = Range(0, 1, True, True)
+_LOG_SD = Range(0, 5, hi_open=True)
+
+#: every numeric option of the command line, by name (the same name has the same range in
+#: every command); ``ligfit.cli.parser`` takes its converters from here
+OPTIONS: dict[str, NumberOption] = {
+    "--max-strain": _setting_option(FitSettings, "max_strain", "engineering-strain cut-off "
+                                    "ΔL/L0 (a fraction)"),
+    "--starts": _setting_option(FitSettings, "starts", "least-squares starts"),
+    "--bootstrap": _setting_option(FitSettings, "bootstrap", "specimen resamples"),
+    "--seed": _setting_option(FitSettings, "seed", "random seed"),
+    "--length-mm": _setting_option(FitSettings, "length_mm", "resting length"),
+    "--block": _setting_option(ImportSettings, "block", "the 1-based data block"),
+    "--predict-rates": _setting_option(ReportSettings, "prediction_rates_per_s",
+                                       "nominal strain rates predicted", element=True),
+    "--strain-rate": NumberOption(RATE, "nominal strain rate"),
+    "--area-mm2": NumberOption(Range(0, MAX_AREA_MM2, lo_open=True, unit="mm²"),
+                               "cross-section area"),
+    "--points": NumberOption(Range(2, MAX_PREDICT_POINTS, whole=True),
+                             "samples of the predicted curve"),
+    "--band": _setting_option(FitSettings, "band", "fraction of specimens in the band"),
+    "--reference-strain": NumberOption(Range(-0.5, 1, lo_open=True),
+                                       "strain of the reference pose (a fraction)"),
+    "--reference-force-N": NumberOption(Range(0, MAX_FORCE_N, lo_open=True, unit="N"),
+                                        "force of the reference pose"),
+    "--rates": NumberOption(RATE, "nominal strain rates", listed=True),
+    "--strain": NumberOption(_FRACTION, "engineering strain (a fraction)"),
+    "--power": NumberOption(_FRACTION, "target power"),
+    "--alpha": NumberOption(_FRACTION, "significance level"),
+    "--draws": NumberOption(Range(100, MAX_DRAWS, whole=True), "simulated studies per n"),
+    "--within-log-sd": NumberOption(_LOG_SD, "SD of the log force of one specimen retested"),
+    "--area-log-sd": NumberOption(_LOG_SD, "SD of log area between specimens"),
+}
+
+
+def _one_number(text: str, whole: bool) -> float:
+    t = text.strip()
+    try:
+        v = float(t)
+    except ValueError:
+        raise _Bad(f"'{text}' is not {'a whole number' if whole else 'a number'}") from None
+    if whole:
+        if not (math.isfinite(v) and v.is_integer()):
+            raise _Bad(f"'{text}' is not a whole number")
+        try:
+            return int(t)
+        except ValueError:  # "1e9": a whole number written as a float
+            return int(v)
+    return v
+
+
+def option_value(option: str, text: str) -> Any:
+    """The value of a numeric command-line option's text, checked against its range.
+
+    Raises
+    ------
+    SettingsError
+        Not a number, or outside the range; the message names the range.
+    """
+    spec = OPTIONS[option]
+    rng = spec.range
+
+    def one(part: str) -> Any:
+        try:
+            v = _one_number(part, rng.whole)
+            if spec.setting is not None and not (spec.listed or spec.element):
+                record, key = spec.setting
+                conv = {f.name: f for f in fields(record)}[key].metadata["conv"]
+                return conv(v)
+            if not rng.holds(v):
+                raise _Bad(rng.must())
+            return v
+        except _Bad as bad:
+            if bad.must.startswith("'"):  # not a number at all
+                raise SettingsError(f"{bad.must}; give {rng.must()[8:]} ({spec.doc})") \
+                    from None
+            named = rng.text() in bad.must or rng.must() in bad.must
+            must = bad.must if named else f"{bad.must}; {rng.must()}"
+            raise SettingsError(f"{must} ({spec.doc}); found {part.strip()}") from None
+    if spec.listed:
+        parts = [t for t in text.split(",") if t.strip()]
+        if not parts:
+            raise SettingsError(f"give one or more numbers in {rng.text()}, comma-separated")
+        return [one(t) for t in parts]
+    return one(text)
+
+
+def setting_ranges() -> list[tuple[str, str, str, str]]:
+    """(where, name, range, default) of every numeric manifest setting and command-line
+    option: the list of the docs and of the closing note (``python -m ligfit.settings``)."""
+    out: list[tuple[str, str, str, str]] = []
+    records: list[type[_Section]] = [*SECTIONS.values(), ValidationSettings]
+    for record in records:
+        for f in fields(record):
+            rng = getattr(f.metadata.get("conv"), "range", None)
+            if rng is not None:
+                where = f"[{record.SECTION}]" if record.SECTION else record.__name__
+                out.append((where, f.name, rng.text(), repr(_plain(getattr(record(), f.name)))))
+    for name, spec in OPTIONS.items():
+        setting = f" (= [{spec.setting[0].SECTION}] {spec.setting[1]})" if spec.setting else ""
+        out.append(("option", name + setting, spec.range.text()
+                    + (" each, comma-separated" if spec.listed else ""), spec.doc))
+    return out
+
+
+def ranges_markdown() -> str:
+    """:func:`setting_ranges` as a Markdown table."""
+    rows = ["| where | setting or option | range | default / meaning |", "|---|---|---|---|"]
+    rows += [f"| {w} | `{n}` | {r} | {d} |" for w, n, r, d in setting_ranges()]
+    return "\n".join(rows) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(ranges_markdown(), end="")

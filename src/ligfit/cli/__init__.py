@@ -46,7 +46,13 @@ def _main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     a = parser.parse_args(argv)
     a.argv = argv
+    return _run(a)
+
+
+def _run(a: Any) -> int:
+    """The command of the parsed arguments ``a``, its errors mapped to exit codes."""
     try:
+        common.precheck_manifest_numbers(a)  # a number out of range: before any work
         _refuse_out_on_input(a)
         from ..threads import blas_limit_for_command
 

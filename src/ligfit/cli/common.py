@@ -8,11 +8,13 @@ import math
 import os
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from ..errors import LigfitError
 from ..output import folder as _folder
+from ..settings import SECTIONS, field_range
 
 #: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
 #: ends when the command does: only there may a run freeze the garbage collector's view
@@ -84,6 +86,32 @@ def _inputs(a: argparse.Namespace) -> list[tuple[str, str]]:
         elif v:
             out.append((str(v), "the study"))
     return out
+
+
+def precheck_manifest_numbers(a: argparse.Namespace) -> None:
+    """Check the numeric settings of the run's manifest (type and range) first, before any
+    numerical library loads: ``smoothing_points = 1000000000`` is refused at once, with the
+    message the loader gives (the loader checks everything else, as before).
+
+    A manifest that cannot be read or parsed is left to the loader, which says why.
+    """
+    for k in _STUDY_ARGS:
+        v = getattr(a, k, None)
+        if not v or not str(v).lower().endswith(".toml"):
+            continue
+        p = Path(v)
+        try:
+            if not p.is_file() or p.stat().st_size > 10_000_000:
+                continue
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+            continue
+        for section, record in SECTIONS.items():
+            raw = data.get(section)
+            if isinstance(raw, dict):
+                numeric = {key: x for key, x in raw.items()
+                           if key in record.keys() and field_range(record, key) is not None}
+                record.from_mapping(numeric, f"{p} [{section}]")
 
 
 def _input_paths(a: argparse.Namespace) -> list[str]:

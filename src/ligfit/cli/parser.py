@@ -6,9 +6,15 @@ import argparse
 from typing import Any, NoReturn
 
 from .._version import __version__
-from ..constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
-from ..errors import LigfitError
-from ..settings import FitSettings, StatsSettings
+from ..constants import DEFAULT_MAX_STRAIN, MODEL_NAMES
+from ..settings import (
+    MAX_PREDICT_POINTS,
+    OPTIONS,
+    FitSettings,
+    SettingsError,
+    StatsSettings,
+    option_value,
+)
 from .commands.analyze import cmd_analyze, cmd_demo
 from .commands.docs import SCHEMAS, cmd_docs
 from .commands.export import cmd_export
@@ -26,72 +32,17 @@ from .common import (
 )
 
 
-def _rates(text: str) -> list[float]:
-    conv = _positive("1/s")
-    return [conv(t.strip()) for t in text.split(",") if t.strip()]
-
-
-def _log_sd(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 <= v < 5:
-        raise argparse.ArgumentTypeError(f"must be a log-SD in [0, 5), found {text}")
-    return v
-
-
-# ---------------------------------------------------------------------------- argument types
-
-def _strain(text: str) -> float:
-    try:
-        return check_max_strain(text, "")  # type: ignore[arg-type]
-    except LigfitError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _positive(unit: str) -> Any:
-    def conv(text: str) -> float:
+def _option(name: str) -> Any:
+    """The argparse type of the numeric option ``name``: its text parsed and checked
+    against the range declared in :data:`ligfit.settings.OPTIONS` (the message names the
+    range); the converter carries ``.range`` (tests/test_every_option.py)."""
+    def conv(text: str) -> Any:
         try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not a number; give a value in "
-                                             f"{unit}") from None
-        if not v > 0 or v != v or v == float("inf"):
-            raise argparse.ArgumentTypeError(f"must be a positive number in {unit}, found "
-                                             f"{text}")
-        return v
-    return conv
-
-
-def _fraction(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number; give a fraction such as "
-                                         "0.9") from None
-    if not 0 < v < 1:
-        raise argparse.ArgumentTypeError(f"must be a fraction between 0 and 1 (0.9 = 90 %), "
-                                         f"found {text}")
-    return v
-
-
-#: most samples ``predict --points`` computes (a 10⁶-sample curve is ~50 MB of CSV)
-MAX_PREDICT_POINTS = 1_000_000
-
-
-def _count(minimum: int, what: str, maximum: int | None = None) -> Any:
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"must be at least {minimum} ({what}), found {v}")
-        if maximum is not None and v > maximum:
-            raise argparse.ArgumentTypeError(f"must be at most {maximum:,} ({what}), found "
-                                             f"{v:,}")
-        return v
+            return option_value(name, text)
+        except SettingsError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    conv.range = OPTIONS[name].range  # type: ignore[attr-defined]
+    conv.__name__ = name  # argparse names it in "invalid <name> value"
     return conv
 
 
@@ -136,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="print nothing but errors (no progress, tables or notes)")
 
     def strain(q: argparse.ArgumentParser, default: float | None) -> None:
-        q.add_argument("--max-strain", type=_strain, default=default, metavar="S",
+        q.add_argument("--max-strain", type=_option("--max-strain"), default=default, metavar="S",
                        help="engineering-strain cut-off ΔL/L0 of the fit or curve, a fraction "
                             "(0.3 = 30 %%)" + ("" if default is not None else
                                               f"; default: the manifest's [fit] max_strain, "
@@ -183,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"model to fit, one of: {models}; default: the manifest's [fit] "
                             "model, else devita-slaughter")
         strain(q, None)
-        q.add_argument("--predict-rates", type=_positive("1/s"), nargs="+", metavar="R",
+        q.add_argument("--predict-rates", type=_option("--predict-rates"), nargs="+", metavar="R",
                        help="nominal strain rates (1/s) to predict beside the tested ones; "
                             "default: the manifest's [report] prediction_rates_per_s, else "
                             "the tested rates, their geometric midpoints and a decade above "
@@ -267,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="channel=column pairs, e.g. force=Kraft,elongation=Weg")
     ins.add_argument("--units", default=None, metavar="MAP",
                      help="channel=unit pairs, e.g. force=kN")
-    ins.add_argument("--block", default=None, type=int, metavar="N",
+    ins.add_argument("--block", default=None, type=_option("--block"), metavar="N",
                      help="read data block N (1-based) of a file that holds several")
     ins.add_argument("--out", default=None, metavar="CANONICAL.csv",
                      help="write time_s,elongation_mm,force_N (N, mm, s) atomically")
@@ -305,15 +256,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "scale), profile likelihood, or auto (profile for a model of at most "
                         "6 parameters); default: the manifest's [fit] intervals, else "
                         f"{fd.intervals}")
-    f.add_argument("--length-mm", type=_positive("mm"), default=None, metavar="L",
+    f.add_argument("--length-mm", type=_option("--length-mm"), default=None, metavar="L",
                    help="paper mode: resting length (mm) of the average curves; default: the "
                         "manifest's [fit] length_mm, else the study's mean length")
-    f.add_argument("--starts", type=_count(1, "least-squares starts"), default=None,
+    f.add_argument("--starts", type=_option("--starts"), default=None,
                    help=f"number of least-squares starts (multi-start; default {fd.starts})")
-    f.add_argument("--bootstrap", type=_count(0, "0 = off"), default=None, metavar="B",
+    f.add_argument("--bootstrap", type=_option("--bootstrap"), default=None, metavar="B",
                    help="specimen resamples for bootstrap intervals; 0 = off (default), else "
                         "at least 20")
-    f.add_argument("--seed", type=int, default=None,
+    f.add_argument("--seed", type=_option("--seed"), default=None,
                    help=f"random seed of starts and bootstrap (default {fd.seed})")
     f.add_argument("--population", action="store_true", default=None,
                    help="also fit shared shape and per-specimen scale parameters (De "
@@ -331,27 +282,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     pd_ = parser("predict", "force-elongation at a rate or loading history")
     pd_.add_argument("fit", metavar="FIT.json", help="a fit result written by ligfit fit")
-    pd_.add_argument("--strain-rate", type=_positive("1/s"), default=None, metavar="R",
+    pd_.add_argument("--strain-rate", type=_option("--strain-rate"), default=None, metavar="R",
                      help="nominal strain rate (1/s) at constant crosshead speed; needed "
                           "unless --history is given")
     strain(pd_, DEFAULT_MAX_STRAIN)
-    pd_.add_argument("--area-mm2", type=_positive("mm²"), default=None, metavar="A",
+    pd_.add_argument("--area-mm2", type=_option("--area-mm2"), default=None, metavar="A",
                      help="cross-section area (mm²); default: the fit's reference area "
                           "(said on stderr)")
-    pd_.add_argument("--length-mm", type=_positive("mm"), default=None, metavar="L",
+    pd_.add_argument("--length-mm", type=_option("--length-mm"), default=None, metavar="L",
                      help="resting length (mm); default: the fit's reference length (said on "
                           "stderr)")
     pd_.add_argument("--history", default=None, metavar="FILE",
                      help="a loading history: CSV with time (s) and elongation (mm) columns; "
                           "replaces --strain-rate")
-    pd_.add_argument("--points", type=_count(2, "samples of the predicted curve",
-                                             MAX_PREDICT_POINTS),
+    pd_.add_argument("--points", type=_option("--points"),
                      default=301, help="number of samples of the predicted ramp (at most "
                      f"{MAX_PREDICT_POINTS:,})")
     pd_.add_argument("--out", default=None, metavar="CURVE.csv",
                      help="CSV to write (settings beside it in CURVE.csv.json); default: "
                           "standard output")
-    pd_.add_argument("--band", type=_fraction, default=None, metavar="F",
+    pd_.add_argument("--band", type=_option("--band"), default=None, metavar="F",
                      help="add force_low_N, force_high_N: the band holding fraction F (e.g. "
                           "0.9) of specimens (needs a fit --population)")
     quiet(pd_)
@@ -374,26 +324,28 @@ def build_parser() -> argparse.ArgumentParser:
                         description="OpenSim .osim bone-ligament-bone model",
                         formatter_class=_Formatter)
     eo.add_argument("fit", metavar="FIT.json", help="a fit result written by ligfit fit")
-    eo.add_argument("--strain-rate", type=_positive("1/s"), required=True, metavar="R",
+    eo.add_argument("--strain-rate", type=_option("--strain-rate"), required=True, metavar="R",
                     help="nominal strain rate (1/s) of the exported force-length curve")
-    eo.add_argument("--area-mm2", type=_positive("mm²"), required=True, metavar="A",
+    eo.add_argument("--area-mm2", type=_option("--area-mm2"), required=True, metavar="A",
                     help="cross-section area of the ligament (mm²)")
-    eo.add_argument("--length-mm", type=_positive("mm"), required=True, metavar="L",
+    eo.add_argument("--length-mm", type=_option("--length-mm"), required=True, metavar="L",
                     help="resting length of the ligament (mm)")
     strain(eo, DEFAULT_MAX_STRAIN)
     eo.add_argument("--forces-only", action="store_true",
                     help="write only the force objects, to paste into an existing model")
     eo.add_argument("--no-blankevoort", action="store_true",
                     help="leave out the Blankevoort1991Ligament fitted to the same curve")
-    eo.add_argument("--band", type=_fraction, default=None, metavar="F",
+    eo.add_argument("--band", type=_option("--band"), default=None, metavar="F",
                     help="also write the low and high curves of the band holding fraction F "
                          "of specimens as ligaments ligament_ligfit_low/_high (appliesForce "
                          "off; needs a fit --population)")
     ref = eo.add_mutually_exclusive_group()
-    ref.add_argument("--reference-strain", type=float, default=None, metavar="E",
+    ref.add_argument("--reference-strain", type=_option("--reference-strain"), default=None,
+                     metavar="E",
                      help="strain of the ligament in the model's reference pose, where it is "
                           "--length-mm long: slack length = L / (1 + E) (a fraction)")
-    ref.add_argument("--reference-force-N", type=_positive("N"), default=None, metavar="F",
+    ref.add_argument("--reference-force-N", type=_option("--reference-force-N"),
+                     default=None, metavar="F",
                      help="force of the ligament in the reference pose: the slack length "
                           "from the strain at which the prediction carries F")
     eo.add_argument("--out", required=True, metavar="FILE.osim", help="the .osim file to write")
@@ -402,19 +354,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = parser("plan", "specimens needed to detect a rate effect, from a population fit")
     pl.add_argument("fit", metavar="FIT.json", help="a population fit (ligfit fit --population)")
-    pl.add_argument("--rates", type=_rates, required=True, metavar="R1,R2",
+    pl.add_argument("--rates", type=_option("--rates"), required=True, metavar="R1,R2",
                     help="two or more nominal strain rates (1/s), comma-separated")
-    pl.add_argument("--strain", type=_fraction, required=True, metavar="E",
+    pl.add_argument("--strain", type=_option("--strain"), required=True, metavar="E",
                     help="engineering strain (fraction) at which the force is compared")
-    pl.add_argument("--power", type=_fraction, default=0.8, help="target power")
-    pl.add_argument("--alpha", type=_fraction, default=0.05, help="significance level")
-    pl.add_argument("--draws", type=_count(100, "simulated studies per n"), default=2000,
+    pl.add_argument("--power", type=_option("--power"), default=0.8, help="target power")
+    pl.add_argument("--alpha", type=_option("--alpha"), default=0.05, help="significance level")
+    pl.add_argument("--draws", type=_option("--draws"), default=2000,
                     help="simulated studies per n")
-    pl.add_argument("--seed", type=int, default=0, help="random seed")
-    pl.add_argument("--within-log-sd", type=_log_sd, default=0.0, metavar="S",
+    pl.add_argument("--seed", type=_option("--seed"), default=0, help="random seed")
+    pl.add_argument("--within-log-sd", type=_option("--within-log-sd"), default=0.0, metavar="S",
                     help="test-retest scatter: SD of the log force of one specimen tested "
                          "again at the same rate")
-    pl.add_argument("--area-log-sd", type=_log_sd, default=0.0, metavar="S",
+    pl.add_argument("--area-log-sd", type=_option("--area-log-sd"), default=0.0, metavar="S",
                     help="SD of log area between specimens")
     pl.add_argument("--out", default=None, metavar="PLAN.csv",
                     help="also write the power at every n computed")

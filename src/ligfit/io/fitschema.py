@@ -26,6 +26,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from ..constants import MAX_AREA_MM2, MAX_LENGTH_MM
+
 #: the scales an asymptotic interval is built on (``parameters.<name>.scale``): ``linear``
 #: value ± t·SE, ``log`` for a positive parameter (value ×/÷ exp(t·SE/value)), ``logit``
 #: for one bounded on both sides within a unit span (QLV's g1, g2)
@@ -36,10 +38,6 @@ BOUND_SIDES = ("lower", "upper")
 MODES = ("specimen", "paper")
 #: the largest whole number a FIT.json count may hold
 MAX_WHOLE = 10**15
-#: physical ranges of the reference geometry (a fit's specimens' averages): up to 1 m² and
-#: 10 m; 1e308 mm² would give infinite forces
-MAX_AREA_MM2 = 1e6
-MAX_LENGTH_MM = 1e4
 
 Kind = Literal["number", "whole", "text", "flag", "choice", "interval", "numbers"]
 

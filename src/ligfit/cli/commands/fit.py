@@ -76,6 +76,9 @@ def cmd_fit(a: argparse.Namespace) -> int:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
         _print_checks(st, analyses)
+    if settings.bootstrap and not a.quiet:  # a computation the user sizes: its size first
+        print(f"bootstrap: {settings.bootstrap:,} specimen resamples, each a refit of "
+              f"{settings.model} (--bootstrap)", file=sys.stderr)
     res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off, as before)
     res.to_json(a.out)
     if not a.quiet:

@@ -15,6 +15,9 @@ def cmd_plan(a: argparse.Namespace) -> int:
     from ...plan import plan
 
     res = FitResult.from_json(a.fit)
+    if not a.quiet:  # a computation the user sizes: say its size first
+        print(f"plan: {a.draws:,} simulated studies at each number of specimens tried "
+              "(--draws)", file=sys.stderr)
     p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
              within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
     for w in res.extrapolation(max(p.rates_per_s), a.strain) + res.extrapolation(

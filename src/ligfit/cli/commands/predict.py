@@ -27,6 +27,11 @@ def cmd_predict(a: argparse.Namespace) -> int:
                           "this fit has one parameter set and no between-specimen spread")
     if not a.history and a.strain_rate is None:
         raise LigfitError("predict needs --strain-rate R (1/s) or --history FILE")
+    sized = any(x.startswith("--points") for x in getattr(a, "argv", []))
+    if sized and not a.quiet:  # a computation the user sized: say its size first
+        print(f"predict: {a.points:,} samples (--points)"
+              + (" and a band of 1,000 simulated specimens" if a.band is not None else ""),
+              file=sys.stderr)
     # one prediction table for predict and analyze (ligfit.prediction: one extrapolation rule)
     p = predict_specimen(res, a.strain_rate, a.max_strain, area_mm2=a.area_mm2,
                          length_mm=a.length_mm, history=a.history or None, n=a.points,
