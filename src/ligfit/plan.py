@@ -80,6 +80,14 @@ class Plan:
         """Monte Carlo standard error of a power estimate ``p`` from :attr:`draws` studies."""
         return math.sqrt(max(p * (1 - p), 0.0) / self.draws)
 
+    def summary(self) -> str:
+        """The plan in one line (``ligfit plan --quiet``)."""
+        def n_text(n: int | None, unit: str) -> str:
+            return f"more than {MAX_N} {unit}" if n is None else f"{n} {unit}"
+        return (f"plan: {n_text(self.independent_n_per_rate, 'specimens per rate')} "
+                f"(independent) or {n_text(self.repeated_n, 'specimens in total')} "
+                f"(repeated measures) for power {self.power:g} at alpha {self.alpha:g}")
+
     def text(self) -> str:
         """The report ``ligfit plan`` prints."""
         r = ", ".join(f"{x:g}" for x in self.rates_per_s)

@@ -41,12 +41,68 @@ def _say_warning(message: Warning | str, category: type[Warning], filename: str,
     print(f"ligfit: warning: {terminal_line(message)}", file=sys.stderr)
 
 
+class _QuietStderr:
+    """Standard error of a ``--quiet`` run: one line or none.
+
+    An error (``ligfit: error:`` / ``ligfit CMD: error:`` and the lines after it) passes
+    through; the warnings are held and said in one line at the end (the first, and how many
+    more); notes, progress and the rest are dropped.
+    """
+
+    def __init__(self, real: Any) -> None:
+        self.real = real
+        self.buf = ""
+        self.warnings: list[str] = []
+        self.failed = False
+
+    def write(self, text: str) -> int:
+        self.buf += text
+        while "\n" in self.buf:
+            line, self.buf = self.buf.split("\n", 1)
+            self._line(line)
+        return len(text)
+
+    def _line(self, line: str) -> None:
+        head = line[:40]
+        if self.failed or (line.startswith("ligfit") and "error:" in head):
+            self.failed = True
+            self.real.write(line + "\n")
+        elif "warning:" in head:
+            self.warnings.append(line)
+
+    def flush(self) -> None:
+        self.real.flush()
+
+    def isatty(self) -> bool:  # progress bars ask: none in a quiet run
+        return False
+
+    def close(self) -> None:
+        """Say the held warnings in one line (none after an error)."""
+        if self.buf:
+            self._line(self.buf)
+            self.buf = ""
+        if self.warnings and not self.failed:
+            more = len(self.warnings) - 1
+            self.real.write(self.warnings[0] + (f" (and {more} more warning"
+                                                f"{'s' if more > 1 else ''}: run without "
+                                                "--quiet to see them)" if more else "") + "\n")
+
+
 def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     a = parser.parse_args(argv)
     a.argv = argv
-    return _run(a)
+    if not getattr(a, "quiet", False):
+        return _run(a)
+    real = sys.stderr
+    quiet = _QuietStderr(real)
+    sys.stderr = quiet  # type: ignore[assignment]
+    try:
+        return _run(a)
+    finally:
+        sys.stderr = real
+        quiet.close()
 
 
 def _run(a: Any) -> int:

@@ -84,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     def quiet(q: argparse.ArgumentParser) -> None:
         q.add_argument("--quiet", action="store_true",
-                       help="print nothing but errors (no progress, tables or notes)")
+                       help="one line or none: an error, or the first warning and how "
+                            "many more (no progress, tables or notes; plan: its result)")
 
     def strain(q: argparse.ArgumentParser, default: float | None) -> None:
         q.add_argument("--max-strain", type=_option("--max-strain"), default=default, metavar="S",

@@ -25,7 +25,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     if res.settings.synthetic:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
-    print(p.text())
+    print(p.summary() if a.quiet else p.text())
     if a.out:
         from ...io import write_csv_atomic
 
