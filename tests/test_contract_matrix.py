@@ -1,6 +1,6 @@
 """The contract matrix: every registered model × every fit mode × every consumer of FIT.json.
 
-Generated from the registries (``ligfit.models.REGISTRY``, ``ligfit.constants.FIT_MODES``):
+Generated from the registries (``ligfit.models.REGISTRY``, ``ligfit.core.constants.FIT_MODES``):
 a model or mode added later is in the matrix without editing this file.  Each cell fits the
 SYNTHETIC tiny study (tests/tiny_study.py) once (cached per module) and runs one consumer
 through the CLI in this process.  A cell either works — its output checked against what it
@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ligfit.constants import FIT_MODES
+from ligfit.core.constants import FIT_MODES
 from ligfit.models import REGISTRY
 
 from .conftest import run_cli
@@ -96,8 +96,10 @@ def _predict(fit: Path, tmp: Path, study: Path, history: Path) -> tuple[int, str
 
         rows = _rows(out)
         assert len(rows) == 21
+        from ligfit.predict.forecast import predict
+
         res = FitResult.from_json(fit)
-        pred = res.predict(float(RATE), n=21)
+        pred = predict(res, float(RATE), n=21)
         force = np.array([float(r["force_N"]) for r in rows])
         assert np.allclose(force, pred.force_N, rtol=1e-6, atol=1e-9)
     return code, out, err, check
@@ -183,8 +185,10 @@ def _from_json(fit: Path, tmp: Path, study: Path, history: Path) -> tuple[int, s
 def _report(fit: Path, tmp: Path, study: Path, history: Path) -> tuple[int, str, str, Any]:
     from ligfit.fitting import FitResult
 
+    from ligfit.report.text import fit_report
+
     res = FitResult.from_json(fit)
-    text = res.report()
+    text = fit_report(res)
 
     def check() -> None:
         assert res.model.name in text

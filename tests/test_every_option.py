@@ -534,7 +534,7 @@ def _bounded(rng: Any) -> bool:
 def test_every_numeric_setting_declares_a_finite_range():
     from dataclasses import fields
 
-    from ligfit.settings import SECTIONS, StatsSettings, ValidationSettings
+    from ligfit.core.settings import SECTIONS, StatsSettings, ValidationSettings
 
     missing = []
     for record in (*SECTIONS.values(), StatsSettings, ValidationSettings):
@@ -561,10 +561,10 @@ def _typed_actions(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
 
 def test_every_numeric_option_declares_a_finite_range_in_the_settings_layer():
     """An option is numeric when it has a type, or when its probe's value is a number; each
-    must take its converter (and range) from ligfit.settings.OPTIONS, or carry its numbers
+    must take its converter (and range) from ligfit.core.settings.OPTIONS, or carry its numbers
     in text that a ranged setting converts (NUMBERS_IN_TEXT)."""
-    from ligfit.settings import OPTIONS, field_range
-    from ligfit.settings import SECTIONS as RECORDS
+    from ligfit.core.settings import OPTIONS, field_range
+    from ligfit.core.settings import SECTIONS as RECORDS
 
     bad, used = [], set()
     for path, a in _typed_actions(build_parser()):
@@ -583,7 +583,7 @@ def test_every_numeric_option_declares_a_finite_range_in_the_settings_layer():
         if rng is None or opt not in OPTIONS or rng != OPTIONS[opt].range or not _bounded(rng):
             bad.append(f"{' '.join(path)} {opt}")
         used.add(opt)
-    assert not bad, f"numeric options without a range declared in ligfit.settings: {bad}"
+    assert not bad, f"numeric options without a range declared in ligfit.core.settings: {bad}"
     assert used == set(OPTIONS)  # no declared option left unused
 
 
@@ -621,7 +621,7 @@ def test_a_huge_number_is_refused_at_once_naming_its_range(tmp_path, where, argv
 
 
 def test_the_docs_list_every_range_as_the_settings_layer_declares_it():
-    from ligfit.settings import ranges_markdown
+    from ligfit.core.settings import ranges_markdown
 
     text = (ROOT / "src" / "ligfit" / "docs" / "file-formats.md").read_text(encoding="utf-8")
     assert ranges_markdown() in text

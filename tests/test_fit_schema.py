@@ -83,7 +83,7 @@ def test_the_writer_refuses_what_the_reader_would(qlv_fit: Path) -> None:
     bad = FitResult(**{**{f.name: getattr(res, f.name) for f in fields(FitResult)},
                        "parameters": {**res.parameters, "g1": FitParameter(
                            value=0.2, stderr=-1.0, ci95=[0.1, 0.3], unit="")}})
-    from ligfit.errors import FitError
+    from ligfit.core.errors import FitError
 
     with pytest.raises(FitError, match=r"parameters\.g1\.stderr must not be negative"):
         bad.to_json()

@@ -6,8 +6,8 @@ import argparse
 from typing import Any, NoReturn
 
 from .._version import __version__
-from ..constants import DEFAULT_MAX_STRAIN, MODEL_NAMES
-from ..settings import (
+from ..core.constants import DEFAULT_MAX_STRAIN, MODEL_NAMES
+from ..core.settings import (
     MAX_PREDICT_POINTS,
     OPTIONS,
     FitSettings,
@@ -34,7 +34,7 @@ from .common import (
 
 def _option(name: str) -> Any:
     """The argparse type of the numeric option ``name``: its text parsed and checked
-    against the range declared in :data:`ligfit.settings.OPTIONS` (the message names the
+    against the range declared in :data:`ligfit.core.settings.OPTIONS` (the message names the
     range); the converter carries ``.range`` (tests/test_every_option.py)."""
     def conv(text: str) -> Any:
         try:

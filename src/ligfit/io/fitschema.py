@@ -26,7 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from ..constants import MAX_AREA_MM2, MAX_LENGTH_MM
+from ..core.constants import MAX_AREA_MM2, MAX_LENGTH_MM
 
 #: the scales an asymptotic interval is built on (``parameters.<name>.scale``): ``linear``
 #: value ± t·SE, ``log`` for a positive parameter (value ×/÷ exp(t·SE/value)), ``logit``

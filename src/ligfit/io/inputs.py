@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..errors import LigfitError
+from ..core.errors import LigfitError
 from .manifest import read_manifest
 from .sheet import read_sheet
 

@@ -12,7 +12,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
     if a.out:
         check_out_file(a.out)
     from ...fitting import FitResult
-    from ...plan import plan
+    from ...predict.plan import plan
 
     res = FitResult.from_json(a.fit)
     if not a.quiet:  # a computation the user sizes: say its size first

@@ -22,8 +22,8 @@ Precedence, stated once (:func:`layered`): **built-in default < manifest < comma
 A command may declare its own built-in defaults (:data:`ANALYZE_FIT_DEFAULTS`); the manifest's
 keys replace them and the command-line options given (not ``None``) replace those.
 
-This module imports only the standard library, :mod:`ligfit.constants` and
-:mod:`ligfit.errors`, so the command line may use it before any numerical library loads.
+This module imports only the standard library, :mod:`ligfit.core.constants` and
+:mod:`ligfit.core.errors`, so the command line may use it before any numerical library loads.
 It is one concept (every setting, its default and its check), hence its length.
 """
 
@@ -824,7 +824,8 @@ class ReportSettings(_Section):
     SECTION: ClassVar[str] = "report"
 
     #: nominal strain rates (1/s) predicted beside the tested ones; None: the tested rates,
-    #: their midpoints and a decade above (:func:`ligfit.prediction.default_prediction_rates`)
+    #: their midpoints and a decade above
+    #: (:func:`ligfit.predict.prediction.default_prediction_rates`)
     prediction_rates_per_s: tuple[float, ...] | None = _opt(None, _optional(_rates))
     literature: str | None = _opt(None, _optional(_text), "extra literature rows (CSV)")
     figures: tuple[str, ...] = _opt(DEFAULT_FIGURE_FORMATS, _formats, "figure formats")
@@ -1011,7 +1012,7 @@ def option_value(option: str, text: str) -> Any:
 
 def setting_ranges() -> list[tuple[str, str, str, str]]:
     """(where, name, range, default) of every numeric manifest setting and command-line
-    option: the list of the docs and of the closing note (``python -m ligfit.settings``)."""
+    option: the list of the docs and of the closing note (``python -m ligfit.core.settings``)."""
     out: list[tuple[str, str, str, str]] = []
     records: list[type[_Section]] = [*SECTIONS.values(), ValidationSettings]
     for record in records:
