@@ -184,7 +184,6 @@ def _from_json(fit: Path, tmp: Path, study: Path, history: Path) -> tuple[int, s
 
 def _report(fit: Path, tmp: Path, study: Path, history: Path) -> tuple[int, str, str, Any]:
     from ligfit.fitting import FitResult
-
     from ligfit.report.text import fit_report
 
     res = FitResult.from_json(fit)

@@ -144,3 +144,47 @@ def test_ligfit_docs_schema_fit_prints_the_declaration() -> None:
     code, out, err = run_cli("docs", "--schema", "fit")
     assert code == 0, err
     assert json.loads(out) == _schema()
+
+
+# --- the overrides file: declared once (ligfit.io.sheet.OVERRIDE_FIELDS) ---------------------
+
+def test_the_review_page_writes_the_declared_override_columns(tmp_path: Path) -> None:
+    """The review page's download (JavaScript) takes its header from the declaration."""
+    from ligfit.io.sheet import OVERRIDE_COLUMNS, OVERRIDE_FIELDS
+
+    assert OVERRIDE_COLUMNS == tuple(f.name for f in OVERRIDE_FIELDS)
+    study = write_tiny_study(tmp_path, n=20)
+    code, _, err = run_cli("review", str(study), "--out", str(tmp_path / "rev"), "--quiet")
+    assert code == 0, err
+    html = (tmp_path / "rev" / "review.html").read_text()
+    m = re.search(r"const COLUMNS = (\[[^\]]*\]);", html)
+    assert m and tuple(json.loads(m.group(1))) == OVERRIDE_COLUMNS
+
+
+def _override_rows(text: str) -> list[dict[str, object]]:
+    import csv
+    import io
+
+    out = []
+    for r in csv.DictReader(io.StringIO(text)):
+        out.append({k: (float(v) if k.endswith("_mm") else v) for k, v in r.items() if v})
+    return out
+
+
+@pytest.mark.parametrize(("cell", "ok"), [("1.5", True), ("-2", True), ("20000", False),
+                                          ("-1e5", False)])
+def test_reader_and_schema_agree_on_an_override_cell(tmp_path: Path, cell: str, ok: bool
+                                                     ) -> None:
+    from ligfit.io.sheet import overrides_schema, read_overrides
+
+    text = f"specimen,zero_mm\nS1,{cell}\n"
+    p = tmp_path / "overrides.csv"
+    p.write_text(text)
+    validator = jsonschema.Draft202012Validator(overrides_schema())
+    assert all(validator.is_valid(r) for r in _override_rows(text)) == ok
+    if ok:
+        assert read_overrides(p)["S1"][1]["zero_mm"] == float(cell)
+    else:
+        with pytest.raises(ValueError, match=r"row 2, column zero_mm: zero_mm must be within "
+                                             r"\[-10000, 10000\]"):
+            read_overrides(p)

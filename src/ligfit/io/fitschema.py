@@ -13,7 +13,9 @@ The declaration is used three ways, so that a value ligfit writes is one it read
 * other tools: :func:`fit_json_schema` is a JSON Schema (draft 2020-12) of FIT.json built
   from the same tables, printed by ``ligfit docs --schema fit``.
 
-A :class:`Field` says what one key of a JSON object must be; the sections of FIT.json whose
+The overrides file declares its columns with the same :class:`Field`
+(:data:`ligfit.io.sheet.OVERRIDE_FIELDS`).  A :class:`Field` says what one key of a JSON
+object must be; the sections of FIT.json whose
 checks need more than one field at a time (a population's matrices of matching sizes, the
 model's parameter domains, ``settings.options``) keep their own checks in
 :mod:`.fitfile`, and the schema describes them as far as JSON Schema can.

@@ -17,8 +17,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..core.constants import MAX_LENGTH_MM
 from ..core.errors import InputFileError
 from . import guard
+from .fitschema import Field, check_value, object_schema
 
 REQUIRED = ("specimen", "file")
 #: May be left empty (or left out) where the export's metadata states them.
@@ -33,10 +35,34 @@ SHEET_RATE_UNITS = (("strain_rate_percent_per_min", "strain_rate_per_s", 1 / 600
                     ("crosshead_mm_per_min", "crosshead_mm_per_s", 1 / 60))
 #: values of the sheet's ``exclude`` column (case-insensitive) that mean "keep the specimen"
 KEEP_VALUES = frozenset({"", "no", "n", "false", "0", "keep"})
-#: columns of an overrides file (``ligfit review`` writes it; ligfit/docs/file-formats.md,
-#: "overrides.csv")
-OVERRIDE_COLUMNS = ("specimen", "linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm",
-                    "exclude")
+#: the columns of an overrides file, declared once (ligfit/docs/file-formats.md,
+#: "overrides.csv"): the review page writes these columns (``output/review.py`` passes them
+#: to its template), :func:`read_overrides` checks each cell against its declaration, and
+#: ``ligfit docs --schema overrides`` prints a JSON Schema of one row
+OVERRIDE_FIELDS: tuple[Field, ...] = (
+    Field("specimen", "text", "the specimen's id, as in the sheet", required=True),
+    Field("linear_start_mm", "number", "start of the linear region, from the load-bearing "
+          "zero (give both ends or neither)", unit="mm", low=-MAX_LENGTH_MM, high=MAX_LENGTH_MM),
+    Field("linear_end_mm", "number", "end of the linear region, from the load-bearing zero",
+          unit="mm", low=-MAX_LENGTH_MM, high=MAX_LENGTH_MM),
+    Field("zero_mm", "number", "the load-bearing zero on the export's own elongation axis",
+          unit="mm", low=-MAX_LENGTH_MM, high=MAX_LENGTH_MM),
+    Field("failure_mm", "number", "the failure point on the export's own elongation axis",
+          unit="mm", low=-MAX_LENGTH_MM, high=MAX_LENGTH_MM),
+    Field("exclude", "text", "'no' = include; any other text: the reason for excluding"),
+)
+#: columns of an overrides file (``ligfit review`` writes it), from :data:`OVERRIDE_FIELDS`
+OVERRIDE_COLUMNS = tuple(f.name for f in OVERRIDE_FIELDS)
+
+
+def overrides_schema() -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of one row of an overrides file, from
+    :data:`OVERRIDE_FIELDS` (an empty cell: no override, absent in the row)."""
+    row = object_schema(OVERRIDE_FIELDS, "one row of overrides.csv (a CSV file: header "
+                        + ",".join(OVERRIDE_COLUMNS) + "); an empty cell is no override")
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "$id": "https://ligfit.invalid/schema/overrides-row.json",
+            "title": "ligfit overrides.csv row", **row, "additionalProperties": False}
 
 
 def missing_group(value: object) -> bool:
@@ -224,9 +250,10 @@ def read_overrides(path: Path | str) -> dict[str, tuple[int, dict[str, Any]]]:
             raise InputFileError(p, f"specimen '{sid}' appears more than once",
                                  "keep one row per specimen", f"row {row}")
         vals: dict[str, Any] = {}
-        for col in ("linear_start_mm", "linear_end_mm", "zero_mm", "failure_mm"):
-            if r.get(col, "").strip() != "":
-                vals[col] = sheet_number(p, row, col, r[col], positive=False)
+        for f in OVERRIDE_FIELDS:
+            if f.kind == "number" and r.get(f.name, "").strip() != "":
+                vals[f.name] = v = sheet_number(p, row, f.name, r[f.name], positive=False)
+                check_value(f, v, f.name, _cell_failure(p, row, f.unit))
         if ("linear_start_mm" in vals) != ("linear_end_mm" in vals):
             raise InputFileError(p, "only one end of the linear region is given",
                                  "give both linear_start_mm and linear_end_mm", f"row {row}")
@@ -237,6 +264,14 @@ def read_overrides(path: Path | str) -> dict[str, tuple[int, dict[str, Any]]]:
             vals["exclude"] = exclusion_reason(r["exclude"])
         out[sid] = (row, vals)
     return out
+
+
+def _cell_failure(path: Path, row: int, unit: str) -> Any:
+    """``fail(where, problem)`` of :func:`~.fitschema.check_value` for a cell of ``row``."""
+    def fail(where: str, problem: str) -> InputFileError:
+        return InputFileError(path, f"{where} {problem} {unit}", f"correct {where} (in {unit})",
+                              f"row {row}, column {where}")
+    return fail
 
 
 def parse_exclude_option(text: str | None) -> dict[str, str]:

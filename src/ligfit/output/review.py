@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..io.sheet import OVERRIDE_COLUMNS
 from ..io.study import Specimen, Study
 from ..properties.table import CurveAnalysis, curve_notes
 from ..stats.groups import group_label
@@ -68,4 +69,5 @@ def render_review(study: Study, analyses: Sequence[CurveAnalysis]) -> str:
             for sp, a in zip(study.specimens, analyses, strict=True)]
     return environment().get_template("review.html.j2").render(
         title=study.name or Path(study.source).stem, source=study.source,
-        synthetic=study.synthetic, specimens=data, notes=list(study.notes))
+        synthetic=study.synthetic, specimens=data, notes=list(study.notes),
+        override_columns=list(OVERRIDE_COLUMNS))

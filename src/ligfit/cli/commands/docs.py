@@ -4,9 +4,23 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 #: the formats whose JSON Schema ``ligfit docs --schema`` prints
-SCHEMAS = ("fit",)
+SCHEMAS = ("fit", "overrides")
+
+
+def _schema(name: str) -> dict[str, Any]:
+    """The JSON Schema of a format ligfit writes and reads, from its declaration."""
+    if name == "overrides":
+        from ...io.sheet import overrides_schema
+
+        return overrides_schema()
+    from ...io.fitfile import FORMAT_VERSION
+    from ...io.fitschema import fit_json_schema
+    from ...models import REGISTRY
+
+    return fit_json_schema(sorted(REGISTRY), FORMAT_VERSION)
 
 
 def cmd_docs(a: argparse.Namespace) -> int:
@@ -15,12 +29,7 @@ def cmd_docs(a: argparse.Namespace) -> int:
     from ...docs import GUIDES, guide_path
 
     if getattr(a, "schema", None) is not None:
-        from ...io.fitfile import FORMAT_VERSION
-        from ...io.fitschema import fit_json_schema
-        from ...models import REGISTRY
-
-        print(json.dumps(fit_json_schema(sorted(REGISTRY), FORMAT_VERSION), indent=2,
-                         ensure_ascii=False))
+        print(json.dumps(_schema(a.schema), indent=2, ensure_ascii=False))
         return 0
     if a.name is None:
         for name, what in GUIDES.items():
