@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from ligfit.core.fields import Field
 from ligfit.fitting import FitParameter, FitResult
 from ligfit.fitting.uncertainty import interval_scale
 from ligfit.io.fitfile import FORMAT_VERSION, check_fit
@@ -25,7 +26,6 @@ from ligfit.io.fitschema import (
     PARAMETER_FIELDS,
     SCALES,
     SETTINGS_FIELDS,
-    Field,
     fit_json_schema,
 )
 from ligfit.models import REGISTRY
@@ -188,3 +188,28 @@ def test_reader_and_schema_agree_on_an_override_cell(tmp_path: Path, cell: str, 
         with pytest.raises(ValueError, match=r"row 2, column zero_mm: zero_mm must be within "
                                              r"\[-10000, 10000\]"):
             read_overrides(p)
+
+
+# --- ligfit-outputs.json: declared once (ligfit.output.folder.OUTPUTS_FIELDS) ----------------
+
+def test_outputs_record_written_read_and_schema_agree(tmp_path: Path) -> None:
+    from ligfit.output.folder import outputs_schema, read_manifest
+
+    study = write_tiny_study(tmp_path, n=20)
+    table = tmp_path / "props.csv"
+    assert run_cli("properties", str(study), "--out", str(table), "--quiet")[0] == 0
+    out = tmp_path / "st"
+    code, _, err = run_cli("stats", str(table), "--group-by", "strain_rate_per_s",
+                           "--no-figures", "--no-xlsx", "--out", str(out), "--quiet")
+    assert code == 0, err
+    rec = json.loads((out / "ligfit-outputs.json").read_text())
+    validator = jsonschema.Draft202012Validator(outputs_schema())
+    assert validator.is_valid(rec)
+    assert read_manifest(out)["files"] == rec["files"]
+    code, text, _ = run_cli("docs", "--schema", "outputs")
+    assert code == 0 and json.loads(text) == outputs_schema()
+    for bad in ({"time": 5}, {"command": "ligfit stats"}, {"settings": []},
+                {"ligfit_version": None}):
+        (out / "ligfit-outputs.json").write_text(json.dumps({**rec, **bad}))
+        assert read_manifest(out) == {}, bad
+        assert not validator.is_valid({**rec, **bad}), bad

@@ -197,8 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "installed paths)")
     dc.add_argument("--schema", default=None, choices=SCHEMAS, metavar="FORMAT",
                     help="print the JSON Schema of a file ligfit writes and reads instead: "
-                         "fit (FIT.json) or overrides (one row of overrides.csv), built from "
-                         "the declaration the reader checks")
+                         "fit (FIT.json), overrides (one row of overrides.csv) or outputs "
+                         "(ligfit-outputs.json), built from the declaration the reader checks")
     dc.set_defaults(func=cmd_docs)
 
     ins = parser("inspect", "what ligfit reads from one export (reader, encoding, channels, "

@@ -28,7 +28,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.core.parallel", "ligfit.pipeline", "ligfit.stats.repeated")},
     "ligfit.cli.commands.docs": {m: _CLI for m in (
         "ligfit.docs", "ligfit.io.fitfile", "ligfit.io.fitschema", "ligfit.io.sheet",
-        "ligfit.models")},
+        "ligfit.models", "ligfit.output.folder")},
     "ligfit.cli.commands.export": {m: _CLI for m in (
         "ligfit.export.opensim", "ligfit.fitting")},
     "ligfit.cli.commands.fit": {m: _CLI for m in (

@@ -37,21 +37,17 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import FitError, InputFileError, LigfitError, UnknownNameError
+from ..core.fields import check_fields, kind_text, short_text
 from ..core.settings import ORIGIN_MUST, FitSettings, Origin
 from ..models import get_model
 from . import guard
 from .fitschema import (
     CURVE_FIELDS,
     GOODNESS_FIELDS,
-    MAX_AREA_MM2,
-    MAX_LENGTH_MM,
     PARAMETER_FIELDS,
     RUN_FIELDS,
     SETTINGS_FIELDS,
     SPECIMEN_PARAMETER_FIELDS,
-    check_fields,
-    kind_text,
-    short_text,
 )
 from .write import atomic_write_text
 
@@ -483,5 +479,5 @@ def write_fit_json(d: Mapping[str, Any], path: Path | str) -> str:
     return text
 
 
-__all__ = ["FORMAT_VERSION", "MAX_AREA_MM2", "MAX_FIT_MB", "MAX_LENGTH_MM", "check_fit",
-           "fit_json_text", "parse_fit", "read_fit_json", "write_fit_json"]
+__all__ = ["FORMAT_VERSION", "MAX_FIT_MB", "check_fit", "fit_json_text", "parse_fit",
+           "read_fit_json", "write_fit_json"]

@@ -19,8 +19,8 @@ import pandas as pd
 
 from ..core.constants import MAX_LENGTH_MM
 from ..core.errors import InputFileError
+from ..core.fields import Field, check_value, object_schema
 from . import guard
-from .fitschema import Field, check_value, object_schema
 
 REQUIRED = ("specimen", "file")
 #: May be left empty (or left out) where the export's metadata states them.

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import LigfitError
+from ..core.fields import Field, check_fields, object_schema
 
 MANIFEST = "ligfit-outputs.json"
 
@@ -69,9 +70,49 @@ def check_out_file(out: str | Path | None) -> None:
         raise LigfitError(f"--out {out}: is a folder; give a file name")
 
 
+#: the fields of ``ligfit-outputs.json``, declared once: :func:`ligfit.output.write.write_set`
+#: writes them (and checks its record against them), :func:`read_manifest` checks them, and
+#: ``ligfit docs --schema outputs`` prints a JSON Schema of the file
+OUTPUTS_FIELDS: tuple[Field, ...] = (
+    Field("ligfit_version", "text", "the ligfit that wrote the set", required=True),
+    Field("command", "texts", "the command line of the run"),
+    Field("time", "text", "when the set was written (UTC, ISO 8601)"),
+    Field("files", "texts", "every file of the set, relative to the folder (this one last); "
+          "only these are replaced by the next run", required=True),
+    Field("settings", "mapping", "every settings record the run used, by manifest section"),
+)
+
+
+class _NotOurs(Exception):  # noqa: N818 (a signal inside read_manifest, never raised out)
+    pass
+
+
+def _not_ours(where: str, problem: str) -> Exception:
+    return _NotOurs(f"{where} {problem}")
+
+
+def check_outputs_record(m: Any) -> None:
+    """Raise :class:`ValueError` naming the field if ``m`` is not a ``ligfit-outputs.json``
+    record as declared (:data:`OUTPUTS_FIELDS`)."""
+    if not isinstance(m, dict):
+        raise ValueError(f"{MANIFEST} must be a JSON object")
+    try:
+        check_fields(m, OUTPUTS_FIELDS, "", _not_ours)
+    except _NotOurs as exc:
+        raise ValueError(f"{MANIFEST}: {exc}") from None
+
+
+def outputs_schema() -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of ``ligfit-outputs.json``, from :data:`OUTPUTS_FIELDS`."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "$id": "https://ligfit.invalid/schema/ligfit-outputs.json",
+            "title": f"ligfit {MANIFEST}",
+            **object_schema(OUTPUTS_FIELDS, "the list of an output set ligfit wrote")}
+
+
 def read_manifest(out_dir: str | Path) -> dict[str, Any]:
     """The ``ligfit-outputs.json`` of a folder, or ``{}`` when there is none (or it is not
-    one ligfit wrote: no ``ligfit_version``, no list of ``files``)."""
+    one ligfit wrote: its fields not as :data:`OUTPUTS_FIELDS` declares them)."""
     p = Path(out_dir) / MANIFEST
     try:
         if not p.is_file() or p.stat().st_size > 10_000_000:
@@ -80,6 +121,10 @@ def read_manifest(out_dir: str | Path) -> dict[str, Any]:
     except (OSError, ValueError):
         return {}
     if not (isinstance(m, dict) and "ligfit_version" in m and isinstance(m.get("files"), list)):
+        return {}
+    try:  # the declared fields; an older list with a stray entry keeps its good names
+        check_outputs_record({**m, "files": [f for f in m["files"] if isinstance(f, str)]})
+    except ValueError:
         return {}
     return {**m, "files": [f for f in m["files"] if isinstance(f, str) and safe_name(f)]}
 

@@ -48,7 +48,7 @@ from ..core.constants import DEFAULT_FIGURE_FORMATS
 from ..core.errors import LigfitError
 from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
-from .folder import MANIFEST, check_out_set, read_manifest, safe_name
+from .folder import MANIFEST, check_out_set, check_outputs_record, read_manifest, safe_name
 from .report import figure_free_context, render_report
 from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
@@ -340,6 +340,7 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
                 "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "files": [*names, MANIFEST],
                 **({"settings": dict(settings)} if settings is not None else {})}
+    check_outputs_record(manifest)  # what the reader checks (folder.OUTPUTS_FIELDS)
     if not target.exists():  # a new folder: staged beside it and renamed into place whole
         target.parent.mkdir(parents=True, exist_ok=True)
         stage, fd = _stage_dir(target.parent, f".{target.name}{STAGING}")

@@ -7,11 +7,15 @@ import json
 from typing import Any
 
 #: the formats whose JSON Schema ``ligfit docs --schema`` prints
-SCHEMAS = ("fit", "overrides")
+SCHEMAS = ("fit", "overrides", "outputs")
 
 
 def _schema(name: str) -> dict[str, Any]:
     """The JSON Schema of a format ligfit writes and reads, from its declaration."""
+    if name == "outputs":
+        from ...output.folder import outputs_schema
+
+        return outputs_schema()
     if name == "overrides":
         from ...io.sheet import overrides_schema
 
