@@ -108,3 +108,16 @@ def test_the_sheet_a_manifest_names_is_an_input(lab: dict[str, Path]) -> None:
     code, _, err = run_cli("properties", str(lab["manifest"]), "--out", str(lab["sheet"]))
     assert code == 2
     assert f"is the input file {lab['sheet']} (the sheet study.toml names)" in err
+
+
+def test_a_table_read_one_column_at_a_time_is_an_input(tmp_path: Path) -> None:
+    """``file = table.csv#COLUMN`` ([import] wide): the table itself is protected."""
+    table = tmp_path / "table.csv"
+    table.write_text("elongation_mm,S1,S2\n0,0,0\n1,5,6\n")
+    (tmp_path / "specimens.csv").write_text(
+        "specimen,file,strain_rate_per_s,length_mm,area_mm2,rupture_site\n"
+        "S1,table.csv#S1,0.01,30,50,MS\nS2,table.csv#S2,0.01,30,50,MS\n")
+    before = table.read_bytes()
+    code, _, err = run_cli("properties", str(tmp_path / "specimens.csv"), "--out", str(table))
+    assert code == 2 and f"is the input file {table} (a curve (row 2" in err, err
+    assert table.read_bytes() == before

@@ -59,6 +59,8 @@ def study_inputs(path: Path | str, _depth: int = 0) -> list[tuple[Path, str]]:
         if "file" in df.columns:
             for i, f in enumerate(df["file"]):
                 name = str(f).strip()
+                if name and not (sheet.parent / name).exists() and "#" in name:
+                    name = name.rsplit("#", 1)[0]  # table.csv#COLUMN: one column of a table
                 if name:
                     out.append((sheet.parent / name, f"a curve (row {i + 2} of {sheet.name})"))
     except (LigfitError, OSError, KeyError, TypeError, ValueError):
