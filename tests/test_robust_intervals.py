@@ -194,7 +194,7 @@ def test_logit_scale_written_by_a_bounded_parameter_is_read_back():
     raw["parameters"]["beta"]["scale"] = "logit"
     check_fit(raw)
     raw["parameters"]["beta"]["scale"] = "probit"
-    with pytest.raises(ligfit.LigfitError, match="'linear', 'log' or 'logit'"):
+    with pytest.raises(ligfit.LigfitError, match="one of 'linear', 'log', 'logit'; found 'probit'"):
         check_fit(raw)
 
 

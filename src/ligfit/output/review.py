@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..io.sheet import OVERRIDE_COLUMNS
 from ..io.specimen import Specimen
 from ..io.study import Study
 from ..properties.curve_analysis import CurveAnalysis
@@ -70,4 +71,5 @@ def render_review(study: Study, analyses: Sequence[CurveAnalysis]) -> str:
             for sp, a in zip(study.specimens, analyses, strict=True)]
     return environment().get_template("review.html.j2").render(
         title=study.name or Path(study.source).stem, source=study.source,
-        synthetic=study.synthetic, specimens=data, notes=list(study.notes))
+        synthetic=study.synthetic, specimens=data, notes=list(study.notes),
+        override_columns=list(OVERRIDE_COLUMNS))
