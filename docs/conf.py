@@ -37,12 +37,9 @@ extensions = [
     "myst_nb",  # Markdown pages (MyST) and the executed notebook tutorial
 ]
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb", ".rst": "restructuredtext"}
-exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints"]
+exclude_patterns = ["_build", "_generated", "jupyter_execute", "**.ipynb_checkpoints", "tools"]
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 3
-# the guides printed by `ligfit docs` use GitHub Markdown: a bare link to a repository file
-# that is not a page of the site is a plain link, not a cross-reference warning
-suppress_warnings = ["myst.xref_missing"]
 
 # the tutorial is executed at every build (a notebook that no longer runs fails the build);
 # LIGFIT_DOCS_EXECUTE=off skips it for a quick look at the prose

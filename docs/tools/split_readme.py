@@ -66,6 +66,9 @@ def split(readme: str) -> dict[str, list[str]]:
         for old, new in LINKS.items():
             target = new if "/" in current else new.replace("../", "")
             text = text.replace(f"]({old})", f"]({target})")
+        text = text.replace("[benchmarks/HISTORY.md](benchmarks/HISTORY.md)",
+                            "`benchmarks/HISTORY.md` (in the repository)")
+        text = text.replace("```csv\n", "```text\n")  # Pygments has no CSV lexer
         if current == "guide/prediction-validation.md" and PLANNING in text:
             head, _, tail = text.partition(PLANNING)
             plan, sep, rest = tail.partition("\n\n**")
