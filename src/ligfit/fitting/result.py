@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
+from ..core import display
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..io.fitschema import PARAMETER_FIELDS
 from ..models.base import Model, get_model
@@ -169,6 +170,41 @@ class FitResult:
 
     def values(self) -> dict[str, float]:
         return self.model.values()
+
+    # --- display -----------------------------------------------------------------
+    def __repr__(self) -> str:
+        """One line: model, each parameter with its 95 % interval, R², the warnings count."""
+        ps = ", ".join(f"{k} = {display.num(p.value)}" + (" (fixed)" if p.fixed else
+                                                   f" {display.interval(p.ci95)}")
+                       for k, p in self.parameters.items())
+        r2 = self.goodness.get("r2")
+        return (f"FitResult({self.model.name}: {ps}; R² {display.num(r2, 3)}"
+                f"{'' if self.success else '; NOT CONVERGED'}"
+                f", {len(self.warnings)} warning{'s' if len(self.warnings) != 1 else ''})")
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display (as lmfit's ``ModelResult``): parameters with their 95 %
+        intervals, goodness of fit, what the data determine, and the warnings."""
+        rows = [(k, display.num(p.value), p.unit, "fixed" if p.fixed else display.num(p.stderr),
+                 "fixed" if p.fixed else display.interval(p.ci95),
+                 "" if p.fixed else p.ci_method + (f"; at {p.at_bound} bound"
+                                                   if p.at_bound else ""))
+                for k, p in self.parameters.items()]
+        g = self.goodness
+        good = [("R²", display.num(g.get("r2"))), ("RMSE (N)", display.num(g.get("rmse_N"))),
+                ("NRMSE", display.num(g.get("nrmse"))), ("points", display.num(g.get("n"), 6)),
+                ("AIC", display.num(self.aic)), ("BIC", display.num(self.bic)),
+                ("curves", str(len(self.curves)))]
+        title = (f"Fit of {self.model.name}"
+                 + ("" if self.success else " (NOT CONVERGED: " + self.message + ")")
+                 + (", SYNTHETIC data" if self.settings.synthetic else ""))
+        return display.block(
+            "fit", title,
+            display.table(["parameter", "value", "unit", "std. error", "95 % interval", "method"],
+                    rows, [False, True, False, True, True, False]),
+            display.table([k for k, _ in good], [[v for _, v in good]], [True] * len(good)),
+            display.paragraph(str(self.identifiability.get("statement", ""))),
+            display.notes(self.warnings))
 
     # --- output ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

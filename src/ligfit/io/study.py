@@ -20,6 +20,7 @@ from typing import Any
 
 import pandas as pd
 
+from ..core import display
 from ..core.errors import InputFileError, LigfitError, shown
 from ..core.progress import terminal
 from ..core.settings import (
@@ -131,6 +132,19 @@ class Study:
                  + (f", site {s.rupture_site}" if s.rupture_site else "")
                  for s in self.specimens]
         return "\n".join([head, *lines])
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the study's line and one table row per specimen."""
+        rows = [(s.id, s.group, display.num(s.strain_rate_per_s), display.num(s.length_mm),
+                 display.num(s.area_mm2), len(s.curve.force_N), s.rupture_site or "")
+                for s in self.specimens]
+        head = (f"Study {self.name or self.source}: {len(self.specimens)} specimens, grouped "
+                f"by {self.group_column}" + (", SYNTHETIC" if self.synthetic else ""))
+        return display.block("study", head, display.table(
+            ["specimen", "group", "rate (1/s)", "L0 (mm)", "A (mm²)", "samples",
+             "rupture site"], rows, [False, False, True, True, True, True, False]),
+            display.notes([f"{i}: {why}" for i, why in self.failures], "specimens not read"),
+            display.notes(list(self.notes), "notes"))
 
     def __len__(self) -> int:
         return len(self.specimens)

@@ -14,6 +14,7 @@ from typing import Protocol as TypingProtocol
 import numpy as np
 import pandas as pd
 
+from ..core import display
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.derivative import savgol_derivative
 from ..core.errors import LigfitError
@@ -193,6 +194,38 @@ class Simulation:
     force_N: np.ndarray
     protocol: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        """One line: protocol, model, points, peak force, extrapolated or not."""
+        peak = float(np.max(self.force_N)) if len(self.force_N) else float("nan")
+        top = float(np.max(self.elongation_mm)) if len(self.elongation_mm) else None
+        ext = " EXTRAPOLATED" if self.meta.get("extrapolated") else ""
+        return (f"Simulation({self.meta.get('model', '')}, {self.protocol}: "
+                f"{len(self.force_N)} points to {display.num(top)} mm, "
+                f"peak {display.num(peak)} N{ext})")
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the loading, the geometry, the parameters it used, the peak
+        force, whether it extrapolates, and its notes."""
+        m = self.meta
+        peak = float(np.max(self.force_N)) if len(self.force_N) else float("nan")
+        rate = self.log_strain_rate_per_s[self.log_strain_rate_per_s > 0]
+        facts = [("protocol", self.protocol), ("points", str(len(self.force_N))),
+                 ("max elongation (mm)", display.num(self.elongation_mm.max()
+                                               if len(self.elongation_mm) else None)),
+                 ("peak force (N)", display.num(peak)),
+                 ("max log-strain rate (1/s)", display.num(rate.max() if len(rate) else None)),
+                 ("A (mm²)", display.num(m.get("area_mm2"))),
+                 ("L0 (mm)", display.num(m.get("length_mm"))),
+                 ("extrapolated", str(bool(m.get("extrapolated", False))))]
+        params = m.get("parameters") or {}
+        return display.block(
+            "prediction", f"Prediction of {m.get('model', 'a model')}",
+            display.table([k for k, _ in facts], [[v for _, v in facts]],
+                    [False] + [True] * 6 + [False]),
+            display.table(list(params), [[display.num(v) for v in params.values()]],
+                    [True] * len(params)) if params else "",
+            display.notes(list(m.get("warnings") or []), "notes"))
 
     def to_frame(self) -> pd.DataFrame:
         return pd.DataFrame({"time_s": self.time_s, "elongation_mm": self.elongation_mm,

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from ..core import display
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import ExtrapolationWarning, FitError
 from ..core.settings import VALIDATION_STRAINS
@@ -71,6 +72,30 @@ class ValidationResult:
     predicted: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
     history: pd.DataFrame = field(repr=False, default_factory=pd.DataFrame)
     warnings: list[str] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        """One line: curves, rates, the worst mean NRMSE, the start of the verdict."""
+        worst = self.per_rate["nrmse_mean"].max() if len(self.per_rate) else float("nan")
+        k = len(self.per_rate)
+        return (f"ValidationResult({len(self.table)} curves at {k} rate{'s' if k != 1 else ''}, "
+                f"worst mean NRMSE {display.num(worst, 3)}: {self.verdict[:80]}"
+                f"{'…' if len(self.verdict) > 80 else ''})")
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the verdict, one row per rate, the notes."""
+        cols = [("strain_rate_per_s", "rate (1/s)"), ("n_curves", "curves"),
+                ("r2_mean", "mean R²"), ("nrmse_mean", "mean NRMSE"),
+                ("nrmse_max", "max NRMSE"), ("bias_fraction", "bias"),
+                ("bias_fraction_se", "bias SE"), ("extrapolated", "extrapolated")]
+        cols = [(c, h) for c, h in cols if c in self.per_rate.columns]
+        rows = [[display.num(r[c]) if c != "extrapolated" else str(bool(r[c])) for c, _ in cols]
+                for _, r in self.per_rate.iterrows()]
+        return display.block(
+            "validation", f"Validation on {len(self.table)} independent curves "
+                          f"(cut-off strain {display.num(self.max_strain)})",
+            display.paragraph(self.verdict),
+            display.table([h for _, h in cols], rows, [c != "extrapolated" for c, _ in cols]),
+            display.notes(self.warnings, "notes"))
 
     def to_dict(self) -> dict[str, Any]:
         def rows(df: pd.DataFrame) -> list[dict[str, Any]]:
