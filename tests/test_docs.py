@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import importlib
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -76,10 +77,12 @@ def test_settings_page_is_the_settings_layer(site):
     from ligfit.core.settings import setting_ranges
 
     page = (site / "reference" / "settings.html").read_text()
+    text = " ".join(html.unescape(re.sub(r"<[^>]+>", " ", page)).replace("’", "'").split())
     rows = setting_ranges()
     assert len(rows) > 20
-    for _where, name, _range, _doc in rows:
-        assert html.escape(name, quote=False) in page, name
+    for _where, name, rng, _doc in rows:  # each setting and its range, as the layer says
+        assert " ".join(name.split()) in text, name
+        assert " ".join(re.sub(r"[`*]", "", rng).split())[:40] in text, (name, rng)
 
 
 @pytest.mark.slow
