@@ -15,11 +15,14 @@ STAGES = ("core", "models", "io", "properties", "stats", "fitting", "predict", "
           "export", "datasets", "pipeline", "output", "docs", "cli")
 #: modules outside every stage: the package's front door, its version and ``python -m ligfit``
 TOP = ("ligfit", "ligfit.__main__", "ligfit._version")
-#: the longest chain of top-level imports, measured when the stages were made: 21 modules, from
+#: the longest chain of top-level imports: 21 modules when the stages were made (from
 #: ``ligfit.pipeline`` through ``ligfit.fitting`` and ``ligfit.io.study`` down to
-#: ``ligfit.core.errors`` (the command line imports its commands' stages lazily); it may
+#: ``ligfit.core.errors``); 14 since imports used only in annotations sit under
+#: ``if TYPE_CHECKING`` and no module imports a package ``__init__`` of its own stage for one
+#: name (now ``ligfit.pipeline`` -> ``ligfit.fitting`` -> ... -> ``ligfit.io.readers`` -> ...
+#: -> ``ligfit.core.errors``; the command line imports its commands' stages lazily); it may
 #: shrink, never grow
-LONGEST_CHAIN = 21
+LONGEST_CHAIN = 14
 
 
 def _name(path: Path) -> str:

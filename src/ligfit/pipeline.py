@@ -14,28 +14,16 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from .core.constants import COMPARED_MODELS
 from .core.errors import InputFileError, LigfitError
 from .core.parallel import Helper, shareable
-from .core.settings import (
-    ANALYZE_FIT_DEFAULTS,
-    FitSettings,
-    ReportSettings,
-    RunSettings,
-    layered,
-)
+from .core.settings import ANALYZE_FIT_DEFAULTS, RunSettings, layered
 from .datasets.literature import load_literature
-from .fitting import (
-    FitResult,
-    average_curves,
-    fit_study,
-    leave_one_rate_out,
-    loro_verdict,
-)
+from .fitting import average_curves, fit_study, leave_one_rate_out, loro_verdict
 from .fitting.validation import comparison_rows, comparison_table, distinct_rates
 from .io.study import SpecimenProblemError, Study, load_study
 from .models import get_model
@@ -59,6 +47,10 @@ from .stats.groups import (
     rupture_sites,
 )
 from .stats.repeated import ramp_table, repeats_message, study_repeated
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .core.settings import FitSettings, ReportSettings
+    from .fitting import FitResult
 
 #: no longer the default (issue 28): the study's rates, their midpoints and a decade above
 #: (:func:`ligfit.predict.prediction.default_prediction_rates`); kept for callers that import it

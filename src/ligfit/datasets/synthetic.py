@@ -15,12 +15,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from ..models.base import Model
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
 
 SYNTHETIC = "SYNTHETIC"
 

@@ -14,7 +14,7 @@ import math
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -22,14 +22,17 @@ from scipy.optimize import least_squares
 from ..core.constants import DEFAULT_BOOTSTRAP, MIN_BOOTSTRAP
 from ..core.errors import FitError
 from ..core.threads import single_blas_thread
-from ..models.base import Model
 from .conditions import BootstrapRecord
-from .curves import FitCurve, average_fit_curves, cell_of
+from .curves import average_fit_curves, cell_of
 from .design import at_bound, design_of
 from .problem import _Problem, _weights
-from .result import FitResult
 from .robust import robust_covariance
 from .uncertainty import MAX_SLACK_FRACTION
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from .curves import FitCurve
+    from .result import FitResult
 
 
 @dataclass(frozen=True)

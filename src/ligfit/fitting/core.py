@@ -19,23 +19,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from ..core.constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
 from ..core.errors import FitError
-from ..core.settings import FitSettings
 from ..core.threads import single_blas_thread
 from ..io.study import Study
-from ..models.base import Model, get_model
-from ..properties.curve_analysis import CurveAnalysis
+from ..models.base import get_model
 from ..properties.table import geometry_outliers
 from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC
-from .curves import FitCurve
 from .influence import (
     ROBUST_METHOD,
     influence_rows,
@@ -45,11 +42,10 @@ from .influence import (
     robust_refit,
 )
 from .population import fit_population
-from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
-from .problem import _Problem, goodness_of_fit
+from .prepare import fit_options, prepare_fit, starting_points
+from .problem import goodness_of_fit
 from .result import FitParameter, FitResult
 from .summary import (
-    Estimate,
     conditions,
     correlation,
     curve_rows,
@@ -62,6 +58,15 @@ from .summary import (
     specimens_per_rate,
 )
 from .uncertainty import _projected_sub_fit, profile_intervals
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..core.settings import FitSettings
+    from ..models.base import Model
+    from ..properties.curve_analysis import CurveAnalysis
+    from .curves import FitCurve
+    from .prepare import FitOptions, PreparedFit
+    from .problem import _Problem
+    from .summary import Estimate
 
 INTERVAL_METHODS = ("asymptotic", "profile")
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -31,10 +31,12 @@ from ..core.errors import FitError
 from ..core.noise import noise_sd
 from ..core.settings import Origin
 from ..io.segments import protocol_of, specimen_ramps
-from ..io.study import Study
 from ..models.loading import smooth_derivative
-from ..properties.curve_analysis import CurveAnalysis
 from ..properties.linear_region import smoothed
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..io.study import Study
+    from ..properties.curve_analysis import CurveAnalysis
 
 
 @dataclass(frozen=True)

@@ -24,11 +24,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .curves import FitCurve, cell_of
+from .curves import cell_of
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .curves import FitCurve
 
 #: rates (or crosshead speeds) within this factor of the lowest of a group are one rate
 RATE_MERGE_FACTOR = 1.10

@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.formats import format_relative
-from ..models.base import Model
-from .design import Design
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from .design import Design
 
 #: a direction (or combination) with relative standard error below this is "determined"
 DETERMINED_RELATIVE_SE = 0.10

@@ -27,14 +27,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from .prepare import PreparedFit
 from .problem import _Problem, _weights, goodness_of_fit
 from .uncertainty import _projected_sub_fit
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .prepare import PreparedFit
 
 #: the others' R² rising by more than this when a specimen is left out makes it influential
 R2_LIFT = 0.1

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -37,13 +37,17 @@ from scipy.optimize import least_squares
 from ..core.errors import FitError
 from ..core.formats import interval_text, number_text
 from ..core.threads import single_blas_thread
-from ..models.base import REGISTRY, Parameter, get_model
+from ..models.base import REGISTRY, get_model
 from ..stats.distributions import chi2_ppf, t_ppf
-from .curves import FitCurve
 from .design import at_bound, design_of
-from .population_problem import PopulationProblem, population_problem
+from .population_problem import population_problem
 from .problem import goodness_of_fit
-from .record import FitRecord
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Parameter
+    from .curves import FitCurve
+    from .population_problem import PopulationProblem
+    from .record import FitRecord
 
 
 def check_population_model(name: str) -> None:

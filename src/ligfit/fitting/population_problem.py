@@ -15,13 +15,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import FitError, LigfitError
-from ..models.base import Model
-from .curves import FitCurve
 from .problem import _weights
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from .curves import FitCurve
 
 
 def _gradient(m: Model, c: FitCurve) -> dict[str, np.ndarray]:

@@ -10,19 +10,17 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.constants import MAX_STRAIN_LIMIT
 from ..core.errors import FitError
 from ..io.study import Study
-from ..models.base import Model, get_model
-from ..properties.curve_analysis import CurveAnalysis
+from ..models.base import get_model
 from ..stats.distributions import latin_hypercube
 from .bootstrap import resampling_cells
 from .curves import (
-    FitCurve,
     average_fit_curves,
     parse_origin,
     prepare_curves,
@@ -32,6 +30,11 @@ from .curves import (
 from .problem import _Problem, _weights, weight_key_check
 from .starts import start_values
 from .uncertainty import MAX_SLACK_FRACTION
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from ..properties.curve_analysis import CurveAnalysis
+    from .curves import FitCurve
 
 
 @dataclass(frozen=True)

@@ -13,13 +13,15 @@ slack columns of the Jacobian are analytic for memoryless models:
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.errors import FitError, LigfitError
-from ..models.base import Model
-from .curves import FitCurve
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from .curves import FitCurve
 
 
 def check_histories(model: str, curves: Sequence[FitCurve]) -> None:

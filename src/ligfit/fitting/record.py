@@ -8,10 +8,11 @@ graph has no circle.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-from ..models.base import Model
-from .conditions import FitConditions
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from .conditions import FitConditions
 
 
 class FitRecord(Protocol):

@@ -11,14 +11,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._version import __version__
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
 from ..io.fitschema import PARAMETER_FIELDS
-from ..models.base import Model, get_model
+from ..models.base import get_model
 from .conditions import FitConditions
-from .curves import FitCurve
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from .curves import FitCurve
 
 #: a prediction beyond the fitted rate range by more than this factor is an extrapolation
 #: (:data:`ligfit.predict.prediction.RATE_FACTOR`, the one rule)

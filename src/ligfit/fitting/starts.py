@@ -17,12 +17,14 @@ start (and the Latin-hypercube starts around it), and keeps the best optimum.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..properties.protocols import relaxation_properties
-from .curves import FitCurve
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .curves import FitCurve
 
 
 def _elastic_start(curves: Sequence[FitCurve], relax: Mapping[str, float]

@@ -11,32 +11,35 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.settings import Origin
-from ..models.base import Model, Parameter
 from ..stats.distributions import t_ppf
 from .conditions import FitConditions
-from .curves import FitCurve, parse_origin
+from .curves import parse_origin
 from .design import at_bound, design_of
 from .identifiability import identifiability
-from .prepare import FitOptions, PreparedFit
-from .problem import _Problem, goodness_of_fit
+from .problem import goodness_of_fit
 from .result import FitParameter
 from .robust import (
     CORRELATED_LAG1,
     MIN_EXTRA_CLUSTERS,
     SCATTER_VARIANCE_RATIO,
-    ClusterCovariance,
-    ResidualDiagnostics,
     calibration_note,
     cluster_ids,
     residual_diagnostics,
     robust_covariance,
 )
 from .uncertainty import MAX_SLACK_FRACTION, covariance, domain_interval, interval_scale
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model, Parameter
+    from .curves import FitCurve
+    from .prepare import FitOptions, PreparedFit
+    from .problem import _Problem
+    from .robust import ClusterCovariance, ResidualDiagnostics
 
 
 @dataclass(frozen=True)

@@ -21,18 +21,20 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from ..core.errors import LigfitError
 from ..io.fitschema import SCALES
-from ..models.base import Model, Parameter
 from ..stats.distributions import t_ppf
-from .curves import FitCurve
 from .design import AT_BOUND_RELATIVE
 from .problem import _Problem
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model, Parameter
+    from .curves import FitCurve
 
 CORRELATION_WARN = 0.95
 #: an asymptotic log-scale interval wider than ×/÷ this factor is reported open (undetermined)

@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from ..core.constants import DEFAULT_MAX_STRAIN
-from ..io.study import Study
 from ..models.base import REGISTRY
-from ..properties.curve_analysis import CurveAnalysis
 from .core import fit
-from .curves import FitCurve, paper_curves, prepare_curves
+from .curves import paper_curves, prepare_curves
 from .design import MIN_CURVES_PER_RATE, MIN_CURVES_TOTAL, design_of
 from .problem import goodness_of_fit
 from .result import FitResult
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..io.study import Study
+    from ..properties.curve_analysis import CurveAnalysis
+    from .curves import FitCurve
 
 #: a held-out rate whose NRMSE (RMSE / force range) exceeds this is "not predicted"
 LORO_NRMSE_FAIL = 0.10

@@ -14,10 +14,13 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..core.errors import InputFileError
 from . import units as U  # noqa: N812
-from .text import Table
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .text import Table
 
 # Channel names, normalised (NFKC, case-folded, unit removed).  Order = preference.
 CHANNELS: dict[str, tuple[str, ...]] = {

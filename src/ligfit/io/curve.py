@@ -11,12 +11,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import InputFileError, LigfitError
-from .protocol import Protocol, detect_protocol
-from .raw import RawCurve
+from .protocol import detect_protocol
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .protocol import Protocol
+    from .raw import RawCurve
 
 MIN_POINTS = 10
 

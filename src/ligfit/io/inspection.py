@@ -6,21 +6,25 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from ..core.errors import LigfitError
-from .channels import ChannelInfo
-from .curve import Curve, apply_sign, curve_from_raw, sign_decisions
+from .curve import apply_sign, curve_from_raw, sign_decisions
 from .layouts import READERS
 from .manifest import read_manifest
 from .protocol import Protocol, detect_protocol
-from .raw import RawCurve
 from .readers import read_curve
-from .segments import Ramp, split_ramps
+from .segments import split_ramps
 from .write import write_csv_atomic
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .channels import ChannelInfo
+    from .curve import Curve
+    from .raw import RawCurve
+    from .segments import Ramp
 
 _DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'",
                 " ": "spaces"}

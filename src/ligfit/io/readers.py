@@ -27,6 +27,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,11 +46,15 @@ from .channels import (
     split_name_unit,
 )
 from .decoding import decode_detected, mojibake_hint
-from .layouts import READERS, Reader, detect_reader_why, get_reader
+from .layouts import READERS, detect_reader_why, get_reader
 from .raw import RawCurve, finite_range
 from .tdms import TDMS_MAGIC, read_tdms_table
-from .text import Table, find_table
+from .text import find_table
 from .xlsx import worksheet_rows
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .layouts import Reader
+    from .text import Table
 
 __all__ = ["read_curve"]
 

@@ -13,14 +13,12 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.errors import InputFileError
-from ..core.settings import ImportSettings
 from .curve import Curve, curve_from_raw
-from .raw import RawCurve
 from .readers import read_curve
 from .sheet import (
     KNOWN_COLUMNS,
@@ -30,6 +28,10 @@ from .sheet import (
     missing_group,
     sheet_number,
 )
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..core.settings import ImportSettings
+    from .raw import RawCurve
 
 AGREEMENT = 0.01  # sheet and export values further apart than this (relative) are flagged
 #: the sheet's ``protocol`` values (case-insensitive; empty: detected from the record)

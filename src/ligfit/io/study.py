@@ -16,7 +16,7 @@ import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -41,13 +41,10 @@ from .sheet import (
     refuse_duplicate_ids,
     sheet_number,
 )
-from .specimen import (
-    RowFlags,
-    Specimen,
-    resolve_geometry,
-    specimen_from_row,
-    unreadable,
-)
+from .specimen import RowFlags, resolve_geometry, specimen_from_row, unreadable
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .specimen import Specimen
 
 __all__ = ["SpecimenProblemError", "Study", "load_study"]
 

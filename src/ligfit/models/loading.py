@@ -8,7 +8,7 @@ model.  Rates are always the logarithmic strain rate dε/dt = (dΔL/dt)/(L0 + Δ
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from typing import Protocol as TypingProtocol
 
 import numpy as np
@@ -17,7 +17,9 @@ import pandas as pd
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.derivative import savgol_derivative
 from ..core.errors import LigfitError
-from .base import Model
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .base import Model
 
 
 class LoadingProtocol(TypingProtocol):

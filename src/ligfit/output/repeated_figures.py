@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from .figures import _ax, mark_synthetic, plain_log_x, save
+from .figures.render import save
+from .figures.style import _ax, mark_synthetic, plain_log_x
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes

@@ -16,17 +16,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..io.sheet import OVERRIDE_COLUMNS
-from ..io.specimen import Specimen
-from ..io.study import Study
-from ..properties.curve_analysis import CurveAnalysis
 from ..properties.table import curve_notes
 from ..stats.groups import group_label
 from .report import environment
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..io.specimen import Specimen
+    from ..io.study import Study
+    from ..properties.curve_analysis import CurveAnalysis
 
 #: points of each drawn curve (the detected points are kept exactly)
 MAX_POINTS = 400

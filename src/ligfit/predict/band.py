@@ -12,16 +12,18 @@ the band should not be read as a spread of specimens.
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import BandWarning, ExtrapolationWarning, FitError, LigfitError
-from ..fitting.record import FitRecord
 from ..models.loading import simulate
 from .extrapolation import extrapolation_notes
 from .forecast import loading
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..fitting.record import FitRecord
 
 
 def population_band(result: FitRecord, fraction: float = 0.9,

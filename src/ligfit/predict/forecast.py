@@ -7,16 +7,19 @@
 from __future__ import annotations
 
 import warnings as _warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import ExtrapolationWarning, LigfitError
 from ..core.noise import significant_drop
-from ..fitting.record import FitRecord
-from ..models.loading import ConstantCrosshead, Simulation, simulate
+from ..models.loading import ConstantCrosshead, simulate
 from .extrapolation import extrapolation
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..fitting.record import FitRecord
+    from ..models.loading import Simulation
 
 
 def loading(result: FitRecord, strain_rate_per_s: float | None, max_strain: float, *,

@@ -22,8 +22,8 @@ import pandas as pd
 
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import BandWarning
-from ..io import read_curve
 from ..io.curve import history_from_raw
+from ..io.readers import read_curve
 from ..models.loading import Measured
 from ..properties.table import geometry_off
 from .band import population_band

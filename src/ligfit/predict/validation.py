@@ -38,12 +38,16 @@ import pandas as pd
 from ..core.constants import DEFAULT_MAX_STRAIN
 from ..core.errors import ExtrapolationWarning, FitError
 from ..core.settings import VALIDATION_STRAINS
-from ..fitting.curves import FitCurve, prepare_curves
-from ..fitting.design import MIN_CURVES_PER_RATE, Design, design_of
+from ..fitting.curves import prepare_curves
+from ..fitting.design import MIN_CURVES_PER_RATE, design_of
 from ..fitting.problem import goodness_of_fit
-from ..fitting.record import FitRecord
 from .extrapolation import RATE_FACTOR, extrapolation
 from .forecast import predict
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..fitting.curves import FitCurve
+    from ..fitting.design import Design
+    from ..fitting.record import FitRecord
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.study import Study

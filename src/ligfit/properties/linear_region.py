@@ -6,12 +6,15 @@ window or a manual range, and the yield by the tolerance or the offset method.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import AnalysisError
 from ..core.noise import noise_sd
-from ..core.settings import AnalysisSettings
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..core.settings import AnalysisSettings
 
 
 def _ols(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:

@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import AnalysisError
 from ..core.noise import noise_sd
-from ..core.settings import AnalysisSettings
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..core.settings import AnalysisSettings
 
 
 class NoFailureDropWarning(UserWarning):

@@ -13,7 +13,7 @@ import os
 import warnings
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -29,11 +29,14 @@ from ..io.segments import (
     record_protocol,
     specimen_ramps,
 )
-from ..io.specimen import Specimen
-from ..io.study import Study
-from .curve_analysis import CurveAnalysis, analyze_curve
+from .curve_analysis import analyze_curve
 from .points import ForceSpikeWarning, NoFailureDropWarning
 from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..io.specimen import Specimen
+    from ..io.study import Study
+    from .curve_analysis import CurveAnalysis
 
 #: Properties of the failure point: not reported for relaxation or cyclic records.
 FAILURE_COLUMNS = ("failure_force_N", "failure_elongation_mm", "energy_to_failure_Nmm",

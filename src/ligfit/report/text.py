@@ -5,11 +5,13 @@ determined combinations, correlations, warnings and per-curve goodness.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..core.formats import format_relative, interval_text, number_text
 from ..fitting.population import per_specimen_table, population_report
-from ..fitting.record import FitRecord
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..fitting.record import FitRecord
 
 
 def _fmt_ci(ci: list[float | None] | None) -> str:
