@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 
 from ..core.constants import DEFAULT_MAX_STRAIN, MIN_BOOTSTRAP
 from ..core.errors import FitError
+from ..core.settings import FitSettings
 from ..core.threads import single_blas_thread
 from ..io.study import Study
 from ..models.base import get_model
@@ -60,7 +61,6 @@ from .summary import (
 from .uncertainty import _projected_sub_fit, profile_intervals
 
 if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
-    from ..core.settings import FitSettings
     from ..models.base import Model
     from ..properties.curve_analysis import CurveAnalysis
     from .curves import FitCurve
@@ -86,7 +86,8 @@ def check_settings(n_starts: Any = 1, bootstrap: Any = 0, intervals: str = "asym
         raise FitError(f"intervals must be 'asymptotic' or 'profile'; found '{intervals}'")
 
 
-def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-slaughter", *,
+def fit(data: Study | Sequence[FitCurve],
+        model: str | type[Model] | FitSettings = "devita-slaughter", *,
         max_strain: float = DEFAULT_MAX_STRAIN, mode: str = "specimen", rate: str = "auto",
         origin: str = "recorded", fixed: Mapping[str, float] | None = None,
         initial: Mapping[str, float] | None = None,
@@ -103,8 +104,11 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     data : Study or list of FitCurve
         A study (its curves are prepared with :func:`~ligfit.fitting.prepare_curves`) or
         curves already prepared.
-    model : str or Model class
-        Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``).
+    model : str, Model class or FitSettings
+        Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``);
+        or every option at once as one :class:`~ligfit.core.settings.FitSettings`
+        (``fit(study, FitSettings(model="qlv", max_strain=0.2))``, what ``ligfit fit``
+        runs: :func:`fit_study`), when none of the keyword arguments it carries may be given.
     max_strain : float
         Engineering-strain cut-off ΔL/L0 from the origin (default
         :data:`~ligfit.core.constants.DEFAULT_MAX_STRAIN`, as the reference study).
@@ -149,6 +153,23 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         the specimen-reweighted one (``robust``; see :mod:`ligfit.fitting.influence`).
         Off for the refits of validations and comparisons.
     """
+    if isinstance(model, FitSettings):
+        given = [k for k, v, d in (
+            ("max_strain", max_strain, DEFAULT_MAX_STRAIN), ("mode", mode, "specimen"),
+            ("rate", rate, "auto"), ("origin", origin, "recorded"), ("fixed", fixed, None),
+            ("initial", initial, None), ("bounds", bounds, None), ("weights", weights, "curve"),
+            ("n_starts", n_starts, 1), ("bootstrap", bootstrap, 0), ("seed", seed, 0),
+            ("paper_length_mm", paper_length_mm, None), ("intervals", intervals, "asymptotic"),
+            ("population", population, False), ("per_specimen", per_specimen, False),
+            ("influence", influence, True))
+            if v != d]
+        if given:
+            raise TypeError(f"fit(data, FitSettings(...)) takes every option from the settings; "
+                            f"found {', '.join(given)} given as well: put "
+                            f"{'it' if len(given) == 1 else 'them'} in the FitSettings "
+                            "(settings.replace(...))")
+        return fit_study(data, model, analyses=analyses, workers=workers,
+                         max_points_per_curve=max_points_per_curve, max_nfev=max_nfev)
     check_settings(n_starts, bootstrap, intervals)
     opts = fit_options(model, max_strain=max_strain, mode=mode, rate=rate, origin=origin,
                        fixed=fixed, initial=initial, bounds=bounds, weights=weights,
