@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -29,13 +29,11 @@ from ..core.errors import FitError
 from ..core.settings import FitSettings
 from ..core.threads import single_blas_thread
 from ..io.study import Study
-from ..models.base import Model, get_model
-from ..properties.curve_analysis import CurveAnalysis
+from ..models.base import get_model
 from ..properties.table import geometry_outliers
 from .bootstrap import Resampling
 from .bootstrap import bootstrap as _bootstrap
 from .conditions import SYNTHETIC
-from .curves import FitCurve
 from .influence import (
     ROBUST_METHOD,
     influence_rows,
@@ -45,11 +43,10 @@ from .influence import (
     robust_refit,
 )
 from .population import fit_population
-from .prepare import FitOptions, PreparedFit, fit_options, prepare_fit, starting_points
-from .problem import _Problem, goodness_of_fit
+from .prepare import fit_options, prepare_fit, starting_points
+from .problem import goodness_of_fit
 from .result import FitParameter, FitResult
 from .summary import (
-    Estimate,
     conditions,
     correlation,
     curve_rows,
@@ -62,6 +59,14 @@ from .summary import (
     specimens_per_rate,
 )
 from .uncertainty import _projected_sub_fit, profile_intervals
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..models.base import Model
+    from ..properties.curve_analysis import CurveAnalysis
+    from .curves import FitCurve
+    from .prepare import FitOptions, PreparedFit
+    from .problem import _Problem
+    from .summary import Estimate
 
 INTERVAL_METHODS = ("asymptotic", "profile")
 
@@ -81,7 +86,8 @@ def check_settings(n_starts: Any = 1, bootstrap: Any = 0, intervals: str = "asym
         raise FitError(f"intervals must be 'asymptotic' or 'profile'; found '{intervals}'")
 
 
-def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-slaughter", *,
+def fit(data: Study | Sequence[FitCurve],
+        model: str | type[Model] | FitSettings = "devita-slaughter", *,
         max_strain: float = DEFAULT_MAX_STRAIN, mode: str = "specimen", rate: str = "auto",
         origin: str = "recorded", fixed: Mapping[str, float] | None = None,
         initial: Mapping[str, float] | None = None,
@@ -98,8 +104,11 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
     data : Study or list of FitCurve
         A study (its curves are prepared with :func:`~ligfit.fitting.prepare_curves`) or
         curves already prepared.
-    model : str or Model class
-        Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``).
+    model : str, Model class or FitSettings
+        Registered name (``devita-slaughter``, ``qlv``, ``blankevoort``, ``exponential``);
+        or every option at once as one :class:`~ligfit.core.settings.FitSettings`
+        (``fit(study, FitSettings(model="qlv", max_strain=0.2))``, what ``ligfit fit``
+        runs: :func:`fit_study`), when none of the keyword arguments it carries may be given.
     max_strain : float
         Engineering-strain cut-off ΔL/L0 from the origin (default
         :data:`~ligfit.core.constants.DEFAULT_MAX_STRAIN`, as the reference study).
@@ -144,6 +153,23 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         the specimen-reweighted one (``robust``; see :mod:`ligfit.fitting.influence`).
         Off for the refits of validations and comparisons.
     """
+    if isinstance(model, FitSettings):
+        given = [k for k, v, d in (
+            ("max_strain", max_strain, DEFAULT_MAX_STRAIN), ("mode", mode, "specimen"),
+            ("rate", rate, "auto"), ("origin", origin, "recorded"), ("fixed", fixed, None),
+            ("initial", initial, None), ("bounds", bounds, None), ("weights", weights, "curve"),
+            ("n_starts", n_starts, 1), ("bootstrap", bootstrap, 0), ("seed", seed, 0),
+            ("paper_length_mm", paper_length_mm, None), ("intervals", intervals, "asymptotic"),
+            ("population", population, False), ("per_specimen", per_specimen, False),
+            ("influence", influence, True))
+            if v != d]
+        if given:
+            raise TypeError(f"fit(data, FitSettings(...)) takes every option from the settings; "
+                            f"found {', '.join(given)} given as well: put "
+                            f"{'it' if len(given) == 1 else 'them'} in the FitSettings "
+                            "(settings.replace(...))")
+        return fit_study(data, model, analyses=analyses, workers=workers,
+                         max_points_per_curve=max_points_per_curve, max_nfev=max_nfev)
     check_settings(n_starts, bootstrap, intervals)
     opts = fit_options(model, max_strain=max_strain, mode=mode, rate=rate, origin=origin,
                        fixed=fixed, initial=initial, bounds=bounds, weights=weights,
