@@ -161,11 +161,12 @@ def test_single_group_study_gets_descriptives_and_no_between_group_tests(tmp_pat
     assert (tmp_path / "o" / "report.html").exists()
 
 
-def test_readme_worked_example_states_the_file_count_the_demo_writes(demo_dir):
-    # the README's console excerpt is what a user compares their run with
-    text = (ROOT / "README.md").read_text()
+def test_worked_example_states_the_file_count_the_demo_writes(demo_dir):
+    # the worked example's console excerpt (moved from the README to the getting-started
+    # page of the docs, issue 40) is what a user compares their run with
+    text = (ROOT / "docs" / "getting-started.md").read_text()
     said = re.search(r"wrote (\d+) files to", text)
-    assert said, "the README's worked example must show the 'wrote N files' line"
+    assert said, "the worked example must show the 'wrote N files' line"
     written = sum(1 for f in demo_dir.rglob("*") if f.is_file())
     # demo_dir is written with --figures png,svg,pdf: count what the README's command writes
     extra = sum(1 for f in demo_dir.rglob("*") if f.suffix in (".svg", ".pdf"))

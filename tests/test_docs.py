@@ -119,3 +119,27 @@ def test_tutorial_executes_with_nbclient(tmp_path):
     html = [o["data"]["text/html"] for o in outs if "text/html" in o.get("data", {})]
     assert any("ligfit-fit" in h for h in html)  # the fit's rich display
     assert any("image/png" in o.get("data", {}) for o in outs)  # the figure inline
+
+
+def test_readme_is_a_front_page_whose_links_exist():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text)
+    local = [x for x in links if not x.startswith("http")]
+    assert len(local) > 15
+    assert not [x for x in local if not (ROOT / x).exists()]
+
+
+@pytest.mark.slow
+def test_readme_example_runs(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    assert len(code.splitlines()) <= 32
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {}
+    exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102
+    from ligfit.fitting import FitResult
+
+    back = FitResult.from_json(tmp_path / "FIT.json")
+    assert back.values() == namespace["res"].values()  # type: ignore[attr-defined]
+    assert (tmp_path / "pred.csv").stat().st_size > 1000
