@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 
@@ -55,6 +56,9 @@ def test_ligfit_docs_lists_and_prints_the_installed_guides() -> None:
     assert code == 0
     for name in GUIDES:
         assert str(guide_path(name)) in out and guide_path(name).is_file()
+    assert "documentation site" in out and "sphinx" in out  # names the site (issue 40)
+    site = Path(__file__).resolve().parents[1] / "docs" / "conf.py"
+    assert site.is_file()  # the folder it names
     code, out, _ = run_cli("docs", "statistics")
     assert code == 0 and out == guide_path("statistics").read_text(encoding="utf-8")
     code, _, err = run_cli("docs", "nonsense")

@@ -18,7 +18,8 @@ from typing import Any
 _STYLE = ("<style>.ligfit-display table{border-collapse:collapse;margin:.3em 0}"
           ".ligfit-display th,.ligfit-display td{padding:.15em .6em;text-align:left;"
           "border-bottom:1px solid #ddd}.ligfit-display td.num{text-align:right;"
-          "font-variant-numeric:tabular-nums}.ligfit-display .warn{color:#a33}</style>")
+          "font-variant-numeric:tabular-nums;white-space:nowrap}"
+          ".ligfit-display .warn{color:#a33}</style>")
 
 
 def num(x: Any, digits: int = 4) -> str:

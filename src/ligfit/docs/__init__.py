@@ -17,6 +17,12 @@ GUIDES = {"model": "properties, the constitutive models, fitting and prediction"
           "file-formats": "every input (sheet, manifest, exports) and output file"}
 
 
+#: where the documentation site is: the guides above are its user-guide pages' sources
+SITE = ("the documentation site (user guide with these guides, API reference, gallery, "
+        "notebook tutorial) is built from the source's docs/ folder: "
+        "python -m sphinx -W -b html docs docs/_build/html")
+
+
 def guide_path(name: str) -> Path:
     """Installed path of guide ``name`` (a key of :data:`GUIDES`)."""
     if name not in GUIDES:

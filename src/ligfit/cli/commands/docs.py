@@ -30,7 +30,7 @@ def _schema(name: str) -> dict[str, Any]:
 def cmd_docs(a: argparse.Namespace) -> int:
     """``ligfit docs [NAME]``: list the installed guides, or print one;
     ``ligfit docs --schema fit``: the JSON Schema of FIT.json."""
-    from ...docs import GUIDES, guide_path
+    from ...docs import GUIDES, SITE, guide_path
 
     if getattr(a, "schema", None) is not None:
         print(json.dumps(_schema(a.schema), indent=2, ensure_ascii=False))
@@ -40,6 +40,7 @@ def cmd_docs(a: argparse.Namespace) -> int:
             print(f"{name:13s} {what}\n{'':13s} {guide_path(name)}")
         print("ligfit docs NAME prints one (e.g. ligfit docs statistics | less); "
               "ligfit docs --schema fit prints FIT.json's JSON Schema")
+        print(SITE)
         return 0
     print(guide_path(a.name).read_text(encoding="utf-8"), end="")
     return 0
