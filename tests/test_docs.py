@@ -33,9 +33,7 @@ def public_names() -> list[str]:
     return names
 
 
-@pytest.fixture(scope="module")
-def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("site")
+def build(out: Path) -> Path:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "LIGFIT_DOCS_EXECUTE": "force"}
     p = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b",
                         "html", "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
@@ -45,7 +43,12 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.slow
-def test_site_builds_with_warnings_as_errors_and_every_public_name_has_a_page(site):
+def test_site_builds_with_warnings_as_errors(tmp_path):
+    """One build (each pytest-xdist worker would build its own for a fixture): warnings
+    are errors, the tutorial is executed (nb_execution_mode 'force', errors raise)."""
+    site = build(tmp_path)
+
+    # every public name has an API page
     names = public_names()
     assert len(names) > 80  # ligfit (27) and ten stage packages
     missing = [n for n in names if not (site / "api" / "generated" / f"{n}.html").exists()]
@@ -54,41 +57,31 @@ def test_site_builds_with_warnings_as_errors_and_every_public_name_has_a_page(si
     from ligfit.fitting import fit
 
     first = fit.__doc__.strip().splitlines()[0].split("``")[0]
-    page = (site / "api" / "generated" / "ligfit.fitting.fit.html").read_text()
-    assert first in page
+    assert first in (site / "api" / "generated" / "ligfit.fitting.fit.html").read_text()
     # a top-level alias names the stage page it is
     alias = (site / "api" / "generated" / "ligfit.fit.html").read_text()
     assert "ligfit.fitting.fit.html" in alias
 
-
-@pytest.mark.slow
-def test_gallery_holds_every_figure_kind(site):
+    # the gallery holds every figure kind
     from ligfit.output.figures import SUMMARY_REGISTRY
 
     page = (site / "gallery" / "index.html").read_text()
-    kinds = [r.name for r in SUMMARY_REGISTRY] + ["specimen", "validation"]
-    for kind in kinds:
+    for kind in [r.name for r in SUMMARY_REGISTRY] + ["specimen", "validation"]:
         assert f"images/{kind}.png" in page, kind
         assert (site / "_images" / f"{kind}.png").stat().st_size > 10_000, kind
 
-
-@pytest.mark.slow
-def test_settings_page_is_the_settings_layer(site):
+    # the settings page is the settings layer: each setting and its range
     from ligfit.core.settings import setting_ranges
 
     page = (site / "reference" / "settings.html").read_text()
     text = " ".join(html.unescape(re.sub(r"<[^>]+>", " ", page)).replace("’", "'").split())
     rows = setting_ranges()
     assert len(rows) > 20
-    for _where, name, rng, _doc in rows:  # each setting and its range, as the layer says
+    for _where, name, rng, _doc in rows:
         assert " ".join(name.split()) in text, name
         assert " ".join(re.sub(r"[`*]", "", rng).split())[:40] in text, (name, rng)
 
-
-@pytest.mark.slow
-def test_tutorial_runs_top_to_bottom_and_shows_the_fit_inline(site):
-    # executed by the build (nb_execution_mode 'force', errors raise): its page holds the
-    # fit's HTML display and an inline figure
+    # the executed tutorial shows the fit's HTML display and an inline figure
     page = (site / "tutorials" / "tutorial.html").read_text()
     assert "ligfit-fit" in page and "<img" in page
 
@@ -102,18 +95,15 @@ def test_tutorial_notebook_has_no_committed_outputs():
 
 
 @pytest.mark.slow
-def test_tutorial_executes_with_nbclient(tmp_path):
+def test_tutorial_executes_with_nbclient(tmp_path, monkeypatch):
     import nbformat
     from nbclient import NotebookClient
 
     nb = nbformat.read(DOCS / "tutorials" / "tutorial.ipynb", as_version=4)
-    env_path = os.environ.get("PYTHONPATH", "")
-    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT / "src"), env_path) if p)
-    try:
-        NotebookClient(nb, timeout=300, kernel_name="python3",
-                       resources={"metadata": {"path": str(tmp_path)}}).execute()
-    finally:
-        os.environ["PYTHONPATH"] = env_path
+    old = os.environ.get("PYTHONPATH", "")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(ROOT / "src"), old) if p))
+    NotebookClient(nb, timeout=300, kernel_name="python3",
+                   resources={"metadata": {"path": str(tmp_path)}}).execute()
     outs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outs if o.output_type == "error"]
     html = [o["data"]["text/html"] for o in outs if "text/html" in o.get("data", {})]
