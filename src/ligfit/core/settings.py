@@ -559,6 +559,10 @@ def _fraction_open(name: str) -> Conv:
     return _real(0.0, 1.0, must=f"{name} must be a fraction in (0, 1)")
 
 
+STRAIN_WINDOW_MUST = ("must be two strains [low, high] as fractions, 0 <= low < high <= 1 "
+                      "(ISO 527: [0.0005, 0.0025])")
+
+
 @dataclass(frozen=True)
 class AnalysisSettings(_Section):
     """``[analysis]``: parameters of the curve analysis (ligfit/docs/model.md, "Properties")."""
@@ -590,11 +594,25 @@ class AnalysisSettings(_Section):
                                            must="must be in [0, 1]"))
     early_failure_fraction: float = _opt(0.02, _real(0, 1, lo_open=False,
                                                      must="must be in [0, 1)"))
+    strain_source: str = _opt("local", _choice("local", "crosshead"),
+                              "strain of the material properties: the export's local strain "
+                              "channel (extensometer, video, DIC) when it has one, else the "
+                              "crosshead elongation / L0")
+    modulus_strain_window: tuple[float, float] | None = _opt(
+        None, _optional(_pair(0, STRAIN_WINDOW_MUST)),
+        "Young's modulus over this strain window (ISO 527: [0.0005, 0.0025]) instead of the "
+        "linear region")
+    modulus_window_method: str = _opt("regression", _choice("regression", "chord"),
+                                      "modulus over the strain window: least-squares line "
+                                      "or chord between its ends")
 
     def _check_together(self) -> None:
         if self.force_band[1] > 1:
             raise SettingsError(f"force_band = {list(self.force_band)}: must be two fractions "
                                 "[low, high], 0 <= low < high <= 1")
+        w = self.modulus_strain_window
+        if w is not None and w[1] > 1:
+            raise SettingsError(f"modulus_strain_window = {list(w)}: {STRAIN_WINDOW_MUST}")
 
 
 #: ``[fit] intervals = "auto"``: profile-likelihood intervals for a model of at most this many

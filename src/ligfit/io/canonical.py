@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .channels import ChannelInfo
+from .channels import ChannelInfo, is_local_strain_name
 from .raw import RawCurve, finite_range
 
 
@@ -60,6 +60,8 @@ def read_canonical(text: str, p: Path) -> RawCurve | None:
     cols = [c.strip().casefold() for c in df.columns]
     if cols[:3] != ["time_s", "elongation_mm", "force_n"] or len(df) < 2:
         return None
+    if any(is_local_strain_name(c) for c in cols[3:]):
+        return None  # a local strain channel beside them: read by the general reader
     v = [df.iloc[:, i].to_numpy(dtype=float) for i in range(3)]  # views, no copies
     names = [str(c) for c in df.columns]
     rows = len(df)

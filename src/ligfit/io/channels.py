@@ -40,12 +40,22 @@ CHANNELS: dict[str, tuple[str, ...]] = {
                "応力", "应力", "응력"),
 }
 QUANTITY = {"time": "time", "force": "force", "elongation": "length", "strain": "strain",
-            "stress": "stress"}
+            "stress": "stress", "local_strain": "strain"}
 #: Command / set-point / target channels: never chosen when a measured one exists.
 COMMAND = re.compile(r"sollwert|\bsoll\b|set ?point|\bcommand|\bdemand|\btarget|目標|指令",
                      re.I)
 #: Extensometer channels: used for elongation only when the manifest names them.
 EXTENSOMETER = re.compile(r"clip|extenso|feindehnung|video|laser|\bdic\b|伸び計", re.I)
+#: A strain measured on the specimen itself (extensometer, clip gauge, video, DIC, laser, or
+#: Bluehill's numbered strain channels ``Tensile strain (Strain 1)``): the local strain read
+#: beside the crosshead elongation (:func:`local_strain_column`).
+LOCAL_STRAIN = re.compile(r"extenso|clip|video|laser|\bdic\b|optical|\blocal\b|\bgauge\b|"
+                          r"\bstrain\s*\d|\bdehnung\s*\d|feindehnung|ひずみ計|伸び計", re.I)
+#: A strain word in a column name (several languages).
+STRAIN_WORD = re.compile(r"strain|dehnung|ひずみ|歪|应变|변형률|деформац", re.I)
+#: A strain computed from the crosshead (``Tensile strain (Extension)``): not a local strain.
+CROSSHEAD_STRAIN = re.compile(r"extension|crosshead|displacement|position|stroke|machine|"
+                              r"traverse|maschine|standardweg", re.I)
 _SUFFIX_UNIT = re.compile(r"_(s|ms|min|mm|m|cm|in|n|kn|lbf|mpa|kpa|pa|percent|pct)$", re.I)
 #: a rate written into a name (``stress_MPa_0.1pct_per_min``, ``load_N_5mm/min``): a
 #: qualifier of the column, not its unit
@@ -269,10 +279,47 @@ def identify(table: Table, prefer: Mapping[str, tuple[str, ...]], mapping: Mappi
         why[i] = reason
         if same:
             ambiguous[channel] = [i, *same]
+    local_strain_column(table, found, why)
     for i in range(len(cols.normed)):
         if i not in why:
             why[i] = _why_unused(i, cols, table.names, found)
     return found, why, ambiguous
+
+
+def is_local_strain_name(name: str) -> bool:
+    """True when a column name says it holds a strain measured on the specimen
+    (:data:`LOCAL_STRAIN`), not one computed from the crosshead or a true strain."""
+    n = norm_name(name)
+    return bool(STRAIN_WORD.search(n) and LOCAL_STRAIN.search(n)
+                and not CROSSHEAD_STRAIN.search(n) and not n.startswith("true"))
+
+
+def local_strain_column(table: Table, found: dict[str, int], why: dict[int, str]) -> None:
+    """Give the ``local_strain`` role to the export's extensometer/video strain column.
+
+    Only beside force and a crosshead elongation (otherwise the strain is the record's
+    deformation channel); a column named in the manifest (``[import] columns =
+    {local_strain = "..."}``) was already given the role.  Of several candidates the first
+    is taken and each other's ``why`` names the setting that chooses (``found`` and
+    ``why`` updated in place).
+    """
+    if "local_strain" in found or "force" not in found or "elongation" not in found:
+        return
+    if EXTENSOMETER.search(norm_name(table.names[found["elongation"]])):
+        return  # the elongation is already the extensometer's
+    taken = {i for c, i in found.items() if c != "strain"}
+    cands = [i for i, n in enumerate(table.names) if i not in taken and is_local_strain_name(n)]
+    if not cands:
+        return
+    i = cands[0]
+    if found.get("strain") == i:
+        del found["strain"]
+    found["local_strain"] = i
+    why[i] = ("a strain measured on the specimen (extensometer, video, DIC): the local strain "
+              "the material properties are computed from ([analysis] strain_source)")
+    for j in cands[1:]:
+        why[j] = (f"also a local strain; '{table.names[i]}' is used (choose with [import] "
+                  f"columns = {{local_strain = \"{table.names[j]}\"}})")
 
 
 def roles_from_units(table: Table, found: dict[str, int], why: dict[int, str]

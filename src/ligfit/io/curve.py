@@ -31,6 +31,13 @@ class Curve:
         As recorded (the load-bearing zero is found later by :mod:`ligfit.properties`).
     time_s : ndarray or None
         Test time, when the export has it.
+    local_strain : ndarray or None
+        The strain measured on the specimen (extensometer, video, DIC) beside the crosshead
+        elongation, an engineering strain (fraction) on the channel's own zero; NaN where
+        the channel has no value (an extensometer removed before failure).  None when the
+        export has no such channel.
+    local_strain_column : str
+        Its column name in the export.
     """
 
     elongation_mm: np.ndarray
@@ -41,9 +48,11 @@ class Curve:
     units_as_read: Mapping[str, str] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     protocol: Protocol | None = None  # detected from the history (ligfit.io.protocol)
+    local_strain: np.ndarray | None = None
+    local_strain_column: str = ""
 
     def __post_init__(self) -> None:
-        for name in ("elongation_mm", "force_N", "time_s"):
+        for name in ("elongation_mm", "force_N", "time_s", "local_strain"):
             a = getattr(self, name)
             if a is not None:
                 a = np.array(a, dtype=float)
@@ -115,6 +124,26 @@ def apply_sign(force: np.ndarray, elong: np.ndarray, sign: str | Mapping[str, st
     return force, elong, notes
 
 
+def _local_strain(raw: RawCurve, force: np.ndarray, notes: list[str]) -> np.ndarray | None:
+    """The export's local strain channel (NaN where it is not finite), flipped when it falls
+    while the specimen is pulled (with a note); None without one."""
+    loc = raw.channels.get("local_strain")
+    if loc is None or "elongation" not in raw.channels:
+        return None
+    loc = np.where(np.isfinite(loc), loc, np.nan)
+    finite = np.flatnonzero(np.isfinite(loc))
+    if finite.size < 2:
+        notes.append(f"local strain column '{raw.columns.get('local_strain', '')}' has no "
+                     "values: the material properties come from the crosshead")
+        return None
+    k = int(np.argmax(np.where(np.isfinite(loc), np.abs(force), -np.inf)))
+    if loc[k] - loc[finite[0]] < 0:
+        loc = -loc
+        notes.append(f"local strain column '{raw.columns.get('local_strain', '')}' decreased "
+                     "while the specimen was pulled: its sign was flipped")
+    return loc
+
+
 def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
                    area_mm2: float | None = None, sign: str | Mapping[str, str] = "auto",
                    where: str | None = None) -> Curve:
@@ -164,6 +193,7 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
                              "remove or fix that row in the export", where or f"data row {row + 1}")
     ok = ~nan
     del inf, nan
+    local = _local_strain(raw, force, notes) if "force" in ch and "elongation" in ch else None
     if not ok.any():
         raise InputFileError(src, "every force or elongation value is missing (NaN)",
                              "export the curve again with its data", where)
@@ -171,6 +201,7 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
         notes.append(f"{int((~ok).sum())} rows with missing values were dropped")
         force, elong = force[ok], elong[ok]
         t = t[ok] if t is not None else None
+        local = local[ok] if local is not None else None
     if len(force) < MIN_POINTS:
         raise InputFileError(src, f"only {len(force)} data points; at least {MIN_POINTS} are "
                              "needed", "export the full test record", where)
@@ -181,4 +212,7 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
         notes.append(f"{proto.kind} record ({proto.reason}): not a failure test, so failure "
                      "properties are not reported")
     return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
-                 units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto)
+                 units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto,
+                 local_strain=local,
+                 local_strain_column=raw.columns.get("local_strain", "") if local is not None
+                 else "")

@@ -29,6 +29,11 @@ loops):
    linearly between the two samples that straddle it (none: the failure point, with a note).
 5. Energy to failure = trapezoidal area from the zero to the failure point;
    σ = F/A, ε = ΔL/L0, E = k·L0/A (same region in stress–strain), u = W/(A·L0).
+   With a local strain channel (extensometer, video, DIC; ``strain_source = "local"``, the
+   default when there is one) ε, E (least squares of σ on the local strain over the same
+   samples), u = ∫σ dε and the yield strain come from it instead
+   (:mod:`ligfit.properties.strain`); ``modulus_strain_window`` gives E over a strain
+   window instead of the linear region.
 
 6. **Plausibility** (warnings, never errors): values a soft-tissue test cannot
    have are flagged with their likely cause — failure strain outside
@@ -58,6 +63,7 @@ import numpy as np
 from ..core.settings import AnalysisSettings
 from .linear_region import linear_region, smoothed, yield_point
 from .points import failure_point, load_bearing_zero
+from .strain import loading_strain, material_properties
 
 PROPERTY_COLUMNS = (
     "failure_force_N", "failure_elongation_mm", "stiffness_N_per_mm", "energy_to_failure_Nmm",
@@ -100,6 +106,17 @@ class CurveAnalysis:
     yield_method: str = "tolerance"
     #: elongation shift of the offset-yield line (mm; 0 for the tolerance method)
     yield_offset_mm: float = 0.0
+    #: the strain of the material properties: ``local`` (extensometer, video) or
+    #: ``crosshead`` (elongation / L0)
+    strain_source: str = "crosshead"
+    #: ``crosshead`` when the local strain ended before failure (else ``strain_source``)
+    failure_strain_source: str = "crosshead"
+    #: strain at the yield point, on the strain source
+    yield_strain: float = float("nan")
+    #: how the modulus was found (the linear region or a strain window, and the strain)
+    modulus_method: str = ""
+    #: local over crosshead strain at failure (NaN without a local strain to failure)
+    local_failure_ratio: float = float("nan")
 
     def properties(self) -> dict[str, float]:
         """The eight properties of ligfit/docs/model.md."""
@@ -164,8 +181,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
                   area_mm2: float, settings: AnalysisSettings | None = None,
                   linear_range_mm: tuple[float, float] | None = None,
                   name: str = "curve", failure_test: bool = True,
-                  zero_mm: float | None = None, failure_mm: float | None = None
-                  ) -> CurveAnalysis:
+                  zero_mm: float | None = None, failure_mm: float | None = None,
+                  local_strain: np.ndarray | None = None) -> CurveAnalysis:
     """Find zero, failure, linear region, toe end and yield; compute the properties
     (ligfit/docs/model.md).
 
@@ -190,6 +207,10 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     failure_mm : float, optional
         Manual failure point on the recorded elongation axis (mm): the sample nearest to
         it is the failure point.
+    local_strain : array_like, optional
+        The local strain (extensometer, video, DIC; fraction, NaN where missing) at the
+        same samples: the material properties come from it
+        (:mod:`ligfit.properties.strain`); None: from the elongation / L0.
 
     Returns
     -------
@@ -208,11 +229,16 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     region = linear_region(xs, Fs, Fr, Ff, s, name, linear_range_mm, notes)
     k, c = region.stiffness_N_per_mm, region.intercept_N
     yield_x, yield_F, shift = yield_point(xs, Fs, Fr, region, Ff, length_mm, s, notes)
+    eps = (loading_strain(np.asarray(local_strain, float), x, zero, i_fail)
+           if local_strain is not None else None)
+    mat = material_properties(xs, Fs, eps, (region.start, region.end, region.method, k),
+                              yield_x, energy, length_mm, area_mm2, s.modulus_strain_window,
+                              s.modulus_window_method, name, notes)
     res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,
-        failure_strain=xf / length_mm, youngs_modulus_MPa=k * length_mm / area_mm2,
-        strain_energy_density_mJ_per_mm3=energy / (area_mm2 * length_mm),
+        failure_strain=mat.failure_strain, youngs_modulus_MPa=mat.youngs_modulus_MPa,
+        strain_energy_density_mJ_per_mm3=mat.strain_energy_density_mJ_per_mm3,
         linear_start_mm=float(xs[region.start]), linear_end_mm=float(xs[region.end]),
         linear_r2=region.r2, linear_method=region.method, toe_end_mm=float(xs[region.start]),
         yield_elongation_mm=yield_x, yield_force_N=yield_F, zero_offset_mm=zero.offset_mm,
@@ -220,6 +246,8 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         warnings=tuple(notes), linear_intercept_N=c,
         yield_method=(f"offset {s.yield_offset:g}" if s.yield_method == "offset"
                       else f"tolerance {s.yield_tolerance:.0%}"),
-        yield_offset_mm=shift)
+        yield_offset_mm=shift, strain_source=mat.strain_source,
+        failure_strain_source=mat.failure_strain_source, yield_strain=mat.yield_strain,
+        modulus_method=mat.modulus_method, local_failure_ratio=mat.local_failure_ratio)
     return replace(res, warnings=res.warnings + tuple(
         plausibility_warnings(res, len(F), s, failure_test)))

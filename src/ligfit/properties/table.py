@@ -63,6 +63,8 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     name = f"{spec.curve.source} (specimen {spec.id})"
     proto = protocol_of(spec)
     x, F = spec.curve.elongation_mm, spec.curve.force_N
+    s = settings or AnalysisSettings()
+    local = spec.curve.local_strain if s.strain_source == "local" else None
     start = 0
     note: tuple[str, ...] = ()
     if proto == "ramps":
@@ -70,6 +72,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         last = ramps[-1]
         start = last.start
         x, F = x[last.samples], F[last.samples]
+        local = local[last.samples] if local is not None else None
         note = (f"multi-ramp record: {len(ramps)} ramps; failure properties from the final "
                 f"ramp (samples {last.start}-{last.stop - 1}, "
                 f"{last.strain_rate_per_s:.3g} 1/s)",)
@@ -80,7 +83,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         # manual zero/failure are on the recorded axis, like the (sliced) samples
         a = analyze_curve(x, F, spec.length_mm, spec.area_mm2, settings, spec.linear_range_mm,
                           name=name, failure_test=is_failure_test(spec), zero_mm=spec.zero_mm,
-                          failure_mm=spec.failure_mm)
+                          failure_mm=spec.failure_mm, local_strain=local)
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
@@ -285,6 +288,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "linear_r2": a.linear_r2, "linear_method": a.linear_method,
             "toe_end_mm": a.toe_end_mm, "yield_elongation_mm": a.yield_elongation_mm,
             "yield_force_N": a.yield_force_N, "yield_method": a.yield_method,
+            "yield_strain": a.yield_strain, "strain_source": a.strain_source,
+            "failure_strain_source": a.failure_strain_source,
+            "modulus_method": a.modulus_method,
             "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
