@@ -71,6 +71,9 @@ KEY_PROBES: dict[tuple[str, str], str] = {
     ("analysis", "plausible_failure_stress_MPa"): "[0.1, 200.0]",
     ("analysis", "min_linear_r2"): "0.8",
     ("analysis", "early_failure_fraction"): "0.05",
+    ("analysis", "strain_source"): '"crosshead"',
+    ("analysis", "modulus_strain_window"): "[0.01, 0.05]",
+    ("analysis", "modulus_window_method"): '"chord"',
     ("analysis", "overrides"): '"overrides.csv"',
     ("fit", "max_strain"): "0.2",
     ("fit", "model"): '"exponential"',
@@ -350,6 +353,9 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("plan", "--out"): ["--out", "other.csv"],
     ("plan", "--quiet"): ["print", "--quiet"],
     ("analyze", "--keep-going"): ["allows", "--keep-going"],  # base: a broken curve file
+    ("properties", "--keep-going"): ["allows", "--keep-going"],
+    ("fit", "--keep-going"): ["allows", "--keep-going"],
+    ("review", "--keep-going"): ["allows", "--keep-going"],
     ("inspect", "--manifest"): ["--manifest", "{imanifest}"],
     ("inspect", "--columns"): ["--columns", "force=force_N"],
     ("inspect", "--units"): ["--units", "force=kN"],
@@ -361,6 +367,9 @@ PROBE_BASE: dict[tuple[str, str], list[str]] = {
     ("analyze", "--independent"): ["analyze", "{rstudy}/study.toml"],
     ("stats", "--independent"): ["stats", "{rtable}", "--group-by", "strain_rate_per_s"],
     ("analyze", "--keep-going"): ["analyze", "{bstudy}/study.toml"],
+    ("properties", "--keep-going"): ["properties", "{bstudy}/study.toml", "--out", "p.csv"],
+    ("fit", "--keep-going"): ["fit", "{bstudy}/study.toml", "--starts", "1"],
+    ("review", "--keep-going"): ["review", "{bstudy}/study.toml"],
 }
 
 #: "unlocks" probes: a file of the set's names that no ligfit-outputs.json lists, in the

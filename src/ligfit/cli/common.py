@@ -57,6 +57,29 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     return st
 
 
+def _analyse(a: argparse.Namespace, st: Any) -> tuple[list[Any], Any]:
+    """Every specimen's curve analysis and the study: with ``--keep-going`` a specimen that
+    cannot be read or analysed is excluded with its problem as the reason; without it every
+    problem is listed together (exit 2) (:func:`ligfit.pipeline.analyze_keeping_going`)."""
+    from ..pipeline import analyze_keeping_going
+
+    return analyze_keeping_going(st, progress=not getattr(a, "quiet", False),
+                                 keep_going=bool(getattr(a, "keep_going", False)))
+
+
+def _print_kept_going(st: Any, total: int | None = None) -> None:
+    """``--keep-going``: one line naming the specimens excluded because they could not be
+    read or analysed (printed even when quiet); ``total``: the study's specimens when ``st``
+    holds only some of them."""
+    if not st.failures:
+        return
+    n_ok = (len(st) if total is None else total) - len(st.failures)
+    print(f"ligfit: kept going: {n_ok} specimens analysed, {len(st.failures)} excluded "
+          "because they could not be read or analysed: "
+          + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})" for sid, msg in st.failures),
+          file=sys.stderr)
+
+
 def _inputs(a: argparse.Namespace) -> list[Any]:
     return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
                                           "overrides")]

@@ -168,6 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="manual linear region, zero, failure point or exclusion per "
                             "specimen: the overrides.csv that ligfit review downloads")
 
+    def keep_going(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--keep-going", action="store_true",
+                       help="a specimen that cannot be read or analysed is excluded with its "
+                            "problem as the reason and the rest are analysed (default: list "
+                            "every problem, exit 2, write nothing)")
+
     def force(q: argparse.ArgumentParser) -> None:
         q.add_argument("--force", action="store_true",
                        help="replace files in --out that have the names of ligfit's outputs "
@@ -189,10 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "the tested rates, their geometric midpoints and a decade above "
                             "the top rate")
         study_opts(q)
-        q.add_argument("--keep-going", action="store_true",
-                       help="a specimen that cannot be read or analysed is excluded with its "
-                            "problem as the reason and the rest are analysed (default: list "
-                            "every problem, exit 2, write nothing)")
+        keep_going(q)
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -225,6 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--out", default=None, metavar="FILE.csv",
                     help="CSV file to write; default: standard output")
     study_opts(pr)
+    keep_going(pr)
     quiet(pr)
     pr.set_defaults(func=cmd_properties)
 
@@ -236,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="folder for review.html, created if missing (other files there are "
                          "left alone)")
     study_opts(rv)
+    keep_going(rv)
     quiet(rv)
     rv.set_defaults(func=cmd_review)
 
@@ -322,6 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
                    help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
+    keep_going(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)
 

@@ -41,7 +41,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.cli.commands.properties": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.write", "ligfit.properties.table")},
     "ligfit.cli.commands.review": {m: _CLI for m in (
-        "ligfit.io.write", "ligfit.output.review", "ligfit.properties.table")},
+        "ligfit.io.write", "ligfit.output.review")},
     "ligfit.cli.commands.stats": {m: _CLI for m in (
         "ligfit.output.tables", "ligfit.output.write", "ligfit.stats.step")},
     "ligfit.cli.commands.validate": {m: _CLI for m in (

@@ -38,6 +38,9 @@ class Curve:
         export has no such channel.
     local_strain_column : str
         Its column name in the export.
+    vendor_results : mapping
+        The testing software's own results in the export's header: property (e.g.
+        ``failure_stress_MPa``) -> (value in ligfit units, header key).
     """
 
     elongation_mm: np.ndarray
@@ -50,6 +53,7 @@ class Curve:
     protocol: Protocol | None = None  # detected from the history (ligfit.io.protocol)
     local_strain: np.ndarray | None = None
     local_strain_column: str = ""
+    vendor_results: Mapping[str, tuple[float, str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("elongation_mm", "force_N", "time_s", "local_strain"):
@@ -213,6 +217,6 @@ def curve_from_raw(raw: RawCurve, length_mm: float | None = None,
                      "properties are not reported")
     return Curve(elongation_mm=elong, force_N=force, time_s=t, source=src, reader=raw.reader,
                  units_as_read=raw.units_as_read, notes=tuple(notes), protocol=proto,
-                 local_strain=local,
+                 local_strain=local, vendor_results=raw.vendor_results(),
                  local_strain_column=raw.columns.get("local_strain", "") if local is not None
                  else "")

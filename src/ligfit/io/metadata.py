@@ -128,3 +128,56 @@ def geometry_from_values(values: Mapping[str, Any]) -> dict[str, float]:
     elif "width_mm" in values and "thickness_mm" in values:
         out["area_mm2"] = float(values["width_mm"]) * float(values["thickness_mm"])
     return out
+
+
+#: Header keys of the testing software's own results (Instron Bluehill, ZwickRoell
+#: testXpert ...), compared as :func:`ligfit.io.channels.norm_name` compares names, per
+#: ligfit property; read by :func:`vendor_results` and checked against ligfit's values
+#: (:func:`ligfit.properties.table.vendor_checks`).
+VENDOR_KEYS: dict[str, tuple[str, ...]] = {
+    "failure_stress_MPa": ("tensile strength", "tensile stress at tensile strength",
+                           "tensile stress at maximum load", "tensile stress at max load",
+                           "maximum tensile stress", "ultimate tensile strength", "uts",
+                           "zugfestigkeit"),
+    "failure_force_N": ("maximum load", "max load", "load at tensile strength", "maximum force",
+                        "max force", "peak load", "höchstkraft", "fmax"),
+    "failure_strain": ("tensile strain at tensile strength", "strain at tensile strength",
+                       "tensile strain at maximum load", "tensile strain at max load",
+                       "strain at maximum load", "strain at max load",
+                       "dehnung bei höchstkraft"),
+    "youngs_modulus_MPa": ("modulus", "young's modulus", "youngs modulus", "tensile modulus",
+                           "modulus (automatic)", "modulus (automatic young's)",
+                           "modulus (chord)", "chord modulus", "elastic modulus",
+                           "e-modul", "e modulus"),
+}
+VENDOR_QUANTITY = {"failure_stress_MPa": "stress", "failure_force_N": "force",
+                   "failure_strain": "strain", "youngs_modulus_MPa": "stress"}
+
+
+def vendor_results(metadata: Mapping[str, str], decimal: str = "."
+                   ) -> dict[str, tuple[float, str]]:
+    """The testing software's own results in the header (:data:`VENDOR_KEYS`), in ligfit
+    units: property -> (value, the header key as written).
+
+    A value whose unit is not one of its quantity's is left out; a bare number is taken in
+    ligfit's unit (MPa, N, strain fraction).  The first usable key of the file wins.
+    """
+    out: dict[str, tuple[float, str]] = {}
+    for key, value in metadata.items():
+        name, unit = split_name_unit(key)
+        if unit is not None and not U.is_unit(unit):
+            name, unit = key, None  # 'Modulus (Automatic)': a qualifier, not a unit
+        n = norm_name(name)
+        for target, keys in VENDOR_KEYS.items():
+            if target in out or n not in keys:
+                continue
+            parsed = _meta_number(value, unit, decimal)
+            if parsed is None or not math.isfinite(parsed[0]):
+                continue
+            q = VENDOR_QUANTITY[target]
+            try:
+                f = U.factor(q, parsed[1] or U.BASE_UNIT[q])
+            except UnitError:
+                continue
+            out[target] = (parsed[0] * f, key)
+    return out

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .metadata import geometry_from_values, metadata_values
+from .metadata import geometry_from_values, metadata_values, vendor_results
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,12 @@ class RawCurve:
         (:func:`ligfit.io.metadata.metadata_values`).
         """
         return metadata_values(self.metadata, str(self.details.get("decimal", ".")))
+
+    def vendor_results(self) -> dict[str, tuple[float, str]]:
+        """The testing software's own results stated in the header (tensile strength,
+        strain at tensile strength, modulus ...): property -> (value in ligfit units, key)
+        (:func:`ligfit.io.metadata.vendor_results`)."""
+        return vendor_results(self.metadata, str(self.details.get("decimal", ".")))
 
     def geometry_from_metadata(self) -> dict[str, float]:
         """Length (mm) and area (mm²) stated in the metadata block, if any.

@@ -92,10 +92,48 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         note += ("relaxation record: no failure properties (the ramp's stiffness and modulus "
                  "are kept); fitted along its whole history",)
     a = protocol_analysis(spec, a)
+    note += tuple(vendor_checks(spec, a, s))
     if start or note:
         a = replace(a, zero_index=a.zero_index + start, failure_index=a.failure_index + start,
                     warnings=a.warnings + note)
     return a
+
+
+#: ligfit's value and the testing software's own (its header) further apart than this
+#: (relative) are named in a warning.
+VENDOR_TOLERANCE = 0.01
+
+
+def vendor_checks(spec: Specimen, a: CurveAnalysis, s: AnalysisSettings) -> list[str]:
+    """A warning for each property whose value differs by more than
+    :data:`VENDOR_TOLERANCE` from the result the testing software wrote in the export's
+    header (:attr:`ligfit.io.curve.Curve.vendor_results`), on the same definition.
+
+    Failure force and stress are compared for failure tests; the failure strain when it
+    comes from the local strain (the vendor's strain at tensile strength is the
+    extensometer's as recorded; its crosshead strain starts at the test start, not at the
+    load-bearing zero); the modulus when it is taken over a strain window
+    (``modulus_strain_window``, the vendor's definition), not over the linear region.
+    """
+    vendor = spec.curve.vendor_results
+    if not vendor:
+        return []
+    same = {"failure_force_N": is_failure_test(spec),
+            "failure_stress_MPa": is_failure_test(spec),
+            "failure_strain": is_failure_test(spec) and a.failure_strain_source == "local",
+            "youngs_modulus_MPa": s.modulus_strain_window is not None}
+    out = []
+    for prop, (value, key) in vendor.items():
+        ours = float(getattr(a, prop))
+        if not same.get(prop) or not value or not np.isfinite(ours):
+            continue
+        rel = ours / value - 1.0
+        if abs(rel) > VENDOR_TOLERANCE:
+            out.append(f"{prop} {ours:.6g} and the export's own '{key}' {value:.6g} disagree "
+                       f"by {rel:+.1%} (more than {VENDOR_TOLERANCE:.0%}): check the geometry "
+                       "(length_mm, area_mm2), the channel and the definition (failure "
+                       "point, strain window)")
+    return out
 
 
 def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
@@ -306,6 +344,11 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["overridden"] = " ".join(sp.overridden)
         row["warnings"] = "; ".join(a.warnings + notes)  # extra[1] is in a.warnings
         rows.append(row)
+    vendor = sorted({k for sp in study.specimens for k in sp.curve.vendor_results})
+    for row, sp in zip(rows, study.specimens, strict=True):
+        for k in vendor:  # the testing software's own results, beside ligfit's
+            got = sp.curve.vendor_results.get(k)
+            row[f"vendor_{k}"] = got[0] if got else float("nan")
     df = pd.DataFrame(rows)
     for name, cols in COLUMNS_BY_PROTOCOL.items():  # a protocol's columns, when it is there
         if (df["protocol"] == name).any():

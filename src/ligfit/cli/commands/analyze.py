@@ -19,6 +19,7 @@ from ..common import (
     _load,
     _log,
     _print_checks,
+    _print_kept_going,
     _print_specimen_warnings,
     _unit,
 )
@@ -78,12 +79,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
         _print_checks(out.study, out.analyses)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
-    if out.study.failures:  # --keep-going: a summary naming them, even when quiet
-        n_ok = len(out.study) - len(out.study.failures)
-        print(f"ligfit: kept going: {n_ok} specimens analysed, {len(out.study.failures)} "
-              "excluded because they could not be read or analysed: "
-              + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})"
-                          for sid, msg in out.study.failures), file=sys.stderr)
+    _print_kept_going(out.study)  # --keep-going: a summary naming them, even when quiet
     return 0
 
 

@@ -12,8 +12,10 @@ from ...output.folder import check_out_file
 from ..common import (
     _bound,
     _kv,
+    _analyse,
     _load,
     _print_checks,
+    _print_kept_going,
     _print_specimen_warnings,
 )
 
@@ -58,7 +60,10 @@ def cmd_fit(a: argparse.Namespace) -> int:
             print(f"ligfit: note: [fit] length_mm = {settings.length_mm:g} is the length of "
                   "paper mode (analyze's fit_paper_mode.json); this specimen-mode fit uses "
                   "each specimen's own length_mm", file=sys.stderr)
-    st = full.included()  # excluded specimens are not fitted
+    # the included specimens analysed first: --keep-going excludes those that cannot be
+    # read or analysed (their problems all listed otherwise)
+    all_analyses, kept = _analyse(a, full.included())
+    st = kept.included()  # excluded specimens are not fitted
     if not len(st):
         raise LigfitError(f"{a.study}: every specimen is excluded; keep at least one")
     if len(st) < len(full) and not a.quiet:
@@ -66,9 +71,10 @@ def cmd_fit(a: argparse.Namespace) -> int:
               + ", ".join(s.id for s in full.excluded_specimens), file=sys.stderr)
     # the properties' plausibility checks (a curve in kN under a force_N header, a rate typo)
     # concern the fit as much as the statistics: say them here too, before the fit
-    from ...properties.table import analyze_study, properties_table
+    from ...properties.table import properties_table
 
-    analyses = analyze_study(st, progress=False)
+    analyses = [an for sp, an in zip(kept.specimens, all_analyses, strict=True)
+                if not sp.excluded]
     if a.quiet:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
@@ -81,4 +87,5 @@ def cmd_fit(a: argparse.Namespace) -> int:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     if not a.quiet:
         print(f"wrote {a.out}", file=sys.stderr)
+    _print_kept_going(kept, total=len(full))
     return 0

@@ -8,8 +8,10 @@ import sys
 from ...core.neutral import write_data
 from ...output.folder import check_out_file
 from ..common import (
+    _analyse,
     _load,
     _print_checks,
+    _print_kept_going,
     _print_specimen_warnings,
 )
 
@@ -18,10 +20,9 @@ def cmd_properties(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
     from ...io import write_csv_atomic
     from ...io.write import csv_text
-    from ...properties.table import analyze_study, properties_table
+    from ...properties.table import properties_table
 
-    st = _load(a, a.study)
-    analyses = analyze_study(st, progress=not a.quiet)
+    analyses, st = _analyse(a, _load(a, a.study))
     df = properties_table(st, analyses=analyses)
     if a.quiet:  # the serious warnings, even when quiet
         _print_specimen_warnings(df)
@@ -33,4 +34,5 @@ def cmd_properties(a: argparse.Namespace) -> int:
             print(f"wrote {len(df)} specimens to {a.out}", file=sys.stderr)
     else:
         write_data(csv_text(df))
+    _print_kept_going(st)
     return 0

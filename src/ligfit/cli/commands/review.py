@@ -8,8 +8,10 @@ from pathlib import Path
 
 from ...output.folder import check_out_dir
 from ..common import (
+    _analyse,
     _load,
     _print_checks,
+    _print_kept_going,
 )
 
 
@@ -17,10 +19,7 @@ def cmd_review(a: argparse.Namespace) -> int:
     check_out_dir(a.out)  # before any data is read or heavy module loaded
     from ...io.write import atomic_write_text
     from ...output.review import render_review
-    from ...properties.table import analyze_study
-
-    st = _load(a, a.study)
-    analyses = analyze_study(st, progress=not a.quiet)
+    analyses, st = _analyse(a, _load(a, a.study))
     page = render_review(st, analyses)
     # one file, written on its own: other files in the folder (an analysis) are left alone
     path = atomic_write_text(Path(a.out) / "review.html", page)
@@ -29,4 +28,5 @@ def cmd_review(a: argparse.Namespace) -> int:
         print(f"wrote {path} ({len(page.encode('utf-8')) / 1e6:.2f} MB, {len(st)} specimens): "
               "open it in a browser, edit, press 'Download overrides', then run ligfit analyze "
               f"{a.study} --overrides overrides.csv", file=sys.stderr)
+    _print_kept_going(st)
     return 0
