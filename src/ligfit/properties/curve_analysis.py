@@ -229,11 +229,14 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     region = linear_region(xs, Fs, Fr, Ff, s, name, linear_range_mm, notes)
     k, c = region.stiffness_N_per_mm, region.intercept_N
     yield_x, yield_F, shift = yield_point(xs, Fs, Fr, region, Ff, length_mm, s, notes)
-    eps = (loading_strain(np.asarray(local_strain, float), x, zero, i_fail)
-           if local_strain is not None else None)
+    eps = before = None
+    if local_strain is not None:
+        loc = np.asarray(local_strain, float)
+        eps = loading_strain(loc, x, zero, i_fail)
+        before = (loc[: zero.index], F[: zero.index], eps.size != i_fail + 1 - zero.index)
     mat = material_properties(xs, Fs, eps, (region.start, region.end, region.method, k),
                               yield_x, energy, length_mm, area_mm2, s.modulus_strain_window,
-                              s.modulus_window_method, name, notes)
+                              s.modulus_window_method, name, notes, before)
     res = CurveAnalysis(
         failure_force_N=Ff, failure_elongation_mm=xf, stiffness_N_per_mm=k,
         energy_to_failure_Nmm=energy, failure_stress_MPa=Ff / area_mm2,

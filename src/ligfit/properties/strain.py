@@ -227,7 +227,9 @@ def material_properties(xs: np.ndarray, Fs: np.ndarray, eps_local: np.ndarray | 
                         region: tuple[int, int, str, float], yield_mm: float, energy_Nmm: float,
                         length_mm: float, area_mm2: float,
                         window: tuple[float, float] | None, window_method: str,
-                        name: str, notes: list[str]) -> MaterialProperties:
+                        name: str, notes: list[str],
+                        before: tuple[np.ndarray, np.ndarray, bool] | None = None
+                        ) -> MaterialProperties:
     """Failure strain, modulus, strain energy density and yield strain of a loading curve
     from the local strain (``eps_local``, aligned with ``xs``; None: the crosshead).
 
@@ -254,6 +256,12 @@ def material_properties(xs: np.ndarray, Fs: np.ndarray, eps_local: np.ndarray | 
         Used in messages.
     notes : list of str
         Receives the notes (a local channel that ends, a fallback, strains that differ).
+    before : (numpy.ndarray, numpy.ndarray, bool), optional
+        The local strain and force (N) of the recorded samples before the load-bearing zero,
+        and whether the first loading sample is the interpolated zero (not a recorded
+        one): the strain window of a local strain is taken on the recorded samples from the
+        start of the record (the channel has its own zero), the crosshead's from the
+        load-bearing zero.
     """
     a, b, region_words, k = region
     stress = Fs / area_mm2
@@ -299,8 +307,13 @@ def material_properties(xs: np.ndarray, Fs: np.ndarray, eps_local: np.ndarray | 
     # modulus: the local strain over the region or window, where it still measures
     if window is not None:
         try:
-            wm = window_modulus(e[: end + 1], stress[: end + 1], window, window_method,
-                                "local", name)
+            e_w, s_w = e[: end + 1], stress[: end + 1]
+            if before is not None:  # the recorded samples from the start of the record
+                b_eps, b_F, interpolated = before
+                k0 = 1 if interpolated else 0
+                e_w = np.concatenate([b_eps, e_w[k0:]])
+                s_w = np.concatenate([b_F / area_mm2, s_w[k0:]])
+            wm = window_modulus(e_w, s_w, window, window_method, "local", name)
             E, how = wm.modulus_MPa, wm.method
         except AnalysisError:
             if full:

@@ -10,9 +10,9 @@ from ...core.errors import LigfitError
 from ...core.settings import FitSettings, layered
 from ...output.folder import check_out_file
 from ..common import (
+    _analyse,
     _bound,
     _kv,
-    _analyse,
     _load,
     _print_checks,
     _print_kept_going,

@@ -13,6 +13,7 @@ import numpy as np
 from ...core.errors import LigfitError
 from ...core.neutral import terminal_text
 from ...io.segments import record_protocol
+from ...properties.strain import STRAIN_DIFFERENCE
 from ...properties.table import analysis_notes
 from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes
@@ -164,6 +165,24 @@ def _draw_model(ax: Axes, sp: Any, a: Any, F: np.ndarray, result: FitResult | No
         ax.set_ylim(min(0.0, float(np.nanmin(F))) - 0.05 * top, 1.15 * top)
 
 
+def _draw_local_strain(ax: Axes, sp: Any, a: Any, F: np.ndarray, grey: bool,
+                       step: int) -> None:
+    """The local strain (extensometer, video) beside the crosshead, as the elongation it
+    implies (local strain × L0 from the load-bearing zero), dashed: drawn when the material
+    properties came from it and the two strains differ at failure by more than 5 % or the
+    local channel ends before failure."""
+    loc = getattr(sp.curve, "local_strain", None)
+    if loc is None or getattr(a, "strain_source", "") != "local":
+        return
+    ratio = float(getattr(a, "local_failure_ratio", float("nan")))
+    if ratio == ratio and abs(ratio - 1.0) <= STRAIN_DIFFERENCE:
+        return
+    xl = a.zero_offset_mm + np.asarray(loc, float) * sp.length_mm
+    name = sp.curve.local_strain_column or "local strain"
+    ax.plot(xl[::step], F[::step], color="0.6" if grey else "#2a7ab0", lw=0.9, ls="--",
+            gid="local_strain", label=f"local strain × L0 ({name})")
+
+
 def _qa_axes_and_legend(ax: Axes) -> Any:
     """Axis labels, at most 6 tick intervals per axis, and the legend below the axes of a
     QA figure; returns the legend.
@@ -245,6 +264,7 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     step = max(1, len(x) // max_points)
     ax.plot(x[::step], F[::step], color="0.55" if grey else "#1f2933", lw=0.9, gid="curve",
             label="recorded curve")
+    _draw_local_strain(ax, sp, a, F, grey, step)
     _draw_linear_region(ax, a, grey)
     _draw_picked_points(ax, sp, a, x, F, grey)
     _draw_model(ax, sp, a, F, result, grey)
