@@ -62,7 +62,8 @@ class Inspection:
         return list(self.raw.details.get("channels", []))
 
     def canonical(self) -> pd.DataFrame:
-        """The record as ``time_s, elongation_mm, force_N`` (N, mm, s; time empty if absent)."""
+        """The record as ``time_s, elongation_mm, force_N`` (N, mm, s; time empty if absent),
+        and ``local_strain`` (fraction) when the export has a local strain channel."""
         if self.curve is None:
             raise LigfitError(f"{self.raw.source}: a stress-strain export with no length or "
                               "area in its metadata cannot be converted to force and "
@@ -70,8 +71,10 @@ class Inspection:
                               "area_mm2")
         c = self.curve
         t = c.time_s if c.time_s is not None else np.full(len(c), np.nan)
-        return pd.DataFrame({"time_s": t, "elongation_mm": c.elongation_mm,
-                             "force_N": c.force_N})
+        cols = {"time_s": t, "elongation_mm": c.elongation_mm, "force_N": c.force_N}
+        if c.local_strain is not None:
+            cols["local_strain"] = c.local_strain
+        return pd.DataFrame(cols)
 
     def write_canonical(self, path: Path | str) -> Path:
         """Write :meth:`canonical` atomically to ``path``."""

@@ -29,6 +29,7 @@ def cmd_inspect(a: argparse.Namespace) -> int:
     print(res.text())
     if a.out:
         res.write_canonical(a.out)
-        print(f"wrote {len(res.canonical())} rows (time_s, elongation_mm, force_N) to {a.out}",
+        table = res.canonical()
+        print(f"wrote {len(table)} rows ({', '.join(table.columns)}) to {a.out}",
               file=sys.stderr)
     return 0
