@@ -20,9 +20,9 @@ import pytest
 
 import ligfit
 from ligfit.cli import main
+from ligfit.core.noise import noise_sd, significant_drop
 from ligfit.fitting import FitCurve, fit
 from ligfit.fitting.design import RATE_MERGE_FACTOR, design_of
-from ligfit.fitting.noise import noise_sd, significant_drop
 from ligfit.predict import predict, validate_study
 from ligfit.report import fit_report
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .errors import LigfitError
+from .errors import LigfitError, shown
 
 #: Engineering-strain cut-off ΔL/L0 of every fit and prediction, as in the reference study
 #: (Marieswaran et al. 2021 fitted up to 30 % strain). A fraction, never percent.
@@ -18,6 +18,11 @@ MIN_BOOTSTRAP = 20
 
 #: Resting length (mm) the reference study used for its average-curve ("paper" mode) fit.
 PAPER_LENGTH_MM = 30.0
+
+
+#: The largest engineering-strain cut-off accepted (10 = 1 000 %: elastomers and skin go
+#: beyond 100 %); above it a value is taken for a percent and refused with the fraction.
+MAX_STRAIN_LIMIT = 10.0
 
 
 def check_max_strain(value: float, where: str = "--max-strain") -> float:
@@ -33,7 +38,7 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
     Returns
     -------
     float
-        The validated cut-off, 0 < value ≤ 1.
+        The validated cut-off, 0 < value ≤ :data:`MAX_STRAIN_LIMIT`.
     """
     loc = f"{where} = {value}" if where else f"{value}"
     try:
@@ -43,9 +48,10 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
             from None
     if not v > 0 or v != v:
         raise LigfitError(f"{loc} is not positive; give a strain fraction such as 0.3")
-    if v > 1:
-        raise LigfitError(f"{loc} is above 1: strain is a fraction (0.3 = 30 %); "
-                          f"give {v / 100:g} for {value} %")
+    if v > MAX_STRAIN_LIMIT:
+        raise LigfitError(f"{loc} is above {MAX_STRAIN_LIMIT:g}: strain is a fraction "
+                          f"(0.3 = 30 %); up to {MAX_STRAIN_LIMIT:g} (1.5 = 150 %) is "
+                          f"accepted; give {v / 100:g} for {value} %")
     return v
 
 
@@ -74,12 +80,15 @@ def figure_formats(value: str | Sequence[str] | None, where: str = "--figures") 
         return DEFAULT_FIGURE_FORMATS
     if not isinstance(value, str | list | tuple):
         raise LigfitError(f"{where}: give the figure formats as a list such as png,svg; "
-                          f"found {value!r}")
+                          f"found {shown(value)}")
     items = value.split(",") if isinstance(value, str) else list(value)
     names = [str(x).strip().lower().lstrip(".") for x in items]
     bad = [n for n in names if n not in FIGURE_FORMATS]
     if bad or not any(names):
-        raise LigfitError(f"{where}: unknown figure format(s) {', '.join(map(repr, bad or items))}"
+        named = list(dict.fromkeys(bad or items))  # each once, clipped
+        raise LigfitError(f"{where}: unknown figure format(s) "
+                          f"{', '.join(shown(n) for n in named[:8])}"
+                          f"{f' and {len(named) - 8} more' if len(named) > 8 else ''}"
                           f"; use a comma-separated list of {', '.join(FIGURE_FORMATS)} "
                           "(e.g. png,svg)")
     return tuple(f for f in FIGURE_FORMATS if f in names)

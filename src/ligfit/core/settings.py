@@ -38,10 +38,11 @@ from typing import Any, ClassVar, TypeVar
 from .constants import (
     DEFAULT_FIGURE_FORMATS,
     DEFAULT_MAX_STRAIN,
+    MAX_STRAIN_LIMIT,
     MIN_BOOTSTRAP,
     figure_formats,
 )
-from .errors import FitError, LigfitError
+from .errors import FitError, LigfitError, shown
 
 __all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "FitSettings", "ImportSettings",
            "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StatsSettings",
@@ -188,7 +189,7 @@ class _Section:
                 object.__setattr__(self, f.name, conv(value))
             except _Bad as bad:  # "key = value: must ..." or "key = value is ..."
                 sep = " " if bad.must.startswith("is ") else ": "
-                raise SettingsError(f"{f.name} = {value!r}{sep}{bad.must}") from None
+                raise SettingsError(f"{f.name} = {shown(value)}{sep}{bad.must}") from None
         self._check_together()
 
     def _check_together(self) -> None:
@@ -382,7 +383,7 @@ class ParameterSetting:
                 try:
                     object.__setattr__(self, name, _number(v))
                 except _Bad as bad:
-                    raise SettingsError(f"parameter {name} = {v!r}: {bad.must}") from None
+                    raise SettingsError(f"parameter {name} = {shown(v)}: {bad.must}") from None
         if not isinstance(self.fixed, bool):
             raise SettingsError(f"parameter fixed = {self.fixed!r}: must be true or false")
         if self.fixed and self.value is None:
@@ -475,13 +476,15 @@ def _formats(v: Any) -> tuple[str, ...]:
 _strains = _numbers(lambda x: 0 < x <= 1, "must be a list of strains, fractions in (0, 1]")
 
 
-MAX_STRAIN_MUST = "must be a strain fraction in (0, 1] (0.3 = 30 %)"
+MAX_STRAIN_MUST = (f"must be a strain fraction in (0, {MAX_STRAIN_LIMIT:g}] (0.3 = 30 %, "
+                   "1.5 = 150 %)")
 
 
 def _max_strain(v: Any) -> float:
     f = _number(v)
-    if f > 1:
-        raise _Bad(f"is above 1: strain is a fraction (0.3 = 30 %); give {f / 100:g} for "
+    if f > MAX_STRAIN_LIMIT:
+        raise _Bad(f"is above {MAX_STRAIN_LIMIT:g}: strain is a fraction (0.3 = 30 %); up "
+                   f"to {MAX_STRAIN_LIMIT:g} (1.5 = 150 %) is accepted; give {f / 100:g} for "
                    f"{v} %")
     if not f > 0:
         raise _Bad(MAX_STRAIN_MUST)

@@ -23,27 +23,33 @@ from .text import Table
 CHANNELS: dict[str, tuple[str, ...]] = {
     "time": ("time_s", "time", "test time", "elapsed time", "zeit", "prüfzeit", "testzeit",
              "versuchszeit", "laufzeit", "時間", "経過時間", "試験時間", "time sec",
-             "时间", "试验时间", "시간"),
+             "时间", "试验时间", "시간", "время", "время испытания"),
     "force": ("force_n", "force", "load", "axial force", "standardkraft", "kraft",
               "prüfkraft", "試験力", "荷重", "tensile load", "axial load", "load cell",
-              "力", "负荷", "试验力", "하중"),
+              "力", "负荷", "试验力", "하중", "сила", "нагрузка", "усилие"),
     "elongation": ("elongation_mm", "elongation", "extension", "displacement",
                    "axial displacement", "crosshead", "crosshead displacement", "position",
                    "stroke", "machine displacement", "machine", "maschine", "maschinenweg",
                    "standardweg", "traversenweg", "weg", "verlängerung",
                    "längenänderung", "ストローク", "変位", "伸び", "deformation",
-                   "位移", "变形", "伸长", "변위",
+                   "位移", "变形", "伸长", "변위", "удлинение", "перемещение",
+                   "абсолютная деформация", "абсолютное удлинение",
                    "clip-gauge", "clip gauge", "extensometer"),  # last: used only alone
     "strain": ("engineering strain", "strain", "tensile strain", "nominal strain",
-               "dehnung", "ひずみ", "歪み", "歪", "应变", "변형률"),
+               "dehnung", "ひずみ", "歪み", "歪", "应变", "변형률",
+               "относительная деформация", "деформация",
+               # a stretch L/L0: read as strain = stretch - 1, with a note
+               "stretch", "stretch ratio", "λ", "lambda", "l/l0"),
     "stress": ("engineering stress", "stress", "tensile stress", "nominal stress", "spannung",
-               "応力", "应力", "응력"),
+               "応力", "应力", "응력", "напряжение"),
 }
 QUANTITY = {"time": "time", "force": "force", "elongation": "length", "strain": "strain",
             "stress": "stress", "local_strain": "strain"}
 #: Command / set-point / target channels: never chosen when a measured one exists.
 COMMAND = re.compile(r"sollwert|\bsoll\b|set ?point|\bcommand|\bdemand|\btarget|目標|指令",
                      re.I)
+#: Names of a stretch (L/L0) column: read as strain = stretch - 1.
+STRETCH_NAME = re.compile(r"stretch|^λ|^lambda|l/l0", re.I)
 #: Extensometer channels: used for elongation only when the manifest names them.
 EXTENSOMETER = re.compile(r"clip|extenso|feindehnung|video|laser|\bdic\b|伸び計", re.I)
 #: A strain measured on the specimen itself (extensometer, clip gauge, video, DIC, laser, or
@@ -56,7 +62,10 @@ STRAIN_WORD = re.compile(r"strain|dehnung|ひずみ|歪|应变|변형률|деф�
 #: A strain computed from the crosshead (``Tensile strain (Extension)``): not a local strain.
 CROSSHEAD_STRAIN = re.compile(r"extension|crosshead|displacement|position|stroke|machine|"
                               r"traverse|maschine|standardweg", re.I)
-_SUFFIX_UNIT = re.compile(r"_(s|ms|min|mm|m|cm|in|n|kn|lbf|mpa|kpa|pa|percent|pct)$", re.I)
+#: a unit written as the name's last ``_`` part (``force_mN``, ``time_s``, ``stress_kPa``):
+#: any unit :func:`ligfit.io.units.is_unit` reads (the SI grammar or the unit table), or
+#: ``percent``/``pct``
+_SUFFIX_UNIT = re.compile(r"_([^\W_\d][^\W_]{0,7}|%)$")
 #: a rate written into a name (``stress_MPa_0.1pct_per_min``, ``load_N_5mm/min``): a
 #: qualifier of the column, not its unit
 _RATE_IN_NAME = re.compile(r"[_\s]+(?:\d+(?:[.,]\d+)?)\s*(?:pct|percent|%|mm|in|um|μm)?"
@@ -64,7 +73,17 @@ _RATE_IN_NAME = re.compile(r"[_\s]+(?:\d+(?:[.,]\d+)?)\s*(?:pct|percent|%|mm|in|
 _SUFFIX_WORDS = {"percent": "%", "pct": "%"}
 _BRACKET_UNIT = re.compile(r"\s*[\(\[]([^\)\]]*)[\)\]]\s*$")
 _IN_UNIT = re.compile(r"\s+in\s+(\S+)$", re.I)
+_COMMA_UNIT = re.compile(r"\s*,\s*(\S+)$")  # 'Время, с', 'Сила, Н' (Russian exports)
 _ALL_SYNONYMS = {syn for syns in CHANNELS.values() for syn in syns}
+
+
+def _suffix_unit(name: str) -> str | None:
+    """The unit a name ends in after ``_`` (``force_mN`` -> ``mN``), else None."""
+    m = _SUFFIX_UNIT.search(name)
+    if m is None:
+        return None
+    u = m.group(1)
+    return u if u.casefold() in _SUFFIX_WORDS or U.is_unit(u) else None
 
 
 def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | None]:
@@ -82,12 +101,13 @@ def split_name_unit(name: str, unit_row: str | None = None) -> tuple[str, str | 
         if not qualifier:
             return n[: m.start()].strip(), inner
         return n, None
-    m = _IN_UNIT.search(n)
-    if m and U.is_unit(m.group(1)):
-        return n[: m.start()].strip(), m.group(1)
-    m = _SUFFIX_UNIT.search(_RATE_IN_NAME.sub("", n))
-    if m:
-        return n, _SUFFIX_WORDS.get(m.group(1).casefold(), m.group(1))
+    for pattern in (_IN_UNIT, _COMMA_UNIT):
+        m = pattern.search(n)
+        if m and U.is_unit(m.group(1)):
+            return n[: m.start()].strip(), m.group(1)
+    suffix = _suffix_unit(_RATE_IN_NAME.sub("", n))
+    if suffix:
+        return n, _SUFFIX_WORDS.get(suffix.casefold(), suffix)
     return n, None
 
 
@@ -96,7 +116,7 @@ def quantity_key(name: str, unit_row: str | None = None) -> str:
     ``stress``): columns with one key hold the same quantity."""
     n = _RATE_IN_NAME.sub("", U.nfkc(name).strip().strip('"'))
     base, unit = split_name_unit(n, unit_row)
-    if unit is not None and _SUFFIX_UNIT.search(base):
+    if unit is not None and _suffix_unit(base):
         base = _SUFFIX_UNIT.sub("", base)
     return norm_name(base)
 

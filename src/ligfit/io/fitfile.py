@@ -7,7 +7,7 @@ file of at most :data:`MAX_FIT_MB` (a FIFO or ``/dev/zero`` is refused at once,
 refused, not a crash), and it must pass :func:`check_fit`: every field ligfit writes has
 the type it writes (lists where lists belong, mappings where mappings belong, ``nfev`` a
 whole number), numbers are finite where a number is needed, positive where physical
-(areas, lengths, rates, standard errors), ``settings.max_strain`` is in (0, 1],
+(areas, lengths, rates, standard errors), ``settings.max_strain`` is in (0, 10],
 ``settings.rates_per_s`` is a non-empty list (absent only in a result built in Python
 rather than by a fit: no rate is then judged an extrapolation), and a population block has
 every key a band needs, of matching sizes.  A failure is one :class:`InputFileError`
@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.constants import MAX_STRAIN_LIMIT
 from ..core.errors import FitError, InputFileError, LigfitError, UnknownNameError
 from ..core.settings import ORIGIN_MUST, FitSettings, Origin
 from ..models import get_model
@@ -218,7 +219,8 @@ def _per_specimen(c: _Check, ps: Any) -> None:
 def _settings(c: _Check, s: Any) -> None:
     s = c.mapping(s, "settings")
     if s.get("max_strain") is not None:
-        c.number(s["max_strain"], "settings.max_strain", positive=True, high=1.0)
+        c.number(s["max_strain"], "settings.max_strain", positive=True,
+                 high=MAX_STRAIN_LIMIT)
     c.number(s.get("reference_area_mm2"), "settings.reference_area_mm2", positive=True,
              high=MAX_AREA_MM2)
     c.number(s.get("reference_length_mm"), "settings.reference_length_mm", positive=True,
@@ -399,6 +401,63 @@ def _specimens(c: _Check, d: dict[str, Any]) -> None:
         _goodness(c, sp, w)
 
 
+def _influence(c: _Check, d: dict[str, Any], names: set[str]) -> None:
+    """``influence``: one row per specimen (id text; ``delta_<p>_se`` and ``<p>_without``
+    numbers or null for parameters of the model; the others' R² numbers or null;
+    ``beyond_interval`` parameter names; ``influential``/``converged`` flags;
+    ``robust_weight`` in [0, 1])."""
+    for i, row in enumerate(c.items(d.get("influence", []), "influence")):
+        w = f"influence[{i}]"
+        row = c.mapping(row, w)
+        c.text(row.get("specimen"), f"{w}.specimen")
+        for k, v in row.items():
+            if k.startswith("delta_") and k.endswith("_se") and k[6:-3] not in names:
+                raise c.fail(f"{w}.{k}", f"names '{k[6:-3]}', not a parameter of the model")
+            if (k.startswith("delta_") or k.endswith("_without")
+                    or k in ("r2_rest", "r2_rest_without")):
+                c.number(v, f"{w}.{k}", null=True)
+        for j, n in enumerate(c.items(row.get("beyond_interval", []),
+                                      f"{w}.beyond_interval")):
+            if c.text(n, f"{w}.beyond_interval[{j}]") not in names:
+                raise c.fail(f"{w}.beyond_interval[{j}]", f"names '{n}', not a parameter "
+                             "of the model")
+        for k in ("influential", "converged"):
+            if k in row:
+                c.flag(row[k], f"{w}.{k}")
+        if "robust_weight" in row:
+            c.number(row["robust_weight"], f"{w}.robust_weight", low=0.0, high=1.0)
+        if "flagged" in row:
+            c.text(row["flagged"], f"{w}.flagged")
+
+
+def _robust(c: _Check, d: dict[str, Any], names: set[str]) -> None:
+    """``robust``: the method (text), each specimen's weight in [0, 1], the down-weighted
+    ones, the goodness of the full-weight curves and the least-squares fit it replaced
+    (parameters and goodness)."""
+    rb = c.mapping(d.get("robust", {}), "robust")
+    if not rb:
+        return
+    c.text(rb.get("method"), "robust.method")
+    for key in ("weights", "down_weighted"):
+        for sid, v in c.mapping(rb.get(key, {}), f"robust.{key}").items():
+            c.number(v, f"robust.{key}.{sid}", low=0.0, high=1.0)
+    if "started_without" in rb:
+        c.text(rb["started_without"], "robust.started_without")
+    for k in ("iterations", "nfev"):
+        if k in rb:
+            c.whole(rb[k], f"robust.{k}")
+    _goodness(c, c.mapping(rb.get("goodness_full_weight", {}), "robust.goodness_full_weight"),
+              "robust.goodness_full_weight")
+    ls = c.mapping(rb.get("least_squares"), "robust.least_squares")
+    for name, p in c.mapping(ls.get("parameters"), "robust.least_squares.parameters").items():
+        if name not in names:
+            raise c.fail(f"robust.least_squares.parameters.{name}", "is not a parameter of "
+                         "the model")
+        _parameter(c, p, f"robust.least_squares.parameters.{name}", full=False)
+    _goodness(c, c.mapping(ls.get("goodness", {}), "robust.least_squares.goodness"),
+              "robust.least_squares.goodness")
+
+
 def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     """Check a parsed FIT.json field by field (module docstring); returns it unchanged.
 
@@ -425,6 +484,8 @@ def check_fit(d: Any, source: Path | str = "FIT.json") -> dict[str, Any]:
     _population(c, d.get("population", {}), set(params))
     _specimens(c, d)
     _model(c, d["model"], params)
+    _influence(c, d, set(params))  # after the model: names checked against a known model
+    _robust(c, d, set(params))
     return d
 
 

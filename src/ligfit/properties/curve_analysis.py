@@ -62,7 +62,7 @@ import numpy as np
 
 from ..core.settings import AnalysisSettings
 from .linear_region import linear_region, smoothed, yield_point
-from .points import failure_point, load_bearing_zero
+from .points import failure_point, load_bearing_zero, refuse_spike, remove_spikes
 from .strain import loading_strain, material_properties
 
 PROPERTY_COLUMNS = (
@@ -220,6 +220,11 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
     x = np.asarray(elongation_mm, dtype=float)
     F = np.asarray(force_N, dtype=float)
     notes: list[str] = []
+    if failure_mm is None and F.size >= 10:
+        peak = float(np.max(F))
+        if peak > 0:
+            refuse_spike(F, peak, name)  # an overflow value alone at the top is refused
+        F = remove_spikes(F, int(np.argmax(F)), name, x, notes)
     i_fail, Ff, has_drop = failure_point(x, F, s, name, failure_test, failure_mm, notes)
     zero = load_bearing_zero(x, F, i_fail, Ff, s, name, zero_mm, linear_range_mm, notes)
     xs, Fs = zero.elongation_mm, zero.force_N
@@ -243,7 +248,7 @@ def analyze_curve(elongation_mm: np.ndarray, force_N: np.ndarray, length_mm: flo
         failure_strain=mat.failure_strain, youngs_modulus_MPa=mat.youngs_modulus_MPa,
         strain_energy_density_mJ_per_mm3=mat.strain_energy_density_mJ_per_mm3,
         linear_start_mm=float(xs[region.start]), linear_end_mm=float(xs[region.end]),
-        linear_r2=region.r2, linear_method=region.method, toe_end_mm=float(xs[region.start]),
+        linear_r2=region.r2, linear_method=region.method, toe_end_mm=region.toe_end_mm,
         yield_elongation_mm=yield_x, yield_force_N=yield_F, zero_offset_mm=zero.offset_mm,
         zero_index=zero.index, failure_index=i_fail, has_failure_drop=has_drop,
         warnings=tuple(notes), linear_intercept_N=c,

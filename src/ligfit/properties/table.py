@@ -32,7 +32,7 @@ from ..io.segments import (
 from ..io.specimen import Specimen
 from ..io.study import Study
 from .curve_analysis import CurveAnalysis, analyze_curve
-from .points import NoFailureDropWarning
+from .points import ForceSpikeWarning, NoFailureDropWarning
 from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
 
 #: Properties of the failure point: not reported for relaxation or cyclic records.
@@ -192,6 +192,7 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
         it = tqdm(it, desc="analysing curves", unit="specimen", leave=False, disable=None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
+        warnings.simplefilter("ignore", ForceSpikeWarning)  # both are in the warnings column
         res = [analyze_specimen(sp, s) for sp in it]
     return [replace(a, warnings=a.warnings + tuple(w)) if w else a
             for a, w in zip(res, geometry_outliers(study), strict=True)]
@@ -332,7 +333,7 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
-            "protocol": rp.name, "protocol_source": rp.source,
+            "protocol": rp.name, "protocol_source": rp.evidence,
             "geometry_source": sp.geometry_source,
         })
         row.update(extra[0])
