@@ -15,6 +15,10 @@ DEFAULT_MAX_STRAIN = 0.3
 
 #: Fewest specimen resamples of a bootstrap 95 % interval (fewer: refused).
 MIN_BOOTSTRAP = 20
+#: specimen resamples of ``--bootstrap`` without a number: the ends of a 95 % interval then
+#: move by about 4 % of its half-width between seeds (a quantile's Monte Carlo SE at 2.5 %
+#: is 2.67/√B standard deviations of a normal estimate; Efron & Tibshirani 1993, §19)
+DEFAULT_BOOTSTRAP = 1000
 
 #: Resting length (mm) the reference study used for its average-curve ("paper" mode) fit.
 PAPER_LENGTH_MM = 30.0
@@ -55,9 +59,23 @@ def check_max_strain(value: float, where: str = "--max-strain") -> float:
     return v
 
 
+#: physical ranges of a specimen's geometry: up to 1 m² and 10 m (1e308 mm² would give
+#: infinite forces); FIT.json's reference geometry and every --area-mm2 / --length-mm
+MAX_AREA_MM2 = 1e6
+MAX_LENGTH_MM = 1e4
+
 #: The registered model names (for the command line's help, which must not import the
 #: models: start-up time); tests/test_startup.py checks it equals ligfit.models.REGISTRY.
 MODEL_NAMES = ("blankevoort", "devita-slaughter", "exponential", "qlv", "qlv-fung")
+
+#: The ways ``ligfit fit`` fits a study, each with the options that select it: one
+#: parameter set to every specimen's curve, to the rate-average curves (paper), with
+#: per-specimen scale parameters and their spread (population), or also each specimen on its
+#: own (per-specimen).  tests/test_contract_matrix.py runs every registered model in every
+#: mode through every consumer of its FIT.json: a mode added here joins it.
+FIT_MODES: dict[str, tuple[str, ...]] = {"specimen": (), "paper": ("--mode", "paper"),
+                                         "population": ("--population",),
+                                         "per-specimen": ("--per-specimen",)}
 
 #: The models ``analyze`` compares in every report (ligfit/docs/model.md), in the order of the
 #: comparison table; qlv-fung is slower: fit it on request.  The one list of them.
