@@ -45,13 +45,16 @@ class _QuietStderr:
 
     An error (``ligfit: error:`` / ``ligfit CMD: error:`` and the lines after it) passes
     through; the warnings are held and said in one line at the end (the first, and how many
-    more); notes, progress and the rest are dropped.
+    more); notes, progress and the rest are dropped.  A ``--keep-going`` summary (``ligfit:
+    kept going: ...``, the specimens excluded because they could not be read or analysed) is
+    that one line when there is one, with the count of the warnings held back.
     """
 
     def __init__(self, real: Any) -> None:
         self.real = real
         self.buf = ""
         self.warnings: list[str] = []
+        self.kept_going = ""
         self.failed = False
 
     def write(self, text: str) -> int:
@@ -66,6 +69,8 @@ class _QuietStderr:
         if self.failed or (line.startswith("ligfit") and "error:" in head):
             self.failed = True
             self.real.write(line + "\n")
+        elif line.startswith("ligfit: kept going:"):
+            self.kept_going = line
         elif "warning:" in head:
             self.warnings.append(line)
 
@@ -80,7 +85,12 @@ class _QuietStderr:
         if self.buf:
             self._line(self.buf)
             self.buf = ""
-        if self.warnings and not self.failed:
+        if self.kept_going and not self.failed:
+            n = len(self.warnings)
+            self.real.write(self.kept_going + (f" (and {n} warning{'s' if n > 1 else ''}: run "
+                                               "without --quiet to see them)" if n else "")
+                            + "\n")
+        elif self.warnings and not self.failed:
             more = len(self.warnings) - 1
             self.real.write(self.warnings[0] + (f" (and {more} more warning"
                                                 f"{'s' if more > 1 else ''}: run without "
