@@ -278,7 +278,7 @@ def test_fit_options_that_would_be_ignored_are_refused(tmp_path, args, words):
 
 def test_an_interval_end_beyond_the_fits_own_bound_is_open():
     # alpha pinned at a user bound of 0.5: its asymptotic interval reached 0.064, below the
-    # bound the fit was told to respect; the README's rule is that such an end is open
+    # bound the fit was told to respect; the user guide's rule: such an end is open
     from ligfit.datasets import demo_study_path
 
     st = ligfit.load_study(demo_study_path()).included()

@@ -282,7 +282,7 @@ def test_csv_prefixes_formula_text_only_and_reads_back_to_the_input():
                        "value_N": [-1.0] * (len(HOSTILE) + 4)})
     text = csv_text(df)
     raw = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
-    # the rule (README): a text cell that begins with = + - @ TAB CR or ' and is not a
+    # the rule (docs/guide/outputs): a text cell that begins with = + - @ TAB CR or ' and is not a
     # number gets one apostrophe; numbers (negative ones too) stay as they are
     for cell, orig in zip(raw["specimen"], df["specimen"], strict=True):
         starts = orig[:1] in ("=", "+", "-", "@", "\t", "\r", "'")

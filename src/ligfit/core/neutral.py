@@ -1,7 +1,7 @@
 """User text made harmless on the way out: to a terminal, a CSV file, a spreadsheet cell and
 a figure.  Light (standard library only): the command line imports it at start-up.
 
-The rules (README "Outputs", ligfit/docs/file-formats.md):
+The rules (docs/guide/outputs.md, ligfit/docs/file-formats.md):
 
 * **Terminal.** Every line ligfit prints shows control characters escaped: C0 controls but
   the line feed and the tab, DEL and the C1 controls appear as ``\\x1b``, ``\\x07``, ``\\x9b``;

@@ -267,7 +267,7 @@ def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, B: in
 
 
 #: measured coverage of the bootstrap's 95 % intervals (benchmarks/coverage.py, scenario
-#: ``scatter``, 3 rates, B = 100, 60 studies each; README "Intervals that cover"): specimens
+#: ``scatter``, 3 rates, B = 100, 60 studies each; docs/guide "Intervals that cover"): specimens
 #: per rate -> (lowest coverage over the parameters, percentile; the same, studentized).
 #: Both undercover at these sizes; the fewest specimens per rate at which they cover 90 %
 #: is not known (more than the largest measured)

@@ -45,7 +45,7 @@ CORRELATED_LAG1 = 0.5
 SCATTER_VARIANCE_RATIO = 6.0
 
 #: measured coverage of the cluster-robust 95 % ``ci95`` (benchmarks/coverage.py, 3 rates,
-#: 200 studies per scenario; README "Intervals that cover"): specimens per rate -> the lowest
+#: 200 studies per scenario; docs/guide "Intervals that cover"): specimens per rate -> the lowest
 #: coverage over the parameters and the scenarios white, AR(1), scatter, both
 ROBUST_MEASURED = {4: 0.895, 6: 0.92}
 #: the fewest specimens per rate at which it covered at least 92 % in every scenario

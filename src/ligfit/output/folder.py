@@ -1,7 +1,7 @@
 """The output-folder and output-file checks, kept free of heavy imports so that the command
 line can refuse a bad ``--out`` before it loads pandas or reads any data.
 
-An output folder is ligfit's only where ``ligfit-outputs.json`` says so (README "Outputs"):
+An output folder is ligfit's only where ``ligfit-outputs.json`` says so (docs/guide/outputs.md):
 :func:`check_out_set` refuses, before any work, an ``--out`` that is ``/``, a home folder
 (or holds one), the folder of one of the run's inputs, holds a mount point, is
 write-protected, or holds files with ligfit's output names that its ``ligfit-outputs.json``
