@@ -118,8 +118,17 @@ def api_pages(out: Path) -> list[str]:
         first = pkg_doc.strip().split("\n\n")[0].replace("\n", " ") if pkg_doc else ""
         title = f"``{pkg}``"
         index = [title, "=" * len(title), "", first, "",
-                 ".. toctree::", "   :maxdepth: 1", ""]
+                 ".. toctree::", "   :hidden:", "   :maxdepth: 1", ""]
         index += [f"   {pkg}.{n}" for n in names]
+        # a table of the names with the first line of each docstring, linking the pages
+        index += ["", ".. list-table::", "   :widths: 35 65", ""]
+        for n in names:
+            doc = inspect.getdoc(getattr(importlib.import_module(pkg), n)) or ""
+            line = doc.strip().split("\n\n")[0].replace("\n", " ") if doc else ""
+            if not callable(getattr(importlib.import_module(pkg), n)):
+                line = ""  # a constant: its value's docstring is its type's
+            line = line.replace("*", "\\*").replace("|", "\\|")
+            index += [f"   * - :doc:`{pkg}.{n} <{pkg}.{n}>`", f"     - {line}"]
         (out / f"{pkg}.index.rst").write_text("\n".join(index) + "\n", encoding="utf-8")
     return written
 
