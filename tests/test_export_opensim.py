@@ -90,7 +90,8 @@ def test_cli_export_and_forces_only(fitted, tmp_path):
     assert "<ForceSet" in t and "<BodySet" not in t
     code, _, err = run_cli("export", "opensim", str(fj), "--strain-rate", "-1", "--area-mm2",
                            "60", "--length-mm", "30", "--out", str(tmp_path / "x.osim"))
-    assert code == 2 and "positive" in err and not (tmp_path / "x.osim").exists()
+    assert code == 2 and "must be a number in (0, 10000]" in err
+    assert not (tmp_path / "x.osim").exists()
 
 
 def test_export_beyond_the_fitted_rates_warns_of_extrapolation(fitted, tmp_path):

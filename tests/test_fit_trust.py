@@ -300,7 +300,7 @@ def test_bootstrap_returns_a_new_result_and_the_cli_refuses_b_3(tmp_path):
 
     code, _, err = run_cli("fit", str(demo_study_path()), "--bootstrap", "3", "--out",
                            str(tmp_path / "x.json"))
-    assert code == 2 and "at least 20 resamples" in err
+    assert code == 2 and "must be 0 or a whole number in [20, 10000]" in err
     assert not (tmp_path / "x.json").exists()
 
 
@@ -489,7 +489,7 @@ def test_from_json_refuses_what_it_would_have_to_guess(tmp_path, edit, message):
     (["--bootstrap", "-1"], "bootstrap"),
     (["--starts", "0"], "starts"),
     (["--weight", "NOBODY=2"], "no specimen, group or rate"),
-    (["--weight", "0.03=-1"], ">= 0"),
+    (["--weight", "0.03=-1"], "a weight in [0, 1e6]"),
     (["--weight", "0.03=nan"], "finite"),
     (["--fix", "alpha=0.2", "--fix", "beta=2.5", "--fix", "K_MPa=300", "--fix",
       "eta_MPa_s=50"], "nothing to fit"),

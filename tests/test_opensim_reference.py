@@ -131,8 +131,10 @@ def test_cli_reference_options_and_their_refusals(fit_result, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"slack length {LENGTH / 1.03:.4g} mm" in err
     assert "the slack length; 32 mm in the reference pose" in (tmp_path / "a.osim").read_text()
-    assert main([*base, "--reference-strain", "3", "--out", str(tmp_path / "b.osim")]) == 2
-    assert "reference strain must lie in" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # refused by the option's declared range
+        main([*base, "--reference-strain", "3", "--out", str(tmp_path / "b.osim")])
+    assert exc.value.code == 2
+    assert "--reference-strain: must be a number in (-0.5, 1]" in capsys.readouterr().err
     assert main([*base, "--reference-force-N", "1e6", "--out", str(tmp_path / "c.osim")]) == 2
     assert "never carries" in capsys.readouterr().err
     assert not (tmp_path / "b.osim").exists() and not (tmp_path / "c.osim").exists()

@@ -26,7 +26,8 @@ from pathlib import Path
 import openpyxl
 import pytest
 
-from ligfit.io.manifest import _MANIFEST_KEYS, MAX_NESTING
+from ligfit.core.toml import MAX_NESTING
+from ligfit.io.manifest import _MANIFEST_KEYS
 
 from .conftest import FIXTURES, run_cli
 

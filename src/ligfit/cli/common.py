@@ -8,12 +8,12 @@ import math
 import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import LigfitError
+from ..core.errors import InputFileError, LigfitError
 from ..core.settings import SECTIONS, field_range
+from ..core.toml import parse_manifest_text
 from ..output import folder as _folder
 
 #: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
@@ -116,7 +116,8 @@ def precheck_manifest_numbers(a: argparse.Namespace) -> None:
     numerical library loads: ``smoothing_points = 1000000000`` is refused at once, with the
     message the loader gives (the loader checks everything else, as before).
 
-    A manifest that cannot be read or parsed is left to the loader, which says why.
+    A manifest that cannot be read or parsed is left to the loader, which says why; one
+    nested too deep is refused here as the loader would (:mod:`ligfit.core.toml`).
     """
     for k in _STUDY_ARGS:
         v = getattr(a, k, None)
@@ -126,9 +127,15 @@ def precheck_manifest_numbers(a: argparse.Namespace) -> None:
         try:
             if not p.is_file() or p.stat().st_size > 10_000_000:
                 continue
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeError):
             continue
+        try:  # nesting refused before the parser recurses on it (as the loader does)
+            data = parse_manifest_text(text, p)
+        except InputFileError as exc:
+            if "not valid TOML" in str(exc):
+                continue  # the loader says why, with the rest of its checks
+            raise
         for section, record in SECTIONS.items():
             raw = data.get(section)
             if isinstance(raw, dict):

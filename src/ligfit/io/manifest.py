@@ -10,8 +10,6 @@ TOML parser recurses once per level and no manifest key takes more than a few.
 
 from __future__ import annotations
 
-import re
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +23,7 @@ from ..core.settings import (
     ReportSettings,
     StudySettings,
 )
+from ..core.toml import parse_manifest_text
 from . import guard
 
 #: the keys of each manifest section: the fields of its settings record (ligfit.core.settings)
@@ -38,69 +37,8 @@ _MANIFEST_KEYS: dict[str, tuple[str, ...]] = {
 }
 
 
-#: the deepest nesting of arrays and tables a manifest value may have (below its section);
-#: the deepest key ligfit reads, ``[fit] parameters``, takes three
-MAX_NESTING = 16
 #: the largest manifest read (MiB): settings typed by hand (the demo's is 1 kB)
 MAX_MANIFEST_MB = 1.0
-
-
-def _deep_bracket_line(text: str, limit: int = MAX_NESTING) -> int | None:
-    """The line on which arrays or inline tables (``[``, ``{``, outside strings and
-    comments) first nest more than ``limit`` deep, else None.
-
-    One pass over the text, no recursion; a table header (``[a]``, ``[[a]]``) opens and
-    closes its brackets on its line.
-    """
-    depth, i, n = 0, 0, len(text)
-    while True:
-        m = _SIGNIFICANT.search(text, i)
-        if m is None:
-            return None
-        c, i = m.group(), m.start()
-        if c == "#":  # a comment runs to the end of the line
-            j = text.find("\n", i)
-            i = n if j == -1 else j
-        elif c in "\"'":
-            quote = text[i:i + 3] if text[i:i + 3] in ('"""', "'''") else c
-            end = (_BASIC_END if c == '"' else _LITERAL_END)[len(quote)].search(
-                text, i + len(quote))
-            i = n if end is None else end.end()  # unclosed: the parser says so
-        else:
-            depth = depth + 1 if c in "[{" else max(depth - 1, 0)
-            if depth > limit:
-                return text.count("\n", 0, i) + 1
-            i += 1
-
-
-#: what the bracket scan stops at, and where each kind of TOML string ends (a one-line
-#: string also at the end of its line: unclosed, which the parser reports)
-_SIGNIFICANT = re.compile(r"[#\"'\[\]{}]")
-_BASIC_END = {1: re.compile(r'(?:[^"\\\n]|\\.)*(?:"|\n|$)'),
-              3: re.compile(r'(?:[^\\]|\\.)*?"""', re.S)}
-_LITERAL_END = {1: re.compile(r"[^'\n]*(?:'|\n|$)"), 3: re.compile(r".*?'''", re.S)}
-
-
-def _nesting(data: dict[str, Any]) -> tuple[int, str]:
-    """The deepest nesting of arrays and tables below a section, and the key it is under
-    (``"[section] key"``); iterative, so a value of any depth is measured."""
-    deepest, where = 0, ""
-    for section, table in data.items():
-        if not isinstance(table, dict):
-            continue
-        for key, value in table.items():
-            stack = [(value, 0)]
-            while stack:
-                v, d = stack.pop()
-                if d > deepest:
-                    deepest, where = d, f"[{section}] {key}"
-                if d > MAX_NESTING:
-                    return deepest, where
-                if isinstance(v, dict):
-                    stack.extend((x, d + 1) for x in v.values())
-                elif isinstance(v, list):
-                    stack.extend((x, d + 1) for x in v)
-    return deepest, where
 
 
 def _parse(path: Path) -> dict[str, Any]:
@@ -118,27 +56,7 @@ def _parse(path: Path) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise InputFileError(path, f"is not valid TOML ({exc})", "fix the manifest syntax") \
             from None
-    deep = "no manifest key takes values nested that deep"
-    line = _deep_bracket_line(text)
-    if line is not None:
-        raise InputFileError(path, f"arrays or inline tables nest more than {MAX_NESTING} "
-                             f"levels deep ({deep})", "write the value flat, as the key's row "
-                             "in ligfit/docs/file-formats.md shows", f"line {line}")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(path, f"is not valid TOML ({exc})", "fix the manifest syntax") \
-            from None
-    except RecursionError:  # a nesting the bracket scan did not see (it has none known)
-        raise InputFileError(path, f"nests values too deeply for the TOML parser ({deep})",
-                             "write the values flat, as ligfit/docs/file-formats.md shows") \
-            from None
-    depth, where = _nesting(data)
-    if depth > MAX_NESTING:  # e.g. dotted keys a.b.c... = 1: tables without brackets
-        raise InputFileError(path, f"{where} nests tables or arrays more than {MAX_NESTING} "
-                             f"levels deep ({deep})", "write the value flat, as the key's row "
-                             "in ligfit/docs/file-formats.md shows")
-    return data
+    return parse_manifest_text(text, path)
 
 
 def read_manifest(path: Path) -> dict[str, Any]:
