@@ -20,7 +20,7 @@ import pandas as pd
 
 from .core.constants import COMPARED_MODELS
 from .core.errors import InputFileError, LigfitError
-from .core.parallel import Helper, shareable
+from .core.parallel import Pool, shareable
 from .core.settings import (
     ANALYZE_FIT_DEFAULTS,
     FitSettings,
@@ -325,7 +325,7 @@ def _fit_settings(st: Study, model: str | None, max_strain: float | None,
 
 def _main_fit(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
               paper_fit: Any, say: Say) -> tuple[FitResult, FitResult | None]:
-    """The main fit and the paper-mode fit (the helper's task ``paper_fit``, or the main fit
+    """The main fit and the paper-mode fit (the pool's task ``paper_fit``, or the main fit
     itself when ``[fit] mode = "paper"``; None with one group)."""
     if len(st) > LARGE_STUDY:  # minutes, not seconds: say so before, not only after
         say(f"fitting {fs.model} to {len(st)} specimens ...")
@@ -353,10 +353,10 @@ def _too_few_rates_note(rates_distinct: Sequence[float]) -> str:
 
 
 def _rate_validation(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
-                     res: FitResult, n_rates: int, helper: Helper, compared: list[Any] | None,
+                     res: FitResult, n_rates: int, pool: Pool, compared: list[Any] | None,
                      others: Sequence[str], say: Say) -> tuple[pd.DataFrame, pd.DataFrame, str]:
     """Leave-one-rate-out of the main model, the comparison of :data:`COMPARED_MODELS`
-    (the other models' rows from the helper's tasks ``compared``; the main fit and its
+    (the other models' rows from the pool's tasks ``compared``; the main fit and its
     validation reused: same R²) and the verdict on both."""
     mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
     comparison = pd.DataFrame()
@@ -368,7 +368,7 @@ def _rate_validation(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysi
                               max_points_per_curve=points_per_curve(len(st), 200),
                               origin=origin, initial=res)
     if compared is not None:  # the main fit and its validation are reused: same R²
-        rows = {m: r for m, (r,) in zip(others, helper.gather(compared), strict=True)}
+        rows = {m: r for m, (r,) in zip(others, pool.gather(compared), strict=True)}
         if mname in COMPARED_MODELS:
             rows[mname] = comparison_rows(st, [mname], loro_done={mname: loro},
                                           fits_done={mname: res})[0]
@@ -378,19 +378,19 @@ def _rate_validation(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysi
 
 
 def _submit_side_fits(st: Study, fs: FitSettings, analyses: Sequence[CurveAnalysis],
-                      helper: Helper, others: Sequence[str], compare: bool
+                      pool: Pool, others: Sequence[str], compare: bool
                       ) -> tuple[list[Any] | None, Any]:
-    """Give the helper the fits that do not need the main fit: one comparison task per model
+    """Give the pool the fits that do not need the main fit: one comparison task per model
     of ``others`` (when ``compare``) and the paper-mode fit (with two or more groups, unless
     ``[fit] mode = "paper"`` makes the main fit the paper-mode one: then there is one fit).
     Returns the tasks (None where not submitted)."""
     ms, origin = fs.max_strain, str(fs.origin)
-    compared = [helper.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
+    compared = [pool.submit(comparison_rows, st, [m], analyses=analyses, max_strain=ms,
                               mode=fs.mode, max_points_per_curve=points_per_curve(len(st), 500),
                               origin=origin, n_starts=fs.starts)
                 for m in others] if compare else None
     # [fit] mode = "paper" makes the main fit the paper-mode one (then there is one fit)
-    paper_fit = helper.submit(fit_study, st, fs.replace(mode="paper", population=False,
+    paper_fit = pool.submit(fit_study, st, fs.replace(mode="paper", population=False,
                                                         per_specimen=False),
                               analyses=analyses) \
         if len(st.groups) > 1 and fs.mode != "paper" else None
@@ -429,7 +429,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         model: str | None = None, max_strain: float | None = None,
         prediction_rates: tuple[float, ...] | None = None, compare: bool = True,
         progress: bool = False, log: Callable[[str], None] | None = None,
-        helper: Helper | None = None, independent: bool = False,
+        pool: Pool | None = None, independent: bool = False,
         keep_going: bool = False) -> AnalysisOutput:
     """Properties, statistics, fit, predictions and validation for one study.
 
@@ -455,11 +455,11 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     independent : bool
         Run Kruskal–Wallis and Mann–Whitney even when a ``subject`` appears in several
         groups (by default they are replaced by the repeated-measures tests).
-    helper : Helper, optional
-        A helper process (:func:`ligfit.core.parallel.helper`) for the paper-mode fit and the
-        comparison models, which then run beside the main fit.  The helper computes with
-        one BLAS thread: the result is bit-identical to a run without it when the caller
-        does the same (as the command line does).
+    pool : Pool, optional
+        Worker processes or a Dask cluster (:func:`ligfit.core.parallel.pool`) for the
+        paper-mode fit, the comparison models and a bootstrap, which then run beside the
+        main fit.  Workers compute with one BLAS thread: the result is bit-identical to a
+        run without them when the caller does the same (as the command line does).
     keep_going : bool
         A specimen that cannot be read or analysed is marked excluded with its problem as the
         reason (``Study.failures`` lists them) and the rest are analysed.  Default: every
@@ -492,15 +492,15 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
     fs = _fit_settings(st, model, max_strain, say)
     mname, ms, origin = fs.model, fs.max_strain, str(fs.origin)
     band = fs.band if fs.population else None
-    # the paper-mode fit and the comparison models do not need the main fit: the helper
+    # the paper-mode fit and the comparison models do not need the main fit: the pool
     # fits them beside it, one task per model, the longest (QLV) first; this process takes
-    # back those the helper has not begun (the paper-mode fit first, after its main fit)
-    helper = helper if helper is not None and shareable(st) else Helper()
+    # back those no worker has begun (the paper-mode fit first, after its main fit)
+    pool = pool if pool is not None and shareable(st) else Pool()
     others = [m for m in COMPARED_MODELS if m != mname]
     # validation runs over distinct rates (not groups) whenever at least three are present
     rates_distinct = distinct_rates(st, analyses, ms, origin)
     loro_ok = len(rates_distinct) >= 3
-    compared, paper_fit = _submit_side_fits(st, fs, analyses, helper, others,
+    compared, paper_fit = _submit_side_fits(st, fs, analyses, pool, others,
                                             compare and loro_ok)
     res, res_paper = _main_fit(st, fs, analyses, paper_fit, say)
     avg = average_curves(st, analyses, ms, length_mm=None if res_paper is None else
@@ -514,7 +514,7 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
         verdict = _too_few_rates_note(rates_distinct)
     else:
         loro, comparison, verdict = _rate_validation(st, fs, analyses, res, len(rates_distinct),
-                                                     helper, compared, others, say)
+                                                     pool, compared, others, say)
     notes.insert(0, verdict)
     say(verdict)
     validation = _independent_validation(st, res, progress, say)

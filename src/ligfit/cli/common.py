@@ -57,6 +57,46 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     return st
 
 
+def compute_settings(a: argparse.Namespace) -> Any:
+    """The run's :class:`~ligfit.core.settings.ComputeSettings`: built-in default < the
+    manifest's ``[run]`` (read here, before the study: the workers start first) <
+    ``--jobs`` / ``--scheduler``.
+
+    Raises
+    ------
+    SettingsError
+        A ``[run]`` value of the wrong type or out of range (the loader would say the same,
+        later).
+    """
+    import tomllib
+
+    from ..core.settings import ComputeSettings, layered
+
+    manifest: dict[str, Any] = {}
+    where = ""
+    study = getattr(a, "study", None)
+    if study and str(study).lower().endswith(".toml") and Path(study).is_file():
+        try:
+            data = tomllib.loads(Path(study).read_text(encoding="utf-8"))
+        except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+            data = {}  # the loader says why, with the file's name
+        raw = data.get("run")
+        if isinstance(raw, dict):
+            manifest = {k: v for k, v in raw.items() if k in ComputeSettings.keys()}
+            where = f"{study} [run]"
+    given = {"jobs": getattr(a, "jobs", None), "scheduler": getattr(a, "scheduler", None)}
+    return layered(ComputeSettings(), manifest, given, manifest_where=where)
+
+
+def run_pool(a: argparse.Namespace) -> Any:
+    """The worker pool of a command (:func:`ligfit.core.parallel.pool`) for a ``with``
+    block, from :func:`compute_settings`; progress bars unless ``--quiet``."""
+    from ..core.parallel import pool
+
+    cs = compute_settings(a)
+    return pool(jobs=cs.jobs, scheduler=cs.scheduler, progress=not getattr(a, "quiet", False))
+
+
 def _inputs(a: argparse.Namespace) -> list[Any]:
     return [getattr(a, k, None) for k in ("study", "table", "export", "fit", "history",
                                           "overrides")]

@@ -8,7 +8,7 @@ from typing import Any, NoReturn
 from .._version import __version__
 from ..core.constants import DEFAULT_MAX_STRAIN, MODEL_NAMES, check_max_strain
 from ..core.errors import LigfitError
-from ..core.settings import FitSettings, StatsSettings
+from ..core.settings import ComputeSettings, FitSettings, SettingsError, StatsSettings
 from .commands.analyze import cmd_analyze, cmd_demo
 from .commands.docs import cmd_docs
 from .commands.export import cmd_export
@@ -42,6 +42,19 @@ def _log_sd(text: str) -> float:
 
 
 # ---------------------------------------------------------------------------- argument types
+
+def _jobs(text: str) -> int:
+    """``--jobs N``: checked by the ``[run] jobs`` setting's own converter."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number (processes that "
+                                         "compute, e.g. 4)") from None
+    try:
+        return ComputeSettings(jobs=n).jobs or n
+    except SettingsError as exc:
+        raise argparse.ArgumentTypeError(str(exc).replace("jobs = ", "")) from None
+
 
 def _strain(text: str) -> float:
     try:
@@ -135,6 +148,17 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--quiet", action="store_true",
                        help="print nothing but errors (no progress, tables or notes)")
 
+    def compute(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                       help="processes that compute, this one included (1 = no workers); "
+                            "the files are the same for every N; default: the manifest's "
+                            "[run] jobs, else LIGFIT_JOBS, else every usable core")
+        q.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run the work on the Dask cluster of this scheduler (e.g. "
+                            "tcp://10.0.0.5:8786; pip install 'ligfit[dask]', ligfit on "
+                            "every worker); default: the manifest's [run] scheduler, else "
+                            "this machine")
+
     def strain(q: argparse.ArgumentParser, default: float | None) -> None:
         q.add_argument("--max-strain", type=_strain, default=default, metavar="S",
                        help="engineering-strain cut-off ΔL/L0 of the fit or curve, a fraction "
@@ -193,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="a specimen that cannot be read or analysed is excluded with its "
                             "problem as the reason and the rest are analysed (default: list "
                             "every problem, exit 2, write nothing)")
+        compute(q)
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -322,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--out", default="fit.json", metavar="FIT.json",
                    help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
+    compute(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)
 
@@ -414,6 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="SD of log area between specimens")
     pl.add_argument("--out", default=None, metavar="PLAN.csv",
                     help="also write the power at every n computed")
+    compute(pl)
     quiet(pl)
     pl.set_defaults(func=cmd_plan)
     return p

@@ -3,7 +3,7 @@
 An import inside a function is deliberate only when it keeps a heavy or optional library out
 of a process that does not need it: the command line's start-up (``ligfit --help`` loads no
 numpy, scipy, pandas, matplotlib, Jinja2 or openpyxl; tests/test_startup.py), matplotlib
-until a figure is drawn, the helper process's start-up (ligfit.core.parallel), and optional
+until a figure is drawn, the worker processes' start-up (ligfit.core.parallel), and optional
 extras.  An import inside a function must never hide an import circle.
 tests/test_outputs.py checks that every function-local import is listed here, and that
 every entry listed is still used.
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 _CLI = "command-line start-up: --help and --version load no numerical library"
 _MPL = "matplotlib (and Pillow) load when a figure is drawn, not when ligfit.output is imported"
-_HELPER = "helper-process start-up: the spawned helper imports ligfit.core.parallel first"
+_HELPER = "worker-process start-up: a spawned worker imports ligfit.core.parallel first"
 _FIGS = "tables and the report without figures load no matplotlib"
 _OPTIONAL = "an optional or seldom-needed library, loaded when that feature is used"
 _SCIPY = "a scipy submodule loaded only by the feature that needs it (start-up of ligfit demo)"
@@ -48,6 +48,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write",
         "ligfit.predict.validation")},
     "ligfit.cli.common": {m: _CLI for m in (
+        "ligfit.core.parallel", "tomllib", "ligfit.core.settings",
         "ligfit.io", "ligfit.io.sheet", "ligfit.pipeline",
         "ligfit.predict.prediction", "ligfit.properties.table", "ligfit.stats.groups")},
     "ligfit.core.neutral": {"pandas.api.types": _CLI + " (ligfit.core.neutral is one of its "
@@ -62,9 +63,10 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
                             "ligfit.output.repeated_figures": _FIGS},
     "ligfit.output.folder": {"pwd": "POSIX only: pwd does not exist on Windows"},
     "ligfit.stats.related": {"statsmodels.api": _OPTIONAL + " (an import of about 1 s)"},
-    "ligfit.core.parallel": {m: _HELPER for m in (
+    "ligfit.core.parallel": {**{m: _HELPER for m in (
         "multiprocessing", "gc", "importlib", "signal", "threading", "concurrent.futures",
-        "ligfit.core.threads", "ligfit.core.errors")},
+        "ligfit.core.threads", "ligfit.core.errors", "ligfit.core.progress")},
+        "tqdm": _OPTIONAL, "distributed": _OPTIONAL + " (the optional extra ligfit[dask])"},
     "ligfit.core.threads": {m: "BLAS thread limits: numpy, scipy's BLAS and threadpoolctl load "
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},

@@ -1,73 +1,100 @@
-"""A second process for the independent parts of an analysis (issue 13).
+"""The worker pool of every command that computes (issue 39; issue 13 had one helper).
 
-``ligfit analyze`` and ``ligfit demo`` do several pieces of work that do not depend on one
-another: the main fit, the paper-mode fit, the comparison models' fits and their
-leave-one-rate-out refits, the summary figures and one QA figure per specimen.  Run one
-after another they keep one core busy; :class:`Helper` hands some of them to one helper
-process so that a two-core machine finishes in about half the time.
+Much of an analysis is independent pieces of work: the paper-mode fit, the comparison
+models' fits and their leave-one-rate-out refits, bootstrap resamples, the summary figures
+and one QA figure per specimen, ``plan``'s simulated studies.  :func:`pool` runs them on
+``jobs`` processes of this machine — a standard :class:`concurrent.futures.ProcessPoolExecutor`
+of ``jobs - 1`` spawned workers, this process being the ``jobs``-th — or, given a Dask
+scheduler's address, on that cluster's workers (``distributed.Client``, the optional extra
+``ligfit[dask]``).
 
-The helper changes where a result is computed, never what it is: every task is a pure
-function of its arguments, computed by the same code with one BLAS thread in either process,
-so an analysis with a helper writes byte-identical files to one without (a test checks it).
+A pool changes where a result is computed, never what it is: every task is a pure function
+of its arguments, computed by the same code with one BLAS thread wherever it runs, and its
+result is returned in the order the tasks were given, so every ``--jobs`` gives byte-identical
+files (tests/test_parallel.py checks the demo and a SYNTHETIC study with 1, 2 and 4).
 
-Rules:
+Guarantees:
 
-* The helper is a *spawned* process (not forked: a fork of a process with BLAS or tqdm
-  threads can deadlock), started before the parent imports its numerical libraries, so that
-  its own start-up runs on the other core while the parent reads the study.
-* A task whose helper fails for any reason — a broken process, an unpicklable argument, or
-  an error raised by the task itself — is computed again in the calling process, so that a
-  genuine error is raised there, with its own type and message, exactly as without a helper.
-* Warnings a task raises in the helper are raised again in the caller when its result is
-  collected.
-* A task the helper has not begun when the caller asks for its result is taken back and
-  computed by the caller, which would otherwise wait idle: work given as several small
-  tasks (the QA figures) is so shared between the two cores as it goes.
-* ``LIGFIT_JOBS=1`` (or a machine with one core) runs every task in the calling process.
+* Workers are *spawned* (never forked: a fork of a process with BLAS or tqdm threads can
+  deadlock) and compute each task inside :func:`ligfit.core.threads.single_blas_thread`;
+  they inherit the command's ``OPENBLAS_NUM_THREADS=1`` so their BLAS loads with one thread.
+* A task that fails in a worker — an error of its own, an unpicklable argument or result, a
+  broken worker or an unreachable cluster — is computed again in the calling process, so that
+  a genuine error is raised there with its own type, message and traceback, exactly as with
+  ``--jobs 1`` (and a broken worker costs time, not the run).
+* Warnings a task raises in a worker (under the caller's warning filters) are raised again in
+  the caller, in task order, when the results are collected.
+* On this machine, a task no worker has begun when the caller collects it is taken back
+  (:meth:`concurrent.futures.Future.cancel`) and computed by the caller, which would
+  otherwise wait idle; :meth:`Pool.gather` collects from the end, so the workers take the
+  list from the front and the caller from the back.
+* ``--jobs 1`` (``LIGFIT_JOBS=1``, or a machine with one usable core) runs every task in the
+  calling process, in order.
 """
 
 from __future__ import annotations
 
-import collections
 import os
-import threading
+import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-#: Modules the helper imports while it starts, beside the caller's own imports.
-HELPER_MODULES = ("ligfit.fitting", "ligfit.fitting.validation", "ligfit.output.figures")
-#: Environment variable: ``1`` turns the helper off; ``2`` or more (the default on a
-#: machine with two or more cores) turns one helper on.
+from .settings import MAX_JOBS
+
+#: Modules the local workers import while they start, beside their tasks' own imports.
+WORKER_MODULES = ("ligfit.fitting", "ligfit.fitting.validation", "ligfit.output.figures")
+#: Environment variable: the number of processes that compute (``--jobs`` wins over it).
 JOBS_VARIABLE = "LIGFIT_JOBS"
-#: Studies with more samples than this (rows of all curves) are not sent to the helper:
-#: copying them would cost more memory and time than the helper saves.
+#: Studies with more samples than this (rows of all curves) are not sent to the workers as a
+#: whole: copying them would cost more memory and time than the workers save.
 MAX_SHARED_SAMPLES = 2_000_000
+#: A progress bar appears once a step has taken this long (s); quicker steps show none.
+PROGRESS_DELAY_S = 1.0
 
 
-def jobs_setting() -> int:
-    """Processes an analysis may use: ``LIGFIT_JOBS`` if set (1 or 2), else 2 on a machine
-    with at least two cores, else 1."""
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, which a batch system or
+    ``taskset`` may restrict), else the machine's count."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+def jobs_setting(jobs: int | None = None) -> int:
+    """Processes that compute: ``jobs`` if given (``--jobs``, ``[run] jobs``), else
+    ``LIGFIT_JOBS`` if set, else :func:`usable_cores`.
+
+    Raises
+    ------
+    LigfitError
+        ``LIGFIT_JOBS`` is not a whole number in [1, :data:`MAX_JOBS`].
+    """
+    if jobs is not None:
+        return int(jobs)
     text = os.environ.get(JOBS_VARIABLE, "").strip()
-    if text:
-        try:
-            n = int(text)
-        except ValueError:
-            from .errors import LigfitError
+    if not text:
+        return usable_cores()
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= MAX_JOBS:
+        from .errors import LigfitError
 
-            raise LigfitError(f"{JOBS_VARIABLE} must be a whole number (1 = no helper "
-                              f"process, 2 = one helper); found '{text}'") from None
-        return max(1, n)
-    return 2 if (os.cpu_count() or 1) >= 2 else 1
+        raise LigfitError(f"{JOBS_VARIABLE} must be a whole number in [1, {MAX_JOBS}] (the "
+                          f"processes that compute; 1 = this one only); found '{text}': set "
+                          f"it to e.g. {usable_cores()}, or unset it for every usable core")
+    return n
 
 
 def _orphan_watch() -> None:
-    """End the helper when its parent has gone (killed with SIGKILL, say: the helper would
+    """End a worker when its parent has gone (killed with SIGKILL, say: the worker would
     otherwise wait for work for ever).  Waits on the parent's sentinel, which the operating
-    system signals when the parent ends: no polling, no race at start-up, POSIX and
-    Windows alike."""
+    system signals when the parent ends: no polling, POSIX and Windows alike."""
     import multiprocessing
 
     parent = multiprocessing.parent_process()
@@ -81,25 +108,23 @@ def freeze_imported_objects() -> None:
     and classes) out of the garbage collector's reach, so that its full collections traverse
     only what the run itself creates: 0.2 s of full collections in a demo became 0.08 s.
     For ligfit's own processes only (the ``ligfit`` command, which ends with its run, and
-    its helper), never called by the library or by ``ligfit.cli.main()`` from Python: an
-    object frozen is never collected, even once it is garbage (each run would leak what
-    was alive, garbage included, when it began)."""
+    its workers), never called by the library or by ``ligfit.cli.main()`` from Python: an
+    object frozen is never collected, even once it is garbage."""
     import gc
 
     gc.freeze()
 
 
 def _start(modules: Sequence[str]) -> None:
-    """The helper's initialiser: ignore Ctrl-C (the terminal sends it to the whole process
-    group; the parent handles it and kills the helper), watch for the parent's end and
-    import ``modules``."""
+    """A local worker's initialiser: ignore Ctrl-C (the terminal sends it to the whole
+    process group; the parent handles it and ends the workers), watch for the parent's end
+    and import ``modules``."""
     import importlib
     import signal
     import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_orphan_watch, daemon=True, name="ligfit-orphan-watch").start()
-
     for m in modules:
         mod = importlib.import_module(m)
         if hasattr(mod, "pyplot"):  # ligfit.output.figures: select the Agg backend once
@@ -112,173 +137,190 @@ def _ready() -> bool:
 
 
 def _captured(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
-              filters: list[Any]) -> tuple[Any, list[tuple[type[Warning], str]]]:
-    """Run ``fn`` in the helper with one BLAS thread and the caller's warning filters;
-    return its value and the warnings those filters let through."""
+              filters: list[Any]) -> tuple[bool, Any, list[tuple[type[Warning], str]]]:
+    """Run ``fn`` in a worker with one BLAS thread and the caller's warning filters.
+
+    Returns (ok, value, warnings): ``ok`` False (value None) when ``fn`` raised — the caller
+    then computes the task itself and so raises the genuine error; the exception is not sent
+    back, since one whose ``__init__`` takes other arguments than its message cannot be
+    rebuilt there.
+    """
     from .threads import single_blas_thread
 
     with warnings.catch_warnings(record=True) as caught, single_blas_thread():
         warnings.filters[:] = filters  # type: ignore[index]  # a list at run time
-        value = fn(*args, **kwargs)
-    return value, [(w.category, str(w.message)) for w in caught]
+        try:
+            value = fn(*args, **kwargs)
+        except Exception:  # noqa: BLE001 - recomputed by the caller, which raises it
+            return False, None, []
+    return True, value, [(w.category, str(w.message)) for w in caught]
 
 
 def _filters() -> list[Any]:
-    """The caller's warning filters that the helper can rebuild: a filter on a warning class
-    defined in ``__main__`` (a notebook, ``python -c``) is left out, since the helper cannot
-    import it (and none of its code raises it)."""
+    """The caller's warning filters a worker can rebuild: a filter on a warning class
+    defined in ``__main__`` (a notebook, ``python -c``) is left out, since the worker cannot
+    import it (and none of ligfit's code raises it)."""
     return [f for f in warnings.filters
             if getattr(f[2], "__module__", "") not in ("__main__", "__mp_main__")]
 
 
-def _wait(future: Any) -> None:
-    """Until ``future`` is done, whatever its outcome (the task's owner reads it)."""
-    try:
-        future.result()
-    except BaseException:  # noqa: BLE001, S110 - its owner sees the same error
-        pass
-
-
 class Task:
-    """A piece of work given to a :class:`Helper`; :meth:`result` returns its value."""
+    """A piece of work given to a :class:`Pool`; :meth:`result` returns its value."""
 
     def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any],
-                 helper: Helper | None = None) -> None:
+                 future: Any = None, take_back: bool = False) -> None:
         self._fn, self._args, self._kwargs = fn, args, kwargs
-        self._future: Any = None  # set by the feeder thread when the helper takes it
-        self._helper = helper
-        self._filters = _filters() if helper is not None else []
+        self._future = future
+        self._can_take_back = take_back
+
+    def taken_back(self) -> bool:
+        """Withdraw the task from the pool if no worker has begun it (it is then computed
+        here when its result is asked for); whether it was."""
+        fut = self._future
+        if fut is not None and self._can_take_back and fut.cancel():
+            self._future = None
+            return True
+        return fut is None
 
     def result(self, take_back: bool = True) -> Any:
-        """The task's value: from the helper, or computed here if the helper has none or
-        failed.  ``take_back``: a task the helper has not begun is computed here at once,
-        rather than after the helper's earlier tasks (the caller's core is free: the two
-        so share the work); ``False`` waits for the helper."""
-        if self._helper is not None and self._helper._take(self, take_back):
-            return self._fn(*self._args, **self._kwargs)
+        """The task's value: from the worker, or computed here if the pool has none, failed,
+        or (``take_back``) had not begun it."""
+        if take_back:
+            self.taken_back()
         if self._future is not None:
             try:
-                value, caught = self._future.result()
-            except Exception:  # noqa: BLE001 - recomputed here, where a real error is raised
-                pass
-            else:
+                ok, value, caught = self._future.result()
+            except Exception:  # noqa: BLE001 - a broken worker or cluster: computed here
+                ok, value, caught = False, None, []
+            if ok:
                 for category, message in caught:
                     warnings.warn(message, category, stacklevel=2)
                 return value
         return self._fn(*self._args, **self._kwargs)
 
 
-class Helper:
-    """One helper process, or none (every task then runs when its result is asked for).
+class Pool:
+    """Worker processes of this machine, a Dask cluster, or none.
 
-    Use :func:`helper` to make one.  :meth:`submit` has the signature of
-    :meth:`concurrent.futures.Executor.submit`, but returns a :class:`Task`.  Tasks wait in
-    a queue of this process and go to the helper one at a time, when it has finished the
-    one before (and, first, its start-up): so every task it has not begun can still be
-    taken back by :meth:`Task.result`.
+    Use :func:`pool` to make one.  :meth:`submit` has the signature of
+    :meth:`concurrent.futures.Executor.submit` but returns a :class:`Task`; :meth:`gather`
+    and :meth:`map` return results in task order.  ``Pool()`` has no workers: every task runs
+    in this process when its result is asked for.
+
+    Parameters
+    ----------
+    executor : Executor or distributed.Client, optional
+        What the tasks are submitted to (None: this process only).
+    workers : int
+        Its workers (for messages and benchmarks).
+    kind : {"serial", "processes", "dask"}
+        Which of the three it is.
+    progress : bool
+        Draw a progress bar on standard error for a :meth:`gather` that takes longer than
+        :data:`PROGRESS_DELAY_S`, if standard error is a terminal.
     """
 
-    def __init__(self, executor: Any = None, ready: Any = None) -> None:
+    def __init__(self, executor: Any = None, workers: int = 0, kind: str = "serial",
+                 progress: bool = False) -> None:
         self._executor = executor
-        self._ready = ready  # the future of the start-up task, if any
-        self._queue: collections.deque[Task] = collections.deque()
-        self._cond = threading.Condition()
-        self._feeder: threading.Thread | None = None
+        self.workers = workers if executor is not None else 0
+        self.kind = kind if executor is not None else "serial"
+        self.progress = progress
 
     @property
     def active(self) -> bool:
-        """Whether a helper process takes tasks."""
+        """Whether other processes take tasks."""
         return self._executor is not None
 
     def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Task:
-        """Queue ``fn(*args, **kwargs)`` for the helper (``fn`` a module-level function)."""
-        if self._executor is None:
+        """Give ``fn(*args, **kwargs)`` to the pool (``fn`` a module-level function)."""
+        ex = self._executor
+        if ex is None:
             return Task(fn, args, kwargs)
-        task = Task(fn, args, kwargs, helper=self)
-        with self._cond:
-            self._queue.append(task)
-            if self._feeder is None:
-                self._feeder = threading.Thread(target=self._feed, daemon=True,
-                                                name="ligfit-helper-feeder")
-                self._feeder.start()
-            self._cond.notify()
-        return task
+        try:
+            if self.kind == "dask":
+                fut = ex.submit(_captured, fn, args, kwargs, _filters(), pure=False)
+            else:
+                fut = ex.submit(_captured, fn, args, kwargs, _filters())
+        except Exception:  # noqa: BLE001 - a broken or shut-down pool: computed here
+            fut = None
+        return Task(fn, args, kwargs, fut, take_back=self.kind == "processes")
 
-    def gather(self, tasks: Sequence[Task]) -> list[Any]:
-        """The results of ``tasks``, in their order, collected from the last: each one the
-        helper has not begun is computed here, so the two processes share the list.
+    def map(self, fn: Callable[..., Any], items: Iterable[Any], desc: str = "",
+            unit: str = "task") -> list[Any]:
+        """``[fn(x) for x in items]`` across the pool, in order (:meth:`gather`)."""
+        return self.gather([self.submit(fn, x) for x in items], desc=desc, unit=unit)
+
+    def gather(self, tasks: Sequence[Task], desc: str = "", unit: str = "task") -> list[Any]:
+        """The results of ``tasks``, in their order, collected from the last: each one no
+        worker has begun is computed here, so this process shares the list.
 
         If any task fails, the error of the first failing task in the list is raised, as a
-        caller running them in order would see it; this list's tasks still queued are
-        withdrawn from the helper first.  Without a helper process they run in order, and
-        the first error is raised at once.
+        caller running them in order would see it; this list's tasks still waiting are
+        withdrawn first.  Warnings are raised again in list order.  ``desc``: the progress
+        bar's label (with :attr:`progress`, on a terminal, after :data:`PROGRESS_DELAY_S`).
         """
-        if self._executor is None:
-            return [t.result() for t in tasks]
-        results: dict[int, Any] = {}
-        errors: dict[int, Exception] = {}
+        bar = self._bar(len(tasks), desc, unit)
         try:
-            for k in range(len(tasks) - 1, -1, -1):
-                try:
-                    results[k] = tasks[k].result()
-                except Exception as exc:  # noqa: BLE001 - raised below, in list order
-                    errors[k] = exc
-                    self.discard(tasks)
-        except BaseException:  # Ctrl-C: nothing more for the helper from this list
-            self.discard(tasks)
-            raise
-        if errors:
-            raise errors[min(errors)]
+            if self._executor is None:
+                out = []
+                for t in tasks:
+                    out.append(t.result())
+                    if bar is not None:
+                        bar.update()
+                return out
+            results: dict[int, Any] = {}
+            errors: dict[int, Exception] = {}
+            held: dict[int, list[warnings.WarningMessage]] = {}
+            try:
+                for k in range(len(tasks) - 1, -1, -1):
+                    with warnings.catch_warnings(record=True) as caught:  # the caller's filters
+                        try:
+                            results[k] = tasks[k].result()
+                        except Exception as exc:  # noqa: BLE001 - raised below, in order
+                            errors[k] = exc
+                            self.discard(tasks)
+                    held[k] = list(caught)
+                    if bar is not None:
+                        bar.update()
+            except BaseException:  # Ctrl-C: nothing more for the workers from this list
+                self.discard(tasks)
+                raise
+        finally:
+            if bar is not None:
+                bar.close()
+        for k in range(len(tasks)):  # the warnings in task order, as --jobs 1 gives them
+            for w in held.get(k, ()):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            if k in errors:
+                raise errors[k]
         return [results[k] for k in range(len(tasks))]
 
     def discard(self, tasks: Sequence[Task]) -> None:
-        """Withdraw those of ``tasks`` that still wait for the helper (their
-        :meth:`Task.result` then computes them here)."""
-        with self._cond:
-            for t in tasks:
-                if t in self._queue:
-                    self._queue.remove(t)
-            self._cond.notify_all()
+        """Withdraw those of ``tasks`` no worker has begun."""
+        for t in tasks:
+            t.taken_back()
 
-    def _take(self, task: Task, take_back: bool) -> bool:
-        """Whether ``task`` is to be computed here: taken back from the queue (when
-        ``take_back``), else wait until the feeder has given it to the helper."""
-        with self._cond:
-            while task in self._queue:
-                if take_back or self._executor is None:
-                    self._queue.remove(task)
-                    return True
-                self._cond.wait()
-        return False
+    def _bar(self, total: int, desc: str, unit: str) -> Any:
+        if not (self.progress and desc and total > 1):
+            return None
+        from .progress import terminal
 
-    def _feed(self) -> None:
-        """Feeder thread: hand queued tasks to the helper one at a time."""
-        if self._ready is not None:
-            _wait(self._ready)
-        while True:
-            with self._cond:
-                while not self._queue and self._executor is not None:
-                    self._cond.wait()
-                ex = self._executor
-                if ex is None:
-                    return
-                task = self._queue.popleft()
-                try:
-                    task._future = ex.submit(_captured, task._fn, task._args, task._kwargs,
-                                             task._filters)
-                except Exception:  # noqa: BLE001 - a broken or shut-down helper: compute here
-                    task._future = None
-                self._cond.notify_all()
-            if task._future is not None:
-                _wait(task._future)
+        if not terminal():
+            return None
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit=unit, leave=False, delay=PROGRESS_DELAY_S,
+                    file=sys.stderr)
 
     def close(self, kill: bool = False) -> None:
-        """Stop the helper; ``kill`` ends it at once, with any task still running.  Tasks
-        still queued are computed here when their result is asked for."""
-        with self._cond:
-            ex, self._executor = self._executor, None
-            self._cond.notify_all()
+        """Stop the pool; ``kill`` ends local workers at once, with any task still running.
+        Tasks not begun are computed here when their result is asked for."""
+        ex, self._executor = self._executor, None
         if ex is None:
+            return
+        if self.kind == "dask":
+            ex.close()
             return
         procs = list(getattr(ex, "_processes", {}).values()) if kill else []
         manager = getattr(ex, "_executor_manager_thread", None)
@@ -289,51 +331,104 @@ class Helper:
             manager.join(timeout=5)
         for p in procs:  # reaped at once: SIGKILL cannot be caught
             p.join(timeout=5)
-            # the executor's own thread may reap it first (then join returns while this
-            # process has not yet seen the exit status): wait until it has
             until = time.monotonic() + 2.0
             while p.is_alive() and time.monotonic() < until:
                 time.sleep(0.005)
 
 
-@contextmanager
-def helper(jobs: int | None = None) -> Iterator[Helper]:
-    """A :class:`Helper` for the duration of a ``with`` block (none when ``jobs`` = 1).
+def _dask_client(address: str) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address``.
 
-    The process is started at once (its imports overlap the caller's work) and killed at
-    the end of the block, however it ends (it holds nothing worth keeping).
+    Raises
+    ------
+    LigfitError
+        Dask is not installed, or the scheduler cannot be reached.
+    """
+    from .errors import LigfitError
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise LigfitError(f"--scheduler {address}: Dask is not installed here: pip install "
+                          "'ligfit[dask]' (and ligfit on every worker), or run without "
+                          "--scheduler") from None
+    try:
+        return Client(address, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise LigfitError(f"--scheduler {address}: cannot reach a Dask scheduler there "
+                          f"({exc}); give its address as tcp://HOST:8786 and check that it "
+                          "runs") from None
+
+
+#: the pools of the ``with pool()`` blocks now open, innermost last (:func:`current`)
+_OPEN: list[Pool] = []
+
+
+def current() -> Pool:
+    """The pool of the innermost ``with pool()`` block open in this process (a command's),
+    else one without workers: how a step deep inside a run (a bootstrap) finds the run's
+    workers without every function between passing them on."""
+    return _OPEN[-1] if _OPEN else Pool()
+
+
+@contextmanager
+def pool(jobs: int | None = None, scheduler: str | None = None,
+         progress: bool = False) -> Iterator[Pool]:
+    """A :class:`Pool` for the duration of a ``with`` block.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        Processes that compute on this machine, this one included (:func:`jobs_setting`;
+        1: no workers).
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://HOST:8786``): the tasks run on its workers
+        instead, and ``jobs`` is not used.
+    progress : bool
+        Progress bars on a terminal (:class:`Pool`).
+
+    Local workers are started at once (their imports overlap the caller's work) and killed
+    at the end of the block, however it ends (they hold nothing worth keeping).
     """
     import multiprocessing
 
     if getattr(multiprocessing.current_process(), "_inheriting", False):
         from .errors import LigfitError
 
-        # a script without a main guard, re-run by the helper process as it starts
-        raise LigfitError("a script that runs an analysis with a helper process must keep "
-                          "its main code under 'if __name__ == \"__main__\":' (the helper "
+        # a script without a main guard, re-run by a worker process as it starts
+        raise LigfitError("a script that runs an analysis with worker processes must keep "
+                          "its main code under 'if __name__ == \"__main__\":' (each worker "
                           "imports the script as it starts); add the guard, or set "
                           "LIGFIT_JOBS=1")
-    jobs = jobs_setting() if jobs is None else jobs
-    h = Helper()
-    if jobs >= 2:
-        try:
-            from concurrent.futures import ProcessPoolExecutor
+    p = Pool(progress=progress)
+    if scheduler:
+        client = _dask_client(scheduler)
+        n = len(client.scheduler_info().get("workers", {}))
+        p = Pool(client, workers=n, kind="dask", progress=progress)
+    else:
+        n = jobs_setting(jobs) - 1
+        if n >= 1:
+            try:
+                from concurrent.futures import ProcessPoolExecutor
 
-            ex = ProcessPoolExecutor(max_workers=1,
-                                     mp_context=multiprocessing.get_context("spawn"),
-                                     initializer=_start, initargs=(HELPER_MODULES,))
-            ready = ex.submit(_ready)  # starts the process now, not at the first real task
-            h = Helper(ex, ready)
-        except Exception:  # noqa: BLE001 - no helper process here: every task runs serially
-            h = Helper()
+                ex = ProcessPoolExecutor(max_workers=n,
+                                         mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_start, initargs=(WORKER_MODULES,))
+                for _ in range(n):  # starts the processes now, not at the first real task
+                    ex.submit(_ready)
+                p = Pool(ex, workers=n, kind="processes", progress=progress)
+            except Exception:  # noqa: BLE001 - no workers here: every task runs in order
+                p = Pool(progress=progress)
+    _OPEN.append(p)
     try:
-        yield h
+        yield p
     finally:
-        h.close(kill=True)  # 0.3 s sooner than a clean shutdown of a process with matplotlib
+        _OPEN.remove(p)
+        p.close(kill=True)  # 0.3 s sooner than a clean shutdown of processes with matplotlib
 
 
 def shareable(study: Any) -> bool:
-    """Whether a study is small enough to copy to the helper (:data:`MAX_SHARED_SAMPLES`)."""
+    """Whether a study is small enough to copy to the workers (:data:`MAX_SHARED_SAMPLES`)."""
     n = 0
     for sp in getattr(study, "specimens", ()):
         n += len(sp.curve.force_N)

@@ -11,6 +11,8 @@ manifest"); its default is declared here, once, beside the check its values must
 - :class:`ReportSettings` — ``[report]``
 - :class:`StatsSettings` — the group statistics (``--mwu``, ``--correction``)
 - :class:`ValidationSettings` — the independent study a fit is validated on
+- :class:`ComputeSettings` — ``[run]``, where a run computes (``--jobs``, ``--scheduler``):
+  how, never what, so it is not among the settings an output set records
 - :class:`RunSettings` — every record one run used (``ligfit-outputs.json`` ``settings``)
 
 Each record has ``from_mapping`` (an unknown key, a wrong type or a value out of range is a
@@ -43,7 +45,8 @@ from .constants import (
 )
 from .errors import FitError, LigfitError
 
-__all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "FitSettings", "ImportSettings",
+__all__ = ["ANALYZE_FIT_DEFAULTS", "AnalysisSettings", "ComputeSettings", "FitSettings",
+           "ImportSettings",
            "Origin", "ParameterSetting", "ReportSettings", "SettingsError", "StatsSettings",
            "RunSettings", "StudySettings", "ValidationSettings", "layered", "option_name"]
 
@@ -761,9 +764,42 @@ class ValidationSettings(_Section):
 
 
 #: every record, by manifest section (``ligfit-outputs.json`` records them under these names)
+#: the most processes ``--jobs`` / ``[run] jobs`` / ``LIGFIT_JOBS`` may ask for
+MAX_JOBS = 1024
+
+
+def _scheduler(v: Any) -> str:
+    """A Dask scheduler's address: ``tcp://HOST:PORT`` (or another of Dask's protocols)."""
+    if not isinstance(v, str) or "://" not in v or not v.split("://", 1)[1].strip():
+        raise _Bad("must be a Dask scheduler's address, e.g. \"tcp://10.0.0.5:8786\"")
+    return v.strip()
+
+
+def _jobs(v: Any) -> int:
+    """Processes that compute: a whole number in [1, :data:`MAX_JOBS`]."""
+    if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_JOBS:
+        raise _Bad(f"must be a whole number in [1, {MAX_JOBS}] (processes that compute; "
+                   "1 = this one only)")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class ComputeSettings(_Section):
+    """``[run]``: where the run computes (:mod:`ligfit.core.parallel`).  How, never what:
+    every value gives the same files, so an output set does not record it."""
+
+    SECTION: ClassVar[str] = "run"
+
+    jobs: int | None = _opt(None, _optional(_jobs),
+                            "processes that compute; default: LIGFIT_JOBS, else every "
+                            "usable core")
+    scheduler: str | None = _opt(None, _optional(_scheduler),
+                                 "a Dask scheduler's address: the work runs on its cluster")
+
+
 SECTIONS: dict[str, type[_Section]] = {"study": StudySettings, "import": ImportSettings,
                                        "analysis": AnalysisSettings, "fit": FitSettings,
-                                       "report": ReportSettings}
+                                       "report": ReportSettings, "run": ComputeSettings}
 
 
 

@@ -3,7 +3,7 @@
 Specimens are resampled with replacement within each (group, rate) cell
 (:func:`resampling_cells`, widened to the distinct rates, or refused, when a cell holds one
 specimen); each resample is refitted from the fit's optimum (in paper mode after rebuilding
-the average curves), in helper processes when ``workers`` > 1.  The 2.5 and 97.5 %
+the average curves), across the worker pool (:mod:`ligfit.core.parallel`).  The 2.5 and 97.5 %
 percentiles of the converged refits are the interval; an interval no resample spread is open,
 and one that reaches a bound of the search is said to be undetermined there.
 """
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -21,6 +20,7 @@ from scipy.optimize import least_squares
 
 from ..core.constants import MIN_BOOTSTRAP
 from ..core.errors import FitError
+from ..core.parallel import current, pool
 from ..core.threads import single_blas_thread
 from ..models.base import Model
 from .conditions import BootstrapRecord
@@ -95,7 +95,7 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
 
 
 def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
-              specimen_curves: Sequence[FitCurve] | None, B: int, seed: int, workers: int,
+              specimen_curves: Sequence[FitCurve] | None, B: int, seed: int, workers: int | None,
               paper: dict[str, Any] | None = None) -> FitResult:
     """A new result with percentile intervals from ``B`` specimen resamples.
 
@@ -117,8 +117,10 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
         Resamples (at least :data:`~ligfit.core.constants.MIN_BOOTSTRAP`).
     seed : int
         Random seed.
-    workers : int
-        Processes for the refits (1: in this process).
+    workers : int or None
+        Processes for the refits: None, the pool of the run
+        (:func:`ligfit.core.parallel.current`, this process alone outside one); 1, this
+        process; more, a pool of that many started for them.
     paper : dict, optional
         Paper mode's average-curve settings (``max_strain``, ``length_mm`` in mm,
         ``area_mm2`` in mm², ``n`` grid points).
@@ -167,13 +169,16 @@ def _resamples(pool: Sequence[FitCurve], cells: Sequence[Sequence[int]], B: int,
     return out
 
 
-def _refit_all(jobs: list[tuple[Any, ...]], workers: int) -> list[tuple[np.ndarray, bool]]:
-    """Every refit of ``jobs`` (:func:`_refit`), in ``workers`` processes when more than
-    one."""
-    B = len(jobs)
-    if workers > 1 and B > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            return list(ex.map(_refit, jobs, chunksize=max(1, B // (4 * workers))))
+def _refit_all(jobs: list[tuple[Any, ...]], workers: int | None
+               ) -> list[tuple[np.ndarray, bool]]:
+    """Every refit of ``jobs`` (:func:`_refit`), in order: across the pool of the run
+    (:func:`ligfit.core.parallel.current`; ``workers`` None), in this process (1), or in a
+    pool of ``workers`` processes started for them."""
+    if workers is None:
+        return current().map(_refit, jobs, desc="bootstrap refits", unit="resample")
+    if workers > 1 and len(jobs) > 1:
+        with pool(jobs=workers) as p:
+            return p.map(_refit, jobs, desc="bootstrap refits", unit="resample")
     return [_refit(j) for j in jobs]
 
 

@@ -74,7 +74,7 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
         origin: str = "recorded", fixed: Mapping[str, float] | None = None,
         initial: Mapping[str, float] | None = None,
         bounds: Mapping[str, tuple[float, float]] | None = None, weights: Any = "curve",
-        n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int = 2,
+        n_starts: int = 1, bootstrap: int = 0, seed: int = 0, workers: int | None = None,
         analyses: Sequence[CurveAnalysis | None] | None = None,
         paper_length_mm: float | None = None, max_points_per_curve: int | None = 500,
         max_nfev: int = 400, intervals: str = "asymptotic", population: bool = False,
@@ -144,7 +144,8 @@ def fit(data: Study | Sequence[FitCurve], model: str | type[Model] = "devita-sla
 
 
 def fit_study(data: Study | Sequence[FitCurve], settings: FitSettings, *,
-              analyses: Sequence[CurveAnalysis | None] | None = None, workers: int = 2,
+              analyses: Sequence[CurveAnalysis | None] | None = None,
+              workers: int | None = None,
               max_points_per_curve: int | None = 500, max_nfev: int = 400) -> FitResult:
     """:func:`fit` with every option from one :class:`~ligfit.core.settings.FitSettings`.
 

@@ -74,7 +74,7 @@ class FitOptions:
     n_starts: int
     bootstrap: int
     seed: int
-    workers: int
+    workers: int | None
     paper_length_mm: float | None
     max_points_per_curve: int | None
     max_nfev: int

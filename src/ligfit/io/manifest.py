@@ -17,6 +17,7 @@ from ..core.errors import InputFileError, LigfitError
 from ..core.settings import (
     SECTIONS,
     AnalysisSettings,
+    ComputeSettings,
     FitSettings,
     ImportSettings,
     ReportSettings,
@@ -32,6 +33,7 @@ _MANIFEST_KEYS: dict[str, tuple[str, ...]] = {
     "analysis": (*AnalysisSettings.keys(), "overrides"),
     "fit": FitSettings.MANIFEST_KEYS,
     "report": ReportSettings.keys(),
+    "run": ComputeSettings.keys(),
 }
 
 

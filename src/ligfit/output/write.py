@@ -56,7 +56,7 @@ from .tables import csv_bytes
 from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..core.parallel import Helper
+    from ..core.parallel import Pool
     from ..pipeline import AnalysisOutput
     from ..stats.step import StatsOutput
 
@@ -154,21 +154,22 @@ def _fit_report_bytes(o: AnalysisOutput) -> bytes:
 
 def analysis_files(o: AnalysisOutput, *, figures: bool = True, xlsx: bool = True,
                    figure_formats: Sequence[str] | None = None,
-                   helper: Helper | None = None) -> dict[str, bytes]:
+                   pool: Pool | None = None) -> dict[str, bytes]:
     """Every output of an analysis (ligfit/docs/file-formats.md): relative file name -> bytes.
 
     ``figure_formats`` (default: the study manifest's ``[report] figures``, else PNG only)
-    lists the figure formats; PNG is always written, since the report embeds it.  A
-    ``helper`` process draws the QA figures beside the others (same bytes).
+    lists the figure formats; PNG is always written, since the report embeds it.  A worker
+    ``pool`` (:func:`ligfit.core.parallel.pool`) draws the figures beside the tables (same
+    bytes).
     """
     formats = _figure_formats(o, figure_formats)
-    # the helper draws while this process writes the tables
-    drawing = figure_tasks(o, formats, helper) if figures else None
+    # the pool draws while this process writes the tables
+    drawing = figure_tasks(o, formats, pool) if figures else None
     repeated = _repeated_tables(o)
     files = _table_files(o, repeated)
     if xlsx:
         files["results.xlsx"] = _analysis_workbook(o, repeated)
-    report = figure_free_context(o)  # while the helper draws
+    report = figure_free_context(o)  # while the pool draws
     figs = collect_figures(drawing) if drawing is not None else {}
     if figures and o.friedman is not None:
         from .repeated_figures import repeated_figures

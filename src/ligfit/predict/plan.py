@@ -26,8 +26,11 @@ test can reach α at all.
 Power at n is the fraction of ``draws`` simulated studies with p < α; its Monte Carlo
 error is √(power (1 − power) / draws).  The answer is the smallest n with power ≥ the
 target, found by computing the power at n = 2, 3, … 20, then at doubling n, then by
-bisection; every n computed is in the returned table.  Each n has its own random stream
-(seeded by ``seed``, the design and n), so a result is reproducible.
+bisection; every n computed is in the returned table.  The studies of one n are drawn in
+blocks of at most :data:`BLOCK_STUDIES`, each with its own random stream (seeded by
+``seed``, the design, n and the block), which run across the worker pool of the run
+(:func:`ligfit.core.parallel.current`): a result is reproducible, and the same for every
+number of workers.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import LigfitError
+from ..core.parallel import current
 from ..stats.distributions import chi2_sf, norm_sf
 from ..stats.groups import mwu_exact_p
 from ..stats.related import friedman_null_table, signed_rank_exact_p
@@ -48,6 +52,7 @@ from ..stats.related import friedman_null_table, signed_rank_exact_p
 LINEAR_SCAN = 20  # n = 2..LINEAR_SCAN computed one by one, then doubling and bisection
 MAX_N = 500  # the largest n searched
 CHUNK_VALUES = 4_000_000  # simulated values per batch of studies (memory)
+BLOCK_STUDIES = 1000  # simulated studies per task of the worker pool (at most)
 
 
 @dataclass(frozen=True)
@@ -206,22 +211,31 @@ def simulated_power(basis: np.ndarray, mu: np.ndarray, cov: np.ndarray, *, desig
     """
     k = basis.shape[1]
     d = {"independent": 0, "repeated": 1}[design]
-    rng = np.random.default_rng([seed, d, n])
-    chunk = max(1, CHUNK_VALUES // (k * n * basis.shape[0]))  # studies per batch (memory)
-    hits = 0
-    for start in range(0, draws, chunk):
-        m = min(chunk, draws - start)
-        if d == 0:  # k groups of n different specimens, group j at rate j
-            sc = _draw_scales(rng, (m, k, n), mu, cov, area_log_sd)
-            F = np.einsum("djis,sj->dji", sc, basis)  # studies × k × n
-        else:
-            sc = _draw_scales(rng, (m, n), mu, cov, area_log_sd)
-            F = sc @ basis  # studies × n × k
-        if within_log_sd > 0:
-            F = F * np.exp(rng.normal(0.0, within_log_sd, size=F.shape))
-        p = independent_p(F) if d == 0 else repeated_p(F)
-        hits += int(np.count_nonzero(p < alpha))
+    block = min(BLOCK_STUDIES, max(1, CHUNK_VALUES // (k * n * basis.shape[0])))
+    sizes = [min(block, draws - start) for start in range(0, draws, block)]
+    # one task per block of studies, each with its own random stream (seed, design, n,
+    # block): the same blocks whatever the pool, so the same power for every --jobs
+    tasks = [(basis, mu, cov, d, n, m, (seed, d, n, b), alpha, within_log_sd, area_log_sd)
+             for b, m in enumerate(sizes)]
+    hits = sum(current().map(_block_hits, tasks))
     return hits / draws
+
+
+def _block_hits(task: tuple[Any, ...]) -> int:
+    """Simulated studies with p < alpha among one block of :func:`simulated_power`."""
+    basis, mu, cov, d, n, m, stream, alpha, within_log_sd, area_log_sd = task
+    k = basis.shape[1]
+    rng = np.random.default_rng(list(stream))
+    if d == 0:  # k groups of n different specimens, group j at rate j
+        sc = _draw_scales(rng, (m, k, n), mu, cov, area_log_sd)
+        F = np.einsum("djis,sj->dji", sc, basis)  # studies × k × n
+    else:
+        sc = _draw_scales(rng, (m, n), mu, cov, area_log_sd)
+        F = sc @ basis  # studies × n × k
+    if within_log_sd > 0:
+        F = F * np.exp(rng.normal(0.0, within_log_sd, size=F.shape))
+    p = independent_p(F) if d == 0 else repeated_p(F)
+    return int(np.count_nonzero(p < alpha))
 
 
 def plan(result: Any, rates_per_s: Any, strain: float, *, power: float = 0.8,

@@ -28,14 +28,12 @@ def cmd_analyze(a: argparse.Namespace, study: Any = None) -> int:
     # before any data is read or heavy module loaded
     check_out_set(a.out, inputs=_inputs(a), names=_folder.ANALYSIS_NAMES, force=a.force)
     formats = figure_formats(a.figures) if a.figures is not None else None
-    from ...core.parallel import helper
-
-    # the helper process starts first: its imports run on the other core beside ours
-    with helper() as h:
-        return _analyze(a, study() if callable(study) else study, formats, h)
+    # the workers start first: their imports run on the other cores beside ours
+    with common.run_pool(a) as p:
+        return _analyze(a, study() if callable(study) else study, formats, p)
 
 
-def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
+def _analyze(a: argparse.Namespace, study: Any, formats: Any, pool: Any) -> int:
     from ...core.parallel import freeze_imported_objects
     from ...output.tables import format_table2
     from ...output.write import analysis_files, write_set
@@ -52,10 +50,10 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     rates = tuple(a.predict_rates) if a.predict_rates else None
     out = run(st, mwu=a.mwu, correction=a.correction, model=a.model, max_strain=a.max_strain,
               prediction_rates=rates, progress=not a.quiet, log=None if a.quiet else say,
-              helper=h, keep_going=a.keep_going, independent=a.independent)
+              pool=pool, keep_going=a.keep_going, independent=a.independent)
     if not a.quiet and len(out.study) > 100:  # a minute or more: said before, not only after
         say(f"drawing the figures ({len(out.study)} QA figures), the tables and the report ...")
-    rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, helper=h)
+    rendered = analysis_files(out, xlsx=not a.no_xlsx, figure_formats=formats, pool=pool)
     if not a.quiet:
         say(f"rendered {sum(k.startswith('figures/') for k in rendered)} figures, the tables "
             "and the report")
@@ -88,7 +86,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
 
 
 def cmd_demo(a: argparse.Namespace) -> int:
-    def demo_study() -> Path:  # imported after the helper process has started
+    def demo_study() -> Path:  # imported after the workers have started
         from ...datasets.demo import demo_study_path
 
         return demo_study_path()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from typing import Any
 
@@ -15,6 +16,8 @@ from ..common import (
     _load,
     _print_checks,
     _print_specimen_warnings,
+    compute_settings,
+    run_pool,
 )
 
 
@@ -40,6 +43,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
     check_out_file(a.out)  # before any data is read or heavy module loaded
     options = _fit_options(a)
     layered(FitSettings(), None, options)  # the command line's own values, before any work
+    compute_settings(a)  # [run] and --jobs/--scheduler checked before any work
     full = _load(a, a.study)
     # built-in default < manifest [fit] < command line
     settings = layered(FitSettings(), full.fit, options, manifest_where=f"{a.study} [fit]")
@@ -73,7 +77,9 @@ def cmd_fit(a: argparse.Namespace) -> int:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
         _print_checks(st, analyses)
-    res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off, as before)
+    # the bootstrap's refits across the pool (--jobs, [run]); a fit without one needs none
+    with run_pool(a) if settings.bootstrap else contextlib.nullcontext():
+        res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off)
     res.to_json(a.out)
     if not a.quiet:
         print(fit_report(res))  # with the population or per-specimen table when asked for

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from ...output.folder import check_out_file
+from ..common import run_pool
 
 
 def cmd_plan(a: argparse.Namespace) -> int:
@@ -16,8 +17,9 @@ def cmd_plan(a: argparse.Namespace) -> int:
     from ...predict.plan import plan
 
     res = FitResult.from_json(a.fit)
-    p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
-             within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
+    with run_pool(a):  # the simulated studies across the pool (--jobs, --scheduler)
+        p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws,
+                 seed=a.seed, within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
     for w in extrapolation_notes(res, max(p.rates_per_s), a.strain) + extrapolation_notes(res,
             min(p.rates_per_s)):
         print(f"ligfit: warning: {w}", file=sys.stderr)

@@ -1,6 +1,6 @@
 """The registry of the summary figures (:data:`SUMMARY_REGISTRY`, one
 :class:`SummaryFigure` each) and the scheduling of every figure of an ``analyze`` output set
-between this process and the helper process (:func:`figure_tasks`)."""
+between this process and the worker pool (:func:`figure_tasks`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 from ...core.constants import DEFAULT_FIGURE_FORMATS
-from ...core.parallel import Helper, shareable
+from ...core.parallel import Pool, shareable
 from .specimen import QA_TASK_SPECIMENS, specimen_figures, specimen_file_stems
 from .style import plain_text
 from .summary import (
@@ -37,8 +37,8 @@ class SummaryFigure:
     draw : callable
         ``draw(o, formats)`` -> file name -> bytes (``{}`` when the figure does not apply).
     helper_rank : int
-        Order in which the figures are given to the helper process: the longest first, so
-        that the two processes end close together (the caller takes tasks back from the end).
+        Order in which the figures are given to the worker pool: the longest first, so
+        that the processes end close together (the caller takes tasks back from the end).
     alt : str
         The report's alternative text of the image.
     """
@@ -50,31 +50,32 @@ class SummaryFigure:
 
 
 def analysis_figures(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
-                     helper: Helper | None = None) -> dict[str, bytes]:
+                     pool: Pool | None = None) -> dict[str, bytes]:
     """Every figure of an ``analyze`` output set: file name (``stem.png``, ...) -> bytes.
 
     PNG is always drawn (the report embeds it); ``formats`` adds SVG and/or PDF.  With a
-    ``helper`` (:func:`ligfit.core.parallel.helper`) the figures are shared between it and this
-    process: each figure, and each three QA figures, is one task; the helper takes them
-    from the longest on, this process takes back the ones not yet begun from the other end.
+    ``pool`` (:func:`ligfit.core.parallel.pool`) the figures are shared between its workers
+    and this process: each figure, and each three QA figures, is one task; the workers take
+    them from the longest on, this process takes back the ones not yet begun from the other
+    end.
     Both draw under the caller's matplotlib settings (:func:`_matplotlib_changes`), so the
-    bytes are the same either way, and an error is the one a run without the helper raises.
+    bytes are the same either way, and an error is the one a run without workers raises.
     """
-    return collect_figures(figure_tasks(o, formats, helper))
+    return collect_figures(figure_tasks(o, formats, pool))
 
 
 def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORMATS,
-                 helper: Helper | None = None) -> FigureTasks:
-    """The figures of :func:`analysis_figures`, given to ``helper`` at once (the caller
+                 pool: Pool | None = None) -> FigureTasks:
+    """The figures of :func:`analysis_figures`, given to ``pool`` at once (the caller
     can do other work, the tables, while it draws); :func:`collect_figures` returns them."""
     formats = ("png", *[f for f in formats if f != "png"])
     # a study too large to copy (parallel.shareable) keeps its summary figures, which need
     # the whole output, here; the QA tasks carry their own few specimens and fitted curves
-    # only, so the helper draws those for a study of any size
-    qa_helper = helper if helper is not None else Helper()
-    helper = helper if helper is not None and shareable(o.study) else Helper()
+    # only, so the workers draw those for a study of any size
+    qa_pool = pool if pool is not None else Pool()
+    whole = pool if pool is not None and shareable(o.study) else Pool()
     rc = _matplotlib_changes()  # drawn under the caller's settings in either process
-    tasks = {name: helper.submit(_drawn_with, rc, summary_figure, o, name, formats)
+    tasks = {name: whole.submit(_drawn_with, rc, summary_figure, o, name, formats)
              for name in _HELPER_ORDER}
     sp, an = o.study.specimens, o.analyses
     stems = specimen_file_stems([s.id for s in sp])
@@ -85,34 +86,34 @@ def figure_tasks(o: AnalysisOutput, formats: Sequence[str] = DEFAULT_FIGURE_FORM
         fit = None if o.fit is None else replace(  # what the task draws and notes
             o.fit, data=[c for c in o.fit.data if c.specimen in ids],
             curves=[c for c in o.fit.curves if c.get("specimen") in ids])
-        qa.append(qa_helper.submit(_drawn_with, rc, specimen_figures, part,
+        qa.append(qa_pool.submit(_drawn_with, rc, specimen_figures, part,
                                    an[i: i + QA_TASK_SPECIMENS], fit, stems))
-    return FigureTasks(qa_helper, [*(tasks[n] for n in SUMMARY_FIGURES), *qa])
+    return FigureTasks(qa_pool, [*(tasks[n] for n in SUMMARY_FIGURES), *qa])
 
 
 @dataclass(frozen=True)
 class FigureTasks:
-    """Figure tasks of :func:`figure_tasks`, in file order, and the helper that has them."""
+    """Figure tasks of :func:`figure_tasks`, in file order, and the pool that has them."""
 
-    helper: Helper
+    pool: Pool
     tasks: list[Any]
 
 
 def collect_figures(ft: FigureTasks) -> dict[str, bytes]:
     """The figures of :func:`figure_tasks`: file name -> bytes, in file order (a task not
-    yet begun by the helper is drawn here)."""
+    yet begun by a worker is drawn here)."""
     # gather() collects from the end and raises the first error in this order
     figs: dict[str, bytes] = {}
-    for part in ft.helper.gather(ft.tasks):
+    for part in ft.pool.gather(ft.tasks, desc="drawing figures", unit="task"):
         figs.update(part)
     return figs
 
 
 def _matplotlib_changes() -> dict[str, Any]:
     """The caller's matplotlib settings that differ from those its matplotlibrc gave at
-    start-up (a style, a changed rcParam in a notebook), the backend aside: the helper
+    start-up (a style, a changed rcParam in a notebook), the backend aside: a worker
     starts with the same file, so drawing under these gives the same bytes in both.
-    None when matplotlib is not loaded (nothing can have changed; and the helper can start
+    None when matplotlib is not loaded (nothing can have changed; and a worker can start
     drawing without waiting for this process to import it)."""
     if "matplotlib" not in sys.modules:
         return {}
@@ -132,7 +133,7 @@ def _drawn_with(settings: Mapping[str, Any], fn: Any, *args: Any) -> Any:
 
 
 #: The summary figures of an ``analyze`` output set, in the order of its files: the one
-#: registry that the file names, the helper's schedule and the report's images follow.
+#: registry that the file names, the pool's schedule and the report's images follow.
 SUMMARY_REGISTRY: tuple[SummaryFigure, ...] = (
     SummaryFigure("properties", _draw_properties, 0, "properties by rate"),
     SummaryFigure("rupture_sites", _draw_rupture_sites, 5, "rupture sites per rate"),
@@ -146,7 +147,7 @@ SUMMARY_REGISTRY: tuple[SummaryFigure, ...] = (
 #: Their names, in file order.
 SUMMARY_FIGURES = tuple(f.name for f in SUMMARY_REGISTRY)
 
-#: Their names in the order given to the helper process (:attr:`SummaryFigure.helper_rank`).
+#: Their names in the order given to the worker pool (:attr:`SummaryFigure.helper_rank`).
 _HELPER_ORDER = tuple(f.name for f in sorted(SUMMARY_REGISTRY, key=lambda f: f.helper_rank))
 
 
