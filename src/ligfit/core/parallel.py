@@ -53,6 +53,8 @@ JOBS_VARIABLE = "LIGFIT_JOBS"
 MAX_SHARED_SAMPLES = 2_000_000
 #: A progress bar appears once a step has taken this long (s); quicker steps show none.
 PROGRESS_DELAY_S = 1.0
+#: How long to try to reach a Dask scheduler before saying it cannot be reached (s).
+DASK_CONNECT_TIMEOUT_S = 10.0
 
 
 def usable_cores() -> int:
@@ -353,7 +355,7 @@ def _dask_client(address: str) -> Any:
                           "'ligfit[dask]' (and ligfit on every worker), or run without "
                           "--scheduler") from None
     try:
-        return Client(address, timeout=10, set_as_default=False)
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise LigfitError(f"--scheduler {address}: cannot reach a Dask scheduler there "
                           f"({exc}); give its address as tcp://HOST:8786 and check that it "
