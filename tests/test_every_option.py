@@ -83,6 +83,9 @@ KEY_PROBES: dict[tuple[str, str], str] = {
     ("report", "prediction_rates_per_s"): "[0.5]",
     ("report", "literature"): 'refused:"literature.csv"',  # tissue is not ACL: not shown
     ("report", "figures"): '["svg"]',
+    # [run]: how, never what: the outputs must stay the same ("same:"), a bad value refused
+    ("run", "jobs"): "same:2",
+    ("run", "scheduler"): 'refused:"localhost"',  # not an address (tcp://HOST:PORT)
 }
 
 #: keys whose probes run together (compatible values); the others run one at a time
@@ -114,7 +117,7 @@ def test_every_key_has_a_probe():
     schema = {(s, k) for s, keys in _MANIFEST_KEYS.items() for k in keys}
     assert set(KEY_PROBES) == schema
     grouped = [k for g in GROUPS.values() for k in g]
-    refused = {k for k, v in KEY_PROBES.items() if v.startswith("refused:")}
+    refused = {k for k, v in KEY_PROBES.items() if v.startswith(("refused:", "same:"))}
     assert sorted(grouped) == sorted(schema - refused)
 
 
@@ -221,6 +224,16 @@ def test_every_manifest_key_changes_what_the_outputs_record(group, baseline, tmp
         assert "figures/fit.svg" in obs["files"]
 
 
+@pytest.mark.parametrize("key", [k for k, v in KEY_PROBES.items() if v.startswith("same:")],
+                         ids=lambda k: f"{k[0]}.{k[1]}")
+def test_a_key_of_how_not_what_leaves_the_outputs_as_they_were(key, baseline, tmp_path,
+                                                               no_figures):
+    # [run] jobs: where the run computes (tests/test_parallel.py checks it is used)
+    code, obs = _analyze(tmp_path / "study", {key: KEY_PROBES[key].removeprefix("same:")})
+    assert code == 0
+    assert obs == baseline
+
+
 @pytest.mark.parametrize("key", [k for k, v in KEY_PROBES.items() if v.startswith("refused:")],
                          ids=lambda k: f"{k[0]}.{k[1]}")
 def test_a_key_that_would_be_ignored_is_refused(key, tmp_path, capsys, no_figures):
@@ -258,7 +271,8 @@ def _options(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
 INFORMATIONAL = {"--help", "--version"}
 
 #: (command, option) -> the extra arguments of the probe; "print" probes change only what
-#: is printed (nothing is written differently), "refused" probes must exit 2, "allows" and
+#: is printed (nothing is written differently), "same" probes change nothing (where the
+#: work runs), "refused" probes must exit 2, "allows" and
 #: "unlocks" probes turn a refused base run (exit 2) into one that writes its set
 OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("analyze", "--out"): ["--out", "elsewhere"],
@@ -354,6 +368,13 @@ OPTION_PROBES: dict[tuple[str, str], list[str]] = {
     ("inspect", "--columns"): ["--columns", "force=force_N"],
     ("inspect", "--units"): ["--units", "force=kN"],
     ("inspect", "--block"): ["--block", "1"],
+    # where the work runs, never what it computes: the same files ("same"), or refused
+    ("analyze", "--jobs"): ["same", "--jobs", "2"],
+    ("analyze", "--scheduler"): ["refused", "--scheduler", "localhost"],
+    ("fit", "--jobs"): ["same", "--jobs", "2"],
+    ("fit", "--scheduler"): ["refused", "--scheduler", "localhost"],
+    ("plan", "--jobs"): ["same", "--jobs", "2"],
+    ("plan", "--scheduler"): ["refused", "--scheduler", "localhost"],
 }
 
 #: probes run on another base: the repeated-measures ones need a subject seen at two rates
@@ -468,7 +489,8 @@ def test_every_option_changes_the_outputs_or_is_refused(probe, inputs, tmp_path,
     inspect write there without --out); a ``print`` probe changes only what is printed."""
     command, option = probe
     extra = [x.format(**inputs) for x in OPTION_PROBES[probe]]
-    kind = extra.pop(0) if extra[0] in ("print", "refused", "unlocks", "allows") else "files"
+    kind = extra.pop(0) if extra[0] in ("print", "refused", "unlocks", "allows", "same") \
+        else "files"
     base = [x.format(**inputs) for x in PROBE_BASE.get(probe, BASE[command])]
     if kind == "allows":  # the base is refused; the option makes the same run go through
         code0, _, _, err0 = _run(tmp_path / "base", base, monkeypatch, capsys)
@@ -505,7 +527,9 @@ def test_every_option_changes_the_outputs_or_is_refused(probe, inputs, tmp_path,
         assert not files1  # nothing half-written
         return
     assert code1 == 0, err1
-    if kind == "print":
+    if kind == "same":  # how, not what: the same files and the same printout
+        assert (files1, out1) == (files0, out0)
+    elif kind == "print":
         assert files1 == files0 and (out1, err1) != (out0, err0)
     else:
         assert (files1, out1) != (files0, out0)

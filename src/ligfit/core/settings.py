@@ -763,7 +763,6 @@ class ValidationSettings(_Section):
     strains: tuple[float, ...] = _opt(VALIDATION_STRAINS, _strains)
 
 
-#: every record, by manifest section (``ligfit-outputs.json`` records them under these names)
 #: the most processes ``--jobs`` / ``[run] jobs`` / ``LIGFIT_JOBS`` may ask for
 MAX_JOBS = 1024
 
@@ -797,6 +796,7 @@ class ComputeSettings(_Section):
                                  "a Dask scheduler's address: the work runs on its cluster")
 
 
+#: every record, by manifest section (``ligfit-outputs.json`` records them under these names)
 SECTIONS: dict[str, type[_Section]] = {"study": StudySettings, "import": ImportSettings,
                                        "analysis": AnalysisSettings, "fit": FitSettings,
                                        "report": ReportSettings, "run": ComputeSettings}
