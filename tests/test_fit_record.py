@@ -62,7 +62,7 @@ def test_a_fit_written_today_round_trips_its_options_as_fit_settings(tmp_path):
 
 
 @pytest.mark.parametrize("change, field", [
-    (lambda s: s.update(options={"max_strain": 5}), "settings.options"),
+    (lambda s: s.update(options={"max_strain": 50}), "settings.options"),  # above 10
     (lambda s: s.update(options={"colour": "red"}), "settings.options"),
     (lambda s: s.update(bootstrap={"resamples": "40", "converged": 1, "seed": 0,
                                    "scheme": "x"}), "settings.bootstrap.resamples"),
@@ -92,7 +92,8 @@ def test_a_hand_made_record_takes_one_normal_form():
 
 
 def test_fit_json_text_writes_null_for_a_number_that_is_not_finite():
-    text = fit_json_text({"aic": float("nan"), "bic": float("-inf"), "n": 3})
+    # a fragment, not a whole FIT.json: the writer's reader check (check=True) is off
+    text = fit_json_text({"aic": float("nan"), "bic": float("-inf"), "n": 3}, check=False)
     assert json.loads(text) == {"aic": None, "bic": None, "n": 3}
 
 

@@ -45,9 +45,8 @@ def pid_after(seconds: float) -> int:
 
 def blas_threads(_: object = None) -> list[int]:
     """The thread count of every BLAS library loaded where the task runs."""
-    from threadpoolctl import threadpool_info
-
     import numpy  # noqa: F401
+    from threadpoolctl import threadpool_info
 
     return [d["num_threads"] for d in threadpool_info() if d.get("user_api") == "blas"]
 

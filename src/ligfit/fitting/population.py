@@ -34,15 +34,34 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..core.errors import FitError
 from ..core.formats import interval_text, number_text
 from ..core.threads import single_blas_thread
-from ..models.base import Parameter
+from ..models.base import REGISTRY, Parameter, get_model
 from ..stats.distributions import chi2_ppf, t_ppf
 from .curves import FitCurve
 from .design import at_bound, design_of
 from .population_problem import PopulationProblem, population_problem
 from .problem import goodness_of_fit
 from .record import FitRecord
+
+
+def check_population_model(name: str) -> None:
+    """Refuse (before any work) a population fit of a model that declares no per-specimen
+    scale parameters (:attr:`ligfit.models.base.Model.scale_parameters`).
+
+    Raises
+    ------
+    FitError
+        Naming the models that declare them.
+    """
+    if not get_model(name).scale_parameters:
+        able = ", ".join(k for k, m in REGISTRY.items() if m.scale_parameters)
+        raise FitError(f"a population fit (--population, [fit] population = true) of {name} "
+                       "is not possible: ligfit declares no per-specimen scale parameter for "
+                       f"it; the models it declares them for are {able}: fit {name} without "
+                       "--population, or one of those with it")
+
 
 METHOD = ("global two-stage: joint least squares (shared shape, per-specimen log scale "
           "parameters), then a log-normal of the per-specimen estimates with the mean "
@@ -478,5 +497,5 @@ def population_report(result: FitRecord) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["METHOD", "fit_population", "per_specimen_table",
+__all__ = ["METHOD", "check_population_model", "fit_population", "per_specimen_table",
            "population_report"]

@@ -36,9 +36,11 @@ from . import units as U  # noqa: N812
 from .canonical import read_canonical
 from .channels import (
     QUANTITY,
+    STRETCH_NAME,
     ChannelInfo,
     channel_of,
     identify,
+    norm_name,
     roles_from_units,
     split_name_unit,
 )
@@ -47,6 +49,7 @@ from .layouts import READERS, Reader, detect_reader_why, get_reader
 from .raw import RawCurve, finite_range
 from .tdms import TDMS_MAGIC, read_tdms_table
 from .text import Table, find_table
+from .xlsx import worksheet_rows
 
 __all__ = ["read_curve"]
 
@@ -74,24 +77,11 @@ def _mts_declared(text: str) -> dict[str, str]:
 
 
 def _xlsx_text(p: Path) -> str:
-    """The first sheet of an ``.xlsx`` export as TAB-separated text (numbers in full)."""
-    try:
-        import openpyxl
+    """The first sheet of an ``.xlsx`` export as TAB-separated text (numbers in full; line
+    N is the worksheet's row N)."""
+    return "\n".join("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells)
+                     for _, cells in worksheet_rows(p, "curve workbook"))
 
-        wb = openpyxl.load_workbook(p, read_only=True, data_only=True)
-    except Exception as exc:  # openpyxl raises many types for a broken file
-        raise InputFileError(p, f"is not a readable .xlsx workbook ({exc.__class__.__name__})",
-                             "save the export again as .xlsx, or as CSV/text") from None
-    try:
-        ws = wb.worksheets[0]
-        lines = []
-        for row in guard.capped_rows(ws.iter_rows(values_only=True), p):
-            cells = ["" if v is None else repr(v) if isinstance(v, float) else str(v)
-                     for v in row]
-            lines.append("\t".join(c.replace("\t", " ").replace("\n", " ") for c in cells))
-    finally:
-        wb.close()
-    return "\n".join(lines)
 
 @dataclass(frozen=True)
 class _Export:
@@ -352,12 +342,51 @@ def _convert(table: Table, found: dict[str, int], why: dict[int, str],
                                  "set the unit in the manifest, e.g. [import.units] "
                                  f"{channel} = \"{example}\"") from None
         out.channels[channel] = table.data[:, idx] * f
+        if channel == "strain":
+            _stretch(out, table, idx, unit, has_fe, p)
         out.columns[channel] = table.names[idx]
         out.units[channel] = unit
         if f != 1.0:
             out.conversions.append(f"{channel}: {U.nfkc(unit).strip('()[] ')} x {f:g} -> "
                                    f"{U.BASE_UNIT[QUANTITY[channel]] or 'fraction'}")
     return out
+
+
+#: A strain column whose first values lie in this range (no % unit) starts near 1: a
+#: stretch L/L0, not a strain.
+STRETCH_START = (0.8, 1.25)
+
+
+def _stretch(out: _Converted, table: Table, idx: int, unit: str, has_fe: bool, p: Path
+             ) -> None:
+    """A strain channel that is a stretch L/L0: converted to strain (``- 1``) with a note
+    when its name or unit says so; refused with the fix when it only starts near 1 and it
+    is needed (a note when it is not: force and elongation are used)."""
+    name = table.names[idx]
+    values = out.channels["strain"]
+    if STRETCH_NAME.search(norm_name(split_name_unit(name)[0])) or U.is_stretch_unit(unit):
+        out.channels["strain"] = values - 1.0
+        out.notes[:] = [n for n in out.notes  # a stretch has no unit: no 'assumed' note
+                        if not n.startswith(f"no unit given for strain column '{name}'")]
+        out.notes.append(f"strain column '{name}' is a stretch L/L0: converted to strain = "
+                         "stretch - 1")
+        return
+    finite = values[np.isfinite(values)]
+    if finite.size < 3 or "%" in unit or U.normalise_unit(unit) in ("percent", "pct"):
+        return
+    start = float(np.median(finite[: min(5, finite.size)]))
+    lo, hi = STRETCH_START
+    if not (lo <= start <= hi and float(finite.min()) > 0.5):
+        return
+    what = (f"strain column '{name}' starts at {start:.3g}: a strain of {start:.0%} at the "
+            "start of a test is not plausible, so it looks like a stretch L/L0")
+    fix = ("if it is a stretch, set [import.units] strain = \"stretch\" in the manifest (or "
+           "name the column 'stretch'): it is then read as strain = stretch - 1; if it is a "
+           "strain in %, set strain = \"%\"")
+    if has_fe:
+        out.notes.append(f"{what} (not used: force and elongation are read); {fix}")
+        return
+    raise InputFileError(p, what, fix)
 
 
 def _channel_infos(table: Table, found: Mapping[str, int], why: Mapping[int, str],

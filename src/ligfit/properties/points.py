@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import AnalysisError
+from ..core.noise import noise_sd
 from ..core.settings import AnalysisSettings
 
 
@@ -19,7 +20,11 @@ class NoFailureDropWarning(UserWarning):
     """The curve has no drop after its peak; failure was taken at the maximum force."""
 
 
-def _refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
+class ForceSpikeWarning(UserWarning):
+    """A one-sample force spike was excluded from the failure point."""
+
+
+def refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
     """Refuse a failure force that only a few samples reach while every other sample stays
     below a fifth of it: a spike or an overflow value in the export (1e9 N, 99999), not a
     loading curve, whose samples climb continuously through half the peak."""
@@ -37,6 +42,66 @@ def _refuse_spike(F: np.ndarray, Ff: float, name: str) -> None:
                             f"stays below {below:.4g} N: a spike or an overflow value in the "
                             "export, not a loading curve; remove those rows (or set failure_mm "
                             "in the overrides)")
+
+
+#: a sample standing more than this many noise SDs above the line through its two
+#: neighbours on each side is a one-sample spike (the prediction error of that line has
+#: SD sqrt(6)·σ, so the threshold is ~6 of its SDs: a false alarm once in ~10⁹ samples)
+SPIKE_NOISE_FACTOR = 15.0
+#: ... and more than this fraction of the peak force (no spike is named within rounding)
+SPIKE_RELATIVE_FLOOR = 1e-3
+#: at most this many spikes are removed from the top of one curve
+MAX_SPIKES = 5
+
+
+def _is_spike(F: np.ndarray, i: int, limit: float) -> bool:
+    """Whether sample ``i`` is a one-sample spike: it stands more than ``limit`` (N) above
+    the straight-line extrapolation of its two neighbours on the left (2·F[i−1] − F[i−2])
+    and of its two neighbours on the right (2·F[i+1] − F[i+2]).  A failure peak passes the
+    left test only by noise (the loading curve leads smoothly into it), a spike fails both."""
+    n = F.size
+    if i < 2 or i > n - 3:
+        return False
+    left = F[i] - (2.0 * F[i - 1] - F[i - 2])
+    right = F[i] - (2.0 * F[i + 1] - F[i + 2])
+    return bool(left > limit and right > limit)
+
+
+def remove_spikes(F: np.ndarray, i_peak: int, name: str, x: np.ndarray,
+                  notes: list[str]) -> np.ndarray:
+    """``F`` with the one-sample spikes at the top of the curve replaced by the mean of their
+    neighbours (a copy; ``F`` itself when there is none).
+
+    A spike is a sample held by itself far above its neighbours on both sides (see
+    :func:`_is_spike`; the limit is :data:`SPIKE_NOISE_FACTOR` × the curve's robust noise SD,
+    :func:`ligfit.core.noise.noise_sd`, and at least :data:`SPIKE_RELATIVE_FLOOR` × the
+    peak).  Starting from the sample ``i_peak`` (the maximum), each spike found at the current
+    maximum is replaced and the maximum taken again, up to :data:`MAX_SPIKES` times; each is
+    named in ``notes`` and warned (:class:`ForceSpikeWarning`).
+    """
+    sigma = noise_sd(F)
+    limit = max(SPIKE_NOISE_FACTOR * sigma, SPIKE_RELATIVE_FLOOR * float(np.max(np.abs(F))))
+    out = F
+    i = i_peak
+    found: list[str] = []
+    for _ in range(MAX_SPIKES):
+        if not _is_spike(out, i, limit):
+            break
+        if out is F:
+            out = F.copy()
+        found.append(f"{float(out[i]):.5g} N at {float(x[i]):.4g} mm (recorded axis, sample "
+                     f"{i + 1})")
+        out[i] = 0.5 * (out[i - 1] + out[i + 1])
+        i = int(np.argmax(out))
+    if found:
+        msg = (f"one-sample force spike(s) above the curve excluded from the failure point: "
+               f"{'; '.join(found)}, each more than {limit:.3g} N ({SPIKE_NOISE_FACTOR:g} noise "
+               f"SDs of {sigma:.3g} N) above the line through its neighbours on both sides; "
+               "a glitch of the load cell or the export (check the QA figure, or set "
+               "failure_mm by hand)")
+        notes.append(msg)
+        warnings.warn(f"{name}: {msg}", ForceSpikeWarning, stacklevel=4)
+    return out
 
 
 #: a run of at most this many samples below the zero threshold, after the force has carried
@@ -199,7 +264,7 @@ def failure_point(x: np.ndarray, F: np.ndarray, s: AnalysisSettings, name: str =
                       "taken at the maximum force", NoFailureDropWarning, stacklevel=3)
     Ff = float(F[i_fail])
     if failure_mm is None:
-        _refuse_spike(F, Ff, name)
+        refuse_spike(F, Ff, name)
     if failure_mm is not None and not Ff > 0:
         raise AnalysisError(f"{name}: the force at the manual failure point "
                             f"{float(x[i_fail]):g} mm is {Ff:.4g} N: the specimen carries no "
@@ -277,6 +342,56 @@ def _threshold_zero(x: np.ndarray, F: np.ndarray, i_fail: int, Ff: float, thr: f
     return LoadBearingZero(x0, 0, x[: i_fail + 1] - x0, F[: i_fail + 1])
 
 
+#: the window of the noisy zero's fit reaches this many noise SDs below and above the
+#: zero threshold
+ZERO_WINDOW_SD = 4.0
+
+
+def _noisy_zero(x: np.ndarray, F: np.ndarray, i_fail: int, thr: float, j: int,
+                notes: list[str]) -> LoadBearingZero | None:
+    """The load-bearing zero of a noisy curve, unbiased: the crossing of ``thr`` by a
+    least-squares quadratic through the force over the samples around the last upward
+    crossing ``j`` of the raw force (from the last sample below thr − 4σ to the first above
+    thr + 4σ, σ the robust noise SD of the loading curve).  The last raw crossing is late by
+    the largest noise dip below the threshold after the true crossing (≈ 3σ/slope at a fine
+    sampling); the fit uses every sample of the crossing and is not.  None (keep the raw
+    crossing) for a curve without noise or a window of fewer than 6 samples; a noise larger
+    than a quarter of the threshold is named in ``notes`` (the window reaches the slack)."""
+    sigma = noise_sd(F[: i_fail + 1])
+    if not sigma > 0:
+        return None
+    h = ZERO_WINDOW_SD * sigma
+    if h >= thr:
+        notes.append(f"the zero-force threshold ({thr:.4g} N) is within {ZERO_WINDOW_SD:g} noise "
+                     f"SDs ({sigma:.3g} N) of zero: the load-bearing zero is the last noisy "
+                     "crossing and may be late; raise zero_force_N or zero_force_fraction")
+        return None
+    low = np.flatnonzero(F[: j + 1] < thr - h)
+    high = np.flatnonzero(F[j + 1: i_fail + 1] > thr + h)
+    if not low.size or not high.size:
+        return None
+    a, b = int(low[-1]), j + 1 + int(high[0])
+    if b - a + 1 < 6:
+        return None
+    xc = float(x[j])
+    u = x[a:b + 1] - xc
+    if not np.ptp(u) > 0:
+        return None
+    q = np.polyfit(u, F[a:b + 1] - thr, 2)
+    roots = np.roots(q)
+    roots = roots[np.isreal(roots)].real
+    roots = roots[(roots >= u[0]) & (roots <= u[-1])]
+    if not roots.size:
+        return None
+    x0 = xc + float(roots[np.argmin(np.abs(roots))])
+    k = int(np.searchsorted(x[: i_fail + 1], x0, side="right"))  # first sample after it
+    if k >= i_fail - 3:
+        return None
+    xs = np.concatenate([[0.0], x[k: i_fail + 1] - x0])
+    Fs = np.concatenate([[thr], F[k: i_fail + 1]])
+    return LoadBearingZero(x0, k, xs, Fs)
+
+
 def _tare_offset_note(F: np.ndarray, zero_idx: int, Ff: float, notes: list[str]) -> None:
     """Note a load cell not zeroed before the test: the slack region before the load-bearing
     zero (its first fifth) reads a steady negative force, and every force and the zero are
@@ -334,6 +449,8 @@ def load_bearing_zero(x: np.ndarray, F: np.ndarray, i_fail: int, Ff: float,
         zero = _manual_zero(x, F, i_fail, zero_mm, name, linear_range_mm, notes)
     else:
         zero = _threshold_zero(x, F, i_fail, Ff, thr, j_zero, notes)
+        if j_zero is not None:
+            zero = _noisy_zero(x, F, i_fail, thr, j_zero, notes) or zero
     _tare_offset_note(F, zero.index, Ff, notes)
     if zero.elongation_mm.size < 5:
         raise AnalysisError(f"{name}: only {zero.elongation_mm.size} points between the "

@@ -17,6 +17,9 @@ def cmd_plan(a: argparse.Namespace) -> int:
     from ...predict.plan import plan
 
     res = FitResult.from_json(a.fit)
+    if not a.quiet:  # a computation the user sizes: say its size first
+        print(f"plan: {a.draws:,} simulated studies at each number of specimens tried "
+              "(--draws)", file=sys.stderr)
     with run_pool(a):  # the simulated studies across the pool (--jobs, --scheduler)
         p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws,
                  seed=a.seed, within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
@@ -25,7 +28,7 @@ def cmd_plan(a: argparse.Namespace) -> int:
         print(f"ligfit: warning: {w}", file=sys.stderr)
     if res.settings.synthetic:
         print(f"ligfit: note: {a.fit} was fitted to SYNTHETIC data", file=sys.stderr)
-    print(p.text())
+    print(p.summary() if a.quiet else p.text())
     if a.out:
         from ...io import write_csv_atomic
 
