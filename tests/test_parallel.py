@@ -263,6 +263,18 @@ def test_a_long_step_draws_a_progress_bar_on_a_terminal_only(
     assert err.getvalue() == ""
 
 
+def test_without_tqdm_a_long_step_runs_without_a_bar(monkeypatch: pytest.MonkeyPatch) -> None:
+    import ligfit.core.progress as progress
+
+    err = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+    monkeypatch.setattr(progress, "terminal", lambda: True)
+    monkeypatch.setitem(sys.modules, "tqdm", None)  # "import tqdm" raises ImportError
+    assert progress.bar(total=5, desc="squares") is None
+    assert Pool(progress=True).map(slow_square, range(5), desc="squares") == [0, 1, 4, 9, 16]
+    assert err.getvalue() == ""
+
+
 # --- whole computations: the same for every number of workers --------------------------------
 
 def test_plan_is_the_same_for_every_number_of_workers() -> None:

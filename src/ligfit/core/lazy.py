@@ -50,7 +50,7 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write",
         "ligfit.predict.validation")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.core.parallel", "tomllib", "ligfit.core.settings",
+        "ligfit.core.parallel", "ligfit.core.settings",
         "ligfit.io", "ligfit.io.inputs", "ligfit.io.sheet", "ligfit.pipeline",
         "ligfit.predict.prediction", "ligfit.properties.table", "ligfit.stats.groups")},
     "ligfit.core.neutral": {"pandas.api.types": _CLI + " (ligfit.core.neutral is one of its "
@@ -68,16 +68,15 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
     "ligfit.core.parallel": {**{m: _HELPER for m in (
         "multiprocessing", "gc", "importlib", "signal", "threading", "concurrent.futures",
         "ligfit.core.threads", "ligfit.core.errors", "ligfit.core.progress")},
-        "tqdm": _OPTIONAL, "distributed": _OPTIONAL + " (the optional extra ligfit[dask])"},
+        "distributed": _OPTIONAL + " (the optional extra ligfit[dask])"},
+    "ligfit.core.progress": {"tqdm": _OPTIONAL + " (progress bars; none without it)"},
     "ligfit.core.threads": {m: "BLAS thread limits: numpy, scipy's BLAS and threadpoolctl load "
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
     "ligfit.io.xlsx": {m: _OPTIONAL for m in (
         "openpyxl", "openpyxl.utils.cell", "openpyxl.utils.datetime")},
-    "ligfit.io.study": {"tqdm": _OPTIONAL},
     "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
-    "ligfit.properties.table": {"tqdm": _OPTIONAL},
     "ligfit.properties.linear_region": {"scipy.ndimage": _SCIPY},
     "ligfit.stats.groups": {"scikit_posthocs": _OPTIONAL, "scipy.special": _SCIPY},
     "ligfit.core.derivative": {"scipy.signal": _SCIPY},

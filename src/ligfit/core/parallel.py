@@ -35,7 +35,6 @@ Guarantees:
 from __future__ import annotations
 
 import os
-import sys
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -51,8 +50,6 @@ JOBS_VARIABLE = "LIGFIT_JOBS"
 #: Studies with more samples than this (rows of all curves) are not sent to the workers as a
 #: whole: copying them would cost more memory and time than the workers save.
 MAX_SHARED_SAMPLES = 2_000_000
-#: A progress bar appears once a step has taken this long (s); quicker steps show none.
-PROGRESS_DELAY_S = 1.0
 #: How long to try to reach a Dask scheduler before saying it cannot be reached (s).
 DASK_CONNECT_TIMEOUT_S = 10.0
 
@@ -219,7 +216,7 @@ class Pool:
         Which of the three it is.
     progress : bool
         Draw a progress bar on standard error for a :meth:`gather` that takes longer than
-        :data:`PROGRESS_DELAY_S`, if standard error is a terminal.
+        :data:`ligfit.core.progress.PROGRESS_DELAY_S`, if standard error is a terminal.
     """
 
     def __init__(self, executor: Any = None, workers: int = 0, kind: str = "serial",
@@ -260,7 +257,8 @@ class Pool:
         If any task fails, the error of the first failing task in the list is raised, as a
         caller running them in order would see it; this list's tasks still waiting are
         withdrawn first.  Warnings are raised again in list order.  ``desc``: the progress
-        bar's label (with :attr:`progress`, on a terminal, after :data:`PROGRESS_DELAY_S`).
+        bar's label (with :attr:`progress`, on a terminal, after
+        :data:`ligfit.core.progress.PROGRESS_DELAY_S`).
         """
         bar = self._bar(len(tasks), desc, unit)
         try:
@@ -306,14 +304,9 @@ class Pool:
     def _bar(self, total: int, desc: str, unit: str) -> Any:
         if not (self.progress and desc and total > 1):
             return None
-        from .progress import terminal
+        from .progress import bar
 
-        if not terminal():
-            return None
-        from tqdm import tqdm
-
-        return tqdm(total=total, desc=desc, unit=unit, leave=False, delay=PROGRESS_DELAY_S,
-                    file=sys.stderr)
+        return bar(total=total, desc=desc, unit=unit)
 
     def close(self, kill: bool = False) -> None:
         """Stop the pool; ``kill`` ends local workers at once, with any task still running.

@@ -21,7 +21,7 @@ from typing import Any
 import pandas as pd
 
 from ..core.errors import InputFileError, LigfitError, shown
-from ..core.progress import terminal
+from ..core.progress import bar
 from ..core.settings import (
     AnalysisSettings,
     FitSettings,
@@ -351,10 +351,8 @@ def _read_rows(sheet: Path, df: pd.DataFrame, imp: ImportSettings, group_by: str
     out = _Rows()
     rows = list(df.iterrows())
     iterator: Any = rows
-    if progress and len(rows) > 1 and terminal():
-        from tqdm import tqdm
-
-        iterator = tqdm(rows, desc="reading curves", unit="specimen", leave=False, disable=None)
+    if progress and len(rows) > 1:
+        iterator = bar(rows, desc="reading curves", unit="specimen") or rows
     columns = list(df.columns)
     for idx, r in iterator:
         try:

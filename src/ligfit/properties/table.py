@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import AnalysisError
-from ..core.progress import terminal
+from ..core.progress import bar
 
 # moved to ligfit.core.settings (every setting record lives there); re-exported for old imports
 from ..core.settings import AnalysisSettings
@@ -145,10 +145,8 @@ def analyze_study(study: Study, settings: AnalysisSettings | None = None,
     """Analyse every specimen of a study, in order."""
     s = settings or study_settings(study)
     it: Any = study.specimens
-    if progress and len(study) > 1 and terminal():
-        from tqdm import tqdm
-
-        it = tqdm(it, desc="analysing curves", unit="specimen", leave=False, disable=None)
+    if progress and len(study) > 1:
+        it = bar(it, desc="analysing curves", unit="specimen") or it
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NoFailureDropWarning)
         warnings.simplefilter("ignore", ForceSpikeWarning)  # both are in the warnings column
