@@ -277,16 +277,34 @@ def test_without_tqdm_a_long_step_runs_without_a_bar(monkeypatch: pytest.MonkeyP
 
 # --- whole computations: the same for every number of workers --------------------------------
 
-def test_plan_is_the_same_for_every_number_of_workers() -> None:
+def test_plan_is_the_same_for_every_number_of_workers(monkeypatch: pytest.MonkeyPatch) -> None:
     from ligfit.predict.plan import simulated_power
+
+    plan_module = sys.modules["ligfit.predict.plan"]  # (ligfit.predict.plan: the function)
 
     basis = np.array([[1.0, 1.3]])
     mu, cov = np.zeros(1), np.array([[0.09]])
     kw = {"design": "independent", "n": 6, "draws": 3500, "seed": 4, "within_log_sd": 0.1}
     alone = simulated_power(basis, mu, cov, **kw)  # no pool: in this process
-    with pool(jobs=3):
+    monkeypatch.setattr(plan_module, "POOL_MIN_VALUES", 0)  # this small a call, shared
+    with pool(jobs=3, lazy=True) as p:
         shared = simulated_power(basis, mu, cov, **kw)
+        assert p.workers == 2  # the workers took part
     assert shared == alone and 0 < alone < 1
+
+
+def test_a_lazy_pool_starts_its_workers_only_for_work_that_repays_them() -> None:
+    from ligfit.predict.plan import simulated_power
+
+    basis = np.array([[1.0, 1.3]])
+    mu, cov = np.zeros(1), np.array([[0.09]])
+    with pool(jobs=3, lazy=True) as p:
+        assert p.active and p.workers == 0 and p.kind == "serial"
+        # 3500 draws x 2 rates x 6 specimens x 1 term: far below POOL_MIN_VALUES
+        simulated_power(basis, mu, cov, design="independent", n=6, draws=3500, seed=4)
+        assert p.workers == 0  # plan did its small simulation alone
+        assert p.submit(process_id).result(take_back=False) != os.getpid()
+        assert p.workers == 2 and p.kind == "processes"
 
 
 @pytest.mark.slow

@@ -88,13 +88,15 @@ def compute_settings(a: argparse.Namespace) -> Any:
     return layered(ComputeSettings(), manifest, given, manifest_where=where)
 
 
-def run_pool(a: argparse.Namespace) -> Any:
+def run_pool(a: argparse.Namespace, lazy: bool = False) -> Any:
     """The worker pool of a command (:func:`ligfit.core.parallel.pool`) for a ``with``
-    block, from :func:`compute_settings`; progress bars unless ``--quiet``."""
+    block, from :func:`compute_settings`; progress bars unless ``--quiet``; ``lazy``: the
+    workers start at the first task given to them."""
     from ..core.parallel import pool
 
     cs = compute_settings(a)
-    return pool(jobs=cs.jobs, scheduler=cs.scheduler, progress=not getattr(a, "quiet", False))
+    return pool(jobs=cs.jobs, scheduler=cs.scheduler, progress=not getattr(a, "quiet", False),
+                lazy=lazy)
 
 
 #: the arguments that name a study (sheet or manifest): every file it reads is an input

@@ -220,20 +220,32 @@ class Pool:
     """
 
     def __init__(self, executor: Any = None, workers: int = 0, kind: str = "serial",
-                 progress: bool = False) -> None:
+                 progress: bool = False, pending: int = 0) -> None:
         self._executor = executor
         self.workers = workers if executor is not None else 0
         self.kind = kind if executor is not None else "serial"
         self.progress = progress
+        #: local workers to start at the first :meth:`submit` (a lazy pool, :func:`pool`)
+        self._pending = pending if executor is None else 0
 
     @property
     def active(self) -> bool:
-        """Whether other processes take tasks."""
-        return self._executor is not None
+        """Whether other processes take tasks (or will, from the first :meth:`submit`)."""
+        return self._executor is not None or self._pending > 0
+
+    def _begin(self) -> Any:
+        """Start a lazy pool's workers (once); its executor, or None."""
+        n, self._pending = self._pending, 0
+        if n >= 1 and self._executor is None:
+            ex = _local_executor(n)
+            if ex is not None:
+                self._executor, self.workers, self.kind = ex, n, "processes"
+        return self._executor
 
     def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Task:
         """Give ``fn(*args, **kwargs)`` to the pool (``fn`` a module-level function)."""
-        ex = self._executor
+        ex = self._executor if self._executor is not None or not self._pending \
+            else self._begin()
         if ex is None:
             return Task(fn, args, kwargs)
         try:
@@ -311,7 +323,7 @@ class Pool:
     def close(self, kill: bool = False) -> None:
         """Stop the pool; ``kill`` ends local workers at once, with any task still running.
         Tasks not begun are computed here when their result is asked for."""
-        ex, self._executor = self._executor, None
+        ex, self._executor, self._pending = self._executor, None, 0
         if ex is None:
             return
         if self.kind == "dask":
@@ -329,6 +341,23 @@ class Pool:
             until = time.monotonic() + 2.0
             while p.is_alive() and time.monotonic() < until:
                 time.sleep(0.005)
+
+
+def _local_executor(n: int) -> Any:
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` of ``n`` spawned workers, started
+    now (not at the first real task), or None if this machine cannot start them."""
+    import multiprocessing
+
+    try:
+        from concurrent.futures import ProcessPoolExecutor
+
+        ex = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_start, initargs=(WORKER_MODULES,))
+        for _ in range(n):
+            ex.submit(_ready)
+        return ex
+    except Exception:  # noqa: BLE001 - no workers here: every task runs in order
+        return None
 
 
 def _dask_client(address: str) -> Any:
@@ -368,7 +397,7 @@ def current() -> Pool:
 
 @contextmanager
 def pool(jobs: int | None = None, scheduler: str | None = None,
-         progress: bool = False) -> Iterator[Pool]:
+         progress: bool = False, lazy: bool = False) -> Iterator[Pool]:
     """A :class:`Pool` for the duration of a ``with`` block.
 
     Parameters
@@ -381,9 +410,14 @@ def pool(jobs: int | None = None, scheduler: str | None = None,
         instead, and ``jobs`` is not used.
     progress : bool
         Progress bars on a terminal (:class:`Pool`).
+    lazy : bool
+        Start the local workers at the first task submitted, not at once: for a command
+        whose work may be too small to repay a worker's start (``plan``; a worker imports
+        numpy and scipy again, about a second of CPU).
 
-    Local workers are started at once (their imports overlap the caller's work) and killed
-    at the end of the block, however it ends (they hold nothing worth keeping).
+    Local workers are started at once (their imports overlap the caller's work; unless
+    ``lazy``) and killed at the end of the block, however it ends (they hold nothing worth
+    keeping).
     """
     import multiprocessing
 
@@ -402,18 +436,11 @@ def pool(jobs: int | None = None, scheduler: str | None = None,
         p = Pool(client, workers=n, kind="dask", progress=progress)
     else:
         n = jobs_setting(jobs) - 1
-        if n >= 1:
-            try:
-                from concurrent.futures import ProcessPoolExecutor
-
-                ex = ProcessPoolExecutor(max_workers=n,
-                                         mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_start, initargs=(WORKER_MODULES,))
-                for _ in range(n):  # starts the processes now, not at the first real task
-                    ex.submit(_ready)
-                p = Pool(ex, workers=n, kind="processes", progress=progress)
-            except Exception:  # noqa: BLE001 - no workers here: every task runs in order
-                p = Pool(progress=progress)
+        if n >= 1 and lazy:
+            p = Pool(progress=progress, pending=n)
+        elif n >= 1:
+            ex = _local_executor(n)
+            p = Pool(ex, workers=n, kind="processes", progress=progress)
     _OPEN.append(p)
     try:
         yield p

@@ -44,7 +44,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import LigfitError
-from ..core.parallel import current
+from ..core.parallel import Pool, current
 from ..stats.distributions import chi2_sf, norm_sf
 from ..stats.groups import mwu_exact_p
 from ..stats.related import friedman_null_table, signed_rank_exact_p
@@ -53,6 +53,10 @@ LINEAR_SCAN = 20  # n = 2..LINEAR_SCAN computed one by one, then doubling and bi
 MAX_N = 500  # the largest n searched
 CHUNK_VALUES = 4_000_000  # simulated values per batch of studies (memory)
 BLOCK_STUDIES = 1000  # simulated studies per task of the worker pool (at most)
+#: a call of :func:`simulated_power` uses the worker pool only above this many simulated
+#: values (draws × rates × n × stress terms): 1.6e5 took 0.05 s on one core (the demo's fit,
+#: 10 000 draws), so this is about a second, what a worker's start costs
+POOL_MIN_VALUES = 3_000_000
 
 
 @dataclass(frozen=True)
@@ -225,7 +229,11 @@ def simulated_power(basis: np.ndarray, mu: np.ndarray, cov: np.ndarray, *, desig
     # block): the same blocks whatever the pool, so the same power for every --jobs
     tasks = [(basis, mu, cov, d, n, m, (seed, d, n, b), alpha, within_log_sd, area_log_sd)
              for b, m in enumerate(sizes)]
-    hits = sum(current().map(_block_hits, tasks))
+    # the workers only for a call long enough to repay their start (about a second of CPU
+    # each): the same blocks either way
+    values = draws * k * n * basis.shape[0]
+    runner = current() if values >= POOL_MIN_VALUES else Pool()
+    hits = sum(runner.map(_block_hits, tasks, desc=f"plan: n = {n}", unit="block"))
     return hits / draws
 
 

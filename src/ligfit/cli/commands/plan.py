@@ -20,7 +20,9 @@ def cmd_plan(a: argparse.Namespace) -> int:
     if not a.quiet:  # a computation the user sizes: say its size first
         print(f"plan: {a.draws:,} simulated studies at each number of specimens tried "
               "(--draws)", file=sys.stderr)
-    with run_pool(a):  # the simulated studies across the pool (--jobs, --scheduler)
+    # the simulated studies across the pool (--jobs, --scheduler), its workers started only
+    # for a simulation long enough to repay them (ligfit.predict.plan.POOL_MIN_VALUES)
+    with run_pool(a, lazy=True):
         p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws,
                  seed=a.seed, within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
     for w in extrapolation_notes(res, max(p.rates_per_s), a.strain) + extrapolation_notes(res,
