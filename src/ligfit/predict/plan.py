@@ -54,9 +54,12 @@ MAX_N = 500  # the largest n searched
 CHUNK_VALUES = 4_000_000  # simulated values per batch of studies (memory)
 BLOCK_STUDIES = 1000  # simulated studies per task of the worker pool (at most)
 #: a call of :func:`simulated_power` uses the worker pool only above this many simulated
-#: values (draws × rates × n × stress terms): 1.6e5 took 0.05 s on one core (the demo's fit,
-#: 10 000 draws), so this is about a second, what a worker's start costs
-POOL_MIN_VALUES = 3_000_000
+#: values (draws × rates × n × stress terms): 70-170 ns each on one core (2.4e6 in 0.16 s,
+#: 1.6e7 in 2.2 s, at load 10 on 2 cores), so about 1.5-3 s of work, which repays a worker's
+#: start (about 1 s of CPU: numpy and scipy imported again). The demo fit's plan
+#: (2 rates, n <= 6) never reaches it, even at --draws 100000: it took 1.0-1.3 s alone and
+#: 6.7-8.1 s with the pool forced on it (two alternated pairs)
+POOL_MIN_VALUES = 20_000_000
 
 
 @dataclass(frozen=True)
