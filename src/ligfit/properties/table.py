@@ -13,7 +13,7 @@ import os
 import warnings
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -29,11 +29,14 @@ from ..io.segments import (
     record_protocol,
     specimen_ramps,
 )
-from ..io.specimen import Specimen
-from ..io.study import Study
-from .curve_analysis import CurveAnalysis, analyze_curve
+from .curve_analysis import analyze_curve
 from .points import ForceSpikeWarning, NoFailureDropWarning
 from .protocols import COLUMNS_BY_PROTOCOL, TOP_BAND, protocol_values, top_of_ramp
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from ..io.specimen import Specimen
+    from ..io.study import Study
+    from .curve_analysis import CurveAnalysis
 
 #: Properties of the failure point: not reported for relaxation or cyclic records.
 FAILURE_COLUMNS = ("failure_force_N", "failure_elongation_mm", "energy_to_failure_Nmm",
@@ -63,6 +66,8 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
     name = f"{spec.curve.source} (specimen {spec.id})"
     proto = protocol_of(spec)
     x, F = spec.curve.elongation_mm, spec.curve.force_N
+    s = settings or AnalysisSettings()
+    local = spec.curve.local_strain if s.strain_source == "local" else None
     start = 0
     note: tuple[str, ...] = ()
     if proto == "ramps":
@@ -70,6 +75,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         last = ramps[-1]
         start = last.start
         x, F = x[last.samples], F[last.samples]
+        local = local[last.samples] if local is not None else None
         note = (f"multi-ramp record: {len(ramps)} ramps; failure properties from the final "
                 f"ramp (samples {last.start}-{last.stop - 1}, "
                 f"{last.strain_rate_per_s:.3g} 1/s)",)
@@ -80,7 +86,7 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         # manual zero/failure are on the recorded axis, like the (sliced) samples
         a = analyze_curve(x, F, spec.length_mm, spec.area_mm2, settings, spec.linear_range_mm,
                           name=name, failure_test=is_failure_test(spec), zero_mm=spec.zero_mm,
-                          failure_mm=spec.failure_mm)
+                          failure_mm=spec.failure_mm, local_strain=local)
     except AnalysisError:
         raise
     except (ValueError, IndexError) as exc:  # pragma: no cover - defensive
@@ -89,10 +95,48 @@ def analyze_specimen(spec: Specimen, settings: AnalysisSettings | None = None) -
         note += ("relaxation record: no failure properties (the ramp's stiffness and modulus "
                  "are kept); fitted along its whole history",)
     a = protocol_analysis(spec, a)
+    note += tuple(vendor_checks(spec, a, s))
     if start or note:
         a = replace(a, zero_index=a.zero_index + start, failure_index=a.failure_index + start,
                     warnings=a.warnings + note)
     return a
+
+
+#: ligfit's value and the testing software's own (its header) further apart than this
+#: (relative) are named in a warning.
+VENDOR_TOLERANCE = 0.01
+
+
+def vendor_checks(spec: Specimen, a: CurveAnalysis, s: AnalysisSettings) -> list[str]:
+    """A warning for each property whose value differs by more than
+    :data:`VENDOR_TOLERANCE` from the result the testing software wrote in the export's
+    header (:attr:`ligfit.io.curve.Curve.vendor_results`), on the same definition.
+
+    Failure force and stress are compared for failure tests; the failure strain when it
+    comes from the local strain (the vendor's strain at tensile strength is the
+    extensometer's as recorded; its crosshead strain starts at the test start, not at the
+    load-bearing zero); the modulus when it is taken over a strain window
+    (``modulus_strain_window``, the vendor's definition), not over the linear region.
+    """
+    vendor = spec.curve.vendor_results
+    if not vendor:
+        return []
+    same = {"failure_force_N": is_failure_test(spec),
+            "failure_stress_MPa": is_failure_test(spec),
+            "failure_strain": is_failure_test(spec) and a.failure_strain_source == "local",
+            "youngs_modulus_MPa": s.modulus_strain_window is not None}
+    out = []
+    for prop, (value, key) in vendor.items():
+        ours = float(getattr(a, prop))
+        if not same.get(prop) or not value or not np.isfinite(ours):
+            continue
+        rel = ours / value - 1.0
+        if abs(rel) > VENDOR_TOLERANCE:
+            out.append(f"{prop} {ours:.6g} and the export's own '{key}' {value:.6g} disagree "
+                       f"by {rel:+.1%} (more than {VENDOR_TOLERANCE:.0%}): check the geometry "
+                       "(length_mm, area_mm2), the channel and the definition (failure "
+                       "point, strain window)")
+    return out
 
 
 def protocol_analysis(spec: Specimen, a: CurveAnalysis) -> CurveAnalysis:
@@ -284,6 +328,9 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
             "linear_r2": a.linear_r2, "linear_method": a.linear_method,
             "toe_end_mm": a.toe_end_mm, "yield_elongation_mm": a.yield_elongation_mm,
             "yield_force_N": a.yield_force_N, "yield_method": a.yield_method,
+            "yield_strain": a.yield_strain, "strain_source": a.strain_source,
+            "failure_strain_source": a.failure_strain_source,
+            "modulus_method": a.modulus_method,
             "length_mm": sp.length_mm,
             "area_mm2": sp.area_mm2, "crosshead_mm_per_s": sp.crosshead_mm_per_s,
             "file": curve_path(sp.curve.source, study.source), "reader": sp.curve.reader,
@@ -299,6 +346,11 @@ def properties_table(study: Study, settings: AnalysisSettings | None = None,
         row["overridden"] = " ".join(sp.overridden)
         row["warnings"] = "; ".join(a.warnings + notes)  # extra[1] is in a.warnings
         rows.append(row)
+    vendor = sorted({k for sp in study.specimens for k in sp.curve.vendor_results})
+    for row, sp in zip(rows, study.specimens, strict=True):
+        for k in vendor:  # the testing software's own results, beside ligfit's
+            got = sp.curve.vendor_results.get(k)
+            row[f"vendor_{k}"] = got[0] if got else float("nan")
     df = pd.DataFrame(rows)
     for name, cols in COLUMNS_BY_PROTOCOL.items():  # a protocol's columns, when it is there
         if (df["protocol"] == name).any():
