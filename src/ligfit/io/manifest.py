@@ -18,6 +18,7 @@ from ..core.errors import InputFileError, LigfitError
 from ..core.settings import (
     SECTIONS,
     AnalysisSettings,
+    ComputeSettings,
     FitSettings,
     ImportSettings,
     ReportSettings,
@@ -34,6 +35,7 @@ _MANIFEST_KEYS: dict[str, tuple[str, ...]] = {
     "analysis": (*AnalysisSettings.keys(), "overrides"),
     "fit": FitSettings.MANIFEST_KEYS,
     "report": ReportSettings.keys(),
+    "run": ComputeSettings.keys(),
 }
 
 
