@@ -76,9 +76,9 @@ def compute_settings(a: argparse.Namespace) -> Any:
     where = ""
     study = getattr(a, "study", None)
     if study and str(study).lower().endswith(".toml") and Path(study).is_file():
-        try:
-            data = tomllib.loads(Path(study).read_text(encoding="utf-8"))
-        except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+        try:  # through the nesting guard: a hostile depth is no RecursionError here
+            data = parse_manifest_text(Path(study).read_text(encoding="utf-8"), study)
+        except (OSError, UnicodeError, InputFileError):
             data = {}  # the loader says why, with the file's name
         raw = data.get("run")
         if isinstance(raw, dict):
