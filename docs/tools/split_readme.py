@@ -32,6 +32,7 @@ SECTIONS = {
     "OpenSim": "guide/opensim.md",
     "Literature context": "about/literature.md",
     "Outputs of `analyze` / `demo`": "guide/outputs.md",
+    "Every core, or a cluster": "guide/parallel.md",
     "Speed": "about/speed.md",
     "Citing": "about/citing.md",
     "Licence and data": "about/citing.md",
@@ -46,6 +47,7 @@ LINKS = {
     "src/ligfit/docs/model.md": "/guide/models-fitting.md",
     "src/ligfit/docs/statistics.md": "/guide/statistics.md",
     "src/ligfit/docs/file-formats.md": "/guide/file-formats.md",
+    "#every-core-or-a-cluster": "/guide/parallel.md#every-core-or-a-cluster",
 }
 
 
@@ -117,6 +119,9 @@ FRAME = {
     "guide/outputs.md": (
         "# Outputs\n\nWhat `ligfit analyze` and `ligfit demo` write; every column of every "
         "file is in [File formats](file-formats.md).\n", ""),
+    "guide/parallel.md": (
+        "# Every core, or a cluster\n\nHow many processes compute, on one machine or on a "
+        "Dask cluster, and what stays the same whatever their number.\n", ""),
     "about/literature.md": ("# Literature context\n", ""),
     "about/speed.md": ("# Speed\n\nMeasured timings and what they cost; the design "
                        "history of each change stays in `benchmarks/HISTORY.md`.\n", ""),

@@ -8,12 +8,12 @@ import math
 import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import LigfitError
+from ..core.errors import InputFileError, LigfitError
 from ..core.settings import SECTIONS, field_range
+from ..core.toml import parse_manifest_text
 from ..output import folder as _folder
 
 #: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
@@ -57,6 +57,46 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     if getattr(a, "exclude", None):
         st = st.with_exclusions(parse_exclude_option(a.exclude))
     return st
+
+
+def compute_settings(a: argparse.Namespace) -> Any:
+    """The run's :class:`~ligfit.core.settings.ComputeSettings`: built-in default < the
+    manifest's ``[run]`` (read here, before the study: the workers start first) <
+    ``--jobs`` / ``--scheduler``.
+
+    Raises
+    ------
+    SettingsError
+        A ``[run]`` value of the wrong type or out of range (the loader would say the same,
+        later).
+    """
+    from ..core.settings import ComputeSettings, layered
+
+    manifest: dict[str, Any] = {}
+    where = ""
+    study = getattr(a, "study", None)
+    if study and str(study).lower().endswith(".toml") and Path(study).is_file():
+        try:  # through the nesting guard: a hostile depth is no RecursionError here
+            data = parse_manifest_text(Path(study).read_text(encoding="utf-8"), study)
+        except (OSError, UnicodeError, InputFileError):
+            data = {}  # the loader says why, with the file's name
+        raw = data.get("run")
+        if isinstance(raw, dict):
+            manifest = {k: v for k, v in raw.items() if k in ComputeSettings.keys()}
+            where = f"{study} [run]"
+    given = {"jobs": getattr(a, "jobs", None), "scheduler": getattr(a, "scheduler", None)}
+    return layered(ComputeSettings(), manifest, given, manifest_where=where)
+
+
+def run_pool(a: argparse.Namespace, lazy: bool = False) -> Any:
+    """The worker pool of a command (:func:`ligfit.core.parallel.pool`) for a ``with``
+    block, from :func:`compute_settings`; progress bars unless ``--quiet``; ``lazy``: the
+    workers start at the first task given to them."""
+    from ..core.parallel import pool
+
+    cs = compute_settings(a)
+    return pool(jobs=cs.jobs, scheduler=cs.scheduler, progress=not getattr(a, "quiet", False),
+                lazy=lazy)
 
 
 def _analyse(a: argparse.Namespace, st: Any) -> tuple[list[Any], Any]:
@@ -116,7 +156,8 @@ def precheck_manifest_numbers(a: argparse.Namespace) -> None:
     numerical library loads: ``smoothing_points = 1000000000`` is refused at once, with the
     message the loader gives (the loader checks everything else, as before).
 
-    A manifest that cannot be read or parsed is left to the loader, which says why.
+    A manifest that cannot be read or parsed is left to the loader, which says why; one
+    nested too deep is refused here as the loader would (:mod:`ligfit.core.toml`).
     """
     for k in _STUDY_ARGS:
         v = getattr(a, k, None)
@@ -126,9 +167,15 @@ def precheck_manifest_numbers(a: argparse.Namespace) -> None:
         try:
             if not p.is_file() or p.stat().st_size > 10_000_000:
                 continue
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeError):
             continue
+        try:  # nesting refused before the parser recurses on it (as the loader does)
+            data = parse_manifest_text(text, p)
+        except InputFileError as exc:
+            if "not valid TOML" in str(exc):
+                continue  # the loader says why, with the rest of its checks
+            raise
         for section, record in SECTIONS.items():
             raw = data.get(section)
             if isinstance(raw, dict):

@@ -87,6 +87,17 @@ def build_parser() -> argparse.ArgumentParser:
                        help="one line or none: an error, or the first warning and how "
                             "many more (no progress, tables or notes; plan: its result)")
 
+    def compute(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--jobs", type=_option("--jobs"), default=None, metavar="N",
+                       help="processes that compute, this one included (1 = no workers); "
+                            "the files are the same for every N; default: the manifest's "
+                            "[run] jobs, else LIGFIT_JOBS, else every usable core")
+        q.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run the work on the Dask cluster of this scheduler (e.g. "
+                            "tcp://10.0.0.5:8786; pip install 'ligfit[dask]', ligfit on "
+                            "every worker); default: the manifest's [run] scheduler, else "
+                            "this machine")
+
     def strain(q: argparse.ArgumentParser, default: float | None) -> None:
         q.add_argument("--max-strain", type=_option("--max-strain"), default=default, metavar="S",
                        help="engineering-strain cut-off ΔL/L0 of the fit or curve, a fraction "
@@ -148,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "the top rate")
         study_opts(q)
         keep_going(q)
+        compute(q)
         quiet(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
@@ -286,6 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
     keep_going(f)
+    compute(f)
     quiet(f)
     f.set_defaults(func=cmd_fit)
 
@@ -379,6 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="SD of log area between specimens")
     pl.add_argument("--out", default=None, metavar="PLAN.csv",
                     help="also write the power at every n computed")
+    compute(pl)
     quiet(pl)
     pl.set_defaults(func=cmd_plan)
     return p

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from ...output.folder import check_out_file
+from ..common import run_pool
 
 
 def cmd_plan(a: argparse.Namespace) -> int:
@@ -19,8 +20,11 @@ def cmd_plan(a: argparse.Namespace) -> int:
     if not a.quiet:  # a computation the user sizes: say its size first
         print(f"plan: {a.draws:,} simulated studies at each number of specimens tried "
               "(--draws)", file=sys.stderr)
-    p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws, seed=a.seed,
-             within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
+    # the simulated studies across the pool (--jobs, --scheduler), its workers started only
+    # for a simulation long enough to repay them (ligfit.predict.plan.POOL_MIN_VALUES)
+    with run_pool(a, lazy=True):
+        p = plan(res, a.rates, a.strain, power=a.power, alpha=a.alpha, draws=a.draws,
+                 seed=a.seed, within_log_sd=a.within_log_sd, area_log_sd=a.area_log_sd)
     for w in extrapolation_notes(res, max(p.rates_per_s), a.strain) + extrapolation_notes(res,
             min(p.rates_per_s)):
         print(f"ligfit: warning: {w}", file=sys.stderr)
