@@ -85,7 +85,8 @@ def split(readme: str) -> dict[str, list[str]]:
 FRAME = {
     "getting-started.md": (
         "# Getting started\n\nInstall, run the bundled demo, then your own data: a sheet of "
-        "specimens and the exports of your testing machine. The [tutorial](tutorials/tutorial.ipynb) "
+        "specimens and the exports of your testing machine. The "
+        "[tutorial](tutorials/tutorial.ipynb) "
         "does the same from Python, in a notebook.\n", ""),
     "guide/reading.md": (
         "# Reading exports\n\nThe sheet and the manifest are on the "
