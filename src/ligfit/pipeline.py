@@ -10,6 +10,7 @@ length.
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -20,6 +21,7 @@ import pandas as pd
 
 from .core.constants import COMPARED_MODELS
 from .core.errors import InputFileError, LigfitError
+from .core.findings import Finding, classify, merged, relative_finding
 from .core.parallel import Helper, shareable
 from .core.settings import (
     ANALYZE_FIT_DEFAULTS,
@@ -52,8 +54,10 @@ from .properties.table import (
     properties_table,
     study_settings,
 )
+from .report.curve_notes import fit_curve_notes
 from .stats.groups import (
     describe,
+    group_label,
     group_sanity,
     group_statistics,
     rupture_sites,
@@ -95,6 +99,8 @@ class AnalysisOutput:
     fit_notes: tuple[str, ...] = ()
     #: every warning of the run, study-level first, then per specimen (``"S3: ..."``)
     checks: tuple[str, ...] = ()
+    #: every finding of the run as records (:func:`run_findings`; ``findings.csv``)
+    findings: tuple[Finding, ...] = ()
     #: one row per ramp of the ``ramps`` records (``ramps.csv``; empty without such records)
     ramps: pd.DataFrame | None = None
     #: repeated-measures tables (:mod:`ligfit.stats.repeated`); None when no specimen repeats
@@ -121,12 +127,21 @@ class AnalysisOutput:
 
 
 def specimen_warnings(study: Study, analyses: Sequence[CurveAnalysis]) -> dict[str, list[str]]:
-    """Warnings of each specimen (exclusion, analysis, import, manual values), by id."""
+    """Warnings of each specimen (exclusion, analysis, import, manual values), by id.
+
+    An excluded specimen's reason comes first, once: an analysis warning that repeats it
+    (a specimen that could not be analysed is excluded with that problem as its reason) is
+    not listed again."""
     out: dict[str, list[str]] = {}
+    unread = {sid for sid, _ in study.failures}
     for sp, a in zip(study.specimens, analyses, strict=True):
         w = analysis_notes(sp, a)
         if sp.excluded:
-            w.insert(0, f"excluded: {sp.exclude_reason}")
+            reason = sp.exclude_reason
+            w = [x for x in w if x not in reason and reason not in x]
+            w.insert(0, reason if reason.startswith("could not be") else
+                     f"could not be read: {reason}" if sp.id in unread else
+                     f"excluded: {reason}")
         if w:
             out[sp.id] = w
     return out
@@ -145,6 +160,31 @@ def run_checks(study: Study, analyses: Sequence[CurveAnalysis]) -> list[str]:
                                   specimen_warnings(study, analyses).items() for w in ws]
 
 
+def _mentioned(text: str, labels: Sequence[tuple[str, str]]) -> tuple[str, ...]:
+    """The specimens whose label (id or group) stands as a word of ``text``."""
+    return tuple(sid for sid, lab in labels
+                 if re.search(rf"(?<![\w.]){re.escape(lab)}(?![\w.])", text))
+
+
+def run_findings(study: Study, analyses: Sequence[CurveAnalysis],
+                 result: FitResult | None = None) -> tuple[Finding, ...]:
+    """Every finding of a run, collected once (:mod:`ligfit.core.findings`): the study's
+    notes (the specimens they name), the group-sanity warnings (the specimens of the groups
+    they name), each specimen's warnings (its exclusion once) and the fit's R² < 0 notes;
+    identical findings merged, problems first, paths relative to the study's folder."""
+    base = Path(study.source).resolve().parent if study.source else None
+    ids = [(sp.id, sp.id) for sp in study.specimens]
+    kept = study.included()
+    groups = [(sp.id, group_label(sp.group, study.group_column)) for sp in kept.specimens]
+    found = [classify(n, _mentioned(n, ids)) for n in study.notes]
+    found += [classify(n, _mentioned(n, groups))
+              for n in group_sanity([s.group for s in kept.specimens], study.group_column)]
+    warned = specimen_warnings(study, analyses)
+    for sp in study.specimens:
+        for w in warned.get(sp.id, []) + fit_curve_notes(sp.id, result):
+            found.append(classify(w, (sp.id,)))
+    order = [sp.id for sp in study.specimens]
+    return tuple(merged((relative_finding(f, base) for f in found), order))
 
 
 #: a study of more specimens than this says when a long step starts (fit, leave-one-rate-out)
@@ -524,7 +564,8 @@ def run(study: Study | str | Path, *, mwu: str = "exact", correction: str = "non
                           predictions=predictions, loro=loro, comparison=comparison,
                           prediction_rates=rates, literature=lit, fit_notes=tuple(notes),
                           validation=validation, band=band,
-                          checks=tuple(run_checks(full, all_analyses)), ramps=ramps,
+                          checks=tuple(run_checks(full, all_analyses)),
+                          findings=run_findings(full, all_analyses, res), ramps=ramps,
                           friedman=fr if len(fr) else None, wilcoxon=wx if len(wx) else None,
                           mixed_model=mm if len(mm) else None,
                           repeated_notes=tuple(rm_notes),

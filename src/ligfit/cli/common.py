@@ -74,14 +74,30 @@ def _mapping_arg(text: str, option: str) -> dict[str, str]:
     return out
 
 
-def _print_checks(study: Any, analyses: Any) -> None:
-    """After a run: the study's notes, then one line per specimen that has warnings."""
-    from ..pipeline import specimen_warnings, study_checks
+def _print_checks(study: Any, analyses: Any, findings: Any = None,
+                  verbose: bool = False) -> None:
+    """After a run: its findings grouped by kind, one line per kind with its specimens,
+    problems first (:func:`ligfit.core.findings.grouped`); with ``verbose`` every finding
+    under its kind.  ``findings``: the run's (default: those of the study and analyses)."""
+    from ..core.findings import counts_text, grouped
+    from ..pipeline import run_findings
 
-    for note in study_checks(study):
-        print(f"check: {note}", file=sys.stderr)
-    for sid, ws in specimen_warnings(study, analyses).items():
-        print(f"check: {sid}: {'; '.join(ws)}", file=sys.stderr)
+    found = run_findings(study, analyses) if findings is None else findings
+    order = [sp.id for sp in study.specimens]
+    # an excluded specimen is named once: by the kept-going line, when it is printed
+    failed = {sid for sid, _ in study.failures}
+    groups = [g for g in grouped(found, order)
+              if not (g.kind.startswith("could-not") and set(g.specimens) <= failed)]
+    if not groups:
+        return
+    print(f"checks: {counts_text(groups)}"
+          + ("" if verbose else " (every finding: findings.csv or --verbose)"),
+          file=sys.stderr)
+    for g in groups:
+        print(f"check: {g.severity}: {g.text}", file=sys.stderr)
+        if verbose:
+            for f in g.findings:
+                print(f"check:     {f.line()}", file=sys.stderr)
 
 
 def _unit(group_by: str) -> str:

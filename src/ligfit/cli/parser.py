@@ -135,6 +135,11 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--quiet", action="store_true",
                        help="print nothing but errors (no progress, tables or notes)")
 
+    def verbose(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--verbose", action="store_true",
+                       help="print every finding under its kind (default: one line per "
+                            "kind with its specimens; findings.csv lists each)")
+
     def strain(q: argparse.ArgumentParser, default: float | None) -> None:
         q.add_argument("--max-strain", type=_strain, default=default, metavar="S",
                        help="engineering-strain cut-off ΔL/L0 of the fit or curve, a fraction "
@@ -194,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "problem as the reason and the rest are analysed (default: list "
                             "every problem, exit 2, write nothing)")
         quiet(q)
+        verbose(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
     pipeline_opts(d, "ligfit-demo")
@@ -226,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="CSV file to write; default: standard output")
     study_opts(pr)
     quiet(pr)
+    verbose(pr)
     pr.set_defaults(func=cmd_properties)
 
     rv = parser("review", "review.html: every specimen's curve with its picked points; drag "
@@ -237,6 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "left alone)")
     study_opts(rv)
     quiet(rv)
+    verbose(rv)
     rv.set_defaults(func=cmd_review)
 
     dc = parser("docs", "the user guides installed with ligfit: list them, or print one")
@@ -323,6 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the fit result (JSON, `ligfit docs file-formats`)")
     study_opts(f)
     quiet(f)
+    verbose(f)
     f.set_defaults(func=cmd_fit)
 
     pd_ = parser("predict", "force-elongation at a rate or loading history")

@@ -25,7 +25,8 @@ MANIFEST = "ligfit-outputs.json"
 #: Files ``analyze``/``demo`` may write at the top of the folder (figures/ aside).
 ANALYSIS_NAMES = ("properties.csv", "group_summary.csv", "kruskal_wallis.csv", "pairwise.csv",
                   "rupture_sites.csv", "fit.json", "fit_paper_mode.json", "fit_report.txt",
-                  "predictions.csv", "average_curves.csv", "leave_one_rate_out.csv",
+                  "predictions.csv", "findings.csv", "average_curves.csv",
+                  "leave_one_rate_out.csv",
                   "model_comparison.csv", "results.xlsx", "report.html", "validation.csv",
                   "validation.json", MANIFEST)
 #: Files ``stats`` may write at the top of the folder.

@@ -9,17 +9,18 @@ in the templates.
 from __future__ import annotations
 
 import base64
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import jinja2
 import pandas as pd
 
+from ..core.findings import counts_text, grouped
 from ..core.formats import interval_text
 from ..datasets.literature import nearest_groups
 from ..stats.groups import group_label, group_title
-from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
+from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
 from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, table2_rows
 
@@ -227,21 +228,34 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
 
 
 def report_checks(o: AnalysisOutput) -> list[str]:
-    """The Checks box: the run's checks and every warning a specimen's QA figure shows.
+    """Every finding of the run as one line each (``"C3, C4: message — fix"``), problems
+    first: what the Checks box folds under "every finding" and ``--verbose`` prints.
 
-    One source: the QA figures list :func:`~ligfit.output.figures.specimen_notes` (the
-    analysis's warnings and the fit's R² < 0 note of the specimen's curves); each is listed
-    here as ``"<specimen>: <warning>"``, once, so that the box never says "No warnings" beside
-    a figure that carries one."""
-    out = list(o.checks)
-    seen = set(out)
-    for sp, a in zip(o.study.specimens, o.analyses, strict=True):
-        for w in specimen_notes(sp, a, o.fit):
-            line = f"{sp.id}: {w}"
-            if line not in seen:
-                seen.add(line)
-                out.append(line)
-    return out
+    One source: :attr:`AnalysisOutput.findings` holds the analysis's warnings and the fit's
+    R² < 0 note of each curve, the same :func:`~ligfit.output.figures.specimen_notes` the
+    QA figures list, so that the box never says "No warnings" beside a figure that carries
+    one."""
+    return [f.line() for f in o.findings]
+
+
+#: kinds the Checks box leaves to its "Excluded specimens" list (one place for each)
+EXCLUSION_KINDS = ("excluded", "could-not-analyse", "could-not-read")
+
+
+def checks_box(o: AnalysisOutput) -> dict[str, Any]:
+    """The Checks box: one line per kind of finding (:func:`~ligfit.core.findings.grouped`),
+    problems shown, notes and info folded; each line with the findings it merges."""
+    order = [sp.id for sp in o.study.specimens]
+    groups = [g for g in grouped(o.findings, order) if g.kind not in EXCLUSION_KINDS]
+
+    def rows(sev: Sequence[str]) -> list[dict[str, Any]]:
+        return [{"text": g.text, "kind": g.kind, "severity": g.severity,
+                 "each": [f.line() for f in g.findings] if len(g.findings) > 1 else []}
+                for g in groups if g.severity in sev]
+
+    return {"problems": rows(("problem",)), "notes": rows(("note", "info")),
+            "counts": counts_text(groups), "n_findings": len(o.findings),
+            "every": report_checks(o)}
 
 
 def _repeated(o: AnalysisOutput) -> dict[str, Any] | None:
@@ -311,7 +325,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "groups": [{"label": group_label(g, st.group_column), "n": n}
                    for g, n in counts.items()],
         "group_title": group_title(st.group_column),
-        "checks": report_checks(o),
+        "checks": checks_box(o),
         "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),

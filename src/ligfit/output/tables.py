@@ -3,10 +3,12 @@ and CSV serialisation."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import pandas as pd
 
+from ..core.findings import FINDINGS_COLUMNS, Finding
 from ..io.write import csv_text
 
 #: Human label with unit of each per-specimen property column.
@@ -120,3 +122,12 @@ def table2(summary: pd.DataFrame, kruskal: pd.DataFrame) -> pd.DataFrame:
         d["H"], d["p"] = row["H"] or row["note"], row["p"]
         out.append(d)
     return pd.DataFrame(out)
+
+
+def findings_table(findings: Sequence[Finding]) -> pd.DataFrame:
+    """``findings.csv``: one row per finding (:data:`~ligfit.core.findings.FINDINGS_COLUMNS`),
+    problems first; ``specimens`` ';'-separated."""
+    cols = [c for c, _ in FINDINGS_COLUMNS]
+    return pd.DataFrame([{"severity": f.severity, "kind": f.kind,
+                          "specimens": ";".join(f.specimens), "message": f.message,
+                          "fix": f.fix} for f in findings], columns=cols)

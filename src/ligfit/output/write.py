@@ -52,7 +52,7 @@ from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
 from .folder import MANIFEST, check_out_set, read_manifest, safe_name
 from .report import figure_free_context, render_report
-from .tables import csv_bytes
+from .tables import csv_bytes, findings_table
 from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -98,6 +98,7 @@ def _table_files(o: AnalysisOutput, repeated: Mapping[str, Any]) -> dict[str, by
     if o.fit_paper is not None:
         files["fit_paper_mode.json"] = (o.fit_paper.to_json() + "\n").encode("utf-8")
     files["predictions.csv"] = csv_bytes(o.predictions)
+    files["findings.csv"] = csv_bytes(findings_table(o.findings))
     cycles = getattr(o, "cycles", None)
     if cycles is not None and len(cycles):  # load-unload and cyclic records
         files["cycles.csv"] = csv_bytes(cycles)
@@ -117,6 +118,7 @@ def _analysis_workbook(o: AnalysisOutput, repeated: Mapping[str, Any]) -> bytes:
         sheets["rupture_sites"] = o.sites.reset_index()
     sheets.update({k: v for k, v in repeated.items() if v is not None})
     sheets["fit"] = fit_table(o.fit)
+    sheets["findings"] = findings_table(o.findings)
     return workbook_bytes(sheets)
 
 

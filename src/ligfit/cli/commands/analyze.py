@@ -75,7 +75,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
             print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
-        _print_checks(out.study, out.analyses)
+        _print_checks(out.study, out.analyses, out.findings, verbose=a.verbose)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
     if out.study.failures:  # --keep-going: a summary naming them, even when quiet

@@ -72,7 +72,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if a.quiet:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
-        _print_checks(st, analyses)
+        _print_checks(st, analyses, verbose=a.verbose)
     res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off, as before)
     res.to_json(a.out)
     if not a.quiet:

@@ -26,7 +26,7 @@ def cmd_properties(a: argparse.Namespace) -> int:
     if a.quiet:  # the serious warnings, even when quiet
         _print_specimen_warnings(df)
     else:  # every warning, one line per specimen
-        _print_checks(st, analyses)
+        _print_checks(st, analyses, verbose=a.verbose)
     if a.out:
         write_csv_atomic(a.out, df)
         if not a.quiet:

@@ -25,7 +25,7 @@ def cmd_review(a: argparse.Namespace) -> int:
     # one file, written on its own: other files in the folder (an analysis) are left alone
     path = atomic_write_text(Path(a.out) / "review.html", page)
     if not a.quiet:
-        _print_checks(st, analyses)
+        _print_checks(st, analyses, verbose=a.verbose)
         print(f"wrote {path} ({len(page.encode('utf-8')) / 1e6:.2f} MB, {len(st)} specimens): "
               "open it in a browser, edit, press 'Download overrides', then run ligfit analyze "
               f"{a.study} --overrides overrides.csv", file=sys.stderr)

@@ -14,6 +14,7 @@ from ...core.errors import LigfitError
 from ...core.neutral import terminal_text
 from ...io.segments import record_protocol
 from ...properties.table import analysis_notes
+from ...report.curve_notes import fit_curve_notes
 from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes
 from .style import _ax, fixed_margins, mark_synthetic, plain_text, pyplot
@@ -295,18 +296,7 @@ def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str
     the values set by hand, and each of its curves that the fit in ``result`` fits worse
     than the curve's mean force (R² < 0: the fit report's note, which the figure of that
     curve must not contradict with "no warnings")."""
-    notes = analysis_notes(sp, a)
-    if result is None:
-        return notes
-    for c in result.curves:
-        r2 = c.get("r2")
-        if c["specimen"] != sp.id or r2 is None or not np.isfinite(r2) or r2 >= 0:
-            continue
-        ramp = f", ramp {c['ramp']}" if c.get("ramp") is not None else ""
-        notes.append(f"fit: R² {r2:.3f} < 0 on this curve (rate {c['strain_rate_per_s']:g} "
-                     f"1/s{ramp}): the {result.model.name} model fits it worse than its "
-                     "mean force")
-    return notes
+    return analysis_notes(sp, a) + fit_curve_notes(sp.id, result)
 
 
 @plain_text
