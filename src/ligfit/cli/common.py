@@ -38,7 +38,15 @@ def _log(start: float) -> Any:
 
 
 def _command(a: argparse.Namespace) -> list[str]:
-    return ["ligfit", *getattr(a, "argv", [])]
+    """The command line as an output records it: each absolute path shown relative to the
+    folder of the run's first input (its file name where outside it): an output set is
+    shared, the folders of the user's machine are not."""
+    from ..core.findings import display_path
+
+    first = next((x for x in _inputs(a) if x), None)
+    base = Path(first).resolve().parent if first else None
+    return ["ligfit", *(display_path(t, base) if os.path.isabs(t) else t
+                        for t in getattr(a, "argv", []))]
 
 
 def _load(a: argparse.Namespace, path: Any) -> Any:

@@ -23,6 +23,7 @@ import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 #: the severities, most serious first (the order of every listing)
 SEVERITIES = ("problem", "note", "info")
@@ -121,7 +122,8 @@ def _single(ms: Sequence[re.Match[str]]) -> str:
 #: the kinds of finding ligfit knows, first match wins
 RULES: tuple[Rule, ...] = (
     Rule("channel-from-unit", "note",
-         r"column (?P<column>\d+) '(?P<name>.*?)' taken as (?P<role>\w+) from its unit '(?P<unit>.*?)'",
+         r"column (?P<column>\d+) '(?P<name>.*?)' taken as (?P<role>\w+) from its unit "
+         r"'(?P<unit>.*?)'",
          _roles, "name them in [import] columns (ligfit inspect shows the roles)",
          r": check the roles with"),
     Rule("unit-assumed", "note", r"^no unit given for (?P<role>\w+) column",
@@ -383,3 +385,15 @@ def relative_text(text: str, base: str | os.PathLike[str] | None) -> str:
 def relative_finding(f: Finding, base: str | os.PathLike[str] | None) -> Finding:
     """A finding with the absolute paths in its message and fix made relative."""
     return replace(f, message=relative_text(f.message, base), fix=relative_text(f.fix, base))
+
+
+def relative_record(value: Any, base: str | os.PathLike[str] | None) -> Any:
+    """A JSON-like record (mappings, lists, texts) with every text that is an absolute path
+    shown by :func:`display_path` (``ligfit-outputs.json``'s settings)."""
+    if isinstance(value, dict):
+        return {k: relative_record(v, base) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [relative_record(v, base) for v in value]
+    if isinstance(value, str) and os.path.isabs(value):
+        return display_path(value, base)
+    return value

@@ -17,7 +17,7 @@ import jinja2
 import pandas as pd
 
 from ..core.findings import counts_text, grouped
-from ..core.formats import interval_text
+from ..core.formats import interval_text, significant
 from ..datasets.literature import nearest_groups
 from ..stats.groups import group_label, group_title
 from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
@@ -46,6 +46,10 @@ def png_data_uri(figs: Mapping[str, bytes], name: str) -> str:
     return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
+#: the format of :func:`table` for significant digits (:func:`~ligfit.core.formats.significant`)
+SIG = "sig"
+
+
 def table(df: pd.DataFrame, fmt: Mapping[str, str] | None = None, cls: str = "") -> dict[str, Any]:
     """A DataFrame as plain strings for the ``table`` macro (floats formatted, NaN as '–')."""
     fmt = fmt or {}
@@ -55,7 +59,9 @@ def table(df: pd.DataFrame, fmt: Mapping[str, str] | None = None, cls: str = "")
         for c in df.columns:
             v = r[c]
             if isinstance(v, float):
-                cells.append(format(v, fmt.get(c, ".4g")) if pd.notna(v) else "–")
+                f = fmt.get(c, ".4g")
+                cells.append("–" if pd.isna(v) else significant(v) if f == SIG
+                              else format(v, f))
             else:
                 cells.append(str(v))
         rows.append(cells)
@@ -166,16 +172,17 @@ PROPERTY_TABLE_COLUMNS = ["specimen", "strain_rate_per_s", "rupture_site", "fail
 
 def _properties_table(o: AnalysisOutput) -> dict[str, Any]:
     ptab = o.properties[[c for c in PROPERTY_TABLE_COLUMNS if c in o.properties.columns]].copy()
-    region = [f"{a:.2f}–{b:.2f}" for a, b in zip(ptab.pop("linear_start_mm"),
-                                                 ptab.pop("linear_end_mm"), strict=True)]
+    region = [f"{significant(a, 3)}–{significant(b, 3)}" for a, b in
+              zip(ptab.pop("linear_start_mm"), ptab.pop("linear_end_mm"), strict=True)]
     ptab.insert(len(ptab.columns) - 1, "linear region (mm)", region)
     ptab["strain_rate_per_s"] = ptab["strain_rate_per_s"].map(lambda v: f"{v:g}")
     if "exclude_reason" in o.properties.columns and o.properties["excluded"].astype(bool).any():
         ptab.insert(1, "excluded", o.properties["exclude_reason"].fillna("").astype(str))
     ptab = ptab.rename(columns=SHORT)
-    return table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f", "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f",
-                        "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
-                        "u (mJ/mm³)": ".2f"})
+    # significant digits, not fixed decimals: a sub-newton force is not "0.0"
+    return table(ptab, {"ε_f": SIG, "F_f (N)": SIG, "ΔL_f (mm)": SIG, "k (N/mm)": SIG,
+                        "W (N·mm)": SIG, "σ_f (MPa)": SIG, "E (MPa)": SIG,
+                        "u (mJ/mm³)": SIG})
 
 
 def _table2(o: AnalysisOutput) -> dict[str, Any]:
@@ -307,13 +314,13 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
     loro = None
     if len(o.loro):
         lt = o.loro[["held_out_group", "n_curves", "r2", "rmse_N", "nrmse", "train_r2"]]
-        loro = table(lt, {"r2": ".3f", "rmse_N": ".1f", "nrmse": ".3f", "train_r2": ".3f"})
+        loro = table(lt, {"r2": ".3f", "rmse_N": SIG, "nrmse": ".3f", "train_r2": ".3f"})
         loro["columns"] = [heading(c) for c in loro["columns"]]
     comparison = None
     if len(o.comparison):
         comparison = table(o.comparison, {"aic": ".1f", "bic": ".1f", "r2": ".3f",
-                                          "rmse_N": ".1f", "held_out_nrmse_mean": ".3f",
-                                          "held_out_rmse_N_mean": ".1f"})
+                                          "rmse_N": SIG, "held_out_nrmse_mean": ".3f",
+                                          "held_out_rmse_N_mean": SIG})
         comparison["columns"] = [heading(c) for c in comparison["columns"]]
     kept = st.included()
     counts = {g: sum(1 for s in kept.specimens if s.group == g) for g in kept.groups}
@@ -334,7 +341,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "correction": str(o.pairwise["correction"].iloc[0]) if len(o.pairwise) else "",
         "pmatrix": _pmatrix(o), "sites": sites,
         "model": res.model.name, "r2": f"{res.goodness['r2']:.3f}",
-        "rmse": f"{res.goodness['rmse_N']:.1f}", "nrmse": f"{res.goodness['nrmse']:.3f}",
+        "rmse": significant(res.goodness['rmse_N'], 3), "nrmse": f"{res.goodness['nrmse']:.3f}",
         "max_strain": f"{res.settings.max_strain:.0%}",
         "rate_definition": res.settings.rate_definition,
         "params": _params(res), "warnings": list(res.warnings), "fitinfo": _fit_notes(o),

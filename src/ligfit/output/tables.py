@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 
 from ..core.findings import FINDINGS_COLUMNS, Finding
+from ..core.formats import decimals_for
 from ..io.write import csv_text
 
 #: Human label with unit of each per-specimen property column.
@@ -64,10 +65,12 @@ def table2_rows(summary: pd.DataFrame, kruskal: pd.DataFrame) -> list[dict[str, 
     for prop in dict.fromkeys(summary["property"]):
         sub = summary[summary["property"] == prop]
         cells: dict[str, tuple[str, str]] = {}
+        # 2 decimals as published; more for a property below 1 (sub-newton forces)
+        d = decimals_for([float(v) for v in sub["median"]])
         for r in sub.itertuples():
-            sem = f"{r.sem:.2f}" if r.n > 1 else "–"
-            cells[str(r.group)] = (f"{r.mean:.2f} ± {sem}",
-                                   f"{r.median:.2f} ({r.min:.2f}–{r.max:.2f})")
+            sem = f"{r.sem:.{d}f}" if r.n > 1 else "–"
+            cells[str(r.group)] = (f"{r.mean:.{d}f} ± {sem}",
+                                   f"{r.median:.{d}f} ({r.min:.{d}f}–{r.max:.{d}f})")
         k = kruskal[kruskal["property"] == prop]
         tested = bool(len(k)) and bool(pd.notna(k["H"].iloc[0]))
         note = str(k["note"].iloc[0]) if len(k) and "note" in k.columns else ""

@@ -14,7 +14,9 @@ def fit_curve_notes(specimen: str, result: FitResult | None) -> list[str]:
     """The fit's note on each curve of ``specimen`` that it fits worse than the curve's mean
     force (R² < 0), as its QA figure and the Checks box say it."""
     out: list[str] = []
-    for c in (result.curves if result is not None else ()):
+    if result is None:
+        return out
+    for c in result.curves:
         r2 = c.get("r2")
         if c["specimen"] != specimen or r2 is None or not math.isfinite(r2) or r2 >= 0:
             continue

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ...core.constants import figure_formats
+from ...core.findings import relative_record
 from ...core.settings import StatsSettings
 from ...output import folder as _folder
 from ...output.folder import check_out_set
@@ -64,7 +65,9 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, h: Any) -> int:
     used = out.settings.replace(
         report=report.replace(figures=tuple(dict.fromkeys(("png", *asked)))),
         statistics=StatsSettings(mwu=a.mwu, correction=a.correction))
-    files = write_set(rendered, a.out, _command(a), force=a.force, settings=used.to_dict())
+    base = Path(out.study.source).resolve().parent if out.study.source else None
+    files = write_set(rendered, a.out, _command(a), force=a.force,
+                      settings=relative_record(used.to_dict(), base))
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:

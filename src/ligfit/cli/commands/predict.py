@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from ..._version import __version__
 from ...core.errors import LigfitError
@@ -48,7 +49,8 @@ def cmd_predict(a: argparse.Namespace) -> int:
               "predicted between force_low_N and force_high_N (population spread and "
               "parameter uncertainty; geometry scatter not included)", file=sys.stderr)
     if a.out:
-        meta = {"ligfit_version": __version__, "command": _command(a), "fit": str(a.fit),
+        meta = {"ligfit_version": __version__, "command": _command(a),
+                "fit": Path(a.fit).name,
                 **p.record(res.model.name)}
         write_csv_atomic(a.out, p.table)
         atomic_write_text(f"{a.out}.json", json.dumps(meta, indent=2) + "\n")

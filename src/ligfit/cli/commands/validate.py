@@ -28,7 +28,8 @@ def cmd_validate(a: argparse.Namespace) -> int:
     res = FitResult.from_json(a.fit)
     st = load_study(a.study, progress=not a.quiet)
     _refuse_out_on_input(a, [sp.curve.source for sp in st.specimens if sp.curve.source])
-    vs = ValidationSettings(study=str(a.study))  # cut-off: the fit's own
+    # the study's file name: an output set does not carry the folders of the user's machine
+    vs = ValidationSettings(study=Path(a.study).name)  # cut-off: the fit's own
     v = validate_study(res, st, max_strain=vs.max_strain, strains=vs.strains)
     for w in v.warnings:
         print(f"ligfit: warning: {w}", file=sys.stderr)
