@@ -56,11 +56,12 @@ def test_vendor_sample_study_has_qa_figures(tmp_path):
     assert code == 0, err
     for stem in ("Ecoflex_00-30", "Dragon_Skin_10_MEDIUM", "Ecoflex_00-35_FAST"):
         _png_ok(out / "figures" / "specimens" / f"{stem}.png")
-    # every specimen's warnings reach the console, one line per specimen
-    lines = [ln for ln in err.splitlines() if ln.startswith("check: Ecoflex 00-30:")]
-    # issue 28: the exports end at their largest force, so they are read as sub-failure
-    # tests (no "failure drop" to miss) and the console and report say so
-    assert len(lines) == 1 and "subfailure record" in lines[0]
+    # every specimen's warnings reach the console, one line per kind naming its specimens
+    # (issue 42); issue 28: the exports end at their largest force, so they are read as
+    # sub-failure tests (no "failure drop" to miss) and the console and report say so
+    lines = [ln for ln in err.splitlines() if ln.startswith("check: ")
+             and "subfailure record" in ln]
+    assert len(lines) == 1 and "Ecoflex 00-30" in lines[0].split(": subfailure")[0]
     assert "subfailure record" in (out / "report.html").read_text()
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import LigfitError
+from ..core.findings import display_path
 from ..output import folder as _folder
 
 #: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
@@ -41,8 +42,6 @@ def _command(a: argparse.Namespace) -> list[str]:
     """The command line as an output records it: each absolute path shown relative to the
     folder of the run's first input (its file name where outside it): an output set is
     shared, the folders of the user's machine are not."""
-    from ..core.findings import display_path
-
     first = next((x for x in _inputs(a) if x), None)
     base = Path(first).resolve().parent if first else None
     return ["ligfit", *(display_path(t, base) if os.path.isabs(t) else t

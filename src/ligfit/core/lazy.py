@@ -56,6 +56,8 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "matplotlib", "matplotlib.pyplot", "matplotlib.ticker")},
     "ligfit.output.figures.render": {m: _MPL for m in ("matplotlib", "PIL")},
     "ligfit.output.figures.specimen": {m: _MPL for m in ("matplotlib", "matplotlib.ticker")},
+    "ligfit.output.figures.plots": {m: _MPL for m in ("matplotlib.lines",
+                                                      "matplotlib.patches")},
     "ligfit.output.figures.registry": {"matplotlib": _MPL},
     "ligfit.output.validation": {"ligfit.output.figures": _FIGS},
     "ligfit.output.write": {"ligfit.output.validation": _FIGS,

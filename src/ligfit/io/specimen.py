@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import InputFileError
+from ..core.findings import relative_text
 from ..core.settings import ImportSettings
 from .curve import Curve, curve_from_raw
 from .raw import RawCurve
@@ -402,4 +403,5 @@ def unreadable(sid: str, r: Any, sheet: Path, group_by: str, problem: str) -> Sp
     return Specimen(id=sid, curve=curve, length_mm=num("length_mm"), area_mm2=num("area_mm2"),
                     strain_rate_per_s=rate, crosshead_mm_per_s=num("crosshead_mm_per_s"),
                     group=group, rupture_site=str(r.get("rupture_site", "")).strip(),
-                    geometry_source="not read", exclude_reason=f"could not be read: {problem}")
+                    geometry_source="not read",  # the outputs name files from the study
+                    exclude_reason=f"could not be read: {relative_text(problem, sheet.parent)}")

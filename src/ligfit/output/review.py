@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.findings import relative_text
 from ..io.specimen import Specimen
 from ..io.study import Study
 from ..properties.curve_analysis import CurveAnalysis
@@ -68,6 +69,12 @@ def render_review(study: Study, analyses: Sequence[CurveAnalysis]) -> str:
     """The HTML text of the review page of ``study`` (one panel per specimen, sheet order)."""
     data = [specimen_data(sp, a, study.group_column)
             for sp, a in zip(study.specimens, analyses, strict=True)]
+    # the page is shared: files named from the study's folder, never the user's machine's
+    base = Path(study.source).resolve().parent if study.source else None
+    for d in data:
+        d["reason"] = relative_text(d["reason"], base)
+        d["warnings"] = [relative_text(w, base) for w in d["warnings"]]
     return environment().get_template("review.html.j2").render(
-        title=study.name or Path(study.source).stem, source=study.source,
-        synthetic=study.synthetic, specimens=data, notes=list(study.notes))
+        title=study.name or Path(study.source).stem, source=Path(study.source).name,
+        synthetic=study.synthetic, specimens=data,
+        notes=[relative_text(n, base) for n in study.notes])

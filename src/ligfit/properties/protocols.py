@@ -36,6 +36,7 @@ Every function here is vectorised over samples.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -223,6 +224,46 @@ def ramp_corrected_g(c: np.ndarray, tau: np.ndarray, t_ramp: np.ndarray,
     return (c[1:] / h) / elastic, float(c[0] / elastic)
 
 
+def _hold(t: np.ndarray, x: np.ndarray, F: np.ndarray, k: int
+          ) -> tuple[np.ndarray, np.ndarray, int]:
+    """The hold of a ramp–hold record from the peak sample ``k``: time since the peak (s),
+    force (N) and the index one past its end (elongation within :data:`HOLD_TOLERANCE`
+    × its range of the elongation at the peak)."""
+    span = float(np.ptp(x))
+    off = np.abs(x[k:] - x[k]) > HOLD_TOLERANCE * span
+    end = k + (int(np.argmax(off)) if off.any() else len(off))
+    return t[k:end] - t[k], F[k:end], end
+
+
+def _thinned(th: np.ndarray, Fh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At most :data:`PRONY_POINTS` samples of a hold, spaced evenly in log time: the
+    early, fast part of the relaxation keeps its samples."""
+    if len(th) <= PRONY_POINTS:
+        return th, Fh
+    q = np.unique(np.searchsorted(th, np.concatenate(
+        [[0.0], np.geomspace(max(th[1], 1e-9), th[-1], PRONY_POINTS)])).clip(0, len(th) - 1))
+    return th[q], Fh[q]
+
+
+def hold_prony(time_s: np.ndarray | None, force_N: np.ndarray, elongation_mm: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The hold of a ramp–hold record normalised by its peak force, and the two-term Prony
+    series fitted to it (:func:`prony_fit`, as :func:`relaxation_properties` fits it):
+    time since the peak (s, thinned in log time), F/F_peak, and the fitted F/F_peak.  None
+    without a time column or a hold too short for the fit."""
+    if time_s is None:
+        return None
+    F = np.asarray(force_N, float)
+    k = int(np.argmax(F))
+    th, Fh, _ = _hold(np.asarray(time_s, float), np.asarray(elongation_mm, float), F, k)
+    if len(th) < 8 or not th[-1] > 0 or np.any(np.diff(th) <= 0):
+        return None
+    th, Fh = _thinned(th, Fh)
+    y = Fh / F[k]
+    fit = prony_fit(th, y)
+    return th, y, _prony_basis(th, fit["tau"]) @ fit["c"]
+
+
 def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
                           force_N: np.ndarray, start: int = 0) -> tuple[dict[str, float],
                                                                         list[str]]:
@@ -249,11 +290,7 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
                      "fit; export the time channel")
         return out, notes
     t = np.asarray(time_s, float)
-    span = float(np.ptp(x))
-    off = np.abs(x[k:] - x[k]) > HOLD_TOLERANCE * span
-    end = k + (int(np.argmax(off)) if off.any() else len(off))
-    th = t[k:end] - t[k]
-    Fh = F[k:end]
+    th, Fh, _ = _hold(t, x, F, k)
     out["hold_s"] = float(th[-1])
     out["force_end_of_hold_N"] = float(Fh[-1])
     out["relaxation_percent"] = 100.0 * (Fp - float(Fh[-1])) / Fp
@@ -264,12 +301,7 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
         notes.append(f"relaxation hold of {len(th)} samples ({th[-1]:.3g} s) with time not "
                      "increasing strictly or too short for a two-term Prony fit")
         return out, notes
-    # log-spaced thinning: the early, fast part of the relaxation keeps its samples
-    if len(th) > PRONY_POINTS:
-        q = np.unique(np.searchsorted(th, np.concatenate(
-            [[0.0], np.geomspace(max(th[1], 1e-9), th[-1], PRONY_POINTS)])).clip(0,
-                                                                                len(th) - 1))
-        th, Fh = th[q], Fh[q]
+    th, Fh = _thinned(th, Fh)
     fit = prony_fit(th, Fh / Fp)
     if not fit["success"]:
         notes.append(f"the two-term Prony fit of the relaxation did not converge "
@@ -280,6 +312,7 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
         out[f"{name}_ci95_low"], out[f"{name}_ci95_high"] = fit["tau_ci95"][i]
     g, ginf = ramp_corrected_g(fit["c"], tau, t[start:k + 1], F[start:k + 1])
     out["g1"], out["g2"], out["g_inf"] = float(g[0]), float(g[1]), ginf
+    notes += _unphysical_weights(out["g1"], out["g2"], ginf)
     ramp = float(t[k] - t[start])
     if ramp > 0.1 * tau[0]:
         notes.append(f"the ramp ({ramp:.3g} s) is not short against tau1 ({tau[0]:.3g} s): "
@@ -289,6 +322,21 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
         notes.append(f"tau2 ({tau[1]:.3g} s) is longer than the hold ({th[-1]:.3g} s): it is "
                      "poorly determined (see its interval)")
     return out, notes
+
+
+def _unphysical_weights(g1: float, g2: float, g_inf: float) -> list[str]:
+    """A note for weights no relaxing material has: a negative g1, g2 or g_inf (a force
+    that rises while held) or g_inf above 1.  The fit's numbers are then a curve's
+    description, not material constants."""
+    bad = [f"{n} = {v:.3g}" for n, v in (("g1", g1), ("g2", g2), ("g_inf", g_inf))
+           if math.isfinite(v) and v < 0]
+    if math.isfinite(g_inf) and g_inf > 1:
+        bad.append(f"g_inf = {g_inf:.3g} > 1")
+    if not bad:
+        return []
+    return [f"the two-term Prony fit has a negative or non-physical weight ({', '.join(bad)}): "
+            "its tau1_s, tau2_s and weights describe this curve, not a relaxing material; "
+            "check the hold (drift, a slipping grip, a force offset)"]
 
 
 def _tops(name: str, x: np.ndarray, tops: tuple[int, ...]) -> np.ndarray:
@@ -302,6 +350,17 @@ CYCLES_COLUMNS = ["specimen", "protocol", "cycle", "top_elongation_mm", "peak_fo
                   "loading_energy_Nmm", "unloading_energy_Nmm", "hysteresis_percent"]
 
 
+def specimen_cycles(sp: Any) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The recorded elongation (mm) and force (N) of a ``load-unload`` or ``cyclic``
+    specimen and its cycles (:func:`cycle_energies`: ``start``, ``top``, ``end`` indices,
+    energies, hysteresis)."""
+    name = record_protocol(sp).name
+    c = sp.curve
+    x, F = np.asarray(c.elongation_mm, float), np.asarray(c.force_N, float)
+    tp = _tops(name, x, tuple(c.protocol.peaks) if c.protocol is not None else ())
+    return x, F, cycle_energies(x, F, tp)
+
+
 def cycles_table(study: Any) -> pd.DataFrame:
     """``cycles.csv``: one row per load–unload cycle of every ``load-unload`` or ``cyclic``
     record (``top_elongation_mm`` on the recorded axis; energies as :func:`cycle_energies`).
@@ -311,10 +370,8 @@ def cycles_table(study: Any) -> pd.DataFrame:
         name = record_protocol(sp).name
         if name not in ("load-unload", "cyclic"):
             continue
-        c = sp.curve
-        x, F = np.asarray(c.elongation_mm, float), np.asarray(c.force_N, float)
-        tp = _tops(name, x, tuple(c.protocol.peaks) if c.protocol is not None else ())
-        e = cycle_energies(x, F, tp)
+        x, F, e = specimen_cycles(sp)
+        tp = e["top"]
         for i in range(len(tp)):
             lo, hi = int(e["start"][i]), int(e["end"][i])
             rows.append({"specimen": sp.id, "protocol": name, "cycle": i + 1,

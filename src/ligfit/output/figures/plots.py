@@ -14,9 +14,11 @@ import numpy as np
 import pandas as pd
 
 from ...core.constants import DEFAULT_MAX_STRAIN
+from ...io.segments import record_protocol
 from ...models.loading import ConstantCrosshead
 from ...predict.forecast import predict
 from ...predict.prediction import prediction_table
+from ...properties.protocols import hold_prony, specimen_cycles
 from ...stats.groups import group_labels, group_order, group_title
 from ..tables import LABELS
 from .style import (
@@ -132,27 +134,116 @@ def plot_rupture_sites(table: pd.DataFrame, group_by: str = "strain_rate_per_s",
     return ax
 
 
+#: the panels of the curves figure: protocol family -> the protocols it draws
+CURVE_PANELS: dict[str, tuple[str, ...]] = {
+    "loading": ("failure", "subfailure", "ramps", "creep"),
+    "relaxation": ("relaxation",),
+    "loops": ("load-unload", "cyclic"),
+}
+
+
+#: the title of each panel when the curves figure has several
+CURVE_PANEL_TITLES = {"loading": "Ramps: force against elongation",
+                      "relaxation": "Relaxation: normalised force against time",
+                      "loops": "Load–unload and cyclic: loops"}
+
+
+def curve_panels(study: Any) -> list[str]:
+    """The panels of :func:`plot_curves` the study's records need, in
+    :data:`CURVE_PANELS` order."""
+    names = {record_protocol(sp).name for sp in study.specimens}
+    return [p for p, members in CURVE_PANELS.items() if names & set(members)]
+
+
+def _group_legend(ax: Axes, study: Any, groups: Sequence[str], extra: Sequence[Any] = ()
+                  ) -> None:
+    """One legend entry per group drawn in ``ax``, then the ``extra`` keys, inside it (a
+    long group name shortened: the tables keep it)."""
+    from matplotlib.lines import Line2D
+
+    keys = [Line2D([], [], color=COLORS[study.groups.index(g) % len(COLORS)], lw=1.2,
+                   label=tick_label(group_label(g, study.group_column), 24)) for g in groups]
+    if keys or extra:
+        ax.legend(handles=[*keys, *extra], frameon=False, fontsize=8, loc="best")
+
+
 @plain_text
-def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None) -> Axes:
-    """Every loading curve from its load-bearing zero, coloured by group, failure marked."""
+def plot_curves(study: Any, analyses: Sequence[Any], ax: Axes | None = None,
+                panel: str = "loading") -> Axes:
+    """The records of one protocol family, coloured by group (:data:`CURVE_PANELS`):
+
+    - ``loading``: force against elongation from the load-bearing zero; ▼ the failure point
+      of a failure test only (a sub-failure ramp or creep has none);
+    - ``relaxation``: force over its peak against time since the peak on a log axis, with
+      the two-term Prony series fitted to the hold (dashed);
+    - ``loops``: force against recorded elongation, each cycle's hysteresis (the area between
+      loading and unloading) shaded.
+    """
     ax = _ax(ax, (5.2, 3.6))
-    groups = study.groups
+    members = CURVE_PANELS[panel]
+    drawn: list[str] = []
     for sp, a in zip(study.specimens, analyses, strict=True):
-        c = COLORS[groups.index(sp.group) % len(COLORS)]
-        x = np.asarray(sp.curve.elongation_mm) - a.zero_offset_mm
-        stop = min(len(x), a.failure_index + max(3, (a.failure_index - a.zero_index) // 20))
-        step = max(1, (stop - a.zero_index) // 600)  # plotting needs no more points
-        sl = slice(a.zero_index, stop, step)
-        ax.plot(x[sl], sp.curve.force_N[sl], color=c, lw=0.8, alpha=0.8)
-        ax.plot(a.failure_elongation_mm, a.failure_force_N, "v", color=c, ms=4)
-    for g in groups:
-        ax.plot([], [], color=COLORS[groups.index(g) % len(COLORS)],
-                label=tick_label(group_label(g, study.group_column), 40))
-    ax.set_xlabel("Elongation from load-bearing zero (mm)")
-    ax.set_ylabel("Force (N)")
-    ax.legend(frameon=False, fontsize=8)
+        rp = record_protocol(sp)
+        if rp.name not in members:
+            continue
+        c = COLORS[study.groups.index(sp.group) % len(COLORS)]
+        if sp.group not in drawn:
+            drawn.append(sp.group)
+        if panel == "relaxation":
+            _draw_relaxation(ax, sp, c)
+        elif panel == "loops":
+            _draw_loops(ax, sp, a, c)
+        else:
+            x = np.asarray(sp.curve.elongation_mm) - a.zero_offset_mm
+            stop = min(len(x), a.failure_index + max(3, (a.failure_index - a.zero_index) // 20))
+            step = max(1, (stop - a.zero_index) // 600)  # plotting needs no more points
+            sl = slice(a.zero_index, stop, step)
+            ax.plot(x[sl], sp.curve.force_N[sl], color=c, lw=0.8, alpha=0.8)
+            if rp.failure_test:  # no "failure" where the protocol has none
+                ax.plot(a.failure_elongation_mm, a.failure_force_N, "v", color=c, ms=4)
+    extra: list[Any] = []
+    if panel == "relaxation":
+        ax.set_xscale("log")
+        plain_log_x(ax)
+        ax.set_xlabel("Time since the peak force (s)")
+        ax.set_ylabel("Force / peak force (–)")
+        from matplotlib.lines import Line2D
+
+        extra = [Line2D([], [], color="k", ls="--", lw=0.9, label="Prony fit (2 terms)")]
+    elif panel == "loops":
+        ax.set_xlabel("Recorded elongation (mm)")
+        ax.set_ylabel("Force (N)")
+        from matplotlib.patches import Patch
+
+        extra = [Patch(color="0.5", alpha=0.25, label="hysteresis")]
+    else:
+        ax.set_xlabel("Elongation from load-bearing zero (mm)")
+        ax.set_ylabel("Force (N)")
+    _group_legend(ax, study, drawn, extra)
     ax.spines[["top", "right"]].set_visible(False)
     return ax
+
+
+def _draw_relaxation(ax: Axes, sp: Any, color: str) -> None:
+    """One relaxation record: F/F_peak over log time since the peak, its Prony fit dashed."""
+    hold = hold_prony(sp.curve.time_s, sp.curve.force_N, sp.curve.elongation_mm)
+    if hold is None:
+        return
+    t, y, fit = hold
+    keep = t > 0  # a log axis
+    ax.plot(t[keep], y[keep], color=color, lw=0.9, alpha=0.8)
+    ax.plot(t[keep], fit[keep], "--", color="k", lw=0.8, alpha=0.8)
+
+
+def _draw_loops(ax: Axes, sp: Any, a: Any, color: str) -> None:
+    """One load–unload or cyclic record: force against recorded elongation, each cycle's
+    loop (loading up to its top, unloading back) filled: its area is the hysteresis."""
+    x, F, e = specimen_cycles(sp)
+    step = max(1, len(x) // 1500)
+    ax.plot(x[::step], F[::step], color=color, lw=0.8, alpha=0.9)
+    for lo, hi in zip(e["start"], e["end"], strict=True):
+        seg = slice(int(lo), int(hi) + 1, step)
+        ax.fill(x[seg], F[seg], color=color, alpha=0.18, lw=0)
 
 
 def _quiet_predict(result: FitResult, *args: Any, **kwargs: Any) -> Any:

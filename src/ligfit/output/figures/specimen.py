@@ -17,7 +17,7 @@ from ...properties.table import analysis_notes
 from ...report.curve_notes import fit_curve_notes
 from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes
-from .style import _ax, fixed_margins, mark_synthetic, plain_text, pyplot
+from .style import _ax, fixed_margins, keep_inside, mark_synthetic, plain_text, pyplot
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -135,13 +135,13 @@ def _draw_picked_points(ax: Axes, sp: Any, a: Any, x: np.ndarray, F: np.ndarray,
             label=f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm from zero"
             + (" (offset)" if off > 0 else "")
             if a.yield_elongation_mm < a.failure_elongation_mm
-            else "no yield before failure")
+            else "no yield before " + ("failure" if _failure_tested(sp) else "the peak"))
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
             label=(f"failure {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
                    "from zero" if _failure_tested(sp) else
-                   f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm from "
-                   "zero (no failure tested)"))
+                   f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
+                   "(no failure tested)"))
 
 
 def _draw_model(ax: Axes, sp: Any, a: Any, F: np.ndarray, result: FitResult | None,
@@ -338,6 +338,7 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         if getattr(study, "synthetic", False):
             mark_synthetic(fig)
         with matplotlib.rc_context(output_text_settings()):
+            keep_inside(fig)  # a long group name, protocol or model name: never clipped
             png = png_bytes(fig, 90)
         if not reuse:
             plt.close(fig)

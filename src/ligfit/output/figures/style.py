@@ -126,6 +126,44 @@ def fixed_margins(fig: Any, *, left: float, right: float, bottom: float, top: fl
                         wspace=wspace / aw, hspace=hspace / ah)
 
 
+def keep_inside(fig: Any, min_pt: float = 5.5) -> None:
+    """Every legend and title of ``fig`` inside the figure's width: a title too wide is
+    shortened (ending in "…"), a legend too wide drawn in a smaller font (not below
+    ``min_pt``).  Call it after :func:`fixed_margins`; it measures the texts once (no
+    drawing).  A long group name or a long model name then never runs off the edge."""
+    r = fig.canvas.get_renderer()
+    pad = 0.01 * fig.bbox.width  # text widths differ slightly with the output's hinting
+    x0, x1 = fig.bbox.x0 + pad, fig.bbox.x1 - pad
+
+    def excess(artist: Any) -> float:
+        e = artist.get_window_extent(r)
+        return max(0.0, x0 - e.x0) + max(0.0, e.x1 - x1)
+
+    for ax in fig.axes:
+        titles: list[Any] = [getattr(ax, n) for n in ("title", "_left_title", "_right_title")
+                             if hasattr(ax, n)]
+        for title in titles:
+            text = title.get_text()
+            while text and excess(title) > 0.5:
+                width = title.get_window_extent(r).width
+                keep = int(len(text) * max(0.5, 1 - excess(title) / max(width, 1.0))) - 1
+                text = text[:max(1, keep)].rstrip(" ·,;:") + "…"
+                title.set_text(text)
+                if keep <= 1:
+                    break
+        legend = ax.get_legend()
+        for _ in range(4):
+            if legend is None or excess(legend) <= 0.5:
+                break
+            e = legend.get_window_extent(r)
+            pt = legend.get_texts()[0].get_fontsize() if legend.get_texts() else min_pt
+            size = max(min_pt, pt * (x1 - max(e.x0, x0)) / max(e.width, 1.0))
+            for t in legend.get_texts():
+                t.set_fontsize(size)
+            if size <= min_pt:
+                break
+
+
 def sequential_colors(n: int) -> list[tuple[float, float, float, float]]:
     """``n`` colours from dark blue to green (viridis 0–0.6), each at least 3:1 against white.
 

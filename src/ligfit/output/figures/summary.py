@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Any
 from ...core.constants import DEFAULT_FIGURE_FORMATS
 from ...properties.curve_analysis import PROPERTY_COLUMNS
 from .plots import (
+    CURVE_PANEL_TITLES,
+    curve_panels,
     plot_correlation,
     plot_curves,
     plot_fit,
@@ -22,6 +24,7 @@ from .render import save
 from .style import (
     fixed_margins,
     group_tick_labels,
+    keep_inside,
     mark_synthetic,
     plain_text,
     pyplot,
@@ -44,8 +47,10 @@ def _context(o: AnalysisOutput) -> tuple[Any, str, Study, Callable[..., dict[str
     """What every summary figure draws with: pyplot, the grouping column, the included
     specimens and a ``save`` that marks SYNTHETIC data."""
     def save_marked(fig_or_ax: Any, stem: str, fmts: Sequence[str]) -> dict[str, bytes]:
+        fig = getattr(fig_or_ax, "figure", fig_or_ax)
+        keep_inside(fig)  # legends and titles never clipped (a long group name)
         if o.study.synthetic:
-            mark_synthetic(getattr(fig_or_ax, "figure", fig_or_ax))
+            mark_synthetic(fig)
         return save(fig_or_ax, stem, fmts)
 
     # excluded specimens appear only in their QA figures
@@ -84,9 +89,16 @@ def _draw_rupture_sites(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, 
 
 def _draw_curves(o: AnalysisOutput, formats: Sequence[str]) -> dict[str, bytes]:
     plt, _, kept, save_marked = _context(o)
-    fig, ax = plt.subplots(figsize=(5.2, 3.6))
-    plot_curves(kept, o.included_analyses, ax=ax)
-    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.2)
+    # one panel per protocol family the study holds: relaxation over log time, loops with
+    # their hysteresis, the ramps as force-elongation (a failure study: one panel as before)
+    panels = curve_panels(kept) or ["loading"]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.6), squeeze=False)
+    for ax, panel in zip(axes[0], panels, strict=True):
+        plot_curves(kept, o.included_analyses, ax=ax, panel=panel)
+        if len(panels) > 1:
+            ax.set_title(CURVE_PANEL_TITLES[panel], fontsize=9, loc="left")
+    fixed_margins(fig, left=0.7, right=0.15, bottom=0.5, top=0.35 if len(panels) > 1 else 0.2,
+                  wspace=0.8)
     return save_marked(fig, "curves", formats)
 
 
