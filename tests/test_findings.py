@@ -426,7 +426,8 @@ def test_curves_figure_draws_each_protocol_as_it_was_run(mixed):
     assert len(data) == len(fits) == 3
     for d, f in zip(data, fits, strict=True):
         y, yf = d.get_ydata(), f.get_ydata()
-        assert y.max() <= 1.0 + 1e-9 and np.max(np.abs(y - yf)) < 0.01
+        # (the peak is the ramp's local fit, the first sample after it carries noise)
+        assert y.max() <= 1.01 and np.max(np.abs(y - yf)) < 0.01
     # loops: each load-unload cycle filled; its area is the hysteresis energy of cycles.csv
     polys = loops.patches
     assert len(polys) == 2

@@ -92,7 +92,7 @@ def test_each_fixture_is_detected_as_its_protocol(make, name):
 def test_one_load_unload_cycle_gives_energies_and_hysteresis_not_failure(tmp_path):
     st = _study(tmp_path, {"LU": load_unload()})
     row = ligfit.properties_table(st).iloc[0]
-    assert row["protocol"] == "load-unload" and row["protocol_source"] == "detected"
+    assert row["protocol"] == "load-unload" and row["protocol_source"].startswith("detected: ")
     load = K * XM**2 / 2 + C * XM**3 / 6  # 40 + 5.333 N·mm
     unload = K * XM**2 / 2 - C * XM**3 / 6
     assert row["loading_energy_Nmm"] == pytest.approx(load, rel=1e-5)
@@ -163,7 +163,9 @@ def test_checks_and_qa_figure_say_which_protocol_was_read(tmp_path):
                                                     "relaxation"), strict=True):
         assert any(w.startswith(f"{name} record") for w in checks[sp.id]), checks[sp.id]
         ax = plot_specimen(sp, a)
-        assert f"protocol {name} (detected)" in ax.get_title(loc="left")
+        # the title says the protocol and, in brief, the evidence that decided it
+        assert f"protocol {name} (detected: " in ax.get_title(loc="left")
+        assert sp.curve.protocol.brief in ax.get_title(loc="left")
         # no failure point is claimed where no failure was tested
         (mark,) = [ln for ln in ax.get_lines() if ln.get_gid() == "failure"]
         assert mark.get_label().startswith("peak ") and "no failure tested" in mark.get_label()
@@ -176,13 +178,14 @@ def test_a_declared_protocol_wins_and_a_disagreement_warns(tmp_path):
     st = _study(tmp_path, {"LU": load_unload(), "SF": subfailure()},
                 protocol={"LU": "failure", "SF": ""})
     df = ligfit.properties_table(st).set_index("specimen")
-    assert df.loc["LU", "protocol"] == "failure" and df.loc["LU", "protocol_source"] == "sheet"
+    assert df.loc["LU", "protocol"] == "failure" and df.loc["LU", "protocol_source"].startswith(
+        "sheet (detected as load-unload: ")
     assert np.isfinite(df.loc["LU", "failure_force_N"])
     assert "the sheet's protocol 'failure' and the record disagree" in df.loc["LU", "warnings"]
     assert "detected as 'load-unload'" in df.loc["LU", "warnings"]
     # an empty cell is not a declaration: detected
-    assert df.loc["SF", "protocol"] == "subfailure" and df.loc["SF", "protocol_source"] == \
-        "detected"
+    assert df.loc["SF", "protocol"] == "subfailure" and df.loc["SF", "protocol_source"].startswith(
+        "detected: no drop")
 
 
 def test_a_rupture_followed_by_the_crosshead_returning_is_a_failure():

@@ -27,11 +27,13 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.datasets.demo", "ligfit.output.tables", "ligfit.output.write",
         "ligfit.core.parallel", "ligfit.pipeline", "ligfit.stats.repeated")},
     "ligfit.cli.commands.docs": {m: _CLI for m in (
-        "ligfit.docs",)},
+        "ligfit.docs", "ligfit.io.fitfile", "ligfit.io.fitschema", "ligfit.io.sheet",
+        "ligfit.models", "ligfit.output.folder")},
     "ligfit.cli.commands.export": {m: _CLI for m in (
         "ligfit.export.opensim", "ligfit.fitting", "ligfit.predict.extrapolation")},
     "ligfit.cli.commands.fit": {m: _CLI for m in (
-        "ligfit.fitting", "ligfit.models", "ligfit.properties.table", "ligfit.report.text")},
+        "ligfit.fitting", "ligfit.fitting.population", "ligfit.models",
+        "ligfit.properties.table", "ligfit.report.text")},
     "ligfit.cli.commands.inspect": {m: _CLI for m in (
         "ligfit.io", "ligfit.io.inspection")},
     "ligfit.cli.commands.plan": {m: _CLI for m in (
@@ -48,7 +50,8 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
         "ligfit.fitting", "ligfit.io", "ligfit.output.validation", "ligfit.output.write",
         "ligfit.predict.validation")},
     "ligfit.cli.common": {m: _CLI for m in (
-        "ligfit.io", "ligfit.io.sheet", "ligfit.pipeline",
+        "ligfit.io", "ligfit.io.inputs", "ligfit.io.sheet",
+        "ligfit.pipeline",
         "ligfit.predict.prediction", "ligfit.properties.table", "ligfit.stats.groups")},
     "ligfit.core.neutral": {"pandas.api.types": _CLI + " (ligfit.core.neutral is one of its "
                                                          "imports)"},
@@ -71,8 +74,8 @@ LAZY_IMPORTS: dict[str, dict[str, str]] = {
                           "only when a command limits threads" for m in (
                               "numpy", "scipy.linalg", "threadpoolctl")},
     "ligfit.export.opensim": {"opensim": _OPTIONAL},
-    "ligfit.io.readers": {"openpyxl": _OPTIONAL},
-    "ligfit.io.sheet": {"openpyxl": _OPTIONAL},
+    "ligfit.io.xlsx": {m: _OPTIONAL for m in (
+        "openpyxl", "openpyxl.utils.cell", "openpyxl.utils.datetime")},
     "ligfit.io.study": {"tqdm": _OPTIONAL},
     "ligfit.io.tdms": {"nptdms": _OPTIONAL + " (the optional extra ligfit[tdms])"},
     "ligfit.properties.table": {"tqdm": _OPTIONAL},

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..core.constants import MIN_BOOTSTRAP
+from ..core.constants import DEFAULT_BOOTSTRAP, MIN_BOOTSTRAP
 from ..core.errors import FitError
 from ..core.threads import single_blas_thread
 from ..models.base import Model
@@ -28,6 +28,7 @@ from .curves import FitCurve, average_fit_curves, cell_of
 from .design import at_bound, design_of
 from .problem import _Problem, _weights
 from .result import FitResult
+from .robust import robust_covariance
 from .uncertainty import MAX_SLACK_FRACTION
 
 
@@ -69,15 +70,18 @@ class Resampling:
                 _weights(sample, self.weights), self.slack)
 
 
-def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+def _refit(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
     """:func:`_refit_one` with one BLAS thread (run in the helper processes)."""
     with single_blas_thread():
         return _refit_one(args)
 
 
-def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
+def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
     """Refit one resample (``args``: :meth:`Resampling.job`); its free parameters' values
-    (their units) and whether the optimiser converged.  Slacks start from zero."""
+    (their units), whether the optimiser converged, and their cluster-robust standard
+    errors (their units; NaN where the resample has too few specimens for them), each drawn
+    curve its own cluster.  Slacks
+    start from zero."""
     cls, curves, free, fixed, theta, tlo, thi, w, slack = args
     prob = _Problem(cls, curves, free, fixed, w, slack)
     th = np.asarray(theta, float)
@@ -91,7 +95,16 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool]:
     sol = least_squares(prob.residuals, np.clip(th, tlo + 1e-12, thi - 1e-12),
                         jac=prob.jacobian, bounds=(tlo, thi), method="trf", x_scale="jac",
                         max_nfev=500)
-    return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success)
+    k = len(free)
+    se = np.full(k, np.nan)
+    if k:
+        J = prob.jacobian(sol.x)  # θ scale
+        rob = robust_covariance(J, prob.residuals(sol.x), prob.cid,
+                                np.arange(len(curves)), k)
+        if rob is not None:  # θ scale to the parameters' own
+            se = np.sqrt(np.maximum(np.diag(rob.cov)[:k], 0.0)) \
+                * np.where(prob.log, np.exp(np.asarray(sol.x[:k], float)), 1.0)
+    return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success), se
 
 
 def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
@@ -133,13 +146,19 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
     outs = _refit_all(jobs, workers)
     draws = np.array([o[0] for o in outs])
     ok = np.array([o[1] for o in outs])
-    use = draws[ok] if ok.sum() >= MIN_BOOTSTRAP else draws
+    ses = np.array([o[2] for o in outs])
+    pick = ok if ok.sum() >= MIN_BOOTSTRAP else np.ones(len(ok), bool)
+    use, use_se = draws[pick], ses[pick]
     params = dict(result.parameters)
     for i, n in enumerate(free):
         lo, hi = np.percentile(use[:, i], [2.5, 97.5])
+        stud = _studentized(params[n], refit.cls, n, use[:, i], use_se[:, i])
         params[n] = replace(params[n], bootstrap_ci95=[float(lo), float(hi)],
+                            bootstrap_studentized_ci95=stud, bootstrap_method="percentile",
                             bootstrap_stderr=float(np.std(use[:, i], ddof=1)))
     scheme, warnings = _scheme(result.warnings, widened, paper is not None)
+    warnings += _stability(params, free, use, B)
+    warnings += _calibration(pool)
     settings = result.settings.replace(bootstrap=BootstrapRecord(
         resamples=B, converged=int(ok.sum()), seed=seed, scheme=scheme))
     warnings += _no_spread(params, free, use)
@@ -149,6 +168,124 @@ def bootstrap(result: FitResult, refit: Resampling, curves: Sequence[FitCurve],
                            else "; intervals from all refits"))
     warnings += _at_search_bounds(params, refit.cls, free, refit.tlo, refit.thi, use)
     return replace(result, parameters=params, settings=settings, warnings=warnings)
+
+
+def _studentized(p: Any, cls: type[Model], name: str, draws: np.ndarray, se: np.ndarray
+                 ) -> list[float | None] | None:
+    """The bootstrap-t 95 % interval (``bootstrap_studentized_ci95``) of parameter ``name``
+    (record ``p`` of the fit), or None without cluster-robust standard errors (fit or
+    resamples).
+
+    On the scale of the parameter's domain (``p.scale``: log, logit or linear, as its
+    asymptotic interval), u = h(value), t*_b = (u*_b − û) / se*_b for every resample and the
+    interval is [û − t*_(0.975) ŝe, û − t*_(0.025) ŝe], ŝe the fit's cluster-robust standard
+    error, both carried to that scale by the delta method (Efron & Tibshirani 1993, §12.5;
+    Hall 1992): second-order accurate where the percentile interval is first-order.  Back on
+    the natural scale it stays inside the domain; an end beyond it is open."""
+    q = {x.name: x for x in cls.parameter_table}[name]
+    lo, hi = q.lower, q.upper
+    value = float(p.value)
+    scale = p.scale if p.scale in ("log", "logit") else "linear"
+    if scale == "log" and not value > 0:
+        scale = "linear"
+    if scale == "logit" and not lo < value < hi:
+        scale = "linear"
+
+    def h(x: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if scale == "log":
+                return np.log(x)
+            if scale == "logit":
+                return np.log((x - lo) / (hi - x))
+            return x
+
+    def dh(x: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if scale == "log":
+                return 1.0 / x
+            if scale == "logit":
+                return (hi - lo) / ((x - lo) * (hi - x))
+            return np.ones_like(x)
+
+    u_b, se_b = h(draws), se * dh(draws)
+    ok = np.isfinite(u_b) & np.isfinite(se_b) & (se_b > 0)
+    v = np.array([value])
+    u, se_fit = float(h(v)[0]), float(p.stderr * dh(v)[0])
+    if p.robust_ci95 is None or ok.sum() < MIN_BOOTSTRAP or not (
+            math.isfinite(u) and math.isfinite(se_fit) and se_fit > 0):
+        return None
+    t = (u_b[ok] - u) / se_b[ok]
+    q_lo, q_hi = np.percentile(t, [2.5, 97.5])
+    ends = [u - q_hi * se_fit, u - q_lo * se_fit]
+
+    def back(x: float) -> float | None:
+        if scale == "log":
+            y = math.exp(x) if x < 700 else math.inf
+        elif scale == "logit":
+            y = lo + (hi - lo) / (1.0 + math.exp(-x)) if x > -700 else lo
+        else:
+            y = x
+        return y if math.isfinite(y) and lo <= y <= hi else None
+
+    return [back(ends[0]), back(ends[1])]
+
+
+#: a bootstrap end is called unstable when its Monte Carlo standard error exceeds this
+#: fraction of the interval's half-width
+UNSTABLE_END = 0.1
+
+
+def _stability(params: dict[str, Any], free: list[str], draws: np.ndarray, B: int
+               ) -> list[str]:
+    """A warning when an end of a bootstrap interval is not stable at ``B`` resamples: its
+    Monte Carlo standard error, from the order statistics around the 2.5 and 97.5 %
+    ranks (a binomial ±1 SE band of ranks), exceeds :data:`UNSTABLE_END` of the
+    half-width."""
+    worst = 0.0
+    n = len(draws)
+    if n < MIN_BOOTSTRAP:
+        return []
+    for i, name in enumerate(free):
+        x = np.sort(draws[:, i])
+        ci = params[name].bootstrap_ci95
+        if not ci or None in ci or not ci[1] > ci[0]:
+            continue
+        half = 0.5 * (ci[1] - ci[0])
+        for q in (0.025, 0.975):
+            band = math.sqrt(n * q * (1 - q))
+            lo = int(max(math.floor(n * q - band), 0))
+            hi = int(min(math.ceil(n * q + band), n - 1))
+            worst = max(worst, 0.5 * float(x[hi] - x[lo]) / half)
+    if worst <= UNSTABLE_END:
+        return []
+    return [f"bootstrap: with {B} resamples the interval ends are not stable (an end's Monte "
+            f"Carlo error is up to {100 * worst:.0f} % of the interval's half-width); use "
+            f"--bootstrap {DEFAULT_BOOTSTRAP}"]
+
+
+#: measured coverage of the bootstrap's 95 % intervals (benchmarks/coverage.py, scenario
+#: ``scatter``, 3 rates, B = 100, 60 studies each; README "Intervals that cover"): specimens
+#: per rate -> (lowest coverage over the parameters, percentile; the same, studentized).
+#: Both undercover at these sizes; the fewest specimens per rate at which they cover 90 %
+#: is not known (more than the largest measured)
+BOOTSTRAP_MEASURED = {4: (0.783, 0.667), 6: (0.867, 0.783)}
+
+
+def _calibration(pool: Sequence[FitCurve]) -> list[str]:
+    """A warning when the study has no more specimens per rate than the largest study size
+    at which the bootstrap was measured to undercover (:data:`BOOTSTRAP_MEASURED`)."""
+    design = design_of(pool)
+    per_rate = min((len({c.specimen for c in pool if r.contains(float(c.strain_rate_per_s))})
+                    for r in design.rates), default=0)
+    if per_rate > max(BOOTSTRAP_MEASURED):
+        return []
+    size = min((k for k in BOOTSTRAP_MEASURED if k >= per_rate), default=max(BOOTSTRAP_MEASURED))
+    pct, stud = BOOTSTRAP_MEASURED[size]
+    return [f"bootstrap: {per_rate} specimen(s) per rate: its intervals are not calibrated at "
+            f"this size; in simulation with {size} specimens per rate (3 rates) the 95 % "
+            f"percentile interval covered the truth in as few as {100 * pct:.0f} % of studies "
+            f"(studentized: {100 * stud:.0f} %); read ci95 (cluster-robust by specimen), "
+            "which covered at least 89 % there"]
 
 
 def _resamples(pool: Sequence[FitCurve], cells: Sequence[Sequence[int]], B: int, seed: int,
@@ -167,7 +304,8 @@ def _resamples(pool: Sequence[FitCurve], cells: Sequence[Sequence[int]], B: int,
     return out
 
 
-def _refit_all(jobs: list[tuple[Any, ...]], workers: int) -> list[tuple[np.ndarray, bool]]:
+def _refit_all(jobs: list[tuple[Any, ...]], workers: int
+               ) -> list[tuple[np.ndarray, bool, np.ndarray]]:
     """Every refit of ``jobs`` (:func:`_refit`), in ``workers`` processes when more than
     one."""
     B = len(jobs)

@@ -15,6 +15,7 @@ from typing import Any
 
 from .._version import __version__
 from ..io.fitfile import FORMAT_VERSION, check_fit, fit_json_text, read_fit_json, write_fit_json
+from ..io.fitschema import PARAMETER_FIELDS
 from ..models.base import Model, get_model
 from .conditions import FitConditions
 from .curves import FitCurve
@@ -28,10 +29,16 @@ RATE_EXTRAPOLATION_FACTOR = 2.0
 class FitParameter:
     """One fitted (or fixed) parameter.
 
-    ``ci95`` is the reported 95 % interval (``ci_method`` says which: asymptotic on the
-    ``scale`` of the parameter's domain, or profile likelihood); an end is ``None`` when the
-    data do not bound the parameter on that side within its domain.  Mapping-style access
-    (``p["value"]``, ``p.get("fixed")``) is kept for the report templates.
+    ``ci95`` is the reported 95 % interval (``ci_method`` says which: for a fit over
+    several specimens the cluster-robust one by specimen, ``robust_ci95``; else asymptotic
+    on the ``scale`` of the parameter's domain, or profile likelihood); ``stderr`` is the
+    standard error it stands on.  ``white_ci95``, ``white_stderr`` and ``white_ci_method``
+    are the white-noise interval (independent samples) where ``ci95`` is another; an end is
+    ``None`` when the data do not bound the parameter on that side within its domain.
+    ``bootstrap_ci95`` is the bootstrap's percentile interval (``bootstrap_method``),
+    ``bootstrap_studentized_ci95`` the bootstrap-t one where there are cluster-robust
+    standard errors.  Mapping-style access (``p["value"]``, ``p.get("fixed")``) is kept
+    for the report templates.
     """
 
     value: float
@@ -46,6 +53,12 @@ class FitParameter:
     profile_ci95: list[float | None] | None = None
     bootstrap_ci95: list[float | None] | None = None
     bootstrap_stderr: float | None = None
+    robust_ci95: list[float | None] | None = None
+    white_ci95: list[float | None] | None = None
+    white_stderr: float | None = None
+    white_ci_method: str | None = None
+    bootstrap_method: str | None = None
+    bootstrap_studentized_ci95: list[float | None] | None = None
 
     def __getitem__(self, key: str) -> Any:
         if key not in self.keys():
@@ -57,7 +70,9 @@ class FitParameter:
         return default if v is None else v
 
     def keys(self) -> list[str]:
-        return [f.name for f in fields(self)]
+        """The FIT.json fields of a parameter, as declared (:data:`~ligfit.io.fitschema.
+        PARAMETER_FIELDS`, the order ligfit writes them)."""
+        return [f.name for f in PARAMETER_FIELDS]
 
     def __contains__(self, key: object) -> bool:
         return isinstance(key, str) and getattr(self, key, None) is not None
@@ -90,12 +105,15 @@ def _parameter(raw: dict[str, Any], unit: str) -> FitParameter:
                           "ci95": _ends(raw.get("ci95")) or [v, v],
                           "unit": str(raw.get("unit", unit)),
                           "fixed": bool(raw.get("fixed", False))}
-    kw.update({k: str(raw[k]) for k in ("at_bound", "scale", "ci_method")
+    kw.update({k: str(raw[k]) for k in ("at_bound", "scale", "ci_method", "white_ci_method",
+                                        "bootstrap_method")
                if raw.get(k) is not None})
     kw.update({k: _ends(raw.get(k)) for k in ("asymptotic_ci95", "profile_ci95",
-                                               "bootstrap_ci95")})
-    if raw.get("bootstrap_stderr") is not None:
-        kw["bootstrap_stderr"] = _num(raw["bootstrap_stderr"])
+                                               "bootstrap_ci95", "robust_ci95",
+                                               "white_ci95", "bootstrap_studentized_ci95")})
+    for k in ("bootstrap_stderr", "white_stderr"):
+        if raw.get(k) is not None:
+            kw[k] = _num(raw[k])
     return FitParameter(**kw)
 
 
@@ -127,6 +145,11 @@ class FitResult:
     data: list[FitCurve] = field(default_factory=list, repr=False, compare=False)
     population: dict[str, Any] = field(default_factory=dict)
     specimens: list[dict[str, Any]] = field(default_factory=list)
+    #: one row per specimen: the fit without it (:mod:`.influence`); [] when not computed
+    influence: list[dict[str, Any]] = field(default_factory=list)
+    #: the specimen-level robust refit when it down-weighted a specimen: its weights and
+    #: the least-squares fit it replaced (:mod:`.influence`); {} otherwise
+    robust: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         # plain mappings (as older code and hand-made results give) become FitParameter
@@ -160,7 +183,9 @@ class FitResult:
                 "well_determined": self.combinations, "ligfit_version": _version(),
                 "format_version": FORMAT_VERSION,
                 **({"population": self.population} if self.population else {}),
-                **({"specimens": self.specimens} if self.specimens else {})}
+                **({"specimens": self.specimens} if self.specimens else {}),
+                **({"influence": self.influence} if self.influence else {}),
+                **({"robust": self.robust} if self.robust else {})}
 
     def to_json(self, path: Path | str | None = None) -> str:
         """FIT.json text of :meth:`to_dict`, written atomically to ``path`` if given
@@ -202,7 +227,9 @@ class FitResult:
                    combinations=list(d.get("well_determined") or []),
                    identifiability=dict(d.get("identifiability") or {}),
                    population=dict(d.get("population") or {}),
-                   specimens=list(d.get("specimens") or []))
+                   specimens=list(d.get("specimens") or []),
+                   influence=list(d.get("influence") or []),
+                   robust=dict(d.get("robust") or {}))
 
 
 def _version() -> str:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..core.findings import relative_text
+from ..io.sheet import OVERRIDE_COLUMNS
 from ..io.specimen import Specimen
 from ..io.study import Study
 from ..properties.curve_analysis import CurveAnalysis
@@ -77,4 +78,5 @@ def render_review(study: Study, analyses: Sequence[CurveAnalysis]) -> str:
     return environment().get_template("review.html.j2").render(
         title=study.name or Path(study.source).stem, source=Path(study.source).name,
         synthetic=study.synthetic, specimens=data,
-        notes=[relative_text(n, base) for n in study.notes])
+        notes=[relative_text(n, base) for n in study.notes],
+        override_columns=list(OVERRIDE_COLUMNS))

@@ -50,9 +50,9 @@ from ..core.constants import DEFAULT_FIGURE_FORMATS
 from ..core.errors import LigfitError
 from ..io.write import dir_mode, file_mode
 from .figures import collect_figures, figure_tasks, stats_figures
-from .folder import MANIFEST, check_out_set, read_manifest, safe_name
+from .folder import MANIFEST, check_out_set, check_outputs_record, read_manifest, safe_name
 from .report import figure_free_context, render_report
-from .tables import csv_bytes, findings_table
+from .tables import csv_bytes, findings_table, influence_table
 from .workbook import fit_table, workbook_bytes
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -97,6 +97,8 @@ def _table_files(o: AnalysisOutput, repeated: Mapping[str, Any]) -> dict[str, by
     files["fit.json"] = (o.fit.to_json() + "\n").encode("utf-8")
     if o.fit_paper is not None:
         files["fit_paper_mode.json"] = (o.fit_paper.to_json() + "\n").encode("utf-8")
+    if o.fit.influence:
+        files["influence.csv"] = csv_bytes(influence_table(o.fit))
     files["predictions.csv"] = csv_bytes(o.predictions)
     files["findings.csv"] = csv_bytes(findings_table(o.findings))
     cycles = getattr(o, "cycles", None)
@@ -119,6 +121,8 @@ def _analysis_workbook(o: AnalysisOutput, repeated: Mapping[str, Any]) -> bytes:
     sheets.update({k: v for k, v in repeated.items() if v is not None})
     sheets["fit"] = fit_table(o.fit)
     sheets["findings"] = findings_table(o.findings)
+    if o.fit.influence:
+        sheets["influence"] = influence_table(o.fit)
     return workbook_bytes(sheets)
 
 
@@ -344,6 +348,7 @@ def write_set(files: Mapping[str, bytes], out_dir: str | Path,
                 "time": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                 "files": [*names, MANIFEST],
                 **({"settings": dict(settings)} if settings is not None else {})}
+    check_outputs_record(manifest)  # what the reader checks (folder.OUTPUTS_FIELDS)
     if not target.exists():  # a new folder: staged beside it and renamed into place whole
         target.parent.mkdir(parents=True, exist_ok=True)
         stage, fd = _stage_dir(target.parent, f".{target.name}{STAGING}")

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..core.noise import noise_sd
 from ..io.protocol import cycle_tops
 from ..io.segments import record_protocol
 
@@ -49,7 +50,8 @@ from ..io.segments import record_protocol
 TOP_BAND = (0.8, 1.0)
 #: Half-width of the hold band, as a fraction of the elongation range (as the detector).
 HOLD_TOLERANCE = 0.02
-#: The Prony fit uses at most this many samples of the hold, spaced evenly in log time.
+#: A longer hold is fitted by the Prony series as the means of this many bins evenly spaced
+#: in log time, each weighted by its number of samples (:func:`log_bins`).
 PRONY_POINTS = 2000
 
 SUBFAILURE_COLUMNS = ("peak_force_N", "peak_elongation_mm", "peak_strain")
@@ -131,7 +133,8 @@ def _prony_basis(t: np.ndarray, taus: np.ndarray) -> np.ndarray:
     return np.column_stack([np.ones_like(t)] + [np.exp(-t / tau) for tau in taus])
 
 
-def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+def prony_fit(t: np.ndarray, y: np.ndarray, weights: np.ndarray | None = None
+              ) -> dict[str, Any]:
     """Two-term Prony series y ≈ c0 + c1 exp(−t/τ1) + c2 exp(−t/τ2), τ1 < τ2.
 
     Variable projection: the amplitudes are linear least squares for given time constants;
@@ -146,6 +149,10 @@ def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
         Time from the start of the hold (s), increasing, first 0.
     y : ndarray
         Normalised force (1 at t = 0).
+    weights : ndarray, optional
+        Weight of each point (the number of samples a bin mean stands for,
+        :func:`log_bins`): the fit minimises Σ w·r²; the residual variance is per point of
+        unit weight.
 
     Returns
     -------
@@ -157,23 +164,25 @@ def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
 
     t = np.asarray(t, float)
     y = np.asarray(y, float)
+    sw = np.ones_like(t) if weights is None else np.sqrt(np.asarray(weights, float))
     T = float(t[-1])
     dt = float(np.min(np.diff(t))) if len(t) > 1 else T
     grid = np.geomspace(max(3 * dt, T * 1e-5), 3 * T, 24)
     best = (np.inf, grid[0], grid[-1])
+    yw = y * sw
     for i, a in enumerate(grid[:-1]):
         for b in grid[i + 1:]:
-            B = _prony_basis(t, np.array([a, b]))
-            coef, *_ = np.linalg.lstsq(B, y, rcond=None)
-            ss = float(np.sum((B @ coef - y) ** 2))
+            B = _prony_basis(t, np.array([a, b])) * sw[:, None]
+            coef, *_ = np.linalg.lstsq(B, yw, rcond=None)
+            ss = float(np.sum((B @ coef - yw) ** 2))
             if ss < best[0]:
                 best = (ss, a, b)
-    B = _prony_basis(t, np.array(best[1:]))
-    c0, *_ = np.linalg.lstsq(B, y, rcond=None)
+    B = _prony_basis(t, np.array(best[1:])) * sw[:, None]
+    c0, *_ = np.linalg.lstsq(B, yw, rcond=None)
     p0 = np.concatenate([c0, np.log(best[1:])])
 
     def resid(p: np.ndarray) -> np.ndarray:
-        return _prony_basis(t, np.exp(p[3:])) @ p[:3] - y
+        return (_prony_basis(t, np.exp(p[3:])) @ p[:3] - y) * sw
 
     sol = least_squares(resid, p0, method="lm", x_scale="jac")
     p = sol.x
@@ -192,6 +201,26 @@ def prony_fit(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
           for lt, s in zip(logtau, se, strict=True)]
     return {"c": c, "tau": tau, "tau_ci95": ci, "rmse": float(np.sqrt(s2)),
             "success": bool(sol.success), "message": str(sol.message)}
+
+
+def log_bins(t: np.ndarray, y: np.ndarray, n_bins: int
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A long hold reduced to at most ``n_bins`` + 1 points without losing its information:
+    the means of time and force over bins evenly spaced in log time (the first sample its
+    own bin; early bins narrower than a sample hold one sample each), and the number of
+    samples in each (the weight of its mean in :func:`prony_fit`).  Averaging, unlike
+    picking one sample per bin, keeps every sample's contribution: the mean of n samples
+    carries the information of all n."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    edges = np.concatenate([[0.0], np.geomspace(max(float(t[1]), 1e-12), float(t[-1]),
+                                                n_bins)])
+    b = np.searchsorted(edges, t, side="left")  # t = 0 -> bin 0; (e_{j-1}, e_j] -> bin j
+    n = np.bincount(b).astype(float)
+    keep = n > 0
+    tm = np.bincount(b, weights=t)[keep] / n[keep]
+    ym = np.bincount(b, weights=y)[keep] / n[keep]
+    return tm, ym, n[keep]
 
 
 def ramp_corrected_g(c: np.ndarray, tau: np.ndarray, t_ramp: np.ndarray,
@@ -224,44 +253,99 @@ def ramp_corrected_g(c: np.ndarray, tau: np.ndarray, t_ramp: np.ndarray,
     return (c[1:] / h) / elastic, float(c[0] / elastic)
 
 
-def _hold(t: np.ndarray, x: np.ndarray, F: np.ndarray, k: int
-          ) -> tuple[np.ndarray, np.ndarray, int]:
-    """The hold of a ramp–hold record from the peak sample ``k``: time since the peak (s),
-    force (N) and the index one past its end (elongation within :data:`HOLD_TOLERANCE`
-    × its range of the elongation at the peak)."""
+#: the peak of a ramp–hold is fitted through the ramp's samples above this fraction of the
+#: largest force (at least :data:`PEAK_FIT_MIN` of them) ...
+PEAK_FIT_FRACTION = 0.7
+PEAK_FIT_MIN = 5
+#: ... and the end of the hold through its last this fraction of samples (at least
+#: :data:`PEAK_FIT_MIN`)
+END_FIT_FRACTION = 0.01
+
+
+def _ramp_end_peak(t: np.ndarray, x: np.ndarray, F: np.ndarray, start: int, k: int,
+                   end: int) -> tuple[int, float]:
+    """The peak of a ramp–hold record from a local fit, not its single largest sample
+    (which noise lifts by ~2–3 noise SDs).
+
+    The hold starts at the first sample from ``start`` on that reaches the hold's
+    elongation (the median over the samples ``k:end`` of the largest force ``k`` and the
+    hold after it, less 4 noise SDs of it); the peak is the value there of a least-squares
+    quadratic in time through the ramp's last samples (those above
+    :data:`PEAK_FIT_FRACTION` × F[k], at least :data:`PEAK_FIT_MIN`).  The force is smooth
+    along the ramp; at the hold's start the relaxation turns it down, so the fit stops there.
+
+    Returns
+    -------
+    (int, float)
+        The first sample of the hold and the peak force (N); ``k`` and F[k] when the ramp
+        has fewer than :data:`PEAK_FIT_MIN` samples.
+    """
+    x_hold = float(np.median(x[k:end]))
+    tol = max(4.0 * noise_sd(x[k:end]), 1e-6 * (float(np.ptp(x)) or 1.0))
+    reach = np.flatnonzero(x[start:end] >= x_hold - tol)
+    ke = start + int(reach[0]) if reach.size else k
+    ramp = np.flatnonzero(F[start:ke + 1] < PEAK_FIT_FRACTION * float(F[k]))
+    a = start + int(ramp[-1]) + 1 if ramp.size else start
+    a = min(a, ke + 1 - PEAK_FIT_MIN)
+    if a < start or ke - a + 1 < PEAK_FIT_MIN or not t[ke] > t[a]:
+        return k, float(F[k])
+    u = t[a:ke + 1] - t[ke]
+    q = np.polyfit(u / -u[0], F[a:ke + 1], 2)
+    return ke, float(q[-1])
+
+
+def _hold_end_force(th: np.ndarray, Fh: np.ndarray) -> float:
+    """The force at the end of a hold (N): the value at its last time of a least-squares
+    line through its last :data:`END_FIT_FRACTION` of samples (at least :data:`PEAK_FIT_MIN`;
+    the last sample itself for a shorter hold), so one noisy sample does not set it."""
+    m = max(PEAK_FIT_MIN, int(END_FIT_FRACTION * th.size))
+    if th.size < 2 * m or not th[-1] > th[-m]:
+        return float(Fh[-1])
+    u = th[-m:] - th[-1]
+    slope, icpt = np.polyfit(u, Fh[-m:], 1)
+    return float(icpt)
+
+
+def _hold(t: np.ndarray, x: np.ndarray, F: np.ndarray, start: int
+          ) -> tuple[int, float, np.ndarray, np.ndarray]:
+    """The hold of a ramp–hold record: its first sample, the peak force (N, from the local
+    fit of :func:`_ramp_end_peak`), time since the peak (s) and force (N) while the
+    elongation stays within :data:`HOLD_TOLERANCE` × its range of the elongation at the
+    largest force."""
+    k = int(np.argmax(F))
     span = float(np.ptp(x))
     off = np.abs(x[k:] - x[k]) > HOLD_TOLERANCE * span
     end = k + (int(np.argmax(off)) if off.any() else len(off))
-    return t[k:end] - t[k], F[k:end], end
+    k, Fp = _ramp_end_peak(t, x, F, start, k, end)
+    return k, Fp, t[k:end] - t[k], F[k:end]
 
 
-def _thinned(th: np.ndarray, Fh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """At most :data:`PRONY_POINTS` samples of a hold, spaced evenly in log time: the
-    early, fast part of the relaxation keeps its samples."""
-    if len(th) <= PRONY_POINTS:
-        return th, Fh
-    q = np.unique(np.searchsorted(th, np.concatenate(
-        [[0.0], np.geomspace(max(th[1], 1e-9), th[-1], PRONY_POINTS)])).clip(0, len(th) - 1))
-    return th[q], Fh[q]
+def _binned(th: np.ndarray, Fh: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A hold as the Prony fit takes it: a long hold as bin means in log time with their
+    counts as weights (:func:`log_bins`: every sample counts; the early, fast part of the
+    relaxation keeps its samples), a short one as it is (no weights)."""
+    if len(th) > PRONY_POINTS:
+        return log_bins(th, Fh, PRONY_POINTS)
+    return th, Fh, None
 
 
-def hold_prony(time_s: np.ndarray | None, force_N: np.ndarray, elongation_mm: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """The hold of a ramp–hold record normalised by its peak force, and the two-term Prony
-    series fitted to it (:func:`prony_fit`, as :func:`relaxation_properties` fits it):
-    time since the peak (s, thinned in log time), F/F_peak, and the fitted F/F_peak.  None
-    without a time column or a hold too short for the fit."""
+def hold_prony(time_s: np.ndarray | None, force_N: np.ndarray, elongation_mm: np.ndarray,
+               start: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The hold of a ramp–hold record over its peak force and the two-term Prony series
+    fitted to it, as :func:`relaxation_properties` fits it (for a figure): time since the
+    peak (s; bin means in log time for a long hold), F/F_peak and the fitted F/F_peak.
+    None without a time column or with a hold too short for the fit."""
     if time_s is None:
         return None
     F = np.asarray(force_N, float)
-    k = int(np.argmax(F))
-    th, Fh, _ = _hold(np.asarray(time_s, float), np.asarray(elongation_mm, float), F, k)
-    if len(th) < 8 or not th[-1] > 0 or np.any(np.diff(th) <= 0):
+    _, Fp, th, Fh = _hold(np.asarray(time_s, float), np.asarray(elongation_mm, float), F,
+                          start)
+    if len(th) < 8 or not th[-1] > 0 or np.any(np.diff(th) <= 0) or not Fp > 0:
         return None
-    th, Fh = _thinned(th, Fh)
-    y = Fh / F[k]
-    fit = prony_fit(th, y)
-    return th, y, _prony_basis(th, fit["tau"]) @ fit["c"]
+    th, Fh, w = _binned(th, Fh)
+    fit = prony_fit(th, Fh / Fp, w)
+    return th, Fh / Fp, _prony_basis(th, fit["tau"]) @ fit["c"]
 
 
 def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
@@ -290,10 +374,12 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
                      "fit; export the time channel")
         return out, notes
     t = np.asarray(time_s, float)
-    th, Fh, _ = _hold(t, x, F, k)
+    k, Fp, th, Fh = _hold(t, x, F, start)
+    out["peak_force_N"] = Fp
+    F_end = _hold_end_force(th, Fh)
     out["hold_s"] = float(th[-1])
-    out["force_end_of_hold_N"] = float(Fh[-1])
-    out["relaxation_percent"] = 100.0 * (Fp - float(Fh[-1])) / Fp
+    out["force_end_of_hold_N"] = F_end
+    out["relaxation_percent"] = 100.0 * (Fp - F_end) / Fp
     for s, col in ((10.0, "force_at_10s_N"), (100.0, "force_at_100s_N")):
         if th[-1] >= s:
             out[col] = float(np.interp(s, th, Fh))
@@ -301,8 +387,8 @@ def relaxation_properties(time_s: np.ndarray | None, elongation_mm: np.ndarray,
         notes.append(f"relaxation hold of {len(th)} samples ({th[-1]:.3g} s) with time not "
                      "increasing strictly or too short for a two-term Prony fit")
         return out, notes
-    th, Fh = _thinned(th, Fh)
-    fit = prony_fit(th, Fh / Fp)
+    th, Fh, w = _binned(th, Fh)
+    fit = prony_fit(th, Fh / Fp, w)
     if not fit["success"]:
         notes.append(f"the two-term Prony fit of the relaxation did not converge "
                      f"({fit['message']}); tau1_s and tau2_s are its last values")

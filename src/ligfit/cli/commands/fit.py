@@ -52,6 +52,10 @@ def cmd_fit(a: argparse.Namespace) -> int:
     from ...report.text import fit_report
 
     get_model(settings.model)  # an unknown name: refused before the curves are analysed
+    if settings.population:
+        from ...fitting.population import check_population_model
+
+        check_population_model(settings.model)
     if not a.quiet:
         print(f"fit settings: {settings.summary()}", file=sys.stderr)
         if settings.length_mm is not None and settings.mode != "paper":
@@ -73,6 +77,9 @@ def cmd_fit(a: argparse.Namespace) -> int:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
         _print_checks(st, analyses, verbose=a.verbose)
+    if settings.bootstrap and not a.quiet:  # a computation the user sizes: its size first
+        print(f"bootstrap: {settings.bootstrap:,} specimen resamples, each a refit of "
+              f"{settings.model} (--bootstrap)", file=sys.stderr)
     res = fit_study(st, settings)  # (no analyses: every sample up to the cut-off, as before)
     res.to_json(a.out)
     if not a.quiet:
