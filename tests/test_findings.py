@@ -439,3 +439,36 @@ def test_curves_figure_draws_each_protocol_as_it_was_run(mixed):
         scale = 1.0 + 0.2 * int(sid[-1])
         assert area == pytest.approx(scale * C * XM ** 3 / 3, rel=0.01)
     plt.close(fig)
+
+
+# --- every sentence has a rule ---------------------------------------------------------------
+
+CORPUS = Path(__file__).parent / "corpus"
+
+
+def test_every_sentence_on_real_records_has_a_rule(tmp_path, mixed):
+    """The licensed corpus records (tests/corpus: elastomers, PCL, a cyclic Bluehill export,
+    brain tissue, rubber tables) and the SYNTHETIC protocol study: each finding has its
+    kind from RULES (an unknown sentence would stand as a 'problem' of its own kind)."""
+    from ligfit.core.findings import RULES
+    from ligfit.pipeline import run_findings
+    from ligfit.properties.table import analyze_study
+
+    files = [*sorted((CORPUS / "srmd_elastomers_DbCL").glob("*.csv")),
+             *sorted((CORPUS / "mts_pcl_bulk_MIT").glob("test_run_*.txt")),
+             CORPUS / "bluehill_cyclic_CC0" / "Specimen_RawData_6.csv",
+             *sorted((CORPUS / "brain_digitized_MIT").glob("brain_*.csv")),
+             *sorted((CORPUS / "rubber_tables_MIT").glob("*.csv"))]
+    assert len(files) == 21
+    rows = ["specimen,file,strain_rate_per_s,length_mm,area_mm2"]
+    rows += [f"{p.stem},{p},0.01,30,10" for p in files]
+    (tmp_path / "s.csv").write_text("\n".join(rows) + "\n")
+    st = ligfit.load_study(tmp_path / "s.csv")
+    found = list(run_findings(st, analyze_study(st, progress=False)))
+    found += list(mixed.findings)
+    known = {r.kind for r in RULES}
+    assert {f.kind for f in found} - known == set(), [f.message for f in found
+                                                      if f.kind not in known]
+    # the corpus's sub-failure records: a note and an info, not a wall of problems
+    kinds = {f.kind: f.severity for f in found}
+    assert kinds["subfailure-stiffness"] == "note" and kinds["not-failure-test"] == "info"

@@ -102,7 +102,9 @@ def test_comparable_blocks_note_reaches_properties_warnings_and_check_lines(tmp_
     assert code == 0, err
     warnings = pd.read_csv(tmp_path / "p.csv")["warnings"][0]
     assert "the file holds 2 data blocks of comparable size" in warnings
-    assert "check: S1: " in err and "read block 2 (the longest), ignored block 1" in err
+    # one line per kind of finding (issue 42): a note, naming the specimen
+    assert "check: note: S1: the file holds 2 data blocks" in err
+    assert "read block 2 (the longest), ignored block 1" in err
 
 
 @pytest.mark.parametrize("small, large, noted", [

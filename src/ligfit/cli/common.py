@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import LigfitError
-from ..core.findings import display_path
+from ..core.findings import counts_text, display_path, grouped
 from ..core.settings import SECTIONS, field_range
 from ..output import folder as _folder
 
@@ -144,7 +144,6 @@ def _print_checks(study: Any, analyses: Any, findings: Any = None,
     """After a run: its findings grouped by kind, one line per kind with its specimens,
     problems first (:func:`ligfit.core.findings.grouped`); with ``verbose`` every finding
     under its kind.  ``findings``: the run's (default: those of the study and analyses)."""
-    from ..core.findings import counts_text, grouped
     from ..pipeline import run_findings
 
     found = run_findings(study, analyses) if findings is None else findings
