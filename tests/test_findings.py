@@ -472,3 +472,22 @@ def test_every_sentence_on_real_records_has_a_rule(tmp_path, mixed):
     # the corpus's sub-failure records: a note and an info, not a wall of problems
     kinds = {f.kind: f.severity for f in found}
     assert kinds["subfailure-stiffness"] == "note" and kinds["not-failure-test"] == "info"
+
+
+# --- default prediction rates ------------------------------------------------------------------
+
+def test_default_prediction_rates_within_a_factor_1_5_are_one():
+    from ligfit.predict.prediction import default_prediction_rates
+
+    # a one-rate study whose measured rates scatter by up to 12 %: one rate (their geometric
+    # mean, 3 significant digits) and the decade above, not 7 near-identical curves + 7 mids
+    one = [0.01, 0.0102, 0.0098, 0.0105, 0.011, 0.0099, 0.0101]
+    g = float(np.exp(np.mean(np.log(one))))  # 0.010204...
+    assert default_prediction_rates(one) == (round(g, 4), round(10 * g, 3))
+    # the study with rate typos: three rates, two midpoints, the decade above
+    got = default_prediction_rates(RATES)
+    assert len(got) == 6
+    assert all(b / a >= 1.5 for a, b in zip(got[:-1], got[1:], strict=False))
+    assert got[0] == pytest.approx((0.003 * 0.0031 * 0.003 * 0.0032) ** 0.25, rel=2e-3)
+    # rates a factor 2 apart: both kept, no midpoint closer than 1.5 to either
+    assert default_prediction_rates([0.01, 0.02]) == (0.01, 0.02, 0.2)

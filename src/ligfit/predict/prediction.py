@@ -31,14 +31,33 @@ from .extrapolation import extrapolation, fitted_rates, strain_limits
 from .forecast import predict
 
 
+#: default prediction rates closer than this factor are one rate (issue 42: a one-rate
+#: study whose measured rates scatter by a few per cent drew 14 near-identical curves)
+MERGE_FACTOR = 1.5
+
+
 def default_prediction_rates(tested: Sequence[float]) -> tuple[float, ...]:
     """The study's rates, the geometric midpoints between neighbours, and one decade above
-    the top rate (1/s), each rounded to 3 significant digits."""
-    r = sorted({float(f"{float(x):.3g}") for x in tested if float(x) > 0})
+    the top rate (1/s), each rounded to 3 significant digits.
+
+    Rates within a factor :data:`MERGE_FACTOR` of the first of their run are one rate, their
+    geometric mean; a midpoint is added only between rates more than a factor
+    ``MERGE_FACTOR``² apart (so that it lies at least that factor from both)."""
+    r = sorted(float(x) for x in tested if float(x) > 0)
     if not r:
         return ()
-    mids = [float(f"{math.sqrt(a * b):.3g}") for a, b in zip(r[:-1], r[1:], strict=True)]
-    return tuple(sorted(set(r) | set(mids) | {float(f"{10 * r[-1]:.3g}")}))
+    runs: list[list[float]] = []
+    for x in r:
+        if runs and x < MERGE_FACTOR * runs[-1][0]:
+            runs[-1].append(x)
+        else:
+            runs.append([x])
+    merged = [float(f"{math.exp(sum(map(math.log, run)) / len(run)):.3g}") for run in runs]
+    merged = sorted(set(merged))
+    mids = [float(f"{math.sqrt(a * b):.3g}") for a, b in zip(merged[:-1], merged[1:],
+                                                            strict=True)
+            if b > MERGE_FACTOR ** 2 * a]
+    return tuple(sorted(set(merged) | set(mids) | {float(f"{10 * merged[-1]:.3g}")}))
 
 
 def predict_frame(result: Any, strain_rate_per_s: float | None, max_strain: float, *,
