@@ -86,6 +86,9 @@ def test_specimen_runs_read_first_to_last():
     assert specimen_ranges(order, order) == "C0–C9"
     assert specimen_ranges(["C1", "C3", "C4", "C5", "C9"], order) == "C1, C3–C5, C9"
     assert specimen_ranges(["C0", "C1"], order) == "C0, C1"
+    # a run stays within one series of ids: two series are named apart
+    mixed = ["RH0", "RH1", "RH2", "LU0", "LU1", "F0"]
+    assert specimen_ranges(mixed[:5], mixed) == "RH0–RH2, LU0, LU1"
 
 
 def test_one_line_per_kind_names_the_units_in_column_order():

@@ -307,15 +307,21 @@ def merged(findings: Iterable[Finding], order: Sequence[str] = ()) -> list[Findi
                   if f.severity in SEVERITIES else len(SEVERITIES))
 
 
+def _stem(sid: str) -> str:
+    """A specimen id without its trailing number ('RH' of 'RH12')."""
+    return re.sub(r"\d+$", "", sid)
+
+
 def specimen_ranges(ids: Sequence[str], order: Sequence[str]) -> str:
     """Specimens as short text: runs of three or more that are consecutive in the study's
-    ``order`` as ``first–last`` ("C0–C9", "S1, S4–S6")."""
+    ``order`` and share their id's stem as ``first–last`` ("C0–C9", "S1, S4–S6"; not
+    "RH0–LU1" across two series)."""
     pos = {s: i for i, s in enumerate(order)}
     known = sorted((s for s in ids if s in pos), key=pos.__getitem__)
     parts: list[str] = []
     run: list[str] = []
     for s in known:
-        if run and pos[s] != pos[run[-1]] + 1:
+        if run and (pos[s] != pos[run[-1]] + 1 or _stem(s) != _stem(run[0])):
             parts.append(_run_text(run))
             run = []
         run.append(s)

@@ -21,6 +21,7 @@ from ..core.formats import interval_text, significant
 from ..datasets.literature import nearest_groups
 from ..stats.groups import group_label, group_title
 from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
+from .figures.plots import curve_panels
 from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, influence_table, table2_rows
 
@@ -249,6 +250,22 @@ def report_checks(o: AnalysisOutput) -> list[str]:
     return [f.line() for f in o.findings]
 
 
+#: the curves figure's caption, one sentence per panel it has
+CURVE_CAPTIONS = {
+    "loading": "Ramps: force against elongation from the load-bearing zero; ▼ failure point "
+               "(failure tests only).",
+    "relaxation": "Relaxation: force over its peak against time since the peak (log axis), "
+                  "the two-term Prony fit dashed.",
+    "loops": "Load–unload and cyclic: force against recorded elongation, each cycle's "
+             "hysteresis (loading minus unloading energy) shaded.",
+}
+
+
+def curves_caption(panels: Sequence[str]) -> str:
+    """The caption of the curves figure for its ``panels`` (:func:`curve_panels`)."""
+    return " ".join(CURVE_CAPTIONS[p] for p in panels or ["loading"])
+
+
 #: kinds the Checks box leaves to its "Excluded specimens" list (one place for each)
 EXCLUSION_KINDS = ("excluded", "could-not-analyse", "could-not-read")
 
@@ -340,6 +357,7 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
+        "curves_caption": curves_caption(curve_panels(kept)),
         "properties": _properties_table(o), "table2": _table2(o),
         "mwu_method": "; ".join(dict.fromkeys(o.pairwise["method"].dropna().astype(str))),
         "correction": str(o.pairwise["correction"].iloc[0]) if len(o.pairwise) else "",
