@@ -494,3 +494,44 @@ def test_default_prediction_rates_within_a_factor_1_5_are_one():
     assert got[0] == pytest.approx((0.003 * 0.0031 * 0.003 * 0.0032) ** 0.25, rel=2e-3)
     # rates a factor 2 apart: both kept, no midpoint closer than 1.5 to either
     assert default_prediction_rates([0.01, 0.02]) == (0.01, 0.02, 0.2)
+
+
+def test_curves_legends_name_what_each_panel_draws(mixed):
+    """Each panel's legend: the groups it draws (in their line colour) and its extra keys,
+    nothing of the other panels (the relaxation group is not in the ramps' legend)."""
+    from matplotlib.colors import to_hex
+
+    from ligfit.output.figures import pyplot
+    from ligfit.output.figures.plots import plot_curves
+
+    kept = mixed.included
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3)
+    expected = {"loading": ["failure"],
+                "relaxation": ["stress relaxation after…", "Prony fit (2 terms)"],
+                "loops": ["load-unload preconditio…", "hysteresis"]}
+    for ax, (panel, labels) in zip(axes, expected.items(), strict=True):
+        plot_curves(kept, mixed.included_analyses, ax=ax, panel=panel)
+        legend = ax.get_legend()
+        texts = [t.get_text() for t in legend.get_texts()]
+        assert [t.replace("...", "…") for t in texts] == labels, panel
+        drawn = {to_hex(ln.get_color()) for ln in ax.lines if ln.get_linestyle() == "-"}
+        key = legend.legend_handles[0]
+        assert to_hex(key.get_color()) in drawn, panel  # the group's key is a drawn colour
+    plt.close(fig)
+
+
+def test_a_relaxation_qa_figure_has_its_hold_over_log_time(mixed):
+    from ligfit.output.figures import plot_specimen, pyplot
+
+    by_id = {sp.id: (sp, a) for sp, a in zip(mixed.study.specimens, mixed.analyses,
+                                              strict=True)}
+    ax = plot_specimen(*by_id["RH0"])
+    (ins,) = ax.child_axes
+    assert ins.get_xscale() == "log" and ins.get_gid() == "relaxation_inset"
+    data, fit = ins.lines
+    assert np.max(np.abs(data.get_ydata() - fit.get_ydata())) < 0.01
+    pyplot().close(ax.figure)
+    ax = plot_specimen(*by_id["F0"])
+    assert ax.child_axes == []  # a ramp to failure: no inset
+    pyplot().close(ax.figure)

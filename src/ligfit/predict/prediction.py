@@ -30,7 +30,6 @@ from .band import population_band
 from .extrapolation import extrapolation, fitted_rates, strain_limits
 from .forecast import predict
 
-
 #: default prediction rates closer than this factor are one rate (issue 42: a one-rate
 #: study whose measured rates scatter by a few per cent drew 14 near-identical curves)
 MERGE_FACTOR = 1.5

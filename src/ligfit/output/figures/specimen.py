@@ -13,11 +13,20 @@ import numpy as np
 from ...core.errors import LigfitError
 from ...core.neutral import terminal_text
 from ...io.segments import record_protocol
+from ...properties.protocols import hold_prony
 from ...properties.table import analysis_notes
 from ...report.curve_notes import fit_curve_notes
 from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes
-from .style import _ax, fixed_margins, keep_inside, mark_synthetic, plain_text, pyplot
+from .style import (
+    _ax,
+    fixed_margins,
+    keep_inside,
+    mark_synthetic,
+    plain_log_x,
+    plain_text,
+    pyplot,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -250,10 +259,42 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     _draw_picked_points(ax, sp, a, x, F, grey)
     _draw_model(ax, sp, a, F, result, grey)
     leg = _qa_axes_and_legend(ax)
+    _draw_relaxation_inset(ax, sp, grey)
     ax.set_title(_qa_title(sp, group_by), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
     _annotate_warnings(ax, leg, specimen_notes(sp, a, result), grey)
     return ax
+
+
+def _draw_relaxation_inset(ax: Axes, sp: Any, grey: bool) -> None:
+    """A relaxation record's hold, inset in the empty upper left of its QA figure: force
+    over its peak against log time since the peak, with the two-term Prony fit dashed (the
+    force–elongation axes show the hold as one vertical line)."""
+    try:
+        if record_protocol(sp).name != "relaxation":
+            return
+    except (LigfitError, AttributeError):
+        return
+    hold = hold_prony(sp.curve.time_s, sp.curve.force_N, sp.curve.elongation_mm)
+    if hold is None:
+        return
+    t, y, fit = hold
+    keep = t > 0
+    ins = ax.inset_axes((0.08, 0.52, 0.4, 0.4))
+    ins.set_gid("relaxation_inset")
+    ins.plot(t[keep], y[keep], color="0.55" if grey else "#1f2933", lw=0.9)
+    ins.plot(t[keep], fit[keep], "--", color="0.4" if grey else "#e07a1f", lw=0.9,
+             gid="prony_fit")
+    plain_log_x(ins)
+    from matplotlib.ticker import LogLocator, MaxNLocator
+
+    ins.xaxis.set_major_locator(LogLocator(numticks=4))
+    ins.yaxis.set_major_locator(MaxNLocator(nbins=3))
+    ins.patch.set_alpha(0.85)
+    ins.tick_params(labelsize=6, length=2, pad=1)
+    ins.set_title("hold: F/F_peak, Prony fit dashed", fontsize=6.5, loc="left", pad=2)
+    ins.set_xlabel("time since the peak (s)", fontsize=6, labelpad=1)
+    ins.spines[["top", "right"]].set_visible(False)
 
 
 #: QA figure: legend and warning font sizes (pt; the report shows the figure at about 0.8×)
@@ -367,6 +408,8 @@ def _cleared_for_next(fig: Any, ax: Axes) -> None:
     legend = ax.get_legend()
     if legend is not None:
         legend.remove()
+    for child in list(ax.child_axes):  # a relaxation record's inset
+        child.remove()
     ax.relim()  # no data left: the next plot sets the limits afresh
     ax.ignore_existing_data_limits = True
     ax.set_autoscale_on(True)
