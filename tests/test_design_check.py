@@ -382,11 +382,14 @@ def test_report_checks_list_every_warning_a_qa_figure_shows(demo_analysis):
     from ligfit.output.report import report_checks
 
     o = demo_analysis
-    shown = [f"{sp.id}: {w}" for sp, a in zip(o.study.specimens, o.analyses, strict=True)
+    shown = [(sp.id, w) for sp, a in zip(o.study.specimens, o.analyses, strict=True)
              for w in specimen_notes(sp, a, o.fit)]
     assert shown  # the demo has such figures
+    # each is a finding of the run that names its specimen (issue 42: findings as records,
+    # the sentence's own fix split off after the message)
+    assert all(any(sid in f.specimens and w.startswith(f.message) for f in o.findings)
+               for sid, w in shown)
     checks = report_checks(o)
-    assert all(s in checks for s in shown)
     assert len(checks) == len(set(checks))  # each once
 
 

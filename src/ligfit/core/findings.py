@@ -403,9 +403,12 @@ def display_path(path: str | os.PathLike[str], base: str | os.PathLike[str] | No
     p = Path(path)
     if base is None or not str(base):
         return p.name
-    root = Path(base).resolve()
     try:
-        return p.resolve().relative_to(root).as_posix()
+        root, full = Path(base).resolve(), p.resolve()
+    except (OSError, RuntimeError):  # a symbolic link loop: the path as written
+        root, full = Path(os.path.abspath(base)), Path(os.path.abspath(p))
+    try:
+        return full.relative_to(root).as_posix()
     except ValueError:
         return p.name
 
