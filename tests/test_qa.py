@@ -60,8 +60,8 @@ def test_vendor_sample_study_has_qa_figures(tmp_path):
     # (issue 42); issue 28: the exports end at their largest force, so they are read as
     # sub-failure tests (no "failure drop" to miss) and the console and report say so
     lines = [ln for ln in err.splitlines() if ln.startswith("check: ")
-             and "subfailure record" in ln]
-    assert len(lines) == 1 and "Ecoflex 00-30" in lines[0].split(": subfailure")[0]
+             and "sub-failure records" in ln]
+    assert len(lines) == 1 and "Ecoflex 00-30" in lines[0].split(": sub-failure")[0]
     assert "subfailure record" in (out / "report.html").read_text()
 
 
