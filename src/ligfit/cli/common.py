@@ -8,13 +8,13 @@ import math
 import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import LigfitError
+from ..core.errors import InputFileError, LigfitError
 from ..core.findings import counts_text, display_path, grouped
 from ..core.settings import SECTIONS, field_range
+from ..core.toml import parse_manifest_text
 from ..output import folder as _folder
 
 #: True in the ``ligfit`` command's own process (set by :func:`ligfit.cli.entry`), which
@@ -67,6 +67,29 @@ def _load(a: argparse.Namespace, path: Any) -> Any:
     return st
 
 
+def _analyse(a: argparse.Namespace, st: Any) -> tuple[list[Any], Any]:
+    """Every specimen's curve analysis and the study: with ``--keep-going`` a specimen that
+    cannot be read or analysed is excluded with its problem as the reason; without it every
+    problem is listed together (exit 2) (:func:`ligfit.pipeline.analyze_keeping_going`)."""
+    from ..pipeline import analyze_keeping_going
+
+    return analyze_keeping_going(st, progress=not getattr(a, "quiet", False),
+                                 keep_going=bool(getattr(a, "keep_going", False)))
+
+
+def _print_kept_going(st: Any, total: int | None = None) -> None:
+    """``--keep-going``: one line naming the specimens excluded because they could not be
+    read or analysed (printed even when quiet); ``total``: the study's specimens when ``st``
+    holds only some of them."""
+    if not st.failures:
+        return
+    n_ok = (len(st) if total is None else total) - len(st.failures)
+    print(f"ligfit: kept going: {n_ok} specimens analysed, {len(st.failures)} excluded "
+          "because they could not be read or analysed: "
+          + "; ".join(f"{sid} ({msg.splitlines()[0][:120]})" for sid, msg in st.failures),
+          file=sys.stderr)
+
+
 #: the arguments that name a study (sheet or manifest): every file it reads is an input
 _STUDY_ARGS = ("study", "manifest")
 #: the arguments that name one input file, and what it is
@@ -101,7 +124,8 @@ def precheck_manifest_numbers(a: argparse.Namespace) -> None:
     numerical library loads: ``smoothing_points = 1000000000`` is refused at once, with the
     message the loader gives (the loader checks everything else, as before).
 
-    A manifest that cannot be read or parsed is left to the loader, which says why.
+    A manifest that cannot be read or parsed is left to the loader, which says why; one
+    nested too deep is refused here as the loader would (:mod:`ligfit.core.toml`).
     """
     for k in _STUDY_ARGS:
         v = getattr(a, k, None)
@@ -111,9 +135,15 @@ def precheck_manifest_numbers(a: argparse.Namespace) -> None:
         try:
             if not p.is_file() or p.stat().st_size > 10_000_000:
                 continue
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeError):
             continue
+        try:  # nesting refused before the parser recurses on it (as the loader does)
+            data = parse_manifest_text(text, p)
+        except InputFileError as exc:
+            if "not valid TOML" in str(exc):
+                continue  # the loader says why, with the rest of its checks
+            raise
         for section, record in SECTIONS.items():
             raw = data.get(section)
             if isinstance(raw, dict):

@@ -6,21 +6,25 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from ..core.errors import LigfitError
-from .channels import ChannelInfo
-from .curve import Curve, apply_sign, curve_from_raw, sign_decisions
+from .curve import apply_sign, curve_from_raw, sign_decisions
 from .layouts import READERS
 from .manifest import read_manifest
 from .protocol import Protocol, detect_protocol
-from .raw import RawCurve
 from .readers import read_curve
-from .segments import Ramp, split_ramps
+from .segments import split_ramps
 from .write import write_csv_atomic
+
+if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
+    from .channels import ChannelInfo
+    from .curve import Curve
+    from .raw import RawCurve
+    from .segments import Ramp
 
 _DELIM_NAMES = {"TDMS": "TDMS channels (binary)", "\t": "TAB", ",": "','", ";": "';'",
                 " ": "spaces"}
@@ -62,7 +66,8 @@ class Inspection:
         return list(self.raw.details.get("channels", []))
 
     def canonical(self) -> pd.DataFrame:
-        """The record as ``time_s, elongation_mm, force_N`` (N, mm, s; time empty if absent)."""
+        """The record as ``time_s, elongation_mm, force_N`` (N, mm, s; time empty if absent),
+        and ``local_strain`` (fraction) when the export has a local strain channel."""
         if self.curve is None:
             raise LigfitError(f"{self.raw.source}: a stress-strain export with no length or "
                               "area in its metadata cannot be converted to force and "
@@ -70,8 +75,10 @@ class Inspection:
                               "area_mm2")
         c = self.curve
         t = c.time_s if c.time_s is not None else np.full(len(c), np.nan)
-        return pd.DataFrame({"time_s": t, "elongation_mm": c.elongation_mm,
-                             "force_N": c.force_N})
+        cols = {"time_s": t, "elongation_mm": c.elongation_mm, "force_N": c.force_N}
+        if c.local_strain is not None:
+            cols["local_strain"] = c.local_strain
+        return pd.DataFrame(cols)
 
     def write_canonical(self, path: Path | str) -> Path:
         """Write :meth:`canonical` atomically to ``path``."""
