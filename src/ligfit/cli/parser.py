@@ -97,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
                             "tcp://10.0.0.5:8786; pip install 'ligfit[dask]', ligfit on "
                             "every worker); default: the manifest's [run] scheduler, else "
                             "this machine")
+    def verbose(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--verbose", action="store_true",
+                       help="print every finding under its kind (default: one line per "
+                            "kind with its specimens; findings.csv lists each)")
 
     def strain(q: argparse.ArgumentParser, default: float | None) -> None:
         q.add_argument("--max-strain", type=_option("--max-strain"), default=default, metavar="S",
@@ -161,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
         keep_going(q)
         compute(q)
         quiet(q)
+        verbose(q)
 
     d = parser("demo", "full pipeline on the bundled SYNTHETIC demo study")
     pipeline_opts(d, "ligfit-demo")
@@ -194,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     study_opts(pr)
     keep_going(pr)
     quiet(pr)
+    verbose(pr)
     pr.set_defaults(func=cmd_properties)
 
     rv = parser("review", "review.html: every specimen's curve with its picked points; drag "
@@ -206,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     study_opts(rv)
     keep_going(rv)
     quiet(rv)
+    verbose(rv)
     rv.set_defaults(func=cmd_review)
 
     dc = parser("docs", "the user guides installed with ligfit: list them, or print one")
@@ -300,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     keep_going(f)
     compute(f)
     quiet(f)
+    verbose(f)
     f.set_defaults(func=cmd_fit)
 
     pd_ = parser("predict", "force-elongation at a rate or loading history")

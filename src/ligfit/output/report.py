@@ -9,17 +9,19 @@ in the templates.
 from __future__ import annotations
 
 import base64
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import jinja2
 import pandas as pd
 
-from ..core.formats import interval_text
+from ..core.findings import counts_text, grouped
+from ..core.formats import interval_text, significant
 from ..datasets.literature import nearest_groups
 from ..stats.groups import group_label, group_title
-from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems, specimen_notes
+from .figures import SUMMARY_FIGURES, SUMMARY_REGISTRY, specimen_file_stems
+from .figures.plots import curve_panels
 from .repeated_figures import spaghetti_names
 from .tables import LABELS, SHORT, heading, influence_table, table2_rows
 
@@ -45,6 +47,10 @@ def png_data_uri(figs: Mapping[str, bytes], name: str) -> str:
     return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
+#: the format of :func:`table` for significant digits (:func:`~ligfit.core.formats.significant`)
+SIG = "sig"
+
+
 def table(df: pd.DataFrame, fmt: Mapping[str, str] | None = None, cls: str = "") -> dict[str, Any]:
     """A DataFrame as plain strings for the ``table`` macro (floats formatted, NaN as '–')."""
     fmt = fmt or {}
@@ -54,7 +60,9 @@ def table(df: pd.DataFrame, fmt: Mapping[str, str] | None = None, cls: str = "")
         for c in df.columns:
             v = r[c]
             if isinstance(v, float):
-                cells.append(format(v, fmt.get(c, ".4g")) if pd.notna(v) else "–")
+                f = fmt.get(c, ".4g")
+                cells.append("–" if pd.isna(v) else significant(v) if f == SIG
+                              else format(v, f))
             else:
                 cells.append(str(v))
         rows.append(cells)
@@ -169,16 +177,17 @@ PROPERTY_TABLE_COLUMNS = ["specimen", "strain_rate_per_s", "rupture_site", "fail
 
 def _properties_table(o: AnalysisOutput) -> dict[str, Any]:
     ptab = o.properties[[c for c in PROPERTY_TABLE_COLUMNS if c in o.properties.columns]].copy()
-    region = [f"{a:.2f}–{b:.2f}" for a, b in zip(ptab.pop("linear_start_mm"),
-                                                 ptab.pop("linear_end_mm"), strict=True)]
+    region = [f"{significant(a, 3)}–{significant(b, 3)}" for a, b in
+              zip(ptab.pop("linear_start_mm"), ptab.pop("linear_end_mm"), strict=True)]
     ptab.insert(len(ptab.columns) - 1, "linear region (mm)", region)
     ptab["strain_rate_per_s"] = ptab["strain_rate_per_s"].map(lambda v: f"{v:g}")
     if "exclude_reason" in o.properties.columns and o.properties["excluded"].astype(bool).any():
         ptab.insert(1, "excluded", o.properties["exclude_reason"].fillna("").astype(str))
     ptab = ptab.rename(columns=SHORT)
-    return table(ptab, {"ε_f": ".3f", "F_f (N)": ".1f", "ΔL_f (mm)": ".2f", "k (N/mm)": ".2f",
-                        "W (N·mm)": ".0f", "σ_f (MPa)": ".2f", "E (MPa)": ".2f",
-                        "u (mJ/mm³)": ".2f"})
+    # significant digits, not fixed decimals: a sub-newton force is not "0.0"
+    return table(ptab, {"ε_f": SIG, "F_f (N)": SIG, "ΔL_f (mm)": SIG, "k (N/mm)": SIG,
+                        "W (N·mm)": SIG, "σ_f (MPa)": SIG, "E (MPa)": SIG,
+                        "u (mJ/mm³)": SIG})
 
 
 def _table2(o: AnalysisOutput) -> dict[str, Any]:
@@ -231,21 +240,50 @@ def _figure_context(o: AnalysisOutput, figures: Mapping[str, bytes],
 
 
 def report_checks(o: AnalysisOutput) -> list[str]:
-    """The Checks box: the run's checks and every warning a specimen's QA figure shows.
+    """Every finding of the run as one line each (``"C3, C4: message — fix"``), problems
+    first: what the Checks box folds under "every finding" and ``--verbose`` prints.
 
-    One source: the QA figures list :func:`~ligfit.output.figures.specimen_notes` (the
-    analysis's warnings and the fit's R² < 0 note of the specimen's curves); each is listed
-    here as ``"<specimen>: <warning>"``, once, so that the box never says "No warnings" beside
-    a figure that carries one."""
-    out = list(o.checks)
-    seen = set(out)
-    for sp, a in zip(o.study.specimens, o.analyses, strict=True):
-        for w in specimen_notes(sp, a, o.fit):
-            line = f"{sp.id}: {w}"
-            if line not in seen:
-                seen.add(line)
-                out.append(line)
-    return out
+    One source: :attr:`AnalysisOutput.findings` holds the analysis's warnings and the fit's
+    R² < 0 note of each curve, the same :func:`~ligfit.output.figures.specimen_notes` the
+    QA figures list, so that the box never says "No warnings" beside a figure that carries
+    one."""
+    return [f.line() for f in o.findings]
+
+
+#: the curves figure's caption, one sentence per panel it has
+CURVE_CAPTIONS = {
+    "loading": "Ramps: force against elongation from the load-bearing zero; ▼ failure point "
+               "(failure tests only).",
+    "relaxation": "Relaxation: force over its peak against time since the peak (log axis), "
+                  "the two-term Prony fit dashed.",
+    "loops": "Load–unload and cyclic: force against recorded elongation, each cycle's "
+             "hysteresis (loading minus unloading energy) shaded.",
+}
+
+
+def curves_caption(panels: Sequence[str]) -> str:
+    """The caption of the curves figure for its ``panels`` (:func:`curve_panels`)."""
+    return " ".join(CURVE_CAPTIONS[p] for p in panels or ["loading"])
+
+
+#: kinds the Checks box leaves to its "Excluded specimens" list (one place for each)
+EXCLUSION_KINDS = ("excluded", "could-not-analyse", "could-not-read")
+
+
+def checks_box(o: AnalysisOutput) -> dict[str, Any]:
+    """The Checks box: one line per kind of finding (:func:`~ligfit.core.findings.grouped`),
+    problems shown, notes and info folded; each line with the findings it merges."""
+    order = [sp.id for sp in o.study.specimens]
+    groups = [g for g in grouped(o.findings, order) if g.kind not in EXCLUSION_KINDS]
+
+    def rows(sev: Sequence[str]) -> list[dict[str, Any]]:
+        return [{"text": g.text, "kind": g.kind, "severity": g.severity,
+                 "each": [f.line() for f in g.findings] if len(g.findings) > 1 else []}
+                for g in groups if g.severity in sev]
+
+    return {"problems": rows(("problem",)), "notes": rows(("note", "info")),
+            "counts": counts_text(groups), "n_findings": len(o.findings),
+            "every": report_checks(o)}
 
 
 def _repeated(o: AnalysisOutput) -> dict[str, Any] | None:
@@ -297,13 +335,13 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
     loro = None
     if len(o.loro):
         lt = o.loro[["held_out_group", "n_curves", "r2", "rmse_N", "nrmse", "train_r2"]]
-        loro = table(lt, {"r2": ".3f", "rmse_N": ".1f", "nrmse": ".3f", "train_r2": ".3f"})
+        loro = table(lt, {"r2": ".3f", "rmse_N": SIG, "nrmse": ".3f", "train_r2": ".3f"})
         loro["columns"] = [heading(c) for c in loro["columns"]]
     comparison = None
     if len(o.comparison):
         comparison = table(o.comparison, {"aic": ".1f", "bic": ".1f", "r2": ".3f",
-                                          "rmse_N": ".1f", "held_out_nrmse_mean": ".3f",
-                                          "held_out_rmse_N_mean": ".1f"})
+                                          "rmse_N": SIG, "held_out_nrmse_mean": ".3f",
+                                          "held_out_rmse_N_mean": SIG})
         comparison["columns"] = [heading(c) for c in comparison["columns"]]
     kept = st.included()
     counts = {g: sum(1 for s in kept.specimens if s.group == g) for g in kept.groups}
@@ -315,16 +353,17 @@ def figure_free_context(o: AnalysisOutput) -> dict[str, Any]:
         "groups": [{"label": group_label(g, st.group_column), "n": n}
                    for g, n in counts.items()],
         "group_title": group_title(st.group_column),
-        "checks": report_checks(o),
+        "checks": checks_box(o),
         "excluded": [{"id": s.id, "group": group_label(s.group, st.group_column),
                       "reason": s.exclude_reason} for s in st.excluded_specimens],
         "linear_methods": ", ".join(f"{k} ({v})" for k, v in methods.items()),
+        "curves_caption": curves_caption(curve_panels(kept)),
         "properties": _properties_table(o), "table2": _table2(o),
         "mwu_method": "; ".join(dict.fromkeys(o.pairwise["method"].dropna().astype(str))),
         "correction": str(o.pairwise["correction"].iloc[0]) if len(o.pairwise) else "",
         "pmatrix": _pmatrix(o), "sites": sites,
         "model": res.model.name, "r2": f"{res.goodness['r2']:.3f}",
-        "rmse": f"{res.goodness['rmse_N']:.1f}", "nrmse": f"{res.goodness['nrmse']:.3f}",
+        "rmse": significant(res.goodness['rmse_N'], 3), "nrmse": f"{res.goodness['nrmse']:.3f}",
         "max_strain": f"{res.settings.max_strain:.0%}",
         "rate_definition": res.settings.rate_definition,
         "params": _params(res), "warnings": list(res.warnings), "fitinfo": _fit_notes(o),

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ...core.constants import figure_formats
+from ...core.findings import relative_record
 from ...core.settings import StatsSettings
 from ...output import folder as _folder
 from ...output.folder import check_out_set
@@ -63,7 +64,9 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, pool: Any) -> int:
     used = out.settings.replace(
         report=report.replace(figures=tuple(dict.fromkeys(("png", *asked)))),
         statistics=StatsSettings(mwu=a.mwu, correction=a.correction))
-    files = write_set(rendered, a.out, _command(a), force=a.force, settings=used.to_dict())
+    base = Path(out.study.source).resolve().parent if out.study.source else None
+    files = write_set(rendered, a.out, _command(a), force=a.force,
+                      settings=relative_record(used.to_dict(), base))
     if a.quiet:  # the serious warnings, even when quiet (else every warning, below)
         _print_specimen_warnings(out.properties)
     else:
@@ -74,7 +77,7 @@ def _analyze(a: argparse.Namespace, study: Any, formats: Any, pool: Any) -> int:
             print(format_repeated(out.friedman, out.mixed_model))
         if out.study.synthetic:
             print("NOTE: SYNTHETIC data — not measurements.", file=sys.stderr)
-        _print_checks(out.study, out.analyses)
+        _print_checks(out.study, out.analyses, out.findings, verbose=a.verbose)
         print(f"wrote {len(files)} files to {Path(a.out).resolve()} (open report.html)",
               file=sys.stderr)
     _print_kept_going(out.study)  # --keep-going: a summary naming them, even when quiet

@@ -86,7 +86,7 @@ def cmd_fit(a: argparse.Namespace) -> int:
     if a.quiet:
         _print_specimen_warnings(properties_table(st, analyses=analyses))
     else:
-        _print_checks(st, analyses)
+        _print_checks(st, analyses, verbose=a.verbose)
     if settings.bootstrap and not a.quiet:  # a computation the user sizes: its size first
         print(f"bootstrap: {settings.bootstrap:,} specimen resamples, each a refit of "
               f"{settings.model} (--bootstrap)", file=sys.stderr)

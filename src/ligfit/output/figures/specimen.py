@@ -13,11 +13,21 @@ import numpy as np
 from ...core.errors import LigfitError
 from ...core.neutral import terminal_text
 from ...io.segments import record_protocol
+from ...properties.protocols import hold_prony
 from ...properties.strain import STRAIN_DIFFERENCE
 from ...properties.table import analysis_notes
+from ...report.curve_notes import fit_curve_notes
 from ...stats.groups import group_label as stats_group_label
 from .render import output_text_settings, png_bytes
-from .style import _ax, fixed_margins, mark_synthetic, plain_text, pyplot
+from .style import (
+    _ax,
+    fixed_margins,
+    keep_inside,
+    mark_synthetic,
+    plain_log_x,
+    plain_text,
+    pyplot,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -135,13 +145,13 @@ def _draw_picked_points(ax: Axes, sp: Any, a: Any, x: np.ndarray, F: np.ndarray,
             label=f"yield {a.yield_force_N:.4g} N, {a.yield_elongation_mm:.3g} mm from zero"
             + (" (offset)" if off > 0 else "")
             if a.yield_elongation_mm < a.failure_elongation_mm
-            else "no yield before failure")
+            else "no yield before " + ("failure" if _failure_tested(sp) else "the peak"))
     ax.plot([x0 + a.failure_elongation_mm], [a.failure_force_N], "X",
             color="0.3" if grey else "#b03a48", ms=9, gid="failure", zorder=5,
             label=(f"failure {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
                    "from zero" if _failure_tested(sp) else
-                   f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm from "
-                   "zero (no failure tested)"))
+                   f"peak {a.failure_force_N:.4g} N, {a.failure_elongation_mm:.3g} mm "
+                   "(no failure tested)"))
 
 
 def _draw_model(ax: Axes, sp: Any, a: Any, F: np.ndarray, result: FitResult | None,
@@ -269,10 +279,42 @@ def plot_specimen(sp: Any, a: Any, result: FitResult | None = None, group_by: st
     _draw_picked_points(ax, sp, a, x, F, grey)
     _draw_model(ax, sp, a, F, result, grey)
     leg = _qa_axes_and_legend(ax)
+    _draw_relaxation_inset(ax, sp, grey)
     ax.set_title(_qa_title(sp, group_by), fontsize=9, loc="left",
                  color="0.35" if grey else "black")
     _annotate_warnings(ax, leg, specimen_notes(sp, a, result), grey)
     return ax
+
+
+def _draw_relaxation_inset(ax: Axes, sp: Any, grey: bool) -> None:
+    """A relaxation record's hold, inset in the empty upper left of its QA figure: force
+    over its peak against log time since the peak, with the two-term Prony fit dashed (the
+    force–elongation axes show the hold as one vertical line)."""
+    try:
+        if record_protocol(sp).name != "relaxation":
+            return
+    except (LigfitError, AttributeError):
+        return
+    hold = hold_prony(sp.curve.time_s, sp.curve.force_N, sp.curve.elongation_mm)
+    if hold is None:
+        return
+    t, y, fit = hold
+    keep = t > 0
+    ins = ax.inset_axes((0.08, 0.52, 0.4, 0.4))
+    ins.set_gid("relaxation_inset")
+    ins.plot(t[keep], y[keep], color="0.55" if grey else "#1f2933", lw=0.9)
+    ins.plot(t[keep], fit[keep], "--", color="0.4" if grey else "#e07a1f", lw=0.9,
+             gid="prony_fit")
+    plain_log_x(ins)
+    from matplotlib.ticker import LogLocator, MaxNLocator
+
+    ins.xaxis.set_major_locator(LogLocator(numticks=4))
+    ins.yaxis.set_major_locator(MaxNLocator(nbins=3))
+    ins.patch.set_alpha(0.85)
+    ins.tick_params(labelsize=6, length=2, pad=1)
+    ins.set_title("hold: F/F_peak, Prony fit dashed", fontsize=6.5, loc="left", pad=2)
+    ins.set_xlabel("time since the peak (s)", fontsize=6, labelpad=1)
+    ins.spines[["top", "right"]].set_visible(False)
 
 
 #: QA figure: legend and warning font sizes (pt; the report shows the figure at about 0.8×)
@@ -321,18 +363,7 @@ def specimen_notes(sp: Any, a: Any, result: FitResult | None = None) -> list[str
     the values set by hand, and each of its curves that the fit in ``result`` fits worse
     than the curve's mean force (R² < 0: the fit report's note, which the figure of that
     curve must not contradict with "no warnings")."""
-    notes = analysis_notes(sp, a)
-    if result is None:
-        return notes
-    for c in result.curves:
-        r2 = c.get("r2")
-        if c["specimen"] != sp.id or r2 is None or not np.isfinite(r2) or r2 >= 0:
-            continue
-        ramp = f", ramp {c['ramp']}" if c.get("ramp") is not None else ""
-        notes.append(f"fit: R² {r2:.3f} < 0 on this curve (rate {c['strain_rate_per_s']:g} "
-                     f"1/s{ramp}): the {result.model.name} model fits it worse than its "
-                     "mean force")
-    return notes
+    return analysis_notes(sp, a) + fit_curve_notes(sp.id, result)
 
 
 @plain_text
@@ -374,6 +405,7 @@ def specimen_figures(study: Any, analyses: Sequence[Any], result: FitResult | No
         if getattr(study, "synthetic", False):
             mark_synthetic(fig)
         with matplotlib.rc_context(output_text_settings()):
+            keep_inside(fig)  # a long group name, protocol or model name: never clipped
             png = png_bytes(fig, 90)
         if not reuse:
             plt.close(fig)
@@ -396,6 +428,8 @@ def _cleared_for_next(fig: Any, ax: Axes) -> None:
     legend = ax.get_legend()
     if legend is not None:
         legend.remove()
+    for child in list(ax.child_axes):  # a relaxation record's inset
+        child.remove()
     ax.relim()  # no data left: the next plot sets the limits afresh
     ax.ignore_existing_data_limits = True
     ax.set_autoscale_on(True)
