@@ -4,6 +4,7 @@ records.  Each truth is computed here from the definitions, not by ligfit."""
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -127,6 +128,8 @@ def test_long_toe_in_the_force_band_is_named_and_toe_end_is_where_the_toe_ends(n
     assert a.stiffness_N_per_mm < 93  # the band (20-80 %) reaches 24 % into the toe
     note = [w for w in a.warnings if w.startswith("curved linear region")]
     assert len(note) == 1 and "toe reaches into it" in note[0] and "max-slope" in note[0]
+    # no astronomical count of standard errors on a noise-free record (was 761 547 here)
+    assert max(float(v) for v in re.findall(r"\d+(?:\.\d+)?(?:e[+-]?\d+)?", note[0])) < 1e4
     named = float(note[0].split(") gives ")[1].split(" N/mm")[0])
     assert named == pytest.approx(100.0, rel=0.01)  # the stiffest window's, as named
     assert a.toe_end_mm == pytest.approx(toe_end, rel=0.015)

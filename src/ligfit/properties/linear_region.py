@@ -251,10 +251,13 @@ def linear_region(xs: np.ndarray, Fs: np.ndarray, Fr: np.ndarray, Ff: float,
         if abs(k2 / k - 1) > CURVATURE_STIFFNESS_CHANGE:
             cause = ("the toe reaches into it" if change > 0
                      else "it reaches into the yield region")
+            # a noise-free record makes t astronomically large: say so, not the count
+            beyond = (f"{t:.0f} standard errors of its quadratic term from the noise of "
+                      f"{sigma:.3g} N" if t < 1e4 else
+                      f"its quadratic term far beyond the noise of {sigma:.3g} N")
             notes.append(
                 f"curved linear region: the force band's slope changes by {change:+.0%} "
-                f"across it ({t:.0f} standard errors of its quadratic term from the "
-                f"noise of {sigma:.3g} N): {cause}, so its stiffness {k:.4g} N/mm is not "
+                f"across it ({beyond}): {cause}, so its stiffness {k:.4g} N/mm is not "
                 f"the linear part's; the stiffest window ({float(xs[a2]):.4g}-"
                 f"{float(xs[b2]):.4g} mm from the zero, width window_fraction "
                 f"{s.window_fraction:g}) gives {k2:.4g} N/mm ({k2 / k - 1:+.1%}): set "
