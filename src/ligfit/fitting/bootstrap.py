@@ -106,8 +106,10 @@ def _refit_one(args: tuple[Any, ...]) -> tuple[np.ndarray, bool, np.ndarray]:
         rob = robust_covariance(J, prob.residuals(sol.x), prob.cid,
                                 np.arange(len(curves)), k)
         if rob is not None:  # θ scale to the parameters' own
+            # exp only of the log-scaled entries (a linear one of 1e3 overflowed, unused)
+            x = np.asarray(sol.x[:k], float)
             se = np.sqrt(np.maximum(np.diag(rob.cov)[:k], 0.0)) \
-                * np.where(prob.log, np.exp(np.asarray(sol.x[:k], float)), 1.0)
+                * np.where(prob.log, np.exp(np.where(prob.log, x, 0.0)), 1.0)
     return np.array([prob.to_params(sol.x)[n] for n in free]), bool(sol.success), se
 
 
