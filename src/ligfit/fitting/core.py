@@ -17,6 +17,7 @@ A fit runs in steps, one function each: :func:`~.prepare.fit_options` and
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
@@ -69,6 +70,11 @@ if TYPE_CHECKING:  # annotations only (issue 38: the import chain)
     from .summary import Estimate
 
 INTERVAL_METHODS = ("asymptotic", "profile")
+#: the keyword arguments of :func:`fit` that a FitSettings carries (``fit(data, settings)``
+#: refuses them; :func:`fit_study` passes the others)
+_SETTINGS_KEYWORDS = ("max_strain", "mode", "rate", "origin", "fixed", "initial", "bounds",
+                      "weights", "n_starts", "bootstrap", "seed", "paper_length_mm",
+                      "intervals", "population", "per_specimen", "influence")
 
 
 def check_settings(n_starts: Any = 1, bootstrap: Any = 0, intervals: str = "asymptotic") -> None:
@@ -154,15 +160,9 @@ def fit(data: Study | Sequence[FitCurve],
         Off for the refits of validations and comparisons.
     """
     if isinstance(model, FitSettings):
-        given = [k for k, v, d in (
-            ("max_strain", max_strain, DEFAULT_MAX_STRAIN), ("mode", mode, "specimen"),
-            ("rate", rate, "auto"), ("origin", origin, "recorded"), ("fixed", fixed, None),
-            ("initial", initial, None), ("bounds", bounds, None), ("weights", weights, "curve"),
-            ("n_starts", n_starts, 1), ("bootstrap", bootstrap, 0), ("seed", seed, 0),
-            ("paper_length_mm", paper_length_mm, None), ("intervals", intervals, "asymptotic"),
-            ("population", population, False), ("per_specimen", per_specimen, False),
-            ("influence", influence, True))
-            if v != d]
+        passed = locals()  # the arguments, compared with the signature's own defaults
+        given = [k for k in _SETTINGS_KEYWORDS
+                 if passed[k] != inspect.signature(fit).parameters[k].default]
         if given:
             raise TypeError(f"fit(data, FitSettings(...)) takes every option from the settings; "
                             f"found {', '.join(given)} given as well: put "
