@@ -238,3 +238,16 @@ def test_cli_bootstrap_without_a_number_is_the_default_count():
     ns = build_parser().parse_args(["fit", "study.csv", "--bootstrap"])
     assert ns.bootstrap == DEFAULT_BOOTSTRAP == 1000
     assert build_parser().parse_args(["fit", "study.csv", "--bootstrap", "50"]).bootstrap == 50
+
+
+def test_a_correlation_rounding_made_beyond_one_is_not_determined():
+    """A near-singular covariance can lose positive definiteness in rounding; its
+    correlation entries beyond ±1 are written as null (FIT.json's reader refuses |r| > 1)."""
+    from types import SimpleNamespace
+
+    from ligfit.fitting.summary import correlation
+
+    cov = np.array([[1.0, -1.13], [-1.13, 1.0]])
+    est = SimpleNamespace(honest_cov=cov, honest_se=np.sqrt(np.diag(cov)))
+    r = correlation(est, ["a", "b"])  # type: ignore[arg-type]
+    assert r["a"]["a"] == 1.0 and math.isnan(r["a"]["b"]) and math.isnan(r["b"]["a"])

@@ -179,6 +179,9 @@ def correlation(est: Estimate, free: list[str]) -> dict[str, dict[str, float]]:
     cov_p, se_p = est.honest_cov[:k, :k], est.honest_se[:k]
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_p / np.outer(se_p, se_p)
+    # a near-singular covariance loses its positive definiteness in rounding (|r| 1.13 on a
+    # study with one area typed 10x): such an entry is not determined (null), not a value
+    corr = np.where(np.abs(corr) <= 1.0 + 1e-6, corr, np.nan)
     return {a: {b: float(corr[i, j]) for j, b in enumerate(free)} for i, a in enumerate(free)}
 
 
